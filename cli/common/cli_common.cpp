@@ -1,0 +1,88 @@
+#include "cli_common.h"
+
+#include <cerrno>
+#include <clocale>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <unistd.h>
+
+namespace svo::cli {
+namespace {
+std::string g_tool = "svo";
+std::atomic<bool> g_interrupt{false};
+std::atomic<int> g_signals{0};
+
+void onSignal(int) {
+  if (g_signals.fetch_add(1) >= 1) _exit(kExitInterrupted);
+  g_interrupt.store(true);
+}
+}  // namespace
+
+void init(const char* name) {
+  std::setlocale(LC_ALL, "C");
+  g_tool = name;
+}
+const std::string& toolName() { return g_tool; }
+
+void error(std::string_view msg) {
+  std::fprintf(stderr, "%s error: %.*s\n", g_tool.c_str(), static_cast<int>(msg.size()), msg.data());
+}
+void warning(std::string_view msg) {
+  std::fprintf(stderr, "%s warning: %.*s\n", g_tool.c_str(), static_cast<int>(msg.size()), msg.data());
+}
+void info(std::string_view msg) {
+  std::fprintf(stderr, "%s: %.*s\n", g_tool.c_str(), static_cast<int>(msg.size()), msg.data());
+}
+int usageError(std::string_view msg) {
+  error(msg);
+  std::fprintf(stderr, "See '%s --help'.\n", g_tool.c_str());
+  return kExitInvalidArguments;
+}
+
+bool parseInt(std::string_view s, long long minValue, long long maxValue, long long* out) {
+  std::string str(s);
+  if (str.empty() || str.find_first_not_of("+-0123456789") != std::string::npos) return false;
+  errno = 0;
+  char* end = nullptr;
+  long long v = std::strtoll(str.c_str(), &end, 10);
+  if (errno != 0 || end != str.c_str() + str.size()) return false;
+  if (v < minValue || v > maxValue) return false;
+  *out = v;
+  return true;
+}
+
+bool parseFloat(std::string_view s, double* out) {
+  std::string str(s);
+  if (str.empty() || str.find_first_of(" \t\n") != std::string::npos) return false;
+  errno = 0;
+  char* end = nullptr;
+  double v = std::strtod(str.c_str(), &end);
+  if (errno != 0 || end != str.c_str() + str.size() || !std::isfinite(v)) return false;
+  *out = v;
+  return true;
+}
+
+bool parseVec3(std::string_view s, double out[3]) {
+  std::size_t a = s.find(',');
+  if (a == std::string_view::npos) return false;
+  std::size_t b = s.find(',', a + 1);
+  if (b == std::string_view::npos || s.find(',', b + 1) != std::string_view::npos) return false;
+  return parseFloat(s.substr(0, a), &out[0]) && parseFloat(s.substr(a + 1, b - a - 1), &out[1]) &&
+         parseFloat(s.substr(b + 1), &out[2]);
+}
+
+void installSignalHandlers() {
+  struct sigaction sa {};
+  sa.sa_handler = onSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+std::atomic<bool>& interruptFlag() { return g_interrupt; }
+
+bool stderrIsTerminal() { return isatty(2) != 0; }
+
+}  // namespace svo::cli

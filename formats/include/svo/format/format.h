@@ -1,0 +1,208 @@
+// svo/format/format.h
+// Brief: the public API of the .svo format library: an in-memory tree, a deterministic atomic
+// writer, and a validating zero-copy reader. Depends on nothing but the C++17 standard library.
+//
+// Node order and addressing (see FORMAT.md, "Levels"):
+//  - Level 0 is the root (one node), level level_count-1 the leaves.
+//  - Nodes of a level are stored in Morton order of their integer coordinates at that level,
+//    which is the same as: children of node 0 of the level above (in slot order), then the
+//    children of node 1, and so on.
+//  - Child slot k of a node at integer coordinates (x,y,z) sits at (2x + (k&1), 2y + (k>>1&1),
+//    2z + (k>>2&1)) on the next level.
+//  - The first child of node i is found by rank: ranks[i/8] + popcount of the masks of nodes
+//    8*(i/8) .. i-1. Redundant slots before node i: 8*i - (children before node i).
+#pragma once
+
+#include "svo/format/layout.h"
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace svo::format {
+
+// ---- Status ----------------------------------------------------------------------------------
+enum class Status : int {
+  Ok = 0,
+  IoError,             // open/read/write/rename failed
+  Truncated,           // fewer bytes than the header or section table needs
+  BadMagic,            // not a .svo file, or mangled by a text-mode transfer
+  UnsupportedVersion,  // different major version
+  BadHeader,           // a header field out of range or inconsistent
+  BadSectionTable,     // a section out of bounds, misaligned, overlapping, missing or duplicated
+  SizeMismatch,        // file size differs from the header, or trailing bytes
+  ChecksumMismatch,    // header or section checksum differs
+  BadLevelData,        // counts, masks, ranks or fade indices inconsistent
+  NonZeroPadding,      // padding or reserved bytes not zero
+  InvalidArgument,     // writer given an inconsistent tree
+};
+const char* statusName(Status s);
+
+struct Error {
+  Status status = Status::Ok;
+  std::string message;  // one sentence naming the first failed check
+  explicit operator bool() const { return status != Status::Ok; }
+};
+
+// ---- Checksum --------------------------------------------------------------------------------
+// svo64: a 64-bit hash over 8-byte little-endian words, each step h = rotl(h ^ w, 29) * P.
+// Each step is a bijection of h for a fixed word and of the word for a fixed h, so any change
+// confined to one 8-byte word (in particular any single-byte change) always changes the result.
+std::uint64_t svo64(const void* data, std::size_t size);
+
+// ---- Octahedral normals and colours ------------------------------------------------------------
+// Encodes a unit vector as two 8-bit octahedral coordinates: low byte u, high byte v.
+std::uint16_t encodeNormalOct16(float x, float y, float z);
+std::array<float, 3> decodeNormalOct16(std::uint16_t packed);  // unit length
+
+// Fade-direction table: the canonical table this version writes (slots x per_slot entries of
+// {dx,dy,dz,0}). Index meaning for child slot c with inward signs s_a = (c_a ? -1 : +1):
+//   0..6  toward a sibling: +x, +y, +z, xy, xz, yz, xyz (face, edge, corner), signs s
+//   7..13 toward the neighbouring parent's child, same order, signs -s
+//   14    in place (no neighbour; shrink about the centre)
+const std::array<std::array<float, 4>, kDirectionSlots * kDirectionsPerSlot>& canonicalDirections();
+inline constexpr std::uint8_t kFadeInPlace = 14;
+
+// ---- In-memory tree (what the writer takes) ----------------------------------------------------
+struct LevelData {
+  std::vector<std::uint8_t> masks;     // per node; empty for the leaf level
+  std::vector<std::uint8_t> colors;    // 3 bytes per node, sRGB8 RGB
+  std::vector<std::uint16_t> normals;  // per node, encodeNormalOct16
+  std::vector<std::uint8_t> fade;      // per redundant slot (values 0..14), one byte each here;
+                                       // packed to 4 bits in the file. Empty for the leaf level.
+  std::size_t nodeCount() const { return normals.size(); }
+};
+
+struct Tree {
+  std::uint32_t resolution = 1;  // power of two; level_count = log2(resolution) + 1
+  std::uint32_t flags = 0;
+  float bounds_min[3] = {0, 0, 0};
+  float bounds_max[3] = {0, 0, 0};
+  float grid_origin[3] = {0, 0, 0};
+  float voxel_size = 1;
+  std::vector<LevelData> levels;  // root first
+  std::string metadata;           // UTF-8 JSON (no timestamps: output must be reproducible)
+};
+
+// Checks a tree's internal consistency (counts, masks against next level, fade values).
+Error checkTree(const Tree& tree);
+
+// Serializes a tree to bytes. Identical trees give identical bytes; padding is zero.
+Error serialize(const Tree& tree, std::vector<std::uint8_t>* out);
+
+// Writes a tree to `path` atomically: a temporary file in the same directory, fsync, rename.
+// On any failure no file is left at `path` (an existing file there is untouched) and no
+// temporary file remains.
+Error writeFile(const Tree& tree, const std::string& path);
+
+// Writes bytes atomically (the mechanism writeFile uses).
+Error writeFileAtomic(const std::string& path, const void* data, std::size_t size);
+
+// ---- Reader ------------------------------------------------------------------------------------
+struct Section {
+  const std::uint8_t* data = nullptr;
+  std::uint64_t size = 0;
+};
+
+// A read-only view of one level inside a validated buffer. Pointers stay valid while the
+// owning View's buffer lives. Masks and ranks are padded in the file so that reading the 8 mask
+// bytes of any rank block is in bounds.
+struct LevelView {
+  std::uint32_t level = 0;
+  std::uint64_t node_count = 0;
+  std::uint64_t redundant_count = 0;
+  const std::uint8_t* masks = nullptr;    // node_count bytes (nullptr for the leaf level)
+  const std::uint8_t* ranks = nullptr;    // little-endian uint32 per 8-node block
+  const std::uint8_t* colors = nullptr;   // 3 * node_count bytes
+  const std::uint8_t* normals = nullptr;  // little-endian uint16 per node
+  const std::uint8_t* fade = nullptr;     // nibbles, low nibble first
+
+  std::uint8_t mask(std::uint64_t i) const { return masks ? masks[i] : 0; }
+  std::uint16_t normal(std::uint64_t i) const {
+    return static_cast<std::uint16_t>(normals[2 * i] | (normals[2 * i + 1] << 8));
+  }
+  // Children of the nodes before node i (i < node_count).
+  std::uint64_t childrenBefore(std::uint64_t i) const;
+  // Index on the next level of the child in `slot` of node i; the slot must be set in mask(i).
+  std::uint64_t childIndex(std::uint64_t i, unsigned slot) const;
+  // Fade-direction index (0..14) of the redundant slot `slot` of node i; the slot must be clear
+  // in mask(i).
+  std::uint8_t fadeIndex(std::uint64_t i, unsigned slot) const;
+};
+
+// Node ids: unique across levels, 0 means "no node". O(1) both ways.
+inline std::uint32_t nodeId(std::uint32_t level, std::uint64_t index) {
+  return ((level + 1u) << kIdIndexBits) | static_cast<std::uint32_t>(index);
+}
+inline std::uint32_t nodeIdLevel(std::uint32_t id) { return (id >> kIdIndexBits) - 1u; }
+inline std::uint64_t nodeIdIndex(std::uint32_t id) { return id & (kMaxNodesPerLevel - 1u); }
+
+// A zero-copy view of a .svo buffer. parse() runs the quick validation (header, section table,
+// offsets, sizes, alignment and counts: time independent of the payload size); validateFull()
+// adds checksums, zero padding, masks against the next level's counts, ranks, fade indices.
+class View {
+ public:
+  static Error parse(const std::uint8_t* data, std::size_t size, View* out);
+  Error validateFull() const;
+
+  const FileHeader& header() const { return header_; }
+  std::uint32_t levelCount() const { return header_.level_count; }
+  const LevelView& level(std::uint32_t l) const { return levels_[l]; }
+  // {dx,dy,dz,0} of fade index `index` for child slot `slot`, read from the file's table.
+  const float* direction(unsigned slot, unsigned index) const;
+  std::uint32_t directionsPerSlot() const { return dir_per_slot_; }
+  std::string_view metadata() const;
+  const std::vector<SectionEntry>& sections() const { return sections_; }
+  const std::uint8_t* data() const { return data_; }
+  std::size_t size() const { return size_; }
+
+ private:
+  const std::uint8_t* data_ = nullptr;
+  std::size_t size_ = 0;
+  FileHeader header_{};
+  std::vector<SectionEntry> sections_;
+  std::array<LevelView, kMaxLevels> levels_{};
+  const std::uint8_t* directions_ = nullptr;
+  std::uint32_t dir_per_slot_ = 0;
+  Section metadata_{};
+};
+
+// A memory-mapped .svo file (read-only, MAP_PRIVATE) plus its View. Movable, not copyable.
+class MappedFile {
+ public:
+  MappedFile() = default;
+  ~MappedFile();
+  MappedFile(MappedFile&& o) noexcept;
+  MappedFile& operator=(MappedFile&& o) noexcept;
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+
+  // Maps and quick-validates. Messages name the file.
+  static Error open(const std::string& path, MappedFile* out);
+  const View& view() const { return view_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  void reset();
+  void* map_ = nullptr;
+  std::size_t map_size_ = 0;
+  std::string path_;
+  View view_;
+};
+
+// Bytes the file spends on each kind of content, for reports.
+struct ByteBreakdown {
+  std::uint64_t header = 0;      // header + section table + levels + direction table
+  std::uint64_t structure = 0;   // masks + ranks
+  std::uint64_t attributes = 0;  // colours + normals
+  std::uint64_t directions = 0;  // fade nibbles
+  std::uint64_t metadata = 0;
+  std::uint64_t padding = 0;
+};
+ByteBreakdown byteBreakdown(const View& view);
+// Bytes of one level's sections including their padding.
+std::uint64_t levelBytes(const View& view, std::uint32_t level);
+
+}  // namespace svo::format
