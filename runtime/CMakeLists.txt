@@ -1,0 +1,13 @@
+# svo::runtime: what applications link. Format reader + GLM + TBB only (no OpenVDB, OpenMesh,
+# tinygltf). Image output (PNG/EXR) lives in the CLI, not here.
+file(GLOB SVO_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(svo_runtime STATIC ${SVO_RUNTIME_SOURCES})
+add_library(svo::runtime ALIAS svo_runtime)
+set_target_properties(svo_runtime PROPERTIES EXPORT_NAME runtime)
+target_include_directories(svo_runtime PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(svo_runtime PUBLIC svo_format glm::glm PRIVATE TBB::tbb Threads::Threads)
+svo_target_warnings(svo_runtime)
+install(TARGETS svo_runtime EXPORT svoTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/svo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -1,0 +1,31 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# svo_add_test_dir(<dir> <libs...>): one test executable per folder, every test_*.cpp in it.
+function(svo_add_test_dir dir)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  set(target svo_tests_${dir})
+  add_executable(${target} ${srcs})
+  target_link_libraries(${target} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main Threads::Threads)
+  target_compile_definitions(${target} PRIVATE
+    SVO_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    SVO_ASSIMP_MODELS_DIR="/usr/share/assimp/models"
+    SVO_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  svo_target_warnings(${target})
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${dir})
+endfunction()
+
+svo_add_test_dir(format svo_format)
+svo_add_test_dir(runtime svo_runtime svo_format)
+if(SVO_BUILD_BAKE)
+  svo_add_test_dir(bake svo_bake svo_format)
+endif()
+if(SVO_BUILD_TOOLS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/cli/CMakeLists.txt)
+  add_subdirectory(cli)
+endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/install/CMakeLists.txt)
+  add_subdirectory(install)
+endif()
