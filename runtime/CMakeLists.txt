@@ -1,6 +1,9 @@
 # svo::runtime: what applications link. Format reader + GLM + TBB only (no OpenVDB, OpenMesh,
 # tinygltf). Image output (PNG/EXR) lives in the CLI, not here.
 file(GLOB SVO_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+if(NOT SVO_RUNTIME_SOURCES)
+  return()
+endif()
 add_library(svo_runtime STATIC ${SVO_RUNTIME_SOURCES})
 add_library(svo::runtime ALIAS svo_runtime)
 set_target_properties(svo_runtime PROPERTIES EXPORT_NAME runtime)

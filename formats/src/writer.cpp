@@ -1,0 +1,239 @@
+// The writer: a Tree to bytes in the canonical section order, and an atomic file write.
+#include "svo/format/format.h"
+#include "format_internal.h"
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fcntl.h>
+#include <string>
+#include <sys/stat.h>
+#include <unistd.h>
+
+namespace svo::format {
+namespace detail {
+
+void encodeHeader(const FileHeader& h, std::uint8_t* p) {
+  std::memset(p, 0, sizeof(FileHeader));
+  std::memcpy(p, h.magic, 8);
+  store16(p + 8, h.version_major);
+  store16(p + 10, h.version_minor);
+  store32(p + 12, h.header_size);
+  store64(p + 16, h.file_size);
+  store32(p + 24, h.flags);
+  store32(p + 28, h.resolution);
+  store32(p + 32, h.level_count);
+  store32(p + 36, h.section_count);
+  store64(p + 40, h.section_table_offset);
+  for (int a = 0; a < 3; ++a) {
+    storeF32(p + 48 + 4 * a, h.bounds_min[a]);
+    storeF32(p + 60 + 4 * a, h.bounds_max[a]);
+    storeF32(p + 72 + 4 * a, h.grid_origin[a]);
+  }
+  storeF32(p + 84, h.voxel_size);
+  store64(p + 88, h.leaf_count);
+  store64(p + 96, h.node_count);
+  store64(p + 104, h.header_checksum);
+  std::memcpy(p + 112, h.reserved, 16);
+}
+
+void encodeSection(const SectionEntry& e, std::uint8_t* p) {
+  store32(p, e.type);
+  store32(p + 4, e.level);
+  store64(p + 8, e.offset);
+  store64(p + 16, e.size);
+  store64(p + 24, e.checksum);
+}
+
+}  // namespace detail
+
+namespace {
+using namespace detail;
+
+struct Planned {
+  SectionType type;
+  std::uint32_t level;
+  std::uint64_t size;
+};
+}  // namespace
+
+Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
+  if (Error e = checkTree(tree)) return e;
+  const std::uint32_t levels = static_cast<std::uint32_t>(tree.levels.size());
+
+  std::vector<Planned> plan;
+  plan.push_back({SectionType::Levels, kGlobalLevel, 32ull * levels});
+  plan.push_back({SectionType::Directions, kGlobalLevel, directionsBytes()});
+  std::vector<std::uint64_t> redundant(levels, 0);
+  for (std::uint32_t l = 0; l < levels; ++l) {
+    const std::uint64_t n = tree.levels[l].nodeCount();
+    const bool leaf = l + 1 == levels;
+    if (!leaf) redundant[l] = 8 * n - tree.levels[l + 1].nodeCount();
+    if (!leaf) plan.push_back({SectionType::Masks, l, masksBytes(n)});
+    if (!leaf) plan.push_back({SectionType::Ranks, l, ranksBytes(n)});
+    plan.push_back({SectionType::Colors, l, colorsBytes(n)});
+    plan.push_back({SectionType::Normals, l, normalsBytes(n)});
+    if (!leaf) plan.push_back({SectionType::Fade, l, fadeBytes(redundant[l])});
+  }
+  plan.push_back({SectionType::Metadata, kGlobalLevel, tree.metadata.size()});
+
+  const std::uint64_t tableEnd = sizeof(FileHeader) + sizeof(SectionEntry) * plan.size();
+  std::vector<SectionEntry> entries(plan.size());
+  std::uint64_t cursor = pad32(tableEnd);
+  for (std::size_t s = 0; s < plan.size(); ++s) {
+    entries[s].type = static_cast<std::uint32_t>(plan[s].type);
+    entries[s].level = plan[s].level;
+    entries[s].offset = cursor;
+    entries[s].size = plan[s].size;
+    cursor += pad32(plan[s].size);
+  }
+  const std::uint64_t fileSize = cursor;
+  out->assign(fileSize, 0);
+  std::uint8_t* base = out->data();
+
+  std::uint64_t nodeTotal = 0;
+  for (std::size_t s = 0; s < plan.size(); ++s) {
+    std::uint8_t* p = base + entries[s].offset;
+    const std::uint32_t l = plan[s].level;
+    switch (plan[s].type) {
+      case SectionType::Levels:
+        for (std::uint32_t k = 0; k < levels; ++k) {
+          store64(p + 32 * k, tree.levels[k].nodeCount());
+          store64(p + 32 * k + 8, redundant[k]);
+          store32(p + 32 * k + 16, k);
+          nodeTotal += tree.levels[k].nodeCount();
+        }
+        break;
+      case SectionType::Directions: {
+        store32(p, kDirectionSlots);
+        store32(p + 4, kDirectionsPerSlot);
+        const auto& table = canonicalDirections();
+        for (std::size_t k = 0; k < table.size(); ++k)
+          for (int c = 0; c < 4; ++c) storeF32(p + 16 + 16 * k + 4 * c, table[k][c]);
+        break;
+      }
+      case SectionType::Masks:
+        std::memcpy(p, tree.levels[l].masks.data(), tree.levels[l].masks.size());
+        break;
+      case SectionType::Ranks: {
+        const auto& m = tree.levels[l].masks;
+        std::uint64_t before = 0;
+        for (std::size_t i = 0; i < m.size(); ++i) {
+          if (i % kRankBlock == 0) store32(p + 4 * (i / kRankBlock), static_cast<std::uint32_t>(before));
+          before += static_cast<std::uint64_t>(popcount8(m[i]));
+        }
+        break;
+      }
+      case SectionType::Colors:
+        std::memcpy(p, tree.levels[l].colors.data(), tree.levels[l].colors.size());
+        break;
+      case SectionType::Normals: {
+        const auto& nrm = tree.levels[l].normals;
+        for (std::size_t i = 0; i < nrm.size(); ++i) store16(p + 2 * i, nrm[i]);
+        break;
+      }
+      case SectionType::Fade: {
+        const auto& f = tree.levels[l].fade;
+        for (std::size_t k = 0; k < f.size(); ++k)
+          p[k / 2] = static_cast<std::uint8_t>(p[k / 2] | (f[k] << (4 * (k & 1))));
+        break;
+      }
+      case SectionType::Metadata:
+        std::memcpy(p, tree.metadata.data(), tree.metadata.size());
+        break;
+    }
+    entries[s].checksum = svo64(p, entries[s].size);
+  }
+
+  FileHeader h{};
+  std::memcpy(h.magic, kMagic, 8);
+  h.version_major = kVersionMajor;
+  h.version_minor = kVersionMinor;
+  h.header_size = sizeof(FileHeader);
+  h.file_size = fileSize;
+  h.flags = tree.flags;
+  h.resolution = tree.resolution;
+  h.level_count = levels;
+  h.section_count = static_cast<std::uint32_t>(entries.size());
+  h.section_table_offset = sizeof(FileHeader);
+  for (int a = 0; a < 3; ++a) {
+    h.bounds_min[a] = tree.bounds_min[a];
+    h.bounds_max[a] = tree.bounds_max[a];
+    h.grid_origin[a] = tree.grid_origin[a];
+  }
+  h.voxel_size = tree.voxel_size;
+  h.leaf_count = tree.levels.back().nodeCount();
+  h.node_count = nodeTotal;
+  h.header_checksum = 0;
+  encodeHeader(h, base);
+  for (std::size_t s = 0; s < entries.size(); ++s)
+    encodeSection(entries[s], base + sizeof(FileHeader) + sizeof(SectionEntry) * s);
+  store64(base + 104, svo64(base, tableEnd));
+  return {};
+}
+
+Error writeFileAtomic(const std::string& path, const void* data, std::size_t size) {
+  const std::size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  const std::string name = slash == std::string::npos ? path : path.substr(slash + 1);
+  if (name.empty()) return Error{Status::IoError, path + ": output path names a directory"};
+  struct stat st {};
+  if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
+    return Error{Status::IoError, path + ": output path is a directory"};
+  std::string tmp = dir + "/." + name + ".tmp.XXXXXX";
+  std::vector<char> buf(tmp.begin(), tmp.end());
+  buf.push_back('\0');
+  const int fd = mkstemp(buf.data());
+  if (fd < 0) {
+    const int err = errno;
+    return Error{Status::IoError, path + ": cannot create a file in '" + dir + "': " + std::strerror(err)};
+  }
+  tmp.assign(buf.data());
+  const mode_t mask = umask(0);
+  umask(mask);
+  auto failWith = [&](const char* what) {
+    const int err = errno;
+    close(fd);
+    unlink(tmp.c_str());
+    return Error{Status::IoError, path + ": " + what + ": " + std::strerror(err)};
+  };
+  if (fchmod(fd, static_cast<mode_t>(0666 & ~mask)) != 0) return failWith("cannot set permissions");
+  const auto* p = static_cast<const std::uint8_t*>(data);
+  std::size_t done = 0;
+  while (done < size) {
+    const ssize_t w = write(fd, p + done, size - done);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      return failWith("write failed");
+    }
+    done += static_cast<std::size_t>(w);
+  }
+  if (fsync(fd) != 0) return failWith("fsync failed");
+  if (close(fd) != 0) {
+    const int err = errno;
+    unlink(tmp.c_str());
+    return Error{Status::IoError, path + ": close failed: " + std::strerror(err)};
+  }
+  if (rename(tmp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    unlink(tmp.c_str());
+    return Error{Status::IoError, path + ": cannot rename into place: " + std::strerror(err)};
+  }
+  const int dfd = open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    fsync(dfd);  // best effort: make the rename durable
+    close(dfd);
+  }
+  return {};
+}
+
+Error writeFile(const Tree& tree, const std::string& path) {
+  std::vector<std::uint8_t> bytes;
+  if (Error e = serialize(tree, &bytes)) {
+    e.message = path + ": " + e.message;
+    return e;
+  }
+  return writeFileAtomic(path, bytes.data(), bytes.size());
+}
+
+}  // namespace svo::format
