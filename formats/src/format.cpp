@@ -3,6 +3,7 @@
 #include "svo/format/format.h"
 #include "format_internal.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -60,17 +61,17 @@ std::uint16_t encodeNormalOct16(float x, float y, float z) {
     v = (1.0f - std::fabs(ou)) * (ov >= 0.0f ? 1.0f : -1.0f);
   }
   auto q = [](float t) {
-    float s = std::round((t * 0.5f + 0.5f) * 255.0f);
+    float s = std::round((t * 0.5f + 0.5f) * 254.0f);
     if (s < 0.0f) s = 0.0f;
-    if (s > 255.0f) s = 255.0f;
+    if (s > 254.0f) s = 254.0f;
     return static_cast<std::uint16_t>(s);
   };
   return static_cast<std::uint16_t>(q(u) | (q(v) << 8));
 }
 
 std::array<float, 3> decodeNormalOct16(std::uint16_t packed) {
-  float u = static_cast<float>(packed & 0xFF) / 255.0f * 2.0f - 1.0f;
-  float v = static_cast<float>(packed >> 8) / 255.0f * 2.0f - 1.0f;
+  float u = static_cast<float>(std::min(packed & 0xFF, 254)) / 254.0f * 2.0f - 1.0f;
+  float v = static_cast<float>(std::min(packed >> 8, 254)) / 254.0f * 2.0f - 1.0f;
   float z = 1.0f - std::fabs(u) - std::fabs(v);
   if (z < 0.0f) {
     const float ou = u, ov = v;

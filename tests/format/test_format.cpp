@@ -1,0 +1,332 @@
+#include "svo/format/format.h"
+#include "test_trees.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <set>
+#include <sys/stat.h>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+using namespace svo;
+using svo::format::Status;
+
+namespace {
+
+std::vector<std::uint8_t> bytesOf(const format::Tree& t) {
+  std::vector<std::uint8_t> b;
+  const format::Error e = format::serialize(t, &b);
+  EXPECT_FALSE(e) << e.message;
+  return b;
+}
+
+// Walks the tree from the root through childIndex and checks every node against the source.
+void expectSameTree(const format::Tree& t, const format::View& v) {
+  ASSERT_EQ(v.levelCount(), t.levels.size());
+  for (std::uint32_t l = 0; l < v.levelCount(); ++l) {
+    const format::LevelView& lv = v.level(l);
+    const format::LevelData& d = t.levels[l];
+    ASSERT_EQ(lv.node_count, d.nodeCount());
+    ASSERT_EQ(0, std::memcmp(lv.colors, d.colors.data(), d.colors.size()));
+    std::size_t fadeCursor = 0;
+    std::uint64_t childCursor = 0;
+    for (std::uint64_t i = 0; i < lv.node_count; ++i) {
+      ASSERT_EQ(lv.normal(i), d.normals[i]);
+      if (l + 1 == v.levelCount()) continue;
+      ASSERT_EQ(lv.mask(i), d.masks[i]);
+      for (unsigned s = 0; s < 8; ++s) {
+        if (lv.mask(i) & (1u << s)) {
+          ASSERT_EQ(lv.childIndex(i, s), childCursor++);
+        } else {
+          ASSERT_EQ(lv.fadeIndex(i, s), d.fade[fadeCursor++]);
+        }
+      }
+    }
+  }
+}
+
+std::string tempDir() {
+  const fs::path p = fs::temp_directory_path() / ("svo-format-test-" + std::to_string(getpid()));
+  fs::create_directories(p);
+  return p.string();
+}
+
+}  // namespace
+
+TEST(Checksum, DetectsEverySingleByteChangeInAWord) {
+  std::vector<std::uint8_t> buf(37);
+  for (std::size_t i = 0; i < buf.size(); ++i) buf[i] = static_cast<std::uint8_t>(i * 7);
+  const std::uint64_t h = format::svo64(buf.data(), buf.size());
+  for (std::size_t i = 0; i < buf.size(); ++i) {
+    for (int delta : {1, 0x80, 0xFF}) {
+      auto copy = buf;
+      copy[i] = static_cast<std::uint8_t>(copy[i] + delta);
+      EXPECT_NE(format::svo64(copy.data(), copy.size()), h) << "byte " << i;
+    }
+  }
+  // Length is part of the hash: a trailing zero byte changes it.
+  auto longer = buf;
+  longer.push_back(0);
+  EXPECT_NE(format::svo64(longer.data(), longer.size()), h);
+}
+
+TEST(Normals, OctahedralRoundTripWithinTwoDegrees) {
+  std::mt19937 rng(3);
+  std::normal_distribution<float> n;
+  float worst = 0;
+  for (int i = 0; i < 20000; ++i) {
+    float v[3] = {n(rng), n(rng), n(rng)};
+    const float len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    for (float& c : v) c /= len;
+    const auto d = format::decodeNormalOct16(format::encodeNormalOct16(v[0], v[1], v[2]));
+    const float dot = std::min(1.0f, v[0] * d[0] + v[1] * d[1] + v[2] * d[2]);
+    worst = std::max(worst, std::acos(dot) * 57.2957795f);
+    EXPECT_NEAR(d[0] * d[0] + d[1] * d[1] + d[2] * d[2], 1.0f, 1e-5f);
+  }
+  // 8+8-bit octahedral: the worst-case error measured here is about 1 degree.
+  EXPECT_LT(worst, 2.0f);
+  const auto up = format::decodeNormalOct16(format::encodeNormalOct16(0, 0, 0));
+  EXPECT_FLOAT_EQ(up[2], 1.0f);  // degenerate input encodes +z
+}
+
+TEST(Directions, CanonicalTablePointsAtTheSiblingItNames) {
+  const auto& t = format::canonicalDirections();
+  static const unsigned subsets[7] = {1, 2, 4, 3, 5, 6, 7};
+  for (unsigned slot = 0; slot < 8; ++slot) {
+    for (unsigned k = 0; k < 7; ++k) {
+      const auto& e = t[slot * format::kDirectionsPerSlot + k];
+      const unsigned sib = slot ^ subsets[k];
+      for (unsigned a = 0; a < 3; ++a) {
+        const float expect = static_cast<float>(static_cast<int>((sib >> a) & 1u) - static_cast<int>((slot >> a) & 1u));
+        EXPECT_EQ(e[a], expect) << "slot " << slot << " index " << k;
+        // Outward entry is the opposite offset.
+        EXPECT_EQ(t[slot * format::kDirectionsPerSlot + 7 + k][a], -expect);
+      }
+    }
+    const auto& inPlace = t[slot * format::kDirectionsPerSlot + format::kFadeInPlace];
+    EXPECT_EQ(inPlace[0] * inPlace[0] + inPlace[1] * inPlace[1] + inPlace[2] * inPlace[2], 0.0f);
+  }
+}
+
+TEST(RoundTrip, SingleVoxel) {
+  const format::Tree t = test::buildTree(1, {{0, 0, 0, {10, 20, 30}, 0x1234}});
+  const auto b = bytesOf(t);
+  format::View v;
+  ASSERT_FALSE(format::View::parse(b.data(), b.size(), &v));
+  ASSERT_FALSE(v.validateFull());
+  EXPECT_EQ(v.levelCount(), 1u);
+  EXPECT_EQ(v.header().leaf_count, 1u);
+  expectSameTree(t, v);
+  EXPECT_EQ(v.metadata(), "{\"test\":true}");
+}
+
+TEST(RoundTrip, FullTwoByTwoByTwo) {
+  std::vector<test::Leaf> leaves;
+  for (std::uint32_t s = 0; s < 8; ++s)
+    leaves.push_back({s & 1u, (s >> 1) & 1u, (s >> 2) & 1u, {static_cast<std::uint8_t>(s * 30), 0, 0}, 7});
+  const format::Tree t = test::buildTree(2, leaves);
+  const auto b = bytesOf(t);
+  format::View v;
+  ASSERT_FALSE(format::View::parse(b.data(), b.size(), &v));
+  ASSERT_FALSE(v.validateFull());
+  EXPECT_EQ(v.level(0).mask(0), 0xFF);
+  EXPECT_EQ(v.level(0).redundant_count, 0u);
+  expectSameTree(t, v);
+}
+
+TEST(RoundTrip, RandomSparseTrees) {
+  for (std::uint32_t seed = 1; seed <= 20; ++seed) {
+    const std::uint32_t res = 1u << (seed % 6 + 1);
+    const format::Tree t = test::buildTree(res, test::randomLeaves(res, 1 + seed * 13, seed));
+    const auto b = bytesOf(t);
+    format::View v;
+    const format::Error e = format::View::parse(b.data(), b.size(), &v);
+    ASSERT_FALSE(e) << e.message;
+    const format::Error f = v.validateFull();
+    ASSERT_FALSE(f) << f.message;
+    expectSameTree(t, v);
+    // Deterministic: serializing twice gives the same bytes.
+    EXPECT_EQ(b, bytesOf(t));
+    EXPECT_EQ(b.size() % 32, 0u);
+  }
+}
+
+TEST(RoundTrip, NodeIdsMapBackInConstantTime) {
+  for (std::uint32_t l : {0u, 3u, 16u}) {
+    for (std::uint64_t i : {std::uint64_t{0}, std::uint64_t{5}, std::uint64_t{format::kMaxNodesPerLevel - 1}}) {
+      const std::uint32_t id = format::nodeId(l, i);
+      EXPECT_NE(id, 0u);
+      EXPECT_EQ(format::nodeIdLevel(id), l);
+      EXPECT_EQ(format::nodeIdIndex(id), i);
+    }
+  }
+}
+
+TEST(Writer, RejectsInconsistentTrees) {
+  format::Tree t = test::buildTree(4, test::randomLeaves(4, 10, 5));
+  std::vector<std::uint8_t> out;
+  {
+    auto bad = t;
+    bad.resolution = 3;
+    EXPECT_EQ(format::serialize(bad, &out).status, Status::InvalidArgument);
+  }
+  {
+    auto bad = t;
+    bad.levels[1].masks[0] = 0;
+    EXPECT_EQ(format::serialize(bad, &out).status, Status::InvalidArgument);
+  }
+  {
+    auto bad = t;
+    bad.levels[0].fade.push_back(0);
+    EXPECT_EQ(format::serialize(bad, &out).status, Status::InvalidArgument);
+  }
+  {
+    auto bad = t;
+    bad.levels[0].fade[0] = 15;
+    EXPECT_EQ(format::serialize(bad, &out).status, Status::InvalidArgument);
+  }
+  {
+    auto bad = t;
+    bad.voxel_size = std::nanf("");
+    EXPECT_EQ(format::serialize(bad, &out).status, Status::InvalidArgument);
+  }
+}
+
+TEST(Validation, EveryTruncationIsRejected) {
+  const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 40, 11)));
+  for (std::size_t len = 0; len < b.size(); ++len) {
+    std::vector<std::uint8_t> cut(b.begin(), b.begin() + static_cast<std::ptrdiff_t>(len));
+    format::View v;
+    const format::Error e = format::View::parse(cut.data(), cut.size(), &v);
+    ASSERT_TRUE(e) << "length " << len;
+    EXPECT_FALSE(e.message.empty());
+  }
+  auto longer = b;
+  longer.push_back(0);
+  format::View v;
+  EXPECT_EQ(format::View::parse(longer.data(), longer.size(), &v).status, Status::SizeMismatch);
+}
+
+TEST(Validation, EverySingleByteChangeIsDetected) {
+  const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 30, 12)));
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    auto copy = b;
+    copy[i] ^= 0x5A;
+    format::View v;
+    format::Error e = format::View::parse(copy.data(), copy.size(), &v);
+    if (!e) e = v.validateFull();
+    ASSERT_TRUE(e) << "byte " << i << " changed undetected";
+  }
+}
+
+TEST(Validation, NamesTheFailedCheck) {
+  auto b = bytesOf(test::buildTree(4, test::randomLeaves(4, 9, 2)));
+  format::View v;
+  {
+    auto c = b;
+    c[1] = 'X';
+    const auto e = format::View::parse(c.data(), c.size(), &v);
+    EXPECT_EQ(e.status, Status::BadMagic);
+    EXPECT_NE(e.message.find("magic"), std::string::npos);
+  }
+  {
+    auto c = b;
+    c[8] = 2;  // major version 2
+    const auto e = format::View::parse(c.data(), c.size(), &v);
+    EXPECT_EQ(e.status, Status::UnsupportedVersion);
+    EXPECT_NE(e.message.find("re-bake"), std::string::npos) << e.message;
+  }
+  {
+    auto c = b;
+    c[c.size() - 40] ^= 1;  // inside the last section or its padding
+    ASSERT_FALSE(format::View::parse(c.data(), c.size(), &v));
+    const auto e = v.validateFull();
+    EXPECT_TRUE(e.status == Status::ChecksumMismatch || e.status == Status::NonZeroPadding) << e.message;
+  }
+  {
+    auto c = b;
+    c[16] ^= 0x20;  // file size field: checked before the checksum
+    EXPECT_TRUE(format::View::parse(c.data(), c.size(), &v));
+  }
+}
+
+TEST(Files, MappedOpenAndAtomicWrite) {
+  const std::string dir = tempDir();
+  const std::string path = dir + "/a.svo";
+  const format::Tree t = test::buildTree(16, test::randomLeaves(16, 100, 9));
+  ASSERT_FALSE(format::writeFile(t, path));
+  format::MappedFile f;
+  const format::Error e = format::MappedFile::open(path, &f);
+  ASSERT_FALSE(e) << e.message;
+  ASSERT_FALSE(f.view().validateFull());
+  expectSameTree(t, f.view());
+  // Nothing but the output file is left in the directory.
+  std::size_t entries = static_cast<std::size_t>(std::distance(fs::directory_iterator(dir), fs::directory_iterator()));
+  EXPECT_EQ(entries, 1u);
+
+  // An inconsistent tree leaves the previous file intact and no temporary behind.
+  const auto before = fs::file_size(path);
+  format::Tree bad = t;
+  bad.levels.pop_back();
+  EXPECT_TRUE(format::writeFile(bad, path));
+  EXPECT_EQ(fs::file_size(path), before);
+  entries = static_cast<std::size_t>(std::distance(fs::directory_iterator(dir), fs::directory_iterator()));
+  EXPECT_EQ(entries, 1u);
+
+  // Missing directory: IoError naming the path, nothing created.
+  const auto missing = format::writeFile(t, dir + "/no/such/dir/b.svo");
+  EXPECT_EQ(missing.status, Status::IoError);
+  EXPECT_NE(missing.message.find("no/such/dir"), std::string::npos);
+
+  // Open errors name the file.
+  format::MappedFile g;
+  const auto nf = format::MappedFile::open(dir + "/absent.svo", &g);
+  EXPECT_EQ(nf.status, Status::IoError);
+  EXPECT_NE(nf.message.find("absent.svo"), std::string::npos);
+  { std::ofstream(dir + "/empty.svo"); }
+  EXPECT_EQ(format::MappedFile::open(dir + "/empty.svo", &g).status, Status::Truncated);
+  fs::remove_all(dir);
+}
+
+TEST(Files, ReadOnlyDirectoryFailsCleanly) {
+  if (geteuid() == 0) {
+    // root ignores directory permissions; use a path under a regular file instead.
+    const std::string dir = tempDir();
+    { std::ofstream(dir + "/file"); }
+    const format::Tree t = test::buildTree(2, test::randomLeaves(2, 3, 1));
+    EXPECT_EQ(format::writeFile(t, dir + "/file/out.svo").status, Status::IoError);
+    fs::remove_all(dir);
+    return;
+  }
+  const std::string dir = tempDir();
+  chmod(dir.c_str(), 0500);
+  const format::Tree t = test::buildTree(2, test::randomLeaves(2, 3, 1));
+  EXPECT_EQ(format::writeFile(t, dir + "/out.svo").status, Status::IoError);
+  chmod(dir.c_str(), 0700);
+  fs::remove_all(dir);
+}
+
+// The committed golden file was produced by this project's writer (tests/data/golden_v1_0.svo,
+// regenerated by `svo_tests_format --gtest_also_run_disabled_tests
+// --gtest_filter=*WriteGolden*`). Every 1.x reader must read it.
+TEST(Golden, Version1_0FileStillReads) {
+  const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
+  format::MappedFile f;
+  const format::Error e = format::MappedFile::open(path, &f);
+  ASSERT_FALSE(e) << e.message;
+  ASSERT_FALSE(f.view().validateFull());
+  EXPECT_EQ(f.view().header().version_major, 1);
+  EXPECT_EQ(f.view().header().resolution, 8u);
+  expectSameTree(test::buildTree(8, test::randomLeaves(8, 25, 2026)), f.view());
+}
+
+TEST(Golden, DISABLED_WriteGolden) {
+  const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
+  ASSERT_FALSE(format::writeFile(test::buildTree(8, test::randomLeaves(8, 25, 2026)), path));
+}
