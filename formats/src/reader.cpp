@@ -412,3 +412,35 @@ std::uint64_t levelBytes(const View& view, std::uint32_t level) {
 }
 
 }  // namespace svo::format
+
+namespace svo::format {
+
+std::vector<std::array<std::uint32_t, 3>> levelCoordinates(const View& view, std::uint32_t level) {
+  std::vector<std::array<std::uint32_t, 3>> cur{{0, 0, 0}};
+  for (std::uint32_t l = 0; l < level; ++l) {
+    const LevelView& lv = view.level(l);
+    std::vector<std::array<std::uint32_t, 3>> next;
+    next.reserve(view.level(l + 1).node_count);
+    for (std::uint64_t i = 0; i < lv.node_count; ++i) {
+      const std::uint8_t m = lv.mask(i);
+      for (unsigned s = 0; s < 8; ++s)
+        if (m & (1u << s))
+          next.push_back({2 * cur[i][0] + (s & 1u), 2 * cur[i][1] + ((s >> 1) & 1u), 2 * cur[i][2] + ((s >> 2) & 1u)});
+    }
+    cur = std::move(next);
+  }
+  return cur;
+}
+
+float cellSize(const FileHeader& h, std::uint32_t level) {
+  return h.voxel_size * static_cast<float>(1u << (h.level_count - 1 - level));
+}
+
+std::array<float, 3> cellCenter(const FileHeader& h, std::uint32_t level, const std::array<std::uint32_t, 3>& c) {
+  const float size = cellSize(h, level);
+  return {h.grid_origin[0] + (static_cast<float>(c[0]) + 0.5f) * size,
+          h.grid_origin[1] + (static_cast<float>(c[1]) + 0.5f) * size,
+          h.grid_origin[2] + (static_cast<float>(c[2]) + 0.5f) * size};
+}
+
+}  // namespace svo::format

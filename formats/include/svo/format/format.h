@@ -54,6 +54,8 @@ std::uint64_t svo64(const void* data, std::size_t size);
 
 // ---- Octahedral normals and colours ------------------------------------------------------------
 // Encodes a unit vector as two 8-bit octahedral coordinates: low byte u, high byte v.
+// Each coordinate t in [-1,1] is stored as round((t*0.5+0.5)*254) (so 0 and +-1 are exact);
+// 255 decodes as 254. A zero or non-finite vector encodes +z.
 std::uint16_t encodeNormalOct16(float x, float y, float z);
 std::array<float, 3> decodeNormalOct16(std::uint16_t packed);  // unit length
 
@@ -204,5 +206,14 @@ struct ByteBreakdown {
 ByteBreakdown byteBreakdown(const View& view);
 // Bytes of one level's sections including their padding.
 std::uint64_t levelBytes(const View& view, std::uint32_t level);
+
+// Integer coordinates (in cells of that level, 0 .. 2^level - 1) of every node of `level`, in
+// node order, found by walking down from the root: O(nodes above and at the level). The view
+// must have passed validateFull() (child indices are trusted).
+std::vector<std::array<std::uint32_t, 3>> levelCoordinates(const View& view, std::uint32_t level);
+
+// World-space centre and edge length of a cell of `level` at integer coordinates `c`.
+std::array<float, 3> cellCenter(const FileHeader& h, std::uint32_t level, const std::array<std::uint32_t, 3>& c);
+float cellSize(const FileHeader& h, std::uint32_t level);
 
 }  // namespace svo::format
