@@ -1,0 +1,32 @@
+# Golden CLI case runner: runs ARGS (a '|'-separated command line) in WORKDIR and checks the
+# exit status against EXPECT_RC, stdout against the file EXPECT_STDOUT (if given), stderr
+# against the regex EXPECT_STDERR (if given), and that the file MUST_EXIST / MUST_NOT_EXIST
+# exists or not afterwards.
+string(REPLACE "|" ";" cmd "${ARGS}")
+if(MUST_EXIST)
+  file(REMOVE "${MUST_EXIST}")
+endif()
+if(MUST_NOT_EXIST)
+  file(REMOVE "${MUST_NOT_EXIST}")
+endif()
+execute_process(COMMAND ${cmd} WORKING_DIRECTORY "${WORKDIR}"
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc STREQUAL "${EXPECT_RC}")
+  message(FATAL_ERROR "exit status ${rc}, expected ${EXPECT_RC}\nstdout:\n${out}\nstderr:\n${err}")
+endif()
+if(EXPECT_STDOUT)
+  file(READ "${EXPECT_STDOUT}" want)
+  if(NOT out STREQUAL want)
+    file(WRITE "${EXPECT_STDOUT}.actual" "${out}")
+    message(FATAL_ERROR "stdout differs from ${EXPECT_STDOUT} (actual output in ${EXPECT_STDOUT}.actual)\n${out}")
+  endif()
+endif()
+if(EXPECT_STDERR AND NOT err MATCHES "${EXPECT_STDERR}")
+  message(FATAL_ERROR "stderr does not match '${EXPECT_STDERR}':\n${err}")
+endif()
+if(MUST_EXIST AND NOT EXISTS "${MUST_EXIST}")
+  message(FATAL_ERROR "expected output file ${MUST_EXIST} is missing")
+endif()
+if(MUST_NOT_EXIST AND EXISTS "${MUST_NOT_EXIST}")
+  message(FATAL_ERROR "no output file expected at ${MUST_NOT_EXIST}")
+endif()
