@@ -1,0 +1,6 @@
+cmake_minimum_required(VERSION 3.20)
+project(svo_consumer CXX)
+set(CMAKE_CXX_STANDARD 17)
+find_package(svo 0.1 REQUIRED)
+add_executable(svo_consumer main.cpp)
+target_link_libraries(svo_consumer PRIVATE svo::runtime)
