@@ -43,7 +43,7 @@ if(SVO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
-if(SVO_BUILD_BENCHMARKS)
+if(SVO_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()
 
