@@ -1,0 +1,86 @@
+// svo/runtime/object.h
+// Brief: an opened .svo object as the runtime sees it: the zero-copy format view plus the world
+// placement of its cells. Nothing is copied out of the file: levels, colours, normals, masks,
+// fade indices and the direction table are read in place from the mapping (or from a caller's
+// buffer), and the object adds only a few hundred bytes of bookkeeping (extraResidentBytes()).
+#pragma once
+
+#include "svo/format/format.h"
+
+#include <glm/vec3.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace svo::runtime {
+
+// An axis-aligned box in world units.
+struct Bounds {
+  glm::vec3 min{0.0f};
+  glm::vec3 max{0.0f};
+  glm::vec3 center() const { return 0.5f * (min + max); }
+  glm::vec3 extent() const { return max - min; }
+};
+
+// Read-only after open; safe to share between threads (all accessors are const and the data is
+// immutable). Movable, not copyable; moving keeps every pointer handed out valid, because the
+// mapping or buffer itself does not move.
+class SvoObject {
+ public:
+  SvoObject() = default;
+  SvoObject(SvoObject&&) noexcept = default;
+  SvoObject& operator=(SvoObject&&) noexcept = default;
+  SvoObject(const SvoObject&) = delete;
+  SvoObject& operator=(const SvoObject&) = delete;
+
+  // Maps `path` read-only and runs the format's quick validation (header, section table, sizes:
+  // time independent of the payload); with `fullValidation` also checksums, padding, masks
+  // against counts, ranks and fade indices (reads the whole file). Status IoError means the
+  // file could not be read; any other status means it is not a valid .svo. Messages name the
+  // file. On failure *out is left empty.
+  static format::Error open(const std::string& path, SvoObject* out, bool fullValidation = false);
+
+  // Takes ownership of an in-memory .svo image (e.g. format::serialize output) and validates it
+  // the same way; `name` is used in messages.
+  static format::Error fromBytes(std::vector<std::uint8_t> bytes, SvoObject* out,
+                                 bool fullValidation = false, const std::string& name = "<memory>");
+
+  // Runs the full validation on an already opened object.
+  format::Error validateFull() const;
+
+  bool empty() const { return view_ == nullptr; }
+  const format::View& view() const { return *view_; }
+  const format::FileHeader& header() const { return view_->header(); }
+  std::uint32_t levelCount() const { return view_->levelCount(); }
+  std::uint32_t finestLevel() const { return view_->levelCount() - 1; }
+  const format::LevelView& level(std::uint32_t l) const { return view_->level(l); }
+  // {dx,dy,dz,0} of fade index `index` (0..14) for child slot `slot` (0..7): the offset, in
+  // child-cell units, toward the neighbour that absorbs a redundant node. Read from the file.
+  const float* direction(unsigned slot, unsigned index) const { return view_->direction(slot, index); }
+  const std::string& name() const { return name_; }
+
+  // Bounds of the source mesh as recorded in the header (world units).
+  Bounds bounds() const;
+  // The cube the octree spans: grid_origin .. grid_origin + resolution * voxel_size.
+  Bounds gridBounds() const;
+  // World size of one cell of `level`: voxel_size * 2^(finestLevel - level).
+  float cellSize(std::uint32_t level) const;
+
+  // Bytes of the mapping or owned buffer (the file size).
+  std::uint64_t fileBytes() const { return view_ ? view_->size() : 0; }
+  // Heap and object bytes this object holds beyond the file's bytes (section table copy,
+  // bookkeeping). Framebuffers are not part of it.
+  std::uint64_t extraResidentBytes() const;
+
+ private:
+  // Exactly one of the two holds the data; the View points into it.
+  std::unique_ptr<format::MappedFile> mapped_;
+  std::unique_ptr<std::vector<std::uint8_t>> bytes_;
+  std::unique_ptr<format::View> owned_view_;
+  const format::View* view_ = nullptr;
+  std::string name_;
+};
+
+}  // namespace svo::runtime

@@ -1,0 +1,139 @@
+// svo/runtime/renderer.h
+// Brief: the renderer interface every backend implements (the CPU ray tracer here, a later
+// OpenGL backend), the fractional-LOD transition modes, the shading model and what one render
+// yields. docs/RUNTIME.md describes the model in prose.
+//
+// Fractional LOD. lambda = L + w with L = floor(lambda), 0 <= w < 1, 0 <= lambda <= finest.
+//  - Transition::Paper (the paper's method): the nodes of level L+1 are drawn. A real child's
+//    colour and normal go linearly from its parent's (w = 0) to its own (w = 1); the normal is
+//    renormalised. Every missing child slot of a level-L node is a redundant node with the
+//    parent's attributes, drawn as a box of the child cell's size h scaled by
+//    s = shrinkScale(w) (1 at w = 0, 0 at w = 1) that keeps its face/edge/corner toward the fade
+//    direction fixed: per axis with direction component c in {-1, 0, +1} its extent is
+//    [lo, lo + s*h] with lo = cellMin + (1 - s) * h * (1 + c) / 2, i.e. its centre moves by
+//    c * (1 - s) * h / 2. Fade index 14 (in place) shrinks about the centre.
+//  - Transition::Center: the same, but every redundant node shrinks about its own centre.
+//  - Transition::Discrete: only level D = round-half-up(lambda) (Rounding::Nearest, default) or
+//    floor(lambda) (Rounding::Floor) is drawn, each node as its full cell; this pops.
+//  At lambda = finest (w = 0, no level L+1) all modes draw the finest level.
+//
+// Exactness. At w = 0 the 8 child-size boxes of a parent (real + redundant, all with the
+// parent's attributes) tile the parent's cell, the traversal computes the shared planes
+// identically for both levels, and shading depends only on the node attributes (never on the
+// box face hit), so Paper/Center at w = 0 reproduce Discrete level L except on rays that graze
+// a shared face.
+//
+// Shading (sRGB8 out). base = the (interpolated) sRGB colour in [0,1], decoded to linear with
+// the sRGB transfer function; n = the node's (interpolated, renormalised) normal attribute;
+//   linear = base * (ambient + diffuse * max(0, dot(n, light)))
+// encoded back to sRGB and rounded to 8 bits. Background pixels get options.background.
+//
+// Node ids. A pixel showing a real node writes format::nodeId(level, index) of that node; a
+// redundant node writes its PARENT's id (the level-L node whose slot it fills); background 0.
+//
+// Depth. Linear depth along the view axis (CameraBasis: the ray parameter t with a unit forward
+// component), in world units, of the first box surface hit; +infinity on background. A camera
+// inside a box sees it at depth 0.
+#pragma once
+
+#include "svo/runtime/camera.h"
+#include "svo/runtime/object.h"
+
+#include <glm/vec3.hpp>
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace svo::runtime {
+
+enum class Transition { Paper, Center, Discrete };
+const char* transitionName(Transition t);
+// "paper", "center", "discrete"; false on anything else.
+bool parseTransition(std::string_view s, Transition* out);
+
+enum class Rounding { Nearest, Floor };  // which level Transition::Discrete draws
+
+// How a redundant node's scale follows w. Linear: s = 1 - w. Area: s = sqrt(1 - w), so the
+// projected area a shrinking box uncovers grows linearly with w (the default: it spreads the
+// geometric change evenly over the transition; see docs/RUNTIME.md).
+enum class ShrinkCurve { Area, Linear };
+float shrinkScale(ShrinkCurve curve, float w);
+
+// Which extents of a redundant node's box shrink under Transition::Paper. Uniform: all three
+// (a cube of side s*h, the paper's "scaled from full size to zero"). AlongFade: only the axes
+// where the fade direction is non-zero; the box retracts into its absorbing neighbour like a
+// piston and keeps full extent across (fade index 14 falls back to Uniform). Center always
+// shrinks uniformly about the centre.
+enum class ShrinkShape { Uniform, AlongFade };
+
+struct Shading {
+  glm::vec3 light{0.3f, 0.5f, 0.8f};  // direction TOWARD the light, world space; normalised on use
+  float ambient = 0.3f;
+  float diffuse = 0.7f;
+};
+
+struct RenderOptions {
+  double lambda = 0.0;  // 0 .. finest level
+  Transition transition = Transition::Paper;
+  Rounding rounding = Rounding::Nearest;
+  ShrinkCurve shrink = ShrinkCurve::Area;
+  ShrinkShape shape = ShrinkShape::Uniform;
+  Shading shading{};
+  std::uint8_t background[3] = {0, 0, 0};  // sRGB8
+  unsigned max_threads = 0;                // 0: all the scheduler offers; 1: single-threaded
+  bool want_depth = true;                  // fill Frame::depth
+  bool want_ids = true;                    // fill Frame::ids
+  bool count_voxels = true;                // compute FrameStats::voxels_drawn
+};
+
+// lambda split into the transition's parts; see the header comment.
+struct LodSplit {
+  std::uint32_t level = 0;        // L = floor(lambda)
+  float weight = 0.0f;            // w = lambda - L (0 at the finest level)
+  std::uint32_t drawn_level = 0;  // level whose nodes (real or redundant) are drawn
+  bool transition = false;        // true when redundant nodes and interpolation are in play
+};
+LodSplit splitLod(std::uint32_t levelCount, double lambda, Transition t, Rounding r);
+
+struct FrameStats {
+  double lambda = 0.0;
+  std::uint32_t level = 0;        // L
+  double weight = 0.0;            // w
+  std::uint32_t drawn_level = 0;
+  std::uint64_t rays = 0;           // primary rays (one per pixel)
+  std::uint64_t nodes_visited = 0;  // octree cells whose box a ray tested, all levels, all rays
+  std::uint64_t voxels_drawn = 0;   // distinct drawn boxes (real or redundant) seen in >= 1 pixel
+  std::uint64_t pixels_covered = 0;
+  double render_ms = 0.0;           // wall time of the render call
+};
+
+// Row-major images, top row first, width * height pixels.
+struct Frame {
+  std::uint32_t width = 0;
+  std::uint32_t height = 0;
+  std::vector<std::uint8_t> color;    // sRGB8 RGB, 3 bytes per pixel
+  std::vector<float> depth;           // see "Depth" above (empty if not requested)
+  std::vector<std::uint32_t> ids;     // see "Node ids" above (empty if not requested)
+  std::vector<std::uint8_t> coverage; // 1 where a node was hit, else 0
+  FrameStats stats;
+};
+
+// Empty when the options suit `object`, else one sentence.
+std::string validateOptions(const SvoObject& object, const RenderOptions& options);
+
+class Renderer {
+ public:
+  virtual ~Renderer() = default;
+  virtual const char* name() const = 0;
+  // Renders `object` seen by `camera` into *frame (buffers resized as needed). Returns an
+  // empty string on success, else why nothing was rendered (bad camera or options, backend
+  // failure); *frame is then unspecified. Output is deterministic: identical inputs give
+  // identical images for any thread count. Whether concurrent calls on one renderer are
+  // allowed is up to the backend (the CPU renderer allows them).
+  virtual std::string render(const SvoObject& object, const Camera& camera,
+                             const RenderOptions& options, Frame* frame) = 0;
+};
+
+}  // namespace svo::runtime

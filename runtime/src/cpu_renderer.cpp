@@ -1,0 +1,370 @@
+// The CPU ray tracer: parametric front-to-back octree traversal down to the drawn level, the
+// paper/center/discrete transitions, shading, and per-frame statistics.
+#include "svo/runtime/cpu_renderer.h"
+
+#include <glm/geometric.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace svo::runtime {
+
+namespace {
+
+// sRGB transfer functions as 4096-interval lookup tables with linear interpolation: exact
+// at the table points, deterministic, and well under 1/255 from the analytic curves.
+constexpr int kLutSize = 4096;
+
+float srgbToLinearExact(float v) {
+  return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+float linearToSrgbExact(float v) {
+  return v <= 0.0031308f ? v * 12.92f : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+}
+
+struct Luts {
+  std::array<float, kLutSize + 1> decode{};
+  std::array<float, kLutSize + 1> encode{};
+  Luts() {
+    for (int i = 0; i <= kLutSize; ++i) {
+      const float x = static_cast<float>(i) / static_cast<float>(kLutSize);
+      decode[static_cast<std::size_t>(i)] = srgbToLinearExact(x);
+      encode[static_cast<std::size_t>(i)] = linearToSrgbExact(x);
+    }
+  }
+};
+const Luts& luts() {
+  static const Luts l;
+  return l;
+}
+
+inline float lutEval(const std::array<float, kLutSize + 1>& t, float x) {
+  x = std::min(std::max(x, 0.0f), 1.0f) * static_cast<float>(kLutSize);
+  const int i = std::min(static_cast<int>(x), kLutSize - 1);
+  const float f = x - static_cast<float>(i);
+  const std::size_t k = static_cast<std::size_t>(i);
+  return t[k] + (t[k + 1] - t[k]) * f;
+}
+
+inline std::uint8_t toByte(float v) {
+  const float s = std::round(std::min(std::max(v, 0.0f), 1.0f) * 255.0f);
+  return static_cast<std::uint8_t>(s);
+}
+
+inline glm::vec3 colorAt(const format::LevelView& lv, std::uint64_t i) {
+  const std::uint8_t* c = lv.colors + 3 * i;
+  return glm::vec3(static_cast<float>(c[0]), static_cast<float>(c[1]), static_cast<float>(c[2])) *
+         (1.0f / 255.0f);
+}
+inline glm::vec3 normalAt(const format::LevelView& lv, std::uint64_t i) {
+  const auto n = format::decodeNormalOct16(lv.normal(i));
+  return glm::vec3(n[0], n[1], n[2]);
+}
+// Renormalises; a zero vector (opposite normals half-way) falls back to `fallback`.
+inline glm::vec3 normalizeOr(const glm::vec3& v, const glm::vec3& fallback) {
+  const float l2 = glm::dot(v, v);
+  if (!(l2 > 1e-20f)) return fallback;
+  return v / std::sqrt(l2);
+}
+
+struct Hit {
+  float t = 0.0f;
+  glm::vec3 color{0.0f};   // sRGB in [0,1]
+  glm::vec3 normal{0.0f};  // unit
+  std::uint32_t id = 0;
+  std::uint64_t key = 0;   // distinct per drawn box
+};
+
+struct Context {
+  const SvoObject* object = nullptr;
+  LodSplit lod;
+  Transition transition = Transition::Paper;
+  float scale = 1.0f;  // redundant-node scale s
+  glm::vec3 gridMin{0.0f}, gridMax{0.0f};
+  // Per slot and fade index: the redundant box's per-axis world fractions [lo, hi] in its cell.
+  std::array<std::array<std::array<float, 6>, format::kDirectionsPerSlot>, format::kDirectionSlots> boxFrac{};
+};
+
+void fractionsFor(float c, float s, bool keepAcross, float* lo, float* hi) {
+  if (keepAcross && c > -0.5f && c < 0.5f) {
+    *lo = 0.0f;
+    *hi = 1.0f;
+  } else if (c > 0.5f) {
+    *lo = 1.0f - s;
+    *hi = 1.0f;
+  } else if (c < -0.5f) {
+    *lo = 0.0f;
+    *hi = s;
+  } else {
+    *lo = 0.5f - 0.5f * s;
+    *hi = 0.5f + 0.5f * s;
+  }
+}
+
+struct StackEntry {
+  std::uint64_t index;
+  float t0[3];
+  float tm[3];
+  float t1[3];
+  unsigned next;
+};
+
+// Interpolates t at world fraction f of a cell whose mirrored entry/exit along this axis are
+// (c0, c1); exact at f = 0 and f = 1.
+inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * f; }
+
+// Traces one ray; returns true on a hit. `visited` counts cell/box tests.
+bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t* visited) {
+  const format::View& view = cx.object->view();
+  unsigned mirror = 0;
+  float t0[3], t1[3];
+  for (int a = 0; a < 3; ++a) {
+    float da = d[a];
+    if (std::fabs(da) < 1e-20f) da = 1e-20f;  // parallel: huge but finite slab parameters
+    const float inv = 1.0f / da;
+    const float p0 = (cx.gridMin[a] - o[a]) * inv;
+    const float p1 = (cx.gridMax[a] - o[a]) * inv;
+    if (da < 0.0f) {
+      mirror |= 1u << a;
+      t0[a] = p1;
+      t1[a] = p0;
+    } else {
+      t0[a] = p0;
+      t1[a] = p1;
+    }
+  }
+  ++*visited;
+  {
+    const float te = std::max(std::max(t0[0], t0[1]), t0[2]);
+    const float tx = std::min(std::min(t1[0], t1[1]), t1[2]);
+    if (!(te < tx && tx > 0.0f)) return false;
+    if (cx.lod.drawn_level == 0) {
+      const format::LevelView& lv = view.level(0);
+      hit->t = std::max(te, 0.0f);
+      hit->color = colorAt(lv, 0);
+      hit->normal = normalizeOr(normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f));
+      hit->id = format::nodeId(0, 0);
+      hit->key = hit->id;
+      return true;
+    }
+  }
+  const std::uint32_t last = cx.lod.drawn_level - 1;  // level whose children are drawn
+  StackEntry stack[format::kMaxLevels];
+  int depth = 0;
+  StackEntry& root = stack[0];
+  root.index = 0;
+  root.next = 0;
+  for (int a = 0; a < 3; ++a) {
+    root.t0[a] = t0[a];
+    root.t1[a] = t1[a];
+    root.tm[a] = 0.5f * (t0[a] + t1[a]);
+  }
+  while (depth >= 0) {
+    StackEntry& e = stack[depth];
+    if (e.next == 8) {
+      --depth;
+      continue;
+    }
+    const unsigned m = e.next++;
+    float c0[3], c1[3];
+    for (int a = 0; a < 3; ++a) {
+      if ((m >> a) & 1u) {
+        c0[a] = e.tm[a];
+        c1[a] = e.t1[a];
+      } else {
+        c0[a] = e.t0[a];
+        c1[a] = e.tm[a];
+      }
+    }
+    const float te = std::max(std::max(c0[0], c0[1]), c0[2]);
+    const float tx = std::min(std::min(c1[0], c1[1]), c1[2]);
+    ++*visited;
+    if (!(te < tx && tx > 0.0f)) continue;
+    const unsigned slot = m ^ mirror;
+    const std::uint32_t level = static_cast<std::uint32_t>(depth);
+    const format::LevelView& lv = view.level(level);
+    const bool real = (lv.mask(e.index) >> slot) & 1u;
+    if (level == last) {
+      if (real) {
+        const std::uint64_t ci = lv.childIndex(e.index, slot);
+        const format::LevelView& cl = view.level(level + 1);
+        hit->t = std::max(te, 0.0f);
+        if (cx.lod.transition) {
+          const float w = cx.lod.weight;
+          const glm::vec3 pc = colorAt(lv, e.index), cc = colorAt(cl, ci);
+          const glm::vec3 pn = normalAt(lv, e.index), cn = normalAt(cl, ci);
+          hit->color = pc + (cc - pc) * w;
+          hit->normal = normalizeOr(pn + (cn - pn) * w, w < 0.5f ? pn : cn);
+        } else {
+          hit->color = colorAt(cl, ci);
+          const glm::vec3 cn = normalAt(cl, ci);
+          hit->normal = normalizeOr(cn, cn);
+        }
+        hit->id = format::nodeId(level + 1, ci);
+        hit->key = hit->id;
+        return true;
+      }
+      if (!cx.lod.transition) continue;
+      // Redundant node: a shrunken box inside this child cell, parent attributes.
+      const unsigned fi = cx.transition == Transition::Center ? format::kFadeInPlace
+                                                              : lv.fadeIndex(e.index, slot);
+      const auto& fr = cx.boxFrac[slot][fi < format::kDirectionsPerSlot ? fi : format::kFadeInPlace];
+      float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
+      for (int a = 0; a < 3; ++a) {
+        float lo = fr[2 * a], hi = fr[2 * a + 1];
+        if ((mirror >> a) & 1u) {
+          const float l2 = 1.0f - hi;
+          hi = 1.0f - lo;
+          lo = l2;
+        }
+        be = std::max(be, lerpT(c0[a], c1[a], lo));
+        bx = std::min(bx, lerpT(c0[a], c1[a], hi));
+      }
+      if (!(be < bx && bx > 0.0f)) continue;
+      hit->t = std::max(be, 0.0f);
+      hit->color = colorAt(lv, e.index);
+      const glm::vec3 pn = normalAt(lv, e.index);
+      hit->normal = normalizeOr(pn, pn);
+      hit->id = format::nodeId(level, e.index);
+      hit->key = (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
+      return true;
+    }
+    if (!real) continue;
+    StackEntry& c = stack[depth + 1];
+    c.index = lv.childIndex(e.index, slot);
+    c.next = 0;
+    for (int a = 0; a < 3; ++a) {
+      c.t0[a] = c0[a];
+      c.t1[a] = c1[a];
+      c.tm[a] = 0.5f * (c0[a] + c1[a]);
+    }
+    ++depth;
+  }
+  return false;
+}
+
+}  // namespace
+
+std::unique_ptr<Renderer> makeCpuRenderer() { return std::make_unique<CpuRenderer>(); }
+
+std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
+                                const RenderOptions& options, Frame* frame) {
+  const auto start = std::chrono::steady_clock::now();
+  if (std::string e = validateCamera(camera); !e.empty()) return e;
+  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+
+  Context cx;
+  cx.object = &object;
+  cx.transition = options.transition;
+  cx.lod = splitLod(object.levelCount(), options.lambda, options.transition, options.rounding);
+  cx.scale = shrinkScale(options.shrink, cx.lod.weight);
+  const Bounds grid = object.gridBounds();
+  cx.gridMin = grid.min;
+  cx.gridMax = grid.max;
+  for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
+    for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
+      const float* dir = object.direction(slot, k);
+      const bool anyAxis = dir[0] != 0.0f || dir[1] != 0.0f || dir[2] != 0.0f;
+      const bool keepAcross = options.transition == Transition::Paper &&
+                              options.shape == ShrinkShape::AlongFade && anyAxis;
+      for (int a = 0; a < 3; ++a)
+        fractionsFor(dir[a], cx.scale, keepAcross, &cx.boxFrac[slot][k][2 * a], &cx.boxFrac[slot][k][2 * a + 1]);
+    }
+  }
+
+  const CameraBasis basis = cameraBasis(camera);
+  const std::uint32_t W = camera.width, H = camera.height;
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  frame->width = W;
+  frame->height = H;
+  frame->color.assign(3 * n, 0);
+  frame->coverage.assign(n, 0);
+  if (options.want_depth) frame->depth.assign(n, std::numeric_limits<float>::infinity());
+  else frame->depth.clear();
+  if (options.want_ids) frame->ids.assign(n, 0);
+  else frame->ids.clear();
+  std::vector<std::uint64_t> keys;
+  if (options.count_voxels) keys.assign(n, 0);
+
+  glm::vec3 light = options.shading.light;
+  light = light / std::sqrt(glm::dot(light, light));
+  const float ambient = options.shading.ambient, diffuse = options.shading.diffuse;
+  const Luts& lut = luts();
+
+  constexpr std::uint32_t kTile = 16;
+  const std::uint32_t tilesX = (W + kTile - 1) / kTile, tilesY = (H + kTile - 1) / kTile;
+  std::atomic<std::uint64_t> visitedTotal{0}, coveredTotal{0};
+
+  auto body = [&](const tbb::blocked_range<std::uint32_t>& r) {
+    std::uint64_t visited = 0, covered = 0;
+    for (std::uint32_t tile = r.begin(); tile != r.end(); ++tile) {
+      const std::uint32_t x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
+      const std::uint32_t x1 = std::min(x0 + kTile, W), y1 = std::min(y0 + kTile, H);
+      for (std::uint32_t y = y0; y < y1; ++y) {
+        for (std::uint32_t x = x0; x < x1; ++x) {
+          const std::size_t p = static_cast<std::size_t>(y) * W + x;
+          Hit hit;
+          if (trace(cx, basis.eye, basis.rayDirection(x, y), &hit, &visited)) {
+            ++covered;
+            const float lambert = std::max(0.0f, glm::dot(hit.normal, light));
+            const float k = ambient + diffuse * lambert;
+            for (int ch = 0; ch < 3; ++ch) {
+              const float lin = lutEval(lut.decode, hit.color[ch]) * k;
+              frame->color[3 * p + static_cast<std::size_t>(ch)] = toByte(lutEval(lut.encode, lin));
+            }
+            frame->coverage[p] = 1;
+            if (options.want_depth) frame->depth[p] = hit.t;
+            if (options.want_ids) frame->ids[p] = hit.id;
+            if (options.count_voxels) keys[p] = hit.key;
+          } else {
+            for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
+          }
+        }
+      }
+    }
+    visitedTotal.fetch_add(visited, std::memory_order_relaxed);
+    coveredTotal.fetch_add(covered, std::memory_order_relaxed);
+  };
+  const tbb::blocked_range<std::uint32_t> range(0, tilesX * tilesY, 1);
+  if (options.max_threads == 1) {
+    body(range);
+  } else {
+    tbb::task_arena arena(options.max_threads == 0 ? tbb::task_arena::automatic
+                                                   : static_cast<int>(options.max_threads));
+    arena.execute([&] { tbb::parallel_for(range, body, tbb::simple_partitioner()); });
+  }
+
+  FrameStats& st = frame->stats;
+  st = FrameStats{};
+  st.lambda = options.lambda;
+  st.level = cx.lod.level;
+  st.weight = cx.lod.weight;
+  st.drawn_level = cx.lod.drawn_level;
+  st.rays = n;
+  st.nodes_visited = visitedTotal.load();
+  st.pixels_covered = coveredTotal.load();
+  if (options.count_voxels) {
+    // Distinct boxes: drop runs of equal keys along rows first (boxes larger than a pixel),
+    // then sort what remains.
+    std::vector<std::uint64_t> distinct;
+    std::uint64_t prev = 0;
+    for (std::size_t p = 0; p < n; ++p) {
+      const std::uint64_t k = keys[p];
+      if (k != 0 && k != prev) distinct.push_back(k);
+      prev = k;
+    }
+    std::sort(distinct.begin(), distinct.end());
+    st.voxels_drawn = static_cast<std::uint64_t>(std::unique(distinct.begin(), distinct.end()) - distinct.begin());
+  }
+  st.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return {};
+}
+
+}  // namespace svo::runtime

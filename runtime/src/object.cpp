@@ -1,0 +1,85 @@
+// Opening .svo files into SvoObject: mapping or owned bytes plus the format's validating view.
+#include "svo/runtime/object.h"
+
+#include <cmath>
+#include <utility>
+
+namespace svo::runtime {
+
+format::Error SvoObject::open(const std::string& path, SvoObject* out, bool fullValidation) {
+  *out = SvoObject();
+  auto mapped = std::make_unique<format::MappedFile>();
+  if (format::Error e = format::MappedFile::open(path, mapped.get())) return e;
+  if (fullValidation) {
+    if (format::Error e = mapped->view().validateFull()) {
+      e.message = path + ": " + e.message;
+      return e;
+    }
+  }
+  SvoObject o;
+  o.view_ = &mapped->view();
+  o.mapped_ = std::move(mapped);
+  o.name_ = path;
+  *out = std::move(o);
+  return {};
+}
+
+format::Error SvoObject::fromBytes(std::vector<std::uint8_t> bytes, SvoObject* out,
+                                   bool fullValidation, const std::string& name) {
+  *out = SvoObject();
+  auto buffer = std::make_unique<std::vector<std::uint8_t>>(std::move(bytes));
+  auto view = std::make_unique<format::View>();
+  if (format::Error e = format::View::parse(buffer->data(), buffer->size(), view.get())) {
+    e.message = name + ": " + e.message;
+    return e;
+  }
+  if (fullValidation) {
+    if (format::Error e = view->validateFull()) {
+      e.message = name + ": " + e.message;
+      return e;
+    }
+  }
+  SvoObject o;
+  o.bytes_ = std::move(buffer);
+  o.view_ = view.get();
+  o.owned_view_ = std::move(view);
+  o.name_ = name;
+  *out = std::move(o);
+  return {};
+}
+
+format::Error SvoObject::validateFull() const {
+  if (!view_) return format::Error{format::Status::InvalidArgument, "no object is open"};
+  format::Error e = view_->validateFull();
+  if (e) e.message = name_ + ": " + e.message;
+  return e;
+}
+
+Bounds SvoObject::bounds() const {
+  const format::FileHeader& h = header();
+  return Bounds{glm::vec3(h.bounds_min[0], h.bounds_min[1], h.bounds_min[2]),
+                glm::vec3(h.bounds_max[0], h.bounds_max[1], h.bounds_max[2])};
+}
+
+Bounds SvoObject::gridBounds() const {
+  const format::FileHeader& h = header();
+  const glm::vec3 o(h.grid_origin[0], h.grid_origin[1], h.grid_origin[2]);
+  return Bounds{o, o + glm::vec3(cellSize(0))};
+}
+
+float SvoObject::cellSize(std::uint32_t level) const {
+  const std::uint32_t up = finestLevel() - level;
+  return std::ldexp(header().voxel_size, static_cast<int>(up));
+}
+
+std::uint64_t SvoObject::extraResidentBytes() const {
+  std::uint64_t bytes = sizeof(SvoObject) + name_.capacity();
+  if (view_) {
+    bytes += sizeof(format::View) + view_->sections().capacity() * sizeof(format::SectionEntry);
+  }
+  if (mapped_) bytes += sizeof(format::MappedFile) + mapped_->path().capacity();
+  if (bytes_) bytes += sizeof(std::vector<std::uint8_t>);
+  return bytes;
+}
+
+}  // namespace svo::runtime

@@ -1,0 +1,74 @@
+// Backend-independent parts of the renderer interface: LOD split, option checks, names.
+#include "svo/runtime/renderer.h"
+
+#include <cmath>
+
+namespace svo::runtime {
+
+const char* transitionName(Transition t) {
+  switch (t) {
+    case Transition::Paper: return "paper";
+    case Transition::Center: return "center";
+    case Transition::Discrete: return "discrete";
+  }
+  return "?";
+}
+
+bool parseTransition(std::string_view s, Transition* out) {
+  if (s == "paper") *out = Transition::Paper;
+  else if (s == "center") *out = Transition::Center;
+  else if (s == "discrete") *out = Transition::Discrete;
+  else return false;
+  return true;
+}
+
+float shrinkScale(ShrinkCurve curve, float w) {
+  if (!(w > 0.0f)) return 1.0f;
+  if (w >= 1.0f) return 0.0f;
+  return curve == ShrinkCurve::Linear ? 1.0f - w : std::sqrt(1.0f - w);
+}
+
+LodSplit splitLod(std::uint32_t levelCount, double lambda, Transition t, Rounding r) {
+  const std::uint32_t finest = levelCount == 0 ? 0 : levelCount - 1;
+  if (!(lambda > 0.0)) lambda = 0.0;
+  if (lambda > static_cast<double>(finest)) lambda = static_cast<double>(finest);
+  LodSplit s;
+  s.level = static_cast<std::uint32_t>(std::floor(lambda));
+  if (s.level >= finest) {
+    s.level = finest;
+    s.weight = 0.0f;
+  } else {
+    s.weight = static_cast<float>(lambda - static_cast<double>(s.level));
+    if (s.weight >= 1.0f) s.weight = std::nextafter(1.0f, 0.0f);
+  }
+  if (t == Transition::Discrete) {
+    std::uint32_t d = s.level;
+    if (r == Rounding::Nearest && lambda - static_cast<double>(s.level) >= 0.5) d = s.level + 1;
+    s.drawn_level = d > finest ? finest : d;
+    s.transition = false;
+  } else if (s.level == finest) {
+    s.drawn_level = finest;
+    s.transition = false;
+  } else {
+    s.drawn_level = s.level + 1;
+    s.transition = true;
+  }
+  return s;
+}
+
+std::string validateOptions(const SvoObject& object, const RenderOptions& o) {
+  if (object.empty()) return "no object is open";
+  const double finest = static_cast<double>(object.finestLevel());
+  if (!std::isfinite(o.lambda) || o.lambda < 0.0 || o.lambda > finest)
+    return "lod " + std::to_string(o.lambda) + " is outside 0.." + std::to_string(object.finestLevel()) +
+           " (the object's levels)";
+  const Shading& s = o.shading;
+  if (!std::isfinite(s.light.x) || !std::isfinite(s.light.y) || !std::isfinite(s.light.z) ||
+      !(s.light.x * s.light.x + s.light.y * s.light.y + s.light.z * s.light.z > 0.0f))
+    return "light direction must be finite and non-zero";
+  if (!std::isfinite(s.ambient) || !std::isfinite(s.diffuse) || s.ambient < 0.0f || s.diffuse < 0.0f)
+    return "ambient and diffuse must be finite and >= 0";
+  return {};
+}
+
+}  // namespace svo::runtime

@@ -1,0 +1,43 @@
+// tests/runtime/shapes.h
+// Brief: a test-only voxelizer of analytic shapes straight into a format::Tree, so runtime tests
+// do not depend on the bake library. Leaves are the cells a shape's predicate accepts; a parent's
+// colour is the rounded mean of its children's sRGB bytes and its normal the renormalised mean
+// of theirs; each redundant slot fades toward the nearest real node of the child level, faces
+// before edges before corners, siblings before the neighbouring parents' children (index order
+// of format.h's canonical table), in place only if none exists.
+#pragma once
+
+#include "svo/format/format.h"
+#include "svo/runtime/object.h"
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <string>
+
+namespace svo::test {
+
+struct LeafSample {
+  bool occupied = false;
+  std::array<std::uint8_t, 3> color{};
+  std::array<float, 3> normal{0.0f, 0.0f, 1.0f};
+};
+
+// `sample(cellMin, cellMax)` in world units decides each leaf cell of a resolution^3 grid
+// placed at `origin` with cells of `voxel` world units.
+using LeafFn = std::function<LeafSample(const std::array<float, 3>& lo, const std::array<float, 3>& hi)>;
+format::Tree voxelize(std::uint32_t resolution, const std::array<float, 3>& origin, float voxel,
+                      const LeafFn& sample);
+
+// Shapes in the unit cube [-1,1]^3 (origin -1, voxel 2/resolution), coloured with a smooth
+// pattern so that parent and child colours differ.
+format::Tree sphereShell(std::uint32_t resolution, float radius = 0.8f);  // surface cells only
+format::Tree solidBox(std::uint32_t resolution, const std::array<float, 3>& half = {0.55f, 0.4f, 0.3f});
+// A plate of thickness about one leaf cell, tilted about x and y, with open edges and a hole:
+// the shape where shrinking redundant nodes about their centres detaches fragments.
+format::Tree tiltedPlate(std::uint32_t resolution);
+
+// Serializes, parses and fully validates; fails the current test on error.
+runtime::SvoObject toObject(const format::Tree& tree, const std::string& name = "shape");
+
+}  // namespace svo::test
