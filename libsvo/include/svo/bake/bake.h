@@ -1,0 +1,83 @@
+// svo/bake/bake.h
+// Brief: the whole bake after import: plan (grid, voxel and memory estimates, budget checks),
+// voxelize, build levels, compute fade directions; the result is a svo::format::Tree ready for
+// format::writeFile. svo-bake is a thin command over this.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "svo/bake/error.h"
+#include "svo/bake/levels.h"
+#include "svo/bake/progress.h"
+#include "svo/bake/scene.h"
+#include "svo/bake/voxelize.h"
+#include "svo/format/format.h"
+
+namespace svo::bake {
+
+inline constexpr std::uint32_t kDefaultResolution = 128;
+// Default cap on the estimated leaf voxels: the format's per-level node limit (2^27).
+inline constexpr std::uint64_t kDefaultMaxVoxels = std::uint64_t{1} << 27;
+// Peak-memory model (bytes): scene bytes + kPeakBytesPerVoxel * estimated leaf voxels +
+// kPeakBytesFixed. Measured on real meshes (docs/BAKE.md, "Memory"): OpenVDB's distance, index
+// and per-thread voxelization trees dominate.
+inline constexpr std::uint64_t kPeakBytesPerVoxel = 200;
+inline constexpr std::uint64_t kPeakBytesFixed = std::uint64_t{64} << 20;
+
+struct BakeOptions {
+  // Grid size: voxel_size > 0 (world units) chooses the resolution (makeGrid); otherwise
+  // `resolution` (power of two, 1..65536) is used.
+  std::uint32_t resolution = kDefaultResolution;
+  double voxel_size = 0;
+  // Worker threads (TBB task_arena); 0 = all hardware threads. The output does not depend on it.
+  unsigned threads = 0;
+  // Refuse (OverBudget) when the estimated leaf voxels exceed max_voxels, or the estimated peak
+  // memory exceeds max_memory bytes (0 = no memory limit).
+  std::uint64_t max_voxels = kDefaultMaxVoxels;
+  std::uint64_t max_memory = 0;
+  // Copied verbatim into Tree::metadata (UTF-8 JSON; keep it free of timestamps).
+  std::string metadata;
+};
+
+struct BakePlan {
+  GridSpec grid;
+  double surface_area = 0;               // world units squared
+  std::uint64_t triangles = 0;           // triangles in the scene (degenerate included)
+  std::uint64_t estimated_voxels = 0;    // estimateLeafVoxels
+  std::uint64_t estimated_peak_bytes = 0;  // the peak-memory model above
+};
+
+struct LevelCount {
+  std::uint64_t nodes = 0;
+  std::uint64_t redundant = 0;  // missing child slots (0 on the leaf level)
+};
+
+struct BakeStats {
+  BakePlan plan;
+  VoxelizeStats voxelize;
+  std::vector<LevelCount> levels;  // root first
+  std::uint64_t leaf_voxels = 0;
+  std::uint64_t total_nodes = 0;
+  std::uint64_t total_redundant = 0;
+  double seconds_voxelize = 0;  // wall clock
+  double seconds_levels = 0;
+  double seconds_redundant = 0;
+  std::vector<std::string> warnings;  // bake warnings (import warnings stay in Scene::warnings)
+};
+
+// Computes the grid and the estimates, and checks them against the budgets, without
+// voxelizing. Errors: InvalidArgument (bad resolution / voxel size), InvalidInput (empty or
+// zero-extent scene), OverBudget (message gives the estimate and the limit).
+Error planBake(const BakeOptions& options, const Scene& scene, BakePlan* plan);
+
+// planBake, then voxelize, buildLevels and computeFadeDirections on a task_arena of
+// options.threads threads. On success *tree is complete (bounds = scene bounds, grid origin and
+// voxel size from the plan, metadata from options) and passes format::checkTree. On failure
+// *tree is left empty. `stats` and `progress` may be null. Same scene and options (any thread
+// count) give an identical tree.
+Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, BakeStats* stats,
+           Progress* progress);
+
+}  // namespace svo::bake

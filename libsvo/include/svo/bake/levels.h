@@ -1,0 +1,62 @@
+// svo/bake/levels.h
+// Brief: mip levels from the leaf voxels up to the root, and the fade directions of the
+// redundant nodes, written into a svo::format::Tree.
+//
+// Levels: level N = log2(resolution) holds the leaves; level l < N holds the parents of level
+// l+1 (the node at integer coordinates (x,y,z) on level l covers the cells (2x..2x+1, ...) of
+// level l+1); level 0 is the root. A parent exists where at least one child exists. Nodes of a
+// level are in Morton order (code x | y<<1 | z<<2, bit-interleaved): the order format.h
+// requires, and child slot k of a parent is the child's code & 7.
+//   colour: mean of the real children's colours in linear RGB, computed from the children's
+//           full-precision linear values (not from their sRGB8 bytes); stored as sRGB8
+//           (rounded to nearest).
+//   normal: the normalised mean of the real children's unit normals; when that mean is shorter
+//           than 1e-6 (opposite normals cancel) the normal of the first real child in slot
+//           order is used. Stored with format::encodeNormalOct16.
+//
+// Redundant nodes and fade directions: every missing child slot c of a level-l node (l < N) is
+// a redundant node; LevelData::fade of level l holds one value per redundant slot, in node
+// order then ascending slot order. The value is the index into format::canonicalDirections():
+// with inward signs s_a = (c_a ? -1 : +1), candidates in index order
+//   0..6   the siblings at offsets +x, +y, +z, xy, xz, yz, xyz (signs s): the first whose slot is
+//          a real child of the same node;
+//   7..13  if none: the same offsets with signs -s, i.e. the level-(l+1) cells just outside the
+//          parent: the first that is a real node at level l+1 (cells outside the grid are not);
+//   14     if none: in place.
+// Face before edge before corner, ties by that index order: the nearest real neighbour, siblings
+// first, the paper's rule (section 7.2) with a deterministic tie-break.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "svo/bake/error.h"
+#include "svo/bake/progress.h"
+#include "svo/bake/voxelize.h"
+#include "svo/format/format.h"
+
+namespace svo::bake {
+
+// Morton codes of the real nodes of every level, root first (codes[l] sorted ascending).
+using LevelCodes = std::vector<std::vector<std::uint64_t>>;
+
+// Fills tree->levels (masks, colors, normals; fade left empty) and tree->resolution from
+// `leaves` (sorted by Morton code, unique, codes < resolution^3; taken by value so that a caller
+// can move its vector in and the memory is released level by level). `codes` receives every level's
+// Morton codes (needed by computeFadeDirections). progress: start("levels"), poll, end().
+// Errors: InvalidArgument (unsorted or out-of-range leaves, bad resolution), OverBudget (a level
+// with more than format::kMaxNodesPerLevel nodes), Cancelled.
+Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tree* tree,
+                  LevelCodes* codes, Progress* progress);
+
+// Fills LevelData::fade of every non-leaf level of `tree` (see the top of this file), using
+// `codes` from buildLevels. Deterministic for any thread count (runs on the caller's TBB arena).
+// progress: start("redundant nodes"), poll, end(). Errors: InvalidArgument, Cancelled.
+Error computeFadeDirections(const LevelCodes& codes, format::Tree* tree, Progress* progress);
+
+// The fade index of missing slot `slot` of the node with Morton code `parentCode` on level
+// `level`, whose child mask is `mask`; `childCodes` = sorted codes of level level+1.
+std::uint8_t fadeDirection(std::uint32_t level, std::uint64_t parentCode, std::uint8_t mask,
+                           unsigned slot, const std::vector<std::uint64_t>& childCodes);
+
+}  // namespace svo::bake

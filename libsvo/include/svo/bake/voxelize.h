@@ -1,0 +1,131 @@
+// svo/bake/voxelize.h
+// Brief: the bake's grid and its conservative surface voxelization with attribute transfer.
+//
+// Grid ("grid space"): leaf cell (i,j,k), 0 <= i,j,k < resolution, is the closed box
+// [origin + i*h, origin + (i+1)*h] x ... in world units, h = voxel_size. Grid coordinates of a
+// world point p are g = (p - origin) / h, so cell i spans g in [i, i+1] and its centre is i+0.5.
+// makeGrid() centres the cube of side resolution*h on the scene bounds and guarantees every
+// bounds corner lies inside the closed cube [0, resolution]^3 in grid space (see makeGrid).
+//
+// Which voxels are "on" (surface mode): exactly the cells whose closed box intersects at least
+// one non-degenerate triangle of the scene (up to a tolerance of kOverlapEpsilon voxels that
+// only ever adds cells touched within rounding). This is conservative: a triangle passing
+// through a cell, touching a face, an edge or only a corner of it, turns that cell on. Cells
+// outside [0, resolution)^3 do not exist. Computed in two steps:
+//   1. OpenVDB tools::meshToVolume with UNSIGNED_DISTANCE_FIELD (safe for open meshes: no
+//      inside/outside classification, nothing floods) and a 1-voxel exterior band, with the
+//      polygon index grid. Every cell a triangle touches has its centre within sqrt(3)/2 voxel
+//      of that triangle, and OpenVDB's triangle rasterization activates exactly those voxels
+//      (its flood keeps d^2 <= 0.75 voxel^2), so the active voxels with d <= sqrt(3)/2 are a
+//      superset of the answer: the candidates.
+//   2. Each candidate is confirmed by an exact triangle/box overlap test (separating axis
+//      theorem, in double precision): first against its closest triangle (from the polygon
+//      index grid; a distance <= 1/2 voxel needs no test, the ball lies inside the cell), then,
+//      when that fails, against every triangle overlapping the candidate's 8^3 block.
+//
+// Attributes of an on voxel: from the closest point, on the scene's closest triangle, to the
+// cell centre. "Closest" is OpenVDB's polygon index grid: smallest (float) squared distance to
+// the cell centre, ties broken by the lowest triangle index (OpenVDB's reduction does this
+// deterministically). So when several triangles cross a voxel, the one nearest the voxel centre
+// gives its colour and normal; equal distances go to the triangle that comes first in the scene
+// (parts in order, triangles in order). At that point, with barycentric weights:
+//   colour = texture(uv) * material.base_color.rgb * vertex colour.rgb   (linear RGB, clamped
+//            to [0,1]); the texture is sampled bilinearly at the interpolated uv with the
+//            sampler's wrap modes, each texel decoded from sRGB to linear before filtering;
+//            missing texture / uv / vertex colours / material count as 1. Alpha is ignored.
+//   normal = normalised interpolated vertex normal when the part has normals and the result
+//            is non-zero, else the triangle's geometric normal (winding order: (b-a)x(c-a)).
+// Deterministic: the result does not depend on the thread count (every reduction is a min over
+// a total order; outputs are sorted by Morton code).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "svo/bake/error.h"
+#include "svo/bake/progress.h"
+#include "svo/bake/scene.h"
+
+namespace svo::bake {
+
+inline constexpr std::uint32_t kMaxResolution = 65536;  // 16 bits per axis (format: 17 levels)
+inline constexpr double kOverlapEpsilon = 1e-9;         // voxels; see above
+
+struct GridSpec {
+  std::uint32_t resolution = 1;  // leaf cells per axis, a power of two
+  std::array<float, 3> origin{0, 0, 0};  // world position of the grid's minimum corner
+  float voxel_size = 1;                  // world size of one leaf cell
+};
+
+// Builds the grid for bounds [bmin, bmax] (world units).
+//  - voxel_size <= 0: `resolution` (a power of two in [1, kMaxResolution]) is used and
+//    h = longest extent / resolution.
+//  - voxel_size > 0: h = voxel_size and resolution = the smallest power of two with
+//    resolution * h >= longest extent (InvalidArgument if that exceeds kMaxResolution).
+// The cube is centred on the bounds (origin = centre - resolution*h/2, per axis). Because the
+// origin and h are stored as floats, h is then raised by the fewest float ulps needed for every
+// bounds corner to satisfy 0 <= g <= resolution in double arithmetic. An extent of zero on one
+// or two axes (a flat or linear scene) is fine; a zero or non-finite longest extent is
+// InvalidInput.
+Error makeGrid(const std::array<float, 3>& bmin, const std::array<float, 3>& bmax,
+               std::uint32_t resolution, double voxel_size, GridSpec* out);
+
+// Sum of the areas of the scene's triangles, world units squared.
+double sceneSurfaceArea(const Scene& scene);
+
+// Estimated number of on leaf voxels before voxelizing: 1.5 * area / h^2, capped at
+// resolution^3 and at least the triangle count (each triangle turns on at least one cell).
+// 1.5 is the mean over orientations of |nx|+|ny|+|nz|, the conservative cells per h^2 of a
+// plane; curved or folded surfaces and many triangles smaller than a voxel add to it.
+std::uint64_t estimateLeafVoxels(const Scene& scene, const GridSpec& grid);
+
+// One on leaf voxel.
+struct Leaf {
+  std::uint64_t morton = 0;               // x | y<<1 | z<<2 bit-interleaved cell coordinates
+  std::array<float, 3> color{0, 0, 0};    // linear RGB in [0,1]
+  std::array<float, 3> normal{0, 0, 1};   // unit length
+};
+
+struct VoxelizeStats {
+  std::uint64_t candidates = 0;        // OpenVDB band voxels with d <= sqrt(3)/2 inside the grid
+  std::uint64_t confirmed_fast = 0;    // on by the closest triangle alone
+  std::uint64_t confirmed_search = 0;  // on through the block search
+  std::uint64_t rejected = 0;          // candidates whose cell no triangle touches
+  std::uint64_t degenerate_triangles = 0;  // zero-area triangles skipped
+  std::uint64_t vdb_active_voxels = 0;     // active voxels of OpenVDB's distance grid
+  std::uint64_t vdb_bytes = 0;             // memory of OpenVDB's distance + index grids
+};
+
+struct VoxelizeOptions {
+  // Called as progress->start("voxelize"), poll(), end(). A cancelled run returns Cancelled.
+  Progress* progress = nullptr;
+};
+
+// Voxelizes the scene's surface on `grid` (see the top of this file). `out` receives the on
+// voxels sorted by Morton code (each once). Runs on the calling thread's TBB arena: cap the
+// threads with a tbb::task_arena around the call.
+// Errors: InvalidInput (no non-degenerate triangle, a non-finite position, an index out of
+// range), InvalidArgument (bad grid), Cancelled, Internal (OpenVDB exception).
+Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& options,
+               std::vector<Leaf>* out, VoxelizeStats* stats);
+
+// ---- Geometry helpers (exposed for tests) ------------------------------------------------------
+namespace geom {
+using Vec3d = std::array<double, 3>;
+// True when triangle (a,b,c) intersects the closed axis-aligned box centre `c` half size `half`
+// (separating axis theorem: 3 box axes, the triangle normal, 9 edge cross products).
+bool triangleBoxOverlap(const Vec3d& boxCenter, double half, const Vec3d& a, const Vec3d& b,
+                        const Vec3d& c);
+// Closest point on triangle (a,b,c) to p; writes barycentric weights (wa, wb, wc), sum 1.
+Vec3d closestPointOnTriangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c,
+                             Vec3d* bary);
+// Morton code of (x, y, z), 16 bits each at most: x | y<<1 | z<<2 interleaved.
+std::uint64_t mortonEncode(std::uint32_t x, std::uint32_t y, std::uint32_t z);
+void mortonDecode(std::uint64_t code, std::uint32_t* x, std::uint32_t* y, std::uint32_t* z);
+// sRGB8 <-> linear [0,1].
+float srgbToLinear(std::uint8_t v);
+std::uint8_t linearToSrgb8(float v);  // rounds to nearest; clamps to [0,1]
+}  // namespace geom
+
+}  // namespace svo::bake
