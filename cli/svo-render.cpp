@@ -1,0 +1,359 @@
+// svo-render: renders a .svo file with the runtime's CPU ray tracer at a fractional LOD, as one
+// image or as a sequence (lambda sweep, dolly or orbit). Thin: camera paths, argument checks and
+// image files live here; everything else is svo::runtime. Images are written atomically
+// (temporary file in the same directory, then rename).
+#include "cli_common.h"
+#include "svo/format/format.h"
+#include "svo/runtime/cpu_renderer.h"
+
+#include <OpenImageIO/imageio.h>
+#include <glm/geometric.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+#include <unistd.h>
+
+namespace {
+
+using namespace svo;
+using runtime::Camera;
+using runtime::Frame;
+
+constexpr double kPi = 3.14159265358979323846;
+
+void printHelp() {
+  std::printf(
+      "Usage: svo-render FILE -o OUT.png [options]\n"
+      "Renders a .svo file with continuous LOD (the CPU ray tracer).\n\n"
+      "Camera (world units; default: looking from +z toward -z at the bounds' centre, framed):\n"
+      "  --width W, --height H   image size in pixels, 1..16384 (default 640x480)\n"
+      "  --eye x,y,z             eye position\n"
+      "  --target x,y,z          point looked at (default: centre of the bounds)\n"
+      "  --up x,y,z              up vector (default 0,1,0)\n"
+      "  --fov DEG               vertical field of view, 0.01..179 (default 45)\n"
+      "Level of detail:\n"
+      "  --lod LAMBDA            fractional level 0..finest (default: finest)\n"
+      "  --transition MODE       paper (default) | center | discrete\n"
+      "  --rounding MODE         discrete level: nearest (default, round half up) | floor\n"
+      "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
+      "  --shape SHAPE           redundant box under paper: uniform (default) | along-fade\n"
+      "Output:\n"
+      "  -o, --output OUT        colour image, sRGB8 (PNG, or any format OpenImageIO writes)\n"
+      "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
+      "  --ids OUT.png|OUT.raw   node ids: .raw = little-endian uint32 per pixel, row-major, top row\n"
+      "                          first; .png = 16-bit RGB with R = id & 0xFFFF, G = id >> 16, B = 0\n"
+      "  --stats FILE.json       statistics as JSON (one object per line in sequence mode)\n"
+      "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
+      "Sequences (numbered outputs OUT_0000.png, ...):\n"
+      "  --frames N              number of frames, 1..100000\n"
+      "  --lod-from A --lod-to B lambda sweep from A to B (inclusive) over the frames\n"
+      "  --path dolly|orbit      dolly: from far (object about 4 px tall) to the framing distance\n"
+      "                          along the view axis, geometric steps; orbit: one turn about the up\n"
+      "                          axis at a distance oscillating between 1x and 4x the framing\n"
+      "                          distance (+-1 level around 2x), two cycles per turn\n"
+      "Other:\n"
+      "  --backend cpu           renderer backend (only cpu in this build)\n"
+      "  --threads N             cap on worker threads, 0 = all (default 0)\n"
+      "  --validate              fully validate the file (checksums) before rendering\n"
+      "  -q, --quiet             no summary on stderr\n"
+      "  -h, --help              this help\n"
+      "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
+      ".svo file, 4 render failed, 6 interrupted.\n");
+}
+
+std::string lowerExt(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  const std::size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string e = path.substr(dot);
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+
+// OUT.png -> OUT_0007.png
+std::string numbered(const std::string& path, int frame) {
+  const std::size_t slash = path.find_last_of('/');
+  std::size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) dot = path.size();
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "_%04d", frame);
+  return path.substr(0, dot) + buf + path.substr(dot);
+}
+
+std::string tempNameFor(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "" : path.substr(0, slash + 1);
+  const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
+  return dir + "." + base + ".tmp" + std::to_string(::getpid()) + lowerExt(path);
+}
+
+// Writes an image atomically through OpenImageIO; the format follows `path`'s extension.
+bool writeImage(const std::string& path, int w, int h, int channels, OIIO::TypeDesc type,
+                const void* data, const std::vector<std::string>& names, std::string* err) {
+  auto out = OIIO::ImageOutput::create(path);
+  if (!out) {
+    *err = path + ": no image writer for this file type (" + OIIO::geterror() + ")";
+    return false;
+  }
+  OIIO::ImageSpec spec(w, h, channels, type);
+  if (!names.empty()) spec.channelnames = names;
+  const std::string tmp = tempNameFor(path);
+  if (!out->open(tmp, spec)) {
+    *err = path + ": cannot write (" + out->geterror() + ")";
+    return false;
+  }
+  const bool ok = out->write_image(type, data) && out->close();
+  if (!ok) {
+    *err = path + ": cannot write (" + out->geterror() + ")";
+    std::remove(tmp.c_str());
+    return false;
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    *err = path + ": cannot rename the temporary file into place (" + std::strerror(errno) + ")";
+    std::remove(tmp.c_str());
+    return false;
+  }
+  return true;
+}
+
+bool writeOutputs(const Frame& f, const std::string& color, const std::string& depth,
+                  const std::string& ids, std::string* err) {
+  const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
+  if (!writeImage(color, W, H, 3, OIIO::TypeDesc::UINT8, f.color.data(), {}, err)) return false;
+  if (!depth.empty() &&
+      !writeImage(depth, W, H, 1, OIIO::TypeDesc::FLOAT, f.depth.data(), {"Z"}, err))
+    return false;
+  if (!ids.empty()) {
+    if (lowerExt(ids) == ".raw") {
+      std::vector<std::uint8_t> bytes(4 * f.ids.size());
+      for (std::size_t i = 0; i < f.ids.size(); ++i)
+        for (unsigned b = 0; b < 4; ++b) bytes[4 * i + b] = static_cast<std::uint8_t>(f.ids[i] >> (8 * b));
+      if (format::Error e = format::writeFileAtomic(ids, bytes.data(), bytes.size())) {
+        *err = ids + ": " + e.message;
+        return false;
+      }
+    } else {
+      std::vector<std::uint16_t> rgb(3 * f.ids.size());
+      for (std::size_t i = 0; i < f.ids.size(); ++i) {
+        rgb[3 * i] = static_cast<std::uint16_t>(f.ids[i] & 0xFFFFu);
+        rgb[3 * i + 1] = static_cast<std::uint16_t>(f.ids[i] >> 16);
+        rgb[3 * i + 2] = 0;
+      }
+      if (!writeImage(ids, W, H, 3, OIIO::TypeDesc::UINT16, rgb.data(), {}, err)) return false;
+    }
+  }
+  return true;
+}
+
+std::string statsJson(const Frame& f, int frame, runtime::Transition t) {
+  const runtime::FrameStats& s = f.stats;
+  char buf[640];
+  std::snprintf(buf, sizeof buf,
+                "{\"frame\":%d,\"lambda\":%.9g,\"level\":%u,\"weight\":%.9g,\"drawn_level\":%u,"
+                "\"transition\":\"%s\",\"width\":%u,\"height\":%u,\"rays\":%llu,\"nodes_visited\":%llu,"
+                "\"voxels_drawn\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f}\n",
+                frame, s.lambda, s.level, s.weight, s.drawn_level, runtime::transitionName(t), f.width,
+                f.height, static_cast<unsigned long long>(s.rays),
+                static_cast<unsigned long long>(s.nodes_visited),
+                static_cast<unsigned long long>(s.voxels_drawn),
+                static_cast<unsigned long long>(s.pixels_covered), s.render_ms);
+  return buf;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::init("svo-render");
+  cli::installSignalHandlers();
+
+  std::string file, output, depthOut, idsOut, statsOut, pathMode;
+  long long width = 640, height = 480, frames = 1, threads = 0;
+  double fov = 45.0, lod = 0.0, lodFrom = 0.0, lodTo = 0.0;
+  double eye[3], target[3], up[3] = {0, 1, 0}, bg[3] = {0, 0, 0};
+  bool haveEye = false, haveTarget = false, haveLod = false, haveFrom = false, haveTo = false;
+  bool haveFrames = false, validate = false, quiet = false;
+  runtime::RenderOptions opt;
+
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](std::string* v) {
+      if (i + 1 >= argc) return false;
+      *v = argv[++i];
+      return true;
+    };
+    std::string v;
+    if (a == "-h" || a == "--help") {
+      printHelp();
+      return cli::kExitOk;
+    } else if (a == "-q" || a == "--quiet") {
+      quiet = true;
+    } else if (a == "--validate") {
+      validate = true;
+    } else if (a == "-o" || a == "--output") {
+      if (!value(&output)) return cli::usageError(a + " needs a file name");
+    } else if (a == "--depth") {
+      if (!value(&depthOut)) return cli::usageError("--depth needs a file name");
+    } else if (a == "--ids") {
+      if (!value(&idsOut)) return cli::usageError("--ids needs a file name");
+    } else if (a == "--stats") {
+      if (!value(&statsOut)) return cli::usageError("--stats needs a file name");
+    } else if (a == "--width" || a == "--height") {
+      long long* dst = a == "--width" ? &width : &height;
+      if (!value(&v) || !cli::parseInt(v, 1, runtime::kMaxImageSide, dst))
+        return cli::usageError(a + " needs an integer between 1 and " + std::to_string(runtime::kMaxImageSide));
+    } else if (a == "--eye" || a == "--target" || a == "--up") {
+      double* dst = a == "--eye" ? eye : a == "--target" ? target : up;
+      if (!value(&v) || !cli::parseVec3(v, dst)) return cli::usageError(a + " needs three numbers x,y,z");
+      if (a == "--eye") haveEye = true;
+      if (a == "--target") haveTarget = true;
+    } else if (a == "--fov") {
+      if (!value(&v) || !cli::parseFloat(v, &fov) || fov < 0.01 || fov > 179.0)
+        return cli::usageError("--fov needs degrees between 0.01 and 179");
+    } else if (a == "--lod" || a == "--lod-from" || a == "--lod-to") {
+      double* dst = a == "--lod" ? &lod : a == "--lod-from" ? &lodFrom : &lodTo;
+      if (!value(&v) || !cli::parseFloat(v, dst) || *dst < 0.0)
+        return cli::usageError(a + " needs a number >= 0");
+      if (a == "--lod") haveLod = true;
+      if (a == "--lod-from") haveFrom = true;
+      if (a == "--lod-to") haveTo = true;
+    } else if (a == "--transition") {
+      if (!value(&v) || !runtime::parseTransition(v, &opt.transition))
+        return cli::usageError("--transition must be paper, center or discrete");
+    } else if (a == "--rounding") {
+      if (!value(&v) || (v != "nearest" && v != "floor")) return cli::usageError("--rounding must be nearest or floor");
+      opt.rounding = v == "floor" ? runtime::Rounding::Floor : runtime::Rounding::Nearest;
+    } else if (a == "--shrink") {
+      if (!value(&v) || (v != "area" && v != "linear")) return cli::usageError("--shrink must be area or linear");
+      opt.shrink = v == "linear" ? runtime::ShrinkCurve::Linear : runtime::ShrinkCurve::Area;
+    } else if (a == "--shape") {
+      if (!value(&v) || (v != "uniform" && v != "along-fade"))
+        return cli::usageError("--shape must be uniform or along-fade");
+      opt.shape = v == "along-fade" ? runtime::ShrinkShape::AlongFade : runtime::ShrinkShape::Uniform;
+    } else if (a == "--backend") {
+      if (!value(&v)) return cli::usageError("--backend needs a name");
+      if (v != "cpu") return cli::usageError("--backend '" + v + "' is not available in this build (cpu only)");
+    } else if (a == "--threads") {
+      if (!value(&v) || !cli::parseInt(v, 0, 1024, &threads))
+        return cli::usageError("--threads needs an integer between 0 and 1024");
+    } else if (a == "--background") {
+      if (!value(&v) || !cli::parseVec3(v, bg)) return cli::usageError("--background needs r,g,b");
+      for (double c : bg)
+        if (c < 0 || c > 255 || c != std::floor(c)) return cli::usageError("--background components must be integers 0..255");
+    } else if (a == "--frames") {
+      if (!value(&v) || !cli::parseInt(v, 1, 100000, &frames))
+        return cli::usageError("--frames needs an integer between 1 and 100000");
+      haveFrames = true;
+    } else if (a == "--path") {
+      if (!value(&pathMode) || (pathMode != "dolly" && pathMode != "orbit"))
+        return cli::usageError("--path must be dolly or orbit");
+    } else if (!a.empty() && a[0] == '-') {
+      return cli::usageError("unknown option '" + a + "'");
+    } else {
+      if (!file.empty()) return cli::usageError("more than one input file given ('" + file + "' and '" + a + "')");
+      file = a;
+    }
+  }
+  if (file.empty()) return cli::usageError("no input file");
+  if (output.empty()) return cli::usageError("no output image (-o OUT.png)");
+  if (haveFrom != haveTo) return cli::usageError("--lod-from and --lod-to go together");
+  if (haveFrom && haveLod) return cli::usageError("--lod conflicts with --lod-from/--lod-to");
+  if ((haveFrom || !pathMode.empty()) && !haveFrames)
+    return cli::usageError("--lod-from/--lod-to and --path need --frames N");
+  if (!idsOut.empty() && lowerExt(idsOut) != ".raw" && lowerExt(idsOut) != ".png")
+    return cli::usageError("--ids must name a .png or .raw file");
+  if (!depthOut.empty() && lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");
+  const bool sequence = haveFrames;
+
+  runtime::SvoObject obj;
+  if (format::Error e = runtime::SvoObject::open(file, &obj, validate)) {
+    cli::error(e.message);
+    return e.status == format::Status::IoError ? cli::kExitIoError : cli::kExitInvalidInput;
+  }
+  const double finest = static_cast<double>(obj.finestLevel());
+  for (double l : {haveLod ? lod : 0.0, lodFrom, lodTo})
+    if (l > finest)
+      return cli::usageError("lod " + std::to_string(l) + " is beyond the finest level " +
+                             std::to_string(obj.finestLevel()) + " of " + file);
+  if (!haveLod) lod = finest;
+
+  runtime::Bounds bounds = obj.bounds();
+  const glm::vec3 ext = bounds.extent();
+  if (!(ext.x >= 0 && ext.y >= 0 && ext.z >= 0) || glm::length(ext) <= 0.0f) bounds = obj.gridBounds();
+  Camera base = runtime::defaultCamera(bounds, static_cast<std::uint32_t>(width),
+                                       static_cast<std::uint32_t>(height), fov);
+  if (haveTarget) base.target = glm::dvec3(target[0], target[1], target[2]);
+  if (haveEye) base.eye = glm::dvec3(eye[0], eye[1], eye[2]);
+  else if (haveTarget) base.eye = base.target + glm::dvec3(0, 0, glm::length(base.eye - glm::dvec3(bounds.center())));
+  base.up = glm::dvec3(up[0], up[1], up[2]);
+  if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
+
+  opt.max_threads = static_cast<unsigned>(threads);
+  for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
+  opt.want_depth = !depthOut.empty();
+  opt.want_ids = !idsOut.empty();
+
+  const double frameDist = runtime::framingDistance(bounds, base.width, base.height, fov);
+  const double radius = 0.5 * glm::length(glm::dvec3(bounds.extent()));
+  const double tanHalf = std::tan(fov * kPi / 360.0);
+  glm::dvec3 axis = base.eye - base.target;
+  axis = glm::length(axis) > 0 ? glm::normalize(axis) : glm::dvec3(0, 0, 1);
+
+  runtime::CpuRenderer renderer;
+  std::string stats;
+  const int n = static_cast<int>(frames);
+  for (int k = 0; k < n; ++k) {
+    if (cli::interruptFlag().load()) {
+      cli::error("interrupted");
+      return cli::kExitInterrupted;
+    }
+    const double u = n > 1 ? static_cast<double>(k) / static_cast<double>(n - 1) : 0.0;
+    Camera cam = base;
+    if (pathMode == "dolly") {
+      const double farDist = std::max(frameDist * 1.01, radius * static_cast<double>(height) / (4.0 * tanHalf));
+      const double d = farDist * std::pow(frameDist / farDist, u);
+      cam.eye = cam.target + axis * d;
+    } else if (pathMode == "orbit") {
+      const double theta = 2.0 * kPi * static_cast<double>(k) / static_cast<double>(n);
+      const glm::dvec3 upn = glm::normalize(cam.up);
+      const glm::dvec3 a0 = glm::normalize(axis - upn * glm::dot(axis, upn));
+      const glm::dvec3 a1 = glm::cross(upn, a0);
+      const double d = frameDist * std::pow(2.0, 1.0 + std::sin(2.0 * theta));
+      cam.eye = cam.target + (a0 * std::cos(theta) + a1 * std::sin(theta)) * d + upn * (glm::dot(axis, upn) * d);
+    }
+    opt.lambda = haveFrom ? lodFrom + (lodTo - lodFrom) * u : lod;
+    if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
+    Frame f;
+    if (std::string e = renderer.render(obj, cam, opt, &f); !e.empty()) {
+      cli::error(file + ": render failed: " + e);
+      return cli::kExitRuntimeError;
+    }
+    std::string err;
+    const std::string co = sequence ? numbered(output, k) : output;
+    const std::string de = depthOut.empty() ? "" : sequence ? numbered(depthOut, k) : depthOut;
+    const std::string id = idsOut.empty() ? "" : sequence ? numbered(idsOut, k) : idsOut;
+    if (!writeOutputs(f, co, de, id, &err)) {
+      cli::error(err);
+      return cli::kExitIoError;
+    }
+    stats += statsJson(f, k, opt.transition);
+    if (!quiet) {
+      char line[256];
+      std::snprintf(line, sizeof line, "%s: %ux%u, lambda %.4g (%s), %llu px covered, %llu voxels, %.1f ms",
+                    co.c_str(), f.width, f.height, opt.lambda, runtime::transitionName(opt.transition),
+                    static_cast<unsigned long long>(f.stats.pixels_covered),
+                    static_cast<unsigned long long>(f.stats.voxels_drawn), f.stats.render_ms);
+      cli::info(line);
+    }
+  }
+  if (!statsOut.empty()) {
+    if (format::Error e = format::writeFileAtomic(statsOut, stats.data(), stats.size())) {
+      cli::error(statsOut + ": " + e.message);
+      return cli::kExitIoError;
+    }
+  }
+  return cli::kExitOk;
+}

@@ -1,0 +1,201 @@
+// svo-render end to end: outputs, sequences, stats, exit codes. Skipped when the binary was
+// not built (SVO_BUILD_TOOLS off).
+#include "shapes.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace {
+
+const std::string kRender = SVO_BINARY_DIR "/cli/svo-render";
+
+bool exists(const std::string& p) {
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+std::string readAll(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+class SvoRender : public ::testing::Test {
+ protected:
+  static std::string dir() {
+    static const std::string d = [] {
+      std::string t = ::testing::TempDir() + "svo_render_" + std::to_string(::getpid());
+      ::mkdir(t.c_str(), 0755);
+      return t + "/";
+    }();
+    return d;
+  }
+  static std::string sphere() {
+    static const std::string p = [] {
+      const std::string path = dir() + "sphere.svo";
+      EXPECT_FALSE(svo::format::writeFile(svo::test::sphereShell(64), path));
+      return path;
+    }();
+    return p;
+  }
+  void SetUp() override {
+    if (!exists(kRender)) GTEST_SKIP() << kRender << " not built";
+  }
+  // Runs svo-render with `args`; returns the exit status.
+  static int run(const std::string& args, std::string* err = nullptr) {
+    const std::string errFile = dir() + "stderr.txt";
+    const std::string cmd = kRender + " " + args + " 2>" + errFile + " >/dev/null";
+    const int st = std::system(cmd.c_str());
+    if (err) *err = readAll(errFile);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  }
+};
+
+// PNG: signature, then IHDR with big-endian width and height.
+void pngSize(const std::string& path, unsigned* w, unsigned* h) {
+  const std::string b = readAll(path);
+  ASSERT_GE(b.size(), 24u) << path;
+  ASSERT_EQ(b.substr(1, 3), "PNG") << path;
+  auto be = [&](std::size_t o) {
+    return (unsigned(static_cast<unsigned char>(b[o])) << 24) | (unsigned(static_cast<unsigned char>(b[o + 1])) << 16) |
+           (unsigned(static_cast<unsigned char>(b[o + 2])) << 8) | unsigned(static_cast<unsigned char>(b[o + 3]));
+  };
+  *w = be(16);
+  *h = be(20);
+}
+
+double jsonNumber(const std::string& line, const std::string& key) {
+  const std::size_t p = line.find("\"" + key + "\":");
+  if (p == std::string::npos) return -1.0;
+  return std::strtod(line.c_str() + p + key.size() + 3, nullptr);
+}
+
+std::vector<std::string> lines(const std::string& s) {
+  std::vector<std::string> out;
+  std::istringstream in(s);
+  for (std::string l; std::getline(in, l);)
+    if (!l.empty()) out.push_back(l);
+  return out;
+}
+
+}  // namespace
+
+TEST_F(SvoRender, SingleImageWithAllOutputs) {
+  const std::string d = dir();
+  ASSERT_EQ(run(sphere() + " -o " + d + "a.png --width 80 --height 60 --lod 3.5 --stats " + d + "a.json --depth " + d +
+                "a.exr --ids " + d + "a.raw"),
+            0);
+  unsigned w = 0, h = 0;
+  pngSize(d + "a.png", &w, &h);
+  EXPECT_EQ(w, 80u);
+  EXPECT_EQ(h, 60u);
+  const std::string exr = readAll(d + "a.exr");
+  ASSERT_GE(exr.size(), 4u);
+  EXPECT_EQ(static_cast<unsigned char>(exr[0]), 0x76);  // OpenEXR magic 76 2f 31 01
+  EXPECT_EQ(static_cast<unsigned char>(exr[1]), 0x2f);
+  const std::string raw = readAll(d + "a.raw");
+  ASSERT_EQ(raw.size(), 80u * 60u * 4u);
+  const std::vector<std::string> js = lines(readAll(d + "a.json"));
+  ASSERT_EQ(js.size(), 1u);
+  for (const char* key : {"lambda", "level", "weight", "rays", "nodes_visited", "voxels_drawn", "pixels_covered", "render_ms"})
+    EXPECT_GE(jsonNumber(js[0], key), 0.0) << key << " missing in " << js[0];
+  EXPECT_DOUBLE_EQ(jsonNumber(js[0], "lambda"), 3.5);
+  EXPECT_DOUBLE_EQ(jsonNumber(js[0], "level"), 3.0);
+  EXPECT_DOUBLE_EQ(jsonNumber(js[0], "weight"), 0.5);
+  EXPECT_DOUBLE_EQ(jsonNumber(js[0], "rays"), 4800.0);
+  // Ids in the raw file: covered pixels = non-zero ids, levels 3 (redundant) or 4 (real).
+  std::size_t covered = 0;
+  for (std::size_t i = 0; i < 4800; ++i) {
+    std::uint32_t id = 0;
+    for (unsigned b = 0; b < 4; ++b) id |= std::uint32_t(static_cast<unsigned char>(raw[4 * i + b])) << (8 * b);
+    if (id == 0) continue;
+    ++covered;
+    const std::uint32_t lv = svo::format::nodeIdLevel(id);
+    ASSERT_TRUE(lv == 3u || lv == 4u) << lv;
+  }
+  EXPECT_DOUBLE_EQ(jsonNumber(js[0], "pixels_covered"), static_cast<double>(covered));
+  EXPECT_GT(covered, 500u);
+  // No temporary files left behind.
+  std::string ls;
+  for (const char* f : {".a.png.tmp", ".a.exr.tmp"}) EXPECT_EQ(readAll(d + f), ls);
+}
+
+TEST_F(SvoRender, DefaultsToFinestLevelAndIsDeterministic) {
+  const std::string d = dir();
+  ASSERT_EQ(run(sphere() + " -o " + d + "b1.png --width 64 --height 48 --threads 1 --stats " + d + "b.json"), 0);
+  ASSERT_EQ(run(sphere() + " -o " + d + "b2.png --width 64 --height 48"), 0);
+  EXPECT_EQ(readAll(d + "b1.png"), readAll(d + "b2.png"));
+  const std::string js = readAll(d + "b.json");
+  EXPECT_DOUBLE_EQ(jsonNumber(js, "lambda"), 6.0);
+  EXPECT_DOUBLE_EQ(jsonNumber(js, "level"), 6.0);
+  EXPECT_DOUBLE_EQ(jsonNumber(js, "drawn_level"), 6.0);
+  // The default camera frames the bounds' enclosing sphere: the sphere of radius 0.8 inside its
+  // 1.6-wide bounds covers about 18% of a 4:3 image.
+  EXPECT_GT(jsonNumber(js, "pixels_covered"), 0.12 * 64 * 48);
+  EXPECT_LT(jsonNumber(js, "pixels_covered"), 0.3 * 64 * 48);
+}
+
+TEST_F(SvoRender, LambdaSweepAndCameraPaths) {
+  const std::string d = dir();
+  ASSERT_EQ(run(sphere() + " -o " + d + "s.png --width 40 --height 30 --frames 3 --lod-from 3 --lod-to 4 --stats " + d +
+                "s.json"),
+            0);
+  for (int k = 0; k < 3; ++k) EXPECT_TRUE(exists(d + "s_000" + std::to_string(k) + ".png")) << k;
+  EXPECT_FALSE(exists(d + "s.png"));
+  std::vector<std::string> js = lines(readAll(d + "s.json"));
+  ASSERT_EQ(js.size(), 3u);
+  EXPECT_DOUBLE_EQ(jsonNumber(js[0], "lambda"), 3.0);
+  EXPECT_DOUBLE_EQ(jsonNumber(js[1], "lambda"), 3.5);
+  EXPECT_DOUBLE_EQ(jsonNumber(js[2], "lambda"), 4.0);
+
+  ASSERT_EQ(run(sphere() + " -o " + d + "dolly.png --width 64 --height 48 --frames 4 --path dolly --stats " + d + "d.json"), 0);
+  js = lines(readAll(d + "d.json"));
+  ASSERT_EQ(js.size(), 4u);
+  for (std::size_t k = 1; k < 4; ++k)
+    EXPECT_GT(jsonNumber(js[k], "pixels_covered"), jsonNumber(js[k - 1], "pixels_covered")) << k;
+  EXPECT_LT(jsonNumber(js[0], "pixels_covered"), 40.0);  // far: a few pixels
+
+  ASSERT_EQ(run(sphere() + " -o " + d + "orbit.png --width 32 --height 32 --frames 4 --path orbit --lod 4 --stats " + d +
+                "o.json"),
+            0);
+  js = lines(readAll(d + "o.json"));
+  ASSERT_EQ(js.size(), 4u);
+  EXPECT_TRUE(exists(d + "orbit_0003.png"));
+}
+
+TEST_F(SvoRender, RejectsBadArgumentsAndFiles) {
+  const std::string d = dir();
+  const std::string s = sphere();
+  std::string err;
+  for (const std::string& args :
+       {s + " -o " + d + "x.png --width 0", s + " -o " + d + "x.png --width 1000000", s + " -o " + d + "x.png --fov 0",
+        s + " -o " + d + "x.png --lod 6.5",
+        s + " -o " + d + "x.png --transition blend", s + " -o " + d + "x.png --bogus", s,
+        s + " -o " + d + "x.png --backend gl", s + " -o " + d + "x.png --lod-from 1 --lod-to 2",
+        s + " -o " + d + "x.png --eye 0,0,0 --target 0,0,0", s + " -o " + d + "x.png --ids " + d + "x.txt",
+        s + " -o " + d + "x.png --width 16384 --height 16384"}) {
+    EXPECT_EQ(run(args, &err), 1) << args;
+    EXPECT_NE(err.find("svo-render error:"), std::string::npos) << err;
+  }
+  EXPECT_FALSE(exists(d + "x.png"));
+  EXPECT_EQ(run(d + "missing.svo -o " + d + "x.png", &err), 2);
+  EXPECT_NE(err.find("missing.svo"), std::string::npos) << err;
+  {
+    std::ofstream bad(d + "garbage.svo", std::ios::binary);
+    bad << "this is not an svo file, just some text that is long enough to hold a header.......";
+    bad << std::string(200, 'x');
+  }
+  EXPECT_EQ(run(d + "garbage.svo -o " + d + "x.png", &err), 3);
+  EXPECT_NE(err.find("garbage.svo"), std::string::npos) << err;
+  // Unwritable output: exit 2, nothing left behind.
+  EXPECT_EQ(run(s + " -o " + d + "no_such_dir/x.png --width 8 --height 8", &err), 2);
+  EXPECT_FALSE(exists(d + "no_such_dir"));
+  EXPECT_EQ(run("--help"), 0);
+}
