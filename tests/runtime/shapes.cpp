@@ -97,7 +97,7 @@ format::Tree voxelize(std::uint32_t resolution, const std::array<float, 3>& orig
     }
   }
   const auto& dirs = format::canonicalDirections();
-  static const unsigned order[14] = {0, 1, 2, 7, 8, 9, 3, 4, 5, 10, 11, 12, 6, 13};
+  static const unsigned order[14] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13};
   for (std::uint32_t l = 0; l < levels; ++l) {
     format::LevelData& d = t.levels[l];
     for (const Node& nd : nodes[l]) {

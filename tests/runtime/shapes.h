@@ -2,9 +2,9 @@
 // Brief: a test-only voxelizer of analytic shapes straight into a format::Tree, so runtime tests
 // do not depend on the bake library. Leaves are the cells a shape's predicate accepts; a parent's
 // colour is the rounded mean of its children's sRGB bytes and its normal the renormalised mean
-// of theirs; each redundant slot fades toward the nearest real node of the child level, faces
-// before edges before corners, siblings before the neighbouring parents' children (index order
-// of format.h's canonical table), in place only if none exists.
+// of theirs; each redundant slot fades toward the first real node in the canonical table's
+// index order (sibling face, edge, corner, then the neighbouring parents' children; the same
+// rule as libsvo's fadeDirection), in place only if none exists.
 #pragma once
 
 #include "svo/format/format.h"
