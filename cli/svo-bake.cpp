@@ -1,0 +1,483 @@
+// svo-bake: a triangle mesh (OBJ, PLY, OFF, STL, glTF 2.0) to a .svo file. A thin command over
+// libsvo (import, bake) and the format writer; docs/BAKE.md describes the algorithm and flags.
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <algorithm>
+#include <cinttypes>
+#include <cstdio>
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "cli_common.h"
+#include "svo/bake/bake.h"
+#include "svo/bake/import.h"
+#include "svo/format/format.h"
+
+#ifndef SVO_VERSION
+#define SVO_VERSION "0.0.0"
+#endif
+
+namespace {
+
+using namespace svo;
+using json = nlohmann::json;
+
+const char* kUsage =
+    "Usage: svo-bake INPUT -o OUTPUT.svo [options]\n"
+    "Bakes a triangle mesh (.obj .ply .off .stl .gltf .glb) into a sparse voxel octree file.\n"
+    "\n"
+    "Options:\n"
+    "  -o, --output FILE      output .svo file (written atomically; required)\n"
+    "  --resolution N         leaf cells along the longest side of the bounds, a power of two\n"
+    "                         in [1, 65536] (default 128)\n"
+    "  --voxel-size S         leaf cell size in world units instead (the resolution becomes the\n"
+    "                         smallest power of two covering the bounds); not with --resolution\n"
+    "  -j, --threads N        worker threads, 1..1024 (default: all cores; output is identical)\n"
+    "  --max-voxels N         refuse when the estimated leaf voxels exceed N (default 134217728)\n"
+    "  --max-memory BYTES     refuse when the estimated peak memory exceeds BYTES; suffixes K, M,\n"
+    "                         G (powers of 1024); default: the machine's physical memory\n"
+    "  --report FILE.json     write a JSON report (formats/svo-bake-report.schema.json)\n"
+    "  -v, --verbose          more detail on stderr\n"
+    "  --quiet                nothing on stderr but errors\n"
+    "  -h, --help             this text\n"
+    "  --version              the tool version\n"
+    "\n"
+    "Exit codes: 0 ok, 1 bad arguments, 2 I/O error, 3 invalid input file, 4 runtime error\n"
+    "(over the voxel or memory budget), 5 unsupported input, 6 interrupted (no output written).\n";
+
+int exitCodeFor(bake::ErrorCode c) {
+  switch (c) {
+    case bake::ErrorCode::Ok: return cli::kExitOk;
+    case bake::ErrorCode::IoError: return cli::kExitIoError;
+    case bake::ErrorCode::InvalidInput: return cli::kExitInvalidInput;
+    case bake::ErrorCode::Unsupported: return cli::kExitUnsupported;
+    case bake::ErrorCode::OverBudget: return cli::kExitRuntimeError;
+    case bake::ErrorCode::Cancelled: return cli::kExitInterrupted;
+    case bake::ErrorCode::InvalidArgument: return cli::kExitInvalidArguments;
+    case bake::ErrorCode::Internal: return cli::kExitRuntimeError;
+  }
+  return cli::kExitRuntimeError;
+}
+
+const char* codeName(bake::ErrorCode c) {
+  switch (c) {
+    case bake::ErrorCode::Ok: return "ok";
+    case bake::ErrorCode::IoError: return "io-error";
+    case bake::ErrorCode::InvalidInput: return "invalid-input";
+    case bake::ErrorCode::Unsupported: return "unsupported";
+    case bake::ErrorCode::OverBudget: return "over-budget";
+    case bake::ErrorCode::Cancelled: return "interrupted";
+    case bake::ErrorCode::InvalidArgument: return "invalid-argument";
+    case bake::ErrorCode::Internal: return "internal";
+  }
+  return "unknown";
+}
+
+std::string basenameOf(const std::string& p) {
+  const auto s = p.find_last_of('/');
+  return s == std::string::npos ? p : p.substr(s + 1);
+}
+
+std::uint64_t physicalMemory() {
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  return pages > 0 && page > 0 ? static_cast<std::uint64_t>(pages) * static_cast<std::uint64_t>(page) : 0;
+}
+
+std::uint64_t peakRssBytes() {
+  struct rusage ru {};
+  getrusage(RUSAGE_SELF, &ru);
+  return static_cast<std::uint64_t>(ru.ru_maxrss) * 1024u;  // Linux: kilobytes
+}
+
+bool parseBytes(const std::string& s, std::uint64_t* out) {
+  if (s.empty()) return false;
+  std::uint64_t mult = 1;
+  std::string num = s;
+  const char last = s.back();
+  if (last == 'K' || last == 'k') mult = 1ull << 10;
+  if (last == 'M' || last == 'm') mult = 1ull << 20;
+  if (last == 'G' || last == 'g') mult = 1ull << 30;
+  if (last == 'T' || last == 't') mult = 1ull << 40;
+  if (mult != 1) num.pop_back();
+  long long v = 0;
+  const long long maxV = static_cast<long long>((1ull << 62) / mult);
+  if (!cli::parseInt(num, 1, maxV, &v)) return false;
+  *out = static_cast<std::uint64_t>(v) * mult;
+  return true;
+}
+
+// Progress on stderr: a line per stage; percentages (redrawn in place) only on a terminal.
+class CliProgress : public bake::Progress {
+ public:
+  CliProgress(bool quiet, bool verbose, bool tty) : quiet_(quiet), verbose_(verbose), tty_(tty) {}
+
+  void start(const char* stage) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    stage_ = stage;
+    startTime_ = clock::now();
+    lastPercent_ = -1;
+    lastDraw_ = startTime_;
+    if (!quiet_ && tty_) std::fprintf(stderr, "\rsvo-bake: %s   0%%", stage_.c_str());
+  }
+  bool poll(float fraction) override {
+    if (!quiet_ && tty_) {
+      std::unique_lock<std::mutex> lock(mu_, std::try_to_lock);
+      if (lock.owns_lock()) {
+        const int pct = static_cast<int>(std::min(1.0f, std::max(0.0f, fraction)) * 100.0f);
+        const auto now = clock::now();
+        if (pct != lastPercent_ && now - lastDraw_ > std::chrono::milliseconds(100)) {
+          std::fprintf(stderr, "\rsvo-bake: %s %3d%%", stage_.c_str(), pct);
+          lastPercent_ = pct;
+          lastDraw_ = now;
+        }
+      }
+    }
+    return !cancelled();
+  }
+  void end() override {
+    std::lock_guard<std::mutex> lock(mu_);
+    const double s = std::chrono::duration<double>(clock::now() - startTime_).count();
+    seconds_[stage_] += s;
+    if (quiet_) return;
+    if (tty_) std::fprintf(stderr, "\r\033[K");
+    std::fprintf(stderr, "svo-bake: %s: %.3f s\n", stage_.c_str(), s);
+  }
+  void warn(const std::string& message) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    warnings_.push_back(message);
+    if (!quiet_) {
+      if (tty_) std::fprintf(stderr, "\r\033[K");
+      cli::warning(message);
+    }
+  }
+  void detail(const std::string& message) {
+    if (verbose_ && !quiet_) cli::info(message);
+  }
+  double seconds(const std::string& stage) const {
+    auto it = seconds_.find(stage);
+    return it == seconds_.end() ? 0.0 : it->second;
+  }
+  const std::vector<std::string>& warnings() const { return warnings_; }
+
+ private:
+  using clock = std::chrono::steady_clock;
+  bool quiet_, verbose_, tty_;
+  std::mutex mu_;
+  std::string stage_;
+  clock::time_point startTime_{}, lastDraw_{};
+  int lastPercent_ = -1;
+  std::map<std::string, double> seconds_;
+  std::vector<std::string> warnings_;
+};
+
+struct Args {
+  std::string input, output, report;
+  long long resolution = 0;  // 0: not given
+  double voxelSize = 0;
+  long long threads = 0;
+  std::uint64_t maxVoxels = bake::kDefaultMaxVoxels;
+  std::uint64_t maxMemory = 0;  // 0: not given
+  bool verbose = false, quiet = false;
+};
+
+// Returns -1 to continue, otherwise the exit code.
+int parseArgs(int argc, char** argv, Args* a) {
+  std::vector<std::string> positional;
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    std::string value;
+    bool hasInline = false;
+    if (arg.rfind("--", 0) == 0) {
+      const auto eq = arg.find('=');
+      if (eq != std::string::npos) {
+        value = arg.substr(eq + 1);
+        arg = arg.substr(0, eq);
+        hasInline = true;
+      }
+    }
+    auto next = [&](std::string* out) -> bool {
+      if (hasInline) {
+        *out = value;
+        return true;
+      }
+      if (i + 1 >= argc) return false;
+      *out = argv[++i];
+      return true;
+    };
+    std::string v;
+    if (arg == "-h" || arg == "--help") {
+      std::fputs(kUsage, stdout);
+      return cli::kExitOk;
+    } else if (arg == "--version") {
+      std::printf("svo-bake %s\n", SVO_VERSION);
+      return cli::kExitOk;
+    } else if (arg == "-o" || arg == "--output") {
+      if (!next(&v) || v.empty()) return cli::usageError("-o needs a file name");
+      a->output = v;
+    } else if (arg == "--resolution") {
+      if (!next(&v)) return cli::usageError("--resolution needs a value");
+      long long r = 0;
+      if (!cli::parseInt(v, 1, bake::kMaxResolution, &r) || (r & (r - 1)) != 0) {
+        return cli::usageError("--resolution '" + v +
+                               "' is not a power of two between 1 and 65536 (e.g. 128, 256, 512)");
+      }
+      a->resolution = r;
+    } else if (arg == "--voxel-size") {
+      if (!next(&v)) return cli::usageError("--voxel-size needs a value");
+      if (!cli::parseFloat(v, &a->voxelSize) || !(a->voxelSize > 0)) {
+        return cli::usageError("--voxel-size '" + v + "' is not a positive number");
+      }
+    } else if (arg == "-j" || arg == "--threads") {
+      if (!next(&v)) return cli::usageError("-j needs a value");
+      if (!cli::parseInt(v, 1, 1024, &a->threads)) {
+        return cli::usageError("-j '" + v + "' is not an integer between 1 and 1024");
+      }
+    } else if (arg == "--max-voxels") {
+      if (!next(&v)) return cli::usageError("--max-voxels needs a value");
+      long long m = 0;
+      if (!cli::parseInt(v, 1, 1ll << 50, &m)) {
+        return cli::usageError("--max-voxels '" + v + "' is not a positive integer");
+      }
+      a->maxVoxels = static_cast<std::uint64_t>(m);
+    } else if (arg == "--max-memory") {
+      if (!next(&v)) return cli::usageError("--max-memory needs a value");
+      if (!parseBytes(v, &a->maxMemory)) {
+        return cli::usageError("--max-memory '" + v +
+                               "' is not a positive byte count (optionally with K, M, G or T)");
+      }
+    } else if (arg == "--report") {
+      if (!next(&v) || v.empty()) return cli::usageError("--report needs a file name");
+      a->report = v;
+    } else if (arg == "-v" || arg == "--verbose") {
+      a->verbose = true;
+    } else if (arg == "--quiet") {
+      a->quiet = true;
+    } else if (!arg.empty() && arg[0] == '-' && arg != "-") {
+      return cli::usageError("unknown option '" + arg + "'");
+    } else {
+      if (hasInline) return cli::usageError("unknown option '" + std::string(argv[i]) + "'");
+      positional.push_back(arg);
+    }
+  }
+  if (positional.size() != 1) {
+    return cli::usageError(positional.empty() ? "no input file given"
+                                              : "more than one input file given");
+  }
+  a->input = positional[0];
+  if (a->output.empty()) return cli::usageError("no output file given (-o OUTPUT.svo)");
+  if (a->resolution != 0 && a->voxelSize > 0) {
+    return cli::usageError("--resolution and --voxel-size are mutually exclusive; give one");
+  }
+  if (a->verbose && a->quiet) return cli::usageError("-v and --quiet are mutually exclusive");
+  if (a->output == a->input) return cli::usageError("the output file would overwrite the input");
+  if (!a->report.empty() && (a->report == a->input || a->report == a->output)) {
+    return cli::usageError("the report file must differ from the input and output files");
+  }
+  return -1;
+}
+
+json vec3(const std::array<float, 3>& v) { return json::array({v[0], v[1], v[2]}); }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::init("svo-bake");
+  Args args;
+  if (int rc = parseArgs(argc, argv, &args); rc >= 0) return rc;
+  cli::installSignalHandlers();
+  const auto t0 = std::chrono::steady_clock::now();
+
+  CliProgress progress(args.quiet, args.verbose, cli::stderrIsTerminal());
+  progress.setCancelFlag(&cli::interruptFlag());
+
+  bake::BakeOptions options;
+  options.resolution = args.resolution > 0 ? static_cast<std::uint32_t>(args.resolution)
+                                           : bake::kDefaultResolution;
+  options.voxel_size = args.voxelSize;
+  options.threads = static_cast<unsigned>(args.threads);
+  options.max_voxels = args.maxVoxels;
+  options.max_memory = args.maxMemory > 0 ? args.maxMemory : physicalMemory();
+
+  json report;
+  report["tool"] = "svo-bake";
+  report["version"] = SVO_VERSION;
+  report["input"] = args.input;
+  report["output"] = args.output;
+  report["parameters"] = {
+      {"resolution", args.resolution > 0 ? json(args.resolution) : json(nullptr)},
+      {"voxel_size", args.voxelSize > 0 ? json(args.voxelSize) : json(nullptr)},
+      {"threads", args.threads},
+      {"max_voxels", options.max_voxels},
+      {"max_memory", options.max_memory}};
+
+  bake::Scene scene;
+  bake::BakeStats stats;
+  auto writeReport = [&]() -> bool {
+    if (args.report.empty()) return true;
+    report["timings_seconds"] = {
+        {"import", progress.seconds("import")},
+        {"voxelize", stats.seconds_voxelize},
+        {"levels", stats.seconds_levels},
+        {"redundant_nodes", stats.seconds_redundant},
+        {"write", progress.seconds("write")},
+        {"total", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}};
+    report["peak_memory_bytes"] = peakRssBytes();
+    json warnings = json::array();
+    for (const auto& w : progress.warnings()) warnings.push_back(w);
+    for (const auto& w : stats.warnings) {
+      if (std::find(progress.warnings().begin(), progress.warnings().end(), w) ==
+          progress.warnings().end()) {
+        warnings.push_back(w);
+      }
+    }
+    for (const auto& w : scene.warnings) {
+      if (std::find(warnings.begin(), warnings.end(), json(w)) == warnings.end()) warnings.push_back(w);
+    }
+    report["warnings"] = warnings;
+    const std::string text = report.dump(2) + "\n";
+    format::Error e = format::writeFileAtomic(args.report, text.data(), text.size());
+    if (e) {
+      cli::error(args.report + ": cannot write the report: " + e.message);
+      return false;
+    }
+    return true;
+  };
+  auto fail = [&](const bake::Error& e, const std::string& file) -> int {
+    std::string msg = e.message;
+    if (msg.find(file) == std::string::npos) msg = file + ": " + msg;
+    if (e.code == bake::ErrorCode::Cancelled) msg = file + ": interrupted; no output written";
+    cli::error(msg);
+    report["status"] = "error";
+    report["error"] = {{"code", codeName(e.code)}, {"exit_code", exitCodeFor(e.code)}, {"message", msg}};
+    writeReport();
+    return exitCodeFor(e.code);
+  };
+
+  // ---- import ----
+  if (bake::Error e = bake::importScene(args.input, &scene, &progress)) return fail(e, args.input);
+  report["input_stats"] = {
+      {"triangles", scene.stats.triangles},
+      {"degenerate_triangles", scene.stats.degenerate_triangles},
+      {"scene_nodes", scene.stats.scene_nodes},
+      {"meshes", scene.stats.meshes},
+      {"parts", scene.parts.size()},
+      {"materials", scene.materials.size()},
+      {"textures", scene.stats.textures},
+      {"bounds_min", vec3(scene.bounds_min)},
+      {"bounds_max", vec3(scene.bounds_max)}};
+  progress.detail(std::to_string(scene.stats.triangles) + " triangles in " +
+                  std::to_string(scene.parts.size()) + " parts, " +
+                  std::to_string(scene.stats.textures) + " textures");
+
+  // ---- metadata: reproducible (no paths, no timestamps, no thread count) ----
+  bake::BakePlan plan;
+  if (bake::Error e = bake::planBake(options, scene, &plan)) {
+    report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
+                           {"peak_memory_bytes", plan.estimated_peak_bytes}};
+    return fail(e, args.input);
+  }
+  report["input_stats"]["surface_area"] = plan.surface_area;
+  report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
+                         {"peak_memory_bytes", plan.estimated_peak_bytes}};
+  progress.detail("grid " + std::to_string(plan.grid.resolution) + "^3, voxel size " +
+                  std::to_string(plan.grid.voxel_size) + "; estimated " +
+                  std::to_string(plan.estimated_voxels) + " leaf voxels, peak memory about " +
+                  std::to_string(plan.estimated_peak_bytes >> 20) + " MiB");
+  json meta;
+  meta["generator"] = {{"tool", "svo-bake"}, {"version", SVO_VERSION}};
+  meta["source"] = {{"file", basenameOf(args.input)},
+                    {"triangles", scene.stats.triangles},
+                    {"parts", scene.parts.size()}};
+  meta["bake"] = {{"resolution", plan.grid.resolution},
+                  {"voxel_size", plan.grid.voxel_size},
+                  {"grid_origin", vec3(plan.grid.origin)},
+                  {"mode", "surface"},
+                  {"requested", args.voxelSize > 0 ? json{{"voxel_size", args.voxelSize}}
+                                                   : json{{"resolution", options.resolution}}}};
+  options.metadata = meta.dump();
+
+  // ---- voxelize, levels, redundant nodes ----
+  format::Tree tree;
+  if (bake::Error e = bake::bake(options, scene, &tree, &stats, &progress)) return fail(e, args.input);
+  // The scene is no longer needed: free it before writing.
+  {
+    std::vector<std::string> keep = scene.warnings;
+    bake::ImportStats ist = scene.stats;
+    scene = bake::Scene{};
+    scene.warnings = std::move(keep);
+    scene.stats = ist;
+  }
+  report["grid"] = {{"resolution", plan.grid.resolution},
+                    {"voxel_size", plan.grid.voxel_size},
+                    {"origin", vec3(plan.grid.origin)}};
+  report["voxelize"] = {{"candidates", stats.voxelize.candidates},
+                        {"confirmed_fast", stats.voxelize.confirmed_fast},
+                        {"confirmed_search", stats.voxelize.confirmed_search},
+                        {"rejected", stats.voxelize.rejected},
+                        {"vdb_active_voxels", stats.voxelize.vdb_active_voxels},
+                        {"vdb_bytes", stats.voxelize.vdb_bytes}};
+  json levels = json::array();
+  for (std::size_t l = 0; l < stats.levels.size(); ++l) {
+    levels.push_back({{"level", l}, {"nodes", stats.levels[l].nodes},
+                      {"redundant_nodes", stats.levels[l].redundant}});
+    progress.detail("level " + std::to_string(l) + ": " + std::to_string(stats.levels[l].nodes) +
+                    " nodes, " + std::to_string(stats.levels[l].redundant) + " redundant");
+  }
+  report["levels"] = levels;
+  report["totals"] = {{"leaf_voxels", stats.leaf_voxels},
+                      {"nodes", stats.total_nodes},
+                      {"redundant_nodes", stats.total_redundant}};
+
+  // ---- write ----
+  if (cli::interruptFlag().load()) {
+    return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), args.input);
+  }
+  progress.start("write");
+  format::Error we = format::writeFile(tree, args.output);
+  progress.end();
+  if (we) {
+    cli::error(we.message.find(args.output) == std::string::npos ? args.output + ": " + we.message
+                                                                 : we.message);
+    report["status"] = "error";
+    report["error"] = {{"code", "io-error"}, {"exit_code", cli::kExitIoError}, {"message", we.message}};
+    writeReport();
+    return cli::kExitIoError;
+  }
+  if (cli::interruptFlag().load()) {
+    // Interrupted while writing: the rename already happened; remove the file we wrote.
+    std::remove(args.output.c_str());
+    return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), args.input);
+  }
+  struct stat st {};
+  const std::uint64_t fileBytes = ::stat(args.output.c_str(), &st) == 0 ? static_cast<std::uint64_t>(st.st_size) : 0;
+  json file = {{"bytes", fileBytes},
+               {"bytes_per_leaf_voxel",
+                stats.leaf_voxels ? static_cast<double>(fileBytes) / static_cast<double>(stats.leaf_voxels) : 0.0}};
+  if (!args.report.empty()) {
+    format::MappedFile mf;
+    if (!format::MappedFile::open(args.output, &mf)) {
+      const format::ByteBreakdown b = format::byteBreakdown(mf.view());
+      file["breakdown"] = {{"header", b.header},         {"structure", b.structure},
+                           {"attributes", b.attributes}, {"directions", b.directions},
+                           {"metadata", b.metadata},     {"padding", b.padding}};
+    }
+  }
+  report["file"] = file;
+  report["status"] = "ok";
+  if (!args.quiet) {
+    cli::info(args.output + ": " + std::to_string(stats.leaf_voxels) + " leaf voxels, " +
+              std::to_string(stats.total_nodes) + " nodes, " + std::to_string(fileBytes) +
+              " bytes (" +
+              std::to_string(stats.leaf_voxels ? static_cast<double>(fileBytes) / static_cast<double>(stats.leaf_voxels) : 0.0) +
+              " bytes per leaf voxel)");
+  }
+  if (!writeReport()) return cli::kExitIoError;
+  return cli::kExitOk;
+}
