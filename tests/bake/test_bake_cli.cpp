@@ -1,0 +1,299 @@
+// svo-bake as a user runs it: exit codes, messages, no output on failure, the report, and
+// byte-identical output across thread counts and runs.
+#include <gtest/gtest.h>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "svo/format/format.h"
+
+namespace {
+
+const std::string kBake = SVO_BINARY_DIR "/cli/svo-bake";
+const std::string kModels = SVO_ASSIMP_MODELS_DIR;
+
+struct Result {
+  int code = -1;
+  std::string err;  // stdout + stderr
+};
+
+std::string tmpDir() {
+  static std::string dir = [] {
+    char tmpl[] = "/tmp/svo-bake-cli-XXXXXX";
+    const char* d = mkdtemp(tmpl);
+    return std::string(d ? d : "/tmp");
+  }();
+  return dir;
+}
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+Result runBake(const std::vector<std::string>& args) {
+  std::string cmd = quote(kBake);
+  for (const auto& a : args) cmd += " " + quote(a);
+  cmd += " 2>&1";
+  Result r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  std::size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.err.append(buf, n);
+  const int st = pclose(p);
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+bool exists(const std::string& p) {
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+std::vector<std::uint8_t> readAll(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::vector<std::uint8_t>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+// A small closed mesh in OBJ (an octahedron) written once per test run.
+std::string octahedron() {
+  const std::string path = tmpDir() + "/octa.obj";
+  if (!exists(path)) {
+    std::ofstream f(path);
+    f << "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n"
+         "f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
+  }
+  return path;
+}
+
+void expectNoOutput(const std::string& out) {
+  EXPECT_FALSE(exists(out)) << out << " was left behind";
+  // No temporary file either.
+  const std::string dir = out.substr(0, out.find_last_of('/'));
+  std::string cmd = "ls -A " + quote(dir) + " | grep -c -- " + quote(out.substr(out.find_last_of('/') + 1)) + " ";
+  FILE* p = popen(cmd.c_str(), "r");
+  char buf[32] = {0};
+  if (p) {
+    if (!fgets(buf, sizeof buf, p)) buf[0] = '0';
+    pclose(p);
+  }
+  EXPECT_EQ(std::atoi(buf), 0) << "temporary files named after " << out << " remain";
+}
+
+}  // namespace
+
+TEST(BakeCli, BadFlagsExitOne) {
+  const std::string in = octahedron(), out = tmpDir() + "/bad.svo";
+  const std::vector<std::vector<std::string>> cases = {
+      {in, "-o", out, "--resolution", "100"},
+      {in, "-o", out, "--resolution", "0"},
+      {in, "-o", out, "--resolution", "131072"},
+      {in, "-o", out, "--resolution", "128x"},
+      {in, "-o", out, "--resolution", "-64"},
+      {in, "-o", out, "--voxel-size", "0"},
+      {in, "-o", out, "--voxel-size", "nan"},
+      {in, "-o", out, "--resolution", "64", "--voxel-size", "0.1"},
+      {in, "-o", out, "-j", "0"},
+      {in, "-o", out, "--max-voxels", "many"},
+      {in, "-o", out, "--max-memory", "12Q"},
+      {in, "-o", out, "--frobnicate"},
+      {in, "-o", out, "-v", "--quiet"},
+      {in},
+      {"-o", out},
+      {in, in, "-o", out},
+      {in, "-o", in},
+  };
+  for (const auto& c : cases) {
+    const Result r = runBake(c);
+    std::string joined;
+    for (const auto& a : c) joined += a + " ";
+    EXPECT_EQ(r.code, 1) << joined << "\n" << r.err;
+    EXPECT_NE(r.err.find("svo-bake --help"), std::string::npos) << r.err;
+    expectNoOutput(out);
+  }
+  const Result r = runBake({in, "-o", out, "--resolution", "100"});
+  EXPECT_NE(r.err.find("power of two"), std::string::npos) << r.err;
+}
+
+TEST(BakeCli, HelpAndVersion) {
+  EXPECT_EQ(runBake({"--help"}).code, 0);
+  const Result v = runBake({"--version"});
+  EXPECT_EQ(v.code, 0);
+  EXPECT_NE(v.err.find("svo-bake "), std::string::npos);
+}
+
+TEST(BakeCli, MissingInputExitTwo) {
+  const std::string out = tmpDir() + "/missing.svo";
+  const std::string in = tmpDir() + "/does-not-exist.obj";
+  const Result r = runBake({in, "-o", out});
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find(in), std::string::npos) << r.err;
+  expectNoOutput(out);
+}
+
+TEST(BakeCli, OverBudgetExitFourWithEstimate) {
+  const std::string in = octahedron(), out = tmpDir() + "/budget.svo";
+  const std::string report = tmpDir() + "/budget.json";
+  Result r = runBake({in, "-o", out, "--resolution", "4096", "--max-voxels", "100000", "--report", report});
+  EXPECT_EQ(r.code, 4) << r.err;
+  EXPECT_NE(r.err.find("estimated "), std::string::npos) << r.err;
+  expectNoOutput(out);
+  // The message gives the same estimate as the report.
+  const auto j = nlohmann::json::parse(readAll(report));
+  const auto est = j.at("estimates").at("leaf_voxels").get<std::uint64_t>();
+  EXPECT_GT(est, 100000u);
+  EXPECT_NE(r.err.find(std::to_string(est)), std::string::npos) << r.err;
+  EXPECT_EQ(j.at("status"), "error");
+  EXPECT_EQ(j.at("error").at("exit_code"), 4);
+  // Memory budget.
+  r = runBake({in, "-o", out, "--resolution", "64", "--max-memory", "1M"});
+  EXPECT_EQ(r.code, 4) << r.err;
+  EXPECT_NE(r.err.find("estimated peak memory"), std::string::npos) << r.err;
+  expectNoOutput(out);
+}
+
+TEST(BakeCli, MalformedInputsExitThreeWithoutOutput) {
+  const std::string out = tmpDir() + "/malformed.svo";
+  const std::string empty = tmpDir() + "/empty.obj";
+  { std::ofstream f(empty); }
+  const std::string truncated = tmpDir() + "/truncated.glb";
+  {
+    auto bytes = readAll(kModels + "/glTF2/BoxTextured-glTF-Binary/BoxTextured.glb");
+    bytes.resize(bytes.size() / 2);
+    std::ofstream f(truncated, std::ios::binary);
+    f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  }
+  const std::vector<std::string> inputs = {
+      kModels + "/glTF2/IndexOutOfRange/IndexOutOfRange.gltf",
+      kModels + "/glTF2/IndexOutOfRange/AllIndicesOutOfRange.gltf",
+      kModels + "/glTF2/BoxWithInfinites-glTF-Binary/BoxWithInfinites.glb",
+      kModels + "/glTF2/TestNoRootNode/NoScene.gltf",
+      kModels + "/glTF2/IncorrectVertexArrays/Cube.gltf",
+      kModels + "/glTF2/RecursiveNodes/RecursiveNodes.gltf",
+      kModels + "/glTF2/wrongTypes/badArray.gltf",
+      empty,
+      truncated,
+  };
+  for (const auto& in : inputs) {
+    const Result r = runBake({in, "-o", out, "--resolution", "16"});
+    EXPECT_EQ(r.code, 3) << in << "\n" << r.err;
+    EXPECT_NE(r.err.find(in), std::string::npos) << "message does not name the file: " << r.err;
+    expectNoOutput(out);
+  }
+  // A missing external buffer is an I/O error (exit 2), still without output.
+  const Result r = runBake({kModels + "/glTF2/MissingBin/BoxTextured.gltf", "-o", out});
+  EXPECT_EQ(r.code, 2) << r.err;
+  expectNoOutput(out);
+}
+
+TEST(BakeCli, ByteIdenticalAcrossThreadsAndRuns) {
+  const std::string in = kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf";
+  const std::string a = tmpDir() + "/j1.svo", b = tmpDir() + "/j2.svo", c = tmpDir() + "/j2b.svo";
+  ASSERT_EQ(runBake({in, "-o", a, "--resolution", "64", "-j", "1", "--quiet"}).code, 0);
+  ASSERT_EQ(runBake({in, "-o", b, "--resolution", "64", "-j", "2", "--quiet"}).code, 0);
+  ASSERT_EQ(runBake({in, "-o", c, "--resolution", "64", "-j", "2", "--quiet"}).code, 0);
+  const auto ba = readAll(a);
+  ASSERT_GT(ba.size(), 128u);
+  EXPECT_EQ(ba, readAll(b));
+  EXPECT_EQ(ba, readAll(c));
+}
+
+TEST(BakeCli, ReportAndMetadata) {
+  const std::string in = kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf";
+  const std::string out = tmpDir() + "/report.svo", report = tmpDir() + "/report.json";
+  const Result r = runBake({in, "-o", out, "--resolution", "32", "--report", report, "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "") << "--quiet printed something";
+  const auto j = nlohmann::json::parse(readAll(report));
+  EXPECT_EQ(j.at("status"), "ok");
+  EXPECT_EQ(j.at("input_stats").at("triangles"), 12);
+  EXPECT_EQ(j.at("input_stats").at("textures"), 1);
+  EXPECT_GE(j.at("input_stats").at("scene_nodes").get<int>(), 1);
+  const auto& levels = j.at("levels");
+  ASSERT_EQ(levels.size(), 6u);
+  EXPECT_EQ(levels[0].at("nodes"), 1);
+  // A closed box whose faces lie on the grid's outer planes: the shell of the cube.
+  EXPECT_EQ(levels[5].at("nodes"), 32 * 32 * 32 - 30 * 30 * 30);
+  for (std::size_t l = 0; l + 1 < levels.size(); ++l) {
+    EXPECT_EQ(levels[l].at("redundant_nodes").get<std::uint64_t>(),
+              8 * levels[l].at("nodes").get<std::uint64_t>() - levels[l + 1].at("nodes").get<std::uint64_t>());
+  }
+  EXPECT_GT(j.at("peak_memory_bytes").get<std::uint64_t>(), 0u);
+  EXPECT_GT(j.at("file").at("bytes_per_leaf_voxel").get<double>(), 0.0);
+  for (const char* k : {"import", "voxelize", "levels", "redundant_nodes", "write", "total"}) {
+    EXPECT_TRUE(j.at("timings_seconds").contains(k)) << k;
+  }
+  EXPECT_TRUE(j.at("warnings").is_array());
+  // The file is valid and its metadata names the source by basename only.
+  svo::format::MappedFile mf;
+  ASSERT_FALSE(svo::format::MappedFile::open(out, &mf));
+  ASSERT_FALSE(mf.view().validateFull());
+  const auto meta = nlohmann::json::parse(std::string(mf.view().metadata()));
+  EXPECT_EQ(meta.at("source").at("file"), "BoxTextured.gltf");
+  EXPECT_EQ(std::string(mf.view().metadata()).find(kModels), std::string::npos);
+  EXPECT_EQ(meta.at("bake").at("resolution"), 32);
+}
+
+TEST(BakeCli, VoxelSizeChoosesResolution) {
+  const std::string in = octahedron(), out = tmpDir() + "/vs.svo";
+  ASSERT_EQ(runBake({in, "-o", out, "--voxel-size", "0.05", "--quiet"}).code, 0);  // 2 / 0.05 = 40 -> 64
+  svo::format::MappedFile mf;
+  ASSERT_FALSE(svo::format::MappedFile::open(out, &mf));
+  EXPECT_EQ(mf.view().header().resolution, 64u);
+  EXPECT_NEAR(mf.view().header().voxel_size, 0.05f, 1e-7);
+}
+
+TEST(BakeCli, SigintStopsWithoutOutput) {
+  // A bake that takes many seconds; SIGINT once the import stage has finished (the line
+  // "svo-bake: import: ..." on stderr), i.e. during voxelization.
+  const std::string in = kModels + "/PLY/Wuson.ply", out = tmpDir() + "/sigint.svo";
+  int fds[2];
+  ASSERT_EQ(pipe(fds), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    close(fds[0]);
+    dup2(fds[1], 2);
+    execl(kBake.c_str(), kBake.c_str(), in.c_str(), "-o", out.c_str(), "--resolution", "4096",
+          "--max-voxels", "1000000000", "--max-memory", "64G", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(fds[1]);
+  std::string err;
+  char buf[512];
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (err.find("import:") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+    const ssize_t n = read(fds[0], buf, sizeof buf);
+    if (n <= 0) break;
+    err.append(buf, static_cast<std::size_t>(n));
+  }
+  ASSERT_NE(err.find("import:"), std::string::npos) << err;
+  const auto t0 = std::chrono::steady_clock::now();
+  kill(pid, SIGINT);
+  ssize_t n;
+  while ((n = read(fds[0], buf, sizeof buf)) > 0) err.append(buf, static_cast<std::size_t>(n));
+  close(fds[0]);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(WIFEXITED(st)) << err;
+  EXPECT_EQ(WEXITSTATUS(st), 6) << err;
+  EXPECT_NE(err.find("interrupted"), std::string::npos) << err;
+  EXPECT_LT(secs, 30.0) << "SIGINT was not acted on";
+  expectNoOutput(out);
+}
