@@ -1,0 +1,263 @@
+// svo/runtime/lod.h
+// Brief: per-object LOD evaluation and calibration (paper sections 4 to 6, docs/LOD.md): a
+// controller that, given the camera (and, for the fill-rate policies, the renderer or the
+// previous frame's buffers), returns this frame's lambda = L + w for one object.
+//
+// Units. Distances and sizes are world units; pixel counts and pixel footprints are pixels of
+// the camera's image (Camera::width x height); lambda is in levels (0 = root, finest =
+// levelCount - 1), the scale RenderOptions::lambda takes. Times are milliseconds.
+//
+// Policies (LodPolicy):
+//  - Distance (paper Eq. 2): lambda = clamp(N - dist / x, 0, N), dist = |eye - bounds centre|.
+//    DistanceForm::Log2 instead uses the projected voxel size at that distance:
+//    lambda = log2(S * H / (2 dist tan(fovy/2) p_target)), S = root cell edge, H = image height.
+//  - ScreenError (beyond the paper; Nanite / 3D Tiles style): the coarsest level whose voxels
+//    project under p_target pixels at the NEAREST point of the object's bounds (view-axis depth),
+//    continuous via the same log2 formula. A camera inside the bounds gets the finest level.
+//  - FillApprox (5.1): one box of the current level's cell size centred on the bounds' centre
+//    is ray cast off-screen into a viewport exactly as large as its projection (pixel centres of
+//    the camera's own pixel grid, not clipped to the image) and its pixels counted.
+//  - FillAccurate (5.2): the depth-and-node-id buffer (DepthIdBuffer, two uint32 channels) of
+//    the current level, its minimum depth (found by reduction or by atomic minimum: the two give
+//    the same pixel, see minDepthReduction/minDepthAtomic), and the pixels of that pattern node.
+//    Either a separate pass (the renderer draws the current level, Transition::Discrete/Floor)
+//    or, with reuse_previous_frame, the previous frame's depth and ids.
+//  The two fill policies feed the fill-rate function (Eq. 4 and 5, FillRateParams).
+//
+// Pipeline per evaluate() call, in order (docs/LOD.md explains each choice):
+//  1. Minimum boundary (5.3): if the bounds' projection covers at most min_object_pixels pixel
+//     centres of the image, lambda = 0 without evaluation (and the next visible frame
+//     calibrates again).
+//  2. Calibration (section 6) on the first frame, after a minimum-boundary frame, and (when
+//     recalibrate_on_projection_change) when the image size or fov changed.
+//  3. The policy's measurement gives a target. Degenerate input (fill-approx node crossing the
+//     eye plane, fill-accurate buffer with no node pixel, invalid ids) is detected: the target
+//     becomes the fallback (LodFallback).
+//  4. Maximum boundary (5.3): when the previous frame (passed in) drew at least
+//     max_voxels_per_pixel voxels per covered pixel, lambda may not rise above that frame's.
+//  5. Anti-oscillation: a backlash (play) of half-width `hysteresis` levels on the target, then
+//     a dwell: a level (floor of lambda) entered less than min_frames_per_level frames ago is
+//     not left; lambda is held at its edge instead. Both preserve monotone inputs, never add a
+//     direction reversal, and keep a static camera's lambda constant.
+#pragma once
+
+#include "svo/runtime/camera.h"
+#include "svo/runtime/object.h"
+#include "svo/runtime/renderer.h"
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace svo::runtime {
+
+enum class LodPolicy { Distance, FillApprox, FillAccurate, ScreenError };
+const char* lodPolicyName(LodPolicy p);  // "distance", "fill-approx", "fill-accurate", "screen-error"
+bool parseLodPolicy(std::string_view s, LodPolicy* out);
+
+enum class DistanceForm { Linear, Log2 };  // Eq. 2 as printed, or the projected-voxel log2 form
+const char* distanceFormName(DistanceForm f);  // "linear", "log2"
+bool parseDistanceForm(std::string_view s, DistanceForm* out);
+
+// How the fill rate of the current level L is read from the depth/id buffer (fill-accurate).
+//  - Node: the pixels of the pattern node itself (the paper). With one ray per pixel this is at
+//    least 1 whenever the node is seen, so with min_rate = 1 the level never decreases.
+//  - ParentQuarter (default): the pixels of the pattern node's parent region divided by 4, the
+//    mean over the children a face of the parent shows. It goes below 1 pixel when the level's
+//    nodes become sub-pixel. At level 0, Node is used.
+enum class FillEstimator { Node, ParentQuarter };
+
+// What the controller does when its policy's input is degenerate.
+//  - Hold (default): keep the previous frame's lambda; on the first frame use ScreenError.
+//  - ScreenError: use the screen-error policy's lambda for this frame.
+enum class LodFallback { Hold, ScreenError };
+
+// Eq. 2.
+struct DistanceParams {
+  DistanceForm form = DistanceForm::Linear;
+  double levels = -1.0;   // N; < 0: the object's finest level
+  double spacing = -1.0;  // x, world units between adjacent LODs; <= 0: the root cell edge S
+};
+
+// Eq. 4 and 5: y = clamp(fill / (max_rate * sum_{i=0}^{N-L} x^i), 0, 1) (x^0 = 1), with N the
+// finest level and L the current level. fill < min_rate: L decreases; y = 1: L increases;
+// else lambda = L + y. The paper's values are max_rate 16, min_rate 1, x 1 (FillRateParams::
+// paper()); the defaults (6, 1, 0, i.e. y = fill / 6 at every level) rise when a node covers
+// 6 px, so that after the rise its children cover about 1.5 px and stay above min_rate
+// (docs/LOD.md measures both). Valid parameters need max_rate >= 4 * min_rate > 0, x >= 0.
+struct FillRateParams {
+  double max_rate = 6.0;  // pixels
+  double min_rate = 1.0;  // pixels
+  double x = 0.0;
+  static FillRateParams paper() { return FillRateParams{16.0, 1.0, 1.0}; }
+};
+// The y of Eq. 4 for `fill` pixels at level `level` of an object whose finest level is `finest`.
+double fillRateWeight(const FillRateParams& p, double fill, std::uint32_t level, std::uint32_t finest);
+
+struct LodParams {
+  LodPolicy policy = LodPolicy::ScreenError;
+  DistanceParams distance;
+  double pixel_target = 1.0;  // p_target, pixels (ScreenError and DistanceForm::Log2)
+  FillRateParams fill;
+  FillEstimator estimator = FillEstimator::ParentQuarter;
+  bool reuse_previous_frame = false;  // fill-accurate: read the previous frame's depth and ids
+  bool use_reduction = false;         // fill-accurate: find the minimum by reduction, not atomic
+  std::uint64_t reduction_stop_pixels = 3600;  // reduction stops at this many (paper: 80x45)
+  std::uint64_t min_object_pixels = 1;         // N_min (5.3)
+  double max_voxels_per_pixel = 1.0;           // 5.3 maximum; <= 0 disables the cap
+  double hysteresis = 0.1;                     // backlash half-width, levels (>= 0)
+  std::uint32_t min_frames_per_level = 5;      // dwell, frames (0 disables)
+  LodFallback fallback = LodFallback::Hold;
+  bool recalibrate_on_projection_change = true;
+  unsigned max_threads = 0;  // for the controller's own parallel loops; 0 = scheduler's choice
+};
+// Empty when the parameters are usable, else one sentence naming the bad field.
+std::string validateLodParams(const LodParams& p);
+
+// Flags in LodStats::flags.
+enum LodFlag : std::uint32_t {
+  kLodCalibrated = 1u << 0,      // this frame ran calibration
+  kLodBelowMinPixels = 1u << 1,  // minimum boundary: lambda 0 without evaluation
+  kLodFallback = 1u << 2,        // degenerate input; the fallback policy decided
+  kLodVoxelCap = 1u << 3,        // maximum boundary held lambda down
+  kLodDwellHeld = 1u << 4,       // the dwell kept lambda in its level
+  kLodLevelUp = 1u << 5,         // Eq. 5 raised the current level
+  kLodLevelDown = 1u << 6,       // Eq. 5 lowered the current level
+  kLodReusedFrame = 1u << 7,     // fill-accurate read the previous frame's buffers
+  kLodSeparatePass = 1u << 8,    // fill-accurate rendered its own depth/id pass(es)
+  kLodSaturated = 1u << 9,       // fill-approx viewport over the cap; fill rate is its area
+};
+
+// What one evaluate() call did; cheap to copy. For svo-render's per-frame statistics.
+struct LodStats {
+  LodPolicy policy = LodPolicy::ScreenError;
+  double lambda = 0.0;            // the returned value
+  double target = 0.0;            // the policy's value before hysteresis and dwell
+  std::uint32_t level = 0;        // the controller's current level (fill policies: Eq. 5's L)
+  std::uint32_t pattern_node = 0; // format::nodeId of the pattern node; 0 when none
+  double fill_rate = -1.0;        // pixels (fill policies), -1 when not measured
+  double weight = 0.0;            // y of Eq. 4 (fill policies)
+  std::uint64_t object_pixels = 0;  // pixel centres inside the bounds' projection
+  std::uint32_t passes = 0;       // depth/id passes rendered (fill-accurate)
+  std::uint32_t reduction_passes = 0;  // 2x2 passes of the reduction (when used)
+  std::uint32_t flags = 0;        // LodFlag bits
+  double eval_ms = 0.0;           // wall time of the evaluate() call, passes included
+};
+
+// ---- Depth-and-node-id buffer (5.2) -------------------------------------------------------------
+// Two uint32 channels per pixel, interleaved: rg[2p] = R = linear depth mapped from [near, far]
+// onto 0 .. kDepthMax (clamped), rg[2p+1] = G = node id (format::nodeId; 0 = none). Background
+// pixels: R = kDepthBackground, G = 0.
+inline constexpr std::uint32_t kDepthMax = 0xFFFFFFFEu;
+inline constexpr std::uint32_t kDepthBackground = 0xFFFFFFFFu;
+struct DepthIdBuffer {
+  std::uint32_t width = 0;
+  std::uint32_t height = 0;
+  float near_depth = 0.0f;  // world units mapped to R = 0
+  float far_depth = 1.0f;   // world units mapped to R = kDepthMax
+  std::vector<std::uint32_t> rg;
+};
+// Packs a Frame's depth and ids (both must be present and width*height long; near < far,
+// finite). Returns an empty string, or why it could not.
+std::string packDepthIds(const Frame& frame, float near_depth, float far_depth, DepthIdBuffer* out);
+
+// The pixel of minimum (R, G), lexicographic: nearest depth, ties to the smaller id.
+struct MinDepthPixel {
+  bool found = false;       // false when every pixel is background
+  std::uint32_t depth = kDepthBackground;
+  std::uint32_t id = 0;
+};
+// Parallel reduction: each pass replaces every 2x2 block by its minimum (edge blocks use the
+// pixels they have) until at most `stop_pixels` remain (at least one pass when the buffer is
+// larger), then the CPU scans the rest. *passes (optional) receives the number of passes.
+MinDepthPixel minDepthReduction(const DepthIdBuffer& buffer, std::uint64_t stop_pixels,
+                                unsigned max_threads = 0, std::uint32_t* passes = nullptr);
+// Atomic minimum: pixels in parallel, each doing a compare-exchange fetch-min on one 64-bit word
+// (R << 32 | G), as a GPU's atomicMin during rendering would.
+MinDepthPixel minDepthAtomic(const DepthIdBuffer& buffer, unsigned max_threads = 0);
+
+// ---- The controller --------------------------------------------------------------------------
+// One per object (and per view). Holds a reference to `object` (which must outlive it) and,
+// for fill-accurate, a renderer for its own passes (not owned; must outlive it; may be null
+// only when reuse_previous_frame is set AND every call passes a usable previous frame — the
+// first frame and a resolution change otherwise fail with a message). Not thread-safe; the
+// memory it allocates: a depth/id buffer of the image size (fill-accurate) and, for the
+// ParentQuarter estimator or frame reuse, one uint32 parent index per node of the levels used.
+class LodController {
+ public:
+  LodController(const SvoObject& object, const LodParams& params, Renderer* renderer = nullptr);
+
+  // Empty when the controller can run (object open, parameters valid), else why not.
+  const std::string& error() const { return error_; }
+  const LodParams& params() const { return params_; }
+
+  // Computes this frame's lambda into *lambda (in [0, finest]) and the statistics into *stats
+  // (optional). `previous` is the frame rendered with the previous call's lambda (or null):
+  // used for the maximum boundary and, with reuse_previous_frame, as the depth/id source (it
+  // must then carry depth and ids; a frame of another size is not reused). Returns an empty
+  // string, or why no lambda was produced (bad camera, controller error, renderer failure);
+  // *lambda is then unchanged.
+  std::string evaluate(const Camera& camera, const Frame* previous, double* lambda,
+                       LodStats* stats = nullptr);
+
+  // Forgets all state: the next evaluate() calibrates again.
+  void reset();
+
+  // ---- Pieces, public for tests and tools ----
+  // Pixel centres of the image inside the projection of the object's bounds (rectangle of the
+  // projected corners clipped to the image); the whole image when the bounds cross the eye
+  // plane, 0 when they lie behind it.
+  std::uint64_t objectPixels(const Camera& camera) const;
+  // Eq. 2 (either form) and the screen-error lambda, unclamped by hysteresis.
+  double distanceLambda(const Camera& camera) const;
+  double screenErrorLambda(const Camera& camera) const;
+  // Fill-approx: pixels of a cell of `level` centred on the bounds; false when the cell
+  // crosses the eye plane (degenerate). *saturated when the viewport exceeded the cap.
+  bool approxFillRate(const Camera& camera, std::uint32_t level, double* fill,
+                      bool* saturated = nullptr) const;
+  // Fill-accurate on a given buffer: pattern node (nearest pixel's node mapped to `level`) and
+  // its fill rate under the estimator. The buffer's ids must be of `level` or finer. False when
+  // no pixel shows a node of `level` or finer (degenerate). Errors (bad ids) also return false.
+  bool accurateFillRate(const DepthIdBuffer& buffer, std::uint32_t level, double* fill,
+                        std::uint32_t* pattern_id, std::uint32_t* reduction_passes = nullptr);
+  // Renders the depth/id pass of `level` (Discrete, Floor) and packs it; needs a renderer.
+  std::string depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out);
+  // View-axis depth range of the bounds' corners, near clamped to >= 0.
+  void boundsDepthRange(const Camera& camera, float* near_depth, float* far_depth) const;
+
+ private:
+  struct Measure {
+    bool ok = false;
+    double fill = 0.0;
+    std::uint32_t pattern = 0;
+  };
+  Measure measureFill(const Camera& camera, std::uint32_t level, const Frame* reuse,
+                      LodStats* st, std::string* err);
+  std::string calibrate(const Camera& camera, LodStats* st, double* target);
+  double fallbackTarget(const Camera& camera) const;
+  const std::vector<std::uint32_t>* parents(std::uint32_t level);  // level >= 1
+  // Index at `level` of the ancestor of node `id`; false when the id is invalid or coarser.
+  bool ancestor(std::uint32_t id, std::uint32_t level, std::uint64_t* index);
+
+  const SvoObject* object_ = nullptr;
+  LodParams params_;
+  Renderer* renderer_ = nullptr;
+  std::string error_;
+  std::uint32_t finest_ = 0;
+
+  bool calibrated_ = false;
+  std::uint32_t level_ = 0;  // Eq. 5's current level (fill policies)
+  double output_ = 0.0;      // last returned lambda
+  std::uint32_t out_level_ = 0;  // floor of output_ (finest at the finest level)
+  std::uint64_t frames_in_level_ = 0;  // frames since out_level_ was entered
+  std::uint64_t frames_since_fill_change_ = 0;  // frames since Eq. 5 changed level_
+  std::uint32_t last_width_ = 0, last_height_ = 0;
+  double last_fov_ = 0.0;
+  std::vector<std::vector<std::uint32_t>> parents_;  // [level] -> parent index per node
+  std::vector<bool> parents_built_;
+  DepthIdBuffer buffer_;
+  Frame pass_frame_;  // scratch frame of the separate depth/id pass
+};
+
+}  // namespace svo::runtime
