@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cmath>
 #include <random>
+#include <cstring>
 #include <set>
 
 #include "bake_test_util.h"
@@ -363,4 +364,200 @@ TEST(Bake, BudgetRefusesBeforeVoxelizing) {
   EXPECT_EQ(planBake(o, s, &plan).code, ErrorCode::OverBudget);
   o.max_memory = 0;
   EXPECT_FALSE(planBake(o, s, &plan));
+}
+
+// ---- Real files through the importer ------------------------------------------------------------
+#include "svo/bake/import.h"
+
+namespace {
+
+int wrapNearest(double t, int n, int mode) {
+  // Nearest texel of coordinate t (in texels) under a glTF wrap mode, computed independently of
+  // the voxelizer's bilinear sampler.
+  long i = static_cast<long>(std::floor(t));
+  if (mode == 33071) return static_cast<int>(std::clamp<long>(i, 0, n - 1));
+  if (mode == 33648) {
+    long m = ((i % (2L * n)) + 2L * n) % (2L * n);
+    return static_cast<int>(m < n ? m : 2L * n - 1 - m);
+  }
+  return static_cast<int>(((i % n) + n) % n);
+}
+
+}  // namespace
+
+TEST(VoxelizeFiles, BoxTexturedColoursMatchTheTexturePerFace) {
+  Scene s;
+  const std::string path = SVO_ASSIMP_MODELS_DIR "/glTF2/BoxTextured-glTF/BoxTextured.gltf";
+  Error e = importScene(path, &s, nullptr);
+  ASSERT_FALSE(e) << e.message;
+  ASSERT_EQ(s.textures.size(), 1u);
+  const Texture& tex = s.textures[0];
+  const GridSpec g = grid(s, 64);
+  const auto leaves = run(s, g);
+  expectExactSurface(s, g, leaves);
+  const MeshPart& part = s.parts[0];
+  const double h = g.voxel_size;
+  int faceCounts[6] = {0, 0, 0, 0, 0, 0};
+  int faceGood[6] = {0, 0, 0, 0, 0, 0};
+  double faceMean[6][3] = {};
+  for (const Leaf& l : leaves) {
+    std::uint32_t x, y, z;
+    geom::mortonDecode(l.morton, &x, &y, &z);
+    const double c[3] = {g.origin[0] + (x + 0.5) * h, g.origin[1] + (y + 0.5) * h, g.origin[2] + (z + 0.5) * h};
+    // The face this voxel lies on: keep voxels at least 2 voxels from every other face.
+    int axis = -1;
+    for (int a = 0; a < 3; ++a) {
+      bool interior = true;
+      for (int b = 0; b < 3; ++b) {
+        if (b != a && std::fabs(c[b]) > 0.5 - 2 * h) interior = false;
+      }
+      if (interior && std::fabs(c[a]) > 0.5 - h) axis = a;
+    }
+    if (axis < 0) continue;
+    const int face = 2 * axis + (c[axis] > 0 ? 1 : 0);
+    // Project onto the face plane, find the triangle containing it, interpolate uv.
+    double p[3] = {c[0], c[1], c[2]};
+    p[axis] = c[axis] > 0 ? 0.5 : -0.5;
+    bool found = false;
+    double u = 0, v = 0;
+    for (const auto& t : part.triangles) {
+      const auto& A = part.positions[t[0]];
+      const auto& B = part.positions[t[1]];
+      const auto& C = part.positions[t[2]];
+      if (std::fabs(A[axis] - p[axis]) > 1e-6 || std::fabs(B[axis] - p[axis]) > 1e-6 ||
+          std::fabs(C[axis] - p[axis]) > 1e-6) continue;
+      const int i0 = (axis + 1) % 3, i1 = (axis + 2) % 3;
+      const double det = (B[i0] - A[i0]) * (C[i1] - A[i1]) - (C[i0] - A[i0]) * (B[i1] - A[i1]);
+      const double wb = ((p[i0] - A[i0]) * (C[i1] - A[i1]) - (C[i0] - A[i0]) * (p[i1] - A[i1])) / det;
+      const double wc = ((B[i0] - A[i0]) * (p[i1] - A[i1]) - (p[i0] - A[i0]) * (B[i1] - A[i1])) / det;
+      if (wb < -1e-9 || wc < -1e-9 || wb + wc > 1 + 1e-9) continue;
+      const double wa = 1 - wb - wc;
+      u = wa * part.uvs[t[0]][0] + wb * part.uvs[t[1]][0] + wc * part.uvs[t[2]][0];
+      v = wa * part.uvs[t[0]][1] + wb * part.uvs[t[1]][1] + wc * part.uvs[t[2]][1];
+      found = true;
+      break;
+    }
+    ASSERT_TRUE(found);
+    const int tx = wrapNearest(u * tex.width, tex.width, tex.wrap_s);
+    const int ty = wrapNearest(v * tex.height, tex.height, tex.wrap_t);
+    const std::uint8_t* px = &tex.rgba[(static_cast<std::size_t>(ty) * tex.width + tx) * 4];
+    ++faceCounts[face];
+    bool good = true;
+    for (int k = 0; k < 3; ++k) {
+      const double expect = geom::srgbToLinear(px[k]) * s.materials[0].base_color[k];
+      faceMean[face][k] += l.color[k];
+      if (std::fabs(l.color[k] - expect) > 0.08) good = false;
+    }
+    faceGood[face] += good;
+  }
+  for (int f = 0; f < 6; ++f) {
+    ASSERT_GT(faceCounts[f], 500) << "face " << f;
+    // Nearest vs bilinear differ only along the logo's sharp edges.
+    EXPECT_GT(faceGood[f], 0.9 * faceCounts[f]) << "face " << f << ": " << faceGood[f] << "/" << faceCounts[f];
+  }
+}
+
+TEST(VoxelizeFiles, VertexColouredMeshKeepsItsColours) {
+  Scene s;
+  Error e = importScene(SVO_ASSIMP_MODELS_DIR "/PLY/float-color.ply", &s, nullptr);
+  ASSERT_FALSE(e) << e.message;
+  ASSERT_FALSE(s.parts[0].colors.empty());
+  BakeOptions o;
+  o.resolution = 32;
+  svo::format::Tree tree;
+  ASSERT_FALSE(bake(o, s, &tree, nullptr, nullptr));
+  for (const auto& ld : tree.levels) {
+    for (std::size_t i = 0; i < ld.nodeCount(); ++i) {
+      EXPECT_EQ(ld.colors[3 * i], 0);
+      EXPECT_EQ(ld.colors[3 * i + 1], 0);
+      EXPECT_EQ(ld.colors[3 * i + 2], 255);
+    }
+  }
+}
+
+namespace {
+std::string base64(const std::vector<std::uint8_t>& in) {
+  static const char* tbl = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  for (std::size_t i = 0; i < in.size(); i += 3) {
+    const std::uint32_t b = (std::uint32_t{in[i]} << 16) | (i + 1 < in.size() ? std::uint32_t{in[i + 1]} << 8 : 0) |
+                            (i + 2 < in.size() ? in[i + 2] : 0);
+    out += tbl[(b >> 18) & 63];
+    out += tbl[(b >> 12) & 63];
+    out += i + 1 < in.size() ? tbl[(b >> 6) & 63] : '=';
+    out += i + 2 < in.size() ? tbl[b & 63] : '=';
+  }
+  return out;
+}
+}  // namespace
+
+TEST(VoxelizeFiles, GltfNodeTransformsPlaceMeshes) {
+  // One triangle mesh instanced by two nodes: node 0 translated by (10,0,0); node 1 scales its
+  // child by 2, the child translates by (0,0,5): world triangle (0,0,10) (2,0,10) (0,2,10).
+  std::vector<std::uint8_t> buf;
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  buf.resize(sizeof pos);
+  std::memcpy(buf.data(), pos, sizeof pos);
+  const std::string json = R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1]}],
+    "nodes":[{"mesh":0,"translation":[10,0,0]},{"scale":[2,2,2],"children":[2]},
+             {"mesh":0,"translation":[0,0,5]}],
+    "meshes":[{"name":"tri","primitives":[{"attributes":{"POSITION":0}}]}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+    "bufferViews":[{"buffer":0,"byteLength":36}],
+    "buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,)" + base64(buf) + R"("}]})";
+  char tmpl[] = "/tmp/svo-gltf-XXXXXX";
+  ASSERT_NE(mkdtemp(tmpl), nullptr);
+  const std::string path = std::string(tmpl) + "/two.gltf";
+  {
+    FILE* f = std::fopen(path.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    std::fwrite(json.data(), 1, json.size(), f);
+    std::fclose(f);
+  }
+  Scene s;
+  Error e = importScene(path, &s, nullptr);
+  std::remove(path.c_str());
+  ASSERT_FALSE(e) << e.message;
+  EXPECT_EQ(s.stats.triangles, 2u);
+  EXPECT_NEAR(s.bounds_min[0], 0, 1e-6);
+  EXPECT_NEAR(s.bounds_max[0], 11, 1e-6);
+  EXPECT_NEAR(s.bounds_max[1], 2, 1e-6);
+  EXPECT_NEAR(s.bounds_max[2], 10, 1e-6);
+  // The same triangles built by hand in world space give the same voxels.
+  Scene expect;
+  MeshPart p;
+  p.positions = {{10, 0, 0}, {11, 0, 0}, {10, 1, 0}, {0, 0, 10}, {2, 0, 10}, {0, 2, 10}};
+  p.triangles = {{0, 1, 2}, {3, 4, 5}};
+  expect.parts.push_back(p);
+  updateBounds(&expect);
+  const GridSpec g = grid(s, 32);
+  const auto leaves = run(s, g);
+  std::set<std::uint64_t> got;
+  for (const Leaf& l : leaves) got.insert(l.morton);
+  EXPECT_EQ(got, bruteForceCells(expect, g));
+}
+
+TEST(VoxelizeFiles, MultiMeshSceneKeepsAllMeshes) {
+  Scene s;
+  Error e = importScene(SVO_ASSIMP_MODELS_DIR "/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb", &s, nullptr);
+  ASSERT_FALSE(e) << e.message;
+  ASSERT_GT(s.parts.size(), 10u);
+  const GridSpec g = grid(s, 128);
+  const auto leaves = run(s, g);
+  std::set<std::uint64_t> got;
+  for (const Leaf& l : leaves) got.insert(l.morton);
+  // Every part: the cell of its first triangle's centroid is on.
+  for (const MeshPart& part : s.parts) {
+    ASSERT_FALSE(part.triangles.empty());
+    const auto& t = part.triangles[0];
+    geom::Vec3d c{0, 0, 0};
+    for (int k = 0; k < 3; ++k) {
+      const geom::Vec3d q = toGrid(g, part.positions[t[k]]);
+      for (int a = 0; a < 3; ++a) c[a] += q[a] / 3;
+    }
+    const auto cell = [&](double v) {
+      return static_cast<std::uint32_t>(std::clamp(std::floor(v), 0.0, double(g.resolution - 1)));
+    };
+    EXPECT_TRUE(got.count(geom::mortonEncode(cell(c[0]), cell(c[1]), cell(c[2])))) << part.name;
+  }
 }
