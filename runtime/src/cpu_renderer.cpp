@@ -88,6 +88,9 @@ struct Context {
   Transition transition = Transition::Paper;
   float scale = 1.0f;  // redundant-node scale s
   glm::vec3 gridMin{0.0f}, gridMax{0.0f};
+  // Rays are clipped to this box: the header bounds grown to whole cells of the coarsest level
+  // drawn, plus one cell, so it holds every drawn box. Pruning with it never changes a hit.
+  glm::vec3 clipMin{0.0f}, clipMax{0.0f};
   // Per slot and fade index: the redundant box's per-axis world fractions [lo, hi] in its cell.
   std::array<std::array<std::array<float, 6>, format::kDirectionsPerSlot>, format::kDirectionSlots> boxFrac{};
 };
@@ -113,8 +116,18 @@ struct StackEntry {
   float t0[3];
   float tm[3];
   float t1[3];
-  unsigned next;
+  unsigned next;  // mirrored index of the next child the ray pierces, 8 when none is left
+  unsigned mask;  // child mask of the node
 };
+
+// Revelles et al.'s first child: the halves the ray is already past on entering the node.
+inline unsigned firstChild(const StackEntry& e) {
+  const float te = std::max(std::max(e.t0[0], e.t0[1]), e.t0[2]);
+  unsigned m = 0;
+  for (unsigned a = 0; a < 3; ++a)
+    if (e.tm[a] < te) m |= 1u << a;
+  return m;
+}
 
 // Interpolates t at world fraction f of a cell whose mirrored entry/exit along this axis are
 // (c0, c1); exact at f = 0 and f = 1.
@@ -141,10 +154,25 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
     }
   }
   ++*visited;
+  float tStart = 0.0f, tEnd = 0.0f;
+  {
+    float ce = 0.0f, cxit = std::numeric_limits<float>::infinity();
+    for (int a = 0; a < 3; ++a) {
+      const float da = std::fabs(d[a]) < 1e-20f ? 1e-20f : d[a];
+      const float inv = 1.0f / da;
+      float p0 = (cx.clipMin[a] - o[a]) * inv, p1 = (cx.clipMax[a] - o[a]) * inv;
+      if (da < 0.0f) std::swap(p0, p1);
+      ce = std::max(ce, p0);
+      cxit = std::min(cxit, p1);
+    }
+    if (!(ce < cxit)) return false;
+    tStart = ce;
+    tEnd = cxit;
+  }
   {
     const float te = std::max(std::max(t0[0], t0[1]), t0[2]);
     const float tx = std::min(std::min(t1[0], t1[1]), t1[2]);
-    if (!(te < tx && tx > 0.0f)) return false;
+    if (!(te < tx && tx > tStart && te < tEnd)) return false;
     if (cx.lod.drawn_level == 0) {
       const format::LevelView& lv = view.level(0);
       hit->t = std::max(te, 0.0f);
@@ -160,19 +188,20 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
   int depth = 0;
   StackEntry& root = stack[0];
   root.index = 0;
-  root.next = 0;
+  root.mask = view.level(0).mask(0);
   for (int a = 0; a < 3; ++a) {
     root.t0[a] = t0[a];
     root.t1[a] = t1[a];
     root.tm[a] = 0.5f * (t0[a] + t1[a]);
   }
+  root.next = firstChild(root);
   while (depth >= 0) {
     StackEntry& e = stack[depth];
     if (e.next == 8) {
       --depth;
       continue;
     }
-    const unsigned m = e.next++;
+    const unsigned m = e.next;
     float c0[3], c1[3];
     for (int a = 0; a < 3; ++a) {
       if ((m >> a) & 1u) {
@@ -183,15 +212,25 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
         c1[a] = e.tm[a];
       }
     }
+    // Next child along the ray: cross the plane the ray leaves this child through; leaving
+    // through the node's own far plane ends the node.
+    {
+      unsigned exitAxis = 0;
+      if (c1[1] < c1[exitAxis]) exitAxis = 1;
+      if (c1[2] < c1[exitAxis]) exitAxis = 2;
+      e.next = ((m >> exitAxis) & 1u) ? 8u : (m | (1u << exitAxis));
+    }
+    const unsigned slot = m ^ mirror;
+    const std::uint32_t level = static_cast<std::uint32_t>(depth);
+    const bool real = (e.mask >> slot) & 1u;
+    const bool drawnHere = level == last;
+    if (!real && !(drawnHere && cx.lod.transition)) continue;
     const float te = std::max(std::max(c0[0], c0[1]), c0[2]);
     const float tx = std::min(std::min(c1[0], c1[1]), c1[2]);
     ++*visited;
-    if (!(te < tx && tx > 0.0f)) continue;
-    const unsigned slot = m ^ mirror;
-    const std::uint32_t level = static_cast<std::uint32_t>(depth);
+    if (!(te < tx && tx > tStart && te < tEnd)) continue;
     const format::LevelView& lv = view.level(level);
-    const bool real = (lv.mask(e.index) >> slot) & 1u;
-    if (level == last) {
+    if (drawnHere) {
       if (real) {
         const std::uint64_t ci = lv.childIndex(e.index, slot);
         const format::LevelView& cl = view.level(level + 1);
@@ -227,7 +266,7 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
         be = std::max(be, lerpT(c0[a], c1[a], lo));
         bx = std::min(bx, lerpT(c0[a], c1[a], hi));
       }
-      if (!(be < bx && bx > 0.0f)) continue;
+      if (!(be < bx && bx > tStart && be < tEnd)) continue;
       hit->t = std::max(be, 0.0f);
       hit->color = colorAt(lv, e.index);
       const glm::vec3 pn = normalAt(lv, e.index);
@@ -236,15 +275,15 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
       hit->key = (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
       return true;
     }
-    if (!real) continue;
     StackEntry& c = stack[depth + 1];
     c.index = lv.childIndex(e.index, slot);
-    c.next = 0;
+    c.mask = view.level(level + 1).mask(c.index);
     for (int a = 0; a < 3; ++a) {
       c.t0[a] = c0[a];
       c.t1[a] = c1[a];
       c.tm[a] = 0.5f * (c0[a] + c1[a]);
     }
+    c.next = firstChild(c);
     ++depth;
   }
   return false;
@@ -268,6 +307,23 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   const Bounds grid = object.gridBounds();
   cx.gridMin = grid.min;
   cx.gridMax = grid.max;
+  cx.clipMin = grid.min;
+  cx.clipMax = grid.max;
+  {
+    const Bounds b = object.bounds();
+    const std::uint32_t clipLevel = cx.lod.transition ? cx.lod.level : cx.lod.drawn_level;
+    const float cs = object.cellSize(clipLevel);
+    bool valid = true;
+    for (int a = 0; a < 3; ++a) valid = valid && std::isfinite(b.min[a]) && std::isfinite(b.max[a]) && b.min[a] <= b.max[a];
+    if (valid) {
+      for (int a = 0; a < 3; ++a) {
+        const float lo = grid.min[a] + (std::floor((b.min[a] - grid.min[a]) / cs) - 1.0f) * cs;
+        const float hi = grid.min[a] + (std::ceil((b.max[a] - grid.min[a]) / cs) + 1.0f) * cs;
+        cx.clipMin[a] = std::max(grid.min[a], lo);
+        cx.clipMax[a] = std::min(grid.max[a], hi);
+      }
+    }
+  }
   for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
     for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
       const float* dir = object.direction(slot, k);
