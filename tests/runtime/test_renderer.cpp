@@ -48,6 +48,9 @@ TEST(Object, OpensMappedFileWithoutCopying) {
   // The colours are read in place from the mapping.
   EXPECT_GE(obj.level(6).colors, obj.view().data());
   EXPECT_LT(obj.level(6).colors, obj.view().data() + obj.fileBytes());
+  std::printf("sphere 64^3: file %llu bytes, extra resident %llu bytes\n",
+              static_cast<unsigned long long>(obj.fileBytes()),
+              static_cast<unsigned long long>(obj.extraResidentBytes()));
   // Resident memory beyond the mapping: under 10% of the file.
   EXPECT_LT(static_cast<double>(obj.extraResidentBytes()), 0.1 * static_cast<double>(obj.fileBytes()))
       << obj.extraResidentBytes() << " vs file " << obj.fileBytes();
