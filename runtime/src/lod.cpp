@@ -179,6 +179,11 @@ double fillRateWeight(const FillRateParams& p, double fill, std::uint32_t level,
   return y > 1.0 ? 1.0 : y;
 }
 
+double hysteresisFor(const LodParams& p) {
+  if (p.hysteresis >= 0.0) return p.hysteresis;
+  return p.policy == LodPolicy::FillApprox || p.policy == LodPolicy::FillAccurate ? 0.3 : 0.1;
+}
+
 std::string validateLodParams(const LodParams& p) {
   auto finite = [](double v) { return std::isfinite(v); };
   if (p.policy == LodPolicy::Distance) {
@@ -191,8 +196,8 @@ std::string validateLodParams(const LodParams& p) {
   if (!finite(f.max_rate) || !(f.max_rate >= 4.0 * f.min_rate))
     return "fill max-rate must be finite and at least 4 x min-rate (else a level rise is undone at once)";
   if (!finite(f.x) || f.x < 0.0) return "fill x must be a finite number >= 0";
-  if (!finite(p.hysteresis) || p.hysteresis < 0.0 || p.hysteresis > 1.0)
-    return "hysteresis must be between 0 and 1 level";
+  if (!finite(p.hysteresis) || p.hysteresis > 1.0)
+    return "hysteresis must be finite and at most 1 level (negative: automatic)";
   if (!finite(p.max_voxels_per_pixel)) return "max voxels per pixel must be finite";
   if (p.reduction_stop_pixels < 1) return "reduction stop size must be at least 1 pixel";
   return {};
@@ -593,13 +598,12 @@ std::string LodController::calibrate(const Camera& camera, LodStats* st, double*
     const Measure m = measureFill(camera, l, nullptr, st, &err);
     if (!err.empty()) return err;
     if (!m.ok) {
-      if (l == 0) {
-        st->flags |= kLodFallback;
-        *target = screenErrorLambda(camera);
-        level_ = levelOf(*target, finest_);
-        return {};
-      }
-      break;  // degenerate at a finer level: keep the last good one
+      // No node of this level on screen (or the approximate node crosses the eye plane): the
+      // coarser levels seen so far are only boxes reaching into an empty view. Degenerate.
+      st->flags |= kLodFallback;
+      *target = screenErrorLambda(camera);
+      level_ = levelOf(*target, finest_);
+      return {};
     }
     if (l == 0 || m.fill >= params_.fill.min_rate) {
       best = l;
@@ -695,7 +699,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
           frames_since_fill_change_ = 0;
           m = measureFill(camera, level_, previous, &st, &err);
           if (!err.empty()) return err;
-          if (!m.ok) m.fill = 4.0 * before;  // estimate: a parent covers about 4 children
+          if (!m.ok) m.fill = 4.0 * before;  // a parent covers about 4 children's pixels
           y = fillRateWeight(fp, m.fill, level_, finest_);
         } else {
           st.flags |= kLodDwellHeld;
@@ -709,7 +713,15 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
           frames_since_fill_change_ = 0;
           m = measureFill(camera, level_, previous, &st, &err);
           if (!err.empty()) return err;
-          if (!m.ok) m.fill = before / 4.0;
+          if (!m.ok) {
+            // Nothing of the finer level on screen: the rise is undone and the frame is
+            // degenerate (the coarser node was a box reaching into an empty view).
+            --level_;
+            st.flags = (st.flags & ~static_cast<std::uint32_t>(kLodLevelUp)) | kLodFallback;
+            st.fill_rate = before;
+            target = fallbackTarget(camera);
+            break;
+          }
           y = fillRateWeight(fp, m.fill, level_, finest_);
         } else {
           st.flags |= capped ? kLodVoxelCap : kLodDwellHeld;
@@ -731,7 +743,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   st.target = target;
 
   // 5. Backlash, then dwell.
-  const double h = params_.hysteresis;
+  const double h = hysteresisFor(params_);
   // The ends of the range cannot be overshot, so a target at 0 or at the finest level is taken
   // as it is (otherwise the backlash would keep lambda h short of the finest level).
   double out = std::min(std::max(output_, target - h), target + h);

@@ -35,7 +35,7 @@
 //     becomes the fallback (LodFallback).
 //  4. Maximum boundary (5.3): when the previous frame (passed in) drew at least
 //     max_voxels_per_pixel voxels per covered pixel, lambda may not rise above that frame's.
-//  5. Anti-oscillation: a backlash (play) of half-width `hysteresis` levels on the target, then
+//  5. Anti-oscillation: a backlash (play) of half-width hysteresisFor(params) levels, then
 //     a dwell: a level (floor of lambda) entered less than min_frames_per_level frames ago is
 //     not left; lambda is held at its edge instead. Both preserve monotone inputs, never add a
 //     direction reversal, and keep a static camera's lambda constant.
@@ -106,7 +106,10 @@ struct LodParams {
   std::uint64_t reduction_stop_pixels = 3600;  // reduction stops at this many (paper: 80x45)
   std::uint64_t min_object_pixels = 1;         // N_min (5.3)
   double max_voxels_per_pixel = 1.0;           // 5.3 maximum; <= 0 disables the cap
-  double hysteresis = 0.1;                     // backlash half-width, levels (>= 0)
+  // Backlash half-width in levels (0..1); < 0: automatic, 0.1 for distance and screen-error
+  // (geometric inputs) and 0.3 for the fill policies (integer pixel counts of a pattern node
+  // that changes from frame to frame vary by a factor of 2 to 3; docs/LOD.md).
+  double hysteresis = -1.0;
   std::uint32_t min_frames_per_level = 5;      // dwell, frames (0 disables)
   LodFallback fallback = LodFallback::Hold;
   bool recalibrate_on_projection_change = true;
@@ -114,6 +117,8 @@ struct LodParams {
 };
 // Empty when the parameters are usable, else one sentence naming the bad field.
 std::string validateLodParams(const LodParams& p);
+// The backlash half-width in use (LodParams::hysteresis, or its automatic value).
+double hysteresisFor(const LodParams& p);
 
 // Flags in LodStats::flags.
 enum LodFlag : std::uint32_t {
