@@ -14,3 +14,6 @@ target_link_libraries(svo_runtime PUBLIC svo_format glm::glm PRIVATE TBB::tbb Th
 svo_target_warnings(svo_runtime)
 install(TARGETS svo_runtime EXPORT svoTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/svo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+if(SVO_BUILD_GL AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/gl/CMakeLists.txt)
+  add_subdirectory(gl)
+endif()

@@ -20,6 +20,11 @@ endfunction()
 
 svo_add_test_dir(format svo_format)
 svo_add_test_dir(runtime svo_runtime svo_format)
+if(TARGET svo_runtime_gl)  # the OpenGL backend's cross-checks reuse the runtime tests' shapes
+  svo_add_test_dir(gl svo_runtime_gl svo_runtime svo_format)
+  target_sources(svo_tests_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime/shapes.cpp)
+  target_include_directories(svo_tests_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime)
+endif()
 if(SVO_BUILD_BAKE)
   svo_add_test_dir(bake svo_bake svo_format)
 endif()

@@ -1,0 +1,1023 @@
+// The OpenGL 4.5 backend: upload, the compute and raster pipelines, read-back, statistics,
+// and the paper's GPU measurements (reduction, atomic minimum, pattern count, queries).
+#include "svo/runtime/gl/gl_renderer.h"
+
+#include "shaders.h"
+
+#include <epoxy/gl.h>
+#include <glm/geometric.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/type_ptr.hpp>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <tuple>
+#include <utility>
+
+namespace svo::runtime::gl {
+
+const char* pipelineName(Pipeline p) { return p == Pipeline::Raster ? "raster" : "compute"; }
+
+bool parsePipeline(std::string_view s, Pipeline* out) {
+  if (s == "raster") *out = Pipeline::Raster;
+  else if (s == "compute") *out = Pipeline::Compute;
+  else return false;
+  return true;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+// Storage-buffer bindings (shaders.h).
+enum Binding : GLuint {
+  kBindMasks = 0, kBindRanks, kBindColors, kBindNormals, kBindFade, kBindLevels, kBindLut,
+  kBindDirs, kBindCoords, kBindCounters, kBindSeen
+};
+
+// std140 mirror of shaders::kCommon's FrameU.
+struct FrameUniforms {
+  float eye[4], forward[4], right[4], up[4], light[4], grid_min[4], grid_max[4];
+  float cam[4], depth[4], shade[4];
+  std::uint32_t size[4], mode[4], extra[4];
+  std::int32_t rect[4];
+  float box_min[4], box_max[4];
+  float clip_min[4], clip_max[4];
+  float view_proj[16];
+};
+static_assert(sizeof(FrameUniforms) == 16 * 18 + 64, "std140 layout of FrameU");
+
+struct LevelInfoGpu {
+  std::uint32_t mask_off, rank_off, color_off, normal_off, fade_off, coord_off, node_count, redundant_count;
+};
+static_assert(sizeof(LevelInfoGpu) == 32, "std430 layout of LevelInfo");
+
+struct Counters {
+  std::uint32_t min_depth, min_id, covered, voxels, visited_lo, visited_hi, fill, pad;
+};
+
+void set3(float* dst, const glm::vec3& v, float w = 0.0f) {
+  dst[0] = v.x;
+  dst[1] = v.y;
+  dst[2] = v.z;
+  dst[3] = w;
+}
+
+struct Pass {
+  const SvoObject* object;
+  const Camera* camera;
+  const RenderOptions* options;
+  float code_near, code_far;  // depth-code range
+  bool atomic;                // record the atomic minimum while rendering
+};
+
+std::uint64_t align16(std::uint64_t v) { return (v + 15u) & ~std::uint64_t{15}; }
+
+// The sRGB tables of cpu_renderer.cpp, built by the same float expressions.
+std::vector<float> srgbLuts() {
+  constexpr int n = 4096;
+  std::vector<float> t(2 * (n + 1));
+  for (int i = 0; i <= n; ++i) {
+    const float x = static_cast<float>(i) / static_cast<float>(n);
+    t[static_cast<std::size_t>(i)] = x <= 0.04045f ? x / 12.92f : std::pow((x + 0.055f) / 1.055f, 2.4f);
+    t[static_cast<std::size_t>(n + 1 + i)] = x <= 0.0031308f ? x * 12.92f : 1.055f * std::pow(x, 1.0f / 2.4f) - 0.055f;
+  }
+  return t;
+}
+
+std::string compileProgram(const std::vector<std::pair<GLenum, std::vector<const char*>>>& stages,
+                           const char* name, GLuint* out) {
+  *out = 0;
+  GLuint prog = glCreateProgram();
+  std::vector<GLuint> shaders;
+  std::string err;
+  for (const auto& st : stages) {
+    GLuint sh = glCreateShader(st.first);
+    glShaderSource(sh, static_cast<GLsizei>(st.second.size()), st.second.data(), nullptr);
+    glCompileShader(sh);
+    GLint ok = 0;
+    glGetShaderiv(sh, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+      GLint len = 0;
+      glGetShaderiv(sh, GL_INFO_LOG_LENGTH, &len);
+      std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
+      glGetShaderInfoLog(sh, len, nullptr, log.data());
+      err = std::string("shader compile error in program '") + name + "': " + log.c_str();
+      glDeleteShader(sh);
+      break;
+    }
+    glAttachShader(prog, sh);
+    shaders.push_back(sh);
+  }
+  if (err.empty()) {
+    glLinkProgram(prog);
+    GLint ok = 0;
+    glGetProgramiv(prog, GL_LINK_STATUS, &ok);
+    if (!ok) {
+      GLint len = 0;
+      glGetProgramiv(prog, GL_INFO_LOG_LENGTH, &len);
+      std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
+      glGetProgramInfoLog(prog, len, nullptr, log.data());
+      err = std::string("program link error in '") + name + "': " + log.c_str();
+    }
+  }
+  for (GLuint sh : shaders) {
+    glDetachShader(prog, sh);
+    glDeleteShader(sh);
+  }
+  if (!err.empty()) {
+    glDeleteProgram(prog);
+    return err;
+  }
+  *out = prog;
+  return {};
+}
+
+GLuint makeBuffer(std::uint64_t bytes, const void* data, GLbitfield flags = 0) {
+  GLuint b = 0;
+  glCreateBuffers(1, &b);
+  glNamedBufferStorage(b, static_cast<GLsizeiptr>(std::max<std::uint64_t>(bytes, 16)), nullptr,
+                       flags | GL_DYNAMIC_STORAGE_BIT);
+  if (data != nullptr && bytes > 0) glNamedBufferSubData(b, 0, static_cast<GLsizeiptr>(bytes), data);
+  return b;
+}
+
+GLuint makeTexture(GLenum format, std::uint32_t w, std::uint32_t h) {
+  GLuint t = 0;
+  glCreateTextures(GL_TEXTURE_2D, 1, &t);
+  glTextureStorage2D(t, 1, format, static_cast<GLsizei>(w), static_cast<GLsizei>(h));
+  glTextureParameteri(t, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+  glTextureParameteri(t, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+  return t;
+}
+
+}  // namespace
+
+struct GpuObject {
+  const std::uint8_t* data = nullptr;
+  std::size_t size = 0;
+  std::uint64_t checksum = 0;
+  std::uint32_t levels = 0;
+  std::vector<std::uint64_t> nodes;  // per level
+  std::vector<LevelInfoGpu> info;
+  GLuint masks = 0, ranks = 0, colors = 0, normals = 0, fade = 0, level_table = 0, dirs = 0, coords = 0;
+  GpuMemory mem;
+  void destroy() {
+    GLuint bufs[] = {masks, ranks, colors, normals, fade, level_table, dirs, coords};
+    for (GLuint b : bufs)
+      if (b != 0) glDeleteBuffers(1, &b);
+    masks = ranks = colors = normals = fade = level_table = dirs = coords = 0;
+  }
+};
+
+struct GlRenderer::Impl {
+  GLint max_ssbo = 0;
+  GLuint vao = 0;
+  GLuint prog_trace = 0, prog_raster = 0, prog_stats = 0, prog_reduce = 0, prog_scan = 0, prog_covered = 0,
+         prog_approx = 0;
+  GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0;
+  std::uint64_t seen_bytes = 0;
+  GLuint query = 0;
+  GLuint empty_fbo = 0;  // attachment-less framebuffer for the query passes
+
+  // Targets.
+  std::uint32_t tw = 0, th = 0;
+  GLuint fbo = 0, tex_color = 0, tex_depth = 0, tex_depthid = 0, tex_key = 0, rb_depth = 0;
+  std::vector<GLuint> reduce_tex;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> reduce_size;
+
+  // What the last render left in the target.
+  bool have_last = false;
+  bool last_atomic = false;
+  float last_near = 0.0f, last_far = 1.0f;
+
+  std::map<std::tuple<const std::uint8_t*, std::size_t, std::uint64_t>, GpuObject> objects;
+
+  ~Impl() = default;
+
+  void destroyTargets() {
+    GLuint texs[] = {tex_color, tex_depth, tex_depthid, tex_key};
+    for (GLuint t : texs)
+      if (t != 0) glDeleteTextures(1, &t);
+    for (GLuint t : reduce_tex) glDeleteTextures(1, &t);
+    reduce_tex.clear();
+    reduce_size.clear();
+    if (rb_depth != 0) glDeleteRenderbuffers(1, &rb_depth);
+    if (fbo != 0) glDeleteFramebuffers(1, &fbo);
+    tex_color = tex_depth = tex_depthid = tex_key = rb_depth = fbo = 0;
+    tw = th = 0;
+  }
+
+  std::string ensureTargets(std::uint32_t w, std::uint32_t h) {
+    if (w == tw && h == th && fbo != 0) return {};
+    destroyTargets();
+    tex_color = makeTexture(GL_RGBA8UI, w, h);
+    tex_depth = makeTexture(GL_R32F, w, h);
+    tex_depthid = makeTexture(GL_RG32UI, w, h);
+    tex_key = makeTexture(GL_R32UI, w, h);
+    glCreateRenderbuffers(1, &rb_depth);
+    glNamedRenderbufferStorage(rb_depth, GL_DEPTH_COMPONENT32F, static_cast<GLsizei>(w), static_cast<GLsizei>(h));
+    glCreateFramebuffers(1, &fbo);
+    glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT0, tex_color, 0);
+    glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT1, tex_depth, 0);
+    glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT2, tex_depthid, 0);
+    glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT3, tex_key, 0);
+    glNamedFramebufferRenderbuffer(fbo, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, rb_depth);
+    const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2, GL_COLOR_ATTACHMENT3};
+    glNamedFramebufferDrawBuffers(fbo, 4, bufs);
+    const GLenum status = glCheckNamedFramebufferStatus(fbo, GL_FRAMEBUFFER);
+    if (status != GL_FRAMEBUFFER_COMPLETE) {
+      destroyTargets();
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "render target of %ux%u is incomplete (status 0x%04x)", w, h,
+                    static_cast<unsigned>(status));
+      return buf;
+    }
+    tw = w;
+    th = h;
+    // Reduction chain: halve (rounding up) down to one pixel; passes use a prefix of it.
+    std::uint32_t rw = w, rh = h;
+    while (rw > 1 || rh > 1) {
+      rw = (rw + 1) / 2;
+      rh = (rh + 1) / 2;
+      reduce_tex.push_back(makeTexture(GL_RG32UI, rw, rh));
+      reduce_size.emplace_back(rw, rh);
+    }
+    have_last = false;
+    return {};
+  }
+
+  std::uint64_t targetBytes() const {
+    std::uint64_t b = static_cast<std::uint64_t>(tw) * th * (4 + 4 + 8 + 4 + 4);
+    for (const auto& s : reduce_size) b += static_cast<std::uint64_t>(s.first) * s.second * 8;
+    return b;
+  }
+
+  void ensureSeen(std::uint64_t bits) {
+    const std::uint64_t bytes = align16((bits + 31) / 32 * 4);
+    if (bytes <= seen_bytes && seen != 0) return;
+    if (seen != 0) glDeleteBuffers(1, &seen);
+    seen = makeBuffer(bytes, nullptr);
+    seen_bytes = bytes;
+  }
+
+  void resetCounters() {
+    const Counters c{0xFFFFFFFFu, 0xFFFFFFFFu, 0, 0, 0, 0, 0, 0};
+    glNamedBufferSubData(counters, 0, sizeof c, &c);
+  }
+  Counters readCounters() {
+    Counters c{};
+    glGetNamedBufferSubData(counters, 0, sizeof c, &c);
+    return c;
+  }
+
+  void bindObject(const GpuObject& o) {
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindMasks, o.masks);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindRanks, o.ranks);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindColors, o.colors);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindNormals, o.normals);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindFade, o.fade);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLevels, o.level_table);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindDirs, o.dirs);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCoords, o.coords != 0 ? o.coords : dummy);
+  }
+  void bindCommon() {
+    glBindBufferBase(GL_UNIFORM_BUFFER, 0, ubo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLut, lut);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCounters, counters);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindSeen, seen != 0 ? seen : dummy);
+  }
+  void bindImages(bool write) {
+    const GLenum access = write ? GL_WRITE_ONLY : GL_READ_ONLY;
+    glBindImageTexture(0, tex_color, 0, GL_FALSE, 0, access, GL_RGBA8UI);
+    glBindImageTexture(1, tex_depth, 0, GL_FALSE, 0, access, GL_R32F);
+    glBindImageTexture(2, tex_depthid, 0, GL_FALSE, 0, access, GL_RG32UI);
+    glBindImageTexture(3, tex_key, 0, GL_FALSE, 0, access, GL_R32UI);
+  }
+  void dispatchImage(std::uint32_t w, std::uint32_t h) { glDispatchCompute((w + 7) / 8, (h + 7) / 8, 1); }
+
+  std::string upload(const SvoObject& object, GpuObject** out);
+  std::string buildCoordinates(const SvoObject& object, GpuObject* o);
+  MinDepth reduce(std::uint64_t stop_pixels, std::uint32_t* passes);
+  MinDepth atomicResolve(bool need_min_pass);
+  std::uint64_t countId(std::uint32_t id);
+  std::uint64_t coveredByQuery();
+  std::string renderPass(Pipeline pipeline, const Pass& p, FrameStats* st);
+};
+
+std::string GlRenderer::Impl::upload(const SvoObject& object, GpuObject** out) {
+  const format::View& view = object.view();
+  const auto key = std::make_tuple(view.data(), view.size(), object.header().header_checksum);
+  auto it = objects.find(key);
+  if (it != objects.end()) {
+    *out = &it->second;
+    return {};
+  }
+  const std::string name = object.name().empty() ? std::string("object") : object.name();
+  if (view.directionsPerSlot() < format::kDirectionsPerSlot)
+    return name + ": direction table has " + std::to_string(view.directionsPerSlot()) + " entries per slot, " +
+           std::to_string(format::kDirectionsPerSlot) + " needed";
+  GpuObject o;
+  o.data = view.data();
+  o.size = view.size();
+  o.checksum = object.header().header_checksum;
+  o.levels = object.levelCount();
+  const std::uint32_t finest = object.finestLevel();
+  // Concatenate each kind of section over the levels, each level's part 16-byte aligned.
+  std::vector<std::uint8_t> masks, ranks, colors, normals, fade;
+  auto append = [](std::vector<std::uint8_t>* dst, const std::uint8_t* src, std::uint64_t n) {
+    const std::uint64_t off = dst->size();
+    if (n > 0) dst->insert(dst->end(), src, src + n);
+    dst->resize(align16(dst->size()), 0);
+    return off;
+  };
+  for (std::uint32_t l = 0; l < o.levels; ++l) {
+    const format::LevelView& lv = object.level(l);
+    const std::uint64_t n = lv.node_count;
+    if (n > format::kMaxNodesPerLevel)
+      return name + ": level " + std::to_string(l) + " has more nodes than node ids can address";
+    LevelInfoGpu li{};
+    li.node_count = static_cast<std::uint32_t>(n);
+    li.redundant_count = static_cast<std::uint32_t>(l < finest ? lv.redundant_count : 0);
+    if (l < finest) {
+      li.mask_off = static_cast<std::uint32_t>(append(&masks, lv.masks, n));
+      li.rank_off = static_cast<std::uint32_t>(append(&ranks, lv.ranks, 4 * ((n + 7) / 8)) / 4);
+      li.fade_off = static_cast<std::uint32_t>(append(&fade, lv.fade, (lv.redundant_count + 1) / 2));
+    }
+    li.color_off = static_cast<std::uint32_t>(append(&colors, lv.colors, 3 * n));
+    li.normal_off = static_cast<std::uint32_t>(append(&normals, lv.normals, 2 * n));
+    o.info.push_back(li);
+    o.nodes.push_back(n);
+  }
+  const std::pair<const char*, const std::vector<std::uint8_t>*> parts[] = {
+      {"masks", &masks}, {"ranks", &ranks}, {"colours", &colors}, {"normals", &normals}, {"fade indices", &fade}};
+  for (const auto& p : parts) {
+    if (p.second->size() > static_cast<std::uint64_t>(max_ssbo) || p.second->size() >= (1ull << 32))
+      return name + ": its " + p.first + " take " + std::to_string(p.second->size()) +
+             " bytes, more than this GPU's storage-block limit of " + std::to_string(max_ssbo) + " bytes";
+  }
+  std::array<float, 4 * format::kDirectionSlots * format::kDirectionsPerSlot> dirs{};
+  for (unsigned s = 0; s < format::kDirectionSlots; ++s)
+    for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k)
+      std::memcpy(&dirs[4 * (s * format::kDirectionsPerSlot + k)], object.direction(s, k), 4 * sizeof(float));
+  o.masks = makeBuffer(masks.size(), masks.data());
+  o.ranks = makeBuffer(ranks.size(), ranks.data());
+  o.colors = makeBuffer(colors.size(), colors.data());
+  o.normals = makeBuffer(normals.size(), normals.data());
+  o.fade = makeBuffer(fade.size(), fade.data());
+  o.level_table = makeBuffer(o.info.size() * sizeof(LevelInfoGpu), o.info.data());
+  o.dirs = makeBuffer(sizeof dirs, dirs.data());
+  o.mem.structure = align16(masks.size()) + align16(ranks.size()) + align16(o.info.size() * sizeof(LevelInfoGpu));
+  o.mem.attributes = align16(colors.size()) + align16(normals.size());
+  o.mem.directions = align16(fade.size()) + sizeof dirs;
+  auto ins = objects.emplace(key, std::move(o));
+  *out = &ins.first->second;
+  return {};
+}
+
+// Integer coordinates of every node, found by walking the masks down from the root with a
+// running child counter (children are stored parent by parent), bounds-checked against each
+// level's node count. Packed 10+10+10 bits for levels <= 10, else 16+16 | 16 in two words.
+std::string GlRenderer::Impl::buildCoordinates(const SvoObject& object, GpuObject* o) {
+  if (o->coords != 0) return {};
+  const std::string name = object.name().empty() ? std::string("object") : object.name();
+  std::vector<std::uint32_t> packed;
+  std::vector<std::array<std::uint32_t, 3>> cur{{0, 0, 0}}, next;
+  for (std::uint32_t l = 0; l < o->levels; ++l) {
+    if (cur.size() != o->nodes[l])
+      return name + ": level " + std::to_string(l) + " holds " + std::to_string(o->nodes[l]) +
+             " nodes but the masks above it give " + std::to_string(cur.size());
+    o->info[l].coord_off = static_cast<std::uint32_t>(packed.size());
+    for (const auto& c : cur) {
+      if (l <= 10) {
+        packed.push_back(c[0] | (c[1] << 10) | (c[2] << 20));
+      } else {
+        packed.push_back(c[0] | (c[1] << 16));
+        packed.push_back(c[2]);
+      }
+    }
+    while (packed.size() % 4 != 0) packed.push_back(0);
+    if (l + 1 == o->levels) break;
+    const format::LevelView& lv = object.level(l);
+    next.clear();
+    const std::uint64_t limit = o->nodes[l + 1];
+    for (std::size_t i = 0; i < cur.size(); ++i) {
+      const unsigned m = lv.mask(i);
+      for (unsigned s = 0; s < 8; ++s) {
+        if (!((m >> s) & 1u)) continue;
+        if (next.size() >= limit)
+          return name + ": the masks of level " + std::to_string(l) + " claim more children than level " +
+                 std::to_string(l + 1) + "'s " + std::to_string(limit) + " nodes";
+        next.push_back({2 * cur[i][0] + (s & 1u), 2 * cur[i][1] + ((s >> 1) & 1u), 2 * cur[i][2] + ((s >> 2) & 1u)});
+      }
+    }
+    cur.swap(next);
+  }
+  const std::uint64_t bytes = packed.size() * 4;
+  if (bytes > static_cast<std::uint64_t>(max_ssbo))
+    return name + ": node coordinates take " + std::to_string(bytes) + " bytes, more than the storage-block limit";
+  o->coords = makeBuffer(bytes, packed.data());
+  o->mem.coordinates = align16(bytes);
+  glNamedBufferSubData(o->level_table, 0, static_cast<GLsizeiptr>(o->info.size() * sizeof(LevelInfoGpu)), o->info.data());
+  return {};
+}
+
+MinDepth GlRenderer::Impl::reduce(std::uint64_t stop_pixels, std::uint32_t* passes) {
+  glUseProgram(prog_reduce);
+  GLuint src = tex_depthid;
+  std::uint32_t sw = tw, sh = th;
+  std::uint32_t n = 0;
+  while (static_cast<std::uint64_t>(sw) * sh > std::max<std::uint64_t>(stop_pixels, 1) && n < reduce_tex.size()) {
+    glBindImageTexture(4, src, 0, GL_FALSE, 0, GL_READ_ONLY, GL_RG32UI);
+    glBindImageTexture(5, reduce_tex[n], 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RG32UI);
+    glUniform2ui(0, sw, sh);
+    const auto dst = reduce_size[n];
+    dispatchImage(dst.first, dst.second);
+    glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
+    src = reduce_tex[n];
+    sw = dst.first;
+    sh = dst.second;
+    ++n;
+  }
+  std::vector<std::uint32_t> rg(2 * static_cast<std::size_t>(sw) * sh);
+  glGetTextureImage(src, 0, GL_RG_INTEGER, GL_UNSIGNED_INT, static_cast<GLsizei>(rg.size() * 4), rg.data());
+  MinDepth m;
+  for (std::size_t p = 0; p < rg.size(); p += 2) {
+    if (rg[p + 1] == 0) continue;
+    if (!m.found || rg[p] < m.depth || (rg[p] == m.depth && rg[p + 1] < m.id)) {
+      m.found = true;
+      m.depth = rg[p];
+      m.id = rg[p + 1];
+    }
+  }
+  if (passes) *passes = n;
+  return m;
+}
+
+MinDepth GlRenderer::Impl::atomicResolve(bool need_min_pass) {
+  glUseProgram(prog_scan);
+  glBindImageTexture(2, tex_depthid, 0, GL_FALSE, 0, GL_READ_ONLY, GL_RG32UI);
+  glUniform1ui(1, 0u);
+  if (need_min_pass) {
+    glUniform1ui(0, 0u);
+    dispatchImage(tw, th);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  }
+  glUniform1ui(0, 1u);
+  dispatchImage(tw, th);
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+  const Counters c = readCounters();
+  MinDepth m;
+  if (c.min_id != 0xFFFFFFFFu && c.min_id != 0u) {
+    m.found = true;
+    m.depth = c.min_depth;
+    m.id = c.min_id;
+  }
+  return m;
+}
+
+std::uint64_t GlRenderer::Impl::countId(std::uint32_t id) {
+  Counters c0{};
+  glGetNamedBufferSubData(counters, 0, sizeof c0, &c0);
+  c0.fill = 0;
+  glNamedBufferSubData(counters, 0, sizeof c0, &c0);
+  glUseProgram(prog_scan);
+  glBindImageTexture(2, tex_depthid, 0, GL_FALSE, 0, GL_READ_ONLY, GL_RG32UI);
+  glUniform1ui(0, 2u);
+  glUniform1ui(1, id);
+  dispatchImage(tw, th);
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+  return readCounters().fill;
+}
+
+std::uint64_t GlRenderer::Impl::coveredByQuery() {
+  glBindFramebuffer(GL_FRAMEBUFFER, empty_fbo);
+  glNamedFramebufferParameteri(empty_fbo, GL_FRAMEBUFFER_DEFAULT_WIDTH, static_cast<GLint>(tw));
+  glNamedFramebufferParameteri(empty_fbo, GL_FRAMEBUFFER_DEFAULT_HEIGHT, static_cast<GLint>(th));
+  glViewport(0, 0, static_cast<GLsizei>(tw), static_cast<GLsizei>(th));
+  glDisable(GL_DEPTH_TEST);
+  glUseProgram(prog_covered);
+  glBindVertexArray(vao);
+  glBindTextureUnit(0, tex_depthid);
+  glBeginQuery(GL_SAMPLES_PASSED, query);
+  glDrawArrays(GL_TRIANGLES, 0, 3);
+  glEndQuery(GL_SAMPLES_PASSED);
+  GLuint64 samples = 0;
+  glGetQueryObjectui64v(query, GL_QUERY_RESULT, &samples);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  return samples;
+}
+
+// ---- GlRenderer -------------------------------------------------------------------------------
+
+GlRenderer::GlRenderer(std::unique_ptr<GlContext> ctx) : ctx_(std::move(ctx)), impl_(std::make_unique<Impl>()) {}
+
+GlRenderer::~GlRenderer() {
+  if (!ctx_ || !impl_) return;
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return;  // the context goes away with its objects anyway
+  Impl& m = *impl_;
+  for (auto& kv : m.objects) kv.second.destroy();
+  m.destroyTargets();
+  GLuint progs[] = {m.prog_trace, m.prog_raster, m.prog_stats, m.prog_reduce, m.prog_scan, m.prog_covered, m.prog_approx};
+  for (GLuint p : progs)
+    if (p != 0) glDeleteProgram(p);
+  GLuint bufs[] = {m.ubo, m.lut, m.counters, m.seen, m.dummy};
+  for (GLuint b : bufs)
+    if (b != 0) glDeleteBuffers(1, &b);
+  if (m.query != 0) glDeleteQueries(1, &m.query);
+  if (m.empty_fbo != 0) glDeleteFramebuffers(1, &m.empty_fbo);
+  if (m.vao != 0) glDeleteVertexArrays(1, &m.vao);
+}
+
+std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::string* error) {
+  std::string dummy;
+  if (error == nullptr) error = &dummy;
+  std::unique_ptr<GlContext> ctx = GlContext::create(options.context, error);
+  if (!ctx) return nullptr;
+  std::unique_ptr<GlRenderer> r(new GlRenderer(std::move(ctx)));
+  r->pipeline_ = options.pipeline;
+  GlContext::Binding bind(*r->ctx_);
+  if (!bind.ok()) {
+    *error = bind.error();
+    return nullptr;
+  }
+  Impl& m = *r->impl_;
+  glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &m.max_ssbo);
+  GLint maxBlocks = 0;
+  glGetIntegerv(GL_MAX_FRAGMENT_SHADER_STORAGE_BLOCKS, &maxBlocks);
+  GLint maxVertexBlocks = 0;
+  glGetIntegerv(GL_MAX_VERTEX_SHADER_STORAGE_BLOCKS, &maxVertexBlocks);
+  if (maxBlocks < 11 || maxVertexBlocks < 11) {
+    *error = "the GL implementation offers " + std::to_string(maxVertexBlocks) + " vertex and " +
+             std::to_string(maxBlocks) + " fragment storage blocks; 11 are needed";
+    return nullptr;
+  }
+  using shaders::kCommon;
+  struct P {
+    GLuint* out;
+    const char* name;
+    std::vector<std::pair<GLenum, std::vector<const char*>>> stages;
+  };
+  const P progs[] = {
+      {&m.prog_trace, "trace", {{GL_COMPUTE_SHADER, {kCommon, shaders::kTraceCompute}}}},
+      {&m.prog_raster, "raster", {{GL_VERTEX_SHADER, {kCommon, shaders::kRasterVertex}},
+                                  {GL_FRAGMENT_SHADER, {kCommon, shaders::kRayBox, shaders::kRasterFragment}}}},
+      {&m.prog_stats, "stats", {{GL_COMPUTE_SHADER, {kCommon, shaders::kStatsCompute}}}},
+      {&m.prog_reduce, "reduce", {{GL_COMPUTE_SHADER, {kCommon, shaders::kReduceCompute}}}},
+      {&m.prog_scan, "scan", {{GL_COMPUTE_SHADER, {kCommon, shaders::kScanCompute}}}},
+      {&m.prog_covered, "covered", {{GL_VERTEX_SHADER, {kCommon, shaders::kFullscreenVertex}},
+                                    {GL_FRAGMENT_SHADER, {kCommon, shaders::kCoveredFragment}}}},
+      {&m.prog_approx, "approx", {{GL_VERTEX_SHADER, {kCommon, shaders::kFullscreenVertex}},
+                                  {GL_FRAGMENT_SHADER, {kCommon, shaders::kRayBox, shaders::kApproxFragment}}}},
+  };
+  for (const P& p : progs) {
+    if (std::string e = compileProgram(p.stages, p.name, p.out); !e.empty()) {
+      *error = e;
+      return nullptr;
+    }
+  }
+  glCreateVertexArrays(1, &m.vao);
+  m.ubo = makeBuffer(sizeof(FrameUniforms), nullptr);
+  const std::vector<float> luts = srgbLuts();
+  m.lut = makeBuffer(luts.size() * sizeof(float), luts.data());
+  m.counters = makeBuffer(sizeof(Counters), nullptr);
+  m.dummy = makeBuffer(16, nullptr);
+  glCreateQueries(GL_SAMPLES_PASSED, 1, &m.query);
+  glCreateFramebuffers(1, &m.empty_fbo);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  if (std::string e = r->ctx_->takeErrors(); !e.empty()) {
+    *error = "OpenGL errors while setting up the renderer: " + e;
+    return nullptr;
+  }
+  return r;
+}
+
+std::unique_ptr<Renderer> makeGlRenderer(const GlOptions& options, std::string* error) {
+  return GlRenderer::create(options, error);
+}
+
+const char* GlRenderer::name() const { return pipeline_ == Pipeline::Raster ? "gl-raster" : "gl-compute"; }
+
+const ContextInfo& GlRenderer::contextInfo() const { return ctx_->info(); }
+
+std::string GlRenderer::upload(const SvoObject& object) {
+  if (object.empty()) return "no object is open";
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return bind.error();
+  GpuObject* o = nullptr;
+  std::string e = impl_->upload(object, &o);
+  if (e.empty() && pipeline_ == Pipeline::Raster) e = impl_->buildCoordinates(object, o);
+  if (std::string g = ctx_->takeErrors(); e.empty() && !g.empty()) e = "OpenGL error during upload: " + g;
+  return e;
+}
+
+void GlRenderer::evict(const SvoObject& object) {
+  if (object.empty()) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return;
+  const auto key = std::make_tuple(object.view().data(), object.view().size(), object.header().header_checksum);
+  auto it = impl_->objects.find(key);
+  if (it == impl_->objects.end()) return;
+  it->second.destroy();
+  impl_->objects.erase(it);
+}
+
+GpuMemory GlRenderer::memory(const SvoObject& object) const {
+  if (object.empty()) return {};
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto key = std::make_tuple(object.view().data(), object.view().size(), object.header().header_checksum);
+  auto it = impl_->objects.find(key);
+  return it == impl_->objects.end() ? GpuMemory{} : it->second.mem;
+}
+
+std::uint64_t GlRenderer::targetBytes() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return impl_->targetBytes();
+}
+
+namespace {
+
+// The view-axis depth range of the grid's corners (near clamped to >= 0).
+void gridDepthRange(const Bounds& g, const CameraBasis& b, float* zmin, float* zmax) {
+  *zmin = std::numeric_limits<float>::infinity();
+  *zmax = -std::numeric_limits<float>::infinity();
+  for (int k = 0; k < 8; ++k) {
+    const glm::vec3 c((k & 1) ? g.max.x : g.min.x, (k & 2) ? g.max.y : g.min.y, (k & 4) ? g.max.z : g.min.z);
+    const float z = glm::dot(c - b.eye, b.forward);
+    *zmin = std::min(*zmin, z);
+    *zmax = std::max(*zmax, z);
+  }
+}
+
+}  // namespace
+
+// Renders into the targets (no read-back). Returns an error string or empty; fills the stats
+// that the GPU counts.
+std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, FrameStats* st) {
+  Impl& m = *this;
+  const SvoObject& object = *p.object;
+  const Camera& camera = *p.camera;
+  const RenderOptions& options = *p.options;
+  GpuObject* o = nullptr;
+  if (std::string e = m.upload(object, &o); !e.empty()) return e;
+  if (pipeline == Pipeline::Raster)
+    if (std::string e = m.buildCoordinates(object, o); !e.empty()) return e;
+  if (std::string e = m.ensureTargets(camera.width, camera.height); !e.empty()) return e;
+
+  const LodSplit lod = splitLod(object.levelCount(), options.lambda, options.transition, options.rounding);
+  const CameraBasis basis = cameraBasis(camera);
+  const Bounds grid = object.gridBounds();
+  float zmin = 0.0f, zmax = 0.0f;
+  gridDepthRange(grid, basis, &zmin, &zmax);
+
+  FrameUniforms u{};
+  set3(u.eye, basis.eye);
+  set3(u.forward, basis.forward);
+  set3(u.right, basis.right);
+  set3(u.up, basis.up);
+  glm::vec3 light = options.shading.light;
+  light = light / std::sqrt(glm::dot(light, light));
+  set3(u.light, light);
+  set3(u.grid_min, grid.min, object.header().voxel_size);
+  set3(u.grid_max, grid.max);
+  {
+    // cpu_renderer.cpp's clip box: the header bounds grown to whole cells of the coarsest level
+    // drawn, plus one cell, inside the grid (same float expressions).
+    glm::vec3 clipMin = grid.min, clipMax = grid.max;
+    const Bounds b = object.bounds();
+    const std::uint32_t clipLevel = lod.transition ? lod.level : lod.drawn_level;
+    const float cs = object.cellSize(clipLevel);
+    bool valid = true;
+    for (int a = 0; a < 3; ++a) valid = valid && std::isfinite(b.min[a]) && std::isfinite(b.max[a]) && b.min[a] <= b.max[a];
+    if (valid) {
+      for (int a = 0; a < 3; ++a) {
+        const float lo = grid.min[a] + (std::floor((b.min[a] - grid.min[a]) / cs) - 1.0f) * cs;
+        const float hi = grid.min[a] + (std::ceil((b.max[a] - grid.min[a]) / cs) + 1.0f) * cs;
+        clipMin[a] = std::max(grid.min[a], lo);
+        clipMax[a] = std::min(grid.max[a], hi);
+      }
+    }
+    set3(u.clip_min, clipMin);
+    set3(u.clip_max, clipMax);
+  }
+  u.cam[0] = basis.tan_half_fov_y;
+  u.cam[1] = basis.aspect;
+  u.cam[2] = lod.weight;
+  u.cam[3] = shrinkScale(options.shrink, lod.weight);
+  const float codeRange = p.code_far - p.code_near;
+  u.depth[0] = p.code_near;
+  u.depth[1] = codeRange > 0.0f ? 1.0f / codeRange : 0.0f;
+  const float testNear = std::max(zmin, 0.0f);
+  const float testRange = zmax - testNear;
+  u.depth[2] = testNear;
+  u.depth[3] = testRange > 0.0f ? 1.0f / testRange : 0.0f;
+  u.shade[0] = options.shading.ambient;
+  u.shade[1] = options.shading.diffuse;
+  u.shade[2] = 2.0f * basis.tan_half_fov_y / static_cast<float>(camera.height);
+  u.size[0] = camera.width;
+  u.size[1] = camera.height;
+  u.size[2] = lod.drawn_level;
+  u.size[3] = object.finestLevel();
+  u.mode[0] = lod.transition ? 1u : 0u;
+  u.mode[1] = options.transition == Transition::Center ? 1u : 0u;
+  u.mode[2] = p.atomic ? 1u : 0u;
+  u.mode[3] = (options.transition == Transition::Paper && options.shape == ShrinkShape::AlongFade) ? 1u : 0u;
+  u.extra[0] = static_cast<std::uint32_t>(options.background[0]) | (static_cast<std::uint32_t>(options.background[1]) << 8) |
+               (static_cast<std::uint32_t>(options.background[2]) << 16);
+  u.extra[1] = options.count_voxels ? 1u : 0u;
+
+  // Boxes: 8 per level-L node in a transition, else the drawn level's nodes.
+  const std::uint64_t instances = lod.transition ? 8 * o->nodes[lod.level] : o->nodes[lod.drawn_level];
+  if (pipeline == Pipeline::Raster) {
+    const float extent = glm::length(grid.extent());
+    const float farClip = std::max(zmax, 0.0f) * 1.01f + 1e-3f * extent;
+    float nearClip = zmin > 0.0f ? 0.5f * zmin : 1e-5f * extent;
+    nearClip = std::min(nearClip, 0.5f * farClip);
+    const glm::mat4 proj = glm::perspective(static_cast<float>(camera.fov_deg * 3.14159265358979323846 / 180.0),
+                                            basis.aspect, nearClip, farClip);
+    const glm::mat4 view = glm::lookAt(basis.eye, basis.eye + basis.forward, basis.up);
+    const glm::mat4 vp = proj * view;
+    std::memcpy(u.view_proj, glm::value_ptr(vp), sizeof u.view_proj);
+  }
+  glNamedBufferSubData(m.ubo, 0, sizeof u, &u);
+  m.resetCounters();
+  if (options.count_voxels) {
+    m.ensureSeen(instances + 1);
+    glClearNamedBufferSubData(m.seen, GL_R32UI, 0, static_cast<GLsizeiptr>(align16((instances + 1 + 31) / 32 * 4)),
+                              GL_RED_INTEGER, GL_UNSIGNED_INT, nullptr);
+  }
+  m.bindCommon();
+  m.bindObject(*o);
+
+  if (pipeline == Pipeline::Compute) {
+    glUseProgram(m.prog_trace);
+    m.bindImages(true);
+    m.dispatchImage(camera.width, camera.height);
+  } else {
+    glBindFramebuffer(GL_FRAMEBUFFER, m.fbo);
+    glViewport(0, 0, static_cast<GLsizei>(camera.width), static_cast<GLsizei>(camera.height));
+    const GLuint bg[4] = {options.background[0], options.background[1], options.background[2], 255};
+    glClearNamedFramebufferuiv(m.fbo, GL_COLOR, 0, bg);
+    const float inf[4] = {std::numeric_limits<float>::infinity(), 0, 0, 0};
+    glClearNamedFramebufferfv(m.fbo, GL_COLOR, 1, inf);
+    const GLuint none[4] = {kDepthCodeBackground, 0, 0, 0};
+    glClearNamedFramebufferuiv(m.fbo, GL_COLOR, 2, none);
+    const GLuint zero[4] = {0, 0, 0, 0};
+    glClearNamedFramebufferuiv(m.fbo, GL_COLOR, 3, zero);
+    const float one = 1.0f;
+    glClearNamedFramebufferfv(m.fbo, GL_DEPTH, 0, &one);
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LESS);
+    glDepthMask(GL_TRUE);
+    glDisable(GL_CULL_FACE);
+    glDisable(GL_BLEND);
+    if (zmax > 0.0f && instances > 0) {
+      glUseProgram(m.prog_raster);
+      glBindVertexArray(m.vao);
+      glDrawArraysInstanced(GL_TRIANGLES, 0, 36, static_cast<GLsizei>(instances));
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  }
+  glMemoryBarrier(GL_ALL_BARRIER_BITS);
+  glUseProgram(m.prog_stats);
+  m.bindImages(false);
+  m.dispatchImage(camera.width, camera.height);
+  glMemoryBarrier(GL_ALL_BARRIER_BITS);
+  const Counters c = m.readCounters();
+
+  m.have_last = true;
+  m.last_atomic = p.atomic;
+  m.last_near = p.code_near;
+  m.last_far = p.code_far;
+
+  *st = FrameStats{};
+  st->lambda = options.lambda;
+  st->level = lod.level;
+  st->weight = lod.weight;
+  st->drawn_level = lod.drawn_level;
+  st->rays = static_cast<std::uint64_t>(camera.width) * camera.height;
+  st->nodes_visited = pipeline == Pipeline::Compute
+                          ? (static_cast<std::uint64_t>(c.visited_hi) << 32 | c.visited_lo)
+                          : instances;
+  st->voxels_drawn = options.count_voxels ? c.voxels : 0;
+  st->pixels_covered = c.covered;
+  return {};
+}
+
+std::string GlRenderer::render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                               Frame* frame) {
+  const auto start = Clock::now();
+  if (std::string e = validateCamera(camera); !e.empty()) return e;
+  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return bind.error();
+  Impl& m = *impl_;
+  const CameraBasis basis = cameraBasis(camera);
+  float zmin = 0.0f, zmax = 0.0f;
+  gridDepthRange(object.gridBounds(), basis, &zmin, &zmax);
+  const float codeNear = std::max(zmin, 0.0f);
+  const float codeFar = std::max(zmax, codeNear + 1e-6f);
+  Pass p{&object, &camera, &options, codeNear, codeFar, false};
+  FrameStats st;
+  if (std::string e = impl_->renderPass(pipeline_, p, &st); !e.empty()) {
+    ctx_->takeErrors();
+    return e;
+  }
+  const std::uint32_t W = camera.width, H = camera.height;
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  frame->width = W;
+  frame->height = H;
+  std::vector<std::uint8_t> rgba(4 * n);
+  glGetTextureImage(m.tex_color, 0, GL_RGBA_INTEGER, GL_UNSIGNED_BYTE, static_cast<GLsizei>(rgba.size()), rgba.data());
+  std::vector<std::uint32_t> rg(2 * n);
+  glGetTextureImage(m.tex_depthid, 0, GL_RG_INTEGER, GL_UNSIGNED_INT, static_cast<GLsizei>(rg.size() * 4), rg.data());
+  std::vector<float> depth;
+  if (options.want_depth) {
+    depth.resize(n);
+    glGetTextureImage(m.tex_depth, 0, GL_RED, GL_FLOAT, static_cast<GLsizei>(n * 4), depth.data());
+  }
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during rendering: " + e;
+  frame->color.resize(3 * n);
+  frame->coverage.resize(n);
+  if (options.want_depth) frame->depth.resize(n);
+  else frame->depth.clear();
+  if (options.want_ids) frame->ids.resize(n);
+  else frame->ids.clear();
+  for (std::uint32_t y = 0; y < H; ++y) {
+    const std::size_t row = static_cast<std::size_t>(H - 1 - y) * W;  // texel rows are bottom first
+    for (std::uint32_t x = 0; x < W; ++x) {
+      const std::size_t t = row + x, q = static_cast<std::size_t>(y) * W + x;
+      for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * q + ch] = rgba[4 * t + ch];
+      const std::uint32_t id = rg[2 * t + 1];
+      frame->coverage[q] = id != 0 ? 1 : 0;
+      if (options.want_ids) frame->ids[q] = id;
+      if (options.want_depth) frame->depth[q] = depth[t];
+    }
+  }
+  st.render_ms = msSince(start);
+  frame->stats = st;
+  return {};
+}
+
+std::string GlRenderer::measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                                       float near_depth, float far_depth, MinDepthMethod method,
+                                       std::uint64_t reduction_stop_pixels, PatternMeasure* out) {
+  if (std::string e = validateCamera(camera); !e.empty()) return e;
+  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+  if (!(std::isfinite(near_depth) && std::isfinite(far_depth) && far_depth > near_depth))
+    return "depth range must be finite with near < far";
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    GlContext::Binding bind(*ctx_);
+    if (!bind.ok()) return bind.error();
+    RenderOptions o = options;
+    o.count_voxels = false;
+    Pass p{&object, &camera, &o, near_depth, far_depth, method == MinDepthMethod::Atomic};
+    FrameStats st;
+    if (std::string e = impl_->renderPass(pipeline_, p, &st); !e.empty()) {
+      ctx_->takeErrors();
+      return e;
+    }
+    if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during the depth-and-id pass: " + e;
+  }
+  return measureLastFrame(method, reduction_stop_pixels, out);
+}
+
+std::string GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t reduction_stop_pixels,
+                                         PatternMeasure* out) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return bind.error();
+  Impl& m = *impl_;
+  if (!m.have_last) return "no frame has been rendered yet";
+  const auto start = Clock::now();
+  *out = PatternMeasure{};
+  out->near_depth = m.last_near;
+  out->far_depth = m.last_far;
+  m.bindCommon();
+  if (method == MinDepthMethod::Reduction) {
+    out->min = m.reduce(reduction_stop_pixels, &out->reduction_passes);
+  } else {
+    // The atomic minimum recorded during rendering is still in the counter buffer unless a
+    // later pass reset it; without one, take it in a pass over the target.
+    const bool recorded = m.last_atomic;
+    if (!recorded) m.resetCounters();
+    out->min = m.atomicResolve(!recorded);
+    m.last_atomic = false;  // cMinId now holds the result; a repeat must redo the minimum
+    m.resetCounters();
+  }
+  if (out->min.found) out->fill_pixels = m.countId(out->min.id);
+  out->object_pixels = m.coveredByQuery();
+  out->gpu_ms = msSince(start);
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during the measurement: " + e;
+  return {};
+}
+
+std::string GlRenderer::readDepthIds(DepthIdImage* out) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return bind.error();
+  Impl& m = *impl_;
+  if (!m.have_last) return "no frame has been rendered yet";
+  const std::size_t n = static_cast<std::size_t>(m.tw) * m.th;
+  std::vector<std::uint32_t> rg(2 * n);
+  glGetTextureImage(m.tex_depthid, 0, GL_RG_INTEGER, GL_UNSIGNED_INT, static_cast<GLsizei>(rg.size() * 4), rg.data());
+  out->width = m.tw;
+  out->height = m.th;
+  out->near_depth = m.last_near;
+  out->far_depth = m.last_far;
+  out->rg.resize(2 * n);
+  for (std::uint32_t y = 0; y < m.th; ++y)
+    std::memcpy(&out->rg[2 * static_cast<std::size_t>(y) * m.tw], &rg[2 * static_cast<std::size_t>(m.th - 1 - y) * m.tw],
+                2 * m.tw * sizeof(std::uint32_t));
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error reading the target: " + e;
+  return {};
+}
+
+std::string GlRenderer::approximatePatternPixels(const Camera& camera, const glm::vec3& center, float cell,
+                                                 std::uint64_t max_viewport_pixels, std::uint64_t* pixels,
+                                                 bool* ok) {
+  *pixels = 0;
+  *ok = false;
+  if (std::string e = validateCamera(camera); !e.empty()) return e;
+  if (!(cell > 0.0f) || !std::isfinite(cell) || !std::isfinite(center.x) || !std::isfinite(center.y) ||
+      !std::isfinite(center.z))
+    return "approximate pattern node needs a finite centre and a positive cell size";
+  const CameraBasis b = cameraBasis(camera);
+  const glm::vec3 lo = center - glm::vec3(0.5f * cell), hi = center + glm::vec3(0.5f * cell);
+  // Pixel rectangle of the projected corners (pixel centres at x + 0.5), one pixel of margin.
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
+  for (int k = 0; k < 8; ++k) {
+    const glm::vec3 c((k & 1) ? hi.x : lo.x, (k & 2) ? hi.y : lo.y, (k & 4) ? hi.z : lo.z);
+    const glm::vec3 v = c - b.eye;
+    const double z = glm::dot(v, b.forward);
+    if (!(z > 0.0)) return {};  // crosses the eye plane: degenerate, *ok stays false
+    const double sx = glm::dot(v, b.right) / (z * b.tan_half_fov_y * b.aspect);
+    const double sy = glm::dot(v, b.up) / (z * b.tan_half_fov_y);
+    const double px = (sx + 1.0) * 0.5 * camera.width;
+    const double py = (1.0 - sy) * 0.5 * camera.height;
+    x0 = std::min(x0, px);
+    x1 = std::max(x1, px);
+    y0 = std::min(y0, py);
+    y1 = std::max(y1, py);
+  }
+  const double ix0 = std::floor(x0) - 1, ix1 = std::ceil(x1) + 1, iy0 = std::floor(y0) - 1, iy1 = std::ceil(y1) + 1;
+  const double rw = ix1 - ix0, rh = iy1 - iy0;
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return bind.error();
+  Impl& m = *impl_;
+  GLint maxW = 0, maxH = 0;
+  glGetIntegerv(GL_MAX_FRAMEBUFFER_WIDTH, &maxW);
+  glGetIntegerv(GL_MAX_FRAMEBUFFER_HEIGHT, &maxH);
+  if (rw * rh > static_cast<double>(max_viewport_pixels) || rw > maxW || rh > maxH || std::fabs(ix0) > 1e9 ||
+      std::fabs(iy0) > 1e9)
+    return "approximate pattern node projects to " + std::to_string(static_cast<long long>(rw)) + "x" +
+           std::to_string(static_cast<long long>(rh)) + " pixels, over the viewport limit";
+  FrameUniforms u{};
+  set3(u.eye, b.eye);
+  set3(u.forward, b.forward);
+  set3(u.right, b.right);
+  set3(u.up, b.up);
+  u.cam[0] = b.tan_half_fov_y;
+  u.cam[1] = b.aspect;
+  u.size[0] = camera.width;
+  u.size[1] = camera.height;
+  u.rect[0] = static_cast<std::int32_t>(ix0);
+  u.rect[1] = static_cast<std::int32_t>(iy0);
+  u.rect[2] = static_cast<std::int32_t>(rw);
+  u.rect[3] = static_cast<std::int32_t>(rh);
+  set3(u.box_min, lo);
+  set3(u.box_max, hi);
+  glNamedBufferSubData(m.ubo, 0, sizeof u, &u);
+  glBindBufferBase(GL_UNIFORM_BUFFER, 0, m.ubo);
+  glBindFramebuffer(GL_FRAMEBUFFER, m.empty_fbo);
+  glNamedFramebufferParameteri(m.empty_fbo, GL_FRAMEBUFFER_DEFAULT_WIDTH, static_cast<GLint>(rw));
+  glNamedFramebufferParameteri(m.empty_fbo, GL_FRAMEBUFFER_DEFAULT_HEIGHT, static_cast<GLint>(rh));
+  glViewport(0, 0, static_cast<GLsizei>(rw), static_cast<GLsizei>(rh));
+  glDisable(GL_DEPTH_TEST);
+  glUseProgram(m.prog_approx);
+  glBindVertexArray(m.vao);
+  glBeginQuery(GL_SAMPLES_PASSED, m.query);
+  glDrawArrays(GL_TRIANGLES, 0, 3);
+  glEndQuery(GL_SAMPLES_PASSED);
+  GLuint64 samples = 0;
+  glGetQueryObjectui64v(m.query, GL_QUERY_RESULT, &samples);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error in the approximate pattern node: " + e;
+  *pixels = samples;
+  *ok = true;
+  return {};
+}
+
+}  // namespace svo::runtime::gl

@@ -1,0 +1,583 @@
+// GLSL 4.50 sources of the OpenGL backend, embedded as C++ raw strings. Every program is
+// kCommon followed by its stage source. The shaders mirror cpu_renderer.cpp operation for
+// operation (box fractions, slab parameters, attribute interpolation, sRGB tables, rounding)
+// so that the GL images match the CPU's; docs/GL.md lists where they can still differ.
+#pragma once
+
+namespace svo::runtime::gl::shaders {
+
+// Uniform block, storage buffers and the node-access, shading and ray helpers.
+inline constexpr const char* kCommon = R"GLSL(
+#version 450 core
+layout(std140, binding = 0) uniform FrameU {
+  vec4 uEye; vec4 uForward; vec4 uRight; vec4 uUp;
+  vec4 uLight;    // xyz: unit vector toward the light
+  vec4 uGridMin;  // xyz: grid minimum; w: leaf voxel size
+  vec4 uGridMax;
+  vec4 uCam;      // x tan(fov/2), y aspect, z weight w, w redundant scale s
+  vec4 uDepth;    // x code near, y code 1/(far-near), z test near, w test 1/(far-near)
+  vec4 uShade;    // x ambient, y diffuse, z 2 tan(fov/2) / H (pixel footprint per depth)
+  uvec4 uSize;    // x W, y H, z drawn level, w finest level
+  uvec4 uMode;    // x transition, y center, z atomic minimum on, w keep-across (AlongFade)
+  uvec4 uExtra;   // x background sRGB8 packed r | g << 8 | b << 16, y count voxels
+  ivec4 uRect;    // approximate node: x0, y0 (image pixels, rows top first), width, height
+  vec4 uBoxMin; vec4 uBoxMax;
+  vec4 uClipMin; vec4 uClipMax;  // rays are clipped to this box (cpu_renderer's clip box)
+  mat4 uViewProj;
+};
+
+struct LevelInfo {
+  uint maskOff;    // bytes into bMasks
+  uint rankOff;    // words into bRanks
+  uint colorOff;   // bytes into bColors
+  uint normalOff;  // bytes into bNormals
+  uint fadeOff;    // bytes into bFade
+  uint coordOff;   // words into bCoords
+  uint nodeCount;
+  uint redundantCount;
+};
+layout(std430, binding = 0) readonly buffer BMasks { uint bMasks[]; };
+layout(std430, binding = 1) readonly buffer BRanks { uint bRanks[]; };
+layout(std430, binding = 2) readonly buffer BColors { uint bColors[]; };
+layout(std430, binding = 3) readonly buffer BNormals { uint bNormals[]; };
+layout(std430, binding = 4) readonly buffer BFade { uint bFade[]; };
+layout(std430, binding = 5) readonly buffer BLevels { LevelInfo bLevel[]; };
+layout(std430, binding = 6) readonly buffer BLut { float bDecode[4097]; float bEncode[4097]; };
+layout(std430, binding = 7) readonly buffer BDirs { vec4 bDir[]; };  // [slot * 15 + index]
+layout(std430, binding = 8) readonly buffer BCoords { uint bCoords[]; };
+layout(std430, binding = 9) coherent buffer BCounters {
+  uint cMinDepth; uint cMinId; uint cCovered; uint cVoxels;
+  uint cVisitedLo; uint cVisitedHi; uint cFill; uint cPad;
+};
+layout(std430, binding = 10) coherent buffer BSeen { uint bSeen[]; };
+
+const float kBig = 3.0e38;
+
+uint maskAt(uint level, uint i) {
+  uint o = bLevel[level].maskOff + i;
+  return (bMasks[o >> 2] >> ((o & 3u) * 8u)) & 0xFFu;
+}
+// Children of the nodes before node i of `level` (format.h's rank rule).
+uint childrenBefore(uint level, uint i) {
+  uint block = i >> 3;
+  uint within = i & 7u;
+  uint r = bRanks[bLevel[level].rankOff + block];
+  if (within != 0u) {
+    uint w = (bLevel[level].maskOff >> 2) + block * 2u;  // level offsets are 16-byte aligned
+    uint w0 = bMasks[w];
+    if (within < 4u) {
+      r += uint(bitCount(w0 & ((1u << (8u * within)) - 1u)));
+    } else {
+      r += uint(bitCount(w0));
+      if (within > 4u) r += uint(bitCount(bMasks[w + 1u] & ((1u << (8u * (within - 4u))) - 1u)));
+    }
+  }
+  return r;
+}
+// Clamped to the next level's nodes: a corrupt mask can never index outside the buffers.
+uint childIndex(uint level, uint i, uint slot, uint mask) {
+  uint c = childrenBefore(level, i) + uint(bitCount(mask & ((1u << slot) - 1u)));
+  return min(c, max(bLevel[level + 1u].nodeCount, 1u) - 1u);
+}
+uint fadeIndexAt(uint level, uint i, uint slot, uint mask) {
+  uint rc = bLevel[level].redundantCount;
+  if (rc == 0u) return 14u;
+  uint k = 8u * i - childrenBefore(level, i) + uint(bitCount(~mask & ((1u << slot) - 1u)));
+  k = min(k, rc - 1u);
+  uint o = bLevel[level].fadeOff + (k >> 1);
+  uint b = (bFade[o >> 2] >> ((o & 3u) * 8u)) & 0xFFu;
+  return min((b >> (4u * (k & 1u))) & 0xFu, 14u);
+}
+uint colorByte(uint o) { return (bColors[o >> 2] >> ((o & 3u) * 8u)) & 0xFFu; }
+vec3 colorAt(uint level, uint i) {
+  uint o = bLevel[level].colorOff + 3u * i;
+  return vec3(float(colorByte(o)), float(colorByte(o + 1u)), float(colorByte(o + 2u))) * (1.0 / 255.0);
+}
+// format.cpp's decodeNormalOct16, operation for operation.
+vec3 normalAt(uint level, uint i) {
+  uint o = bLevel[level].normalOff + 2u * i;  // even, so both bytes are in one word
+  uint p = (bNormals[o >> 2] >> ((o & 3u) * 8u)) & 0xFFFFu;
+  precise float u = float(min(p & 0xFFu, 254u)) / 254.0 * 2.0 - 1.0;
+  precise float v = float(min(p >> 8, 254u)) / 254.0 * 2.0 - 1.0;
+  precise float z = 1.0 - abs(u) - abs(v);
+  if (z < 0.0) {
+    float ou = u, ov = v;
+    u = (1.0 - abs(ov)) * (ou >= 0.0 ? 1.0 : -1.0);
+    v = (1.0 - abs(ou)) * (ov >= 0.0 ? 1.0 : -1.0);
+  }
+  precise float len = sqrt(u * u + v * v + z * z);
+  return vec3(u / len, v / len, z / len);
+}
+vec3 normalizeOr(vec3 v, vec3 fallback) {
+  precise float l2 = dot(v, v);
+  if (!(l2 > 1e-20)) return fallback;
+  return v / sqrt(l2);
+}
+uint nodeId(uint level, uint index) { return ((level + 1u) << 27) | index; }
+
+float lutDecode(float x) {
+  x = min(max(x, 0.0), 1.0) * 4096.0;
+  int i = min(int(x), 4095);
+  precise float f = x - float(i);
+  return bDecode[i] + (bDecode[i + 1] - bDecode[i]) * f;
+}
+float lutEncode(float x) {
+  x = min(max(x, 0.0), 1.0) * 4096.0;
+  int i = min(int(x), 4095);
+  precise float f = x - float(i);
+  return bEncode[i] + (bEncode[i + 1] - bEncode[i]) * f;
+}
+// std::round(clamp(v) * 255): halves away from zero.
+uint toByte(float v) {
+  float x = min(max(v, 0.0), 1.0) * 255.0;
+  float r = floor(x);
+  if (x - r >= 0.5) r += 1.0;
+  return uint(r);
+}
+uvec3 shade(vec3 c, vec3 n) {
+  precise float lambert = max(0.0, dot(n, uLight.xyz));
+  precise float k = uShade.x + uShade.y * lambert;
+  return uvec3(toByte(lutEncode(lutDecode(c.r) * k)), toByte(lutEncode(lutDecode(c.g) * k)),
+               toByte(lutEncode(lutDecode(c.b) * k)));
+}
+// camera.h's primary ray of pixel (x, y), rows top first; forward component 1.
+vec3 rayDir(int x, int y) {
+  precise float sx = ((float(x) + 0.5) / float(uSize.x) * 2.0 - 1.0) * uCam.x * uCam.y;
+  precise float sy = (1.0 - (float(y) + 0.5) / float(uSize.y) * 2.0) * uCam.x;
+  precise vec3 d = uForward.xyz + sx * uRight.xyz + sy * uUp.xyz;
+  return d;
+}
+uint depthCode(float t) {
+  precise float u = (t - uDepth.x) * uDepth.y;
+  u = min(max(u, 0.0), 1.0);
+  return uint(u * 4294967040.0);
+}
+// renderer.h's redundant-box fractions of its cell along one axis (cpu_renderer's fractionsFor).
+void fracFor(float c, float s, bool keepAcross, out float lo, out float hi) {
+  if (keepAcross && c > -0.5 && c < 0.5) { lo = 0.0; hi = 1.0; }
+  else if (c > 0.5) { lo = 1.0 - s; hi = 1.0; }
+  else if (c < -0.5) { lo = 0.0; hi = s; }
+  else { lo = 0.5 - 0.5 * s; hi = 0.5 + 0.5 * s; }
+}
+// Fraction box [lo, hi] per axis of the redundant node in `slot` with fade index `fi`.
+void redundantFractions(uint slot, uint fi, out vec3 lo, out vec3 hi) {
+  vec4 d = bDir[slot * 15u + fi];
+  bool keep = uMode.w != 0u && (d.x != 0.0 || d.y != 0.0 || d.z != 0.0);
+  float s = uCam.w;
+  fracFor(d.x, s, keep, lo.x, hi.x);
+  fracFor(d.y, s, keep, lo.y, hi.y);
+  fracFor(d.z, s, keep, lo.z, hi.z);
+}
+// Surface attributes of what a box shows.
+struct Surf { vec3 color; vec3 normal; uint id; };
+Surf realChildSurf(uint level, uint parent, uint ci, bool transition) {
+  Surf s;
+  vec3 cc = colorAt(level + 1u, ci);
+  vec3 cn = normalAt(level + 1u, ci);
+  if (transition) {
+    float w = uCam.z;
+    vec3 pc = colorAt(level, parent);
+    vec3 pn = normalAt(level, parent);
+    precise vec3 col = pc + (cc - pc) * w;
+    precise vec3 nrm = pn + (cn - pn) * w;
+    s.color = col;
+    s.normal = normalizeOr(nrm, w < 0.5 ? pn : cn);
+  } else {
+    s.color = cc;
+    s.normal = normalizeOr(cn, cn);
+  }
+  s.id = nodeId(level + 1u, ci);
+  return s;
+}
+Surf nodeSurf(uint level, uint i) {
+  Surf s;
+  s.color = colorAt(level, i);
+  vec3 n = normalAt(level, i);
+  s.normal = normalizeOr(n, level == 0u ? vec3(0.0, 0.0, 1.0) : n);
+  s.id = nodeId(level, i);
+  return s;
+}
+)GLSL";
+
+// Compute ray tracer: cpu_renderer.cpp's trace() per pixel.
+inline constexpr const char* kTraceCompute = R"GLSL(
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(binding = 0, rgba8ui) writeonly uniform uimage2D iColor;
+layout(binding = 1, r32f) writeonly uniform image2D iDepth;
+layout(binding = 2, rg32ui) writeonly uniform uimage2D iDepthId;
+layout(binding = 3, r32ui) writeonly uniform uimage2D iKey;
+shared uint sVisited;
+uint gVisited = 0u;  // cells tested by this invocation's ray
+
+float lerpT(float c0, float c1, float f) { precise float r = c0 * (1.0 - f) + c1 * f; return r; }
+
+// Revelles et al.'s first child: the halves the ray is already past on entering the node.
+uint firstChild(vec3 t0, vec3 tm) {
+  float te = max(max(t0.x, t0.y), t0.z);
+  uint m = 0u;
+  if (tm.x < te) m |= 1u;
+  if (tm.y < te) m |= 2u;
+  if (tm.z < te) m |= 4u;
+  return m;
+}
+
+bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
+  uint mirror = 0u;
+  vec3 t0, t1;
+  float tStart = 0.0, tEnd = uintBitsToFloat(0x7F800000u);
+  for (int a = 0; a < 3; ++a) {
+    float da = d[a];
+    if (abs(da) < 1e-20) da = 1e-20;
+    precise float inv = 1.0 / da;
+    precise float p0 = (uGridMin[a] - o[a]) * inv;
+    precise float p1 = (uGridMax[a] - o[a]) * inv;
+    precise float q0 = (uClipMin[a] - o[a]) * inv;
+    precise float q1 = (uClipMax[a] - o[a]) * inv;
+    if (da < 0.0) {
+      mirror |= 1u << uint(a);
+      t0[a] = p1; t1[a] = p0;
+      tStart = max(tStart, q1); tEnd = min(tEnd, q0);
+    } else {
+      t0[a] = p0; t1[a] = p1;
+      tStart = max(tStart, q0); tEnd = min(tEnd, q1);
+    }
+  }
+  gVisited += 1u;
+  if (!(tStart < tEnd)) return false;
+  float te = max(max(t0.x, t0.y), t0.z);
+  float tx = min(min(t1.x, t1.y), t1.z);
+  if (!(te < tx && tx > tStart && te < tEnd)) return false;
+  uint drawn = uSize.z;
+  if (drawn == 0u) {
+    tHit = max(te, 0.0);
+    surf = nodeSurf(0u, 0u);
+    key = 1u;
+    return true;
+  }
+  bool transition = uMode.x != 0u;
+  uint last = drawn - 1u;
+  uint sIdx[17];
+  uint sNext[17];
+  uint sMask[17];
+  vec3 sT0[17];
+  vec3 sTm[17];
+  vec3 sT1[17];
+  int depth = 0;
+  // Hits leave the loop by break, not return.
+  bool found = false;
+  sIdx[0] = 0u; sMask[0] = maskAt(0u, 0u); sT0[0] = t0; sT1[0] = t1;
+  { precise vec3 tm = 0.5 * (t0 + t1); sTm[0] = tm; sNext[0] = firstChild(t0, tm); }
+  while (depth >= 0) {
+    uint m = sNext[depth];
+    if (m == 8u) { --depth; continue; }
+    bvec3 upper = bvec3((m & 1u) != 0u, (m & 2u) != 0u, (m & 4u) != 0u);
+    vec3 tm = sTm[depth];
+    vec3 c0 = mix(sT0[depth], tm, upper);
+    vec3 c1 = mix(tm, sT1[depth], upper);
+    // Next child along the ray: cross the plane the ray leaves this child through.
+    {
+      uint exitBit = 1u;
+      float ex = c1.x;
+      if (c1.y < ex) { ex = c1.y; exitBit = 2u; }
+      if (c1.z < ex) exitBit = 4u;
+      sNext[depth] = (m & exitBit) != 0u ? 8u : (m | exitBit);
+    }
+    uint slot = m ^ mirror;
+    uint level = uint(depth);
+    uint idx = sIdx[depth];
+    uint mask = sMask[depth];
+    bool real = ((mask >> slot) & 1u) != 0u;
+    bool drawnHere = level == last;
+    if (!real && !(drawnHere && transition)) continue;
+    float ce = max(max(c0.x, c0.y), c0.z);
+    float cx = min(min(c1.x, c1.y), c1.z);
+    gVisited += 1u;
+    if (!(ce < cx && cx > tStart && ce < tEnd)) continue;
+    if (drawnHere) {
+      if (real) {
+        uint ci = childIndex(level, idx, slot, mask);
+        tHit = max(ce, 0.0);
+        surf = realChildSurf(level, idx, ci, transition);
+        key = transition ? idx * 8u + slot + 1u : ci + 1u;
+        found = true;
+        break;
+      }
+      uint fi = uMode.y != 0u ? 14u : fadeIndexAt(level, idx, slot, mask);
+      vec3 lo, hi;
+      redundantFractions(slot, fi, lo, hi);
+      float be = -kBig, bx = kBig;
+      for (int a = 0; a < 3; ++a) {
+        float l = lo[a], h = hi[a];
+        if (((mirror >> uint(a)) & 1u) != 0u) { float l2 = 1.0 - h; h = 1.0 - l; l = l2; }
+        be = max(be, lerpT(c0[a], c1[a], l));
+        bx = min(bx, lerpT(c0[a], c1[a], h));
+      }
+      if (!(be < bx && bx > tStart && be < tEnd)) continue;
+      tHit = max(be, 0.0);
+      surf = nodeSurf(level, idx);
+      key = idx * 8u + slot + 1u;
+      found = true;
+      break;
+    }
+    uint ci = childIndex(level, idx, slot, mask);
+    sIdx[depth + 1] = ci;
+    sMask[depth + 1] = maskAt(level + 1u, ci);
+    sT0[depth + 1] = c0;
+    sT1[depth + 1] = c1;
+    { precise vec3 ctm = 0.5 * (c0 + c1); sTm[depth + 1] = ctm; sNext[depth + 1] = firstChild(c0, ctm); }
+    ++depth;
+  }
+  return found;
+}
+
+void main() {
+  if (gl_LocalInvocationIndex == 0u) sVisited = 0u;
+  barrier();
+  ivec2 texel = ivec2(gl_GlobalInvocationID.xy);
+  if (texel.x < int(uSize.x) && texel.y < int(uSize.y)) {
+    int y = int(uSize.y) - 1 - texel.y;
+    float t;
+    Surf s;
+    uint key;
+    if (traceRay(uEye.xyz, rayDir(texel.x, y), t, s, key)) {
+      uint code = depthCode(t);
+      imageStore(iColor, texel, uvec4(shade(s.color, s.normal), 255u));
+      imageStore(iDepth, texel, vec4(t));
+      imageStore(iDepthId, texel, uvec4(code, s.id, 0u, 0u));
+      imageStore(iKey, texel, uvec4(key));
+      if (uMode.z != 0u) atomicMin(cMinDepth, code);
+    } else {
+      uint bg = uExtra.x;
+      imageStore(iColor, texel, uvec4(bg & 0xFFu, (bg >> 8) & 0xFFu, (bg >> 16) & 0xFFu, 255u));
+      imageStore(iDepth, texel, vec4(uintBitsToFloat(0x7F800000u)));
+      imageStore(iDepthId, texel, uvec4(0xFFFFFFFFu, 0u, 0u, 0u));
+      imageStore(iKey, texel, uvec4(0u));
+    }
+  }
+  atomicAdd(sVisited, gVisited);
+  barrier();
+  if (gl_LocalInvocationIndex == 0u) {
+    uint v = sVisited;
+    uint old = atomicAdd(cVisitedLo, v);
+    if (old + v < old) atomicAdd(cVisitedHi, 1u);
+  }
+}
+)GLSL";
+
+// Raster pipeline, vertex stage: one instance per drawn box, 36 vertices (12 triangles).
+inline constexpr const char* kRasterVertex = R"GLSL(
+flat out vec3 vMin;
+flat out vec3 vMax;
+flat out vec3 vColor;
+flat out vec3 vNormal;
+flat out uint vId;
+flat out uint vKey;
+
+const int kTris[36] = int[36](0, 2, 1, 1, 2, 3,  4, 5, 6, 5, 7, 6,  0, 1, 4, 1, 5, 4,
+                              2, 6, 3, 3, 6, 7,  0, 4, 2, 2, 4, 6,  1, 3, 5, 3, 7, 5);
+
+uvec3 coordAt(uint level, uint i) {
+  uint o = bLevel[level].coordOff;
+  if (level <= 10u) {
+    uint v = bCoords[o + i];
+    return uvec3(v & 1023u, (v >> 10) & 1023u, v >> 20);
+  }
+  uint a = bCoords[o + 2u * i], b = bCoords[o + 2u * i + 1u];
+  return uvec3(a & 0xFFFFu, a >> 16, b & 0xFFFFu);
+}
+
+void main() {
+  uint inst = uint(gl_InstanceID);
+  uint drawn = uSize.z;
+  float h = uGridMin.w * exp2(float(uSize.w - drawn));  // cell edge of the drawn level
+  vec3 cell;
+  vec3 lo = vec3(0.0), hi = vec3(1.0);
+  Surf s;
+  if (uMode.x != 0u) {
+    uint L = drawn - 1u;
+    uint parent = inst >> 3;
+    uint slot = inst & 7u;
+    cell = vec3(coordAt(L, parent) * 2u + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u));
+    uint mask = maskAt(L, parent);
+    if (((mask >> slot) & 1u) != 0u) {
+      s = realChildSurf(L, parent, childIndex(L, parent, slot, mask), true);
+    } else {
+      uint fi = uMode.y != 0u ? 14u : fadeIndexAt(L, parent, slot, mask);
+      redundantFractions(slot, fi, lo, hi);
+      s = nodeSurf(L, parent);
+    }
+  } else {
+    cell = vec3(coordAt(drawn, inst));
+    s = nodeSurf(drawn, inst);
+  }
+  precise vec3 bmin = uGridMin.xyz + (cell + lo) * h;
+  precise vec3 bmax = uGridMin.xyz + (cell + hi) * h;
+  vMin = bmin;
+  vMax = bmax;
+  vColor = s.color;
+  vNormal = s.normal;
+  vId = s.id;
+  vKey = inst + 1u;
+  // The rasterized cube is enlarged by about a pixel so that every pixel centre whose ray hits
+  // the exact box gets a fragment; the fragment stage decides coverage by the ray test.
+  vec3 c = 0.5 * (bmin + bmax);
+  float hd = 0.5 * length(bmax - bmin);
+  float z = max(dot(c - uEye.xyz, uForward.xyz) + hd, 0.0);
+  float margin = 1.5 * uShade.z * z + 1e-3 * h;
+  int v = kTris[gl_VertexID];
+  vec3 corner = vec3(float(v & 1), float((v >> 1) & 1), float((v >> 2) & 1));
+  vec3 p = mix(bmin - vec3(margin), bmax + vec3(margin), corner);
+  gl_Position = uViewProj * vec4(p, 1.0);
+}
+)GLSL";
+
+// Ray-box test shared by the raster and approximate-node fragment stages.
+inline constexpr const char* kRayBox = R"GLSL(
+bool rayBox(vec3 o, vec3 d, vec3 bmin, vec3 bmax, out float t) {
+  float te = -kBig, tx = kBig;
+  for (int a = 0; a < 3; ++a) {
+    float da = d[a];
+    if (abs(da) < 1e-20) da = 1e-20;
+    precise float inv = 1.0 / da;
+    precise float p0 = (bmin[a] - o[a]) * inv;
+    precise float p1 = (bmax[a] - o[a]) * inv;
+    te = max(te, min(p0, p1));
+    tx = min(tx, max(p0, p1));
+  }
+  if (!(te < tx && tx > 0.0)) return false;
+  t = max(te, 0.0);
+  return true;
+}
+)GLSL";
+
+inline constexpr const char* kRasterFragment = R"GLSL(
+flat in vec3 vMin;
+flat in vec3 vMax;
+flat in vec3 vColor;
+flat in vec3 vNormal;
+flat in uint vId;
+flat in uint vKey;
+layout(location = 0) out uvec4 oColor;
+layout(location = 1) out float oDepth;
+layout(location = 2) out uvec2 oDepthId;
+layout(location = 3) out uint oKey;
+void main() {
+  int x = int(gl_FragCoord.x);
+  int y = int(uSize.y) - 1 - int(gl_FragCoord.y);
+  float t;
+  if (!rayBox(uEye.xyz, rayDir(x, y), vMin, vMax, t)) discard;
+  gl_FragDepth = min(max((t - uDepth.z) * uDepth.w, 0.0), 1.0);
+  uint code = depthCode(t);
+  if (uMode.z != 0u) atomicMin(cMinDepth, code);
+  oColor = uvec4(shade(vColor, vNormal), 255u);
+  oDepth = t;
+  oDepthId = uvec2(code, vId);
+  oKey = vKey;
+}
+)GLSL";
+
+// Full-screen triangle (no vertex buffers).
+inline constexpr const char* kFullscreenVertex = R"GLSL(
+void main() {
+  vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
+  gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+)GLSL";
+
+// Occlusion-query pass: one sample per covered pixel of the depth-and-id target.
+inline constexpr const char* kCoveredFragment = R"GLSL(
+layout(binding = 0) uniform usampler2D tDepthId;
+void main() {
+  uvec2 v = texelFetch(tDepthId, ivec2(gl_FragCoord.xy), 0).xy;
+  if (v.y == 0u) discard;
+}
+)GLSL";
+
+// Approximate pattern node: the pixels of the box uBoxMin..uBoxMax over the rectangle uRect of
+// the camera's pixel grid (not clipped to the image).
+inline constexpr const char* kApproxFragment = R"GLSL(
+void main() {
+  int x = uRect.x + int(gl_FragCoord.x);
+  int y = uRect.y + uRect.w - 1 - int(gl_FragCoord.y);
+  float t;
+  if (!rayBox(uEye.xyz, rayDir(x, y), uBoxMin.xyz, uBoxMax.xyz, t)) discard;
+}
+)GLSL";
+
+// Per-frame statistics over the targets: covered pixels and distinct boxes (a bit per box key).
+inline constexpr const char* kStatsCompute = R"GLSL(
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(binding = 2, rg32ui) readonly uniform uimage2D iDepthId;
+layout(binding = 3, r32ui) readonly uniform uimage2D iKey;
+shared uint sCovered;
+void main() {
+  if (gl_LocalInvocationIndex == 0u) sCovered = 0u;
+  barrier();
+  ivec2 p = ivec2(gl_GlobalInvocationID.xy);
+  if (p.x < int(uSize.x) && p.y < int(uSize.y)) {
+    uvec2 v = imageLoad(iDepthId, p).xy;
+    if (v.y != 0u) {
+      atomicAdd(sCovered, 1u);
+      if (uExtra.y != 0u) {
+        uint k = imageLoad(iKey, p).x;
+        uint bit = 1u << (k & 31u);
+        uint old = atomicOr(bSeen[k >> 5], bit);
+        if ((old & bit) == 0u) atomicAdd(cVoxels, 1u);
+      }
+    }
+  }
+  barrier();
+  if (gl_LocalInvocationIndex == 0u && sCovered != 0u) atomicAdd(cCovered, sCovered);
+}
+)GLSL";
+
+// One 2x2 minimum pass of the reduction: (R, G) lexicographic; edge blocks use what they have.
+inline constexpr const char* kReduceCompute = R"GLSL(
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(binding = 4, rg32ui) readonly uniform uimage2D iSrc;
+layout(binding = 5, rg32ui) writeonly uniform uimage2D iDst;
+layout(location = 0) uniform uvec2 uSrcSize;
+void main() {
+  uvec2 o = gl_GlobalInvocationID.xy;
+  uvec2 dst = (uSrcSize + 1u) / 2u;
+  if (o.x >= dst.x || o.y >= dst.y) return;
+  uvec2 best = uvec2(0xFFFFFFFFu, 0u);
+  bool any = false;
+  for (uint dy = 0u; dy < 2u; ++dy)
+    for (uint dx = 0u; dx < 2u; ++dx) {
+      uvec2 s = o * 2u + uvec2(dx, dy);
+      if (s.x >= uSrcSize.x || s.y >= uSrcSize.y) continue;
+      uvec2 v = imageLoad(iSrc, ivec2(s)).xy;
+      if (!any || v.x < best.x || (v.x == best.x && v.y < best.y)) best = v;
+      any = true;
+    }
+  imageStore(iDst, ivec2(o), uvec4(best, 0u, 0u));
+}
+)GLSL";
+
+// Passes over the depth-and-id target with counters: mode 0 atomic minimum depth of the node
+// pixels, mode 1 smallest id at that depth, mode 2 pixels of node uId.
+inline constexpr const char* kScanCompute = R"GLSL(
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(binding = 2, rg32ui) readonly uniform uimage2D iDepthId;
+layout(location = 0) uniform uint uScanMode;
+layout(location = 1) uniform uint uId;
+shared uint sCount;
+void main() {
+  if (gl_LocalInvocationIndex == 0u) sCount = 0u;
+  barrier();
+  ivec2 p = ivec2(gl_GlobalInvocationID.xy);
+  if (p.x < int(uSize.x) && p.y < int(uSize.y)) {
+    uvec2 v = imageLoad(iDepthId, p).xy;
+    if (v.y != 0u) {
+      if (uScanMode == 0u) atomicMin(cMinDepth, v.x);
+      else if (uScanMode == 1u) { if (v.x == cMinDepth) atomicMin(cMinId, v.y); }
+      else if (v.y == uId) atomicAdd(sCount, 1u);
+    }
+  }
+  barrier();
+  if (gl_LocalInvocationIndex == 0u && sCount != 0u) atomicAdd(cFill, sCount);
+}
+)GLSL";
+
+}  // namespace svo::runtime::gl::shaders
