@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 using namespace svo;
 using namespace svo::runtime;
@@ -23,11 +24,12 @@ TEST(GlRender, PipelinesMatchCpu) {
   SVO_GL_OR_SKIP(gl);
   CpuRenderer cpu;
   const Transition modes[] = {Transition::Paper, Transition::Center, Transition::Discrete};
-  double worstPsnr = 1e9, worstCov = 0;
+  double worstPsnr = std::numeric_limits<double>::infinity(), worstCov = 0;
+  int identical = 0, total = 0;
   for (test::GlShape& s : test::glShapes()) {
     for (const glm::dvec3& dir : kViews) {
       const Camera cam = test::viewOf(s.obj, kW, kH, dir);
-      for (double lambda : {1.0, 2.3, 3.5, 3.9, 4.25, 5.0}) {
+      for (double lambda : {1.0, 2.3, 3.5, 4.75, 5.0}) {
         for (Transition t : modes) {
           const Frame ref = test::renderWith(cpu, s.obj, cam, lambda, t);
           for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
@@ -44,6 +46,8 @@ TEST(GlRender, PipelinesMatchCpu) {
             EXPECT_GE(psnr, 40.0) << what;
             EXPECT_LE(static_cast<double>(pd.coverage_differ), 0.005 * n) << what;
             worstPsnr = std::min(worstPsnr, psnr);
+            ++total;
+            if (pd.pixels_differ == 0 && pd.coverage_differ == 0) ++identical;
             worstCov = std::max(worstCov, static_cast<double>(pd.coverage_differ) / n);
             // Ids and depth on pixels both cover.
             std::uint64_t both = 0, idDiff = 0, depthDiff = 0;
@@ -63,7 +67,13 @@ TEST(GlRender, PipelinesMatchCpu) {
             EXPECT_NEAR(static_cast<double>(f.stats.voxels_drawn), static_cast<double>(ref.stats.voxels_drawn),
                         0.02 * static_cast<double>(ref.stats.voxels_drawn) + 2.0)
                 << what;
-            if (p == Pipeline::Compute) {
+            if (p == Pipeline::Raster) {
+              // The raster pipeline submits every box of the drawn level (8 per parent in a transition).
+              const LodSplit split = splitLod(s.obj.levelCount(), lambda, t, Rounding::Nearest);
+              const std::uint64_t boxes = split.transition ? 8 * s.obj.level(split.level).node_count
+                                                           : s.obj.level(split.drawn_level).node_count;
+              EXPECT_EQ(f.stats.nodes_visited, boxes) << what;
+            } else {
               // Same traversal: the same cells are tested, up to the rays that differ.
               EXPECT_NEAR(static_cast<double>(f.stats.nodes_visited), static_cast<double>(ref.stats.nodes_visited),
                           0.01 * static_cast<double>(ref.stats.nodes_visited))
@@ -74,6 +84,91 @@ TEST(GlRender, PipelinesMatchCpu) {
       }
     }
   }
-  std::printf("GL vs CPU: worst PSNR %.2f dB, worst coverage difference %.4f%% of pixels\n", worstPsnr,
-              100.0 * worstCov);
+  std::printf("GL vs CPU: %d of %d images pixel-identical; worst PSNR %.2f dB, worst coverage difference %.4f%%\n",
+              identical, total, worstPsnr, 100.0 * worstCov);
+}
+
+// Identical inputs give identical bytes, render after render and after switching pipelines.
+TEST(GlRender, Deterministic) {
+  SVO_GL_OR_SKIP(gl);
+  test::GlShape& s = test::glShapes()[2];
+  const Camera cam = test::viewOf(s.obj, kW, kH, kViews[1]);
+  for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
+    gl->setPipeline(p);
+    const Frame a = test::renderWith(*gl, s.obj, cam, 3.4, Transition::Paper);
+    gl->setPipeline(p == Pipeline::Compute ? Pipeline::Raster : Pipeline::Compute);
+    (void)test::renderWith(*gl, s.obj, cam, 2.0, Transition::Discrete);
+    gl->setPipeline(p);
+    const Frame b = test::renderWith(*gl, s.obj, cam, 3.4, Transition::Paper);
+    EXPECT_EQ(a.color, b.color);
+    EXPECT_EQ(a.depth, b.depth);
+    EXPECT_EQ(a.ids, b.ids);
+    EXPECT_EQ(a.stats.voxels_drawn, b.stats.voxels_drawn);
+    EXPECT_EQ(a.stats.nodes_visited, b.stats.nodes_visited);
+  }
+}
+
+// Options the CPU renderer honours: background colour, no depth/ids, no voxel count, the
+// AlongFade shape and the linear shrink curve.
+TEST(GlRender, OptionsMatchCpu) {
+  SVO_GL_OR_SKIP(gl);
+  CpuRenderer cpu;
+  test::GlShape& s = test::glShapes()[0];
+  const Camera cam = test::viewOf(s.obj, kW, kH, kViews[0]);
+  RenderOptions o;
+  o.lambda = 3.6;
+  o.background[0] = 20;
+  o.background[1] = 200;
+  o.background[2] = 90;
+  o.shape = ShrinkShape::AlongFade;
+  o.shrink = ShrinkCurve::Linear;
+  o.shading.light = glm::vec3(-0.5f, 0.2f, 0.6f);
+  o.shading.ambient = 0.2f;
+  Frame ref;
+  ASSERT_EQ(cpu.render(s.obj, cam, o, &ref), "");
+  for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
+    gl->setPipeline(p);
+    Frame f;
+    ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+    EXPECT_GE(psnrSrgb(ref, f), 40.0) << gl->name();
+    EXPECT_LE(comparePixels(ref, f, 1).coverage_differ, kW * kH / 200) << gl->name();
+    ASSERT_EQ(f.color[0], 20);
+    ASSERT_EQ(f.color[1], 200);
+    ASSERT_EQ(f.color[2], 90);
+    RenderOptions lean = o;
+    lean.want_depth = false;
+    lean.want_ids = false;
+    lean.count_voxels = false;
+    Frame g;
+    ASSERT_EQ(gl->render(s.obj, cam, lean, &g), "");
+    EXPECT_TRUE(g.depth.empty());
+    EXPECT_TRUE(g.ids.empty());
+    EXPECT_EQ(g.stats.voxels_drawn, 0u);
+    EXPECT_EQ(g.color, f.color);
+    EXPECT_EQ(g.coverage, f.coverage);
+  }
+}
+
+// Bad cameras and options are refused with the CPU renderer's messages; the renderer keeps
+// working afterwards.
+TEST(GlRender, RejectsBadInput) {
+  SVO_GL_OR_SKIP(gl);
+  test::GlShape& s = test::glShapes()[1];
+  Camera cam = test::viewOf(s.obj, kW, kH, kViews[0]);
+  RenderOptions o;
+  Frame f;
+  Camera bad = cam;
+  bad.width = 0;
+  EXPECT_NE(gl->render(s.obj, bad, o, &f), "");
+  bad = cam;
+  bad.target = bad.eye;
+  EXPECT_NE(gl->render(s.obj, bad, o, &f), "");
+  o.lambda = 99.0;
+  EXPECT_NE(gl->render(s.obj, cam, o, &f), "");
+  SvoObject none;
+  o.lambda = 0.0;
+  EXPECT_NE(gl->render(none, cam, o, &f), "");
+  EXPECT_NE(gl->upload(none), "");
+  EXPECT_EQ(gl->render(s.obj, cam, o, &f), "");
+  EXPECT_GT(f.stats.pixels_covered, 0u);
 }

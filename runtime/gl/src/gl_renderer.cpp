@@ -181,7 +181,7 @@ struct GlRenderer::Impl {
   GLuint vao = 0;
   GLuint prog_trace = 0, prog_raster = 0, prog_stats = 0, prog_reduce = 0, prog_scan = 0, prog_covered = 0,
          prog_approx = 0;
-  GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0;
+  GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0, cube = 0;
   std::uint64_t seen_bytes = 0;
   GLuint query = 0;
   GLuint empty_fbo = 0;  // attachment-less framebuffer for the query passes
@@ -528,7 +528,7 @@ GlRenderer::~GlRenderer() {
   GLuint progs[] = {m.prog_trace, m.prog_raster, m.prog_stats, m.prog_reduce, m.prog_scan, m.prog_covered, m.prog_approx};
   for (GLuint p : progs)
     if (p != 0) glDeleteProgram(p);
-  GLuint bufs[] = {m.ubo, m.lut, m.counters, m.seen, m.dummy};
+  GLuint bufs[] = {m.ubo, m.lut, m.counters, m.seen, m.dummy, m.cube};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
   if (m.query != 0) glDeleteQueries(1, &m.query);
@@ -584,6 +584,14 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
     }
   }
   glCreateVertexArrays(1, &m.vao);
+  {
+    // The cube's 12 triangles over corners v = x | y << 1 | z << 2, counter-clockwise seen
+    // from outside (faces -x, +x, -y, +y, -z, +z).
+    static const std::uint8_t kCube[36] = {0, 4, 2, 2, 4, 6, 1, 3, 5, 5, 3, 7, 0, 1, 4, 4, 1, 5,
+                                           2, 6, 3, 3, 6, 7, 0, 2, 1, 1, 2, 3, 4, 5, 6, 6, 5, 7};
+    m.cube = makeBuffer(sizeof kCube, kCube);
+    glVertexArrayElementBuffer(m.vao, m.cube);
+  }
   m.ubo = makeBuffer(sizeof(FrameUniforms), nullptr);
   const std::vector<float> luts = srgbLuts();
   m.lut = makeBuffer(luts.size() * sizeof(float), luts.data());
@@ -778,13 +786,16 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
     glEnable(GL_DEPTH_TEST);
     glDepthFunc(GL_LESS);
     glDepthMask(GL_TRUE);
-    glDisable(GL_CULL_FACE);
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_FRONT);
+    glFrontFace(GL_CCW);
     glDisable(GL_BLEND);
     if (zmax > 0.0f && instances > 0) {
       glUseProgram(m.prog_raster);
       glBindVertexArray(m.vao);
-      glDrawArraysInstanced(GL_TRIANGLES, 0, 36, static_cast<GLsizei>(instances));
+      glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, static_cast<GLsizei>(instances));
     }
+    glDisable(GL_CULL_FACE);
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
   }
   glMemoryBarrier(GL_ALL_BARRIER_BITS);

@@ -364,7 +364,9 @@ void main() {
 }
 )GLSL";
 
-// Raster pipeline, vertex stage: one instance per drawn box, 36 vertices (12 triangles).
+// Raster pipeline, vertex stage: one instance per drawn box, drawn indexed (8 corners,
+// gl_VertexID = corner, 12 triangles wound counter-clockwise seen from outside); only back
+// faces are rasterized, so a camera inside a box still gets its fragments.
 inline constexpr const char* kRasterVertex = R"GLSL(
 flat out vec3 vMin;
 flat out vec3 vMax;
@@ -372,9 +374,6 @@ flat out vec3 vColor;
 flat out vec3 vNormal;
 flat out uint vId;
 flat out uint vKey;
-
-const int kTris[36] = int[36](0, 2, 1, 1, 2, 3,  4, 5, 6, 5, 7, 6,  0, 1, 4, 1, 5, 4,
-                              2, 6, 3, 3, 6, 7,  0, 4, 2, 2, 4, 6,  1, 3, 5, 3, 7, 5);
 
 uvec3 coordAt(uint level, uint i) {
   uint o = bLevel[level].coordOff;
@@ -418,13 +417,14 @@ void main() {
   vNormal = s.normal;
   vId = s.id;
   vKey = inst + 1u;
-  // The rasterized cube is enlarged by about a pixel so that every pixel centre whose ray hits
-  // the exact box gets a fragment; the fragment stage decides coverage by the ray test.
+  // The rasterized cube is enlarged by a small fraction of a pixel so that every pixel centre
+  // whose ray hits the exact box gets a fragment despite rounding; the fragment stage decides
+  // coverage by the ray test.
   vec3 c = 0.5 * (bmin + bmax);
   float hd = 0.5 * length(bmax - bmin);
   float z = max(dot(c - uEye.xyz, uForward.xyz) + hd, 0.0);
-  float margin = 1.5 * uShade.z * z + 1e-3 * h;
-  int v = kTris[gl_VertexID];
+  float margin = 0.05 * uShade.z * z + 1e-4 * h;
+  int v = gl_VertexID;
   vec3 corner = vec3(float(v & 1), float((v >> 1) & 1), float((v >> 2) & 1));
   vec3 p = mix(bmin - vec3(margin), bmax + vec3(margin), corner);
   gl_Position = uViewProj * vec4(p, 1.0);

@@ -1,0 +1,139 @@
+// The exactness and continuity properties of the rendering issue, for both GL pipelines:
+// w = 0 equals the coarser level, w -> 1 converges to the finer one, a 16-step sweep spreads
+// the change (paper) or pops (discrete), and paper opens no holes or fragments.
+#include "gl_test_util.h"
+#include "svo/runtime/image_metrics.h"
+
+#include <algorithm>
+#include <cstdio>
+
+using namespace svo;
+using namespace svo::runtime;
+using svo::runtime::gl::Pipeline;
+
+namespace {
+
+const glm::dvec3 kViews[] = {{0.3, 0.4, 1.0}, {-0.8, 0.2, 0.5}};
+constexpr std::uint32_t kW = 128, kH = 96;
+const Pipeline kPipelines[] = {Pipeline::Compute, Pipeline::Raster};
+
+struct Sweep {
+  double C = 0;
+  std::uint64_t maxHoles = 0, maxFragments = 0, endHoles = 0, endFragments = 0;
+};
+Sweep sweep(Renderer& r, const SvoObject& obj, const Camera& cam, std::uint32_t L, Transition t) {
+  Sweep s;
+  std::vector<double> steps;
+  Frame prev;
+  for (int k = 0; k <= 16; ++k) {
+    Frame cur = test::renderWith(r, obj, cam, L + k / 16.0, t);
+    const CoverageTopology topo = coverageTopology(cur.coverage, cur.width, cur.height);
+    if (k == 0 || k == 16) {
+      s.endHoles = std::max(s.endHoles, topo.holes);
+      s.endFragments = std::max(s.endFragments, topo.fragments);
+    } else {
+      s.maxHoles = std::max(s.maxHoles, topo.holes);
+      s.maxFragments = std::max(s.maxFragments, topo.fragments);
+    }
+    if (k > 0) steps.push_back(meanAbsDiff(prev, cur));
+    prev = std::move(cur);
+  }
+  s.C = continuityRatio(steps);
+  return s;
+}
+
+}  // namespace
+
+TEST(GlTransitions, WeightZeroMatchesCoarserLevel) {
+  SVO_GL_OR_SKIP(gl);
+  for (Pipeline p : kPipelines) {
+    gl->setPipeline(p);
+    for (test::GlShape& s : test::glShapes()) {
+      for (const glm::dvec3& dir : kViews) {
+        const Camera cam = test::viewOf(s.obj, kW, kH, dir);
+        for (std::uint32_t L = 1; L < s.obj.finestLevel(); ++L) {
+          const Frame d = test::renderWith(*gl, s.obj, cam, L, Transition::Discrete);
+          for (Transition t : {Transition::Paper, Transition::Center}) {
+            const Frame f = test::renderWith(*gl, s.obj, cam, L, t);
+            const PixelDiff pd = comparePixels(d, f, 1);
+            const std::string what = std::string(s.name) + " L=" + std::to_string(L) + " " + transitionName(t) +
+                                     " " + gl->name();
+            ASSERT_GT(pd.covered_union, 300u) << what;
+            EXPECT_EQ(pd.pixels_over, 0u) << what;
+            EXPECT_LE(static_cast<double>(pd.pixels_differ), 0.001 * static_cast<double>(pd.covered_union)) << what;
+            EXPECT_LE(static_cast<double>(pd.coverage_differ), 0.001 * static_cast<double>(pd.covered_union)) << what;
+            EXPECT_EQ(f.stats.drawn_level, L + 1) << what;
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(GlTransitions, WeightOneConvergesToFinerLevel) {
+  SVO_GL_OR_SKIP(gl);
+  for (Pipeline p : kPipelines) {
+    gl->setPipeline(p);
+    for (test::GlShape& s : test::glShapes()) {
+      const Camera cam = test::viewOf(s.obj, kW, kH, kViews[0]);
+      for (std::uint32_t L = 1; L < s.obj.finestLevel(); ++L) {
+        const Frame d = test::renderWith(*gl, s.obj, cam, L + 1, Transition::Discrete);
+        const Frame f = test::renderWith(*gl, s.obj, cam, L + 0.99999, Transition::Paper);
+        const PixelDiff pd = comparePixels(d, f, 1);
+        const std::string what = std::string(s.name) + " L=" + std::to_string(L) + " " + gl->name();
+        EXPECT_LE(static_cast<double>(pd.pixels_over), 0.001 * static_cast<double>(pd.covered_union)) << what;
+        EXPECT_LE(static_cast<double>(pd.coverage_differ), 0.001 * static_cast<double>(pd.covered_union)) << what;
+        const Frame mid = test::renderWith(*gl, s.obj, cam, L + 0.5, Transition::Paper);
+        EXPECT_GT(meanAbsDiff(mid, d), 0.0) << what;
+      }
+    }
+  }
+}
+
+// MEASURE.md's continuity ratio: paper C <= 1.5, discrete pops (C >= 8).
+TEST(GlTransitions, SweepContinuity) {
+  SVO_GL_OR_SKIP(gl);
+  struct Case { std::size_t shape; std::uint32_t L; };
+  const Case cases[] = {{0, 3}, {1, 3}, {2, 4}};
+  for (Pipeline p : kPipelines) {
+    gl->setPipeline(p);
+    for (const Case& c : cases) {
+      test::GlShape& s = test::glShapes()[c.shape];
+      const Camera cam = test::viewOf(s.obj, kW, kH, kViews[0]);
+      const Sweep paper = sweep(*gl, s.obj, cam, c.L, Transition::Paper);
+      const Sweep discrete = sweep(*gl, s.obj, cam, c.L, Transition::Discrete);
+      std::printf("%s %s L=%u: C paper %.3f, discrete %.3f\n", gl->name(), s.name, c.L, paper.C, discrete.C);
+      EXPECT_LE(paper.C, 1.5) << s.name << " L=" << c.L << " " << gl->name();
+      EXPECT_GT(paper.C, 1.0);
+      EXPECT_GE(discrete.C, 8.0) << s.name << " L=" << c.L << " " << gl->name();
+    }
+  }
+}
+
+// Paper creates no holes or detached fragments that neither end point has; center does. The
+// setting of the CPU renderer's test (tests/runtime): the resolution-64 sphere shell, one voxel
+// thick, at 160x120, levels 4 and 5 (at resolution 32 the shell's coarse levels open holes
+// between the end points in the CPU renderer too).
+TEST(GlTransitions, PaperOpensNoHolesCenterDoes) {
+  SVO_GL_OR_SKIP(gl);
+  static const SvoObject sphere = test::toObject(test::sphereShell(64), "sphere64");
+  const Camera cam = test::viewOf(sphere, 160, 120, kViews[0]);
+  for (Pipeline p : kPipelines) {
+    gl->setPipeline(p);
+    std::uint64_t centerNew = 0;
+    for (std::uint32_t L : {4u, 5u}) {
+      const Sweep paper = sweep(*gl, sphere, cam, L, Transition::Paper);
+      const Sweep center = sweep(*gl, sphere, cam, L, Transition::Center);
+      std::printf("%s sphere64 L=%u: paper holes %llu frags %llu, center holes %llu frags %llu (ends %llu %llu)\n",
+                  gl->name(), L, static_cast<unsigned long long>(paper.maxHoles),
+                  static_cast<unsigned long long>(paper.maxFragments), static_cast<unsigned long long>(center.maxHoles),
+                  static_cast<unsigned long long>(center.maxFragments), static_cast<unsigned long long>(paper.endHoles),
+                  static_cast<unsigned long long>(paper.endFragments));
+      EXPECT_LE(paper.maxHoles, paper.endHoles) << "L=" << L << " " << gl->name();
+      EXPECT_LE(paper.maxFragments, paper.endFragments) << "L=" << L << " " << gl->name();
+      centerNew += (center.maxHoles > center.endHoles ? center.maxHoles - center.endHoles : 0) +
+                   (center.maxFragments > center.endFragments ? center.maxFragments - center.endFragments : 0);
+    }
+    EXPECT_GE(centerNew, 4u) << gl->name();
+  }
+}
