@@ -1,0 +1,56 @@
+// svo/bake/import.h
+// Brief: load a triangle mesh file into a svo::bake::Scene (world-space triangles, linear
+// colours, RGBA8 sRGB textures). Formats are chosen by the file extension, case-insensitive:
+//   .obj .ply .off .stl   read with OpenMesh (one mesh; vertex colours, face colours and vertex
+//                          normals where the file has them)
+//   .gltf .glb            read with tinygltf (every mesh of every node of the default scene, node
+//                          transforms, base colour factor and texture, COLOR_0, NORMAL)
+// Every index, count, offset and value of the file is checked before use; bad input gives an
+// Error naming the file and the reason, never a crash. docs/IMPORT.md lists the checks, the
+// warnings and the decisions taken where the formats are silent.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "svo/bake/error.h"
+#include "svo/bake/progress.h"
+#include "svo/bake/scene.h"
+
+namespace svo::bake {
+
+// Limits that protect against absurd counts in untrusted files. A scene over a limit fails with
+// ErrorCode::OverBudget (triangles, vertices) or InvalidInput (coordinates, texture size).
+constexpr std::uint64_t kImportMaxTriangles = std::uint64_t{1} << 27;  // after instancing
+constexpr std::uint64_t kImportMaxVertices = std::uint64_t{1} << 27;   // per mesh part
+// World-space coordinates must satisfy |x| <= kImportMaxCoordinate (so that squared lengths and
+// cross products stay finite in float); larger finite values are rejected like NaN / Inf.
+constexpr double kImportMaxCoordinate = 1e15;
+// Textures wider or taller than this are not decoded (warning, base colour used instead).
+constexpr int kImportMaxTextureSize = 16384;
+
+// The extensions importScene() accepts, lower case with the dot: ".obj", ".ply", ...
+const std::vector<std::string>& supportedImportExtensions();
+
+// True when the extension of `path` (case-insensitive) is one importScene() accepts.
+bool isSupportedExtension(const std::string& path);
+
+// Reads `path` into `*out` (replacing its contents).
+// On success: out->parts hold only non-degenerate triangles with vertices referenced by them,
+// out->stats and out->bounds_* are filled, out->warnings lists what was skipped or ignored (each
+// warning is also passed to progress->warn()). Output order is deterministic: glTF nodes in scene
+// order (depth first, children in order), primitives in order; OpenMesh faces in file order.
+// Errors (out is left as an empty Scene):
+//   IoError       the file (or an external glTF buffer) cannot be opened or read
+//   Unsupported   unknown extension; a glTF extension required by the file that is not supported
+//   InvalidInput  malformed file: parse failure, bad index / accessor / buffer view, NaN, Inf or
+//                 |coordinate| > kImportMaxCoordinate, no non-degenerate triangles, ...
+//   OverBudget    more than kImportMaxTriangles triangles or kImportMaxVertices vertices
+//   Cancelled     progress->poll() returned false
+// `progress` may be null; it gets start("import"), poll(fraction) and end().
+// Thread safety: safe to call concurrently; OpenMesh reads are serialised internally because
+// OpenMesh's reader registry and log streams are process-wide.
+Error importScene(const std::string& path, Scene* out, Progress* progress = nullptr);
+
+}  // namespace svo::bake

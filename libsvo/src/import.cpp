@@ -1,0 +1,324 @@
+// import.cpp: importScene() dispatch by extension, and the checks every importer's output goes
+// through (finite values, coordinate range, degenerate triangles, vertex compaction, bounds).
+#include "svo/bake/import.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <sstream>
+#include <system_error>
+#include <filesystem>
+
+#include "import_internal.h"
+
+namespace svo::bake {
+namespace detail {
+
+bool ImportProgress::poll(double fraction) {
+  if (p_ == nullptr) return true;
+  fraction = std::clamp(fraction, 0.0, 1.0);
+  return p_->poll(static_cast<float>(begin_ + (end_ - begin_) * fraction));
+}
+
+Error ImportProgress::cancelled() const {
+  return Error::make(ErrorCode::Cancelled, file_ + ": import cancelled");
+}
+
+Error readWholeFile(const std::string& path, std::vector<std::uint8_t>* bytes) {
+  bytes->clear();
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    return Error::make(ErrorCode::IoError,
+                       path + ": cannot open for reading (" + std::strerror(errno) + ")");
+  }
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  if (size < 0) return Error::make(ErrorCode::IoError, path + ": cannot determine the file size");
+  in.seekg(0, std::ios::beg);
+  bytes->resize(static_cast<std::size_t>(size));
+  if (size > 0 && !in.read(reinterpret_cast<char*>(bytes->data()), size)) {
+    bytes->clear();
+    return Error::make(ErrorCode::IoError, path + ": read failed");
+  }
+  return Error::ok();
+}
+
+float srgbToLinear(float v) {
+  if (v <= 0.04045f) return v / 12.92f;
+  return std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+std::string lowerExtension(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  std::string lower = ext;
+  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) {
+    return static_cast<char>(std::tolower(c));
+  });
+  return lower;
+}
+
+namespace {
+
+std::string fmt3(const std::array<float, 3>& p) {
+  std::ostringstream s;
+  s.precision(9);
+  s << "(" << p[0] << ", " << p[1] << ", " << p[2] << ")";
+  return s.str();
+}
+
+bool coordinateOk(float v) {
+  return std::isfinite(v) && std::fabs(static_cast<double>(v)) <= kImportMaxCoordinate;
+}
+
+// A triangle is degenerate when its height is below float precision relative to its longest
+// edge: |cross(e1, e2)| <= 2^-23 * longest_edge^2 (this includes exactly zero area, repeated
+// indices and coincident or collinear vertices).
+bool degenerate(const std::array<float, 3>& a, const std::array<float, 3>& b,
+                const std::array<float, 3>& c) {
+  double e1[3], e2[3], e3[3];
+  for (int i = 0; i < 3; ++i) {
+    e1[i] = static_cast<double>(b[i]) - a[i];
+    e2[i] = static_cast<double>(c[i]) - a[i];
+    e3[i] = static_cast<double>(c[i]) - b[i];
+  }
+  const double cx = e1[1] * e2[2] - e1[2] * e2[1];
+  const double cy = e1[2] * e2[0] - e1[0] * e2[2];
+  const double cz = e1[0] * e2[1] - e1[1] * e2[0];
+  const double cross = std::sqrt(cx * cx + cy * cy + cz * cz);
+  const double l1 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2];
+  const double l2 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2];
+  const double l3 = e3[0] * e3[0] + e3[1] * e3[1] + e3[2] * e3[2];
+  const double longest2 = std::max({l1, l2, l3});
+  if (!(longest2 > 0.0)) return true;
+  return cross <= longest2 * (1.0 / 8388608.0);
+}
+
+}  // namespace
+
+Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progress) {
+  std::uint64_t total = 0;
+  for (const MeshPart& part : scene->parts) total += part.triangles.size();
+  if (total > kImportMaxTriangles) {
+    return Error::make(ErrorCode::OverBudget,
+                       path + ": " + std::to_string(total) + " triangles exceed the import limit of " +
+                           std::to_string(kImportMaxTriangles));
+  }
+
+  std::uint64_t done = 0;
+  std::uint64_t degenerate_total = 0;
+  std::vector<MeshPart> kept;
+  kept.reserve(scene->parts.size());
+  std::array<float, 3> lo{std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),
+                          std::numeric_limits<float>::max()};
+  std::array<float, 3> hi{-lo[0], -lo[1], -lo[2]};
+
+  for (MeshPart& part : scene->parts) {
+    const std::string where = path + ": " + part.name + ": ";
+    const std::size_t nv = part.positions.size();
+    if (nv > kImportMaxVertices) {
+      return Error::make(ErrorCode::OverBudget, where + std::to_string(nv) +
+                                                    " vertices exceed the import limit of " +
+                                                    std::to_string(kImportMaxVertices));
+    }
+    if ((!part.normals.empty() && part.normals.size() != nv) ||
+        (!part.colors.empty() && part.colors.size() != nv) ||
+        (!part.uvs.empty() && part.uvs.size() != nv)) {
+      return Error::make(ErrorCode::Internal, where + "attribute arrays differ in length");
+    }
+    for (std::size_t i = 0; i < nv; ++i) {
+      const auto& p = part.positions[i];
+      if (!coordinateOk(p[0]) || !coordinateOk(p[1]) || !coordinateOk(p[2])) {
+        const bool finite = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+        return Error::make(ErrorCode::InvalidInput,
+                           where + "vertex " + std::to_string(i) + " has a " +
+                               (finite ? "coordinate beyond +-1e15 " : "non-finite position ") +
+                               fmt3(p) + " (world space)");
+      }
+    }
+    if (!part.normals.empty()) {
+      std::size_t bad = 0;
+      for (auto& n : part.normals) {
+        const double len = std::sqrt(static_cast<double>(n[0]) * n[0] +
+                                     static_cast<double>(n[1]) * n[1] +
+                                     static_cast<double>(n[2]) * n[2]);
+        if (!std::isfinite(len) || !(len > 1e-20)) {
+          ++bad;
+          continue;
+        }
+        for (float& c : n) c = static_cast<float>(c / len);
+      }
+      if (bad > 0) {
+        scene->warnings.push_back(where + std::to_string(bad) +
+                                  " normals are zero or non-finite; normals of this part ignored");
+        part.normals.clear();
+      }
+    }
+    if (!part.colors.empty()) {
+      bool clamped = false;
+      for (std::size_t i = 0; i < nv; ++i) {
+        for (float& c : part.colors[i]) {
+          if (!std::isfinite(c)) {
+            return Error::make(ErrorCode::InvalidInput,
+                               where + "vertex " + std::to_string(i) + " has a non-finite colour");
+          }
+          if (c < 0.0f || c > 1.0f) {
+            clamped = true;
+            c = std::clamp(c, 0.0f, 1.0f);
+          }
+        }
+      }
+      if (clamped) scene->warnings.push_back(where + "vertex colours outside [0,1] clamped");
+    }
+    for (std::size_t i = 0; i < part.uvs.size(); ++i) {
+      if (!std::isfinite(part.uvs[i][0]) || !std::isfinite(part.uvs[i][1])) {
+        return Error::make(ErrorCode::InvalidInput,
+                           where + "vertex " + std::to_string(i) + " has a non-finite texcoord");
+      }
+    }
+
+    // Drop degenerate triangles, then keep only referenced vertices (in their original order).
+    std::vector<std::array<std::uint32_t, 3>> tris;
+    tris.reserve(part.triangles.size());
+    std::uint64_t dropped = 0;
+    for (std::size_t t = 0; t < part.triangles.size(); ++t) {
+      if ((++done & 0xFFFF) == 0 && !progress->poll(static_cast<double>(done) /
+                                                    static_cast<double>(std::max<std::uint64_t>(total, 1)))) {
+        return progress->cancelled();
+      }
+      const auto& tri = part.triangles[t];
+      if (tri[0] >= nv || tri[1] >= nv || tri[2] >= nv) {
+        return Error::make(ErrorCode::InvalidInput,
+                           where + "triangle " + std::to_string(t) + " has a vertex index >= " +
+                               std::to_string(nv) + " (the vertex count)");
+      }
+      if (degenerate(part.positions[tri[0]], part.positions[tri[1]], part.positions[tri[2]])) {
+        ++dropped;
+        continue;
+      }
+      tris.push_back(tri);
+    }
+    degenerate_total += dropped;
+    if (dropped > 0) {
+      scene->warnings.push_back(where + std::to_string(dropped) + " of " +
+                                std::to_string(part.triangles.size()) +
+                                " triangles are degenerate (zero area) and were dropped");
+    }
+    if (tris.empty()) continue;
+
+    std::vector<char> used(nv, 0);
+    for (const auto& tri : tris)
+      for (std::uint32_t v : tri) used[v] = 1;
+    std::vector<std::uint32_t> remap(nv, std::numeric_limits<std::uint32_t>::max());
+    std::uint32_t next = 0;
+    for (std::size_t i = 0; i < nv; ++i)
+      if (used[i]) remap[i] = next++;
+
+    MeshPart out;
+    out.name = std::move(part.name);
+    out.material = part.material;
+    out.positions.reserve(next);
+    for (std::size_t i = 0; i < nv; ++i) {
+      if (!used[i]) continue;
+      out.positions.push_back(part.positions[i]);
+      if (!part.normals.empty()) out.normals.push_back(part.normals[i]);
+      if (!part.colors.empty()) out.colors.push_back(part.colors[i]);
+      if (!part.uvs.empty()) out.uvs.push_back(part.uvs[i]);
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], part.positions[i][k]);
+        hi[k] = std::max(hi[k], part.positions[i][k]);
+      }
+    }
+    out.triangles.reserve(tris.size());
+    for (const auto& tri : tris) out.triangles.push_back({remap[tri[0]], remap[tri[1]], remap[tri[2]]});
+    scene->stats.triangles += out.triangles.size();
+    kept.push_back(std::move(out));
+  }
+
+  scene->parts = std::move(kept);
+  scene->stats.degenerate_triangles = degenerate_total;
+  if (scene->stats.triangles == 0) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": no non-degenerate triangles (" + std::to_string(degenerate_total) +
+                           " degenerate triangles dropped)");
+  }
+  scene->bounds_min = lo;
+  scene->bounds_max = hi;
+  return Error::ok();
+}
+
+}  // namespace detail
+
+const std::vector<std::string>& supportedImportExtensions() {
+  static const std::vector<std::string> exts{".obj", ".ply", ".off", ".stl", ".gltf", ".glb"};
+  return exts;
+}
+
+bool isSupportedExtension(const std::string& path) {
+  const std::string ext = detail::lowerExtension(path);
+  const auto& all = supportedImportExtensions();
+  return std::find(all.begin(), all.end(), ext) != all.end();
+}
+
+namespace {
+
+Error importImpl(const std::string& path, Scene* scene, detail::ImportProgress* progress) {
+  const std::string ext = detail::lowerExtension(path);
+  if (!isSupportedExtension(path)) {
+    std::string list;
+    for (const auto& e : supportedImportExtensions()) list += (list.empty() ? "" : " ") + e;
+    return Error::make(ErrorCode::Unsupported,
+                       path + ": unsupported file extension '" + ext + "' (supported: " + list + ")");
+  }
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(status)) {
+    return Error::make(ErrorCode::IoError, path + ": cannot open for reading (no such file)");
+  }
+  if (std::filesystem::is_directory(status)) {
+    return Error::make(ErrorCode::IoError, path + ": is a directory, not a mesh file");
+  }
+
+  progress->setRange(0.0, 0.8);
+  Error err = (ext == ".gltf" || ext == ".glb") ? detail::importGltf(path, ext == ".glb", scene, progress)
+                                                : detail::importOpenMesh(path, scene, progress);
+  if (err) return err;
+  progress->setRange(0.8, 1.0);
+  return detail::finalizeScene(path, scene, progress);
+}
+
+}  // namespace
+
+Error importScene(const std::string& path, Scene* out, Progress* progress) {
+  if (out == nullptr) return Error::make(ErrorCode::InvalidArgument, "importScene: out is null");
+  *out = Scene{};
+  if (progress != nullptr) progress->start("import");
+  detail::ImportProgress prog(progress, path);
+  Scene scene;
+  Error err;
+  try {
+    err = importImpl(path, &scene, &prog);
+  } catch (const std::bad_alloc&) {
+    err = Error::make(ErrorCode::OverBudget, path + ": out of memory while importing");
+  } catch (const std::exception& e) {
+    err = Error::make(ErrorCode::InvalidInput, path + ": " + e.what());
+  }
+  if (!err) {
+    constexpr std::size_t kMaxWarnings = 200;
+    if (scene.warnings.size() > kMaxWarnings) {
+      const std::size_t more = scene.warnings.size() - kMaxWarnings;
+      scene.warnings.resize(kMaxWarnings);
+      scene.warnings.push_back(path + ": " + std::to_string(more) + " more warnings not shown");
+    }
+    if (progress != nullptr)
+      for (const auto& w : scene.warnings) progress->warn(w);
+    *out = std::move(scene);
+  }
+  if (progress != nullptr) progress->end();
+  return err;
+}
+
+}  // namespace svo::bake

@@ -1,0 +1,95 @@
+// import_image.cpp: texture decoding for the importers with OpenImageIO (from memory for glTF data
+// URIs and GLB buffer views, from a file for external images), always to RGBA8.
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include <cstring>
+#include <memory>
+
+#include "import_internal.h"
+#include "svo/bake/import.h"
+
+namespace svo::bake::detail {
+namespace {
+
+// A file name whose extension selects OpenImageIO's decoder, from the leading bytes (which win)
+// or the hint.
+std::string decoderName(const std::uint8_t* d, std::size_t n, const std::string& hint) {
+  if (n >= 8 && std::memcmp(d, "\x89PNG\r\n\x1a\n", 8) == 0) return "image.png";
+  if (n >= 3 && d[0] == 0xFF && d[1] == 0xD8 && d[2] == 0xFF) return "image.jpg";
+  if (n >= 12 && std::memcmp(d, "RIFF", 4) == 0 && std::memcmp(d + 8, "WEBP", 4) == 0)
+    return "image.webp";
+  if (n >= 2 && d[0] == 'B' && d[1] == 'M') return "image.bmp";
+  if (n >= 6 && (std::memcmp(d, "GIF87a", 6) == 0 || std::memcmp(d, "GIF89a", 6) == 0))
+    return "image.gif";
+  if (n >= 4 && (std::memcmp(d, "II*\0", 4) == 0 || std::memcmp(d, "MM\0*", 4) == 0))
+    return "image.tif";
+  return hint;
+}
+
+std::string decode(OIIO::ImageInput* in, Texture* out) {
+  const OIIO::ImageSpec& spec = in->spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) return "image has no pixels";
+  if (spec.width > kImportMaxTextureSize || spec.height > kImportMaxTextureSize) {
+    return "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+           ", larger than the limit of " + std::to_string(kImportMaxTextureSize);
+  }
+  if (spec.depth > 1) return "volume images are not supported";
+  const int nc = spec.nchannels;
+  const std::size_t pixels = static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height);
+  std::vector<std::uint8_t> raw(pixels * static_cast<std::size_t>(nc));
+  if (!in->read_image(0, 0, 0, nc, OIIO::TypeDesc::UINT8, raw.data())) {
+    std::string e = in->geterror();
+    return "decoding failed" + (e.empty() ? std::string() : ": " + e);
+  }
+  out->width = spec.width;
+  out->height = spec.height;
+  out->rgba.assign(pixels * 4, 255);
+  for (std::size_t i = 0; i < pixels; ++i) {
+    const std::uint8_t* s = &raw[i * static_cast<std::size_t>(nc)];
+    std::uint8_t* o = &out->rgba[i * 4];
+    if (nc == 1) {
+      o[0] = o[1] = o[2] = s[0];
+    } else if (nc == 2) {
+      o[0] = o[1] = o[2] = s[0];
+      o[3] = s[1];
+    } else {
+      o[0] = s[0];
+      o[1] = s[1];
+      o[2] = s[2];
+      if (nc >= 4) o[3] = s[3];
+    }
+  }
+  return {};
+}
+
+}  // namespace
+
+std::string decodeImageMemory(const std::uint8_t* data, std::size_t size,
+                              const std::string& name_hint, Texture* out) {
+  if (size == 0) return "image data is empty";
+  const std::string name = decoderName(data, size, name_hint);
+  OIIO::Filesystem::IOMemReader reader(const_cast<std::uint8_t*>(data), size);
+  auto in = OIIO::ImageInput::open(name, nullptr, &reader);
+  if (!in) {
+    std::string e = OIIO::geterror();
+    return "cannot decode the image data" + (e.empty() ? std::string() : " (" + e + ")");
+  }
+  std::string r = decode(in.get(), out);
+  in->close();
+  return r;
+}
+
+std::string decodeImageFile(const std::string& path, Texture* out) {
+  if (!OIIO::Filesystem::exists(path)) return "file '" + path + "' not found";
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) {
+    std::string e = OIIO::geterror();
+    return "cannot decode '" + path + "'" + (e.empty() ? std::string() : " (" + e + ")");
+  }
+  std::string r = decode(in.get(), out);
+  in->close();
+  return r;
+}
+
+}  // namespace svo::bake::detail

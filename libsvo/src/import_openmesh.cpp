@@ -1,0 +1,330 @@
+// import_openmesh.cpp: OBJ, PLY, OFF and STL through OpenMesh. One MeshPart; polygons are fan
+// triangulated in face order; colours in these formats are taken as sRGB and converted to linear.
+// GCC 12 reports -Wmaybe-uninitialized inside OpenMesh's property vectors (VectorT default
+// constructors leave storage uninitialised by design); the flow analysis runs after inlining, so
+// the system-header exemption does not apply and the pragma has to cover this whole file.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
+#include <OpenMesh/Core/System/omstream.hh>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <mutex>
+#include <sstream>
+
+#include "import_internal.h"
+#include "svo/bake/import.h"
+
+namespace svo::bake::detail {
+namespace {
+
+struct MeshTraits : public OpenMesh::DefaultTraits {
+  using Point = OpenMesh::Vec3f;
+  using Normal = OpenMesh::Vec3f;
+  using Color = OpenMesh::Vec4f;  // OpenMesh scales 8-bit colours to [0,1] on conversion
+};
+using PolyMesh = OpenMesh::PolyMesh_ArrayKernelT<MeshTraits>;
+
+// OpenMesh's IO manager and its log streams are process-wide.
+std::mutex& openMeshMutex() {
+  static std::mutex m;
+  return m;
+}
+
+// Routes omerr/omlog/omout into a string for the duration of a read, so OpenMesh's messages
+// become warnings (or the error text) instead of going to the terminal.
+class CaptureOpenMeshLog {
+ public:
+  CaptureOpenMeshLog() {
+    omerr().disconnect(std::cerr);
+    omlog().disconnect(std::clog);
+    omout().disconnect(std::cout);
+    omerr().connect(text_);
+    omlog().connect(text_);
+    omout().connect(text_);
+  }
+  ~CaptureOpenMeshLog() {
+    omerr().flush();
+    omlog().flush();
+    omout().flush();
+    omerr().disconnect(text_);
+    omlog().disconnect(text_);
+    omout().disconnect(text_);
+    omerr().connect(std::cerr);
+    omlog().connect(std::clog);
+    omout().connect(std::cout);
+  }
+  CaptureOpenMeshLog(const CaptureOpenMeshLog&) = delete;
+  CaptureOpenMeshLog& operator=(const CaptureOpenMeshLog&) = delete;
+
+  std::vector<std::string> lines() {
+    omerr().flush();
+    omlog().flush();
+    omout().flush();
+    std::vector<std::string> out;
+    std::istringstream in(text_.str());
+    std::string line;
+    while (std::getline(in, line)) {
+      while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+      if (line.empty()) continue;
+      if (std::find(out.begin(), out.end(), line) == out.end()) out.push_back(line);
+    }
+    return out;
+  }
+
+ private:
+  std::ostringstream text_;
+};
+
+// Checks a PLY header (OpenMesh loops forever on a header without end_header) and, for binary
+// files, that the data is at least as long as the header's element counts require.
+Error checkPlyHeader(const std::string& path, const std::vector<std::uint8_t>& head, std::uint64_t file_size) {
+  const std::string text(head.begin(), head.end());
+  std::size_t end = std::string::npos;
+  for (std::size_t pos = text.find("end_header"); pos != std::string::npos; pos = text.find("end_header", pos + 1)) {
+    if (pos > 0 && text[pos - 1] != '\n') continue;
+    const std::size_t after = pos + 10;
+    if (after < text.size() && text[after] == '\n') { end = after + 1; break; }
+    if (after + 1 < text.size() && text[after] == '\r' && text[after + 1] == '\n') { end = after + 2; break; }
+  }
+  if (end == std::string::npos) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": PLY header has no 'end_header' line in its first " +
+                           std::to_string(head.size()) + " bytes (truncated or not a PLY file)");
+  }
+  std::istringstream in(text.substr(0, end));
+  std::string line;
+  std::string format;
+  std::uint64_t min_data = 0;
+  std::uint64_t elem_count = 0;
+  bool in_element = false;
+  auto typeSize = [](const std::string& t) -> int {
+    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+    if (t == "int" || t == "uint" || t == "float" || t == "int32" || t == "uint32" || t == "float32") return 4;
+    if (t == "double" || t == "float64") return 8;
+    return 0;
+  };
+  auto bad = [&](const std::string& why) {
+    return Error::make(ErrorCode::InvalidInput, path + ": PLY header: " + why);
+  };
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::string word;
+    ls >> word;
+    if (word == "format") {
+      std::string version;
+      ls >> format >> version;
+      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") {
+        return bad("unknown format '" + format + "'");
+      }
+    } else if (word == "element") {
+      std::string name;
+      long long n = -1;
+      ls >> name >> n;
+      if (!ls || n < 0 || static_cast<std::uint64_t>(n) > kImportMaxVertices * 4) {
+        return bad("bad element line '" + line + "'");
+      }
+      elem_count = static_cast<std::uint64_t>(n);
+      in_element = true;
+    } else if (word == "property") {
+      if (!in_element) return bad("property before any element");
+      std::string type;
+      ls >> type;
+      if (type == "list") {
+        std::string count_type, item_type;
+        ls >> count_type >> item_type;
+        if (typeSize(count_type) == 0 || typeSize(item_type) == 0) return bad("bad list property '" + line + "'");
+        min_data += elem_count * static_cast<std::uint64_t>(typeSize(count_type));
+      } else {
+        if (typeSize(type) == 0) return bad("unknown property type in '" + line + "'");
+        min_data += elem_count * static_cast<std::uint64_t>(typeSize(type));
+      }
+    }
+  }
+  if (format.empty()) return bad("no format line");
+  if (format != "ascii" && file_size - end < min_data) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": binary PLY truncated: the header's elements need at least " +
+                           std::to_string(min_data) + " bytes of data, the file has " +
+                           std::to_string(file_size - end));
+  }
+  return Error::ok();
+}
+
+// Cheap content checks OpenMesh does not make (it reads a truncated binary STL as ASCII and
+// accepts anything as an OBJ); they give a precise reason instead of "no faces".
+Error precheck(const std::string& path, const std::string& ext, const std::vector<std::uint8_t>& head,
+               std::uint64_t file_size) {
+  if (file_size == 0) return Error::make(ErrorCode::InvalidInput, path + ": file is empty");
+  auto startsWith = [&](const char* magic) {
+    const std::size_t n = std::strlen(magic);
+    return head.size() >= n && std::memcmp(head.data(), magic, n) == 0;
+  };
+  // Common binary formats renamed to a mesh extension.
+  if (startsWith("\x89PNG") || startsWith("\xFF\xD8\xFF") || startsWith("GIF8") ||
+      startsWith("PK\x03\x04") || startsWith("glTF")) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": not a " + ext + " file (the content is an image, archive or GLB)");
+  }
+  if (ext == ".ply") {
+    if (!startsWith("ply")) return Error::make(ErrorCode::InvalidInput, path + ": not a PLY file (missing 'ply' magic)");
+    if (Error e = checkPlyHeader(path, head, file_size)) return e;
+  }
+  if (ext == ".off") {
+    // Optional prefixes ST C N 4 n before OFF, optionally BINARY.
+    std::string first(head.begin(), head.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(head.size(), 16)));
+    if (first.find("OFF") == std::string::npos) {
+      return Error::make(ErrorCode::InvalidInput, path + ": not an OFF file (missing 'OFF' header)");
+    }
+  }
+  if (ext == ".stl" && !startsWith("solid")) {
+    // Binary STL: 80-byte header, uint32 count, 50 bytes per triangle.
+    if (file_size < 84) {
+      return Error::make(ErrorCode::InvalidInput, path + ": binary STL shorter than its 84-byte header");
+    }
+    std::uint32_t n = 0;
+    std::memcpy(&n, head.data() + 80, 4);
+    const std::uint64_t expect = 84 + 50ull * n;
+    if (file_size < expect) {
+      return Error::make(ErrorCode::InvalidInput,
+                         path + ": binary STL truncated: header promises " + std::to_string(n) +
+                             " triangles (" + std::to_string(expect) + " bytes), file has " +
+                             std::to_string(file_size) + " bytes");
+    }
+  }
+  return Error::ok();
+}
+
+std::array<float, 4> toLinear(const OpenMesh::Vec4f& c) {
+  return {srgbToLinear(c[0]), srgbToLinear(c[1]), srgbToLinear(c[2]), c[3]};
+}
+
+}  // namespace
+
+Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* progress) {
+  const std::string ext = lowerExtension(path);
+  std::vector<std::uint8_t> head;
+  std::uint64_t file_size = 0;
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
+    in.seekg(0, std::ios::end);
+    file_size = static_cast<std::uint64_t>(in.tellg());
+    in.seekg(0, std::ios::beg);
+    // Enough for the binary STL header and any sensible PLY header.
+    head.resize(static_cast<std::size_t>(std::min<std::uint64_t>(file_size, ext == ".ply" ? 1u << 16 : 84u)));
+    if (!head.empty() && !in.read(reinterpret_cast<char*>(head.data()), static_cast<std::streamsize>(head.size()))) {
+      return Error::make(ErrorCode::IoError, path + ": read failed");
+    }
+  }
+  if (Error e = precheck(path, ext, head, file_size)) return e;
+  if (!progress->poll(0.0)) return progress->cancelled();
+
+  PolyMesh mesh;
+  mesh.request_vertex_colors();
+  mesh.request_vertex_normals();
+  mesh.request_face_colors();
+  OpenMesh::IO::Options opt;
+  opt += OpenMesh::IO::Options::VertexColor;
+  opt += OpenMesh::IO::Options::VertexNormal;
+  opt += OpenMesh::IO::Options::FaceColor;
+  opt += OpenMesh::IO::Options::ColorAlpha;
+  bool ok = false;
+  std::vector<std::string> log;
+  {
+    std::lock_guard<std::mutex> lock(openMeshMutex());
+    CaptureOpenMeshLog capture;
+    ok = OpenMesh::IO::read_mesh(mesh, path, opt);
+    log = capture.lines();
+  }
+  if (!ok) {
+    std::string reason = log.empty() ? std::string("OpenMesh could not parse it") : log.front();
+    return Error::make(ErrorCode::InvalidInput, path + ": cannot read as " + ext + ": " + reason);
+  }
+  for (const auto& line : log) scene->warnings.push_back(path + ": OpenMesh: " + line);
+  if (!progress->poll(0.5)) return progress->cancelled();
+
+  if (mesh.n_faces() == 0) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": no faces (" + std::to_string(mesh.n_vertices()) +
+                           " vertices read; a point cloud, a line set or not a " + ext + " file)");
+  }
+  if (mesh.n_vertices() > kImportMaxVertices) {
+    return Error::make(ErrorCode::OverBudget, path + ": " + std::to_string(mesh.n_vertices()) +
+                                                  " vertices exceed the import limit");
+  }
+
+  // OpenMesh's STL reader leaves the requested flags set although STL has no colours and only
+  // face normals, and OBJ face colours come from .mtl files and are undefined for faces without a
+  // material; so attributes are only taken where the format defines them for every element.
+  const bool is_stl = ext == ".stl";
+  const bool vcolor = !is_stl && opt.check(OpenMesh::IO::Options::VertexColor);
+  const bool fcolor = !vcolor && (ext == ".ply" || ext == ".off") && opt.check(OpenMesh::IO::Options::FaceColor);
+  const bool vnormal = !is_stl && opt.check(OpenMesh::IO::Options::VertexNormal);
+
+  MeshPart part;
+  part.name = "mesh '" + std::filesystem::path(path).filename().string() + "'";
+  const std::size_t nv = mesh.n_vertices();
+  if (!fcolor) {
+    part.positions.resize(nv);
+    if (vcolor) part.colors.resize(nv);
+    if (vnormal) part.normals.resize(nv);
+    for (std::size_t i = 0; i < nv; ++i) {
+      const PolyMesh::VertexHandle vh(static_cast<int>(i));
+      const auto& p = mesh.point(vh);
+      part.positions[i] = {p[0], p[1], p[2]};
+      if (vcolor) part.colors[i] = toLinear(mesh.color(vh));
+      if (vnormal) {
+        const auto& n = mesh.normal(vh);
+        part.normals[i] = {n[0], n[1], n[2]};
+      }
+    }
+  }
+
+  std::vector<std::uint32_t> fv;
+  std::size_t f_index = 0;
+  for (const auto fh : mesh.faces()) {
+    if ((++f_index & 0xFFFF) == 0 &&
+        !progress->poll(0.5 + 0.5 * static_cast<double>(f_index) / static_cast<double>(mesh.n_faces()))) {
+      return progress->cancelled();
+    }
+    fv.clear();
+    for (const auto vh : mesh.fv_range(fh)) fv.push_back(static_cast<std::uint32_t>(vh.idx()));
+    if (fv.size() < 3) continue;
+    for (std::size_t k = 1; k + 1 < fv.size(); ++k) {
+      if (!fcolor) {
+        part.triangles.push_back({fv[0], fv[k], fv[k + 1]});
+        continue;
+      }
+      // Face colours: every triangle gets its own three vertices carrying the face colour.
+      const auto base = static_cast<std::uint32_t>(part.positions.size());
+      const std::array<float, 4> c = toLinear(mesh.color(fh));
+      for (std::uint32_t v : {fv[0], fv[k], fv[k + 1]}) {
+        const PolyMesh::VertexHandle vh(static_cast<int>(v));
+        const auto& p = mesh.point(vh);
+        part.positions.push_back({p[0], p[1], p[2]});
+        part.colors.push_back(c);
+        if (vnormal) {
+          const auto& n = mesh.normal(vh);
+          part.normals.push_back({n[0], n[1], n[2]});
+        }
+      }
+      part.triangles.push_back({base, base + 1, base + 2});
+      if (part.positions.size() > kImportMaxVertices) {
+        return Error::make(ErrorCode::OverBudget, path + ": too many vertices after splitting by face colour");
+      }
+    }
+  }
+  scene->stats.meshes = 1;
+  scene->stats.scene_nodes = 0;
+  scene->parts.push_back(std::move(part));
+  return Error::ok();
+}
+
+}  // namespace svo::bake::detail
