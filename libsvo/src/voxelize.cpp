@@ -469,23 +469,28 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
       std::vector<Hit>().swap(v);
     }
 
-    // Pass 2: candidates the closest triangle does not touch are checked against every
-    // triangle overlapping their 8^3 block.
+    // Pass 2: candidates the closest triangle does not touch are tested against every triangle
+    // whose bounding box covers them: each triangle visits the pending cells of its box (whole
+    // 8^3 blocks without a pending cell, or that the triangle misses, are skipped).
     if (!pending.empty()) {
-      std::vector<std::uint64_t> blocks(pending.size());
-      for (std::size_t i = 0; i < pending.size(); ++i) {
-        const auto& c = pending[i].ijk;
-        blocks[i] = geom::mortonEncode(static_cast<std::uint32_t>(c.x() >> 3),
-                                       static_cast<std::uint32_t>(c.y() >> 3),
-                                       static_cast<std::uint32_t>(c.z() >> 3));
+      IndexGrid::Ptr pendingGrid = IndexGrid::create(-1);
+      {
+        openvdb::tree::ValueAccessor<openvdb::Int32Tree> acc(pendingGrid->tree());
+        for (std::size_t i = 0; i < pending.size(); ++i) {
+          acc.setValueOn(pending[i].ijk, static_cast<std::int32_t>(i));
+        }
       }
-      std::sort(blocks.begin(), blocks.end());
-      blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
-      using Pair = std::pair<std::uint64_t, std::uint32_t>;  // (block, triangle)
-      tbb::enumerable_thread_specific<std::vector<Pair>> local;
-      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, soup.tris.size(), 1024),
+      std::vector<std::atomic<std::uint8_t>> on(pending.size());
+      for (auto& v : on) v.store(0, std::memory_order_relaxed);
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, soup.tris.size(), 256),
                         [&](const tbb::blocked_range<std::size_t>& r) {
-        auto& out2 = local.local();
+        if (stop.load(std::memory_order_relaxed)) return;
+        if (progress && !progress->poll(0.8f + 0.1f * static_cast<float>(r.begin()) /
+                                                   static_cast<float>(soup.tris.size()))) {
+          stop = true;
+          return;
+        }
+        openvdb::tree::ValueAccessor<const openvdb::Int32Tree> acc(pendingGrid->tree());
         for (std::size_t ti = r.begin(); ti < r.end(); ++ti) {
           const auto& tv = soup.tris[ti];
           const Vec3d& a = soup.points[tv[0]];
@@ -498,56 +503,53 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
             const double mx = std::max(a[k], std::max(b[k], c[k])) + kOverlapEpsilon;
             const double cl = std::max(0.0, std::ceil(mn) - 1.0);
             const double ch = std::min(static_cast<double>(res - 1), std::floor(mx));
-            if (cl > ch) { empty = true; break; }
-            lo[k] = static_cast<std::int32_t>(cl) >> 3;
-            hi[k] = static_cast<std::int32_t>(ch) >> 3;
-          }
-          if (empty) continue;
-          for (std::int32_t z = lo[2]; z <= hi[2]; ++z) {
-            for (std::int32_t y = lo[1]; y <= hi[1]; ++y) {
-              for (std::int32_t x = lo[0]; x <= hi[0]; ++x) {
-                const std::uint64_t key = geom::mortonEncode(static_cast<std::uint32_t>(x),
-                                                             static_cast<std::uint32_t>(y),
-                                                             static_cast<std::uint32_t>(z));
-                if (!std::binary_search(blocks.begin(), blocks.end(), key)) continue;
-                const Vec3d bc{8.0 * x + 4.0, 8.0 * y + 4.0, 8.0 * z + 4.0};
-                if (geom::triangleBoxOverlap(bc, 4.0 + kOverlapEpsilon, a, b, c)) {
-                  out2.push_back({key, static_cast<std::uint32_t>(ti)});
-                }
-              }
-            }
-          }
-        }
-      });
-      std::vector<Pair> pairs;
-      for (auto& v : local) pairs.insert(pairs.end(), v.begin(), v.end());
-      tbb::parallel_sort(pairs.begin(), pairs.end());
-      if (progress && !progress->poll(0.85f)) {
-        return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
-      }
-      std::vector<std::uint8_t> on(pending.size(), 0);
-      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pending.size(), 256),
-                        [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i < r.end(); ++i) {
-          const auto& c = pending[i].ijk;
-          const std::uint64_t key = geom::mortonEncode(static_cast<std::uint32_t>(c.x() >> 3),
-                                                       static_cast<std::uint32_t>(c.y() >> 3),
-                                                       static_cast<std::uint32_t>(c.z() >> 3));
-          auto first = std::lower_bound(pairs.begin(), pairs.end(), Pair{key, 0});
-          const Vec3d centre{c.x() + 0.5, c.y() + 0.5, c.z() + 0.5};
-          for (auto it = first; it != pairs.end() && it->first == key; ++it) {
-            const auto& tv = soup.tris[it->second];
-            if (geom::triangleBoxOverlap(centre, halfCell, soup.points[tv[0]],
-                                         soup.points[tv[1]], soup.points[tv[2]])) {
-              on[i] = 1;
+            if (cl > ch) {
+              empty = true;
               break;
             }
+            lo[k] = static_cast<std::int32_t>(cl);
+            hi[k] = static_cast<std::int32_t>(ch);
           }
+          if (empty) continue;
+          auto visitCells = [&](const std::int32_t* l, const std::int32_t* u) {
+            for (std::int32_t z = l[2]; z <= u[2]; ++z)
+              for (std::int32_t y = l[1]; y <= u[1]; ++y)
+                for (std::int32_t x = l[0]; x <= u[0]; ++x) {
+                  std::int32_t idx = -1;
+                  if (!acc.probeValue(openvdb::Coord(x, y, z), idx) || idx < 0) continue;
+                  auto& flag = on[static_cast<std::size_t>(idx)];
+                  if (flag.load(std::memory_order_relaxed)) continue;
+                  if (geom::triangleBoxOverlap(Vec3d{x + 0.5, y + 0.5, z + 0.5}, halfCell, a, b, c)) {
+                    flag.store(1, std::memory_order_relaxed);
+                  }
+                }
+          };
+          const std::int64_t volume = std::int64_t{hi[0] - lo[0] + 1} * (hi[1] - lo[1] + 1) *
+                                      (hi[2] - lo[2] + 1);
+          if (volume <= 512) {
+            visitCells(lo, hi);
+            continue;
+          }
+          for (std::int32_t bz = lo[2] >> 3; bz <= hi[2] >> 3; ++bz)
+            for (std::int32_t by = lo[1] >> 3; by <= hi[1] >> 3; ++by)
+              for (std::int32_t bx = lo[0] >> 3; bx <= hi[0] >> 3; ++bx) {
+                if (!acc.probeConstLeaf(openvdb::Coord(bx * 8, by * 8, bz * 8))) continue;
+                const Vec3d bc{8.0 * bx + 4.0, 8.0 * by + 4.0, 8.0 * bz + 4.0};
+                if (!geom::triangleBoxOverlap(bc, 4.0 + kOverlapEpsilon, a, b, c)) continue;
+                const std::int32_t l[3] = {std::max(lo[0], bx * 8), std::max(lo[1], by * 8),
+                                           std::max(lo[2], bz * 8)};
+                const std::int32_t u[3] = {std::min(hi[0], bx * 8 + 7), std::min(hi[1], by * 8 + 7),
+                                           std::min(hi[2], bz * 8 + 7)};
+                visitCells(l, u);
+              }
         }
       });
+      if (stop || (progress && progress->cancelled())) {
+        return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
+      }
       for (std::size_t i = 0; i < pending.size(); ++i) {
         const auto& c = pending[i].ijk;
-        if (on[i]) {
+        if (on[i].load(std::memory_order_relaxed)) {
           hits.push_back({geom::mortonEncode(static_cast<std::uint32_t>(c.x()),
                                              static_cast<std::uint32_t>(c.y()),
                                              static_cast<std::uint32_t>(c.z())),

@@ -138,9 +138,20 @@ float srgbToLinear(std::uint8_t v) {
 }
 
 std::uint8_t linearToSrgb8(float v) {
-  double c = std::isfinite(v) ? std::clamp(static_cast<double>(v), 0.0, 1.0) : 0.0;
-  const double s = c <= 0.0031308 ? c * 12.92 : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
-  return static_cast<std::uint8_t>(std::clamp(std::lround(s * 255.0), 0L, 255L));
+  // Rounds in sRGB space: the result is the number of thresholds decode((k + 0.5) / 255),
+  // k = 0..254, that v reaches (a table search instead of a pow per channel).
+  static const auto thresholds = [] {
+    std::array<float, 255> t{};
+    for (int k = 0; k < 255; ++k) {
+      const double s = (k + 0.5) / 255.0;
+      t[static_cast<std::size_t>(k)] =
+          static_cast<float>(s <= 0.04045 ? s / 12.92 : std::pow((s + 0.055) / 1.055, 2.4));
+    }
+    return t;
+  }();
+  if (!(v > 0.0f)) return 0;  // also NaN
+  return static_cast<std::uint8_t>(std::upper_bound(thresholds.begin(), thresholds.end(), v) -
+                                   thresholds.begin());
 }
 
 }  // namespace svo::bake::geom
