@@ -615,6 +615,17 @@ const char* GlRenderer::name() const { return pipeline_ == Pipeline::Raster ? "g
 
 const ContextInfo& GlRenderer::contextInfo() const { return ctx_->info(); }
 
+std::string GlRenderer::checkComputeShader(const std::string& source, const char* name) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return bind.error();
+  GLuint prog = 0;
+  std::string e = compileProgram({{GL_COMPUTE_SHADER, {source.c_str()}}}, name, &prog);
+  if (prog != 0) glDeleteProgram(prog);
+  ctx_->takeErrors();  // a failed compile is reported above, not as a GL error
+  return e;
+}
+
 std::string GlRenderer::upload(const SvoObject& object) {
   if (object.empty()) return "no object is open";
   std::lock_guard<std::mutex> lock(mutex_);

@@ -131,6 +131,11 @@ class GlRenderer final : public Renderer {
   // Render-target bytes at the current size.
   std::uint64_t targetBytes() const;
 
+  // Compiles and links a compute shader (complete GLSL source) on this renderer's context and
+  // deletes it again: empty on success, else "shader compile error in program 'NAME': LOG" or
+  // the link log. The renderer's own programs are checked the same way by create().
+  std::string checkComputeShader(const std::string& source, const char* name);
+
   // ---- Paper 5.2: the accurate pattern node on the GPU ----
   // Renders the depth-and-id pass of `options` (the LOD controller passes the current level
   // with Transition::Discrete) without reading images back, then measures it. The depth code
