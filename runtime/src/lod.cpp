@@ -179,9 +179,18 @@ double fillRateWeight(const FillRateParams& p, double fill, std::uint32_t level,
   return y > 1.0 ? 1.0 : y;
 }
 
-double hysteresisFor(const LodParams& p) {
-  if (p.hysteresis >= 0.0) return p.hysteresis;
-  return p.policy == LodPolicy::FillApprox || p.policy == LodPolicy::FillAccurate ? 0.3 : 0.1;
+namespace {
+bool fillPolicy(const LodParams& p) {
+  return p.policy == LodPolicy::FillApprox || p.policy == LodPolicy::FillAccurate;
+}
+}  // namespace
+double hysteresisUp(const LodParams& p) {
+  if (p.hysteresis_up >= 0.0) return p.hysteresis_up;
+  return fillPolicy(p) ? 0.1 : 0.05;
+}
+double hysteresisDown(const LodParams& p) {
+  if (p.hysteresis_down >= 0.0) return p.hysteresis_down;
+  return fillPolicy(p) ? 0.7 : 0.15;
 }
 
 std::string validateLodParams(const LodParams& p) {
@@ -196,7 +205,7 @@ std::string validateLodParams(const LodParams& p) {
   if (!finite(f.max_rate) || !(f.max_rate >= 4.0 * f.min_rate))
     return "fill max-rate must be finite and at least 4 x min-rate (else a level rise is undone at once)";
   if (!finite(f.x) || f.x < 0.0) return "fill x must be a finite number >= 0";
-  if (!finite(p.hysteresis) || p.hysteresis > 1.0)
+  if (!finite(p.hysteresis_up) || p.hysteresis_up > 1.0 || !finite(p.hysteresis_down) || p.hysteresis_down > 1.0)
     return "hysteresis must be finite and at most 1 level (negative: automatic)";
   if (!finite(p.max_voxels_per_pixel)) return "max voxels per pixel must be finite";
   if (p.reduction_stop_pixels < 1) return "reduction stop size must be at least 1 pixel";
@@ -423,7 +432,13 @@ bool LodController::approxFillRate(const Camera& camera, std::uint32_t level, do
   const glm::dvec3 c(object_->bounds().center());
   const glm::dvec3 lo = c - 0.5 * h, hi = c + 0.5 * h;
   const BoxProjection p = projectBox(v, lo, hi, 1e-6 * h);
-  if (!p.inFront) return false;
+  if (p.allBehind) return false;  // degenerate: the node is behind the eye
+  if (!p.inFront) {
+    // The node reaches the eye plane: it covers at least the whole image.
+    if (saturated) *saturated = true;
+    *fill = std::max(v.W * v.H, static_cast<double>(kMaxApproxPixels));
+    return true;
+  }
   double ax, bx, ay, by;
   centreRange(p.x0, p.x1, &ax, &bx);
   centreRange(p.y0, p.y1, &ay, &by);
@@ -743,10 +758,10 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   st.target = target;
 
   // 5. Backlash, then dwell.
-  const double h = hysteresisFor(params_);
+  const double up = hysteresisUp(params_), down = hysteresisDown(params_);
   // The ends of the range cannot be overshot, so a target at 0 or at the finest level is taken
   // as it is (otherwise the backlash would keep lambda h short of the finest level).
-  double out = std::min(std::max(output_, target - h), target + h);
+  double out = std::min(std::max(output_, target - up), target + down);
   if (target <= 0.0 || target >= static_cast<double>(finest_)) out = target;
   out = clampLambda(out, finest_);
   const std::uint32_t newLevel = levelOf(out, finest_);

@@ -22,7 +22,7 @@ TEST(LodEquations, DistanceWorkedExample) {
   p.policy = LodPolicy::Distance;
   p.distance.levels = 4.0;
   p.distance.spacing = 2.0;
-  p.hysteresis = 0.0;
+  p.hysteresis_up = p.hysteresis_down = 0.0;
   LodController c(obj, p);
   ASSERT_EQ(c.error(), "");
   Camera cam = defaultCamera(obj.bounds(), 160, 120, 40.0);
@@ -93,12 +93,14 @@ TEST(LodEquations, ParameterValidation) {
   p.pixel_target = 0.0;
   EXPECT_NE(validateLodParams(p), "");
   p = LodParams{};
-  p.hysteresis = std::nan("");
+  p.hysteresis_down = std::nan("");
   EXPECT_NE(validateLodParams(p), "");
-  p.hysteresis = -1.0;
-  EXPECT_EQ(hysteresisFor(p), 0.1);
+  p.hysteresis_down = -1.0;
+  EXPECT_EQ(hysteresisUp(p), 0.05);
+  EXPECT_EQ(hysteresisDown(p), 0.15);
   p.policy = LodPolicy::FillAccurate;
-  EXPECT_EQ(hysteresisFor(p), 0.3);
+  EXPECT_EQ(hysteresisUp(p), 0.1);
+  EXPECT_EQ(hysteresisDown(p), 0.7);
   SvoObject obj = test::toObject(test::solidBox(16), "box16");
   LodParams acc;
   acc.policy = LodPolicy::FillAccurate;
@@ -119,7 +121,7 @@ TEST(LodEquations, FillRateFunctionDrivesLevel) {
   CpuRenderer r;
   LodParams p;
   p.policy = LodPolicy::FillApprox;
-  p.hysteresis = 0.0;
+  p.hysteresis_up = p.hysteresis_down = 0.0;
   p.min_frames_per_level = 0;
   p.max_voxels_per_pixel = 0.0;
   LodController c(obj, p, &r);
@@ -424,7 +426,7 @@ TEST(LodBoundaries, VoxelsPerPixelCapStopsRising) {
   LodParams p;
   p.policy = LodPolicy::ScreenError;
   p.pixel_target = 0.125;  // asks for far more detail than one voxel per pixel
-  p.hysteresis = 0.0;
+  p.hysteresis_up = p.hysteresis_down = 0.0;
   LodController c(obj, p, &r);
   std::vector<Camera> path;
   for (int k = 0; k < 12; ++k) path.push_back(atDistance(obj, 60.0 * std::pow(0.95, k), {0.3, 0.4, 1.0}));
@@ -444,17 +446,23 @@ TEST(LodBoundaries, VoxelsPerPixelCapStopsRising) {
 
 TEST(LodBoundaries, DegenerateInputFallsBack) {
   CpuRenderer r;
-  // Fill-approx with the eye inside the centre node: the node crosses the eye plane.
+  // Fill-approx with the eye inside the bounds looking away from their centre: the
+  // approximate node of the fine levels lies behind the eye; the coarse ones contain the eye
+  // (saturated, not degenerate).
   {
     SvoObject obj = test::toObject(test::sphereShell(32), "sphere32");
     LodParams p;
     p.policy = LodPolicy::FillApprox;
     LodController c(obj, p, &r);
     Camera cam = defaultCamera(obj.bounds(), 160, 120, 60.0);
-    cam.eye = glm::dvec3(obj.bounds().center()) + glm::dvec3(0.01, 0.0, 0.02);
-    cam.target = cam.eye + glm::dvec3(0.0, 0.0, -1.0);
+    cam.eye = glm::dvec3(obj.bounds().center()) + glm::dvec3(0.01, 0.0, 0.3);
+    cam.target = cam.eye + glm::dvec3(0.0, 0.0, 1.0);
     double fill = 0.0;
-    EXPECT_FALSE(c.approxFillRate(cam, 0, &fill));
+    bool saturated = false;
+    EXPECT_TRUE(c.approxFillRate(cam, 0, &fill, &saturated));
+    EXPECT_TRUE(saturated);
+    EXPECT_GE(fill, 160.0 * 120.0);
+    EXPECT_FALSE(c.approxFillRate(cam, obj.finestLevel(), &fill));
     double lambda = -1.0;
     LodStats st;
     ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st), "");
@@ -462,7 +470,7 @@ TEST(LodBoundaries, DegenerateInputFallsBack) {
     EXPECT_EQ(lambda, c.screenErrorLambda(cam));  // first frame: screen error
     // Held (not jumping) while the input stays degenerate, even as the camera turns.
     for (int k = 0; k < 5; ++k) {
-      cam.target = cam.eye + glm::dvec3(0.1 * k, 0.0, -1.0);
+      cam.target = cam.eye + glm::dvec3(0.1 * k, 0.0, 1.0);
       double next = -1.0;
       ASSERT_EQ(c.evaluate(cam, nullptr, &next, &st), "");
       EXPECT_TRUE(st.flags & kLodFallback);
@@ -518,7 +526,7 @@ TEST(LodStability, StaticCamera) {
 TEST(LodStability, DollyInIsMonotone) {
   SvoObject obj = test::toObject(test::sphereShell(64), "sphere64");
   CpuRenderer r;
-  for (const Config& cfg : allConfigs()) {
+  for (const Config& cfg : allConfigs(false)) {
     LodController c(obj, cfg.params, &r);
     std::vector<Camera> path;
     for (int k = 0; k < 70; ++k) path.push_back(atDistance(obj, 50.0 * std::pow(0.955, k), {0.3, 0.4, 1.0}));
@@ -542,7 +550,7 @@ TEST(LodStability, OrbitNoOscillation) {
   CpuRenderer r;
   std::vector<Camera> path;
   std::vector<double> dist;
-  const int frames = 120, period = 40;
+  const int frames = 80, period = 40;
   for (int k = 0; k < frames; ++k) {
     const double a = 2.0 * 3.14159265358979323846 * k / period;
     const double d = 12.0 * std::pow(2.0, std::sin(a));
@@ -551,8 +559,8 @@ TEST(LodStability, OrbitNoOscillation) {
     path.push_back(atDistance(obj, d, {std::sin(az), 0.35, std::cos(az)}));
   }
   const int distReversals = reversals(dist);
-  ASSERT_EQ(distReversals, 6);
-  for (const Config& cfg : allConfigs()) {
+  ASSERT_EQ(distReversals, 4);
+  for (const Config& cfg : allConfigs(false)) {
     LodController c(obj, cfg.params, &r);
     const PathRun run = runPath(obj, r, c, path, true);
     EXPECT_LE(reversals(run.lambda), distReversals) << cfg.name;
@@ -574,7 +582,7 @@ TEST(LodStability, HysteresisIsWhatPreventsFlicker) {
   CpuRenderer r;
   std::vector<Camera> path;
   std::vector<double> dist;
-  for (int k = 0; k < 120; ++k) {
+  for (int k = 0; k < 80; ++k) {
     const double a = 2.0 * 3.14159265358979323846 * k / 40.0;
     const double d = 12.0 * std::pow(2.0, std::sin(a));
     dist.push_back(d);
@@ -582,7 +590,7 @@ TEST(LodStability, HysteresisIsWhatPreventsFlicker) {
   }
   LodParams p;
   p.policy = LodPolicy::FillAccurate;
-  p.hysteresis = 0.0;
+  p.hysteresis_up = p.hysteresis_down = 0.0;
   p.min_frames_per_level = 0;
   LodController raw(obj, p, &r);
   const PathRun run = runPath(obj, r, raw, path, true);

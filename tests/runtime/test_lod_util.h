@@ -34,7 +34,9 @@ struct Config {
   LodParams params;
 };
 
-inline std::vector<Config> allConfigs() {
+// Every policy configuration; `all` adds variants whose stability follows from another's
+// (reduction: same answers as atomic, tested separately; paper: parked at the finest level).
+inline std::vector<Config> allConfigs(bool all = true) {
   std::vector<Config> v;
   LodParams p;
   p.policy = LodPolicy::Distance;
@@ -48,14 +50,16 @@ inline std::vector<Config> allConfigs() {
   v.push_back({"fill-accurate", p});
   p.reuse_previous_frame = true;
   v.push_back({"fill-accurate-reuse", p});
-  p.reuse_previous_frame = false;
-  p.use_reduction = true;
-  v.push_back({"fill-accurate-reduction", p});
-  p = LodParams{};
-  p.policy = LodPolicy::FillAccurate;
-  p.fill = FillRateParams::paper();
-  p.estimator = FillEstimator::Node;
-  v.push_back({"fill-accurate-paper", p});
+  if (all) {
+    p.reuse_previous_frame = false;
+    p.use_reduction = true;
+    v.push_back({"fill-accurate-reduction", p});
+    p = LodParams{};
+    p.policy = LodPolicy::FillAccurate;
+    p.fill = FillRateParams::paper();
+    p.estimator = FillEstimator::Node;
+    v.push_back({"fill-accurate-paper", p});
+  }
   p = LodParams{};
   p.policy = LodPolicy::ScreenError;
   v.push_back({"screen-error", p});

@@ -30,12 +30,12 @@
 //     calibrates again).
 //  2. Calibration (section 6) on the first frame, after a minimum-boundary frame, and (when
 //     recalibrate_on_projection_change) when the image size or fov changed.
-//  3. The policy's measurement gives a target. Degenerate input (fill-approx node crossing the
+//  3. The policy's measurement gives a target. Degenerate input (fill-approx node behind the
 //     eye plane, fill-accurate buffer with no node pixel, invalid ids) is detected: the target
 //     becomes the fallback (LodFallback).
 //  4. Maximum boundary (5.3): when the previous frame (passed in) drew at least
 //     max_voxels_per_pixel voxels per covered pixel, lambda may not rise above that frame's.
-//  5. Anti-oscillation: a backlash (play) of half-width hysteresisFor(params) levels, then
+//  5. Anti-oscillation: a backlash (play) of hysteresisUp/Down(params) levels, then
 //     a dwell: a level (floor of lambda) entered less than min_frames_per_level frames ago is
 //     not left; lambda is held at its edge instead. Both preserve monotone inputs, never add a
 //     direction reversal, and keep a static camera's lambda constant.
@@ -106,10 +106,14 @@ struct LodParams {
   std::uint64_t reduction_stop_pixels = 3600;  // reduction stops at this many (paper: 80x45)
   std::uint64_t min_object_pixels = 1;         // N_min (5.3)
   double max_voxels_per_pixel = 1.0;           // 5.3 maximum; <= 0 disables the cap
-  // Backlash half-width in levels (0..1); < 0: automatic, 0.1 for distance and screen-error
-  // (geometric inputs) and 0.3 for the fill policies (integer pixel counts of a pattern node
-  // that changes from frame to frame vary by a factor of 2 to 3; docs/LOD.md).
-  double hysteresis = -1.0;
+  // Backlash, in levels (each 0..1; < 0: automatic): lambda may lag a rising target by up to
+  // hysteresis_up and stay above a falling one by up to hysteresis_down, so a reversal of
+  // direction needs the target to move by their sum. Automatic: 0.05 / 0.15 for distance and
+  // screen-error (geometric inputs), 0.1 / 0.7 for the fill policies (integer pixel counts of
+  // a pattern node that changes from frame to frame vary by a factor of 2 to 3). Rising
+  // promptly and falling lazily errs on the side of detail (docs/LOD.md).
+  double hysteresis_up = -1.0;
+  double hysteresis_down = -1.0;
   std::uint32_t min_frames_per_level = 5;      // dwell, frames (0 disables)
   LodFallback fallback = LodFallback::Hold;
   bool recalibrate_on_projection_change = true;
@@ -117,8 +121,9 @@ struct LodParams {
 };
 // Empty when the parameters are usable, else one sentence naming the bad field.
 std::string validateLodParams(const LodParams& p);
-// The backlash half-width in use (LodParams::hysteresis, or its automatic value).
-double hysteresisFor(const LodParams& p);
+// The backlash widths in use (LodParams::hysteresis_up/down, or their automatic values).
+double hysteresisUp(const LodParams& p);
+double hysteresisDown(const LodParams& p);
 
 // Flags in LodStats::flags.
 enum LodFlag : std::uint32_t {
@@ -217,8 +222,10 @@ class LodController {
   // Eq. 2 (either form) and the screen-error lambda, unclamped by hysteresis.
   double distanceLambda(const Camera& camera) const;
   double screenErrorLambda(const Camera& camera) const;
-  // Fill-approx: pixels of a cell of `level` centred on the bounds; false when the cell
-  // crosses the eye plane (degenerate). *saturated when the viewport exceeded the cap.
+  // Fill-approx: pixels of a cell of `level` centred on the bounds. False when the cell lies
+  // behind the eye plane (degenerate). A cell reaching the eye plane, or one whose viewport
+  // exceeds 2^20 pixels, is not ray cast: *saturated is set and *fill is
+  // max(image pixels, 2^20) or the viewport's area (both far above any sensible max_rate).
   bool approxFillRate(const Camera& camera, std::uint32_t level, double* fill,
                       bool* saturated = nullptr) const;
   // Fill-accurate on a given buffer: pattern node (nearest pixel's node mapped to `level`) and
