@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 using namespace svo;
@@ -563,6 +564,11 @@ TEST(LodStability, OrbitNoOscillation) {
   for (const Config& cfg : allConfigs(false)) {
     LodController c(obj, cfg.params, &r);
     const PathRun run = runPath(obj, r, c, path, true);
+    std::printf("orbit %-22s reversals %d (distance %d) shortest level run %d frames, lambda %.2f..%.2f\n",
+                cfg.name.c_str(), reversals(run.lambda), distReversals,
+                shortestInteriorLevelRun(run.lambda, obj.finestLevel()),
+                *std::min_element(run.lambda.begin(), run.lambda.end()),
+                *std::max_element(run.lambda.begin(), run.lambda.end()));
     EXPECT_LE(reversals(run.lambda), distReversals) << cfg.name;
     EXPECT_GE(shortestInteriorLevelRun(run.lambda, obj.finestLevel()),
               static_cast<int>(cfg.params.min_frames_per_level)) << cfg.name;
@@ -594,5 +600,7 @@ TEST(LodStability, HysteresisIsWhatPreventsFlicker) {
   p.min_frames_per_level = 0;
   LodController raw(obj, p, &r);
   const PathRun run = runPath(obj, r, raw, path, true);
+  std::printf("orbit fill-accurate without backlash and dwell: reversals %d (distance %d)\n", reversals(run.lambda),
+              reversals(dist));
   EXPECT_GT(reversals(run.lambda), reversals(dist));
 }
