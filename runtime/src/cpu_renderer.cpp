@@ -138,37 +138,30 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
   const format::View& view = cx.object->view();
   unsigned mirror = 0;
   float t0[3], t1[3];
+  float tStart = 0.0f, tEnd = std::numeric_limits<float>::infinity();
   for (int a = 0; a < 3; ++a) {
     float da = d[a];
     if (std::fabs(da) < 1e-20f) da = 1e-20f;  // parallel: huge but finite slab parameters
     const float inv = 1.0f / da;
     const float p0 = (cx.gridMin[a] - o[a]) * inv;
     const float p1 = (cx.gridMax[a] - o[a]) * inv;
+    const float q0 = (cx.clipMin[a] - o[a]) * inv;
+    const float q1 = (cx.clipMax[a] - o[a]) * inv;
     if (da < 0.0f) {
       mirror |= 1u << a;
       t0[a] = p1;
       t1[a] = p0;
+      tStart = std::max(tStart, q1);
+      tEnd = std::min(tEnd, q0);
     } else {
       t0[a] = p0;
       t1[a] = p1;
+      tStart = std::max(tStart, q0);
+      tEnd = std::min(tEnd, q1);
     }
   }
   ++*visited;
-  float tStart = 0.0f, tEnd = 0.0f;
-  {
-    float ce = 0.0f, cxit = std::numeric_limits<float>::infinity();
-    for (int a = 0; a < 3; ++a) {
-      const float da = std::fabs(d[a]) < 1e-20f ? 1e-20f : d[a];
-      const float inv = 1.0f / da;
-      float p0 = (cx.clipMin[a] - o[a]) * inv, p1 = (cx.clipMax[a] - o[a]) * inv;
-      if (da < 0.0f) std::swap(p0, p1);
-      ce = std::max(ce, p0);
-      cxit = std::min(cxit, p1);
-    }
-    if (!(ce < cxit)) return false;
-    tStart = ce;
-    tEnd = cxit;
-  }
+  if (!(tStart < tEnd)) return false;
   {
     const float te = std::max(std::max(t0[0], t0[1]), t0[2]);
     const float tx = std::min(std::min(t1[0], t1[1]), t1[2]);
@@ -202,23 +195,20 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
       continue;
     }
     const unsigned m = e.next;
-    float c0[3], c1[3];
-    for (int a = 0; a < 3; ++a) {
-      if ((m >> a) & 1u) {
-        c0[a] = e.tm[a];
-        c1[a] = e.t1[a];
-      } else {
-        c0[a] = e.t0[a];
-        c1[a] = e.tm[a];
-      }
-    }
+    const bool hx = m & 1u, hy = m & 2u, hz = m & 4u;
+    const float c0[3] = {hx ? e.tm[0] : e.t0[0], hy ? e.tm[1] : e.t0[1], hz ? e.tm[2] : e.t0[2]};
+    const float c1[3] = {hx ? e.t1[0] : e.tm[0], hy ? e.t1[1] : e.tm[1], hz ? e.t1[2] : e.tm[2]};
     // Next child along the ray: cross the plane the ray leaves this child through; leaving
     // through the node's own far plane ends the node.
     {
-      unsigned exitAxis = 0;
-      if (c1[1] < c1[exitAxis]) exitAxis = 1;
-      if (c1[2] < c1[exitAxis]) exitAxis = 2;
-      e.next = ((m >> exitAxis) & 1u) ? 8u : (m | (1u << exitAxis));
+      unsigned exitBit = 1u;
+      float ex = c1[0];
+      if (c1[1] < ex) {
+        ex = c1[1];
+        exitBit = 2u;
+      }
+      if (c1[2] < ex) exitBit = 4u;
+      e.next = (m & exitBit) ? 8u : (m | exitBit);
     }
     const unsigned slot = m ^ mirror;
     const std::uint32_t level = static_cast<std::uint32_t>(depth);

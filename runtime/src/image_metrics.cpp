@@ -61,9 +61,12 @@ namespace {
 // touches the image border.
 template <class Inside>
 void components(std::uint32_t W, std::uint32_t H, bool eight, Inside inside,
-                std::vector<std::uint64_t>* sizes, std::vector<bool>* border) {
+                std::vector<std::uint64_t>* sizes, std::vector<bool>* border,
+                std::vector<std::uint32_t>* labels = nullptr) {
   const std::size_t n = static_cast<std::size_t>(W) * H;
-  std::vector<std::uint32_t> label(n, 0);
+  std::vector<std::uint32_t> localLabels;
+  std::vector<std::uint32_t>& label = labels ? *labels : localLabels;
+  label.assign(n, 0);
   std::vector<std::size_t> stack;
   for (std::size_t s = 0; s < n; ++s) {
     if (label[s] != 0 || !inside(s)) continue;
@@ -93,7 +96,65 @@ void components(std::uint32_t W, std::uint32_t H, bool eight, Inside inside,
     }
   }
 }
+
+// Per pixel: 1 if it is a hole pixel (background not reaching the border), 2 if it belongs to a
+// fragment (covered, not in the largest component), else 0. Also the labels of both kinds.
+struct TopologyMaps {
+  std::vector<std::uint8_t> kind;
+  std::vector<std::uint32_t> coveredLabel, backgroundLabel;
+  std::vector<std::uint64_t> coveredSizes, backgroundSizes;
+  std::vector<bool> backgroundBorder;
+  std::uint32_t largest = 0;  // label of the largest covered component
+};
+TopologyMaps topologyMaps(const std::vector<std::uint8_t>& cov, std::uint32_t W, std::uint32_t H) {
+  TopologyMaps m;
+  std::vector<bool> coveredBorder;
+  components(W, H, true, [&](std::size_t p) { return cov[p] != 0; }, &m.coveredSizes, &coveredBorder, &m.coveredLabel);
+  components(W, H, true, [&](std::size_t p) { return cov[p] == 0; }, &m.backgroundSizes, &m.backgroundBorder,
+             &m.backgroundLabel);
+  std::uint64_t best = 0;
+  for (std::size_t i = 0; i < m.coveredSizes.size(); ++i)
+    if (m.coveredSizes[i] > best) {
+      best = m.coveredSizes[i];
+      m.largest = static_cast<std::uint32_t>(i + 1);
+    }
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  m.kind.assign(n, 0);
+  for (std::size_t p = 0; p < n; ++p) {
+    if (cov[p] != 0) {
+      if (m.coveredLabel[p] != m.largest) m.kind[p] = 2;
+    } else if (!m.backgroundBorder[m.backgroundLabel[p] - 1]) {
+      m.kind[p] = 1;
+    }
+  }
+  return m;
+}
 }  // namespace
+
+TopologyChange topologyChange(const std::vector<std::uint8_t>& frame, const std::vector<std::uint8_t>& endA,
+                              const std::vector<std::uint8_t>& endB, std::uint32_t W, std::uint32_t H) {
+  TopologyChange c;
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  if (frame.size() < n || endA.size() < n || endB.size() < n) return c;
+  const TopologyMaps f = topologyMaps(frame, W, H), a = topologyMaps(endA, W, H), b = topologyMaps(endB, W, H);
+  // explained[label]: the component overlaps a same-kind pixel of an end point.
+  std::vector<bool> holeExplained(f.backgroundSizes.size() + 1, false), fragExplained(f.coveredSizes.size() + 1, false);
+  for (std::size_t p = 0; p < n; ++p) {
+    if (f.kind[p] == 1 && (a.kind[p] == 1 || b.kind[p] == 1)) holeExplained[f.backgroundLabel[p]] = true;
+    if (f.kind[p] == 2 && (a.kind[p] == 2 || b.kind[p] == 2)) fragExplained[f.coveredLabel[p]] = true;
+  }
+  for (std::size_t i = 0; i < f.backgroundSizes.size(); ++i) {
+    if (f.backgroundBorder[i] || holeExplained[i + 1]) continue;
+    ++c.new_holes;
+    c.new_hole_pixels += f.backgroundSizes[i];
+  }
+  for (std::size_t i = 0; i < f.coveredSizes.size(); ++i) {
+    if (i + 1 == f.largest || fragExplained[i + 1]) continue;
+    ++c.new_fragments;
+    c.new_fragment_pixels += f.coveredSizes[i];
+  }
+  return c;
+}
 
 CoverageTopology coverageTopology(const std::vector<std::uint8_t>& cov, std::uint32_t W, std::uint32_t H) {
   CoverageTopology t;

@@ -296,6 +296,21 @@ TEST(Metrics, TopologyCountsHolesAndFragments) {
   EXPECT_EQ(t.largest, 8u);
   EXPECT_EQ(t.holes, 1u);
   EXPECT_EQ(t.hole_pixels, 1u);
+  // Against end points: the same hole in one end point is not new; a second hole and a
+  // second fragment elsewhere are.
+  std::vector<std::uint8_t> end = c, other(W * H, 0);
+  end[4 * W + 6] = 0;
+  std::vector<std::uint8_t> f = c;
+  for (std::uint32_t x = 4; x <= 7; ++x) f[1 * W + x] = f[3 * W + x] = 1;
+  f[2 * W + 4] = f[2 * W + 6] = 1;  // encloses (5,2) as a second hole
+  f[2 * W + 5] = 0;
+  f[5 * W + 0] = 1;  // a second fragment (touches nothing)
+  const TopologyChange tc = topologyChange(f, end, other, W, H);
+  EXPECT_EQ(tc.new_holes, 1u);
+  EXPECT_EQ(tc.new_hole_pixels, 1u);
+  EXPECT_EQ(tc.new_fragments, 1u);  // (0,5); (6,4) now touches the grown block
+  EXPECT_EQ(topologyChange(c, c, other, W, H).new_holes, 0u);
+  EXPECT_EQ(topologyChange(c, c, other, W, H).new_fragments, 0u);
   EXPECT_DOUBLE_EQ(continuityRatio({1, 1, 1, 1}), 1.0);
   EXPECT_DOUBLE_EQ(continuityRatio({0, 0, 4, 0}), 4.0);
 }

@@ -101,25 +101,26 @@ TEST(Transitions, WeightOneConvergesToFinerLevel) {
 namespace {
 struct Sweep {
   double C = 0;
-  std::uint64_t maxHoles = 0, maxFragments = 0, endHoles = 0, endFragments = 0;
+  std::uint64_t newHoles = 0, newFragments = 0;  // summed over the 15 inner frames
+  std::uint64_t newHolePixels = 0, newFragmentPixels = 0, maxHolePixels = 0;
 };
 // 17 frames lambda = L + k/16, k = 0..16 (the last is level L+1 itself).
 Sweep sweep(const SvoObject& obj, const Camera& cam, std::uint32_t L, Transition t) {
   Sweep s;
   std::vector<double> steps;
-  Frame prev;
+  std::vector<Frame> frames;
   for (int k = 0; k <= 16; ++k) {
-    Frame cur = renderAt(obj, cam, L + k / 16.0, t);
-    const CoverageTopology topo = coverageTopology(cur.coverage, cur.width, cur.height);
-    if (k == 0 || k == 16) {
-      s.endHoles = std::max(s.endHoles, topo.holes);
-      s.endFragments = std::max(s.endFragments, topo.fragments);
-    } else {
-      s.maxHoles = std::max(s.maxHoles, topo.holes);
-      s.maxFragments = std::max(s.maxFragments, topo.fragments);
-    }
-    if (k > 0) steps.push_back(meanAbsDiff(prev, cur));
-    prev = std::move(cur);
+    frames.push_back(renderAt(obj, cam, L + k / 16.0, t));
+    if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
+  }
+  for (std::size_t k = 1; k < 16; ++k) {
+    const TopologyChange c = topologyChange(frames[k].coverage, frames[0].coverage, frames[16].coverage,
+                                            frames[k].width, frames[k].height);
+    s.newHoles += c.new_holes;
+    s.newFragments += c.new_fragments;
+    s.newHolePixels += c.new_hole_pixels;
+    s.newFragmentPixels += c.new_fragment_pixels;
+    s.maxHolePixels = std::max(s.maxHolePixels, c.new_hole_pixels);
   }
   s.C = continuityRatio(steps);
   return s;
@@ -143,24 +144,36 @@ TEST(Transitions, SweepContinuity) {
   }
 }
 
-// Holes and detached fragments: the sphere shell (one voxel thick, so redundant nodes sit on
-// both sides of a thin surface). Paper creates none that neither end point has; center
-// (shrinking about the centre, which the paper rejects) detaches fragments and opens holes.
-TEST(Transitions, PaperOpensNoHolesCenterDoes) {
-  Shape& s = shapes()[0];
-  const Camera cam = viewOf(s.obj, 160, 120, kViews[0]);
-  std::uint64_t centerNew = 0;
-  for (std::uint32_t L : {4u, 5u}) {
-    const Sweep paper = sweep(s.obj, cam, L, Transition::Paper);
-    const Sweep center = sweep(s.obj, cam, L, Transition::Center);
-    std::printf("sphere L=%u: paper holes %llu frags %llu, center holes %llu frags %llu (ends %llu %llu)\n", L,
-                static_cast<unsigned long long>(paper.maxHoles), static_cast<unsigned long long>(paper.maxFragments),
-                static_cast<unsigned long long>(center.maxHoles), static_cast<unsigned long long>(center.maxFragments),
-                static_cast<unsigned long long>(paper.endHoles), static_cast<unsigned long long>(paper.endFragments));
-    EXPECT_LE(paper.maxHoles, paper.endHoles) << "L=" << L;
-    EXPECT_LE(paper.maxFragments, paper.endFragments) << "L=" << L;
-    centerNew += (center.maxHoles > center.endHoles ? center.maxHoles - center.endHoles : 0) +
-                 (center.maxFragments > center.endFragments ? center.maxFragments - center.endFragments : 0);
+// Holes and detached fragments that neither end point has (image_metrics.h, topologyChange),
+// summed over the 15 inner frames of each sweep. Paper detaches no fragment; where rows of
+// redundant cubes on a silhouette shrink side by side (a comb), oblique views can enclose a few
+// background pixels (docs/RUNTIME.md, "Known limit"): they stay at a few pixels and far fewer
+// than center's (shrinking about the centre, which the paper rejects), which also detaches
+// fragments on the thin sphere shell and at the plate's open edges.
+TEST(Transitions, PaperDetachesNothingCenterDoes) {
+  std::uint64_t paperNew = 0, centerNew = 0, centerFragments = 0;
+  for (std::size_t si : {0u, 2u}) {
+    Shape& s = shapes()[si];
+    const Camera cam = viewOf(s.obj, 160, 120, kViews[0]);
+    for (std::uint32_t L : {3u, 4u}) {
+      const Sweep paper = sweep(s.obj, cam, L, Transition::Paper);
+      const Sweep center = sweep(s.obj, cam, L, Transition::Center);
+      std::printf("%s L=%u: new holes/fragments (pixels) paper %llu/%llu (%llu/%llu, max %llu), center %llu/%llu (%llu/%llu)\n",
+                  s.name, L, static_cast<unsigned long long>(paper.newHoles),
+                  static_cast<unsigned long long>(paper.newFragments),
+                  static_cast<unsigned long long>(paper.newHolePixels),
+                  static_cast<unsigned long long>(paper.newFragmentPixels),
+                  static_cast<unsigned long long>(paper.maxHolePixels),
+                  static_cast<unsigned long long>(center.newHoles), static_cast<unsigned long long>(center.newFragments),
+                  static_cast<unsigned long long>(center.newHolePixels),
+                  static_cast<unsigned long long>(center.newFragmentPixels));
+      EXPECT_EQ(paper.newFragments, 0u) << s.name << " L=" << L;
+      EXPECT_LE(paper.maxHolePixels, 8u) << s.name << " L=" << L;
+      paperNew += paper.newHoles + paper.newFragments;
+      centerNew += center.newHoles + center.newFragments;
+      centerFragments += center.newFragments;
+    }
   }
-  EXPECT_GE(centerNew, 4u);
+  EXPECT_GE(centerFragments, 8u);
+  EXPECT_LE(3 * paperNew, centerNew);
 }

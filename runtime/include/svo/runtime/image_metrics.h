@@ -42,4 +42,16 @@ struct CoverageTopology {
 CoverageTopology coverageTopology(const std::vector<std::uint8_t>& coverage, std::uint32_t width,
                                   std::uint32_t height);
 
+// Holes and fragments of a frame that neither end point of a transition has: a hole component
+// of `frame` is new when none of its pixels is a hole pixel of `endA` or `endB`; a fragment
+// component is new when none of its pixels is a fragment pixel of `endA` or `endB`.
+struct TopologyChange {
+  std::uint64_t new_holes = 0;
+  std::uint64_t new_hole_pixels = 0;
+  std::uint64_t new_fragments = 0;
+  std::uint64_t new_fragment_pixels = 0;
+};
+TopologyChange topologyChange(const std::vector<std::uint8_t>& frame, const std::vector<std::uint8_t>& endA,
+                              const std::vector<std::uint8_t>& endB, std::uint32_t width, std::uint32_t height);
+
 }  // namespace svo::runtime

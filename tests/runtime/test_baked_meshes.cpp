@@ -1,0 +1,137 @@
+// The transition properties on meshes from assimp-testmodels baked by svo-bake (skipped when
+// svo-bake is not built): w = 0 exactness, convergence toward w = 1, sweep continuity, and
+// holes/fragments on a mesh with thin parts (the spider's legs).
+#include "svo/runtime/cpu_renderer.h"
+#include "svo/runtime/image_metrics.h"
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <sys/stat.h>
+#include <unistd.h>
+
+using namespace svo;
+using namespace svo::runtime;
+
+namespace {
+
+const std::string kBake = SVO_BINARY_DIR "/cli/svo-bake";
+
+bool exists(const std::string& p) {
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+// Bakes `model` (relative to the assimp models folder) at `res` once per process.
+const SvoObject* baked(const std::string& model, unsigned res) {
+  static std::vector<std::pair<std::string, std::unique_ptr<SvoObject>>> cache;
+  const std::string key = model + "@" + std::to_string(res);
+  for (auto& c : cache)
+    if (c.first == key) return c.second.get();
+  const std::string src = std::string(SVO_ASSIMP_MODELS_DIR) + "/" + model;
+  if (!exists(kBake) || !exists(src)) return nullptr;
+  std::string name = model;
+  std::replace(name.begin(), name.end(), '/', '_');
+  const std::string out = ::testing::TempDir() + "svo_baked_" + std::to_string(::getpid()) + "_" + name + "_" +
+                          std::to_string(res) + ".svo";
+  const std::string cmd = kBake + " " + src + " -o " + out + " --resolution " + std::to_string(res) + " --quiet >/dev/null 2>&1";
+  if (std::system(cmd.c_str()) != 0) {
+    ADD_FAILURE() << "svo-bake failed: " << cmd;
+    return nullptr;
+  }
+  auto obj = std::make_unique<SvoObject>();
+  const format::Error e = SvoObject::open(out, obj.get(), true);
+  EXPECT_FALSE(e) << e.message;
+  std::remove(out.c_str());
+  if (e) return nullptr;
+  cache.emplace_back(key, std::move(obj));
+  return cache.back().second.get();
+}
+
+Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t) {
+  CpuRenderer r;
+  RenderOptions o;
+  o.lambda = lambda;
+  o.transition = t;
+  Frame f;
+  EXPECT_EQ(r.render(obj, cam, o, &f), "");
+  return f;
+}
+
+Camera viewOf(const SvoObject& obj, glm::dvec3 dir) {
+  Camera c = defaultCamera(obj.bounds(), 160, 120, 40.0);
+  const double d = 0.8 * glm::length(c.eye - c.target);
+  c.eye = c.target + glm::normalize(dir) * d;
+  return c;
+}
+
+const char* kModels[] = {"OBJ/spider.obj", "PLY/Wuson.ply"};
+
+}  // namespace
+
+TEST(BakedMeshes, ExactAtWeightZeroAndConvergesAtOne) {
+  for (const char* m : kModels) {
+    const SvoObject* obj = baked(m, 64);
+    if (!obj) GTEST_SKIP() << "svo-bake or " << m << " not available";
+    for (const glm::dvec3& dir : {glm::dvec3(0.3, 0.4, 1.0), glm::dvec3(-1.0, 0.5, -0.3)}) {
+      const Camera cam = viewOf(*obj, dir);
+      for (std::uint32_t L = 2; L < obj->finestLevel(); ++L) {
+        const Frame d = renderAt(*obj, cam, L, Transition::Discrete);
+        const Frame p = renderAt(*obj, cam, L, Transition::Paper);
+        PixelDiff pd = comparePixels(d, p, 1);
+        ASSERT_GT(pd.covered_union, 300u) << m;
+        EXPECT_EQ(pd.pixels_over, 0u) << m << " L=" << L;
+        EXPECT_LE(static_cast<double>(pd.pixels_differ), 0.001 * static_cast<double>(pd.covered_union)) << m << " L=" << L;
+        const Frame d1 = renderAt(*obj, cam, L + 1, Transition::Discrete);
+        const Frame p1 = renderAt(*obj, cam, L + 0.99999, Transition::Paper);
+        pd = comparePixels(d1, p1, 1);
+        EXPECT_LE(static_cast<double>(pd.pixels_over), 0.001 * static_cast<double>(pd.covered_union)) << m << " L=" << L;
+      }
+    }
+  }
+}
+
+TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
+  std::uint64_t thinCenterFragments = 0;
+  for (const char* m : kModels) {
+    const SvoObject* obj = baked(m, 64);
+    if (!obj) GTEST_SKIP() << "svo-bake or " << m << " not available";
+    const Camera cam = viewOf(*obj, glm::dvec3(0.3, 0.4, 1.0));
+    for (std::uint32_t L : {3u, 4u}) {
+      double C[3] = {0, 0, 0};
+      std::uint64_t newTopo[3] = {0, 0, 0}, newFragments[3] = {0, 0, 0};
+      const Transition modes[3] = {Transition::Paper, Transition::Center, Transition::Discrete};
+      for (int mi = 0; mi < 3; ++mi) {
+        std::vector<double> steps;
+        std::vector<Frame> frames;
+        for (int k = 0; k <= 16; ++k) {
+          frames.push_back(renderAt(*obj, cam, L + k / 16.0, modes[mi]));
+          if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
+        }
+        for (std::size_t k = 1; k < 16; ++k) {
+          const TopologyChange tc = topologyChange(frames[k].coverage, frames[0].coverage, frames[16].coverage,
+                                                   frames[k].width, frames[k].height);
+          newTopo[mi] += tc.new_holes + tc.new_fragments;
+          newFragments[mi] += tc.new_fragments;
+        }
+        C[mi] = continuityRatio(steps);
+      }
+      std::printf("%s L=%u: C paper %.3f center %.3f discrete %.3f; new holes+fragments paper %llu (fragments %llu), "
+                  "center %llu (fragments %llu)\n",
+                  m, L, C[0], C[1], C[2], static_cast<unsigned long long>(newTopo[0]),
+                  static_cast<unsigned long long>(newFragments[0]), static_cast<unsigned long long>(newTopo[1]),
+                  static_cast<unsigned long long>(newFragments[1]));
+      EXPECT_LE(C[0], 1.5) << m << " L=" << L;
+      EXPECT_GE(C[2], 8.0) << m << " L=" << L;
+      EXPECT_EQ(newFragments[0], 0u) << m << " L=" << L;
+      EXPECT_LE(2 * newTopo[0], newTopo[1]) << m << " L=" << L;
+      thinCenterFragments += std::string(m) == "OBJ/spider.obj" ? newFragments[1] : 0;
+    }
+  }
+  // The spider's thin legs: center detaches pieces of them.
+  EXPECT_GE(thinCenterFragments, 4u);
+}
+
