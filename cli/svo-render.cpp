@@ -5,6 +5,9 @@
 #include "cli_common.h"
 #include "svo/format/format.h"
 #include "svo/runtime/cpu_renderer.h"
+#ifdef SVO_HAVE_GL
+#include "svo/runtime/gl/gl_renderer.h"
+#endif
 
 #include <OpenImageIO/imageio.h>
 #include <glm/geometric.hpp>
@@ -56,7 +59,12 @@ void printHelp() {
       "                          axis at a distance oscillating between 1x and 4x the framing\n"
       "                          distance (+-1 level around 2x), two cycles per turn\n"
       "Other:\n"
+#ifdef SVO_HAVE_GL
+      "  --backend cpu|gl        renderer backend: cpu (default) or gl (OpenGL 4.5, headless EGL)\n"
+      "  --gl-pipeline P         with --backend gl: compute (default, ray tracing) | raster\n"
+#else
       "  --backend cpu           renderer backend (only cpu in this build)\n"
+#endif
       "  --threads N             cap on worker threads, 0 = all (default 0)\n"
       "  --validate              fully validate the file (checksums) before rendering\n"
       "  -q, --quiet             no summary on stderr\n"
@@ -176,6 +184,7 @@ int main(int argc, char** argv) {
   double eye[3], target[3], up[3] = {0, 1, 0}, bg[3] = {0, 0, 0};
   bool haveEye = false, haveTarget = false, haveLod = false, haveFrom = false, haveTo = false;
   bool haveFrames = false, validate = false, quiet = false;
+  std::string backend = "cpu", glPipeline;
   runtime::RenderOptions opt;
 
   for (int i = 1; i < argc; ++i) {
@@ -235,7 +244,15 @@ int main(int argc, char** argv) {
       opt.shape = v == "along-fade" ? runtime::ShrinkShape::AlongFade : runtime::ShrinkShape::Uniform;
     } else if (a == "--backend") {
       if (!value(&v)) return cli::usageError("--backend needs a name");
+#ifdef SVO_HAVE_GL
+      if (v != "cpu" && v != "gl") return cli::usageError("--backend must be cpu or gl");
+      backend = v;
+    } else if (a == "--gl-pipeline") {
+      if (!value(&glPipeline) || (glPipeline != "compute" && glPipeline != "raster"))
+        return cli::usageError("--gl-pipeline must be compute or raster");
+#else
       if (v != "cpu") return cli::usageError("--backend '" + v + "' is not available in this build (cpu only)");
+#endif
     } else if (a == "--threads") {
       if (!value(&v) || !cli::parseInt(v, 0, 1024, &threads))
         return cli::usageError("--threads needs an integer between 0 and 1024");
@@ -302,7 +319,24 @@ int main(int argc, char** argv) {
   glm::dvec3 axis = base.eye - base.target;
   axis = glm::length(axis) > 0 ? glm::normalize(axis) : glm::dvec3(0, 0, 1);
 
-  runtime::CpuRenderer renderer;
+  runtime::CpuRenderer cpuRenderer;
+  runtime::Renderer* active = &cpuRenderer;
+  if (!glPipeline.empty() && backend != "gl") return cli::usageError("--gl-pipeline needs --backend gl");
+#ifdef SVO_HAVE_GL
+  std::unique_ptr<runtime::gl::GlRenderer> glRenderer;
+  if (backend == "gl") {
+    runtime::gl::GlOptions go;
+    if (!glPipeline.empty()) runtime::gl::parsePipeline(glPipeline, &go.pipeline);
+    std::string why;
+    glRenderer = runtime::gl::GlRenderer::create(go, &why);
+    if (!glRenderer) {
+      cli::error("--backend gl: " + why);
+      return cli::kExitRuntimeError;
+    }
+    active = glRenderer.get();
+  }
+#endif
+  runtime::Renderer& renderer = *active;
   std::string stats;
   const int n = static_cast<int>(frames);
   for (int k = 0; k < n; ++k) {

@@ -172,3 +172,26 @@ TEST(GlRender, RejectsBadInput) {
   EXPECT_EQ(gl->render(s.obj, cam, o, &f), "");
   EXPECT_GT(f.stats.pixels_covered, 0u);
 }
+
+// The golden v1.0 file's voxels reach past its header bounds, where the CPU tracer clips its
+// rays (header bounds grown by whole cells): both GL pipelines clip the same way.
+TEST(GlRender, GoldenFileMatchesCpu) {
+  SVO_GL_OR_SKIP(gl);
+  SvoObject obj;
+  const format::Error e = SvoObject::open(std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo", &obj, true);
+  ASSERT_FALSE(e) << e.message;
+  CpuRenderer cpu;
+  const Camera cam = defaultCamera(obj.bounds(), kW, kH, 45.0);
+  for (double lambda = 0.0; lambda <= static_cast<double>(obj.finestLevel()); lambda += 0.35) {
+    for (Transition t : {Transition::Paper, Transition::Center, Transition::Discrete}) {
+      const Frame ref = test::renderWith(cpu, obj, cam, lambda, t);
+      for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
+        gl->setPipeline(p);
+        const Frame f = test::renderWith(*gl, obj, cam, lambda, t);
+        const std::string what = "lambda=" + std::to_string(lambda) + " " + transitionName(t) + " " + gl->name();
+        EXPECT_GE(psnrSrgb(ref, f), 40.0) << what;
+        EXPECT_LE(comparePixels(ref, f, 1).coverage_differ, kW * kH / 200) << what;
+      }
+    }
+  }
+}

@@ -465,7 +465,27 @@ void main() {
   int x = int(gl_FragCoord.x);
   int y = int(uSize.y) - 1 - int(gl_FragCoord.y);
   float t;
-  if (!rayBox(uEye.xyz, rayDir(x, y), vMin, vMax, t)) discard;
+  vec3 d = rayDir(x, y);
+  if (!rayBox(uEye.xyz, d, vMin, vMax, t)) discard;
+  // The CPU tracer clips rays to its clip box (header bounds grown by whole cells): a box
+  // counts only where the ray meets it inside that box's slab interval.
+  {
+    float tStart = 0.0, tEnd = uintBitsToFloat(0x7F800000u), te = -kBig, tx = kBig;
+    for (int a = 0; a < 3; ++a) {
+      float da = d[a];
+      if (abs(da) < 1e-20) da = 1e-20;
+      precise float inv = 1.0 / da;
+      precise float q0 = (uClipMin[a] - uEye[a]) * inv;
+      precise float q1 = (uClipMax[a] - uEye[a]) * inv;
+      precise float b0 = (vMin[a] - uEye[a]) * inv;
+      precise float b1 = (vMax[a] - uEye[a]) * inv;
+      tStart = max(tStart, min(q0, q1));
+      tEnd = min(tEnd, max(q0, q1));
+      te = max(te, min(b0, b1));
+      tx = min(tx, max(b0, b1));
+    }
+    if (!(tStart < tEnd && tx > tStart && te < tEnd)) discard;
+  }
   gl_FragDepth = min(max((t - uDepth.z) * uDepth.w, 0.0), 1.0);
   uint code = depthCode(t);
   if (uMode.z != 0u) atomicMin(cMinDepth, code);
