@@ -2,6 +2,7 @@
 // reduction and by the GL atomic minimum, against the CPU finish of a CPU-rendered buffer; the
 // occlusion-query pixel count; the approximate pattern node against a brute-force count.
 #include "gl_test_util.h"
+#include "svo/runtime/lod.h"
 
 #include <cmath>
 #include <cstdio>
@@ -210,4 +211,49 @@ TEST(GlMeasure, ApproximatePatternNodeCountsItsPixels) {
   ASSERT_EQ(gl->approximatePatternPixels(cam, glm::vec3(cam.eye), 1.0f, 1u << 22, &px, &ok), "");
   EXPECT_FALSE(ok);
   EXPECT_EQ(px, 0u);
+}
+
+// The LOD controller (lod.h) runs on the GL renderer: with fill-accurate its depth/id passes
+// are GL renders, and along a dolly it returns the same lambda as on the CPU renderer. The
+// pattern node the GPU finds equals the one lod.h's CPU reduction and atomic paths find in the
+// same frame's buffers.
+TEST(GlMeasure, LodControllerRunsOnGl) {
+  SVO_GL_OR_SKIP(gl);
+  test::GlShape& s = test::glShapes()[0];
+  CpuRenderer cpu;
+  for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
+    gl->setPipeline(p);
+    LodParams params;
+    params.policy = LodPolicy::FillAccurate;
+    LodController onCpu(s.obj, params, &cpu), onGl(s.obj, params, gl);
+    ASSERT_EQ(onGl.error(), "");
+    const Camera base = test::viewOf(s.obj, kW, kH, {0.3, 0.4, 1.0});
+    for (int k = 0; k < 8; ++k) {
+      Camera cam = base;
+      cam.eye = cam.target + (base.eye - base.target) * std::pow(0.8, k);
+      double a = -1, b = -1;
+      LodStats sa, sb;
+      ASSERT_EQ(onCpu.evaluate(cam, nullptr, &a, &sa), "");
+      ASSERT_EQ(onGl.evaluate(cam, nullptr, &b, &sb), "");
+      EXPECT_DOUBLE_EQ(a, b) << "frame " << k << " " << gl->name();
+      EXPECT_EQ(sa.pattern_node, sb.pattern_node) << "frame " << k << " " << gl->name();
+
+      float nd = 0, fd = 0;
+      onGl.boundsDepthRange(cam, &nd, &fd);
+      RenderOptions o;
+      o.lambda = std::floor(b);
+      o.transition = Transition::Discrete;
+      o.rounding = Rounding::Floor;
+      PatternMeasure pm;
+      ASSERT_EQ(gl->measurePattern(s.obj, cam, o, nd, fd, MinDepthMethod::Atomic, 3600, &pm), "");
+      Frame f;
+      ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+      DepthIdBuffer buf;
+      ASSERT_EQ(packDepthIds(f, nd, fd, &buf), "");
+      const MinDepthPixel r = minDepthReduction(buf, 3600), at = minDepthAtomic(buf);
+      ASSERT_TRUE(r.found);
+      EXPECT_EQ(r.id, pm.min.id) << "frame " << k << " " << gl->name();
+      EXPECT_EQ(at.id, pm.min.id) << "frame " << k << " " << gl->name();
+    }
+  }
 }
