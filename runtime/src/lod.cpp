@@ -486,13 +486,16 @@ std::string LodController::depthIdPass(const Camera& camera, std::uint32_t level
 }
 
 bool LodController::accurateFillRate(const DepthIdBuffer& b, std::uint32_t level, double* fill,
-                                     std::uint32_t* patternId, std::uint32_t* reductionPasses) {
+                                     std::uint32_t* patternId, std::uint32_t* reductionPasses,
+                                     std::uint32_t maxIdLevel) {
   level = std::min(level, finest_);
+  maxIdLevel = std::max(std::min(maxIdLevel, finest_), level);
   if (reductionPasses) *reductionPasses = 0;
   const MinDepthPixel m = params_.use_reduction
                               ? minDepthReduction(b, params_.reduction_stop_pixels, params_.max_threads, reductionPasses)
                               : minDepthAtomic(b, params_.max_threads);
   if (!m.found) return false;
+  if (format::nodeIdLevel(m.id) > maxIdLevel) return false;
   std::uint64_t pattern = 0;
   if (!ancestor(m.id, level, &pattern)) return false;
   const bool quarter = params_.estimator == FillEstimator::ParentQuarter && level >= 1;
@@ -505,7 +508,7 @@ bool LodController::accurateFillRate(const DepthIdBuffer& b, std::uint32_t level
   }
   // Make sure every table the count needs exists before the parallel loop (parents() builds
   // lazily and is not thread-safe).
-  for (std::uint32_t l = countLevel + 1; l <= finest_; ++l)
+  for (std::uint32_t l = countLevel + 1; l <= maxIdLevel; ++l)
     if (!parents(l)) return false;
   const std::uint32_t targetId = format::nodeId(countLevel, target);
   const std::size_t n = static_cast<std::size_t>(b.width) * b.height;
@@ -528,7 +531,7 @@ bool LodController::accurateFillRate(const DepthIdBuffer& b, std::uint32_t level
                 std::uint32_t l = format::nodeIdLevel(id);
                 std::uint64_t i = format::nodeIdIndex(id);
                 lastMatch = false;
-                if (l <= finest_ && l > countLevel && i < object_->level(l).node_count) {
+                if (l <= maxIdLevel && l > countLevel && i < object_->level(l).node_count) {
                   while (l > countLevel) {
                     i = parents_[l][static_cast<std::size_t>(i)];
                     --l;
@@ -566,7 +569,8 @@ LodController::Measure LodController::measureFill(const Camera& camera, std::uin
     if (packDepthIds(*reuse, n, f, &buffer_).empty()) {
       st->flags |= kLodReusedFrame;
       std::uint32_t rp = 0;
-      m.ok = accurateFillRate(buffer_, level, &m.fill, &m.pattern, &rp);
+      m.ok = accurateFillRate(buffer_, level, &m.fill, &m.pattern, &rp,
+                              std::max(reuse->stats.level, reuse->stats.drawn_level));
       st->reduction_passes += rp;
       return m;
     }
@@ -578,7 +582,7 @@ LodController::Measure LodController::measureFill(const Camera& camera, std::uin
   st->flags |= kLodSeparatePass;
   ++st->passes;
   std::uint32_t rp = 0;
-  m.ok = accurateFillRate(buffer_, level, &m.fill, &m.pattern, &rp);
+  m.ok = accurateFillRate(buffer_, level, &m.fill, &m.pattern, &rp, level);
   st->reduction_passes += rp;
   return m;
 }

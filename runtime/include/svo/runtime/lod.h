@@ -231,8 +231,11 @@ class LodController {
   // Fill-accurate on a given buffer: pattern node (nearest pixel's node mapped to `level`) and
   // its fill rate under the estimator. The buffer's ids must be of `level` or finer. False when
   // no pixel shows a node of `level` or finer (degenerate). Errors (bad ids) also return false.
+  // Pixels with ids finer than `max_id_level` (default: the finest level) are not counted;
+  // parent tables are built only for the levels up to it.
   bool accurateFillRate(const DepthIdBuffer& buffer, std::uint32_t level, double* fill,
-                        std::uint32_t* pattern_id, std::uint32_t* reduction_passes = nullptr);
+                        std::uint32_t* pattern_id, std::uint32_t* reduction_passes = nullptr,
+                        std::uint32_t max_id_level = 0xFFFFFFFFu);
   // Renders the depth/id pass of `level` (Discrete, Floor) and packs it; needs a renderer.
   std::string depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out);
   // View-axis depth range of the bounds' corners, near clamped to >= 0.
