@@ -604,3 +604,44 @@ TEST(LodStability, HysteresisIsWhatPreventsFlicker) {
               reversals(dist));
   EXPECT_GT(reversals(run.lambda), reversals(dist));
 }
+
+// ---- Parameters by name (command lines) ---------------------------------------------------------
+
+TEST(LodParamsByName, SetsFieldsStrictly) {
+  LodParams p;
+  EXPECT_EQ(setLodParam(&p, "policy", "fill-accurate"), "");
+  EXPECT_EQ(p.policy, LodPolicy::FillAccurate);
+  EXPECT_EQ(setLodParam(&p, "max-rate", "16"), "");
+  EXPECT_EQ(setLodParam(&p, "fill-x", "1"), "");
+  EXPECT_EQ(p.fill.max_rate, 16.0);
+  EXPECT_EQ(p.fill.x, 1.0);
+  EXPECT_EQ(setLodParam(&p, "reuse-frame", ""), "");
+  EXPECT_TRUE(p.reuse_previous_frame);
+  EXPECT_FALSE(lodParamTakesValue("reuse-frame"));
+  EXPECT_TRUE(lodParamTakesValue("dwell"));
+  EXPECT_EQ(setLodParam(&p, "min-search", "reduction"), "");
+  EXPECT_TRUE(p.use_reduction);
+  EXPECT_EQ(setLodParam(&p, "dwell", "0"), "");
+  EXPECT_EQ(p.min_frames_per_level, 0u);
+  EXPECT_EQ(setLodParam(&p, "distance-form", "log2"), "");
+  EXPECT_EQ(p.distance.form, DistanceForm::Log2);
+  // Strict: trailing garbage, out of range, non-integers for counts, unknown choices and names.
+  const LodParams before = p;
+  EXPECT_NE(setLodParam(&p, "max-rate", "16px"), "");
+  EXPECT_NE(setLodParam(&p, "pixel-target", "0"), "");
+  EXPECT_NE(setLodParam(&p, "pixel-target", "nan"), "");
+  EXPECT_NE(setLodParam(&p, "dwell", "2.5"), "");
+  EXPECT_NE(setLodParam(&p, "hysteresis-up", "1.5"), "");
+  EXPECT_NE(setLodParam(&p, "policy", "fill"), "");
+  EXPECT_NE(setLodParam(&p, "estimator", "median"), "");
+  EXPECT_NE(setLodParam(&p, "no-such", "1").find("--no-such"), std::string::npos);
+  EXPECT_EQ(p.fill.max_rate, before.fill.max_rate);
+  EXPECT_EQ(p.pixel_target, before.pixel_target);
+  EXPECT_EQ(p.policy, before.policy);
+  EXPECT_FALSE(isLodParam("no-such"));
+  // Help lists every parameter.
+  const std::string help = lodParamHelp();
+  for (const char* n : {"--policy", "--pixel-target", "--max-rate", "--min-rate", "--fill-x", "--reuse-frame",
+                        "--min-search", "--dwell", "--fallback"})
+    EXPECT_NE(help.find(n), std::string::npos) << n;
+}

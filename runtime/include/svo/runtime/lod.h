@@ -125,6 +125,17 @@ std::string validateLodParams(const LodParams& p);
 double hysteresisUp(const LodParams& p);
 double hysteresisDown(const LodParams& p);
 
+// ---- Parameters by name (for command lines; runtime/src/lod_params.cpp) ------------------------
+// Every LodParams field has a name, e.g. "policy", "pixel-target", "max-rate", "reuse-frame";
+// lodParamHelp() lists them with their values and defaults, one "  --name VALUE  text" line
+// each. Boolean switches ("reuse-frame") take no value.
+bool isLodParam(std::string_view name);
+bool lodParamTakesValue(std::string_view name);
+// Sets the named field from `value` (strict: the whole string must parse, numbers finite and in
+// range; C locale). Returns an empty string, or why not (naming the parameter).
+std::string setLodParam(LodParams* p, std::string_view name, std::string_view value);
+std::string lodParamHelp();
+
 // Flags in LodStats::flags.
 enum LodFlag : std::uint32_t {
   kLodCalibrated = 1u << 0,      // this frame ran calibration
