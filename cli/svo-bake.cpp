@@ -147,7 +147,12 @@ class CliProgress : public bake::Progress {
     seconds_[stage_] += s;
     if (quiet_) return;
     if (tty_) std::fprintf(stderr, "\r\033[K");
-    std::fprintf(stderr, "svo-bake: %s: %.3f s\n", stage_.c_str(), s);
+    if (verbose_) {
+      std::fprintf(stderr, "svo-bake: %s: %.3f s (peak RSS so far %" PRIu64 " MiB)\n",
+                   stage_.c_str(), s, peakRssBytes() >> 20);
+    } else {
+      std::fprintf(stderr, "svo-bake: %s: %.3f s\n", stage_.c_str(), s);
+    }
   }
   void warn(const std::string& message) override {
     std::lock_guard<std::mutex> lock(mu_);

@@ -8,6 +8,10 @@
 #include <memory>
 #include <string>
 
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/MeshToVolume.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -21,6 +25,14 @@ namespace svo::bake {
 using geom::Vec3d;
 
 namespace {
+
+// Returns memory freed by OpenVDB's per-thread temporaries to the system, so that it does not
+// add to the peak of the stages after it (glibc keeps freed per-thread arenas resident).
+void releaseFreedMemory() {
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+}
 
 bool isPowerOfTwo(std::uint64_t v) { return v != 0 && (v & (v - 1)) == 0; }
 
@@ -388,6 +400,7 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
     if (progress && progress->cancelled()) {
       return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
     }
+    releaseFreedMemory();
     stats.vdb_active_voxels = dist->activeVoxelCount();
     stats.vdb_bytes = dist->memUsage() + indexGrid->memUsage();
 
@@ -455,6 +468,7 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
     stats.confirmed_fast = fast;
     dist.reset();
     indexGrid.reset();
+    releaseFreedMemory();
 
     std::vector<Pending> pending;
     for (auto& v : leafPending) {

@@ -20,11 +20,13 @@ namespace svo::bake {
 inline constexpr std::uint32_t kDefaultResolution = 128;
 // Default cap on the estimated leaf voxels: the format's per-level node limit (2^27).
 inline constexpr std::uint64_t kDefaultMaxVoxels = std::uint64_t{1} << 27;
-// Peak-memory model (bytes): scene bytes + kPeakBytesPerVoxel * estimated leaf voxels +
-// kPeakBytesFixed. Measured on real meshes (docs/BAKE.md, "Memory"): OpenVDB's distance, index
-// and per-thread voxelization trees dominate.
-inline constexpr std::uint64_t kPeakBytesPerVoxel = 200;
-inline constexpr std::uint64_t kPeakBytesFixed = std::uint64_t{64} << 20;
+// Peak-memory model (bytes of resident memory of the whole process): scene bytes +
+// kPeakBytesPerVoxel * estimated leaf voxels + kPeakBytesFixed (the loaded libraries, about
+// 130 MiB resident for svo-bake). Calibrated on 2CylinderEngine.glb at 256..1024, where it
+// over-estimates the measured peak by 15-40% (docs/BAKE.md, "Memory"); OpenVDB's distance,
+// index and per-thread voxelization trees dominate.
+inline constexpr std::uint64_t kPeakBytesPerVoxel = 120;
+inline constexpr std::uint64_t kPeakBytesFixed = std::uint64_t{160} << 20;
 
 struct BakeOptions {
   // Grid size: voxel_size > 0 (world units) chooses the resolution (makeGrid); otherwise
