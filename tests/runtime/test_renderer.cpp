@@ -198,10 +198,10 @@ TEST(Renderer, DepthIdsCoverageAndStats) {
     EXPECT_EQ(f.stats.rays, 96u * 64u);
     EXPECT_EQ(f.stats.pixels_covered, covered);
     EXPECT_EQ(f.stats.voxels_drawn, ids.size());  // discrete: one box per id
-    EXPECT_GE(f.stats.nodes_visited, f.stats.rays);
-    if (level > 0) {
-      EXPECT_GT(f.stats.nodes_visited, f.stats.rays);
-    }
+    // Pixels outside the object's projected bounds are not traced; every covered pixel tested
+    // at least its box, and below the root at least one cell per level on the way down.
+    EXPECT_GE(f.stats.nodes_visited, f.stats.pixels_covered);
+    EXPECT_GE(f.stats.nodes_visited, f.stats.pixels_covered * (level + 1));
     EXPECT_EQ(f.stats.drawn_level, level);
     EXPECT_GE(f.stats.render_ms, 0.0);
     // The centre pixel sees the box's front face: z = 0.5 from level 2 on (cells of 0.5 align

@@ -1,0 +1,10 @@
+# Runtime benchmark: primary-ray throughput of the CPU SVO ray tracer against Embree 3 on the
+# source mesh (same camera, same thread count). Included from bench/CMakeLists.txt.
+find_package(embree 3 QUIET)
+if(TARGET embree AND TARGET svo_bake)
+  add_executable(bench_runtime_rays bench_runtime_rays.cpp)
+  target_link_libraries(bench_runtime_rays PRIVATE svo_runtime svo_bake svo_format embree TBB::tbb)
+  svo_target_warnings(bench_runtime_rays)
+else()
+  message(STATUS "bench/runtime: Embree 3 or svo_bake missing; bench_runtime_rays not built")
+endif()

@@ -1,0 +1,213 @@
+// bench_runtime_rays: primary-ray throughput (Mrays/s) of the CPU SVO ray tracer at the level
+// where one voxel covers about one pixel, against Embree 3 ray casting the source mesh from the
+// same camera with the same number of threads, in one process. Prints a table and the ratio.
+//
+// Usage: bench_runtime_rays MESH [--resolution R] [--width W] [--height H] [--runs N] [--threads T]
+// Both sides do the same per-pixel work: one primary ray, a Lambert term from the hit normal,
+// an 8-bit write. Medians of N runs.
+#include "svo/bake/bake.h"
+#include "svo/bake/import.h"
+#include "svo/runtime/cpu_renderer.h"
+
+#include <embree3/rtcore.h>
+#include <glm/geometric.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+using namespace svo;
+
+namespace {
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+double now() {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: bench_runtime_rays MESH [--resolution R] [--width W] [--height H] [--runs N] [--threads T]\n");
+    return 1;
+  }
+  std::string mesh = argv[1];
+  std::uint32_t res = 512, W = 1280, H = 720, runs = 5, threads = 0;
+  for (int i = 2; i + 1 < argc; i += 2) {
+    const std::string a = argv[i];
+    const unsigned v = static_cast<unsigned>(std::strtoul(argv[i + 1], nullptr, 10));
+    if (a == "--resolution") res = v;
+    else if (a == "--width") W = v;
+    else if (a == "--height") H = v;
+    else if (a == "--runs") runs = std::max(1u, v);
+    else if (a == "--threads") threads = v;
+    else {
+      std::fprintf(stderr, "unknown option %s\n", a.c_str());
+      return 1;
+    }
+  }
+  bake::Scene scene;
+  if (bake::Error e = bake::importScene(mesh, &scene)) {
+    std::fprintf(stderr, "%s: %s\n", mesh.c_str(), e.message.c_str());
+    return 2;
+  }
+  bake::BakeOptions bo;
+  bo.resolution = res;
+  format::Tree tree;
+  const double tb = now();
+  if (bake::Error e = bake::bake(bo, scene, &tree, nullptr, nullptr)) {
+    std::fprintf(stderr, "bake: %s\n", e.message.c_str());
+    return 4;
+  }
+  const double bakeMs = now() - tb;
+  std::vector<std::uint8_t> bytes;
+  if (format::serialize(tree, &bytes)) return 4;
+  runtime::SvoObject obj;
+  if (format::Error e = runtime::SvoObject::fromBytes(std::move(bytes), &obj, false, mesh)) {
+    std::fprintf(stderr, "%s\n", e.message.c_str());
+    return 3;
+  }
+  const runtime::Camera cam = runtime::defaultCamera(obj.bounds(), W, H, 45.0);
+  const double dist = glm::length(cam.eye - cam.target);
+  const double tanHalf = std::tan(45.0 * 3.14159265358979323846 / 360.0);
+  // Level where a voxel at the target distance covers about one pixel.
+  std::uint32_t level = obj.finestLevel();
+  double best = 1e30;
+  for (std::uint32_t l = 0; l <= obj.finestLevel(); ++l) {
+    const double px = static_cast<double>(obj.cellSize(l)) * H / (2.0 * dist * tanHalf);
+    if (std::fabs(std::log2(px)) < best) {
+      best = std::fabs(std::log2(px));
+      level = l;
+    }
+  }
+  const double footprint = static_cast<double>(obj.cellSize(level)) * H / (2.0 * dist * tanHalf);
+
+  tbb::task_arena arena(threads == 0 ? tbb::task_arena::automatic : static_cast<int>(threads));
+  const int nthreads = arena.max_concurrency();
+
+  // SVO: discrete level and a paper transition frame around it.
+  runtime::CpuRenderer renderer;
+  runtime::RenderOptions o;
+  o.transition = runtime::Transition::Discrete;
+  o.lambda = level;
+  o.max_threads = static_cast<unsigned>(nthreads);
+  o.want_ids = false;
+  o.want_depth = false;
+  o.count_voxels = false;
+  runtime::Frame f;
+  std::vector<double> svoMs, paperMs, meshMs;
+  std::uint64_t svoCovered = 0, visited = 0;
+  runtime::RenderOptions op = o;
+  op.transition = runtime::Transition::Paper;
+  op.lambda = level > 0 ? level - 0.5 : 0.0;
+  // Embree on the source mesh.
+  RTCDevice dev = rtcNewDevice(nullptr);
+  RTCScene rs = rtcNewScene(dev);
+  std::uint64_t tris = 0;
+  for (const bake::MeshPart& p : scene.parts) {
+    RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                          3 * sizeof(float), p.positions.size()));
+    for (std::size_t i = 0; i < p.positions.size(); ++i)
+      for (std::size_t a = 0; a < 3; ++a) v[3 * i + a] = p.positions[i][a];
+    auto* idx = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                               3 * sizeof(unsigned), p.triangles.size()));
+    for (std::size_t i = 0; i < p.triangles.size(); ++i)
+      for (std::size_t a = 0; a < 3; ++a) idx[3 * i + a] = p.triangles[i][a];
+    tris += p.triangles.size();
+    rtcCommitGeometry(g);
+    rtcAttachGeometry(rs, g);
+    rtcReleaseGeometry(g);
+  }
+  const double tc = now();
+  rtcCommitScene(rs);
+  const double buildMs = now() - tc;
+  const runtime::CameraBasis basis = runtime::cameraBasis(cam);
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(W) * H);
+  std::uint64_t meshCovered = 0;
+  const glm::vec3 light = glm::normalize(glm::vec3(0.3f, 0.5f, 0.8f));
+  // Interleaved runs (SVO discrete, SVO paper, Embree) so that load changes on a shared
+  // machine hit all three alike; the first round is a warm-up.
+  for (std::uint32_t r = 0; r < runs + 1; ++r) {
+    {
+      const double t0 = now();
+      renderer.render(obj, cam, o, &f);
+      if (r > 0) svoMs.push_back(now() - t0);
+      svoCovered = f.stats.pixels_covered;
+      visited = f.stats.nodes_visited;
+    }
+    {
+      const double t0 = now();
+      renderer.render(obj, cam, op, &f);
+      if (r > 0) paperMs.push_back(now() - t0);
+    }
+    const double t0 = now();
+    std::vector<std::uint64_t> covered(H, 0);
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<std::uint32_t>(0, H, 4), [&](const tbb::blocked_range<std::uint32_t>& rr) {
+        RTCIntersectContext ctx;
+        rtcInitIntersectContext(&ctx);
+        for (std::uint32_t y = rr.begin(); y != rr.end(); ++y) {
+          for (std::uint32_t x = 0; x < W; ++x) {
+            const glm::vec3 d = basis.rayDirection(x, y);
+            RTCRayHit rh;
+            rh.ray.org_x = basis.eye.x;
+            rh.ray.org_y = basis.eye.y;
+            rh.ray.org_z = basis.eye.z;
+            rh.ray.dir_x = d.x;
+            rh.ray.dir_y = d.y;
+            rh.ray.dir_z = d.z;
+            rh.ray.tnear = 0.0f;
+            rh.ray.tfar = INFINITY;
+            rh.ray.mask = ~0u;
+            rh.ray.flags = 0;
+            rh.ray.time = 0.0f;
+            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+            rtcIntersect1(rs, &ctx, &rh);
+            std::uint8_t out = 0;
+            if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+              ++covered[y];
+              const glm::vec3 n = glm::normalize(glm::vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));
+              out = static_cast<std::uint8_t>(255.0f * (0.3f + 0.7f * std::fabs(glm::dot(n, light))));
+            }
+            img[static_cast<std::size_t>(y) * W + x] = out;
+          }
+        }
+      });
+    });
+    if (r > 0) meshMs.push_back(now() - t0);
+    meshCovered = 0;
+    for (std::uint64_t c : covered) meshCovered += c;
+  }
+  rtcReleaseScene(rs);
+  rtcReleaseDevice(dev);
+
+  const double rays = static_cast<double>(W) * H;
+  const double svoM = median(svoMs), paperM = median(paperMs), meshM = median(meshMs);
+  std::printf("mesh %s: %llu triangles; bake %u^3 in %.0f ms; Embree BVH build %.1f ms\n", mesh.c_str(),
+              static_cast<unsigned long long>(tris), res, bakeMs, buildMs);
+  std::printf("camera %ux%u fov 45 default framing; level %u (voxel ~%.2f px); threads %d; median of %u runs\n", W, H,
+              level, footprint, nthreads, runs);
+  std::printf("%-28s %10s %10s %12s\n", "renderer", "ms", "Mrays/s", "px covered");
+  std::printf("%-28s %10.2f %10.2f %12llu\n", "svo cpu discrete", svoM, rays / svoM / 1e3,
+              static_cast<unsigned long long>(svoCovered));
+  std::printf("%-28s %10.2f %10.2f %12s\n", "svo cpu paper (L-0.5)", paperM, rays / paperM / 1e3, "");
+  std::printf("%-28s %10.2f %10.2f %12llu\n", "embree rtcIntersect1 mesh", meshM, rays / meshM / 1e3,
+              static_cast<unsigned long long>(meshCovered));
+  std::printf("ratio svo/embree throughput: %.2f; svo nodes visited per ray %.1f\n", meshM / svoM,
+              static_cast<double>(visited) / rays);
+  return 0;
+}
