@@ -139,6 +139,14 @@ TEST(BakeCli, MissingInputExitTwo) {
   expectNoOutput(out);
 }
 
+TEST(BakeCli, UnwritableOutputExitTwo) {
+  const std::string out = tmpDir() + "/no-such-dir/out.svo";
+  const Result r = runBake({octahedron(), "-o", out, "--resolution", "8"});
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find(out), std::string::npos) << r.err;
+  EXPECT_FALSE(exists(out));
+}
+
 TEST(BakeCli, OverBudgetExitFourWithEstimate) {
   const std::string in = octahedron(), out = tmpDir() + "/budget.svo";
   const std::string report = tmpDir() + "/budget.json";
