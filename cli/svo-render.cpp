@@ -5,6 +5,7 @@
 #include "cli_common.h"
 #include "svo/format/format.h"
 #include "svo/runtime/cpu_renderer.h"
+#include "svo/runtime/lod.h"
 #ifdef SVO_HAVE_GL
 #include "svo/runtime/gl/gl_renderer.h"
 #endif
@@ -44,6 +45,9 @@ void printHelp() {
       "  --rounding MODE         discrete level: nearest (default, round half up) | floor\n"
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
       "  --shape SHAPE           redundant box under paper: uniform (default) | along-fade\n"
+      "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n");
+  std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
+  std::printf(
       "Output:\n"
       "  -o, --output OUT        colour image, sRGB8 (PNG, or any format OpenImageIO writes)\n"
       "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
@@ -172,6 +176,16 @@ std::string statsJson(const Frame& f, int frame, runtime::Transition t) {
   return buf;
 }
 
+// The LOD controller's per-frame fields, spliced into statsJson's object (--lod auto).
+std::string lodJson(const runtime::LodStats& s) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                ",\"policy\":\"%s\",\"pattern_node\":%u,\"fill_rate\":%.9g,\"eval_ms\":%.3f,\"lod_target\":%.9g,"
+                "\"lod_flags\":%u",
+                runtime::lodPolicyName(s.policy), s.pattern_node, s.fill_rate, s.eval_ms, s.target, s.flags);
+  return buf;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -186,6 +200,8 @@ int main(int argc, char** argv) {
   bool haveFrames = false, validate = false, quiet = false;
   std::string backend = "cpu", glPipeline;
   runtime::RenderOptions opt;
+  bool autoLod = false, haveLodParam = false;
+  runtime::LodParams lodParams;
 
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -222,6 +238,9 @@ int main(int argc, char** argv) {
     } else if (a == "--fov") {
       if (!value(&v) || !cli::parseFloat(v, &fov) || fov < 0.01 || fov > 179.0)
         return cli::usageError("--fov needs degrees between 0.01 and 179");
+    } else if (a == "--lod" && i + 1 < argc && std::string(argv[i + 1]) == "auto") {
+      autoLod = true;
+      ++i;
     } else if (a == "--lod" || a == "--lod-from" || a == "--lod-to") {
       double* dst = a == "--lod" ? &lod : a == "--lod-from" ? &lodFrom : &lodTo;
       if (!value(&v) || !cli::parseFloat(v, dst) || *dst < 0.0)
@@ -267,6 +286,11 @@ int main(int argc, char** argv) {
     } else if (a == "--path") {
       if (!value(&pathMode) || (pathMode != "dolly" && pathMode != "orbit"))
         return cli::usageError("--path must be dolly or orbit");
+    } else if (a.size() > 2 && a.compare(0, 2, "--") == 0 && runtime::isLodParam(a.substr(2))) {
+      v.clear();
+      if (runtime::lodParamTakesValue(a.substr(2)) && !value(&v)) return cli::usageError(a + " needs a value");
+      if (std::string e = runtime::setLodParam(&lodParams, a.substr(2), v); !e.empty()) return cli::usageError(e);
+      haveLodParam = true;
     } else if (!a.empty() && a[0] == '-') {
       return cli::usageError("unknown option '" + a + "'");
     } else {
@@ -278,6 +302,9 @@ int main(int argc, char** argv) {
   if (output.empty()) return cli::usageError("no output image (-o OUT.png)");
   if (haveFrom != haveTo) return cli::usageError("--lod-from and --lod-to go together");
   if (haveFrom && haveLod) return cli::usageError("--lod conflicts with --lod-from/--lod-to");
+  if (autoLod && (haveFrom || haveLod)) return cli::usageError("--lod auto conflicts with --lod LAMBDA and --lod-from/--lod-to");
+  if (haveLodParam && !autoLod) return cli::usageError("--policy and the other LOD options need --lod auto");
+  if (std::string e = runtime::validateLodParams(lodParams); !e.empty()) return cli::usageError(e);
   if ((haveFrom || !pathMode.empty()) && !haveFrames)
     return cli::usageError("--lod-from/--lod-to and --path need --frames N");
   if (!idsOut.empty() && lowerExt(idsOut) != ".raw" && lowerExt(idsOut) != ".png")
@@ -337,6 +364,12 @@ int main(int argc, char** argv) {
   }
 #endif
   runtime::Renderer& renderer = *active;
+  runtime::LodController lodController(obj, lodParams, &renderer);
+  if (autoLod && !lodController.error().empty()) return cli::usageError(lodController.error());
+  if (autoLod && lodParams.reuse_previous_frame) opt.want_depth = opt.want_ids = true;
+  runtime::LodStats lodStats;
+  Frame prev;
+  bool havePrev = false;
   std::string stats;
   const int n = static_cast<int>(frames);
   for (int k = 0; k < n; ++k) {
@@ -360,6 +393,12 @@ int main(int argc, char** argv) {
     }
     opt.lambda = haveFrom ? lodFrom + (lodTo - lodFrom) * u : lod;
     if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
+    if (autoLod) {
+      if (std::string e = lodController.evaluate(cam, havePrev ? &prev : nullptr, &opt.lambda, &lodStats); !e.empty()) {
+        cli::error(file + ": LOD evaluation failed: " + e);
+        return cli::kExitRuntimeError;
+      }
+    }
     Frame f;
     if (std::string e = renderer.render(obj, cam, opt, &f); !e.empty()) {
       cli::error(file + ": render failed: " + e);
@@ -373,7 +412,9 @@ int main(int argc, char** argv) {
       cli::error(err);
       return cli::kExitIoError;
     }
-    stats += statsJson(f, k, opt.transition);
+    std::string js = statsJson(f, k, opt.transition);
+    if (autoLod) js.insert(js.size() - 2, lodJson(lodStats));  // before the closing "}\n"
+    stats += js;
     if (!quiet) {
       char line[256];
       std::snprintf(line, sizeof line, "%s: %ux%u, lambda %.4g (%s), %llu px covered, %llu voxels, %.1f ms",
@@ -382,6 +423,8 @@ int main(int argc, char** argv) {
                     static_cast<unsigned long long>(f.stats.voxels_drawn), f.stats.render_ms);
       cli::info(line);
     }
+    prev = std::move(f);
+    havePrev = true;
   }
   if (!statsOut.empty()) {
     if (format::Error e = format::writeFileAtomic(statsOut, stats.data(), stats.size())) {

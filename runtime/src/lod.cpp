@@ -575,6 +575,11 @@ LodController::Measure LodController::measureFill(const Camera& camera, std::uin
       return m;
     }
   }
+  if (!renderer_) {
+    // Reuse-only controller and a frame that cannot serve this level: no measurement.
+    m.unavailable = true;
+    return m;
+  }
   if (std::string e = depthIdPass(camera, level, &buffer_); !e.empty()) {
     *err = e;
     return m;
@@ -616,6 +621,7 @@ std::string LodController::calibrate(const Camera& camera, LodStats* st, double*
     std::string err;
     const Measure m = measureFill(camera, l, nullptr, st, &err);
     if (!err.empty()) return err;
+    if (m.unavailable) return "fill-accurate calibration needs a renderer for its depth/id passes";
     if (!m.ok) {
       // No node of this level on screen (or the approximate node crosses the eye plane): the
       // coarser levels seen so far are only boxes reaching into an empty view. Degenerate.
@@ -678,8 +684,10 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     calibrated_ = true;
     output_ = target;
     out_level_ = levelOf(target, finest_);
-    frames_in_level_ = 0;
-    frames_since_fill_change_ = 0;
+    // A calibrated level may be left at once (the dwell guards against flicker between
+    // evaluated levels, and a first frame has no history to flicker against).
+    frames_in_level_ = params_.min_frames_per_level;
+    frames_since_fill_change_ = params_.min_frames_per_level;
     return finish(target);
   }
   ++frames_in_level_;
@@ -710,38 +718,56 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
       const FillRateParams& fp = params_.fill;
       const bool mayChange = frames_since_fill_change_ >= dwell;
       double y = fillRateWeight(fp, m.fill, level_, finest_);
+      // Eq. 5. A change is repeated within the frame while the newly measured level still
+      // asks for it (a fast dolly or a cut), so the dwell limits how often the level changes,
+      // not how far.
       if (m.fill < fp.min_rate && level_ > 0) {
-        if (mayChange) {  // Eq. 5: decrease
-          const double before = m.fill;
-          --level_;
-          st.flags |= kLodLevelDown;
+        if (mayChange) {  // decrease
           frames_since_fill_change_ = 0;
-          m = measureFill(camera, level_, previous, &st, &err);
-          if (!err.empty()) return err;
-          if (!m.ok) m.fill = 4.0 * before;  // a parent covers about 4 children's pixels
+          st.flags |= kLodLevelDown;
+          while (m.fill < fp.min_rate && level_ > 0) {
+            const double before = m.fill;
+            --level_;
+            m = measureFill(camera, level_, previous, &st, &err);
+            if (!err.empty()) return err;
+            if (!m.ok) {
+              m.fill = 4.0 * before;  // a parent covers about 4 children's pixels
+              break;
+            }
+          }
           y = fillRateWeight(fp, m.fill, level_, finest_);
         } else {
           st.flags |= kLodDwellHeld;
           y = 0.0;
         }
       } else if (y >= 1.0 && level_ < finest_) {
-        if (mayChange && !capped) {  // Eq. 5: increase
-          const double before = m.fill;
-          ++level_;
-          st.flags |= kLodLevelUp;
+        if (mayChange && !capped) {  // increase
           frames_since_fill_change_ = 0;
-          m = measureFill(camera, level_, previous, &st, &err);
-          if (!err.empty()) return err;
-          if (!m.ok) {
-            // Nothing of the finer level on screen: the rise is undone and the frame is
-            // degenerate (the coarser node was a box reaching into an empty view).
-            --level_;
+          st.flags |= kLodLevelUp;
+          const std::uint32_t riseFrom = level_;
+          bool degenerate = false;
+          while (y >= 1.0 && level_ < finest_) {
+            const Measure coarser = m;
+            ++level_;
+            m = measureFill(camera, level_, previous, &st, &err);
+            if (!err.empty()) return err;
+            if (!m.ok) {
+              // Nothing of the finer level on screen: this step is undone; if it was the
+              // first, the frame is degenerate (the coarser node was a box reaching into an
+              // empty view).
+              --level_;
+              m = coarser;
+              degenerate = level_ == riseFrom;
+              break;
+            }
+            y = fillRateWeight(fp, m.fill, level_, finest_);
+          }
+          if (degenerate) {
             st.flags = (st.flags & ~static_cast<std::uint32_t>(kLodLevelUp)) | kLodFallback;
-            st.fill_rate = before;
+            st.fill_rate = m.fill;
             target = fallbackTarget(camera);
             break;
           }
-          y = fillRateWeight(fp, m.fill, level_, finest_);
         } else {
           st.flags |= capped ? kLodVoxelCap : kLodDwellHeld;
         }

@@ -141,14 +141,14 @@ TEST(LodEquations, FillRateFunctionDrivesLevel) {
     EXPECT_NEAR(s.target, expect, 1e-12) << i;
     if (s.flags & kLodLevelUp) {
       ++ups;
-      EXPECT_EQ(s.level, prev.level + 1);
+      EXPECT_GT(s.level, prev.level);  // one level, or more when the finer one still asks for it
       // The previous level's rate would have reached max_rate this frame: its children cover
       // about a quarter of it and are not below min_rate.
       EXPECT_GE(s.fill_rate, p.fill.min_rate) << i;
     }
     if (s.flags & kLodLevelDown) {
       ++downs;
-      EXPECT_EQ(s.level + 1, prev.level);
+      EXPECT_LT(s.level, prev.level);
       EXPECT_LT(s.weight, 1.0) << i;
     }
     if (!(s.flags & (kLodLevelUp | kLodLevelDown))) {

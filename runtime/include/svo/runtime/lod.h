@@ -255,6 +255,7 @@ class LodController {
  private:
   struct Measure {
     bool ok = false;
+    bool unavailable = false;  // no renderer and no usable previous frame
     double fill = 0.0;
     std::uint32_t pattern = 0;
   };
