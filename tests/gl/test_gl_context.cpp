@@ -103,6 +103,12 @@ TEST(GlContext, SeveralRenderersAndThreads) {
   for (std::uint32_t l = 0; l < s.obj.levelCount(); ++l) nodes += s.obj.level(l).node_count;
   EXPECT_GE(mem.attributes, 5 * nodes);
   EXPECT_LE(mem.total(), 16 * nodes + 64 * s.obj.levelCount() + 4096);
+  std::printf("GPU memory of '%s' (%llu nodes, file %llu bytes): structure %llu, attributes %llu, directions %llu, "
+              "coordinates %llu, total %llu bytes; targets %llu bytes at 96x64\n",
+              s.name, static_cast<unsigned long long>(nodes), static_cast<unsigned long long>(s.obj.fileBytes()),
+              static_cast<unsigned long long>(mem.structure), static_cast<unsigned long long>(mem.attributes),
+              static_cast<unsigned long long>(mem.directions), static_cast<unsigned long long>(mem.coordinates),
+              static_cast<unsigned long long>(mem.total()), static_cast<unsigned long long>(second->targetBytes()));
   second->evict(s.obj);
   EXPECT_EQ(second->memory(s.obj).total(), 0u);
   EXPECT_GT(second->targetBytes(), 0u);

@@ -355,6 +355,8 @@ std::string GlRenderer::Impl::upload(const SvoObject& object, GpuObject** out) {
     o.info.push_back(li);
     o.nodes.push_back(n);
   }
+  // 16 zero bytes after the last level: an index clamped into an empty level stays in bounds.
+  for (std::vector<std::uint8_t>* v : {&masks, &ranks, &colors, &normals, &fade}) v->resize(v->size() + 16, 0);
   const std::pair<const char*, const std::vector<std::uint8_t>*> parts[] = {
       {"masks", &masks}, {"ranks", &ranks}, {"colours", &colors}, {"normals", &normals}, {"fade indices", &fade}};
   for (const auto& p : parts) {
