@@ -645,3 +645,24 @@ TEST(LodParamsByName, SetsFieldsStrictly) {
                         "--min-search", "--dwell", "--fallback"})
     EXPECT_NE(help.find(n), std::string::npos) << n;
 }
+
+// Same lambdas, pattern nodes and fill rates for one thread and for all threads.
+TEST(LodDeterminism, IndependentOfThreadCount) {
+  SvoObject obj = test::toObject(test::sphereShell(64), "sphere64");
+  CpuRenderer r;
+  std::vector<Camera> path;
+  for (int k = 0; k < 16; ++k) path.push_back(atDistance(obj, 30.0 * std::pow(0.85, k), {0.3, 0.4 + 0.03 * k, 1.0}));
+  for (const Config& cfg : allConfigs()) {
+    LodParams one = cfg.params, all = cfg.params;
+    one.max_threads = 1;
+    all.max_threads = 0;
+    LodController c1(obj, one, &r), c0(obj, all, &r);
+    const PathRun a = runPath(obj, r, c1, path, true), b = runPath(obj, r, c0, path, true);
+    ASSERT_EQ(a.lambda.size(), b.lambda.size());
+    for (std::size_t i = 0; i < a.lambda.size(); ++i) {
+      EXPECT_EQ(a.lambda[i], b.lambda[i]) << cfg.name << " " << i;
+      EXPECT_EQ(a.stats[i].pattern_node, b.stats[i].pattern_node) << cfg.name << " " << i;
+      EXPECT_EQ(a.stats[i].fill_rate, b.stats[i].fill_rate) << cfg.name << " " << i;
+    }
+  }
+}
