@@ -3,6 +3,7 @@
 // same camera with the same number of threads, in one process. Prints a table and the ratio.
 //
 // Usage: bench_runtime_rays MESH [--resolution R] [--width W] [--height H] [--runs N] [--threads T]
+//                           [--zoom Z]   (camera Z times closer than the default framing)
 // Both sides do the same per-pixel work: one primary ray, a Lambert term from the hit normal,
 // an 8-bit write. Medians of N runs.
 #include "svo/bake/bake.h"
@@ -45,6 +46,7 @@ int main(int argc, char** argv) {
   }
   std::string mesh = argv[1];
   std::uint32_t res = 512, W = 1280, H = 720, runs = 5, threads = 0;
+  double zoom = 1.0;
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     const unsigned v = static_cast<unsigned>(std::strtoul(argv[i + 1], nullptr, 10));
@@ -53,6 +55,7 @@ int main(int argc, char** argv) {
     else if (a == "--height") H = v;
     else if (a == "--runs") runs = std::max(1u, v);
     else if (a == "--threads") threads = v;
+    else if (a == "--zoom") zoom = std::strtod(argv[i + 1], nullptr);
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 1;
@@ -79,7 +82,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", e.message.c_str());
     return 3;
   }
-  const runtime::Camera cam = runtime::defaultCamera(obj.bounds(), W, H, 45.0);
+  runtime::Camera cam = runtime::defaultCamera(obj.bounds(), W, H, 45.0);
+  if (zoom > 0.0) cam.eye = cam.target + (cam.eye - cam.target) / zoom;
   const double dist = glm::length(cam.eye - cam.target);
   const double tanHalf = std::tan(45.0 * 3.14159265358979323846 / 360.0);
   // Level where a voxel at the target distance covers about one pixel.
@@ -199,8 +203,8 @@ int main(int argc, char** argv) {
   const double svoM = median(svoMs), paperM = median(paperMs), meshM = median(meshMs);
   std::printf("mesh %s: %llu triangles; bake %u^3 in %.0f ms; Embree BVH build %.1f ms\n", mesh.c_str(),
               static_cast<unsigned long long>(tris), res, bakeMs, buildMs);
-  std::printf("camera %ux%u fov 45 default framing; level %u (voxel ~%.2f px); threads %d; median of %u runs\n", W, H,
-              level, footprint, nthreads, runs);
+  std::printf("camera %ux%u fov 45 default framing / zoom %.2f; level %u (voxel ~%.2f px); threads %d; median of %u runs\n", W, H,
+              zoom, level, footprint, nthreads, runs);
   std::printf("%-28s %10s %10s %12s\n", "renderer", "ms", "Mrays/s", "px covered");
   std::printf("%-28s %10.2f %10.2f %12llu\n", "svo cpu discrete", svoM, rays / svoM / 1e3,
               static_cast<unsigned long long>(svoCovered));

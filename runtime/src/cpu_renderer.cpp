@@ -12,7 +12,12 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
+
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "the CPU tracer reads the .svo mask words in place and needs a little-endian host"
+#endif
 
 namespace svo::runtime {
 
@@ -72,6 +77,29 @@ inline glm::vec3 normalizeOr(const glm::vec3& v, const glm::vec3& fallback) {
   const float l2 = glm::dot(v, v);
   if (!(l2 > 1e-20f)) return fallback;
   return v / std::sqrt(l2);
+}
+
+// The format's child lookup (rank of the 8-node block + popcount of the masks before the node),
+// inlined here with a branch-free popcount: the portable build has no POPCNT instruction and
+// the library call dominated the descent. Same contract as format::LevelView::childIndex.
+inline unsigned popcount64(std::uint64_t x) {
+  x = x - ((x >> 1) & 0x5555555555555555ull);
+  x = (x & 0x3333333333333333ull) + ((x >> 2) & 0x3333333333333333ull);
+  x = (x + (x >> 4)) & 0x0F0F0F0F0F0F0F0Full;
+  return static_cast<unsigned>((x * 0x0101010101010101ull) >> 56);
+}
+inline std::uint64_t childIndexOf(const format::LevelView& lv, std::uint64_t i, unsigned slot) {
+  const std::uint64_t block = i / format::kRankBlock;
+  const unsigned within = static_cast<unsigned>(i % format::kRankBlock);
+  const std::uint8_t* r = lv.ranks + 4 * block;
+  std::uint64_t rank = static_cast<std::uint64_t>(r[0]) | (static_cast<std::uint64_t>(r[1]) << 8) |
+                       (static_cast<std::uint64_t>(r[2]) << 16) | (static_cast<std::uint64_t>(r[3]) << 24);
+  std::uint64_t word;
+  std::memcpy(&word, lv.masks + format::kRankBlock * block, sizeof word);  // little-endian host
+  const std::uint64_t before = within == 0 ? 0 : (word & ((std::uint64_t{1} << (8 * within)) - 1));
+  const std::uint64_t own = (word >> (8 * within)) & ((1u << slot) - 1u);
+  rank += popcount64(before) + popcount64(own);
+  return rank;
 }
 
 struct Hit {
@@ -222,7 +250,7 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
-        const std::uint64_t ci = lv.childIndex(e.index, slot);
+        const std::uint64_t ci = childIndexOf(lv, e.index, slot);
         const format::LevelView& cl = view.level(level + 1);
         hit->t = std::max(te, 0.0f);
         if (cx.lod.transition) {
@@ -266,7 +294,7 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
       return true;
     }
     StackEntry& c = stack[depth + 1];
-    c.index = lv.childIndex(e.index, slot);
+    c.index = childIndexOf(lv, e.index, slot);
     c.mask = view.level(level + 1).mask(c.index);
     for (int a = 0; a < 3; ++a) {
       c.t0[a] = c0[a];
