@@ -806,6 +806,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     }
   }
   output_ = out;
+  if (!fillPolicy(params_)) level_ = levelOf(out, finest_);  // fill policies: Eq. 5's own L
   return finish(out);
 }
 
