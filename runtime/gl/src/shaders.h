@@ -23,6 +23,7 @@ layout(std140, binding = 0) uniform FrameU {
   ivec4 uRect;    // approximate node: x0, y0 (image pixels, rows top first), width, height
   vec4 uBoxMin; vec4 uBoxMax;
   vec4 uClipMin; vec4 uClipMax;  // rays are clipped to this box (cpu_renderer's clip box)
+  vec4 uPixRect;  // x0, x1, y0, y1: pixels outside (clip box's projection) are not traced
   mat4 uViewProj;
 };
 
@@ -339,7 +340,9 @@ void main() {
     float t;
     Surf s;
     uint key;
-    if (traceRay(uEye.xyz, rayDir(texel.x, y), t, s, key)) {
+    float fx = float(texel.x), fy = float(y);
+    bool inside = fx >= uPixRect.x && fx <= uPixRect.y && fy >= uPixRect.z && fy <= uPixRect.w;
+    if (inside && traceRay(uEye.xyz, rayDir(texel.x, y), t, s, key)) {
       uint code = depthCode(t);
       imageStore(iColor, texel, uvec4(shade(s.color, s.normal), 255u));
       imageStore(iDepth, texel, vec4(t));
