@@ -195,3 +195,43 @@ TEST(GlRender, GoldenFileMatchesCpu) {
     }
   }
 }
+
+// Untrusted data: a file that passes only the quick validation but whose masks claim more
+// children than the next level holds. The raster pipeline's coordinate walk refuses it with a
+// message naming the level; the compute tracer clamps every derived index and renders
+// without reading out of bounds. Neither crashes, and a valid object still renders afterwards.
+TEST(GlRender, InconsistentMasksFailCleanly) {
+  SVO_GL_OR_SKIP(gl);
+  std::vector<std::uint8_t> bytes;
+  ASSERT_FALSE(format::serialize(test::sphereShell(16), &bytes));
+  {
+    format::View v;
+    ASSERT_FALSE(format::View::parse(bytes.data(), bytes.size(), &v));
+    bool patched = false;
+    for (const format::SectionEntry& e : v.sections()) {
+      if (e.type == static_cast<std::uint32_t>(format::SectionType::Masks) && e.level == 2 && e.size > 0) {
+        bytes[e.offset] = 0xFF;  // node 0 of level 2 now claims all 8 children
+        patched = true;
+      }
+    }
+    ASSERT_TRUE(patched);
+  }
+  SvoObject bad;
+  ASSERT_FALSE(SvoObject::fromBytes(std::move(bytes), &bad, false, "patched"));
+  ASSERT_TRUE(bad.validateFull());  // the full validation would have refused it
+  const Camera cam = test::viewOf(bad, 64, 48, kViews[0]);
+  for (double lambda : {2.5, 3.0, 4.0}) {
+    gl->setPipeline(Pipeline::Compute);
+    RenderOptions o;
+    o.lambda = lambda;
+    Frame f;
+    EXPECT_EQ(gl->render(bad, cam, o, &f), "");
+    gl->setPipeline(Pipeline::Raster);
+    const std::string e = gl->render(bad, cam, o, &f);
+    EXPECT_NE(e.find("patched"), std::string::npos) << e;
+    EXPECT_NE(e.find("level"), std::string::npos) << e;
+  }
+  test::GlShape& s = test::glShapes()[0];
+  const Frame ok = test::renderWith(*gl, s.obj, test::viewOf(s.obj, 64, 48, kViews[0]), 3.0, Transition::Paper);
+  EXPECT_GT(ok.stats.pixels_covered, 0u);
+}
