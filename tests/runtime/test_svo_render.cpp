@@ -178,7 +178,7 @@ TEST_F(SvoRender, RejectsBadArgumentsAndFiles) {
        {s + " -o " + d + "x.png --width 0", s + " -o " + d + "x.png --width 1000000", s + " -o " + d + "x.png --fov 0",
         s + " -o " + d + "x.png --lod 6.5",
         s + " -o " + d + "x.png --transition blend", s + " -o " + d + "x.png --bogus", s,
-        s + " -o " + d + "x.png --backend gl", s + " -o " + d + "x.png --lod-from 1 --lod-to 2",
+        s + " -o " + d + "x.png --backend vulkan", s + " -o " + d + "x.png --lod-from 1 --lod-to 2",
         s + " -o " + d + "x.png --eye 0,0,0 --target 0,0,0", s + " -o " + d + "x.png --ids " + d + "x.txt",
         s + " -o " + d + "x.png --width 16384 --height 16384"}) {
     EXPECT_EQ(run(args, &err), 1) << args;
