@@ -119,6 +119,13 @@ TEST(GlMeasure, ReusesPreviousFrame) {
     o.transition = Transition::Discrete;
     Frame f;
     ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+    // An approximate-node query in between (other camera size) must not disturb the target.
+    std::uint64_t px = 0;
+    bool ok = false;
+    Camera small = cam;
+    small.width = 17;
+    small.height = 9;
+    ASSERT_EQ(gl->approximatePatternPixels(small, s.obj.bounds().center(), 0.1f, 1u << 20, &px, &ok), "");
     PatternMeasure a, b;
     ASSERT_EQ(gl->measureLastFrame(MinDepthMethod::Reduction, 3600, &a), "");
     ASSERT_EQ(gl->measureLastFrame(MinDepthMethod::Atomic, 3600, &b), "");

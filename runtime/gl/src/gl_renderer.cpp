@@ -13,6 +13,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <limits>
 #include <map>
@@ -966,6 +967,10 @@ std::string GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t re
   *out = PatternMeasure{};
   out->near_depth = m.last_near;
   out->far_depth = m.last_far;
+  // The passes read the target size from the uniform block, which an approximate-node query
+  // may have overwritten since: restore it.
+  const std::uint32_t size[4] = {m.tw, m.th, 0, 0};
+  glNamedBufferSubData(m.ubo, offsetof(FrameUniforms, size), sizeof size, size);
   m.bindCommon();
   if (method == MinDepthMethod::Reduction) {
     out->min = m.reduce(reduction_stop_pixels, &out->reduction_passes);
