@@ -35,49 +35,48 @@ std::mutex& openMeshMutex() {
   return m;
 }
 
-// Routes omerr/omlog/omout into a string for the duration of a read, so OpenMesh's messages
-// become warnings (or the error text) instead of going to the terminal.
-class CaptureOpenMeshLog {
- public:
-  CaptureOpenMeshLog() {
+// OpenMesh's omerr/omlog/omout go to the terminal by default. They are redirected once, for the
+// life of the process, into a sink owned here (OpenMesh's mostream::disconnect leaks the target
+// wrapper, so connecting and disconnecting per read is not an option); each read clears the sink
+// under openMeshMutex() and turns what OpenMesh wrote into warnings or the error text.
+std::ostringstream& openMeshSink() {
+  static std::ostringstream* sink = [] {
+    auto* s = new std::ostringstream;  // never destroyed: OpenMesh's static streams outlive us
     omerr().disconnect(std::cerr);
     omlog().disconnect(std::clog);
     omout().disconnect(std::cout);
-    omerr().connect(text_);
-    omlog().connect(text_);
-    omout().connect(text_);
-  }
-  ~CaptureOpenMeshLog() {
-    omerr().flush();
-    omlog().flush();
-    omout().flush();
-    omerr().disconnect(text_);
-    omlog().disconnect(text_);
-    omout().disconnect(text_);
-    omerr().connect(std::cerr);
-    omlog().connect(std::clog);
-    omout().connect(std::cout);
-  }
-  CaptureOpenMeshLog(const CaptureOpenMeshLog&) = delete;
-  CaptureOpenMeshLog& operator=(const CaptureOpenMeshLog&) = delete;
+    omerr().connect(*s);
+    omlog().connect(*s);
+    omout().connect(*s);
+    return s;
+  }();
+  return *sink;
+}
 
+class CaptureOpenMeshLog {  // construct and use only while holding openMeshMutex()
+ public:
+  CaptureOpenMeshLog() : sink_(openMeshSink()) {
+    sink_.str(std::string());
+    sink_.clear();
+  }
   std::vector<std::string> lines() {
     omerr().flush();
     omlog().flush();
     omout().flush();
     std::vector<std::string> out;
-    std::istringstream in(text_.str());
+    std::istringstream in(sink_.str());
     std::string line;
     while (std::getline(in, line)) {
       while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
       if (line.empty()) continue;
       if (std::find(out.begin(), out.end(), line) == out.end()) out.push_back(line);
     }
+    sink_.str(std::string());
     return out;
   }
 
  private:
-  std::ostringstream text_;
+  std::ostringstream& sink_;
 };
 
 // Checks a PLY header (OpenMesh loops forever on a header without end_header) and, for binary
@@ -99,7 +98,8 @@ Error checkPlyHeader(const std::string& path, const std::vector<std::uint8_t>& h
   std::istringstream in(text.substr(0, end));
   std::string line;
   std::string format;
-  std::uint64_t min_data = 0;
+  std::uint64_t min_data = 0;  // binary: bytes the elements need at least
+  std::uint64_t min_text = 0;  // ASCII: at least a digit and a separator per value
   std::uint64_t elem_count = 0;
   bool in_element = false;
   auto typeSize = [](const std::string& t) -> int {
@@ -112,47 +112,134 @@ Error checkPlyHeader(const std::string& path, const std::vector<std::uint8_t>& h
   auto bad = [&](const std::string& why) {
     return Error::make(ErrorCode::InvalidInput, path + ": PLY header: " + why);
   };
+  // Every line must be one OpenMesh understands: it loops forever on some malformed headers.
+  bool first = true;
   while (std::getline(in, line)) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
     std::istringstream ls(line);
     std::string word;
     ls >> word;
-    if (word == "format") {
+    if (first) {
+      if (line != "ply") return bad("the first line must be 'ply'");
+      first = false;
+      continue;
+    }
+    std::string rest;
+    if (word == "comment" || word == "obj_info") {
+      continue;
+    } else if (word == "end_header") {
+      break;
+    } else if (word == "format") {
       std::string version;
       ls >> format >> version;
       if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") {
-        return bad("unknown format '" + format + "'");
+        return bad("unknown format in '" + line + "'");
       }
+      if (version != "1.0" || (ls >> rest)) return bad("format line must be 'format <type> 1.0'");
     } else if (word == "element") {
       std::string name;
       long long n = -1;
       ls >> name >> n;
-      if (!ls || n < 0 || static_cast<std::uint64_t>(n) > kImportMaxVertices * 4) {
+      if (!ls || n < 0 || static_cast<std::uint64_t>(n) > kImportMaxVertices * 4 || (ls >> rest)) {
         return bad("bad element line '" + line + "'");
       }
       elem_count = static_cast<std::uint64_t>(n);
       in_element = true;
     } else if (word == "property") {
       if (!in_element) return bad("property before any element");
-      std::string type;
+      std::string type, name;
       ls >> type;
       if (type == "list") {
         std::string count_type, item_type;
-        ls >> count_type >> item_type;
-        if (typeSize(count_type) == 0 || typeSize(item_type) == 0) return bad("bad list property '" + line + "'");
+        ls >> count_type >> item_type >> name;
+        if (typeSize(count_type) == 0 || typeSize(item_type) == 0 || name.empty() || (ls >> rest)) {
+          return bad("bad list property '" + line + "'");
+        }
         min_data += elem_count * static_cast<std::uint64_t>(typeSize(count_type));
+        min_text += elem_count * 2;
       } else {
-        if (typeSize(type) == 0) return bad("unknown property type in '" + line + "'");
+        ls >> name;
+        if (typeSize(type) == 0 || name.empty() || (ls >> rest)) return bad("bad property line '" + line + "'");
         min_data += elem_count * static_cast<std::uint64_t>(typeSize(type));
+        min_text += elem_count * 2;
       }
+    } else {
+      return bad("unknown header line '" + line + "'");
     }
   }
   if (format.empty()) return bad("no format line");
+  if (format == "ascii" && file_size - end < min_text) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": ASCII PLY truncated: the header's element counts need at least " +
+                           std::to_string(min_text) + " bytes of data, the file has " +
+                           std::to_string(file_size - end));
+  }
   if (format != "ascii" && file_size - end < min_data) {
     return Error::make(ErrorCode::InvalidInput,
                        path + ": binary PLY truncated: the header's elements need at least " +
                            std::to_string(min_data) + " bytes of data, the file has " +
                            std::to_string(file_size - end));
+  }
+  return Error::ok();
+}
+
+// Checks an OFF header: OpenMesh reserves memory for the vertex and face counts before reading
+// them, so a truncated or corrupt count would allocate gigabytes.
+Error checkOffHeader(const std::string& path, const std::vector<std::uint8_t>& head, std::uint64_t file_size) {
+  const std::string text(head.begin(), head.end());
+  std::istringstream in(text);
+  auto bad = [&](const std::string& why) {
+    return Error::make(ErrorCode::InvalidInput, path + ": OFF header: " + why);
+  };
+  std::string tok;
+  auto next = [&]() -> bool {  // next token, skipping # comments
+    while (in >> tok) {
+      if (tok[0] != '#') return true;
+      std::string rest;
+      std::getline(in, rest);
+    }
+    return false;
+  };
+  if (!next()) return bad("missing");
+  if (tok.size() < 3 || tok.compare(tok.size() - 3, 3, "OFF") != 0 ||
+      tok.substr(0, tok.size() - 3).find_first_not_of("STCN4") != std::string::npos) {
+    return bad("the first word must be [ST][C][N][4]OFF, not '" + tok.substr(0, 20) + "'");
+  }
+  const std::streampos after_magic = in.tellg();
+  if (next() && tok == "BINARY") {
+    return Error::make(ErrorCode::Unsupported, path + ": binary OFF files are not supported");
+  }
+  in.clear();
+  in.seekg(after_magic);
+  long long counts[3] = {-1, -1, -1};
+  for (long long& c : counts) {
+    if (!next()) return bad("the vertex, face and edge counts are missing (truncated file)");
+    try {
+      std::size_t used = 0;
+      c = std::stoll(tok, &used);
+      if (used != tok.size()) c = -1;
+    } catch (const std::exception&) {
+      c = -1;
+    }
+    if (c < 0) return bad("'" + tok.substr(0, 20) + "' is not a count");
+  }
+  const auto nv = static_cast<std::uint64_t>(counts[0]);
+  const auto nf = static_cast<std::uint64_t>(counts[1]);
+  if (nv > kImportMaxVertices || nf > kImportMaxTriangles) {
+    return Error::make(ErrorCode::OverBudget, path + ": OFF header promises " + std::to_string(nv) +
+                                                  " vertices and " + std::to_string(nf) +
+                                                  " faces, over the import limits");
+  }
+  const std::streampos pos = in.tellg();
+  const std::uint64_t used = pos < 0 ? head.size() : static_cast<std::uint64_t>(pos);
+  // "x y z" needs at least 5 bytes, a face "3 a b c" at least 7 (plus separators between lines).
+  const std::uint64_t need = nv * 5 + nf * 7;
+  if (file_size - std::min<std::uint64_t>(used, file_size) < need) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": OFF truncated: the header promises " + std::to_string(nv) + " vertices and " +
+                           std::to_string(nf) + " faces (at least " + std::to_string(need) +
+                           " bytes), the file has " + std::to_string(file_size - std::min<std::uint64_t>(used, file_size)) +
+                           " after the header");
   }
   return Error::ok();
 }
@@ -177,11 +264,7 @@ Error precheck(const std::string& path, const std::string& ext, const std::vecto
     if (Error e = checkPlyHeader(path, head, file_size)) return e;
   }
   if (ext == ".off") {
-    // Optional prefixes ST C N 4 n before OFF, optionally BINARY.
-    std::string first(head.begin(), head.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(head.size(), 16)));
-    if (first.find("OFF") == std::string::npos) {
-      return Error::make(ErrorCode::InvalidInput, path + ": not an OFF file (missing 'OFF' header)");
-    }
+    if (Error e = checkOffHeader(path, head, file_size)) return e;
   }
   if (ext == ".stl" && !startsWith("solid")) {
     // Binary STL: 80-byte header, uint32 count, 50 bytes per triangle.
@@ -218,7 +301,7 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
     file_size = static_cast<std::uint64_t>(in.tellg());
     in.seekg(0, std::ios::beg);
     // Enough for the binary STL header and any sensible PLY header.
-    head.resize(static_cast<std::size_t>(std::min<std::uint64_t>(file_size, ext == ".ply" ? 1u << 16 : 84u)));
+    head.resize(static_cast<std::size_t>(std::min<std::uint64_t>(file_size, (ext == ".ply" || ext == ".off") ? 1u << 16 : 84u)));
     if (!head.empty() && !in.read(reinterpret_cast<char*>(head.data()), static_cast<std::streamsize>(head.size()))) {
       return Error::make(ErrorCode::IoError, path + ": read failed");
     }
@@ -247,7 +330,15 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
     std::string reason = log.empty() ? std::string("OpenMesh could not parse it") : log.front();
     return Error::make(ErrorCode::InvalidInput, path + ": cannot read as " + ext + ": " + reason);
   }
-  for (const auto& line : log) scene->warnings.push_back(path + ": OpenMesh: " + line);
+  for (const auto& line : log) {
+    std::string w = path + ": OpenMesh: " + line;
+    if (line.find("complex edge") != std::string::npos) {
+      w += " (non-manifold faces were given their own copies of their vertices; the geometry is unchanged)";
+    } else if (line.find("equal vertices") != std::string::npos) {
+      w += " (faces repeating a vertex were skipped; they have zero area)";
+    }
+    scene->warnings.push_back(w);
+  }
   if (!progress->poll(0.5)) return progress->cancelled();
 
   if (mesh.n_faces() == 0) {

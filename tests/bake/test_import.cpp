@@ -350,18 +350,25 @@ TEST(ImportOpenMesh, TruncatedBinaryStlIsInvalidInput) {
   }
 }
 
-TEST(ImportOpenMesh, TruncatedBinaryPlyNeverCrashes) {
+TEST(ImportOpenMesh, EveryTruncationFailsCleanlyOrKeepsAValidPrefix) {
   REQUIRE_MODELS();
   TempDir dir;
-  const auto bytes = readBytes(model("PLY/cube_binary.ply"));
-  for (std::size_t len = 1; len < bytes.size(); ++len) {
-    Scene s;
-    const auto err = importScene(dir.write("cut.ply", std::vector<std::uint8_t>(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(len))), &s);
-    if (err) {
-      EXPECT_EQ(err.code, ErrorCode::InvalidInput) << len << ": " << err.message;
-    } else {
-      // A cut inside the face list may leave a valid prefix; what is returned must be finite.
-      EXPECT_LE(s.stats.triangles, 12u);
+  for (const char* f : {"PLY/cube_binary.ply", "PLY/cube.ply", "OFF/Cube.off", "OBJ/box.obj", "STL/triangle.stl"}) {
+    SCOPED_TRACE(f);
+    const auto bytes = readBytes(model(f));
+    const std::string name = std::string("cut") + fs::path(f).extension().string();
+    for (std::size_t len = 0; len < bytes.size(); ++len) {
+      Scene s;
+      const std::string p = dir.write(name, std::vector<std::uint8_t>(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(len)));
+      const auto err = importScene(p, &s);
+      if (err) {
+        EXPECT_EQ(err.code, ErrorCode::InvalidInput) << len << ": " << err.message;
+        EXPECT_NE(err.message.find(p), std::string::npos);
+      } else {
+        // Text formats cut inside the face list leave a valid prefix of the faces.
+        EXPECT_LE(s.stats.triangles, 12u);
+        EXPECT_GT(s.stats.triangles, 0u);
+      }
     }
   }
 }
@@ -839,6 +846,47 @@ TEST(ImportGltfGenerated, GlbEveryTruncationFailsCleanly) {
     EXPECT_EQ(err.code, ErrorCode::InvalidInput) << len << ": " << err.message;
     EXPECT_NE(err.message.find(p), std::string::npos);
   }
+}
+
+// Every single-bit change (bit 0 turns digits into other digits, bit 7 breaks the text) of a
+// valid file either imports or fails with a clean error naming the file; none may crash or hang.
+void expectCleanOnEveryFlip(const TempDir& dir, const std::string& name, const std::vector<std::uint8_t>& bytes) {
+  std::size_t ok = 0, failed = 0;
+  for (std::size_t i = 0; i < bytes.size(); ++i) {
+    for (std::uint8_t bit : {std::uint8_t{0x01}, std::uint8_t{0x80}}) {
+      std::vector<std::uint8_t> b = bytes;
+      b[i] = static_cast<std::uint8_t>(b[i] ^ bit);
+      const std::string p = dir.write(name, b);
+      Scene s;
+      const auto err = importScene(p, &s);
+      if (!err) {
+        ++ok;
+        EXPECT_GT(s.stats.triangles, 0u);
+        for (int k = 0; k < 3; ++k) {
+          EXPECT_TRUE(std::isfinite(s.bounds_min[k]) && std::isfinite(s.bounds_max[k]));
+        }
+        continue;
+      }
+      ++failed;
+      EXPECT_TRUE(err.code == ErrorCode::InvalidInput || err.code == ErrorCode::Unsupported ||
+                  err.code == ErrorCode::IoError || err.code == ErrorCode::OverBudget)
+          << "byte " << i << ": " << err.message;
+      EXPECT_NE(err.message.find(p), std::string::npos) << err.message;
+    }
+  }
+  EXPECT_GT(failed, 0u);
+  EXPECT_GT(ok, 0u);
+}
+
+TEST(ImportGltfGenerated, GlbEveryBitFlipIsCleanlyHandled) {
+  TempDir dir;
+  expectCleanOnEveryFlip(dir, "flip.glb", quadGltf().glb());
+}
+
+TEST(ImportOpenMesh, BinaryPlyEveryBitFlipIsCleanlyHandled) {
+  REQUIRE_MODELS();
+  TempDir dir;
+  expectCleanOnEveryFlip(dir, "flip.ply", readBytes(model("PLY/cube_binary.ply")));
 }
 
 TEST(ImportGltf, SampleGlbTruncationsFailCleanly) {
