@@ -38,7 +38,7 @@ inline runtime::gl::GlRenderer* glRenderer(std::string* why = nullptr) {
 
 #define SVO_GL_OR_SKIP(var)                                                              \
   std::string var##_why;                                                                 \
-  runtime::gl::GlRenderer* var = ::svo::test::glRenderer(&var##_why);                    \
+  ::svo::runtime::gl::GlRenderer* var = ::svo::test::glRenderer(&var##_why);             \
   if (var == nullptr) {                                                                  \
     if (::svo::test::requireGl()) FAIL() << "SVO_REQUIRE_GL=1 but: " << var##_why;       \
     GTEST_SKIP() << "no OpenGL 4.5 context: " << var##_why;                              \

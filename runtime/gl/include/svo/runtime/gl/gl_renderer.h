@@ -112,7 +112,7 @@ class GlRenderer final : public Renderer {
 
   const char* name() const override;  // "gl-compute" or "gl-raster"
   Pipeline pipeline() const { return pipeline_; }
-  void setPipeline(Pipeline p) { pipeline_ = p; }
+  void setPipeline(Pipeline p) { pipeline_ = p; }  // not while another thread is in a call
   const ContextInfo& contextInfo() const;
 
   // Renders like CpuRenderer: same Frame contents and statistics, except
@@ -140,7 +140,9 @@ class GlRenderer final : public Renderer {
   // Renders the depth-and-id pass of `options` (the LOD controller passes the current level
   // with Transition::Discrete) without reading images back, then measures it. The depth code
   // range is [near_depth, far_depth] (lod.h's LodController::boundsDepthRange gives the
-  // bounds' range). With Atomic the minimum is taken during rendering.
+  // bounds' range). With Atomic the minimum is taken during rendering; with Reduction, 2x2
+  // passes run until at most `reduction_stop_pixels` remain (3600: 1280x720 -> 80x45, the
+  // paper's 4 passes), then the CPU scans the rest.
   std::string measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
                              float near_depth, float far_depth, MinDepthMethod method,
                              std::uint64_t reduction_stop_pixels, PatternMeasure* out);
@@ -154,8 +156,11 @@ class GlRenderer final : public Renderer {
 
   // ---- Paper 5.1: the approximate pattern node ----
   // Renders one box of cell size `cell` (world units) centred on `center` into a viewport as
-  // large as its projection on the camera's pixel grid (not clipped to the image) and counts
-  // its pixels with an occlusion query. False in *ok when the box crosses the eye plane.
+  // large as its projection on the camera's pixel grid (not clipped to the image; one pixel of
+  // margin) and counts the pixel centres whose primary ray hits it with an occlusion query
+  // (GL_SAMPLES_PASSED). *ok = false (and *pixels = 0, no error) when the box crosses the eye
+  // plane; an error when the viewport would exceed `max_viewport_pixels` or the GPU's
+  // framebuffer limits.
   std::string approximatePatternPixels(const Camera& camera, const glm::vec3& center, float cell,
                                        std::uint64_t max_viewport_pixels, std::uint64_t* pixels,
                                        bool* ok);

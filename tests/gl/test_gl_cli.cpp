@@ -1,0 +1,58 @@
+// svo-render --backend gl: the same node ids and statistics as the CPU backend, and clean
+// usage errors. Skips when the tool was not built.
+#include "gl_test_util.h"
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <sys/wait.h>
+
+namespace {
+
+std::string tool() { return std::string(SVO_BINARY_DIR) + "/cli/svo-render"; }
+
+int run(const std::string& args) {
+  const std::string cmd = tool() + " " + args + " >/dev/null 2>&1";
+  const int st = std::system(cmd.c_str());
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+std::vector<char> slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::vector<char>(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+}  // namespace
+
+TEST(GlCli, BackendGlMatchesCpu) {
+  SVO_GL_OR_SKIP(gl);
+  (void)gl;
+  if (!std::ifstream(tool()).good()) GTEST_SKIP() << "svo-render not built";
+  const std::string in = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
+  const std::string dir = ::testing::TempDir();
+  const std::string common = in + " --width 96 --height 64 --frames 2 --lod-from 2.2 --lod-to 2.6";
+  ASSERT_EQ(run(common + " -o " + dir + "c.png --ids " + dir + "c.raw --stats " + dir + "c.json"), 0);
+  for (const char* p : {"compute", "raster"}) {
+    const std::string tag = std::string("g") + p;
+    ASSERT_EQ(run(common + " --backend gl --gl-pipeline " + p + " -o " + dir + tag + ".png --ids " + dir + tag +
+                  ".raw --stats " + dir + tag + ".json"),
+              0)
+        << p;
+    for (int k = 0; k < 2; ++k) {
+      char suffix[16];
+      std::snprintf(suffix, sizeof suffix, "_%04d.raw", k);
+      const std::vector<char> a = slurp(dir + "c" + suffix), b = slurp(dir + tag + suffix);
+      ASSERT_EQ(a.size(), 96u * 64u * 4u);
+      ASSERT_EQ(b.size(), a.size());
+      std::size_t differ = 0;
+      for (std::size_t i = 0; i < a.size(); i += 4) differ += std::memcmp(&a[i], &b[i], 4) != 0 ? 1 : 0;
+      EXPECT_LE(differ, 96u * 64u / 200u) << p << " frame " << k;  // <= 0.5% of pixels
+    }
+    EXPECT_FALSE(slurp(dir + tag + ".json").empty());
+  }
+  EXPECT_EQ(run(in + " -o " + dir + "x.png --gl-pipeline raster"), 1);  // needs --backend gl
+  EXPECT_EQ(run(in + " -o " + dir + "x.png --backend gl --gl-pipeline mesh"), 1);
+  EXPECT_EQ(run(in + " -o " + dir + "x.png --backend vulkan"), 1);
+}
