@@ -427,7 +427,10 @@ int main(int argc, char** argv) {
                         {"confirmed_search", stats.voxelize.confirmed_search},
                         {"rejected", stats.voxelize.rejected},
                         {"vdb_active_voxels", stats.voxelize.vdb_active_voxels},
-                        {"vdb_bytes", stats.voxelize.vdb_bytes}};
+                        {"vdb_bytes", stats.voxelize.vdb_bytes},
+                        {"seconds_mesh_to_volume", stats.voxelize.seconds_mesh_to_volume},
+                        {"seconds_confirm", stats.voxelize.seconds_confirm},
+                        {"seconds_attributes", stats.voxelize.seconds_attributes}};
   json levels = json::array();
   for (std::size_t l = 0; l < stats.levels.size(); ++l) {
     levels.push_back({{"level", l}, {"nodes", stats.levels[l].nodes},

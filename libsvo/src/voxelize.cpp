@@ -2,6 +2,7 @@
 // transfer. The contract is in svo/bake/voxelize.h.
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -394,12 +395,15 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
     IndexGrid::Ptr indexGrid = IndexGrid::create(static_cast<std::int32_t>(openvdb::util::INVALID_IDX));
     Interrupter interrupter{progress, 0.0f, 0.7f};
     SoupAdapter adapter{&soup};
+    const auto tMtv = std::chrono::steady_clock::now();
     openvdb::FloatGrid::Ptr dist = openvdb::tools::meshToVolume<openvdb::FloatGrid>(
         interrupter, adapter, *transform, 1.0f, 1.0f, openvdb::tools::UNSIGNED_DISTANCE_FIELD,
         indexGrid.get());
     if (progress && progress->cancelled()) {
       return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
     }
+    const auto tConfirm = std::chrono::steady_clock::now();
+    stats.seconds_mesh_to_volume = std::chrono::duration<double>(tConfirm - tMtv).count();
     releaseFreedMemory();
     stats.vdb_active_voxels = dist->activeVoxelCount();
     stats.vdb_bytes = dist->memUsage() + indexGrid->memUsage();
@@ -414,8 +418,10 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
       openvdb::Coord ijk;
       std::uint32_t tri;
     };
-    std::vector<std::vector<Hit>> leafHits(leaves.size());
-    std::vector<std::vector<Pending>> leafPending(leaves.size());
+    // Per-thread output; the order of the pieces does not matter because every voxel appears
+    // once and the hits are sorted by Morton code afterwards.
+    tbb::enumerable_thread_specific<std::vector<Hit>> localHits;
+    tbb::enumerable_thread_specific<std::vector<Pending>> localPending;
     std::atomic<std::uint64_t> candidates{0}, fast{0};
     std::atomic<bool> stop{false};
     const float invH = 1.0f / static_cast<float>(h);
@@ -429,6 +435,8 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
       }
       openvdb::tree::ValueAccessor<const openvdb::Int32Tree> idx(indexGrid->tree());
       std::uint64_t cand = 0, fst = 0;
+      std::vector<Hit>& myHits = localHits.local();
+      std::vector<Pending>& myPending = localPending.local();
       for (std::size_t li = r.begin(); li < r.end(); ++li) {
         const LeafT* leaf = leaves[li];
         for (auto it = leaf->cbeginValueOn(); it; ++it) {
@@ -451,10 +459,10 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
           if (d <= 0.5 - kVdbSlack ||
               geom::triangleBoxOverlap(centre, halfCell, soup.points[tv[0]], soup.points[tv[1]],
                                        soup.points[tv[2]])) {
-            leafHits[li].push_back({code, tri});
+            myHits.push_back({code, tri});
             ++fst;
           } else {
-            leafPending[li].push_back({ijk, tri});
+            myPending.push_back({ijk, tri});
           }
         }
       }
@@ -471,14 +479,14 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
     releaseFreedMemory();
 
     std::vector<Pending> pending;
-    for (auto& v : leafPending) {
+    for (auto& v : localPending) {
       pending.insert(pending.end(), v.begin(), v.end());
       std::vector<Pending>().swap(v);
     }
     std::size_t total = 0;
-    for (const auto& v : leafHits) total += v.size();
+    for (const auto& v : localHits) total += v.size();
     hits.reserve(total + pending.size());
-    for (auto& v : leafHits) {
+    for (auto& v : localHits) {
       hits.insert(hits.end(), v.begin(), v.end());
       std::vector<Hit>().swap(v);
     }
@@ -574,9 +582,11 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
         }
       }
     }
+    stats.seconds_confirm = std::chrono::duration<double>(std::chrono::steady_clock::now() - tConfirm).count();
   } catch (const std::exception& e) {
     return Error::make(ErrorCode::Internal, std::string("OpenVDB voxelization failed: ") + e.what());
   }
+  const auto tAttr = std::chrono::steady_clock::now();
   if (progress && !progress->poll(0.9f)) {
     return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
   }
@@ -605,6 +615,7 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
     out->clear();
     return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
   }
+  stats.seconds_attributes = std::chrono::duration<double>(std::chrono::steady_clock::now() - tAttr).count();
   if (statsOut) *statsOut = stats;
   return Error::ok();
 }

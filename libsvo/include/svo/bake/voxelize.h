@@ -95,6 +95,9 @@ struct VoxelizeStats {
   std::uint64_t degenerate_triangles = 0;  // zero-area triangles skipped
   std::uint64_t vdb_active_voxels = 0;     // active voxels of OpenVDB's distance grid
   std::uint64_t vdb_bytes = 0;             // memory of OpenVDB's distance + index grids
+  double seconds_mesh_to_volume = 0;       // wall time of the meshToVolume call alone
+  double seconds_confirm = 0;              // candidates and exact confirmation (both passes)
+  double seconds_attributes = 0;           // sort by Morton code and attribute transfer
 };
 
 struct VoxelizeOptions {
