@@ -1055,8 +1055,11 @@ Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgr
   if (!ok) {
     err = trim(err);
     // tinygltf reports a missing external buffer as "File not found : <name>".
-    const ErrorCode code = err.find("File not found") != std::string::npos ? ErrorCode::IoError : ErrorCode::InvalidInput;
-    return Error::make(code, path + ": glTF parse failed: " + (err.empty() ? std::string("unknown error") : err));
+    if (err.find("File not found") != std::string::npos) {
+      return Error::make(ErrorCode::IoError, path + ": an external buffer file is missing (tinygltf: " + err + ")");
+    }
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": glTF parse failed: " + (err.empty() ? std::string("unknown error") : err));
   }
   warn = trim(warn);
   if (!warn.empty()) scene->warnings.push_back(path + ": tinygltf: " + warn);

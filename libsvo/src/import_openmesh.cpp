@@ -35,48 +35,46 @@ std::mutex& openMeshMutex() {
   return m;
 }
 
-// OpenMesh's omerr/omlog/omout go to the terminal by default. They are redirected once, for the
-// life of the process, into a sink owned here (OpenMesh's mostream::disconnect leaks the target
-// wrapper, so connecting and disconnecting per read is not an option); each read clears the sink
-// under openMeshMutex() and turns what OpenMesh wrote into warnings or the error text.
-std::ostringstream& openMeshSink() {
-  static std::ostringstream* sink = [] {
-    auto* s = new std::ostringstream;  // never destroyed: OpenMesh's static streams outlive us
-    omerr().disconnect(std::cerr);
-    omlog().disconnect(std::clog);
-    omout().disconnect(std::cout);
-    omerr().connect(*s);
-    omlog().connect(*s);
-    omout().connect(*s);
-    return s;
-  }();
-  return *sink;
-}
-
+// OpenMesh's omerr/omlog write to std::cerr/std::clog. During a read (under openMeshMutex())
+// those two streams are pointed at a string buffer, so OpenMesh's messages become warnings or the
+// error text instead of terminal noise. (Disconnecting OpenMesh's streams instead would leak
+// their target wrappers, which LeakSanitizer reports.) Anything another thread writes to
+// std::cerr/std::clog during a read lands in the buffer too.
 class CaptureOpenMeshLog {  // construct and use only while holding openMeshMutex()
  public:
-  CaptureOpenMeshLog() : sink_(openMeshSink()) {
-    sink_.str(std::string());
-    sink_.clear();
+  CaptureOpenMeshLog() {
+    omerr().flush();
+    omlog().flush();
+    old_cerr_ = std::cerr.rdbuf(text_.rdbuf());
+    old_clog_ = std::clog.rdbuf(text_.rdbuf());
   }
+  ~CaptureOpenMeshLog() {
+    omerr().flush();
+    omlog().flush();
+    std::cerr.rdbuf(old_cerr_);
+    std::clog.rdbuf(old_clog_);
+  }
+  CaptureOpenMeshLog(const CaptureOpenMeshLog&) = delete;
+  CaptureOpenMeshLog& operator=(const CaptureOpenMeshLog&) = delete;
+
   std::vector<std::string> lines() {
     omerr().flush();
     omlog().flush();
-    omout().flush();
     std::vector<std::string> out;
-    std::istringstream in(sink_.str());
+    std::istringstream in(text_.str());
     std::string line;
     while (std::getline(in, line)) {
       while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
       if (line.empty()) continue;
       if (std::find(out.begin(), out.end(), line) == out.end()) out.push_back(line);
     }
-    sink_.str(std::string());
     return out;
   }
 
  private:
-  std::ostringstream& sink_;
+  std::ostringstream text_;
+  std::streambuf* old_cerr_ = nullptr;
+  std::streambuf* old_clog_ = nullptr;
 };
 
 // Checks a PLY header (OpenMesh loops forever on a header without end_header) and, for binary
@@ -284,9 +282,149 @@ Error precheck(const std::string& path, const std::string& ext, const std::vecto
   return Error::ok();
 }
 
-std::array<float, 4> toLinear(const OpenMesh::Vec4f& c) {
+std::array<float, 4> toLinear(const std::array<float, 4>& c) {
   return {srgbToLinear(c[0]), srgbToLinear(c[1]), srgbToLinear(c[2]), c[3]};
 }
+
+// Receives what OpenMesh's readers parse, in plain arrays. Using OpenMesh's own ImporterT into a
+// PolyMesh would (a) leave attributes of vertices the file gives none uninitialised (VectorT's
+// default constructor does not initialise), (b) split non-manifold faces off onto new vertices
+// whose colour and normal are never set, and (c) reserve() whatever counts a header claims. Here
+// every vertex and face gets a "has attribute" flag, faces are kept as the file lists them and
+// reserve() is ignored.
+class CollectImporter : public OpenMesh::IO::BaseImporter {
+ public:
+  using VH = OpenMesh::VertexHandle;
+  using FH = OpenMesh::FaceHandle;
+  using HH = OpenMesh::HalfedgeHandle;
+  using EH = OpenMesh::EdgeHandle;
+
+  CollectImporter() {
+    // Readers query the kernel for which properties the target has; a mesh with them requested
+    // and no elements answers "yes" and is never written to.
+    probe_.request_vertex_normals();
+    probe_.request_vertex_colors();
+    probe_.request_face_colors();
+  }
+
+  std::vector<std::array<float, 3>> points;
+  std::vector<std::array<float, 3>> vnormal;
+  std::vector<std::array<float, 4>> vcolor;
+  std::vector<char> has_vnormal, has_vcolor;
+  std::vector<std::uint32_t> face_start{0};  // face f uses face_vertices[face_start[f], face_start[f+1])
+  std::vector<std::uint32_t> face_vertices;
+  std::vector<std::array<float, 4>> fcolor;
+  std::vector<char> has_fcolor;
+  std::uint64_t rejected_faces = 0;  // bad vertex index or fewer than 3 vertices
+  bool too_many = false;
+
+  VH add_vertex(const OpenMesh::Vec3f& p) override {
+    if (points.size() >= kImportMaxVertices) {
+      too_many = true;
+      return VH();
+    }
+    points.push_back({p[0], p[1], p[2]});
+    vnormal.push_back({0, 0, 0});
+    vcolor.push_back({1, 1, 1, 1});
+    has_vnormal.push_back(0);
+    has_vcolor.push_back(0);
+    return VH(static_cast<int>(points.size() - 1));
+  }
+  VH add_vertex(const OpenMesh::Vec3d& p) override {
+    // Keep the double through the float cast; NaN/Inf are caught by finalizeScene.
+    return add_vertex(OpenMesh::Vec3f(static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])));
+  }
+  VH add_vertex() override { return add_vertex(OpenMesh::Vec3f(0, 0, 0)); }
+  HH add_edge(VH, VH) override { return HH(); }
+  FH add_face(const VHandles& idx) override {
+    if (idx.size() < 3) {
+      ++rejected_faces;
+      return FH();
+    }
+    for (const VH& v : idx) {
+      if (!valid(v)) {
+        ++rejected_faces;
+        return FH();
+      }
+    }
+    if (face_vertices.size() + idx.size() > 3 * kImportMaxTriangles) {
+      too_many = true;
+      return FH();
+    }
+    for (const VH& v : idx) face_vertices.push_back(static_cast<std::uint32_t>(v.idx()));
+    face_start.push_back(static_cast<std::uint32_t>(face_vertices.size()));
+    fcolor.push_back({1, 1, 1, 1});
+    has_fcolor.push_back(0);
+    return FH(static_cast<int>(fcolor.size() - 1));
+  }
+  FH add_face(HH) override { return FH(); }
+  void add_face_texcoords(FH, VH, const std::vector<OpenMesh::Vec2f>&) override {}
+  void add_face_texcoords(FH, VH, const std::vector<OpenMesh::Vec3f>&) override {}
+  void set_face_texindex(FH, int) override {}
+  void set_point(VH v, const OpenMesh::Vec3f& p) override {
+    if (valid(v)) points[static_cast<std::size_t>(v.idx())] = {p[0], p[1], p[2]};
+  }
+  void set_halfedge(VH, HH) override {}
+  void set_normal(VH v, const OpenMesh::Vec3f& n) override {
+    if (!valid(v)) return;
+    vnormal[static_cast<std::size_t>(v.idx())] = {n[0], n[1], n[2]};
+    has_vnormal[static_cast<std::size_t>(v.idx())] = 1;
+  }
+  void set_normal(VH v, const OpenMesh::Vec3d& n) override {
+    set_normal(v, OpenMesh::Vec3f(static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])));
+  }
+  void set_color(VH v, const OpenMesh::Vec3uc& c) override { vertexColor(v, {c[0] / 255.0f, c[1] / 255.0f, c[2] / 255.0f, 1}); }
+  void set_color(VH v, const OpenMesh::Vec4uc& c) override {
+    vertexColor(v, {c[0] / 255.0f, c[1] / 255.0f, c[2] / 255.0f, c[3] / 255.0f});
+  }
+  void set_color(VH v, const OpenMesh::Vec3f& c) override { vertexColor(v, {c[0], c[1], c[2], 1}); }
+  void set_color(VH v, const OpenMesh::Vec4f& c) override { vertexColor(v, {c[0], c[1], c[2], c[3]}); }
+  void set_texcoord(VH, const OpenMesh::Vec2f&) override {}
+  void set_status(VH, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_next(HH, HH) override {}
+  void set_face(HH, FH) override {}
+  void request_face_texcoords2D() override {}
+  void set_texcoord(HH, const OpenMesh::Vec2f&) override {}
+  void set_texcoord(VH, const OpenMesh::Vec3f&) override {}
+  void set_texcoord(HH, const OpenMesh::Vec3f&) override {}
+  void set_status(HH, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_color(EH, const OpenMesh::Vec3uc&) override {}
+  void set_color(EH, const OpenMesh::Vec4uc&) override {}
+  void set_color(EH, const OpenMesh::Vec3f&) override {}
+  void set_color(EH, const OpenMesh::Vec4f&) override {}
+  void set_status(EH, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_normal(FH, const OpenMesh::Vec3f&) override {}
+  void set_normal(FH, const OpenMesh::Vec3d&) override {}
+  void set_color(FH f, const OpenMesh::Vec3uc& c) override { faceColor(f, {c[0] / 255.0f, c[1] / 255.0f, c[2] / 255.0f, 1}); }
+  void set_color(FH f, const OpenMesh::Vec4uc& c) override {
+    faceColor(f, {c[0] / 255.0f, c[1] / 255.0f, c[2] / 255.0f, c[3] / 255.0f});
+  }
+  void set_color(FH f, const OpenMesh::Vec3f& c) override { faceColor(f, {c[0], c[1], c[2], 1}); }
+  void set_color(FH f, const OpenMesh::Vec4f& c) override { faceColor(f, {c[0], c[1], c[2], c[3]}); }
+  void set_status(FH, const OpenMesh::Attributes::StatusInfo&) override {}
+  void add_texture_information(int, std::string) override {}
+  OpenMesh::BaseKernel* kernel() override { return &probe_; }
+  bool is_triangle_mesh() const override { return false; }
+  void reserve(unsigned int, unsigned int, unsigned int) override {}
+  size_t n_vertices() const override { return points.size(); }
+  size_t n_faces() const override { return fcolor.size(); }
+  size_t n_edges() const override { return 0; }
+
+ private:
+  bool valid(VH v) const { return v.idx() >= 0 && static_cast<std::size_t>(v.idx()) < points.size(); }
+  void vertexColor(VH v, const std::array<float, 4>& c) {
+    if (!valid(v)) return;
+    vcolor[static_cast<std::size_t>(v.idx())] = c;
+    has_vcolor[static_cast<std::size_t>(v.idx())] = 1;
+  }
+  void faceColor(FH f, const std::array<float, 4>& c) {
+    if (f.idx() < 0 || static_cast<std::size_t>(f.idx()) >= fcolor.size()) return;
+    fcolor[static_cast<std::size_t>(f.idx())] = c;
+    has_fcolor[static_cast<std::size_t>(f.idx())] = 1;
+  }
+
+  PolyMesh probe_;
+};
 
 }  // namespace
 
@@ -309,10 +447,7 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
   if (Error e = precheck(path, ext, head, file_size)) return e;
   if (!progress->poll(0.0)) return progress->cancelled();
 
-  PolyMesh mesh;
-  mesh.request_vertex_colors();
-  mesh.request_vertex_normals();
-  mesh.request_face_colors();
+  CollectImporter mesh;
   OpenMesh::IO::Options opt;
   opt += OpenMesh::IO::Options::VertexColor;
   opt += OpenMesh::IO::Options::VertexNormal;
@@ -323,88 +458,67 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
   {
     std::lock_guard<std::mutex> lock(openMeshMutex());
     CaptureOpenMeshLog capture;
-    ok = OpenMesh::IO::read_mesh(mesh, path, opt);
+    ok = OpenMesh::IO::IOManager().read(path, mesh, opt);
     log = capture.lines();
+  }
+  if (mesh.too_many) {
+    return Error::make(ErrorCode::OverBudget, path + ": more than " + std::to_string(kImportMaxVertices) +
+                                                  " vertices or " + std::to_string(kImportMaxTriangles) +
+                                                  " triangles (import limit)");
   }
   if (!ok) {
     std::string reason = log.empty() ? std::string("OpenMesh could not parse it") : log.front();
     return Error::make(ErrorCode::InvalidInput, path + ": cannot read as " + ext + ": " + reason);
   }
-  for (const auto& line : log) {
-    std::string w = path + ": OpenMesh: " + line;
-    if (line.find("complex edge") != std::string::npos) {
-      w += " (non-manifold faces were given their own copies of their vertices; the geometry is unchanged)";
-    } else if (line.find("equal vertices") != std::string::npos) {
-      w += " (faces repeating a vertex were skipped; they have zero area)";
-    }
-    scene->warnings.push_back(w);
+  for (const auto& line : log) scene->warnings.push_back(path + ": OpenMesh: " + line);
+  if (mesh.rejected_faces > 0) {
+    scene->warnings.push_back(path + ": " + std::to_string(mesh.rejected_faces) +
+                              " faces with fewer than 3 vertices or a vertex index out of range were skipped");
   }
   if (!progress->poll(0.5)) return progress->cancelled();
 
-  if (mesh.n_faces() == 0) {
+  const std::size_t nf = mesh.n_faces();
+  const std::size_t nv = mesh.n_vertices();
+  if (nf == 0) {
     return Error::make(ErrorCode::InvalidInput,
-                       path + ": no faces (" + std::to_string(mesh.n_vertices()) +
+                       path + ": no faces (" + std::to_string(nv) +
                            " vertices read; a point cloud, a line set or not a " + ext + " file)");
   }
-  if (mesh.n_vertices() > kImportMaxVertices) {
-    return Error::make(ErrorCode::OverBudget, path + ": " + std::to_string(mesh.n_vertices()) +
-                                                  " vertices exceed the import limit");
-  }
 
-  // OpenMesh's STL reader leaves the requested flags set although STL has no colours and only
-  // face normals, and OBJ face colours come from .mtl files and are undefined for faces without a
-  // material; so attributes are only taken where the format defines them for every element.
-  const bool is_stl = ext == ".stl";
-  const bool vcolor = !is_stl && opt.check(OpenMesh::IO::Options::VertexColor);
-  const bool fcolor = !vcolor && (ext == ".ply" || ext == ".off") && opt.check(OpenMesh::IO::Options::FaceColor);
-  const bool vnormal = !is_stl && opt.check(OpenMesh::IO::Options::VertexNormal);
+  // Attributes the file gives for some elements only: colours default to white, normals are
+  // used only when every vertex has one. STL colour extensions are not read by OpenMesh.
+  const bool vcolor = std::any_of(mesh.has_vcolor.begin(), mesh.has_vcolor.end(), [](char c) { return c != 0; });
+  const bool fcolor = !vcolor && std::any_of(mesh.has_fcolor.begin(), mesh.has_fcolor.end(), [](char c) { return c != 0; });
+  const bool vnormal = std::all_of(mesh.has_vnormal.begin(), mesh.has_vnormal.end(), [](char c) { return c != 0; });
 
   MeshPart part;
   part.name = "mesh '" + std::filesystem::path(path).filename().string() + "'";
-  const std::size_t nv = mesh.n_vertices();
   if (!fcolor) {
-    part.positions.resize(nv);
-    if (vcolor) part.colors.resize(nv);
-    if (vnormal) part.normals.resize(nv);
-    for (std::size_t i = 0; i < nv; ++i) {
-      const PolyMesh::VertexHandle vh(static_cast<int>(i));
-      const auto& p = mesh.point(vh);
-      part.positions[i] = {p[0], p[1], p[2]};
-      if (vcolor) part.colors[i] = toLinear(mesh.color(vh));
-      if (vnormal) {
-        const auto& n = mesh.normal(vh);
-        part.normals[i] = {n[0], n[1], n[2]};
-      }
+    part.positions = mesh.points;
+    if (vnormal) part.normals = mesh.vnormal;
+    if (vcolor) {
+      part.colors.resize(nv);
+      for (std::size_t i = 0; i < nv; ++i) part.colors[i] = toLinear(mesh.vcolor[i]);
     }
   }
-
-  std::vector<std::uint32_t> fv;
-  std::size_t f_index = 0;
-  for (const auto fh : mesh.faces()) {
-    if ((++f_index & 0xFFFF) == 0 &&
-        !progress->poll(0.5 + 0.5 * static_cast<double>(f_index) / static_cast<double>(mesh.n_faces()))) {
+  for (std::size_t f = 0; f < nf; ++f) {
+    if ((f & 0xFFFF) == 0xFFFF && !progress->poll(0.5 + 0.5 * static_cast<double>(f) / static_cast<double>(nf))) {
       return progress->cancelled();
     }
-    fv.clear();
-    for (const auto vh : mesh.fv_range(fh)) fv.push_back(static_cast<std::uint32_t>(vh.idx()));
-    if (fv.size() < 3) continue;
-    for (std::size_t k = 1; k + 1 < fv.size(); ++k) {
+    const std::uint32_t* fv = &mesh.face_vertices[mesh.face_start[f]];
+    const std::size_t n = mesh.face_start[f + 1] - mesh.face_start[f];
+    for (std::size_t k = 1; k + 1 < n; ++k) {
       if (!fcolor) {
         part.triangles.push_back({fv[0], fv[k], fv[k + 1]});
         continue;
       }
       // Face colours: every triangle gets its own three vertices carrying the face colour.
       const auto base = static_cast<std::uint32_t>(part.positions.size());
-      const std::array<float, 4> c = toLinear(mesh.color(fh));
+      const std::array<float, 4> c = toLinear(mesh.fcolor[f]);
       for (std::uint32_t v : {fv[0], fv[k], fv[k + 1]}) {
-        const PolyMesh::VertexHandle vh(static_cast<int>(v));
-        const auto& p = mesh.point(vh);
-        part.positions.push_back({p[0], p[1], p[2]});
+        part.positions.push_back(mesh.points[v]);
         part.colors.push_back(c);
-        if (vnormal) {
-          const auto& n = mesh.normal(vh);
-          part.normals.push_back({n[0], n[1], n[2]});
-        }
+        if (vnormal) part.normals.push_back(mesh.vnormal[v]);
       }
       part.triangles.push_back({base, base + 1, base + 2});
       if (part.positions.size() > kImportMaxVertices) {
