@@ -70,8 +70,7 @@ void printHelp() {
       "  --backend cpu           renderer backend (only cpu in this build)\n"
 #endif
       "  --threads N             cap on worker threads, 0 = all (default 0)\n"
-      "  --validate              fully validate the file (checksums) before rendering\n"
-      "  -q, --quiet             no summary on stderr\n"
+            "  -q, --quiet             no summary on stderr\n"
       "  -h, --help              this help\n"
       "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
       ".svo file, 4 render failed, 6 interrupted.\n");
@@ -197,7 +196,7 @@ int main(int argc, char** argv) {
   double fov = 45.0, lod = 0.0, lodFrom = 0.0, lodTo = 0.0;
   double eye[3], target[3], up[3] = {0, 1, 0}, bg[3] = {0, 0, 0};
   bool haveEye = false, haveTarget = false, haveLod = false, haveFrom = false, haveTo = false;
-  bool haveFrames = false, validate = false, quiet = false;
+  bool haveFrames = false, quiet = false;
   std::string backend = "cpu", glPipeline;
   runtime::RenderOptions opt;
   bool autoLod = false, haveLodParam = false;
@@ -216,8 +215,6 @@ int main(int argc, char** argv) {
       return cli::kExitOk;
     } else if (a == "-q" || a == "--quiet") {
       quiet = true;
-    } else if (a == "--validate") {
-      validate = true;
     } else if (a == "-o" || a == "--output") {
       if (!value(&output)) return cli::usageError(a + " needs a file name");
     } else if (a == "--depth") {
@@ -313,7 +310,9 @@ int main(int argc, char** argv) {
   const bool sequence = haveFrames;
 
   runtime::SvoObject obj;
-  if (format::Error e = runtime::SvoObject::open(file, &obj, validate)) {
+  // Always the full validation: the renderers follow child and fade indices, which only the
+  // full pass proves in bounds (one linear pass, small next to a render).
+  if (format::Error e = runtime::SvoObject::open(file, &obj, /*fullValidation=*/true)) {
     cli::error(e.message);
     return e.status == format::Status::IoError ? cli::kExitIoError : cli::kExitInvalidInput;
   }

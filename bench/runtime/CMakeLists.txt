@@ -8,3 +8,11 @@ if(TARGET embree AND TARGET svo_bake)
 else()
   message(STATUS "bench/runtime: Embree 3 or svo_bake missing; bench_runtime_rays not built")
 endif()
+
+# LOD evaluation cost per policy next to the frame's render time (bench_lod FILE.svo).
+find_package(benchmark QUIET)
+if(TARGET benchmark::benchmark)
+  add_executable(bench_lod bench_lod.cpp)
+  target_link_libraries(bench_lod PRIVATE svo_runtime svo_format benchmark::benchmark TBB::tbb)
+  svo_target_warnings(bench_lod)
+endif()

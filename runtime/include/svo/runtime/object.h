@@ -36,16 +36,18 @@ class SvoObject {
   SvoObject& operator=(const SvoObject&) = delete;
 
   // Maps `path` read-only and runs the format's quick validation (header, section table, sizes:
-  // time independent of the payload); with `fullValidation` also checksums, padding, masks
-  // against counts, ranks and fade indices (reads the whole file). Status IoError means the
+  // time independent of the payload); with `fullValidation` (the default) also checksums,
+  // padding, masks against counts, ranks and fade indices (one linear pass over the file).
+  // Renderers follow child and fade indices, which only the full validation proves in bounds:
+  // pass false only for files this process wrote or has already validated. Status IoError means the
   // file could not be read; any other status means it is not a valid .svo. Messages name the
   // file. On failure *out is left empty.
-  static format::Error open(const std::string& path, SvoObject* out, bool fullValidation = false);
+  static format::Error open(const std::string& path, SvoObject* out, bool fullValidation = true);
 
   // Takes ownership of an in-memory .svo image (e.g. format::serialize output) and validates it
   // the same way; `name` is used in messages.
   static format::Error fromBytes(std::vector<std::uint8_t> bytes, SvoObject* out,
-                                 bool fullValidation = false, const std::string& name = "<memory>");
+                                 bool fullValidation = true, const std::string& name = "<memory>");
 
   // Runs the full validation on an already opened object.
   format::Error validateFull() const;
