@@ -476,7 +476,6 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
     stats.confirmed_fast = fast;
     dist.reset();
     indexGrid.reset();
-    releaseFreedMemory();
 
     std::vector<Pending> pending;
     for (auto& v : localPending) {
