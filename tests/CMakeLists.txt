@@ -27,6 +27,9 @@ if(TARGET svo_runtime_gl)  # the OpenGL backend's cross-checks reuse the runtime
 endif()
 if(SVO_BUILD_BAKE)
   svo_add_test_dir(bake svo_bake svo_format)
+  if(TARGET svo-bake)  # test_bake_cli.cpp runs the built svo-bake
+    add_dependencies(svo_tests_bake svo-bake)
+  endif()
 endif()
 if(SVO_BUILD_TOOLS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/cli/CMakeLists.txt)
   add_subdirectory(cli)

@@ -81,6 +81,14 @@ std::string octahedron() {
   return path;
 }
 
+// The CLI tests need the svo-bake binary (not built with SVO_BUILD_TOOLS=OFF).
+class BakeCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!exists(kBake)) GTEST_SKIP() << kBake << " not built (SVO_BUILD_TOOLS=OFF?)";
+  }
+};
+
 void expectNoOutput(const std::string& out) {
   EXPECT_FALSE(exists(out)) << out << " was left behind";
   // No temporary file either.
@@ -97,7 +105,7 @@ void expectNoOutput(const std::string& out) {
 
 }  // namespace
 
-TEST(BakeCli, BadFlagsExitOne) {
+TEST_F(BakeCli, BadFlagsExitOne) {
   const std::string in = octahedron(), out = tmpDir() + "/bad.svo";
   const std::vector<std::vector<std::string>> cases = {
       {in, "-o", out, "--resolution", "100"},
@@ -123,14 +131,14 @@ TEST(BakeCli, BadFlagsExitOne) {
   EXPECT_NE(r.err.find("'100'"), std::string::npos) << r.err;
 }
 
-TEST(BakeCli, HelpAndVersion) {
+TEST_F(BakeCli, HelpAndVersion) {
   EXPECT_EQ(runBake({"--help"}).code, 0);
   const Result v = runBake({"--version"});
   EXPECT_EQ(v.code, 0);
   EXPECT_NE(v.err.find("svo-bake "), std::string::npos);
 }
 
-TEST(BakeCli, MissingInputExitTwo) {
+TEST_F(BakeCli, MissingInputExitTwo) {
   const std::string out = tmpDir() + "/missing.svo";
   const std::string in = tmpDir() + "/does-not-exist.obj";
   const Result r = runBake({in, "-o", out});
@@ -139,7 +147,7 @@ TEST(BakeCli, MissingInputExitTwo) {
   expectNoOutput(out);
 }
 
-TEST(BakeCli, UnwritableOutputExitTwo) {
+TEST_F(BakeCli, UnwritableOutputExitTwo) {
   const std::string out = tmpDir() + "/no-such-dir/out.svo";
   const Result r = runBake({octahedron(), "-o", out, "--resolution", "8"});
   EXPECT_EQ(r.code, 2) << r.err;
@@ -147,7 +155,7 @@ TEST(BakeCli, UnwritableOutputExitTwo) {
   EXPECT_FALSE(exists(out));
 }
 
-TEST(BakeCli, OverBudgetExitFourWithEstimate) {
+TEST_F(BakeCli, OverBudgetExitFourWithEstimate) {
   const std::string in = octahedron(), out = tmpDir() + "/budget.svo";
   const std::string report = tmpDir() + "/budget.json";
   Result r = runBake({in, "-o", out, "--resolution", "4096", "--max-voxels", "100000", "--report", report});
@@ -168,7 +176,7 @@ TEST(BakeCli, OverBudgetExitFourWithEstimate) {
   expectNoOutput(out);
 }
 
-TEST(BakeCli, MalformedInputsExitThreeWithoutOutput) {
+TEST_F(BakeCli, MalformedInputsExitThreeWithoutOutput) {
   const std::string out = tmpDir() + "/malformed.svo";
   const std::string empty = tmpDir() + "/empty.obj";
   { std::ofstream f(empty); }
@@ -202,7 +210,7 @@ TEST(BakeCli, MalformedInputsExitThreeWithoutOutput) {
   expectNoOutput(out);
 }
 
-TEST(BakeCli, ByteIdenticalAcrossThreadsAndRuns) {
+TEST_F(BakeCli, ByteIdenticalAcrossThreadsAndRuns) {
   const std::string in = kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf";
   const std::string a = tmpDir() + "/j1.svo", b = tmpDir() + "/j2.svo", c = tmpDir() + "/j2b.svo";
   ASSERT_EQ(runBake({in, "-o", a, "--resolution", "64", "-j", "1", "--quiet"}).code, 0);
@@ -214,7 +222,7 @@ TEST(BakeCli, ByteIdenticalAcrossThreadsAndRuns) {
   EXPECT_EQ(ba, readAll(c));
 }
 
-TEST(BakeCli, ReportAndMetadata) {
+TEST_F(BakeCli, ReportAndMetadata) {
   const std::string in = kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf";
   const std::string out = tmpDir() + "/report.svo", report = tmpDir() + "/report.json";
   const Result r = runBake({in, "-o", out, "--resolution", "32", "--report", report, "--quiet"});
@@ -250,7 +258,7 @@ TEST(BakeCli, ReportAndMetadata) {
   EXPECT_EQ(meta.at("bake").at("resolution"), 32);
 }
 
-TEST(BakeCli, VoxelSizeChoosesResolution) {
+TEST_F(BakeCli, VoxelSizeChoosesResolution) {
   const std::string in = octahedron(), out = tmpDir() + "/vs.svo";
   ASSERT_EQ(runBake({in, "-o", out, "--voxel-size", "0.05", "--quiet"}).code, 0);  // 2 / 0.05 = 40 -> 64
   svo::format::MappedFile mf;
@@ -259,7 +267,7 @@ TEST(BakeCli, VoxelSizeChoosesResolution) {
   EXPECT_NEAR(mf.view().header().voxel_size, 0.05f, 1e-7);
 }
 
-TEST(BakeCli, SigintStopsWithoutOutput) {
+TEST_F(BakeCli, SigintStopsWithoutOutput) {
   // A bake that takes many seconds; SIGINT once the import stage has finished (the line
   // "svo-bake: import: ..." on stderr), i.e. during voxelization.
   const std::string in = kModels + "/PLY/Wuson.ply", out = tmpDir() + "/sigint.svo";
