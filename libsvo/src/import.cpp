@@ -3,15 +3,17 @@
 #include "svo/bake/import.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
-#include <fstream>
-#include <iterator>
-#include <limits>
-#include <sstream>
-#include <system_error>
 #include <filesystem>
+#include <fstream>
+#include <limits>
+#include <new>
+#include <sstream>
+#include <stdexcept>
+#include <system_error>
 
 #include "import_internal.h"
 
