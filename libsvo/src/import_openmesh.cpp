@@ -162,7 +162,8 @@ Error checkPlyHeader(const std::string& path, const std::vector<std::uint8_t>& h
         min_text += elem_count * 2;
       }
     } else {
-      return bad("unknown header line '" + line + "'");
+      // OpenMesh skips other lines (Blender 2.4 writes its banner without "comment").
+      continue;
     }
   }
   if (format.empty()) return bad("no format line");

@@ -332,6 +332,22 @@ TEST(ImportOpenMesh, OffAndStl) {
             b.stats.triangles + b.stats.degenerate_triangles);
 }
 
+TEST(ImportOpenMesh, SameModelInFourFormatsAgrees) {
+  REQUIRE_MODELS();
+  // Wuson.ply's header has a Blender banner line without "comment", which OpenMesh skips.
+  const Scene ply = importOk(model("PLY/Wuson.ply"));
+  const Scene off = importOk(model("OFF/Wuson.off"));
+  const Scene obj = importOk(model("OBJ/WusonOBJ.obj"));
+  const Scene stl = importOk(model("STL/Wuson.stl"));
+  for (const Scene* s : {&ply, &off, &obj, &stl}) {
+    EXPECT_EQ(s->stats.triangles, 3732u);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(s->bounds_min[k], ply.bounds_min[k], 1e-3);
+      EXPECT_NEAR(s->bounds_max[k], ply.bounds_max[k], 1e-3);
+    }
+  }
+}
+
 TEST(ImportOpenMesh, MalformedOpenMeshFilesAreInvalidInput) {
   REQUIRE_MODELS();
   expectError(model("OFF/invalid.off"), ErrorCode::InvalidInput);
