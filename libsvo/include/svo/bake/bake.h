@@ -23,7 +23,7 @@ inline constexpr std::uint64_t kDefaultMaxVoxels = std::uint64_t{1} << 27;
 // Peak-memory model (bytes of resident memory of the whole process): scene bytes +
 // kPeakBytesPerVoxel * estimated leaf voxels + kPeakBytesFixed (the loaded libraries, about
 // 130 MiB resident for svo-bake). Calibrated on 2CylinderEngine.glb at 256..1024, where it
-// over-estimates the measured peak by 15-40% (docs/BAKE.md, "Memory"); OpenVDB's distance,
+// over-estimates the measured peak by 31-46% (docs/BAKE.md, "Budgets"); OpenVDB's distance,
 // index and per-thread voxelization trees dominate.
 inline constexpr std::uint64_t kPeakBytesPerVoxel = 120;
 inline constexpr std::uint64_t kPeakBytesFixed = std::uint64_t{160} << 20;
