@@ -6,5 +6,6 @@ add_test(NAME install.consumer COMMAND ${CMAKE_COMMAND}
   -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/work
   -DGOLDEN=${CMAKE_CURRENT_SOURCE_DIR}/../data/golden_v1_0.svo
   -DGENERATOR=${CMAKE_GENERATOR}
+  "-DSANITIZE=${SVO_SANITIZE}"
   -P ${CMAKE_CURRENT_SOURCE_DIR}/install_test.cmake)
 set_tests_properties(install.consumer PROPERTIES LABELS install TIMEOUT 600 RUN_SERIAL TRUE)
