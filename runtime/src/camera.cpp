@@ -79,4 +79,33 @@ Camera defaultCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t he
   return c;
 }
 
+bool projectedPixelRect(const CameraBasis& basis, const glm::vec3& boxMin, const glm::vec3& boxMax, float rect[4]) {
+  rect[0] = -1e30f;
+  rect[1] = 1e30f;
+  rect[2] = -1e30f;
+  rect[3] = 1e30f;
+  const float W = static_cast<float>(basis.width), H = static_cast<float>(basis.height);
+  float x0 = 1e30f, x1 = -1e30f, y0 = 1e30f, y1 = -1e30f;
+  for (unsigned corner = 0; corner < 8; ++corner) {
+    const glm::vec3 c((corner & 1u) ? boxMax.x : boxMin.x, (corner & 2u) ? boxMax.y : boxMin.y,
+                      (corner & 4u) ? boxMax.z : boxMin.z);
+    const glm::vec3 v = c - basis.eye;
+    const float z = glm::dot(v, basis.forward);
+    if (!(z > 1e-6f * (1.0f + glm::length(v)))) return false;
+    const float sx = glm::dot(v, basis.right) / z / (basis.tan_half_fov_y * basis.aspect);
+    const float sy = glm::dot(v, basis.up) / z / basis.tan_half_fov_y;
+    const float px = (sx + 1.0f) * 0.5f * W - 0.5f;
+    const float py = (1.0f - sy) * 0.5f * H - 0.5f;
+    x0 = std::min(x0, px);
+    x1 = std::max(x1, px);
+    y0 = std::min(y0, py);
+    y1 = std::max(y1, py);
+  }
+  rect[0] = x0 - 1.0f;
+  rect[1] = x1 + 1.0f;
+  rect[2] = y0 - 1.0f;
+  rect[3] = y1 + 1.0f;
+  return true;
+}
+
 }  // namespace svo::runtime

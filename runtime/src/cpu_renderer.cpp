@@ -355,38 +355,11 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
 
   const CameraBasis basis = cameraBasis(camera);
   const std::uint32_t W = camera.width, H = camera.height;
-  // Screen rectangle that holds the clip box's projection (plus a pixel of margin): a pixel
-  // outside it cannot hit anything, so it is background without tracing. Disabled when part of
-  // the box is behind the eye plane.
-  float rectX0 = -1e30f, rectX1 = 1e30f, rectY0 = -1e30f, rectY1 = 1e30f;
-  {
-    bool inFront = true;
-    float x0 = 1e30f, x1 = -1e30f, y0 = 1e30f, y1 = -1e30f;
-    for (unsigned corner = 0; corner < 8; ++corner) {
-      const glm::vec3 c((corner & 1u) ? cx.clipMax.x : cx.clipMin.x, (corner & 2u) ? cx.clipMax.y : cx.clipMin.y,
-                        (corner & 4u) ? cx.clipMax.z : cx.clipMin.z);
-      const glm::vec3 v = c - basis.eye;
-      const float z = glm::dot(v, basis.forward);
-      if (!(z > 1e-6f * (1.0f + glm::length(v)))) {
-        inFront = false;
-        break;
-      }
-      const float sx = glm::dot(v, basis.right) / z / (basis.tan_half_fov_y * basis.aspect);
-      const float sy = glm::dot(v, basis.up) / z / basis.tan_half_fov_y;
-      const float px = (sx + 1.0f) * 0.5f * static_cast<float>(W) - 0.5f;
-      const float py = (1.0f - sy) * 0.5f * static_cast<float>(H) - 0.5f;
-      x0 = std::min(x0, px);
-      x1 = std::max(x1, px);
-      y0 = std::min(y0, py);
-      y1 = std::max(y1, py);
-    }
-    if (inFront) {
-      rectX0 = x0 - 1.0f;
-      rectX1 = x1 + 1.0f;
-      rectY0 = y0 - 1.0f;
-      rectY1 = y1 + 1.0f;
-    }
-  }
+  // Pixels outside the clip box's projected rectangle cannot hit anything: background without
+  // tracing (see projectedPixelRect).
+  float rect[4];
+  projectedPixelRect(basis, cx.clipMin, cx.clipMax, rect);
+  const float rectX0 = rect[0], rectX1 = rect[1], rectY0 = rect[2], rectY1 = rect[3];
   const std::size_t n = static_cast<std::size_t>(W) * H;
   frame->width = W;
   frame->height = H;

@@ -731,39 +731,10 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
     }
     set3(u.clip_min, clipMin);
     set3(u.clip_max, clipMax);
-    // cpu_renderer.cpp's screen rectangle of the clip box's projection plus a pixel; pixels
-    // outside it are background without tracing. Disabled when part of the box is behind the
-    // eye plane. Same float expressions.
-    float rx0 = -1e30f, rx1 = 1e30f, ry0 = -1e30f, ry1 = 1e30f;
-    {
-      bool inFront = true;
-      float x0 = 1e30f, x1 = -1e30f, y0 = 1e30f, y1 = -1e30f;
-      const float W = static_cast<float>(camera.width), H = static_cast<float>(camera.height);
-      for (unsigned corner = 0; corner < 8; ++corner) {
-        const glm::vec3 c((corner & 1u) ? clipMax.x : clipMin.x, (corner & 2u) ? clipMax.y : clipMin.y,
-                          (corner & 4u) ? clipMax.z : clipMin.z);
-        const glm::vec3 v = c - basis.eye;
-        const float z = glm::dot(v, basis.forward);
-        if (!(z > 1e-6f * (1.0f + glm::length(v)))) {
-          inFront = false;
-          break;
-        }
-        const float sx = glm::dot(v, basis.right) / z / (basis.tan_half_fov_y * basis.aspect);
-        const float sy = glm::dot(v, basis.up) / z / basis.tan_half_fov_y;
-        const float px = (sx + 1.0f) * 0.5f * W - 0.5f;
-        const float py = (1.0f - sy) * 0.5f * H - 0.5f;
-        x0 = std::min(x0, px);
-        x1 = std::max(x1, px);
-        y0 = std::min(y0, py);
-        y1 = std::max(y1, py);
-      }
-      if (inFront) {
-        rx0 = x0 - 1.0f;
-        rx1 = x1 + 1.0f;
-        ry0 = y0 - 1.0f;
-        ry1 = y1 + 1.0f;
-      }
-    }
+    // The CPU tracer's screen rectangle (projectedPixelRect): pixels outside it are background.
+    float rect[4];
+    projectedPixelRect(basis, clipMin, clipMax, rect);
+    const float rx0 = rect[0], rx1 = rect[1], ry0 = rect[2], ry1 = rect[3];
     u.pix_rect[0] = rx0;
     u.pix_rect[1] = rx1;
     u.pix_rect[2] = ry0;

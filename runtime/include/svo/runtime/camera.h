@@ -49,6 +49,13 @@ struct CameraBasis {
 // The camera must be valid (validateCamera empty).
 CameraBasis cameraBasis(const Camera& camera);
 
+// Rectangle {x0, x1, y0, y1} in pixel-centre coordinates (pixel (i, j) is at (i, j); y down)
+// that holds the projection of the box [boxMin, boxMax], plus one pixel of margin. A pixel
+// outside it cannot see the box. When part of the box is at or behind the eye plane the
+// rectangle is unbounded (+-1e30) and the function returns false. Shared by every backend so
+// that all of them skip exactly the same pixels.
+bool projectedPixelRect(const CameraBasis& basis, const glm::vec3& boxMin, const glm::vec3& boxMax, float rect[4]);
+
 // The default view of svo-render: looking from the +z side toward -z at the centre of
 // `bounds`, up = +y, at the distance where the bounds' enclosing sphere just fits the smaller
 // of the two fields of view.
