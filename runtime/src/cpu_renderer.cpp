@@ -325,23 +325,9 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   const Bounds grid = object.gridBounds();
   cx.gridMin = grid.min;
   cx.gridMax = grid.max;
-  cx.clipMin = grid.min;
-  cx.clipMax = grid.max;
-  {
-    const Bounds b = object.bounds();
-    const std::uint32_t clipLevel = cx.lod.transition ? cx.lod.level : cx.lod.drawn_level;
-    const float cs = object.cellSize(clipLevel);
-    bool valid = true;
-    for (int a = 0; a < 3; ++a) valid = valid && std::isfinite(b.min[a]) && std::isfinite(b.max[a]) && b.min[a] <= b.max[a];
-    if (valid) {
-      for (int a = 0; a < 3; ++a) {
-        const float lo = grid.min[a] + (std::floor((b.min[a] - grid.min[a]) / cs) - 1.0f) * cs;
-        const float hi = grid.min[a] + (std::ceil((b.max[a] - grid.min[a]) / cs) + 1.0f) * cs;
-        cx.clipMin[a] = std::max(grid.min[a], lo);
-        cx.clipMax[a] = std::min(grid.max[a], hi);
-      }
-    }
-  }
+  const Bounds clip = clipBox(object, cx.lod);
+  cx.clipMin = clip.min;
+  cx.clipMax = clip.max;
   for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
     for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
       const float* dir = object.direction(slot, k);

@@ -71,4 +71,21 @@ std::string validateOptions(const SvoObject& object, const RenderOptions& o) {
   return {};
 }
 
+Bounds clipBox(const SvoObject& object, const LodSplit& lod) {
+  const Bounds grid = object.gridBounds();
+  Bounds clip = grid;
+  const Bounds b = object.bounds();
+  const std::uint32_t clipLevel = lod.transition ? lod.level : lod.drawn_level;
+  const float cs = object.cellSize(clipLevel);
+  for (int a = 0; a < 3; ++a)
+    if (!(std::isfinite(b.min[a]) && std::isfinite(b.max[a]) && b.min[a] <= b.max[a])) return clip;
+  for (int a = 0; a < 3; ++a) {
+    const float lo = grid.min[a] + (std::floor((b.min[a] - grid.min[a]) / cs) - 1.0f) * cs;
+    const float hi = grid.min[a] + (std::ceil((b.max[a] - grid.min[a]) / cs) + 1.0f) * cs;
+    clip.min[a] = std::max(grid.min[a], lo);
+    clip.max[a] = std::min(grid.max[a], hi);
+  }
+  return clip;
+}
+
 }  // namespace svo::runtime

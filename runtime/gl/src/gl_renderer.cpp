@@ -713,22 +713,8 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   set3(u.grid_min, grid.min, object.header().voxel_size);
   set3(u.grid_max, grid.max);
   {
-    // cpu_renderer.cpp's clip box: the header bounds grown to whole cells of the coarsest level
-    // drawn, plus one cell, inside the grid (same float expressions).
-    glm::vec3 clipMin = grid.min, clipMax = grid.max;
-    const Bounds b = object.bounds();
-    const std::uint32_t clipLevel = lod.transition ? lod.level : lod.drawn_level;
-    const float cs = object.cellSize(clipLevel);
-    bool valid = true;
-    for (int a = 0; a < 3; ++a) valid = valid && std::isfinite(b.min[a]) && std::isfinite(b.max[a]) && b.min[a] <= b.max[a];
-    if (valid) {
-      for (int a = 0; a < 3; ++a) {
-        const float lo = grid.min[a] + (std::floor((b.min[a] - grid.min[a]) / cs) - 1.0f) * cs;
-        const float hi = grid.min[a] + (std::ceil((b.max[a] - grid.min[a]) / cs) + 1.0f) * cs;
-        clipMin[a] = std::max(grid.min[a], lo);
-        clipMax[a] = std::min(grid.max[a], hi);
-      }
-    }
+    const Bounds clip = clipBox(object, lod);  // the CPU tracer's clip box
+    const glm::vec3 clipMin = clip.min, clipMax = clip.max;
     set3(u.clip_min, clipMin);
     set3(u.clip_max, clipMax);
     // The CPU tracer's screen rectangle (projectedPixelRect): pixels outside it are background.

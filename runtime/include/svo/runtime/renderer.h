@@ -97,6 +97,10 @@ struct LodSplit {
 };
 LodSplit splitLod(std::uint32_t levelCount, double lambda, Transition t, Rounding r);
 
+// The box every backend clips rays to: the header bounds grown to whole cells of the coarsest
+// level drawn, plus one cell, inside the grid (the whole grid if the bounds are not finite).
+Bounds clipBox(const SvoObject& object, const LodSplit& lod);
+
 struct FrameStats {
   double lambda = 0.0;
   std::uint32_t level = 0;        // L
