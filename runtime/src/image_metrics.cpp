@@ -2,6 +2,7 @@
 #include "svo/runtime/image_metrics.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -43,6 +44,143 @@ PixelDiff comparePixels(const Frame& a, const Frame& b, int tolerance) {
     if (ca || cb) ++d.covered_union;
   }
   return d;
+}
+
+namespace {
+constexpr int kSsimWindow = 11;
+constexpr double kSsimSigma = 1.5, kSsimK1 = 0.01, kSsimK2 = 0.03;
+
+std::array<double, kSsimWindow> ssimWeights() {
+  std::array<double, kSsimWindow> g{};
+  double sum = 0.0;
+  for (int i = 0; i < kSsimWindow; ++i) {
+    const double x = static_cast<double>(i - kSsimWindow / 2);
+    g[static_cast<std::size_t>(i)] = std::exp(-x * x / (2.0 * kSsimSigma * kSsimSigma));
+    sum += g[static_cast<std::size_t>(i)];
+  }
+  for (double& v : g) v /= sum;  // the 2-D window is the outer product, which then sums to 1
+  return g;
+}
+}  // namespace
+
+double ssim(const Frame& a, const Frame& b) {
+  const std::size_t W = a.width, H = a.height;
+  if (a.width != b.width || a.height != b.height || W < kSsimWindow || H < kSsimWindow ||
+      a.color.size() < 3 * W * H || b.color.size() < 3 * W * H)
+    return std::numeric_limits<double>::quiet_NaN();
+  const std::array<double, kSsimWindow> g = ssimWeights();
+  const double C1 = (kSsimK1 * 1.0) * (kSsimK1 * 1.0), C2 = (kSsimK2 * 1.0) * (kSsimK2 * 1.0);
+  const std::size_t OW = W - kSsimWindow + 1, OH = H - kSsimWindow + 1;
+  // Horizontal pass: the windowed sums of x, y, x^2, y^2, xy per row at the valid columns,
+  // then the vertical pass over them.
+  std::vector<double> hx(OW * H), hy(OW * H), hxx(OW * H), hyy(OW * H), hxy(OW * H);
+  double total = 0.0;
+  for (std::size_t ch = 0; ch < 3; ++ch) {
+    for (std::size_t y = 0; y < H; ++y) {
+      for (std::size_t x = 0; x < OW; ++x) {
+        double sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
+        for (std::size_t k = 0; k < kSsimWindow; ++k) {
+          const std::size_t p = 3 * (y * W + x + k) + ch;
+          const double u = a.color[p] / 255.0, v = b.color[p] / 255.0, w = g[k];
+          sx += w * u;
+          sy += w * v;
+          sxx += w * u * u;
+          syy += w * v * v;
+          sxy += w * u * v;
+        }
+        const std::size_t q = y * OW + x;
+        hx[q] = sx;
+        hy[q] = sy;
+        hxx[q] = sxx;
+        hyy[q] = syy;
+        hxy[q] = sxy;
+      }
+    }
+    double sum = 0.0;
+    for (std::size_t y = 0; y < OH; ++y) {
+      for (std::size_t x = 0; x < OW; ++x) {
+        double mx = 0, my = 0, mxx = 0, myy = 0, mxy = 0;
+        for (std::size_t k = 0; k < kSsimWindow; ++k) {
+          const std::size_t q = (y + k) * OW + x;
+          const double w = g[k];
+          mx += w * hx[q];
+          my += w * hy[q];
+          mxx += w * hxx[q];
+          myy += w * hyy[q];
+          mxy += w * hxy[q];
+        }
+        const double vx = mxx - mx * mx, vy = myy - my * my, cxy = mxy - mx * my;
+        sum += ((2.0 * mx * my + C1) * (2.0 * cxy + C2)) / ((mx * mx + my * my + C1) * (vx + vy + C2));
+      }
+    }
+    total += sum / static_cast<double>(OW * OH);
+  }
+  return total / 3.0;
+}
+
+double coverageIoU(const Frame& a, const Frame& b) {
+  if (a.width != b.width || a.height != b.height || a.coverage.size() != b.coverage.size())
+    return std::numeric_limits<double>::quiet_NaN();
+  std::uint64_t both = 0, either = 0;
+  for (std::size_t p = 0; p < a.coverage.size(); ++p) {
+    const bool ca = a.coverage[p] != 0, cb = b.coverage[p] != 0;
+    both += (ca && cb) ? 1 : 0;
+    either += (ca || cb) ? 1 : 0;
+  }
+  return either == 0 ? 1.0 : static_cast<double>(both) / static_cast<double>(either);
+}
+
+double temporalError(const Frame& prevI, const Frame& curI, const Frame& prevR, const Frame& curR) {
+  const std::size_t n = curI.color.size();
+  if (n == 0 || prevI.color.size() != n || prevR.color.size() != n || curR.color.size() != n)
+    return std::numeric_limits<double>::quiet_NaN();
+  std::uint64_t sum = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int di = int(curI.color[i]) - int(prevI.color[i]);
+    const int dr = int(curR.color[i]) - int(prevR.color[i]);
+    sum += static_cast<std::uint64_t>(std::abs(di - dr));
+  }
+  return static_cast<double>(sum) / (255.0 * static_cast<double>(n));
+}
+
+std::vector<double> temporalErrors(const std::vector<Frame>& seq, const std::vector<Frame>& ref) {
+  std::vector<double> te;
+  if (seq.size() != ref.size()) return te;
+  for (std::size_t t = 1; t < seq.size(); ++t) {
+    const double e = temporalError(seq[t - 1], seq[t], ref[t - 1], ref[t]);
+    if (std::isnan(e)) return {};
+    te.push_back(e);
+  }
+  return te;
+}
+
+namespace {
+double medianOf(std::vector<double>& v) {
+  const std::size_t n = v.size(), mid = n / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
+  const double hi = v[mid];
+  if (n % 2 == 1) return hi;
+  const double lo = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid));
+  return 0.5 * (lo + hi);
+}
+}  // namespace
+
+RobustSpread robustSpread(std::vector<double> values) {
+  RobustSpread r;
+  if (values.empty()) return r;
+  r.median = medianOf(values);
+  for (double& v : values) v = std::abs(v - r.median);
+  r.mad = medianOf(values);
+  return r;
+}
+
+std::vector<std::size_t> detectPops(const std::vector<double>& values, double k_mad) {
+  const RobustSpread r = robustSpread(values);
+  const double threshold = r.median + k_mad * r.mad;
+  std::vector<std::size_t> pops;
+  for (std::size_t k = 0; k < values.size(); ++k)
+    if (values[k] > threshold) pops.push_back(k);
+  return pops;
 }
 
 double continuityRatio(const std::vector<double>& steps) {

@@ -27,6 +27,19 @@ struct PixelDiff {
 // `tolerance` in 8-bit steps (1 = 1/255).
 PixelDiff comparePixels(const Frame& a, const Frame& b, int tolerance);
 
+// Structural similarity (Wang, Bovik, Sheikh, Simoncelli 2004) of the sRGB8 colour channels as
+// [0,1] values (255 = 1; sRGB-encoded, not linearised): an 11x11 Gaussian window with sigma
+// 1.5 (weights normalised to sum 1), K1 = 0.01, K2 = 0.03, L = 1, i.e. C1 = (K1 L)^2,
+// C2 = (K2 L)^2, evaluated at every window position that lies wholly inside the image (the
+// paper's "valid" region), averaged over those positions and then over the three channels
+// (per channel, as scikit-image's channel_axis mode; not on luminance). 1 for identical
+// images. NaN when the sizes differ or an image is smaller than 11x11.
+double ssim(const Frame& a, const Frame& b);
+
+// Intersection over union of the coverage masks, |A and B| / |A or B|; 1 when neither covers
+// a pixel. NaN when the sizes differ.
+double coverageIoU(const Frame& a, const Frame& b);
+
 // C = max_k S_k / mean_k S_k over step differences (0 when all steps are 0).
 double continuityRatio(const std::vector<double>& steps);
 
@@ -53,5 +66,27 @@ struct TopologyChange {
 };
 TopologyChange topologyChange(const std::vector<std::uint8_t>& frame, const std::vector<std::uint8_t>& endA,
                               const std::vector<std::uint8_t>& endB, std::uint32_t width, std::uint32_t height);
+
+// Temporal error of one frame of a sequence against a reference sequence on the same path
+// (../shared/MEASURE.md, fly-through): TE_t = mean over pixels and colour channels of
+// |(I_t - I_{t-1}) - (R_t - R_{t-1})| on sRGB8 values as [0,1] (255 = 1). It is 0 when the
+// sequence changes from frame to frame exactly as the reference does. NaN when sizes differ.
+double temporalError(const Frame& prevI, const Frame& curI, const Frame& prevR, const Frame& curR);
+
+// TE_t for t = 1 .. n-1 (n - 1 values; entry k is TE of frame k+1). Both sequences must have
+// the same length and frame sizes; otherwise the result is empty.
+std::vector<double> temporalErrors(const std::vector<Frame>& seq, const std::vector<Frame>& ref);
+
+// Median and median absolute deviation (raw, not scaled to a normal sigma) of `values`; for
+// an even count the median is the mean of the two middle values. Both 0 when empty.
+struct RobustSpread {
+  double median = 0.0;
+  double mad = 0.0;
+};
+RobustSpread robustSpread(std::vector<double> values);
+
+// Pop detector: indices k of `values` (e.g. temporalErrors) with values[k] strictly above
+// median + k_mad * MAD (MEASURE.md: k_mad = 5). A sequence whose values are all equal has none.
+std::vector<std::size_t> detectPops(const std::vector<double>& values, double k_mad = 5.0);
 
 }  // namespace svo::runtime
