@@ -24,6 +24,7 @@ if(TARGET svo_runtime_gl)  # the OpenGL backend's cross-checks reuse the runtime
   svo_add_test_dir(gl svo_runtime_gl svo_runtime svo_format)
   target_sources(svo_tests_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime/shapes.cpp)
   target_include_directories(svo_tests_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime)
+  target_link_libraries(svo_tests_gl PRIVATE PkgConfig::SVO_EPOXY)  # GL calls of the error tests
 endif()
 if(SVO_BUILD_BAKE)
   svo_add_test_dir(bake svo_bake svo_format)

@@ -3,8 +3,9 @@
 # CPU backend stays the only one. docs/GL.md describes the design.
 find_package(PkgConfig QUIET)
 if(PkgConfig_FOUND)
-  pkg_check_modules(SVO_EPOXY QUIET IMPORTED_TARGET epoxy)
-  pkg_check_modules(SVO_EGL QUIET IMPORTED_TARGET egl)
+  # GLOBAL: the GL tests call epoxy directly (raising GL errors on purpose).
+  pkg_check_modules(SVO_EPOXY QUIET IMPORTED_TARGET GLOBAL epoxy)
+  pkg_check_modules(SVO_EGL QUIET IMPORTED_TARGET GLOBAL egl)
 endif()
 if(NOT PkgConfig_FOUND OR NOT SVO_EPOXY_FOUND OR NOT SVO_EGL_FOUND)
   message(STATUS "svo: OpenGL backend not built (pkg-config modules epoxy and egl not both found)")
@@ -19,4 +20,8 @@ target_include_directories(svo_runtime_gl PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(svo_runtime_gl PUBLIC svo_runtime PRIVATE PkgConfig::SVO_EPOXY PkgConfig::SVO_EGL)
 svo_target_warnings(svo_runtime_gl)
+# Installed as svo::runtime_gl; svoConfig.cmake finds epoxy and egl again through pkg-config
+# (the imported PkgConfig:: targets the static library's link interface names).
+install(TARGETS svo_runtime_gl EXPORT svoTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/svo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 message(STATUS "svo: OpenGL backend enabled (epoxy ${SVO_EPOXY_VERSION}, egl ${SVO_EGL_VERSION})")

@@ -24,12 +24,23 @@ inline bool requireGl() {
   return v != nullptr && std::string(v) == "1";
 }
 
+// The tests' context options: a debug context, on the platform SVO_GL_PLATFORM names
+// (auto, surfaceless or device; default auto), e.g. SVO_GL_PLATFORM=device on an NVIDIA machine.
+inline runtime::gl::ContextOptions testContextOptions(std::string* error) {
+  runtime::gl::ContextOptions o;
+  o.debug = true;
+  if (const char* p = std::getenv("SVO_GL_PLATFORM"); p != nullptr && *p != '\0')
+    if (!runtime::gl::parsePlatform(p, &o.platform)) *error = std::string("SVO_GL_PLATFORM=") + p + " is not a platform";
+  return o;
+}
+
 // The process-wide GL renderer, or null (with the reason in *why).
 inline runtime::gl::GlRenderer* glRenderer(std::string* why = nullptr) {
   static std::string error;
-  static std::unique_ptr<runtime::gl::GlRenderer> r = [] {
+  static std::unique_ptr<runtime::gl::GlRenderer> r = []() -> std::unique_ptr<runtime::gl::GlRenderer> {
     runtime::gl::GlOptions o;
-    o.context.debug = true;
+    o.context = testContextOptions(&error);
+    if (!error.empty()) return nullptr;
     return runtime::gl::GlRenderer::create(o, &error);
   }();
   if (why) *why = error;

@@ -3,6 +3,8 @@
 #include "gl_test_util.h"
 #include "svo/runtime/image_metrics.h"
 
+#include <epoxy/gl.h>
+
 #include <thread>
 
 using namespace svo;
@@ -79,9 +81,9 @@ TEST(GlContext, ImpossibleRequestIsAClearError) {
 TEST(GlContext, SeveralRenderersAndThreads) {
   SVO_GL_OR_SKIP(first);
   gl::GlOptions o;
-  o.context.debug = true;
-  o.pipeline = gl::Pipeline::Raster;
   std::string err;
+  o.context = test::testContextOptions(&err);
+  o.pipeline = gl::Pipeline::Raster;
   std::unique_ptr<gl::GlRenderer> second = gl::GlRenderer::create(o, &err);
   ASSERT_NE(second, nullptr) << err;
   first->setPipeline(gl::Pipeline::Raster);
@@ -136,7 +138,7 @@ TEST(GlContext, CameraInsideABox) {
   }
 }
 
-// Compile errors come back as text with the driver's log, not as a crash.
+// Compile and link errors come back as text with the driver's log, not as a crash.
 TEST(GlContext, ShaderErrorsCarryTheLog) {
   SVO_GL_OR_SKIP(gl);
   EXPECT_EQ(gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid main() {}\n", "ok"), "");
@@ -144,8 +146,44 @@ TEST(GlContext, ShaderErrorsCarryTheLog) {
       gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid main() { undeclared = 1; }\n", "broken");
   EXPECT_NE(e.find("shader compile error in program 'broken'"), std::string::npos) << e;
   EXPECT_NE(e.find("undeclared"), std::string::npos) << e;
+  // A shader without main compiles and fails to link: the link log comes back.
+  const std::string l = gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid helper() {}\n", "nomain");
+  const std::string prefix = "program link error in 'nomain': ";
+  ASSERT_EQ(l.rfind(prefix, 0), 0u) << l;
+  EXPECT_GT(l.size(), prefix.size() + 4) << "the driver's log is missing: " << l;
+  std::printf("link error: %s\n", l.c_str());
   // The renderer still works afterwards.
   test::GlShape& s = test::glShapes()[0];
   const Frame f = test::renderWith(*gl, s.obj, test::viewOf(s.obj, 32, 24, {0, 0, 1}), 2, Transition::Paper);
   EXPECT_GT(f.stats.pixels_covered, 0u);
+}
+
+// GL errors are caught at the call: a debug context's callback names the error with the
+// driver's message, and without one the glGetError drain that ends every operation reports its
+// code. Either way takeErrors() returns it once and the renderers turn it into an error string.
+TEST(GlContext, GlErrorsAreReported) {
+  SVO_GL_OR_SKIP(shared);
+  (void)shared;
+  for (bool debug : {true, false}) {
+    std::string err;
+    ContextOptions o = test::testContextOptions(&err);
+    o.debug = debug;
+    std::unique_ptr<GlContext> c = GlContext::create(o, &err);
+    ASSERT_NE(c, nullptr) << err;
+    GlContext::Binding bind(*c);
+    ASSERT_TRUE(bind.ok()) << bind.error();
+    EXPECT_EQ(c->takeErrors(), "");
+    // A name glGenBuffers never returned: GL_INVALID_OPERATION in a core profile.
+    glBindBuffer(GL_ARRAY_BUFFER, 0x7fffff00u);
+    const std::string e = c->takeErrors();
+    if (debug) {
+      EXPECT_TRUE(c->info().debug);
+      EXPECT_NE(e.find("GL debug: "), std::string::npos) << e;
+    } else {
+      EXPECT_FALSE(c->info().debug);
+      EXPECT_NE(e.find("glGetError 0x0502"), std::string::npos) << e;  // GL_INVALID_OPERATION
+    }
+    EXPECT_EQ(c->takeErrors(), "");  // reported once
+    std::printf("%s context: %s\n", debug ? "debug" : "non-debug", e.c_str());
+  }
 }

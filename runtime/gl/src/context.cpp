@@ -201,6 +201,61 @@ std::unique_ptr<GlContext> GlContext::create(const ContextOptions& options, std:
     return ctx;
   };
 
+  // The device platform's devices, and which of them are hardware: a device whose extensions
+  // lack EGL_MESA_device_software (Mesa's llvmpipe device has it; NVIDIA's GPUs do not).
+  const bool devicePlatform =
+      hasExtension(client, "EGL_EXT_platform_device") && hasExtension(client, "EGL_EXT_device_enumeration");
+  std::vector<EGLDeviceEXT> devices;
+  std::vector<bool> hardware;
+  if (devicePlatform && options.platform != Platform::Surfaceless) {
+    EGLint count = 0;
+    if (eglQueryDevicesEXT(0, nullptr, &count) == EGL_TRUE && count > 0) {
+      devices.resize(static_cast<std::size_t>(count));
+      if (eglQueryDevicesEXT(count, devices.data(), &count) != EGL_TRUE) count = 0;
+      devices.resize(static_cast<std::size_t>(count));
+    }
+    const bool query = hasExtension(client, "EGL_EXT_device_query");
+    for (EGLDeviceEXT dev : devices) {
+      const char* ext = query ? eglQueryDeviceStringEXT(dev, EGL_EXTENSIONS) : nullptr;
+      hardware.push_back(ext != nullptr && !hasExtension(ext, "EGL_MESA_device_software"));
+    }
+  }
+  // Tries the enumerated devices of one kind (hardware or software), or all (both true).
+  bool deviceIndexReported = false;
+  auto tryDevices = [&](bool wantHardware, bool wantSoftware) -> std::unique_ptr<GlContext> {
+    if (!devicePlatform) {
+      tried.push_back("device: EGL_EXT_platform_device or EGL_EXT_device_enumeration not offered");
+      return nullptr;
+    }
+    if (devices.empty()) {
+      tried.push_back("device: EGL enumerates no devices");
+      return nullptr;
+    }
+    if (options.device_index >= static_cast<int>(devices.size())) {
+      if (!deviceIndexReported)
+        tried.push_back("device: index " + std::to_string(options.device_index) + " requested, " +
+                        std::to_string(devices.size()) + " device(s) enumerated");
+      deviceIndexReported = true;
+      return nullptr;
+    }
+    for (std::size_t i = 0; i < devices.size(); ++i) {
+      if (options.device_index >= 0 && static_cast<int>(i) != options.device_index) continue;
+      if (hardware[i] ? !wantHardware : !wantSoftware) continue;
+      EGLDisplay d = eglGetPlatformDisplayEXT(EGL_PLATFORM_DEVICE_EXT, devices[i], nullptr);
+      if (auto ctx = attempt({d, "device " + std::to_string(i)})) return ctx;
+    }
+    return nullptr;
+  };
+
+  // Auto: a hardware device first (on a machine with an NVIDIA GPU and Mesa both installed,
+  // Mesa's surfaceless platform would otherwise give llvmpipe), then the surfaceless platform,
+  // then the remaining (software) devices.
+  if (options.platform == Platform::Auto && devicePlatform && !devices.empty()) {
+    bool anyHardware = false;
+    for (bool h : hardware) anyHardware = anyHardware || h;
+    if (anyHardware)
+      if (auto ctx = tryDevices(true, false)) return ctx;
+  }
   if (options.platform == Platform::Auto || options.platform == Platform::Surfaceless) {
     if (hasExtension(client, "EGL_MESA_platform_surfaceless")) {
       EGLDisplay d = eglGetPlatformDisplayEXT(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr);
@@ -209,29 +264,10 @@ std::unique_ptr<GlContext> GlContext::create(const ContextOptions& options, std:
       tried.push_back("surfaceless: EGL_MESA_platform_surfaceless not offered");
     }
   }
-  if (options.platform == Platform::Auto || options.platform == Platform::Device) {
-    if (hasExtension(client, "EGL_EXT_platform_device") && hasExtension(client, "EGL_EXT_device_enumeration")) {
-      EGLint count = 0;
-      std::vector<EGLDeviceEXT> devices;
-      if (eglQueryDevicesEXT(0, nullptr, &count) == EGL_TRUE && count > 0) {
-        devices.resize(static_cast<std::size_t>(count));
-        if (eglQueryDevicesEXT(count, devices.data(), &count) != EGL_TRUE) count = 0;
-        devices.resize(static_cast<std::size_t>(count));
-      }
-      if (devices.empty()) tried.push_back("device: EGL enumerates no devices");
-      if (options.device_index >= 0 && options.device_index >= static_cast<int>(devices.size())) {
-        tried.push_back("device: index " + std::to_string(options.device_index) + " requested, " +
-                        std::to_string(devices.size()) + " device(s) enumerated");
-      } else {
-        for (std::size_t i = 0; i < devices.size(); ++i) {
-          if (options.device_index >= 0 && static_cast<int>(i) != options.device_index) continue;
-          EGLDisplay d = eglGetPlatformDisplayEXT(EGL_PLATFORM_DEVICE_EXT, devices[i], nullptr);
-          if (auto ctx = attempt({d, "device " + std::to_string(i)})) return ctx;
-        }
-      }
-    } else {
-      tried.push_back("device: EGL_EXT_platform_device or EGL_EXT_device_enumeration not offered");
-    }
+  if (options.platform == Platform::Auto) {
+    if (auto ctx = tryDevices(false, true)) return ctx;
+  } else if (options.platform == Platform::Device) {
+    if (auto ctx = tryDevices(true, true)) return ctx;
   }
   std::string joined;
   for (const std::string& t : tried) joined += (joined.empty() ? "" : "; ") + t;

@@ -141,10 +141,13 @@ std::string compileProgram(const std::vector<std::pair<GLenum, std::vector<const
   return {};
 }
 
+// Bytes a makeBuffer(bytes, ...) call allocates.
+std::uint64_t bufferBytes(std::uint64_t bytes) { return std::max<std::uint64_t>(bytes, 16); }
+
 GLuint makeBuffer(std::uint64_t bytes, const void* data, GLbitfield flags = 0) {
   GLuint b = 0;
   glCreateBuffers(1, &b);
-  glNamedBufferStorage(b, static_cast<GLsizeiptr>(std::max<std::uint64_t>(bytes, 16)), nullptr,
+  glNamedBufferStorage(b, static_cast<GLsizeiptr>(bufferBytes(bytes)), nullptr,
                        flags | GL_DYNAMIC_STORAGE_BIT);
   if (data != nullptr && bytes > 0) glNamedBufferSubData(b, 0, static_cast<GLsizeiptr>(bytes), data);
   return b;
@@ -187,6 +190,24 @@ struct GlRenderer::Impl {
   std::uint64_t seen_bytes = 0;
   GLuint query = 0;
   GLuint empty_fbo = 0;  // attachment-less framebuffer for the query passes
+  std::uint64_t fixed_bytes = 0;  // ubo, lut, counters, dummy, cube (seen_bytes apart)
+
+  // GPU timing (GlOptions::gpu_timing): one GL_TIME_ELAPSED query, run as consecutive
+  // segments between read-backs and summed into `timer_sum`.
+  GLuint timer = 0;
+  double timer_sum = -1.0;
+  GpuTimes times;
+  void timerReset() { timer_sum = timer != 0 ? 0.0 : -1.0; }
+  void timerBegin() {
+    if (timer != 0) glBeginQuery(GL_TIME_ELAPSED, timer);
+  }
+  void timerEnd() {
+    if (timer == 0) return;
+    glEndQuery(GL_TIME_ELAPSED);
+    GLuint64 ns = 0;
+    glGetQueryObjectui64v(timer, GL_QUERY_RESULT, &ns);
+    timer_sum += static_cast<double>(ns) * 1e-6;
+  }
 
   // Targets.
   std::uint32_t tw = 0, th = 0;
@@ -311,6 +332,8 @@ struct GlRenderer::Impl {
   std::uint64_t countId(std::uint32_t id);
   std::uint64_t coveredByQuery();
   std::string renderPass(Pipeline pipeline, const Pass& p, FrameStats* st);
+  std::string framePass(Pipeline pipeline, const SvoObject& object, const Camera& camera,
+                        const RenderOptions& options, FrameStats* st);
 };
 
 std::string GlRenderer::Impl::upload(const SvoObject& object, GpuObject** out) {
@@ -433,6 +456,7 @@ std::string GlRenderer::Impl::buildCoordinates(const SvoObject& object, GpuObjec
 }
 
 MinDepth GlRenderer::Impl::reduce(std::uint64_t stop_pixels, std::uint32_t* passes) {
+  timerBegin();
   glUseProgram(prog_reduce);
   GLuint src = tex_depthid;
   std::uint32_t sw = tw, sh = th;
@@ -449,6 +473,7 @@ MinDepth GlRenderer::Impl::reduce(std::uint64_t stop_pixels, std::uint32_t* pass
     sh = dst.second;
     ++n;
   }
+  timerEnd();
   std::vector<std::uint32_t> rg(2 * static_cast<std::size_t>(sw) * sh);
   glGetTextureImage(src, 0, GL_RG_INTEGER, GL_UNSIGNED_INT, static_cast<GLsizei>(rg.size() * 4), rg.data());
   MinDepth m;
@@ -465,6 +490,7 @@ MinDepth GlRenderer::Impl::reduce(std::uint64_t stop_pixels, std::uint32_t* pass
 }
 
 MinDepth GlRenderer::Impl::atomicResolve(bool need_min_pass) {
+  timerBegin();
   glUseProgram(prog_scan);
   glBindImageTexture(2, tex_depthid, 0, GL_FALSE, 0, GL_READ_ONLY, GL_RG32UI);
   glUniform1ui(1, 0u);
@@ -476,6 +502,7 @@ MinDepth GlRenderer::Impl::atomicResolve(bool need_min_pass) {
   glUniform1ui(0, 1u);
   dispatchImage(tw, th);
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+  timerEnd();
   const Counters c = readCounters();
   MinDepth m;
   if (c.min_id != 0xFFFFFFFFu && c.min_id != 0u) {
@@ -487,20 +514,21 @@ MinDepth GlRenderer::Impl::atomicResolve(bool need_min_pass) {
 }
 
 std::uint64_t GlRenderer::Impl::countId(std::uint32_t id) {
-  Counters c0{};
-  glGetNamedBufferSubData(counters, 0, sizeof c0, &c0);
-  c0.fill = 0;
-  glNamedBufferSubData(counters, 0, sizeof c0, &c0);
+  timerBegin();
+  const std::uint32_t zero = 0;
+  glNamedBufferSubData(counters, offsetof(Counters, fill), sizeof zero, &zero);
   glUseProgram(prog_scan);
   glBindImageTexture(2, tex_depthid, 0, GL_FALSE, 0, GL_READ_ONLY, GL_RG32UI);
   glUniform1ui(0, 2u);
   glUniform1ui(1, id);
   dispatchImage(tw, th);
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+  timerEnd();
   return readCounters().fill;
 }
 
 std::uint64_t GlRenderer::Impl::coveredByQuery() {
+  timerBegin();
   glBindFramebuffer(GL_FRAMEBUFFER, empty_fbo);
   glNamedFramebufferParameteri(empty_fbo, GL_FRAMEBUFFER_DEFAULT_WIDTH, static_cast<GLint>(tw));
   glNamedFramebufferParameteri(empty_fbo, GL_FRAMEBUFFER_DEFAULT_HEIGHT, static_cast<GLint>(th));
@@ -512,6 +540,7 @@ std::uint64_t GlRenderer::Impl::coveredByQuery() {
   glBeginQuery(GL_SAMPLES_PASSED, query);
   glDrawArrays(GL_TRIANGLES, 0, 3);
   glEndQuery(GL_SAMPLES_PASSED);
+  timerEnd();
   GLuint64 samples = 0;
   glGetQueryObjectui64v(query, GL_QUERY_RESULT, &samples);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
@@ -536,6 +565,7 @@ GlRenderer::~GlRenderer() {
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
   if (m.query != 0) glDeleteQueries(1, &m.query);
+  if (m.timer != 0) glDeleteQueries(1, &m.timer);
   if (m.empty_fbo != 0) glDeleteFramebuffers(1, &m.empty_fbo);
   if (m.vao != 0) glDeleteVertexArrays(1, &m.vao);
 }
@@ -594,6 +624,7 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
     static const std::uint8_t kCube[36] = {0, 4, 2, 2, 4, 6, 1, 3, 5, 5, 3, 7, 0, 1, 4, 4, 1, 5,
                                            2, 6, 3, 3, 6, 7, 0, 2, 1, 1, 2, 3, 4, 5, 6, 6, 5, 7};
     m.cube = makeBuffer(sizeof kCube, kCube);
+    m.fixed_bytes += bufferBytes(sizeof kCube);
     glVertexArrayElementBuffer(m.vao, m.cube);
   }
   m.ubo = makeBuffer(sizeof(FrameUniforms), nullptr);
@@ -601,7 +632,10 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
   m.lut = makeBuffer(luts.size() * sizeof(float), luts.data());
   m.counters = makeBuffer(sizeof(Counters), nullptr);
   m.dummy = makeBuffer(16, nullptr);
+  m.fixed_bytes += bufferBytes(sizeof(FrameUniforms)) + bufferBytes(luts.size() * sizeof(float)) +
+                   bufferBytes(sizeof(Counters)) + bufferBytes(16);
   glCreateQueries(GL_SAMPLES_PASSED, 1, &m.query);
+  if (options.gpu_timing) glCreateQueries(GL_TIME_ELAPSED, 1, &m.timer);
   glCreateFramebuffers(1, &m.empty_fbo);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
   if (std::string e = r->ctx_->takeErrors(); !e.empty()) {
@@ -665,6 +699,37 @@ GpuMemory GlRenderer::memory(const SvoObject& object) const {
 std::uint64_t GlRenderer::targetBytes() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return impl_->targetBytes();
+}
+
+GpuAllocation GlRenderer::allocated() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  GpuAllocation a;
+  for (const auto& kv : impl_->objects) a.objects += kv.second.mem.total();
+  a.targets = impl_->targetBytes();
+  a.fixed = impl_->fixed_bytes + impl_->seen_bytes;
+  return a;
+}
+
+DriverMemory GlRenderer::driverMemory() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  DriverMemory d;
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok() || !epoxy_has_gl_extension("GL_NVX_gpu_memory_info")) return d;
+  GLint kb[3] = {0, 0, 0};
+  glGetIntegerv(GL_GPU_MEMORY_INFO_DEDICATED_VIDMEM_NVX, &kb[0]);
+  glGetIntegerv(GL_GPU_MEMORY_INFO_TOTAL_AVAILABLE_MEMORY_NVX, &kb[1]);
+  glGetIntegerv(GL_GPU_MEMORY_INFO_CURRENT_AVAILABLE_VIDMEM_NVX, &kb[2]);
+  if (!ctx_->takeErrors().empty()) return d;
+  d.available = true;
+  d.dedicated_bytes = static_cast<std::uint64_t>(kb[0]) * 1024;
+  d.total_available_bytes = static_cast<std::uint64_t>(kb[1]) * 1024;
+  d.current_available_bytes = static_cast<std::uint64_t>(kb[2]) * 1024;
+  return d;
+}
+
+GpuTimes GlRenderer::lastGpuTimes() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return impl_->times;
 }
 
 namespace {
@@ -774,6 +839,8 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   }
   m.bindCommon();
   m.bindObject(*o);
+  m.timerReset();
+  m.timerBegin();
 
   if (pipeline == Pipeline::Compute) {
     glUseProgram(m.prog_trace);
@@ -812,6 +879,9 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   m.bindImages(false);
   m.dispatchImage(camera.width, camera.height);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
+  m.timerEnd();
+  m.times = GpuTimes{};
+  m.times.pass_ms = m.timer_sum;
   const Counters c = m.readCounters();
 
   m.have_last = true;
@@ -833,8 +903,44 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   return {};
 }
 
+// The frame pass of render() and draw(), with the renderer locked and its context current:
+// depth codes over the grid's view-depth range, no atomic minimum.
+std::string GlRenderer::Impl::framePass(Pipeline pipeline, const SvoObject& object, const Camera& camera,
+                                        const RenderOptions& options, FrameStats* st) {
+  const CameraBasis basis = cameraBasis(camera);
+  float zmin = 0.0f, zmax = 0.0f;
+  gridDepthRange(object.gridBounds(), basis, &zmin, &zmax);
+  const float codeNear = std::max(zmin, 0.0f);
+  const float codeFar = std::max(zmax, codeNear + 1e-6f);
+  const Pass p{&object, &camera, &options, codeNear, codeFar, false};
+  return renderPass(pipeline, p, st);
+}
+
+std::string GlRenderer::draw(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                             FrameStats* stats) {
+  if (options.transition == Transition::CrossFade)
+    return "the cross-fade transition blends two read-back images: use render(), not draw()";
+  const auto start = Clock::now();
+  if (std::string e = validateCamera(camera); !e.empty()) return e;
+  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return bind.error();
+  FrameStats st;
+  if (std::string e = impl_->framePass(pipeline_, object, camera, options, &st); !e.empty()) {
+    ctx_->takeErrors();
+    return e;
+  }
+  glFinish();
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during rendering: " + e;
+  st.render_ms = msSince(start);
+  *stats = st;
+  return {};
+}
+
 std::string GlRenderer::render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
                                Frame* frame) {
+  if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = Clock::now();
   if (std::string e = validateCamera(camera); !e.empty()) return e;
   if (std::string e = validateOptions(object, options); !e.empty()) return e;
@@ -842,14 +948,8 @@ std::string GlRenderer::render(const SvoObject& object, const Camera& camera, co
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return bind.error();
   Impl& m = *impl_;
-  const CameraBasis basis = cameraBasis(camera);
-  float zmin = 0.0f, zmax = 0.0f;
-  gridDepthRange(object.gridBounds(), basis, &zmin, &zmax);
-  const float codeNear = std::max(zmin, 0.0f);
-  const float codeFar = std::max(zmax, codeNear + 1e-6f);
-  Pass p{&object, &camera, &options, codeNear, codeFar, false};
   FrameStats st;
-  if (std::string e = impl_->renderPass(pipeline_, p, &st); !e.empty()) {
+  if (std::string e = impl_->framePass(pipeline_, object, camera, options, &st); !e.empty()) {
     ctx_->takeErrors();
     return e;
   }
@@ -929,6 +1029,7 @@ std::string GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t re
   const std::uint32_t size[4] = {m.tw, m.th, 0, 0};
   glNamedBufferSubData(m.ubo, offsetof(FrameUniforms, size), sizeof size, size);
   m.bindCommon();
+  m.timerReset();
   if (method == MinDepthMethod::Reduction) {
     out->min = m.reduce(reduction_stop_pixels, &out->reduction_passes);
   } else {
@@ -942,7 +1043,9 @@ std::string GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t re
   }
   if (out->min.found) out->fill_pixels = m.countId(out->min.id);
   out->object_pixels = m.coveredByQuery();
-  out->gpu_ms = msSince(start);
+  out->wall_ms = msSince(start);
+  out->timer_ms = m.timer_sum;
+  m.times.eval_ms = m.timer_sum;
   if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during the measurement: " + e;
   return {};
 }
@@ -1032,9 +1135,14 @@ std::string GlRenderer::approximatePatternPixels(const Camera& camera, const glm
   glDisable(GL_DEPTH_TEST);
   glUseProgram(m.prog_approx);
   glBindVertexArray(m.vao);
+  m.timerReset();
+  m.timerBegin();
   glBeginQuery(GL_SAMPLES_PASSED, m.query);
   glDrawArrays(GL_TRIANGLES, 0, 3);
   glEndQuery(GL_SAMPLES_PASSED);
+  m.timerEnd();
+  m.times = GpuTimes{};
+  m.times.eval_ms = m.timer_sum;
   GLuint64 samples = 0;
   glGetQueryObjectui64v(m.query, GL_QUERY_RESULT, &samples);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);

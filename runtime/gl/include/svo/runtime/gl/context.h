@@ -1,9 +1,11 @@
 // svo/runtime/gl/context.h
 // Brief: a headless OpenGL 4.5 core context through EGL, with no window and no display server.
-// Platform order (Platform::Auto): EGL_MESA_platform_surfaceless first (Mesa: llvmpipe or a
-// Mesa GPU driver), then EGL_EXT_platform_device, trying every device EGL_EXT_device_enumeration
-// lists (NVIDIA's driver offers only this one headless). The context is made current with no
-// surface (EGL_KHR_surfaceless_context); every image is rendered into framebuffer objects.
+// Platform order (Platform::Auto): the hardware devices of EGL_EXT_platform_device first (those
+// EGL_EXT_device_enumeration lists without EGL_MESA_device_software: NVIDIA's headless path), then
+// EGL_MESA_platform_surfaceless (Mesa: llvmpipe or a Mesa GPU driver), then the software devices.
+// So a machine with an NVIDIA GPU and Mesa both installed gets the GPU, not llvmpipe. The
+// context is made current with no surface (EGL_KHR_surfaceless_context); every image is
+// rendered into framebuffer objects.
 //
 // Failure is an error string, never a crash or an abort: a machine without EGL, without a
 // usable device or without OpenGL 4.5 gets a sentence saying which step failed, and the CPU

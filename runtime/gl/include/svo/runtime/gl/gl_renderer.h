@@ -65,6 +65,36 @@ struct GpuMemory {
   std::uint64_t total() const { return structure + attributes + directions + coordinates; }
 };
 
+// Every GPU byte the renderer has allocated (buffers, textures, renderbuffers), by owner, as
+// requested from GL (the sizes passed to glNamedBufferStorage / glTextureStorage2D /
+// glNamedRenderbufferStorage). Driver overheads (alignment, shader binaries) are not included.
+struct GpuAllocation {
+  std::uint64_t objects = 0;  // every uploaded object's buffers (sum of memory(object).total())
+  std::uint64_t targets = 0;  // render targets and the reduction chain (targetBytes())
+  std::uint64_t fixed = 0;    // the renderer's own buffers: uniforms, sRGB tables, counters,
+                              // cube indices, the distinct-box bitset (grows with the instances)
+  std::uint64_t total() const { return objects + targets + fixed; }
+};
+
+// The driver's own view of GPU memory (GL_NVX_gpu_memory_info, NVIDIA); available = false
+// elsewhere (Mesa offers no such query).
+struct DriverMemory {
+  bool available = false;
+  std::uint64_t dedicated_bytes = 0;          // GL_GPU_MEMORY_INFO_DEDICATED_VIDMEM_NVX
+  std::uint64_t total_available_bytes = 0;    // GL_GPU_MEMORY_INFO_TOTAL_AVAILABLE_MEMORY_NVX
+  std::uint64_t current_available_bytes = 0;  // GL_GPU_MEMORY_INFO_CURRENT_AVAILABLE_VIDMEM_NVX
+};
+
+// GPU time of the last call's passes by GL timer queries (GL_TIME_ELAPSED), milliseconds;
+// -1 when GlOptions::gpu_timing is off or the call ran no such passes. Each pass is timed
+// between the read-backs that separate them, so CPU round trips are not included.
+struct GpuTimes {
+  double pass_ms = -1.0;  // the rendering pass: trace or raster, plus the statistics pass
+                          // (render(), draw(), the depth-and-id pass of measurePattern())
+  double eval_ms = -1.0;  // the measurement passes (measurePattern(), measureLastFrame(),
+                          // approximatePatternPixels())
+};
+
 // How the minimum of the depth-and-id target is found (the paper's two ways).
 enum class MinDepthMethod {
   Reduction,  // compute passes keeping the minimum (R, G) of each 2x2 block, finished on the CPU
@@ -93,12 +123,17 @@ struct PatternMeasure {
   std::uint64_t object_pixels = 0;   // covered pixels, by occlusion query (GL_SAMPLES_PASSED)
   std::uint32_t reduction_passes = 0;  // 2x2 passes run (Reduction)
   float near_depth = 0.0f, far_depth = 1.0f;  // the depth-code range used
-  double gpu_ms = 0.0;               // wall time of the evaluation passes (not the render)
+  double wall_ms = 0.0;              // wall time of the evaluation passes (not the render),
+                                     // read-backs included
+  double timer_ms = -1.0;            // their GPU time (GpuTimes::eval_ms; -1 without gpu_timing)
 };
 
 struct GlOptions {
   Pipeline pipeline = Pipeline::Compute;
   ContextOptions context;
+  // Time the passes with GL timer queries (lastGpuTimes()). Off by default: reading a query
+  // result waits for the GPU.
+  bool gpu_timing = false;
 };
 
 class GlRenderer final : public Renderer {
@@ -121,6 +156,13 @@ class GlRenderer final : public Renderer {
   std::string render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
                      Frame* frame) override;
 
+  // Renders into the GPU targets like render() but reads no image back: the statistics are
+  // filled (voxels_drawn, pixels_covered, ...), render_ms is the wall time up to glFinish.
+  // The target then serves measureLastFrame() and readDepthIds(). Transition::CrossFade is
+  // refused (it blends two read-back images; render() composes it).
+  std::string draw(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                   FrameStats* stats);
+
   // Uploads now (render does it on first use). Returns an empty string or why not (a level
   // larger than the GPU's storage-block limit, inconsistent masks).
   std::string upload(const SvoObject& object);
@@ -130,6 +172,12 @@ class GlRenderer final : public Renderer {
   GpuMemory memory(const SvoObject& object) const;
   // Render-target bytes at the current size.
   std::uint64_t targetBytes() const;
+  // Everything this renderer holds on the GPU now.
+  GpuAllocation allocated() const;
+  // GL_NVX_gpu_memory_info where the driver offers it (available = false otherwise).
+  DriverMemory driverMemory();
+  // GPU times of the last render(), draw(), measurement or approximate-node call.
+  GpuTimes lastGpuTimes() const;
 
   // Compiles and links a compute shader (complete GLSL source) on this renderer's context and
   // deletes it again: empty on success, else "shader compile error in program 'NAME': LOG" or
