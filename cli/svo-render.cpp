@@ -34,18 +34,15 @@ void printHelp() {
       "Usage: svo-render FILE -o OUT.png [options]\n"
       "Renders a .svo file with continuous LOD (the CPU ray tracer).\n\n"
       "Camera (world units; default: looking from +z toward -z at the bounds' centre, framed):\n"
-      "  --width W, --height H   image size in pixels, 1..16384 (default 640x480)\n"
-      "  --eye x,y,z             eye position\n"
-      "  --target x,y,z          point looked at (default: centre of the bounds)\n"
-      "  --up x,y,z              up vector (default 0,1,0)\n"
-      "  --fov DEG               vertical field of view, 0.01..179 (default 45)\n"
+      "%s"
       "Level of detail:\n"
       "  --lod LAMBDA            fractional level 0..finest (default: finest)\n"
       "  --transition MODE       paper (default) | center | discrete\n"
       "  --rounding MODE         discrete level: nearest (default, round half up) | floor\n"
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
       "  --shape SHAPE           redundant box under paper: uniform (default) | along-fade\n"
-      "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n");
+      "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n",
+      svo::cli::cameraFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
   std::printf(
       "Output:\n"
@@ -192,10 +189,13 @@ int main(int argc, char** argv) {
   cli::installSignalHandlers();
 
   std::string file, output, depthOut, idsOut, statsOut, pathMode;
-  long long width = 640, height = 480, frames = 1, threads = 0;
-  double fov = 45.0, lod = 0.0, lodFrom = 0.0, lodTo = 0.0;
-  double eye[3], target[3], up[3] = {0, 1, 0}, bg[3] = {0, 0, 0};
-  bool haveEye = false, haveTarget = false, haveLod = false, haveFrom = false, haveTo = false;
+  cli::CameraFlags camFlags;
+  long long &width = camFlags.width, &height = camFlags.height;
+  double& fov = camFlags.fov;
+  long long frames = 1, threads = 0;
+  double lod = 0.0, lodFrom = 0.0, lodTo = 0.0;
+  double bg[3] = {0, 0, 0};
+  bool haveLod = false, haveFrom = false, haveTo = false;
   bool haveFrames = false, quiet = false;
   std::string backend = "cpu", glPipeline;
   runtime::RenderOptions opt;
@@ -223,18 +223,11 @@ int main(int argc, char** argv) {
       if (!value(&idsOut)) return cli::usageError("--ids needs a file name");
     } else if (a == "--stats") {
       if (!value(&statsOut)) return cli::usageError("--stats needs a file name");
-    } else if (a == "--width" || a == "--height") {
-      long long* dst = a == "--width" ? &width : &height;
-      if (!value(&v) || !cli::parseInt(v, 1, runtime::kMaxImageSide, dst))
-        return cli::usageError(a + " needs an integer between 1 and " + std::to_string(runtime::kMaxImageSide));
-    } else if (a == "--eye" || a == "--target" || a == "--up") {
-      double* dst = a == "--eye" ? eye : a == "--target" ? target : up;
-      if (!value(&v) || !cli::parseVec3(v, dst)) return cli::usageError(a + " needs three numbers x,y,z");
-      if (a == "--eye") haveEye = true;
-      if (a == "--target") haveTarget = true;
-    } else if (a == "--fov") {
-      if (!value(&v) || !cli::parseFloat(v, &fov) || fov < 0.01 || fov > 179.0)
-        return cli::usageError("--fov needs degrees between 0.01 and 179");
+    } else if (const int cr = cli::parseCameraFlag(a, i + 1 < argc ? argv[i + 1] : nullptr,
+                                                   runtime::kMaxImageSide, &camFlags, &v);
+               cr != 0) {
+      if (cr < 0) return cli::usageError(v);
+      ++i;
     } else if (a == "--lod" && i + 1 < argc && std::string(argv[i + 1]) == "auto") {
       autoLod = true;
       ++i;
@@ -326,12 +319,12 @@ int main(int argc, char** argv) {
   runtime::Bounds bounds = obj.bounds();
   const glm::vec3 ext = bounds.extent();
   if (!(ext.x >= 0 && ext.y >= 0 && ext.z >= 0) || glm::length(ext) <= 0.0f) bounds = obj.gridBounds();
-  Camera base = runtime::defaultCamera(bounds, static_cast<std::uint32_t>(width),
-                                       static_cast<std::uint32_t>(height), fov);
-  if (haveTarget) base.target = glm::dvec3(target[0], target[1], target[2]);
-  if (haveEye) base.eye = glm::dvec3(eye[0], eye[1], eye[2]);
-  else if (haveTarget) base.eye = base.target + glm::dvec3(0, 0, glm::length(base.eye - glm::dvec3(bounds.center())));
-  base.up = glm::dvec3(up[0], up[1], up[2]);
+  const glm::dvec3 eyeV(camFlags.eye[0], camFlags.eye[1], camFlags.eye[2]);
+  const glm::dvec3 targetV(camFlags.target[0], camFlags.target[1], camFlags.target[2]);
+  Camera base = runtime::framedCamera(bounds, static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height),
+                                      fov, camFlags.have_eye ? &eyeV : nullptr,
+                                      camFlags.have_target ? &targetV : nullptr,
+                                      glm::dvec3(camFlags.up[0], camFlags.up[1], camFlags.up[2]));
   if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
 
   opt.max_threads = static_cast<unsigned>(threads);

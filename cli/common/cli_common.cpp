@@ -74,6 +74,44 @@ bool parseVec3(std::string_view s, double out[3]) {
          parseFloat(s.substr(b + 1), &out[2]);
 }
 
+const char* cameraFlagsHelp() {
+  return "  --width W, --height H   image size in pixels, 1..16384 (default 640x480)\n"
+         "  --eye x,y,z             eye position\n"
+         "  --target x,y,z          point looked at (default: centre of the bounds)\n"
+         "  --up x,y,z              up vector (default 0,1,0)\n"
+         "  --fov DEG               vertical field of view, 0.01..179 (default 45)\n";
+}
+
+int parseCameraFlag(const std::string& a, const char* value, long long maxSide, CameraFlags* f,
+                    std::string* message) {
+  if (a == "--width" || a == "--height") {
+    long long* dst = a == "--width" ? &f->width : &f->height;
+    if (!value || !parseInt(value, 1, maxSide, dst)) {
+      *message = a + " needs an integer between 1 and " + std::to_string(maxSide);
+      return -1;
+    }
+    return 1;
+  }
+  if (a == "--eye" || a == "--target" || a == "--up") {
+    double* dst = a == "--eye" ? f->eye : a == "--target" ? f->target : f->up;
+    if (!value || !parseVec3(value, dst)) {
+      *message = a + " needs three numbers x,y,z";
+      return -1;
+    }
+    if (a == "--eye") f->have_eye = true;
+    if (a == "--target") f->have_target = true;
+    return 1;
+  }
+  if (a == "--fov") {
+    if (!value || !parseFloat(value, &f->fov) || f->fov < 0.01 || f->fov > 179.0) {
+      *message = "--fov needs degrees between 0.01 and 179";
+      return -1;
+    }
+    return 1;
+  }
+  return 0;
+}
+
 void installSignalHandlers() {
   struct sigaction sa {};
   sa.sa_handler = onSignal;

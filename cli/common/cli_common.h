@@ -37,6 +37,21 @@ bool parseInt(std::string_view s, long long minValue, long long maxValue, long l
 bool parseFloat(std::string_view s, double* out);  // finite values only
 bool parseVec3(std::string_view s, double out[3]);  // "x,y,z"
 
+// The camera flags svo-render and svo-reference share: --width --height --eye --target --up --fov.
+struct CameraFlags {
+  long long width = 640, height = 480;
+  double fov = 45.0;
+  double eye[3] = {0, 0, 0}, target[3] = {0, 0, 0}, up[3] = {0, 1, 0};
+  bool have_eye = false, have_target = false;
+};
+// The help lines of those flags (each "  --flag ...  text\n").
+const char* cameraFlagsHelp();
+// If `flag` is a camera flag, parses `value` (null when the command line ended) into *flags and
+// returns 1 (the value was consumed), or -1 with the usage message in *message. Returns 0 for
+// any other flag. `maxSide`: the largest image side accepted.
+int parseCameraFlag(const std::string& flag, const char* value, long long maxSide, CameraFlags* flags,
+                    std::string* message);
+
 // SIGINT/SIGTERM set this flag (first signal); a second signal exits immediately with
 // kExitInterrupted. Libraries receive &interruptFlag() through their progress callbacks.
 void installSignalHandlers();

@@ -305,50 +305,8 @@ void transferAttributes(const Scene& scene, const Soup& soup, std::uint32_t tri,
   Vec3d bary;
   geom::closestPointOnTriangle(centre, soup.points[t[0]], soup.points[t[1]], soup.points[t[2]],
                                &bary);
-  const MeshPart& part = scene.parts[soup.part[tri]];
-  const auto& lt = part.triangles[soup.local[tri]];
-  std::array<double, 3> col{1, 1, 1};
-  if (part.material >= 0) {
-    const Material& m = scene.materials[static_cast<std::size_t>(part.material)];
-    for (int c = 0; c < 3; ++c) col[c] = m.base_color[c];
-    if (m.texture >= 0 && !part.uvs.empty()) {
-      double u = 0, v = 0;
-      for (int k = 0; k < 3; ++k) {
-        u += bary[k] * part.uvs[lt[k]][0];
-        v += bary[k] * part.uvs[lt[k]][1];
-      }
-      const auto s = sampleTexture(scene.textures[static_cast<std::size_t>(m.texture)], u, v);
-      for (int c = 0; c < 3; ++c) col[c] *= s[c];
-    }
-  }
-  if (!part.colors.empty()) {
-    for (int c = 0; c < 3; ++c) {
-      double vc = 0;
-      for (int k = 0; k < 3; ++k) vc += bary[k] * part.colors[lt[k]][c];
-      col[c] *= vc;
-    }
-  }
-  for (int c = 0; c < 3; ++c) {
-    const double v = std::isfinite(col[c]) ? std::clamp(col[c], 0.0, 1.0) : 0.0;
-    leaf->color[c] = static_cast<float>(v);
-  }
-  Vec3d n{0, 0, 0};
-  if (!part.normals.empty()) {
-    for (int k = 0; k < 3; ++k) {
-      for (int c = 0; c < 3; ++c) n[c] += bary[k] * part.normals[lt[k]][c];
-    }
-  }
-  double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-  if (!(len > 1e-12) || !std::isfinite(len)) {
-    const Vec3d& a = soup.points[t[0]];
-    const Vec3d& b = soup.points[t[1]];
-    const Vec3d& c = soup.points[t[2]];
-    const Vec3d u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    const Vec3d v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    n = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
-    len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-  }
-  for (int c = 0; c < 3; ++c) leaf->normal[c] = static_cast<float>(n[c] / len);
+  geom::surfaceAttributes(scene, soup.part[tri], soup.local[tri], bary, soup.points[t[0]],
+                          soup.points[t[1]], soup.points[t[2]], &leaf->color, &leaf->normal);
 }
 
 struct Hit {
@@ -361,6 +319,52 @@ constexpr double kSqrt3Half = 0.86602540378443864676;
 constexpr double kVdbSlack = 1e-4;
 
 }  // namespace
+
+void geom::surfaceAttributes(const Scene& scene, std::size_t partIndex, std::size_t triangle,
+                             const Vec3d& bary, const Vec3d& a, const Vec3d& b, const Vec3d& c,
+                             std::array<float, 3>* color, std::array<float, 3>* normal) {
+  const MeshPart& part = scene.parts[partIndex];
+  const auto& lt = part.triangles[triangle];
+  std::array<double, 3> col{1, 1, 1};
+  if (part.material >= 0) {
+    const Material& m = scene.materials[static_cast<std::size_t>(part.material)];
+    for (int k = 0; k < 3; ++k) col[k] = m.base_color[k];
+    if (m.texture >= 0 && !part.uvs.empty()) {
+      double u = 0, v = 0;
+      for (int k = 0; k < 3; ++k) {
+        u += bary[k] * part.uvs[lt[k]][0];
+        v += bary[k] * part.uvs[lt[k]][1];
+      }
+      const auto s = sampleTexture(scene.textures[static_cast<std::size_t>(m.texture)], u, v);
+      for (int k = 0; k < 3; ++k) col[k] *= s[k];
+    }
+  }
+  if (!part.colors.empty()) {
+    for (int ch = 0; ch < 3; ++ch) {
+      double vc = 0;
+      for (int k = 0; k < 3; ++k) vc += bary[k] * part.colors[lt[k]][ch];
+      col[ch] *= vc;
+    }
+  }
+  for (int ch = 0; ch < 3; ++ch) {
+    const double v = std::isfinite(col[ch]) ? std::clamp(col[ch], 0.0, 1.0) : 0.0;
+    (*color)[ch] = static_cast<float>(v);
+  }
+  Vec3d n{0, 0, 0};
+  if (!part.normals.empty()) {
+    for (int k = 0; k < 3; ++k) {
+      for (int ch = 0; ch < 3; ++ch) n[ch] += bary[k] * part.normals[lt[k]][ch];
+    }
+  }
+  double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  if (!(len > 1e-12) || !std::isfinite(len)) {
+    const Vec3d u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    const Vec3d v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    n = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  }
+  for (int ch = 0; ch < 3; ++ch) (*normal)[ch] = static_cast<float>(n[ch] / len);
+}
 
 Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& options,
                std::vector<Leaf>* out, VoxelizeStats* statsOut) {

@@ -79,6 +79,16 @@ Camera defaultCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t he
   return c;
 }
 
+Camera framedCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg,
+                    const glm::dvec3* eye, const glm::dvec3* target, const glm::dvec3& up) {
+  Camera c = defaultCamera(bounds, width, height, fov_deg);
+  if (target) c.target = *target;
+  if (eye) c.eye = *eye;
+  else if (target) c.eye = c.target + glm::dvec3(0, 0, glm::length(c.eye - glm::dvec3(bounds.center())));
+  c.up = up;
+  return c;
+}
+
 bool projectedPixelRect(const CameraBasis& basis, const glm::vec3& boxMin, const glm::vec3& boxMax, float rect[4]) {
   rect[0] = -1e30f;
   rect[1] = 1e30f;

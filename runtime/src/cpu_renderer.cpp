@@ -1,6 +1,7 @@
 // The CPU ray tracer: parametric front-to-back octree traversal down to the drawn level, the
 // paper/center/discrete transitions, shading, and per-frame statistics.
 #include "svo/runtime/cpu_renderer.h"
+#include "svo/runtime/shading.h"
 
 #include <glm/geometric.hpp>
 #include <tbb/blocked_range.h>
@@ -22,46 +23,6 @@
 namespace svo::runtime {
 
 namespace {
-
-// sRGB transfer functions as 4096-interval lookup tables with linear interpolation: exact
-// at the table points, deterministic, and well under 1/255 from the analytic curves.
-constexpr int kLutSize = 4096;
-
-float srgbToLinearExact(float v) {
-  return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
-}
-float linearToSrgbExact(float v) {
-  return v <= 0.0031308f ? v * 12.92f : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
-}
-
-struct Luts {
-  std::array<float, kLutSize + 1> decode{};
-  std::array<float, kLutSize + 1> encode{};
-  Luts() {
-    for (int i = 0; i <= kLutSize; ++i) {
-      const float x = static_cast<float>(i) / static_cast<float>(kLutSize);
-      decode[static_cast<std::size_t>(i)] = srgbToLinearExact(x);
-      encode[static_cast<std::size_t>(i)] = linearToSrgbExact(x);
-    }
-  }
-};
-const Luts& luts() {
-  static const Luts l;
-  return l;
-}
-
-inline float lutEval(const std::array<float, kLutSize + 1>& t, float x) {
-  x = std::min(std::max(x, 0.0f), 1.0f) * static_cast<float>(kLutSize);
-  const int i = std::min(static_cast<int>(x), kLutSize - 1);
-  const float f = x - static_cast<float>(i);
-  const std::size_t k = static_cast<std::size_t>(i);
-  return t[k] + (t[k + 1] - t[k]) * f;
-}
-
-inline std::uint8_t toByte(float v) {
-  const float s = std::round(std::min(std::max(v, 0.0f), 1.0f) * 255.0f);
-  return static_cast<std::uint8_t>(s);
-}
 
 inline glm::vec3 colorAt(const format::LevelView& lv, std::uint64_t i) {
   const std::uint8_t* c = lv.colors + 3 * i;
@@ -313,6 +274,7 @@ std::unique_ptr<Renderer> makeCpuRenderer() { return std::make_unique<CpuRendere
 
 std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
                                 const RenderOptions& options, Frame* frame) {
+  if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = std::chrono::steady_clock::now();
   if (std::string e = validateCamera(camera); !e.empty()) return e;
   if (std::string e = validateOptions(object, options); !e.empty()) return e;
@@ -358,10 +320,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   std::vector<std::uint64_t> keys;
   if (options.count_voxels) keys.assign(n, 0);
 
-  glm::vec3 light = options.shading.light;
-  light = light / std::sqrt(glm::dot(light, light));
-  const float ambient = options.shading.ambient, diffuse = options.shading.diffuse;
-  const Luts& lut = luts();
+  const Shader shader(options.shading);
 
   constexpr std::uint32_t kTile = 16;
   const std::uint32_t tilesX = (W + kTile - 1) / kTile, tilesY = (H + kTile - 1) / kTile;
@@ -380,12 +339,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
           const bool inside = fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
           if (inside && trace(cx, basis.eye, basis.rayDirection(x, y), &hit, &visited)) {
             ++covered;
-            const float lambert = std::max(0.0f, glm::dot(hit.normal, light));
-            const float k = ambient + diffuse * lambert;
-            for (int ch = 0; ch < 3; ++ch) {
-              const float lin = lutEval(lut.decode, hit.color[ch]) * k;
-              frame->color[3 * p + static_cast<std::size_t>(ch)] = toByte(lutEval(lut.encode, lin));
-            }
+            shader.shade(hit.color, hit.normal, &frame->color[3 * p]);
             frame->coverage[p] = 1;
             if (options.want_depth) frame->depth[p] = hit.t;
             if (options.want_ids) frame->ids[p] = hit.id;

@@ -40,6 +40,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -126,6 +127,15 @@ Vec3d closestPointOnTriangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, con
 // Morton code of (x, y, z), 16 bits each at most: x | y<<1 | z<<2 interleaved.
 std::uint64_t mortonEncode(std::uint32_t x, std::uint32_t y, std::uint32_t z);
 void mortonDecode(std::uint64_t code, std::uint32_t* x, std::uint32_t* y, std::uint32_t* z);
+// The attribute rule above at a surface point: triangle `triangle` of scene.parts[part] with
+// barycentric weights `bary`. *color: linear RGB in [0,1]; *normal: unit length, the normalised
+// interpolated vertex normal, else the geometric normal of (a, b, c), which are the triangle's
+// vertices in any frame that differs from world space by a translation and a positive uniform
+// scale (the voxelizer passes grid space, svo/reference world space). The scene's indices must be
+// in range (as voxelize() checks).
+void surfaceAttributes(const Scene& scene, std::size_t part, std::size_t triangle, const Vec3d& bary,
+                       const Vec3d& a, const Vec3d& b, const Vec3d& c, std::array<float, 3>* color,
+                       std::array<float, 3>* normal);
 // sRGB8 <-> linear [0,1].
 float srgbToLinear(std::uint8_t v);
 std::uint8_t linearToSrgb8(float v);  // rounds to nearest; clamps to [0,1]

@@ -65,4 +65,11 @@ Camera defaultCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t he
 double framingDistance(const Bounds& bounds, std::uint32_t width, std::uint32_t height,
                        double fov_deg);
 
+// The camera of svo-render's (and svo-reference's) camera flags: defaultCamera(bounds, ...), then
+// `target` (when non-null) replaces the target and `eye` (when non-null) the eye; with a target
+// but no eye, the eye sits on the +z side of the target at the default framing distance. `up`
+// replaces the up vector. The result is not validated (call validateCamera).
+Camera framedCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg,
+                    const glm::dvec3* eye, const glm::dvec3* target, const glm::dvec3& up);
+
 }  // namespace svo::runtime
