@@ -1,6 +1,8 @@
 // Backend-independent parts of the renderer interface: LOD split, option checks, names.
 #include "svo/runtime/renderer.h"
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 
 namespace svo::runtime {
@@ -10,6 +12,7 @@ const char* transitionName(Transition t) {
     case Transition::Paper: return "paper";
     case Transition::Center: return "center";
     case Transition::Discrete: return "discrete";
+    case Transition::CrossFade: return "cross-fade";
   }
   return "?";
 }
@@ -18,6 +21,7 @@ bool parseTransition(std::string_view s, Transition* out) {
   if (s == "paper") *out = Transition::Paper;
   else if (s == "center") *out = Transition::Center;
   else if (s == "discrete") *out = Transition::Discrete;
+  else if (s == "cross-fade") *out = Transition::CrossFade;
   else return false;
   return true;
 }
@@ -86,6 +90,49 @@ Bounds clipBox(const SvoObject& object, const LodSplit& lod) {
     clip.max[a] = std::min(grid.max[a], hi);
   }
   return clip;
+}
+
+std::string renderCrossFade(Renderer& backend, const SvoObject& object, const Camera& camera,
+                            const RenderOptions& options, Frame* frame) {
+  const auto start = std::chrono::steady_clock::now();
+  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+  const LodSplit lod = splitLod(object.levelCount(), options.lambda, Transition::CrossFade, Rounding::Floor);
+  RenderOptions o = options;
+  o.transition = Transition::Discrete;
+  o.rounding = Rounding::Floor;
+  o.lambda = static_cast<double>(lod.level);
+  if (std::string e = backend.render(object, camera, o, frame); !e.empty()) return e;
+  FrameStats st = frame->stats;
+  st.lambda = options.lambda;
+  st.weight = lod.weight;
+  if (lod.transition && lod.weight > 0.0f) {
+    Frame hi;
+    o.lambda = static_cast<double>(lod.level + 1);
+    if (std::string e = backend.render(object, camera, o, &hi); !e.empty()) return e;
+    const float w = lod.weight;
+    const bool hiDominant = w >= 0.5f;
+    const std::size_t n = frame->coverage.size();
+    std::uint64_t covered = 0;
+    for (std::size_t p = 0; p < n; ++p) {
+      for (std::size_t c = 0; c < 3; ++c) {
+        const float a = frame->color[3 * p + c], b = hi.color[3 * p + c];
+        frame->color[3 * p + c] = static_cast<std::uint8_t>(std::lround((1.0f - w) * a + w * b));
+      }
+      const bool ca = frame->coverage[p] != 0, cb = hi.coverage[p] != 0;
+      if (!frame->depth.empty()) frame->depth[p] = std::min(frame->depth[p], hi.depth[p]);
+      if (!frame->ids.empty() && cb && (hiDominant || !ca)) frame->ids[p] = hi.ids[p];
+      frame->coverage[p] = (ca || cb) ? 1 : 0;
+      covered += (ca || cb) ? 1 : 0;
+    }
+    st.drawn_level = lod.drawn_level;
+    st.rays += hi.stats.rays;
+    st.nodes_visited += hi.stats.nodes_visited;
+    st.voxels_drawn += hi.stats.voxels_drawn;
+    st.pixels_covered = covered;
+  }
+  st.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  frame->stats = st;
+  return {};
 }
 
 }  // namespace svo::runtime

@@ -15,6 +15,15 @@
 //  - Transition::Center: the same, but every redundant node shrinks about its own centre.
 //  - Transition::Discrete: only level D = round-half-up(lambda) (Rounding::Nearest, default) or
 //    floor(lambda) (Rounding::Floor) is drawn, each node as its full cell; this pops.
+//  - Transition::CrossFade (a baseline, not the paper): the discrete levels L and L+1 are both
+//    rendered (each as Discrete would draw it) and their images blended: colour =
+//    round((1 - w) * I_L + w * I_L+1) per sRGB8 channel (blended in sRGB, i.e. a dissolve of the
+//    displayed images, so a pixel's value moves linearly in w); a pixel covered by only one
+//    level blends that level's colour with options.background (it fades in or out). Coverage is
+//    the union, depth the nearer of the two hits, the id that of the dominant level (L for
+//    w < 0.5, else L+1) where it covers the pixel, else the other's. w = 0 gives discrete L
+//    exactly (one render). It is composed from two renders of the backend, once for every
+//    backend (renderCrossFade below); stats sum both renders' rays, nodes and voxels.
 //  At lambda = finest (w = 0, no level L+1) all modes draw the finest level.
 //
 // Exactness. At w = 0 the 8 child-size boxes of a parent (real + redundant, all with the
@@ -48,9 +57,9 @@
 
 namespace svo::runtime {
 
-enum class Transition { Paper, Center, Discrete };
+enum class Transition { Paper, Center, Discrete, CrossFade };
 const char* transitionName(Transition t);
-// "paper", "center", "discrete"; false on anything else.
+// "paper", "center", "discrete", "cross-fade"; false on anything else.
 bool parseTransition(std::string_view s, Transition* out);
 
 enum class Rounding { Nearest, Floor };  // which level Transition::Discrete draws
@@ -139,5 +148,12 @@ class Renderer {
   virtual std::string render(const SvoObject& object, const Camera& camera,
                              const RenderOptions& options, Frame* frame) = 0;
 };
+
+// Transition::CrossFade for any backend: renders discrete levels L and L+1 of options.lambda
+// through `backend` (options.transition set to Discrete, rounding Floor) and blends them as the
+// header comment says. Backends call it from render() when options.transition is CrossFade;
+// same return contract as Renderer::render. frame->stats.render_ms is the wall time of both.
+std::string renderCrossFade(Renderer& backend, const SvoObject& object, const Camera& camera,
+                            const RenderOptions& options, Frame* frame);
 
 }  // namespace svo::runtime
