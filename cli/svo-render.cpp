@@ -37,7 +37,7 @@ void printHelp() {
       "%s"
       "Level of detail:\n"
       "  --lod LAMBDA            fractional level 0..finest (default: finest)\n"
-      "  --transition MODE       paper (default) | center | discrete\n"
+      "  --transition MODE       paper (default) | center | discrete | cross-fade\n"
       "  --rounding MODE         discrete level: nearest (default, round half up) | floor\n"
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
       "  --shape SHAPE           redundant box under paper: uniform (default) | along-fade\n"
@@ -240,7 +240,7 @@ int main(int argc, char** argv) {
       if (a == "--lod-to") haveTo = true;
     } else if (a == "--transition") {
       if (!value(&v) || !runtime::parseTransition(v, &opt.transition))
-        return cli::usageError("--transition must be paper, center or discrete");
+        return cli::usageError("--transition must be paper, center, discrete or cross-fade");
     } else if (a == "--rounding") {
       if (!value(&v) || (v != "nearest" && v != "floor")) return cli::usageError("--rounding must be nearest or floor");
       opt.rounding = v == "floor" ? runtime::Rounding::Floor : runtime::Rounding::Nearest;

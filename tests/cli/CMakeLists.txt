@@ -38,6 +38,8 @@ if(TARGET svo-inspect)
   svo_cli_case(inspect.level_range 1 ARGS ${I} golden_v1_0.svo --level 9 --dump STDERR "--level 9 does not exist")
   svo_cli_case(inspect.level_alone 1 ARGS ${I} golden_v1_0.svo --level 1 STDERR "only used with")
   svo_cli_case(inspect.no_input 1 ARGS ${I} STDERR "no input file")
+  svo_cli_case(inspect.dump_missing_dir 2 ARGS ${I} golden_v1_0.svo --level 2 --dump --output ${work}/none/d.csv
+    STDERR "none/d.csv: cannot create a file" NOT_EXISTS ${work}/none/d.csv)
   if(SVO_BUILD_BAKE)
     svo_cli_case(inspect.export_ply 0 ARGS ${I} golden_v1_0.svo --level 3 --export-ply ${work}/l3.ply
       EXISTS ${work}/l3.ply)
@@ -46,4 +48,30 @@ if(TARGET svo-inspect)
     svo_cli_case(inspect.export_missing_dir 2 ARGS ${I} golden_v1_0.svo --level 3 --export-ply ${work}/none/l3.ply
       STDERR "none/l3.ply" NOT_EXISTS ${work}/none/l3.ply)
   endif()
+endif()
+
+# svo-compare on the constructed images of tests/data/compare (make_images.py states the
+# hand-computed answers the expected files hold: IoU 1/3, 100 pixels differing, PSNR 12.2132 dB,
+# 1 hole and 1 fragment, TE_5 = 41/255 and the single pop at frame 5).
+if(TARGET svo-compare)
+  set(C $<TARGET_FILE:svo-compare>)
+  svo_cli_case(compare.images 0 ARGS ${C} compare/a.png compare/b.png STDOUT ${exp}/compare_ab.txt)
+  svo_cli_case(compare.images_json 0 ARGS ${C} compare/a.png compare/b.png --json STDOUT ${exp}/compare_ab.json)
+  svo_cli_case(compare.holes 0 ARGS ${C} compare/holes.png compare/a.png STDOUT ${exp}/compare_holes.txt)
+  svo_cli_case(compare.sequence 0 ARGS ${C} --seq compare/seq_I_%04d.png --reference-seq compare/seq_R_%04d.png
+    STDOUT ${exp}/compare_seq.txt)
+  svo_cli_case(compare.sequence_json 0 ARGS ${C} --seq compare/seq_I_%04d.png --reference-seq compare/seq_R_%04d.png
+    --json STDOUT ${exp}/compare_seq.json)
+  svo_cli_case(compare.alpha_coverage 0 ARGS ${C} compare/b.png compare/rgba.png STDOUT ${exp}/compare_alpha.txt)
+  svo_cli_case(compare.missing 2 ARGS ${C} compare/a.png compare/none.png STDERR "svo-compare error: compare/none.png: cannot open")
+  svo_cli_case(compare.not_image 3 ARGS ${C} compare/a.png not_svo.txt STDERR "not_svo.txt: not a readable image")
+  svo_cli_case(compare.size 3 ARGS ${C} compare/a.png compare/seq_I_0000.png STDERR "size 16x16 differs")
+  svo_cli_case(compare.one_file 1 ARGS ${C} compare/a.png STDERR "expected two images.*See 'svo-compare --help'")
+  svo_cli_case(compare.bad_pattern 1 ARGS ${C} --seq compare/a.png STDERR "one %d")
+  svo_cli_case(compare.bad_flag 1 ARGS ${C} compare/a.png compare/b.png --frobnicate STDERR "unknown option")
+  svo_cli_case(compare.no_frames 2 ARGS ${C} --seq compare/none_%04d.png STDERR "none_0000.png: cannot open")
+endif()
+if(TARGET svo-render)
+  svo_cli_case(render.cross_fade 0 ARGS $<TARGET_FILE:svo-render> golden_v1_0.svo -o ${work}/cross_fade.png
+    --width 32 --height 24 --lod 2.5 --transition cross-fade -q EXISTS ${work}/cross_fade.png)
 endif()
