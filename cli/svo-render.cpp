@@ -3,6 +3,7 @@
 // image files live here; everything else is svo::runtime. Images are written atomically
 // (temporary file in the same directory, then rename).
 #include "cli_common.h"
+#include "cli_write.h"
 #include "svo/format/format.h"
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/lod.h"
@@ -10,7 +11,6 @@
 #include "svo/runtime/gl/gl_renderer.h"
 #endif
 
-#include <OpenImageIO/imageio.h>
 #include <glm/geometric.hpp>
 
 #include <cmath>
@@ -73,15 +73,6 @@ void printHelp() {
       ".svo file, 4 render failed, 6 interrupted.\n");
 }
 
-std::string lowerExt(const std::string& path) {
-  const std::size_t slash = path.find_last_of('/');
-  const std::size_t dot = path.find_last_of('.');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
-  std::string e = path.substr(dot);
-  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return e;
-}
-
 // OUT.png -> OUT_0007.png
 std::string numbered(const std::string& path, int frame) {
   const std::size_t slash = path.find_last_of('/');
@@ -92,51 +83,15 @@ std::string numbered(const std::string& path, int frame) {
   return path.substr(0, dot) + buf + path.substr(dot);
 }
 
-std::string tempNameFor(const std::string& path) {
-  const std::size_t slash = path.find_last_of('/');
-  const std::string dir = slash == std::string::npos ? "" : path.substr(0, slash + 1);
-  const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
-  return dir + "." + base + ".tmp" + std::to_string(::getpid()) + lowerExt(path);
-}
-
-// Writes an image atomically through OpenImageIO; the format follows `path`'s extension.
-bool writeImage(const std::string& path, int w, int h, int channels, OIIO::TypeDesc type,
-                const void* data, const std::vector<std::string>& names, std::string* err) {
-  auto out = OIIO::ImageOutput::create(path);
-  if (!out) {
-    *err = path + ": no image writer for this file type (" + OIIO::geterror() + ")";
-    return false;
-  }
-  OIIO::ImageSpec spec(w, h, channels, type);
-  if (!names.empty()) spec.channelnames = names;
-  const std::string tmp = tempNameFor(path);
-  if (!out->open(tmp, spec)) {
-    *err = path + ": cannot write (" + out->geterror() + ")";
-    return false;
-  }
-  const bool ok = out->write_image(type, data) && out->close();
-  if (!ok) {
-    *err = path + ": cannot write (" + out->geterror() + ")";
-    std::remove(tmp.c_str());
-    return false;
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    *err = path + ": cannot rename the temporary file into place (" + std::strerror(errno) + ")";
-    std::remove(tmp.c_str());
-    return false;
-  }
-  return true;
-}
-
 bool writeOutputs(const Frame& f, const std::string& color, const std::string& depth,
                   const std::string& ids, std::string* err) {
   const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
-  if (!writeImage(color, W, H, 3, OIIO::TypeDesc::UINT8, f.color.data(), {}, err)) return false;
+  if (!cli::writeImageAtomic(color, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, err)) return false;
   if (!depth.empty() &&
-      !writeImage(depth, W, H, 1, OIIO::TypeDesc::FLOAT, f.depth.data(), {"Z"}, err))
+      !cli::writeImageAtomic(depth, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, err))
     return false;
   if (!ids.empty()) {
-    if (lowerExt(ids) == ".raw") {
+    if (cli::lowerExt(ids) == ".raw") {
       std::vector<std::uint8_t> bytes(4 * f.ids.size());
       for (std::size_t i = 0; i < f.ids.size(); ++i)
         for (unsigned b = 0; b < 4; ++b) bytes[4 * i + b] = static_cast<std::uint8_t>(f.ids[i] >> (8 * b));
@@ -151,7 +106,7 @@ bool writeOutputs(const Frame& f, const std::string& color, const std::string& d
         rgb[3 * i + 1] = static_cast<std::uint16_t>(f.ids[i] >> 16);
         rgb[3 * i + 2] = 0;
       }
-      if (!writeImage(ids, W, H, 3, OIIO::TypeDesc::UINT16, rgb.data(), {}, err)) return false;
+      if (!cli::writeImageAtomic(ids, W, H, 3, cli::PixelType::UInt16, rgb.data(), {}, err)) return false;
     }
   }
   return true;
@@ -297,9 +252,9 @@ int main(int argc, char** argv) {
   if (std::string e = runtime::validateLodParams(lodParams); !e.empty()) return cli::usageError(e);
   if ((haveFrom || !pathMode.empty()) && !haveFrames)
     return cli::usageError("--lod-from/--lod-to and --path need --frames N");
-  if (!idsOut.empty() && lowerExt(idsOut) != ".raw" && lowerExt(idsOut) != ".png")
+  if (!idsOut.empty() && cli::lowerExt(idsOut) != ".raw" && cli::lowerExt(idsOut) != ".png")
     return cli::usageError("--ids must name a .png or .raw file");
-  if (!depthOut.empty() && lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");
+  if (!depthOut.empty() && cli::lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");
   const bool sequence = haveFrames;
 
   runtime::SvoObject obj;

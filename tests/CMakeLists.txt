@@ -26,11 +26,30 @@ if(TARGET svo_runtime_gl)  # the OpenGL backend's cross-checks reuse the runtime
   target_include_directories(svo_tests_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime)
   target_link_libraries(svo_tests_gl PRIVATE PkgConfig::SVO_EPOXY)  # GL calls of the error tests
 endif()
+# Concurrency tests (label "concurrency"; scripts/tsan runs them under ThreadSanitizer).
+svo_add_test_dir(concurrency svo_runtime svo_format)
+target_sources(svo_tests_concurrency PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime/shapes.cpp)
+target_include_directories(svo_tests_concurrency PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime)
+if(SVO_BUILD_BAKE)
+  target_link_libraries(svo_tests_concurrency PRIVATE svo_bake)
+  target_compile_definitions(svo_tests_concurrency PRIVATE SVO_HAVE_BAKE=1)
+endif()
 if(SVO_BUILD_BAKE)
   svo_add_test_dir(bake svo_bake svo_format)
   if(TARGET svo-bake)  # test_bake_cli.cpp runs the built svo-bake
     add_dependencies(svo_tests_bake svo-bake)
   endif()
+endif()
+if(TARGET svo_reference)  # the Embree mesh reference, mesh LOD chain and fidelity metrics
+  svo_add_test_dir(reference svo_reference svo_bake svo_runtime svo_format)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+  target_link_libraries(svo_tests_reference PRIVATE PkgConfig::OIIO)  # reads the CLI's PNGs
+  foreach(tool svo-reference svo-bake svo-render)  # test_reference_cli.cpp runs them
+    if(TARGET ${tool})
+      add_dependencies(svo_tests_reference ${tool})
+    endif()
+  endforeach()
 endif()
 if(SVO_BUILD_TOOLS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/cli/CMakeLists.txt)
   add_subdirectory(cli)

@@ -1,12 +1,11 @@
 # Runtime benchmark: primary-ray throughput of the CPU SVO ray tracer against Embree 3 on the
 # source mesh (same camera, same thread count). Included from bench/CMakeLists.txt.
-find_package(embree 3 QUIET)
-if(TARGET embree AND TARGET svo_bake)
+if(TARGET svo_reference)  # the Embree side is svo/reference's MeshReference
   add_executable(bench_runtime_rays bench_runtime_rays.cpp)
-  target_link_libraries(bench_runtime_rays PRIVATE svo_runtime svo_bake svo_format embree TBB::tbb)
+  target_link_libraries(bench_runtime_rays PRIVATE svo_reference svo_runtime svo_bake svo_format TBB::tbb)
   svo_target_warnings(bench_runtime_rays)
 else()
-  message(STATUS "bench/runtime: Embree 3 or svo_bake missing; bench_runtime_rays not built")
+  message(STATUS "bench/runtime: svo_reference (Embree 3, meshoptimizer) missing; bench_runtime_rays not built")
 endif()
 
 # LOD evaluation cost per policy next to the frame's render time (bench_lod FILE.svo).

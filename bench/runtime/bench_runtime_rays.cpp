@@ -4,16 +4,14 @@
 //
 // Usage: bench_runtime_rays MESH [--resolution R] [--width W] [--height H] [--runs N] [--threads T]
 //                           [--zoom Z]   (camera Z times closer than the default framing)
-// Both sides do the same per-pixel work: one primary ray, a Lambert term from the hit normal,
-// an 8-bit write. Medians of N runs.
+// Both sides do the same per-pixel work: one primary ray and the runtime's shading (the mesh side
+// is svo/reference's MeshReference, the R_mesh of the quality benchmarks). Medians of N runs.
 #include "svo/bake/bake.h"
 #include "svo/bake/import.h"
+#include "svo/reference/reference.h"
 #include "svo/runtime/cpu_renderer.h"
 
-#include <embree3/rtcore.h>
 #include <glm/geometric.hpp>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -116,32 +114,21 @@ int main(int argc, char** argv) {
   runtime::RenderOptions op = o;
   op.transition = runtime::Transition::Paper;
   op.lambda = level > 0 ? level - 0.5 : 0.0;
-  // Embree on the source mesh.
-  RTCDevice dev = rtcNewDevice(nullptr);
-  RTCScene rs = rtcNewScene(dev);
-  std::uint64_t tris = 0;
-  for (const bake::MeshPart& p : scene.parts) {
-    RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                          3 * sizeof(float), p.positions.size()));
-    for (std::size_t i = 0; i < p.positions.size(); ++i)
-      for (std::size_t a = 0; a < 3; ++a) v[3 * i + a] = p.positions[i][a];
-    auto* idx = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                               3 * sizeof(unsigned), p.triangles.size()));
-    for (std::size_t i = 0; i < p.triangles.size(); ++i)
-      for (std::size_t a = 0; a < 3; ++a) idx[3 * i + a] = p.triangles[i][a];
-    tris += p.triangles.size();
-    rtcCommitGeometry(g);
-    rtcAttachGeometry(rs, g);
-    rtcReleaseGeometry(g);
-  }
+  // Embree on the source mesh (svo/reference: same camera, same shading model).
+  reference::MeshReference mref;
   const double tc = now();
-  rtcCommitScene(rs);
+  if (bake::Error e = reference::MeshReference::build(scene, &mref)) {
+    std::fprintf(stderr, "%s: %s\n", mesh.c_str(), e.message.c_str());
+    return 3;
+  }
   const double buildMs = now() - tc;
-  const runtime::CameraBasis basis = runtime::cameraBasis(cam);
-  std::vector<std::uint8_t> img(static_cast<std::size_t>(W) * H);
+  const std::uint64_t tris = mref.triangles();
+  reference::ReferenceOptions ro;
+  ro.max_threads = static_cast<unsigned>(nthreads);
+  ro.want_depth = false;
+  ro.want_ids = false;
+  runtime::Frame mf;
   std::uint64_t meshCovered = 0;
-  const glm::vec3 light = glm::normalize(glm::vec3(0.3f, 0.5f, 0.8f));
   // Interleaved runs (SVO discrete, SVO paper, Embree) so that load changes on a shared
   // machine hit all three alike; the first round is a warm-up.
   for (std::uint32_t r = 0; r < runs + 1; ++r) {
@@ -158,50 +145,14 @@ int main(int argc, char** argv) {
       if (r > 0) paperMs.push_back(now() - t0);
     }
     const double t0 = now();
-    std::vector<std::uint64_t> covered(H, 0);
-    arena.execute([&] {
-      tbb::parallel_for(tbb::blocked_range<std::uint32_t>(0, H, 4), [&](const tbb::blocked_range<std::uint32_t>& rr) {
-        RTCIntersectContext ctx;
-        rtcInitIntersectContext(&ctx);
-        for (std::uint32_t y = rr.begin(); y != rr.end(); ++y) {
-          for (std::uint32_t x = 0; x < W; ++x) {
-            const glm::vec3 d = basis.rayDirection(x, y);
-            RTCRayHit rh;
-            rh.ray.org_x = basis.eye.x;
-            rh.ray.org_y = basis.eye.y;
-            rh.ray.org_z = basis.eye.z;
-            rh.ray.dir_x = d.x;
-            rh.ray.dir_y = d.y;
-            rh.ray.dir_z = d.z;
-            rh.ray.tnear = 0.0f;
-            rh.ray.tfar = INFINITY;
-            rh.ray.mask = ~0u;
-            rh.ray.flags = 0;
-            rh.ray.time = 0.0f;
-            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-            rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-            rtcIntersect1(rs, &ctx, &rh);
-            std::uint8_t out = 0;
-            if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
-              ++covered[y];
-              const glm::vec3 n = glm::normalize(glm::vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));
-              out = static_cast<std::uint8_t>(255.0f * (0.3f + 0.7f * std::fabs(glm::dot(n, light))));
-            }
-            img[static_cast<std::size_t>(y) * W + x] = out;
-          }
-        }
-      });
-    });
+    mref.render(cam, ro, &mf);
     if (r > 0) meshMs.push_back(now() - t0);
-    meshCovered = 0;
-    for (std::uint64_t c : covered) meshCovered += c;
+    meshCovered = mf.stats.pixels_covered;
   }
-  rtcReleaseScene(rs);
-  rtcReleaseDevice(dev);
 
   const double rays = static_cast<double>(W) * H;
   const double svoM = median(svoMs), paperM = median(paperMs), meshM = median(meshMs);
-  std::printf("mesh %s: %llu triangles; bake %u^3 in %.0f ms; Embree BVH build %.1f ms\n", mesh.c_str(),
+  std::printf("mesh %s: %llu triangles; bake %u^3 in %.0f ms; mesh reference (scene copy + Embree BVH) %.1f ms\n", mesh.c_str(),
               static_cast<unsigned long long>(tris), res, bakeMs, buildMs);
   std::printf("camera %ux%u fov 45 default framing / zoom %.2f; level %u (voxel ~%.2f px); threads %d; median of %u runs\n", W, H,
               zoom, level, footprint, nthreads, runs);
@@ -209,7 +160,7 @@ int main(int argc, char** argv) {
   std::printf("%-28s %10.2f %10.2f %12llu\n", "svo cpu discrete", svoM, rays / svoM / 1e3,
               static_cast<unsigned long long>(svoCovered));
   std::printf("%-28s %10.2f %10.2f %12s\n", "svo cpu paper (L-0.5)", paperM, rays / paperM / 1e3, "");
-  std::printf("%-28s %10.2f %10.2f %12llu\n", "embree rtcIntersect1 mesh", meshM, rays / meshM / 1e3,
+  std::printf("%-28s %10.2f %10.2f %12llu\n", "embree mesh (svo_reference)", meshM, rays / meshM / 1e3,
               static_cast<unsigned long long>(meshCovered));
   std::printf("ratio svo/embree throughput: %.2f; svo nodes visited per ray %.1f\n", meshM / svoM,
               static_cast<double>(visited) / rays);

@@ -1,0 +1,177 @@
+// svo-reference: renders a triangle mesh with the Embree reference renderer (svo/reference), the
+// R_mesh of ../shared/MEASURE.md, with svo-render's camera flags and default framing, optionally
+// at a step of the meshoptimizer LOD chain. Thin: everything but argument checks and files is
+// svo::reference.
+#include "cli_common.h"
+#include "cli_write.h"
+#include "svo/bake/import.h"
+#include "svo/reference/mesh_lod.h"
+#include "svo/reference/reference.h"
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace {
+
+using namespace svo;
+
+void printHelp() {
+  std::printf(
+      "Usage: svo-reference MESH -o OUT.png [options]\n"
+      "Ray traces a triangle mesh (.obj .ply .off .stl .gltf .glb) with Embree, with the SVO\n"
+      "renderers' camera, shading and image model (docs/REFERENCE.md).\n\n"
+      "Camera (world units; default: svo-render's default view of the mesh's bounds):\n"
+      "%s"
+      "Mesh:\n"
+      "  --lod-chain-step K      render step K of the meshoptimizer LOD chain (0 = full mesh;\n"
+      "                          triangles halved per step down to 64)\n"
+      "  --normals MODE          interpolated (default: the voxelizer's normal) | face\n"
+      "Output:\n"
+      "  -o, --output OUT        colour image, sRGB8 (PNG, or any format OpenImageIO writes)\n"
+      "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
+      "  --stats FILE.json       statistics as one JSON object\n"
+      "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
+      "Other:\n"
+      "  --threads N             cap on worker threads, 0 = all (default 0)\n"
+      "  -q, --quiet             no summary on stderr\n"
+      "  -h, --help              this help\n"
+      "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
+      "mesh, 4 render failed, 5 unsupported mesh format.\n",
+      cli::cameraFlagsHelp());
+}
+
+int exitFor(bake::ErrorCode c) {
+  switch (c) {
+    case bake::ErrorCode::IoError: return cli::kExitIoError;
+    case bake::ErrorCode::Unsupported: return cli::kExitUnsupported;
+    case bake::ErrorCode::InvalidInput: return cli::kExitInvalidInput;
+    default: return cli::kExitRuntimeError;
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::init("svo-reference");
+  std::string file, output, depthOut, statsOut;
+  cli::CameraFlags cam;
+  long long threads = 0, step = 0;
+  double bg[3] = {0, 0, 0};
+  bool quiet = false;
+  reference::ReferenceOptions opt;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](std::string* v) {
+      if (i + 1 >= argc) return false;
+      *v = argv[++i];
+      return true;
+    };
+    std::string v;
+    if (a == "-h" || a == "--help") {
+      printHelp();
+      return cli::kExitOk;
+    } else if (a == "-q" || a == "--quiet") {
+      quiet = true;
+    } else if (a == "-o" || a == "--output") {
+      if (!value(&output)) return cli::usageError(a + " needs a file name");
+    } else if (a == "--depth") {
+      if (!value(&depthOut)) return cli::usageError("--depth needs a file name");
+    } else if (a == "--stats") {
+      if (!value(&statsOut)) return cli::usageError("--stats needs a file name");
+    } else if (const int cr = cli::parseCameraFlag(a, i + 1 < argc ? argv[i + 1] : nullptr,
+                                                   runtime::kMaxImageSide, &cam, &v);
+               cr != 0) {
+      if (cr < 0) return cli::usageError(v);
+      ++i;
+    } else if (a == "--lod-chain-step") {
+      if (!value(&v) || !cli::parseInt(v, 0, 64, &step)) return cli::usageError("--lod-chain-step needs an integer between 0 and 64");
+    } else if (a == "--normals") {
+      if (!value(&v) || (v != "interpolated" && v != "face")) return cli::usageError("--normals must be interpolated or face");
+      opt.normals = v == "face" ? reference::NormalSource::Face : reference::NormalSource::Interpolated;
+    } else if (a == "--threads") {
+      if (!value(&v) || !cli::parseInt(v, 0, 1024, &threads)) return cli::usageError("--threads needs an integer between 0 and 1024");
+    } else if (a == "--background") {
+      if (!value(&v) || !cli::parseVec3(v, bg)) return cli::usageError("--background needs r,g,b");
+      for (double c : bg)
+        if (c < 0 || c > 255 || c != std::floor(c)) return cli::usageError("--background components must be integers 0..255");
+    } else if (!a.empty() && a[0] == '-') {
+      return cli::usageError("unknown option '" + a + "'");
+    } else {
+      if (!file.empty()) return cli::usageError("more than one input file given ('" + file + "' and '" + a + "')");
+      file = a;
+    }
+  }
+  if (file.empty()) return cli::usageError("no input mesh");
+  if (output.empty()) return cli::usageError("no output image (-o OUT.png)");
+  if (!depthOut.empty() && cli::lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");
+
+  bake::Scene scene;
+  if (bake::Error e = bake::importScene(file, &scene)) {
+    cli::error(e.message.rfind(file, 0) == 0 ? e.message : file + ": " + e.message);
+    return exitFor(e.code);
+  }
+  const std::uint64_t fullTriangles = scene.stats.triangles;
+  double lodError = 0.0;
+  std::size_t chainLength = 1;
+  if (step > 0) {
+    std::vector<reference::MeshLod> chain;
+    if (bake::Error e = reference::buildLodChain(scene, reference::MeshLodOptions{}, &chain)) {
+      cli::error(file + ": " + e.message);
+      return exitFor(e.code);
+    }
+    chainLength = chain.size();
+    if (static_cast<std::size_t>(step) >= chain.size())
+      return cli::usageError("--lod-chain-step " + std::to_string(step) + " does not exist: the chain of " + file +
+                             " has steps 0.." + std::to_string(chain.size() - 1));
+    lodError = chain[static_cast<std::size_t>(step)].error;
+    scene = std::move(chain[static_cast<std::size_t>(step)].scene);
+  }
+  reference::MeshReference ref;
+  if (bake::Error e = reference::MeshReference::build(std::move(scene), &ref)) {
+    cli::error(file + ": " + e.message);
+    return exitFor(e.code);
+  }
+  const glm::dvec3 eyeV(cam.eye[0], cam.eye[1], cam.eye[2]), targetV(cam.target[0], cam.target[1], cam.target[2]);
+  const runtime::Camera camera = runtime::framedCamera(
+      ref.bounds(), static_cast<std::uint32_t>(cam.width), static_cast<std::uint32_t>(cam.height), cam.fov,
+      cam.have_eye ? &eyeV : nullptr, cam.have_target ? &targetV : nullptr, glm::dvec3(cam.up[0], cam.up[1], cam.up[2]));
+  if (std::string e = runtime::validateCamera(camera); !e.empty()) return cli::usageError("camera: " + e);
+  opt.max_threads = static_cast<unsigned>(threads);
+  for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
+  opt.want_depth = !depthOut.empty();
+  opt.want_ids = false;
+  runtime::Frame f;
+  if (std::string e = ref.render(camera, opt, &f); !e.empty()) {
+    cli::error(file + ": " + e);
+    return cli::kExitRuntimeError;
+  }
+  std::string err;
+  const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
+  if (!cli::writeImageAtomic(output, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, &err) ||
+      (!depthOut.empty() && !cli::writeImageAtomic(depthOut, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, &err))) {
+    cli::error(err);
+    return cli::kExitIoError;
+  }
+  if (!statsOut.empty()) {
+    char buf[512];
+    const int n = std::snprintf(
+        buf, sizeof buf,
+        "{\"width\":%u,\"height\":%u,\"lod_chain_step\":%lld,\"lod_chain_steps\":%zu,\"triangles\":%llu,"
+        "\"full_triangles\":%llu,\"lod_error\":%.9g,\"rays\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f}\n",
+        f.width, f.height, step, chainLength, static_cast<unsigned long long>(ref.triangles()),
+        static_cast<unsigned long long>(fullTriangles), lodError, static_cast<unsigned long long>(f.stats.rays),
+        static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms);
+    if (format::Error e = format::writeFileAtomic(statsOut, buf, static_cast<std::size_t>(n))) {
+      cli::error(statsOut + ": " + e.message);
+      return cli::kExitIoError;
+    }
+  }
+  if (!quiet)
+    std::fprintf(stderr, "svo-reference: %s -> %s (%ux%u, %llu triangles, LOD step %lld, %llu px covered, %.1f ms)\n",
+                 file.c_str(), output.c_str(), f.width, f.height, static_cast<unsigned long long>(ref.triangles()), step,
+                 static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms);
+  return cli::kExitOk;
+}

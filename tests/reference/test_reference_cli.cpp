@@ -1,0 +1,107 @@
+// svo-reference, end to end (skipped when the tools are not built): its image is the library's
+// render from svo-render's default camera, byte for byte; it agrees with svo-render on the bake
+// of the same mesh; exit codes and no partial output on failure.
+#include "svo/reference/reference.h"
+#include "svo/runtime/image_metrics.h"
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <sys/stat.h>
+#include <unistd.h>
+
+namespace svo::reference {
+namespace {
+
+const std::string kRef = SVO_BINARY_DIR "/cli/svo-reference";
+const std::string kBake = SVO_BINARY_DIR "/cli/svo-bake";
+const std::string kRender = SVO_BINARY_DIR "/cli/svo-render";
+const std::string kWuson = SVO_ASSIMP_MODELS_DIR "/PLY/Wuson.ply";
+
+bool exists(const std::string& p) {
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0;
+}
+
+int run(const std::string& args) {
+  const int s = std::system((kRef + " " + args + " >/dev/null 2>&1").c_str());
+  return WIFEXITED(s) ? WEXITSTATUS(s) : -1;
+}
+
+std::string tmp(const std::string& name) {
+  return ::testing::TempDir() + "svo_reference_" + std::to_string(::getpid()) + "_" + name;
+}
+
+bool readPng(const std::string& path, runtime::Frame* f) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) return false;
+  const OIIO::ImageSpec& spec = in->spec();
+  if (spec.nchannels != 3) return false;
+  f->width = static_cast<std::uint32_t>(spec.width);
+  f->height = static_cast<std::uint32_t>(spec.height);
+  f->color.resize(3 * static_cast<std::size_t>(spec.width) * spec.height);
+  const bool ok = in->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, f->color.data());
+  in->close();
+  f->coverage.assign(f->color.size() / 3, 0);
+  for (std::size_t p = 0; p < f->coverage.size(); ++p)
+    f->coverage[p] = (f->color[3 * p] | f->color[3 * p + 1] | f->color[3 * p + 2]) ? 1 : 0;
+  return ok;
+}
+
+TEST(SvoReferenceCli, ImageIsTheLibrarysAndAgreesWithSvoRender) {
+  if (!exists(kRef) || !exists(kBake) || !exists(kRender) || !exists(kWuson))
+    GTEST_SKIP() << "svo-reference, svo-bake, svo-render or assimp-testmodels not available";
+  const std::string png = tmp("ref.png"), svo = tmp("w.svo"), svoPng = tmp("svo.png"), stats = tmp("s.json");
+  ASSERT_EQ(run(kWuson + " -o " + png + " --width 160 --height 120 --stats " + stats), 0);
+  runtime::Frame cliFrame;
+  ASSERT_TRUE(readPng(png, &cliFrame));
+  MeshReference ref;
+  ASSERT_FALSE(MeshReference::load(kWuson, &ref));
+  runtime::Frame lib;
+  ASSERT_EQ(ref.render(runtime::defaultCamera(ref.bounds(), 160, 120), ReferenceOptions{}, &lib), "");
+  EXPECT_EQ(cliFrame.color, lib.color) << "svo-reference = MeshReference::render from the default camera";
+  EXPECT_TRUE(exists(stats));
+
+  ASSERT_EQ(std::system((kBake + " " + kWuson + " -o " + svo + " --resolution 128 --quiet >/dev/null 2>&1").c_str()), 0);
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q >/dev/null 2>&1").c_str()), 0);
+  runtime::Frame svoFrame;
+  ASSERT_TRUE(readPng(svoPng, &svoFrame));
+  // Same default framing from the same bounds, so the silhouettes overlap. Measured: IoU 0.870
+  // (the conservative voxels grow the ~850-pixel silhouette by up to half a voxel diagonal).
+  EXPECT_GT(runtime::coverageIoU(cliFrame, svoFrame), 0.82);
+  std::printf("svo-reference vs svo-render (Wuson, 128^3, 160x120): IoU %.3f, PSNR %.2f dB\n",
+              runtime::coverageIoU(cliFrame, svoFrame), runtime::psnrSrgb(cliFrame, svoFrame));
+  EXPECT_GT(runtime::psnrSrgb(cliFrame, svoFrame), 20.0);
+
+  // A LOD chain step renders fewer triangles; a step past the chain is an argument error.
+  const std::string lodPng = tmp("lod.png");
+  EXPECT_EQ(run(kWuson + " -o " + lodPng + " --width 160 --height 120 --lod-chain-step 2"), 0);
+  EXPECT_TRUE(exists(lodPng));
+  EXPECT_EQ(run(kWuson + " -o " + tmp("bad.png") + " --lod-chain-step 60"), 1);
+  EXPECT_FALSE(exists(tmp("bad.png")));
+  for (const std::string& f : {png, svo, svoPng, stats, lodPng}) std::remove(f.c_str());
+}
+
+TEST(SvoReferenceCli, ExitCodes) {
+  if (!exists(kRef)) GTEST_SKIP() << "svo-reference not built";
+  const std::string out = tmp("never.png");
+  EXPECT_EQ(run(""), 1);                                         // no input
+  EXPECT_EQ(run(kWuson), 1);                                     // no output
+  EXPECT_EQ(run(kWuson + " -o " + out + " --frobnicate"), 1);    // unknown flag
+  EXPECT_EQ(run(kWuson + " -o " + out + " --fov 0"), 1);         // bad camera value
+  EXPECT_EQ(run("/nonexistent/m.obj -o " + out), 2);             // unreadable mesh
+  EXPECT_EQ(run(std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo -o " + out), 5);  // not a mesh format
+  if (exists(SVO_ASSIMP_MODELS_DIR "/OBJ/point_cloud.obj")) {
+    EXPECT_EQ(run(SVO_ASSIMP_MODELS_DIR "/OBJ/point_cloud.obj -o " + out), 3);  // no faces
+  }
+  if (exists(kWuson)) {
+    EXPECT_EQ(run(kWuson + " -o /nonexistent/dir/out.png"), 2);  // output not writable
+  }
+  EXPECT_FALSE(exists(out));
+}
+
+}  // namespace
+}  // namespace svo::reference
