@@ -51,8 +51,13 @@ if(SVO_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.
   add_subdirectory(bench)
 endif()
 
-# ---- Install: a CMake package exporting svo::format and svo::runtime -------
+# ---- Install: a CMake package exporting svo::format, svo::runtime and (when built) svo::runtime_gl
 include(CMakePackageConfigHelpers)
+if(TARGET svo_runtime_gl)
+  set(SVO_PACKAGE_HAS_GL 1)  # svoConfig.cmake.in: find epoxy and egl for svo::runtime_gl
+else()
+  set(SVO_PACKAGE_HAS_GL 0)
+endif()
 install(EXPORT svoTargets NAMESPACE svo:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/svo)
 configure_package_config_file(cmake/svoConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/svoConfig.cmake

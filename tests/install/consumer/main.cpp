@@ -1,7 +1,14 @@
-// An application outside the project: opens a .svo file through the installed package.
+// An application outside the project: opens a .svo file through the installed package and,
+// when the package has svo::runtime_gl, renders it with the OpenGL backend (headless EGL).
 #include <svo/format/format.h>
+#ifdef SVO_CONSUMER_GL
+#include <svo/runtime/camera.h>
+#include <svo/runtime/gl/gl_renderer.h>
+#include <svo/runtime/object.h>
+#endif
 
 #include <cstdio>
+#include <string>
 
 int main(int argc, char** argv) {
   if (argc != 2) return 1;
@@ -16,5 +23,27 @@ int main(int argc, char** argv) {
   }
   std::printf("levels=%u leaves=%llu\n", f.view().levelCount(),
               static_cast<unsigned long long>(f.view().header().leaf_count));
+#ifdef SVO_CONSUMER_GL
+  // No context (no EGL, no OpenGL 4.5) is reported, not fatal: the CPU backend stays usable.
+  svo::runtime::SvoObject obj;
+  if (svo::format::Error e = svo::runtime::SvoObject::open(argv[1], &obj)) {
+    std::fprintf(stderr, "%s\n", e.message.c_str());
+    return 1;
+  }
+  std::string err;
+  auto gl = svo::runtime::gl::GlRenderer::create(svo::runtime::gl::GlOptions{}, &err);
+  if (!gl) {
+    std::printf("gl=unavailable (%s)\n", err.c_str());
+    return 0;
+  }
+  svo::runtime::RenderOptions o;
+  o.lambda = 2.5;
+  svo::runtime::Frame frame;
+  if (std::string e = gl->render(obj, svo::runtime::defaultCamera(obj.bounds(), 64, 48), o, &frame); !e.empty()) {
+    std::fprintf(stderr, "gl render: %s\n", e.c_str());
+    return 1;
+  }
+  std::printf("gl=ok covered=%llu\n", static_cast<unsigned long long>(frame.stats.pixels_covered));
+#endif
   return 0;
 }
