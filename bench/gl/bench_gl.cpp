@@ -335,7 +335,8 @@ int main(int argc, char** argv) {
       pass.wall.erase(pass.wall.begin());  // the warm-up run's
       pass.gpu.erase(pass.gpu.begin());
       std::printf("fill-accurate, %s: on the frame's target GPU %s, wall %s; with its own level-%u pass GPU %s "
-                  "(the pass: GPU %s, wall %s), wall %s  [pattern node %u, %llu px, object %llu px, %u reduction passes]\n",
+                  "(the pass: GPU %s, wall %s), wall %s  [pattern node %u, %llu px, object %llu px, "
+                  "%u reduction passes]\n",
                   mname, ms(gpuMedian(reuse)).c_str(), ms(median(reuse.wall)).c_str(), level,
                   ms(gpuMedian(sep)).c_str(), ms(gpuMedian(pass)).c_str(), ms(median(pass.wall)).c_str(),
                   ms(median(sep.wall)).c_str(), pm.min.id,

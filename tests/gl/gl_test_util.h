@@ -30,7 +30,8 @@ inline runtime::gl::ContextOptions testContextOptions(std::string* error) {
   runtime::gl::ContextOptions o;
   o.debug = true;
   if (const char* p = std::getenv("SVO_GL_PLATFORM"); p != nullptr && *p != '\0')
-    if (!runtime::gl::parsePlatform(p, &o.platform)) *error = std::string("SVO_GL_PLATFORM=") + p + " is not a platform";
+    if (!runtime::gl::parsePlatform(p, &o.platform))
+      *error = std::string("SVO_GL_PLATFORM=") + p + " is not a platform";
   return o;
 }
 

@@ -56,3 +56,30 @@ TEST(GlCli, BackendGlMatchesCpu) {
   EXPECT_EQ(run(in + " -o " + dir + "x.png --backend gl --gl-pipeline mesh"), 1);
   EXPECT_EQ(run(in + " -o " + dir + "x.png --backend vulkan"), 1);
 }
+
+// Without any EGL vendor (an empty glvnd vendor list) no context can be created: svo-render
+// --backend gl says so and exits with code 4 (runtime), writes no image, and the CPU backend
+// in the same environment still renders.
+TEST(GlCli, NoContextIsAClearError) {
+  if (!std::ifstream(tool()).good()) GTEST_SKIP() << "svo-render not built";
+  const std::string in = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
+  const std::string dir = ::testing::TempDir();
+  const std::string out = dir + "noegl.png", err = dir + "noegl.txt";
+  std::remove(out.c_str());
+  const std::string env = "__EGL_VENDOR_LIBRARY_FILENAMES=/nonexistent.json ";
+  const std::string cmd =
+      env + tool() + " " + in + " -o " + out + " --width 32 --height 24 --backend gl >/dev/null 2>" + err;
+  const int st = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(st));
+  EXPECT_EQ(WEXITSTATUS(st), 4);
+  const std::vector<char> msg = slurp(err);
+  const std::string text(msg.begin(), msg.end());
+  EXPECT_EQ(text.rfind("svo-render error: --backend gl: ", 0), 0u) << text;
+  EXPECT_NE(text.find("EGL"), std::string::npos) << text;
+  EXPECT_FALSE(std::ifstream(out).good()) << "no partial output";
+  const std::string cpu = env + tool() + " " + in + " -o " + out + " --width 32 --height 24 >/dev/null 2>&1";
+  const int st2 = std::system(cpu.c_str());
+  ASSERT_TRUE(WIFEXITED(st2));
+  EXPECT_EQ(WEXITSTATUS(st2), 0);
+  EXPECT_TRUE(std::ifstream(out).good());
+}

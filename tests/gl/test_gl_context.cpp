@@ -147,7 +147,8 @@ TEST(GlContext, ShaderErrorsCarryTheLog) {
   EXPECT_NE(e.find("shader compile error in program 'broken'"), std::string::npos) << e;
   EXPECT_NE(e.find("undeclared"), std::string::npos) << e;
   // A shader without main compiles and fails to link: the link log comes back.
-  const std::string l = gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid helper() {}\n", "nomain");
+  const std::string l =
+      gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid helper() {}\n", "nomain");
   const std::string prefix = "program link error in 'nomain': ";
   ASSERT_EQ(l.rfind(prefix, 0), 0u) << l;
   EXPECT_GT(l.size(), prefix.size() + 4) << "the driver's log is missing: " << l;
