@@ -4,12 +4,10 @@
 #include "svo/bake/import.h"
 #include "svo/bake/voxelize.h"
 #include "svo/runtime/shading.h"
+#include "svo/runtime/tiles.h"
 
 #include <embree3/rtcore.h>
 #include <glm/geometric.hpp>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
@@ -144,27 +142,16 @@ std::string MeshReference::render(const runtime::Camera& camera, const Reference
   const runtime::CameraBasis basis = runtime::cameraBasis(camera);
   const std::uint32_t W = camera.width, H = camera.height;
   const std::size_t n = static_cast<std::size_t>(W) * H;
-  frame->width = W;
-  frame->height = H;
-  frame->color.assign(3 * n, 0);
-  frame->coverage.assign(n, 0);
-  if (options.want_depth) frame->depth.assign(n, std::numeric_limits<float>::infinity());
-  else frame->depth.clear();
-  if (options.want_ids) frame->ids.assign(n, 0);
-  else frame->ids.clear();
+  runtime::prepareFrame(W, H, options.want_depth, options.want_ids, frame);
   const runtime::Shader shader(options.shading);
   const Impl& im = *impl_;
 
-  constexpr std::uint32_t kTile = 16;
-  const std::uint32_t tilesX = (W + kTile - 1) / kTile, tilesY = (H + kTile - 1) / kTile;
   std::atomic<std::uint64_t> coveredTotal{0};
-  auto body = [&](const tbb::blocked_range<std::uint32_t>& r) {
+  runtime::forEachTile(W, H, options.max_threads, [&](std::uint32_t x0, std::uint32_t y0, std::uint32_t x1, std::uint32_t y1) {
     std::uint64_t covered = 0;
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
-    for (std::uint32_t tile = r.begin(); tile != r.end(); ++tile) {
-      const std::uint32_t x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
-      const std::uint32_t x1 = std::min(x0 + kTile, W), y1 = std::min(y0 + kTile, H);
+    {
       for (std::uint32_t y = y0; y < y1; ++y) {
         for (std::uint32_t x = x0; x < x1; ++x) {
           const std::size_t p = static_cast<std::size_t>(y) * W + x;
@@ -215,15 +202,7 @@ std::string MeshReference::render(const runtime::Camera& camera, const Reference
       }
     }
     coveredTotal.fetch_add(covered, std::memory_order_relaxed);
-  };
-  const tbb::blocked_range<std::uint32_t> range(0, tilesX * tilesY, 1);
-  if (options.max_threads == 1) {
-    body(range);
-  } else {
-    tbb::task_arena arena(options.max_threads == 0 ? tbb::task_arena::automatic
-                                                   : static_cast<int>(options.max_threads));
-    arena.execute([&] { tbb::parallel_for(range, body, tbb::simple_partitioner()); });
-  }
+  });
   runtime::FrameStats& st = frame->stats;
   st = runtime::FrameStats{};
   st.rays = n;

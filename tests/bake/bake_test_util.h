@@ -2,6 +2,7 @@
 // voxelizer (per triangle, every cell of its bounding box, exact SAT) to compare against.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -30,11 +31,12 @@ inline void updateBounds(Scene* s) {
   s->stats.meshes = s->parts.size();
 }
 
-inline Scene boxScene(float lo, float hi) {
+// Axis-aligned box [lo, hi] (per axis), 12 triangles wound outward, no normals.
+inline Scene boxScene(std::array<float, 3> lo, std::array<float, 3> hi) {
   Scene s;
   MeshPart p;
   for (int i = 0; i < 8; ++i) {
-    p.positions.push_back({(i & 1) ? hi : lo, (i & 2) ? hi : lo, (i & 4) ? hi : lo});
+    p.positions.push_back({(i & 1) ? hi[0] : lo[0], (i & 2) ? hi[1] : lo[1], (i & 4) ? hi[2] : lo[2]});
   }
   const std::uint32_t q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
                                  {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
@@ -47,6 +49,7 @@ inline Scene boxScene(float lo, float hi) {
   updateBounds(&s);
   return s;
 }
+inline Scene boxScene(float lo, float hi) { return boxScene({lo, lo, lo}, {hi, hi, hi}); }
 
 // UV sphere with smooth (radial) vertex normals.
 inline Scene sphereScene(double r, int stacks, int slices, std::array<double, 3> c = {0, 0, 0}) {

@@ -46,13 +46,20 @@ TEST(ExactSurfaceVoxels, MatchesTheBakeTestsBruteForce) {
   EXPECT_EQ(std::vector<std::uint64_t>(brute.begin(), brute.end()), cells);
 }
 
-TEST(Fidelity, AxisAlignedBoxIsCompleteAndWithinHalfADiagonal) {
-  const bake::Scene box = testutil::boxScene({0.1f, 0.2f, 0.05f}, {0.83f, 0.71f, 0.9f});
+// A box whose faces cut through cells, voxelized at 32^3.
+class BoxFidelity : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const bake::Scene box = testutil::boxScene({0.1f, 0.2f, 0.05f}, {0.83f, 0.71f, 0.9f});
+    ASSERT_FALSE(MeshReference::build(box, &ref));
+    voxelizeAt(box, 32, &g, &leaves);
+  }
   MeshReference ref;
-  ASSERT_FALSE(MeshReference::build(box, &ref));
   bake::GridSpec g;
   std::vector<bake::Leaf> leaves;
-  voxelizeAt(box, 32, &g, &leaves);
+};
+
+TEST_F(BoxFidelity, CompleteAndWithinHalfADiagonal) {
   FidelityReport r;
   ASSERT_FALSE(measureFidelity(ref, g, leaves, FidelityOptions{}, &r));
   EXPECT_EQ(r.voxels, leaves.size());
@@ -69,13 +76,7 @@ TEST(Fidelity, AxisAlignedBoxIsCompleteAndWithinHalfADiagonal) {
   EXPECT_LT(r.normal_err_mean_deg, 1.0);
 }
 
-TEST(Fidelity, DetectsMissingAndExtraVoxelsAndFlippedNormals) {
-  const bake::Scene box = testutil::boxScene({0.1f, 0.2f, 0.05f}, {0.83f, 0.71f, 0.9f});
-  MeshReference ref;
-  ASSERT_FALSE(MeshReference::build(box, &ref));
-  bake::GridSpec g;
-  std::vector<bake::Leaf> leaves;
-  voxelizeAt(box, 32, &g, &leaves);
+TEST_F(BoxFidelity, DetectsMissingAndExtraVoxelsAndFlippedNormals) {
   std::vector<bake::Leaf> holed(leaves.begin() + 10, leaves.end());  // drop 10 voxels
   // Add 5 voxels deep inside the box (centre region, 6+ voxels from every face), normals flipped.
   for (std::uint32_t i = 0; i < 5; ++i) {
