@@ -27,6 +27,11 @@ if(SVO_SANITIZE)
   add_compile_options(-fsanitize=${SVO_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${SVO_SANITIZE})
 endif()
+if(SVO_BUILD_FUZZERS)
+  # Coverage instrumentation for the project's own libraries too, so libFuzzer's feedback sees
+  # the reader's, importers' and renderer's branches (the fuzz targets add -fsanitize=fuzzer).
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(Threads REQUIRED)
 find_package(glm REQUIRED)

@@ -3,7 +3,9 @@
 // GCC 12 reports -Wmaybe-uninitialized inside OpenMesh's property vectors (VectorT default
 // constructors leave storage uninitialised by design); the flow analysis runs after inlining, so
 // the system-header exemption does not apply and the pragma has to cover this whole file.
+#if defined(__GNUC__) && !defined(__clang__)  // clang has no such warning (and -Werror rejects the name)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
 #include <OpenMesh/Core/System/omstream.hh>

@@ -1,0 +1,16 @@
+// libFuzzer target: OBJ, PLY (ASCII and binary), OFF and STL (ASCII and binary) import
+// through OpenMesh, after a selector byte. The case is import_case.h; a broken contract traps
+// with the reason on stderr.
+// Build: -DSVO_BUILD_FUZZERS=ON -DSVO_BUILD_BAKE=ON with clang; docs/FUZZING.md.
+#include "import_case.h"
+
+#include <cstdio>
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const svo::fuzz::Outcome o = svo::fuzz::importMeshCase(data, size);
+  if (!o.failure.empty()) {
+    std::fprintf(stderr, "fuzz_import_mesh: %s\n", o.failure.c_str());
+    __builtin_trap();
+  }
+  return o.imported ? 0 : -1;  // -1: not imported (mtllib could reach host files), not kept
+}
