@@ -156,12 +156,15 @@ int main(int argc, char** argv) {
     return cli::kExitIoError;
   }
   if (!statsOut.empty()) {
+    // lod_chain_steps: the chain's length, only known (built) when a step > 0 was asked for.
+    char steps[32] = "null";
+    if (step > 0) std::snprintf(steps, sizeof steps, "%zu", chainLength);
     char buf[512];
     const int n = std::snprintf(
         buf, sizeof buf,
-        "{\"width\":%u,\"height\":%u,\"lod_chain_step\":%lld,\"lod_chain_steps\":%zu,\"triangles\":%llu,"
+        "{\"width\":%u,\"height\":%u,\"lod_chain_step\":%lld,\"lod_chain_steps\":%s,\"triangles\":%llu,"
         "\"full_triangles\":%llu,\"lod_error\":%.9g,\"rays\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f}\n",
-        f.width, f.height, step, chainLength, static_cast<unsigned long long>(ref.triangles()),
+        f.width, f.height, step, steps, static_cast<unsigned long long>(ref.triangles()),
         static_cast<unsigned long long>(fullTriangles), lodError, static_cast<unsigned long long>(f.stats.rays),
         static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms);
     if (format::Error e = format::writeFileAtomic(statsOut, buf, static_cast<std::size_t>(n))) {

@@ -9,6 +9,8 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <string>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -63,7 +65,13 @@ TEST(SvoReferenceCli, ImageIsTheLibrarysAndAgreesWithSvoRender) {
   runtime::Frame lib;
   ASSERT_EQ(ref.render(runtime::defaultCamera(ref.bounds(), 160, 120), ReferenceOptions{}, &lib), "");
   EXPECT_EQ(cliFrame.color, lib.color) << "svo-reference = MeshReference::render from the default camera";
-  EXPECT_TRUE(exists(stats));
+  {
+    std::ifstream in(stats);
+    const std::string json((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(json.find("\"triangles\":3732,"), std::string::npos) << json;
+    EXPECT_NE(json.find("\"lod_chain_steps\":null,"), std::string::npos) << json;
+    EXPECT_NE(json.find("\"pixels_covered\":" + std::to_string(lib.stats.pixels_covered) + ","), std::string::npos) << json;
+  }
 
   ASSERT_EQ(std::system((kBake + " " + kWuson + " -o " + svo + " --resolution 128 --quiet >/dev/null 2>&1").c_str()), 0);
   ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q >/dev/null 2>&1").c_str()), 0);
