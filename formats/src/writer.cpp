@@ -3,8 +3,10 @@
 #include "format_internal.h"
 
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <dirent.h>
 #include <fcntl.h>
 #include <string>
 #include <sys/stat.h>
@@ -172,6 +174,32 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
   return {};
 }
 
+namespace {
+
+// Removes temporary files "<dir>/.<name>.tmp.<pid>.XXXXXX" that a writer of the same output left
+// behind when it was killed (SIGKILL, power loss: nothing can unlink them then), i.e. those whose
+// <pid> is not a running process on this machine. Temporaries of a live writer, including a
+// concurrent one writing the same output, are kept. Best effort: errors are ignored.
+void removeStaleTemporaries(const std::string& dir, const std::string& name) {
+  const std::string prefix = "." + name + ".tmp.";
+  DIR* d = opendir(dir.c_str());
+  if (!d) return;
+  while (const dirent* e = readdir(d)) {
+    const std::string entry = e->d_name;
+    if (entry.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::size_t dot = entry.find('.', prefix.size());
+    if (dot == std::string::npos || dot == prefix.size() || dot - prefix.size() > 9) continue;
+    const std::string digits = entry.substr(prefix.size(), dot - prefix.size());
+    if (digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(digits));
+    if (pid <= 0 || pid == getpid()) continue;
+    if (kill(pid, 0) != 0 && errno == ESRCH) unlink((dir + "/" + entry).c_str());
+  }
+  closedir(d);
+}
+
+}  // namespace
+
 Error writeFileAtomic(const std::string& path, const void* data, std::size_t size) {
   const std::size_t slash = path.find_last_of('/');
   const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
@@ -180,7 +208,8 @@ Error writeFileAtomic(const std::string& path, const void* data, std::size_t siz
   struct stat st {};
   if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
     return Error{Status::IoError, path + ": output path is a directory"};
-  std::string tmp = dir + "/." + name + ".tmp.XXXXXX";
+  removeStaleTemporaries(dir, name);
+  std::string tmp = dir + "/." + name + ".tmp." + std::to_string(getpid()) + ".XXXXXX";
   std::vector<char> buf(tmp.begin(), tmp.end());
   buf.push_back('\0');
   const int fd = mkstemp(buf.data());

@@ -94,9 +94,11 @@ Error checkTree(const Tree& tree);
 // Serializes a tree to bytes. Identical trees give identical bytes; padding is zero.
 Error serialize(const Tree& tree, std::vector<std::uint8_t>* out);
 
-// Writes a tree to `path` atomically: a temporary file in the same directory, fsync, rename.
-// On any failure no file is left at `path` (an existing file there is untouched) and no
-// temporary file remains.
+// Writes a tree to `path` atomically: a temporary file ".<name>.tmp.<pid>.XXXXXX" in the same
+// directory, fsync, rename. On any failure no file is left at `path` (an existing file there is
+// untouched) and no temporary file remains. A process killed outright (SIGKILL) leaves its
+// temporary behind; the next write of the same path removes temporaries whose <pid> is no
+// longer running.
 Error writeFile(const Tree& tree, const std::string& path);
 
 // Writes bytes atomically (the mechanism writeFile uses).
