@@ -1034,6 +1034,16 @@ Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgr
     }
     const nlohmann::json root = nlohmann::json::parse(json_begin, json_begin + json_len, nullptr, false);
     if (!root.is_discarded()) {  // else tinygltf reports the syntax error below
+      // glTF 1.0 (objects keyed by name, e.g. assimp's glTF/ samples) would fail the 2.0 schema
+      // with a misleading reason; say what it is instead.
+      const auto asset = root.find("asset");
+      if (root.is_object() && asset != root.end() && asset->is_object()) {
+        const auto version = asset->find("version");
+        if (version != asset->end() && version->is_string() && version->get<std::string>().rfind("1.", 0) == 0) {
+          return Error::make(ErrorCode::Unsupported, path + ": glTF " + version->get<std::string>() +
+                                                         " is not supported (glTF 2.0 only)");
+        }
+      }
       if (Error e = SchemaCheck(path).run(root, scene)) return e;
     }
   }

@@ -11,6 +11,7 @@
 #include <OpenMesh/Core/System/omstream.hh>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -226,21 +227,26 @@ Error checkOffHeader(const std::string& path, const std::vector<std::uint8_t>& h
   }
   const auto nv = static_cast<std::uint64_t>(counts[0]);
   const auto nf = static_cast<std::uint64_t>(counts[1]);
+  const std::streampos pos = in.tellg();
+  const std::uint64_t used = pos < 0 ? head.size() : static_cast<std::uint64_t>(pos);
+  // "x y z" needs at least 5 bytes, a face "3 a b c" at least 7 (plus separators between lines).
+  // Checked before the import limits: a count the file cannot hold is a malformed file (exit 3),
+  // not a budget problem. Counts up to 2^63 cannot overflow `need` once bounded by the file size.
+  const bool absurd = nv > file_size || nf > file_size;
+  const std::uint64_t need = absurd ? 0 : nv * 5 + nf * 7;
+  if (absurd || file_size - std::min<std::uint64_t>(used, file_size) < need) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": OFF truncated: the header promises " + std::to_string(nv) + " vertices and " +
+                           std::to_string(nf) + " faces (" +
+                           (absurd ? "more than the file's " + std::to_string(file_size) + " bytes"
+                                   : "at least " + std::to_string(need) + " bytes") +
+                           "), the file has " + std::to_string(file_size - std::min<std::uint64_t>(used, file_size)) +
+                           " after the header");
+  }
   if (nv > kImportMaxVertices || nf > kImportMaxTriangles) {
     return Error::make(ErrorCode::OverBudget, path + ": OFF header promises " + std::to_string(nv) +
                                                   " vertices and " + std::to_string(nf) +
                                                   " faces, over the import limits");
-  }
-  const std::streampos pos = in.tellg();
-  const std::uint64_t used = pos < 0 ? head.size() : static_cast<std::uint64_t>(pos);
-  // "x y z" needs at least 5 bytes, a face "3 a b c" at least 7 (plus separators between lines).
-  const std::uint64_t need = nv * 5 + nf * 7;
-  if (file_size - std::min<std::uint64_t>(used, file_size) < need) {
-    return Error::make(ErrorCode::InvalidInput,
-                       path + ": OFF truncated: the header promises " + std::to_string(nv) + " vertices and " +
-                           std::to_string(nf) + " faces (at least " + std::to_string(need) +
-                           " bytes), the file has " + std::to_string(file_size - std::min<std::uint64_t>(used, file_size)) +
-                           " after the header");
   }
   return Error::ok();
 }
@@ -319,6 +325,7 @@ class CollectImporter : public OpenMesh::IO::BaseImporter {
   std::vector<std::array<float, 4>> fcolor;
   std::vector<char> has_fcolor;
   std::uint64_t rejected_faces = 0;  // bad vertex index or fewer than 3 vertices
+  std::int64_t first_nonfinite = -1;  // index of the first vertex with a NaN or infinite coordinate
   bool too_many = false;
 
   VH add_vertex(const OpenMesh::Vec3f& p) override {
@@ -326,6 +333,8 @@ class CollectImporter : public OpenMesh::IO::BaseImporter {
       too_many = true;
       return VH();
     }
+    if (first_nonfinite < 0 && !(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2])))
+      first_nonfinite = static_cast<std::int64_t>(points.size());
     points.push_back({p[0], p[1], p[2]});
     vnormal.push_back({0, 0, 0});
     vcolor.push_back({1, 1, 1, 1});
@@ -334,7 +343,7 @@ class CollectImporter : public OpenMesh::IO::BaseImporter {
     return VH(static_cast<int>(points.size() - 1));
   }
   VH add_vertex(const OpenMesh::Vec3d& p) override {
-    // Keep the double through the float cast; NaN/Inf are caught by finalizeScene.
+    // Keep the double through the float cast; finalizeScene rejects coordinates beyond 1e15.
     return add_vertex(OpenMesh::Vec3f(static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2])));
   }
   VH add_vertex() override { return add_vertex(OpenMesh::Vec3f(0, 0, 0)); }
@@ -473,6 +482,12 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
     std::string reason = log.empty() ? std::string("OpenMesh could not parse it") : log.front();
     return Error::make(ErrorCode::InvalidInput, path + ": cannot read as " + ext + ": " + reason);
   }
+  // Caught here, not only in finalizeScene: OpenMesh's STL reader merges vertices by value, and
+  // NaN breaks that merge (the faces vanish and the reason would be lost).
+  if (mesh.first_nonfinite >= 0) {
+    return Error::make(ErrorCode::InvalidInput, path + ": vertex " + std::to_string(mesh.first_nonfinite) +
+                                                    " has a non-finite coordinate (NaN or infinity)");
+  }
   for (const auto& line : log) scene->warnings.push_back(path + ": OpenMesh: " + line);
   if (mesh.rejected_faces > 0) {
     scene->warnings.push_back(path + ": " + std::to_string(mesh.rejected_faces) +
@@ -484,8 +499,12 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
   const std::size_t nv = mesh.n_vertices();
   if (nf == 0) {
     return Error::make(ErrorCode::InvalidInput,
-                       path + ": no faces (" + std::to_string(nv) +
-                           " vertices read; a point cloud, a line set or not a " + ext + " file)");
+                       path + ": no faces (" + std::to_string(nv) + " vertices read" +
+                           (mesh.rejected_faces > 0
+                                ? "; " + std::to_string(mesh.rejected_faces) +
+                                      " faces skipped for a vertex index out of range or fewer than 3 vertices, "
+                                      "e.g. vertex lines that do not parse as numbers such as 'nan')"
+                                : "; a point cloud, a line set or not a " + ext + " file)"));
   }
 
   // Attributes the file gives for some elements only: colours default to white, normals are
