@@ -391,10 +391,12 @@ int main(int argc, char** argv) {
   report["input_stats"]["surface_area"] = plan.surface_area;
   report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
                          {"peak_memory_bytes", plan.estimated_peak_bytes}};
-  progress.detail("grid " + std::to_string(plan.grid.resolution) + "^3, voxel size " +
-                  std::to_string(plan.grid.voxel_size) + "; estimated " +
-                  std::to_string(plan.estimated_voxels) + " leaf voxels, peak memory about " +
-                  std::to_string(plan.estimated_peak_bytes >> 20) + " MiB");
+  // Before any voxelization work, on every run but --quiet ones.
+  if (!args.quiet) {
+    cli::info("grid " + std::to_string(plan.grid.resolution) + "^3, voxel size " +
+              std::to_string(plan.grid.voxel_size) + "; estimated " + std::to_string(plan.estimated_voxels) +
+              " leaf voxels, peak memory about " + std::to_string(plan.estimated_peak_bytes >> 20) + " MiB");
+  }
   json meta;
   meta["generator"] = {{"tool", "svo-bake"}, {"version", SVO_VERSION}};
   meta["source"] = {{"file", basenameOf(args.input)},
@@ -459,9 +461,9 @@ int main(int argc, char** argv) {
     return cli::kExitIoError;
   }
   if (cli::interruptFlag().load()) {
-    // Interrupted while writing: the rename already happened; remove the file we wrote.
-    std::remove(args.output.c_str());
-    return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), args.input);
+    // Interrupted during the write: the complete file is already renamed into place (and any
+    // previous file it replaced is gone), so removing it now would lose both. Keep it.
+    progress.warn(args.output + ": interrupted during the write; the complete output was kept");
   }
   struct stat st {};
   const std::uint64_t fileBytes = ::stat(args.output.c_str(), &st) == 0 ? static_cast<std::uint64_t>(st.st_size) : 0;

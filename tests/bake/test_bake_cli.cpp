@@ -18,92 +18,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bake_cli_util.h"
 #include "svo/format/format.h"
 
-namespace {
-
-const std::string kBake = SVO_BINARY_DIR "/cli/svo-bake";
-const std::string kModels = SVO_ASSIMP_MODELS_DIR;
-
-struct Result {
-  int code = -1;
-  std::string err;  // stdout + stderr
-};
-
-std::string tmpDir() {
-  static std::string dir = [] {
-    char tmpl[] = "/tmp/svo-bake-cli-XXXXXX";
-    const char* d = mkdtemp(tmpl);
-    return std::string(d ? d : "/tmp");
-  }();
-  return dir;
-}
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-Result runBake(const std::vector<std::string>& args) {
-  std::string cmd = quote(kBake);
-  for (const auto& a : args) cmd += " " + quote(a);
-  cmd += " 2>&1";
-  Result r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  std::size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.err.append(buf, n);
-  const int st = pclose(p);
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
-bool exists(const std::string& p) {
-  struct stat st {};
-  return ::stat(p.c_str(), &st) == 0;
-}
-
-std::vector<std::uint8_t> readAll(const std::string& p) {
-  std::ifstream f(p, std::ios::binary);
-  return std::vector<std::uint8_t>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-}
-
-// A small closed mesh in OBJ (an octahedron) written once per test run.
-std::string octahedron() {
-  const std::string path = tmpDir() + "/octa.obj";
-  if (!exists(path)) {
-    std::ofstream f(path);
-    f << "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n"
-         "f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
-  }
-  return path;
-}
-
-// The CLI tests need the svo-bake binary (not built with SVO_BUILD_TOOLS=OFF).
-class BakeCli : public ::testing::Test {
- protected:
-  void SetUp() override {
-    if (!exists(kBake)) GTEST_SKIP() << kBake << " not built (SVO_BUILD_TOOLS=OFF?)";
-  }
-};
-
-void expectNoOutput(const std::string& out) {
-  EXPECT_FALSE(exists(out)) << out << " was left behind";
-  // No temporary file either.
-  const std::string dir = out.substr(0, out.find_last_of('/'));
-  std::string cmd = "ls -A " + quote(dir) + " | grep -c -- " + quote(out.substr(out.find_last_of('/') + 1)) + " ";
-  FILE* p = popen(cmd.c_str(), "r");
-  char buf[32] = {0};
-  if (p) {
-    if (!fgets(buf, sizeof buf, p)) buf[0] = '0';
-    pclose(p);
-  }
-  EXPECT_EQ(std::atoi(buf), 0) << "temporary files named after " << out << " remain";
-}
-
-}  // namespace
+using namespace svo::bake::clitest;
 
 TEST_F(BakeCli, BadFlagsExitOne) {
   const std::string in = octahedron(), out = tmpDir() + "/bad.svo";
@@ -269,7 +187,7 @@ TEST_F(BakeCli, VoxelSizeChoosesResolution) {
 
 TEST_F(BakeCli, SigintStopsWithoutOutput) {
   // A bake that takes many seconds; SIGINT once the import stage has finished (the line
-  // "svo-bake: import: ..." on stderr), i.e. during voxelization.
+  // "svo-bake: import: ..." on stderr), i.e. during voxelization. It must exit within 1 s.
   const std::string in = kModels + "/PLY/Wuson.ply", out = tmpDir() + "/sigint.svo";
   int fds[2];
   ASSERT_EQ(pipe(fds), 0);
@@ -303,6 +221,6 @@ TEST_F(BakeCli, SigintStopsWithoutOutput) {
   ASSERT_TRUE(WIFEXITED(st)) << err;
   EXPECT_EQ(WEXITSTATUS(st), 6) << err;
   EXPECT_NE(err.find("interrupted"), std::string::npos) << err;
-  EXPECT_LT(secs, 30.0) << "SIGINT was not acted on";
+  EXPECT_LT(secs, 1.0) << "SIGINT took " << secs << " s to act on";
   expectNoOutput(out);
 }
