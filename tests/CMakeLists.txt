@@ -26,6 +26,14 @@ if(TARGET svo_runtime_gl)  # the OpenGL backend's cross-checks reuse the runtime
   target_include_directories(svo_tests_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime)
   target_link_libraries(svo_tests_gl PRIVATE PkgConfig::SVO_EPOXY)  # GL calls of the error tests
 endif()
+# Concurrency tests (label "concurrency"; scripts/tsan runs them under ThreadSanitizer).
+svo_add_test_dir(concurrency svo_runtime svo_format)
+target_sources(svo_tests_concurrency PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime/shapes.cpp)
+target_include_directories(svo_tests_concurrency PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime)
+if(SVO_BUILD_BAKE)
+  target_link_libraries(svo_tests_concurrency PRIVATE svo_bake)
+  target_compile_definitions(svo_tests_concurrency PRIVATE SVO_HAVE_BAKE=1)
+endif()
 if(SVO_BUILD_BAKE)
   svo_add_test_dir(bake svo_bake svo_format)
   if(TARGET svo-bake)  # test_bake_cli.cpp runs the built svo-bake

@@ -12,7 +12,6 @@
 #include <fstream>
 #include <limits>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <unistd.h>
@@ -996,28 +995,6 @@ TEST(ImportDeterminism, SameFileSameScene) {
   EXPECT_EQ(totalVertices(a), totalVertices(b));
 }
 
-TEST(ImportDeterminism, ConcurrentImportsMatchSequentialOnes) {
-  REQUIRE_MODELS();
-  const std::vector<std::string> files = {model("STL/Spider_ascii.stl"), model("PLY/cube.ply"),
-                                          model("glTF2/BoxTextured-glTF/BoxTextured.gltf"), model("OBJ/spider.obj")};
-  std::vector<Scene> sequential;
-  for (const auto& f : files) sequential.push_back(importOk(f));
-  std::vector<Scene> parallel(files.size());
-  std::vector<svo::bake::Error> errors(files.size());
-  std::vector<std::thread> threads;
-  for (std::size_t i = 0; i < files.size(); ++i)
-    threads.emplace_back([&, i] { errors[i] = importScene(files[i], &parallel[i]); });
-  for (auto& t : threads) t.join();
-  for (std::size_t i = 0; i < files.size(); ++i) {
-    SCOPED_TRACE(files[i]);
-    ASSERT_FALSE(errors[i]) << errors[i].message;
-    ASSERT_EQ(parallel[i].parts.size(), sequential[i].parts.size());
-    for (std::size_t p = 0; p < parallel[i].parts.size(); ++p) {
-      EXPECT_EQ(parallel[i].parts[p].positions, sequential[i].parts[p].positions);
-      EXPECT_EQ(parallel[i].parts[p].triangles, sequential[i].parts[p].triangles);
-    }
-    EXPECT_EQ(parallel[i].warnings, sequential[i].warnings);
-  }
-}
+// Concurrent imports: tests/concurrency/test_concurrent_import.cpp (run under TSan too).
 
 }  // namespace
