@@ -6,9 +6,12 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <dirent.h>
 #include <fstream>
 #include <iterator>
 #include <sstream>
+#include <string>
+#include <vector>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -20,6 +23,20 @@ const std::string kRender = SVO_BINARY_DIR "/cli/svo-render";
 bool exists(const std::string& p) {
   struct stat st {};
   return ::stat(p.c_str(), &st) == 0;
+}
+
+// Hidden temporary files (".<name>.tmp...") in `dir`: svo-render and the format writer name
+// theirs so; none may remain after a run.
+std::vector<std::string> temporaries(const std::string& dir) {
+  std::vector<std::string> out;
+  if (DIR* d = opendir(dir.c_str())) {
+    while (const dirent* e = readdir(d)) {
+      const std::string n = e->d_name;
+      if (n.size() > 1 && n[0] == '.' && n.find(".tmp") != std::string::npos) out.push_back(n);
+    }
+    closedir(d);
+  }
+  return out;
 }
 
 std::string readAll(const std::string& p) {
@@ -123,8 +140,31 @@ TEST_F(SvoRender, SingleImageWithAllOutputs) {
   EXPECT_DOUBLE_EQ(jsonNumber(js[0], "pixels_covered"), static_cast<double>(covered));
   EXPECT_GT(covered, 500u);
   // No temporary files left behind.
-  std::string ls;
-  for (const char* f : {".a.png.tmp", ".a.exr.tmp"}) EXPECT_EQ(readAll(d + f), ls);
+  EXPECT_TRUE(temporaries(d).empty()) << temporaries(d).front();
+}
+
+// A failed write leaves neither the output nor a temporary: the colour image into a directory
+// that does not exist, into a regular file used as a directory, and over a directory; the
+// stats JSON likewise. An existing output is untouched by a run that fails.
+TEST_F(SvoRender, FailedWritesLeaveNoPartialOutput) {
+  const std::string d = dir();
+  std::string err;
+  ASSERT_EQ(run(sphere() + " -o " + d + "keep.png --width 16 --height 12"), 0);
+  const std::string kept = readAll(d + "keep.png");
+  ::mkdir((d + "adir.png").c_str(), 0755);
+  for (const std::string& out : {d + "none/x.png", sphere() + "/x.png", d + "adir.png"}) {
+    EXPECT_EQ(run(sphere() + " -o " + out + " --width 16 --height 12", &err), 2) << out;
+    EXPECT_NE(err.find(out), std::string::npos) << err;
+  }
+  EXPECT_EQ(run(sphere() + " -o " + d + "keep.png --width 16 --height 12 --stats " + d + "none/s.json", &err), 2);
+  EXPECT_NE(err.find("none/s.json"), std::string::npos) << err;
+  EXPECT_FALSE(exists(d + "none"));
+  EXPECT_FALSE(exists(d + "x.png"));
+  EXPECT_EQ(readAll(d + "keep.png"), kept);
+  // A render that fails on its input never touches the existing output.
+  EXPECT_EQ(run(d + "missing.svo -o " + d + "keep.png", &err), 2);
+  EXPECT_EQ(readAll(d + "keep.png"), kept);
+  EXPECT_TRUE(temporaries(d).empty()) << temporaries(d).front();
 }
 
 TEST_F(SvoRender, DefaultsToFinestLevelAndIsDeterministic) {
