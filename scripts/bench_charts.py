@@ -70,15 +70,18 @@ def errorCost(out, run):
         cam = cams[len(cams) // 2]
         cr = [r for r in mr if int(r["camera"]) == cam]
         for method in sorted({r["method"] for r in cr}):
-            pts = sorted(((float(r["render_ms"]), float(r["rmse"])) for r in cr if r["method"] == method))
+            # lines follow the level / chain step, not the cost
+            mr2 = sorted((r for r in cr if r["method"] == method), key=lambda r: float(r["param"]))
+            pts = [(float(r["render_ms"]), float(r["rmse"])) for r in mr2]
             style = "-o" if method in ("svo_discrete", "mesh_lod") else "*"
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], style, ms=9 if style == "*" else 4, label=method)
+            lab = method + (" (0 = coarsest level)" if method == "svo_discrete" else " (0 = full mesh)" if method == "mesh_lod" else "")
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], style, ms=9 if style == "*" else 4, label=lab)
         front = sorted((float(r["render_ms"]), float(r["rmse"])) for r in cr if r["pareto"] == "1")
         ax.step([p[0] for p in front], [p[1] for p in front], "k--", where="post", lw=1, label="Pareto frontier")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("render time per frame (ms)")
-        ax.set_ylabel("RMSE against the Embree mesh reference (sRGB, [0,1])")
+        ax.set_ylabel("RMSE vs Embree mesh reference (sRGB [0,1])")
         ax.set_title(f"{mesh}, camera {cam}", fontsize=9)
         ax.legend(fontsize=6)
     fig.suptitle("Error against cost: SVO levels and continuous LOD policies vs the meshoptimizer LOD chain")
