@@ -83,7 +83,8 @@ TEST(GlResources, AllocationsAreAccounted) {
               static_cast<unsigned long long>(targets), kW, kH, d.available ? "available" : "absent");
 }
 
-// With gpu_timing every pass reports a GPU time; without it none does (-1).
+// With gpu_timing every pass reports a GPU time (>= 0: what a driver's timer measures is not
+// asserted; llvmpipe's reads 0 for compute work); without it none does (-1).
 TEST(GlResources, TimerQueries) {
   SVO_GL_OR_SKIP(shared);
   std::string err;
@@ -94,11 +95,11 @@ TEST(GlResources, TimerQueries) {
   for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
     r->setPipeline(p);
     test::renderWith(*r, s.obj, cam, 3.5, Transition::Paper);
-    EXPECT_GT(r->lastGpuTimes().pass_ms, 0.0) << r->name();
+    EXPECT_GE(r->lastGpuTimes().pass_ms, 0.0) << r->name();
     EXPECT_LT(r->lastGpuTimes().eval_ms, 0.0) << r->name();  // no measurement ran
     gl::PatternMeasure pm;
     ASSERT_EQ(r->measureLastFrame(gl::MinDepthMethod::Reduction, 64, &pm), "");
-    EXPECT_GT(pm.timer_ms, 0.0) << r->name();
+    EXPECT_GE(pm.timer_ms, 0.0) << r->name();
     EXPECT_EQ(r->lastGpuTimes().eval_ms, pm.timer_ms);
     EXPECT_GT(pm.wall_ms, 0.0);
     std::uint64_t px = 0;
@@ -107,7 +108,7 @@ TEST(GlResources, TimerQueries) {
                                           &ok),
               "");
     EXPECT_TRUE(ok);
-    EXPECT_GT(r->lastGpuTimes().eval_ms, 0.0);
+    EXPECT_GE(r->lastGpuTimes().eval_ms, 0.0);
     EXPECT_LT(r->lastGpuTimes().pass_ms, 0.0);
   }
   // The shared test renderer has timing off.
