@@ -5,6 +5,7 @@
 #include "svo/runtime/image_metrics.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 using namespace svo;
@@ -135,5 +136,31 @@ TEST(GlTransitions, PaperOpensNoHolesCenterDoes) {
                    (center.maxFragments > center.endFragments ? center.maxFragments - center.endFragments : 0);
     }
     EXPECT_GE(centerNew, 4u) << gl->name();
+  }
+}
+
+// Transition::CrossFade through the GL backend (renderCrossFade over two GL renders): the
+// blend of the GL backend's own discrete frames, continuous over a sweep, refused by draw().
+TEST(GlTransitions, CrossFadeBlendsTheDiscreteLevels) {
+  SVO_GL_OR_SKIP(gl);
+  test::GlShape& s = test::glShapes()[0];
+  const Camera cam = test::viewOf(s.obj, kW, kH, kViews[0]);
+  for (Pipeline p : kPipelines) {
+    gl->setPipeline(p);
+    const Frame lo = test::renderWith(*gl, s.obj, cam, 3.0, Transition::Discrete);
+    const Frame hi = test::renderWith(*gl, s.obj, cam, 4.0, Transition::Discrete);
+    const Frame mid = test::renderWith(*gl, s.obj, cam, 3.25, Transition::CrossFade);
+    ASSERT_EQ(mid.color.size(), lo.color.size());
+    for (std::size_t i = 0; i < mid.color.size(); ++i)
+      ASSERT_EQ(mid.color[i], static_cast<std::uint8_t>(std::lround(0.75f * lo.color[i] + 0.25f * hi.color[i])))
+          << i << " " << gl->name();
+    for (std::size_t q = 0; q < mid.coverage.size(); ++q)
+      ASSERT_EQ(mid.coverage[q], (lo.coverage[q] || hi.coverage[q]) ? 1 : 0) << q << " " << gl->name();
+    EXPECT_LE(sweep(*gl, s.obj, cam, 3, Transition::CrossFade).C, 1.3) << gl->name();
+    RenderOptions o;
+    o.lambda = 3.5;
+    o.transition = Transition::CrossFade;
+    FrameStats st;
+    EXPECT_NE(gl->draw(s.obj, cam, o, &st), "") << gl->name();
   }
 }
