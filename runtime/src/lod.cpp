@@ -575,6 +575,7 @@ LodController::Measure LodController::measureFill(const Camera& camera, std::uin
       return m;
     }
   }
+  if (fill_source_) return measureFillSource(camera, level, st, err);
   if (!renderer_) {
     // Reuse-only controller and a frame that cannot serve this level: no measurement.
     m.unavailable = true;
@@ -589,6 +590,48 @@ LodController::Measure LodController::measureFill(const Camera& camera, std::uin
   std::uint32_t rp = 0;
   m.ok = accurateFillRate(buffer_, level, &m.fill, &m.pattern, &rp, level);
   st->reduction_passes += rp;
+  return m;
+}
+
+// accurateFillRate's result from a FillSource: the nearest pixel's node must be of `level` (the
+// pass draws that level); ParentQuarter counts the ids of its parent's children, which are
+// consecutive in the level (children are stored parent by parent).
+LodController::Measure LodController::measureFillSource(const Camera& camera, std::uint32_t level, LodStats* st,
+                                                        std::string* err) {
+  Measure m;
+  level = std::min(level, finest_);
+  float n, f;
+  boundsDepthRange(camera, &n, &f);
+  FillSample s;
+  if (std::string e = fill_source_->nearest(camera, level, n, f, params_.use_reduction, params_.reduction_stop_pixels,
+                                            &s);
+      !e.empty()) {
+    *err = e;
+    return m;
+  }
+  st->flags |= kLodSeparatePass;
+  ++st->passes;
+  st->reduction_passes += s.reduction_passes;
+  if (!s.found || format::nodeIdLevel(s.id) != level) return m;
+  const std::uint64_t pattern = format::nodeIdIndex(s.id);
+  if (pattern >= object_->level(level).node_count) return m;
+  std::uint64_t lo = pattern, hi = pattern;
+  const bool quarter = params_.estimator == FillEstimator::ParentQuarter && level >= 1;
+  if (quarter) {
+    const std::vector<std::uint32_t>* p = parents(level);
+    if (!p || pattern >= p->size()) return m;
+    const std::uint32_t parent = (*p)[static_cast<std::size_t>(pattern)];
+    while (lo > 0 && (*p)[static_cast<std::size_t>(lo - 1)] == parent) --lo;
+    while (hi + 1 < p->size() && (*p)[static_cast<std::size_t>(hi + 1)] == parent) ++hi;
+  }
+  std::uint64_t count = 0;
+  if (std::string e = fill_source_->countIds(format::nodeId(level, lo), format::nodeId(level, hi), &count); !e.empty()) {
+    *err = e;
+    return m;
+  }
+  m.ok = true;
+  m.fill = quarter ? static_cast<double>(count) / 4.0 : static_cast<double>(count);
+  m.pattern = format::nodeId(level, pattern);
   return m;
 }
 

@@ -264,3 +264,69 @@ TEST(GlMeasure, LodControllerRunsOnGl) {
     }
   }
 }
+
+// With a GlFillSource the controller's fill-accurate passes stay on the GPU (measurePattern and
+// an id-range count; no image read back) and give the CPU renderer's lambdas, pattern nodes and
+// fill rates along a dolly: both pipelines, both estimators, both minimum methods.
+TEST(GlMeasure, LodControllerOnGpuMeasurements) {
+  SVO_GL_OR_SKIP(gl);
+  test::GlShape& s = test::glShapes()[0];
+  CpuRenderer cpu;
+  gl::GlFillSource source(*gl, s.obj);
+  for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
+    gl->setPipeline(p);
+    for (FillEstimator est : {FillEstimator::ParentQuarter, FillEstimator::Node}) {
+      for (bool reduction : {false, true}) {
+        LodParams params;
+        params.policy = LodPolicy::FillAccurate;
+        params.estimator = est;
+        params.use_reduction = reduction;
+        LodController onCpu(s.obj, params, &cpu), onGpu(s.obj, params, gl);
+        onGpu.setFillSource(&source);
+        const Camera base = test::viewOf(s.obj, kW, kH, {0.3, 0.4, 1.0});
+        int measured = 0;
+        std::uint32_t lo = 99, hi = 0;
+        for (int k = 0; k < 8; ++k) {
+          Camera cam = base;
+          cam.eye = cam.target + (base.eye - base.target) * (8.0 * std::pow(0.7, k));
+          double a = -1, b = -1;
+          LodStats sa, sb;
+          ASSERT_EQ(onCpu.evaluate(cam, nullptr, &a, &sa), "");
+          ASSERT_EQ(onGpu.evaluate(cam, nullptr, &b, &sb), "");
+          const std::string where = std::string(gl->name()) + (est == FillEstimator::Node ? " node" : " quarter") +
+                                    (reduction ? " reduction" : " atomic") + " frame " + std::to_string(k);
+          EXPECT_DOUBLE_EQ(a, b) << where;
+          EXPECT_EQ(sa.pattern_node, sb.pattern_node) << where;
+          EXPECT_DOUBLE_EQ(sa.fill_rate, sb.fill_rate) << where;
+          EXPECT_EQ(sa.passes, sb.passes) << where;
+          if (sb.passes > 0) {
+            EXPECT_NE(sb.flags & kLodSeparatePass, 0u) << where;
+          }
+          if (sb.fill_rate > 0.0 && (sb.flags & kLodFallback) == 0) ++measured;
+          lo = std::min(lo, sb.level);
+          hi = std::max(hi, sb.level);
+        }
+        EXPECT_EQ(measured, 8) << "every frame measured on the GPU";
+        // With the Node estimator a seen node has >= 1 px = min_rate: the finest level is kept.
+        if (est == FillEstimator::ParentQuarter) {
+          EXPECT_GT(hi, lo) << "the dolly crosses levels";
+        }
+      }
+    }
+  }
+  // The id-range count itself: a node's range is its own pixel count.
+  gl->setPipeline(Pipeline::Compute);
+  const Camera cam = test::viewOf(s.obj, kW, kH, {0.3, 0.4, 1.0});
+  RenderOptions o;
+  o.lambda = 3;
+  o.transition = Transition::Discrete;
+  o.rounding = Rounding::Floor;
+  PatternMeasure pm;
+  ASSERT_EQ(gl->measurePattern(s.obj, cam, o, 0.0f, 8.0f, MinDepthMethod::Reduction, 64, &pm), "");
+  ASSERT_TRUE(pm.min.found);
+  std::uint64_t px = 0;
+  ASSERT_EQ(gl->countLastFrameIds(pm.min.id, pm.min.id, &px), "");
+  EXPECT_EQ(px, pm.fill_pixels);
+  ASSERT_EQ(gl->countLastFrameIds(1, 0xFFFFFFFFu, &px), "");
+  EXPECT_EQ(px, pm.object_pixels);
+}

@@ -329,7 +329,7 @@ struct GlRenderer::Impl {
   std::string buildCoordinates(const SvoObject& object, GpuObject* o);
   MinDepth reduce(std::uint64_t stop_pixels, std::uint32_t* passes);
   MinDepth atomicResolve(bool need_min_pass);
-  std::uint64_t countId(std::uint32_t id);
+  std::uint64_t countId(std::uint32_t lo, std::uint32_t hi);
   std::uint64_t coveredByQuery();
   std::string renderPass(Pipeline pipeline, const Pass& p, FrameStats* st);
   std::string framePass(Pipeline pipeline, const SvoObject& object, const Camera& camera,
@@ -513,14 +513,15 @@ MinDepth GlRenderer::Impl::atomicResolve(bool need_min_pass) {
   return m;
 }
 
-std::uint64_t GlRenderer::Impl::countId(std::uint32_t id) {
+std::uint64_t GlRenderer::Impl::countId(std::uint32_t lo, std::uint32_t hi) {
   timerBegin();
   const std::uint32_t zero = 0;
   glNamedBufferSubData(counters, offsetof(Counters, fill), sizeof zero, &zero);
   glUseProgram(prog_scan);
   glBindImageTexture(2, tex_depthid, 0, GL_FALSE, 0, GL_READ_ONLY, GL_RG32UI);
   glUniform1ui(0, 2u);
-  glUniform1ui(1, id);
+  glUniform1ui(1, lo);
+  glUniform1ui(2, hi);
   dispatchImage(tw, th);
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
   timerEnd();
@@ -1041,13 +1042,53 @@ std::string GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t re
     m.last_atomic = false;  // cMinId now holds the result; a repeat must redo the minimum
     m.resetCounters();
   }
-  if (out->min.found) out->fill_pixels = m.countId(out->min.id);
+  if (out->min.found) out->fill_pixels = m.countId(out->min.id, out->min.id);
   out->object_pixels = m.coveredByQuery();
   out->wall_ms = msSince(start);
   out->timer_ms = m.timer_sum;
   m.times.eval_ms = m.timer_sum;
   if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during the measurement: " + e;
   return {};
+}
+
+std::string GlRenderer::countLastFrameIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) {
+  *pixels = 0;
+  std::lock_guard<std::mutex> lock(mutex_);
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return bind.error();
+  Impl& m = *impl_;
+  if (!m.have_last) return "no frame has been rendered yet";
+  const std::uint32_t size[4] = {m.tw, m.th, 0, 0};
+  glNamedBufferSubData(m.ubo, offsetof(FrameUniforms, size), sizeof size, size);
+  m.bindCommon();
+  m.timerReset();
+  *pixels = m.countId(first_id, last_id);
+  m.times.eval_ms = m.timer_sum;
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error counting ids: " + e;
+  return {};
+}
+
+std::string GlFillSource::nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
+                                  bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) {
+  *out = FillSample{};
+  RenderOptions o;
+  o.lambda = level;
+  o.transition = Transition::Discrete;
+  o.rounding = Rounding::Floor;
+  PatternMeasure pm;
+  if (std::string e = renderer_->measurePattern(*object_, camera, o, near_depth, far_depth,
+                                                reduction ? MinDepthMethod::Reduction : MinDepthMethod::Atomic,
+                                                reduction_stop_pixels, &pm);
+      !e.empty())
+    return e;
+  out->found = pm.min.found;
+  out->id = pm.min.id;
+  out->reduction_passes = pm.reduction_passes;
+  return {};
+}
+
+std::string GlFillSource::countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) {
+  return renderer_->countLastFrameIds(first_id, last_id, pixels);
 }
 
 std::string GlRenderer::readDepthIds(DepthIdImage* out) {

@@ -585,6 +585,7 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(binding = 2, rg32ui) readonly uniform uimage2D iDepthId;
 layout(location = 0) uniform uint uScanMode;
 layout(location = 1) uniform uint uId;
+layout(location = 2) uniform uint uIdHi;  // mode 2 counts ids in [uId, uIdHi]
 shared uint sCount;
 void main() {
   if (gl_LocalInvocationIndex == 0u) sCount = 0u;
@@ -595,7 +596,7 @@ void main() {
     if (v.y != 0u) {
       if (uScanMode == 0u) atomicMin(cMinDepth, v.x);
       else if (uScanMode == 1u) { if (v.x == cMinDepth) atomicMin(cMinId, v.y); }
-      else if (v.y == uId) atomicAdd(sCount, 1u);
+      else if (v.y >= uId && v.y <= uIdHi) atomicAdd(sCount, 1u);
     }
   }
   barrier();

@@ -198,6 +198,29 @@ MinDepthPixel minDepthReduction(const DepthIdBuffer& buffer, std::uint64_t stop_
 // (R << 32 | G), as a GPU's atomicMin during rendering would.
 MinDepthPixel minDepthAtomic(const DepthIdBuffer& buffer, unsigned max_threads = 0);
 
+// ---- Fill-accurate measurement elsewhere (the GPU) -----------------------------------------------
+// What a FillSource found in its depth-and-id pass.
+struct FillSample {
+  bool found = false;       // false when no pixel shows a node
+  std::uint32_t id = 0;     // node id (format::nodeId) of the pixel of minimum (depth, id)
+  std::uint32_t reduction_passes = 0;
+};
+// A fill-accurate measurement that keeps the depth-and-id buffer where it was rendered, e.g.
+// the OpenGL backend's reduction / atomic minimum and counting passes (gl::GlFillSource):
+// nothing but a few counters comes back. LodController::setFillSource makes the controller use
+// it for its separate passes instead of Renderer::render + a CPU finish.
+class FillSource {
+ public:
+  virtual ~FillSource() = default;
+  // Renders the depth/id pass of `level` (Transition::Discrete, Rounding::Floor) for `camera`,
+  // depth over [near_depth, far_depth], and finds its minimum by reduction (2x2 passes until at
+  // most reduction_stop_pixels remain) or atomic minimum.
+  virtual std::string nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
+                              bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) = 0;
+  // Pixels of that pass whose id lies in [first_id, last_id].
+  virtual std::string countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) = 0;
+};
+
 // ---- The controller --------------------------------------------------------------------------
 // One per object (and per view). Holds a reference to `object` (which must outlive it) and,
 // for fill-accurate, a renderer for its own passes (not owned; must outlive it; may be null
@@ -224,6 +247,12 @@ class LodController {
 
   // Forgets all state: the next evaluate() calibrates again.
   void reset();
+
+  // Fill-accurate separate passes through `source` (not owned; must outlive the controller;
+  // null: back to the renderer): the same pattern node and fill rate as the renderer's pass
+  // and CPU finish, for both estimators (a parent region is a range of consecutive ids in a
+  // pass of one level). Frame reuse (reuse_previous_frame) still reads the previous Frame.
+  void setFillSource(FillSource* source) { fill_source_ = source; }
 
   // ---- Pieces, public for tests and tools ----
   // Pixel centres of the image inside the projection of the object's bounds (rectangle of the
@@ -261,6 +290,7 @@ class LodController {
   };
   Measure measureFill(const Camera& camera, std::uint32_t level, const Frame* reuse,
                       LodStats* st, std::string* err);
+  Measure measureFillSource(const Camera& camera, std::uint32_t level, LodStats* st, std::string* err);
   std::string calibrate(const Camera& camera, LodStats* st, double* target);
   double fallbackTarget(const Camera& camera) const;
   const std::vector<std::uint32_t>* parents(std::uint32_t level);  // level >= 1
@@ -270,6 +300,7 @@ class LodController {
   const SvoObject* object_ = nullptr;
   LodParams params_;
   Renderer* renderer_ = nullptr;
+  FillSource* fill_source_ = nullptr;
   std::string error_;
   std::uint32_t finest_ = 0;
 

@@ -29,6 +29,7 @@
 #pragma once
 
 #include "svo/runtime/gl/context.h"
+#include "svo/runtime/lod.h"
 #include "svo/runtime/renderer.h"
 
 #include <cstdint>
@@ -199,6 +200,10 @@ class GlRenderer final : public Renderer {
   // render recorded it (measurePattern with Atomic); otherwise Atomic falls back to an atomic
   // pass over the stored target. Fails when nothing was rendered yet.
   std::string measureLastFrame(MinDepthMethod method, std::uint64_t reduction_stop_pixels, PatternMeasure* out);
+  // Pixels of the last target whose id lies in [first_id, last_id] (one compute pass, an
+  // atomic counter): a node's pixels, or a parent region's (its children's ids are
+  // consecutive). Fails when nothing was rendered yet.
+  std::string countLastFrameIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels);
   // Reads the last target back (for a CPU finish such as lod.h's estimators).
   std::string readDepthIds(DepthIdImage* out);
 
@@ -220,6 +225,21 @@ class GlRenderer final : public Renderer {
   std::unique_ptr<Impl> impl_;
   Pipeline pipeline_ = Pipeline::Compute;
   mutable std::mutex mutex_;
+};
+
+// lod.h's FillSource on a GlRenderer: the LodController's fill-accurate measurement on the GPU
+// (measurePattern's depth-and-id pass and minimum, countLastFrameIds for the node or parent
+// region) with nothing read back but a few counters. Both references must outlive it.
+class GlFillSource final : public FillSource {
+ public:
+  GlFillSource(GlRenderer& renderer, const SvoObject& object) : renderer_(&renderer), object_(&object) {}
+  std::string nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth, bool reduction,
+                      std::uint64_t reduction_stop_pixels, FillSample* out) override;
+  std::string countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) override;
+
+ private:
+  GlRenderer* renderer_;
+  const SvoObject* object_;
 };
 
 // Convenience: a renderer or null, with the reason in *error.
