@@ -4,7 +4,11 @@
 #include <OpenImageIO/imageio.h>
 
 #include <cstring>
+#include <fstream>
+#include <iterator>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "import_internal.h"
 #include "svo/bake/import.h"
@@ -25,6 +29,25 @@ std::string decoderName(const std::uint8_t* d, std::size_t n, const std::string&
   if (n >= 4 && (std::memcmp(d, "II*\0", 4) == 0 || std::memcmp(d, "MM\0*", 4) == 0))
     return "image.tif";
   return hint;
+}
+
+// A PNG whose chunks (length, type, data, CRC) do not all lie inside the data before IEND is
+// refused before OpenImageIO sees it: when libpng reads past the end, OpenImageIO's read
+// callback longjmps out of C++ code (png_error) and leaks its error string, so under a leak
+// checker a truncated texture would count as a leak (found by fuzz_import_gltf). Empty when the
+// data is not a PNG or is complete.
+std::string truncatedPng(const std::uint8_t* d, std::size_t n) {
+  if (n < 8 || std::memcmp(d, "\x89PNG\r\n\x1a\n", 8) != 0) return {};
+  std::size_t at = 8;
+  for (;;) {
+    if (n - at < 12) return "PNG data truncated: chunk at byte " + std::to_string(at) + " has no complete header";
+    const std::uint32_t len = (std::uint32_t{d[at]} << 24) | (std::uint32_t{d[at + 1]} << 16) |
+                              (std::uint32_t{d[at + 2]} << 8) | std::uint32_t{d[at + 3]};
+    if (len > n - at - 12)
+      return "PNG data truncated: chunk at byte " + std::to_string(at) + " runs past the end";
+    if (std::memcmp(d + at + 4, "IEND", 4) == 0) return {};
+    at += 12 + std::size_t{len};
+  }
 }
 
 std::string decode(OIIO::ImageInput* in, Texture* out) {
@@ -68,6 +91,7 @@ std::string decode(OIIO::ImageInput* in, Texture* out) {
 std::string decodeImageMemory(const std::uint8_t* data, std::size_t size,
                               const std::string& name_hint, Texture* out) {
   if (size == 0) return "image data is empty";
+  if (std::string t = truncatedPng(data, size); !t.empty()) return t;
   const std::string name = decoderName(data, size, name_hint);
   OIIO::Filesystem::IOMemReader reader(const_cast<std::uint8_t*>(data), size);
   auto in = OIIO::ImageInput::open(name, nullptr, &reader);
@@ -82,6 +106,11 @@ std::string decodeImageMemory(const std::uint8_t* data, std::size_t size,
 
 std::string decodeImageFile(const std::string& path, Texture* out) {
   if (!OIIO::Filesystem::exists(path)) return "file '" + path + "' not found";
+  {
+    std::ifstream f(path, std::ios::binary);
+    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    if (std::string t = truncatedPng(bytes.data(), bytes.size()); !t.empty()) return "'" + path + "': " + t;
+  }
   auto in = OIIO::ImageInput::open(path);
   if (!in) {
     std::string e = OIIO::geterror();

@@ -12,6 +12,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -251,6 +253,186 @@ Error checkOffHeader(const std::string& path, const std::vector<std::uint8_t>& h
   return Error::ok();
 }
 
+// OpenMesh's PLY readers read a face's vertex count and then push that many indices before our
+// importer sees the face; after a failed read (ASCII) or at the end of the data (binary) they go
+// on with stale values. An ASCII count of "-1" reads as 4294967295, and so does a binary uint
+// count of 0xFFFFFFFF: a few bytes ask for 16 GiB (found by fuzz_import_mesh). This pass walks
+// the data as OpenMesh does (elements in header order up to the face element; one value per
+// property, the vertex_indices list of the face element in full) and rejects the file at the
+// first value that is missing or not a number of its declared type, or at a face listing more
+// vertices than the file has.
+Error checkPlyBody(const std::string& path, const std::vector<std::uint8_t>& head) {
+  struct Prop {
+    std::string type, count_type, name;  // count_type empty for a scalar
+  };
+  struct Element {
+    std::string name;
+    std::uint64_t count = 0;
+    std::vector<Prop> props;
+  };
+  auto bad = [&](const std::string& why) { return Error::make(ErrorCode::InvalidInput, path + ": PLY " + why); };
+  auto typeSize = [](const std::string& t) -> std::uint64_t {
+    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+    if (t == "double" || t == "float64") return 8;
+    return 4;  // int, uint, float and their sized names (checkPlyHeader accepted the types)
+  };
+  auto isFloat = [](const std::string& t) { return t == "float" || t == "float32" || t == "double" || t == "float64"; };
+  // The header, as checkPlyHeader accepted it.
+  const std::string text(head.begin(), head.end());
+  std::istringstream hs(text);
+  std::string line, format;
+  std::vector<Element> elements;
+  std::uint64_t data_start = 0;
+  while (std::getline(hs, line)) {
+    data_start += line.size() + 1;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::string word;
+    ls >> word;
+    if (word == "end_header") break;
+    if (word == "format") ls >> format;
+    if (word == "element") {
+      elements.push_back({});
+      ls >> elements.back().name >> elements.back().count;
+    }
+    if (word == "property" && !elements.empty()) {
+      Prop pr;
+      ls >> pr.type;
+      if (pr.type == "list") ls >> pr.count_type >> pr.type;
+      ls >> pr.name;
+      elements.back().props.push_back(pr);
+    }
+  }
+  std::uint64_t vertices = 0;
+  for (const Element& e : elements)
+    if (e.name == "vertex") vertices = e.count;
+  const bool ascii = format == "ascii";
+  const bool msb = format == "binary_big_endian";
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
+  in.seekg(static_cast<std::streamoff>(data_start));
+  std::string token;
+  // Next ASCII value: a whole token that is an integer (or, for float types, a finite float).
+  auto asciiValue = [&](const std::string& type, std::uint64_t* as_uint) -> bool {
+    if (!(in >> token)) return false;
+    char* end = nullptr;
+    if (isFloat(type)) {
+      const double v = std::strtod(token.c_str(), &end);
+      return *end == '\0' && std::isfinite(v) && std::fabs(v) <= 3.5e38 && token.find_first_of("nNiI") == std::string::npos;
+    }
+    const long long v = std::strtoll(token.c_str(), &end, 10);
+    if (*end != '\0' || end == token.c_str() || v < -2147483648LL || v > 4294967295LL) return false;
+    if (as_uint) {
+      if (v < 0) return false;
+      *as_uint = static_cast<std::uint64_t>(v);
+    }
+    return true;
+  };
+  auto binaryUint = [&](const std::string& type, std::uint64_t* out) -> bool {
+    const std::uint64_t n = typeSize(type);
+    unsigned char b[8] = {};
+    if (!in.read(reinterpret_cast<char*>(b), static_cast<std::streamsize>(n))) return false;
+    std::uint64_t v = 0;
+    for (std::uint64_t i = 0; i < n; ++i) v |= static_cast<std::uint64_t>(b[msb ? n - 1 - i : i]) << (8 * i);
+    *out = v;
+    return true;
+  };
+  for (const Element& e : elements) {
+    const bool face = e.name == "face";
+    for (std::uint64_t i = 0; i < e.count; ++i) {
+      const std::string at = e.name + " " + std::to_string(i) + ": ";
+      for (const Prop& pr : e.props) {
+        const bool indices = face && !pr.count_type.empty() && (pr.name == "vertex_indices" || pr.name == "vertex_index");
+        if (!indices) {  // OpenMesh reads (or skips) one value of the item type
+          if (ascii ? !asciiValue(pr.type, nullptr) : !in.ignore(static_cast<std::streamsize>(typeSize(pr.type))) || in.eof())
+            return bad(at + "property '" + pr.name + "' is missing or not a " + pr.type);
+          continue;
+        }
+        std::uint64_t n = 0;
+        if (!(ascii ? asciiValue(pr.count_type, &n) : binaryUint(pr.count_type, &n)))
+          return bad(at + "no vertex count (truncated or malformed)");
+        if (n > vertices) {
+          return bad(at + "lists " + std::to_string(n) + " vertices, more than the file's " + std::to_string(vertices));
+        }
+        for (std::uint64_t j = 0; j < n; ++j) {
+          std::uint64_t index = 0;
+          if (!(ascii ? asciiValue(pr.type, &index) : binaryUint(pr.type, &index)))
+            return bad(at + "vertex index " + std::to_string(j) + " is missing or not a " + pr.type);
+        }
+      }
+    }
+    if (face) break;  // OpenMesh stops after the faces
+  }
+  return Error::ok();
+}
+
+// OpenMesh's ASCII OFF reader keeps going after its stream fails and then reuses the last vertex
+// count it read for every remaining face (the header's vertex count when no face count was read
+// yet); a face count of "-1" reads as 4294967295. So a vertex line that does not parse
+// ("0 1r 2"), a face list cut short or a negative face count makes it build faces of thousands
+// to billions of stale vertex indices before our importer sees them (minutes, gigabytes; found
+// by fuzz_import_mesh). This pass reads the file with the same stream operations as OpenMesh and
+// rejects it at the first read that fails, or at a face listing more vertices than the file has.
+Error checkOffBody(const std::string& path) {
+  std::ifstream in(path);  // text mode, as OpenMesh opens it
+  if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
+  auto bad = [&](const std::string& why) { return Error::make(ErrorCode::InvalidInput, path + ": OFF " + why); };
+  std::string header, rest;
+  std::getline(in, header);
+  std::size_t p = header.compare(0, 2, "ST") == 0 ? 2 : 0;
+  const bool colors = p < header.size() && header[p] == 'C';
+  if (colors) ++p;
+  const bool normals = p < header.size() && header[p] == 'N';
+  unsigned nv = 0, nf = 0, ne = 0;
+  in >> nv >> nf >> ne;
+  if (in.fail()) return bad("header: the vertex, face and edge counts do not parse");
+  float x = 0;
+  for (unsigned i = 0; i < nv && !in.eof(); ++i) {
+    in >> x >> x >> x;
+    if (normals) in >> x >> x >> x;
+    if (in.fail()) return bad("vertex " + std::to_string(i) + ": the coordinates do not parse as numbers");
+    std::getline(in, rest);
+  }
+  for (unsigned i = 0; i < nf; ++i) {
+    unsigned n = 0, index = 0;
+    in >> n;
+    if (in.fail()) return bad("face " + std::to_string(i) + ": no vertex count (truncated or malformed)");
+    if (n > nv) {
+      return bad("face " + std::to_string(i) + " lists " + std::to_string(n) + " vertices, more than the file's " +
+                 std::to_string(nv));
+    }
+    for (unsigned j = 0; j < n; ++j) in >> index;
+    if (in.fail()) return bad("face " + std::to_string(i) + ": a vertex index does not parse (truncated or malformed)");
+    if (colors) std::getline(in, rest);
+  }
+  return Error::ok();
+}
+
+// OpenMesh's OBJ reader asserts (and so aborts the process in Debian's build) when a face
+// vertex gives a texture or normal index before the face has any position index, e.g. "f /3" or
+// "f //2 1 2". OBJ requires every face vertex to start with its position index ("v", "v/vt",
+// "v//vn", "v/vt/vn"), so a face vertex starting with '/' is rejected before OpenMesh runs.
+Error checkObjFaces(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
+  std::string line, key, vertex;
+  std::uint64_t number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    std::istringstream ls(line);
+    if (!(ls >> key) || key != "f") continue;
+    while (ls >> vertex) {
+      if (vertex[0] == '/') {
+        return Error::make(ErrorCode::InvalidInput, path + ": line " + std::to_string(number) + ": face vertex '" +
+                                                        vertex.substr(0, 32) + "' has no position index");
+      }
+    }
+  }
+  if (in.bad()) return Error::make(ErrorCode::IoError, path + ": read failed");
+  return Error::ok();
+}
+
 // Cheap content checks OpenMesh does not make (it reads a truncated binary STL as ASCII and
 // accepts anything as an OBJ); they give a precise reason instead of "no faces".
 Error precheck(const std::string& path, const std::string& ext, const std::vector<std::uint8_t>& head,
@@ -269,9 +451,14 @@ Error precheck(const std::string& path, const std::string& ext, const std::vecto
   if (ext == ".ply") {
     if (!startsWith("ply")) return Error::make(ErrorCode::InvalidInput, path + ": not a PLY file (missing 'ply' magic)");
     if (Error e = checkPlyHeader(path, head, file_size)) return e;
+    if (Error e = checkPlyBody(path, head)) return e;
   }
   if (ext == ".off") {
     if (Error e = checkOffHeader(path, head, file_size)) return e;
+    if (Error e = checkOffBody(path)) return e;
+  }
+  if (ext == ".obj") {
+    if (Error e = checkObjFaces(path)) return e;
   }
   if (ext == ".stl" && !startsWith("solid")) {
     // Binary STL: 80-byte header, uint32 count, 50 bytes per triangle.
