@@ -16,7 +16,8 @@
 //  - fill-accurate, reduction / atomic: the measurement on the frame's own target (the paper's
 //    reuse of the previous frame: minimum, pattern node count, object pixels by occlusion
 //    query), and the same with its own depth-and-id pass of level L (a separate pass);
-//  - fill-approx: one box of level L's cell size counted with an occlusion query.
+//  - fill-approx: one box of level L's cell size counted with an occlusion query;
+//  - the LOD controller's evaluate() on gl::GlFillSource (fill-accurate, nothing read back).
 // Exit codes: 0 ok, 1 usage, 2 file, 4 GL or render error.
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/gl/gl_renderer.h"
@@ -368,6 +369,32 @@ int main(int argc, char** argv) {
       std::printf("fill-approx (occlusion query): GPU %s, wall %s  [level-%u cell: %llu px%s]\n",
                   ms(gpuMedian(ap)).c_str(), ms(median(ap.wall)).c_str(), level, static_cast<unsigned long long>(px),
                   ok ? "" : ", crosses the eye plane");
+    }
+    // The LOD controller itself on the GPU measurements (GlFillSource): after the calibration
+    // frame, one evaluate() per frame from the same camera (its own pass of the current level).
+    for (bool reduction : {true, false}) {
+      LodParams lp;
+      lp.policy = LodPolicy::FillAccurate;
+      lp.use_reduction = reduction;
+      LodController lc(obj, lp, gl.get());
+      gl::GlFillSource src(*gl, obj);
+      lc.setFillSource(&src);
+      Series ev;
+      double calib = -1.0, lam = 0.0;
+      LodStats ls;
+      if (std::string e = series(
+              [&](double* w, double*) {
+                std::string e2 = lc.evaluate(cam, nullptr, &lam, &ls);
+                *w = ls.eval_ms;
+                return e2;
+              },
+              &ev, &calib);
+          !e.empty())
+        return fail("LodController on GlFillSource", e);
+      std::printf("LOD controller, fill-accurate on the GPU (%s): evaluate() wall %s per frame (calibration frame "
+                  "%s)  [lambda %.3f, level %u, fill %.2f px, %u pass(es)]\n",
+                  reduction ? "reduction" : "atomic", ms(median(ev.wall)).c_str(), ms(calib).c_str(), lam, ls.level,
+                  ls.fill_rate, ls.passes);
     }
     const gl::GpuMemory m = gl->memory(obj);
     const gl::GpuAllocation a = gl->allocated();
