@@ -735,6 +735,12 @@ GpuTimes GlRenderer::lastGpuTimes() const {
 
 namespace {
 
+// The camera's and the options' checks, as CpuRenderer makes them.
+std::string validateFrame(const SvoObject& object, const Camera& camera, const RenderOptions& options) {
+  if (std::string e = validateCamera(camera); !e.empty()) return e;
+  return validateOptions(object, options);
+}
+
 // The view-axis depth range of the grid's corners (near clamped to >= 0).
 void gridDepthRange(const Bounds& g, const CameraBasis& b, float* zmin, float* zmax) {
   *zmin = std::numeric_limits<float>::infinity();
@@ -922,8 +928,7 @@ std::string GlRenderer::draw(const SvoObject& object, const Camera& camera, cons
   if (options.transition == Transition::CrossFade)
     return "the cross-fade transition blends two read-back images: use render(), not draw()";
   const auto start = Clock::now();
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
-  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+  if (std::string e = validateFrame(object, camera, options); !e.empty()) return e;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return bind.error();
@@ -943,8 +948,7 @@ std::string GlRenderer::render(const SvoObject& object, const Camera& camera, co
                                Frame* frame) {
   if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = Clock::now();
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
-  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+  if (std::string e = validateFrame(object, camera, options); !e.empty()) return e;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return bind.error();
@@ -993,8 +997,7 @@ std::string GlRenderer::render(const SvoObject& object, const Camera& camera, co
 std::string GlRenderer::measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
                                        float near_depth, float far_depth, MinDepthMethod method,
                                        std::uint64_t reduction_stop_pixels, PatternMeasure* out) {
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
-  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+  if (std::string e = validateFrame(object, camera, options); !e.empty()) return e;
   if (!(std::isfinite(near_depth) && std::isfinite(far_depth) && far_depth > near_depth))
     return "depth range must be finite with near < far";
   {
