@@ -1,7 +1,9 @@
 // The bake pipeline after import. The contract is in svo/bake/bake.h.
+#include <algorithm>
 #include <chrono>
 #include <string>
 
+#include <tbb/info.h>
 #include <tbb/task_arena.h>
 
 #include "svo/bake/bake.h"
@@ -74,8 +76,12 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
   Error err;
   format::Tree t;
   {
-    tbb::task_arena arena(options.threads > 0 ? static_cast<int>(options.threads)
-                                              : tbb::task_arena::automatic);
+    // More threads than the machine offers would not run anyway (TBB caps its workers at the
+    // hardware concurrency) and TBB would print a warning on stderr: ask for at most that many.
+    // The output does not depend on the thread count.
+    tbb::task_arena arena(options.threads > 0
+                              ? std::min(static_cast<int>(options.threads), tbb::info::default_concurrency())
+                              : tbb::task_arena::automatic);
     arena.execute([&] {
       using clock = std::chrono::steady_clock;
       auto t0 = clock::now();

@@ -489,6 +489,8 @@ TEST_F(BakeCorpus, ByteIdenticalAcrossThreadCountsOnRealMeshes) {
       std::remove(out.c_str());
       const Result r = runBake({in, "-o", out, "--resolution", res, "-j", j, "--quiet"});
       ASSERT_EQ(r.code, 0) << r.err;
+      // --quiet: nothing on stderr, also not TBB's warning about more threads than cores.
+      EXPECT_EQ(r.err, "") << "-j " << j;
       outs.push_back(readAll(out));
     }
     ASSERT_GT(outs[0].size(), 1000u);
