@@ -1,0 +1,169 @@
+// Replays every committed input of the import fuzz targets (tests/data/fuzz/fuzz_import_gltf/,
+// tests/data/fuzz/fuzz_import_mesh/: what the fuzzers once crashed, leaked or aborted on)
+// through the targets' own cases (tests/fuzz/import_case.h), so the normal suite and its
+// ASan/UBSan run keep covering them; plus the fixed behaviour each finding led to, stated
+// directly. docs/FUZZING.md lists the findings.
+#include "../fuzz/import_case.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace fs = std::filesystem;
+using namespace svo;
+
+namespace {
+
+std::vector<std::pair<std::string, std::vector<std::uint8_t>>> committedInputs(const std::string& target) {
+  std::vector<std::pair<std::string, std::vector<std::uint8_t>>> out;
+  const fs::path dir = fs::path(SVO_TEST_DATA_DIR) / "fuzz" / target;
+  if (!fs::is_directory(dir)) return out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    std::ifstream in(e.path(), std::ios::binary);
+    out.emplace_back(e.path().filename().string(),
+                     std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {}));
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+template <typename Case>
+void replay(const std::string& target, Case run) {
+  const auto inputs = committedInputs(target);
+  ASSERT_FALSE(inputs.empty()) << "no committed inputs for " << target;
+  for (const auto& [name, bytes] : inputs) {
+    const fuzz::Outcome o = run(bytes.data(), bytes.size());
+    EXPECT_TRUE(o.imported) << name;
+    EXPECT_EQ(o.failure, "") << name;
+  }
+}
+
+// Writes `text` as `name` in `dir` and imports it; *path gets the file's path.
+bake::Error importText(fuzz::ScratchDir& dir, const std::string& name, const std::string& text, std::string* path,
+                       bake::Scene* scene) {
+  *path = dir.write(name, reinterpret_cast<const std::uint8_t*>(text.data()), text.size());
+  return bake::importScene(*path, scene);
+}
+
+// A well-formed file: imports as one triangle.
+void expectOneTriangle(fuzz::ScratchDir& dir, const std::string& name, const std::string& text) {
+  std::string path;
+  bake::Scene scene;
+  const bake::Error e = importText(dir, name, text, &path, &scene);
+  EXPECT_FALSE(e) << text << ": " << e.message;
+  EXPECT_EQ(scene.stats.triangles, 1u) << text;
+}
+
+}  // namespace
+
+TEST(FuzzRegressions, MeshImportInputs) { replay("fuzz_import_mesh", fuzz::importMeshCase); }
+
+TEST(FuzzRegressions, GltfImportInputs) { replay("fuzz_import_gltf", fuzz::importGltfCase); }
+
+// fuzz_import_mesh found "f /3": OpenMesh's OBJ reader asserts (aborting the process) on a
+// face vertex that gives a texture or normal index before any position index.
+TEST(FuzzRegressions, ObjFaceVertexWithoutPositionIsInvalidInput) {
+  fuzz::ScratchDir dir("test-obj");
+  const std::string head = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n";
+  for (const std::string face : {"f /3", "f //1 1 2 3", "  f   /1/1 2/1 3/1\r"}) {
+    const std::string text = head + face + "\n";
+    std::string path;
+    bake::Scene scene;
+    const bake::Error e = importText(dir, "a.obj", text, &path, &scene);
+    EXPECT_EQ(e.code, bake::ErrorCode::InvalidInput) << face;
+    EXPECT_NE(e.message.find(path + ": line 6: face vertex '/"), std::string::npos) << e.message;
+    EXPECT_NE(e.message.find("has no position index"), std::string::npos) << e.message;
+  }
+  // Every well-formed vertex reference still imports.
+  for (const std::string face : {"f 1 2 3", "f 1/1 2/1 3/1", "f 1//1 2//1 3//1", "f 1/1/1 2/1/1 3/1/1", "f -3 -2 -1"}) {
+    expectOneTriangle(dir, "a.obj", head + face + "\n");
+  }
+}
+
+// fuzz_import_mesh found OFF files on which OpenMesh's reader, after a read fails, reuses stale
+// vertex counts for every remaining face (a 45-byte file with a face count of -1 asked for
+// 16 GiB; a vertex line "0 1r 0" made 3732 faces of 3205 stale indices each).
+TEST(FuzzRegressions, OffBodyThatOpenMeshWouldMisreadIsInvalidInput) {
+  fuzz::ScratchDir dir("test-off");
+  const std::string verts = "0 0 0\n1 0 0\n0 1 0\n";
+  const struct {
+    std::string text, reason;
+  } cases[] = {
+      {"OFF\n3 1 0\n" + verts + "-1 0 1 2\n", "face 0 lists 4294967295 vertices, more than the file's 3"},
+      {"OFF\n3 1 0\n" + verts + "4 0 1 2 0\n", "face 0 lists 4 vertices, more than the file's 3"},
+      {"OFF\n3 2 0\n0 0 0\n1 0 0\n0 1r 0\n3 0 1 2\n3 0 1 2\n", "vertex 2: the coordinates do not parse"},
+      {"OFF\n3 2 0\n" + verts + "3 0 1 2\nx 0 1 2\n", "face 1: no vertex count"},
+      {"OFF\n3 2 0\n" + verts + "3 0 1 2\n3 0 y 2\n", "face 1: a vertex index does not parse"},
+  };
+  for (const auto& c : cases) {
+    std::string path;
+    bake::Scene scene;
+    const bake::Error e = importText(dir, "a.off", c.text, &path, &scene);
+    EXPECT_EQ(e.code, bake::ErrorCode::InvalidInput) << c.text;
+    EXPECT_NE(e.message.find(path + ": OFF " + c.reason), std::string::npos) << e.message;
+  }
+  // Well-formed OFF variants still import: face colours (COFF), normals (NOFF), no trailing newline.
+  const std::string wellFormed[] = {
+      "OFF\n3 1 0\n" + verts + "3 0 1 2",
+      "COFF\n3 1 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n0 1 0 0 0 255 255\n3 0 1 2 9 9 9 255\n",
+      "NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2\n"};
+  for (const std::string& text : wellFormed) expectOneTriangle(dir, "a.off", text);
+}
+
+// fuzz_import_mesh found an ASCII PLY whose vertex lines ran one line long, so OpenMesh read
+// "-1.000000" as a face's vertex count (4294967295) and pushed that many stale indices; a binary
+// uint count of 0xFFFFFFFF does the same.
+TEST(FuzzRegressions, PlyFaceCountsThatOpenMeshWouldMisreadAreInvalidInput) {
+  fuzz::ScratchDir dir("test-ply");
+  const std::string head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                           "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                           "0 0 0\n1 0 0\n0 1 0\n";
+  const struct {
+    std::string face, reason;
+  } cases[] = {
+      {"-1 0 1 2\n", "face 0: no vertex count"},
+      {"4 0 1 2 0\n", "face 0: lists 4 vertices, more than the file's 3"},
+      {"3 0 1\n", "face 0: vertex index 2 is missing"},
+      {"3 0 1 2.5\n", "face 0: vertex index 2 is missing or not a int"},
+  };
+  for (const auto& c : cases) {
+    const std::string text = head + c.face;
+    std::string path;
+    bake::Scene scene;
+    const bake::Error e = importText(dir, "a.ply", text, &path, &scene);
+    EXPECT_EQ(e.code, bake::ErrorCode::InvalidInput) << c.face;
+    EXPECT_NE(e.message.find(path + ": PLY " + c.reason), std::string::npos) << e.message;
+  }
+  const std::string bad_vertex = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                 "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                 "end_header\n0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n";
+  std::string path;
+  bake::Scene scene;
+  const bake::Error e = importText(dir, "b.ply", bad_vertex, &path, &scene);
+  EXPECT_NE(e.message.find("PLY vertex 1: property 'y' is missing or not a float"), std::string::npos) << e.message;
+  // The well-formed face still imports.
+  expectOneTriangle(dir, "c.ply", head + "3 0 1 2\n");
+}
+
+// fuzz_import_gltf found a texture that is a truncated PNG: OpenImageIO leaked on libpng's
+// longjmp. The importer now refuses the PNG before decoding, with a warning, and keeps the mesh.
+TEST(FuzzRegressions, TruncatedPngTextureIsAWarning) {
+  const auto inputs = committedInputs("fuzz_import_gltf");
+  const auto it = std::find_if(inputs.begin(), inputs.end(), [](const auto& i) { return i.first == "texture-truncated-png"; });
+  ASSERT_NE(it, inputs.end());
+  fuzz::ScratchDir dir("test-png");
+  const std::string path = dir.writeParts(fuzz::splitParts(it->second.data(), it->second.size()), "input.gltf");
+  bake::Scene scene;
+  const bake::Error e = bake::importScene(path, &scene);
+  ASSERT_FALSE(e) << e.message;
+  EXPECT_TRUE(scene.textures.empty());
+  bool warned = false;
+  for (const std::string& w : scene.warnings) warned = warned || w.find("PNG data truncated") != std::string::npos;
+  EXPECT_TRUE(warned);
+}
