@@ -11,6 +11,7 @@
 #include <OpenMesh/Core/System/omstream.hh>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -408,25 +409,61 @@ Error checkOffBody(const std::string& path) {
   return Error::ok();
 }
 
-// OpenMesh's OBJ reader asserts (and so aborts the process in Debian's build) when a face
-// vertex gives a texture or normal index before the face has any position index, e.g. "f /3" or
-// "f //2 1 2". OBJ requires every face vertex to start with its position index ("v", "v/vt",
-// "v//vn", "v/vt/vn"), so a face vertex starting with '/' is rejected before OpenMesh runs.
+// Face lines OpenMesh would skip or mishandle are refused before it runs, with the line number:
+// * a face vertex that starts with '/' (a texture or normal index before any position index, e.g.
+//   "f /3" or "f //2 1 2"): OpenMesh's OBJ reader asserts on it (and so aborts the process in
+//   Debian's build). OBJ requires every face vertex to start with its position index ("v",
+//   "v/vt", "v//vn", "v/vt/vn");
+// * a face with fewer than 3 vertices (OBJ has 'l' and 'p' for lines and points);
+// * a position index that is 0, that does not parse, or that names no vertex: positive indices
+//   count from 1 over all 'v' lines of the file, negative ones back from the last 'v' line read
+//   so far. OpenMesh would silently skip such faces (assimp's invalid/malformed.obj).
 Error checkObjFaces(const std::string& path) {
+  auto isVertexLine = [](const std::string& line) {
+    const std::size_t i = line.find_first_not_of(" \t");
+    return i != std::string::npos && i + 1 < line.size() && line[i] == 'v' && (line[i + 1] == ' ' || line[i + 1] == '\t');
+  };
+  std::uint64_t total = 0;
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
+    std::string line;
+    while (std::getline(in, line)) total += isVertexLine(line) ? 1 : 0;
+    if (in.bad()) return Error::make(ErrorCode::IoError, path + ": read failed");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
   std::string line, key, vertex;
-  std::uint64_t number = 0;
+  std::uint64_t number = 0, seen = 0;
   while (std::getline(in, line)) {
     ++number;
+    if (isVertexLine(line)) {
+      ++seen;
+      continue;
+    }
     std::istringstream ls(line);
     if (!(ls >> key) || key != "f") continue;
+    auto bad = [&](const std::string& reason) {
+      return Error::make(ErrorCode::InvalidInput, path + ": line " + std::to_string(number) + ": " + reason);
+    };
+    unsigned count = 0;
     while (ls >> vertex) {
-      if (vertex[0] == '/') {
-        return Error::make(ErrorCode::InvalidInput, path + ": line " + std::to_string(number) + ": face vertex '" +
-                                                        vertex.substr(0, 32) + "' has no position index");
+      ++count;
+      const std::string shown = "face vertex '" + vertex.substr(0, 32) + "'";
+      if (vertex[0] == '/') return bad(shown + " has no position index");
+      const std::string index = vertex.substr(0, vertex.find('/'));
+      errno = 0;
+      char* end = nullptr;
+      const long long v = std::strtoll(index.c_str(), &end, 10);
+      if (index.empty() || *end != '\0' || errno == ERANGE) return bad(shown + ": the position index does not parse");
+      const bool inRange = v > 0 ? static_cast<std::uint64_t>(v) <= total
+                                 : v < 0 && static_cast<std::uint64_t>(-(v + 1)) < seen;
+      if (!inRange) {
+        return bad(shown + ": position index " + std::to_string(v) + " names no vertex (the file has " +
+                   std::to_string(total) + " vertices, " + std::to_string(seen) + " before this line)");
       }
     }
+    if (count < 3) return bad("face with " + std::to_string(count) + " vertices (at least 3 needed)");
   }
   if (in.bad()) return Error::make(ErrorCode::IoError, path + ": read failed");
   return Error::ok();

@@ -176,6 +176,9 @@ TEST_F(BakeCorpus, AssimpMalformedModelsFailCleanly) {
       {"35 vertices, not a multiple of 3", m + "glTF2/IncorrectVertexArrays/Cube.gltf", 3, "not a multiple of 3"},
       {"glTF 1.0 (the glTF/ copy of IncorrectVertexArrays)", m + "glTF/IncorrectVertexArrays/Cube_v1.gltf", 5, "glTF 1.0 is not supported"},
       {"UTF-16 text", m + "OBJ/box_UTF16BE.obj", 3, "no faces"},
+      {"face index 12 of 8 vertices", m + "invalid/malformed.obj", 3,
+       "line 23: face vertex '12': position index 12 names no vertex (the file has 8 vertices"},
+      {"empty face line", m + "invalid/malformed2.obj", 3, "line 23: face with 0 vertices"},
   };
   // Malformed files in formats svo-bake does not read: refused by extension before reading.
   for (const char* f : {"invalid/empty.3ds", "invalid/empty.ase", "invalid/empty.lwo", "invalid/empty.md5mesh",
@@ -195,8 +198,6 @@ TEST_F(BakeCorpus, RepairableModelsBakeWithAWarning) {
   const std::string textured = tmpDir() + "/texture-not-image.gltf";
   writeText(textured, gltfTriangle(3, "not-an-image.png"));
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {m + "invalid/malformed.obj", "2 faces with fewer than 3 vertices or a vertex index out of range were skipped"},
-      {m + "invalid/malformed2.obj", "Material 'DefaultDoesNotExist' not defined"},
       {m + "glTF2/BoxBadNormals-glTF-Binary/BoxBadNormals.glb", "normals are zero or non-finite"},
       {m + "glTF2/issue_3269/texcoord_crash.gltf", "which the primitive lacks; texture ignored"},
       {textured, "texture 0 ('not-an-image.png'): cannot decode"},
@@ -249,6 +250,14 @@ TEST_F(BakeCli, GeneratedMalformedInputsFailCleanly) {
   cases.push_back({"binary STL count 2^32-1", d + "n32.stl", 3, "header promises 4294967295 triangles"});
   writeText(d + "acc32.gltf", gltfTriangle(4294967297ull, ""));
   cases.push_back({"glTF accessor count 2^32+1", d + "acc32.gltf", 3, "count 4294967297 exceeds the limit"});
+  // OBJ faces OpenMesh would skip silently: index 0, a relative index before its vertex, a line.
+  writeText(d + "zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 0 1 2\n");
+  cases.push_back({"OBJ index 0", d + "zero.obj", 3, "line 5: face vertex '0': position index 0 names no vertex"});
+  writeText(d + "relative.obj", "v 0 0 0\nv 1 0 0\nf -3 -2 -1\nv 0 1 0\n");
+  cases.push_back({"OBJ relative index before its vertex", d + "relative.obj", 3,
+                   "line 3: face vertex '-3': position index -3 names no vertex (the file has 3 vertices, 2 before"});
+  writeText(d + "line.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/2\n");
+  cases.push_back({"OBJ face of 2 vertices", d + "line.obj", 3, "line 4: face with 2 vertices (at least 3 needed)"});
   // Non-finite and huge coordinates.
   writeText(d + "nan.obj", "v nan 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n");
   cases.push_back({"OBJ NaN vertex", d + "nan.obj", 3, "faces skipped for a vertex index out of range"});
