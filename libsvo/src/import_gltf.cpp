@@ -208,7 +208,7 @@ class GltfImporter {
                   std::uint64_t elem_size, bool allow_stride, const std::string& where,
                   const std::uint8_t** data, std::uint64_t* stride);
   Error material(int gltf_material, const std::string& where, int* scene_index, int* texcoord);
-  int texture(int gltf_texture, const std::string& where);
+  Error texture(int gltf_texture, const std::string& where, int* slot_out);
 
   const std::string& path_;
   std::string base_dir_;
@@ -401,45 +401,57 @@ Error GltfImporter::localMatrix(int node_index, Mat4* out) const {
   return Error::ok();
 }
 
-int GltfImporter::texture(int gltf_texture, const std::string& where) {
+// A texture whose image file is absent is a warning (the material keeps its base colour); an
+// image that is there but is not a decodable image (or a buffer view that does not hold one) is
+// InvalidInput, and one over the size limit OverBudget: the file is broken or too big, and baking
+// it without its texture would silently give other colours.
+Error GltfImporter::texture(int gltf_texture, const std::string& where, int* slot_out) {
   int& slot = texture_map_[static_cast<std::size_t>(gltf_texture)];
-  if (slot != -2) return slot;
+  *slot_out = slot;
+  if (slot != -2) return Error::ok();
   slot = -1;
+  *slot_out = -1;
   const tinygltf::Texture& t = m_.textures[static_cast<std::size_t>(gltf_texture)];
   const std::string tw = where + " texture " + std::to_string(gltf_texture);
   if (t.source < 0 || static_cast<std::size_t>(t.source) >= m_.images.size()) {
     warn(tw, "has no valid image source (" + std::to_string(t.source) + "); using the base colour");
-    return slot;
+    return Error::ok();
   }
   const tinygltf::Image& img = m_.images[static_cast<std::size_t>(t.source)];
   Texture tex;
   tex.name = img.name.empty() ? (img.uri.empty() ? "image #" + std::to_string(t.source) : img.uri) : img.name;
   std::string hint = "image.png";
   if (img.mimeType == "image/jpeg") hint = "image.jpg";
-  std::string reason;
+  ImageResult r;
   if (img.bufferView >= 0) {
     const std::uint8_t* data = nullptr;
     std::uint64_t stride = 0;
-    if (img.bufferView >= 0 && static_cast<std::size_t>(img.bufferView) < m_.bufferViews.size()) {
+    if (static_cast<std::size_t>(img.bufferView) < m_.bufferViews.size()) {
       const auto len = m_.bufferViews[static_cast<std::size_t>(img.bufferView)].byteLength;
       Error e = viewBytes(img.bufferView, 0, 1, std::max<std::uint64_t>(len, 1), false, tw, &data, &stride);
-      if (e) reason = e.message.substr(path_.size() + 2);
-      else reason = decodeImageMemory(data, len, hint, &tex);
+      if (e) return e;
+      r = decodeImageMemory(data, len, hint, &tex);
     } else {
-      reason = "bufferView " + std::to_string(img.bufferView) + " does not exist";
+      r.reason = "bufferView " + std::to_string(img.bufferView) + " does not exist";
     }
   } else if (!img.image.empty()) {
-    reason = decodeImageMemory(img.image.data(), img.image.size(), hint, &tex);
+    r = decodeImageMemory(img.image.data(), img.image.size(), hint, &tex);
   } else if (!img.uri.empty()) {
     const std::string file = percentDecode(img.uri);
     const std::filesystem::path p = std::filesystem::path(base_dir_) / file;
-    reason = decodeImageFile(p.string(), &tex);
+    std::error_code ec;
+    if (!std::filesystem::exists(p, ec)) {
+      warn(tw + " ('" + tex.name + "')", "file '" + p.string() + "' not found; using the base colour");
+      return Error::ok();
+    }
+    r = decodeImageFile(p.string(), &tex);
   } else {
-    reason = "image has no data";
+    r.reason = "image has no data";
   }
-  if (!reason.empty()) {
-    warn(tw + " ('" + tex.name + "')", reason + "; using the base colour");
-    return slot;
+  if (!r.reason.empty()) {
+    Error e = fail(tw + " ('" + tex.name + "')", r.reason);
+    if (r.too_large) e.code = ErrorCode::OverBudget;
+    return e;
   }
   if (t.sampler >= 0) {
     if (static_cast<std::size_t>(t.sampler) >= m_.samplers.size()) {
@@ -456,8 +468,9 @@ int GltfImporter::texture(int gltf_texture, const std::string& where) {
     }
   }
   slot = static_cast<int>(scene_->textures.size());
+  *slot_out = slot;
   scene_->textures.push_back(std::move(tex));
-  return slot;
+  return Error::ok();
 }
 
 Error GltfImporter::material(int gm, const std::string& where, int* scene_index, int* texcoord) {
@@ -496,7 +509,7 @@ Error GltfImporter::material(int gm, const std::string& where, int* scene_index,
       if (pbr.baseColorTexture.extensions.count("KHR_texture_transform") != 0) {
         warn(mw, "KHR_texture_transform is ignored");
       }
-      out.texture = texture(tex_index, mw);
+      if (Error e = texture(tex_index, mw, &out.texture)) return e;
     }
     if (mat.extensions.count("KHR_materials_pbrSpecularGlossiness") != 0) {
       warn(mw, "KHR_materials_pbrSpecularGlossiness is ignored; using pbrMetallicRoughness");

@@ -50,20 +50,21 @@ std::string truncatedPng(const std::uint8_t* d, std::size_t n) {
   }
 }
 
-std::string decode(OIIO::ImageInput* in, Texture* out) {
+ImageResult decode(OIIO::ImageInput* in, Texture* out) {
   const OIIO::ImageSpec& spec = in->spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) return "image has no pixels";
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) return {"image has no pixels"};
   if (spec.width > kImportMaxTextureSize || spec.height > kImportMaxTextureSize) {
-    return "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
-           ", larger than the limit of " + std::to_string(kImportMaxTextureSize);
+    return {"image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+                ", larger than the limit of " + std::to_string(kImportMaxTextureSize),
+            true};
   }
-  if (spec.depth > 1) return "volume images are not supported";
+  if (spec.depth > 1) return {"volume images are not supported"};
   const int nc = spec.nchannels;
   const std::size_t pixels = static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height);
   std::vector<std::uint8_t> raw(pixels * static_cast<std::size_t>(nc));
   if (!in->read_image(0, 0, 0, nc, OIIO::TypeDesc::UINT8, raw.data())) {
     std::string e = in->geterror();
-    return "decoding failed" + (e.empty() ? std::string() : ": " + e);
+    return {"decoding failed" + (e.empty() ? std::string() : ": " + e)};
   }
   out->width = spec.width;
   out->height = spec.height;
@@ -88,35 +89,35 @@ std::string decode(OIIO::ImageInput* in, Texture* out) {
 
 }  // namespace
 
-std::string decodeImageMemory(const std::uint8_t* data, std::size_t size,
-                              const std::string& name_hint, Texture* out) {
-  if (size == 0) return "image data is empty";
-  if (std::string t = truncatedPng(data, size); !t.empty()) return t;
+ImageResult decodeImageMemory(const std::uint8_t* data, std::size_t size, const std::string& name_hint,
+                              Texture* out) {
+  if (size == 0) return {"image data is empty"};
+  if (std::string t = truncatedPng(data, size); !t.empty()) return {t};
   const std::string name = decoderName(data, size, name_hint);
   OIIO::Filesystem::IOMemReader reader(const_cast<std::uint8_t*>(data), size);
   auto in = OIIO::ImageInput::open(name, nullptr, &reader);
   if (!in) {
     std::string e = OIIO::geterror();
-    return "cannot decode the image data" + (e.empty() ? std::string() : " (" + e + ")");
+    return {"cannot decode the image data" + (e.empty() ? std::string() : " (" + e + ")")};
   }
-  std::string r = decode(in.get(), out);
+  ImageResult r = decode(in.get(), out);
   in->close();
   return r;
 }
 
-std::string decodeImageFile(const std::string& path, Texture* out) {
-  if (!OIIO::Filesystem::exists(path)) return "file '" + path + "' not found";
+ImageResult decodeImageFile(const std::string& path, Texture* out) {
   {
     std::ifstream f(path, std::ios::binary);
+    if (!f) return {"cannot open '" + path + "'"};
     const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-    if (std::string t = truncatedPng(bytes.data(), bytes.size()); !t.empty()) return "'" + path + "': " + t;
+    if (std::string t = truncatedPng(bytes.data(), bytes.size()); !t.empty()) return {"'" + path + "': " + t};
   }
   auto in = OIIO::ImageInput::open(path);
   if (!in) {
     std::string e = OIIO::geterror();
-    return "cannot decode '" + path + "'" + (e.empty() ? std::string() : " (" + e + ")");
+    return {"cannot decode '" + path + "'" + (e.empty() ? std::string() : " (" + e + ")")};
   }
-  std::string r = decode(in.get(), out);
+  ImageResult r = decode(in.get(), out);
   in->close();
   return r;
 }

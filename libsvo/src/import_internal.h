@@ -42,10 +42,15 @@ Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progr
 // Decodes an encoded image (PNG, JPEG, ... anything OpenImageIO reads) into out->rgba
 // (RGBA8, values as stored, i.e. sRGB for colour textures; grey and grey+alpha are expanded).
 // `name_hint` (a file name or "x.png" built from a MIME type) chooses the decoder; the content
-// is also sniffed. Returns an empty string on success, else the reason (for a warning).
-std::string decodeImageMemory(const std::uint8_t* data, std::size_t size,
-                              const std::string& name_hint, Texture* out);
-std::string decodeImageFile(const std::string& path, Texture* out);
+// is also sniffed. `reason` is empty on success; `too_large` says the image decoded as larger
+// than kImportMaxTextureSize (an over-budget image, not a malformed one).
+struct ImageResult {
+  std::string reason;
+  bool too_large = false;
+};
+ImageResult decodeImageMemory(const std::uint8_t* data, std::size_t size, const std::string& name_hint,
+                              Texture* out);
+ImageResult decodeImageFile(const std::string& path, Texture* out);
 
 float srgbToLinear(float v);
 std::string lowerExtension(const std::string& path);  // ".obj", "" when none

@@ -193,14 +193,12 @@ TEST_F(BakeCorpus, AssimpMalformedModelsFailCleanly) {
 // named in a warning; the rest is baked and the output is valid.
 TEST_F(BakeCorpus, RepairableModelsBakeWithAWarning) {
   const std::string m = kModels + "/";
-  const std::string notImage = tmpDir() + "/not-an-image.png";
-  writeText(notImage, "this is not a PNG\n");
-  const std::string textured = tmpDir() + "/texture-not-image.gltf";
-  writeText(textured, gltfTriangle(3, "not-an-image.png"));
+  const std::string missingTexture = tmpDir() + "/texture-missing.gltf";
+  writeText(missingTexture, gltfTriangle(3, "no-such-image.png"));
   const std::vector<std::pair<std::string, std::string>> cases = {
+      {missingTexture, "no-such-image.png' not found; using the base colour"},
       {m + "glTF2/BoxBadNormals-glTF-Binary/BoxBadNormals.glb", "normals are zero or non-finite"},
       {m + "glTF2/issue_3269/texcoord_crash.gltf", "which the primitive lacks; texture ignored"},
-      {textured, "texture 0 ('not-an-image.png'): cannot decode"},
   };
   const std::string out = tmpDir() + "/repaired.svo";
   for (const auto& [in, warning] : cases) {
@@ -258,6 +256,11 @@ TEST_F(BakeCli, GeneratedMalformedInputsFailCleanly) {
                    "line 3: face vertex '-3': position index -3 names no vertex (the file has 3 vertices, 2 before"});
   writeText(d + "line.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/2\n");
   cases.push_back({"OBJ face of 2 vertices", d + "line.obj", 3, "line 4: face with 2 vertices (at least 3 needed)"});
+  // A texture that is not an image (InvalidInput; a missing image file is a warning instead).
+  writeText(d + "not-an-image.png", "this is not a PNG\n");
+  writeText(d + "texture-not-image.gltf", gltfTriangle(3, "not-an-image.png"));
+  cases.push_back({"texture not an image", d + "texture-not-image.gltf", 3,
+                   "texture 0 ('not-an-image.png'): cannot decode"});
   // Non-finite and huge coordinates.
   writeText(d + "nan.obj", "v nan 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n");
   cases.push_back({"OBJ NaN vertex", d + "nan.obj", 3, "faces skipped for a vertex index out of range"});

@@ -152,8 +152,9 @@ TEST(FuzzRegressions, PlyFaceCountsThatOpenMeshWouldMisreadAreInvalidInput) {
 }
 
 // fuzz_import_gltf found a texture that is a truncated PNG: OpenImageIO leaked on libpng's
-// longjmp. The importer now refuses the PNG before decoding, with a warning, and keeps the mesh.
-TEST(FuzzRegressions, TruncatedPngTextureIsAWarning) {
+// longjmp. The importer now refuses the PNG before decoding; an image that is there but does not
+// decode is InvalidInput naming the texture (docs/IMPORT.md).
+TEST(FuzzRegressions, TruncatedPngTextureIsInvalidInput) {
   const auto inputs = committedInputs("fuzz_import_gltf");
   const auto it = std::find_if(inputs.begin(), inputs.end(), [](const auto& i) { return i.first == "texture-truncated-png"; });
   ASSERT_NE(it, inputs.end());
@@ -161,9 +162,8 @@ TEST(FuzzRegressions, TruncatedPngTextureIsAWarning) {
   const std::string path = dir.writeParts(fuzz::splitParts(it->second.data(), it->second.size()), "input.gltf");
   bake::Scene scene;
   const bake::Error e = bake::importScene(path, &scene);
-  ASSERT_FALSE(e) << e.message;
-  EXPECT_TRUE(scene.textures.empty());
-  bool warned = false;
-  for (const std::string& w : scene.warnings) warned = warned || w.find("PNG data truncated") != std::string::npos;
-  EXPECT_TRUE(warned);
+  EXPECT_EQ(e.code, bake::ErrorCode::InvalidInput) << e.message;
+  EXPECT_NE(e.message.find(path + ": "), std::string::npos) << e.message;
+  EXPECT_NE(e.message.find("texture 0"), std::string::npos) << e.message;
+  EXPECT_NE(e.message.find("PNG data truncated"), std::string::npos) << e.message;
 }
