@@ -444,6 +444,9 @@ Error GltfImporter::texture(int gltf_texture, const std::string& where, int* slo
       warn(tw + " ('" + tex.name + "')", "file '" + p.string() + "' not found; using the base colour");
       return Error::ok();
     }
+    if (!std::filesystem::is_regular_file(p, ec)) {  // a FIFO or device would block the read
+      return fail(tw + " ('" + tex.name + "')", "'" + p.string() + "' is not a regular file");
+    }
     r = decodeImageFile(p.string(), &tex);
   } else {
     r.reason = "image has no data";
@@ -1064,6 +1067,25 @@ Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgr
 
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(&keepEncodedImage, nullptr);
+  // External buffers are read only from regular files: a URI naming a FIFO or a device would
+  // block the read or never end. Anything else reads as "not found" (an I/O error below).
+  tinygltf::FsCallbacks fs{};
+  fs.FileExists = [](const std::string& file, void*) {
+    std::error_code ec;
+    return std::filesystem::is_regular_file(file, ec);
+  };
+  fs.ExpandFilePath = &tinygltf::ExpandFilePath;
+  fs.ReadWholeFile = [](std::vector<unsigned char>* out, std::string* err, const std::string& file, void* user) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(file, ec)) {
+      if (err) *err += "File not found : " + file + " (not a regular file)\n";
+      return false;
+    }
+    return tinygltf::ReadWholeFile(out, err, file, user);
+  };
+  fs.WriteWholeFile = &tinygltf::WriteWholeFile;
+  fs.user_data = nullptr;
+  loader.SetFsCallbacks(fs);
   tinygltf::Model model;
   std::string err, warn;
   const std::string base_dir = std::filesystem::path(path).parent_path().string();
@@ -1079,7 +1101,8 @@ Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgr
     err = trim(err);
     // tinygltf reports a missing external buffer as "File not found : <name>".
     if (err.find("File not found") != std::string::npos) {
-      return Error::make(ErrorCode::IoError, path + ": an external buffer file is missing (tinygltf: " + err + ")");
+      return Error::make(ErrorCode::IoError, path + ": an external buffer file is missing or not a regular file (tinygltf: " +
+                                                 err + ")");
     }
     return Error::make(ErrorCode::InvalidInput,
                        path + ": glTF parse failed: " + (err.empty() ? std::string("unknown error") : err));

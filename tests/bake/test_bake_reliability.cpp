@@ -261,6 +261,22 @@ TEST_F(BakeCli, GeneratedMalformedInputsFailCleanly) {
   writeText(d + "texture-not-image.gltf", gltfTriangle(3, "not-an-image.png"));
   cases.push_back({"texture not an image", d + "texture-not-image.gltf", 3,
                    "texture 0 ('not-an-image.png'): cannot decode"});
+  // External files that are not regular files (a FIFO would block the read forever).
+  ::unlink((d + "fifo.png").c_str());
+  ::unlink((d + "fifo.bin").c_str());
+  ASSERT_EQ(::mkfifo((d + "fifo.png").c_str(), 0600), 0);
+  ASSERT_EQ(::mkfifo((d + "fifo.bin").c_str(), 0600), 0);
+  writeText(d + "texture-fifo.gltf", gltfTriangle(3, "fifo.png"));
+  cases.push_back({"texture is a FIFO", d + "texture-fifo.gltf", 3, "fifo.png' is not a regular file"});
+  {
+    std::string g = gltfTriangle(3, "");
+    const std::string embedded = "data:application/octet-stream;base64,";
+    const std::size_t at = g.find(embedded);
+    ASSERT_NE(at, std::string::npos);
+    g.replace(at, g.find('"', at) - at, "fifo.bin");
+    writeText(d + "buffer-fifo.gltf", g);
+  }
+  cases.push_back({"buffer is a FIFO", d + "buffer-fifo.gltf", 2, "missing or not a regular file (tinygltf: File not found : fifo.bin)"});
   // Non-finite and huge coordinates.
   writeText(d + "nan.obj", "v nan 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n");
   cases.push_back({"OBJ NaN vertex", d + "nan.obj", 3, "faces skipped for a vertex index out of range"});
