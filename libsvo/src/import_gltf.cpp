@@ -1068,21 +1068,15 @@ Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgr
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(&keepEncodedImage, nullptr);
   // External buffers are read only from regular files: a URI naming a FIFO or a device would
-  // block the read or never end. Anything else reads as "not found" (an I/O error below).
+  // block the read or never end. tinygltf asks FileExists before every read, so anything else
+  // reads as "not found" (an I/O error below).
   tinygltf::FsCallbacks fs{};
   fs.FileExists = [](const std::string& file, void*) {
     std::error_code ec;
     return std::filesystem::is_regular_file(file, ec);
   };
   fs.ExpandFilePath = &tinygltf::ExpandFilePath;
-  fs.ReadWholeFile = [](std::vector<unsigned char>* out, std::string* err, const std::string& file, void* user) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(file, ec)) {
-      if (err) *err += "File not found : " + file + " (not a regular file)\n";
-      return false;
-    }
-    return tinygltf::ReadWholeFile(out, err, file, user);
-  };
+  fs.ReadWholeFile = &tinygltf::ReadWholeFile;
   fs.WriteWholeFile = &tinygltf::WriteWholeFile;
   fs.user_data = nullptr;
   loader.SetFsCallbacks(fs);
