@@ -7,9 +7,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -193,12 +195,17 @@ int compareSequence(const std::string& pattern, const std::string& refPattern, l
   j["width"] = prev.width;
   j["height"] = prev.height;
   j["continuity_ratio"] = runtime::continuityRatio(steps);
-  double stepMax = 0, stepSum = 0;
-  for (double s : steps) {
-    stepMax = std::max(stepMax, s);
-    stepSum += s;
-  }
-  j["step_mean"] = stepSum / static_cast<double>(steps.size());
+  // Mean and maximum of a non-empty series (values are >= 0).
+  auto meanMax = [](const std::vector<double>& xs) {
+    double mx = 0, sum = 0;
+    for (double x : xs) {
+      mx = std::max(mx, x);
+      sum += x;
+    }
+    return std::pair<double, double>{sum / static_cast<double>(xs.size()), mx};
+  };
+  const auto [stepMean, stepMax] = meanMax(steps);
+  j["step_mean"] = stepMean;
   j["step_max"] = stepMax;
   j["steps"] = steps;
   j["holes"] = holes;
@@ -207,12 +214,8 @@ int compareSequence(const std::string& pattern, const std::string& refPattern, l
     const runtime::RobustSpread r = runtime::robustSpread(te);
     std::vector<std::size_t> pops = runtime::detectPops(te, popK);
     for (std::size_t& p : pops) ++p;  // te[k] is frame k + 1
-    double teMax = 0, teSum = 0;
-    for (double v : te) {
-      teMax = std::max(teMax, v);
-      teSum += v;
-    }
-    j["te_mean"] = teSum / static_cast<double>(te.size());
+    const auto [teMean, teMax] = meanMax(te);
+    j["te_mean"] = teMean;
     j["te_max"] = teMax;
     j["te_median"] = r.median;
     j["te_mad"] = r.mad;
