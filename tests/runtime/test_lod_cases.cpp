@@ -5,16 +5,21 @@
 #include "test_lod_util.h"
 
 #include "svo/runtime/image_metrics.h"
+#include "svo/runtime/supersample.h"
 
 #include <gtest/gtest.h>
 
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <memory>
+#include <vector>
 
 using namespace svo;
 using namespace svo::runtime;
@@ -229,12 +234,44 @@ Frame renderLevel(const SvoObject& obj, Renderer& r, const Camera& cam, double l
   return f;
 }
 
+// Colour only, k x k samples per pixel box-filtered (svo/runtime/supersample.h).
+Frame renderFiltered(const SvoObject& obj, Renderer& r, const Camera& cam, double lambda, unsigned k) {
+  RenderOptions o;
+  o.lambda = std::min(lambda, static_cast<double>(obj.finestLevel()));
+  o.want_depth = o.want_ids = o.count_voxels = false;
+  Frame f;
+  EXPECT_EQ(renderSupersampled(r, obj, cam, o, k, &f), "");
+  return f;
+}
+
+// PSNR with identical images read as 100 dB, so that a gap is always a finite number.
+double psnrCapped(const Frame& a, const Frame& b) { return std::min(psnrSrgb(a, b), 100.0); }
+
+struct GapStats {
+  std::vector<double> gaps;
+  void add(double g) { gaps.push_back(g); }
+  double mean() const {
+    double t = 0.0;
+    for (double g : gaps) t += g;
+    return gaps.empty() ? 0.0 : t / static_cast<double>(gaps.size());
+  }
+  double median() const {
+    if (gaps.empty()) return 0.0;
+    std::vector<double> v = gaps;
+    std::sort(v.begin(), v.end());
+    const std::size_t m = v.size() / 2;
+    return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+  }
+  double max() const { return gaps.empty() ? 0.0 : *std::max_element(gaps.begin(), gaps.end()); }
+};
+
 struct DetailSummary {
   int frames = 0;     // frames with a finer level to compare (lambda + 1 below the finest, >= 64 px)
   int vppFrames = 0;  // frames with lambda below the finest and >= 64 px
   double ms = 0.0, msFinest = 0.0;  // render time, printed only
   double minVpp = 1e9, maxVpp = 0.0;
-  double maxGap = 0.0, sumGap = 0.0;  // PSNR(next finer) - PSNR(lambda), dB, vs finest
+  GapStats point, filtered;  // PSNR(next finer) - PSNR(lambda), dB, vs finest: 1 spp and k x k box-filtered
+  double minPsnrFiltered = 1e9;  // PSNR(lambda) vs finest, k x k box-filtered, lowest frame
   double visited = 0.0, visitedFinest = 0.0;
   double bytes = 0.0, bytesFinest = 0.0;  // level bytes read, summed over frames
 };
@@ -247,6 +284,11 @@ double bytesNeeded(const SvoObject& obj, double lambda) {
   return b;
 }
 
+constexpr unsigned kGateSamples = 4;  // k of the filtered comparison: 4 x 4 samples per pixel
+
+// The controller runs on its own 1-sample frames (each handed to the next evaluation); on the
+// frames with a finer level to compare, lambda, lambda + 1 and the finest level are rendered
+// once with 1 sample per pixel and once with kGateSamples^2 box-filtered, same camera.
 DetailSummary dolly(const SvoObject& obj, const std::string& name, Renderer& r, const LodParams& p, const char* label) {
   LodController c(obj, p, &r);
   EXPECT_EQ(c.error(), "");
@@ -276,21 +318,28 @@ DetailSummary dolly(const SvoObject& obj, const std::string& name, Renderer& r, 
     }
     if (lambda + 1.0 < obj.finestLevel() - 1e-3 && f.stats.pixels_covered >= 64) {
       const Frame next = renderLevel(obj, r, cam, lambda + 1.0);
-      const double gap = psnrSrgb(next, fin) - psnrSrgb(f, fin);
+      const double gap = psnrCapped(next, fin) - psnrCapped(f, fin);
+      const Frame finK = renderFiltered(obj, r, cam, obj.finestLevel(), kGateSamples);
+      const double psK = psnrCapped(renderFiltered(obj, r, cam, lambda, kGateSamples), finK);
+      const double psNextK = psnrCapped(renderFiltered(obj, r, cam, lambda + 1.0, kGateSamples), finK);
       ++s.frames;
-      s.maxGap = std::max(s.maxGap, gap);
-      s.sumGap += gap;
-      std::printf("  %s %s frame %2d px %6llu lambda %.3f target %.3f flags %x vpp %.3f psnr %.2f next %.2f gap %.2f\n",
+      s.point.add(gap);
+      s.filtered.add(psNextK - psK);
+      s.minPsnrFiltered = std::min(s.minPsnrFiltered, psK);
+      std::printf("  %s %s frame %2d px %6llu lambda %.3f target %.3f flags %x vpp %.3f gap 1spp %.2f | %ux%u psnr %.2f next %.2f gap %.2f\n",
                   name.c_str(), label, k, static_cast<unsigned long long>(f.stats.pixels_covered), lambda,
-                  st.target, st.flags, vpp, psnrSrgb(f, fin), psnrSrgb(next, fin), gap);
+                  st.target, st.flags, vpp, gap, kGateSamples, kGateSamples, psK, psNextK, psNextK - psK);
     }
     prev = std::move(f);
     have = true;
   }
-  std::printf("| %s | %s | %d / %d | %.2f .. %.2f | %.2f | %.2f | %.1f%% | %.1f%% | %.1f%% |\n", name.c_str(), label,
-              s.vppFrames, s.frames, s.minVpp, s.maxVpp, s.sumGap / std::max(1, s.frames), s.maxGap,
-              100.0 * (1.0 - s.bytes / s.bytesFinest), 100.0 * (1.0 - s.visited / s.visitedFinest),
-              100.0 * (1.0 - s.ms / s.msFinest));
+  char gaps[160] = "no frame with a finer level | | ";
+  if (s.frames > 0)
+    std::snprintf(gaps, sizeof gaps, "%.2f / %.2f | %.2f / %.2f / %.2f | %.1f", s.point.mean(), s.point.max(),
+                  s.filtered.mean(), s.filtered.median(), s.filtered.max(), s.minPsnrFiltered);
+  std::printf("| %s | %s | %d / %d | %.2f .. %.2f | %s | %.1f%% | %.1f%% | %.1f%% |\n", name.c_str(), label,
+              s.vppFrames, s.frames, s.minVpp, s.maxVpp, gaps, 100.0 * (1.0 - s.bytes / s.bytesFinest),
+              100.0 * (1.0 - s.visited / s.visitedFinest), 100.0 * (1.0 - s.ms / s.msFinest));
   return s;
 }
 
@@ -299,14 +348,25 @@ DetailSummary dolly(const SvoObject& obj, const std::string& name, Renderer& r, 
 // Along a dolly from a ~10 px object to full screen, fill-accurate and screen-error at their
 // defaults draw between 0.5 and 2 voxels per covered pixel (with one ray per pixel a frame
 // cannot show more voxels than pixels, so the upper end reads: at most 1). The PSNR gap to the
-// next finer level is measured and printed; docs/LOD.md reports it against the 1 dB gate.
+// next finer level is measured with 1 sample per pixel and with 4 x 4 box-filtered samples and
+// printed; docs/LOD.md reports both against the 1 dB gate, which no configuration meets
+// (the filtered error falls 5 to 6 dB per level at every level: MSE ~ voxel size squared), so
+// the gate itself is not asserted. Asserted instead, on the filtered images: each policy's
+// lowest PSNR against the finest level stays within 3 dB (half a level) of what it measured,
+// and a finer pixel target buys a higher one.
 TEST(LodCases, NoMoreDetailThanNeeded) {
   std::vector<std::pair<std::string, std::unique_ptr<SvoObject>>> objs;
   objs.emplace_back("ball128", std::make_unique<SvoObject>(test::toObject(ball(128), "ball128")));
   if (auto mesh = bakedMesh("PLY/Wuson.ply", 128)) objs.emplace_back("Wuson.ply@128", std::move(mesh));
+  // Lowest 4x4-filtered PSNR(lambda) against the finest level over the compared frames,
+  // measured (docs/LOD.md table): {fill-accurate, screen-error} per object.
+  const std::map<std::string, std::array<double, 2>> measuredMinPsnr = {{"ball128", {29.2, 33.4}},
+                                                                        {"Wuson.ply@128", {25.8, 29.6}}};
   CpuRenderer r;
-  std::printf("| object | policy | frames (vpp / gap) | voxels/px | mean gap dB | max gap dB | level bytes saved | nodes visited saved | render ms saved |\n|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| object | policy | frames (vpp / gap) | voxels/px | gap 1 spp mean / max dB | gap 4x4 SSAA mean / median / max dB | min PSNR 4x4 dB | level bytes saved | nodes visited saved | render ms saved |\n|---|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& [name, obj] : objs) {
+    std::size_t i = 0;
+    DetailSummary screenDefault;
     for (LodPolicy pol : {LodPolicy::FillAccurate, LodPolicy::ScreenError}) {
       LodParams p;
       p.policy = pol;
@@ -315,11 +375,24 @@ TEST(LodCases, NoMoreDetailThanNeeded) {
       EXPECT_GE(s.minVpp, 0.5) << name << " " << lodPolicyName(pol);
       EXPECT_LE(s.maxVpp, 2.0) << name << " " << lodPolicyName(pol);
       EXPECT_LT(s.bytes, s.bytesFinest) << name;
+      EXPECT_GE(s.frames, 20) << name;
+      EXPECT_GE(s.minPsnrFiltered, measuredMinPsnr.at(name)[i++] - 3.0) << name << " " << lodPolicyName(pol);
+      if (pol == LodPolicy::ScreenError) screenDefault = s;
     }
-    // A finer target (0.25 px) for comparison against the 1 dB gate; voxel cap off.
-    LodParams fine;
-    fine.pixel_target = 0.25;
-    fine.max_voxels_per_pixel = 0.0;
-    dolly(*obj, name, r, fine, "screen-error p=0.25");
+    // Finer targets (0.5 and 0.25 px) for comparison against the 1 dB gate; voxel cap off (with
+    // one ray per pixel it would hold lambda where 1 px does).
+    const DetailSummary* coarser = &screenDefault;
+    std::vector<DetailSummary> fine;
+    fine.reserve(2);
+    for (double target : {0.5, 0.25}) {
+      LodParams p;
+      p.pixel_target = target;
+      p.max_voxels_per_pixel = 0.0;
+      fine.push_back(dolly(*obj, name, r, p, target == 0.5 ? "screen-error p=0.5" : "screen-error p=0.25"));
+      if (fine.back().frames > 0 && coarser->frames > 0) {
+        EXPECT_GT(fine.back().minPsnrFiltered, coarser->minPsnrFiltered + 3.0) << name << " p=" << target;
+      }
+      coarser = &fine.back();
+    }
   }
 }
