@@ -7,6 +7,7 @@
 #include "svo/format/format.h"
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/lod.h"
+#include "svo/runtime/supersample.h"
 #ifdef SVO_HAVE_GL
 #include "svo/runtime/gl/gl_renderer.h"
 #endif
@@ -40,7 +41,7 @@ void printHelp() {
       "  --transition MODE       paper (default) | center | discrete | cross-fade\n"
       "  --rounding MODE         discrete level: nearest (default, round half up) | floor\n"
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
-      "  --shape SHAPE           redundant box under paper: uniform (default) | along-fade\n"
+      "  --shape SHAPE           redundant box under paper: clustered (default) | uniform | along-fade\n"
       "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n",
       svo::cli::cameraFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
@@ -52,6 +53,10 @@ void printHelp() {
       "                          first; .png = 16-bit RGB with R = id & 0xFFFF, G = id >> 16, B = 0\n"
       "  --stats FILE.json       statistics as JSON (one object per line in sequence mode)\n"
       "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
+      "  --ssaa K                K x K samples per pixel, 1..8 (default 1): renders K*W x K*H and\n"
+      "                          box-filters each K x K block in linear light; depth = nearest sample,\n"
+      "                          ids = the nearest sample's, a pixel is covered if any sample is;\n"
+      "                          stats: rays = all samples, pixels_covered at W x H\n"
       "Sequences (numbered outputs OUT_0000.png, ...):\n"
       "  --frames N              number of frames, 1..100000\n"
       "  --lod-from A --lod-to B lambda sweep from A to B (inclusive) over the frames\n"
@@ -112,15 +117,15 @@ bool writeOutputs(const Frame& f, const std::string& color, const std::string& d
   return true;
 }
 
-std::string statsJson(const Frame& f, int frame, runtime::Transition t) {
+std::string statsJson(const Frame& f, int frame, runtime::Transition t, unsigned ssaa) {
   const runtime::FrameStats& s = f.stats;
   char buf[640];
   std::snprintf(buf, sizeof buf,
                 "{\"frame\":%d,\"lambda\":%.9g,\"level\":%u,\"weight\":%.9g,\"drawn_level\":%u,"
-                "\"transition\":\"%s\",\"width\":%u,\"height\":%u,\"rays\":%llu,\"nodes_visited\":%llu,"
+                "\"transition\":\"%s\",\"width\":%u,\"height\":%u,\"ssaa\":%u,\"rays\":%llu,\"nodes_visited\":%llu,"
                 "\"voxels_drawn\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f}\n",
                 frame, s.lambda, s.level, s.weight, s.drawn_level, runtime::transitionName(t), f.width,
-                f.height, static_cast<unsigned long long>(s.rays),
+                f.height, ssaa, static_cast<unsigned long long>(s.rays),
                 static_cast<unsigned long long>(s.nodes_visited),
                 static_cast<unsigned long long>(s.voxels_drawn),
                 static_cast<unsigned long long>(s.pixels_covered), s.render_ms);
@@ -147,7 +152,7 @@ int main(int argc, char** argv) {
   cli::CameraFlags camFlags;
   long long &width = camFlags.width, &height = camFlags.height;
   double& fov = camFlags.fov;
-  long long frames = 1, threads = 0;
+  long long frames = 1, threads = 0, ssaa = 1;
   double lod = 0.0, lodFrom = 0.0, lodTo = 0.0;
   double bg[3] = {0, 0, 0};
   bool haveLod = false, haveFrom = false, haveTo = false;
@@ -203,9 +208,11 @@ int main(int argc, char** argv) {
       if (!value(&v) || (v != "area" && v != "linear")) return cli::usageError("--shrink must be area or linear");
       opt.shrink = v == "linear" ? runtime::ShrinkCurve::Linear : runtime::ShrinkCurve::Area;
     } else if (a == "--shape") {
-      if (!value(&v) || (v != "uniform" && v != "along-fade"))
-        return cli::usageError("--shape must be uniform or along-fade");
-      opt.shape = v == "along-fade" ? runtime::ShrinkShape::AlongFade : runtime::ShrinkShape::Uniform;
+      if (!value(&v) || (v != "clustered" && v != "uniform" && v != "along-fade"))
+        return cli::usageError("--shape must be clustered, uniform or along-fade");
+      opt.shape = v == "along-fade" ? runtime::ShrinkShape::AlongFade
+                  : v == "uniform"  ? runtime::ShrinkShape::Uniform
+                                    : runtime::ShrinkShape::Clustered;
     } else if (a == "--backend") {
       if (!value(&v)) return cli::usageError("--backend needs a name");
 #ifdef SVO_HAVE_GL
@@ -224,6 +231,9 @@ int main(int argc, char** argv) {
       if (!value(&v) || !cli::parseVec3(v, bg)) return cli::usageError("--background needs r,g,b");
       for (double c : bg)
         if (c < 0 || c > 255 || c != std::floor(c)) return cli::usageError("--background components must be integers 0..255");
+    } else if (a == "--ssaa") {
+      if (!value(&v) || !cli::parseInt(v, 1, runtime::kMaxSupersample, &ssaa))
+        return cli::usageError("--ssaa needs an integer between 1 and " + std::to_string(runtime::kMaxSupersample));
     } else if (a == "--frames") {
       if (!value(&v) || !cli::parseInt(v, 1, 100000, &frames))
         return cli::usageError("--frames needs an integer between 1 and 100000");
@@ -281,6 +291,8 @@ int main(int argc, char** argv) {
                                       camFlags.have_target ? &targetV : nullptr,
                                       glm::dvec3(camFlags.up[0], camFlags.up[1], camFlags.up[2]));
   if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
+  const unsigned samples = static_cast<unsigned>(ssaa);
+  if (std::string e = runtime::validateSupersample(base, samples); !e.empty()) return cli::usageError("--ssaa: " + e);
 
   opt.max_threads = static_cast<unsigned>(threads);
   for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
@@ -347,7 +359,7 @@ int main(int argc, char** argv) {
       }
     }
     Frame f;
-    if (std::string e = renderer.render(obj, cam, opt, &f); !e.empty()) {
+    if (std::string e = runtime::renderSupersampled(renderer, obj, cam, opt, samples, &f); !e.empty()) {
       cli::error(file + ": render failed: " + e);
       return cli::kExitRuntimeError;
     }
@@ -359,13 +371,13 @@ int main(int argc, char** argv) {
       cli::error(err);
       return cli::kExitIoError;
     }
-    std::string js = statsJson(f, k, opt.transition);
+    std::string js = statsJson(f, k, opt.transition, samples);
     if (autoLod) js.insert(js.size() - 2, lodJson(lodStats));  // before the closing "}\n"
     stats += js;
     if (!quiet) {
       char line[256];
-      std::snprintf(line, sizeof line, "%s: %ux%u, lambda %.4g (%s), %llu px covered, %llu voxels, %.1f ms",
-                    co.c_str(), f.width, f.height, opt.lambda, runtime::transitionName(opt.transition),
+      std::snprintf(line, sizeof line, "%s: %ux%u (%u spp), lambda %.4g (%s), %llu px covered, %llu voxels, %.1f ms",
+                    co.c_str(), f.width, f.height, samples * samples, opt.lambda, runtime::transitionName(opt.transition),
                     static_cast<unsigned long long>(f.stats.pixels_covered),
                     static_cast<unsigned long long>(f.stats.voxels_drawn), f.stats.render_ms);
       cli::info(line);

@@ -74,4 +74,10 @@ endif()
 if(TARGET svo-render)
   svo_cli_case(render.cross_fade 0 ARGS $<TARGET_FILE:svo-render> golden_v1_0.svo -o ${work}/cross_fade.png
     --width 32 --height 24 --lod 2.5 --transition cross-fade -q EXISTS ${work}/cross_fade.png)
+  svo_cli_case(render.ssaa 0 ARGS $<TARGET_FILE:svo-render> golden_v1_0.svo -o ${work}/ssaa.png
+    --width 32 --height 24 --ssaa 4 -q EXISTS ${work}/ssaa.png)
+  svo_cli_case(render.ssaa_bad 1 ARGS $<TARGET_FILE:svo-render> golden_v1_0.svo -o ${work}/ssaa_bad.png --ssaa 9
+    STDERR "--ssaa needs an integer between 1 and 8.*See 'svo-render --help'" NOT_EXISTS ${work}/ssaa_bad.png)
+  svo_cli_case(render.ssaa_too_large 1 ARGS $<TARGET_FILE:svo-render> golden_v1_0.svo -o ${work}/ssaa_big.png
+    --width 16384 --height 8 --ssaa 2 STDERR "renders 32768x16 samples" NOT_EXISTS ${work}/ssaa_big.png)
 endif()

@@ -239,3 +239,44 @@ TEST_F(SvoRender, RejectsBadArgumentsAndFiles) {
   EXPECT_FALSE(exists(d + "no_such_dir"));
   EXPECT_EQ(run("--help"), 0);
 }
+
+// --ssaa K: the image keeps its size, rays count every sample, a pixel touched by any sample is
+// covered (so at least as many as with one sample), K = 1 is the plain render; sequences too;
+// bad factors and oversized sample grids are usage errors that write nothing.
+TEST_F(SvoRender, SupersamplingFlag) {
+  const std::string d = dir();
+  const std::string s = sphere();
+  ASSERT_EQ(run(s + " -o " + d + "ss1.png --width 40 --height 30 --stats " + d + "ss1.json"), 0);
+  ASSERT_EQ(run(s + " -o " + d + "ss1b.png --width 40 --height 30 --ssaa 1"), 0);
+  EXPECT_EQ(readAll(d + "ss1.png"), readAll(d + "ss1b.png"));
+  ASSERT_EQ(run(s + " -o " + d + "ss3.png --width 40 --height 30 --ssaa 3 --stats " + d + "ss3.json"), 0);
+  unsigned w = 0, h = 0;
+  pngSize(d + "ss3.png", &w, &h);
+  EXPECT_EQ(w, 40u);
+  EXPECT_EQ(h, 30u);
+  EXPECT_NE(readAll(d + "ss3.png"), readAll(d + "ss1.png"));
+  const std::string one = readAll(d + "ss1.json"), three = readAll(d + "ss3.json");
+  EXPECT_DOUBLE_EQ(jsonNumber(one, "ssaa"), 1.0);
+  EXPECT_DOUBLE_EQ(jsonNumber(three, "ssaa"), 3.0);
+  EXPECT_DOUBLE_EQ(jsonNumber(one, "rays"), 1200.0);
+  EXPECT_DOUBLE_EQ(jsonNumber(three, "rays"), 9.0 * 1200.0);
+  EXPECT_GE(jsonNumber(three, "pixels_covered"), jsonNumber(one, "pixels_covered"));
+  EXPECT_LE(jsonNumber(three, "pixels_covered"), 1200.0);
+
+  ASSERT_EQ(run(s + " -o " + d + "ssd.png --width 32 --height 24 --frames 2 --path dolly --ssaa 2 --lod auto --stats " + d +
+                "ssd.json"),
+            0);
+  const std::vector<std::string> js = lines(readAll(d + "ssd.json"));
+  ASSERT_EQ(js.size(), 2u);
+  for (const std::string& l : js) EXPECT_DOUBLE_EQ(jsonNumber(l, "rays"), 4.0 * 32 * 24) << l;
+  EXPECT_TRUE(exists(d + "ssd_0001.png"));
+
+  std::string err;
+  for (const std::string& bad : {std::string("0"), std::string("9"), std::string("2x")}) {
+    EXPECT_EQ(run(s + " -o " + d + "ssx.png --ssaa " + bad, &err), 1) << bad;
+    EXPECT_NE(err.find("--ssaa needs an integer between 1 and 8"), std::string::npos) << err;
+  }
+  EXPECT_EQ(run(s + " -o " + d + "ssx.png --width 4096 --height 2048 --ssaa 8", &err), 1);
+  EXPECT_NE(err.find("renders 32768x16384 samples"), std::string::npos) << err;
+  EXPECT_FALSE(exists(d + "ssx.png"));
+}
