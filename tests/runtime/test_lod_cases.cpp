@@ -396,3 +396,40 @@ TEST(LodCases, NoMoreDetailThanNeeded) {
     }
   }
 }
+
+// Why the 1 dB gate is out of reach: on the ball, from two cameras of the dolly (about 450 and
+// 1600 px covered), the box-filtered PSNR of each whole level against the finest rises by more
+// than 2 dB per level at every level (measured 3.2 .. 8.2 dB, docs/LOD.md): the error of a level
+// is proportional to its voxel size (silhouette offset, shading constant over a voxel), so its
+// MSE falls about 4x per level whether the voxels are larger or smaller than a pixel. And 4 x 4
+// samples are enough: 8 x 8 moves every value by less than 1.5 dB.
+TEST(LodCases, FilteredErrorFallsAtEveryLevel) {
+  SvoObject b = test::toObject(ball(128), "ball128");
+  CpuRenderer r;
+  const Camera framed = defaultCamera(b.bounds(), 160, 120, 40.0);
+  const double d0 = glm::length(framed.eye - framed.target);
+  const double finest = static_cast<double>(b.finestLevel());
+  std::printf("| dolly frame | samples | PSNR vs finest, levels 2 .. %d (dB) |\n|---|---|---|\n", b.finestLevel() - 1);
+  for (int frame : {45, 60}) {
+    const Camera cam = atDistance(b, d0 * 24.0 * std::pow(0.955, frame), {0.3, 0.4, 1.0});
+    std::vector<double> at4;
+    for (unsigned k : {1u, 4u, 8u}) {
+      const Frame fin = renderFiltered(b, r, cam, finest, k);
+      std::printf("| %d | %ux%u |", frame, k, k);
+      for (double level = 2.0; level < finest; level += 1.0) {
+        const double ps = psnrCapped(renderFiltered(b, r, cam, level, k), fin);
+        std::printf(" %.1f", ps);
+        const std::size_t i = static_cast<std::size_t>(level) - 2;
+        if (k == 4) at4.push_back(ps);
+        if (k == 8) {
+          EXPECT_NEAR(ps, at4[i], 1.5) << "frame " << frame << " level " << level;
+        }
+      }
+      std::printf(" |\n");
+    }
+    ASSERT_EQ(at4.size(), static_cast<std::size_t>(b.finestLevel()) - 2);
+    for (std::size_t i = 1; i < at4.size(); ++i) {
+      EXPECT_GT(at4[i], at4[i - 1] + 2.0) << "frame " << frame << " level " << i + 2;
+    }
+  }
+}
