@@ -24,6 +24,8 @@ constexpr double kBelowNext = 1e-6;
 // Fill-approx viewports larger than this many pixels are not ray cast (the node then covers
 // far more than any sensible max_rate; its rectangle's area is reported, kLodSaturated).
 constexpr std::uint64_t kMaxApproxPixels = 1u << 20;
+// Rays the supersampled fill-approx count may cast (LodParams::approx_samples).
+constexpr double kMaxApproxSamples = 65536.0;
 
 template <class F>
 void inArena(unsigned maxThreads, F&& f) {
@@ -167,6 +169,14 @@ bool parseDistanceForm(std::string_view s, DistanceForm* out) {
   return true;
 }
 
+const char* fillWeightName(FillWeight w) { return w == FillWeight::Log ? "log" : "linear"; }
+bool parseFillWeight(std::string_view s, FillWeight* out) {
+  if (s == "log") *out = FillWeight::Log;
+  else if (s == "linear") *out = FillWeight::Linear;
+  else return false;
+  return true;
+}
+
 double fillRateWeight(const FillRateParams& p, double fill, std::uint32_t level, std::uint32_t finest) {
   const std::uint32_t n = finest > level ? finest - level : 0;
   double sum = 0.0, term = 1.0;  // x^0 = 1, also for x = 0
@@ -174,8 +184,9 @@ double fillRateWeight(const FillRateParams& p, double fill, std::uint32_t level,
     sum += term;
     term *= p.x;
   }
-  const double y = fill / (p.max_rate * sum);
-  if (!(y > 0.0)) return 0.0;
+  const double ratio = fill / (p.max_rate * sum);
+  const double y = p.weight == FillWeight::Linear ? ratio : std::log(4.0 * ratio) / std::log(4.0);
+  if (!(y > 0.0)) return 0.0;  // also fill 0 (log -inf) and NaN
   return y > 1.0 ? 1.0 : y;
 }
 
@@ -209,6 +220,9 @@ std::string validateLodParams(const LodParams& p) {
     return "hysteresis must be finite and at most 1 level (negative: automatic)";
   if (!finite(p.max_voxels_per_pixel)) return "max voxels per pixel must be finite";
   if (p.reduction_stop_pixels < 1) return "reduction stop size must be at least 1 pixel";
+  if (p.approx_samples < 1 || p.approx_samples > 16) return "fill-approx samples must be 1 to 16 per pixel axis";
+  if (!finite(p.max_lambda_step) || p.max_lambda_step < 0.0)
+    return "max lambda step must be a finite number >= 0 (0: no slew limit)";
   return {};
 }
 
@@ -442,29 +456,56 @@ bool LodController::approxFillRate(const Camera& camera, std::uint32_t level, do
   double ax, bx, ay, by;
   centreRange(p.x0, p.x1, &ax, &bx);
   centreRange(p.y0, p.y1, &ay, &by);
+  const double centreArea = ax > bx || ay > by ? 0.0 : (bx - ax + 1.0) * (by - ay + 1.0);
+  if (centreArea > static_cast<double>(kMaxApproxPixels)) {
+    if (saturated) *saturated = true;
+    *fill = centreArea;
+    return true;
+  }
+  // k x k samples per pixel, offsets in [0, 1) from the pixel's corner at x - 0.5 in the
+  // coordinates where pixel x's centre is at x (k = 1: the centre itself). With k > 1 the viewport is every pixel the
+  // projection touches; k shrinks so that at most kMaxApproxSamples rays are cast.
+  std::uint32_t k = std::max<std::uint32_t>(1, params_.approx_samples);
+  if (k > 1) {
+    ax = std::ceil(p.x0 - 0.5);
+    bx = std::floor(p.x1 + 0.5);
+    ay = std::ceil(p.y0 - 0.5);
+    by = std::floor(p.y1 + 0.5);
+    const double touched = ax > bx || ay > by ? 0.0 : (bx - ax + 1.0) * (by - ay + 1.0);
+    while (k > 1 && touched * k * k > static_cast<double>(kMaxApproxSamples)) --k;
+    if (k == 1) {
+      centreRange(p.x0, p.x1, &ax, &bx);
+      centreRange(p.y0, p.y1, &ay, &by);
+    }
+  }
   if (ax > bx || ay > by) {
     *fill = 0.0;
     return true;
   }
-  const double area = (bx - ax + 1.0) * (by - ay + 1.0);
-  if (area > static_cast<double>(kMaxApproxPixels)) {
-    if (saturated) *saturated = true;
-    *fill = area;
-    return true;
-  }
-  // The off-screen viewport: pixel centres (x, y) of the camera's grid, x and y possibly
-  // outside the image, each ray cast against the one box.
+  // The off-screen viewport: sample points of the camera's pixel grid, possibly outside the
+  // image, each ray cast against the one box.
   std::uint64_t count = 0;
   const double kx = 2.0 / v.W * v.tanY * v.aspect, ky = 2.0 / v.H * v.tanY;
+  const double kd = static_cast<double>(k);
   for (double y = ay; y <= by; y += 1.0) {
-    const double sy = (1.0 - (y + 0.5) * ky / v.tanY) * v.tanY;
     for (double x = ax; x <= bx; x += 1.0) {
-      const double sx = (x + 0.5) * kx - v.tanY * v.aspect;
-      const glm::dvec3 d = v.f + sx * v.r + sy * v.u;
-      if (rayHitsBox(v.eye, d, lo, hi)) ++count;
+      for (std::uint32_t j = 0; j < k; ++j) {
+        for (std::uint32_t i = 0; i < k; ++i) {
+          // A sheared k x k grid: the k^2 samples of a pixel have k^2 distinct x and y
+          // offsets, so an edge sweeping across the pixel meets them one at a time (a square
+          // grid meets a whole column at once, and the symmetric edges of a centred node both
+          // at the same time).
+          const double ox = (static_cast<double>(i) + (static_cast<double>(j) + 0.5) / kd) / kd;
+          const double oy = (static_cast<double>(j) + (static_cast<double>(i) + 0.5) / kd) / kd;
+          const double sx = (x + ox) * kx - v.tanY * v.aspect;
+          const double sy = (1.0 - (y + oy) * ky / v.tanY) * v.tanY;
+          const glm::dvec3 d = v.f + sx * v.r + sy * v.u;
+          if (rayHitsBox(v.eye, d, lo, hi)) ++count;
+        }
+      }
     }
   }
-  *fill = static_cast<double>(count);
+  *fill = static_cast<double>(count) / (kd * kd);
   return true;
 }
 
@@ -738,10 +779,19 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   const std::uint64_t dwell = params_.min_frames_per_level;
 
   // 4 (needed by 3). Maximum boundary from the previous frame's counters.
+  // Capped: this frame may not draw a finer level than the previous frame's drawn level D
+  // (whose boxes the counts are of): lambda stays below D (a transition at lambda in
+  // [D-1, D) draws D's boxes), but it may still rise inside that range. (Holding lambda at the
+  // previous frame's value instead made it lag up to a level behind its target, then jump.)
   const bool capped = previous != nullptr && params_.max_voxels_per_pixel > 0.0 &&
                       previous->stats.pixels_covered > 0 &&
                       static_cast<double>(previous->stats.voxels_drawn) >=
                           params_.max_voxels_per_pixel * static_cast<double>(previous->stats.pixels_covered);
+  const std::uint32_t capLevel = capped ? std::min(previous->stats.drawn_level, finest_) : finest_;
+  // The highest lambda and the highest Eq. 5 level (lambda = L + y draws L + 1) the cap allows.
+  const double capLambda =
+      capLevel >= finest_ ? static_cast<double>(finest_) : std::max(static_cast<double>(capLevel) - kBelowNext, 0.0);
+  const std::uint32_t riseLimit = capLevel >= finest_ ? finest_ : (capLevel > 0 ? capLevel - 1 : 0);
 
   // 3. The policy's target.
   double target = output_;
@@ -784,12 +834,12 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
           y = 0.0;
         }
       } else if (y >= 1.0 && level_ < finest_) {
-        if (mayChange && !capped) {  // increase
+        if (mayChange && level_ < riseLimit) {  // increase
           frames_since_fill_change_ = 0;
           st.flags |= kLodLevelUp;
           const std::uint32_t riseFrom = level_;
           bool degenerate = false;
-          while (y >= 1.0 && level_ < finest_) {
+          while (y >= 1.0 && level_ < riseLimit) {
             const Measure coarser = m;
             ++level_;
             m = measureFill(camera, level_, previous, &st, &err);
@@ -812,7 +862,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
             break;
           }
         } else {
-          st.flags |= capped ? kLodVoxelCap : kLodDwellHeld;
+          st.flags |= level_ >= riseLimit ? kLodVoxelCap : kLodDwellHeld;
         }
       }
       st.fill_rate = m.fill;
@@ -824,8 +874,8 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     }
   }
   target = clampLambda(target, finest_);
-  if (capped && target > previous->stats.lambda) {
-    target = clampLambda(previous->stats.lambda, finest_);
+  if (capped && target > capLambda) {
+    target = capLambda;
     st.flags |= kLodVoxelCap;
   }
   st.target = target;
@@ -837,6 +887,10 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   double out = std::min(std::max(output_, target - up), target + down);
   if (target <= 0.0 || target >= static_cast<double>(finest_)) out = target;
   out = clampLambda(out, finest_);
+  if (const double step = params_.max_lambda_step; step > 0.0 && std::fabs(out - output_) > step) {
+    out = out > output_ ? output_ + step : output_ - step;
+    st.flags |= kLodSlewLimited;
+  }
   const std::uint32_t newLevel = levelOf(out, finest_);
   if (newLevel != out_level_) {
     if (frames_in_level_ < dwell) {

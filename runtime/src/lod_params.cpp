@@ -34,19 +34,25 @@ const ParamInfo kParams[] = {
     {"max-rate", Kind::Number, "PX", "fill: maxRate of Eq. 4 (default 6; paper 16)", 1e-6, 1e9},
     {"min-rate", Kind::Number, "PX", "fill: minRate of Eq. 5 (default 1)", 1e-6, 1e9},
     {"fill-x", Kind::Number, "X", "fill: x of Eq. 4's series (default 0; paper 1)", 0, 1e3},
+    {"fill-weight", Kind::Choice, "log|linear", "fill: Eq. 4's weight, log4 of the rate (default) or linear (paper)",
+     0, 0},
     {"estimator", Kind::Choice, "parent-quarter|node",
      "fill-accurate: parent region / 4 (default) or the pattern node's own pixels (paper)", 0, 0},
+    {"approx-samples", Kind::Count, "K", "fill-approx: K x K samples per pixel of its viewport (default 4; paper 1)", 1,
+     16},
     {"reuse-frame", Kind::Switch, "", "fill-accurate: read the previous frame's depth and ids, no separate pass", 0, 0},
     {"min-search", Kind::Choice, "atomic|reduction", "fill-accurate: minimum depth by atomic minimum (default) or 2x2 reduction",
      0, 0},
     {"reduction-stop", Kind::Count, "N", "reduction: stop at this many pixels, finish on the CPU (default 3600)", 1,
      1e12},
     {"min-pixels", Kind::Count, "N", "N_min: objects covering at most N pixels get level 0 (default 1)", 0, 1e12},
-    {"max-voxels-per-pixel", Kind::Number, "R", "stop rising once voxels drawn >= R x pixels covered (default 1; 0 off)",
+    {"max-voxels-per-pixel", Kind::Number, "R",
+     "voxels drawn >= R x pixels covered: lambda stays within the drawn level (default 1; 0 off)",
      0, 1e6},
     {"hysteresis-up", Kind::Number, "L", "backlash below a rising target, levels (default: automatic)", 0, 1},
     {"hysteresis-down", Kind::Number, "L", "backlash above a falling target, levels (default: automatic)", 0, 1},
     {"dwell", Kind::Count, "N", "frames a level is kept at least (default 5; 0 off)", 0, 1e6},
+    {"max-step", Kind::Number, "L", "slew limit: most levels lambda moves per frame (default 0.25; 0 off)", 0, 64},
     {"fallback", Kind::Choice, "hold|screen-error", "on degenerate input: keep lambda (default) or use screen error", 0,
      0},
 };
@@ -107,10 +113,14 @@ std::string setLodParam(LodParams* lp, std::string_view name, std::string_view v
     lp->fill.min_rate = d;
   } else if (name == "fill-x") {
     lp->fill.x = d;
+  } else if (name == "fill-weight") {
+    if (!parseFillWeight(value, &lp->fill.weight)) return bad;
   } else if (name == "estimator") {
     if (value == "parent-quarter") lp->estimator = FillEstimator::ParentQuarter;
     else if (value == "node") lp->estimator = FillEstimator::Node;
     else return bad;
+  } else if (name == "approx-samples") {
+    lp->approx_samples = static_cast<std::uint32_t>(d);
   } else if (name == "reuse-frame") {
     lp->reuse_previous_frame = true;
   } else if (name == "min-search") {
@@ -129,6 +139,8 @@ std::string setLodParam(LodParams* lp, std::string_view name, std::string_view v
     lp->hysteresis_down = d;
   } else if (name == "dwell") {
     lp->min_frames_per_level = static_cast<std::uint32_t>(d);
+  } else if (name == "max-step") {
+    lp->max_lambda_step = d;
   } else if (name == "fallback") {
     if (value == "hold") lp->fallback = LodFallback::Hold;
     else if (value == "screen-error") lp->fallback = LodFallback::ScreenError;

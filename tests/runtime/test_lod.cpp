@@ -159,6 +159,47 @@ TEST(LodEquations, FillRateFunctionDrivesLevel) {
   EXPECT_GE(downs, 3);
 }
 
+// Fill-approx counts k x k samples per pixel: the count follows the node's projected area
+// (a camera on the z axis sees the near face, a square of side h H / (2 z tan(fovy/2))) to
+// within the samples on its border, and along a slow dolly it grows in small steps. With one
+// sample per pixel (the paper's count) it moves in jumps of several pixels.
+TEST(LodEquations, ApproxFillCountFollowsArea) {
+  SvoObject obj = test::toObject(test::solidBox(64), "box64");
+  const double t = std::tan(40.0 * 3.14159265358979323846 / 360.0);
+  const std::uint32_t level = 3;
+  const double h = obj.cellSize(level);
+  double maxJump[2] = {0.0, 0.0};
+  for (int pass = 0; pass < 2; ++pass) {
+    LodParams p;
+    p.policy = LodPolicy::FillApprox;
+    p.approx_samples = pass == 0 ? 4 : 1;
+    LodController c(obj, p);
+    ASSERT_EQ(c.error(), "");
+    double last = -1.0;
+    for (int k = 0; k < 80; ++k) {
+      const double dist = 60.0 * std::pow(0.99, k);  // node side 2.1 .. 4.7 px
+      const Camera cam = atDistance(obj, dist, {0.0, 0.0, 1.0});
+      double fill = -1.0;
+      ASSERT_TRUE(c.approxFillRate(cam, level, &fill));
+      const double z = dist - 0.5 * h;  // depth of the near face
+      const double side = h * 120.0 / (2.0 * z * t);
+      if (pass == 0) {
+        // 4 samples per pixel axis: within one sample row/column on each side of the square.
+        EXPECT_NEAR(fill, side * side, 2.0 * side * 0.25 + 0.0625) << "dist " << dist;
+      }
+      if (last >= 0.0) {
+        EXPECT_GE(fill, last) << "dist " << dist;  // nearer, never smaller
+        maxJump[pass] = std::max(maxJump[pass], fill - last);
+      }
+      last = fill;
+    }
+  }
+  // The dolly grows the area by about 2% a step (0.9 px^2 at most here; 1.25 measured with
+  // 4x4 samples, 4 with one).
+  EXPECT_LE(maxJump[0], 1.5) << "4x4 samples";
+  EXPECT_GE(maxJump[1], 3.0) << "1 sample per pixel: jumps of whole rows and columns";
+}
+
 // ---- Calibration (section 6) ---------------------------------------------------------------------
 
 // Calibration starts at the level with the smallest fill rate that is not below min_rate: the
@@ -324,6 +365,9 @@ TEST(LodDepthId, ReductionEqualsAtomicOnRenderedPasses) {
     LodParams pa;
     pa.policy = LodPolicy::FillAccurate;
     pa.reuse_previous_frame = reuse;
+    // This dolly is fast (0.18 levels a frame): with the slew limit the previous frame can lag
+    // below Eq. 5's level, and such a frame cannot serve it (a separate pass is rendered).
+    pa.max_lambda_step = 0.0;
     LodParams pr = pa;
     pr.use_reduction = true;
     pr.reduction_stop_pixels = 300;
@@ -420,7 +464,7 @@ TEST(LodBoundaries, MinimumPixelsGivesLowestLevel) {
 }
 
 // 5.3 maximum: once the previous frame drew as many voxels as it covered pixels, lambda does
-// not rise further.
+// not rise into a finer drawn level than that frame's (it may still rise inside its own).
 TEST(LodBoundaries, VoxelsPerPixelCapStopsRising) {
   SvoObject obj = test::toObject(test::sphereShell(64), "sphere64");
   CpuRenderer r;
@@ -430,19 +474,27 @@ TEST(LodBoundaries, VoxelsPerPixelCapStopsRising) {
   p.hysteresis_up = p.hysteresis_down = 0.0;
   LodController c(obj, p, &r);
   std::vector<Camera> path;
-  for (int k = 0; k < 12; ++k) path.push_back(atDistance(obj, 60.0 * std::pow(0.95, k), {0.3, 0.4, 1.0}));
+  for (int k = 0; k < 20; ++k) path.push_back(atDistance(obj, 240.0 * std::pow(0.95, k), {0.3, 0.4, 1.0}));
   const PathRun run = runPath(obj, r, c, path, true);
-  int capped = 0;
+  int held = 0;
   for (std::size_t i = 1; i < path.size(); ++i) {
     const FrameStats& prev = run.frames[i - 1].stats;
+    const double target = c.screenErrorLambda(path[i]);
     if (prev.voxels_drawn >= prev.pixels_covered) {
-      ++capped;
-      EXPECT_LE(run.lambda[i], run.lambda[i - 1]) << i;
-      EXPECT_TRUE(run.stats[i].flags & kLodVoxelCap) << i;
+      // Not a finer drawn level than the previous frame's: lambda below it (the transition
+      // at lambda in [D-1, D) draws level D's boxes).
+      EXPECT_LT(run.lambda[i], static_cast<double>(prev.drawn_level)) << i;
+      EXPECT_GE(run.lambda[i], run.lambda[i - 1]) << i;  // but it may still rise inside it
+      if (target >= static_cast<double>(prev.drawn_level)) {
+        ++held;
+        EXPECT_TRUE(run.stats[i].flags & kLodVoxelCap) << i;
+        EXPECT_LT(run.lambda[i], target) << i;
+      }
+    } else {
+      EXPECT_FALSE(run.stats[i].flags & kLodVoxelCap) << i;
     }
-    EXPECT_LT(run.lambda[i], c.screenErrorLambda(path[i]));
   }
-  EXPECT_GE(capped, 5);
+  EXPECT_GE(held, 5);
 }
 
 TEST(LodBoundaries, DegenerateInputFallsBack) {
@@ -523,23 +575,47 @@ TEST(LodStability, StaticCamera) {
   }
 }
 
-// Slow dolly from far to near: lambda never decreases, every policy.
+// Slow dolly from far to near: lambda never decreases, every policy, and it moves without
+// jumps: the geometric policies by at most twice the dolly's own rate (log2 of the distance
+// falls 0.066 levels a frame), every policy by at most the slew limit (0.25 levels a frame).
+// Without the slew limit the fill policies' level changes and Eq. 2's linear form jump further.
 TEST(LodStability, DollyInIsMonotone) {
   SvoObject obj = test::toObject(test::sphereShell(64), "sphere64");
   CpuRenderer r;
+  std::vector<Camera> path;
+  for (int k = 0; k < 70; ++k) path.push_back(atDistance(obj, 50.0 * std::pow(0.955, k), {0.3, 0.4, 1.0}));
+  const double rate = -std::log2(0.955);
+  auto maxStepOf = [](const PathRun& run) {
+    double m = 0.0;
+    for (std::size_t i = 1; i < run.lambda.size(); ++i) m = std::max(m, run.lambda[i] - run.lambda[i - 1]);
+    return m;
+  };
   for (const Config& cfg : allConfigs(false)) {
     LodController c(obj, cfg.params, &r);
-    std::vector<Camera> path;
-    for (int k = 0; k < 70; ++k) path.push_back(atDistance(obj, 50.0 * std::pow(0.955, k), {0.3, 0.4, 1.0}));
     const PathRun run = runPath(obj, r, c, path, true);
     for (std::size_t i = 1; i < path.size(); ++i)
       EXPECT_GE(run.lambda[i], run.lambda[i - 1]) << cfg.name << " frame " << i;
+    const double maxStep = maxStepOf(run);
+    std::printf("  dolly %-22s max lambda step %.3f\n", cfg.name.c_str(), maxStep);
+    EXPECT_LE(maxStep, cfg.params.max_lambda_step + 1e-9) << cfg.name;
+    if (cfg.name == "distance-log2" || cfg.name == "screen-error") {
+      EXPECT_LE(maxStep, 2.0 * rate) << cfg.name;
+    }
     // The paper's node estimator counts at least 1 px for any visible node, so with
     // min_rate = 1 calibration starts at the finest level and there is nowhere to rise
     // (LodCalibration.PaperNodeEstimatorStartsAtFinest).
     if (cfg.name != "fill-accurate-paper") {
       EXPECT_GT(run.lambda.back(), run.lambda.front() + 2.0) << cfg.name;
     }
+  }
+  for (const Config& cfg : allConfigs(false)) {
+    if (cfg.name != "distance" && cfg.name != "fill-accurate") continue;
+    LodParams p = cfg.params;
+    p.max_lambda_step = 0.0;
+    LodController c(obj, p, &r);
+    const double maxStep = maxStepOf(runPath(obj, r, c, path, true));
+    std::printf("  dolly %-22s without the slew limit: max lambda step %.3f\n", cfg.name.c_str(), maxStep);
+    EXPECT_GT(maxStep, 0.25) << cfg.name;  // measured 0.258 (distance), 0.415 (fill-accurate)
   }
 }
 

@@ -34,11 +34,13 @@
 //     eye plane, fill-accurate buffer with no node pixel, invalid ids) is detected: the target
 //     becomes the fallback (LodFallback).
 //  4. Maximum boundary (5.3): when the previous frame (passed in) drew at least
-//     max_voxels_per_pixel voxels per covered pixel, lambda may not rise above that frame's.
-//  5. Anti-oscillation: a backlash (play) of hysteresisUp/Down(params) levels, then
-//     a dwell: a level (floor of lambda) entered less than min_frames_per_level frames ago is
-//     not left; lambda is held at its edge instead. Both preserve monotone inputs, never add a
-//     direction reversal, and keep a static camera's lambda constant.
+//     max_voxels_per_pixel voxels per covered pixel, lambda may not rise above that frame's
+//     drawn level.
+//  5. Anti-oscillation: a backlash (play) of hysteresisUp/Down(params) levels, then the slew
+//     limit (max_lambda_step levels per frame), then a dwell: a level (floor of lambda)
+//     entered less than min_frames_per_level frames ago is not left; lambda is held at its
+//     edge instead. All three preserve monotone inputs, never add a direction reversal, and
+//     keep a static camera's lambda constant.
 #pragma once
 
 #include "svo/runtime/camera.h"
@@ -80,17 +82,28 @@ struct DistanceParams {
   double spacing = -1.0;  // x, world units between adjacent LODs; <= 0: the root cell edge S
 };
 
-// Eq. 4 and 5: y = clamp(fill / (max_rate * sum_{i=0}^{N-L} x^i), 0, 1) (x^0 = 1), with N the
-// finest level and L the current level. fill < min_rate: L decreases; y = 1: L increases;
-// else lambda = L + y. The paper's values are max_rate 16, min_rate 1, x 1 (FillRateParams::
-// paper()); the defaults (6, 1, 0, i.e. y = fill / 6 at every level) rise when a node covers
-// 6 px, so that after the rise its children cover about 1.5 px and stay above min_rate
-// (docs/LOD.md measures both). Valid parameters need max_rate >= 4 * min_rate > 0, x >= 0.
+// How Eq. 4's weight y follows the fill rate (M = max_rate * sum_{i=0}^{N-L} x^i below).
+//  - Log (default): y = clamp(log4(4 fill / M), 0, 1): 0 when a node covers M/4 pixels, 1 at
+//    M. A level rise happens at y = 1 and divides the fill rate by about 4, so the new level
+//    starts near y = 0: lambda goes from just below L+1 to just above it, without a jump.
+//  - Linear (the paper's Eq. 4): y = clamp(fill / M, 0, 1). After a rise the new level's y is
+//    about 1/4, so lambda jumps by a quarter level at every level change (docs/LOD.md).
+enum class FillWeight { Log, Linear };
+const char* fillWeightName(FillWeight w);  // "log", "linear"
+bool parseFillWeight(std::string_view s, FillWeight* out);
+
+// Eq. 4 and 5: y as above with N the finest level and L the current level. fill < min_rate: L
+// decreases; y = 1: L increases; else lambda = L + y. The paper's values are max_rate 16,
+// min_rate 1, x 1 and the linear weight (FillRateParams::paper()); the defaults (6, 1, 0, log,
+// i.e. M = 6 at every level) rise when a node covers 6 px, so that after the rise its children
+// cover about 1.5 px and stay above min_rate (docs/LOD.md measures both). Valid parameters need
+// max_rate >= 4 * min_rate > 0, x >= 0.
 struct FillRateParams {
   double max_rate = 6.0;  // pixels
   double min_rate = 1.0;  // pixels
   double x = 0.0;
-  static FillRateParams paper() { return FillRateParams{16.0, 1.0, 1.0}; }
+  FillWeight weight = FillWeight::Log;
+  static FillRateParams paper() { return FillRateParams{16.0, 1.0, 1.0, FillWeight::Linear}; }
 };
 // The y of Eq. 4 for `fill` pixels at level `level` of an object whose finest level is `finest`.
 double fillRateWeight(const FillRateParams& p, double fill, std::uint32_t level, std::uint32_t finest);
@@ -101,11 +114,20 @@ struct LodParams {
   double pixel_target = 1.0;  // p_target, pixels (ScreenError and DistanceForm::Log2)
   FillRateParams fill;
   FillEstimator estimator = FillEstimator::ParentQuarter;
+  // fill-approx: samples per pixel along each axis of its viewport (1: one ray per pixel
+  // centre, the paper's count). A 6 px node counted at pixel centres moves in steps of 2 to 5
+  // pixels (4 -> 6 -> 9), which made lambda stand still for a third of a level and then jump;
+  // 4 x 4 samples give the covered area to 1/16 px. Fewer samples are used for large nodes
+  // (at most 65536 rays; docs/LOD.md).
+  std::uint32_t approx_samples = 4;
   bool reuse_previous_frame = false;  // fill-accurate: read the previous frame's depth and ids
   bool use_reduction = false;         // fill-accurate: find the minimum by reduction, not atomic
   std::uint64_t reduction_stop_pixels = 3600;  // reduction stops at this many (paper: 80x45)
   std::uint64_t min_object_pixels = 1;         // N_min (5.3)
-  double max_voxels_per_pixel = 1.0;           // 5.3 maximum; <= 0 disables the cap
+  // 5.3 maximum; <= 0 disables the cap. When the previous frame drew at least this many
+  // voxels per covered pixel, lambda may not rise above that frame's drawn level (the level
+  // whose boxes were counted): the weight may still grow inside it.
+  double max_voxels_per_pixel = 1.0;
   // Backlash, in levels (each 0..1; < 0: automatic): lambda may lag a rising target by up to
   // hysteresis_up and stay above a falling one by up to hysteresis_down, so a reversal of
   // direction needs the target to move by their sum. Automatic: 0.05 / 0.15 for distance and
@@ -115,6 +137,10 @@ struct LodParams {
   double hysteresis_up = -1.0;
   double hysteresis_down = -1.0;
   std::uint32_t min_frames_per_level = 5;      // dwell, frames (0 disables)
+  // Slew limit: lambda changes by at most this many levels per frame (0 disables), so a held
+  // lambda (dwell, voxel cap, fallback) that is released, or a jump of the policy's target,
+  // becomes a ramp over a few frames instead of a pop. Calibration frames are not limited.
+  double max_lambda_step = 0.25;
   LodFallback fallback = LodFallback::Hold;
   bool recalibrate_on_projection_change = true;
   unsigned max_threads = 0;  // for the controller's own parallel loops; 0 = scheduler's choice
@@ -141,13 +167,14 @@ enum LodFlag : std::uint32_t {
   kLodCalibrated = 1u << 0,      // this frame ran calibration
   kLodBelowMinPixels = 1u << 1,  // minimum boundary: lambda 0 without evaluation
   kLodFallback = 1u << 2,        // degenerate input; the fallback policy decided
-  kLodVoxelCap = 1u << 3,        // maximum boundary held lambda down
+  kLodVoxelCap = 1u << 3,        // maximum boundary held lambda at the previous drawn level
   kLodDwellHeld = 1u << 4,       // the dwell kept lambda in its level
   kLodLevelUp = 1u << 5,         // Eq. 5 raised the current level
   kLodLevelDown = 1u << 6,       // Eq. 5 lowered the current level
   kLodReusedFrame = 1u << 7,     // fill-accurate read the previous frame's buffers
   kLodSeparatePass = 1u << 8,    // fill-accurate rendered its own depth/id pass(es)
   kLodSaturated = 1u << 9,       // fill-approx viewport over the cap; fill rate is its area
+  kLodSlewLimited = 1u << 10,    // the slew limit kept lambda short of its target
 };
 
 // What one evaluate() call did; cheap to copy. For svo-render's per-frame statistics.
@@ -262,7 +289,8 @@ class LodController {
   // Eq. 2 (either form) and the screen-error lambda, unclamped by hysteresis.
   double distanceLambda(const Camera& camera) const;
   double screenErrorLambda(const Camera& camera) const;
-  // Fill-approx: pixels of a cell of `level` centred on the bounds. False when the cell lies
+  // Fill-approx: pixels of a cell of `level` centred on the bounds (fractional with
+  // approx_samples > 1: covered samples / samples per pixel). False when the cell lies
   // behind the eye plane (degenerate). A cell reaching the eye plane, or one whose viewport
   // exceeds 2^20 pixels, is not ray cast: *saturated is set and *fill is
   // max(image pixels, 2^20) or the viewport's area (both far above any sensible max_rate).
