@@ -41,7 +41,7 @@ void printHelp() {
       "  --transition MODE       paper (default) | center | discrete | cross-fade\n"
       "  --rounding MODE         discrete level: nearest (default, round half up) | floor\n"
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
-      "  --shape SHAPE           redundant box under paper: uniform (default) | along-fade\n"
+      "  --shape SHAPE           redundant box under paper: clustered (default) | uniform | along-fade\n"
       "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n",
       svo::cli::cameraFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
@@ -208,9 +208,11 @@ int main(int argc, char** argv) {
       if (!value(&v) || (v != "area" && v != "linear")) return cli::usageError("--shrink must be area or linear");
       opt.shrink = v == "linear" ? runtime::ShrinkCurve::Linear : runtime::ShrinkCurve::Area;
     } else if (a == "--shape") {
-      if (!value(&v) || (v != "uniform" && v != "along-fade"))
-        return cli::usageError("--shape must be uniform or along-fade");
-      opt.shape = v == "along-fade" ? runtime::ShrinkShape::AlongFade : runtime::ShrinkShape::Uniform;
+      if (!value(&v) || (v != "clustered" && v != "uniform" && v != "along-fade"))
+        return cli::usageError("--shape must be clustered, uniform or along-fade");
+      opt.shape = v == "along-fade" ? runtime::ShrinkShape::AlongFade
+                  : v == "uniform"  ? runtime::ShrinkShape::Uniform
+                                    : runtime::ShrinkShape::Clustered;
     } else if (a == "--backend") {
       if (!value(&v)) return cli::usageError("--backend needs a name");
 #ifdef SVO_HAVE_GL

@@ -82,16 +82,25 @@ struct Context {
   std::array<std::array<std::array<float, 6>, format::kDirectionsPerSlot>, format::kDirectionSlots> boxFrac{};
 };
 
-void fractionsFor(float c, float s, bool keepAcross, float* lo, float* hi) {
-  if (keepAcross && c > -0.5f && c < 0.5f) {
-    *lo = 0.0f;
-    *hi = 1.0f;
-  } else if (c > 0.5f) {
+// One axis of a redundant box (renderer.h, ShrinkShape): `c` the fade direction's component,
+// `high` whether the slot is the upper half of its parent along this axis. Along the fade
+// direction the box keeps the face toward it; across it (c = 0) it keeps full extent
+// (Across::Keep: AlongFade), the face toward the parent's centre (Across::Inner: Clustered), or
+// shrinks about the cell centre (Across::Center: Uniform, Center, fade index 14).
+enum class Across { Center, Inner, Keep };
+void fractionsFor(float c, float s, Across across, bool high, float* lo, float* hi) {
+  if (c > 0.5f) {
     *lo = 1.0f - s;
     *hi = 1.0f;
   } else if (c < -0.5f) {
     *lo = 0.0f;
     *hi = s;
+  } else if (across == Across::Keep) {
+    *lo = 0.0f;
+    *hi = 1.0f;
+  } else if (across == Across::Inner) {
+    *lo = high ? 0.0f : 1.0f - s;
+    *hi = high ? s : 1.0f;
   } else {
     *lo = 0.5f - 0.5f * s;
     *hi = 0.5f + 0.5f * s;
@@ -292,10 +301,14 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
     for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
       const float* dir = object.direction(slot, k);
       const bool anyAxis = dir[0] != 0.0f || dir[1] != 0.0f || dir[2] != 0.0f;
-      const bool keepAcross = options.transition == Transition::Paper &&
-                              options.shape == ShrinkShape::AlongFade && anyAxis;
+      Across across = Across::Center;
+      if (options.transition == Transition::Paper && anyAxis) {
+        if (options.shape == ShrinkShape::AlongFade) across = Across::Keep;
+        if (options.shape == ShrinkShape::Clustered) across = Across::Inner;
+      }
       for (int a = 0; a < 3; ++a)
-        fractionsFor(dir[a], cx.scale, keepAcross, &cx.boxFrac[slot][k][2 * a], &cx.boxFrac[slot][k][2 * a + 1]);
+        fractionsFor(dir[a], cx.scale, across, ((slot >> a) & 1u) != 0, &cx.boxFrac[slot][k][2 * a],
+                     &cx.boxFrac[slot][k][2 * a + 1]);
     }
   }
 

@@ -2,6 +2,7 @@
 // w = 0 equals the coarser level, w -> 1 converges to the finer one, a 16-step sweep spreads
 // the change (paper) or pops (discrete), and paper opens no holes or fragments.
 #include "gl_test_util.h"
+#include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/image_metrics.h"
 
 #include <algorithm>
@@ -136,6 +137,35 @@ TEST(GlTransitions, PaperOpensNoHolesCenterDoes) {
                    (center.maxFragments > center.endFragments ? center.maxFragments - center.endFragments : 0);
     }
     EXPECT_GE(centerNew, 4u) << gl->name();
+  }
+}
+
+// Every ShrinkShape draws the same redundant boxes in GL as in the CPU tracer (renderer.h), and
+// the shapes differ from each other mid-transition (so a backend ignoring the option fails).
+TEST(GlTransitions, ShrinkShapesMatchCpu) {
+  SVO_GL_OR_SKIP(gl);
+  CpuRenderer cpu;
+  for (test::GlShape& s : test::glShapes()) {
+    const Camera cam = test::viewOf(s.obj, kW, kH, kViews[1]);
+    std::vector<Frame> refs;
+    for (ShrinkShape shape : {ShrinkShape::Clustered, ShrinkShape::Uniform, ShrinkShape::AlongFade}) {
+      RenderOptions o;
+      o.lambda = 3.6;
+      o.shape = shape;
+      Frame ref;
+      ASSERT_EQ(cpu.render(s.obj, cam, o, &ref), "");
+      for (Pipeline p : kPipelines) {
+        gl->setPipeline(p);
+        Frame f;
+        ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+        const std::string what = std::string(s.name) + " shape " + std::to_string(static_cast<int>(shape)) + " " + gl->name();
+        EXPECT_GE(psnrSrgb(ref, f), 40.0) << what;
+        EXPECT_LE(comparePixels(ref, f, 1).coverage_differ, kW * kH / 200) << what;
+      }
+      refs.push_back(std::move(ref));
+    }
+    EXPECT_GT(comparePixels(refs[0], refs[1], 0).coverage_differ, 0u) << s.name;
+    EXPECT_GT(comparePixels(refs[0], refs[2], 0).coverage_differ, 0u) << s.name;
   }
 }
 

@@ -51,11 +51,13 @@ const SvoObject* baked(const std::string& model, unsigned res) {
   return cache.back().second.get();
 }
 
-Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t) {
+Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t,
+               ShrinkShape shape = RenderOptions{}.shape) {
   CpuRenderer r;
   RenderOptions o;
   o.lambda = lambda;
   o.transition = t;
+  o.shape = shape;
   Frame f;
   EXPECT_EQ(r.render(obj, cam, o, &f), "");
   return f;
@@ -94,21 +96,25 @@ TEST(BakedMeshes, ExactAtWeightZeroAndConvergesAtOne) {
   }
 }
 
+// Paper (default Clustered boxes) against Uniform boxes, center and discrete on the same sweeps.
+// Measured (docs/RUNTIME.md): new holes spider L3/L4 11/14 (Uniform 14/27), Wuson 0/4 (2/9).
 TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
-  std::uint64_t thinCenterFragments = 0;
+  std::uint64_t thinCenterFragments = 0, paperTotal = 0, uniformTotal = 0;
   for (const char* m : kModels) {
     const SvoObject* obj = baked(m, 64);
     if (!obj) GTEST_SKIP() << "svo-bake or " << m << " not available";
     const Camera cam = viewOf(*obj, glm::dvec3(0.3, 0.4, 1.0));
     for (std::uint32_t L : {3u, 4u}) {
-      double C[3] = {0, 0, 0};
-      std::uint64_t newTopo[3] = {0, 0, 0}, newFragments[3] = {0, 0, 0};
-      const Transition modes[3] = {Transition::Paper, Transition::Center, Transition::Discrete};
-      for (int mi = 0; mi < 3; ++mi) {
+      double C[4] = {0, 0, 0, 0};
+      std::uint64_t newTopo[4] = {0, 0, 0, 0}, newFragments[4] = {0, 0, 0, 0};
+      const Transition modes[4] = {Transition::Paper, Transition::Center, Transition::Discrete, Transition::Paper};
+      const ShrinkShape shapes[4] = {RenderOptions{}.shape, RenderOptions{}.shape, RenderOptions{}.shape,
+                                     ShrinkShape::Uniform};
+      for (int mi = 0; mi < 4; ++mi) {
         std::vector<double> steps;
         std::vector<Frame> frames;
         for (int k = 0; k <= 16; ++k) {
-          frames.push_back(renderAt(*obj, cam, L + k / 16.0, modes[mi]));
+          frames.push_back(renderAt(*obj, cam, L + k / 16.0, modes[mi], shapes[mi]));
           if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
         }
         for (std::size_t k = 1; k < 16; ++k) {
@@ -119,19 +125,22 @@ TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
         }
         C[mi] = continuityRatio(steps);
       }
-      std::printf("%s L=%u: C paper %.3f center %.3f discrete %.3f; new holes+fragments paper %llu (fragments %llu), "
-                  "center %llu (fragments %llu)\n",
-                  m, L, C[0], C[1], C[2], static_cast<unsigned long long>(newTopo[0]),
-                  static_cast<unsigned long long>(newFragments[0]), static_cast<unsigned long long>(newTopo[1]),
-                  static_cast<unsigned long long>(newFragments[1]));
+      std::printf("%s L=%u: C paper %.3f (uniform %.3f) center %.3f discrete %.3f; new holes+fragments paper %llu "
+                  "(fragments %llu), uniform %llu, center %llu (fragments %llu)\n",
+                  m, L, C[0], C[3], C[1], C[2], static_cast<unsigned long long>(newTopo[0]),
+                  static_cast<unsigned long long>(newFragments[0]), static_cast<unsigned long long>(newTopo[3]),
+                  static_cast<unsigned long long>(newTopo[1]), static_cast<unsigned long long>(newFragments[1]));
       EXPECT_LE(C[0], 1.5) << m << " L=" << L;
       EXPECT_GE(C[2], 8.0) << m << " L=" << L;
       EXPECT_EQ(newFragments[0], 0u) << m << " L=" << L;
       EXPECT_LE(2 * newTopo[0], newTopo[1]) << m << " L=" << L;
+      paperTotal += newTopo[0];
+      uniformTotal += newTopo[3];
       thinCenterFragments += std::string(m) == "OBJ/spider.obj" ? newFragments[1] : 0;
     }
   }
   // The spider's thin legs: center detaches pieces of them.
   EXPECT_GE(thinCenterFragments, 4u);
+  // Clustered boxes open fewer holes than Uniform ones (measured 29 against 52).
+  EXPECT_LE(3 * paperTotal, 2 * uniformTotal);
 }
-

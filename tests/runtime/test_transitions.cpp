@@ -15,11 +15,13 @@ using namespace svo::runtime;
 
 namespace {
 
-Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t) {
+Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t,
+               ShrinkShape shape = RenderOptions{}.shape) {
   CpuRenderer r;
   RenderOptions o;
   o.lambda = lambda;
   o.transition = t;
+  o.shape = shape;
   Frame f;
   const std::string e = r.render(obj, cam, o, &f);
   EXPECT_EQ(e, "");
@@ -105,12 +107,13 @@ struct Sweep {
   std::uint64_t newHolePixels = 0, newFragmentPixels = 0, maxHolePixels = 0;
 };
 // 17 frames lambda = L + k/16, k = 0..16 (the last is level L+1 itself).
-Sweep sweep(const SvoObject& obj, const Camera& cam, std::uint32_t L, Transition t) {
+Sweep sweep(const SvoObject& obj, const Camera& cam, std::uint32_t L, Transition t,
+            ShrinkShape shape = RenderOptions{}.shape) {
   Sweep s;
   std::vector<double> steps;
   std::vector<Frame> frames;
   for (int k = 0; k <= 16; ++k) {
-    frames.push_back(renderAt(obj, cam, L + k / 16.0, t));
+    frames.push_back(renderAt(obj, cam, L + k / 16.0, t, shape));
     if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
   }
   for (std::size_t k = 1; k < 16; ++k) {
@@ -145,35 +148,45 @@ TEST(Transitions, SweepContinuity) {
 }
 
 // Holes and detached fragments that neither end point has (image_metrics.h, topologyChange),
-// summed over the 15 inner frames of each sweep. Paper detaches no fragment; where rows of
-// redundant cubes on a silhouette shrink side by side (a comb), oblique views can enclose a few
-// background pixels (docs/RUNTIME.md, "Known limit"): they stay at a few pixels and far fewer
-// than center's (shrinking about the centre, which the paper rejects), which also detaches
+// summed over the 15 inner frames of each sweep. Paper detaches no fragment. With the default
+// Clustered boxes the redundant boxes of a parent stay joined, so slits open only on parent
+// cell boundaries; where such a slit on a silhouette is narrower than a pixel, point sampling
+// breaks it into a few enclosed background pixels (docs/RUNTIME.md, "Known limit"). Measured
+// (docs/RUNTIME.md): sphere L3/L4 2/0 new holes, plate 0/4, at most 2 pixels per frame;
+// Uniform boxes (shrinking about the cell centre across the fade direction) 14/0 and 3/12.
+// Center (shrinking about the centre, which the paper rejects) opens far more and detaches
 // fragments on the thin sphere shell and at the plate's open edges.
 TEST(Transitions, PaperDetachesNothingCenterDoes) {
-  std::uint64_t paperNew = 0, centerNew = 0, centerFragments = 0;
+  std::uint64_t paperNew = 0, uniformNew = 0, centerNew = 0, centerFragments = 0;
   for (std::size_t si : {0u, 2u}) {
     Shape& s = shapes()[si];
     const Camera cam = viewOf(s.obj, 160, 120, kViews[0]);
     for (std::uint32_t L : {3u, 4u}) {
       const Sweep paper = sweep(s.obj, cam, L, Transition::Paper);
+      const Sweep uniform = sweep(s.obj, cam, L, Transition::Paper, ShrinkShape::Uniform);
       const Sweep center = sweep(s.obj, cam, L, Transition::Center);
-      std::printf("%s L=%u: new holes/fragments (pixels) paper %llu/%llu (%llu/%llu, max %llu), center %llu/%llu (%llu/%llu)\n",
+      std::printf("%s L=%u: new holes/fragments (pixels) paper %llu/%llu (%llu/%llu, max %llu), uniform %llu/%llu, "
+                  "center %llu/%llu (%llu/%llu)\n",
                   s.name, L, static_cast<unsigned long long>(paper.newHoles),
                   static_cast<unsigned long long>(paper.newFragments),
                   static_cast<unsigned long long>(paper.newHolePixels),
                   static_cast<unsigned long long>(paper.newFragmentPixels),
                   static_cast<unsigned long long>(paper.maxHolePixels),
+                  static_cast<unsigned long long>(uniform.newHoles), static_cast<unsigned long long>(uniform.newFragments),
                   static_cast<unsigned long long>(center.newHoles), static_cast<unsigned long long>(center.newFragments),
                   static_cast<unsigned long long>(center.newHolePixels),
                   static_cast<unsigned long long>(center.newFragmentPixels));
       EXPECT_EQ(paper.newFragments, 0u) << s.name << " L=" << L;
-      EXPECT_LE(paper.maxHolePixels, 8u) << s.name << " L=" << L;
+      EXPECT_LE(paper.maxHolePixels, 2u) << s.name << " L=" << L;
+      EXPECT_LE(paper.newHoles, 4u) << s.name << " L=" << L;
       paperNew += paper.newHoles + paper.newFragments;
+      uniformNew += uniform.newHoles + uniform.newFragments;
       centerNew += center.newHoles + center.newFragments;
       centerFragments += center.newFragments;
     }
   }
   EXPECT_GE(centerFragments, 8u);
-  EXPECT_LE(3 * paperNew, centerNew);
+  EXPECT_LE(10 * paperNew, centerNew);
+  // Clustered opens at most half the holes Uniform does on these sweeps (measured 6 against 29).
+  EXPECT_LE(2 * paperNew, uniformNew);
 }

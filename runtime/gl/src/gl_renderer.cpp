@@ -819,7 +819,11 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   u.mode[0] = lod.transition ? 1u : 0u;
   u.mode[1] = options.transition == Transition::Center ? 1u : 0u;
   u.mode[2] = p.atomic ? 1u : 0u;
-  u.mode[3] = (options.transition == Transition::Paper && options.shape == ShrinkShape::AlongFade) ? 1u : 0u;
+  // fracFor's `across`: 0 about the centre, 1 full extent (AlongFade), 2 toward the parent's centre.
+  u.mode[3] = options.transition != Transition::Paper        ? 0u
+              : options.shape == ShrinkShape::AlongFade      ? 1u
+              : options.shape == ShrinkShape::Clustered      ? 2u
+                                                             : 0u;
   u.extra[0] = static_cast<std::uint32_t>(options.background[0]) | (static_cast<std::uint32_t>(options.background[1]) << 8) |
                (static_cast<std::uint32_t>(options.background[2]) << 16);
   u.extra[1] = options.count_voxels ? 1u : 0u;

@@ -18,7 +18,7 @@ layout(std140, binding = 0) uniform FrameU {
   vec4 uDepth;    // x code near, y code 1/(far-near), z test near, w test 1/(far-near)
   vec4 uShade;    // x ambient, y diffuse, z 2 tan(fov/2) / H (pixel footprint per depth)
   uvec4 uSize;    // x W, y H, z drawn level, w finest level
-  uvec4 uMode;    // x transition, y center, z atomic minimum on, w keep-across (AlongFade)
+  uvec4 uMode;    // x transition, y center, z atomic minimum on, w across-fade shape (fracFor)
   uvec4 uExtra;   // x background sRGB8 packed r | g << 8 | b << 16, y count voxels
   ivec4 uRect;    // approximate node: x0, y0 (image pixels, rows top first), width, height
   vec4 uBoxMin; vec4 uBoxMax;
@@ -153,21 +153,24 @@ uint depthCode(float t) {
   u = min(max(u, 0.0), 1.0);
   return uint(u * 4294967040.0);
 }
-// renderer.h's redundant-box fractions of its cell along one axis (cpu_renderer's fractionsFor).
-void fracFor(float c, float s, bool keepAcross, out float lo, out float hi) {
-  if (keepAcross && c > -0.5 && c < 0.5) { lo = 0.0; hi = 1.0; }
-  else if (c > 0.5) { lo = 1.0 - s; hi = 1.0; }
+// renderer.h's redundant-box fractions of its cell along one axis (cpu_renderer's fractionsFor):
+// across = 0 about the centre (Uniform), 1 full extent (AlongFade), 2 toward the parent's centre
+// (Clustered); `high` the slot's half of its parent along the axis.
+void fracFor(float c, float s, uint across, bool high, out float lo, out float hi) {
+  if (c > 0.5) { lo = 1.0 - s; hi = 1.0; }
   else if (c < -0.5) { lo = 0.0; hi = s; }
+  else if (across == 1u) { lo = 0.0; hi = 1.0; }
+  else if (across == 2u) { lo = high ? 0.0 : 1.0 - s; hi = high ? s : 1.0; }
   else { lo = 0.5 - 0.5 * s; hi = 0.5 + 0.5 * s; }
 }
 // Fraction box [lo, hi] per axis of the redundant node in `slot` with fade index `fi`.
 void redundantFractions(uint slot, uint fi, out vec3 lo, out vec3 hi) {
   vec4 d = bDir[slot * 15u + fi];
-  bool keep = uMode.w != 0u && (d.x != 0.0 || d.y != 0.0 || d.z != 0.0);
+  uint across = (d.x != 0.0 || d.y != 0.0 || d.z != 0.0) ? uMode.w : 0u;
   float s = uCam.w;
-  fracFor(d.x, s, keep, lo.x, hi.x);
-  fracFor(d.y, s, keep, lo.y, hi.y);
-  fracFor(d.z, s, keep, lo.z, hi.z);
+  fracFor(d.x, s, across, (slot & 1u) != 0u, lo.x, hi.x);
+  fracFor(d.y, s, across, (slot & 2u) != 0u, lo.y, hi.y);
+  fracFor(d.z, s, across, (slot & 4u) != 0u, lo.z, hi.z);
 }
 // Surface attributes of what a box shows.
 struct Surf { vec3 color; vec3 normal; uint id; };

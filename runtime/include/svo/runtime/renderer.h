@@ -9,9 +9,10 @@
 //    renormalised. Every missing child slot of a level-L node is a redundant node with the
 //    parent's attributes, drawn as a box of the child cell's size h scaled by
 //    s = shrinkScale(w) (1 at w = 0, 0 at w = 1) that keeps its face/edge/corner toward the fade
-//    direction fixed: per axis with direction component c in {-1, 0, +1} its extent is
-//    [lo, lo + s*h] with lo = cellMin + (1 - s) * h * (1 + c) / 2, i.e. its centre moves by
-//    c * (1 - s) * h / 2. Fade index 14 (in place) shrinks about the centre.
+//    direction fixed: per axis with direction component c = +-1 its extent is [lo, lo + s*h]
+//    with lo = cellMin + (1 - s) * h * (1 + c) / 2, i.e. its centre moves by c * (1 - s) * h / 2;
+//    across the direction (c = 0) RenderOptions::shape decides (ShrinkShape below: by default
+//    toward the parent's centre). Fade index 14 (in place) shrinks about the centre.
 //  - Transition::Center: the same, but every redundant node shrinks about its own centre.
 //  - Transition::Discrete: only level D = round-half-up(lambda) (Rounding::Nearest, default) or
 //    floor(lambda) (Rounding::Floor) is drawn, each node as its full cell; this pops.
@@ -70,12 +71,19 @@ enum class Rounding { Nearest, Floor };  // which level Transition::Discrete dra
 enum class ShrinkCurve { Area, Linear };
 float shrinkScale(ShrinkCurve curve, float w);
 
-// Which extents of a redundant node's box shrink under Transition::Paper. Uniform: all three
-// (a cube of side s*h, the paper's "scaled from full size to zero"). AlongFade: only the axes
-// where the fade direction is non-zero; the box retracts into its absorbing neighbour like a
-// piston and keeps full extent across (fade index 14 falls back to Uniform). Center always
-// shrinks uniformly about the centre.
-enum class ShrinkShape { Uniform, AlongFade };
+// How a redundant node's box shrinks under Transition::Paper. Along every axis where the fade
+// direction is non-zero the box keeps its face toward the fade direction (above); the shapes
+// differ across it (axes where the direction is 0):
+//  - Clustered (default): the box keeps the face toward its parent's centre, i.e. the face it
+//    shares with its sibling along that axis: per axis [cellMin, cellMin + s*h] in the parent's
+//    upper half, [cellMax - s*h, cellMax] in the lower half. The redundant boxes of a parent stay
+//    joined to each other and to their real siblings; gaps open only on the parent's cell
+//    boundaries (half as many slits as Uniform; docs/RUNTIME.md, measured).
+//  - Uniform: it shrinks about the cell centre, [centre - s*h/2, centre + s*h/2].
+//  - AlongFade: full extent across; the box retracts into its absorbing neighbour like a piston.
+// All three scale the along-fade extent by s. Fade index 14 (in place) shrinks about the centre
+// in every shape; Transition::Center always shrinks uniformly about the centre.
+enum class ShrinkShape { Clustered, Uniform, AlongFade };
 
 struct Shading {
   glm::vec3 light{0.3f, 0.5f, 0.8f};  // direction TOWARD the light, world space; normalised on use
@@ -88,7 +96,7 @@ struct RenderOptions {
   Transition transition = Transition::Paper;
   Rounding rounding = Rounding::Nearest;
   ShrinkCurve shrink = ShrinkCurve::Area;
-  ShrinkShape shape = ShrinkShape::Uniform;
+  ShrinkShape shape = ShrinkShape::Clustered;
   Shading shading{};
   std::uint8_t background[3] = {0, 0, 0};  // sRGB8
   unsigned max_threads = 0;                // 0: all the scheduler offers; 1: single-threaded
