@@ -39,14 +39,22 @@ inline glm::vec3 normalizeOr(const glm::vec3& v, const glm::vec3& fallback) {
 }
 
 // The format's child lookup (rank of the 8-node block + popcount of the masks before the node),
-// inlined here with a branch-free popcount: the portable build has no POPCNT instruction and
-// the library call dominated the descent. Same contract as format::LevelView::childIndex.
+// inlined here. The portable build has no POPCNT instruction and the library call dominated the
+// descent, so the tracer is compiled twice (traceImpl<Hw>): with the instruction, picked at run
+// time where the CPU has it, and with a branch-free software popcount. Both give the same
+// integers. Same contract as format::LevelView::childIndex.
 inline unsigned popcount64(std::uint64_t x) {
   x = x - ((x >> 1) & 0x5555555555555555ull);
   x = (x & 0x3333333333333333ull) + ((x >> 2) & 0x3333333333333333ull);
   x = (x + (x >> 4)) & 0x0F0F0F0F0F0F0F0Full;
   return static_cast<unsigned>((x * 0x0101010101010101ull) >> 56);
 }
+template <bool Hw>
+inline unsigned popcountT(std::uint64_t x) {
+  if constexpr (Hw) return static_cast<unsigned>(__builtin_popcountll(x));
+  else return popcount64(x);
+}
+template <bool Hw>
 inline std::uint64_t childIndexOf(const format::LevelView& lv, std::uint64_t i, unsigned slot) {
   const std::uint64_t block = i / format::kRankBlock;
   const unsigned within = static_cast<unsigned>(i % format::kRankBlock);
@@ -55,9 +63,9 @@ inline std::uint64_t childIndexOf(const format::LevelView& lv, std::uint64_t i, 
                        (static_cast<std::uint64_t>(r[2]) << 16) | (static_cast<std::uint64_t>(r[3]) << 24);
   std::uint64_t word;
   std::memcpy(&word, lv.masks + format::kRankBlock * block, sizeof word);  // little-endian host
-  const std::uint64_t before = within == 0 ? 0 : (word & ((std::uint64_t{1} << (8 * within)) - 1));
-  const std::uint64_t own = (word >> (8 * within)) & ((1u << slot) - 1u);
-  rank += popcount64(before) + popcount64(own);
+  // The masks of the nodes before this one in the block, and this node's slots below `slot`.
+  const std::uint64_t below = (std::uint64_t{1} << (8 * within + slot)) - 1;
+  rank += popcountT<Hw>(word & below);
   return rank;
 }
 
@@ -114,6 +122,7 @@ struct StackEntry {
   float t1[3];
   unsigned next;  // mirrored index of the next child the ray pierces, 8 when none is left
   unsigned mask;  // child mask of the node
+  std::uint32_t level;
 };
 
 // Revelles et al.'s first child: the halves the ray is already past on entering the node.
@@ -129,8 +138,9 @@ inline unsigned firstChild(const StackEntry& e) {
 // (c0, c1); exact at f = 0 and f = 1.
 inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * f; }
 
-// Traces one ray; returns true on a hit. `visited` counts cell/box tests.
-bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t* visited) {
+// The tracer body (see pickTrace).
+template <bool Hw>
+[[gnu::always_inline]] inline bool traceImpl(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t* visited) {
   const format::View& view = cx.object->view();
   unsigned mirror = 0;
   float t0[3], t1[3];
@@ -173,27 +183,33 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
     }
   }
   const std::uint32_t last = cx.lod.drawn_level - 1;  // level whose children are drawn
+  // The node being walked lives in `cur`; `stack` holds the ancestors that still have children
+  // to visit after it (a node whose last pierced child is entered is not kept: nothing is left
+  // to pop back to).
   StackEntry stack[format::kMaxLevels];
-  int depth = 0;
-  StackEntry& root = stack[0];
-  root.index = 0;
-  root.mask = view.level(0).mask(0);
+  int depth = 0;  // entries in `stack`
+  StackEntry cur;
+  std::uint32_t level = 0;  // level of `cur`
+  cur.index = 0;
+  cur.mask = view.level(0).mask(0);
   for (int a = 0; a < 3; ++a) {
-    root.t0[a] = t0[a];
-    root.t1[a] = t1[a];
-    root.tm[a] = 0.5f * (t0[a] + t1[a]);
+    cur.t0[a] = t0[a];
+    cur.t1[a] = t1[a];
+    cur.tm[a] = 0.5f * (t0[a] + t1[a]);
   }
-  root.next = firstChild(root);
-  while (depth >= 0) {
-    StackEntry& e = stack[depth];
-    if (e.next == 8) {
-      --depth;
+  cur.next = firstChild(cur);
+  cur.level = 0;
+  for (;;) {
+    if (cur.next == 8) {
+      if (depth == 0) return false;
+      cur = stack[--depth];
+      level = cur.level;
       continue;
     }
-    const unsigned m = e.next;
+    const unsigned m = cur.next;
     const bool hx = m & 1u, hy = m & 2u, hz = m & 4u;
-    const float c0[3] = {hx ? e.tm[0] : e.t0[0], hy ? e.tm[1] : e.t0[1], hz ? e.tm[2] : e.t0[2]};
-    const float c1[3] = {hx ? e.t1[0] : e.tm[0], hy ? e.t1[1] : e.tm[1], hz ? e.t1[2] : e.tm[2]};
+    const float c0[3] = {hx ? cur.tm[0] : cur.t0[0], hy ? cur.tm[1] : cur.t0[1], hz ? cur.tm[2] : cur.t0[2]};
+    const float c1[3] = {hx ? cur.t1[0] : cur.tm[0], hy ? cur.t1[1] : cur.tm[1], hz ? cur.t1[2] : cur.tm[2]};
     // Next child along the ray: cross the plane the ray leaves this child through; leaving
     // through the node's own far plane ends the node.
     {
@@ -204,11 +220,10 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
         exitBit = 2u;
       }
       if (c1[2] < ex) exitBit = 4u;
-      e.next = (m & exitBit) ? 8u : (m | exitBit);
+      cur.next = (m & exitBit) ? 8u : (m | exitBit);
     }
     const unsigned slot = m ^ mirror;
-    const std::uint32_t level = static_cast<std::uint32_t>(depth);
-    const bool real = (e.mask >> slot) & 1u;
+    const bool real = (cur.mask >> slot) & 1u;
     const bool drawnHere = level == last;
     if (!real && !(drawnHere && cx.lod.transition)) continue;
     const float te = std::max(std::max(c0[0], c0[1]), c0[2]);
@@ -218,13 +233,13 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
-        const std::uint64_t ci = childIndexOf(lv, e.index, slot);
+        const std::uint64_t ci = childIndexOf<Hw>(lv, cur.index, slot);
         const format::LevelView& cl = view.level(level + 1);
         hit->t = std::max(te, 0.0f);
         if (cx.lod.transition) {
           const float w = cx.lod.weight;
-          const glm::vec3 pc = colorAt(lv, e.index), cc = colorAt(cl, ci);
-          const glm::vec3 pn = normalAt(lv, e.index), cn = normalAt(cl, ci);
+          const glm::vec3 pc = colorAt(lv, cur.index), cc = colorAt(cl, ci);
+          const glm::vec3 pn = normalAt(lv, cur.index), cn = normalAt(cl, ci);
           hit->color = pc + (cc - pc) * w;
           hit->normal = normalizeOr(pn + (cn - pn) * w, w < 0.5f ? pn : cn);
         } else {
@@ -236,10 +251,9 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
         hit->key = hit->id;
         return true;
       }
-      if (!cx.lod.transition) continue;
       // Redundant node: a shrunken box inside this child cell, parent attributes.
       const unsigned fi = cx.transition == Transition::Center ? format::kFadeInPlace
-                                                              : lv.fadeIndex(e.index, slot);
+                                                              : lv.fadeIndex(cur.index, slot);
       const auto& fr = cx.boxFrac[slot][fi < format::kDirectionsPerSlot ? fi : format::kFadeInPlace];
       float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
       for (int a = 0; a < 3; ++a) {
@@ -254,26 +268,44 @@ bool trace(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t*
       }
       if (!(be < bx && bx > tStart && be < tEnd)) continue;
       hit->t = std::max(be, 0.0f);
-      hit->color = colorAt(lv, e.index);
-      const glm::vec3 pn = normalAt(lv, e.index);
+      hit->color = colorAt(lv, cur.index);
+      const glm::vec3 pn = normalAt(lv, cur.index);
       hit->normal = normalizeOr(pn, pn);
-      hit->id = format::nodeId(level, e.index);
+      hit->id = format::nodeId(level, cur.index);
       hit->key = (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
       return true;
     }
-    StackEntry& c = stack[depth + 1];
-    c.index = childIndexOf(lv, e.index, slot);
-    c.mask = view.level(level + 1).mask(c.index);
+    // Descend: keep the node only if the ray pierces more of its children after this one.
+    if (cur.next != 8) stack[depth++] = cur;
+    cur.index = childIndexOf<Hw>(lv, cur.index, slot);
+    cur.mask = view.level(level + 1).mask(cur.index);
     for (int a = 0; a < 3; ++a) {
-      c.t0[a] = c0[a];
-      c.t1[a] = c1[a];
-      c.tm[a] = 0.5f * (c0[a] + c1[a]);
+      cur.t0[a] = c0[a];
+      cur.t1[a] = c1[a];
+      cur.tm[a] = 0.5f * (c0[a] + c1[a]);
     }
-    c.next = firstChild(c);
-    ++depth;
+    cur.next = firstChild(cur);
+    cur.level = ++level;
   }
-  return false;
 }
+
+using TraceFn = bool (*)(const Context&, glm::vec3, glm::vec3, Hit*, std::uint64_t*);
+bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t* visited) {
+  return traceImpl<false>(cx, o, d, hit, visited);
+}
+#if defined(__x86_64__) || defined(__i386__)
+[[gnu::target("popcnt")]] bool tracePopcnt(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit,
+                                           std::uint64_t* visited) {
+  return traceImpl<true>(cx, o, d, hit, visited);
+}
+// Traces one ray; returns true on a hit. `visited` counts cell/box tests.
+TraceFn pickTrace() { return __builtin_cpu_supports("popcnt") ? tracePopcnt : tracePortable; }
+#else
+bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t* visited) {
+  return traceImpl<true>(cx, o, d, hit, visited);
+}
+TraceFn pickTrace() { return traceBuiltin; }
+#endif
 
 }  // namespace
 
@@ -327,6 +359,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   const Shader shader(options.shading);
 
   std::atomic<std::uint64_t> visitedTotal{0}, coveredTotal{0};
+  const TraceFn trace = pickTrace();
 
   forEachTile(W, H, options.max_threads, [&](std::uint32_t x0, std::uint32_t y0, std::uint32_t x1, std::uint32_t y1) {
     std::uint64_t visited = 0, covered = 0;
