@@ -174,7 +174,11 @@ inline std::string renderFuzzCase(const std::uint8_t* data, std::size_t size) {
   opt.transition = static_cast<runtime::Transition>(in.range(0, 2));
   opt.rounding = in.flag() ? runtime::Rounding::Floor : runtime::Rounding::Nearest;
   opt.shrink = in.flag() ? runtime::ShrinkCurve::Linear : runtime::ShrinkCurve::Area;
-  opt.shape = in.flag() ? runtime::ShrinkShape::AlongFade : runtime::ShrinkShape::Uniform;
+  switch (in.range(0, 2)) {
+    case 0: opt.shape = runtime::ShrinkShape::Clustered; break;
+    case 1: opt.shape = runtime::ShrinkShape::Uniform; break;
+    default: opt.shape = runtime::ShrinkShape::AlongFade; break;
+  }
   opt.want_depth = in.flag();
   opt.want_ids = in.flag();
   opt.count_voxels = in.flag();
