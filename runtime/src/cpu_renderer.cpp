@@ -125,15 +125,6 @@ struct StackEntry {
   std::uint32_t level;
 };
 
-// Revelles et al.'s first child: the halves the ray is already past on entering the node.
-inline unsigned firstChild(const StackEntry& e) {
-  const float te = std::max(std::max(e.t0[0], e.t0[1]), e.t0[2]);
-  unsigned m = 0;
-  for (unsigned a = 0; a < 3; ++a)
-    if (e.tm[a] < te) m |= 1u << a;
-  return m;
-}
-
 // Interpolates t at world fraction f of a cell whose mirrored entry/exit along this axis are
 // (c0, c1); exact at f = 0 and f = 1.
 inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * f; }
@@ -183,63 +174,78 @@ template <bool Hw>
     }
   }
   const std::uint32_t last = cx.lod.drawn_level - 1;  // level whose children are drawn
-  // The node being walked lives in `cur`; `stack` holds the ancestors that still have children
-  // to visit after it (a node whose last pierced child is entered is not kept: nothing is left
-  // to pop back to).
+  // The node being walked is held in scalars (n*: its mirrored entry, middle and exit planes per
+  // axis; nIndex, nMask, nNext, level), so that it stays in registers; `stack` holds the
+  // ancestors that still have children to visit after it (a node whose last pierced child is
+  // entered is not kept: nothing is left to pop back to). Written field by field, read back
+  // field by field: no wide load over narrow stores.
   StackEntry stack[format::kMaxLevels];
   int depth = 0;  // entries in `stack`
-  StackEntry cur;
-  std::uint32_t level = 0;  // level of `cur`
-  cur.index = 0;
-  cur.mask = view.level(0).mask(0);
-  for (int a = 0; a < 3; ++a) {
-    cur.t0[a] = t0[a];
-    cur.t1[a] = t1[a];
-    cur.tm[a] = 0.5f * (t0[a] + t1[a]);
-  }
-  cur.next = firstChild(cur);
-  cur.level = 0;
+  std::uint32_t level = 0;
+  std::uint64_t nIndex = 0;
+  unsigned nMask = view.level(0).mask(0);
+  float n0x = t0[0], n0y = t0[1], n0z = t0[2];
+  float n1x = t1[0], n1y = t1[1], n1z = t1[2];
+  float nmx = 0.5f * (n0x + n1x), nmy = 0.5f * (n0y + n1y), nmz = 0.5f * (n0z + n1z);
+  // Revelles et al.'s first child: the halves the ray is already past on entering the node.
+  auto firstChildOf = [&]() {
+    const float te = std::max(std::max(n0x, n0y), n0z);
+    return (nmx < te ? 1u : 0u) | (nmy < te ? 2u : 0u) | (nmz < te ? 4u : 0u);
+  };
+  unsigned nNext = firstChildOf();
   for (;;) {
-    if (cur.next == 8) {
+    if (nNext == 8) {
       if (depth == 0) return false;
-      cur = stack[--depth];
-      level = cur.level;
+      const StackEntry& s = stack[--depth];
+      nIndex = s.index;
+      nMask = s.mask;
+      nNext = s.next;
+      level = s.level;
+      n0x = s.t0[0];
+      n0y = s.t0[1];
+      n0z = s.t0[2];
+      nmx = s.tm[0];
+      nmy = s.tm[1];
+      nmz = s.tm[2];
+      n1x = s.t1[0];
+      n1y = s.t1[1];
+      n1z = s.t1[2];
       continue;
     }
-    const unsigned m = cur.next;
+    const unsigned m = nNext;
     const bool hx = m & 1u, hy = m & 2u, hz = m & 4u;
-    const float c0[3] = {hx ? cur.tm[0] : cur.t0[0], hy ? cur.tm[1] : cur.t0[1], hz ? cur.tm[2] : cur.t0[2]};
-    const float c1[3] = {hx ? cur.t1[0] : cur.tm[0], hy ? cur.t1[1] : cur.tm[1], hz ? cur.t1[2] : cur.tm[2]};
+    const float c0x = hx ? nmx : n0x, c0y = hy ? nmy : n0y, c0z = hz ? nmz : n0z;
+    const float c1x = hx ? n1x : nmx, c1y = hy ? n1y : nmy, c1z = hz ? n1z : nmz;
     // Next child along the ray: cross the plane the ray leaves this child through; leaving
     // through the node's own far plane ends the node.
     {
       unsigned exitBit = 1u;
-      float ex = c1[0];
-      if (c1[1] < ex) {
-        ex = c1[1];
+      float ex = c1x;
+      if (c1y < ex) {
+        ex = c1y;
         exitBit = 2u;
       }
-      if (c1[2] < ex) exitBit = 4u;
-      cur.next = (m & exitBit) ? 8u : (m | exitBit);
+      if (c1z < ex) exitBit = 4u;
+      nNext = (m & exitBit) ? 8u : (m | exitBit);
     }
     const unsigned slot = m ^ mirror;
-    const bool real = (cur.mask >> slot) & 1u;
+    const bool real = (nMask >> slot) & 1u;
     const bool drawnHere = level == last;
     if (!real && !(drawnHere && cx.lod.transition)) continue;
-    const float te = std::max(std::max(c0[0], c0[1]), c0[2]);
-    const float tx = std::min(std::min(c1[0], c1[1]), c1[2]);
+    const float te = std::max(std::max(c0x, c0y), c0z);
+    const float tx = std::min(std::min(c1x, c1y), c1z);
     ++*visited;
     if (!(te < tx && tx > tStart && te < tEnd)) continue;
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
-        const std::uint64_t ci = childIndexOf<Hw>(lv, cur.index, slot);
+        const std::uint64_t ci = childIndexOf<Hw>(lv, nIndex, slot);
         const format::LevelView& cl = view.level(level + 1);
         hit->t = std::max(te, 0.0f);
         if (cx.lod.transition) {
           const float w = cx.lod.weight;
-          const glm::vec3 pc = colorAt(lv, cur.index), cc = colorAt(cl, ci);
-          const glm::vec3 pn = normalAt(lv, cur.index), cn = normalAt(cl, ci);
+          const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
+          const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
           hit->color = pc + (cc - pc) * w;
           hit->normal = normalizeOr(pn + (cn - pn) * w, w < 0.5f ? pn : cn);
         } else {
@@ -253,8 +259,9 @@ template <bool Hw>
       }
       // Redundant node: a shrunken box inside this child cell, parent attributes.
       const unsigned fi = cx.transition == Transition::Center ? format::kFadeInPlace
-                                                              : lv.fadeIndex(cur.index, slot);
+                                                              : lv.fadeIndex(nIndex, slot);
       const auto& fr = cx.boxFrac[slot][fi < format::kDirectionsPerSlot ? fi : format::kFadeInPlace];
+      const float c0[3] = {c0x, c0y, c0z}, c1[3] = {c1x, c1y, c1z};
       float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
       for (int a = 0; a < 3; ++a) {
         float lo = fr[2 * a], hi = fr[2 * a + 1];
@@ -268,24 +275,43 @@ template <bool Hw>
       }
       if (!(be < bx && bx > tStart && be < tEnd)) continue;
       hit->t = std::max(be, 0.0f);
-      hit->color = colorAt(lv, cur.index);
-      const glm::vec3 pn = normalAt(lv, cur.index);
+      hit->color = colorAt(lv, nIndex);
+      const glm::vec3 pn = normalAt(lv, nIndex);
       hit->normal = normalizeOr(pn, pn);
-      hit->id = format::nodeId(level, cur.index);
+      hit->id = format::nodeId(level, nIndex);
       hit->key = (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
       return true;
     }
     // Descend: keep the node only if the ray pierces more of its children after this one.
-    if (cur.next != 8) stack[depth++] = cur;
-    cur.index = childIndexOf<Hw>(lv, cur.index, slot);
-    cur.mask = view.level(level + 1).mask(cur.index);
-    for (int a = 0; a < 3; ++a) {
-      cur.t0[a] = c0[a];
-      cur.t1[a] = c1[a];
-      cur.tm[a] = 0.5f * (c0[a] + c1[a]);
+    if (nNext != 8) {
+      StackEntry& s = stack[depth++];
+      s.index = nIndex;
+      s.mask = nMask;
+      s.next = nNext;
+      s.level = level;
+      s.t0[0] = n0x;
+      s.t0[1] = n0y;
+      s.t0[2] = n0z;
+      s.tm[0] = nmx;
+      s.tm[1] = nmy;
+      s.tm[2] = nmz;
+      s.t1[0] = n1x;
+      s.t1[1] = n1y;
+      s.t1[2] = n1z;
     }
-    cur.next = firstChild(cur);
-    cur.level = ++level;
+    nIndex = childIndexOf<Hw>(lv, nIndex, slot);
+    ++level;
+    nMask = view.level(level).mask(nIndex);
+    n0x = c0x;
+    n0y = c0y;
+    n0z = c0z;
+    n1x = c1x;
+    n1y = c1y;
+    n1z = c1z;
+    nmx = 0.5f * (c0x + c1x);
+    nmy = 0.5f * (c0y + c1y);
+    nmz = 0.5f * (c0z + c1z);
+    nNext = firstChildOf();
   }
 }
 
