@@ -94,6 +94,14 @@ TEST(LodEquations, ParameterValidation) {
   p.pixel_target = 0.0;
   EXPECT_NE(validateLodParams(p), "");
   p = LodParams{};
+  p.max_lambda_step = -0.5;
+  EXPECT_NE(validateLodParams(p).find("max lambda step"), std::string::npos);
+  p.max_lambda_step = std::nan("");
+  EXPECT_NE(validateLodParams(p), "");
+  p = LodParams{};
+  p.approx_samples = 0;
+  EXPECT_NE(validateLodParams(p).find("fill-approx samples"), std::string::npos);
+  p = LodParams{};
   p.hysteresis_down = std::nan("");
   EXPECT_NE(validateLodParams(p), "");
   p.hysteresis_down = -1.0;
@@ -701,6 +709,13 @@ TEST(LodParamsByName, SetsFieldsStrictly) {
   EXPECT_EQ(p.min_frames_per_level, 0u);
   EXPECT_EQ(setLodParam(&p, "distance-form", "log2"), "");
   EXPECT_EQ(p.distance.form, DistanceForm::Log2);
+  EXPECT_EQ(p.fill.weight, FillWeight::Log);  // the default
+  EXPECT_EQ(setLodParam(&p, "fill-weight", "linear"), "");
+  EXPECT_EQ(p.fill.weight, FillWeight::Linear);
+  EXPECT_EQ(setLodParam(&p, "max-step", "0.5"), "");
+  EXPECT_EQ(p.max_lambda_step, 0.5);
+  EXPECT_EQ(setLodParam(&p, "approx-samples", "1"), "");
+  EXPECT_EQ(p.approx_samples, 1u);
   // Strict: trailing garbage, out of range, non-integers for counts, unknown choices and names.
   const LodParams before = p;
   EXPECT_NE(setLodParam(&p, "max-rate", "16px"), "");
@@ -710,15 +725,23 @@ TEST(LodParamsByName, SetsFieldsStrictly) {
   EXPECT_NE(setLodParam(&p, "hysteresis-up", "1.5"), "");
   EXPECT_NE(setLodParam(&p, "policy", "fill"), "");
   EXPECT_NE(setLodParam(&p, "estimator", "median"), "");
+  EXPECT_NE(setLodParam(&p, "fill-weight", "sqrt"), "");
+  EXPECT_NE(setLodParam(&p, "max-step", "-0.1"), "");
+  EXPECT_NE(setLodParam(&p, "approx-samples", "0"), "");
+  EXPECT_NE(setLodParam(&p, "approx-samples", "17"), "");
+  EXPECT_NE(setLodParam(&p, "approx-samples", "2.5"), "");
   EXPECT_NE(setLodParam(&p, "no-such", "1").find("--no-such"), std::string::npos);
   EXPECT_EQ(p.fill.max_rate, before.fill.max_rate);
   EXPECT_EQ(p.pixel_target, before.pixel_target);
   EXPECT_EQ(p.policy, before.policy);
+  EXPECT_EQ(p.fill.weight, before.fill.weight);
+  EXPECT_EQ(p.max_lambda_step, before.max_lambda_step);
+  EXPECT_EQ(p.approx_samples, before.approx_samples);
   EXPECT_FALSE(isLodParam("no-such"));
   // Help lists every parameter.
   const std::string help = lodParamHelp();
   for (const char* n : {"--policy", "--pixel-target", "--max-rate", "--min-rate", "--fill-x", "--reuse-frame",
-                        "--min-search", "--dwell", "--fallback"})
+                        "--min-search", "--dwell", "--fallback", "--fill-weight", "--max-step", "--approx-samples"})
     EXPECT_NE(help.find(n), std::string::npos) << n;
 }
 
