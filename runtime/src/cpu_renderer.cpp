@@ -73,6 +73,11 @@ struct Hit {
   float t = 0.0f;
   glm::vec3 color{0.0f};   // sRGB in [0,1]
   glm::vec3 normal{0.0f};  // unit
+  // A real child mid-transition: the pixel's light factor is interpolated from `normal`'s (the
+  // parent's) to `normal_to`'s (the child's) by `blend` = w (renderer.h).
+  bool blended = false;
+  glm::vec3 normal_to{0.0f};
+  float blend = 0.0f;
   std::uint32_t id = 0;
   std::uint64_t key = 0;   // distinct per drawn box
 };
@@ -247,7 +252,10 @@ template <bool Hw>
           const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
           const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
           hit->color = pc + (cc - pc) * w;
-          hit->normal = normalizeOr(pn + (cn - pn) * w, w < 0.5f ? pn : cn);
+          hit->normal = normalizeOr(pn, pn);
+          hit->normal_to = normalizeOr(cn, cn);
+          hit->blend = w;
+          hit->blended = true;
         } else {
           hit->color = colorAt(cl, ci);
           const glm::vec3 cn = normalAt(cl, ci);
@@ -398,7 +406,12 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
           const bool inside = fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
           if (inside && trace(cx, basis.eye, basis.rayDirection(x, y), &hit, &visited)) {
             ++covered;
-            shader.shade(hit.color, hit.normal, &frame->color[3 * p]);
+            if (hit.blended) {
+              const float k0 = shader.light(hit.normal), k1 = shader.light(hit.normal_to);
+              shader.shadeLit(hit.color, k0 + (k1 - k0) * hit.blend, &frame->color[3 * p]);
+            } else {
+              shader.shade(hit.color, hit.normal, &frame->color[3 * p]);
+            }
             frame->coverage[p] = 1;
             if (options.want_depth) frame->depth[p] = hit.t;
             if (options.want_ids) frame->ids[p] = hit.id;

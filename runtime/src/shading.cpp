@@ -63,10 +63,17 @@ Shader::Shader(const Shading& shading)
   luts();  // build the tables before any parallel use
 }
 
-void Shader::shade(const glm::vec3& base, const glm::vec3& normal, std::uint8_t out[3]) const {
-  const Luts& lut = luts();
+float Shader::light(const glm::vec3& normal) const {
   const float lambert = std::max(0.0f, glm::dot(normal, light_));
-  const float k = ambient_ + diffuse_ * lambert;
+  return ambient_ + diffuse_ * lambert;
+}
+
+void Shader::shade(const glm::vec3& base, const glm::vec3& normal, std::uint8_t out[3]) const {
+  shadeLit(base, light(normal), out);
+}
+
+void Shader::shadeLit(const glm::vec3& base, float k, std::uint8_t out[3]) const {
+  const Luts& lut = luts();
   for (int ch = 0; ch < 3; ++ch) {
     const float lin = lutEval(lut.decode, base[ch]) * k;
     out[ch] = toByte(lutEval(lut.encode, lin));

@@ -135,9 +135,13 @@ uint toByte(float v) {
   if (x - r >= 0.5) r += 1.0;
   return uint(r);
 }
-uvec3 shade(vec3 c, vec3 n) {
+// shading.h's Shader::light and Shader::shadeLit.
+float lightOf(vec3 n) {
   precise float lambert = max(0.0, dot(n, uLight.xyz));
   precise float k = uShade.x + uShade.y * lambert;
+  return k;
+}
+uvec3 shade(vec3 c, float k) {
   return uvec3(toByte(lutEncode(lutDecode(c.r) * k)), toByte(lutEncode(lutDecode(c.g) * k)),
                toByte(lutEncode(lutDecode(c.b) * k)));
 }
@@ -173,7 +177,7 @@ void redundantFractions(uint slot, uint fi, out vec3 lo, out vec3 hi) {
   fracFor(d.z, s, across, (slot & 4u) != 0u, lo.z, hi.z);
 }
 // Surface attributes of what a box shows.
-struct Surf { vec3 color; vec3 normal; uint id; };
+struct Surf { vec3 color; float light; uint id; };  // light: ambient + diffuse * Lambert
 Surf realChildSurf(uint level, uint parent, uint ci, bool transition) {
   Surf s;
   vec3 cc = colorAt(level + 1u, ci);
@@ -183,12 +187,15 @@ Surf realChildSurf(uint level, uint parent, uint ci, bool transition) {
     vec3 pc = colorAt(level, parent);
     vec3 pn = normalAt(level, parent);
     precise vec3 col = pc + (cc - pc) * w;
-    precise vec3 nrm = pn + (cn - pn) * w;
+    // The light each normal receives is interpolated, not the normal (renderer.h).
+    precise float k0 = lightOf(normalizeOr(pn, pn));
+    precise float k1 = lightOf(normalizeOr(cn, cn));
+    precise float k = k0 + (k1 - k0) * w;
     s.color = col;
-    s.normal = normalizeOr(nrm, w < 0.5 ? pn : cn);
+    s.light = k;
   } else {
     s.color = cc;
-    s.normal = normalizeOr(cn, cn);
+    s.light = lightOf(normalizeOr(cn, cn));
   }
   s.id = nodeId(level + 1u, ci);
   return s;
@@ -197,7 +204,7 @@ Surf nodeSurf(uint level, uint i) {
   Surf s;
   s.color = colorAt(level, i);
   vec3 n = normalAt(level, i);
-  s.normal = normalizeOr(n, level == 0u ? vec3(0.0, 0.0, 1.0) : n);
+  s.light = lightOf(normalizeOr(n, level == 0u ? vec3(0.0, 0.0, 1.0) : n));
   s.id = nodeId(level, i);
   return s;
 }
@@ -347,7 +354,7 @@ void main() {
     bool inside = fx >= uPixRect.x && fx <= uPixRect.y && fy >= uPixRect.z && fy <= uPixRect.w;
     if (inside && traceRay(uEye.xyz, rayDir(texel.x, y), t, s, key)) {
       uint code = depthCode(t);
-      imageStore(iColor, texel, uvec4(shade(s.color, s.normal), 255u));
+      imageStore(iColor, texel, uvec4(shade(s.color, s.light), 255u));
       imageStore(iDepth, texel, vec4(t));
       imageStore(iDepthId, texel, uvec4(code, s.id, 0u, 0u));
       imageStore(iKey, texel, uvec4(key));
@@ -377,7 +384,7 @@ inline constexpr const char* kRasterVertex = R"GLSL(
 flat out vec3 vMin;
 flat out vec3 vMax;
 flat out vec3 vColor;
-flat out vec3 vNormal;
+flat out float vLight;
 flat out uint vId;
 flat out uint vKey;
 
@@ -420,7 +427,7 @@ void main() {
   vMin = bmin;
   vMax = bmax;
   vColor = s.color;
-  vNormal = s.normal;
+  vLight = s.light;
   vId = s.id;
   vKey = inst + 1u;
   // The rasterized cube is enlarged by a small fraction of a pixel so that every pixel centre
@@ -460,7 +467,7 @@ inline constexpr const char* kRasterFragment = R"GLSL(
 flat in vec3 vMin;
 flat in vec3 vMax;
 flat in vec3 vColor;
-flat in vec3 vNormal;
+flat in float vLight;
 flat in uint vId;
 flat in uint vKey;
 layout(location = 0) out uvec4 oColor;
@@ -495,7 +502,7 @@ void main() {
   gl_FragDepth = min(max((t - uDepth.z) * uDepth.w, 0.0), 1.0);
   uint code = depthCode(t);
   if (uMode.z != 0u) atomicMin(cMinDepth, code);
-  oColor = uvec4(shade(vColor, vNormal), 255u);
+  oColor = uvec4(shade(vColor, vLight), 255u);
   oDepth = t;
   oDepthId = uvec2(code, vId);
   oKey = vKey;

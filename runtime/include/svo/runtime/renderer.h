@@ -5,8 +5,11 @@
 //
 // Fractional LOD. lambda = L + w with L = floor(lambda), 0 <= w < 1, 0 <= lambda <= finest.
 //  - Transition::Paper (the paper's method): the nodes of level L+1 are drawn. A real child's
-//    colour and normal go linearly from its parent's (w = 0) to its own (w = 1); the normal is
-//    renormalised. Every missing child slot of a level-L node is a redundant node with the
+//    colour and normal go linearly from its parent's (w = 0) to its own (w = 1); for the normal
+//    that is the light it receives (the Lambert factor below) going linearly from the parent
+//    normal's to its own, not the normal vector itself: where the two point apart (a thin wall
+//    whose parent averaged both sides) a lerped, renormalised vector flips at once half-way,
+//    and a whole face changed brightness in one step. Every missing child slot of a level-L node is a redundant node with the
 //    parent's attributes, drawn as a box of the child cell's size h scaled by
 //    s = shrinkScale(w) (1 at w = 0, 0 at w = 1) that keeps its face/edge/corner toward the fade
 //    direction fixed: per axis with direction component c = +-1 its extent is [lo, lo + s*h]
@@ -34,8 +37,10 @@
 // a shared face.
 //
 // Shading (sRGB8 out). base = the (interpolated) sRGB colour in [0,1], decoded to linear with
-// the sRGB transfer function; n = the node's (interpolated, renormalised) normal attribute;
+// the sRGB transfer function; n = the node's normal attribute (renormalised);
 //   linear = base * (ambient + diffuse * max(0, dot(n, light)))
+// (mid-transition, for a real child, the factor in brackets is the parent's and the child's
+// interpolated by w).
 // encoded back to sRGB and rounded to 8 bits. Background pixels get options.background.
 //
 // Node ids. A pixel showing a real node writes format::nodeId(level, index) of that node; a

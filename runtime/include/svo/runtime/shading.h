@@ -19,7 +19,12 @@ class Shader {
  public:
   explicit Shader(const Shading& shading);
   // `base`: sRGB colour in [0,1] per channel; `normal`: unit normal (world space).
+  // shade(base, n) is shadeLit(base, light(n)), operation for operation.
   void shade(const glm::vec3& base, const glm::vec3& normal, std::uint8_t out[3]) const;
+  // ambient + diffuse * max(0, dot(normal, light)): the factor the linear colour is scaled by.
+  float light(const glm::vec3& normal) const;
+  // The pixel for a given factor `k` (e.g. one interpolated between two normals' factors).
+  void shadeLit(const glm::vec3& base, float k, std::uint8_t out[3]) const;
 
  private:
   glm::vec3 light_;
