@@ -72,18 +72,16 @@ inline std::uint64_t childIndexOf(const format::LevelView& lv, std::uint64_t i, 
 struct Hit {
   float t = 0.0f;
   glm::vec3 color{0.0f};   // sRGB in [0,1]
-  glm::vec3 normal{0.0f};  // unit
-  // A real child mid-transition: the pixel's light factor is interpolated from `normal`'s (the
-  // parent's) to `normal_to`'s (the child's) by `blend` = w (renderer.h).
-  bool blended = false;
-  glm::vec3 normal_to{0.0f};
-  float blend = 0.0f;
+  // Shader::light of the node's normal; for a real child mid-transition the parent's and the
+  // child's factors interpolated by w (renderer.h).
+  float light = 0.0f;
   std::uint32_t id = 0;
   std::uint64_t key = 0;   // distinct per drawn box
 };
 
 struct Context {
   const SvoObject* object = nullptr;
+  const Shader* shader = nullptr;
   LodSplit lod;
   Transition transition = Transition::Paper;
   float scale = 1.0f;  // redundant-node scale s
@@ -172,7 +170,7 @@ template <bool Hw>
       const format::LevelView& lv = view.level(0);
       hit->t = std::max(te, 0.0f);
       hit->color = colorAt(lv, 0);
-      hit->normal = normalizeOr(normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f));
+      hit->light = cx.shader->light(normalizeOr(normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f)));
       hit->id = format::nodeId(0, 0);
       hit->key = hit->id;
       return true;
@@ -252,14 +250,12 @@ template <bool Hw>
           const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
           const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
           hit->color = pc + (cc - pc) * w;
-          hit->normal = normalizeOr(pn, pn);
-          hit->normal_to = normalizeOr(cn, cn);
-          hit->blend = w;
-          hit->blended = true;
+          const float k0 = cx.shader->light(normalizeOr(pn, pn)), k1 = cx.shader->light(normalizeOr(cn, cn));
+          hit->light = k0 + (k1 - k0) * w;
         } else {
           hit->color = colorAt(cl, ci);
           const glm::vec3 cn = normalAt(cl, ci);
-          hit->normal = normalizeOr(cn, cn);
+          hit->light = cx.shader->light(normalizeOr(cn, cn));
         }
         hit->id = format::nodeId(level + 1, ci);
         hit->key = hit->id;
@@ -285,7 +281,7 @@ template <bool Hw>
       hit->t = std::max(be, 0.0f);
       hit->color = colorAt(lv, nIndex);
       const glm::vec3 pn = normalAt(lv, nIndex);
-      hit->normal = normalizeOr(pn, pn);
+      hit->light = cx.shader->light(normalizeOr(pn, pn));
       hit->id = format::nodeId(level, nIndex);
       hit->key = (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
       return true;
@@ -391,6 +387,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   if (options.count_voxels) keys.assign(n, 0);
 
   const Shader shader(options.shading);
+  cx.shader = &shader;
 
   std::atomic<std::uint64_t> visitedTotal{0}, coveredTotal{0};
   const TraceFn trace = pickTrace();
@@ -406,12 +403,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
           const bool inside = fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
           if (inside && trace(cx, basis.eye, basis.rayDirection(x, y), &hit, &visited)) {
             ++covered;
-            if (hit.blended) {
-              const float k0 = shader.light(hit.normal), k1 = shader.light(hit.normal_to);
-              shader.shadeLit(hit.color, k0 + (k1 - k0) * hit.blend, &frame->color[3 * p]);
-            } else {
-              shader.shade(hit.color, hit.normal, &frame->color[3 * p]);
-            }
+            shader.shadeLit(hit.color, hit.light, &frame->color[3 * p]);
             frame->coverage[p] = 1;
             if (options.want_depth) frame->depth[p] = hit.t;
             if (options.want_ids) frame->ids[p] = hit.id;

@@ -463,20 +463,19 @@ bool LodController::approxFillRate(const Camera& camera, std::uint32_t level, do
     return true;
   }
   // k x k samples per pixel, offsets in [0, 1) from the pixel's corner at x - 0.5 in the
-  // coordinates where pixel x's centre is at x (k = 1: the centre itself). With k > 1 the viewport is every pixel the
-  // projection touches; k shrinks so that at most kMaxApproxSamples rays are cast.
+  // coordinates where pixel x's centre is at x (k = 1: the centre itself). With k > 1 the
+  // viewport is every pixel the projection touches; k shrinks so that at most
+  // kMaxApproxSamples rays are cast.
   std::uint32_t k = std::max<std::uint32_t>(1, params_.approx_samples);
+  const double tx0 = std::ceil(p.x0 - 0.5), tx1 = std::floor(p.x1 + 0.5);
+  const double ty0 = std::ceil(p.y0 - 0.5), ty1 = std::floor(p.y1 + 0.5);
+  const double touched = tx0 > tx1 || ty0 > ty1 ? 0.0 : (tx1 - tx0 + 1.0) * (ty1 - ty0 + 1.0);
+  while (k > 1 && touched * k * k > static_cast<double>(kMaxApproxSamples)) --k;
   if (k > 1) {
-    ax = std::ceil(p.x0 - 0.5);
-    bx = std::floor(p.x1 + 0.5);
-    ay = std::ceil(p.y0 - 0.5);
-    by = std::floor(p.y1 + 0.5);
-    const double touched = ax > bx || ay > by ? 0.0 : (bx - ax + 1.0) * (by - ay + 1.0);
-    while (k > 1 && touched * k * k > static_cast<double>(kMaxApproxSamples)) --k;
-    if (k == 1) {
-      centreRange(p.x0, p.x1, &ax, &bx);
-      centreRange(p.y0, p.y1, &ay, &by);
-    }
+    ax = tx0;
+    bx = tx1;
+    ay = ty0;
+    by = ty1;
   }
   if (ax > bx || ay > by) {
     *fill = 0.0;
