@@ -105,6 +105,7 @@ struct Sweep {
   double C = 0;
   std::uint64_t newHoles = 0, newFragments = 0;  // summed over the 15 inner frames
   std::uint64_t newHolePixels = 0, newFragmentPixels = 0, maxHolePixels = 0;
+  std::size_t largestStep = 0;  // 0..15: which step of the sweep changed the image most
 };
 // 17 frames lambda = L + k/16, k = 0..16 (the last is level L+1 itself).
 Sweep sweep(const SvoObject& obj, const Camera& cam, std::uint32_t L, Transition t,
@@ -126,6 +127,7 @@ Sweep sweep(const SvoObject& obj, const Camera& cam, std::uint32_t L, Transition
     s.maxHolePixels = std::max(s.maxHolePixels, c.new_hole_pixels);
   }
   s.C = continuityRatio(steps);
+  s.largestStep = static_cast<std::size_t>(std::max_element(steps.begin(), steps.end()) - steps.begin());
   return s;
 }
 }  // namespace
@@ -144,6 +146,26 @@ TEST(Transitions, SweepContinuity) {
     EXPECT_LE(paper.C, 1.5) << s.name << " L=" << c.L;
     EXPECT_GT(paper.C, 1.0);
     EXPECT_GE(discrete.C, 8.0) << s.name << " L=" << c.L;
+  }
+}
+
+// The other side of the hole trade-off (docs/RUNTIME.md, "Known limit of `paper`"): a redundant
+// box that keeps its full cross-section across the fade direction (AlongFade) opens fewer gaps,
+// but it covers what lies behind it with the parent's attributes until it vanishes at w = 1, so
+// the sweep's largest step is its last one and C is far above the default's. Measured: sphere
+// L3/L4 3.15 / 3.75, box L3 6.57, plate L4 3.93 (Clustered 1.17 / 1.14 / 1.23 / 1.16).
+TEST(Transitions, FullCrossSectionPopsAtTheEnd) {
+  struct Case { std::size_t shape; std::uint32_t L; };
+  const Case cases[] = {{0, 3}, {0, 4}, {1, 3}, {2, 4}};
+  for (const Case& c : cases) {
+    Shape& s = shapes()[c.shape];
+    const Camera cam = viewOf(s.obj, 160, 120, kViews[0]);
+    const Sweep along = sweep(s.obj, cam, c.L, Transition::Paper, ShrinkShape::AlongFade);
+    const Sweep clustered = sweep(s.obj, cam, c.L, Transition::Paper, ShrinkShape::Clustered);
+    std::printf("%s L=%u: C along-fade %.3f, clustered %.3f\n", s.name, c.L, along.C, clustered.C);
+    EXPECT_GE(along.C, 2.5) << s.name << " L=" << c.L;
+    EXPECT_EQ(along.largestStep, 15u) << s.name << " L=" << c.L;
+    EXPECT_GE(along.C, 2.0 * clustered.C) << s.name << " L=" << c.L;
   }
 }
 
