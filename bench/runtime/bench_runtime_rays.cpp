@@ -5,7 +5,9 @@
 // Usage: bench_runtime_rays MESH [--resolution R] [--width W] [--height H] [--runs N] [--threads T]
 //                           [--zoom Z]   (camera Z times closer than the default framing)
 // Both sides do the same per-pixel work: one primary ray and the runtime's shading (the mesh side
-// is svo/reference's MeshReference, the R_mesh of the quality benchmarks). Medians of N runs.
+// is svo/reference's MeshReference, the R_mesh of the quality benchmarks), and both skip the
+// pixels outside the projected bounds of the object (runtime::projectedPixelRect); Embree is also
+// timed on every pixel, as the reference did before it culled. Medians of N runs.
 #include "svo/bake/bake.h"
 #include "svo/bake/import.h"
 #include "svo/reference/reference.h"
@@ -127,9 +129,12 @@ int main(int argc, char** argv) {
   ro.max_threads = static_cast<unsigned>(nthreads);
   ro.want_depth = false;
   ro.want_ids = false;
+  reference::ReferenceOptions roAll = ro;  // Embree on every pixel, as before the reference culled
+  roAll.cull_outside_bounds = false;
   runtime::Frame mf;
+  std::vector<double> meshAllMs;
   std::uint64_t meshCovered = 0;
-  // Interleaved runs (SVO discrete, SVO paper, Embree) so that load changes on a shared
+  // Interleaved runs (SVO discrete, SVO paper, Embree, Embree on every pixel) so that load changes on a shared
   // machine hit all three alike; the first round is a warm-up.
   for (std::uint32_t r = 0; r < runs + 1; ++r) {
     {
@@ -144,14 +149,19 @@ int main(int argc, char** argv) {
       renderer.render(obj, cam, op, &f);
       if (r > 0) paperMs.push_back(now() - t0);
     }
+    {
+      const double t0 = now();
+      mref.render(cam, ro, &mf);
+      if (r > 0) meshMs.push_back(now() - t0);
+      meshCovered = mf.stats.pixels_covered;
+    }
     const double t0 = now();
-    mref.render(cam, ro, &mf);
-    if (r > 0) meshMs.push_back(now() - t0);
-    meshCovered = mf.stats.pixels_covered;
+    mref.render(cam, roAll, &mf);
+    if (r > 0) meshAllMs.push_back(now() - t0);
   }
 
   const double rays = static_cast<double>(W) * H;
-  const double svoM = median(svoMs), paperM = median(paperMs), meshM = median(meshMs);
+  const double svoM = median(svoMs), paperM = median(paperMs), meshM = median(meshMs), meshAllM = median(meshAllMs);
   std::printf("mesh %s: %llu triangles; bake %u^3 in %.0f ms; mesh reference (scene copy + Embree BVH) %.1f ms\n", mesh.c_str(),
               static_cast<unsigned long long>(tris), res, bakeMs, buildMs);
   std::printf("camera %ux%u fov 45 default framing / zoom %.2f; level %u (voxel ~%.2f px); threads %d; median of %u runs\n", W, H,
@@ -162,7 +172,9 @@ int main(int argc, char** argv) {
   std::printf("%-28s %10.2f %10.2f %12s\n", "svo cpu paper (L-0.5)", paperM, rays / paperM / 1e3, "");
   std::printf("%-28s %10.2f %10.2f %12llu\n", "embree mesh (svo_reference)", meshM, rays / meshM / 1e3,
               static_cast<unsigned long long>(meshCovered));
-  std::printf("ratio svo/embree throughput: %.2f; svo nodes visited per ray %.1f\n", meshM / svoM,
-              static_cast<double>(visited) / rays);
+  std::printf("%-28s %10.2f %10.2f %12s\n", "embree mesh, every pixel", meshAllM, rays / meshAllM / 1e3, "");
+  std::printf("ratio svo/embree throughput: %.2f (both skip pixels outside the projected bounds); %.2f against "
+              "embree on every pixel; svo nodes visited per ray %.1f\n",
+              meshM / svoM, meshAllM / svoM, static_cast<double>(visited) / rays);
   return 0;
 }

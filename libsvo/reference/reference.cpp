@@ -30,6 +30,7 @@ struct MeshReference::Impl {
   std::uint64_t triangles = 0;
   RTCDevice device = nullptr;
   RTCScene rtc = nullptr;
+  glm::vec3 boundsMin{0.0f}, boundsMax{0.0f};  // of every triangle's vertices
   ~Impl() {
     if (rtc) rtcReleaseScene(rtc);
     if (device) rtcReleaseDevice(device);
@@ -97,6 +98,7 @@ Error MeshReference::build(bake::Scene scene, MeshReference* out) {
   if (!impl->device) return Error::make(ErrorCode::Internal, "Embree: cannot create a device");
   impl->rtc = rtcNewScene(impl->device);
   rtcSetSceneFlags(impl->rtc, RTC_SCENE_FLAG_ROBUST);
+  bool first = true;
   for (std::size_t pi = 0; pi < sc.parts.size(); ++pi) {
     const bake::MeshPart& p = sc.parts[pi];
     if (p.triangles.empty()) continue;
@@ -111,6 +113,15 @@ Error MeshReference::build(bake::Scene scene, MeshReference* out) {
     }
     for (std::size_t i = 0; i < p.positions.size(); ++i)
       for (std::size_t a = 0; a < 3; ++a) v[3 * i + a] = p.positions[i][a];
+    for (const auto& t : p.triangles)
+      for (std::uint32_t vi : t)
+        for (int a = 0; a < 3; ++a) {
+          const float c = p.positions[vi][static_cast<std::size_t>(a)];
+          if (first) impl->boundsMin[a] = impl->boundsMax[a] = c;
+          impl->boundsMin[a] = std::min(impl->boundsMin[a], c);
+          impl->boundsMax[a] = std::max(impl->boundsMax[a], c);
+          first = false;
+        }
     for (std::size_t i = 0; i < p.triangles.size(); ++i)
       for (std::size_t a = 0; a < 3; ++a) idx[3 * i + a] = p.triangles[i][a];
     rtcCommitGeometry(g);
@@ -145,6 +156,10 @@ std::string MeshReference::render(const runtime::Camera& camera, const Reference
   runtime::prepareFrame(W, H, options.want_depth, options.want_ids, frame);
   const runtime::Shader shader(options.shading);
   const Impl& im = *impl_;
+  // Pixels outside the projected rectangle of the triangles' bounds miss every triangle: the
+  // same exact test the SVO backends use (runtime::projectedPixelRect), off on request.
+  float rect[4] = {-1e30f, 1e30f, -1e30f, 1e30f};
+  if (options.cull_outside_bounds) runtime::projectedPixelRect(basis, im.boundsMin, im.boundsMax, rect);
 
   std::atomic<std::uint64_t> coveredTotal{0};
   runtime::forEachTile(W, H, options.max_threads, [&](std::uint32_t x0, std::uint32_t y0, std::uint32_t x1, std::uint32_t y1) {
@@ -155,6 +170,11 @@ std::string MeshReference::render(const runtime::Camera& camera, const Reference
       for (std::uint32_t y = y0; y < y1; ++y) {
         for (std::uint32_t x = x0; x < x1; ++x) {
           const std::size_t p = static_cast<std::size_t>(y) * W + x;
+          const float fx = static_cast<float>(x), fy = static_cast<float>(y);
+          if (fx < rect[0] || fx > rect[1] || fy < rect[2] || fy > rect[3]) {
+            for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
+            continue;
+          }
           const glm::vec3 d = basis.rayDirection(x, y);
           RTCRayHit rh;
           rh.ray.org_x = basis.eye.x;

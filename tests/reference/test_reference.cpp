@@ -163,6 +163,40 @@ TEST(MeshReference, DeterministicForAnyThreadCount) {
   EXPECT_EQ(a.coverage, b.coverage);
 }
 
+// Skipping the pixels outside the projected bounds (the default) must not change a pixel: on a
+// sphere, the default framing, a close view cut by the image border and a view from inside; on
+// a box seen head-on, whose silhouette is the projected rectangle itself (so a rectangle even a
+// pixel too small would lose covered pixels).
+TEST(MeshReference, CullingOutsideTheBoundsChangesNoPixel) {
+  MeshReference sphere, box;
+  ASSERT_FALSE(MeshReference::build(sphereScene(1.0, 24, 48), &sphere));
+  ASSERT_FALSE(MeshReference::build(boxScene({-1, -1, -1}, {1, 1, 1}), &box));
+  runtime::Camera framed = runtime::defaultCamera(sphere.bounds(), 97, 61);
+  runtime::Camera close = framed;
+  close.eye = glm::dvec3(0.4, -0.3, 1.6);
+  close.target = glm::dvec3(0.9, 0.2, 0.0);
+  runtime::Camera inside = framed;
+  inside.eye = glm::dvec3(0.1, 0.2, 0.3);
+  inside.target = glm::dvec3(0.0, 0.0, -1.0);
+  runtime::Camera headOn = framed;
+  headOn.eye = glm::dvec3(0.0, 0.0, 4.0);
+  headOn.target = glm::dvec3(0.0, 0.0, 0.0);
+  const std::pair<const MeshReference*, runtime::Camera> cases[] = {
+      {&sphere, framed}, {&sphere, close}, {&sphere, inside}, {&box, headOn}};
+  for (const auto& [ref, cam] : cases) {
+    ReferenceOptions culled, every;
+    every.cull_outside_bounds = false;
+    runtime::Frame a, b;
+    ASSERT_EQ(ref->render(cam, culled, &a), "");
+    ASSERT_EQ(ref->render(cam, every, &b), "");
+    EXPECT_GT(a.stats.pixels_covered, 300u);
+    EXPECT_EQ(a.color, b.color);
+    EXPECT_EQ(a.depth, b.depth);
+    EXPECT_EQ(a.ids, b.ids);
+    EXPECT_EQ(a.coverage, b.coverage);
+  }
+}
+
 TEST(MeshReference, FaceNormalsShadeFlat) {
   // With interpolated normals a sphere's pixels vary smoothly; with face normals every pixel of
   // one triangle gets the same colour, so fewer distinct colours appear.

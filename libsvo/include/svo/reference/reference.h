@@ -46,6 +46,9 @@ struct ReferenceOptions {
   unsigned max_threads = 0;  // 0: all the scheduler offers; 1: the calling thread only
   bool want_depth = true;
   bool want_ids = true;
+  // Pixels outside the projected rectangle of the mesh's bounds (runtime::projectedPixelRect,
+  // the SVO renderers' test) are background without a ray; the image is the same either way.
+  bool cull_outside_bounds = true;
 };
 
 // The point of the mesh closest to a query point.
