@@ -150,8 +150,9 @@ int main(int argc, char** argv) {
   }
   std::string err;
   const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
-  if (!cli::writeImageAtomic(output, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, &err) ||
-      (!depthOut.empty() && !cli::writeImageAtomic(depthOut, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, &err))) {
+  cli::StagedOutputs outputs;  // colour, depth and stats appear together or not at all
+  if (!outputs.writeImage(output, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, &err) ||
+      (!depthOut.empty() && !outputs.writeImage(depthOut, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, &err))) {
     cli::error(err);
     return cli::kExitIoError;
   }
@@ -167,10 +168,14 @@ int main(int argc, char** argv) {
         f.width, f.height, step, steps, static_cast<unsigned long long>(ref.triangles()),
         static_cast<unsigned long long>(fullTriangles), lodError, static_cast<unsigned long long>(f.stats.rays),
         static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms);
-    if (format::Error e = format::writeFileAtomic(statsOut, buf, static_cast<std::size_t>(n))) {
-      cli::error(statsOut + ": " + e.message);
+    if (!outputs.writeFile(statsOut, buf, static_cast<std::size_t>(n), &err)) {
+      cli::error(err);
       return cli::kExitIoError;
     }
+  }
+  if (!outputs.commit(&err)) {
+    cli::error(err);
+    return cli::kExitIoError;
   }
   if (!quiet)
     std::fprintf(stderr, "svo-reference: %s -> %s (%ux%u, %llu triangles, LOD step %lld, %llu px covered, %.1f ms)\n",

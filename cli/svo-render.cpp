@@ -1,7 +1,8 @@
 // svo-render: renders a .svo file with the runtime's CPU ray tracer at a fractional LOD, as one
 // image or as a sequence (lambda sweep, dolly or orbit). Thin: camera paths, argument checks and
-// image files live here; everything else is svo::runtime. Images are written atomically
-// (temporary file in the same directory, then rename).
+// image files live here; everything else is svo::runtime. Outputs are all or nothing: every file
+// of the run goes to a temporary beside its destination and all are renamed into place at the end
+// (cli::StagedOutputs).
 #include "cli_common.h"
 #include "cli_write.h"
 #include "svo/format/format.h"
@@ -89,21 +90,17 @@ std::string numbered(const std::string& path, int frame) {
 }
 
 bool writeOutputs(const Frame& f, const std::string& color, const std::string& depth,
-                  const std::string& ids, std::string* err) {
+                  const std::string& ids, cli::StagedOutputs* out, std::string* err) {
   const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
-  if (!cli::writeImageAtomic(color, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, err)) return false;
-  if (!depth.empty() &&
-      !cli::writeImageAtomic(depth, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, err))
+  if (!out->writeImage(color, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, err)) return false;
+  if (!depth.empty() && !out->writeImage(depth, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, err))
     return false;
   if (!ids.empty()) {
     if (cli::lowerExt(ids) == ".raw") {
       std::vector<std::uint8_t> bytes(4 * f.ids.size());
       for (std::size_t i = 0; i < f.ids.size(); ++i)
         for (unsigned b = 0; b < 4; ++b) bytes[4 * i + b] = static_cast<std::uint8_t>(f.ids[i] >> (8 * b));
-      if (format::Error e = format::writeFileAtomic(ids, bytes.data(), bytes.size())) {
-        *err = ids + ": " + e.message;
-        return false;
-      }
+      if (!out->writeFile(ids, bytes.data(), bytes.size(), err)) return false;
     } else {
       std::vector<std::uint16_t> rgb(3 * f.ids.size());
       for (std::size_t i = 0; i < f.ids.size(); ++i) {
@@ -111,7 +108,7 @@ bool writeOutputs(const Frame& f, const std::string& color, const std::string& d
         rgb[3 * i + 1] = static_cast<std::uint16_t>(f.ids[i] >> 16);
         rgb[3 * i + 2] = 0;
       }
-      if (!cli::writeImageAtomic(ids, W, H, 3, cli::PixelType::UInt16, rgb.data(), {}, err)) return false;
+      if (!out->writeImage(ids, W, H, 3, cli::PixelType::UInt16, rgb.data(), {}, err)) return false;
     }
   }
   return true;
@@ -330,6 +327,9 @@ int main(int argc, char** argv) {
   Frame prev;
   bool havePrev = false;
   std::string stats;
+  // Every image of the run and the stats file appear together at the end, or not at all (a
+  // failed write, an error in a later frame, an interrupt).
+  cli::StagedOutputs outputs;
   const int n = static_cast<int>(frames);
   for (int k = 0; k < n; ++k) {
     if (cli::interruptFlag().load()) {
@@ -367,7 +367,7 @@ int main(int argc, char** argv) {
     const std::string co = sequence ? numbered(output, k) : output;
     const std::string de = depthOut.empty() ? "" : sequence ? numbered(depthOut, k) : depthOut;
     const std::string id = idsOut.empty() ? "" : sequence ? numbered(idsOut, k) : idsOut;
-    if (!writeOutputs(f, co, de, id, &err)) {
+    if (!writeOutputs(f, co, de, id, &outputs, &err)) {
       cli::error(err);
       return cli::kExitIoError;
     }
@@ -385,11 +385,14 @@ int main(int argc, char** argv) {
     prev = std::move(f);
     havePrev = true;
   }
-  if (!statsOut.empty()) {
-    if (format::Error e = format::writeFileAtomic(statsOut, stats.data(), stats.size())) {
-      cli::error(statsOut + ": " + e.message);
-      return cli::kExitIoError;
-    }
+  std::string err;
+  if (!statsOut.empty() && !outputs.writeFile(statsOut, stats.data(), stats.size(), &err)) {
+    cli::error(err);
+    return cli::kExitIoError;
+  }
+  if (!outputs.commit(&err)) {
+    cli::error(err);
+    return cli::kExitIoError;
   }
   return cli::kExitOk;
 }

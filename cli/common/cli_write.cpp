@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace svo::cli {
@@ -29,34 +30,114 @@ std::string tempNameFor(const std::string& path) {
 }
 }  // namespace
 
-bool writeImageAtomic(const std::string& path, int w, int h, int channels, PixelType pixelType,
-                      const void* data, const std::vector<std::string>& names, std::string* err) {
+namespace {
+bool isDirectory(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+// Writes the image for destination `dest` into `file` (the writer is chosen by dest's
+// extension); on failure removes `file` and sets "<dest>: <reason>".
+bool writeImageFile(const std::string& dest, const std::string& file, int w, int h, int channels, PixelType pixelType,
+                    const void* data, const std::vector<std::string>& names, std::string* err) {
   const OIIO::TypeDesc type = pixelType == PixelType::UInt8    ? OIIO::TypeDesc::UINT8
                               : pixelType == PixelType::UInt16 ? OIIO::TypeDesc::UINT16
                                                                : OIIO::TypeDesc::FLOAT;
-  auto out = OIIO::ImageOutput::create(path);
+  if (isDirectory(dest)) {
+    *err = dest + ": output path is a directory";
+    return false;
+  }
+  auto out = OIIO::ImageOutput::create(dest);
   if (!out) {
-    *err = path + ": no image writer for this file type (" + OIIO::geterror() + ")";
+    *err = dest + ": no image writer for this file type (" + OIIO::geterror() + ")";
     return false;
   }
   OIIO::ImageSpec spec(w, h, channels, type);
   if (!names.empty()) spec.channelnames = names;
-  const std::string tmp = tempNameFor(path);
-  if (!out->open(tmp, spec)) {
-    *err = path + ": cannot write (" + out->geterror() + ")";
+  if (!out->open(file, spec)) {
+    *err = dest + ": cannot write (" + out->geterror() + ")";
+    std::remove(file.c_str());
     return false;
   }
   const bool ok = out->write_image(type, data) && out->close();
   if (!ok) {
-    *err = path + ": cannot write (" + out->geterror() + ")";
-    std::remove(tmp.c_str());
+    *err = dest + ": cannot write (" + out->geterror() + ")";
+    std::remove(file.c_str());
     return false;
   }
+  return true;
+}
+}  // namespace
+
+bool writeImageAtomic(const std::string& path, int w, int h, int channels, PixelType pixelType,
+                      const void* data, const std::vector<std::string>& names, std::string* err) {
+  const std::string tmp = tempNameFor(path);
+  if (!writeImageFile(path, tmp, w, h, channels, pixelType, data, names, err)) return false;
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     *err = path + ": cannot rename the temporary file into place (" + std::strerror(errno) + ")";
     std::remove(tmp.c_str());
     return false;
   }
+  return true;
+}
+
+StagedOutputs::~StagedOutputs() {
+  if (committed_) return;
+  for (const auto& f : files_) std::remove(f.first.c_str());
+}
+
+std::string StagedOutputs::stage(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "" : path.substr(0, slash + 1);
+  const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
+  const std::string tmp = dir + "." + base + ".tmp-stage-" + std::to_string(::getpid()) + "-" +
+                          std::to_string(files_.size()) + lowerExt(path);
+  files_.emplace_back(tmp, path);
+  return tmp;
+}
+
+bool StagedOutputs::writeImage(const std::string& path, int w, int h, int channels, PixelType type,
+                               const void* data, const std::vector<std::string>& names, std::string* err) {
+  return writeImageFile(path, stage(path), w, h, channels, type, data, names, err);
+}
+
+bool StagedOutputs::writeFile(const std::string& path, const void* data, std::size_t size, std::string* err) {
+  if (isDirectory(path)) {
+    *err = path + ": output path is a directory";
+    return false;
+  }
+  const std::string tmp = stage(path);
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) {
+    *err = path + ": cannot write (" + std::strerror(errno) + ")";
+    return false;
+  }
+  const bool ok = (size == 0 || std::fwrite(data, 1, size, f) == size) && std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
+  const int e = errno;
+  if (std::fclose(f) != 0 || !ok) {
+    *err = path + ": cannot write (" + std::strerror(ok ? errno : e) + ")";
+    std::remove(tmp.c_str());
+    return false;
+  }
+  return true;
+}
+
+bool StagedOutputs::commit(std::string* err) {
+  for (const auto& f : files_) {
+    if (isDirectory(f.second)) {
+      *err = f.second + ": output path is a directory";
+      return false;  // the destructor removes every temporary
+    }
+  }
+  for (std::size_t i = 0; i < files_.size(); ++i) {
+    if (std::rename(files_[i].first.c_str(), files_[i].second.c_str()) != 0) {
+      *err = files_[i].second + ": cannot rename the temporary file into place (" + std::strerror(errno) + ")";
+      for (std::size_t j = i; j < files_.size(); ++j) std::remove(files_[j].first.c_str());
+      committed_ = true;
+      return false;
+    }
+  }
+  committed_ = true;
   return true;
 }
 

@@ -107,6 +107,10 @@ TEST(SvoReferenceCli, ExitCodes) {
   }
   if (exists(kWuson)) {
     EXPECT_EQ(run(kWuson + " -o /nonexistent/dir/out.png"), 2);  // output not writable
+    // Outputs are all or nothing: a stats file or depth image that cannot be written leaves no
+    // colour image either.
+    EXPECT_EQ(run(kWuson + " -o " + out + " --width 32 --height 24 --stats /nonexistent/dir/s.json"), 2);
+    EXPECT_EQ(run(kWuson + " -o " + out + " --width 32 --height 24 --depth /nonexistent/dir/d.exr"), 2);
   }
   EXPECT_FALSE(exists(out));
 }

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <dirent.h>
@@ -164,6 +166,70 @@ TEST_F(SvoRender, FailedWritesLeaveNoPartialOutput) {
   // A render that fails on its input never touches the existing output.
   EXPECT_EQ(run(d + "missing.svo -o " + d + "keep.png", &err), 2);
   EXPECT_EQ(readAll(d + "keep.png"), kept);
+  EXPECT_TRUE(temporaries(d).empty()) << temporaries(d).front();
+}
+
+// Outputs are all or nothing (cli::StagedOutputs): when a later output of the run cannot be
+// written (stats, depth, ids; a later frame of a sequence), none of them appears, and no
+// temporary is left.
+TEST_F(SvoRender, OutputsAreAllOrNothing) {
+  const std::string d = dir();
+  const std::string bad = d + "none/";
+  struct Case { std::string args, first; };
+  const Case cases[] = {
+      {"-o " + d + "f1.png --stats " + bad + "s.json", d + "f1.png"},
+      {"-o " + d + "f2.png --depth " + bad + "d.exr --stats " + d + "f2.json", d + "f2.png"},
+      {"-o " + d + "f3.png --ids " + bad + "i.raw", d + "f3.png"},
+      {"-o " + d + "f4.png --frames 3 --lod-from 2 --lod-to 3 --stats " + bad + "s.json", d + "f4_0000.png"},
+      {"-o " + d + "f5.png --frames 3 --depth " + bad + "d.exr", d + "f5_0000.png"},
+  };
+  for (const Case& c : cases) {
+    std::string err;
+    EXPECT_EQ(run(sphere() + " --width 16 --height 12 " + c.args, &err), 2) << c.args;
+    EXPECT_NE(err.find(bad), std::string::npos) << err;
+    EXPECT_FALSE(exists(c.first)) << c.args;
+  }
+  EXPECT_FALSE(exists(d + "f2.json"));
+  EXPECT_TRUE(temporaries(d).empty()) << temporaries(d).front();
+}
+
+// SIGINT during a sequence: exit 6 and nothing written, not even the frames already rendered.
+TEST_F(SvoRender, InterruptedSequenceWritesNothing) {
+  const std::string d = dir();
+  const std::string out = d + "int.png";
+  int fds[2];
+  ASSERT_EQ(pipe(fds), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    close(fds[0]);
+    dup2(fds[1], 2);
+    execl(kRender.c_str(), kRender.c_str(), sphere().c_str(), "-o", out.c_str(), "--width", "96", "--height", "72",
+          "--frames", "100000", "--path", "orbit", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(fds[1]);
+  std::string err;
+  char buf[512];
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  // Wait until two frames have been rendered (their progress lines name the frame files).
+  while (err.find("int_0001.png") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+    const ssize_t n = read(fds[0], buf, sizeof buf);
+    if (n <= 0) break;
+    err.append(buf, static_cast<std::size_t>(n));
+  }
+  ASSERT_NE(err.find("int_0001.png"), std::string::npos) << err;
+  kill(pid, SIGINT);
+  ssize_t n;
+  while ((n = read(fds[0], buf, sizeof buf)) > 0) err.append(buf, static_cast<std::size_t>(n));
+  close(fds[0]);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFEXITED(st)) << err;
+  EXPECT_EQ(WEXITSTATUS(st), 6) << err;
+  EXPECT_NE(err.find("interrupted"), std::string::npos) << err;
+  EXPECT_FALSE(exists(d + "int_0000.png"));
+  EXPECT_FALSE(exists(d + "int_0001.png"));
   EXPECT_TRUE(temporaries(d).empty()) << temporaries(d).front();
 }
 
