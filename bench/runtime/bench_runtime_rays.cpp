@@ -134,8 +134,8 @@ int main(int argc, char** argv) {
   runtime::Frame mf;
   std::vector<double> meshAllMs;
   std::uint64_t meshCovered = 0;
-  // Interleaved runs (SVO discrete, SVO paper, Embree, Embree on every pixel) so that load changes on a shared
-  // machine hit all three alike; the first round is a warm-up.
+  // Interleaved runs (SVO discrete, SVO paper, Embree, Embree on every pixel) so that load
+  // changes on a shared machine hit all four alike; the first round is a warm-up.
   for (std::uint32_t r = 0; r < runs + 1; ++r) {
     {
       const double t0 = now();

@@ -22,15 +22,14 @@ std::string lowerExt(const std::string& path) {
 }
 
 namespace {
-std::string tempNameFor(const std::string& path) {
+// ".NAME.tmp<tag>.EXT" beside `path` (the extension kept so that writers pick the same format).
+std::string tempNameFor(const std::string& path, const std::string& tag) {
   const std::size_t slash = path.find_last_of('/');
   const std::string dir = slash == std::string::npos ? "" : path.substr(0, slash + 1);
   const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
-  return dir + "." + base + ".tmp" + std::to_string(::getpid()) + lowerExt(path);
+  return dir + "." + base + ".tmp" + tag + lowerExt(path);
 }
-}  // namespace
 
-namespace {
 bool isDirectory(const std::string& path) {
   struct stat st {};
   return ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
@@ -71,7 +70,7 @@ bool writeImageFile(const std::string& dest, const std::string& file, int w, int
 
 bool writeImageAtomic(const std::string& path, int w, int h, int channels, PixelType pixelType,
                       const void* data, const std::vector<std::string>& names, std::string* err) {
-  const std::string tmp = tempNameFor(path);
+  const std::string tmp = tempNameFor(path, std::to_string(::getpid()));
   if (!writeImageFile(path, tmp, w, h, channels, pixelType, data, names, err)) return false;
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     *err = path + ": cannot rename the temporary file into place (" + std::strerror(errno) + ")";
@@ -87,11 +86,8 @@ StagedOutputs::~StagedOutputs() {
 }
 
 std::string StagedOutputs::stage(const std::string& path) {
-  const std::size_t slash = path.find_last_of('/');
-  const std::string dir = slash == std::string::npos ? "" : path.substr(0, slash + 1);
-  const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
-  const std::string tmp = dir + "." + base + ".tmp-stage-" + std::to_string(::getpid()) + "-" +
-                          std::to_string(files_.size()) + lowerExt(path);
+  const std::string tmp =
+      tempNameFor(path, "-stage-" + std::to_string(::getpid()) + "-" + std::to_string(files_.size()));
   files_.emplace_back(tmp, path);
   return tmp;
 }

@@ -30,7 +30,8 @@ struct MeshReference::Impl {
   std::uint64_t triangles = 0;
   RTCDevice device = nullptr;
   RTCScene rtc = nullptr;
-  glm::vec3 boundsMin{0.0f}, boundsMax{0.0f};  // of every triangle's vertices
+  // Of the vertices of every part with triangles (a superset of the triangles' bounds).
+  glm::vec3 boundsMin{std::numeric_limits<float>::infinity()}, boundsMax{-std::numeric_limits<float>::infinity()};
   ~Impl() {
     if (rtc) rtcReleaseScene(rtc);
     if (device) rtcReleaseDevice(device);
@@ -98,7 +99,6 @@ Error MeshReference::build(bake::Scene scene, MeshReference* out) {
   if (!impl->device) return Error::make(ErrorCode::Internal, "Embree: cannot create a device");
   impl->rtc = rtcNewScene(impl->device);
   rtcSetSceneFlags(impl->rtc, RTC_SCENE_FLAG_ROBUST);
-  bool first = true;
   for (std::size_t pi = 0; pi < sc.parts.size(); ++pi) {
     const bake::MeshPart& p = sc.parts[pi];
     if (p.triangles.empty()) continue;
@@ -112,16 +112,13 @@ Error MeshReference::build(bake::Scene scene, MeshReference* out) {
       return Error::make(ErrorCode::Internal, "Embree: cannot allocate geometry buffers");
     }
     for (std::size_t i = 0; i < p.positions.size(); ++i)
-      for (std::size_t a = 0; a < 3; ++a) v[3 * i + a] = p.positions[i][a];
-    for (const auto& t : p.triangles)
-      for (std::uint32_t vi : t)
-        for (int a = 0; a < 3; ++a) {
-          const float c = p.positions[vi][static_cast<std::size_t>(a)];
-          if (first) impl->boundsMin[a] = impl->boundsMax[a] = c;
-          impl->boundsMin[a] = std::min(impl->boundsMin[a], c);
-          impl->boundsMax[a] = std::max(impl->boundsMax[a], c);
-          first = false;
-        }
+      for (std::size_t a = 0; a < 3; ++a) {
+        const float c = p.positions[i][a];
+        v[3 * i + a] = c;
+        const int ai = static_cast<int>(a);
+        impl->boundsMin[ai] = std::min(impl->boundsMin[ai], c);
+        impl->boundsMax[ai] = std::max(impl->boundsMax[ai], c);
+      }
     for (std::size_t i = 0; i < p.triangles.size(); ++i)
       for (std::size_t a = 0; a < 3; ++a) idx[3 * i + a] = p.triangles[i][a];
     rtcCommitGeometry(g);

@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "../common/interrupt_child.h"
 #include "bake_cli_util.h"
 #include "svo/format/format.h"
 
@@ -189,38 +190,14 @@ TEST_F(BakeCli, SigintStopsWithoutOutput) {
   // A bake that takes many seconds; SIGINT once the import stage has finished (the line
   // "svo-bake: import: ..." on stderr), i.e. during voxelization. It must exit within 1 s.
   const std::string in = kModels + "/PLY/Wuson.ply", out = tmpDir() + "/sigint.svo";
-  int fds[2];
-  ASSERT_EQ(pipe(fds), 0);
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    close(fds[0]);
-    dup2(fds[1], 2);
-    execl(kBake.c_str(), kBake.c_str(), in.c_str(), "-o", out.c_str(), "--resolution", "4096",
-          "--max-voxels", "1000000000", "--max-memory", "64G", static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  close(fds[1]);
-  std::string err;
-  char buf[512];
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  while (err.find("import:") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
-    const ssize_t n = read(fds[0], buf, sizeof buf);
-    if (n <= 0) break;
-    err.append(buf, static_cast<std::size_t>(n));
-  }
-  ASSERT_NE(err.find("import:"), std::string::npos) << err;
-  const auto t0 = std::chrono::steady_clock::now();
-  kill(pid, SIGINT);
-  ssize_t n;
-  while ((n = read(fds[0], buf, sizeof buf)) > 0) err.append(buf, static_cast<std::size_t>(n));
-  close(fds[0]);
-  int st = 0;
-  waitpid(pid, &st, 0);
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ASSERT_TRUE(WIFEXITED(st)) << err;
-  EXPECT_EQ(WEXITSTATUS(st), 6) << err;
-  EXPECT_NE(err.find("interrupted"), std::string::npos) << err;
-  EXPECT_LT(secs, 1.0) << "SIGINT took " << secs << " s to act on";
+  const svo::testutil::InterruptedRun r =
+      svo::testutil::interruptWhenSeen({kBake, in, "-o", out, "--resolution", "4096", "--max-voxels", "1000000000",
+                                   "--max-memory", "64G"},
+                                  "import:", SIGINT);
+  ASSERT_TRUE(r.marker_seen) << r.err;
+  ASSERT_TRUE(WIFEXITED(r.wait_status)) << r.err;
+  EXPECT_EQ(WEXITSTATUS(r.wait_status), 6) << r.err;
+  EXPECT_NE(r.err.find("interrupted"), std::string::npos) << r.err;
+  EXPECT_LT(r.seconds_to_exit, 1.0) << "SIGINT took " << r.seconds_to_exit << " s to act on";
   expectNoOutput(out);
 }

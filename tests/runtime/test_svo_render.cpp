@@ -1,11 +1,10 @@
 // svo-render end to end: outputs, sequences, stats, exit codes. Skipped when the binary was
 // not built (SVO_BUILD_TOOLS off).
+#include "../common/interrupt_child.h"
 #include "shapes.h"
 
 #include <gtest/gtest.h>
 
-#include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <dirent.h>
@@ -197,37 +196,14 @@ TEST_F(SvoRender, OutputsAreAllOrNothing) {
 TEST_F(SvoRender, InterruptedSequenceWritesNothing) {
   const std::string d = dir();
   const std::string out = d + "int.png";
-  int fds[2];
-  ASSERT_EQ(pipe(fds), 0);
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    close(fds[0]);
-    dup2(fds[1], 2);
-    execl(kRender.c_str(), kRender.c_str(), sphere().c_str(), "-o", out.c_str(), "--width", "96", "--height", "72",
-          "--frames", "100000", "--path", "orbit", static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  close(fds[1]);
-  std::string err;
-  char buf[512];
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
   // Wait until two frames have been rendered (their progress lines name the frame files).
-  while (err.find("int_0001.png") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
-    const ssize_t n = read(fds[0], buf, sizeof buf);
-    if (n <= 0) break;
-    err.append(buf, static_cast<std::size_t>(n));
-  }
-  ASSERT_NE(err.find("int_0001.png"), std::string::npos) << err;
-  kill(pid, SIGINT);
-  ssize_t n;
-  while ((n = read(fds[0], buf, sizeof buf)) > 0) err.append(buf, static_cast<std::size_t>(n));
-  close(fds[0]);
-  int st = 0;
-  waitpid(pid, &st, 0);
-  ASSERT_TRUE(WIFEXITED(st)) << err;
-  EXPECT_EQ(WEXITSTATUS(st), 6) << err;
-  EXPECT_NE(err.find("interrupted"), std::string::npos) << err;
+  const svo::testutil::InterruptedRun r = svo::testutil::interruptWhenSeen(
+      {kRender, sphere(), "-o", out, "--width", "96", "--height", "72", "--frames", "100000", "--path", "orbit"},
+      "int_0001.png", SIGINT);
+  ASSERT_TRUE(r.marker_seen) << r.err;
+  ASSERT_TRUE(WIFEXITED(r.wait_status)) << r.err;
+  EXPECT_EQ(WEXITSTATUS(r.wait_status), 6) << r.err;
+  EXPECT_NE(r.err.find("interrupted"), std::string::npos) << r.err;
   EXPECT_FALSE(exists(d + "int_0000.png"));
   EXPECT_FALSE(exists(d + "int_0001.png"));
   EXPECT_TRUE(temporaries(d).empty()) << temporaries(d).front();
