@@ -153,7 +153,7 @@ std::string MeshReference::render(const runtime::Camera& camera, const Reference
   runtime::prepareFrame(W, H, options.want_depth, options.want_ids, frame);
   const runtime::Shader shader(options.shading);
   const Impl& im = *impl_;
-  // Pixels outside the projected rectangle of the triangles' bounds miss every triangle: the
+  // Pixels outside the projected rectangle of the vertices' bounds miss every triangle: the
   // same exact test the SVO backends use (runtime::projectedPixelRect), off on request.
   float rect[4] = {-1e30f, 1e30f, -1e30f, 1e30f};
   if (options.cull_outside_bounds) runtime::projectedPixelRect(basis, im.boundsMin, im.boundsMax, rect);
