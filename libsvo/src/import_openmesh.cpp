@@ -305,8 +305,17 @@ Error checkPlyBody(const std::string& path, const std::vector<std::uint8_t>& hea
     }
   }
   std::uint64_t vertices = 0;
-  for (const Element& e : elements)
+  for (const Element& e : elements) {
     if (e.name == "vertex") vertices = e.count;
+    // OpenMesh does not read scalar face properties placed before the index list the way this
+    // walk does (fuzz_import_mesh: a face "-1.5 0 1 2" after two float properties made it read
+    // -1 as the count and ask for 16 GiB), so that layout is rejected.
+    if (e.name == "face" && !e.props.empty() && e.props.front().count_type.empty()) {
+      for (const Prop& pr : e.props)
+        if (!pr.count_type.empty() && (pr.name == "vertex_indices" || pr.name == "vertex_index"))
+          return bad("face properties before '" + pr.name + "' are not supported");
+    }
+  }
   const bool ascii = format == "ascii";
   const bool msb = format == "binary_big_endian";
   std::ifstream in(path, std::ios::binary);

@@ -132,6 +132,19 @@ TEST(FuzzRegressions, PlyFaceCountsThatOpenMeshWouldMisreadAreInvalidInput) {
       {"3 0 1\n", "face 0: vertex index 2 is missing"},
       {"3 0 1 2.5\n", "face 0: vertex index 2 is missing or not a int"},
   };
+  {
+    // Scalar face properties before the index list: OpenMesh reads that layout differently
+    // (fuzz_import_mesh asked for 16 GiB with it), so it is rejected.
+    const std::string text = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                             "property float z\nelement face 1\nproperty float y\nproperty list uchar int "
+                             "vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n-1.5 3 0 1 2\n";
+    std::string path;
+    bake::Scene scene;
+    const bake::Error e = importText(dir, "b.ply", text, &path, &scene);
+    EXPECT_EQ(e.code, bake::ErrorCode::InvalidInput);
+    EXPECT_NE(e.message.find(path + ": PLY face properties before 'vertex_indices' are not supported"), std::string::npos)
+        << e.message;
+  }
   for (const auto& c : cases) {
     const std::string text = head + c.face;
     std::string path;
