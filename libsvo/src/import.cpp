@@ -3,6 +3,7 @@
 #include "svo/bake/import.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <cerrno>
 #include <cmath>
@@ -48,6 +49,119 @@ Error readWholeFile(const std::string& path, std::vector<std::uint8_t>* bytes) {
   }
   return Error::ok();
 }
+
+Error readFileHead(const std::string& path, std::size_t max_bytes, std::vector<std::uint8_t>* head,
+                   std::uint64_t* file_size) {
+  head->clear();
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  if (size < 0) return Error::make(ErrorCode::IoError, path + ": cannot determine the file size");
+  *file_size = static_cast<std::uint64_t>(size);
+  in.seekg(0, std::ios::beg);
+  head->resize(static_cast<std::size_t>(std::min<std::uint64_t>(*file_size, max_bytes)));
+  if (!head->empty() && !in.read(reinterpret_cast<char*>(head->data()), static_cast<std::streamsize>(head->size()))) {
+    return Error::make(ErrorCode::IoError, path + ": read failed");
+  }
+  return Error::ok();
+}
+
+Error checkMeshFileKind(const std::string& path, const std::string& ext, const std::vector<std::uint8_t>& head,
+                        std::uint64_t file_size) {
+  if (file_size == 0) return Error::make(ErrorCode::InvalidInput, path + ": file is empty");
+  auto startsWith = [&](const char* magic) {
+    const std::size_t n = std::strlen(magic);
+    return head.size() >= n && std::memcmp(head.data(), magic, n) == 0;
+  };
+  // Common binary formats renamed to a mesh extension.
+  if (startsWith("\x89PNG") || startsWith("\xFF\xD8\xFF") || startsWith("GIF8") || startsWith("PK\x03\x04") ||
+      startsWith("glTF")) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": not a " + ext + " file (the content is an image, archive or GLB)");
+  }
+  return Error::ok();
+}
+
+namespace {
+std::array<float, 4> toLinear(const std::array<float, 4>& c) {
+  return {srgbToLinear(c[0]), srgbToLinear(c[1]), srgbToLinear(c[2]), c[3]};
+}
+}  // namespace
+
+Error polygonMeshToScene(const std::string& path, const PolygonMesh& mesh, Scene* scene, ImportProgress* progress) {
+  // Caught here, not only in finalizeScene: OpenMesh's STL reader merges vertices by value, and
+  // NaN breaks that merge (the faces vanish and the reason would be lost); the PLY reader keeps
+  // binary NaN coordinates for this check too.
+  if (mesh.first_nonfinite >= 0) {
+    return Error::make(ErrorCode::InvalidInput, path + ": vertex " + std::to_string(mesh.first_nonfinite) +
+                                                    " has a non-finite coordinate (NaN or infinity)");
+  }
+  if (mesh.rejected_faces > 0) {
+    scene->warnings.push_back(path + ": " + std::to_string(mesh.rejected_faces) +
+                              " faces with fewer than 3 vertices or a vertex index out of range were skipped");
+  }
+  if (!progress->poll(0.5)) return progress->cancelled();
+
+  const std::size_t nf = mesh.face_start.size() - 1;
+  const std::size_t nv = mesh.points.size();
+  if (nf == 0) {
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": no faces (" + std::to_string(nv) + " vertices read" +
+                           (mesh.rejected_faces > 0
+                                ? "; " + std::to_string(mesh.rejected_faces) +
+                                      " faces skipped for a vertex index out of range or fewer than 3 vertices, "
+                                      "e.g. vertex lines that do not parse as numbers such as 'nan')"
+                                : "; a point cloud, a line set or not a " + lowerExtension(path) + " file)"));
+  }
+
+  // Attributes the file gives for some elements only: colours default to white, normals are
+  // used only when every vertex has one. STL colour extensions are not read by OpenMesh.
+  const bool vcolor = std::any_of(mesh.has_vcolor.begin(), mesh.has_vcolor.end(), [](char c) { return c != 0; });
+  const bool fcolor = !vcolor && std::any_of(mesh.has_fcolor.begin(), mesh.has_fcolor.end(), [](char c) { return c != 0; });
+  const bool vnormal = std::all_of(mesh.has_vnormal.begin(), mesh.has_vnormal.end(), [](char c) { return c != 0; });
+
+  MeshPart part;
+  part.name = "mesh '" + std::filesystem::path(path).filename().string() + "'";
+  if (!fcolor) {
+    part.positions = mesh.points;
+    if (vnormal) part.normals = mesh.vnormal;
+    if (vcolor) {
+      part.colors.resize(nv);
+      for (std::size_t i = 0; i < nv; ++i) part.colors[i] = toLinear(mesh.vcolor[i]);
+    }
+  }
+  for (std::size_t f = 0; f < nf; ++f) {
+    if ((f & 0xFFFF) == 0xFFFF && !progress->poll(0.5 + 0.5 * static_cast<double>(f) / static_cast<double>(nf))) {
+      return progress->cancelled();
+    }
+    const std::uint32_t* fv = &mesh.face_vertices[mesh.face_start[f]];
+    const std::size_t n = mesh.face_start[f + 1] - mesh.face_start[f];
+    for (std::size_t k = 1; k + 1 < n; ++k) {
+      if (!fcolor) {
+        part.triangles.push_back({fv[0], fv[k], fv[k + 1]});
+        continue;
+      }
+      // Face colours: every triangle gets its own three vertices carrying the face colour.
+      const auto base = static_cast<std::uint32_t>(part.positions.size());
+      const std::array<float, 4> c = toLinear(mesh.fcolor[f]);
+      for (std::uint32_t v : {fv[0], fv[k], fv[k + 1]}) {
+        part.positions.push_back(mesh.points[v]);
+        part.colors.push_back(c);
+        if (vnormal) part.normals.push_back(mesh.vnormal[v]);
+      }
+      part.triangles.push_back({base, base + 1, base + 2});
+      if (part.positions.size() > kImportMaxVertices) {
+        return Error::make(ErrorCode::OverBudget, path + ": too many vertices after splitting by face colour");
+      }
+    }
+  }
+  scene->stats.meshes = 1;
+  scene->stats.scene_nodes = 0;
+  scene->parts.push_back(std::move(part));
+  return Error::ok();
+}
+
 
 float srgbToLinear(float v) {
   if (v <= 0.04045f) return v / 12.92f;
@@ -285,8 +399,14 @@ Error importImpl(const std::string& path, Scene* scene, detail::ImportProgress* 
   }
 
   progress->setRange(0.0, 0.8);
-  Error err = (ext == ".gltf" || ext == ".glb") ? detail::importGltf(path, ext == ".glb", scene, progress)
-                                                : detail::importOpenMesh(path, scene, progress);
+  Error err;
+  if (ext == ".gltf" || ext == ".glb") {
+    err = detail::importGltf(path, ext == ".glb", scene, progress);
+  } else if (ext == ".ply") {
+    err = detail::importPly(path, scene, progress);
+  } else {
+    err = detail::importOpenMesh(path, scene, progress);
+  }
   if (err) return err;
   progress->setRange(0.8, 1.0);
   return detail::finalizeScene(path, scene, progress);

@@ -1,6 +1,7 @@
 // import_internal.h (private to libsvo): the pieces shared by the importers.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -32,13 +33,41 @@ class ImportProgress {
 
 // Reads a whole file. IoError (naming the file) when it cannot be opened or read.
 Error readWholeFile(const std::string& path, std::vector<std::uint8_t>* bytes);
+// Reads the first min(size, max_bytes) bytes of a file and its size.
+Error readFileHead(const std::string& path, std::size_t max_bytes, std::vector<std::uint8_t>* head,
+                   std::uint64_t* file_size);
 
 // The importers fill `scene` with raw parts (positions may be anything); finalizeScene() then
 // checks every value, drops degenerate triangles, compacts vertices and computes stats/bounds.
-Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* progress);
+Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* progress);  // OBJ OFF STL
+Error importPly(const std::string& path, Scene* scene, ImportProgress* progress);        // our reader
 Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgress* progress);
 Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progress);
 
+// What the OBJ, PLY, OFF and STL readers produce: polygons as the file lists them, with a "has
+// attribute" flag per vertex and face (colours as stored, i.e. sRGB in [0,1]).
+struct PolygonMesh {
+  std::vector<std::array<float, 3>> points;
+  std::vector<std::array<float, 3>> vnormal;
+  std::vector<std::array<float, 4>> vcolor;
+  std::vector<char> has_vnormal, has_vcolor;
+  std::vector<std::uint32_t> face_start{0};  // face f uses face_vertices[face_start[f], face_start[f+1])
+  std::vector<std::uint32_t> face_vertices;
+  std::vector<std::array<float, 4>> fcolor;
+  std::vector<char> has_fcolor;
+  std::uint64_t rejected_faces = 0;   // bad vertex index or fewer than 3 vertices
+  std::int64_t first_nonfinite = -1;  // index of the first vertex with a NaN or infinite coordinate
+};
+
+// One MeshPart from a PolygonMesh: polygons fan triangulated in face order, colours converted to
+// linear, face colours by giving each triangle its own vertices. InvalidInput for a non-finite
+// coordinate or no faces; warns about rejected faces. Progress runs over [0.5, 1].
+Error polygonMeshToScene(const std::string& path, const PolygonMesh& mesh, Scene* scene, ImportProgress* progress);
+
+// The checks every OBJ/PLY/OFF/STL file gets first: not empty, not an image, archive or GLB
+// renamed to a mesh extension. `head` is the file's first bytes.
+Error checkMeshFileKind(const std::string& path, const std::string& ext, const std::vector<std::uint8_t>& head,
+                        std::uint64_t file_size);
 // Decodes an encoded image (PNG, JPEG, ... anything OpenImageIO reads) into out->rgba
 // (RGBA8, values as stored, i.e. sRGB for colour textures; grey and grey+alpha are expanded).
 // `name_hint` (a file name or "x.png" built from a MIME type) chooses the decoder; the content

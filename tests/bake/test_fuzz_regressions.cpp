@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -118,8 +119,9 @@ TEST(FuzzRegressions, OffBodyThatOpenMeshWouldMisreadIsInvalidInput) {
 
 // fuzz_import_mesh found an ASCII PLY whose vertex lines ran one line long, so OpenMesh read
 // "-1.000000" as a face's vertex count (4294967295) and pushed that many stale indices; a binary
-// uint count of 0xFFFFFFFF does the same.
-TEST(FuzzRegressions, PlyFaceCountsThatOpenMeshWouldMisreadAreInvalidInput) {
+// uint count of 0xFFFFFFFF does the same. PLY is now read by our own reader (import_ply.cpp),
+// which refuses such faces with the face's number.
+TEST(FuzzRegressions, PlyMalformedFaceListsAreInvalidInput) {
   fuzz::ScratchDir dir("test-ply");
   const std::string head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
                            "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
@@ -131,20 +133,8 @@ TEST(FuzzRegressions, PlyFaceCountsThatOpenMeshWouldMisreadAreInvalidInput) {
       {"4 0 1 2 0\n", "face 0: lists 4 vertices, more than the file's 3"},
       {"3 0 1\n", "face 0: vertex index 2 is missing"},
       {"3 0 1 2.5\n", "face 0: vertex index 2 is missing or not a int"},
+      {"256 0 1 2\n", "face 0: no vertex count (truncated, negative or not a uchar)"},
   };
-  {
-    // Scalar face properties before the index list: OpenMesh reads that layout differently
-    // (fuzz_import_mesh asked for 16 GiB with it), so it is rejected.
-    const std::string text = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                             "property float z\nelement face 1\nproperty float y\nproperty list uchar int "
-                             "vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n-1.5 3 0 1 2\n";
-    std::string path;
-    bake::Scene scene;
-    const bake::Error e = importText(dir, "b.ply", text, &path, &scene);
-    EXPECT_EQ(e.code, bake::ErrorCode::InvalidInput);
-    EXPECT_NE(e.message.find(path + ": PLY face properties before 'vertex_indices' are not supported"), std::string::npos)
-        << e.message;
-  }
   for (const auto& c : cases) {
     const std::string text = head + c.face;
     std::string path;
@@ -162,6 +152,113 @@ TEST(FuzzRegressions, PlyFaceCountsThatOpenMeshWouldMisreadAreInvalidInput) {
   EXPECT_NE(e.message.find("PLY vertex 1: property 'y' is missing or not a float"), std::string::npos) << e.message;
   // The well-formed face still imports.
   expectOneTriangle(dir, "c.ply", head + "3 0 1 2\n");
+}
+
+namespace {
+std::string le32(float f) {
+  std::uint32_t u = 0;
+  std::memcpy(&u, &f, 4);
+  return std::string{static_cast<char>(u & 0xFF), static_cast<char>((u >> 8) & 0xFF), static_cast<char>((u >> 16) & 0xFF),
+                     static_cast<char>(u >> 24)};
+}
+std::string le64(double d) {
+  std::uint64_t u = 0;
+  std::memcpy(&u, &d, 8);
+  std::string s;
+  for (int i = 0; i < 8; ++i) s += static_cast<char>((u >> (8 * i)) & 0xFF);
+  return s;
+}
+}  // namespace
+
+// CI's fuzz_import_mesh crashed inside OpenMesh's PLY header parser (a SEGV in
+// _PLYReader_::can_u_read): it reads the header as a token stream, so the word 'property' on a
+// line our pre-check skipped (a banner line) reached elements_.back() of an empty vector. Other
+// layouts it read with the wrong offsets (face scalars before the index list, a comment just
+// before end_header in a binary file, double coordinates, list properties in the vertex element,
+// uint16 list counts). Our reader reads them all as the PLY format defines them.
+TEST(FuzzRegressions, PlyLayoutsOpenMeshMisreadImportCorrectly) {
+  fuzz::ScratchDir dir("test-ply-layouts");
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  // The committed crash input's shape: a banner line that names 'property' before any element.
+  expectOneTriangle(dir, "banner.ply",
+                    "ply\nformat ascii 1.0\nfoo property float x\nelement vertex 3\n" + xyz +
+                        "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  // Face scalars before the index list (the earlier out-of-memory input's layout).
+  {
+    std::string path;
+    bake::Scene scene;
+    const std::string text = "ply\nformat ascii 1.0\nelement vertex 3\n" + xyz +
+                             "element face 1\nproperty float quality\nproperty list uchar int vertex_indices\n"
+                             "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+                             "0 0 0\n2 0 0\n0 4 0\n-1.5 3 0 1 2 255 0 0\n";
+    const bake::Error e = importText(dir, "scalars.ply", text, &path, &scene);
+    ASSERT_FALSE(e) << e.message;
+    ASSERT_EQ(scene.stats.triangles, 1u);
+    EXPECT_FLOAT_EQ(scene.bounds_max[0], 2.0f);
+    EXPECT_FLOAT_EQ(scene.bounds_max[1], 4.0f);
+    ASSERT_EQ(scene.parts.size(), 1u);
+    ASSERT_FALSE(scene.parts[0].colors.empty());
+    EXPECT_FLOAT_EQ(scene.parts[0].colors[0][0], 1.0f);  // the face's red, sRGB 1 is linear 1
+    EXPECT_FLOAT_EQ(scene.parts[0].colors[0][1], 0.0f);
+  }
+  // A list property in the vertex element, skipped item by item.
+  expectOneTriangle(dir, "vlist.ply",
+                    "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty list uchar float w\n"
+                    "property float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                    "end_header\n0 2 7 7 0 0\n1 0 0 0\n0 1 9 1 0\n3 0 1 2\n");
+  // Binary: double coordinates, uint16 list count, a comment right before end_header.
+  {
+    std::string body;
+    for (double v : {0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 5.0, 0.0}) body += le64(v);
+    body += std::string{3, 0} + std::string{0, 0, 0, 0} + std::string{1, 0, 0, 0} + std::string{2, 0, 0, 0};
+    const std::string text = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty double x\n"
+                             "property double y\nproperty double z\nelement face 1\n"
+                             "property list uint16 int vertex_indices\ncomment last line\nend_header\n" + body;
+    std::string path;
+    bake::Scene scene;
+    const bake::Error e = importText(dir, "binary.ply", text, &path, &scene);
+    ASSERT_FALSE(e) << e.message;
+    EXPECT_EQ(scene.stats.triangles, 1u);
+    EXPECT_FLOAT_EQ(scene.bounds_max[0], 3.0f);
+    EXPECT_FLOAT_EQ(scene.bounds_max[1], 5.0f);
+  }
+  // Big-endian floats.
+  {
+    std::string body;
+    for (float v : {0.0f, 0.0f, 0.0f, 6.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f}) {
+      std::string b = le32(v);
+      body += std::string(b.rbegin(), b.rend());
+    }
+    body += std::string{3, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 2};
+    const std::string text = "ply\nformat binary_big_endian 1.0\nelement vertex 3\n" + xyz +
+                             "element face 1\nproperty list uchar int vertex_indices\nend_header\n" + body;
+    std::string path;
+    bake::Scene scene;
+    const bake::Error e = importText(dir, "be.ply", text, &path, &scene);
+    ASSERT_FALSE(e) << e.message;
+    EXPECT_FLOAT_EQ(scene.bounds_max[0], 6.0f);
+  }
+  // Headers the reader refuses, with the reason.
+  const struct {
+    std::string text, reason;
+  } refused[] = {
+      {"ply\nformat ascii 1.0\nproperty float x\nend_header\n", "PLY header: property before any element"},
+      {"ply\nformat ascii 1.0\nformat ascii 1.0\nelement vertex 0\nend_header\n", "PLY header: a second format line"},
+      {"ply\nformat ascii 1.0\nelement vertex 0\nelement vertex 0\nend_header\n", "a second 'vertex' element"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\nproperty list float int v\nend_header\n0\n", "bad list property"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n", "needs the properties x, y and z"},
+      {"ply\nformat ascii 1.0\nelement face 0\nend_header\n", "has no 'vertex' element"},
+      {"ply\nformat ascii 1.0\nelement vertex 1\n" + xyz + "element face 1\nproperty int n\nend_header\n0 0 0\n1\n",
+       "face element has no 'vertex_indices' list property"},
+  };
+  for (const auto& c : refused) {
+    std::string path;
+    bake::Scene scene;
+    const bake::Error e = importText(dir, "r.ply", c.text, &path, &scene);
+    EXPECT_EQ(e.code, bake::ErrorCode::InvalidInput) << c.text;
+    EXPECT_NE(e.message.find(c.reason), std::string::npos) << e.message;
+    EXPECT_NE(e.message.find(path), std::string::npos) << e.message;
+  }
 }
 
 // fuzz_import_gltf found a texture that is a truncated PNG: OpenImageIO leaked on libpng's

@@ -1,8 +1,9 @@
 // svo/bake/import.h
 // Brief: load a triangle mesh file into a svo::bake::Scene (world-space triangles, linear
 // colours, RGBA8 sRGB textures). Formats are chosen by the file extension, case-insensitive:
-//   .obj .ply .off .stl   read with OpenMesh (one mesh; vertex colours, face colours and vertex
+//   .obj .off .stl        read with OpenMesh (one mesh; vertex colours, face colours and vertex
 //                          normals where the file has them)
+//   .ply                  read by libsvo's own PLY reader (the same: one mesh, colours, normals)
 //   .gltf .glb            read with tinygltf (every mesh of every node of the default scene, node
 //                          transforms, base colour factor and texture, COLOR_0, NORMAL)
 // Every index, count, offset and value of the file is checked before use; bad input gives an
@@ -40,7 +41,7 @@ bool isSupportedExtension(const std::string& path);
 // On success: out->parts hold only non-degenerate triangles with vertices referenced by them,
 // out->stats and out->bounds_* are filled, out->warnings lists what was skipped or ignored (each
 // warning is also passed to progress->warn()). Output order is deterministic: glTF nodes in scene
-// order (depth first, children in order), primitives in order; OpenMesh faces in file order.
+// order (depth first, children in order), primitives in order; OBJ/PLY/OFF/STL faces in file order.
 // Errors (out is left as an empty Scene):
 //   IoError       the file (or an external glTF buffer) cannot be opened or read
 //   Unsupported   unknown extension; a glTF extension required by the file that is not supported
@@ -49,8 +50,8 @@ bool isSupportedExtension(const std::string& path);
 //   OverBudget    more than kImportMaxTriangles triangles or kImportMaxVertices vertices
 //   Cancelled     progress->poll() returned false
 // `progress` may be null; it gets start("import"), poll(fraction) and end().
-// Thread safety: safe to call concurrently; OpenMesh reads are serialised internally because
-// OpenMesh's reader registry and log streams are process-wide.
+// Thread safety: safe to call concurrently; OpenMesh reads (OBJ, OFF, STL) are serialised
+// internally because OpenMesh's reader registry and log streams are process-wide.
 Error importScene(const std::string& path, Scene* out, Progress* progress = nullptr);
 
 }  // namespace svo::bake
