@@ -385,6 +385,7 @@ class PlyReader {
   }
 
   Error skipElement(const Element& e) {
+    if (e.props.empty()) return Error::ok();  // no data, however large the count (no empty loop)
     double v = 0;
     for (std::uint64_t i = 0; i < e.count; ++i) {
       if (!tick(i)) return progress_->cancelled();

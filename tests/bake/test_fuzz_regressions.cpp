@@ -238,6 +238,15 @@ TEST(FuzzRegressions, PlyLayoutsOpenMeshMisreadImportCorrectly) {
     ASSERT_FALSE(e) << e.message;
     EXPECT_FLOAT_EQ(scene.bounds_max[0], 6.0f);
   }
+  // Elements without properties hold no data: a header of 200 of them with counts of 2^28 each
+  // reads at once (a loop over their items would take minutes).
+  {
+    std::string empty;
+    for (int i = 0; i < 200; ++i) empty += "element e" + std::to_string(i) + " 268435456\n";
+    expectOneTriangle(dir, "empty-elements.ply",
+                      "ply\nformat ascii 1.0\n" + empty + "element vertex 3\n" + xyz +
+                          "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  }
   // Headers the reader refuses, with the reason.
   const struct {
     std::string text, reason;
