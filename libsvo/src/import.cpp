@@ -31,8 +31,9 @@ Error ImportProgress::cancelled() const {
   return Error::make(ErrorCode::Cancelled, file_ + ": import cancelled");
 }
 
-Error readWholeFile(const std::string& path, std::vector<std::uint8_t>* bytes) {
-  bytes->clear();
+Error readFileHead(const std::string& path, std::size_t max_bytes, std::vector<std::uint8_t>* head,
+                   std::uint64_t* file_size) {
+  head->clear();
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     return Error::make(ErrorCode::IoError,
@@ -41,30 +42,19 @@ Error readWholeFile(const std::string& path, std::vector<std::uint8_t>* bytes) {
   in.seekg(0, std::ios::end);
   const std::streamoff size = in.tellg();
   if (size < 0) return Error::make(ErrorCode::IoError, path + ": cannot determine the file size");
+  *file_size = static_cast<std::uint64_t>(size);
   in.seekg(0, std::ios::beg);
-  bytes->resize(static_cast<std::size_t>(size));
-  if (size > 0 && !in.read(reinterpret_cast<char*>(bytes->data()), size)) {
-    bytes->clear();
+  head->resize(static_cast<std::size_t>(std::min<std::uint64_t>(*file_size, max_bytes)));
+  if (!head->empty() && !in.read(reinterpret_cast<char*>(head->data()), static_cast<std::streamsize>(head->size()))) {
+    head->clear();
     return Error::make(ErrorCode::IoError, path + ": read failed");
   }
   return Error::ok();
 }
 
-Error readFileHead(const std::string& path, std::size_t max_bytes, std::vector<std::uint8_t>* head,
-                   std::uint64_t* file_size) {
-  head->clear();
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  if (size < 0) return Error::make(ErrorCode::IoError, path + ": cannot determine the file size");
-  *file_size = static_cast<std::uint64_t>(size);
-  in.seekg(0, std::ios::beg);
-  head->resize(static_cast<std::size_t>(std::min<std::uint64_t>(*file_size, max_bytes)));
-  if (!head->empty() && !in.read(reinterpret_cast<char*>(head->data()), static_cast<std::streamsize>(head->size()))) {
-    return Error::make(ErrorCode::IoError, path + ": read failed");
-  }
-  return Error::ok();
+Error readWholeFile(const std::string& path, std::vector<std::uint8_t>* bytes) {
+  std::uint64_t size = 0;
+  return readFileHead(path, std::numeric_limits<std::size_t>::max(), bytes, &size);
 }
 
 Error checkMeshFileKind(const std::string& path, const std::string& ext, const std::vector<std::uint8_t>& head,
@@ -161,7 +151,6 @@ Error polygonMeshToScene(const std::string& path, const PolygonMesh& mesh, Scene
   scene->parts.push_back(std::move(part));
   return Error::ok();
 }
-
 
 float srgbToLinear(float v) {
   if (v <= 0.04045f) return v / 12.92f;

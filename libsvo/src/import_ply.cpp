@@ -58,14 +58,16 @@ std::uint64_t typeSize(Type t) {
 bool isFloat(Type t) { return t == Type::F32 || t == Type::F64; }
 
 // What a property is used for; everything else is read and dropped.
+// Red, Green, Blue, Alpha are consecutive: a colour channel's index is role - Red.
 enum class Role : std::uint8_t { Other, X, Y, Z, NX, NY, NZ, Red, Green, Blue, Alpha, Indices };
+bool isColour(Role r) { return r == Role::Red || r == Role::Green || r == Role::Blue; }  // alpha alone is not
 
 struct Property {
   std::string name, type_name, count_type_name;  // count_type_name empty for a scalar
   Type type = Type::F32;
   Type count_type = Type::U8;
   bool list = false;
-  Role role = Role::Other;
+  Role role = Role::Other;  // set by parseHeader (roleOf)
 };
 
 struct Element {
@@ -80,6 +82,30 @@ struct Header {
   std::vector<Element> elements;
   std::size_t data_start = 0;
 };
+
+Role roleOf(const std::string& element, const Property& p) {
+  if (element == "face") {
+    if (p.list) return (p.name == "vertex_indices" || p.name == "vertex_index") ? Role::Indices : Role::Other;
+    if (p.name == "red") return Role::Red;
+    if (p.name == "green") return Role::Green;
+    if (p.name == "blue") return Role::Blue;
+    if (p.name == "alpha") return Role::Alpha;
+    return Role::Other;
+  }
+  if (element != "vertex" || p.list) return Role::Other;
+  static const struct {
+    const char* name;
+    Role role;
+  } kVertex[] = {{"x", Role::X},          {"y", Role::Y},           {"z", Role::Z},
+                 {"nx", Role::NX},        {"ny", Role::NY},         {"nz", Role::NZ},
+                 {"red", Role::Red},      {"green", Role::Green},   {"blue", Role::Blue},
+                 {"alpha", Role::Alpha},  {"diffuse_red", Role::Red}, {"diffuse_green", Role::Green},
+                 {"diffuse_blue", Role::Blue}};
+  for (const auto& k : kVertex) {
+    if (p.name == k.name) return k.role;
+  }
+  return Role::Other;
+}
 
 // The header: "ply", one format line, element and property lines, comment/obj_info lines, and
 // "end_header". Other lines are skipped (Blender 2.4 writes its banner without "comment").
@@ -163,6 +189,7 @@ Error parseHeader(const std::string& path, const std::vector<std::uint8_t>& head
         min_data += e.count * typeSize(p.type);
       }
       min_text += e.count * 2;
+      p.role = roleOf(e.name, p);
       e.props.push_back(std::move(p));
     }
   }
@@ -170,17 +197,12 @@ Error parseHeader(const std::string& path, const std::vector<std::uint8_t>& head
   out->ascii = format == "ascii";
   out->msb = format == "binary_big_endian";
   out->data_start = end;
-  if (out->ascii && file_size - end < min_text) {
+  const std::uint64_t need = out->ascii ? min_text : min_data;
+  if (file_size - end < need) {
     return Error::make(ErrorCode::InvalidInput,
-                       path + ": ASCII PLY truncated: the header's element counts need at least " +
-                           std::to_string(min_text) + " bytes of data, the file has " +
-                           std::to_string(file_size - end));
-  }
-  if (!out->ascii && file_size - end < min_data) {
-    return Error::make(ErrorCode::InvalidInput,
-                       path + ": binary PLY truncated: the header's elements need at least " +
-                           std::to_string(min_data) + " bytes of data, the file has " +
-                           std::to_string(file_size - end));
+                       path + (out->ascii ? ": ASCII PLY truncated: the header's element counts need at least "
+                                          : ": binary PLY truncated: the header's elements need at least ") +
+                           std::to_string(need) + " bytes of data, the file has " + std::to_string(file_size - end));
   }
   return Error::ok();
 }
@@ -198,13 +220,7 @@ class Cursor {
   // outside the type's range).
   bool readInt(Type t, std::int64_t* v) {
     if (isFloat(t)) return false;
-    if (ascii_) {
-      std::string_view tok;
-      if (!token(&tok)) return false;
-      if (!tok.empty() && tok.front() == '+') tok.remove_prefix(1);
-      const auto r = std::from_chars(tok.data(), tok.data() + tok.size(), *v);
-      return r.ec == std::errc() && r.ptr == tok.data() + tok.size() && inRange(t, *v);
-    }
+    if (ascii_) return tokenAs(v) && inRange(t, *v);
     std::uint64_t bits = 0;
     if (!raw(typeSize(t), &bits)) return false;
     switch (t) {
@@ -228,11 +244,7 @@ class Cursor {
       return true;
     }
     if (ascii_) {
-      std::string_view tok;
-      if (!token(&tok)) return false;
-      if (!tok.empty() && tok.front() == '+') tok.remove_prefix(1);
-      const auto r = std::from_chars(tok.data(), tok.data() + tok.size(), *v);
-      return r.ec == std::errc() && r.ptr == tok.data() + tok.size() && std::isfinite(*v) &&
+      return tokenAs(v) && std::isfinite(*v) &&
              (t == Type::F64 || std::fabs(*v) <= static_cast<double>(std::numeric_limits<float>::max()));
     }
     std::uint64_t bits = 0;
@@ -268,6 +280,15 @@ class Cursor {
     *tok = std::string_view(reinterpret_cast<const char*>(data_) + begin, pos_ - begin);
     return pos_ > begin;
   }
+  // The next ASCII token as a whole number (an optional '+', then what from_chars reads).
+  template <typename T>
+  bool tokenAs(T* v) {
+    std::string_view tok;
+    if (!token(&tok)) return false;
+    if (tok.front() == '+') tok.remove_prefix(1);
+    const auto r = std::from_chars(tok.data(), tok.data() + tok.size(), *v);
+    return r.ec == std::errc() && r.ptr == tok.data() + tok.size();
+  }
   bool raw(std::uint64_t n, std::uint64_t* bits) {
     if (n > size_ - pos_) return false;
     std::uint64_t v = 0;
@@ -283,30 +304,6 @@ class Cursor {
   bool ascii_;
   bool msb_;
 };
-
-Role roleOf(const std::string& element, const Property& p) {
-  if (element == "face") {
-    if (p.list) return (p.name == "vertex_indices" || p.name == "vertex_index") ? Role::Indices : Role::Other;
-    if (p.name == "red") return Role::Red;
-    if (p.name == "green") return Role::Green;
-    if (p.name == "blue") return Role::Blue;
-    if (p.name == "alpha") return Role::Alpha;
-    return Role::Other;
-  }
-  if (element != "vertex" || p.list) return Role::Other;
-  static const struct {
-    const char* name;
-    Role role;
-  } kVertex[] = {{"x", Role::X},          {"y", Role::Y},           {"z", Role::Z},
-                 {"nx", Role::NX},        {"ny", Role::NY},         {"nz", Role::NZ},
-                 {"red", Role::Red},      {"green", Role::Green},   {"blue", Role::Blue},
-                 {"alpha", Role::Alpha},  {"diffuse_red", Role::Red}, {"diffuse_green", Role::Green},
-                 {"diffuse_blue", Role::Blue}};
-  for (const auto& k : kVertex) {
-    if (p.name == k.name) return k.role;
-  }
-  return Role::Other;
-}
 
 // A colour channel in [0,1]: integer types are 8-bit values (0..255), float types are taken as is.
 float colourChannel(Type t, double v) {
@@ -334,7 +331,7 @@ class PlyReader {
     int xyz = 0;
     bool normal[3] = {false, false, false};
     for (const Property& p : vertex->props) {
-      const Role r = roleOf("vertex", p);
+      const Role r = p.role;
       xyz += (r == Role::X || r == Role::Y || r == Role::Z) ? 1 : 0;
       if (r == Role::NX || r == Role::NY || r == Role::NZ) normal[static_cast<int>(r) - static_cast<int>(Role::NX)] = true;
     }
@@ -400,10 +397,7 @@ class PlyReader {
     PolygonMesh& m = *mesh_;
     m.points.reserve(static_cast<std::size_t>(e.count));  // bounded by the file size (parseHeader)
     bool any_colour = false;
-    for (const Property& p : e.props) {
-      const Role r = roleOf("vertex", p);
-      any_colour = any_colour || r == Role::Red || r == Role::Green || r == Role::Blue;
-    }
+    for (const Property& p : e.props) any_colour = any_colour || isColour(p.role);
     for (std::uint64_t i = 0; i < e.count; ++i) {
       if (!tick(i)) return progress_->cancelled();
       std::array<double, 3> pos{0, 0, 0};
@@ -416,7 +410,7 @@ class PlyReader {
         }
         double v = 0;
         if (!in_.readNumber(p.type, &v)) return missing(e, i, p);
-        switch (roleOf("vertex", p)) {
+        switch (p.role) {
           case Role::X: pos[0] = v; break;
           case Role::Y: pos[1] = v; break;
           case Role::Z: pos[2] = v; break;
@@ -447,40 +441,36 @@ class PlyReader {
     const Property* list = nullptr;
     bool any_colour = false;
     for (const Property& p : e.props) {
-      const Role r = roleOf("face", p);
-      if (r == Role::Indices && list == nullptr) list = &p;
-      any_colour = any_colour || r == Role::Red || r == Role::Green || r == Role::Blue;
+      if (p.role == Role::Indices && list == nullptr) list = &p;
+      any_colour = any_colour || isColour(p.role);
     }
     if (list == nullptr && e.count > 0) return bad("face element has no 'vertex_indices' list property");
     std::vector<std::uint32_t> face;
     for (std::uint64_t i = 0; i < e.count; ++i) {
       if (!tick(i)) return progress_->cancelled();
-      const std::string at = "face " + std::to_string(i) + ": ";
+      auto at = [i] { return "face " + std::to_string(i) + ": "; };  // built only for an error
       std::array<float, 4> c{1, 1, 1, 1};
       bool rejected = false;
       for (const Property& p : e.props) {
         if (&p != list) {
           double v = 0;
           if (p.list ? !skipList(p) : !in_.readNumber(p.type, &v)) return missing(e, i, p);
-          const Role r = roleOf("face", p);
-          if (r == Role::Red) c[0] = colourChannel(p.type, v);
-          if (r == Role::Green) c[1] = colourChannel(p.type, v);
-          if (r == Role::Blue) c[2] = colourChannel(p.type, v);
-          if (r == Role::Alpha) c[3] = colourChannel(p.type, v);
+          if (isColour(p.role) || p.role == Role::Alpha)
+            c[static_cast<int>(p.role) - static_cast<int>(Role::Red)] = colourChannel(p.type, v);
           continue;
         }
         std::int64_t n = 0;
         if (!in_.readInt(p.count_type, &n) || n < 0) {
-          return bad(at + "no vertex count (truncated, negative or not a " + p.count_type_name + ")");
+          return bad(at() + "no vertex count (truncated, negative or not a " + p.count_type_name + ")");
         }
         if (static_cast<std::uint64_t>(n) > vertices_) {
-          return bad(at + "lists " + std::to_string(n) + " vertices, more than the file's " + std::to_string(vertices_));
+          return bad(at() + "lists " + std::to_string(n) + " vertices, more than the file's " + std::to_string(vertices_));
         }
         face.clear();
         for (std::int64_t j = 0; j < n; ++j) {
           std::int64_t index = 0;
           if (!in_.readInt(p.type, &index))
-            return bad(at + "vertex index " + std::to_string(j) + " is missing or not a " + p.type_name);
+            return bad(at() + "vertex index " + std::to_string(j) + " is missing or not a " + p.type_name);
           if (index < 0 || static_cast<std::uint64_t>(index) >= vertices_) rejected = true;
           face.push_back(static_cast<std::uint32_t>(index));
         }
