@@ -80,7 +80,10 @@ TEST(Object, RejectsMissingAndCorruptFiles) {
   EXPECT_TRUE(e);
   EXPECT_NE(e.status, format::Status::IoError);
   EXPECT_NE(e.message.find("cut.svo"), std::string::npos) << e.message;
-  // One flipped payload byte passes the quick check and fails the full one.
+  // One flipped payload byte passes the quick check and fails the full one. (The size check
+  // also tells GCC 12 at -O3 that the index is in range: without it, -Wstringop-overflow
+  // reports a write "into a region of size 0" on the path where serialize left bytes empty.)
+  ASSERT_GT(bytes.size(), 40u);
   std::vector<std::uint8_t> flipped = bytes;
   flipped[flipped.size() - 40] ^= 0x5A;
   EXPECT_FALSE(SvoObject::fromBytes(flipped, &obj, false, "flip.svo"));
