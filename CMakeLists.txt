@@ -7,7 +7,10 @@ option(SVO_BUILD_TOOLS      "Build the command-line tools (svo-bake, svo-inspect
 option(SVO_BUILD_TESTS      "Build the GoogleTest suite and register it with CTest" ON)
 option(SVO_BUILD_BENCHMARKS "Build the Google Benchmark programs" OFF)
 option(SVO_BUILD_GL         "Build the OpenGL 4.5 (headless EGL) runtime backend when EGL and libepoxy are found" ON)
-option(SVO_WERROR           "Treat warnings in the project's own code as errors" ON)
+# Off for a user's configure (a newer compiler or another -O level may warn where GCC 12 at the
+# CI's build types does not); the project's CI (scripts/test, scripts/tsan, scripts/fuzz) and the
+# "dev" preset of CMakePresets.json turn it on.
+option(SVO_WERROR           "Treat warnings in the project's own code as errors" OFF)
 option(SVO_BUILD_FUZZERS    "Build the libFuzzer targets (needs clang)" OFF)
 set(SVO_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. 'address,undefined' or 'thread' (empty: none)")
 
