@@ -81,3 +81,19 @@ if(TARGET svo-render)
   svo_cli_case(render.ssaa_too_large 1 ARGS $<TARGET_FILE:svo-render> golden_v1_0.svo -o ${work}/ssaa_big.png
     --width 16384 --height 8 --ssaa 2 STDERR "renders 32768x16 samples" NOT_EXISTS ${work}/ssaa_big.png)
 endif()
+
+# scripts/demo's picture composer (scripts/demo_pictures.py) on tiny frames rendered from the
+# golden file: sheet and animation sizes and contents, crop window, failure on a missing frame.
+# It runs with /usr/bin/python3 (numpy and PIL: python3-numpy, python3-pil from scripts/setup).
+if(TARGET svo-render)
+  find_program(SVO_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH
+    DOC "Python 3 with numpy and PIL for scripts/demo_pictures.py")
+  if(SVO_PYTHON3)
+    add_test(NAME cli.demo_pictures COMMAND ${SVO_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/demo_pictures_test.py
+      $<TARGET_FILE:svo-render> ${CMAKE_CURRENT_SOURCE_DIR}/../../scripts/demo_pictures.py
+      ${data}/golden_v1_0.svo ${work}/demo_pictures)
+    set_tests_properties(cli.demo_pictures PROPERTIES LABELS cli)
+  else()
+    message(STATUS "cli.demo_pictures: no /usr/bin/python3, test not registered")
+  endif()
+endif()
