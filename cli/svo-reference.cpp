@@ -25,6 +25,8 @@ void printHelp() {
       "renderers' camera, shading and image model (docs/REFERENCE.md).\n\n"
       "Camera (world units; default: svo-render's default view of the mesh's bounds):\n"
       "%s"
+      "Lighting (svo-render's; the default is the same headlight):\n"
+      "%s"
       "Mesh:\n"
       "  --lod-chain-step K      render step K of the meshoptimizer LOD chain (0 = full mesh;\n"
       "                          triangles halved per step down to 64)\n"
@@ -40,7 +42,7 @@ void printHelp() {
       "  -h, --help              this help\n"
       "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
       "mesh, 4 render failed, 5 unsupported mesh format.\n",
-      cli::cameraFlagsHelp());
+      cli::cameraFlagsHelp(), cli::shadingFlagsHelp());
 }
 
 int exitFor(bake::ErrorCode c) {
@@ -52,12 +54,24 @@ int exitFor(bake::ErrorCode c) {
   }
 }
 
+// The shading flags into the options' Shading (the rest keeps the library defaults).
+void applyShadingFlags(const cli::ShadingFlags& f, runtime::Shading* s) {
+  if (f.have_light) {
+    s->mode = runtime::LightMode::World;
+    s->light = glm::vec3(static_cast<float>(f.light[0]), static_cast<float>(f.light[1]), static_cast<float>(f.light[2]));
+  }
+  s->two_sided = !f.one_sided;
+  if (f.have_ambient) s->ambient = static_cast<float>(f.ambient);
+  if (f.have_diffuse) s->diffuse = static_cast<float>(f.diffuse);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   cli::init("svo-reference");
   std::string file, output, depthOut, statsOut;
   cli::CameraFlags cam;
+  cli::ShadingFlags shadeFlags;
   long long threads = 0, step = 0;
   double bg[3] = {0, 0, 0};
   bool quiet = false;
@@ -86,6 +100,10 @@ int main(int argc, char** argv) {
                cr != 0) {
       if (cr < 0) return cli::usageError(v);
       ++i;
+    } else if (const int sr = cli::parseShadingFlag(a, i + 1 < argc ? argv[i + 1] : nullptr, &shadeFlags, &v);
+               sr != 0) {
+      if (sr < 0) return cli::usageError(v);
+      i += sr - 1;
     } else if (a == "--lod-chain-step") {
       if (!value(&v) || !cli::parseInt(v, 0, 64, &step)) return cli::usageError("--lod-chain-step needs an integer between 0 and 64");
     } else if (a == "--normals") {
@@ -104,6 +122,8 @@ int main(int argc, char** argv) {
       file = a;
     }
   }
+  applyShadingFlags(shadeFlags, &opt.shading);
+  if (std::string e = runtime::validateShading(opt.shading); !e.empty()) return cli::usageError("shading: " + e);
   if (file.empty()) return cli::usageError("no input mesh");
   if (output.empty()) return cli::usageError("no output image (-o OUT.png)");
   if (!depthOut.empty() && cli::lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");

@@ -37,6 +37,8 @@ void printHelp() {
       "Renders a .svo file with continuous LOD (the CPU ray tracer).\n\n"
       "Camera (world units; default: looking from +z toward -z at the bounds' centre, framed):\n"
       "%s"
+      "Lighting (the same in the CPU and GL backends and svo-reference):\n"
+      "%s"
       "Level of detail:\n"
       "  --lod LAMBDA            fractional level 0..finest (default: finest)\n"
       "  --transition MODE       paper (default) | center | discrete | cross-fade\n"
@@ -44,7 +46,7 @@ void printHelp() {
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
       "  --shape SHAPE           redundant box under paper: clustered (default) | uniform | along-fade\n"
       "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n",
-      svo::cli::cameraFlagsHelp());
+      svo::cli::cameraFlagsHelp(), svo::cli::shadingFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
   std::printf(
       "Output:\n"
@@ -139,6 +141,17 @@ std::string lodJson(const runtime::LodStats& s) {
   return buf;
 }
 
+// The shading flags into the options' Shading (the rest keeps the library defaults).
+void applyShadingFlags(const cli::ShadingFlags& f, runtime::Shading* s) {
+  if (f.have_light) {
+    s->mode = runtime::LightMode::World;
+    s->light = glm::vec3(static_cast<float>(f.light[0]), static_cast<float>(f.light[1]), static_cast<float>(f.light[2]));
+  }
+  s->two_sided = !f.one_sided;
+  if (f.have_ambient) s->ambient = static_cast<float>(f.ambient);
+  if (f.have_diffuse) s->diffuse = static_cast<float>(f.diffuse);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -147,6 +160,7 @@ int main(int argc, char** argv) {
 
   std::string file, output, depthOut, idsOut, statsOut, pathMode;
   cli::CameraFlags camFlags;
+  cli::ShadingFlags shadeFlags;
   long long &width = camFlags.width, &height = camFlags.height;
   double& fov = camFlags.fov;
   long long frames = 1, threads = 0, ssaa = 1;
@@ -185,6 +199,10 @@ int main(int argc, char** argv) {
                cr != 0) {
       if (cr < 0) return cli::usageError(v);
       ++i;
+    } else if (const int sr = cli::parseShadingFlag(a, i + 1 < argc ? argv[i + 1] : nullptr, &shadeFlags, &v);
+               sr != 0) {
+      if (sr < 0) return cli::usageError(v);
+      i += sr - 1;
     } else if (a == "--lod" && i + 1 < argc && std::string(argv[i + 1]) == "auto") {
       autoLod = true;
       ++i;
@@ -250,6 +268,8 @@ int main(int argc, char** argv) {
       file = a;
     }
   }
+  applyShadingFlags(shadeFlags, &opt.shading);
+  if (std::string e = runtime::validateShading(opt.shading); !e.empty()) return cli::usageError("shading: " + e);
   if (file.empty()) return cli::usageError("no input file");
   if (output.empty()) return cli::usageError("no output image (-o OUT.png)");
   if (haveFrom != haveTo) return cli::usageError("--lod-from and --lod-to go together");

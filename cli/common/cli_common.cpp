@@ -112,6 +112,42 @@ int parseCameraFlag(const std::string& a, const char* value, long long maxSide, 
   return 0;
 }
 
+const char* shadingFlagsHelp() {
+  return "  --light x,y,z           fixed light: world direction toward it (default: a headlight from\n"
+         "                          slightly above the camera, camera-space 0,0.35,1, that moves with it)\n"
+         "  --one-sided             no two-sided lighting: normals are not turned toward the viewer, so\n"
+         "                          the inside of an open surface gets ambient light only\n"
+         "  --ambient A             ambient term, >= 0 (default 0.15)\n"
+         "  --diffuse D             diffuse (Lambert) term, >= 0 (default 0.65)\n";
+}
+
+int parseShadingFlag(const std::string& a, const char* value, ShadingFlags* f, std::string* message) {
+  if (a == "--light") {
+    const double* l = f->light;
+    if (!value || !parseVec3(value, f->light) || (l[0] == 0.0 && l[1] == 0.0 && l[2] == 0.0) ||
+        std::fabs(l[0]) > 1e30 || std::fabs(l[1]) > 1e30 || std::fabs(l[2]) > 1e30) {
+      *message = "--light needs a finite, non-zero direction x,y,z";
+      return -1;
+    }
+    f->have_light = true;
+    return 2;
+  }
+  if (a == "--one-sided") {
+    f->one_sided = true;
+    return 1;
+  }
+  if (a == "--ambient" || a == "--diffuse") {
+    double* dst = a == "--ambient" ? &f->ambient : &f->diffuse;
+    if (!value || !parseFloat(value, dst) || *dst < 0.0 || *dst > 1e6) {
+      *message = a + " needs a number between 0 and 1e6";
+      return -1;
+    }
+    (a == "--ambient" ? f->have_ambient : f->have_diffuse) = true;
+    return 2;
+  }
+  return 0;
+}
+
 void installSignalHandlers() {
   struct sigaction sa {};
   sa.sa_handler = onSignal;

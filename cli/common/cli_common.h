@@ -52,6 +52,22 @@ const char* cameraFlagsHelp();
 int parseCameraFlag(const std::string& flag, const char* value, long long maxSide, CameraFlags* flags,
                     std::string* message);
 
+// The shading flags svo-render and svo-reference share: --light --one-sided --ambient --diffuse
+// (svo::runtime::Shading; the CLIs copy these fields into it and validate the result).
+struct ShadingFlags {
+  double light[3] = {0, 0, 0};  // --light: fixed world direction toward the light
+  bool have_light = false;      // false: the headlight
+  bool one_sided = false;       // --one-sided: Shading::two_sided = false
+  double ambient = 0.0, diffuse = 0.0;
+  bool have_ambient = false, have_diffuse = false;
+};
+// The help lines of those flags.
+const char* shadingFlagsHelp();
+// If `flag` is a shading flag, parses it (and `value`, null when the command line ended, for the
+// flags that take one) into *flags and returns how many arguments it used (1: the flag alone,
+// 2: flag and value), or -1 with the usage message in *message. Returns 0 for any other flag.
+int parseShadingFlag(const std::string& flag, const char* value, ShadingFlags* flags, std::string* message);
+
 // SIGINT/SIGTERM set this flag (first signal); a second signal exits immediately with
 // kExitInterrupted. Libraries receive &interruptFlag() through their progress callbacks.
 void installSignalHandlers();

@@ -147,11 +147,12 @@ std::string MeshReference::render(const runtime::Camera& camera, const Reference
   const auto start = std::chrono::steady_clock::now();
   if (!impl_) return "the mesh reference is empty";
   if (std::string e = runtime::validateCamera(camera); !e.empty()) return e;
+  if (std::string e = runtime::validateShading(options.shading); !e.empty()) return e;
   const runtime::CameraBasis basis = runtime::cameraBasis(camera);
   const std::uint32_t W = camera.width, H = camera.height;
   const std::size_t n = static_cast<std::size_t>(W) * H;
   runtime::prepareFrame(W, H, options.want_depth, options.want_ids, frame);
-  const runtime::Shader shader(options.shading);
+  const runtime::Shader shader(options.shading, basis);  // the SVO renderers' light for this camera
   const Impl& im = *impl_;
   // Pixels outside the projected rectangle of the vertices' bounds miss every triangle: the
   // same exact test the SVO backends use (runtime::projectedPixelRect), off on request.
@@ -211,7 +212,7 @@ std::string MeshReference::render(const runtime::Camera& camera, const Reference
           glm::vec3 base;
           for (int ch = 0; ch < 3; ++ch)
             base[ch] = static_cast<float>(bake::geom::linearToSrgb8(lin[static_cast<std::size_t>(ch)])) * (1.0f / 255.0f);
-          shader.shade(base, normal, &frame->color[3 * p]);
+          shader.shade(base, normal, d, &frame->color[3 * p]);
           frame->coverage[p] = 1;
           if (options.want_depth) frame->depth[p] = rh.ray.tfar;
           if (options.want_ids) frame->ids[p] = static_cast<std::uint32_t>(im.firstTriangle[part] + tri + 1);

@@ -72,8 +72,8 @@ inline std::uint64_t childIndexOf(const format::LevelView& lv, std::uint64_t i, 
 struct Hit {
   float t = 0.0f;
   glm::vec3 color{0.0f};   // sRGB in [0,1]
-  // Shader::light of the node's normal; for a real child mid-transition the parent's and the
-  // child's factors interpolated by w (renderer.h).
+  // Shader::light of the node's normal and the ray; for a real child mid-transition the
+  // parent's and the child's factors interpolated by w (renderer.h).
   float light = 0.0f;
   std::uint32_t id = 0;
   std::uint64_t key = 0;   // distinct per drawn box
@@ -170,7 +170,7 @@ template <bool Hw>
       const format::LevelView& lv = view.level(0);
       hit->t = std::max(te, 0.0f);
       hit->color = colorAt(lv, 0);
-      hit->light = cx.shader->light(normalizeOr(normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f)));
+      hit->light = cx.shader->light(normalizeOr(normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f)), d);
       hit->id = format::nodeId(0, 0);
       hit->key = hit->id;
       return true;
@@ -250,12 +250,12 @@ template <bool Hw>
           const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
           const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
           hit->color = pc + (cc - pc) * w;
-          const float k0 = cx.shader->light(normalizeOr(pn, pn)), k1 = cx.shader->light(normalizeOr(cn, cn));
+          const float k0 = cx.shader->light(normalizeOr(pn, pn), d), k1 = cx.shader->light(normalizeOr(cn, cn), d);
           hit->light = k0 + (k1 - k0) * w;
         } else {
           hit->color = colorAt(cl, ci);
           const glm::vec3 cn = normalAt(cl, ci);
-          hit->light = cx.shader->light(normalizeOr(cn, cn));
+          hit->light = cx.shader->light(normalizeOr(cn, cn), d);
         }
         hit->id = format::nodeId(level + 1, ci);
         hit->key = hit->id;
@@ -281,7 +281,7 @@ template <bool Hw>
       hit->t = std::max(be, 0.0f);
       hit->color = colorAt(lv, nIndex);
       const glm::vec3 pn = normalAt(lv, nIndex);
-      hit->light = cx.shader->light(normalizeOr(pn, pn));
+      hit->light = cx.shader->light(normalizeOr(pn, pn), d);
       hit->id = format::nodeId(level, nIndex);
       hit->key = (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
       return true;
@@ -386,7 +386,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   std::vector<std::uint64_t> keys;
   if (options.count_voxels) keys.assign(n, 0);
 
-  const Shader shader(options.shading);
+  const Shader shader(options.shading, basis);  // the light of this camera (lightDirection)
   cx.shader = &shader;
 
   std::atomic<std::uint64_t> visitedTotal{0}, coveredTotal{0};

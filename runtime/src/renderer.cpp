@@ -66,10 +66,20 @@ std::string validateOptions(const SvoObject& object, const RenderOptions& o) {
   if (!std::isfinite(o.lambda) || o.lambda < 0.0 || o.lambda > finest)
     return "lod " + std::to_string(o.lambda) + " is outside 0.." + std::to_string(object.finestLevel()) +
            " (the object's levels)";
-  const Shading& s = o.shading;
-  if (!std::isfinite(s.light.x) || !std::isfinite(s.light.y) || !std::isfinite(s.light.z) ||
-      !(s.light.x * s.light.x + s.light.y * s.light.y + s.light.z * s.light.z > 0.0f))
-    return "light direction must be finite and non-zero";
+  return validateShading(o.shading);
+}
+
+std::string validateShading(const Shading& s) {
+  const bool head = s.mode == LightMode::Headlight;
+  if (!head && s.mode != LightMode::World) return "light mode must be Headlight or World";
+  const glm::vec3& v = head ? s.headlight : s.light;
+  // The squared length in float, as lightDirection normalises (the headlight after turning it
+  // into world space): kept far from float underflow and overflow so that the unit vector is
+  // always finite.
+  const float l2 = v.x * v.x + v.y * v.y + v.z * v.z;
+  if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z) || !(l2 >= 1e-30f && l2 <= 1e30f))
+    return std::string(head ? "headlight" : "light") +
+           " direction must be finite and non-zero, with a length between 1e-15 and 1e15";
   if (!std::isfinite(s.ambient) || !std::isfinite(s.diffuse) || s.ambient < 0.0f || s.diffuse < 0.0f)
     return "ambient and diffuse must be finite and >= 0";
   return {};

@@ -56,20 +56,38 @@ inline std::uint8_t toByte(float v) {
 float srgbToLinearTable(float v) { return lutEval(luts().decode, v); }
 float linearToSrgbTable(float v) { return lutEval(luts().encode, v); }
 
-Shader::Shader(const Shading& shading)
-    : light_(shading.light / std::sqrt(glm::dot(shading.light, shading.light))),
+glm::vec3 lightDirection(const Shading& shading, const CameraBasis& basis) {
+  glm::vec3 v = shading.light;
+  if (shading.mode == LightMode::Headlight) {
+    const glm::vec3& h = shading.headlight;
+    v = h.x * basis.right + h.y * basis.up - h.z * basis.forward;
+  }
+  return v / std::sqrt(glm::dot(v, v));
+}
+
+glm::vec3 faceViewer(const glm::vec3& normal, const glm::vec3& ray) {
+  // Written out (not glm::dot) so that the GLSL twin computes the same sum in the same order.
+  const float nd = normal.x * ray.x + normal.y * ray.y + normal.z * ray.z;
+  return nd > 0.0f ? -normal : normal;
+}
+
+Shader::Shader(const Shading& shading, const CameraBasis& basis)
+    : light_(lightDirection(shading, basis)),
       ambient_(shading.ambient),
-      diffuse_(shading.diffuse) {
+      diffuse_(shading.diffuse),
+      two_sided_(shading.two_sided) {
   luts();  // build the tables before any parallel use
 }
 
-float Shader::light(const glm::vec3& normal) const {
-  const float lambert = std::max(0.0f, glm::dot(normal, light_));
+float Shader::light(const glm::vec3& normal, const glm::vec3& ray) const {
+  const glm::vec3 n = two_sided_ ? faceViewer(normal, ray) : normal;
+  const float lambert = std::max(0.0f, glm::dot(n, light_));
   return ambient_ + diffuse_ * lambert;
 }
 
-void Shader::shade(const glm::vec3& base, const glm::vec3& normal, std::uint8_t out[3]) const {
-  shadeLit(base, light(normal), out);
+void Shader::shade(const glm::vec3& base, const glm::vec3& normal, const glm::vec3& ray,
+                   std::uint8_t out[3]) const {
+  shadeLit(base, light(normal, ray), out);
 }
 
 void Shader::shadeLit(const glm::vec3& base, float k, std::uint8_t out[3]) const {

@@ -9,7 +9,7 @@
 // bounds from denormal to FLT_MAX, bounds inverted or far from the grid. The tree is serialized
 // and opened with full validation, which must accept it. Then a camera (default view, inside the
 // grid, far away, degenerate), an image up to 32x24, lambda (0, finest, an integer, between, or
-// anything) and every RenderOptions choice. The render must refuse exactly when
+// anything) and every RenderOptions choice (the lighting too). The render must refuse exactly when
 // validateCamera/validateOptions do, else give a frame that passes checkFrame
 // (tests/runtime/frame_checks.h), and with two threads the same frame as with one.
 #pragma once
@@ -185,6 +185,17 @@ inline std::string renderFuzzCase(const std::uint8_t* data, std::size_t size) {
   opt.background[0] = in.raw<std::uint8_t>();
   opt.max_threads = 1;
   const bool twoThreads = in.flag();
+  // The lighting, read after every older choice so that the committed inputs keep their cases
+  // (past the end: the default headlight, two-sided): the light mode, a raw vector for it (zero,
+  // non-finite and overflowing ones must be refused) and one-sided.
+  if (in.flag()) {
+    opt.shading.mode = in.flag() ? runtime::LightMode::World : runtime::LightMode::Headlight;
+    glm::vec3& v = opt.shading.mode == runtime::LightMode::World ? opt.shading.light : opt.shading.headlight;
+    v.x = in.raw<float>();
+    v.y = in.raw<float>();
+    v.z = in.raw<float>();
+  }
+  opt.shading.two_sided = !in.flag();
 
   runtime::CpuRenderer renderer;
   runtime::Frame frame;

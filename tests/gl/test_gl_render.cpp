@@ -109,7 +109,7 @@ TEST(GlRender, Deterministic) {
 }
 
 // Options the CPU renderer honours: background colour, no depth/ids, no voxel count, the
-// AlongFade shape and the linear shrink curve.
+// AlongFade shape, the linear shrink curve and a one-sided fixed world light.
 TEST(GlRender, OptionsMatchCpu) {
   SVO_GL_OR_SKIP(gl);
   CpuRenderer cpu;
@@ -122,8 +122,10 @@ TEST(GlRender, OptionsMatchCpu) {
   o.background[2] = 90;
   o.shape = ShrinkShape::AlongFade;
   o.shrink = ShrinkCurve::Linear;
+  o.shading.mode = LightMode::World;
   o.shading.light = glm::vec3(-0.5f, 0.2f, 0.6f);
-  o.shading.ambient = 0.2f;
+  o.shading.ambient = 0.25f;
+  o.shading.two_sided = false;
   Frame ref;
   ASSERT_EQ(cpu.render(s.obj, cam, o, &ref), "");
   for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {

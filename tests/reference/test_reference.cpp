@@ -12,8 +12,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <set>
+#include <vector>
 
 namespace svo::reference {
 namespace {
@@ -47,7 +49,8 @@ TEST(MeshReference, PixelCentresDepthAndShadingOnAQuad) {
   runtime::Frame f;
   ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &f), "");
   std::uint8_t lit[3];
-  runtime::Shader(runtime::Shading{}).shade(glm::vec3(1.0f), glm::vec3(0, 0, 1), lit);
+  runtime::Shader(runtime::Shading{}, runtime::cameraBasis(cam)).shade(glm::vec3(1.0f), glm::vec3(0, 0, 1),
+                                                                      glm::vec3(0, 0, -1), lit);
   for (std::uint32_t y = 0; y < 8; ++y) {
     for (std::uint32_t x = 0; x < 8; ++x) {
       const std::size_t p = y * 8 + x;
@@ -65,9 +68,10 @@ TEST(MeshReference, PixelCentresDepthAndShadingOnAQuad) {
     }
   }
   EXPECT_EQ(f.stats.pixels_covered, 24u);
-  // White base colour, normal (0,0,1), default light normalize(0.3,0.5,0.8): ambient 0.3 +
-  // 0.7 * 0.8 / sqrt(0.98) = 0.8657 linear, sRGB 0.9371 -> 239.
-  EXPECT_EQ(lit[0], 239);
+  // White base colour, normal (0,0,1), default headlight (0,0.35,1) in camera space = world
+  // normalize(0,0.35,1) for this camera: ambient 0.15 + 0.65 / sqrt(1.1225) = 0.7635 linear,
+  // sRGB 0.8878 -> 226.
+  EXPECT_EQ(lit[0], 226);
 }
 
 TEST(MeshReference, SameSilhouetteAsTheSvoOfACube) {
@@ -216,6 +220,72 @@ TEST(MeshReference, FaceNormalsShadeFlat) {
   EXPECT_NE(s.color, f.color);
 }
 
+// A UV sphere of radius 0.8 without the triangles above z = 0.3 (a hole facing +z), with its
+// vertex normals times `sign` (+1 outward, -1 inward).
+bake::Scene openSphereScene(float sign) {
+  bake::Scene s = sphereScene(0.8, 24, 48);
+  bake::MeshPart& p = s.parts[0];
+  std::vector<std::array<std::uint32_t, 3>> kept;
+  for (const auto& t : p.triangles)
+    if (p.positions[t[0]][2] + p.positions[t[1]][2] + p.positions[t[2]][2] <= 0.9f) kept.push_back(t);
+  p.triangles = kept;
+  for (auto& n : p.normals)
+    for (float& c : n) c *= sign;
+  testutil::updateBounds(&s);
+  return s;
+}
+
+// Two-sided lighting (the default): the inside of the open sphere, seen through its hole, is lit
+// exactly as if its normals pointed inward (faceViewer of n and of -n is the same vector), in
+// the reference as in the SVO renderers; one-sided, it gets the ambient term alone. The CPU
+// render of its bake lights the inner wall the same way.
+TEST(MeshReference, InsideOfAnOpenSurfaceIsLitLikeTheOutside) {
+  MeshReference out, in;
+  ASSERT_FALSE(MeshReference::build(openSphereScene(1.0f), &out));
+  ASSERT_FALSE(MeshReference::build(openSphereScene(-1.0f), &in));
+  runtime::Camera cam;
+  cam.eye = {0.15, 0.1, 3.2};
+  cam.fov_deg = 40.0;
+  cam.width = cam.height = 96;
+  ReferenceOptions two, one;
+  one.shading.two_sided = false;
+  runtime::Frame o2, i2, o1;
+  ASSERT_EQ(out.render(cam, two, &o2), "");
+  ASSERT_EQ(in.render(cam, two, &i2), "");
+  ASSERT_EQ(out.render(cam, one, &o1), "");
+  EXPECT_EQ(o2.coverage, i2.coverage);
+  EXPECT_EQ(o2.color, i2.color) << "two-sided: the normals' orientation does not matter";
+  std::uint8_t ambient[3];
+  runtime::Shader(one.shading, runtime::cameraBasis(cam)).shadeLit(glm::vec3(1.0f), one.shading.ambient, ambient);
+  int inner = 0;
+  double lit = 0;
+  for (std::size_t p = 0; p < o2.coverage.size(); ++p) {
+    if (!o2.coverage[p] || o2.depth[p] < 3.65f) continue;  // the far inner wall, z < -0.45
+    ++inner;
+    lit += o2.color[3 * p];
+    EXPECT_EQ(o1.color[3 * p], ambient[0]) << "one-sided: ambient only";
+  }
+  ASSERT_GT(inner, 1000);
+  lit /= inner;
+  EXPECT_GT(lit, ambient[0] + 60.0);
+  // The SVO of the open sphere (CPU tracer, finest level): its inner wall is lit like the mesh's.
+  runtime::SvoObject obj;
+  testutil::bakeToObject(openSphereScene(1.0f), 128, &obj);
+  runtime::RenderOptions ro;
+  ro.lambda = obj.finestLevel();
+  ro.transition = runtime::Transition::Discrete;
+  runtime::Frame fs;
+  ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs), "");
+  double svoLit = 0;
+  int svoInner = 0;
+  for (std::size_t p = 0; p < fs.coverage.size(); ++p)
+    if (fs.coverage[p] && o2.coverage[p] && o2.depth[p] >= 3.65f) svoLit += fs.color[3 * p], ++svoInner;
+  ASSERT_GT(svoInner, 1000);
+  svoLit /= svoInner;
+  std::printf("inner wall mean: mesh %.2f, svo %.2f, one-sided %d\n", lit, svoLit, ambient[0]);
+  EXPECT_NEAR(svoLit, lit, 3.0);
+}
+
 TEST(MeshReference, ClosestPointAndTieRule) {
   MeshReference ref;
   ASSERT_FALSE(MeshReference::build(boxScene({-1, -1, -1}, {1, 1, 1}), &ref));
@@ -246,6 +316,12 @@ TEST(MeshReference, Errors) {
   cam.width = 0;
   runtime::Frame f;
   EXPECT_NE(ref.render(cam, ReferenceOptions{}, &f), "");
+  cam = runtime::Camera{};
+  ReferenceOptions dark;
+  dark.shading.mode = runtime::LightMode::World;
+  dark.shading.light = glm::vec3(0.0f);
+  EXPECT_EQ(ref.render(cam, dark, &f), "light direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+  EXPECT_EQ(ref.render(cam, ReferenceOptions{}, &f), "");
   MeshReference none;
   EXPECT_NE(none.render(runtime::Camera{}, ReferenceOptions{}, &f), "");
 }

@@ -2,6 +2,7 @@
 // render from svo-render's default camera, byte for byte; it agrees with svo-render on the bake
 // of the same mesh; exit codes and no partial output on failure.
 #include "svo/reference/reference.h"
+#include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/image_metrics.h"
 
 #include <OpenImageIO/imageio.h>
@@ -91,6 +92,59 @@ TEST(SvoReferenceCli, ImageIsTheLibrarysAndAgreesWithSvoRender) {
   EXPECT_EQ(run(kWuson + " -o " + tmp("bad.png") + " --lod-chain-step 60"), 1);
   EXPECT_FALSE(exists(tmp("bad.png")));
   for (const std::string& f : {png, svo, svoPng, stats, lodPng}) std::remove(f.c_str());
+}
+
+// --light x,y,z / --one-sided / --ambient / --diffuse give the library's World-light render,
+// byte for byte, in svo-reference (the mesh) and svo-render (its bake, CPU tracer); explicit
+// --eye/--target so that the camera does not depend on the default view.
+TEST(SvoReferenceCli, LightFlagsGiveTheLibrarysWorldLight) {
+  if (!exists(kRef) || !exists(kBake) || !exists(kRender) || !exists(kWuson))
+    GTEST_SKIP() << "svo-reference, svo-bake, svo-render or assimp-testmodels not available";
+  const std::string view = " --width 96 --height 72 --eye 1.5,2.5,-4 --target 0,0.8,0.2";
+  const glm::dvec3 eye(1.5, 2.5, -4), target(0, 0.8, 0.2);
+  const std::string flags = " --light -1,2,0.5 --one-sided --ambient 0.25 --diffuse 0.65";
+  runtime::Shading lit;
+  lit.mode = runtime::LightMode::World;
+  lit.light = glm::vec3(-1.0f, 2.0f, 0.5f);
+  lit.two_sided = false;
+  lit.ambient = 0.25f;
+  lit.diffuse = 0.65f;
+  const std::string png = tmp("light_ref.png"), head = tmp("head_ref.png");
+  ASSERT_EQ(run(kWuson + " -o " + png + view + flags), 0);
+  ASSERT_EQ(run(kWuson + " -o " + head + view), 0);
+  MeshReference ref;
+  ASSERT_FALSE(MeshReference::load(kWuson, &ref));
+  const runtime::Camera cam = runtime::framedCamera(ref.bounds(), 96, 72, 45.0, &eye, &target, glm::dvec3(0, 1, 0));
+  ReferenceOptions ro;
+  ro.shading = lit;
+  runtime::Frame lib, cli, cliHead;
+  ASSERT_EQ(ref.render(cam, ro, &lib), "");
+  ASSERT_TRUE(readPng(png, &cli));
+  ASSERT_TRUE(readPng(head, &cliHead));
+  EXPECT_GT(lib.stats.pixels_covered, 500u);
+  EXPECT_EQ(cli.color, lib.color) << "svo-reference --light = MeshReference::render with LightMode::World";
+  EXPECT_NE(cliHead.color, lib.color);
+
+  const std::string svo = tmp("light.svo"), svoPng = tmp("light_svo.png");
+  ASSERT_EQ(std::system((kBake + " " + kWuson + " -o " + svo + " --resolution 64 --quiet >/dev/null 2>&1").c_str()), 0);
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + view + flags + " -q >/dev/null 2>&1").c_str()), 0);
+  runtime::SvoObject obj;
+  ASSERT_FALSE(runtime::SvoObject::open(svo, &obj, true));
+  runtime::RenderOptions so;
+  so.lambda = obj.finestLevel();
+  so.shading = lit;
+  runtime::Frame svoLib, svoCli;
+  ASSERT_EQ(runtime::CpuRenderer().render(obj, runtime::framedCamera(obj.bounds(), 96, 72, 45.0, &eye, &target,
+                                                                     glm::dvec3(0, 1, 0)),
+                                          so, &svoLib),
+            "");
+  ASSERT_TRUE(readPng(svoPng, &svoCli));
+  EXPECT_EQ(svoCli.color, svoLib.color) << "svo-render --light = CpuRenderer with LightMode::World";
+  for (const std::string& f : {png, head, svo, svoPng}) std::remove(f.c_str());
+  // Bad values: exit 1, no image.
+  for (const std::string& bad : {" --light 0,0,0", " --light 1,2", " --light", " --ambient -1", " --diffuse nan"})
+    EXPECT_EQ(run(kWuson + " -o " + png + view + bad), 1) << bad;
+  EXPECT_FALSE(exists(png));
 }
 
 TEST(SvoReferenceCli, ExitCodes) {

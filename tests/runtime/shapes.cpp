@@ -177,6 +177,29 @@ format::Tree sphereShell(std::uint32_t resolution, float radius) {
   });
 }
 
+format::Tree plainShell(std::uint32_t resolution, float openAbove, float normalSign,
+                        std::array<std::uint8_t, 3> color, float radius) {
+  const float voxel = 2.0f / static_cast<float>(resolution);
+  return voxelize(resolution, {-1, -1, -1}, voxel, [&](const std::array<float, 3>& lo, const std::array<float, 3>& hi) {
+    LeafSample s;
+    float dmin = 0, dmax = 0;
+    for (std::size_t a = 0; a < 3; ++a) {
+      const float near = std::max(lo[a], std::min(0.0f, hi[a]));
+      const float far = std::max(std::fabs(lo[a]), std::fabs(hi[a]));
+      dmin += near * near;
+      dmax += far * far;
+    }
+    if (!(std::sqrt(dmin) <= radius && radius <= std::sqrt(dmax))) return s;
+    const float cx = 0.5f * (lo[0] + hi[0]), cy = 0.5f * (lo[1] + hi[1]), cz = 0.5f * (lo[2] + hi[2]);
+    if (cz > openAbove) return s;
+    s.occupied = true;
+    const float l = std::sqrt(cx * cx + cy * cy + cz * cz);
+    s.normal = {normalSign * cx / l, normalSign * cy / l, normalSign * cz / l};
+    s.color = color;
+    return s;
+  });
+}
+
 format::Tree solidBox(std::uint32_t resolution, const std::array<float, 3>& half) {
   const float voxel = 2.0f / static_cast<float>(resolution);
   return voxelize(resolution, {-1, -1, -1}, voxel, [&](const std::array<float, 3>& lo, const std::array<float, 3>& hi) {

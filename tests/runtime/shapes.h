@@ -37,6 +37,12 @@ format::Tree solidBox(std::uint32_t resolution, const std::array<float, 3>& half
 // the shape where shrinking redundant nodes about their centres detaches fragments.
 format::Tree tiltedPlate(std::uint32_t resolution);
 
+// A sphere shell (surface cells, as sphereShell) of `radius` in one colour, open when
+// openAbove < radius: the cells whose centre has z > openAbove are left out, a hole facing +z
+// through which the inside shows. Normals radial, outward for normalSign = +1, inward for -1.
+format::Tree plainShell(std::uint32_t resolution, float openAbove, float normalSign = 1.0f,
+                        std::array<std::uint8_t, 3> color = {255, 255, 255}, float radius = 0.8f);
+
 // Serializes, parses and fully validates; fails the current test on error.
 runtime::SvoObject toObject(const format::Tree& tree, const std::string& name = "shape");
 

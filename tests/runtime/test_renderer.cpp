@@ -129,7 +129,25 @@ TEST(Renderer, RejectsBadArguments) {
   }
   o.lambda = 4.0;
   EXPECT_EQ(renderInto(obj, cam, o, &f), "");
+  // A zero or non-finite direction of the active light mode is refused; the other mode's
+  // vector is not used and not checked.
   o.shading.light = glm::vec3(0.0f);
+  EXPECT_EQ(renderInto(obj, cam, o, &f), "") << "the headlight is on; the world light is unused";
+  o.shading.mode = LightMode::World;
+  EXPECT_EQ(renderInto(obj, cam, o, &f), "light direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+  o.shading.light = glm::vec3(1.0f, NAN, 0.0f);
+  EXPECT_NE(renderInto(obj, cam, o, &f), "");
+  o.shading.light = glm::vec3(3e15f, 0.0f, 0.0f);  // too long (its square nears float overflow)
+  EXPECT_NE(renderInto(obj, cam, o, &f), "");
+  o.shading.light = glm::vec3(0.0f, 1e-16f, 0.0f);  // too short
+  EXPECT_NE(renderInto(obj, cam, o, &f), "");
+  o.shading.light = glm::vec3(0.0f, 1e-7f, 0.0f);  // any length in between is fine
+  EXPECT_EQ(renderInto(obj, cam, o, &f), "");
+  o.shading = Shading{};
+  o.shading.headlight = glm::vec3(0.0f);
+  EXPECT_EQ(renderInto(obj, cam, o, &f), "headlight direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+  o.shading = Shading{};
+  o.shading.ambient = -0.1f;
   EXPECT_NE(renderInto(obj, cam, o, &f), "");
   o = RenderOptions{};
   cam.width = 0;

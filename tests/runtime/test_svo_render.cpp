@@ -12,6 +12,7 @@
 #include <iterator>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -321,4 +322,36 @@ TEST_F(SvoRender, SupersamplingFlag) {
   EXPECT_EQ(run(s + " -o " + d + "ssx.png --width 4096 --height 2048 --ssaa 8", &err), 1);
   EXPECT_NE(err.find("renders 32768x16384 samples"), std::string::npos) << err;
   EXPECT_FALSE(exists(d + "ssx.png"));
+}
+
+// The lighting flags: --light x,y,z (a fixed world light, any length), --one-sided, --ambient,
+// --diffuse change the image; bad values are usage errors (exit 1) that write nothing. That the
+// image equals the library's World-light render is checked in tests/reference/test_reference_cli.cpp
+// (which can read the PNGs back).
+TEST_F(SvoRender, LightFlags) {
+  const std::string d = dir();
+  const std::string s = sphere() + " --width 40 --height 30 -o " + d;
+  ASSERT_EQ(run(s + "l_head.png"), 0);
+  ASSERT_EQ(run(s + "l_a.png --light 1,2,3"), 0);
+  ASSERT_EQ(run(s + "l_b.png --light 2,4,6"), 0);
+  ASSERT_EQ(run(s + "l_c.png --light 1,2,3 --one-sided"), 0);
+  ASSERT_EQ(run(s + "l_d.png --ambient 0.3 --diffuse 0.7"), 0);
+  EXPECT_NE(readAll(d + "l_a.png"), readAll(d + "l_head.png"));
+  EXPECT_EQ(readAll(d + "l_a.png"), readAll(d + "l_b.png")) << "the light vector is normalised";
+  EXPECT_NE(readAll(d + "l_d.png"), readAll(d + "l_head.png"));
+  std::string err;
+  const std::pair<std::string, std::string> bad[] = {
+      {"--light 0,0,0", "--light needs a finite, non-zero direction x,y,z"},
+      {"--light 1,2", "--light needs a finite, non-zero direction x,y,z"},
+      {"--light 1,nan,2", "--light needs a finite, non-zero direction x,y,z"},
+      {"--light", "--light needs a finite, non-zero direction x,y,z"},
+      {"--light 1e39,0,0", "--light needs a finite, non-zero direction x,y,z"},
+      {"--light 1e20,0,0", "shading: light direction must be finite and non-zero"},  // longer than 1e15
+      {"--ambient -0.1", "--ambient needs a number between 0 and 1e6"},
+      {"--diffuse x", "--diffuse needs a number between 0 and 1e6"}};
+  for (const auto& [args, message] : bad) {
+    EXPECT_EQ(run(s + "l_bad.png " + args, &err), 1) << args;
+    EXPECT_NE(err.find("svo-render error: " + message), std::string::npos) << args << ": " << err;
+  }
+  EXPECT_FALSE(exists(d + "l_bad.png"));
 }

@@ -3,6 +3,7 @@
 #include "svo/runtime/gl/gl_renderer.h"
 
 #include "shaders.h"
+#include "svo/runtime/shading.h"
 
 #include <epoxy/gl.h>
 #include <glm/geometric.hpp>
@@ -779,9 +780,7 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   set3(u.forward, basis.forward);
   set3(u.right, basis.right);
   set3(u.up, basis.up);
-  glm::vec3 light = options.shading.light;
-  light = light / std::sqrt(glm::dot(light, light));
-  set3(u.light, light);
+  set3(u.light, lightDirection(options.shading, basis));  // the CPU tracer's light vector (shading.h)
   set3(u.grid_min, grid.min, object.header().voxel_size);
   set3(u.grid_max, grid.max);
   {
@@ -827,6 +826,7 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   u.extra[0] = static_cast<std::uint32_t>(options.background[0]) | (static_cast<std::uint32_t>(options.background[1]) << 8) |
                (static_cast<std::uint32_t>(options.background[2]) << 16);
   u.extra[1] = options.count_voxels ? 1u : 0u;
+  u.extra[2] = options.shading.two_sided ? 1u : 0u;
 
   // Boxes: 8 per level-L node in a transition, else the drawn level's nodes.
   const std::uint64_t instances = lod.transition ? 8 * o->nodes[lod.level] : o->nodes[lod.drawn_level];

@@ -11,7 +11,7 @@ inline constexpr const char* kCommon = R"GLSL(
 #version 450 core
 layout(std140, binding = 0) uniform FrameU {
   vec4 uEye; vec4 uForward; vec4 uRight; vec4 uUp;
-  vec4 uLight;    // xyz: unit vector toward the light
+  vec4 uLight;    // xyz: unit vector toward the light (shading.h's lightDirection)
   vec4 uGridMin;  // xyz: grid minimum; w: leaf voxel size
   vec4 uGridMax;
   vec4 uCam;      // x tan(fov/2), y aspect, z weight w, w redundant scale s
@@ -19,7 +19,7 @@ layout(std140, binding = 0) uniform FrameU {
   vec4 uShade;    // x ambient, y diffuse, z 2 tan(fov/2) / H (pixel footprint per depth)
   uvec4 uSize;    // x W, y H, z drawn level, w finest level
   uvec4 uMode;    // x transition, y center, z atomic minimum on, w across-fade shape (fracFor)
-  uvec4 uExtra;   // x background sRGB8 packed r | g << 8 | b << 16, y count voxels
+  uvec4 uExtra;   // x background sRGB8 packed r | g << 8 | b << 16, y count voxels, z two-sided
   ivec4 uRect;    // approximate node: x0, y0 (image pixels, rows top first), width, height
   vec4 uBoxMin; vec4 uBoxMax;
   vec4 uClipMin; vec4 uClipMax;  // rays are clipped to this box (cpu_renderer's clip box)
@@ -135,9 +135,14 @@ uint toByte(float v) {
   if (x - r >= 0.5) r += 1.0;
   return uint(r);
 }
-// shading.h's Shader::light and Shader::shadeLit.
-float lightOf(vec3 n) {
-  precise float lambert = max(0.0, dot(n, uLight.xyz));
+// shading.h's faceViewer (the two-sided rule, on when uExtra.z != 0), Shader::light and
+// Shader::shadeLit.
+vec3 faceViewer(vec3 n, vec3 d) {
+  precise float nd = n.x * d.x + n.y * d.y + n.z * d.z;
+  return (uExtra.z != 0u && nd > 0.0) ? -n : n;
+}
+float lightOf(vec3 n, vec3 d) {
+  precise float lambert = max(0.0, dot(faceViewer(n, d), uLight.xyz));
   precise float k = uShade.x + uShade.y * lambert;
   return k;
 }
@@ -176,26 +181,28 @@ void redundantFractions(uint slot, uint fi, out vec3 lo, out vec3 hi) {
   fracFor(d.y, s, across, (slot & 2u) != 0u, lo.y, hi.y);
   fracFor(d.z, s, across, (slot & 4u) != 0u, lo.z, hi.z);
 }
-// Surface attributes of what a box shows.
-struct Surf { vec3 color; float light; uint id; };  // light: ambient + diffuse * Lambert
+// Surface attributes of what a box shows. The light it receives depends on the ray (the
+// two-sided rule), so Surf keeps the renormalised normals and surfLight computes the factor.
+// n0: the parent's normal, n1 the node's; lerp: a real child mid-transition, whose factor is
+// the parent's and its own interpolated by w (renderer.h), else n1's factor alone.
+struct Surf { vec3 color; vec3 n0; vec3 n1; bool lerp; uint id; };
 Surf realChildSurf(uint level, uint parent, uint ci, bool transition) {
   Surf s;
   vec3 cc = colorAt(level + 1u, ci);
   vec3 cn = normalAt(level + 1u, ci);
+  s.n1 = normalizeOr(cn, cn);
   if (transition) {
     float w = uCam.z;
     vec3 pc = colorAt(level, parent);
     vec3 pn = normalAt(level, parent);
     precise vec3 col = pc + (cc - pc) * w;
-    // The light each normal receives is interpolated, not the normal (renderer.h).
-    precise float k0 = lightOf(normalizeOr(pn, pn));
-    precise float k1 = lightOf(normalizeOr(cn, cn));
-    precise float k = k0 + (k1 - k0) * w;
     s.color = col;
-    s.light = k;
+    s.n0 = normalizeOr(pn, pn);
+    s.lerp = true;
   } else {
     s.color = cc;
-    s.light = lightOf(normalizeOr(cn, cn));
+    s.n0 = s.n1;
+    s.lerp = false;
   }
   s.id = nodeId(level + 1u, ci);
   return s;
@@ -204,9 +211,22 @@ Surf nodeSurf(uint level, uint i) {
   Surf s;
   s.color = colorAt(level, i);
   vec3 n = normalAt(level, i);
-  s.light = lightOf(normalizeOr(n, level == 0u ? vec3(0.0, 0.0, 1.0) : n));
+  s.n1 = normalizeOr(n, level == 0u ? vec3(0.0, 0.0, 1.0) : n);
+  s.n0 = s.n1;
+  s.lerp = false;
   s.id = nodeId(level, i);
   return s;
+}
+// ambient + diffuse * Lambert of the surface seen along the ray direction d.
+float surfLight(vec3 n0, vec3 n1, bool lerp, vec3 d) {
+  if (lerp) {
+    // The light each normal receives is interpolated, not the normal (renderer.h).
+    precise float k0 = lightOf(n0, d);
+    precise float k1 = lightOf(n1, d);
+    precise float k = k0 + (k1 - k0) * uCam.z;
+    return k;
+  }
+  return lightOf(n1, d);
 }
 )GLSL";
 
@@ -352,9 +372,10 @@ void main() {
     uint key;
     float fx = float(texel.x), fy = float(y);
     bool inside = fx >= uPixRect.x && fx <= uPixRect.y && fy >= uPixRect.z && fy <= uPixRect.w;
-    if (inside && traceRay(uEye.xyz, rayDir(texel.x, y), t, s, key)) {
+    vec3 d = rayDir(texel.x, y);
+    if (inside && traceRay(uEye.xyz, d, t, s, key)) {
       uint code = depthCode(t);
-      imageStore(iColor, texel, uvec4(shade(s.color, s.light), 255u));
+      imageStore(iColor, texel, uvec4(shade(s.color, surfLight(s.n0, s.n1, s.lerp, d)), 255u));
       imageStore(iDepth, texel, vec4(t));
       imageStore(iDepthId, texel, uvec4(code, s.id, 0u, 0u));
       imageStore(iKey, texel, uvec4(key));
@@ -384,7 +405,9 @@ inline constexpr const char* kRasterVertex = R"GLSL(
 flat out vec3 vMin;
 flat out vec3 vMax;
 flat out vec3 vColor;
-flat out float vLight;
+flat out vec3 vN0;
+flat out vec3 vN1;
+flat out uint vLerp;
 flat out uint vId;
 flat out uint vKey;
 
@@ -427,7 +450,9 @@ void main() {
   vMin = bmin;
   vMax = bmax;
   vColor = s.color;
-  vLight = s.light;
+  vN0 = s.n0;
+  vN1 = s.n1;
+  vLerp = s.lerp ? 1u : 0u;
   vId = s.id;
   vKey = inst + 1u;
   // The rasterized cube is enlarged by a small fraction of a pixel so that every pixel centre
@@ -467,7 +492,9 @@ inline constexpr const char* kRasterFragment = R"GLSL(
 flat in vec3 vMin;
 flat in vec3 vMax;
 flat in vec3 vColor;
-flat in float vLight;
+flat in vec3 vN0;
+flat in vec3 vN1;
+flat in uint vLerp;
 flat in uint vId;
 flat in uint vKey;
 layout(location = 0) out uvec4 oColor;
@@ -502,7 +529,7 @@ void main() {
   gl_FragDepth = min(max((t - uDepth.z) * uDepth.w, 0.0), 1.0);
   uint code = depthCode(t);
   if (uMode.z != 0u) atomicMin(cMinDepth, code);
-  oColor = uvec4(shade(vColor, vLight), 255u);
+  oColor = uvec4(shade(vColor, surfLight(vN0, vN1, vLerp != 0u, d)), 255u);
   oDepth = t;
   oDepthId = uvec2(code, vId);
   oKey = vKey;

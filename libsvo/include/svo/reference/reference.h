@@ -14,9 +14,12 @@
 //  - Normal (NormalSource::Interpolated, default): the voxelizer's normal at the hit point (the
 //    normalised interpolated vertex normal, else the triangle's geometric normal (b-a)x(c-a)).
 //    NormalSource::Face: always the geometric normal (flat shading).
-//  - Shading: runtime::Shader (the same function the CPU tracer calls): sRGB -> linear, times
-//    ambient + diffuse * max(0, n . light), -> sRGB8. Both sides of a triangle are hit; the
-//    normal is not flipped toward the viewer (a voxel's normal is not either).
+//  - Shading: runtime::Shader (the same function the CPU tracer calls, with the same light
+//    vector runtime::lightDirection(shading, camera basis): the headlight by default): sRGB ->
+//    linear, times ambient + diffuse * max(0, n . light), -> sRGB8. Both sides of a triangle are
+//    hit; with Shading::two_sided (default) the normal is turned toward the viewer first
+//    (runtime::faceViewer with the pixel's ray, as a voxel's normal is), so the inside of an
+//    open surface is lit like its outside.
 //  - Background pixels: options.background; coverage 1 where a triangle was hit.
 //  - Frame::ids: the hit triangle + 1, counting triangles over parts in order (0 = background).
 //  - FrameStats: rays, pixels_covered, render_ms; the other counters are 0.
@@ -87,7 +90,7 @@ class MeshReference {
   runtime::Bounds bounds() const;
 
   // Renders the mesh seen by `camera`; see the header comment. Returns an empty string, or why
-  // nothing was rendered (invalid camera; empty reference).
+  // nothing was rendered (invalid camera or shading, runtime::validateShading; empty reference).
   std::string render(const runtime::Camera& camera, const ReferenceOptions& options,
                      runtime::Frame* frame) const;
 

@@ -32,16 +32,20 @@
 //
 // Exactness. At w = 0 the 8 child-size boxes of a parent (real + redundant, all with the
 // parent's attributes) tile the parent's cell, the traversal computes the shared planes
-// identically for both levels, and shading depends only on the node attributes (never on the
-// box face hit), so Paper/Center at w = 0 reproduce Discrete level L except on rays that graze
-// a shared face.
+// identically for both levels, and shading depends only on the node attributes and the ray
+// direction (never on the box face hit), so Paper/Center at w = 0 reproduce Discrete level L
+// except on rays that graze a shared face.
 //
 // Shading (sRGB8 out). base = the (interpolated) sRGB colour in [0,1], decoded to linear with
-// the sRGB transfer function; n = the node's normal attribute (renormalised);
+// the sRGB transfer function; n = the node's normal attribute (renormalised); d = the pixel's
+// ray direction (CameraBasis::rayDirection); light = lightDirection(shading, basis) of
+// shading.h, the unit world vector toward the light (the headlight turned into world space by
+// the camera basis, or the fixed world light);
+//   two-sided (Shading::two_sided, default): if n.x*d.x + n.y*d.y + n.z*d.z > 0, n = -n
 //   linear = base * (ambient + diffuse * max(0, dot(n, light)))
 // (mid-transition, for a real child, the factor in brackets is the parent's and the child's
-// interpolated by w).
-// encoded back to sRGB and rounded to 8 bits. Background pixels get options.background.
+// interpolated by w, each with its own normal turned by the two-sided rule), encoded back to
+// sRGB and rounded to 8 bits. Background pixels get options.background.
 //
 // Node ids. A pixel showing a real node writes format::nodeId(level, index) of that node; a
 // redundant node writes its PARENT's id (the level-L node whose slot it fills); background 0.
@@ -90,11 +94,35 @@ float shrinkScale(ShrinkCurve curve, float w);
 // in every shape; Transition::Center always shrinks uniformly about the centre.
 enum class ShrinkShape { Clustered, Uniform, AlongFade };
 
+// Where the light comes from (Shading::mode).
+//  - Headlight (default): Shading::headlight is a direction in camera space (x = right, y = up,
+//    z = toward the viewer, i.e. -forward), so the light moves with the camera: a view from any
+//    side is lit the same way.
+//  - World: Shading::light is a fixed world-space direction toward the light.
+enum class LightMode { Headlight, World };
+
+// The default headlight: from slightly above the camera (about 19 degrees above the view axis).
+inline constexpr float kHeadlightDefault[3] = {0.0f, 0.35f, 1.0f};
+
+// The defaults ambient 0.15 + diffuse 0.65 peak at linear 0.8 (sRGB8 231 on a white surface
+// facing the light) so that a headlit picture keeps its range (with 0.3 + 0.7 about half of an
+// object's pixels were at 230 or above); docs/RUNTIME.md ("Shading") has the measurements.
 struct Shading {
-  glm::vec3 light{0.3f, 0.5f, 0.8f};  // direction TOWARD the light, world space; normalised on use
-  float ambient = 0.3f;
-  float diffuse = 0.7f;
+  LightMode mode = LightMode::Headlight;
+  // Camera space (right, up, toward the viewer) toward the light; normalised on use. Headlight.
+  glm::vec3 headlight{kHeadlightDefault[0], kHeadlightDefault[1], kHeadlightDefault[2]};
+  glm::vec3 light{0.3f, 0.5f, 0.8f};  // World: direction TOWARD the light; normalised on use
+  float ambient = 0.15f;
+  float diffuse = 0.65f;
+  // Normals are turned toward the viewer before the Lambert term, so the inside of an open
+  // surface seen through a hole is lit like its outside; false: the normal as stored (the inside
+  // of a shell gets only ambient light).
+  bool two_sided = true;
 };
+
+// Empty when the shading is usable (the direction of the active mode finite, with a length
+// between 1e-15 and 1e15; ambient and diffuse finite and >= 0), else one sentence.
+std::string validateShading(const Shading& shading);
 
 struct RenderOptions {
   double lambda = 0.0;  // 0 .. finest level
