@@ -142,7 +142,7 @@ TEST(SvoReferenceCli, LightFlagsGiveTheLibrarysWorldLight) {
   EXPECT_EQ(svoCli.color, svoLib.color) << "svo-render --light = CpuRenderer with LightMode::World";
   for (const std::string& f : {png, head, svo, svoPng}) std::remove(f.c_str());
   // Bad values: exit 1, no image.
-  for (const std::string& bad : {" --light 0,0,0", " --light 1,2", " --light", " --ambient -1", " --diffuse nan"})
+  for (const char* bad : {" --light 0,0,0", " --light 1,2", " --light", " --ambient -1", " --diffuse nan"})
     EXPECT_EQ(run(kWuson + " -o " + png + view + bad), 1) << bad;
   EXPECT_FALSE(exists(png));
 }
