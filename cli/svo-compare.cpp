@@ -34,16 +34,24 @@ void printHelp() {
       "Sequence: frames PATTERN with k = 0, 1, ... (e.g. out/I_%%04d.png, svo-render's numbering)\n"
       "until a file is missing, or --frames N; step differences S_k = mean |I_k+1 - I_k|, the\n"
       "continuity ratio C = max S / mean S, holes and fragments per frame; with --reference-seq\n"
-      "(the same path rendered as reference, e.g. the finest level) the temporal error\n"
-      "TE_t = mean |(I_t - I_t-1) - (R_t - R_t-1)| per frame t >= 1 and the pops: frames with TE\n"
-      "above median + K MAD.\n\n"
+      "(the same path rendered as reference, e.g. the finest level or the mesh) per frame t >= 1\n"
+      "the temporal error TE_t = mean |(I_t - I_t-1) - (R_t - R_t-1)|, each sequence's change\n"
+      "per covered pixel c = sum |X_t - X_t-1| / pixels covered in X_t-1 or X_t, the excess\n"
+      "e_t = c_I - c_R, its residual r_t from a robust local line over W frames (detrended: a\n"
+      "steady approach scores about 0), the spread s_t = max(MAD of r over the 15 frames around\n"
+      "t, F), the score z_t = (r_t - their median) / s_t and the pops: frames with z_t > K\n"
+      "(docs/BENCHMARKS.md, \"Metrics\").\n\n"
       "Options:\n"
       "  --json                  one JSON object on stdout (default: 'name: value' lines)\n"
       "  --background r,g,b      background colour for coverage, 0..255 each (default 0,0,0)\n"
       "  --ignore-alpha          derive coverage from the background colour even with alpha\n"
       "  --tolerance T           8-bit steps for pixels_over_tolerance (default 1)\n"
       "  --frames N              sequence length (default: until a frame file is missing)\n"
-      "  --pop-k K               pop threshold in MADs above the median (default 5)\n"
+      "  --pop-k K               pop threshold K in spreads (default 5)\n"
+      "  --pop-floor F           lower bound F of the spread, [0,1] per covered pixel\n"
+      "                          (default 0.000784 = 0.2/255)\n"
+      "  --detrend W             detrending window in frames (robust local line), odd, 3..999\n"
+      "                          (default 9)\n"
       "  -h, --help              this help\n"
       "Exit codes: 0 ok, 1 bad arguments, 2 a file cannot be read, 3 not an image or sizes differ.\n");
 }
@@ -153,12 +161,12 @@ int compareImages(const std::string& pa, const std::string& pb, const cli::Image
   return cli::kExitOk;
 }
 
-int compareSequence(const std::string& pattern, const std::string& refPattern, long long frames, double popK,
-                    const cli::ImageRead& how, bool asJson) {
+int compareSequence(const std::string& pattern, const std::string& refPattern, long long frames,
+                    const runtime::StabilityParams& stab, const cli::ImageRead& how, bool asJson) {
   json j;
   j["sequence"] = pattern;
   if (!refPattern.empty()) j["reference"] = refPattern;
-  std::vector<double> steps, te;
+  std::vector<double> steps, te, changeSeq, changeRef, excess;
   json holes = json::array(), fragments = json::array();
   Frame prev, cur, prevR, curR;
   std::string first;
@@ -177,7 +185,13 @@ int compareSequence(const std::string& pattern, const std::string& refPattern, l
       const std::string rname = cli::frameName(refPattern, k);
       if (int rc = load(rname, how, &curR)) return rc;
       if (!sameSize(cur, curR, name, rname)) return cli::kExitInvalidInput;
-      if (k > 0) te.push_back(runtime::temporalError(prev, cur, prevR, curR));
+      if (k > 0) {
+        te.push_back(runtime::temporalError(prev, cur, prevR, curR));
+        const runtime::FrameChange c = runtime::frameChange(prev, cur, prevR, curR);
+        changeSeq.push_back(c.seq);
+        changeRef.push_back(c.ref);
+        excess.push_back(c.excess);
+      }
       prevR = std::move(curR);
     }
     prev = std::move(cur);
@@ -212,17 +226,28 @@ int compareSequence(const std::string& pattern, const std::string& refPattern, l
   j["fragments"] = fragments;
   if (!refPattern.empty()) {
     const runtime::RobustSpread r = runtime::robustSpread(te);
-    std::vector<std::size_t> pops = runtime::detectPops(te, popK);
-    for (std::size_t& p : pops) ++p;  // te[k] is frame k + 1
     const auto [teMean, teMax] = meanMax(te);
     j["te_mean"] = teMean;
     j["te_max"] = teMax;
     j["te_median"] = r.median;
     j["te_mad"] = r.mad;
-    j["pop_threshold"] = r.median + popK * r.mad;
+    const runtime::StabilityResult st = runtime::stabilityPops(excess, stab);
+    std::vector<std::size_t> pops = st.pops;
+    for (std::size_t& p : pops) ++p;  // entry k is frame k + 1
+    j["detrend_window"] = stab.window;
+    j["spread_window"] = stab.spread_window;
+    j["residual_median"] = st.residual_median;
+    j["residual_mad"] = st.residual_mad;
+    j["peak_score"] = st.peak_score;
     j["pop_count"] = pops.size();
     j["pops"] = pops;
-    j["temporal_error"] = te;  // frames 1 .. n-1
+    j["temporal_error"] = te;  // frames 1 .. n-1, as all the per-frame series below
+    j["change"] = changeSeq;
+    j["reference_change"] = changeRef;
+    j["excess"] = excess;
+    j["residual"] = st.residual;
+    j["spread"] = st.spread;
+    j["pop_score"] = st.score;
   }
   if (asJson) std::printf("%s\n", j.dump(2).c_str());
   else printLines(j, "");
@@ -237,7 +262,7 @@ int main(int argc, char** argv) {
   std::string seq, refSeq;
   bool asJson = false;
   long long tolerance = 1, frames = 0;
-  double popK = 5.0;
+  runtime::StabilityParams stab;
   cli::ImageRead how;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -271,7 +296,16 @@ int main(int argc, char** argv) {
     } else if (a == "--frames") {
       if (!value(&v) || !cli::parseInt(v, 2, 1000000, &frames)) return cli::usageError("--frames needs an integer >= 2");
     } else if (a == "--pop-k") {
-      if (!value(&v) || !cli::parseFloat(v, &popK) || popK < 0) return cli::usageError("--pop-k needs a number >= 0");
+      if (!value(&v) || !cli::parseFloat(v, &stab.k_mad) || stab.k_mad < 0)
+        return cli::usageError("--pop-k needs a number >= 0");
+    } else if (a == "--pop-floor") {
+      if (!value(&v) || !cli::parseFloat(v, &stab.mad_floor) || stab.mad_floor < 0)
+        return cli::usageError("--pop-floor needs a number >= 0");
+    } else if (a == "--detrend") {
+      long long w = 0;
+      if (!value(&v) || !cli::parseInt(v, 3, 999, &w) || w % 2 == 0)
+        return cli::usageError("--detrend needs an odd integer 3..999");
+      stab.window = static_cast<std::size_t>(w);
     } else if (!a.empty() && a[0] == '-') {
       return cli::usageError("unknown option '" + a + "'");
     } else {
@@ -280,7 +314,7 @@ int main(int argc, char** argv) {
   }
   if (!seq.empty()) {
     if (!files.empty()) return cli::usageError("--seq takes no image files ('" + files[0] + "')");
-    return compareSequence(seq, refSeq, frames, popK, how, asJson);
+    return compareSequence(seq, refSeq, frames, stab, how, asJson);
   }
   if (!refSeq.empty()) return cli::usageError("--reference-seq needs --seq");
   if (frames > 0) return cli::usageError("--frames needs --seq");

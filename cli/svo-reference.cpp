@@ -7,6 +7,7 @@
 #include "svo/bake/import.h"
 #include "svo/reference/mesh_lod.h"
 #include "svo/reference/reference.h"
+#include "svo/runtime/camera_path.h"
 
 #include <cmath>
 #include <cstdio>
@@ -34,12 +35,16 @@ void printHelp() {
       "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
       "  --stats FILE.json       statistics as one JSON object\n"
       "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
+      "Sequences (numbered outputs OUT_0000.png, ...; stats one object per line):\n"
+      "  --frames N --path dolly|orbit\n"
+      "                          N frames along svo-render's camera path (its --path): the mesh\n"
+      "                          reference of an svo-render fly-through, camera for camera\n"
       "Other:\n"
       "  --threads N             cap on worker threads, 0 = all (default 0)\n"
       "  -q, --quiet             no summary on stderr\n"
       "  -h, --help              this help\n"
       "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
-      "mesh, 4 render failed, 5 unsupported mesh format.\n",
+      "mesh, 4 render failed, 5 unsupported mesh format, 6 interrupted.\n",
       cli::cameraFlagsHelp());
 }
 
@@ -56,9 +61,10 @@ int exitFor(bake::ErrorCode c) {
 
 int main(int argc, char** argv) {
   cli::init("svo-reference");
-  std::string file, output, depthOut, statsOut;
+  cli::installSignalHandlers();  // a sequence stops between frames, leaving no file
+  std::string file, output, depthOut, statsOut, pathMode;
   cli::CameraFlags cam;
-  long long threads = 0, step = 0;
+  long long threads = 0, step = 0, frames = 0;
   double bg[3] = {0, 0, 0};
   bool quiet = false;
   reference::ReferenceOptions opt;
@@ -86,6 +92,11 @@ int main(int argc, char** argv) {
                cr != 0) {
       if (cr < 0) return cli::usageError(v);
       ++i;
+    } else if (a == "--frames") {
+      if (!value(&v) || !cli::parseInt(v, 1, 100000, &frames)) return cli::usageError("--frames needs an integer 1..100000");
+    } else if (a == "--path") {
+      runtime::CameraPath p;
+      if (!value(&pathMode) || !runtime::parseCameraPath(pathMode, &p)) return cli::usageError("--path must be dolly or orbit");
     } else if (a == "--lod-chain-step") {
       if (!value(&v) || !cli::parseInt(v, 0, 64, &step)) return cli::usageError("--lod-chain-step needs an integer between 0 and 64");
     } else if (a == "--normals") {
@@ -105,6 +116,7 @@ int main(int argc, char** argv) {
     }
   }
   if (file.empty()) return cli::usageError("no input mesh");
+  if ((frames > 0) != !pathMode.empty()) return cli::usageError("--frames and --path go together");
   if (output.empty()) return cli::usageError("no output image (-o OUT.png)");
   if (!depthOut.empty() && cli::lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");
 
@@ -143,35 +155,54 @@ int main(int argc, char** argv) {
   for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
   opt.want_depth = !depthOut.empty();
   opt.want_ids = false;
-  runtime::Frame f;
-  if (std::string e = ref.render(camera, opt, &f); !e.empty()) {
-    cli::error(file + ": " + e);
-    return cli::kExitRuntimeError;
-  }
-  std::string err;
-  const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
+  // Sequence mode (--frames N --path P): frame k along the path of svo-render's --path, numbered
+  // outputs; every file of the run appears together at the end, or none.
+  const bool sequence = frames > 0;
+  const int n = sequence ? static_cast<int>(frames) : 1;
+  runtime::CameraPath path = runtime::CameraPath::Dolly;
+  if (sequence) runtime::parseCameraPath(pathMode, &path);
+  std::string err, stats;
   cli::StagedOutputs outputs;  // colour, depth and stats appear together or not at all
-  if (!outputs.writeImage(output, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, &err) ||
-      (!depthOut.empty() && !outputs.writeImage(depthOut, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, &err))) {
-    cli::error(err);
-    return cli::kExitIoError;
-  }
-  if (!statsOut.empty()) {
-    // lod_chain_steps: the chain's length, only known (built) when a step > 0 was asked for.
-    char steps[32] = "null";
-    if (step > 0) std::snprintf(steps, sizeof steps, "%zu", chainLength);
-    char buf[512];
-    const int n = std::snprintf(
-        buf, sizeof buf,
-        "{\"width\":%u,\"height\":%u,\"lod_chain_step\":%lld,\"lod_chain_steps\":%s,\"triangles\":%llu,"
-        "\"full_triangles\":%llu,\"lod_error\":%.9g,\"rays\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f}\n",
-        f.width, f.height, step, steps, static_cast<unsigned long long>(ref.triangles()),
-        static_cast<unsigned long long>(fullTriangles), lodError, static_cast<unsigned long long>(f.stats.rays),
-        static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms);
-    if (!outputs.writeFile(statsOut, buf, static_cast<std::size_t>(n), &err)) {
+  runtime::Frame f;
+  for (int k = 0; k < n; ++k) {
+    if (cli::interruptFlag().load()) {
+      cli::error("interrupted");
+      return cli::kExitInterrupted;
+    }
+    const runtime::Camera frameCam = sequence ? runtime::pathCamera(camera, ref.bounds(), path, k, n) : camera;
+    if (std::string e = runtime::validateCamera(frameCam); !e.empty()) return cli::usageError("camera: " + e);
+    if (std::string e = ref.render(frameCam, opt, &f); !e.empty()) {
+      cli::error(file + ": " + e);
+      return cli::kExitRuntimeError;
+    }
+    const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
+    const std::string co = sequence ? cli::numberedName(output, k) : output;
+    const std::string de = depthOut.empty() ? "" : sequence ? cli::numberedName(depthOut, k) : depthOut;
+    if (!outputs.writeImage(co, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, &err) ||
+        (!de.empty() && !outputs.writeImage(de, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, &err))) {
       cli::error(err);
       return cli::kExitIoError;
     }
+    if (!statsOut.empty()) {
+      // lod_chain_steps: the chain's length, only known (built) when a step > 0 was asked for.
+      char steps[32] = "null";
+      if (step > 0) std::snprintf(steps, sizeof steps, "%zu", chainLength);
+      char frameField[32] = "";
+      if (sequence) std::snprintf(frameField, sizeof frameField, "\"frame\":%d,", k);
+      char buf[512];
+      std::snprintf(
+          buf, sizeof buf,
+          "{%s\"width\":%u,\"height\":%u,\"lod_chain_step\":%lld,\"lod_chain_steps\":%s,\"triangles\":%llu,"
+          "\"full_triangles\":%llu,\"lod_error\":%.9g,\"rays\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f}\n",
+          frameField, f.width, f.height, step, steps, static_cast<unsigned long long>(ref.triangles()),
+          static_cast<unsigned long long>(fullTriangles), lodError, static_cast<unsigned long long>(f.stats.rays),
+          static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms);
+      stats += buf;
+    }
+  }
+  if (!statsOut.empty() && !outputs.writeFile(statsOut, stats.data(), stats.size(), &err)) {
+    cli::error(err);
+    return cli::kExitIoError;
   }
   if (!outputs.commit(&err)) {
     cli::error(err);

@@ -6,6 +6,7 @@
 #include "cli_common.h"
 #include "cli_write.h"
 #include "svo/format/format.h"
+#include "svo/runtime/camera_path.h"
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/lod.h"
 #include "svo/runtime/supersample.h"
@@ -29,7 +30,6 @@ using namespace svo;
 using runtime::Camera;
 using runtime::Frame;
 
-constexpr double kPi = 3.14159265358979323846;
 
 void printHelp() {
   std::printf(
@@ -77,16 +77,6 @@ void printHelp() {
       "  -h, --help              this help\n"
       "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
       ".svo file, 4 render failed, 6 interrupted.\n");
-}
-
-// OUT.png -> OUT_0007.png
-std::string numbered(const std::string& path, int frame) {
-  const std::size_t slash = path.find_last_of('/');
-  std::size_t dot = path.find_last_of('.');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) dot = path.size();
-  char buf[16];
-  std::snprintf(buf, sizeof buf, "_%04d", frame);
-  return path.substr(0, dot) + buf + path.substr(dot);
 }
 
 bool writeOutputs(const Frame& f, const std::string& color, const std::string& depth,
@@ -296,11 +286,6 @@ int main(int argc, char** argv) {
   opt.want_depth = !depthOut.empty();
   opt.want_ids = !idsOut.empty();
 
-  const double frameDist = runtime::framingDistance(bounds, base.width, base.height, fov);
-  const double radius = 0.5 * glm::length(glm::dvec3(bounds.extent()));
-  const double tanHalf = std::tan(fov * kPi / 360.0);
-  glm::dvec3 axis = base.eye - base.target;
-  axis = glm::length(axis) > 0 ? glm::normalize(axis) : glm::dvec3(0, 0, 1);
 
   runtime::CpuRenderer cpuRenderer;
   runtime::Renderer* active = &cpuRenderer;
@@ -337,19 +322,9 @@ int main(int argc, char** argv) {
       return cli::kExitInterrupted;
     }
     const double u = n > 1 ? static_cast<double>(k) / static_cast<double>(n - 1) : 0.0;
-    Camera cam = base;
-    if (pathMode == "dolly") {
-      const double farDist = std::max(frameDist * 1.01, radius * static_cast<double>(height) / (4.0 * tanHalf));
-      const double d = farDist * std::pow(frameDist / farDist, u);
-      cam.eye = cam.target + axis * d;
-    } else if (pathMode == "orbit") {
-      const double theta = 2.0 * kPi * static_cast<double>(k) / static_cast<double>(n);
-      const glm::dvec3 upn = glm::normalize(cam.up);
-      const glm::dvec3 a0 = glm::normalize(axis - upn * glm::dot(axis, upn));
-      const glm::dvec3 a1 = glm::cross(upn, a0);
-      const double d = frameDist * std::pow(2.0, 1.0 + std::sin(2.0 * theta));
-      cam.eye = cam.target + (a0 * std::cos(theta) + a1 * std::sin(theta)) * d + upn * (glm::dot(axis, upn) * d);
-    }
+    runtime::CameraPath path = runtime::CameraPath::Dolly;
+    const Camera cam =
+        runtime::parseCameraPath(pathMode, &path) ? runtime::pathCamera(base, bounds, path, k, n) : base;
     opt.lambda = haveFrom ? lodFrom + (lodTo - lodFrom) * u : lod;
     if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
     if (autoLod) {
@@ -364,9 +339,9 @@ int main(int argc, char** argv) {
       return cli::kExitRuntimeError;
     }
     std::string err;
-    const std::string co = sequence ? numbered(output, k) : output;
-    const std::string de = depthOut.empty() ? "" : sequence ? numbered(depthOut, k) : depthOut;
-    const std::string id = idsOut.empty() ? "" : sequence ? numbered(idsOut, k) : idsOut;
+    const std::string co = sequence ? cli::numberedName(output, k) : output;
+    const std::string de = depthOut.empty() ? "" : sequence ? cli::numberedName(depthOut, k) : depthOut;
+    const std::string id = idsOut.empty() ? "" : sequence ? cli::numberedName(idsOut, k) : idsOut;
     if (!writeOutputs(f, co, de, id, &outputs, &err)) {
       cli::error(err);
       return cli::kExitIoError;

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Charts of scripts/bench from the CSV files in DIR (written there as PNG).
 
-  /usr/bin/python3 scripts/bench_charts.py DIR
+  /usr/bin/python3 scripts/bench_charts.py DIR [CHART ...]   (CHART: errorCost, ..., flythrough)
 
 Each chart has a title, axes with units, a legend and a caption naming the meshes, the command
 and the machine (DIR/run.json). Charts whose CSV is absent are skipped with a message.
@@ -135,7 +135,15 @@ def sweep(out, run):
 
 
 def flythrough(out, run):
-    rows = read(os.path.join(out, "flythrough.csv"))
+    """Per mesh and path: the detrended residual r_t of the normalised temporal error against the
+    finest level on the same path (docs/BENCHMARKS.md "Metrics"), one curve per transition, pops
+    marked, the legend counting them."""
+    p = os.path.join(out, "flythrough.csv")
+    if not os.path.exists(p):
+        print("flythrough.csv absent: fly-through chart skipped")
+        return
+    rows = read(p)
+    run = run.get("flythrough_run", run)
     meshes = meshesOf(rows)
     paths = []
     for r in rows:
@@ -148,21 +156,24 @@ def flythrough(out, run):
             ax = axes[i]
             i += 1
             for t in COLORS:
-                rr = [r for r in rows if r["mesh"] == mesh and r["path"] == path and r["transition"] == t]
+                rr = [r for r in rows if r["mesh"] == mesh and r["path"] == path and r["transition"] == t
+                      and r["residual_svo"] != ""]
                 if not rr:
                     continue
                 x = [int(r["frame"]) for r in rr]
-                y = [float(r["temporal_error"]) for r in rr]
-                npop = sum(int(r["pop"]) for r in rr)
+                y = [float(r["residual_svo"]) for r in rr]
+                npop = sum(int(r["pop_svo"]) for r in rr)
                 ax.plot(x, y, "-", lw=1, color=COLORS[t], label=f"{t} ({npop} pops)")
-                px = [int(r["frame"]) for r in rr if r["pop"] == "1"]
-                py = [float(r["temporal_error"]) for r in rr if r["pop"] == "1"]
+                px = [int(r["frame"]) for r in rr if r["pop_svo"] == "1"]
+                py = [float(r["residual_svo"]) for r in rr if r["pop_svo"] == "1"]
                 ax.plot(px, py, "x", ms=7, mew=2, color=COLORS[t])
+            ax.axhline(0.0, color="k", lw=0.5)
             ax.set_xlabel("frame")
-            ax.set_ylabel("temporal error TE_t (sRGB [0,1])")
+            ax.set_ylabel("residual r_t (per covered px, sRGB [0,1])")
             ax.set_title(f"{mesh}, {path}", fontsize=9)
             ax.legend(fontsize=6)
-    fig.suptitle("Fly-through: temporal error against the finest level on the same path (x = pop, > median + 5 MAD)")
+    fig.suptitle("Fly-through: normalised temporal error against the finest level, detrended "
+                 "(x = pop, score > 5)")
     caption(fig, run, "Meshes " + ", ".join(meshes) + f"; {run['width']}x{run['height']}, --lod auto --policy screen-error")
     save(fig, out, "flythrough.png")
 
@@ -217,9 +228,11 @@ def lodEval(out, run):
 
 def main():
     out = sys.argv[1]
+    only = sys.argv[2:]  # chart names (e.g. flythrough); default: all
     run = json.load(open(os.path.join(out, "run.json")))
     for f in (errorCost, errorMemory, sweep, flythrough, bake, lodEval):
-        f(out, run)
+        if not only or f.__name__ in only:
+            f(out, run)
     return 0
 
 

@@ -21,6 +21,15 @@ std::string lowerExt(const std::string& path) {
   return e;
 }
 
+std::string numberedName(const std::string& path, int frame) {
+  const std::size_t slash = path.find_last_of('/');
+  std::size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) dot = path.size();
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "_%04d", frame);
+  return path.substr(0, dot) + buf + path.substr(dot);
+}
+
 namespace {
 // ".NAME.tmp<tag>.EXT" beside `path` (the extension kept so that writers pick the same format).
 std::string tempNameFor(const std::string& path, const std::string& tag) {

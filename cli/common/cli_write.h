@@ -16,6 +16,9 @@ namespace svo::cli {
 // Lower-case extension with the dot (".png"), or "" when the file name has none.
 std::string lowerExt(const std::string& path);
 
+// Frame `frame` of a numbered sequence: OUT.png -> OUT_0007.png (the extension stays last).
+std::string numberedName(const std::string& path, int frame);
+
 enum class PixelType { UInt8, UInt16, Float };
 
 // Writes `channels` interleaved channels of `type` per pixel, row-major, top row first.

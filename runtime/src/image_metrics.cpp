@@ -183,6 +183,92 @@ std::vector<std::size_t> detectPops(const std::vector<double>& values, double k_
   return pops;
 }
 
+namespace {
+// sum over pixels of the mean over channels of |a - b| in [0,1] units, and the pixels covered in
+// a or b.
+void changeOf(const Frame& a, const Frame& b, double* sum, std::uint64_t* area) {
+  std::uint64_t s = 0, covered = 0;
+  for (std::size_t p = 0; p < a.coverage.size(); ++p) {
+    if (a.coverage[p] != 0 || b.coverage[p] != 0) ++covered;
+    for (std::size_t c = 3 * p; c < 3 * p + 3; ++c) s += static_cast<std::uint64_t>(std::abs(int(a.color[c]) - int(b.color[c])));
+  }
+  *sum = static_cast<double>(s) / (3.0 * 255.0);
+  *area = covered;
+}
+bool sameShape(const Frame& a, const Frame& b) {
+  return a.color.size() == b.color.size() && a.coverage.size() == b.coverage.size() && a.color.size() == 3 * a.coverage.size();
+}
+}  // namespace
+
+FrameChange frameChange(const Frame& prevI, const Frame& curI, const Frame& prevR, const Frame& curR) {
+  FrameChange c;
+  if (curI.coverage.empty() || !sameShape(prevI, curI) || !sameShape(curI, prevR) || !sameShape(curI, curR)) {
+    c.seq = c.ref = c.excess = std::numeric_limits<double>::quiet_NaN();
+    return c;
+  }
+  double dI = 0.0, dR = 0.0;
+  changeOf(prevI, curI, &dI, &c.area_seq);
+  changeOf(prevR, curR, &dR, &c.area_ref);
+  c.seq = c.area_seq > 0 ? dI / static_cast<double>(c.area_seq) : 0.0;
+  c.ref = c.area_ref > 0 ? dR / static_cast<double>(c.area_ref) : 0.0;
+  c.excess = c.seq - c.ref;
+  return c;
+}
+
+std::vector<double> changeExcesses(const std::vector<Frame>& seq, const std::vector<Frame>& ref) {
+  std::vector<double> e;
+  if (seq.size() != ref.size()) return e;
+  for (std::size_t t = 1; t < seq.size(); ++t) {
+    const FrameChange c = frameChange(seq[t - 1], seq[t], ref[t - 1], ref[t]);
+    if (std::isnan(c.excess)) return {};
+    e.push_back(c.excess);
+  }
+  return e;
+}
+
+std::vector<double> localTrend(const std::vector<double>& values, std::size_t window) {
+  const std::size_t n = values.size(), h = window / 2;
+  std::vector<double> m(n), slopes, levels;
+  for (std::size_t t = 0; t < n; ++t) {
+    const std::size_t lo = t >= h ? t - h : 0, hi = std::min(n - 1, t + h);
+    slopes.clear();
+    for (std::size_t i = lo; i <= hi; ++i)
+      for (std::size_t j = i + 1; j <= hi; ++j) slopes.push_back((values[j] - values[i]) / static_cast<double>(j - i));
+    const double b = slopes.empty() ? 0.0 : medianOf(slopes);
+    levels.clear();
+    for (std::size_t j = lo; j <= hi; ++j)
+      levels.push_back(values[j] - b * (static_cast<double>(j) - static_cast<double>(t)));
+    m[t] = medianOf(levels);
+  }
+  return m;
+}
+
+StabilityResult stabilityPops(const std::vector<double>& excess, const StabilityParams& params) {
+  StabilityResult s;
+  const std::size_t n = excess.size();
+  s.excess = excess;
+  s.trend = localTrend(excess, params.window);
+  s.residual.resize(n);
+  for (std::size_t t = 0; t < n; ++t) s.residual[t] = excess[t] - s.trend[t];
+  const RobustSpread whole = robustSpread(s.residual);
+  s.residual_median = whole.median;
+  s.residual_mad = whole.mad;
+  s.spread.resize(n);
+  s.score.resize(n);
+  const std::size_t h = params.spread_window / 2;
+  std::vector<double> w;
+  for (std::size_t t = 0; t < n; ++t) {
+    const std::size_t lo = t >= h ? t - h : 0, hi = std::min(n - 1, t + h);
+    w.assign(s.residual.begin() + static_cast<std::ptrdiff_t>(lo), s.residual.begin() + static_cast<std::ptrdiff_t>(hi + 1));
+    const RobustSpread local = robustSpread(w);
+    s.spread[t] = std::max(local.mad, params.mad_floor);
+    s.score[t] = s.spread[t] > 0.0 ? (s.residual[t] - local.median) / s.spread[t] : 0.0;
+    s.peak_score = t == 0 ? s.score[t] : std::max(s.peak_score, s.score[t]);
+    if (s.spread[t] > 0.0 ? s.score[t] > params.k_mad : s.residual[t] > local.median) s.pops.push_back(t);
+  }
+  return s;
+}
+
 double continuityRatio(const std::vector<double>& steps) {
   if (steps.empty()) return 0.0;
   double sum = 0.0, mx = 0.0;

@@ -70,6 +70,8 @@ if(TARGET svo-compare)
   svo_cli_case(compare.bad_pattern 1 ARGS ${C} --seq compare/a.png STDERR "one %d")
   svo_cli_case(compare.bad_flag 1 ARGS ${C} compare/a.png compare/b.png --frobnicate STDERR "unknown option")
   svo_cli_case(compare.no_frames 2 ARGS ${C} --seq compare/none_%04d.png STDERR "none_0000.png: cannot open")
+  svo_cli_case(compare.bad_detrend 1 ARGS ${C} --seq compare/seq_I_%04d.png --detrend 4 STDERR "odd integer")
+  svo_cli_case(compare.bad_pop_floor 1 ARGS ${C} --seq compare/seq_I_%04d.png --pop-floor -1 STDERR "pop-floor needs a number")
 endif()
 if(TARGET svo-render)
   svo_cli_case(render.cross_fade 0 ARGS $<TARGET_FILE:svo-render> golden_v1_0.svo -o ${work}/cross_fade.png

@@ -2,6 +2,7 @@
 // render from svo-render's default camera, byte for byte; it agrees with svo-render on the bake
 // of the same mesh; exit codes and no partial output on failure.
 #include "svo/reference/reference.h"
+#include "svo/runtime/camera_path.h"
 #include "svo/runtime/image_metrics.h"
 
 #include <OpenImageIO/imageio.h>
@@ -91,6 +92,47 @@ TEST(SvoReferenceCli, ImageIsTheLibrarysAndAgreesWithSvoRender) {
   EXPECT_EQ(run(kWuson + " -o " + tmp("bad.png") + " --lod-chain-step 60"), 1);
   EXPECT_FALSE(exists(tmp("bad.png")));
   for (const std::string& f : {png, svo, svoPng, stats, lodPng}) std::remove(f.c_str());
+}
+
+// --frames N --path P: frame k is the library's render at runtime::pathCamera (svo-render's
+// path), byte for byte; the dolly ends at the default framing; the per-frame stats carry `frame`.
+TEST(SvoReferenceCli, SequenceFollowsSvoRendersPath) {
+  if (!exists(kRef) || !exists(kWuson)) GTEST_SKIP() << "svo-reference or assimp-testmodels not available";
+  MeshReference ref;
+  ASSERT_FALSE(MeshReference::load(kWuson, &ref));
+  const runtime::Camera base = runtime::defaultCamera(ref.bounds(), 64, 48);
+  for (const char* path : {"dolly", "orbit"}) {
+    const std::string out = tmp(std::string("seq_") + path + ".png"), stats = tmp("seq.json");
+    ASSERT_EQ(run(kWuson + " -o " + out + " --width 64 --height 48 --frames 5 --path " + path + " --stats " + stats), 0);
+    runtime::CameraPath p;
+    ASSERT_TRUE(runtime::parseCameraPath(path, &p));
+    for (int k = 0; k < 5; ++k) {
+      const std::string name = out.substr(0, out.size() - 4) + "_000" + std::to_string(k) + ".png";
+      runtime::Frame cliFrame, lib;
+      ASSERT_TRUE(readPng(name, &cliFrame)) << name;
+      ASSERT_EQ(ref.render(runtime::pathCamera(base, ref.bounds(), p, k, 5), ReferenceOptions{}, &lib), "");
+      EXPECT_EQ(cliFrame.color, lib.color) << path << " frame " << k;
+      if (std::string(path) == "dolly" && k == 4) {
+        runtime::Frame framed;
+        ASSERT_EQ(ref.render(base, ReferenceOptions{}, &framed), "");
+        EXPECT_EQ(cliFrame.color, framed.color) << "the dolly ends at the framing distance";
+      }
+      std::remove(name.c_str());
+    }
+    std::ifstream in(stats);
+    std::string line;
+    int lines = 0;
+    while (std::getline(in, line)) {
+      EXPECT_EQ(line.rfind("{\"frame\":" + std::to_string(lines) + ",", 0), 0u) << line;
+      ++lines;
+    }
+    EXPECT_EQ(lines, 5);
+    std::remove(stats.c_str());
+  }
+  EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --frames 3"), 1);          // --frames without --path
+  EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --path dolly"), 1);        // --path without --frames
+  EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --frames 3 --path zigzag"), 1);
+  EXPECT_FALSE(exists(tmp("x_0000.png")));
 }
 
 TEST(SvoReferenceCli, ExitCodes) {

@@ -10,7 +10,18 @@
 #   from alpha, so its IoU with b.png is 1 although its colour equals the background.
 #  seq_I_0000..0007.png / seq_R_*.png: 16x16; R is a 4x4 square of grey 120 moving right one
 #   pixel per frame on grey 20; I is R plus one grey step per frame everywhere (a smooth drift:
-#   TE = 1/255 each frame) and plus 40 from frame 5 on (a pop: TE_5 = 41/255). Pops: [5].
+#   TE = 1/255 each frame) and plus 40 from frame 5 on (a pop: TE_5 = 41/255).
+#   Stability (docs/BENCHMARKS.md "Metrics"): no pixel is black, so all 256 are covered. R's
+#   square moves one column: 4 pixels rise and 4 fall by 100, c_R = 800 / (255 * 256) =
+#   0.0122549 per channel mean. I adds 1 everywhere: the rising pixels change by 101, the
+#   falling by 99, the other 248 by 1: c_I = 1048 / 65280 = 0.0160539 (= the step S); at frame 5
+#   (+41) 4 * 141 + 4 * 59 + 248 * 41 = 10968: c_I = 0.168015. Excess e = c_I - c_R: 248 / 65280 =
+#   0.00379902, frame 5 10168 / 65280 = 0.15576. Trend over the 7 values (window 9 cut to the
+#   sequence): every window's pairwise slopes are 0 except those with frame 5 (at most 6 of
+#   >= 10 pairs, so the median slope is 0) and its levels' median is 248 / 65280, so the
+#   residuals are 0 except r_5 = 9920 / 65280 = 0.151961. The spread window (15) covers all 7:
+#   median and MAD 0, spread = the floor 0.2/255 = 0.000784314; scores 0 except
+#   z_5 = (9920 / 65280) / (0.2 / 255) = 193.75 (the peak). Pops: [5].
 from PIL import Image
 
 

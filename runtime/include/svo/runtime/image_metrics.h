@@ -89,4 +89,65 @@ RobustSpread robustSpread(std::vector<double> values);
 // median + k_mad * MAD (MEASURE.md: k_mad = 5). A sequence whose values are all equal has none.
 std::vector<std::size_t> detectPops(const std::vector<double>& values, double k_mad = 5.0);
 
+// ---- Stability along a moving camera (docs/BENCHMARKS.md "Metrics", issue 18)
+//
+// TE_t grows with the object's screen size, so on a dolly its last frames exceed median + 5 MAD
+// whatever the transition. The measure below removes both effects. Per frame t >= 1:
+//   c_I(t) = sum over pixels of (1/3) sum_c |I_t - I_t-1| / 255, over A_I(t) = the pixels covered
+//            in I_t-1 or I_t (the tested sequence's change per covered pixel, [0,1] units),
+//   c_R(t) = the same of the reference R on the same camera path,
+//   e_t    = c_I(t) - c_R(t) (the excess change; 0 where an area is 0 its c is 0).
+// The camera's motion changes both sequences alike and cancels; a level switch adds the change
+// between the levels to c_I of one frame. e_t is detrended by a robust local line (Theil-Sen
+// over the frames t-h .. t+h that exist, window W = 2h + 1, default 9):
+//   b_t = median over pairs i < j of the window of (e_j - e_i) / (j - i),
+//   m_t = median over j of the window of e_j - b_t (j - t),
+//   r_t = e_t - m_t (the residual),
+// so a steady approach (e changing smoothly, also at the ends of the path where the window is
+// cut) scores about 0, and a jump of one frame keeps its height (the medians ignore it). The
+// residuals are compared with their neighbourhood (frames t-g .. t+g that exist, W_s = 2g + 1,
+// default 15; the noise of a small object's first frames is larger than that of the rest):
+//   s_t = max(MAD of r over the neighbourhood, floor) (raw MAD; floor default 0.2/255: a pop must
+//         rise at least 1/255 per covered pixel at k = 5, so a flat sequence does not flag
+//         8-bit noise),
+//   z_t = (r_t - median of r over the neighbourhood) / s_t (the score),
+// and a pop is a frame with z_t > k (default 5).
+
+struct FrameChange {
+  double seq = 0.0, ref = 0.0;   // c_I(t), c_R(t)
+  double excess = 0.0;           // e_t = c_I(t) - c_R(t)
+  std::uint64_t area_seq = 0, area_ref = 0;  // A_I(t), A_R(t)
+};
+// The change of frame t (see above). All NaN when the frames' sizes differ.
+FrameChange frameChange(const Frame& prevI, const Frame& curI, const Frame& prevR, const Frame& curR);
+
+// e_t for t = 1 .. n-1 of two sequences (entry k is frame k+1); empty when the lengths or the
+// frame sizes differ.
+std::vector<double> changeExcesses(const std::vector<Frame>& seq, const std::vector<Frame>& ref);
+
+// m_t of every frame (see above); window >= 1, an even window counts as window + 1. Same
+// length as `values`. A linear sequence is its own trend.
+std::vector<double> localTrend(const std::vector<double>& values, std::size_t window);
+
+struct StabilityParams {
+  std::size_t window = 9;          // detrending window W (frames)
+  std::size_t spread_window = 15;  // neighbourhood W_s of the spread (frames)
+  double k_mad = 5.0;              // pop threshold k in spreads above the neighbourhood's median
+  double mad_floor = 0.2 / 255.0;  // lower bound of the spread
+};
+
+struct StabilityResult {
+  std::vector<double> excess;    // e_t as given
+  std::vector<double> trend;     // m_t
+  std::vector<double> residual;  // r_t = e_t - m_t
+  std::vector<double> spread;    // s_t
+  std::vector<double> score;     // z_t
+  double residual_median = 0.0;  // median and MAD of r over the whole path (for reports)
+  double residual_mad = 0.0;
+  double peak_score = 0.0;       // max z_t (0 when empty)
+  std::vector<std::size_t> pops; // indices t of `excess` with z_t > k
+};
+// Detrends `excess` (e.g. changeExcesses) and flags the pops (see above).
+StabilityResult stabilityPops(const std::vector<double>& excess, const StabilityParams& params = {});
+
 }  // namespace svo::runtime
