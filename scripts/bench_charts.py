@@ -169,11 +169,11 @@ def flythrough(out, run):
                 ax.plot(px, py, "x", ms=7, mew=2, color=COLORS[t])
             ax.axhline(0.0, color="k", lw=0.5)
             ax.set_xlabel("frame")
-            ax.set_ylabel("residual r_t (per covered px, sRGB [0,1])")
+            ax.set_ylabel("residual r_t (sRGB [0,1] per covered px)")
             ax.set_title(f"{mesh}, {path}", fontsize=9)
             ax.legend(fontsize=6)
-    fig.suptitle("Fly-through: normalised temporal error against the finest level, detrended "
-                 "(x = pop, score > 5)")
+    fig.suptitle("Fly-through: excess change per covered pixel against the finest level (4x4 ssaa) on the same path, "
+                 "detrended (x = pop, score > 5)")
     caption(fig, run, "Meshes " + ", ".join(meshes) + f"; {run['width']}x{run['height']}, --lod auto --policy screen-error")
     save(fig, out, "flythrough.png")
 
