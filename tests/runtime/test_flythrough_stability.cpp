@@ -1,7 +1,9 @@
-// The moving-camera stability measure (image_metrics.h: normalised temporal error, detrended,
-// pops) validated on rendered fly-throughs (issue 18): on a slow dolly where the drawn voxels
-// are 2 to 4 px, discrete switching with the level following the distance pops at every level
-// switch and nowhere else, while sequences that change smoothly score flat.
+// The moving-camera stability measure (image_metrics.h: excess change per covered pixel against
+// a reference on the same path, detrended, pops) validated on rendered fly-throughs (issue 18):
+// on a slow dolly where the drawn voxels are 2 to 4 px, discrete switching with the level
+// following the distance pops at every level switch and nowhere else, while sequences that
+// change smoothly score flat. (Not asserted: the paper's transition at the continuous lambda on
+// this path had one pop, frame 16, score 5.1, when this test was written.)
 #include "shapes.h"
 #include "svo/runtime/camera.h"
 #include "svo/runtime/cpu_renderer.h"
