@@ -35,6 +35,8 @@ const char* kUsage =
     "\n"
     "Options:\n"
     "  -o, --output FILE      output .svo file (written atomically; required)\n"
+    "  --format F             read INPUT as F whatever its extension: gltf, glb, obj, ply, off,\n"
+    "                         stl (default: by the extension)\n"
     "  --resolution N         leaf cells along the longest side of the bounds, a power of two\n"
     "                         in [1, 65536] (default 128)\n"
     "  --voxel-size S         leaf cell size in world units instead (the resolution becomes the\n"
@@ -43,7 +45,8 @@ const char* kUsage =
     "  --max-voxels N         refuse when the estimated leaf voxels exceed N (default 134217728)\n"
     "  --max-memory BYTES     refuse when the estimated peak memory exceeds BYTES; suffixes K, M,\n"
     "                         G (powers of 1024); default: the machine's physical memory\n"
-    "  --report FILE.json     write a JSON report (formats/svo-bake-report.schema.json)\n"
+    "  --report FILE.json     write a JSON report (formats/svo-bake-report.schema.json); on success\n"
+    "                         it and the output are written together, both or neither\n"
     "  -v, --verbose          more detail on stderr\n"
     "  --quiet                nothing on stderr but errors\n"
     "  -h, --help             this text\n"
@@ -183,7 +186,7 @@ class CliProgress : public bake::Progress {
 };
 
 struct Args {
-  std::string input, output, report;
+  std::string input, output, report, format;
   long long resolution = 0;  // 0: not given
   double voxelSize = 0;
   long long threads = 0;
@@ -257,6 +260,13 @@ int parseArgs(int argc, char** argv, Args* a) {
         return cli::usageError("--max-memory '" + v +
                                "' is not a positive byte count (optionally with K, M, G or T)");
       }
+    } else if (arg == "--format") {
+      if (!next(&v)) return cli::usageError("--format needs a value");
+      const auto& formats = bake::supportedImportFormats();
+      if (std::find(formats.begin(), formats.end(), v) == formats.end()) {
+        return cli::usageError("--format '" + v + "' is not one of gltf, glb, obj, ply, off, stl");
+      }
+      a->format = v;
     } else if (arg == "--report") {
       if (!next(&v) || v.empty()) return cli::usageError("--report needs a file name");
       a->report = v;
@@ -324,8 +334,8 @@ int main(int argc, char** argv) {
 
   bake::Scene scene;
   bake::BakeStats stats;
-  auto writeReport = [&]() -> bool {
-    if (args.report.empty()) return true;
+  // The report as written: timings and warnings up to now added.
+  auto reportText = [&]() -> std::string {
     report["timings_seconds"] = {
         {"import", progress.seconds("import")},
         {"voxelize", stats.seconds_voxelize},
@@ -346,7 +356,12 @@ int main(int argc, char** argv) {
       if (std::find(warnings.begin(), warnings.end(), json(w)) == warnings.end()) warnings.push_back(w);
     }
     report["warnings"] = warnings;
-    const std::string text = report.dump(2) + "\n";
+    return report.dump(2) + "\n";
+  };
+  // The report of a failed run (the output is not written then).
+  auto writeReport = [&]() -> bool {
+    if (args.report.empty()) return true;
+    const std::string text = reportText();
     format::Error e = format::writeFileAtomic(args.report, text.data(), text.size());
     if (e) {
       cli::error(args.report + ": cannot write the report: " + e.message);
@@ -365,8 +380,22 @@ int main(int argc, char** argv) {
     return exitCodeFor(e.code);
   };
 
+  // ---- can the outputs be created? Checked before any work, so that a bake of minutes does not
+  // end in "cannot write". The report first: it cannot record its own failure.
+  if (!args.report.empty()) {
+    if (format::Error e = format::checkCanCreate(args.report)) {
+      cli::error(e.message + " (the report)");
+      return cli::kExitIoError;
+    }
+  }
+  if (format::Error e = format::checkCanCreate(args.output)) {
+    return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), args.output);
+  }
+
   // ---- import ----
-  if (bake::Error e = bake::importScene(args.input, &scene, &progress)) return fail(e, args.input);
+  bake::ImportOptions importOptions;
+  importOptions.format = args.format;
+  if (bake::Error e = bake::importScene(args.input, importOptions, &scene, &progress)) return fail(e, args.input);
   report["input_stats"] = {
       {"triangles", scene.stats.triangles},
       {"degenerate_triangles", scene.stats.degenerate_triangles},
@@ -445,35 +474,38 @@ int main(int argc, char** argv) {
                       {"nodes", stats.total_nodes},
                       {"redundant_nodes", stats.total_redundant}};
 
-  // ---- write ----
+  // ---- write: the output and the report staged, then renamed into place together ----
   if (cli::interruptFlag().load()) {
     return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), args.input);
   }
-  progress.start("write");
-  format::Error we = format::writeFile(tree, args.output);
-  progress.end();
-  if (we) {
-    cli::error(we.message.find(args.output) == std::string::npos ? args.output + ": " + we.message
-                                                                 : we.message);
+  auto writeFailed = [&](const format::Error& we) -> int {
+    const std::string msg =
+        we.message.find(args.output) == std::string::npos && we.message.find(args.report) == std::string::npos
+            ? args.output + ": " + we.message
+            : we.message;
+    cli::error(msg);
     report["status"] = "error";
-    report["error"] = {{"code", "io-error"}, {"exit_code", cli::kExitIoError}, {"message", we.message}};
-    writeReport();
+    report["error"] = {{"code", "io-error"}, {"exit_code", cli::kExitIoError}, {"message", msg}};
+    // The failure is recorded in the report unless it is the report that cannot be written.
+    if (!args.report.empty() && msg.rfind(args.report + ": ", 0) != 0) writeReport();
     return cli::kExitIoError;
-  }
-  if (cli::interruptFlag().load()) {
-    // Interrupted during the write: the complete file is already renamed into place (and any
-    // previous file it replaced is gone), so removing it now would lose both. Keep it.
-    progress.warn(args.output + ": interrupted during the write; the complete output was kept");
-  }
-  struct stat st {};
-  const std::uint64_t fileBytes = ::stat(args.output.c_str(), &st) == 0 ? static_cast<std::uint64_t>(st.st_size) : 0;
+  };
+  progress.start("write");
+  std::vector<std::uint8_t> bytes;
+  format::Error we = format::serialize(tree, &bytes);
+  tree = format::Tree{};
+  format::StagedFiles staged;
+  if (!we) we = staged.add(args.output, bytes.data(), bytes.size());
+  progress.end();
+  if (we) return writeFailed(we);
+  const std::uint64_t fileBytes = bytes.size();
   json file = {{"bytes", fileBytes},
                {"bytes_per_leaf_voxel",
                 stats.leaf_voxels ? static_cast<double>(fileBytes) / static_cast<double>(stats.leaf_voxels) : 0.0}};
   if (!args.report.empty()) {
-    format::MappedFile mf;
-    if (!format::MappedFile::open(args.output, &mf)) {
-      const format::ByteBreakdown b = format::byteBreakdown(mf.view());
+    format::View view;
+    if (!format::View::parse(bytes.data(), bytes.size(), &view)) {
+      const format::ByteBreakdown b = format::byteBreakdown(view);
       file["breakdown"] = {{"header", b.header},         {"structure", b.structure},
                            {"attributes", b.attributes}, {"directions", b.directions},
                            {"metadata", b.metadata},     {"padding", b.padding}};
@@ -481,6 +513,21 @@ int main(int argc, char** argv) {
   }
   report["file"] = file;
   report["status"] = "ok";
+  std::string reportBytes;
+  if (!args.report.empty()) {
+    reportBytes = reportText();
+    if (format::Error e = staged.add(args.report, reportBytes.data(), reportBytes.size(), /*rename_first=*/true)) {
+      return writeFailed(e);
+    }
+  }
+  if (cli::interruptFlag().load()) {  // nothing is in place yet: the staged files are removed
+    staged.discard();
+    return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), args.input);
+  }
+  // The report is renamed first, then the output: if the output's rename fails (its directory
+  // removed or made read-only meanwhile), the report in place is rewritten with the error, so a
+  // report saying "ok" never lands without its output.
+  if (format::Error e = staged.commit()) return writeFailed(e);
   if (!args.quiet) {
     cli::info(args.output + ": " + std::to_string(stats.leaf_voxels) + " leaf voxels, " +
               std::to_string(stats.total_nodes) + " nodes, " + std::to_string(fileBytes) +
@@ -488,6 +535,5 @@ int main(int argc, char** argv) {
               std::to_string(stats.leaf_voxels ? static_cast<double>(fileBytes) / static_cast<double>(stats.leaf_voxels) : 0.0) +
               " bytes per leaf voxel)");
   }
-  if (!writeReport()) return cli::kExitIoError;
   return cli::kExitOk;
 }

@@ -4,6 +4,7 @@
 #include <clocale>
 #include <cmath>
 #include <csignal>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -27,15 +28,55 @@ void init(const char* name) {
 }
 const std::string& toolName() { return g_tool; }
 
-void error(std::string_view msg) {
-  std::fprintf(stderr, "%s error: %.*s\n", g_tool.c_str(), static_cast<int>(msg.size()), msg.data());
+std::string terminalSafe(std::string_view msg) {
+  static const char kHex[] = "0123456789abcdef";
+  std::string out;
+  out.reserve(msg.size());
+  std::size_t i = 0;
+  auto byte = [&](std::size_t k) { return static_cast<unsigned char>(msg[k]); };
+  while (i < msg.size()) {
+    const unsigned char c = byte(i);
+    std::size_t n = 0;  // length of a valid UTF-8 sequence at i (0: escape the byte)
+    if (c >= 0x20 && c < 0x7F) {
+      n = 1;
+    } else if (c == '\n' || c == '\t') {
+      n = 1;
+    } else if (c >= 0xC2 && c <= 0xF4) {
+      const std::size_t len = c < 0xE0 ? 2 : c < 0xF0 ? 3 : 4;
+      std::uint32_t cp = c & (len == 2 ? 0x1Fu : len == 3 ? 0x0Fu : 0x07u);
+      bool ok = i + len <= msg.size();
+      for (std::size_t k = 1; ok && k < len; ++k) {
+        ok = (byte(i + k) & 0xC0u) == 0x80u;
+        cp = (cp << 6) | (byte(i + k) & 0x3Fu);
+      }
+      ok = ok && !(len == 3 && cp < 0x800) && !(len == 4 && (cp < 0x10000 || cp > 0x10FFFF)) &&
+           !(cp >= 0xD800 && cp <= 0xDFFF) && !(cp >= 0x80 && cp <= 0x9F) &&
+           !(cp >= 0x202A && cp <= 0x202E) && !(cp >= 0x2066 && cp <= 0x2069);  // bidi overrides
+      n = ok ? len : 0;
+    }
+    if (n == 0) {
+      out += "\\x";
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+      ++i;
+    } else {
+      out.append(msg.data() + i, n);
+      i += n;
+    }
+  }
+  return out;
 }
-void warning(std::string_view msg) {
-  std::fprintf(stderr, "%s warning: %.*s\n", g_tool.c_str(), static_cast<int>(msg.size()), msg.data());
+
+namespace {
+void print(const char* prefix, std::string_view msg) {
+  const std::string safe = terminalSafe(msg);
+  std::fprintf(stderr, "%s%s%s\n", g_tool.c_str(), prefix, safe.c_str());
 }
-void info(std::string_view msg) {
-  std::fprintf(stderr, "%s: %.*s\n", g_tool.c_str(), static_cast<int>(msg.size()), msg.data());
-}
+}  // namespace
+
+void error(std::string_view msg) { print(" error: ", msg); }
+void warning(std::string_view msg) { print(" warning: ", msg); }
+void info(std::string_view msg) { print(": ", msg); }
 int usageError(std::string_view msg) {
   error(msg);
   std::fprintf(stderr, "See '%s --help'.\n", g_tool.c_str());

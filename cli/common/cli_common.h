@@ -25,7 +25,10 @@ enum ExitCode : int {
 void init(const char* toolName);
 const std::string& toolName();
 
-// "<tool> error: <msg>" / "<tool> warning: <msg>" / "<tool>: <msg>" on stderr.
+// "<tool> error: <msg>" / "<tool> warning: <msg>" / "<tool>: <msg>" on stderr. The message goes
+// through terminalSafe() first.
+// Control bytes but \n and \t, DEL, invalid UTF-8, C1 controls and bidi overrides as \xNN.
+std::string terminalSafe(std::string_view msg);
 void error(std::string_view msg);
 void warning(std::string_view msg);
 void info(std::string_view msg);

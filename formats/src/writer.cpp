@@ -9,6 +9,7 @@
 #include <dirent.h>
 #include <fcntl.h>
 #include <string>
+#include <vector>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -200,30 +201,50 @@ void removeStaleTemporaries(const std::string& dir, const std::string& name) {
 
 }  // namespace
 
-Error writeFileAtomic(const std::string& path, const void* data, std::size_t size) {
+namespace {
+struct Target {
+  std::string dir, name;
+};
+// The directory and file name of an output path, or an IoError for a path naming a directory.
+Error splitTarget(const std::string& path, Target* t) {
   const std::size_t slash = path.find_last_of('/');
-  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
-  const std::string name = slash == std::string::npos ? path : path.substr(slash + 1);
-  if (name.empty()) return Error{Status::IoError, path + ": output path names a directory"};
+  t->dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  t->name = slash == std::string::npos ? path : path.substr(slash + 1);
+  if (t->name.empty()) return Error{Status::IoError, path + ": output path names a directory"};
   struct stat st {};
   if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
     return Error{Status::IoError, path + ": output path is a directory"};
-  removeStaleTemporaries(dir, name);
-  std::string tmp = dir + "/." + name + ".tmp." + std::to_string(getpid()) + ".XXXXXX";
-  std::vector<char> buf(tmp.begin(), tmp.end());
+  return {};
+}
+
+// Creates the temporary "<dir>/.<name>.tmp.<pid>.XXXXXX" of an output; returns its descriptor.
+Error createTemporary(const std::string& path, const Target& t, std::string* tmp, int* fd) {
+  *tmp = t.dir + "/." + t.name + ".tmp." + std::to_string(getpid()) + ".XXXXXX";
+  std::vector<char> buf(tmp->begin(), tmp->end());
   buf.push_back('\0');
-  const int fd = mkstemp(buf.data());
-  if (fd < 0) {
+  *fd = mkstemp(buf.data());
+  if (*fd < 0) {
     const int err = errno;
-    return Error{Status::IoError, path + ": cannot create a file in '" + dir + "': " + std::strerror(err)};
+    return Error{Status::IoError, path + ": cannot create a file in '" + t.dir + "': " + std::strerror(err)};
   }
-  tmp.assign(buf.data());
+  tmp->assign(buf.data());
+  return {};
+}
+
+// Writes `data` to a new temporary beside `path`, fsynced and closed; *tmp names it. On failure
+// the temporary is removed.
+Error stageFile(const std::string& path, const void* data, std::size_t size, std::string* tmp) {
+  Target t;
+  if (Error e = splitTarget(path, &t)) return e;
+  removeStaleTemporaries(t.dir, t.name);
+  int fd = -1;
+  if (Error e = createTemporary(path, t, tmp, &fd)) return e;
   const mode_t mask = umask(0);
   umask(mask);
   auto failWith = [&](const char* what) {
     const int err = errno;
     close(fd);
-    unlink(tmp.c_str());
+    unlink(tmp->c_str());
     return Error{Status::IoError, path + ": " + what + ": " + std::strerror(err)};
   };
   if (fchmod(fd, static_cast<mode_t>(0666 & ~mask)) != 0) return failWith("cannot set permissions");
@@ -240,20 +261,78 @@ Error writeFileAtomic(const std::string& path, const void* data, std::size_t siz
   if (fsync(fd) != 0) return failWith("fsync failed");
   if (close(fd) != 0) {
     const int err = errno;
-    unlink(tmp.c_str());
+    unlink(tmp->c_str());
     return Error{Status::IoError, path + ": close failed: " + std::strerror(err)};
   }
-  if (rename(tmp.c_str(), path.c_str()) != 0) {
-    const int err = errno;
-    unlink(tmp.c_str());
-    return Error{Status::IoError, path + ": cannot rename into place: " + std::strerror(err)};
-  }
-  const int dfd = open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  return {};
+}
+
+void syncDirectory(const std::string& path) {
+  Target t;
+  if (splitTarget(path, &t)) return;
+  const int dfd = open(t.dir.c_str(), O_RDONLY | O_DIRECTORY);
   if (dfd >= 0) {
     fsync(dfd);  // best effort: make the rename durable
     close(dfd);
   }
+}
+}  // namespace
+
+Error checkCanCreate(const std::string& path) {
+  Target t;
+  if (Error e = splitTarget(path, &t)) return e;
+  std::string tmp;
+  int fd = -1;
+  if (Error e = createTemporary(path, t, &tmp, &fd)) return e;
+  close(fd);
+  unlink(tmp.c_str());
   return {};
+}
+
+StagedFiles::~StagedFiles() { discard(); }
+
+void StagedFiles::discard() {
+  for (const auto& f : files_) unlink(f.first.c_str());
+  files_.clear();
+}
+
+Error StagedFiles::add(const std::string& path, const void* data, std::size_t size, bool rename_first) {
+  std::string tmp;
+  if (Error e = stageFile(path, data, size, &tmp)) {
+    discard();
+    return e;
+  }
+  files_.emplace(rename_first ? files_.begin() : files_.end(), tmp, path);
+  return {};
+}
+
+Error StagedFiles::commit() {
+  // A destination that became a directory since it was staged fails before any rename.
+  for (const auto& f : files_) {
+    Target t;
+    if (Error e = splitTarget(f.second, &t)) {
+      discard();
+      return e;
+    }
+  }
+  for (std::size_t k = 0; k < files_.size(); ++k) {
+    if (rename(files_[k].first.c_str(), files_[k].second.c_str()) != 0) {
+      const int err = errno;
+      const std::string path = files_[k].second;
+      files_.erase(files_.begin(), files_.begin() + static_cast<std::ptrdiff_t>(k));
+      discard();
+      return Error{Status::IoError, path + ": cannot rename into place: " + std::strerror(err)};
+    }
+  }
+  for (const auto& f : files_) syncDirectory(f.second);
+  files_.clear();
+  return {};
+}
+
+Error writeFileAtomic(const std::string& path, const void* data, std::size_t size) {
+  StagedFiles staged;
+  if (Error e = staged.add(path, data, size)) return e;
+  return staged.commit();
 }
 
 Error writeFile(const Tree& tree, const std::string& path) {

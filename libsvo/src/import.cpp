@@ -68,7 +68,7 @@ Error checkMeshFileKind(const std::string& path, const std::string& ext, const s
   if (startsWith("\x89PNG") || startsWith("\xFF\xD8\xFF") || startsWith("GIF8") || startsWith("PK\x03\x04") ||
       startsWith("glTF")) {
     return Error::make(ErrorCode::InvalidInput,
-                       path + ": not a " + ext + " file (the content is an image, archive or GLB)");
+                       path + ": not a " + ext + " file (the content is an image, an archive or a GLB)");
   }
   return Error::ok();
 }
@@ -79,13 +79,14 @@ std::array<float, 4> toLinear(const std::array<float, 4>& c) {
 }
 }  // namespace
 
-Error polygonMeshToScene(const std::string& path, const PolygonMesh& mesh, Scene* scene, ImportProgress* progress) {
+Error polygonMeshToScene(const std::string& path, const std::string& ext, const PolygonMesh& mesh, Scene* scene,
+                         ImportProgress* progress) {
   // Caught here, not only in finalizeScene: OpenMesh's STL reader merges vertices by value, and
   // NaN breaks that merge (the faces vanish and the reason would be lost); the PLY reader keeps
   // binary NaN coordinates for this check too.
   if (mesh.first_nonfinite >= 0) {
-    return Error::make(ErrorCode::InvalidInput, path + ": vertex " + std::to_string(mesh.first_nonfinite) +
-                                                    " has a non-finite coordinate (NaN or infinity)");
+    return Error::make(ErrorCode::InvalidInput,
+                       path + ": vertex " + std::to_string(mesh.first_nonfinite) + ": non-finite coordinate (nan/inf)");
   }
   if (mesh.rejected_faces > 0) {
     scene->warnings.push_back(path + ": " + std::to_string(mesh.rejected_faces) +
@@ -101,8 +102,8 @@ Error polygonMeshToScene(const std::string& path, const PolygonMesh& mesh, Scene
                            (mesh.rejected_faces > 0
                                 ? "; " + std::to_string(mesh.rejected_faces) +
                                       " faces skipped for a vertex index out of range or fewer than 3 vertices, "
-                                      "e.g. vertex lines that do not parse as numbers such as 'nan')"
-                                : "; a point cloud, a line set or not a " + lowerExtension(path) + " file)"));
+                                      "e.g. faces naming vertices the file does not have)"
+                                : "; a point cloud, a line set or not a " + ext + " file)"));
   }
 
   // Attributes the file gives for some elements only: colours default to white, normals are
@@ -240,7 +241,7 @@ Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progr
         const bool finite = std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
         return Error::make(ErrorCode::InvalidInput,
                            where + "vertex " + std::to_string(i) + " has a " +
-                               (finite ? "coordinate beyond +-1e15 " : "non-finite position ") +
+                               (finite ? "coordinate beyond +-1e15 " : "non-finite coordinate (nan/inf) ") +
                                fmt3(p) + " (world space)");
       }
     }
@@ -362,21 +363,94 @@ const std::vector<std::string>& supportedImportExtensions() {
   return exts;
 }
 
+const std::vector<std::string>& supportedImportFormats() {
+  static const std::vector<std::string> formats{"gltf", "glb", "obj", "ply", "off", "stl"};
+  return formats;
+}
+
 bool isSupportedExtension(const std::string& path) {
   const std::string ext = detail::lowerExtension(path);
   const auto& all = supportedImportExtensions();
   return std::find(all.begin(), all.end(), ext) != all.end();
 }
 
+std::string sniffMeshFormat(const std::uint8_t* head, std::size_t n, std::uint64_t file_size) {
+  auto at = [&](std::size_t i, const char* magic) {
+    const std::size_t len = std::strlen(magic);
+    return n >= i + len && std::memcmp(head + i, magic, len) == 0;
+  };
+  if (at(0, "glTF")) return "glb";
+  if (n >= 84) {  // binary STL: 80-byte header, uint32 triangle count, 50 bytes per triangle
+    std::uint32_t count = 0;
+    std::memcpy(&count, head + 80, 4);
+    if (84 + 50ull * count == file_size) return "stl";
+  }
+  if (at(0, "ply\n") || at(0, "ply\r\n")) return "ply";
+  // Text formats: the first statement after blank lines and '#' comments (and a UTF-8 BOM).
+  std::size_t i = at(0, "\xEF\xBB\xBF") ? 3 : 0;
+  auto space = [](std::uint8_t c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; };
+  while (i < n) {
+    if (space(head[i])) {
+      ++i;
+    } else if (head[i] == '#') {
+      while (i < n && head[i] != '\n') ++i;
+    } else {
+      break;
+    }
+  }
+  if (i >= n) return "";
+  if (head[i] == '{') return "gltf";
+  std::size_t e = i;
+  while (e < n && !space(head[e]) && e - i < 16) ++e;
+  const std::string word(reinterpret_cast<const char*>(head) + i, e - i);
+  if (word == "solid") return "stl";
+  if (word.size() >= 3 && word.compare(word.size() - 3, 3, "OFF") == 0 &&
+      word.substr(0, word.size() - 3).find_first_not_of("STCN4") == std::string::npos) {
+    return "off";
+  }
+  static const char* const kObj[] = {"v", "vt", "vn", "vp", "f", "o", "g", "s", "mtllib", "usemtl", "l", "p"};
+  if (e < n && (head[e] == ' ' || head[e] == '\t')) {
+    for (const char* k : kObj) {
+      if (word == k) return "obj";
+    }
+  }
+  return "";
+}
+
 namespace {
 
-Error importImpl(const std::string& path, Scene* scene, detail::ImportProgress* progress) {
-  const std::string ext = detail::lowerExtension(path);
-  if (!isSupportedExtension(path)) {
+std::string upper(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  return s == "GLTF" ? "glTF (JSON)" : s;
+}
+
+// " (content looks like OFF; rename it to .off or pass --format off)" when the file's first bytes
+// look like another supported format than `format`, else "".
+std::string contentHint(const std::string& path, const std::string& format) {
+  std::vector<std::uint8_t> head;
+  std::uint64_t size = 0;
+  if (detail::readFileHead(path, 4096, &head, &size)) return "";
+  const std::string seen = sniffMeshFormat(head.data(), head.size(), size);
+  // A GLB read as .gltf is fine: the glTF reader goes by the magic.
+  if (seen.empty() || seen == format || (format == "gltf" && seen == "glb")) return "";
+  return " (content looks like " + upper(seen) + "; rename it to ." + seen + " or pass --format " + seen + ")";
+}
+
+Error importImpl(const std::string& path, const std::string& format_option, Scene* scene,
+                 detail::ImportProgress* progress) {
+  const std::string ext = format_option.empty() ? detail::lowerExtension(path) : "." + format_option;
+  if (format_option.empty() && !isSupportedExtension(path)) {
     std::string list;
     for (const auto& e : supportedImportExtensions()) list += (list.empty() ? "" : " ") + e;
-    return Error::make(ErrorCode::Unsupported,
-                       path + ": unsupported file extension '" + ext + "' (supported: " + list + ")");
+    std::string hint;
+    std::vector<std::uint8_t> head;
+    std::uint64_t size = 0;
+    if (!detail::readFileHead(path, 4096, &head, &size)) {
+      const std::string seen = sniffMeshFormat(head.data(), head.size(), size);
+      if (!seen.empty()) hint = "; the content looks like " + upper(seen) + ": pass --format " + seen;
+    }
+    return Error::make(ErrorCode::Unsupported, path + ": unsupported file extension '" + printable(ext, 40) +
+                                                   "' (supported: " + list + ")" + hint);
   }
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
@@ -394,8 +468,9 @@ Error importImpl(const std::string& path, Scene* scene, detail::ImportProgress* 
   } else if (ext == ".ply") {
     err = detail::importPly(path, scene, progress);
   } else {
-    err = detail::importOpenMesh(path, scene, progress);
+    err = detail::importOpenMesh(path, ext, scene, progress);
   }
+  if (err.code == ErrorCode::InvalidInput) err.message += contentHint(path, ext.substr(1));
   if (err) return err;
   progress->setRange(0.8, 1.0);
   return detail::finalizeScene(path, scene, progress);
@@ -404,19 +479,30 @@ Error importImpl(const std::string& path, Scene* scene, detail::ImportProgress* 
 }  // namespace
 
 Error importScene(const std::string& path, Scene* out, Progress* progress) {
+  return importScene(path, ImportOptions{}, out, progress);
+}
+
+Error importScene(const std::string& path, const ImportOptions& options, Scene* out, Progress* progress) {
   if (out == nullptr) return Error::make(ErrorCode::InvalidArgument, "importScene: out is null");
   *out = Scene{};
+  const auto& formats = supportedImportFormats();
+  if (!options.format.empty() && std::find(formats.begin(), formats.end(), options.format) == formats.end()) {
+    return Error::make(ErrorCode::InvalidArgument, "unknown import format '" + printable(options.format, 40) +
+                                                       "' (gltf, glb, obj, ply, off or stl)");
+  }
   if (progress != nullptr) progress->start("import");
   detail::ImportProgress prog(progress, path);
   Scene scene;
   Error err;
   try {
-    err = importImpl(path, &scene, &prog);
+    err = importImpl(path, options.format, &scene, &prog);
   } catch (const std::bad_alloc&) {
     err = Error::make(ErrorCode::OverBudget, path + ": out of memory while importing");
   } catch (const std::exception& e) {
-    err = Error::make(ErrorCode::InvalidInput, path + ": " + e.what());
+    err = Error::make(ErrorCode::InvalidInput, path + ": " + printable(e.what(), 200));
   }
+  // Each importer escapes what it quotes; this pass makes sure nothing unprintable escapes.
+  err.message = printable(err.message);
   if (!err) {
     constexpr std::size_t kMaxWarnings = 200;
     if (scene.warnings.size() > kMaxWarnings) {
@@ -424,6 +510,7 @@ Error importScene(const std::string& path, Scene* out, Progress* progress) {
       scene.warnings.resize(kMaxWarnings);
       scene.warnings.push_back(path + ": " + std::to_string(more) + " more warnings not shown");
     }
+    for (auto& w : scene.warnings) w = printable(w);
     if (progress != nullptr)
       for (const auto& w : scene.warnings) progress->warn(w);
     *out = std::move(scene);

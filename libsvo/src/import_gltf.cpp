@@ -163,12 +163,12 @@ double readComponent(const std::uint8_t* p, int ct, bool normalized) {
 
 std::string meshLabel(const tinygltf::Model& m, int mesh) {
   const std::string& n = m.meshes[static_cast<std::size_t>(mesh)].name;
-  return n.empty() ? "mesh #" + std::to_string(mesh) : "mesh '" + n + "'";
+  return n.empty() ? "mesh #" + std::to_string(mesh) : "mesh '" + printable(n, 60) + "'";
 }
 
 std::string nodeLabel(const tinygltf::Model& m, int node) {
   const std::string& n = m.nodes[static_cast<std::size_t>(node)].name;
-  return n.empty() ? "node #" + std::to_string(node) : "node '" + n + "'";
+  return n.empty() ? "node #" + std::to_string(node) : "node '" + printable(n, 60) + "'";
 }
 
 struct AttributeSpec {
@@ -441,18 +441,18 @@ Error GltfImporter::texture(int gltf_texture, const std::string& where, int* slo
     const std::filesystem::path p = std::filesystem::path(base_dir_) / file;
     std::error_code ec;
     if (!std::filesystem::exists(p, ec)) {
-      warn(tw + " ('" + tex.name + "')", "file '" + p.string() + "' not found; using the base colour");
+      warn(tw + " ('" + printable(tex.name, 60) + "')", "file '" + printable(p.string(), 200) + "' not found; using the base colour");
       return Error::ok();
     }
     if (!std::filesystem::is_regular_file(p, ec)) {  // a FIFO or device would block the read
-      return fail(tw + " ('" + tex.name + "')", "'" + p.string() + "' is not a regular file");
+      return fail(tw + " ('" + printable(tex.name, 60) + "')", "'" + printable(p.string(), 200) + "' is not a regular file");
     }
     r = decodeImageFile(p.string(), &tex);
   } else {
     r.reason = "image has no data";
   }
   if (!r.reason.empty()) {
-    Error e = fail(tw + " ('" + tex.name + "')", r.reason);
+    Error e = fail(tw + " ('" + printable(tex.name, 60) + "')", printable(r.reason, 200));
     if (r.too_large) e.code = ErrorCode::OverBudget;
     return e;
   }
@@ -498,7 +498,7 @@ Error GltfImporter::material(int gm, const std::string& where, int* scene_index,
   if (slot == -2) {
     Material out;
     out.name = mat.name.empty() ? "material #" + std::to_string(gm) : mat.name;
-    const std::string mw = "material '" + out.name + "'";
+    const std::string mw = "material '" + printable(out.name, 60) + "'";
     if (pbr.baseColorFactor.size() != 4) {
       return fail(mw, "baseColorFactor has " + std::to_string(pbr.baseColorFactor.size()) + " values, not 4");
     }
@@ -563,7 +563,7 @@ Error GltfImporter::importPrimitive(int mesh_index, int prim_index, const Mat4& 
   }
   for (std::size_t i = 0; i < pos.size(); ++i) {
     if (!std::isfinite(pos[i])) {
-      return fail(where, "POSITION " + std::to_string(i / 3) + " has a non-finite coordinate");
+      return fail(where, "POSITION " + std::to_string(i / 3) + ": non-finite coordinate (nan/inf)");
     }
   }
 
@@ -836,11 +836,11 @@ class SchemaCheck {
         const bool shading_only = name.rfind("KHR_materials_", 0) == 0 || name == "KHR_texture_transform" ||
                                   name == "KHR_lights_punctual";
         if (shading_only) {
-          scene->warnings.push_back(path_ + ": extension " + name + " is ignored (it only affects shading)");
+          scene->warnings.push_back(path_ + ": extension " + printable(name, 60) + " is ignored (it only affects shading)");
           continue;
         }
         return Error::make(ErrorCode::Unsupported,
-                           path_ + ": requires glTF extension " + name + ", which is not supported");
+                           path_ + ": requires glTF extension " + printable(name, 60) + ", which is not supported");
       }
     }
     walkExtensions(root, "");
@@ -920,14 +920,14 @@ class SchemaCheck {
   void walkExtensions(const nlohmann::json& v, const std::string& at) {
     if (v.is_object()) {
       for (auto it = v.begin(); it != v.end(); ++it) {
-        const std::string here = at.empty() ? it.key() : at + "." + it.key();
+        const std::string here = at.empty() ? printable(it.key(), 40) : at + "." + printable(it.key(), 40);
         if (it.key() == "extensions") {
           if (!it.value().is_object()) {
             fail(here, "must be an object");
             continue;
           }
           for (auto e = it.value().begin(); e != it.value().end(); ++e)
-            if (!e.value().is_object()) fail(here + "." + e.key(), "must be an object");
+            if (!e.value().is_object()) fail(here + "." + printable(e.key(), 40), "must be an object");
         }
         if (it.key() != "extras") walkExtensions(it.value(), here);
       }
@@ -968,7 +968,7 @@ class SchemaCheck {
         } else {
           for (auto it = prim["attributes"].begin(); it != prim["attributes"].end(); ++it)
             if (!it.value().is_number_integer() || it.value().get<long long>() < 0)
-              fail(pa + ".attributes." + it.key(), "must be a non-negative integer");
+              fail(pa + ".attributes." + printable(it.key(), 40), "must be a non-negative integer");
         }
         uint(prim, "indices", pa + ".indices");
         uint(prim, "material", pa + ".material");
@@ -1096,13 +1096,13 @@ Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgr
     // tinygltf reports a missing external buffer as "File not found : <name>".
     if (err.find("File not found") != std::string::npos) {
       return Error::make(ErrorCode::IoError, path + ": an external buffer file is missing or not a regular file (tinygltf: " +
-                                                 err + ")");
+                                                 printable(err, 300) + ")");
     }
     return Error::make(ErrorCode::InvalidInput,
-                       path + ": glTF parse failed: " + (err.empty() ? std::string("unknown error") : err));
+                       path + ": glTF parse failed: " + (err.empty() ? std::string("unknown error") : printable(err, 300)));
   }
   warn = trim(warn);
-  if (!warn.empty()) scene->warnings.push_back(path + ": tinygltf: " + warn);
+  if (!warn.empty()) scene->warnings.push_back(path + ": tinygltf: " + printable(warn, 300));
   bytes.clear();
   bytes.shrink_to_fit();
   if (!progress->poll(0.2)) return progress->cancelled();

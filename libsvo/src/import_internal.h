@@ -39,7 +39,8 @@ Error readFileHead(const std::string& path, std::size_t max_bytes, std::vector<s
 
 // The importers fill `scene` with raw parts (positions may be anything); finalizeScene() then
 // checks every value, drops degenerate triangles, compacts vertices and computes stats/bounds.
-Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* progress);  // OBJ OFF STL
+// `ext` (".obj", ".off", ".stl") is the format to read, from the extension or ImportOptions::format.
+Error importOpenMesh(const std::string& path, const std::string& ext, Scene* scene, ImportProgress* progress);
 Error importPly(const std::string& path, Scene* scene, ImportProgress* progress);        // our reader
 Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgress* progress);
 Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progress);
@@ -62,7 +63,9 @@ struct PolygonMesh {
 // One MeshPart from a PolygonMesh: polygons fan triangulated in face order, colours converted to
 // linear, face colours by giving each triangle its own vertices. InvalidInput for a non-finite
 // coordinate or no faces; warns about rejected faces. Progress runs over [0.5, 1].
-Error polygonMeshToScene(const std::string& path, const PolygonMesh& mesh, Scene* scene, ImportProgress* progress);
+// `ext` names the format in messages (".obj").
+Error polygonMeshToScene(const std::string& path, const std::string& ext, const PolygonMesh& mesh, Scene* scene,
+                         ImportProgress* progress);
 
 // The checks every OBJ/PLY/OFF/STL file gets first: not empty, not an image, archive or GLB
 // renamed to a mesh extension. `head` is the file's first bytes.

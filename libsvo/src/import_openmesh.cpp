@@ -16,10 +16,13 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <fstream>
 #include <iostream>
 #include <mutex>
 #include <sstream>
+
+#include <unistd.h>
 
 #include "import_internal.h"
 #include "svo/bake/import.h"
@@ -82,6 +85,27 @@ class CaptureOpenMeshLog {  // construct and use only while holding openMeshMute
   std::streambuf* old_clog_ = nullptr;
 };
 
+// Why a coordinate token of an OBJ or OFF file is refused, or "" when it is a number OpenMesh
+// reads into a float like we do: "non-finite coordinate (nan/inf) 'nan'" for nan, inf, infinity
+// (and decimal literals beyond a double), "coordinate '1e39' is beyond +-1e15" for finite values a
+// float cannot hold (OpenMesh's stream read fails on them), "coordinate 'x1' does not parse as a
+// number" otherwise. Hexadecimal floats are refused: the C++ stream OpenMesh reads with does not
+// take them.
+std::string badCoordinate(const std::string& tok) {
+  const std::string shown = "'" + printable(tok, 32) + "'";
+  errno = 0;
+  char* end = nullptr;
+  const double v = tok.empty() ? 0.0 : std::strtod(tok.c_str(), &end);
+  if (tok.empty() || end != tok.c_str() + tok.size() || tok.find_first_of("xX") != std::string::npos) {
+    return "coordinate " + shown + " does not parse as a number";
+  }
+  if (!std::isfinite(v)) return "non-finite coordinate (nan/inf) " + shown;
+  if (std::fabs(v) > static_cast<double>(std::numeric_limits<float>::max())) {
+    return "coordinate " + shown + " is beyond +-1e15";
+  }
+  return "";
+}
+
 // Checks an OFF header: OpenMesh reserves memory for the vertex and face counts before reading
 // them, so a truncated or corrupt count would allocate gigabytes.
 Error checkOffHeader(const std::string& path, const std::vector<std::uint8_t>& head, std::uint64_t file_size) {
@@ -102,7 +126,7 @@ Error checkOffHeader(const std::string& path, const std::vector<std::uint8_t>& h
   if (!next()) return bad("missing");
   if (tok.size() < 3 || tok.compare(tok.size() - 3, 3, "OFF") != 0 ||
       tok.substr(0, tok.size() - 3).find_first_not_of("STCN4") != std::string::npos) {
-    return bad("the first word must be [ST][C][N][4]OFF, not '" + tok.substr(0, 20) + "'");
+    return bad("the first word must be [ST][C][N][4]OFF, not '" + printable(tok, 20) + "'");
   }
   const std::streampos after_magic = in.tellg();
   if (next() && tok == "BINARY") {
@@ -120,7 +144,7 @@ Error checkOffHeader(const std::string& path, const std::vector<std::uint8_t>& h
     } catch (const std::exception&) {
       c = -1;
     }
-    if (c < 0) return bad("'" + tok.substr(0, 20) + "' is not a count");
+    if (c < 0) return bad("'" + printable(tok, 20) + "' is not a count");
   }
   const auto nv = static_cast<std::uint64_t>(counts[0]);
   const auto nf = static_cast<std::uint64_t>(counts[1]);
@@ -170,9 +194,21 @@ Error checkOffBody(const std::string& path) {
   if (in.fail()) return bad("header: the vertex, face and edge counts do not parse");
   float x = 0;
   for (unsigned i = 0; i < nv && !in.eof(); ++i) {
+    const std::streampos start = in.tellg();
     in >> x >> x >> x;
     if (normals) in >> x >> x >> x;
-    if (in.fail()) return bad("vertex " + std::to_string(i) + ": the coordinates do not parse as numbers");
+    if (in.fail()) {
+      // Say which value failed and why: read the same values again as words.
+      in.clear();
+      in.seekg(start);
+      std::string word;
+      for (int k = 0; k < (normals ? 6 : 3); ++k) {
+        if (!(in >> word)) return bad("vertex " + std::to_string(i) + ": fewer than 3 coordinates (truncated file)");
+        const std::string why = badCoordinate(word);
+        if (!why.empty()) return bad("vertex " + std::to_string(i) + ": " + (k < 3 ? why : "normal " + why));
+      }
+      return bad("vertex " + std::to_string(i) + ": the coordinates do not parse as numbers");
+    }
     std::getline(in, rest);
   }
   for (unsigned i = 0; i < nf; ++i) {
@@ -219,6 +255,23 @@ Error checkObjFaces(const std::string& path) {
   while (std::getline(in, line)) {
     ++number;
     if (isVertexLine(line)) {
+      // OpenMesh skips a vertex whose coordinates do not read as floats, which would shift the
+      // index of every later vertex; refuse it instead, saying which value and why (vertices are
+      // numbered from 1, as OBJ faces name them).
+      std::istringstream ls(line);
+      std::string word;
+      ls >> key;
+      for (int k = 0; k < 3; ++k) {
+        if (!(ls >> word)) {
+          return Error::make(ErrorCode::InvalidInput, path + ": line " + std::to_string(number) + ": vertex " +
+                                                          std::to_string(seen + 1) + " has fewer than 3 coordinates");
+        }
+        const std::string why = badCoordinate(word);
+        if (!why.empty()) {
+          return Error::make(ErrorCode::InvalidInput,
+                             path + ": line " + std::to_string(number) + ": vertex " + std::to_string(seen + 1) + ": " + why);
+        }
+      }
       ++seen;
       continue;
     }
@@ -230,7 +283,7 @@ Error checkObjFaces(const std::string& path) {
     unsigned count = 0;
     while (ls >> vertex) {
       ++count;
-      const std::string shown = "face vertex '" + vertex.substr(0, 32) + "'";
+      const std::string shown = "face vertex '" + printable(vertex, 32) + "'";
       if (vertex[0] == '/') return bad(shown + " has no position index");
       const std::string index = vertex.substr(0, vertex.find('/'));
       errno = 0;
@@ -245,6 +298,30 @@ Error checkObjFaces(const std::string& path) {
       }
     }
     if (count < 3) return bad("face with " + std::to_string(count) + " vertices (at least 3 needed)");
+  }
+  if (in.bad()) return Error::make(ErrorCode::IoError, path + ": read failed");
+  return Error::ok();
+}
+
+// ASCII STL "vertex x y z" lines: OpenMesh's reader gives no reason for a value that is not a
+// number, so each is checked first (vertices numbered from 0 in file order, three per facet).
+Error checkStlAsciiVertices(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error::make(ErrorCode::IoError, path + ": cannot open for reading");
+  std::string line, word;
+  std::uint64_t number = 0, vertex = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    std::istringstream ls(line);
+    if (!(ls >> word) || word != "vertex") continue;
+    for (int k = 0; k < 3; ++k) {
+      std::string why = ls >> word ? badCoordinate(word) : std::string("fewer than 3 coordinates");
+      if (!why.empty()) {
+        return Error::make(ErrorCode::InvalidInput, path + ": line " + std::to_string(number) + ": vertex " +
+                                                        std::to_string(vertex) + ": " + why);
+      }
+    }
+    ++vertex;
   }
   if (in.bad()) return Error::make(ErrorCode::IoError, path + ": read failed");
   return Error::ok();
@@ -265,6 +342,14 @@ Error precheck(const std::string& path, const std::string& ext, const std::vecto
   }
   if (ext == ".obj") {
     if (Error e = checkObjFaces(path)) return e;
+  }
+  if (ext == ".stl" && startsWith("solid")) {
+    std::uint32_t n = 0;
+    if (head.size() >= 84) std::memcpy(&n, head.data() + 80, 4);
+    const bool binary_size = head.size() >= 84 && 84 + 50ull * n == file_size;  // a binary STL saying "solid"
+    if (!binary_size) {
+      if (Error e = checkStlAsciiVertices(path)) return e;
+    }
   }
   if (ext == ".stl" && !startsWith("solid")) {
     // Binary STL: 80-byte header, uint32 count, 50 bytes per triangle.
@@ -417,10 +502,68 @@ class CollectImporter : public OpenMesh::IO::BaseImporter, public PolygonMesh {
   PolyMesh probe_;
 };
 
+// A private temporary directory with "input<ext>", a symbolic link to the file, for OpenMesh to
+// read a file whose extension is not its format. For an OBJ, the material libraries its
+// "mtllib" lines name (plain file names beside it) are linked too, so that OpenMesh finds them.
+// The destructor removes the links and the directory.
+class FormatAlias {
+ public:
+  FormatAlias() = default;
+  FormatAlias(const FormatAlias&) = delete;
+  FormatAlias& operator=(const FormatAlias&) = delete;
+  ~FormatAlias() {
+    for (const std::string& l : links_) ::unlink(l.c_str());
+    if (!dir_.empty()) ::rmdir(dir_.c_str());
+  }
+  const std::string& name() const { return name_; }
+
+  Error make(const std::string& path, const std::string& ext) {
+    std::error_code ec;
+    const std::filesystem::path target = std::filesystem::absolute(path, ec);
+    if (ec) return Error::make(ErrorCode::IoError, path + ": cannot resolve the path (" + ec.message() + ")");
+    const char* tmp = std::getenv("TMPDIR");
+    std::string tmpl = std::string(tmp != nullptr && *tmp != '\0' ? tmp : "/tmp") + "/svo-import-XXXXXX";
+    std::vector<char> buf(tmpl.begin(), tmpl.end());
+    buf.push_back('\0');
+    if (::mkdtemp(buf.data()) == nullptr) {
+      return Error::make(ErrorCode::IoError, path + ": cannot create a temporary directory to read it as " + ext +
+                                                 " (" + std::strerror(errno) + ")");
+    }
+    dir_ = buf.data();
+    if (!link(target.string(), dir_ + "/input" + ext)) {
+      return Error::make(ErrorCode::IoError, path + ": cannot link it to read it as " + ext + " (" +
+                                                 std::strerror(errno) + ")");
+    }
+    name_ = dir_ + "/input" + ext;
+    if (ext == ".obj") {
+      std::ifstream in(path, std::ios::binary);
+      std::string line, key, lib;
+      while (std::getline(in, line)) {
+        std::istringstream ls(line);
+        if (!(ls >> key) || key != "mtllib") continue;
+        while (ls >> lib) {
+          if (lib.find('/') != std::string::npos || lib == "." || lib == ".." || lib.rfind("input", 0) == 0) continue;
+          const std::filesystem::path m = target.parent_path() / lib;
+          if (std::filesystem::is_regular_file(m, ec)) link(m.string(), dir_ + "/" + lib);
+        }
+      }
+    }
+    return Error::ok();
+  }
+
+ private:
+  bool link(const std::string& target, const std::string& at) {
+    if (::symlink(target.c_str(), at.c_str()) != 0) return false;
+    links_.push_back(at);
+    return true;
+  }
+  std::string dir_, name_;
+  std::vector<std::string> links_;
+};
+
 }  // namespace
 
-Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* progress) {
-  const std::string ext = lowerExtension(path);
+Error importOpenMesh(const std::string& path, const std::string& ext, Scene* scene, ImportProgress* progress) {
   std::vector<std::uint8_t> head;
   std::uint64_t file_size = 0;
   // Enough for the binary STL header and any sensible OFF header.
@@ -428,6 +571,13 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
   if (Error e = precheck(path, ext, head, file_size)) return e;
   if (!progress->poll(0.0)) return progress->cancelled();
 
+  // A format given instead of the extension (ImportOptions::format): OpenMesh picks its reader
+  // by the name (and its stream interface keeps state from the previous file), so it reads a
+  // symbolic link with the right extension.
+  FormatAlias alias;
+  if (ext != lowerExtension(path)) {
+    if (Error e = alias.make(path, ext)) return e;
+  }
   CollectImporter mesh;
   OpenMesh::IO::Options opt;
   opt += OpenMesh::IO::Options::VertexColor;
@@ -439,7 +589,7 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
   {
     std::lock_guard<std::mutex> lock(openMeshMutex());
     CaptureOpenMeshLog capture;
-    ok = OpenMesh::IO::IOManager().read(path, mesh, opt);
+    ok = OpenMesh::IO::IOManager().read(alias.name().empty() ? path : alias.name(), mesh, opt);
     log = capture.lines();
   }
   if (mesh.too_many) {
@@ -448,11 +598,11 @@ Error importOpenMesh(const std::string& path, Scene* scene, ImportProgress* prog
                                                   " triangles (import limit)");
   }
   if (!ok) {
-    std::string reason = log.empty() ? std::string("OpenMesh could not parse it") : log.front();
+    std::string reason = log.empty() ? std::string("OpenMesh could not parse it") : printable(log.front(), 200);
     return Error::make(ErrorCode::InvalidInput, path + ": cannot read as " + ext + ": " + reason);
   }
-  for (const auto& line : log) scene->warnings.push_back(path + ": OpenMesh: " + line);
-  return polygonMeshToScene(path, mesh, scene, progress);
+  for (const auto& line : log) scene->warnings.push_back(path + ": OpenMesh: " + printable(line, 200));
+  return polygonMeshToScene(path, ext, mesh, scene, progress);
 }
 
 }  // namespace svo::bake::detail

@@ -145,15 +145,15 @@ Error parseHeader(const std::string& path, const std::vector<std::uint8_t>& head
     }
     if (word == "comment" || word == "obj_info") continue;
     if (word == "end_header") {
-      if (line != "end_header") return bad("'" + line.substr(0, 60) + "': the end_header line must have nothing else");
+      if (line != "end_header") return bad("'" + printable(line, 60) + "': the end_header line must have nothing else");
       break;
     }
     if (word == "format") {
-      if (!format.empty()) return bad("a second format line '" + line.substr(0, 60) + "'");
+      if (!format.empty()) return bad("a second format line '" + printable(line, 60) + "'");
       std::string version;
       ls >> format >> version;
       if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") {
-        return bad("unknown format in '" + line.substr(0, 60) + "'");
+        return bad("unknown format in '" + printable(line, 60) + "'");
       }
       if (version != "1.0" || (ls >> rest)) return bad("format line must be 'format <type> 1.0'");
     } else if (word == "element") {
@@ -161,10 +161,10 @@ Error parseHeader(const std::string& path, const std::vector<std::uint8_t>& head
       long long n = -1;
       ls >> e.name >> n;
       if (!ls || n < 0 || static_cast<std::uint64_t>(n) > kImportMaxVertices * 4 || (ls >> rest)) {
-        return bad("bad element line '" + line.substr(0, 60) + "'");
+        return bad("bad element line '" + printable(line, 60) + "'");
       }
       for (const Element& other : out->elements) {
-        if (other.name == e.name) return bad("a second '" + e.name.substr(0, 40) + "' element");
+        if (other.name == e.name) return bad("a second '" + printable(e.name, 40) + "' element");
       }
       e.count = static_cast<std::uint64_t>(n);
       out->elements.push_back(std::move(e));
@@ -178,13 +178,13 @@ Error parseHeader(const std::string& path, const std::vector<std::uint8_t>& head
         ls >> p.count_type_name >> p.type_name >> p.name;
         if (!parseType(p.count_type_name, &p.count_type) || isFloat(p.count_type) || !parseType(p.type_name, &p.type) ||
             p.name.empty() || (ls >> rest)) {
-          return bad("bad list property '" + line.substr(0, 60) + "'");
+          return bad("bad list property '" + printable(line, 60) + "'");
         }
         min_data += e.count * typeSize(p.count_type);
       } else {
         ls >> p.name;
         if (!parseType(p.type_name, &p.type) || p.name.empty() || (ls >> rest)) {
-          return bad("bad property line '" + line.substr(0, 60) + "'");
+          return bad("bad property line '" + printable(line, 60) + "'");
         }
         min_data += e.count * typeSize(p.type);
       }
@@ -213,6 +213,7 @@ class Cursor {
   Cursor(const std::vector<std::uint8_t>& bytes, std::size_t pos, bool ascii, bool msb)
       : data_(bytes.data()), size_(bytes.size()), pos_(pos), ascii_(ascii), msb_(msb) {}
 
+  bool nonfinite() const { return nonfinite_; }
   double fraction() const { return size_ == 0 ? 1.0 : static_cast<double>(pos_) / static_cast<double>(size_); }
   std::uint64_t left() const { return size_ - pos_; }
 
@@ -235,8 +236,10 @@ class Cursor {
   }
 
   // Any value as a double. ASCII floats must be finite decimal numbers (and fit a float for
-  // float32); binary floats are taken as stored, NaN included (the callers check).
+  // float32); binary floats are taken as stored, NaN included (the callers check). A false
+  // return for an ASCII "nan" or "inf" token sets nonfinite() until the next read.
   bool readNumber(Type t, double* v) {
+    nonfinite_ = false;
     if (!isFloat(t)) {
       std::int64_t i = 0;
       if (!readInt(t, &i)) return false;
@@ -244,8 +247,12 @@ class Cursor {
       return true;
     }
     if (ascii_) {
-      return tokenAs(v) && std::isfinite(*v) &&
-             (t == Type::F64 || std::fabs(*v) <= static_cast<double>(std::numeric_limits<float>::max()));
+      if (!tokenAs(v)) return false;
+      if (!std::isfinite(*v)) {  // "nan", "inf", "infinity" (from_chars reads them)
+        nonfinite_ = true;
+        return false;
+      }
+      return t == Type::F64 || std::fabs(*v) <= static_cast<double>(std::numeric_limits<float>::max());
     }
     std::uint64_t bits = 0;
     if (!raw(typeSize(t), &bits)) return false;
@@ -303,6 +310,7 @@ class Cursor {
   std::size_t pos_;
   bool ascii_;
   bool msb_;
+  bool nonfinite_ = false;
 };
 
 // A colour channel in [0,1]: integer types are 8-bit values (0..255), float types are taken as is.
@@ -357,7 +365,13 @@ class PlyReader {
  private:
   Error bad(const std::string& why) const { return Error::make(ErrorCode::InvalidInput, path_ + ": PLY " + why); }
   Error missing(const Element& e, std::uint64_t i, const Property& p) const {
-    return bad(e.name.substr(0, 40) + " " + std::to_string(i) + ": property '" + p.name.substr(0, 40) +
+    if (in_.nonfinite()) {
+      const bool coordinate = p.role == Role::X || p.role == Role::Y || p.role == Role::Z;
+      return bad(printable(e.name, 40) + " " + std::to_string(i) + ": " +
+                 (coordinate ? "non-finite coordinate (nan/inf) in property '" + printable(p.name, 40) + "'"
+                             : "property '" + printable(p.name, 40) + "' is non-finite (nan/inf)"));
+    }
+    return bad(printable(e.name, 40) + " " + std::to_string(i) + ": property '" + printable(p.name, 40) +
                "' is missing or not a " + p.type_name);
   }
   // Every 64 Ki items: progress over [0, 0.5] of the import by bytes read, and cancellation.
@@ -519,7 +533,7 @@ Error importPly(const std::string& path, Scene* scene, ImportProgress* progress)
   if (bytes.size() < header.data_start) return Error::make(ErrorCode::IoError, path + ": the file shrank while being read");
   PolygonMesh mesh;
   if (Error e = PlyReader(path, header, bytes, &mesh, progress).read()) return e;
-  return polygonMeshToScene(path, mesh, scene, progress);
+  return polygonMeshToScene(path, ".ply", mesh, scene, progress);
 }
 
 }  // namespace svo::bake::detail

@@ -279,7 +279,7 @@ TEST_F(BakeCli, GeneratedMalformedInputsFailCleanly) {
   cases.push_back({"buffer is a FIFO", d + "buffer-fifo.gltf", 2, "missing or not a regular file (tinygltf: File not found : fifo.bin)"});
   // Non-finite and huge coordinates.
   writeText(d + "nan.obj", "v nan 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n");
-  cases.push_back({"OBJ NaN vertex", d + "nan.obj", 3, "faces skipped for a vertex index out of range"});
+  cases.push_back({"OBJ NaN vertex", d + "nan.obj", 3, "line 1: vertex 1: non-finite coordinate (nan/inf) 'nan'"});
   const float nan = std::numeric_limits<float>::quiet_NaN();
   writeBytes(d + "nan.stl", binaryStl(1, {{nan, 0, 0, 1, 0, 0, 0, 1, 0}}));
   cases.push_back({"binary STL NaN vertex", d + "nan.stl", 3, "non-finite coordinate"});

@@ -98,7 +98,7 @@ TEST(FuzzRegressions, OffBodyThatOpenMeshWouldMisreadIsInvalidInput) {
   } cases[] = {
       {"OFF\n3 1 0\n" + verts + "-1 0 1 2\n", "face 0 lists 4294967295 vertices, more than the file's 3"},
       {"OFF\n3 1 0\n" + verts + "4 0 1 2 0\n", "face 0 lists 4 vertices, more than the file's 3"},
-      {"OFF\n3 2 0\n0 0 0\n1 0 0\n0 1r 0\n3 0 1 2\n3 0 1 2\n", "vertex 2: the coordinates do not parse"},
+      {"OFF\n3 2 0\n0 0 0\n1 0 0\n0 1r 0\n3 0 1 2\n3 0 1 2\n", "vertex 2: coordinate '1r' does not parse as a number"},
       {"OFF\n3 2 0\n" + verts + "3 0 1 2\nx 0 1 2\n", "face 1: no vertex count"},
       {"OFF\n3 2 0\n" + verts + "3 0 1 2\n3 0 y 2\n", "face 1: a vertex index does not parse"},
   };
@@ -149,7 +149,7 @@ TEST(FuzzRegressions, PlyMalformedFaceListsAreInvalidInput) {
   std::string path;
   bake::Scene scene;
   const bake::Error e = importText(dir, "b.ply", bad_vertex, &path, &scene);
-  EXPECT_NE(e.message.find("PLY vertex 1: property 'y' is missing or not a float"), std::string::npos) << e.message;
+  EXPECT_NE(e.message.find("PLY vertex 1: non-finite coordinate (nan/inf) in property 'y'"), std::string::npos) << e.message;
   // The well-formed face still imports.
   expectOneTriangle(dir, "c.ply", head + "3 0 1 2\n");
 }

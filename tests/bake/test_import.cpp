@@ -801,7 +801,7 @@ TEST(ImportGltfGenerated, NonFiniteAndHugePositions) {
     Gltf g;
     const int pos = g.positions({0, 0, 0, 1, 0, 0, std::numeric_limits<float>::quiet_NaN(), 1, 0});
     g.scene({g.node({{"mesh", g.mesh({{"POSITION", pos}}, -1, 4, "nan")}})});
-    expectError(g.writeGltf(dir, "nan"), ErrorCode::InvalidInput, "mesh 'nan' primitive 0: POSITION 2 has a non-finite");
+    expectError(g.writeGltf(dir, "nan"), ErrorCode::InvalidInput, "mesh 'nan' primitive 0: POSITION 2: non-finite coordinate (nan/inf)");
   }
   {
     Gltf g;

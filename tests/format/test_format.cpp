@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -309,6 +310,87 @@ TEST(Files, ReadOnlyDirectoryFailsCleanly) {
   const format::Tree t = test::buildTree(2, test::randomLeaves(2, 3, 1));
   EXPECT_EQ(format::writeFile(t, dir + "/out.svo").status, Status::IoError);
   chmod(dir.c_str(), 0700);
+  fs::remove_all(dir);
+}
+
+namespace {
+std::string readText(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+std::vector<std::string> entriesOf(const std::string& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) out.push_back(e.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+}  // namespace
+
+// StagedFiles: several files all or nothing (svo-bake's output and report).
+TEST(Files, StagedFilesAllOrNothing) {
+  const std::string dir = tempDir();
+  const std::string a = dir + "/a.svo", b = dir + "/b.json";
+  { std::ofstream(a) << "old a"; }
+  { std::ofstream(b) << "old b"; }
+  const std::string x = "new a", y = "new b";
+  {
+    // The second file cannot be written: the first one's temporary is removed, nothing renamed.
+    format::StagedFiles s;
+    ASSERT_FALSE(s.add(a, x.data(), x.size()));
+    EXPECT_EQ(entriesOf(dir).size(), 3u);  // a, b and a's temporary
+    const format::Error e = s.add(dir + "/missing/b.json", y.data(), y.size());
+    EXPECT_EQ(e.status, Status::IoError);
+    EXPECT_NE(e.message.find(dir + "/missing/b.json: cannot create a file in"), std::string::npos) << e.message;
+    EXPECT_EQ(entriesOf(dir), (std::vector<std::string>{"a.svo", "b.json"}));
+  }
+  {
+    // Never committed: the destructor removes the temporaries.
+    format::StagedFiles s;
+    ASSERT_FALSE(s.add(a, x.data(), x.size()));
+    ASSERT_FALSE(s.add(b, y.data(), y.size()));
+  }
+  EXPECT_EQ(entriesOf(dir), (std::vector<std::string>{"a.svo", "b.json"}));
+  EXPECT_EQ(readText(a), "old a");
+  {
+    // A destination that became a directory after staging: commit fails before any rename.
+    format::StagedFiles s;
+    ASSERT_FALSE(s.add(a, x.data(), x.size()));
+    const std::string c = dir + "/c";
+    ASSERT_FALSE(s.add(c, y.data(), y.size()));
+    fs::create_directory(c);
+    const format::Error e = s.commit();
+    EXPECT_NE(e.message.find(c + ": output path is a directory"), std::string::npos) << e.message;
+    EXPECT_EQ(readText(a), "old a");
+    fs::remove(c);
+  }
+  EXPECT_EQ(entriesOf(dir), (std::vector<std::string>{"a.svo", "b.json"}));
+  {
+    // Success: both land; rename_first puts a later file's rename first.
+    format::StagedFiles s;
+    ASSERT_FALSE(s.add(a, x.data(), x.size()));
+    ASSERT_FALSE(s.add(b, y.data(), y.size(), /*rename_first=*/true));
+    ASSERT_FALSE(s.commit());
+  }
+  EXPECT_EQ(readText(a), "new a");
+  EXPECT_EQ(readText(b), "new b");
+  EXPECT_EQ(entriesOf(dir), (std::vector<std::string>{"a.svo", "b.json"}));
+  fs::remove_all(dir);
+}
+
+// checkCanCreate: the errors writeFileAtomic would give, and nothing left behind.
+TEST(Files, CheckCanCreate) {
+  const std::string dir = tempDir();
+  EXPECT_FALSE(format::checkCanCreate(dir + "/out.svo"));
+  EXPECT_TRUE(entriesOf(dir).empty());
+  const format::Error missing = format::checkCanCreate(dir + "/no/out.svo");
+  EXPECT_EQ(missing.status, Status::IoError);
+  EXPECT_NE(missing.message.find(dir + "/no/out.svo: cannot create a file in '" + dir + "/no': No such file"),
+            std::string::npos)
+      << missing.message;
+  const format::Error isDir = format::checkCanCreate(dir);
+  EXPECT_NE(isDir.message.find(dir + ": output path is a directory"), std::string::npos) << isDir.message;
+  EXPECT_EQ(format::checkCanCreate(dir + "/").status, Status::IoError);
+  EXPECT_TRUE(entriesOf(dir).empty());
   fs::remove_all(dir);
 }
 

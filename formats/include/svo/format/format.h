@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace svo::format {
@@ -103,6 +104,33 @@ Error writeFile(const Tree& tree, const std::string& path);
 
 // Writes bytes atomically (the mechanism writeFile uses).
 Error writeFileAtomic(const std::string& path, const void* data, std::size_t size);
+
+// Several files written all or nothing. add() writes each to its temporary beside the
+// destination (as writeFileAtomic does, fsync included); commit() renames them all into place, in
+// the order added, except that one added with rename_first goes before those added earlier. A failing add() removes every temporary staged so far (no destination is
+// touched), and so does the destructor when commit() was never called. commit() first checks
+// that no destination has become a directory; after that only a failing rename (the directory
+// vanished or became read-only meanwhile) can leave the files renamed before it in place, and
+// the error names the file whose rename failed. Errors are "<destination>: <reason>".
+class StagedFiles {
+ public:
+  StagedFiles() = default;
+  StagedFiles(const StagedFiles&) = delete;
+  StagedFiles& operator=(const StagedFiles&) = delete;
+  ~StagedFiles();
+  Error add(const std::string& path, const void* data, std::size_t size, bool rename_first = false);
+  Error commit();
+  void discard();  // removes the temporaries; nothing is renamed
+
+ private:
+  std::vector<std::pair<std::string, std::string>> files_;  // {temporary, destination}
+};
+
+// Checks, before any long work, that writeFileAtomic(path, ...) could create its temporary: the
+// path does not name a directory and a file can be created in its directory (one is created and
+// removed at once). Returns the IoError the write would give ("<path>: cannot create a file in
+// '<dir>': <reason>", "<path>: output path is a directory"). Leaves nothing behind.
+Error checkCanCreate(const std::string& path);
 
 // ---- Reader ------------------------------------------------------------------------------------
 struct Section {

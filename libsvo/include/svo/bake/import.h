@@ -1,6 +1,7 @@
 // svo/bake/import.h
 // Brief: load a triangle mesh file into a svo::bake::Scene (world-space triangles, linear
-// colours, RGBA8 sRGB textures). Formats are chosen by the file extension, case-insensitive:
+// colours, RGBA8 sRGB textures). Formats are chosen by the file extension, case-insensitive, or
+// given in ImportOptions::format:
 //   .obj .off .stl        read with OpenMesh (one mesh; vertex colours, face colours and vertex
 //                          normals where the file has them)
 //   .ply                  read by libsvo's own PLY reader (the same: one mesh, colours, normals)
@@ -37,6 +38,24 @@ const std::vector<std::string>& supportedImportExtensions();
 // True when the extension of `path` (case-insensitive) is one importScene() accepts.
 bool isSupportedExtension(const std::string& path);
 
+// The format names importScene() can be told to read a file as, whatever its extension
+// (svo-bake --format): "gltf", "glb", "obj", "ply", "off", "stl".
+const std::vector<std::string>& supportedImportFormats();
+
+struct ImportOptions {
+  // "" chooses the reader by the extension of the path; one of supportedImportFormats() reads
+  // the file as that format (the extension is then ignored).
+  std::string format;
+};
+
+// What the first bytes of a mesh file look like: "glb" (the GLB magic), "gltf" (a JSON object),
+// "ply", "off", "stl" (ASCII "solid", or a binary STL whose triangle count matches its size),
+// "obj" (the first statement is an OBJ keyword such as "v" or "f"), or "" when none fits.
+// `head` is the file's first bytes (4 KiB suffice), `file_size` its size. When a reader fails
+// with InvalidInput and the content looks like another format, importScene() adds the hint
+// "(content looks like OFF; rename it to .off or pass --format off)" to the message.
+std::string sniffMeshFormat(const std::uint8_t* head, std::size_t head_size, std::uint64_t file_size);
+
 // Reads `path` into `*out` (replacing its contents).
 // On success: out->parts hold only non-degenerate triangles with vertices referenced by them,
 // out->stats and out->bounds_* are filled, out->warnings lists what was skipped or ignored (each
@@ -53,5 +72,8 @@ bool isSupportedExtension(const std::string& path);
 // Thread safety: safe to call concurrently; OpenMesh reads (OBJ, OFF, STL) are serialised
 // internally because OpenMesh's reader registry and log streams are process-wide.
 Error importScene(const std::string& path, Scene* out, Progress* progress = nullptr);
+// The same with options (a format that overrides the extension). InvalidArgument for a format
+// that is not one of supportedImportFormats().
+Error importScene(const std::string& path, const ImportOptions& options, Scene* out, Progress* progress = nullptr);
 
 }  // namespace svo::bake
