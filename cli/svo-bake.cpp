@@ -480,7 +480,8 @@ int main(int argc, char** argv) {
   }
   auto writeFailed = [&](const format::Error& we) -> int {
     const std::string msg =
-        we.message.find(args.output) == std::string::npos && we.message.find(args.report) == std::string::npos
+        we.message.find(args.output) == std::string::npos &&
+                (args.report.empty() || we.message.find(args.report) == std::string::npos)
             ? args.output + ": " + we.message
             : we.message;
     cli::error(msg);
@@ -528,6 +529,11 @@ int main(int argc, char** argv) {
   // removed or made read-only meanwhile), the report in place is rewritten with the error, so a
   // report saying "ok" never lands without its output.
   if (format::Error e = staged.commit()) return writeFailed(e);
+  if (cli::interruptFlag().load()) {
+    // Interrupted during the renames: the complete files are in place (and the previous ones they
+    // replaced are gone), so removing them now would lose both. Keep them.
+    progress.warn(args.output + ": interrupted during the write; the complete output was kept");
+  }
   if (!args.quiet) {
     cli::info(args.output + ": " + std::to_string(stats.leaf_voxels) + " leaf voxels, " +
               std::to_string(stats.total_nodes) + " nodes, " + std::to_string(fileBytes) +
