@@ -19,6 +19,7 @@
 #include "svo/bake/bake.h"
 #include "svo/bake/import.h"
 #include "svo/format/format.h"
+#include "svo/format/up_axis.h"
 
 #ifndef SVO_VERSION
 #define SVO_VERSION "0.0.0"
@@ -43,6 +44,8 @@ const char* kUsage =
     "  --max-voxels N         refuse when the estimated leaf voxels exceed N (default 134217728)\n"
     "  --max-memory BYTES     refuse when the estimated peak memory exceeds BYTES; suffixes K, M,\n"
     "                         G (powers of 1024); default: the machine's physical memory\n"
+    "  --up-axis AXIS         up axis recorded for the renderers' default view: +x -x +y -y +z -z\n"
+    "                         (default: from the format: glTF +y, STL +z, OBJ/PLY/OFF +y)\n"
     "  --report FILE.json     write a JSON report (formats/svo-bake-report.schema.json)\n"
     "  -v, --verbose          more detail on stderr\n"
     "  --quiet                nothing on stderr but errors\n"
@@ -190,6 +193,8 @@ struct Args {
   std::uint64_t maxVoxels = bake::kDefaultMaxVoxels;
   std::uint64_t maxMemory = 0;  // 0: not given
   bool verbose = false, quiet = false;
+  bool haveUpAxis = false;  // --up-axis given: upAxis replaces the source format's
+  format::UpAxis upAxis = format::UpAxis::PosY;
 };
 
 // Returns -1 to continue, otherwise the exit code.
@@ -257,6 +262,10 @@ int parseArgs(int argc, char** argv, Args* a) {
         return cli::usageError("--max-memory '" + v +
                                "' is not a positive byte count (optionally with K, M, G or T)");
       }
+    } else if (arg == "--up-axis") {
+      if (!next(&v) || !format::parseUpAxis(v, &a->upAxis))
+        return cli::usageError("--up-axis must be one of " + std::string(format::upAxisNames()));
+      a->haveUpAxis = true;
     } else if (arg == "--report") {
       if (!next(&v) || v.empty()) return cli::usageError("--report needs a file name");
       a->report = v;
@@ -408,6 +417,8 @@ int main(int argc, char** argv) {
                   {"mode", "surface"},
                   {"requested", args.voxelSize > 0 ? json{{"voxel_size", args.voxelSize}}
                                                    : json{{"resolution", options.resolution}}}};
+  // The renderers' default view reads it (svo/format/up_axis.h).
+  meta["up_axis"] = format::upAxisName(args.haveUpAxis ? args.upAxis : scene.up_axis);
   options.metadata = meta.dump();
 
   // ---- voxelize, levels, redundant nodes ----

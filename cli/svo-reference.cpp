@@ -23,7 +23,10 @@ void printHelp() {
       "Usage: svo-reference MESH -o OUT.png [options]\n"
       "Ray traces a triangle mesh (.obj .ply .off .stl .gltf .glb) with Embree, with the SVO\n"
       "renderers' camera, shading and image model (docs/REFERENCE.md).\n\n"
-      "Camera (world units; default: svo-render's default view of the mesh's bounds):\n"
+      "Camera (world units). Default: svo-render's default view of the mesh's bounds, the\n"
+      "three-quarter view (45 degrees right of the front, 30 degrees above) framed so that the\n"
+      "projected bounds fill 90%% of the limiting image axis; the up axis from the format (glTF\n"
+      "+y, STL +z, OBJ/PLY/OFF +y), as svo-bake records it (docs/RUNTIME.md, \"Default camera\"):\n"
       "%s"
       "Mesh:\n"
       "  --lod-chain-step K      render step K of the meshoptimizer LOD chain (0 = full mesh;\n"
@@ -32,7 +35,8 @@ void printHelp() {
       "Output:\n"
       "  -o, --output OUT        colour image, sRGB8 (PNG, or any format OpenImageIO writes)\n"
       "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
-      "  --stats FILE.json       statistics as one JSON object\n"
+      "  --stats FILE.json       statistics as one JSON object, with the camera (eye, target, up,\n"
+      "                          fov, up_axis)\n"
       "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
       "Other:\n"
       "  --threads N             cap on worker threads, 0 = all (default 0)\n"
@@ -114,6 +118,7 @@ int main(int argc, char** argv) {
     return exitFor(e.code);
   }
   const std::uint64_t fullTriangles = scene.stats.triangles;
+  const format::UpAxis sourceUp = scene.up_axis;
   double lodError = 0.0;
   std::size_t chainLength = 1;
   if (step > 0) {
@@ -135,9 +140,12 @@ int main(int argc, char** argv) {
     return exitFor(e.code);
   }
   const glm::dvec3 eyeV(cam.eye[0], cam.eye[1], cam.eye[2]), targetV(cam.target[0], cam.target[1], cam.target[2]);
+  const glm::dvec3 upV(cam.up[0], cam.up[1], cam.up[2]);
+  // The up axis svo-bake would record for this mesh (the source format's), unless --up-axis.
+  const format::UpAxis upAxis = cam.have_up_axis ? cam.up_axis : sourceUp;
   const runtime::Camera camera = runtime::framedCamera(
       ref.bounds(), static_cast<std::uint32_t>(cam.width), static_cast<std::uint32_t>(cam.height), cam.fov,
-      cam.have_eye ? &eyeV : nullptr, cam.have_target ? &targetV : nullptr, glm::dvec3(cam.up[0], cam.up[1], cam.up[2]));
+      cam.have_eye ? &eyeV : nullptr, cam.have_target ? &targetV : nullptr, cam.have_up ? &upV : nullptr, upAxis);
   if (std::string e = runtime::validateCamera(camera); !e.empty()) return cli::usageError("camera: " + e);
   opt.max_threads = static_cast<unsigned>(threads);
   for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
@@ -160,14 +168,18 @@ int main(int argc, char** argv) {
     // lod_chain_steps: the chain's length, only known (built) when a step > 0 was asked for.
     char steps[32] = "null";
     if (step > 0) std::snprintf(steps, sizeof steps, "%zu", chainLength);
-    char buf[512];
+    char buf[1024];
     const int n = std::snprintf(
         buf, sizeof buf,
         "{\"width\":%u,\"height\":%u,\"lod_chain_step\":%lld,\"lod_chain_steps\":%s,\"triangles\":%llu,"
-        "\"full_triangles\":%llu,\"lod_error\":%.9g,\"rays\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f}\n",
+        "\"full_triangles\":%llu,\"lod_error\":%.9g,\"rays\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f,"
+        "\"camera\":{\"eye\":[%.9g,%.9g,%.9g],\"target\":[%.9g,%.9g,%.9g],\"up\":[%.9g,%.9g,%.9g],\"fov\":%.9g,"
+        "\"up_axis\":\"%s\"}}\n",
         f.width, f.height, step, steps, static_cast<unsigned long long>(ref.triangles()),
         static_cast<unsigned long long>(fullTriangles), lodError, static_cast<unsigned long long>(f.stats.rays),
-        static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms);
+        static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms, camera.eye.x, camera.eye.y,
+        camera.eye.z, camera.target.x, camera.target.y, camera.target.z, camera.up.x, camera.up.y, camera.up.z,
+        camera.fov_deg, format::upAxisName(upAxis));
     if (!outputs.writeFile(statsOut, buf, static_cast<std::size_t>(n), &err)) {
       cli::error(err);
       return cli::kExitIoError;

@@ -35,7 +35,10 @@ void printHelp() {
   std::printf(
       "Usage: svo-render FILE -o OUT.png [options]\n"
       "Renders a .svo file with continuous LOD (the CPU ray tracer).\n\n"
-      "Camera (world units; default: looking from +z toward -z at the bounds' centre, framed):\n"
+      "Camera (world units). Default: the three-quarter view, from 45 degrees to the right of the\n"
+      "object's front and 30 degrees above, framed so that the projected bounds fill 90%% of the\n"
+      "image's limiting axis (docs/RUNTIME.md, \"Default camera\"). The up axis is the one svo-bake\n"
+      "recorded (glTF +y, STL +z, OBJ/PLY/OFF +y, or svo-bake --up-axis); +y for files without one.\n"
       "%s"
       "Level of detail:\n"
       "  --lod LAMBDA            fractional level 0..finest (default: finest)\n"
@@ -52,7 +55,8 @@ void printHelp() {
       "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
       "  --ids OUT.png|OUT.raw   node ids: .raw = little-endian uint32 per pixel, row-major, top row\n"
       "                          first; .png = 16-bit RGB with R = id & 0xFFFF, G = id >> 16, B = 0\n"
-      "  --stats FILE.json       statistics as JSON (one object per line in sequence mode)\n"
+      "  --stats FILE.json       statistics as JSON (one object per line in sequence mode), with\n"
+      "                          the frame's camera (eye, target, up, fov, up_axis)\n"
       "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
       "  --ssaa K                K x K samples per pixel, 1..8 (default 1): renders K*W x K*H and\n"
       "                          box-filters each K x K block in linear light; depth = nearest sample,\n"
@@ -63,8 +67,9 @@ void printHelp() {
       "  --lod-from A --lod-to B lambda sweep from A to B (inclusive) over the frames\n"
       "  --path dolly|orbit      dolly: from far (object about 4 px tall) to the framing distance\n"
       "                          along the view axis, geometric steps; orbit: one turn about the up\n"
-      "                          axis at a distance oscillating between 1x and 4x the framing\n"
-      "                          distance (+-1 level around 2x), two cycles per turn\n"
+      "                          axis at a distance oscillating between 1x and 4x the distance at\n"
+      "                          which the bounding sphere fits (+-1 level around 2x), two cycles\n"
+      "                          per turn\n"
       "Other:\n"
 #ifdef SVO_HAVE_GL
       "  --backend cpu|gl        renderer backend: cpu (default) or gl (OpenGL 4.5, headless EGL)\n"
@@ -126,6 +131,17 @@ std::string statsJson(const Frame& f, int frame, runtime::Transition t, unsigned
                 static_cast<unsigned long long>(s.nodes_visited),
                 static_cast<unsigned long long>(s.voxels_drawn),
                 static_cast<unsigned long long>(s.pixels_covered), s.render_ms);
+  return buf;
+}
+
+// The frame's camera, spliced into statsJson's object.
+std::string cameraJson(const Camera& c, format::UpAxis upAxis) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                ",\"camera\":{\"eye\":[%.9g,%.9g,%.9g],\"target\":[%.9g,%.9g,%.9g],\"up\":[%.9g,%.9g,%.9g],"
+                "\"fov\":%.9g,\"up_axis\":\"%s\"}",
+                c.eye.x, c.eye.y, c.eye.z, c.target.x, c.target.y, c.target.z, c.up.x, c.up.y, c.up.z, c.fov_deg,
+                format::upAxisName(upAxis));
   return buf;
 }
 
@@ -283,10 +299,13 @@ int main(int argc, char** argv) {
   if (!(ext.x >= 0 && ext.y >= 0 && ext.z >= 0) || glm::length(ext) <= 0.0f) bounds = obj.gridBounds();
   const glm::dvec3 eyeV(camFlags.eye[0], camFlags.eye[1], camFlags.eye[2]);
   const glm::dvec3 targetV(camFlags.target[0], camFlags.target[1], camFlags.target[2]);
+  const glm::dvec3 upV(camFlags.up[0], camFlags.up[1], camFlags.up[2]);
+  // The up axis: --up-axis, else the one the bake recorded (+y for files without one).
+  const format::UpAxis upAxis = camFlags.have_up_axis ? camFlags.up_axis : obj.upAxis();
   Camera base = runtime::framedCamera(bounds, static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height),
                                       fov, camFlags.have_eye ? &eyeV : nullptr,
                                       camFlags.have_target ? &targetV : nullptr,
-                                      glm::dvec3(camFlags.up[0], camFlags.up[1], camFlags.up[2]));
+                                      camFlags.have_up ? &upV : nullptr, upAxis);
   if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
   const unsigned samples = static_cast<unsigned>(ssaa);
   if (std::string e = runtime::validateSupersample(base, samples); !e.empty()) return cli::usageError("--ssaa: " + e);
@@ -296,7 +315,10 @@ int main(int argc, char** argv) {
   opt.want_depth = !depthOut.empty();
   opt.want_ids = !idsOut.empty();
 
-  const double frameDist = runtime::framingDistance(bounds, base.width, base.height, fov);
+  const double frameDist = runtime::framingDistance(bounds, base.width, base.height, fov, upAxis);
+  // The orbit turns the view: it keeps the whole bounding sphere's distance so that no direction
+  // of the turn clips the object.
+  const double orbitDist = runtime::sphereFramingDistance(bounds, base.width, base.height, fov);
   const double radius = 0.5 * glm::length(glm::dvec3(bounds.extent()));
   const double tanHalf = std::tan(fov * kPi / 360.0);
   glm::dvec3 axis = base.eye - base.target;
@@ -347,7 +369,7 @@ int main(int argc, char** argv) {
       const glm::dvec3 upn = glm::normalize(cam.up);
       const glm::dvec3 a0 = glm::normalize(axis - upn * glm::dot(axis, upn));
       const glm::dvec3 a1 = glm::cross(upn, a0);
-      const double d = frameDist * std::pow(2.0, 1.0 + std::sin(2.0 * theta));
+      const double d = orbitDist * std::pow(2.0, 1.0 + std::sin(2.0 * theta));
       cam.eye = cam.target + (a0 * std::cos(theta) + a1 * std::sin(theta)) * d + upn * (glm::dot(axis, upn) * d);
     }
     opt.lambda = haveFrom ? lodFrom + (lodTo - lodFrom) * u : lod;
@@ -372,6 +394,7 @@ int main(int argc, char** argv) {
       return cli::kExitIoError;
     }
     std::string js = statsJson(f, k, opt.transition, samples);
+    js.insert(js.size() - 2, cameraJson(cam, upAxis));  // before the closing "}\n"
     if (autoLod) js.insert(js.size() - 2, lodJson(lodStats));  // before the closing "}\n"
     stats += js;
     if (!quiet) {

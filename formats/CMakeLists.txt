@@ -1,5 +1,5 @@
 # svo::format: the .svo layout, writer and validating reader. Standard library only.
-add_library(svo_format STATIC src/format.cpp src/reader.cpp src/writer.cpp)
+add_library(svo_format STATIC src/format.cpp src/reader.cpp src/up_axis.cpp src/writer.cpp)
 add_library(svo::format ALIAS svo_format)
 set_target_properties(svo_format PROPERTIES EXPORT_NAME format)
 target_include_directories(svo_format PUBLIC

@@ -76,9 +76,13 @@ bool parseVec3(std::string_view s, double out[3]) {
 
 const char* cameraFlagsHelp() {
   return "  --width W, --height H   image size in pixels, 1..16384 (default 640x480)\n"
-         "  --eye x,y,z             eye position\n"
-         "  --target x,y,z          point looked at (default: centre of the bounds)\n"
-         "  --up x,y,z              up vector (default 0,1,0)\n"
+         "  --eye x,y,z             eye position (default: the three-quarter view, framed)\n"
+         "  --target x,y,z          point looked at (default: the framed view's centre; with --eye\n"
+         "                          only: the centre of the bounds; with --target only, the eye\n"
+         "                          keeps the default view direction and distance)\n"
+         "  --up x,y,z              up vector (default: the up axis)\n"
+         "  --up-axis AXIS          +x -x +y -y +z -z: the object's up axis for the default view\n"
+         "                          (default: the file's; see below)\n"
          "  --fov DEG               vertical field of view, 0.01..179 (default 45)\n";
 }
 
@@ -100,6 +104,15 @@ int parseCameraFlag(const std::string& a, const char* value, long long maxSide, 
     }
     if (a == "--eye") f->have_eye = true;
     if (a == "--target") f->have_target = true;
+    if (a == "--up") f->have_up = true;
+    return 1;
+  }
+  if (a == "--up-axis") {
+    if (!value || !format::parseUpAxis(value, &f->up_axis)) {
+      *message = std::string("--up-axis must be one of ") + format::upAxisNames();
+      return -1;
+    }
+    f->have_up_axis = true;
     return 1;
   }
   if (a == "--fov") {

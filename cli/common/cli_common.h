@@ -4,6 +4,8 @@
 // clamped) and SIGINT handling that the libraries poll through an interrupt flag.
 #pragma once
 
+#include "svo/format/up_axis.h"
+
 #include <atomic>
 #include <cstdint>
 #include <string>
@@ -37,12 +39,16 @@ bool parseInt(std::string_view s, long long minValue, long long maxValue, long l
 bool parseFloat(std::string_view s, double* out);  // finite values only
 bool parseVec3(std::string_view s, double out[3]);  // "x,y,z"
 
-// The camera flags svo-render and svo-reference share: --width --height --eye --target --up --fov.
+// The camera flags svo-render and svo-reference share: --width --height --eye --target --up --fov
+// --up-axis.
 struct CameraFlags {
   long long width = 640, height = 480;
   double fov = 45.0;
   double eye[3] = {0, 0, 0}, target[3] = {0, 0, 0}, up[3] = {0, 1, 0};
-  bool have_eye = false, have_target = false;
+  bool have_eye = false, have_target = false, have_up = false;
+  // --up-axis (svo/format/up_axis.h); when not given the tool takes the axis from the file.
+  bool have_up_axis = false;
+  format::UpAxis up_axis = format::UpAxis::PosY;
 };
 // The help lines of those flags (each "  --flag ...  text\n").
 const char* cameraFlagsHelp();

@@ -98,6 +98,7 @@ bake::Scene weldByPosition(const bake::Scene& in) {
   out.materials = in.materials;
   out.textures = in.textures;
   out.bounds_min = in.bounds_min;
+  out.up_axis = in.up_axis;
   out.bounds_max = in.bounds_max;
   out.stats = in.stats;
   for (const bake::MeshPart& p : in.parts) {
@@ -163,6 +164,7 @@ Error buildLodChain(const bake::Scene& scene, const MeshLodOptions& options, std
     MeshLod next;
     next.scene.materials = prev.scene.materials;
     next.scene.textures = prev.scene.textures;
+    next.scene.up_axis = prev.scene.up_axis;
     next.scene.bounds_min = prev.scene.bounds_min;  // the source bounds: same framing at every LOD
     next.scene.bounds_max = prev.scene.bounds_max;
     for (const bake::MeshPart& p : src.parts) {

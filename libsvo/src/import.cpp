@@ -397,11 +397,16 @@ Error importImpl(const std::string& path, Scene* scene, detail::ImportProgress* 
     err = detail::importOpenMesh(path, scene, progress);
   }
   if (err) return err;
+  scene->up_axis = sourceUpAxis(path);
   progress->setRange(0.8, 1.0);
   return detail::finalizeScene(path, scene, progress);
 }
 
 }  // namespace
+
+format::UpAxis sourceUpAxis(const std::string& path) {
+  return detail::lowerExtension(path) == ".stl" ? format::UpAxis::PosZ : format::UpAxis::PosY;
+}
 
 Error importScene(const std::string& path, Scene* out, Progress* progress) {
   if (out == nullptr) return Error::make(ErrorCode::InvalidArgument, "importScene: out is null");

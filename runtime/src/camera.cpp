@@ -58,7 +58,133 @@ glm::vec3 CameraBasis::rayDirection(std::uint32_t x, std::uint32_t y) const {
   return forward + sx * right + sy * up;
 }
 
-double framingDistance(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg) {
+glm::dvec3 upAxisVector(UpAxis up) {
+  switch (up) {
+    case UpAxis::PosX: return {1, 0, 0};
+    case UpAxis::NegX: return {-1, 0, 0};
+    case UpAxis::PosY: return {0, 1, 0};
+    case UpAxis::NegY: return {0, -1, 0};
+    case UpAxis::PosZ: return {0, 0, 1};
+    case UpAxis::NegZ: return {0, 0, -1};
+  }
+  return {0, 1, 0};
+}
+
+glm::dvec3 frontVector(UpAxis up) {
+  switch (up) {
+    case UpAxis::PosX: return {0, 0, 1};
+    case UpAxis::NegX: return {0, 0, 1};
+    case UpAxis::PosY: return {0, 0, 1};
+    case UpAxis::NegY: return {0, 0, -1};
+    case UpAxis::PosZ: return {0, -1, 0};
+    case UpAxis::NegZ: return {0, 1, 0};
+  }
+  return {0, 0, 1};
+}
+
+glm::dvec3 defaultViewDirection(UpAxis up) {
+  const glm::dvec3 u = upAxisVector(up), f = frontVector(up), r = glm::cross(u, f);
+  const double az = kDefaultAzimuthDeg * kPi / 180.0, el = kDefaultElevationDeg * kPi / 180.0;
+  return glm::normalize(std::cos(el) * (std::cos(az) * f + std::sin(az) * r) + std::sin(el) * u);
+}
+
+namespace {
+// The box to frame: `bounds`, or a unit cube around its centre when it is empty or not finite.
+void framingBox(const Bounds& bounds, glm::dvec3* lo, glm::dvec3* hi) {
+  *lo = glm::dvec3(bounds.min);
+  *hi = glm::dvec3(bounds.max);
+  const glm::dvec3 e = *hi - *lo;
+  const double len = glm::length(e);
+  if (!(len > 0.0) || !std::isfinite(len) || !(e.x >= 0 && e.y >= 0 && e.z >= 0)) {
+    glm::dvec3 c = 0.5 * (*lo + *hi);
+    if (!finite(c)) c = glm::dvec3(0.0);
+    *lo = c - 0.5;
+    *hi = c + 0.5;
+  }
+}
+
+// The offset o along one image axis that centres the projections (a_i - o) / z_i of the corners:
+// max + min = 0. The sum falls strictly as o grows, from >= 0 at o = min a to <= 0 at o = max a.
+double centringOffset(const double a[8], const double z[8]) {
+  double lo = a[0], hi = a[0];
+  for (int i = 1; i < 8; ++i) {
+    lo = std::min(lo, a[i]);
+    hi = std::max(hi, a[i]);
+  }
+  for (int it = 0; it < 200 && hi > lo; ++it) {
+    const double o = 0.5 * (lo + hi);
+    if (o <= lo || o >= hi) break;
+    double mx = -1e300, mn = 1e300;
+    for (int i = 0; i < 8; ++i) {
+      const double s = (a[i] - o) / z[i];
+      mx = std::max(mx, s);
+      mn = std::min(mn, s);
+    }
+    if (mx + mn > 0.0) lo = o;
+    else hi = o;
+  }
+  return 0.5 * (lo + hi);
+}
+}  // namespace
+
+Camera framedAlong(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg,
+                   const glm::dvec3& viewDir, const glm::dvec3& up, double fill) {
+  Camera c;
+  c.width = width;
+  c.height = height;
+  c.fov_deg = fov_deg;
+  c.up = up;
+  glm::dvec3 lo, hi;
+  framingBox(bounds, &lo, &hi);
+  const glm::dvec3 centre = 0.5 * (lo + hi);
+  // The camera basis of cameraBasis(): forward, right, orthogonal up.
+  const glm::dvec3 f = -glm::normalize(viewDir);
+  const glm::dvec3 r = glm::normalize(glm::cross(f, up));
+  const glm::dvec3 u = glm::cross(r, f);
+  const double tanY = std::tan(fov_deg * kPi / 360.0);
+  const double tanX = tanY * static_cast<double>(width) / static_cast<double>(std::max<std::uint32_t>(height, 1));
+  const double m = std::min(1.0, std::max(1e-3, fill));
+  // Corners relative to the centre, in (r, u, f) coordinates; the eye is centre + ex r + ey u +
+  // ez f with ez < 0. |px - ex| <= m tanX (pz - ez) for all corners gives, summing the two
+  // one-sided bounds, ez <= -(max(px - m tanX pz) + max(-px - m tanX pz)) / (2 m tanX).
+  double px[8], py[8], pz[8];
+  double ax = -1e300, bx = -1e300, ay = -1e300, by = -1e300, nearest = 1e300;
+  for (unsigned k = 0; k < 8; ++k) {
+    const glm::dvec3 p = glm::dvec3((k & 1u) ? hi.x : lo.x, (k & 2u) ? hi.y : lo.y, (k & 4u) ? hi.z : lo.z) - centre;
+    px[k] = glm::dot(p, r);
+    py[k] = glm::dot(p, u);
+    pz[k] = glm::dot(p, f);
+    ax = std::max(ax, px[k] - m * tanX * pz[k]);
+    bx = std::max(bx, -px[k] - m * tanX * pz[k]);
+    ay = std::max(ay, py[k] - m * tanY * pz[k]);
+    by = std::max(by, -py[k] - m * tanY * pz[k]);
+    nearest = std::min(nearest, pz[k]);
+  }
+  double ez = std::min(-(ax + bx) / (2.0 * m * tanX), -(ay + by) / (2.0 * m * tanY));
+  // Never inside the bounding sphere: at wide fields of view the fit alone can put the eye on a
+  // corner of a flat box (every corner still "inside" the frame, seen from zero distance).
+  ez = std::min(ez, -0.5 * glm::length(hi - lo));
+  // And every corner strictly in front of the eye.
+  ez = std::min(ez, nearest - 1e-6 * glm::length(hi - lo));
+  double zk[8];
+  for (unsigned k = 0; k < 8; ++k) zk[k] = pz[k] - ez;
+  const double ex = centringOffset(px, zk), ey = centringOffset(py, zk);
+  c.target = centre + ex * r + ey * u;
+  c.eye = c.target + ez * f;
+  return c;
+}
+
+Camera defaultCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg, UpAxis up) {
+  return framedAlong(bounds, width, height, fov_deg, defaultViewDirection(up), upAxisVector(up));
+}
+
+double framingDistance(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg,
+                       UpAxis up) {
+  const Camera c = defaultCamera(bounds, width, height, fov_deg, up);
+  return glm::length(c.eye - c.target);
+}
+
+double sphereFramingDistance(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg) {
   double r = 0.5 * glm::length(glm::dvec3(bounds.extent()));
   if (!(r > 0.0) || !std::isfinite(r)) r = 1.0;
   const double halfY = fov_deg * kPi / 360.0;
@@ -67,25 +193,30 @@ double framingDistance(const Bounds& bounds, std::uint32_t width, std::uint32_t 
   return r / std::sin(std::min(halfX, halfY));
 }
 
-Camera defaultCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg) {
+Camera frontCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg) {
   Camera c;
   c.width = width;
   c.height = height;
   c.fov_deg = fov_deg;
   const glm::dvec3 centre(bounds.center());
   c.target = centre;
-  c.eye = centre + glm::dvec3(0.0, 0.0, framingDistance(bounds, width, height, fov_deg));
+  c.eye = centre + glm::dvec3(0.0, 0.0, sphereFramingDistance(bounds, width, height, fov_deg));
   c.up = glm::dvec3(0.0, 1.0, 0.0);
   return c;
 }
 
 Camera framedCamera(const Bounds& bounds, std::uint32_t width, std::uint32_t height, double fov_deg,
-                    const glm::dvec3* eye, const glm::dvec3* target, const glm::dvec3& up) {
-  Camera c = defaultCamera(bounds, width, height, fov_deg);
-  if (target) c.target = *target;
-  if (eye) c.eye = *eye;
-  else if (target) c.eye = c.target + glm::dvec3(0, 0, glm::length(c.eye - glm::dvec3(bounds.center())));
-  c.up = up;
+                    const glm::dvec3* eye, const glm::dvec3* target, const glm::dvec3* up, UpAxis upAxis) {
+  Camera c = defaultCamera(bounds, width, height, fov_deg, upAxis);
+  if (target && !eye) {
+    const double d = glm::length(c.eye - c.target);
+    c.target = *target;
+    c.eye = c.target + defaultViewDirection(upAxis) * d;
+  } else if (eye) {
+    c.eye = *eye;
+    c.target = target ? *target : glm::dvec3(bounds.center());
+  }
+  if (up) c.up = *up;
   return c;
 }
 

@@ -61,6 +61,17 @@ Bounds SvoObject::bounds() const {
                 glm::vec3(h.bounds_max[0], h.bounds_max[1], h.bounds_max[2])};
 }
 
+format::UpAxis SvoObject::upAxis() const {
+  format::UpAxis a = format::UpAxis::PosY;
+  if (view_) format::metadataUpAxis(view_->metadata(), &a);
+  return a;
+}
+
+bool SvoObject::upAxisRecorded() const {
+  format::UpAxis a = format::UpAxis::PosY;
+  return view_ && format::metadataUpAxis(view_->metadata(), &a);
+}
+
 Bounds SvoObject::gridBounds() const {
   const format::FileHeader& h = header();
   const glm::vec3 o(h.grid_origin[0], h.grid_origin[1], h.grid_origin[2]);

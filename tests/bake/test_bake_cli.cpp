@@ -201,3 +201,61 @@ TEST_F(BakeCli, SigintStopsWithoutOutput) {
   EXPECT_LT(r.seconds_to_exit, 1.0) << "SIGINT took " << r.seconds_to_exit << " s to act on";
   expectNoOutput(out);
 }
+
+// The up axis of the renderers' default view is recorded in the metadata: the source format's
+// (glTF +y by its specification, STL +z, OBJ +y), or --up-axis; a bad value is an argument error.
+TEST_F(BakeCli, RecordsTheUpAxis) {
+  auto upAxisOf = [](const std::string& svo) {
+    svo::format::MappedFile mf;
+    if (svo::format::MappedFile::open(svo, &mf)) return std::string("<no file>");
+    const auto meta = nlohmann::json::parse(std::string(mf.view().metadata()));
+    return meta.contains("up_axis") ? meta.at("up_axis").get<std::string>() : std::string("<none>");
+  };
+  const std::string gltf = kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf";
+  const std::string stl = tmpDir() + "/octa.STL";  // upper-case extension: still STL
+  {
+    std::ofstream f(stl);
+    f << "solid octa\n";
+    const int v[8][3][3] = {{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}},   {{0, 1, 0}, {-1, 0, 0}, {0, 0, 1}},
+                            {{-1, 0, 0}, {0, -1, 0}, {0, 0, 1}}, {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}},
+                            {{0, 1, 0}, {1, 0, 0}, {0, 0, -1}},  {{-1, 0, 0}, {0, 1, 0}, {0, 0, -1}},
+                            {{0, -1, 0}, {-1, 0, 0}, {0, 0, -1}}, {{1, 0, 0}, {0, -1, 0}, {0, 0, -1}}};
+    for (const auto& t : v) {
+      f << "facet normal 0 0 0\nouter loop\n";
+      for (const auto& p : t) f << "vertex " << p[0] << " " << p[1] << " " << p[2] << "\n";
+      f << "endloop\nendfacet\n";
+    }
+    f << "endsolid octa\n";
+  }
+  const std::string out = tmpDir() + "/up.svo";
+  struct Case {
+    std::string in;
+    std::vector<std::string> extra;
+    const char* expect;
+  };
+  const Case cases[] = {
+      {gltf, {}, "+y"},           {stl, {}, "+z"},           {octahedron(), {}, "+y"},
+      {stl, {"--up-axis", "+y"}, "+y"}, {octahedron(), {"--up-axis", "-x"}, "-x"},
+      {gltf, {"--up-axis=+z"}, "+z"},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> args = {c.in, "-o", out, "--resolution", "8", "--quiet"};
+    args.insert(args.end(), c.extra.begin(), c.extra.end());
+    const Result r = runBake(args);
+    ASSERT_EQ(r.code, 0) << c.in << "\n" << r.err;
+    EXPECT_EQ(upAxisOf(out), c.expect) << c.in;
+  }
+  std::remove(out.c_str());
+  const std::string bad = tmpDir() + "/up_bad.svo";
+  for (const std::vector<std::string>& extra : std::vector<std::vector<std::string>>{
+           {"--up-axis", "z"}, {"--up-axis", "+Z"}, {"--up-axis", "up"}, {"--up-axis"}}) {
+    std::vector<std::string> args = {octahedron(), "-o", bad, "--resolution", "8"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const Result r = runBake(args);
+    EXPECT_EQ(r.code, 1) << r.err;
+    EXPECT_NE(r.err.find("svo-bake error: --up-axis must be one of +x, -x, +y, -y, +z or -z"), std::string::npos)
+        << r.err;
+    EXPECT_NE(r.err.find("svo-bake --help"), std::string::npos) << r.err;
+    expectNoOutput(bad);
+  }
+}

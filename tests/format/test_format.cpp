@@ -1,4 +1,5 @@
 #include "svo/format/format.h"
+#include "svo/format/up_axis.h"
 #include "test_trees.h"
 
 #include <gtest/gtest.h>
@@ -329,4 +330,58 @@ TEST(Golden, Version1_0FileStillReads) {
 TEST(Golden, DISABLED_WriteGolden) {
   const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
   ASSERT_FALSE(format::writeFile(test::buildTree(8, test::randomLeaves(8, 25, 2026)), path));
+}
+
+// The up-axis names and the top-level "up_axis" lookup of the metadata (svo/format/up_axis.h).
+TEST(UpAxis, NamesRoundTrip) {
+  using format::UpAxis;
+  for (UpAxis a : {UpAxis::PosX, UpAxis::NegX, UpAxis::PosY, UpAxis::NegY, UpAxis::PosZ, UpAxis::NegZ}) {
+    UpAxis b = UpAxis::PosY;
+    ASSERT_TRUE(format::parseUpAxis(format::upAxisName(a), &b)) << format::upAxisName(a);
+    EXPECT_EQ(a, b);
+  }
+  UpAxis keep = UpAxis::NegZ;
+  for (const char* bad : {"", "z", "Z", "+Z", "+z ", " +z", "++z", "+w", "up"}) {
+    EXPECT_FALSE(format::parseUpAxis(bad, &keep)) << bad;
+    EXPECT_EQ(keep, UpAxis::NegZ) << bad;
+  }
+}
+
+TEST(UpAxis, MetadataLookup) {
+  using format::UpAxis;
+  struct Case {
+    const char* json;
+    bool found;
+    UpAxis axis;
+  };
+  const Case cases[] = {
+      {"{\"up_axis\":\"+z\"}", true, UpAxis::PosZ},
+      // svo-bake's layout: nested objects and arrays before the key.
+      {"{\"bake\":{\"grid_origin\":[1,2,3],\"up_axis\":\"+x\"},\"generator\":{\"tool\":\"svo-bake\"},"
+       "\"source\":{\"file\":\"a}b].stl\",\"triangles\":12},\"up_axis\":\"-x\"}",
+       true, UpAxis::NegX},
+      {" { \"a\" : 1.5e3 , \"b\" : [ true, null, {\"up_axis\":\"+z\"} ] , \"up_axis\" : \"-y\" } ", true, UpAxis::NegY},
+      {"{\"a\":\"\\\"up_axis\\\":\\\"+z\\\"\",\"up_axis\":\"+y\"}", true, UpAxis::PosY},
+      // Not found: nested only, inside a string, unknown value, not a string, not an object.
+      {"{\"source\":{\"up_axis\":\"+z\"}}", false, UpAxis::PosY},
+      {"{\"note\":\"\\\"up_axis\\\":\\\"+z\\\"\"}", false, UpAxis::PosY},
+      {"{\"up_axis\":\"sideways\"}", false, UpAxis::PosY},
+      {"{\"up_axis\":3}", false, UpAxis::PosY},
+      {"{\"up_axis\":[\"+z\"]}", false, UpAxis::PosY},
+      {"[\"up_axis\",\"+z\"]", false, UpAxis::PosY},
+      {"", false, UpAxis::PosY},
+      {"{", false, UpAxis::PosY},
+      {"{\"a\":{\"b\":[}", false, UpAxis::PosY},
+      {"{\"test\":true}", false, UpAxis::PosY},
+  };
+  for (const Case& c : cases) {
+    UpAxis a = UpAxis::PosY;
+    EXPECT_EQ(format::metadataUpAxis(c.json, &a), c.found) << c.json;
+    EXPECT_EQ(a, c.axis) << c.json;
+  }
+  // Deep nesting is skipped without recursion.
+  std::string deep = "{\"a\":" + std::string(100000, '[') + std::string(100000, ']') + ",\"up_axis\":\"+z\"}";
+  UpAxis a = UpAxis::PosY;
+  EXPECT_TRUE(format::metadataUpAxis(deep, &a));
+  EXPECT_EQ(a, UpAxis::PosZ);
 }

@@ -93,6 +93,55 @@ TEST(SvoReferenceCli, ImageIsTheLibrarysAndAgreesWithSvoRender) {
   for (const std::string& f : {png, svo, svoPng, stats, lodPng}) std::remove(f.c_str());
 }
 
+std::string readText(const std::string& path) {
+  std::ifstream in(path);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// The "camera" object of a --stats line.
+std::string cameraOf(const std::string& json) {
+  const std::size_t p = json.find("\"camera\":{");
+  if (p == std::string::npos) return "<no camera>";
+  return json.substr(p, json.find('}', p) - p + 1);
+}
+
+// svo-reference on a mesh and svo-render on its bake use the same default camera: the same up
+// axis (STL: +z, from the format, which svo-bake records), the same eye, target and up to the
+// last printed digit, so the silhouettes overlap.
+TEST(SvoReferenceCli, SameDefaultCameraAsSvoRender) {
+  const std::string stl = SVO_ASSIMP_MODELS_DIR "/STL/Wuson.stl";
+  if (!exists(kRef) || !exists(kBake) || !exists(kRender) || !exists(stl))
+    GTEST_SKIP() << "svo-reference, svo-bake, svo-render or assimp-testmodels not available";
+  const std::string png = tmp("stl_ref.png"), svo = tmp("stl.svo"), svoPng = tmp("stl_svo.png");
+  const std::string refStats = tmp("stl_ref.json"), svoStats = tmp("stl_svo.json");
+  ASSERT_EQ(run(stl + " -o " + png + " --width 160 --height 120 --stats " + refStats), 0);
+  ASSERT_EQ(std::system((kBake + " " + stl + " -o " + svo + " --resolution 128 --quiet >/dev/null 2>&1").c_str()), 0);
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q --stats " + svoStats +
+                         " >/dev/null 2>&1")
+                            .c_str()),
+            0);
+  const std::string refCam = cameraOf(readText(refStats)), svoCam = cameraOf(readText(svoStats));
+  EXPECT_NE(refCam.find("\"up\":[0,0,1],\"fov\":45,\"up_axis\":\"+z\""), std::string::npos) << refCam;
+  EXPECT_EQ(refCam, svoCam);
+  runtime::Frame a, b;
+  ASSERT_TRUE(readPng(png, &a));
+  ASSERT_TRUE(readPng(svoPng, &b));
+  const double iou = runtime::coverageIoU(a, b);
+  std::printf("svo-reference vs svo-render (Wuson.stl, 128^3, 160x120, default camera): IoU %.3f\n", iou);
+  EXPECT_GT(iou, 0.82);
+  // --up-axis overrides the format's axis in both tools alike.
+  ASSERT_EQ(run(stl + " -o " + png + " --width 160 --height 120 --up-axis -y --stats " + refStats), 0);
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q --up-axis -y --stats " +
+                         svoStats + " >/dev/null 2>&1")
+                            .c_str()),
+            0);
+  EXPECT_NE(cameraOf(readText(refStats)).find("\"up_axis\":\"-y\""), std::string::npos);
+  EXPECT_EQ(cameraOf(readText(refStats)), cameraOf(readText(svoStats)));
+  EXPECT_EQ(run(stl + " -o " + tmp("bad_up.png") + " --up-axis sideways"), 1);
+  EXPECT_FALSE(exists(tmp("bad_up.png")));
+  for (const std::string& f : {png, svo, svoPng, refStats, svoStats}) std::remove(f.c_str());
+}
+
 TEST(SvoReferenceCli, ExitCodes) {
   if (!exists(kRef)) GTEST_SKIP() << "svo-reference not built";
   const std::string out = tmp("never.png");

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <dirent.h>
@@ -321,4 +322,51 @@ TEST_F(SvoRender, SupersamplingFlag) {
   EXPECT_EQ(run(s + " -o " + d + "ssx.png --width 4096 --height 2048 --ssaa 8", &err), 1);
   EXPECT_NE(err.find("renders 32768x16384 samples"), std::string::npos) << err;
   EXPECT_FALSE(exists(d + "ssx.png"));
+}
+
+// The default view takes the up axis the bake recorded: a box long in z recorded as z-up stands
+// upright (taller than wide in the image), the same file without the key (a file baked before
+// it existed) is +y and lies across the image; --up-axis overrides the file, --up the vector;
+// the stats report the camera.
+TEST_F(SvoRender, DefaultViewUsesTheRecordedUpAxis) {
+  const std::string d = dir();
+  svo::format::Tree tree = svo::test::solidBox(32, {0.15f, 0.15f, 0.8f});
+  const std::string old = d + "rod_old.svo", zup = d + "rod_zup.svo";
+  ASSERT_FALSE(svo::format::writeFile(tree, old));  // metadata without "up_axis"
+  tree.metadata = "{\"generator\":{\"tool\":\"svo-bake\"},\"up_axis\":\"+z\"}";
+  ASSERT_FALSE(svo::format::writeFile(tree, zup));
+  const unsigned W = 120, H = 120;
+  // Height / width of the covered pixels' bounding box (ids: one little-endian uint32 per pixel).
+  auto aspect = [&](const std::string& args, std::string* stats) {
+    const std::string ids = d + "rod_ids.raw", js = d + "rod.json";
+    EXPECT_EQ(run(args + " -o " + d + "rod.png --width 120 --height 120 --ids " + ids + " --stats " + js), 0) << args;
+    *stats = readAll(js);
+    const std::string b = readAll(ids);
+    EXPECT_EQ(b.size(), 4u * W * H);
+    unsigned x0 = W, x1 = 0, y0 = H, y1 = 0;
+    for (unsigned y = 0; y < H; ++y)
+      for (unsigned x = 0; x < W && 4u * (y * W + x) + 3 < b.size(); ++x)
+        if (b.compare(4u * (y * W + x), 4, std::string(4, '\0')) != 0) {
+          x0 = std::min(x0, x);
+          x1 = std::max(x1, x);
+          y0 = std::min(y0, y);
+          y1 = std::max(y1, y);
+        }
+    return x1 >= x0 ? double(y1 - y0 + 1) / double(x1 - x0 + 1) : 0.0;
+  };
+  std::string stats;
+  EXPECT_GT(aspect(zup, &stats), 1.8);
+  EXPECT_NE(stats.find("\"up\":[0,0,1],\"fov\":45,\"up_axis\":\"+z\"}"), std::string::npos) << stats;
+  EXPECT_LT(aspect(old, &stats), 1.0);
+  EXPECT_NE(stats.find("\"up\":[0,1,0],\"fov\":45,\"up_axis\":\"+y\"}"), std::string::npos) << stats;
+  EXPECT_GT(aspect(old + " --up-axis +z", &stats), 1.8);
+  EXPECT_NE(stats.find("\"up_axis\":\"+z\"}"), std::string::npos) << stats;
+  EXPECT_LT(aspect(zup + " --up-axis +y", &stats), 1.0);
+  EXPECT_NE(stats.find("\"up_axis\":\"+y\"}"), std::string::npos) << stats;
+  aspect(zup + " --up 1,0,0", &stats);  // --up replaces the vector, the view stays z-up's
+  EXPECT_NE(stats.find("\"up\":[1,0,0],\"fov\":45,\"up_axis\":\"+z\"}"), std::string::npos) << stats;
+  std::string err;
+  EXPECT_EQ(run(zup + " -o " + d + "bad_up.png --up-axis y", &err), 1);
+  EXPECT_NE(err.find("--up-axis must be one of +x, -x, +y, -y, +z or -z"), std::string::npos) << err;
+  EXPECT_FALSE(exists(d + "bad_up.png"));
 }

@@ -37,10 +37,16 @@ const std::vector<std::string>& supportedImportExtensions();
 // True when the extension of `path` (case-insensitive) is one importScene() accepts.
 bool isSupportedExtension(const std::string& path);
 
+// The up axis a file of this extension is taken to have (case-insensitive): .gltf/.glb +y (the
+// glTF 2.0 specification defines +y up), .stl +z (STL defines no axis; CAD and 3D-printing
+// tools write z up), .obj .ply .off +y (no axis in the format; most such files are y up, as
+// assimp-testmodels' are). Unknown extensions: +y. svo-bake --up-axis overrides what is recorded.
+format::UpAxis sourceUpAxis(const std::string& path);
+
 // Reads `path` into `*out` (replacing its contents).
 // On success: out->parts hold only non-degenerate triangles with vertices referenced by them,
-// out->stats and out->bounds_* are filled, out->warnings lists what was skipped or ignored (each
-// warning is also passed to progress->warn()). Output order is deterministic: glTF nodes in scene
+// out->stats, out->bounds_* and out->up_axis (sourceUpAxis(path)) are filled, out->warnings
+// lists what was skipped or ignored (each warning is also passed to progress->warn()). Output order is deterministic: glTF nodes in scene
 // order (depth first, children in order), primitives in order; OBJ/PLY/OFF/STL faces in file order.
 // Errors (out is left as an empty Scene):
 //   IoError       the file (or an external glTF buffer) cannot be opened or read

@@ -3,6 +3,8 @@
 // the source file's units after node transforms. Colours are linear RGB in [0,1].
 #pragma once
 
+#include "svo/format/up_axis.h"
+
 #include <array>
 #include <cstdint>
 #include <string>
@@ -55,6 +57,9 @@ struct Scene {
   // World-space bounds of all kept positions (valid when stats.triangles > 0).
   std::array<float, 3> bounds_min{0, 0, 0};
   std::array<float, 3> bounds_max{0, 0, 0};
+  // The up axis of the source format (importScene: sourceUpAxis(path)); svo-bake records it
+  // in the .svo metadata, svo-reference frames the default view with it.
+  format::UpAxis up_axis = format::UpAxis::PosY;
 };
 
 }  // namespace svo::bake

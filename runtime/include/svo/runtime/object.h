@@ -6,6 +6,7 @@
 #pragma once
 
 #include "svo/format/format.h"
+#include "svo/format/up_axis.h"
 
 #include <glm/vec3.hpp>
 
@@ -67,6 +68,13 @@ class SvoObject {
   Bounds bounds() const;
   // The cube the octree spans: grid_origin .. grid_origin + resolution * voxel_size.
   Bounds gridBounds() const;
+  // The up axis recorded by svo-bake in the metadata (key "up_axis": from the source format or
+  // svo-bake --up-axis; formats/FORMAT.md, "Metadata"); +y when the file records none (files
+  // baked before the key existed) or an unknown value. defaultCamera(bounds(), ..., upAxis())
+  // is svo-render's default view of the object.
+  format::UpAxis upAxis() const;
+  // True when the metadata holds a valid "up_axis" (upAxis() is then that value).
+  bool upAxisRecorded() const;
   // World size of one cell of `level`: voxel_size * 2^(finestLevel - level).
   float cellSize(std::uint32_t level) const;
 
