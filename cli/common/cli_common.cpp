@@ -82,7 +82,7 @@ const char* cameraFlagsHelp() {
          "                          keeps the default view direction and distance)\n"
          "  --up x,y,z              up vector (default: the up axis)\n"
          "  --up-axis AXIS          +x -x +y -y +z -z: the object's up axis for the default view\n"
-         "                          (default: the file's; see below)\n"
+         "                          (default: the file's, as above)\n"
          "  --fov DEG               vertical field of view, 0.01..179 (default 45)\n";
 }
 

@@ -63,8 +63,11 @@ Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transitio
   return f;
 }
 
+// Along `dir` at 0.8 x the bounding-sphere distance, looking at the bounds' centre: the setting
+// the continuity, hole and fragment figures of docs/RUNTIME.md were measured in (frontCamera's
+// target and distance; 0.8 x the three-quarter default's closer distance would crop the mesh).
 Camera viewOf(const SvoObject& obj, glm::dvec3 dir) {
-  Camera c = defaultCamera(obj.bounds(), 160, 120, 40.0);
+  Camera c = frontCamera(obj.bounds(), 160, 120, 40.0);
   const double d = 0.8 * glm::length(c.eye - c.target);
   c.eye = c.target + glm::normalize(dir) * d;
   return c;

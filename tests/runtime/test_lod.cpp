@@ -26,7 +26,8 @@ TEST(LodEquations, DistanceWorkedExample) {
   p.hysteresis_up = p.hysteresis_down = 0.0;
   LodController c(obj, p);
   ASSERT_EQ(c.error(), "");
-  Camera cam = defaultCamera(obj.bounds(), 160, 120, 40.0);
+  // The worked example sits on the +z axis through the bounds' centre: the front view.
+  Camera cam = frontCamera(obj.bounds(), 160, 120, 40.0);
   cam.eye = cam.target + glm::dvec3(0.0, 0.0, 2.5);
   EXPECT_NEAR(c.distanceLambda(cam), 2.75, 1e-9);
   double lambda = -1.0;
@@ -54,7 +55,7 @@ TEST(LodEquations, Log2AndScreenErrorFormula) {
     lp.distance.form = DistanceForm::Log2;
     LodController c(obj, lp);
     ASSERT_EQ(c.error(), "");
-    Camera cam = defaultCamera(b, 160, 120, 30.0);
+    Camera cam = frontCamera(b, 160, 120, 30.0);  // on the +z axis through the centre
     const double d = 40.0;
     cam.eye = cam.target + glm::dvec3(0.0, 0.0, d);
     const double t = std::tan(30.0 * 3.14159265358979323846 / 360.0);
@@ -64,7 +65,7 @@ TEST(LodEquations, Log2AndScreenErrorFormula) {
   }
   // Inside the bounds the nearest voxels are at depth 0: the finest level.
   LodController c(obj, LodParams{});
-  Camera in = defaultCamera(b, 160, 120, 60.0);
+  Camera in = frontCamera(b, 160, 120, 60.0);
   in.eye = glm::dvec3(b.center());
   in.target = in.eye + glm::dvec3(0.0, 0.0, -1.0);
   EXPECT_EQ(c.screenErrorLambda(in), static_cast<double>(obj.finestLevel()));

@@ -21,10 +21,12 @@ namespace svo::lodtest {
 
 using namespace svo::runtime;
 
-// 160x120, fov 40, looking at the bounds' centre from `dist` along `dir`.
+// 160x120, fov 40, looking at the bounds' centre from `dist` along `dir`, up +y (frontCamera's
+// target and up: the default camera's target is off the centre where the projection is not
+// symmetric, and these tests place the eye themselves).
 inline Camera atDistance(const SvoObject& obj, double dist, glm::dvec3 dir, std::uint32_t w = 160,
                          std::uint32_t h = 120, double fov = 40.0) {
-  Camera c = defaultCamera(obj.bounds(), w, h, fov);
+  Camera c = frontCamera(obj.bounds(), w, h, fov);
   c.eye = c.target + glm::normalize(dir) * dist;
   return c;
 }

@@ -28,8 +28,11 @@ Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transitio
   return f;
 }
 
+// The view along `dir` at the bounding-sphere distance, looking at the bounds' centre: the setting
+// the hole and fragment figures of docs/RUNTIME.md were measured in (frontCamera's target and
+// distance; the three-quarter default frames closer and off-centre).
 Camera viewOf(const SvoObject& obj, std::uint32_t w, std::uint32_t h, glm::dvec3 dir) {
-  Camera c = defaultCamera(obj.bounds(), w, h, 40.0);
+  Camera c = frontCamera(obj.bounds(), w, h, 40.0);
   const double d = glm::length(c.eye - c.target);
   c.eye = c.target + glm::normalize(dir) * d;
   return c;
