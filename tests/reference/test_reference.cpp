@@ -110,8 +110,8 @@ TEST(MeshReference, SameSilhouetteAsTheSvoOfACube) {
       for (int c = 0; c < 3; ++c) EXPECT_EQ(fm.color[3 * (y * 16 + x) + c], fs.color[3 * (y * 16 + x) + c]);
 }
 
-// Renders `scene` with Embree and its bake at `res` (finest level) from the default camera of
-// the same bounds turned to an oblique view; returns IoU and PSNR.
+// Renders `scene` with Embree and its bake at `res` (finest level) from the front camera of the
+// same bounds turned to an oblique view; returns IoU and PSNR.
 void compareWithSvo(const bake::Scene& scene, std::uint32_t res, double* iou, double* psnr) {
   MeshReference ref;
   ASSERT_FALSE(MeshReference::build(scene, &ref));
@@ -119,7 +119,8 @@ void compareWithSvo(const bake::Scene& scene, std::uint32_t res, double* iou, do
   testutil::bakeToObject(scene, res, &obj);
   ASSERT_EQ(obj.bounds().min, ref.bounds().min);
   ASSERT_EQ(obj.bounds().max, ref.bounds().max);
-  runtime::Camera cam = runtime::defaultCamera(ref.bounds(), 160, 120);
+  // The front view's target and distance (the setting the figures below were measured in).
+  runtime::Camera cam = runtime::frontCamera(ref.bounds(), 160, 120);
   const glm::dvec3 axis = cam.eye - cam.target;
   cam.eye = cam.target + glm::length(axis) * glm::normalize(glm::dvec3(0.5, 0.4, 1.0));
   runtime::Frame fm, fs;

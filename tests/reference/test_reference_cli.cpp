@@ -74,10 +74,23 @@ TEST(SvoReferenceCli, ImageIsTheLibrarysAndAgreesWithSvoRender) {
   }
 
   ASSERT_EQ(std::system((kBake + " " + kWuson + " -o " + svo + " --resolution 128 --quiet >/dev/null 2>&1").c_str()), 0);
-  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q >/dev/null 2>&1").c_str()), 0);
+  // The image agreement below was measured in the front view (frontCamera, given as --eye and
+  // --target to both tools): its PSNR counts the background, and the three-quarter default
+  // shows Wuson 3.3 times larger, which alone lowers it by 5 dB (18.9 dB there, IoU 0.863).
+  // SameDefaultCameraAsSvoRender covers the default view.
+  const runtime::Camera front = runtime::frontCamera(ref.bounds(), 160, 120);
+  char view[256];
+  std::snprintf(view, sizeof view, " --eye %.17g,%.17g,%.17g --target %.17g,%.17g,%.17g", front.eye.x, front.eye.y,
+                front.eye.z, front.target.x, front.target.y, front.target.z);
+  ASSERT_EQ(run(kWuson + " -o " + png + " --width 160 --height 120" + view), 0);
+  ASSERT_TRUE(readPng(png, &cliFrame));
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q" + view +
+                         " >/dev/null 2>&1")
+                            .c_str()),
+            0);
   runtime::Frame svoFrame;
   ASSERT_TRUE(readPng(svoPng, &svoFrame));
-  // Same default framing from the same bounds, so the silhouettes overlap. Measured: IoU 0.870
+  // Same framing from the same bounds, so the silhouettes overlap. Measured: IoU 0.870
   // (the conservative voxels grow the ~850-pixel silhouette by up to half a voxel diagonal).
   EXPECT_GT(runtime::coverageIoU(cliFrame, svoFrame), 0.82);
   std::printf("svo-reference vs svo-render (Wuson, 128^3, 160x120): IoU %.3f, PSNR %.2f dB\n",
