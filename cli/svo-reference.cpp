@@ -24,7 +24,10 @@ void printHelp() {
       "Usage: svo-reference MESH -o OUT.png [options]\n"
       "Ray traces a triangle mesh (.obj .ply .off .stl .gltf .glb) with Embree, with the SVO\n"
       "renderers' camera, shading and image model (docs/REFERENCE.md).\n\n"
-      "Camera (world units; default: svo-render's default view of the mesh's bounds):\n"
+      "Camera (world units). Default: svo-render's default view of the mesh's bounds, the\n"
+      "three-quarter view (45 degrees right of the front, 30 degrees above) framed so that the\n"
+      "projected bounds fill 90%% of the limiting image axis; the up axis from the format (glTF\n"
+      "+y, STL +z, OBJ/PLY/OFF +y), as svo-bake records it (docs/RUNTIME.md, \"Default camera\"):\n"
       "%s"
       "Lighting (svo-render's; the default is the same headlight):\n"
       "%s"
@@ -35,7 +38,8 @@ void printHelp() {
       "Output:\n"
       "  -o, --output OUT        colour image, sRGB8 (PNG, or any format OpenImageIO writes)\n"
       "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
-      "  --stats FILE.json       statistics as one JSON object\n"
+      "  --stats FILE.json       statistics as one JSON object, with the camera (eye, target, up,\n"
+      "                          fov, up_axis)\n"
       "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
       "Sequences (numbered outputs OUT_0000.png, ...; stats one object per line):\n"
       "  --frames N --path dolly|orbit\n"
@@ -146,6 +150,7 @@ int main(int argc, char** argv) {
     return exitFor(e.code);
   }
   const std::uint64_t fullTriangles = scene.stats.triangles;
+  const format::UpAxis sourceUp = scene.up_axis;
   double lodError = 0.0;
   std::size_t chainLength = 1;
   if (step > 0) {
@@ -167,9 +172,12 @@ int main(int argc, char** argv) {
     return exitFor(e.code);
   }
   const glm::dvec3 eyeV(cam.eye[0], cam.eye[1], cam.eye[2]), targetV(cam.target[0], cam.target[1], cam.target[2]);
+  const glm::dvec3 upV(cam.up[0], cam.up[1], cam.up[2]);
+  // The up axis svo-bake would record for this mesh (the source format's), unless --up-axis.
+  const format::UpAxis upAxis = cam.have_up_axis ? cam.up_axis : sourceUp;
   const runtime::Camera camera = runtime::framedCamera(
       ref.bounds(), static_cast<std::uint32_t>(cam.width), static_cast<std::uint32_t>(cam.height), cam.fov,
-      cam.have_eye ? &eyeV : nullptr, cam.have_target ? &targetV : nullptr, glm::dvec3(cam.up[0], cam.up[1], cam.up[2]));
+      cam.have_eye ? &eyeV : nullptr, cam.have_target ? &targetV : nullptr, cam.have_up ? &upV : nullptr, upAxis);
   if (std::string e = runtime::validateCamera(camera); !e.empty()) return cli::usageError("camera: " + e);
   opt.max_threads = static_cast<unsigned>(threads);
   for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
@@ -189,7 +197,7 @@ int main(int argc, char** argv) {
       cli::error("interrupted");
       return cli::kExitInterrupted;
     }
-    const runtime::Camera frameCam = sequence ? runtime::pathCamera(camera, ref.bounds(), path, k, n) : camera;
+    const runtime::Camera frameCam = sequence ? runtime::pathCamera(camera, ref.bounds(), path, k, n, upAxis) : camera;
     if (std::string e = runtime::validateCamera(frameCam); !e.empty()) return cli::usageError("camera: " + e);
     if (std::string e = ref.render(frameCam, opt, &f); !e.empty()) {
       cli::error(file + ": " + e);
@@ -209,14 +217,18 @@ int main(int argc, char** argv) {
       if (step > 0) std::snprintf(steps, sizeof steps, "%zu", chainLength);
       char frameField[32] = "";
       if (sequence) std::snprintf(frameField, sizeof frameField, "\"frame\":%d,", k);
-      char buf[512];
+      char buf[1024];
+      const runtime::Camera& c = frameCam;
       std::snprintf(
           buf, sizeof buf,
           "{%s\"width\":%u,\"height\":%u,\"lod_chain_step\":%lld,\"lod_chain_steps\":%s,\"triangles\":%llu,"
-          "\"full_triangles\":%llu,\"lod_error\":%.9g,\"rays\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f}\n",
+          "\"full_triangles\":%llu,\"lod_error\":%.9g,\"rays\":%llu,\"pixels_covered\":%llu,\"render_ms\":%.3f,"
+          "\"camera\":{\"eye\":[%.9g,%.9g,%.9g],\"target\":[%.9g,%.9g,%.9g],\"up\":[%.9g,%.9g,%.9g],\"fov\":%.9g,"
+          "\"up_axis\":\"%s\"}}\n",
           frameField, f.width, f.height, step, steps, static_cast<unsigned long long>(ref.triangles()),
           static_cast<unsigned long long>(fullTriangles), lodError, static_cast<unsigned long long>(f.stats.rays),
-          static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms);
+          static_cast<unsigned long long>(f.stats.pixels_covered), f.stats.render_ms, c.eye.x, c.eye.y, c.eye.z,
+          c.target.x, c.target.y, c.target.z, c.up.x, c.up.y, c.up.z, c.fov_deg, format::upAxisName(upAxis));
       stats += buf;
     }
   }

@@ -35,7 +35,10 @@ void printHelp() {
   std::printf(
       "Usage: svo-render FILE -o OUT.png [options]\n"
       "Renders a .svo file with continuous LOD (the CPU ray tracer).\n\n"
-      "Camera (world units; default: looking from +z toward -z at the bounds' centre, framed):\n"
+      "Camera (world units). Default: the three-quarter view, from 45 degrees to the right of the\n"
+      "object's front and 30 degrees above, framed so that the projected bounds fill 90%% of the\n"
+      "image's limiting axis (docs/RUNTIME.md, \"Default camera\"). The up axis is the one svo-bake\n"
+      "recorded (glTF +y, STL +z, OBJ/PLY/OFF +y, or svo-bake --up-axis); +y for files without one.\n"
       "%s"
       "Lighting (the same in the CPU and GL backends and svo-reference):\n"
       "%s"
@@ -54,7 +57,8 @@ void printHelp() {
       "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
       "  --ids OUT.png|OUT.raw   node ids: .raw = little-endian uint32 per pixel, row-major, top row\n"
       "                          first; .png = 16-bit RGB with R = id & 0xFFFF, G = id >> 16, B = 0\n"
-      "  --stats FILE.json       statistics as JSON (one object per line in sequence mode)\n"
+      "  --stats FILE.json       statistics as JSON (one object per line in sequence mode), with\n"
+      "                          the frame's camera (eye, target, up, fov, up_axis)\n"
       "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
       "  --ssaa K                K x K samples per pixel, 1..8 (default 1): renders K*W x K*H and\n"
       "                          box-filters each K x K block in linear light; depth = nearest sample,\n"
@@ -65,8 +69,9 @@ void printHelp() {
       "  --lod-from A --lod-to B lambda sweep from A to B (inclusive) over the frames\n"
       "  --path dolly|orbit      dolly: from far (object about 4 px tall) to the framing distance\n"
       "                          along the view axis, geometric steps; orbit: one turn about the up\n"
-      "                          axis at a distance oscillating between 1x and 4x the framing\n"
-      "                          distance (+-1 level around 2x), two cycles per turn\n"
+      "                          axis at a distance oscillating between 1x and 4x the distance at\n"
+      "                          which the bounding sphere fits (+-1 level around 2x), two cycles\n"
+      "                          per turn\n"
       "Other:\n"
 #ifdef SVO_HAVE_GL
       "  --backend cpu|gl        renderer backend: cpu (default) or gl (OpenGL 4.5, headless EGL)\n"
@@ -118,6 +123,17 @@ std::string statsJson(const Frame& f, int frame, runtime::Transition t, unsigned
                 static_cast<unsigned long long>(s.nodes_visited),
                 static_cast<unsigned long long>(s.voxels_drawn),
                 static_cast<unsigned long long>(s.pixels_covered), s.render_ms);
+  return buf;
+}
+
+// The frame's camera, spliced into statsJson's object.
+std::string cameraJson(const Camera& c, format::UpAxis upAxis) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                ",\"camera\":{\"eye\":[%.9g,%.9g,%.9g],\"target\":[%.9g,%.9g,%.9g],\"up\":[%.9g,%.9g,%.9g],"
+                "\"fov\":%.9g,\"up_axis\":\"%s\"}",
+                c.eye.x, c.eye.y, c.eye.z, c.target.x, c.target.y, c.target.z, c.up.x, c.up.y, c.up.z, c.fov_deg,
+                format::upAxisName(upAxis));
   return buf;
 }
 
@@ -293,10 +309,13 @@ int main(int argc, char** argv) {
   if (!(ext.x >= 0 && ext.y >= 0 && ext.z >= 0) || glm::length(ext) <= 0.0f) bounds = obj.gridBounds();
   const glm::dvec3 eyeV(camFlags.eye[0], camFlags.eye[1], camFlags.eye[2]);
   const glm::dvec3 targetV(camFlags.target[0], camFlags.target[1], camFlags.target[2]);
+  const glm::dvec3 upV(camFlags.up[0], camFlags.up[1], camFlags.up[2]);
+  // The up axis: --up-axis, else the one the bake recorded (+y for files without one).
+  const format::UpAxis upAxis = camFlags.have_up_axis ? camFlags.up_axis : obj.upAxis();
   Camera base = runtime::framedCamera(bounds, static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height),
                                       fov, camFlags.have_eye ? &eyeV : nullptr,
                                       camFlags.have_target ? &targetV : nullptr,
-                                      glm::dvec3(camFlags.up[0], camFlags.up[1], camFlags.up[2]));
+                                      camFlags.have_up ? &upV : nullptr, upAxis);
   if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
   const unsigned samples = static_cast<unsigned>(ssaa);
   if (std::string e = runtime::validateSupersample(base, samples); !e.empty()) return cli::usageError("--ssaa: " + e);
@@ -344,7 +363,7 @@ int main(int argc, char** argv) {
     const double u = n > 1 ? static_cast<double>(k) / static_cast<double>(n - 1) : 0.0;
     runtime::CameraPath path = runtime::CameraPath::Dolly;
     const Camera cam =
-        runtime::parseCameraPath(pathMode, &path) ? runtime::pathCamera(base, bounds, path, k, n) : base;
+        runtime::parseCameraPath(pathMode, &path) ? runtime::pathCamera(base, bounds, path, k, n, upAxis) : base;
     opt.lambda = haveFrom ? lodFrom + (lodTo - lodFrom) * u : lod;
     if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
     if (autoLod) {
@@ -367,6 +386,7 @@ int main(int argc, char** argv) {
       return cli::kExitIoError;
     }
     std::string js = statsJson(f, k, opt.transition, samples);
+    js.insert(js.size() - 2, cameraJson(cam, upAxis));  // before the closing "}\n"
     if (autoLod) js.insert(js.size() - 2, lodJson(lodStats));  // before the closing "}\n"
     stats += js;
     if (!quiet) {

@@ -472,11 +472,16 @@ Error importImpl(const std::string& path, const std::string& format_option, Scen
   }
   if (err.code == ErrorCode::InvalidInput) err.message += contentHint(path, ext.substr(1));
   if (err) return err;
+  scene->up_axis = sourceUpAxis("mesh" + ext);  // the format read (--format), not the file name
   progress->setRange(0.8, 1.0);
   return detail::finalizeScene(path, scene, progress);
 }
 
 }  // namespace
+
+format::UpAxis sourceUpAxis(const std::string& path) {
+  return detail::lowerExtension(path) == ".stl" ? format::UpAxis::PosZ : format::UpAxis::PosY;
+}
 
 Error importScene(const std::string& path, Scene* out, Progress* progress) {
   return importScene(path, ImportOptions{}, out, progress);

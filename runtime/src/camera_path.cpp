@@ -19,9 +19,12 @@ bool parseCameraPath(std::string_view s, CameraPath* out) {
   return true;
 }
 
-Camera pathCamera(const Camera& base, const Bounds& bounds, CameraPath path, int k, int n) {
+Camera pathCamera(const Camera& base, const Bounds& bounds, CameraPath path, int k, int n, UpAxis up) {
   const double fov = base.fov_deg;
-  const double frameDist = framingDistance(bounds, base.width, base.height, fov);
+  const double frameDist = framingDistance(bounds, base.width, base.height, fov, up);
+  // The orbit turns the view: it keeps the whole bounding sphere's distance so that no direction
+  // of the turn clips the object.
+  const double orbitDist = sphereFramingDistance(bounds, base.width, base.height, fov);
   const double radius = 0.5 * glm::length(glm::dvec3(bounds.extent()));
   const double tanHalf = std::tan(fov * kPi / 360.0);
   glm::dvec3 axis = base.eye - base.target;
@@ -37,7 +40,7 @@ Camera pathCamera(const Camera& base, const Bounds& bounds, CameraPath path, int
     const glm::dvec3 upn = glm::normalize(cam.up);
     const glm::dvec3 a0 = glm::normalize(axis - upn * glm::dot(axis, upn));
     const glm::dvec3 a1 = glm::cross(upn, a0);
-    const double d = frameDist * std::pow(2.0, 1.0 + std::sin(2.0 * theta));
+    const double d = orbitDist * std::pow(2.0, 1.0 + std::sin(2.0 * theta));
     cam.eye = cam.target + (a0 * std::cos(theta) + a1 * std::sin(theta)) * d + upn * (glm::dot(axis, upn) * d);
   }
   return cam;

@@ -76,10 +76,23 @@ TEST(SvoReferenceCli, ImageIsTheLibrarysAndAgreesWithSvoRender) {
   }
 
   ASSERT_EQ(std::system((kBake + " " + kWuson + " -o " + svo + " --resolution 128 --quiet >/dev/null 2>&1").c_str()), 0);
-  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q >/dev/null 2>&1").c_str()), 0);
+  // The image agreement below was measured in the front view (frontCamera, given as --eye and
+  // --target to both tools): its PSNR counts the background, and the three-quarter default
+  // shows Wuson 3.3 times larger, which alone lowers it by 5 dB (18.9 dB there, IoU 0.863).
+  // SameDefaultCameraAsSvoRender covers the default view.
+  const runtime::Camera front = runtime::frontCamera(ref.bounds(), 160, 120);
+  char view[256];
+  std::snprintf(view, sizeof view, " --eye %.17g,%.17g,%.17g --target %.17g,%.17g,%.17g", front.eye.x, front.eye.y,
+                front.eye.z, front.target.x, front.target.y, front.target.z);
+  ASSERT_EQ(run(kWuson + " -o " + png + " --width 160 --height 120" + view), 0);
+  ASSERT_TRUE(readPng(png, &cliFrame));
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q" + view +
+                         " >/dev/null 2>&1")
+                            .c_str()),
+            0);
   runtime::Frame svoFrame;
   ASSERT_TRUE(readPng(svoPng, &svoFrame));
-  // Same default framing from the same bounds, so the silhouettes overlap. Measured: IoU 0.870
+  // Same framing from the same bounds, so the silhouettes overlap. Measured: IoU 0.870
   // (the conservative voxels grow the ~850-pixel silhouette by up to half a voxel diagonal).
   EXPECT_GT(runtime::coverageIoU(cliFrame, svoFrame), 0.82);
   std::printf("svo-reference vs svo-render (Wuson, 128^3, 160x120): IoU %.3f, PSNR %.2f dB\n",
@@ -115,7 +128,8 @@ TEST(SvoReferenceCli, LightFlagsGiveTheLibrarysWorldLight) {
   ASSERT_EQ(run(kWuson + " -o " + head + view), 0);
   MeshReference ref;
   ASSERT_FALSE(MeshReference::load(kWuson, &ref));
-  const runtime::Camera cam = runtime::framedCamera(ref.bounds(), 96, 72, 45.0, &eye, &target, glm::dvec3(0, 1, 0));
+  const glm::dvec3 up(0, 1, 0);
+  const runtime::Camera cam = runtime::framedCamera(ref.bounds(), 96, 72, 45.0, &eye, &target, &up);
   ReferenceOptions ro;
   ro.shading = lit;
   runtime::Frame lib, cli, cliHead;
@@ -135,8 +149,7 @@ TEST(SvoReferenceCli, LightFlagsGiveTheLibrarysWorldLight) {
   so.lambda = obj.finestLevel();
   so.shading = lit;
   runtime::Frame svoLib, svoCli;
-  ASSERT_EQ(runtime::CpuRenderer().render(obj, runtime::framedCamera(obj.bounds(), 96, 72, 45.0, &eye, &target,
-                                                                     glm::dvec3(0, 1, 0)),
+  ASSERT_EQ(runtime::CpuRenderer().render(obj, runtime::framedCamera(obj.bounds(), 96, 72, 45.0, &eye, &target, &up),
                                           so, &svoLib),
             "");
   ASSERT_TRUE(readPng(svoPng, &svoCli));
@@ -187,6 +200,55 @@ TEST(SvoReferenceCli, SequenceFollowsSvoRendersPath) {
   EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --path dolly"), 1);        // --path without --frames
   EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --frames 3 --path zigzag"), 1);
   EXPECT_FALSE(exists(tmp("x_0000.png")));
+}
+
+std::string readText(const std::string& path) {
+  std::ifstream in(path);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// The "camera" object of a --stats line.
+std::string cameraOf(const std::string& json) {
+  const std::size_t p = json.find("\"camera\":{");
+  if (p == std::string::npos) return "<no camera>";
+  return json.substr(p, json.find('}', p) - p + 1);
+}
+
+// svo-reference on a mesh and svo-render on its bake use the same default camera: the same up
+// axis (STL: +z, from the format, which svo-bake records), the same eye, target and up to the
+// last printed digit, so the silhouettes overlap.
+TEST(SvoReferenceCli, SameDefaultCameraAsSvoRender) {
+  const std::string stl = SVO_ASSIMP_MODELS_DIR "/STL/Wuson.stl";
+  if (!exists(kRef) || !exists(kBake) || !exists(kRender) || !exists(stl))
+    GTEST_SKIP() << "svo-reference, svo-bake, svo-render or assimp-testmodels not available";
+  const std::string png = tmp("stl_ref.png"), svo = tmp("stl.svo"), svoPng = tmp("stl_svo.png");
+  const std::string refStats = tmp("stl_ref.json"), svoStats = tmp("stl_svo.json");
+  ASSERT_EQ(run(stl + " -o " + png + " --width 160 --height 120 --stats " + refStats), 0);
+  ASSERT_EQ(std::system((kBake + " " + stl + " -o " + svo + " --resolution 128 --quiet >/dev/null 2>&1").c_str()), 0);
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q --stats " + svoStats +
+                         " >/dev/null 2>&1")
+                            .c_str()),
+            0);
+  const std::string refCam = cameraOf(readText(refStats)), svoCam = cameraOf(readText(svoStats));
+  EXPECT_NE(refCam.find("\"up\":[0,0,1],\"fov\":45,\"up_axis\":\"+z\""), std::string::npos) << refCam;
+  EXPECT_EQ(refCam, svoCam);
+  runtime::Frame a, b;
+  ASSERT_TRUE(readPng(png, &a));
+  ASSERT_TRUE(readPng(svoPng, &b));
+  const double iou = runtime::coverageIoU(a, b);
+  std::printf("svo-reference vs svo-render (Wuson.stl, 128^3, 160x120, default camera): IoU %.3f\n", iou);
+  EXPECT_GT(iou, 0.82);
+  // --up-axis overrides the format's axis in both tools alike.
+  ASSERT_EQ(run(stl + " -o " + png + " --width 160 --height 120 --up-axis -y --stats " + refStats), 0);
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoPng + " --width 160 --height 120 -q --up-axis -y --stats " +
+                         svoStats + " >/dev/null 2>&1")
+                            .c_str()),
+            0);
+  EXPECT_NE(cameraOf(readText(refStats)).find("\"up_axis\":\"-y\""), std::string::npos);
+  EXPECT_EQ(cameraOf(readText(refStats)), cameraOf(readText(svoStats)));
+  EXPECT_EQ(run(stl + " -o " + tmp("bad_up.png") + " --up-axis sideways"), 1);
+  EXPECT_FALSE(exists(tmp("bad_up.png")));
+  for (const std::string& f : {png, svo, svoPng, refStats, svoStats}) std::remove(f.c_str());
 }
 
 TEST(SvoReferenceCli, ExitCodes) {

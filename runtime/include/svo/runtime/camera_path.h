@@ -17,11 +17,13 @@ bool parseCameraPath(std::string_view s, CameraPath* out);
 // Camera of frame k of n (0 <= k < n) along `path`, from `base` (the framed camera: its target is
 // the centre, its eye gives the view axis) for an object of `bounds`:
 //  - Dolly: along the view axis from far (the object's bounding sphere about 4 px tall, at least
-//    1.01 framing distances) to the framing distance, geometric steps (frame n-1 is at the
-//    framing distance).
-//  - Orbit: one turn about the up axis, at a distance 2^(1 + sin(2 theta)) framing distances
-//    (1x to 4x, +-1 level around 2x, two cycles per turn), theta = 2 pi k / n.
+//    1.01 framing distances) to the framing distance of the default view for up axis `up`
+//    (framingDistance), geometric steps (frame n-1 is at the framing distance).
+//  - Orbit: one turn about the up axis, at a distance 2^(1 + sin(2 theta)) bounding-sphere
+//    framing distances (sphereFramingDistance: no direction of the turn clips the object; 1x to
+//    4x, +-1 level around 2x, two cycles per turn), theta = 2 pi k / n.
 // Only the eye changes.
-Camera pathCamera(const Camera& base, const Bounds& bounds, CameraPath path, int k, int n);
+Camera pathCamera(const Camera& base, const Bounds& bounds, CameraPath path, int k, int n,
+                  UpAxis up = UpAxis::PosY);
 
 }  // namespace svo::runtime
