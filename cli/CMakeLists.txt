@@ -1,6 +1,6 @@
 add_library(svo_cli_common STATIC common/cli_common.cpp)
 target_include_directories(svo_cli_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
-target_link_libraries(svo_cli_common PUBLIC svo_format)  # the up-axis names of --up-axis
+target_link_libraries(svo_cli_common PUBLIC svo_format svo_runtime)  # up-axis names; the shading flags' Shading
 svo_target_warnings(svo_cli_common)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)

@@ -63,17 +63,6 @@ int exitFor(bake::ErrorCode c) {
   }
 }
 
-// The shading flags into the options' Shading (the rest keeps the library defaults).
-void applyShadingFlags(const cli::ShadingFlags& f, runtime::Shading* s) {
-  if (f.have_light) {
-    s->mode = runtime::LightMode::World;
-    s->light = glm::vec3(static_cast<float>(f.light[0]), static_cast<float>(f.light[1]), static_cast<float>(f.light[2]));
-  }
-  s->two_sided = !f.one_sided;
-  if (f.have_ambient) s->ambient = static_cast<float>(f.ambient);
-  if (f.have_diffuse) s->diffuse = static_cast<float>(f.diffuse);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -137,7 +126,7 @@ int main(int argc, char** argv) {
       file = a;
     }
   }
-  applyShadingFlags(shadeFlags, &opt.shading);
+  cli::applyShadingFlags(shadeFlags, &opt.shading);
   if (std::string e = runtime::validateShading(opt.shading); !e.empty()) return cli::usageError("shading: " + e);
   if (file.empty()) return cli::usageError("no input mesh");
   if ((frames > 0) != !pathMode.empty()) return cli::usageError("--frames and --path go together");

@@ -147,17 +147,6 @@ std::string lodJson(const runtime::LodStats& s) {
   return buf;
 }
 
-// The shading flags into the options' Shading (the rest keeps the library defaults).
-void applyShadingFlags(const cli::ShadingFlags& f, runtime::Shading* s) {
-  if (f.have_light) {
-    s->mode = runtime::LightMode::World;
-    s->light = glm::vec3(static_cast<float>(f.light[0]), static_cast<float>(f.light[1]), static_cast<float>(f.light[2]));
-  }
-  s->two_sided = !f.one_sided;
-  if (f.have_ambient) s->ambient = static_cast<float>(f.ambient);
-  if (f.have_diffuse) s->diffuse = static_cast<float>(f.diffuse);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -274,7 +263,7 @@ int main(int argc, char** argv) {
       file = a;
     }
   }
-  applyShadingFlags(shadeFlags, &opt.shading);
+  cli::applyShadingFlags(shadeFlags, &opt.shading);
   if (std::string e = runtime::validateShading(opt.shading); !e.empty()) return cli::usageError("shading: " + e);
   if (file.empty()) return cli::usageError("no input file");
   if (output.empty()) return cli::usageError("no output image (-o OUT.png)");

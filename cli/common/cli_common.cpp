@@ -1,5 +1,7 @@
 #include "cli_common.h"
 
+#include <glm/vec3.hpp>
+
 #include <cerrno>
 #include <clocale>
 #include <cmath>
@@ -212,5 +214,15 @@ void installSignalHandlers() {
 std::atomic<bool>& interruptFlag() { return g_interrupt; }
 
 bool stderrIsTerminal() { return isatty(2) != 0; }
+
+void applyShadingFlags(const ShadingFlags& f, runtime::Shading* s) {
+  if (f.have_light) {
+    s->mode = runtime::LightMode::World;
+    s->light = glm::vec3(static_cast<float>(f.light[0]), static_cast<float>(f.light[1]), static_cast<float>(f.light[2]));
+  }
+  s->two_sided = !f.one_sided;
+  if (f.have_ambient) s->ambient = static_cast<float>(f.ambient);
+  if (f.have_diffuse) s->diffuse = static_cast<float>(f.diffuse);
+}
 
 }  // namespace svo::cli

@@ -6,6 +6,8 @@
 
 #include "svo/format/up_axis.h"
 
+#include "svo/runtime/renderer.h"
+
 #include <atomic>
 #include <cstdint>
 #include <string>
@@ -76,6 +78,10 @@ const char* shadingFlagsHelp();
 // flags that take one) into *flags and returns how many arguments it used (1: the flag alone,
 // 2: flag and value), or -1 with the usage message in *message. Returns 0 for any other flag.
 int parseShadingFlag(const std::string& flag, const char* value, ShadingFlags* flags, std::string* message);
+// The parsed flags into *shading (--light: LightMode::World with that direction; --one-sided;
+// --ambient, --diffuse); what no flag named keeps its value. svo-render and svo-reference share
+// it so that both tools light alike.
+void applyShadingFlags(const ShadingFlags& flags, runtime::Shading* shading);
 
 // SIGINT/SIGTERM set this flag (first signal); a second signal exits immediately with
 // kExitInterrupted. Libraries receive &interruptFlag() through their progress callbacks.

@@ -156,18 +156,26 @@ std::array<std::uint8_t, 3> pattern(float x, float y, float z) {
 }
 }  // namespace
 
+namespace {
+// True when the sphere of `radius` about the origin passes through the box [lo, hi]: the box's
+// nearest point is inside it and its farthest outside.
+bool crossesSphere(const std::array<float, 3>& lo, const std::array<float, 3>& hi, float radius) {
+  float dmin = 0, dmax = 0;
+  for (std::size_t a = 0; a < 3; ++a) {
+    const float near = std::max(lo[a], std::min(0.0f, hi[a]));
+    const float far = std::max(std::fabs(lo[a]), std::fabs(hi[a]));
+    dmin += near * near;
+    dmax += far * far;
+  }
+  return std::sqrt(dmin) <= radius && radius <= std::sqrt(dmax);
+}
+}  // namespace
+
 format::Tree sphereShell(std::uint32_t resolution, float radius) {
   const float voxel = 2.0f / static_cast<float>(resolution);
   return voxelize(resolution, {-1, -1, -1}, voxel, [&](const std::array<float, 3>& lo, const std::array<float, 3>& hi) {
     LeafSample s;
-    float dmin = 0, dmax = 0;
-    for (std::size_t a = 0; a < 3; ++a) {
-      const float near = std::max(lo[a], std::min(0.0f, hi[a]));
-      const float far = std::max(std::fabs(lo[a]), std::fabs(hi[a]));
-      dmin += near * near;
-      dmax += far * far;
-    }
-    if (!(std::sqrt(dmin) <= radius && radius <= std::sqrt(dmax))) return s;
+    if (!crossesSphere(lo, hi, radius)) return s;
     s.occupied = true;
     const float cx = 0.5f * (lo[0] + hi[0]), cy = 0.5f * (lo[1] + hi[1]), cz = 0.5f * (lo[2] + hi[2]);
     const float l = std::sqrt(cx * cx + cy * cy + cz * cz);
@@ -182,14 +190,7 @@ format::Tree plainShell(std::uint32_t resolution, float openAbove, float normalS
   const float voxel = 2.0f / static_cast<float>(resolution);
   return voxelize(resolution, {-1, -1, -1}, voxel, [&](const std::array<float, 3>& lo, const std::array<float, 3>& hi) {
     LeafSample s;
-    float dmin = 0, dmax = 0;
-    for (std::size_t a = 0; a < 3; ++a) {
-      const float near = std::max(lo[a], std::min(0.0f, hi[a]));
-      const float far = std::max(std::fabs(lo[a]), std::fabs(hi[a]));
-      dmin += near * near;
-      dmax += far * far;
-    }
-    if (!(std::sqrt(dmin) <= radius && radius <= std::sqrt(dmax))) return s;
+    if (!crossesSphere(lo, hi, radius)) return s;
     const float cx = 0.5f * (lo[0] + hi[0]), cy = 0.5f * (lo[1] + hi[1]), cz = 0.5f * (lo[2] + hi[2]);
     if (cz > openAbove) return s;
     s.occupied = true;
