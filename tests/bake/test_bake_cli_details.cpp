@@ -156,6 +156,28 @@ std::string readUntil(int fd, const std::string& marker) {
   return s;
 }
 
+// svo-bake with `args`, with `dir` made a directory as soon as the child prints "import:" (so
+// while it voxelizes): what it wrote to stderr, whether the mkdir succeeded (false also when
+// the child could not be started) and its exit status (-1 when it did not exit normally).
+struct DirDuringBake {
+  std::string err;
+  bool made = false;
+  int status = -1;
+};
+DirDuringBake bakeMakingDirAfterImport(const std::vector<std::string>& args, const std::string& dir) {
+  DirDuringBake r;
+  const Spawned s = spawnBake(args);
+  if (s.pid <= 0) return r;
+  r.err = readUntil(s.fd, "import:");
+  r.made = mkdir(dir.c_str(), 0755) == 0;
+  r.err += readUntil(s.fd, "");
+  close(s.fd);
+  int st = 0;
+  waitpid(s.pid, &st, 0);
+  if (WIFEXITED(st)) r.status = WEXITSTATUS(st);
+  return r;
+}
+
 }  // namespace
 
 // ---- the outputs are checked before the work starts ------------------------------------------
@@ -238,16 +260,12 @@ TEST_F(BakeCli, ReportUnwritableAtTheEndLeavesNoOutput) {
   std::remove(report.c_str());
   rmdir(report.c_str());
   // Resolution 512: the voxelization after the "import:" line takes far longer than the mkdir.
-  Spawned s = spawnBake({in, "-o", out, "--report", report, "--resolution", "512", "-j", "2"});
-  ASSERT_GT(s.pid, 0);
-  std::string err = readUntil(s.fd, "import:");
-  ASSERT_EQ(mkdir(report.c_str(), 0755), 0);
-  err += readUntil(s.fd, "");
-  close(s.fd);
-  int st = 0;
-  waitpid(s.pid, &st, 0);
-  ASSERT_TRUE(WIFEXITED(st)) << err;
-  EXPECT_EQ(WEXITSTATUS(st), 2) << err;
+  const DirDuringBake r =
+      bakeMakingDirAfterImport({in, "-o", out, "--report", report, "--resolution", "512", "-j", "2"}, report);
+  const std::string& err = r.err;
+  ASSERT_TRUE(r.made) << err;
+  ASSERT_NE(r.status, -1) << err;
+  EXPECT_EQ(r.status, 2) << err;
   EXPECT_NE(err.find("voxelize:"), std::string::npos) << "the report became a directory too late:\n" << err;
   EXPECT_NE(err.find("svo-bake error: " + report + ": output path is a directory"), std::string::npos) << err;
   const auto now = readAll(out);
@@ -266,16 +284,12 @@ TEST_F(BakeCli, OutputUnwritableAtTheEndIsRecordedInTheReport) {
   const std::string out = d + "/out.svo", report = d + "/report.json";
   rmdir(out.c_str());
   std::remove(report.c_str());
-  Spawned s = spawnBake({in, "-o", out, "--report", report, "--resolution", "512", "-j", "2"});
-  ASSERT_GT(s.pid, 0);
-  std::string err = readUntil(s.fd, "import:");
-  ASSERT_EQ(mkdir(out.c_str(), 0755), 0);
-  err += readUntil(s.fd, "");
-  close(s.fd);
-  int st = 0;
-  waitpid(s.pid, &st, 0);
-  ASSERT_TRUE(WIFEXITED(st)) << err;
-  EXPECT_EQ(WEXITSTATUS(st), 2) << err;
+  const DirDuringBake r =
+      bakeMakingDirAfterImport({in, "-o", out, "--report", report, "--resolution", "512", "-j", "2"}, out);
+  const std::string& err = r.err;
+  ASSERT_TRUE(r.made) << err;
+  ASSERT_NE(r.status, -1) << err;
+  EXPECT_EQ(r.status, 2) << err;
   EXPECT_NE(err.find("voxelize:"), std::string::npos) << err;
   const auto j = nlohmann::json::parse(readAll(report));
   EXPECT_EQ(j.at("status"), "error");
