@@ -9,6 +9,7 @@
 #include <glm/vec3.hpp>
 
 #include <cstdint>
+#include <limits>
 #include <string>
 
 namespace svo::runtime {
@@ -18,6 +19,19 @@ inline constexpr std::uint64_t kMaxImagePixels = 1ull << 26;  // 8192 x 8192
 
 // Eye, target and up in world units; vertical field of view in degrees (0 < fov < 180);
 // image size in pixels (1 .. kMaxImageSide per side, at most kMaxImagePixels in all).
+enum class Projection { Perspective, Orthographic };
+const char* projectionName(Projection p);  // "perspective", "orthographic"
+
+// The projection fields after `height` default to the classic symmetric pinhole with no
+// near/far clipping, so a Camera{eye, target, up, fov, w, h} renders as it always did.
+//  - Orthographic: ortho_height is the full image height in world units (fov_deg unused); rays
+//    are parallel to the view axis and start on the eye plane.
+//  - near_depth / far_depth: view-axis depth range a ray may hit (near >= 0, far > near; far may
+//    be +infinity). Window depth (DepthMode::Window) needs near > 0 for perspective.
+//  - shift_x / shift_y: off-centre projection, the principal point moved by this many pixels
+//    (+x right, +y up), the image window sliding with it (an asymmetric frustum).
+//  - jitter_x / jitter_y: sub-pixel offset of every pixel's sample position, in pixels (+x
+//    right, +y DOWN, i.e. image rows), e.g. a TAA sequence in [-0.5, 0.5].
 struct Camera {
   glm::dvec3 eye{0.0, 0.0, 1.0};
   glm::dvec3 target{0.0, 0.0, 0.0};
@@ -25,6 +39,12 @@ struct Camera {
   double fov_deg = 45.0;
   std::uint32_t width = 640;
   std::uint32_t height = 480;
+  Projection projection = Projection::Perspective;
+  double ortho_height = 1.0;
+  double near_depth = 0.0;
+  double far_depth = std::numeric_limits<double>::infinity();
+  double shift_x = 0.0, shift_y = 0.0;
+  double jitter_x = 0.0, jitter_y = 0.0;
 };
 
 // Empty when the camera is usable, else one sentence naming the bad field.
@@ -36,6 +56,17 @@ std::string validateCamera(const Camera& camera);
 //               + (1 - (y + 0.5) / H * 2) * tan(fov/2) * upOrtho,
 // so d has a forward component of exactly 1 and the ray parameter t IS the linear depth along
 // the view axis (distance from the eye's image plane), in world units.
+//
+// The general form (every projection; the classic camera is the case shift = jitter = 0):
+//   sx = ((x + 0.5 + jitter_x) / W * 2 - 1) * tan_half_fov_y * aspect + shift_x
+//   sy = (1 - (y + 0.5 + jitter_y) / H * 2) * tan_half_fov_y + shift_y
+//   perspective:  origin = eye,                          d = forward + sx * right + sy * up
+//   orthographic: origin = eye + sx * right + sy * up,   d = forward
+// with shift_x/y here in view-plane units (the pixel shift of Camera times 2 tan / H), and for
+// orthographic tan_half_fov_y = half the image height in world units. The basis need not be
+// orthonormal: an instance's object-space basis (scene.h) is this basis mapped by the inverse
+// of its transform (points for eye, vectors for forward/right/up), which keeps the ray
+// parameter t, so t is the world view depth in every space.
 struct CameraBasis {
   glm::vec3 eye{0.0f};
   glm::vec3 forward{0.0f, 0.0f, -1.0f};
@@ -45,10 +76,49 @@ struct CameraBasis {
   float aspect = 1.0f;  // width / height
   std::uint32_t width = 1;
   std::uint32_t height = 1;
+  Projection projection = Projection::Perspective;
+  float shift_x = 0.0f, shift_y = 0.0f;    // view-plane units (above)
+  float jitter_x = 0.0f, jitter_y = 0.0f;  // pixels
+  float near_depth = 0.0f;                                       // rays hit t in [near, far]
+  float far_depth = std::numeric_limits<float>::infinity();
+  // The projection matrix's depth row (column-major P[10], P[14], the OpenGL convention
+  // z_clip = proj_zz * z_view + proj_zw, z_view = -t) for DepthMode::Window; set by
+  // cameraBasis (glm::perspective / glm::ortho of near and far; infinite far: -1, -2 near) and
+  // taken as given by basisFromMatrices. Both 0 when no window depth can be formed (near 0).
+  float proj_zz = 0.0f, proj_zw = 0.0f;
   glm::vec3 rayDirection(std::uint32_t x, std::uint32_t y) const;
+  glm::vec3 rayOrigin(std::uint32_t x, std::uint32_t y) const;
+  bool orthographic() const { return projection == Projection::Orthographic; }
 };
 // The camera must be valid (validateCamera empty).
 CameraBasis cameraBasis(const Camera& camera);
+
+// ---- Matrices (an engine's camera) ----------------------------------------------------------
+// A basis from an OpenGL-convention view matrix (world -> eye, camera looking down -z) and
+// projection matrix (glm::perspective / frustum / ortho or any matrix of those shapes:
+// perspective when P[11] = -1 and P[15] = 0, orthographic when P[3] = P[7] = P[11] = 0 and
+// P[15] = 1; off-centre entries P[8], P[9] (perspective) or P[12], P[13] (orthographic)
+// become the shift, which is also where a TAA jitter put into the matrix goes), both
+// column-major float[16] as glm::value_ptr gives them, for a width x height image. Near and
+// far follow from the matrix (reversed-Z and infinite-far matrices included: whichever of the
+// two planes is nearer is near). Empty on success, else one sentence (a singular or sheared view
+// matrix, a projection of another shape, non-finite entries, a bad image size).
+std::string basisFromMatrices(const float view[16], const float projection[16], std::uint32_t width,
+                              std::uint32_t height, CameraBasis* out);
+
+// ---- Depth output --------------------------------------------------------------------------
+// Linear: the view-axis depth t (world units; +infinity on background), as Frame::depth has
+// always been. Window: what OpenGL writes to a depth buffer for the same projection,
+// z_ndc = (proj_zz * -t + proj_zw) / w_clip (w_clip = t perspective, 1 orthographic), then
+// z_window = 0.5 * z_ndc + 0.5 (ClipDepth::NegativeOneToOne, GL's default) or z_ndc
+// (ClipDepth::ZeroToOne, glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE)); a reversed-Z matrix
+// gives reversed values by itself. Background: the far value of the convention (1, or 0 for a
+// reversed matrix), i.e. what glClearDepth would hold.
+enum class DepthMode { Linear, Window };
+enum class ClipDepth { NegativeOneToOne, ZeroToOne };
+float windowDepth(const CameraBasis& basis, float t, ClipDepth clip);
+// True when the basis's depth row maps near to a larger window depth than far (reversed Z).
+bool reversedDepth(const CameraBasis& basis);
 
 // Rectangle {x0, x1, y0, y1} in pixel-centre coordinates (pixel (i, j) is at (i, j); y down)
 // that holds the projection of the box [boxMin, boxMax], plus one pixel of margin. A pixel

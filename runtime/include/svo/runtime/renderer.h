@@ -171,6 +171,8 @@ struct Frame {
   std::vector<float> depth;           // see "Depth" above (empty if not requested)
   std::vector<std::uint32_t> ids;     // see "Node ids" above (empty if not requested)
   std::vector<std::uint8_t> coverage; // 1 where a node was hit, else 0
+  std::vector<std::uint32_t> instance_ids;  // scene renders (scene.h): the instance's user id
+                                            // where covered, else 0; empty for object renders
   FrameStats stats;
 };
 

@@ -1,0 +1,216 @@
+// svo/runtime/scene.h
+// Brief: a scene of instances (shared, immutable objects placed by affine transforms) with one
+// acceleration structure over their world bounds, and the targets a scene renders into
+// (caller-owned colour, depth and id buffers with stride, viewport and scissor, depth-tested
+// against what they already hold). docs/RUNTIME.md ("Scenes") describes the model in prose.
+//
+// Traversal structure (shared by every backend and by the LOD code):
+//  1. The view is a CameraBasis (camera.h): from a Camera, or from an engine's view and
+//     projection matrices (basisFromMatrices).
+//  2. Per frame, each visible instance gets its object-space basis: the view's basis mapped by
+//     the inverse of the instance transform (objectBasis below). Because an affine map keeps the
+//     ray parameter, a hit's t in object space IS the world view depth: depth tests between
+//     instances, and against the application's depth buffer, compare the same quantity.
+//  3. A world ray walks the BVH over the instances' world boxes (the transform of each object's
+//     clip box at its drawn level), nearest box first, and traces each candidate object in its
+//     own space with the t range [near, min(far, best hit so far, depth-buffer value)]: the
+//     single-object tracer unchanged, given (origin, direction, tMin, tMax).
+//  4. A pixel's result is (t, colour, instance user id, node id); renderers write it through the
+//     depth test into the targets.
+#pragma once
+
+#include "svo/runtime/camera.h"
+#include "svo/runtime/error.h"
+#include "svo/runtime/object.h"
+#include "svo/runtime/renderer.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace svo::runtime {
+
+// Column-major 4x4 affine transform (object -> world), as glm::value_ptr(mat4) gives it: the
+// last row must be (0, 0, 0, 1). Rotation, non-uniform scale and shear are allowed; the linear
+// part must be invertible (|det| > 1e-30 and a finite inverse).
+struct Transform {
+  float m[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  static Transform identity() { return {}; }
+  static Transform translation(float x, float y, float z);
+  static Transform scale(float x, float y, float z);
+  // Rotation by `degrees` about the unit axis (ax, ay, az).
+  static Transform rotation(float degrees, float ax, float ay, float az);
+  Transform operator*(const Transform& b) const;  // this * b: b applied first
+  glm::vec3 point(const glm::vec3& p) const;
+  glm::vec3 vector(const glm::vec3& v) const;
+  // Empty when usable (finite, affine, invertible), else one sentence.
+  std::string validate() const;
+  // Inverse of a valid transform.
+  Transform inverse() const;
+  bool isIdentity() const;
+};
+
+// The basis seen from an object placed by `toWorld`: eye mapped by the inverse (a point),
+// forward/right/up by the inverse's linear part. Exact (bit-identical basis) for the identity.
+CameraBasis objectBasis(const CameraBasis& world, const Transform& toObject);
+// World axis-aligned box of box `b` under `t` (the 8 corners transformed).
+Bounds transformBounds(const Transform& t, const Bounds& b);
+
+using ObjectHandle = std::uint32_t;
+using InstanceHandle = std::uint32_t;
+inline constexpr std::uint32_t kInvalidHandle = 0xFFFFFFFFu;
+
+// One instance as renderers read it.
+struct InstanceRecord {
+  ObjectHandle object = kInvalidHandle;
+  Transform to_world;
+  Transform to_object;  // inverse of to_world
+  std::uint32_t user_id = 0;
+  bool visible = true;
+  bool alive = false;  // false: removed (its handle is free for reuse)
+};
+
+// Not thread-safe for modification; rendering only reads it (several renders of one scene may
+// run concurrently while nobody modifies it). Objects are shared: the scene keeps them alive.
+class Scene {
+ public:
+  Scene();
+  ~Scene();
+  Scene(Scene&&) noexcept;
+  Scene& operator=(Scene&&) noexcept;
+  Scene(const Scene&) = delete;
+  Scene& operator=(const Scene&) = delete;
+
+  // Adds an opened object (must be non-empty; a fully validated one: renderers follow its
+  // child indices). The same object added twice gets two handles to one shared object.
+  Error addObject(std::shared_ptr<const SvoObject> object, ObjectHandle* out);
+  std::size_t objectCount() const;
+  const SvoObject& object(ObjectHandle h) const;  // h < objectCount()
+  std::shared_ptr<const SvoObject> objectPtr(ObjectHandle h) const;
+
+  Error addInstance(ObjectHandle object, const Transform& toWorld, std::uint32_t userId, InstanceHandle* out);
+  Error removeInstance(InstanceHandle h);
+  Error setTransform(InstanceHandle h, const Transform& toWorld);
+  Error setVisible(InstanceHandle h, bool visible);
+  // Handles run 0 .. instanceSlots()-1; removed ones have alive = false.
+  std::size_t instanceSlots() const;
+  std::size_t instanceCount() const;  // alive instances
+  const InstanceRecord& instance(InstanceHandle h) const;  // h < instanceSlots()
+
+  // World box of everything visible (header bounds of each object, transformed); empty box
+  // (min = max = 0) when nothing is visible.
+  Bounds worldBounds() const;
+  // Bumped by every modification (renderers and controllers key caches on it).
+  std::uint64_t revision() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// ---- The acceleration structure -------------------------------------------------------------
+// A binary BVH over boxes (built by median split on the longest axis of the centroids: the same
+// boxes give the same tree). Leaves hold up to 4 items. Built per frame by the renderers from
+// the visible instances' world boxes at their drawn levels (O(n log n), about 1 ms for 4096),
+// or refitted when only the boxes changed (refit()).
+struct BvhNode {
+  float min[3], max[3];
+  std::uint32_t first = 0;  // leaf: first item index in Bvh::items; inner: left child (right = first + 1)
+  std::uint32_t count = 0;  // leaf: item count (>= 1); inner: 0
+};
+struct Bvh {
+  std::vector<BvhNode> nodes;      // nodes[0] is the root when non-empty
+  std::vector<std::uint32_t> items;  // caller's box indices, leaf-ordered
+  void build(const std::vector<Bounds>& boxes);
+  // Same topology, boxes recomputed bottom-up from `boxes` (same count as at build).
+  void refit(const std::vector<Bounds>& boxes);
+  bool empty() const { return nodes.empty(); }
+};
+
+// ---- Render targets ----------------------------------------------------------------------------
+// Caller-owned buffers of a width x height surface. Any pointer may be null (not written, or
+// for depth: no test and no write). Strides are in ELEMENTS per row (bytes for colour), at
+// least width * channels; rows top first. The camera's image (basis width x height) is mapped
+// onto `viewport` (x, y, w, h in target pixels, y down; w/h must equal the basis size), and
+// only pixels inside `scissor` ∩ viewport ∩ surface are touched: no pixel outside is read or
+// written, and nothing is allocated per pixel per call.
+enum class ColorFormat { RGB8, RGBA8 };  // sRGB8; RGBA8 writes alpha 255 where a node is drawn
+enum class DepthFunc { Less, LessEqual, Greater, GreaterEqual, Always };
+struct Rect {
+  std::int32_t x = 0, y = 0;
+  std::uint32_t w = 0, h = 0;
+};
+struct RenderTargets {
+  std::uint32_t width = 0, height = 0;
+  std::uint8_t* color = nullptr;
+  std::size_t color_stride = 0;  // bytes per row
+  ColorFormat color_format = ColorFormat::RGB8;
+  float* depth = nullptr;
+  std::size_t depth_stride = 0;  // floats per row
+  DepthMode depth_mode = DepthMode::Linear;
+  ClipDepth clip_depth = ClipDepth::NegativeOneToOne;
+  DepthFunc depth_func = DepthFunc::Less;
+  bool depth_write = true;
+  std::uint32_t* instance_ids = nullptr;  // user id of the instance drawn (untouched elsewhere)
+  std::size_t instance_id_stride = 0;
+  std::uint32_t* node_ids = nullptr;      // renderer.h "Node ids" of the node drawn
+  std::size_t node_id_stride = 0;
+  std::uint8_t* coverage = nullptr;       // set to 1 where a node is drawn (untouched elsewhere)
+  std::size_t coverage_stride = 0;
+  Rect viewport;           // w = h = 0: the whole surface
+  Rect scissor;            // w = h = 0: no scissor
+  // Clear the viewport∩scissor first (colour to background, depth to the far value of the
+  // depth convention, ids 0, coverage 0). Off: draw over what is there (compositing).
+  bool clear = false;
+};
+// Empty when the targets are usable with `basis`, else one sentence.
+std::string validateTargets(const RenderTargets& targets, const CameraBasis& basis);
+
+// ---- Rendering a scene --------------------------------------------------------------------
+struct InstanceStats {
+  InstanceHandle handle = kInvalidHandle;
+  std::uint32_t user_id = 0;
+  double lambda = 0.0;
+  std::uint32_t drawn_level = 0;
+  bool culled = false;               // outside the view: not traced
+  std::uint64_t pixels_covered = 0;  // pixels this instance won (after the depth test)
+  std::uint64_t voxels_drawn = 0;    // distinct boxes of it seen in >= 1 pixel
+  std::uint64_t nodes_visited = 0;
+};
+struct SceneStats {
+  FrameStats total;                      // totals; lambda/level fields are those of the first instance
+  std::vector<InstanceStats> instances;  // one per alive, visible instance, handle order
+  std::uint64_t bvh_nodes_visited = 0;
+  std::uint32_t visible_instances = 0;   // not culled
+};
+
+struct SceneRenderOptions {
+  RenderOptions base;  // transition, shading, background, threads, count_voxels; base.lambda
+                       // for instances without their own
+  // Per-instance lambda indexed by handle (size instanceSlots()), e.g. from SceneLod; empty:
+  // base.lambda for all (clamped to each object's finest level).
+  std::vector<double> lambdas;
+};
+
+class SceneRenderer {
+ public:
+  virtual ~SceneRenderer() = default;
+  virtual const char* name() const = 0;
+  // Draws every visible instance of `scene` seen by `view` into `targets`. Deterministic for
+  // any thread count. Stats optional.
+  virtual Error renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
+                            const RenderTargets& targets, SceneStats* stats) = 0;
+};
+
+// The CPU ray tracer for scenes (cpu_renderer.h's traversal per object). Keeps scratch between
+// calls (BVH, per-instance contexts, voxel keys), so one CpuSceneRenderer should not be used
+// from two threads at once; create one per thread.
+std::unique_ptr<SceneRenderer> makeCpuSceneRenderer();
+
+// Convenience: renders into a Frame it sizes (colour, coverage, linear depth, node ids and
+// instance ids in Frame::instance_ids), cleared to the background first.
+Error renderSceneToFrame(SceneRenderer& renderer, const Scene& scene, const CameraBasis& view,
+                         const SceneRenderOptions& options, Frame* frame, SceneStats* stats);
+
+}  // namespace svo::runtime
