@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace svo::runtime {
 
@@ -21,8 +22,20 @@ std::string validateCamera(const Camera& c) {
   if (static_cast<std::uint64_t>(c.width) * c.height > kMaxImagePixels)
     return "image of " + std::to_string(c.width) + "x" + std::to_string(c.height) + " pixels exceeds " +
            std::to_string(kMaxImagePixels) + " pixels";
-  if (!std::isfinite(c.fov_deg) || !(c.fov_deg >= 0.01) || !(c.fov_deg <= 179.0))
-    return "vertical field of view must be between 0.01 and 179 degrees";
+  if (c.projection != Projection::Perspective && c.projection != Projection::Orthographic)
+    return "projection must be perspective or orthographic";
+  if (c.projection == Projection::Perspective) {
+    if (!std::isfinite(c.fov_deg) || !(c.fov_deg >= 0.01) || !(c.fov_deg <= 179.0))
+      return "vertical field of view must be between 0.01 and 179 degrees";
+  } else if (!std::isfinite(c.ortho_height) || !(c.ortho_height > 0.0) || !(c.ortho_height <= 1e30)) {
+    return "orthographic image height must be finite and positive";
+  }
+  if (!std::isfinite(c.near_depth) || !(c.near_depth >= 0.0) || !(c.near_depth < 1e30))
+    return "near depth must be finite and >= 0";
+  if (std::isnan(c.far_depth) || !(c.far_depth > c.near_depth))
+    return "far depth must be greater than the near depth (it may be infinite)";
+  for (double v : {c.shift_x, c.shift_y, c.jitter_x, c.jitter_y})
+    if (!std::isfinite(v) || !(std::fabs(v) <= 1e6)) return "projection shift and jitter must be finite pixel offsets";
   if (!finite(c.eye) || !finite(c.target) || !finite(c.up)) return "eye, target and up must be finite";
   const glm::dvec3 f = c.target - c.eye;
   const double len = glm::length(f);
@@ -47,15 +60,146 @@ CameraBasis cameraBasis(const Camera& c) {
   b.aspect = static_cast<float>(static_cast<double>(c.width) / static_cast<double>(c.height));
   b.width = c.width;
   b.height = c.height;
+  b.projection = c.projection;
+  const bool ortho = c.projection == Projection::Orthographic;
+  const double tanY = ortho ? 0.5 * c.ortho_height : std::tan(c.fov_deg * kPi / 360.0);
+  if (ortho) b.tan_half_fov_y = static_cast<float>(tanY);
+  // A shift of k pixels moves the window by k / (H / 2) of the half height.
+  b.shift_x = static_cast<float>(c.shift_x * 2.0 * tanY / static_cast<double>(c.height));
+  b.shift_y = static_cast<float>(c.shift_y * 2.0 * tanY / static_cast<double>(c.height));
+  b.jitter_x = static_cast<float>(c.jitter_x);
+  b.jitter_y = static_cast<float>(c.jitter_y);
+  b.near_depth = static_cast<float>(c.near_depth);
+  b.far_depth = static_cast<float>(c.far_depth);
+  // The depth row of glm::perspective / glm::ortho (right-handed, clip z in [-1, 1]).
+  const double n = c.near_depth, fa = c.far_depth;
+  if (ortho) {
+    if (std::isfinite(fa)) {
+      b.proj_zz = static_cast<float>(-2.0 / (fa - n));
+      b.proj_zw = static_cast<float>(-(fa + n) / (fa - n));
+    }
+  } else if (n > 0.0) {
+    if (std::isfinite(fa)) {
+      b.proj_zz = static_cast<float>(-(fa + n) / (fa - n));
+      b.proj_zw = static_cast<float>(-2.0 * fa * n / (fa - n));
+    } else {
+      b.proj_zz = -1.0f;
+      b.proj_zw = static_cast<float>(-2.0 * n);
+    }
+  }
   return b;
 }
 
+const char* projectionName(Projection p) {
+  return p == Projection::Orthographic ? "orthographic" : "perspective";
+}
+
+// With shift = jitter = 0 these are the classic pinhole's float operations exactly (adding a
+// zero changes no value), so images rendered before the general projection stay identical.
 glm::vec3 CameraBasis::rayDirection(std::uint32_t x, std::uint32_t y) const {
-  const float sx = ((static_cast<float>(x) + 0.5f) / static_cast<float>(width) * 2.0f - 1.0f) *
-                   tan_half_fov_y * aspect;
-  const float sy = (1.0f - (static_cast<float>(y) + 0.5f) / static_cast<float>(height) * 2.0f) *
-                   tan_half_fov_y;
+  if (projection == Projection::Orthographic) return forward;
+  const float sx = ((static_cast<float>(x) + 0.5f + jitter_x) / static_cast<float>(width) * 2.0f - 1.0f) *
+                       tan_half_fov_y * aspect + shift_x;
+  const float sy = (1.0f - (static_cast<float>(y) + 0.5f + jitter_y) / static_cast<float>(height) * 2.0f) *
+                       tan_half_fov_y + shift_y;
   return forward + sx * right + sy * up;
+}
+
+glm::vec3 CameraBasis::rayOrigin(std::uint32_t x, std::uint32_t y) const {
+  if (projection != Projection::Orthographic) return eye;
+  const float sx = ((static_cast<float>(x) + 0.5f + jitter_x) / static_cast<float>(width) * 2.0f - 1.0f) *
+                       tan_half_fov_y * aspect + shift_x;
+  const float sy = (1.0f - (static_cast<float>(y) + 0.5f + jitter_y) / static_cast<float>(height) * 2.0f) *
+                       tan_half_fov_y + shift_y;
+  return eye + sx * right + sy * up;
+}
+
+namespace {
+bool allFinite(const float* m, int n) {
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(m[i])) return false;
+  return true;
+}
+// Ray parameter t at which the depth row gives z_ndc = z (perspective: z = -P10 + P14 / t;
+// orthographic: z = -P10 t + P14); +infinity where the plane is at infinity.
+double planeDepth(bool ortho, double zz, double zw, double z) {
+  if (ortho) return zz == 0.0 ? std::numeric_limits<double>::infinity() : (zw - z) / zz;
+  const double den = z + zz;
+  return den == 0.0 ? std::numeric_limits<double>::infinity() : zw / den;
+}
+}  // namespace
+
+std::string basisFromMatrices(const float view[16], const float proj[16], std::uint32_t width,
+                              std::uint32_t height, CameraBasis* out, ClipDepth clip) {
+  if (!view || !proj || !out) return "view and projection matrices are required";
+  if (width < 1 || width > kMaxImageSide || height < 1 || height > kMaxImageSide ||
+      static_cast<std::uint64_t>(width) * height > kMaxImagePixels)
+    return "image of " + std::to_string(width) + "x" + std::to_string(height) + " pixels is outside 1.." +
+           std::to_string(kMaxImageSide) + " per side and " + std::to_string(kMaxImagePixels) + " in all";
+  if (!allFinite(view, 16) || !allFinite(proj, 16)) return "view and projection matrices must be finite";
+  if (view[3] != 0.0f || view[7] != 0.0f || view[11] != 0.0f || view[15] != 1.0f)
+    return "view matrix is not affine (its last row must be 0 0 0 1)";
+  // Rows of the rotation part: right, up, and back (the camera looks down -z).
+  const glm::dvec3 r(view[0], view[4], view[8]), u(view[1], view[5], view[9]), k(view[2], view[6], view[10]);
+  const double err = std::max({std::fabs(glm::dot(r, r) - 1.0), std::fabs(glm::dot(u, u) - 1.0),
+                               std::fabs(glm::dot(k, k) - 1.0), std::fabs(glm::dot(r, u)),
+                               std::fabs(glm::dot(r, k)), std::fabs(glm::dot(u, k))});
+  if (!(err < 1e-4)) return "view matrix must be a rotation and a translation (no scale or shear)";
+  if (!(glm::dot(glm::cross(r, u), k) > 0.0)) return "view matrix must not mirror (its rotation has determinant -1)";
+  const glm::dvec3 t(view[12], view[13], view[14]);
+  const glm::dvec3 eye = -(t.x * r + t.y * u + t.z * k);
+
+  CameraBasis b;
+  const bool persp = proj[11] == -1.0f && proj[15] == 0.0f && proj[3] == 0.0f && proj[7] == 0.0f &&
+                     proj[12] == 0.0f && proj[13] == 0.0f;
+  const bool ortho = proj[3] == 0.0f && proj[7] == 0.0f && proj[11] == 0.0f && proj[15] == 1.0f;
+  if (!persp && !ortho)
+    return "projection matrix is neither perspective (P[11] = -1, P[15] = 0) nor orthographic (P[11] = 0, "
+           "P[15] = 1)";
+  if (proj[1] != 0.0f || proj[2] != 0.0f || proj[4] != 0.0f || proj[6] != 0.0f)
+    return "projection matrix has a rotated or skewed image plane";
+  if (!(proj[0] > 0.0f) || !(proj[5] > 0.0f)) return "projection matrix flips or collapses the image (P[0] and P[5] must be > 0)";
+  if (persp ? proj[14] == 0.0f : proj[10] == 0.0f) return "projection matrix has no depth range (P[10] or P[14] is 0)";
+  b.projection = persp ? Projection::Perspective : Projection::Orthographic;
+  b.eye = glm::vec3(eye);
+  b.right = glm::vec3(r);
+  b.up = glm::vec3(u);
+  b.forward = glm::vec3(-k);
+  b.width = width;
+  b.height = height;
+  const double p0 = proj[0], p5 = proj[5];
+  b.tan_half_fov_y = static_cast<float>(1.0 / p5);
+  b.aspect = static_cast<float>(p5 / p0);
+  if (persp) {
+    b.shift_x = static_cast<float>(proj[8] / p0);
+    b.shift_y = static_cast<float>(proj[9] / p5);
+  } else {
+    b.shift_x = static_cast<float>(-proj[12] / p0);
+    b.shift_y = static_cast<float>(-proj[13] / p5);
+  }
+  b.proj_zz = proj[10];
+  b.proj_zw = proj[14];
+  const double lo = clip == ClipDepth::ZeroToOne ? 0.0 : -1.0;
+  double ta = planeDepth(ortho, proj[10], proj[14], lo), tb = planeDepth(ortho, proj[10], proj[14], 1.0);
+  if (std::isnan(ta) || std::isnan(tb)) return "projection matrix gives no depth range";
+  if (ta > tb) std::swap(ta, tb);
+  if (persp && !(ta > 0.0)) return "projection matrix puts the near plane at or behind the eye";
+  if (!(tb > ta)) return "projection matrix has an empty depth range";
+  b.near_depth = static_cast<float>(std::max(0.0, ta));
+  b.far_depth = static_cast<float>(tb);
+  return {};
+}
+
+float windowDepth(const CameraBasis& basis, float t, ClipDepth clip) {
+  if (!(t < std::numeric_limits<float>::infinity())) return reversedDepth(basis) ? 0.0f : 1.0f;
+  const float zc = basis.proj_zz * -t + basis.proj_zw;
+  const float zn = basis.orthographic() ? zc : zc / t;
+  return clip == ClipDepth::ZeroToOne ? zn : 0.5f * zn + 0.5f;
+}
+
+bool reversedDepth(const CameraBasis& basis) {
+  // d z_ndc / dt: perspective -P14 / t^2, orthographic -P10; negative means reversed.
+  return basis.orthographic() ? basis.proj_zz > 0.0f : basis.proj_zw > 0.0f;
 }
 
 glm::dvec3 upAxisVector(UpAxis up) {
@@ -231,12 +375,18 @@ bool projectedPixelRect(const CameraBasis& basis, const glm::vec3& boxMin, const
     const glm::vec3 c((corner & 1u) ? boxMax.x : boxMin.x, (corner & 2u) ? boxMax.y : boxMin.y,
                       (corner & 4u) ? boxMax.z : boxMin.z);
     const glm::vec3 v = c - basis.eye;
-    const float z = glm::dot(v, basis.forward);
-    if (!(z > 1e-6f * (1.0f + glm::length(v)))) return false;
-    const float sx = glm::dot(v, basis.right) / z / (basis.tan_half_fov_y * basis.aspect);
-    const float sy = glm::dot(v, basis.up) / z / basis.tan_half_fov_y;
-    const float px = (sx + 1.0f) * 0.5f * W - 0.5f;
-    const float py = (1.0f - sy) * 0.5f * H - 0.5f;
+    float sx, sy;
+    if (basis.orthographic()) {
+      sx = (glm::dot(v, basis.right) - basis.shift_x) / (basis.tan_half_fov_y * basis.aspect);
+      sy = (glm::dot(v, basis.up) - basis.shift_y) / basis.tan_half_fov_y;
+    } else {
+      const float z = glm::dot(v, basis.forward);
+      if (!(z > 1e-6f * (1.0f + glm::length(v)))) return false;
+      sx = (glm::dot(v, basis.right) / z - basis.shift_x) / (basis.tan_half_fov_y * basis.aspect);
+      sy = (glm::dot(v, basis.up) / z - basis.shift_y) / basis.tan_half_fov_y;
+    }
+    const float px = (sx + 1.0f) * 0.5f * W - 0.5f - basis.jitter_x;
+    const float py = (1.0f - sy) * 0.5f * H - 0.5f - basis.jitter_y;
     x0 = std::min(x0, px);
     x1 = std::max(x1, px);
     y0 = std::min(y0, py);

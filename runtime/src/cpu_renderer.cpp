@@ -1,343 +1,18 @@
-// The CPU ray tracer: parametric front-to-back octree traversal down to the drawn level, the
-// paper/center/discrete transitions, shading, and per-frame statistics.
+// The CPU object renderer: one object, one camera, into a Frame; the traversal itself is in
+// cpu_trace.cpp (shared with the scene renderer), shading and per-frame statistics here.
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/shading.h"
 #include "svo/runtime/tiles.h"
 
-#include <glm/geometric.hpp>
+#include "cpu_trace.h"
 
 #include <algorithm>
-#include <array>
 #include <atomic>
 #include <chrono>
-#include <cmath>
-#include <cstring>
-#include <limits>
-
-#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
-#error "the CPU tracer reads the .svo mask words in place and needs a little-endian host"
-#endif
+#include <cstdint>
+#include <vector>
 
 namespace svo::runtime {
-
-namespace {
-
-inline glm::vec3 colorAt(const format::LevelView& lv, std::uint64_t i) {
-  const std::uint8_t* c = lv.colors + 3 * i;
-  return glm::vec3(static_cast<float>(c[0]), static_cast<float>(c[1]), static_cast<float>(c[2])) *
-         (1.0f / 255.0f);
-}
-inline glm::vec3 normalAt(const format::LevelView& lv, std::uint64_t i) {
-  const auto n = format::decodeNormalOct16(lv.normal(i));
-  return glm::vec3(n[0], n[1], n[2]);
-}
-// Renormalises; a zero vector (opposite normals half-way) falls back to `fallback`.
-inline glm::vec3 normalizeOr(const glm::vec3& v, const glm::vec3& fallback) {
-  const float l2 = glm::dot(v, v);
-  if (!(l2 > 1e-20f)) return fallback;
-  return v / std::sqrt(l2);
-}
-
-// The format's child lookup (rank of the 8-node block + popcount of the masks before the node),
-// inlined here. The portable build has no POPCNT instruction and the library call dominated the
-// descent, so the tracer is compiled twice (traceImpl<Hw>): with the instruction, picked at run
-// time where the CPU has it, and with a branch-free software popcount. Both give the same
-// integers. Same contract as format::LevelView::childIndex.
-inline unsigned popcount64(std::uint64_t x) {
-  x = x - ((x >> 1) & 0x5555555555555555ull);
-  x = (x & 0x3333333333333333ull) + ((x >> 2) & 0x3333333333333333ull);
-  x = (x + (x >> 4)) & 0x0F0F0F0F0F0F0F0Full;
-  return static_cast<unsigned>((x * 0x0101010101010101ull) >> 56);
-}
-template <bool Hw>
-inline unsigned popcountT(std::uint64_t x) {
-  if constexpr (Hw) return static_cast<unsigned>(__builtin_popcountll(x));
-  else return popcount64(x);
-}
-template <bool Hw>
-inline std::uint64_t childIndexOf(const format::LevelView& lv, std::uint64_t i, unsigned slot) {
-  const std::uint64_t block = i / format::kRankBlock;
-  const unsigned within = static_cast<unsigned>(i % format::kRankBlock);
-  const std::uint8_t* r = lv.ranks + 4 * block;
-  std::uint64_t rank = static_cast<std::uint64_t>(r[0]) | (static_cast<std::uint64_t>(r[1]) << 8) |
-                       (static_cast<std::uint64_t>(r[2]) << 16) | (static_cast<std::uint64_t>(r[3]) << 24);
-  std::uint64_t word;
-  std::memcpy(&word, lv.masks + format::kRankBlock * block, sizeof word);  // little-endian host
-  // The masks of the nodes before this one in the block, and this node's slots below `slot`.
-  const std::uint64_t below = (std::uint64_t{1} << (8 * within + slot)) - 1;
-  rank += popcountT<Hw>(word & below);
-  return rank;
-}
-
-struct Hit {
-  float t = 0.0f;
-  glm::vec3 color{0.0f};   // sRGB in [0,1]
-  // Shader::light of the node's normal and the ray; for a real child mid-transition the
-  // parent's and the child's factors interpolated by w (renderer.h).
-  float light = 0.0f;
-  std::uint32_t id = 0;
-  std::uint64_t key = 0;   // distinct per drawn box
-};
-
-struct Context {
-  const SvoObject* object = nullptr;
-  const Shader* shader = nullptr;
-  LodSplit lod;
-  Transition transition = Transition::Paper;
-  float scale = 1.0f;  // redundant-node scale s
-  glm::vec3 gridMin{0.0f}, gridMax{0.0f};
-  // Rays are clipped to this box: the header bounds grown to whole cells of the coarsest level
-  // drawn, plus one cell, so it holds every drawn box. Pruning with it never changes a hit.
-  glm::vec3 clipMin{0.0f}, clipMax{0.0f};
-  // Per slot and fade index: the redundant box's per-axis world fractions [lo, hi] in its cell.
-  std::array<std::array<std::array<float, 6>, format::kDirectionsPerSlot>, format::kDirectionSlots> boxFrac{};
-};
-
-// One axis of a redundant box (renderer.h, ShrinkShape): `c` the fade direction's component,
-// `high` whether the slot is the upper half of its parent along this axis. Along the fade
-// direction the box keeps the face toward it; across it (c = 0) it keeps full extent
-// (Across::Keep: AlongFade), the face toward the parent's centre (Across::Inner: Clustered), or
-// shrinks about the cell centre (Across::Center: Uniform, Center, fade index 14).
-enum class Across { Center, Inner, Keep };
-void fractionsFor(float c, float s, Across across, bool high, float* lo, float* hi) {
-  if (c > 0.5f) {
-    *lo = 1.0f - s;
-    *hi = 1.0f;
-  } else if (c < -0.5f) {
-    *lo = 0.0f;
-    *hi = s;
-  } else if (across == Across::Keep) {
-    *lo = 0.0f;
-    *hi = 1.0f;
-  } else if (across == Across::Inner) {
-    *lo = high ? 0.0f : 1.0f - s;
-    *hi = high ? s : 1.0f;
-  } else {
-    *lo = 0.5f - 0.5f * s;
-    *hi = 0.5f + 0.5f * s;
-  }
-}
-
-struct StackEntry {
-  std::uint64_t index;
-  float t0[3];
-  float tm[3];
-  float t1[3];
-  unsigned next;  // mirrored index of the next child the ray pierces, 8 when none is left
-  unsigned mask;  // child mask of the node
-  std::uint32_t level;
-};
-
-// Interpolates t at world fraction f of a cell whose mirrored entry/exit along this axis are
-// (c0, c1); exact at f = 0 and f = 1.
-inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * f; }
-
-// The tracer body (see pickTrace).
-template <bool Hw>
-[[gnu::always_inline]] inline bool traceImpl(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t* visited) {
-  const format::View& view = cx.object->view();
-  unsigned mirror = 0;
-  float t0[3], t1[3];
-  float tStart = 0.0f, tEnd = std::numeric_limits<float>::infinity();
-  for (int a = 0; a < 3; ++a) {
-    float da = d[a];
-    if (std::fabs(da) < 1e-20f) da = 1e-20f;  // parallel: huge but finite slab parameters
-    const float inv = 1.0f / da;
-    const float p0 = (cx.gridMin[a] - o[a]) * inv;
-    const float p1 = (cx.gridMax[a] - o[a]) * inv;
-    const float q0 = (cx.clipMin[a] - o[a]) * inv;
-    const float q1 = (cx.clipMax[a] - o[a]) * inv;
-    if (da < 0.0f) {
-      mirror |= 1u << a;
-      t0[a] = p1;
-      t1[a] = p0;
-      tStart = std::max(tStart, q1);
-      tEnd = std::min(tEnd, q0);
-    } else {
-      t0[a] = p0;
-      t1[a] = p1;
-      tStart = std::max(tStart, q0);
-      tEnd = std::min(tEnd, q1);
-    }
-  }
-  ++*visited;
-  if (!(tStart < tEnd)) return false;
-  {
-    const float te = std::max(std::max(t0[0], t0[1]), t0[2]);
-    const float tx = std::min(std::min(t1[0], t1[1]), t1[2]);
-    if (!(te < tx && tx > tStart && te < tEnd)) return false;
-    if (cx.lod.drawn_level == 0) {
-      const format::LevelView& lv = view.level(0);
-      hit->t = std::max(te, 0.0f);
-      hit->color = colorAt(lv, 0);
-      hit->light = cx.shader->light(normalizeOr(normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f)), d);
-      hit->id = format::nodeId(0, 0);
-      hit->key = hit->id;
-      return true;
-    }
-  }
-  const std::uint32_t last = cx.lod.drawn_level - 1;  // level whose children are drawn
-  // The node being walked is held in scalars (n*: its mirrored entry, middle and exit planes per
-  // axis; nIndex, nMask, nNext, level), so that it stays in registers; `stack` holds the
-  // ancestors that still have children to visit after it (a node whose last pierced child is
-  // entered is not kept: nothing is left to pop back to). Written field by field, read back
-  // field by field: no wide load over narrow stores.
-  StackEntry stack[format::kMaxLevels];
-  int depth = 0;  // entries in `stack`
-  std::uint32_t level = 0;
-  std::uint64_t nIndex = 0;
-  unsigned nMask = view.level(0).mask(0);
-  float n0x = t0[0], n0y = t0[1], n0z = t0[2];
-  float n1x = t1[0], n1y = t1[1], n1z = t1[2];
-  float nmx = 0.5f * (n0x + n1x), nmy = 0.5f * (n0y + n1y), nmz = 0.5f * (n0z + n1z);
-  // Revelles et al.'s first child: the halves the ray is already past on entering the node.
-  auto firstChildOf = [&]() {
-    const float te = std::max(std::max(n0x, n0y), n0z);
-    return (nmx < te ? 1u : 0u) | (nmy < te ? 2u : 0u) | (nmz < te ? 4u : 0u);
-  };
-  unsigned nNext = firstChildOf();
-  for (;;) {
-    if (nNext == 8) {
-      if (depth == 0) return false;
-      const StackEntry& s = stack[--depth];
-      nIndex = s.index;
-      nMask = s.mask;
-      nNext = s.next;
-      level = s.level;
-      n0x = s.t0[0];
-      n0y = s.t0[1];
-      n0z = s.t0[2];
-      nmx = s.tm[0];
-      nmy = s.tm[1];
-      nmz = s.tm[2];
-      n1x = s.t1[0];
-      n1y = s.t1[1];
-      n1z = s.t1[2];
-      continue;
-    }
-    const unsigned m = nNext;
-    const bool hx = m & 1u, hy = m & 2u, hz = m & 4u;
-    const float c0x = hx ? nmx : n0x, c0y = hy ? nmy : n0y, c0z = hz ? nmz : n0z;
-    const float c1x = hx ? n1x : nmx, c1y = hy ? n1y : nmy, c1z = hz ? n1z : nmz;
-    // Next child along the ray: cross the plane the ray leaves this child through; leaving
-    // through the node's own far plane ends the node.
-    {
-      unsigned exitBit = 1u;
-      float ex = c1x;
-      if (c1y < ex) {
-        ex = c1y;
-        exitBit = 2u;
-      }
-      if (c1z < ex) exitBit = 4u;
-      nNext = (m & exitBit) ? 8u : (m | exitBit);
-    }
-    const unsigned slot = m ^ mirror;
-    const bool real = (nMask >> slot) & 1u;
-    const bool drawnHere = level == last;
-    if (!real && !(drawnHere && cx.lod.transition)) continue;
-    const float te = std::max(std::max(c0x, c0y), c0z);
-    const float tx = std::min(std::min(c1x, c1y), c1z);
-    ++*visited;
-    if (!(te < tx && tx > tStart && te < tEnd)) continue;
-    const format::LevelView& lv = view.level(level);
-    if (drawnHere) {
-      if (real) {
-        const std::uint64_t ci = childIndexOf<Hw>(lv, nIndex, slot);
-        const format::LevelView& cl = view.level(level + 1);
-        hit->t = std::max(te, 0.0f);
-        if (cx.lod.transition) {
-          const float w = cx.lod.weight;
-          const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
-          const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
-          hit->color = pc + (cc - pc) * w;
-          const float k0 = cx.shader->light(normalizeOr(pn, pn), d), k1 = cx.shader->light(normalizeOr(cn, cn), d);
-          hit->light = k0 + (k1 - k0) * w;
-        } else {
-          hit->color = colorAt(cl, ci);
-          const glm::vec3 cn = normalAt(cl, ci);
-          hit->light = cx.shader->light(normalizeOr(cn, cn), d);
-        }
-        hit->id = format::nodeId(level + 1, ci);
-        hit->key = hit->id;
-        return true;
-      }
-      // Redundant node: a shrunken box inside this child cell, parent attributes.
-      const unsigned fi = cx.transition == Transition::Center ? format::kFadeInPlace
-                                                              : lv.fadeIndex(nIndex, slot);
-      const auto& fr = cx.boxFrac[slot][fi < format::kDirectionsPerSlot ? fi : format::kFadeInPlace];
-      const float c0[3] = {c0x, c0y, c0z}, c1[3] = {c1x, c1y, c1z};
-      float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
-      for (int a = 0; a < 3; ++a) {
-        float lo = fr[2 * a], hi = fr[2 * a + 1];
-        if ((mirror >> a) & 1u) {
-          const float l2 = 1.0f - hi;
-          hi = 1.0f - lo;
-          lo = l2;
-        }
-        be = std::max(be, lerpT(c0[a], c1[a], lo));
-        bx = std::min(bx, lerpT(c0[a], c1[a], hi));
-      }
-      if (!(be < bx && bx > tStart && be < tEnd)) continue;
-      hit->t = std::max(be, 0.0f);
-      hit->color = colorAt(lv, nIndex);
-      const glm::vec3 pn = normalAt(lv, nIndex);
-      hit->light = cx.shader->light(normalizeOr(pn, pn), d);
-      hit->id = format::nodeId(level, nIndex);
-      hit->key = (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
-      return true;
-    }
-    // Descend: keep the node only if the ray pierces more of its children after this one.
-    if (nNext != 8) {
-      StackEntry& s = stack[depth++];
-      s.index = nIndex;
-      s.mask = nMask;
-      s.next = nNext;
-      s.level = level;
-      s.t0[0] = n0x;
-      s.t0[1] = n0y;
-      s.t0[2] = n0z;
-      s.tm[0] = nmx;
-      s.tm[1] = nmy;
-      s.tm[2] = nmz;
-      s.t1[0] = n1x;
-      s.t1[1] = n1y;
-      s.t1[2] = n1z;
-    }
-    nIndex = childIndexOf<Hw>(lv, nIndex, slot);
-    ++level;
-    nMask = view.level(level).mask(nIndex);
-    n0x = c0x;
-    n0y = c0y;
-    n0z = c0z;
-    n1x = c1x;
-    n1y = c1y;
-    n1z = c1z;
-    nmx = 0.5f * (c0x + c1x);
-    nmy = 0.5f * (c0y + c1y);
-    nmz = 0.5f * (c0z + c1z);
-    nNext = firstChildOf();
-  }
-}
-
-using TraceFn = bool (*)(const Context&, glm::vec3, glm::vec3, Hit*, std::uint64_t*);
-bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t* visited) {
-  return traceImpl<false>(cx, o, d, hit, visited);
-}
-#if defined(__x86_64__) || defined(__i386__)
-[[gnu::target("popcnt")]] bool tracePopcnt(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit,
-                                           std::uint64_t* visited) {
-  return traceImpl<true>(cx, o, d, hit, visited);
-}
-// Traces one ray; returns true on a hit. `visited` counts cell/box tests.
-TraceFn pickTrace() { return __builtin_cpu_supports("popcnt") ? tracePopcnt : tracePortable; }
-#else
-bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, Hit* hit, std::uint64_t* visited) {
-  return traceImpl<true>(cx, o, d, hit, visited);
-}
-TraceFn pickTrace() { return traceBuiltin; }
-#endif
-
-}  // namespace
 
 std::unique_ptr<Renderer> makeCpuRenderer() { return std::make_unique<CpuRenderer>(); }
 
@@ -348,32 +23,9 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   if (std::string e = validateCamera(camera); !e.empty()) return e;
   if (std::string e = validateOptions(object, options); !e.empty()) return e;
 
-  Context cx;
-  cx.object = &object;
-  cx.transition = options.transition;
-  cx.lod = splitLod(object.levelCount(), options.lambda, options.transition, options.rounding);
-  cx.scale = shrinkScale(options.shrink, cx.lod.weight);
-  const Bounds grid = object.gridBounds();
-  cx.gridMin = grid.min;
-  cx.gridMax = grid.max;
-  const Bounds clip = clipBox(object, cx.lod);
-  cx.clipMin = clip.min;
-  cx.clipMax = clip.max;
-  for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
-    for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
-      const float* dir = object.direction(slot, k);
-      const bool anyAxis = dir[0] != 0.0f || dir[1] != 0.0f || dir[2] != 0.0f;
-      Across across = Across::Center;
-      if (options.transition == Transition::Paper && anyAxis) {
-        if (options.shape == ShrinkShape::AlongFade) across = Across::Keep;
-        if (options.shape == ShrinkShape::Clustered) across = Across::Inner;
-      }
-      for (int a = 0; a < 3; ++a)
-        fractionsFor(dir[a], cx.scale, across, ((slot >> a) & 1u) != 0, &cx.boxFrac[slot][k][2 * a],
-                     &cx.boxFrac[slot][k][2 * a + 1]);
-    }
-  }
-
+  detail::Context cx;
+  detail::BoxFracTable boxFrac;
+  detail::initContext(object, options, options.lambda, &boxFrac, &cx);
   const CameraBasis basis = cameraBasis(camera);
   const std::uint32_t W = camera.width, H = camera.height;
   // Pixels outside the clip box's projected rectangle cannot hit anything: background without
@@ -390,7 +42,8 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   cx.shader = &shader;
 
   std::atomic<std::uint64_t> visitedTotal{0}, coveredTotal{0};
-  const TraceFn trace = pickTrace();
+  const detail::TraceFn trace = detail::pickTrace();
+  const float tNear = basis.near_depth, tFar = basis.far_depth;
 
   forEachTile(W, H, options.max_threads, [&](std::uint32_t x0, std::uint32_t y0, std::uint32_t x1, std::uint32_t y1) {
     std::uint64_t visited = 0, covered = 0;
@@ -398,10 +51,10 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
       for (std::uint32_t y = y0; y < y1; ++y) {
         for (std::uint32_t x = x0; x < x1; ++x) {
           const std::size_t p = static_cast<std::size_t>(y) * W + x;
-          Hit hit;
+          detail::Hit hit;
           const float fx = static_cast<float>(x), fy = static_cast<float>(y);
           const bool inside = fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
-          if (inside && trace(cx, basis.eye, basis.rayDirection(x, y), &hit, &visited)) {
+          if (inside && trace(cx, basis.rayOrigin(x, y), basis.rayDirection(x, y), tNear, tFar, &hit, &visited)) {
             ++covered;
             shader.shadeLit(hit.color, hit.light, &frame->color[3 * p]);
             frame->coverage[p] = 1;

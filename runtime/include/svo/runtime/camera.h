@@ -103,8 +103,13 @@ CameraBasis cameraBasis(const Camera& camera);
 // far follow from the matrix (reversed-Z and infinite-far matrices included: whichever of the
 // two planes is nearer is near). Empty on success, else one sentence (a singular or sheared view
 // matrix, a projection of another shape, non-finite entries, a bad image size).
+// `clip` says which clip-space depth range the matrix was made for (GL's default [-1, 1], or
+// [0, 1] for glClipControl(..., GL_ZERO_TO_ONE) and most reversed-Z setups): near and far are
+// where z_ndc reaches its two ends.
+enum class ClipDepth { NegativeOneToOne, ZeroToOne };
 std::string basisFromMatrices(const float view[16], const float projection[16], std::uint32_t width,
-                              std::uint32_t height, CameraBasis* out);
+                              std::uint32_t height, CameraBasis* out,
+                              ClipDepth clip = ClipDepth::NegativeOneToOne);
 
 // ---- Depth output --------------------------------------------------------------------------
 // Linear: the view-axis depth t (world units; +infinity on background), as Frame::depth has
@@ -115,7 +120,6 @@ std::string basisFromMatrices(const float view[16], const float projection[16], 
 // gives reversed values by itself. Background: the far value of the convention (1, or 0 for a
 // reversed matrix), i.e. what glClearDepth would hold.
 enum class DepthMode { Linear, Window };
-enum class ClipDepth { NegativeOneToOne, ZeroToOne };
 float windowDepth(const CameraBasis& basis, float t, ClipDepth clip);
 // True when the basis's depth row maps near to a larger window depth than far (reversed Z).
 bool reversedDepth(const CameraBasis& basis);

@@ -1,0 +1,446 @@
+// The CPU scene renderer (scene.h): per frame the visible instances' contexts and world boxes,
+// a BVH over them, then per pixel a world ray that walks the BVH nearest box first and traces
+// each candidate object in its own space (cpu_trace.h), depth-tested against the targets.
+#include "svo/runtime/scene.h"
+#include "svo/runtime/shading.h"
+#include "svo/runtime/tiles.h"
+
+#include "cpu_trace.h"
+
+#include <glm/geometric.hpp>
+#include <glm/mat3x3.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <utility>
+
+namespace svo::runtime {
+
+namespace {
+
+constexpr unsigned kKeyShift = 35;                           // voxel keys: instance index above bit 35
+constexpr std::uint64_t kMaxSceneInstances = 1ull << 28;     // bits 35..62
+
+std::string validateBasis(const CameraBasis& b) {
+  if (b.width < 1 || b.width > kMaxImageSide || b.height < 1 || b.height > kMaxImageSide ||
+      static_cast<std::uint64_t>(b.width) * b.height > kMaxImagePixels)
+    return "camera image " + std::to_string(b.width) + "x" + std::to_string(b.height) + " is outside 1.." +
+           std::to_string(kMaxImageSide) + " per side and " + std::to_string(kMaxImagePixels) + " pixels";
+  const float v[] = {b.eye.x, b.eye.y, b.eye.z, b.forward.x, b.forward.y, b.forward.z, b.right.x, b.right.y,
+                     b.right.z, b.up.x, b.up.y, b.up.z, b.tan_half_fov_y, b.aspect, b.shift_x, b.shift_y,
+                     b.jitter_x, b.jitter_y, b.near_depth, b.proj_zz, b.proj_zw};
+  for (float x : v)
+    if (!std::isfinite(x)) return "camera basis has a non-finite field";
+  if (!(b.tan_half_fov_y > 0.0f) || !(b.aspect > 0.0f)) return "camera basis needs a positive field of view and aspect";
+  if (!(glm::dot(b.forward, b.forward) > 0.0f)) return "camera basis has a zero forward vector";
+  if (!(b.near_depth >= 0.0f) || std::isnan(b.far_depth) || !(b.far_depth > b.near_depth))
+    return "camera basis needs 0 <= near < far";
+  return {};
+}
+
+// Depth values as the target stores them, and the test of DepthFunc.
+bool depthPasses(DepthFunc f, float incoming, float stored) {
+  switch (f) {
+    case DepthFunc::Less: return incoming < stored;
+    case DepthFunc::LessEqual: return incoming <= stored;
+    case DepthFunc::Greater: return incoming > stored;
+    case DepthFunc::GreaterEqual: return incoming >= stored;
+    case DepthFunc::Always: return true;
+  }
+  return false;
+}
+
+// The ray parameter whose window depth is `z` (the inverse of windowDepth), +inf past the far
+// end of a perspective projection.
+float depthToT(const CameraBasis& b, float z, ClipDepth clip) {
+  const double zn = clip == ClipDepth::ZeroToOne ? z : 2.0 * static_cast<double>(z) - 1.0;
+  double t;
+  if (b.orthographic()) {
+    t = (static_cast<double>(b.proj_zw) - zn) / b.proj_zz;
+  } else {
+    const double den = zn + b.proj_zz;
+    t = den == 0.0 ? std::numeric_limits<double>::infinity() : b.proj_zw / den;
+    if (t < 0.0) t = std::numeric_limits<double>::infinity();  // beyond an infinite far plane
+  }
+  return static_cast<float>(t);
+}
+
+struct Instance {
+  InstanceHandle handle = kInvalidHandle;
+  const InstanceRecord* rec = nullptr;
+  detail::Context cx;
+  bool identity = true;
+  double lambda = 0.0;
+  bool culled = false;
+  Bounds box;  // world
+};
+
+// Is the world box outside the view (behind the eye plane, past far, or off the image)?
+bool outsideView(const CameraBasis& view, const Bounds& box) {
+  float zmin = std::numeric_limits<float>::infinity(), zmax = -std::numeric_limits<float>::infinity();
+  const glm::vec3 fwd = glm::normalize(view.forward);
+  const float flen = glm::length(view.forward);
+  for (unsigned k = 0; k < 8; ++k) {
+    const glm::vec3 c((k & 1u) ? box.max.x : box.min.x, (k & 2u) ? box.max.y : box.min.y,
+                      (k & 4u) ? box.max.z : box.min.z);
+    const float z = glm::dot(c - view.eye, fwd) / flen;  // in ray-parameter units
+    zmin = std::min(zmin, z);
+    zmax = std::max(zmax, z);
+  }
+  const float slack = 1e-4f * (1.0f + std::fabs(zmax) + std::fabs(zmin));
+  if (zmax < view.near_depth - slack) return true;
+  if (zmin > view.far_depth + slack) return true;
+  float rect[4];
+  if (!projectedPixelRect(view, box.min, box.max, rect)) return false;  // crosses the eye plane
+  const float W = static_cast<float>(view.width), H = static_cast<float>(view.height);
+  return rect[1] < -0.5f || rect[0] > W - 0.5f || rect[3] < -0.5f || rect[2] > H - 0.5f;
+}
+
+class CpuSceneRenderer final : public SceneRenderer {
+ public:
+  const char* name() const override { return "cpu"; }
+  Error renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
+                    const RenderTargets& targets, SceneStats* stats) override;
+
+ private:
+  std::vector<Instance> insts_;
+  std::vector<std::uint32_t> drawn_;     // indices into insts_ of the traced instances
+  std::vector<Bounds> boxes_;            // their world boxes, BVH input
+  std::vector<detail::BoxFracTable> tables_;
+  Bvh bvh_;
+  std::vector<std::uint64_t> keys_;
+  std::vector<std::uint64_t> distinct_;
+};
+
+Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
+                                    const RenderTargets& targets, SceneStats* stats) {
+  const auto start = std::chrono::steady_clock::now();
+  const RenderOptions& base = options.base;
+  if (std::string e = validateBasis(view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (std::string e = validateTargets(targets, view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (std::string e = validateShading(base.shading); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (base.transition == Transition::CrossFade)
+    return Error::make(ErrorCode::Unsupported,
+                       "the cross-fade transition is not available for scenes (use paper, center or discrete)");
+  if (!options.lambdas.empty() && options.lambdas.size() != scene.instanceSlots())
+    return Error::make(ErrorCode::InvalidArgument, "per-instance lambdas: " + std::to_string(options.lambdas.size()) +
+                                                       " given for " + std::to_string(scene.instanceSlots()) +
+                                                       " instance slots");
+  if (scene.instanceCount() > kMaxSceneInstances)
+    return Error::make(ErrorCode::Unsupported, "scene has more than 2^28 instances");
+
+  // ---- Instances: lambda, context, world box, culling -----------------------------------------
+  insts_.clear();
+  drawn_.clear();
+  boxes_.clear();
+  tables_.clear();
+  tables_.reserve(scene.instanceCount());  // pointers into it stay valid
+  std::map<std::pair<std::uint32_t, std::uint64_t>, std::uint32_t> tableOf;  // (object, lambda bits)
+  for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
+    const InstanceRecord& r = scene.instance(h);
+    if (!r.alive || !r.visible) continue;
+    const SvoObject& obj = scene.object(r.object);
+    double lambda = options.lambdas.empty() ? base.lambda : options.lambdas[h];
+    if (!std::isfinite(lambda) || lambda < 0.0)
+      return Error::make(ErrorCode::InvalidArgument,
+                         "lambda of instance handle " + std::to_string(h) + " must be finite and >= 0");
+    lambda = std::min(lambda, static_cast<double>(obj.finestLevel()));
+    Instance in;
+    in.handle = h;
+    in.rec = &r;
+    in.lambda = lambda;
+    std::uint64_t bits;
+    std::memcpy(&bits, &lambda, sizeof bits);
+    const auto key = std::make_pair(r.object, bits);
+    auto it = tableOf.find(key);
+    if (it == tableOf.end()) {
+      tables_.emplace_back();
+      it = tableOf.emplace(key, static_cast<std::uint32_t>(tables_.size() - 1)).first;
+      detail::initContext(obj, base, lambda, &tables_.back(), &in.cx);
+    } else {
+      // Same object and lambda: the same context values; only the table is shared.
+      detail::initContext(obj, base, lambda, &tables_[it->second], &in.cx);
+    }
+    in.identity = r.to_world.isIdentity();
+    if (!in.identity) {
+      in.cx.worldNormals = true;
+      glm::mat3 n;
+      for (int c = 0; c < 3; ++c)
+        for (int rr = 0; rr < 3; ++rr) n[c][rr] = r.to_object.m[rr * 4 + c];  // transpose of the inverse
+      in.cx.normalMatrix = n;
+    }
+    Bounds clip;
+    clip.min = in.cx.clipMin;
+    clip.max = in.cx.clipMax;
+    in.box = in.identity ? clip : transformBounds(r.to_world, clip);
+    in.culled = outsideView(view, in.box);
+    insts_.push_back(in);
+  }
+  for (std::uint32_t i = 0; i < insts_.size(); ++i) {
+    if (insts_[i].culled) continue;
+    insts_[i].cx.keyBase = static_cast<std::uint64_t>(drawn_.size()) << kKeyShift;
+    drawn_.push_back(i);
+    boxes_.push_back(insts_[i].box);
+  }
+  bvh_.build(boxes_);
+
+  const Shader shader(base.shading, view);
+  for (Instance& in : insts_) in.cx.shader = &shader;
+
+  // ---- Pixels ------------------------------------------------------------------------------
+  const std::uint32_t W = view.width, H = view.height;
+  const Rect vp = (targets.viewport.w == 0 && targets.viewport.h == 0) ? Rect{0, 0, targets.width, targets.height}
+                                                                        : targets.viewport;
+  // Region of camera pixels to touch: viewport ∩ scissor ∩ surface, in camera pixel coordinates.
+  long long rx0 = std::max<long long>(0, -static_cast<long long>(vp.x));
+  long long ry0 = std::max<long long>(0, -static_cast<long long>(vp.y));
+  long long rx1 = std::min<long long>(W, static_cast<long long>(targets.width) - vp.x);
+  long long ry1 = std::min<long long>(H, static_cast<long long>(targets.height) - vp.y);
+  if (targets.scissor.w != 0 || targets.scissor.h != 0) {
+    rx0 = std::max<long long>(rx0, static_cast<long long>(targets.scissor.x) - vp.x);
+    ry0 = std::max<long long>(ry0, static_cast<long long>(targets.scissor.y) - vp.y);
+    rx1 = std::min<long long>(rx1, static_cast<long long>(targets.scissor.x) + targets.scissor.w - vp.x);
+    ry1 = std::min<long long>(ry1, static_cast<long long>(targets.scissor.y) + targets.scissor.h - vp.y);
+  }
+  const bool anyPixel = rx0 < rx1 && ry0 < ry1;
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  const bool wantKeys = base.count_voxels || stats != nullptr;
+  if (wantKeys) keys_.assign(n, 0);
+
+  const bool windowDepthMode = targets.depth_mode == DepthMode::Window;
+  const bool reversed = windowDepthMode && reversedDepth(view);
+  const float farValue = windowDepthMode ? (reversed ? 0.0f : 1.0f) : std::numeric_limits<float>::infinity();
+  const bool lessFunc = targets.depth_func == DepthFunc::Less || targets.depth_func == DepthFunc::LessEqual;
+  // Whether the test keeps the nearer surface (then the stored depth bounds the ray).
+  const bool nearerPasses = targets.depth_func != DepthFunc::Always && (lessFunc != reversed);
+  const std::size_t channels = targets.color_format == ColorFormat::RGBA8 ? 4 : 3;
+  const detail::TraceFn trace = detail::pickTrace();
+  const float tNear = view.near_depth, tFar = view.far_depth;
+  std::atomic<std::uint64_t> visitedTotal{0}, bvhTotal{0}, rayTotal{0};
+  std::vector<std::uint64_t> visitedPer(drawn_.size(), 0);
+  std::mutex visitedMutex;
+
+  if (anyPixel) {
+    const std::uint32_t X0 = static_cast<std::uint32_t>(rx0), Y0 = static_cast<std::uint32_t>(ry0);
+    const std::uint32_t RW = static_cast<std::uint32_t>(rx1 - rx0), RH = static_cast<std::uint32_t>(ry1 - ry0);
+    forEachTile(RW, RH, base.max_threads, [&](std::uint32_t ax0, std::uint32_t ay0, std::uint32_t ax1, std::uint32_t ay1) {
+      std::uint64_t visited = 0, bvhVisited = 0, rays = 0;
+      std::vector<std::pair<std::uint32_t, std::uint64_t>> perInstance;  // (drawn index, visits)
+      std::uint32_t stack[64];
+      for (std::uint32_t y = Y0 + ay0; y < Y0 + ay1; ++y) {
+        const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
+        for (std::uint32_t x = X0 + ax0; x < X0 + ax1; ++x) {
+          const std::size_t tx = static_cast<std::size_t>(static_cast<long long>(vp.x) + x);
+          ++rays;
+          float* dptr = targets.depth ? targets.depth + ty * targets.depth_stride + tx : nullptr;
+          std::uint8_t* cptr = targets.color ? targets.color + ty * targets.color_stride + channels * tx : nullptr;
+          std::uint32_t* iptr = targets.instance_ids ? targets.instance_ids + ty * targets.instance_id_stride + tx : nullptr;
+          std::uint32_t* nptr = targets.node_ids ? targets.node_ids + ty * targets.node_id_stride + tx : nullptr;
+          std::uint8_t* vptr = targets.coverage ? targets.coverage + ty * targets.coverage_stride + tx : nullptr;
+          if (targets.clear) {
+            if (cptr) {
+              for (int ch = 0; ch < 3; ++ch) cptr[ch] = base.background[ch];
+              if (channels == 4) cptr[3] = 0;
+            }
+            if (dptr) *dptr = farValue;
+            if (iptr) *iptr = 0;
+            if (nptr) *nptr = 0;
+            if (vptr) *vptr = 0;
+          }
+          if (bvh_.empty()) continue;
+          const float stored = dptr ? *dptr : farValue;
+          float tBound = tFar;
+          if (dptr && nearerPasses) {
+            float tb = windowDepthMode ? depthToT(view, stored, targets.clip_depth) : stored;
+            if (windowDepthMode) tb = tb * (1.0f + 1e-5f) + 1e-30f;  // conservative: exact test below
+            else if (targets.depth_func == DepthFunc::LessEqual) tb = std::nextafter(tb, std::numeric_limits<float>::infinity());
+            if (!(tb > tNear)) continue;  // nothing can pass (also NaN)
+            tBound = std::min(tBound, tb);
+          }
+          const glm::vec3 o = view.rayOrigin(x, y), d = view.rayDirection(x, y);
+          glm::vec3 inv;
+          for (int a = 0; a < 3; ++a) {
+            float da = d[a];
+            if (std::fabs(da) < 1e-20f) da = 1e-20f;
+            inv[a] = 1.0f / da;
+          }
+          detail::Hit best, hit;
+          std::uint32_t bestDrawn = 0xFFFFFFFFu;
+          float tEnd = tBound;
+          int sp = 0;
+          stack[sp++] = 0;
+          while (sp > 0) {
+            const BvhNode& node = bvh_.nodes[stack[--sp]];
+            ++bvhVisited;
+            float t0 = tNear, t1 = tEnd;
+            for (int a = 0; a < 3; ++a) {
+              float p = (node.min[a] - o[a]) * inv[a], q = (node.max[a] - o[a]) * inv[a];
+              if (p > q) std::swap(p, q);
+              t0 = std::max(t0, p);
+              t1 = std::min(t1, q);
+            }
+            if (!(t0 <= t1)) continue;
+            if (node.count == 0) {
+              // Nearer child last on the stack (popped first): compare the children's entries.
+              const BvhNode& a = bvh_.nodes[node.first];
+              const BvhNode& b = bvh_.nodes[node.first + 1];
+              float ea = 0.0f, eb = 0.0f;
+              for (int k = 0; k < 3; ++k) {
+                ea = std::max(ea, std::min((a.min[k] - o[k]) * inv[k], (a.max[k] - o[k]) * inv[k]));
+                eb = std::max(eb, std::min((b.min[k] - o[k]) * inv[k], (b.max[k] - o[k]) * inv[k]));
+              }
+              if (sp + 2 > 64) continue;  // cannot happen for a median-split tree of < 2^28 items
+              if (ea <= eb) {
+                stack[sp++] = node.first + 1;
+                stack[sp++] = node.first;
+              } else {
+                stack[sp++] = node.first;
+                stack[sp++] = node.first + 1;
+              }
+              continue;
+            }
+            for (std::uint32_t k = 0; k < node.count; ++k) {
+              const std::uint32_t di = bvh_.items[node.first + k];
+              const Instance& in = insts_[drawn_[di]];
+              const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
+              const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);
+              std::uint64_t v = 0;
+              if (trace(in.cx, oo, od, tNear, tEnd, &hit, &v) && hit.t < tEnd) {
+                best = hit;
+                bestDrawn = di;
+                tEnd = hit.t;
+              }
+              visited += v;
+              if (!perInstance.empty() && perInstance.back().first == di) perInstance.back().second += v;
+              else perInstance.emplace_back(di, v);
+            }
+          }
+          if (bestDrawn == 0xFFFFFFFFu) continue;
+          const float z = windowDepthMode ? windowDepth(view, best.t, targets.clip_depth) : best.t;
+          if (dptr && !depthPasses(targets.depth_func, z, stored)) continue;
+          if (dptr && targets.depth_write) *dptr = z;
+          if (cptr) {
+            shader.shadeLit(best.color, best.light, cptr);
+            if (channels == 4) cptr[3] = 255;
+          }
+          if (iptr) *iptr = insts_[drawn_[bestDrawn]].rec->user_id;
+          if (nptr) *nptr = best.id;
+          if (vptr) *vptr = 1;
+          if (wantKeys) keys_[static_cast<std::size_t>(y) * W + x] = best.key;
+        }
+      }
+      visitedTotal.fetch_add(visited, std::memory_order_relaxed);
+      bvhTotal.fetch_add(bvhVisited, std::memory_order_relaxed);
+      rayTotal.fetch_add(rays, std::memory_order_relaxed);
+      if (stats && !perInstance.empty()) {
+        std::lock_guard<std::mutex> lock(visitedMutex);
+        for (const auto& pv : perInstance) visitedPer[pv.first] += pv.second;
+      }
+    });
+  }
+
+  if (!stats) return {};
+  // ---- Statistics ----------------------------------------------------------------------------
+  SceneStats& st = *stats;
+  st = SceneStats{};
+  std::vector<std::uint64_t> pixelsPer(drawn_.size(), 0), voxelsPer(drawn_.size(), 0);
+  distinct_.clear();
+  std::uint64_t prev = 0, covered = 0;
+  for (std::size_t p = 0; p < keys_.size(); ++p) {
+    const std::uint64_t k = keys_[p];
+    if (k == 0) {
+      prev = 0;
+      continue;
+    }
+    ++covered;
+    ++pixelsPer[(k >> kKeyShift) & (kMaxSceneInstances - 1)];
+    if (k != prev) distinct_.push_back(k);
+    prev = k;
+  }
+  std::sort(distinct_.begin(), distinct_.end());
+  distinct_.erase(std::unique(distinct_.begin(), distinct_.end()), distinct_.end());
+  for (std::uint64_t k : distinct_) ++voxelsPer[(k >> kKeyShift) & (kMaxSceneInstances - 1)];
+  std::vector<std::uint32_t> drawnIndexOf(insts_.size(), 0xFFFFFFFFu);
+  for (std::uint32_t di = 0; di < drawn_.size(); ++di) drawnIndexOf[drawn_[di]] = di;
+  for (std::uint32_t i = 0; i < insts_.size(); ++i) {
+    const Instance& in = insts_[i];
+    InstanceStats is;
+    is.handle = in.handle;
+    is.user_id = in.rec->user_id;
+    is.lambda = in.lambda;
+    is.drawn_level = in.cx.lod.drawn_level;
+    is.culled = in.culled;
+    const std::uint32_t di = drawnIndexOf[i];
+    if (di != 0xFFFFFFFFu) {
+      is.pixels_covered = pixelsPer[di];
+      is.voxels_drawn = voxelsPer[di];
+      is.nodes_visited = visitedPer[di];
+    }
+    st.instances.push_back(is);
+  }
+  st.visible_instances = static_cast<std::uint32_t>(drawn_.size());
+  st.bvh_nodes_visited = bvhTotal.load();
+  FrameStats& t = st.total;
+  if (!insts_.empty()) {
+    t.lambda = insts_[0].lambda;
+    t.level = insts_[0].cx.lod.level;
+    t.weight = insts_[0].cx.lod.weight;
+    t.drawn_level = insts_[0].cx.lod.drawn_level;
+  }
+  t.rays = rayTotal.load();
+  t.nodes_visited = visitedTotal.load();
+  t.voxels_drawn = distinct_.size();
+  t.pixels_covered = covered;
+  t.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return {};
+}
+
+}  // namespace
+
+std::unique_ptr<SceneRenderer> makeCpuSceneRenderer() { return std::make_unique<CpuSceneRenderer>(); }
+
+Error renderSceneToFrame(SceneRenderer& renderer, const Scene& scene, const CameraBasis& view,
+                         const SceneRenderOptions& options, Frame* frame, SceneStats* stats) {
+  if (!frame) return Error::make(ErrorCode::InvalidArgument, "no frame to render into");
+  if (std::string e = validateBasis(view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  const auto start = std::chrono::steady_clock::now();
+  const std::uint32_t W = view.width, H = view.height;
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  frame->width = W;
+  frame->height = H;
+  frame->color.assign(3 * n, 0);
+  frame->coverage.assign(n, 0);
+  frame->instance_ids.assign(n, 0);
+  if (options.base.want_depth) frame->depth.assign(n, std::numeric_limits<float>::infinity());
+  else frame->depth.clear();
+  if (options.base.want_ids) frame->ids.assign(n, 0);
+  else frame->ids.clear();
+  RenderTargets t;
+  t.width = W;
+  t.height = H;
+  t.color = frame->color.data();
+  t.color_stride = 3 * static_cast<std::size_t>(W);
+  t.depth = options.base.want_depth ? frame->depth.data() : nullptr;
+  t.depth_stride = W;
+  t.instance_ids = frame->instance_ids.data();
+  t.instance_id_stride = W;
+  t.node_ids = options.base.want_ids ? frame->ids.data() : nullptr;
+  t.node_id_stride = W;
+  t.coverage = frame->coverage.data();
+  t.coverage_stride = W;
+  t.clear = true;
+  SceneStats local;
+  SceneStats* st = stats ? stats : &local;
+  if (Error e = renderer.renderScene(scene, view, options, t, st); e) return e;
+  frame->stats = st->total;
+  frame->stats.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return {};
+}
+
+}  // namespace svo::runtime
