@@ -187,6 +187,7 @@ std::string basisFromMatrices(const float view[16], const float proj[16], std::u
   if (!(tb > ta)) return "projection matrix has an empty depth range";
   b.near_depth = static_cast<float>(std::max(0.0, ta));
   b.far_depth = static_cast<float>(tb);
+  *out = b;
   return {};
 }
 

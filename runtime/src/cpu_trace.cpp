@@ -65,11 +65,15 @@ inline std::uint64_t childIndexOf(const format::LevelView& lv, std::uint64_t i, 
   return rank;
 }
 
-// The shading normal: the stored one renormalised, taken to world space for a transformed
-// instance (cpu_trace.h, Context::worldNormals).
-inline glm::vec3 worldNormal(const Context& cx, const glm::vec3& n, const glm::vec3& fallback) {
-  if (!cx.worldNormals) return normalizeOr(n, fallback);
-  return normalizeOr(cx.normalMatrix * n, glm::vec3(0.0f, 0.0f, 1.0f));
+// The light factor of a stored normal `n` (renormalised; `fallback` when it is zero) for the
+// object-space ray direction `d`. A transformed instance (Context::worldNormals) applies the
+// two-sided rule in object space (n . d keeps its sign under the pair M^-T, M), then takes the
+// normal to world space, where the light is; the rule does not flip it again (n' . -n' < 0).
+inline float shadeFactor(const Context& cx, const glm::vec3& n, const glm::vec3& fallback, const glm::vec3& d) {
+  if (!cx.worldNormals) return cx.shader->light(normalizeOr(n, fallback), d);
+  const glm::vec3 m = cx.shader->twoSided() ? faceViewer(n, d) : n;
+  const glm::vec3 w = normalizeOr(cx.normalMatrix * m, glm::vec3(0.0f, 0.0f, 1.0f));
+  return cx.shader->light(w, -w);
 }
 
 // One axis of a redundant box (renderer.h, ShrinkShape): `c` the fade direction's component,
@@ -150,7 +154,7 @@ template <bool Hw>
       const format::LevelView& lv = view.level(0);
       hit->t = std::max(te, tMin);
       hit->color = colorAt(lv, 0);
-      hit->light = cx.shader->light(worldNormal(cx, normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f)), d);
+      hit->light = shadeFactor(cx, normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f), d);
       hit->id = format::nodeId(0, 0);
       hit->key = cx.keyBase | hit->id;
       return true;
@@ -230,12 +234,12 @@ template <bool Hw>
           const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
           const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
           hit->color = pc + (cc - pc) * w;
-          const float k0 = cx.shader->light(worldNormal(cx, pn, pn), d), k1 = cx.shader->light(worldNormal(cx, cn, cn), d);
+          const float k0 = shadeFactor(cx, pn, pn, d), k1 = shadeFactor(cx, cn, cn, d);
           hit->light = k0 + (k1 - k0) * w;
         } else {
           hit->color = colorAt(cl, ci);
           const glm::vec3 cn = normalAt(cl, ci);
-          hit->light = cx.shader->light(worldNormal(cx, cn, cn), d);
+          hit->light = shadeFactor(cx, cn, cn, d);
         }
         hit->id = format::nodeId(level + 1, ci);
         hit->key = cx.keyBase | hit->id;
@@ -261,7 +265,7 @@ template <bool Hw>
       hit->t = std::max(be, tMin);
       hit->color = colorAt(lv, nIndex);
       const glm::vec3 pn = normalAt(lv, nIndex);
-      hit->light = cx.shader->light(worldNormal(cx, pn, pn), d);
+      hit->light = shadeFactor(cx, pn, pn, d);
       hit->id = format::nodeId(level, nIndex);
       hit->key = cx.keyBase | (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
       return true;

@@ -43,6 +43,7 @@ class Shader {
   // The pixel for a given factor `k` (e.g. one interpolated between two normals' factors).
   void shadeLit(const glm::vec3& base, float k, std::uint8_t out[3]) const;
   const glm::vec3& lightVector() const { return light_; }  // lightDirection(shading, basis)
+  bool twoSided() const { return two_sided_; }
 
  private:
   glm::vec3 light_;
