@@ -733,6 +733,12 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   const auto start = std::chrono::steady_clock::now();
   if (!error_.empty()) return error_;
   if (std::string e = validateCamera(camera); !e.empty()) return e;
+  // The policies' projections are those of the symmetric pinhole; a sub-pixel shift (a TAA
+  // jitter put into the matrix) changes no measurement noticeably, more would.
+  if (camera.projection != Projection::Perspective)
+    return "LOD evaluation needs a perspective camera (set lambda yourself for orthographic views)";
+  if (std::fabs(camera.shift_x) > 1.0 || std::fabs(camera.shift_y) > 1.0)
+    return "LOD evaluation needs a centred projection (shift of at most one pixel)";
   LodStats st;
   st.policy = params_.policy;
   st.object_pixels = objectPixels(camera);

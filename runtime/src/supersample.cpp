@@ -105,6 +105,11 @@ std::string renderSupersampled(Renderer& renderer, const SvoObject& object, cons
   Camera bigCam = camera;
   bigCam.width = camera.width * k;
   bigCam.height = camera.height * k;
+  // Shift and jitter are in pixels of the image: k sample pixels each.
+  bigCam.shift_x = camera.shift_x * k;
+  bigCam.shift_y = camera.shift_y * k;
+  bigCam.jitter_x = camera.jitter_x * k;
+  bigCam.jitter_y = camera.jitter_y * k;
   RenderOptions o = options;
   o.want_depth = options.want_depth || options.want_ids;
   Frame big;

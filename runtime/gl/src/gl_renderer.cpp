@@ -739,6 +739,11 @@ namespace {
 // The camera's and the options' checks, as CpuRenderer makes them.
 std::string validateFrame(const SvoObject& object, const Camera& camera, const RenderOptions& options) {
   if (std::string e = validateCamera(camera); !e.empty()) return e;
+  if (camera.projection != Projection::Perspective || camera.shift_x != 0.0 || camera.shift_y != 0.0 ||
+      camera.jitter_x != 0.0 || camera.jitter_y != 0.0 || camera.near_depth != 0.0 ||
+      camera.far_depth != std::numeric_limits<double>::infinity())
+    return "the GL backend draws the symmetric perspective camera only (no orthographic, off-centre, jittered or "
+           "near/far-clipped camera; the CPU backend draws them)";
   return validateOptions(object, options);
 }
 
