@@ -4,6 +4,11 @@ file(GLOB SVO_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 if(NOT SVO_RUNTIME_SOURCES)
   return()
 endif()
+# The version macros of the headers must be the project's version.
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/include/svo/runtime/version.h svo_version_line REGEX "define SVO_VERSION_STRING")
+if(NOT svo_version_line MATCHES "\"${PROJECT_VERSION}\"")
+  message(FATAL_ERROR "runtime/include/svo/runtime/version.h says ${svo_version_line}, the project is ${PROJECT_VERSION}")
+endif()
 add_library(svo_runtime STATIC ${SVO_RUNTIME_SOURCES})
 add_library(svo::runtime ALIAS svo_runtime)
 set_target_properties(svo_runtime PROPERTIES EXPORT_NAME runtime)

@@ -55,6 +55,32 @@ format::Error SvoObject::validateFull() const {
   return e;
 }
 
+namespace {
+const format::View& emptyView() {
+  static const format::View v;
+  return v;
+}
+const format::LevelView& emptyLevel() {
+  static const format::LevelView l;
+  return l;
+}
+const format::FileHeader& emptyHeader() {
+  static const format::FileHeader h{};
+  return h;
+}
+constexpr float kZeroDirection[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+}  // namespace
+
+const format::View& SvoObject::view() const { return view_ ? *view_ : emptyView(); }
+const format::FileHeader& SvoObject::header() const { return view_ ? view_->header() : emptyHeader(); }
+const format::LevelView& SvoObject::level(std::uint32_t l) const {
+  return view_ && l < view_->levelCount() ? view_->level(l) : emptyLevel();
+}
+const float* SvoObject::direction(unsigned slot, unsigned index) const {
+  if (!view_ || slot >= format::kDirectionSlots || index >= format::kDirectionsPerSlot) return kZeroDirection;
+  return view_->direction(slot, index);
+}
+
 Bounds SvoObject::bounds() const {
   const format::FileHeader& h = header();
   return Bounds{glm::vec3(h.bounds_min[0], h.bounds_min[1], h.bounds_min[2]),

@@ -713,3 +713,30 @@ TEST(CameraProjection, ValidationNamesTheBadField) {
   EXPECT_EQ(validateCamera(c), "");
   EXPECT_STREQ(projectionName(Projection::Orthographic), "orthographic");
 }
+
+// ---- API: accessors of an empty object ------------------------------------------------------
+
+TEST(ApiQuality, EmptyObjectAccessorsAreSafe) {
+  SvoObject empty;
+  EXPECT_TRUE(empty.empty());
+  EXPECT_EQ(empty.levelCount(), 0u);
+  EXPECT_EQ(empty.finestLevel(), 0u);
+  EXPECT_EQ(empty.level(0).node_count, 0u);
+  EXPECT_EQ(empty.level(40).node_count, 0u);
+  EXPECT_EQ(empty.header().level_count, 0u);
+  EXPECT_EQ(empty.view().levelCount(), 0u);
+  EXPECT_EQ(empty.direction(0, 0)[0], 0.0f);
+  EXPECT_EQ(empty.direction(99, 99)[2], 0.0f);
+  EXPECT_EQ(empty.bounds().extent(), glm::vec3(0.0f));
+  EXPECT_EQ(empty.fileBytes(), 0u);
+  EXPECT_EQ(empty.cellSize(0), 0.0f);
+  CpuRenderer r;
+  Frame f;
+  EXPECT_NE(r.render(empty, testCamera(), RenderOptions{}, &f), "");
+  // A scene refuses it with a code.
+  Scene s;
+  EXPECT_EQ(s.addObject(std::make_shared<const SvoObject>(), nullptr).code, ErrorCode::InvalidArgument);
+  // And a real object's level beyond the last is empty too.
+  EXPECT_EQ(sphere()->level(sphere()->levelCount()).node_count, 0u);
+  static_assert(SVO_VERSION >= 100, "version macro");
+}

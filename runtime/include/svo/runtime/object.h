@@ -7,6 +7,8 @@
 
 #include "svo/format/format.h"
 #include "svo/format/up_axis.h"
+#include "svo/runtime/abi.h"
+#include "svo/runtime/version.h"
 
 #include <glm/vec3.hpp>
 
@@ -53,15 +55,20 @@ class SvoObject {
   // Runs the full validation on an already opened object.
   format::Error validateFull() const;
 
+  // Every accessor is safe on an empty object (default-constructed, moved from, or left empty by
+  // a failed open): no levels, a zero header, empty level views, zero directions, zero bounds.
   bool empty() const { return view_ == nullptr; }
-  const format::View& view() const { return *view_; }
-  const format::FileHeader& header() const { return view_->header(); }
-  std::uint32_t levelCount() const { return view_->levelCount(); }
-  std::uint32_t finestLevel() const { return view_->levelCount() - 1; }
-  const format::LevelView& level(std::uint32_t l) const { return view_->level(l); }
+  const format::View& view() const;  // an empty object's view has no levels and no sections
+  const format::FileHeader& header() const;
+  std::uint32_t levelCount() const { return view_ ? view_->levelCount() : 0; }
+  // levelCount() - 1; 0 for an empty object.
+  std::uint32_t finestLevel() const { return view_ && view_->levelCount() > 0 ? view_->levelCount() - 1 : 0; }
+  // Level `l` (< levelCount()); an empty level view beyond it.
+  const format::LevelView& level(std::uint32_t l) const;
   // {dx,dy,dz,0} of fade index `index` (0..14) for child slot `slot` (0..7): the offset, in
-  // child-cell units, toward the neighbour that absorbs a redundant node. Read from the file.
-  const float* direction(unsigned slot, unsigned index) const { return view_->direction(slot, index); }
+  // child-cell units, toward the neighbour that absorbs a redundant node. Read from the file;
+  // four zeros for an empty object or an index out of range.
+  const float* direction(unsigned slot, unsigned index) const;
   const std::string& name() const { return name_; }
 
   // Bounds of the source mesh as recorded in the header (world units).
