@@ -326,19 +326,39 @@ MinDepthPixel minDepthAtomic(const DepthIdBuffer& b, unsigned maxThreads) {
 }
 
 // ---- Controller -----------------------------------------------------------------------------
+namespace {
+// validateLodParams plus what the controller's setup adds.
+std::string controllerParamsError(const LodParams& p, const Renderer* renderer) {
+  if (std::string e = validateLodParams(p); !e.empty()) return e;
+  if (p.policy == LodPolicy::FillAccurate && renderer == nullptr && !p.reuse_previous_frame)
+    return "fill-accurate needs a renderer for its depth/id pass (or reuse_previous_frame)";
+  return {};
+}
+}  // namespace
+
 LodController::LodController(const SvoObject& object, const LodParams& params, Renderer* renderer)
     : object_(&object), params_(params), renderer_(renderer) {
   if (object.empty()) {
     error_ = "no object is open";
     return;
   }
-  error_ = validateLodParams(params);
-  if (!error_.empty()) return;
-  if (params.policy == LodPolicy::FillAccurate && renderer == nullptr && !params.reuse_previous_frame)
-    error_ = "fill-accurate needs a renderer for its depth/id pass (or reuse_previous_frame)";
   finest_ = object.finestLevel();
   parents_.resize(object.levelCount());
   parents_built_.assign(object.levelCount(), false);
+  error_ = controllerParamsError(params, renderer);
+}
+
+Error LodController::setParams(const LodParams& params) {
+  if (object_ == nullptr || object_->empty()) return Error::make(ErrorCode::InvalidArgument, "no object is open");
+  if (std::string e = controllerParamsError(params, renderer_); !e.empty())
+    return Error::make(ErrorCode::InvalidArgument, std::move(e));
+  const bool wasFill = fillPolicy(params_);
+  params_ = params;
+  error_.clear();
+  // Eq. 5's level of a fill policy starts from the level being drawn when the policy becomes
+  // one (the other policies keep level_ = floor(lambda) already).
+  if (!wasFill && fillPolicy(params_)) level_ = levelOf(output_, finest_);
+  return Error::none();
 }
 
 void LodController::reset() {
@@ -764,14 +784,23 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     if (std::string e = calibrate(camera, &st, &target); !e.empty()) return e;
     target = clampLambda(target, finest_);
     st.target = target;
+    double out = target;
+    // A recalibration happens while the object is on screen (a resolution or fov change, e.g.
+    // a cut): lambda ramps from the value being drawn like any other frame. The first frame
+    // (and the first after a minimum-boundary frame) has nothing on screen to pop from.
+    if (const double step = params_.max_lambda_step; calibrated_ && step > 0.0 && std::fabs(out - output_) > step) {
+      out = out > output_ ? output_ + step : output_ - step;
+      st.flags |= kLodSlewLimited;
+    }
     calibrated_ = true;
-    output_ = target;
-    out_level_ = levelOf(target, finest_);
+    output_ = out;
+    out_level_ = levelOf(out, finest_);
+    if (!fillPolicy(params_)) level_ = out_level_;
     // A calibrated level may be left at once (the dwell guards against flicker between
     // evaluated levels, and a first frame has no history to flicker against).
     frames_in_level_ = params_.min_frames_per_level;
     frames_since_fill_change_ = params_.min_frames_per_level;
-    return finish(target);
+    return finish(out);
   }
   ++frames_in_level_;
   ++frames_since_fill_change_;

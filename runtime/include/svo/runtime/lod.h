@@ -29,7 +29,9 @@
 //     centres of the image, lambda = 0 without evaluation (and the next visible frame
 //     calibrates again).
 //  2. Calibration (section 6) on the first frame, after a minimum-boundary frame, and (when
-//     recalibrate_on_projection_change) when the image size or fov changed.
+//     recalibrate_on_projection_change) when the image size or fov changed. A recalibration
+//     (not the first frame, not after a minimum-boundary frame: the object was on screen) is
+//     slew-limited like any other frame, so a cut that also changes the fov does not pop.
 //  3. The policy's measurement gives a target. Degenerate input (fill-approx node behind the
 //     eye plane, fill-accurate buffer with no node pixel, invalid ids) is detected: the target
 //     becomes the fallback (LodFallback).
@@ -44,6 +46,7 @@
 #pragma once
 
 #include "svo/runtime/camera.h"
+#include "svo/runtime/error.h"
 #include "svo/runtime/object.h"
 #include "svo/runtime/renderer.h"
 
@@ -274,6 +277,16 @@ class LodController {
 
   // Forgets all state: the next evaluate() calibrates again.
   void reset();
+
+  // Replaces the parameters at run time, keeping the temporal state: the current lambda, the
+  // backlash position, Eq. 5's level and the dwell counters (and the calibration: no new
+  // calibration is run because of the change). The next evaluate() moves from the current
+  // lambda under the NEW backlash, slew limit and dwell, so a change of pixel target, policy or
+  // slew limit ramps instead of popping. The parameters are validated as the constructor does
+  // (validateLodParams; fill-accurate without a renderer needs reuse_previous_frame); on failure
+  // nothing changes and the error says why. A controller whose constructor failed only because
+  // of its parameters becomes usable.
+  Error setParams(const LodParams& params);
 
   // Fill-accurate separate passes through `source` (not owned; must outlive the controller;
   // null: back to the renderer): the same pattern node and fill rate as the renderer's pass
