@@ -773,9 +773,9 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   }
 
   // 2. Calibration.
+  const bool sizeChanged = camera.width != last_width_ || camera.height != last_height_;
   const bool projectionChanged = calibrated_ && params_.recalibrate_on_projection_change &&
-                                 (camera.width != last_width_ || camera.height != last_height_ ||
-                                  camera.fov_deg != last_fov_);
+                                 (sizeChanged || camera.fov_deg != last_fov_);
   last_width_ = camera.width;
   last_height_ = camera.height;
   last_fov_ = camera.fov_deg;
@@ -785,10 +785,12 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     target = clampLambda(target, finest_);
     st.target = target;
     double out = target;
-    // A recalibration happens while the object is on screen (a resolution or fov change, e.g.
-    // a cut): lambda ramps from the value being drawn like any other frame. The first frame
-    // (and the first after a minimum-boundary frame) has nothing on screen to pop from.
-    if (const double step = params_.max_lambda_step; calibrated_ && step > 0.0 && std::fabs(out - output_) > step) {
+    // A recalibration for a new fov in the same image (a zoom, or a cut) happens while the
+    // object is on screen: lambda ramps from the value being drawn like any other frame. The
+    // first frame, the first after a minimum-boundary frame and a new image size have nothing
+    // on screen at this size to pop from: they take the calibrated value at once.
+    if (const double step = params_.max_lambda_step;
+        calibrated_ && !sizeChanged && step > 0.0 && std::fabs(out - output_) > step) {
       out = out > output_ ? output_ + step : output_ - step;
       st.flags |= kLodSlewLimited;
     }

@@ -30,8 +30,9 @@
 //     calibrates again).
 //  2. Calibration (section 6) on the first frame, after a minimum-boundary frame, and (when
 //     recalibrate_on_projection_change) when the image size or fov changed. A recalibration
-//     (not the first frame, not after a minimum-boundary frame: the object was on screen) is
-//     slew-limited like any other frame, so a cut that also changes the fov does not pop.
+//     for a new fov in an image of the same size (the object was on screen) is slew-limited
+//     like any other frame, so a cut or zoom that changes the fov does not pop; a new image
+//     size takes the calibrated value at once (nothing at that size was drawn).
 //  3. The policy's measurement gives a target. Degenerate input (fill-approx node behind the
 //     eye plane, fill-accurate buffer with no node pixel, invalid ids) is detected: the target
 //     becomes the fallback (LodFallback).
