@@ -20,10 +20,7 @@
 #include "svo/bake/import.h"
 #include "svo/format/format.h"
 #include "svo/format/up_axis.h"
-
-#ifndef SVO_VERSION
-#define SVO_VERSION "0.0.0"
-#endif
+#include "svo/runtime/version.h"
 
 namespace {
 
@@ -229,7 +226,7 @@ int parseArgs(int argc, char** argv, Args* a) {
       std::fputs(kUsage, stdout);
       return cli::kExitOk;
     } else if (arg == "--version") {
-      std::printf("svo-bake %s\n", SVO_VERSION);
+      std::printf("svo-bake %s\n", SVO_VERSION_STRING);
       return cli::kExitOk;
     } else if (arg == "-o" || arg == "--output") {
       if (!next(&v) || v.empty()) return cli::usageError("-o needs a file name");
@@ -331,7 +328,7 @@ int main(int argc, char** argv) {
 
   json report;
   report["tool"] = "svo-bake";
-  report["version"] = SVO_VERSION;
+  report["version"] = SVO_VERSION_STRING;
   report["input"] = args.input;
   report["output"] = args.output;
   report["parameters"] = {
@@ -436,7 +433,7 @@ int main(int argc, char** argv) {
               " leaf voxels, peak memory about " + std::to_string(plan.estimated_peak_bytes >> 20) + " MiB");
   }
   json meta;
-  meta["generator"] = {{"tool", "svo-bake"}, {"version", SVO_VERSION}};
+  meta["generator"] = {{"tool", "svo-bake"}, {"version", SVO_VERSION_STRING}};
   meta["source"] = {{"file", basenameOf(args.input)},
                     {"triangles", scene.stats.triangles},
                     {"parts", scene.parts.size()}};

@@ -119,4 +119,12 @@ std::uint64_t SvoObject::extraResidentBytes() const {
   return bytes;
 }
 
+Error openObject(const std::string& path, std::shared_ptr<const SvoObject>* out, bool fullValidation) {
+  if (!out) return Error::make(ErrorCode::InvalidArgument, "openObject needs somewhere to put the object");
+  auto obj = std::make_shared<SvoObject>();
+  if (format::Error e = SvoObject::open(path, obj.get(), fullValidation)) return fromFormat(e);
+  *out = std::move(obj);
+  return {};
+}
+
 }  // namespace svo::runtime

@@ -740,3 +740,18 @@ TEST(ApiQuality, EmptyObjectAccessorsAreSafe) {
   EXPECT_EQ(sphere()->level(sphere()->levelCount()).node_count, 0u);
   static_assert(SVO_VERSION >= 100, "version macro");
 }
+
+TEST(ApiQuality, OpenObjectReturnsTheErrorCodeOfTheSceneApi) {
+  std::shared_ptr<const SvoObject> obj;
+  Error e = openObject(SVO_TEST_DATA_DIR "/does_not_exist.svo", &obj);
+  EXPECT_EQ(e.code, ErrorCode::IoError);
+  EXPECT_NE(e.message.find("does_not_exist.svo"), std::string::npos);
+  e = openObject(SVO_TEST_DATA_DIR "/not_svo.txt", &obj);
+  EXPECT_EQ(e.code, ErrorCode::InvalidFile);
+  EXPECT_FALSE(obj);
+  ASSERT_FALSE(openObject(SVO_TEST_DATA_DIR "/golden_v1_0.svo", &obj));
+  ASSERT_TRUE(obj);
+  EXPECT_EQ(obj->levelCount(), 4u);
+  Scene s;
+  EXPECT_FALSE(s.addObject(obj, nullptr));
+}

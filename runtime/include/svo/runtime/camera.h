@@ -1,5 +1,5 @@
 // svo/runtime/camera.h
-// Brief: a pinhole camera in the object's world units, and the primary-ray convention every
+// Brief (API): a pinhole camera in the object's world units, and the primary-ray convention every
 // backend shares.
 #pragma once
 

@@ -1,5 +1,5 @@
 // svo/runtime/camera_path.h
-// Brief: the camera paths of svo-render's and svo-reference's --path (fly-throughs of
+// Brief (measurement helper: used by the tools, tests and benchmarks; an application does not need it): the camera paths of svo-render's and svo-reference's --path (fly-throughs of
 // ../shared/MEASURE.md), so that the SVO and the mesh reference are rendered along the very same
 // cameras.
 #pragma once

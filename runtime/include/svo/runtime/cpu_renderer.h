@@ -1,5 +1,5 @@
 // svo/runtime/cpu_renderer.h
-// Brief: the CPU ray tracer behind the Renderer interface. Front-to-back octree traversal
+// Brief (API): the CPU ray tracer behind the Renderer interface. Front-to-back octree traversal
 // (parametric, Revelles-style: child slab intervals are halved from the parent's, so a plane's
 // ray parameter is computed once and shared by every cell on it) that stops at the drawn level
 // and tests that level's real and redundant boxes. Multithreaded with TBB over image tiles,

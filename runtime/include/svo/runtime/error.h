@@ -1,5 +1,5 @@
 // svo/runtime/error.h
-// Brief: the one error type of the runtime's API (scene, open, render, evaluate): a code a
+// Brief (API): the one error type of the runtime's API (scene, open, render, evaluate): a code a
 // caller can switch on plus one sentence. [[nodiscard]]: ignoring a failure is a compile warning.
 #pragma once
 

@@ -1,5 +1,5 @@
 // svo/runtime/image_metrics.h
-// Brief: image comparisons and coverage topology used to test and measure transitions
+// Brief (measurement helper: used by the tools, tests and benchmarks; an application does not need it): image comparisons and coverage topology used to test and measure transitions
 // (../shared/MEASURE.md: step differences, continuity ratio, holes and detached fragments).
 // All functions are pure and deterministic; images are Frame buffers of equal size.
 #pragma once

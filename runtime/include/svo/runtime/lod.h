@@ -1,5 +1,5 @@
 // svo/runtime/lod.h
-// Brief: per-object LOD evaluation and calibration (paper sections 4 to 6, docs/LOD.md): a
+// Brief (API): per-object LOD evaluation and calibration (paper sections 4 to 6, docs/LOD.md): a
 // controller that, given the camera (and, for the fill-rate policies, the renderer or the
 // previous frame's buffers), returns this frame's lambda = L + w for one object.
 //

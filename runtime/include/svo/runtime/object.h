@@ -1,5 +1,5 @@
 // svo/runtime/object.h
-// Brief: an opened .svo object as the runtime sees it: the zero-copy format view plus the world
+// Brief (API): an opened .svo object as the runtime sees it: the zero-copy format view plus the world
 // placement of its cells. Nothing is copied out of the file: levels, colours, normals, masks,
 // fade indices and the direction table are read in place from the mapping (or from a caller's
 // buffer), and the object adds only a few hundred bytes of bookkeeping (extraResidentBytes()).
@@ -8,6 +8,7 @@
 #include "svo/format/format.h"
 #include "svo/format/up_axis.h"
 #include "svo/runtime/abi.h"
+#include "svo/runtime/error.h"
 #include "svo/runtime/version.h"
 
 #include <glm/vec3.hpp>
@@ -99,5 +100,12 @@ class SvoObject {
   const format::View* view_ = nullptr;
   std::string name_;
 };
+
+// The scene API's way to open a file (error.h's Error, like Scene, SceneRenderer, SceneLod and
+// loadSceneFile): SvoObject::open into a new shared object, ready for Scene::addObject. Code
+// IoError when the file cannot be read, InvalidFile when it is not a valid .svo; *out is left
+// unchanged on failure.
+[[nodiscard]] Error openObject(const std::string& path, std::shared_ptr<const SvoObject>* out,
+                               bool fullValidation = true);
 
 }  // namespace svo::runtime

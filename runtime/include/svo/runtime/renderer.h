@@ -1,5 +1,5 @@
 // svo/runtime/renderer.h
-// Brief: the renderer interface every backend implements (the CPU ray tracer here, a later
+// Brief (API): the renderer interface every backend implements (the CPU ray tracer here, a later
 // OpenGL backend), the fractional-LOD transition modes, the shading model and what one render
 // yields. docs/RUNTIME.md describes the model in prose.
 //

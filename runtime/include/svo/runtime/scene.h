@@ -1,5 +1,5 @@
 // svo/runtime/scene.h
-// Brief: a scene of instances (shared, immutable objects placed by affine transforms) with one
+// Brief (API): a scene of instances (shared, immutable objects placed by affine transforms) with one
 // acceleration structure over their world bounds, and the targets a scene renders into
 // (caller-owned colour, depth and id buffers with stride, viewport and scissor, depth-tested
 // against what they already hold). docs/RUNTIME.md ("Scenes") describes the model in prose.

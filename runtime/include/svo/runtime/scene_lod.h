@@ -1,5 +1,5 @@
 // svo/runtime/scene_lod.h
-// Brief: LOD for a whole scene (docs/LOD.md, "Scenes and the budget"): every instance of a Scene
+// Brief (API): LOD for a whole scene (docs/LOD.md, "Scenes and the budget"): every instance of a Scene
 // gets its own lambda each frame from its own LodController (any policy, evaluated in the
 // object's space), then an optional scene budget (voxels drawn per frame, and/or milliseconds
 // with feedback) coarsens where it costs least in screen-space error, then a slew limit keeps

@@ -1,5 +1,5 @@
 // svo/runtime/shading.h
-// Brief: the shading model of renderer.h as one function, shared by the CPU ray tracer and any
+// Brief (API): the shading model of renderer.h as one function, shared by the CPU ray tracer and any
 // other renderer that must produce the same bytes (the Embree mesh reference, svo/reference;
 // the GL backend's shaders mirror it and take its light vector from lightDirection).
 //   light  = lightDirection(shading, basis)

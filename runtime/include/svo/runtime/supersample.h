@@ -1,5 +1,5 @@
 // svo/runtime/supersample.h
-// Brief: supersampling (SSAA) for any Renderer backend. One render at k*W x k*H with the same
+// Brief (API): supersampling (SSAA) for any Renderer backend. One render at k*W x k*H with the same
 // camera (eye, target, up, vertical fov; the aspect is unchanged), then every k x k block of
 // samples box-filtered to one pixel of the W x H output. Pixel (x, y) of the output thus
 // averages the rays through the k x k stratified sub-pixel centres

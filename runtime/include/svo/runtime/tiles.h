@@ -1,5 +1,5 @@
 // svo/runtime/tiles.h
-// Brief: the frame set-up and the 16x16-tile parallel loop that every CPU renderer producing a
+// Brief (internal helper: shared by the CPU renderers and tools; an application does not need it): the frame set-up and the 16x16-tile parallel loop that every CPU renderer producing a
 // runtime::Frame shares (the SVO ray tracer, the Embree mesh reference in svo/reference).
 #pragma once
 
