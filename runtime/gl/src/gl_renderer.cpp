@@ -2,6 +2,7 @@
 // and the paper's GPU measurements (reduction, atomic minimum, pattern count, queries).
 #include "svo/runtime/gl/gl_renderer.h"
 
+#include "gl_common.h"
 #include "shaders.h"
 #include "svo/runtime/shading.h"
 
@@ -32,45 +33,16 @@ bool parsePipeline(std::string_view s, Pipeline* out) {
   return true;
 }
 
+using namespace detail;
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
-// Storage-buffer bindings (shaders.h).
-enum Binding : GLuint {
-  kBindMasks = 0, kBindRanks, kBindColors, kBindNormals, kBindFade, kBindLevels, kBindLut,
-  kBindDirs, kBindCoords, kBindCounters, kBindSeen
-};
-
-// std140 mirror of shaders::kCommon's FrameU.
-struct FrameUniforms {
-  float eye[4], forward[4], right[4], up[4], light[4], grid_min[4], grid_max[4];
-  float cam[4], depth[4], shade[4];
-  std::uint32_t size[4], mode[4], extra[4];
-  std::int32_t rect[4];
-  float box_min[4], box_max[4];
-  float clip_min[4], clip_max[4];
-  float pix_rect[4];
-  float view_proj[16];
-};
-static_assert(sizeof(FrameUniforms) == 16 * 19 + 64, "std140 layout of FrameU");
-
-struct LevelInfoGpu {
-  std::uint32_t mask_off, rank_off, color_off, normal_off, fade_off, coord_off, node_count, redundant_count;
-};
-static_assert(sizeof(LevelInfoGpu) == 32, "std430 layout of LevelInfo");
-
 struct Counters {
   std::uint32_t min_depth, min_id, covered, voxels, visited_lo, visited_hi, fill, pad;
 };
-
-void set3(float* dst, const glm::vec3& v, float w = 0.0f) {
-  dst[0] = v.x;
-  dst[1] = v.y;
-  dst[2] = v.z;
-  dst[3] = w;
-}
 
 struct Pass {
   const SvoObject* object;
@@ -79,80 +51,6 @@ struct Pass {
   float code_near, code_far;  // depth-code range
   bool atomic;                // record the atomic minimum while rendering
 };
-
-std::uint64_t align16(std::uint64_t v) { return (v + 15u) & ~std::uint64_t{15}; }
-
-// The sRGB tables of cpu_renderer.cpp, built by the same float expressions.
-std::vector<float> srgbLuts() {
-  constexpr int n = 4096;
-  std::vector<float> t(2 * (n + 1));
-  for (int i = 0; i <= n; ++i) {
-    const float x = static_cast<float>(i) / static_cast<float>(n);
-    t[static_cast<std::size_t>(i)] = x <= 0.04045f ? x / 12.92f : std::pow((x + 0.055f) / 1.055f, 2.4f);
-    t[static_cast<std::size_t>(n + 1 + i)] = x <= 0.0031308f ? x * 12.92f : 1.055f * std::pow(x, 1.0f / 2.4f) - 0.055f;
-  }
-  return t;
-}
-
-std::string compileProgram(const std::vector<std::pair<GLenum, std::vector<const char*>>>& stages,
-                           const char* name, GLuint* out) {
-  *out = 0;
-  GLuint prog = glCreateProgram();
-  std::vector<GLuint> shaders;
-  std::string err;
-  for (const auto& st : stages) {
-    GLuint sh = glCreateShader(st.first);
-    glShaderSource(sh, static_cast<GLsizei>(st.second.size()), st.second.data(), nullptr);
-    glCompileShader(sh);
-    GLint ok = 0;
-    glGetShaderiv(sh, GL_COMPILE_STATUS, &ok);
-    if (!ok) {
-      GLint len = 0;
-      glGetShaderiv(sh, GL_INFO_LOG_LENGTH, &len);
-      std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
-      glGetShaderInfoLog(sh, len, nullptr, log.data());
-      err = std::string("shader compile error in program '") + name + "': " + log.c_str();
-      glDeleteShader(sh);
-      break;
-    }
-    glAttachShader(prog, sh);
-    shaders.push_back(sh);
-  }
-  if (err.empty()) {
-    glLinkProgram(prog);
-    GLint ok = 0;
-    glGetProgramiv(prog, GL_LINK_STATUS, &ok);
-    if (!ok) {
-      GLint len = 0;
-      glGetProgramiv(prog, GL_INFO_LOG_LENGTH, &len);
-      std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
-      glGetProgramInfoLog(prog, len, nullptr, log.data());
-      err = std::string("program link error in '") + name + "': " + log.c_str();
-    }
-  }
-  for (GLuint sh : shaders) {
-    glDetachShader(prog, sh);
-    glDeleteShader(sh);
-  }
-  if (!err.empty()) {
-    glDeleteProgram(prog);
-    return err;
-  }
-  *out = prog;
-  return {};
-}
-
-// Bytes a makeBuffer(bytes, ...) call allocates.
-std::uint64_t bufferBytes(std::uint64_t bytes) { return std::max<std::uint64_t>(bytes, 16); }
-
-GLuint makeBuffer(std::uint64_t bytes, const void* data, GLbitfield flags = 0) {
-  GLuint b = 0;
-  glCreateBuffers(1, &b);
-  glNamedBufferStorage(b, static_cast<GLsizeiptr>(bufferBytes(bytes)), nullptr,
-                       flags | GL_DYNAMIC_STORAGE_BIT);
-  if (data != nullptr && bytes > 0) glNamedBufferSubData(b, 0, static_cast<GLsizeiptr>(bytes), data);
-  return b;
-}
 
 GLuint makeTexture(GLenum format, std::uint32_t w, std::uint32_t h) {
   GLuint t = 0;
@@ -165,25 +63,7 @@ GLuint makeTexture(GLenum format, std::uint32_t w, std::uint32_t h) {
 
 }  // namespace
 
-struct GpuObject {
-  const std::uint8_t* data = nullptr;
-  std::size_t size = 0;
-  std::uint64_t checksum = 0;
-  std::uint32_t levels = 0;
-  std::vector<std::uint64_t> nodes;  // per level
-  std::vector<LevelInfoGpu> info;
-  GLuint masks = 0, ranks = 0, colors = 0, normals = 0, fade = 0, level_table = 0, dirs = 0, coords = 0;
-  GpuMemory mem;
-  void destroy() {
-    GLuint bufs[] = {masks, ranks, colors, normals, fade, level_table, dirs, coords};
-    for (GLuint b : bufs)
-      if (b != 0) glDeleteBuffers(1, &b);
-    masks = ranks = colors = normals = fade = level_table = dirs = coords = 0;
-  }
-};
-
 struct GlRenderer::Impl {
-  GLint max_ssbo = 0;
   GLuint vao = 0;
   GLuint prog_trace = 0, prog_raster = 0, prog_stats = 0, prog_reduce = 0, prog_scan = 0, prog_covered = 0,
          prog_approx = 0;
@@ -221,7 +101,7 @@ struct GlRenderer::Impl {
   bool last_atomic = false;
   float last_near = 0.0f, last_far = 1.0f;
 
-  std::map<std::tuple<const std::uint8_t*, std::size_t, std::uint64_t>, GpuObject> objects;
+  ObjectCache objects;
 
   ~Impl() = default;
 
@@ -301,16 +181,6 @@ struct GlRenderer::Impl {
     return c;
   }
 
-  void bindObject(const GpuObject& o) {
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindMasks, o.masks);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindRanks, o.ranks);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindColors, o.colors);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindNormals, o.normals);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindFade, o.fade);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLevels, o.level_table);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindDirs, o.dirs);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCoords, o.coords != 0 ? o.coords : dummy);
-  }
   void bindCommon() {
     glBindBufferBase(GL_UNIFORM_BUFFER, 0, ubo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLut, lut);
@@ -326,8 +196,6 @@ struct GlRenderer::Impl {
   }
   void dispatchImage(std::uint32_t w, std::uint32_t h) { glDispatchCompute((w + 7) / 8, (h + 7) / 8, 1); }
 
-  std::string upload(const SvoObject& object, GpuObject** out);
-  std::string buildCoordinates(const SvoObject& object, GpuObject* o);
   MinDepth reduce(std::uint64_t stop_pixels, std::uint32_t* passes);
   MinDepth atomicResolve(bool need_min_pass);
   std::uint64_t countId(std::uint32_t lo, std::uint32_t hi);
@@ -336,125 +204,6 @@ struct GlRenderer::Impl {
   std::string framePass(Pipeline pipeline, const SvoObject& object, const Camera& camera,
                         const RenderOptions& options, FrameStats* st);
 };
-
-std::string GlRenderer::Impl::upload(const SvoObject& object, GpuObject** out) {
-  const format::View& view = object.view();
-  const auto key = std::make_tuple(view.data(), view.size(), object.header().header_checksum);
-  auto it = objects.find(key);
-  if (it != objects.end()) {
-    *out = &it->second;
-    return {};
-  }
-  const std::string name = object.name().empty() ? std::string("object") : object.name();
-  if (view.directionsPerSlot() < format::kDirectionsPerSlot)
-    return name + ": direction table has " + std::to_string(view.directionsPerSlot()) + " entries per slot, " +
-           std::to_string(format::kDirectionsPerSlot) + " needed";
-  GpuObject o;
-  o.data = view.data();
-  o.size = view.size();
-  o.checksum = object.header().header_checksum;
-  o.levels = object.levelCount();
-  const std::uint32_t finest = object.finestLevel();
-  // Concatenate each kind of section over the levels, each level's part 16-byte aligned.
-  std::vector<std::uint8_t> masks, ranks, colors, normals, fade;
-  auto append = [](std::vector<std::uint8_t>* dst, const std::uint8_t* src, std::uint64_t n) {
-    const std::uint64_t off = dst->size();
-    if (n > 0) dst->insert(dst->end(), src, src + n);
-    dst->resize(align16(dst->size()), 0);
-    return off;
-  };
-  for (std::uint32_t l = 0; l < o.levels; ++l) {
-    const format::LevelView& lv = object.level(l);
-    const std::uint64_t n = lv.node_count;
-    if (n > format::kMaxNodesPerLevel)
-      return name + ": level " + std::to_string(l) + " has more nodes than node ids can address";
-    LevelInfoGpu li{};
-    li.node_count = static_cast<std::uint32_t>(n);
-    li.redundant_count = static_cast<std::uint32_t>(l < finest ? lv.redundant_count : 0);
-    if (l < finest) {
-      li.mask_off = static_cast<std::uint32_t>(append(&masks, lv.masks, n));
-      li.rank_off = static_cast<std::uint32_t>(append(&ranks, lv.ranks, 4 * ((n + 7) / 8)) / 4);
-      li.fade_off = static_cast<std::uint32_t>(append(&fade, lv.fade, (lv.redundant_count + 1) / 2));
-    }
-    li.color_off = static_cast<std::uint32_t>(append(&colors, lv.colors, 3 * n));
-    li.normal_off = static_cast<std::uint32_t>(append(&normals, lv.normals, 2 * n));
-    o.info.push_back(li);
-    o.nodes.push_back(n);
-  }
-  // 16 zero bytes after the last level: an index clamped into an empty level stays in bounds.
-  for (std::vector<std::uint8_t>* v : {&masks, &ranks, &colors, &normals, &fade}) v->resize(v->size() + 16, 0);
-  const std::pair<const char*, const std::vector<std::uint8_t>*> parts[] = {
-      {"masks", &masks}, {"ranks", &ranks}, {"colours", &colors}, {"normals", &normals}, {"fade indices", &fade}};
-  for (const auto& p : parts) {
-    if (p.second->size() > static_cast<std::uint64_t>(max_ssbo) || p.second->size() >= (1ull << 32))
-      return name + ": its " + p.first + " take " + std::to_string(p.second->size()) +
-             " bytes, more than this GPU's storage-block limit of " + std::to_string(max_ssbo) + " bytes";
-  }
-  std::array<float, 4 * format::kDirectionSlots * format::kDirectionsPerSlot> dirs{};
-  for (unsigned s = 0; s < format::kDirectionSlots; ++s)
-    for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k)
-      std::memcpy(&dirs[4 * (s * format::kDirectionsPerSlot + k)], object.direction(s, k), 4 * sizeof(float));
-  o.masks = makeBuffer(masks.size(), masks.data());
-  o.ranks = makeBuffer(ranks.size(), ranks.data());
-  o.colors = makeBuffer(colors.size(), colors.data());
-  o.normals = makeBuffer(normals.size(), normals.data());
-  o.fade = makeBuffer(fade.size(), fade.data());
-  o.level_table = makeBuffer(o.info.size() * sizeof(LevelInfoGpu), o.info.data());
-  o.dirs = makeBuffer(sizeof dirs, dirs.data());
-  o.mem.structure = align16(masks.size()) + align16(ranks.size()) + align16(o.info.size() * sizeof(LevelInfoGpu));
-  o.mem.attributes = align16(colors.size()) + align16(normals.size());
-  o.mem.directions = align16(fade.size()) + sizeof dirs;
-  auto ins = objects.emplace(key, std::move(o));
-  *out = &ins.first->second;
-  return {};
-}
-
-// Integer coordinates of every node, found by walking the masks down from the root with a
-// running child counter (children are stored parent by parent), bounds-checked against each
-// level's node count. Packed 10+10+10 bits for levels <= 10, else 16+16 | 16 in two words.
-std::string GlRenderer::Impl::buildCoordinates(const SvoObject& object, GpuObject* o) {
-  if (o->coords != 0) return {};
-  const std::string name = object.name().empty() ? std::string("object") : object.name();
-  std::vector<std::uint32_t> packed;
-  std::vector<std::array<std::uint32_t, 3>> cur{{0, 0, 0}}, next;
-  for (std::uint32_t l = 0; l < o->levels; ++l) {
-    if (cur.size() != o->nodes[l])
-      return name + ": level " + std::to_string(l) + " holds " + std::to_string(o->nodes[l]) +
-             " nodes but the masks above it give " + std::to_string(cur.size());
-    o->info[l].coord_off = static_cast<std::uint32_t>(packed.size());
-    for (const auto& c : cur) {
-      if (l <= 10) {
-        packed.push_back(c[0] | (c[1] << 10) | (c[2] << 20));
-      } else {
-        packed.push_back(c[0] | (c[1] << 16));
-        packed.push_back(c[2]);
-      }
-    }
-    while (packed.size() % 4 != 0) packed.push_back(0);
-    if (l + 1 == o->levels) break;
-    const format::LevelView& lv = object.level(l);
-    next.clear();
-    const std::uint64_t limit = o->nodes[l + 1];
-    for (std::size_t i = 0; i < cur.size(); ++i) {
-      const unsigned m = lv.mask(i);
-      for (unsigned s = 0; s < 8; ++s) {
-        if (!((m >> s) & 1u)) continue;
-        if (next.size() >= limit)
-          return name + ": the masks of level " + std::to_string(l) + " claim more children than level " +
-                 std::to_string(l + 1) + "'s " + std::to_string(limit) + " nodes";
-        next.push_back({2 * cur[i][0] + (s & 1u), 2 * cur[i][1] + ((s >> 1) & 1u), 2 * cur[i][2] + ((s >> 2) & 1u)});
-      }
-    }
-    cur.swap(next);
-  }
-  const std::uint64_t bytes = packed.size() * 4;
-  if (bytes > static_cast<std::uint64_t>(max_ssbo))
-    return name + ": node coordinates take " + std::to_string(bytes) + " bytes, more than the storage-block limit";
-  o->coords = makeBuffer(bytes, packed.data());
-  o->mem.coordinates = align16(bytes);
-  glNamedBufferSubData(o->level_table, 0, static_cast<GLsizeiptr>(o->info.size() * sizeof(LevelInfoGpu)), o->info.data());
-  return {};
-}
 
 MinDepth GlRenderer::Impl::reduce(std::uint64_t stop_pixels, std::uint32_t* passes) {
   timerBegin();
@@ -558,7 +307,7 @@ GlRenderer::~GlRenderer() {
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return;  // the context goes away with its objects anyway
   Impl& m = *impl_;
-  for (auto& kv : m.objects) kv.second.destroy();
+  m.objects.destroyAll();
   m.destroyTargets();
   GLuint progs[] = {m.prog_trace, m.prog_raster, m.prog_stats, m.prog_reduce, m.prog_scan, m.prog_covered, m.prog_approx};
   for (GLuint p : progs)
@@ -585,7 +334,7 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
     return nullptr;
   }
   Impl& m = *r->impl_;
-  glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &m.max_ssbo);
+  glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &m.objects.max_ssbo);
   GLint maxBlocks = 0;
   glGetIntegerv(GL_MAX_FRAGMENT_SHADER_STORAGE_BLOCKS, &maxBlocks);
   GLint maxVertexBlocks = 0;
@@ -672,8 +421,7 @@ std::string GlRenderer::upload(const SvoObject& object) {
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return bind.error();
   GpuObject* o = nullptr;
-  std::string e = impl_->upload(object, &o);
-  if (e.empty() && pipeline_ == Pipeline::Raster) e = impl_->buildCoordinates(object, o);
+  std::string e = impl_->objects.get(object, pipeline_ == Pipeline::Raster, &o);
   if (std::string g = ctx_->takeErrors(); e.empty() && !g.empty()) e = "OpenGL error during upload: " + g;
   return e;
 }
@@ -683,19 +431,13 @@ void GlRenderer::evict(const SvoObject& object) {
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return;
-  const auto key = std::make_tuple(object.view().data(), object.view().size(), object.header().header_checksum);
-  auto it = impl_->objects.find(key);
-  if (it == impl_->objects.end()) return;
-  it->second.destroy();
-  impl_->objects.erase(it);
+  impl_->objects.evict(object);
 }
 
 GpuMemory GlRenderer::memory(const SvoObject& object) const {
   if (object.empty()) return {};
   std::lock_guard<std::mutex> lock(mutex_);
-  const auto key = std::make_tuple(object.view().data(), object.view().size(), object.header().header_checksum);
-  auto it = impl_->objects.find(key);
-  return it == impl_->objects.end() ? GpuMemory{} : it->second.mem;
+  return impl_->objects.memory(object);
 }
 
 std::uint64_t GlRenderer::targetBytes() const {
@@ -706,7 +448,7 @@ std::uint64_t GlRenderer::targetBytes() const {
 GpuAllocation GlRenderer::allocated() const {
   std::lock_guard<std::mutex> lock(mutex_);
   GpuAllocation a;
-  for (const auto& kv : impl_->objects) a.objects += kv.second.mem.total();
+  a.objects = impl_->objects.totalBytes();
   a.targets = impl_->targetBytes();
   a.fixed = impl_->fixed_bytes + impl_->seen_bytes;
   return a;
@@ -764,9 +506,7 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   const Camera& camera = *p.camera;
   const RenderOptions& options = *p.options;
   GpuObject* o = nullptr;
-  if (std::string e = m.upload(object, &o); !e.empty()) return e;
-  if (pipeline == Pipeline::Raster)
-    if (std::string e = m.buildCoordinates(object, o); !e.empty()) return e;
+  if (std::string e = m.objects.get(object, pipeline == Pipeline::Raster, &o); !e.empty()) return e;
   if (std::string e = m.ensureTargets(camera.width, camera.height); !e.empty()) return e;
 
   const LodSplit lod = splitLod(object.levelCount(), options.lambda, options.transition, options.rounding);
@@ -776,31 +516,9 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   gridDepthRange(grid, basis, &zmin, &zmax);
 
   FrameUniforms u{};
-  set3(u.eye, basis.eye);
-  set3(u.forward, basis.forward);
-  set3(u.right, basis.right);
-  set3(u.up, basis.up);
-  set3(u.light, lightDirection(options.shading, basis));  // the CPU tracer's light vector (shading.h)
-  set3(u.grid_min, grid.min, object.header().voxel_size);
-  set3(u.grid_max, grid.max);
-  {
-    const Bounds clip = clipBox(object, lod);  // the CPU tracer's clip box
-    const glm::vec3 clipMin = clip.min, clipMax = clip.max;
-    set3(u.clip_min, clipMin);
-    set3(u.clip_max, clipMax);
-    // The CPU tracer's screen rectangle (projectedPixelRect): pixels outside it are background.
-    float rect[4];
-    projectedPixelRect(basis, clipMin, clipMax, rect);
-    const float rx0 = rect[0], rx1 = rect[1], ry0 = rect[2], ry1 = rect[3];
-    u.pix_rect[0] = rx0;
-    u.pix_rect[1] = rx1;
-    u.pix_rect[2] = ry0;
-    u.pix_rect[3] = ry1;
-  }
-  u.cam[0] = basis.tan_half_fov_y;
-  u.cam[1] = basis.aspect;
-  u.cam[2] = lod.weight;
-  u.cam[3] = shrinkScale(options.shrink, lod.weight);
+  // The CPU tracer's light vector (shading.h).
+  fillObjectUniforms(&u, object, lod, options, basis, lightDirection(options.shading, basis));
+  setClassicCamera(&u, basis.forward);
   const float codeRange = p.code_far - p.code_near;
   u.depth[0] = p.code_near;
   u.depth[1] = codeRange > 0.0f ? 1.0f / codeRange : 0.0f;
@@ -808,25 +526,7 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   const float testRange = zmax - testNear;
   u.depth[2] = testNear;
   u.depth[3] = testRange > 0.0f ? 1.0f / testRange : 0.0f;
-  u.shade[0] = options.shading.ambient;
-  u.shade[1] = options.shading.diffuse;
-  u.shade[2] = 2.0f * basis.tan_half_fov_y / static_cast<float>(camera.height);
-  u.size[0] = camera.width;
-  u.size[1] = camera.height;
-  u.size[2] = lod.drawn_level;
-  u.size[3] = object.finestLevel();
-  u.mode[0] = lod.transition ? 1u : 0u;
-  u.mode[1] = options.transition == Transition::Center ? 1u : 0u;
   u.mode[2] = p.atomic ? 1u : 0u;
-  // fracFor's `across`: 0 about the centre, 1 full extent (AlongFade), 2 toward the parent's centre.
-  u.mode[3] = options.transition != Transition::Paper        ? 0u
-              : options.shape == ShrinkShape::AlongFade      ? 1u
-              : options.shape == ShrinkShape::Clustered      ? 2u
-                                                             : 0u;
-  u.extra[0] = static_cast<std::uint32_t>(options.background[0]) | (static_cast<std::uint32_t>(options.background[1]) << 8) |
-               (static_cast<std::uint32_t>(options.background[2]) << 16);
-  u.extra[1] = options.count_voxels ? 1u : 0u;
-  u.extra[2] = options.shading.two_sided ? 1u : 0u;
 
   // Boxes: 8 per level-L node in a transition, else the drawn level's nodes.
   const std::uint64_t instances = lod.transition ? 8 * o->nodes[lod.level] : o->nodes[lod.drawn_level];
@@ -849,7 +549,7 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
                               GL_RED_INTEGER, GL_UNSIGNED_INT, nullptr);
   }
   m.bindCommon();
-  m.bindObject(*o);
+  o->bind(m.dummy);
   m.timerReset();
   m.timerBegin();
 
@@ -1174,6 +874,7 @@ std::string GlRenderer::approximatePatternPixels(const Camera& camera, const glm
   u.rect[3] = static_cast<std::int32_t>(rh);
   set3(u.box_min, lo);
   set3(u.box_max, hi);
+  setClassicCamera(&u, b.forward);
   glNamedBufferSubData(m.ubo, 0, sizeof u, &u);
   glBindBufferBase(GL_UNIFORM_BUFFER, 0, m.ubo);
   glBindFramebuffer(GL_FRAMEBUFFER, m.empty_fbo);

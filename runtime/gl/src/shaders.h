@@ -25,6 +25,14 @@ layout(std140, binding = 0) uniform FrameU {
   vec4 uClipMin; vec4 uClipMax;  // rays are clipped to this box (cpu_renderer's clip box)
   vec4 uPixRect;  // x0, x1, y0, y1: pixels outside (clip box's projection) are not traced
   mat4 uViewProj;
+  // The general camera (camera.h) and the scene renderer; GlRenderer's classic camera leaves
+  // them at: depth row (forward, 1), no shift or jitter, range [0, inf), flags 0.
+  vec4 uDepthRow;  // xyz: covector of the view depth, t = dot(xyz, p - eye); w: its length
+  vec4 uProj;      // x shift_x, y shift_y (view-plane units), z jitter_x, w jitter_y (pixels)
+  vec4 uRange;     // x near, y far (rays hit t in [near, far]); z, w window-depth scale, offset
+  vec4 uWin;       // x proj_zz, y proj_zw (window depth), z 1: image rows run up the framebuffer
+  uvec4 uFlags;    // x orthographic, y world normals, z, w viewport origin (window pixels)
+  mat4 uNormalMat; // world normal = normalize(mat3(uNormalMat) * object normal) when uFlags.y
 };
 
 struct LevelInfo {
@@ -141,8 +149,13 @@ vec3 faceViewer(vec3 n, vec3 d) {
   precise float nd = n.x * d.x + n.y * d.y + n.z * d.z;
   return (uExtra.z != 0u && nd > 0.0) ? -n : n;
 }
+// A scene instance (uFlags.y) is lit in world space: the two-sided rule is decided in object
+// space (the sign of n.d is the same for the world normal M^-T n and direction M d), then the
+// normal goes to world space by the inverse transpose and is renormalised.
 float lightOf(vec3 n, vec3 d) {
-  precise float lambert = max(0.0, dot(faceViewer(n, d), uLight.xyz));
+  vec3 f = faceViewer(n, d);
+  if (uFlags.y != 0u) f = normalizeOr(mat3(uNormalMat) * f, f);
+  precise float lambert = max(0.0, dot(f, uLight.xyz));
   precise float k = uShade.x + uShade.y * lambert;
   return k;
 }
@@ -150,12 +163,24 @@ uvec3 shade(vec3 c, float k) {
   return uvec3(toByte(lutEncode(lutDecode(c.r) * k)), toByte(lutEncode(lutDecode(c.g) * k)),
                toByte(lutEncode(lutDecode(c.b) * k)));
 }
-// camera.h's primary ray of pixel (x, y), rows top first; forward component 1.
+// camera.h's primary ray of pixel (x, y), rows top first, in camera.h's general form
+// (shift, jitter, orthographic); forward component 1, so t is the view depth.
+vec2 viewPlane(int x, int y) {
+  precise float sx = ((float(x) + 0.5 + uProj.z) / float(uSize.x) * 2.0 - 1.0) * uCam.x * uCam.y + uProj.x;
+  precise float sy = (1.0 - (float(y) + 0.5 + uProj.w) / float(uSize.y) * 2.0) * uCam.x + uProj.y;
+  return vec2(sx, sy);
+}
 vec3 rayDir(int x, int y) {
-  precise float sx = ((float(x) + 0.5) / float(uSize.x) * 2.0 - 1.0) * uCam.x * uCam.y;
-  precise float sy = (1.0 - (float(y) + 0.5) / float(uSize.y) * 2.0) * uCam.x;
-  precise vec3 d = uForward.xyz + sx * uRight.xyz + sy * uUp.xyz;
+  if (uFlags.x != 0u) return uForward.xyz;
+  vec2 s = viewPlane(x, y);
+  precise vec3 d = uForward.xyz + s.x * uRight.xyz + s.y * uUp.xyz;
   return d;
+}
+vec3 rayOrigin(int x, int y) {
+  if (uFlags.x == 0u) return uEye.xyz;
+  vec2 s = viewPlane(x, y);
+  precise vec3 o = uEye.xyz + s.x * uRight.xyz + s.y * uUp.xyz;
+  return o;
 }
 uint depthCode(float t) {
   precise float u = (t - uDepth.x) * uDepth.y;
@@ -458,9 +483,11 @@ void main() {
   // The rasterized cube is enlarged by a small fraction of a pixel so that every pixel centre
   // whose ray hits the exact box gets a fragment despite rounding; the fragment stage decides
   // coverage by the ray test.
+  // uShade.z: a pixel's footprint per unit of depth, in this space's units (orthographic: the
+  // footprint itself); uDepthRow turns a point into its view depth.
   vec3 c = 0.5 * (bmin + bmax);
   float hd = 0.5 * length(bmax - bmin);
-  float z = max(dot(c - uEye.xyz, uForward.xyz) + hd, 0.0);
+  float z = uFlags.x != 0u ? 1.0 : max(dot(uDepthRow.xyz, c - uEye.xyz) + hd * uDepthRow.w, 0.0);
   float margin = 0.05 * uShade.z * z + 1e-4 * h;
   int v = gl_VertexID;
   vec3 corner = vec3(float(v & 1), float((v >> 1) & 1), float((v >> 2) & 1));
@@ -471,7 +498,8 @@ void main() {
 
 // Ray-box test shared by the raster and approximate-node fragment stages.
 inline constexpr const char* kRayBox = R"GLSL(
-bool rayBox(vec3 o, vec3 d, vec3 bmin, vec3 bmax, out float t) {
+// Hit of the ray with the box inside [tMin, tMax] (t: the entry, at least tMin).
+bool rayBoxRange(vec3 o, vec3 d, vec3 bmin, vec3 bmax, float tMin, float tMax, out float t) {
   float te = -kBig, tx = kBig;
   for (int a = 0; a < 3; ++a) {
     float da = d[a];
@@ -482,12 +510,20 @@ bool rayBox(vec3 o, vec3 d, vec3 bmin, vec3 bmax, out float t) {
     te = max(te, min(p0, p1));
     tx = min(tx, max(p0, p1));
   }
-  if (!(te < tx && tx > 0.0)) return false;
-  t = max(te, 0.0);
+  if (!(te < tx && tx > tMin && te <= tMax)) return false;
+  t = max(te, tMin);
   return true;
+}
+bool rayBox(vec3 o, vec3 d, vec3 bmin, vec3 bmax, out float t) {
+  return rayBoxRange(o, d, bmin, bmax, 0.0, uintBitsToFloat(0x7F800000u), t);
 }
 )GLSL";
 
+// Raster pipeline, fragment stage. GlRenderer's targets (colour, linear depth, depth-and-id,
+// box key; gl_FragDepth a linear code of the grid's depth range); with kSceneDefine first (the
+// scene renderer), one colour output in the application's framebuffer and gl_FragDepth the
+// window depth OpenGL would write for the same projection (camera.h windowDepth).
+inline constexpr const char* kSceneDefine = "#define SVO_SCENE 1\n";
 inline constexpr const char* kRasterFragment = R"GLSL(
 flat in vec3 vMin;
 flat in vec3 vMax;
@@ -497,28 +533,35 @@ flat in vec3 vN1;
 flat in uint vLerp;
 flat in uint vId;
 flat in uint vKey;
+#ifdef SVO_SCENE
+layout(location = 0) out vec4 oColor;
+#else
 layout(location = 0) out uvec4 oColor;
 layout(location = 1) out float oDepth;
 layout(location = 2) out uvec2 oDepthId;
 layout(location = 3) out uint oKey;
+#endif
 void main() {
-  int x = int(gl_FragCoord.x);
-  int y = int(uSize.y) - 1 - int(gl_FragCoord.y);
+  int x = int(gl_FragCoord.x) - int(uFlags.z);
+  int row = int(gl_FragCoord.y) - int(uFlags.w);
+  int y = uWin.z != 0.0 ? row : int(uSize.y) - 1 - row;
   float t;
   vec3 d = rayDir(x, y);
-  if (!rayBox(uEye.xyz, d, vMin, vMax, t)) discard;
+  vec3 o = rayOrigin(x, y);
+  float tNear = max(uRange.x, 0.0), tFar = uRange.y;
+  if (!rayBoxRange(o, d, vMin, vMax, tNear, tFar, t)) discard;
   // The CPU tracer clips rays to its clip box (header bounds grown by whole cells): a box
   // counts only where the ray meets it inside that box's slab interval.
   {
-    float tStart = 0.0, tEnd = uintBitsToFloat(0x7F800000u), te = -kBig, tx = kBig;
+    float tStart = tNear, tEnd = tFar, te = -kBig, tx = kBig;
     for (int a = 0; a < 3; ++a) {
       float da = d[a];
       if (abs(da) < 1e-20) da = 1e-20;
       precise float inv = 1.0 / da;
-      precise float q0 = (uClipMin[a] - uEye[a]) * inv;
-      precise float q1 = (uClipMax[a] - uEye[a]) * inv;
-      precise float b0 = (vMin[a] - uEye[a]) * inv;
-      precise float b1 = (vMax[a] - uEye[a]) * inv;
+      precise float q0 = (uClipMin[a] - o[a]) * inv;
+      precise float q1 = (uClipMax[a] - o[a]) * inv;
+      precise float b0 = (vMin[a] - o[a]) * inv;
+      precise float b1 = (vMax[a] - o[a]) * inv;
       tStart = max(tStart, min(q0, q1));
       tEnd = min(tEnd, max(q0, q1));
       te = max(te, min(b0, b1));
@@ -526,13 +569,22 @@ void main() {
     }
     if (!(tStart < tEnd && tx > tStart && te < tEnd)) discard;
   }
+  uvec3 rgb = shade(vColor, surfLight(vN0, vN1, vLerp != 0u, d));
+#ifdef SVO_SCENE
+  precise float wClip = uFlags.x != 0u ? 1.0 : t;
+  precise float zNdc = (uWin.x * -t + uWin.y) / wClip;
+  precise float zWin = uRange.z * zNdc + uRange.w;
+  gl_FragDepth = zWin;
+  oColor = vec4(vec3(rgb) * (1.0 / 255.0), 1.0);
+#else
   gl_FragDepth = min(max((t - uDepth.z) * uDepth.w, 0.0), 1.0);
   uint code = depthCode(t);
   if (uMode.z != 0u) atomicMin(cMinDepth, code);
-  oColor = uvec4(shade(vColor, surfLight(vN0, vN1, vLerp != 0u, d)), 255u);
+  oColor = uvec4(rgb, 255u);
   oDepth = t;
   oDepthId = uvec2(code, vId);
   oKey = vKey;
+#endif
 }
 )GLSL";
 

@@ -1,0 +1,335 @@
+// Shared internals of the OpenGL backend (gl_common.h): program compilation, buffers, the
+// per-object upload and its cache, and the per-object uniforms.
+#include "gl_common.h"
+
+#include "svo/runtime/camera.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+namespace svo::runtime::gl::detail {
+
+void set3(float* dst, const glm::vec3& v, float w) {
+  dst[0] = v.x;
+  dst[1] = v.y;
+  dst[2] = v.z;
+  dst[3] = w;
+}
+
+std::uint64_t align16(std::uint64_t v) { return (v + 15u) & ~std::uint64_t{15}; }
+
+void setClassicCamera(FrameUniforms* u, const glm::vec3& forward) {
+  set3(u->depth_row, forward, 1.0f);
+  std::fill(std::begin(u->proj), std::end(u->proj), 0.0f);
+  u->range[0] = 0.0f;
+  u->range[1] = std::numeric_limits<float>::infinity();
+  u->range[2] = u->range[3] = 0.0f;
+  std::fill(std::begin(u->win), std::end(u->win), 0.0f);
+  std::fill(std::begin(u->flags), std::end(u->flags), 0u);
+  std::fill(std::begin(u->normal_mat), std::end(u->normal_mat), 0.0f);
+}
+
+std::vector<float> srgbLuts() {
+  constexpr int n = 4096;
+  std::vector<float> t(2 * (n + 1));
+  for (int i = 0; i <= n; ++i) {
+    const float x = static_cast<float>(i) / static_cast<float>(n);
+    t[static_cast<std::size_t>(i)] = x <= 0.04045f ? x / 12.92f : std::pow((x + 0.055f) / 1.055f, 2.4f);
+    t[static_cast<std::size_t>(n + 1 + i)] = x <= 0.0031308f ? x * 12.92f : 1.055f * std::pow(x, 1.0f / 2.4f) - 0.055f;
+  }
+  return t;
+}
+
+std::string compileProgram(const std::vector<std::pair<GLenum, std::vector<const char*>>>& stages,
+                           const char* name, GLuint* out) {
+  *out = 0;
+  GLuint prog = glCreateProgram();
+  std::vector<GLuint> shaders;
+  std::string err;
+  for (const auto& st : stages) {
+    GLuint sh = glCreateShader(st.first);
+    glShaderSource(sh, static_cast<GLsizei>(st.second.size()), st.second.data(), nullptr);
+    glCompileShader(sh);
+    GLint ok = 0;
+    glGetShaderiv(sh, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+      GLint len = 0;
+      glGetShaderiv(sh, GL_INFO_LOG_LENGTH, &len);
+      std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
+      glGetShaderInfoLog(sh, len, nullptr, log.data());
+      err = std::string("shader compile error in program '") + name + "': " + log.c_str();
+      glDeleteShader(sh);
+      break;
+    }
+    glAttachShader(prog, sh);
+    shaders.push_back(sh);
+  }
+  if (err.empty()) {
+    glLinkProgram(prog);
+    GLint ok = 0;
+    glGetProgramiv(prog, GL_LINK_STATUS, &ok);
+    if (!ok) {
+      GLint len = 0;
+      glGetProgramiv(prog, GL_INFO_LOG_LENGTH, &len);
+      std::string log(static_cast<std::size_t>(std::max(len, 1)), '\0');
+      glGetProgramInfoLog(prog, len, nullptr, log.data());
+      err = std::string("program link error in '") + name + "': " + log.c_str();
+    }
+  }
+  for (GLuint sh : shaders) {
+    glDetachShader(prog, sh);
+    glDeleteShader(sh);
+  }
+  if (!err.empty()) {
+    glDeleteProgram(prog);
+    return err;
+  }
+  *out = prog;
+  return {};
+}
+
+std::uint64_t bufferBytes(std::uint64_t bytes) { return std::max<std::uint64_t>(bytes, 16); }
+
+GLuint makeBuffer(std::uint64_t bytes, const void* data, GLbitfield flags) {
+  GLuint b = 0;
+  glCreateBuffers(1, &b);
+  glNamedBufferStorage(b, static_cast<GLsizeiptr>(bufferBytes(bytes)), nullptr, flags | GL_DYNAMIC_STORAGE_BIT);
+  if (data != nullptr && bytes > 0) glNamedBufferSubData(b, 0, static_cast<GLsizeiptr>(bytes), data);
+  return b;
+}
+
+void GpuObject::destroy() {
+  GLuint bufs[] = {masks, ranks, colors, normals, fade, level_table, dirs, coords};
+  for (GLuint b : bufs)
+    if (b != 0) glDeleteBuffers(1, &b);
+  masks = ranks = colors = normals = fade = level_table = dirs = coords = 0;
+}
+
+void GpuObject::bind(GLuint fallback) const {
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindMasks, masks);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindRanks, ranks);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindColors, colors);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindNormals, normals);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindFade, fade);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLevels, level_table);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindDirs, dirs);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCoords, coords != 0 ? coords : fallback);
+}
+
+ObjectCache::Key ObjectCache::keyOf(const SvoObject& object) {
+  return std::make_tuple(object.view().data(), object.view().size(), object.header().header_checksum);
+}
+
+std::string ObjectCache::get(const SvoObject& object, bool coordinates, GpuObject** out) {
+  *out = nullptr;
+  GpuObject* o = nullptr;
+  if (std::string e = upload(object, &o); !e.empty()) return e;
+  if (coordinates)
+    if (std::string e = buildCoordinates(object, o); !e.empty()) return e;
+  *out = o;
+  return {};
+}
+
+const GpuObject* ObjectCache::find(const SvoObject& object) const {
+  if (object.empty()) return nullptr;
+  auto it = objects_.find(keyOf(object));
+  return it == objects_.end() ? nullptr : &it->second;
+}
+
+void ObjectCache::evict(const SvoObject& object) {
+  if (object.empty()) return;
+  auto it = objects_.find(keyOf(object));
+  if (it == objects_.end()) return;
+  it->second.destroy();
+  objects_.erase(it);
+}
+
+void ObjectCache::destroyAll() {
+  for (auto& kv : objects_) kv.second.destroy();
+  objects_.clear();
+}
+
+std::uint64_t ObjectCache::totalBytes() const {
+  std::uint64_t b = 0;
+  for (const auto& kv : objects_) b += kv.second.mem.total();
+  return b;
+}
+
+GpuMemory ObjectCache::memory(const SvoObject& object) const {
+  const GpuObject* o = find(object);
+  return o != nullptr ? o->mem : GpuMemory{};
+}
+
+std::string ObjectCache::upload(const SvoObject& object, GpuObject** out) {
+  const format::View& view = object.view();
+  const Key key = keyOf(object);
+  auto it = objects_.find(key);
+  if (it != objects_.end()) {
+    *out = &it->second;
+    return {};
+  }
+  const std::string name = object.name().empty() ? std::string("object") : object.name();
+  if (view.directionsPerSlot() < format::kDirectionsPerSlot)
+    return name + ": direction table has " + std::to_string(view.directionsPerSlot()) + " entries per slot, " +
+           std::to_string(format::kDirectionsPerSlot) + " needed";
+  GpuObject o;
+  o.data = view.data();
+  o.size = view.size();
+  o.checksum = object.header().header_checksum;
+  o.levels = object.levelCount();
+  const std::uint32_t finest = object.finestLevel();
+  // Concatenate each kind of section over the levels, each level's part 16-byte aligned.
+  std::vector<std::uint8_t> masks, ranks, colors, normals, fade;
+  auto append = [](std::vector<std::uint8_t>* dst, const std::uint8_t* src, std::uint64_t n) {
+    const std::uint64_t off = dst->size();
+    if (n > 0) dst->insert(dst->end(), src, src + n);
+    dst->resize(align16(dst->size()), 0);
+    return off;
+  };
+  for (std::uint32_t l = 0; l < o.levels; ++l) {
+    const format::LevelView& lv = object.level(l);
+    const std::uint64_t n = lv.node_count;
+    if (n > format::kMaxNodesPerLevel)
+      return name + ": level " + std::to_string(l) + " has more nodes than node ids can address";
+    LevelInfoGpu li{};
+    li.node_count = static_cast<std::uint32_t>(n);
+    li.redundant_count = static_cast<std::uint32_t>(l < finest ? lv.redundant_count : 0);
+    if (l < finest) {
+      li.mask_off = static_cast<std::uint32_t>(append(&masks, lv.masks, n));
+      li.rank_off = static_cast<std::uint32_t>(append(&ranks, lv.ranks, 4 * ((n + 7) / 8)) / 4);
+      li.fade_off = static_cast<std::uint32_t>(append(&fade, lv.fade, (lv.redundant_count + 1) / 2));
+    }
+    li.color_off = static_cast<std::uint32_t>(append(&colors, lv.colors, 3 * n));
+    li.normal_off = static_cast<std::uint32_t>(append(&normals, lv.normals, 2 * n));
+    o.info.push_back(li);
+    o.nodes.push_back(n);
+  }
+  // 16 zero bytes after the last level: an index clamped into an empty level stays in bounds.
+  for (std::vector<std::uint8_t>* v : {&masks, &ranks, &colors, &normals, &fade}) v->resize(v->size() + 16, 0);
+  const std::pair<const char*, const std::vector<std::uint8_t>*> parts[] = {
+      {"masks", &masks}, {"ranks", &ranks}, {"colours", &colors}, {"normals", &normals}, {"fade indices", &fade}};
+  for (const auto& p : parts) {
+    if (p.second->size() > static_cast<std::uint64_t>(max_ssbo) || p.second->size() >= (1ull << 32))
+      return name + ": its " + p.first + " take " + std::to_string(p.second->size()) +
+             " bytes, more than this GPU's storage-block limit of " + std::to_string(max_ssbo) + " bytes";
+  }
+  std::array<float, 4 * format::kDirectionSlots * format::kDirectionsPerSlot> dirs{};
+  for (unsigned s = 0; s < format::kDirectionSlots; ++s)
+    for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k)
+      std::memcpy(&dirs[4 * (s * format::kDirectionsPerSlot + k)], object.direction(s, k), 4 * sizeof(float));
+  o.masks = makeBuffer(masks.size(), masks.data());
+  o.ranks = makeBuffer(ranks.size(), ranks.data());
+  o.colors = makeBuffer(colors.size(), colors.data());
+  o.normals = makeBuffer(normals.size(), normals.data());
+  o.fade = makeBuffer(fade.size(), fade.data());
+  o.level_table = makeBuffer(o.info.size() * sizeof(LevelInfoGpu), o.info.data());
+  o.dirs = makeBuffer(sizeof dirs, dirs.data());
+  o.mem.structure = align16(masks.size()) + align16(ranks.size()) + align16(o.info.size() * sizeof(LevelInfoGpu));
+  o.mem.attributes = align16(colors.size()) + align16(normals.size());
+  o.mem.directions = align16(fade.size()) + sizeof dirs;
+  auto ins = objects_.emplace(key, std::move(o));
+  *out = &ins.first->second;
+  return {};
+}
+
+// Integer coordinates of every node, found by walking the masks down from the root with a
+// running child counter (children are stored parent by parent), bounds-checked against each
+// level's node count. Packed 10+10+10 bits for levels <= 10, else 16+16 | 16 in two words.
+std::string ObjectCache::buildCoordinates(const SvoObject& object, GpuObject* o) {
+  if (o->coords != 0) return {};
+  const std::string name = object.name().empty() ? std::string("object") : object.name();
+  std::vector<std::uint32_t> packed;
+  std::vector<std::array<std::uint32_t, 3>> cur{{0, 0, 0}}, next;
+  for (std::uint32_t l = 0; l < o->levels; ++l) {
+    if (cur.size() != o->nodes[l])
+      return name + ": level " + std::to_string(l) + " holds " + std::to_string(o->nodes[l]) +
+             " nodes but the masks above it give " + std::to_string(cur.size());
+    o->info[l].coord_off = static_cast<std::uint32_t>(packed.size());
+    for (const auto& c : cur) {
+      if (l <= 10) {
+        packed.push_back(c[0] | (c[1] << 10) | (c[2] << 20));
+      } else {
+        packed.push_back(c[0] | (c[1] << 16));
+        packed.push_back(c[2]);
+      }
+    }
+    while (packed.size() % 4 != 0) packed.push_back(0);
+    if (l + 1 == o->levels) break;
+    const format::LevelView& lv = object.level(l);
+    next.clear();
+    const std::uint64_t limit = o->nodes[l + 1];
+    for (std::size_t i = 0; i < cur.size(); ++i) {
+      const unsigned m = lv.mask(i);
+      for (unsigned s = 0; s < 8; ++s) {
+        if (!((m >> s) & 1u)) continue;
+        if (next.size() >= limit)
+          return name + ": the masks of level " + std::to_string(l) + " claim more children than level " +
+                 std::to_string(l + 1) + "'s " + std::to_string(limit) + " nodes";
+        next.push_back({2 * cur[i][0] + (s & 1u), 2 * cur[i][1] + ((s >> 1) & 1u), 2 * cur[i][2] + ((s >> 2) & 1u)});
+      }
+    }
+    cur.swap(next);
+  }
+  const std::uint64_t bytes = packed.size() * 4;
+  if (bytes > static_cast<std::uint64_t>(max_ssbo))
+    return name + ": node coordinates take " + std::to_string(bytes) + " bytes, more than the storage-block limit";
+  o->coords = makeBuffer(bytes, packed.data());
+  o->mem.coordinates = align16(bytes);
+  glNamedBufferSubData(o->level_table, 0, static_cast<GLsizeiptr>(o->info.size() * sizeof(LevelInfoGpu)), o->info.data());
+  return {};
+}
+
+
+void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSplit& lod, const RenderOptions& options,
+                        const CameraBasis& basis, const glm::vec3& light) {
+  const Bounds grid = object.gridBounds();
+  set3(u->eye, basis.eye);
+  set3(u->forward, basis.forward);
+  set3(u->right, basis.right);
+  set3(u->up, basis.up);
+  set3(u->light, light);
+  set3(u->grid_min, grid.min, object.header().voxel_size);
+  set3(u->grid_max, grid.max);
+  {
+    const Bounds clip = clipBox(object, lod);  // the CPU tracer's clip box
+    const glm::vec3 clipMin = clip.min, clipMax = clip.max;
+    set3(u->clip_min, clipMin);
+    set3(u->clip_max, clipMax);
+    // The CPU tracer's screen rectangle (projectedPixelRect): pixels outside it are background.
+    float rect[4];
+    projectedPixelRect(basis, clipMin, clipMax, rect);
+    const float rx0 = rect[0], rx1 = rect[1], ry0 = rect[2], ry1 = rect[3];
+    u->pix_rect[0] = rx0;
+    u->pix_rect[1] = rx1;
+    u->pix_rect[2] = ry0;
+    u->pix_rect[3] = ry1;
+  }
+  u->cam[0] = basis.tan_half_fov_y;
+  u->cam[1] = basis.aspect;
+  u->cam[2] = lod.weight;
+  u->cam[3] = shrinkScale(options.shrink, lod.weight);
+  u->shade[0] = options.shading.ambient;
+  u->shade[1] = options.shading.diffuse;
+  u->shade[2] = 2.0f * basis.tan_half_fov_y / static_cast<float>(basis.height);
+  u->size[0] = basis.width;
+  u->size[1] = basis.height;
+  u->size[2] = lod.drawn_level;
+  u->size[3] = object.finestLevel();
+  u->mode[0] = lod.transition ? 1u : 0u;
+  u->mode[1] = options.transition == Transition::Center ? 1u : 0u;
+  // fracFor's `across`: 0 about the centre, 1 full extent (AlongFade), 2 toward the parent's centre.
+  u->mode[3] = options.transition != Transition::Paper       ? 0u
+               : options.shape == ShrinkShape::AlongFade     ? 1u
+               : options.shape == ShrinkShape::Clustered     ? 2u
+                                                             : 0u;
+  u->extra[0] = static_cast<std::uint32_t>(options.background[0]) |
+                (static_cast<std::uint32_t>(options.background[1]) << 8) |
+                (static_cast<std::uint32_t>(options.background[2]) << 16);
+  u->extra[1] = options.count_voxels ? 1u : 0u;
+  u->extra[2] = options.shading.two_sided ? 1u : 0u;
+}
+
+}  // namespace svo::runtime::gl::detail

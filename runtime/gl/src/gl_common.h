@@ -1,0 +1,122 @@
+// Internal pieces shared by the headless GlRenderer and the GlSceneRenderer (which draws with
+// the application's current context): the uniform block's C++ mirror, program compilation,
+// buffer creation, the per-object GPU buffers and their cache, and the per-object uniforms.
+// Every function here needs a current GL 4.5 context.
+#pragma once
+
+#include "svo/runtime/gl/gl_renderer.h"
+#include "svo/runtime/object.h"
+#include "svo/runtime/renderer.h"
+
+#include <epoxy/gl.h>
+#include <glm/vec3.hpp>
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <tuple>
+#include <utility>
+#include <vector>
+
+namespace svo::runtime::gl {
+
+namespace detail {
+
+// Storage-buffer bindings (shaders.h).
+enum BufferBinding : GLuint {
+  kBindMasks = 0, kBindRanks, kBindColors, kBindNormals, kBindFade, kBindLevels, kBindLut,
+  kBindDirs, kBindCoords, kBindCounters, kBindSeen
+};
+inline constexpr GLuint kBindingCount = kBindSeen + 1;
+
+// std140 mirror of shaders::kCommon's FrameU.
+struct FrameUniforms {
+  float eye[4], forward[4], right[4], up[4], light[4], grid_min[4], grid_max[4];
+  float cam[4], depth[4], shade[4];
+  std::uint32_t size[4], mode[4], extra[4];
+  std::int32_t rect[4];
+  float box_min[4], box_max[4];
+  float clip_min[4], clip_max[4];
+  float pix_rect[4];
+  float view_proj[16];
+  // The general camera and the scene renderer (defaults: the classic camera of GlRenderer).
+  float depth_row[4];   // xyz: covector of the view depth t = dot(xyz, p - eye); w: its length
+  float proj[4];        // shift_x, shift_y (view-plane units), jitter_x, jitter_y (pixels)
+  float range[4];       // near, far (rays hit t in [near, far]), window-depth scale, offset
+  float win[4];         // proj_zz, proj_zw, rows-down flag (clip origin upper left), unused
+  std::uint32_t flags[4];  // orthographic, world normals (normal_mat), viewport x, viewport y
+  float normal_mat[16];    // world normal = normalize(mat3(normal_mat) * object normal)
+};
+static_assert(sizeof(FrameUniforms) == 16 * 19 + 64 + 16 * 5 + 64, "std140 layout of FrameU");
+// The fields GlRenderer's classic camera needs beyond the original block (no shift, jitter or
+// near plane; rays to infinity; object normals).
+void setClassicCamera(FrameUniforms* u, const glm::vec3& forward);
+
+struct LevelInfoGpu {
+  std::uint32_t mask_off, rank_off, color_off, normal_off, fade_off, coord_off, node_count, redundant_count;
+};
+static_assert(sizeof(LevelInfoGpu) == 32, "std430 layout of LevelInfo");
+
+void set3(float* dst, const glm::vec3& v, float w = 0.0f);
+std::uint64_t align16(std::uint64_t v);
+
+// The sRGB tables of cpu_renderer.cpp, built by the same float expressions.
+std::vector<float> srgbLuts();
+
+// Compiles and links the stages (each a list of source strings) into *out. Empty on success,
+// else "shader compile error in program 'NAME': LOG" or the link log.
+std::string compileProgram(const std::vector<std::pair<GLenum, std::vector<const char*>>>& stages,
+                           const char* name, GLuint* out);
+
+// Bytes a makeBuffer(bytes, ...) call allocates.
+std::uint64_t bufferBytes(std::uint64_t bytes);
+// An immutable-storage buffer (dynamic storage bit set) of at least 16 bytes, by DSA: no
+// binding point is changed.
+GLuint makeBuffer(std::uint64_t bytes, const void* data, GLbitfield flags = 0);
+
+// One object's level sections on the GPU (docs/GL.md "Upload and GPU memory").
+struct GpuObject {
+  const std::uint8_t* data = nullptr;
+  std::size_t size = 0;
+  std::uint64_t checksum = 0;
+  std::uint32_t levels = 0;
+  std::vector<std::uint64_t> nodes;  // per level
+  std::vector<LevelInfoGpu> info;
+  GLuint masks = 0, ranks = 0, colors = 0, normals = 0, fade = 0, level_table = 0, dirs = 0, coords = 0;
+  GpuMemory mem;
+  void destroy();
+  // Binds the object's buffers to their storage-buffer points (coords: `fallback` until built).
+  void bind(GLuint fallback) const;
+};
+
+// Uploaded objects, recognised by data pointer, size and header checksum (a destroyed object
+// whose address is reused by different content is uploaded again).
+class ObjectCache {
+ public:
+  GLint max_ssbo = 0;  // GL_MAX_SHADER_STORAGE_BLOCK_SIZE
+  // The object's buffers, uploaded on first use; with `coordinates`, also the raster
+  // pipeline's node coordinates. Empty or why not (a GPU limit, inconsistent masks).
+  std::string get(const SvoObject& object, bool coordinates, GpuObject** out);
+  const GpuObject* find(const SvoObject& object) const;
+  void evict(const SvoObject& object);
+  void destroyAll();
+  std::uint64_t totalBytes() const;
+  GpuMemory memory(const SvoObject& object) const;
+
+ private:
+  using Key = std::tuple<const std::uint8_t*, std::size_t, std::uint64_t>;
+  static Key keyOf(const SvoObject& object);
+  std::string upload(const SvoObject& object, GpuObject** out);
+  std::string buildCoordinates(const SvoObject& object, GpuObject* o);
+  std::map<Key, GpuObject> objects_;
+};
+
+// The uniforms of one object drawn at `lod` with `options`, seen by `basis` (the object-space
+// basis for a scene instance) with the light vector `light`: eye, basis vectors, light, grid,
+// clip box and its pixel rectangle, weights, shading, sizes, modes, background, flags. The
+// depth fields, the view-projection and the general-camera fields are the caller's.
+void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSplit& lod, const RenderOptions& options,
+                        const CameraBasis& basis, const glm::vec3& light);
+
+}  // namespace detail
+}  // namespace svo::runtime::gl
