@@ -1,0 +1,102 @@
+// svo/runtime/gl/gl_scene_renderer.h
+// Brief: draws a scene of instances (scene.h) with the APPLICATION's OpenGL 4.5 context into
+// the application's framebuffer (or colour and depth textures it passes), depth-tested
+// against its depth attachment, so voxel objects and the application's own meshes occlude
+// each other. No EGL or window-system call is made: whatever context is current on the
+// calling thread is used (the headless GlContext of context.h is one way to get one).
+//
+// Pipeline (docs/GL.md, "Rendering into the application's context"): the raster pipeline of
+// gl_renderer.h per visible instance: the drawn level's boxes as instanced cubes placed by the
+// instance transform; the fragment shader intersects the pixel's ray with the exact box in
+// the instance's object space (scene.h's object-space basis, so t is the world view depth) and
+// writes gl_FragDepth = the window depth OpenGL would write for the same projection
+// (camera.h's windowDepth, with the context's glDepthRange and glClipControl depth mode).
+// The fixed-function depth test against the application's attachment then decides occlusion,
+// both between instances and against whatever the application drew.
+//
+// GL state: every piece of state the call changes is saved first and restored before it
+// returns (listed in docs/GL.md); the application's pending glGetError flags are not
+// consumed. Objects of the context it creates: programs, buffers, one vertex array and one
+// framebuffer (for GlTargets' textures), all released by the destructor, which must run with
+// the same context (or one sharing its objects) current.
+#pragma once
+
+#include "svo/runtime/error.h"
+#include "svo/runtime/gl/gl_renderer.h"
+#include "svo/runtime/scene.h"
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace svo::runtime::gl {
+
+// Where and how the scene is drawn. Names are GL object names of the current context.
+struct GlTargets {
+  // The draw framebuffer: an application FBO name, or 0 for the default framebuffer. Ignored
+  // when color_texture or depth_texture is set.
+  std::uint32_t framebuffer = 0;
+  // Alternatively, GL_TEXTURE_2D names (level 0) that the renderer attaches to its own FBO:
+  // a colour texture (any colour-renderable format; 0: no colour is written) and a depth
+  // texture (GL_DEPTH_COMPONENT* or a depth-stencil format; 0: no depth test).
+  std::uint32_t color_texture = 0;
+  std::uint32_t depth_texture = 0;
+  // In GL window coordinates: (x, y) is the LOWER-LEFT corner, as glViewport takes it; w and h
+  // must equal the view's width and height (the camera's image maps onto it pixel for pixel).
+  Rect viewport;
+  Rect scissor;  // GL window coordinates; w = h = 0: no scissor
+  // The depth test against the framebuffer's depth attachment: OpenGL's fixed-function test
+  // with this function and write mask (the application's own state is put back afterwards).
+  // Off (depth_test false or no depth attachment): the voxels are drawn over what is there,
+  // nearest voxel first among themselves only when a depth attachment exists.
+  bool depth_test = true;
+  DepthFunc depth_func = DepthFunc::Less;
+  bool depth_write = true;
+  bool write_color = true;
+};
+
+struct GlSceneOptions {
+  // Drain glGetError before and after the call and report errors raised inside it. Off by
+  // default: draining also clears error flags the application raised before the call.
+  bool check_errors = false;
+};
+
+// Not derived from scene.h's SceneRenderer: that interface writes caller-owned CPU buffers,
+// this one GL framebuffers. Not thread-safe; use it on the thread whose context is current.
+class GlSceneRenderer {
+ public:
+  // Compiles the programs and creates the buffers on the CURRENT context (OpenGL 4.5 core or
+  // compatibility, 11 storage blocks per stage). Null with *error (one sentence: which limit,
+  // which compile log) when it cannot.
+  static std::unique_ptr<GlSceneRenderer> create(const GlSceneOptions& options, Error* error);
+  ~GlSceneRenderer();
+  GlSceneRenderer(const GlSceneRenderer&) = delete;
+  GlSceneRenderer& operator=(const GlSceneRenderer&) = delete;
+
+  const char* name() const { return "gl-scene"; }
+
+  // Draws every visible instance of `scene` seen by `view` into `targets` with the current
+  // context. `view` needs a window-depth row (proj_zz / proj_zw: a camera with near > 0, or
+  // basisFromMatrices). options.base.transition Paper, Center or Discrete (CrossFade blends
+  // two images: Unsupported here); options.lambdas per instance handle, else base.lambda,
+  // clamped to each object's finest level. Colour is written as the CPU's sRGB8 bytes (b/255
+  // into the attachment, GL_FRAMEBUFFER_SRGB off during the call, so an RGBA8 or SRGB8_ALPHA8
+  // attachment holds exactly the CPU's bytes), alpha 1. Each object is uploaded once on first
+  // use and shared by all its instances. Stats: per instance culled, lambda, drawn level and
+  // nodes_visited (boxes submitted); pixels_covered and voxels_drawn are not measured (0).
+  Error renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
+                    const GlTargets& targets, SceneStats* stats);
+
+  // Frees an object's GPU buffers (it is uploaded again on next use). Current context needed.
+  void evict(const SvoObject& object);
+  // Bytes held for the object (zero when not uploaded); total over all objects.
+  GpuMemory memory(const SvoObject& object) const;
+  std::uint64_t objectBytes() const;
+
+ private:
+  struct Impl;
+  GlSceneRenderer();
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace svo::runtime::gl

@@ -1,0 +1,495 @@
+// The scene renderer on the application's current OpenGL context (gl_scene_renderer.h): the
+// raster pipeline's shaders and upload (gl_common.h, shaders.h) per visible instance, drawn
+// into the application's framebuffer through its depth test, with the GL state it changes
+// saved and restored.
+#include "svo/runtime/gl/gl_scene_renderer.h"
+
+#include "gl_common.h"
+#include "shaders.h"
+#include "svo/runtime/shading.h"
+
+#include <epoxy/gl.h>
+#include <glm/mat3x3.hpp>
+#include <glm/matrix.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace svo::runtime::gl {
+
+using namespace detail;
+
+namespace {
+
+GLenum glDepthFuncOf(DepthFunc f) {
+  switch (f) {
+    case DepthFunc::Less: return GL_LESS;
+    case DepthFunc::LessEqual: return GL_LEQUAL;
+    case DepthFunc::Greater: return GL_GREATER;
+    case DepthFunc::GreaterEqual: return GL_GEQUAL;
+    case DepthFunc::Always: return GL_ALWAYS;
+  }
+  return GL_LESS;
+}
+
+// Storage-buffer and uniform-buffer points the programs use.
+constexpr GLuint kSsboPoints = kBindingCount;
+
+// Everything renderScene changes, as it was before the call.
+struct SavedState {
+  GLint program = 0, vao = 0, draw_fbo = 0;
+  GLfloat viewport[4] = {0, 0, 0, 0};
+  GLint scissor_box[4] = {0, 0, 0, 0};
+  GLboolean scissor_test = GL_FALSE;
+  GLboolean depth_test = GL_FALSE, depth_mask = GL_TRUE;
+  GLint depth_func = GL_LESS;
+  GLboolean blend0 = GL_FALSE;
+  GLboolean cull = GL_FALSE;
+  GLint cull_mode = GL_BACK, front_face = GL_CCW;
+  GLboolean stencil_test = GL_FALSE, framebuffer_srgb = GL_FALSE, depth_clamp = GL_FALSE,
+            rasterizer_discard = GL_FALSE, logic_op = GL_FALSE;
+  GLint polygon_mode[2] = {GL_FILL, GL_FILL};
+  std::vector<std::array<GLboolean, 4>> color_mask;  // per draw buffer
+  std::vector<GLboolean> clip_distance;
+  GLint ubo_generic = 0, ssbo_generic = 0;
+  GLint ubo0 = 0;
+  GLint64 ubo0_start = 0, ubo0_size = 0;
+  GLint ssbo[kSsboPoints] = {};
+  GLint64 ssbo_start[kSsboPoints] = {}, ssbo_size[kSsboPoints] = {};
+
+  void save(GLint maxDrawBuffers, GLint maxClip) {
+    glGetIntegerv(GL_CURRENT_PROGRAM, &program);
+    glGetIntegerv(GL_VERTEX_ARRAY_BINDING, &vao);
+    glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &draw_fbo);
+    glGetFloati_v(GL_VIEWPORT, 0, viewport);
+    glGetIntegeri_v(GL_SCISSOR_BOX, 0, scissor_box);
+    scissor_test = glIsEnabledi(GL_SCISSOR_TEST, 0);
+    depth_test = glIsEnabled(GL_DEPTH_TEST);
+    glGetBooleanv(GL_DEPTH_WRITEMASK, &depth_mask);
+    glGetIntegerv(GL_DEPTH_FUNC, &depth_func);
+    blend0 = glIsEnabledi(GL_BLEND, 0);
+    cull = glIsEnabled(GL_CULL_FACE);
+    glGetIntegerv(GL_CULL_FACE_MODE, &cull_mode);
+    glGetIntegerv(GL_FRONT_FACE, &front_face);
+    stencil_test = glIsEnabled(GL_STENCIL_TEST);
+    framebuffer_srgb = glIsEnabled(GL_FRAMEBUFFER_SRGB);
+    depth_clamp = glIsEnabled(GL_DEPTH_CLAMP);
+    rasterizer_discard = glIsEnabled(GL_RASTERIZER_DISCARD);
+    logic_op = glIsEnabled(GL_COLOR_LOGIC_OP);
+    glGetIntegerv(GL_POLYGON_MODE, polygon_mode);
+    color_mask.resize(static_cast<std::size_t>(maxDrawBuffers));
+    for (GLint i = 0; i < maxDrawBuffers; ++i)
+      glGetBooleani_v(GL_COLOR_WRITEMASK, static_cast<GLuint>(i), color_mask[static_cast<std::size_t>(i)].data());
+    clip_distance.resize(static_cast<std::size_t>(maxClip));
+    for (GLint i = 0; i < maxClip; ++i)
+      clip_distance[static_cast<std::size_t>(i)] = glIsEnabled(static_cast<GLenum>(GL_CLIP_DISTANCE0 + i));
+    glGetIntegerv(GL_UNIFORM_BUFFER_BINDING, &ubo_generic);
+    glGetIntegerv(GL_SHADER_STORAGE_BUFFER_BINDING, &ssbo_generic);
+    glGetIntegeri_v(GL_UNIFORM_BUFFER_BINDING, 0, &ubo0);
+    glGetInteger64i_v(GL_UNIFORM_BUFFER_START, 0, &ubo0_start);
+    glGetInteger64i_v(GL_UNIFORM_BUFFER_SIZE, 0, &ubo0_size);
+    for (GLuint i = 0; i < kSsboPoints; ++i) {
+      glGetIntegeri_v(GL_SHADER_STORAGE_BUFFER_BINDING, i, &ssbo[i]);
+      glGetInteger64i_v(GL_SHADER_STORAGE_BUFFER_START, i, &ssbo_start[i]);
+      glGetInteger64i_v(GL_SHADER_STORAGE_BUFFER_SIZE, i, &ssbo_size[i]);
+    }
+  }
+
+  static void setEnabled(GLenum cap, GLboolean on) { on ? glEnable(cap) : glDisable(cap); }
+  static void bindIndexed(GLenum target, GLuint index, GLint buffer, GLint64 start, GLint64 size) {
+    // A whole-buffer binding reads back as start 0, size 0.
+    if (buffer != 0 && size > 0)
+      glBindBufferRange(target, index, static_cast<GLuint>(buffer), static_cast<GLintptr>(start),
+                        static_cast<GLsizeiptr>(size));
+    else
+      glBindBufferBase(target, index, static_cast<GLuint>(buffer));
+  }
+
+  void restore() const {
+    for (GLuint i = 0; i < kSsboPoints; ++i)
+      bindIndexed(GL_SHADER_STORAGE_BUFFER, i, ssbo[i], ssbo_start[i], ssbo_size[i]);
+    bindIndexed(GL_UNIFORM_BUFFER, 0, ubo0, ubo0_start, ubo0_size);
+    // The indexed binds also set the generic points: put those back last.
+    glBindBuffer(GL_SHADER_STORAGE_BUFFER, static_cast<GLuint>(ssbo_generic));
+    glBindBuffer(GL_UNIFORM_BUFFER, static_cast<GLuint>(ubo_generic));
+    for (std::size_t i = 0; i < clip_distance.size(); ++i)
+      setEnabled(static_cast<GLenum>(GL_CLIP_DISTANCE0 + i), clip_distance[i]);
+    for (std::size_t i = 0; i < color_mask.size(); ++i)
+      glColorMaski(static_cast<GLuint>(i), color_mask[i][0], color_mask[i][1], color_mask[i][2], color_mask[i][3]);
+    glPolygonMode(GL_FRONT_AND_BACK, static_cast<GLenum>(polygon_mode[0]));
+    setEnabled(GL_COLOR_LOGIC_OP, logic_op);
+    setEnabled(GL_RASTERIZER_DISCARD, rasterizer_discard);
+    setEnabled(GL_DEPTH_CLAMP, depth_clamp);
+    setEnabled(GL_FRAMEBUFFER_SRGB, framebuffer_srgb);
+    setEnabled(GL_STENCIL_TEST, stencil_test);
+    glFrontFace(static_cast<GLenum>(front_face));
+    glCullFace(static_cast<GLenum>(cull_mode));
+    setEnabled(GL_CULL_FACE, cull);
+    blend0 ? glEnablei(GL_BLEND, 0) : glDisablei(GL_BLEND, 0);
+    glDepthFunc(static_cast<GLenum>(depth_func));
+    glDepthMask(depth_mask);
+    setEnabled(GL_DEPTH_TEST, depth_test);
+    scissor_test ? glEnablei(GL_SCISSOR_TEST, 0) : glDisablei(GL_SCISSOR_TEST, 0);
+    glScissorIndexed(0, scissor_box[0], scissor_box[1], scissor_box[2], scissor_box[3]);
+    glViewportIndexedf(0, viewport[0], viewport[1], viewport[2], viewport[3]);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, static_cast<GLuint>(draw_fbo));
+    glBindVertexArray(static_cast<GLuint>(vao));
+    glUseProgram(static_cast<GLuint>(program));
+  }
+};
+
+// One instance's draw, prepared before any state is changed.
+struct Draw {
+  const GpuObject* object;
+  std::size_t ubo_offset;
+  GLsizei boxes;
+  bool mirrored;  // the transform flips handedness: the cube's winding is reversed
+};
+
+Error gpuError(const std::string& what) { return Error::make(ErrorCode::BackendFailure, what); }
+
+}  // namespace
+
+struct GlSceneRenderer::Impl {
+  GlSceneOptions options;
+  ObjectCache objects;
+  GLuint prog = 0, vao = 0, cube = 0, lut = 0, dummy = 0, ubo = 0, own_fbo = 0;
+  std::uint64_t ubo_bytes = 0;
+  GLint ubo_align = 256, max_draw_buffers = 8, max_clip = 8;
+  std::vector<std::uint8_t> staging;
+  std::vector<Draw> draws;
+};
+
+GlSceneRenderer::GlSceneRenderer() : impl_(std::make_unique<Impl>()) {}
+
+GlSceneRenderer::~GlSceneRenderer() {
+  Impl& m = *impl_;
+  m.objects.destroyAll();
+  if (m.prog != 0) glDeleteProgram(m.prog);
+  GLuint bufs[] = {m.cube, m.lut, m.dummy, m.ubo};
+  for (GLuint b : bufs)
+    if (b != 0) glDeleteBuffers(1, &b);
+  if (m.vao != 0) glDeleteVertexArrays(1, &m.vao);
+  if (m.own_fbo != 0) glDeleteFramebuffers(1, &m.own_fbo);
+}
+
+std::unique_ptr<GlSceneRenderer> GlSceneRenderer::create(const GlSceneOptions& options, Error* error) {
+  Error dummyError;
+  if (error == nullptr) error = &dummyError;
+  *error = Error::none();
+  GLint major = 0, minor = 0;
+  glGetIntegerv(GL_MAJOR_VERSION, &major);
+  glGetIntegerv(GL_MINOR_VERSION, &minor);
+  if (major * 10 + minor < 45) {
+    *error = Error::make(ErrorCode::Unsupported, "the current OpenGL context is version " + std::to_string(major) +
+                                                     "." + std::to_string(minor) + " (or none is current); 4.5 is needed");
+    return nullptr;
+  }
+  GLint maxBlocks = 0, maxVertexBlocks = 0;
+  glGetIntegerv(GL_MAX_FRAGMENT_SHADER_STORAGE_BLOCKS, &maxBlocks);
+  glGetIntegerv(GL_MAX_VERTEX_SHADER_STORAGE_BLOCKS, &maxVertexBlocks);
+  if (maxBlocks < static_cast<GLint>(kBindingCount) || maxVertexBlocks < static_cast<GLint>(kBindingCount)) {
+    *error = Error::make(ErrorCode::Unsupported, "the GL implementation offers " + std::to_string(maxVertexBlocks) +
+                                                     " vertex and " + std::to_string(maxBlocks) +
+                                                     " fragment storage blocks; 11 are needed");
+    return nullptr;
+  }
+  std::unique_ptr<GlSceneRenderer> r(new GlSceneRenderer());
+  Impl& m = *r->impl_;
+  m.options = options;
+  glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &m.objects.max_ssbo);
+  glGetIntegerv(GL_UNIFORM_BUFFER_OFFSET_ALIGNMENT, &m.ubo_align);
+  glGetIntegerv(GL_MAX_DRAW_BUFFERS, &m.max_draw_buffers);
+  glGetIntegerv(GL_MAX_CLIP_DISTANCES, &m.max_clip);
+  m.ubo_align = std::max(m.ubo_align, 16);
+  using shaders::kCommon;
+  const std::vector<std::pair<GLenum, std::vector<const char*>>> stages = {
+      {GL_VERTEX_SHADER, {kCommon, shaders::kRasterVertex}},
+      {GL_FRAGMENT_SHADER, {kCommon, shaders::kSceneDefine, shaders::kRayBox, shaders::kRasterFragment}}};
+  if (std::string e = compileProgram(stages, "scene raster", &m.prog); !e.empty()) {
+    *error = Error::make(ErrorCode::BackendFailure, e);
+    return nullptr;
+  }
+  // DSA only: no binding point of the application's is changed here.
+  glCreateVertexArrays(1, &m.vao);
+  static const std::uint8_t kCube[36] = {0, 4, 2, 2, 4, 6, 1, 3, 5, 5, 3, 7, 0, 1, 4, 4, 1, 5,
+                                         2, 6, 3, 3, 6, 7, 0, 2, 1, 1, 2, 3, 4, 5, 6, 6, 5, 7};
+  m.cube = makeBuffer(sizeof kCube, kCube);
+  glVertexArrayElementBuffer(m.vao, m.cube);
+  const std::vector<float> luts = srgbLuts();
+  m.lut = makeBuffer(luts.size() * sizeof(float), luts.data());
+  m.dummy = makeBuffer(16, nullptr);
+  glCreateFramebuffers(1, &m.own_fbo);
+  return r;
+}
+
+void GlSceneRenderer::evict(const SvoObject& object) { impl_->objects.evict(object); }
+GpuMemory GlSceneRenderer::memory(const SvoObject& object) const { return impl_->objects.memory(object); }
+std::uint64_t GlSceneRenderer::objectBytes() const { return impl_->objects.totalBytes(); }
+
+Error GlSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
+                                   const GlTargets& targets, SceneStats* stats) {
+  Impl& m = *impl_;
+  const RenderOptions& base = options.base;
+  // ---- Checks (nothing drawn, no state touched on failure) ----
+  if (view.width < 1 || view.height < 1)
+    return Error::make(ErrorCode::InvalidArgument, "the view has an empty image");
+  if (view.proj_zz == 0.0f && view.proj_zw == 0.0f)
+    return Error::make(ErrorCode::InvalidArgument,
+                       "the view has no window-depth row (a perspective camera needs near_depth > 0)");
+  if (targets.viewport.w != view.width || targets.viewport.h != view.height)
+    return Error::make(ErrorCode::InvalidArgument,
+                       "the viewport is " + std::to_string(targets.viewport.w) + "x" + std::to_string(targets.viewport.h) +
+                           " but the view is " + std::to_string(view.width) + "x" + std::to_string(view.height));
+  if (base.transition == Transition::CrossFade)
+    return Error::make(ErrorCode::Unsupported,
+                       "the cross-fade transition blends two images and cannot be drawn into a framebuffer");
+  if (std::string e = validateShading(base.shading); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (!options.lambdas.empty() && options.lambdas.size() != scene.instanceSlots())
+    return Error::make(ErrorCode::InvalidArgument, "lambdas has " + std::to_string(options.lambdas.size()) +
+                                                       " entries for " + std::to_string(scene.instanceSlots()) +
+                                                       " instance slots");
+  if (m.options.check_errors)
+    while (glGetError() != GL_NO_ERROR) {
+    }
+
+  // ---- The context's depth convention ----
+  GLint clipOrigin = GL_LOWER_LEFT, clipDepth = GL_NEGATIVE_ONE_TO_ONE;
+  glGetIntegerv(GL_CLIP_ORIGIN, &clipOrigin);
+  glGetIntegerv(GL_CLIP_DEPTH_MODE, &clipDepth);
+  GLfloat depthRange[2] = {0.0f, 1.0f};
+  glGetFloatv(GL_DEPTH_RANGE, depthRange);
+  const bool zeroToOne = clipDepth == GL_ZERO_TO_ONE;
+  const float winScale = zeroToOne ? depthRange[1] - depthRange[0] : (depthRange[1] - depthRange[0]) * 0.5f;
+  const float winOffset = zeroToOne ? depthRange[0] : (depthRange[1] + depthRange[0]) * 0.5f;
+
+  // ---- Per instance: LOD, object-space basis, culling, uniforms ----
+  const glm::vec3 light = lightDirection(base.shading, view);
+  const bool ortho = view.orthographic();
+  const std::size_t stride =
+      (sizeof(FrameUniforms) + static_cast<std::size_t>(m.ubo_align) - 1) / static_cast<std::size_t>(m.ubo_align) *
+      static_cast<std::size_t>(m.ubo_align);
+  m.draws.clear();
+  m.staging.clear();
+  SceneStats st;
+  std::uint64_t boxesTotal = 0;
+  for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
+    const InstanceRecord& rec = scene.instance(h);
+    if (!rec.alive || !rec.visible) continue;
+    const SvoObject& object = scene.object(rec.object);
+    double lambda = options.lambdas.empty() ? base.lambda : options.lambdas[h];
+    if (!std::isfinite(lambda) || lambda < 0.0)
+      return Error::make(ErrorCode::InvalidArgument, "instance " + std::to_string(h) + " has lambda " +
+                                                         std::to_string(lambda) + "; it must be finite and >= 0");
+    lambda = std::min(lambda, static_cast<double>(object.finestLevel()));
+    const LodSplit lod = splitLod(object.levelCount(), lambda, base.transition, base.rounding);
+    InstanceStats is;
+    is.handle = h;
+    is.user_id = rec.user_id;
+    is.lambda = lambda;
+    is.drawn_level = lod.drawn_level;
+
+    const CameraBasis ob = objectBasis(view, rec.to_object);
+    // Object point p -> (a, b, t): p - eye = a * right + b * up + t * forward (the basis is not
+    // orthonormal in object space; t is the world view depth).
+    const glm::dmat3 basisMat(glm::dvec3(ob.right), glm::dvec3(ob.up), glm::dvec3(ob.forward));
+    const glm::dmat3 inv = glm::inverse(basisMat);
+    const glm::dvec3 rowA(inv[0][0], inv[1][0], inv[2][0]);
+    const glm::dvec3 rowB(inv[0][1], inv[1][1], inv[2][1]);
+    const glm::dvec3 rowT(inv[0][2], inv[1][2], inv[2][2]);
+    const glm::dvec3 eyeO(ob.eye);
+    const Bounds clip = clipBox(object, lod);
+    double tMin = std::numeric_limits<double>::infinity(), tMax = -tMin;
+    for (int k = 0; k < 8; ++k) {
+      const glm::dvec3 c((k & 1) ? clip.max.x : clip.min.x, (k & 2) ? clip.max.y : clip.min.y,
+                         (k & 4) ? clip.max.z : clip.min.z);
+      const double t = glm::dot(rowT, c - eyeO);
+      tMin = std::min(tMin, t);
+      tMax = std::max(tMax, t);
+    }
+    // Clip rows (homogeneous, over (p - eye)): camera.h's pixel rule, shift and jitter
+    // included, so that the rasterized cube lands on the pixels whose rays the fragment tests.
+    const double kx = 1.0 / (static_cast<double>(ob.tan_half_fov_y) * ob.aspect);
+    const double ky = 1.0 / static_cast<double>(ob.tan_half_fov_y);
+    const double cx = -static_cast<double>(ob.shift_x) * kx - 2.0 * ob.jitter_x / view.width;
+    const double cy = -static_cast<double>(ob.shift_y) * ky + 2.0 * ob.jitter_y / view.height;
+    const double nearClip = 0.5 * std::max(static_cast<double>(view.near_depth), tMin);
+    glm::dvec3 rx, ry, rz, rw;
+    double kx0, ky0, kz0, kw0;  // constant terms (orthographic)
+    if (ortho) {
+      rx = kx * rowA, ry = ky * rowB, rz = glm::dvec3(0.0), rw = glm::dvec3(0.0);
+      kx0 = cx, ky0 = cy, kz0 = 0.5, kw0 = 1.0;
+    } else {
+      rx = kx * rowA + cx * rowT, ry = ky * rowB + cy * rowT, rz = rowT, rw = rowT;
+      kx0 = 0.0, ky0 = 0.0, kz0 = -(zeroToOne ? 1.0 : 2.0) * nearClip, kw0 = 0.0;
+    }
+    // Culling: all of the clip box outside one frustum plane, or before near / beyond far.
+    bool culled = tMax < static_cast<double>(view.near_depth) || tMin > static_cast<double>(view.far_depth);
+    if (!culled) {
+      int outside[4] = {0, 0, 0, 0};
+      for (int k = 0; k < 8; ++k) {
+        const glm::dvec3 c((k & 1) ? clip.max.x : clip.min.x, (k & 2) ? clip.max.y : clip.min.y,
+                           (k & 4) ? clip.max.z : clip.min.z);
+        const glm::dvec3 q = c - eyeO;
+        const double x = glm::dot(rx, q) + kx0, y = glm::dot(ry, q) + ky0, w = glm::dot(rw, q) + kw0;
+        outside[0] += x > w;
+        outside[1] += x < -w;
+        outside[2] += y > w;
+        outside[3] += y < -w;
+      }
+      for (int o : outside) culled = culled || o == 8;
+    }
+    is.culled = culled;
+    if (!culled) {
+      GpuObject* gpu = nullptr;
+      if (std::string e = m.objects.get(object, true, &gpu); !e.empty()) return gpuError(e);
+      FrameUniforms u{};
+      fillObjectUniforms(&u, object, lod, base, ob, light);
+      u.size[0] = view.width;
+      u.size[1] = view.height;
+      const double footprint = std::max(glm::length(glm::dvec3(ob.right)), glm::length(glm::dvec3(ob.up)));
+      u.shade[2] = static_cast<float>(2.0 * ob.tan_half_fov_y / view.height * footprint);
+      set3(u.depth_row, glm::vec3(rowT), static_cast<float>(glm::length(rowT)));
+      u.proj[0] = ob.shift_x;
+      u.proj[1] = ob.shift_y;
+      u.proj[2] = ob.jitter_x;
+      u.proj[3] = ob.jitter_y;
+      u.range[0] = view.near_depth;
+      u.range[1] = view.far_depth;
+      u.range[2] = winScale;
+      u.range[3] = winOffset;
+      u.win[0] = view.proj_zz;
+      u.win[1] = view.proj_zw;
+      u.win[2] = clipOrigin == GL_UPPER_LEFT ? 1.0f : 0.0f;
+      u.flags[0] = ortho ? 1u : 0u;
+      // As the CPU scene renderer: world normals for a transformed instance only.
+      u.flags[1] = rec.to_world.isIdentity() ? 0u : 1u;
+      u.flags[2] = static_cast<std::uint32_t>(targets.viewport.x);
+      u.flags[3] = static_cast<std::uint32_t>(targets.viewport.y);
+      // Object -> clip, column-major: rows (rx | -rx.eye + kx0), ...
+      const glm::dvec3 rows[4] = {rx, ry, rz, rw};
+      const double consts[4] = {kx0, ky0, kz0, kw0};
+      for (int r = 0; r < 4; ++r) {
+        for (int c = 0; c < 3; ++c) u.view_proj[c * 4 + r] = static_cast<float>(rows[r][c]);
+        u.view_proj[12 + r] = static_cast<float>(consts[r] - glm::dot(rows[r], eyeO));
+      }
+      // World normal = (to_object's linear part)^T * object normal.
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) u.normal_mat[j * 4 + i] = rec.to_object.m[i * 4 + j];
+      const std::size_t offset = m.staging.size();
+      m.staging.resize(offset + stride, 0);
+      std::memcpy(m.staging.data() + offset, &u, sizeof u);
+      const std::uint64_t boxes = lod.transition ? 8 * gpu->nodes[lod.level] : gpu->nodes[lod.drawn_level];
+      const Transform& tw = rec.to_world;
+      const double det = static_cast<double>(tw.m[0]) * (static_cast<double>(tw.m[5]) * tw.m[10] - static_cast<double>(tw.m[9]) * tw.m[6]) -
+                         static_cast<double>(tw.m[4]) * (static_cast<double>(tw.m[1]) * tw.m[10] - static_cast<double>(tw.m[9]) * tw.m[2]) +
+                         static_cast<double>(tw.m[8]) * (static_cast<double>(tw.m[1]) * tw.m[6] - static_cast<double>(tw.m[5]) * tw.m[2]);
+      m.draws.push_back(Draw{gpu, offset, static_cast<GLsizei>(boxes), det < 0.0});
+      is.nodes_visited = boxes;
+      boxesTotal += boxes;
+      ++st.visible_instances;
+    }
+    st.instances.push_back(is);
+  }
+
+  // ---- Targets ----
+  GLuint fbo = targets.framebuffer;
+  if (targets.color_texture != 0 || targets.depth_texture != 0) {
+    fbo = m.own_fbo;
+    glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT0, targets.color_texture, 0);
+    glNamedFramebufferTexture(fbo, GL_DEPTH_ATTACHMENT, targets.depth_texture, 0);
+    glNamedFramebufferDrawBuffer(fbo, targets.color_texture != 0 ? GL_COLOR_ATTACHMENT0 : GL_NONE);
+  }
+  const GLenum status = glCheckNamedFramebufferStatus(fbo, GL_DRAW_FRAMEBUFFER);
+  if (status != GL_FRAMEBUFFER_COMPLETE) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "framebuffer %u is incomplete (status 0x%04x)", fbo, static_cast<unsigned>(status));
+    return Error::make(ErrorCode::InvalidArgument, buf);
+  }
+
+  // ---- Draw, with the application's state saved and restored ----
+  if (!m.draws.empty()) {
+    if (m.staging.size() > m.ubo_bytes) {
+      if (m.ubo != 0) glDeleteBuffers(1, &m.ubo);
+      m.ubo_bytes = std::max<std::uint64_t>(m.staging.size(), 2 * m.ubo_bytes);
+      m.ubo = makeBuffer(m.ubo_bytes, nullptr);
+    }
+    glNamedBufferSubData(m.ubo, 0, static_cast<GLsizeiptr>(m.staging.size()), m.staging.data());
+    SavedState saved;
+    saved.save(m.max_draw_buffers, m.max_clip);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
+    glViewportIndexedf(0, static_cast<float>(targets.viewport.x), static_cast<float>(targets.viewport.y),
+                       static_cast<float>(targets.viewport.w), static_cast<float>(targets.viewport.h));
+    if (targets.scissor.w > 0 && targets.scissor.h > 0) {
+      glEnablei(GL_SCISSOR_TEST, 0);
+      glScissorIndexed(0, targets.scissor.x, targets.scissor.y, static_cast<GLsizei>(targets.scissor.w),
+                       static_cast<GLsizei>(targets.scissor.h));
+    } else {
+      glDisablei(GL_SCISSOR_TEST, 0);
+    }
+    if (targets.depth_test) glEnable(GL_DEPTH_TEST);
+    else glDisable(GL_DEPTH_TEST);
+    glDepthFunc(glDepthFuncOf(targets.depth_func));
+    glDepthMask(targets.depth_write ? GL_TRUE : GL_FALSE);
+    glDisablei(GL_BLEND, 0);
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_FRONT);  // back faces only: a camera inside a box still gets its fragments
+    glDisable(GL_STENCIL_TEST);
+    glDisable(GL_FRAMEBUFFER_SRGB);
+    glDisable(GL_DEPTH_CLAMP);
+    glDisable(GL_RASTERIZER_DISCARD);
+    glDisable(GL_COLOR_LOGIC_OP);
+    glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
+    const GLboolean c = targets.write_color ? GL_TRUE : GL_FALSE;
+    glColorMaski(0, c, c, c, c);
+    for (GLint i = 1; i < m.max_draw_buffers; ++i) glColorMaski(static_cast<GLuint>(i), GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+    for (GLint i = 0; i < m.max_clip; ++i) glDisable(static_cast<GLenum>(GL_CLIP_DISTANCE0 + i));
+    glUseProgram(m.prog);
+    glBindVertexArray(m.vao);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLut, m.lut);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCounters, m.dummy);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindSeen, m.dummy);
+    for (const Draw& d : m.draws) {
+      if (d.boxes == 0) continue;
+      glBindBufferRange(GL_UNIFORM_BUFFER, 0, m.ubo, static_cast<GLintptr>(d.ubo_offset),
+                        static_cast<GLsizeiptr>(sizeof(FrameUniforms)));
+      d.object->bind(m.dummy);
+      glFrontFace(d.mirrored ? GL_CW : GL_CCW);
+      glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, d.boxes);
+    }
+    saved.restore();
+  }
+  if (targets.color_texture != 0 || targets.depth_texture != 0) {
+    // Detach, so that the application may delete its textures without the renderer's FBO
+    // keeping them alive.
+    glNamedFramebufferTexture(m.own_fbo, GL_COLOR_ATTACHMENT0, 0, 0);
+    glNamedFramebufferTexture(m.own_fbo, GL_DEPTH_ATTACHMENT, 0, 0);
+  }
+  if (m.options.check_errors) {
+    std::string errs;
+    for (GLenum e = glGetError(); e != GL_NO_ERROR; e = glGetError()) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%s0x%04x", errs.empty() ? "" : ", ", static_cast<unsigned>(e));
+      errs += buf;
+    }
+    if (!errs.empty()) return gpuError("OpenGL error while drawing the scene: " + errs);
+  }
+
+  if (stats != nullptr) {
+    st.total.rays = static_cast<std::uint64_t>(view.width) * view.height;
+    st.total.nodes_visited = boxesTotal;
+    if (!st.instances.empty()) {
+      st.total.lambda = st.instances.front().lambda;
+      st.total.drawn_level = st.instances.front().drawn_level;
+    }
+    *stats = std::move(st);
+  }
+  return Error::none();
+}
+
+}  // namespace svo::runtime::gl
