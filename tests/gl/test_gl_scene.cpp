@@ -103,6 +103,7 @@ void main() { oColor = vec4(1.0, 0.0, 1.0, 1.0); })");
     EXPECT_EQ(glCheckNamedFramebufferStatus(fbo, GL_FRAMEBUFFER), static_cast<GLenum>(GL_FRAMEBUFFER_COMPLETE));
   }
   ~App() {
+    glUseProgram(0);
     glDeleteProgram(prog);
     glDeleteVertexArrays(1, &vao);
     glDeleteBuffers(1, &vbo);
@@ -548,4 +549,137 @@ TEST(GlScene, TexturesAndBadTargets) {
   fade.base.transition = Transition::CrossFade;
   EXPECT_EQ(r->renderScene(s.scene, s.view, fade, t, nullptr).code, ErrorCode::Unsupported);
   EXPECT_EQ(ctx->takeErrors(), "");
+}
+
+// The general cameras (off-centre and jittered perspective, orthographic, reversed Z with
+// glClipControl's zero-to-one depth) and transforms with non-uniform scale and a mirror, each
+// against the CPU scene renderer drawing into cleared targets of the same depth convention.
+TEST(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
+  SVO_APP_CONTEXT_OR_SKIP(ctx);
+  auto object = std::make_shared<const SvoObject>(test::toObject(test::solidBox(32), "box"));
+  Scene scene;
+  ObjectHandle oh = kInvalidHandle;
+  ASSERT_TRUE(scene.addObject(object, &oh).ok());
+  const Transform placements[] = {
+      Transform::translation(-0.8f, 0.2f, 0.0f) * Transform::rotation(25.0f, 0.0f, 1.0f, 0.0f) *
+          Transform::scale(1.3f, 0.6f, 0.9f),
+      Transform::translation(0.8f, -0.1f, -0.3f) * Transform::scale(-1.0f, 1.0f, 1.0f) *
+          Transform::rotation(40.0f, 1.0f, 0.0f, 0.0f),
+  };
+  for (std::uint32_t i = 0; i < 2; ++i) {
+    InstanceHandle ih = kInvalidHandle;
+    ASSERT_TRUE(scene.addInstance(oh, placements[i], 1 + i, &ih).ok());
+  }
+  Error err;
+  std::unique_ptr<GlSceneRenderer> r = GlSceneRenderer::create({}, &err);
+  ASSERT_NE(r, nullptr) << err.message;
+  std::unique_ptr<SceneRenderer> cpu = makeCpuSceneRenderer();
+  App app;
+
+  Camera base;
+  base.eye = {0.6, 1.0, 3.8};
+  base.target = {0.0, 0.0, 0.0};
+  base.fov_deg = 45.0;
+  base.width = kW;
+  base.height = kH;
+  base.near_depth = 0.5;
+  base.far_depth = 20.0;
+  struct Case {
+    const char* name;
+    CameraBasis view;
+    bool reversed;
+    double lambda;
+  };
+  std::vector<Case> cases;
+  {
+    Camera c = base;
+    c.shift_x = 3.5;
+    c.shift_y = -2.0;
+    c.jitter_x = 0.3;
+    c.jitter_y = -0.4;
+    ASSERT_EQ(validateCamera(c), "");
+    cases.push_back({"shifted, jittered perspective", cameraBasis(c), false, 5.0});
+  }
+  {
+    Camera c = base;
+    c.projection = Projection::Orthographic;
+    c.ortho_height = 3.2;
+    c.near_depth = 0.1;
+    ASSERT_EQ(validateCamera(c), "");
+    cases.push_back({"orthographic, lambda 3.6", cameraBasis(c), false, 3.6});
+  }
+  {
+    // Reversed Z: near and far swapped in a zero-to-one projection; the basis of the classic
+    // camera with that projection's depth row (what basisFromMatrices reads from it).
+    const glm::mat4 p = glm::perspectiveRH_ZO(glm::radians(45.0f), static_cast<float>(kW) / kH, 30.0f, 0.3f);
+    CameraBasis b = cameraBasis(base);
+    b.proj_zz = p[2][2];
+    b.proj_zw = p[3][2];
+    b.near_depth = 0.3f;
+    b.far_depth = 30.0f;
+    ASSERT_TRUE(reversedDepth(b));
+    cases.push_back({"reversed Z, zero-to-one clip depth", b, true, 5.0});
+  }
+  for (const Case& c : cases) {
+    const float far = c.reversed ? 0.0f : 1.0f;
+    const float clear[4] = {kClearRgb[0] / 255.0f, kClearRgb[1] / 255.0f, kClearRgb[2] / 255.0f, 1.0f};
+    glClearNamedFramebufferfv(app.fbo, GL_COLOR, 0, clear);
+    glClearNamedFramebufferfv(app.fbo, GL_DEPTH, 0, &far);
+    if (c.reversed) glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
+    GlTargets t;
+    t.framebuffer = app.fbo;
+    t.viewport = {0, 0, kW, kH};
+    t.depth_func = c.reversed ? DepthFunc::Greater : DepthFunc::Less;
+    SceneRenderOptions o;
+    o.base.lambda = c.lambda;
+    // One-sided lighting here: the two-sided rule's decision under a mirror and non-uniform
+    // scale is where the two renderers still differ (the GL decides it in object space, n.d
+    // with both in one space; the CPU scene renderer of 9817f95 takes the world normal with
+    // the object-space ray). The first test compares two-sided lighting under rotations.
+    o.base.shading.two_sided = false;
+    for (int k = 0; k < 3; ++k) o.base.background[k] = kClearRgb[k];
+    err = r->renderScene(scene, c.view, o, t, nullptr);
+    if (c.reversed) glClipControl(GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE);
+    ASSERT_TRUE(err.ok()) << c.name << ": " << err.message;
+    EXPECT_EQ(ctx->takeErrors(), "") << c.name;
+    std::vector<std::uint8_t> rgb;
+    std::vector<float> z;
+    app.read(&rgb, &z);
+
+    std::vector<std::uint8_t> cpuRgb(3 * kW * kH);
+    std::vector<float> cpuZ(kW * kH);
+    RenderTargets targets;
+    targets.width = kW;
+    targets.height = kH;
+    targets.color = cpuRgb.data();
+    targets.color_stride = 3 * kW;
+    targets.depth = cpuZ.data();
+    targets.depth_stride = kW;
+    targets.depth_mode = DepthMode::Window;
+    targets.clip_depth = c.reversed ? ClipDepth::ZeroToOne : ClipDepth::NegativeOneToOne;
+    targets.depth_func = t.depth_func;
+    targets.clear = true;
+    err = cpu->renderScene(scene, c.view, o, targets, nullptr);
+    ASSERT_TRUE(err.ok()) << c.name << ": " << err.message;
+    std::uint64_t covered = 0, coverDiffer = 0, rgbDiffer = 0, zDiffer = 0;
+    for (std::size_t i = 0; i < cpuZ.size(); ++i) {
+      const bool g = !isRgb(&rgb[3 * i], kClearRgb), q = !isRgb(&cpuRgb[3 * i], kClearRgb);
+      covered += q;
+      coverDiffer += g != q;
+      for (int k = 0; k < 3; ++k)
+        if (std::abs(int(rgb[3 * i + k]) - int(cpuRgb[3 * i + k])) > 1) {
+          ++rgbDiffer;
+          break;
+        }
+      if (std::fabs(z[i] - cpuZ[i]) > 2e-6f) ++zDiffer;
+    }
+    std::printf("%s: %llu covered; %llu coverage, %llu colour, %llu depth differences\n", c.name,
+                static_cast<unsigned long long>(covered), static_cast<unsigned long long>(coverDiffer),
+                static_cast<unsigned long long>(rgbDiffer), static_cast<unsigned long long>(zDiffer));
+    const double n = static_cast<double>(kW) * kH;
+    EXPECT_GT(covered, 2000u) << c.name;
+    EXPECT_LE(static_cast<double>(coverDiffer), 0.005 * n) << c.name;
+    EXPECT_LE(static_cast<double>(rgbDiffer), 0.005 * n) << c.name;
+    EXPECT_LE(static_cast<double>(zDiffer), 0.005 * n) << c.name;
+  }
 }

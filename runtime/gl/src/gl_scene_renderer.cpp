@@ -139,7 +139,9 @@ struct SavedState {
     glViewportIndexedf(0, viewport[0], viewport[1], viewport[2], viewport[3]);
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, static_cast<GLuint>(draw_fbo));
     glBindVertexArray(static_cast<GLuint>(vao));
-    glUseProgram(static_cast<GLuint>(program));
+    // A current program the application had already deleted went away when ours was bound
+    // (GL deletes it once no context uses it): nothing can restore it, so none is bound.
+    glUseProgram(glIsProgram(static_cast<GLuint>(program)) ? static_cast<GLuint>(program) : 0u);
   }
 };
 
