@@ -41,16 +41,6 @@ GlContext* appContext(std::string* why) {
   return ctx.get();
 }
 
-#define SVO_APP_CONTEXT_OR_SKIP(var)                                                       \
-  std::string var##_why;                                                                   \
-  GlContext* var = appContext(&var##_why);                                                 \
-  if (var == nullptr) {                                                                    \
-    if (test::requireGl()) FAIL() << "SVO_REQUIRE_GL=1 but: " << var##_why;                \
-    GTEST_SKIP() << "no OpenGL 4.5 context: " << var##_why;                                \
-  }                                                                                        \
-  GlContext::Binding var##_bind(*var);                                                     \
-  ASSERT_TRUE(var##_bind.ok()) << var##_bind.error();
-
 GLuint compile(const char* vs, const char* fs) {
   GLuint p = glCreateProgram();
   for (auto [type, src] : {std::pair<GLenum, const char*>{GL_VERTEX_SHADER, vs}, {GL_FRAGMENT_SHADER, fs}}) {
@@ -240,22 +230,79 @@ Composite cpuComposite(const SceneSetup& s) {
 
 bool isRgb(const std::uint8_t* p, const std::uint8_t* q) { return p[0] == q[0] && p[1] == q[1] && p[2] == q[2]; }
 
+// CPU targets over the test's image size: RGB8 colour and window depth.
+RenderTargets windowTargets(std::vector<std::uint8_t>* rgb, std::vector<float>* z) {
+  RenderTargets t;
+  t.width = kW;
+  t.height = kH;
+  t.color = rgb->data();
+  t.color_stride = 3 * kW;
+  t.depth = z->data();
+  t.depth_stride = kW;
+  t.depth_mode = DepthMode::Window;
+  return t;
+}
+
+// Pixels where two renders differ: coverage (clear colour or not), colour by more than 1 in a
+// channel, window depth by more than 2e-6; `covered` counts the reference's covered pixels.
+struct ImageDiff {
+  std::uint64_t covered = 0, coverage = 0, color = 0, depth = 0;
+};
+ImageDiff compareImages(const std::vector<std::uint8_t>& rgb, const std::vector<float>& z,
+                        const std::vector<std::uint8_t>& refRgb, const std::vector<float>& refZ) {
+  ImageDiff d;
+  for (std::size_t i = 0; i < refZ.size(); ++i) {
+    const bool g = !isRgb(&rgb[3 * i], kClearRgb), q = !isRgb(&refRgb[3 * i], kClearRgb);
+    d.covered += q;
+    d.coverage += g != q;
+    for (int k = 0; k < 3; ++k)
+      if (std::abs(int(rgb[3 * i + k]) - int(refRgb[3 * i + k])) > 1) {
+        ++d.color;
+        break;
+      }
+    if (std::fabs(z[i] - refZ[i]) > 2e-6f) ++d.depth;
+  }
+  return d;
+}
+
 }  // namespace
+
+// The application's context current for the test, the scene of makeSetup, the application's
+// framebuffer and mesh, and a scene renderer created on that context.
+class GlScene : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string why;
+    ctx = appContext(&why);
+    if (ctx == nullptr) {
+      if (test::requireGl()) FAIL() << "SVO_REQUIRE_GL=1 but: " << why;
+      GTEST_SKIP() << "no OpenGL 4.5 context: " << why;
+    }
+    bind = std::make_unique<GlContext::Binding>(*ctx);
+    ASSERT_TRUE(bind->ok()) << bind->error();
+    makeSetup(&s);
+    app = std::make_unique<App>();
+    app->viewProj = s.proj * s.viewMat;
+    Error err;
+    r = GlSceneRenderer::create({}, &err);
+    ASSERT_NE(r, nullptr) << err.message;
+  }
+  // Destroyed in reverse order: the renderer and the application's objects while the context
+  // is still current.
+  GlContext* ctx = nullptr;
+  std::unique_ptr<GlContext::Binding> bind;
+  SceneSetup s;
+  std::unique_ptr<App> app;
+  std::unique_ptr<GlSceneRenderer> r;
+};
 
 // Mesh first with plain GL, then two voxel instances into the same FBO with the depth test:
 // the picture and the depth buffer are the CPU composite's, with occlusion in both directions.
-TEST(GlScene, InstancesAndMeshOccludeEachOtherLikeTheCpuComposite) {
-  SVO_APP_CONTEXT_OR_SKIP(ctx);
-  SceneSetup s;
-  makeSetup(&s);
-  App app;
-  app.viewProj = s.proj * s.viewMat;
+TEST_F(GlScene, InstancesAndMeshOccludeEachOtherLikeTheCpuComposite) {
   Error err;
-  std::unique_ptr<GlSceneRenderer> r = GlSceneRenderer::create({}, &err);
-  ASSERT_NE(r, nullptr) << err.message;
-  app.drawMesh();
+  app->drawMesh();
   GlTargets t;
-  t.framebuffer = app.fbo;
+  t.framebuffer = app->fbo;
   t.viewport = {0, 0, kW, kH};
   SceneRenderOptions o;
   o.base.lambda = s.object->finestLevel();
@@ -273,7 +320,7 @@ TEST(GlScene, InstancesAndMeshOccludeEachOtherLikeTheCpuComposite) {
 
   std::vector<std::uint8_t> rgb;
   std::vector<float> z;
-  app.read(&rgb, &z);
+  app->read(&rgb, &z);
   const Composite ref = cpuComposite(s);
   std::uint64_t voxelOverMesh = 0, meshOverVoxel = 0, classDiffer = 0, decisionDiffer = 0, colorDiffer = 0,
                 depthDiffer = 0, voxelPixels = 0;
@@ -323,31 +370,15 @@ TEST(GlScene, InstancesAndMeshOccludeEachOtherLikeTheCpuComposite) {
     cpuZ[i] = mesh ? windowOf(s.proj, ref.meshT[i]) : 1.0f;
     for (int k = 0; k < 3; ++k) cpuRgb[3 * i + k] = mesh ? kMeshRgb[k] : kClearRgb[k];
   }
-  RenderTargets targets;
-  targets.width = kW;
-  targets.height = kH;
-  targets.color = cpuRgb.data();
-  targets.color_stride = 3 * kW;
-  targets.depth = cpuZ.data();
-  targets.depth_stride = kW;
-  targets.depth_mode = DepthMode::Window;
   std::unique_ptr<SceneRenderer> cpuScene = makeCpuSceneRenderer();
-  err = cpuScene->renderScene(s.scene, s.view, o, targets, nullptr);
+  err = cpuScene->renderScene(s.scene, s.view, o, windowTargets(&cpuRgb, &cpuZ), nullptr);
   ASSERT_TRUE(err.ok()) << err.message;
-  std::uint64_t rgbDiffer = 0, zDiffer = 0;
-  for (std::size_t i = 0; i < cpuZ.size(); ++i) {
-    for (int k = 0; k < 3; ++k)
-      if (std::abs(int(rgb[3 * i + k]) - int(cpuRgb[3 * i + k])) > 1) {
-        ++rgbDiffer;
-        break;
-      }
-    if (std::fabs(z[i] - cpuZ[i]) > 2e-6f) ++zDiffer;
-  }
-  std::printf("against the CPU scene renderer: %llu colour, %llu depth differences of %llu pixels\n",
-              static_cast<unsigned long long>(rgbDiffer), static_cast<unsigned long long>(zDiffer),
-              static_cast<unsigned long long>(cpuZ.size()));
-  EXPECT_LE(static_cast<double>(rgbDiffer), 0.005 * n);
-  EXPECT_LE(static_cast<double>(zDiffer), 0.005 * n);
+  const ImageDiff d = compareImages(rgb, z, cpuRgb, cpuZ);
+  std::printf("against the CPU scene renderer: %llu coverage, %llu colour, %llu depth differences of %llu pixels\n",
+              static_cast<unsigned long long>(d.coverage), static_cast<unsigned long long>(d.color),
+              static_cast<unsigned long long>(d.depth), static_cast<unsigned long long>(cpuZ.size()));
+  EXPECT_LE(static_cast<double>(d.color), 0.005 * n);
+  EXPECT_LE(static_cast<double>(d.depth), 0.005 * n);
 }
 
 namespace {
@@ -423,26 +454,19 @@ std::vector<std::pair<std::string, std::int64_t>> snapshot() {
 
 // Unusual application state before the call (every listed piece away from its default) is the
 // same after it, read back with glGet*; the draw still lands in the target FBO.
-TEST(GlScene, RestoresTheApplicationsGlState) {
-  SVO_APP_CONTEXT_OR_SKIP(ctx);
-  SceneSetup s;
-  makeSetup(&s);
-  App app;
-  app.viewProj = s.proj * s.viewMat;
+TEST_F(GlScene, RestoresTheApplicationsGlState) {
   Error err;
-  std::unique_ptr<GlSceneRenderer> r = GlSceneRenderer::create({}, &err);
-  ASSERT_NE(r, nullptr) << err.message;
-  app.drawMesh();
+  app->drawMesh();
 
   GLuint other = 0, buf = 0, tex = 0;
   glCreateFramebuffers(1, &other);
   glCreateBuffers(1, &buf);
   glNamedBufferStorage(buf, 4096, nullptr, GL_DYNAMIC_STORAGE_BIT);
   glCreateTextures(GL_TEXTURE_2D, 1, &tex);
-  glUseProgram(app.prog);
-  glBindVertexArray(app.vao);
+  glUseProgram(app->prog);
+  glBindVertexArray(app->vao);
   glBindFramebuffer(GL_DRAW_FRAMEBUFFER, other);
-  glBindFramebuffer(GL_READ_FRAMEBUFFER, app.fbo);
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, app->fbo);
   glViewport(3, 4, 50, 60);
   glScissor(1, 2, 30, 40);
   glEnable(GL_SCISSOR_TEST);
@@ -461,16 +485,16 @@ TEST(GlScene, RestoresTheApplicationsGlState) {
   glColorMask(GL_TRUE, GL_FALSE, GL_TRUE, GL_FALSE);
   glActiveTexture(GL_TEXTURE3);
   glBindTexture(GL_TEXTURE_2D, tex);
-  glBindBuffer(GL_ARRAY_BUFFER, app.vbo);
+  glBindBuffer(GL_ARRAY_BUFFER, app->vbo);
   glBindBufferRange(GL_UNIFORM_BUFFER, 0, buf, 256, 512);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, buf);
   glBindBufferRange(GL_SHADER_STORAGE_BUFFER, 8, buf, 1024, 64);
-  glBindBuffer(GL_UNIFORM_BUFFER, app.vbo);
+  glBindBuffer(GL_UNIFORM_BUFFER, app->vbo);
   glBindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
   const auto before = snapshot();
 
   GlTargets t;
-  t.framebuffer = app.fbo;
+  t.framebuffer = app->fbo;
   t.viewport = {0, 0, kW, kH};
   SceneRenderOptions o;
   o.base.lambda = 3.5;
@@ -482,13 +506,13 @@ TEST(GlScene, RestoresTheApplicationsGlState) {
     EXPECT_EQ(before[i].second, after[i].second) << before[i].first;
   EXPECT_EQ(ctx->takeErrors(), "");
 
-  // The voxels were drawn into app.fbo despite the application's state (polygon mode, masks,
+  // The voxels were drawn into app->fbo despite the application's state (polygon mode, masks,
   // culling, a disabled depth test): some pixel is neither the mesh nor the clear colour.
   glUseProgram(0);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   std::vector<std::uint8_t> rgb;
   std::vector<float> z;
-  app.read(&rgb, &z);
+  app->read(&rgb, &z);
   std::uint64_t voxels = 0;
   for (std::size_t i = 0; i < rgb.size() / 3; ++i)
     if (!isRgb(&rgb[3 * i], kMeshRgb) && !isRgb(&rgb[3 * i], kClearRgb)) ++voxels;
@@ -508,31 +532,24 @@ TEST(GlScene, RestoresTheApplicationsGlState) {
 
 // Textures the application passes instead of a framebuffer give the same pixels; bad targets
 // are clear errors that draw nothing.
-TEST(GlScene, TexturesAndBadTargets) {
-  SVO_APP_CONTEXT_OR_SKIP(ctx);
-  SceneSetup s;
-  makeSetup(&s);
-  App app;
-  app.viewProj = s.proj * s.viewMat;
+TEST_F(GlScene, TexturesAndBadTargets) {
   Error err;
-  std::unique_ptr<GlSceneRenderer> r = GlSceneRenderer::create({}, &err);
-  ASSERT_NE(r, nullptr) << err.message;
   SceneRenderOptions o;
   o.base.lambda = 4.25;
   GlTargets t;
   t.viewport = {0, 0, kW, kH};
   std::vector<std::uint8_t> viaFbo, viaTex;
   std::vector<float> zFbo, zTex;
-  app.drawMesh();
-  t.framebuffer = app.fbo;
+  app->drawMesh();
+  t.framebuffer = app->fbo;
   ASSERT_TRUE(r->renderScene(s.scene, s.view, o, t, nullptr).ok());
-  app.read(&viaFbo, &zFbo);
-  app.drawMesh();
+  app->read(&viaFbo, &zFbo);
+  app->drawMesh();
   t.framebuffer = 0;
-  t.color_texture = app.color;
-  t.depth_texture = app.depth;
+  t.color_texture = app->color;
+  t.depth_texture = app->depth;
   ASSERT_TRUE(r->renderScene(s.scene, s.view, o, t, nullptr).ok());
-  app.read(&viaTex, &zTex);
+  app->read(&viaTex, &zTex);
   EXPECT_EQ(viaFbo, viaTex);
   EXPECT_EQ(zFbo, zTex);
 
@@ -554,8 +571,7 @@ TEST(GlScene, TexturesAndBadTargets) {
 // The general cameras (off-centre and jittered perspective, orthographic, reversed Z with
 // glClipControl's zero-to-one depth) and transforms with non-uniform scale and a mirror, each
 // against the CPU scene renderer drawing into cleared targets of the same depth convention.
-TEST(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
-  SVO_APP_CONTEXT_OR_SKIP(ctx);
+TEST_F(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
   auto object = std::make_shared<const SvoObject>(test::toObject(test::solidBox(32), "box"));
   Scene scene;
   ObjectHandle oh = kInvalidHandle;
@@ -571,10 +587,7 @@ TEST(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
     ASSERT_TRUE(scene.addInstance(oh, placements[i], 1 + i, &ih).ok());
   }
   Error err;
-  std::unique_ptr<GlSceneRenderer> r = GlSceneRenderer::create({}, &err);
-  ASSERT_NE(r, nullptr) << err.message;
   std::unique_ptr<SceneRenderer> cpu = makeCpuSceneRenderer();
-  App app;
 
   Camera base;
   base.eye = {0.6, 1.0, 3.8};
@@ -623,11 +636,11 @@ TEST(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
   for (const Case& c : cases) {
     const float far = c.reversed ? 0.0f : 1.0f;
     const float clear[4] = {kClearRgb[0] / 255.0f, kClearRgb[1] / 255.0f, kClearRgb[2] / 255.0f, 1.0f};
-    glClearNamedFramebufferfv(app.fbo, GL_COLOR, 0, clear);
-    glClearNamedFramebufferfv(app.fbo, GL_DEPTH, 0, &far);
+    glClearNamedFramebufferfv(app->fbo, GL_COLOR, 0, clear);
+    glClearNamedFramebufferfv(app->fbo, GL_DEPTH, 0, &far);
     if (c.reversed) glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
     GlTargets t;
-    t.framebuffer = app.fbo;
+    t.framebuffer = app->fbo;
     t.viewport = {0, 0, kW, kH};
     t.depth_func = c.reversed ? DepthFunc::Greater : DepthFunc::Less;
     SceneRenderOptions o;
@@ -644,42 +657,24 @@ TEST(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
     EXPECT_EQ(ctx->takeErrors(), "") << c.name;
     std::vector<std::uint8_t> rgb;
     std::vector<float> z;
-    app.read(&rgb, &z);
+    app->read(&rgb, &z);
 
     std::vector<std::uint8_t> cpuRgb(3 * kW * kH);
     std::vector<float> cpuZ(kW * kH);
-    RenderTargets targets;
-    targets.width = kW;
-    targets.height = kH;
-    targets.color = cpuRgb.data();
-    targets.color_stride = 3 * kW;
-    targets.depth = cpuZ.data();
-    targets.depth_stride = kW;
-    targets.depth_mode = DepthMode::Window;
+    RenderTargets targets = windowTargets(&cpuRgb, &cpuZ);
     targets.clip_depth = c.reversed ? ClipDepth::ZeroToOne : ClipDepth::NegativeOneToOne;
     targets.depth_func = t.depth_func;
     targets.clear = true;
     err = cpu->renderScene(scene, c.view, o, targets, nullptr);
     ASSERT_TRUE(err.ok()) << c.name << ": " << err.message;
-    std::uint64_t covered = 0, coverDiffer = 0, rgbDiffer = 0, zDiffer = 0;
-    for (std::size_t i = 0; i < cpuZ.size(); ++i) {
-      const bool g = !isRgb(&rgb[3 * i], kClearRgb), q = !isRgb(&cpuRgb[3 * i], kClearRgb);
-      covered += q;
-      coverDiffer += g != q;
-      for (int k = 0; k < 3; ++k)
-        if (std::abs(int(rgb[3 * i + k]) - int(cpuRgb[3 * i + k])) > 1) {
-          ++rgbDiffer;
-          break;
-        }
-      if (std::fabs(z[i] - cpuZ[i]) > 2e-6f) ++zDiffer;
-    }
+    const ImageDiff d = compareImages(rgb, z, cpuRgb, cpuZ);
     std::printf("%s: %llu covered; %llu coverage, %llu colour, %llu depth differences\n", c.name,
-                static_cast<unsigned long long>(covered), static_cast<unsigned long long>(coverDiffer),
-                static_cast<unsigned long long>(rgbDiffer), static_cast<unsigned long long>(zDiffer));
+                static_cast<unsigned long long>(d.covered), static_cast<unsigned long long>(d.coverage),
+                static_cast<unsigned long long>(d.color), static_cast<unsigned long long>(d.depth));
     const double n = static_cast<double>(kW) * kH;
-    EXPECT_GT(covered, 2000u) << c.name;
-    EXPECT_LE(static_cast<double>(coverDiffer), 0.005 * n) << c.name;
-    EXPECT_LE(static_cast<double>(rgbDiffer), 0.005 * n) << c.name;
-    EXPECT_LE(static_cast<double>(zDiffer), 0.005 * n) << c.name;
+    EXPECT_GT(d.covered, 2000u) << c.name;
+    EXPECT_LE(static_cast<double>(d.coverage), 0.005 * n) << c.name;
+    EXPECT_LE(static_cast<double>(d.color), 0.005 * n) << c.name;
+    EXPECT_LE(static_cast<double>(d.depth), 0.005 * n) << c.name;
   }
 }
