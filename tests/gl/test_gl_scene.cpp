@@ -622,14 +622,11 @@ TEST_F(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
     cases.push_back({"orthographic, lambda 3.6", cameraBasis(c), false, 3.6});
   }
   {
-    // Reversed Z: near and far swapped in a zero-to-one projection; the basis of the classic
-    // camera with that projection's depth row (what basisFromMatrices reads from it).
+    // An engine's matrices: reversed Z, near and far swapped in a zero-to-one projection.
+    const glm::mat4 v = glm::lookAt(glm::vec3(base.eye), glm::vec3(base.target), glm::vec3(base.up));
     const glm::mat4 p = glm::perspectiveRH_ZO(glm::radians(45.0f), static_cast<float>(kW) / kH, 30.0f, 0.3f);
-    CameraBasis b = cameraBasis(base);
-    b.proj_zz = p[2][2];
-    b.proj_zw = p[3][2];
-    b.near_depth = 0.3f;
-    b.far_depth = 30.0f;
+    CameraBasis b;
+    ASSERT_EQ(basisFromMatrices(glm::value_ptr(v), glm::value_ptr(p), kW, kH, &b, ClipDepth::ZeroToOne), "");
     ASSERT_TRUE(reversedDepth(b));
     cases.push_back({"reversed Z, zero-to-one clip depth", b, true, 5.0});
   }
@@ -645,11 +642,6 @@ TEST_F(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
     t.depth_func = c.reversed ? DepthFunc::Greater : DepthFunc::Less;
     SceneRenderOptions o;
     o.base.lambda = c.lambda;
-    // One-sided lighting here: the two-sided rule's decision under a mirror and non-uniform
-    // scale is where the two renderers still differ (the GL decides it in object space, n.d
-    // with both in one space; the CPU scene renderer of 9817f95 takes the world normal with
-    // the object-space ray). The first test compares two-sided lighting under rotations.
-    o.base.shading.two_sided = false;
     for (int k = 0; k < 3; ++k) o.base.background[k] = kClearRgb[k];
     err = r->renderScene(scene, c.view, o, t, nullptr);
     if (c.reversed) glClipControl(GL_LOWER_LEFT, GL_NEGATIVE_ONE_TO_ONE);
