@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cinttypes>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <mutex>
 #include <string>
@@ -20,6 +21,7 @@
 #include "svo/bake/import.h"
 #include "svo/format/format.h"
 #include "svo/format/up_axis.h"
+#include "svo/runtime/scene_file.h"
 
 #ifndef SVO_VERSION
 #define SVO_VERSION "0.0.0"
@@ -32,10 +34,15 @@ using json = nlohmann::json;
 
 const char* kUsage =
     "Usage: svo-bake INPUT -o OUTPUT.svo [options]\n"
+    "       svo-bake INPUT.gltf|INPUT.glb --scene-out SCENE.json [options]\n"
     "Bakes a triangle mesh (.obj .ply .off .stl .gltf .glb) into a sparse voxel octree file.\n"
     "\n"
     "Options:\n"
-    "  -o, --output FILE      output .svo file (written atomically; required)\n"
+    "  -o, --output FILE      output .svo file (written atomically; required unless --scene-out)\n"
+    "  --scene-out SCENE.json glTF/GLB only, instead of -o: one .svo per distinct mesh (in its own\n"
+    "                         mesh space) beside SCENE.json, and a scene file placing them by the\n"
+    "                         node transforms (formats/FORMAT.md, 'Scene files'); every other flag\n"
+    "                         applies to each mesh; all files are written together or none\n"
     "  --format F             read INPUT as F whatever its extension: gltf, glb, obj, ply, off,\n"
     "                         stl (default: by the extension)\n"
     "  --resolution N         leaf cells along the longest side of the bounds, a power of two\n"
@@ -56,7 +63,8 @@ const char* kUsage =
     "  --version              the tool version\n"
     "\n"
     "Exit codes: 0 ok, 1 bad arguments, 2 I/O error, 3 invalid input file, 4 runtime error\n"
-    "(over the voxel or memory budget), 5 unsupported input, 6 interrupted (no output written).\n";
+    "(over the voxel or memory budget), 5 unsupported input (also: --scene-out with a non-glTF input),\n"
+    "6 interrupted (no output written).\n";
 
 int exitCodeFor(bake::ErrorCode c) {
   switch (c) {
@@ -190,6 +198,7 @@ class CliProgress : public bake::Progress {
 
 struct Args {
   std::string input, output, report, format;
+  std::string sceneOut;  // --scene-out
   long long resolution = 0;  // 0: not given
   double voxelSize = 0;
   long long threads = 0;
@@ -234,6 +243,9 @@ int parseArgs(int argc, char** argv, Args* a) {
     } else if (arg == "-o" || arg == "--output") {
       if (!next(&v) || v.empty()) return cli::usageError("-o needs a file name");
       a->output = v;
+    } else if (arg == "--scene-out") {
+      if (!next(&v) || v.empty()) return cli::usageError("--scene-out needs a file name");
+      a->sceneOut = v;
     } else if (arg == "--resolution") {
       if (!next(&v)) return cli::usageError("--resolution needs a value");
       long long r = 0;
@@ -295,7 +307,17 @@ int parseArgs(int argc, char** argv, Args* a) {
                                               : "more than one input file given");
   }
   a->input = positional[0];
-  if (a->output.empty()) return cli::usageError("no output file given (-o OUTPUT.svo)");
+  if (!a->sceneOut.empty()) {
+    if (!a->output.empty()) return cli::usageError("-o and --scene-out are mutually exclusive; give one");
+    if (!a->report.empty()) return cli::usageError("--report is not supported with --scene-out");
+    if (a->sceneOut == a->input) return cli::usageError("the scene file would overwrite the input");
+    if (a->resolution != 0 && a->voxelSize > 0) {
+      return cli::usageError("--resolution and --voxel-size are mutually exclusive; give one");
+    }
+    if (a->verbose && a->quiet) return cli::usageError("-v and --quiet are mutually exclusive");
+    return -1;
+  }
+  if (a->output.empty()) return cli::usageError("no output file given (-o OUTPUT.svo or --scene-out SCENE.json)");
   if (a->resolution != 0 && a->voxelSize > 0) {
     return cli::usageError("--resolution and --voxel-size are mutually exclusive; give one");
   }
@@ -308,6 +330,136 @@ int parseArgs(int argc, char** argv, Args* a) {
 }
 
 json vec3(const std::array<float, 3>& v) { return json::array({v[0], v[1], v[2]}); }
+
+// The .svo metadata: reproducible (no paths, no timestamps, no thread count).
+json bakeMetadata(const Args& args, const bake::BakeOptions& options, const bake::BakePlan& plan,
+                  const bake::Scene& scene) {
+  json meta;
+  meta["generator"] = {{"tool", "svo-bake"}, {"version", SVO_VERSION}};
+  meta["source"] = {{"file", basenameOf(args.input)},
+                    {"triangles", scene.stats.triangles},
+                    {"parts", scene.parts.size()}};
+  meta["bake"] = {{"resolution", plan.grid.resolution},
+                  {"voxel_size", plan.grid.voxel_size},
+                  {"grid_origin", vec3(plan.grid.origin)},
+                  {"mode", "surface"},
+                  {"requested", args.voxelSize > 0 ? json{{"voxel_size", args.voxelSize}}
+                                                   : json{{"resolution", options.resolution}}}};
+  // The renderers' default view reads it (svo/format/up_axis.h).
+  meta["up_axis"] = format::upAxisName(args.haveUpAxis ? args.upAxis : scene.up_axis);
+  return meta;
+}
+
+// --scene-out: the glTF's distinct meshes baked one by one (each in its own mesh space, every
+// bake flag applying to each), staged beside the scene file, then all renamed into place with
+// the scene file last, so a scene file never stands without its objects.
+int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options) {
+  auto fail = [&](const bake::Error& e, const std::string& file) -> int {
+    std::string msg = e.message;
+    if (msg.find(file) == std::string::npos) msg = file + ": " + msg;
+    if (e.code == bake::ErrorCode::Cancelled) msg = file + ": interrupted; no output written";
+    cli::error(msg);
+    return exitCodeFor(e.code);
+  };
+  if (format::Error e = format::checkCanCreate(args.sceneOut)) {
+    return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), args.sceneOut);
+  }
+  bake::ImportOptions importOptions;
+  importOptions.format = args.format;
+  bake::InstancedScene scene;
+  if (bake::Error e = bake::importInstancedScene(args.input, importOptions, &scene, &progress)) {
+    return fail(e, args.input);
+  }
+  const std::vector<std::string> stems = bake::meshFileStems(scene);
+  const std::filesystem::path dir = std::filesystem::path(args.sceneOut).parent_path();
+  std::vector<std::string> outputs;
+  for (const auto& stem : stems) {
+    const std::string out = (dir / (stem + ".svo")).string();
+    std::error_code ec;
+    if (std::filesystem::equivalent(out, args.input, ec) || out == args.input) {
+      return fail(bake::Error::make(bake::ErrorCode::IoError, "the mesh output would overwrite the input"), out);
+    }
+    outputs.push_back(out);
+  }
+  if (!args.quiet) {
+    cli::info(args.input + ": " + std::to_string(scene.meshes.size()) + " distinct meshes, " +
+              std::to_string(scene.instances.size()) + " instances, " + std::to_string(scene.stats.triangles) +
+              " triangles");
+  }
+  auto meshError = [&](const bake::Error& e, std::size_t i) {
+    bake::Error m = e;
+    if (m.code != bake::ErrorCode::Cancelled) {
+      m.message = args.input + ": mesh '" + stems[i] + "' (" + outputs[i] + "): " + e.message;
+    }
+    return fail(m, args.input);
+  };
+  // Every plan first: a budget that one mesh exceeds fails before any voxelization.
+  std::vector<bake::BakePlan> plans(scene.meshes.size());
+  for (std::size_t i = 0; i < scene.meshes.size(); ++i) {
+    if (bake::Error e = bake::planBake(options, scene.meshes[i].scene, &plans[i])) return meshError(e, i);
+  }
+
+  runtime::SceneFileDescription description;
+  format::StagedFiles staged;
+  for (std::size_t i = 0; i < scene.meshes.size(); ++i) {
+    bake::InstancedMesh& mesh = scene.meshes[i];
+    const bake::BakePlan& plan = plans[i];
+    if (!args.quiet) {
+      cli::info("mesh " + std::to_string(i + 1) + "/" + std::to_string(scene.meshes.size()) + " '" + stems[i] +
+                "': grid " + std::to_string(plan.grid.resolution) + "^3, voxel size " +
+                std::to_string(plan.grid.voxel_size) + "; estimated " + std::to_string(plan.estimated_voxels) +
+                " leaf voxels");
+    }
+    json meta = bakeMetadata(args, options, plan, mesh.scene);
+    meta["source"]["mesh"] = {{"index", mesh.gltf_mesh}, {"name", mesh.name}};
+    options.metadata = meta.dump();
+    format::Tree tree;
+    bake::BakeStats stats;
+    if (bake::Error e = bake::bake(options, mesh.scene, &tree, &stats, &progress)) return meshError(e, i);
+    for (const auto& w : stats.warnings) progress.warn(w);
+    mesh.scene = bake::Scene{};
+    progress.start("write");
+    std::vector<std::uint8_t> bytes;
+    format::Error we = format::serialize(tree, &bytes);
+    tree = format::Tree{};
+    if (!we) we = staged.add(outputs[i], bytes.data(), bytes.size());
+    progress.end();
+    if (we) {
+      cli::error(we.message.find(outputs[i]) == std::string::npos ? outputs[i] + ": " + we.message : we.message);
+      return cli::kExitIoError;
+    }
+    description.objects.push_back({stems[i], stems[i] + ".svo"});
+  }
+  for (const bake::MeshInstance& inst : scene.instances) {
+    runtime::SceneFileInstance si;
+    si.object = static_cast<std::uint32_t>(inst.mesh);
+    for (std::size_t k = 0; k < 16; ++k) si.transform.m[k] = static_cast<float>(inst.to_world[k]);
+    si.id = static_cast<std::uint32_t>(inst.gltf_node) + 1u;  // glTF node index + 1
+    description.instances.push_back(si);
+  }
+  std::string text;
+  if (runtime::Error e = runtime::sceneFileText(description, &text)) {
+    cli::error(args.input + ": the node transforms do not make a valid scene file: " + e.message);
+    return cli::kExitInvalidInput;
+  }
+  if (format::Error e = staged.add(args.sceneOut, text.data(), text.size())) {
+    cli::error(e.message.find(args.sceneOut) == std::string::npos ? args.sceneOut + ": " + e.message : e.message);
+    return cli::kExitIoError;
+  }
+  if (cli::interruptFlag().load()) {
+    staged.discard();
+    return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), args.input);
+  }
+  if (format::Error e = staged.commit()) {
+    cli::error(e.message);
+    return cli::kExitIoError;
+  }
+  if (!args.quiet) {
+    cli::info(args.sceneOut + ": " + std::to_string(description.objects.size()) + " objects, " +
+              std::to_string(description.instances.size()) + " instances");
+  }
+  return cli::kExitOk;
+}
 
 }  // namespace
 
@@ -328,6 +480,8 @@ int main(int argc, char** argv) {
   options.threads = static_cast<unsigned>(args.threads);
   options.max_voxels = args.maxVoxels;
   options.max_memory = args.maxMemory > 0 ? args.maxMemory : physicalMemory();
+
+  if (!args.sceneOut.empty()) return bakeScene(args, progress, options);
 
   json report;
   report["tool"] = "svo-bake";
@@ -435,20 +589,7 @@ int main(int argc, char** argv) {
               std::to_string(plan.grid.voxel_size) + "; estimated " + std::to_string(plan.estimated_voxels) +
               " leaf voxels, peak memory about " + std::to_string(plan.estimated_peak_bytes >> 20) + " MiB");
   }
-  json meta;
-  meta["generator"] = {{"tool", "svo-bake"}, {"version", SVO_VERSION}};
-  meta["source"] = {{"file", basenameOf(args.input)},
-                    {"triangles", scene.stats.triangles},
-                    {"parts", scene.parts.size()}};
-  meta["bake"] = {{"resolution", plan.grid.resolution},
-                  {"voxel_size", plan.grid.voxel_size},
-                  {"grid_origin", vec3(plan.grid.origin)},
-                  {"mode", "surface"},
-                  {"requested", args.voxelSize > 0 ? json{{"voxel_size", args.voxelSize}}
-                                                   : json{{"resolution", options.resolution}}}};
-  // The renderers' default view reads it (svo/format/up_axis.h).
-  meta["up_axis"] = format::upAxisName(args.haveUpAxis ? args.upAxis : scene.up_axis);
-  options.metadata = meta.dump();
+  options.metadata = bakeMetadata(args, options, plan, scene).dump();
 
   // ---- voxelize, levels, redundant nodes ----
   format::Tree tree;

@@ -7,6 +7,7 @@
 #include <cctype>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -205,7 +206,7 @@ bool degenerate(const std::array<float, 3>& a, const std::array<float, 3>& b,
 
 }  // namespace
 
-Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progress) {
+Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progress, bool allow_empty) {
   std::uint64_t total = 0;
   for (const MeshPart& part : scene->parts) total += part.triangles.size();
   if (total > kImportMaxTriangles) {
@@ -346,6 +347,7 @@ Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progr
 
   scene->parts = std::move(kept);
   scene->stats.degenerate_triangles = degenerate_total;
+  if (scene->stats.triangles == 0 && allow_empty) return Error::ok();
   if (scene->stats.triangles == 0) {
     return Error::make(ErrorCode::InvalidInput,
                        path + ": no non-degenerate triangles (" + std::to_string(degenerate_total) +
@@ -477,7 +479,134 @@ Error importImpl(const std::string& path, const std::string& format_option, Scen
   return detail::finalizeScene(path, scene, progress);
 }
 
+Error instancedImpl(const std::string& path, const std::string& format_option, InstancedScene* out,
+                    detail::ImportProgress* progress) {
+  const std::string ext = format_option.empty() ? detail::lowerExtension(path) : "." + format_option;
+  if (ext != ".gltf" && ext != ".glb") {
+    return Error::make(ErrorCode::Unsupported, path + ": only glTF 2.0 files (.gltf, .glb) can be imported as instances; '" +
+                                                   printable(ext, 40) + "' files have no node hierarchy");
+  }
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(status)) {
+    return Error::make(ErrorCode::IoError, path + ": cannot open for reading (no such file)");
+  }
+  if (std::filesystem::is_directory(status)) {
+    return Error::make(ErrorCode::IoError, path + ": is a directory, not a mesh file");
+  }
+  progress->setRange(0.0, 0.8);
+  Error err = detail::importGltfInstanced(path, ext == ".glb", out, progress);
+  if (err.code == ErrorCode::InvalidInput) err.message += contentHint(path, ext.substr(1));
+  if (err) return err;
+
+  // Finalise each mesh; meshes left without triangles go, with their instances.
+  std::vector<InstancedMesh> kept;
+  std::vector<std::size_t> remap(out->meshes.size(), SIZE_MAX);
+  std::vector<std::size_t> uses(out->meshes.size(), 0);
+  for (const auto& inst : out->instances) ++uses[inst.mesh];
+  const double n = static_cast<double>(std::max<std::size_t>(out->meshes.size(), 1));
+  for (std::size_t i = 0; i < out->meshes.size(); ++i) {
+    InstancedMesh& m = out->meshes[i];
+    progress->setRange(0.8 + 0.2 * static_cast<double>(i) / n, 0.8 + 0.2 * static_cast<double>(i + 1) / n);
+    if (Error e = detail::finalizeScene(path, &m.scene, progress, /*allow_empty=*/true)) return e;
+    for (auto& w : m.scene.warnings) out->warnings.push_back(std::move(w));
+    m.scene.warnings.clear();
+    if (m.scene.stats.triangles == 0) {
+      const std::string label = m.name.empty() ? "mesh #" + std::to_string(m.gltf_mesh) : "mesh '" + printable(m.name, 60) + "'";
+      out->warnings.push_back(path + ": " + label + ": no non-degenerate triangles; left out with its " +
+                              std::to_string(uses[i]) + (uses[i] == 1 ? " instance" : " instances"));
+      continue;
+    }
+    m.scene.up_axis = sourceUpAxis("mesh" + ext);
+    out->stats.triangles += m.scene.stats.triangles;
+    out->stats.degenerate_triangles += m.scene.stats.degenerate_triangles;
+    out->stats.textures += m.scene.stats.textures;
+    ++out->stats.meshes;
+    remap[i] = kept.size();
+    kept.push_back(std::move(m));
+  }
+  std::vector<MeshInstance> instances;
+  for (auto& inst : out->instances) {
+    if (remap[inst.mesh] == SIZE_MAX) continue;
+    inst.mesh = remap[inst.mesh];
+    instances.push_back(std::move(inst));
+  }
+  out->meshes = std::move(kept);
+  out->instances = std::move(instances);
+  if (out->instances.empty()) {
+    return Error::make(ErrorCode::InvalidInput, path + ": no node of the default scene places a mesh with non-degenerate triangles");
+  }
+  out->up_axis = sourceUpAxis("mesh" + ext);
+  return Error::ok();
+}
+
 }  // namespace
+
+Error importInstancedScene(const std::string& path, const ImportOptions& options, InstancedScene* out,
+                           Progress* progress) {
+  if (out == nullptr) return Error::make(ErrorCode::InvalidArgument, "importInstancedScene: out is null");
+  *out = InstancedScene{};
+  const auto& formats = supportedImportFormats();
+  if (!options.format.empty() && std::find(formats.begin(), formats.end(), options.format) == formats.end()) {
+    return Error::make(ErrorCode::InvalidArgument, "unknown import format '" + printable(options.format, 40) +
+                                                       "' (gltf, glb, obj, ply, off or stl)");
+  }
+  if (progress != nullptr) progress->start("import");
+  detail::ImportProgress prog(progress, path);
+  InstancedScene scene;
+  Error err;
+  try {
+    err = instancedImpl(path, options.format, &scene, &prog);
+  } catch (const std::bad_alloc&) {
+    err = Error::make(ErrorCode::OverBudget, path + ": out of memory while importing");
+  } catch (const std::exception& e) {
+    err = Error::make(ErrorCode::InvalidInput, path + ": " + printable(e.what(), 200));
+  }
+  err.message = printable(err.message);
+  if (!err) {
+    constexpr std::size_t kMaxWarnings = 200;
+    if (scene.warnings.size() > kMaxWarnings) {
+      const std::size_t more = scene.warnings.size() - kMaxWarnings;
+      scene.warnings.resize(kMaxWarnings);
+      scene.warnings.push_back(path + ": " + std::to_string(more) + " more warnings not shown");
+    }
+    for (auto& w : scene.warnings) w = printable(w);
+    if (progress != nullptr)
+      for (const auto& w : scene.warnings) progress->warn(w);
+    *out = std::move(scene);
+  }
+  if (progress != nullptr) progress->end();
+  return err;
+}
+
+std::vector<std::string> meshFileStems(const InstancedScene& scene) {
+  std::vector<std::string> out;
+  std::vector<std::string> taken;  // lower case
+  auto lower = [](std::string v) {
+    for (char& c : v)
+      if (c >= 'A' && c <= 'Z') c = static_cast<char>(c - 'A' + 'a');
+    return v;
+  };
+  for (const InstancedMesh& m : scene.meshes) {
+    std::string stem;
+    for (char c : m.name) {
+      const bool keep = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+      stem.push_back(keep ? c : '_');
+    }
+    const auto first = stem.find_first_not_of('_');
+    stem = first == std::string::npos ? std::string() : stem.substr(first);
+    if (stem.size() > 48) stem.resize(48);
+    while (!stem.empty() && stem.back() == '_') stem.pop_back();
+    if (stem.empty()) stem = "mesh" + std::to_string(m.gltf_mesh);
+    std::string candidate = stem;
+    for (int k = 2; std::find(taken.begin(), taken.end(), lower(candidate)) != taken.end(); ++k) {
+      candidate = stem + "_" + std::to_string(k);
+    }
+    taken.push_back(lower(candidate));
+    out.push_back(candidate);
+  }
+  return out;
+}
 
 format::UpAxis sourceUpAxis(const std::string& path) {
   return detail::lowerExtension(path) == ".stl" ? format::UpAxis::PosZ : format::UpAxis::PosY;

@@ -191,6 +191,18 @@ class GltfImporter {
         texture_map_(model.textures.size(), -2) {}
 
   Error run();
+  // One mesh use: the node that places it and its composed world matrix.
+  struct NodeMesh {
+    int mesh;
+    int node;
+    Mat4 world;
+  };
+  // Walks the default scene (depth first, children in order), checking the hierarchy, and lists
+  // every node that has a mesh, in traversal order.
+  Error collect(std::vector<NodeMesh>* out);
+  // Imports every primitive of `mesh` placed by `world`; `done`/`total` count primitives for
+  // the progress.
+  Error importMesh(int mesh, const Mat4& world, std::size_t* done, std::size_t total);
 
  private:
   Error fail(const std::string& where, const std::string& reason) const {
@@ -713,7 +725,7 @@ Error GltfImporter::importPrimitive(int mesh_index, int prim_index, const Mat4& 
   return Error::ok();
 }
 
-Error GltfImporter::run() {
+Error GltfImporter::collect(std::vector<NodeMesh>* out) {
   const std::size_t nn = m_.nodes.size();
 
   // Structure: child indices valid, at most one parent per node.
@@ -770,7 +782,8 @@ Error GltfImporter::run() {
     Mat4 parent;
   };
   std::vector<Item> stack;
-  std::vector<std::pair<int, Mat4>> instances;  // (mesh, world) in traversal order
+  std::vector<NodeMesh>& instances = *out;
+  instances.clear();
   for (int r : roots) {
     stack.push_back({r, identity()});
     while (!stack.empty()) {
@@ -792,28 +805,40 @@ Error GltfImporter::run() {
                                                   std::to_string(m_.meshes.size()) + " meshes)");
         }
         if (n.skin >= 0) warn(nodeLabel(m_, it.node), "skinning is ignored (the mesh is placed by the node transform)");
-        instances.emplace_back(n.mesh, world);
+        instances.push_back({n.mesh, it.node, world});
       }
       for (auto c = n.children.rbegin(); c != n.children.rend(); ++c) stack.push_back({*c, world});
     }
   }
 
-  std::size_t total_prims = 0;
-  for (const auto& inst : instances) total_prims += m_.meshes[static_cast<std::size_t>(inst.first)].primitives.size();
-  std::size_t done = 0;
-  for (const auto& inst : instances) {
-    ++scene_->stats.meshes;
-    const auto& mesh = m_.meshes[static_cast<std::size_t>(inst.first)];
-    for (std::size_t p = 0; p < mesh.primitives.size(); ++p) {
-      if (!progress_->poll(static_cast<double>(done++) / static_cast<double>(std::max<std::size_t>(total_prims, 1)))) {
-        return progress_->cancelled();
-      }
-      if (Error e = importPrimitive(inst.first, static_cast<int>(p), inst.second)) return e;
+  return Error::ok();
+}
+
+Error GltfImporter::importMesh(int mesh_index, const Mat4& world, std::size_t* done, std::size_t total) {
+  ++scene_->stats.meshes;
+  const auto& mesh = m_.meshes[static_cast<std::size_t>(mesh_index)];
+  for (std::size_t p = 0; p < mesh.primitives.size(); ++p) {
+    if (!progress_->poll(static_cast<double>((*done)++) / static_cast<double>(std::max<std::size_t>(total, 1)))) {
+      return progress_->cancelled();
     }
+    if (Error e = importPrimitive(mesh_index, static_cast<int>(p), world)) return e;
   }
   scene_->stats.textures = scene_->textures.size();
   return Error::ok();
 }
+
+Error GltfImporter::run() {
+  std::vector<NodeMesh> instances;
+  if (Error e = collect(&instances)) return e;
+  std::size_t total_prims = 0;
+  for (const auto& inst : instances) total_prims += m_.meshes[static_cast<std::size_t>(inst.mesh)].primitives.size();
+  std::size_t done = 0;
+  for (const auto& inst : instances) {
+    if (Error e = importMesh(inst.mesh, inst.world, &done, total_prims)) return e;
+  }
+  return Error::ok();
+}
+
 
 // ---- Schema pre-pass ------------------------------------------------------------------------
 // tinygltf silently treats a property of the wrong JSON type as absent ("scene": "hello", a
@@ -1022,7 +1047,11 @@ class SchemaCheck {
 
 }  // namespace
 
-Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgress* progress) {
+namespace {
+
+// Reads and parses `path` (schema pre-pass, then tinygltf) into *model; warnings go to
+// scene->warnings. Progress [0, 0.2] of the importer's range.
+Error loadModel(const std::string& path, bool binary, Scene* scene, ImportProgress* progress, tinygltf::Model* model) {
   std::vector<std::uint8_t> bytes;
   if (Error e = readWholeFile(path, &bytes)) return e;
   if (bytes.empty()) return Error::make(ErrorCode::InvalidInput, path + ": file is empty");
@@ -1080,15 +1109,14 @@ Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgr
   fs.WriteWholeFile = &tinygltf::WriteWholeFile;
   fs.user_data = nullptr;
   loader.SetFsCallbacks(fs);
-  tinygltf::Model model;
   std::string err, warn;
   const std::string base_dir = std::filesystem::path(path).parent_path().string();
   bool ok = false;
   if (glb_magic) {
-    ok = loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), static_cast<unsigned int>(bytes.size()),
+    ok = loader.LoadBinaryFromMemory(model, &err, &warn, bytes.data(), static_cast<unsigned int>(bytes.size()),
                                      base_dir);
   } else {
-    ok = loader.LoadASCIIFromString(&model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
+    ok = loader.LoadASCIIFromString(model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
                                     static_cast<unsigned int>(bytes.size()), base_dir);
   }
   if (!ok) {
@@ -1106,8 +1134,83 @@ Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgr
   bytes.clear();
   bytes.shrink_to_fit();
   if (!progress->poll(0.2)) return progress->cancelled();
+  return Error::ok();
+}
+
+// A node matrix usable as an instance transform: finite, within float range (the runtime's
+// transforms are float), last row 0 0 0 1, invertible linear part. Empty when usable.
+std::string instanceMatrixProblem(const Mat4& m) {
+  for (double v : m) {
+    if (!std::isfinite(v) || std::fabs(v) > 1e30) return "has a non-finite or huge value";
+  }
+  if (m[3] != 0.0 || m[7] != 0.0 || m[11] != 0.0 || m[15] != 1.0) return "is not affine (last row not 0 0 0 1)";
+  const double det = m[0] * (m[5] * m[10] - m[9] * m[6]) - m[4] * (m[1] * m[10] - m[9] * m[2]) +
+                     m[8] * (m[1] * m[6] - m[5] * m[2]);
+  if (!std::isfinite(det) || std::fabs(det) <= 1e-30) return "is singular (a zero scale?)";
+  return "";
+}
+
+}  // namespace
+
+Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgress* progress) {
+  tinygltf::Model model;
+  if (Error e = loadModel(path, binary, scene, progress, &model)) return e;
   progress->setRange(0.2 * 0.8, 0.8);  // the caller's import range is [0, 0.8]
   return GltfImporter(path, model, scene, progress).run();
+}
+
+Error importGltfInstanced(const std::string& path, bool binary, InstancedScene* out, ImportProgress* progress) {
+  tinygltf::Model model;
+  Scene top;  // collects the file-level warnings
+  if (Error e = loadModel(path, binary, &top, progress, &model)) return e;
+  progress->setRange(0.2 * 0.8, 0.8);
+  std::vector<GltfImporter::NodeMesh> uses;
+  if (Error e = GltfImporter(path, model, &top, progress).collect(&uses)) return e;
+  out->stats.scene_nodes = top.stats.scene_nodes;
+
+  // Instances with an unusable matrix are left out (warning); meshes in order of first use.
+  std::vector<int> slot(model.meshes.size(), -1);
+  std::vector<GltfImporter::NodeMesh> kept;
+  for (const auto& u : uses) {
+    if (std::string why = instanceMatrixProblem(u.world); !why.empty()) {
+      top.warnings.push_back(path + ": " + nodeLabel(model, u.node) + ": its world transform " + why +
+                             "; the instance is left out");
+      continue;
+    }
+    if (slot[static_cast<std::size_t>(u.mesh)] < 0) {
+      slot[static_cast<std::size_t>(u.mesh)] = static_cast<int>(out->meshes.size());
+      InstancedMesh m;
+      m.gltf_mesh = u.mesh;
+      m.name = model.meshes[static_cast<std::size_t>(u.mesh)].name;
+      out->meshes.push_back(std::move(m));
+    }
+    kept.push_back(u);
+  }
+  std::size_t total_prims = 0;
+  for (const auto& m : out->meshes) total_prims += model.meshes[static_cast<std::size_t>(m.gltf_mesh)].primitives.size();
+  std::size_t done = 0;
+  std::uint64_t triangles = 0;
+  for (auto& m : out->meshes) {
+    // Each mesh in its own space (identity), with its own materials and textures.
+    if (Error e = GltfImporter(path, model, &m.scene, progress).importMesh(m.gltf_mesh, identity(), &done, total_prims)) {
+      return e;
+    }
+    for (const auto& part : m.scene.parts) triangles += part.triangles.size();
+    if (triangles > kImportMaxTriangles) {
+      return Error::make(ErrorCode::OverBudget, path + ": more than " + std::to_string(kImportMaxTriangles) +
+                                                    " triangles in the distinct meshes (import limit)");
+    }
+  }
+  for (const auto& u : kept) {
+    MeshInstance inst;
+    inst.mesh = static_cast<std::size_t>(slot[static_cast<std::size_t>(u.mesh)]);
+    inst.gltf_node = u.node;
+    inst.node_name = model.nodes[static_cast<std::size_t>(u.node)].name;
+    std::copy(u.world.begin(), u.world.end(), inst.to_world.begin());
+    out->instances.push_back(std::move(inst));
+  }
+  out->warnings = std::move(top.warnings);
+  return Error::ok();
 }
 
 }  // namespace svo::bake::detail

@@ -43,7 +43,10 @@ Error readFileHead(const std::string& path, std::size_t max_bytes, std::vector<s
 Error importOpenMesh(const std::string& path, const std::string& ext, Scene* scene, ImportProgress* progress);
 Error importPly(const std::string& path, Scene* scene, ImportProgress* progress);        // our reader
 Error importGltf(const std::string& path, bool binary, Scene* scene, ImportProgress* progress);
-Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progress);
+// Fills out->meshes (raw, not finalised), out->instances, out->warnings, stats.scene_nodes.
+Error importGltfInstanced(const std::string& path, bool binary, InstancedScene* out, ImportProgress* progress);
+// `allow_empty`: a scene left without triangles is not an error (stats.triangles stays 0).
+Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progress, bool allow_empty = false);
 
 // What the OBJ, PLY, OFF and STL readers produce: polygons as the file lists them, with a "has
 // attribute" flag per vertex and face (colours as stored, i.e. sRGB in [0,1]).

@@ -82,4 +82,25 @@ Error importScene(const std::string& path, Scene* out, Progress* progress = null
 // that is not one of supportedImportFormats().
 Error importScene(const std::string& path, const ImportOptions& options, Scene* out, Progress* progress = nullptr);
 
+// A glTF 2.0 file (.gltf, .glb, or ImportOptions::format gltf/glb) kept as instances instead of
+// flattened: every distinct mesh used by a node of the default scene is imported once, in its
+// own mesh space, into InstancedMesh::scene (checked and finalised as importScene's scenes:
+// degenerate triangles dropped, stats and bounds filled), and every node with a mesh becomes a
+// MeshInstance with its composed world matrix. Decisions: a node whose world matrix is not
+// finite, not affine or singular is left out with a warning (a flattened import collapses it);
+// a mesh without any non-degenerate triangle (points, lines, all degenerate) is left out with its
+// instances, with a warning. Order is deterministic (traversal order, as importScene).
+// Errors as importScene, plus: Unsupported for any other format (OBJ, PLY, OFF and STL have no
+// node hierarchy); InvalidInput when no instance with triangles remains; OverBudget when the
+// distinct meshes hold more than kImportMaxTriangles triangles. On failure *out is left empty.
+Error importInstancedScene(const std::string& path, const ImportOptions& options, InstancedScene* out,
+                           Progress* progress = nullptr);
+
+// File stems (and scene object names) for the meshes of an InstancedScene, parallel to
+// scene.meshes: the mesh's name with every byte but [A-Za-z0-9_-] replaced by '_', leading and
+// trailing '_' dropped, at most 48 bytes; "mesh<index in the file>" when that leaves nothing;
+// made unique ignoring case (for case-insensitive file systems) by appending _2, _3, ...
+// Deterministic: depends only on the names and their order.
+std::vector<std::string> meshFileStems(const InstancedScene& scene);
+
 }  // namespace svo::bake

@@ -6,6 +6,7 @@
 #include "svo/format/up_axis.h"
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -59,6 +60,31 @@ struct Scene {
   std::array<float, 3> bounds_max{0, 0, 0};
   // The up axis of the source format (importScene: sourceUpAxis(path)); svo-bake records it
   // in the .svo metadata, svo-reference frames the default view with it.
+  format::UpAxis up_axis = format::UpAxis::PosY;
+};
+
+// A glTF file kept as instances (importInstancedScene): each distinct mesh once, in its own
+// mesh space, and the nodes that place it.
+struct InstancedMesh {
+  int gltf_mesh = -1;  // index into the file's meshes
+  std::string name;    // the mesh's name in the file ("" when it has none)
+  Scene scene;         // its triangles (mesh space: no node transform), materials and textures
+};
+
+struct MeshInstance {
+  std::size_t mesh = 0;  // index into InstancedScene::meshes
+  int gltf_node = -1;    // the node's index in the file
+  std::string node_name;  // "" when the node has none
+  // The node's world transform (the hierarchy's matrices or TRS composed), column-major, affine
+  // with an invertible linear part.
+  std::array<double, 16> to_world{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+};
+
+struct InstancedScene {
+  std::vector<InstancedMesh> meshes;     // in order of first use by the traversal
+  std::vector<MeshInstance> instances;   // nodes with a mesh, depth first, children in order
+  std::vector<std::string> warnings;     // all of them (the meshes' Scene::warnings are moved here)
+  ImportStats stats;                     // totals over the distinct meshes; meshes = distinct meshes
   format::UpAxis up_axis = format::UpAxis::PosY;
 };
 
