@@ -35,7 +35,7 @@ if(SVO_BUILD_BAKE)
   target_compile_definitions(svo_tests_concurrency PRIVATE SVO_HAVE_BAKE=1)
 endif()
 if(SVO_BUILD_BAKE)
-  svo_add_test_dir(bake svo_bake svo_format)
+  svo_add_test_dir(bake svo_bake svo_runtime svo_format)  # svo_runtime: test_bake_scene.cpp loads the scene files
   if(TARGET svo-bake)  # test_bake_cli.cpp runs the built svo-bake
     add_dependencies(svo_tests_bake svo-bake)
   endif()
