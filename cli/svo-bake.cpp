@@ -379,6 +379,9 @@ int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options
     if (std::filesystem::equivalent(out, args.input, ec) || out == args.input) {
       return fail(bake::Error::make(bake::ErrorCode::IoError, "the mesh output would overwrite the input"), out);
     }
+    if (std::filesystem::path(out).lexically_normal() == std::filesystem::path(args.sceneOut).lexically_normal()) {
+      return fail(bake::Error::make(bake::ErrorCode::IoError, "a mesh output would overwrite the scene file (name it .json)"), out);
+    }
     outputs.push_back(out);
   }
   if (!args.quiet) {
