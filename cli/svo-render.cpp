@@ -9,6 +9,9 @@
 #include "svo/runtime/camera_path.h"
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/lod.h"
+#include "svo/runtime/scene.h"
+#include "svo/runtime/scene_file.h"
+#include "svo/runtime/scene_lod.h"
 #include "svo/runtime/supersample.h"
 #ifdef SVO_HAVE_GL
 #include "svo/runtime/gl/gl_renderer.h"
@@ -16,6 +19,7 @@
 
 #include <glm/geometric.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -34,7 +38,9 @@ using runtime::Frame;
 void printHelp() {
   std::printf(
       "Usage: svo-render FILE -o OUT.png [options]\n"
-      "Renders a .svo file with continuous LOD (the CPU ray tracer).\n\n"
+      "       svo-render --scene SCENE.json -o OUT.png [options]\n"
+      "Renders a .svo file, or a scene of instances (formats/FORMAT.md, \"Scene files\"), with\n"
+      "continuous LOD (the CPU ray tracer).\n\n"
       "Camera (world units). Default: the three-quarter view, from 45 degrees to the right of the\n"
       "object's front and 30 degrees above, framed so that the projected bounds fill 90%% of the\n"
       "image's limiting axis (docs/RUNTIME.md, \"Default camera\"). The up axis is the one svo-bake\n"
@@ -52,6 +58,18 @@ void printHelp() {
       svo::cli::cameraFlagsHelp(), svo::cli::shadingFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
   std::printf(
+      "Scenes (--scene SCENE.json; every flag above and below applies, except cross-fade):\n"
+      "  --scene FILE.json       render the scene's instances instead of one FILE; the default\n"
+      "                          camera frames the whole scene (its up axis: the first object's)\n"
+      "  --budget-voxels N       scene budget: voxels drawn per frame, detail distributed across\n"
+      "                          instances by screen-space error (docs/LOD.md, \"Scenes and the\n"
+      "                          budget\"); implies --lod auto\n"
+      "  --budget-ms MS          frame-time budget with feedback (scales the voxel budget); implies\n"
+      "                          --lod auto\n"
+      "  --instance-ids OUT      instance user ids per pixel (.raw uint32 or .png as --ids; 0 =\n"
+      "                          background); not with --ssaa\n"
+      "  With --lod auto every instance gets its own lambda (one controller per instance, its own\n"
+      "  continuous transition); --stats adds per-instance entries (id, lambda, voxels drawn).\n"
       "Output:\n"
       "  -o, --output OUT        colour image, sRGB8 (PNG, or any format OpenImageIO writes)\n"
       "  --depth OUT.exr         linear depth along the view axis (float channel Z, +inf = background)\n"
@@ -86,28 +104,31 @@ void printHelp() {
       ".svo file, 4 render failed, 6 interrupted.\n");
 }
 
+// A uint32 image: .raw = little-endian uint32 per pixel; else 16-bit RGB, R = low, G = high.
+bool writeIdImage(const std::vector<std::uint32_t>& v, int W, int H, const std::string& path,
+                  cli::StagedOutputs* out, std::string* err) {
+  if (cli::lowerExt(path) == ".raw") {
+    std::vector<std::uint8_t> bytes(4 * v.size());
+    for (std::size_t i = 0; i < v.size(); ++i)
+      for (unsigned b = 0; b < 4; ++b) bytes[4 * i + b] = static_cast<std::uint8_t>(v[i] >> (8 * b));
+    return out->writeFile(path, bytes.data(), bytes.size(), err);
+  }
+  std::vector<std::uint16_t> rgb(3 * v.size());
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    rgb[3 * i] = static_cast<std::uint16_t>(v[i] & 0xFFFFu);
+    rgb[3 * i + 1] = static_cast<std::uint16_t>(v[i] >> 16);
+    rgb[3 * i + 2] = 0;
+  }
+  return out->writeImage(path, W, H, 3, cli::PixelType::UInt16, rgb.data(), {}, err);
+}
+
 bool writeOutputs(const Frame& f, const std::string& color, const std::string& depth,
                   const std::string& ids, cli::StagedOutputs* out, std::string* err) {
   const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
   if (!out->writeImage(color, W, H, 3, cli::PixelType::UInt8, f.color.data(), {}, err)) return false;
   if (!depth.empty() && !out->writeImage(depth, W, H, 1, cli::PixelType::Float, f.depth.data(), {"Z"}, err))
     return false;
-  if (!ids.empty()) {
-    if (cli::lowerExt(ids) == ".raw") {
-      std::vector<std::uint8_t> bytes(4 * f.ids.size());
-      for (std::size_t i = 0; i < f.ids.size(); ++i)
-        for (unsigned b = 0; b < 4; ++b) bytes[4 * i + b] = static_cast<std::uint8_t>(f.ids[i] >> (8 * b));
-      if (!out->writeFile(ids, bytes.data(), bytes.size(), err)) return false;
-    } else {
-      std::vector<std::uint16_t> rgb(3 * f.ids.size());
-      for (std::size_t i = 0; i < f.ids.size(); ++i) {
-        rgb[3 * i] = static_cast<std::uint16_t>(f.ids[i] & 0xFFFFu);
-        rgb[3 * i + 1] = static_cast<std::uint16_t>(f.ids[i] >> 16);
-        rgb[3 * i + 2] = 0;
-      }
-      if (!out->writeImage(ids, W, H, 3, cli::PixelType::UInt16, rgb.data(), {}, err)) return false;
-    }
-  }
+  if (!ids.empty() && !writeIdImage(f.ids, W, H, ids, out, err)) return false;
   return true;
 }
 
@@ -147,13 +168,196 @@ std::string lodJson(const runtime::LodStats& s) {
   return buf;
 }
 
+// ---- Scene mode (--scene) ------------------------------------------------------------------
+
+struct SceneRun {
+  std::string scene, output, depthOut, idsOut, instanceIdsOut, statsOut, pathMode;
+  cli::CameraFlags cam;
+  runtime::RenderOptions opt;
+  unsigned samples = 1;
+  int frames = 1;
+  bool sequence = false, quiet = false;
+  bool haveLod = false, haveFrom = false, autoLod = false;
+  double lod = 0.0, lodFrom = 0.0, lodTo = 0.0;
+  runtime::SceneLodParams lodParams;
+};
+
+std::string sceneStatsJson(const Frame& f, const runtime::SceneStats& st, const runtime::SceneLodStats* lod,
+                           int frame, const SceneRun& r, const Camera& cam, format::UpAxis upAxis) {
+  std::string js = statsJson(f, frame, r.opt.transition, r.samples);
+  js.insert(js.size() - 2, cameraJson(cam, upAxis));
+  char buf[320];
+  std::snprintf(buf, sizeof buf, ",\"instances_total\":%zu,\"instances_visible\":%u,\"bvh_nodes_visited\":%llu",
+                st.instances.size(), st.visible_instances, static_cast<unsigned long long>(st.bvh_nodes_visited));
+  std::string extra = buf;
+  if (lod) {
+    std::snprintf(buf, sizeof buf,
+                  ",\"budget_voxels\":%.9g,\"est_voxels\":%.9g,\"est_voxels_target\":%.9g,\"budget_cut\":%s,"
+                  "\"error_px\":%.9g,\"eval_ms\":%.3f",
+                  lod->budget_voxels, lod->est_voxels, lod->est_voxels_target, lod->budget_cut ? "true" : "false",
+                  lod->error_px, lod->eval_ms);
+    extra += buf;
+  }
+  extra += ",\"instances\":[";
+  for (std::size_t i = 0; i < st.instances.size(); ++i) {
+    const runtime::InstanceStats& is = st.instances[i];
+    std::snprintf(buf, sizeof buf,
+                  "%s{\"id\":%u,\"handle\":%u,\"lambda\":%.9g,\"drawn_level\":%u,\"culled\":%s,"
+                  "\"pixels_covered\":%llu,\"voxels_drawn\":%llu,\"nodes_visited\":%llu}",
+                  i ? "," : "", is.user_id, is.handle, is.lambda, is.drawn_level, is.culled ? "true" : "false",
+                  static_cast<unsigned long long>(is.pixels_covered), static_cast<unsigned long long>(is.voxels_drawn),
+                  static_cast<unsigned long long>(is.nodes_visited));
+    extra += buf;
+  }
+  extra += "]";
+  js.insert(js.size() - 2, extra);
+  return js;
+}
+
+int runScene(const SceneRun& r) {
+  runtime::Scene scene;
+  runtime::SceneFileInfo info;
+  if (runtime::Error e = runtime::loadSceneFile(r.scene, &scene, &info, /*fullValidation=*/true); e) {
+    cli::error(e.message);
+    return e.code == runtime::ErrorCode::IoError ? cli::kExitIoError : cli::kExitInvalidInput;
+  }
+  if (scene.instanceCount() == 0) {
+    cli::error(r.scene + ": the scene has no instances");
+    return cli::kExitInvalidInput;
+  }
+  std::uint32_t finest = 0;
+  for (std::size_t o = 0; o < scene.objectCount(); ++o)
+    finest = std::max(finest, scene.object(static_cast<runtime::ObjectHandle>(o)).finestLevel());
+  for (double l : {r.haveLod ? r.lod : 0.0, r.lodFrom, r.lodTo})
+    if (l > finest)
+      return cli::usageError("lod " + std::to_string(l) + " is beyond the finest level " + std::to_string(finest) +
+                             " of every object in " + r.scene);
+  runtime::Bounds bounds = scene.worldBounds();
+  const glm::vec3 ext = bounds.extent();
+  if (!(ext.x >= 0 && ext.y >= 0 && ext.z >= 0) || !(glm::length(ext) > 0.0f)) {
+    cli::error(r.scene + ": the visible instances have empty bounds");
+    return cli::kExitInvalidInput;
+  }
+  const glm::dvec3 eyeV(r.cam.eye[0], r.cam.eye[1], r.cam.eye[2]);
+  const glm::dvec3 targetV(r.cam.target[0], r.cam.target[1], r.cam.target[2]);
+  const glm::dvec3 upV(r.cam.up[0], r.cam.up[1], r.cam.up[2]);
+  const format::UpAxis upAxis = r.cam.have_up_axis ? r.cam.up_axis : scene.object(0).upAxis();
+  const Camera base = runtime::framedCamera(bounds, static_cast<std::uint32_t>(r.cam.width),
+                                            static_cast<std::uint32_t>(r.cam.height), r.cam.fov,
+                                            r.cam.have_eye ? &eyeV : nullptr, r.cam.have_target ? &targetV : nullptr,
+                                            r.cam.have_up ? &upV : nullptr, upAxis);
+  if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
+  if (std::string e = runtime::validateSupersample(base, r.samples); !e.empty()) return cli::usageError("--ssaa: " + e);
+
+  auto renderer = runtime::makeCpuSceneRenderer();
+  runtime::CpuRenderer passRenderer;  // fill-accurate's separate passes
+  runtime::SceneLod sceneLod(r.lodParams, &passRenderer);
+  if (r.autoLod && !sceneLod.error().empty()) return cli::usageError(sceneLod.error());
+  runtime::SceneRenderOptions so;
+  so.base = r.opt;
+  const bool reuse = r.autoLod && r.lodParams.lod.reuse_previous_frame;
+  if (reuse) so.base.want_depth = so.base.want_ids = true;
+  runtime::SceneStats prevStats;
+  Frame prevFrame;
+  bool havePrev = false;
+  runtime::SceneLodStats lodStats;
+  std::string stats;
+  cli::StagedOutputs outputs;
+  for (int k = 0; k < r.frames; ++k) {
+    if (cli::interruptFlag().load()) {
+      cli::error("interrupted");
+      return cli::kExitInterrupted;
+    }
+    const double u = r.frames > 1 ? static_cast<double>(k) / static_cast<double>(r.frames - 1) : 0.0;
+    runtime::CameraPath path = runtime::CameraPath::Dolly;
+    const Camera cam =
+        runtime::parseCameraPath(r.pathMode, &path) ? runtime::pathCamera(base, bounds, path, k, r.frames, upAxis) : base;
+    if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
+    so.base.lambda = r.haveFrom ? r.lodFrom + (r.lodTo - r.lodFrom) * u : r.haveLod ? r.lod : finest;
+    so.lambdas.clear();
+    if (r.autoLod) {
+      if (runtime::Error e = sceneLod.evaluate(scene, cam, havePrev ? &prevStats : nullptr, &so.lambdas, &lodStats,
+                                               havePrev && reuse ? &prevFrame : nullptr);
+          e) {
+        cli::error(r.scene + ": LOD evaluation failed: " + e.message);
+        return cli::kExitRuntimeError;
+      }
+    }
+    Frame f;
+    runtime::SceneStats st;
+    if (r.samples == 1) {
+      if (runtime::Error e = runtime::renderSceneToFrame(*renderer, scene, runtime::cameraBasis(cam), so, &f, &st); e) {
+        cli::error(r.scene + ": render failed: " + e.message);
+        return cli::kExitRuntimeError;
+      }
+    } else {
+      Camera big = cam;
+      big.width = cam.width * r.samples;
+      big.height = cam.height * r.samples;
+      big.shift_x *= r.samples;
+      big.shift_y *= r.samples;
+      runtime::SceneRenderOptions bo = so;
+      bo.base.want_depth = so.base.want_depth || so.base.want_ids;
+      Frame bf;
+      if (runtime::Error e = runtime::renderSceneToFrame(*renderer, scene, runtime::cameraBasis(big), bo, &bf, &st); e) {
+        cli::error(r.scene + ": render failed: " + e.message);
+        return cli::kExitRuntimeError;
+      }
+      if (std::string e = runtime::boxFilterFrame(bf, r.samples, so.base.max_threads, &f); !e.empty()) {
+        cli::error(r.scene + ": render failed: " + e);
+        return cli::kExitRuntimeError;
+      }
+      if (!so.base.want_depth) f.depth.clear();
+      f.stats.render_ms = st.total.render_ms;
+    }
+    std::string err;
+    const std::string co = r.sequence ? cli::numberedName(r.output, k) : r.output;
+    const std::string de = r.depthOut.empty() ? "" : r.sequence ? cli::numberedName(r.depthOut, k) : r.depthOut;
+    const std::string id = r.idsOut.empty() ? "" : r.sequence ? cli::numberedName(r.idsOut, k) : r.idsOut;
+    const std::string ii =
+        r.instanceIdsOut.empty() ? "" : r.sequence ? cli::numberedName(r.instanceIdsOut, k) : r.instanceIdsOut;
+    if (!writeOutputs(f, co, de, id, &outputs, &err) ||
+        (!ii.empty() && !writeIdImage(f.instance_ids, static_cast<int>(f.width), static_cast<int>(f.height), ii,
+                                      &outputs, &err))) {
+      cli::error(err);
+      return cli::kExitIoError;
+    }
+    stats += sceneStatsJson(f, st, r.autoLod ? &lodStats : nullptr, k, r, cam, upAxis);
+    if (!r.quiet) {
+      char line[320];
+      std::snprintf(line, sizeof line,
+                    "%s: %ux%u (%u spp), %zu instances (%u visible), %llu px covered, %llu voxels%s, %.1f ms", co.c_str(),
+                    f.width, f.height, r.samples * r.samples, scene.instanceCount(), st.visible_instances,
+                    static_cast<unsigned long long>(f.stats.pixels_covered),
+                    static_cast<unsigned long long>(f.stats.voxels_drawn),
+                    r.autoLod && lodStats.budget_cut ? " (budget cut)" : "", f.stats.render_ms);
+      cli::info(line);
+    }
+    prevStats = std::move(st);
+    prevFrame = std::move(f);
+    havePrev = true;
+  }
+  std::string err;
+  if (!r.statsOut.empty() && !outputs.writeFile(r.statsOut, stats.data(), stats.size(), &err)) {
+    cli::error(err);
+    return cli::kExitIoError;
+  }
+  if (!outputs.commit(&err)) {
+    cli::error(err);
+    return cli::kExitIoError;
+  }
+  return cli::kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   cli::init("svo-render");
   cli::installSignalHandlers();
 
-  std::string file, output, depthOut, idsOut, statsOut, pathMode;
+  std::string file, output, depthOut, idsOut, statsOut, pathMode, scenePath, instanceIdsOut;
+  long long budgetVoxels = -1;
+  double budgetMs = -1.0;
   cli::CameraFlags camFlags;
   cli::ShadingFlags shadeFlags;
   long long &width = camFlags.width, &height = camFlags.height;
@@ -189,6 +393,16 @@ int main(int argc, char** argv) {
       if (!value(&idsOut)) return cli::usageError("--ids needs a file name");
     } else if (a == "--stats") {
       if (!value(&statsOut)) return cli::usageError("--stats needs a file name");
+    } else if (a == "--scene") {
+      if (!value(&scenePath)) return cli::usageError("--scene needs a scene file");
+    } else if (a == "--instance-ids") {
+      if (!value(&instanceIdsOut)) return cli::usageError("--instance-ids needs a file name");
+    } else if (a == "--budget-voxels") {
+      if (!value(&v) || !cli::parseInt(v, 1, 1ll << 40, &budgetVoxels))
+        return cli::usageError("--budget-voxels needs an integer between 1 and 2^40");
+    } else if (a == "--budget-ms") {
+      if (!value(&v) || !cli::parseFloat(v, &budgetMs) || !(budgetMs > 0.0) || !(budgetMs <= 1e6))
+        return cli::usageError("--budget-ms needs a number of milliseconds above 0 (at most 1e6)");
     } else if (const int cr = cli::parseCameraFlag(a, i + 1 < argc ? argv[i + 1] : nullptr,
                                                    runtime::kMaxImageSide, &camFlags, &v);
                cr != 0) {
@@ -265,7 +479,22 @@ int main(int argc, char** argv) {
   }
   cli::applyShadingFlags(shadeFlags, &opt.shading);
   if (std::string e = runtime::validateShading(opt.shading); !e.empty()) return cli::usageError("shading: " + e);
-  if (file.empty()) return cli::usageError("no input file");
+  const bool budget = budgetVoxels > 0 || budgetMs > 0.0;
+  if (!scenePath.empty()) {
+    if (!file.empty()) return cli::usageError("give either a .svo FILE or --scene, not both");
+    if (budget && (haveFrom || haveLod)) return cli::usageError("--budget-voxels/--budget-ms choose lambda themselves (they imply --lod auto); drop --lod");
+    if (budget) autoLod = true;
+    if (opt.transition == runtime::Transition::CrossFade)
+      return cli::usageError("--transition cross-fade is not available for scenes (paper, center or discrete)");
+    if (backend != "cpu") return cli::usageError("--scene renders with --backend cpu only in this build");
+    if (!instanceIdsOut.empty() && cli::lowerExt(instanceIdsOut) != ".raw" && cli::lowerExt(instanceIdsOut) != ".png")
+      return cli::usageError("--instance-ids must name a .png or .raw file");
+    if (!instanceIdsOut.empty() && ssaa > 1) return cli::usageError("--instance-ids is not available with --ssaa");
+  } else {
+    if (budget) return cli::usageError("--budget-voxels and --budget-ms need --scene");
+    if (!instanceIdsOut.empty()) return cli::usageError("--instance-ids needs --scene");
+  }
+  if (file.empty() && scenePath.empty()) return cli::usageError("no input file");
   if (output.empty()) return cli::usageError("no output image (-o OUT.png)");
   if (haveFrom != haveTo) return cli::usageError("--lod-from and --lod-to go together");
   if (haveFrom && haveLod) return cli::usageError("--lod conflicts with --lod-from/--lod-to");
@@ -278,6 +507,40 @@ int main(int argc, char** argv) {
     return cli::usageError("--ids must name a .png or .raw file");
   if (!depthOut.empty() && cli::lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");
   const bool sequence = haveFrames;
+  if (!scenePath.empty()) {
+    SceneRun r;
+    r.scene = scenePath;
+    r.output = output;
+    r.depthOut = depthOut;
+    r.idsOut = idsOut;
+    r.instanceIdsOut = instanceIdsOut;
+    r.statsOut = statsOut;
+    r.pathMode = pathMode;
+    r.cam = camFlags;
+    r.opt = opt;
+    r.opt.max_threads = static_cast<unsigned>(threads);
+    for (int c = 0; c < 3; ++c) r.opt.background[c] = static_cast<std::uint8_t>(bg[c]);
+    r.opt.want_depth = !depthOut.empty();
+    r.opt.want_ids = !idsOut.empty();
+    r.samples = static_cast<unsigned>(ssaa);
+    r.frames = static_cast<int>(frames);
+    r.sequence = sequence;
+    r.quiet = quiet;
+    r.haveLod = haveLod;
+    r.haveFrom = haveFrom;
+    r.autoLod = autoLod;
+    r.lod = lod;
+    r.lodFrom = lodFrom;
+    r.lodTo = lodTo;
+    r.lodParams.lod = lodParams;
+    r.lodParams.lod.max_threads = static_cast<unsigned>(threads);
+    r.lodParams.budget_voxels = budgetVoxels > 0 ? static_cast<std::uint64_t>(budgetVoxels) : 0;
+    r.lodParams.budget_ms = budgetMs > 0.0 ? budgetMs : 0.0;
+    r.lodParams.transition = opt.transition;
+    r.lodParams.rounding = opt.rounding;
+    if (std::string e = runtime::validateSceneLodParams(r.lodParams); !e.empty()) return cli::usageError(e);
+    return runScene(r);
+  }
 
   runtime::SvoObject obj;
   // Always the full validation: the renderers follow child and fade indices, which only the

@@ -403,3 +403,105 @@ TEST_F(SvoRender, DefaultViewUsesTheRecordedUpAxis) {
   EXPECT_NE(err.find("--up-axis must be one of +x, -x, +y, -y, +z or -z"), std::string::npos) << err;
   EXPECT_FALSE(exists(d + "bad_up.png"));
 }
+
+// ---- --scene ------------------------------------------------------------------------------
+
+namespace {
+// A scene of a sphere and a box (three instances, ids 7, 8, 9) in `SvoRender::dir()`.
+std::string writeTestScene(const std::string& dir) {
+  const std::string path = dir + "scene.json";
+  static bool written = false;
+  if (written) return path;
+  EXPECT_FALSE(svo::format::writeFile(svo::test::sphereShell(64), dir + "scene_sphere.svo"));
+  EXPECT_FALSE(svo::format::writeFile(svo::test::solidBox(32), dir + "scene_box.svo"));
+  std::ofstream f(path);
+  f << "{\"format\":\"svo-scene\",\"version\":1,\n"
+       " \"objects\":[{\"name\":\"sphere\",\"file\":\"scene_sphere.svo\"},{\"name\":\"box\",\"file\":\"scene_box.svo\"}],\n"
+       " \"instances\":[\n"
+       "  {\"object\":\"sphere\",\"id\":7},\n"
+       "  {\"object\":\"sphere\",\"transform\":[0.5,0,0,0, 0,0.5,0,0, 0,0,0.5,0, 2.5,0,0,1],\"id\":8},\n"
+       "  {\"object\":\"box\",\"transform\":[0,0,-1,0, 0,1,0,0, 1,0,0,0, -2.5,0,0,1],\"id\":9}]}\n";
+  written = true;
+  return path;
+}
+}  // namespace
+
+TEST_F(SvoRender, SceneRendersEveryInstanceWithStatsAndIds) {
+  const std::string scene = writeTestScene(dir());
+  const std::string out = dir() + "scene.png", ids = dir() + "scene_ids.raw", st = dir() + "scene_stats.json";
+  std::string err;
+  ASSERT_EQ(run("--scene " + scene + " -o " + out + " --instance-ids " + ids + " --stats " + st +
+                    " --width 120 --height 60 --lod 4.5",
+                &err),
+            0)
+      << err;
+  ASSERT_TRUE(exists(out));
+  const std::string raw = readAll(ids);
+  ASSERT_EQ(raw.size(), 4u * 120 * 60);
+  std::vector<std::uint32_t> seen(10, 0);
+  for (std::size_t i = 0; i < raw.size(); i += 4) {
+    std::uint32_t v = 0;
+    for (int b = 0; b < 4; ++b) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(raw[i + b])) << (8 * b);
+    ASSERT_TRUE(v == 0 || (v >= 7 && v <= 9)) << v;
+    ++seen[v];
+  }
+  // The default camera frames the whole scene: all three instances are in the picture.
+  EXPECT_GT(seen[7], 100u);
+  EXPECT_GT(seen[8], 20u);
+  EXPECT_GT(seen[9], 20u);
+  const std::string js = readAll(st);
+  EXPECT_NE(js.find("\"instances_total\":3"), std::string::npos) << js;
+  EXPECT_NE(js.find("\"id\":8,\"handle\":1,\"lambda\":4.5"), std::string::npos) << js;
+  EXPECT_NE(js.find("\"voxels_drawn\":"), std::string::npos);
+  EXPECT_TRUE(temporaries(dir()).empty());
+}
+
+TEST_F(SvoRender, SceneBudgetCutsVoxelsAndAutoLodRunsPerInstance) {
+  const std::string scene = writeTestScene(dir());
+  const std::string free = dir() + "free.json", cut = dir() + "cut.json";
+  std::string err;
+  ASSERT_EQ(run("--scene " + scene + " -o " + dir() + "free.png --stats " + free +
+                    " --width 160 --height 80 --lod auto --frames 3",
+                &err),
+            0)
+      << err;
+  ASSERT_EQ(run("--scene " + scene + " -o " + dir() + "cut.png --stats " + cut +
+                    " --width 160 --height 80 --budget-voxels 300 --frames 12",
+                &err),
+            0)
+      << err;
+  auto lastVoxels = [](const std::string& js) {
+    const std::size_t line = js.rfind("{\"frame\"");
+    const std::size_t k = js.find("\"voxels_drawn\":", line);
+    return std::stoull(js.substr(k + 15));
+  };
+  const std::string a = readAll(free), b = readAll(cut);
+  EXPECT_NE(b.find("\"budget_cut\":true"), std::string::npos) << b;
+  EXPECT_LT(lastVoxels(b), lastVoxels(a));
+  EXPECT_LT(lastVoxels(b), 2 * 300ull);  // the estimate holds the budget to within its error
+  EXPECT_TRUE(exists(dir() + "cut_0011.png"));
+}
+
+TEST_F(SvoRender, SceneRejectsBadInputWithoutOutput) {
+  const std::string scene = writeTestScene(dir());
+  const std::string out = dir() + "bad_scene.png";
+  std::string err;
+  EXPECT_EQ(run("--scene " + dir() + "missing.json -o " + out, &err), 2) << err;
+  EXPECT_NE(err.find("missing.json"), std::string::npos) << err;
+  {
+    std::ofstream f(dir() + "broken.json");
+    f << "{\"format\":\"svo-scene\",\"version\":1,\"objects\":[],\"instances\":[{\"object\":\"nope\"}]}";
+  }
+  EXPECT_EQ(run("--scene " + dir() + "broken.json -o " + out, &err), 3) << err;
+  EXPECT_NE(err.find("broken.json"), std::string::npos) << err;
+  EXPECT_EQ(run("--scene " + scene + " " + sphere() + " -o " + out, &err), 1);
+  EXPECT_EQ(run(sphere() + " --budget-voxels 100 -o " + out, &err), 1);
+  EXPECT_NE(err.find("--scene"), std::string::npos) << err;
+  EXPECT_EQ(run("--scene " + scene + " --transition cross-fade -o " + out, &err), 1);
+  EXPECT_EQ(run("--scene " + scene + " --ssaa 2 --instance-ids " + dir() + "i.raw -o " + out, &err), 1);
+  EXPECT_EQ(run("--scene " + scene + " --budget-voxels 100 --lod 2 -o " + out, &err), 1);
+  EXPECT_EQ(run("--scene " + scene + " --budget-voxels 0 -o " + out, &err), 1);
+  EXPECT_EQ(run("--scene " + scene + " --lod 40 -o " + out, &err), 1);
+  EXPECT_FALSE(exists(out));
+  EXPECT_TRUE(temporaries(dir()).empty());
+}
