@@ -1,5 +1,5 @@
 // svo/runtime/gl/context.h
-// Brief: a headless OpenGL 4.5 core context through EGL, with no window and no display server.
+// Brief (API): a headless OpenGL 4.5 core context through EGL, with no window and no display server.
 // Platform order (Platform::Auto): the hardware devices of EGL_EXT_platform_device first (those
 // EGL_EXT_device_enumeration lists without EGL_MESA_device_software: NVIDIA's headless path), then
 // EGL_MESA_platform_surfaceless (Mesa: llvmpipe or a Mesa GPU driver), then the software devices.

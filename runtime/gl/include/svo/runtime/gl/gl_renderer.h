@@ -1,5 +1,5 @@
 // svo/runtime/gl/gl_renderer.h
-// Brief: the OpenGL 4.5 backend behind the Renderer interface, with two pipelines that draw
+// Brief (API): the OpenGL 4.5 backend behind the Renderer interface, with two pipelines that draw
 // the same images as the CPU ray tracer (renderer.h's transitions, box geometry, shading, ids
 // and depth), and the paper's GPU measurements for LOD evaluation (section 5.2 and 5.1).
 //
