@@ -29,6 +29,11 @@ enum BufferBinding : GLuint {
 };
 inline constexpr GLuint kBindingCount = kBindSeen + 1;
 
+// The scene raster program with ids (shaders.h kSceneIdsDefine) writes colour attachment 0 and
+// these four more: 1 R32UI user id, 2 R32UI node id, 3 RG32UI (instance handle + 1, box key),
+// 4 R32F view depth t.
+inline constexpr GLint kSceneIdOutputs = 4;
+
 // std140 mirror of shaders::kCommon's FrameU.
 struct FrameUniforms {
   float eye[4], forward[4], right[4], up[4], light[4], grid_min[4], grid_max[4];

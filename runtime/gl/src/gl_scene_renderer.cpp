@@ -151,6 +151,8 @@ struct Draw {
   std::size_t ubo_offset;
   GLsizei boxes;
   bool mirrored;  // the transform flips handedness: the cube's winding is reversed
+  std::uint32_t user_id;
+  InstanceHandle handle;
 };
 
 Error gpuError(const std::string& what) { return Error::make(ErrorCode::BackendFailure, what); }
@@ -160,7 +162,7 @@ Error gpuError(const std::string& what) { return Error::make(ErrorCode::BackendF
 struct GlSceneRenderer::Impl {
   GlSceneOptions options;
   ObjectCache objects;
-  GLuint prog = 0, vao = 0, cube = 0, lut = 0, dummy = 0, ubo = 0, own_fbo = 0;
+  GLuint prog = 0, prog_ids = 0, vao = 0, cube = 0, lut = 0, dummy = 0, ubo = 0, own_fbo = 0;
   std::uint64_t ubo_bytes = 0;
   GLint ubo_align = 256, max_draw_buffers = 8, max_clip = 8;
   std::vector<std::uint8_t> staging;
@@ -173,6 +175,7 @@ GlSceneRenderer::~GlSceneRenderer() {
   Impl& m = *impl_;
   m.objects.destroyAll();
   if (m.prog != 0) glDeleteProgram(m.prog);
+  if (m.prog_ids != 0) glDeleteProgram(m.prog_ids);
   GLuint bufs[] = {m.cube, m.lut, m.dummy, m.ubo};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
@@ -236,12 +239,17 @@ std::uint64_t GlSceneRenderer::objectBytes() const { return impl_->objects.total
 
 Error GlSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
                                    const GlTargets& targets, SceneStats* stats) {
+  return draw(scene, view, options, targets, false, stats);
+}
+
+Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
+                            const GlTargets& targets, bool ids, SceneStats* stats) {
   Impl& m = *impl_;
   const RenderOptions& base = options.base;
   // ---- Checks (nothing drawn, no state touched on failure) ----
   if (view.width < 1 || view.height < 1)
     return Error::make(ErrorCode::InvalidArgument, "the view has an empty image");
-  if (view.proj_zz == 0.0f && view.proj_zw == 0.0f)
+  if (!ids && view.proj_zz == 0.0f && view.proj_zw == 0.0f)
     return Error::make(ErrorCode::InvalidArgument,
                        "the view has no window-depth row (a perspective camera needs near_depth > 0)");
   if (targets.viewport.w != view.width || targets.viewport.h != view.height)
@@ -256,6 +264,16 @@ Error GlSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, 
     return Error::make(ErrorCode::InvalidArgument, "lambdas has " + std::to_string(options.lambdas.size()) +
                                                        " entries for " + std::to_string(scene.instanceSlots()) +
                                                        " instance slots");
+  if (ids && m.prog_ids == 0) {
+    // Compiled on first use: only the headless SceneRenderer (makeGlSceneRenderer) needs it.
+    const char* kCommon = shaders::kCommon;
+    const std::vector<std::pair<GLenum, std::vector<const char*>>> stages = {
+        {GL_VERTEX_SHADER, {kCommon, shaders::kRasterVertex}},
+        {GL_FRAGMENT_SHADER,
+         {kCommon, shaders::kSceneDefine, shaders::kSceneIdsDefine, shaders::kRayBox, shaders::kRasterFragment}}};
+    if (std::string e = compileProgram(stages, "scene raster with ids", &m.prog_ids); !e.empty())
+      return Error::make(ErrorCode::BackendFailure, e);
+  }
   if (m.options.check_errors)
     while (glGetError() != GL_NO_ERROR) {
     }
@@ -280,6 +298,7 @@ Error GlSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, 
   m.staging.clear();
   SceneStats st;
   std::uint64_t boxesTotal = 0;
+  double tMaxDrawn = 0.0;  // ids: the largest view depth of a drawn instance's clip box
   for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
     const InstanceRecord& rec = scene.instance(h);
     if (!rec.alive || !rec.visible) continue;
@@ -391,7 +410,8 @@ Error GlSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, 
       const double det = static_cast<double>(tw.m[0]) * (static_cast<double>(tw.m[5]) * tw.m[10] - static_cast<double>(tw.m[9]) * tw.m[6]) -
                          static_cast<double>(tw.m[4]) * (static_cast<double>(tw.m[1]) * tw.m[10] - static_cast<double>(tw.m[9]) * tw.m[2]) +
                          static_cast<double>(tw.m[8]) * (static_cast<double>(tw.m[1]) * tw.m[6] - static_cast<double>(tw.m[5]) * tw.m[2]);
-      m.draws.push_back(Draw{gpu, offset, static_cast<GLsizei>(boxes), det < 0.0});
+      m.draws.push_back(Draw{gpu, offset, static_cast<GLsizei>(boxes), det < 0.0, rec.user_id, h});
+      tMaxDrawn = std::max(tMaxDrawn, tMax);
       is.nodes_visited = boxes;
       boxesTotal += boxes;
       ++st.visible_instances;
@@ -449,9 +469,21 @@ Error GlSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, 
     glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
     const GLboolean c = targets.write_color ? GL_TRUE : GL_FALSE;
     glColorMaski(0, c, c, c, c);
-    for (GLint i = 1; i < m.max_draw_buffers; ++i) glColorMaski(static_cast<GLuint>(i), GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+    const GLint idOutputs = ids ? kSceneIdOutputs : 0;
+    for (GLint i = 1; i < m.max_draw_buffers; ++i) {
+      const GLboolean on = i <= idOutputs ? GL_TRUE : GL_FALSE;
+      glColorMaski(static_cast<GLuint>(i), on, on, on, on);
+    }
     for (GLint i = 0; i < m.max_clip; ++i) glDisable(static_cast<GLenum>(GL_CLIP_DISTANCE0 + i));
-    glUseProgram(m.prog);
+    const GLuint prog = ids ? m.prog_ids : m.prog;
+    if (ids) {
+      // t * scale < 0.5 for every fragment (t <= the clip boxes' largest depth): a power of two,
+      // so the depth test orders the fragments exactly as their t.
+      int e = 0;
+      std::frexp(std::max(tMaxDrawn, 1e-30), &e);
+      glProgramUniform1f(prog, 1, static_cast<float>(std::ldexp(1.0, -(e + 1))));
+    }
+    glUseProgram(prog);
     glBindVertexArray(m.vao);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLut, m.lut);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCounters, m.dummy);
@@ -461,6 +493,7 @@ Error GlSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, 
       glBindBufferRange(GL_UNIFORM_BUFFER, 0, m.ubo, static_cast<GLintptr>(d.ubo_offset),
                         static_cast<GLsizeiptr>(sizeof(FrameUniforms)));
       d.object->bind(m.dummy);
+      if (ids) glProgramUniform2ui(prog, 0, d.user_id, d.handle + 1u);
       glFrontFace(d.mirrored ? GL_CW : GL_CCW);
       glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, d.boxes);
     }

@@ -522,8 +522,12 @@ bool rayBox(vec3 o, vec3 d, vec3 bmin, vec3 bmax, out float t) {
 // Raster pipeline, fragment stage. GlRenderer's targets (colour, linear depth, depth-and-id,
 // box key; gl_FragDepth a linear code of the grid's depth range); with kSceneDefine first (the
 // scene renderer), one colour output in the application's framebuffer and gl_FragDepth the
-// window depth OpenGL would write for the same projection (camera.h windowDepth).
+// window depth OpenGL would write for the same projection (camera.h windowDepth). With
+// kSceneIdsDefine after it (the scene.h SceneRenderer on its own framebuffer), also the
+// instance's user id, the node id, (instance handle + 1, box key) and the linear depth t, and
+// gl_FragDepth = t times a power of two (exactly t's order: the nearest fragment wins).
 inline constexpr const char* kSceneDefine = "#define SVO_SCENE 1\n";
+inline constexpr const char* kSceneIdsDefine = "#define SVO_SCENE_IDS 1\n";
 inline constexpr const char* kRasterFragment = R"GLSL(
 flat in vec3 vMin;
 flat in vec3 vMax;
@@ -535,6 +539,14 @@ flat in uint vId;
 flat in uint vKey;
 #ifdef SVO_SCENE
 layout(location = 0) out vec4 oColor;
+#ifdef SVO_SCENE_IDS
+layout(location = 1) out uint oUserId;
+layout(location = 2) out uint oNodeId;
+layout(location = 3) out uvec2 oInstanceKey;  // instance handle + 1, box key (vKey)
+layout(location = 4) out float oT;
+layout(location = 0) uniform uvec2 uInstance;  // user id, handle + 1
+layout(location = 1) uniform float uTScale;    // a power of two: t * uTScale < 1
+#endif
 #else
 layout(location = 0) out uvec4 oColor;
 layout(location = 1) out float oDepth;
@@ -570,7 +582,14 @@ void main() {
     if (!(tStart < tEnd && tx > tStart && te < tEnd)) discard;
   }
   uvec3 rgb = shade(vColor, surfLight(vN0, vN1, vLerp != 0u, d));
-#ifdef SVO_SCENE
+#if defined(SVO_SCENE_IDS)
+  gl_FragDepth = t * uTScale;
+  oColor = vec4(vec3(rgb) * (1.0 / 255.0), 1.0);
+  oUserId = uInstance.x;
+  oNodeId = vId;
+  oInstanceKey = uvec2(uInstance.y, vKey);
+  oT = t;
+#elif defined(SVO_SCENE)
   precise float wClip = uFlags.x != 0u ? 1.0 : t;
   precise float zNdc = (uWin.x * -t + uWin.y) / wClip;
   precise float zWin = uRange.z * zNdc + uRange.w;

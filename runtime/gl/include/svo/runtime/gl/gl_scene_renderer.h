@@ -1,5 +1,5 @@
 // svo/runtime/gl/gl_scene_renderer.h
-// Brief: draws a scene of instances (scene.h) with the APPLICATION's OpenGL 4.5 context into
+// Brief (API): draws a scene of instances (scene.h) with the APPLICATION's OpenGL 4.5 context into
 // the application's framebuffer (or colour and depth textures it passes), depth-tested
 // against its depth attachment, so voxel objects and the application's own meshes occlude
 // each other. No EGL or window-system call is made: whatever context is current on the
@@ -22,6 +22,7 @@
 #pragma once
 
 #include "svo/runtime/error.h"
+#include "svo/runtime/gl/context.h"
 #include "svo/runtime/gl/gl_renderer.h"
 #include "svo/runtime/scene.h"
 
@@ -95,8 +96,37 @@ class GlSceneRenderer {
 
  private:
   struct Impl;
+  friend class GlTargetSceneRenderer;
   GlSceneRenderer();
+  // renderScene, or with `ids` the program that also writes gl_common.h's id attachments
+  // (kSceneIdOutputs) and the depth t * 2^-k (no window-depth row needed).
+  Error draw(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options, const GlTargets& targets,
+             bool ids, SceneStats* stats);
   std::unique_ptr<Impl> impl_;
 };
+
+// ---- The scene.h SceneRenderer on the GPU ---------------------------------------------------
+// makeGlSceneRenderer: the same pipeline behind scene.h's SceneRenderer interface, writing the
+// caller's CPU buffers (RenderTargets), so that it can stand wherever makeCpuSceneRenderer()
+// does (renderSceneToFrame, svo-render --scene). It owns a headless GlContext (context.h) and a
+// GlSceneRenderer, made current for each call (any thread, one call at a time: calls are
+// serialised; a context the caller had current on the thread is current again afterwards,
+// also after create and destruction). Per call it draws every instance into its own framebuffer of the camera's size
+// (RGBA8 colour, R32UI user id, R32UI node id, RG32UI instance handle + 1 and box key, R32F
+// view depth t, DEPTH_COMPONENT32F ordered as t), nearest fragment first, reads it back and
+// writes the targets on the CPU exactly as the CPU scene renderer does: viewport, scissor,
+// strides, clear, RGB8/RGBA8, Linear or Window depth (windowDepth of the read-back t), the
+// depth test with depth_func against what the targets hold and depth_write. So compositing
+// over a pre-filled colour and depth buffer needs no upload, and the result is the CPU's
+// wherever both find the same nearest box per pixel (docs/GL.md lists where they can differ).
+// Stats: as the CPU's (pixels_covered and voxels_drawn per instance from the read-back keys,
+// same definitions), except nodes_visited (boxes submitted) and bvh_nodes_visited (0).
+// Views without a window-depth row (near 0) are fine; Transition::CrossFade is Unsupported.
+struct GlSceneRendererOptions {
+  ContextOptions context;
+  GlSceneOptions scene;
+};
+// Null with *error (which step failed: no EGL, no device, no OpenGL 4.5, a compile log).
+std::unique_ptr<SceneRenderer> makeGlSceneRenderer(const GlSceneRendererOptions& options, Error* error);
 
 }  // namespace svo::runtime::gl

@@ -1,0 +1,350 @@
+// scene.h's SceneRenderer on the GPU (gl_scene_renderer.h, makeGlSceneRenderer): a headless
+// context, the GlSceneRenderer's id program into an own framebuffer, read back, then the
+// targets written on the CPU with the CPU scene renderer's rules (region, clear, depth test,
+// formats) and its statistics computed from the read-back keys.
+#include "svo/runtime/gl/gl_scene_renderer.h"
+
+#include "gl_common.h"
+
+#include <epoxy/egl.h>
+#include <epoxy/gl.h>
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace svo::runtime::gl {
+
+using detail::kSceneIdOutputs;
+
+namespace {
+
+// camera.h's limits and the fields a renderer relies on (the CPU scene renderer's checks).
+std::string checkBasis(const CameraBasis& b) {
+  if (b.width < 1 || b.width > kMaxImageSide || b.height < 1 || b.height > kMaxImageSide ||
+      static_cast<std::uint64_t>(b.width) * b.height > kMaxImagePixels)
+    return "camera image " + std::to_string(b.width) + "x" + std::to_string(b.height) + " is outside 1.." +
+           std::to_string(kMaxImageSide) + " per side and " + std::to_string(kMaxImagePixels) + " pixels";
+  const float v[] = {b.eye.x, b.eye.y, b.eye.z, b.forward.x, b.forward.y, b.forward.z, b.right.x, b.right.y,
+                     b.right.z, b.up.x, b.up.y, b.up.z, b.tan_half_fov_y, b.aspect, b.shift_x, b.shift_y,
+                     b.jitter_x, b.jitter_y, b.near_depth, b.proj_zz, b.proj_zw};
+  for (float x : v)
+    if (!std::isfinite(x)) return "camera basis has a non-finite field";
+  if (!(b.tan_half_fov_y > 0.0f) || !(b.aspect > 0.0f)) return "camera basis needs a positive field of view and aspect";
+  if (!(glm::dot(b.forward, b.forward) > 0.0f)) return "camera basis has a zero forward vector";
+  if (!(b.near_depth >= 0.0f) || std::isnan(b.far_depth) || !(b.far_depth > b.near_depth))
+    return "camera basis needs 0 <= near < far";
+  return {};
+}
+
+bool depthPasses(DepthFunc f, float incoming, float stored) {
+  switch (f) {
+    case DepthFunc::Less: return incoming < stored;
+    case DepthFunc::LessEqual: return incoming <= stored;
+    case DepthFunc::Greater: return incoming > stored;
+    case DepthFunc::GreaterEqual: return incoming >= stored;
+    case DepthFunc::Always: return true;
+  }
+  return false;
+}
+
+// Whatever context was current on the thread before a call (an application's own) is current
+// again after it: GlContext::Binding alone would leave none current.
+struct RestoreCurrent {
+  EGLDisplay display = eglGetCurrentDisplay();
+  EGLSurface draw = eglGetCurrentSurface(EGL_DRAW), read = eglGetCurrentSurface(EGL_READ);
+  EGLContext context = eglGetCurrentContext();
+  RestoreCurrent() = default;
+  RestoreCurrent(const RestoreCurrent&) = delete;
+  RestoreCurrent& operator=(const RestoreCurrent&) = delete;
+  ~RestoreCurrent() {
+    if (context != EGL_NO_CONTEXT && eglGetCurrentContext() != context) eglMakeCurrent(display, draw, read, context);
+  }
+};
+
+}  // namespace
+
+class GlTargetSceneRenderer final : public SceneRenderer {
+ public:
+  static std::unique_ptr<SceneRenderer> create(const GlSceneRendererOptions& options, Error* error);
+  ~GlTargetSceneRenderer() override;
+  const char* name() const override { return "gl"; }
+  Error renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
+                    const RenderTargets& targets, SceneStats* stats) override;
+
+ private:
+  GlTargetSceneRenderer() = default;
+  Error resize(std::uint32_t w, std::uint32_t h);
+  void releaseTargets();
+
+  std::mutex mutex_;
+  std::unique_ptr<GlContext> ctx_;
+  std::unique_ptr<GlSceneRenderer> scene_;
+  bool check_errors_ = false;
+  GLint max_size_ = 0;
+  GLuint fbo_ = 0;
+  GLuint tex_[1 + kSceneIdOutputs] = {};  // colour, user id, node id, handle + key, t
+  GLuint depth_ = 0;
+  std::uint32_t w_ = 0, h_ = 0;
+  // Read-back images (GL rows: bottom first) and the statistics' scratch.
+  std::vector<std::uint8_t> rgba_;
+  std::vector<std::uint32_t> user_, node_, handleKey_;
+  std::vector<float> t_;
+  std::vector<std::uint64_t> keys_;
+  std::vector<std::uint64_t> distinct_;
+};
+
+std::unique_ptr<SceneRenderer> makeGlSceneRenderer(const GlSceneRendererOptions& options, Error* error) {
+  return GlTargetSceneRenderer::create(options, error);
+}
+
+std::unique_ptr<SceneRenderer> GlTargetSceneRenderer::create(const GlSceneRendererOptions& options, Error* error) {
+  Error dummy;
+  if (error == nullptr) error = &dummy;
+  *error = Error::none();
+  std::string why;
+  std::unique_ptr<GlContext> ctx = GlContext::create(options.context, &why);
+  if (!ctx) {
+    *error = Error::make(ErrorCode::Unsupported, "no OpenGL context: " + why);
+    return nullptr;
+  }
+  std::unique_ptr<GlTargetSceneRenderer> r(new GlTargetSceneRenderer());
+  {
+    const RestoreCurrent restore;
+    GlContext::Binding bind(*ctx);
+    if (!bind.ok()) {
+      *error = Error::make(ErrorCode::BackendFailure, "cannot make the OpenGL context current: " + bind.error());
+      return nullptr;
+    }
+    r->scene_ = GlSceneRenderer::create(options.scene, error);
+    if (!r->scene_) return nullptr;
+    GLint tex = 0, rb = 0, fw = 0, fh = 0;
+    glGetIntegerv(GL_MAX_TEXTURE_SIZE, &tex);
+    glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &rb);
+    glGetIntegerv(GL_MAX_FRAMEBUFFER_WIDTH, &fw);
+    glGetIntegerv(GL_MAX_FRAMEBUFFER_HEIGHT, &fh);
+    r->max_size_ = std::min(std::min(tex, rb), std::min(fw, fh));
+    glCreateFramebuffers(1, &r->fbo_);
+  }
+  r->check_errors_ = options.scene.check_errors;
+  r->ctx_ = std::move(ctx);
+  return r;
+}
+
+GlTargetSceneRenderer::~GlTargetSceneRenderer() {
+  if (!ctx_) return;
+  const RestoreCurrent restore;
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return;  // the context goes away with its objects
+  scene_.reset();
+  releaseTargets();
+  if (fbo_ != 0) glDeleteFramebuffers(1, &fbo_);
+}
+
+void GlTargetSceneRenderer::releaseTargets() {
+  for (GLuint& t : tex_)
+    if (t != 0) glDeleteTextures(1, &t), t = 0;
+  if (depth_ != 0) glDeleteTextures(1, &depth_), depth_ = 0;
+  w_ = h_ = 0;
+}
+
+Error GlTargetSceneRenderer::resize(std::uint32_t w, std::uint32_t h) {
+  if (w == w_ && h == h_) return Error::none();
+  if (w > static_cast<std::uint32_t>(max_size_) || h > static_cast<std::uint32_t>(max_size_))
+    return Error::make(ErrorCode::Unsupported, "camera image " + std::to_string(w) + "x" + std::to_string(h) +
+                                                   " exceeds the GPU's framebuffer limit of " +
+                                                   std::to_string(max_size_) + " pixels per side");
+  releaseTargets();
+  const GLenum formats[1 + kSceneIdOutputs] = {GL_RGBA8, GL_R32UI, GL_R32UI, GL_RG32UI, GL_R32F};
+  GLenum bufs[1 + kSceneIdOutputs];
+  for (int i = 0; i <= kSceneIdOutputs; ++i) {
+    glCreateTextures(GL_TEXTURE_2D, 1, &tex_[i]);
+    glTextureStorage2D(tex_[i], 1, formats[i], static_cast<GLsizei>(w), static_cast<GLsizei>(h));
+    glNamedFramebufferTexture(fbo_, static_cast<GLenum>(GL_COLOR_ATTACHMENT0 + i), tex_[i], 0);
+    bufs[i] = static_cast<GLenum>(GL_COLOR_ATTACHMENT0 + i);
+  }
+  glCreateTextures(GL_TEXTURE_2D, 1, &depth_);
+  glTextureStorage2D(depth_, 1, GL_DEPTH_COMPONENT32F, static_cast<GLsizei>(w), static_cast<GLsizei>(h));
+  glNamedFramebufferTexture(fbo_, GL_DEPTH_ATTACHMENT, depth_, 0);
+  glNamedFramebufferDrawBuffers(fbo_, 1 + kSceneIdOutputs, bufs);
+  const GLenum status = glCheckNamedFramebufferStatus(fbo_, GL_DRAW_FRAMEBUFFER);
+  if (status != GL_FRAMEBUFFER_COMPLETE) {
+    char buf[80];
+    std::snprintf(buf, sizeof buf, "the id framebuffer is incomplete (status 0x%04x)", static_cast<unsigned>(status));
+    releaseTargets();
+    return Error::make(ErrorCode::BackendFailure, buf);
+  }
+  w_ = w;
+  h_ = h;
+  return Error::none();
+}
+
+Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
+                                         const RenderTargets& targets, SceneStats* stats) {
+  const auto start = std::chrono::steady_clock::now();
+  std::lock_guard<std::mutex> lock(mutex_);
+  // ---- Checks before anything is drawn or written (the rest are GlSceneRenderer's) ----
+  if (std::string e = checkBasis(view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (std::string e = validateTargets(targets, view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (options.base.transition == Transition::CrossFade)
+    return Error::make(ErrorCode::Unsupported,
+                       "the cross-fade transition is not available for scenes (use paper, center or discrete)");
+
+  const RestoreCurrent restore;
+  GlContext::Binding bind(*ctx_);
+  if (!bind.ok()) return Error::make(ErrorCode::BackendFailure, "cannot make the OpenGL context current: " + bind.error());
+  const std::uint32_t W = view.width, H = view.height;
+  if (Error e = resize(W, H); e) return e;
+
+  // ---- Draw: nearest fragment per pixel, every attachment cleared to "nothing" ----
+  const GLuint zero[4] = {0, 0, 0, 0};
+  const float zerof[4] = {0, 0, 0, 0}, one = 1.0f;
+  glClearNamedFramebufferfv(fbo_, GL_COLOR, 0, zerof);
+  for (GLint i = 1; i <= 3; ++i) glClearNamedFramebufferuiv(fbo_, GL_COLOR, i, zero);
+  glClearNamedFramebufferfv(fbo_, GL_COLOR, 4, zerof);
+  glClearNamedFramebufferfv(fbo_, GL_DEPTH, 0, &one);
+  GlTargets gt;
+  gt.framebuffer = fbo_;
+  gt.viewport = {0, 0, W, H};
+  SceneStats drawn;
+  if (Error e = scene_->draw(scene, view, options, gt, true, &drawn); e) return e;
+
+  // ---- Read back (whole images; GL rows bottom first) ----
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  const auto bytes = [](std::size_t count, std::size_t size) { return static_cast<GLsizei>(count * size); };
+  glPixelStorei(GL_PACK_ALIGNMENT, 4);
+  if (targets.color) {
+    rgba_.resize(4 * n);
+    glGetTextureImage(tex_[0], 0, GL_RGBA, GL_UNSIGNED_BYTE, bytes(n, 4), rgba_.data());
+  }
+  if (targets.instance_ids) {
+    user_.resize(n);
+    glGetTextureImage(tex_[1], 0, GL_RED_INTEGER, GL_UNSIGNED_INT, bytes(n, 4), user_.data());
+  }
+  if (targets.node_ids) {
+    node_.resize(n);
+    glGetTextureImage(tex_[2], 0, GL_RED_INTEGER, GL_UNSIGNED_INT, bytes(n, 4), node_.data());
+  }
+  handleKey_.resize(2 * n);
+  glGetTextureImage(tex_[3], 0, GL_RG_INTEGER, GL_UNSIGNED_INT, bytes(n, 8), handleKey_.data());
+  t_.resize(n);
+  glGetTextureImage(tex_[4], 0, GL_RED, GL_FLOAT, bytes(n, 4), t_.data());
+  if (check_errors_) {
+    std::string errs;
+    for (GLenum e = glGetError(); e != GL_NO_ERROR; e = glGetError()) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%s0x%04x", errs.empty() ? "" : ", ", static_cast<unsigned>(e));
+      errs += buf;
+    }
+    if (!errs.empty()) return Error::make(ErrorCode::BackendFailure, "OpenGL error while reading the scene back: " + errs);
+  }
+
+  // ---- The targets, by the CPU scene renderer's rules (scene_renderer.cpp) ----
+  const Rect vp = (targets.viewport.w == 0 && targets.viewport.h == 0) ? Rect{0, 0, targets.width, targets.height}
+                                                                        : targets.viewport;
+  long long rx0 = std::max<long long>(0, -static_cast<long long>(vp.x));
+  long long ry0 = std::max<long long>(0, -static_cast<long long>(vp.y));
+  long long rx1 = std::min<long long>(W, static_cast<long long>(targets.width) - vp.x);
+  long long ry1 = std::min<long long>(H, static_cast<long long>(targets.height) - vp.y);
+  if (targets.scissor.w != 0 || targets.scissor.h != 0) {
+    rx0 = std::max<long long>(rx0, static_cast<long long>(targets.scissor.x) - vp.x);
+    ry0 = std::max<long long>(ry0, static_cast<long long>(targets.scissor.y) - vp.y);
+    rx1 = std::min<long long>(rx1, static_cast<long long>(targets.scissor.x) + targets.scissor.w - vp.x);
+    ry1 = std::min<long long>(ry1, static_cast<long long>(targets.scissor.y) + targets.scissor.h - vp.y);
+  }
+  const bool windowDepthMode = targets.depth_mode == DepthMode::Window;
+  const bool reversed = windowDepthMode && reversedDepth(view);
+  const float farValue = windowDepthMode ? (reversed ? 0.0f : 1.0f) : std::numeric_limits<float>::infinity();
+  const std::size_t channels = targets.color_format == ColorFormat::RGBA8 ? 4 : 3;
+  const std::uint8_t* bg = options.base.background;
+  keys_.assign(n, 0);
+  std::uint64_t rays = 0;
+  for (long long y = ry0; y < ry1; ++y) {
+    const std::size_t ty = static_cast<std::size_t>(vp.y + y);
+    const std::size_t row = static_cast<std::size_t>(H - 1 - static_cast<std::uint32_t>(y)) * W;  // GL row
+    for (long long x = rx0; x < rx1; ++x) {
+      const std::size_t tx = static_cast<std::size_t>(vp.x + x);
+      ++rays;
+      float* dptr = targets.depth ? targets.depth + ty * targets.depth_stride + tx : nullptr;
+      std::uint8_t* cptr = targets.color ? targets.color + ty * targets.color_stride + channels * tx : nullptr;
+      std::uint32_t* iptr = targets.instance_ids ? targets.instance_ids + ty * targets.instance_id_stride + tx : nullptr;
+      std::uint32_t* nptr = targets.node_ids ? targets.node_ids + ty * targets.node_id_stride + tx : nullptr;
+      std::uint8_t* vptr = targets.coverage ? targets.coverage + ty * targets.coverage_stride + tx : nullptr;
+      if (targets.clear) {
+        if (cptr) {
+          for (int ch = 0; ch < 3; ++ch) cptr[ch] = bg[ch];
+          if (channels == 4) cptr[3] = 0;
+        }
+        if (dptr) *dptr = farValue;
+        if (iptr) *iptr = 0;
+        if (nptr) *nptr = 0;
+        if (vptr) *vptr = 0;
+      }
+      const std::size_t g = row + static_cast<std::size_t>(x);
+      const std::uint32_t handle1 = handleKey_[2 * g];
+      if (handle1 == 0) continue;
+      const float t = t_[g];
+      const float z = windowDepthMode ? windowDepth(view, t, targets.clip_depth) : t;
+      if (dptr && !depthPasses(targets.depth_func, z, *dptr)) continue;
+      if (dptr && targets.depth_write) *dptr = z;
+      if (cptr) {
+        for (int ch = 0; ch < 3; ++ch) cptr[ch] = rgba_[4 * g + static_cast<std::size_t>(ch)];
+        if (channels == 4) cptr[3] = 255;
+      }
+      if (iptr) *iptr = user_[g];
+      if (nptr) *nptr = node_[g];
+      if (vptr) *vptr = 1;
+      keys_[static_cast<std::size_t>(y) * W + static_cast<std::size_t>(x)] =
+          (static_cast<std::uint64_t>(handle1) << 32) | handleKey_[2 * g + 1];
+    }
+  }
+  if (!stats) return Error::none();
+
+  // ---- Statistics: the CPU's definitions over the pixels written ----
+  std::vector<std::uint64_t> pixelsPer(scene.instanceSlots(), 0), voxelsPer(scene.instanceSlots(), 0);
+  distinct_.clear();
+  std::uint64_t prev = 0, covered = 0;
+  for (std::uint64_t k : keys_) {
+    if (k == 0) {
+      prev = 0;
+      continue;
+    }
+    ++covered;
+    ++pixelsPer[(k >> 32) - 1];
+    if (k != prev) distinct_.push_back(k);
+    prev = k;
+  }
+  std::sort(distinct_.begin(), distinct_.end());
+  distinct_.erase(std::unique(distinct_.begin(), distinct_.end()), distinct_.end());
+  for (std::uint64_t k : distinct_) ++voxelsPer[(k >> 32) - 1];
+  SceneStats& st = *stats;
+  st = std::move(drawn);
+  for (InstanceStats& is : st.instances) {
+    is.pixels_covered = pixelsPer[is.handle];
+    is.voxels_drawn = voxelsPer[is.handle];
+  }
+  FrameStats& total = st.total;
+  if (!st.instances.empty()) {
+    const InstanceStats& first = st.instances.front();
+    const SvoObject& object = scene.object(scene.instance(first.handle).object);
+    const LodSplit lod = splitLod(object.levelCount(), first.lambda, options.base.transition, options.base.rounding);
+    total.lambda = first.lambda;
+    total.level = lod.level;
+    total.weight = lod.weight;
+    total.drawn_level = lod.drawn_level;
+  }
+  total.rays = rays;
+  total.voxels_drawn = distinct_.size();
+  total.pixels_covered = covered;
+  st.bvh_nodes_visited = 0;
+  total.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return Error::none();
+}
+
+}  // namespace svo::runtime::gl
