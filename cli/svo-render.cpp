@@ -15,6 +15,7 @@
 #include "svo/runtime/supersample.h"
 #ifdef SVO_HAVE_GL
 #include "svo/runtime/gl/gl_renderer.h"
+#include "svo/runtime/gl/gl_scene_renderer.h"
 #endif
 
 #include <glm/geometric.hpp>
@@ -174,6 +175,7 @@ struct SceneRun {
   std::string scene, output, depthOut, idsOut, instanceIdsOut, statsOut, pathMode;
   cli::CameraFlags cam;
   runtime::RenderOptions opt;
+  std::string backend = "cpu";
   unsigned samples = 1;
   int frames = 1;
   bool sequence = false, quiet = false;
@@ -249,7 +251,18 @@ int runScene(const SceneRun& r) {
   if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
   if (std::string e = runtime::validateSupersample(base, r.samples); !e.empty()) return cli::usageError("--ssaa: " + e);
 
-  auto renderer = runtime::makeCpuSceneRenderer();
+  std::unique_ptr<runtime::SceneRenderer> renderer;
+#ifdef SVO_HAVE_GL
+  if (r.backend == "gl") {
+    runtime::Error why;
+    renderer = runtime::gl::makeGlSceneRenderer({}, &why);
+    if (!renderer) {
+      cli::error("--backend gl: " + why.message);
+      return cli::kExitRuntimeError;
+    }
+  }
+#endif
+  if (!renderer) renderer = runtime::makeCpuSceneRenderer();
   runtime::CpuRenderer passRenderer;  // fill-accurate's separate passes
   runtime::SceneLod sceneLod(r.lodParams, &passRenderer);
   if (r.autoLod && !sceneLod.error().empty()) return cli::usageError(sceneLod.error());
@@ -486,7 +499,7 @@ int main(int argc, char** argv) {
     if (budget) autoLod = true;
     if (opt.transition == runtime::Transition::CrossFade)
       return cli::usageError("--transition cross-fade is not available for scenes (paper, center or discrete)");
-    if (backend != "cpu") return cli::usageError("--scene renders with --backend cpu only in this build");
+    if (!glPipeline.empty()) return cli::usageError("--gl-pipeline does not apply to --scene (the GL scene renderer rasterizes)");
     if (!instanceIdsOut.empty() && cli::lowerExt(instanceIdsOut) != ".raw" && cli::lowerExt(instanceIdsOut) != ".png")
       return cli::usageError("--instance-ids must name a .png or .raw file");
     if (!instanceIdsOut.empty() && ssaa > 1) return cli::usageError("--instance-ids is not available with --ssaa");
@@ -518,6 +531,7 @@ int main(int argc, char** argv) {
     r.pathMode = pathMode;
     r.cam = camFlags;
     r.opt = opt;
+    r.backend = backend;
     r.opt.max_threads = static_cast<unsigned>(threads);
     for (int c = 0; c < 3; ++c) r.opt.background[c] = static_cast<std::uint8_t>(bg[c]);
     r.opt.want_depth = !depthOut.empty();

@@ -83,3 +83,32 @@ TEST(GlCli, NoContextIsAClearError) {
   EXPECT_EQ(WEXITSTATUS(st2), 0);
   EXPECT_TRUE(std::ifstream(out).good());
 }
+
+TEST(GlCli, SceneBackendGlMatchesCpu) {
+  SVO_GL_OR_SKIP(gl);
+  (void)gl;
+  if (!std::ifstream(tool()).good()) GTEST_SKIP() << "svo-render not built";
+  const std::string dir = ::testing::TempDir();
+  const std::string golden = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
+  const std::string scene = dir + "gl_cli_scene.json";
+  {
+    std::ofstream f(scene);
+    f << "{\"format\":\"svo-scene\",\"version\":1,\"objects\":[{\"name\":\"g\",\"file\":\"" << golden << "\"}],\n"
+      << "\"instances\":[{\"object\":\"g\",\"id\":3},\n"
+      << " {\"object\":\"g\",\"transform\":[0,0,-1.5,0, 0,1.5,0,0, 1.5,0,0,0, 1.2,0,0.3,1],\"id\":4}]}\n";
+  }
+  const std::string common = "--scene " + scene + " --width 96 --height 64 --lod 2.5";
+  ASSERT_EQ(run(common + " -o " + dir + "sc.png --instance-ids " + dir + "sc.raw"), 0);
+  ASSERT_EQ(run(common + " --backend gl -o " + dir + "sg.png --instance-ids " + dir + "sg.raw"), 0);
+  const std::vector<char> a = slurp(dir + "sc.raw"), b = slurp(dir + "sg.raw");
+  ASSERT_EQ(a.size(), 96u * 64u * 4u);
+  ASSERT_EQ(b.size(), a.size());
+  std::size_t differ = 0, covered = 0;
+  for (std::size_t i = 0; i < a.size(); i += 4) {
+    differ += std::memcmp(&a[i], &b[i], 4) != 0 ? 1 : 0;
+    covered += a[i] != 0 ? 1 : 0;
+  }
+  EXPECT_GT(covered, 200u);
+  EXPECT_LE(differ, 96u * 64u / 200u);  // <= 0.5% of pixels (0 on llvmpipe)
+  EXPECT_EQ(run(common + " --backend gl --gl-pipeline raster -o " + dir + "sx.png"), 1);
+}
