@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Charts of scripts/bench from the CSV files in DIR (written there as PNG).
 
-  /usr/bin/python3 scripts/bench_charts.py DIR [CHART ...]   (CHART: errorCost, ..., flythrough)
+  /usr/bin/python3 scripts/bench_charts.py DIR [CHART ...]   (CHART: errorCost, ..., flythrough, scene)
 
 Each chart has a title, axes with units, a legend and a caption naming the meshes, the command
 and the machine (DIR/run.json). Charts whose CSV is absent are skipped with a message.
@@ -226,11 +226,61 @@ def lodEval(out, run):
     save(fig, out, "lod_eval.png")
 
 
+SCENE_STYLE = {"svo_target": ("tab:blue", "SVO, SceneLod targets (no budget)"),
+               "svo_budget": ("tab:green", "SVO, SceneLod with the voxel budget"),
+               "svo_finest": ("tab:purple", "SVO, finest level"),
+               "embree_full": ("k", "Embree instancing, full mesh"),
+               "embree_lod": ("tab:red", "Embree instancing, meshoptimizer LOD chain")}
+
+
+def scene(out, run):
+    """Part 7: frame time, PSNR against Embree at full detail and voxels drawn against K, the fixed
+    view solid and the fly-over dashed."""
+    p = os.path.join(out, "scene.csv")
+    if not os.path.exists(p):
+        print("scene.csv absent (bench_scene not run): chart 7 skipped")
+        return
+    rows = read(p)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8))
+    for method, (color, label) in SCENE_STYLE.items():
+        for view, ls in (("fixed", "-"), ("flyover", "--")):
+            rs = sorted((r for r in rows if r["method"] == method and r["view"] == view), key=lambda r: int(r["count"]))
+            if not rs:
+                continue
+            k = [int(r["count"]) for r in rs]
+            lab = f"{label} ({view})"
+            axes[0].plot(k, [float(r["frame_ms"]) for r in rs], ls, color=color, marker="o", ms=3, label=lab)
+            if method != "embree_full":
+                axes[1].plot(k, [float(r["psnr_db"]) for r in rs], ls, color=color, marker="o", ms=3, label=lab)
+            if method.startswith("svo"):
+                axes[2].plot(k, [max(float(r["voxels_drawn"]), 1.0) for r in rs], ls, color=color, marker="o", ms=3,
+                             label=lab)
+    budget = [float(r["budget_voxels"]) for r in rows]
+    if budget:
+        axes[2].axhline(budget[0], color="tab:green", lw=0.8, ls=":", label=f"budget {int(budget[0]):,} voxels")
+    for ax, yl, t in ((axes[0], "frame time, render call (ms, median)", "Frame time"),
+                      (axes[1], "PSNR vs Embree full detail (dB, sRGB)", "Error"),
+                      (axes[2], "voxels drawn per frame", "Voxels drawn")):
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("instances K")
+        ax.set_ylabel(yl)
+        ax.set_title(t, fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_yscale("log")
+    axes[2].set_yscale("log")
+    axes[0].legend(fontsize=6)
+    axes[2].legend(fontsize=6)
+    w, h = rows[0]["width"], rows[0]["height"]
+    fig.suptitle(f"Scene scale curve: K instances, {w}x{h}, CPU scene renderer against Embree instancing")
+    caption(fig, run.get("scene_run", run), "bench_scene per K (scripts/bench part 7); solid: fixed camera, dashed: fly-over")
+    save(fig, out, "scene.png")
+
+
 def main():
     out = sys.argv[1]
     only = sys.argv[2:]  # chart names (e.g. flythrough); default: all
     run = json.load(open(os.path.join(out, "run.json")))
-    for f in (errorCost, errorMemory, sweep, flythrough, bake, lodEval):
+    for f in (errorCost, errorMemory, sweep, flythrough, bake, lodEval, scene):
         if not only or f.__name__ in only:
             f(out, run)
     return 0
