@@ -28,7 +28,7 @@
 //
 // Methods (rows of the CSV, per view "fixed" and "flyover"):
 //  svo_target  SceneLod, policy screen-error (1 px), no budget: each instance at its target.
-//  svo_budget  SceneLod with budget_voxels (default W*H/4).
+//  svo_budget  SceneLod with budget_voxels (default 65,536 x W*H / (1280*720)).
 //  svo_finest  every instance at its finest level (no LOD).
 //  embree_full Embree, every instance on the full mesh (the PSNR reference of every row).
 //  embree_lod  Embree, each instance on the chain step reference::selectLod picks for the camera
@@ -84,7 +84,7 @@ constexpr const char* kUsage =
     "Renders K scattered instances with the CPU scene renderer (SceneLod budget off/on, finest)\n"
     "and Embree instancing (full detail, mesh LOD chain) from a fixed camera and a fly-over;\n"
     "one CSV row per view and method (docs/BENCHMARKS.md, section 7). Defaults: 1280x720,\n"
-    "5 repeats, 16 fly-over frames, 16 warm-up frames, budget W*H/4 voxels, seed 14.\n"
+    "5 repeats, 16 fly-over frames, 16 warm-up frames, budget 65536 voxels at 1280x720\n(scaled with the pixel count), seed 14.\n"
     "--quick: 160x90, 1 repeat, 3 frames, 3 warm-up frames.\n";
 
 double nowMs() {
@@ -367,7 +367,10 @@ int main(int argc, char** argv) {
     if (!haveF) frames = 3;
     if (!haveWarm) warmup = 3;
   }
-  if (budget == 0) budget = static_cast<std::uint64_t>(W) * H / 4;
+  // 65,536 voxels at 1280x720 (it binds from K = 256 on in the default scene: K = 16 draws about
+  // 50,000 at its targets), scaled with the pixel count at other sizes.
+  if (budget == 0)
+    budget = std::max<std::uint64_t>(1, static_cast<std::uint64_t>(65536.0 * W * H / (1280.0 * 720.0)));
 
   tbb::task_arena arena(threads == 0 ? tbb::task_arena::automatic : static_cast<int>(threads));
   int rc = 0;
@@ -672,6 +675,9 @@ int main(int argc, char** argv) {
       acc[1].tris += triangleCount(st);
       acc[1].pixels += static_cast<double>(f.stats.pixels_covered);
       acc[1].mse += mseSrgb(f, ref);
+      double ls = 0.0;
+      for (std::uint32_t x : st) ls += x;
+      acc[1].lambda += ls / K;
       for (int k = 0; k < 2 && failure.empty(); ++k) {
         Lod& l = lods[k];
         evaluate(l, cam);
