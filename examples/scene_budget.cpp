@@ -5,7 +5,9 @@
 //
 //   scene_budget OBJECT.svo [INSTANCES [BUDGET_VOXELS]]
 //
-// Prints one line per frame and "budget held" when every frame's estimate stayed within it.
+// Prints one line per frame, then "budget held" when the last frame's estimate is within the
+// budget (lambdas move at most the slew limit per frame, so a budget below the first frame's
+// cost is reached over a few frames, not at once: that is what keeps the transition pop-free).
 #include <svo/runtime/camera.h>
 #include <svo/runtime/error.h>
 #include <svo/runtime/object.h>
@@ -79,7 +81,7 @@ int main(int argc, char** argv) {
   }
   auto renderer = makeCpuSceneRenderer();
   SceneStats stats;
-  bool haveStats = false, held = true;
+  bool haveStats = false, held = false;
   const int frames = 6;
   for (int f = 0; f < frames; ++f) {
     const glm::vec3 eye(0.0f, 2.0f * size, (3.0f - 0.3f * static_cast<float>(f)) * size);
@@ -129,7 +131,7 @@ int main(int argc, char** argv) {
       return 4;
     }
     haveStats = true;
-    held = held && ls.est_voxels <= static_cast<double>(budget) * 1.0001;
+    held = ls.budget_met && ls.est_voxels <= static_cast<double>(budget) * 1.0001;
     std::printf("frame %d: %u of %zu instances visible, %llu voxels drawn (estimate %.0f, budget %lld), %llu px\n", f,
                 stats.visible_instances, scene.instanceCount(),
                 static_cast<unsigned long long>(stats.total.voxels_drawn), ls.est_voxels, budget,

@@ -26,6 +26,11 @@ namespace {
 
 constexpr unsigned kKeyShift = 35;                           // voxel keys: instance index above bit 35
 constexpr std::uint64_t kMaxSceneInstances = 1ull << 28;     // bits 35..62
+constexpr int kStack = 64;                                   // BVH traversal stack
+struct StackItem {
+  std::uint32_t node;
+  float entry;  // ray parameter where the ray enters the node's box
+};
 
 std::string validateBasis(const CameraBasis& b) {
   if (b.width < 1 || b.width > kMaxImageSide || b.height < 1 || b.height > kMaxImageSide ||
@@ -232,7 +237,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
     forEachTile(RW, RH, base.max_threads, [&](std::uint32_t ax0, std::uint32_t ay0, std::uint32_t ax1, std::uint32_t ay1) {
       std::uint64_t visited = 0, bvhVisited = 0, rays = 0;
       std::vector<std::pair<std::uint32_t, std::uint64_t>> perInstance;  // (drawn index, visits)
-      std::uint32_t stack[64];
+      StackItem stack[kStack];
       for (std::uint32_t y = Y0 + ay0; y < Y0 + ay1; ++y) {
         const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
         for (std::uint32_t x = X0 + ax0; x < X0 + ax1; ++x) {
@@ -273,40 +278,55 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
           detail::Hit best, hit;
           std::uint32_t bestDrawn = 0xFFFFFFFFu;
           float tEnd = tBound;
-          int sp = 0;
-          stack[sp++] = 0;
-          while (sp > 0) {
-            const BvhNode& node = bvh_.nodes[stack[--sp]];
-            ++bvhVisited;
-            float t0 = tNear, t1 = tEnd;
+          // Each node's box is tested once, from its parent: the children hit are pushed with
+          // their entry t, farther first, and a popped node whose entry is beyond the best hit
+          // so far is skipped without a test. A leaf's items are tested against their own world
+          // boxes before the ray is mapped into the object.
+          auto slab = [&](const float* mn, const float* mx, float tMaxNow, float* entry) {
+            float t0 = tNear, t1 = tMaxNow;
             for (int a = 0; a < 3; ++a) {
-              float p = (node.min[a] - o[a]) * inv[a], q = (node.max[a] - o[a]) * inv[a];
+              float p = (mn[a] - o[a]) * inv[a], q = (mx[a] - o[a]) * inv[a];
               if (p > q) std::swap(p, q);
               t0 = std::max(t0, p);
               t1 = std::min(t1, q);
             }
-            if (!(t0 <= t1)) continue;
+            *entry = t0;
+            return t0 <= t1;
+          };
+          int sp = 0;
+          float rootEntry;
+          ++bvhVisited;
+          if (slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry)) stack[sp++] = {0u, rootEntry};
+          while (sp > 0) {
+            const StackItem it = stack[--sp];
+            if (!(it.entry < tEnd)) continue;
+            const BvhNode& node = bvh_.nodes[it.node];
             if (node.count == 0) {
-              // Nearer child last on the stack (popped first): compare the children's entries.
               const BvhNode& a = bvh_.nodes[node.first];
               const BvhNode& b = bvh_.nodes[node.first + 1];
-              float ea = 0.0f, eb = 0.0f;
-              for (int k = 0; k < 3; ++k) {
-                ea = std::max(ea, std::min((a.min[k] - o[k]) * inv[k], (a.max[k] - o[k]) * inv[k]));
-                eb = std::max(eb, std::min((b.min[k] - o[k]) * inv[k], (b.max[k] - o[k]) * inv[k]));
-              }
-              if (sp + 2 > 64) continue;  // cannot happen for a median-split tree of < 2^28 items
-              if (ea <= eb) {
-                stack[sp++] = node.first + 1;
-                stack[sp++] = node.first;
-              } else {
-                stack[sp++] = node.first;
-                stack[sp++] = node.first + 1;
+              float ea, eb;
+              bvhVisited += 2;
+              const bool ha = slab(a.min, a.max, tEnd, &ea), hb = slab(b.min, b.max, tEnd, &eb);
+              if (sp + 2 > kStack) continue;  // cannot happen for a median-split tree of < 2^28 items
+              if (ha && hb) {
+                if (ea <= eb) {
+                  stack[sp++] = {node.first + 1, eb};
+                  stack[sp++] = {node.first, ea};
+                } else {
+                  stack[sp++] = {node.first, ea};
+                  stack[sp++] = {node.first + 1, eb};
+                }
+              } else if (ha) {
+                stack[sp++] = {node.first, ea};
+              } else if (hb) {
+                stack[sp++] = {node.first + 1, eb};
               }
               continue;
             }
             for (std::uint32_t k = 0; k < node.count; ++k) {
               const std::uint32_t di = bvh_.items[node.first + k];
+              float ei;
+              if (node.count > 1 && !slab(&boxes_[di].min.x, &boxes_[di].max.x, tEnd, &ei)) continue;
               const Instance& in = insts_[drawn_[di]];
               const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
               const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);

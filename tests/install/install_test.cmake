@@ -75,12 +75,13 @@ if(WITH_GL)
 endif()
 
 # The examples (examples/, README "Examples") build against the installed package and run: a
-# scene of 16 instances rendered into the example's own buffers with a budget of 60 voxels.
+# scene of 16 instances rendered into the example's own buffers with a budget of 150 voxels
+# (about half of what they draw unbudgeted; it binds from the first frame).
 if(EXAMPLES_DIR)
   run(${CMAKE_COMMAND} -S "${EXAMPLES_DIR}" -B "${WORK_DIR}/examples" -G "${GENERATOR}"
     "-DCMAKE_PREFIX_PATH=${prefix}" -DCMAKE_BUILD_TYPE=Release ${san_flags})
   run(${CMAKE_COMMAND} --build "${WORK_DIR}/examples")
-  run(${run_env} "${WORK_DIR}/examples/scene_budget" "${GOLDEN}" 16 60)
+  run(${run_env} "${WORK_DIR}/examples/scene_budget" "${GOLDEN}" 16 150)
   if(NOT last_out MATCHES "frames=6 budget held" OR NOT last_out MATCHES "voxels drawn")
     message(FATAL_ERROR "scene_budget printed unexpected output: ${last_out}")
   endif()
