@@ -2,6 +2,8 @@
 // conditions, the depth/id buffer with its two minimum searches, and the anti-oscillation stage.
 #include "svo/runtime/lod.h"
 
+#include "lod_internal.h"
+
 #include <glm/geometric.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -16,11 +18,13 @@
 
 namespace svo::runtime {
 
+using lod_detail::clampLambda;
+using lod_detail::kBelowNext;
+using lod_detail::kPi;
+using lod_detail::levelOf;
+
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-// lambda just below the next level: the renderer draws w ~ 1, visually the next level.
-constexpr double kBelowNext = 1e-6;
 // Fill-approx viewports larger than this many pixels are not ray cast (the node then covers
 // far more than any sensible max_rate; its rectangle's area is reported, kLodSaturated).
 constexpr std::uint64_t kMaxApproxPixels = 1u << 20;
@@ -115,19 +119,6 @@ bool rayHitsBox(const glm::dvec3& o, const glm::dvec3& d, const glm::dvec3& lo, 
     tx = std::min(tx, t1);
   }
   return te < tx && tx > 0.0;
-}
-
-double clampLambda(double l, std::uint32_t finest) {
-  if (!(l > 0.0)) return 0.0;  // also NaN
-  const double f = static_cast<double>(finest);
-  return l > f ? f : l;
-}
-
-std::uint32_t levelOf(double lambda, std::uint32_t finest) {
-  const double fl = std::floor(lambda);
-  if (!(fl > 0.0)) return 0;
-  const std::uint32_t l = static_cast<std::uint32_t>(fl);
-  return l > finest ? finest : l;
 }
 
 inline std::uint64_t keyOf(std::uint32_t r, std::uint32_t g) {
@@ -343,6 +334,7 @@ LodController::LodController(const SvoObject& object, const LodParams& params, R
     return;
   }
   finest_ = object.finestLevel();
+  filter_ = LodFilter(finest_, LodFilterParams::of(params));
   parents_.resize(object.levelCount());
   parents_built_.assign(object.levelCount(), false);
   error_ = controllerParamsError(params, renderer);
@@ -354,19 +346,19 @@ Error LodController::setParams(const LodParams& params) {
     return Error::make(ErrorCode::InvalidArgument, std::move(e));
   const bool wasFill = fillPolicy(params_);
   params_ = params;
+  filter_.setParams(LodFilterParams::of(params_));
   error_.clear();
   // Eq. 5's level of a fill policy starts from the level being drawn when the policy becomes
   // one (the other policies keep level_ = floor(lambda) already).
-  if (!wasFill && fillPolicy(params_)) level_ = levelOf(output_, finest_);
+  if (!wasFill && fillPolicy(params_)) level_ = levelOf(filter_.lambda(), finest_);
   return Error::none();
 }
 
 void LodController::reset() {
   calibrated_ = false;
   level_ = 0;
-  output_ = 0.0;
-  out_level_ = 0;
-  frames_in_level_ = 0;
+  filter_.reset();
+  frames_since_step_ = 0;
   frames_since_fill_change_ = 0;
 }
 
@@ -696,7 +688,7 @@ LodController::Measure LodController::measureFillSource(const Camera& camera, st
 }
 
 double LodController::fallbackTarget(const Camera& camera) const {
-  if (params_.fallback == LodFallback::Hold && calibrated_) return output_;
+  if (params_.fallback == LodFallback::Hold && calibrated_) return filter_.lambda();
   return screenErrorLambda(camera);
 }
 
@@ -790,27 +782,23 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     if (std::string e = calibrate(camera, &st, &target); !e.empty()) return e;
     target = clampLambda(target, finest_);
     st.target = target;
-    double out = target;
     // A recalibration for a new fov in the same image (a zoom, or a cut) happens while the
     // object is on screen: lambda ramps from the value being drawn like any other frame. The
     // first frame, the first after a minimum-boundary frame and a new image size have nothing
-    // on screen at this size to pop from: they take the calibrated value at once.
-    if (const double step = params_.max_lambda_step;
-        calibrated_ && !sizeChanged && step > 0.0 && std::fabs(out - output_) > step) {
-      out = out > output_ ? output_ + step : output_ - step;
-      st.flags |= kLodSlewLimited;
-    }
-    calibrated_ = true;
-    output_ = out;
-    out_level_ = levelOf(out, finest_);
-    if (!fillPolicy(params_)) level_ = out_level_;
-    // A calibrated level may be left at once (the dwell guards against flicker between
+    // on screen at this size to pop from: they take the calibrated value at once. A
+    // calibrated level may be left at once (the dwell guards against flicker between
     // evaluated levels, and a first frame has no history to flicker against).
-    frames_in_level_ = params_.min_frames_per_level;
+    LodFilterInput fin;
+    fin.restart = true;
+    fin.slew = calibrated_ && !sizeChanged;
+    const double out = filter_.step(target, fin, &st.flags);
+    frames_since_step_ = 0;
+    calibrated_ = true;
+    if (!fillPolicy(params_)) level_ = filter_.level();
     frames_since_fill_change_ = params_.min_frames_per_level;
     return finish(out);
   }
-  ++frames_in_level_;
+  ++frames_since_step_;  // counted here, so that a frame failing below still counts for the dwell
   ++frames_since_fill_change_;
   const std::uint64_t dwell = params_.min_frames_per_level;
 
@@ -830,7 +818,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   const std::uint32_t riseLimit = capLevel >= finest_ ? finest_ : (capLevel > 0 ? capLevel - 1 : 0);
 
   // 3. The policy's target.
-  double target = output_;
+  double target = filter_.lambda();
   switch (params_.policy) {
     case LodPolicy::Distance: target = distanceLambda(camera); break;
     case LodPolicy::ScreenError: target = screenErrorLambda(camera); break;
@@ -916,29 +904,11 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   }
   st.target = target;
 
-  // 5. Backlash, then dwell.
-  const double up = hysteresisUp(params_), down = hysteresisDown(params_);
-  // The ends of the range cannot be overshot, so a target at 0 or at the finest level is taken
-  // as it is (otherwise the backlash would keep lambda h short of the finest level).
-  double out = std::min(std::max(output_, target - up), target + down);
-  if (target <= 0.0 || target >= static_cast<double>(finest_)) out = target;
-  out = clampLambda(out, finest_);
-  if (const double step = params_.max_lambda_step; step > 0.0 && std::fabs(out - output_) > step) {
-    out = out > output_ ? output_ + step : output_ - step;
-    st.flags |= kLodSlewLimited;
-  }
-  const std::uint32_t newLevel = levelOf(out, finest_);
-  if (newLevel != out_level_) {
-    if (frames_in_level_ < dwell) {
-      out = newLevel < out_level_ ? static_cast<double>(out_level_)
-                                  : static_cast<double>(out_level_) + 1.0 - kBelowNext;
-      st.flags |= kLodDwellHeld;
-    } else {
-      out_level_ = newLevel;
-      frames_in_level_ = 0;
-    }
-  }
-  output_ = out;
+  // 5. Backlash, slew, dwell.
+  LodFilterInput fin;
+  fin.frames = frames_since_step_;
+  const double out = filter_.step(target, fin, &st.flags);
+  frames_since_step_ = 0;
   if (!fillPolicy(params_)) level_ = levelOf(out, finest_);  // fill policies: Eq. 5's own L
   return finish(out);
 }

@@ -197,6 +197,70 @@ struct LodStats {
   double eval_ms = 0.0;           // wall time of the evaluate() call, passes included
 };
 
+// ---- The temporal filter ---------------------------------------------------------------------
+// The anti-oscillation stage of one object (or instance), on its own: it turns each frame's
+// target lambda into the lambda drawn, with, in this order, a backlash of hysteresis_up/down
+// levels, the slew limit, and the dwell (pipeline step 5 above; docs/LOD.md "Anti-oscillation").
+// LodController runs one after its policy and boundaries; usable alone for a target of any
+// origin. Cheap to copy; no allocation.
+struct LodFilterParams {
+  double hysteresis_up = 0.05;    // levels, 0..1: lag behind a rising target
+  double hysteresis_down = 0.15;  // levels, 0..1: stay above a falling target
+  double max_lambda_step = 0.25;  // levels per step; 0: no slew limit
+  std::uint32_t min_frames_per_level = 5;  // dwell, steps; 0: none
+  // The filter LodController runs for `p` (automatic backlash resolved: hysteresisUp/Down).
+  static LodFilterParams of(const LodParams& p);
+};
+
+struct LodFilterInput {
+  // A restart (a calibration): the target is taken without backlash or dwell, and the level it
+  // falls in may be left at the next step (a calibrated level has no history to flicker
+  // against). With `slew` the slew limit still applies from the current lambda (a
+  // recalibration while the object is on screen); without it the target is taken at once.
+  bool restart = false;
+  bool slew = true;
+  // Frames since the previous step (>= 1), for the dwell: a caller that skipped frames without
+  // producing a lambda says how many have passed.
+  std::uint64_t frames = 1;
+};
+
+class LodFilter {
+ public:
+  // `finest`: the object's finest level; lambdas are clamped to [0, finest].
+  explicit LodFilter(std::uint32_t finest = 0, const LodFilterParams& params = {})
+      : finest_(finest), params_(params) {}
+
+  // One frame: the lambda to draw for `target` (clamped to [0, finest] first), from the current
+  // lambda. Backlash: out = clamp(current, target - up, target + down), a target at 0 or at the
+  // finest level taken as it is; slew: |out - current| <= max_lambda_step; dwell: a level
+  // (floor of lambda) entered fewer than min_frames_per_level frames ago is not left, lambda is
+  // held at its edge (L, or L + 1 - 1e-6). The first step after construction or reset() is a
+  // restart without slew whatever `in` says. *flags (optional) gets kLodSlewLimited and
+  // kLodDwellHeld OR-ed in when they acted. A constant target gives a constant lambda; a
+  // monotone target sequence a monotone lambda sequence.
+  double step(double target, const LodFilterInput& in = {}, std::uint32_t* flags = nullptr);
+
+  // Forgets the state: lambda 0, not started.
+  void reset();
+  // New parameters from the next step on; the state (lambda, level, dwell count) is kept.
+  void setParams(const LodFilterParams& params) { params_ = params; }
+  const LodFilterParams& params() const { return params_; }
+  std::uint32_t finest() const { return finest_; }
+
+  bool started() const { return started_; }
+  double lambda() const { return lambda_; }        // last step's output (0 before the first)
+  std::uint32_t level() const { return level_; }   // the level the dwell holds (floor of lambda)
+  std::uint64_t framesInLevel() const { return frames_in_level_; }
+
+ private:
+  std::uint32_t finest_ = 0;
+  LodFilterParams params_;
+  bool started_ = false;
+  double lambda_ = 0.0;      // current lambda: also the backlash position
+  std::uint32_t level_ = 0;  // floor of lambda_ as the dwell sees it
+  std::uint64_t frames_in_level_ = 0;  // frames since level_ was entered
+};
+
 // ---- Depth-and-node-id buffer (5.2) -------------------------------------------------------------
 // Two uint32 channels per pixel, interleaved: rg[2p] = R = linear depth mapped from [near, far]
 // onto 0 .. kDepthMax (clamped), rg[2p+1] = G = node id (format::nodeId; 0 = none). Background
@@ -348,9 +412,8 @@ class LodController {
 
   bool calibrated_ = false;
   std::uint32_t level_ = 0;  // Eq. 5's current level (fill policies)
-  double output_ = 0.0;      // last returned lambda
-  std::uint32_t out_level_ = 0;  // floor of output_ (finest at the finest level)
-  std::uint64_t frames_in_level_ = 0;  // frames since out_level_ was entered
+  LodFilter filter_;         // backlash, slew, dwell; holds the last returned lambda
+  std::uint64_t frames_since_step_ = 0;  // frames since filter_'s last step (failed ones count)
   std::uint64_t frames_since_fill_change_ = 0;  // frames since Eq. 5 changed level_
   std::uint32_t last_width_ = 0, last_height_ = 0;
   double last_fov_ = 0.0;
