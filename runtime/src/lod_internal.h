@@ -1,5 +1,7 @@
-// Internal to the runtime: helpers shared by the LOD sources (lod.cpp, lod_filter.cpp).
+// Internal to the runtime: helpers shared by the LOD sources (lod*.cpp).
 #pragma once
+
+#include <tbb/task_arena.h>
 
 #include <cmath>
 #include <cstdint>
@@ -22,5 +24,17 @@ inline std::uint32_t levelOf(double lambda, std::uint32_t finest) {
   const std::uint32_t l = static_cast<std::uint32_t>(fl);
   return l > finest ? finest : l;
 }
+
+// Runs f in an arena of maxThreads threads (0: the scheduler's choice; 1: on this thread).
+template <class F>
+void inArena(unsigned maxThreads, F&& f) {
+  if (maxThreads == 1) {
+    f();
+    return;
+  }
+  tbb::task_arena arena(maxThreads == 0 ? tbb::task_arena::automatic : static_cast<int>(maxThreads));
+  arena.execute(f);
+}
+
 
 }  // namespace svo::runtime::lod_detail

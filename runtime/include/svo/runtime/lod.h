@@ -3,6 +3,12 @@
 // controller that, given the camera (and, for the fill-rate policies, the renderer or the
 // previous frame's buffers), returns this frame's lambda = L + w for one object.
 //
+// Structure (docs/LOD.md "Structure"): LodMeasure (what can be measured of the object for a
+// camera in its own space), one stateless LodPolicyUnit per policy (camera, measurements,
+// previous frame, last lambda -> target; its memory is a LodPolicyState), LodFilter (backlash,
+// slew, dwell), and LodController composing them in the pipeline's order below. An instance's
+// transform enters only through the camera (SceneLod::objectCamera).
+//
 // Units. Distances and sizes are world units; pixel counts and pixel footprints are pixels of
 // the camera's image (Camera::width x height); lambda is in levels (0 = root, finest =
 // levelCount - 1), the scale RenderOptions::lambda takes. Times are milliseconds.
@@ -33,16 +39,16 @@
 //     for a new fov in an image of the same size (the object was on screen) is slew-limited
 //     like any other frame, so a cut or zoom that changes the fov does not pop; a new image
 //     size takes the calibrated value at once (nothing at that size was drawn).
-//  3. The policy's measurement gives a target. Degenerate input (fill-approx node behind the
-//     eye plane, fill-accurate buffer with no node pixel, invalid ids) is detected: the target
-//     becomes the fallback (LodFallback).
+//  3. The policy's measurement gives a target (LodPolicyUnit). Degenerate input (fill-approx
+//     node behind the eye plane, fill-accurate buffer with no node pixel, invalid ids) is
+//     detected: the target becomes the fallback (LodFallback).
 //  4. Maximum boundary (5.3): when the previous frame (passed in) drew at least
 //     max_voxels_per_pixel voxels per covered pixel, lambda may not rise above that frame's
 //     drawn level.
-//  5. Anti-oscillation: a backlash (play) of hysteresisUp/Down(params) levels, then the slew
-//     limit (max_lambda_step levels per frame), then a dwell: a level (floor of lambda)
-//     entered less than min_frames_per_level frames ago is not left; lambda is held at its
-//     edge instead. All three preserve monotone inputs, never add a direction reversal, and
+//  5. Anti-oscillation (LodFilter): a backlash (play) of hysteresisUp/Down(params) levels,
+//     then the slew limit (max_lambda_step levels per frame), then a dwell: a level (floor of
+//     lambda) entered less than min_frames_per_level frames ago is not left; lambda is held at
+//     its edge instead. All three preserve monotone inputs, never add a direction reversal, and
 //     keep a static camera's lambda constant.
 #pragma once
 
@@ -197,6 +203,159 @@ struct LodStats {
   double eval_ms = 0.0;           // wall time of the evaluate() call, passes included
 };
 
+// ---- Depth-and-node-id buffer (5.2) -------------------------------------------------------------
+// Two uint32 channels per pixel, interleaved: rg[2p] = R = linear depth mapped from [near, far]
+// onto 0 .. kDepthMax (clamped), rg[2p+1] = G = node id (format::nodeId; 0 = none). Background
+// pixels: R = kDepthBackground, G = 0.
+inline constexpr std::uint32_t kDepthMax = 0xFFFFFFFEu;
+inline constexpr std::uint32_t kDepthBackground = 0xFFFFFFFFu;
+struct DepthIdBuffer {
+  std::uint32_t width = 0;
+  std::uint32_t height = 0;
+  float near_depth = 0.0f;  // world units mapped to R = 0
+  float far_depth = 1.0f;   // world units mapped to R = kDepthMax
+  std::vector<std::uint32_t> rg;
+};
+// Packs a Frame's depth and ids (both must be present and width*height long; near < far,
+// finite). Returns an empty string, or why it could not.
+std::string packDepthIds(const Frame& frame, float near_depth, float far_depth, DepthIdBuffer* out);
+
+// The pixel of minimum (R, G), lexicographic: nearest depth, ties to the smaller id.
+struct MinDepthPixel {
+  bool found = false;       // false when every pixel is background
+  std::uint32_t depth = kDepthBackground;
+  std::uint32_t id = 0;
+};
+// Parallel reduction: each pass replaces every 2x2 block by its minimum (edge blocks use the
+// pixels they have) until at most `stop_pixels` remain (at least one pass when the buffer is
+// larger), then the CPU scans the rest. *passes (optional) receives the number of passes.
+MinDepthPixel minDepthReduction(const DepthIdBuffer& buffer, std::uint64_t stop_pixels,
+                                unsigned max_threads = 0, std::uint32_t* passes = nullptr);
+// Atomic minimum: pixels in parallel, each doing a compare-exchange fetch-min on one 64-bit word
+// (R << 32 | G), as a GPU's atomicMin during rendering would.
+MinDepthPixel minDepthAtomic(const DepthIdBuffer& buffer, unsigned max_threads = 0);
+
+// ---- Fill-accurate measurement elsewhere (the GPU) -----------------------------------------------
+// What a FillSource found in its depth-and-id pass.
+struct FillSample {
+  bool found = false;       // false when no pixel shows a node
+  std::uint32_t id = 0;     // node id (format::nodeId) of the pixel of minimum (depth, id)
+  std::uint32_t reduction_passes = 0;
+};
+// A fill-accurate measurement that keeps the depth-and-id buffer where it was rendered, e.g.
+// the OpenGL backend's reduction / atomic minimum and counting passes (gl::GlFillSource):
+// nothing but a few counters comes back. LodController::setFillSource makes the controller use
+// it for its separate passes instead of Renderer::render + a CPU finish.
+class FillSource {
+ public:
+  virtual ~FillSource() = default;
+  // Renders the depth/id pass of `level` (Transition::Discrete, Rounding::Floor) for `camera`,
+  // depth over [near_depth, far_depth], and finds its minimum by reduction (2x2 passes until at
+  // most reduction_stop_pixels remain) or atomic minimum.
+  virtual std::string nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
+                              bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) = 0;
+  // Pixels of that pass whose id lies in [first_id, last_id].
+  virtual std::string countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) = 0;
+};
+
+// ---- Measurements of one object ---------------------------------------------------------------
+// What the policies measure, for a camera in the object's own space (an instance's transform
+// enters only through that camera: SceneLod::objectCamera). Holds a reference to `object` (must
+// outlive it), a copy of the parameters, the renderer and FillSource for fill-accurate passes
+// (not owned), and the caches those need: parent tables per level (built lazily), the depth/id
+// buffer and the separate pass's frame. Not thread-safe. LodController's pieces of the same
+// names forward here; the contracts are documented there.
+class LodMeasure {
+ public:
+  LodMeasure() = default;
+  LodMeasure(const SvoObject& object, const LodParams& params, Renderer* renderer = nullptr);
+
+  const SvoObject* object() const { return object_; }
+  std::uint32_t finest() const { return finest_; }
+  const LodParams& params() const { return params_; }
+  void setParams(const LodParams& params) { params_ = params; }
+  Renderer* renderer() const { return renderer_; }
+  void setFillSource(FillSource* source) { fill_source_ = source; }
+
+  std::uint64_t objectPixels(const Camera& camera) const;
+  void boundsDepthRange(const Camera& camera, float* near_depth, float* far_depth) const;
+  double distanceLambda(const Camera& camera) const;
+  double screenErrorLambda(const Camera& camera) const;
+  bool approxFillRate(const Camera& camera, std::uint32_t level, double* fill, bool* saturated = nullptr) const;
+  bool accurateFillRate(const DepthIdBuffer& buffer, std::uint32_t level, double* fill, std::uint32_t* pattern_id,
+                        std::uint32_t* reduction_passes = nullptr, std::uint32_t max_id_level = 0xFFFFFFFFu);
+  std::string depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out);
+
+  // The fill rate of the pattern node of `level` under params().policy (FillApprox or
+  // FillAccurate): fill-accurate reads `reuse` (the previous frame) when reuse_previous_frame is
+  // set and it can serve the level, else its FillSource, else a pass of the renderer. Adds
+  // kLodSaturated / kLodReusedFrame / kLodSeparatePass and the pass counts to *stats.
+  struct Fill {
+    bool ok = false;           // false: degenerate input (no node of the level seen)
+    bool unavailable = false;  // no renderer and no usable previous frame
+    double fill = 0.0;         // pixels
+    std::uint32_t pattern = 0; // format::nodeId of the pattern node (fill-accurate)
+  };
+  Fill measureFill(const Camera& camera, std::uint32_t level, const Frame* reuse, LodStats* stats, std::string* err);
+
+ private:
+  Fill fillFromSource(const Camera& camera, std::uint32_t level, LodStats* stats, std::string* err);
+  const std::vector<std::uint32_t>* parents(std::uint32_t level);  // level >= 1
+  // Index at `level` of the ancestor of node `id`; false when the id is invalid or coarser.
+  bool ancestor(std::uint32_t id, std::uint32_t level, std::uint64_t* index);
+
+  const SvoObject* object_ = nullptr;
+  LodParams params_;
+  Renderer* renderer_ = nullptr;
+  FillSource* fill_source_ = nullptr;
+  std::uint32_t finest_ = 0;
+  std::vector<std::vector<std::uint32_t>> parents_;  // [level] -> parent index per node
+  std::vector<bool> parents_built_;
+  DepthIdBuffer buffer_;
+  Frame pass_frame_;  // scratch frame of the separate depth/id pass
+};
+
+// ---- Policy units ---------------------------------------------------------------------------------
+// One per LodPolicy (lodPolicyUnit), stateless: each maps (camera in the object's space, the
+// object's measurements, the previous frame, the lambda drawn last frame) to this frame's
+// target lambda, before the boundaries' clamp and cap and before the temporal filter. What a
+// policy remembers between frames is LodPolicyState, owned by the caller (LodController), so a
+// change of policy (setParams) keeps it. The instance transform enters through the camera
+// (SceneLod::objectCamera maps the world camera into the object's space).
+struct LodPolicyState {
+  std::uint32_t level = 0;  // Eq. 5's current level L (fill policies); floor(lambda) otherwise
+  std::uint64_t frames_since_level_change = 0;  // Eq. 5's dwell count
+};
+
+struct LodPolicyInput {
+  const Camera* camera = nullptr;     // in the object's space
+  const Frame* previous = nullptr;    // frame drawn with last frame's lambda (fill-accurate reuse)
+  double current = 0.0;               // lambda drawn last frame (the filter's)
+  bool has_current = false;           // false before the first frame and after a reset
+  std::uint32_t rise_limit = 0xFFFFFFFFu;  // maximum boundary: Eq. 5 may not rise past this level
+  LodStats* stats = nullptr;          // flags and the fill policies' fill_rate, pattern_node, weight
+};
+
+class LodPolicyUnit {
+ public:
+  virtual ~LodPolicyUnit() = default;
+  // Calibration (section 6): the first target, with no history; sets state->level. Fill
+  // policies scan the pattern node of every level; degenerate input gives screen error and
+  // kLodFallback. Returns an empty string, or why no target was produced.
+  virtual std::string calibrate(const LodPolicyInput& in, LodMeasure& measure, LodPolicyState* state,
+                                double* target) const = 0;
+  // Every later frame. Degenerate input sets kLodFallback and gives the fallback's target
+  // (LodFallback: the current lambda, or screen error).
+  virtual std::string target(const LodPolicyInput& in, LodMeasure& measure, LodPolicyState* state,
+                             double* target) const = 0;
+  // True when state->level is the policy's own (Eq. 5); otherwise the caller keeps it at the
+  // floor of the lambda drawn.
+  virtual bool ownsLevel() const = 0;
+};
+// The unit of a policy (a static instance; FillApprox and FillAccurate share the Eq. 5 unit,
+// the measurement differs by LodMeasure::params().policy).
+const LodPolicyUnit& lodPolicyUnit(LodPolicy policy);
+
 // ---- The temporal filter ---------------------------------------------------------------------
 // The anti-oscillation stage of one object (or instance), on its own: it turns each frame's
 // target lambda into the lambda drawn, with, in this order, a backlash of hysteresis_up/down
@@ -261,63 +420,11 @@ class LodFilter {
   std::uint64_t frames_in_level_ = 0;  // frames since level_ was entered
 };
 
-// ---- Depth-and-node-id buffer (5.2) -------------------------------------------------------------
-// Two uint32 channels per pixel, interleaved: rg[2p] = R = linear depth mapped from [near, far]
-// onto 0 .. kDepthMax (clamped), rg[2p+1] = G = node id (format::nodeId; 0 = none). Background
-// pixels: R = kDepthBackground, G = 0.
-inline constexpr std::uint32_t kDepthMax = 0xFFFFFFFEu;
-inline constexpr std::uint32_t kDepthBackground = 0xFFFFFFFFu;
-struct DepthIdBuffer {
-  std::uint32_t width = 0;
-  std::uint32_t height = 0;
-  float near_depth = 0.0f;  // world units mapped to R = 0
-  float far_depth = 1.0f;   // world units mapped to R = kDepthMax
-  std::vector<std::uint32_t> rg;
-};
-// Packs a Frame's depth and ids (both must be present and width*height long; near < far,
-// finite). Returns an empty string, or why it could not.
-std::string packDepthIds(const Frame& frame, float near_depth, float far_depth, DepthIdBuffer* out);
-
-// The pixel of minimum (R, G), lexicographic: nearest depth, ties to the smaller id.
-struct MinDepthPixel {
-  bool found = false;       // false when every pixel is background
-  std::uint32_t depth = kDepthBackground;
-  std::uint32_t id = 0;
-};
-// Parallel reduction: each pass replaces every 2x2 block by its minimum (edge blocks use the
-// pixels they have) until at most `stop_pixels` remain (at least one pass when the buffer is
-// larger), then the CPU scans the rest. *passes (optional) receives the number of passes.
-MinDepthPixel minDepthReduction(const DepthIdBuffer& buffer, std::uint64_t stop_pixels,
-                                unsigned max_threads = 0, std::uint32_t* passes = nullptr);
-// Atomic minimum: pixels in parallel, each doing a compare-exchange fetch-min on one 64-bit word
-// (R << 32 | G), as a GPU's atomicMin during rendering would.
-MinDepthPixel minDepthAtomic(const DepthIdBuffer& buffer, unsigned max_threads = 0);
-
-// ---- Fill-accurate measurement elsewhere (the GPU) -----------------------------------------------
-// What a FillSource found in its depth-and-id pass.
-struct FillSample {
-  bool found = false;       // false when no pixel shows a node
-  std::uint32_t id = 0;     // node id (format::nodeId) of the pixel of minimum (depth, id)
-  std::uint32_t reduction_passes = 0;
-};
-// A fill-accurate measurement that keeps the depth-and-id buffer where it was rendered, e.g.
-// the OpenGL backend's reduction / atomic minimum and counting passes (gl::GlFillSource):
-// nothing but a few counters comes back. LodController::setFillSource makes the controller use
-// it for its separate passes instead of Renderer::render + a CPU finish.
-class FillSource {
- public:
-  virtual ~FillSource() = default;
-  // Renders the depth/id pass of `level` (Transition::Discrete, Rounding::Floor) for `camera`,
-  // depth over [near_depth, far_depth], and finds its minimum by reduction (2x2 passes until at
-  // most reduction_stop_pixels remain) or atomic minimum.
-  virtual std::string nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
-                              bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) = 0;
-  // Pixels of that pass whose id lies in [first_id, last_id].
-  virtual std::string countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) = 0;
-};
-
 // ---- The controller --------------------------------------------------------------------------
-// One per object (and per view). Holds a reference to `object` (which must outlive it) and,
+// The composition of the units above, one per object (and per view): a LodMeasure of the
+// object, the unit of params.policy with its LodPolicyState, the calibration trigger (first
+// frame, projection change), the two boundaries, and a LodFilter; evaluate() runs them in the
+// pipeline's order (top of this file). Holds a reference to `object` (which must outlive it) and,
 // for fill-accurate, a renderer for its own passes (not owned; must outlive it; may be null
 // only when reuse_previous_frame is set AND every call passes a usable previous frame — the
 // first frame and a resolution change otherwise fail with a message). Not thread-safe; the
@@ -329,7 +436,7 @@ class LodController {
 
   // Empty when the controller can run (object open, parameters valid), else why not.
   const std::string& error() const { return error_; }
-  const LodParams& params() const { return params_; }
+  const LodParams& params() const { return measure_.params(); }
 
   // Computes this frame's lambda into *lambda (in [0, finest]) and the statistics into *stats
   // (optional). `previous` is the frame rendered with the previous call's lambda (or null):
@@ -357,23 +464,25 @@ class LodController {
   // null: back to the renderer): the same pattern node and fill rate as the renderer's pass
   // and CPU finish, for both estimators (a parent region is a range of consecutive ids in a
   // pass of one level). Frame reuse (reuse_previous_frame) still reads the previous Frame.
-  void setFillSource(FillSource* source) { fill_source_ = source; }
+  void setFillSource(FillSource* source) { measure_.setFillSource(source); }
 
   // ---- Pieces, public for tests and tools ----
   // Pixel centres of the image inside the projection of the object's bounds (rectangle of the
   // projected corners clipped to the image); the whole image when the bounds cross the eye
   // plane, 0 when they lie behind it.
-  std::uint64_t objectPixels(const Camera& camera) const;
+  std::uint64_t objectPixels(const Camera& camera) const { return measure_.objectPixels(camera); }
   // Eq. 2 (either form) and the screen-error lambda, unclamped by hysteresis.
-  double distanceLambda(const Camera& camera) const;
-  double screenErrorLambda(const Camera& camera) const;
+  double distanceLambda(const Camera& camera) const { return measure_.distanceLambda(camera); }
+  double screenErrorLambda(const Camera& camera) const { return measure_.screenErrorLambda(camera); }
   // Fill-approx: pixels of a cell of `level` centred on the bounds (fractional with
   // approx_samples > 1: covered samples / samples per pixel). False when the cell lies
   // behind the eye plane (degenerate). A cell reaching the eye plane, or one whose viewport
   // exceeds 2^20 pixels, is not ray cast: *saturated is set and *fill is
   // max(image pixels, 2^20) or the viewport's area (both far above any sensible max_rate).
   bool approxFillRate(const Camera& camera, std::uint32_t level, double* fill,
-                      bool* saturated = nullptr) const;
+                      bool* saturated = nullptr) const {
+    return measure_.approxFillRate(camera, level, fill, saturated);
+  }
   // Fill-accurate on a given buffer: pattern node (nearest pixel's node mapped to `level`) and
   // its fill rate under the estimator. The buffer's ids must be of `level` or finer. False when
   // no pixel shows a node of `level` or finer (degenerate). Errors (bad ids) also return false.
@@ -381,46 +490,28 @@ class LodController {
   // parent tables are built only for the levels up to it.
   bool accurateFillRate(const DepthIdBuffer& buffer, std::uint32_t level, double* fill,
                         std::uint32_t* pattern_id, std::uint32_t* reduction_passes = nullptr,
-                        std::uint32_t max_id_level = 0xFFFFFFFFu);
+                        std::uint32_t max_id_level = 0xFFFFFFFFu) {
+    return measure_.accurateFillRate(buffer, level, fill, pattern_id, reduction_passes, max_id_level);
+  }
   // Renders the depth/id pass of `level` (Discrete, Floor) and packs it; needs a renderer.
-  std::string depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out);
+  std::string depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out) {
+    return measure_.depthIdPass(camera, level, out);
+  }
   // View-axis depth range of the bounds' corners, near clamped to >= 0.
-  void boundsDepthRange(const Camera& camera, float* near_depth, float* far_depth) const;
+  void boundsDepthRange(const Camera& camera, float* near_depth, float* far_depth) const {
+    measure_.boundsDepthRange(camera, near_depth, far_depth);
+  }
 
  private:
-  struct Measure {
-    bool ok = false;
-    bool unavailable = false;  // no renderer and no usable previous frame
-    double fill = 0.0;
-    std::uint32_t pattern = 0;
-  };
-  Measure measureFill(const Camera& camera, std::uint32_t level, const Frame* reuse,
-                      LodStats* st, std::string* err);
-  Measure measureFillSource(const Camera& camera, std::uint32_t level, LodStats* st, std::string* err);
-  std::string calibrate(const Camera& camera, LodStats* st, double* target);
-  double fallbackTarget(const Camera& camera) const;
-  const std::vector<std::uint32_t>* parents(std::uint32_t level);  // level >= 1
-  // Index at `level` of the ancestor of node `id`; false when the id is invalid or coarser.
-  bool ancestor(std::uint32_t id, std::uint32_t level, std::uint64_t* index);
-
-  const SvoObject* object_ = nullptr;
-  LodParams params_;
-  Renderer* renderer_ = nullptr;
-  FillSource* fill_source_ = nullptr;
+  LodMeasure measure_;       // the object, the parameters, renderer and fill source, caches
+  LodPolicyState policy_;    // Eq. 5's level and dwell count (kept across a change of policy)
+  LodFilter filter_;         // backlash, slew, dwell; holds the last returned lambda
   std::string error_;
   std::uint32_t finest_ = 0;
-
   bool calibrated_ = false;
-  std::uint32_t level_ = 0;  // Eq. 5's current level (fill policies)
-  LodFilter filter_;         // backlash, slew, dwell; holds the last returned lambda
   std::uint64_t frames_since_step_ = 0;  // frames since filter_'s last step (failed ones count)
-  std::uint64_t frames_since_fill_change_ = 0;  // frames since Eq. 5 changed level_
   std::uint32_t last_width_ = 0, last_height_ = 0;
   double last_fov_ = 0.0;
-  std::vector<std::vector<std::uint32_t>> parents_;  // [level] -> parent index per node
-  std::vector<bool> parents_built_;
-  DepthIdBuffer buffer_;
-  Frame pass_frame_;  // scratch frame of the separate depth/id pass
 };
 
 }  // namespace svo::runtime
