@@ -32,35 +32,6 @@ struct StackItem {
   float entry;  // ray parameter where the ray enters the node's box
 };
 
-std::string validateBasis(const CameraBasis& b) {
-  if (b.width < 1 || b.width > kMaxImageSide || b.height < 1 || b.height > kMaxImageSide ||
-      static_cast<std::uint64_t>(b.width) * b.height > kMaxImagePixels)
-    return "camera image " + std::to_string(b.width) + "x" + std::to_string(b.height) + " is outside 1.." +
-           std::to_string(kMaxImageSide) + " per side and " + std::to_string(kMaxImagePixels) + " pixels";
-  const float v[] = {b.eye.x, b.eye.y, b.eye.z, b.forward.x, b.forward.y, b.forward.z, b.right.x, b.right.y,
-                     b.right.z, b.up.x, b.up.y, b.up.z, b.tan_half_fov_y, b.aspect, b.shift_x, b.shift_y,
-                     b.jitter_x, b.jitter_y, b.near_depth, b.proj_zz, b.proj_zw};
-  for (float x : v)
-    if (!std::isfinite(x)) return "camera basis has a non-finite field";
-  if (!(b.tan_half_fov_y > 0.0f) || !(b.aspect > 0.0f)) return "camera basis needs a positive field of view and aspect";
-  if (!(glm::dot(b.forward, b.forward) > 0.0f)) return "camera basis has a zero forward vector";
-  if (!(b.near_depth >= 0.0f) || std::isnan(b.far_depth) || !(b.far_depth > b.near_depth))
-    return "camera basis needs 0 <= near < far";
-  return {};
-}
-
-// Depth values as the target stores them, and the test of DepthFunc.
-bool depthPasses(DepthFunc f, float incoming, float stored) {
-  switch (f) {
-    case DepthFunc::Less: return incoming < stored;
-    case DepthFunc::LessEqual: return incoming <= stored;
-    case DepthFunc::Greater: return incoming > stored;
-    case DepthFunc::GreaterEqual: return incoming >= stored;
-    case DepthFunc::Always: return true;
-  }
-  return false;
-}
-
 // The ray parameter whose window depth is `z` (the inverse of windowDepth), +inf past the far
 // end of a perspective projection.
 float depthToT(const CameraBasis& b, float z, ClipDepth clip) {
@@ -343,7 +314,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
           }
           if (bestDrawn == 0xFFFFFFFFu) continue;
           const float z = windowDepthMode ? windowDepth(view, best.t, targets.clip_depth) : best.t;
-          if (dptr && !depthPasses(targets.depth_func, z, stored)) continue;
+          if (dptr && !depthTestPasses(targets.depth_func, z, stored)) continue;
           if (dptr && targets.depth_write) *dptr = z;
           if (cptr) {
             shader.shadeLit(best.color, best.light, cptr);

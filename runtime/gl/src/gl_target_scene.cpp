@@ -25,35 +25,6 @@ using detail::kSceneIdOutputs;
 
 namespace {
 
-// camera.h's limits and the fields a renderer relies on (the CPU scene renderer's checks).
-std::string checkBasis(const CameraBasis& b) {
-  if (b.width < 1 || b.width > kMaxImageSide || b.height < 1 || b.height > kMaxImageSide ||
-      static_cast<std::uint64_t>(b.width) * b.height > kMaxImagePixels)
-    return "camera image " + std::to_string(b.width) + "x" + std::to_string(b.height) + " is outside 1.." +
-           std::to_string(kMaxImageSide) + " per side and " + std::to_string(kMaxImagePixels) + " pixels";
-  const float v[] = {b.eye.x, b.eye.y, b.eye.z, b.forward.x, b.forward.y, b.forward.z, b.right.x, b.right.y,
-                     b.right.z, b.up.x, b.up.y, b.up.z, b.tan_half_fov_y, b.aspect, b.shift_x, b.shift_y,
-                     b.jitter_x, b.jitter_y, b.near_depth, b.proj_zz, b.proj_zw};
-  for (float x : v)
-    if (!std::isfinite(x)) return "camera basis has a non-finite field";
-  if (!(b.tan_half_fov_y > 0.0f) || !(b.aspect > 0.0f)) return "camera basis needs a positive field of view and aspect";
-  if (!(glm::dot(b.forward, b.forward) > 0.0f)) return "camera basis has a zero forward vector";
-  if (!(b.near_depth >= 0.0f) || std::isnan(b.far_depth) || !(b.far_depth > b.near_depth))
-    return "camera basis needs 0 <= near < far";
-  return {};
-}
-
-bool depthPasses(DepthFunc f, float incoming, float stored) {
-  switch (f) {
-    case DepthFunc::Less: return incoming < stored;
-    case DepthFunc::LessEqual: return incoming <= stored;
-    case DepthFunc::Greater: return incoming > stored;
-    case DepthFunc::GreaterEqual: return incoming >= stored;
-    case DepthFunc::Always: return true;
-  }
-  return false;
-}
-
 // Whatever context was current on the thread before a call (an application's own) is current
 // again after it: GlContext::Binding alone would leave none current.
 struct RestoreCurrent {
@@ -190,7 +161,7 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
   const auto start = std::chrono::steady_clock::now();
   std::lock_guard<std::mutex> lock(mutex_);
   // ---- Checks before anything is drawn or written (the rest are GlSceneRenderer's) ----
-  if (std::string e = checkBasis(view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (std::string e = validateBasis(view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
   if (std::string e = validateTargets(targets, view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
   if (options.base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
@@ -291,7 +262,7 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
       if (handle1 == 0) continue;
       const float t = t_[g];
       const float z = windowDepthMode ? windowDepth(view, t, targets.clip_depth) : t;
-      if (dptr && !depthPasses(targets.depth_func, z, *dptr)) continue;
+      if (dptr && !depthTestPasses(targets.depth_func, z, *dptr)) continue;
       if (dptr && targets.depth_write) *dptr = z;
       if (cptr) {
         for (int ch = 0; ch < 3; ++ch) cptr[ch] = rgba_[4 * g + static_cast<std::size_t>(ch)];

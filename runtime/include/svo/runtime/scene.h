@@ -166,6 +166,12 @@ struct RenderTargets {
 };
 // Empty when the targets are usable with `basis`, else one sentence.
 std::string validateTargets(const RenderTargets& targets, const CameraBasis& basis);
+// Empty when a renderer can use `basis` (image size within camera.h's limits, every field
+// finite, positive field of view and aspect, non-zero forward, 0 <= near < far), else one
+// sentence. Every scene renderer checks its view with it.
+std::string validateBasis(const CameraBasis& basis);
+// The test of `f` for an incoming depth against the stored one (as glDepthFunc).
+bool depthTestPasses(DepthFunc f, float incoming, float stored);
 
 // ---- Rendering a scene --------------------------------------------------------------------
 struct InstanceStats {
