@@ -169,6 +169,25 @@ std::string lodJson(const runtime::LodStats& s) {
   return buf;
 }
 
+// Frame k's name of an output (numbered in a sequence); empty stays empty (output not asked for).
+std::string frameName(const std::string& path, bool sequence, int k) {
+  return path.empty() || !sequence ? path : cli::numberedName(path, k);
+}
+
+// Writes the stats file and renames every staged output into place; the exit status.
+int finishOutputs(cli::StagedOutputs* outputs, const std::string& statsOut, const std::string& stats) {
+  std::string err;
+  if (!statsOut.empty() && !outputs->writeFile(statsOut, stats.data(), stats.size(), &err)) {
+    cli::error(err);
+    return cli::kExitIoError;
+  }
+  if (!outputs->commit(&err)) {
+    cli::error(err);
+    return cli::kExitIoError;
+  }
+  return cli::kExitOk;
+}
+
 // ---- Scene mode (--scene) ------------------------------------------------------------------
 
 struct SceneRun {
@@ -324,11 +343,8 @@ int runScene(const SceneRun& r) {
       f.stats.render_ms = st.total.render_ms;
     }
     std::string err;
-    const std::string co = r.sequence ? cli::numberedName(r.output, k) : r.output;
-    const std::string de = r.depthOut.empty() ? "" : r.sequence ? cli::numberedName(r.depthOut, k) : r.depthOut;
-    const std::string id = r.idsOut.empty() ? "" : r.sequence ? cli::numberedName(r.idsOut, k) : r.idsOut;
-    const std::string ii =
-        r.instanceIdsOut.empty() ? "" : r.sequence ? cli::numberedName(r.instanceIdsOut, k) : r.instanceIdsOut;
+    const std::string co = frameName(r.output, r.sequence, k), de = frameName(r.depthOut, r.sequence, k);
+    const std::string id = frameName(r.idsOut, r.sequence, k), ii = frameName(r.instanceIdsOut, r.sequence, k);
     if (!writeOutputs(f, co, de, id, &outputs, &err) ||
         (!ii.empty() && !writeIdImage(f.instance_ids, static_cast<int>(f.width), static_cast<int>(f.height), ii,
                                       &outputs, &err))) {
@@ -350,16 +366,7 @@ int runScene(const SceneRun& r) {
     prevFrame = std::move(f);
     havePrev = true;
   }
-  std::string err;
-  if (!r.statsOut.empty() && !outputs.writeFile(r.statsOut, stats.data(), stats.size(), &err)) {
-    cli::error(err);
-    return cli::kExitIoError;
-  }
-  if (!outputs.commit(&err)) {
-    cli::error(err);
-    return cli::kExitIoError;
-  }
-  return cli::kExitOk;
+  return finishOutputs(&outputs, r.statsOut, stats);
 }
 
 }  // namespace
@@ -644,9 +651,8 @@ int main(int argc, char** argv) {
       return cli::kExitRuntimeError;
     }
     std::string err;
-    const std::string co = sequence ? cli::numberedName(output, k) : output;
-    const std::string de = depthOut.empty() ? "" : sequence ? cli::numberedName(depthOut, k) : depthOut;
-    const std::string id = idsOut.empty() ? "" : sequence ? cli::numberedName(idsOut, k) : idsOut;
+    const std::string co = frameName(output, sequence, k), de = frameName(depthOut, sequence, k);
+    const std::string id = frameName(idsOut, sequence, k);
     if (!writeOutputs(f, co, de, id, &outputs, &err)) {
       cli::error(err);
       return cli::kExitIoError;
@@ -666,14 +672,5 @@ int main(int argc, char** argv) {
     prev = std::move(f);
     havePrev = true;
   }
-  std::string err;
-  if (!statsOut.empty() && !outputs.writeFile(statsOut, stats.data(), stats.size(), &err)) {
-    cli::error(err);
-    return cli::kExitIoError;
-  }
-  if (!outputs.commit(&err)) {
-    cli::error(err);
-    return cli::kExitIoError;
-  }
-  return cli::kExitOk;
+  return finishOutputs(&outputs, statsOut, stats);
 }

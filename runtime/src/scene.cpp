@@ -397,6 +397,34 @@ bool depthTestPasses(DepthFunc f, float incoming, float stored) {
 }
 
 
+namespace {
+Rect viewportOf(const RenderTargets& t) {
+  return (t.viewport.w == 0 && t.viewport.h == 0) ? Rect{0, 0, t.width, t.height} : t.viewport;
+}
+}  // namespace
+
+TargetRegion targetRegion(const RenderTargets& t, std::uint32_t width, std::uint32_t height) {
+  TargetRegion r;
+  r.viewport = viewportOf(t);
+  const std::int64_t vx = r.viewport.x, vy = r.viewport.y;
+  r.x0 = std::max<std::int64_t>(0, -vx);
+  r.y0 = std::max<std::int64_t>(0, -vy);
+  r.x1 = std::min<std::int64_t>(width, static_cast<std::int64_t>(t.width) - vx);
+  r.y1 = std::min<std::int64_t>(height, static_cast<std::int64_t>(t.height) - vy);
+  if (t.scissor.w != 0 || t.scissor.h != 0) {
+    r.x0 = std::max<std::int64_t>(r.x0, static_cast<std::int64_t>(t.scissor.x) - vx);
+    r.y0 = std::max<std::int64_t>(r.y0, static_cast<std::int64_t>(t.scissor.y) - vy);
+    r.x1 = std::min<std::int64_t>(r.x1, static_cast<std::int64_t>(t.scissor.x) + t.scissor.w - vx);
+    r.y1 = std::min<std::int64_t>(r.y1, static_cast<std::int64_t>(t.scissor.y) + t.scissor.h - vy);
+  }
+  return r;
+}
+
+float clearDepthValue(const RenderTargets& t, const CameraBasis& basis) {
+  if (t.depth_mode != DepthMode::Window) return std::numeric_limits<float>::infinity();
+  return reversedDepth(basis) ? 0.0f : 1.0f;
+}
+
 std::string validateTargets(const RenderTargets& t, const CameraBasis& basis) {
   if (t.width < 1 || t.height < 1 || t.width > kMaxImageSide || t.height > kMaxImageSide)
     return "render target size " + std::to_string(t.width) + "x" + std::to_string(t.height) + " is outside 1.." +
@@ -409,7 +437,7 @@ std::string validateTargets(const RenderTargets& t, const CameraBasis& basis) {
   if (t.instance_ids && t.instance_id_stride < t.width) return "instance id stride is less than the target width";
   if (t.node_ids && t.node_id_stride < t.width) return "node id stride is less than the target width";
   if (t.coverage && t.coverage_stride < t.width) return "coverage stride is less than the target width";
-  const Rect vp = (t.viewport.w == 0 && t.viewport.h == 0) ? Rect{0, 0, t.width, t.height} : t.viewport;
+  const Rect vp = viewportOf(t);
   if (vp.w != basis.width || vp.h != basis.height)
     return "viewport " + std::to_string(vp.w) + "x" + std::to_string(vp.h) + " differs from the camera image " +
            std::to_string(basis.width) + "x" + std::to_string(basis.height);

@@ -89,6 +89,7 @@ class CpuSceneRenderer final : public SceneRenderer {
   std::vector<std::uint32_t> drawn_;     // indices into insts_ of the traced instances
   std::vector<Bounds> boxes_;            // their world boxes, BVH input
   std::vector<detail::BoxFracTable> tables_;
+  std::vector<detail::Context> protos_;  // per table: the context initContext made with it
   Bvh bvh_;
   std::vector<std::uint64_t> keys_;
   std::vector<std::uint64_t> distinct_;
@@ -117,6 +118,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   boxes_.clear();
   tables_.clear();
   tables_.reserve(scene.instanceCount());  // pointers into it stay valid
+  protos_.clear();
   std::map<std::pair<std::uint32_t, std::uint64_t>, std::uint32_t> tableOf;  // (object, lambda bits)
   for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
     const InstanceRecord& r = scene.instance(h);
@@ -139,9 +141,9 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       tables_.emplace_back();
       it = tableOf.emplace(key, static_cast<std::uint32_t>(tables_.size() - 1)).first;
       detail::initContext(obj, base, lambda, &tables_.back(), &in.cx);
+      protos_.push_back(in.cx);
     } else {
-      // Same object and lambda: the same context values; only the table is shared.
-      detail::initContext(obj, base, lambda, &tables_[it->second], &in.cx);
+      in.cx = protos_[it->second];  // same object and lambda: the same context, table shared
     }
     in.identity = r.to_world.isIdentity();
     if (!in.identity) {
@@ -171,27 +173,17 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
 
   // ---- Pixels ------------------------------------------------------------------------------
   const std::uint32_t W = view.width, H = view.height;
-  const Rect vp = (targets.viewport.w == 0 && targets.viewport.h == 0) ? Rect{0, 0, targets.width, targets.height}
-                                                                        : targets.viewport;
-  // Region of camera pixels to touch: viewport ∩ scissor ∩ surface, in camera pixel coordinates.
-  long long rx0 = std::max<long long>(0, -static_cast<long long>(vp.x));
-  long long ry0 = std::max<long long>(0, -static_cast<long long>(vp.y));
-  long long rx1 = std::min<long long>(W, static_cast<long long>(targets.width) - vp.x);
-  long long ry1 = std::min<long long>(H, static_cast<long long>(targets.height) - vp.y);
-  if (targets.scissor.w != 0 || targets.scissor.h != 0) {
-    rx0 = std::max<long long>(rx0, static_cast<long long>(targets.scissor.x) - vp.x);
-    ry0 = std::max<long long>(ry0, static_cast<long long>(targets.scissor.y) - vp.y);
-    rx1 = std::min<long long>(rx1, static_cast<long long>(targets.scissor.x) + targets.scissor.w - vp.x);
-    ry1 = std::min<long long>(ry1, static_cast<long long>(targets.scissor.y) + targets.scissor.h - vp.y);
-  }
-  const bool anyPixel = rx0 < rx1 && ry0 < ry1;
+  const TargetRegion region = targetRegion(targets, W, H);
+  const Rect vp = region.viewport;
+  const long long rx0 = region.x0, ry0 = region.y0, rx1 = region.x1, ry1 = region.y1;
+  const bool anyPixel = !region.empty();
   const std::size_t n = static_cast<std::size_t>(W) * H;
   const bool wantKeys = base.count_voxels || stats != nullptr;
   if (wantKeys) keys_.assign(n, 0);
 
   const bool windowDepthMode = targets.depth_mode == DepthMode::Window;
   const bool reversed = windowDepthMode && reversedDepth(view);
-  const float farValue = windowDepthMode ? (reversed ? 0.0f : 1.0f) : std::numeric_limits<float>::infinity();
+  const float farValue = clearDepthValue(targets, view);
   const bool lessFunc = targets.depth_func == DepthFunc::Less || targets.depth_func == DepthFunc::LessEqual;
   // Whether the test keeps the nearer surface (then the stored depth bounds the ray).
   const bool nearerPasses = targets.depth_func != DepthFunc::Always && (lessFunc != reversed);

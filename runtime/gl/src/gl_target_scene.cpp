@@ -217,21 +217,11 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
   }
 
   // ---- The targets, by the CPU scene renderer's rules (scene_renderer.cpp) ----
-  const Rect vp = (targets.viewport.w == 0 && targets.viewport.h == 0) ? Rect{0, 0, targets.width, targets.height}
-                                                                        : targets.viewport;
-  long long rx0 = std::max<long long>(0, -static_cast<long long>(vp.x));
-  long long ry0 = std::max<long long>(0, -static_cast<long long>(vp.y));
-  long long rx1 = std::min<long long>(W, static_cast<long long>(targets.width) - vp.x);
-  long long ry1 = std::min<long long>(H, static_cast<long long>(targets.height) - vp.y);
-  if (targets.scissor.w != 0 || targets.scissor.h != 0) {
-    rx0 = std::max<long long>(rx0, static_cast<long long>(targets.scissor.x) - vp.x);
-    ry0 = std::max<long long>(ry0, static_cast<long long>(targets.scissor.y) - vp.y);
-    rx1 = std::min<long long>(rx1, static_cast<long long>(targets.scissor.x) + targets.scissor.w - vp.x);
-    ry1 = std::min<long long>(ry1, static_cast<long long>(targets.scissor.y) + targets.scissor.h - vp.y);
-  }
+  const TargetRegion region = targetRegion(targets, W, H);
+  const Rect vp = region.viewport;
+  const long long rx0 = region.x0, ry0 = region.y0, rx1 = region.x1, ry1 = region.y1;
   const bool windowDepthMode = targets.depth_mode == DepthMode::Window;
-  const bool reversed = windowDepthMode && reversedDepth(view);
-  const float farValue = windowDepthMode ? (reversed ? 0.0f : 1.0f) : std::numeric_limits<float>::infinity();
+  const float farValue = clearDepthValue(targets, view);
   const std::size_t channels = targets.color_format == ColorFormat::RGBA8 ? 4 : 3;
   const std::uint8_t* bg = options.base.background;
   keys_.assign(n, 0);

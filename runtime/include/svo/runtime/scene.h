@@ -166,6 +166,19 @@ struct RenderTargets {
 };
 // Empty when the targets are usable with `basis`, else one sentence.
 std::string validateTargets(const RenderTargets& targets, const CameraBasis& basis);
+// The pixels a render touches, the rule every scene renderer applies: the viewport (the whole
+// surface when w = h = 0) ∩ scissor ∩ surface, as camera pixels [x0, x1) x [y0, y1); camera
+// pixel (x, y) is target pixel (viewport.x + x, viewport.y + y). Empty when x0 >= x1 or
+// y0 >= y1. `targets` must be valid for a camera of `width` x `height`.
+struct TargetRegion {
+  Rect viewport;
+  std::int64_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  bool empty() const { return x0 >= x1 || y0 >= y1; }
+};
+TargetRegion targetRegion(const RenderTargets& targets, std::uint32_t width, std::uint32_t height);
+// The depth a cleared pixel holds in the targets' convention (what glClearDepth would hold):
+// +infinity for linear depth, 1 for window depth (0 with a reversed-Z projection).
+float clearDepthValue(const RenderTargets& targets, const CameraBasis& basis);
 // Empty when a renderer can use `basis` (image size within camera.h's limits, every field
 // finite, positive field of view and aspect, non-zero forward, 0 <= near < far), else one
 // sentence. Every scene renderer checks its view with it.
