@@ -542,10 +542,15 @@ Error instancedImpl(const std::string& path, const std::string& format_option, I
 
 }  // namespace
 
-Error importInstancedScene(const std::string& path, const ImportOptions& options, InstancedScene* out,
-                           Progress* progress) {
-  if (out == nullptr) return Error::make(ErrorCode::InvalidArgument, "importInstancedScene: out is null");
-  *out = InstancedScene{};
+namespace {
+// The public import calls' shared frame around an importer `impl(path, format, result, prog)`:
+// the format name checked, progress started and ended, exceptions turned into errors, messages
+// and warnings made printable and capped, *out replaced only on success. `Result` has warnings.
+template <class Result, class Impl>
+Error guardedImport(const char* name, const std::string& path, const ImportOptions& options, Result* out,
+                    Progress* progress, Impl impl) {
+  if (out == nullptr) return Error::make(ErrorCode::InvalidArgument, std::string(name) + ": out is null");
+  *out = Result{};
   const auto& formats = supportedImportFormats();
   if (!options.format.empty() && std::find(formats.begin(), formats.end(), options.format) == formats.end()) {
     return Error::make(ErrorCode::InvalidArgument, "unknown import format '" + printable(options.format, 40) +
@@ -553,30 +558,37 @@ Error importInstancedScene(const std::string& path, const ImportOptions& options
   }
   if (progress != nullptr) progress->start("import");
   detail::ImportProgress prog(progress, path);
-  InstancedScene scene;
+  Result result;
   Error err;
   try {
-    err = instancedImpl(path, options.format, &scene, &prog);
+    err = impl(path, options.format, &result, &prog);
   } catch (const std::bad_alloc&) {
     err = Error::make(ErrorCode::OverBudget, path + ": out of memory while importing");
   } catch (const std::exception& e) {
     err = Error::make(ErrorCode::InvalidInput, path + ": " + printable(e.what(), 200));
   }
+  // Each importer escapes what it quotes; this pass makes sure nothing unprintable escapes.
   err.message = printable(err.message);
   if (!err) {
     constexpr std::size_t kMaxWarnings = 200;
-    if (scene.warnings.size() > kMaxWarnings) {
-      const std::size_t more = scene.warnings.size() - kMaxWarnings;
-      scene.warnings.resize(kMaxWarnings);
-      scene.warnings.push_back(path + ": " + std::to_string(more) + " more warnings not shown");
+    if (result.warnings.size() > kMaxWarnings) {
+      const std::size_t more = result.warnings.size() - kMaxWarnings;
+      result.warnings.resize(kMaxWarnings);
+      result.warnings.push_back(path + ": " + std::to_string(more) + " more warnings not shown");
     }
-    for (auto& w : scene.warnings) w = printable(w);
+    for (auto& w : result.warnings) w = printable(w);
     if (progress != nullptr)
-      for (const auto& w : scene.warnings) progress->warn(w);
-    *out = std::move(scene);
+      for (const auto& w : result.warnings) progress->warn(w);
+    *out = std::move(result);
   }
   if (progress != nullptr) progress->end();
   return err;
+}
+}  // namespace
+
+Error importInstancedScene(const std::string& path, const ImportOptions& options, InstancedScene* out,
+                           Progress* progress) {
+  return guardedImport("importInstancedScene", path, options, out, progress, instancedImpl);
 }
 
 std::vector<std::string> meshFileStems(const InstancedScene& scene) {
@@ -617,40 +629,7 @@ Error importScene(const std::string& path, Scene* out, Progress* progress) {
 }
 
 Error importScene(const std::string& path, const ImportOptions& options, Scene* out, Progress* progress) {
-  if (out == nullptr) return Error::make(ErrorCode::InvalidArgument, "importScene: out is null");
-  *out = Scene{};
-  const auto& formats = supportedImportFormats();
-  if (!options.format.empty() && std::find(formats.begin(), formats.end(), options.format) == formats.end()) {
-    return Error::make(ErrorCode::InvalidArgument, "unknown import format '" + printable(options.format, 40) +
-                                                       "' (gltf, glb, obj, ply, off or stl)");
-  }
-  if (progress != nullptr) progress->start("import");
-  detail::ImportProgress prog(progress, path);
-  Scene scene;
-  Error err;
-  try {
-    err = importImpl(path, options.format, &scene, &prog);
-  } catch (const std::bad_alloc&) {
-    err = Error::make(ErrorCode::OverBudget, path + ": out of memory while importing");
-  } catch (const std::exception& e) {
-    err = Error::make(ErrorCode::InvalidInput, path + ": " + printable(e.what(), 200));
-  }
-  // Each importer escapes what it quotes; this pass makes sure nothing unprintable escapes.
-  err.message = printable(err.message);
-  if (!err) {
-    constexpr std::size_t kMaxWarnings = 200;
-    if (scene.warnings.size() > kMaxWarnings) {
-      const std::size_t more = scene.warnings.size() - kMaxWarnings;
-      scene.warnings.resize(kMaxWarnings);
-      scene.warnings.push_back(path + ": " + std::to_string(more) + " more warnings not shown");
-    }
-    for (auto& w : scene.warnings) w = printable(w);
-    if (progress != nullptr)
-      for (const auto& w : scene.warnings) progress->warn(w);
-    *out = std::move(scene);
-  }
-  if (progress != nullptr) progress->end();
-  return err;
+  return guardedImport("importScene", path, options, out, progress, importImpl);
 }
 
 }  // namespace svo::bake
