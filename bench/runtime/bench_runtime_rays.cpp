@@ -111,8 +111,10 @@ int main(int argc, char** argv) {
   o.want_depth = false;
   o.count_voxels = false;
   runtime::Frame f;
-  std::vector<double> svoMs, paperMs, meshMs;
-  std::uint64_t svoCovered = 0, visited = 0;
+  std::vector<double> svoMs, paperMs, meshMs, noBeamMs;
+  std::uint64_t svoCovered = 0, visited = 0, beamNodes = 0, visitedNoBeam = 0;
+  runtime::RenderOptions onb = o;  // the traversal before the tile beam (every ray from the root)
+  onb.beam = false;
   runtime::RenderOptions op = o;
   op.transition = runtime::Transition::Paper;
   op.lambda = level > 0 ? level - 0.5 : 0.0;
@@ -143,6 +145,13 @@ int main(int argc, char** argv) {
       if (r > 0) svoMs.push_back(now() - t0);
       svoCovered = f.stats.pixels_covered;
       visited = f.stats.nodes_visited;
+      beamNodes = f.stats.beam_nodes;
+    }
+    {
+      const double t0 = now();
+      renderer.render(obj, cam, onb, &f);
+      if (r > 0) noBeamMs.push_back(now() - t0);
+      visitedNoBeam = f.stats.nodes_visited;
     }
     {
       const double t0 = now();
@@ -170,11 +179,15 @@ int main(int argc, char** argv) {
   std::printf("%-28s %10.2f %10.2f %12llu\n", "svo cpu discrete", svoM, rays / svoM / 1e3,
               static_cast<unsigned long long>(svoCovered));
   std::printf("%-28s %10.2f %10.2f %12s\n", "svo cpu paper (L-0.5)", paperM, rays / paperM / 1e3, "");
+  const double noBeamM = median(noBeamMs);
+  std::printf("%-28s %10.2f %10.2f %12s\n", "svo cpu discrete, no beam", noBeamM, rays / noBeamM / 1e3, "");
   std::printf("%-28s %10.2f %10.2f %12llu\n", "embree mesh (svo_reference)", meshM, rays / meshM / 1e3,
               static_cast<unsigned long long>(meshCovered));
   std::printf("%-28s %10.2f %10.2f %12s\n", "embree mesh, every pixel", meshAllM, rays / meshAllM / 1e3, "");
   std::printf("ratio svo/embree throughput: %.2f (both skip pixels outside the projected bounds); %.2f against "
               "embree on every pixel; svo nodes visited per ray %.1f\n",
               meshM / svoM, meshAllM / svoM, static_cast<double>(visited) / rays);
+  std::printf("tile beam: %.2f boxes per pixel; cells per ray %.1f without the beam (ratio %.2f to embree)\n",
+              static_cast<double>(beamNodes) / rays, static_cast<double>(visitedNoBeam) / rays, meshM / noBeamM);
   return 0;
 }

@@ -9,10 +9,12 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <limits>
 #include <cstdint>
 #include <vector>
 
 namespace svo::runtime {
+
 
 std::unique_ptr<Renderer> makeCpuRenderer() { return std::make_unique<CpuRenderer>(); }
 
@@ -45,28 +47,43 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   const detail::TraceFn trace = detail::pickTrace();
   const float tNear = basis.near_depth, tFar = basis.far_depth;
 
+  const bool useBeam = options.beam && cx.lod.drawn_level > 0;
+  std::atomic<std::uint64_t> beamTotal{0};
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+
   forEachTile(W, H, options.max_threads, [&](std::uint32_t x0, std::uint32_t y0, std::uint32_t x1, std::uint32_t y1) {
-    std::uint64_t visited = 0, covered = 0;
-    {
-      for (std::uint32_t y = y0; y < y1; ++y) {
-        for (std::uint32_t x = x0; x < x1; ++x) {
-          const std::size_t p = static_cast<std::size_t>(y) * W + x;
-          detail::Hit hit;
-          const float fx = static_cast<float>(x), fy = static_cast<float>(y);
-          const bool inside = fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
-          if (inside && trace(cx, basis.rayOrigin(x, y), basis.rayDirection(x, y), tNear, tFar, &hit, &visited)) {
-            ++covered;
-            shader.shadeLit(hit.color, hit.light, &frame->color[3 * p]);
-            frame->coverage[p] = 1;
-            if (options.want_depth) frame->depth[p] = hit.t;
-            if (options.want_ids) frame->ids[p] = hit.id;
-            if (options.count_voxels) keys[p] = hit.key;
-          } else {
-            for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
-          }
+    std::uint64_t visited = 0, covered = 0, beamNodes = 0;
+    // Tiles wholly outside the projected rectangle are background (no beam either); the others
+    // get the beam's range of t (cpu_trace.h), or, with none, no ray is traced.
+    const bool tileInside = static_cast<float>(x1 - 1) >= rectX0 && static_cast<float>(x0) <= rectX1 &&
+                            static_cast<float>(y1 - 1) >= rectY0 && static_cast<float>(y0) <= rectY1;
+    detail::BeamRange range;
+    range.any = tileInside;
+    range.lo = -kInf;
+    range.hi = kInf;
+    detail::TileFrustum fr;
+    if (tileInside && useBeam && detail::tileFrustum(basis, x0, y0, x1, y1, &fr))
+      range = detail::beamRange(cx, fr, &beamNodes);
+    for (std::uint32_t y = y0; y < y1; ++y) {
+      for (std::uint32_t x = x0; x < x1; ++x) {
+        const std::size_t p = static_cast<std::size_t>(y) * W + x;
+        detail::Hit hit;
+        const float fx = static_cast<float>(x), fy = static_cast<float>(y);
+        const bool inside = range.any && fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
+        if (inside && trace(cx, basis.rayOrigin(x, y), basis.rayDirection(x, y), tNear, tFar, range.lo, range.hi,
+                            &hit, &visited)) {
+          ++covered;
+          shader.shadeLit(hit.color, hit.light, &frame->color[3 * p]);
+          frame->coverage[p] = 1;
+          if (options.want_depth) frame->depth[p] = hit.t;
+          if (options.want_ids) frame->ids[p] = hit.id;
+          if (options.count_voxels) keys[p] = hit.key;
+        } else {
+          for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
         }
       }
     }
+    beamTotal.fetch_add(beamNodes, std::memory_order_relaxed);
     visitedTotal.fetch_add(visited, std::memory_order_relaxed);
     coveredTotal.fetch_add(covered, std::memory_order_relaxed);
   });
@@ -79,6 +96,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   st.drawn_level = cx.lod.drawn_level;
   st.rays = n;
   st.nodes_visited = visitedTotal.load();
+  st.beam_nodes = beamTotal.load();
   st.pixels_covered = coveredTotal.load();
   if (options.count_voxels) {
     // Distinct boxes: drop runs of equal keys along rows first (boxes larger than a pixel),

@@ -18,6 +18,11 @@ namespace svo::runtime::detail {
 
 namespace {
 
+// std::max / std::min by value (same comparisons, so the same results): taking the address of
+// the operands kept them in memory in the hot loop.
+inline float vmax(float a, float b) { return a < b ? b : a; }
+inline float vmin(float a, float b) { return b < a ? b : a; }
+
 inline glm::vec3 colorAt(const format::LevelView& lv, std::uint64_t i) {
   const std::uint8_t* c = lv.colors + 3 * i;
   return glm::vec3(static_cast<float>(c[0]), static_cast<float>(c[1]), static_cast<float>(c[2])) *
@@ -118,11 +123,13 @@ inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * 
 // The tracer body (see pickTrace).
 template <bool Hw>
 [[gnu::always_inline]] inline bool traceImpl(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
-                                             Hit* hit, std::uint64_t* visited) {
+                                             float cullLo, float cullHi, Hit* hit,
+                                             std::uint64_t* visited) {
   const format::View& view = cx.object->view();
   unsigned mirror = 0;
   float t0[3], t1[3];
-  float tStart = tMin, tEnd = tMax;
+  // Cells are tested against [tStart, tEnd); hits keep t >= tMin (the clamp below).
+  float tStart = vmax(tMin, cullLo), tEnd = vmin(tMax, cullHi);
   for (int a = 0; a < 3; ++a) {
     float da = d[a];
     if (std::fabs(da) < 1e-20f) da = 1e-20f;  // parallel: huge but finite slab parameters
@@ -135,24 +142,24 @@ template <bool Hw>
       mirror |= 1u << a;
       t0[a] = p1;
       t1[a] = p0;
-      tStart = std::max(tStart, q1);
-      tEnd = std::min(tEnd, q0);
+      tStart = vmax(tStart, q1);
+      tEnd = vmin(tEnd, q0);
     } else {
       t0[a] = p0;
       t1[a] = p1;
-      tStart = std::max(tStart, q0);
-      tEnd = std::min(tEnd, q1);
+      tStart = vmax(tStart, q0);
+      tEnd = vmin(tEnd, q1);
     }
   }
   ++*visited;
   if (!(tStart < tEnd)) return false;
   {
-    const float te = std::max(std::max(t0[0], t0[1]), t0[2]);
-    const float tx = std::min(std::min(t1[0], t1[1]), t1[2]);
+    const float te = vmax(vmax(t0[0], t0[1]), t0[2]);
+    const float tx = vmin(vmin(t1[0], t1[1]), t1[2]);
     if (!(te < tx && tx > tStart && te < tEnd)) return false;
     if (cx.lod.drawn_level == 0) {
       const format::LevelView& lv = view.level(0);
-      hit->t = std::max(te, tMin);
+      hit->t = vmax(te, tMin);
       hit->color = colorAt(lv, 0);
       hit->light = shadeFactor(cx, normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f), d);
       hit->id = format::nodeId(0, 0);
@@ -161,6 +168,8 @@ template <bool Hw>
     }
   }
   const std::uint32_t last = cx.lod.drawn_level - 1;  // level whose children are drawn
+  std::uint32_t level = 0;
+  std::uint64_t nIndex = 0;
   // The node being walked is held in scalars (n*: its mirrored entry, middle and exit planes per
   // axis; nIndex, nMask, nNext, level), so that it stays in registers; `stack` holds the
   // ancestors that still have children to visit after it (a node whose last pierced child is
@@ -168,15 +177,13 @@ template <bool Hw>
   // field by field: no wide load over narrow stores.
   StackEntry stack[format::kMaxLevels];
   int depth = 0;  // entries in `stack`
-  std::uint32_t level = 0;
-  std::uint64_t nIndex = 0;
-  unsigned nMask = view.level(0).mask(0);
+  unsigned nMask = view.level(level).mask(nIndex);
   float n0x = t0[0], n0y = t0[1], n0z = t0[2];
   float n1x = t1[0], n1y = t1[1], n1z = t1[2];
   float nmx = 0.5f * (n0x + n1x), nmy = 0.5f * (n0y + n1y), nmz = 0.5f * (n0z + n1z);
   // Revelles et al.'s first child: the halves the ray is already past on entering the node.
   auto firstChildOf = [&]() {
-    const float te = std::max(std::max(n0x, n0y), n0z);
+    const float te = vmax(vmax(n0x, n0y), n0z);
     return (nmx < te ? 1u : 0u) | (nmy < te ? 2u : 0u) | (nmz < te ? 4u : 0u);
   };
   unsigned nNext = firstChildOf();
@@ -219,16 +226,17 @@ template <bool Hw>
     const bool real = (nMask >> slot) & 1u;
     const bool drawnHere = level == last;
     if (!real && !(drawnHere && cx.lod.transition)) continue;
-    const float te = std::max(std::max(c0x, c0y), c0z);
-    const float tx = std::min(std::min(c1x, c1y), c1z);
+    const float te = vmax(vmax(c0x, c0y), c0z);
+    const float tx = vmin(vmin(c1x, c1y), c1z);
     ++*visited;
-    if (!(te < tx && tx > tStart && te < tEnd)) continue;
+    // One branch for the three tests (non-short-circuit: all operands are already computed).
+    if (!((te < tx) & (tx > tStart) & (te < tEnd))) continue;
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
         const std::uint64_t ci = childIndexOf<Hw>(lv, nIndex, slot);
         const format::LevelView& cl = view.level(level + 1);
-        hit->t = std::max(te, tMin);
+        hit->t = vmax(te, tMin);
         if (cx.lod.transition) {
           const float w = cx.lod.weight;
           const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
@@ -258,11 +266,11 @@ template <bool Hw>
           hi = 1.0f - lo;
           lo = l2;
         }
-        be = std::max(be, lerpT(c0[a], c1[a], lo));
-        bx = std::min(bx, lerpT(c0[a], c1[a], hi));
+        be = vmax(be, lerpT(c0[a], c1[a], lo));
+        bx = vmin(bx, lerpT(c0[a], c1[a], hi));
       }
       if (!(be < bx && bx > tStart && be < tEnd)) continue;
-      hit->t = std::max(be, tMin);
+      hit->t = vmax(be, tMin);
       hit->color = colorAt(lv, nIndex);
       const glm::vec3 pn = normalAt(lv, nIndex);
       hit->light = shadeFactor(cx, pn, pn, d);
@@ -303,22 +311,23 @@ template <bool Hw>
   }
 }
 
-bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, Hit* hit,
-                   std::uint64_t* visited) {
-  return traceImpl<false>(cx, o, d, tMin, tMax, hit, visited);
+bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
+                   Hit* hit, std::uint64_t* visited) {
+  return traceImpl<false>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 #if defined(__x86_64__) || defined(__i386__)
 [[gnu::target("popcnt")]] bool tracePopcnt(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
-                                           Hit* hit, std::uint64_t* visited) {
-  return traceImpl<true>(cx, o, d, tMin, tMax, hit, visited);
+                                           float cullLo, float cullHi, Hit* hit,
+                                           std::uint64_t* visited) {
+  return traceImpl<true>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 }  // namespace
 TraceFn pickTrace() { return __builtin_cpu_supports("popcnt") ? tracePopcnt : tracePortable; }
 namespace {
 #else
-bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, Hit* hit,
-                  std::uint64_t* visited) {
-  return traceImpl<true>(cx, o, d, tMin, tMax, hit, visited);
+bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
+                  Hit* hit, std::uint64_t* visited) {
+  return traceImpl<true>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 }  // namespace
 TraceFn pickTrace() { return traceBuiltin; }

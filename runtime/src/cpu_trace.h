@@ -4,6 +4,7 @@
 // space, down to the drawn level, with the transitions of renderer.h.
 #pragma once
 
+#include "svo/runtime/camera.h"
 #include "svo/runtime/renderer.h"
 #include "svo/runtime/shading.h"
 
@@ -57,9 +58,44 @@ void initContext(const SvoObject& object, const RenderOptions& options, double l
 // Traces one ray (origin o, direction d, in the object's space) against the boxes the context
 // draws, hits with t in [tMin, tMax) only (the hit's t is clamped up to tMin: a ray starting
 // inside a box sees it at tMin). Returns true on a hit; `visited` counts cell/box tests.
-using TraceFn = bool (*)(const Context&, glm::vec3 o, glm::vec3 d, float tMin, float tMax, Hit*, std::uint64_t* visited);
+// [cullLo, cullHi] is a range of t known to hold the first hit if there is one (a tile beam,
+// below; -inf/+inf when nothing is known): cells the ray leaves before cullLo or enters after
+// cullHi are skipped, which changes which cells are tested but never the hit.
+using TraceFn = bool (*)(const Context&, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo,
+                         float cullHi, Hit*, std::uint64_t* visited);
 // The fastest tracer this CPU runs (hardware popcount where present); same results.
 TraceFn pickTrace();
+
+// ---- Tile beam (docs/RUNTIME.md "Tile beam"; Laine and Karras's beam optimisation in a
+// conservative form) ----
+// The rays of a pixel rectangle lie in a frustum: four half-spaces n . p + w >= 0 of the
+// object's space (each through the eye for a perspective camera), one pixel wider on every side
+// than the rectangle's pixel centres, so rounding cannot put a ray outside. `t` of a point is
+// the ray parameter at which any ray of the basis reaches its depth: t(p) = g . p + gw (the
+// third row of the inverse of [right up forward], exact for both projections).
+struct TileFrustum {
+  glm::vec3 n[4];
+  float w[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+  glm::vec3 g{0.0f, 0.0f, 1.0f};
+  float gw = 0.0f;
+  glm::vec3 eye{0.0f};  // the basis's eye, for error bounds relative to it
+  unsigned mirror = 0;  // sign bits (x 1, y 2, z 4) of the block's mean ray direction
+};
+// The frustum of pixels [x0, x1) x [y0, y1) of `basis` (any basis cameraBasis or objectBasis
+// gives; false when the basis is singular, then no beam is used).
+bool tileFrustum(const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, std::uint32_t x1,
+                 std::uint32_t y1, TileFrustum* out);
+// A range of t that holds the first hit of every ray of the frustum: lo is the lowest t of the
+// real nodes of the level whose children are drawn (drawn level - 1) that the frustum may
+// touch, less a rounding margin (every drawn box, real or redundant, lies in such a node); hi is
+// +inf. `any` false: no ray of the frustum can hit. Walked front to back; a subtree whose box
+// cannot lower lo is not descended. `nodes` counts the boxes tested (the beam's own cost,
+// reported apart from the rays' cell tests).
+struct BeamRange {
+  bool any = false;
+  float lo = 0.0f, hi = 0.0f;
+};
+BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* nodes);
 
 
 }  // namespace svo::runtime::detail

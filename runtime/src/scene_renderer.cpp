@@ -190,6 +190,9 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   const std::size_t channels = targets.color_format == ColorFormat::RGBA8 ? 4 : 3;
   const detail::TraceFn trace = detail::pickTrace();
   const float tNear = view.near_depth, tFar = view.far_depth;
+  constexpr float kInfT = std::numeric_limits<float>::infinity();
+  const bool useBeam = base.beam;
+  std::atomic<std::uint64_t> beamTotal{0};
   std::atomic<std::uint64_t> visitedTotal{0}, bvhTotal{0}, rayTotal{0};
   std::vector<std::uint64_t> visitedPer(drawn_.size(), 0);
   std::mutex visitedMutex;
@@ -201,6 +204,26 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       std::uint64_t visited = 0, bvhVisited = 0, rays = 0;
       std::vector<std::pair<std::uint32_t, std::uint64_t>> perInstance;  // (drawn index, visits)
       StackItem stack[kStack];
+      // The tile beam per instance the tile's rays reach (cpu_trace.h), walked on first use in
+      // the instance's own space; consecutive rays mostly reach the same instances, so the
+      // list is searched from its end.
+      std::vector<std::pair<std::uint32_t, detail::BeamRange>> beams;
+      std::uint64_t beamNodes = 0;
+      const std::uint32_t px0 = X0 + ax0, py0 = Y0 + ay0, px1 = X0 + ax1, py1 = Y0 + ay1;
+      auto beamFor = [&](std::uint32_t di, const Instance& in) -> const detail::BeamRange& {
+        for (std::size_t k = beams.size(); k-- > 0;)
+          if (beams[k].first == di) return beams[k].second;
+        detail::BeamRange r;
+        r.any = true;
+        r.lo = -kInfT;
+        r.hi = kInfT;
+        detail::TileFrustum fr;
+        if (useBeam && in.cx.lod.drawn_level > 0 &&
+            detail::tileFrustum(in.identity ? view : objectBasis(view, in.rec->to_object), px0, py0, px1, py1, &fr))
+          r = detail::beamRange(in.cx, fr, &beamNodes);
+        beams.emplace_back(di, r);
+        return beams.back().second;
+      };
       for (std::uint32_t y = Y0 + ay0; y < Y0 + ay1; ++y) {
         const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
         for (std::uint32_t x = X0 + ax0; x < X0 + ax1; ++x) {
@@ -293,8 +316,10 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
               const Instance& in = insts_[drawn_[di]];
               const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
               const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);
+              const detail::BeamRange& br = beamFor(di, in);
+              if (!br.any) continue;  // no ray of this tile can hit the instance
               std::uint64_t v = 0;
-              if (trace(in.cx, oo, od, tNear, tEnd, &hit, &v) && hit.t < tEnd) {
+              if (trace(in.cx, oo, od, tNear, tEnd, br.lo, br.hi, &hit, &v) && hit.t < tEnd) {
                 best = hit;
                 bestDrawn = di;
                 tEnd = hit.t;
@@ -319,6 +344,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         }
       }
       visitedTotal.fetch_add(visited, std::memory_order_relaxed);
+      beamTotal.fetch_add(beamNodes, std::memory_order_relaxed);
       bvhTotal.fetch_add(bvhVisited, std::memory_order_relaxed);
       rayTotal.fetch_add(rays, std::memory_order_relaxed);
       if (stats && !perInstance.empty()) {
@@ -378,6 +404,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   }
   t.rays = rayTotal.load();
   t.nodes_visited = visitedTotal.load();
+  t.beam_nodes = beamTotal.load();
   t.voxels_drawn = distinct_.size();
   t.pixels_covered = covered;
   t.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

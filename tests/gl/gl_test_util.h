@@ -81,10 +81,11 @@ inline runtime::Camera viewOf(const runtime::SvoObject& obj, std::uint32_t w, st
 }
 
 inline runtime::Frame renderWith(runtime::Renderer& r, const runtime::SvoObject& obj, const runtime::Camera& cam,
-                                 double lambda, runtime::Transition t) {
+                                 double lambda, runtime::Transition t, bool beam = true) {
   runtime::RenderOptions o;
   o.lambda = lambda;
   o.transition = t;
+  o.beam = beam;
   runtime::Frame f;
   const std::string e = r.render(obj, cam, o, &f);
   EXPECT_EQ(e, "") << r.name();

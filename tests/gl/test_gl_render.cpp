@@ -32,6 +32,9 @@ TEST(GlRender, PipelinesMatchCpu) {
       for (double lambda : {1.0, 2.3, 3.5, 4.75, 5.0}) {
         for (Transition t : modes) {
           const Frame ref = test::renderWith(cpu, s.obj, cam, lambda, t);
+          // The GL ray caster walks every ray from the root: its cell count is compared with
+          // the CPU's walk without the tile beam (same images, RenderOptions::beam).
+          const Frame refNoBeam = test::renderWith(cpu, s.obj, cam, lambda, t, false);
           for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
             gl->setPipeline(p);
             const Frame f = test::renderWith(*gl, s.obj, cam, lambda, t);
@@ -75,8 +78,8 @@ TEST(GlRender, PipelinesMatchCpu) {
               EXPECT_EQ(f.stats.nodes_visited, boxes) << what;
             } else {
               // Same traversal: the same cells are tested, up to the rays that differ.
-              EXPECT_NEAR(static_cast<double>(f.stats.nodes_visited), static_cast<double>(ref.stats.nodes_visited),
-                          0.01 * static_cast<double>(ref.stats.nodes_visited))
+              EXPECT_NEAR(static_cast<double>(f.stats.nodes_visited), static_cast<double>(refNoBeam.stats.nodes_visited),
+                          0.01 * static_cast<double>(refNoBeam.stats.nodes_visited))
                   << what;
             }
           }

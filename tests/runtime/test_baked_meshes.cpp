@@ -4,52 +4,20 @@
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/image_metrics.h"
 
+#include "baked_models.h"
+
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
-#include <sys/stat.h>
-#include <unistd.h>
 
 using namespace svo;
 using namespace svo::runtime;
+using svo::test::baked;
 
 namespace {
-
-const std::string kBake = SVO_BINARY_DIR "/cli/svo-bake";
-
-bool exists(const std::string& p) {
-  struct stat st {};
-  return ::stat(p.c_str(), &st) == 0;
-}
-
-// Bakes `model` (relative to the assimp models folder) at `res` once per process.
-const SvoObject* baked(const std::string& model, unsigned res) {
-  static std::vector<std::pair<std::string, std::unique_ptr<SvoObject>>> cache;
-  const std::string key = model + "@" + std::to_string(res);
-  for (auto& c : cache)
-    if (c.first == key) return c.second.get();
-  const std::string src = std::string(SVO_ASSIMP_MODELS_DIR) + "/" + model;
-  if (!exists(kBake) || !exists(src)) return nullptr;
-  std::string name = model;
-  std::replace(name.begin(), name.end(), '/', '_');
-  const std::string out = ::testing::TempDir() + "svo_baked_" + std::to_string(::getpid()) + "_" + name + "_" +
-                          std::to_string(res) + ".svo";
-  const std::string cmd = kBake + " " + src + " -o " + out + " --resolution " + std::to_string(res) + " --quiet >/dev/null 2>&1";
-  if (std::system(cmd.c_str()) != 0) {
-    ADD_FAILURE() << "svo-bake failed: " << cmd;
-    return nullptr;
-  }
-  auto obj = std::make_unique<SvoObject>();
-  const format::Error e = SvoObject::open(out, obj.get(), true);
-  EXPECT_FALSE(e) << e.message;
-  std::remove(out.c_str());
-  if (e) return nullptr;
-  cache.emplace_back(key, std::move(obj));
-  return cache.back().second.get();
-}
 
 Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t,
                ShrinkShape shape = RenderOptions{}.shape) {

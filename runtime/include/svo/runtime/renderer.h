@@ -136,6 +136,13 @@ struct RenderOptions {
   bool want_depth = true;                  // fill Frame::depth
   bool want_ids = true;                    // fill Frame::ids
   bool count_voxels = true;                // compute FrameStats::voxels_drawn
+  // CPU tracers: the tile beam (docs/RUNTIME.md "Tile beam"). Each 8 x 8 pixel block's frustum
+  // is walked through the octree once; a block it shows empty is background without tracing,
+  // and every other ray skips the cells outside the t range where its block's boxes lie. The
+  // image is the same bit for bit either way; only nodes_visited and the time change. false:
+  // every ray walks from the root with no such bound, as the GL ray caster does (the traversal
+  // whose nodes_visited the two backends compare).
+  bool beam = true;
 };
 
 // lambda split into the transition's parts; see the header comment.
@@ -158,6 +165,7 @@ struct FrameStats {
   std::uint32_t drawn_level = 0;
   std::uint64_t rays = 0;           // primary rays (one per pixel)
   std::uint64_t nodes_visited = 0;  // octree cells whose box a ray tested, all levels, all rays
+  std::uint64_t beam_nodes = 0;     // boxes the tile beam tested (RenderOptions::beam), apart
   std::uint64_t voxels_drawn = 0;   // distinct drawn boxes (real or redundant) seen in >= 1 pixel
   std::uint64_t pixels_covered = 0;
   double render_ms = 0.0;           // wall time of the render call

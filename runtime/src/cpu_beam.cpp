@@ -1,0 +1,148 @@
+// The tile beam of the CPU tracers (cpu_trace.h): a pixel rectangle's frustum walked through the
+// octree once, giving every ray of the rectangle a range of t that holds its first hit.
+#include "cpu_trace.h"
+
+#include <glm/geometric.hpp>
+#include <glm/mat3x3.hpp>
+#include <glm/matrix.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+namespace svo::runtime::detail {
+
+namespace {
+
+// Set bits of a byte (the beam runs where the POPCNT instruction may be missing).
+constexpr std::array<std::uint8_t, 256> makePop8() {
+  std::array<std::uint8_t, 256> t{};
+  for (unsigned i = 0; i < 256; ++i) t[i] = static_cast<std::uint8_t>((i & 1u) + ((i >> 1) & 1u) + ((i >> 2) & 1u) +
+                                                                      ((i >> 3) & 1u) + ((i >> 4) & 1u) + ((i >> 5) & 1u) +
+                                                                      ((i >> 6) & 1u) + ((i >> 7) & 1u));
+  return t;
+}
+constexpr std::array<std::uint8_t, 256> kPop8 = makePop8();
+
+// The view-plane coordinate of pixel centre x (camera.cpp's rayDirection, same expression).
+inline float viewX(const CameraBasis& b, float x) {
+  return ((x + 0.5f + b.jitter_x) / static_cast<float>(b.width) * 2.0f - 1.0f) * b.tan_half_fov_y * b.aspect +
+         b.shift_x;
+}
+inline float viewY(const CameraBasis& b, float y) {
+  return (1.0f - (y + 0.5f + b.jitter_y) / static_cast<float>(b.height) * 2.0f) * b.tan_half_fov_y + b.shift_y;
+}
+
+}  // namespace
+
+bool tileFrustum(const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, std::uint32_t x1, std::uint32_t y1,
+                 TileFrustum* out) {
+  // p - eye = M (u, v, t) with M = [right up forward]; rows of M^-1 give u, v and t.
+  const glm::mat3 M(basis.right, basis.up, basis.forward);
+  const float det = glm::determinant(M);
+  if (!std::isfinite(det) || std::fabs(det) < 1e-30f) return false;
+  const glm::mat3 R = glm::transpose(glm::inverse(M));  // columns of R = rows of M^-1
+  const glm::vec3 ru = R[0], rv = R[1], rt = R[2];
+  // Pixel centres x0 - 1 .. x1 (one pixel beyond the rectangle on each side); y grows down, so
+  // the view-plane v range is [viewY(y1), viewY(y0 - 1)].
+  const float ua = viewX(basis, static_cast<float>(x0) - 1.0f), ub = viewX(basis, static_cast<float>(x1));
+  const float va = viewY(basis, static_cast<float>(y1)), vb = viewY(basis, static_cast<float>(y0) - 1.0f);
+  TileFrustum& f = *out;
+  f.eye = basis.eye;
+  f.g = rt;
+  {
+    const glm::vec3 d = basis.orthographic() ? basis.forward
+                                              : basis.forward + 0.5f * (ua + ub) * basis.right + 0.5f * (va + vb) * basis.up;
+    f.mirror = (d.x < 0.0f ? 1u : 0u) | (d.y < 0.0f ? 2u : 0u) | (d.z < 0.0f ? 4u : 0u);
+  }
+  if (basis.orthographic()) {
+    // u in [ua, ub] and v in [va, vb] directly.
+    f.n[0] = ru;
+    f.w[0] = -ua;
+    f.n[1] = -ru;
+    f.w[1] = ub;
+    f.n[2] = rv;
+    f.w[2] = -va;
+    f.n[3] = -rv;
+    f.w[3] = vb;
+  } else {
+    // u / t in [ua, ub]: u - ua t >= 0 and ub t - u >= 0 for t > 0 (points behind the eye are
+    // never hit; a box is culled only when all of it is outside one plane, so they do no harm).
+    f.n[0] = ru - ua * rt;
+    f.n[1] = ub * rt - ru;
+    f.n[2] = rv - va * rt;
+    f.n[3] = vb * rt - rv;
+    for (float& w : f.w) w = 0.0f;
+  }
+  return true;
+}
+
+BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* nodes) {
+  BeamRange r;
+  const format::View& view = cx.object->view();
+  const std::uint32_t target = cx.lod.drawn_level == 0 ? 0 : cx.lod.drawn_level - 1;
+  const glm::vec3 gmin = cx.gridMin, extent = cx.gridMax - cx.gridMin;
+  const float* wr = f.w;
+  const glm::vec3 an[4] = {glm::abs(f.n[0]), glm::abs(f.n[1]), glm::abs(f.n[2]), glm::abs(f.n[3])};
+  const glm::vec3 ag = glm::abs(f.g);
+  // The tracer's t of a box face carries rounding of a few ulps of the coordinates and of t per
+  // level (the midpoints); the margin is far larger: 1e-4 of the grid's extent along g plus 1e-4
+  // of |t|.
+  const float tPad = 1e-4f * glm::dot(ag, extent);
+  struct Item {
+    std::uint64_t index;
+    std::uint32_t level, x, y, z;
+  };
+  Item stack[8 * format::kMaxLevels + 8];
+  int depth = 0;
+  stack[depth++] = Item{0, 0, 0, 0, 0};
+  std::uint64_t tested = 0;
+  while (depth > 0) {
+    const Item it = stack[--depth];
+    const float cell = 1.0f / static_cast<float>(std::uint64_t{1} << it.level);
+    const glm::vec3 h = 0.5f * cell * extent;
+    const glm::vec3 c = gmin + (glm::vec3(static_cast<float>(it.x), static_cast<float>(it.y), static_cast<float>(it.z)) +
+                                0.5f) * cell * extent - f.eye;
+    ++tested;
+    bool outside = false;
+    for (int i = 0; i < 4 && !outside; ++i) {
+      const float sd = glm::dot(f.n[i], c) + glm::dot(an[i], h) + wr[i];
+      const float pad = 1e-5f * (glm::dot(an[i], glm::abs(c) + h) + std::fabs(wr[i]));
+      outside = sd < -pad;
+    }
+    if (outside) continue;
+    const float tc = glm::dot(f.g, c), th = glm::dot(ag, h);
+    const float lo = tc - th;
+    const float pad = tPad + 1e-4f * std::max(std::fabs(lo), std::fabs(tc + th));
+    // A box that cannot lower the range's low end, nor can anything inside it (t ranges within
+    // this one's, pads no larger; twice the pad covers their own rounding), is not walked.
+    if (r.any && lo - 2.0f * pad >= r.lo) continue;
+    if (it.level == target) {
+      r.lo = r.any ? std::min(r.lo, lo - pad) : lo - pad;
+      r.any = true;
+      continue;
+    }
+    const format::LevelView& lv = view.level(it.level);
+    const unsigned mask = lv.mask(it.index);
+    if (mask == 0) continue;
+    const std::uint64_t first = lv.childIndex(it.index, static_cast<unsigned>(__builtin_ctz(mask)));
+    // Children pushed far to near (the octant order of the frustum's mean direction), so the
+    // nearest is walked first and the low end is found early.
+    for (int k = 7; k >= 0; --k) {
+      const unsigned slot = static_cast<unsigned>(k) ^ f.mirror;
+      if (!((mask >> slot) & 1u)) continue;
+      const std::uint64_t child = first + kPop8[mask & ((1u << slot) - 1u)];
+      stack[depth++] = Item{child, it.level + 1, 2 * it.x + (slot & 1u), 2 * it.y + ((slot >> 1) & 1u),
+                            2 * it.z + ((slot >> 2) & 1u)};
+    }
+  }
+  *nodes += tested;
+  // The high end is not tracked: bounding it needs the far boxes too, which cost more beam work
+  // than the rays it would stop early saved (measured, docs/BENCHMARKS.md).
+  r.hi = std::numeric_limits<float>::infinity();
+  return r;
+}
+
+}  // namespace svo::runtime::detail
