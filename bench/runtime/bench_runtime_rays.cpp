@@ -115,6 +115,12 @@ int main(int argc, char** argv) {
   std::uint64_t svoCovered = 0, visited = 0, beamNodes = 0, visitedNoBeam = 0;
   runtime::RenderOptions onb = o;  // the traversal before the tile beam (every ray from the root)
   onb.beam = false;
+  // The per-ray floor: level 0 drawn (one box test per ray, the root's), everything else the
+  // same (ray set-up, shading, writes); with the covered-pixel counts it splits the cost.
+  runtime::RenderOptions ofl = o;
+  ofl.lambda = 0.0;
+  std::vector<double> floorMs;
+  std::uint64_t floorCovered = 0;
   runtime::RenderOptions op = o;
   op.transition = runtime::Transition::Paper;
   op.lambda = level > 0 ? level - 0.5 : 0.0;
@@ -146,6 +152,12 @@ int main(int argc, char** argv) {
       svoCovered = f.stats.pixels_covered;
       visited = f.stats.nodes_visited;
       beamNodes = f.stats.beam_nodes;
+    }
+    {
+      const double t0 = now();
+      renderer.render(obj, cam, ofl, &f);
+      if (r > 0) floorMs.push_back(now() - t0);
+      floorCovered = f.stats.pixels_covered;
     }
     {
       const double t0 = now();
@@ -187,6 +199,17 @@ int main(int argc, char** argv) {
   std::printf("ratio svo/embree throughput: %.2f (both skip pixels outside the projected bounds); %.2f against "
               "embree on every pixel; svo nodes visited per ray %.1f\n",
               meshM / svoM, meshAllM / svoM, static_cast<double>(visited) / rays);
+  {
+    // Cost split per covered pixel: the floor's (ray set-up, one box, shading, writes) and the
+    // rest of the discrete render (descent below the root, beam).
+    const double floorM = median(floorMs);
+    const double perFloor = floorM * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, floorCovered));
+    const double perSvo = svoM * 1e6 / static_cast<double>(std::max<std::uint64_t>(1, svoCovered));
+    std::printf("cost split (ns per covered pixel, x threads): floor (level 0: set-up, shading, writes) %.0f, "
+                "discrete %.0f, so descent and beam %.0f (%.0f%%)\n",
+                perFloor * nthreads, perSvo * nthreads, (perSvo - perFloor) * nthreads,
+                100.0 * (perSvo - perFloor) / perSvo);
+  }
   std::printf("tile beam: %.2f boxes per pixel; cells per ray %.1f without the beam (ratio %.2f to embree)\n",
               static_cast<double>(beamNodes) / rays, static_cast<double>(visitedNoBeam) / rays, meshM / noBeamM);
   return 0;

@@ -69,19 +69,6 @@ std::uint16_t encodeNormalOct16(float x, float y, float z) {
   return static_cast<std::uint16_t>(q(u) | (q(v) << 8));
 }
 
-std::array<float, 3> decodeNormalOct16(std::uint16_t packed) {
-  float u = static_cast<float>(std::min(packed & 0xFF, 254)) / 254.0f * 2.0f - 1.0f;
-  float v = static_cast<float>(std::min(packed >> 8, 254)) / 254.0f * 2.0f - 1.0f;
-  float z = 1.0f - std::fabs(u) - std::fabs(v);
-  if (z < 0.0f) {
-    const float ou = u, ov = v;
-    u = (1.0f - std::fabs(ov)) * (ou >= 0.0f ? 1.0f : -1.0f);
-    v = (1.0f - std::fabs(ou)) * (ov >= 0.0f ? 1.0f : -1.0f);
-  }
-  const float len = std::sqrt(u * u + v * v + z * z);
-  return {u / len, v / len, z / len};
-}
-
 const std::array<std::array<float, 4>, kDirectionSlots * kDirectionsPerSlot>& canonicalDirections() {
   static const auto table = [] {
     std::array<std::array<float, 4>, kDirectionSlots * kDirectionsPerSlot> t{};

@@ -46,9 +46,12 @@ inline float lutEval(const std::array<float, kLutSize + 1>& t, float x) {
   return t[k] + (t[k + 1] - t[k]) * f;
 }
 
+// std::round for the clamped value, without the library call: for s in [0, 255] the integer
+// part is exact and s - i is exact, so i + (s - i >= 0.5) is round-half-away-from-zero.
 inline std::uint8_t toByte(float v) {
-  const float s = std::round(std::min(std::max(v, 0.0f), 1.0f) * 255.0f);
-  return static_cast<std::uint8_t>(s);
+  const float s = std::min(std::max(v, 0.0f), 1.0f) * 255.0f;
+  const int i = static_cast<int>(s);
+  return static_cast<std::uint8_t>(i + (s - static_cast<float>(i) >= 0.5f ? 1 : 0));
 }
 
 }  // namespace
@@ -65,24 +68,12 @@ glm::vec3 lightDirection(const Shading& shading, const CameraBasis& basis) {
   return v / std::sqrt(glm::dot(v, v));
 }
 
-glm::vec3 faceViewer(const glm::vec3& normal, const glm::vec3& ray) {
-  // Written out (not glm::dot) so that the GLSL twin computes the same sum in the same order.
-  const float nd = normal.x * ray.x + normal.y * ray.y + normal.z * ray.z;
-  return nd > 0.0f ? -normal : normal;
-}
-
 Shader::Shader(const Shading& shading, const CameraBasis& basis)
     : light_(lightDirection(shading, basis)),
       ambient_(shading.ambient),
       diffuse_(shading.diffuse),
       two_sided_(shading.two_sided) {
   luts();  // build the tables before any parallel use
-}
-
-float Shader::light(const glm::vec3& normal, const glm::vec3& ray) const {
-  const glm::vec3 n = two_sided_ ? faceViewer(normal, ray) : normal;
-  const float lambert = std::max(0.0f, glm::dot(n, light_));
-  return ambient_ + diffuse_ * lambert;
 }
 
 void Shader::shade(const glm::vec3& base, const glm::vec3& normal, const glm::vec3& ray,

@@ -15,7 +15,9 @@
 
 #include "svo/format/layout.h"
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -58,7 +60,19 @@ std::uint64_t svo64(const void* data, std::size_t size);
 // Each coordinate t in [-1,1] is stored as round((t*0.5+0.5)*254) (so 0 and +-1 are exact);
 // 255 decodes as 254. A zero or non-finite vector encodes +z.
 std::uint16_t encodeNormalOct16(float x, float y, float z);
-std::array<float, 3> decodeNormalOct16(std::uint16_t packed);  // unit length
+// Unit length; inline because the ray tracers decode one per hit (same code as ever).
+inline std::array<float, 3> decodeNormalOct16(std::uint16_t packed) {
+  float u = static_cast<float>(std::min(packed & 0xFF, 254)) / 254.0f * 2.0f - 1.0f;
+  float v = static_cast<float>(std::min(packed >> 8, 254)) / 254.0f * 2.0f - 1.0f;
+  const float z = 1.0f - std::fabs(u) - std::fabs(v);
+  if (z < 0.0f) {
+    const float ou = u, ov = v;
+    u = (1.0f - std::fabs(ov)) * (ou >= 0.0f ? 1.0f : -1.0f);
+    v = (1.0f - std::fabs(ou)) * (ov >= 0.0f ? 1.0f : -1.0f);
+  }
+  const float len = std::sqrt(u * u + v * v + z * z);
+  return {u / len, v / len, z / len};
+}
 
 // Fade-direction table: the canonical table this version writes (slots x per_slot entries of
 // {dx,dy,dz,0}). Index meaning for child slot c with inward signs s_a = (c_a ? -1 : +1):

@@ -27,7 +27,12 @@ glm::vec3 lightDirection(const Shading& shading, const CameraBasis& basis);
 
 // The two-sided rule: `normal` turned to face the viewer of a ray with direction `ray` (any
 // length): -normal when normal.x*ray.x + normal.y*ray.y + normal.z*ray.z > 0, else normal.
-glm::vec3 faceViewer(const glm::vec3& normal, const glm::vec3& ray);
+// (Inline: the ray tracers call it once per hit.) Written out, not glm::dot, so that the GLSL
+// twin computes the same sum in the same order.
+inline glm::vec3 faceViewer(const glm::vec3& normal, const glm::vec3& ray) {
+  const float nd = normal.x * ray.x + normal.y * ray.y + normal.z * ray.z;
+  return nd > 0.0f ? -normal : normal;
+}
 
 class Shader {
  public:
@@ -39,7 +44,12 @@ class Shader {
   void shade(const glm::vec3& base, const glm::vec3& normal, const glm::vec3& ray, std::uint8_t out[3]) const;
   // ambient + diffuse * max(0, dot(n', light)) with n' = faceViewer(normal, ray) when two-sided,
   // else normal: the factor the linear colour is scaled by.
-  float light(const glm::vec3& normal, const glm::vec3& ray) const;
+  float light(const glm::vec3& normal, const glm::vec3& ray) const {
+    const glm::vec3 n = two_sided_ ? faceViewer(normal, ray) : normal;
+    const float d = n.x * light_.x + n.y * light_.y + n.z * light_.z;  // glm::dot's order
+    const float lambert = d > 0.0f ? d : 0.0f;                         // std::max(0, d)
+    return ambient_ + diffuse_ * lambert;
+  }
   // The pixel for a given factor `k` (e.g. one interpolated between two normals' factors).
   void shadeLit(const glm::vec3& base, float k, std::uint8_t out[3]) const;
   const glm::vec3& lightVector() const { return light_; }  // lightDirection(shading, basis)
