@@ -4,6 +4,10 @@
 //
 // Usage: bench_runtime_rays MESH [--resolution R] [--width W] [--height H] [--runs N] [--threads T]
 //                           [--zoom Z]   (camera Z times closer than the default framing)
+//                           [--up-axis +y|+z|...] (the mesh's up axis, as svo-bake's flag)
+//                           [--eye X,Y,Z --target X,Y,Z] (world camera, up = the up axis;
+//                           e.g. near the ground of a terrain) [--level L] (drawn level; default
+//                           the one whose voxel at the target distance is nearest 1 px)
 // Both sides do the same per-pixel work: one primary ray and the runtime's shading (the mesh side
 // is svo/reference's MeshReference, the R_mesh of the quality benchmarks), and both skip the
 // pixels outside the projected bounds of the object (runtime::projectedPixelRect); Embree is also
@@ -47,8 +51,36 @@ int main(int argc, char** argv) {
   std::string mesh = argv[1];
   std::uint32_t res = 512, W = 1280, H = 720, runs = 5, threads = 0;
   double zoom = 1.0;
+  int fixedLevel = -1;
+  bool haveEye = false, haveTarget = false;
+  glm::dvec3 eyeArg(0.0), targetArg(0.0);
+  format::UpAxis upArg = format::UpAxis::PosY;
+  bool haveUp = false;
+  auto vec3Arg = [](const char* v, glm::dvec3* out) {
+    return std::sscanf(v, "%lf,%lf,%lf", &out->x, &out->y, &out->z) == 3;
+  };
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
+    if (a == "--eye" || a == "--target") {
+      if (!vec3Arg(argv[i + 1], a == "--eye" ? &eyeArg : &targetArg)) {
+        std::fprintf(stderr, "%s wants X,Y,Z\n", a.c_str());
+        return 1;
+      }
+      (a == "--eye" ? haveEye : haveTarget) = true;
+      continue;
+    }
+    if (a == "--up-axis") {
+      if (!format::parseUpAxis(argv[i + 1], &upArg)) {
+        std::fprintf(stderr, "--up-axis wants +x, -x, +y, -y, +z or -z\n");
+        return 1;
+      }
+      haveUp = true;
+      continue;
+    }
+    if (a == "--level") {
+      fixedLevel = std::atoi(argv[i + 1]);
+      continue;
+    }
     const unsigned v = static_cast<unsigned>(std::strtoul(argv[i + 1], nullptr, 10));
     if (a == "--resolution") res = v;
     else if (a == "--width") W = v;
@@ -66,8 +98,15 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s: %s\n", mesh.c_str(), e.message.c_str());
     return 2;
   }
+  if (haveUp) scene.up_axis = upArg;
+  if (haveEye != haveTarget) {
+    std::fprintf(stderr, "--eye and --target go together\n");
+    return 1;
+  }
   bake::BakeOptions bo;
   bo.resolution = res;
+  // The up axis as svo-bake records it (the default view reads it).
+  if (haveUp) bo.metadata = std::string("{\"up_axis\":\"") + format::upAxisName(upArg) + "\"}";
   format::Tree tree;
   const double tb = now();
   if (bake::Error e = bake::bake(bo, scene, &tree, nullptr, nullptr)) {
@@ -82,8 +121,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", e.message.c_str());
     return 3;
   }
-  runtime::Camera cam = runtime::defaultCamera(obj.bounds(), W, H, 45.0);
+  runtime::Camera cam = runtime::defaultCamera(obj.bounds(), W, H, 45.0, obj.upAxis());
   if (zoom > 0.0) cam.eye = cam.target + (cam.eye - cam.target) / zoom;
+  if (haveEye) {
+    cam.eye = eyeArg;
+    cam.target = targetArg;
+  }
   const double dist = glm::length(cam.eye - cam.target);
   const double tanHalf = std::tan(45.0 * 3.14159265358979323846 / 360.0);
   // Level where a voxel at the target distance covers about one pixel.
@@ -96,6 +139,7 @@ int main(int argc, char** argv) {
       level = l;
     }
   }
+  if (fixedLevel >= 0) level = std::min<std::uint32_t>(static_cast<std::uint32_t>(fixedLevel), obj.finestLevel());
   const double footprint = static_cast<double>(obj.cellSize(level)) * H / (2.0 * dist * tanHalf);
 
   tbb::task_arena arena(threads == 0 ? tbb::task_arena::automatic : static_cast<int>(threads));
