@@ -159,6 +159,11 @@ int main(int argc, char** argv) {
   std::uint64_t svoCovered = 0, visited = 0, beamNodes = 0, visitedNoBeam = 0;
   runtime::RenderOptions onb = o;  // the traversal before the tile beam (every ray from the root)
   onb.beam = false;
+  onb.packets = false;
+  runtime::RenderOptions o1 = o;  // the tile beam, one ray at a time
+  o1.packets = false;
+  std::vector<double> oneMs;
+  std::uint64_t visitedOne = 0;
   // The per-ray floor: level 0 drawn (one box test per ray, the root's), everything else the
   // same (ray set-up, shading, writes); with the covered-pixel counts it splits the cost.
   runtime::RenderOptions ofl = o;
@@ -199,6 +204,12 @@ int main(int argc, char** argv) {
     }
     {
       const double t0 = now();
+      renderer.render(obj, cam, o1, &f);
+      if (r > 0) oneMs.push_back(now() - t0);
+      visitedOne = f.stats.nodes_visited;
+    }
+    {
+      const double t0 = now();
       renderer.render(obj, cam, ofl, &f);
       if (r > 0) floorMs.push_back(now() - t0);
       floorCovered = f.stats.pixels_covered;
@@ -235,8 +246,9 @@ int main(int argc, char** argv) {
   std::printf("%-28s %10.2f %10.2f %12llu\n", "svo cpu discrete", svoM, rays / svoM / 1e3,
               static_cast<unsigned long long>(svoCovered));
   std::printf("%-28s %10.2f %10.2f %12s\n", "svo cpu paper (L-0.5)", paperM, rays / paperM / 1e3, "");
-  const double noBeamM = median(noBeamMs);
-  std::printf("%-28s %10.2f %10.2f %12s\n", "svo cpu discrete, no beam", noBeamM, rays / noBeamM / 1e3, "");
+  const double noBeamM = median(noBeamMs), oneM = median(oneMs);
+  std::printf("%-28s %10.2f %10.2f %12s\n", "svo discrete, beam, 1 ray", oneM, rays / oneM / 1e3, "");
+  std::printf("%-28s %10.2f %10.2f %12s\n", "svo discrete, 1 ray, root", noBeamM, rays / noBeamM / 1e3, "");
   std::printf("%-28s %10.2f %10.2f %12llu\n", "embree mesh (svo_reference)", meshM, rays / meshM / 1e3,
               static_cast<unsigned long long>(meshCovered));
   std::printf("%-28s %10.2f %10.2f %12s\n", "embree mesh, every pixel", meshAllM, rays / meshAllM / 1e3, "");
@@ -254,7 +266,10 @@ int main(int argc, char** argv) {
                 perFloor * nthreads, perSvo * nthreads, (perSvo - perFloor) * nthreads,
                 100.0 * (perSvo - perFloor) / perSvo);
   }
-  std::printf("tile beam: %.2f boxes per pixel; cells per ray %.1f without the beam (ratio %.2f to embree)\n",
-              static_cast<double>(beamNodes) / rays, static_cast<double>(visitedNoBeam) / rays, meshM / noBeamM);
+  std::printf("tile beam: %.2f boxes per pixel; cells per ray: %.1f beam + packets (lanes tested), %.1f beam one "
+              "ray at a time, %.1f from the root (ratios to embree %.2f, %.2f, %.2f)\n",
+              static_cast<double>(beamNodes) / rays, static_cast<double>(visited) / rays,
+              static_cast<double>(visitedOne) / rays, static_cast<double>(visitedNoBeam) / rays, meshM / svoM,
+              meshM / oneM, meshM / noBeamM);
   return 0;
 }

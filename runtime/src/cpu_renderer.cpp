@@ -45,6 +45,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
 
   std::atomic<std::uint64_t> visitedTotal{0}, coveredTotal{0};
   const detail::TraceFn trace = detail::pickTrace();
+  const detail::Trace4Fn trace4 = options.packets ? detail::pickTrace4() : nullptr;
   const float tNear = basis.near_depth, tFar = basis.far_depth;
 
   const bool useBeam = options.beam && cx.lod.drawn_level > 0;
@@ -64,22 +65,57 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
     detail::TileFrustum fr;
     if (tileInside && useBeam && detail::tileFrustum(basis, x0, y0, x1, y1, &fr))
       range = detail::beamRange(cx, fr, &beamNodes);
-    for (std::uint32_t y = y0; y < y1; ++y) {
-      for (std::uint32_t x = x0; x < x1; ++x) {
-        const std::size_t p = static_cast<std::size_t>(y) * W + x;
-        detail::Hit hit;
-        const float fx = static_cast<float>(x), fy = static_cast<float>(y);
-        const bool inside = range.any && fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
-        if (inside && trace(cx, basis.rayOrigin(x, y), basis.rayDirection(x, y), tNear, tFar, range.lo, range.hi,
-                            &hit, &visited)) {
-          ++covered;
-          shader.shadeLit(hit.color, hit.light, &frame->color[3 * p]);
-          frame->coverage[p] = 1;
-          if (options.want_depth) frame->depth[p] = hit.t;
-          if (options.want_ids) frame->ids[p] = hit.id;
-          if (options.count_voxels) keys[p] = hit.key;
-        } else {
-          for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
+    auto write = [&](std::uint32_t x, std::uint32_t y, const detail::Hit* hit) {
+      const std::size_t p = static_cast<std::size_t>(y) * W + x;
+      if (hit != nullptr) {
+        ++covered;
+        shader.shadeLit(hit->color, hit->light, &frame->color[3 * p]);
+        frame->coverage[p] = 1;
+        if (options.want_depth) frame->depth[p] = hit->t;
+        if (options.want_ids) frame->ids[p] = hit->id;
+        if (options.count_voxels) keys[p] = hit->key;
+      } else {
+        for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
+      }
+    };
+    auto inRect = [&](std::uint32_t x, std::uint32_t y) {
+      const float fx = static_cast<float>(x), fy = static_cast<float>(y);
+      return range.any && fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
+    };
+    auto one = [&](std::uint32_t x, std::uint32_t y) {
+      detail::Hit hit;
+      const bool found = inRect(x, y) && trace(cx, basis.rayOrigin(x, y), basis.rayDirection(x, y), tNear, tFar,
+                                               range.lo, range.hi, &hit, &visited);
+      write(x, y, found ? &hit : nullptr);
+    };
+    if (trace4 == nullptr) {
+      for (std::uint32_t y = y0; y < y1; ++y)
+        for (std::uint32_t x = x0; x < x1; ++x) one(x, y);
+    } else {
+      // 2 x 2 quads; lanes outside the image or the rectangle are not traced.
+      for (std::uint32_t y = y0; y < y1; y += 2) {
+        for (std::uint32_t x = x0; x < x1; x += 2) {
+          std::uint32_t px[4], py[4];
+          glm::vec3 ro[4], rd[4];
+          unsigned lanes = 0;
+          for (unsigned l = 0; l < 4; ++l) {
+            px[l] = x + (l & 1u);
+            py[l] = y + (l >> 1);
+            if (px[l] >= x1 || py[l] >= y1) continue;
+            if (inRect(px[l], py[l])) {
+              lanes |= 1u << l;
+              ro[l] = basis.rayOrigin(px[l], py[l]);
+              rd[l] = basis.rayDirection(px[l], py[l]);
+            }
+          }
+          detail::Hit hits[4];
+          const unsigned got =
+              lanes == 0 ? 0u : trace4(cx, ro, rd, lanes, tNear, tFar, range.lo, range.hi, hits, &visited);
+          for (unsigned l = 0; l < 4; ++l) {
+            if (px[l] >= x1 || py[l] >= y1) continue;
+            if (got == detail::kPacketFallback) one(px[l], py[l]);
+            else write(px[l], py[l], ((got >> l) & 1u) ? &hits[l] : nullptr);
+          }
         }
       }
     }

@@ -10,6 +10,10 @@
 #include <cstring>
 #include <limits>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "the CPU tracer reads the .svo mask words in place and needs a little-endian host"
 #endif
@@ -120,16 +124,74 @@ struct StackEntry {
 // (c0, c1); exact at f = 0 and f = 1.
 inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * f; }
 
-// The tracer body (see pickTrace).
+// The drawn level's two kinds of hit, shared by the one-ray and the four-ray tracers so that
+// both write the same numbers. A real child of node nIndex (level `level`, the last one walked)
+// entered at te:
 template <bool Hw>
-[[gnu::always_inline]] inline bool traceImpl(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
-                                             float cullLo, float cullHi, Hit* hit,
-                                             std::uint64_t* visited) {
+[[gnu::always_inline]] inline void realHit(const Context& cx, const format::LevelView& lv, std::uint32_t level,
+                                           std::uint64_t nIndex, unsigned slot, float te, float tMin,
+                                           const glm::vec3& d, Hit* hit) {
   const format::View& view = cx.object->view();
-  unsigned mirror = 0;
+  const std::uint64_t ci = childIndexOf<Hw>(lv, nIndex, slot);
+  const format::LevelView& cl = view.level(level + 1);
+  hit->t = vmax(te, tMin);
+  if (cx.lod.transition) {
+    const float w = cx.lod.weight;
+    const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
+    const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
+    hit->color = pc + (cc - pc) * w;
+    const float k0 = shadeFactor(cx, pn, pn, d), k1 = shadeFactor(cx, cn, cn, d);
+    hit->light = k0 + (k1 - k0) * w;
+  } else {
+    hit->color = colorAt(cl, ci);
+    const glm::vec3 cn = normalAt(cl, ci);
+    hit->light = shadeFactor(cx, cn, cn, d);
+  }
+  hit->id = format::nodeId(level + 1, ci);
+  hit->key = cx.keyBase | hit->id;
+}
+// A redundant node in child cell `slot` (mirrored entry/exit planes c0, c1): a shrunken box
+// inside the cell with the parent's attributes; false when the ray misses the box.
+[[gnu::always_inline]] inline bool redundantHit(const Context& cx, const format::LevelView& lv, std::uint32_t level,
+                                                std::uint64_t nIndex, unsigned slot, unsigned mirror,
+                                                const float c0[3], const float c1[3], float tStart, float tEnd,
+                                                float tMin, const glm::vec3& d, Hit* hit) {
+  const unsigned fi = cx.transition == Transition::Center ? format::kFadeInPlace : lv.fadeIndex(nIndex, slot);
+  const auto& fr = (*cx.boxFrac)[slot][fi < format::kDirectionsPerSlot ? fi : format::kFadeInPlace];
+  float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    float lo = fr[2 * a], hi = fr[2 * a + 1];
+    if ((mirror >> a) & 1u) {
+      const float l2 = 1.0f - hi;
+      hi = 1.0f - lo;
+      lo = l2;
+    }
+    be = vmax(be, lerpT(c0[a], c1[a], lo));
+    bx = vmin(bx, lerpT(c0[a], c1[a], hi));
+  }
+  if (!(be < bx && bx > tStart && be < tEnd)) return false;
+  hit->t = vmax(be, tMin);
+  hit->color = colorAt(lv, nIndex);
+  const glm::vec3 pn = normalAt(lv, nIndex);
+  hit->light = shadeFactor(cx, pn, pn, d);
+  hit->id = format::nodeId(level, nIndex);
+  hit->key = cx.keyBase | (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
+  return true;
+}
+
+// Per ray: the mirrored slab parameters of the grid cube (t0 entry, t1 exit per axis), the
+// range [tStart, tEnd) the clip box and the cull bounds leave, and the mirror bits.
+struct RaySetup {
   float t0[3], t1[3];
-  // Cells are tested against [tStart, tEnd); hits keep t >= tMin (the clamp below).
-  float tStart = vmax(tMin, cullLo), tEnd = vmin(tMax, cullHi);
+  float tStart, tEnd;
+  unsigned mirror;
+};
+[[gnu::always_inline]] inline void setupRay(const Context& cx, const glm::vec3& o, const glm::vec3& d, float tMin,
+                                            float tMax, float cullLo, float cullHi, RaySetup* r) {
+  // Cells are tested against [tStart, tEnd); hits keep t >= tMin (the clamp in the hits).
+  r->tStart = vmax(tMin, cullLo);
+  r->tEnd = vmin(tMax, cullHi);
+  r->mirror = 0;
   for (int a = 0; a < 3; ++a) {
     float da = d[a];
     if (std::fabs(da) < 1e-20f) da = 1e-20f;  // parallel: huge but finite slab parameters
@@ -139,18 +201,32 @@ template <bool Hw>
     const float q0 = (cx.clipMin[a] - o[a]) * inv;
     const float q1 = (cx.clipMax[a] - o[a]) * inv;
     if (da < 0.0f) {
-      mirror |= 1u << a;
-      t0[a] = p1;
-      t1[a] = p0;
-      tStart = vmax(tStart, q1);
-      tEnd = vmin(tEnd, q0);
+      r->mirror |= 1u << a;
+      r->t0[a] = p1;
+      r->t1[a] = p0;
+      r->tStart = vmax(r->tStart, q1);
+      r->tEnd = vmin(r->tEnd, q0);
     } else {
-      t0[a] = p0;
-      t1[a] = p1;
-      tStart = vmax(tStart, q0);
-      tEnd = vmin(tEnd, q1);
+      r->t0[a] = p0;
+      r->t1[a] = p1;
+      r->tStart = vmax(r->tStart, q0);
+      r->tEnd = vmin(r->tEnd, q1);
     }
   }
+}
+
+// The tracer body (see pickTrace).
+template <bool Hw>
+[[gnu::always_inline]] inline bool traceImpl(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
+                                             float cullLo, float cullHi, Hit* hit,
+                                             std::uint64_t* visited) {
+  const format::View& view = cx.object->view();
+  RaySetup rs;
+  setupRay(cx, o, d, tMin, tMax, cullLo, cullHi, &rs);
+  const unsigned mirror = rs.mirror;
+  const float tStart = rs.tStart, tEnd = rs.tEnd;
+  const float* t0 = rs.t0;
+  const float* t1 = rs.t1;
   ++*visited;
   if (!(tStart < tEnd)) return false;
   {
@@ -234,49 +310,12 @@ template <bool Hw>
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
-        const std::uint64_t ci = childIndexOf<Hw>(lv, nIndex, slot);
-        const format::LevelView& cl = view.level(level + 1);
-        hit->t = vmax(te, tMin);
-        if (cx.lod.transition) {
-          const float w = cx.lod.weight;
-          const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
-          const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
-          hit->color = pc + (cc - pc) * w;
-          const float k0 = shadeFactor(cx, pn, pn, d), k1 = shadeFactor(cx, cn, cn, d);
-          hit->light = k0 + (k1 - k0) * w;
-        } else {
-          hit->color = colorAt(cl, ci);
-          const glm::vec3 cn = normalAt(cl, ci);
-          hit->light = shadeFactor(cx, cn, cn, d);
-        }
-        hit->id = format::nodeId(level + 1, ci);
-        hit->key = cx.keyBase | hit->id;
+        realHit<Hw>(cx, lv, level, nIndex, slot, te, tMin, d, hit);
         return true;
       }
-      // Redundant node: a shrunken box inside this child cell, parent attributes.
-      const unsigned fi = cx.transition == Transition::Center ? format::kFadeInPlace
-                                                              : lv.fadeIndex(nIndex, slot);
-      const auto& fr = (*cx.boxFrac)[slot][fi < format::kDirectionsPerSlot ? fi : format::kFadeInPlace];
       const float c0[3] = {c0x, c0y, c0z}, c1[3] = {c1x, c1y, c1z};
-      float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
-      for (int a = 0; a < 3; ++a) {
-        float lo = fr[2 * a], hi = fr[2 * a + 1];
-        if ((mirror >> a) & 1u) {
-          const float l2 = 1.0f - hi;
-          hi = 1.0f - lo;
-          lo = l2;
-        }
-        be = vmax(be, lerpT(c0[a], c1[a], lo));
-        bx = vmin(bx, lerpT(c0[a], c1[a], hi));
-      }
-      if (!(be < bx && bx > tStart && be < tEnd)) continue;
-      hit->t = vmax(be, tMin);
-      hit->color = colorAt(lv, nIndex);
-      const glm::vec3 pn = normalAt(lv, nIndex);
-      hit->light = shadeFactor(cx, pn, pn, d);
-      hit->id = format::nodeId(level, nIndex);
-      hit->key = cx.keyBase | (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
-      return true;
+      if (redundantHit(cx, lv, level, nIndex, slot, mirror, c0, c1, tStart, tEnd, tMin, d, hit)) return true;
+      continue;
     }
     // Descend: keep the node only if the ray pierces more of its children after this one.
     if (nNext != 8) {
@@ -311,6 +350,155 @@ template <bool Hw>
   }
 }
 
+
+#if defined(__SSE2__)
+// ---- Four rays at once (cpu_trace.h, trace4) ----
+// A depth-first walk in the octant order of the four rays' common mirror: at each node, every
+// child in increasing mirrored index, tested for the lanes still walking. For one ray this
+// visits the same cells in the same order as the one-ray walk: a child the ray pierces (entry
+// below exit, as floats) holds the node's first child's bits and then the mid planes in the
+// order the ray crosses them, which is exactly the Revelles path, and the path's children come
+// in increasing mirrored index; children off the path fail the entry < exit test (their lowest
+// far plane is at or before their highest near plane). The planes are the same midpoints, lane
+// by lane, so every test and every hit is the one-ray tracer's. vmax(a, b) is
+// _mm_max_ps(b, a) and vmin(a, b) is _mm_min_ps(b, a), operand order included.
+struct PacketEntry {
+  __m128 n0[3], n1[3];
+  std::uint64_t index;
+  std::uint32_t level;
+  unsigned mask, k, act;
+};
+
+template <bool Hw>
+[[gnu::always_inline]] inline unsigned trace4Impl(const Context& cx, const glm::vec3* o, const glm::vec3* d,
+                                                  unsigned lanes, float tMin, float tMax, float cullLo, float cullHi,
+                                                  Hit* hits, std::uint64_t* visited) {
+  const format::View& view = cx.object->view();
+  if (cx.lod.drawn_level == 0) return kPacketFallback;
+  RaySetup rs[4];
+  unsigned mirror = 8, act = 0;
+  alignas(16) float t0[3][4], t1[3][4], ts[4], tn[4];
+  for (unsigned l = 0; l < 4; ++l) {
+    if (!((lanes >> l) & 1u)) {
+      for (int a = 0; a < 3; ++a) t0[a][l] = t1[a][l] = 0.0f;
+      ts[l] = tn[l] = 0.0f;
+      continue;
+    }
+    setupRay(cx, o[l], d[l], tMin, tMax, cullLo, cullHi, &rs[l]);
+    if (mirror == 8) mirror = rs[l].mirror;
+    else if (mirror != rs[l].mirror) return kPacketFallback;
+    for (int a = 0; a < 3; ++a) {
+      t0[a][l] = rs[l].t0[a];
+      t1[a][l] = rs[l].t1[a];
+    }
+    ts[l] = rs[l].tStart;
+    tn[l] = rs[l].tEnd;
+    ++*visited;
+    if (!(rs[l].tStart < rs[l].tEnd)) continue;
+    const float te = vmax(vmax(rs[l].t0[0], rs[l].t0[1]), rs[l].t0[2]);
+    const float tx = vmin(vmin(rs[l].t1[0], rs[l].t1[1]), rs[l].t1[2]);
+    if (te < tx && tx > rs[l].tStart && te < rs[l].tEnd) act |= 1u << l;
+  }
+  if (act == 0) return 0;
+  const std::uint32_t last = cx.lod.drawn_level - 1;
+  const bool transition = cx.lod.transition;
+  const __m128 half = _mm_set1_ps(0.5f);
+  const __m128 tStart = _mm_load_ps(ts), tEnd = _mm_load_ps(tn);
+  __m128 n0[3], n1[3], nm[3];
+  for (int a = 0; a < 3; ++a) {
+    n0[a] = _mm_load_ps(t0[a]);
+    n1[a] = _mm_load_ps(t1[a]);
+    nm[a] = _mm_mul_ps(half, _mm_add_ps(n0[a], n1[a]));
+  }
+  PacketEntry stack[format::kMaxLevels];
+  int depth = 0;
+  std::uint64_t nIndex = 0;
+  std::uint32_t level = 0;
+  unsigned nMask = view.level(0).mask(0), k = 0, nAct = act, done = 0;
+  std::uint64_t tested = 0;
+  for (;;) {
+    const unsigned live = nAct & ~done;
+    if (k == 8 || live == 0) {
+      if (depth == 0) break;
+      const PacketEntry& e = stack[--depth];
+      for (int a = 0; a < 3; ++a) {
+        n0[a] = e.n0[a];
+        n1[a] = e.n1[a];
+        nm[a] = _mm_mul_ps(half, _mm_add_ps(n0[a], n1[a]));
+      }
+      nIndex = e.index;
+      level = e.level;
+      nMask = e.mask;
+      k = e.k;
+      nAct = e.act;
+      continue;
+    }
+    const unsigned m = k++;
+    const unsigned slot = m ^ mirror;
+    const bool real = (nMask >> slot) & 1u;
+    const bool drawnHere = level == last;
+    if (!real && !(drawnHere && transition)) continue;
+    __m128 c0[3], c1[3];
+    for (int a = 0; a < 3; ++a) {
+      const bool up = (m >> a) & 1u;
+      c0[a] = up ? nm[a] : n0[a];
+      c1[a] = up ? n1[a] : nm[a];
+    }
+    const __m128 te = _mm_max_ps(c0[2], _mm_max_ps(c0[1], c0[0]));
+    const __m128 tx = _mm_min_ps(c1[2], _mm_min_ps(c1[1], c1[0]));
+    tested += static_cast<unsigned>(__builtin_popcount(live));
+    const __m128 ok = _mm_and_ps(_mm_and_ps(_mm_cmplt_ps(te, tx), _mm_cmpgt_ps(tx, tStart)), _mm_cmplt_ps(te, tEnd));
+    const unsigned pass = static_cast<unsigned>(_mm_movemask_ps(ok)) & live;
+    if (pass == 0) continue;
+    const format::LevelView& lv = view.level(level);
+    if (drawnHere) {
+      alignas(16) float tev[4], c0v[3][4], c1v[3][4];
+      _mm_store_ps(tev, te);
+      for (int a = 0; a < 3; ++a) {
+        _mm_store_ps(c0v[a], c0[a]);
+        _mm_store_ps(c1v[a], c1[a]);
+      }
+      for (unsigned l = 0; l < 4; ++l) {
+        if (!((pass >> l) & 1u)) continue;
+        if (real) {
+          realHit<Hw>(cx, lv, level, nIndex, slot, tev[l], tMin, d[l], &hits[l]);
+          done |= 1u << l;
+        } else {
+          const float a0[3] = {c0v[0][l], c0v[1][l], c0v[2][l]}, a1[3] = {c1v[0][l], c1v[1][l], c1v[2][l]};
+          if (redundantHit(cx, lv, level, nIndex, slot, mirror, a0, a1, ts[l], tn[l], tMin, d[l], &hits[l]))
+            done |= 1u << l;
+        }
+      }
+      if ((act & ~done) == 0) break;
+      continue;
+    }
+    // Descend into the child with the lanes that pierce it; the node resumes after it.
+    PacketEntry& e = stack[depth++];
+    for (int a = 0; a < 3; ++a) {
+      e.n0[a] = n0[a];
+      e.n1[a] = n1[a];
+    }
+    e.index = nIndex;
+    e.level = level;
+    e.mask = nMask;
+    e.k = k;
+    e.act = nAct;
+    nIndex = childIndexOf<Hw>(lv, nIndex, slot);
+    ++level;
+    nMask = view.level(level).mask(nIndex);
+    for (int a = 0; a < 3; ++a) {
+      n0[a] = c0[a];
+      n1[a] = c1[a];
+      nm[a] = _mm_mul_ps(half, _mm_add_ps(n0[a], n1[a]));
+    }
+    k = 0;
+    nAct = pass;
+  }
+  *visited += tested;
+  return done;
+}
+#endif
+
 bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
                    Hit* hit, std::uint64_t* visited) {
   return traceImpl<false>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
@@ -323,6 +511,22 @@ bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, floa
 }
 }  // namespace
 TraceFn pickTrace() { return __builtin_cpu_supports("popcnt") ? tracePopcnt : tracePortable; }
+#if defined(__SSE2__)
+namespace {
+unsigned trace4Portable(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin,
+                        float tMax, float cullLo, float cullHi, Hit* hits, std::uint64_t* visited) {
+  return trace4Impl<false>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+}
+[[gnu::target("popcnt")]] unsigned trace4Popcnt(const Context& cx, const glm::vec3* o, const glm::vec3* d,
+                                                unsigned lanes, float tMin, float tMax, float cullLo, float cullHi,
+                                                Hit* hits, std::uint64_t* visited) {
+  return trace4Impl<true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+}
+}  // namespace
+Trace4Fn pickTrace4() { return __builtin_cpu_supports("popcnt") ? trace4Popcnt : trace4Portable; }
+#else
+Trace4Fn pickTrace4() { return nullptr; }
+#endif
 namespace {
 #else
 bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
@@ -331,6 +535,7 @@ bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float
 }
 }  // namespace
 TraceFn pickTrace() { return traceBuiltin; }
+Trace4Fn pickTrace4() { return nullptr; }
 namespace {
 #endif
 

@@ -66,6 +66,18 @@ using TraceFn = bool (*)(const Context&, glm::vec3 o, glm::vec3 d, float tMin, f
 // The fastest tracer this CPU runs (hardware popcount where present); same results.
 TraceFn pickTrace();
 
+// Four rays at once (RenderOptions::packets; SSE2, x86-64): lanes whose bit is set in `lanes`
+// are traced, each getting exactly the one-ray tracer's hit (same cells tested in the same
+// order per ray; cpu_trace.cpp says why); returns the mask of lanes that hit, or
+// kPacketFallback when the packet cannot be walked together (the rays' direction signs differ,
+// or only the root is drawn): then nothing was written and the caller traces the rays one by
+// one. `visited` counts the lanes tested per cell.
+inline constexpr unsigned kPacketFallback = 0x100;
+using Trace4Fn = unsigned (*)(const Context&, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin,
+                              float tMax, float cullLo, float cullHi, Hit* hits, std::uint64_t* visited);
+// nullptr where there is no four-ray tracer.
+Trace4Fn pickTrace4();
+
 // ---- Tile beam (docs/RUNTIME.md "Tile beam"; Laine and Karras's beam optimisation in a
 // conservative form) ----
 // The rays of a pixel rectangle lie in a frustum: four half-spaces n . p + w >= 0 of the

@@ -85,7 +85,8 @@ inline runtime::Frame renderWith(runtime::Renderer& r, const runtime::SvoObject&
   runtime::RenderOptions o;
   o.lambda = lambda;
   o.transition = t;
-  o.beam = beam;
+  o.beam = beam;  // beam = false also traces one ray at a time (the GL ray caster's walk)
+  o.packets = beam;
   runtime::Frame f;
   const std::string e = r.render(obj, cam, o, &f);
   EXPECT_EQ(e, "") << r.name();

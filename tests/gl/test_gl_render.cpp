@@ -32,8 +32,9 @@ TEST(GlRender, PipelinesMatchCpu) {
       for (double lambda : {1.0, 2.3, 3.5, 4.75, 5.0}) {
         for (Transition t : modes) {
           const Frame ref = test::renderWith(cpu, s.obj, cam, lambda, t);
-          // The GL ray caster walks every ray from the root: its cell count is compared with
-          // the CPU's walk without the tile beam (same images, RenderOptions::beam).
+          // The GL ray caster walks every ray from the root, one at a time: its cell count is
+          // compared with the CPU's walk without the tile beam and the packets (same images,
+          // RenderOptions::beam, ::packets).
           const Frame refNoBeam = test::renderWith(cpu, s.obj, cam, lambda, t, false);
           for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
             gl->setPipeline(p);

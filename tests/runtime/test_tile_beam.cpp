@@ -1,5 +1,6 @@
-// The tile beam (RenderOptions::beam, docs/RUNTIME.md "Tile beam") changes which cells the CPU
-// tracer tests, never what it draws: renders with and without it are compared bit for bit
+// The tile beam and the 2 x 2 packets (RenderOptions::beam and ::packets, docs/RUNTIME.md "Tile
+// beam", "Packets") change which cells the CPU tracer tests and how, never what it draws:
+// renders with and without them are compared bit for bit
 // (colour, depth, node ids, coverage, voxel count) over shapes, baked meshes, projections,
 // transitions and odd image sizes, and the beam never tests more cells than the walk from the
 // root.
@@ -77,21 +78,31 @@ void expectSame(const SvoObject& obj, const std::string& what, const std::vector
       on.lambda = l.lambda;
       on.transition = l.transition;
       on.shape = l.shape;
-      RenderOptions off = on;
+      RenderOptions off = on;  // one ray at a time from the root: the reference
       off.beam = false;
-      Frame a, b;
-      ASSERT_EQ(r.render(obj, c.camera, on, &a), "");
+      off.packets = false;
+      Frame b;
       ASSERT_EQ(r.render(obj, c.camera, off, &b), "");
-      const std::string at = what + " / " + c.name + " / lambda " + std::to_string(l.lambda) + " / " +
-                             transitionName(l.transition);
-      EXPECT_EQ(a.color, b.color) << at;
-      EXPECT_EQ(a.depth, b.depth) << at;
-      EXPECT_EQ(a.ids, b.ids) << at;
-      EXPECT_EQ(a.coverage, b.coverage) << at;
-      EXPECT_EQ(a.stats.voxels_drawn, b.stats.voxels_drawn) << at;
-      EXPECT_EQ(a.stats.pixels_covered, b.stats.pixels_covered) << at;
-      EXPECT_LE(a.stats.nodes_visited, b.stats.nodes_visited) << at;
-      EXPECT_EQ(b.stats.beam_nodes, 0u) << at;
+      EXPECT_EQ(b.stats.beam_nodes, 0u);
+      // The beam, the 2 x 2 packets, and both.
+      for (int variant = 0; variant < 3; ++variant) {
+        RenderOptions v = on;
+        v.beam = variant != 1;
+        v.packets = variant != 0;
+        Frame a;
+        ASSERT_EQ(r.render(obj, c.camera, v, &a), "");
+        const std::string at = what + " / " + c.name + " / lambda " + std::to_string(l.lambda) + " / " +
+                               transitionName(l.transition) + (v.beam ? " / beam" : "") + (v.packets ? " / packets" : "");
+        EXPECT_EQ(a.color, b.color) << at;
+        EXPECT_EQ(a.depth, b.depth) << at;
+        EXPECT_EQ(a.ids, b.ids) << at;
+        EXPECT_EQ(a.coverage, b.coverage) << at;
+        EXPECT_EQ(a.stats.voxels_drawn, b.stats.voxels_drawn) << at;
+        EXPECT_EQ(a.stats.pixels_covered, b.stats.pixels_covered) << at;
+        if (!v.packets) {
+          EXPECT_LE(a.stats.nodes_visited, b.stats.nodes_visited) << at;
+        }
+      }
     }
   }
 }
@@ -118,6 +129,7 @@ void expectFewer(const SvoObject& obj, double ratio, const std::string& what) {
   RenderOptions on;
   on.lambda = obj.finestLevel();
   on.transition = Transition::Discrete;
+  on.packets = false;  // cell counts of one walk per ray
   RenderOptions off = on;
   off.beam = false;
   Frame a, b;

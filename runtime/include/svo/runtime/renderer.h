@@ -143,6 +143,10 @@ struct RenderOptions {
   // every ray walks from the root with no such bound, as the GL ray caster does (the traversal
   // whose nodes_visited the two backends compare).
   bool beam = true;
+  // CPU object renderer: 2 x 2 pixels traced together (four SIMD lanes, one walk in octant
+  // order; x86-64). Same images bit for bit; nodes_visited counts the lanes tested per cell.
+  // false: one ray at a time.
+  bool packets = true;
 };
 
 // lambda split into the transition's parts; see the header comment.
