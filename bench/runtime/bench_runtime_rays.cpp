@@ -159,10 +159,12 @@ int main(int argc, char** argv) {
   std::uint64_t svoCovered = 0, visited = 0, beamNodes = 0, visitedNoBeam = 0;
   runtime::RenderOptions onb = o;  // the traversal before the tile beam (every ray from the root)
   onb.beam = false;
-  onb.packets = false;
+  onb.packet_lanes = 1;
   runtime::RenderOptions o1 = o;  // the tile beam, one ray at a time
-  o1.packets = false;
-  std::vector<double> oneMs;
+  o1.packet_lanes = 1;
+  runtime::RenderOptions o4 = o;  // the tile beam, 2 x 2 packets (SSE2)
+  o4.packet_lanes = 4;
+  std::vector<double> oneMs, fourMs;
   std::uint64_t visitedOne = 0;
   // The per-ray floor: level 0 drawn (one box test per ray, the root's), everything else the
   // same (ray set-up, shading, writes); with the covered-pixel counts it splits the cost.
@@ -201,6 +203,11 @@ int main(int argc, char** argv) {
       svoCovered = f.stats.pixels_covered;
       visited = f.stats.nodes_visited;
       beamNodes = f.stats.beam_nodes;
+    }
+    {
+      const double t0 = now();
+      renderer.render(obj, cam, o4, &f);
+      if (r > 0) fourMs.push_back(now() - t0);
     }
     {
       const double t0 = now();
@@ -243,10 +250,11 @@ int main(int argc, char** argv) {
   std::printf("camera %ux%u fov 45 default framing / zoom %.2f; level %u (voxel ~%.2f px); threads %d; median of %u runs\n", W, H,
               zoom, level, footprint, nthreads, runs);
   std::printf("%-28s %10s %10s %12s\n", "renderer", "ms", "Mrays/s", "px covered");
-  std::printf("%-28s %10.2f %10.2f %12llu\n", "svo cpu discrete", svoM, rays / svoM / 1e3,
+  std::printf("%-28s %10.2f %10.2f %12llu\n", "svo discrete (beam, packets)", svoM, rays / svoM / 1e3,
               static_cast<unsigned long long>(svoCovered));
   std::printf("%-28s %10.2f %10.2f %12s\n", "svo cpu paper (L-0.5)", paperM, rays / paperM / 1e3, "");
-  const double noBeamM = median(noBeamMs), oneM = median(oneMs);
+  const double noBeamM = median(noBeamMs), oneM = median(oneMs), fourM = median(fourMs);
+  std::printf("%-28s %10.2f %10.2f %12s\n", "svo discrete, beam, 4 lanes", fourM, rays / fourM / 1e3, "");
   std::printf("%-28s %10.2f %10.2f %12s\n", "svo discrete, beam, 1 ray", oneM, rays / oneM / 1e3, "");
   std::printf("%-28s %10.2f %10.2f %12s\n", "svo discrete, 1 ray, root", noBeamM, rays / noBeamM / 1e3, "");
   std::printf("%-28s %10.2f %10.2f %12llu\n", "embree mesh (svo_reference)", meshM, rays / meshM / 1e3,
@@ -267,9 +275,9 @@ int main(int argc, char** argv) {
                 100.0 * (perSvo - perFloor) / perSvo);
   }
   std::printf("tile beam: %.2f boxes per pixel; cells per ray: %.1f beam + packets (lanes tested), %.1f beam one "
-              "ray at a time, %.1f from the root (ratios to embree %.2f, %.2f, %.2f)\n",
+              "ray at a time, %.1f from the root (ratios to embree %.2f, 4 lanes %.2f, %.2f, %.2f)\n",
               static_cast<double>(beamNodes) / rays, static_cast<double>(visited) / rays,
               static_cast<double>(visitedOne) / rays, static_cast<double>(visitedNoBeam) / rays, meshM / svoM,
-              meshM / oneM, meshM / noBeamM);
+              meshM / fourM, meshM / oneM, meshM / noBeamM);
   return 0;
 }

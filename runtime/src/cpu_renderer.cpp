@@ -45,7 +45,7 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
 
   std::atomic<std::uint64_t> visitedTotal{0}, coveredTotal{0};
   const detail::TraceFn trace = detail::pickTrace();
-  const detail::Trace4Fn trace4 = options.packets ? detail::pickTrace4() : nullptr;
+  const detail::PacketTracer packet = detail::pickPacketTracer(options.packet_lanes);
   const float tNear = basis.near_depth, tFar = basis.far_depth;
 
   const bool useBeam = options.beam && cx.lod.drawn_level > 0;
@@ -88,19 +88,20 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
                                                range.lo, range.hi, &hit, &visited);
       write(x, y, found ? &hit : nullptr);
     };
-    if (trace4 == nullptr) {
+    if (packet.fn == nullptr) {
       for (std::uint32_t y = y0; y < y1; ++y)
         for (std::uint32_t x = x0; x < x1; ++x) one(x, y);
     } else {
-      // 2 x 2 quads; lanes outside the image or the rectangle are not traced.
-      for (std::uint32_t y = y0; y < y1; y += 2) {
-        for (std::uint32_t x = x0; x < x1; x += 2) {
-          std::uint32_t px[4], py[4];
-          glm::vec3 ro[4], rd[4];
+      // Blocks of the packet's size; lanes outside the image or the rectangle are not traced.
+      const std::uint32_t pw = packet.width, ph = packet.height, lanesPer = pw * ph;
+      for (std::uint32_t y = y0; y < y1; y += ph) {
+        for (std::uint32_t x = x0; x < x1; x += pw) {
+          std::uint32_t px[8], py[8];
+          glm::vec3 ro[8], rd[8];
           unsigned lanes = 0;
-          for (unsigned l = 0; l < 4; ++l) {
-            px[l] = x + (l & 1u);
-            py[l] = y + (l >> 1);
+          for (unsigned l = 0; l < lanesPer; ++l) {
+            px[l] = x + l % pw;
+            py[l] = y + l / pw;
             if (px[l] >= x1 || py[l] >= y1) continue;
             if (inRect(px[l], py[l])) {
               lanes |= 1u << l;
@@ -108,10 +109,10 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
               rd[l] = basis.rayDirection(px[l], py[l]);
             }
           }
-          detail::Hit hits[4];
+          detail::Hit hits[8];
           const unsigned got =
-              lanes == 0 ? 0u : trace4(cx, ro, rd, lanes, tNear, tFar, range.lo, range.hi, hits, &visited);
-          for (unsigned l = 0; l < 4; ++l) {
+              lanes == 0 ? 0u : packet.fn(cx, ro, rd, lanes, tNear, tFar, range.lo, range.hi, hits, &visited);
+          for (unsigned l = 0; l < lanesPer; ++l) {
             if (px[l] >= x1 || py[l] >= y1) continue;
             if (got == detail::kPacketFallback) one(px[l], py[l]);
             else write(px[l], py[l], ((got >> l) & 1u) ? &hits[l] : nullptr);

@@ -13,6 +13,9 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "the CPU tracer reads the .svo mask words in place and needs a little-endian host"
@@ -351,7 +354,6 @@ template <bool Hw>
 }
 
 
-#if defined(__SSE2__)
 // ---- Four rays at once (cpu_trace.h, trace4) ----
 // A depth-first walk in the octant order of the four rays' common mirror: at each node, every
 // child in increasing mirrored index, tested for the lanes still walking. For one ray this
@@ -362,141 +364,61 @@ template <bool Hw>
 // far plane is at or before their highest near plane). The planes are the same midpoints, lane
 // by lane, so every test and every hit is the one-ray tracer's. vmax(a, b) is
 // _mm_max_ps(b, a) and vmin(a, b) is _mm_min_ps(b, a), operand order included.
-struct PacketEntry {
-  __m128 n0[3], n1[3];
-  std::uint64_t index;
-  std::uint32_t level;
-  unsigned mask, k, act;
+#if defined(__SSE2__)
+// Lane operations. max(a, b) is _mm_max_ps(a, b), i.e. a > b ? a : b; the body writes
+// vmax(x, y) as max(y, x) and vmin(x, y) as min(y, x).
+struct Sse4 {
+  using R = __m128;
+  static constexpr unsigned N = 4;
+  static R set1(float v) { return _mm_set1_ps(v); }
+  static R load(const float* p) { return _mm_load_ps(p); }
+  static void store(float* p, R v) { _mm_store_ps(p, v); }
+  static R add(R a, R b) { return _mm_add_ps(a, b); }
+  static R mul(R a, R b) { return _mm_mul_ps(a, b); }
+  static R max(R a, R b) { return _mm_max_ps(a, b); }
+  static R min(R a, R b) { return _mm_min_ps(a, b); }
+  static R lt(R a, R b) { return _mm_cmplt_ps(a, b); }
+  static R gt(R a, R b) { return _mm_cmpgt_ps(a, b); }
+  static R land(R a, R b) { return _mm_and_ps(a, b); }
+  static unsigned mask(R a) { return static_cast<unsigned>(_mm_movemask_ps(a)); }
 };
+#define SVO_PACKET_V Sse4
+#define SVO_PACKET_FN tracePacket4Impl
+#define SVO_PACKET_ATTR [[gnu::always_inline]] inline
+#include "cpu_packet_body.inc"
+#undef SVO_PACKET_V
+#undef SVO_PACKET_FN
+#undef SVO_PACKET_ATTR
+#endif
 
-template <bool Hw>
-[[gnu::always_inline]] inline unsigned trace4Impl(const Context& cx, const glm::vec3* o, const glm::vec3* d,
-                                                  unsigned lanes, float tMin, float tMax, float cullLo, float cullHi,
-                                                  Hit* hits, std::uint64_t* visited) {
-  const format::View& view = cx.object->view();
-  if (cx.lod.drawn_level == 0) return kPacketFallback;
-  RaySetup rs[4];
-  unsigned mirror = 8, act = 0;
-  alignas(16) float t0[3][4], t1[3][4], ts[4], tn[4];
-  for (unsigned l = 0; l < 4; ++l) {
-    if (!((lanes >> l) & 1u)) {
-      for (int a = 0; a < 3; ++a) t0[a][l] = t1[a][l] = 0.0f;
-      ts[l] = tn[l] = 0.0f;
-      continue;
-    }
-    setupRay(cx, o[l], d[l], tMin, tMax, cullLo, cullHi, &rs[l]);
-    if (mirror == 8) mirror = rs[l].mirror;
-    else if (mirror != rs[l].mirror) return kPacketFallback;
-    for (int a = 0; a < 3; ++a) {
-      t0[a][l] = rs[l].t0[a];
-      t1[a][l] = rs[l].t1[a];
-    }
-    ts[l] = rs[l].tStart;
-    tn[l] = rs[l].tEnd;
-    ++*visited;
-    if (!(rs[l].tStart < rs[l].tEnd)) continue;
-    const float te = vmax(vmax(rs[l].t0[0], rs[l].t0[1]), rs[l].t0[2]);
-    const float tx = vmin(vmin(rs[l].t1[0], rs[l].t1[1]), rs[l].t1[2]);
-    if (te < tx && tx > rs[l].tStart && te < rs[l].tEnd) act |= 1u << l;
-  }
-  if (act == 0) return 0;
-  const std::uint32_t last = cx.lod.drawn_level - 1;
-  const bool transition = cx.lod.transition;
-  const __m128 half = _mm_set1_ps(0.5f);
-  const __m128 tStart = _mm_load_ps(ts), tEnd = _mm_load_ps(tn);
-  __m128 n0[3], n1[3], nm[3];
-  for (int a = 0; a < 3; ++a) {
-    n0[a] = _mm_load_ps(t0[a]);
-    n1[a] = _mm_load_ps(t1[a]);
-    nm[a] = _mm_mul_ps(half, _mm_add_ps(n0[a], n1[a]));
-  }
-  PacketEntry stack[format::kMaxLevels];
-  int depth = 0;
-  std::uint64_t nIndex = 0;
-  std::uint32_t level = 0;
-  unsigned nMask = view.level(0).mask(0), k = 0, nAct = act, done = 0;
-  std::uint64_t tested = 0;
-  for (;;) {
-    const unsigned live = nAct & ~done;
-    if (k == 8 || live == 0) {
-      if (depth == 0) break;
-      const PacketEntry& e = stack[--depth];
-      for (int a = 0; a < 3; ++a) {
-        n0[a] = e.n0[a];
-        n1[a] = e.n1[a];
-        nm[a] = _mm_mul_ps(half, _mm_add_ps(n0[a], n1[a]));
-      }
-      nIndex = e.index;
-      level = e.level;
-      nMask = e.mask;
-      k = e.k;
-      nAct = e.act;
-      continue;
-    }
-    const unsigned m = k++;
-    const unsigned slot = m ^ mirror;
-    const bool real = (nMask >> slot) & 1u;
-    const bool drawnHere = level == last;
-    if (!real && !(drawnHere && transition)) continue;
-    __m128 c0[3], c1[3];
-    for (int a = 0; a < 3; ++a) {
-      const bool up = (m >> a) & 1u;
-      c0[a] = up ? nm[a] : n0[a];
-      c1[a] = up ? n1[a] : nm[a];
-    }
-    const __m128 te = _mm_max_ps(c0[2], _mm_max_ps(c0[1], c0[0]));
-    const __m128 tx = _mm_min_ps(c1[2], _mm_min_ps(c1[1], c1[0]));
-    tested += static_cast<unsigned>(__builtin_popcount(live));
-    const __m128 ok = _mm_and_ps(_mm_and_ps(_mm_cmplt_ps(te, tx), _mm_cmpgt_ps(tx, tStart)), _mm_cmplt_ps(te, tEnd));
-    const unsigned pass = static_cast<unsigned>(_mm_movemask_ps(ok)) & live;
-    if (pass == 0) continue;
-    const format::LevelView& lv = view.level(level);
-    if (drawnHere) {
-      alignas(16) float tev[4], c0v[3][4], c1v[3][4];
-      _mm_store_ps(tev, te);
-      for (int a = 0; a < 3; ++a) {
-        _mm_store_ps(c0v[a], c0[a]);
-        _mm_store_ps(c1v[a], c1[a]);
-      }
-      for (unsigned l = 0; l < 4; ++l) {
-        if (!((pass >> l) & 1u)) continue;
-        if (real) {
-          realHit<Hw>(cx, lv, level, nIndex, slot, tev[l], tMin, d[l], &hits[l]);
-          done |= 1u << l;
-        } else {
-          const float a0[3] = {c0v[0][l], c0v[1][l], c0v[2][l]}, a1[3] = {c1v[0][l], c1v[1][l], c1v[2][l]};
-          if (redundantHit(cx, lv, level, nIndex, slot, mirror, a0, a1, ts[l], tn[l], tMin, d[l], &hits[l]))
-            done |= 1u << l;
-        }
-      }
-      if ((act & ~done) == 0) break;
-      continue;
-    }
-    // Descend into the child with the lanes that pierce it; the node resumes after it.
-    PacketEntry& e = stack[depth++];
-    for (int a = 0; a < 3; ++a) {
-      e.n0[a] = n0[a];
-      e.n1[a] = n1[a];
-    }
-    e.index = nIndex;
-    e.level = level;
-    e.mask = nMask;
-    e.k = k;
-    e.act = nAct;
-    nIndex = childIndexOf<Hw>(lv, nIndex, slot);
-    ++level;
-    nMask = view.level(level).mask(nIndex);
-    for (int a = 0; a < 3; ++a) {
-      n0[a] = c0[a];
-      n1[a] = c1[a];
-      nm[a] = _mm_mul_ps(half, _mm_add_ps(n0[a], n1[a]));
-    }
-    k = 0;
-    nAct = pass;
-  }
-  *visited += tested;
-  return done;
-}
+#if defined(__x86_64__)
+// Eight lanes (4 x 2 pixels) with AVX, picked at run time where the CPU has it. Only AVX and
+// POPCNT are enabled for it: no FMA, so no multiply-add is fused and every lane computes what
+// the one-ray tracer does.
+#define SVO_AVX [[gnu::target("avx"), gnu::always_inline]] static inline
+struct Avx8 {
+  using R = __m256;
+  static constexpr unsigned N = 8;
+  SVO_AVX R set1(float v) { return _mm256_set1_ps(v); }
+  SVO_AVX R load(const float* p) { return _mm256_load_ps(p); }
+  SVO_AVX void store(float* p, R v) { _mm256_store_ps(p, v); }
+  SVO_AVX R add(R a, R b) { return _mm256_add_ps(a, b); }
+  SVO_AVX R mul(R a, R b) { return _mm256_mul_ps(a, b); }
+  SVO_AVX R max(R a, R b) { return _mm256_max_ps(a, b); }
+  SVO_AVX R min(R a, R b) { return _mm256_min_ps(a, b); }
+  SVO_AVX R lt(R a, R b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
+  SVO_AVX R gt(R a, R b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
+  SVO_AVX R land(R a, R b) { return _mm256_and_ps(a, b); }
+  SVO_AVX unsigned mask(R a) { return static_cast<unsigned>(_mm256_movemask_ps(a)); }
+};
+#undef SVO_AVX
+#define SVO_PACKET_V Avx8
+#define SVO_PACKET_FN tracePacket8Impl
+#define SVO_PACKET_ATTR [[gnu::target("avx,popcnt")]] static
+#include "cpu_packet_body.inc"
+#undef SVO_PACKET_V
+#undef SVO_PACKET_FN
+#undef SVO_PACKET_ATTR
 #endif
 
 bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
@@ -515,17 +437,26 @@ TraceFn pickTrace() { return __builtin_cpu_supports("popcnt") ? tracePopcnt : tr
 namespace {
 unsigned trace4Portable(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin,
                         float tMax, float cullLo, float cullHi, Hit* hits, std::uint64_t* visited) {
-  return trace4Impl<false>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+  return tracePacket4Impl<false>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
 }
 [[gnu::target("popcnt")]] unsigned trace4Popcnt(const Context& cx, const glm::vec3* o, const glm::vec3* d,
                                                 unsigned lanes, float tMin, float tMax, float cullLo, float cullHi,
                                                 Hit* hits, std::uint64_t* visited) {
-  return trace4Impl<true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+  return tracePacket4Impl<true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
 }
 }  // namespace
-Trace4Fn pickTrace4() { return __builtin_cpu_supports("popcnt") ? trace4Popcnt : trace4Portable; }
+unsigned trace8Avx(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin, float tMax,
+                   float cullLo, float cullHi, Hit* hits, std::uint64_t* visited) {
+  return tracePacket8Impl<true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+}
+PacketTracer pickPacketTracer(unsigned maxLanes) {
+  if (maxLanes < 4) return {};
+  const bool avx = __builtin_cpu_supports("avx") && __builtin_cpu_supports("popcnt");
+  if (avx && maxLanes >= 8) return {trace8Avx, 4, 2};
+  return {__builtin_cpu_supports("popcnt") ? trace4Popcnt : trace4Portable, 2, 2};
+}
 #else
-Trace4Fn pickTrace4() { return nullptr; }
+PacketTracer pickPacketTracer(unsigned) { return {}; }
 #endif
 namespace {
 #else
@@ -535,7 +466,7 @@ bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float
 }
 }  // namespace
 TraceFn pickTrace() { return traceBuiltin; }
-Trace4Fn pickTrace4() { return nullptr; }
+PacketTracer pickPacketTracer(unsigned) { return {}; }
 namespace {
 #endif
 

@@ -66,17 +66,24 @@ using TraceFn = bool (*)(const Context&, glm::vec3 o, glm::vec3 d, float tMin, f
 // The fastest tracer this CPU runs (hardware popcount where present); same results.
 TraceFn pickTrace();
 
-// Four rays at once (RenderOptions::packets; SSE2, x86-64): lanes whose bit is set in `lanes`
-// are traced, each getting exactly the one-ray tracer's hit (same cells tested in the same
-// order per ray; cpu_trace.cpp says why); returns the mask of lanes that hit, or
+// Packets (RenderOptions::packet_lanes): a small block of rays walked together, one SIMD lane each
+// (2 x 2 with SSE2, 4 x 2 with AVX where the CPU has it; x86-64). Lanes whose bit is set in
+// `lanes` are traced, each getting exactly the one-ray tracer's hit (the same cells tested in
+// the same order per ray; cpu_trace.cpp says why); returns the mask of lanes that hit, or
 // kPacketFallback when the packet cannot be walked together (the rays' direction signs differ,
 // or only the root is drawn): then nothing was written and the caller traces the rays one by
-// one. `visited` counts the lanes tested per cell.
+// one. `visited` counts the lanes tested per cell. Lane l is pixel (l % width, l / width) of
+// the block.
 inline constexpr unsigned kPacketFallback = 0x100;
-using Trace4Fn = unsigned (*)(const Context&, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin,
-                              float tMax, float cullLo, float cullHi, Hit* hits, std::uint64_t* visited);
-// nullptr where there is no four-ray tracer.
-Trace4Fn pickTrace4();
+using TracePacketFn = unsigned (*)(const Context&, const glm::vec3* o, const glm::vec3* d, unsigned lanes,
+                                   float tMin, float tMax, float cullLo, float cullHi, Hit* hits,
+                                   std::uint64_t* visited);
+struct PacketTracer {
+  TracePacketFn fn = nullptr;  // nullptr where there is none
+  std::uint32_t width = 0, height = 0;
+};
+// The widest this CPU runs with at most `maxLanes` lanes (none below 4).
+PacketTracer pickPacketTracer(unsigned maxLanes);
 
 // ---- Tile beam (docs/RUNTIME.md "Tile beam"; Laine and Karras's beam optimisation in a
 // conservative form) ----

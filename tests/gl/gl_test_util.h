@@ -86,7 +86,7 @@ inline runtime::Frame renderWith(runtime::Renderer& r, const runtime::SvoObject&
   o.lambda = lambda;
   o.transition = t;
   o.beam = beam;  // beam = false also traces one ray at a time (the GL ray caster's walk)
-  o.packets = beam;
+  o.packet_lanes = beam ? 8 : 1;
   runtime::Frame f;
   const std::string e = r.render(obj, cam, o, &f);
   EXPECT_EQ(e, "") << r.name();

@@ -34,7 +34,7 @@ TEST(GlRender, PipelinesMatchCpu) {
           const Frame ref = test::renderWith(cpu, s.obj, cam, lambda, t);
           // The GL ray caster walks every ray from the root, one at a time: its cell count is
           // compared with the CPU's walk without the tile beam and the packets (same images,
-          // RenderOptions::beam, ::packets).
+          // RenderOptions::beam, ::packet_lanes).
           const Frame refNoBeam = test::renderWith(cpu, s.obj, cam, lambda, t, false);
           for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
             gl->setPipeline(p);

@@ -1,4 +1,4 @@
-// The tile beam and the 2 x 2 packets (RenderOptions::beam and ::packets, docs/RUNTIME.md "Tile
+// The tile beam and the packets (RenderOptions::beam and ::packet_lanes, docs/RUNTIME.md "Tile
 // beam", "Packets") change which cells the CPU tracer tests and how, never what it draws:
 // renders with and without them are compared bit for bit
 // (colour, depth, node ids, coverage, voxel count) over shapes, baked meshes, projections,
@@ -80,26 +80,27 @@ void expectSame(const SvoObject& obj, const std::string& what, const std::vector
       on.shape = l.shape;
       RenderOptions off = on;  // one ray at a time from the root: the reference
       off.beam = false;
-      off.packets = false;
+      off.packet_lanes = 1;
       Frame b;
       ASSERT_EQ(r.render(obj, c.camera, off, &b), "");
       EXPECT_EQ(b.stats.beam_nodes, 0u);
-      // The beam, the 2 x 2 packets, and both.
-      for (int variant = 0; variant < 3; ++variant) {
+      // The beam alone, packets of 4 and of 8 lanes (the 8-lane tracer where the CPU has AVX)
+      // alone and with the beam.
+      for (int variant = 0; variant < 5; ++variant) {
         RenderOptions v = on;
-        v.beam = variant != 1;
-        v.packets = variant != 0;
+        v.beam = variant == 0 || variant >= 3;
+        v.packet_lanes = variant == 0 ? 1 : (variant % 2 == 1 ? 4 : 8);
         Frame a;
         ASSERT_EQ(r.render(obj, c.camera, v, &a), "");
         const std::string at = what + " / " + c.name + " / lambda " + std::to_string(l.lambda) + " / " +
-                               transitionName(l.transition) + (v.beam ? " / beam" : "") + (v.packets ? " / packets" : "");
+                               transitionName(l.transition) + (v.beam ? " / beam" : "") + " / lanes " + std::to_string(v.packet_lanes);
         EXPECT_EQ(a.color, b.color) << at;
         EXPECT_EQ(a.depth, b.depth) << at;
         EXPECT_EQ(a.ids, b.ids) << at;
         EXPECT_EQ(a.coverage, b.coverage) << at;
         EXPECT_EQ(a.stats.voxels_drawn, b.stats.voxels_drawn) << at;
         EXPECT_EQ(a.stats.pixels_covered, b.stats.pixels_covered) << at;
-        if (!v.packets) {
+        if (v.packet_lanes == 1) {
           EXPECT_LE(a.stats.nodes_visited, b.stats.nodes_visited) << at;
         }
       }
@@ -129,7 +130,7 @@ void expectFewer(const SvoObject& obj, double ratio, const std::string& what) {
   RenderOptions on;
   on.lambda = obj.finestLevel();
   on.transition = Transition::Discrete;
-  on.packets = false;  // cell counts of one walk per ray
+  on.packet_lanes = 1;  // cell counts of one walk per ray
   RenderOptions off = on;
   off.beam = false;
   Frame a, b;

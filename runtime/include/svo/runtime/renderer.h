@@ -143,10 +143,11 @@ struct RenderOptions {
   // every ray walks from the root with no such bound, as the GL ray caster does (the traversal
   // whose nodes_visited the two backends compare).
   bool beam = true;
-  // CPU object renderer: 2 x 2 pixels traced together (four SIMD lanes, one walk in octant
-  // order; x86-64). Same images bit for bit; nodes_visited counts the lanes tested per cell.
-  // false: one ray at a time.
-  bool packets = true;
+  // CPU object renderer: the most rays traced together as one packet (SIMD lanes walking the
+  // octree together in octant order; x86-64, docs/RUNTIME.md "Packets"): 8 (4 x 2 pixels with
+  // AVX where the CPU has it, else 4), 4 (2 x 2, SSE2), 1 (one ray at a time). Same images bit
+  // for bit; nodes_visited counts the lanes tested per cell.
+  unsigned packet_lanes = 8;
 };
 
 // lambda split into the transition's parts; see the header comment.

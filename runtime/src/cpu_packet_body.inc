@@ -1,0 +1,141 @@
+// runtime/src/cpu_packet_body.inc (internal): the packet tracer's body, included by
+// cpu_trace.cpp once per lane width (SVO_PACKET_V: the lane operations, SVO_PACKET_FN its name,
+// SVO_PACKET_ATTR its attributes: the AVX version needs its own target), so that the one body
+// is compiled for each instruction set. Not a header: no include guard, no declarations of its
+// own besides the function.
+template <bool Hw>
+SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes,
+                                       float tMin, float tMax, float cullLo, float cullHi, Hit* hits,
+                                       std::uint64_t* visited) {
+  using V = SVO_PACKET_V;
+  using R = typename V::R;
+  constexpr unsigned N = V::N;
+  struct PacketEntry {
+    R n0[3], n1[3];
+    std::uint64_t index;
+    std::uint32_t level;
+    unsigned mask, k, act;
+  };
+  const format::View& view = cx.object->view();
+  if (cx.lod.drawn_level == 0) return kPacketFallback;
+  RaySetup rs[N];
+  unsigned mirror = 8, act = 0;
+  alignas(32) float t0[3][N], t1[3][N], ts[N], tn[N];
+  for (unsigned l = 0; l < N; ++l) {
+    if (!((lanes >> l) & 1u)) {
+      for (int a = 0; a < 3; ++a) t0[a][l] = t1[a][l] = 0.0f;
+      ts[l] = tn[l] = 0.0f;
+      continue;
+    }
+    setupRay(cx, o[l], d[l], tMin, tMax, cullLo, cullHi, &rs[l]);
+    if (mirror == 8) mirror = rs[l].mirror;
+    else if (mirror != rs[l].mirror) return kPacketFallback;
+    for (int a = 0; a < 3; ++a) {
+      t0[a][l] = rs[l].t0[a];
+      t1[a][l] = rs[l].t1[a];
+    }
+    ts[l] = rs[l].tStart;
+    tn[l] = rs[l].tEnd;
+    ++*visited;
+    if (!(rs[l].tStart < rs[l].tEnd)) continue;
+    const float te = vmax(vmax(rs[l].t0[0], rs[l].t0[1]), rs[l].t0[2]);
+    const float tx = vmin(vmin(rs[l].t1[0], rs[l].t1[1]), rs[l].t1[2]);
+    if (te < tx && tx > rs[l].tStart && te < rs[l].tEnd) act |= 1u << l;
+  }
+  if (act == 0) return 0;
+  const std::uint32_t last = cx.lod.drawn_level - 1;
+  const bool transition = cx.lod.transition;
+  const R half = V::set1(0.5f);
+  const R tStart = V::load(ts), tEnd = V::load(tn);
+  R n0[3], n1[3], nm[3];
+  for (int a = 0; a < 3; ++a) {
+    n0[a] = V::load(t0[a]);
+    n1[a] = V::load(t1[a]);
+    nm[a] = V::mul(half, V::add(n0[a], n1[a]));
+  }
+  PacketEntry stack[format::kMaxLevels];
+  int depth = 0;
+  std::uint64_t nIndex = 0;
+  std::uint32_t level = 0;
+  unsigned nMask = view.level(0).mask(0), k = 0, nAct = act, done = 0;
+  std::uint64_t tested = 0;
+  for (;;) {
+    const unsigned live = nAct & ~done;
+    if (k == 8 || live == 0) {
+      if (depth == 0) break;
+      const PacketEntry& e = stack[--depth];
+      for (int a = 0; a < 3; ++a) {
+        n0[a] = e.n0[a];
+        n1[a] = e.n1[a];
+        nm[a] = V::mul(half, V::add(n0[a], n1[a]));
+      }
+      nIndex = e.index;
+      level = e.level;
+      nMask = e.mask;
+      k = e.k;
+      nAct = e.act;
+      continue;
+    }
+    const unsigned m = k++;
+    const unsigned slot = m ^ mirror;
+    const bool real = (nMask >> slot) & 1u;
+    const bool drawnHere = level == last;
+    if (!real && !(drawnHere && transition)) continue;
+    R c0[3], c1[3];
+    for (int a = 0; a < 3; ++a) {
+      const bool up = (m >> a) & 1u;
+      c0[a] = up ? nm[a] : n0[a];
+      c1[a] = up ? n1[a] : nm[a];
+    }
+    const R te = V::max(c0[2], V::max(c0[1], c0[0]));
+    const R tx = V::min(c1[2], V::min(c1[1], c1[0]));
+    tested += static_cast<unsigned>(__builtin_popcount(live));
+    const unsigned pass = V::mask(V::land(V::land(V::lt(te, tx), V::gt(tx, tStart)), V::lt(te, tEnd))) & live;
+    if (pass == 0) continue;
+    const format::LevelView& lv = view.level(level);
+    if (drawnHere) {
+      alignas(32) float tev[N], c0v[3][N], c1v[3][N];
+      V::store(tev, te);
+      for (int a = 0; a < 3; ++a) {
+        V::store(c0v[a], c0[a]);
+        V::store(c1v[a], c1[a]);
+      }
+      for (unsigned l = 0; l < N; ++l) {
+        if (!((pass >> l) & 1u)) continue;
+        if (real) {
+          realHit<Hw>(cx, lv, level, nIndex, slot, tev[l], tMin, d[l], &hits[l]);
+          done |= 1u << l;
+        } else {
+          const float a0[3] = {c0v[0][l], c0v[1][l], c0v[2][l]}, a1[3] = {c1v[0][l], c1v[1][l], c1v[2][l]};
+          if (redundantHit(cx, lv, level, nIndex, slot, mirror, a0, a1, ts[l], tn[l], tMin, d[l], &hits[l]))
+            done |= 1u << l;
+        }
+      }
+      if ((act & ~done) == 0) break;
+      continue;
+    }
+    // Descend into the child with the lanes that pierce it; the node resumes after it.
+    PacketEntry& e = stack[depth++];
+    for (int a = 0; a < 3; ++a) {
+      e.n0[a] = n0[a];
+      e.n1[a] = n1[a];
+    }
+    e.index = nIndex;
+    e.level = level;
+    e.mask = nMask;
+    e.k = k;
+    e.act = nAct;
+    nIndex = childIndexOf<Hw>(lv, nIndex, slot);
+    ++level;
+    nMask = view.level(level).mask(nIndex);
+    for (int a = 0; a < 3; ++a) {
+      n0[a] = c0[a];
+      n1[a] = c1[a];
+      nm[a] = V::mul(half, V::add(n0[a], n1[a]));
+    }
+    k = 0;
+    nAct = pass;
+  }
+  *visited += tested;
+  return done;
+}
