@@ -247,8 +247,15 @@ int main(int argc, char** argv) {
   const double svoM = median(svoMs), paperM = median(paperMs), meshM = median(meshMs), meshAllM = median(meshAllMs);
   std::printf("mesh %s: %llu triangles; bake %u^3 in %.0f ms; mesh reference (scene copy + Embree BVH) %.1f ms\n", mesh.c_str(),
               static_cast<unsigned long long>(tris), res, bakeMs, buildMs);
-  std::printf("camera %ux%u fov 45 default framing / zoom %.2f; level %u (voxel ~%.2f px); threads %d; median of %u runs\n", W, H,
-              zoom, level, footprint, nthreads, runs);
+  if (haveEye)
+    std::printf("camera %ux%u fov 45 eye (%g, %g, %g) target (%g, %g, %g); level %u (voxel ~%.2f px at the target); "
+                "threads %d; median of %u runs\n",
+                W, H, eyeArg.x, eyeArg.y, eyeArg.z, targetArg.x, targetArg.y, targetArg.z, level, footprint, nthreads,
+                runs);
+  else
+    std::printf("camera %ux%u fov 45 default framing / zoom %.2f; level %u (voxel ~%.2f px); threads %d; median of %u "
+                "runs\n",
+                W, H, zoom, level, footprint, nthreads, runs);
   std::printf("%-28s %10s %10s %12s\n", "renderer", "ms", "Mrays/s", "px covered");
   std::printf("%-28s %10.2f %10.2f %12llu\n", "svo discrete (beam, packets)", svoM, rays / svoM / 1e3,
               static_cast<unsigned long long>(svoCovered));
