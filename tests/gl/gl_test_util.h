@@ -81,12 +81,13 @@ inline runtime::Camera viewOf(const runtime::SvoObject& obj, std::uint32_t w, st
 }
 
 inline runtime::Frame renderWith(runtime::Renderer& r, const runtime::SvoObject& obj, const runtime::Camera& cam,
-                                 double lambda, runtime::Transition t, bool beam = true) {
+                                 double lambda, runtime::Transition t, bool beam = true,
+                                 unsigned packetLanes = 8) {
   runtime::RenderOptions o;
   o.lambda = lambda;
   o.transition = t;
-  o.beam = beam;  // beam = false also traces one ray at a time (the GL ray caster's walk)
-  o.packet_lanes = beam ? 8 : 1;
+  o.beam = beam;
+  o.packet_lanes = packetLanes;
   runtime::Frame f;
   const std::string e = r.render(obj, cam, o, &f);
   EXPECT_EQ(e, "") << r.name();

@@ -32,10 +32,10 @@ TEST(GlRender, PipelinesMatchCpu) {
       for (double lambda : {1.0, 2.3, 3.5, 4.75, 5.0}) {
         for (Transition t : modes) {
           const Frame ref = test::renderWith(cpu, s.obj, cam, lambda, t);
-          // The GL ray caster walks every ray from the root, one at a time: its cell count is
-          // compared with the CPU's walk without the tile beam and the packets (same images,
+          // The GL ray caster walks one ray per invocation after the same tile beam: its cell
+          // count is compared with the CPU's beam walk one ray at a time (same images;
           // RenderOptions::beam, ::packet_lanes).
-          const Frame refNoBeam = test::renderWith(cpu, s.obj, cam, lambda, t, false);
+          const Frame refOneRay = test::renderWith(cpu, s.obj, cam, lambda, t, true, 1);
           for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
             gl->setPipeline(p);
             const Frame f = test::renderWith(*gl, s.obj, cam, lambda, t);
@@ -79,8 +79,8 @@ TEST(GlRender, PipelinesMatchCpu) {
               EXPECT_EQ(f.stats.nodes_visited, boxes) << what;
             } else {
               // Same traversal: the same cells are tested, up to the rays that differ.
-              EXPECT_NEAR(static_cast<double>(f.stats.nodes_visited), static_cast<double>(refNoBeam.stats.nodes_visited),
-                          0.01 * static_cast<double>(refNoBeam.stats.nodes_visited))
+              EXPECT_NEAR(static_cast<double>(f.stats.nodes_visited), static_cast<double>(refOneRay.stats.nodes_visited),
+                          0.01 * static_cast<double>(refOneRay.stats.nodes_visited))
                   << what;
             }
           }
@@ -243,4 +243,38 @@ TEST(GlRender, InconsistentMasksFailCleanly) {
   test::GlShape& s = test::glShapes()[0];
   const Frame ok = test::renderWith(*gl, s.obj, test::viewOf(s.obj, 64, 48, kViews[0]), 3.0, Transition::Paper);
   EXPECT_GT(ok.stats.pixels_covered, 0u);
+}
+
+// The GL ray caster's tile beam (RenderOptions::beam; shaders.h kBeamCompute) changes which
+// cells are tested, never the image: with and without it the same colours, ids, depth and
+// coverage; never more cells; and without it the cell count is the CPU's walk from the root.
+TEST(GlRender, TileBeamSameImagesFewerCells) {
+  SVO_GL_OR_SKIP(gl);
+  gl->setPipeline(Pipeline::Compute);
+  CpuRenderer cpu;
+  int fewer = 0;
+  for (test::GlShape& s : test::glShapes()) {
+    for (const glm::dvec3& dir : kViews) {
+      const Camera cam = test::viewOf(s.obj, kW, kH, dir);
+      for (double lambda : {2.3, 4.75, 5.0}) {
+        for (Transition t : {Transition::Paper, Transition::Discrete}) {
+          const std::string what = std::string(s.name) + " lambda=" + std::to_string(lambda) + " " + transitionName(t);
+          const Frame on = test::renderWith(*gl, s.obj, cam, lambda, t, true);
+          const Frame off = test::renderWith(*gl, s.obj, cam, lambda, t, false);
+          EXPECT_EQ(on.color, off.color) << what;
+          EXPECT_EQ(on.ids, off.ids) << what;
+          EXPECT_EQ(on.depth, off.depth) << what;
+          EXPECT_EQ(on.coverage, off.coverage) << what;
+          EXPECT_EQ(on.stats.voxels_drawn, off.stats.voxels_drawn) << what;
+          EXPECT_LE(on.stats.nodes_visited, off.stats.nodes_visited) << what;
+          fewer += on.stats.nodes_visited < off.stats.nodes_visited;
+          const Frame root = test::renderWith(cpu, s.obj, cam, lambda, t, false, 1);
+          EXPECT_NEAR(static_cast<double>(off.stats.nodes_visited), static_cast<double>(root.stats.nodes_visited),
+                      0.01 * static_cast<double>(root.stats.nodes_visited))
+              << what;
+        }
+      }
+    }
+  }
+  EXPECT_GT(fewer, 0);
 }

@@ -25,9 +25,9 @@ namespace detail {
 // Storage-buffer bindings (shaders.h).
 enum BufferBinding : GLuint {
   kBindMasks = 0, kBindRanks, kBindColors, kBindNormals, kBindFade, kBindLevels, kBindLut,
-  kBindDirs, kBindCoords, kBindCounters, kBindSeen
+  kBindDirs, kBindCoords, kBindCounters, kBindSeen, kBindBeam
 };
-inline constexpr GLuint kBindingCount = kBindSeen + 1;
+inline constexpr GLuint kBindingCount = kBindBeam + 1;
 
 // The scene raster program with ids (shaders.h kSceneIdsDefine) writes colour attachment 0 and
 // these four more: 1 R32UI user id, 2 R32UI node id, 3 RG32UI (instance handle + 1, box key),

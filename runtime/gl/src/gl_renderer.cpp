@@ -66,9 +66,9 @@ GLuint makeTexture(GLenum format, std::uint32_t w, std::uint32_t h) {
 struct GlRenderer::Impl {
   GLuint vao = 0;
   GLuint prog_trace = 0, prog_raster = 0, prog_stats = 0, prog_reduce = 0, prog_scan = 0, prog_covered = 0,
-         prog_approx = 0;
-  GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0, cube = 0;
-  std::uint64_t seen_bytes = 0;
+         prog_approx = 0, prog_beam = 0;
+  GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0, cube = 0, beam = 0;
+  std::uint64_t seen_bytes = 0, beam_bytes = 0;
   GLuint query = 0;
   GLuint empty_fbo = 0;  // attachment-less framebuffer for the query passes
   std::uint64_t fixed_bytes = 0;  // ubo, lut, counters, dummy, cube (seen_bytes apart)
@@ -171,6 +171,15 @@ struct GlRenderer::Impl {
     seen_bytes = bytes;
   }
 
+  // One float per 16 x 16 tile (the tile beam's low bound, shaders.h kBeamCompute).
+  void ensureBeam(std::uint32_t w, std::uint32_t h) {
+    const std::uint64_t bytes = align16(static_cast<std::uint64_t>((w + 15) / 16) * ((h + 15) / 16) * 4);
+    if (bytes <= beam_bytes && beam != 0) return;
+    if (beam != 0) glDeleteBuffers(1, &beam);
+    beam = makeBuffer(bytes, nullptr);
+    beam_bytes = bytes;
+  }
+
   void resetCounters() {
     const Counters c{0xFFFFFFFFu, 0xFFFFFFFFu, 0, 0, 0, 0, 0, 0};
     glNamedBufferSubData(counters, 0, sizeof c, &c);
@@ -186,6 +195,7 @@ struct GlRenderer::Impl {
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLut, lut);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCounters, counters);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindSeen, seen != 0 ? seen : dummy);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindBeam, beam != 0 ? beam : dummy);
   }
   void bindImages(bool write) {
     const GLenum access = write ? GL_WRITE_ONLY : GL_READ_ONLY;
@@ -309,10 +319,11 @@ GlRenderer::~GlRenderer() {
   Impl& m = *impl_;
   m.objects.destroyAll();
   m.destroyTargets();
-  GLuint progs[] = {m.prog_trace, m.prog_raster, m.prog_stats, m.prog_reduce, m.prog_scan, m.prog_covered, m.prog_approx};
+  GLuint progs[] = {m.prog_trace, m.prog_raster, m.prog_stats, m.prog_reduce,
+                    m.prog_scan,  m.prog_covered, m.prog_approx, m.prog_beam};
   for (GLuint p : progs)
     if (p != 0) glDeleteProgram(p);
-  GLuint bufs[] = {m.ubo, m.lut, m.counters, m.seen, m.dummy, m.cube};
+  GLuint bufs[] = {m.ubo, m.lut, m.counters, m.seen, m.dummy, m.cube, m.beam};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
   if (m.query != 0) glDeleteQueries(1, &m.query);
@@ -339,6 +350,13 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
   glGetIntegerv(GL_MAX_FRAGMENT_SHADER_STORAGE_BLOCKS, &maxBlocks);
   GLint maxVertexBlocks = 0;
   glGetIntegerv(GL_MAX_VERTEX_SHADER_STORAGE_BLOCKS, &maxVertexBlocks);
+  GLint maxComputeBlocks = 0;
+  glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &maxComputeBlocks);
+  if (maxComputeBlocks < 12) {
+    *error = "the GL implementation offers " + std::to_string(maxComputeBlocks) +
+             " compute storage blocks; 12 are needed (the ray caster with its tile beam)";
+    return nullptr;
+  }
   if (maxBlocks < 11 || maxVertexBlocks < 11) {
     *error = "the GL implementation offers " + std::to_string(maxVertexBlocks) + " vertex and " +
              std::to_string(maxBlocks) + " fragment storage blocks; 11 are needed";
@@ -352,6 +370,7 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
   };
   const P progs[] = {
       {&m.prog_trace, "trace", {{GL_COMPUTE_SHADER, {kCommon, shaders::kTraceCompute}}}},
+      {&m.prog_beam, "beam", {{GL_COMPUTE_SHADER, {kCommon, shaders::kBeamCompute}}}},
       {&m.prog_raster, "raster", {{GL_VERTEX_SHADER, {kCommon, shaders::kRasterVertex}},
                                   {GL_FRAGMENT_SHADER, {kCommon, shaders::kRayBox, shaders::kRasterFragment}}}},
       {&m.prog_stats, "stats", {{GL_COMPUTE_SHADER, {kCommon, shaders::kStatsCompute}}}},
@@ -450,7 +469,7 @@ GpuAllocation GlRenderer::allocated() const {
   GpuAllocation a;
   a.objects = impl_->objects.totalBytes();
   a.targets = impl_->targetBytes();
-  a.fixed = impl_->fixed_bytes + impl_->seen_bytes;
+  a.fixed = impl_->fixed_bytes + impl_->seen_bytes + impl_->beam_bytes;
   return a;
 }
 
@@ -532,6 +551,10 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   u.depth[2] = testNear;
   u.depth[3] = testRange > 0.0f ? 1.0f / testRange : 0.0f;
   u.mode[2] = p.atomic ? 1u : 0u;
+  // The tile beam (compute pipeline): a pass per 16 x 16 tile before the rays.
+  const bool useBeam = pipeline == Pipeline::Compute && options.beam && lod.drawn_level > 0;
+  u.extra[3] = useBeam ? 1u : 0u;
+  if (useBeam) m.ensureBeam(camera.width, camera.height);
 
   // Boxes: 8 per level-L node in a transition, else the drawn level's nodes.
   const std::uint64_t instances = lod.transition ? 8 * o->nodes[lod.level] : o->nodes[lod.drawn_level];
@@ -559,6 +582,11 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   m.timerBegin();
 
   if (pipeline == Pipeline::Compute) {
+    if (useBeam) {
+      glUseProgram(m.prog_beam);
+      glDispatchCompute(((camera.width + 15) / 16 + 7) / 8, ((camera.height + 15) / 16 + 7) / 8, 1);
+      glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+    }
     glUseProgram(m.prog_trace);
     m.bindImages(true);
     m.dispatchImage(camera.width, camera.height);

@@ -264,6 +264,10 @@ layout(binding = 2, rg32ui) writeonly uniform uimage2D iDepthId;
 layout(binding = 3, r32ui) writeonly uniform uimage2D iKey;
 shared uint sVisited;
 uint gVisited = 0u;  // cells tested by this invocation's ray
+// The tile beam (kBeamCompute) when uExtra.w != 0: per 16 x 16 tile of the image (rows top
+// first) the low bound of t, +inf where the tile sees nothing.
+layout(std430, binding = 11) readonly buffer BBeam { float bBeamLo[]; };
+float gCullLo = 0.0;  // cells the ray leaves before this are skipped
 
 float lerpT(float c0, float c1, float f) { precise float r = c0 * (1.0 - f) + c1 * f; return r; }
 
@@ -280,7 +284,7 @@ uint firstChild(vec3 t0, vec3 tm) {
 bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
   uint mirror = 0u;
   vec3 t0, t1;
-  float tStart = 0.0, tEnd = uintBitsToFloat(0x7F800000u);
+  float tStart = max(0.0, gCullLo), tEnd = uintBitsToFloat(0x7F800000u);
   for (int a = 0; a < 3; ++a) {
     float da = d[a];
     if (abs(da) < 1e-20) da = 1e-20;
@@ -397,6 +401,11 @@ void main() {
     uint key;
     float fx = float(texel.x), fy = float(y);
     bool inside = fx >= uPixRect.x && fx <= uPixRect.y && fy >= uPixRect.z && fy <= uPixRect.w;
+    if (uExtra.w != 0u) {
+      float lo = bBeamLo[(uint(y) >> 4) * ((uSize.x + 15u) >> 4) + (uint(texel.x) >> 4)];
+      if (isinf(lo) && lo > 0.0) inside = false;  // the tile sees nothing
+      else gCullLo = lo;
+    }
     vec3 d = rayDir(texel.x, y);
     if (inside && traceRay(uEye.xyz, d, t, s, key)) {
       uint code = depthCode(t);
@@ -420,6 +429,91 @@ void main() {
     uint old = atomicAdd(cVisitedLo, v);
     if (old + v < old) atomicAdd(cVisitedHi, 1u);
   }
+}
+)GLSL";
+
+
+// The tile beam (docs/RUNTIME.md "Tile beam"; cpu_beam.cpp, the same walk): one invocation per
+// 16 x 16 tile of the image walks the tile's frustum through the octree front to back and
+// writes the lowest t of the boxes of the level whose children are drawn that the frustum may
+// touch (less a rounding margin), or +inf when it touches none. The classic camera only (the
+// GL object renderer's): planes through the eye.
+inline constexpr const char* kBeamCompute = R"GLSL(
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(std430, binding = 11) writeonly buffer BBeam { float bBeamLo[]; };
+float viewX(float x) { return ((x + 0.5 + uProj.z) / float(uSize.x) * 2.0 - 1.0) * uCam.x * uCam.y + uProj.x; }
+float viewY(float y) { return (1.0 - (y + 0.5 + uProj.w) / float(uSize.y) * 2.0) * uCam.x + uProj.y; }
+void main() {
+  uint tilesX = (uSize.x + 15u) >> 4, tilesY = (uSize.y + 15u) >> 4;
+  uvec2 tile = gl_GlobalInvocationID.xy;
+  if (tile.x >= tilesX || tile.y >= tilesY) return;
+  uint slotOut = tile.y * tilesX + tile.x;
+  const float inf = uintBitsToFloat(0x7F800000u);
+  uint x0 = tile.x * 16u, y0 = tile.y * 16u;
+  uint x1 = min(x0 + 16u, uSize.x), y1 = min(y0 + 16u, uSize.y);
+  // Tiles wholly outside the clip box's projected rectangle see nothing.
+  if (!(float(x1 - 1u) >= uPixRect.x && float(x0) <= uPixRect.y && float(y1 - 1u) >= uPixRect.z &&
+        float(y0) <= uPixRect.w)) {
+    bBeamLo[slotOut] = inf;
+    return;
+  }
+  uint drawn = uSize.z;
+  if (drawn == 0u) { bBeamLo[slotOut] = -inf; return; }
+  uint target = drawn - 1u;
+  mat3 R = transpose(inverse(mat3(uRight.xyz, uUp.xyz, uForward.xyz)));
+  vec3 ru = R[0], rv = R[1], rt = R[2];
+  float ua = viewX(float(x0) - 1.0), ub = viewX(float(x1));
+  float va = viewY(float(y1)), vb = viewY(float(y0) - 1.0);
+  vec3 n[4];
+  n[0] = ru - ua * rt; n[1] = ub * rt - ru; n[2] = rv - va * rt; n[3] = vb * rt - rv;
+  vec3 md = uForward.xyz + 0.5 * (ua + ub) * uRight.xyz + 0.5 * (va + vb) * uUp.xyz;
+  uint mirror = (md.x < 0.0 ? 1u : 0u) | (md.y < 0.0 ? 2u : 0u) | (md.z < 0.0 ? 4u : 0u);
+  vec3 gmin = uGridMin.xyz, extent = uGridMax.xyz - uGridMin.xyz;
+  vec3 ag = abs(rt);
+  float tPad = 1e-4 * dot(ag, extent);
+  bool any = false;
+  float lo = inf;
+  uint sIdx[144], sLevel[144], sX[144], sY[144], sZ[144];
+  int depth = 0;
+  sIdx[0] = 0u; sLevel[0] = 0u; sX[0] = 0u; sY[0] = 0u; sZ[0] = 0u;
+  depth = 1;
+  while (depth > 0) {
+    --depth;
+    uint idx = sIdx[depth], level = sLevel[depth], ix = sX[depth], iy = sY[depth], iz = sZ[depth];
+    float cell = 1.0 / float(1u << level);
+    vec3 h = 0.5 * cell * extent;
+    vec3 c = gmin + (vec3(float(ix), float(iy), float(iz)) + 0.5) * cell * extent - uEye.xyz;
+    bool outside = false;
+    for (int i = 0; i < 4 && !outside; ++i) {
+      float sd = dot(n[i], c) + dot(abs(n[i]), h);
+      float pad = 1e-5 * dot(abs(n[i]), abs(c) + h);
+      outside = sd < -pad;
+    }
+    if (outside) continue;
+    float tc = dot(rt, c), th = dot(ag, h);
+    float blo = tc - th;
+    float pad = tPad + 1e-4 * max(abs(blo), abs(tc + th));
+    if (any && blo - 2.0 * pad >= lo) continue;
+    if (level == target) {
+      lo = any ? min(lo, blo - pad) : blo - pad;
+      any = true;
+      continue;
+    }
+    uint mask = maskAt(level, idx);
+    if (mask == 0u) continue;
+    for (int k = 7; k >= 0; --k) {
+      uint slot = uint(k) ^ mirror;
+      if (((mask >> slot) & 1u) == 0u) continue;
+      if (depth >= 144) break;
+      sIdx[depth] = childIndex(level, idx, slot, mask);
+      sLevel[depth] = level + 1u;
+      sX[depth] = 2u * ix + (slot & 1u);
+      sY[depth] = 2u * iy + ((slot >> 1) & 1u);
+      sZ[depth] = 2u * iz + ((slot >> 2) & 1u);
+      ++depth;
+    }
+  }
+  bBeamLo[slotOut] = any ? lo : inf;
 }
 )GLSL";
 
