@@ -4,6 +4,8 @@
 // neither the output file nor a temporary file named after it.
 #pragma once
 
+#include "../common/run_command.h"
+
 #include <gtest/gtest.h>
 
 #include <sys/stat.h>
@@ -44,15 +46,10 @@ inline std::string quote(const std::string& s) {
 inline Result runBake(const std::vector<std::string>& args) {
   std::string cmd = quote(kBake);
   for (const auto& a : args) cmd += " " + quote(a);
-  cmd += " 2>&1";
+  const test::CommandResult c = test::runCommand(cmd);
   Result r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  std::size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.err.append(buf, n);
-  const int st = pclose(p);
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  r.code = c.code;
+  r.err = c.out;
   return r;
 }
 

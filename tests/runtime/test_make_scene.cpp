@@ -1,6 +1,7 @@
 // scripts/make-scene (the seeded scene generator) as a user runs it: the same seed gives the
 // same bytes, the file loads with loadSceneFile, and every instance stands on the ground inside
 // the region with a yaw about the up axis and a scale in the range.
+#include "../common/run_command.h"
 #include "shapes.h"
 #include "svo/runtime/scene_file.h"
 
@@ -24,22 +25,9 @@ namespace {
 
 const std::string kScript = std::string(SVO_TEST_DATA_DIR) + "/../../scripts/make-scene";
 
-struct ScriptRun {
-  int code = -1;
-  std::string out;
-};
+using ScriptRun = test::CommandResult;
 
-ScriptRun run(const std::string& args) {
-  ScriptRun r;
-  FILE* p = popen(("python3 '" + kScript + "' " + args + " 2>&1").c_str(), "r");
-  if (p == nullptr) return r;
-  char buf[4096];
-  std::size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+ScriptRun run(const std::string& args) { return test::runCommand("python3 '" + kScript + "' " + args); }
 
 std::string slurp(const std::string& p) {
   std::ifstream in(p, std::ios::binary);

@@ -2,6 +2,7 @@
 // seed gives the same bytes, the PLY is well formed with the counts --grid/--triangles promise,
 // bad arguments fail with the documented exit code and no output, and svo-bake (when built beside
 // the tests) bakes a terrain into a non-empty object.
+#include "../common/run_command.h"
 #include "svo/runtime/object.h"
 
 #include <gtest/gtest.h>
@@ -29,22 +30,8 @@ namespace {
 
 const std::string kScript = std::string(SVO_TEST_DATA_DIR) + "/../../scripts/make-terrain";
 
-struct ScriptRun {
-  int code = -1;
-  std::string out;
-};
-
-ScriptRun runCommand(const std::string& cmd) {
-  ScriptRun r;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (p == nullptr) return r;
-  char buf[4096];
-  std::size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+using ScriptRun = test::CommandResult;
+using test::runCommand;
 
 ScriptRun run(const std::string& args) { return runCommand("python3 '" + kScript + "' " + args); }
 
