@@ -196,42 +196,24 @@ int main(int argc, char** argv) {
   // Interleaved runs (SVO discrete, SVO paper, Embree, Embree on every pixel) so that load
   // changes on a shared machine hit all four alike; the first round is a warm-up.
   for (std::uint32_t r = 0; r < runs + 1; ++r) {
-    {
+    // One SVO variant: renders, keeps the time after the warm-up round, returns the stats.
+    auto svoRun = [&](const runtime::RenderOptions& opts, std::vector<double>* ms) -> const runtime::FrameStats& {
       const double t0 = now();
-      renderer.render(obj, cam, o, &f);
-      if (r > 0) svoMs.push_back(now() - t0);
-      svoCovered = f.stats.pixels_covered;
-      visited = f.stats.nodes_visited;
-      beamNodes = f.stats.beam_nodes;
-    }
+      renderer.render(obj, cam, opts, &f);
+      if (r > 0) ms->push_back(now() - t0);
+      return f.stats;
+    };
     {
-      const double t0 = now();
-      renderer.render(obj, cam, o4, &f);
-      if (r > 0) fourMs.push_back(now() - t0);
+      const runtime::FrameStats& st = svoRun(o, &svoMs);
+      svoCovered = st.pixels_covered;
+      visited = st.nodes_visited;
+      beamNodes = st.beam_nodes;
     }
-    {
-      const double t0 = now();
-      renderer.render(obj, cam, o1, &f);
-      if (r > 0) oneMs.push_back(now() - t0);
-      visitedOne = f.stats.nodes_visited;
-    }
-    {
-      const double t0 = now();
-      renderer.render(obj, cam, ofl, &f);
-      if (r > 0) floorMs.push_back(now() - t0);
-      floorCovered = f.stats.pixels_covered;
-    }
-    {
-      const double t0 = now();
-      renderer.render(obj, cam, onb, &f);
-      if (r > 0) noBeamMs.push_back(now() - t0);
-      visitedNoBeam = f.stats.nodes_visited;
-    }
-    {
-      const double t0 = now();
-      renderer.render(obj, cam, op, &f);
-      if (r > 0) paperMs.push_back(now() - t0);
-    }
+    svoRun(o4, &fourMs);
+    visitedOne = svoRun(o1, &oneMs).nodes_visited;
+    floorCovered = svoRun(ofl, &floorMs).pixels_covered;
+    visitedNoBeam = svoRun(onb, &noBeamMs).nodes_visited;
+    svoRun(op, &paperMs);
     {
       const double t0 = now();
       mref.render(cam, ro, &mf);

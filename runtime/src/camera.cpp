@@ -96,22 +96,22 @@ const char* projectionName(Projection p) {
 
 // With shift = jitter = 0 these are the classic pinhole's float operations exactly (adding a
 // zero changes no value), so images rendered before the general projection stay identical.
+glm::vec2 CameraBasis::viewPlane(float x, float y) const {
+  const float sx = ((x + 0.5f + jitter_x) / static_cast<float>(width) * 2.0f - 1.0f) * tan_half_fov_y * aspect + shift_x;
+  const float sy = (1.0f - (y + 0.5f + jitter_y) / static_cast<float>(height) * 2.0f) * tan_half_fov_y + shift_y;
+  return {sx, sy};
+}
+
 glm::vec3 CameraBasis::rayDirection(std::uint32_t x, std::uint32_t y) const {
   if (projection == Projection::Orthographic) return forward;
-  const float sx = ((static_cast<float>(x) + 0.5f + jitter_x) / static_cast<float>(width) * 2.0f - 1.0f) *
-                       tan_half_fov_y * aspect + shift_x;
-  const float sy = (1.0f - (static_cast<float>(y) + 0.5f + jitter_y) / static_cast<float>(height) * 2.0f) *
-                       tan_half_fov_y + shift_y;
-  return forward + sx * right + sy * up;
+  const glm::vec2 s = viewPlane(static_cast<float>(x), static_cast<float>(y));
+  return forward + s.x * right + s.y * up;
 }
 
 glm::vec3 CameraBasis::rayOrigin(std::uint32_t x, std::uint32_t y) const {
   if (projection != Projection::Orthographic) return eye;
-  const float sx = ((static_cast<float>(x) + 0.5f + jitter_x) / static_cast<float>(width) * 2.0f - 1.0f) *
-                       tan_half_fov_y * aspect + shift_x;
-  const float sy = (1.0f - (static_cast<float>(y) + 0.5f + jitter_y) / static_cast<float>(height) * 2.0f) *
-                       tan_half_fov_y + shift_y;
-  return eye + sx * right + sy * up;
+  const glm::vec2 s = viewPlane(static_cast<float>(x), static_cast<float>(y));
+  return eye + s.x * right + s.y * up;
 }
 
 namespace {

@@ -26,15 +26,6 @@ constexpr std::array<std::uint8_t, 256> makePop8() {
 }
 constexpr std::array<std::uint8_t, 256> kPop8 = makePop8();
 
-// The view-plane coordinate of pixel centre x (camera.cpp's rayDirection, same expression).
-inline float viewX(const CameraBasis& b, float x) {
-  return ((x + 0.5f + b.jitter_x) / static_cast<float>(b.width) * 2.0f - 1.0f) * b.tan_half_fov_y * b.aspect +
-         b.shift_x;
-}
-inline float viewY(const CameraBasis& b, float y) {
-  return (1.0f - (y + 0.5f + b.jitter_y) / static_cast<float>(b.height) * 2.0f) * b.tan_half_fov_y + b.shift_y;
-}
-
 }  // namespace
 
 bool tileFrustum(const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, std::uint32_t x1, std::uint32_t y1,
@@ -47,8 +38,9 @@ bool tileFrustum(const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, s
   const glm::vec3 ru = R[0], rv = R[1], rt = R[2];
   // Pixel centres x0 - 1 .. x1 (one pixel beyond the rectangle on each side); y grows down, so
   // the view-plane v range is [viewY(y1), viewY(y0 - 1)].
-  const float ua = viewX(basis, static_cast<float>(x0) - 1.0f), ub = viewX(basis, static_cast<float>(x1));
-  const float va = viewY(basis, static_cast<float>(y1)), vb = viewY(basis, static_cast<float>(y0) - 1.0f);
+  const glm::vec2 lo = basis.viewPlane(static_cast<float>(x0) - 1.0f, static_cast<float>(y1));
+  const glm::vec2 hi = basis.viewPlane(static_cast<float>(x1), static_cast<float>(y0) - 1.0f);
+  const float ua = lo.x, ub = hi.x, va = lo.y, vb = hi.y;
   TileFrustum& f = *out;
   f.eye = basis.eye;
   f.g = rt;

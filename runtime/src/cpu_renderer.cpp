@@ -9,12 +9,11 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <limits>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 namespace svo::runtime {
-
 
 std::unique_ptr<Renderer> makeCpuRenderer() { return std::make_unique<CpuRenderer>(); }
 

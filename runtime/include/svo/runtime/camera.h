@@ -6,6 +6,7 @@
 #include "svo/format/up_axis.h"
 #include "svo/runtime/object.h"
 
+#include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
 
 #include <cstdint>
@@ -88,6 +89,9 @@ struct CameraBasis {
   float proj_zz = 0.0f, proj_zw = 0.0f;
   glm::vec3 rayDirection(std::uint32_t x, std::uint32_t y) const;
   glm::vec3 rayOrigin(std::uint32_t x, std::uint32_t y) const;
+  // (sx, sy) above at pixel-centre coordinates (x, y), which may lie outside the image (the
+  // tile beam's frustum reaches one pixel beyond its tile).
+  glm::vec2 viewPlane(float x, float y) const;
   bool orthographic() const { return projection == Projection::Orthographic; }
 };
 // The camera must be valid (validateCamera empty).
