@@ -55,6 +55,10 @@ void printHelp() {
       "  --rounding MODE         discrete level: nearest (default, round half up) | floor\n"
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
       "  --shape SHAPE           redundant box under paper: clustered (default) | uniform | along-fade\n"
+      "  --granularity G         object (default): one lambda for the whole object; node: every\n"
+      "                          node its own from its distance (view-dependent LOD, docs/LOD.md\n"
+      "                          \"Node granularity\"; CPU backend, screen-error or distance policy,\n"
+      "                          needs --lod auto, not with cross-fade or --scene)\n"
       "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n",
       svo::cli::cameraFlagsHelp(), svo::cli::shadingFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
@@ -389,7 +393,7 @@ int main(int argc, char** argv) {
   bool haveFrames = false, quiet = false;
   std::string backend = "cpu", glPipeline;
   runtime::RenderOptions opt;
-  bool autoLod = false, haveLodParam = false;
+  bool autoLod = false, haveLodParam = false, nodeGranularity = false;
   runtime::LodParams lodParams;
 
   for (int i = 1; i < argc; ++i) {
@@ -457,6 +461,9 @@ int main(int argc, char** argv) {
       opt.shape = v == "along-fade" ? runtime::ShrinkShape::AlongFade
                   : v == "uniform"  ? runtime::ShrinkShape::Uniform
                                     : runtime::ShrinkShape::Clustered;
+    } else if (a == "--granularity") {
+      if (!value(&v) || (v != "object" && v != "node")) return cli::usageError("--granularity must be object or node");
+      nodeGranularity = v == "node";
     } else if (a == "--backend") {
       if (!value(&v)) return cli::usageError("--backend needs a name");
 #ifdef SVO_HAVE_GL
@@ -520,6 +527,16 @@ int main(int argc, char** argv) {
   if (haveFrom && haveLod) return cli::usageError("--lod conflicts with --lod-from/--lod-to");
   if (autoLod && (haveFrom || haveLod)) return cli::usageError("--lod auto conflicts with --lod LAMBDA and --lod-from/--lod-to");
   if (haveLodParam && !autoLod) return cli::usageError("--policy and the other LOD options need --lod auto");
+  if (nodeGranularity) {
+    if (!autoLod) return cli::usageError("--granularity node needs --lod auto (every node's lambda follows its distance)");
+    if (!scenePath.empty()) return cli::usageError("--granularity node is not available for --scene yet");
+    if (backend != "cpu") return cli::usageError("--granularity node is drawn by the CPU backend only");
+    if (opt.transition == runtime::Transition::CrossFade)
+      return cli::usageError("--granularity node does not support --transition cross-fade");
+    if (lodParams.policy == runtime::LodPolicy::FillApprox || lodParams.policy == runtime::LodPolicy::FillAccurate)
+      return cli::usageError("--granularity node needs the screen-error or distance policy (the fill-rate policies "
+                             "measure one node for the whole object)");
+  }
   if (std::string e = runtime::validateLodParams(lodParams); !e.empty()) return cli::usageError(e);
   if ((haveFrom || !pathMode.empty()) && !haveFrames)
     return cli::usageError("--lod-from/--lod-to and --path need --frames N");
@@ -639,7 +656,10 @@ int main(int argc, char** argv) {
         runtime::parseCameraPath(pathMode, &path) ? runtime::pathCamera(base, bounds, path, k, n, upAxis) : base;
     opt.lambda = haveFrom ? lodFrom + (lodTo - lodFrom) * u : lod;
     if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
-    if (autoLod) {
+    if (nodeGranularity) {
+      if (std::string e = runtime::nodeLodFor(obj, lodParams, cam, &opt.node_lod); !e.empty())
+        return cli::usageError("--granularity node: " + e);
+    } else if (autoLod) {
       if (std::string e = lodController.evaluate(cam, havePrev ? &prev : nullptr, &opt.lambda, &lodStats); !e.empty()) {
         cli::error(file + ": LOD evaluation failed: " + e);
         return cli::kExitRuntimeError;
@@ -659,7 +679,8 @@ int main(int argc, char** argv) {
     }
     std::string js = statsJson(f, k, opt.transition, samples);
     js.insert(js.size() - 2, cameraJson(cam, upAxis));  // before the closing "}\n"
-    if (autoLod) js.insert(js.size() - 2, lodJson(lodStats));  // before the closing "}\n"
+    if (autoLod && !nodeGranularity) js.insert(js.size() - 2, lodJson(lodStats));  // before the closing "}\n"
+    if (nodeGranularity) js.insert(js.size() - 2, ",\"granularity\":\"node\"");
     stats += js;
     if (!quiet) {
       char line[256];

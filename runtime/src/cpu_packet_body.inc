@@ -3,7 +3,7 @@
 // SVO_PACKET_ATTR its attributes: the AVX version needs its own target), so that the one body
 // is compiled for each instruction set. Not a header: no include guard, no declarations of its
 // own besides the function.
-template <bool Hw>
+template <bool Hw, bool Node>
 SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes,
                                        float tMin, float tMax, float cullLo, float cullHi, Hit* hits,
                                        std::uint64_t* visited) {
@@ -15,6 +15,8 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
     std::uint64_t index;
     std::uint32_t level;
     unsigned mask, k, act;
+    std::uint32_t x, y, z;  // node granularity (cpu_trace.cpp traceImpl)
+    DrawState draw;
   };
   const format::View& view = cx.object->view();
   if (cx.lod.drawn_level == 0) return kPacketFallback;
@@ -44,7 +46,14 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
   }
   if (act == 0) return 0;
   const std::uint32_t last = cx.lod.drawn_level - 1;
-  const bool transition = cx.lod.transition;
+  DrawState objectDraw;
+  objectDraw.drawn = true;
+  objectDraw.transition = cx.lod.transition;
+  objectDraw.weight = cx.lod.weight;
+  objectDraw.scale = cx.scale;
+  std::uint32_t nx = 0, ny = 0, nz = 0;
+  DrawState nDraw;
+  if constexpr (Node) nDraw = nodeDrawState(*cx.node, 0, 0, 0, 0);
   const R half = V::set1(0.5f);
   const R tStart = V::load(ts), tEnd = V::load(tn);
   R n0[3], n1[3], nm[3];
@@ -74,13 +83,20 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
       nMask = e.mask;
       k = e.k;
       nAct = e.act;
+      if constexpr (Node) {
+        nx = e.x;
+        ny = e.y;
+        nz = e.z;
+        nDraw = e.draw;
+      }
       continue;
     }
     const unsigned m = k++;
     const unsigned slot = m ^ mirror;
     const bool real = (nMask >> slot) & 1u;
-    const bool drawnHere = level == last;
-    if (!real && !(drawnHere && transition)) continue;
+    const DrawState& ds = Node ? nDraw : objectDraw;
+    const bool drawnHere = Node ? nDraw.drawn : level == last;
+    if (!real && !(drawnHere && ds.transition)) continue;
     R c0[3], c1[3];
     for (int a = 0; a < 3; ++a) {
       const bool up = (m >> a) & 1u;
@@ -103,11 +119,11 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
       for (unsigned l = 0; l < N; ++l) {
         if (!((pass >> l) & 1u)) continue;
         if (real) {
-          realHit<Hw>(cx, lv, level, nIndex, slot, tev[l], tMin, d[l], &hits[l]);
+          realHit<Hw>(cx, ds, lv, level, nIndex, slot, tev[l], tMin, d[l], &hits[l]);
           done |= 1u << l;
         } else {
           const float a0[3] = {c0v[0][l], c0v[1][l], c0v[2][l]}, a1[3] = {c1v[0][l], c1v[1][l], c1v[2][l]};
-          if (redundantHit(cx, lv, level, nIndex, slot, mirror, a0, a1, ts[l], tn[l], tMin, d[l], &hits[l]))
+          if (redundantHit(cx, ds, lv, level, nIndex, slot, mirror, a0, a1, ts[l], tn[l], tMin, d[l], &hits[l]))
             done |= 1u << l;
         }
       }
@@ -125,9 +141,21 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
     e.mask = nMask;
     e.k = k;
     e.act = nAct;
+    if constexpr (Node) {
+      e.x = nx;
+      e.y = ny;
+      e.z = nz;
+      e.draw = nDraw;
+    }
     nIndex = childIndexOf<Hw>(lv, nIndex, slot);
     ++level;
     nMask = view.level(level).mask(nIndex);
+    if constexpr (Node) {
+      nx = 2 * nx + (slot & 1u);
+      ny = 2 * ny + ((slot >> 1) & 1u);
+      nz = 2 * nz + ((slot >> 2) & 1u);
+      nDraw = nodeDrawState(*cx.node, level, nx, ny, nz);
+    }
     for (int a = 0; a < 3; ++a) {
       n0[a] = c0[a];
       n1[a] = c1[a];

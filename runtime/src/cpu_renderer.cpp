@@ -28,6 +28,9 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   detail::BoxFracTable boxFrac;
   detail::initContext(object, options, options.lambda, &boxFrac, &cx);
   const CameraBasis basis = cameraBasis(camera);
+  detail::NodeCx nodeCx;
+  const bool nodeMode = options.node_lod.enabled;
+  if (nodeMode) detail::initNodeLod(object, options, glm::vec3(basis.eye), &nodeCx, &cx);
   const std::uint32_t W = camera.width, H = camera.height;
   // Pixels outside the clip box's projected rectangle cannot hit anything: background without
   // tracing (see projectedPixelRect).
@@ -43,8 +46,8 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
   cx.shader = &shader;
 
   std::atomic<std::uint64_t> visitedTotal{0}, coveredTotal{0};
-  const detail::TraceFn trace = detail::pickTrace();
-  const detail::PacketTracer packet = detail::pickPacketTracer(options.packet_lanes);
+  const detail::TraceFn trace = detail::pickTrace(nodeMode);
+  const detail::PacketTracer packet = detail::pickPacketTracer(options.packet_lanes, nodeMode);
   const float tNear = basis.near_depth, tFar = basis.far_depth;
 
   const bool useBeam = options.beam && cx.lod.drawn_level > 0;
@@ -126,7 +129,8 @@ std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
 
   FrameStats& st = frame->stats;
   st = FrameStats{};
-  st.lambda = options.lambda;
+  // Node granularity: the root's split (the finest any node asks for).
+  st.lambda = nodeMode ? static_cast<double>(cx.lod.level) + cx.lod.weight : options.lambda;
   st.level = cx.lod.level;
   st.weight = cx.lod.weight;
   st.drawn_level = cx.lod.drawn_level;

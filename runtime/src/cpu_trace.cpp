@@ -121,6 +121,8 @@ struct StackEntry {
   unsigned next;  // mirrored index of the next child the ray pierces, 8 when none is left
   unsigned mask;  // child mask of the node
   std::uint32_t level;
+  std::uint32_t x, y, z;  // node granularity: the node's cell coordinates and DrawState
+  DrawState draw;
 };
 
 // Interpolates t at world fraction f of a cell whose mirrored entry/exit along this axis are
@@ -131,15 +133,15 @@ inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * 
 // both write the same numbers. A real child of node nIndex (level `level`, the last one walked)
 // entered at te:
 template <bool Hw>
-[[gnu::always_inline]] inline void realHit(const Context& cx, const format::LevelView& lv, std::uint32_t level,
-                                           std::uint64_t nIndex, unsigned slot, float te, float tMin,
-                                           const glm::vec3& d, Hit* hit) {
+[[gnu::always_inline]] inline void realHit(const Context& cx, const DrawState& ds, const format::LevelView& lv,
+                                           std::uint32_t level, std::uint64_t nIndex, unsigned slot, float te,
+                                           float tMin, const glm::vec3& d, Hit* hit) {
   const format::View& view = cx.object->view();
   const std::uint64_t ci = childIndexOf<Hw>(lv, nIndex, slot);
   const format::LevelView& cl = view.level(level + 1);
   hit->t = vmax(te, tMin);
-  if (cx.lod.transition) {
-    const float w = cx.lod.weight;
+  if (ds.transition) {
+    const float w = ds.weight;
     const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
     const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
     hit->color = pc + (cc - pc) * w;
@@ -155,12 +157,23 @@ template <bool Hw>
 }
 // A redundant node in child cell `slot` (mirrored entry/exit planes c0, c1): a shrunken box
 // inside the cell with the parent's attributes; false when the ray misses the box.
-[[gnu::always_inline]] inline bool redundantHit(const Context& cx, const format::LevelView& lv, std::uint32_t level,
-                                                std::uint64_t nIndex, unsigned slot, unsigned mirror,
-                                                const float c0[3], const float c1[3], float tStart, float tEnd,
-                                                float tMin, const glm::vec3& d, Hit* hit) {
-  const unsigned fi = cx.transition == Transition::Center ? format::kFadeInPlace : lv.fadeIndex(nIndex, slot);
-  const auto& fr = (*cx.boxFrac)[slot][fi < format::kDirectionsPerSlot ? fi : format::kFadeInPlace];
+// Under node granularity the fractions are the node's own (its scale), computed here.
+[[gnu::always_inline]] inline bool redundantHit(const Context& cx, const DrawState& ds, const format::LevelView& lv,
+                                                std::uint32_t level, std::uint64_t nIndex, unsigned slot,
+                                                unsigned mirror, const float c0[3], const float c1[3], float tStart,
+                                                float tEnd, float tMin, const glm::vec3& d, Hit* hit) {
+  const unsigned fi0 = cx.transition == Transition::Center ? format::kFadeInPlace : lv.fadeIndex(nIndex, slot);
+  const unsigned fi = fi0 < format::kDirectionsPerSlot ? fi0 : format::kFadeInPlace;
+  float own[6];
+  const float* fr = own;
+  if (cx.node != nullptr) {
+    const NodeCx& n = *cx.node;
+    for (int a = 0; a < 3; ++a)
+      fractionsFor(n.dir[slot][fi][a], ds.scale, static_cast<Across>(n.across[slot][fi]), ((slot >> a) & 1u) != 0,
+                   &own[2 * a], &own[2 * a + 1]);
+  } else {
+    fr = (*cx.boxFrac)[slot][fi].data();
+  }
   float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
   for (int a = 0; a < 3; ++a) {
     float lo = fr[2 * a], hi = fr[2 * a + 1];
@@ -218,8 +231,9 @@ struct RaySetup {
   }
 }
 
-// The tracer body (see pickTrace).
-template <bool Hw>
+// The tracer body (see pickTrace). Node: node granularity (Context::node); the node's integer
+// cell coordinates are tracked and every node entered gets its DrawState (nodeDrawState).
+template <bool Hw, bool Node>
 [[gnu::always_inline]] inline bool traceImpl(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
                                              float cullLo, float cullHi, Hit* hit,
                                              std::uint64_t* visited) {
@@ -246,8 +260,17 @@ template <bool Hw>
       return true;
     }
   }
-  const std::uint32_t last = cx.lod.drawn_level - 1;  // level whose children are drawn
+  const std::uint32_t last = cx.lod.drawn_level - 1;  // level whose children are drawn (object granularity)
+  DrawState objectDraw;
+  objectDraw.drawn = true;
+  objectDraw.transition = cx.lod.transition;
+  objectDraw.weight = cx.lod.weight;
+  objectDraw.scale = cx.scale;
   std::uint32_t level = 0;
+  // Node granularity: this node's cell coordinates and DrawState.
+  std::uint32_t nx = 0, ny = 0, nz = 0;
+  DrawState nDraw;
+  if constexpr (Node) nDraw = nodeDrawState(*cx.node, 0, 0, 0, 0);
   std::uint64_t nIndex = 0;
   // The node being walked is held in scalars (n*: its mirrored entry, middle and exit planes per
   // axis; nIndex, nMask, nNext, level), so that it stays in registers; `stack` holds the
@@ -274,6 +297,12 @@ template <bool Hw>
       nMask = s.mask;
       nNext = s.next;
       level = s.level;
+      if constexpr (Node) {
+        nx = s.x;
+        ny = s.y;
+        nz = s.z;
+        nDraw = s.draw;
+      }
       n0x = s.t0[0];
       n0y = s.t0[1];
       n0z = s.t0[2];
@@ -303,8 +332,9 @@ template <bool Hw>
     }
     const unsigned slot = m ^ mirror;
     const bool real = (nMask >> slot) & 1u;
-    const bool drawnHere = level == last;
-    if (!real && !(drawnHere && cx.lod.transition)) continue;
+    const DrawState& ds = Node ? nDraw : objectDraw;
+    const bool drawnHere = Node ? nDraw.drawn : level == last;
+    if (!real && !(drawnHere && ds.transition)) continue;
     const float te = vmax(vmax(c0x, c0y), c0z);
     const float tx = vmin(vmin(c1x, c1y), c1z);
     ++*visited;
@@ -313,11 +343,11 @@ template <bool Hw>
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
-        realHit<Hw>(cx, lv, level, nIndex, slot, te, tMin, d, hit);
+        realHit<Hw>(cx, ds, lv, level, nIndex, slot, te, tMin, d, hit);
         return true;
       }
       const float c0[3] = {c0x, c0y, c0z}, c1[3] = {c1x, c1y, c1z};
-      if (redundantHit(cx, lv, level, nIndex, slot, mirror, c0, c1, tStart, tEnd, tMin, d, hit)) return true;
+      if (redundantHit(cx, ds, lv, level, nIndex, slot, mirror, c0, c1, tStart, tEnd, tMin, d, hit)) return true;
       continue;
     }
     // Descend: keep the node only if the ray pierces more of its children after this one.
@@ -327,6 +357,12 @@ template <bool Hw>
       s.mask = nMask;
       s.next = nNext;
       s.level = level;
+      if constexpr (Node) {
+        s.x = nx;
+        s.y = ny;
+        s.z = nz;
+        s.draw = nDraw;
+      }
       s.t0[0] = n0x;
       s.t0[1] = n0y;
       s.t0[2] = n0z;
@@ -340,6 +376,12 @@ template <bool Hw>
     nIndex = childIndexOf<Hw>(lv, nIndex, slot);
     ++level;
     nMask = view.level(level).mask(nIndex);
+    if constexpr (Node) {
+      nx = 2 * nx + (slot & 1u);
+      ny = 2 * ny + ((slot >> 1) & 1u);
+      nz = 2 * nz + ((slot >> 2) & 1u);
+      nDraw = nodeDrawState(*cx.node, level, nx, ny, nz);
+    }
     n0x = c0x;
     n0y = c0y;
     n0z = c0z;
@@ -421,52 +463,61 @@ struct Avx8 {
 #undef SVO_PACKET_ATTR
 #endif
 
+template <bool Node>
 bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
                    Hit* hit, std::uint64_t* visited) {
-  return traceImpl<false>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+  return traceImpl<false, Node>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 #if defined(__x86_64__) || defined(__i386__)
+template <bool Node>
 [[gnu::target("popcnt")]] bool tracePopcnt(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
-                                           float cullLo, float cullHi, Hit* hit,
-                                           std::uint64_t* visited) {
-  return traceImpl<true>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+                                           float cullLo, float cullHi, Hit* hit, std::uint64_t* visited) {
+  return traceImpl<true, Node>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 }  // namespace
-TraceFn pickTrace() { return __builtin_cpu_supports("popcnt") ? tracePopcnt : tracePortable; }
+TraceFn pickTrace(bool node) {
+  if (__builtin_cpu_supports("popcnt")) return node ? tracePopcnt<true> : tracePopcnt<false>;
+  return node ? tracePortable<true> : tracePortable<false>;
+}
 #if defined(__SSE2__)
 namespace {
+template <bool Node>
 unsigned trace4Portable(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin,
                         float tMax, float cullLo, float cullHi, Hit* hits, std::uint64_t* visited) {
-  return tracePacket4Impl<false>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+  return tracePacket4Impl<false, Node>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
 }
+template <bool Node>
 [[gnu::target("popcnt")]] unsigned trace4Popcnt(const Context& cx, const glm::vec3* o, const glm::vec3* d,
                                                 unsigned lanes, float tMin, float tMax, float cullLo, float cullHi,
                                                 Hit* hits, std::uint64_t* visited) {
-  return tracePacket4Impl<true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+  return tracePacket4Impl<true, Node>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
 }
-}  // namespace
+template <bool Node>
 unsigned trace8Avx(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin, float tMax,
                    float cullLo, float cullHi, Hit* hits, std::uint64_t* visited) {
-  return tracePacket8Impl<true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+  return tracePacket8Impl<true, Node>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
 }
-PacketTracer pickPacketTracer(unsigned maxLanes) {
+}  // namespace
+PacketTracer pickPacketTracer(unsigned maxLanes, bool node) {
   if (maxLanes < 4) return {};
   const bool avx = __builtin_cpu_supports("avx") && __builtin_cpu_supports("popcnt");
-  if (avx && maxLanes >= 8) return {trace8Avx, 4, 2};
-  return {__builtin_cpu_supports("popcnt") ? trace4Popcnt : trace4Portable, 2, 2};
+  if (avx && maxLanes >= 8) return {node ? trace8Avx<true> : trace8Avx<false>, 4, 2};
+  if (__builtin_cpu_supports("popcnt")) return {node ? trace4Popcnt<true> : trace4Popcnt<false>, 2, 2};
+  return {node ? trace4Portable<true> : trace4Portable<false>, 2, 2};
 }
 #else
-PacketTracer pickPacketTracer(unsigned) { return {}; }
+PacketTracer pickPacketTracer(unsigned, bool) { return {}; }
 #endif
 namespace {
 #else
+template <bool Node>
 bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
                   Hit* hit, std::uint64_t* visited) {
-  return traceImpl<true>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+  return traceImpl<true, Node>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 }  // namespace
-TraceFn pickTrace() { return traceBuiltin; }
-PacketTracer pickPacketTracer(unsigned) { return {}; }
+TraceFn pickTrace(bool node) { return node ? traceBuiltin<true> : traceBuiltin<false>; }
+PacketTracer pickPacketTracer(unsigned, bool) { return {}; }
 namespace {
 #endif
 
@@ -502,6 +553,127 @@ void initContext(const SvoObject& object, const RenderOptions& options, double l
     }
   }
 
+}
+
+DrawState nodeDrawState(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+  DrawState ds;
+  const std::uint32_t finest = n.levelCount - 1;
+  const bool last = level + 1 >= finest;  // its children are the finest level
+  float d2 = 0.0f;
+  if (!n.always[level]) {
+    // The nearest point of the node's cell to the eye (coordinates from the grid's corner).
+    const glm::vec3& cell = n.cell[level];
+    const float c[3] = {static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)};
+    for (int a = 0; a < 3; ++a) {
+      const float lo = c[a] * cell[a], hi = lo + cell[a];
+      const float e = n.eye[a];
+      const float g = e < lo ? lo - e : (e > hi ? e - hi : 0.0f);
+      d2 += g * g;
+    }
+  }
+  if (n.always[level] || d2 <= n.near2[level]) {
+    if (!last) return ds;  // descended
+    ds.drawn = true;       // the finest level, no transition
+    return ds;
+  }
+  ds.drawn = true;
+  const bool blend = n.transition != Transition::Discrete;
+  if (!blend) return ds;  // discrete: the children as full cells, no weight
+  const double lambda = n.fn.lambdaAt(std::sqrt(static_cast<double>(d2)));
+  const LodSplit sp = splitLod(n.levelCount, lambda, n.transition, n.rounding);
+  ds.transition = true;
+  if (sp.drawn_level == level + 1) {
+    ds.transition = sp.transition;
+    ds.weight = sp.weight;
+  } else if (sp.drawn_level < level + 1) {
+    ds.weight = 0.0f;  // entered below what its own lambda asks (a nearer ancestor committed to this level)
+  } else {
+    ds.weight = std::nextafter(1.0f, 0.0f);  // the threshold's rounding: lambda just reaches the next level
+  }
+  ds.scale = shrinkScale(n.shrink, ds.weight);
+  return ds;
+}
+
+void initNodeLod(const SvoObject& object, const RenderOptions& options, const glm::vec3& eye, NodeCx* out,
+                 Context* cx) {
+  NodeCx& n = *out;
+  n = NodeCx{};
+  n.fn = options.node_lod;
+  n.eye = eye - cx->gridMin;  // nodeDrawState measures from the grid's corner
+  n.extent = cx->gridMax - cx->gridMin;
+  n.levelCount = object.levelCount();
+  n.transition = options.transition;
+  n.rounding = options.rounding;
+  n.shrink = options.shrink;
+  // The grid's farthest corner from the eye: a level whose threshold reaches it needs no distances.
+  double gridFar2 = 0.0;
+  for (int k = 0; k < 8; ++k) {
+    const glm::dvec3 p((k & 1) ? n.extent.x : 0.0f, (k & 2) ? n.extent.y : 0.0f, (k & 4) ? n.extent.z : 0.0f);
+    const glm::dvec3 v = p - glm::dvec3(n.eye);
+    gridFar2 = std::max(gridFar2, glm::dot(v, v));
+  }
+  const bool discrete = options.transition == Transition::Discrete;
+  const bool nearest = options.rounding == Rounding::Nearest;
+  const std::uint32_t finest = n.levelCount > 0 ? n.levelCount - 1 : 0;
+  for (std::uint32_t l = 0; l < format::kMaxLevels; ++l) {
+    n.cell[l] = n.extent / static_cast<float>(std::uint64_t{1} << l);
+    // The smallest lambda whose split draws deeper than level l + 1; at the level above the
+    // finest, the smallest that draws the finest level without transition.
+    double value = static_cast<double>(l) + (discrete ? (nearest ? 1.5 : 2.0) : 1.0);
+    if (l + 1 >= finest) value = static_cast<double>(finest) - (discrete && nearest ? 0.5 : 0.0);
+    const double dist = n.fn.distanceFor(value);
+    float d2 = -1.0f;
+    if (dist >= 0.0) {
+      const double sq = dist * dist;
+      d2 = sq >= static_cast<double>(std::numeric_limits<float>::max()) ? std::numeric_limits<float>::max()
+                                                                       : static_cast<float>(sq);
+    }
+    n.near2[l] = d2;
+    n.always[l] = dist >= 0.0 && dist * dist > gridFar2 * (1.0 + 1e-6);
+  }
+  for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
+    for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
+      const float* dir = object.direction(slot, k);
+      const bool anyAxis = dir[0] != 0.0f || dir[1] != 0.0f || dir[2] != 0.0f;
+      Across across = Across::Center;
+      if (options.transition == Transition::Paper && anyAxis) {
+        if (options.shape == ShrinkShape::AlongFade) across = Across::Keep;
+        if (options.shape == ShrinkShape::Clustered) across = Across::Inner;
+      }
+      for (int a = 0; a < 3; ++a) n.dir[slot][k][a] = dir[a];
+      n.across[slot][k] = static_cast<std::uint8_t>(across);
+    }
+  }
+  cx->node = &n;
+  // The root's split: the largest lambda of any node (its nearest point is the nearest of all).
+  LodSplit rootSplit;
+  {
+    const glm::vec3 lo = cx->gridMin, hi = cx->gridMax;
+    const glm::vec3 g = glm::max(glm::max(lo - eye, eye - hi), glm::vec3(0.0f));
+    rootSplit = splitLod(n.levelCount, n.fn.lambdaAt(std::sqrt(static_cast<double>(glm::dot(g, g)))),
+                         options.transition, options.rounding);
+  }
+  cx->lod = rootSplit;
+  if (cx->lod.drawn_level > 0 || n.levelCount <= 1) {
+    // Some node draws level >= 1: the clip box of the coarsest level any node draws. Every
+    // node's nearest point is no farther than the farthest corner of the object's bounds that
+    // it holds, so the farthest corner's lambda bounds every node's from below.
+    if (cx->lod.drawn_level == 0) cx->lod.drawn_level = n.levelCount > 1 ? 1 : 0;
+    const Bounds b = object.bounds();
+    float far2 = 0.0f;
+    for (int k = 0; k < 8; ++k) {
+      const glm::vec3 p((k & 1) ? b.max.x : b.min.x, (k & 2) ? b.max.y : b.min.y, (k & 4) ? b.max.z : b.min.z);
+      far2 = std::max(far2, glm::dot(p - eye, p - eye));
+    }
+    LodSplit coarse = splitLod(n.levelCount, n.fn.lambdaAt(std::sqrt(static_cast<double>(far2))),
+                               options.transition, options.rounding);
+    if (!std::isfinite(far2) || coarse.drawn_level < 1) coarse.drawn_level = 1;
+    if (n.levelCount > 1) {
+      const Bounds clip = clipBox(object, coarse);
+      cx->clipMin = clip.min;
+      cx->clipMax = clip.max;
+    }
+  }
 }
 
 }  // namespace svo::runtime::detail

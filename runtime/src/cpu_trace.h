@@ -29,6 +29,39 @@ struct Hit {
 // Per slot and fade index: a redundant box's per-axis world fractions [lo, hi] in its cell.
 using BoxFracTable = std::array<std::array<std::array<float, 6>, format::kDirectionsPerSlot>, format::kDirectionSlots>;
 
+// View-dependent LOD (RenderOptions::node_lod, renderer.h NodeLod): what the tracers need to give
+// every node its own lambda. Built once per render and object basis (initNodeLod).
+struct NodeCx {
+  NodeLod fn;
+  glm::vec3 eye{0.0f};     // the camera's eye in the object's space
+  glm::vec3 extent{0.0f};  // the root cell's edges (gridMax - gridMin)
+  std::uint32_t levelCount = 0;
+  Transition transition = Transition::Paper;
+  Rounding rounding = Rounding::Nearest;
+  ShrinkCurve shrink = ShrinkCurve::Area;
+  // near2[l]: a node of level l whose nearest point is at a squared distance <= this from the
+  // eye is descended (its lambda splits into a drawn level deeper than l + 1), or, at the level
+  // above the finest, draws the finest level without transition; -1: none is. always[l]: every
+  // node of level l is (near2 reaches the grid's farthest corner), so none needs its distance.
+  float near2[format::kMaxLevels] = {};
+  bool always[format::kMaxLevels] = {};
+  glm::vec3 cell[format::kMaxLevels];  // a level's cell edges
+  // Per slot and fade index: the fade direction's components and the rule across it (the
+  // redundant boxes' fractions are computed per node, for the node's own scale).
+  float dir[format::kDirectionSlots][format::kDirectionsPerSlot][3] = {};
+  std::uint8_t across[format::kDirectionSlots][format::kDirectionsPerSlot] = {};
+};
+
+// How the children of one node are drawn: `drawn` false: the node is descended (its children
+// are nodes to walk); true: its children are the drawn level, with `transition` (redundant boxes
+// and interpolation in play), the weight w and the redundant boxes' scale s.
+struct DrawState {
+  bool drawn = false;
+  bool transition = false;
+  float weight = 0.0f;
+  float scale = 1.0f;
+};
+
 struct Context {
   const SvoObject* object = nullptr;
   const Shader* shader = nullptr;
@@ -49,7 +82,21 @@ struct Context {
   glm::mat3 normalMatrix{1.0f};
   // Added to every voxel key (renderer.h: distinct boxes), e.g. the instance index << 35.
   std::uint64_t keyBase = 0;
+  // Node granularity: null for one lambda for the whole object (lod above).
+  const NodeCx* node = nullptr;
 };
+
+// The DrawState of the node of `level` at integer cell coordinates (x, y, z) of that level under
+// node granularity (renderer.h NodeLod): descended when nearer than descend2, else its children
+// drawn with the split of its own lambda, clamped so that it is never coarser than level + 1.
+DrawState nodeDrawState(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z);
+
+// Fills `n` for drawing `object` with `options` (node_lod enabled) from a camera whose eye is
+// `eye` in the object's space. Sets cx->node to &n and cx->lod to the root's split (drawn_level
+// 0 when the root alone is drawn, else at least 1), cx->clipMin/Max to the clip box of the
+// coarsest level any node draws.
+void initNodeLod(const SvoObject& object, const RenderOptions& options, const glm::vec3& eye, NodeCx* n,
+                 Context* cx);
 
 // Builds the context for drawing `object` at `lambda` with `options`' transition and shape.
 void initContext(const SvoObject& object, const RenderOptions& options, double lambda, BoxFracTable* table,
@@ -63,8 +110,9 @@ void initContext(const SvoObject& object, const RenderOptions& options, double l
 // cullHi are skipped, which changes which cells are tested but never the hit.
 using TraceFn = bool (*)(const Context&, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo,
                          float cullHi, Hit*, std::uint64_t* visited);
-// The fastest tracer this CPU runs (hardware popcount where present); same results.
-TraceFn pickTrace();
+// The fastest tracer this CPU runs (hardware popcount where present); same results. `node`:
+// the one for contexts with node granularity (Context::node set).
+TraceFn pickTrace(bool node = false);
 
 // Packets (RenderOptions::packet_lanes): a small block of rays walked together, one SIMD lane each
 // (2 x 2 with SSE2, 4 x 2 with AVX where the CPU has it; x86-64). Lanes whose bit is set in
@@ -82,8 +130,8 @@ struct PacketTracer {
   TracePacketFn fn = nullptr;  // nullptr where there is none
   std::uint32_t width = 0, height = 0;
 };
-// The widest this CPU runs with at most `maxLanes` lanes (none below 4).
-PacketTracer pickPacketTracer(unsigned maxLanes);
+// The widest this CPU runs with at most `maxLanes` lanes (none below 4); `node` as pickTrace.
+PacketTracer pickPacketTracer(unsigned maxLanes, bool node = false);
 
 // ---- Tile beam (docs/RUNTIME.md "Tile beam"; Laine and Karras's beam optimisation in a
 // conservative form) ----
@@ -106,7 +154,8 @@ bool tileFrustum(const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, s
                  std::uint32_t y1, TileFrustum* out);
 // A range of t that holds the first hit of every ray of the frustum: lo is the lowest t of the
 // real nodes of the level whose children are drawn (drawn level - 1) that the frustum may
-// touch, less a rounding margin (every drawn box, real or redundant, lies in such a node); hi is
+// touch (under node granularity: the nodes whose DrawState is drawn), less a rounding margin
+// (every drawn box, real or redundant, lies in such a node); hi is
 // +inf. `any` false: no ray of the frustum can hit. Walked front to back; a subtree whose box
 // cannot lower lo is not descended. `nodes` counts the boxes tested (the beam's own cost,
 // reported apart from the rays' cell tests).

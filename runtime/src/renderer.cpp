@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 namespace svo::runtime {
 
@@ -60,8 +61,31 @@ LodSplit splitLod(std::uint32_t levelCount, double lambda, Transition t, Roundin
   return s;
 }
 
+double NodeLod::lambdaAt(double d) const {
+  if (form == NodeLodForm::Constant) return a;
+  if (form == NodeLodForm::Linear) return a - b * d;
+  return d > 0.0 ? a - std::log2(d) : std::numeric_limits<double>::infinity();
+}
+
+double NodeLod::distanceFor(double value) const {
+  if (form == NodeLodForm::Constant) return a >= value ? std::numeric_limits<double>::infinity() : -1.0;
+  if (form == NodeLodForm::Linear) {
+    const double d = (a - value) / b;
+    return d >= 0.0 ? d : -1.0;
+  }
+  return std::exp2(a - value);
+}
+
 std::string validateOptions(const SvoObject& object, const RenderOptions& o) {
   if (object.empty()) return "no object is open";
+  if (o.node_lod.enabled) {
+    const NodeLod& n = o.node_lod;
+    if (!std::isfinite(n.a) || !std::isfinite(n.b)) return "node LOD parameters must be finite";
+    if (n.form == NodeLodForm::Linear && !(n.b > 0.0)) return "node LOD (linear form) needs b > 0";
+    if (o.transition == Transition::CrossFade)
+      return "node-granular LOD does not support the cross-fade transition (it blends two whole-object renders)";
+    return validateShading(o.shading);
+  }
   const double finest = static_cast<double>(object.finestLevel());
   if (!std::isfinite(o.lambda) || o.lambda < 0.0 || o.lambda > finest)
     return "lod " + std::to_string(o.lambda) + " is outside 0.." + std::to_string(object.finestLevel()) +

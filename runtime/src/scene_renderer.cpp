@@ -105,6 +105,9 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   if (base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition is not available for scenes (use paper, center or discrete)");
+  if (base.node_lod.enabled)
+    return Error::make(ErrorCode::Unsupported,
+                       "node-granular LOD is drawn by the CPU object renderer only, not yet for scenes");
   if (!options.lambdas.empty() && options.lambdas.size() != scene.instanceSlots())
     return Error::make(ErrorCode::InvalidArgument, "per-instance lambdas: " + std::to_string(options.lambdas.size()) +
                                                        " given for " + std::to_string(scene.instanceSlots()) +

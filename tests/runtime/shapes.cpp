@@ -201,6 +201,34 @@ format::Tree plainShell(std::uint32_t resolution, float openAbove, float normalS
   });
 }
 
+format::Tree heightfield(std::uint32_t resolution) {
+  const float voxel = 2.0f / static_cast<float>(resolution);
+  auto h = [](float x, float y) {
+    return 0.12f * std::sin(3.1f * x + 0.4f) * std::cos(2.3f * y) + 0.05f * std::sin(9.0f * x + 7.0f * y) - 0.3f;
+  };
+  return voxelize(resolution, {-1, -1, -1}, voxel, [&](const std::array<float, 3>& lo, const std::array<float, 3>& hi) {
+    LeafSample s;
+    // h's range over the footprint from a 3 x 3 grid of samples, widened by the largest change
+    // between samples (|grad h| < 1.1 here, half a cell apart).
+    float hmin = 1e9f, hmax = -1e9f;
+    for (int j = 0; j <= 2; ++j)
+      for (int i = 0; i <= 2; ++i) {
+        const float v = h(lo[0] + 0.5f * static_cast<float>(i) * voxel, lo[1] + 0.5f * static_cast<float>(j) * voxel);
+        hmin = std::min(hmin, v);
+        hmax = std::max(hmax, v);
+      }
+    const float pad = 0.6f * voxel;
+    if (hi[2] < hmin - pad || lo[2] > hmax + pad) return s;
+    s.occupied = true;
+    const float cx = 0.5f * (lo[0] + hi[0]), cy = 0.5f * (lo[1] + hi[1]), e = 1e-3f;
+    const float gx = (h(cx + e, cy) - h(cx - e, cy)) / (2 * e), gy = (h(cx, cy + e) - h(cx, cy - e)) / (2 * e);
+    const float l = std::sqrt(gx * gx + gy * gy + 1.0f);
+    s.normal = {-gx / l, -gy / l, 1.0f / l};
+    s.color = pattern(cx, cy, 0.5f * (lo[2] + hi[2]));
+    return s;
+  });
+}
+
 format::Tree solidBox(std::uint32_t resolution, const std::array<float, 3>& half) {
   const float voxel = 2.0f / static_cast<float>(resolution);
   return voxelize(resolution, {-1, -1, -1}, voxel, [&](const std::array<float, 3>& lo, const std::array<float, 3>& hi) {

@@ -43,6 +43,11 @@ format::Tree tiltedPlate(std::uint32_t resolution);
 format::Tree plainShell(std::uint32_t resolution, float openAbove, float normalSign = 1.0f,
                         std::array<std::uint8_t, 3> color = {255, 255, 255}, float radius = 0.8f);
 
+// A rolling heightfield z = h(x, y) over the whole square [-1,1]^2 (amplitude about 0.2, two
+// scales of waves): the cells whose z range meets h's range over the cell's footprint, normals
+// from the gradient. A ground to walk over for view-dependent LOD (test_node_lod.cpp).
+format::Tree heightfield(std::uint32_t resolution);
+
 // Serializes, parses and fully validates; fails the current test on error.
 runtime::SvoObject toObject(const format::Tree& tree, const std::string& name = "shape");
 

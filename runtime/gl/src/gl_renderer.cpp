@@ -505,6 +505,8 @@ std::string validateFrame(const SvoObject& object, const Camera& camera, const R
       camera.far_depth != std::numeric_limits<double>::infinity())
     return "the GL backend draws the symmetric perspective camera only (no orthographic, off-centre, jittered or "
            "near/far-clipped camera; the CPU backend draws them)";
+  if (options.node_lod.enabled)
+    return "the GL backend draws object-granular LOD only (node granularity: the CPU backend)";
   return validateOptions(object, options);
 }
 

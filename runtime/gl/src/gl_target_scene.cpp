@@ -166,6 +166,9 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
   if (options.base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition is not available for scenes (use paper, center or discrete)");
+  if (options.base.node_lod.enabled)
+    return Error::make(ErrorCode::Unsupported,
+                       "node-granular LOD is drawn by the CPU object renderer only, not yet for scenes");
 
   const RestoreCurrent restore;
   GlContext::Binding bind(*ctx_);

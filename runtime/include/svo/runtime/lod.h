@@ -187,6 +187,24 @@ enum LodFlag : std::uint32_t {
   kLodSlewLimited = 1u << 10,    // the slew limit kept lambda short of its target
 };
 
+// ---- Node granularity (view-dependent LOD; renderer.h NodeLod, docs/LOD.md "Node granularity") ----
+// The per-node lambda function of `params`' policy for `camera`: the policy's own formula with the
+// node's distance (nearest point of its cell) in place of the object's.
+//  - ScreenError, and Distance in the Log2 form: lambda(d) = log2(S H / (2 d tan(fovy/2) p_target))
+//    (the two differ per object only in which distance they measure; per node both measure the
+//    node's).
+//  - Distance, Linear form (Eq. 2): lambda(d) = N - d / x.
+//  - The fill-rate policies do not apply: they measure how many pixels one pattern node of the
+//    current level covers and turn that into one lambda for the object; a node's own footprint
+//    is exactly what the screen-error formula already gives, so a per-node fill rate would be the
+//    screen-error policy under another name (docs/LOD.md). Refused, as are orthographic cameras
+//    (as by the controllers).
+// No temporal filter: lambda is a function of the current camera only, continuous as the camera
+// moves; the controller's backlash, dwell and voxel cap act on one object-wide value and are not
+// used. A camera cut changes every node's lambda at once.
+// Empty on success, else why not.
+std::string nodeLodFor(const SvoObject& object, const LodParams& params, const Camera& camera, NodeLod* out);
+
 // What one evaluate() call did; cheap to copy. For svo-render's per-frame statistics.
 struct LodStats {
   LodPolicy policy = LodPolicy::ScreenError;

@@ -124,6 +124,36 @@ struct Shading {
 // between 1e-15 and 1e15; ambient and diffuse finite and >= 0), else one sentence.
 std::string validateShading(const Shading& shading);
 
+// View-dependent LOD (RenderOptions::node_lod; docs/RUNTIME.md "Node granularity"). Instead of one
+// lambda for the whole object, every node walked gets its own lambda from its distance d: the
+// Euclidean distance, in the object's space, from the camera's eye to the nearest point of the
+// node's cell (0 with the eye inside it),
+//   Log2:     lambda(d) = a - log2(d)   (the projected-voxel form: a = log2(S H / (2 tan(fovy/2) p)))
+//   Linear:   lambda(d) = a - b d       (the paper's Eq. 2: a = N, b = 1 / x)
+//   Constant: lambda(d) = a             (an orthographic camera's footprint does not grow with d)
+// clamped to 0..finest. A node of level l whose lambda splits (splitLod, with the options'
+// transition and rounding) into a drawn level deeper than l + 1 is descended; otherwise its
+// children are drawn as the transition of that split draws level l + 1 (Paper/Center: real
+// children blended by the node's own w, missing slots as redundant boxes shrunk by
+// shrinkScale(w); Discrete: the children as full cells). A node entered below what its own
+// lambda asks (its parent was nearer) is drawn at w = 0 (Discrete: its children), which is the
+// parent's picture there: lambda never drops below a level the walk already committed to.
+// Siblings of a node of edge h at distance d differ by about h / (d ln 2) levels (a fraction of
+// a level for any node larger than a pixel), so w is continuous across the picture up to that.
+// CrossFade is refused (it needs two whole-object renders).
+enum class NodeLodForm { Log2, Linear, Constant };
+struct NodeLod {
+  bool enabled = false;  // false: RenderOptions::lambda for the whole object (object granularity)
+  NodeLodForm form = NodeLodForm::Log2;
+  double a = 0.0;
+  double b = 0.0;
+  // lambda of a node at distance d (unclamped; +infinity at d = 0 in the Log2 form).
+  double lambdaAt(double d) const;
+  // The distance at which lambda(d) = value: nodes nearer than it have lambda >= value (+inf
+  // when every node does, -1 when none does).
+  double distanceFor(double value) const;
+};
+
 struct RenderOptions {
   double lambda = 0.0;  // 0 .. finest level
   Transition transition = Transition::Paper;
@@ -148,6 +178,9 @@ struct RenderOptions {
   // AVX where the CPU has it, else 4), 4 (2 x 2, SSE2), 1 (one ray at a time). Same images bit
   // for bit; nodes_visited counts the lanes tested per cell.
   unsigned packet_lanes = 8;
+  // View-dependent LOD (NodeLod above): when enabled, lambda is the node's own and `lambda` is
+  // not used for drawing (the CPU tracers; FrameStats::lambda then reports the root's).
+  NodeLod node_lod;
 };
 
 // lambda split into the transition's parts; see the header comment.
