@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "json_internal.h"
 #include "svo/format/format.h"
 
 namespace svo::runtime {
@@ -35,46 +36,13 @@ Error invalid(const std::string& file, const std::string& where, const std::stri
   return Error::make(ErrorCode::InvalidFile, file + ": " + where + ": " + why);
 }
 
-// Up to 60 bytes of a name for messages, control characters escaped.
-std::string quoteName(const std::string& s) {
-  std::string out = "'";
-  for (std::size_t i = 0; i < s.size() && i < 60; ++i) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    if (c < 0x20 || c == 0x7f) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\x%02X", c);
-      out += buf;
-    } else {
-      out += static_cast<char>(c);
-    }
-  }
-  if (s.size() > 60) out += "...";
-  return out + "'";
-}
-
-const char* typeName(const json& v) {
-  switch (v.type()) {
-    case json::value_t::null: return "null";
-    case json::value_t::object: return "an object";
-    case json::value_t::array: return "an array";
-    case json::value_t::string: return "a string";
-    case json::value_t::boolean: return "a boolean";
-    case json::value_t::number_integer:
-    case json::value_t::number_unsigned: return "an integer";
-    case json::value_t::number_float: return "a number";
-    default: return "something else";
-  }
-}
+using json_detail::quoteName;
+using json_detail::typeName;
 
 // Checks that `o` has only `allowed` keys (and "extras").
 Error onlyKeys(const std::string& file, const std::string& where, const json& o,
                std::initializer_list<const char*> allowed) {
-  for (auto it = o.begin(); it != o.end(); ++it) {
-    if (it.key() == "extras") continue;
-    bool ok = false;
-    for (const char* a : allowed) ok = ok || it.key() == a;
-    if (!ok) return invalid(file, where, "unknown key " + quoteName(it.key()) + " (misspelt? unknown keys are errors; put application data under \"extras\")");
-  }
+  if (std::string why = json_detail::unknownKey(o, allowed); !why.empty()) return invalid(file, where, why);
   return {};
 }
 
