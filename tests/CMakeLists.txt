@@ -20,6 +20,10 @@ endfunction()
 
 svo_add_test_dir(format svo_format)
 svo_add_test_dir(runtime svo_runtime svo_format)
+# test_camera_path.cpp reads formats/svo-camera-path.schema.json to hold it to the reader's rules.
+find_package(nlohmann_json REQUIRED)
+target_link_libraries(svo_tests_runtime PRIVATE nlohmann_json::nlohmann_json)
+target_compile_definitions(svo_tests_runtime PRIVATE SVO_FORMATS_DIR="${PROJECT_SOURCE_DIR}/formats")
 if(TARGET svo_runtime_gl)  # the OpenGL backend's cross-checks reuse the runtime tests' shapes
   svo_add_test_dir(gl svo_runtime_gl svo_runtime svo_format)
   target_sources(svo_tests_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime/shapes.cpp)
