@@ -42,16 +42,17 @@ void printHelp() {
       "                          fov, up_axis)\n"
       "  --background r,g,b      background colour, sRGB 0..255 each (default 0,0,0)\n"
       "Sequences (numbered outputs OUT_0000.png, ...; stats one object per line):\n"
-      "  --frames N --path dolly|orbit\n"
+      "  --frames N --path dolly|orbit|FILE.json\n"
       "                          N frames along svo-render's camera path (its --path): the mesh\n"
       "                          reference of an svo-render fly-through, camera for camera\n"
+      "%s"
       "Other:\n"
       "  --threads N             cap on worker threads, 0 = all (default 0)\n"
       "  -q, --quiet             no summary on stderr\n"
       "  -h, --help              this help\n"
       "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
-      "mesh, 4 render failed, 5 unsupported mesh format, 6 interrupted.\n",
-      cli::cameraFlagsHelp(), cli::shadingFlagsHelp());
+      "mesh or keyframe file, 4 render failed, 5 unsupported mesh format, 6 interrupted.\n",
+      cli::cameraFlagsHelp(), cli::shadingFlagsHelp(), cli::cameraPathFileHelp());
 }
 
 int exitFor(bake::ErrorCode c) {
@@ -68,7 +69,8 @@ int exitFor(bake::ErrorCode c) {
 int main(int argc, char** argv) {
   cli::init("svo-reference");
   cli::installSignalHandlers();  // a sequence stops between frames, leaving no file
-  std::string file, output, depthOut, statsOut, pathMode;
+  std::string file, output, depthOut, statsOut;
+  cli::CameraPathFlag pathFlag;
   cli::CameraFlags cam;
   cli::ShadingFlags shadeFlags;
   long long threads = 0, step = 0, frames = 0;
@@ -106,8 +108,8 @@ int main(int argc, char** argv) {
     } else if (a == "--frames") {
       if (!value(&v) || !cli::parseInt(v, 1, 100000, &frames)) return cli::usageError("--frames needs an integer 1..100000");
     } else if (a == "--path") {
-      runtime::CameraPath p;
-      if (!value(&pathMode) || !runtime::parseCameraPath(pathMode, &p)) return cli::usageError("--path must be dolly or orbit");
+      if (cli::parseCameraPathFlag(i + 1 < argc ? argv[i + 1] : nullptr, &pathFlag, &v) < 0) return cli::usageError(v);
+      ++i;
     } else if (a == "--lod-chain-step") {
       if (!value(&v) || !cli::parseInt(v, 0, 64, &step)) return cli::usageError("--lod-chain-step needs an integer between 0 and 64");
     } else if (a == "--normals") {
@@ -129,9 +131,15 @@ int main(int argc, char** argv) {
   cli::applyShadingFlags(shadeFlags, &opt.shading);
   if (std::string e = runtime::validateShading(opt.shading); !e.empty()) return cli::usageError("shading: " + e);
   if (file.empty()) return cli::usageError("no input mesh");
-  if ((frames > 0) != !pathMode.empty()) return cli::usageError("--frames and --path go together");
+  if ((frames > 0) != pathFlag.given()) return cli::usageError("--frames and --path go together");
+  if (pathFlag.file() && (cam.have_eye || cam.have_target))
+    return cli::usageError("--eye and --target do not apply with --path " + pathFlag.value +
+                           " (its keyframes place the camera; --up and --fov are their defaults)");
   if (output.empty()) return cli::usageError("no output image (-o OUT.png)");
   if (!depthOut.empty() && cli::lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");
+
+  // A keyframe file is read before the mesh is imported: a bad one fails at once.
+  if (const int rc = cli::readCameraPathFile(&pathFlag); rc != cli::kExitOk) return rc;
 
   bake::Scene scene;
   if (bake::Error e = bake::importScene(file, &scene)) {
@@ -172,12 +180,14 @@ int main(int argc, char** argv) {
   for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
   opt.want_depth = !depthOut.empty();
   opt.want_ids = false;
-  // Sequence mode (--frames N --path P): frame k along the path of svo-render's --path, numbered
-  // outputs; every file of the run appears together at the end, or none.
+  // Sequence mode (--frames N --path P): frame k along the path of svo-render's --path (the same
+  // runtime functions, so the same cameras), numbered outputs; every file of the run appears
+  // together at the end, or none.
   const bool sequence = frames > 0;
   const int n = sequence ? static_cast<int>(frames) : 1;
-  runtime::CameraPath path = runtime::CameraPath::Dolly;
-  if (sequence) runtime::parseCameraPath(pathMode, &path);
+  runtime::KeyframePath keyframes;
+  if (pathFlag.file())
+    if (const int rc = cli::makeKeyframePath(pathFlag, camera, n, &keyframes); rc != cli::kExitOk) return rc;
   std::string err, stats;
   cli::StagedOutputs outputs;  // colour, depth and stats appear together or not at all
   runtime::Frame f;
@@ -186,7 +196,9 @@ int main(int argc, char** argv) {
       cli::error("interrupted");
       return cli::kExitInterrupted;
     }
-    const runtime::Camera frameCam = sequence ? runtime::pathCamera(camera, ref.bounds(), path, k, n, upAxis) : camera;
+    const runtime::Camera frameCam = pathFlag.file()    ? keyframes.camera(k)
+                                     : pathFlag.builtin ? runtime::pathCamera(camera, ref.bounds(), pathFlag.path, k, n, upAxis)
+                                                        : camera;
     if (std::string e = runtime::validateCamera(frameCam); !e.empty()) return cli::usageError("camera: " + e);
     if (std::string e = ref.render(frameCam, opt, &f); !e.empty()) {
       cli::error(file + ": " + e);

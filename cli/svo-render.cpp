@@ -26,6 +26,7 @@
 #include <cstring>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 #include <unistd.h>
 
@@ -91,6 +92,7 @@ void printHelp() {
       "                          axis at a distance oscillating between 1x and 4x the distance at\n"
       "                          which the bounding sphere fits (+-1 level around 2x), two cycles\n"
       "                          per turn\n"
+      "%s"
       "Other:\n"
 #ifdef SVO_HAVE_GL
       "  --backend cpu|gl        renderer backend: cpu (default) or gl (OpenGL 4.5, headless EGL)\n"
@@ -102,7 +104,8 @@ void printHelp() {
             "  -q, --quiet             no summary on stderr\n"
       "  -h, --help              this help\n"
       "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
-      ".svo file, 4 render failed, 6 interrupted.\n");
+      ".svo, scene or keyframe file, 4 render failed, 6 interrupted.\n",
+      svo::cli::cameraPathFileHelp());
 }
 
 // A uint32 image: .raw = little-endian uint32 per pixel; else 16-bit RGB, R = low, G = high.
@@ -191,7 +194,8 @@ int finishOutputs(cli::StagedOutputs* outputs, const std::string& statsOut, cons
 // ---- Scene mode (--scene) ------------------------------------------------------------------
 
 struct SceneRun {
-  std::string scene, output, depthOut, idsOut, instanceIdsOut, statsOut, pathMode;
+  std::string scene, output, depthOut, idsOut, instanceIdsOut, statsOut;
+  cli::CameraPathFlag path;
   cli::CameraFlags cam;
   runtime::RenderOptions opt;
   std::string backend = "cpu";
@@ -269,6 +273,9 @@ int runScene(const SceneRun& r) {
                                             r.cam.have_up ? &upV : nullptr, upAxis);
   if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
   if (std::string e = runtime::validateSupersample(base, r.samples); !e.empty()) return cli::usageError("--ssaa: " + e);
+  runtime::KeyframePath keyframes;
+  if (r.path.file())
+    if (const int rc = cli::makeKeyframePath(r.path, base, r.frames, &keyframes); rc != cli::kExitOk) return rc;
 
   std::unique_ptr<runtime::SceneRenderer> renderer;
 #ifdef SVO_HAVE_GL
@@ -301,9 +308,9 @@ int runScene(const SceneRun& r) {
       return cli::kExitInterrupted;
     }
     const double u = r.frames > 1 ? static_cast<double>(k) / static_cast<double>(r.frames - 1) : 0.0;
-    runtime::CameraPath path = runtime::CameraPath::Dolly;
-    const Camera cam =
-        runtime::parseCameraPath(r.pathMode, &path) ? runtime::pathCamera(base, bounds, path, k, r.frames, upAxis) : base;
+    const Camera cam = r.path.file()    ? keyframes.camera(k)
+                       : r.path.builtin ? runtime::pathCamera(base, bounds, r.path.path, k, r.frames, upAxis)
+                                        : base;
     if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
     so.base.lambda = r.haveFrom ? r.lodFrom + (r.lodTo - r.lodFrom) * u : r.haveLod ? r.lod : finest;
     so.lambdas.clear();
@@ -375,7 +382,8 @@ int main(int argc, char** argv) {
   cli::init("svo-render");
   cli::installSignalHandlers();
 
-  std::string file, output, depthOut, idsOut, statsOut, pathMode, scenePath, instanceIdsOut;
+  std::string file, output, depthOut, idsOut, statsOut, scenePath, instanceIdsOut;
+  cli::CameraPathFlag pathFlag;
   long long budgetVoxels = -1;
   double budgetMs = -1.0;
   cli::CameraFlags camFlags;
@@ -483,8 +491,8 @@ int main(int argc, char** argv) {
         return cli::usageError("--frames needs an integer between 1 and 100000");
       haveFrames = true;
     } else if (a == "--path") {
-      if (!value(&pathMode) || (pathMode != "dolly" && pathMode != "orbit"))
-        return cli::usageError("--path must be dolly or orbit");
+      if (cli::parseCameraPathFlag(i + 1 < argc ? argv[i + 1] : nullptr, &pathFlag, &v) < 0) return cli::usageError(v);
+      ++i;
     } else if (a.size() > 2 && a.compare(0, 2, "--") == 0 && runtime::isLodParam(a.substr(2))) {
       v.clear();
       if (runtime::lodParamTakesValue(a.substr(2)) && !value(&v)) return cli::usageError(a + " needs a value");
@@ -521,12 +529,17 @@ int main(int argc, char** argv) {
   if (autoLod && (haveFrom || haveLod)) return cli::usageError("--lod auto conflicts with --lod LAMBDA and --lod-from/--lod-to");
   if (haveLodParam && !autoLod) return cli::usageError("--policy and the other LOD options need --lod auto");
   if (std::string e = runtime::validateLodParams(lodParams); !e.empty()) return cli::usageError(e);
-  if ((haveFrom || !pathMode.empty()) && !haveFrames)
+  if ((haveFrom || pathFlag.given()) && !haveFrames)
     return cli::usageError("--lod-from/--lod-to and --path need --frames N");
+  if (pathFlag.file() && (camFlags.have_eye || camFlags.have_target))
+    return cli::usageError("--eye and --target do not apply with --path " + pathFlag.value +
+                           " (its keyframes place the camera; --up and --fov are their defaults)");
   if (!idsOut.empty() && cli::lowerExt(idsOut) != ".raw" && cli::lowerExt(idsOut) != ".png")
     return cli::usageError("--ids must name a .png or .raw file");
   if (!depthOut.empty() && cli::lowerExt(depthOut) != ".exr") return cli::usageError("--depth must name an .exr file");
   const bool sequence = haveFrames;
+  // A keyframe file is read before the input is opened: a bad one fails at once.
+  if (const int rc = cli::readCameraPathFile(&pathFlag); rc != cli::kExitOk) return rc;
   if (!scenePath.empty()) {
     SceneRun r;
     r.scene = scenePath;
@@ -535,7 +548,7 @@ int main(int argc, char** argv) {
     r.idsOut = idsOut;
     r.instanceIdsOut = instanceIdsOut;
     r.statsOut = statsOut;
-    r.pathMode = pathMode;
+    r.path = std::move(pathFlag);
     r.cam = camFlags;
     r.opt = opt;
     r.backend = backend;
@@ -599,6 +612,11 @@ int main(int argc, char** argv) {
   opt.want_ids = !idsOut.empty();
 
 
+  runtime::KeyframePath keyframes;
+  if (pathFlag.file())
+    if (const int rc = cli::makeKeyframePath(pathFlag, base, static_cast<int>(frames), &keyframes); rc != cli::kExitOk)
+      return rc;
+
   runtime::CpuRenderer cpuRenderer;
   runtime::Renderer* active = &cpuRenderer;
   if (!glPipeline.empty() && backend != "gl") return cli::usageError("--gl-pipeline needs --backend gl");
@@ -634,9 +652,9 @@ int main(int argc, char** argv) {
       return cli::kExitInterrupted;
     }
     const double u = n > 1 ? static_cast<double>(k) / static_cast<double>(n - 1) : 0.0;
-    runtime::CameraPath path = runtime::CameraPath::Dolly;
-    const Camera cam =
-        runtime::parseCameraPath(pathMode, &path) ? runtime::pathCamera(base, bounds, path, k, n, upAxis) : base;
+    const Camera cam = pathFlag.file()    ? keyframes.camera(k)
+                       : pathFlag.builtin ? runtime::pathCamera(base, bounds, pathFlag.path, k, n, upAxis)
+                                          : base;
     opt.lambda = haveFrom ? lodFrom + (lodTo - lodFrom) * u : lod;
     if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
     if (autoLod) {

@@ -168,6 +168,44 @@ int parseCameraFlag(const std::string& a, const char* value, long long maxSide, 
   return 0;
 }
 
+const char* cameraPathFileHelp() {
+  return "  --path FILE.json        any value but dolly and orbit names a keyframe file\n"
+         "                          (formats/svo-camera-path.schema.json, docs/RUNTIME.md \"Keyframe\n"
+         "                          paths\"): {\"keyframes\": [{\"eye\": [x,y,z], \"target\": [x,y,z],\n"
+         "                          \"up\": [x,y,z], \"fov\": DEG}, ...]}, up and fov optional (default:\n"
+         "                          --up or the up axis, --fov); a C1 spline through the keyframes,\n"
+         "                          frame 0 at the first and N-1 at the last, timed by the eye's path\n"
+         "                          length; not with --eye or --target. An unreadable file exits 2,\n"
+         "                          an invalid one 3\n";
+}
+
+int parseCameraPathFlag(const char* value, CameraPathFlag* f, std::string* message) {
+  if (value == nullptr || *value == '\0') {
+    *message = "--path needs dolly, orbit or a keyframe file (FILE.json)";
+    return -1;
+  }
+  f->value = value;
+  f->builtin = runtime::parseCameraPath(f->value, &f->path);
+  return 1;
+}
+
+int readCameraPathFile(CameraPathFlag* f) {
+  if (!f->file()) return kExitOk;
+  if (runtime::Error e = runtime::readCameraKeyframes(f->value, &f->keys); e) {
+    error(e.message);
+    return e.code == runtime::ErrorCode::IoError ? kExitIoError : kExitInvalidInput;
+  }
+  return kExitOk;
+}
+
+int makeKeyframePath(const CameraPathFlag& f, const runtime::Camera& base, int frames, runtime::KeyframePath* out) {
+  if (runtime::Error e = runtime::KeyframePath::make(f.keys, base, frames, f.value, out); e) {
+    error(e.message);
+    return e.code == runtime::ErrorCode::IoError ? kExitIoError : kExitInvalidInput;
+  }
+  return kExitOk;
+}
+
 const char* shadingFlagsHelp() {
   return "  --light x,y,z           fixed light: world direction toward it (default: a headlight from\n"
          "                          slightly above the camera, camera-space 0,0.35,1, that moves with it)\n"

@@ -6,12 +6,14 @@
 
 #include "svo/format/up_axis.h"
 
+#include "svo/runtime/camera_path.h"
 #include "svo/runtime/renderer.h"
 
 #include <atomic>
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace svo::cli {
 
@@ -62,6 +64,31 @@ const char* cameraFlagsHelp();
 // any other flag. `maxSide`: the largest image side accepted.
 int parseCameraFlag(const std::string& flag, const char* value, long long maxSide, CameraFlags* flags,
                     std::string* message);
+
+// --path of svo-render and svo-reference: "dolly" and "orbit" are the built-in paths
+// (runtime::pathCamera), anything else names a keyframe file (runtime::readCameraKeyframes).
+struct CameraPathFlag {
+  std::string value;  // as given; empty: no --path
+  bool builtin = false;
+  runtime::CameraPath path = runtime::CameraPath::Dolly;
+  std::vector<runtime::CameraKeyframe> keys;  // a keyframe file's, once read by readCameraPathFile
+  bool given() const { return !value.empty(); }
+  bool file() const { return given() && !builtin; }
+};
+// The help lines of --path FILE.json (the tools describe dolly and orbit themselves).
+const char* cameraPathFileHelp();
+// Records --path's value (null when the command line ended): 1, or -1 with the usage message in
+// *message for a missing or empty value.
+int parseCameraPathFlag(const char* value, CameraPathFlag* flag, std::string* message);
+// Reads the keyframe file a --path names (nothing for dolly and orbit), before the tool loads its
+// input, so that a bad file fails at once: kExitOk, or the exit code after reporting the error
+// (kExitIoError unreadable, kExitInvalidInput invalid; the message names the file and the reason).
+int readCameraPathFile(CameraPathFlag* flag);
+// The cameras of a keyframe file's path over `frames` frames from the tool's framed camera `base`
+// (its up and fov are the defaults of keyframes without them): kExitOk, or kExitInvalidInput after
+// reporting a keyframe or frame whose camera is invalid (runtime::KeyframePath::make).
+int makeKeyframePath(const CameraPathFlag& flag, const runtime::Camera& base, int frames,
+                     runtime::KeyframePath* out);
 
 // The shading flags svo-render and svo-reference share: --light --one-sided --ambient --diffuse
 // (svo::runtime::Shading; the CLIs copy these fields into it and validate the result).

@@ -7,13 +7,16 @@
 #include "svo/runtime/image_metrics.h"
 
 #include <OpenImageIO/imageio.h>
+#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
+#include <sstream>
 #include <string>
+#include <vector>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -198,7 +201,8 @@ TEST(SvoReferenceCli, SequenceFollowsSvoRendersPath) {
   }
   EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --frames 3"), 1);          // --frames without --path
   EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --path dolly"), 1);        // --path without --frames
-  EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --frames 3 --path zigzag"), 1);
+  // Anything but dolly and orbit names a keyframe file: one that does not exist is an I/O error.
+  EXPECT_EQ(run(kWuson + " -o " + tmp("x.png") + " --frames 3 --path zigzag"), 2);
   EXPECT_FALSE(exists(tmp("x_0000.png")));
 }
 
@@ -249,6 +253,75 @@ TEST(SvoReferenceCli, SameDefaultCameraAsSvoRender) {
   EXPECT_EQ(run(stl + " -o " + tmp("bad_up.png") + " --up-axis sideways"), 1);
   EXPECT_FALSE(exists(tmp("bad_up.png")));
   for (const std::string& f : {png, svo, svoPng, refStats, svoStats}) std::remove(f.c_str());
+}
+
+// --frames N --path FILE.json: svo-reference on a mesh and svo-render on its bake render the very
+// same cameras (every frame's stats camera to the last printed digit), svo-reference's frame k is
+// the library's render at KeyframePath::camera(k) byte for byte, and the two frames overlap.
+// A bad file is the same error in both tools (exit 3, the file named, no output).
+TEST(SvoReferenceCli, KeyframePathFileGivesSvoRendersCameras) {
+  if (!exists(kRef) || !exists(kBake) || !exists(kRender) || !exists(kWuson))
+    GTEST_SKIP() << "svo-reference, svo-bake, svo-render or assimp-testmodels not available";
+  MeshReference ref;
+  ASSERT_FALSE(MeshReference::load(kWuson, &ref));
+  const glm::dvec3 c = 0.5 * (glm::dvec3(ref.bounds().min) + glm::dvec3(ref.bounds().max));
+  const double r = 0.5 * glm::length(glm::dvec3(ref.bounds().extent()));
+  const std::string keys = tmp("keys.json");
+  {
+    auto v = [](const glm::dvec3& p) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "[%.17g,%.17g,%.17g]", p.x, p.y, p.z);
+      return std::string(buf);
+    };
+    std::ofstream(keys) << "{\"keyframes\":[{\"eye\":" << v(c + r * glm::dvec3(0.5, 0.8, 3)) << ",\"target\":" << v(c)
+                        << "},{\"eye\":" << v(c + r * glm::dvec3(2.5, 1.2, 1.5)) << ",\"target\":"
+                        << v(c + r * glm::dvec3(0.1, 0, 0)) << ",\"fov\":35},{\"eye\":"
+                        << v(c + r * glm::dvec3(2.2, -0.5, -1.8)) << ",\"target\":" << v(c)
+                        << ",\"up\":[0.2,1,0]}]}";
+  }
+  const std::string svo = tmp("kf.svo"), refOut = tmp("kf_ref.png"), svoOut = tmp("kf_svo.png");
+  const std::string refStats = tmp("kf_ref.json"), svoStats = tmp("kf_svo.json");
+  const std::string view = " --width 64 --height 48 --frames 6 --path " + keys;
+  ASSERT_EQ(run(kWuson + " -o " + refOut + view + " --stats " + refStats), 0);
+  ASSERT_EQ(std::system((kBake + " " + kWuson + " -o " + svo + " --resolution 64 --quiet >/dev/null 2>&1").c_str()), 0);
+  ASSERT_EQ(std::system((kRender + " " + svo + " -o " + svoOut + view + " -q --stats " + svoStats + " >/dev/null 2>&1").c_str()), 0);
+  std::vector<runtime::CameraKeyframe> parsed;
+  ASSERT_FALSE(runtime::readCameraKeyframes(keys, &parsed));
+  runtime::KeyframePath path;
+  ASSERT_FALSE(runtime::KeyframePath::make(parsed, runtime::defaultCamera(ref.bounds(), 64, 48), 6, keys, &path));
+  std::istringstream refLines(readText(refStats)), svoLines(readText(svoStats));
+  std::string a, b;
+  for (int k = 0; k < 6; ++k) {
+    ASSERT_TRUE(std::getline(refLines, a) && std::getline(svoLines, b)) << k;
+    EXPECT_EQ(cameraOf(a), cameraOf(b)) << "frame " << k;
+    const std::string num = "_000" + std::to_string(k) + ".png";
+    const std::string refFrame = refOut.substr(0, refOut.size() - 4) + num, svoFrame = svoOut.substr(0, svoOut.size() - 4) + num;
+    runtime::Frame cli, lib, svoF;
+    ASSERT_TRUE(readPng(refFrame, &cli)) << refFrame;
+    ASSERT_TRUE(readPng(svoFrame, &svoF)) << svoFrame;
+    ASSERT_EQ(ref.render(path.camera(k), ReferenceOptions{}, &lib), "");
+    EXPECT_EQ(cli.color, lib.color) << "frame " << k;
+    EXPECT_GT(lib.stats.pixels_covered, 100u) << "frame " << k;
+    // Measured: IoU 0.78 .. 0.84 over the six frames (64^3 voxels on a 64x48 image).
+    const double iou = runtime::coverageIoU(cli, svoF);
+    std::printf("keyframe path frame %d: svo-reference vs svo-render IoU %.3f\n", k, iou);
+    EXPECT_GT(iou, 0.7) << "frame " << k;
+    std::remove(refFrame.c_str());
+    std::remove(svoFrame.c_str());
+  }
+  EXPECT_NE(cameraOf(a).find("\"up\":[0.196116135,0.980580676,0],\"fov\":45"), std::string::npos)
+      << "the last frame is the last keyframe, its fov the default: " << a;
+
+  const std::string bad = tmp("kf_bad.json");
+  std::ofstream(bad) << R"({"keyframes":[{"eye":[0,0,1],"target":[0,0,0],"up":[0,0,1]}]})";
+  const std::string badOut = tmp("kf_bad.png");
+  EXPECT_EQ(run(kWuson + " -o " + badOut + " --frames 2 --path " + bad), 3);
+  const int st = std::system((kRender + " " + svo + " -o " + badOut + " --frames 2 --path " + bad + " >/dev/null 2>&1").c_str());
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 3) << st;
+  EXPECT_EQ(run(kWuson + " -o " + badOut + " --frames 2 --path " + tmp("kf_missing.json")), 2);
+  EXPECT_EQ(run(kWuson + " -o " + badOut + " --frames 2 --path " + keys + " --target 0,0,0"), 1);
+  EXPECT_FALSE(exists(tmp("kf_bad_0000.png")));
+  for (const std::string& f : {keys, svo, refStats, svoStats, bad}) std::remove(f.c_str());
 }
 
 TEST(SvoReferenceCli, ExitCodes) {

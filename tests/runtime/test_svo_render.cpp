@@ -505,3 +505,86 @@ TEST_F(SvoRender, SceneRejectsBadInputWithoutOutput) {
   EXPECT_FALSE(exists(out));
   EXPECT_TRUE(temporaries(dir()).empty());
 }
+
+// ---- --path FILE.json (keyframe paths) -----------------------------------------------------
+
+namespace {
+// The "camera" object of a --stats line.
+std::string cameraOf(const std::string& line) {
+  const std::size_t p = line.find("\"camera\":{");
+  if (p == std::string::npos) return "<no camera>";
+  return line.substr(p, line.find('}', p) - p + 1);
+}
+
+// Three keyframes with eyes 4 apart around the unit sphere: over 5 frames they sit on frames
+// 0, 2 and 4. The first has no up and no fov (the command line's), the second a fov, the third
+// an up.
+std::string writeKeyframes(const std::string& dir) {
+  const std::string path = dir + "keys.json";
+  std::ofstream(path) << R"({"keyframes":[{"eye":[0,0,4],"target":[0,0,0]},
+    {"eye":[4,0,4],"target":[0,0.25,0],"fov":60},
+    {"eye":[4,0,0],"target":[0,0,0],"up":[0,1,0.5]}]})";
+  return path;
+}
+}  // namespace
+
+// Every frame of the sequence follows the file; a frame on a keyframe is that keyframe's camera
+// (the same bytes as a still image from it); keyframes without up or fov take --up/--fov; the
+// scene mode reads the same file.
+TEST_F(SvoRender, KeyframePathFile) {
+  const std::string d = dir(), keys = writeKeyframes(d);
+  ASSERT_EQ(run(sphere() + " -o " + d + "kf.png --width 48 --height 36 --fov 50 --frames 5 --path " + keys +
+                " --stats " + d + "kf.json"),
+            0);
+  const std::vector<std::string> js = lines(readAll(d + "kf.json"));
+  ASSERT_EQ(js.size(), 5u);
+  EXPECT_EQ(cameraOf(js[0]), "\"camera\":{\"eye\":[0,0,4],\"target\":[0,0,0],\"up\":[0,1,0],\"fov\":50,\"up_axis\":\"+y\"}");
+  EXPECT_EQ(cameraOf(js[2]), "\"camera\":{\"eye\":[4,0,4],\"target\":[0,0.25,0],\"up\":[0,1,0],\"fov\":60,\"up_axis\":\"+y\"}");
+  EXPECT_EQ(cameraOf(js[4]),
+            "\"camera\":{\"eye\":[4,0,0],\"target\":[0,0,0],\"up\":[0,0.894427191,0.447213595],\"fov\":50,\"up_axis\":\"+y\"}");
+  EXPECT_NE(cameraOf(js[1]), cameraOf(js[0]));
+  for (const std::string& l : js) EXPECT_GT(jsonNumber(l, "pixels_covered"), 50.0) << l;  // the sphere is in view
+  ASSERT_EQ(run(sphere() + " -o " + d + "kf_still.png --width 48 --height 36 --eye 4,0,4 --target 0,0.25,0 --fov 60"), 0);
+  EXPECT_EQ(readAll(d + "kf_0002.png"), readAll(d + "kf_still.png"));
+
+  const std::string scene = writeTestScene(d);
+  ASSERT_EQ(run("--scene " + scene + " -o " + d + "kfs.png --width 48 --height 36 --fov 50 --frames 5 --path " + keys +
+                " --stats " + d + "kfs.json"),
+            0);
+  const std::vector<std::string> sj = lines(readAll(d + "kfs.json"));
+  ASSERT_EQ(sj.size(), 5u);
+  for (std::size_t k = 0; k < 5; ++k) EXPECT_EQ(cameraOf(sj[k]), cameraOf(js[k])) << k;
+  EXPECT_TRUE(exists(d + "kfs_0004.png"));
+}
+
+// A missing keyframe file exits 2, an invalid one 3, with the file and the reason; --eye or
+// --target with a file, and a file without --frames, exit 1; none writes anything.
+TEST_F(SvoRender, KeyframePathFileErrors) {
+  const std::string d = dir(), keys = writeKeyframes(d), out = d + "kfbad.png";
+  const std::string seq = " -o " + out + " --width 16 --height 12 --frames 3 --path ";
+  std::string err;
+  EXPECT_EQ(run(sphere() + seq + d + "nokeys.json", &err), 2);
+  EXPECT_NE(err.find("nokeys.json: cannot open for reading"), std::string::npos) << err;
+  std::ofstream(d + "kf_unknown.json") << R"({"keyframes":[{"eye":[0,0,4],"target":[0,0,0],"fvo":30}]})";
+  EXPECT_EQ(run(sphere() + seq + d + "kf_unknown.json", &err), 3);
+  EXPECT_NE(err.find("kf_unknown.json: keyframes[0]: unknown key 'fvo'"), std::string::npos) << err;
+  std::ofstream(d + "kf_text.json") << "eye 0 0 4";
+  EXPECT_EQ(run(sphere() + seq + d + "kf_text.json", &err), 3);
+  EXPECT_NE(err.find("kf_text.json: not valid JSON"), std::string::npos) << err;
+  // Looking straight down with the default up +y: the file's keyframe cannot use the default.
+  std::ofstream(d + "kf_down.json") << R"({"keyframes":[{"eye":[0,4,0],"target":[0,0,0]}]})";
+  EXPECT_EQ(run(sphere() + seq + d + "kf_down.json", &err), 3);
+  EXPECT_NE(err.find("kf_down.json: keyframes[0]: up vector is parallel to the view direction"), std::string::npos) << err;
+  EXPECT_EQ(run(sphere() + seq + d + "kf_down.json --up 0,0,1", &err), 0) << err;  // with another up it works
+  std::remove((d + "kfbad_0000.png").c_str());
+  std::remove((d + "kfbad_0001.png").c_str());
+  std::remove((d + "kfbad_0002.png").c_str());
+  EXPECT_EQ(run("--scene " + writeTestScene(d) + seq + d + "kf_unknown.json", &err), 3);
+  EXPECT_EQ(run(sphere() + seq + keys + " --eye 1,2,3", &err), 1);
+  EXPECT_NE(err.find("--eye and --target do not apply"), std::string::npos) << err;
+  EXPECT_EQ(run(sphere() + " -o " + out + " --path " + keys, &err), 1);
+  EXPECT_EQ(run(sphere() + " -o " + out + " --frames 3 --path ''", &err), 1);
+  EXPECT_FALSE(exists(out));
+  EXPECT_FALSE(exists(d + "kfbad_0000.png"));
+  EXPECT_TRUE(temporaries(dir()).empty());
+}
