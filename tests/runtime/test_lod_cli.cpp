@@ -71,3 +71,41 @@ TEST(LodCli, AutoLodSequencesReportStatistics) {
   EXPECT_EQ(runRender(base + " --lod auto --dwell"), 1);
   EXPECT_EQ(runRender(base + " --lod auto --frames 3 --lod-from 0 --lod-to 1"), 1);
 }
+
+// --granularity node (docs/LOD.md "Node granularity"): each frame's stats say so, the picture
+// differs from object granularity's, and what it cannot draw is a usage error.
+TEST(LodCli, NodeGranularity) {
+  struct stat st {};
+  if (::stat(kRender.c_str(), &st) != 0) GTEST_SKIP() << kRender << " not built";
+  const std::string svo = tempDir() + "sphere_node.svo";
+  ASSERT_FALSE(svo::format::writeFile(svo::test::sphereShell(32), svo));
+  const std::string base = svo + " --width 96 --height 72 -q";
+  const std::string stats = tempDir() + "stats_node.json";
+  for (const char* policy : {"screen-error", "distance"}) {
+    ASSERT_EQ(runRender(base + " -o " + tempDir() + "n.png --lod auto --granularity node --policy " + policy +
+                        " --frames 3 --path dolly --stats " + stats),
+              0)
+        << policy;
+    const std::string json = readAll(stats);
+    std::size_t lines = 0, pos = 0;
+    while ((pos = json.find("\"granularity\":\"node\"", pos)) != std::string::npos) {
+      ++lines;
+      ++pos;
+    }
+    EXPECT_EQ(lines, 3u) << json;
+  }
+  const std::string img = tempDir() + "one.png";
+  ASSERT_EQ(runRender(base + " -o " + img + " --lod auto --granularity node --pixel-target 2"), 0);
+  // Object granularity draws the whole sphere at the nearest point's lambda; node granularity
+  // draws its far side coarser, so the two images differ.
+  const std::string obj = tempDir() + "obj.png";
+  ASSERT_EQ(runRender(base + " -o " + obj + " --lod auto --granularity object --pixel-target 2"), 0);
+  EXPECT_FALSE(readAll(img).empty());
+  EXPECT_NE(readAll(img), readAll(obj));
+  const std::string out = " -o " + tempDir() + "bad.png";
+  EXPECT_EQ(runRender(base + out + " --granularity node"), 1);  // needs --lod auto
+  EXPECT_EQ(runRender(base + out + " --lod auto --granularity tile"), 1);
+  EXPECT_EQ(runRender(base + out + " --lod auto --granularity node --policy fill-approx"), 1);
+  EXPECT_EQ(runRender(base + out + " --lod auto --granularity node --transition cross-fade"), 1);
+  EXPECT_EQ(runRender(base + out + " --lod auto --granularity node --fov 30 --up-axis +z --eye 0,3,0.5 --target 0,0,0"), 0);
+}
