@@ -25,6 +25,7 @@
 #include <unistd.h>
 
 #include "import_internal.h"
+#include "openmesh_log.h"
 #include "svo/bake/import.h"
 
 namespace svo::bake::detail {
@@ -36,54 +37,6 @@ struct MeshTraits : public OpenMesh::DefaultTraits {
   using Color = OpenMesh::Vec4f;  // OpenMesh scales 8-bit colours to [0,1] on conversion
 };
 using PolyMesh = OpenMesh::PolyMesh_ArrayKernelT<MeshTraits>;
-
-// OpenMesh's IO manager and its log streams are process-wide.
-std::mutex& openMeshMutex() {
-  static std::mutex m;
-  return m;
-}
-
-// OpenMesh's omerr/omlog write to std::cerr/std::clog. During a read (under openMeshMutex())
-// those two streams are pointed at a string buffer, so OpenMesh's messages become warnings or the
-// error text instead of terminal noise. (Disconnecting OpenMesh's streams instead would leak
-// their target wrappers, which LeakSanitizer reports.) Anything another thread writes to
-// std::cerr/std::clog during a read lands in the buffer too.
-class CaptureOpenMeshLog {  // construct and use only while holding openMeshMutex()
- public:
-  CaptureOpenMeshLog() {
-    omerr().flush();
-    omlog().flush();
-    old_cerr_ = std::cerr.rdbuf(text_.rdbuf());
-    old_clog_ = std::clog.rdbuf(text_.rdbuf());
-  }
-  ~CaptureOpenMeshLog() {
-    omerr().flush();
-    omlog().flush();
-    std::cerr.rdbuf(old_cerr_);
-    std::clog.rdbuf(old_clog_);
-  }
-  CaptureOpenMeshLog(const CaptureOpenMeshLog&) = delete;
-  CaptureOpenMeshLog& operator=(const CaptureOpenMeshLog&) = delete;
-
-  std::vector<std::string> lines() {
-    omerr().flush();
-    omlog().flush();
-    std::vector<std::string> out;
-    std::istringstream in(text_.str());
-    std::string line;
-    while (std::getline(in, line)) {
-      while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
-      if (line.empty()) continue;
-      if (std::find(out.begin(), out.end(), line) == out.end()) out.push_back(line);
-    }
-    return out;
-  }
-
- private:
-  std::ostringstream text_;
-  std::streambuf* old_cerr_ = nullptr;
-  std::streambuf* old_clog_ = nullptr;
-};
 
 // Why a coordinate token of an OBJ or OFF file is refused, or "" when it is a number OpenMesh
 // reads into a float like we do: "non-finite coordinate (nan/inf) 'nan'" for nan, inf, infinity
