@@ -1,6 +1,5 @@
 // svo-bake: a triangle mesh (OBJ, PLY, OFF, STL, glTF 2.0) to a .svo file. A thin command over
 // libsvo (import, bake) and the format writer; docs/BAKE.md describes the algorithm and flags.
-#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -96,34 +95,6 @@ std::string basenameOf(const std::string& p) {
   return s == std::string::npos ? p : p.substr(s + 1);
 }
 
-std::uint64_t physicalMemory() {
-  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
-  return pages > 0 && page > 0 ? static_cast<std::uint64_t>(pages) * static_cast<std::uint64_t>(page) : 0;
-}
-
-std::uint64_t peakRssBytes() {
-  struct rusage ru {};
-  getrusage(RUSAGE_SELF, &ru);
-  return static_cast<std::uint64_t>(ru.ru_maxrss) * 1024u;  // Linux: kilobytes
-}
-
-bool parseBytes(const std::string& s, std::uint64_t* out) {
-  if (s.empty()) return false;
-  std::uint64_t mult = 1;
-  std::string num = s;
-  const char last = s.back();
-  if (last == 'K' || last == 'k') mult = 1ull << 10;
-  if (last == 'M' || last == 'm') mult = 1ull << 20;
-  if (last == 'G' || last == 'g') mult = 1ull << 30;
-  if (last == 'T' || last == 't') mult = 1ull << 40;
-  if (mult != 1) num.pop_back();
-  long long v = 0;
-  const long long maxV = static_cast<long long>((1ull << 62) / mult);
-  if (!cli::parseInt(num, 1, maxV, &v)) return false;
-  *out = static_cast<std::uint64_t>(v) * mult;
-  return true;
-}
-
 // Progress on stderr: a line per stage; percentages (redrawn in place) only on a terminal.
 class CliProgress : public bake::Progress {
  public:
@@ -160,7 +131,7 @@ class CliProgress : public bake::Progress {
     if (tty_) std::fprintf(stderr, "\r\033[K");
     if (verbose_) {
       std::fprintf(stderr, "svo-bake: %s: %.3f s (peak RSS so far %" PRIu64 " MiB)\n",
-                   stage_.c_str(), s, peakRssBytes() >> 20);
+                   stage_.c_str(), s, cli::peakRssBytes() >> 20);
     } else {
       std::fprintf(stderr, "svo-bake: %s: %.3f s\n", stage_.c_str(), s);
     }
@@ -270,7 +241,7 @@ int parseArgs(int argc, char** argv, Args* a) {
       a->maxVoxels = static_cast<std::uint64_t>(m);
     } else if (arg == "--max-memory") {
       if (!next(&v)) return cli::usageError("--max-memory needs a value");
-      if (!parseBytes(v, &a->maxMemory)) {
+      if (!cli::parseBytes(v, &a->maxMemory)) {
         return cli::usageError("--max-memory '" + v +
                                "' is not a positive byte count (optionally with K, M, G or T)");
       }
@@ -479,7 +450,7 @@ int main(int argc, char** argv) {
   options.voxel_size = args.voxelSize;
   options.threads = static_cast<unsigned>(args.threads);
   options.max_voxels = args.maxVoxels;
-  options.max_memory = args.maxMemory > 0 ? args.maxMemory : physicalMemory();
+  options.max_memory = args.maxMemory > 0 ? args.maxMemory : cli::physicalMemory();
 
   if (!args.sceneOut.empty()) return bakeScene(args, progress, options);
 
@@ -506,7 +477,7 @@ int main(int argc, char** argv) {
         {"redundant_nodes", stats.seconds_redundant},
         {"write", progress.seconds("write")},
         {"total", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}};
-    report["peak_memory_bytes"] = peakRssBytes();
+    report["peak_memory_bytes"] = cli::peakRssBytes();
     json warnings = json::array();
     for (const auto& w : progress.warnings()) warnings.push_back(w);
     for (const auto& w : stats.warnings) {

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <sys/resource.h>
 #include <unistd.h>
 
 namespace svo::cli {
@@ -106,6 +107,34 @@ bool parseFloat(std::string_view s, double* out) {
   if (errno != 0 || end != str.c_str() + str.size() || !std::isfinite(v)) return false;
   *out = v;
   return true;
+}
+
+bool parseBytes(const std::string& s, std::uint64_t* out) {
+  if (s.empty()) return false;
+  std::uint64_t mult = 1;
+  std::string num = s;
+  const char last = s.back();
+  if (last == 'K' || last == 'k') mult = 1ull << 10;
+  if (last == 'M' || last == 'm') mult = 1ull << 20;
+  if (last == 'G' || last == 'g') mult = 1ull << 30;
+  if (last == 'T' || last == 't') mult = 1ull << 40;
+  if (mult != 1) num.pop_back();
+  long long v = 0;
+  const long long maxV = static_cast<long long>((1ull << 62) / mult);
+  if (!parseInt(num, 1, maxV, &v)) return false;
+  *out = static_cast<std::uint64_t>(v) * mult;
+  return true;
+}
+
+std::uint64_t physicalMemory() {
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  return pages > 0 && page > 0 ? static_cast<std::uint64_t>(pages) * static_cast<std::uint64_t>(page) : 0;
+}
+
+std::uint64_t peakRssBytes() {
+  struct rusage ru {};
+  getrusage(RUSAGE_SELF, &ru);
+  return static_cast<std::uint64_t>(ru.ru_maxrss) * 1024u;  // Linux: kilobytes
 }
 
 bool parseVec3(std::string_view s, double out[3]) {

@@ -43,6 +43,13 @@ int usageError(std::string_view msg);
 bool parseInt(std::string_view s, long long minValue, long long maxValue, long long* out);
 bool parseFloat(std::string_view s, double* out);  // finite values only
 bool parseVec3(std::string_view s, double out[3]);  // "x,y,z"
+// A byte count: a positive integer, optionally with K, M, G or T (powers of 1024), at most 2^62.
+bool parseBytes(const std::string& s, std::uint64_t* out);
+
+// The machine's physical memory in bytes (0 when unknown): the default --max-memory.
+std::uint64_t physicalMemory();
+// This process's peak resident set size so far, in bytes (getrusage).
+std::uint64_t peakRssBytes();
 
 // The camera flags svo-render and svo-reference share: --width --height --eye --target --up --fov
 // --up-axis.
