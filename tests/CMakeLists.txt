@@ -36,9 +36,11 @@ if(SVO_BUILD_BAKE)
 endif()
 if(SVO_BUILD_BAKE)
   svo_add_test_dir(bake svo_bake svo_runtime svo_format)  # svo_runtime: test_bake_scene.cpp loads the scene files
-  if(TARGET svo-bake)  # test_bake_cli.cpp runs the built svo-bake
-    add_dependencies(svo_tests_bake svo-bake)
-  endif()
+  foreach(tool svo-bake svo-subdivide)  # test_bake_cli.cpp, test_subdivide.cpp run them
+    if(TARGET ${tool})
+      add_dependencies(svo_tests_bake ${tool})
+    endif()
+  endforeach()
 endif()
 if(TARGET svo_reference)  # the Embree mesh reference, mesh LOD chain and fidelity metrics
   svo_add_test_dir(reference svo_reference svo_bake svo_runtime svo_format)
