@@ -59,7 +59,7 @@ void printHelp() {
       "  --granularity G         object (default): one lambda for the whole object; node: every\n"
       "                          node its own from its distance (view-dependent LOD, docs/LOD.md\n"
       "                          \"Node granularity\"; CPU backend, screen-error or distance policy,\n"
-      "                          needs --lod auto, not with cross-fade or --scene)\n"
+      "                          needs --lod auto; not with cross-fade or a scene budget)\n"
       "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n",
       svo::cli::cameraFlagsHelp(), svo::cli::shadingFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
@@ -207,6 +207,7 @@ struct SceneRun {
   int frames = 1;
   bool sequence = false, quiet = false;
   bool haveLod = false, haveFrom = false, autoLod = false;
+  bool node = false;  // --granularity node: sceneNodeLods per frame instead of SceneLod
   double lod = 0.0, lodFrom = 0.0, lodTo = 0.0;
   runtime::SceneLodParams lodParams;
 };
@@ -318,7 +319,10 @@ int runScene(const SceneRun& r) {
     if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
     so.base.lambda = r.haveFrom ? r.lodFrom + (r.lodTo - r.lodFrom) * u : r.haveLod ? r.lod : finest;
     so.lambdas.clear();
-    if (r.autoLod) {
+    if (r.node) {
+      if (runtime::Error e = runtime::sceneNodeLods(scene, r.lodParams.lod, cam, &so.node_lods); e)
+        return cli::usageError("--granularity node: " + e.message);
+    } else if (r.autoLod) {
       if (runtime::Error e = sceneLod.evaluate(scene, cam, havePrev ? &prevStats : nullptr, &so.lambdas, &lodStats,
                                                havePrev && reuse ? &prevFrame : nullptr);
           e) {
@@ -362,7 +366,9 @@ int runScene(const SceneRun& r) {
       cli::error(err);
       return cli::kExitIoError;
     }
-    stats += sceneStatsJson(f, st, r.autoLod ? &lodStats : nullptr, k, r, cam, upAxis);
+    std::string sj = sceneStatsJson(f, st, r.autoLod && !r.node ? &lodStats : nullptr, k, r, cam, upAxis);
+    if (r.node) sj.insert(sj.size() - 2, ",\"granularity\":\"node\"");
+    stats += sj;
     if (!r.quiet) {
       char line[320];
       std::snprintf(line, sizeof line,
@@ -537,7 +543,8 @@ int main(int argc, char** argv) {
   if (haveLodParam && !autoLod) return cli::usageError("--policy and the other LOD options need --lod auto");
   if (nodeGranularity) {
     if (!autoLod) return cli::usageError("--granularity node needs --lod auto (every node's lambda follows its distance)");
-    if (!scenePath.empty()) return cli::usageError("--granularity node is not available for --scene yet");
+    if (!scenePath.empty() && (budgetVoxels > 0 || budgetMs > 0.0))
+      return cli::usageError("--granularity node does not take a scene budget (--budget-voxels/--budget-ms)");
     if (backend != "cpu") return cli::usageError("--granularity node is drawn by the CPU backend only");
     if (opt.transition == runtime::Transition::CrossFade)
       return cli::usageError("--granularity node does not support --transition cross-fade");
@@ -580,6 +587,7 @@ int main(int argc, char** argv) {
     r.haveLod = haveLod;
     r.haveFrom = haveFrom;
     r.autoLod = autoLod;
+    r.node = nodeGranularity;
     r.lod = lod;
     r.lodFrom = lodFrom;
     r.lodTo = lodTo;

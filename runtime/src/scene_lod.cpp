@@ -364,4 +364,26 @@ Error SceneLod::evaluate(const Scene& scene, const Camera& cam, const SceneStats
   return Error::none();
 }
 
+Error sceneNodeLods(const Scene& scene, const LodParams& params, const Camera& world, std::vector<NodeLod>* out) {
+  if (std::string e = validateCamera(world); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  std::vector<NodeLod> v(scene.instanceSlots());
+  for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
+    const InstanceRecord& r = scene.instance(h);
+    if (!r.alive || !r.visible) continue;
+    const SvoObject& obj = scene.object(r.object);
+    NodeLod n;
+    if (std::string e = nodeLodFor(obj, params, SceneLod::objectCamera(world, r.to_object), &n); !e.empty())
+      return Error::make(ErrorCode::InvalidArgument, "instance handle " + std::to_string(h) + ": " + e);
+    const double smax = maxStretch(r.to_world), sinv = maxStretch(r.to_object);
+    const double smin = sinv > 0.0 ? 1.0 / sinv : 0.0;
+    if (!(smax > 0.0) || !(smin > 0.0) || !std::isfinite(smax) || !std::isfinite(smin))
+      return Error::make(ErrorCode::InvalidArgument, "instance handle " + std::to_string(h) + ": singular transform");
+    if (n.form == NodeLodForm::Log2) n.a += std::log2(smax / smin);
+    if (n.form == NodeLodForm::Linear) n.b *= smin;
+    v[h] = n;
+  }
+  *out = std::move(v);
+  return {};
+}
+
 }  // namespace svo::runtime

@@ -90,6 +90,7 @@ class CpuSceneRenderer final : public SceneRenderer {
   std::vector<Bounds> boxes_;            // their world boxes, BVH input
   std::vector<detail::BoxFracTable> tables_;
   std::vector<detail::Context> protos_;  // per table: the context initContext made with it
+  std::vector<detail::NodeCx> nodes_;    // node granularity: per such instance, its NodeCx
   Bvh bvh_;
   std::vector<std::uint64_t> keys_;
   std::vector<std::uint64_t> distinct_;
@@ -106,8 +107,19 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition is not available for scenes (use paper, center or discrete)");
   if (base.node_lod.enabled)
-    return Error::make(ErrorCode::Unsupported,
-                       "node-granular LOD is drawn by the CPU object renderer only, not yet for scenes");
+    return Error::make(ErrorCode::InvalidArgument,
+                       "scenes take node-granular LOD per instance (SceneRenderOptions::node_lods), not in base");
+  if (!options.node_lods.empty() && options.node_lods.size() != scene.instanceSlots())
+    return Error::make(ErrorCode::InvalidArgument, "per-instance node LODs: " + std::to_string(options.node_lods.size()) +
+                                                       " given for " + std::to_string(scene.instanceSlots()) +
+                                                       " instance slots");
+  for (const NodeLod& n : options.node_lods) {
+    if (!n.enabled) continue;
+    if (view.orthographic() && n.form != NodeLodForm::Constant)
+      return Error::make(ErrorCode::Unsupported, "node-granular LOD by distance needs a perspective view");
+    if (!std::isfinite(n.a) || !std::isfinite(n.b) || (n.form == NodeLodForm::Linear && !(n.b > 0.0)))
+      return Error::make(ErrorCode::InvalidArgument, "a per-instance node LOD has non-finite or non-positive parameters");
+  }
   if (!options.lambdas.empty() && options.lambdas.size() != scene.instanceSlots())
     return Error::make(ErrorCode::InvalidArgument, "per-instance lambdas: " + std::to_string(options.lambdas.size()) +
                                                        " given for " + std::to_string(scene.instanceSlots()) +
@@ -122,6 +134,8 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   tables_.clear();
   tables_.reserve(scene.instanceCount());  // pointers into it stay valid
   protos_.clear();
+  nodes_.clear();
+  nodes_.reserve(scene.instanceCount());  // likewise
   std::map<std::pair<std::uint32_t, std::uint64_t>, std::uint32_t> tableOf;  // (object, lambda bits)
   for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
     const InstanceRecord& r = scene.instance(h);
@@ -155,6 +169,15 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       for (int c = 0; c < 3; ++c)
         for (int rr = 0; rr < 3; ++rr) n[c][rr] = r.to_object.m[rr * 4 + c];  // transpose of the inverse
       in.cx.normalMatrix = n;
+    }
+    if (!options.node_lods.empty() && options.node_lods[h].enabled) {
+      // The instance's own lambda function, from the eye in the object's space.
+      RenderOptions no = base;
+      no.node_lod = options.node_lods[h];
+      nodes_.emplace_back();
+      const glm::vec3 eye = in.identity ? view.eye : r.to_object.point(view.eye);
+      detail::initNodeLod(obj, no, eye, &nodes_.back(), &in.cx);
+      in.lambda = static_cast<double>(in.cx.lod.level) + in.cx.lod.weight;
     }
     Bounds clip;
     clip.min = in.cx.clipMin;
@@ -191,7 +214,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   // Whether the test keeps the nearer surface (then the stored depth bounds the ray).
   const bool nearerPasses = targets.depth_func != DepthFunc::Always && (lessFunc != reversed);
   const std::size_t channels = targets.color_format == ColorFormat::RGBA8 ? 4 : 3;
-  const detail::TraceFn trace = detail::pickTrace();
+  const detail::TraceFn traceObject = detail::pickTrace(false), traceNode = detail::pickTrace(true);
   const float tNear = view.near_depth, tFar = view.far_depth;
   constexpr float kInfT = std::numeric_limits<float>::infinity();
   const bool useBeam = base.beam;
@@ -322,6 +345,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
               const detail::BeamRange& br = beamFor(di, in);
               if (!br.any) continue;  // no ray of this tile can hit the instance
               std::uint64_t v = 0;
+              const detail::TraceFn trace = in.cx.node != nullptr ? traceNode : traceObject;
               if (trace(in.cx, oo, od, tNear, tEnd, br.lo, br.hi, &hit, &v) && hit.t < tEnd) {
                 best = hit;
                 bestDrawn = di;

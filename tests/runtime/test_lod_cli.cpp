@@ -109,3 +109,34 @@ TEST(LodCli, NodeGranularity) {
   EXPECT_EQ(runRender(base + out + " --lod auto --granularity node --transition cross-fade"), 1);
   EXPECT_EQ(runRender(base + out + " --lod auto --granularity node --fov 30 --up-axis +z --eye 0,3,0.5 --target 0,0,0"), 0);
 }
+
+// --scene with --granularity node: every instance its own node-granular function (sceneNodeLods);
+// a scene budget is refused.
+TEST(LodCli, SceneNodeGranularity) {
+  struct stat st {};
+  if (::stat(kRender.c_str(), &st) != 0) GTEST_SKIP() << kRender << " not built";
+  const std::string svo = tempDir() + "scene_sphere.svo";
+  ASSERT_FALSE(svo::format::writeFile(svo::test::sphereShell(32), svo));
+  const std::string scene = tempDir() + "node_scene.json";
+  {
+    std::ofstream f(scene);
+    f << R"({"format":"svo-scene","version":1,"objects":[{"name":"s","file":"scene_sphere.svo"}],"instances":[)"
+      << R"({"object":"s","transform":[1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1],"id":1},)"
+      << R"({"object":"s","transform":[0.5,0,0,0,0,0.5,0,0,0,0,0.5,0,2,0,0,1],"id":2}]})";
+  }
+  const std::string stats = tempDir() + "scene_node.json";
+  ASSERT_EQ(runRender("--scene " + scene + " -o " + tempDir() + "sn.png --width 96 --height 72 -q --lod auto "
+                      "--granularity node --frames 2 --path orbit --stats " + stats),
+            0);
+  const std::string json = readAll(stats);
+  std::size_t lines = 0, pos = 0;
+  while ((pos = json.find("\"granularity\":\"node\"", pos)) != std::string::npos) {
+    ++lines;
+    ++pos;
+  }
+  EXPECT_EQ(lines, 2u) << json;
+  EXPECT_NE(json.find("\"instances_total\":2"), std::string::npos) << json;
+  EXPECT_EQ(runRender("--scene " + scene + " -o " + tempDir() + "sb.png --width 96 --height 72 -q --granularity node "
+                      "--budget-voxels 1000"),
+            1);
+}

@@ -12,12 +12,15 @@
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/image_metrics.h"
 #include "svo/runtime/lod.h"
+#include "svo/runtime/scene.h"
+#include "svo/runtime/scene_lod.h"
 #include "svo/runtime/supersample.h"
 
 #include "baked_models.h"
 #include "shapes.h"
 
 #include <glm/geometric.hpp>
+#include <memory>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -357,4 +360,102 @@ TEST(NodeLod, RefusesWhatItCannotDraw) {
   ASSERT_EQ(nodeLodFor(obj, lp, cam, &n), "");
   EXPECT_EQ(n.form, NodeLodForm::Linear);
   EXPECT_DOUBLE_EQ(n.lambdaAt(1.0), obj.finestLevel() - 2.0);
+}
+
+// Scenes (SceneRenderOptions::node_lods, sceneNodeLods): an identity instance is the object
+// renderer's node-granular picture bit for bit; a rigid instance (a quarter turn and a
+// power-of-two translation, exact in float) matches the object render with the camera moved by
+// the inverse; a non-uniform scale makes the function conservative by log2(s_max / s_min).
+TEST(NodeLod, SceneInstancesDrawTheirOwnNodeLod) {
+  auto obj = std::make_shared<const SvoObject>(test::toObject(test::heightfield(128), "ground128"));
+  const Camera cam = walkCamera(0.3, 120, 70);
+  LodParams lp;
+  lp.pixel_target = 1.5;
+  auto r = makeCpuSceneRenderer();
+  CpuRenderer cpu;
+  {
+    Scene scene;
+    ObjectHandle o;
+    ASSERT_FALSE(scene.addObject(obj, &o));
+    ASSERT_FALSE(scene.addInstance(o, Transform{}, 9, nullptr));
+    SceneRenderOptions so;
+    ASSERT_FALSE(sceneNodeLods(scene, lp, cam, &so.node_lods));
+    ASSERT_EQ(so.node_lods.size(), 1u);
+    for (Transition t : {Transition::Paper, Transition::Discrete}) {
+      so.base.transition = t;
+      Frame sf;
+      SceneStats st;
+      const Error e = renderSceneToFrame(*r, scene, cameraBasis(cam), so, &sf, &st);
+      ASSERT_FALSE(e) << e.message;
+      RenderOptions o1;
+      o1.transition = t;
+      ASSERT_EQ(nodeLodFor(*obj, lp, cam, &o1.node_lod), "");
+      EXPECT_DOUBLE_EQ(o1.node_lod.a, so.node_lods[0].a);
+      Frame of;
+      ASSERT_EQ(cpu.render(*obj, cam, o1, &of), "");
+      expectSameFrames(sf, of, std::string("identity instance, ") + transitionName(t));
+    }
+  }
+  {
+    const Transform tr = Transform::translation(4, -2, 8) * Transform::rotation(90, 0, 0, 1);
+    Scene scene;
+    ObjectHandle o;
+    ASSERT_FALSE(scene.addObject(obj, &o));
+    ASSERT_FALSE(scene.addInstance(o, tr, 3, nullptr));
+    auto map = [&](const glm::dvec3& p, double w) {
+      return glm::dvec3(tr.m[0] * p.x + tr.m[4] * p.y + tr.m[8] * p.z + tr.m[12] * w,
+                        tr.m[1] * p.x + tr.m[5] * p.y + tr.m[9] * p.z + tr.m[13] * w,
+                        tr.m[2] * p.x + tr.m[6] * p.y + tr.m[10] * p.z + tr.m[14] * w);
+    };
+    Camera world = cam;
+    world.eye = map(cam.eye, 1.0);
+    world.target = map(cam.target, 1.0);
+    world.up = map(cam.up, 0.0);
+    SceneRenderOptions so;
+    ASSERT_FALSE(sceneNodeLods(scene, lp, world, &so.node_lods));
+    Frame sf;
+    const Error e = renderSceneToFrame(*r, scene, cameraBasis(world), so, &sf, nullptr);
+    ASSERT_FALSE(e) << e.message;
+    RenderOptions o1;
+    ASSERT_EQ(nodeLodFor(*obj, lp, cam, &o1.node_lod), "");
+    Frame of;
+    ASSERT_EQ(cpu.render(*obj, cam, o1, &of), "");
+    EXPECT_EQ(sf.coverage, of.coverage);
+    EXPECT_EQ(sf.ids, of.ids);
+    // The walk camera's eye is not an exact float: depths agree to rounding.
+    ASSERT_EQ(sf.depth.size(), of.depth.size());
+    for (std::size_t p = 0; p < of.depth.size(); ++p) {
+      if (std::isinf(of.depth[p])) {
+        EXPECT_TRUE(std::isinf(sf.depth[p])) << p;
+      } else {
+        EXPECT_NEAR(sf.depth[p], of.depth[p], 1e-5f * (1.0f + of.depth[p])) << p;
+      }
+    }
+  }
+  {
+    Scene scene;
+    ObjectHandle o;
+    ASSERT_FALSE(scene.addObject(obj, &o));
+    ASSERT_FALSE(scene.addInstance(o, Transform{}, 1, nullptr));
+    ASSERT_FALSE(scene.addInstance(o, Transform::scale(2.0f, 2.0f, 2.0f), 2, nullptr));
+    ASSERT_FALSE(scene.addInstance(o, Transform::scale(2.0f, 1.0f, 0.5f), 3, nullptr));
+    std::vector<NodeLod> n;
+    ASSERT_FALSE(sceneNodeLods(scene, lp, cam, &n));
+    ASSERT_EQ(n.size(), 3u);
+    EXPECT_NEAR(n[1].a, n[0].a, 1e-9);        // uniform: the object distances carry the scale
+    EXPECT_NEAR(n[2].a, n[0].a + 2.0, 1e-6);  // log2(2 / 0.5)
+    SceneRenderOptions so;
+    so.node_lods = n;
+    Frame sf;
+    SceneStats st;
+    const Error e = renderSceneToFrame(*r, scene, cameraBasis(cam), so, &sf, &st);
+    ASSERT_FALSE(e) << e.message;
+    EXPECT_GT(sf.stats.pixels_covered, 0u);
+    // Wrong sizes and node LOD in base are refused.
+    so.node_lods.pop_back();
+    EXPECT_TRUE(renderSceneToFrame(*r, scene, cameraBasis(cam), so, &sf, &st));
+    so.node_lods = n;
+    so.base.node_lod = n[0];
+    EXPECT_TRUE(renderSceneToFrame(*r, scene, cameraBasis(cam), so, &sf, &st));
+  }
 }

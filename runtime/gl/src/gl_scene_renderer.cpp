@@ -259,9 +259,9 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   if (base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition blends two images and cannot be drawn into a framebuffer");
-  if (base.node_lod.enabled)
+  if (base.node_lod.enabled || !options.node_lods.empty())
     return Error::make(ErrorCode::Unsupported,
-                       "node-granular LOD is drawn by the CPU object renderer only, not yet for scenes");
+                       "node-granular LOD is drawn by the CPU renderers only (not the GL scene renderer)");
   if (std::string e = validateShading(base.shading); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
   if (!options.lambdas.empty() && options.lambdas.size() != scene.instanceSlots())
     return Error::make(ErrorCode::InvalidArgument, "lambdas has " + std::to_string(options.lambdas.size()) +

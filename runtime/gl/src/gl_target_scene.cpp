@@ -166,9 +166,9 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
   if (options.base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition is not available for scenes (use paper, center or discrete)");
-  if (options.base.node_lod.enabled)
+  if (options.base.node_lod.enabled || !options.node_lods.empty())
     return Error::make(ErrorCode::Unsupported,
-                       "node-granular LOD is drawn by the CPU object renderer only, not yet for scenes");
+                       "node-granular LOD is drawn by the CPU renderers only (not the GL scene renderer)");
 
   const RestoreCurrent restore;
   GlContext::Binding bind(*ctx_);

@@ -210,6 +210,11 @@ struct SceneRenderOptions {
   // Per-instance lambda indexed by handle (size instanceSlots()), e.g. from SceneLod; empty:
   // base.lambda for all (clamped to each object's finest level).
   std::vector<double> lambdas;
+  // View-dependent LOD per instance (renderer.h NodeLod), indexed by handle (size
+  // instanceSlots()), each in its object's space (sceneNodeLods in scene_lod.h makes them from
+  // one policy and the world camera); empty: every instance at its lambda. An entry that is not
+  // enabled draws that instance at its lambda. CPU scene renderer, perspective views.
+  std::vector<NodeLod> node_lods;
 };
 
 class SceneRenderer {

@@ -167,4 +167,14 @@ class SceneLod {
   Frame scratch_;           // per-instance view of the previous frame
 };
 
+// View-dependent LOD for a scene (SceneRenderOptions::node_lods; docs/LOD.md "Node granularity"):
+// per alive and visible instance, the node lambda function of `params`' policy (nodeLodFor)
+// for the world camera mapped into the object's space (SceneLod::objectCamera), made
+// conservative for a non-uniform scale: a node's world distance is at least s_min times its
+// object distance and its voxels at most s_max times their object size, so the Log2 form adds
+// log2(s_max / s_min) and the linear form scales its distance by s_min (exact for rigid
+// transforms with a uniform scale, where both corrections vanish). Other slots get a disabled
+// entry. Fails for the fill-rate policies and orthographic cameras, as nodeLodFor does.
+Error sceneNodeLods(const Scene& scene, const LodParams& params, const Camera& world, std::vector<NodeLod>* out);
+
 }  // namespace svo::runtime
