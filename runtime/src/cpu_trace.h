@@ -164,6 +164,9 @@ struct BeamRange {
   float lo = 0.0f, hi = 0.0f;
 };
 BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* nodes);
+// False when the box [mn, mx] lies wholly outside one of the frustum's planes (no ray of the
+// frustum can touch it), with the same rounding pad as beamRange; true otherwise.
+bool frustumMayTouch(const TileFrustum& f, const glm::vec3& mn, const glm::vec3& mx);
 
 
 }  // namespace svo::runtime::detail

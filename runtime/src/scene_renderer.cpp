@@ -78,6 +78,17 @@ bool outsideView(const CameraBasis& view, const Bounds& box) {
   return rect[1] < -0.5f || rect[0] > W - 0.5f || rect[3] < -0.5f || rect[2] > H - 0.5f;
 }
 
+// Per-thread scratch of the tile culling (one flag per BVH node and per leaf item), reused
+// across tiles and frames.
+std::vector<std::uint8_t>& tileOkNode() {
+  thread_local std::vector<std::uint8_t> v;
+  return v;
+}
+std::vector<std::uint8_t>& tileOkItem() {
+  thread_local std::vector<std::uint8_t> v;
+  return v;
+}
+
 class CpuSceneRenderer final : public SceneRenderer {
  public:
   const char* name() const override { return "cpu"; }
@@ -250,6 +261,53 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         beams.emplace_back(di, r);
         return beams.back().second;
       };
+      // Tile culling: the BVH nodes and items whose world box the tile's frustum may touch
+      // (the others cannot be hit by any ray of the tile, so skipping them changes no hit). A
+      // tile that touches none traces nothing. The frustum walk's box tests count as BVH nodes.
+      std::vector<std::uint8_t>& okNode = tileOkNode();
+      std::vector<std::uint8_t>& okItem = tileOkItem();
+      bool anyItem = false;
+      if (!bvh_.empty()) {
+        okNode.assign(bvh_.nodes.size(), 0);
+        okItem.assign(bvh_.items.size(), 0);
+        detail::TileFrustum tf;
+        if (!detail::tileFrustum(view, px0, py0, px1, py1, &tf)) {
+          std::fill(okNode.begin(), okNode.end(), 1);
+          std::fill(okItem.begin(), okItem.end(), 1);
+          anyItem = true;
+        } else {
+          std::uint32_t todo[kStack];
+          int nt = 0;
+          todo[nt++] = 0;
+          while (nt > 0) {
+            const std::uint32_t ni = todo[--nt];
+            const BvhNode& node = bvh_.nodes[ni];
+            ++bvhVisited;
+            if (!detail::frustumMayTouch(tf, glm::vec3(node.min[0], node.min[1], node.min[2]),
+                                         glm::vec3(node.max[0], node.max[1], node.max[2])))
+              continue;
+            okNode[ni] = 1;
+            if (node.count == 0) {
+              if (nt + 2 > kStack) {  // cannot happen for a median-split tree of < 2^28 items
+                std::fill(okNode.begin(), okNode.end(), 1);
+                std::fill(okItem.begin(), okItem.end(), 1);
+                anyItem = true;
+                break;
+              }
+              todo[nt++] = node.first;
+              todo[nt++] = node.first + 1;
+              continue;
+            }
+            for (std::uint32_t k = 0; k < node.count; ++k) {
+              const Bounds& b = boxes_[bvh_.items[node.first + k]];
+              if (node.count == 1 || detail::frustumMayTouch(tf, b.min, b.max)) {
+                okItem[node.first + k] = 1;
+                anyItem = true;
+              }
+            }
+          }
+        }
+      }
       for (std::uint32_t y = Y0 + ay0; y < Y0 + ay1; ++y) {
         const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
         for (std::uint32_t x = X0 + ax0; x < X0 + ax1; ++x) {
@@ -270,7 +328,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
             if (nptr) *nptr = 0;
             if (vptr) *vptr = 0;
           }
-          if (bvh_.empty()) continue;
+          if (!anyItem) continue;
           const float stored = dptr ? *dptr : farValue;
           float tBound = tFar;
           if (dptr && nearerPasses) {
@@ -308,7 +366,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
           int sp = 0;
           float rootEntry;
           ++bvhVisited;
-          if (slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry)) stack[sp++] = {0u, rootEntry};
+          if (okNode[0] && slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry)) stack[sp++] = {0u, rootEntry};
           while (sp > 0) {
             const StackItem it = stack[--sp];
             if (!(it.entry < tEnd)) continue;
@@ -317,8 +375,9 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
               const BvhNode& a = bvh_.nodes[node.first];
               const BvhNode& b = bvh_.nodes[node.first + 1];
               float ea, eb;
-              bvhVisited += 2;
-              const bool ha = slab(a.min, a.max, tEnd, &ea), hb = slab(b.min, b.max, tEnd, &eb);
+              const bool oa = okNode[node.first] != 0, ob = okNode[node.first + 1] != 0;
+              bvhVisited += static_cast<std::uint64_t>(oa) + static_cast<std::uint64_t>(ob);
+              const bool ha = oa && slab(a.min, a.max, tEnd, &ea), hb = ob && slab(b.min, b.max, tEnd, &eb);
               if (sp + 2 > kStack) continue;  // cannot happen for a median-split tree of < 2^28 items
               if (ha && hb) {
                 if (ea <= eb) {
@@ -336,6 +395,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
               continue;
             }
             for (std::uint32_t k = 0; k < node.count; ++k) {
+              if (!okItem[node.first + k]) continue;
               const std::uint32_t di = bvh_.items[node.first + k];
               float ei;
               if (node.count > 1 && !slab(&boxes_[di].min.x, &boxes_[di].max.x, tEnd, &ei)) continue;
