@@ -200,7 +200,7 @@ struct InstanceStats {
 struct SceneStats {
   FrameStats total;                      // totals; lambda/level fields are those of the first instance
   std::vector<InstanceStats> instances;  // one per alive, visible instance, handle order
-  std::uint64_t bvh_nodes_visited = 0;
+  std::uint64_t bvh_nodes_visited = 0;  // instance-BVH boxes tested: the tiles' frustum walks and the rays' slab tests
   std::uint32_t visible_instances = 0;   // not culled
 };
 
