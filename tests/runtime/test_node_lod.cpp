@@ -9,6 +9,7 @@
 //    frame; the moving-camera pop measure flags no pop with the paper transition, while discrete
 //    per-node levels pop where whole parts switch.
 //  - It draws coarser levels than the finest where the far part needs less, testing fewer cells.
+#include "svo/runtime/camera_path.h"
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/image_metrics.h"
 #include "svo/runtime/lod.h"
@@ -458,4 +459,85 @@ TEST(NodeLod, SceneInstancesDrawTheirOwnNodeLod) {
     so.base.node_lod = n[0];
     EXPECT_TRUE(renderSceneToFrame(*r, scene, cameraBasis(cam), so, &sf, &st));
   }
+}
+
+namespace {
+// Pops of `seq` against `ref` on the same cameras (image_metrics.h stabilityPops).
+std::size_t popCount(const char* what, const std::vector<Frame>& seq, const std::vector<Frame>& ref) {
+  const StabilityResult st = stabilityPops(changeExcesses(seq, ref));
+  std::string list;
+  for (std::size_t p : st.pops) list += " " + std::to_string(p + 1);
+  std::printf("%s: pops [%s ], peak score %.1f\n", what, list.c_str(), st.peak_score);
+  return st.pops.size();
+}
+
+std::vector<Frame> renderPath(const SvoObject& obj, const std::vector<Camera>& cams, bool node, Transition t,
+                              unsigned ssaa, double p) {
+  CpuRenderer r;
+  std::vector<Frame> seq;
+  for (const Camera& cam : cams) {
+    RenderOptions o;
+    o.transition = t;
+    o.lambda = obj.finestLevel();
+    if (node) o.node_lod = screenError(obj, cam, p);
+    Frame f;
+    EXPECT_EQ(renderSupersampled(r, obj, cam, o, ssaa, &f), "");
+    seq.push_back(std::move(f));
+  }
+  return seq;
+}
+}  // namespace
+
+// The walk over the ground and a keyframe fly-by around a baked mesh (KeyframePath, the cameras
+// of svo-render --path FILE.json): node granularity with the paper transition flags no pop
+// against the finest level with 4 x 4 samples; in every frame of the fly-by no surface pixel is
+// lost and no fragment detached; discrete per-node levels pop on the fly-by.
+TEST(NodeLod, WalkAndFlyByDoNotPop) {
+  std::vector<Camera> walk;
+  for (int k = 0; k < 40; ++k) walk.push_back(walkCamera(0.02 * k, 128, 72));
+  const std::vector<Frame> walkRef = renderPath(ground(), walk, false, Transition::Discrete, 4, 1.0);
+  EXPECT_EQ(popCount("walk, node, paper", renderPath(ground(), walk, true, Transition::Paper, 1, 2.0), walkRef), 0u);
+  popCount("walk, node, discrete (reported)", renderPath(ground(), walk, true, Transition::Discrete, 1, 2.0), walkRef);
+
+  const SvoObject* spider = test::baked("OBJ/spider.obj", 128);
+  if (spider == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
+  const Bounds b = spider->bounds();
+  const glm::dvec3 c(b.center());
+  const double r = glm::length(glm::dvec3(b.extent()));
+  std::vector<CameraKeyframe> keys(4);
+  const glm::dvec3 eyes[4] = {{2.5, 0.8, 0.5}, {0.9, 0.5, 1.6}, {-0.6, 0.9, 1.2}, {-1.6, 0.4, 0.2}};
+  for (int i = 0; i < 4; ++i) {
+    keys[static_cast<std::size_t>(i)].eye = c + eyes[i] * r;
+    keys[static_cast<std::size_t>(i)].target = c;
+  }
+  Camera base = defaultCamera(b, 128, 96, 40.0);
+  KeyframePath path;
+  ASSERT_FALSE(KeyframePath::make(keys, base, 96, "fly-by", &path));
+  std::vector<Camera> fly;
+  for (int k = 0; k < path.frames(); ++k) fly.push_back(path.camera(k));
+  const std::vector<Frame> flyRef = renderPath(*spider, fly, false, Transition::Discrete, 4, 1.0);
+  const std::vector<Frame> flyNode = renderPath(*spider, fly, true, Transition::Paper, 1, 2.0);
+  EXPECT_EQ(popCount("fly-by, node, paper", flyNode, flyRef), 0u);
+  // No surface missing: every pixel the finest level covers is covered. (topologyChange does
+  // count "new holes" here: the coarser far legs thicken and enclose pockets of background the
+  // finest level leaves open to the rest; that is background the finest level also shows, not a
+  // hole in a surface.)
+  const std::vector<Frame> flyFinest = renderPath(*spider, fly, false, Transition::Discrete, 1, 1.0);
+  std::uint64_t enclosed = 0;
+  for (std::size_t k = 0; k < fly.size(); ++k) {
+    std::uint64_t lost = 0;
+    for (std::size_t p = 0; p < flyNode[k].coverage.size(); ++p) lost += flyFinest[k].coverage[p] && !flyNode[k].coverage[p];
+    EXPECT_EQ(lost, 0u) << "fly-by frame " << k;
+    const TopologyChange tc = topologyChange(flyNode[k].coverage, flyFinest[k].coverage, flyFinest[k].coverage,
+                                             fly[k].width, fly[k].height);
+    EXPECT_EQ(tc.new_fragments, 0u) << "fly-by frame " << k;
+    enclosed += tc.new_holes;
+  }
+  std::printf("fly-by: %llu enclosed background pockets over %zu frames (none covers a surface pixel)\n",
+              static_cast<unsigned long long>(enclosed), fly.size());
+  // Discrete per-node levels on the same path: parts of the spider switch level together and
+  // the measure catches it (measured: pops at frames 29, 40 and 55, peak score 7.8; the paper
+  // transition's peak is 3.3). On the walk the switching bands are spread over the ground and
+  // move a little every frame, so discrete does not pop there either (peak 2.2; reported only).
+  EXPECT_GE(popCount("fly-by, node, discrete", renderPath(*spider, fly, true, Transition::Discrete, 1, 2.0), flyRef), 1u);
 }
