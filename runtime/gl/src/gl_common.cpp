@@ -284,7 +284,7 @@ std::string ObjectCache::buildCoordinates(const SvoObject& object, GpuObject* o)
 
 
 void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSplit& lod, const RenderOptions& options,
-                        const CameraBasis& basis, const glm::vec3& light) {
+                        const CameraBasis& basis, const glm::vec3& light, const Bounds* clipBoxIn) {
   const Bounds grid = object.gridBounds();
   set3(u->eye, basis.eye);
   set3(u->forward, basis.forward);
@@ -294,7 +294,7 @@ void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSpli
   set3(u->grid_min, grid.min, object.header().voxel_size);
   set3(u->grid_max, grid.max);
   {
-    const Bounds clip = clipBox(object, lod);  // the CPU tracer's clip box
+    const Bounds clip = clipBoxIn != nullptr ? *clipBoxIn : clipBox(object, lod);  // the CPU tracer's clip box
     const glm::vec3 clipMin = clip.min, clipMax = clip.max;
     set3(u->clip_min, clipMin);
     set3(u->clip_max, clipMax);

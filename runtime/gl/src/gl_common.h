@@ -119,9 +119,10 @@ class ObjectCache {
 // The uniforms of one object drawn at `lod` with `options`, seen by `basis` (the object-space
 // basis for a scene instance) with the light vector `light`: eye, basis vectors, light, grid,
 // clip box and its pixel rectangle, weights, shading, sizes, modes, background, flags. The
-// depth fields, the view-projection and the general-camera fields are the caller's.
+// depth fields, the view-projection and the general-camera fields are the caller's. `clip`:
+// the ray clip box, null for clipBox(object, lod) (node granularity passes its own).
 void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSplit& lod, const RenderOptions& options,
-                        const CameraBasis& basis, const glm::vec3& light);
+                        const CameraBasis& basis, const glm::vec3& light, const Bounds* clip = nullptr);
 
 }  // namespace detail
 }  // namespace svo::runtime::gl

@@ -52,6 +52,101 @@ struct Pass {
   bool atomic;                // record the atomic minimum while rendering
 };
 
+// std140 mirror of shaders::kNodeLod's NodeU (node granularity).
+struct NodeUniforms {
+  std::uint32_t node[4];  // form, always bits, level count, transition
+  std::uint32_t opt[4];   // shrink linear, rounding nearest
+  float eye[4];           // eye - grid minimum
+  float fn[4];            // floor(a), a - floor(a), b
+  float cell[format::kMaxLevels][4];  // cell edges, near2
+};
+static_assert(sizeof(NodeUniforms) == 64 + 16 * format::kMaxLevels, "std140 layout of NodeU");
+static_assert(format::kMaxLevels <= 32, "always[] is one bit per level");
+
+// What node granularity needs besides the uniforms: the root's split (drawn level, stats) and
+// the clip box.
+struct NodeFrame {
+  LodSplit root;
+  Bounds clip;
+};
+
+// cpu_trace.cpp initNodeLod, step for step (the same float and double expressions, so the
+// same thresholds bit for bit), into the shader's uniforms: per level the cell edges and the
+// squared distance within which a node is descended (or, at the level above the finest, draws
+// the finest level without transition), and whether every node of the level is; the eye from
+// the grid's corner; the lambda function with a's integer part apart. Also the root's split
+// and the clip box of the coarsest level any node draws (or, when the root alone is drawn, the
+// clip box of options.lambda's split, as the CPU renderer's initContext leaves it).
+void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, const glm::vec3& eye, NodeUniforms* u,
+                      NodeFrame* f) {
+  *u = NodeUniforms{};
+  const NodeLod& fn = options.node_lod;
+  const Bounds grid = object.gridBounds();
+  const glm::vec3 gridMin = grid.min, gridMax = grid.max;
+  const glm::vec3 nEye = eye - gridMin;
+  const glm::vec3 extent = gridMax - gridMin;
+  const std::uint32_t levelCount = object.levelCount();
+  double gridFar2 = 0.0;
+  for (int k = 0; k < 8; ++k) {
+    const glm::dvec3 p((k & 1) ? extent.x : 0.0f, (k & 2) ? extent.y : 0.0f, (k & 4) ? extent.z : 0.0f);
+    const glm::dvec3 v = p - glm::dvec3(nEye);
+    gridFar2 = std::max(gridFar2, glm::dot(v, v));
+  }
+  const bool discrete = options.transition == Transition::Discrete;
+  const bool nearest = options.rounding == Rounding::Nearest;
+  const std::uint32_t finest = levelCount > 0 ? levelCount - 1 : 0;
+  std::uint32_t always = 0;
+  for (std::uint32_t l = 0; l < format::kMaxLevels; ++l) {
+    const glm::vec3 cell = extent / static_cast<float>(std::uint64_t{1} << l);
+    double value = static_cast<double>(l) + (discrete ? (nearest ? 1.5 : 2.0) : 1.0);
+    if (l + 1 >= finest) value = static_cast<double>(finest) - (discrete && nearest ? 0.5 : 0.0);
+    const double dist = fn.distanceFor(value);
+    float d2 = -1.0f;
+    if (dist >= 0.0) {
+      const double sq = dist * dist;
+      d2 = sq >= static_cast<double>(std::numeric_limits<float>::max()) ? std::numeric_limits<float>::max()
+                                                                       : static_cast<float>(sq);
+    }
+    set3(u->cell[l], cell, d2);
+    if (dist >= 0.0 && dist * dist > gridFar2 * (1.0 + 1e-6)) always |= 1u << l;
+  }
+  u->node[0] = fn.form == NodeLodForm::Log2 ? 0u : fn.form == NodeLodForm::Linear ? 1u : 2u;
+  u->node[1] = always;
+  u->node[2] = levelCount;
+  u->node[3] = options.transition == Transition::Paper ? 0u : options.transition == Transition::Center ? 1u : 2u;
+  u->opt[0] = options.shrink == ShrinkCurve::Linear ? 1u : 0u;
+  u->opt[1] = nearest ? 1u : 0u;
+  set3(u->eye, nEye);
+  // a = floor(a) + frac (a is finite: validateOptions): the shader adds the distance term to
+  // frac only. |floor(a)| beyond 1e30 (far past the 16 levels) is held there, which draws the
+  // same levels; frac is kept below 1 where rounding to float would reach it.
+  const double aInt = std::clamp(std::floor(fn.a), -1e30, 1e30);
+  const float aFrac = std::min(static_cast<float>(fn.a - std::floor(fn.a)), std::nextafter(1.0f, 0.0f));
+  u->fn[0] = static_cast<float>(aInt);
+  u->fn[1] = aFrac;
+  u->fn[2] = static_cast<float>(std::min(fn.b, static_cast<double>(std::numeric_limits<float>::max())));
+  // The root's split: the largest lambda of any node.
+  {
+    const glm::vec3 g = glm::max(glm::max(gridMin - eye, eye - gridMax), glm::vec3(0.0f));
+    f->root = splitLod(levelCount, fn.lambdaAt(std::sqrt(static_cast<double>(glm::dot(g, g)))), options.transition,
+                       options.rounding);
+  }
+  f->clip = clipBox(object, splitLod(levelCount, options.lambda, options.transition, options.rounding));
+  if (f->root.drawn_level > 0 || levelCount <= 1) {
+    if (f->root.drawn_level == 0) f->root.drawn_level = levelCount > 1 ? 1 : 0;
+    const Bounds b = object.bounds();
+    float far2 = 0.0f;
+    for (int k = 0; k < 8; ++k) {
+      const glm::vec3 p((k & 1) ? b.max.x : b.min.x, (k & 2) ? b.max.y : b.min.y, (k & 4) ? b.max.z : b.min.z);
+      far2 = std::max(far2, glm::dot(p - eye, p - eye));
+    }
+    LodSplit coarse = splitLod(levelCount, fn.lambdaAt(std::sqrt(static_cast<double>(far2))), options.transition,
+                               options.rounding);
+    if (!std::isfinite(far2) || coarse.drawn_level < 1) coarse.drawn_level = 1;
+    if (levelCount > 1) f->clip = clipBox(object, coarse);
+  }
+}
+
 GLuint makeTexture(GLenum format, std::uint32_t w, std::uint32_t h) {
   GLuint t = 0;
   glCreateTextures(GL_TEXTURE_2D, 1, &t);
@@ -67,11 +162,14 @@ struct GlRenderer::Impl {
   GLuint vao = 0;
   GLuint prog_trace = 0, prog_raster = 0, prog_stats = 0, prog_reduce = 0, prog_scan = 0, prog_covered = 0,
          prog_approx = 0, prog_beam = 0;
+  // The ray caster and its tile beam with node granularity (shaders.h kNodeLodOn).
+  GLuint prog_trace_node = 0, prog_beam_node = 0;
   GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0, cube = 0, beam = 0;
+  GLuint node_ubo = 0;  // NodeUniforms, uniform binding 1
   std::uint64_t seen_bytes = 0, beam_bytes = 0;
   GLuint query = 0;
   GLuint empty_fbo = 0;  // attachment-less framebuffer for the query passes
-  std::uint64_t fixed_bytes = 0;  // ubo, lut, counters, dummy, cube (seen_bytes apart)
+  std::uint64_t fixed_bytes = 0;  // ubo, node_ubo, lut, counters, dummy, cube (seen_bytes apart)
 
   // GPU timing (GlOptions::gpu_timing): one GL_TIME_ELAPSED query, run as consecutive
   // segments between read-backs and summed into `timer_sum`.
@@ -192,6 +290,7 @@ struct GlRenderer::Impl {
 
   void bindCommon() {
     glBindBufferBase(GL_UNIFORM_BUFFER, 0, ubo);
+    glBindBufferBase(GL_UNIFORM_BUFFER, 1, node_ubo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLut, lut);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCounters, counters);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindSeen, seen != 0 ? seen : dummy);
@@ -319,11 +418,11 @@ GlRenderer::~GlRenderer() {
   Impl& m = *impl_;
   m.objects.destroyAll();
   m.destroyTargets();
-  GLuint progs[] = {m.prog_trace, m.prog_raster, m.prog_stats, m.prog_reduce,
-                    m.prog_scan,  m.prog_covered, m.prog_approx, m.prog_beam};
+  GLuint progs[] = {m.prog_trace,   m.prog_raster, m.prog_stats, m.prog_reduce,     m.prog_scan,
+                    m.prog_covered, m.prog_approx, m.prog_beam,  m.prog_trace_node, m.prog_beam_node};
   for (GLuint p : progs)
     if (p != 0) glDeleteProgram(p);
-  GLuint bufs[] = {m.ubo, m.lut, m.counters, m.seen, m.dummy, m.cube, m.beam};
+  GLuint bufs[] = {m.ubo, m.node_ubo, m.lut, m.counters, m.seen, m.dummy, m.cube, m.beam};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
   if (m.query != 0) glDeleteQueries(1, &m.query);
@@ -369,8 +468,12 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
     std::vector<std::pair<GLenum, std::vector<const char*>>> stages;
   };
   const P progs[] = {
-      {&m.prog_trace, "trace", {{GL_COMPUTE_SHADER, {kCommon, shaders::kTraceCompute}}}},
-      {&m.prog_beam, "beam", {{GL_COMPUTE_SHADER, {kCommon, shaders::kBeamCompute}}}},
+      {&m.prog_trace, "trace", {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLod, shaders::kTraceCompute}}}},
+      {&m.prog_beam, "beam", {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLod, shaders::kBeamCompute}}}},
+      {&m.prog_trace_node, "trace-node",
+       {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLodOn, shaders::kNodeLod, shaders::kTraceCompute}}}},
+      {&m.prog_beam_node, "beam-node",
+       {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLodOn, shaders::kNodeLod, shaders::kBeamCompute}}}},
       {&m.prog_raster, "raster", {{GL_VERTEX_SHADER, {kCommon, shaders::kRasterVertex}},
                                   {GL_FRAGMENT_SHADER, {kCommon, shaders::kRayBox, shaders::kRasterFragment}}}},
       {&m.prog_stats, "stats", {{GL_COMPUTE_SHADER, {kCommon, shaders::kStatsCompute}}}},
@@ -398,6 +501,8 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
     glVertexArrayElementBuffer(m.vao, m.cube);
   }
   m.ubo = makeBuffer(sizeof(FrameUniforms), nullptr);
+  m.node_ubo = makeBuffer(sizeof(NodeUniforms), nullptr);
+  m.fixed_bytes += bufferBytes(sizeof(NodeUniforms));
   const std::vector<float> luts = srgbLuts();
   m.lut = makeBuffer(luts.size() * sizeof(float), luts.data());
   m.counters = makeBuffer(sizeof(Counters), nullptr);
@@ -497,16 +602,19 @@ GpuTimes GlRenderer::lastGpuTimes() const {
 
 namespace {
 
-// The camera's and the options' checks, as CpuRenderer makes them.
-std::string validateFrame(const SvoObject& object, const Camera& camera, const RenderOptions& options) {
+// The camera's and the options' checks, as CpuRenderer makes them, and what `pipeline` cannot draw.
+std::string validateFrame(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                          Pipeline pipeline) {
   if (std::string e = validateCamera(camera); !e.empty()) return e;
   if (camera.projection != Projection::Perspective || camera.shift_x != 0.0 || camera.shift_y != 0.0 ||
       camera.jitter_x != 0.0 || camera.jitter_y != 0.0 || camera.near_depth != 0.0 ||
       camera.far_depth != std::numeric_limits<double>::infinity())
     return "the GL backend draws the symmetric perspective camera only (no orthographic, off-centre, jittered or "
            "near/far-clipped camera; the CPU backend draws them)";
-  if (options.node_lod.enabled)
-    return "the GL backend draws object-granular LOD only (node granularity: the CPU backend)";
+  if (options.node_lod.enabled && pipeline == Pipeline::Raster)
+    return "the GL raster pipeline draws object-granular LOD only: it submits one fixed list of boxes of one level "
+           "per frame, and a per-node cut would need a pass building that list (node granularity: the compute "
+           "pipeline or the CPU backend)";
   return validateOptions(object, options);
 }
 
@@ -535,15 +643,23 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   if (std::string e = m.objects.get(object, pipeline == Pipeline::Raster, &o); !e.empty()) return e;
   if (std::string e = m.ensureTargets(camera.width, camera.height); !e.empty()) return e;
 
-  const LodSplit lod = splitLod(object.levelCount(), options.lambda, options.transition, options.rounding);
   const CameraBasis basis = cameraBasis(camera);
+  // Node granularity (compute only; validateFrame): the root's split stands for the frame's
+  // (drawn level, statistics); every node's own is the shader's.
+  const bool nodeMode = options.node_lod.enabled;
+  NodeUniforms nu{};
+  NodeFrame nf{};
+  if (nodeMode) fillNodeUniforms(object, options, glm::vec3(basis.eye), &nu, &nf);
+  const LodSplit lod =
+      nodeMode ? nf.root : splitLod(object.levelCount(), options.lambda, options.transition, options.rounding);
   const Bounds grid = object.gridBounds();
   float zmin = 0.0f, zmax = 0.0f;
   gridDepthRange(grid, basis, &zmin, &zmax);
 
   FrameUniforms u{};
   // The CPU tracer's light vector (shading.h).
-  fillObjectUniforms(&u, object, lod, options, basis, lightDirection(options.shading, basis));
+  fillObjectUniforms(&u, object, lod, options, basis, lightDirection(options.shading, basis),
+                     nodeMode ? &nf.clip : nullptr);
   setClassicCamera(&u, basis.forward);
   const float codeRange = p.code_far - p.code_near;
   u.depth[0] = p.code_near;
@@ -558,8 +674,19 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   u.extra[3] = useBeam ? 1u : 0u;
   if (useBeam) m.ensureBeam(camera.width, camera.height);
 
-  // Boxes: 8 per level-L node in a transition, else the drawn level's nodes.
-  const std::uint64_t instances = lod.transition ? 8 * o->nodes[lod.level] : o->nodes[lod.drawn_level];
+  // Boxes: 8 per level-L node in a transition, else the drawn level's nodes. Under node
+  // granularity the distinct-box keys span every parent of every level (shaders.h nodeBoxKey).
+  std::uint64_t instances = lod.transition ? 8 * o->nodes[lod.level] : o->nodes[lod.drawn_level];
+  if (nodeMode) {
+    instances = 0;
+    for (std::uint32_t l = 0; l + 1 < o->levels; ++l) instances += 8 * o->nodes[l];
+    if (options.count_voxels && (instances >= 0xFFFFFFFFull || align16((instances + 1 + 31) / 32 * 4) >
+                                                                   static_cast<std::uint64_t>(m.objects.max_ssbo)))
+      return "counting the distinct boxes of a node-granular frame needs one bit per box of every level (" +
+             std::to_string(instances) + "), more than this GPU's storage-block limit or 32-bit keys allow; "
+             "render with count_voxels off";
+    glNamedBufferSubData(m.node_ubo, 0, sizeof nu, &nu);
+  }
   if (pipeline == Pipeline::Raster) {
     const float extent = glm::length(grid.extent());
     const float farClip = std::max(zmax, 0.0f) * 1.01f + 1e-3f * extent;
@@ -585,11 +712,11 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
 
   if (pipeline == Pipeline::Compute) {
     if (useBeam) {
-      glUseProgram(m.prog_beam);
+      glUseProgram(nodeMode ? m.prog_beam_node : m.prog_beam);
       glDispatchCompute(((camera.width + 15) / 16 + 7) / 8, ((camera.height + 15) / 16 + 7) / 8, 1);
       glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
     }
-    glUseProgram(m.prog_trace);
+    glUseProgram(nodeMode ? m.prog_trace_node : m.prog_trace);
     m.bindImages(true);
     m.dispatchImage(camera.width, camera.height);
   } else {
@@ -636,7 +763,8 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   m.last_far = p.code_far;
 
   *st = FrameStats{};
-  st->lambda = options.lambda;
+  // Node granularity: the root's split (the finest any node asks for), as CpuRenderer reports it.
+  st->lambda = nodeMode ? static_cast<double>(lod.level) + lod.weight : options.lambda;
   st->level = lod.level;
   st->weight = lod.weight;
   st->drawn_level = lod.drawn_level;
@@ -667,7 +795,7 @@ std::string GlRenderer::draw(const SvoObject& object, const Camera& camera, cons
   if (options.transition == Transition::CrossFade)
     return "the cross-fade transition blends two read-back images: use render(), not draw()";
   const auto start = Clock::now();
-  if (std::string e = validateFrame(object, camera, options); !e.empty()) return e;
+  if (std::string e = validateFrame(object, camera, options, pipeline_); !e.empty()) return e;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return bind.error();
@@ -687,7 +815,7 @@ std::string GlRenderer::render(const SvoObject& object, const Camera& camera, co
                                Frame* frame) {
   if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = Clock::now();
-  if (std::string e = validateFrame(object, camera, options); !e.empty()) return e;
+  if (std::string e = validateFrame(object, camera, options, pipeline_); !e.empty()) return e;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return bind.error();
@@ -736,7 +864,7 @@ std::string GlRenderer::render(const SvoObject& object, const Camera& camera, co
 std::string GlRenderer::measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
                                        float near_depth, float far_depth, MinDepthMethod method,
                                        std::uint64_t reduction_stop_pixels, PatternMeasure* out) {
-  if (std::string e = validateFrame(object, camera, options); !e.empty()) return e;
+  if (std::string e = validateFrame(object, camera, options, pipeline_); !e.empty()) return e;
   if (!(std::isfinite(near_depth) && std::isfinite(far_depth) && far_depth > near_depth))
     return "depth range must be finite with near < far";
   {

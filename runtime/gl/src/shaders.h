@@ -197,27 +197,29 @@ void fracFor(float c, float s, uint across, bool high, out float lo, out float h
   else if (across == 2u) { lo = high ? 0.0 : 1.0 - s; hi = high ? s : 1.0; }
   else { lo = 0.5 - 0.5 * s; hi = 0.5 + 0.5 * s; }
 }
-// Fraction box [lo, hi] per axis of the redundant node in `slot` with fade index `fi`.
-void redundantFractions(uint slot, uint fi, out vec3 lo, out vec3 hi) {
+// Fraction box [lo, hi] per axis of the redundant node in `slot` with fade index `fi`, shrunk
+// to scale s (redundantFractions: the frame's uCam.w; node granularity passes the node's own).
+void redundantFractionsS(uint slot, uint fi, float s, out vec3 lo, out vec3 hi) {
   vec4 d = bDir[slot * 15u + fi];
   uint across = (d.x != 0.0 || d.y != 0.0 || d.z != 0.0) ? uMode.w : 0u;
-  float s = uCam.w;
   fracFor(d.x, s, across, (slot & 1u) != 0u, lo.x, hi.x);
   fracFor(d.y, s, across, (slot & 2u) != 0u, lo.y, hi.y);
   fracFor(d.z, s, across, (slot & 4u) != 0u, lo.z, hi.z);
 }
+void redundantFractions(uint slot, uint fi, out vec3 lo, out vec3 hi) { redundantFractionsS(slot, fi, uCam.w, lo, hi); }
 // Surface attributes of what a box shows. The light it receives depends on the ray (the
 // two-sided rule), so Surf keeps the renormalised normals and surfLight computes the factor.
 // n0: the parent's normal, n1 the node's; lerp: a real child mid-transition, whose factor is
-// the parent's and its own interpolated by w (renderer.h), else n1's factor alone.
-struct Surf { vec3 color; vec3 n0; vec3 n1; bool lerp; uint id; };
-Surf realChildSurf(uint level, uint parent, uint ci, bool transition) {
+// the parent's and its own interpolated by w (renderer.h), else n1's factor alone. w: the
+// transition weight (the frame's uCam.z, or under node granularity the parent node's own).
+struct Surf { vec3 color; vec3 n0; vec3 n1; bool lerp; float w; uint id; };
+Surf realChildSurfW(uint level, uint parent, uint ci, bool transition, float w) {
   Surf s;
   vec3 cc = colorAt(level + 1u, ci);
   vec3 cn = normalAt(level + 1u, ci);
   s.n1 = normalizeOr(cn, cn);
+  s.w = w;
   if (transition) {
-    float w = uCam.z;
     vec3 pc = colorAt(level, parent);
     vec3 pn = normalAt(level, parent);
     precise vec3 col = pc + (cc - pc) * w;
@@ -232,6 +234,9 @@ Surf realChildSurf(uint level, uint parent, uint ci, bool transition) {
   s.id = nodeId(level + 1u, ci);
   return s;
 }
+Surf realChildSurf(uint level, uint parent, uint ci, bool transition) {
+  return realChildSurfW(level, parent, ci, transition, uCam.z);
+}
 Surf nodeSurf(uint level, uint i) {
   Surf s;
   s.color = colorAt(level, i);
@@ -239,19 +244,138 @@ Surf nodeSurf(uint level, uint i) {
   s.n1 = normalizeOr(n, level == 0u ? vec3(0.0, 0.0, 1.0) : n);
   s.n0 = s.n1;
   s.lerp = false;
+  s.w = 0.0;
   s.id = nodeId(level, i);
   return s;
 }
-// ambient + diffuse * Lambert of the surface seen along the ray direction d.
-float surfLight(vec3 n0, vec3 n1, bool lerp, vec3 d) {
+// ambient + diffuse * Lambert of the surface seen along the ray direction d, the two factors
+// interpolated by w when lerp.
+float surfLightW(vec3 n0, vec3 n1, bool lerp, float w, vec3 d) {
   if (lerp) {
     // The light each normal receives is interpolated, not the normal (renderer.h).
     precise float k0 = lightOf(n0, d);
     precise float k1 = lightOf(n1, d);
-    precise float k = k0 + (k1 - k0) * uCam.z;
+    precise float k = k0 + (k1 - k0) * w;
     return k;
   }
   return lightOf(n1, d);
+}
+float surfLight(vec3 n0, vec3 n1, bool lerp, vec3 d) { return surfLightW(n0, n1, lerp, uCam.z, d); }
+)GLSL";
+
+// Node granularity (RenderOptions::node_lod; renderer.h NodeLod, docs/GL.md "Node
+// granularity"), for the ray caster and the tile beam: cpu_trace.cpp's nodeDrawState. Every
+// program that includes kNodeLod gets kNodeLodOn before it in its node variant (kNodeLod true:
+// the walk gives every node its own DrawState) and not in its object variant (kNodeLod false:
+// the compiler drops those branches, and the walk is the object-granular one unchanged). The
+// per-level thresholds are cpu_trace.cpp initNodeLod's, computed on the CPU in double and
+// uploaded as floats (gl_renderer.cpp fillNodeUniforms); the nearest-point distance is the same
+// float expression; lambda itself is computed here in float (the CPU's is double), so the
+// weight of a node that is drawn can differ from the CPU's by a few float ulps of |log2 d|
+// (docs/GL.md says how much that moves a pixel).
+inline constexpr const char* kNodeLodOn = "#define SVO_NODE_LOD 1\n";
+inline constexpr const char* kNodeLod = R"GLSL(
+#ifdef SVO_NODE_LOD
+const bool kNodeLod = true;
+#else
+const bool kNodeLod = false;
+#endif
+layout(std140, binding = 1) uniform NodeU {
+  uvec4 uNode;      // x form (0 log2, 1 linear, 2 constant), y bit l: always[l], z level count,
+                    // w transition (0 paper, 1 center, 2 discrete)
+  uvec4 uNodeOpt;   // x shrink curve (1 linear), y rounding (1 nearest; the thresholds hold it)
+  vec4 uNodeEye;    // xyz: the eye in the object's space minus the grid minimum (NodeCx::eye)
+  vec4 uNodeFn;     // x floor(a), y a - floor(a) (below 1), z b: lambda(d) = x + (y - g(d))
+  vec4 uNodeCell[17];  // xyz: level l's cell edges (NodeCx::cell), w: near2[l]
+};
+// How a node's children are drawn (cpu_trace.h DrawState; the scale is shrinkScale(w), taken
+// where a redundant box needs it).
+struct DrawState { bool drawn; bool transition; float w; };
+float nodeShrink(float w) {
+  if (!(w > 0.0)) return 1.0;
+  if (w >= 1.0) return 0.0;
+  return uNodeOpt.x != 0u ? 1.0 - w : sqrt(1.0 - w);
+}
+// The node of `level` at integer cell coordinates c: descended (drawn false) when its cell's
+// nearest point is within near2 of the eye, else its children drawn with the split of its own
+// lambda, clamped so that it is never coarser than level + 1 (cpu_trace.cpp nodeDrawState).
+DrawState nodeDrawState(uint level, uvec3 c) {
+  DrawState ds;
+  ds.drawn = false;
+  ds.transition = false;
+  ds.w = 0.0;
+  uint finest = uNode.z - 1u;
+  bool last = level + 1u >= finest;  // its children are the finest level
+  bool always = ((uNode.y >> level) & 1u) != 0u;
+  precise float d2 = 0.0;
+  if (!always) {
+    vec3 cell = uNodeCell[level].xyz;
+    for (int a = 0; a < 3; ++a) {
+      precise float lo = float(c[a]) * cell[a];
+      precise float hi = lo + cell[a];
+      float e = uNodeEye[a];
+      precise float g = e < lo ? lo - e : (e > hi ? e - hi : 0.0);
+      d2 += g * g;
+    }
+  }
+  if (always || d2 <= uNodeCell[level].w) {
+    ds.drawn = last;  // descended, or at the level above the finest the finest without transition
+    return ds;
+  }
+  ds.drawn = true;
+  if (uNode.w == 2u) return ds;  // discrete: the children as full cells, no weight
+  // x = lambda - floor(a): the integer part of a is kept apart so that the weight of a
+  // constant function is float(a - floor(a)) exactly, as the CPU's.
+  float x = uNodeFn.y;
+  if (uNode.x == 0u) {
+    if (d2 > 0.0) {
+      precise float v = uNodeFn.y - 0.5 * log2(d2);
+      x = v;
+    } else {
+      x = uintBitsToFloat(0x7F800000u);  // the eye in the cell: +inf, the finest level
+    }
+  } else if (uNode.x == 1u) {
+    precise float v = uNodeFn.y - uNodeFn.z * sqrt(d2);
+    x = v;
+  }
+  // renderer.cpp's splitLod (paper and center) of lambda = floor(a) + x, clamped to 0..finest.
+  const float below1 = uintBitsToFloat(0x3F7FFFFFu);  // std::nextafter(1.0f, 0.0f)
+  uint drawnLevel;
+  bool transition;
+  float w;
+  if (!(x > -uNodeFn.x)) {  // lambda <= 0
+    drawnLevel = 1u;
+    transition = true;
+    w = 0.0;
+  } else if (x >= float(finest) - uNodeFn.x) {  // lambda >= finest
+    drawnLevel = finest;
+    transition = false;
+    w = 0.0;
+  } else {
+    float f = floor(x);
+    drawnLevel = uint(int(uNodeFn.x) + int(f)) + 1u;
+    transition = true;
+    precise float r = x - f;
+    w = min(r, below1);
+  }
+  ds.transition = true;
+  if (drawnLevel == level + 1u) {
+    ds.transition = transition;
+    ds.w = w;
+  } else if (drawnLevel < level + 1u) {
+    ds.w = 0.0;  // entered below what its own lambda asks (a nearer ancestor committed to this level)
+  } else {
+    ds.w = below1;  // the threshold's rounding: lambda just reaches the next level
+  }
+  return ds;
+}
+// The distinct-box key of slot `slot` of node `idx` of `level` (FrameStats::voxels_drawn): one
+// number per (parent, slot) over all levels, since under node granularity a frame draws boxes
+// of several levels. 1 + 8 * (nodes above `level` + idx) + slot.
+uint nodeBoxKey(uint level, uint idx, uint slot) {
+  uint base = 0u;
+  for (uint l = 0u; l < level; ++l) base += bLevel[l].nodeCount;
+  return (base + idx) * 8u + slot + 1u;
 }
 )GLSL";
 
@@ -322,11 +446,22 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
   vec3 sT0[17];
   vec3 sTm[17];
   vec3 sT1[17];
+  // Node granularity (kNodeLod): each node's cell coordinates and DrawState (flags: 1 drawn,
+  // 2 transition; its weight).
+  uvec3 sCell[17];
+  uint sDraw[17];
+  float sW[17];
   int depth = 0;
   // Hits leave the loop by break, not return.
   bool found = false;
   sIdx[0] = 0u; sMask[0] = maskAt(0u, 0u); sT0[0] = t0; sT1[0] = t1;
   { precise vec3 tm = 0.5 * (t0 + t1); sTm[0] = tm; sNext[0] = firstChild(t0, tm); }
+  if (kNodeLod) {
+    DrawState ds = nodeDrawState(0u, uvec3(0u));
+    sCell[0] = uvec3(0u);
+    sDraw[0] = (ds.drawn ? 1u : 0u) | (ds.transition ? 2u : 0u);
+    sW[0] = ds.w;
+  }
   while (depth >= 0) {
     uint m = sNext[depth];
     if (m == 8u) { --depth; continue; }
@@ -347,8 +482,17 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
     uint idx = sIdx[depth];
     uint mask = sMask[depth];
     bool real = ((mask >> slot) & 1u) != 0u;
+    // Whether this node's children are the drawn boxes, with a transition, at weight w: the
+    // frame's (object granularity) or the node's own.
     bool drawnHere = level == last;
-    if (!real && !(drawnHere && transition)) continue;
+    bool trans = transition;
+    float w = uCam.z;
+    if (kNodeLod) {
+      drawnHere = (sDraw[depth] & 1u) != 0u;
+      trans = (sDraw[depth] & 2u) != 0u;
+      w = sW[depth];
+    }
+    if (!real && !(drawnHere && trans)) continue;
     float ce = max(max(c0.x, c0.y), c0.z);
     float cx = min(min(c1.x, c1.y), c1.z);
     gVisited += 1u;
@@ -357,14 +501,14 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
       if (real) {
         uint ci = childIndex(level, idx, slot, mask);
         tHit = max(ce, 0.0);
-        surf = realChildSurf(level, idx, ci, transition);
-        key = transition ? idx * 8u + slot + 1u : ci + 1u;
+        surf = realChildSurfW(level, idx, ci, trans, w);
+        key = kNodeLod ? nodeBoxKey(level, idx, slot) : (transition ? idx * 8u + slot + 1u : ci + 1u);
         found = true;
         break;
       }
       uint fi = uMode.y != 0u ? 14u : fadeIndexAt(level, idx, slot, mask);
       vec3 lo, hi;
-      redundantFractions(slot, fi, lo, hi);
+      redundantFractionsS(slot, fi, kNodeLod ? nodeShrink(w) : uCam.w, lo, hi);
       float be = -kBig, bx = kBig;
       for (int a = 0; a < 3; ++a) {
         float l = lo[a], h = hi[a];
@@ -375,7 +519,7 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
       if (!(be < bx && bx > tStart && be < tEnd)) continue;
       tHit = max(be, 0.0);
       surf = nodeSurf(level, idx);
-      key = idx * 8u + slot + 1u;
+      key = kNodeLod ? nodeBoxKey(level, idx, slot) : idx * 8u + slot + 1u;
       found = true;
       break;
     }
@@ -385,6 +529,13 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
     sT0[depth + 1] = c0;
     sT1[depth + 1] = c1;
     { precise vec3 ctm = 0.5 * (c0 + c1); sTm[depth + 1] = ctm; sNext[depth + 1] = firstChild(c0, ctm); }
+    if (kNodeLod) {
+      uvec3 cc = 2u * sCell[depth] + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u);
+      DrawState ds = nodeDrawState(level + 1u, cc);
+      sCell[depth + 1] = cc;
+      sDraw[depth + 1] = (ds.drawn ? 1u : 0u) | (ds.transition ? 2u : 0u);
+      sW[depth + 1] = ds.w;
+    }
     ++depth;
   }
   return found;
@@ -409,7 +560,7 @@ void main() {
     vec3 d = rayDir(texel.x, y);
     if (inside && traceRay(uEye.xyz, d, t, s, key)) {
       uint code = depthCode(t);
-      imageStore(iColor, texel, uvec4(shade(s.color, surfLight(s.n0, s.n1, s.lerp, d)), 255u));
+      imageStore(iColor, texel, uvec4(shade(s.color, surfLightW(s.n0, s.n1, s.lerp, s.w, d)), 255u));
       imageStore(iDepth, texel, vec4(t));
       imageStore(iDepthId, texel, uvec4(code, s.id, 0u, 0u));
       imageStore(iKey, texel, uvec4(key));
@@ -435,9 +586,10 @@ void main() {
 
 // The tile beam (docs/RUNTIME.md "Tile beam"; cpu_beam.cpp, the same walk): one invocation per
 // 16 x 16 tile of the image walks the tile's frustum through the octree front to back and
-// writes the lowest t of the boxes of the level whose children are drawn that the frustum may
-// touch (less a rounding margin), or +inf when it touches none. The classic camera only (the
-// GL object renderer's): planes through the eye.
+// writes the lowest t of the boxes of the level whose children are drawn (under node
+// granularity: of the nodes whose DrawState is drawn) that the frustum may touch (less a
+// rounding margin), or +inf when it touches none. The classic camera only (the GL object
+// renderer's): planes through the eye.
 inline constexpr const char* kBeamCompute = R"GLSL(
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(std430, binding = 11) writeonly buffer BBeam { float bBeamLo[]; };
@@ -494,7 +646,9 @@ void main() {
     float blo = tc - th;
     float pad = tPad + 1e-4 * max(abs(blo), abs(tc + th));
     if (any && blo - 2.0 * pad >= lo) continue;
-    if (level == target) {
+    // Under node granularity the walk stops at the nodes whose children are drawn (cpu_beam.cpp).
+    bool leaf = kNodeLod ? nodeDrawState(level, uvec3(ix, iy, iz)).drawn : level == target;
+    if (leaf) {
       lo = any ? min(lo, blo - pad) : blo - pad;
       any = true;
       continue;

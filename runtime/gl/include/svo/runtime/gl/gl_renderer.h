@@ -154,6 +154,9 @@ class GlRenderer final : public Renderer {
   // Renders like CpuRenderer: same Frame contents and statistics, except
   // FrameStats::nodes_visited, which for the raster pipeline counts the boxes submitted
   // (instances) instead of cells a ray tested. render_ms includes the read-back.
+  // RenderOptions::node_lod (node granularity) is drawn by the compute pipeline, with the CPU
+  // renderer's rule; the raster pipeline refuses it with the reason (docs/GL.md "Node
+  // granularity"), as do draw() and measurePattern().
   std::string render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
                      Frame* frame) override;
 
