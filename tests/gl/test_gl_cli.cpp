@@ -57,6 +57,42 @@ TEST(GlCli, BackendGlMatchesCpu) {
   EXPECT_EQ(run(in + " -o " + dir + "x.png --backend vulkan"), 1);
 }
 
+// --granularity node --backend gl: the compute pipeline draws the CPU backend's node-granular
+// frames (ids on all but <= 0.5% of pixels, along a dolly that sweeps the levels); the raster
+// pipeline is a usage error (exit 1) that writes nothing.
+TEST(GlCli, NodeGranularityOnTheComputePipeline) {
+  SVO_GL_OR_SKIP(gl);
+  (void)gl;
+  if (!std::ifstream(tool()).good()) GTEST_SKIP() << "svo-render not built";
+  const std::string in = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
+  const std::string dir = ::testing::TempDir();
+  const std::string common =
+      in + " --width 96 --height 64 --frames 3 --path dolly --lod auto --granularity node --pixel-target 2";
+  ASSERT_EQ(run(common + " -o " + dir + "nc.png --ids " + dir + "nc.raw --stats " + dir + "nc.json"), 0);
+  ASSERT_EQ(run(common + " --backend gl -o " + dir + "ng.png --ids " + dir + "ng.raw --stats " + dir + "ng.json"), 0);
+  for (int k = 0; k < 3; ++k) {
+    char suffix[16];
+    std::snprintf(suffix, sizeof suffix, "_%04d.raw", k);
+    const std::vector<char> a = slurp(dir + "nc" + suffix), b = slurp(dir + "ng" + suffix);
+    ASSERT_EQ(a.size(), 96u * 64u * 4u);
+    ASSERT_EQ(b.size(), a.size());
+    std::size_t differ = 0, covered = 0;
+    for (std::size_t i = 0; i < a.size(); i += 4) {
+      differ += std::memcmp(&a[i], &b[i], 4) != 0 ? 1 : 0;
+      covered += (a[i] | a[i + 1] | a[i + 2] | a[i + 3]) != 0 ? 1 : 0;
+    }
+    EXPECT_GT(covered, 0u) << "frame " << k;
+    EXPECT_LE(differ, 96u * 64u / 200u) << "frame " << k;
+  }
+  const std::vector<char> js = slurp(dir + "ng.json");
+  EXPECT_NE(std::string(js.begin(), js.end()).find("\"granularity\":\"node\""), std::string::npos);
+  const std::string out = dir + "nr.png";
+  std::remove(out.c_str());
+  EXPECT_EQ(run(common + " --backend gl --gl-pipeline raster -o " + out), 1);
+  EXPECT_FALSE(std::ifstream(dir + "nr_0000.png").good()) << "no output";
+  EXPECT_FALSE(std::ifstream(out).good()) << "no output";
+}
+
 // Without any EGL vendor (an empty glvnd vendor list) no context can be created: svo-render
 // --backend gl says so and exits with code 4 (runtime), writes no image, and the CPU backend
 // in the same environment still renders.

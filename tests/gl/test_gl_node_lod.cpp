@@ -1,0 +1,352 @@
+// Node granularity (RenderOptions::node_lod; docs/GL.md "Node granularity") in the GL compute
+// ray caster against the CPU object renderer's (tests/runtime/test_node_lod.cpp):
+//  - shapes seen near and far, a walk over a heightfield and a close view of a baked mesh, with
+//    the screen-error function, paper, center and discrete: PipelinesMatchCpu's bounds (PSNR
+//    >= 40 dB, coverage differing on <= 0.5% of pixels, ids and depth on >= 99.5% of the pixels
+//    both cover) and the same drawn level, covered pixels, distinct boxes and cells tested;
+//  - a constant lambda function draws what the GL object-granular frame draws at that lambda;
+//  - the tile beam changes the cells tested, never the image;
+//  - the raster pipeline refuses node granularity with a reason, and keeps rendering.
+#include "baked_models.h"
+#include "gl_test_util.h"
+#include "svo/runtime/image_metrics.h"
+#include "svo/runtime/lod.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <set>
+#include <string>
+
+using namespace svo;
+using namespace svo::runtime;
+using svo::runtime::gl::Pipeline;
+
+namespace {
+
+constexpr std::uint32_t kW = 128, kH = 96;
+
+// The screen-error function of a camera (lod.h nodeLodFor) with pixel target p.
+NodeLod screenError(const SvoObject& obj, const Camera& cam, double p) {
+  LodParams lp;
+  lp.policy = LodPolicy::ScreenError;
+  lp.pixel_target = p;
+  NodeLod n;
+  EXPECT_EQ(nodeLodFor(obj, lp, cam, &n), "");
+  return n;
+}
+
+// The ground of test_node_lod.cpp (test::heightfield at 256^3); a walker's eye
+// just above it looking ahead and down.
+const SvoObject& ground() {
+  static const SvoObject o = test::toObject(test::heightfield(256), "ground256");
+  return o;
+}
+Camera walkCamera(double s, std::uint32_t w = 160, std::uint32_t h = 90) {
+  Camera c;
+  c.width = w;
+  c.height = h;
+  c.fov_deg = 60.0;
+  c.up = glm::dvec3(0, 0, 1);
+  c.eye = glm::dvec3(-0.95 + s, -0.9 + 0.4 * s, 0.0);
+  c.target = c.eye + glm::dvec3(1.0, 0.45, -0.22);
+  return c;
+}
+
+// The default view of `obj` from `dir`, moved to `scale` of its distance.
+Camera closer(const SvoObject& obj, std::uint32_t w, std::uint32_t h, glm::dvec3 dir, double scale) {
+  Camera c = test::viewOf(obj, w, h, dir);
+  c.eye = c.target + (c.eye - c.target) * scale;
+  return c;
+}
+
+// Levels of the nodes the pixels show (ids), to check that a case mixes levels.
+std::set<std::uint32_t> levelsShown(const Frame& f) {
+  std::set<std::uint32_t> s;
+  for (std::size_t i = 0; i < f.ids.size(); ++i)
+    if (f.coverage[i]) s.insert(format::nodeIdLevel(f.ids[i]));
+  return s;
+}
+
+struct Tally {
+  int total = 0, identical = 0, mixed = 0;
+  double worstPsnr = std::numeric_limits<double>::infinity(), worstCov = 0.0;
+};
+
+// The GL frame `f` against the CPU's `ref` (and, for the cells tested, the CPU's one-ray walk
+// `oneRay` with the same beam setting): PipelinesMatchCpu's bounds.
+void expectMatchesCpu(const Frame& ref, const Frame& oneRay, const Frame& f, const std::string& what, Tally* t) {
+  ASSERT_EQ(f.width, ref.width) << what;
+  ASSERT_EQ(f.color.size(), ref.color.size()) << what;
+  const double n = static_cast<double>(ref.width) * ref.height;
+  const double psnr = psnrSrgb(ref, f);
+  const PixelDiff pd = comparePixels(ref, f, 1);
+  ASSERT_GT(pd.covered_union, 300u) << what;
+  EXPECT_GE(psnr, 40.0) << what;
+  EXPECT_LE(static_cast<double>(pd.coverage_differ), 0.005 * n) << what;
+  std::uint64_t both = 0, idDiff = 0, depthDiff = 0;
+  for (std::size_t i = 0; i < f.coverage.size(); ++i) {
+    if (!f.coverage[i] || !ref.coverage[i]) continue;
+    ++both;
+    if (f.ids[i] != ref.ids[i]) ++idDiff;
+    if (std::fabs(f.depth[i] - ref.depth[i]) > 1e-4f * std::max(1.0f, ref.depth[i])) ++depthDiff;
+  }
+  EXPECT_LE(static_cast<double>(idDiff), 0.005 * static_cast<double>(both)) << what;
+  EXPECT_LE(static_cast<double>(depthDiff), 0.005 * static_cast<double>(both)) << what;
+  EXPECT_EQ(f.stats.drawn_level, ref.stats.drawn_level) << what;
+  EXPECT_EQ(f.stats.level, ref.stats.level) << what;
+  EXPECT_EQ(f.stats.lambda, ref.stats.lambda) << what;
+  EXPECT_NEAR(static_cast<double>(f.stats.pixels_covered), static_cast<double>(ref.stats.pixels_covered), 0.005 * n)
+      << what;
+  EXPECT_NEAR(static_cast<double>(f.stats.voxels_drawn), static_cast<double>(ref.stats.voxels_drawn),
+              0.02 * static_cast<double>(ref.stats.voxels_drawn) + 2.0)
+      << what;
+  EXPECT_NEAR(static_cast<double>(f.stats.nodes_visited), static_cast<double>(oneRay.stats.nodes_visited),
+              0.01 * static_cast<double>(oneRay.stats.nodes_visited))
+      << what;
+  ++t->total;
+  if (pd.pixels_differ == 0 && pd.coverage_differ == 0 && idDiff == 0 && depthDiff == 0) ++t->identical;
+  if (levelsShown(ref).size() >= 2) ++t->mixed;
+  t->worstPsnr = std::min(t->worstPsnr, psnr);
+  t->worstCov = std::max(t->worstCov, static_cast<double>(pd.coverage_differ) / n);
+}
+
+// One case: `o` (node_lod set) rendered by the CPU (default packets and beam, and one ray at a
+// time for the cell count) and by the GL compute pipeline.
+void compareCase(gl::GlRenderer& gl, const SvoObject& obj, const Camera& cam, const RenderOptions& o,
+                 const std::string& what, Tally* t) {
+  CpuRenderer cpu;
+  Frame ref, oneRay, f;
+  ASSERT_EQ(cpu.render(obj, cam, o, &ref), "") << what;
+  RenderOptions one = o;
+  one.packet_lanes = 1;
+  ASSERT_EQ(cpu.render(obj, cam, one, &oneRay), "") << what;
+  ASSERT_EQ(gl.render(obj, cam, o, &f), "") << what;
+  expectMatchesCpu(ref, oneRay, f, what, t);
+}
+
+void printTally(const char* name, const Tally& t) {
+  std::printf("%s: %d of %d GL images identical to the CPU's (colour, coverage, ids, depth), %d mixing levels; "
+              "worst PSNR %.2f dB, worst coverage difference %.4f%%\n",
+              name, t.identical, t.total, t.mixed, t.worstPsnr, 100.0 * t.worstCov);
+}
+
+}  // namespace
+
+// The test shapes (resolution 32) and a sphere shell at 64, far and near, two pixel targets,
+// three transitions.
+TEST(GlNodeLod, ShapesMatchCpu) {
+  SVO_GL_OR_SKIP(gl);
+  gl->setPipeline(Pipeline::Compute);
+  static const SvoObject sphere64 = test::toObject(test::sphereShell(64), "sphere64");
+  std::vector<std::pair<std::string, const SvoObject*>> objects;
+  for (test::GlShape& s : test::glShapes()) objects.push_back({s.name, &s.obj});
+  objects.push_back({"sphere64", &sphere64});
+  Tally t;
+  for (const auto& [name, obj] : objects) {
+    for (double scale : {1.0, 0.5}) {
+      const Camera cam = closer(*obj, kW, kH, {0.3, 0.4, 1.0}, scale);
+      for (double p : {4.0, 9.0}) {
+        for (Transition tr : {Transition::Paper, Transition::Center, Transition::Discrete}) {
+          RenderOptions o;
+          o.transition = tr;
+          o.node_lod = screenError(*obj, cam, p);
+          compareCase(*gl, *obj, cam, o,
+                      name + " scale " + std::to_string(scale) + " p " + std::to_string(p) + " " + transitionName(tr),
+                      &t);
+        }
+      }
+    }
+  }
+  printTally("shapes", t);
+  EXPECT_GE(t.mixed, t.total / 2);  // most cases draw several levels in one frame
+}
+
+// A walk over the ground: the near ground at the finest level, the far at coarse ones, in one
+// frame; the paper and discrete transitions, the screen-error function and the distance
+// policy's linear form (Eq. 2), a rounding floor case and the linear shrink curve.
+TEST(GlNodeLod, WalkOverHeightfieldMatchesCpu) {
+  SVO_GL_OR_SKIP(gl);
+  gl->setPipeline(Pipeline::Compute);
+  const SvoObject& obj = ground();
+  Tally t;
+  for (int k = 0; k < 4; ++k) {
+    const Camera cam = walkCamera(0.3 * k);
+    for (int variant = 0; variant < 4; ++variant) {
+      RenderOptions o;
+      o.transition = variant == 1 ? Transition::Discrete : Transition::Paper;
+      o.node_lod = screenError(obj, cam, 1.0);
+      if (variant == 2) {
+        LodParams lp;
+        lp.policy = LodPolicy::Distance;
+        lp.distance.form = DistanceForm::Linear;
+        lp.distance.spacing = 0.25;
+        ASSERT_EQ(nodeLodFor(obj, lp, cam, &o.node_lod), "");
+        ASSERT_EQ(o.node_lod.form, NodeLodForm::Linear);
+      }
+      if (variant == 3) {
+        o.transition = Transition::Discrete;
+        o.rounding = Rounding::Floor;
+        o.node_lod = screenError(obj, cam, 2.0);
+      }
+      if (variant == 0 && k % 2 == 1) o.shrink = ShrinkCurve::Linear;
+      compareCase(*gl, obj, cam, o, "walk frame " + std::to_string(k) + " variant " + std::to_string(variant), &t);
+    }
+  }
+  printTally("walk", t);
+  EXPECT_EQ(t.mixed, t.total);
+}
+
+// A close view of a baked mesh (as test_node_lod.cpp's tracers-agree case).
+TEST(GlNodeLod, BakedMeshCloseViewMatchesCpu) {
+  SVO_GL_OR_SKIP(gl);
+  gl->setPipeline(Pipeline::Compute);
+  const SvoObject* obj = test::baked("OBJ/spider.obj", 128);
+  if (obj == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
+  Camera cam = defaultCamera(obj->bounds(), 150, 100, 45.0);
+  cam.eye = cam.target + (cam.eye - cam.target) * 0.3;
+  Tally t;
+  for (Transition tr : {Transition::Paper, Transition::Center, Transition::Discrete}) {
+    for (double p : {1.0, 3.0}) {
+      RenderOptions o;
+      o.transition = tr;
+      o.node_lod = screenError(*obj, cam, p);
+      compareCase(*gl, *obj, cam, o, std::string("spider ") + transitionName(tr) + " p " + std::to_string(p), &t);
+    }
+  }
+  printTally("spider", t);
+  EXPECT_GE(t.mixed, 1);
+}
+
+// A lambda function that is the same everywhere (NodeLodForm::Constant) is object granularity
+// at that lambda. On llvmpipe (IEEE sqrt) bit for bit, statistics included; elsewhere the
+// redundant boxes' scale sqrt(1 - w) is the shader's own sqrt under node granularity and the
+// CPU's for object granularity, which may move a box edge by an ulp: at most 0.05% of pixels.
+TEST(GlNodeLod, ConstantFunctionIsObjectGranularity) {
+  SVO_GL_OR_SKIP(gl);
+  gl->setPipeline(Pipeline::Compute);
+  const bool exact = gl->contextInfo().renderer.find("llvmpipe") != std::string::npos;
+  int cases = 0, identical = 0;
+  for (test::GlShape& s : test::glShapes()) {
+    const double f = s.obj.finestLevel();
+    for (double scale : {1.0, 0.4}) {
+      const Camera cam = closer(s.obj, kW, kH, {-0.8, 0.2, 0.5}, scale);
+      for (double lambda : {0.0, 0.3, 2.0, 2.3, f - 1.6, f - 0.5, f - 0.3, f}) {
+        for (Transition tr : {Transition::Paper, Transition::Center, Transition::Discrete}) {
+          for (Rounding r : {Rounding::Nearest, Rounding::Floor}) {
+            if (r == Rounding::Floor && tr != Transition::Discrete) continue;
+            RenderOptions o;
+            o.lambda = lambda;
+            o.transition = tr;
+            o.rounding = r;
+            o.shape = lambda == f - 1.6 ? ShrinkShape::AlongFade : ShrinkShape::Clustered;
+            Frame want, got;
+            ASSERT_EQ(gl->render(s.obj, cam, o, &want), "");
+            RenderOptions n = o;
+            n.lambda = 0.0;  // not used under node granularity
+            n.node_lod.enabled = true;
+            n.node_lod.form = NodeLodForm::Constant;
+            n.node_lod.a = lambda;
+            ASSERT_EQ(gl->render(s.obj, cam, n, &got), "");
+            const std::string what = std::string(s.name) + " scale " + std::to_string(scale) + " lambda " +
+                                     std::to_string(lambda) + " " + transitionName(tr) +
+                                     (r == Rounding::Floor ? " floor" : "");
+            ++cases;
+            const bool same = got.color == want.color && got.ids == want.ids && got.depth == want.depth &&
+                              got.coverage == want.coverage;
+            identical += same;
+            EXPECT_EQ(got.stats.drawn_level, want.stats.drawn_level) << what;
+            EXPECT_EQ(got.stats.level, want.stats.level) << what;
+            EXPECT_DOUBLE_EQ(got.stats.lambda, static_cast<double>(want.stats.level) + want.stats.weight) << what;
+            if (exact) {
+              EXPECT_TRUE(same) << what;
+              EXPECT_EQ(got.stats.voxels_drawn, want.stats.voxels_drawn) << what;
+              EXPECT_EQ(got.stats.nodes_visited, want.stats.nodes_visited) << what;
+              EXPECT_EQ(got.stats.pixels_covered, want.stats.pixels_covered) << what;
+            } else {
+              const PixelDiff pd = comparePixels(want, got, 0);
+              EXPECT_LE(static_cast<double>(pd.pixels_differ + pd.coverage_differ), 0.0005 * kW * kH) << what;
+            }
+          }
+        }
+      }
+    }
+  }
+  std::printf("constant function: %d of %d GL images identical to object granularity (%s)\n", identical, cases,
+              gl->contextInfo().renderer.c_str());
+}
+
+// The tile beam under node granularity (kBeamCompute stops at the nodes whose DrawState is
+// drawn): the same images with and without it, never more cells; without it the cells are the
+// CPU's one-ray walk from the root.
+TEST(GlNodeLod, TileBeamSameImagesFewerCells) {
+  SVO_GL_OR_SKIP(gl);
+  gl->setPipeline(Pipeline::Compute);
+  CpuRenderer cpu;
+  int fewer = 0, cases = 0;
+  std::vector<std::pair<std::string, std::pair<const SvoObject*, Camera>>> views;
+  for (test::GlShape& s : test::glShapes())
+    views.push_back({s.name, {&s.obj, closer(s.obj, kW, kH, {0.3, 0.4, 1.0}, 0.35)}});
+  views.push_back({"ground", {&ground(), walkCamera(0.5)}});
+  for (const auto& [name, v] : views) {
+    const SvoObject& obj = *v.first;
+    const Camera& cam = v.second;
+    for (Transition tr : {Transition::Paper, Transition::Discrete}) {
+      RenderOptions o;
+      o.transition = tr;
+      o.node_lod = screenError(obj, cam, 2.0);
+      RenderOptions off = o;
+      off.beam = false;
+      Frame a, b, root;
+      ASSERT_EQ(gl->render(obj, cam, o, &a), "");
+      ASSERT_EQ(gl->render(obj, cam, off, &b), "");
+      const std::string what = name + " " + transitionName(tr);
+      EXPECT_EQ(a.color, b.color) << what;
+      EXPECT_EQ(a.ids, b.ids) << what;
+      EXPECT_EQ(a.depth, b.depth) << what;
+      EXPECT_EQ(a.coverage, b.coverage) << what;
+      EXPECT_EQ(a.stats.voxels_drawn, b.stats.voxels_drawn) << what;
+      EXPECT_LE(a.stats.nodes_visited, b.stats.nodes_visited) << what;
+      fewer += a.stats.nodes_visited < b.stats.nodes_visited;
+      ++cases;
+      off.packet_lanes = 1;
+      ASSERT_EQ(cpu.render(obj, cam, off, &root), "");
+      EXPECT_NEAR(static_cast<double>(b.stats.nodes_visited), static_cast<double>(root.stats.nodes_visited),
+                  0.01 * static_cast<double>(root.stats.nodes_visited))
+          << what;
+    }
+  }
+  std::printf("tile beam, node granularity: fewer cells tested in %d of %d cases\n", fewer, cases);
+  EXPECT_GT(fewer, 0);
+}
+
+// The raster pipeline draws one fixed list of boxes of one level per frame: render() and draw()
+// refuse node granularity with that reason and name the compute pipeline; the renderer keeps
+// rendering. Cross-fade is refused by both pipelines (validateOptions).
+TEST(GlNodeLod, RasterRefuses) {
+  SVO_GL_OR_SKIP(gl);
+  test::GlShape& s = test::glShapes()[0];
+  const Camera cam = test::viewOf(s.obj, 64, 48, {0.3, 0.4, 1.0});
+  RenderOptions o;
+  o.node_lod = screenError(s.obj, cam, 2.0);
+  Frame f;
+  FrameStats st;
+  gl->setPipeline(Pipeline::Raster);
+  const std::string e = gl->render(s.obj, cam, o, &f);
+  EXPECT_NE(e.find("raster"), std::string::npos) << e;
+  EXPECT_NE(e.find("compute"), std::string::npos) << e;
+  EXPECT_NE(e.find("one level"), std::string::npos) << e;
+  EXPECT_EQ(gl->draw(s.obj, cam, o, &st), e);
+  const Frame ok = test::renderWith(*gl, s.obj, cam, 3.0, Transition::Paper);
+  EXPECT_GT(ok.stats.pixels_covered, 0u);
+  for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
+    gl->setPipeline(p);
+    RenderOptions x = o;
+    x.transition = Transition::CrossFade;
+    EXPECT_NE(gl->render(s.obj, cam, x, &f).find("cross-fade"), std::string::npos) << gl->name();
+  }
+  gl->setPipeline(Pipeline::Compute);
+  EXPECT_EQ(gl->render(s.obj, cam, o, &f), "");
+  EXPECT_GT(f.stats.pixels_covered, 0u);
+}
