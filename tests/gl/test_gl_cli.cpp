@@ -59,7 +59,7 @@ TEST(GlCli, BackendGlMatchesCpu) {
 
 // --granularity node --backend gl: the compute pipeline draws the CPU backend's node-granular
 // frames (ids on all but <= 0.5% of pixels, along a dolly that sweeps the levels); the raster
-// pipeline is a usage error (exit 1) that writes nothing.
+// pipeline and scenes with --backend gl are usage errors (exit 1) that write nothing.
 TEST(GlCli, NodeGranularityOnTheComputePipeline) {
   SVO_GL_OR_SKIP(gl);
   (void)gl;
@@ -91,6 +91,17 @@ TEST(GlCli, NodeGranularityOnTheComputePipeline) {
   EXPECT_EQ(run(common + " --backend gl --gl-pipeline raster -o " + out), 1);
   EXPECT_FALSE(std::ifstream(dir + "nr_0000.png").good()) << "no output";
   EXPECT_FALSE(std::ifstream(out).good()) << "no output";
+  // Scenes: the GL scene renderer rasterizes, so node granularity is the CPU backend's there.
+  const std::string scene = dir + "gl_cli_node_scene.json";
+  {
+    std::ofstream f(scene);
+    f << "{\"format\":\"svo-scene\",\"version\":1,\"objects\":[{\"name\":\"g\",\"file\":\"" << in << "\"}],\n"
+      << "\"instances\":[{\"object\":\"g\",\"id\":3}]}\n";
+  }
+  const std::string sceneArgs = "--scene " + scene + " --width 48 --height 32 --lod auto --granularity node -o " + out;
+  EXPECT_EQ(run(sceneArgs + " --backend gl"), 1);
+  EXPECT_FALSE(std::ifstream(out).good()) << "no output";
+  EXPECT_EQ(run(sceneArgs), 0);
 }
 
 // Without any EGL vendor (an empty glvnd vendor list) no context can be created: svo-render
