@@ -654,6 +654,12 @@ void initNodeLod(const SvoObject& object, const RenderOptions& options, const gl
                          options.transition, options.rounding);
   }
   cx->lod = rootSplit;
+  {
+    // The root alone (or the object of one level): its own clip box, not options.lambda's.
+    const Bounds clip = clipBox(object, rootSplit);
+    cx->clipMin = clip.min;
+    cx->clipMax = clip.max;
+  }
   if (cx->lod.drawn_level > 0 || n.levelCount <= 1) {
     // Some node draws level >= 1: the clip box of the coarsest level any node draws. Every
     // node's nearest point is no farther than the farthest corner of the object's bounds that

@@ -244,7 +244,7 @@ TEST(GlNodeLod, ConstantFunctionIsObjectGranularity) {
             Frame want, got;
             ASSERT_EQ(gl->render(s.obj, cam, o, &want), "");
             RenderOptions n = o;
-            n.lambda = 0.0;  // not used under node granularity
+            n.lambda = f;  // not used under node granularity (nor its clip box)
             n.node_lod.enabled = true;
             n.node_lod.form = NodeLodForm::Constant;
             n.node_lod.a = lambda;

@@ -83,7 +83,7 @@ void expectConstantIsObject(const SvoObject& obj, const std::string& what) {
       ASSERT_EQ(r.render(obj, c, o, &want), "");
       for (int variant = 0; variant < 3; ++variant) {
         RenderOptions n = o;
-        n.lambda = 0.0;  // not used under node granularity
+        n.lambda = obj.finestLevel();  // not used under node granularity (nor its clip box)
         n.node_lod.enabled = true;
         n.node_lod.form = NodeLodForm::Constant;
         n.node_lod.a = l.lambda;

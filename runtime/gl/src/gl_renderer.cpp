@@ -76,7 +76,7 @@ struct NodeFrame {
 // the finest level without transition), and whether every node of the level is; the eye from
 // the grid's corner; the lambda function with a's integer part apart. Also the root's split
 // and the clip box of the coarsest level any node draws (or, when the root alone is drawn, the
-// clip box of options.lambda's split, as the CPU renderer's initContext leaves it).
+// root's clip box, as the CPU renderer's initNodeLod sets it).
 void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, const glm::vec3& eye, NodeUniforms* u,
                       NodeFrame* f) {
   *u = NodeUniforms{};
@@ -131,7 +131,7 @@ void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, con
     f->root = splitLod(levelCount, fn.lambdaAt(std::sqrt(static_cast<double>(glm::dot(g, g)))), options.transition,
                        options.rounding);
   }
-  f->clip = clipBox(object, splitLod(levelCount, options.lambda, options.transition, options.rounding));
+  f->clip = clipBox(object, f->root);  // the root alone: its own clip box
   if (f->root.drawn_level > 0 || levelCount <= 1) {
     if (f->root.drawn_level == 0) f->root.drawn_level = levelCount > 1 ? 1 : 0;
     const Bounds b = object.bounds();
