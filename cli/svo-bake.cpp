@@ -180,27 +180,9 @@ struct Args {
 // Returns -1 to continue, otherwise the exit code.
 int parseArgs(int argc, char** argv, Args* a) {
   std::vector<std::string> positional;
-  for (int i = 1; i < argc; ++i) {
-    std::string arg = argv[i];
-    std::string value;
-    bool hasInline = false;
-    if (arg.rfind("--", 0) == 0) {
-      const auto eq = arg.find('=');
-      if (eq != std::string::npos) {
-        value = arg.substr(eq + 1);
-        arg = arg.substr(0, eq);
-        hasInline = true;
-      }
-    }
-    auto next = [&](std::string* out) -> bool {
-      if (hasInline) {
-        *out = value;
-        return true;
-      }
-      if (i + 1 >= argc) return false;
-      *out = argv[++i];
-      return true;
-    };
+  for (cli::ArgCursor c(argc, argv); c.next();) {
+    const std::string arg = c.arg();
+    auto next = [&](std::string* out) { return c.value(out); };
     std::string v;
     if (arg == "-h" || arg == "--help") {
       std::fputs(kUsage, stdout);
@@ -266,7 +248,6 @@ int parseArgs(int argc, char** argv, Args* a) {
     } else if (!arg.empty() && arg[0] == '-' && arg != "-") {
       return cli::usageError("unknown option '" + arg + "'");
     } else {
-      if (hasInline) return cli::usageError("unknown option '" + std::string(argv[i]) + "'");
       positional.push_back(arg);
     }
   }

@@ -109,6 +109,33 @@ bool parseFloat(std::string_view s, double* out) {
   return true;
 }
 
+bool ArgCursor::next() {
+  if (++i_ >= argc_) return false;
+  arg_ = argv_[i_];
+  inline_.clear();
+  hasInline_ = false;
+  if (arg_.rfind("--", 0) == 0) {
+    const auto eq = arg_.find('=');
+    if (eq != std::string::npos) {
+      inline_ = arg_.substr(eq + 1);
+      arg_ = arg_.substr(0, eq);
+      hasInline_ = true;
+    }
+  }
+  return true;
+}
+
+bool ArgCursor::value(std::string* out) {
+  if (hasInline_) {
+    *out = inline_;
+    hasInline_ = false;
+    return true;
+  }
+  if (i_ + 1 >= argc_) return false;
+  *out = argv_[++i_];
+  return true;
+}
+
 bool parseBytes(const std::string& s, std::uint64_t* out) {
   if (s.empty()) return false;
   std::uint64_t mult = 1;

@@ -48,6 +48,27 @@ bool parseVec3(std::string_view s, double out[3]);  // "x,y,z"
 // A byte count: a positive integer, optionally with K, M, G or T (powers of 1024), at most 2^62.
 bool parseBytes(const std::string& s, std::uint64_t* out);
 
+// The arguments of argv one at a time, "--name=value" split into the name and an inline value
+// (svo-bake and svo-subdivide accept both "--name value" and "--name=value"):
+//   for (cli::ArgCursor c(argc, argv); c.next();) { c.arg() ...; c.value(&v) ... }
+class ArgCursor {
+ public:
+  ArgCursor(int argc, char** argv) : argc_(argc), argv_(argv) {}
+  // Moves to the next argument; false when none is left.
+  bool next();
+  const std::string& arg() const { return arg_; }
+  // The current option's value: the inline one, else the following argument (consumed);
+  // false when there is none.
+  bool value(std::string* out);
+
+ private:
+  int argc_;
+  char** argv_;
+  int i_ = 0;
+  std::string arg_, inline_;
+  bool hasInline_ = false;
+};
+
 // The machine's physical memory in bytes (0 when unknown): the default --max-memory.
 std::uint64_t physicalMemory();
 // This process's peak resident set size so far, in bytes (getrusage).

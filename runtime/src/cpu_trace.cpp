@@ -113,6 +113,15 @@ void fractionsFor(float c, float s, Across across, bool high, float* lo, float* 
   }
 }
 
+// The rule across the fade direction `dir` for the options' transition and shape.
+Across acrossFor(const float* dir, const RenderOptions& options) {
+  const bool anyAxis = dir[0] != 0.0f || dir[1] != 0.0f || dir[2] != 0.0f;
+  if (options.transition != Transition::Paper || !anyAxis) return Across::Center;
+  if (options.shape == ShrinkShape::AlongFade) return Across::Keep;
+  if (options.shape == ShrinkShape::Clustered) return Across::Inner;
+  return Across::Center;
+}
+
 struct StackEntry {
   std::uint64_t index;
   float t0[3];
@@ -541,12 +550,7 @@ void initContext(const SvoObject& object, const RenderOptions& options, double l
   for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
     for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
       const float* dir = object.direction(slot, k);
-      const bool anyAxis = dir[0] != 0.0f || dir[1] != 0.0f || dir[2] != 0.0f;
-      Across across = Across::Center;
-      if (options.transition == Transition::Paper && anyAxis) {
-        if (options.shape == ShrinkShape::AlongFade) across = Across::Keep;
-        if (options.shape == ShrinkShape::Clustered) across = Across::Inner;
-      }
+      const Across across = acrossFor(dir, options);
       for (int a = 0; a < 3; ++a)
         fractionsFor(dir[a], cx.scale, across, ((slot >> a) & 1u) != 0, &(*table)[slot][k][2 * a],
                      &(*table)[slot][k][2 * a + 1]);
@@ -634,12 +638,7 @@ void initNodeLod(const SvoObject& object, const RenderOptions& options, const gl
   for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
     for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
       const float* dir = object.direction(slot, k);
-      const bool anyAxis = dir[0] != 0.0f || dir[1] != 0.0f || dir[2] != 0.0f;
-      Across across = Across::Center;
-      if (options.transition == Transition::Paper && anyAxis) {
-        if (options.shape == ShrinkShape::AlongFade) across = Across::Keep;
-        if (options.shape == ShrinkShape::Clustered) across = Across::Inner;
-      }
+      const Across across = acrossFor(dir, options);
       for (int a = 0; a < 3; ++a) n.dir[slot][k][a] = dir[a];
       n.across[slot][k] = static_cast<std::uint8_t>(across);
     }
