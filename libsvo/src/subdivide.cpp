@@ -461,6 +461,15 @@ Error subdivideImpl(const std::string& name, const TriangleMesh& in, const Subdi
   // vertices keep their valence and new ones get 6 (4 on a boundary), so this covers every step.
   loop.init_weights(static_cast<std::size_t>(std::max(max_valence, 6)) + 1);
   if (!loop.attach(m)) return Error::make(ErrorCode::Internal, name + ": OpenMesh's Loop subdivider did not attach");
+  // Detached on every way out: SubdividerT's destructor detaches through a virtual cleanup(),
+  // which from the base destructor is pure ("pure virtual method called" on a cancelled or
+  // failed step, seen under the Debug ASan build).
+  struct Detach {
+    OpenMesh::Subdivider::Uniform::LoopT<Mesh>* loop;
+    ~Detach() {
+      loop->detach();  // a no-op once detached
+    }
+  } detachGuard{&loop};
   std::vector<std::array<std::uint32_t, 2>> ends;
   if (colored) colors.reserve(c.v);  // the final count at once: no copy on growth past the model
   for (int s = 0; s < steps; ++s) {
