@@ -18,6 +18,9 @@ set_target_properties(svo_runtime_gl PROPERTIES EXPORT_NAME runtime_gl)
 target_include_directories(svo_runtime_gl PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# The runtime's private headers (runtime/src): the node-granular LOD setup the CPU tracers use
+# (cpu_trace.h initNodeLod), so both backends draw from the same thresholds.
+target_include_directories(svo_runtime_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../src)
 target_link_libraries(svo_runtime_gl PUBLIC svo_runtime PRIVATE PkgConfig::SVO_EPOXY PkgConfig::SVO_EGL)
 svo_target_warnings(svo_runtime_gl)
 # Installed as svo::runtime_gl; svoConfig.cmake finds epoxy and egl again through pkg-config

@@ -223,23 +223,12 @@ Error parseCameraKeyframes(const std::string& text, const std::string& name, std
   out->clear();
   if (text.size() > kCameraPathMaxBytes) return Error::make(ErrorCode::InvalidFile, name + ": exceeds the camera path limit of 64 MiB");
   // As in scene files: a value nested too deep stops the parse before it is stored.
-  struct Stop {
-    std::string why;
-  };
   const json::parser_callback_t limits = [](int depth, json::parse_event_t, json&) {
-    if (depth > kMaxDepth) throw Stop{"JSON nested deeper than " + std::to_string(kMaxDepth) + " levels"};
+    if (depth > kMaxDepth) throw json_detail::ParseStop{"JSON nested deeper than " + std::to_string(kMaxDepth) + " levels"};
     return true;
   };
   json root;
-  try {
-    root = json::parse(text, limits, /*allow_exceptions=*/true, /*ignore_comments=*/false);
-  } catch (const Stop& stop) {
-    return Error::make(ErrorCode::InvalidFile, name + ": " + stop.why);
-  } catch (const json::exception& e) {
-    std::string what = e.what();
-    if (what.size() > 300) what = what.substr(0, 300) + "...";
-    return Error::make(ErrorCode::InvalidFile, name + ": not valid JSON (" + what + ")");
-  }
+  if (Error e = json_detail::parseText(text, name, limits, &root)) return e;
   return parseRoot(name, root, out);
 }
 

@@ -659,11 +659,10 @@ void initNodeLod(const SvoObject& object, const RenderOptions& options, const gl
     cx->clipMin = clip.min;
     cx->clipMax = clip.max;
   }
-  if (cx->lod.drawn_level > 0 || n.levelCount <= 1) {
+  if (cx->lod.drawn_level > 0) {
     // Some node draws level >= 1: the clip box of the coarsest level any node draws. Every
     // node's nearest point is no farther than the farthest corner of the object's bounds that
     // it holds, so the farthest corner's lambda bounds every node's from below.
-    if (cx->lod.drawn_level == 0) cx->lod.drawn_level = n.levelCount > 1 ? 1 : 0;
     const Bounds b = object.bounds();
     float far2 = 0.0f;
     for (int k = 0; k < 8; ++k) {
@@ -673,11 +672,9 @@ void initNodeLod(const SvoObject& object, const RenderOptions& options, const gl
     LodSplit coarse = splitLod(n.levelCount, n.fn.lambdaAt(std::sqrt(static_cast<double>(far2))),
                                options.transition, options.rounding);
     if (!std::isfinite(far2) || coarse.drawn_level < 1) coarse.drawn_level = 1;
-    if (n.levelCount > 1) {
-      const Bounds clip = clipBox(object, coarse);
-      cx->clipMin = clip.min;
-      cx->clipMax = clip.max;
-    }
+    const Bounds clip = clipBox(object, coarse);
+    cx->clipMin = clip.min;
+    cx->clipMax = clip.max;
   }
 }
 

@@ -3,6 +3,8 @@
 // to the runtime's sources.
 #pragma once
 
+#include "svo/runtime/error.h"
+
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
@@ -55,6 +57,28 @@ inline std::string unknownKey(const nlohmann::json& o, std::initializer_list<con
       return "unknown key " + quoteName(it.key()) +
              " (misspelt? unknown keys are errors; put application data under \"extras\")";
     }
+  }
+  return {};
+}
+
+// Thrown by a reader's parser callback to stop the parse with `why` (a limit it enforces while
+// the text is read, before the value is stored).
+struct ParseStop {
+  std::string why;
+};
+
+// Parses `text` with `callback` into *root: InvalidFile "<name>: <why>" when the callback stops
+// it, "<name>: not valid JSON (<parser message, at most 300 bytes>)" on a syntax error.
+inline Error parseText(const std::string& text, const std::string& name,
+                       const nlohmann::json::parser_callback_t& callback, nlohmann::json* root) {
+  try {
+    *root = nlohmann::json::parse(text, callback, /*allow_exceptions=*/true, /*ignore_comments=*/false);
+  } catch (const ParseStop& stop) {
+    return Error::make(ErrorCode::InvalidFile, name + ": " + stop.why);
+  } catch (const nlohmann::json::exception& e) {
+    std::string what = e.what();
+    if (what.size() > 300) what = what.substr(0, 300) + "...";
+    return Error::make(ErrorCode::InvalidFile, name + ": not valid JSON (" + what + ")");
   }
   return {};
 }

@@ -215,13 +215,10 @@ Error parseSceneFile(const std::string& text, const std::string& name, SceneFile
   // The callback sees every value as it is parsed: it stops the parse at the first one nested
   // too deep or past the instance/object count limits, so an absurd file is refused before its
   // values are stored.
-  struct Stop {
-    std::string why;
-  };
   std::string rootKey;
   std::size_t elements = 0;
   const json::parser_callback_t limits = [&](int depth, json::parse_event_t event, json& parsed) {
-    if (depth > kMaxDepth) throw Stop{"JSON nested deeper than " + std::to_string(kMaxDepth) + " levels"};
+    if (depth > kMaxDepth) throw json_detail::ParseStop{"JSON nested deeper than " + std::to_string(kMaxDepth) + " levels"};
     if (depth == 1 && event == json::parse_event_t::key) {
       rootKey = parsed.is_string() ? parsed.get<std::string>() : std::string();
       elements = 0;
@@ -229,24 +226,16 @@ Error parseSceneFile(const std::string& text, const std::string& name, SceneFile
                               event == json::parse_event_t::array_end)) {
       ++elements;
       if (rootKey == "instances" && elements > kSceneFileMaxInstances) {
-        throw Stop{"instances: more than " + std::to_string(kSceneFileMaxInstances) + " instances (the limit)"};
+        throw json_detail::ParseStop{"instances: more than " + std::to_string(kSceneFileMaxInstances) + " instances (the limit)"};
       }
       if (rootKey == "objects" && elements > kSceneFileMaxObjects) {
-        throw Stop{"objects: more than " + std::to_string(kSceneFileMaxObjects) + " objects (the limit)"};
+        throw json_detail::ParseStop{"objects: more than " + std::to_string(kSceneFileMaxObjects) + " objects (the limit)"};
       }
     }
     return true;
   };
   json root;
-  try {
-    root = json::parse(text, limits, /*allow_exceptions=*/true, /*ignore_comments=*/false);
-  } catch (const Stop& stop) {
-    return Error::make(ErrorCode::InvalidFile, name + ": " + stop.why);
-  } catch (const json::exception& e) {
-    std::string what = e.what();
-    if (what.size() > 300) what = what.substr(0, 300) + "...";
-    return Error::make(ErrorCode::InvalidFile, name + ": not valid JSON (" + what + ")");
-  }
+  if (Error e = json_detail::parseText(text, name, limits, &root)) return e;
   SceneFileDescription d;
   if (Error e = parseRoot(name, root, &d)) return e;
   *out = std::move(d);

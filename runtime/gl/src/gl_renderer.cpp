@@ -2,6 +2,7 @@
 // and the paper's GPU measurements (reduction, atomic minimum, pattern count, queries).
 #include "svo/runtime/gl/gl_renderer.h"
 
+#include "cpu_trace.h"
 #include "gl_common.h"
 #include "shaders.h"
 #include "svo/runtime/shading.h"
@@ -70,45 +71,27 @@ struct NodeFrame {
   Bounds clip;
 };
 
-// cpu_trace.cpp initNodeLod, step for step (the same float and double expressions, so the
-// same thresholds bit for bit), into the shader's uniforms: per level the cell edges and the
-// squared distance within which a node is descended (or, at the level above the finest, draws
-// the finest level without transition), and whether every node of the level is; the eye from
-// the grid's corner; the lambda function with a's integer part apart. Also the root's split
-// and the clip box of the coarsest level any node draws (or, when the root alone is drawn, the
-// root's clip box, as the CPU renderer's initNodeLod sets it).
+// The CPU tracers' node-LOD setup (cpu_trace.h initNodeLod, so the thresholds are the same bit
+// for bit) into the shader's uniforms: per level the cell edges and the squared distance within
+// which a node is descended (or, at the level above the finest, draws the finest level without
+// transition), and whether every node of the level is; the eye from the grid's corner; the lambda
+// function with a's integer part apart. Also the root's split and the clip box initNodeLod sets.
 void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, const glm::vec3& eye, NodeUniforms* u,
                       NodeFrame* f) {
   *u = NodeUniforms{};
   const NodeLod& fn = options.node_lod;
+  runtime::detail::Context cx;
   const Bounds grid = object.gridBounds();
-  const glm::vec3 gridMin = grid.min, gridMax = grid.max;
-  const glm::vec3 nEye = eye - gridMin;
-  const glm::vec3 extent = gridMax - gridMin;
-  const std::uint32_t levelCount = object.levelCount();
-  double gridFar2 = 0.0;
-  for (int k = 0; k < 8; ++k) {
-    const glm::dvec3 p((k & 1) ? extent.x : 0.0f, (k & 2) ? extent.y : 0.0f, (k & 4) ? extent.z : 0.0f);
-    const glm::dvec3 v = p - glm::dvec3(nEye);
-    gridFar2 = std::max(gridFar2, glm::dot(v, v));
-  }
-  const bool discrete = options.transition == Transition::Discrete;
+  cx.gridMin = grid.min;
+  cx.gridMax = grid.max;
+  runtime::detail::NodeCx n;
+  runtime::detail::initNodeLod(object, options, eye, &n, &cx);
+  const std::uint32_t levelCount = n.levelCount;
   const bool nearest = options.rounding == Rounding::Nearest;
-  const std::uint32_t finest = levelCount > 0 ? levelCount - 1 : 0;
   std::uint32_t always = 0;
   for (std::uint32_t l = 0; l < format::kMaxLevels; ++l) {
-    const glm::vec3 cell = extent / static_cast<float>(std::uint64_t{1} << l);
-    double value = static_cast<double>(l) + (discrete ? (nearest ? 1.5 : 2.0) : 1.0);
-    if (l + 1 >= finest) value = static_cast<double>(finest) - (discrete && nearest ? 0.5 : 0.0);
-    const double dist = fn.distanceFor(value);
-    float d2 = -1.0f;
-    if (dist >= 0.0) {
-      const double sq = dist * dist;
-      d2 = sq >= static_cast<double>(std::numeric_limits<float>::max()) ? std::numeric_limits<float>::max()
-                                                                       : static_cast<float>(sq);
-    }
-    set3(u->cell[l], cell, d2);
-    if (dist >= 0.0 && dist * dist > gridFar2 * (1.0 + 1e-6)) always |= 1u << l;
+    set3(u->cell[l], n.cell[l], n.near2[l]);
+    if (n.always[l]) always |= 1u << l;
   }
   u->node[0] = fn.form == NodeLodForm::Log2 ? 0u : fn.form == NodeLodForm::Linear ? 1u : 2u;
   u->node[1] = always;
@@ -116,7 +99,7 @@ void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, con
   u->node[3] = options.transition == Transition::Paper ? 0u : options.transition == Transition::Center ? 1u : 2u;
   u->opt[0] = options.shrink == ShrinkCurve::Linear ? 1u : 0u;
   u->opt[1] = nearest ? 1u : 0u;
-  set3(u->eye, nEye);
+  set3(u->eye, n.eye);
   // a = floor(a) + frac (a is finite: validateOptions): the shader adds the distance term to
   // frac only. |floor(a)| beyond 1e30 (far past the 16 levels) is held there, which draws the
   // same levels; frac is kept below 1 where rounding to float would reach it.
@@ -125,26 +108,9 @@ void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, con
   u->fn[0] = static_cast<float>(aInt);
   u->fn[1] = aFrac;
   u->fn[2] = static_cast<float>(std::min(fn.b, static_cast<double>(std::numeric_limits<float>::max())));
-  // The root's split: the largest lambda of any node.
-  {
-    const glm::vec3 g = glm::max(glm::max(gridMin - eye, eye - gridMax), glm::vec3(0.0f));
-    f->root = splitLod(levelCount, fn.lambdaAt(std::sqrt(static_cast<double>(glm::dot(g, g)))), options.transition,
-                       options.rounding);
-  }
-  f->clip = clipBox(object, f->root);  // the root alone: its own clip box
-  if (f->root.drawn_level > 0 || levelCount <= 1) {
-    if (f->root.drawn_level == 0) f->root.drawn_level = levelCount > 1 ? 1 : 0;
-    const Bounds b = object.bounds();
-    float far2 = 0.0f;
-    for (int k = 0; k < 8; ++k) {
-      const glm::vec3 p((k & 1) ? b.max.x : b.min.x, (k & 2) ? b.max.y : b.min.y, (k & 4) ? b.max.z : b.min.z);
-      far2 = std::max(far2, glm::dot(p - eye, p - eye));
-    }
-    LodSplit coarse = splitLod(levelCount, fn.lambdaAt(std::sqrt(static_cast<double>(far2))), options.transition,
-                               options.rounding);
-    if (!std::isfinite(far2) || coarse.drawn_level < 1) coarse.drawn_level = 1;
-    if (levelCount > 1) f->clip = clipBox(object, coarse);
-  }
+  f->root = cx.lod;
+  f->clip.min = cx.clipMin;
+  f->clip.max = cx.clipMax;
 }
 
 GLuint makeTexture(GLenum format, std::uint32_t w, std::uint32_t h) {
