@@ -78,16 +78,34 @@ bool outsideView(const CameraBasis& view, const Bounds& box) {
   return rect[1] < -0.5f || rect[0] > W - 0.5f || rect[3] < -0.5f || rect[2] > H - 0.5f;
 }
 
-// Per-thread scratch of the tile culling (one flag per BVH node and per leaf item), reused
-// across tiles and frames.
-std::vector<std::uint8_t>& tileOkNode() {
-  thread_local std::vector<std::uint8_t> v;
-  return v;
+// A tile's candidate: a drawn instance whose world box the tile's frustum may touch, with a
+// lower bound of the ray parameter t over its box (valid for every ray of the frame when the
+// camera's right and up are orthogonal to forward) and its tile beam, made on first use.
+struct TileCand {
+  std::uint32_t di = 0;
+  float lb = 0.0f;
+  float mn[3] = {0, 0, 0}, mx[3] = {0, 0, 0};
+  bool beamDone = false;
+  detail::BeamRange beam;
+};
+
+// Per-thread scratch of the tile culling (one flag per BVH node; per leaf item its candidate
+// index + 1, or 0), reused across tiles and frames.
+struct TileScratch {
+  std::vector<std::uint8_t> okNode;
+  std::vector<std::uint32_t> candOf;
+  std::vector<TileCand> cands;
+};
+TileScratch& tileScratch() {
+  thread_local TileScratch s;
+  return s;
 }
-std::vector<std::uint8_t>& tileOkItem() {
-  thread_local std::vector<std::uint8_t> v;
-  return v;
-}
+
+// At most this many candidates, a tile's rays test the candidates' boxes in order of their
+// lower bounds instead of walking the instance BVH (scripts/bench --only scene: at K = 4096 a
+// tile that touches anything touches about 6 instances on average, where a ray's BVH walk
+// tested about 16 boxes).
+constexpr std::size_t kListMax = 16;
 
 class CpuSceneRenderer final : public SceneRenderer {
  public:
@@ -229,6 +247,12 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   const float tNear = view.near_depth, tFar = view.far_depth;
   constexpr float kInfT = std::numeric_limits<float>::infinity();
   const bool useBeam = base.beam;
+  // The candidates' lower bounds of t hold when t is the depth along forward (in units of its
+  // length) for every ray: right and up orthogonal to forward (every basis made here is).
+  const float fwdLen = glm::length(view.forward);
+  const glm::vec3 fwdUnit = view.forward / fwdLen;
+  const bool boundsValid = std::fabs(glm::dot(view.right, fwdUnit)) <= 1e-6f * glm::length(view.right) &&
+                           std::fabs(glm::dot(view.up, fwdUnit)) <= 1e-6f * glm::length(view.up);
   std::atomic<std::uint64_t> beamTotal{0};
   std::atomic<std::uint64_t> visitedTotal{0}, bvhTotal{0}, rayTotal{0};
   std::vector<std::uint64_t> visitedPer(drawn_.size(), 0);
@@ -241,44 +265,45 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       std::uint64_t visited = 0, bvhVisited = 0, rays = 0;
       std::vector<std::pair<std::uint32_t, std::uint64_t>> perInstance;  // (drawn index, visits)
       StackItem stack[kStack];
-      // The tile beam per instance the tile's rays reach (cpu_trace.h), walked on first use in
-      // the instance's own space; consecutive rays mostly reach the same instances, so the
-      // list is searched from its end.
-      std::vector<std::pair<std::uint32_t, detail::BeamRange>> beams;
       std::uint64_t beamNodes = 0;
       const std::uint32_t px0 = X0 + ax0, py0 = Y0 + ay0, px1 = X0 + ax1, py1 = Y0 + ay1;
-      auto beamFor = [&](std::uint32_t di, const Instance& in) -> const detail::BeamRange& {
-        for (std::size_t k = beams.size(); k-- > 0;)
-          if (beams[k].first == di) return beams[k].second;
-        detail::BeamRange r;
-        r.any = true;
-        r.lo = -kInfT;
-        r.hi = kInfT;
-        detail::TileFrustum fr;
-        if (useBeam && in.cx.lod.drawn_level > 0 &&
-            detail::tileFrustum(in.identity ? view : objectBasis(view, in.rec->to_object), px0, py0, px1, py1, &fr))
-          r = detail::beamRange(in.cx, fr, &beamNodes);
-        beams.emplace_back(di, r);
-        return beams.back().second;
-      };
       // Tile culling: the BVH nodes and items whose world box the tile's frustum may touch
-      // (the others cannot be hit by any ray of the tile, so skipping them changes no hit). A
-      // tile that touches none traces nothing. The frustum walk's box tests count as BVH nodes.
-      std::vector<std::uint8_t>& okNode = tileOkNode();
-      std::vector<std::uint8_t>& okItem = tileOkItem();
-      bool anyItem = false;
+      // (the others cannot be hit by any ray of the tile, so skipping them changes no hit); the
+      // items become the tile's candidates. A tile that touches none traces nothing. The
+      // frustum walk's box tests count as BVH nodes.
+      TileScratch& ts = tileScratch();
+      std::vector<std::uint8_t>& okNode = ts.okNode;
+      std::vector<std::uint32_t>& candOf = ts.candOf;
+      std::vector<TileCand>& cands = ts.cands;
+      cands.clear();
+      auto addCand = [&](std::uint32_t pos) {
+        const std::uint32_t di = bvh_.items[pos];
+        const Bounds& b = boxes_[di];
+        TileCand c;
+        c.di = di;
+        for (int k = 0; k < 3; ++k) {
+          c.mn[k] = b.min[k];
+          c.mx[k] = b.max[k];
+        }
+        // Lower bound of t over the box: the nearest corner's depth along forward, in ray units.
+        const glm::vec3 mid = 0.5f * (b.min + b.max), half = 0.5f * (b.max - b.min);
+        const float z = (glm::dot(mid - view.eye, fwdUnit) - glm::dot(half, glm::abs(fwdUnit))) / fwdLen;
+        c.lb = z - 1e-4f * (1.0f + std::fabs(z));
+        candOf[pos] = static_cast<std::uint32_t>(cands.size()) + 1;
+        cands.push_back(c);
+      };
       if (!bvh_.empty()) {
         okNode.assign(bvh_.nodes.size(), 0);
-        okItem.assign(bvh_.items.size(), 0);
+        candOf.assign(bvh_.items.size(), 0);
         detail::TileFrustum tf;
         if (!detail::tileFrustum(view, px0, py0, px1, py1, &tf)) {
           std::fill(okNode.begin(), okNode.end(), 1);
-          std::fill(okItem.begin(), okItem.end(), 1);
-          anyItem = true;
+          for (std::uint32_t pos = 0; pos < bvh_.items.size(); ++pos) addCand(pos);
         } else {
           std::uint32_t todo[kStack];
           int nt = 0;
           todo[nt++] = 0;
+          bool overflow = false;
           while (nt > 0) {
             const std::uint32_t ni = todo[--nt];
             const BvhNode& node = bvh_.nodes[ni];
@@ -289,9 +314,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
             okNode[ni] = 1;
             if (node.count == 0) {
               if (nt + 2 > kStack) {  // cannot happen for a median-split tree of < 2^28 items
-                std::fill(okNode.begin(), okNode.end(), 1);
-                std::fill(okItem.begin(), okItem.end(), 1);
-                anyItem = true;
+                overflow = true;
                 break;
               }
               todo[nt++] = node.first;
@@ -300,14 +323,39 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
             }
             for (std::uint32_t k = 0; k < node.count; ++k) {
               const Bounds& b = boxes_[bvh_.items[node.first + k]];
-              if (node.count == 1 || detail::frustumMayTouch(tf, b.min, b.max)) {
-                okItem[node.first + k] = 1;
-                anyItem = true;
-              }
+              if (node.count == 1 || detail::frustumMayTouch(tf, b.min, b.max)) addCand(node.first + k);
             }
+          }
+          if (overflow) {
+            cands.clear();
+            std::fill(okNode.begin(), okNode.end(), 1);
+            std::fill(candOf.begin(), candOf.end(), 0);
+            for (std::uint32_t pos = 0; pos < bvh_.items.size(); ++pos) addCand(pos);
           }
         }
       }
+      // Few candidates: the rays test them in order of their lower bounds (ties by drawn
+      // index, so the order is the same for every thread count) and stop at the first whose
+      // bound is past the nearest hit; many: the rays walk the BVH over the tile's nodes.
+      const bool listMode = cands.size() <= kListMax;
+      if (listMode)
+        std::sort(cands.begin(), cands.end(), [](const TileCand& l, const TileCand& r) {
+          return l.lb < r.lb || (l.lb == r.lb && l.di < r.di);
+        });
+      // The tile beam per candidate (cpu_trace.h), walked on first use in the instance's space.
+      auto beamOf = [&](TileCand& c, const Instance& in) -> const detail::BeamRange& {
+        if (!c.beamDone) {
+          c.beamDone = true;
+          c.beam.any = true;
+          c.beam.lo = -kInfT;
+          c.beam.hi = kInfT;
+          detail::TileFrustum fr;
+          if (useBeam && in.cx.lod.drawn_level > 0 &&
+              detail::tileFrustum(in.identity ? view : objectBasis(view, in.rec->to_object), px0, py0, px1, py1, &fr))
+            c.beam = detail::beamRange(in.cx, fr, &beamNodes);
+        }
+        return c.beam;
+      };
       for (std::uint32_t y = Y0 + ay0; y < Y0 + ay1; ++y) {
         const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
         for (std::uint32_t x = X0 + ax0; x < X0 + ax1; ++x) {
@@ -328,7 +376,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
             if (nptr) *nptr = 0;
             if (vptr) *vptr = 0;
           }
-          if (!anyItem) continue;
+          if (cands.empty()) continue;
           const float stored = dptr ? *dptr : farValue;
           float tBound = tFar;
           if (dptr && nearerPasses) {
@@ -348,10 +396,6 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
           detail::Hit best, hit;
           std::uint32_t bestDrawn = 0xFFFFFFFFu;
           float tEnd = tBound;
-          // Each node's box is tested once, from its parent: the children hit are pushed with
-          // their entry t, farther first, and a popped node whose entry is beyond the best hit
-          // so far is skipped without a test. A leaf's items are tested against their own world
-          // boxes before the ray is mapped into the object.
           auto slab = [&](const float* mn, const float* mx, float tMaxNow, float* entry) {
             float t0 = tNear, t1 = tMaxNow;
             for (int a = 0; a < 3; ++a) {
@@ -363,57 +407,76 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
             *entry = t0;
             return t0 <= t1;
           };
-          int sp = 0;
-          float rootEntry;
-          ++bvhVisited;
-          if (okNode[0] && slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry)) stack[sp++] = {0u, rootEntry};
-          while (sp > 0) {
-            const StackItem it = stack[--sp];
-            if (!(it.entry < tEnd)) continue;
-            const BvhNode& node = bvh_.nodes[it.node];
-            if (node.count == 0) {
-              const BvhNode& a = bvh_.nodes[node.first];
-              const BvhNode& b = bvh_.nodes[node.first + 1];
-              float ea, eb;
-              const bool oa = okNode[node.first] != 0, ob = okNode[node.first + 1] != 0;
-              bvhVisited += static_cast<std::uint64_t>(oa) + static_cast<std::uint64_t>(ob);
-              const bool ha = oa && slab(a.min, a.max, tEnd, &ea), hb = ob && slab(b.min, b.max, tEnd, &eb);
-              if (sp + 2 > kStack) continue;  // cannot happen for a median-split tree of < 2^28 items
-              if (ha && hb) {
-                if (ea <= eb) {
-                  stack[sp++] = {node.first + 1, eb};
+          // Trace candidate c in its object's space; a nearer hit shortens the ray.
+          auto traceCand = [&](TileCand& c) {
+            const std::uint32_t di = c.di;
+            const Instance& in = insts_[drawn_[di]];
+            const detail::BeamRange& br = beamOf(c, in);
+            if (!br.any) return;  // no ray of this tile can hit the instance
+            const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
+            const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);
+            std::uint64_t v = 0;
+            const detail::TraceFn trace = in.cx.node != nullptr ? traceNode : traceObject;
+            if (trace(in.cx, oo, od, tNear, tEnd, br.lo, br.hi, &hit, &v) && hit.t < tEnd) {
+              best = hit;
+              bestDrawn = di;
+              tEnd = hit.t;
+            }
+            visited += v;
+            if (!perInstance.empty() && perInstance.back().first == di) perInstance.back().second += v;
+            else perInstance.emplace_back(di, v);
+          };
+          if (listMode) {
+            for (TileCand& c : cands) {
+              if (boundsValid && !(c.lb < tEnd)) break;
+              ++bvhVisited;
+              float ei;
+              if (slab(c.mn, c.mx, tEnd, &ei)) traceCand(c);
+            }
+          } else {
+            // Each node's box is tested once, from its parent: the children hit are pushed with
+            // their entry t, farther first, and a popped node whose entry is beyond the best hit
+            // so far is skipped without a test. A leaf's items are tested against their own
+            // world boxes before the ray is mapped into the object.
+            int sp = 0;
+            float rootEntry;
+            ++bvhVisited;
+            if (okNode[0] && slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry)) stack[sp++] = {0u, rootEntry};
+            while (sp > 0) {
+              const StackItem it = stack[--sp];
+              if (!(it.entry < tEnd)) continue;
+              const BvhNode& node = bvh_.nodes[it.node];
+              if (node.count == 0) {
+                const BvhNode& na = bvh_.nodes[node.first];
+                const BvhNode& nb = bvh_.nodes[node.first + 1];
+                float ea, eb;
+                const bool oa = okNode[node.first] != 0, ob = okNode[node.first + 1] != 0;
+                bvhVisited += static_cast<std::uint64_t>(oa) + static_cast<std::uint64_t>(ob);
+                const bool ha = oa && slab(na.min, na.max, tEnd, &ea), hb = ob && slab(nb.min, nb.max, tEnd, &eb);
+                if (sp + 2 > kStack) continue;  // cannot happen for a median-split tree of < 2^28 items
+                if (ha && hb) {
+                  if (ea <= eb) {
+                    stack[sp++] = {node.first + 1, eb};
+                    stack[sp++] = {node.first, ea};
+                  } else {
+                    stack[sp++] = {node.first, ea};
+                    stack[sp++] = {node.first + 1, eb};
+                  }
+                } else if (ha) {
                   stack[sp++] = {node.first, ea};
-                } else {
-                  stack[sp++] = {node.first, ea};
+                } else if (hb) {
                   stack[sp++] = {node.first + 1, eb};
                 }
-              } else if (ha) {
-                stack[sp++] = {node.first, ea};
-              } else if (hb) {
-                stack[sp++] = {node.first + 1, eb};
+                continue;
               }
-              continue;
-            }
-            for (std::uint32_t k = 0; k < node.count; ++k) {
-              if (!okItem[node.first + k]) continue;
-              const std::uint32_t di = bvh_.items[node.first + k];
-              float ei;
-              if (node.count > 1 && !slab(&boxes_[di].min.x, &boxes_[di].max.x, tEnd, &ei)) continue;
-              const Instance& in = insts_[drawn_[di]];
-              const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
-              const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);
-              const detail::BeamRange& br = beamFor(di, in);
-              if (!br.any) continue;  // no ray of this tile can hit the instance
-              std::uint64_t v = 0;
-              const detail::TraceFn trace = in.cx.node != nullptr ? traceNode : traceObject;
-              if (trace(in.cx, oo, od, tNear, tEnd, br.lo, br.hi, &hit, &v) && hit.t < tEnd) {
-                best = hit;
-                bestDrawn = di;
-                tEnd = hit.t;
+              for (std::uint32_t k = 0; k < node.count; ++k) {
+                const std::uint32_t ci = candOf[node.first + k];
+                if (ci == 0) continue;
+                TileCand& c = cands[ci - 1];
+                float ei;
+                if (node.count > 1 && !slab(c.mn, c.mx, tEnd, &ei)) continue;
+                traceCand(c);
               }
-              visited += v;
-              if (!perInstance.empty() && perInstance.back().first == di) perInstance.back().second += v;
-              else perInstance.emplace_back(di, v);
             }
           }
           if (bestDrawn == 0xFFFFFFFFu) continue;
