@@ -89,6 +89,8 @@ struct LevelData {
   std::vector<std::uint16_t> normals;  // per node, encodeNormalOct16
   std::vector<std::uint8_t> fade;      // per redundant slot (values 0..14), one byte each here;
                                        // packed to 4 bits in the file. Empty for the leaf level.
+  std::vector<std::uint8_t> slabs;     // per node, encodeSlab (slab.h); empty on every level = no
+                                       // shape section (format 1.0 files: whole cubes)
   std::size_t nodeCount() const { return normals.size(); }
 };
 
@@ -164,6 +166,8 @@ struct LevelView {
   const std::uint8_t* colors = nullptr;   // 3 * node_count bytes
   const std::uint8_t* normals = nullptr;  // little-endian uint16 per node
   const std::uint8_t* fade = nullptr;     // nibbles, low nibble first
+  const std::uint8_t* slabs = nullptr;    // node_count bytes, encodeSlab (slab.h); nullptr when
+                                          // the file has no shape section (whole cubes)
 
   std::uint8_t mask(std::uint64_t i) const { return masks ? masks[i] : 0; }
   std::uint16_t normal(std::uint64_t i) const {
