@@ -20,6 +20,10 @@
 #include <mutex>
 #include <utility>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace svo::runtime {
 
 namespace {
@@ -55,10 +59,15 @@ struct Instance {
   double lambda = 0.0;
   bool culled = false;
   Bounds box;  // world
+  // The box's projected pixel rectangle (x0, x1, y0, y1; all of the image's plane when the box
+  // crosses the eye plane).
+  float rect[4] = {-1e30f, 1e30f, -1e30f, 1e30f};
 };
 
 // Is the world box outside the view (behind the eye plane, past far, or off the image)?
-bool outsideView(const CameraBasis& view, const Bounds& box) {
+// `rect` gets the box's projected pixel rectangle (projectedPixelRect; left as it is when the box
+// lies beyond the near or far plane).
+bool outsideView(const CameraBasis& view, const Bounds& box, float rect[4]) {
   float zmin = std::numeric_limits<float>::infinity(), zmax = -std::numeric_limits<float>::infinity();
   const glm::vec3 fwd = glm::normalize(view.forward);
   const float flen = glm::length(view.forward);
@@ -72,7 +81,6 @@ bool outsideView(const CameraBasis& view, const Bounds& box) {
   const float slack = 1e-4f * (1.0f + std::fabs(zmax) + std::fabs(zmin));
   if (zmax < view.near_depth - slack) return true;
   if (zmin > view.far_depth + slack) return true;
-  float rect[4];
   if (!projectedPixelRect(view, box.min, box.max, rect)) return false;  // crosses the eye plane
   const float W = static_cast<float>(view.width), H = static_cast<float>(view.height);
   return rect[1] < -0.5f || rect[0] > W - 0.5f || rect[3] < -0.5f || rect[2] > H - 0.5f;
@@ -89,23 +97,45 @@ struct TileCand {
   detail::BeamRange beam;
 };
 
-// Per-thread scratch of the tile culling (one flag per BVH node; per leaf item its candidate
-// index + 1, or 0), reused across tiles and frames.
+// Per-thread scratch of the tile culling, reused across tiles and frames: per BVH node and per
+// leaf item the stamp of the last tile that found it in its frustum (so nothing is cleared per
+// tile), and per item its index among that tile's candidates.
 struct TileScratch {
-  std::vector<std::uint8_t> okNode;
-  std::vector<std::uint32_t> candOf;
+  std::uint32_t stamp = 0;
+  std::vector<std::uint32_t> nodeStamp, itemStamp, candOf;
   std::vector<TileCand> cands;
+  // The candidates' boxes and bounds in list order, in blocks of four lanes (the lanes past the
+  // last candidate are masked off): min x y z, max x y z, then lb.
+  std::vector<float> soa;
+  // A new stamp for a tile over a BVH of `nodes` nodes and `items` items.
+  std::uint32_t next(std::size_t nodes, std::size_t items) {
+    if (++stamp == 0) {  // wrapped: forget every old stamp
+      std::fill(nodeStamp.begin(), nodeStamp.end(), 0u);
+      std::fill(itemStamp.begin(), itemStamp.end(), 0u);
+      stamp = 1;
+    }
+    if (nodeStamp.size() < nodes) nodeStamp.resize(nodes, 0u);
+    if (itemStamp.size() < items) {
+      itemStamp.resize(items, 0u);
+      candOf.resize(items, 0u);
+    }
+    return stamp;
+  }
 };
 TileScratch& tileScratch() {
   thread_local TileScratch s;
   return s;
 }
 
-// At most this many candidates, a tile's rays test the candidates' boxes in order of their
-// lower bounds instead of walking the instance BVH (scripts/bench --only scene: at K = 4096 a
-// tile that touches anything touches about 6 instances on average, where a ray's BVH walk
-// tested about 16 boxes).
-constexpr std::size_t kListMax = 16;
+// At most this many candidates (every tile of the benchmark's views: at K = 4096 a tile that
+// touches anything touches about 6 instances on average and 63 at most), a tile's rays test the
+// candidates' boxes four at a time in order of their lower bounds instead of walking the
+// instance BVH, which tested about 16 boxes per ray through a stack (docs/BENCHMARKS.md, scene
+// scale curve). More (a singular basis gives every item to one tile): the BVH walk.
+constexpr std::size_t kListMax = 128;
+// An instance whose projected box overlaps a tile by fewer pixels than this is traced in that
+// tile without the tile beam.
+constexpr float kBeamMinPixels = 64.0f;
 
 class CpuSceneRenderer final : public SceneRenderer {
  public:
@@ -212,7 +242,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
     clip.min = in.cx.clipMin;
     clip.max = in.cx.clipMax;
     in.box = in.identity ? clip : transformBounds(r.to_world, clip);
-    in.culled = outsideView(view, in.box);
+    in.culled = outsideView(view, in.box, in.rect);
     insts_.push_back(in);
   }
   for (std::uint32_t i = 0; i < insts_.size(); ++i) {
@@ -272,8 +302,10 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       // items become the tile's candidates. A tile that touches none traces nothing. The
       // frustum walk's box tests count as BVH nodes.
       TileScratch& ts = tileScratch();
-      std::vector<std::uint8_t>& okNode = ts.okNode;
-      std::vector<std::uint32_t>& candOf = ts.candOf;
+      const std::uint32_t stamp = ts.next(bvh_.nodes.size(), bvh_.items.size());
+      std::uint32_t* const nodeStamp = ts.nodeStamp.data();
+      std::uint32_t* const itemStamp = ts.itemStamp.data();
+      std::uint32_t* const candOf = ts.candOf.data();
       std::vector<TileCand>& cands = ts.cands;
       cands.clear();
       auto addCand = [&](std::uint32_t pos) {
@@ -289,15 +321,14 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         const glm::vec3 mid = 0.5f * (b.min + b.max), half = 0.5f * (b.max - b.min);
         const float z = (glm::dot(mid - view.eye, fwdUnit) - glm::dot(half, glm::abs(fwdUnit))) / fwdLen;
         c.lb = z - 1e-4f * (1.0f + std::fabs(z));
-        candOf[pos] = static_cast<std::uint32_t>(cands.size()) + 1;
+        itemStamp[pos] = stamp;
+        candOf[pos] = static_cast<std::uint32_t>(cands.size());
         cands.push_back(c);
       };
       if (!bvh_.empty()) {
-        okNode.assign(bvh_.nodes.size(), 0);
-        candOf.assign(bvh_.items.size(), 0);
         detail::TileFrustum tf;
         if (!detail::tileFrustum(view, px0, py0, px1, py1, &tf)) {
-          std::fill(okNode.begin(), okNode.end(), 1);
+          std::fill(nodeStamp, nodeStamp + bvh_.nodes.size(), stamp);
           for (std::uint32_t pos = 0; pos < bvh_.items.size(); ++pos) addCand(pos);
         } else {
           std::uint32_t todo[kStack];
@@ -311,7 +342,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
             if (!detail::frustumMayTouch(tf, glm::vec3(node.min[0], node.min[1], node.min[2]),
                                          glm::vec3(node.max[0], node.max[1], node.max[2])))
               continue;
-            okNode[ni] = 1;
+            nodeStamp[ni] = stamp;
             if (node.count == 0) {
               if (nt + 2 > kStack) {  // cannot happen for a median-split tree of < 2^28 items
                 overflow = true;
@@ -328,8 +359,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
           }
           if (overflow) {
             cands.clear();
-            std::fill(okNode.begin(), okNode.end(), 1);
-            std::fill(candOf.begin(), candOf.end(), 0);
+            std::fill(nodeStamp, nodeStamp + bvh_.nodes.size(), stamp);
             for (std::uint32_t pos = 0; pos < bvh_.items.size(); ++pos) addCand(pos);
           }
         }
@@ -338,19 +368,40 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       // index, so the order is the same for every thread count) and stop at the first whose
       // bound is past the nearest hit; many: the rays walk the BVH over the tile's nodes.
       const bool listMode = cands.size() <= kListMax;
-      if (listMode)
+      const std::size_t blocks = (cands.size() + 3) / 4;
+      float* soa = nullptr;
+      if (listMode) {
         std::sort(cands.begin(), cands.end(), [](const TileCand& l, const TileCand& r) {
           return l.lb < r.lb || (l.lb == r.lb && l.di < r.di);
         });
-      // The tile beam per candidate (cpu_trace.h), walked on first use in the instance's space.
+        ts.soa.assign(blocks * 28, 0.0f);
+        soa = ts.soa.data();
+        for (std::size_t i = 0; i < cands.size(); ++i) {
+          float* b = soa + (i / 4) * 28 + (i % 4);
+          for (int k = 0; k < 3; ++k) {
+            b[4 * k] = cands[i].mn[k];
+            b[4 * (3 + k)] = cands[i].mx[k];
+          }
+          b[24] = cands[i].lb;
+        }
+      }
+      // The tile beam per candidate (cpu_trace.h), walked on first use in the instance's space,
+      // where the instance covers enough of the tile for the walk to pay (a far instance that
+      // covers a few of the tile's pixels costs more to walk than its rays save; the beam only
+      // ever changes which cells are tested, never a hit).
       auto beamOf = [&](TileCand& c, const Instance& in) -> const detail::BeamRange& {
         if (!c.beamDone) {
           c.beamDone = true;
           c.beam.any = true;
           c.beam.lo = -kInfT;
           c.beam.hi = kInfT;
+          const float ow = std::min(in.rect[1] + 0.5f, static_cast<float>(px1)) -
+                           std::max(in.rect[0] - 0.5f, static_cast<float>(px0));
+          const float oh = std::min(in.rect[3] + 0.5f, static_cast<float>(py1)) -
+                           std::max(in.rect[2] - 0.5f, static_cast<float>(py0));
+          const bool worth = ow > 0.0f && oh > 0.0f && ow * oh >= kBeamMinPixels;
           detail::TileFrustum fr;
-          if (useBeam && in.cx.lod.drawn_level > 0 &&
+          if (useBeam && worth && in.cx.lod.drawn_level > 0 &&
               detail::tileFrustum(in.identity ? view : objectBasis(view, in.rec->to_object), px0, py0, px1, py1, &fr))
             c.beam = detail::beamRange(in.cx, fr, &beamNodes);
         }
@@ -427,11 +478,45 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
             else perInstance.emplace_back(di, v);
           };
           if (listMode) {
-            for (TileCand& c : cands) {
-              if (boundsValid && !(c.lb < tEnd)) break;
-              ++bvhVisited;
-              float ei;
-              if (slab(c.mn, c.mx, tEnd, &ei)) traceCand(c);
+            // Four boxes per step (SSE2 where built for it): the same per-axis slab arithmetic
+            // as slab() above lane by lane, so the same boxes pass; a lane's entry is checked
+            // against the nearest hit again before it is traced, as the one-box test would.
+            const std::size_t count = cands.size();
+            for (std::size_t bi = 0; bi < blocks; ++bi) {
+              const float* b = soa + bi * 28;
+              if (boundsValid && !(b[24] < tEnd)) break;  // the block's first bound is its lowest
+              float entry[4];
+              unsigned hitMask = 0;
+#if defined(__SSE2__)
+              __m128 t0 = _mm_set1_ps(tNear), t1 = _mm_set1_ps(tEnd);
+              for (int a = 0; a < 3; ++a) {
+                const __m128 oa = _mm_set1_ps(o[a]), ia = _mm_set1_ps(inv[a]);
+                const __m128 p = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(b + 4 * a), oa), ia);
+                const __m128 q = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(b + 4 * (3 + a)), oa), ia);
+                t0 = _mm_max_ps(t0, _mm_min_ps(p, q));
+                t1 = _mm_min_ps(t1, _mm_max_ps(p, q));
+              }
+              _mm_storeu_ps(entry, t0);
+              hitMask = static_cast<unsigned>(_mm_movemask_ps(_mm_cmple_ps(t0, t1)));
+#else
+              for (unsigned l = 0; l < 4; ++l) {
+                float e0 = tNear, e1 = tEnd;
+                for (int a = 0; a < 3; ++a) {
+                  float p = (b[4 * a + l] - o[a]) * inv[a], q = (b[4 * (3 + a) + l] - o[a]) * inv[a];
+                  if (p > q) std::swap(p, q);
+                  e0 = std::max(e0, p);
+                  e1 = std::min(e1, q);
+                }
+                entry[l] = e0;
+                if (e0 <= e1) hitMask |= 1u << l;
+              }
+#endif
+              const std::size_t lanes = std::min<std::size_t>(4, count - bi * 4);
+              bvhVisited += lanes;
+              for (unsigned l = 0; l < lanes; ++l) {
+                if (boundsValid && !(b[24 + l] < tEnd)) break;
+                if ((hitMask >> l & 1u) && entry[l] <= tEnd) traceCand(cands[bi * 4 + l]);
+              }
             }
           } else {
             // Each node's box is tested once, from its parent: the children hit are pushed with
@@ -441,7 +526,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
             int sp = 0;
             float rootEntry;
             ++bvhVisited;
-            if (okNode[0] && slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry)) stack[sp++] = {0u, rootEntry};
+            if (nodeStamp[0] == stamp && slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry)) stack[sp++] = {0u, rootEntry};
             while (sp > 0) {
               const StackItem it = stack[--sp];
               if (!(it.entry < tEnd)) continue;
@@ -450,7 +535,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
                 const BvhNode& na = bvh_.nodes[node.first];
                 const BvhNode& nb = bvh_.nodes[node.first + 1];
                 float ea, eb;
-                const bool oa = okNode[node.first] != 0, ob = okNode[node.first + 1] != 0;
+                const bool oa = nodeStamp[node.first] == stamp, ob = nodeStamp[node.first + 1] == stamp;
                 bvhVisited += static_cast<std::uint64_t>(oa) + static_cast<std::uint64_t>(ob);
                 const bool ha = oa && slab(na.min, na.max, tEnd, &ea), hb = ob && slab(nb.min, nb.max, tEnd, &eb);
                 if (sp + 2 > kStack) continue;  // cannot happen for a median-split tree of < 2^28 items
@@ -470,9 +555,8 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
                 continue;
               }
               for (std::uint32_t k = 0; k < node.count; ++k) {
-                const std::uint32_t ci = candOf[node.first + k];
-                if (ci == 0) continue;
-                TileCand& c = cands[ci - 1];
+                if (itemStamp[node.first + k] != stamp) continue;
+                TileCand& c = cands[candOf[node.first + k]];
                 float ei;
                 if (node.count > 1 && !slab(c.mn, c.mx, tEnd, &ei)) continue;
                 traceCand(c);

@@ -367,6 +367,55 @@ TEST(SceneRender, NearerInstanceOccludesAndIdsSayWhich) {
   EXPECT_GT(sf.stats.instances[1].pixels_covered, 0u);
 }
 
+// A tile's rays test its few candidate instances in a list and walk the instance BVH when it
+// has many (over 128): a receding column of 180 spheres, growing with depth, puts the far ones
+// (over 150) in the tile of the column's vanishing point; the other tiles get fewer. Either way every pixel must be the
+// nearest of the instances rendered one at a time.
+TEST(SceneRender, ManyInstancesPerTileAreTheNearestOfEachAlone) {
+  constexpr int kN = 180;
+  auto place = [](int i) {
+    const float a = 0.7f * static_cast<float>(i);
+    const float r = 0.2f + 0.02f * static_cast<float>(i);  // growing with depth, so far ones show
+    return Transform::translation(0.3f * r * std::sin(a), 0.3f * r * std::cos(a), -2.0f - 0.5f * static_cast<float>(i)) *
+           Transform::scale(r, r, r);
+  };
+  Scene s;
+  ObjectHandle o;
+  ASSERT_FALSE(s.addObject(sphere(), &o));
+  for (int i = 0; i < kN; ++i) ASSERT_FALSE(s.addInstance(o, place(i), std::uint32_t(i + 1), nullptr));
+  Camera cam = testCamera(64, 48);
+  cam.eye = {0.3, 0.2, 0.5};
+  cam.target = {0, 0, -40};
+  RenderOptions opt;
+  opt.lambda = 3.5;
+  const SceneFrame sf = renderScene(s, cam, opt);
+  std::vector<float> depth(sf.frame.depth.size(), std::numeric_limits<float>::infinity());
+  std::vector<std::uint32_t> ids(depth.size(), 0);
+  std::vector<std::uint8_t> color(sf.frame.color.size(), 0);
+  for (int i = 0; i < kN; ++i) {
+    Scene one;
+    ASSERT_FALSE(one.addObject(sphere(), &o));
+    ASSERT_FALSE(one.addInstance(o, place(i), std::uint32_t(i + 1), nullptr));
+    const Frame f = renderScene(one, cam, opt).frame;
+    for (std::size_t p = 0; p < depth.size(); ++p) {
+      if (!f.coverage[p] || !(f.depth[p] < depth[p])) continue;
+      depth[p] = f.depth[p];
+      ids[p] = std::uint32_t(i + 1);
+      for (int c = 0; c < 3; ++c) color[3 * p + c] = f.color[3 * p + c];
+    }
+  }
+  std::set<std::uint32_t> seen;
+  for (std::size_t p = 0; p < depth.size(); ++p) {
+    ASSERT_EQ(sf.frame.coverage[p] != 0, ids[p] != 0) << p;
+    if (!ids[p]) continue;
+    ASSERT_EQ(sf.frame.instance_ids[p], ids[p]) << p;
+    ASSERT_EQ(sf.frame.depth[p], depth[p]) << p;
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(sf.frame.color[3 * p + c], color[3 * p + c]) << p;
+    seen.insert(ids[p]);
+  }
+  EXPECT_GT(seen.size(), 20u);  // far instances show beside the near ones
+}
+
 TEST(SceneRender, CullsInstancesOutsideTheViewAndUsesPerInstanceLambdas) {
   Scene s;
   ObjectHandle o;
