@@ -274,6 +274,8 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   const bool nearerPasses = targets.depth_func != DepthFunc::Always && (lessFunc != reversed);
   const std::size_t channels = targets.color_format == ColorFormat::RGBA8 ? 4 : 3;
   const detail::TraceFn traceObject = detail::pickTrace(false), traceNode = detail::pickTrace(true);
+  const detail::PacketTracer packetObject = detail::pickPacketTracer(base.packet_lanes, false),
+                             packetNode = detail::pickPacketTracer(base.packet_lanes, true);
   const float tNear = view.near_depth, tFar = view.far_depth;
   constexpr float kInfT = std::numeric_limits<float>::infinity();
   const bool useBeam = base.beam;
@@ -407,174 +409,299 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         }
         return c.beam;
       };
-      for (std::uint32_t y = Y0 + ay0; y < Y0 + ay1; ++y) {
+      // Per pixel: its target pointers, the clear and the bound the stored depth puts on its
+      // ray (prologue: false when nothing can pass there); the depth test and the writes of its
+      // nearest hit (epilogue).
+      struct Pixel {
+        float* dptr = nullptr;
+        std::uint8_t* cptr = nullptr;
+        std::uint32_t* iptr = nullptr;
+        std::uint32_t* nptr = nullptr;
+        std::uint8_t* vptr = nullptr;
+        float stored = 0.0f;
+        float tBound = 0.0f;
+      };
+      auto prologue = [&](std::uint32_t x, std::uint32_t y, Pixel* p) -> bool {
         const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
-        for (std::uint32_t x = X0 + ax0; x < X0 + ax1; ++x) {
-          const std::size_t tx = static_cast<std::size_t>(static_cast<long long>(vp.x) + x);
-          ++rays;
-          float* dptr = targets.depth ? targets.depth + ty * targets.depth_stride + tx : nullptr;
-          std::uint8_t* cptr = targets.color ? targets.color + ty * targets.color_stride + channels * tx : nullptr;
-          std::uint32_t* iptr = targets.instance_ids ? targets.instance_ids + ty * targets.instance_id_stride + tx : nullptr;
-          std::uint32_t* nptr = targets.node_ids ? targets.node_ids + ty * targets.node_id_stride + tx : nullptr;
-          std::uint8_t* vptr = targets.coverage ? targets.coverage + ty * targets.coverage_stride + tx : nullptr;
-          if (targets.clear) {
-            if (cptr) {
-              for (int ch = 0; ch < 3; ++ch) cptr[ch] = base.background[ch];
-              if (channels == 4) cptr[3] = 0;
-            }
-            if (dptr) *dptr = farValue;
-            if (iptr) *iptr = 0;
-            if (nptr) *nptr = 0;
-            if (vptr) *vptr = 0;
+        const std::size_t tx = static_cast<std::size_t>(static_cast<long long>(vp.x) + x);
+        ++rays;
+        p->dptr = targets.depth ? targets.depth + ty * targets.depth_stride + tx : nullptr;
+        p->cptr = targets.color ? targets.color + ty * targets.color_stride + channels * tx : nullptr;
+        p->iptr = targets.instance_ids ? targets.instance_ids + ty * targets.instance_id_stride + tx : nullptr;
+        p->nptr = targets.node_ids ? targets.node_ids + ty * targets.node_id_stride + tx : nullptr;
+        p->vptr = targets.coverage ? targets.coverage + ty * targets.coverage_stride + tx : nullptr;
+        if (targets.clear) {
+          if (p->cptr) {
+            for (int ch = 0; ch < 3; ++ch) p->cptr[ch] = base.background[ch];
+            if (channels == 4) p->cptr[3] = 0;
           }
-          if (cands.empty()) continue;
-          const float stored = dptr ? *dptr : farValue;
-          float tBound = tFar;
-          if (dptr && nearerPasses) {
-            float tb = windowDepthMode ? depthToT(view, stored, targets.clip_depth) : stored;
-            if (windowDepthMode) tb = tb * (1.0f + 1e-5f) + 1e-30f;  // conservative: exact test below
-            else if (targets.depth_func == DepthFunc::LessEqual) tb = std::nextafter(tb, std::numeric_limits<float>::infinity());
-            if (!(tb > tNear)) continue;  // nothing can pass (also NaN)
-            tBound = std::min(tBound, tb);
-          }
-          const glm::vec3 o = view.rayOrigin(x, y), d = view.rayDirection(x, y);
-          glm::vec3 inv;
-          for (int a = 0; a < 3; ++a) {
-            float da = d[a];
-            if (std::fabs(da) < 1e-20f) da = 1e-20f;
-            inv[a] = 1.0f / da;
-          }
-          detail::Hit best, hit;
-          std::uint32_t bestDrawn = 0xFFFFFFFFu;
-          float tEnd = tBound;
-          auto slab = [&](const float* mn, const float* mx, float tMaxNow, float* entry) {
-            float t0 = tNear, t1 = tMaxNow;
-            for (int a = 0; a < 3; ++a) {
-              float p = (mn[a] - o[a]) * inv[a], q = (mx[a] - o[a]) * inv[a];
-              if (p > q) std::swap(p, q);
-              t0 = std::max(t0, p);
-              t1 = std::min(t1, q);
-            }
-            *entry = t0;
-            return t0 <= t1;
-          };
-          // Trace candidate c in its object's space; a nearer hit shortens the ray.
-          auto traceCand = [&](TileCand& c) {
-            const std::uint32_t di = c.di;
-            const Instance& in = insts_[drawn_[di]];
-            const detail::BeamRange& br = beamOf(c, in);
-            if (!br.any) return;  // no ray of this tile can hit the instance
-            const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
-            const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);
-            std::uint64_t v = 0;
-            const detail::TraceFn trace = in.cx.node != nullptr ? traceNode : traceObject;
-            if (trace(in.cx, oo, od, tNear, tEnd, br.lo, br.hi, &hit, &v) && hit.t < tEnd) {
-              best = hit;
-              bestDrawn = di;
-              tEnd = hit.t;
-            }
-            visited += v;
-            if (!perInstance.empty() && perInstance.back().first == di) perInstance.back().second += v;
-            else perInstance.emplace_back(di, v);
-          };
-          if (listMode) {
-            // Four boxes per step (SSE2 where built for it): the same per-axis slab arithmetic
-            // as slab() above lane by lane, so the same boxes pass; a lane's entry is checked
-            // against the nearest hit again before it is traced, as the one-box test would.
-            const std::size_t count = cands.size();
-            for (std::size_t bi = 0; bi < blocks; ++bi) {
-              const float* b = soa + bi * 28;
-              if (boundsValid && !(b[24] < tEnd)) break;  // the block's first bound is its lowest
-              float entry[4];
-              unsigned hitMask = 0;
+          if (p->dptr) *p->dptr = farValue;
+          if (p->iptr) *p->iptr = 0;
+          if (p->nptr) *p->nptr = 0;
+          if (p->vptr) *p->vptr = 0;
+        }
+        if (cands.empty()) return false;
+        p->stored = p->dptr ? *p->dptr : farValue;
+        p->tBound = tFar;
+        if (p->dptr && nearerPasses) {
+          float tb = windowDepthMode ? depthToT(view, p->stored, targets.clip_depth) : p->stored;
+          if (windowDepthMode) tb = tb * (1.0f + 1e-5f) + 1e-30f;  // conservative: exact test below
+          else if (targets.depth_func == DepthFunc::LessEqual) tb = std::nextafter(tb, std::numeric_limits<float>::infinity());
+          if (!(tb > tNear)) return false;  // nothing can pass (also NaN)
+          p->tBound = std::min(p->tBound, tb);
+        }
+        return true;
+      };
+      auto epilogue = [&](std::uint32_t x, std::uint32_t y, const Pixel& p, const detail::Hit& best,
+                          std::uint32_t bestDrawn) {
+        if (bestDrawn == 0xFFFFFFFFu) return;
+        const float z = windowDepthMode ? windowDepth(view, best.t, targets.clip_depth) : best.t;
+        if (p.dptr && !depthTestPasses(targets.depth_func, z, p.stored)) return;
+        if (p.dptr && targets.depth_write) *p.dptr = z;
+        if (p.cptr) {
+          shader.shadeLit(best.color, best.light, p.cptr);
+          if (channels == 4) p.cptr[3] = 255;
+        }
+        if (p.iptr) *p.iptr = insts_[drawn_[bestDrawn]].rec->user_id;
+        if (p.nptr) *p.nptr = best.id;
+        if (p.vptr) *p.vptr = 1;
+        if (wantKeys) keys_[static_cast<std::size_t>(y) * W + x] = best.key;
+      };
+      auto rayOf = [&](std::uint32_t x, std::uint32_t y, glm::vec3* o, glm::vec3* d, glm::vec3* inv) {
+        *o = view.rayOrigin(x, y);
+        *d = view.rayDirection(x, y);
+        for (int a = 0; a < 3; ++a) {
+          float da = (*d)[a];
+          if (std::fabs(da) < 1e-20f) da = 1e-20f;
+          (*inv)[a] = 1.0f / da;
+        }
+      };
+      // One ray against a block of four candidates' boxes (SSE2 where built for it): the per-axis
+      // slab arithmetic of the one-box test below, lane by lane, so the same boxes pass. Bit k
+      // of the result: box k is entered at entry[k] at or before min(its exit, tEnd).
+      auto test4 = [&](const float* b, const glm::vec3& o, const glm::vec3& inv, float tEnd, float* entry) {
 #if defined(__SSE2__)
-              __m128 t0 = _mm_set1_ps(tNear), t1 = _mm_set1_ps(tEnd);
-              for (int a = 0; a < 3; ++a) {
-                const __m128 oa = _mm_set1_ps(o[a]), ia = _mm_set1_ps(inv[a]);
-                const __m128 p = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(b + 4 * a), oa), ia);
-                const __m128 q = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(b + 4 * (3 + a)), oa), ia);
-                t0 = _mm_max_ps(t0, _mm_min_ps(p, q));
-                t1 = _mm_min_ps(t1, _mm_max_ps(p, q));
-              }
-              _mm_storeu_ps(entry, t0);
-              hitMask = static_cast<unsigned>(_mm_movemask_ps(_mm_cmple_ps(t0, t1)));
+        __m128 t0 = _mm_set1_ps(tNear), t1 = _mm_set1_ps(tEnd);
+        for (int a = 0; a < 3; ++a) {
+          const __m128 oa = _mm_set1_ps(o[a]), ia = _mm_set1_ps(inv[a]);
+          const __m128 p = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(b + 4 * a), oa), ia);
+          const __m128 q = _mm_mul_ps(_mm_sub_ps(_mm_load_ps(b + 4 * (3 + a)), oa), ia);
+          t0 = _mm_max_ps(t0, _mm_min_ps(p, q));
+          t1 = _mm_min_ps(t1, _mm_max_ps(p, q));
+        }
+        _mm_storeu_ps(entry, t0);
+        return static_cast<unsigned>(_mm_movemask_ps(_mm_cmple_ps(t0, t1)));
 #else
-              for (unsigned l = 0; l < 4; ++l) {
-                float e0 = tNear, e1 = tEnd;
-                for (int a = 0; a < 3; ++a) {
-                  float p = (b[4 * a + l] - o[a]) * inv[a], q = (b[4 * (3 + a) + l] - o[a]) * inv[a];
-                  if (p > q) std::swap(p, q);
-                  e0 = std::max(e0, p);
-                  e1 = std::min(e1, q);
-                }
-                entry[l] = e0;
-                if (e0 <= e1) hitMask |= 1u << l;
-              }
+        unsigned m = 0;
+        for (unsigned l = 0; l < 4; ++l) {
+          float e0 = tNear, e1 = tEnd;
+          for (int a = 0; a < 3; ++a) {
+            float p = (b[4 * a + l] - o[a]) * inv[a], q = (b[4 * (3 + a) + l] - o[a]) * inv[a];
+            if (p > q) std::swap(p, q);
+            e0 = std::max(e0, p);
+            e1 = std::min(e1, q);
+          }
+          entry[l] = e0;
+          if (e0 <= e1) m |= 1u << l;
+        }
+        return m;
 #endif
+      };
+      auto addVisits = [&](std::uint32_t di, std::uint64_t v) {
+        visited += v;
+        if (!perInstance.empty() && perInstance.back().first == di) perInstance.back().second += v;
+        else perInstance.emplace_back(di, v);
+      };
+      const std::size_t count = cands.size();
+      if (listMode && packetObject.fn != nullptr) {
+        // Packets (docs/RUNTIME.md "Packets" and "Scenes"): the tile in blocks of the packet's
+        // size; per candidate, in the list's order, the lanes whose ray enters its box before
+        // their own nearest hit are traced together in the instance's space. A lane's hit is
+        // the one-ray tracer's: the packet's far limit is the largest of the lanes' limits,
+        // and the first hit along a ray does not depend on the far limit, so a lane keeps a
+        // hit only when it is nearer than its own.
+        const std::uint32_t pw = packetObject.width, ph = packetObject.height, lanesPer = pw * ph;
+        Pixel px[8];
+        glm::vec3 ro[8], rd[8], rinv[8], oo[8], od[8];
+        float tEnd[8];
+        detail::Hit best[8], hits[8];
+        std::uint32_t bestDrawn[8], lx[8], ly[8];
+        for (std::uint32_t by = py0; by < py1; by += ph) {
+          for (std::uint32_t bx = px0; bx < px1; bx += pw) {
+            unsigned active = 0;
+            for (unsigned l = 0; l < lanesPer; ++l) {
+              lx[l] = bx + l % pw;
+              ly[l] = by + l / pw;
+              bestDrawn[l] = 0xFFFFFFFFu;
+              if (lx[l] >= px1 || ly[l] >= py1 || !prologue(lx[l], ly[l], &px[l])) continue;
+              active |= 1u << l;
+              rayOf(lx[l], ly[l], &ro[l], &rd[l], &rinv[l]);
+              tEnd[l] = px[l].tBound;
+            }
+            for (std::size_t bi = 0; bi < blocks && active != 0; ++bi) {
+              const float* b = soa + bi * 28;
+              float far = -kInfT;
+              for (unsigned l = 0; l < lanesPer; ++l)
+                if (active >> l & 1u) far = std::max(far, tEnd[l]);
+              if (boundsValid && !(b[24] < far)) break;  // the block's first bound is its lowest
+              float entry[8][4];
+              unsigned masks[8] = {};
+              for (unsigned l = 0; l < lanesPer; ++l)
+                if (active >> l & 1u) masks[l] = test4(b, ro[l], rinv[l], tEnd[l], entry[l]);
               const std::size_t lanes = std::min<std::size_t>(4, count - bi * 4);
-              bvhVisited += lanes;
-              for (unsigned l = 0; l < lanes; ++l) {
-                if (boundsValid && !(b[24 + l] < tEnd)) break;
-                if ((hitMask >> l & 1u) && entry[l] <= tEnd) traceCand(cands[bi * 4 + l]);
+              bvhVisited += lanes * static_cast<std::uint64_t>(__builtin_popcount(active));
+              for (unsigned k = 0; k < lanes; ++k) {
+                unsigned want = 0;
+                float wantFar = -kInfT;
+                for (unsigned l = 0; l < lanesPer; ++l) {
+                  if ((masks[l] >> k & 1u) && entry[l][k] <= tEnd[l]) {
+                    want |= 1u << l;
+                    wantFar = std::max(wantFar, tEnd[l]);
+                  }
+                }
+                if (want == 0) continue;
+                TileCand& c = cands[bi * 4 + k];
+                const Instance& in = insts_[drawn_[c.di]];
+                const detail::BeamRange& br = beamOf(c, in);
+                if (!br.any) continue;  // no ray of this tile can hit the instance
+                const unsigned first = static_cast<unsigned>(__builtin_ctz(want));
+                for (unsigned l = 0; l < lanesPer; ++l) {
+                  const unsigned src = (want >> l & 1u) ? l : first;  // lanes not traced: any finite ray
+                  oo[l] = in.identity ? ro[src] : in.rec->to_object.point(ro[src]);
+                  od[l] = in.identity ? rd[src] : in.rec->to_object.vector(rd[src]);
+                }
+                std::uint64_t v = 0;
+                const detail::PacketTracer& pt = in.cx.node != nullptr ? packetNode : packetObject;
+                const unsigned got = __builtin_popcount(want) == 1
+                                         ? detail::kPacketFallback
+                                         : pt.fn(in.cx, oo, od, want, tNear, wantFar, br.lo, br.hi, hits, &v);
+                if (got == detail::kPacketFallback) {
+                  const detail::TraceFn trace = in.cx.node != nullptr ? traceNode : traceObject;
+                  for (unsigned l = 0; l < lanesPer; ++l) {
+                    if (!(want >> l & 1u)) continue;
+                    detail::Hit h;
+                    if (trace(in.cx, oo[l], od[l], tNear, tEnd[l], br.lo, br.hi, &h, &v) && h.t < tEnd[l]) {
+                      best[l] = h;
+                      bestDrawn[l] = c.di;
+                      tEnd[l] = h.t;
+                    }
+                  }
+                } else {
+                  for (unsigned l = 0; l < lanesPer; ++l) {
+                    if ((got >> l & 1u) && hits[l].t < tEnd[l]) {
+                      best[l] = hits[l];
+                      bestDrawn[l] = c.di;
+                      tEnd[l] = hits[l].t;
+                    }
+                  }
+                }
+                addVisits(c.di, v);
               }
             }
-          } else {
-            // Each node's box is tested once, from its parent: the children hit are pushed with
-            // their entry t, farther first, and a popped node whose entry is beyond the best hit
-            // so far is skipped without a test. A leaf's items are tested against their own
-            // world boxes before the ray is mapped into the object.
-            int sp = 0;
-            float rootEntry;
-            ++bvhVisited;
-            if (nodeStamp[0] == stamp && slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry)) stack[sp++] = {0u, rootEntry};
-            while (sp > 0) {
-              const StackItem it = stack[--sp];
-              if (!(it.entry < tEnd)) continue;
-              const BvhNode& node = bvh_.nodes[it.node];
-              if (node.count == 0) {
-                const BvhNode& na = bvh_.nodes[node.first];
-                const BvhNode& nb = bvh_.nodes[node.first + 1];
-                float ea, eb;
-                const bool oa = nodeStamp[node.first] == stamp, ob = nodeStamp[node.first + 1] == stamp;
-                bvhVisited += static_cast<std::uint64_t>(oa) + static_cast<std::uint64_t>(ob);
-                const bool ha = oa && slab(na.min, na.max, tEnd, &ea), hb = ob && slab(nb.min, nb.max, tEnd, &eb);
-                if (sp + 2 > kStack) continue;  // cannot happen for a median-split tree of < 2^28 items
-                if (ha && hb) {
-                  if (ea <= eb) {
-                    stack[sp++] = {node.first + 1, eb};
+            for (unsigned l = 0; l < lanesPer; ++l)
+              if (active >> l & 1u) epilogue(lx[l], ly[l], px[l], best[l], bestDrawn[l]);
+          }
+        }
+      } else {
+        for (std::uint32_t y = py0; y < py1; ++y) {
+          for (std::uint32_t x = px0; x < px1; ++x) {
+            Pixel p;
+            if (!prologue(x, y, &p)) continue;
+            glm::vec3 o, d, inv;
+            rayOf(x, y, &o, &d, &inv);
+            detail::Hit best, hit;
+            std::uint32_t bestDrawn = 0xFFFFFFFFu;
+            float tEnd = p.tBound;
+            auto slab = [&](const float* mn, const float* mx, float tMaxNow, float* entry) {
+              float t0 = tNear, t1 = tMaxNow;
+              for (int a = 0; a < 3; ++a) {
+                float pa = (mn[a] - o[a]) * inv[a], qa = (mx[a] - o[a]) * inv[a];
+                if (pa > qa) std::swap(pa, qa);
+                t0 = std::max(t0, pa);
+                t1 = std::min(t1, qa);
+              }
+              *entry = t0;
+              return t0 <= t1;
+            };
+            // Trace candidate c in its object's space; a nearer hit shortens the ray.
+            auto traceCand = [&](TileCand& c) {
+              const Instance& in = insts_[drawn_[c.di]];
+              const detail::BeamRange& br = beamOf(c, in);
+              if (!br.any) return;  // no ray of this tile can hit the instance
+              const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
+              const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);
+              std::uint64_t v = 0;
+              const detail::TraceFn trace = in.cx.node != nullptr ? traceNode : traceObject;
+              if (trace(in.cx, oo, od, tNear, tEnd, br.lo, br.hi, &hit, &v) && hit.t < tEnd) {
+                best = hit;
+                bestDrawn = c.di;
+                tEnd = hit.t;
+              }
+              addVisits(c.di, v);
+            };
+            if (listMode) {
+              // A lane's entry is checked against the nearest hit again before it is traced, as
+              // the one-box test would.
+              for (std::size_t bi = 0; bi < blocks; ++bi) {
+                const float* b = soa + bi * 28;
+                if (boundsValid && !(b[24] < tEnd)) break;  // the block's first bound is its lowest
+                float entry[4];
+                const unsigned hitMask = test4(b, o, inv, tEnd, entry);
+                const std::size_t lanes = std::min<std::size_t>(4, count - bi * 4);
+                bvhVisited += lanes;
+                for (unsigned l = 0; l < lanes; ++l) {
+                  if (boundsValid && !(b[24 + l] < tEnd)) break;
+                  if ((hitMask >> l & 1u) && entry[l] <= tEnd) traceCand(cands[bi * 4 + l]);
+                }
+              }
+            } else {
+              // Each node's box is tested once, from its parent: the children hit are pushed
+              // with their entry t, farther first, and a popped node whose entry is beyond the
+              // best hit so far is skipped without a test. A leaf's items are tested against
+              // their own world boxes before the ray is mapped into the object.
+              int sp = 0;
+              float rootEntry;
+              ++bvhVisited;
+              if (nodeStamp[0] == stamp && slab(bvh_.nodes[0].min, bvh_.nodes[0].max, tEnd, &rootEntry))
+                stack[sp++] = {0u, rootEntry};
+              while (sp > 0) {
+                const StackItem it = stack[--sp];
+                if (!(it.entry < tEnd)) continue;
+                const BvhNode& node = bvh_.nodes[it.node];
+                if (node.count == 0) {
+                  const BvhNode& na = bvh_.nodes[node.first];
+                  const BvhNode& nb = bvh_.nodes[node.first + 1];
+                  float ea, eb;
+                  const bool oa = nodeStamp[node.first] == stamp, ob = nodeStamp[node.first + 1] == stamp;
+                  bvhVisited += static_cast<std::uint64_t>(oa) + static_cast<std::uint64_t>(ob);
+                  const bool ha = oa && slab(na.min, na.max, tEnd, &ea), hb = ob && slab(nb.min, nb.max, tEnd, &eb);
+                  if (sp + 2 > kStack) continue;  // cannot happen for a median-split tree of < 2^28 items
+                  if (ha && hb) {
+                    if (ea <= eb) {
+                      stack[sp++] = {node.first + 1, eb};
+                      stack[sp++] = {node.first, ea};
+                    } else {
+                      stack[sp++] = {node.first, ea};
+                      stack[sp++] = {node.first + 1, eb};
+                    }
+                  } else if (ha) {
                     stack[sp++] = {node.first, ea};
-                  } else {
-                    stack[sp++] = {node.first, ea};
+                  } else if (hb) {
                     stack[sp++] = {node.first + 1, eb};
                   }
-                } else if (ha) {
-                  stack[sp++] = {node.first, ea};
-                } else if (hb) {
-                  stack[sp++] = {node.first + 1, eb};
+                  continue;
                 }
-                continue;
-              }
-              for (std::uint32_t k = 0; k < node.count; ++k) {
-                if (itemStamp[node.first + k] != stamp) continue;
-                TileCand& c = cands[candOf[node.first + k]];
-                float ei;
-                if (node.count > 1 && !slab(c.mn, c.mx, tEnd, &ei)) continue;
-                traceCand(c);
+                for (std::uint32_t k = 0; k < node.count; ++k) {
+                  if (itemStamp[node.first + k] != stamp) continue;
+                  TileCand& c = cands[candOf[node.first + k]];
+                  float ei;
+                  if (node.count > 1 && !slab(c.mn, c.mx, tEnd, &ei)) continue;
+                  traceCand(c);
+                }
               }
             }
+            epilogue(x, y, p, best, bestDrawn);
           }
-          if (bestDrawn == 0xFFFFFFFFu) continue;
-          const float z = windowDepthMode ? windowDepth(view, best.t, targets.clip_depth) : best.t;
-          if (dptr && !depthTestPasses(targets.depth_func, z, stored)) continue;
-          if (dptr && targets.depth_write) *dptr = z;
-          if (cptr) {
-            shader.shadeLit(best.color, best.light, cptr);
-            if (channels == 4) cptr[3] = 255;
-          }
-          if (iptr) *iptr = insts_[drawn_[bestDrawn]].rec->user_id;
-          if (nptr) *nptr = best.id;
-          if (vptr) *vptr = 1;
-          if (wantKeys) keys_[static_cast<std::size_t>(y) * W + x] = best.key;
         }
       }
       visitedTotal.fetch_add(visited, std::memory_order_relaxed);

@@ -462,6 +462,44 @@ TEST(SceneRender, DeterministicForAnyThreadCount) {
   EXPECT_GT(ids.size(), 20u);
 }
 
+// The scene renderer traces the rays of 2 x 2 or 4 x 2 blocks together per instance (packets);
+// every pixel must be what the one-ray tracer gives, with rotated, scaled and sheared instances
+// (direction signs that differ within a block in object space fall back to one ray at a time).
+TEST(SceneRender, PacketsGiveTheOneRayImage) {
+  Scene s;
+  ObjectHandle o, b;
+  ASSERT_FALSE(s.addObject(sphere(), &o));
+  ASSERT_FALSE(s.addObject(box(), &b));
+  for (int i = 0; i < 40; ++i) {
+    Transform t = Transform::translation(float(i % 8) * 1.5f - 5, 0, -float(i / 8) * 2) *
+                  Transform::rotation(float(i) * 17.0f, 0, 1, 0) * Transform::scale(0.6f, 0.6f + 0.01f * float(i), 0.6f);
+    if (i % 5 == 0) t.m[4] = 0.3f;  // shear
+    ASSERT_FALSE(s.addInstance(i % 3 ? o : b, t, std::uint32_t(i + 1), nullptr));
+  }
+  Camera cam = testCamera(150, 90);  // not a multiple of the blocks
+  cam.eye = {0, 4, 6};
+  cam.target = {0, 0, -4};
+  for (Transition tr : {Transition::Paper, Transition::Discrete}) {
+    RenderOptions one;
+    one.lambda = 3.6;
+    one.transition = tr;
+    one.packet_lanes = 1;
+    const SceneFrame ref = renderScene(s, cam, one);
+    for (unsigned lanes : {4u, 8u}) {
+      RenderOptions pk = one;
+      pk.packet_lanes = lanes;
+      const SceneFrame f = renderScene(s, cam, pk);
+      EXPECT_EQ(f.frame.color, ref.frame.color) << lanes;
+      EXPECT_EQ(f.frame.depth, ref.frame.depth) << lanes;
+      EXPECT_EQ(f.frame.instance_ids, ref.frame.instance_ids) << lanes;
+      EXPECT_EQ(f.frame.ids, ref.frame.ids) << lanes;
+      EXPECT_EQ(f.frame.stats.voxels_drawn, ref.frame.stats.voxels_drawn) << lanes;
+    }
+    std::set<std::uint32_t> ids(ref.frame.instance_ids.begin(), ref.frame.instance_ids.end());
+    EXPECT_GT(ids.size(), 20u);
+  }
+}
+
 // ---- Targets -----------------------------------------------------------------------------------
 
 TEST(SceneTargets, StrideViewportAndScissorTouchOnlyTheirPixels) {
