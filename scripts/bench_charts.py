@@ -228,6 +228,7 @@ def lodEval(out, run):
 
 SCENE_STYLE = {"svo_target": ("tab:blue", "SVO, SceneLod targets (no budget)"),
                "svo_budget": ("tab:green", "SVO, SceneLod with the voxel budget"),
+               "svo_uniform": ("tab:olive", "SVO, one lambda offset at the budget's voxels"),
                "svo_finest": ("tab:purple", "SVO, finest level"),
                "embree_full": ("k", "Embree instancing, full mesh"),
                "embree_lod": ("tab:red", "Embree instancing, meshoptimizer LOD chain")}

@@ -30,6 +30,9 @@
 //  svo_target  SceneLod, policy screen-error (1 px), no budget: each instance at its target.
 //  svo_budget  SceneLod with budget_voxels (default 65,536 x W*H / (1280*720)).
 //  svo_finest  every instance at its finest level (no LOD).
+//  svo_uniform (fixed view only) svo_target's lambdas less one offset for every instance, the
+//              offset bisected until the voxels drawn are within 2% of svo_budget's: the
+//              budget's distribution against a uniform coarsening of the same cost.
 //  embree_full Embree, every instance on the full mesh (the PSNR reference of every row).
 //  embree_lod  Embree, each instance on the chain step reference::selectLod picks for the camera
 //              seen in the instance's space (SceneLod::objectCamera), pixel target 1 px.
@@ -646,6 +649,44 @@ int main(int argc, char** argv) {
       row.bytes = svoBytes;
       row.visible = st.visible_instances;
       rows.push_back(row);
+    }
+    if (failure.empty()) {
+      // svo_uniform: the budget's alternative at the same voxel count, one lambda offset for
+      // every instance: the targets' lambdas (svo_target) less delta, clamped at 0, delta
+      // bisected until the voxels drawn are within 2% of svo_budget's (at most 16 renders). The
+      // budget's distribution is worth keeping where its PSNR is at least this one's.
+      double want = 0.0;
+      for (const Row& r : rows)
+        if (r.method == "svo_budget") want = r.voxels;
+      const std::vector<double>& target = lods[0].lambdas;
+      double lo = 0.0, hi = 0.0;
+      for (double t : target) hi = std::max(hi, t);
+      std::vector<double> lam(target.size());
+      runtime::Frame f;
+      runtime::SceneStats st;
+      auto at = [&](double delta) {
+        for (std::size_t i = 0; i < lam.size(); ++i) lam[i] = std::max(0.0, target[i] - delta);
+        renderSvo(fixed, lam, 0.0, &f, &st);
+        return voxels(st);
+      };
+      double delta = 0.0, got = at(0.0);
+      for (int it = 0; it < 16 && failure.empty() && std::fabs(got - want) > 0.02 * want; ++it) {
+        delta = 0.5 * (lo + hi);
+        got = at(delta);
+        if (got > want) lo = delta;
+        else hi = delta;
+      }
+      std::vector<double> ms;
+      for (std::uint32_t r = 0; r < repeats && failure.empty(); ++r) ms.push_back(renderSvo(fixed, lam, 0.0, &f, &st));
+      Row row{"fixed", "svo_uniform", repeats, median(ms)};
+      row.voxels = voxels(st);
+      row.pixels = static_cast<double>(st.total.pixels_covered);
+      row.mse = mseSrgb(f, ref);
+      row.lambda = meanLambda(st);
+      row.bytes = svoBytes;
+      row.visible = st.visible_instances;
+      rows.push_back(row);
+      std::fprintf(stderr, "bench_scene: K=%u svo_uniform: offset %.3f levels\n", K, delta);
     }
     if (!failure.empty()) {
       std::fprintf(stderr, "bench_scene error: %s\n", failure.c_str());
