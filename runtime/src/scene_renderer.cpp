@@ -8,6 +8,8 @@
 #include "cpu_trace.h"
 
 #include <glm/geometric.hpp>
+#include <tbb/parallel_sort.h>
+#include <tbb/task_arena.h>
 #include <glm/mat3x3.hpp>
 
 #include <algorithm>
@@ -104,6 +106,7 @@ struct TileScratch {
   std::uint32_t stamp = 0;
   std::vector<std::uint32_t> nodeStamp, itemStamp, candOf;
   std::vector<TileCand> cands;
+  std::vector<std::uint64_t> keys;  // the tile's voxel keys (statistics)
   // The candidates' boxes and bounds in list order, in blocks of four lanes (the lanes past the
   // last candidate are masked off): min x y z, max x y z, then lb.
   std::vector<float> soa;
@@ -137,6 +140,17 @@ constexpr std::size_t kListMax = 128;
 // tile without the tile beam.
 constexpr float kBeamMinPixels = 64.0f;
 
+// Sorts the frame's voxel keys on at most `max_threads` threads (0: all); the order is the same
+// for any thread count.
+void sortKeys(std::vector<std::uint64_t>* keys, unsigned max_threads) {
+  if (keys->size() < 4096 || max_threads == 1) {
+    std::sort(keys->begin(), keys->end());
+    return;
+  }
+  tbb::task_arena arena(max_threads == 0 ? tbb::task_arena::automatic : static_cast<int>(max_threads));
+  arena.execute([&] { tbb::parallel_sort(keys->begin(), keys->end()); });
+}
+
 class CpuSceneRenderer final : public SceneRenderer {
  public:
   const char* name() const override { return "cpu"; }
@@ -151,8 +165,7 @@ class CpuSceneRenderer final : public SceneRenderer {
   std::vector<detail::Context> protos_;  // per table: the context initContext made with it
   std::vector<detail::NodeCx> nodes_;    // node granularity: per such instance, its NodeCx
   Bvh bvh_;
-  std::vector<std::uint64_t> keys_;
-  std::vector<std::uint64_t> distinct_;
+  std::vector<std::uint64_t> distinct_;  // the frame's voxel keys, each tile's own distinct ones
 };
 
 Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
@@ -262,9 +275,10 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   const Rect vp = region.viewport;
   const long long rx0 = region.x0, ry0 = region.y0, rx1 = region.x1, ry1 = region.y1;
   const bool anyPixel = !region.empty();
-  const std::size_t n = static_cast<std::size_t>(W) * H;
   const bool wantKeys = base.count_voxels || stats != nullptr;
-  if (wantKeys) keys_.assign(n, 0);
+  distinct_.clear();
+  std::vector<std::uint64_t> pixelsPer(drawn_.size(), 0);
+  std::uint64_t coveredTotal = 0;
 
   const bool windowDepthMode = targets.depth_mode == DepthMode::Window;
   const bool reversed = windowDepthMode && reversedDepth(view);
@@ -295,7 +309,12 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
     const std::uint32_t RW = static_cast<std::uint32_t>(rx1 - rx0), RH = static_cast<std::uint32_t>(ry1 - ry0);
     forEachTile(RW, RH, base.max_threads, [&](std::uint32_t ax0, std::uint32_t ay0, std::uint32_t ax1, std::uint32_t ay1) {
       std::uint64_t visited = 0, bvhVisited = 0, rays = 0;
+      TileScratch& ts = tileScratch();
       std::vector<std::pair<std::uint32_t, std::uint64_t>> perInstance;  // (drawn index, visits)
+      // Statistics: the tile's voxel keys (consecutive repeats dropped) and pixels per instance.
+      std::vector<std::uint64_t>& tileKeys = ts.keys;
+      std::vector<std::pair<std::uint32_t, std::uint64_t>> tilePixels;
+      tileKeys.clear();
       StackItem stack[kStack];
       std::uint64_t beamNodes = 0;
       const std::uint32_t px0 = X0 + ax0, py0 = Y0 + ay0, px1 = X0 + ax1, py1 = Y0 + ay1;
@@ -303,7 +322,6 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       // (the others cannot be hit by any ray of the tile, so skipping them changes no hit); the
       // items become the tile's candidates. A tile that touches none traces nothing. The
       // frustum walk's box tests count as BVH nodes.
-      TileScratch& ts = tileScratch();
       const std::uint32_t stamp = ts.next(bvh_.nodes.size(), bvh_.items.size());
       std::uint32_t* const nodeStamp = ts.nodeStamp.data();
       std::uint32_t* const itemStamp = ts.itemStamp.data();
@@ -452,8 +470,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         }
         return true;
       };
-      auto epilogue = [&](std::uint32_t x, std::uint32_t y, const Pixel& p, const detail::Hit& best,
-                          std::uint32_t bestDrawn) {
+      auto epilogue = [&](const Pixel& p, const detail::Hit& best, std::uint32_t bestDrawn) {
         if (bestDrawn == 0xFFFFFFFFu) return;
         const float z = windowDepthMode ? windowDepth(view, best.t, targets.clip_depth) : best.t;
         if (p.dptr && !depthTestPasses(targets.depth_func, z, p.stored)) return;
@@ -465,7 +482,11 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         if (p.iptr) *p.iptr = insts_[drawn_[bestDrawn]].rec->user_id;
         if (p.nptr) *p.nptr = best.id;
         if (p.vptr) *p.vptr = 1;
-        if (wantKeys) keys_[static_cast<std::size_t>(y) * W + x] = best.key;
+        if (wantKeys) {
+          if (tileKeys.empty() || tileKeys.back() != best.key) tileKeys.push_back(best.key);
+          if (!tilePixels.empty() && tilePixels.back().first == bestDrawn) ++tilePixels.back().second;
+          else tilePixels.emplace_back(bestDrawn, 1);
+        }
       };
       auto rayOf = [&](std::uint32_t x, std::uint32_t y, glm::vec3* o, glm::vec3* d, glm::vec3* inv) {
         *o = view.rayOrigin(x, y);
@@ -599,7 +620,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
               }
             }
             for (unsigned l = 0; l < lanesPer; ++l)
-              if (active >> l & 1u) epilogue(lx[l], ly[l], px[l], best[l], bestDrawn[l]);
+              if (active >> l & 1u) epilogue(px[l], best[l], bestDrawn[l]);
           }
         }
       } else {
@@ -700,7 +721,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
                 }
               }
             }
-            epilogue(x, y, p, best, bestDrawn);
+            epilogue(p, best, bestDrawn);
           }
         }
       }
@@ -708,9 +729,19 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       beamTotal.fetch_add(beamNodes, std::memory_order_relaxed);
       bvhTotal.fetch_add(bvhVisited, std::memory_order_relaxed);
       rayTotal.fetch_add(rays, std::memory_order_relaxed);
-      if (stats && !perInstance.empty()) {
+      if (wantKeys) {
+        std::sort(tileKeys.begin(), tileKeys.end());
+        tileKeys.erase(std::unique(tileKeys.begin(), tileKeys.end()), tileKeys.end());
+      }
+      if ((stats && !perInstance.empty()) || !tileKeys.empty()) {
         std::lock_guard<std::mutex> lock(visitedMutex);
-        for (const auto& pv : perInstance) visitedPer[pv.first] += pv.second;
+        if (stats)
+          for (const auto& pv : perInstance) visitedPer[pv.first] += pv.second;
+        distinct_.insert(distinct_.end(), tileKeys.begin(), tileKeys.end());
+        for (const auto& pp : tilePixels) {
+          pixelsPer[pp.first] += pp.second;
+          coveredTotal += pp.second;
+        }
       }
     });
   }
@@ -719,22 +750,11 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   // ---- Statistics ----------------------------------------------------------------------------
   SceneStats& st = *stats;
   st = SceneStats{};
-  std::vector<std::uint64_t> pixelsPer(drawn_.size(), 0), voxelsPer(drawn_.size(), 0);
-  distinct_.clear();
-  std::uint64_t prev = 0, covered = 0;
-  for (std::size_t p = 0; p < keys_.size(); ++p) {
-    const std::uint64_t k = keys_[p];
-    if (k == 0) {
-      prev = 0;
-      continue;
-    }
-    ++covered;
-    ++pixelsPer[(k >> kKeyShift) & (kMaxSceneInstances - 1)];
-    if (k != prev) distinct_.push_back(k);
-    prev = k;
-  }
-  std::sort(distinct_.begin(), distinct_.end());
+  std::vector<std::uint64_t> voxelsPer(drawn_.size(), 0);
+  // The tiles' keys in one sorted list: a voxel seen by several tiles counts once.
+  sortKeys(&distinct_, base.max_threads);
   distinct_.erase(std::unique(distinct_.begin(), distinct_.end()), distinct_.end());
+  const std::uint64_t covered = coveredTotal;
   for (std::uint64_t k : distinct_) ++voxelsPer[(k >> kKeyShift) & (kMaxSceneInstances - 1)];
   std::vector<std::uint32_t> drawnIndexOf(insts_.size(), 0xFFFFFFFFu);
   for (std::uint32_t di = 0; di < drawn_.size(); ++di) drawnIndexOf[drawn_[di]] = di;
@@ -785,12 +805,14 @@ Error renderSceneToFrame(SceneRenderer& renderer, const Scene& scene, const Came
   const std::size_t n = static_cast<std::size_t>(W) * H;
   frame->width = W;
   frame->height = H;
-  frame->color.assign(3 * n, 0);
-  frame->coverage.assign(n, 0);
-  frame->instance_ids.assign(n, 0);
-  if (options.base.want_depth) frame->depth.assign(n, std::numeric_limits<float>::infinity());
+  // Sized only: the render clears every pixel (RenderTargets::clear), so filling them here too
+  // would write the frame twice.
+  frame->color.resize(3 * n);
+  frame->coverage.resize(n);
+  frame->instance_ids.resize(n);
+  if (options.base.want_depth) frame->depth.resize(n);
   else frame->depth.clear();
-  if (options.base.want_ids) frame->ids.assign(n, 0);
+  if (options.base.want_ids) frame->ids.resize(n);
   else frame->ids.clear();
   RenderTargets t;
   t.width = W;
