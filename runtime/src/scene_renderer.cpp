@@ -8,6 +8,8 @@
 #include "cpu_trace.h"
 
 #include <glm/geometric.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 #include <tbb/task_arena.h>
 #include <glm/mat3x3.hpp>
@@ -19,6 +21,7 @@
 #include <cstring>
 #include <limits>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <utility>
 
@@ -151,6 +154,21 @@ void sortKeys(std::vector<std::uint64_t>* keys, unsigned max_threads) {
   arena.execute([&] { tbb::parallel_sort(keys->begin(), keys->end()); });
 }
 
+// fn(i) for i in [0, n) on at most `max_threads` threads (0: all); serially for small n.
+template <class Fn>
+void parallelFor(std::size_t n, unsigned max_threads, const Fn& fn) {
+  if (n < 256 || max_threads == 1) {
+    for (std::size_t i = 0; i < n; ++i) fn(i);
+    return;
+  }
+  tbb::task_arena arena(max_threads == 0 ? tbb::task_arena::automatic : static_cast<int>(max_threads));
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i < r.end(); ++i) fn(i);
+    });
+  });
+}
+
 class CpuSceneRenderer final : public SceneRenderer {
  public:
   const char* name() const override { return "cpu"; }
@@ -161,7 +179,11 @@ class CpuSceneRenderer final : public SceneRenderer {
   std::vector<Instance> insts_;
   std::vector<std::uint32_t> drawn_;     // indices into insts_ of the traced instances
   std::vector<Bounds> boxes_;            // their world boxes, BVH input
-  std::vector<detail::BoxFracTable> tables_;
+  // The redundant-box tables, one per (object, lambda) pair of the frame: storage that only
+  // grows and is never cleared (initContext writes every entry; a budget gives thousands of
+  // instances a lambda of their own, and zeroing 2.9 KB per table every frame cost ~1 ms).
+  std::unique_ptr<detail::BoxFracTable[]> tables_;
+  std::size_t tableCap_ = 0;
   std::vector<detail::Context> protos_;  // per table: the context initContext made with it
   std::vector<detail::NodeCx> nodes_;    // node granularity: per such instance, its NodeCx
   Bvh bvh_;
@@ -203,12 +225,21 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   insts_.clear();
   drawn_.clear();
   boxes_.clear();
-  tables_.clear();
-  tables_.reserve(scene.instanceCount());  // pointers into it stay valid
-  protos_.clear();
-  nodes_.clear();
-  nodes_.reserve(scene.instanceCount());  // likewise
+  // Serially: each lambda checked, each (object, lambda) pair given one context prototype
+  // (its redundant-box table shared by every instance with that pair), each node-granular
+  // instance its NodeCx slot. Then in parallel: the prototypes (a budget gives most instances a
+  // lambda of their own, about 0.75 us each), then the instances (contexts, world boxes,
+  // culling), each independent of the others, so the same for any thread count.
+  struct Pending {
+    InstanceHandle handle;
+    std::uint32_t proto;
+    std::int64_t node;  // index into nodes_, or -1
+    double lambda;
+  };
+  std::vector<Pending> pending;
+  std::vector<std::pair<std::uint32_t, double>> protoSpec;  // (object, lambda)
   std::map<std::pair<std::uint32_t, std::uint64_t>, std::uint32_t> tableOf;  // (object, lambda bits)
+  std::size_t nodeCount = 0;
   for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
     const InstanceRecord& r = scene.instance(h);
     if (!r.alive || !r.visible) continue;
@@ -218,22 +249,35 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       return Error::make(ErrorCode::InvalidArgument,
                          "lambda of instance handle " + std::to_string(h) + " must be finite and >= 0");
     lambda = std::min(lambda, static_cast<double>(obj.finestLevel()));
-    Instance in;
-    in.handle = h;
-    in.rec = &r;
-    in.lambda = lambda;
     std::uint64_t bits;
     std::memcpy(&bits, &lambda, sizeof bits);
     const auto key = std::make_pair(r.object, bits);
     auto it = tableOf.find(key);
     if (it == tableOf.end()) {
-      tables_.emplace_back();
-      it = tableOf.emplace(key, static_cast<std::uint32_t>(tables_.size() - 1)).first;
-      detail::initContext(obj, base, lambda, &tables_.back(), &in.cx);
-      protos_.push_back(in.cx);
-    } else {
-      in.cx = protos_[it->second];  // same object and lambda: the same context, table shared
+      it = tableOf.emplace(key, static_cast<std::uint32_t>(protoSpec.size())).first;
+      protoSpec.emplace_back(r.object, lambda);
     }
+    const bool node = !options.node_lods.empty() && options.node_lods[h].enabled;
+    pending.push_back({h, it->second, node ? static_cast<std::int64_t>(nodeCount++) : -1, lambda});
+  }
+  if (protoSpec.size() > tableCap_) {
+    tableCap_ = std::max(protoSpec.size(), 2 * tableCap_);
+    tables_.reset(new detail::BoxFracTable[tableCap_]);  // default-initialised: not zeroed
+  }
+  protos_.resize(protoSpec.size());
+  nodes_.assign(nodeCount, detail::NodeCx{});
+  insts_.assign(pending.size(), Instance{});
+  parallelFor(protoSpec.size(), base.max_threads, [&](std::size_t i) {
+    detail::initContext(scene.object(protoSpec[i].first), base, protoSpec[i].second, &tables_[i], &protos_[i]);
+  });
+  parallelFor(pending.size(), base.max_threads, [&](std::size_t k) {
+    const Pending& p = pending[k];
+    const InstanceRecord& r = scene.instance(p.handle);
+    Instance& in = insts_[k];
+    in.handle = p.handle;
+    in.rec = &r;
+    in.lambda = p.lambda;
+    in.cx = protos_[p.proto];  // same object and lambda: the same context, table shared
     in.identity = r.to_world.isIdentity();
     if (!in.identity) {
       in.cx.worldNormals = true;
@@ -242,13 +286,12 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         for (int rr = 0; rr < 3; ++rr) n[c][rr] = r.to_object.m[rr * 4 + c];  // transpose of the inverse
       in.cx.normalMatrix = n;
     }
-    if (!options.node_lods.empty() && options.node_lods[h].enabled) {
+    if (p.node >= 0) {
       // The instance's own lambda function, from the eye in the object's space.
       RenderOptions no = base;
-      no.node_lod = options.node_lods[h];
-      nodes_.emplace_back();
+      no.node_lod = options.node_lods[p.handle];
       const glm::vec3 eye = in.identity ? view.eye : r.to_object.point(view.eye);
-      detail::initNodeLod(obj, no, eye, &nodes_.back(), &in.cx);
+      detail::initNodeLod(scene.object(r.object), no, eye, &nodes_[static_cast<std::size_t>(p.node)], &in.cx);
       in.lambda = static_cast<double>(in.cx.lod.level) + in.cx.lod.weight;
     }
     Bounds clip;
@@ -256,8 +299,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
     clip.max = in.cx.clipMax;
     in.box = in.identity ? clip : transformBounds(r.to_world, clip);
     in.culled = outsideView(view, in.box, in.rect);
-    insts_.push_back(in);
-  }
+  });
   for (std::uint32_t i = 0; i < insts_.size(); ++i) {
     if (insts_[i].culled) continue;
     insts_[i].cx.keyBase = static_cast<std::uint64_t>(drawn_.size()) << kKeyShift;
