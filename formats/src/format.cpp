@@ -2,6 +2,7 @@
 // the canonical fade-direction table and tree consistency checks.
 #include "svo/format/format.h"
 #include "format_internal.h"
+#include "svo/format/slab.h"
 
 #include <algorithm>
 #include <cmath>
@@ -109,6 +110,7 @@ Error checkTree(const Tree& t) {
   if (!finite3(t.bounds_min) || !finite3(t.bounds_max) || !finite3(t.grid_origin) ||
       !std::isfinite(t.voxel_size) || !(t.voxel_size > 0.0f))
     return fail(Status::InvalidArgument, "bounds, grid origin and voxel size must be finite, voxel size > 0");
+  const bool shaped = !t.levels.front().slabs.empty();
   for (std::uint32_t l = 0; l < levels; ++l) {
     const LevelData& d = t.levels[l];
     const std::size_t n = d.nodeCount();
@@ -118,6 +120,14 @@ Error checkTree(const Tree& t) {
     if (n > kMaxNodesPerLevel)
       return fail(Status::InvalidArgument, at + std::to_string(n) + " nodes exceed the 2^27 per-level limit");
     if (d.colors.size() != 3 * n) return fail(Status::InvalidArgument, at + "colors must hold 3 bytes per node");
+    if (shaped && d.slabs.size() != n)
+      return fail(Status::InvalidArgument, at + "slabs hold " + std::to_string(d.slabs.size()) + " bytes, " +
+                                               std::to_string(n) + " expected (one per node, on every level or none)");
+    if (!shaped && !d.slabs.empty())
+      return fail(Status::InvalidArgument, at + "has slabs but level 0 has none (slabs go on every level or none)");
+    for (std::size_t i = 0; i < d.slabs.size(); ++i)
+      if (!isCanonicalSlab(d.slabs[i]))
+        return fail(Status::InvalidArgument, at + "slab of node " + std::to_string(i) + " is not canonical (whole cube with a non-zero offset)");
     const bool leaf = l + 1 == levels;
     if (leaf) {
       if (!d.masks.empty() || !d.fade.empty())

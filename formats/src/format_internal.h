@@ -49,6 +49,7 @@ inline std::uint64_t masksBytes(std::uint64_t n) { return n; }
 inline std::uint64_t ranksBytes(std::uint64_t n) { return 4 * ((n + kRankBlock - 1) / kRankBlock); }
 inline std::uint64_t colorsBytes(std::uint64_t n) { return 3 * n; }
 inline std::uint64_t normalsBytes(std::uint64_t n) { return 2 * n; }
+inline std::uint64_t shapeBytes(std::uint64_t n) { return n; }
 inline std::uint64_t fadeBytes(std::uint64_t r) { return (r + 1) / 2; }
 inline std::uint64_t directionsBytes() {
   return sizeof(DirectionTableHeader) + 16ull * kDirectionSlots * kDirectionsPerSlot;

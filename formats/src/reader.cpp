@@ -2,6 +2,7 @@
 // the memory-mapped file. Every read of untrusted bytes is preceded by a bounds check.
 #include "svo/format/format.h"
 #include "format_internal.h"
+#include "svo/format/slab.h"
 
 #include <cerrno>
 #include <cmath>
@@ -62,6 +63,7 @@ const char* typeName(std::uint32_t t) {
     case SectionType::Colors: return "colors";
     case SectionType::Normals: return "normals";
     case SectionType::Fade: return "fade";
+    case SectionType::Shape: return "shape";
   }
   return "unknown";
 }
@@ -167,7 +169,7 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
   const SectionEntry* levelsSec = nullptr;
   const SectionEntry* dirSec = nullptr;
   const SectionEntry* metaSec = nullptr;
-  const SectionEntry* perLevel[5][kMaxLevels] = {};
+  const SectionEntry* perLevel[6][kMaxLevels] = {};  // [type - Masks][level]
   std::uint64_t prevEnd = pad32(tableEnd);
   for (std::uint32_t s = 0; s < h.section_count; ++s) {
     SectionEntry& e = v.sections_[s];
@@ -189,6 +191,7 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
       case SectionType::Colors:
       case SectionType::Normals:
       case SectionType::Fade:
+      case SectionType::Shape:
         if (e.level >= h.level_count) return fail(Status::BadSectionTable, what + " names a level past the last");
         slot = &perLevel[e.type - static_cast<std::uint32_t>(SectionType::Masks)][e.level];
         break;
@@ -235,7 +238,7 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
 
     auto need = [&](int kind, std::uint64_t bytes, const std::uint8_t** ptr) -> Error {
       const SectionEntry* e = perLevel[kind][l];
-      const char* names[5] = {"masks", "ranks", "colors", "normals", "fade"};
+      const char* names[6] = {"masks", "ranks", "colors", "normals", "fade", "shape"};
       if (e == nullptr) return fail(Status::BadSectionTable, at + names[kind] + " section missing");
       if (e->size != bytes)
         return fail(Status::BadSectionTable, at + names[kind] + " section holds " + std::to_string(e->size) +
@@ -253,6 +256,23 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
     }
     if (Error e = need(2, colorsBytes(lv.node_count), &lv.colors)) return e;
     if (Error e = need(3, normalsBytes(lv.node_count), &lv.normals)) return e;
+  }
+  // Shape sections (1.1): on every level or none, and none in a 1.0 file.
+  {
+    std::uint32_t shaped = 0;
+    for (std::uint32_t l = 0; l < h.level_count; ++l) shaped += perLevel[5][l] != nullptr ? 1u : 0u;
+    if (shaped != 0 && h.version_minor == 0)
+      return fail(Status::BadSectionTable, "a version 1.0 file has no shape sections, this one has " + std::to_string(shaped));
+    if (shaped != 0 && shaped != h.level_count)
+      return fail(Status::BadSectionTable, "shape sections on " + std::to_string(shaped) + " of " +
+                                               std::to_string(h.level_count) + " levels (every level or none)");
+    for (std::uint32_t l = 0; shaped != 0 && l < h.level_count; ++l) {
+      const SectionEntry* e = perLevel[5][l];
+      if (e->size != shapeBytes(v.levels_[l].node_count))
+        return fail(Status::BadSectionTable, "level " + std::to_string(l) + ": shape section holds " + std::to_string(e->size) +
+                                                 " bytes, " + std::to_string(shapeBytes(v.levels_[l].node_count)) + " expected");
+      v.levels_[l].slabs = data + e->offset;
+    }
   }
   if (total != h.node_count) return fail(Status::BadHeader, "header node count does not match the levels");
   if (v.levels_[h.level_count - 1].node_count != h.leaf_count)
@@ -316,6 +336,14 @@ Error View::validateFull() const {
     }
     if (lv.redundant_count % 2 == 1 && (lv.fade[lv.redundant_count / 2] >> 4) != 0)
       return fail(Status::NonZeroPadding, at + "unused fade nibble is not zero");
+  }
+  for (std::uint32_t l = 0; l < h.level_count; ++l) {
+    const LevelView& lv = levels_[l];
+    if (lv.slabs == nullptr) continue;
+    for (std::uint64_t i = 0; i < lv.node_count; ++i)
+      if (!isCanonicalSlab(lv.slabs[i]))
+        return fail(Status::BadLevelData, "level " + std::to_string(l) + ": slab byte " + std::to_string(lv.slabs[i]) + " of node " +
+                                              std::to_string(i) + " is not canonical (whole cube, hq = 7, with a non-zero offset)");
   }
   return {};
 }
@@ -398,6 +426,7 @@ ByteBreakdown byteBreakdown(const View& view) {
       case SectionType::Colors:
       case SectionType::Normals: b.attributes += e.size; break;
       case SectionType::Fade: b.directions += e.size; break;
+      case SectionType::Shape: b.shape += e.size; break;
     }
   }
   b.padding += view.header().file_size - cursor;

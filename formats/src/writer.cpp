@@ -68,6 +68,7 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
   plan.push_back({SectionType::Levels, kGlobalLevel, 32ull * levels});
   plan.push_back({SectionType::Directions, kGlobalLevel, directionsBytes()});
   std::vector<std::uint64_t> redundant(levels, 0);
+  const bool shaped = !tree.levels.front().slabs.empty();  // checkTree: all levels or none
   for (std::uint32_t l = 0; l < levels; ++l) {
     const std::uint64_t n = tree.levels[l].nodeCount();
     const bool leaf = l + 1 == levels;
@@ -76,6 +77,7 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
     if (!leaf) plan.push_back({SectionType::Ranks, l, ranksBytes(n)});
     plan.push_back({SectionType::Colors, l, colorsBytes(n)});
     plan.push_back({SectionType::Normals, l, normalsBytes(n)});
+    if (shaped) plan.push_back({SectionType::Shape, l, shapeBytes(n)});
     if (!leaf) plan.push_back({SectionType::Fade, l, fadeBytes(redundant[l])});
   }
   plan.push_back({SectionType::Metadata, kGlobalLevel, tree.metadata.size()});
@@ -135,6 +137,9 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
         for (std::size_t i = 0; i < nrm.size(); ++i) store16(p + 2 * i, nrm[i]);
         break;
       }
+      case SectionType::Shape:
+        std::memcpy(p, tree.levels[l].slabs.data(), tree.levels[l].slabs.size());
+        break;
       case SectionType::Fade: {
         const auto& f = tree.levels[l].fade;
         for (std::size_t k = 0; k < f.size(); ++k)
@@ -151,7 +156,7 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
   FileHeader h{};
   std::memcpy(h.magic, kMagic, 8);
   h.version_major = kVersionMajor;
-  h.version_minor = kVersionMinor;
+  h.version_minor = shaped ? kVersionMinor : kVersionMinorNoShape;
   h.header_size = sizeof(FileHeader);
   h.file_size = fileSize;
   h.flags = tree.flags;

@@ -1,4 +1,5 @@
 #include "svo/format/format.h"
+#include "svo/format/slab.h"
 #include "svo/format/up_axis.h"
 #include "test_trees.h"
 
@@ -11,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <random>
 #include <set>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -51,6 +53,47 @@ void expectSameTree(const format::Tree& t, const format::View& v) {
       }
     }
   }
+}
+
+// Gives every node of every level a canonical slab byte drawn from raw mt19937 output.
+format::Tree withSlabs(format::Tree t, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  for (auto& d : t.levels) {
+    d.slabs.resize(d.nodeCount());
+    for (auto& b : d.slabs) {
+      b = static_cast<std::uint8_t>(rng() & 0xFFu);
+      if ((b & 7u) == 7u) b = format::kSlabFull;
+    }
+  }
+  return t;
+}
+
+void put64(std::vector<std::uint8_t>& b, std::size_t at, std::uint64_t v) {
+  for (int i = 0; i < 8; ++i) b[at + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+}
+std::uint64_t get64(const std::vector<std::uint8_t>& b, std::size_t at) {
+  std::uint64_t v = 0;
+  for (int i = 0; i < 8; ++i) v |= static_cast<std::uint64_t>(b[at + static_cast<std::size_t>(i)]) << (8 * i);
+  return v;
+}
+// Recomputes the header checksum after a test edited the header or section table, so that
+// the check under test (not the checksum) is what fails.
+void resealHeader(std::vector<std::uint8_t>& b) {
+  const std::uint32_t sections = static_cast<std::uint32_t>(b[36] | (b[37] << 8) | (b[38] << 16) | (b[39] << 24));
+  put64(b, 104, 0);
+  put64(b, 104, format::svo64(b.data(), 128 + 32ull * sections));
+}
+// Byte offset in the section table of the entry of `type` for `level`.
+std::size_t entryOffset(const std::vector<std::uint8_t>& b, format::SectionType type, std::uint32_t level) {
+  const std::uint32_t sections = static_cast<std::uint32_t>(b[36] | (b[37] << 8) | (b[38] << 16) | (b[39] << 24));
+  for (std::uint32_t s = 0; s < sections; ++s) {
+    const std::size_t at = 128 + 32ull * s;
+    const std::uint32_t t = static_cast<std::uint32_t>(b[at] | (b[at + 1] << 8) | (b[at + 2] << 16) | (b[at + 3] << 24));
+    const std::uint32_t l = static_cast<std::uint32_t>(b[at + 4] | (b[at + 5] << 8) | (b[at + 6] << 16) | (b[at + 7] << 24));
+    if (t == static_cast<std::uint32_t>(type) && l == level) return at;
+  }
+  ADD_FAILURE() << "no such section";
+  return 0;
 }
 
 std::string tempDir() {
@@ -412,6 +455,191 @@ TEST(Golden, Version1_0FileStillReads) {
 TEST(Golden, DISABLED_WriteGolden) {
   const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
   ASSERT_FALSE(format::writeFile(test::buildTree(8, test::randomLeaves(8, 25, 2026)), path));
+}
+
+// ---- Format 1.1: the Shape section (slab.h) ------------------------------------------------------
+
+TEST(Shape, RoundTripWritesVersion1_1) {
+  for (std::uint32_t seed = 1; seed <= 12; ++seed) {
+    const std::uint32_t res = 1u << (seed % 6);
+    const format::Tree t = withSlabs(test::buildTree(res, test::randomLeaves(res, 1 + seed * 11, seed)), seed);
+    const auto b = bytesOf(t);
+    format::View v;
+    const format::Error e = format::View::parse(b.data(), b.size(), &v);
+    ASSERT_FALSE(e) << e.message;
+    const format::Error f = v.validateFull();
+    ASSERT_FALSE(f) << f.message;
+    EXPECT_EQ(v.header().version_minor, 1);
+    expectSameTree(t, v);
+    std::uint64_t nodes = 0;
+    for (std::uint32_t l = 0; l < v.levelCount(); ++l) {
+      ASSERT_NE(v.level(l).slabs, nullptr);
+      ASSERT_EQ(0, std::memcmp(v.level(l).slabs, t.levels[l].slabs.data(), t.levels[l].slabs.size())) << "level " << l;
+      nodes += v.level(l).node_count;
+    }
+    EXPECT_EQ(format::byteBreakdown(v).shape, nodes);
+    EXPECT_EQ(b, bytesOf(t));
+  }
+}
+
+TEST(Shape, WithoutSlabsTheFileIsVersion1_0) {
+  const format::Tree t = test::buildTree(8, test::randomLeaves(8, 25, 2026));
+  const auto b = bytesOf(t);
+  format::View v;
+  ASSERT_FALSE(format::View::parse(b.data(), b.size(), &v));
+  EXPECT_EQ(v.header().version_minor, 0);
+  for (std::uint32_t l = 0; l < v.levelCount(); ++l) EXPECT_EQ(v.level(l).slabs, nullptr);
+  EXPECT_EQ(format::byteBreakdown(v).shape, 0u);
+  // The same bytes as the committed 1.0 golden file.
+  std::ifstream in(std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo", std::ios::binary);
+  const std::vector<std::uint8_t> golden((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(b, golden);
+}
+
+TEST(Shape, WriterRejectsMixedWrongSizedOrNonCanonicalSlabs) {
+  const format::Tree t = withSlabs(test::buildTree(8, test::randomLeaves(8, 30, 4)), 4);
+  std::vector<std::uint8_t> out;
+  {
+    auto bad = t;
+    bad.levels[2].slabs.clear();
+    const auto e = format::serialize(bad, &out);
+    EXPECT_EQ(e.status, Status::InvalidArgument);
+    EXPECT_NE(e.message.find("every level or none"), std::string::npos) << e.message;
+  }
+  {
+    auto bad = t;
+    bad.levels[0].slabs.clear();
+    EXPECT_EQ(format::serialize(bad, &out).status, Status::InvalidArgument);
+  }
+  {
+    auto bad = t;
+    bad.levels[3].slabs.push_back(0);
+    EXPECT_EQ(format::serialize(bad, &out).status, Status::InvalidArgument);
+  }
+  {
+    auto bad = t;
+    bad.levels[3].slabs[0] = 0x0F;  // hq 7 with oq 1
+    const auto e = format::serialize(bad, &out);
+    EXPECT_EQ(e.status, Status::InvalidArgument);
+    EXPECT_NE(e.message.find("canonical"), std::string::npos) << e.message;
+  }
+}
+
+TEST(Shape, EveryTruncationAndSingleByteChangeIsRejected) {
+  const auto b = bytesOf(withSlabs(test::buildTree(8, test::randomLeaves(8, 30, 13)), 13));
+  for (std::size_t len = 0; len < b.size(); ++len) {
+    std::vector<std::uint8_t> cut(b.begin(), b.begin() + static_cast<std::ptrdiff_t>(len));
+    format::View v;
+    ASSERT_TRUE(format::View::parse(cut.data(), cut.size(), &v)) << "length " << len;
+  }
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    auto copy = b;
+    copy[i] ^= 0x5A;
+    format::View v;
+    format::Error e = format::View::parse(copy.data(), copy.size(), &v);
+    if (!e) e = v.validateFull();
+    ASSERT_TRUE(e) << "byte " << i << " changed undetected";
+  }
+}
+
+TEST(Shape, BadShapeSectionsNameTheFailedCheck) {
+  const format::Tree t = withSlabs(test::buildTree(8, test::randomLeaves(8, 30, 21)), 21);
+  const auto b = bytesOf(t);
+  format::View v;
+  {  // A shape byte changed: the section checksum.
+    auto c = b;
+    const std::size_t at = entryOffset(c, format::SectionType::Shape, 3);
+    c[get64(c, at + 8)] ^= 0x01;
+    ASSERT_FALSE(format::View::parse(c.data(), c.size(), &v));
+    const auto e = v.validateFull();
+    EXPECT_EQ(e.status, Status::ChecksumMismatch);
+    EXPECT_NE(e.message.find("shape section of level 3"), std::string::npos) << e.message;
+  }
+  {  // A non-canonical byte with a correct checksum.
+    auto c = b;
+    const std::size_t at = entryOffset(c, format::SectionType::Shape, 3);
+    const std::uint64_t off = get64(c, at + 8), size = get64(c, at + 16);
+    c[off] = 0x17;  // hq 7, oq 2
+    put64(c, at + 24, format::svo64(c.data() + off, size));
+    resealHeader(c);
+    ASSERT_FALSE(format::View::parse(c.data(), c.size(), &v));
+    const auto e = v.validateFull();
+    EXPECT_EQ(e.status, Status::BadLevelData);
+    EXPECT_NE(e.message.find("level 3: slab byte 23 of node 0 is not canonical"), std::string::npos) << e.message;
+  }
+  {  // A shape section one byte short.
+    auto c = b;
+    const std::size_t at = entryOffset(c, format::SectionType::Shape, 2);
+    put64(c, at + 16, get64(c, at + 16) - 1);
+    resealHeader(c);
+    const auto e = format::View::parse(c.data(), c.size(), &v);
+    EXPECT_EQ(e.status, Status::BadSectionTable);
+    EXPECT_NE(e.message.find("level 2: shape section holds"), std::string::npos) << e.message;
+  }
+  {  // Shape sections in a file that says 1.0.
+    auto c = b;
+    c[10] = 0;
+    resealHeader(c);
+    const auto e = format::View::parse(c.data(), c.size(), &v);
+    EXPECT_EQ(e.status, Status::BadSectionTable);
+    EXPECT_NE(e.message.find("version 1.0 file has no shape sections"), std::string::npos) << e.message;
+  }
+  {  // One level's shape section relabelled as another kind: levels without a shape section.
+    auto c = b;
+    const std::size_t at = entryOffset(c, format::SectionType::Shape, 0);
+    c[at + 4] = 1;  // now a second shape section of level 1
+    resealHeader(c);
+    const auto e = format::View::parse(c.data(), c.size(), &v);
+    EXPECT_EQ(e.status, Status::BadSectionTable);
+    EXPECT_NE(e.message.find("appears twice"), std::string::npos) << e.message;
+  }
+}
+
+// Decoded [o - h, o + h] contains [dmin, dmax] for every interval encodeSlab does not send to
+// the whole cube; an interval wider than the widest slab (1) is the whole cube; and the encoder
+// picks the thinnest code that fits.
+TEST(Shape, EncodeSlabIsConservativeAndTight) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> pos(-format::kSlabSqrt3Half, format::kSlabSqrt3Half);
+  std::uniform_real_distribution<double> width(0.0, 1.2);
+  std::size_t cut = 0;
+  for (int k = 0; k < 200000; ++k) {
+    const double w = k % 4 == 0 ? 0.0 : width(rng) * (k % 3 == 0 ? 0.1 : 1.0);
+    const double lo = std::max(-format::kSlabSqrt3Half, pos(rng) - 0.5 * w);
+    const double hi = std::min(format::kSlabSqrt3Half, lo + w);
+    const std::uint8_t b = format::encodeSlab(lo, hi);
+    ASSERT_TRUE(format::isCanonicalSlab(b));
+    const format::Slab s = format::decodeSlab(b);
+    if (b == format::kSlabFull) {
+      EXPECT_TRUE(s.full);
+      // Full only when no slab of the largest cut half thickness (1/2) fits.
+      EXPECT_GT(hi - lo, 2.0 * 0.5 - 2.0 * format::kSlabOffsetStep) << lo << " " << hi;
+      continue;
+    }
+    ++cut;
+    ASSERT_FALSE(s.full);
+    EXPECT_LE(s.offset - s.half, lo + 1e-6) << lo << " " << hi << " byte " << int(b);
+    EXPECT_GE(s.offset + s.half, hi - 1e-6) << lo << " " << hi << " byte " << int(b);
+    // Tight: no thinner code fits (the offsets are 0.0559 apart, so h >= the distance from the
+    // interval's ends to the nearest offset).
+    if ((b & 7u) > 0) {
+      const double thinner = format::kSlabHalf[(b & 7u) - 1];
+      for (int oq = 0; oq < 32; ++oq) {
+        const double o = (oq - 15.5) * format::kSlabOffsetStep;
+        EXPECT_FALSE(o - thinner <= lo && o + thinner >= hi) << lo << " " << hi << " fits thinner at oq " << oq;
+      }
+    }
+  }
+  EXPECT_GT(cut, 150000u);
+  EXPECT_EQ(format::encodeSlab(-0.8, 0.8), format::kSlabFull);
+  EXPECT_EQ(format::encodeSlab(0.2, 0.1), format::kSlabFull);
+  EXPECT_EQ(format::encodeSlab(std::nan(""), 0.1), format::kSlabFull);
+  EXPECT_TRUE(format::decodeSlab(format::kSlabFull).full);
+  // A plane through the cell (zero width) always gets h <= 1/32: the offsets are 0.056 apart.
+  for (int k = 0; k <= 1000; ++k) {
+    const double d = -0.8 + 1.6 * k / 1000.0;
+    EXPECT_LE(format::kSlabHalf[format::encodeSlab(d, d) & 7u], 1.0 / 32) << d;
+  }
 }
 
 // The up-axis names and the top-level "up_axis" lookup of the metadata (svo/format/up_axis.h).

@@ -105,10 +105,13 @@ struct Tree {
   std::string metadata;           // UTF-8 JSON (no timestamps: output must be reproducible)
 };
 
-// Checks a tree's internal consistency (counts, masks against next level, fade values).
+// Checks a tree's internal consistency (counts, masks against next level, fade values, slabs:
+// one canonical byte per node on every level, or empty on every level).
 Error checkTree(const Tree& tree);
 
-// Serializes a tree to bytes. Identical trees give identical bytes; padding is zero.
+// Serializes a tree to bytes. Identical trees give identical bytes; padding is zero. A tree
+// with slabs gives a version 1.1 file (a Shape section per level); one without gives exactly
+// the bytes of a version 1.0 file.
 Error serialize(const Tree& tree, std::vector<std::uint8_t>* out);
 
 // Writes a tree to `path` atomically: a temporary file ".<name>.tmp.<pid>.XXXXXX" in the same
@@ -191,7 +194,8 @@ inline std::uint64_t nodeIdIndex(std::uint32_t id) { return id & (kMaxNodesPerLe
 
 // A zero-copy view of a .svo buffer. parse() runs the quick validation (header, section table,
 // offsets, sizes, alignment and counts: time independent of the payload size); validateFull()
-// adds checksums, zero padding, masks against the next level's counts, ranks, fade indices.
+// adds checksums, zero padding, masks against the next level's counts, ranks, fade indices,
+// canonical slab bytes (hq == 7 only as kSlabFull).
 class View {
  public:
   static Error parse(const std::uint8_t* data, std::size_t size, View* out);
@@ -248,6 +252,7 @@ struct ByteBreakdown {
   std::uint64_t structure = 0;   // masks + ranks
   std::uint64_t attributes = 0;  // colours + normals
   std::uint64_t directions = 0;  // fade nibbles
+  std::uint64_t shape = 0;       // slab bytes (format 1.1; 0 for a file without shapes)
   std::uint64_t metadata = 0;
   std::uint64_t padding = 0;
 };

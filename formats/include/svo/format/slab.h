@@ -28,6 +28,9 @@ struct Slab {
   bool full = true;     // the whole cube (no cut)
 };
 
+// A byte the writer may store: hq = 7 (whole cube) only with oq = 0. validateFull rejects others.
+inline constexpr bool isCanonicalSlab(std::uint8_t b) { return (b & 7u) != 7u || b == kSlabFull; }
+
 inline Slab decodeSlab(std::uint8_t b) {
   Slab s;
   const unsigned hq = b & 7u, oq = b >> 3;
