@@ -49,6 +49,9 @@ const char* kUsage =
     "  --max-voxels N         refuse when the estimated leaf voxels exceed N (default 134217728)\n"
     "  --max-memory BYTES     refuse when the estimated peak memory exceeds BYTES; suffixes K, M,\n"
     "                         G (powers of 1024); default: the machine's physical memory\n"
+    "  --shape slab|cube      node shape (default slab): slab writes format 1.1, every node's cube\n"
+    "                         cut to a slab around its surface along its normal; cube writes a\n"
+    "                         1.0 file of whole cubes (the bytes svo-bake wrote before slabs)\n"
     "  --up-axis AXIS         up axis recorded for the renderers' default view: +x -x +y -y +z -z\n"
     "                         (default: from the format: glTF +y, STL +z, OBJ/PLY/OFF +y)\n"
     "  --report FILE.json     write a JSON report (formats/svo-bake-report.schema.json); on success\n"
@@ -173,6 +176,7 @@ struct Args {
   std::uint64_t maxVoxels = bake::kDefaultMaxVoxels;
   std::uint64_t maxMemory = 0;  // 0: not given
   bool verbose = false, quiet = false;
+  bake::BakeOptions::Shape shape = bake::BakeOptions::Shape::Slab;  // --shape
   bool haveUpAxis = false;  // --up-axis given: upAxis replaces the source format's
   format::UpAxis upAxis = format::UpAxis::PosY;
 };
@@ -234,6 +238,15 @@ int parseArgs(int argc, char** argv, Args* a) {
         return cli::usageError("--format '" + v + "' is not one of gltf, glb, obj, ply, off, stl");
       }
       a->format = v;
+    } else if (arg == "--shape") {
+      if (!next(&v)) return cli::usageError("--shape needs a value");
+      if (v == "slab") {
+        a->shape = bake::BakeOptions::Shape::Slab;
+      } else if (v == "cube") {
+        a->shape = bake::BakeOptions::Shape::Cube;
+      } else {
+        return cli::usageError("--shape '" + v + "' is not slab or cube");
+      }
     } else if (arg == "--up-axis") {
       if (!next(&v) || !format::parseUpAxis(v, &a->upAxis))
         return cli::usageError("--up-axis must be one of " + std::string(format::upAxisNames()));
@@ -432,6 +445,8 @@ int main(int argc, char** argv) {
   options.threads = static_cast<unsigned>(args.threads);
   options.max_voxels = args.maxVoxels;
   options.max_memory = args.maxMemory > 0 ? args.maxMemory : cli::physicalMemory();
+  options.shape = args.shape;
+  const bool slabs = args.shape == bake::BakeOptions::Shape::Slab;
 
   if (!args.sceneOut.empty()) return bakeScene(args, progress, options);
 
@@ -445,7 +460,8 @@ int main(int argc, char** argv) {
       {"voxel_size", args.voxelSize > 0 ? json(args.voxelSize) : json(nullptr)},
       {"threads", args.threads},
       {"max_voxels", options.max_voxels},
-      {"max_memory", options.max_memory}};
+      {"max_memory", options.max_memory},
+      {"shape", slabs ? "slab" : "cube"}};
 
   bake::Scene scene;
   bake::BakeStats stats;
@@ -456,6 +472,7 @@ int main(int argc, char** argv) {
         {"voxelize", stats.seconds_voxelize},
         {"levels", stats.seconds_levels},
         {"redundant_nodes", stats.seconds_redundant},
+        {"shape", stats.seconds_shape},
         {"write", progress.seconds("write")},
         {"total", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}};
     report["peak_memory_bytes"] = cli::peakRssBytes();
@@ -568,8 +585,12 @@ int main(int argc, char** argv) {
                         {"seconds_attributes", stats.voxelize.seconds_attributes}};
   json levels = json::array();
   for (std::size_t l = 0; l < stats.levels.size(); ++l) {
-    levels.push_back({{"level", l}, {"nodes", stats.levels[l].nodes},
-                      {"redundant_nodes", stats.levels[l].redundant}});
+    json lv = {{"level", l}, {"nodes", stats.levels[l].nodes}, {"redundant_nodes", stats.levels[l].redundant}};
+    if (slabs) {
+      lv["shape_full_nodes"] = stats.levels[l].shape_full;
+      lv["shape_half_codes"] = stats.levels[l].shape_half_codes;
+    }
+    levels.push_back(lv);
     progress.detail("level " + std::to_string(l) + ": " + std::to_string(stats.levels[l].nodes) +
                     " nodes, " + std::to_string(stats.levels[l].redundant) + " redundant");
   }
@@ -577,6 +598,14 @@ int main(int argc, char** argv) {
   report["totals"] = {{"leaf_voxels", stats.leaf_voxels},
                       {"nodes", stats.total_nodes},
                       {"redundant_nodes", stats.total_redundant}};
+  {
+    std::uint64_t full = 0;
+    for (const auto& lc : stats.levels) full += lc.shape_full;
+    report["shape"] = {{"mode", slabs ? "slab" : "cube"},
+                       {"format_version", slabs ? "1.1" : "1.0"},
+                       {"full_nodes", slabs ? full : 0},
+                       {"triangle_node_pairs", stats.shape_pairs}};
+  }
 
   // ---- write: the output and the report staged, then renamed into place together ----
   if (cli::interruptFlag().load()) {
@@ -613,7 +642,8 @@ int main(int argc, char** argv) {
       const format::ByteBreakdown b = format::byteBreakdown(view);
       file["breakdown"] = {{"header", b.header},         {"structure", b.structure},
                            {"attributes", b.attributes}, {"directions", b.directions},
-                           {"metadata", b.metadata},     {"padding", b.padding}};
+                           {"shape", b.shape},           {"metadata", b.metadata},
+                           {"padding", b.padding}};
     }
   }
   report["file"] = file;

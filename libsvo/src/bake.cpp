@@ -104,7 +104,19 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
       stats.seconds_levels = seconds(t1, t2);
       if (err) return;
       err = computeFadeDirections(codes, &t, progress);
-      stats.seconds_redundant = seconds(t2, clock::now());
+      auto t3 = clock::now();
+      stats.seconds_redundant = seconds(t2, t3);
+      if (err || options.shape != BakeOptions::Shape::Slab) return;
+      ShapeStats shape;
+      err = computeShapes(scene, grid, codes, &t, &shape, progress);
+      stats.seconds_shape = seconds(t3, clock::now());
+      if (err) return;
+      stats.shape_pairs = shape.pairs;
+      stats.levels.resize(t.levels.size());
+      for (std::size_t l = 0; l < t.levels.size(); ++l) {
+        stats.levels[l].shape_full = shape.full[l];
+        stats.levels[l].shape_half_codes = shape.half_codes[l];
+      }
     });
   }
   if (err) {
@@ -119,13 +131,13 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
   t.voxel_size = grid.voxel_size;
   t.flags = format::kFlagNone;
   t.metadata = options.metadata;
+  stats.levels.resize(t.levels.size());
   for (std::size_t l = 0; l < t.levels.size(); ++l) {
-    LevelCount c;
+    LevelCount& c = stats.levels[l];
     c.nodes = t.levels[l].nodeCount();
     c.redundant = t.levels[l].fade.size();
     stats.total_nodes += c.nodes;
     stats.total_redundant += c.redundant;
-    stats.levels.push_back(c);
   }
   if (format::Error fe = format::checkTree(t)) {
     if (statsOut) *statsOut = stats;

@@ -4,6 +4,7 @@
 // format::writeFile. svo-bake is a thin command over this.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -12,6 +13,7 @@
 #include "svo/bake/levels.h"
 #include "svo/bake/progress.h"
 #include "svo/bake/scene.h"
+#include "svo/bake/shape.h"
 #include "svo/bake/voxelize.h"
 #include "svo/format/format.h"
 
@@ -39,6 +41,11 @@ struct BakeOptions {
   // memory exceeds max_memory bytes (0 = no memory limit).
   std::uint64_t max_voxels = kDefaultMaxVoxels;
   std::uint64_t max_memory = 0;
+  // Node shape (issue 17): Slab computes every node's slab (svo/bake/shape.h) and the tree
+  // writes as format 1.1; Cube leaves LevelData::slabs empty (whole cubes, a 1.0 file, the same
+  // bytes as before slabs existed).
+  enum class Shape { Slab, Cube };
+  Shape shape = Shape::Slab;
   // Copied verbatim into Tree::metadata (UTF-8 JSON; keep it free of timestamps).
   std::string metadata;
 };
@@ -54,6 +61,8 @@ struct BakePlan {
 struct LevelCount {
   std::uint64_t nodes = 0;
   std::uint64_t redundant = 0;  // missing child slots (0 on the leaf level)
+  std::uint64_t shape_full = 0;  // nodes whose slab is the whole cube (0 with Shape::Cube)
+  std::array<std::uint64_t, 8> shape_half_codes{};  // nodes per slab half-thickness code hq
 };
 
 struct BakeStats {
@@ -66,6 +75,8 @@ struct BakeStats {
   double seconds_voxelize = 0;  // wall clock
   double seconds_levels = 0;
   double seconds_redundant = 0;
+  double seconds_shape = 0;      // 0 with Shape::Cube
+  std::uint64_t shape_pairs = 0;  // (triangle, node) pairs clipped
   std::vector<std::string> warnings;  // bake warnings (import warnings stay in Scene::warnings)
 };
 
@@ -74,7 +85,7 @@ struct BakeStats {
 // zero-extent scene), OverBudget (message gives the estimate and the limit).
 Error planBake(const BakeOptions& options, const Scene& scene, BakePlan* plan);
 
-// planBake, then voxelize, buildLevels and computeFadeDirections on a task_arena of
+// planBake, then voxelize, buildLevels, computeFadeDirections and (Shape::Slab) computeShapes on a task_arena of
 // options.threads threads. On success *tree is complete (bounds = scene bounds, grid origin and
 // voxel size from the plan, metadata from options) and passes format::checkTree. On failure
 // *tree is left empty. `stats` and `progress` may be null. Same scene and options (any thread

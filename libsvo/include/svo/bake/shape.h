@@ -1,0 +1,68 @@
+// svo/bake/shape.h
+// Brief: the per-node slab of format 1.1 (svo/format/slab.h, issue 17): which part of each
+// node's cube the surface occupies, along the node's own stored normal, computed by the bake
+// and written as LevelData::slabs.
+//
+// Rule (every level, the same): for a node with cell centre c and edge s (grid units; a leaf
+// cell is 1), and n = format::decodeNormalOct16 of the normal the tree stores for it, every
+// scene triangle that overlaps the closed cell box is clipped to the box (Sutherland-Hodgman,
+// box grown by kOverlapEpsilon) and each vertex v of the clipped polygon gives
+// d = dot(v - c, n) / s. [dmin, dmax] over all of them, rounded outward to float, is encoded by
+// format::encodeSlab (the thinnest slab holding it; kSlabFull when none of half thickness <= 1/2
+// does). The surface inside the cell is the convex hull of those polygons' vertices' span along
+// n, so the decoded slab holds all of it (to float rounding, < 1e-6 cell).
+//   - Coarser levels use the triangles directly (not the children's slabs): measured on
+//     2CylinderEngine at 256^3 (docs/BAKE.md, "Shape"), it gives much thinner parent slabs than
+//     building them from the children's cube-and-slab polytopes, for a small share of the bake.
+//     A parent's slab still holds its children's shapes' surface, since both hold the same
+//     triangles; it need not hold the children's whole quantised polytopes (test checks the
+//     polytope rule's containment separately, slabPolytopeVertices).
+//   - A node no triangle reaches after clipping (none in a surface bake; a solid bake's interior
+//     cells would be such nodes) is the whole cube: kSlabFull, counted as a fallback.
+// Deterministic: each (triangle, node) pair contributes the same doubles whatever thread runs
+// it, and min/max do not depend on the order.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "svo/bake/error.h"
+#include "svo/bake/levels.h"
+#include "svo/bake/progress.h"
+#include "svo/bake/scene.h"
+#include "svo/bake/voxelize.h"
+#include "svo/format/format.h"
+
+namespace svo::bake {
+
+struct ShapeStats {
+  // Per level, root first: nodes whose byte is kSlabFull (too wide for h <= 1/2, or no
+  // triangle), and a histogram of the half-thickness code hq (0..7) of every node.
+  std::vector<std::uint64_t> full;
+  std::vector<std::array<std::uint64_t, 8>> half_codes;
+  std::uint64_t pairs = 0;  // (triangle, node) pairs clipped, all levels
+};
+
+// Fills LevelData::slabs of every level of `tree` (normals must be set: the slabs follow the
+// stored normals) from the scene's triangles on `grid` (the grid the tree was baked on; `codes`
+// from buildLevels). Runs on the caller's TBB arena. progress: start("shape"), poll, end().
+// Errors: InvalidArgument (codes or grid do not match the tree), Cancelled.
+Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& codes,
+                    format::Tree* tree, ShapeStats* stats, Progress* progress);
+
+namespace geom {
+// Clips triangle (a, b, c) to the closed box [lo, hi] (per axis). Writes the polygon's vertices
+// (at most 9) to out and returns their count; 0 when the triangle misses the box.
+int clipTriangleToBox(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& lo, const Vec3d& hi,
+                      Vec3d out[9]);
+
+// The vertices of cube ∩ slab for a node of centre `centre` and edge `size` with normal n
+// (unit) and slab byte `slab` (the cube's 8 corners for kSlabFull): corners inside the slab plus
+// the points where the cube's edges cross its two planes. Appends to *out (at most 8 + 24). An
+// empty result means the decoded slab misses the cube (impossible for encodeSlab's offsets).
+void slabPolytopeVertices(const Vec3d& centre, double size, const std::array<float, 3>& n, std::uint8_t slab,
+                          std::vector<Vec3d>* out);
+}  // namespace geom
+
+}  // namespace svo::bake

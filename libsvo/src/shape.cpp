@@ -1,0 +1,287 @@
+// The per-node slabs of format 1.1. The contract is in svo/bake/shape.h.
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <string>
+
+#include <tbb/parallel_for.h>
+
+#include "svo/bake/shape.h"
+#include "svo/format/slab.h"
+
+namespace svo::bake {
+
+using geom::Vec3d;
+
+int geom::clipTriangleToBox(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& lo, const Vec3d& hi,
+                            Vec3d out[9]) {
+  // Each of the 6 half-spaces adds at most one vertex to a convex polygon: 3 + 6 = 9.
+  Vec3d buf[2][9];
+  int n = 3;
+  buf[0][0] = a;
+  buf[0][1] = b;
+  buf[0][2] = c;
+  int cur = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int side = 0; side < 2; ++side) {
+      const Vec3d* in = buf[cur];
+      Vec3d* o = buf[cur ^ 1];
+      int m = 0;
+      // Signed distance inside the half-space: >= 0 keeps the point.
+      auto inside = [&](const Vec3d& p) { return side == 0 ? p[axis] - lo[axis] : hi[axis] - p[axis]; };
+      for (int i = 0; i < n; ++i) {
+        const Vec3d& p = in[i];
+        const Vec3d& q = in[(i + 1) % n];
+        const double dp = inside(p), dq = inside(q);
+        if (dp >= 0) o[m++] = p;
+        if ((dp >= 0) != (dq >= 0)) {
+          const double t = dp / (dp - dq);
+          Vec3d x;
+          for (int k = 0; k < 3; ++k) x[k] = p[k] + t * (q[k] - p[k]);
+          x[axis] = side == 0 ? lo[axis] : hi[axis];  // exactly on the plane
+          o[m++] = x;
+        }
+      }
+      n = m;
+      cur ^= 1;
+      if (n == 0) return 0;
+    }
+  }
+  for (int i = 0; i < n; ++i) out[i] = buf[cur][i];
+  return n;
+}
+
+void geom::slabPolytopeVertices(const Vec3d& centre, double size, const std::array<float, 3>& nf, std::uint8_t slab,
+                                std::vector<Vec3d>* out) {
+  const format::Slab s = format::decodeSlab(slab);
+  const Vec3d n{nf[0], nf[1], nf[2]};
+  const double half = 0.5 * size;
+  auto corner = [&](unsigned k) {
+    return Vec3d{centre[0] + ((k & 1u) ? half : -half), centre[1] + ((k & 2u) ? half : -half),
+                 centre[2] + ((k & 4u) ? half : -half)};
+  };
+  auto dist = [&](const Vec3d& p) {
+    return ((p[0] - centre[0]) * n[0] + (p[1] - centre[1]) * n[1] + (p[2] - centre[2]) * n[2]) / size;
+  };
+  if (s.full) {
+    for (unsigned k = 0; k < 8; ++k) out->push_back(corner(k));
+    return;
+  }
+  const double lo = static_cast<double>(s.offset) - s.half, hi = static_cast<double>(s.offset) + s.half;
+  for (unsigned k = 0; k < 8; ++k) {
+    const Vec3d p = corner(k);
+    const double d = dist(p);
+    if (d >= lo && d <= hi) out->push_back(p);
+  }
+  // The 12 edges: corner k to corner k | bit, for corners with that bit clear.
+  for (unsigned k = 0; k < 8; ++k) {
+    for (unsigned bit = 1; bit < 8; bit <<= 1) {
+      if (k & bit) continue;
+      const Vec3d p = corner(k), q = corner(k | bit);
+      const double dp = dist(p), dq = dist(q);
+      for (double plane : {lo, hi}) {
+        if ((dp - plane) * (dq - plane) >= 0 || dp == dq) continue;  // corners counted above
+        const double t = (plane - dp) / (dq - dp);
+        out->push_back({p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1]), p[2] + t * (q[2] - p[2])});
+      }
+    }
+  }
+}
+
+namespace {
+
+// Float bits ordered like the floats (for the atomic min/max of non-NaN values).
+inline float roundDown(double d) {
+  float f = static_cast<float>(d);
+  if (static_cast<double>(f) > d) f = std::nextafter(f, -std::numeric_limits<float>::infinity());
+  return f;
+}
+inline float roundUp(double d) {
+  float f = static_cast<float>(d);
+  if (static_cast<double>(f) < d) f = std::nextafter(f, std::numeric_limits<float>::infinity());
+  return f;
+}
+inline void atomicMin(std::atomic<float>& a, float v) {
+  float cur = a.load(std::memory_order_relaxed);
+  while (v < cur && !a.compare_exchange_weak(cur, v, std::memory_order_relaxed)) {
+  }
+}
+inline void atomicMax(std::atomic<float>& a, float v) {
+  float cur = a.load(std::memory_order_relaxed);
+  while (v > cur && !a.compare_exchange_weak(cur, v, std::memory_order_relaxed)) {
+  }
+}
+
+// The triangles in grid space (the voxelizer's frame: g = (p - origin) / h), degenerate ones
+// dropped (they turn no voxel on either). voxelize() has validated the scene.
+struct Triangles {
+  std::vector<Vec3d> a, b, c;
+};
+Triangles gridTriangles(const Scene& scene, const GridSpec& grid) {
+  Triangles t;
+  const double h = grid.voxel_size;
+  for (const MeshPart& part : scene.parts) {
+    const std::size_t nv = part.positions.size();
+    auto g = [&](std::uint32_t i) {
+      const auto& p = part.positions[i];
+      return Vec3d{(static_cast<double>(p[0]) - grid.origin[0]) / h, (static_cast<double>(p[1]) - grid.origin[1]) / h,
+                   (static_cast<double>(p[2]) - grid.origin[2]) / h};
+    };
+    for (const auto& tri : part.triangles) {
+      if (tri[0] >= nv || tri[1] >= nv || tri[2] >= nv) continue;
+      const Vec3d a = g(tri[0]), b = g(tri[1]), c = g(tri[2]);
+      const double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+      const double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+      const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+      if (!(cx * cx + cy * cy + cz * cz > 0)) continue;
+      t.a.push_back(a);
+      t.b.push_back(b);
+      t.c.push_back(c);
+    }
+  }
+  return t;
+}
+
+}  // namespace
+
+Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& codes, format::Tree* tree,
+                    ShapeStats* statsOut, Progress* progress) {
+  const std::size_t levelCount = tree->levels.size();
+  if (codes.size() != levelCount || levelCount == 0 || grid.resolution != (1u << (levelCount - 1))) {
+    return Error::make(ErrorCode::InvalidArgument, "level codes or grid do not match the tree");
+  }
+  for (std::size_t l = 0; l < levelCount; ++l) {
+    if (codes[l].size() != tree->levels[l].nodeCount()) {
+      return Error::make(ErrorCode::InvalidArgument, "level codes do not match the tree at level " + std::to_string(l));
+    }
+  }
+  if (progress) progress->start("shape");
+  struct EndGuard {
+    Progress* p;
+    ~EndGuard() {
+      if (p) p->end();
+    }
+  } guard{progress};
+
+  const Triangles tris = gridTriangles(scene, grid);
+  ShapeStats stats;
+  stats.full.assign(levelCount, 0);
+  stats.half_codes.assign(levelCount, {});
+  const std::uint32_t finest = static_cast<std::uint32_t>(levelCount - 1);
+  std::atomic<bool> stop{false};
+  std::atomic<std::uint64_t> pairs{0};
+  // Finest level first (the bulk of the work), for a progress bar that moves evenly.
+  for (std::uint32_t l = finest + 1; l-- > 0;) {
+    const std::vector<std::uint64_t>& lc = codes[l];
+    format::LevelData& ld = tree->levels[l];
+    const std::size_t count = lc.size();
+    std::vector<std::array<float, 3>> normals(count);
+    for (std::size_t i = 0; i < count; ++i) normals[i] = format::decodeNormalOct16(ld.normals[i]);
+    std::vector<std::atomic<float>> dmin(count), dmax(count);
+    for (std::size_t i = 0; i < count; ++i) {
+      dmin[i].store(std::numeric_limits<float>::infinity(), std::memory_order_relaxed);
+      dmax[i].store(-std::numeric_limits<float>::infinity(), std::memory_order_relaxed);
+    }
+    const double size = static_cast<double>(std::uint64_t{1} << (finest - l));  // grid units
+    const std::int64_t cells = std::int64_t{1} << l;
+    const double done = static_cast<double>(finest - l) / static_cast<double>(levelCount);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tris.a.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
+      if (stop.load(std::memory_order_relaxed)) return;
+      if (progress && !progress->poll(static_cast<float>(done + static_cast<double>(r.begin()) /
+                                                                   static_cast<double>(tris.a.size()) /
+                                                                   static_cast<double>(levelCount)))) {
+        stop = true;
+        return;
+      }
+      std::uint64_t myPairs = 0;
+      for (std::size_t ti = r.begin(); ti < r.end(); ++ti) {
+        const Vec3d& a = tris.a[ti];
+        const Vec3d& b = tris.b[ti];
+        const Vec3d& c = tris.c[ti];
+        std::int64_t lo[3], hi[3];
+        bool empty = false;
+        for (int k = 0; k < 3; ++k) {
+          const double mn = std::min(a[k], std::min(b[k], c[k])) - kOverlapEpsilon;
+          const double mx = std::max(a[k], std::max(b[k], c[k])) + kOverlapEpsilon;
+          const double cl = std::max(0.0, std::ceil(mn / size) - 1.0);
+          const double ch = std::min(static_cast<double>(cells - 1), std::floor(mx / size));
+          if (cl > ch) {
+            empty = true;
+            break;
+          }
+          lo[k] = static_cast<std::int64_t>(cl);
+          hi[k] = static_cast<std::int64_t>(ch);
+        }
+        if (empty) continue;
+        auto visit = [&](std::int64_t ix, std::int64_t iy, std::int64_t iz) {
+          const double x = static_cast<double>(ix), y = static_cast<double>(iy), z = static_cast<double>(iz);
+          const Vec3d blo{x * size - kOverlapEpsilon, y * size - kOverlapEpsilon, z * size - kOverlapEpsilon};
+          const Vec3d bhi{(x + 1) * size + kOverlapEpsilon, (y + 1) * size + kOverlapEpsilon,
+                          (z + 1) * size + kOverlapEpsilon};
+          Vec3d poly[9];
+          const int m = geom::clipTriangleToBox(a, b, c, blo, bhi, poly);
+          if (m == 0) return;
+          const std::uint64_t code = geom::mortonEncode(static_cast<std::uint32_t>(ix), static_cast<std::uint32_t>(iy),
+                                                        static_cast<std::uint32_t>(iz));
+          const auto it = std::lower_bound(lc.begin(), lc.end(), code);
+          if (it == lc.end() || *it != code) return;  // touched only within the epsilon
+          const std::size_t i = static_cast<std::size_t>(it - lc.begin());
+          const Vec3d centre{(x + 0.5) * size, (y + 0.5) * size, (z + 0.5) * size};
+          const auto& n = normals[i];
+          double dlo = std::numeric_limits<double>::infinity(), dhi = -dlo;
+          for (int k = 0; k < m; ++k) {
+            const double d = ((poly[k][0] - centre[0]) * n[0] + (poly[k][1] - centre[1]) * n[1] +
+                              (poly[k][2] - centre[2]) * n[2]) / size;
+            dlo = std::min(dlo, d);
+            dhi = std::max(dhi, d);
+          }
+          atomicMin(dmin[i], roundDown(dlo));
+          atomicMax(dmax[i], roundUp(dhi));
+          ++myPairs;
+        };
+        const std::int64_t volume = (hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1);
+        if (volume <= 64) {
+          for (std::int64_t z = lo[2]; z <= hi[2]; ++z)
+            for (std::int64_t y = lo[1]; y <= hi[1]; ++y)
+              for (std::int64_t x = lo[0]; x <= hi[0]; ++x) visit(x, y, z);
+          continue;
+        }
+        // Large triangles: skip the 4^3 blocks of cells the triangle misses, then the cells.
+        for (std::int64_t bz = lo[2] >> 2; bz <= hi[2] >> 2; ++bz)
+          for (std::int64_t by = lo[1] >> 2; by <= hi[1] >> 2; ++by)
+            for (std::int64_t bx = lo[0] >> 2; bx <= hi[0] >> 2; ++bx) {
+              const Vec3d bc{(4.0 * static_cast<double>(bx) + 2.0) * size, (4.0 * static_cast<double>(by) + 2.0) * size,
+                             (4.0 * static_cast<double>(bz) + 2.0) * size};
+              if (!geom::triangleBoxOverlap(bc, 2.0 * size + kOverlapEpsilon, a, b, c)) continue;
+              for (std::int64_t z = std::max(lo[2], bz * 4); z <= std::min(hi[2], bz * 4 + 3); ++z)
+                for (std::int64_t y = std::max(lo[1], by * 4); y <= std::min(hi[1], by * 4 + 3); ++y)
+                  for (std::int64_t x = std::max(lo[0], bx * 4); x <= std::min(hi[0], bx * 4 + 3); ++x) {
+                    const Vec3d cc{(static_cast<double>(x) + 0.5) * size, (static_cast<double>(y) + 0.5) * size,
+                                   (static_cast<double>(z) + 0.5) * size};
+                    if (geom::triangleBoxOverlap(cc, 0.5 * size + kOverlapEpsilon, a, b, c)) visit(x, y, z);
+                  }
+            }
+      }
+      pairs += myPairs;
+    });
+    if (stop || (progress && progress->cancelled())) {
+      for (auto& d : tree->levels) d.slabs.clear();
+      return Error::make(ErrorCode::Cancelled, "shape computation cancelled");
+    }
+    ld.slabs.resize(count);
+    for (std::size_t i = 0; i < count; ++i) {
+      const float lo = dmin[i].load(std::memory_order_relaxed), hi = dmax[i].load(std::memory_order_relaxed);
+      const std::uint8_t s = lo <= hi ? format::encodeSlab(lo, hi) : format::kSlabFull;
+      ld.slabs[i] = s;
+      if (s == format::kSlabFull) ++stats.full[l];
+      ++stats.half_codes[l][s & 7u];
+    }
+  }
+  stats.pairs = pairs;
+  if (statsOut) *statsOut = stats;
+  return Error::ok();
+}
+
+}  // namespace svo::bake
