@@ -172,8 +172,9 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
   const std::uint32_t finest = static_cast<std::uint32_t>(levelCount - 1);
   std::atomic<bool> stop{false};
   std::atomic<std::uint64_t> pairs{0};
-  // Finest level first (the bulk of the work), for a progress bar that moves evenly.
-  for (std::uint32_t l = finest + 1; l-- > 0;) {
+  // The finest level from the triangles.
+  {
+    const std::uint32_t l = finest;
     const std::vector<std::uint64_t>& lc = codes[l];
     format::LevelData& ld = tree->levels[l];
     const std::size_t count = lc.size();
@@ -186,12 +187,9 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
     }
     const double size = static_cast<double>(std::uint64_t{1} << (finest - l));  // grid units
     const std::int64_t cells = std::int64_t{1} << l;
-    const double done = static_cast<double>(finest - l) / static_cast<double>(levelCount);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tris.a.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
       if (stop.load(std::memory_order_relaxed)) return;
-      if (progress && !progress->poll(static_cast<float>(done + static_cast<double>(r.begin()) /
-                                                                   static_cast<double>(tris.a.size()) /
-                                                                   static_cast<double>(levelCount)))) {
+      if (progress && !progress->poll(0.9f * static_cast<float>(r.begin()) / static_cast<float>(tris.a.size()))) {
         stop = true;
         return;
       }
@@ -280,6 +278,47 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
     }
   }
   stats.pairs = pairs;
+
+  // Coarser levels from the children's shapes: the vertices of each child's cube ∩ slab,
+  // projected on the parent's decoded normal. Children of a node are contiguous on the next
+  // level (Morton order), so one pass per level.
+  std::vector<Vec3d> verts;
+  for (std::uint32_t l = finest; l-- > 0;) {
+    if (progress && !progress->poll(0.9f + 0.1f * static_cast<float>(finest - l) / static_cast<float>(finest))) {
+      for (auto& d : tree->levels) d.slabs.clear();
+      return Error::make(ErrorCode::Cancelled, "shape computation cancelled");
+    }
+    const std::vector<std::uint64_t>& lc = codes[l];
+    const std::vector<std::uint64_t>& cc = codes[l + 1];
+    format::LevelData& ld = tree->levels[l];
+    const format::LevelData& cd = tree->levels[l + 1];
+    const double size = static_cast<double>(std::uint64_t{1} << (finest - l));
+    ld.slabs.resize(lc.size());
+    std::size_t j = 0;
+    for (std::size_t i = 0; i < lc.size(); ++i) {
+      std::uint32_t x, y, z;
+      geom::mortonDecode(lc[i], &x, &y, &z);
+      const Vec3d centre{(x + 0.5) * size, (y + 0.5) * size, (z + 0.5) * size};
+      const auto n = format::decodeNormalOct16(ld.normals[i]);
+      verts.clear();
+      for (; j < cc.size() && (cc[j] >> 3) == lc[i]; ++j) {
+        std::uint32_t cx, cy, cz;
+        geom::mortonDecode(cc[j], &cx, &cy, &cz);
+        const Vec3d childCentre{(cx + 0.5) * size / 2, (cy + 0.5) * size / 2, (cz + 0.5) * size / 2};
+        geom::slabPolytopeVertices(childCentre, size / 2, format::decodeNormalOct16(cd.normals[j]), cd.slabs[j], &verts);
+      }
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+      for (const Vec3d& v : verts) {
+        const double d = ((v[0] - centre[0]) * n[0] + (v[1] - centre[1]) * n[1] + (v[2] - centre[2]) * n[2]) / size;
+        lo = std::min(lo, d);
+        hi = std::max(hi, d);
+      }
+      const std::uint8_t s = lo <= hi ? format::encodeSlab(roundDown(lo), roundUp(hi)) : format::kSlabFull;
+      ld.slabs[i] = s;
+      if (s == format::kSlabFull) ++stats.full[l];
+      ++stats.half_codes[l][s & 7u];
+    }
+  }
   if (statsOut) *statsOut = stats;
   return Error::ok();
 }

@@ -2,6 +2,8 @@
 // byte-identical output across thread counts and runs.
 #include <gtest/gtest.h>
 
+#include <cstring>
+
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/stat.h>
@@ -34,6 +36,8 @@ TEST_F(BakeCli, BadFlagsExitOne) {
       {in, "-o", out, "--resolution", "64", "--voxel-size", "0.1"},
       {in, "-o", out, "-j", "0"},
       {in, "-o", out, "--frobnicate"},
+      {in, "-o", out, "--shape", "sphere"},
+      {in, "-o", out, "--shape"},
       {in},
       {"-o", out},
   };
@@ -175,6 +179,63 @@ TEST_F(BakeCli, ReportAndMetadata) {
   EXPECT_EQ(meta.at("source").at("file"), "BoxTextured.gltf");
   EXPECT_EQ(std::string(mf.view().metadata()).find(kModels), std::string::npos);
   EXPECT_EQ(meta.at("bake").at("resolution"), 32);
+}
+
+// --shape slab (the default) writes format 1.1 with a Shape section per level; --shape cube a
+// 1.0 file whose every section equals the slab file's section of the same type and level.
+TEST_F(BakeCli, ShapeFlag) {
+  const std::string in = kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf";
+  const std::string slab = tmpDir() + "/shape_slab.svo", cube = tmpDir() + "/shape_cube.svo";
+  const std::string rs = tmpDir() + "/shape_slab.json", rc = tmpDir() + "/shape_cube.json";
+  ASSERT_EQ(runBake({in, "-o", slab, "--resolution", "32", "--report", rs, "--quiet"}).code, 0);
+  ASSERT_EQ(runBake({in, "-o", cube, "--resolution", "32", "--shape", "cube", "--report", rc, "--quiet"}).code, 0);
+  const auto bs = readAll(slab), bc = readAll(cube);
+  svo::format::View vs, vc;
+  ASSERT_FALSE(svo::format::View::parse(bs.data(), bs.size(), &vs));
+  ASSERT_FALSE(svo::format::View::parse(bc.data(), bc.size(), &vc));
+  ASSERT_FALSE(vs.validateFull());
+  ASSERT_FALSE(vc.validateFull());
+  EXPECT_EQ(vs.header().version_minor, 1);
+  EXPECT_EQ(vc.header().version_minor, 0);
+  std::size_t shapeSections = 0;
+  for (const auto& e : vs.sections()) {
+    if (e.type == static_cast<std::uint32_t>(svo::format::SectionType::Shape)) {
+      ++shapeSections;
+      continue;
+    }
+    bool found = false;
+    for (const auto& f : vc.sections()) {
+      if (f.type != e.type || f.level != e.level) continue;
+      found = true;
+      ASSERT_EQ(e.size, f.size);
+      EXPECT_EQ(0, std::memcmp(bs.data() + e.offset, bc.data() + f.offset, e.size)) << "section type " << e.type;
+    }
+    EXPECT_TRUE(found) << "section type " << e.type << " level " << e.level;
+  }
+  EXPECT_EQ(shapeSections, vs.levelCount());
+  EXPECT_EQ(vc.sections().size() + vs.levelCount(), vs.sections().size());
+  const auto js = nlohmann::json::parse(readAll(rs)), jc = nlohmann::json::parse(readAll(rc));
+  EXPECT_EQ(js.at("parameters").at("shape"), "slab");
+  EXPECT_EQ(jc.at("parameters").at("shape"), "cube");
+  EXPECT_EQ(js.at("shape").at("format_version"), "1.1");
+  EXPECT_EQ(jc.at("shape").at("format_version"), "1.0");
+  EXPECT_EQ(js.at("file").at("breakdown").at("shape"), vs.header().node_count);
+  EXPECT_EQ(jc.at("file").at("breakdown").at("shape"), 0);
+  std::uint64_t full = 0;
+  for (const auto& l : js.at("levels")) {
+    full += l.at("shape_full_nodes").get<std::uint64_t>();
+    std::uint64_t sum = 0;
+    for (const auto& c : l.at("shape_half_codes")) sum += c.get<std::uint64_t>();
+    EXPECT_EQ(sum, l.at("nodes").get<std::uint64_t>());
+    EXPECT_FALSE(jc.at("levels")[l.at("level").get<std::size_t>()].contains("shape_full_nodes"));
+  }
+  EXPECT_EQ(js.at("shape").at("full_nodes").get<std::uint64_t>(), full);
+  // The box's faces lie on the grid's outer planes: most leaves are plane slabs, and at
+  // least the 12 edges' leaves hold two faces.
+  const auto& leaf = js.at("levels").back();
+  EXPECT_GT(leaf.at("shape_half_codes")[0].get<std::uint64_t>() + leaf.at("shape_half_codes")[1].get<std::uint64_t>() +
+                leaf.at("shape_half_codes")[2].get<std::uint64_t>(),
+            leaf.at("nodes").get<std::uint64_t>() * 8 / 10);
 }
 
 TEST_F(BakeCli, VoxelSizeChoosesResolution) {

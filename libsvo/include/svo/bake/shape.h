@@ -3,24 +3,25 @@
 // node's cube the surface occupies, along the node's own stored normal, computed by the bake
 // and written as LevelData::slabs.
 //
-// Rule (every level, the same): for a node with cell centre c and edge s (grid units; a leaf
-// cell is 1), and n = format::decodeNormalOct16 of the normal the tree stores for it, every
-// scene triangle that overlaps the closed cell box is clipped to the box (Sutherland-Hodgman,
-// box grown by kOverlapEpsilon) and each vertex v of the clipped polygon gives
-// d = dot(v - c, n) / s. [dmin, dmax] over all of them, rounded outward to float, is encoded by
-// format::encodeSlab (the thinnest slab holding it; kSlabFull when none of half thickness <= 1/2
-// does). The surface inside the cell is the convex hull of those polygons' vertices' span along
-// n, so the decoded slab holds all of it (to float rounding, < 1e-6 cell).
-//   - Coarser levels use the triangles directly (not the children's slabs): measured on
-//     2CylinderEngine at 256^3 (docs/BAKE.md, "Shape"), it gives much thinner parent slabs than
-//     building them from the children's cube-and-slab polytopes, for a small share of the bake.
-//     A parent's slab still holds its children's shapes' surface, since both hold the same
-//     triangles; it need not hold the children's whole quantised polytopes (test checks the
-//     polytope rule's containment separately, slabPolytopeVertices).
-//   - A node no triangle reaches after clipping (none in a surface bake; a solid bake's interior
-//     cells would be such nodes) is the whole cube: kSlabFull, counted as a fallback.
-// Deterministic: each (triangle, node) pair contributes the same doubles whatever thread runs
-// it, and min/max do not depend on the order.
+// Finest level: for a leaf with cell centre c (grid units, edge 1) and n =
+// format::decodeNormalOct16 of the normal the tree stores for it, every scene triangle that
+// overlaps the closed cell box is clipped to the box (Sutherland-Hodgman, box grown by
+// kOverlapEpsilon) and each vertex v of the clipped polygon gives d = dot(v - c, n). [dmin, dmax]
+// over all of them, rounded outward to float, is encoded by format::encodeSlab (the thinnest
+// slab holding it; kSlabFull when none of half thickness <= 1/2 does). The surface inside the
+// cell is the union of those convex polygons, so the decoded slab holds all of it (to float
+// rounding, < 1e-6 cell).
+// Coarser levels: from the children's shapes, not the triangles: the vertices of each child's
+// cube ∩ slab (slabPolytopeVertices) projected on the parent's own decoded normal, relative to
+// the parent's centre in parent cells, encodeSlab. So every node's shape contains its children's
+// shapes (nested: drawing a parent never uncovers what its children cover, and it holds the
+// surface because they do). Building parents from the triangles directly was measured as well
+// (2CylinderEngine at 256^3, docs/BAKE.md "Shape"): tighter parents (level 7: 3647 whole-cube
+// fallbacks of 75871 nodes against 5839) for 0.33 s more, but not nested; nesting was kept.
+// A leaf no triangle reaches after clipping (none in a surface bake) is the whole cube: kSlabFull,
+// counted as a fallback; so is a parent whose children's shapes are too wide along its normal.
+// Deterministic: each (triangle, leaf) pair contributes the same doubles whatever thread runs
+// it, min/max do not depend on the order, and the parents are computed serially.
 #pragma once
 
 #include <array>
