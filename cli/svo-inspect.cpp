@@ -2,12 +2,14 @@
 // (and libsvo's exporters when built with the bake library).
 #include "cli_common.h"
 #include "svo/format/format.h"
+#include "svo/format/slab.h"
 #ifdef SVO_HAVE_BAKE
 #include "svo/bake/export.h"
 #endif
 
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -24,7 +26,7 @@ const char* kUsage =
     "Usage: svo-inspect FILE [options]\n"
     "Summarise, validate, dump or export a .svo file.\n"
     "\n"
-    "  (no option)            human summary: version, resolution, bounds, levels table, sizes\n"
+    "  (no option)            human summary: version, shape, resolution, bounds, levels table, sizes\n"
     "  --json                 the summary as one JSON object (schema: formats/svo-inspect.schema.json)\n"
     "  --validate             full validation (checksums, masks, ranks, fade indices); exit 0 if valid\n"
     "  --level L              the level for --dump and the exports (0 = root)\n"
@@ -47,10 +49,21 @@ std::string versionString(const format::FileHeader& h) {
   return std::to_string(h.version_major) + "." + std::to_string(h.version_minor);
 }
 
+bool hasShapes(const format::View& v) { return v.level(0).slabs != nullptr; }
+
+// Nodes of a level per slab half-thickness code hq (0..7, 7 = whole cube; svo/format/slab.h).
+std::array<std::uint64_t, 8> halfCodes(const format::LevelView& lv) {
+  std::array<std::uint64_t, 8> h{};
+  for (std::uint64_t i = 0; lv.slabs && i < lv.node_count; ++i) ++h[lv.slabs[i] & 7u];
+  return h;
+}
+
 json summaryJson(const format::View& v) {
   const format::FileHeader& h = v.header();
   json j;
   j["format_version"] = versionString(h);
+  const format::ByteBreakdown b = format::byteBreakdown(v);
+  j["shape"] = {{"present", hasShapes(v)}, {"kind", hasShapes(v) ? "slab" : "cube"}, {"bytes", b.shape}};
   j["resolution"] = h.resolution;
   j["flags"] = json::array();
   if (h.flags & format::kFlagSolid) j["flags"].push_back("solid");
@@ -60,18 +73,20 @@ json summaryJson(const format::View& v) {
   j["voxel_size"] = h.voxel_size;
   j["levels"] = json::array();
   for (std::uint32_t l = 0; l < v.levelCount(); ++l) {
-    j["levels"].push_back({{"level", l},
-                           {"nodes", v.level(l).node_count},
-                           {"redundant_nodes", v.level(l).redundant_count},
-                           {"bytes", format::levelBytes(v, l)}});
+    json lv = {{"level", l},
+               {"nodes", v.level(l).node_count},
+               {"redundant_nodes", v.level(l).redundant_count},
+               {"bytes", format::levelBytes(v, l)}};
+    if (hasShapes(v)) lv["shape_half_codes"] = halfCodes(v.level(l));
+    j["levels"].push_back(lv);
   }
   j["leaf_voxels"] = h.leaf_count;
   j["nodes"] = h.node_count;
   j["file_bytes"] = h.file_size;
   j["bytes_per_leaf_voxel"] = static_cast<double>(h.file_size) / static_cast<double>(h.leaf_count);
-  const format::ByteBreakdown b = format::byteBreakdown(v);
   j["breakdown"] = {{"header", b.header},         {"structure", b.structure}, {"attributes", b.attributes},
-                    {"directions", b.directions}, {"metadata", b.metadata},   {"padding", b.padding}};
+                    {"directions", b.directions}, {"shape", b.shape},         {"metadata", b.metadata},
+                    {"padding", b.padding}};
   const std::string_view meta = v.metadata();
   json m = json::parse(meta.begin(), meta.end(), nullptr, false);
   j["metadata"] = m.is_discarded() ? json(std::string(meta)) : m;
@@ -82,6 +97,7 @@ void printSummary(const std::string& path, const format::View& v) {
   const format::FileHeader& h = v.header();
   std::printf("file: %s\n", path.c_str());
   std::printf("format version: %s\n", versionString(h).c_str());
+  std::printf("shape: %s\n", hasShapes(v) ? "slab per node (format 1.1 shape sections)" : "whole cubes (no shape sections)");
   std::printf("resolution: %u (%u levels)\n", h.resolution, h.level_count);
   std::printf("mode: %s\n", (h.flags & format::kFlagSolid) ? "solid" : "surface");
   std::printf("bounds: min (%s, %s, %s) max (%s, %s, %s)\n", fmtFloat(h.bounds_min[0]).c_str(),
@@ -98,10 +114,20 @@ void printSummary(const std::string& path, const format::View& v) {
   std::printf("leaf voxels: %llu\n", static_cast<unsigned long long>(h.leaf_count));
   std::printf("file bytes: %llu\n", static_cast<unsigned long long>(h.file_size));
   std::printf("bytes per leaf voxel: %.3f\n", static_cast<double>(h.file_size) / static_cast<double>(h.leaf_count));
-  std::printf("breakdown: structure %llu, attributes %llu, directions %llu, header %llu, metadata %llu, padding %llu\n",
+  std::printf("breakdown: structure %llu, attributes %llu, directions %llu, shape %llu, header %llu, metadata %llu, padding %llu\n",
               static_cast<unsigned long long>(b.structure), static_cast<unsigned long long>(b.attributes),
-              static_cast<unsigned long long>(b.directions), static_cast<unsigned long long>(b.header),
-              static_cast<unsigned long long>(b.metadata), static_cast<unsigned long long>(b.padding));
+              static_cast<unsigned long long>(b.directions), static_cast<unsigned long long>(b.shape),
+              static_cast<unsigned long long>(b.header), static_cast<unsigned long long>(b.metadata),
+              static_cast<unsigned long long>(b.padding));
+  if (hasShapes(v)) {
+    std::printf("slab half thickness per level (nodes with h = 0, 1/64, 1/32, 1/16, 1/8, 1/4, 1/2 cell, whole cube):\n");
+    for (std::uint32_t l = 0; l < v.levelCount(); ++l) {
+      const auto hc = halfCodes(v.level(l));
+      std::printf("%5u", l);
+      for (auto c : hc) std::printf(" %10llu", static_cast<unsigned long long>(c));
+      std::printf("\n");
+    }
+  }
 }
 
 std::string dumpLevel(const format::View& v, std::uint32_t level, bool jsonl) {

@@ -642,6 +642,27 @@ TEST(Shape, EncodeSlabIsConservativeAndTight) {
   }
 }
 
+// tests/data/golden_v1_1.svo: the 1.0 golden tree with withSlabs(seed 2026), written by this
+// writer (regenerated like the 1.0 file, --gtest_filter=*WriteGolden1_1*). Every later 1.x
+// reader must read it with its slabs.
+TEST(Golden, Version1_1FileStillReads) {
+  const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_1.svo";
+  format::MappedFile f;
+  const format::Error e = format::MappedFile::open(path, &f);
+  ASSERT_FALSE(e) << e.message;
+  ASSERT_FALSE(f.view().validateFull());
+  EXPECT_EQ(f.view().header().version_minor, 1);
+  const format::Tree t = withSlabs(test::buildTree(8, test::randomLeaves(8, 25, 2026)), 2026);
+  expectSameTree(t, f.view());
+  for (std::uint32_t l = 0; l < f.view().levelCount(); ++l)
+    ASSERT_EQ(0, std::memcmp(f.view().level(l).slabs, t.levels[l].slabs.data(), t.levels[l].slabs.size()));
+}
+
+TEST(Golden, DISABLED_WriteGolden1_1) {
+  const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_1.svo";
+  ASSERT_FALSE(format::writeFile(withSlabs(test::buildTree(8, test::randomLeaves(8, 25, 2026)), 2026), path));
+}
+
 // The up-axis names and the top-level "up_axis" lookup of the metadata (svo/format/up_axis.h).
 TEST(UpAxis, NamesRoundTrip) {
   using format::UpAxis;
