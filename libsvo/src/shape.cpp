@@ -213,6 +213,16 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
           hi[k] = static_cast<std::int64_t>(ch);
         }
         if (empty) continue;
+        // Every cell of the box has a Morton code between those of its two extreme corners:
+        // search that slice of the level's codes only (a few entries for a small triangle,
+        // instead of a cache-missing search over the whole level).
+        const auto first = std::lower_bound(lc.begin(), lc.end(),
+                                            geom::mortonEncode(static_cast<std::uint32_t>(lo[0]), static_cast<std::uint32_t>(lo[1]),
+                                                               static_cast<std::uint32_t>(lo[2])));
+        const auto last = std::upper_bound(first, lc.end(),
+                                           geom::mortonEncode(static_cast<std::uint32_t>(hi[0]), static_cast<std::uint32_t>(hi[1]),
+                                                              static_cast<std::uint32_t>(hi[2])));
+        if (first == last) continue;
         auto visit = [&](std::int64_t ix, std::int64_t iy, std::int64_t iz) {
           const double x = static_cast<double>(ix), y = static_cast<double>(iy), z = static_cast<double>(iz);
           const Vec3d blo{x * size - kOverlapEpsilon, y * size - kOverlapEpsilon, z * size - kOverlapEpsilon};
@@ -223,8 +233,8 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
           if (m == 0) return;
           const std::uint64_t code = geom::mortonEncode(static_cast<std::uint32_t>(ix), static_cast<std::uint32_t>(iy),
                                                         static_cast<std::uint32_t>(iz));
-          const auto it = std::lower_bound(lc.begin(), lc.end(), code);
-          if (it == lc.end() || *it != code) return;  // touched only within the epsilon
+          const auto it = std::lower_bound(first, last, code);
+          if (it == last || *it != code) return;  // touched only within the epsilon
           const std::size_t i = static_cast<std::size_t>(it - lc.begin());
           const Vec3d centre{(x + 0.5) * size, (y + 0.5) * size, (z + 0.5) * size};
           const auto& n = normals[i];
