@@ -567,11 +567,18 @@ int main(int argc, char** argv) {
                         {"seconds_confirm", stats.voxelize.seconds_confirm},
                         {"seconds_attributes", stats.voxelize.seconds_attributes}};
   json levels = json::array();
+  std::uint64_t disagreements = 0, clustered = 0;
   for (std::size_t l = 0; l < stats.levels.size(); ++l) {
-    levels.push_back({{"level", l}, {"nodes", stats.levels[l].nodes},
-                      {"redundant_nodes", stats.levels[l].redundant}});
-    progress.detail("level " + std::to_string(l) + ": " + std::to_string(stats.levels[l].nodes) +
-                    " nodes, " + std::to_string(stats.levels[l].redundant) + " redundant");
+    const bake::LevelCount& lc = stats.levels[l];
+    levels.push_back({{"level", l}, {"nodes", lc.nodes}, {"redundant_nodes", lc.redundant},
+                      {"normal_disagreements", lc.normal_disagreements},
+                      {"normal_clustered", lc.normal_clustered}});
+    progress.detail("level " + std::to_string(l) + ": " + std::to_string(lc.nodes) + " nodes, " +
+                    std::to_string(lc.redundant) + " redundant, " +
+                    std::to_string(lc.normal_disagreements) + " with opposite child normals (" +
+                    std::to_string(lc.normal_clustered) + " took one side's)");
+    disagreements += lc.normal_disagreements;
+    clustered += lc.normal_clustered;
   }
   report["levels"] = levels;
   report["totals"] = {{"leaf_voxels", stats.leaf_voxels},
@@ -643,7 +650,9 @@ int main(int argc, char** argv) {
               std::to_string(stats.total_nodes) + " nodes, " + std::to_string(fileBytes) +
               " bytes (" +
               std::to_string(stats.leaf_voxels ? static_cast<double>(fileBytes) / static_cast<double>(stats.leaf_voxels) : 0.0) +
-              " bytes per leaf voxel)");
+              " bytes per leaf voxel); " + std::to_string(disagreements) +
+              " nodes with opposite child normals, " + std::to_string(clustered) +
+              " took one side's normal");
   }
   return cli::kExitOk;
 }

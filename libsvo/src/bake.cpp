@@ -75,6 +75,7 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
   const GridSpec& grid = stats.plan.grid;
   Error err;
   format::Tree t;
+  std::vector<LevelNormalStats> normalStats;
   {
     // More threads than the machine offers would not run anyway (TBB caps its workers at the
     // hardware concurrency) and TBB would print a warning on stderr: ask for at most that many.
@@ -99,7 +100,7 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
       }
       stats.leaf_voxels = leaves.size();
       LevelCodes codes;
-      err = buildLevels(std::move(leaves), grid.resolution, &t, &codes, progress);
+      err = buildLevels(std::move(leaves), grid.resolution, &t, &codes, progress, &normalStats);
       auto t2 = clock::now();
       stats.seconds_levels = seconds(t1, t2);
       if (err) return;
@@ -123,6 +124,8 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
     LevelCount c;
     c.nodes = t.levels[l].nodeCount();
     c.redundant = t.levels[l].fade.size();
+    c.normal_disagreements = normalStats[l].disagreeing;
+    c.normal_clustered = normalStats[l].clustered;
     stats.total_nodes += c.nodes;
     stats.total_redundant += c.redundant;
     stats.levels.push_back(c);

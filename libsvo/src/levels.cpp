@@ -1,14 +1,96 @@
 // Mip levels from the leaves to the root. The contract is in svo/bake/levels.h.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 
 #include "svo/bake/levels.h"
 
 namespace svo::bake {
+namespace {
+
+// The parent-normal rule (levels.h, docs/BAKE.md "Levels"): the plain normalised mean of the
+// children's unit normals, unless the children face opposite ways; then the mean of the largest
+// set of children whose normals are pairwise within 90 degrees, so that the parent takes one
+// side's normal instead of a sideways one that no child has.
+struct NormalRule {
+  bool disagreeing = false;  // two children's normals more than 90 degrees apart
+  bool clustered = false;    // the normal is the mean of a cluster, not of every child
+};
+
+// A mean shorter than this (|sum| / count) counts as "short": two equal groups more than 120
+// degrees apart, e.g. the two faces of a thin plate or crack, or a 60-degree knife edge.
+constexpr double kShortMean = 0.5;
+
+NormalRule parentNormal(const Leaf* kids, std::size_t count, std::array<float, 3>* out) {
+  NormalRule r;
+  double ns[3] = {0, 0, 0};
+  for (std::size_t j = 0; j < count; ++j)
+    for (int c = 0; c < 3; ++c) ns[c] += kids[j].normal[c];
+  // bad[j]: the children whose normals are more than 90 degrees from child j's.
+  unsigned bad[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  double dots[8][8] = {};
+  bool outlier = false;
+  for (std::size_t j = 0; j < count; ++j) {
+    const auto& a = kids[j].normal;
+    outlier = outlier || double(a[0]) * ns[0] + double(a[1]) * ns[1] + double(a[2]) * ns[2] < 0;
+    for (std::size_t m = j + 1; m < count; ++m) {
+      const auto& b = kids[m].normal;
+      dots[j][m] = double(a[0]) * b[0] + double(a[1]) * b[1] + double(a[2]) * b[2];
+      if (dots[j][m] < 0) {
+        bad[j] |= 1u << m;
+        bad[m] |= 1u << j;
+        r.disagreeing = true;
+      }
+    }
+  }
+  const double len = std::sqrt(ns[0] * ns[0] + ns[1] * ns[1] + ns[2] * ns[2]);
+  if (r.disagreeing && (len < kShortMean * static_cast<double>(count) || outlier)) {
+    // The largest pairwise-coherent subset (at most 255 subsets of 8 children); ties go to the
+    // larger sum of its pairwise dot products (the longer mean: |sum|^2 = size + 2 x that sum,
+    // but exactly 0 for every single child, where lengths would differ by rounding), exact
+    // ties to the first subset in bit order.
+    int bestCount = 0;
+    unsigned best = 0;
+    double bestScore = -1;
+    for (unsigned s = 1; s < (1u << count); ++s) {
+      const int k = __builtin_popcount(s);
+      if (k < bestCount) continue;
+      bool coherent = true;
+      double score = 0;
+      for (std::size_t j = 0; j < count && coherent; ++j) {
+        if (!((s >> j) & 1u)) continue;
+        coherent = !(bad[j] & s);
+        for (std::size_t m = j + 1; m < count; ++m)
+          if ((s >> m) & 1u) score += dots[j][m];
+      }
+      if (coherent && (k > bestCount || score > bestScore)) {
+        bestCount = k;
+        best = s;
+        bestScore = score;
+      }
+    }
+    // Some child disagrees with another, so the best set leaves at least one out, and its sum
+    // is not zero (pairwise non-negative dot products of unit vectors).
+    double bs[3] = {0, 0, 0};
+    for (std::size_t j = 0; j < count; ++j)
+      if ((best >> j) & 1u)
+        for (int c = 0; c < 3; ++c) bs[c] += kids[j].normal[c];
+    const double bl = std::sqrt(bs[0] * bs[0] + bs[1] * bs[1] + bs[2] * bs[2]);
+    r.clustered = true;
+    for (int c = 0; c < 3; ++c) (*out)[c] = static_cast<float>(bs[c] / bl);
+    return r;
+  }
+  // The plain mean: never zero here (without a disagreeing pair |sum|^2 >= count, and with one
+  // the mean is at least kShortMean long).
+  for (int c = 0; c < 3; ++c) (*out)[c] = static_cast<float>(ns[c] / len);
+  return r;
+}
+
+}  // namespace
 
 Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tree* tree,
-                  LevelCodes* codes, Progress* progress) {
+                  LevelCodes* codes, Progress* progress, std::vector<LevelNormalStats>* normalStats) {
   if (resolution == 0 || (resolution & (resolution - 1)) != 0 || resolution > kMaxResolution) {
     return Error::make(ErrorCode::InvalidArgument,
                        "resolution " + std::to_string(resolution) + " is not a power of two");
@@ -41,6 +123,7 @@ Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tr
   tree->resolution = resolution;
   tree->levels.assign(n + 1, format::LevelData{});
   codes->assign(n + 1, {});
+  if (normalStats) normalStats->assign(n + 1, LevelNormalStats{});
 
   // The current level in full precision (starts as the leaves themselves, moved in).
   std::vector<Leaf> cur = std::move(leaves);
@@ -71,23 +154,19 @@ Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tr
       const std::uint64_t p = cur[i].morton >> 3;
       std::size_t j = i;
       std::uint8_t mask = 0;
-      double cs[3] = {0, 0, 0}, ns[3] = {0, 0, 0};
+      double cs[3] = {0, 0, 0};
       for (; j < cur.size() && (cur[j].morton >> 3) == p; ++j) {
         mask = static_cast<std::uint8_t>(mask | (1u << (cur[j].morton & 7u)));
-        for (int c = 0; c < 3; ++c) {
-          cs[c] += cur[j].color[c];
-          ns[c] += cur[j].normal[c];
-        }
+        for (int c = 0; c < 3; ++c) cs[c] += cur[j].color[c];
       }
       const double k = static_cast<double>(j - i);
       Leaf node;
       node.morton = p;
       for (int c = 0; c < 3; ++c) node.color[c] = static_cast<float>(cs[c] / k);
-      const double len = std::sqrt(ns[0] * ns[0] + ns[1] * ns[1] + ns[2] * ns[2]);
-      if (len / k >= 1e-6) {
-        for (int c = 0; c < 3; ++c) node.normal[c] = static_cast<float>(ns[c] / len);
-      } else {
-        node.normal = cur[i].normal;  // first real child in slot order
+      const NormalRule rule = parentNormal(&cur[i], j - i, &node.normal);
+      if (normalStats) {
+        (*normalStats)[l].disagreeing += rule.disagreeing;
+        (*normalStats)[l].clustered += rule.clustered;
       }
       next.push_back(node);
       masks.push_back(mask);

@@ -141,6 +141,37 @@ TEST_F(BakeCli, ByteIdenticalAcrossThreadsAndRuns) {
   EXPECT_EQ(ba, readAll(c));
 }
 
+TEST_F(BakeCli, NormalCountersInReportAndSameForAnyThreads) {
+  // 2CylinderEngine: thin walls and tubes whose two faces meet in coarse cells (docs/BAKE.md,
+  // "Parent normals at creases and thin parts").
+  const std::string in = kModels + "/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb";
+  const std::string a = tmpDir() + "/eng1.svo", b = tmpDir() + "/eng2.svo";
+  const Result ra = runBake({in, "-o", a, "--resolution", "64", "-j", "1", "--report", a + ".json"});
+  ASSERT_EQ(ra.code, 0) << ra.err;
+  ASSERT_EQ(runBake({in, "-o", b, "--resolution", "64", "-j", "2", "--quiet", "--report", b + ".json"}).code, 0);
+  EXPECT_EQ(readAll(a), readAll(b));
+  const auto ja = nlohmann::json::parse(readAll(a + ".json")), jb = nlohmann::json::parse(readAll(b + ".json"));
+  const auto& la = ja.at("levels");
+  ASSERT_EQ(la.size(), 7u);
+  std::uint64_t disagreements = 0, clustered = 0;
+  for (std::size_t l = 0; l < la.size(); ++l) {
+    const auto d = la[l].at("normal_disagreements").get<std::uint64_t>();
+    const auto c = la[l].at("normal_clustered").get<std::uint64_t>();
+    EXPECT_LE(c, d);
+    EXPECT_LE(d, la[l].at("nodes").get<std::uint64_t>());
+    EXPECT_EQ(d, jb.at("levels")[l].at("normal_disagreements").get<std::uint64_t>());
+    EXPECT_EQ(c, jb.at("levels")[l].at("normal_clustered").get<std::uint64_t>());
+    disagreements += d;
+    clustered += c;
+  }
+  EXPECT_EQ(la.back().at("normal_disagreements"), 0);  // leaves have no children
+  EXPECT_GT(clustered, 0u);
+  EXPECT_NE(ra.err.find(" " + std::to_string(disagreements) + " nodes with opposite child normals, " +
+                        std::to_string(clustered) + " took one side's normal"),
+            std::string::npos)
+      << ra.err;
+}
+
 TEST_F(BakeCli, ReportAndMetadata) {
   const std::string in = kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf";
   const std::string out = tmpDir() + "/report.svo", report = tmpDir() + "/report.json";

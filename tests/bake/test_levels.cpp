@@ -57,6 +57,60 @@ double angleDeg(const std::array<float, 3>& a, const std::array<double, 3>& b) {
   return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / 3.14159265358979;
 }
 
+// levels.h's parent normal by brute force: the normalised mean of `ns` (unit normals, slot
+// order), unless two are more than 90 degrees apart and the mean is short (< 0.5 per child) or
+// some normal is more than 90 degrees from it; then the normalised mean of the largest subset
+// with no pair more than 90 degrees apart (ties: the larger sum of its pairwise dot products,
+// then the first subset listed by ascending bit mask).
+std::array<double, 3> bruteParentNormal(const std::vector<std::array<double, 3>>& ns) {
+  auto dot = [](const std::array<double, 3>& a, const std::array<double, 3>& b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  };
+  auto sumOf = [&](unsigned subset) {
+    std::array<double, 3> s{0, 0, 0};
+    for (std::size_t j = 0; j < ns.size(); ++j)
+      if (subset >> j & 1)
+        for (int a = 0; a < 3; ++a) s[a] += ns[j][a];
+    return s;
+  };
+  const unsigned all = (1u << ns.size()) - 1;
+  const std::array<double, 3> s = sumOf(all);
+  bool opposite = false, outlier = false;
+  for (std::size_t j = 0; j < ns.size(); ++j) {
+    outlier = outlier || dot(ns[j], s) < 0;
+    for (std::size_t m = 0; m < ns.size(); ++m) opposite = opposite || dot(ns[j], ns[m]) < 0;
+  }
+  const double len = std::sqrt(dot(s, s));
+  std::array<double, 3> best = s;
+  if (opposite && (len < 0.5 * double(ns.size()) || outlier)) {
+    struct Cand {
+      unsigned subset;
+      int size;
+      double pairDots;  // sum over its pairs j < m of dot(n_j, n_m)
+    };
+    std::vector<Cand> coherent;
+    for (unsigned subset = 1; subset <= all; ++subset) {
+      bool ok = true;
+      double pd = 0;
+      for (std::size_t j = 0; j < ns.size(); ++j)
+        for (std::size_t m = j + 1; m < ns.size(); ++m)
+          if ((subset >> j & 1) && (subset >> m & 1)) {
+            ok = ok && dot(ns[j], ns[m]) >= 0;
+            pd += dot(ns[j], ns[m]);
+          }
+      if (ok) coherent.push_back({subset, __builtin_popcount(subset), pd});
+    }
+    // Stable: equal (size, pair dots) keep ascending mask order.
+    std::stable_sort(coherent.begin(), coherent.end(), [](const Cand& a, const Cand& b) {
+      return a.size != b.size ? a.size > b.size : a.pairDots > b.pairDots;
+    });
+    best = sumOf(coherent.front().subset);
+  }
+  const double bl = std::sqrt(dot(best, best));
+  for (auto& a : best) a /= bl;
+  return best;
+}
+
 // Brute-force fade direction: every candidate cell by explicit coordinates, looked up in a hash
 // set of real nodes, sorted by (sibling first, distance, table index).
 // Siblings count as real where `mask` (the parent's child mask) says so.
@@ -125,19 +179,19 @@ TEST(Levels, ParentsAreMeansOfRealChildren) {
     }
     std::map<Key, std::pair<std::array<double, 3>, std::array<double, 3>>> all = cur;
     for (std::uint32_t l = n; l-- > 0;) {
-      std::map<Key, std::vector<std::pair<std::array<double, 3>, std::array<double, 3>>>> groups;
-      for (const auto& [k, v] : cur) groups[Key{l, k.x / 2, k.y / 2, k.z / 2}].push_back(v);
+      // Children keyed by slot (x | y<<1 | z<<2), so that they are in slot order.
+      std::map<Key, std::map<unsigned, std::pair<std::array<double, 3>, std::array<double, 3>>>> groups;
+      for (const auto& [k, v] : cur)
+        groups[Key{l, k.x / 2, k.y / 2, k.z / 2}][(k.x & 1) | (k.y & 1) << 1 | (k.z & 1) << 2] = v;
       cur.clear();
       for (const auto& [k, vs] : groups) {
-        std::array<double, 3> c{0, 0, 0}, nn{0, 0, 0};
-        for (const auto& v : vs)
-          for (int a = 0; a < 3; ++a) {
-            c[a] += v.first[a] / double(vs.size());
-            nn[a] += v.second[a];
-          }
-        const double len = std::sqrt(nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2]);
-        for (auto& a : nn) a /= len;  // children carry unit normals into the next mean
-        cur[k] = {c, nn};
+        std::array<double, 3> c{0, 0, 0};
+        std::vector<std::array<double, 3>> ns;
+        for (const auto& [slot, v] : vs) {
+          for (int a = 0; a < 3; ++a) c[a] += v.first[a] / double(vs.size());
+          ns.push_back(v.second);
+        }
+        cur[k] = {c, bruteParentNormal(ns)};  // children carry unit normals into the next level
       }
       all.insert(cur.begin(), cur.end());
     }

@@ -54,6 +54,10 @@ struct BakePlan {
 struct LevelCount {
   std::uint64_t nodes = 0;
   std::uint64_t redundant = 0;  // missing child slots (0 on the leaf level)
+  // levels.h LevelNormalStats: nodes whose children's normals disagree (> 90 degrees apart),
+  // and those whose normal the rule took from a cluster of them.
+  std::uint64_t normal_disagreements = 0;
+  std::uint64_t normal_clustered = 0;
 };
 
 struct BakeStats {

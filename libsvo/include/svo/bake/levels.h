@@ -10,9 +10,15 @@
 //   colour: mean of the real children's colours in linear RGB, computed from the children's
 //           full-precision linear values (not from their sRGB8 bytes); stored as sRGB8
 //           (rounded to nearest).
-//   normal: the normalised mean of the real children's unit normals; when that mean is shorter
-//           than 1e-6 (opposite normals cancel) the normal of the first real child in slot
-//           order is used. Stored with format::encodeNormalOct16.
+//   normal: the normalised mean of the real children's unit normals, unless two children's
+//           normals are more than 90 degrees apart (dot < 0) and either the mean is short
+//           (|sum| < 0.5 x count) or some child is more than 90 degrees from it: then the
+//           normalised mean of the largest set of children whose normals are pairwise within 90
+//           degrees (ties: the larger sum of its pairwise dot products, i.e. the longer mean,
+//           then the first set in bit order of the slots). So
+//           the two faces of a thin plate or crack give one face's normal, not a sideways one
+//           that no child has. Computed from the children's full-precision normals; stored with
+//           format::encodeNormalOct16.
 //
 // Redundant nodes and fade directions: every missing child slot c of a level-l node (l < N) is
 // a redundant node; LevelData::fade of level l holds one value per redundant slot, in node
@@ -40,14 +46,22 @@ namespace svo::bake {
 // Morton codes of the real nodes of every level, root first (codes[l] sorted ascending).
 using LevelCodes = std::vector<std::vector<std::uint64_t>>;
 
+// Per level, what the normal rule saw (root first; the leaf level's counters are 0).
+struct LevelNormalStats {
+  std::uint64_t disagreeing = 0;  // nodes with two real children's normals > 90 degrees apart
+  std::uint64_t clustered = 0;    // nodes whose normal is a cluster's mean, not every child's
+};
+
 // Fills tree->levels (masks, colors, normals; fade left empty) and tree->resolution from
 // `leaves` (sorted by Morton code, unique, codes < resolution^3; taken by value so that a caller
 // can move its vector in and the memory is released level by level). `codes` receives every level's
 // Morton codes (needed by computeFadeDirections). progress: start("levels"), poll, end().
+// normalStats (may be null) receives one LevelNormalStats per level.
 // Errors: InvalidArgument (unsorted or out-of-range leaves, bad resolution), OverBudget (a level
 // with more than format::kMaxNodesPerLevel nodes), Cancelled.
 Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tree* tree,
-                  LevelCodes* codes, Progress* progress);
+                  LevelCodes* codes, Progress* progress,
+                  std::vector<LevelNormalStats>* normalStats = nullptr);
 
 // Fills LevelData::fade of every non-leaf level of `tree` (see the top of this file), using
 // `codes` from buildLevels. Deterministic for any thread count (runs on the caller's TBB arena).
