@@ -63,6 +63,10 @@ struct LevelCount {
   std::uint64_t redundant = 0;  // missing child slots (0 on the leaf level)
   std::uint64_t shape_full = 0;  // nodes whose slab is the whole cube (0 with Shape::Cube)
   std::array<std::uint64_t, 8> shape_half_codes{};  // nodes per slab half-thickness code hq
+  // levels.h LevelNormalStats: nodes whose children's normals disagree (> 90 degrees apart),
+  // and those whose normal the rule took from a cluster of them.
+  std::uint64_t normal_disagreements = 0;
+  std::uint64_t normal_clustered = 0;
 };
 
 struct BakeStats {
