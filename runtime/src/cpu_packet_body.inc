@@ -3,10 +3,11 @@
 // SVO_PACKET_ATTR its attributes: the AVX version needs its own target), so that the one body
 // is compiled for each instruction set. Not a header: no include guard, no declarations of its
 // own besides the function.
-template <bool Hw, bool Node>
+template <bool Hw, bool Node, bool Slab>
 SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes,
                                        float tMin, float tMax, float cullLo, float cullHi, Hit* hits,
                                        std::uint64_t* visited) {
+  constexpr bool kCoords = Node || Slab;  // cell coordinates tracked (cpu_trace.cpp traceImpl)
   using V = SVO_PACKET_V;
   using R = typename V::R;
   constexpr unsigned N = V::N;
@@ -83,12 +84,12 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
       nMask = e.mask;
       k = e.k;
       nAct = e.act;
-      if constexpr (Node) {
+      if constexpr (kCoords) {
         nx = e.x;
         ny = e.y;
         nz = e.z;
-        nDraw = e.draw;
       }
+      if constexpr (Node) nDraw = e.draw;
       continue;
     }
     const unsigned m = k++;
@@ -110,20 +111,24 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
     if (pass == 0) continue;
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
-      alignas(32) float tev[N], c0v[3][N], c1v[3][N];
+      alignas(32) float tev[N], txv[N], c0v[3][N], c1v[3][N];
       V::store(tev, te);
+      if constexpr (Slab) V::store(txv, tx);
       for (int a = 0; a < 3; ++a) {
         V::store(c0v[a], c0[a]);
         V::store(c1v[a], c1[a]);
       }
       for (unsigned l = 0; l < N; ++l) {
         if (!((pass >> l) & 1u)) continue;
+        const glm::vec3 og = Slab ? o[l] - cx.gridMin : glm::vec3(0.0f);
         if (real) {
-          realHit<Hw>(cx, ds, lv, level, nIndex, slot, tev[l], tMin, d[l], &hits[l]);
-          done |= 1u << l;
+          if (realHit<Hw, Slab>(cx, ds, lv, level, nIndex, slot, tev[l], Slab ? txv[l] : 0.0f, ts[l], tn[l], tMin, og,
+                                d[l], nx, ny, nz, &hits[l]))
+            done |= 1u << l;
         } else {
           const float a0[3] = {c0v[0][l], c0v[1][l], c0v[2][l]}, a1[3] = {c1v[0][l], c1v[1][l], c1v[2][l]};
-          if (redundantHit(cx, ds, lv, level, nIndex, slot, mirror, a0, a1, ts[l], tn[l], tMin, d[l], &hits[l]))
+          if (redundantHit<Slab>(cx, ds, lv, level, nIndex, slot, mirror, a0, a1, ts[l], tn[l], tMin, og, d[l], nx,
+                                 ny, nz, &hits[l]))
             done |= 1u << l;
         }
       }
@@ -141,21 +146,21 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
     e.mask = nMask;
     e.k = k;
     e.act = nAct;
-    if constexpr (Node) {
+    if constexpr (kCoords) {
       e.x = nx;
       e.y = ny;
       e.z = nz;
-      e.draw = nDraw;
     }
+    if constexpr (Node) e.draw = nDraw;
     nIndex = childIndexOf<Hw>(lv, nIndex, slot);
     ++level;
     nMask = view.level(level).mask(nIndex);
-    if constexpr (Node) {
+    if constexpr (kCoords) {
       nx = 2 * nx + (slot & 1u);
       ny = 2 * ny + ((slot >> 1) & 1u);
       nz = 2 * nz + ((slot >> 2) & 1u);
-      nDraw = nodeDrawState(*cx.node, level, nx, ny, nz);
     }
+    if constexpr (Node) nDraw = nodeDrawState(*cx.node, level, nx, ny, nz);
     for (int a = 0; a < 3; ++a) {
       n0[a] = c0[a];
       n1[a] = c1[a];

@@ -2,6 +2,8 @@
 // and the paper/center/discrete transitions (cpu_trace.h).
 #include "cpu_trace.h"
 
+#include "svo/format/slab.h"
+
 #include <glm/geometric.hpp>
 #include <glm/mat3x3.hpp>
 
@@ -88,6 +90,61 @@ inline float shadeFactor(const Context& cx, const glm::vec3& n, const glm::vec3&
   return cx.shader->light(w, -w);
 }
 
+// ---- Voxel shape: slabs (renderer.h VoxelShape; docs/RUNTIME.md "Voxel shape: slabs") ----
+// A node's two planes in the grid frame (points x measured from gridMin): lo <= dot(n, x) <= hi.
+// One fixed frame for every level, so that the parent's planes come out bit for bit the same
+// whether the parent is drawn or its children are at w = 0. `full`: the whole-cube byte (the
+// pair at +-sqrt(3)/2 s about the centre, which holds the whole cell).
+struct SlabPlanes {
+  glm::vec3 n;
+  float lo, hi;
+  bool full;
+};
+inline SlabPlanes slabPlanes(const Context& cx, const format::LevelView& lv, std::uint32_t level, std::uint64_t i,
+                             std::uint32_t x, std::uint32_t y, std::uint32_t z, const glm::vec3& n) {
+  const format::Slab sl = format::decodeSlab(lv.slabs[i]);
+  const float s = cx.cellEdge[level];
+  const glm::vec3 c((static_cast<float>(x) + 0.5f) * s, (static_cast<float>(y) + 0.5f) * s,
+                    (static_cast<float>(z) + 0.5f) * s);
+  const float m = glm::dot(n, c);
+  return SlabPlanes{n, m + s * (sl.offset - sl.half), m + s * (sl.offset + sl.half), sl.full};
+}
+// Narrows [*be, *bx] to the ray parameters where og + t d (og: the ray's origin from gridMin)
+// lies between the planes lo <= dot(n, x) <= hi; false when the ray runs parallel to them
+// outside (n = 0, two opposite normals blended half-way: the whole cell or nothing).
+inline bool clipSlab(const glm::vec3& n, float lo, float hi, const glm::vec3& og, const glm::vec3& d, float* be,
+                     float* bx) {
+  const float a = glm::dot(n, d), q = glm::dot(n, og);
+  if (a > 0.0f) {
+    *be = vmax(*be, (lo - q) / a);
+    *bx = vmin(*bx, (hi - q) / a);
+  } else if (a < 0.0f) {
+    *be = vmax(*be, (hi - q) / a);
+    *bx = vmin(*bx, (lo - q) / a);
+  } else {
+    return q >= lo && q <= hi;
+  }
+  return true;
+}
+// The ray part [*be, *bx] inside a drawn real child's slab (child of node nIndex, cell
+// (px, py, pz) of `level`, in `slot`): the child's planes, or mid-transition the blend
+// P_parent + (P_child - P_parent) * w of both planes' coefficients (at w = 0 exactly the
+// parent's). Both whole cubes (or the child's, without transition) hold the cell: no cut. False
+// when nothing of the ray is left.
+[[gnu::always_inline]] inline bool clipRealChild(const Context& cx, const DrawState& ds, const format::LevelView& lv,
+                                                 const format::LevelView& cl, std::uint32_t level,
+                                                 std::uint64_t nIndex, std::uint64_t ci, unsigned slot,
+                                                 std::uint32_t px, std::uint32_t py, std::uint32_t pz,
+                                                 const glm::vec3& og, const glm::vec3& d, float* be, float* bx) {
+  const SlabPlanes c = slabPlanes(cx, cl, level + 1, ci, 2 * px + (slot & 1u), 2 * py + ((slot >> 1) & 1u),
+                                  2 * pz + ((slot >> 2) & 1u), normalAt(cl, ci));
+  if (!ds.transition) return c.full || clipSlab(c.n, c.lo, c.hi, og, d, be, bx);
+  const SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
+  if (p.full && c.full) return true;  // a convex blend of two planes that hold the cell holds it
+  const float w = ds.weight;
+  return clipSlab(p.n + (c.n - p.n) * w, p.lo + (c.lo - p.lo) * w, p.hi + (c.hi - p.hi) * w, og, d, be, bx);
+}
+
 // One axis of a redundant box (renderer.h, ShrinkShape): `c` the fade direction's component,
 // `high` whether the slot is the upper half of its parent along this axis. Along the fade
 // direction the box keeps the face toward it; across it (c = 0) it keeps full extent
@@ -139,15 +196,28 @@ struct StackEntry {
 inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * f; }
 
 // The drawn level's two kinds of hit, shared by the one-ray and the four-ray tracers so that
-// both write the same numbers. A real child of node nIndex (level `level`, the last one walked)
-// entered at te:
-template <bool Hw>
-[[gnu::always_inline]] inline void realHit(const Context& cx, const DrawState& ds, const format::LevelView& lv,
+// both write the same numbers. A real child of node nIndex (level `level`, the last one walked,
+// cell (px, py, pz)) whose cell the ray enters at te and leaves at tx; [tStart, tEnd) the ray's
+// range. Slab: cut by the slabs (clipRealChild; og the ray's origin from gridMin), false when
+// the ray misses the slab in this cell; without, always a hit at te.
+template <bool Hw, bool Slab>
+[[gnu::always_inline]] inline bool realHit(const Context& cx, const DrawState& ds, const format::LevelView& lv,
                                            std::uint32_t level, std::uint64_t nIndex, unsigned slot, float te,
-                                           float tMin, const glm::vec3& d, Hit* hit) {
+                                           float tx, float tStart, float tEnd, float tMin, const glm::vec3& og,
+                                           const glm::vec3& d, std::uint32_t px, std::uint32_t py, std::uint32_t pz,
+                                           Hit* hit) {
   const format::View& view = cx.object->view();
   const std::uint64_t ci = childIndexOf<Hw>(lv, nIndex, slot);
   const format::LevelView& cl = view.level(level + 1);
+  if constexpr (Slab) {
+    float be = te, bx = tx;
+    if (!clipRealChild(cx, ds, lv, cl, level, nIndex, ci, slot, px, py, pz, og, d, &be, &bx) ||
+        !(be < bx && bx > tStart && be < tEnd))
+      return false;
+    te = be;
+  } else {
+    (void)tx, (void)tStart, (void)tEnd, (void)og, (void)px, (void)py, (void)pz;
+  }
   hit->t = vmax(te, tMin);
   if (ds.transition) {
     const float w = ds.weight;
@@ -163,14 +233,18 @@ template <bool Hw>
   }
   hit->id = format::nodeId(level + 1, ci);
   hit->key = cx.keyBase | hit->id;
+  return true;
 }
 // A redundant node in child cell `slot` (mirrored entry/exit planes c0, c1): a shrunken box
 // inside the cell with the parent's attributes; false when the ray misses the box.
-// Under node granularity the fractions are the node's own (its scale), computed here.
+// Under node granularity the fractions are the node's own (its scale), computed here. Slab: the
+// box is cut by its parent's (node nIndex, cell (px, py, pz)) slab.
+template <bool Slab>
 [[gnu::always_inline]] inline bool redundantHit(const Context& cx, const DrawState& ds, const format::LevelView& lv,
                                                 std::uint32_t level, std::uint64_t nIndex, unsigned slot,
                                                 unsigned mirror, const float c0[3], const float c1[3], float tStart,
-                                                float tEnd, float tMin, const glm::vec3& d, Hit* hit) {
+                                                float tEnd, float tMin, const glm::vec3& og, const glm::vec3& d,
+                                                std::uint32_t px, std::uint32_t py, std::uint32_t pz, Hit* hit) {
   const unsigned fi0 = cx.transition == Transition::Center ? format::kFadeInPlace : lv.fadeIndex(nIndex, slot);
   const unsigned fi = fi0 < format::kDirectionsPerSlot ? fi0 : format::kFadeInPlace;
   float own[6];
@@ -195,9 +269,16 @@ template <bool Hw>
     bx = vmin(bx, lerpT(c0[a], c1[a], hi));
   }
   if (!(be < bx && bx > tStart && be < tEnd)) return false;
+  const glm::vec3 pn = normalAt(lv, nIndex);
+  if constexpr (Slab) {
+    const SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, pn);
+    if (!p.full && (!clipSlab(p.n, p.lo, p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
+      return false;
+  } else {
+    (void)og, (void)px, (void)py, (void)pz;
+  }
   hit->t = vmax(be, tMin);
   hit->color = colorAt(lv, nIndex);
-  const glm::vec3 pn = normalAt(lv, nIndex);
   hit->light = shadeFactor(cx, pn, pn, d);
   hit->id = format::nodeId(level, nIndex);
   hit->key = cx.keyBase | (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
@@ -242,11 +323,14 @@ struct RaySetup {
 
 // The tracer body (see pickTrace). Node: node granularity (Context::node); the node's integer
 // cell coordinates are tracked and every node entered gets its DrawState (nodeDrawState).
-template <bool Hw, bool Node>
+// Slab: the drawn nodes are cut by their slabs (Context::slabs); the coordinates are tracked too.
+template <bool Hw, bool Node, bool Slab>
 [[gnu::always_inline]] inline bool traceImpl(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
                                              float cullLo, float cullHi, Hit* hit,
                                              std::uint64_t* visited) {
+  constexpr bool kCoords = Node || Slab;
   const format::View& view = cx.object->view();
+  const glm::vec3 og = Slab ? o - cx.gridMin : glm::vec3(0.0f);
   RaySetup rs;
   setupRay(cx, o, d, tMin, tMax, cullLo, cullHi, &rs);
   const unsigned mirror = rs.mirror;
@@ -261,7 +345,14 @@ template <bool Hw, bool Node>
     if (!(te < tx && tx > tStart && te < tEnd)) return false;
     if (cx.lod.drawn_level == 0) {
       const format::LevelView& lv = view.level(0);
-      hit->t = vmax(te, tMin);
+      float be = te;
+      if constexpr (Slab) {
+        const SlabPlanes p = slabPlanes(cx, lv, 0, 0, 0, 0, 0, normalAt(lv, 0));
+        float bx = tx;
+        if (!p.full && (!clipSlab(p.n, p.lo, p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
+          return false;
+      }
+      hit->t = vmax(be, tMin);
       hit->color = colorAt(lv, 0);
       hit->light = shadeFactor(cx, normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f), d);
       hit->id = format::nodeId(0, 0);
@@ -306,12 +397,12 @@ template <bool Hw, bool Node>
       nMask = s.mask;
       nNext = s.next;
       level = s.level;
-      if constexpr (Node) {
+      if constexpr (kCoords) {
         nx = s.x;
         ny = s.y;
         nz = s.z;
-        nDraw = s.draw;
       }
+      if constexpr (Node) nDraw = s.draw;
       n0x = s.t0[0];
       n0y = s.t0[1];
       n0z = s.t0[2];
@@ -352,11 +443,14 @@ template <bool Hw, bool Node>
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
-        realHit<Hw>(cx, ds, lv, level, nIndex, slot, te, tMin, d, hit);
-        return true;
+        if (realHit<Hw, Slab>(cx, ds, lv, level, nIndex, slot, te, tx, tStart, tEnd, tMin, og, d, nx, ny, nz, hit))
+          return true;
+        continue;
       }
       const float c0[3] = {c0x, c0y, c0z}, c1[3] = {c1x, c1y, c1z};
-      if (redundantHit(cx, ds, lv, level, nIndex, slot, mirror, c0, c1, tStart, tEnd, tMin, d, hit)) return true;
+      if (redundantHit<Slab>(cx, ds, lv, level, nIndex, slot, mirror, c0, c1, tStart, tEnd, tMin, og, d, nx, ny, nz,
+                             hit))
+        return true;
       continue;
     }
     // Descend: keep the node only if the ray pierces more of its children after this one.
@@ -366,12 +460,12 @@ template <bool Hw, bool Node>
       s.mask = nMask;
       s.next = nNext;
       s.level = level;
-      if constexpr (Node) {
+      if constexpr (kCoords) {
         s.x = nx;
         s.y = ny;
         s.z = nz;
-        s.draw = nDraw;
       }
+      if constexpr (Node) s.draw = nDraw;
       s.t0[0] = n0x;
       s.t0[1] = n0y;
       s.t0[2] = n0z;
@@ -385,12 +479,12 @@ template <bool Hw, bool Node>
     nIndex = childIndexOf<Hw>(lv, nIndex, slot);
     ++level;
     nMask = view.level(level).mask(nIndex);
-    if constexpr (Node) {
+    if constexpr (kCoords) {
       nx = 2 * nx + (slot & 1u);
       ny = 2 * ny + ((slot >> 1) & 1u);
       nz = 2 * nz + ((slot >> 2) & 1u);
-      nDraw = nodeDrawState(*cx.node, level, nx, ny, nz);
     }
+    if constexpr (Node) nDraw = nodeDrawState(*cx.node, level, nx, ny, nz);
     n0x = c0x;
     n0y = c0y;
     n0z = c0z;
@@ -472,16 +566,32 @@ struct Avx8 {
 #undef SVO_PACKET_ATTR
 #endif
 
+// Every entry point below picks the slab variant once per ray (or packet) from Context::slabs
+// and tail-calls a tracer compiled for it (kept out of line): one predictable branch before the
+// walk and none in it, so cube rendering runs the same code it ran before slabs existed.
+template <bool Node, bool Slab>
+[[gnu::noinline]] bool tracePortableT(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
+                                      float cullLo, float cullHi, Hit* hit, std::uint64_t* visited) {
+  return traceImpl<false, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+}
 template <bool Node>
 bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
                    Hit* hit, std::uint64_t* visited) {
-  return traceImpl<false, Node>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+  return cx.slabs ? tracePortableT<Node, true>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited)
+                  : tracePortableT<Node, false>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 #if defined(__x86_64__) || defined(__i386__)
+template <bool Node, bool Slab>
+[[gnu::target("popcnt"), gnu::noinline]] bool tracePopcntT(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin,
+                                                           float tMax, float cullLo, float cullHi, Hit* hit,
+                                                           std::uint64_t* visited) {
+  return traceImpl<true, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+}
 template <bool Node>
 [[gnu::target("popcnt")]] bool tracePopcnt(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
                                            float cullLo, float cullHi, Hit* hit, std::uint64_t* visited) {
-  return traceImpl<true, Node>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+  return cx.slabs ? tracePopcntT<Node, true>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited)
+                  : tracePopcntT<Node, false>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 }  // namespace
 TraceFn pickTrace(bool node) {
@@ -490,21 +600,37 @@ TraceFn pickTrace(bool node) {
 }
 #if defined(__SSE2__)
 namespace {
+template <bool Node, bool Slab>
+[[gnu::noinline]] unsigned trace4PortableT(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes,
+                                           float tMin, float tMax, float cullLo, float cullHi, Hit* hits,
+                                           std::uint64_t* visited) {
+  return tracePacket4Impl<false, Node, Slab>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+}
 template <bool Node>
 unsigned trace4Portable(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin,
                         float tMax, float cullLo, float cullHi, Hit* hits, std::uint64_t* visited) {
-  return tracePacket4Impl<false, Node>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+  return cx.slabs ? trace4PortableT<Node, true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited)
+                  : trace4PortableT<Node, false>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+}
+template <bool Node, bool Slab>
+[[gnu::target("popcnt"), gnu::noinline]] unsigned trace4PopcntT(const Context& cx, const glm::vec3* o,
+                                                                const glm::vec3* d, unsigned lanes, float tMin,
+                                                                float tMax, float cullLo, float cullHi, Hit* hits,
+                                                                std::uint64_t* visited) {
+  return tracePacket4Impl<true, Node, Slab>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
 }
 template <bool Node>
 [[gnu::target("popcnt")]] unsigned trace4Popcnt(const Context& cx, const glm::vec3* o, const glm::vec3* d,
                                                 unsigned lanes, float tMin, float tMax, float cullLo, float cullHi,
                                                 Hit* hits, std::uint64_t* visited) {
-  return tracePacket4Impl<true, Node>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+  return cx.slabs ? trace4PopcntT<Node, true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited)
+                  : trace4PopcntT<Node, false>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
 }
 template <bool Node>
 unsigned trace8Avx(const Context& cx, const glm::vec3* o, const glm::vec3* d, unsigned lanes, float tMin, float tMax,
                    float cullLo, float cullHi, Hit* hits, std::uint64_t* visited) {
-  return tracePacket8Impl<true, Node>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
+  return cx.slabs ? tracePacket8Impl<true, Node, true>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited)
+                  : tracePacket8Impl<true, Node, false>(cx, o, d, lanes, tMin, tMax, cullLo, cullHi, hits, visited);
 }
 }  // namespace
 PacketTracer pickPacketTracer(unsigned maxLanes, bool node) {
@@ -519,10 +645,16 @@ PacketTracer pickPacketTracer(unsigned, bool) { return {}; }
 #endif
 namespace {
 #else
+template <bool Node, bool Slab>
+[[gnu::noinline]] bool traceBuiltinT(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
+                                     float cullLo, float cullHi, Hit* hit, std::uint64_t* visited) {
+  return traceImpl<true, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+}
 template <bool Node>
 bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
                   Hit* hit, std::uint64_t* visited) {
-  return traceImpl<true, Node>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+  return cx.slabs ? traceBuiltinT<Node, true>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited)
+                  : traceBuiltinT<Node, false>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 }  // namespace
 TraceFn pickTrace(bool node) { return node ? traceBuiltin<true> : traceBuiltin<false>; }
@@ -547,6 +679,8 @@ void initContext(const SvoObject& object, const RenderOptions& options, double l
   cx.clipMin = clip.min;
   cx.clipMax = clip.max;
   cx.boxFrac = table;
+  cx.slabs = options.voxel_shape == VoxelShape::Auto && object.hasSlabs();
+  for (std::uint32_t l = 0; l < object.levelCount() && l < format::kMaxLevels; ++l) cx.cellEdge[l] = object.cellSize(l);
   for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
     for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
       const float* dir = object.direction(slot, k);

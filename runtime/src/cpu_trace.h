@@ -84,6 +84,12 @@ struct Context {
   std::uint64_t keyBase = 0;
   // Node granularity: null for one lambda for the whole object (lod above).
   const NodeCx* node = nullptr;
+  // Voxel shape (renderer.h VoxelShape, docs/RUNTIME.md "Voxel shape: slabs"): true when the
+  // drawn nodes are cut by the file's slabs. The tracers pick their slab variant once per ray
+  // from it, so cube rendering has no per-hit cost. cellEdge[l]: a level's cell edge in the
+  // object's space (the slabs' planes are in coordinates from gridMin).
+  bool slabs = false;
+  float cellEdge[format::kMaxLevels] = {};
 };
 
 // The DrawState of the node of `level` at integer cell coordinates (x, y, z) of that level under

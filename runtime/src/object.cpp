@@ -81,6 +81,13 @@ const float* SvoObject::direction(unsigned slot, unsigned index) const {
   return view_->direction(slot, index);
 }
 
+bool SvoObject::hasSlabs() const {
+  if (!view_ || view_->levelCount() == 0) return false;
+  for (std::uint32_t l = 0; l < view_->levelCount(); ++l)
+    if (view_->level(l).slabs == nullptr) return false;
+  return true;
+}
+
 Bounds SvoObject::bounds() const {
   const format::FileHeader& h = header();
   return Bounds{glm::vec3(h.bounds_min[0], h.bounds_min[1], h.bounds_min[2]),

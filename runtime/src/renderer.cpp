@@ -27,6 +27,21 @@ bool parseTransition(std::string_view s, Transition* out) {
   return true;
 }
 
+const char* voxelShapeName(VoxelShape v) {
+  switch (v) {
+    case VoxelShape::Auto: return "auto";
+    case VoxelShape::Cube: return "cube";
+  }
+  return "?";
+}
+
+bool parseVoxelShape(std::string_view s, VoxelShape* out) {
+  if (s == "auto") *out = VoxelShape::Auto;
+  else if (s == "cube") *out = VoxelShape::Cube;
+  else return false;
+  return true;
+}
+
 float shrinkScale(ShrinkCurve curve, float w) {
   if (!(w > 0.0f)) return 1.0f;
   if (w >= 1.0f) return 0.0f;

@@ -71,6 +71,12 @@ class SvoObject {
   // four zeros for an empty object or an index out of range.
   const float* direction(unsigned slot, unsigned index) const;
   const std::string& name() const { return name_; }
+  // The file's voxel shapes (format 1.1 shape section, svo/format/slab.h): true when every level
+  // has its slab bytes (false for format 1.0 files and an empty object).
+  bool hasSlabs() const;
+  // Level `l`'s slab bytes, one per node (format::decodeSlab); nullptr when the file has none or
+  // `l` is not a level.
+  const std::uint8_t* slabs(std::uint32_t l) const { return level(l).slabs; }
 
   // Bounds of the source mesh as recorded in the header (world units).
   Bounds bounds() const;

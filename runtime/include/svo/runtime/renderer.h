@@ -94,6 +94,25 @@ float shrinkScale(ShrinkCurve curve, float w);
 // in every shape; Transition::Center always shrinks uniformly about the centre.
 enum class ShrinkShape { Clustered, Uniform, AlongFade };
 
+// The shape a drawn node takes (RenderOptions::voxel_shape; docs/RUNTIME.md "Voxel shape:
+// slabs"). Format 1.1 files may carry one slab byte per node (svo/format/slab.h): the node is
+// drawn as its cube intersected with the slab { x : |dot(x - c, n) / s - o| <= h } along its own
+// normal n (c the cell centre, s the cell edge), i.e. between the two planes
+// L(x) = dot(n, x) - e_lo >= 0 and U(x) = e_hi - dot(n, x) >= 0. Its hit is the ray's entry into
+// cube ∩ slab (t clamped up to tMin as for cubes); shading keeps the node's normal.
+//  - Auto (default): the slabs where the file has them (SvoObject::hasSlabs), else cubes.
+//  - Cube: whole cubes, the file's slabs ignored (format 1.0 rendering).
+// Mid-transition (Paper, Center) a real child at weight w is cut by the blend of the plane
+// coefficients (1 - w) * P_parent + w * P_child, for L and U each (the parent's planes restricted
+// to the child's cell at w = 0, the child's own at w = 1, continuous between); a redundant box
+// is cut by its parent's planes. A whole-cube byte is the plane pair at +-(sqrt(3)/2) s about the
+// centre along the node's normal, so it blends too. Node granularity uses each node's own w.
+// The CPU tracers implement it; the GL backend draws cubes (docs/GL.md).
+enum class VoxelShape { Auto, Cube };
+const char* voxelShapeName(VoxelShape v);
+// "auto", "cube"; false on anything else.
+bool parseVoxelShape(std::string_view s, VoxelShape* out);
+
 // Where the light comes from (Shading::mode).
 //  - Headlight (default): Shading::headlight is a direction in camera space (x = right, y = up,
 //    z = toward the viewer, i.e. -forward), so the light moves with the camera: a view from any
@@ -160,6 +179,7 @@ struct RenderOptions {
   Rounding rounding = Rounding::Nearest;
   ShrinkCurve shrink = ShrinkCurve::Area;
   ShrinkShape shape = ShrinkShape::Clustered;
+  VoxelShape voxel_shape = VoxelShape::Auto;  // cubes or the file's slabs (VoxelShape above)
   Shading shading{};
   std::uint8_t background[3] = {0, 0, 0};  // sRGB8
   unsigned max_threads = 0;                // 0: all the scheduler offers; 1: single-threaded
