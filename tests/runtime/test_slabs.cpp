@@ -1,0 +1,471 @@
+// Voxel shape: slabs (renderer.h VoxelShape, docs/RUNTIME.md "Voxel shape: slabs") in the CPU
+// tracers, on trees whose slabs the test sets itself: one hand-built voxel against the analytic
+// cube ∩ slab (coverage and depth), the transition's end points and continuity with slabs,
+// packets and the beam against one ray, node granularity, and flat planar faces.
+#include "../format/test_trees.h"
+#include "shapes.h"
+#include "svo/format/slab.h"
+#include "svo/runtime/cpu_renderer.h"
+#include "svo/runtime/image_metrics.h"
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <vector>
+
+using namespace svo;
+using namespace svo::runtime;
+
+namespace {
+
+// An analytic surface: its closest point to x, and a signed function (< 0 inside).
+struct Surface {
+  std::function<glm::dvec3(const glm::dvec3&)> closest;
+  std::function<double(const glm::dvec3&)> side;
+};
+
+// Every node's integer cell coordinates, level by level (children follow their parents' order,
+// in slot order: the format's node order).
+std::vector<std::vector<std::array<std::uint32_t, 3>>> nodeCells(const format::Tree& t) {
+  std::vector<std::vector<std::array<std::uint32_t, 3>>> cells(t.levels.size());
+  cells[0].push_back({0, 0, 0});
+  for (std::size_t l = 0; l + 1 < t.levels.size(); ++l)
+    for (std::size_t i = 0; i < t.levels[l].nodeCount(); ++i)
+      for (unsigned slot = 0; slot < 8; ++slot)
+        if ((t.levels[l].masks[i] >> slot) & 1u) {
+          const auto& p = cells[l][i];
+          cells[l + 1].push_back({2 * p[0] + (slot & 1u), 2 * p[1] + ((slot >> 1) & 1u), 2 * p[2] + ((slot >> 2) & 1u)});
+        }
+  return cells;
+}
+
+// Fills every node's slab from an analytic surface: 8^3 sample points of the cell moved to the
+// surface's closest point, those that land in the cell, and the surface's crossings of the
+// cell's 12 edges (which hold the corners of a planar patch), measured along the node's decoded
+// normal (encodeSlab of their range); the whole cube where none lands. Near enough for the
+// tracer's tests (the bake computes conservative ranges from the triangles).
+void addSlabs(format::Tree* t, const Surface& surf) {
+  const auto cells = nodeCells(*t);
+  const std::uint32_t finest = static_cast<std::uint32_t>(t->levels.size()) - 1;
+  for (std::uint32_t l = 0; l <= finest; ++l) {
+    format::LevelData& lv = t->levels[l];
+    lv.slabs.assign(lv.nodeCount(), format::kSlabFull);
+    const double s = std::ldexp(static_cast<double>(t->voxel_size), static_cast<int>(finest - l));
+    for (std::size_t i = 0; i < lv.nodeCount(); ++i) {
+      const auto nn = format::decodeNormalOct16(lv.normals[i]);
+      const glm::dvec3 n(nn[0], nn[1], nn[2]);
+      glm::dvec3 lo;
+      for (int a = 0; a < 3; ++a) lo[a] = t->grid_origin[a] + cells[l][i][a] * s;
+      const glm::dvec3 c = lo + glm::dvec3(0.5 * s);
+      double dmin = std::numeric_limits<double>::infinity(), dmax = -dmin;
+      constexpr int K = 8;
+      for (int z = 0; z < K; ++z)
+        for (int y = 0; y < K; ++y)
+          for (int x = 0; x < K; ++x) {
+            const glm::dvec3 p = surf.closest(lo + glm::dvec3(x + 0.5, y + 0.5, z + 0.5) * (s / K));
+            bool in = true;
+            for (int a = 0; a < 3; ++a) in = in && p[a] >= lo[a] - 1e-9 && p[a] <= lo[a] + s + 1e-9;
+            if (!in) continue;
+            const double d = glm::dot(p - c, n) / s;
+            dmin = std::min(dmin, d);
+            dmax = std::max(dmax, d);
+          }
+      for (int axis = 0; axis < 3; ++axis)
+        for (int e = 0; e < 4; ++e) {
+          glm::dvec3 a = lo;
+          a[(axis + 1) % 3] += (e & 1) ? s : 0.0;
+          a[(axis + 2) % 3] += (e & 2) ? s : 0.0;
+          constexpr int kSteps = 16;
+          for (int k = 0; k < kSteps; ++k) {
+            glm::dvec3 p0 = a, p1 = a;
+            p0[axis] += s * k / kSteps;
+            p1[axis] += s * (k + 1) / kSteps;
+            if ((surf.side(p0) < 0) == (surf.side(p1) < 0)) continue;
+            for (int it = 0; it < 40; ++it) {
+              const glm::dvec3 m = 0.5 * (p0 + p1);
+              ((surf.side(m) < 0) == (surf.side(p0) < 0) ? p0 : p1) = m;
+            }
+            const double d = glm::dot(0.5 * (p0 + p1) - c, n) / s;
+            dmin = std::min(dmin, d);
+            dmax = std::max(dmax, d);
+          }
+        }
+      lv.slabs[i] = format::encodeSlab(dmin, dmax);
+    }
+  }
+}
+
+glm::dvec3 closestOnSphere(const glm::dvec3& x, double r) {
+  const double l = glm::length(x);
+  return l > 0 ? x * (r / l) : glm::dvec3(r, 0, 0);
+}
+glm::dvec3 closestOnBox(const glm::dvec3& x, const glm::dvec3& h) {
+  glm::dvec3 p = glm::clamp(x, -h, h);
+  if (p != x) return p;  // outside: the clamp is the closest point
+  int best = 0;
+  for (int a = 1; a < 3; ++a)
+    if (h[a] - std::fabs(x[a]) < h[best] - std::fabs(x[best])) best = a;
+  p[best] = x[best] < 0 ? -h[best] : h[best];
+  return p;
+}
+
+// A solid block under the tilted plane dot(x, m) <= k inside [-0.8, 0.8]^3 (normal m
+// everywhere), and its top plane's closest point.
+const glm::dvec3 kTilt = glm::normalize(glm::dvec3(0.21, -0.13, 1.0));
+constexpr double kTiltK = 0.1;
+format::Tree tiltedBlock(std::uint32_t res) {
+  const float voxel = 2.0f / static_cast<float>(res);
+  const glm::dvec3 m = kTilt;
+  return test::voxelize(res, {-1, -1, -1}, voxel, [&](const std::array<float, 3>& lo, const std::array<float, 3>& hi) {
+    test::LeafSample s;
+    double lowest = 0;
+    bool inBox = true;
+    for (int a = 0; a < 3; ++a) {
+      lowest += m[a] * (m[a] > 0 ? lo[a] : hi[a]);
+      inBox = inBox && hi[a] > -0.8f && lo[a] < 0.8f;
+    }
+    s.occupied = inBox && lowest <= kTiltK;
+    s.color = {200, 180, 120};
+    s.normal = {static_cast<float>(m.x), static_cast<float>(m.y), static_cast<float>(m.z)};
+    return s;
+  });
+}
+glm::dvec3 closestOnTilt(const glm::dvec3& x) { return x - (glm::dot(x, kTilt) - kTiltK) * kTilt; }
+double boxSide(const glm::dvec3& x, const glm::dvec3& h) {
+  return std::max({std::fabs(x.x) - h.x, std::fabs(x.y) - h.y, std::fabs(x.z) - h.z});
+}
+
+struct SlabShape {
+  const char* name;
+  SvoObject cubes;  // the tree without slabs (format 1.0)
+  SvoObject slabs;  // the same tree with them
+};
+std::vector<SlabShape>& slabShapes() {
+  static std::vector<SlabShape> v = [] {
+    std::vector<SlabShape> s;
+    auto add = [&](const char* name, format::Tree t, const Surface& f) {
+      SvoObject a = test::toObject(t, name);
+      addSlabs(&t, f);
+      SvoObject b = test::toObject(t, name);
+      s.push_back({name, std::move(a), std::move(b)});
+    };
+    const glm::dvec3 half(0.55, 0.4, 0.3);
+    add("sphere", test::sphereShell(64),
+        {[](const glm::dvec3& x) { return closestOnSphere(x, 0.8); },
+         [](const glm::dvec3& x) { return glm::length(x) - 0.8; }});
+    add("box", test::solidBox(64),
+        {[=](const glm::dvec3& x) { return closestOnBox(x, half); }, [=](const glm::dvec3& x) { return boxSide(x, half); }});
+    // The block's top plane only (its sides keep whole cubes: the test looks at the top).
+    add("tilt", tiltedBlock(64), {closestOnTilt, [](const glm::dvec3& x) { return glm::dot(x, kTilt) - kTiltK; }});
+    return s;
+  }();
+  return v;
+}
+
+Frame renderWith(const SvoObject& obj, const Camera& cam, RenderOptions o) {
+  CpuRenderer r;
+  Frame f;
+  EXPECT_EQ(r.render(obj, cam, o, &f), "");
+  return f;
+}
+Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t) {
+  RenderOptions o;
+  o.lambda = lambda;
+  o.transition = t;
+  return renderWith(obj, cam, o);
+}
+
+Camera viewOf(const SvoObject& obj, std::uint32_t w, std::uint32_t h, glm::dvec3 dir) {
+  Camera c = frontCamera(obj.bounds(), w, h, 40.0);
+  const double d = glm::length(c.eye - c.target);
+  c.eye = c.target + glm::normalize(dir) * d;
+  return c;
+}
+const glm::dvec3 kViews[] = {{0.3, 0.4, 1.0}, {-0.8, 0.2, 0.5}};
+
+// Bit-for-bit equality of two frames' pictures (colour, coverage, depth, ids).
+bool sameFrames(const Frame& a, const Frame& b) {
+  return a.color == b.color && a.coverage == b.coverage && a.ids == b.ids && a.depth.size() == b.depth.size() &&
+         std::memcmp(a.depth.data(), b.depth.data(), a.depth.size() * sizeof(float)) == 0;
+}
+
+std::uint64_t covered(const Frame& f) {
+  std::uint64_t n = 0;
+  for (std::uint8_t c : f.coverage) n += c;
+  return n;
+}
+
+}  // namespace
+
+// The file's slabs are exposed per level; format 1.0 trees have none.
+TEST(Slabs, ObjectExposesSlabs) {
+  const SlabShape& s = slabShapes()[0];
+  EXPECT_FALSE(s.cubes.hasSlabs());
+  EXPECT_EQ(s.cubes.slabs(0), nullptr);
+  ASSERT_TRUE(s.slabs.hasSlabs());
+  for (std::uint32_t l = 0; l < s.slabs.levelCount(); ++l) EXPECT_NE(s.slabs.slabs(l), nullptr);
+  EXPECT_EQ(s.slabs.slabs(s.slabs.levelCount()), nullptr);
+  EXPECT_FALSE(SvoObject().hasSlabs());
+  VoxelShape v = VoxelShape::Cube;
+  EXPECT_TRUE(parseVoxelShape("auto", &v));
+  EXPECT_EQ(v, VoxelShape::Auto);
+  EXPECT_TRUE(parseVoxelShape("cube", &v));
+  EXPECT_EQ(v, VoxelShape::Cube);
+  EXPECT_FALSE(parseVoxelShape("slab", &v));
+  EXPECT_STREQ(voxelShapeName(VoxelShape::Auto), "auto");
+}
+
+// One voxel of a 2^3 grid with a thin slab at a known offset and normal: every pixel's coverage
+// and depth is the analytic entry of its ray into cube ∩ slab (computed in double), apart from
+// rays within 1e-4 voxel of the shape's boundary; the root drawn alone (lambda 0) likewise with
+// the root's own slab. VoxelShape::Cube draws the whole cubes.
+TEST(Slabs, OneVoxelMatchesTheAnalyticShape) {
+  const auto nq = format::encodeNormalOct16(0.45f, -0.3f, 0.84f);
+  format::Tree t = test::buildTree(2, {test::Leaf{1, 0, 1, {200, 60, 30}, nq}});
+  t.voxel_size = 0.5f;
+  for (int a = 0; a < 3; ++a) {
+    t.grid_origin[a] = -0.5f;
+    t.bounds_min[a] = -0.5f;
+    t.bounds_max[a] = 0.5f;
+  }
+  const std::uint8_t leafSlab = (20u << 3) | 2u, rootSlab = (9u << 3) | 4u;
+  t.levels[0].slabs = {rootSlab};
+  t.levels[1].slabs = {leafSlab};
+  const SvoObject obj = test::toObject(t, "one voxel");
+  struct Case {
+    double lambda;
+    glm::dvec3 lo;
+    double s;
+    std::uint8_t slab;
+  };
+  const Case cases[] = {{1.0, {0.0, -0.5, 0.0}, 0.5, leafSlab}, {0.0, {-0.5, -0.5, -0.5}, 1.0, rootSlab}};
+  for (const Case& c : cases) {
+    const auto nd = format::decodeNormalOct16(t.levels[c.lambda > 0 ? 1 : 0].normals[0]);
+    const glm::dvec3 n(nd[0], nd[1], nd[2]);
+    const format::Slab sl = format::decodeSlab(c.slab);
+    const glm::dvec3 centre = c.lo + glm::dvec3(0.5 * c.s);
+    const double eLo = glm::dot(n, centre) + c.s * (sl.offset - sl.half);
+    const double eHi = glm::dot(n, centre) + c.s * (sl.offset + sl.half);
+    std::uint64_t cut = 0;
+    for (const glm::dvec3 eye : {glm::dvec3(1.1, 0.7, 1.6), glm::dvec3(-0.4, -1.5, 0.9), glm::dvec3(0.2, 0.1, -2.0)}) {
+      Camera cam;
+      cam.eye = eye;
+      cam.target = glm::dvec3(0.0);
+      cam.width = 96;
+      cam.height = 80;
+      cam.fov_deg = 50;
+      RenderOptions o;
+      o.lambda = c.lambda;
+      const Frame f = renderWith(obj, cam, o);
+      const CameraBasis b = cameraBasis(cam);
+      std::uint64_t checked = 0, hits = 0, bad = 0;
+      for (std::uint32_t y = 0; y < cam.height; ++y) {
+        for (std::uint32_t x = 0; x < cam.width; ++x) {
+          const glm::dvec3 ro(b.rayOrigin(x, y)), rd(b.rayDirection(x, y));
+          // Entry and exit of the cube, then of the slab; the margin: how far the ray passes
+          // from the shape's boundary, in t.
+          double te = -1e30, tx = 1e30;
+          for (int a = 0; a < 3; ++a) {
+            const double t0 = (c.lo[a] - ro[a]) / rd[a], t1 = (c.lo[a] + c.s - ro[a]) / rd[a];
+            te = std::max(te, std::min(t0, t1));
+            tx = std::min(tx, std::max(t0, t1));
+          }
+          const double an = glm::dot(n, rd), q = glm::dot(n, ro);
+          const double s0 = (eLo - q) / an, s1 = (eHi - q) / an;
+          te = std::max(te, std::min(s0, s1));
+          tx = std::min(tx, std::max(s0, s1));
+          const std::size_t p = static_cast<std::size_t>(y) * cam.width + x;
+          const double len = glm::length(rd);
+          if (std::fabs(tx - te) * len < 1e-4 * c.s) continue;  // grazing
+          ++checked;
+          const bool hit = te < tx && tx > 0;
+          hits += hit;
+          if (hit != (f.coverage[p] != 0)) {
+            ++bad;
+            continue;
+          }
+          if (hit && std::fabs(f.depth[p] - std::max(te, 0.0)) * len > 1e-4 * c.s) ++bad;
+        }
+      }
+      EXPECT_EQ(bad, 0u) << "lambda " << c.lambda << " of " << checked << " checked";
+      EXPECT_GT(hits, 100u) << "lambda " << c.lambda;
+      EXPECT_LT(hits, checked);
+      RenderOptions oc = o;
+      oc.voxel_shape = VoxelShape::Cube;
+      const std::uint64_t cube = covered(renderWith(obj, cam, oc));
+      EXPECT_LE(covered(f), cube + 4) << "slab ⊂ cube, up to grazing pixels";
+      cut += cube - std::min(cube, covered(f));
+    }
+    EXPECT_GT(cut, 200u) << "the slab cuts the cube (lambda " << c.lambda << ")";
+  }
+}
+
+// Cube mode on a slab file is the format 1.0 picture bit for bit; auto on a slab file is not.
+TEST(Slabs, CubeModeIgnoresTheSlabs) {
+  for (SlabShape& s : slabShapes()) {
+    const Camera cam = viewOf(s.cubes, 160, 120, kViews[0]);
+    for (double lambda : {3.0, 4.5, 6.0}) {
+      RenderOptions o;
+      o.lambda = lambda;
+      const Frame a = renderWith(s.cubes, cam, o);
+      const Frame b = renderWith(s.slabs, cam, o);
+      o.voxel_shape = VoxelShape::Cube;
+      const Frame c = renderWith(s.slabs, cam, o);
+      EXPECT_TRUE(sameFrames(a, c)) << s.name << " " << lambda;
+      EXPECT_FALSE(sameFrames(a, b)) << s.name << " " << lambda;
+      EXPECT_LE(covered(b), covered(a)) << s.name << " " << lambda;  // slab ⊂ cube
+    }
+  }
+}
+
+// The transition's end points with slabs (Transitions.WeightZeroMatchesCoarserLevel and
+// WeightOneConvergesToFinerLevel with the same tolerances): w = 0 draws the parent's shape
+// restricted to each child cell, w -> 1 the child's.
+TEST(Slabs, TransitionEndPoints) {
+  for (SlabShape& s : slabShapes()) {
+    const SvoObject& obj = s.slabs;
+    for (const glm::dvec3& dir : kViews) {
+      const Camera cam = viewOf(obj, 160, 120, dir);
+      for (std::uint32_t L = 1; L < obj.finestLevel(); ++L) {
+        const Frame d = renderAt(obj, cam, L, Transition::Discrete);
+        for (Transition t : {Transition::Paper, Transition::Center}) {
+          const Frame f = renderAt(obj, cam, L, t);
+          const PixelDiff pd = comparePixels(d, f, 1);
+          ASSERT_GT(pd.covered_union, 1000u) << s.name;
+          EXPECT_LE(pd.pixels_over, 0u) << s.name << " L=" << L << " " << transitionName(t);
+          EXPECT_LE(static_cast<double>(pd.pixels_differ), 0.001 * static_cast<double>(pd.covered_union))
+              << s.name << " L=" << L << " " << transitionName(t);
+          EXPECT_LE(static_cast<double>(pd.coverage_differ), 0.001 * static_cast<double>(pd.covered_union))
+              << s.name << " L=" << L << " " << transitionName(t);
+        }
+        const Frame d1 = renderAt(obj, cam, L + 1, Transition::Discrete);
+        const Frame f1 = renderAt(obj, cam, L + 0.99999, Transition::Paper);
+        const PixelDiff pd = comparePixels(d1, f1, 1);
+        EXPECT_LE(static_cast<double>(pd.pixels_over), 0.001 * static_cast<double>(pd.covered_union))
+            << s.name << " L=" << L;
+        EXPECT_LE(static_cast<double>(pd.coverage_differ), 0.001 * static_cast<double>(pd.covered_union))
+            << s.name << " L=" << L;
+      }
+    }
+  }
+}
+
+// Continuity in w with slabs (Transitions.SweepContinuity's measure and bound): 16 steps of
+// lambda across a level change the image evenly (C <= 1.5), and each step's change in covered
+// pixels is a small part of the level's change.
+TEST(Slabs, SweepContinuity) {
+  struct Case { std::size_t shape; std::uint32_t L; };
+  const Case cases[] = {{0, 3}, {0, 4}, {1, 3}, {2, 4}};
+  for (const Case& c : cases) {
+    SlabShape& s = slabShapes()[c.shape];
+    const Camera cam = viewOf(s.slabs, 160, 120, kViews[0]);
+    std::vector<Frame> frames;
+    std::vector<double> steps;
+    for (int k = 0; k <= 16; ++k) {
+      frames.push_back(renderAt(s.slabs, cam, c.L + k / 16.0, Transition::Paper));
+      if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
+    }
+    const double C = continuityRatio(steps);
+    std::printf("slabs %s L=%u: C paper %.3f\n", s.name, c.L, C);
+    EXPECT_LE(C, 1.5) << s.name << " L=" << c.L;
+    EXPECT_GT(C, 1.0);
+  }
+}
+
+// Packets (8 and 4 lanes) and the tile beam give exactly the one-ray tracer's frames with slabs,
+// under every transition, mid-transition and at the finest level, and under node granularity.
+TEST(Slabs, PacketsAndBeamMatchOneRay) {
+  for (SlabShape& s : slabShapes()) {
+    for (const glm::dvec3& dir : kViews) {
+      const Camera cam = viewOf(s.slabs, 133, 101, dir);
+      for (Transition t : {Transition::Paper, Transition::Center, Transition::Discrete}) {
+        for (double lambda : {2.0, 3.3, 4.7, 6.0}) {
+          RenderOptions ref;
+          ref.lambda = lambda;
+          ref.transition = t;
+          ref.packet_lanes = 1;
+          ref.beam = false;
+          const Frame r = renderWith(s.slabs, cam, ref);
+          for (unsigned lanes : {1u, 4u, 8u})
+            for (bool beam : {false, true}) {
+              RenderOptions o = ref;
+              o.packet_lanes = lanes;
+              o.beam = beam;
+              EXPECT_TRUE(sameFrames(r, renderWith(s.slabs, cam, o)))
+                  << s.name << " " << transitionName(t) << " " << lambda << " lanes " << lanes << " beam " << beam;
+            }
+        }
+      }
+      // Node granularity: each node's own w blends the planes; packets and beam still agree.
+      RenderOptions ref;
+      ref.node_lod.enabled = true;
+      ref.node_lod.form = NodeLodForm::Linear;
+      ref.node_lod.a = 7.0;
+      ref.node_lod.b = 1.2;
+      ref.packet_lanes = 1;
+      ref.beam = false;
+      const Frame r = renderWith(s.slabs, cam, ref);
+      EXPECT_GT(covered(r), 1000u);
+      for (unsigned lanes : {4u, 8u}) {
+        RenderOptions o = ref;
+        o.packet_lanes = lanes;
+        o.beam = true;
+        EXPECT_TRUE(sameFrames(r, renderWith(s.slabs, cam, o))) << s.name << " node lanes " << lanes;
+      }
+    }
+  }
+}
+
+// A tilted planar face at the finest level is flat with slabs: seen straight down through an
+// orthographic camera, depth along every row is linear in x up to the slabs' quantization
+// (under 0.1 voxel from the row's least-squares line), where cubes leave stair steps of about
+// a voxel (asserted over 0.3 voxel, to show the test can fail).
+TEST(Slabs, PlanarFaceRendersFlat) {
+  const SlabShape& s = slabShapes()[2];
+  Camera cam;
+  cam.projection = Projection::Orthographic;
+  cam.target = glm::dvec3(0.0, 0.0, kTiltK);
+  cam.eye = cam.target + 3.0 * kTilt;
+  cam.ortho_height = 0.8;
+  cam.width = 160;
+  cam.height = 160;
+  const double voxel = 2.0 / 64;
+  double worst[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    RenderOptions o;
+    o.lambda = s.slabs.finestLevel();
+    o.voxel_shape = k == 0 ? VoxelShape::Auto : VoxelShape::Cube;
+    const Frame f = renderWith(s.slabs, cam, o);
+    for (std::uint32_t y = 10; y < cam.height - 10; y += 7) {
+      std::vector<double> xs, zs;
+      for (std::uint32_t x = 10; x < cam.width - 10; ++x) {
+        const std::size_t p = static_cast<std::size_t>(y) * cam.width + x;
+        ASSERT_TRUE(f.coverage[p]) << "row " << y << " x " << x;
+        xs.push_back(x);
+        zs.push_back(f.depth[p]);
+      }
+      const double n = static_cast<double>(xs.size());
+      double sx = 0, sz = 0, sxx = 0, sxz = 0;
+      for (std::size_t i = 0; i < xs.size(); ++i) {
+        sx += xs[i];
+        sz += zs[i];
+        sxx += xs[i] * xs[i];
+        sxz += xs[i] * zs[i];
+      }
+      const double slope = (n * sxz - sx * sz) / (n * sxx - sx * sx), icpt = (sz - slope * sx) / n;
+      for (std::size_t i = 0; i < xs.size(); ++i)
+        worst[k] = std::max(worst[k], std::fabs(zs[i] - (icpt + slope * xs[i])) / voxel);
+    }
+  }
+  std::printf("tilted face: largest depth step off the row's line %.3f voxel with slabs, %.3f with cubes\n",
+              worst[0], worst[1]);
+  EXPECT_LT(worst[0], 0.1);
+  EXPECT_GT(worst[1], 0.3);
+}
