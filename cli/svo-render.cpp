@@ -56,6 +56,8 @@ void printHelp() {
       "  --rounding MODE         discrete level: nearest (default, round half up) | floor\n"
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
       "  --shape SHAPE           redundant box under paper: clustered (default) | uniform | along-fade\n"
+      "  --voxel-shape S         drawn node: auto (default: the file's slabs where it has them,\n"
+      "                          format 1.1) | cube (whole cubes); CPU backend (GL draws cubes)\n"
       "  --granularity G         object (default): one lambda for the whole object; node: every\n"
       "                          node its own from its distance (view-dependent LOD, docs/LOD.md\n"
       "                          \"Node granularity\"; CPU backend or GL compute pipeline, screen-error\n"
@@ -476,6 +478,9 @@ int main(int argc, char** argv) {
       opt.shape = v == "along-fade" ? runtime::ShrinkShape::AlongFade
                   : v == "uniform"  ? runtime::ShrinkShape::Uniform
                                     : runtime::ShrinkShape::Clustered;
+    } else if (a == "--voxel-shape") {
+      if (!value(&v) || !runtime::parseVoxelShape(v, &opt.voxel_shape))
+        return cli::usageError("--voxel-shape must be auto or cube");
     } else if (a == "--granularity") {
       if (!value(&v) || (v != "object" && v != "node")) return cli::usageError("--granularity must be object or node");
       nodeGranularity = v == "node";

@@ -1,10 +1,14 @@
 // Test-only analytic voxelizer (see shapes.h).
 #include "shapes.h"
 
+#include "svo/format/slab.h"
+
+#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <unordered_set>
 #include <vector>
@@ -293,5 +297,75 @@ runtime::SvoObject toObject(const format::Tree& tree, const std::string& name) {
   EXPECT_FALSE(p) << p.message;
   return obj;
 }
+
+namespace {
+// Every node's integer cell coordinates, level by level (children follow their parents' order,
+// in slot order: the format's node order).
+std::vector<std::vector<std::array<std::uint32_t, 3>>> nodeCells(const format::Tree& t) {
+  std::vector<std::vector<std::array<std::uint32_t, 3>>> cells(t.levels.size());
+  cells[0].push_back({0, 0, 0});
+  for (std::size_t l = 0; l + 1 < t.levels.size(); ++l)
+    for (std::size_t i = 0; i < t.levels[l].nodeCount(); ++i)
+      for (unsigned slot = 0; slot < 8; ++slot)
+        if ((t.levels[l].masks[i] >> slot) & 1u) {
+          const auto& p = cells[l][i];
+          cells[l + 1].push_back({2 * p[0] + (slot & 1u), 2 * p[1] + ((slot >> 1) & 1u), 2 * p[2] + ((slot >> 2) & 1u)});
+        }
+  return cells;
+}
+
+}  // namespace
+
+void addSlabs(format::Tree* t, const Surface& surf) {
+  const auto cells = nodeCells(*t);
+  const std::uint32_t finest = static_cast<std::uint32_t>(t->levels.size()) - 1;
+  for (std::uint32_t l = 0; l <= finest; ++l) {
+    format::LevelData& lv = t->levels[l];
+    lv.slabs.assign(lv.nodeCount(), format::kSlabFull);
+    const double s = std::ldexp(static_cast<double>(t->voxel_size), static_cast<int>(finest - l));
+    for (std::size_t i = 0; i < lv.nodeCount(); ++i) {
+      const auto nn = format::decodeNormalOct16(lv.normals[i]);
+      const glm::dvec3 n(nn[0], nn[1], nn[2]);
+      glm::dvec3 lo;
+      for (int a = 0; a < 3; ++a) lo[a] = t->grid_origin[a] + cells[l][i][a] * s;
+      const glm::dvec3 c = lo + glm::dvec3(0.5 * s);
+      double dmin = std::numeric_limits<double>::infinity(), dmax = -dmin;
+      constexpr int K = 8;
+      for (int z = 0; z < K; ++z)
+        for (int y = 0; y < K; ++y)
+          for (int x = 0; x < K; ++x) {
+            const glm::dvec3 p = surf.closest(lo + glm::dvec3(x + 0.5, y + 0.5, z + 0.5) * (s / K));
+            bool in = true;
+            for (int a = 0; a < 3; ++a) in = in && p[a] >= lo[a] - 1e-9 && p[a] <= lo[a] + s + 1e-9;
+            if (!in) continue;
+            const double d = glm::dot(p - c, n) / s;
+            dmin = std::min(dmin, d);
+            dmax = std::max(dmax, d);
+          }
+      for (int axis = 0; axis < 3; ++axis)
+        for (int e = 0; e < 4; ++e) {
+          glm::dvec3 a = lo;
+          a[(axis + 1) % 3] += (e & 1) ? s : 0.0;
+          a[(axis + 2) % 3] += (e & 2) ? s : 0.0;
+          constexpr int kSteps = 16;
+          for (int k = 0; k < kSteps; ++k) {
+            glm::dvec3 p0 = a, p1 = a;
+            p0[axis] += s * k / kSteps;
+            p1[axis] += s * (k + 1) / kSteps;
+            if ((surf.side(p0) < 0) == (surf.side(p1) < 0)) continue;
+            for (int it = 0; it < 40; ++it) {
+              const glm::dvec3 m = 0.5 * (p0 + p1);
+              ((surf.side(m) < 0) == (surf.side(p0) < 0) ? p0 : p1) = m;
+            }
+            const double d = glm::dot(0.5 * (p0 + p1) - c, n) / s;
+            dmin = std::min(dmin, d);
+            dmax = std::max(dmax, d);
+          }
+        }
+      lv.slabs[i] = format::encodeSlab(dmin, dmax);
+    }
+  }
+}
+
 
 }  // namespace svo::test

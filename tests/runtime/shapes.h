@@ -13,6 +13,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <glm/vec3.hpp>
 #include <string>
 
 namespace svo::test {
@@ -47,6 +48,18 @@ format::Tree plainShell(std::uint32_t resolution, float openAbove, float normalS
 // scales of waves): the cells whose z range meets h's range over the cell's footprint, normals
 // from the gradient. A ground to walk over for view-dependent LOD (test_node_lod.cpp).
 format::Tree heightfield(std::uint32_t resolution);
+
+// An analytic surface for addSlabs: its closest point to x, and a signed function (< 0 inside).
+struct Surface {
+  std::function<glm::dvec3(const glm::dvec3&)> closest;
+  std::function<double(const glm::dvec3&)> side;
+};
+// Fills every node's slab (format 1.1, svo/format/slab.h) from `surface`: 8^3 sample points of
+// the cell moved to the surface's closest point, those that land in the cell, and the surface's
+// crossings of the cell's 12 edges (the corners of a planar patch), measured along the node's
+// decoded normal (encodeSlab of their range); the whole cube where none lands. Near enough for
+// the tracers' tests (the bake computes conservative ranges from the triangles).
+void addSlabs(format::Tree* tree, const Surface& surface);
 
 // Serializes, parses and fully validates; fails the current test on error.
 runtime::SvoObject toObject(const format::Tree& tree, const std::string& name = "shape");

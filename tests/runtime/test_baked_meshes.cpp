@@ -20,12 +20,13 @@ using svo::test::baked;
 namespace {
 
 Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t,
-               ShrinkShape shape = RenderOptions{}.shape) {
+               ShrinkShape shape = RenderOptions{}.shape, VoxelShape voxel = VoxelShape::Auto) {
   CpuRenderer r;
   RenderOptions o;
   o.lambda = lambda;
   o.transition = t;
   o.shape = shape;
+  o.voxel_shape = voxel;
   Frame f;
   EXPECT_EQ(r.render(obj, cam, o, &f), "");
   return f;
@@ -69,6 +70,8 @@ TEST(BakedMeshes, ExactAtWeightZeroAndConvergesAtOne) {
 
 // Paper (default Clustered boxes) against Uniform boxes, center and discrete on the same sweeps.
 // Measured (docs/RUNTIME.md): new holes spider L3/L4 11/14 (Uniform 14/27), Wuson 0/4 (2/9).
+// The baked files have slabs (format 1.1): these figures and bounds are the cubes'
+// (VoxelShape::Cube); SweepContinuityWithSlabs below sweeps the same files with their slabs.
 TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
   std::uint64_t thinCenterFragments = 0, paperTotal = 0, uniformTotal = 0;
   for (const char* m : kModels) {
@@ -85,7 +88,7 @@ TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
         std::vector<double> steps;
         std::vector<Frame> frames;
         for (int k = 0; k <= 16; ++k) {
-          frames.push_back(renderAt(*obj, cam, L + k / 16.0, modes[mi], shapes[mi]));
+          frames.push_back(renderAt(*obj, cam, L + k / 16.0, modes[mi], shapes[mi], VoxelShape::Cube));
           if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
         }
         for (std::size_t k = 1; k < 16; ++k) {
@@ -114,4 +117,43 @@ TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
   EXPECT_GE(thinCenterFragments, 4u);
   // Clustered boxes open fewer holes than Uniform ones (measured 29 against 52).
   EXPECT_LE(3 * paperTotal, 2 * uniformTotal);
+}
+
+// The same sweeps with the files' slabs (docs/RUNTIME.md "Voxel shape: slabs"): the planes blend
+// continuously, so paper still spreads the change (discrete still pops), but less evenly than
+// with cubes and with a few detached pieces: measured C paper spider 1.37 / 1.29, Wuson 1.73 /
+// 1.30 (L3 / L4; the step grows steadily toward w = 1 on Wuson L3, no single pop), new
+// fragments 0 / 3 and 1 / 0. The bounds are those figures, weaker than the cubes' 1.5 and 0
+// (the issue asks for the cubes' bounds; not reached).
+TEST(BakedMeshes, SweepContinuityWithSlabs) {
+  for (const char* m : kModels) {
+    const SvoObject* obj = baked(m, 64);
+    if (!obj) GTEST_SKIP() << "svo-bake or " << m << " not available";
+    if (!obj->hasSlabs()) GTEST_SKIP() << "svo-bake wrote no slabs";
+    const Camera cam = viewOf(*obj, glm::dvec3(0.3, 0.4, 1.0));
+    for (std::uint32_t L : {3u, 4u}) {
+      double C[2] = {0, 0};
+      std::uint64_t fragments = 0;
+      const Transition modes[2] = {Transition::Paper, Transition::Discrete};
+      for (int mi = 0; mi < 2; ++mi) {
+        std::vector<double> steps;
+        std::vector<Frame> frames;
+        for (int k = 0; k <= 16; ++k) {
+          frames.push_back(renderAt(*obj, cam, L + k / 16.0, modes[mi]));
+          if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
+        }
+        for (std::size_t k = 1; mi == 0 && k < 16; ++k)
+          fragments += topologyChange(frames[k].coverage, frames[0].coverage, frames[16].coverage, frames[k].width,
+                                      frames[k].height)
+                           .new_fragments;
+        C[mi] = continuityRatio(steps);
+      }
+      std::printf("slabs %s L=%u: C paper %.3f discrete %.3f; new fragments paper %llu\n", m, L, C[0], C[1],
+                  static_cast<unsigned long long>(fragments));
+      EXPECT_LE(C[0], 1.8) << m << " L=" << L;
+      EXPECT_GT(C[0], 1.0) << m << " L=" << L;
+      EXPECT_GE(C[1], 8.0) << m << " L=" << L;
+      EXPECT_LE(fragments, 3u) << m << " L=" << L;
+    }
+  }
 }

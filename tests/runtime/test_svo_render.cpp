@@ -3,6 +3,7 @@
 #include "../common/interrupt_child.h"
 #include "shapes.h"
 
+#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -587,4 +588,29 @@ TEST_F(SvoRender, KeyframePathFileErrors) {
   EXPECT_FALSE(exists(out));
   EXPECT_FALSE(exists(d + "kfbad_0000.png"));
   EXPECT_TRUE(temporaries(dir()).empty());
+}
+
+// --voxel-shape: auto (default) draws a format 1.1 file's slabs, cube the whole cubes, which is
+// the picture of the same tree without slabs byte for byte; a file without slabs looks the
+// same either way; a bad value is a usage error that writes nothing.
+TEST_F(SvoRender, VoxelShapeFlag) {
+  const std::string d = dir();
+  svo::format::Tree t = svo::test::sphereShell(64);
+  svo::test::addSlabs(&t, {[](const glm::dvec3& x) { return x * (0.8 / glm::length(x)); },
+                           [](const glm::dvec3& x) { return glm::length(x) - 0.8; }});
+  ASSERT_FALSE(svo::format::writeFile(t, d + "slab_sphere.svo"));
+  const std::string size = " --width 48 --height 36";
+  ASSERT_EQ(run(d + "slab_sphere.svo -o " + d + "vs_auto.png" + size), 0);
+  ASSERT_EQ(run(d + "slab_sphere.svo -o " + d + "vs_auto2.png --voxel-shape auto" + size), 0);
+  ASSERT_EQ(run(d + "slab_sphere.svo -o " + d + "vs_cube.png --voxel-shape cube" + size), 0);
+  ASSERT_EQ(run(sphere() + " -o " + d + "vs_plain.png" + size), 0);
+  ASSERT_EQ(run(sphere() + " -o " + d + "vs_plain_cube.png --voxel-shape cube" + size), 0);
+  EXPECT_EQ(readAll(d + "vs_auto.png"), readAll(d + "vs_auto2.png"));
+  EXPECT_EQ(readAll(d + "vs_cube.png"), readAll(d + "vs_plain.png"));
+  EXPECT_EQ(readAll(d + "vs_plain.png"), readAll(d + "vs_plain_cube.png"));
+  EXPECT_NE(readAll(d + "vs_auto.png"), readAll(d + "vs_cube.png"));
+  std::string err;
+  EXPECT_EQ(run(sphere() + " -o " + d + "vs_bad.png --voxel-shape slab", &err), 1);
+  EXPECT_NE(err.find("--voxel-shape must be auto or cube"), std::string::npos) << err;
+  EXPECT_FALSE(exists(d + "vs_bad.png"));
 }

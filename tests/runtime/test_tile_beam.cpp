@@ -131,6 +131,9 @@ void expectFewer(const SvoObject& obj, double ratio, const std::string& what) {
   on.lambda = obj.finestLevel();
   on.transition = Transition::Discrete;
   on.packet_lanes = 1;  // cell counts of one walk per ray
+  // The figures are the cubes' (the baked files have slabs now): a ray that misses a slab walks
+  // on past the beam's bound, so with slabs the beam removes a smaller share of the cell tests.
+  on.voxel_shape = VoxelShape::Cube;
   RenderOptions off = on;
   off.beam = false;
   Frame a, b;
