@@ -212,8 +212,10 @@ std::unique_ptr<SvoObject> bakedMesh(const std::string& model, unsigned res) {
   if (::stat(bake.c_str(), &st) != 0 || ::stat(src.c_str(), &st) != 0) return nullptr;
   const std::string out = ::testing::TempDir() + "svo_lod_" + std::to_string(::getpid()) + "_" +
                           std::to_string(res) + ".svo";
+  // --shape cube: the policies' figures below were measured on whole cubes (format 1.0); slabs
+  // change what a voxel covers (docs/RUNTIME.md "Voxel shape: slabs").
   const std::string cmd = bake + " " + src + " -o " + out + " --resolution " + std::to_string(res) +
-                          " --quiet >/dev/null 2>&1";
+                          " --shape cube --quiet >/dev/null 2>&1";
   if (std::system(cmd.c_str()) != 0) {
     ADD_FAILURE() << "svo-bake failed: " << cmd;
     return nullptr;

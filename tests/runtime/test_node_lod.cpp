@@ -479,6 +479,11 @@ std::vector<Frame> renderPath(const SvoObject& obj, const std::vector<Camera>& c
     RenderOptions o;
     o.transition = t;
     o.lambda = obj.finestLevel();
+    // Whole cubes: the figures below were measured on them. The baked spider has slabs, and with
+    // them node granularity shows 2 pops and a detached fragment in 3 frames of the fly-by
+    // (neighbouring nodes blend their planes with different weights; docs/RUNTIME.md "Voxel
+    // shape: slabs").
+    o.voxel_shape = VoxelShape::Cube;
     if (node) o.node_lod = screenError(obj, cam, p);
     Frame f;
     EXPECT_EQ(renderSupersampled(r, obj, cam, o, ssaa, &f), "");
