@@ -93,6 +93,7 @@ double NodeLod::distanceFor(double value) const {
 
 std::string validateOptions(const SvoObject& object, const RenderOptions& o) {
   if (object.empty()) return "no object is open";
+  if (o.voxel_shape != VoxelShape::Auto && o.voxel_shape != VoxelShape::Cube) return "voxel shape must be Auto or Cube";
   if (o.node_lod.enabled) {
     const NodeLod& n = o.node_lod;
     if (!std::isfinite(n.a) || !std::isfinite(n.b)) return "node LOD parameters must be finite";

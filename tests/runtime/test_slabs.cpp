@@ -143,6 +143,9 @@ TEST(Slabs, ObjectExposesSlabs) {
   EXPECT_EQ(v, VoxelShape::Cube);
   EXPECT_FALSE(parseVoxelShape("slab", &v));
   EXPECT_STREQ(voxelShapeName(VoxelShape::Auto), "auto");
+  RenderOptions bad;
+  bad.voxel_shape = static_cast<VoxelShape>(7);
+  EXPECT_EQ(validateOptions(s.slabs, bad), "voxel shape must be Auto or Cube");
 }
 
 // One voxel of a 2^3 grid with a thin slab at a known offset and normal: every pixel's coverage
