@@ -17,6 +17,7 @@
 #include "../format/test_trees.h"
 #include "../runtime/frame_checks.h"
 #include "byte_reader.h"
+#include "svo/format/slab.h"
 #include "svo/runtime/cpu_renderer.h"
 
 #include <algorithm>
@@ -196,6 +197,24 @@ inline std::string renderFuzzCase(const std::uint8_t* data, std::size_t size) {
     v.z = in.raw<float>();
   }
   opt.shading.two_sided = !in.flag();
+  // Voxel shapes (format 1.1 slabs, docs/RUNTIME.md "Voxel shape: slabs"), read last for the
+  // same reason: arbitrary canonical slab bytes on every level (the tree is serialized again),
+  // drawn or ignored (VoxelShape::Cube).
+  if (in.flag()) {
+    for (auto& level : tree.levels) {
+      level.slabs.resize(level.nodeCount());
+      for (auto& b : level.slabs) {
+        b = in.raw<std::uint8_t>();
+        if (!format::isCanonicalSlab(b)) b = format::kSlabFull;
+      }
+    }
+    std::vector<std::uint8_t> shaped;
+    if (format::Error e = format::serialize(tree, &shaped)) return "serialize refused a valid shaped tree: " + e.message;
+    if (format::Error e = runtime::SvoObject::fromBytes(std::move(shaped), &object))
+      return "full validation refused a valid shaped tree: " + e.message;
+    if (!object.hasSlabs()) return "a shaped tree has no slabs";
+    opt.voxel_shape = in.flag() ? runtime::VoxelShape::Cube : runtime::VoxelShape::Auto;
+  }
 
   runtime::CpuRenderer renderer;
   runtime::Frame frame;
