@@ -139,10 +139,25 @@ inline bool clipSlab(const glm::vec3& n, float lo, float hi, const glm::vec3& og
   const SlabPlanes c = slabPlanes(cx, cl, level + 1, ci, 2 * px + (slot & 1u), 2 * py + ((slot >> 1) & 1u),
                                   2 * pz + ((slot >> 2) & 1u), normalAt(cl, ci));
   if (!ds.transition) return c.full || clipSlab(c.n, c.lo, c.hi, og, d, be, bx);
-  const SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
+  SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
   if (p.full && c.full) return true;  // a convex blend of two planes that hold the cell holds it
+  // Both pairs restricted to the child's cell first: each offset clamped to the cell's own range
+  // along that normal (centre +- s/2 |n|_1), which leaves cube ∩ slab as it is, so that a plane
+  // far outside the cell (a whole or thick parent) does not hold the blended plane out of the
+  // cell until late in w: the planes then move across the cell at an even pace.
+  const float s = cx.cellEdge[level + 1];
+  const glm::vec3 cc((static_cast<float>(2 * px + (slot & 1u)) + 0.5f) * s,
+                     (static_cast<float>(2 * py + ((slot >> 1) & 1u)) + 0.5f) * s,
+                     (static_cast<float>(2 * pz + ((slot >> 2) & 1u)) + 0.5f) * s);
+  SlabPlanes q = c;
+  for (SlabPlanes* x : {&p, &q}) {
+    const float m = glm::dot(x->n, cc);
+    const float r = 0.5f * s * (std::fabs(x->n.x) + std::fabs(x->n.y) + std::fabs(x->n.z));
+    x->lo = vmin(vmax(x->lo, m - r), m + r);
+    x->hi = vmin(vmax(x->hi, m - r), m + r);
+  }
   const float w = ds.weight;
-  return clipSlab(p.n + (c.n - p.n) * w, p.lo + (c.lo - p.lo) * w, p.hi + (c.hi - p.hi) * w, og, d, be, bx);
+  return clipSlab(p.n + (q.n - p.n) * w, p.lo + (q.lo - p.lo) * w, p.hi + (q.hi - p.hi) * w, og, d, be, bx);
 }
 
 // One axis of a redundant box (renderer.h, ShrinkShape): `c` the fade direction's component,

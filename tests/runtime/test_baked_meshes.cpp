@@ -120,11 +120,11 @@ TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
 }
 
 // The same sweeps with the files' slabs (docs/RUNTIME.md "Voxel shape: slabs"): the planes blend
-// continuously, so paper still spreads the change (discrete still pops), but less evenly than
-// with cubes and with a few detached pieces: measured C paper spider 1.37 / 1.29, Wuson 1.73 /
-// 1.30 (L3 / L4; the step grows steadily toward w = 1 on Wuson L3, no single pop), new
-// fragments 0 / 3 and 1 / 0. The bounds are those figures, weaker than the cubes' 1.5 and 0
-// (the issue asks for the cubes' bounds; not reached).
+// continuously, so paper still spreads the change within the cubes' bound (C <= 1.5) and discrete
+// still pops; measured C paper spider 1.35 / 1.22, Wuson 1.40 / 1.31 (L3 / L4; 1.37 / 1.29 and
+// 1.73 / 1.30 before the planes were restricted to the child's cell). A few pieces detach
+// mid-transition: new fragments spider 0 / 3, Wuson 1 / 0, where cubes detach none; the bound
+// is that figure (weaker than the cubes' 0, which the issue asks for).
 TEST(BakedMeshes, SweepContinuityWithSlabs) {
   for (const char* m : kModels) {
     const SvoObject* obj = baked(m, 64);
@@ -150,7 +150,7 @@ TEST(BakedMeshes, SweepContinuityWithSlabs) {
       }
       std::printf("slabs %s L=%u: C paper %.3f discrete %.3f; new fragments paper %llu\n", m, L, C[0], C[1],
                   static_cast<unsigned long long>(fragments));
-      EXPECT_LE(C[0], 1.8) << m << " L=" << L;
+      EXPECT_LE(C[0], 1.5) << m << " L=" << L;
       EXPECT_GT(C[0], 1.0) << m << " L=" << L;
       EXPECT_GE(C[1], 8.0) << m << " L=" << L;
       EXPECT_LE(fragments, 3u) << m << " L=" << L;

@@ -480,9 +480,9 @@ std::vector<Frame> renderPath(const SvoObject& obj, const std::vector<Camera>& c
     o.transition = t;
     o.lambda = obj.finestLevel();
     // Whole cubes: the figures below were measured on them. The baked spider has slabs, and with
-    // them node granularity shows 2 pops and a detached fragment in 3 frames of the fly-by
-    // (neighbouring nodes blend their planes with different weights; docs/RUNTIME.md "Voxel
-    // shape: slabs").
+    // them node granularity pops on the fly-by (3 pops, peak score 12.4 against the slab finest
+    // level), and "no surface pixel lost" does not hold against the finest level's slabs, which
+    // reach past the triangles that a coarser slab holds (docs/RUNTIME.md "Voxel shape: slabs").
     o.voxel_shape = VoxelShape::Cube;
     if (node) o.node_lod = screenError(obj, cam, p);
     Frame f;
