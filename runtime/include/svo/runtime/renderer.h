@@ -103,8 +103,9 @@ enum class ShrinkShape { Clustered, Uniform, AlongFade };
 //  - Auto (default): the slabs where the file has them (SvoObject::hasSlabs), else cubes.
 //  - Cube: whole cubes, the file's slabs ignored (format 1.0 rendering).
 // Mid-transition (Paper, Center) a real child at weight w is cut by the blend of the plane
-// coefficients (1 - w) * P_parent + w * P_child, for L and U each (the parent's planes restricted
-// to the child's cell at w = 0, the child's own at w = 1, continuous between); a redundant box
+// coefficients (1 - w) * P_parent + w * P_child, for L and U each, both pairs first restricted to
+// the child's cell (offsets clamped to the cell's range along their normal; the parent's shape
+// in the child's cell at w = 0, the child's own at w = 1, continuous between); a redundant box
 // is cut by its parent's planes. A whole-cube byte is the plane pair at +-(sqrt(3)/2) s about the
 // centre along the node's normal, so it blends too. Node granularity uses each node's own w.
 // The CPU tracers implement it; the GL backend draws cubes (docs/GL.md).
