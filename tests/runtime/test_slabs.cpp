@@ -7,6 +7,7 @@
 #include "svo/format/slab.h"
 #include "svo/runtime/cpu_renderer.h"
 #include "svo/runtime/image_metrics.h"
+#include "svo/runtime/scene.h"
 
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
@@ -18,6 +19,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <vector>
 
 using namespace svo;
@@ -394,4 +396,81 @@ TEST(Slabs, PlanarFaceRendersFlat) {
               worst[0], worst[1]);
   EXPECT_LT(worst[0], 0.1);
   EXPECT_GT(worst[1], 0.3);
+}
+
+// Scenes: the scene renderer takes the voxel shape from its base options (initContext), and an
+// instance's rays are traced in the object's space, where the planes are. An identity instance
+// of a slab object is the object render bit for bit; a quarter turn with a power-of-two
+// translation (exact in float) gives the same coverage and ids, and depth to 1e-5, as the object
+// seen by the camera moved by the inverse; VoxelShape::Cube in the base options draws cubes.
+TEST(Slabs, SceneInstancesDrawTheSlabs) {
+  const SlabShape& sh = slabShapes()[0];
+  auto obj = std::make_shared<const SvoObject>(test::toObject([] {
+    format::Tree t = test::sphereShell(64);
+    test::addSlabs(&t, {[](const glm::dvec3& x) { return x * (0.8 / glm::length(x)); },
+                        [](const glm::dvec3& x) { return glm::length(x) - 0.8; }});
+    return t;
+  }(), "sphere slabs"));
+  ASSERT_TRUE(obj->hasSlabs());
+  auto renderScene = [](const Scene& scene, const Camera& cam, const RenderOptions& o) {
+    auto r = makeCpuSceneRenderer();
+    SceneRenderOptions so;
+    so.base = o;
+    Frame f;
+    SceneStats st;
+    const Error e = renderSceneToFrame(*r, scene, cameraBasis(cam), so, &f, &st);
+    EXPECT_FALSE(e) << e.message;
+    return f;
+  };
+  const Camera cam = viewOf(sh.slabs, 160, 120, kViews[0]);
+  Scene s;
+  ObjectHandle oh;
+  ASSERT_FALSE(s.addObject(obj, &oh));
+  ASSERT_FALSE(s.addInstance(oh, Transform{}, 1, nullptr));
+  for (Transition t : {Transition::Paper, Transition::Center, Transition::Discrete}) {
+    for (double lambda : {2.0, 3.4, 4.75, 6.0}) {
+      RenderOptions o;
+      o.transition = t;
+      o.lambda = lambda;
+      const Frame ref = renderWith(*obj, cam, o);
+      const Frame sf = renderScene(s, cam, o);
+      EXPECT_EQ(sf.color, ref.color) << transitionName(t) << " " << lambda;
+      EXPECT_EQ(sf.depth, ref.depth) << transitionName(t) << " " << lambda;
+      EXPECT_EQ(sf.ids, ref.ids) << transitionName(t) << " " << lambda;
+      o.voxel_shape = VoxelShape::Cube;
+      EXPECT_EQ(renderScene(s, cam, o).coverage, renderWith(sh.cubes, cam, o).coverage);
+    }
+  }
+  const Transform tr = Transform::translation(4, -2, 8) * Transform::rotation(90, 0, 1, 0);
+  Scene s2;
+  ASSERT_FALSE(s2.addObject(obj, &oh));
+  ASSERT_FALSE(s2.addInstance(oh, tr, 1, nullptr));
+  const Transform inv = tr.inverse();
+  auto apply = [](const Transform& m, const glm::dvec3& p, double w) {
+    return glm::dvec3(m.m[0] * p.x + m.m[4] * p.y + m.m[8] * p.z + m.m[12] * w,
+                      m.m[1] * p.x + m.m[5] * p.y + m.m[9] * p.z + m.m[13] * w,
+                      m.m[2] * p.x + m.m[6] * p.y + m.m[10] * p.z + m.m[14] * w);
+  };
+  Camera world = cam;
+  world.eye = apply(tr, cam.eye, 1.0);
+  world.target = apply(tr, cam.target, 1.0);
+  world.up = apply(tr, cam.up, 0.0);
+  Camera local = world;
+  local.eye = apply(inv, world.eye, 1.0);
+  local.target = apply(inv, world.target, 1.0);
+  local.up = apply(inv, world.up, 0.0);
+  RenderOptions o;
+  o.lambda = 4.5;
+  const Frame ref = renderWith(*obj, local, o);
+  const Frame sf = renderScene(s2, world, o);
+  EXPECT_EQ(sf.coverage, ref.coverage);
+  EXPECT_EQ(sf.ids, ref.ids);
+  // Depth to rounding: the plane's dot products sum the permuted components in another order
+  // (the cubes' per-axis planes are exact permutations, the slab's dot(n, d) is not).
+  ASSERT_EQ(sf.depth.size(), ref.depth.size());
+  double worst = 0;
+  for (std::size_t p = 0; p < ref.depth.size(); ++p)
+    if (ref.coverage[p]) worst = std::max(worst, std::fabs(static_cast<double>(sf.depth[p]) - ref.depth[p]) / ref.depth[p]);
+  EXPECT_LT(worst, 1e-5);
+  EXPECT_GT(covered(ref), 1000u);
 }
