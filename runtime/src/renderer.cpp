@@ -27,6 +27,21 @@ bool parseTransition(std::string_view s, Transition* out) {
   return true;
 }
 
+const char* voxelShapeName(VoxelShape v) {
+  switch (v) {
+    case VoxelShape::Auto: return "auto";
+    case VoxelShape::Cube: return "cube";
+  }
+  return "?";
+}
+
+bool parseVoxelShape(std::string_view s, VoxelShape* out) {
+  if (s == "auto") *out = VoxelShape::Auto;
+  else if (s == "cube") *out = VoxelShape::Cube;
+  else return false;
+  return true;
+}
+
 float shrinkScale(ShrinkCurve curve, float w) {
   if (!(w > 0.0f)) return 1.0f;
   if (w >= 1.0f) return 0.0f;
@@ -78,6 +93,7 @@ double NodeLod::distanceFor(double value) const {
 
 std::string validateOptions(const SvoObject& object, const RenderOptions& o) {
   if (object.empty()) return "no object is open";
+  if (o.voxel_shape != VoxelShape::Auto && o.voxel_shape != VoxelShape::Cube) return "voxel shape must be Auto or Cube";
   if (o.node_lod.enabled) {
     const NodeLod& n = o.node_lod;
     if (!std::isfinite(n.a) || !std::isfinite(n.b)) return "node LOD parameters must be finite";
