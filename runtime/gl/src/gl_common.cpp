@@ -2,6 +2,7 @@
 // per-object upload and its cache, and the per-object uniforms.
 #include "gl_common.h"
 
+#include "svo/format/slab.h"
 #include "svo/runtime/camera.h"
 
 #include <algorithm>
@@ -102,10 +103,10 @@ GLuint makeBuffer(std::uint64_t bytes, const void* data, GLbitfield flags) {
 }
 
 void GpuObject::destroy() {
-  GLuint bufs[] = {masks, ranks, colors, normals, fade, level_table, dirs, coords};
+  GLuint bufs[] = {masks, ranks, colors, normals, fade, level_table, dirs, coords, slabs};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
-  masks = ranks = colors = normals = fade = level_table = dirs = coords = 0;
+  masks = ranks = colors = normals = fade = level_table = dirs = coords = slabs = 0;
 }
 
 void GpuObject::bind(GLuint fallback) const {
@@ -117,18 +118,25 @@ void GpuObject::bind(GLuint fallback) const {
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLevels, level_table);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindDirs, dirs);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCoords, coords != 0 ? coords : fallback);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindSlabs, slabs != 0 ? slabs : fallback);
+}
+
+bool drawsSlabs(const SvoObject& object, const RenderOptions& options) {
+  return options.voxel_shape == VoxelShape::Auto && object.hasSlabs();
 }
 
 ObjectCache::Key ObjectCache::keyOf(const SvoObject& object) {
   return std::make_tuple(object.view().data(), object.view().size(), object.header().header_checksum);
 }
 
-std::string ObjectCache::get(const SvoObject& object, bool coordinates, GpuObject** out) {
+std::string ObjectCache::get(const SvoObject& object, bool coordinates, GpuObject** out, bool slabs) {
   *out = nullptr;
   GpuObject* o = nullptr;
   if (std::string e = upload(object, &o); !e.empty()) return e;
   if (coordinates)
     if (std::string e = buildCoordinates(object, o); !e.empty()) return e;
+  if (slabs)
+    if (std::string e = buildSlabs(object, o); !e.empty()) return e;
   *out = o;
   return {};
 }
@@ -282,6 +290,40 @@ std::string ObjectCache::buildCoordinates(const SvoObject& object, GpuObject* o)
   return {};
 }
 
+// The slab buffer (shaders.h kSlab): the decode tables and per-level cell edges and offsets in
+// a 320-byte head, then the file's slab bytes byte for byte, each level 16-byte aligned, and 16
+// guard bytes. Built on the first draw with slabs only, so a file drawn as cubes costs nothing.
+std::string ObjectCache::buildSlabs(const SvoObject& object, GpuObject* o) {
+  if (o->slabs != 0) return {};
+  const std::string name = object.name().empty() ? std::string("object") : object.name();
+  if (!object.hasSlabs()) return name + ": the file has no voxel shapes (slabs) to draw";
+  constexpr std::uint64_t kHeadWords = 80;  // 74 used, 16-byte aligned
+  static_assert(57 + format::kMaxLevels <= kHeadWords, "slab head layout (shaders.h kSlab)");
+  std::vector<std::uint32_t> head(kHeadWords, 0);
+  auto bits = [](float f) {
+    std::uint32_t b = 0;
+    std::memcpy(&b, &f, 4);
+    return b;
+  };
+  for (unsigned oq = 0; oq < 32; ++oq) head[oq] = bits(format::decodeSlab(static_cast<std::uint8_t>(oq << 3)).offset);
+  for (unsigned hq = 0; hq < 8; ++hq) head[32 + hq] = bits(format::decodeSlab(static_cast<std::uint8_t>(hq)).half);
+  std::vector<std::uint8_t> bytes(kHeadWords * 4, 0);
+  for (std::uint32_t l = 0; l < o->levels && l < format::kMaxLevels; ++l) {
+    head[40 + l] = bits(object.cellSize(l));
+    head[57 + l] = static_cast<std::uint32_t>(bytes.size());
+    const std::uint8_t* src = object.slabs(l);
+    bytes.insert(bytes.end(), src, src + o->nodes[l]);
+    bytes.resize(align16(bytes.size()), 0);
+  }
+  bytes.resize(bytes.size() + 16, 0);
+  std::memcpy(bytes.data(), head.data(), head.size() * 4);
+  if (bytes.size() > static_cast<std::uint64_t>(max_ssbo) || bytes.size() >= (1ull << 32))
+    return name + ": its slabs take " + std::to_string(bytes.size()) +
+           " bytes, more than this GPU's storage-block limit of " + std::to_string(max_ssbo) + " bytes";
+  o->slabs = makeBuffer(bytes.size(), bytes.data());
+  o->mem.shape = align16(bytes.size());
+  return {};
+}
 
 void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSplit& lod, const RenderOptions& options,
                         const CameraBasis& basis, const glm::vec3& light, const Bounds* clipBoxIn) {

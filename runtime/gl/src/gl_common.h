@@ -25,9 +25,12 @@ namespace detail {
 // Storage-buffer bindings (shaders.h).
 enum BufferBinding : GLuint {
   kBindMasks = 0, kBindRanks, kBindColors, kBindNormals, kBindFade, kBindLevels, kBindLut,
-  kBindDirs, kBindCoords, kBindCounters, kBindSeen, kBindBeam
+  kBindDirs, kBindCoords, kBindCounters, kBindSeen, kBindBeam, kBindSlabs
 };
-inline constexpr GLuint kBindingCount = kBindBeam + 1;
+inline constexpr GLuint kBindingCount = kBindSlabs + 1;
+// Storage blocks the slab variants need (shaders.h kSlab: binding 12 besides the others): the
+// compute ray caster with its tile beam, and the raster vertex stage.
+inline constexpr GLint kSlabComputeBlocks = 13, kSlabVertexBlocks = 12;
 
 // The scene raster program with ids (shaders.h kSceneIdsDefine) writes colour attachment 0 and
 // these four more: 1 R32UI user id, 2 R32UI node id, 3 RG32UI (instance handle + 1, box key),
@@ -88,9 +91,11 @@ struct GpuObject {
   std::vector<std::uint64_t> nodes;  // per level
   std::vector<LevelInfoGpu> info;
   GLuint masks = 0, ranks = 0, colors = 0, normals = 0, fade = 0, level_table = 0, dirs = 0, coords = 0;
+  GLuint slabs = 0;  // the slab buffer (shaders.h kSlab), built on the first draw with slabs
   GpuMemory mem;
   void destroy();
-  // Binds the object's buffers to their storage-buffer points (coords: `fallback` until built).
+  // Binds the object's buffers to their storage-buffer points (coords and slabs: `fallback`
+  // until built).
   void bind(GLuint fallback) const;
 };
 
@@ -100,8 +105,9 @@ class ObjectCache {
  public:
   GLint max_ssbo = 0;  // GL_MAX_SHADER_STORAGE_BLOCK_SIZE
   // The object's buffers, uploaded on first use; with `coordinates`, also the raster
-  // pipeline's node coordinates. Empty or why not (a GPU limit, inconsistent masks).
-  std::string get(const SvoObject& object, bool coordinates, GpuObject** out);
+  // pipeline's node coordinates; with `slabs`, also the slab buffer (the object must have
+  // slabs: SvoObject::hasSlabs). Empty or why not (a GPU limit, inconsistent masks).
+  std::string get(const SvoObject& object, bool coordinates, GpuObject** out, bool slabs = false);
   const GpuObject* find(const SvoObject& object) const;
   void evict(const SvoObject& object);
   void destroyAll();
@@ -113,6 +119,7 @@ class ObjectCache {
   static Key keyOf(const SvoObject& object);
   std::string upload(const SvoObject& object, GpuObject** out);
   std::string buildCoordinates(const SvoObject& object, GpuObject* o);
+  std::string buildSlabs(const SvoObject& object, GpuObject* o);
   std::map<Key, GpuObject> objects_;
 };
 
@@ -121,6 +128,10 @@ class ObjectCache {
 // clip box and its pixel rectangle, weights, shading, sizes, modes, background, flags. The
 // depth fields, the view-projection and the general-camera fields are the caller's. `clip`:
 // the ray clip box, null for clipBox(object, lod) (node granularity passes its own).
+// Whether `object` is drawn with its slabs under `options` (renderer.h VoxelShape: Auto and the
+// file has them).
+bool drawsSlabs(const SvoObject& object, const RenderOptions& options);
+
 void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSplit& lod, const RenderOptions& options,
                         const CameraBasis& basis, const glm::vec3& light, const Bounds* clip = nullptr);
 

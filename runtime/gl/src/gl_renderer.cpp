@@ -130,6 +130,11 @@ struct GlRenderer::Impl {
          prog_approx = 0, prog_beam = 0;
   // The ray caster and its tile beam with node granularity (shaders.h kNodeLodOn).
   GLuint prog_trace_node = 0, prog_beam_node = 0;
+  // The slab variants (shaders.h kSlabOn), compiled on the first frame that draws slabs: the
+  // ray caster (object and node granularity) and the raster program.
+  GLuint prog_trace_slab = 0, prog_trace_node_slab = 0, prog_raster_slab = 0;
+  GLint max_compute_blocks = 0, max_vertex_blocks = 0, max_bindings = 0;
+  std::string slabPrograms(Pipeline pipeline, bool node, GLuint* out);
   GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0, cube = 0, beam = 0;
   GLuint node_ubo = 0;  // NodeUniforms, uniform binding 1
   std::uint64_t seen_bytes = 0, beam_bytes = 0;
@@ -280,6 +285,37 @@ struct GlRenderer::Impl {
                         const RenderOptions& options, FrameStats* st);
 };
 
+// The slab variant of the program a frame of `pipeline` (node: node granularity) runs,
+// compiled on first use; or why this GL cannot run it.
+std::string GlRenderer::Impl::slabPrograms(Pipeline pipeline, bool node, GLuint* out) {
+  using shaders::kCommon;
+  using shaders::kSlab;
+  using shaders::kSlabOn;
+  const GLint needed = pipeline == Pipeline::Compute ? kSlabComputeBlocks : kSlabVertexBlocks;
+  const GLint offered = pipeline == Pipeline::Compute ? max_compute_blocks : max_vertex_blocks;
+  if (offered < needed || max_bindings <= static_cast<GLint>(kBindSlabs))
+    return std::string("drawing the file's voxel shapes (slabs) needs ") + std::to_string(needed) + " " +
+           (pipeline == Pipeline::Compute ? "compute" : "vertex") + " storage blocks and binding " +
+           std::to_string(kBindSlabs) + "; this GL offers " + std::to_string(offered) + " blocks and " +
+           std::to_string(max_bindings) + " bindings (render with voxel_shape cube)";
+  GLuint* p = pipeline == Pipeline::Raster ? &prog_raster_slab : node ? &prog_trace_node_slab : &prog_trace_slab;
+  if (*p == 0) {
+    std::vector<std::pair<GLenum, std::vector<const char*>>> stages;
+    if (pipeline == Pipeline::Raster)
+      stages = {{GL_VERTEX_SHADER, {kCommon, kSlabOn, kSlab, shaders::kRasterVertex}},
+                {GL_FRAGMENT_SHADER, {kCommon, kSlabOn, kSlab, shaders::kRayBox, shaders::kRasterFragment}}};
+    else if (node)
+      stages = {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLodOn, kSlabOn, shaders::kNodeLod, kSlab,
+                                     shaders::kTraceCompute}}};
+    else
+      stages = {{GL_COMPUTE_SHADER, {kCommon, kSlabOn, shaders::kNodeLod, kSlab, shaders::kTraceCompute}}};
+    const char* name = pipeline == Pipeline::Raster ? "raster-slab" : node ? "trace-node-slab" : "trace-slab";
+    if (std::string e = compileProgram(stages, name, p); !e.empty()) return e;
+  }
+  *out = *p;
+  return {};
+}
+
 MinDepth GlRenderer::Impl::reduce(std::uint64_t stop_pixels, std::uint32_t* passes) {
   timerBegin();
   glUseProgram(prog_reduce);
@@ -384,8 +420,10 @@ GlRenderer::~GlRenderer() {
   Impl& m = *impl_;
   m.objects.destroyAll();
   m.destroyTargets();
-  GLuint progs[] = {m.prog_trace,   m.prog_raster, m.prog_stats, m.prog_reduce,     m.prog_scan,
-                    m.prog_covered, m.prog_approx, m.prog_beam,  m.prog_trace_node, m.prog_beam_node};
+  GLuint progs[] = {m.prog_trace,      m.prog_raster,     m.prog_stats,           m.prog_reduce,
+                    m.prog_scan,       m.prog_covered,    m.prog_approx,          m.prog_beam,
+                    m.prog_trace_node, m.prog_beam_node,  m.prog_trace_slab,      m.prog_trace_node_slab,
+                    m.prog_raster_slab};
   for (GLuint p : progs)
     if (p != 0) glDeleteProgram(p);
   GLuint bufs[] = {m.ubo, m.node_ubo, m.lut, m.counters, m.seen, m.dummy, m.cube, m.beam};
@@ -417,6 +455,9 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
   glGetIntegerv(GL_MAX_VERTEX_SHADER_STORAGE_BLOCKS, &maxVertexBlocks);
   GLint maxComputeBlocks = 0;
   glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &maxComputeBlocks);
+  m.max_compute_blocks = maxComputeBlocks;
+  m.max_vertex_blocks = maxVertexBlocks;
+  glGetIntegerv(GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS, &m.max_bindings);
   if (maxComputeBlocks < 12) {
     *error = "the GL implementation offers " + std::to_string(maxComputeBlocks) +
              " compute storage blocks; 12 are needed (the ray caster with its tile beam)";
@@ -434,14 +475,17 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
     std::vector<std::pair<GLenum, std::vector<const char*>>> stages;
   };
   const P progs[] = {
-      {&m.prog_trace, "trace", {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLod, shaders::kTraceCompute}}}},
+      {&m.prog_trace, "trace",
+       {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLod, shaders::kSlab, shaders::kTraceCompute}}}},
       {&m.prog_beam, "beam", {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLod, shaders::kBeamCompute}}}},
       {&m.prog_trace_node, "trace-node",
-       {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLodOn, shaders::kNodeLod, shaders::kTraceCompute}}}},
+       {{GL_COMPUTE_SHADER,
+         {kCommon, shaders::kNodeLodOn, shaders::kNodeLod, shaders::kSlab, shaders::kTraceCompute}}}},
       {&m.prog_beam_node, "beam-node",
        {{GL_COMPUTE_SHADER, {kCommon, shaders::kNodeLodOn, shaders::kNodeLod, shaders::kBeamCompute}}}},
-      {&m.prog_raster, "raster", {{GL_VERTEX_SHADER, {kCommon, shaders::kRasterVertex}},
-                                  {GL_FRAGMENT_SHADER, {kCommon, shaders::kRayBox, shaders::kRasterFragment}}}},
+      {&m.prog_raster, "raster",
+       {{GL_VERTEX_SHADER, {kCommon, shaders::kSlab, shaders::kRasterVertex}},
+        {GL_FRAGMENT_SHADER, {kCommon, shaders::kSlab, shaders::kRayBox, shaders::kRasterFragment}}}},
       {&m.prog_stats, "stats", {{GL_COMPUTE_SHADER, {kCommon, shaders::kStatsCompute}}}},
       {&m.prog_reduce, "reduce", {{GL_COMPUTE_SHADER, {kCommon, shaders::kReduceCompute}}}},
       {&m.prog_scan, "scan", {{GL_COMPUTE_SHADER, {kCommon, shaders::kScanCompute}}}},
@@ -605,14 +649,19 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   const SvoObject& object = *p.object;
   const Camera& camera = *p.camera;
   const RenderOptions& options = *p.options;
-  GpuObject* o = nullptr;
-  if (std::string e = m.objects.get(object, pipeline == Pipeline::Raster, &o); !e.empty()) return e;
-  if (std::string e = m.ensureTargets(camera.width, camera.height); !e.empty()) return e;
-
-  const CameraBasis basis = cameraBasis(camera);
   // Node granularity (compute only; validateFrame): the root's split stands for the frame's
   // (drawn level, statistics); every node's own is the shader's.
   const bool nodeMode = options.node_lod.enabled;
+  // Voxel shape: the slab variant of the program (and the slab buffer) where the file has slabs.
+  const bool slabs = drawsSlabs(object, options);
+  GLuint slabProg = 0;
+  if (slabs)
+    if (std::string e = m.slabPrograms(pipeline, nodeMode, &slabProg); !e.empty()) return e;
+  GpuObject* o = nullptr;
+  if (std::string e = m.objects.get(object, pipeline == Pipeline::Raster, &o, slabs); !e.empty()) return e;
+  if (std::string e = m.ensureTargets(camera.width, camera.height); !e.empty()) return e;
+
+  const CameraBasis basis = cameraBasis(camera);
   NodeUniforms nu{};
   NodeFrame nf{};
   if (nodeMode) fillNodeUniforms(object, options, glm::vec3(basis.eye), &nu, &nf);
@@ -682,7 +731,7 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
       glDispatchCompute(((camera.width + 15) / 16 + 7) / 8, ((camera.height + 15) / 16 + 7) / 8, 1);
       glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
     }
-    glUseProgram(nodeMode ? m.prog_trace_node : m.prog_trace);
+    glUseProgram(slabs ? slabProg : nodeMode ? m.prog_trace_node : m.prog_trace);
     m.bindImages(true);
     m.dispatchImage(camera.width, camera.height);
   } else {
@@ -706,7 +755,7 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
     glFrontFace(GL_CCW);
     glDisable(GL_BLEND);
     if (zmax > 0.0f && instances > 0) {
-      glUseProgram(m.prog_raster);
+      glUseProgram(slabs ? slabProg : m.prog_raster);
       glBindVertexArray(m.vao);
       glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, static_cast<GLsizei>(instances));
     }

@@ -153,6 +153,7 @@ struct Draw {
   bool mirrored;  // the transform flips handedness: the cube's winding is reversed
   std::uint32_t user_id;
   InstanceHandle handle;
+  bool slabs;  // drawn with the slab variant (the object's voxel shapes)
 };
 
 Error gpuError(const std::string& what) { return Error::make(ErrorCode::BackendFailure, what); }
@@ -163,6 +164,9 @@ struct GlSceneRenderer::Impl {
   GlSceneOptions options;
   ObjectCache objects;
   GLuint prog = 0, prog_ids = 0, vao = 0, cube = 0, lut = 0, dummy = 0, ubo = 0, own_fbo = 0;
+  // The slab variants (shaders.h kSlabOn) of prog and prog_ids, compiled on first use.
+  GLuint prog_slab = 0, prog_ids_slab = 0;
+  GLint max_vertex_blocks = 0, max_bindings = 0;
   std::uint64_t ubo_bytes = 0;
   GLint ubo_align = 256, max_draw_buffers = 8, max_clip = 8;
   std::vector<std::uint8_t> staging;
@@ -176,6 +180,8 @@ GlSceneRenderer::~GlSceneRenderer() {
   m.objects.destroyAll();
   if (m.prog != 0) glDeleteProgram(m.prog);
   if (m.prog_ids != 0) glDeleteProgram(m.prog_ids);
+  if (m.prog_slab != 0) glDeleteProgram(m.prog_slab);
+  if (m.prog_ids_slab != 0) glDeleteProgram(m.prog_ids_slab);
   GLuint bufs[] = {m.cube, m.lut, m.dummy, m.ubo};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
@@ -198,7 +204,7 @@ std::unique_ptr<GlSceneRenderer> GlSceneRenderer::create(const GlSceneOptions& o
   GLint maxBlocks = 0, maxVertexBlocks = 0;
   glGetIntegerv(GL_MAX_FRAGMENT_SHADER_STORAGE_BLOCKS, &maxBlocks);
   glGetIntegerv(GL_MAX_VERTEX_SHADER_STORAGE_BLOCKS, &maxVertexBlocks);
-  if (maxBlocks < static_cast<GLint>(kBindingCount) || maxVertexBlocks < static_cast<GLint>(kBindingCount)) {
+  if (maxBlocks < static_cast<GLint>(kBindBeam + 1) || maxVertexBlocks < static_cast<GLint>(kBindBeam + 1)) {
     *error = Error::make(ErrorCode::Unsupported, "the GL implementation offers " + std::to_string(maxVertexBlocks) +
                                                      " vertex and " + std::to_string(maxBlocks) +
                                                      " fragment storage blocks; 11 are needed");
@@ -207,6 +213,8 @@ std::unique_ptr<GlSceneRenderer> GlSceneRenderer::create(const GlSceneOptions& o
   std::unique_ptr<GlSceneRenderer> r(new GlSceneRenderer());
   Impl& m = *r->impl_;
   m.options = options;
+  m.max_vertex_blocks = maxVertexBlocks;
+  glGetIntegerv(GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS, &m.max_bindings);
   glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &m.objects.max_ssbo);
   glGetIntegerv(GL_UNIFORM_BUFFER_OFFSET_ALIGNMENT, &m.ubo_align);
   glGetIntegerv(GL_MAX_DRAW_BUFFERS, &m.max_draw_buffers);
@@ -214,8 +222,9 @@ std::unique_ptr<GlSceneRenderer> GlSceneRenderer::create(const GlSceneOptions& o
   m.ubo_align = std::max(m.ubo_align, 16);
   using shaders::kCommon;
   const std::vector<std::pair<GLenum, std::vector<const char*>>> stages = {
-      {GL_VERTEX_SHADER, {kCommon, shaders::kRasterVertex}},
-      {GL_FRAGMENT_SHADER, {kCommon, shaders::kSceneDefine, shaders::kRayBox, shaders::kRasterFragment}}};
+      {GL_VERTEX_SHADER, {kCommon, shaders::kSlab, shaders::kRasterVertex}},
+      {GL_FRAGMENT_SHADER,
+       {kCommon, shaders::kSceneDefine, shaders::kSlab, shaders::kRayBox, shaders::kRasterFragment}}};
   if (std::string e = compileProgram(stages, "scene raster", &m.prog); !e.empty()) {
     *error = Error::make(ErrorCode::BackendFailure, e);
     return nullptr;
@@ -267,15 +276,38 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     return Error::make(ErrorCode::InvalidArgument, "lambdas has " + std::to_string(options.lambdas.size()) +
                                                        " entries for " + std::to_string(scene.instanceSlots()) +
                                                        " instance slots");
-  if (ids && m.prog_ids == 0) {
-    // Compiled on first use: only the headless SceneRenderer (makeGlSceneRenderer) needs it.
+  // Compiled on first use: the ids variant (only the headless SceneRenderer, makeGlSceneRenderer,
+  // needs it) and the slab variants (only scenes with an object that has voxel shapes).
+  auto compileVariant = [&](bool withIds, bool slab, GLuint* out) -> Error {
+    if (*out != 0) return Error::none();
+    if (slab && (m.max_vertex_blocks < kSlabVertexBlocks || m.max_bindings <= static_cast<GLint>(kBindSlabs)))
+      return Error::make(ErrorCode::Unsupported,
+                         "drawing the voxel shapes (slabs) needs " + std::to_string(kSlabVertexBlocks) +
+                             " vertex storage blocks and binding " + std::to_string(kBindSlabs) + "; this GL offers " +
+                             std::to_string(m.max_vertex_blocks) + " blocks and " + std::to_string(m.max_bindings) +
+                             " bindings (draw with voxel_shape cube)");
     const char* kCommon = shaders::kCommon;
-    const std::vector<std::pair<GLenum, std::vector<const char*>>> stages = {
-        {GL_VERTEX_SHADER, {kCommon, shaders::kRasterVertex}},
-        {GL_FRAGMENT_SHADER,
-         {kCommon, shaders::kSceneDefine, shaders::kSceneIdsDefine, shaders::kRayBox, shaders::kRasterFragment}}};
-    if (std::string e = compileProgram(stages, "scene raster with ids", &m.prog_ids); !e.empty())
+    std::vector<const char*> vs = {kCommon}, fs = {kCommon, shaders::kSceneDefine};
+    if (withIds) fs.push_back(shaders::kSceneIdsDefine);
+    if (slab) {
+      vs.push_back(shaders::kSlabOn);
+      fs.push_back(shaders::kSlabOn);
+    }
+    vs.insert(vs.end(), {shaders::kSlab, shaders::kRasterVertex});
+    fs.insert(fs.end(), {shaders::kSlab, shaders::kRayBox, shaders::kRasterFragment});
+    const char* name = withIds ? (slab ? "scene raster with ids and slabs" : "scene raster with ids")
+                               : "scene raster with slabs";
+    if (std::string e = compileProgram({{GL_VERTEX_SHADER, vs}, {GL_FRAGMENT_SHADER, fs}}, name, out); !e.empty())
       return Error::make(ErrorCode::BackendFailure, e);
+    return Error::none();
+  };
+  if (ids)
+    if (Error e = compileVariant(true, false, &m.prog_ids); e) return e;
+  for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
+    const InstanceRecord& rec = scene.instance(h);
+    if (!rec.alive || !rec.visible || !drawsSlabs(scene.object(rec.object), base)) continue;
+    if (Error e = compileVariant(ids, true, ids ? &m.prog_ids_slab : &m.prog_slab); e) return e;
+    break;
   }
   if (m.options.check_errors)
     while (glGetError() != GL_NO_ERROR) {
@@ -371,7 +403,8 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     is.culled = culled;
     if (!culled) {
       GpuObject* gpu = nullptr;
-      if (std::string e = m.objects.get(object, true, &gpu); !e.empty()) return gpuError(e);
+      const bool slabs = drawsSlabs(object, base);
+      if (std::string e = m.objects.get(object, true, &gpu, slabs); !e.empty()) return gpuError(e);
       FrameUniforms u{};
       fillObjectUniforms(&u, object, lod, base, ob, light);
       u.size[0] = view.width;
@@ -413,7 +446,7 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       const double det = static_cast<double>(tw.m[0]) * (static_cast<double>(tw.m[5]) * tw.m[10] - static_cast<double>(tw.m[9]) * tw.m[6]) -
                          static_cast<double>(tw.m[4]) * (static_cast<double>(tw.m[1]) * tw.m[10] - static_cast<double>(tw.m[9]) * tw.m[2]) +
                          static_cast<double>(tw.m[8]) * (static_cast<double>(tw.m[1]) * tw.m[6] - static_cast<double>(tw.m[5]) * tw.m[2]);
-      m.draws.push_back(Draw{gpu, offset, static_cast<GLsizei>(boxes), det < 0.0, rec.user_id, h});
+      m.draws.push_back(Draw{gpu, offset, static_cast<GLsizei>(boxes), det < 0.0, rec.user_id, h, slabs});
       tMaxDrawn = std::max(tMaxDrawn, tMax);
       is.nodes_visited = boxes;
       boxesTotal += boxes;
@@ -478,15 +511,18 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       glColorMaski(static_cast<GLuint>(i), on, on, on, on);
     }
     for (GLint i = 0; i < m.max_clip; ++i) glDisable(static_cast<GLenum>(GL_CLIP_DISTANCE0 + i));
-    const GLuint prog = ids ? m.prog_ids : m.prog;
+    const GLuint progCube = ids ? m.prog_ids : m.prog, progSlab = ids ? m.prog_ids_slab : m.prog_slab;
     if (ids) {
       // t * scale < 0.5 for every fragment (t <= the clip boxes' largest depth): a power of two,
       // so the depth test orders the fragments exactly as their t.
       int e = 0;
       std::frexp(std::max(tMaxDrawn, 1e-30), &e);
-      glProgramUniform1f(prog, 1, static_cast<float>(std::ldexp(1.0, -(e + 1))));
+      const float scale = static_cast<float>(std::ldexp(1.0, -(e + 1)));
+      glProgramUniform1f(progCube, 1, scale);
+      if (progSlab != 0) glProgramUniform1f(progSlab, 1, scale);
     }
-    glUseProgram(prog);
+    GLuint bound = progCube;
+    glUseProgram(bound);
     glBindVertexArray(m.vao);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLut, m.lut);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCounters, m.dummy);
@@ -496,6 +532,8 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       glBindBufferRange(GL_UNIFORM_BUFFER, 0, m.ubo, static_cast<GLintptr>(d.ubo_offset),
                         static_cast<GLsizeiptr>(sizeof(FrameUniforms)));
       d.object->bind(m.dummy);
+      const GLuint prog = d.slabs ? progSlab : progCube;
+      if (prog != bound) glUseProgram(bound = prog);
       if (ids) glProgramUniform2ui(prog, 0, d.user_id, d.handle + 1u);
       glFrontFace(d.mirrored ? GL_CW : GL_CCW);
       glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, d.boxes);

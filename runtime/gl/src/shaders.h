@@ -379,6 +379,107 @@ uint nodeBoxKey(uint level, uint idx, uint slot) {
 }
 )GLSL";
 
+// Voxel shape: slabs (renderer.h VoxelShape; docs/GL.md "Voxel shape"), for the ray caster
+// and the raster pipeline: cpu_trace.cpp's slabPlanes, clipSlab and clipRealChild, operation for
+// operation. Every program that includes kSlab gets kSlabOn before it in its slab variant
+// (kSlab true: binding 12 holds the slab buffer) and not in its cube variant (kSlab false: the
+// compiler drops the branches, the buffer is not declared, the program is the one without
+// slabs). The slab buffer (gl_common.cpp buildSlabs): words [0, 32) the 32 offsets and
+// [32, 40) the 8 half thicknesses of format::decodeSlab (floats, decoded on the CPU), [40, 57)
+// each level's cell edge (SvoObject::cellSize), [57, 74) each level's first byte, then the
+// file's slab bytes, level by level, each level 16-byte aligned.
+inline constexpr const char* kSlabOn = "#define SVO_SLAB 1\n";
+inline constexpr const char* kSlab = R"GLSL(
+#ifdef SVO_SLAB
+const bool kSlab = true;
+layout(std430, binding = 12) readonly buffer BSlabs { uint bSlabs[]; };
+// Clamped to the level's nodes, as every index derived from file data.
+uint slabByteAt(uint level, uint i) {
+  uint o = bSlabs[57u + level] + min(i, max(bLevel[level].nodeCount, 1u) - 1u);
+  return (bSlabs[o >> 2] >> ((o & 3u) * 8u)) & 0xFFu;
+}
+float cellEdgeAt(uint level) { return uintBitsToFloat(bSlabs[40u + level]); }
+float slabOffsetOf(uint b) { return uintBitsToFloat(bSlabs[b >> 3]); }
+float slabHalfOf(uint hq) { return uintBitsToFloat(bSlabs[32u + hq]); }
+#else
+const bool kSlab = false;
+uint slabByteAt(uint level, uint i) { return 7u; }
+float cellEdgeAt(uint level) { return 1.0; }
+float slabOffsetOf(uint b) { return 0.0; }
+float slabHalfOf(uint hq) { return 0.8660254; }
+#endif
+// A node's two planes in the grid frame (points measured from the grid minimum):
+// lo <= dot(n, x) <= hi; full: the whole-cube byte (the pair at +-sqrt(3)/2 s about the centre).
+struct SlabPl { vec3 n; float lo; float hi; bool full; };
+SlabPl slabPlanes(uint level, uint i, uvec3 cell, vec3 n) {
+  SlabPl p;
+  uint b = slabByteAt(level, i);
+  uint hq = b & 7u;
+  p.full = hq == 7u;
+  float off = p.full ? 0.0 : slabOffsetOf(b);
+  float hf = slabHalfOf(hq);
+  float s = cellEdgeAt(level);
+  precise vec3 c = (vec3(cell) + 0.5) * s;
+  precise float m = n.x * c.x + n.y * c.y + n.z * c.z;
+  precise float lo = m + s * (off - hf);
+  precise float hi = m + s * (off + hf);
+  p.n = n;
+  p.lo = lo;
+  p.hi = hi;
+  return p;
+}
+// Narrows [be, bx] to the ray parameters where og + t d lies between the planes; false when the
+// ray runs parallel to them outside.
+bool clipSlab(vec3 n, float lo, float hi, vec3 og, vec3 d, inout float be, inout float bx) {
+  precise float a = n.x * d.x + n.y * d.y + n.z * d.z;
+  precise float q = n.x * og.x + n.y * og.y + n.z * og.z;
+  if (a > 0.0) {
+    precise float e = (lo - q) / a;
+    precise float x = (hi - q) / a;
+    be = max(be, e);
+    bx = min(bx, x);
+  } else if (a < 0.0) {
+    precise float e = (hi - q) / a;
+    precise float x = (lo - q) / a;
+    be = max(be, e);
+    bx = min(bx, x);
+  } else {
+    return q >= lo && q <= hi;
+  }
+  return true;
+}
+// The planes that cut the real child ci in `slot` of node `parent` (cell pcell of `level`):
+// the child's own, or mid-transition (trans) the blend of the parent's and the child's plane
+// coefficients by w. False when nothing cuts (the child's whole cube, or both whole cubes).
+bool childPlanes(uint level, uint parent, uvec3 pcell, uint ci, uint slot, bool trans, float w, out vec3 n,
+                 out float lo, out float hi) {
+  uvec3 cc = 2u * pcell + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u);
+  SlabPl c = slabPlanes(level + 1u, ci, cc, normalAt(level + 1u, ci));
+  n = c.n;
+  lo = c.lo;
+  hi = c.hi;
+  if (!trans) return !c.full;
+  SlabPl p = slabPlanes(level, parent, pcell, normalAt(level, parent));
+  if (p.full && c.full) return false;  // a convex blend of two planes that hold the cell holds it
+  precise vec3 bn = p.n + (c.n - p.n) * w;
+  precise float blo = p.lo + (c.lo - p.lo) * w;
+  precise float bhi = p.hi + (c.hi - p.hi) * w;
+  n = bn;
+  lo = blo;
+  hi = bhi;
+  return true;
+}
+// A node's own planes (a redundant box is cut by its parent's, a drawn node by its own);
+// false when its byte is the whole cube.
+bool nodePlanes(uint level, uint i, uvec3 cell, out vec3 n, out float lo, out float hi) {
+  SlabPl p = slabPlanes(level, i, cell, normalAt(level, i));
+  n = p.n;
+  lo = p.lo;
+  hi = p.hi;
+  return !p.full;
+}
+)GLSL";
+
 // Compute ray tracer: cpu_renderer.cpp's trace() per pixel.
 inline constexpr const char* kTraceCompute = R"GLSL(
 layout(local_size_x = 8, local_size_y = 8) in;
@@ -431,9 +532,18 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
   float te = max(max(t0.x, t0.y), t0.z);
   float tx = min(min(t1.x, t1.y), t1.z);
   if (!(te < tx && tx > tStart && te < tEnd)) return false;
+  precise vec3 og = o - uGridMin.xyz;  // the slabs' frame (kSlab)
   uint drawn = uSize.z;
   if (drawn == 0u) {
-    tHit = max(te, 0.0);
+    float be = te;
+    if (kSlab) {
+      vec3 sn;
+      float slo, shi, bx = tx;
+      if (nodePlanes(0u, 0u, uvec3(0u), sn, slo, shi) &&
+          (!clipSlab(sn, slo, shi, og, d, be, bx) || !(be < bx && bx > tStart && be < tEnd)))
+        return false;
+    }
+    tHit = max(be, 0.0);
     surf = nodeSurf(0u, 0u);
     key = 1u;
     return true;
@@ -446,8 +556,8 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
   vec3 sT0[17];
   vec3 sTm[17];
   vec3 sT1[17];
-  // Node granularity (kNodeLod): each node's cell coordinates and DrawState (flags: 1 drawn,
-  // 2 transition; its weight).
+  // Node granularity (kNodeLod): each node's cell coordinates (also for kSlab) and DrawState
+  // (flags: 1 drawn, 2 transition; its weight).
   uvec3 sCell[17];
   uint sDraw[17];
   float sW[17];
@@ -456,9 +566,9 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
   bool found = false;
   sIdx[0] = 0u; sMask[0] = maskAt(0u, 0u); sT0[0] = t0; sT1[0] = t1;
   { precise vec3 tm = 0.5 * (t0 + t1); sTm[0] = tm; sNext[0] = firstChild(t0, tm); }
+  if (kNodeLod || kSlab) sCell[0] = uvec3(0u);  // slabs need the cells too
   if (kNodeLod) {
     DrawState ds = nodeDrawState(0u, uvec3(0u));
-    sCell[0] = uvec3(0u);
     sDraw[0] = (ds.drawn ? 1u : 0u) | (ds.transition ? 2u : 0u);
     sW[0] = ds.w;
   }
@@ -500,7 +610,15 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
     if (drawnHere) {
       if (real) {
         uint ci = childIndex(level, idx, slot, mask);
-        tHit = max(ce, 0.0);
+        float be = ce;
+        if (kSlab) {
+          vec3 sn;
+          float slo, shi, bx = cx;
+          if (childPlanes(level, idx, sCell[depth], ci, slot, trans, w, sn, slo, shi) &&
+              (!clipSlab(sn, slo, shi, og, d, be, bx) || !(be < bx && bx > tStart && be < tEnd)))
+            continue;  // the ray misses the slab in this cell: on to the next one
+        }
+        tHit = max(be, 0.0);
         surf = realChildSurfW(level, idx, ci, trans, w);
         key = kNodeLod ? nodeBoxKey(level, idx, slot) : (transition ? idx * 8u + slot + 1u : ci + 1u);
         found = true;
@@ -517,6 +635,13 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
         bx = min(bx, lerpT(c0[a], c1[a], h));
       }
       if (!(be < bx && bx > tStart && be < tEnd)) continue;
+      if (kSlab) {  // cut by its parent's slab
+        vec3 sn;
+        float slo, shi;
+        if (nodePlanes(level, idx, sCell[depth], sn, slo, shi) &&
+            (!clipSlab(sn, slo, shi, og, d, be, bx) || !(be < bx && bx > tStart && be < tEnd)))
+          continue;
+      }
       tHit = max(be, 0.0);
       surf = nodeSurf(level, idx);
       key = kNodeLod ? nodeBoxKey(level, idx, slot) : idx * 8u + slot + 1u;
@@ -529,10 +654,9 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
     sT0[depth + 1] = c0;
     sT1[depth + 1] = c1;
     { precise vec3 ctm = 0.5 * (c0 + c1); sTm[depth + 1] = ctm; sNext[depth + 1] = firstChild(c0, ctm); }
+    if (kNodeLod || kSlab) sCell[depth + 1] = 2u * sCell[depth] + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u);
     if (kNodeLod) {
-      uvec3 cc = 2u * sCell[depth] + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u);
-      DrawState ds = nodeDrawState(level + 1u, cc);
-      sCell[depth + 1] = cc;
+      DrawState ds = nodeDrawState(level + 1u, sCell[depth + 1]);
       sDraw[depth + 1] = (ds.drawn ? 1u : 0u) | (ds.transition ? 2u : 0u);
       sW[depth + 1] = ds.w;
     }
@@ -683,6 +807,12 @@ flat out vec3 vN1;
 flat out uint vLerp;
 flat out uint vId;
 flat out uint vKey;
+#ifdef SVO_SLAB
+// The box's slab (kSlab): planes lo <= dot(vSlabN, x - grid minimum) <= hi; vSlabCut 0: no cut.
+flat out vec3 vSlabN;
+flat out vec2 vSlabLoHi;
+flat out uint vSlabCut;
+#endif
 
 uvec3 coordAt(uint level, uint i) {
   uint o = bLevel[level].coordOff;
@@ -701,23 +831,39 @@ void main() {
   vec3 cell;
   vec3 lo = vec3(0.0), hi = vec3(1.0);
   Surf s;
+  // The slab planes (kSlab; the compute tracer's rule: a real child's own or blended planes, a
+  // redundant box its parent's, a drawn node its own).
+  bool cut = false;
+  vec3 sn = vec3(0.0);
+  float slo = 0.0, shi = 0.0;
   if (uMode.x != 0u) {
     uint L = drawn - 1u;
     uint parent = inst >> 3;
     uint slot = inst & 7u;
-    cell = vec3(coordAt(L, parent) * 2u + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u));
+    uvec3 pcell = coordAt(L, parent);
+    cell = vec3(pcell * 2u + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u));
     uint mask = maskAt(L, parent);
     if (((mask >> slot) & 1u) != 0u) {
-      s = realChildSurf(L, parent, childIndex(L, parent, slot, mask), true);
+      uint ci = childIndex(L, parent, slot, mask);
+      s = realChildSurf(L, parent, ci, true);
+      if (kSlab) cut = childPlanes(L, parent, pcell, ci, slot, true, uCam.z, sn, slo, shi);
     } else {
       uint fi = uMode.y != 0u ? 14u : fadeIndexAt(L, parent, slot, mask);
       redundantFractions(slot, fi, lo, hi);
       s = nodeSurf(L, parent);
+      if (kSlab) cut = nodePlanes(L, parent, pcell, sn, slo, shi);
     }
   } else {
-    cell = vec3(coordAt(drawn, inst));
+    uvec3 c = coordAt(drawn, inst);
+    cell = vec3(c);
     s = nodeSurf(drawn, inst);
+    if (kSlab) cut = nodePlanes(drawn, inst, c, sn, slo, shi);
   }
+#ifdef SVO_SLAB
+  vSlabN = sn;
+  vSlabLoHi = vec2(slo, shi);
+  vSlabCut = cut ? 1u : 0u;
+#endif
   precise vec3 bmin = uGridMin.xyz + (cell + lo) * h;
   precise vec3 bmax = uGridMin.xyz + (cell + hi) * h;
   vMin = bmin;
@@ -785,6 +931,11 @@ flat in vec3 vN1;
 flat in uint vLerp;
 flat in uint vId;
 flat in uint vKey;
+#ifdef SVO_SLAB
+flat in vec3 vSlabN;
+flat in vec2 vSlabLoHi;
+flat in uint vSlabCut;
+#endif
 #ifdef SVO_SCENE
 layout(location = 0) out vec4 oColor;
 #ifdef SVO_SCENE_IDS
@@ -828,6 +979,18 @@ void main() {
       tx = min(tx, max(b0, b1));
     }
     if (!(tStart < tEnd && tx > tStart && te < tEnd)) discard;
+#ifdef SVO_SLAB
+    // The slab (kSlab): the ray's part of the box between the planes, entered at be. The box's
+    // rasterized back faces cover every pixel whose ray meets box ∩ slab; gl_FragDepth is the
+    // slab entry, so the depth test keeps the nearest cut box.
+    if (vSlabCut != 0u) {
+      precise vec3 og = o - uGridMin.xyz;
+      float be = te, bx = tx;
+      if (!clipSlab(vSlabN, vSlabLoHi.x, vSlabLoHi.y, og, d, be, bx) || !(be < bx && bx > tStart && be < tEnd))
+        discard;
+      t = max(be, tNear);
+    }
+#endif
   }
   uvec3 rgb = shade(vColor, surfLight(vN0, vN1, vLerp != 0u, d));
 #if defined(SVO_SCENE_IDS)

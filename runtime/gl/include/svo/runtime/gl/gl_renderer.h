@@ -63,7 +63,8 @@ struct GpuMemory {
   std::uint64_t attributes = 0;  // colours + normals
   std::uint64_t directions = 0;  // fade nibbles + direction table
   std::uint64_t coordinates = 0; // raster pipeline's per-node coordinates (0 until used)
-  std::uint64_t total() const { return structure + attributes + directions + coordinates; }
+  std::uint64_t shape = 0;       // the slab bytes and their decode head (0 until drawn with slabs)
+  std::uint64_t total() const { return structure + attributes + directions + coordinates + shape; }
 };
 
 // Every GPU byte the renderer has allocated (buffers, textures, renderbuffers), by owner, as
