@@ -4,12 +4,13 @@
 //
 //   bench-gl FILE.svo [--width 1280] [--height 720] [--frames 9] [--lambda L]
 //            [--pipelines compute,raster] [--platform auto|surfaceless|device] [--device N]
-//            [--cpu-frames N] [--no-cpu]
+//            [--cpu-frames N] [--no-cpu] [--voxel-shape auto|cube]
 //
 // Frame: the default camera (svo-render's framing, fov 45), a `paper` transition frame at
-// lambda (default: finest level - 0.5). Each figure is the median over --frames runs after one
-// warm-up run (the first run uploads the object and lets the driver compile shader variants;
-// it is reported apart). GPU times come from GL timer queries (GL_TIME_ELAPSED), wall times
+// lambda (default: finest level - 0.5), with the file's slabs where it has them (--voxel-shape
+// auto, the default) or as cubes (cube; RenderOptions::voxel_shape, for every pass). Each
+// figure is the median over --frames runs after one warm-up run (the first run uploads the
+// object and lets the driver compile shader variants; it is reported apart). GPU times come from GL timer queries (GL_TIME_ELAPSED), wall times
 // from the host clock with the work finished (glFinish or a read-back).
 // Evaluation (paper 5.1 and 5.2) at the frame's level L = floor(lambda), depth codes over the
 // bounds' view-depth range as the LOD controller uses:
@@ -93,7 +94,7 @@ int usage(const char* msg) {
   std::fprintf(stderr,
                "bench-gl error: %s\nusage: bench-gl FILE.svo [--width W] [--height H] [--frames N] [--lambda L]\n"
                "  [--pipelines compute,raster] [--platform auto|surfaceless|device] [--device N]\n"
-               "  [--cpu-frames N] [--no-cpu]\n",
+               "  [--cpu-frames N] [--no-cpu] [--voxel-shape auto|cube]\n",
                msg);
   return 1;
 }
@@ -132,6 +133,7 @@ int main(int argc, char** argv) {
   double lambda = -1.0;
   std::vector<Pipeline> pipelines = {Pipeline::Compute, Pipeline::Raster};
   gl::Platform platform = gl::Platform::Auto;
+  VoxelShape voxelShape = VoxelShape::Auto;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
@@ -149,6 +151,7 @@ int main(int argc, char** argv) {
       else if (a == "--cpu-frames") ok = parseUint(v, 1, 10000, &cpuFrames);
       else if (a == "--device") ok = haveDevice = parseUint(v, 0, 1000, &device);
       else if (a == "--platform") ok = gl::parsePlatform(v, &platform);
+      else if (a == "--voxel-shape") ok = parseVoxelShape(v, &voxelShape);
       else if (a == "--lambda") {
         char* end = nullptr;
         lambda = std::strtod(v, &end);
@@ -214,13 +217,17 @@ int main(int argc, char** argv) {
               static_cast<unsigned long long>(nodes), static_cast<unsigned long long>(obj.header().leaf_count));
   const Camera cam = defaultCamera(obj.bounds(), static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height));
   std::printf("# frame: %lux%lu, default camera (fov %.0f), paper transition at lambda %.2f (level %u -> %u); "
-              "median of %lu runs after 1 warm-up\n",
-              width, height, cam.fov_deg, lambda, level, std::min(level + 1, finest), frames);
+              "median of %lu runs after 1 warm-up; voxel shape %s (%s)\n",
+              width, height, cam.fov_deg, lambda, level, std::min(level + 1, finest), frames,
+              voxelShapeName(voxelShape),
+              voxelShape == VoxelShape::Auto && obj.hasSlabs() ? "the file's slabs" : "cubes");
 
   RenderOptions frameOpt;
   frameOpt.lambda = lambda;
   frameOpt.transition = Transition::Paper;
+  frameOpt.voxel_shape = voxelShape;
   RenderOptions passOpt;
+  passOpt.voxel_shape = voxelShape;
   passOpt.lambda = level;
   passOpt.transition = Transition::Discrete;
   passOpt.rounding = Rounding::Floor;
@@ -293,6 +300,33 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(st.pixels_covered), static_cast<unsigned long long>(st.voxels_drawn),
                 p == Pipeline::Compute ? "cells tested" : "instances",
                 static_cast<unsigned long long>(st.nodes_visited));
+    // With the file's slabs: the same frame as cubes and as slabs in interleaved pairs (the
+    // order alternating per pair), so that a shared machine's load changes hit both alike.
+    if (frameOpt.voxel_shape == VoxelShape::Auto && obj.hasSlabs()) {
+      RenderOptions cubeOpt = frameOpt;
+      cubeOpt.voxel_shape = VoxelShape::Cube;
+      std::vector<double> wc, ws, ratio;
+      FrameStats sc{}, ss{};
+      for (unsigned long r = 0; r <= frames; ++r) {
+        double t[2] = {0.0, 0.0};
+        for (int k = 0; k < 2; ++k) {
+          const bool slab = (k == 0) == (r % 2 == 1);
+          FrameStats& out = slab ? ss : sc;
+          if (std::string e = gl->draw(obj, cam, slab ? frameOpt : cubeOpt, &out); !e.empty()) return fail("draw", e);
+          t[slab ? 1 : 0] = out.render_ms;
+        }
+        if (r == 0) continue;
+        wc.push_back(t[0]);
+        ws.push_back(t[1]);
+        ratio.push_back(t[1] / t[0]);
+      }
+      std::printf("voxel shape, interleaved pairs of draw() with glFinish: cubes %s, slabs %s (medians of %lu "
+                  "pairs after 1 warm-up), median ratio slabs / cubes %.2f; cells tested %llu / %llu, pixels "
+                  "covered %llu / %llu\n",
+                  ms(median(wc)).c_str(), ms(median(ws)).c_str(), frames, median(ratio),
+                  static_cast<unsigned long long>(sc.nodes_visited), static_cast<unsigned long long>(ss.nodes_visited),
+                  static_cast<unsigned long long>(sc.pixels_covered), static_cast<unsigned long long>(ss.pixels_covered));
+    }
     if (glFrameMs < 0.0 || median(sr.wall) < glFrameMs) glFrameMs = median(sr.wall);
     if (glDrawMs < 0.0 || median(sd.wall) < glDrawMs) glDrawMs = median(sd.wall);
     if (gpuMedian(sd) >= 0.0 && (bestGpuFrame < 0.0 || gpuMedian(sd) < bestGpuFrame)) bestGpuFrame = gpuMedian(sd);
@@ -398,12 +432,12 @@ int main(int argc, char** argv) {
     }
     const gl::GpuMemory m = gl->memory(obj);
     const gl::GpuAllocation a = gl->allocated();
-    std::printf("GPU memory: object %s (structure %llu, attributes %llu, directions %llu, coordinates %llu); "
-                "targets %s; renderer %s; all allocations %s\n",
+    std::printf("GPU memory: object %s (structure %llu, attributes %llu, directions %llu, coordinates %llu, "
+                "shape %llu); targets %s; renderer %s; all allocations %s\n",
                 bytes(m.total()).c_str(), static_cast<unsigned long long>(m.structure),
                 static_cast<unsigned long long>(m.attributes), static_cast<unsigned long long>(m.directions),
-                static_cast<unsigned long long>(m.coordinates), bytes(a.targets).c_str(), bytes(a.fixed).c_str(),
-                bytes(a.total()).c_str());
+                static_cast<unsigned long long>(m.coordinates), static_cast<unsigned long long>(m.shape),
+                bytes(a.targets).c_str(), bytes(a.fixed).c_str(), bytes(a.total()).c_str());
   }
   const gl::DriverMemory driverAfter = gl->driverMemory();
   std::printf("\n## driver memory (GL_NVX_gpu_memory_info)\n");

@@ -556,9 +556,8 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
   vec3 sT0[17];
   vec3 sTm[17];
   vec3 sT1[17];
-  // Node granularity (kNodeLod): each node's cell coordinates (also for kSlab) and DrawState
-  // (flags: 1 drawn, 2 transition; its weight).
-  uvec3 sCell[17];
+  // Node granularity (kNodeLod): each node's DrawState (flags: 1 drawn, 2 transition; its
+  // weight).
   uint sDraw[17];
   float sW[17];
   int depth = 0;
@@ -566,7 +565,10 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
   bool found = false;
   sIdx[0] = 0u; sMask[0] = maskAt(0u, 0u); sT0[0] = t0; sT1[0] = t1;
   { precise vec3 tm = 0.5 * (t0 + t1); sTm[0] = tm; sNext[0] = firstChild(t0, tm); }
-  if (kNodeLod || kSlab) sCell[0] = uvec3(0u);  // slabs need the cells too
+  // The integer cell of the node at `depth` (kNodeLod, kSlab): a node's cell is its parent's
+  // times two plus the slot's bits, so one value follows the walk (doubled on descent, halved
+  // on a pop) instead of a per-depth array.
+  uvec3 cell = uvec3(0u);
   if (kNodeLod) {
     DrawState ds = nodeDrawState(0u, uvec3(0u));
     sDraw[0] = (ds.drawn ? 1u : 0u) | (ds.transition ? 2u : 0u);
@@ -574,7 +576,7 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
   }
   while (depth >= 0) {
     uint m = sNext[depth];
-    if (m == 8u) { --depth; continue; }
+    if (m == 8u) { --depth; if (kNodeLod || kSlab) cell >>= 1u; continue; }
     bvec3 upper = bvec3((m & 1u) != 0u, (m & 2u) != 0u, (m & 4u) != 0u);
     vec3 tm = sTm[depth];
     vec3 c0 = mix(sT0[depth], tm, upper);
@@ -614,7 +616,7 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
         if (kSlab) {
           vec3 sn;
           float slo, shi, bx = cx;
-          if (childPlanes(level, idx, sCell[depth], ci, slot, trans, w, sn, slo, shi) &&
+          if (childPlanes(level, idx, cell, ci, slot, trans, w, sn, slo, shi) &&
               (!clipSlab(sn, slo, shi, og, d, be, bx) || !(be < bx && bx > tStart && be < tEnd)))
             continue;  // the ray misses the slab in this cell: on to the next one
         }
@@ -638,7 +640,7 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
       if (kSlab) {  // cut by its parent's slab
         vec3 sn;
         float slo, shi;
-        if (nodePlanes(level, idx, sCell[depth], sn, slo, shi) &&
+        if (nodePlanes(level, idx, cell, sn, slo, shi) &&
             (!clipSlab(sn, slo, shi, og, d, be, bx) || !(be < bx && bx > tStart && be < tEnd)))
           continue;
       }
@@ -654,9 +656,9 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
     sT0[depth + 1] = c0;
     sT1[depth + 1] = c1;
     { precise vec3 ctm = 0.5 * (c0 + c1); sTm[depth + 1] = ctm; sNext[depth + 1] = firstChild(c0, ctm); }
-    if (kNodeLod || kSlab) sCell[depth + 1] = 2u * sCell[depth] + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u);
+    if (kNodeLod || kSlab) cell = 2u * cell + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u);
     if (kNodeLod) {
-      DrawState ds = nodeDrawState(level + 1u, sCell[depth + 1]);
+      DrawState ds = nodeDrawState(level + 1u, cell);
       sDraw[depth + 1] = (ds.drawn ? 1u : 0u) | (ds.transition ? 2u : 0u);
       sW[depth + 1] = ds.w;
     }

@@ -107,7 +107,7 @@ enum class ShrinkShape { Clustered, Uniform, AlongFade };
 // to the child's cell at w = 0, the child's own at w = 1, continuous between); a redundant box
 // is cut by its parent's planes. A whole-cube byte is the plane pair at +-(sqrt(3)/2) s about the
 // centre along the node's normal, so it blends too. Node granularity uses each node's own w.
-// The CPU tracers implement it; the GL backend draws cubes (docs/GL.md).
+// The CPU tracers and the GL backend (both pipelines, docs/GL.md) implement it.
 enum class VoxelShape { Auto, Cube };
 const char* voxelShapeName(VoxelShape v);
 // "auto", "cube"; false on anything else.
