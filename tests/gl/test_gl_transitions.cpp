@@ -21,6 +21,7 @@ const Pipeline kPipelines[] = {Pipeline::Compute, Pipeline::Raster};
 
 struct Sweep {
   double C = 0;
+  std::vector<double> steps;  // S_k, k = 1..16
   std::uint64_t maxHoles = 0, maxFragments = 0, endHoles = 0, endFragments = 0;
 };
 Sweep sweep(Renderer& r, const SvoObject& obj, const Camera& cam, std::uint32_t L, Transition t) {
@@ -41,6 +42,7 @@ Sweep sweep(Renderer& r, const SvoObject& obj, const Camera& cam, std::uint32_t 
     prev = std::move(cur);
   }
   s.C = continuityRatio(steps);
+  s.steps = steps;
   return s;
 }
 
@@ -108,6 +110,65 @@ TEST(GlTransitions, SweepContinuity) {
       EXPECT_LE(paper.C, 1.5) << s.name << " L=" << c.L << " " << gl->name();
       EXPECT_GT(paper.C, 1.0);
       EXPECT_GE(discrete.C, 8.0) << s.name << " L=" << c.L << " " << gl->name();
+    }
+  }
+}
+
+// The same with the voxel shape slabs (docs/GL.md "Voxel shape: slabs"): the sphere shell and
+// the box at 32 with slabs fitted to their surfaces (test::addSlabs), both pipelines: C is the
+// CPU tracer's (the same sweep on CpuRenderer), and within the CPU's Slabs.SweepContinuity bound
+// (1.5, that of the cube sweeps) except the box at L = 3, where the CPU's own slab rule gives a
+// pop (C 3.32 at 128x96: the step from w = 10/16 to 11/16 is three times the others) that the
+// GL pipelines reproduce; at 64^3 (the CPU test's setting) the box sweeps evenly.
+TEST(GlTransitions, SweepContinuityWithSlabs) {
+  SVO_GL_OR_SKIP(gl);
+  static const std::vector<SvoObject> shapes = [] {
+    std::vector<SvoObject> v;
+    format::Tree sphere = test::sphereShell(32);
+    test::addSlabs(&sphere, test::Surface{[](const glm::dvec3& x) {
+                                            const double l = glm::length(x);
+                                            return l > 0 ? x * (0.8 / l) : glm::dvec3(0.8, 0, 0);
+                                          },
+                                          [](const glm::dvec3& x) { return glm::length(x) - 0.8; }});
+    v.push_back(test::toObject(sphere, "sphere-slabs"));
+    const glm::dvec3 h(0.55, 0.4, 0.3);  // test::solidBox's default half extents
+    format::Tree box = test::solidBox(32);
+    test::addSlabs(&box, test::Surface{[h](const glm::dvec3& x) {
+                                         glm::dvec3 p = glm::clamp(x, -h, h);
+                                         if (p != x) return p;
+                                         int best = 0;
+                                         for (int a = 1; a < 3; ++a)
+                                           if (h[a] - std::fabs(x[a]) < h[best] - std::fabs(x[best])) best = a;
+                                         p[best] = x[best] < 0 ? -h[best] : h[best];
+                                         return p;
+                                       },
+                                       [h](const glm::dvec3& x) {
+                                         const glm::dvec3 q = glm::abs(x) - h;
+                                         return std::max(q.x, std::max(q.y, q.z));
+                                       }});
+    v.push_back(test::toObject(box, "box-slabs"));
+    return v;
+  }();
+  CpuRenderer cpu;
+  for (Pipeline p : kPipelines) {
+    gl->setPipeline(p);
+    for (const SvoObject& obj : shapes) {
+      ASSERT_TRUE(obj.hasSlabs());
+      const Camera cam = test::viewOf(obj, kW, kH, kViews[0]);
+      for (std::uint32_t L : {3u, 4u}) {
+        const Sweep paper = sweep(*gl, obj, cam, L, Transition::Paper);
+        const Sweep discrete = sweep(*gl, obj, cam, L, Transition::Discrete);
+        const Sweep cpuPaper = sweep(cpu, obj, cam, L, Transition::Paper);
+        std::printf("%s %s L=%u: C paper %.3f (CPU %.3f), discrete %.3f; steps", gl->name(), obj.name().c_str(), L,
+                    paper.C, cpuPaper.C, discrete.C);
+        for (double v : paper.steps) std::printf(" %.4f", v);
+        std::printf("\n");
+        EXPECT_NEAR(paper.C, cpuPaper.C, 0.01) << obj.name() << " L=" << L << " " << gl->name();
+        const bool knownPop = obj.name() == "box-slabs" && L == 3;
+        EXPECT_LE(paper.C, knownPop ? 3.5 : 1.5) << obj.name() << " L=" << L << " " << gl->name();
+        EXPECT_GT(paper.C, 1.0);
+        EXPECT_GE(discrete.C, 8.0) << obj.name() << " L=" << L << " " << gl->name();
+      }
     }
   }
 }
