@@ -351,7 +351,7 @@ TEST(GlSlabs, SceneRendererMatchesCpu) {
                 static_cast<unsigned long long>(d.id_differ), static_cast<unsigned long long>(cubeDiff));
     const double n = 160.0 * 120.0;
     EXPECT_GT(d.covered_union, 2000u);
-    EXPECT_GT(cubeDiff, 100u);  // the scene's slabs change the image (measured 156, 459)
+    EXPECT_GT(cubeDiff, 100u);  // the scene's slabs change the image (measured 156, 481)
     EXPECT_LE(static_cast<double>(d.coverage_differ), 0.002 * n);
     EXPECT_LE(static_cast<double>(d.pixels_differ), 0.005 * n);
     EXPECT_LE(static_cast<double>(d.id_differ), 0.005 * static_cast<double>(d.both));

@@ -450,7 +450,7 @@ bool clipSlab(vec3 n, float lo, float hi, vec3 og, vec3 d, inout float be, inout
 }
 // The planes that cut the real child ci in `slot` of node `parent` (cell pcell of `level`):
 // the child's own, or mid-transition (trans) the blend of the parent's and the child's plane
-// coefficients by w. False when nothing cuts (the child's whole cube, or both whole cubes).
+// coefficients by w, both first restricted to the child's cell. False when nothing cuts (the child's whole cube, or both whole cubes).
 bool childPlanes(uint level, uint parent, uvec3 pcell, uint ci, uint slot, bool trans, float w, out vec3 n,
                  out float lo, out float hi) {
   uvec3 cc = 2u * pcell + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u);
@@ -461,6 +461,24 @@ bool childPlanes(uint level, uint parent, uvec3 pcell, uint ci, uint slot, bool 
   if (!trans) return !c.full;
   SlabPl p = slabPlanes(level, parent, pcell, normalAt(level, parent));
   if (p.full && c.full) return false;  // a convex blend of two planes that hold the cell holds it
+  // Both pairs restricted to the child's cell first (cpu_trace.cpp clipRealChild): each offset
+  // clamped to the cell's range along that normal, centre +- s/2 |n|_1.
+  float s = cellEdgeAt(level + 1u);
+  precise vec3 cen = (vec3(cc) + 0.5) * s;
+  {
+    precise float m = p.n.x * cen.x + p.n.y * cen.y + p.n.z * cen.z;
+    precise float r = 0.5 * s * (abs(p.n.x) + abs(p.n.y) + abs(p.n.z));
+    precise float a = m - r, b = m + r;
+    p.lo = min(max(p.lo, a), b);
+    p.hi = min(max(p.hi, a), b);
+  }
+  {
+    precise float m = c.n.x * cen.x + c.n.y * cen.y + c.n.z * cen.z;
+    precise float r = 0.5 * s * (abs(c.n.x) + abs(c.n.y) + abs(c.n.z));
+    precise float a = m - r, b = m + r;
+    c.lo = min(max(c.lo, a), b);
+    c.hi = min(max(c.hi, a), b);
+  }
   precise vec3 bn = p.n + (c.n - p.n) * w;
   precise float blo = p.lo + (c.lo - p.lo) * w;
   precise float bhi = p.hi + (c.hi - p.hi) * w;
