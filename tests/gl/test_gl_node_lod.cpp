@@ -212,9 +212,7 @@ TEST(GlNodeLod, BakedMeshCloseViewMatchesCpu) {
       RenderOptions o;
       o.transition = tr;
       o.node_lod = screenError(*obj, cam, p);
-      // The baked file has slabs (format 1.1), which the GL backend does not draw yet: the CPU
-      // reference draws cubes too (docs/RUNTIME.md "Voxel shape: slabs").
-      o.voxel_shape = VoxelShape::Cube;
+      // The baked file has slabs (format 1.1): both backends draw them (the default shape).
       compareCase(*gl, *obj, cam, o, std::string("spider ") + transitionName(tr) + " p " + std::to_string(p), &t);
     }
   }
