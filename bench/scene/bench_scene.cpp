@@ -609,6 +609,18 @@ int main(int argc, char** argv) {
       row.lambda = ls / K;  // mean chain step
       rows.push_back(row);
     }
+    // A fixed-view row of an SVO method from its render times, statistics and frame.
+    auto svoRow = [&](const char* method, const std::vector<double>& ms, const runtime::SceneStats& st,
+                      const runtime::Frame& f) {
+      Row row{"fixed", method, repeats, median(ms)};
+      row.voxels = voxels(st);
+      row.pixels = static_cast<double>(st.total.pixels_covered);
+      row.mse = mseSrgb(f, ref);
+      row.lambda = meanLambda(st);
+      row.bytes = svoBytes;
+      row.visible = st.visible_instances;
+      return row;
+    };
     for (Lod& l : lods) {
       // Warm-up: evaluate + render until the lambdas stop changing.
       std::uint32_t n = 0;
@@ -625,13 +637,8 @@ int main(int argc, char** argv) {
       std::vector<double> ms;
       runtime::SceneStats st;
       for (std::uint32_t r = 0; r < repeats; ++r) ms.push_back(renderSvo(fixed, l.lambdas, 0.0, &l.frame, &st));
-      Row row{"fixed", l.method, repeats, median(ms), l.evalMs};
-      row.voxels = voxels(st);
-      row.pixels = static_cast<double>(st.total.pixels_covered);
-      row.mse = mseSrgb(l.frame, ref);
-      row.lambda = meanLambda(st);
-      row.bytes = svoBytes;
-      row.visible = st.visible_instances;
+      Row row = svoRow(l.method, ms, st, l.frame);
+      row.eval_ms = l.evalMs;
       rows.push_back(row);
       std::fprintf(stderr, "bench_scene: K=%u %s: %u warm-up frames\n", K, l.method, n + 1);
       l.prev = st;
@@ -641,14 +648,7 @@ int main(int argc, char** argv) {
       runtime::SceneStats st;
       std::vector<double> ms;
       for (std::uint32_t r = 0; r < repeats; ++r) ms.push_back(renderSvo(fixed, {}, 1e9, &f, &st));
-      Row row{"fixed", "svo_finest", repeats, median(ms)};
-      row.voxels = voxels(st);
-      row.pixels = static_cast<double>(st.total.pixels_covered);
-      row.mse = mseSrgb(f, ref);
-      row.lambda = meanLambda(st);
-      row.bytes = svoBytes;
-      row.visible = st.visible_instances;
-      rows.push_back(row);
+      rows.push_back(svoRow("svo_finest", ms, st, f));
     }
     if (failure.empty()) {
       // svo_uniform: the budget's alternative at the same voxel count, one lambda offset for
@@ -678,14 +678,7 @@ int main(int argc, char** argv) {
       }
       std::vector<double> ms;
       for (std::uint32_t r = 0; r < repeats && failure.empty(); ++r) ms.push_back(renderSvo(fixed, lam, 0.0, &f, &st));
-      Row row{"fixed", "svo_uniform", repeats, median(ms)};
-      row.voxels = voxels(st);
-      row.pixels = static_cast<double>(st.total.pixels_covered);
-      row.mse = mseSrgb(f, ref);
-      row.lambda = meanLambda(st);
-      row.bytes = svoBytes;
-      row.visible = st.visible_instances;
-      rows.push_back(row);
+      rows.push_back(svoRow("svo_uniform", ms, st, f));
       std::fprintf(stderr, "bench_scene: K=%u svo_uniform: offset %.3f levels\n", K, delta);
     }
     if (!failure.empty()) {
