@@ -199,20 +199,7 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
         const Vec3d& b = tris.b[ti];
         const Vec3d& c = tris.c[ti];
         std::int64_t lo[3], hi[3];
-        bool empty = false;
-        for (int k = 0; k < 3; ++k) {
-          const double mn = std::min(a[k], std::min(b[k], c[k])) - kOverlapEpsilon;
-          const double mx = std::max(a[k], std::max(b[k], c[k])) + kOverlapEpsilon;
-          const double cl = std::max(0.0, std::ceil(mn / size) - 1.0);
-          const double ch = std::min(static_cast<double>(cells - 1), std::floor(mx / size));
-          if (cl > ch) {
-            empty = true;
-            break;
-          }
-          lo[k] = static_cast<std::int64_t>(cl);
-          hi[k] = static_cast<std::int64_t>(ch);
-        }
-        if (empty) continue;
+        if (!geom::triangleCellRange(a, b, c, size, cells, lo, hi)) continue;
         // Every cell of the box has a Morton code between those of its two extreme corners:
         // search that slice of the level's codes only (a few entries for a small triangle,
         // instead of a cache-missing search over the whole level).

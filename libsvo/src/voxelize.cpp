@@ -521,21 +521,13 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
           const Vec3d& a = soup.points[tv[0]];
           const Vec3d& b = soup.points[tv[1]];
           const Vec3d& c = soup.points[tv[2]];
+          std::int64_t lo64[3], hi64[3];
+          if (!geom::triangleCellRange(a, b, c, 1.0, static_cast<std::int64_t>(res), lo64, hi64)) continue;
           std::int32_t lo[3], hi[3];
-          bool empty = false;
           for (int k = 0; k < 3; ++k) {
-            const double mn = std::min(a[k], std::min(b[k], c[k])) - kOverlapEpsilon;
-            const double mx = std::max(a[k], std::max(b[k], c[k])) + kOverlapEpsilon;
-            const double cl = std::max(0.0, std::ceil(mn) - 1.0);
-            const double ch = std::min(static_cast<double>(res - 1), std::floor(mx));
-            if (cl > ch) {
-              empty = true;
-              break;
-            }
-            lo[k] = static_cast<std::int32_t>(cl);
-            hi[k] = static_cast<std::int32_t>(ch);
+            lo[k] = static_cast<std::int32_t>(lo64[k]);
+            hi[k] = static_cast<std::int32_t>(hi64[k]);
           }
-          if (empty) continue;
           auto visitCells = [&](const std::int32_t* l, const std::int32_t* u) {
             for (std::int32_t z = l[2]; z <= u[2]; ++z)
               for (std::int32_t y = l[1]; y <= u[1]; ++y)

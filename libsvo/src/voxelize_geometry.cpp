@@ -115,6 +115,20 @@ inline std::uint32_t compact3(std::uint64_t x) {
 }
 }  // namespace
 
+bool triangleCellRange(const Vec3d& a, const Vec3d& b, const Vec3d& c, double cellSize, std::int64_t cells,
+                       std::int64_t lo[3], std::int64_t hi[3]) {
+  for (int k = 0; k < 3; ++k) {
+    const double mn = std::min(a[k], std::min(b[k], c[k])) - kOverlapEpsilon;
+    const double mx = std::max(a[k], std::max(b[k], c[k])) + kOverlapEpsilon;
+    const double cl = std::max(0.0, std::ceil(mn / cellSize) - 1.0);
+    const double ch = std::min(static_cast<double>(cells - 1), std::floor(mx / cellSize));
+    if (cl > ch) return false;
+    lo[k] = static_cast<std::int64_t>(cl);
+    hi[k] = static_cast<std::int64_t>(ch);
+  }
+  return true;
+}
+
 std::uint64_t mortonEncode(std::uint32_t x, std::uint32_t y, std::uint32_t z) {
   return spread3(x) | (spread3(y) << 1) | (spread3(z) << 2);
 }

@@ -67,12 +67,15 @@ struct Instance {
   // The box's projected pixel rectangle (x0, x1, y0, y1; all of the image's plane when the box
   // crosses the eye plane).
   float rect[4] = {-1e30f, 1e30f, -1e30f, 1e30f};
+  // The lowest depth of the box's corners along the view direction, in ray-parameter units: a
+  // lower bound of t over the box for every ray when right and up are orthogonal to forward.
+  float zmin = 0.0f;
 };
 
 // Is the world box outside the view (behind the eye plane, past far, or off the image)?
 // `rect` gets the box's projected pixel rectangle (projectedPixelRect; left as it is when the box
-// lies beyond the near or far plane).
-bool outsideView(const CameraBasis& view, const Bounds& box, float rect[4]) {
+// lies beyond the near or far plane), `*zminOut` its corners' lowest depth.
+bool outsideView(const CameraBasis& view, const Bounds& box, float rect[4], float* zminOut) {
   float zmin = std::numeric_limits<float>::infinity(), zmax = -std::numeric_limits<float>::infinity();
   const glm::vec3 fwd = glm::normalize(view.forward);
   const float flen = glm::length(view.forward);
@@ -83,6 +86,7 @@ bool outsideView(const CameraBasis& view, const Bounds& box, float rect[4]) {
     zmin = std::min(zmin, z);
     zmax = std::max(zmax, z);
   }
+  *zminOut = zmin;
   const float slack = 1e-4f * (1.0f + std::fabs(zmax) + std::fabs(zmin));
   if (zmax < view.near_depth - slack) return true;
   if (zmin > view.far_depth + slack) return true;
@@ -92,12 +96,11 @@ bool outsideView(const CameraBasis& view, const Bounds& box, float rect[4]) {
 }
 
 // A tile's candidate: a drawn instance whose world box the tile's frustum may touch, with a
-// lower bound of the ray parameter t over its box (valid for every ray of the frame when the
-// camera's right and up are orthogonal to forward) and its tile beam, made on first use.
+// lower bound of the ray parameter t over its box (its Instance::zmin less a margin) and its
+// tile beam, made on first use.
 struct TileCand {
   std::uint32_t di = 0;
   float lb = 0.0f;
-  float mn[3] = {0, 0, 0}, mx[3] = {0, 0, 0};
   bool beamDone = false;
   detail::BeamRange beam;
 };
@@ -298,7 +301,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
     clip.min = in.cx.clipMin;
     clip.max = in.cx.clipMax;
     in.box = in.identity ? clip : transformBounds(r.to_world, clip);
-    in.culled = outsideView(view, in.box, in.rect);
+    in.culled = outsideView(view, in.box, in.rect, &in.zmin);
   });
   for (std::uint32_t i = 0; i < insts_.size(); ++i) {
     if (insts_[i].culled) continue;
@@ -337,8 +340,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   const bool useBeam = base.beam;
   // The candidates' lower bounds of t hold when t is the depth along forward (in units of its
   // length) for every ray: right and up orthogonal to forward (every basis made here is).
-  const float fwdLen = glm::length(view.forward);
-  const glm::vec3 fwdUnit = view.forward / fwdLen;
+  const glm::vec3 fwdUnit = glm::normalize(view.forward);
   const bool boundsValid = std::fabs(glm::dot(view.right, fwdUnit)) <= 1e-6f * glm::length(view.right) &&
                            std::fabs(glm::dot(view.up, fwdUnit)) <= 1e-6f * glm::length(view.up);
   std::atomic<std::uint64_t> beamTotal{0};
@@ -371,17 +373,9 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       std::vector<TileCand>& cands = ts.cands;
       cands.clear();
       auto addCand = [&](std::uint32_t pos) {
-        const std::uint32_t di = bvh_.items[pos];
-        const Bounds& b = boxes_[di];
         TileCand c;
-        c.di = di;
-        for (int k = 0; k < 3; ++k) {
-          c.mn[k] = b.min[k];
-          c.mx[k] = b.max[k];
-        }
-        // Lower bound of t over the box: the nearest corner's depth along forward, in ray units.
-        const glm::vec3 mid = 0.5f * (b.min + b.max), half = 0.5f * (b.max - b.min);
-        const float z = (glm::dot(mid - view.eye, fwdUnit) - glm::dot(half, glm::abs(fwdUnit))) / fwdLen;
+        c.di = bvh_.items[pos];
+        const float z = insts_[drawn_[c.di]].zmin;
         c.lb = z - 1e-4f * (1.0f + std::fabs(z));
         itemStamp[pos] = stamp;
         candOf[pos] = static_cast<std::uint32_t>(cands.size());
@@ -441,8 +435,8 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         for (std::size_t i = 0; i < cands.size(); ++i) {
           float* b = soa + (i / 4) * 28 + (i % 4);
           for (int k = 0; k < 3; ++k) {
-            b[4 * k] = cands[i].mn[k];
-            b[4 * (3 + k)] = cands[i].mx[k];
+            b[4 * k] = boxes_[cands[i].di].min[k];
+            b[4 * (3 + k)] = boxes_[cands[i].di].max[k];
           }
           b[24] = cands[i].lb;
         }
@@ -758,7 +752,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
                   if (itemStamp[node.first + k] != stamp) continue;
                   TileCand& c = cands[candOf[node.first + k]];
                   float ei;
-                  if (node.count > 1 && !slab(c.mn, c.mx, tEnd, &ei)) continue;
+                  if (node.count > 1 && !slab(&boxes_[c.di].min.x, &boxes_[c.di].max.x, tEnd, &ei)) continue;
                   traceCand(c);
                 }
               }

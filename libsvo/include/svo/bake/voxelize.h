@@ -124,6 +124,13 @@ bool triangleBoxOverlap(const Vec3d& boxCenter, double half, const Vec3d& a, con
 // Closest point on triangle (a,b,c) to p; writes barycentric weights (wa, wb, wc), sum 1.
 Vec3d closestPointOnTriangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c,
                              Vec3d* bary);
+// The cells of a grid of `cells`^3 cells of edge `cellSize` (grid units from the grid's corner)
+// that triangle (a,b,c)'s bounding box, grown by kOverlapEpsilon, can touch: [lo, hi] per axis,
+// each range widened by one cell below so a vertex on a cell face reaches both cells; false when
+// the box misses the grid. (The voxelizer's candidates at cellSize 1, the bake's shape stage per
+// level.)
+bool triangleCellRange(const Vec3d& a, const Vec3d& b, const Vec3d& c, double cellSize, std::int64_t cells,
+                       std::int64_t lo[3], std::int64_t hi[3]);
 // Morton code of (x, y, z), 16 bits each at most: x | y<<1 | z<<2 interleaved.
 std::uint64_t mortonEncode(std::uint32_t x, std::uint32_t y, std::uint32_t z);
 void mortonDecode(std::uint64_t code, std::uint32_t* x, std::uint32_t* y, std::uint32_t* z);
