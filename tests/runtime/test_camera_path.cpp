@@ -250,6 +250,8 @@ TEST(KeyframePath, RejectsMalformedFiles) {
        "p.json: keyframes[1].fov: must be a number of degrees, not a string"},
       {with(R"({"eye":[0,0,1],"target":[0,0,0],"fvo":45})"), "p.json: keyframes[1]: unknown key 'fvo'"},
       {R"({"keyframes":[)" + k0 + R"(],"frames":10})", "p.json: (root): unknown key 'frames'"},
+      {with(R"({"eye":[0,0,1],"target":[0,0,0],"fov":30,"fov":60})"), "p.json: keyframes[1]: duplicate key 'fov'"},
+      {R"({"keyframes":[)" + k0 + R"(],"keyframes":[)" + k0 + "]}", "p.json: (root): duplicate key 'keyframes'"},
       {R"({"format":"svo-scene","keyframes":[)" + k0 + "]}", "p.json: format: must be \"svo-camera-path\""},
       {R"({"version":2,"keyframes":[)" + k0 + "]}", "p.json: version: 2 is not supported"},
       {R"({"extras":)" + std::string(40, '[') + std::string(40, ']') + R"(,"keyframes":[)" + k0 + "]}",

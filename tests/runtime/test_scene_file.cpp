@@ -208,6 +208,13 @@ TEST_F(SceneFileTest, MalformedFilesFailWithFileAndJsonPath) {
       {"id too large", withInstance(R"({"object":"s","id":4294967296})"), "instances[3].id", "must be an integer"},
       {"visible string", withInstance(R"({"object":"s","visible":"yes"})"), "instances[3].visible",
        "must be true or false, not a string"},
+      // nlohmann::json would keep the last value silently, other readers the first.
+      {"duplicate root key", hdr + obj + R"(,"instances":[],"version":1})", "(root)", "duplicate key 'version'"},
+      {"duplicate instance key", withInstance(R"({"object":"s","id":3,"id":4})"), "instances[3]",
+       "duplicate key 'id'"},
+      {"duplicate key in extras",
+       hdr + obj + R"(,"instances":[],"extras":{"a":[0,{"b":1},{"c":1,"c":2}]}})", "extras.a[2]",
+       "duplicate key 'c'"},
       {"deep nesting", hdr + obj + R"(,"instances":[],"extras":)" + std::string(100, '[') + std::string(100, ']') + "}",
        "", "nested deeper"},
   };
