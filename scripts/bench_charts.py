@@ -73,8 +73,8 @@ def errorCost(out, run):
             # lines follow the level / chain step, not the cost
             mr2 = sorted((r for r in cr if r["method"] == method), key=lambda r: float(r["param"]))
             pts = [(float(r["render_ms"]), float(r["rmse"])) for r in mr2]
-            style = "-o" if method in ("svo_discrete", "mesh_lod") else "*"
-            lab = method + (" (0 = coarsest level)" if method == "svo_discrete" else " (0 = full mesh)" if method == "mesh_lod" else "")
+            style = "-o" if method in ("svo_discrete", "svo_cube_discrete", "mesh_lod") else "*"
+            lab = method + (" (0 = coarsest level)" if method in ("svo_discrete", "svo_cube_discrete") else " (0 = full mesh)" if method == "mesh_lod" else "")
             ax.plot([p[0] for p in pts], [p[1] for p in pts], style, ms=9 if style == "*" else 4, label=lab)
         front = sorted((float(r["render_ms"]), float(r["rmse"])) for r in cr if r["pareto"] == "1")
         ax.step([p[0] for p in front], [p[1] for p in front], "k--", where="post", lw=1, label="Pareto frontier")

@@ -255,7 +255,8 @@ int main(int argc, char** argv) {
     // ---- Output files ----------------------------------------------------------------------------
     ::mkdir(outDir.c_str(), 0777);
     Csv cost, memory, fidelity;
-    if (!cost.open(outDir + "/error_cost.csv", "mesh,method,param,render_ms,voxels_or_tris,psnr_db,ssim,rmse,camera", append) ||
+    if (!cost.open(outDir + "/error_cost.csv",
+                   "mesh,method,param,render_ms,voxels_or_tris,psnr_db,ssim,rmse,camera,coverage_excess", append) ||
         !memory.open(outDir + "/error_memory.csv", "mesh,method,param,bytes,psnr_db", append) ||
         !fidelity.open(outDir + "/fidelity.csv",
                        "mesh,resolution,missing,extra,hausdorff_voxel_to_mesh,hausdorff_mesh_to_voxel,"
@@ -287,22 +288,44 @@ int main(int argc, char** argv) {
       cells->push_back(fmt(runtime::ssim(f, r)));
       cells->push_back(fmt(rmseSrgb(f, r)));
     };
+    // Covered pixels of `f` beyond those of the reference, over the reference's (issue 17's
+    // coverage excess; negative where `f` covers less).
+    auto coverageExcess = [](const runtime::Frame& f, const runtime::Frame& r) {
+      double a = 0.0, b = 0.0;
+      for (std::uint8_t c : f.coverage) a += c != 0;
+      for (std::uint8_t c : r.coverage) b += c != 0;
+      return b > 0.0 ? fmt((a - b) / b) : std::string("nan");
+    };
+    // The SVO rows once per voxel shape the file has: its slabs ("svo_...", the default drawing)
+    // and, for a slab file, the same levels drawn as whole cubes ("svo_cube_...", what a
+    // --shape cube bake draws), so that the chart compares the shapes at the same cameras.
+    struct ShapeRun {
+      runtime::VoxelShape shape;
+      const char* prefix;
+    };
+    std::vector<ShapeRun> shapes = {{runtime::VoxelShape::Auto, "svo_"}};
+    if (obj.hasSlabs()) shapes.push_back({runtime::VoxelShape::Cube, "svo_cube_"});
     for (std::uint32_t k = 0; k < cameras; ++k) {
       const runtime::Camera cam = dollyCamera(camT(k));
       full.render(cam, ro, &rmesh[k]);
       // SVO, discrete levels.
-      for (std::uint32_t l = 0; l <= finest; ++l) {
-        runtime::RenderOptions o;
-        o.lambda = l;
-        o.transition = runtime::Transition::Discrete;
-        o.want_depth = o.want_ids = false;
-        runtime::Frame f;
-        const double ms = timed(runs, [&] { cpu.render(obj, cam, o, &f); });
-        std::vector<std::string> row = {name, "svo_discrete", std::to_string(l), fmt(ms), std::to_string(f.stats.voxels_drawn)};
-        errors(f, rmesh[k], &row);
-        row.push_back(std::to_string(k));
-        cost.row(row);
-        if (k == 0) psnrLevelCam0[l] = runtime::psnrSrgb(f, rmesh[k]);
+      for (const ShapeRun& sr : shapes) {
+        for (std::uint32_t l = 0; l <= finest; ++l) {
+          runtime::RenderOptions o;
+          o.lambda = l;
+          o.transition = runtime::Transition::Discrete;
+          o.voxel_shape = sr.shape;
+          o.want_depth = o.want_ids = false;
+          runtime::Frame f;
+          const double ms = timed(runs, [&] { cpu.render(obj, cam, o, &f); });
+          std::vector<std::string> row = {name, std::string(sr.prefix) + "discrete", std::to_string(l), fmt(ms),
+                                          std::to_string(f.stats.voxels_drawn)};
+          errors(f, rmesh[k], &row);
+          row.push_back(std::to_string(k));
+          row.push_back(coverageExcess(f, rmesh[k]));
+          cost.row(row);
+          if (k == 0 && sr.shape == runtime::VoxelShape::Auto) psnrLevelCam0[l] = runtime::psnrSrgb(f, rmesh[k]);
+        }
       }
       // Mesh LOD chain, every step, and the step the 1-px rule picks.
       std::vector<std::vector<std::string>> lodRows;
@@ -312,6 +335,7 @@ int main(int argc, char** argv) {
         std::vector<std::string> row = {name, "mesh_lod", std::to_string(s), fmt(ms), std::to_string(chain[s].triangles)};
         errors(f, rmesh[k], &row);
         row.push_back(std::to_string(k));
+        row.push_back(coverageExcess(f, rmesh[k]));
         cost.row(row);
         lodRows.push_back(row);
         if (k == 0) psnrLodCam0[s] = runtime::psnrSrgb(f, rmesh[k]);
@@ -323,6 +347,7 @@ int main(int argc, char** argv) {
     // SVO continuous LOD: each policy's controller along the dolly from the farthest camera to
     // the nearest, with `sub` frames between cameras; rows at the camera set.
     const std::uint32_t sub = quick ? 4 : 8;
+    for (const ShapeRun& sr : shapes)  // each shape, then each policy
     for (runtime::LodPolicy policy : {runtime::LodPolicy::Distance, runtime::LodPolicy::FillApprox,
                                       runtime::LodPolicy::FillAccurate, runtime::LodPolicy::ScreenError}) {
       runtime::LodParams params;
@@ -348,15 +373,17 @@ int main(int argc, char** argv) {
         runtime::RenderOptions o;
         o.lambda = lambda;
         o.transition = runtime::Transition::Paper;
+        o.voxel_shape = sr.shape;
         runtime::Frame f;
         const bool atCamera = s % sub == 0 || steps == 0;
         const double ms = timed(atCamera ? runs : 1, [&] { cpu.render(obj, cam, o, &f); });
         if (atCamera) {
           const std::uint32_t k = cameras - 1 - (steps ? s / sub : 0);
-          std::vector<std::string> row = {name, std::string("svo_continuous_") + runtime::lodPolicyName(policy), fmt(lambda),
-                                          fmt(ms), std::to_string(f.stats.voxels_drawn)};
+          std::vector<std::string> row = {name, std::string(sr.prefix) + "continuous_" + runtime::lodPolicyName(policy),
+                                          fmt(lambda), fmt(ms), std::to_string(f.stats.voxels_drawn)};
           errors(f, rmesh[k], &row);
           row.push_back(std::to_string(k));
+          row.push_back(coverageExcess(f, rmesh[k]));
           cost.row(row);
         }
         prev = std::move(f);
