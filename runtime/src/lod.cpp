@@ -267,10 +267,9 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   const auto start = std::chrono::steady_clock::now();
   if (!error_.empty()) return error_;
   if (std::string e = validateCamera(camera); !e.empty()) return e;
-  // The policies' projections are those of the symmetric pinhole; a sub-pixel shift (a TAA
-  // jitter put into the matrix) changes no measurement noticeably, more would.
-  if (camera.projection != Projection::Perspective)
-    return "LOD evaluation needs a perspective camera (set lambda yourself for orthographic views)";
+  // The policies' projections are those of the symmetric pinhole or of the centred orthographic
+  // view (LodMeasure); a sub-pixel shift (a TAA jitter put into the matrix) changes no
+  // measurement noticeably, more would.
   if (std::fabs(camera.shift_x) > 1.0 || std::fabs(camera.shift_y) > 1.0)
     return "LOD evaluation needs a centred projection (shift of at most one pixel)";
   const LodParams& params = measure_.params();
@@ -300,17 +299,24 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     return finish(0.0);
   }
 
-  // 2. Calibration. A recalibration for a new fov in the same image (a zoom, or a cut) happens
+  // 2. Calibration. A recalibration for a new fov or a switch between the two projections in
+  // the same image (a zoom, or a cut) happens
   // while the object is on screen: lambda ramps from the value being drawn (the filter's
   // restart with slew). The first frame, the first after a minimum-boundary frame and a new
   // image size have nothing on screen at this size to pop from: they take the calibrated value
   // at once. A calibrated level may be left at once, by the filter's and by Eq. 5's dwell.
   const bool sizeChanged = camera.width != last_width_ || camera.height != last_height_;
-  const bool projectionChanged = calibrated_ && params.recalibrate_on_projection_change &&
-                                 (sizeChanged || camera.fov_deg != last_fov_);
+  // A new ortho_height is not one: in a parallel view it is the only way to come closer, what
+  // a dolly is to a perspective view, and a zoom animated over many frames would otherwise
+  // recalibrate on every one of them and skip the backlash and the dwell.
+  const bool ortho = camera.projection == Projection::Orthographic;
+  const bool projectionChanged =
+      calibrated_ && params.recalibrate_on_projection_change &&
+      (sizeChanged || ortho != last_ortho_ || (!ortho && camera.fov_deg != last_fov_));
   last_width_ = camera.width;
   last_height_ = camera.height;
   last_fov_ = camera.fov_deg;
+  last_ortho_ = ortho;
   if (!calibrated_ || projectionChanged) {
     st.flags |= kLodCalibrated;
     double target = 0.0;

@@ -26,11 +26,14 @@ constexpr std::uint64_t kMaxApproxPixels = 1u << 20;
 // Rays the supersampled fill-approx count may cast (LodParams::approx_samples).
 constexpr double kMaxApproxSamples = 65536.0;
 
-// The camera in double precision, same basis and ray rule as cameraBasis().
+// The camera in double precision, same basis and ray rule as cameraBasis(). Orthographic:
+// tanY is half the image height in world units (as in CameraBasis), rays are parallel to f and
+// start on the eye plane, and a point's view-plane coordinates are not divided by its depth.
 struct View {
   glm::dvec3 eye, f, r, u;
   double tanY = 1.0, aspect = 1.0;
   double W = 1.0, H = 1.0;
+  bool ortho = false;
 };
 View viewOf(const Camera& c) {
   View v;
@@ -38,7 +41,8 @@ View viewOf(const Camera& c) {
   v.f = glm::normalize(c.target - c.eye);
   v.r = glm::normalize(glm::cross(v.f, c.up));
   v.u = glm::cross(v.r, v.f);
-  v.tanY = std::tan(c.fov_deg * kPi / 360.0);
+  v.ortho = c.projection == Projection::Orthographic;
+  v.tanY = v.ortho ? 0.5 * c.ortho_height : std::tan(c.fov_deg * kPi / 360.0);
   v.W = static_cast<double>(c.width);
   v.H = static_cast<double>(c.height);
   v.aspect = v.W / v.H;
@@ -46,8 +50,9 @@ View viewOf(const Camera& c) {
 }
 
 // Projection of an axis-aligned box: view-axis depth range and, when entirely in front of the
-// eye plane (z > zEps), the rectangle of the projected corners in pixel coordinates (pixel x's
-// centre is at x).
+// eye plane (z > zEps; orthographic: not entirely behind it, the projection being finite
+// everywhere), the rectangle of the projected corners in pixel coordinates (pixel x's centre is
+// at x).
 struct BoxProjection {
   double zmin = 0.0, zmax = 0.0;
   bool inFront = false;   // every corner at z > zEps
@@ -66,13 +71,13 @@ BoxProjection projectBox(const View& v, const glm::dvec3& lo, const glm::dvec3& 
     p.zmax = std::max(p.zmax, z);
   }
   p.allBehind = p.zmax <= 0.0;
-  p.inFront = p.zmin > zEps;
+  p.inFront = v.ortho ? !p.allBehind : p.zmin > zEps;
   if (!p.inFront) return p;
   p.x0 = p.y0 = std::numeric_limits<double>::infinity();
   p.x1 = p.y1 = -p.x0;
   for (const glm::dvec3& c : corners) {
     const glm::dvec3 d = c - v.eye;
-    const double z = glm::dot(d, v.f);
+    const double z = v.ortho ? 1.0 : glm::dot(d, v.f);
     const double sx = glm::dot(d, v.r) / z, sy = glm::dot(d, v.u) / z;
     const double px = (sx / (v.tanY * v.aspect) + 1.0) * 0.5 * v.W - 0.5;
     const double py = (1.0 - sy / v.tanY) * 0.5 * v.H - 0.5;
@@ -190,6 +195,9 @@ double LodMeasure::distanceLambda(const Camera& camera) const {
     const double l = std::min(std::max(N - dist / x, 0.0), N);  // Eq. 2
     return clampLambda(l, finest_);
   }
+  // Orthographic: one pixel is ortho_height / H world units at every distance, so the
+  // logarithmic form is the screen-error lambda.
+  if (camera.projection == Projection::Orthographic) return screenErrorLambda(camera);
   const double tanY = std::tan(camera.fov_deg * kPi / 360.0);
   const double d = std::max(dist, 1e-9 * S);
   return clampLambda(std::log2(S * camera.height / (2.0 * d * tanY * params_.pixel_target)), finest_);
@@ -200,6 +208,8 @@ double LodMeasure::screenErrorLambda(const Camera& camera) const {
   const Bounds b = object_->bounds();
   const BoxProjection p = projectBox(v, glm::dvec3(b.min), glm::dvec3(b.max), 0.0);
   const double S = object_->cellSize(0);
+  // Orthographic: the root cell spans S * H / ortho_height pixels wherever it is.
+  if (v.ortho) return clampLambda(std::log2(S * v.H / (2.0 * v.tanY * params_.pixel_target)), finest_);
   const double zFloor = 1e-9 * S;
   const double z = std::max(p.zmin, zFloor);  // inside or crossing the eye plane: finest
   return clampLambda(std::log2(S * v.H / (2.0 * z * v.tanY * params_.pixel_target)), finest_);
@@ -264,8 +274,9 @@ bool LodMeasure::approxFillRate(const Camera& camera, std::uint32_t level, doubl
           const double oy = (static_cast<double>(j) + (static_cast<double>(i) + 0.5) / kd) / kd;
           const double sx = (x + ox) * kx - v.tanY * v.aspect;
           const double sy = (1.0 - (y + oy) * ky / v.tanY) * v.tanY;
-          const glm::dvec3 d = v.f + sx * v.r + sy * v.u;
-          if (rayHitsBox(v.eye, d, lo, hi)) ++count;
+          const bool hit = v.ortho ? rayHitsBox(v.eye + sx * v.r + sy * v.u, v.f, lo, hi)
+                                   : rayHitsBox(v.eye, v.f + sx * v.r + sy * v.u, lo, hi);
+          if (hit) ++count;
         }
       }
     }

@@ -530,6 +530,7 @@ class LodController {
   std::uint64_t frames_since_step_ = 0;  // frames since filter_'s last step (failed ones count)
   std::uint32_t last_width_ = 0, last_height_ = 0;
   double last_fov_ = 0.0;
+  bool last_ortho_ = false;  // the last camera was orthographic
 };
 
 }  // namespace svo::runtime
