@@ -9,7 +9,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <limits>
 
@@ -151,70 +150,14 @@ inline bool clipSlab(const glm::vec3& n, float lo, float hi, const glm::vec3& og
                      (static_cast<float>(2 * py + ((slot >> 1) & 1u)) + 0.5f) * s,
                      (static_cast<float>(2 * pz + ((slot >> 2) & 1u)) + 0.5f) * s);
   SlabPlanes q = c;
-  static const int variant = [] {
-    const char* e = std::getenv("SVO_SLAB_BLEND");
-    return e ? std::atoi(e) : 0;
-  }();
-  const bool flip = variant >= 1 && variant != 4;
-  const bool adopt = variant == 2 || variant == 3 || variant == 5 || variant == 6 || variant == 7;
-  if (flip && glm::dot(p.n, q.n) < 0.0f) {
-    q.n = -q.n;
-    const float l = q.lo;
-    q.lo = -q.hi;
-    q.hi = -l;
-  }
-  if (adopt && p.full) p.n = q.n;
-  if (adopt && q.full) q.n = p.n;
-  if (adopt && (p.full || q.full)) {
-    // recompute full planes' offsets along the adopted normal
-    for (SlabPlanes* x : {&p, &q})
-      if (x->full) {
-        const float m = glm::dot(x->n, cc);
-        x->lo = m - 10.0f * s;
-        x->hi = m + 10.0f * s;
-      }
-  }
   for (SlabPlanes* x : {&p, &q}) {
     const float m = glm::dot(x->n, cc);
     const float r = 0.5f * s * (std::fabs(x->n.x) + std::fabs(x->n.y) + std::fabs(x->n.z));
     x->lo = vmin(vmax(x->lo, m - r), m + r);
     x->hi = vmin(vmax(x->hi, m - r), m + r);
   }
-  float w = ds.weight;
-  if (variant == 8) w = 1.0f - (1.0f - w) * (1.0f - w);
-  if (variant == 9) w = 1.0f - (1.0f - w) * std::sqrt(1.0f - w);
-  if (variant <= 2 || variant >= 8 || w == 0.0f)
-    return clipSlab(p.n + (q.n - p.n) * w, p.lo + (q.lo - p.lo) * w, p.hi + (q.hi - p.hi) * w, og, d, be, bx);
-  // offsets relative to the child's centre, distance units (normals unit)
-  const float pm = glm::dot(p.n, cc), qm = glm::dot(q.n, cc);
-  const float plo = p.lo - pm, phi = p.hi - pm, qlo = q.lo - qm, qhi = q.hi - qm;
-  glm::vec3 n;
-  if (variant == 3 || variant == 5 || variant == 7) {
-    n = p.n + (q.n - p.n) * w;
-    n = n / std::sqrt(glm::dot(n, n));
-  } else {  // slerp
-    const float cd = std::min(1.0f, glm::dot(p.n, q.n));
-    const float th = std::acos(cd);
-    if (th < 1e-4f) n = p.n + (q.n - p.n) * w;
-    else n = (std::sin((1 - w) * th) * p.n + std::sin(w * th) * q.n) / std::sin(th);
-    n = n / std::sqrt(glm::dot(n, n));
-  }
-  if (variant == 4 && glm::dot(p.n, q.n) < 0.0f) {
-    // through the whole cube: parent -> whole (w < 1/2), whole -> child
-    const SlabPlanes& e = w < 0.5f ? p : q;
-    const float f = w < 0.5f ? 2.0f * w : 2.0f - 2.0f * w;  // 0 at the end, 1 at the whole cube
-    const float m = glm::dot(e.n, cc);
-    const float r = 0.5f * s * (std::fabs(e.n.x) + std::fabs(e.n.y) + std::fabs(e.n.z));
-    const float lo = (e.lo - m) + (-r - (e.lo - m)) * f, hi = (e.hi - m) + (r - (e.hi - m)) * f;
-    return clipSlab(e.n, m + lo, m + hi, og, d, be, bx);
-  }
-  float lo = plo + (qlo - plo) * w, hi = phi + (qhi - phi) * w;
-  if (variant == 7) {
-    // thickness kept: centre lerped, half thickness lerped (same as lo/hi lerp) -> same; instead
-    // keep centre lerp but no change
-  }
-  const float m = glm::dot(n, cc);
-  return clipSlab(n, m + lo, m + hi, og, d, be, bx);
+  const float w = ds.weight;
+  return clipSlab(p.n + (q.n - p.n) * w, p.lo + (q.lo - p.lo) * w, p.hi + (q.hi - p.hi) * w, og, d, be, bx);
 }
 
 // One axis of a redundant box (renderer.h, ShrinkShape): `c` the fade direction's component,
@@ -329,82 +272,6 @@ template <bool Slab>
   } else {
     fr = (*cx.boxFrac)[slot][fi].data();
   }
-  float tight[6];
-  SlabPlanes redPlanes{};
-  bool haveRed = false;
-  if constexpr (Slab) {
-    static const int red2 = [] {
-      const char* e = std::getenv("SVO_SLAB_RED");
-      return e ? std::atoi(e) : 0;
-    }();
-    bool whole0 = true;
-    for (int a = 0; a < 6; ++a) whole0 = whole0 && fr[a] == ((a & 1) ? 1.0f : 0.0f);
-    if ((red2 == 7 || red2 == 8) && !whole0) {
-      // affine shrink about a fixed point moved onto the slab's mid-plane
-      SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
-      if (!p.full) {
-        const float sc = cx.cellEdge[level + 1];
-        const std::uint32_t pc[3] = {px, py, pz};
-        glm::vec3 cl, fp;
-        float k[3];
-        for (int a = 0; a < 3; ++a) {
-          cl[a] = static_cast<float>(2 * pc[a] + ((slot >> a) & 1u)) * sc;
-          k[a] = fr[2 * a + 1] - fr[2 * a];
-          const float us = k[a] < 1.0f ? fr[2 * a] / (1.0f - k[a]) : 0.5f;
-          fp[a] = cl[a] + us * sc;
-        }
-        const float mid = 0.5f * (p.lo + p.hi);
-        glm::vec3 q = fp + p.n * (mid - glm::dot(p.n, fp));
-        if (red2 == 8)
-          for (int a = 0; a < 3; ++a) q[a] = vmin(vmax(q[a], cl[a]), cl[a] + sc);
-        for (int a = 0; a < 3; ++a) {
-          const float uq = (q[a] - cl[a]) / sc;
-          tight[2 * a] = vmax(0.0f, uq * (1.0f - k[a]));
-          tight[2 * a + 1] = vmin(1.0f, uq + k[a] * (1.0f - uq));
-          if (!(tight[2 * a] < tight[2 * a + 1])) return false;
-        }
-        glm::vec3 n2;
-        for (int a = 0; a < 3; ++a) n2[a] = p.n[a] / k[a];
-        const float e = glm::dot(n2, q) - glm::dot(p.n, q);
-        redPlanes = SlabPlanes{n2, p.lo + e, p.hi + e, false};
-        haveRed = true;
-        fr = tight;
-      }
-    }
-    if ((red2 == 2 || red2 == 9) && !whole0) {
-      const SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
-      if (!p.full) {
-        const float sc = cx.cellEdge[level + 1];
-        const std::uint32_t pc[3] = {px, py, pz};
-        float ncl = 0.0f;
-        for (int a = 0; a < 3; ++a) ncl += p.n[a] * (static_cast<float>(2 * pc[a] + ((slot >> a) & 1u)) * sc);
-        const float lu = (p.lo - ncl) / sc, hu = (p.hi - ncl) / sc;
-        for (int a = 0; a < 3; ++a) {
-          float mn = 0.0f, mx = 0.0f;
-          for (int b = 0; b < 3; ++b)
-            if (b != a) (p.n[b] < 0.0f ? mn : mx) += p.n[b];
-          float g0 = 0.0f, g1 = 1.0f;
-          if (p.n[a] > 0.0f) {
-            g0 = (lu - mx) / p.n[a];
-            g1 = (hu - mn) / p.n[a];
-          } else if (p.n[a] < 0.0f) {
-            g0 = (hu - mn) / p.n[a];
-            g1 = (lu - mx) / p.n[a];
-          }
-          g0 = vmax(g0, 0.0f);
-          g1 = vmin(g1, 1.0f);
-          if (!(g0 <= g1)) return false;
-          if (red2 == 9 && !(std::fabs(p.n[a]) > 0.98f)) {
-            g0 = 0.0f;
-            g1 = 1.0f;
-          }
-          tight[2 * a] = g0 + (g1 - g0) * fr[2 * a];
-          tight[2 * a + 1] = g0 + (g1 - g0) * fr[2 * a + 1];
-        }
-        fr = tight;
-      }
-    }
-  }
   float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
   for (int a = 0; a < 3; ++a) {
     float lo = fr[2 * a], hi = fr[2 * a + 1];
@@ -419,28 +286,7 @@ template <bool Slab>
   if (!(be < bx && bx > tStart && be < tEnd)) return false;
   const glm::vec3 pn = normalAt(lv, nIndex);
   if constexpr (Slab) {
-    SlabPlanes p = haveRed ? redPlanes : slabPlanes(cx, lv, level, nIndex, px, py, pz, pn);
-    static const int red = [] {
-      const char* e = std::getenv("SVO_SLAB_RED");
-      return e ? std::atoi(e) : 0;
-    }();
-    bool whole = true;
-    for (int a = 0; a < 6; ++a) whole = whole && fr[a] == ((a & 1) ? 1.0f : 0.0f);
-    if (red == 1 && !p.full && !whole) {
-      const float sc = cx.cellEdge[level + 1];
-      const std::uint32_t pc[3] = {px, py, pz};
-      glm::vec3 n2;
-      float k = 0.0f;
-      for (int a = 0; a < 3; ++a) {
-        const float cl = static_cast<float>(2 * pc[a] + ((slot >> a) & 1u)) * sc;
-        const float ka = fr[2 * a + 1] - fr[2 * a];
-        n2[a] = p.n[a] / ka;
-        k += p.n[a] * cl - n2[a] * (cl + fr[2 * a] * sc);
-      }
-      p.n = n2;
-      p.lo -= k;
-      p.hi -= k;
-    }
+    const SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, pn);
     if (!p.full && (!clipSlab(p.n, p.lo, p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
       return false;
   } else {

@@ -140,8 +140,7 @@ TEST(BakedMeshes, SweepContinuityWithSlabs) {
         std::vector<double> steps;
         std::vector<Frame> frames;
         for (int k = 0; k <= 16; ++k) {
-          frames.push_back(renderAt(*obj, cam, L + k / 16.0, modes[mi], RenderOptions{}.shape,
-                                    std::getenv("PROBE_CUBE") ? VoxelShape::Cube : VoxelShape::Auto));
+          frames.push_back(renderAt(*obj, cam, L + k / 16.0, modes[mi]));
           if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
         }
         for (std::size_t k = 1; mi == 0 && k < 16; ++k)
@@ -149,42 +148,6 @@ TEST(BakedMeshes, SweepContinuityWithSlabs) {
                                       frames[k].height)
                            .new_fragments;
         C[mi] = continuityRatio(steps);
-        if (mi == 0) {
-          std::printf("PROBE %s L=%u steps", m, L);
-          for (double v : steps) std::printf(" %.4f", v);
-          std::size_t kk = 0;
-          for (std::size_t k = 1; k < steps.size(); ++k)
-            if (steps[k] > steps[kk]) kk = k;
-          const Frame& a = frames[kk];
-          const Frame& b = frames[kk + 1];
-          std::uint64_t cnt[3][3] = {};
-          auto kind = [&](const Frame& f, std::size_t p) {
-            if (!f.coverage[p]) return 0;
-            return format::nodeIdLevel(f.ids[p]) == L ? 1 : 2;
-          };
-          for (std::size_t p = 0; p < a.coverage.size(); ++p) {
-            bool diff = a.coverage[p] != b.coverage[p] || a.color[3 * p] != b.color[3 * p] ||
-                        a.color[3 * p + 1] != b.color[3 * p + 1];
-            if (diff) ++cnt[kind(a, p)][kind(b, p)];
-          }
-          std::printf("\nPROBE   per step lost/gained/idchange/colour-only:");
-          for (std::size_t k = 0; k + 1 < frames.size(); ++k) {
-            std::uint64_t lost = 0, gained = 0, idc = 0, col = 0, lostRed = 0;
-            const Frame& x = frames[k];
-            const Frame& y = frames[k + 1];
-            for (std::size_t p = 0; p < x.coverage.size(); ++p) {
-              if (x.coverage[p] && !y.coverage[p]) { ++lost; if (format::nodeIdLevel(x.ids[p]) == L) ++lostRed; }
-              else if (!x.coverage[p] && y.coverage[p]) ++gained;
-              else if (x.coverage[p] && x.ids[p] != y.ids[p]) ++idc;
-              else if (x.coverage[p] && (x.color[3 * p] != y.color[3 * p] || x.color[3 * p + 1] != y.color[3 * p + 1])) ++col;
-            }
-            std::printf(" %llu(r%llu)/%llu/%llu/%llu", static_cast<unsigned long long>(lost), static_cast<unsigned long long>(lostRed), static_cast<unsigned long long>(gained), static_cast<unsigned long long>(idc), static_cast<unsigned long long>(col));
-          }
-          std::printf("\nPROBE   step %zu: changed (none/red/real -> none/red/real):", kk);
-          for (int i = 0; i < 3; ++i)
-            for (int j = 0; j < 3; ++j) std::printf(" %llu", static_cast<unsigned long long>(cnt[i][j]));
-          std::printf("\n");
-        }
       }
       std::printf("slabs %s L=%u: C paper %.3f discrete %.3f; new fragments paper %llu\n", m, L, C[0], C[1],
                   static_cast<unsigned long long>(fragments));

@@ -472,7 +472,7 @@ std::size_t popCount(const char* what, const std::vector<Frame>& seq, const std:
 }
 
 std::vector<Frame> renderPath(const SvoObject& obj, const std::vector<Camera>& cams, bool node, Transition t,
-                              unsigned ssaa, double p, VoxelShape shape = VoxelShape::Cube) {
+                              unsigned ssaa, double p) {
   CpuRenderer r;
   std::vector<Frame> seq;
   for (const Camera& cam : cams) {
@@ -483,7 +483,7 @@ std::vector<Frame> renderPath(const SvoObject& obj, const std::vector<Camera>& c
     // them node granularity pops on the fly-by (3 pops, peak score 12.4 against the slab finest
     // level), and "no surface pixel lost" does not hold against the finest level's slabs, which
     // reach past the triangles that a coarser slab holds (docs/RUNTIME.md "Voxel shape: slabs").
-    o.voxel_shape = shape;
+    o.voxel_shape = VoxelShape::Cube;
     if (node) o.node_lod = screenError(obj, cam, p);
     Frame f;
     EXPECT_EQ(renderSupersampled(r, obj, cam, o, ssaa, &f), "");
@@ -545,38 +545,4 @@ TEST(NodeLod, WalkAndFlyByDoNotPop) {
   // transition's peak is 3.3). On the walk the switching bands are spread over the ground and
   // move a little every frame, so discrete does not pop there either (peak 2.2; reported only).
   EXPECT_GE(popCount("fly-by, node, discrete", renderPath(*spider, fly, true, Transition::Discrete, 1, 2.0), flyRef), 1u);
-}
-
-// PROBE (temporary): the fly-by with slabs.
-TEST(NodeLod, ProbeFlyBySlabs) {
-  const SvoObject* spider = test::baked("OBJ/spider.obj", 128);
-  if (spider == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
-  const Bounds b = spider->bounds();
-  const glm::dvec3 c(b.center());
-  const double r = glm::length(glm::dvec3(b.extent()));
-  std::vector<CameraKeyframe> keys(4);
-  const glm::dvec3 eyes[4] = {{2.5, 0.8, 0.5}, {0.9, 0.5, 1.6}, {-0.6, 0.9, 1.2}, {-1.6, 0.4, 0.2}};
-  for (int i = 0; i < 4; ++i) {
-    keys[static_cast<std::size_t>(i)].eye = c + eyes[i] * r;
-    keys[static_cast<std::size_t>(i)].target = c;
-  }
-  Camera base = defaultCamera(b, 128, 96, 40.0);
-  KeyframePath path;
-  ASSERT_FALSE(KeyframePath::make(keys, base, 96, "fly-by", &path));
-  std::vector<Camera> fly;
-  for (int k = 0; k < path.frames(); ++k) fly.push_back(path.camera(k));
-  const VoxelShape S = VoxelShape::Auto;
-  const std::vector<Frame> flyRef = renderPath(*spider, fly, false, Transition::Discrete, 4, 1.0, S);
-  const std::vector<Frame> flyNode = renderPath(*spider, fly, true, Transition::Paper, 1, 2.0, S);
-  popCount("PROBE slabs fly-by, node, paper", flyNode, flyRef);
-  const std::vector<Frame> flyFinest = renderPath(*spider, fly, false, Transition::Discrete, 1, 1.0, S);
-  std::uint64_t lost = 0, frags = 0;
-  for (std::size_t k = 0; k < fly.size(); ++k) {
-    for (std::size_t p = 0; p < flyNode[k].coverage.size(); ++p) lost += flyFinest[k].coverage[p] && !flyNode[k].coverage[p];
-    frags += topologyChange(flyNode[k].coverage, flyFinest[k].coverage, flyFinest[k].coverage, fly[k].width,
-                            fly[k].height).new_fragments;
-  }
-  std::printf("PROBE slabs fly-by: lost %llu frags %llu\n", static_cast<unsigned long long>(lost),
-              static_cast<unsigned long long>(frags));
-  popCount("PROBE slabs fly-by, node, discrete", renderPath(*spider, fly, true, Transition::Discrete, 1, 2.0, S), flyRef);
 }

@@ -16,7 +16,6 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <limits>
@@ -298,75 +297,13 @@ TEST(Slabs, SweepContinuity) {
     std::vector<Frame> frames;
     std::vector<double> steps;
     for (int k = 0; k <= 16; ++k) {
-      { RenderOptions po; po.lambda = c.L + k / 16.0; po.transition = Transition::Paper; if (std::getenv("PROBE_CUBE")) po.voxel_shape = VoxelShape::Cube; frames.push_back(renderWith(s.slabs, cam, po)); }
+      frames.push_back(renderAt(s.slabs, cam, c.L + k / 16.0, Transition::Paper));
       if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
     }
     const double C = continuityRatio(steps);
     std::printf("slabs %s L=%u: C paper %.3f\n", s.name, c.L, C);
-    std::printf("PROBE tilt steps");
-    for (std::size_t k = 0; k < steps.size(); ++k) {
-      std::uint64_t lost = 0, gained = 0;
-      for (std::size_t p = 0; p < frames[k].coverage.size(); ++p) {
-        lost += frames[k].coverage[p] && !frames[k + 1].coverage[p];
-        if (frames[k].coverage[p] && !frames[k + 1].coverage[p] && format::nodeIdLevel(frames[k].ids[p]) == c.L) ++gained;
-      }
-      std::printf(" %.4f(-%llu+%llu)", steps[k], static_cast<unsigned long long>(lost), static_cast<unsigned long long>(gained));
-    }
-    std::printf("\n");
     EXPECT_LE(C, 1.5) << s.name << " L=" << c.L;
     EXPECT_GT(C, 1.0);
-  }
-}
-
-// PROBE (temporary): the GL test's setting, box and sphere at 32, 128x96, defaultCamera.
-TEST(Slabs, ProbeSweepAt32) {
-  const glm::dvec3 half(0.55, 0.4, 0.3);
-  format::Tree sphere = test::sphereShell(32);
-  test::addSlabs(&sphere, {[](const glm::dvec3& x) { return closestOnSphere(x, 0.8); },
-                           [](const glm::dvec3& x) { return glm::length(x) - 0.8; }});
-  format::Tree box = test::solidBox(32);
-  test::addSlabs(&box, {[=](const glm::dvec3& x) { return closestOnBox(x, half); },
-                        [=](const glm::dvec3& x) { return boxSide(x, half); }});
-  const SvoObject objs[2] = {test::toObject(sphere, "sphere32"), test::toObject(box, "box32")};
-  for (const SvoObject& obj : objs) {
-    Camera cam = defaultCamera(obj.bounds(), 128, 96, 40.0);
-    const double d = glm::length(cam.eye - cam.target);
-    cam.eye = cam.target + glm::normalize(kViews[0]) * d;
-    for (std::uint32_t L : {3u, 4u}) {
-      std::vector<Frame> frames;
-      std::vector<double> steps;
-      for (int k = 0; k <= 16; ++k) {
-        frames.push_back(renderAt(obj, cam, L + k / 16.0, Transition::Paper));
-        if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
-      }
-      std::uint64_t frags = 0;
-      for (std::size_t k = 1; k < 16; ++k)
-        frags += topologyChange(frames[k].coverage, frames[0].coverage, frames[16].coverage, frames[k].width,
-                                frames[k].height).new_fragments;
-      std::printf("PROBE %s L=%u: C paper %.3f frags %llu; steps", obj.name().c_str(), L, continuityRatio(steps),
-                  static_cast<unsigned long long>(frags));
-      for (double v : steps) std::printf(" %.4f", v);
-      std::printf("\n");
-      std::size_t kk = 0;
-      for (std::size_t k = 1; k < steps.size(); ++k)
-        if (steps[k] > steps[kk]) kk = k;
-      // classify the largest step's changed pixels by (before, after) hit kind
-      const Frame& a = frames[kk];
-      const Frame& b = frames[kk + 1];
-      std::uint64_t cnt[3][3] = {};
-      auto kind = [&](const Frame& f, std::size_t p) {
-        if (!f.coverage[p]) return 0;
-        return format::nodeIdLevel(f.ids[p]) == L ? 1 : 2;
-      };
-      for (std::size_t p = 0; p < a.coverage.size(); ++p) {
-        bool diff = a.coverage[p] != b.coverage[p] || a.color[3 * p] != b.color[3 * p] || a.color[3 * p + 1] != b.color[3 * p + 1];
-        if (diff) ++cnt[kind(a, p)][kind(b, p)];
-      }
-      std::printf("PROBE   step %zu: changed (none/red/real -> none/red/real):", kk);
-      for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) std::printf(" %llu", static_cast<unsigned long long>(cnt[i][j]));
-      std::printf("\n");
-    }
   }
 }
 
