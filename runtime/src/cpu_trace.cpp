@@ -160,6 +160,38 @@ inline bool clipSlab(const glm::vec3& n, float lo, float hi, const glm::vec3& og
   return clipSlab(p.n + (q.n - p.n) * w, p.lo + (q.lo - p.lo) * w, p.hi + (q.hi - p.hi) * w, og, d, be, bx);
 }
 
+// A redundant box's fractions of its cell (fr, per axis lo/hi, unmirrored) moved into the
+// extent that its parent's slab (p) takes in the cell along every axis the slab lies across
+// (|n_a| > kSlabAcrossAxis: a sheet parallel to a cell face). There the shrinking box's moving
+// face would otherwise cross the whole sheet at one w and the sheet would vanish at once (the
+// box at 32^3 lost 594 pixels in one step of 16: C 3.32); inside the sheet's own extent the face
+// cuts it down evenly. A slab that is tilted against every axis is cut progressively by the
+// cell's moving faces already and keeps the cell's fractions (tightening those changed C by
+// -0.1 to +0.1 on the test shapes and meshes). Writes `out` and returns false when the slab
+// misses the cell (nothing to draw); `fr` must not be the whole cell (w = 0 stays exact).
+constexpr float kSlabAcrossAxis = 0.98f;
+inline bool fitToSlab(const SlabPlanes& p, float cellEdge, const glm::vec3& cellMin, const float fr[6], float out[6]) {
+  // The slab in the cell's unit coordinates u = (x - cellMin) / cellEdge: lu <= dot(n, u) <= hu.
+  const float ncl = glm::dot(p.n, cellMin);
+  const float lu = (p.lo - ncl) / cellEdge, hu = (p.hi - ncl) / cellEdge;
+  for (int a = 0; a < 3; ++a) {
+    float g0 = 0.0f, g1 = 1.0f;
+    const float na = p.n[a];
+    if (std::fabs(na) > kSlabAcrossAxis) {
+      // dot(n, u) - n_a u_a over the cell's other two axes spans [mn, mx].
+      float mn = 0.0f, mx = 0.0f;
+      for (int b = 0; b < 3; ++b)
+        if (b != a) (p.n[b] < 0.0f ? mn : mx) += p.n[b];
+      g0 = vmax(0.0f, na > 0.0f ? (lu - mx) / na : (hu - mn) / na);
+      g1 = vmin(1.0f, na > 0.0f ? (hu - mn) / na : (lu - mx) / na);
+      if (!(g0 <= g1)) return false;
+    }
+    out[2 * a] = g0 + (g1 - g0) * fr[2 * a];
+    out[2 * a + 1] = g0 + (g1 - g0) * fr[2 * a + 1];
+  }
+  return true;
+}
+
 // One axis of a redundant box (renderer.h, ShrinkShape): `c` the fade direction's component,
 // `high` whether the slot is the upper half of its parent along this axis. Along the fade
 // direction the box keeps the face toward it; across it (c = 0) it keeps full extent
@@ -272,6 +304,23 @@ template <bool Slab>
   } else {
     fr = (*cx.boxFrac)[slot][fi].data();
   }
+  SlabPlanes p{};
+  float fitted[6];
+  if constexpr (Slab) {
+    // Cut by the parent's planes, unchanged in w; mid-transition the box first fitted to the
+    // slab's extent along the axes it lies across (fitToSlab).
+    p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
+    bool whole = true;
+    for (int a = 0; a < 6; ++a) whole = whole && fr[a] == static_cast<float>(a & 1);
+    if (!p.full && !whole) {
+      const float sc = cx.cellEdge[level + 1];
+      const glm::vec3 cellMin(static_cast<float>(2 * px + (slot & 1u)) * sc,
+                              static_cast<float>(2 * py + ((slot >> 1) & 1u)) * sc,
+                              static_cast<float>(2 * pz + ((slot >> 2) & 1u)) * sc);
+      if (!fitToSlab(p, sc, cellMin, fr, fitted)) return false;
+      fr = fitted;
+    }
+  }
   float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
   for (int a = 0; a < 3; ++a) {
     float lo = fr[2 * a], hi = fr[2 * a + 1];
@@ -284,9 +333,8 @@ template <bool Slab>
     bx = vmin(bx, lerpT(c0[a], c1[a], hi));
   }
   if (!(be < bx && bx > tStart && be < tEnd)) return false;
-  const glm::vec3 pn = normalAt(lv, nIndex);
+  const glm::vec3 pn = Slab ? p.n : normalAt(lv, nIndex);
   if constexpr (Slab) {
-    const SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, pn);
     if (!p.full && (!clipSlab(p.n, p.lo, p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
       return false;
   } else {

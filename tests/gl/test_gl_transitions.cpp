@@ -116,10 +116,9 @@ TEST(GlTransitions, SweepContinuity) {
 
 // The same with the voxel shape slabs (docs/GL.md "Voxel shape: slabs"): the sphere shell and
 // the box at 32 with slabs fitted to their surfaces (test::addSlabs), both pipelines: C is the
-// CPU tracer's (the same sweep on CpuRenderer), and within the CPU's Slabs.SweepContinuity bound
-// (1.5, that of the cube sweeps) except the box at L = 3, where the CPU's own slab rule gives a
-// pop (C 3.32 at 128x96: the step from w = 10/16 to 11/16 is three times the others) that the
-// GL pipelines reproduce; at 64^3 (the CPU test's setting) the box sweeps evenly.
+// CPU tracer's (the same sweep on CpuRenderer), and within the cube sweeps' bound 1.5. (Before
+// the redundant boxes were fitted to their parent's slab, cpu_trace.cpp fitToSlab, the box at
+// L = 3 popped in both: C 3.32, the step from w = 10/16 to 11/16 three times the others.)
 TEST(GlTransitions, SweepContinuityWithSlabs) {
   SVO_GL_OR_SKIP(gl);
   static const std::vector<SvoObject> shapes = [] {
@@ -164,8 +163,7 @@ TEST(GlTransitions, SweepContinuityWithSlabs) {
         for (double v : paper.steps) std::printf(" %.4f", v);
         std::printf("\n");
         EXPECT_NEAR(paper.C, cpuPaper.C, 0.01) << obj.name() << " L=" << L << " " << gl->name();
-        const bool knownPop = obj.name() == "box-slabs" && L == 3;
-        EXPECT_LE(paper.C, knownPop ? 3.5 : 1.5) << obj.name() << " L=" << L << " " << gl->name();
+        EXPECT_LE(paper.C, 1.5) << obj.name() << " L=" << L << " " << gl->name();
         EXPECT_GT(paper.C, 1.0);
         EXPECT_GE(discrete.C, 8.0) << obj.name() << " L=" << L << " " << gl->name();
       }

@@ -121,11 +121,11 @@ TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
 
 // The same sweeps with the files' slabs (docs/RUNTIME.md "Voxel shape: slabs"): the planes blend
 // continuously, so paper still spreads the change and discrete still pops, but less evenly than
-// cubes: measured C paper spider 1.59 / 1.38, Wuson 1.69 / 1.58 (L3 / L4, svo-bake with parents
-// from the children's polytopes; 1.35 / 1.22 and 1.40 / 1.31 with the bake's earlier parents
-// from the triangles), and a few pieces detach mid-transition: new fragments spider 1 / 3, Wuson
-// 0 / 0, where cubes detach none. The bounds (C <= 1.75, <= 3 fragments) are these figures,
-// weaker than the cubes' 1.5 and 0, which the issue asks for.
+// cubes: measured C paper spider 1.57 / 1.36, Wuson 1.71 / 1.59 (L3 / L4; the change grows
+// toward w = 1 instead of spreading evenly), and a piece detaches mid-transition: new fragments
+// spider 0 / 1, Wuson 0 / 0, where cubes detach none (1 / 3 and 0 / 0 before the redundant boxes
+// were fitted to their parent's slab, cpu_trace.cpp fitToSlab). The bounds (C <= 1.75, <= 1
+// fragment) are these figures, weaker than the cubes' 1.5 and 0, which the issue asks for.
 TEST(BakedMeshes, SweepContinuityWithSlabs) {
   for (const char* m : kModels) {
     const SvoObject* obj = baked(m, 64);
@@ -154,7 +154,7 @@ TEST(BakedMeshes, SweepContinuityWithSlabs) {
       EXPECT_LE(C[0], 1.75) << m << " L=" << L;
       EXPECT_GT(C[0], 1.0) << m << " L=" << L;
       EXPECT_GE(C[1], 8.0) << m << " L=" << L;
-      EXPECT_LE(fragments, 3u) << m << " L=" << L;
+      EXPECT_LE(fragments, 1u) << m << " L=" << L;
     }
   }
 }

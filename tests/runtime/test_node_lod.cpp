@@ -472,24 +472,40 @@ std::size_t popCount(const char* what, const std::vector<Frame>& seq, const std:
 }
 
 std::vector<Frame> renderPath(const SvoObject& obj, const std::vector<Camera>& cams, bool node, Transition t,
-                              unsigned ssaa, double p) {
+                              unsigned ssaa, double p, VoxelShape shape = VoxelShape::Cube) {
   CpuRenderer r;
   std::vector<Frame> seq;
   for (const Camera& cam : cams) {
     RenderOptions o;
     o.transition = t;
     o.lambda = obj.finestLevel();
-    // Whole cubes: the figures below were measured on them. The baked spider has slabs, and with
-    // them node granularity pops on the fly-by (3 pops, peak score 12.4 against the slab finest
-    // level), and "no surface pixel lost" does not hold against the finest level's slabs, which
-    // reach past the triangles that a coarser slab holds (docs/RUNTIME.md "Voxel shape: slabs").
-    o.voxel_shape = VoxelShape::Cube;
+    // Whole cubes by default: the figures of WalkAndFlyByDoNotPop were measured on them; the
+    // baked spider's slabs are FlyByWithSlabsDoesNotPop's.
+    o.voxel_shape = shape;
     if (node) o.node_lod = screenError(obj, cam, p);
     Frame f;
     EXPECT_EQ(renderSupersampled(r, obj, cam, o, ssaa, &f), "");
     seq.push_back(std::move(f));
   }
   return seq;
+}
+// The fly-by around the baked spider (KeyframePath over four keyframes, 96 frames, 128x96).
+std::vector<Camera> spiderFlyBy(const SvoObject& spider) {
+  const Bounds b = spider.bounds();
+  const glm::dvec3 c(b.center());
+  const double r = glm::length(glm::dvec3(b.extent()));
+  std::vector<CameraKeyframe> keys(4);
+  const glm::dvec3 eyes[4] = {{2.5, 0.8, 0.5}, {0.9, 0.5, 1.6}, {-0.6, 0.9, 1.2}, {-1.6, 0.4, 0.2}};
+  for (int i = 0; i < 4; ++i) {
+    keys[static_cast<std::size_t>(i)].eye = c + eyes[i] * r;
+    keys[static_cast<std::size_t>(i)].target = c;
+  }
+  Camera base = defaultCamera(b, 128, 96, 40.0);
+  KeyframePath path;
+  EXPECT_FALSE(KeyframePath::make(keys, base, 96, "fly-by", &path));
+  std::vector<Camera> fly;
+  for (int k = 0; k < path.frames(); ++k) fly.push_back(path.camera(k));
+  return fly;
 }
 }  // namespace
 
@@ -506,20 +522,8 @@ TEST(NodeLod, WalkAndFlyByDoNotPop) {
 
   const SvoObject* spider = test::baked("OBJ/spider.obj", 128);
   if (spider == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
-  const Bounds b = spider->bounds();
-  const glm::dvec3 c(b.center());
-  const double r = glm::length(glm::dvec3(b.extent()));
-  std::vector<CameraKeyframe> keys(4);
-  const glm::dvec3 eyes[4] = {{2.5, 0.8, 0.5}, {0.9, 0.5, 1.6}, {-0.6, 0.9, 1.2}, {-1.6, 0.4, 0.2}};
-  for (int i = 0; i < 4; ++i) {
-    keys[static_cast<std::size_t>(i)].eye = c + eyes[i] * r;
-    keys[static_cast<std::size_t>(i)].target = c;
-  }
-  Camera base = defaultCamera(b, 128, 96, 40.0);
-  KeyframePath path;
-  ASSERT_FALSE(KeyframePath::make(keys, base, 96, "fly-by", &path));
-  std::vector<Camera> fly;
-  for (int k = 0; k < path.frames(); ++k) fly.push_back(path.camera(k));
+  const std::vector<Camera> fly = spiderFlyBy(*spider);
+  ASSERT_FALSE(fly.empty());
   const std::vector<Frame> flyRef = renderPath(*spider, fly, false, Transition::Discrete, 4, 1.0);
   const std::vector<Frame> flyNode = renderPath(*spider, fly, true, Transition::Paper, 1, 2.0);
   EXPECT_EQ(popCount("fly-by, node, paper", flyNode, flyRef), 0u);
@@ -545,4 +549,36 @@ TEST(NodeLod, WalkAndFlyByDoNotPop) {
   // transition's peak is 3.3). On the walk the switching bands are spread over the ground and
   // move a little every frame, so discrete does not pop there either (peak 2.2; reported only).
   EXPECT_GE(popCount("fly-by, node, discrete", renderPath(*spider, fly, true, Transition::Discrete, 1, 2.0), flyRef), 1u);
+}
+
+// The fly-by of WalkAndFlyByDoNotPop with the spider's slabs (the file's default shape), against
+// the slab finest level: node granularity with the paper transition flags no pop (measured peak
+// score 4.9; the cubes' 3.6), and no pixel the finest level covers is lost in any frame. Weaker
+// than the cube run: a few pieces detach (measured 2 new fragments over the 96 frames, reported,
+// not asserted; the cubes detach none), and discrete per-node levels do not pop either with
+// slabs (peak 3.3), so the path does not show that the measure can fail here; the cube run does.
+TEST(NodeLod, FlyByWithSlabsDoesNotPop) {
+  const SvoObject* spider = test::baked("OBJ/spider.obj", 128);
+  if (spider == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
+  ASSERT_TRUE(spider->hasSlabs());
+  const std::vector<Camera> fly = spiderFlyBy(*spider);
+  ASSERT_FALSE(fly.empty());
+  const VoxelShape slabs = VoxelShape::Auto;
+  const std::vector<Frame> flyRef = renderPath(*spider, fly, false, Transition::Discrete, 4, 1.0, slabs);
+  const std::vector<Frame> flyNode = renderPath(*spider, fly, true, Transition::Paper, 1, 2.0, slabs);
+  EXPECT_EQ(popCount("fly-by with slabs, node, paper", flyNode, flyRef), 0u);
+  const std::vector<Frame> flyFinest = renderPath(*spider, fly, false, Transition::Discrete, 1, 1.0, slabs);
+  std::uint64_t fragments = 0;
+  for (std::size_t k = 0; k < fly.size(); ++k) {
+    std::uint64_t lost = 0;
+    for (std::size_t p = 0; p < flyNode[k].coverage.size(); ++p) lost += flyFinest[k].coverage[p] && !flyNode[k].coverage[p];
+    EXPECT_EQ(lost, 0u) << "fly-by frame " << k;
+    fragments += topologyChange(flyNode[k].coverage, flyFinest[k].coverage, flyFinest[k].coverage, fly[k].width,
+                                fly[k].height)
+                     .new_fragments;
+  }
+  std::printf("fly-by with slabs: %llu new fragments over %zu frames (reported)\n",
+              static_cast<unsigned long long>(fragments), fly.size());
+  popCount("fly-by with slabs, node, discrete (reported)",
+           renderPath(*spider, fly, true, Transition::Discrete, 1, 2.0, slabs), flyRef);
 }

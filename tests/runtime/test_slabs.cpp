@@ -307,6 +307,46 @@ TEST(Slabs, SweepContinuity) {
   }
 }
 
+// The setting of GlTransitions.SweepContinuityWithSlabs (resolution 32, 128x96, defaultCamera):
+// the box's faces cross its level-4 cells at one fraction, so its redundant cells' slivers of
+// the parent's slab (sheets parallel to a cell face) used to vanish together when the shrinking
+// box's face passed them (C 3.32 at L = 3, 594 pixels lost in one step of 16). With the boxes
+// fitted to the slab (cpu_trace.cpp fitToSlab) the sweep is as even as the cube sweeps' bound
+// and no piece detaches (measured C: sphere 1.16 / 1.11, box 1.27 / 1.15 at L = 3 / 4).
+TEST(Slabs, SweepContinuityAt32) {
+  const glm::dvec3 half(0.55, 0.4, 0.3);
+  format::Tree sphere = test::sphereShell(32);
+  test::addSlabs(&sphere, {[](const glm::dvec3& x) { return closestOnSphere(x, 0.8); },
+                           [](const glm::dvec3& x) { return glm::length(x) - 0.8; }});
+  format::Tree box = test::solidBox(32);
+  test::addSlabs(&box, {[=](const glm::dvec3& x) { return closestOnBox(x, half); },
+                        [=](const glm::dvec3& x) { return boxSide(x, half); }});
+  const SvoObject objs[2] = {test::toObject(sphere, "sphere32"), test::toObject(box, "box32")};
+  for (const SvoObject& obj : objs) {
+    Camera cam = defaultCamera(obj.bounds(), 128, 96, 40.0);
+    cam.eye = cam.target + glm::normalize(kViews[0]) * glm::length(cam.eye - cam.target);
+    for (std::uint32_t L : {3u, 4u}) {
+      std::vector<Frame> frames;
+      std::vector<double> steps;
+      for (int k = 0; k <= 16; ++k) {
+        frames.push_back(renderAt(obj, cam, L + k / 16.0, Transition::Paper));
+        if (k > 0) steps.push_back(meanAbsDiff(frames[static_cast<std::size_t>(k) - 1], frames.back()));
+      }
+      std::uint64_t fragments = 0;
+      for (std::size_t k = 1; k < 16; ++k)
+        fragments += topologyChange(frames[k].coverage, frames[0].coverage, frames[16].coverage, frames[k].width,
+                                    frames[k].height)
+                         .new_fragments;
+      const double C = continuityRatio(steps);
+      std::printf("slabs %s L=%u: C paper %.3f, new fragments %llu\n", obj.name().c_str(), L, C,
+                  static_cast<unsigned long long>(fragments));
+      EXPECT_LE(C, 1.5) << obj.name() << " L=" << L;
+      EXPECT_GT(C, 1.0);
+      EXPECT_EQ(fragments, 0u) << obj.name() << " L=" << L;
+    }
+  }
+}
+
 // Packets (8 and 4 lanes) and the tile beam give exactly the one-ray tracer's frames with slabs,
 // under every transition, mid-transition and at the finest level, and under node granularity.
 TEST(Slabs, PacketsAndBeamMatchOneRay) {

@@ -487,6 +487,42 @@ bool childPlanes(uint level, uint parent, uvec3 pcell, uint ci, uint slot, bool 
   hi = bhi;
   return true;
 }
+// cpu_trace.cpp fitToSlab, operation for operation: a redundant box's fractions (lo, hi) of
+// child cell `slot` of node `parent` (cell pcell of `level`) moved into the extent its parent's
+// slab takes in the cell along every axis the slab lies across (|n_a| > 0.98); false when the
+// slab misses the cell. Left as they are for a whole-cube slab and for the whole cell (w = 0).
+bool fitToSlab(uint level, uint parent, uvec3 pcell, uint slot, inout vec3 lo, inout vec3 hi) {
+  SlabPl p = slabPlanes(level, parent, pcell, normalAt(level, parent));
+  if (p.full || (lo == vec3(0.0) && hi == vec3(1.0))) return true;
+  float s = cellEdgeAt(level + 1u);
+  uvec3 cc = 2u * pcell + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u);
+  precise vec3 cmin = vec3(cc) * s;
+  precise float ncl = p.n.x * cmin.x + p.n.y * cmin.y + p.n.z * cmin.z;
+  precise float lu = (p.lo - ncl) / s;
+  precise float hu = (p.hi - ncl) / s;
+  for (int a = 0; a < 3; ++a) {
+    float g0 = 0.0, g1 = 1.0;
+    float na = p.n[a];
+    if (abs(na) > 0.98) {
+      float mn = 0.0, mx = 0.0;
+      for (int b = 0; b < 3; ++b) {
+        if (b == a) continue;
+        if (p.n[b] < 0.0) mn += p.n[b];
+        else mx += p.n[b];
+      }
+      precise float e0 = na > 0.0 ? (lu - mx) / na : (hu - mn) / na;
+      precise float e1 = na > 0.0 ? (hu - mn) / na : (lu - mx) / na;
+      g0 = max(0.0, e0);
+      g1 = min(1.0, e1);
+      if (!(g0 <= g1)) return false;
+    }
+    precise float l = g0 + (g1 - g0) * lo[a];
+    precise float h = g0 + (g1 - g0) * hi[a];
+    lo[a] = l;
+    hi[a] = h;
+  }
+  return true;
+}
 // A node's own planes (a redundant box is cut by its parent's, a drawn node by its own);
 // false when its byte is the whole cube.
 bool nodePlanes(uint level, uint i, uvec3 cell, out vec3 n, out float lo, out float hi) {
@@ -647,6 +683,7 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
       uint fi = uMode.y != 0u ? 14u : fadeIndexAt(level, idx, slot, mask);
       vec3 lo, hi;
       redundantFractionsS(slot, fi, kNodeLod ? nodeShrink(w) : uCam.w, lo, hi);
+      if (kSlab && !fitToSlab(level, idx, cell, slot, lo, hi)) continue;
       float be = -kBig, bx = kBig;
       for (int a = 0; a < 3; ++a) {
         float l = lo[a], h = hi[a];
@@ -871,7 +908,10 @@ void main() {
       uint fi = uMode.y != 0u ? 14u : fadeIndexAt(L, parent, slot, mask);
       redundantFractions(slot, fi, lo, hi);
       s = nodeSurf(L, parent);
-      if (kSlab) cut = nodePlanes(L, parent, pcell, sn, slo, shi);
+      if (kSlab) {
+        cut = nodePlanes(L, parent, pcell, sn, slo, shi);
+        if (!fitToSlab(L, parent, pcell, slot, lo, hi)) hi = lo;  // the slab misses the cell: an empty box
+      }
     }
   } else {
     uvec3 c = coordAt(drawn, inst);
