@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace svo::runtime {
@@ -59,6 +60,10 @@ struct SceneLod::Entry {
   double final_lambda = 0.0;
   bool evaluated = false;  // by the last evaluate()
   std::vector<double> est;  // per drawn level, of the last evaluate()
+  // maxStretch(stretch_of), kept while the instance does not move: the power iteration was
+  // half of a frame's evaluation at 4096 instances.
+  Transform stretch_of;
+  double stretch = -1.0;  // < 0: not computed yet
 };
 
 std::string validateSceneLodParams(const SceneLodParams& p) {
@@ -231,7 +236,11 @@ Error SceneLod::evaluate(const Scene& scene, const Camera& cam, const SceneStats
     // G: world footprint of the root cell, conservative under non-uniform scale (s_max).
     const SvoObject& o = *obj;
     const Bounds b = o.bounds();
-    const double S = static_cast<double>(o.cellSize(0)) * maxStretch(rec.to_world);
+    if (entry->stretch < 0.0 || std::memcmp(entry->stretch_of.m, rec.to_world.m, sizeof rec.to_world.m) != 0) {
+      entry->stretch_of = rec.to_world;
+      entry->stretch = maxStretch(rec.to_world);
+    }
+    const double S = static_cast<double>(o.cellSize(0)) * entry->stretch;
     double G = 0.0;
     if (cam.projection == Projection::Orthographic) {
       G = std::log2(S * H / std::max(cam.ortho_height, 1e-300));
@@ -246,7 +255,7 @@ Error SceneLod::evaluate(const Scene& scene, const Camera& cam, const SceneStats
     }
     il.geometric = G;
     il.target = target;
-    il.object_pixels = ctl.objectPixels(oc);
+    il.object_pixels = il.lod.object_pixels;  // what evaluate() measured for this camera
 
     // Voxel estimate per drawn level.
     const std::uint32_t levels = o.levelCount();
