@@ -57,6 +57,7 @@ def meshesOf(rows):
 
 
 def errorCost(out, run):
+    run = run.get("quality_run", run)
     p = os.path.join(out, "error_cost_pareto.csv")
     if not os.path.exists(p):
         print("error_cost_pareto.csv absent (bench_quality not run): chart 1 skipped")
@@ -74,8 +75,10 @@ def errorCost(out, run):
             mr2 = sorted((r for r in cr if r["method"] == method), key=lambda r: float(r["param"]))
             pts = [(float(r["render_ms"]), float(r["rmse"])) for r in mr2]
             style = "-o" if method in ("svo_discrete", "svo_cube_discrete", "mesh_lod") else "*"
+            if method.startswith("svo_cube_"):
+                style = "--x" if style == "-o" else "x"  # cubes: crosses, so colours may repeat
             lab = method + (" (0 = coarsest level)" if method in ("svo_discrete", "svo_cube_discrete") else " (0 = full mesh)" if method == "mesh_lod" else "")
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], style, ms=9 if style == "*" else 4, label=lab)
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], style, ms={"*": 9, "x": 7}.get(style, 4), label=lab)
         front = sorted((float(r["render_ms"]), float(r["rmse"])) for r in cr if r["pareto"] == "1")
         ax.step([p[0] for p in front], [p[1] for p in front], "k--", where="post", lw=1, label="Pareto frontier")
         ax.set_xscale("log")
@@ -90,6 +93,7 @@ def errorCost(out, run):
 
 
 def errorMemory(out, run):
+    run = run.get("quality_run", run)
     p = os.path.join(out, "error_memory.csv")
     if not os.path.exists(p):
         print("error_memory.csv absent (bench_quality not run): chart 2 skipped")
