@@ -55,7 +55,8 @@ const char* kUsage =
     "  --up-axis AXIS         up axis recorded for the renderers' default view: +x -x +y -y +z -z\n"
     "                         (default: from the format: glTF +y, STL +z, OBJ/PLY/OFF +y)\n"
     "  --report FILE.json     write a JSON report (formats/svo-bake-report.schema.json); on success\n"
-    "                         it and the output are written together, both or neither\n"
+    "                         it and the output are written together, both or neither (with\n"
+    "                         --scene-out: one entry per mesh under 'scene')\n"
     "  -v, --verbose          more detail on stderr\n"
     "  --quiet                nothing on stderr but errors\n"
     "  -h, --help             this text\n"
@@ -271,8 +272,10 @@ int parseArgs(int argc, char** argv, Args* a) {
   a->input = positional[0];
   if (!a->sceneOut.empty()) {
     if (!a->output.empty()) return cli::usageError("-o and --scene-out are mutually exclusive; give one");
-    if (!a->report.empty()) return cli::usageError("--report is not supported with --scene-out");
     if (a->sceneOut == a->input) return cli::usageError("the scene file would overwrite the input");
+    if (!a->report.empty() && (a->report == a->input || a->report == a->sceneOut)) {
+      return cli::usageError("the report file must differ from the input and the scene file");
+    }
     if (a->resolution != 0 && a->voxelSize > 0) {
       return cli::usageError("--resolution and --voxel-size are mutually exclusive; give one");
     }
@@ -312,17 +315,119 @@ json bakeMetadata(const Args& args, const bake::BakeOptions& options, const bake
   return meta;
 }
 
+// The report's parameters: the flags as given (and the defaults they resolved to).
+json reportParameters(const Args& args, const bake::BakeOptions& options) {
+  return {{"resolution", args.resolution > 0 ? json(args.resolution) : json(nullptr)},
+          {"voxel_size", args.voxelSize > 0 ? json(args.voxelSize) : json(nullptr)},
+          {"threads", args.threads},
+          {"max_voxels", options.max_voxels},
+          {"max_memory", options.max_memory},
+          {"shape", options.shape == bake::BakeOptions::Shape::Slab ? "slab" : "cube"}};
+}
+
+// The report's sections of one bake (grid, voxelize, levels, totals, shape): the same for -o
+// and for each mesh of --scene-out.
+void addBakeSections(json* r, const bake::BakePlan& plan, const bake::BakeStats& stats, bool slabs) {
+  json& out = *r;
+  out["grid"] = {{"resolution", plan.grid.resolution},
+                 {"voxel_size", plan.grid.voxel_size},
+                 {"origin", vec3(plan.grid.origin)}};
+  out["voxelize"] = {{"candidates", stats.voxelize.candidates},
+                     {"confirmed_fast", stats.voxelize.confirmed_fast},
+                     {"confirmed_search", stats.voxelize.confirmed_search},
+                     {"rejected", stats.voxelize.rejected},
+                     {"vdb_active_voxels", stats.voxelize.vdb_active_voxels},
+                     {"vdb_bytes", stats.voxelize.vdb_bytes},
+                     {"seconds_mesh_to_volume", stats.voxelize.seconds_mesh_to_volume},
+                     {"seconds_confirm", stats.voxelize.seconds_confirm},
+                     {"seconds_attributes", stats.voxelize.seconds_attributes}};
+  json levels = json::array();
+  std::uint64_t full = 0;
+  for (std::size_t l = 0; l < stats.levels.size(); ++l) {
+    const bake::LevelCount& lc = stats.levels[l];
+    json lv = {{"level", l}, {"nodes", lc.nodes}, {"redundant_nodes", lc.redundant},
+               {"normal_disagreements", lc.normal_disagreements},
+               {"normal_clustered", lc.normal_clustered}};
+    if (slabs) {
+      lv["shape_full_nodes"] = lc.shape_full;
+      lv["shape_half_codes"] = lc.shape_half_codes;
+    }
+    levels.push_back(lv);
+    full += lc.shape_full;
+  }
+  out["levels"] = levels;
+  out["totals"] = {{"leaf_voxels", stats.leaf_voxels},
+                   {"nodes", stats.total_nodes},
+                   {"redundant_nodes", stats.total_redundant}};
+  out["shape"] = {{"mode", slabs ? "slab" : "cube"},
+                  {"format_version", slabs ? "1.1" : "1.0"},
+                  {"full_nodes", slabs ? full : 0},
+                  {"triangle_node_pairs", stats.shape_pairs}};
+}
+
 // --scene-out: the glTF's distinct meshes baked one by one (each in its own mesh space, every
 // bake flag applying to each), staged beside the scene file, then all renamed into place with
 // the scene file last, so a scene file never stands without its objects.
-int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options) {
+int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options,
+              std::chrono::steady_clock::time_point t0) {
+  // The report (--report): the run's keys as for -o, the per-mesh sections under "scene".
+  json report;
+  report["tool"] = "svo-bake";
+  report["version"] = SVO_VERSION_STRING;
+  report["input"] = args.input;
+  report["output"] = args.sceneOut;
+  report["parameters"] = reportParameters(args, options);
+  json meshes = json::array();
+  std::vector<std::string> bakeWarnings;
+  double secondsVoxelize = 0.0, secondsLevels = 0.0, secondsRedundant = 0.0, secondsShape = 0.0;  // all meshes
+  auto reportText = [&]() -> std::string {
+    report["timings_seconds"] = {
+        {"import", progress.seconds("import")},
+        {"voxelize", secondsVoxelize},
+        {"levels", secondsLevels},
+        {"redundant_nodes", secondsRedundant},
+        {"shape", secondsShape},
+        {"write", progress.seconds("write")},
+        {"total", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}};
+    report["peak_memory_bytes"] = cli::peakRssBytes();
+    json warnings = json::array();
+    for (const auto& w : progress.warnings()) warnings.push_back(w);
+    for (const auto& w : bakeWarnings)
+      if (std::find(warnings.begin(), warnings.end(), json(w)) == warnings.end()) warnings.push_back(w);
+    report["warnings"] = warnings;
+    if (report.contains("scene")) report["scene"]["meshes"] = meshes;
+    return report.dump(2) + "\n";
+  };
+  // A failed run's report (nothing else is written then).
+  auto reportFailure = [&](const std::string& code, int exitCode, const std::string& msg) {
+    if (args.report.empty()) return;
+    report["status"] = "error";
+    report["error"] = {{"code", code}, {"exit_code", exitCode}, {"message", msg}};
+    const std::string text = reportText();
+    if (format::Error e = format::writeFileAtomic(args.report, text.data(), text.size())) {
+      cli::error(args.report + ": cannot write the report: " + e.message);
+    }
+  };
   auto fail = [&](const bake::Error& e, const std::string& file) -> int {
     std::string msg = e.message;
     if (msg.find(file) == std::string::npos) msg = file + ": " + msg;
     if (e.code == bake::ErrorCode::Cancelled) msg = file + ": interrupted; no output written";
     cli::error(msg);
+    reportFailure(codeName(e.code), exitCodeFor(e.code), msg);
     return exitCodeFor(e.code);
   };
+  auto writeFailed = [&](const std::string& msg) -> int {
+    cli::error(msg);
+    // Recorded in the report unless it is the report that cannot be written.
+    if (msg.rfind(args.report + ": ", 0) != 0) reportFailure("io-error", cli::kExitIoError, msg);
+    return cli::kExitIoError;
+  };
+  if (!args.report.empty()) {
+    if (format::Error e = format::checkCanCreate(args.report)) {
+      cli::error(e.message + " (the report)");
+      return cli::kExitIoError;
+    }
+  }
   if (format::Error e = format::checkCanCreate(args.sceneOut)) {
     return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), args.sceneOut);
   }
@@ -351,6 +456,9 @@ int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options
               std::to_string(scene.instances.size()) + " instances, " + std::to_string(scene.stats.triangles) +
               " triangles");
   }
+  report["scene"] = {{"objects", scene.meshes.size()},
+                     {"instances", scene.instances.size()},
+                     {"triangles", scene.stats.triangles}};
   auto meshError = [&](const bake::Error& e, std::size_t i) {
     bake::Error m = e;
     if (m.code != bake::ErrorCode::Cancelled) {
@@ -378,10 +486,24 @@ int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options
     json meta = bakeMetadata(args, options, plan, mesh.scene);
     meta["source"]["mesh"] = {{"index", mesh.gltf_mesh}, {"name", mesh.name}};
     options.metadata = meta.dump();
+    json entry = {{"name", stems[i]},
+                  {"path", outputs[i]},
+                  {"gltf_mesh", mesh.gltf_mesh},
+                  {"triangles", mesh.scene.stats.triangles},
+                  {"estimates", {{"leaf_voxels", plan.estimated_voxels}, {"peak_memory_bytes", plan.estimated_peak_bytes}}}};
     format::Tree tree;
     bake::BakeStats stats;
-    if (bake::Error e = bake::bake(options, mesh.scene, &tree, &stats, &progress)) return meshError(e, i);
-    for (const auto& w : stats.warnings) progress.warn(w);
+    bake::Error be = bake::bake(options, mesh.scene, &tree, &stats, &progress);
+    secondsVoxelize += stats.seconds_voxelize;
+    secondsLevels += stats.seconds_levels;
+    secondsRedundant += stats.seconds_redundant;
+    secondsShape += stats.seconds_shape;
+    if (be) return meshError(be, i);
+    for (const auto& w : stats.warnings) {
+      progress.warn(w);
+      bakeWarnings.push_back(w);
+    }
+    addBakeSections(&entry, plan, stats, options.shape == bake::BakeOptions::Shape::Slab);
     mesh.scene = bake::Scene{};
     progress.start("write");
     std::vector<std::uint8_t> bytes;
@@ -389,10 +511,12 @@ int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options
     tree = format::Tree{};
     if (!we) we = staged.add(outputs[i], bytes.data(), bytes.size());
     progress.end();
-    if (we) {
-      cli::error(we.message.find(outputs[i]) == std::string::npos ? outputs[i] + ": " + we.message : we.message);
-      return cli::kExitIoError;
-    }
+    if (we) return writeFailed(we.message.find(outputs[i]) == std::string::npos ? outputs[i] + ": " + we.message : we.message);
+    entry["file"] = {{"bytes", bytes.size()},
+                     {"bytes_per_leaf_voxel", stats.leaf_voxels ? static_cast<double>(bytes.size()) /
+                                                                      static_cast<double>(stats.leaf_voxels)
+                                                                : 0.0}};
+    meshes.push_back(std::move(entry));
     description.objects.push_back({stems[i], stems[i] + ".svo"});
   }
   for (const bake::MeshInstance& inst : scene.instances) {
@@ -404,21 +528,31 @@ int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options
   }
   std::string text;
   if (runtime::Error e = runtime::sceneFileText(description, &text)) {
-    cli::error(args.input + ": the node transforms do not make a valid scene file: " + e.message);
+    const std::string msg = args.input + ": the node transforms do not make a valid scene file: " + e.message;
+    cli::error(msg);
+    reportFailure("invalid-input", cli::kExitInvalidInput, msg);
     return cli::kExitInvalidInput;
   }
   if (format::Error e = staged.add(args.sceneOut, text.data(), text.size())) {
-    cli::error(e.message.find(args.sceneOut) == std::string::npos ? args.sceneOut + ": " + e.message : e.message);
-    return cli::kExitIoError;
+    return writeFailed(e.message.find(args.sceneOut) == std::string::npos ? args.sceneOut + ": " + e.message
+                                                                            : e.message);
+  }
+  // The report is renamed first (as for -o): if a later rename fails, it is rewritten with the
+  // error, so a report saying "ok" never stands without its files.
+  std::string reportBytes;
+  if (!args.report.empty()) {
+    report["status"] = "ok";
+    reportBytes = reportText();
+    if (format::Error e = staged.add(args.report, reportBytes.data(), reportBytes.size(), /*rename_first=*/true)) {
+      return writeFailed(e.message.find(args.report) == std::string::npos ? args.report + ": " + e.message
+                                                                          : e.message);
+    }
   }
   if (cli::interruptFlag().load()) {
     staged.discard();
     return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), args.input);
   }
-  if (format::Error e = staged.commit()) {
-    cli::error(e.message);
-    return cli::kExitIoError;
-  }
+  if (format::Error e = staged.commit()) return writeFailed(e.message);
   if (!args.quiet) {
     cli::info(args.sceneOut + ": " + std::to_string(description.objects.size()) + " objects, " +
               std::to_string(description.instances.size()) + " instances");
@@ -448,20 +582,14 @@ int main(int argc, char** argv) {
   options.shape = args.shape;
   const bool slabs = args.shape == bake::BakeOptions::Shape::Slab;
 
-  if (!args.sceneOut.empty()) return bakeScene(args, progress, options);
+  if (!args.sceneOut.empty()) return bakeScene(args, progress, options, t0);
 
   json report;
   report["tool"] = "svo-bake";
   report["version"] = SVO_VERSION_STRING;
   report["input"] = args.input;
   report["output"] = args.output;
-  report["parameters"] = {
-      {"resolution", args.resolution > 0 ? json(args.resolution) : json(nullptr)},
-      {"voxel_size", args.voxelSize > 0 ? json(args.voxelSize) : json(nullptr)},
-      {"threads", args.threads},
-      {"max_voxels", options.max_voxels},
-      {"max_memory", options.max_memory},
-      {"shape", slabs ? "slab" : "cube"}};
+  report["parameters"] = reportParameters(args, options);
 
   bake::Scene scene;
   bake::BakeStats stats;
@@ -571,48 +699,16 @@ int main(int argc, char** argv) {
     scene.warnings = std::move(keep);
     scene.stats = ist;
   }
-  report["grid"] = {{"resolution", plan.grid.resolution},
-                    {"voxel_size", plan.grid.voxel_size},
-                    {"origin", vec3(plan.grid.origin)}};
-  report["voxelize"] = {{"candidates", stats.voxelize.candidates},
-                        {"confirmed_fast", stats.voxelize.confirmed_fast},
-                        {"confirmed_search", stats.voxelize.confirmed_search},
-                        {"rejected", stats.voxelize.rejected},
-                        {"vdb_active_voxels", stats.voxelize.vdb_active_voxels},
-                        {"vdb_bytes", stats.voxelize.vdb_bytes},
-                        {"seconds_mesh_to_volume", stats.voxelize.seconds_mesh_to_volume},
-                        {"seconds_confirm", stats.voxelize.seconds_confirm},
-                        {"seconds_attributes", stats.voxelize.seconds_attributes}};
-  json levels = json::array();
+  addBakeSections(&report, plan, stats, slabs);
   std::uint64_t disagreements = 0, clustered = 0;
   for (std::size_t l = 0; l < stats.levels.size(); ++l) {
     const bake::LevelCount& lc = stats.levels[l];
-    json lv = {{"level", l}, {"nodes", lc.nodes}, {"redundant_nodes", lc.redundant},
-               {"normal_disagreements", lc.normal_disagreements},
-               {"normal_clustered", lc.normal_clustered}};
-    if (slabs) {
-      lv["shape_full_nodes"] = lc.shape_full;
-      lv["shape_half_codes"] = lc.shape_half_codes;
-    }
-    levels.push_back(lv);
     progress.detail("level " + std::to_string(l) + ": " + std::to_string(lc.nodes) + " nodes, " +
                     std::to_string(lc.redundant) + " redundant, " +
                     std::to_string(lc.normal_disagreements) + " with opposite child normals (" +
                     std::to_string(lc.normal_clustered) + " took one side's)");
     disagreements += lc.normal_disagreements;
     clustered += lc.normal_clustered;
-  }
-  report["levels"] = levels;
-  report["totals"] = {{"leaf_voxels", stats.leaf_voxels},
-                      {"nodes", stats.total_nodes},
-                      {"redundant_nodes", stats.total_redundant}};
-  {
-    std::uint64_t full = 0;
-    for (const auto& lc : stats.levels) full += lc.shape_full;
-    report["shape"] = {{"mode", slabs ? "slab" : "cube"},
-                       {"format_version", slabs ? "1.1" : "1.0"},
-                       {"full_nodes", slabs ? full : 0},
-                       {"triangle_node_pairs", stats.shape_pairs}};
   }
 
   // ---- write: the output and the report staged, then renamed into place together ----

@@ -21,6 +21,7 @@
 #include "../common/interrupt_child.h"
 #include "bake_cli_util.h"
 #include "svo/bake/import.h"
+#include "svo/format/format.h"
 #include "svo/runtime/scene_file.h"
 
 using namespace svo;
@@ -296,7 +297,7 @@ TEST_F(BakeCli, SceneOutFailuresLeaveNothing) {
   const std::vector<Case> cases = {
       {{clitest::octahedron(), "--scene-out", scene}, 5, "only glTF 2.0 files (.gltf, .glb) can be imported as instances"},
       {{in, "--scene-out", scene, "-o", dir.file("out/x.svo")}, 1, "-o and --scene-out are mutually exclusive"},
-      {{in, "--scene-out", scene, "--report", dir.file("out/r.json")}, 1, "--report is not supported with --scene-out"},
+      {{in, "--scene-out", scene, "--report", scene}, 1, "the report file must differ"},
       {{in, "--scene-out", scene, "--max-voxels", "10"}, 4, "mesh 'tet'"},
       {{in, "--scene-out", dir.file("missing/scene.json")}, 2, "missing/scene.json"},
       {{dir.file("nope.gltf"), "--scene-out", scene}, 2, "nope.gltf"},
@@ -307,6 +308,68 @@ TEST_F(BakeCli, SceneOutFailuresLeaveNothing) {
     EXPECT_NE(r.err.find(c.says), std::string::npos) << r.err;
     EXPECT_TRUE(fs::is_empty(dir.file("out"))) << "no output and no temporary: " << r.err;
   }
+}
+
+// --report with --scene-out: the run's keys at the top, one entry per mesh under "scene" with the
+// sections a -o report has (they agree with the files written); a failed run writes the report
+// with the error and nothing else.
+TEST_F(BakeCli, SceneOutReport) {
+  Dir dir;
+  const std::string in = writeSample(dir);
+  fs::create_directories(dir.file("out"));
+  const std::string scene = dir.file("out/scene.json"), report = dir.file("report.json");
+  const auto r = runBake({in, "--scene-out", scene, "--resolution", "16", "--report", report, "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(clitest::readAll(report));
+  EXPECT_EQ(j.at("status"), "ok");
+  EXPECT_EQ(j.at("output"), scene);
+  EXPECT_EQ(j.at("parameters").at("resolution"), 16);
+  for (const char* k : {"import", "voxelize", "levels", "redundant_nodes", "write", "total"})
+    EXPECT_TRUE(j.at("timings_seconds").contains(k)) << k;
+  EXPECT_GT(j.at("peak_memory_bytes").get<std::uint64_t>(), 0u);
+  // The singular node's warning of the import.
+  bool singular = false;
+  for (const auto& w : j.at("warnings")) singular = singular || w.get<std::string>().find("singular") != std::string::npos;
+  EXPECT_TRUE(singular) << j.at("warnings").dump();
+  const auto& sc = j.at("scene");
+  EXPECT_EQ(sc.at("objects"), 2);
+  EXPECT_EQ(sc.at("instances"), 3);
+  const auto& meshes = sc.at("meshes");
+  ASSERT_EQ(meshes.size(), 2u);
+  std::uint64_t triangles = 0;
+  for (const auto& m : meshes) {
+    const std::string path = m.at("path");
+    ASSERT_TRUE(fs::exists(path)) << path;
+    EXPECT_EQ(m.at("file").at("bytes").get<std::uint64_t>(), fs::file_size(path)) << path;
+    svo::format::MappedFile mf;
+    ASSERT_FALSE(svo::format::MappedFile::open(path, &mf)) << path;
+    ASSERT_EQ(m.at("levels").size(), mf.view().levelCount()) << path;
+    for (std::uint32_t l = 0; l < mf.view().levelCount(); ++l)
+      EXPECT_EQ(m.at("levels")[l].at("nodes").get<std::uint64_t>(), mf.view().level(l).node_count) << path << " " << l;
+    EXPECT_EQ(m.at("totals").at("leaf_voxels").get<std::uint64_t>(),
+              mf.view().level(mf.view().levelCount() - 1).node_count);
+    EXPECT_EQ(m.at("grid").at("resolution"), 16);
+    EXPECT_EQ(m.at("shape").at("mode"), "slab");
+    triangles += m.at("triangles").get<std::uint64_t>();
+  }
+  EXPECT_EQ(meshes[0].at("name"), "tet");
+  EXPECT_EQ(sc.at("triangles").get<std::uint64_t>(), triangles);
+
+  // A failure (a budget one mesh exceeds): the report says why; no scene file and no .svo.
+  fs::remove_all(dir.file("out"));
+  fs::create_directories(dir.file("out"));
+  const auto f = runBake({in, "--scene-out", scene, "--max-voxels", "10", "--report", report, "--quiet"});
+  EXPECT_EQ(f.code, 4) << f.err;
+  EXPECT_TRUE(fs::is_empty(dir.file("out")));
+  const auto e = nlohmann::json::parse(clitest::readAll(report));
+  EXPECT_EQ(e.at("status"), "error");
+  EXPECT_EQ(e.at("error").at("exit_code"), 4);
+  EXPECT_NE(e.at("error").at("message").get<std::string>().find("mesh 'tet'"), std::string::npos) << e.dump();
+  // An unwritable report is refused before any work, and nothing is written.
+  const auto u = runBake({in, "--scene-out", scene, "--report", dir.file("missing/r.json"), "--quiet"});
+  EXPECT_EQ(u.code, 2) << u.err;
+  EXPECT_NE(u.err.find("(the report)"), std::string::npos) << u.err;
+  EXPECT_TRUE(fs::is_empty(dir.file("out")));
 }
 
 TEST_F(BakeCli, SceneOutInterruptedLeavesNothing) {
