@@ -127,7 +127,7 @@ Error parseKeyframe(const std::string& file, const std::string& at, const json& 
   c.eye = k->eye;
   c.target = k->target;
   c.up = k->has_up ? k->up : perpendicular(k->target - k->eye);
-  if (std::string why = validateCamera(c); !why.empty()) return invalid(file, at, why);
+  if (std::string why = validateCamera(c).message; !why.empty()) return invalid(file, at, why);
   return {};
 }
 
@@ -272,7 +272,7 @@ Error KeyframePath::make(const std::vector<CameraKeyframe>& keys, const Camera& 
     c.target = target[i] = k.target;
     c.up = k.has_up ? k.up : base.up;
     c.fov_deg = p.fov_[i] = k.has_fov ? k.fov_deg : base.fov_deg;
-    if (std::string why = validateCamera(c); !why.empty()) {
+    if (std::string why = validateCamera(c).message; !why.empty()) {
       if (!k.has_up && why.find("up vector") != std::string::npos)
         why += " (its up " + vecText(base.up) + " is the default, --up or the up axis; give the keyframe an \"up\")";
       return invalid(name, "keyframes[" + std::to_string(i) + "]", why);
@@ -293,7 +293,7 @@ Error KeyframePath::make(const std::vector<CameraKeyframe>& keys, const Camera& 
   p.upC_ = {up, vecTangents(up, p.t_)};
   p.fovM_ = monotoneTangents(p.fov_, p.t_);
   for (int k = 0; k < frames; ++k) {
-    if (std::string why = validateCamera(p.camera(k)); !why.empty()) {
+    if (std::string why = validateCamera(p.camera(k)).message; !why.empty()) {
       std::string where = "frame " + std::to_string(k);
       if (m > 1) {
         const double f = static_cast<double>(k);

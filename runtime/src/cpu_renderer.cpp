@@ -17,12 +17,12 @@ namespace svo::runtime {
 
 std::unique_ptr<Renderer> makeCpuRenderer() { return std::make_unique<CpuRenderer>(); }
 
-std::string CpuRenderer::render(const SvoObject& object, const Camera& camera,
-                                const RenderOptions& options, Frame* frame) {
+Error CpuRenderer::render(const SvoObject& object, const Camera& camera,
+                          const RenderOptions& options, Frame* frame) {
   if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = std::chrono::steady_clock::now();
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
-  if (std::string e = validateOptions(object, options); !e.empty()) return e;
+  if (Error e = validateCamera(camera)) return e;
+  if (Error e = validateOptions(object, options)) return e;
 
   detail::Context cx;
   detail::BoxFracTable boxFrac;

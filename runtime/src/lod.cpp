@@ -98,35 +98,35 @@ double hysteresisDown(const LodParams& p) {
   return fillPolicy(p) ? 0.7 : 0.15;
 }
 
-std::string validateLodParams(const LodParams& p) {
+Error validateLodParams(const LodParams& p) {
   auto finite = [](double v) { return std::isfinite(v); };
   if (p.policy == LodPolicy::Distance) {
-    if (!finite(p.distance.levels)) return "distance levels (N) must be finite";
-    if (!finite(p.distance.spacing)) return "distance spacing (x) must be finite";
+    if (!finite(p.distance.levels)) return Error::make(ErrorCode::InvalidArgument, "distance levels (N) must be finite");
+    if (!finite(p.distance.spacing)) return Error::make(ErrorCode::InvalidArgument, "distance spacing (x) must be finite");
   }
-  if (!finite(p.pixel_target) || !(p.pixel_target > 0.0)) return "pixel target must be a finite number > 0";
+  if (!finite(p.pixel_target) || !(p.pixel_target > 0.0)) return Error::make(ErrorCode::InvalidArgument, "pixel target must be a finite number > 0");
   const FillRateParams& f = p.fill;
-  if (!finite(f.min_rate) || !(f.min_rate > 0.0)) return "fill min-rate must be a finite number > 0";
+  if (!finite(f.min_rate) || !(f.min_rate > 0.0)) return Error::make(ErrorCode::InvalidArgument, "fill min-rate must be a finite number > 0");
   if (!finite(f.max_rate) || !(f.max_rate >= 4.0 * f.min_rate))
-    return "fill max-rate must be finite and at least 4 x min-rate (else a level rise is undone at once)";
-  if (!finite(f.x) || f.x < 0.0) return "fill x must be a finite number >= 0";
+    return Error::make(ErrorCode::InvalidArgument, "fill max-rate must be finite and at least 4 x min-rate (else a level rise is undone at once)");
+  if (!finite(f.x) || f.x < 0.0) return Error::make(ErrorCode::InvalidArgument, "fill x must be a finite number >= 0");
   if (!finite(p.hysteresis_up) || p.hysteresis_up > 1.0 || !finite(p.hysteresis_down) || p.hysteresis_down > 1.0)
-    return "hysteresis must be finite and at most 1 level (negative: automatic)";
-  if (!finite(p.max_voxels_per_pixel)) return "max voxels per pixel must be finite";
-  if (p.reduction_stop_pixels < 1) return "reduction stop size must be at least 1 pixel";
-  if (p.approx_samples < 1 || p.approx_samples > 16) return "fill-approx samples must be 1 to 16 per pixel axis";
+    return Error::make(ErrorCode::InvalidArgument, "hysteresis must be finite and at most 1 level (negative: automatic)");
+  if (!finite(p.max_voxels_per_pixel)) return Error::make(ErrorCode::InvalidArgument, "max voxels per pixel must be finite");
+  if (p.reduction_stop_pixels < 1) return Error::make(ErrorCode::InvalidArgument, "reduction stop size must be at least 1 pixel");
+  if (p.approx_samples < 1 || p.approx_samples > 16) return Error::make(ErrorCode::InvalidArgument, "fill-approx samples must be 1 to 16 per pixel axis");
   if (!finite(p.max_lambda_step) || p.max_lambda_step < 0.0)
-    return "max lambda step must be a finite number >= 0 (0: no slew limit)";
+    return Error::make(ErrorCode::InvalidArgument, "max lambda step must be a finite number >= 0 (0: no slew limit)");
   return {};
 }
 
 // ---- Depth/id buffer ------------------------------------------------------------------------
-std::string packDepthIds(const Frame& frame, float nearDepth, float farDepth, DepthIdBuffer* out) {
+Error packDepthIds(const Frame& frame, float nearDepth, float farDepth, DepthIdBuffer* out) {
   const std::size_t n = static_cast<std::size_t>(frame.width) * frame.height;
   if (frame.depth.size() != n || frame.ids.size() != n)
-    return "frame has no depth or id buffer of its size (render with want_depth and want_ids)";
+    return Error::make(ErrorCode::InvalidArgument, "frame has no depth or id buffer of its size (render with want_depth and want_ids)");
   if (!std::isfinite(nearDepth) || !std::isfinite(farDepth) || !(farDepth > nearDepth))
-    return "depth range must be finite with near < far";
+    return Error::make(ErrorCode::InvalidArgument, "depth range must be finite with near < far");
   out->width = frame.width;
   out->height = frame.height;
   out->near_depth = nearDepth;
@@ -222,10 +222,11 @@ MinDepthPixel minDepthAtomic(const DepthIdBuffer& b, unsigned maxThreads) {
 // ---- Controller -----------------------------------------------------------------------------
 namespace {
 // validateLodParams plus what the controller's setup adds.
-std::string controllerParamsError(const LodParams& p, const Renderer* renderer) {
-  if (std::string e = validateLodParams(p); !e.empty()) return e;
+Error controllerParamsError(const LodParams& p, const Renderer* renderer) {
+  if (Error e = validateLodParams(p)) return e;
   if (p.policy == LodPolicy::FillAccurate && renderer == nullptr && !p.reuse_previous_frame)
-    return "fill-accurate needs a renderer for its depth/id pass (or reuse_previous_frame)";
+    return Error::make(ErrorCode::InvalidArgument,
+                       "fill-accurate needs a renderer for its depth/id pass (or reuse_previous_frame)");
   return {};
 }
 }  // namespace
@@ -238,14 +239,13 @@ LodController::LodController(const SvoObject& object, const LodParams& params, R
   }
   finest_ = object.finestLevel();
   filter_ = LodFilter(finest_, LodFilterParams::of(params));
-  error_ = controllerParamsError(params, renderer);
+  error_ = controllerParamsError(params, renderer).message;
 }
 
 Error LodController::setParams(const LodParams& params) {
   if (measure_.object() == nullptr || measure_.object()->empty())
     return Error::make(ErrorCode::InvalidArgument, "no object is open");
-  if (std::string e = controllerParamsError(params, measure_.renderer()); !e.empty())
-    return Error::make(ErrorCode::InvalidArgument, std::move(e));
+  if (Error e = controllerParamsError(params, measure_.renderer())) return e;
   const bool wasFill = lodPolicyUnit(measure_.params().policy).ownsLevel();
   measure_.setParams(params);
   filter_.setParams(LodFilterParams::of(params));
@@ -263,16 +263,17 @@ void LodController::reset() {
   frames_since_step_ = 0;
 }
 
-std::string LodController::evaluate(const Camera& camera, const Frame* previous, double* lambda, LodStats* stats) {
+Error LodController::evaluate(const Camera& camera, const Frame* previous, double* lambda, LodStats* stats) {
   const auto start = std::chrono::steady_clock::now();
-  if (!error_.empty()) return error_;
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
+  if (!error_.empty()) return Error::make(ErrorCode::InvalidArgument, error_);
+  if (Error e = validateCamera(camera)) return e;
   // The policies' projections are those of the symmetric pinhole; a sub-pixel shift (a TAA
   // jitter put into the matrix) changes no measurement noticeably, more would.
   if (camera.projection != Projection::Perspective)
-    return "LOD evaluation needs a perspective camera (set lambda yourself for orthographic views)";
+    return Error::make(ErrorCode::InvalidArgument,
+                       "LOD evaluation needs a perspective camera (set lambda yourself for orthographic views)");
   if (std::fabs(camera.shift_x) > 1.0 || std::fabs(camera.shift_y) > 1.0)
-    return "LOD evaluation needs a centred projection (shift of at most one pixel)";
+    return Error::make(ErrorCode::InvalidArgument, "LOD evaluation needs a centred projection (shift of at most one pixel)");
   const LodParams& params = measure_.params();
   const LodPolicyUnit& unit = lodPolicyUnit(params.policy);
   LodStats st;
@@ -285,7 +286,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     st.level = policy_.level;
     st.eval_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     if (stats) *stats = st;
-    return std::string();
+    return Error::none();
   };
   LodPolicyInput in;
   in.camera = &camera;
@@ -314,7 +315,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   if (!calibrated_ || projectionChanged) {
     st.flags |= kLodCalibrated;
     double target = 0.0;
-    if (std::string e = unit.calibrate(in, measure_, &policy_, &target); !e.empty()) return e;
+    if (Error e = unit.calibrate(in, measure_, &policy_, &target)) return e;
     st.target = target = clampLambda(target, finest_);
     LodFilterInput fin;
     fin.restart = true;
@@ -345,7 +346,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
 
   // 3. The policy's target, clamped and capped.
   double target = filter_.lambda();
-  if (std::string e = unit.target(in, measure_, &policy_, &target); !e.empty()) return e;
+  if (Error e = unit.target(in, measure_, &policy_, &target)) return e;
   target = clampLambda(target, finest_);
   if (capped && target > capLambda) {
     target = capLambda;

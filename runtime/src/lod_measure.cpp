@@ -274,8 +274,8 @@ bool LodMeasure::approxFillRate(const Camera& camera, std::uint32_t level, doubl
   return true;
 }
 
-std::string LodMeasure::depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out) {
-  if (!renderer_) return "fill-accurate needs a renderer for its depth/id pass";
+Error LodMeasure::depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out) {
+  if (!renderer_) return Error::make(ErrorCode::InvalidArgument, "fill-accurate needs a renderer for its depth/id pass");
   RenderOptions o;
   o.lambda = static_cast<double>(std::min(level, finest_));
   o.transition = Transition::Discrete;
@@ -284,8 +284,10 @@ std::string LodMeasure::depthIdPass(const Camera& camera, std::uint32_t level, D
   o.want_ids = true;
   o.count_voxels = false;
   o.max_threads = params_.max_threads;
-  if (std::string e = renderer_->render(*object_, camera, o, &pass_frame_); !e.empty())
-    return std::string(renderer_->name()) + " renderer: " + e;
+  if (Error e = renderer_->render(*object_, camera, o, &pass_frame_)) {
+    e.message = std::string(renderer_->name()) + " renderer: " + e.message;  // the renderer's code
+    return e;
+  }
   float n, f;
   boundsDepthRange(camera, &n, &f);
   return packDepthIds(pass_frame_, n, f, out);
@@ -358,7 +360,7 @@ bool LodMeasure::accurateFillRate(const DepthIdBuffer& b, std::uint32_t level, d
 }
 
 LodMeasure::Fill LodMeasure::measureFill(const Camera& camera, std::uint32_t level, const Frame* reuse, LodStats* st,
-                                 std::string* err) {
+                                         Error* err) {
   Fill m;
   if (params_.policy == LodPolicy::FillApprox) {
     bool sat = false;
@@ -372,7 +374,7 @@ LodMeasure::Fill LodMeasure::measureFill(const Camera& camera, std::uint32_t lev
   if (reusable) {
     float n, f;
     boundsDepthRange(camera, &n, &f);
-    if (packDepthIds(*reuse, n, f, &buffer_).empty()) {
+    if (packDepthIds(*reuse, n, f, &buffer_).ok()) {
       st->flags |= kLodReusedFrame;
       std::uint32_t rp = 0;
       m.ok = accurateFillRate(buffer_, level, &m.fill, &m.pattern, &rp,
@@ -387,8 +389,8 @@ LodMeasure::Fill LodMeasure::measureFill(const Camera& camera, std::uint32_t lev
     m.unavailable = true;
     return m;
   }
-  if (std::string e = depthIdPass(camera, level, &buffer_); !e.empty()) {
-    *err = e;
+  if (Error e = depthIdPass(camera, level, &buffer_)) {
+    *err = std::move(e);
     return m;
   }
   st->flags |= kLodSeparatePass;
@@ -402,17 +404,14 @@ LodMeasure::Fill LodMeasure::measureFill(const Camera& camera, std::uint32_t lev
 // accurateFillRate's result from a FillSource: the nearest pixel's node must be of `level` (the
 // pass draws that level); ParentQuarter counts the ids of its parent's children, which are
 // consecutive in the level (children are stored parent by parent).
-LodMeasure::Fill LodMeasure::fillFromSource(const Camera& camera, std::uint32_t level, LodStats* st,
-                                           std::string* err) {
+LodMeasure::Fill LodMeasure::fillFromSource(const Camera& camera, std::uint32_t level, LodStats* st, Error* err) {
   Fill m;
   level = std::min(level, finest_);
   float n, f;
   boundsDepthRange(camera, &n, &f);
   FillSample s;
-  if (std::string e = fill_source_->nearest(camera, level, n, f, params_.use_reduction, params_.reduction_stop_pixels,
-                                            &s);
-      !e.empty()) {
-    *err = e;
+  if (Error e = fill_source_->nearest(camera, level, n, f, params_.use_reduction, params_.reduction_stop_pixels, &s)) {
+    *err = std::move(e);
     return m;
   }
   st->flags |= kLodSeparatePass;
@@ -431,8 +430,8 @@ LodMeasure::Fill LodMeasure::fillFromSource(const Camera& camera, std::uint32_t 
     while (hi + 1 < p->size() && (*p)[static_cast<std::size_t>(hi + 1)] == parent) ++hi;
   }
   std::uint64_t count = 0;
-  if (std::string e = fill_source_->countIds(format::nodeId(level, lo), format::nodeId(level, hi), &count); !e.empty()) {
-    *err = e;
+  if (Error e = fill_source_->countIds(format::nodeId(level, lo), format::nodeId(level, hi), &count)) {
+    *err = std::move(e);
     return m;
   }
   m.ok = true;

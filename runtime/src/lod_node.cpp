@@ -7,22 +7,22 @@
 
 namespace svo::runtime {
 
-std::string nodeLodFor(const SvoObject& object, const LodParams& params, const Camera& camera, NodeLod* out) {
-  if (object.empty()) return "no object is open";
-  if (std::string e = validateLodParams(params); !e.empty()) return e;
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
+Error nodeLodFor(const SvoObject& object, const LodParams& params, const Camera& camera, NodeLod* out) {
+  if (object.empty()) return Error::make(ErrorCode::InvalidArgument, "no object is open");
+  if (Error e = validateLodParams(params)) return e;
+  if (Error e = validateCamera(camera)) return e;
   if (camera.projection != Projection::Perspective)
-    return "node-granular LOD needs a perspective camera (an orthographic one has one footprint everywhere: use "
-           "object granularity)";
+    return Error::make(ErrorCode::InvalidArgument, "node-granular LOD needs a perspective camera (an orthographic one has one footprint everywhere: use "
+           "object granularity)");
   const double S = object.cellSize(0);
   NodeLod n;
   n.enabled = true;
   switch (params.policy) {
     case LodPolicy::FillApprox:
     case LodPolicy::FillAccurate:
-      return std::string("the ") + lodPolicyName(params.policy) +
+      return Error::make(ErrorCode::InvalidArgument, std::string("the ") + lodPolicyName(params.policy) +
              " policy measures one pattern node for the whole object and has no per-node form; use screen-error "
-             "or distance with node granularity";
+             "or distance with node granularity");
     case LodPolicy::Distance:
       if (params.distance.form == DistanceForm::Linear) {
         const double N = params.distance.levels < 0.0 ? static_cast<double>(object.finestLevel()) : params.distance.levels;
@@ -40,7 +40,7 @@ std::string nodeLodFor(const SvoObject& object, const LodParams& params, const C
       break;
     }
   }
-  if (!std::isfinite(n.a) || !std::isfinite(n.b)) return "node LOD parameters are not finite for this camera";
+  if (!std::isfinite(n.a) || !std::isfinite(n.b)) return Error::make(ErrorCode::InvalidArgument, "node LOD parameters are not finite for this camera");
   *out = n;
   return {};
 }

@@ -82,28 +82,28 @@ bool lodParamTakesValue(std::string_view name) {
   return p != nullptr && p->kind != Kind::Switch;
 }
 
-std::string setLodParam(LodParams* lp, std::string_view name, std::string_view value) {
+Error setLodParam(LodParams* lp, std::string_view name, std::string_view value) {
   const ParamInfo* p = find(name);
   const std::string n = "--" + std::string(name);
-  if (!p) return "unknown LOD parameter '" + n + "'";
+  if (!p) return Error::make(ErrorCode::InvalidArgument, "unknown LOD parameter '" + n + "'");
   double d = 0.0;
   if (p->kind == Kind::Number || p->kind == Kind::Count) {
     if (!parseNumber(value, &d) || d < p->lo || d > p->hi || (p->kind == Kind::Count && d != std::floor(d))) {
       char range[96];
       std::snprintf(range, sizeof range, "%s between %g and %g", p->kind == Kind::Count ? "an integer" : "a number",
                     p->lo, p->hi);
-      return n + " needs " + range + " (got '" + std::string(value) + "')";
+      return Error::make(ErrorCode::InvalidArgument, n + " needs " + range + " (got '" + std::string(value) + "')");
     }
   }
   const std::string bad = n + " must be " + std::string(p->values) + " (got '" + std::string(value) + "')";
   if (name == "policy") {
-    if (!parseLodPolicy(value, &lp->policy)) return bad;
+    if (!parseLodPolicy(value, &lp->policy)) return Error::make(ErrorCode::InvalidArgument, bad);
   } else if (name == "distance-form") {
-    if (!parseDistanceForm(value, &lp->distance.form)) return bad;
+    if (!parseDistanceForm(value, &lp->distance.form)) return Error::make(ErrorCode::InvalidArgument, bad);
   } else if (name == "distance-levels") {
     lp->distance.levels = d;
   } else if (name == "distance-spacing") {
-    if (!(d > 0.0)) return n + " needs a number > 0";
+    if (!(d > 0.0)) return Error::make(ErrorCode::InvalidArgument, n + " needs a number > 0");
     lp->distance.spacing = d;
   } else if (name == "pixel-target") {
     lp->pixel_target = d;
@@ -114,11 +114,11 @@ std::string setLodParam(LodParams* lp, std::string_view name, std::string_view v
   } else if (name == "fill-x") {
     lp->fill.x = d;
   } else if (name == "fill-weight") {
-    if (!parseFillWeight(value, &lp->fill.weight)) return bad;
+    if (!parseFillWeight(value, &lp->fill.weight)) return Error::make(ErrorCode::InvalidArgument, bad);
   } else if (name == "estimator") {
     if (value == "parent-quarter") lp->estimator = FillEstimator::ParentQuarter;
     else if (value == "node") lp->estimator = FillEstimator::Node;
-    else return bad;
+    else return Error::make(ErrorCode::InvalidArgument, bad);
   } else if (name == "approx-samples") {
     lp->approx_samples = static_cast<std::uint32_t>(d);
   } else if (name == "reuse-frame") {
@@ -126,7 +126,7 @@ std::string setLodParam(LodParams* lp, std::string_view name, std::string_view v
   } else if (name == "min-search") {
     if (value == "atomic") lp->use_reduction = false;
     else if (value == "reduction") lp->use_reduction = true;
-    else return bad;
+    else return Error::make(ErrorCode::InvalidArgument, bad);
   } else if (name == "reduction-stop") {
     lp->reduction_stop_pixels = static_cast<std::uint64_t>(d);
   } else if (name == "min-pixels") {
@@ -144,7 +144,7 @@ std::string setLodParam(LodParams* lp, std::string_view name, std::string_view v
   } else if (name == "fallback") {
     if (value == "hold") lp->fallback = LodFallback::Hold;
     else if (value == "screen-error") lp->fallback = LodFallback::ScreenError;
-    else return bad;
+    else return Error::make(ErrorCode::InvalidArgument, bad);
   }
   return {};
 }

@@ -23,12 +23,12 @@ double fallbackTarget(const LodPolicyInput& in, const LodMeasure& m) {
 class GeometricUnit : public LodPolicyUnit {
  public:
   explicit GeometricUnit(bool distance) : distance_(distance) {}
-  std::string calibrate(const LodPolicyInput& in, LodMeasure& m, LodPolicyState* s, double* target) const override {
+  Error calibrate(const LodPolicyInput& in, LodMeasure& m, LodPolicyState* s, double* target) const override {
     *target = lambdaOf(in, m);
     s->level = levelOf(*target, m.finest());
     return {};
   }
-  std::string target(const LodPolicyInput& in, LodMeasure& m, LodPolicyState*, double* target) const override {
+  Error target(const LodPolicyInput& in, LodMeasure& m, LodPolicyState*, double* target) const override {
     *target = lambdaOf(in, m);
     return {};
   }
@@ -44,8 +44,8 @@ class GeometricUnit : public LodPolicyUnit {
 // Eq. 4 and 5 over LodMeasure::measureFill (fill-approx or fill-accurate by the parameters).
 class FillUnit : public LodPolicyUnit {
  public:
-  std::string calibrate(const LodPolicyInput& in, LodMeasure& m, LodPolicyState* s, double* target) const override;
-  std::string target(const LodPolicyInput& in, LodMeasure& m, LodPolicyState* s, double* target) const override;
+  Error calibrate(const LodPolicyInput& in, LodMeasure& m, LodPolicyState* s, double* target) const override;
+  Error target(const LodPolicyInput& in, LodMeasure& m, LodPolicyState* s, double* target) const override;
   bool ownsLevel() const override { return true; }
 };
 
@@ -53,7 +53,7 @@ double fillTarget(std::uint32_t level, double y, std::uint32_t finest) {
   return level >= finest ? static_cast<double>(finest) : static_cast<double>(level) + std::min(y, 1.0 - kBelowNext);
 }
 
-std::string FillUnit::calibrate(const LodPolicyInput& in, LodMeasure& ms, LodPolicyState* s, double* target) const {
+Error FillUnit::calibrate(const LodPolicyInput& in, LodMeasure& ms, LodPolicyState* s, double* target) const {
   const Camera& camera = *in.camera;
   LodStats* st = in.stats;
   const std::uint32_t finest = ms.finest();
@@ -65,10 +65,11 @@ std::string FillUnit::calibrate(const LodPolicyInput& in, LodMeasure& ms, LodPol
   double bestFill = -1.0;
   std::uint32_t bestPattern = 0;
   for (std::uint32_t l = 0; l <= finest; ++l) {
-    std::string err;
+    Error err;
     const LodMeasure::Fill m = ms.measureFill(camera, l, nullptr, st, &err);
-    if (!err.empty()) return err;
-    if (m.unavailable) return "fill-accurate calibration needs a renderer for its depth/id passes";
+    if (err) return err;
+    if (m.unavailable)
+      return Error::make(ErrorCode::InvalidArgument, "fill-accurate calibration needs a renderer for its depth/id passes");
     if (!m.ok) {
       // No node of this level on screen (or the approximate node crosses the eye plane): the
       // coarser levels seen so far are only boxes reaching into an empty view. Degenerate.
@@ -93,7 +94,7 @@ std::string FillUnit::calibrate(const LodPolicyInput& in, LodMeasure& ms, LodPol
   return {};
 }
 
-std::string FillUnit::target(const LodPolicyInput& in, LodMeasure& ms, LodPolicyState* s, double* target) const {
+Error FillUnit::target(const LodPolicyInput& in, LodMeasure& ms, LodPolicyState* s, double* target) const {
   const Camera& camera = *in.camera;
   const Frame* previous = in.previous;
   LodStats* st = in.stats;
@@ -101,9 +102,9 @@ std::string FillUnit::target(const LodPolicyInput& in, LodMeasure& ms, LodPolicy
   const std::uint32_t riseLimit = std::min(in.rise_limit, finest);
   const FillRateParams& fp = ms.params().fill;
   std::uint32_t& level = s->level;
-  std::string err;
+  Error err;
   LodMeasure::Fill m = ms.measureFill(camera, level, previous, st, &err);
-  if (!err.empty()) return err;
+  if (err) return err;
   if (!m.ok) {
     st->flags |= kLodFallback;
     *target = fallbackTarget(in, ms);
@@ -122,7 +123,7 @@ std::string FillUnit::target(const LodPolicyInput& in, LodMeasure& ms, LodPolicy
         const double before = m.fill;
         --level;
         m = ms.measureFill(camera, level, previous, st, &err);
-        if (!err.empty()) return err;
+        if (err) return err;
         if (!m.ok) {
           m.fill = 4.0 * before;  // a parent covers about 4 children's pixels
           break;
@@ -143,7 +144,7 @@ std::string FillUnit::target(const LodPolicyInput& in, LodMeasure& ms, LodPolicy
         const LodMeasure::Fill coarser = m;
         ++level;
         m = ms.measureFill(camera, level, previous, st, &err);
-        if (!err.empty()) return err;
+        if (err) return err;
         if (!m.ok) {
           // Nothing of the finer level on screen: this step is undone; if it was the first,
           // the frame is degenerate (the coarser node was a box reaching into an empty view).

@@ -6,14 +6,16 @@
 
 namespace svo::runtime {
 
-format::Error SvoObject::open(const std::string& path, SvoObject* out, bool fullValidation) {
+// The format's status becomes the runtime's code through fromFormat (IoError stays IoError,
+// every validation failure is InvalidFile); the message is the format's.
+Error SvoObject::open(const std::string& path, SvoObject* out, bool fullValidation) {
   *out = SvoObject();
   auto mapped = std::make_unique<format::MappedFile>();
-  if (format::Error e = format::MappedFile::open(path, mapped.get())) return e;
+  if (format::Error e = format::MappedFile::open(path, mapped.get())) return fromFormat(e);
   if (fullValidation) {
     if (format::Error e = mapped->view().validateFull()) {
       e.message = path + ": " + e.message;
-      return e;
+      return fromFormat(e);
     }
   }
   SvoObject o;
@@ -24,19 +26,19 @@ format::Error SvoObject::open(const std::string& path, SvoObject* out, bool full
   return {};
 }
 
-format::Error SvoObject::fromBytes(std::vector<std::uint8_t> bytes, SvoObject* out,
-                                   bool fullValidation, const std::string& name) {
+Error SvoObject::fromBytes(std::vector<std::uint8_t> bytes, SvoObject* out, bool fullValidation,
+                           const std::string& name) {
   *out = SvoObject();
   auto buffer = std::make_unique<std::vector<std::uint8_t>>(std::move(bytes));
   auto view = std::make_unique<format::View>();
   if (format::Error e = format::View::parse(buffer->data(), buffer->size(), view.get())) {
     e.message = name + ": " + e.message;
-    return e;
+    return fromFormat(e);
   }
   if (fullValidation) {
     if (format::Error e = view->validateFull()) {
       e.message = name + ": " + e.message;
-      return e;
+      return fromFormat(e);
     }
   }
   SvoObject o;
@@ -48,11 +50,11 @@ format::Error SvoObject::fromBytes(std::vector<std::uint8_t> bytes, SvoObject* o
   return {};
 }
 
-format::Error SvoObject::validateFull() const {
-  if (!view_) return format::Error{format::Status::InvalidArgument, "no object is open"};
+Error SvoObject::validateFull() const {
+  if (!view_) return Error::make(ErrorCode::InvalidArgument, "no object is open");
   format::Error e = view_->validateFull();
   if (e) e.message = name_ + ": " + e.message;
-  return e;
+  return fromFormat(e);
 }
 
 namespace {
@@ -129,7 +131,7 @@ std::uint64_t SvoObject::extraResidentBytes() const {
 Error openObject(const std::string& path, std::shared_ptr<const SvoObject>* out, bool fullValidation) {
   if (!out) return Error::make(ErrorCode::InvalidArgument, "openObject needs somewhere to put the object");
   auto obj = std::make_shared<SvoObject>();
-  if (format::Error e = SvoObject::open(path, obj.get(), fullValidation)) return fromFormat(e);
+  if (Error e = SvoObject::open(path, obj.get(), fullValidation)) return e;
   *out = std::move(obj);
   return {};
 }

@@ -81,7 +81,7 @@ Error parseTransform(const std::string& file, const std::string& where, const js
     return invalid(file, where,
                    "is not affine: the last row (elements 3, 7, 11, 15 in column-major order) must be 0 0 0 1");
   }
-  if (std::string why = t.validate(); !why.empty()) return invalid(file, where, why);
+  if (std::string why = t.validate().message; !why.empty()) return invalid(file, where, why);
   *out = t;
   return {};
 }
@@ -277,8 +277,7 @@ Error loadSceneFile(const std::string& path, Scene* out, SceneFileInfo* info, bo
       obj = it->second;
     } else {
       auto fresh = std::make_shared<SvoObject>();
-      if (format::Error fe = SvoObject::open(resolved, fresh.get(), fullValidation)) {
-        Error e = fromFormat(fe);
+      if (Error e = SvoObject::open(resolved, fresh.get(), fullValidation)) {
         if (e.code != ErrorCode::IoError) e.code = ErrorCode::InvalidFile;
         e.message = at + ": " + e.message;
         return e;
@@ -358,7 +357,7 @@ Error sceneFileText(const SceneFileDescription& d, std::string* out) {
     const SceneFileInstance& si = d.instances[i];
     const std::string at = "instances[" + std::to_string(i) + "]";
     if (si.object >= d.objects.size()) return bad(at + ".object", "index " + std::to_string(si.object) + " out of range");
-    if (std::string why = si.transform.validate(); !why.empty()) return bad(at + ".transform", why);
+    if (std::string why = si.transform.validate().message; !why.empty()) return bad(at + ".transform", why);
     std::string n;
     if (!str(d.objects[si.object].name, &n)) return bad(at, "the object name is not valid UTF-8");
     text += (i ? ",\n    " : "\n    ") + std::string("{\"object\": ") + n + ", \"id\": " + std::to_string(si.id);

@@ -61,21 +61,20 @@ struct SceneLod::Entry {
   std::vector<double> est;  // per drawn level, of the last evaluate()
 };
 
-std::string validateSceneLodParams(const SceneLodParams& p) {
-  if (std::string e = validateLodParams(p.lod); !e.empty()) return e;
-  if (!finiteDouble(p.budget_ms) || p.budget_ms < 0.0) return "budget ms must be a finite number >= 0 (0: off)";
-  if (!finiteDouble(p.ms_gain) || !(p.ms_gain > 0.0) || p.ms_gain > 1.0) return "ms gain must be in (0, 1]";
+Error validateSceneLodParams(const SceneLodParams& p) {
+  if (Error e = validateLodParams(p.lod)) return e;
+  if (!finiteDouble(p.budget_ms) || p.budget_ms < 0.0) return Error::make(ErrorCode::InvalidArgument, "budget ms must be a finite number >= 0 (0: off)");
+  if (!finiteDouble(p.ms_gain) || !(p.ms_gain > 0.0) || p.ms_gain > 1.0) return Error::make(ErrorCode::InvalidArgument, "ms gain must be in (0, 1]");
   return {};
 }
 
 SceneLod::SceneLod(const SceneLodParams& params, Renderer* renderer) : params_(params), renderer_(renderer) {
-  error_ = validateSceneLodParams(params);
+  error_ = validateSceneLodParams(params).message;
 }
 SceneLod::~SceneLod() = default;
 
 Error SceneLod::setParams(const SceneLodParams& params) {
-  if (std::string e = validateSceneLodParams(params); !e.empty())
-    return Error::make(ErrorCode::InvalidArgument, std::move(e));
+  if (Error e = validateSceneLodParams(params)) return e;
   // Every controller must accept the parameters before any changes (all-or-nothing).
   if (params.lod.policy == LodPolicy::FillAccurate && renderer_ == nullptr && !params.lod.reuse_previous_frame)
     return Error::make(ErrorCode::InvalidArgument,
@@ -132,7 +131,7 @@ Error SceneLod::evaluate(const Scene& scene, const Camera& cam, const SceneStats
   const auto start = std::chrono::steady_clock::now();
   if (!error_.empty()) return Error::make(ErrorCode::InvalidArgument, error_);
   if (!lambdas) return Error::make(ErrorCode::InvalidArgument, "no output vector for the lambdas");
-  if (std::string e = validateCamera(cam); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (Error e = validateCamera(cam)) return e;
 
   const std::size_t slots = scene.instanceSlots();
   entries_.resize(slots);  // slots past the end: their instances are gone
@@ -225,8 +224,10 @@ Error SceneLod::evaluate(const Scene& scene, const Camera& cam, const SceneStats
       ctlPrev = &scratch_;
     }
     double target = 0.0;
-    if (std::string e = ctl.evaluate(oc, ctlPrev, &target, &il.lod); !e.empty())
-      return Error::make(ErrorCode::InvalidArgument, "instance " + std::to_string(h) + ": " + e);
+    if (Error e = ctl.evaluate(oc, ctlPrev, &target, &il.lod)) {
+      e.message = "instance " + std::to_string(h) + ": " + e.message;  // the controller's code
+      return e;
+    }
 
     // G: world footprint of the root cell, conservative under non-uniform scale (s_max).
     const SvoObject& o = *obj;
@@ -365,15 +366,17 @@ Error SceneLod::evaluate(const Scene& scene, const Camera& cam, const SceneStats
 }
 
 Error sceneNodeLods(const Scene& scene, const LodParams& params, const Camera& world, std::vector<NodeLod>* out) {
-  if (std::string e = validateCamera(world); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (Error e = validateCamera(world)) return e;
   std::vector<NodeLod> v(scene.instanceSlots());
   for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
     const InstanceRecord& r = scene.instance(h);
     if (!r.alive || !r.visible) continue;
     const SvoObject& obj = scene.object(r.object);
     NodeLod n;
-    if (std::string e = nodeLodFor(obj, params, SceneLod::objectCamera(world, r.to_object), &n); !e.empty())
-      return Error::make(ErrorCode::InvalidArgument, "instance handle " + std::to_string(h) + ": " + e);
+    if (Error e = nodeLodFor(obj, params, SceneLod::objectCamera(world, r.to_object), &n)) {
+      e.message = "instance handle " + std::to_string(h) + ": " + e.message;
+      return e;
+    }
     const double smax = maxStretch(r.to_world), sinv = maxStretch(r.to_object);
     const double smin = sinv > 0.0 ? 1.0 / sinv : 0.0;
     if (!(smax > 0.0) || !(smin > 0.0) || !std::isfinite(smax) || !std::isfinite(smin))

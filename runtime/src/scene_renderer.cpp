@@ -197,9 +197,9 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
                                     const RenderTargets& targets, SceneStats* stats) {
   const auto start = std::chrono::steady_clock::now();
   const RenderOptions& base = options.base;
-  if (std::string e = validateBasis(view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
-  if (std::string e = validateTargets(targets, view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
-  if (std::string e = validateShading(base.shading); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (Error e = validateBasis(view)) return e;
+  if (Error e = validateTargets(targets, view)) return e;
+  if (Error e = validateShading(base.shading)) return e;
   if (base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition is not available for scenes (use paper, center or discrete)");
@@ -835,7 +835,7 @@ std::unique_ptr<SceneRenderer> makeCpuSceneRenderer() { return std::make_unique<
 Error renderSceneToFrame(SceneRenderer& renderer, const Scene& scene, const CameraBasis& view,
                          const SceneRenderOptions& options, Frame* frame, SceneStats* stats) {
   if (!frame) return Error::make(ErrorCode::InvalidArgument, "no frame to render into");
-  if (std::string e = validateBasis(view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (Error e = validateBasis(view)) return e;
   const auto start = std::chrono::steady_clock::now();
   const std::uint32_t W = view.width, H = view.height;
   const std::size_t n = static_cast<std::size_t>(W) * H;

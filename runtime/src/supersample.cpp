@@ -29,30 +29,30 @@ std::string sizeText(std::uint64_t w, std::uint64_t h) { return std::to_string(w
 
 }  // namespace
 
-std::string validateSupersample(const Camera& camera, unsigned k) {
+Error validateSupersample(const Camera& camera, unsigned k) {
   if (k < 1 || k > kMaxSupersample)
-    return "supersampling factor " + std::to_string(k) + " is outside 1.." + std::to_string(kMaxSupersample);
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
+    return Error::make(ErrorCode::InvalidArgument, "supersampling factor " + std::to_string(k) + " is outside 1.." + std::to_string(kMaxSupersample));
+  if (Error e = validateCamera(camera)) return e;
   const std::uint64_t W = std::uint64_t{camera.width} * k, H = std::uint64_t{camera.height} * k;
   if (W > kMaxImageSide || H > kMaxImageSide || W * H > kMaxImagePixels)
-    return "supersampling " + std::to_string(k) + "x" + std::to_string(k) + " of a " +
+    return Error::make(ErrorCode::InvalidArgument, "supersampling " + std::to_string(k) + "x" + std::to_string(k) + " of a " +
            sizeText(camera.width, camera.height) + " image renders " + sizeText(W, H) +
            " samples, beyond the renderers' limit of " + std::to_string(kMaxImageSide) +
-           " per side and 2^26 in all";
+           " per side and 2^26 in all");
   return {};
 }
 
-std::string boxFilterFrame(const Frame& big, unsigned k, unsigned max_threads, Frame* out) {
+Error boxFilterFrame(const Frame& big, unsigned k, unsigned max_threads, Frame* out) {
   if (k < 1 || k > kMaxSupersample)
-    return "supersampling factor " + std::to_string(k) + " is outside 1.." + std::to_string(kMaxSupersample);
+    return Error::make(ErrorCode::InvalidArgument, "supersampling factor " + std::to_string(k) + " is outside 1.." + std::to_string(kMaxSupersample));
   if (big.width == 0 || big.height == 0 || big.width % k != 0 || big.height % k != 0)
-    return "a " + sizeText(big.width, big.height) + " frame does not divide into " + std::to_string(k) + "x" +
-           std::to_string(k) + " blocks";
+    return Error::make(ErrorCode::InvalidArgument, "a " + sizeText(big.width, big.height) + " frame does not divide into " + std::to_string(k) + "x" +
+           std::to_string(k) + " blocks");
   const std::size_t n = static_cast<std::size_t>(big.width) * big.height;
   const bool depth = !big.depth.empty(), ids = !big.ids.empty();
   if (big.color.size() != 3 * n || big.coverage.size() != n || (depth && big.depth.size() != n) ||
       (ids && big.ids.size() != n))
-    return "the frame's buffers do not match its " + sizeText(big.width, big.height) + " size";
+    return Error::make(ErrorCode::InvalidArgument, "the frame's buffers do not match its " + sizeText(big.width, big.height) + " size");
 
   const std::uint32_t W = big.width / k, H = big.height / k;
   prepareFrame(W, H, depth, ids, out);
@@ -97,10 +97,10 @@ std::string boxFilterFrame(const Frame& big, unsigned k, unsigned max_threads, F
   return {};
 }
 
-std::string renderSupersampled(Renderer& renderer, const SvoObject& object, const Camera& camera,
-                               const RenderOptions& options, unsigned k, Frame* frame) {
+Error renderSupersampled(Renderer& renderer, const SvoObject& object, const Camera& camera,
+                         const RenderOptions& options, unsigned k, Frame* frame) {
   const auto start = std::chrono::steady_clock::now();
-  if (std::string e = validateSupersample(camera, k); !e.empty()) return e;
+  if (Error e = validateSupersample(camera, k)) return e;
   if (k == 1) return renderer.render(object, camera, options, frame);
   Camera bigCam = camera;
   bigCam.width = camera.width * k;
@@ -113,8 +113,8 @@ std::string renderSupersampled(Renderer& renderer, const SvoObject& object, cons
   RenderOptions o = options;
   o.want_depth = options.want_depth || options.want_ids;
   Frame big;
-  if (std::string e = renderer.render(object, bigCam, o, &big); !e.empty()) return e;
-  if (std::string e = boxFilterFrame(big, k, options.max_threads, frame); !e.empty()) return e;
+  if (Error e = renderer.render(object, bigCam, o, &big)) return e;
+  if (Error e = boxFilterFrame(big, k, options.max_threads, frame)) return e;
   if (!options.want_depth) frame->depth.clear();
   frame->stats.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return {};

@@ -133,18 +133,19 @@ EGLContext createOn(EGLDisplay display, bool debug, std::string* why) {
 
 }  // namespace
 
-std::unique_ptr<GlContext> GlContext::create(const ContextOptions& options, std::string* error) {
-  std::string dummy;
+std::unique_ptr<GlContext> GlContext::create(const ContextOptions& options, Error* error) {
+  Error dummy;
   if (error == nullptr) error = &dummy;
-  error->clear();
+  *error = Error::none();
   const char* client = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
   if (client == nullptr) {
-    *error = "EGL offers no client extensions (EGL 1.5 or EGL_EXT_client_extensions needed): " +
-             eglErrorName(eglGetError());
+    *error = Error::make(ErrorCode::Unsupported,
+                         "EGL offers no client extensions (EGL 1.5 or EGL_EXT_client_extensions needed): " +
+                             eglErrorName(eglGetError()));
     return nullptr;
   }
   if (!hasExtension(client, "EGL_EXT_platform_base")) {
-    *error = "EGL lacks EGL_EXT_platform_base: no headless platform can be selected";
+    *error = Error::make(ErrorCode::Unsupported, "EGL lacks EGL_EXT_platform_base: no headless platform can be selected");
     return nullptr;
   }
   std::vector<std::string> tried;
@@ -271,7 +272,8 @@ std::unique_ptr<GlContext> GlContext::create(const ContextOptions& options, std:
   }
   std::string joined;
   for (const std::string& t : tried) joined += (joined.empty() ? "" : "; ") + t;
-  *error = "no headless OpenGL 4.5 context could be created (" + (joined.empty() ? std::string("nothing tried") : joined) + ")";
+  *error = Error::make(ErrorCode::Unsupported, "no headless OpenGL 4.5 context could be created (" +
+                                                   (joined.empty() ? std::string("nothing tried") : joined) + ")");
   return nullptr;
 }
 

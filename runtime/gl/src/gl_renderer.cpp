@@ -27,6 +27,14 @@ namespace svo::runtime::gl {
 
 const char* pipelineName(Pipeline p) { return p == Pipeline::Raster ? "raster" : "compute"; }
 
+namespace {
+// The codes of this backend's failures (error.h): a GL error or a refused binding is the
+// backend's, a GPU limit is Unsupported, a bad argument the caller's.
+Error glFailure(std::string m) { return Error::make(ErrorCode::BackendFailure, std::move(m)); }
+Error unsupported(std::string m) { return Error::make(ErrorCode::Unsupported, std::move(m)); }
+Error invalidArgument(std::string m) { return Error::make(ErrorCode::InvalidArgument, std::move(m)); }
+}  // namespace
+
 bool parsePipeline(std::string_view s, Pipeline* out) {
   if (s == "raster") *out = Pipeline::Raster;
   else if (s == "compute") *out = Pipeline::Compute;
@@ -134,7 +142,7 @@ struct GlRenderer::Impl {
   // ray caster (object and node granularity) and the raster program.
   GLuint prog_trace_slab = 0, prog_trace_node_slab = 0, prog_raster_slab = 0;
   GLint max_compute_blocks = 0, max_vertex_blocks = 0, max_bindings = 0;
-  std::string slabPrograms(Pipeline pipeline, bool node, GLuint* out);
+  Error slabPrograms(Pipeline pipeline, bool node, GLuint* out);
   GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0, cube = 0, beam = 0;
   GLuint node_ubo = 0;  // NodeUniforms, uniform binding 1
   std::uint64_t seen_bytes = 0, beam_bytes = 0;
@@ -187,7 +195,7 @@ struct GlRenderer::Impl {
     tw = th = 0;
   }
 
-  std::string ensureTargets(std::uint32_t w, std::uint32_t h) {
+  Error ensureTargets(std::uint32_t w, std::uint32_t h) {
     if (w == tw && h == th && fbo != 0) return {};
     destroyTargets();
     tex_color = makeTexture(GL_RGBA8UI, w, h);
@@ -210,7 +218,7 @@ struct GlRenderer::Impl {
       char buf[96];
       std::snprintf(buf, sizeof buf, "render target of %ux%u is incomplete (status 0x%04x)", w, h,
                     static_cast<unsigned>(status));
-      return buf;
+      return glFailure(buf);
     }
     tw = w;
     th = h;
@@ -280,24 +288,24 @@ struct GlRenderer::Impl {
   MinDepth atomicResolve(bool need_min_pass);
   std::uint64_t countId(std::uint32_t lo, std::uint32_t hi);
   std::uint64_t coveredByQuery();
-  std::string renderPass(Pipeline pipeline, const Pass& p, FrameStats* st);
-  std::string framePass(Pipeline pipeline, const SvoObject& object, const Camera& camera,
-                        const RenderOptions& options, FrameStats* st);
+  Error renderPass(Pipeline pipeline, const Pass& p, FrameStats* st);
+  Error framePass(Pipeline pipeline, const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                  FrameStats* st);
 };
 
 // The slab variant of the program a frame of `pipeline` (node: node granularity) runs,
 // compiled on first use; or why this GL cannot run it.
-std::string GlRenderer::Impl::slabPrograms(Pipeline pipeline, bool node, GLuint* out) {
+Error GlRenderer::Impl::slabPrograms(Pipeline pipeline, bool node, GLuint* out) {
   using shaders::kCommon;
   using shaders::kSlab;
   using shaders::kSlabOn;
   const GLint needed = pipeline == Pipeline::Compute ? kSlabComputeBlocks : kSlabVertexBlocks;
   const GLint offered = pipeline == Pipeline::Compute ? max_compute_blocks : max_vertex_blocks;
   if (offered < needed || max_bindings <= static_cast<GLint>(kBindSlabs))
-    return std::string("drawing the file's voxel shapes (slabs) needs ") + std::to_string(needed) + " " +
-           (pipeline == Pipeline::Compute ? "compute" : "vertex") + " storage blocks and binding " +
-           std::to_string(kBindSlabs) + "; this GL offers " + std::to_string(offered) + " blocks and " +
-           std::to_string(max_bindings) + " bindings (render with voxel_shape cube)";
+    return unsupported(std::string("drawing the file's voxel shapes (slabs) needs ") + std::to_string(needed) + " " +
+                       (pipeline == Pipeline::Compute ? "compute" : "vertex") + " storage blocks and binding " +
+                       std::to_string(kBindSlabs) + "; this GL offers " + std::to_string(offered) + " blocks and " +
+                       std::to_string(max_bindings) + " bindings (render with voxel_shape cube)");
   GLuint* p = pipeline == Pipeline::Raster ? &prog_raster_slab : node ? &prog_trace_node_slab : &prog_trace_slab;
   if (*p == 0) {
     std::vector<std::pair<GLenum, std::vector<const char*>>> stages;
@@ -310,7 +318,7 @@ std::string GlRenderer::Impl::slabPrograms(Pipeline pipeline, bool node, GLuint*
     else
       stages = {{GL_COMPUTE_SHADER, {kCommon, kSlabOn, shaders::kNodeLod, kSlab, shaders::kTraceCompute}}};
     const char* name = pipeline == Pipeline::Raster ? "raster-slab" : node ? "trace-node-slab" : "trace-slab";
-    if (std::string e = compileProgram(stages, name, p); !e.empty()) return e;
+    if (std::string e = compileProgram(stages, name, p); !e.empty()) return glFailure(e);
   }
   *out = *p;
   return {};
@@ -435,8 +443,8 @@ GlRenderer::~GlRenderer() {
   if (m.vao != 0) glDeleteVertexArrays(1, &m.vao);
 }
 
-std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::string* error) {
-  std::string dummy;
+std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, Error* error) {
+  Error dummy;
   if (error == nullptr) error = &dummy;
   std::unique_ptr<GlContext> ctx = GlContext::create(options.context, error);
   if (!ctx) return nullptr;
@@ -444,7 +452,7 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
   r->pipeline_ = options.pipeline;
   GlContext::Binding bind(*r->ctx_);
   if (!bind.ok()) {
-    *error = bind.error();
+    *error = glFailure(bind.error());
     return nullptr;
   }
   Impl& m = *r->impl_;
@@ -459,13 +467,13 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
   m.max_vertex_blocks = maxVertexBlocks;
   glGetIntegerv(GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS, &m.max_bindings);
   if (maxComputeBlocks < 12) {
-    *error = "the GL implementation offers " + std::to_string(maxComputeBlocks) +
-             " compute storage blocks; 12 are needed (the ray caster with its tile beam)";
+    *error = unsupported("the GL implementation offers " + std::to_string(maxComputeBlocks) +
+                         " compute storage blocks; 12 are needed (the ray caster with its tile beam)");
     return nullptr;
   }
   if (maxBlocks < 11 || maxVertexBlocks < 11) {
-    *error = "the GL implementation offers " + std::to_string(maxVertexBlocks) + " vertex and " +
-             std::to_string(maxBlocks) + " fragment storage blocks; 11 are needed";
+    *error = unsupported("the GL implementation offers " + std::to_string(maxVertexBlocks) + " vertex and " +
+                         std::to_string(maxBlocks) + " fragment storage blocks; 11 are needed");
     return nullptr;
   }
   using shaders::kCommon;
@@ -496,7 +504,7 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
   };
   for (const P& p : progs) {
     if (std::string e = compileProgram(p.stages, p.name, p.out); !e.empty()) {
-      *error = e;
+      *error = glFailure(e);
       return nullptr;
     }
   }
@@ -524,13 +532,13 @@ std::unique_ptr<GlRenderer> GlRenderer::create(const GlOptions& options, std::st
   glCreateFramebuffers(1, &m.empty_fbo);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
   if (std::string e = r->ctx_->takeErrors(); !e.empty()) {
-    *error = "OpenGL errors while setting up the renderer: " + e;
+    *error = glFailure("OpenGL errors while setting up the renderer: " + e);
     return nullptr;
   }
   return r;
 }
 
-std::unique_ptr<Renderer> makeGlRenderer(const GlOptions& options, std::string* error) {
+std::unique_ptr<Renderer> makeGlRenderer(const GlOptions& options, Error* error) {
   return GlRenderer::create(options, error);
 }
 
@@ -538,26 +546,30 @@ const char* GlRenderer::name() const { return pipeline_ == Pipeline::Raster ? "g
 
 const ContextInfo& GlRenderer::contextInfo() const { return ctx_->info(); }
 
-std::string GlRenderer::checkComputeShader(const std::string& source, const char* name) {
+Error GlRenderer::checkComputeShader(const std::string& source, const char* name) {
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
-  if (!bind.ok()) return bind.error();
+  if (!bind.ok()) return glFailure(bind.error());
   GLuint prog = 0;
   std::string e = compileProgram({{GL_COMPUTE_SHADER, {source.c_str()}}}, name, &prog);
   if (prog != 0) glDeleteProgram(prog);
   ctx_->takeErrors();  // a failed compile is reported above, not as a GL error
-  return e;
+  return Error::fromMessage(std::move(e), ErrorCode::BackendFailure);
 }
 
-std::string GlRenderer::upload(const SvoObject& object) {
-  if (object.empty()) return "no object is open";
+Error GlRenderer::upload(const SvoObject& object) {
+  if (object.empty()) return invalidArgument("no object is open");
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
-  if (!bind.ok()) return bind.error();
+  if (!bind.ok()) return glFailure(bind.error());
   GpuObject* o = nullptr;
-  std::string e = impl_->objects.get(object, pipeline_ == Pipeline::Raster, &o);
-  if (std::string g = ctx_->takeErrors(); e.empty() && !g.empty()) e = "OpenGL error during upload: " + g;
-  return e;
+  // The cache's refusals are GPU limits (a level over the storage-block size, more nodes than
+  // ids address); a file full validation passed cannot have inconsistent masks.
+  const std::string e = impl_->objects.get(object, pipeline_ == Pipeline::Raster, &o);
+  const std::string g = ctx_->takeErrors();
+  if (!e.empty()) return unsupported(e);
+  if (!g.empty()) return glFailure("OpenGL error during upload: " + g);
+  return {};
 }
 
 void GlRenderer::evict(const SvoObject& object) {
@@ -613,18 +625,19 @@ GpuTimes GlRenderer::lastGpuTimes() const {
 namespace {
 
 // The camera's and the options' checks, as CpuRenderer makes them, and what `pipeline` cannot draw.
-std::string validateFrame(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                          Pipeline pipeline) {
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
+Error validateFrame(const SvoObject& object, const Camera& camera, const RenderOptions& options, Pipeline pipeline) {
+  if (Error e = validateCamera(camera)) return e;
   if (camera.projection != Projection::Perspective || camera.shift_x != 0.0 || camera.shift_y != 0.0 ||
       camera.jitter_x != 0.0 || camera.jitter_y != 0.0 || camera.near_depth != 0.0 ||
       camera.far_depth != std::numeric_limits<double>::infinity())
-    return "the GL backend draws the symmetric perspective camera only (no orthographic, off-centre, jittered or "
-           "near/far-clipped camera; the CPU backend draws them)";
+    return unsupported(
+        "the GL backend draws the symmetric perspective camera only (no orthographic, off-centre, jittered or "
+        "near/far-clipped camera; the CPU backend draws them)");
   if (options.node_lod.enabled && pipeline == Pipeline::Raster)
-    return "the GL raster pipeline draws object-granular LOD only: it submits one fixed list of boxes of one level "
-           "per frame, and a per-node cut would need a pass building that list (node granularity: the compute "
-           "pipeline or the CPU backend)";
+    return unsupported(
+        "the GL raster pipeline draws object-granular LOD only: it submits one fixed list of boxes of one level "
+        "per frame, and a per-node cut would need a pass building that list (node granularity: the compute "
+        "pipeline or the CPU backend)");
   return validateOptions(object, options);
 }
 
@@ -642,9 +655,9 @@ void gridDepthRange(const Bounds& g, const CameraBasis& b, float* zmin, float* z
 
 }  // namespace
 
-// Renders into the targets (no read-back). Returns an error string or empty; fills the stats
+// Renders into the targets (no read-back). Returns ok or why not; fills the stats
 // that the GPU counts.
-std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, FrameStats* st) {
+Error GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, FrameStats* st) {
   Impl& m = *this;
   const SvoObject& object = *p.object;
   const Camera& camera = *p.camera;
@@ -656,10 +669,11 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
   const bool slabs = drawsSlabs(object, options);
   GLuint slabProg = 0;
   if (slabs)
-    if (std::string e = m.slabPrograms(pipeline, nodeMode, &slabProg); !e.empty()) return e;
+    if (Error e = m.slabPrograms(pipeline, nodeMode, &slabProg)) return e;
   GpuObject* o = nullptr;
-  if (std::string e = m.objects.get(object, pipeline == Pipeline::Raster, &o, slabs); !e.empty()) return e;
-  if (std::string e = m.ensureTargets(camera.width, camera.height); !e.empty()) return e;
+  if (std::string e = m.objects.get(object, pipeline == Pipeline::Raster, &o, slabs); !e.empty())
+    return unsupported(e);  // a GPU limit (see upload())
+  if (Error e = m.ensureTargets(camera.width, camera.height)) return e;
 
   const CameraBasis basis = cameraBasis(camera);
   NodeUniforms nu{};
@@ -697,9 +711,9 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
     for (std::uint32_t l = 0; l + 1 < o->levels; ++l) instances += 8 * o->nodes[l];
     if (options.count_voxels && (instances >= 0xFFFFFFFFull || align16((instances + 1 + 31) / 32 * 4) >
                                                                    static_cast<std::uint64_t>(m.objects.max_ssbo)))
-      return "counting the distinct boxes of a node-granular frame needs one bit per box of every level (" +
-             std::to_string(instances) + "), more than this GPU's storage-block limit or 32-bit keys allow; "
-             "render with count_voxels off";
+      return unsupported("counting the distinct boxes of a node-granular frame needs one bit per box of every level (" +
+                         std::to_string(instances) + "), more than this GPU's storage-block limit or 32-bit keys allow; "
+                         "render with count_voxels off");
     glNamedBufferSubData(m.node_ubo, 0, sizeof nu, &nu);
   }
   if (pipeline == Pipeline::Raster) {
@@ -794,8 +808,8 @@ std::string GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, Frame
 
 // The frame pass of render() and draw(), with the renderer locked and its context current:
 // depth codes over the grid's view-depth range, no atomic minimum.
-std::string GlRenderer::Impl::framePass(Pipeline pipeline, const SvoObject& object, const Camera& camera,
-                                        const RenderOptions& options, FrameStats* st) {
+Error GlRenderer::Impl::framePass(Pipeline pipeline, const SvoObject& object, const Camera& camera,
+                                  const RenderOptions& options, FrameStats* st) {
   const CameraBasis basis = cameraBasis(camera);
   float zmin = 0.0f, zmax = 0.0f;
   gridDepthRange(object.gridBounds(), basis, &zmin, &zmax);
@@ -805,38 +819,38 @@ std::string GlRenderer::Impl::framePass(Pipeline pipeline, const SvoObject& obje
   return renderPass(pipeline, p, st);
 }
 
-std::string GlRenderer::draw(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                             FrameStats* stats) {
+Error GlRenderer::draw(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                       FrameStats* stats) {
   if (options.transition == Transition::CrossFade)
-    return "the cross-fade transition blends two read-back images: use render(), not draw()";
+    return invalidArgument("the cross-fade transition blends two read-back images: use render(), not draw()");
   const auto start = Clock::now();
-  if (std::string e = validateFrame(object, camera, options, pipeline_); !e.empty()) return e;
+  if (Error e = validateFrame(object, camera, options, pipeline_)) return e;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
-  if (!bind.ok()) return bind.error();
+  if (!bind.ok()) return glFailure(bind.error());
   FrameStats st;
-  if (std::string e = impl_->framePass(pipeline_, object, camera, options, &st); !e.empty()) {
+  if (Error e = impl_->framePass(pipeline_, object, camera, options, &st)) {
     ctx_->takeErrors();
     return e;
   }
   glFinish();
-  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during rendering: " + e;
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error during rendering: " + e);
   st.render_ms = msSince(start);
   *stats = st;
   return {};
 }
 
-std::string GlRenderer::render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                               Frame* frame) {
+Error GlRenderer::render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                         Frame* frame) {
   if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = Clock::now();
-  if (std::string e = validateFrame(object, camera, options, pipeline_); !e.empty()) return e;
+  if (Error e = validateFrame(object, camera, options, pipeline_)) return e;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
-  if (!bind.ok()) return bind.error();
+  if (!bind.ok()) return glFailure(bind.error());
   Impl& m = *impl_;
   FrameStats st;
-  if (std::string e = impl_->framePass(pipeline_, object, camera, options, &st); !e.empty()) {
+  if (Error e = impl_->framePass(pipeline_, object, camera, options, &st)) {
     ctx_->takeErrors();
     return e;
   }
@@ -853,7 +867,7 @@ std::string GlRenderer::render(const SvoObject& object, const Camera& camera, co
     depth.resize(n);
     glGetTextureImage(m.tex_depth, 0, GL_RED, GL_FLOAT, static_cast<GLsizei>(n * 4), depth.data());
   }
-  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during rendering: " + e;
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error during rendering: " + e);
   frame->color.resize(3 * n);
   frame->coverage.resize(n);
   if (options.want_depth) frame->depth.resize(n);
@@ -876,36 +890,36 @@ std::string GlRenderer::render(const SvoObject& object, const Camera& camera, co
   return {};
 }
 
-std::string GlRenderer::measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                                       float near_depth, float far_depth, MinDepthMethod method,
-                                       std::uint64_t reduction_stop_pixels, PatternMeasure* out) {
-  if (std::string e = validateFrame(object, camera, options, pipeline_); !e.empty()) return e;
+Error GlRenderer::measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                                 float near_depth, float far_depth, MinDepthMethod method,
+                                 std::uint64_t reduction_stop_pixels, PatternMeasure* out) {
+  if (Error e = validateFrame(object, camera, options, pipeline_)) return e;
   if (!(std::isfinite(near_depth) && std::isfinite(far_depth) && far_depth > near_depth))
-    return "depth range must be finite with near < far";
+    return invalidArgument("depth range must be finite with near < far");
   {
     std::lock_guard<std::mutex> lock(mutex_);
     GlContext::Binding bind(*ctx_);
-    if (!bind.ok()) return bind.error();
+    if (!bind.ok()) return glFailure(bind.error());
     RenderOptions o = options;
     o.count_voxels = false;
     Pass p{&object, &camera, &o, near_depth, far_depth, method == MinDepthMethod::Atomic};
     FrameStats st;
-    if (std::string e = impl_->renderPass(pipeline_, p, &st); !e.empty()) {
+    if (Error e = impl_->renderPass(pipeline_, p, &st)) {
       ctx_->takeErrors();
       return e;
     }
-    if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during the depth-and-id pass: " + e;
+    if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error during the depth-and-id pass: " + e);
   }
   return measureLastFrame(method, reduction_stop_pixels, out);
 }
 
-std::string GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t reduction_stop_pixels,
-                                         PatternMeasure* out) {
+Error GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t reduction_stop_pixels,
+                                   PatternMeasure* out) {
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
-  if (!bind.ok()) return bind.error();
+  if (!bind.ok()) return glFailure(bind.error());
   Impl& m = *impl_;
-  if (!m.have_last) return "no frame has been rendered yet";
+  if (!m.have_last) return invalidArgument("no frame has been rendered yet");
   const auto start = Clock::now();
   *out = PatternMeasure{};
   out->near_depth = m.last_near;
@@ -932,39 +946,38 @@ std::string GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t re
   out->wall_ms = msSince(start);
   out->timer_ms = m.timer_sum;
   m.times.eval_ms = m.timer_sum;
-  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error during the measurement: " + e;
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error during the measurement: " + e);
   return {};
 }
 
-std::string GlRenderer::countLastFrameIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) {
+Error GlRenderer::countLastFrameIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) {
   *pixels = 0;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
-  if (!bind.ok()) return bind.error();
+  if (!bind.ok()) return glFailure(bind.error());
   Impl& m = *impl_;
-  if (!m.have_last) return "no frame has been rendered yet";
+  if (!m.have_last) return invalidArgument("no frame has been rendered yet");
   const std::uint32_t size[4] = {m.tw, m.th, 0, 0};
   glNamedBufferSubData(m.ubo, offsetof(FrameUniforms, size), sizeof size, size);
   m.bindCommon();
   m.timerReset();
   *pixels = m.countId(first_id, last_id);
   m.times.eval_ms = m.timer_sum;
-  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error counting ids: " + e;
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error counting ids: " + e);
   return {};
 }
 
-std::string GlFillSource::nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
-                                  bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) {
+Error GlFillSource::nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
+                            bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) {
   *out = FillSample{};
   RenderOptions o;
   o.lambda = level;
   o.transition = Transition::Discrete;
   o.rounding = Rounding::Floor;
   PatternMeasure pm;
-  if (std::string e = renderer_->measurePattern(*object_, camera, o, near_depth, far_depth,
-                                                reduction ? MinDepthMethod::Reduction : MinDepthMethod::Atomic,
-                                                reduction_stop_pixels, &pm);
-      !e.empty())
+  if (Error e = renderer_->measurePattern(*object_, camera, o, near_depth, far_depth,
+                                          reduction ? MinDepthMethod::Reduction : MinDepthMethod::Atomic,
+                                          reduction_stop_pixels, &pm))
     return e;
   out->found = pm.min.found;
   out->id = pm.min.id;
@@ -972,16 +985,16 @@ std::string GlFillSource::nearest(const Camera& camera, std::uint32_t level, flo
   return {};
 }
 
-std::string GlFillSource::countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) {
+Error GlFillSource::countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) {
   return renderer_->countLastFrameIds(first_id, last_id, pixels);
 }
 
-std::string GlRenderer::readDepthIds(DepthIdImage* out) {
+Error GlRenderer::readDepthIds(DepthIdImage* out) {
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
-  if (!bind.ok()) return bind.error();
+  if (!bind.ok()) return glFailure(bind.error());
   Impl& m = *impl_;
-  if (!m.have_last) return "no frame has been rendered yet";
+  if (!m.have_last) return invalidArgument("no frame has been rendered yet");
   const std::size_t n = static_cast<std::size_t>(m.tw) * m.th;
   std::vector<std::uint32_t> rg(2 * n);
   glGetTextureImage(m.tex_depthid, 0, GL_RG_INTEGER, GL_UNSIGNED_INT, static_cast<GLsizei>(rg.size() * 4), rg.data());
@@ -993,19 +1006,18 @@ std::string GlRenderer::readDepthIds(DepthIdImage* out) {
   for (std::uint32_t y = 0; y < m.th; ++y)
     std::memcpy(&out->rg[2 * static_cast<std::size_t>(y) * m.tw], &rg[2 * static_cast<std::size_t>(m.th - 1 - y) * m.tw],
                 2 * m.tw * sizeof(std::uint32_t));
-  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error reading the target: " + e;
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error reading the target: " + e);
   return {};
 }
 
-std::string GlRenderer::approximatePatternPixels(const Camera& camera, const glm::vec3& center, float cell,
-                                                 std::uint64_t max_viewport_pixels, std::uint64_t* pixels,
-                                                 bool* ok) {
+Error GlRenderer::approximatePatternPixels(const Camera& camera, const glm::vec3& center, float cell,
+                                           std::uint64_t max_viewport_pixels, std::uint64_t* pixels, bool* ok) {
   *pixels = 0;
   *ok = false;
-  if (std::string e = validateCamera(camera); !e.empty()) return e;
+  if (Error e = validateCamera(camera)) return e;
   if (!(cell > 0.0f) || !std::isfinite(cell) || !std::isfinite(center.x) || !std::isfinite(center.y) ||
       !std::isfinite(center.z))
-    return "approximate pattern node needs a finite centre and a positive cell size";
+    return invalidArgument("approximate pattern node needs a finite centre and a positive cell size");
   const CameraBasis b = cameraBasis(camera);
   const glm::vec3 lo = center - glm::vec3(0.5f * cell), hi = center + glm::vec3(0.5f * cell);
   // Pixel rectangle of the projected corners (pixel centres at x + 0.5), one pixel of margin.
@@ -1028,15 +1040,15 @@ std::string GlRenderer::approximatePatternPixels(const Camera& camera, const glm
   const double rw = ix1 - ix0, rh = iy1 - iy0;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
-  if (!bind.ok()) return bind.error();
+  if (!bind.ok()) return glFailure(bind.error());
   Impl& m = *impl_;
   GLint maxW = 0, maxH = 0;
   glGetIntegerv(GL_MAX_FRAMEBUFFER_WIDTH, &maxW);
   glGetIntegerv(GL_MAX_FRAMEBUFFER_HEIGHT, &maxH);
   if (rw * rh > static_cast<double>(max_viewport_pixels) || rw > maxW || rh > maxH || std::fabs(ix0) > 1e9 ||
       std::fabs(iy0) > 1e9)
-    return "approximate pattern node projects to " + std::to_string(static_cast<long long>(rw)) + "x" +
-           std::to_string(static_cast<long long>(rh)) + " pixels, over the viewport limit";
+    return unsupported("approximate pattern node projects to " + std::to_string(static_cast<long long>(rw)) + "x" +
+                       std::to_string(static_cast<long long>(rh)) + " pixels, over the viewport limit");
   FrameUniforms u{};
   set3(u.eye, b.eye);
   set3(u.forward, b.forward);
@@ -1073,7 +1085,7 @@ std::string GlRenderer::approximatePatternPixels(const Camera& camera, const glm
   GLuint64 samples = 0;
   glGetQueryObjectui64v(m.query, GL_QUERY_RESULT, &samples);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
-  if (std::string e = ctx_->takeErrors(); !e.empty()) return "OpenGL error in the approximate pattern node: " + e;
+  if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error in the approximate pattern node: " + e);
   *pixels = samples;
   *ok = true;
   return {};

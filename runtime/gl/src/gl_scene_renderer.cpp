@@ -271,7 +271,7 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   if (base.node_lod.enabled || !options.node_lods.empty())
     return Error::make(ErrorCode::Unsupported,
                        "node-granular LOD is drawn by the CPU renderers only (not the GL scene renderer)");
-  if (std::string e = validateShading(base.shading); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (Error e = validateShading(base.shading)) return e;
   if (!options.lambdas.empty() && options.lambdas.size() != scene.instanceSlots())
     return Error::make(ErrorCode::InvalidArgument, "lambdas has " + std::to_string(options.lambdas.size()) +
                                                        " entries for " + std::to_string(scene.instanceSlots()) +

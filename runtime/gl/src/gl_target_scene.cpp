@@ -79,10 +79,10 @@ std::unique_ptr<SceneRenderer> GlTargetSceneRenderer::create(const GlSceneRender
   Error dummy;
   if (error == nullptr) error = &dummy;
   *error = Error::none();
-  std::string why;
+  Error why;
   std::unique_ptr<GlContext> ctx = GlContext::create(options.context, &why);
   if (!ctx) {
-    *error = Error::make(ErrorCode::Unsupported, "no OpenGL context: " + why);
+    *error = Error::make(why.code, "no OpenGL context: " + why.message);
     return nullptr;
   }
   std::unique_ptr<GlTargetSceneRenderer> r(new GlTargetSceneRenderer());
@@ -161,8 +161,8 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
   const auto start = std::chrono::steady_clock::now();
   std::lock_guard<std::mutex> lock(mutex_);
   // ---- Checks before anything is drawn or written (the rest are GlSceneRenderer's) ----
-  if (std::string e = validateBasis(view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
-  if (std::string e = validateTargets(targets, view); !e.empty()) return Error::make(ErrorCode::InvalidArgument, e);
+  if (Error e = validateBasis(view)) return e;
+  if (Error e = validateTargets(targets, view)) return e;
   if (options.base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition is not available for scenes (use paper, center or discrete)");

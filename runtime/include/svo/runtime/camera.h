@@ -48,8 +48,8 @@ struct Camera {
   double jitter_x = 0.0, jitter_y = 0.0;
 };
 
-// Empty when the camera is usable, else one sentence naming the bad field.
-std::string validateCamera(const Camera& camera);
+// Ok when the camera is usable, else InvalidArgument with one sentence naming the bad field.
+Error validateCamera(const Camera& camera);
 
 // The camera's orthonormal basis and the per-pixel ray rule. Pixel (x, y), with y = 0 the top
 // row, shoots the ray eye + t * d where
@@ -106,14 +106,13 @@ CameraBasis cameraBasis(const Camera& camera);
 // column-major float[16] as glm::value_ptr gives them, for a width x height image. Near and
 // far follow from the matrix (reversed-Z and infinite-far matrices included: whichever of the
 // two planes is nearer is near). Empty on success, else one sentence (a singular or sheared view
-// matrix, a projection of another shape, non-finite entries, a bad image size).
+// matrix, a projection of another shape, non-finite entries, a bad image size), code InvalidArgument.
 // `clip` says which clip-space depth range the matrix was made for (GL's default [-1, 1], or
 // [0, 1] for glClipControl(..., GL_ZERO_TO_ONE) and most reversed-Z setups): near and far are
 // where z_ndc reaches its two ends.
 enum class ClipDepth { NegativeOneToOne, ZeroToOne };
-std::string basisFromMatrices(const float view[16], const float projection[16], std::uint32_t width,
-                              std::uint32_t height, CameraBasis* out,
-                              ClipDepth clip = ClipDepth::NegativeOneToOne);
+Error basisFromMatrices(const float view[16], const float projection[16], std::uint32_t width,
+                        std::uint32_t height, CameraBasis* out, ClipDepth clip = ClipDepth::NegativeOneToOne);
 
 // ---- Depth output --------------------------------------------------------------------------
 // Linear: the view-axis depth t (world units; +infinity on background), as Frame::depth has

@@ -155,8 +155,8 @@ struct LodParams {
   bool recalibrate_on_projection_change = true;
   unsigned max_threads = 0;  // for the controller's own parallel loops; 0 = scheduler's choice
 };
-// Empty when the parameters are usable, else one sentence naming the bad field.
-std::string validateLodParams(const LodParams& p);
+// Ok when the parameters are usable, else InvalidArgument with one sentence naming the bad field.
+Error validateLodParams(const LodParams& p);
 // The backlash widths in use (LodParams::hysteresis_up/down, or their automatic values).
 double hysteresisUp(const LodParams& p);
 double hysteresisDown(const LodParams& p);
@@ -168,8 +168,8 @@ double hysteresisDown(const LodParams& p);
 bool isLodParam(std::string_view name);
 bool lodParamTakesValue(std::string_view name);
 // Sets the named field from `value` (strict: the whole string must parse, numbers finite and in
-// range; C locale). Returns an empty string, or why not (naming the parameter).
-std::string setLodParam(LodParams* p, std::string_view name, std::string_view value);
+// range; C locale). Returns ok, or InvalidArgument saying why not (naming the parameter).
+Error setLodParam(LodParams* p, std::string_view name, std::string_view value);
 std::string lodParamHelp();
 
 // Flags in LodStats::flags.
@@ -202,8 +202,8 @@ enum LodFlag : std::uint32_t {
 // No temporal filter: lambda is a function of the current camera only, continuous as the camera
 // moves; the controller's backlash, dwell and voxel cap act on one object-wide value and are not
 // used. A camera cut changes every node's lambda at once.
-// Empty on success, else why not.
-std::string nodeLodFor(const SvoObject& object, const LodParams& params, const Camera& camera, NodeLod* out);
+// Ok on success, else InvalidArgument saying why not.
+Error nodeLodFor(const SvoObject& object, const LodParams& params, const Camera& camera, NodeLod* out);
 
 // What one evaluate() call did; cheap to copy. For svo-render's per-frame statistics.
 struct LodStats {
@@ -235,8 +235,8 @@ struct DepthIdBuffer {
   std::vector<std::uint32_t> rg;
 };
 // Packs a Frame's depth and ids (both must be present and width*height long; near < far,
-// finite). Returns an empty string, or why it could not.
-std::string packDepthIds(const Frame& frame, float near_depth, float far_depth, DepthIdBuffer* out);
+// finite). Returns ok, or InvalidArgument saying why it could not.
+Error packDepthIds(const Frame& frame, float near_depth, float far_depth, DepthIdBuffer* out);
 
 // The pixel of minimum (R, G), lexicographic: nearest depth, ties to the smaller id.
 struct MinDepthPixel {
@@ -270,10 +270,10 @@ class FillSource {
   // Renders the depth/id pass of `level` (Transition::Discrete, Rounding::Floor) for `camera`,
   // depth over [near_depth, far_depth], and finds its minimum by reduction (2x2 passes until at
   // most reduction_stop_pixels remain) or atomic minimum.
-  virtual std::string nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
-                              bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) = 0;
+  virtual Error nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
+                        bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) = 0;
   // Pixels of that pass whose id lies in [first_id, last_id].
-  virtual std::string countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) = 0;
+  virtual Error countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) = 0;
 };
 
 // ---- Measurements of one object ---------------------------------------------------------------
@@ -302,7 +302,7 @@ class LodMeasure {
   bool approxFillRate(const Camera& camera, std::uint32_t level, double* fill, bool* saturated = nullptr) const;
   bool accurateFillRate(const DepthIdBuffer& buffer, std::uint32_t level, double* fill, std::uint32_t* pattern_id,
                         std::uint32_t* reduction_passes = nullptr, std::uint32_t max_id_level = 0xFFFFFFFFu);
-  std::string depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out);
+  Error depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out);
 
   // The fill rate of the pattern node of `level` under params().policy (FillApprox or
   // FillAccurate): fill-accurate reads `reuse` (the previous frame) when reuse_previous_frame is
@@ -314,10 +314,11 @@ class LodMeasure {
     double fill = 0.0;         // pixels
     std::uint32_t pattern = 0; // format::nodeId of the pattern node (fill-accurate)
   };
-  Fill measureFill(const Camera& camera, std::uint32_t level, const Frame* reuse, LodStats* stats, std::string* err);
+  // *err: ok, or why the measurement failed (the renderer's or the FillSource's error).
+  Fill measureFill(const Camera& camera, std::uint32_t level, const Frame* reuse, LodStats* stats, Error* err);
 
  private:
-  Fill fillFromSource(const Camera& camera, std::uint32_t level, LodStats* stats, std::string* err);
+  Fill fillFromSource(const Camera& camera, std::uint32_t level, LodStats* stats, Error* err);
   const std::vector<std::uint32_t>* parents(std::uint32_t level);  // level >= 1
   // Index at `level` of the ancestor of node `id`; false when the id is invalid or coarser.
   bool ancestor(std::uint32_t id, std::uint32_t level, std::uint64_t* index);
@@ -359,13 +360,13 @@ class LodPolicyUnit {
   virtual ~LodPolicyUnit() = default;
   // Calibration (section 6): the first target, with no history; sets state->level. Fill
   // policies scan the pattern node of every level; degenerate input gives screen error and
-  // kLodFallback. Returns an empty string, or why no target was produced.
-  virtual std::string calibrate(const LodPolicyInput& in, LodMeasure& measure, LodPolicyState* state,
-                                double* target) const = 0;
+  // kLodFallback. Returns ok, or why no target was produced.
+  virtual Error calibrate(const LodPolicyInput& in, LodMeasure& measure, LodPolicyState* state,
+                          double* target) const = 0;
   // Every later frame. Degenerate input sets kLodFallback and gives the fallback's target
   // (LodFallback: the current lambda, or screen error).
-  virtual std::string target(const LodPolicyInput& in, LodMeasure& measure, LodPolicyState* state,
-                             double* target) const = 0;
+  virtual Error target(const LodPolicyInput& in, LodMeasure& measure, LodPolicyState* state,
+                       double* target) const = 0;
   // True when state->level is the policy's own (Eq. 5); otherwise the caller keeps it at the
   // floor of the lambda drawn.
   virtual bool ownsLevel() const = 0;
@@ -459,11 +460,10 @@ class LodController {
   // Computes this frame's lambda into *lambda (in [0, finest]) and the statistics into *stats
   // (optional). `previous` is the frame rendered with the previous call's lambda (or null):
   // used for the maximum boundary and, with reuse_previous_frame, as the depth/id source (it
-  // must then carry depth and ids; a frame of another size is not reused). Returns an empty
-  // string, or why no lambda was produced (bad camera, controller error, renderer failure);
-  // *lambda is then unchanged.
-  std::string evaluate(const Camera& camera, const Frame* previous, double* lambda,
-                       LodStats* stats = nullptr);
+  // must then carry depth and ids; a frame of another size is not reused). Returns ok, or why
+  // no lambda was produced: InvalidArgument for a bad camera or a controller that cannot run
+  // (error()), else the renderer's or FillSource's error; *lambda is then unchanged.
+  Error evaluate(const Camera& camera, const Frame* previous, double* lambda, LodStats* stats = nullptr);
 
   // Forgets all state: the next evaluate() calibrates again.
   void reset();
@@ -512,7 +512,7 @@ class LodController {
     return measure_.accurateFillRate(buffer, level, fill, pattern_id, reduction_passes, max_id_level);
   }
   // Renders the depth/id pass of `level` (Discrete, Floor) and packs it; needs a renderer.
-  std::string depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out) {
+  Error depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out) {
     return measure_.depthIdPass(camera, level, out);
   }
   // View-axis depth range of the bounds' corners, near clamped to >= 0.

@@ -43,18 +43,19 @@ class SvoObject {
   // time independent of the payload); with `fullValidation` (the default) also checksums,
   // padding, masks against counts, ranks and fade indices (one linear pass over the file).
   // Renderers follow child and fade indices, which only the full validation proves in bounds:
-  // pass false only for files this process wrote or has already validated. Status IoError means the
-  // file could not be read; any other status means it is not a valid .svo. Messages name the
-  // file. On failure *out is left empty.
-  static format::Error open(const std::string& path, SvoObject* out, bool fullValidation = true);
+  // pass false only for files this process wrote or has already validated. Code IoError means the
+  // file could not be read, InvalidFile that it is not a valid .svo (fromFormat of the format's
+  // status; the message is the format's, naming the file). On failure *out is left empty.
+  static Error open(const std::string& path, SvoObject* out, bool fullValidation = true);
 
   // Takes ownership of an in-memory .svo image (e.g. format::serialize output) and validates it
   // the same way; `name` is used in messages.
-  static format::Error fromBytes(std::vector<std::uint8_t> bytes, SvoObject* out,
-                                 bool fullValidation = true, const std::string& name = "<memory>");
+  static Error fromBytes(std::vector<std::uint8_t> bytes, SvoObject* out, bool fullValidation = true,
+                         const std::string& name = "<memory>");
 
-  // Runs the full validation on an already opened object.
-  format::Error validateFull() const;
+  // Runs the full validation on an already opened object: InvalidFile naming the file, or
+  // InvalidArgument on an empty object.
+  Error validateFull() const;
 
   // Every accessor is safe on an empty object (default-constructed, moved from, or left empty by
   // a failed open): no levels, a zero header, empty level views, zero directions, zero bounds.

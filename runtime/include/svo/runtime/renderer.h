@@ -140,9 +140,10 @@ struct Shading {
   bool two_sided = true;
 };
 
-// Empty when the shading is usable (the direction of the active mode finite, with a length
-// between 1e-15 and 1e15; ambient and diffuse finite and >= 0), else one sentence.
-std::string validateShading(const Shading& shading);
+// Ok when the shading is usable (the direction of the active mode finite, with a length
+// between 1e-15 and 1e15; ambient and diffuse finite and >= 0), else InvalidArgument with one
+// sentence.
+Error validateShading(const Shading& shading);
 
 // View-dependent LOD (RenderOptions::node_lod; docs/RUNTIME.md "Node granularity"). Instead of one
 // lambda for the whole object, every node walked gets its own lambda from its distance d: the
@@ -243,27 +244,28 @@ struct Frame {
   FrameStats stats;
 };
 
-// Empty when the options suit `object`, else one sentence.
-std::string validateOptions(const SvoObject& object, const RenderOptions& options);
+// Ok when the options suit `object`, else InvalidArgument with one sentence.
+Error validateOptions(const SvoObject& object, const RenderOptions& options);
 
 class Renderer {
  public:
   virtual ~Renderer() = default;
   virtual const char* name() const = 0;
-  // Renders `object` seen by `camera` into *frame (buffers resized as needed). Returns an
-  // empty string on success, else why nothing was rendered (bad camera or options, backend
-  // failure); *frame is then unspecified. Output is deterministic: identical inputs give
+  // Renders `object` seen by `camera` into *frame (buffers resized as needed). Returns ok on
+  // success, else why nothing was rendered (error.h): InvalidArgument for a bad camera, options
+  // or an empty object, Unsupported for input the backend cannot handle (a GPU limit),
+  // BackendFailure for a GL error, OutOfMemory; *frame is then unspecified. Output is deterministic: identical inputs give
   // identical images for any thread count. Whether concurrent calls on one renderer are
   // allowed is up to the backend (the CPU renderer allows them).
-  virtual std::string render(const SvoObject& object, const Camera& camera,
-                             const RenderOptions& options, Frame* frame) = 0;
+  virtual Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                       Frame* frame) = 0;
 };
 
 // Transition::CrossFade for any backend: renders discrete levels L and L+1 of options.lambda
 // through `backend` (options.transition set to Discrete, rounding Floor) and blends them as the
 // header comment says. Backends call it from render() when options.transition is CrossFade;
 // same return contract as Renderer::render. frame->stats.render_ms is the wall time of both.
-std::string renderCrossFade(Renderer& backend, const SvoObject& object, const Camera& camera,
-                            const RenderOptions& options, Frame* frame);
+Error renderCrossFade(Renderer& backend, const SvoObject& object, const Camera& camera,
+                      const RenderOptions& options, Frame* frame);
 
 }  // namespace svo::runtime

@@ -44,8 +44,8 @@ struct Transform {
   Transform operator*(const Transform& b) const;  // this * b: b applied first
   glm::vec3 point(const glm::vec3& p) const;
   glm::vec3 vector(const glm::vec3& v) const;
-  // Empty when usable (finite, affine, invertible), else one sentence.
-  std::string validate() const;
+  // Ok when usable (finite, affine, invertible), else InvalidArgument with one sentence.
+  Error validate() const;
   // Inverse of a valid transform.
   Transform inverse() const;
   bool isIdentity() const;
@@ -164,8 +164,8 @@ struct RenderTargets {
   // depth convention, ids 0, coverage 0). Off: draw over what is there (compositing).
   bool clear = false;
 };
-// Empty when the targets are usable with `basis`, else one sentence.
-std::string validateTargets(const RenderTargets& targets, const CameraBasis& basis);
+// Ok when the targets are usable with `basis`, else InvalidArgument with one sentence.
+Error validateTargets(const RenderTargets& targets, const CameraBasis& basis);
 // The pixels a render touches, the rule every scene renderer applies: the viewport (the whole
 // surface when w = h = 0) ∩ scissor ∩ surface, as camera pixels [x0, x1) x [y0, y1); camera
 // pixel (x, y) is target pixel (viewport.x + x, viewport.y + y). Empty when x0 >= x1 or
@@ -179,10 +179,10 @@ TargetRegion targetRegion(const RenderTargets& targets, std::uint32_t width, std
 // The depth a cleared pixel holds in the targets' convention (what glClearDepth would hold):
 // +infinity for linear depth, 1 for window depth (0 with a reversed-Z projection).
 float clearDepthValue(const RenderTargets& targets, const CameraBasis& basis);
-// Empty when a renderer can use `basis` (image size within camera.h's limits, every field
-// finite, positive field of view and aspect, non-zero forward, 0 <= near < far), else one
-// sentence. Every scene renderer checks its view with it.
-std::string validateBasis(const CameraBasis& basis);
+// Ok when a renderer can use `basis` (image size within camera.h's limits, every field
+// finite, positive field of view and aspect, non-zero forward, 0 <= near < far), else
+// InvalidArgument with one sentence. Every scene renderer checks its view with it.
+Error validateBasis(const CameraBasis& basis);
 // The test of `f` for an incoming depth against the stored one (as glDepthFunc).
 bool depthTestPasses(DepthFunc f, float incoming, float stored);
 

@@ -70,8 +70,9 @@ struct SceneLodParams {
   Transition transition = Transition::Paper;
   Rounding rounding = Rounding::Nearest;
 };
-// Empty when usable, else one sentence naming the bad field (validateLodParams for .lod).
-std::string validateSceneLodParams(const SceneLodParams& params);
+// Ok when usable, else InvalidArgument with one sentence naming the bad field
+// (validateLodParams for .lod).
+Error validateSceneLodParams(const SceneLodParams& params);
 
 // One instance's result (SceneLodStats::instances).
 struct InstanceLod {

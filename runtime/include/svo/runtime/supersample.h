@@ -32,27 +32,27 @@ namespace svo::runtime {
 
 inline constexpr unsigned kMaxSupersample = 8;  // samples per pixel side (k), 1 .. 8
 
-// Empty when `camera` is valid (validateCamera) and a k*W x k*H image is within the renderers'
+// Ok when `camera` is valid (validateCamera) and a k*W x k*H image is within the renderers'
 // limits (kMaxImageSide per side, kMaxImagePixels in all) with 1 <= k <= kMaxSupersample; else
-// one sentence saying which limit is broken. Computed in 64 bits: no overflow for any input.
-std::string validateSupersample(const Camera& camera, unsigned k);
+// InvalidArgument with one sentence saying which limit is broken. Computed in 64 bits: no overflow for any input.
+Error validateSupersample(const Camera& camera, unsigned k);
 
 // Box-filters `big` (k*W x k*H, as a Renderer wrote it: colour, coverage, and depth and ids
 // when present) into *out (W x H), as the header comment says. out->stats is big.stats with
 // pixels_covered recounted at W x H (render_ms copied). `max_threads` as
-// RenderOptions::max_threads. Returns an empty string, or one sentence when k is outside
+// RenderOptions::max_threads. Returns ok, or InvalidArgument with one sentence when k is outside
 // 1 .. kMaxSupersample, the big frame's size is not a multiple of k, or its buffers do not
 // match its size (*out is then unspecified). `out` must not alias `big`.
-std::string boxFilterFrame(const Frame& big, unsigned k, unsigned max_threads, Frame* out);
+Error boxFilterFrame(const Frame& big, unsigned k, unsigned max_threads, Frame* out);
 
 // Renders `object` through `renderer` at k times the camera's resolution per side and
 // box-filters to camera.width x camera.height into *frame. `options` are passed to the
 // big render unchanged, except that depth is also requested when ids are (the nearest sample
 // picks the id) and dropped again from *frame if options.want_depth is false. Same return
-// contract as Renderer::render: an empty string, or why nothing was rendered (bad k or
+// contract as Renderer::render: ok, or why nothing was rendered (bad k or
 // size first, via validateSupersample; then the backend's own message). Memory: the big frame
 // (k^2 times the output's buffers) lives for the duration of the call.
-std::string renderSupersampled(Renderer& renderer, const SvoObject& object, const Camera& camera,
-                               const RenderOptions& options, unsigned k, Frame* frame);
+Error renderSupersampled(Renderer& renderer, const SvoObject& object, const Camera& camera,
+                         const RenderOptions& options, unsigned k, Frame* frame);
 
 }  // namespace svo::runtime

@@ -12,6 +12,8 @@
 // backend stays usable.
 #pragma once
 
+#include "svo/runtime/error.h"
+
 #include <memory>
 #include <string>
 #include <string_view>
@@ -48,8 +50,8 @@ struct ContextInfo {
 // holds its address). A context is current on at most one thread at a time: use Binding.
 class GlContext {
  public:
-  // Returns null and sets *error (one sentence) when no context can be created.
-  static std::unique_ptr<GlContext> create(const ContextOptions& options, std::string* error);
+  // Returns null and sets *error (code Unsupported, one sentence) when no context can be created.
+  static std::unique_ptr<GlContext> create(const ContextOptions& options, Error* error);
   ~GlContext();
   GlContext(const GlContext&) = delete;
   GlContext& operator=(const GlContext&) = delete;

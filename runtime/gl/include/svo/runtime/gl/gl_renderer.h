@@ -141,8 +141,9 @@ struct GlOptions {
 class GlRenderer final : public Renderer {
  public:
   // Creates the context, compiles every program and checks the limits. Null with *error set
-  // when anything fails (no context, compile or link error with its log).
-  static std::unique_ptr<GlRenderer> create(const GlOptions& options, std::string* error);
+  // when anything fails: Unsupported when no context can be created (no GL 4.5, no EGL device),
+  // BackendFailure for a compile or link error (with its log).
+  static std::unique_ptr<GlRenderer> create(const GlOptions& options, Error* error);
   ~GlRenderer() override;
   GlRenderer(const GlRenderer&) = delete;
   GlRenderer& operator=(const GlRenderer&) = delete;
@@ -158,19 +159,18 @@ class GlRenderer final : public Renderer {
   // RenderOptions::node_lod (node granularity) is drawn by the compute pipeline, with the CPU
   // renderer's rule; the raster pipeline refuses it with the reason (docs/GL.md "Node
   // granularity"), as do draw() and measurePattern().
-  std::string render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                     Frame* frame) override;
+  Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+               Frame* frame) override;
 
   // Renders into the GPU targets like render() but reads no image back: the statistics are
   // filled (voxels_drawn, pixels_covered, ...), render_ms is the wall time up to glFinish.
   // The target then serves measureLastFrame() and readDepthIds(). Transition::CrossFade is
   // refused (it blends two read-back images; render() composes it).
-  std::string draw(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                   FrameStats* stats);
+  Error draw(const SvoObject& object, const Camera& camera, const RenderOptions& options, FrameStats* stats);
 
-  // Uploads now (render does it on first use). Returns an empty string or why not (a level
-  // larger than the GPU's storage-block limit, inconsistent masks).
-  std::string upload(const SvoObject& object);
+  // Uploads now (render does it on first use). Returns ok or why not (Unsupported: a level
+  // larger than the GPU's storage-block limit; InvalidFile: inconsistent masks).
+  Error upload(const SvoObject& object);
   // Frees the object's GPU buffers (no-op when not uploaded).
   void evict(const SvoObject& object);
   // Bytes held for the object (zero when not uploaded).
@@ -185,9 +185,9 @@ class GlRenderer final : public Renderer {
   GpuTimes lastGpuTimes() const;
 
   // Compiles and links a compute shader (complete GLSL source) on this renderer's context and
-  // deletes it again: empty on success, else "shader compile error in program 'NAME': LOG" or
-  // the link log. The renderer's own programs are checked the same way by create().
-  std::string checkComputeShader(const std::string& source, const char* name);
+  // deletes it again: ok on success, else BackendFailure with "shader compile error in program
+  // 'NAME': LOG" or the link log. The renderer's own programs are checked the same way by create().
+  Error checkComputeShader(const std::string& source, const char* name);
 
   // ---- Paper 5.2: the accurate pattern node on the GPU ----
   // Renders the depth-and-id pass of `options` (the LOD controller passes the current level
@@ -196,20 +196,20 @@ class GlRenderer final : public Renderer {
   // bounds' range). With Atomic the minimum is taken during rendering; with Reduction, 2x2
   // passes run until at most `reduction_stop_pixels` remain (3600: 1280x720 -> 80x45, the
   // paper's 4 passes), then the CPU scans the rest.
-  std::string measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                             float near_depth, float far_depth, MinDepthMethod method,
-                             std::uint64_t reduction_stop_pixels, PatternMeasure* out);
+  Error measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                       float near_depth, float far_depth, MinDepthMethod method,
+                       std::uint64_t reduction_stop_pixels, PatternMeasure* out);
   // The same measurement on the target the previous render() or measurePattern() left (the
   // paper's reuse of the previous frame). The atomic minimum is only available when that
   // render recorded it (measurePattern with Atomic); otherwise Atomic falls back to an atomic
   // pass over the stored target. Fails when nothing was rendered yet.
-  std::string measureLastFrame(MinDepthMethod method, std::uint64_t reduction_stop_pixels, PatternMeasure* out);
+  Error measureLastFrame(MinDepthMethod method, std::uint64_t reduction_stop_pixels, PatternMeasure* out);
   // Pixels of the last target whose id lies in [first_id, last_id] (one compute pass, an
   // atomic counter): a node's pixels, or a parent region's (its children's ids are
   // consecutive). Fails when nothing was rendered yet.
-  std::string countLastFrameIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels);
+  Error countLastFrameIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels);
   // Reads the last target back (for a CPU finish such as lod.h's estimators).
-  std::string readDepthIds(DepthIdImage* out);
+  Error readDepthIds(DepthIdImage* out);
 
   // ---- Paper 5.1: the approximate pattern node ----
   // Renders one box of cell size `cell` (world units) centred on `center` into a viewport as
@@ -218,9 +218,8 @@ class GlRenderer final : public Renderer {
   // (GL_SAMPLES_PASSED). *ok = false (and *pixels = 0, no error) when the box crosses the eye
   // plane; an error when the viewport would exceed `max_viewport_pixels` or the GPU's
   // framebuffer limits.
-  std::string approximatePatternPixels(const Camera& camera, const glm::vec3& center, float cell,
-                                       std::uint64_t max_viewport_pixels, std::uint64_t* pixels,
-                                       bool* ok);
+  Error approximatePatternPixels(const Camera& camera, const glm::vec3& center, float cell,
+                                 std::uint64_t max_viewport_pixels, std::uint64_t* pixels, bool* ok);
 
  private:
   struct Impl;
@@ -237,9 +236,9 @@ class GlRenderer final : public Renderer {
 class GlFillSource final : public FillSource {
  public:
   GlFillSource(GlRenderer& renderer, const SvoObject& object) : renderer_(&renderer), object_(&object) {}
-  std::string nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth, bool reduction,
-                      std::uint64_t reduction_stop_pixels, FillSample* out) override;
-  std::string countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) override;
+  Error nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth, bool reduction,
+                std::uint64_t reduction_stop_pixels, FillSample* out) override;
+  Error countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) override;
 
  private:
   GlRenderer* renderer_;
@@ -247,6 +246,6 @@ class GlFillSource final : public FillSource {
 };
 
 // Convenience: a renderer or null, with the reason in *error.
-std::unique_ptr<Renderer> makeGlRenderer(const GlOptions& options, std::string* error);
+std::unique_ptr<Renderer> makeGlRenderer(const GlOptions& options, Error* error);
 
 }  // namespace svo::runtime::gl
