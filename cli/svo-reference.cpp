@@ -129,7 +129,7 @@ int main(int argc, char** argv) {
     }
   }
   cli::applyShadingFlags(shadeFlags, &opt.shading);
-  if (std::string e = runtime::validateShading(opt.shading); !e.empty()) return cli::usageError("shading: " + e);
+  if (std::string e = runtime::validateShading(opt.shading).message; !e.empty()) return cli::usageError("shading: " + e);
   if (file.empty()) return cli::usageError("no input mesh");
   if ((frames > 0) != pathFlag.given()) return cli::usageError("--frames and --path go together");
   if (pathFlag.file() && (cam.have_eye || cam.have_target))
@@ -175,7 +175,7 @@ int main(int argc, char** argv) {
   const runtime::Camera camera = runtime::framedCamera(
       ref.bounds(), static_cast<std::uint32_t>(cam.width), static_cast<std::uint32_t>(cam.height), cam.fov,
       cam.have_eye ? &eyeV : nullptr, cam.have_target ? &targetV : nullptr, cam.have_up ? &upV : nullptr, upAxis);
-  if (std::string e = runtime::validateCamera(camera); !e.empty()) return cli::usageError("camera: " + e);
+  if (std::string e = runtime::validateCamera(camera).message; !e.empty()) return cli::usageError("camera: " + e);
   opt.max_threads = static_cast<unsigned>(threads);
   for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
   opt.want_depth = !depthOut.empty();
@@ -199,7 +199,7 @@ int main(int argc, char** argv) {
     const runtime::Camera frameCam = pathFlag.file()    ? keyframes.camera(k)
                                      : pathFlag.builtin ? runtime::pathCamera(camera, ref.bounds(), pathFlag.path, k, n, upAxis)
                                                         : camera;
-    if (std::string e = runtime::validateCamera(frameCam); !e.empty()) return cli::usageError("camera: " + e);
+    if (std::string e = runtime::validateCamera(frameCam).message; !e.empty()) return cli::usageError("camera: " + e);
     if (std::string e = ref.render(frameCam, opt, &f); !e.empty()) {
       cli::error(file + ": " + e);
       return cli::kExitRuntimeError;

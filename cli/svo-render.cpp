@@ -279,8 +279,8 @@ int runScene(const SceneRun& r) {
                                             static_cast<std::uint32_t>(r.cam.height), r.cam.fov,
                                             r.cam.have_eye ? &eyeV : nullptr, r.cam.have_target ? &targetV : nullptr,
                                             r.cam.have_up ? &upV : nullptr, upAxis);
-  if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
-  if (std::string e = runtime::validateSupersample(base, r.samples); !e.empty()) return cli::usageError("--ssaa: " + e);
+  if (std::string e = runtime::validateCamera(base).message; !e.empty()) return cli::usageError("camera: " + e);
+  if (std::string e = runtime::validateSupersample(base, r.samples).message; !e.empty()) return cli::usageError("--ssaa: " + e);
   runtime::KeyframePath keyframes;
   if (r.path.file())
     if (const int rc = cli::makeKeyframePath(r.path, base, r.frames, &keyframes); rc != cli::kExitOk) return rc;
@@ -319,7 +319,7 @@ int runScene(const SceneRun& r) {
     const Camera cam = r.path.file()    ? keyframes.camera(k)
                        : r.path.builtin ? runtime::pathCamera(base, bounds, r.path.path, k, r.frames, upAxis)
                                         : base;
-    if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
+    if (std::string e = runtime::validateCamera(cam).message; !e.empty()) return cli::usageError("camera: " + e);
     so.base.lambda = r.haveFrom ? r.lodFrom + (r.lodTo - r.lodFrom) * u : r.haveLod ? r.lod : finest;
     so.lambdas.clear();
     if (r.node) {
@@ -353,7 +353,7 @@ int runScene(const SceneRun& r) {
         cli::error(r.scene + ": render failed: " + e.message);
         return cli::kExitRuntimeError;
       }
-      if (std::string e = runtime::boxFilterFrame(bf, r.samples, so.base.max_threads, &f); !e.empty()) {
+      if (std::string e = runtime::boxFilterFrame(bf, r.samples, so.base.max_threads, &f).message; !e.empty()) {
         cli::error(r.scene + ": render failed: " + e);
         return cli::kExitRuntimeError;
       }
@@ -515,7 +515,7 @@ int main(int argc, char** argv) {
     } else if (a.size() > 2 && a.compare(0, 2, "--") == 0 && runtime::isLodParam(a.substr(2))) {
       v.clear();
       if (runtime::lodParamTakesValue(a.substr(2)) && !value(&v)) return cli::usageError(a + " needs a value");
-      if (std::string e = runtime::setLodParam(&lodParams, a.substr(2), v); !e.empty()) return cli::usageError(e);
+      if (std::string e = runtime::setLodParam(&lodParams, a.substr(2), v).message; !e.empty()) return cli::usageError(e);
       haveLodParam = true;
     } else if (!a.empty() && a[0] == '-') {
       return cli::usageError("unknown option '" + a + "'");
@@ -525,7 +525,7 @@ int main(int argc, char** argv) {
     }
   }
   cli::applyShadingFlags(shadeFlags, &opt.shading);
-  if (std::string e = runtime::validateShading(opt.shading); !e.empty()) return cli::usageError("shading: " + e);
+  if (std::string e = runtime::validateShading(opt.shading).message; !e.empty()) return cli::usageError("shading: " + e);
   const bool budget = budgetVoxels > 0 || budgetMs > 0.0;
   if (!scenePath.empty()) {
     if (!file.empty()) return cli::usageError("give either a .svo FILE or --scene, not both");
@@ -563,7 +563,7 @@ int main(int argc, char** argv) {
       return cli::usageError("--granularity node needs the screen-error or distance policy (the fill-rate policies "
                              "measure one node for the whole object)");
   }
-  if (std::string e = runtime::validateLodParams(lodParams); !e.empty()) return cli::usageError(e);
+  if (std::string e = runtime::validateLodParams(lodParams).message; !e.empty()) return cli::usageError(e);
   if ((haveFrom || pathFlag.given()) && !haveFrames)
     return cli::usageError("--lod-from/--lod-to and --path need --frames N");
   if (pathFlag.file() && (camFlags.have_eye || camFlags.have_target))
@@ -608,16 +608,16 @@ int main(int argc, char** argv) {
     r.lodParams.budget_ms = budgetMs > 0.0 ? budgetMs : 0.0;
     r.lodParams.transition = opt.transition;
     r.lodParams.rounding = opt.rounding;
-    if (std::string e = runtime::validateSceneLodParams(r.lodParams); !e.empty()) return cli::usageError(e);
+    if (std::string e = runtime::validateSceneLodParams(r.lodParams).message; !e.empty()) return cli::usageError(e);
     return runScene(r);
   }
 
   runtime::SvoObject obj;
   // Always the full validation: the renderers follow child and fade indices, which only the
   // full pass proves in bounds (one linear pass, small next to a render).
-  if (format::Error e = runtime::SvoObject::open(file, &obj, /*fullValidation=*/true)) {
+  if (runtime::Error e = runtime::SvoObject::open(file, &obj, /*fullValidation=*/true)) {
     cli::error(e.message);
-    return e.status == format::Status::IoError ? cli::kExitIoError : cli::kExitInvalidInput;
+    return e.code == runtime::ErrorCode::IoError ? cli::kExitIoError : cli::kExitInvalidInput;
   }
   const double finest = static_cast<double>(obj.finestLevel());
   for (double l : {haveLod ? lod : 0.0, lodFrom, lodTo})
@@ -638,9 +638,9 @@ int main(int argc, char** argv) {
                                       fov, camFlags.have_eye ? &eyeV : nullptr,
                                       camFlags.have_target ? &targetV : nullptr,
                                       camFlags.have_up ? &upV : nullptr, upAxis);
-  if (std::string e = runtime::validateCamera(base); !e.empty()) return cli::usageError("camera: " + e);
+  if (std::string e = runtime::validateCamera(base).message; !e.empty()) return cli::usageError("camera: " + e);
   const unsigned samples = static_cast<unsigned>(ssaa);
-  if (std::string e = runtime::validateSupersample(base, samples); !e.empty()) return cli::usageError("--ssaa: " + e);
+  if (std::string e = runtime::validateSupersample(base, samples).message; !e.empty()) return cli::usageError("--ssaa: " + e);
 
   opt.max_threads = static_cast<unsigned>(threads);
   for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
@@ -661,10 +661,10 @@ int main(int argc, char** argv) {
   if (backend == "gl") {
     runtime::gl::GlOptions go;
     if (!glPipeline.empty()) runtime::gl::parsePipeline(glPipeline, &go.pipeline);
-    std::string why;
+    runtime::Error why;
     glRenderer = runtime::gl::GlRenderer::create(go, &why);
     if (!glRenderer) {
-      cli::error("--backend gl: " + why);
+      cli::error("--backend gl: " + why.message);
       return cli::kExitRuntimeError;
     }
     active = glRenderer.get();
@@ -692,18 +692,18 @@ int main(int argc, char** argv) {
                        : pathFlag.builtin ? runtime::pathCamera(base, bounds, pathFlag.path, k, n, upAxis)
                                           : base;
     opt.lambda = haveFrom ? lodFrom + (lodTo - lodFrom) * u : lod;
-    if (std::string e = runtime::validateCamera(cam); !e.empty()) return cli::usageError("camera: " + e);
+    if (std::string e = runtime::validateCamera(cam).message; !e.empty()) return cli::usageError("camera: " + e);
     if (nodeGranularity) {
-      if (std::string e = runtime::nodeLodFor(obj, lodParams, cam, &opt.node_lod); !e.empty())
+      if (std::string e = runtime::nodeLodFor(obj, lodParams, cam, &opt.node_lod).message; !e.empty())
         return cli::usageError("--granularity node: " + e);
     } else if (autoLod) {
-      if (std::string e = lodController.evaluate(cam, havePrev ? &prev : nullptr, &opt.lambda, &lodStats); !e.empty()) {
+      if (std::string e = lodController.evaluate(cam, havePrev ? &prev : nullptr, &opt.lambda, &lodStats).message; !e.empty()) {
         cli::error(file + ": LOD evaluation failed: " + e);
         return cli::kExitRuntimeError;
       }
     }
     Frame f;
-    if (std::string e = runtime::renderSupersampled(renderer, obj, cam, opt, samples, &f); !e.empty()) {
+    if (std::string e = runtime::renderSupersampled(renderer, obj, cam, opt, samples, &f).message; !e.empty()) {
       cli::error(file + ": render failed: " + e);
       return cli::kExitRuntimeError;
     }

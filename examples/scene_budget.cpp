@@ -89,8 +89,8 @@ int main(int argc, char** argv) {
     const glm::mat4 view = glm::lookAt(eye, target, glm::vec3(0, 1, 0));
     const glm::mat4 proj = glm::perspective(glm::radians(50.0f), float(W) / float(H), 0.05f * size, 200.0f * size);
     CameraBasis basis;
-    if (std::string e = basisFromMatrices(glm::value_ptr(view), glm::value_ptr(proj), W, H, &basis); !e.empty()) {
-      std::fprintf(stderr, "camera: %s\n", e.c_str());
+    if (Error e = basisFromMatrices(glm::value_ptr(view), glm::value_ptr(proj), W, H, &basis); e) {
+      std::fprintf(stderr, "camera: %s\n", e.message.c_str());
       return 4;
     }
     // The application draws its ground: grey, depth of the plane y = 0 per pixel (1 = sky).

@@ -179,7 +179,7 @@ int main(int argc, char** argv) {
   if (cpuFrames == 0) cpuFrames = std::min<unsigned long>(frames, 5);
 
   SvoObject obj;
-  if (format::Error e = SvoObject::open(file, &obj)) {
+  if (runtime::Error e = SvoObject::open(file, &obj)) {
     std::fprintf(stderr, "bench-gl error: %s: %s\n", file.c_str(), e.message.c_str());
     return 2;
   }
@@ -193,10 +193,10 @@ int main(int argc, char** argv) {
   go.context.debug = false;  // a debug context's synchronous callback is not what is measured
   go.context.platform = platform;
   if (haveDevice) go.context.device_index = static_cast<int>(device);
-  std::string err;
+  runtime::Error err;
   std::unique_ptr<GlRenderer> gl = GlRenderer::create(go, &err);
   if (!gl) {
-    std::fprintf(stderr, "bench-gl error: --backend gl: %s\n", err.c_str());
+    std::fprintf(stderr, "bench-gl error: --backend gl: %s\n", err.message.c_str());
     return 4;
   }
   const gl::DriverMemory driverBefore = gl->driverMemory();
@@ -277,9 +277,9 @@ int main(int argc, char** argv) {
     double first = -1.0;
     // render() and draw() alternate, so that load changes on a shared machine hit both.
     for (unsigned long r = 0; r <= frames; ++r) {
-      if (std::string e = gl->render(obj, cam, frameOpt, &f); !e.empty()) return fail("render", e);
+      if (std::string e = gl->render(obj, cam, frameOpt, &f).message; !e.empty()) return fail("render", e);
       const double rg = software ? -1.0 : gl->lastGpuTimes().pass_ms;
-      if (std::string e = gl->draw(obj, cam, frameOpt, &st); !e.empty()) return fail("draw", e);
+      if (std::string e = gl->draw(obj, cam, frameOpt, &st).message; !e.empty()) return fail("draw", e);
       const double dg = software ? -1.0 : gl->lastGpuTimes().pass_ms;
       if (r == 0) {
         first = f.stats.render_ms;
@@ -312,7 +312,7 @@ int main(int argc, char** argv) {
         for (int k = 0; k < 2; ++k) {
           const bool slab = (k == 0) == (r % 2 == 1);
           FrameStats& out = slab ? ss : sc;
-          if (std::string e = gl->draw(obj, cam, slab ? frameOpt : cubeOpt, &out); !e.empty()) return fail("draw", e);
+          if (std::string e = gl->draw(obj, cam, slab ? frameOpt : cubeOpt, &out).message; !e.empty()) return fail("draw", e);
           t[slab ? 1 : 0] = out.render_ms;
         }
         if (r == 0) continue;
@@ -339,10 +339,10 @@ int main(int argc, char** argv) {
       // measurements of it; the atomic path then runs its minimum pass over the target).
       Series reuse, sep, pass;
       PatternMeasure pm;
-      if (std::string e = gl->draw(obj, cam, frameOpt, &st); !e.empty()) return fail("draw", e);
+      if (std::string e = gl->draw(obj, cam, frameOpt, &st).message; !e.empty()) return fail("draw", e);
       if (std::string e = series(
               [&](double* w, double* g) {
-                std::string e2 = gl->measureLastFrame(method, 3600, &pm);
+                std::string e2 = gl->measureLastFrame(method, 3600, &pm).message;
                 *w = pm.wall_ms;
                 *g = pm.timer_ms;
                 return e2;
@@ -353,7 +353,7 @@ int main(int argc, char** argv) {
       if (std::string e = series(
               [&](double* w, double* g) {
                 const auto t = Clock::now();
-                std::string e2 = gl->measurePattern(obj, cam, passOpt, nearD, farD, method, 3600, &pm);
+                std::string e2 = gl->measurePattern(obj, cam, passOpt, nearD, farD, method, 3600, &pm).message;
                 *w = msSince(t);
                 const gl::GpuTimes gt = gl->lastGpuTimes();
                 const double pw = *w - pm.wall_ms;  // the pass's wall time
@@ -392,7 +392,7 @@ int main(int argc, char** argv) {
       if (std::string e = series(
               [&](double* w, double* g) {
                 const auto t = Clock::now();
-                std::string e2 = gl->approximatePatternPixels(cam, centre, cell, 1u << 24, &px, &ok);
+                std::string e2 = gl->approximatePatternPixels(cam, centre, cell, 1u << 24, &px, &ok).message;
                 *w = msSince(t);
                 *g = gl->lastGpuTimes().eval_ms;
                 return e2;
@@ -418,7 +418,7 @@ int main(int argc, char** argv) {
       LodStats ls;
       if (std::string e = series(
               [&](double* w, double*) {
-                std::string e2 = lc.evaluate(cam, nullptr, &lam, &ls);
+                std::string e2 = lc.evaluate(cam, nullptr, &lam, &ls).message;
                 *w = ls.eval_ms;
                 return e2;
               },
@@ -463,7 +463,7 @@ int main(int argc, char** argv) {
     frames = cpuFrames;
     if (std::string e = series(
             [&](double* w, double*) {
-              std::string e2 = cpu.render(obj, cam, frameOpt, &f);
+              std::string e2 = cpu.render(obj, cam, frameOpt, &f).message;
               *w = f.stats.render_ms;
               cpuCovered = f.stats.pixels_covered;
               return e2;
@@ -478,12 +478,12 @@ int main(int argc, char** argv) {
     std::vector<double> red, at, pk;
     if (std::string e = series(
             [&](double* w, double*) {
-              std::string e2 = cpu.render(obj, cam, po, &f);
+              std::string e2 = cpu.render(obj, cam, po, &f).message;
               *w = f.stats.render_ms;
               if (!e2.empty()) return e2;
               DepthIdBuffer buf;
               auto t = Clock::now();
-              if (e2 = packDepthIds(f, nearD, farD, &buf); !e2.empty()) return e2;
+              if (e2 = packDepthIds(f, nearD, farD, &buf).message; !e2.empty()) return e2;
               pk.push_back(msSince(t));
               t = Clock::now();
               (void)minDepthReduction(buf, 3600);

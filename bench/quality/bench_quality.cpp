@@ -229,9 +229,9 @@ int main(int argc, char** argv) {
     const reference::MeshReference& full = lods[0];
     runtime::SvoObject obj;
     if (!svoPath.empty()) {
-      if (format::Error e = runtime::SvoObject::open(svoPath, &obj, true)) {
+      if (runtime::Error e = runtime::SvoObject::open(svoPath, &obj, true)) {
         std::fprintf(stderr, "bench_quality error: %s\n", e.message.c_str());
-        rc = e.status == format::Status::IoError ? 2 : 3;
+        rc = e.code == runtime::ErrorCode::IoError ? 2 : 3;
         return;
       }
     } else {
@@ -297,7 +297,13 @@ int main(int argc, char** argv) {
         o.transition = runtime::Transition::Discrete;
         o.want_depth = o.want_ids = false;
         runtime::Frame f;
-        const double ms = timed(runs, [&] { cpu.render(obj, cam, o, &f); });
+        runtime::Error failed;
+        const double ms = timed(runs, [&] { failed = cpu.render(obj, cam, o, &f); });
+        if (failed) {
+          std::fprintf(stderr, "bench_quality error: render: %s\n", failed.message.c_str());
+          rc = 4;
+          return;
+        }
         std::vector<std::string> row = {name, "svo_discrete", std::to_string(l), fmt(ms), std::to_string(f.stats.voxels_drawn)};
         errors(f, rmesh[k], &row);
         row.push_back(std::to_string(k));
@@ -340,7 +346,7 @@ int main(int argc, char** argv) {
         const double t = steps ? 1.0 - static_cast<double>(s) / steps : 0.0;
         const runtime::Camera cam = dollyCamera(t);
         double lambda = 0.0;
-        if (std::string e = ctrl.evaluate(cam, havePrev ? &prev : nullptr, &lambda); !e.empty()) {
+        if (std::string e = ctrl.evaluate(cam, havePrev ? &prev : nullptr, &lambda).message; !e.empty()) {
           std::fprintf(stderr, "bench_quality error: LOD controller: %s\n", e.c_str());
           rc = 4;
           return;
@@ -350,7 +356,13 @@ int main(int argc, char** argv) {
         o.transition = runtime::Transition::Paper;
         runtime::Frame f;
         const bool atCamera = s % sub == 0 || steps == 0;
-        const double ms = timed(atCamera ? runs : 1, [&] { cpu.render(obj, cam, o, &f); });
+        runtime::Error failed;
+        const double ms = timed(atCamera ? runs : 1, [&] { failed = cpu.render(obj, cam, o, &f); });
+        if (failed) {
+          std::fprintf(stderr, "bench_quality error: render: %s\n", failed.message.c_str());
+          rc = 4;
+          return;
+        }
         if (atCamera) {
           const std::uint32_t k = cameras - 1 - (steps ? s / sub : 0);
           std::vector<std::string> row = {name, std::string("svo_continuous_") + runtime::lodPolicyName(policy), fmt(lambda),

@@ -35,7 +35,7 @@ void BM_Render(benchmark::State& state, double lambda) {
   o.lambda = lambda;
   Frame f;
   for (auto _ : state) {
-    if (!r.render(g_object, cam, o, &f).empty()) state.SkipWithError("render failed");
+    if (r.render(g_object, cam, o, &f)) state.SkipWithError("render failed");
     benchmark::DoNotOptimize(f.color.data());
   }
   state.counters["lambda"] = lambda;
@@ -53,25 +53,25 @@ void BM_Evaluate(benchmark::State& state, LodParams params) {
   LodStats st;
   Frame prev;
   // Warm-up: calibration, then one rendered frame to hand over as the previous one.
-  if (!c.evaluate(cam, nullptr, &lambda, &st).empty()) {
+  if (c.evaluate(cam, nullptr, &lambda, &st)) {
     state.SkipWithError("evaluate failed");
     return;
   }
   RenderOptions o;
   o.lambda = lambda;
-  if (!r.render(g_object, cam, o, &prev).empty()) {
+  if (r.render(g_object, cam, o, &prev)) {
     state.SkipWithError("render failed");
     return;
   }
   double renderMs = prev.stats.render_ms;
   for (auto _ : state) {
-    if (!c.evaluate(cam, &prev, &lambda, &st).empty()) state.SkipWithError("evaluate failed");
+    if (c.evaluate(cam, &prev, &lambda, &st)) state.SkipWithError("evaluate failed");
     benchmark::DoNotOptimize(lambda);
   }
   // The frame this lambda would cost, for the eval/render ratio.
   o.lambda = lambda;
   Frame f;
-  if (r.render(g_object, cam, o, &f).empty()) renderMs = f.stats.render_ms;
+  if (r.render(g_object, cam, o, &f).ok()) renderMs = f.stats.render_ms;
   state.counters["lambda"] = lambda;
   state.counters["render_ms"] = renderMs;
   state.counters["eval_ms"] = st.eval_ms;
@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: bench_lod FILE.svo [--width=W --height=H] [benchmark flags]\n");
     return 1;
   }
-  if (svo::format::Error e = SvoObject::open(file, &g_object, true)) {
+  if (svo::runtime::Error e = SvoObject::open(file, &g_object, true)) {
     std::fprintf(stderr, "bench_lod: %s\n", e.message.c_str());
     return 2;
   }

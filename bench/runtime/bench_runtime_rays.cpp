@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
   std::vector<std::uint8_t> bytes;
   if (format::serialize(tree, &bytes)) return 4;
   runtime::SvoObject obj;
-  if (format::Error e = runtime::SvoObject::fromBytes(std::move(bytes), &obj, false, mesh)) {
+  if (runtime::Error e = runtime::SvoObject::fromBytes(std::move(bytes), &obj, false, mesh)) {
     std::fprintf(stderr, "%s\n", e.message.c_str());
     return 3;
   }
@@ -195,11 +195,12 @@ int main(int argc, char** argv) {
   std::uint64_t meshCovered = 0;
   // Interleaved runs (SVO discrete, SVO paper, Embree, Embree on every pixel) so that load
   // changes on a shared machine hit all four alike; the first round is a warm-up.
+  runtime::Error renderError;  // the first failed render (the options are all valid: none expected)
   for (std::uint32_t r = 0; r < runs + 1; ++r) {
     // One SVO variant: renders, keeps the time after the warm-up round, returns the stats.
     auto svoRun = [&](const runtime::RenderOptions& opts, std::vector<double>* ms) -> const runtime::FrameStats& {
       const double t0 = now();
-      renderer.render(obj, cam, opts, &f);
+      if (runtime::Error e = renderer.render(obj, cam, opts, &f); e && renderError.ok()) renderError = std::move(e);
       if (r > 0) ms->push_back(now() - t0);
       return f.stats;
     };
@@ -223,6 +224,10 @@ int main(int argc, char** argv) {
     const double t0 = now();
     mref.render(cam, roAll, &mf);
     if (r > 0) meshAllMs.push_back(now() - t0);
+  }
+  if (renderError) {
+    std::fprintf(stderr, "render failed: %s\n", renderError.message.c_str());
+    return 4;
   }
 
   const double rays = static_cast<double>(W) * H;

@@ -394,7 +394,7 @@ int main(int argc, char** argv) {
       o.blas.assign(o.chain.size(), nullptr);
       o.blasBytes.assign(o.chain.size(), 0.0);
       auto svo = std::make_shared<runtime::SvoObject>();
-      if (format::Error e = runtime::SvoObject::open(o.svoPath, svo.get(), true)) {
+      if (runtime::Error e = runtime::SvoObject::open(o.svoPath, svo.get(), true)) {
         std::fprintf(stderr, "bench_scene error: %s\n", e.message.c_str());
         rc = 2;
         return;

@@ -146,8 +146,8 @@ std::string MeshReference::render(const runtime::Camera& camera, const Reference
                                   runtime::Frame* frame) const {
   const auto start = std::chrono::steady_clock::now();
   if (!impl_) return "the mesh reference is empty";
-  if (std::string e = runtime::validateCamera(camera); !e.empty()) return e;
-  if (std::string e = runtime::validateShading(options.shading); !e.empty()) return e;
+  if (std::string e = runtime::validateCamera(camera).message; !e.empty()) return e;
+  if (std::string e = runtime::validateShading(options.shading).message; !e.empty()) return e;
   const runtime::CameraBasis basis = runtime::cameraBasis(camera);
   const std::uint32_t W = camera.width, H = camera.height;
   const std::size_t n = static_cast<std::size_t>(W) * H;

@@ -54,7 +54,7 @@ Frame renderOne(const SvoObject& obj, std::size_t i, unsigned threads) {
   o.max_threads = schedulerThreads(threads);
   CpuRenderer r;
   Frame f;
-  EXPECT_EQ(r.render(obj, cam, o, &f), "");
+  EXPECT_EQ(r.render(obj, cam, o, &f).message, "");
   return f;
 }
 
@@ -83,7 +83,7 @@ TEST(ConcurrentRender, OpenValidateAndRenderOneFileFromManyThreads) {
   for (std::size_t i = 0; i < kThreads; ++i) {
     threads.emplace_back([&, i] {
       SvoObject obj;  // each thread maps and fully validates the same file
-      if (format::Error e = SvoObject::open(path, &obj)) {
+      if (svo::runtime::Error e = SvoObject::open(path, &obj)) {
         errors[i] = e.message;
         return;
       }
@@ -130,7 +130,7 @@ TEST(ConcurrentRender, ManyThreadsRenderOneSharedObject) {
       Camera cam;
       RenderOptions o;
       viewFor(obj, i, &cam, &o);
-      errors[i] = shared.render(obj, cam, o, &sharedFrames[i]);
+      errors[i] = shared.render(obj, cam, o, &sharedFrames[i]).message;
     });
   }
   for (auto& t : threads) t.join();

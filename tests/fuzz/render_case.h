@@ -218,15 +218,15 @@ inline std::string renderFuzzCase(const std::uint8_t* data, std::size_t size) {
 
   runtime::CpuRenderer renderer;
   runtime::Frame frame;
-  const std::string err = renderer.render(object, cam, opt, &frame);
-  const bool valid = runtime::validateCamera(cam).empty() && runtime::validateOptions(object, opt).empty();
+  const std::string err = renderer.render(object, cam, opt, &frame).message;
+  const bool valid = runtime::validateCamera(cam).ok() && runtime::validateOptions(object, opt).ok();
   if (err.empty() != valid) return "render result disagrees with validation: '" + err + "'";
   if (!err.empty()) return {};
   if (std::string bad = test::checkFrame(object, cam, opt, frame); !bad.empty()) return bad;
   if (twoThreads) {
     opt.max_threads = 2;
     runtime::Frame again;
-    if (!renderer.render(object, cam, opt, &again).empty()) return "the two-thread render failed";
+    if (renderer.render(object, cam, opt, &again)) return "the two-thread render failed";
     if (!sameFrame(frame, again)) return "two threads give another frame than one";
   }
   return {};

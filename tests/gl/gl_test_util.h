@@ -42,7 +42,10 @@ inline runtime::gl::GlRenderer* glRenderer(std::string* why = nullptr) {
     runtime::gl::GlOptions o;
     o.context = testContextOptions(&error);
     if (!error.empty()) return nullptr;
-    return runtime::gl::GlRenderer::create(o, &error);
+    runtime::Error failure;
+    std::unique_ptr<runtime::gl::GlRenderer> made = runtime::gl::GlRenderer::create(o, &failure);
+    error = failure.message;
+    return made;
   }();
   if (why) *why = error;
   return r.get();
@@ -89,7 +92,7 @@ inline runtime::Frame renderWith(runtime::Renderer& r, const runtime::SvoObject&
   o.beam = beam;
   o.packet_lanes = packetLanes;
   runtime::Frame f;
-  const std::string e = r.render(obj, cam, o, &f);
+  const std::string e = r.render(obj, cam, o, &f).message;
   EXPECT_EQ(e, "") << r.name();
   return f;
 }

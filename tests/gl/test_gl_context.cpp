@@ -35,15 +35,16 @@ TEST(GlContext, CreatesOnEachPlatform) {
     ContextOptions o;
     o.platform = p;
     o.debug = true;
-    std::string err;
+    Error err;
     std::unique_ptr<GlContext> c = GlContext::create(o, &err);
     if (!c) {
-      EXPECT_NE(err, "") << gl::platformName(p);
-      std::printf("%s: %s\n", gl::platformName(p), err.c_str());
+      EXPECT_EQ(err.code, ErrorCode::Unsupported) << gl::platformName(p);
+      EXPECT_NE(err.message, "") << gl::platformName(p);
+      std::printf("%s: %s\n", gl::platformName(p), err.message.c_str());
       continue;
     }
     ++made;
-    EXPECT_EQ(err, "");
+    EXPECT_TRUE(err.ok()) << err.message;
     EXPECT_NE(c->info().renderer, "");
     EXPECT_NE(c->info().version.find("4."), std::string::npos) << c->info().version;
     EXPECT_TRUE(c->info().debug);
@@ -57,24 +58,26 @@ TEST(GlContext, ImpossibleRequestIsAClearError) {
   ContextOptions o;
   o.platform = Platform::Device;
   o.device_index = 1000;
-  std::string err;
+  Error err;
   std::unique_ptr<GlContext> c = GlContext::create(o, &err);
   EXPECT_EQ(c, nullptr);
-  EXPECT_NE(err.find("no headless OpenGL 4.5 context"), std::string::npos) << err;
+  EXPECT_EQ(err.code, ErrorCode::Unsupported);
+  EXPECT_NE(err.message.find("no headless OpenGL 4.5 context"), std::string::npos) << err.message;
   // The CPU backend is unaffected.
   CpuRenderer cpu;
   test::GlShape& s = test::glShapes()[0];
   Frame f;
   RenderOptions ro;
   ro.lambda = 3;
-  EXPECT_EQ(cpu.render(s.obj, test::viewOf(s.obj, 32, 24, {0, 0, 1}), ro, &f), "");
+  EXPECT_EQ(cpu.render(s.obj, test::viewOf(s.obj, 32, 24, {0, 0, 1}), ro, &f).message, "");
   EXPECT_GT(f.stats.pixels_covered, 0u);
   // And the GL factory reports it the same way.
   gl::GlOptions go;
   go.context = o;
-  std::string why;
+  Error why;
   EXPECT_EQ(gl::makeGlRenderer(go, &why), nullptr);
-  EXPECT_NE(why, "");
+  EXPECT_EQ(why.code, ErrorCode::Unsupported);
+  EXPECT_NE(why.message, "");
 }
 
 // Two renderers (two contexts) at once, and a call from another thread, give the same images.
@@ -84,8 +87,9 @@ TEST(GlContext, SeveralRenderersAndThreads) {
   std::string err;
   o.context = test::testContextOptions(&err);
   o.pipeline = gl::Pipeline::Raster;
-  std::unique_ptr<gl::GlRenderer> second = gl::GlRenderer::create(o, &err);
-  ASSERT_NE(second, nullptr) << err;
+  Error why;
+  std::unique_ptr<gl::GlRenderer> second = gl::GlRenderer::create(o, &why);
+  ASSERT_NE(second, nullptr) << err << why.message;
   first->setPipeline(gl::Pipeline::Raster);
   test::GlShape& s = test::glShapes()[2];
   const Camera cam = test::viewOf(s.obj, 96, 64, {0.3, 0.4, 1.0});
@@ -141,14 +145,16 @@ TEST(GlContext, CameraInsideABox) {
 // Compile and link errors come back as text with the driver's log, not as a crash.
 TEST(GlContext, ShaderErrorsCarryTheLog) {
   SVO_GL_OR_SKIP(gl);
-  EXPECT_EQ(gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid main() {}\n", "ok"), "");
-  const std::string e =
+  EXPECT_EQ(gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid main() {}\n", "ok").message, "");
+  const Error compile =
       gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid main() { undeclared = 1; }\n", "broken");
+  EXPECT_EQ(compile.code, ErrorCode::BackendFailure);
+  const std::string& e = compile.message;
   EXPECT_NE(e.find("shader compile error in program 'broken'"), std::string::npos) << e;
   EXPECT_NE(e.find("undeclared"), std::string::npos) << e;
   // A shader without main compiles and fails to link: the link log comes back.
   const std::string l =
-      gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid helper() {}\n", "nomain");
+      gl->checkComputeShader("#version 450\nlayout(local_size_x = 1) in;\nvoid helper() {}\n", "nomain").message;
   const std::string prefix = "program link error in 'nomain': ";
   ASSERT_EQ(l.rfind(prefix, 0), 0u) << l;
   EXPECT_GT(l.size(), prefix.size() + 4) << "the driver's log is missing: " << l;
@@ -169,8 +175,9 @@ TEST(GlContext, GlErrorsAreReported) {
     std::string err;
     ContextOptions o = test::testContextOptions(&err);
     o.debug = debug;
-    std::unique_ptr<GlContext> c = GlContext::create(o, &err);
-    ASSERT_NE(c, nullptr) << err;
+    Error why;
+    std::unique_ptr<GlContext> c = GlContext::create(o, &why);
+    ASSERT_NE(c, nullptr) << err << why.message;
     GlContext::Binding bind(*c);
     ASSERT_TRUE(bind.ok()) << bind.error();
     EXPECT_EQ(c->takeErrors(), "");

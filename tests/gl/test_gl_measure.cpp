@@ -77,14 +77,14 @@ TEST(GlMeasure, PatternNodeAgreesWithCpu) {
         o.transition = Transition::Discrete;
         o.rounding = Rounding::Floor;
         Frame ref;
-        ASSERT_EQ(cpu.render(s.obj, cam, o, &ref), "");
+        ASSERT_EQ(cpu.render(s.obj, cam, o, &ref).message, "");
         const CpuPattern c = cpuPattern(ref, nd, fd);
         ASSERT_TRUE(c.min.found);
         for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
           gl->setPipeline(p);
           for (MinDepthMethod m : {MinDepthMethod::Reduction, MinDepthMethod::Atomic}) {
             PatternMeasure pm;
-            ASSERT_EQ(gl->measurePattern(s.obj, cam, o, nd, fd, m, 64, &pm), "");
+            ASSERT_EQ(gl->measurePattern(s.obj, cam, o, nd, fd, m, 64, &pm).message, "");
             const std::string what = std::string(s.name) + " level " + std::to_string(level) + " " + gl->name() +
                                      (m == MinDepthMethod::Atomic ? " atomic" : " reduction");
             ASSERT_TRUE(pm.min.found) << what;
@@ -118,17 +118,17 @@ TEST(GlMeasure, ReusesPreviousFrame) {
     o.lambda = 4;
     o.transition = Transition::Discrete;
     Frame f;
-    ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+    ASSERT_EQ(gl->render(s.obj, cam, o, &f).message, "");
     // An approximate-node query in between (other camera size) must not disturb the target.
     std::uint64_t px = 0;
     bool ok = false;
     Camera small = cam;
     small.width = 17;
     small.height = 9;
-    ASSERT_EQ(gl->approximatePatternPixels(small, s.obj.bounds().center(), 0.1f, 1u << 20, &px, &ok), "");
+    ASSERT_EQ(gl->approximatePatternPixels(small, s.obj.bounds().center(), 0.1f, 1u << 20, &px, &ok).message, "");
     PatternMeasure a, b;
-    ASSERT_EQ(gl->measureLastFrame(MinDepthMethod::Reduction, 3600, &a), "");
-    ASSERT_EQ(gl->measureLastFrame(MinDepthMethod::Atomic, 3600, &b), "");
+    ASSERT_EQ(gl->measureLastFrame(MinDepthMethod::Reduction, 3600, &a).message, "");
+    ASSERT_EQ(gl->measureLastFrame(MinDepthMethod::Atomic, 3600, &b).message, "");
     ASSERT_TRUE(a.min.found);
     EXPECT_EQ(a.min.id, b.min.id);
     EXPECT_EQ(a.min.depth, b.min.depth);
@@ -139,7 +139,7 @@ TEST(GlMeasure, ReusesPreviousFrame) {
     EXPECT_EQ(c.fill, a.fill_pixels);
     // The target read back holds the frame's ids and the codes of its depths.
     gl::DepthIdImage img;
-    ASSERT_EQ(gl->readDepthIds(&img), "");
+    ASSERT_EQ(gl->readDepthIds(&img).message, "");
     ASSERT_EQ(img.rg.size(), 2u * kW * kH);
     const float inv = 1.0f / (img.far_depth - img.near_depth);
     for (std::size_t i = 0; i < f.ids.size(); ++i) {
@@ -161,13 +161,13 @@ TEST(GlMeasure, EmptyViewFindsNothing) {
   o.transition = Transition::Discrete;
   for (MinDepthMethod m : {MinDepthMethod::Reduction, MinDepthMethod::Atomic}) {
     PatternMeasure pm;
-    ASSERT_EQ(gl->measurePattern(s.obj, cam, o, 0.0f, 10.0f, m, 64, &pm), "");
+    ASSERT_EQ(gl->measurePattern(s.obj, cam, o, 0.0f, 10.0f, m, 64, &pm).message, "");
     EXPECT_FALSE(pm.min.found);
     EXPECT_EQ(pm.fill_pixels, 0u);
     EXPECT_EQ(pm.object_pixels, 0u);
   }
   PatternMeasure pm;
-  EXPECT_NE(gl->measurePattern(s.obj, cam, o, 1.0f, 1.0f, MinDepthMethod::Atomic, 64, &pm), "");
+  EXPECT_NE(gl->measurePattern(s.obj, cam, o, 1.0f, 1.0f, MinDepthMethod::Atomic, 64, &pm).message, "");
 }
 
 // 5.1: one box of a level's cell size at the bounds' centre, counted by an occlusion query
@@ -183,7 +183,7 @@ TEST(GlMeasure, ApproximatePatternNodeCountsItsPixels) {
       const float cell = s.obj.cellSize(level);
       std::uint64_t px = 0;
       bool ok = false;
-      ASSERT_EQ(gl->approximatePatternPixels(cam, centre, cell, 1u << 22, &px, &ok), "");
+      ASSERT_EQ(gl->approximatePatternPixels(cam, centre, cell, 1u << 22, &px, &ok).message, "");
       ASSERT_TRUE(ok);
       // Brute force over a generous pixel range (the box may extend past the image).
       const glm::vec3 lo = centre - glm::vec3(0.5f * cell), hi = centre + glm::vec3(0.5f * cell);
@@ -215,7 +215,7 @@ TEST(GlMeasure, ApproximatePatternNodeCountsItsPixels) {
   const Camera cam = test::viewOf(s.obj, kW, kH, {0.0, 0.0, 1.0});
   std::uint64_t px = 7;
   bool ok = true;
-  ASSERT_EQ(gl->approximatePatternPixels(cam, glm::vec3(cam.eye), 1.0f, 1u << 22, &px, &ok), "");
+  ASSERT_EQ(gl->approximatePatternPixels(cam, glm::vec3(cam.eye), 1.0f, 1u << 22, &px, &ok).message, "");
   EXPECT_FALSE(ok);
   EXPECT_EQ(px, 0u);
 }
@@ -240,8 +240,8 @@ TEST(GlMeasure, LodControllerRunsOnGl) {
       cam.eye = cam.target + (base.eye - base.target) * std::pow(0.8, k);
       double a = -1, b = -1;
       LodStats sa, sb;
-      ASSERT_EQ(onCpu.evaluate(cam, nullptr, &a, &sa), "");
-      ASSERT_EQ(onGl.evaluate(cam, nullptr, &b, &sb), "");
+      ASSERT_EQ(onCpu.evaluate(cam, nullptr, &a, &sa).message, "");
+      ASSERT_EQ(onGl.evaluate(cam, nullptr, &b, &sb).message, "");
       EXPECT_DOUBLE_EQ(a, b) << "frame " << k << " " << gl->name();
       EXPECT_EQ(sa.pattern_node, sb.pattern_node) << "frame " << k << " " << gl->name();
 
@@ -252,11 +252,11 @@ TEST(GlMeasure, LodControllerRunsOnGl) {
       o.transition = Transition::Discrete;
       o.rounding = Rounding::Floor;
       PatternMeasure pm;
-      ASSERT_EQ(gl->measurePattern(s.obj, cam, o, nd, fd, MinDepthMethod::Atomic, 3600, &pm), "");
+      ASSERT_EQ(gl->measurePattern(s.obj, cam, o, nd, fd, MinDepthMethod::Atomic, 3600, &pm).message, "");
       Frame f;
-      ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+      ASSERT_EQ(gl->render(s.obj, cam, o, &f).message, "");
       DepthIdBuffer buf;
-      ASSERT_EQ(packDepthIds(f, nd, fd, &buf), "");
+      ASSERT_EQ(packDepthIds(f, nd, fd, &buf).message, "");
       const MinDepthPixel r = minDepthReduction(buf, 3600), at = minDepthAtomic(buf);
       ASSERT_TRUE(r.found);
       EXPECT_EQ(r.id, pm.min.id) << "frame " << k << " " << gl->name();
@@ -291,8 +291,8 @@ TEST(GlMeasure, LodControllerOnGpuMeasurements) {
           cam.eye = cam.target + (base.eye - base.target) * (8.0 * std::pow(0.7, k));
           double a = -1, b = -1;
           LodStats sa, sb;
-          ASSERT_EQ(onCpu.evaluate(cam, nullptr, &a, &sa), "");
-          ASSERT_EQ(onGpu.evaluate(cam, nullptr, &b, &sb), "");
+          ASSERT_EQ(onCpu.evaluate(cam, nullptr, &a, &sa).message, "");
+          ASSERT_EQ(onGpu.evaluate(cam, nullptr, &b, &sb).message, "");
           const std::string where = std::string(gl->name()) + (est == FillEstimator::Node ? " node" : " quarter") +
                                     (reduction ? " reduction" : " atomic") + " frame " + std::to_string(k);
           EXPECT_DOUBLE_EQ(a, b) << where;
@@ -322,11 +322,11 @@ TEST(GlMeasure, LodControllerOnGpuMeasurements) {
   o.transition = Transition::Discrete;
   o.rounding = Rounding::Floor;
   PatternMeasure pm;
-  ASSERT_EQ(gl->measurePattern(s.obj, cam, o, 0.0f, 8.0f, MinDepthMethod::Reduction, 64, &pm), "");
+  ASSERT_EQ(gl->measurePattern(s.obj, cam, o, 0.0f, 8.0f, MinDepthMethod::Reduction, 64, &pm).message, "");
   ASSERT_TRUE(pm.min.found);
   std::uint64_t px = 0;
-  ASSERT_EQ(gl->countLastFrameIds(pm.min.id, pm.min.id, &px), "");
+  ASSERT_EQ(gl->countLastFrameIds(pm.min.id, pm.min.id, &px).message, "");
   EXPECT_EQ(px, pm.fill_pixels);
-  ASSERT_EQ(gl->countLastFrameIds(1, 0xFFFFFFFFu, &px), "");
+  ASSERT_EQ(gl->countLastFrameIds(1, 0xFFFFFFFFu, &px).message, "");
   EXPECT_EQ(px, pm.object_pixels);
 }

@@ -33,7 +33,7 @@ NodeLod screenError(const SvoObject& obj, const Camera& cam, double p) {
   lp.policy = LodPolicy::ScreenError;
   lp.pixel_target = p;
   NodeLod n;
-  EXPECT_EQ(nodeLodFor(obj, lp, cam, &n), "");
+  EXPECT_EQ(nodeLodFor(obj, lp, cam, &n).message, "");
   return n;
 }
 
@@ -118,11 +118,11 @@ void compareCase(gl::GlRenderer& gl, const SvoObject& obj, const Camera& cam, co
                  const std::string& what, Tally* t) {
   CpuRenderer cpu;
   Frame ref, oneRay, f;
-  ASSERT_EQ(cpu.render(obj, cam, o, &ref), "") << what;
+  ASSERT_EQ(cpu.render(obj, cam, o, &ref).message, "") << what;
   RenderOptions one = o;
   one.packet_lanes = 1;
-  ASSERT_EQ(cpu.render(obj, cam, one, &oneRay), "") << what;
-  ASSERT_EQ(gl.render(obj, cam, o, &f), "") << what;
+  ASSERT_EQ(cpu.render(obj, cam, one, &oneRay).message, "") << what;
+  ASSERT_EQ(gl.render(obj, cam, o, &f).message, "") << what;
   expectMatchesCpu(ref, oneRay, f, what, t);
 }
 
@@ -182,7 +182,7 @@ TEST(GlNodeLod, WalkOverHeightfieldMatchesCpu) {
         lp.policy = LodPolicy::Distance;
         lp.distance.form = DistanceForm::Linear;
         lp.distance.spacing = 0.25;
-        ASSERT_EQ(nodeLodFor(obj, lp, cam, &o.node_lod), "");
+        ASSERT_EQ(nodeLodFor(obj, lp, cam, &o.node_lod).message, "");
         ASSERT_EQ(o.node_lod.form, NodeLodForm::Linear);
       }
       if (variant == 3) {
@@ -243,13 +243,13 @@ TEST(GlNodeLod, ConstantFunctionIsObjectGranularity) {
             o.rounding = r;
             o.shape = lambda == f - 1.6 ? ShrinkShape::AlongFade : ShrinkShape::Clustered;
             Frame want, got;
-            ASSERT_EQ(gl->render(s.obj, cam, o, &want), "");
+            ASSERT_EQ(gl->render(s.obj, cam, o, &want).message, "");
             RenderOptions n = o;
             n.lambda = f;  // not used under node granularity (nor its clip box)
             n.node_lod.enabled = true;
             n.node_lod.form = NodeLodForm::Constant;
             n.node_lod.a = lambda;
-            ASSERT_EQ(gl->render(s.obj, cam, n, &got), "");
+            ASSERT_EQ(gl->render(s.obj, cam, n, &got).message, "");
             const std::string what = std::string(s.name) + " scale " + std::to_string(scale) + " lambda " +
                                      std::to_string(lambda) + " " + transitionName(tr) +
                                      (r == Rounding::Floor ? " floor" : "");
@@ -300,8 +300,8 @@ TEST(GlNodeLod, TileBeamSameImagesFewerCells) {
       RenderOptions off = o;
       off.beam = false;
       Frame a, b, root;
-      ASSERT_EQ(gl->render(obj, cam, o, &a), "");
-      ASSERT_EQ(gl->render(obj, cam, off, &b), "");
+      ASSERT_EQ(gl->render(obj, cam, o, &a).message, "");
+      ASSERT_EQ(gl->render(obj, cam, off, &b).message, "");
       const std::string what = name + " " + transitionName(tr);
       EXPECT_EQ(a.color, b.color) << what;
       EXPECT_EQ(a.ids, b.ids) << what;
@@ -312,7 +312,7 @@ TEST(GlNodeLod, TileBeamSameImagesFewerCells) {
       fewer += a.stats.nodes_visited < b.stats.nodes_visited;
       ++cases;
       off.packet_lanes = 1;
-      ASSERT_EQ(cpu.render(obj, cam, off, &root), "");
+      ASSERT_EQ(cpu.render(obj, cam, off, &root).message, "");
       EXPECT_NEAR(static_cast<double>(b.stats.nodes_visited), static_cast<double>(root.stats.nodes_visited),
                   0.01 * static_cast<double>(root.stats.nodes_visited))
           << what;
@@ -334,20 +334,20 @@ TEST(GlNodeLod, RasterRefuses) {
   Frame f;
   FrameStats st;
   gl->setPipeline(Pipeline::Raster);
-  const std::string e = gl->render(s.obj, cam, o, &f);
+  const std::string e = gl->render(s.obj, cam, o, &f).message;
   EXPECT_NE(e.find("raster"), std::string::npos) << e;
   EXPECT_NE(e.find("compute"), std::string::npos) << e;
   EXPECT_NE(e.find("one level"), std::string::npos) << e;
-  EXPECT_EQ(gl->draw(s.obj, cam, o, &st), e);
+  EXPECT_EQ(gl->draw(s.obj, cam, o, &st).message, e);
   const Frame ok = test::renderWith(*gl, s.obj, cam, 3.0, Transition::Paper);
   EXPECT_GT(ok.stats.pixels_covered, 0u);
   for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
     gl->setPipeline(p);
     RenderOptions x = o;
     x.transition = Transition::CrossFade;
-    EXPECT_NE(gl->render(s.obj, cam, x, &f).find("cross-fade"), std::string::npos) << gl->name();
+    EXPECT_NE(gl->render(s.obj, cam, x, &f).message.find("cross-fade"), std::string::npos) << gl->name();
   }
   gl->setPipeline(Pipeline::Compute);
-  EXPECT_EQ(gl->render(s.obj, cam, o, &f), "");
+  EXPECT_EQ(gl->render(s.obj, cam, o, &f).message, "");
   EXPECT_GT(f.stats.pixels_covered, 0u);
 }

@@ -131,11 +131,11 @@ TEST(GlRender, OptionsMatchCpu) {
   o.shading.ambient = 0.25f;
   o.shading.two_sided = false;
   Frame ref;
-  ASSERT_EQ(cpu.render(s.obj, cam, o, &ref), "");
+  ASSERT_EQ(cpu.render(s.obj, cam, o, &ref).message, "");
   for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
     gl->setPipeline(p);
     Frame f;
-    ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+    ASSERT_EQ(gl->render(s.obj, cam, o, &f).message, "");
     EXPECT_GE(psnrSrgb(ref, f), 40.0) << gl->name();
     EXPECT_LE(comparePixels(ref, f, 1).coverage_differ, kW * kH / 200) << gl->name();
     ASSERT_EQ(f.color[0], 20);
@@ -146,7 +146,7 @@ TEST(GlRender, OptionsMatchCpu) {
     lean.want_ids = false;
     lean.count_voxels = false;
     Frame g;
-    ASSERT_EQ(gl->render(s.obj, cam, lean, &g), "");
+    ASSERT_EQ(gl->render(s.obj, cam, lean, &g).message, "");
     EXPECT_TRUE(g.depth.empty());
     EXPECT_TRUE(g.ids.empty());
     EXPECT_EQ(g.stats.voxels_drawn, 0u);
@@ -165,18 +165,52 @@ TEST(GlRender, RejectsBadInput) {
   Frame f;
   Camera bad = cam;
   bad.width = 0;
-  EXPECT_NE(gl->render(s.obj, bad, o, &f), "");
+  EXPECT_NE(gl->render(s.obj, bad, o, &f).message, "");
   bad = cam;
   bad.target = bad.eye;
-  EXPECT_NE(gl->render(s.obj, bad, o, &f), "");
+  EXPECT_NE(gl->render(s.obj, bad, o, &f).message, "");
   o.lambda = 99.0;
-  EXPECT_NE(gl->render(s.obj, cam, o, &f), "");
+  EXPECT_NE(gl->render(s.obj, cam, o, &f).message, "");
   SvoObject none;
   o.lambda = 0.0;
-  EXPECT_NE(gl->render(none, cam, o, &f), "");
-  EXPECT_NE(gl->upload(none), "");
-  EXPECT_EQ(gl->render(s.obj, cam, o, &f), "");
+  EXPECT_NE(gl->render(none, cam, o, &f).message, "");
+  EXPECT_NE(gl->upload(none).message, "");
+  EXPECT_EQ(gl->render(s.obj, cam, o, &f).message, "");
   EXPECT_GT(f.stats.pixels_covered, 0u);
+}
+
+// The codes a caller switches on (error.h), with the CPU renderer's messages for the same input.
+TEST(GlRender, ErrorCodes) {
+  SVO_GL_OR_SKIP(gl);
+  test::GlShape& s = test::glShapes()[1];
+  const Camera cam = test::viewOf(s.obj, kW, kH, kViews[0]);
+  CpuRenderer cpu;
+  Frame f;
+  RenderOptions o;
+  o.lambda = 99.0;
+  Error e = gl->render(s.obj, cam, o, &f);
+  EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+  EXPECT_EQ(e.message, cpu.render(s.obj, cam, o, &f).message);
+  o.lambda = 1.0;
+  Camera bad = cam;
+  bad.width = 0;
+  e = gl->render(s.obj, bad, o, &f);
+  EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+  EXPECT_EQ(e.message, "image width 0 is outside 1..16384");
+  EXPECT_EQ(gl->upload(SvoObject()).code, ErrorCode::InvalidArgument);
+  // What the GL backend cannot draw (the CPU backend can): Unsupported.
+  Camera ortho = cam;
+  ortho.projection = Projection::Orthographic;
+  ortho.ortho_height = 2.0;
+  e = gl->render(s.obj, ortho, o, &f);
+  EXPECT_EQ(e.code, ErrorCode::Unsupported) << e.message;
+  EXPECT_NE(e.message.find("symmetric perspective camera only"), std::string::npos) << e.message;
+  EXPECT_TRUE(cpu.render(s.obj, ortho, o, &f).ok());
+  FrameStats st;
+  RenderOptions fade = o;
+  fade.transition = Transition::CrossFade;
+  EXPECT_EQ(gl->draw(s.obj, cam, fade, &st).code, ErrorCode::InvalidArgument);
+  EXPECT_TRUE(gl->render(s.obj, cam, o, &f).ok());
 }
 
 // The golden v1.0 file's voxels reach past its header bounds, where the CPU tracer clips its
@@ -184,7 +218,7 @@ TEST(GlRender, RejectsBadInput) {
 TEST(GlRender, GoldenFileMatchesCpu) {
   SVO_GL_OR_SKIP(gl);
   SvoObject obj;
-  const format::Error e = SvoObject::open(std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo", &obj, true);
+  const svo::runtime::Error e = SvoObject::open(std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo", &obj, true);
   ASSERT_FALSE(e) << e.message;
   CpuRenderer cpu;
   // The front view this agreement was established in. From the three-quarter default the raster
@@ -234,9 +268,9 @@ TEST(GlRender, InconsistentMasksFailCleanly) {
     RenderOptions o;
     o.lambda = lambda;
     Frame f;
-    EXPECT_EQ(gl->render(bad, cam, o, &f), "");
+    EXPECT_EQ(gl->render(bad, cam, o, &f).message, "");
     gl->setPipeline(Pipeline::Raster);
-    const std::string e = gl->render(bad, cam, o, &f);
+    const std::string e = gl->render(bad, cam, o, &f).message;
     EXPECT_NE(e.find("patched"), std::string::npos) << e;
     EXPECT_NE(e.find("level"), std::string::npos) << e;
   }

@@ -17,7 +17,11 @@ std::unique_ptr<GlRenderer> freshRenderer(bool timing, std::string* err) {
   gl::GlOptions o;
   o.context = test::testContextOptions(err);
   o.gpu_timing = timing;
-  return err->empty() ? GlRenderer::create(o, err) : nullptr;
+  if (!err->empty()) return nullptr;
+  Error why;
+  std::unique_ptr<GlRenderer> r = GlRenderer::create(o, &why);
+  *err = why.message;
+  return r;
 }
 
 }  // namespace
@@ -38,7 +42,7 @@ TEST(GlResources, AllocationsAreAccounted) {
   EXPECT_GT(empty.fixed, 32768u);  // the sRGB tables alone are 2 x 4097 floats
 
   const test::GlShape& s = test::glShapes()[0];
-  ASSERT_EQ(r->upload(s.obj), "");
+  ASSERT_EQ(r->upload(s.obj).message, "");
   std::uint64_t attributes = 32;  // two guards
   for (std::uint32_t l = 0; l < s.obj.levelCount(); ++l)
     attributes += align16(3 * s.obj.level(l).node_count) + align16(2 * s.obj.level(l).node_count);
@@ -98,14 +102,14 @@ TEST(GlResources, TimerQueries) {
     EXPECT_GE(r->lastGpuTimes().pass_ms, 0.0) << r->name();
     EXPECT_LT(r->lastGpuTimes().eval_ms, 0.0) << r->name();  // no measurement ran
     gl::PatternMeasure pm;
-    ASSERT_EQ(r->measureLastFrame(gl::MinDepthMethod::Reduction, 64, &pm), "");
+    ASSERT_EQ(r->measureLastFrame(gl::MinDepthMethod::Reduction, 64, &pm).message, "");
     EXPECT_GE(pm.timer_ms, 0.0) << r->name();
     EXPECT_EQ(r->lastGpuTimes().eval_ms, pm.timer_ms);
     EXPECT_GT(pm.wall_ms, 0.0);
     std::uint64_t px = 0;
     bool ok = false;
     ASSERT_EQ(r->approximatePatternPixels(cam, glm::vec3(s.obj.bounds().center()), s.obj.cellSize(2), 1u << 20, &px,
-                                          &ok),
+                                          &ok).message,
               "");
     EXPECT_TRUE(ok);
     EXPECT_GE(r->lastGpuTimes().eval_ms, 0.0);
@@ -115,7 +119,7 @@ TEST(GlResources, TimerQueries) {
   test::renderWith(*shared, s.obj, cam, 3.5, Transition::Paper);
   EXPECT_LT(shared->lastGpuTimes().pass_ms, 0.0);
   gl::PatternMeasure pm;
-  ASSERT_EQ(shared->measureLastFrame(gl::MinDepthMethod::Atomic, 64, &pm), "");
+  ASSERT_EQ(shared->measureLastFrame(gl::MinDepthMethod::Atomic, 64, &pm).message, "");
   EXPECT_LT(pm.timer_ms, 0.0);
 }
 
@@ -130,12 +134,12 @@ TEST(GlResources, DrawMatchesRender) {
   for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
     gl->setPipeline(p);
     Frame f;
-    ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+    ASSERT_EQ(gl->render(s.obj, cam, o, &f).message, "");
     gl::DepthIdImage a, b;
-    ASSERT_EQ(gl->readDepthIds(&a), "");
+    ASSERT_EQ(gl->readDepthIds(&a).message, "");
     FrameStats st;
-    ASSERT_EQ(gl->draw(s.obj, cam, o, &st), "");
-    ASSERT_EQ(gl->readDepthIds(&b), "");
+    ASSERT_EQ(gl->draw(s.obj, cam, o, &st).message, "");
+    ASSERT_EQ(gl->readDepthIds(&b).message, "");
     EXPECT_EQ(st.pixels_covered, f.stats.pixels_covered) << gl->name();
     EXPECT_EQ(st.voxels_drawn, f.stats.voxels_drawn) << gl->name();
     EXPECT_EQ(st.nodes_visited, f.stats.nodes_visited) << gl->name();
@@ -147,5 +151,5 @@ TEST(GlResources, DrawMatchesRender) {
   FrameStats st;
   RenderOptions bad = o;
   bad.lambda = 99;
-  EXPECT_NE(gl->draw(s.obj, cam, bad, &st), "");
+  EXPECT_NE(gl->draw(s.obj, cam, bad, &st).message, "");
 }

@@ -35,7 +35,11 @@ GlContext* appContext(std::string* why) {
   static std::string error;
   static std::unique_ptr<GlContext> ctx = [] {
     runtime::gl::ContextOptions o = test::testContextOptions(&error);
-    return error.empty() ? GlContext::create(o, &error) : nullptr;
+    if (!error.empty()) return std::unique_ptr<GlContext>();
+    Error failure;
+    std::unique_ptr<GlContext> c = GlContext::create(o, &failure);
+    error = failure.message;
+    return c;
   }();
   *why = error;
   return ctx.get();
@@ -164,7 +168,7 @@ void makeSetup(SceneSetup* s) {
   c.height = kH;
   c.near_depth = 0.5;
   c.far_depth = 20.0;
-  ASSERT_EQ(validateCamera(c), "");
+  ASSERT_EQ(validateCamera(c).message, "");
   s->view = cameraBasis(c);
   s->proj = glm::perspective(static_cast<float>(glm::radians(c.fov_deg)), static_cast<float>(kW) / kH,
                              static_cast<float>(c.near_depth), static_cast<float>(c.far_depth));
@@ -203,7 +207,7 @@ Composite cpuComposite(const SceneSetup& s) {
     RenderOptions o;
     o.lambda = s.object->finestLevel();
     Frame f;
-    EXPECT_EQ(cpu.render(*s.object, c, o, &f), "");
+    EXPECT_EQ(cpu.render(*s.object, c, o, &f).message, "");
     for (std::size_t i = 0; i < n; ++i)
       if (f.coverage[i] && f.depth[i] < out.voxelT[i]) {
         out.voxelT[i] = f.depth[i];
@@ -610,7 +614,7 @@ TEST_F(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
     c.shift_y = -2.0;
     c.jitter_x = 0.3;
     c.jitter_y = -0.4;
-    ASSERT_EQ(validateCamera(c), "");
+    ASSERT_EQ(validateCamera(c).message, "");
     cases.push_back({"shifted, jittered perspective", cameraBasis(c), false, 5.0});
   }
   {
@@ -618,7 +622,7 @@ TEST_F(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
     c.projection = Projection::Orthographic;
     c.ortho_height = 3.2;
     c.near_depth = 0.1;
-    ASSERT_EQ(validateCamera(c), "");
+    ASSERT_EQ(validateCamera(c).message, "");
     cases.push_back({"orthographic, lambda 3.6", cameraBasis(c), false, 3.6});
   }
   {
@@ -626,7 +630,7 @@ TEST_F(GlScene, GeneralCamerasAndTransformsMatchTheCpuSceneRenderer) {
     const glm::mat4 v = glm::lookAt(glm::vec3(base.eye), glm::vec3(base.target), glm::vec3(base.up));
     const glm::mat4 p = glm::perspectiveRH_ZO(glm::radians(45.0f), static_cast<float>(kW) / kH, 30.0f, 0.3f);
     CameraBasis b;
-    ASSERT_EQ(basisFromMatrices(glm::value_ptr(v), glm::value_ptr(p), kW, kH, &b, ClipDepth::ZeroToOne), "");
+    ASSERT_EQ(basisFromMatrices(glm::value_ptr(v), glm::value_ptr(p), kW, kH, &b, ClipDepth::ZeroToOne).message, "");
     ASSERT_TRUE(reversedDepth(b));
     cases.push_back({"reversed Z, zero-to-one clip depth", b, true, 5.0});
   }

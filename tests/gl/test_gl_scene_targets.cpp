@@ -429,8 +429,9 @@ TEST(GlSceneTargets, LeavesTheCallersContextCurrent) {
   std::string why;
   gl::ContextOptions co = test::testContextOptions(&why);
   ASSERT_EQ(why, "");
-  std::unique_ptr<gl::GlContext> app = gl::GlContext::create(co, &why);
-  ASSERT_NE(app, nullptr) << why;
+  Error appError;
+  std::unique_ptr<gl::GlContext> app = gl::GlContext::create(co, &appError);
+  ASSERT_NE(app, nullptr) << appError.message;
   TestScene s;
   makeScene(&s);
   gl::GlContext::Binding bind(*app);

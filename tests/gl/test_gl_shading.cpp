@@ -46,7 +46,7 @@ TEST(GlShading, OpenShellMatchesCpu) {
         o.lambda = lambda;
         o.transition = t;
         Frame ref;
-        ASSERT_EQ(cpu.render(obj, cam, o, &ref), "");
+        ASSERT_EQ(cpu.render(obj, cam, o, &ref).message, "");
         // The inner wall's mean brightness: two-sided, it is lit.
         double inner = 0;
         int n = 0;
@@ -64,7 +64,7 @@ TEST(GlShading, OpenShellMatchesCpu) {
         for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
           gl->setPipeline(p);
           Frame f;
-          ASSERT_EQ(gl->render(obj, cam, o, &f), "");
+          ASSERT_EQ(gl->render(obj, cam, o, &f).message, "");
           const std::string what = "mode " + std::to_string(mode) + " lambda " + std::to_string(lambda) + " " +
                                    transitionName(t) + " " + gl->name();
           const PixelDiff pd = comparePixels(ref, f, 1);

@@ -117,7 +117,7 @@ void expectClose(const Cmp& c, const std::string& what) {
 
 Frame render(Renderer& r, const SvoObject& obj, const Camera& cam, RenderOptions o) {
   Frame f;
-  EXPECT_EQ(r.render(obj, cam, o, &f), "") << r.name();
+  EXPECT_EQ(r.render(obj, cam, o, &f).message, "") << r.name();
   return f;
 }
 
@@ -211,7 +211,7 @@ TEST(GlSlabs, NodeGranularityMatchesCpu) {
         lp.policy = LodPolicy::ScreenError;
         lp.pixel_target = px;
         NodeLod fn;
-        ASSERT_EQ(nodeLodFor(s.obj, lp, cam, &fn), "");
+        ASSERT_EQ(nodeLodFor(s.obj, lp, cam, &fn).message, "");
         for (Transition t : {Transition::Paper, Transition::Center, Transition::Discrete}) {
           RenderOptions o;
           o.node_lod = fn;
@@ -281,7 +281,7 @@ TEST(GlSlabs, BakedMeshBothPipelines) {
   lp.policy = LodPolicy::ScreenError;
   lp.pixel_target = 2.0;
   RenderOptions o;
-  ASSERT_EQ(nodeLodFor(*obj, lp, cam, &o.node_lod), "");
+  ASSERT_EQ(nodeLodFor(*obj, lp, cam, &o.node_lod).message, "");
   const Cmp c = compare(render(cpu, *obj, cam, o), render(*gl, *obj, cam, o));
   EXPECT_GE(c.psnr, 40.0);
   EXPECT_LE(static_cast<double>(c.coverage_differ), 0.005 * n);

@@ -20,21 +20,21 @@ TEST(GlSupersample, BothPipelinesMatchCpuAndTheFilter) {
   o.lambda = 3.4;  // a paper transition: redundant boxes mid-shrink
   for (unsigned k : {2u, 4u}) {
     Frame ref;
-    ASSERT_EQ(renderSupersampled(cpu, s.obj, cam, o, k, &ref), "");
+    ASSERT_EQ(renderSupersampled(cpu, s.obj, cam, o, k, &ref).message, "");
     Camera big = cam;
     big.width = kW * k;
     big.height = kH * k;
     for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
       gl->setPipeline(p);
       Frame f;
-      ASSERT_EQ(renderSupersampled(*gl, s.obj, cam, o, k, &f), "") << gl->name() << " k=" << k;
+      ASSERT_EQ(renderSupersampled(*gl, s.obj, cam, o, k, &f).message, "") << gl->name() << " k=" << k;
       ASSERT_EQ(f.width, kW);
       ASSERT_EQ(f.height, kH);
       EXPECT_EQ(f.stats.rays, static_cast<std::uint64_t>(kW) * kH * k * k) << gl->name();
       // The same big render, filtered here: the same bytes.
       Frame whole, filtered;
-      ASSERT_EQ(gl->render(s.obj, big, o, &whole), "");
-      ASSERT_EQ(boxFilterFrame(whole, k, 0, &filtered), "");
+      ASSERT_EQ(gl->render(s.obj, big, o, &whole).message, "");
+      ASSERT_EQ(boxFilterFrame(whole, k, 0, &filtered).message, "");
       EXPECT_EQ(f.color, filtered.color) << gl->name() << " k=" << k;
       EXPECT_EQ(f.coverage, filtered.coverage) << gl->name() << " k=" << k;
       EXPECT_EQ(f.ids, filtered.ids) << gl->name() << " k=" << k;

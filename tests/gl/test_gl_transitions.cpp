@@ -214,11 +214,11 @@ TEST(GlTransitions, ShrinkShapesMatchCpu) {
       o.lambda = 3.6;
       o.shape = shape;
       Frame ref;
-      ASSERT_EQ(cpu.render(s.obj, cam, o, &ref), "");
+      ASSERT_EQ(cpu.render(s.obj, cam, o, &ref).message, "");
       for (Pipeline p : kPipelines) {
         gl->setPipeline(p);
         Frame f;
-        ASSERT_EQ(gl->render(s.obj, cam, o, &f), "");
+        ASSERT_EQ(gl->render(s.obj, cam, o, &f).message, "");
         const std::string what = std::string(s.name) + " shape " + std::to_string(static_cast<int>(shape)) + " " + gl->name();
         EXPECT_GE(psnrSrgb(ref, f), 40.0) << what;
         EXPECT_LE(comparePixels(ref, f, 1).coverage_differ, kW * kH / 200) << what;
@@ -252,6 +252,6 @@ TEST(GlTransitions, CrossFadeBlendsTheDiscreteLevels) {
     o.lambda = 3.5;
     o.transition = Transition::CrossFade;
     FrameStats st;
-    EXPECT_NE(gl->draw(s.obj, cam, o, &st), "") << gl->name();
+    EXPECT_NE(gl->draw(s.obj, cam, o, &st).message, "") << gl->name();
   }
 }

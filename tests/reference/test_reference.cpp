@@ -94,7 +94,7 @@ TEST(MeshReference, SameSilhouetteAsTheSvoOfACube) {
   runtime::RenderOptions ro;
   ro.lambda = obj.finestLevel();
   ro.transition = runtime::Transition::Discrete;
-  ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs), "");
+  ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs).message, "");
   for (std::uint32_t y = 0; y < 16; ++y) {
     for (std::uint32_t x = 0; x < 16; ++x) {
       const std::size_t p = y * 16 + x;
@@ -132,7 +132,7 @@ void compareWithSvo(const bake::Scene& scene, std::uint32_t res, double* iou, do
   runtime::RenderOptions ro;
   ro.lambda = obj.finestLevel();
   ro.transition = runtime::Transition::Discrete;
-  ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs), "");
+  ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs).message, "");
   *iou = coverageIoU(fm, fs);
   *psnr = runtime::psnrSrgb(fm, fs);
 }
@@ -276,7 +276,7 @@ TEST(MeshReference, InsideOfAnOpenSurfaceIsLitLikeTheOutside) {
   ro.lambda = obj.finestLevel();
   ro.transition = runtime::Transition::Discrete;
   runtime::Frame fs;
-  ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs), "");
+  ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs).message, "");
   double svoLit = 0;
   int svoInner = 0;
   for (std::size_t p = 0; p < fs.coverage.size(); ++p)

@@ -153,7 +153,7 @@ TEST(SvoReferenceCli, LightFlagsGiveTheLibrarysWorldLight) {
   so.shading = lit;
   runtime::Frame svoLib, svoCli;
   ASSERT_EQ(runtime::CpuRenderer().render(obj, runtime::framedCamera(obj.bounds(), 96, 72, 45.0, &eye, &target, &up),
-                                          so, &svoLib),
+                                          so, &svoLib).message,
             "");
   ASSERT_TRUE(readPng(svoPng, &svoCli));
   EXPECT_EQ(svoCli.color, svoLib.color) << "svo-render --light = CpuRenderer with LightMode::World";

@@ -89,9 +89,9 @@ Coverage measure(const std::string& name, const bake::Scene& scene, std::uint32_
   EXPECT_EQ(ref.render(cam, ReferenceOptions{}, &fm), "");
   runtime::RenderOptions ro;
   ro.lambda = obj.finestLevel();
-  EXPECT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs), "");
+  EXPECT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs).message, "");
   ro.voxel_shape = runtime::VoxelShape::Cube;
-  EXPECT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fc), "");
+  EXPECT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fc).message, "");
   const double m = static_cast<double>(covered(fm));
   EXPECT_GT(m, 2000.0) << name;
   std::uint64_t missing = 0;
@@ -186,7 +186,7 @@ TEST(SlabCoverage, TiltedBoxFaceRendersFlat) {
     o.lambda = obj.finestLevel();
     o.voxel_shape = k == 0 ? runtime::VoxelShape::Auto : runtime::VoxelShape::Cube;
     runtime::Frame f;
-    ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, o, &f), "");
+    ASSERT_EQ(runtime::CpuRenderer().render(obj, cam, o, &f).message, "");
     for (std::uint32_t y = 20; y < cam.height - 20; y += 9) {
       double sx = 0, sz = 0, sxx = 0, sxz = 0, cnt = 0;
       std::vector<double> xs, zs;

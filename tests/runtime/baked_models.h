@@ -39,7 +39,7 @@ inline const runtime::SvoObject* baked(const std::string& model, unsigned res) {
     return nullptr;
   }
   auto obj = std::make_unique<runtime::SvoObject>();
-  const format::Error e = runtime::SvoObject::open(out, obj.get(), true);
+  const svo::runtime::Error e = runtime::SvoObject::open(out, obj.get(), true);
   EXPECT_FALSE(e) << e.message;
   std::remove(out.c_str());
   if (e) return nullptr;

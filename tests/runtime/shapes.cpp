@@ -293,7 +293,7 @@ runtime::SvoObject toObject(const format::Tree& tree, const std::string& name) {
   const format::Error e = format::serialize(tree, &bytes);
   EXPECT_FALSE(e) << e.message;
   if (e) return obj;
-  const format::Error p = runtime::SvoObject::fromBytes(std::move(bytes), &obj, true, name);
+  const svo::runtime::Error p = runtime::SvoObject::fromBytes(std::move(bytes), &obj, true, name);
   EXPECT_FALSE(p) << p.message;
   return obj;
 }

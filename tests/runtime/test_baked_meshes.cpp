@@ -28,7 +28,7 @@ Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transitio
   o.shape = shape;
   o.voxel_shape = voxel;
   Frame f;
-  EXPECT_EQ(r.render(obj, cam, o, &f), "");
+  EXPECT_EQ(r.render(obj, cam, o, &f).message, "");
   return f;
 }
 

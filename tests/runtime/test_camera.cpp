@@ -105,7 +105,7 @@ TEST(DefaultCamera, FramesTheProjectedBounds) {
           SCOPED_TRACE(std::string(nb.name) + " up " + format::upAxisName(a) + " " + std::to_string(wh[0]) + "x" +
                        std::to_string(wh[1]) + " fov " + std::to_string(fov));
           const Camera c = defaultCamera(nb.bounds, wh[0], wh[1], fov, a);
-          ASSERT_EQ(validateCamera(c), "");
+          ASSERT_EQ(validateCamera(c).message, "");
           EXPECT_EQ(c.width, wh[0]);
           EXPECT_EQ(c.fov_deg, fov);
           EXPECT_EQ(c.up, upAxisVector(a));
@@ -169,12 +169,12 @@ TEST(DefaultCamera, ThinPlateIsNotSeenEdgeOn) {
     o.lambda = static_cast<double>(obj.finestLevel());
     SCOPED_TRACE(std::to_string(half[0]) + "," + std::to_string(half[1]) + "," + std::to_string(half[2]));
     Frame f;
-    ASSERT_EQ(renderer.render(obj, defaultCamera(obj.bounds(), W, H, 45.0), o, &f), "");
+    ASSERT_EQ(renderer.render(obj, defaultCamera(obj.bounds(), W, H, 45.0), o, &f).message, "");
     const double fraction = static_cast<double>(f.stats.pixels_covered) / (W * H);
     EXPECT_GT(fraction, 0.25);
     if (half[1] < 0.1f) {
       Frame old;
-      ASSERT_EQ(renderer.render(obj, frontCamera(obj.bounds(), W, H, 45.0), o, &old), "");
+      ASSERT_EQ(renderer.render(obj, frontCamera(obj.bounds(), W, H, 45.0), o, &old).message, "");
       EXPECT_LT(static_cast<double>(old.stats.pixels_covered) / (W * H), 0.05);  // edge-on: a line
     }
   }

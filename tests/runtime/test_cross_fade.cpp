@@ -25,7 +25,7 @@ Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transitio
   o.background[1] = 20;
   o.background[2] = 30;
   Frame f;
-  EXPECT_EQ(r.render(obj, cam, o, &f), "");
+  EXPECT_EQ(r.render(obj, cam, o, &f).message, "");
   return f;
 }
 

@@ -62,7 +62,7 @@ std::vector<Frame> render(Transition t, bool finest, unsigned ssaa = 1) {
     o.rounding = Rounding::Nearest;
     o.lambda = finest ? static_cast<double>(sphere().finestLevel()) : lambdaAt(k);
     Frame f;
-    EXPECT_EQ(renderSupersampled(r, sphere(), cameraAt(k), o, ssaa, &f), "");
+    EXPECT_EQ(renderSupersampled(r, sphere(), cameraAt(k), o, ssaa, &f).message, "");
     seq.push_back(std::move(f));
   }
   return seq;

@@ -32,7 +32,7 @@ TEST(LodEquations, DistanceWorkedExample) {
   EXPECT_NEAR(c.distanceLambda(cam), 2.75, 1e-9);
   double lambda = -1.0;
   LodStats st;
-  ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st), "");
+  ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st).message, "");
   EXPECT_NEAR(lambda, 2.75, 1e-9);
   EXPECT_TRUE(st.flags & kLodCalibrated);
   // Clamped to [0, N].
@@ -88,23 +88,23 @@ TEST(LodEquations, FillRateWeight) {
 
 TEST(LodEquations, ParameterValidation) {
   LodParams p;
-  EXPECT_EQ(validateLodParams(p), "");
+  EXPECT_EQ(validateLodParams(p).message, "");
   p.fill.max_rate = 3.0;  // < 4 x min_rate: a rise would be undone at once
-  EXPECT_NE(validateLodParams(p).find("max-rate"), std::string::npos);
+  EXPECT_NE(validateLodParams(p).message.find("max-rate"), std::string::npos);
   p = LodParams{};
   p.pixel_target = 0.0;
-  EXPECT_NE(validateLodParams(p), "");
+  EXPECT_NE(validateLodParams(p).message, "");
   p = LodParams{};
   p.max_lambda_step = -0.5;
-  EXPECT_NE(validateLodParams(p).find("max lambda step"), std::string::npos);
+  EXPECT_NE(validateLodParams(p).message.find("max lambda step"), std::string::npos);
   p.max_lambda_step = std::nan("");
-  EXPECT_NE(validateLodParams(p), "");
+  EXPECT_NE(validateLodParams(p).message, "");
   p = LodParams{};
   p.approx_samples = 0;
-  EXPECT_NE(validateLodParams(p).find("fill-approx samples"), std::string::npos);
+  EXPECT_NE(validateLodParams(p).message.find("fill-approx samples"), std::string::npos);
   p = LodParams{};
   p.hysteresis_down = std::nan("");
-  EXPECT_NE(validateLodParams(p), "");
+  EXPECT_NE(validateLodParams(p).message, "");
   p.hysteresis_down = -1.0;
   EXPECT_EQ(hysteresisUp(p), 0.05);
   EXPECT_EQ(hysteresisDown(p), 0.15);
@@ -117,7 +117,7 @@ TEST(LodEquations, ParameterValidation) {
   LodController c(obj, acc, nullptr);  // no renderer, no reuse
   EXPECT_NE(c.error(), "");
   double lambda = 0.0;
-  EXPECT_EQ(c.evaluate(defaultCamera(obj.bounds(), 64, 48), nullptr, &lambda), c.error());
+  EXPECT_EQ(c.evaluate(defaultCamera(obj.bounds(), 64, 48), nullptr, &lambda).message, c.error());
   LodPolicy pol;
   EXPECT_TRUE(parseLodPolicy("fill-accurate", &pol));
   EXPECT_EQ(pol, LodPolicy::FillAccurate);
@@ -224,7 +224,7 @@ TEST(LodCalibration, StartsAtSmallestNonNegligibleFillRate) {
       const Camera cam = atDistance(obj, dist, {0.3, 0.4, 1.0});
       double lambda = -1.0;
       LodStats st;
-      ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st), "");
+      ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st).message, "");
       ASSERT_TRUE(st.flags & kLodCalibrated);
       ASSERT_FALSE(st.flags & kLodFallback);
       auto fillAt = [&](std::uint32_t level) {
@@ -234,7 +234,7 @@ TEST(LodCalibration, StartsAtSmallestNonNegligibleFillRate) {
         } else {
           DepthIdBuffer b;
           std::uint32_t id = 0;
-          EXPECT_EQ(c.depthIdPass(cam, level, &b), "");
+          EXPECT_EQ(c.depthIdPass(cam, level, &b).message, "");
           EXPECT_TRUE(c.accurateFillRate(b, level, &f, &id));
         }
         return f;
@@ -267,13 +267,13 @@ TEST(LodCalibration, PaperNodeEstimatorStartsAtFinest) {
   for (double dist : {8.0, 60.0}) {
     LodController c(obj, p, &r);
     double lambda = -1.0;
-    ASSERT_EQ(c.evaluate(atDistance(obj, dist, {0.3, 0.4, 1.0}), nullptr, &lambda), "");
+    ASSERT_EQ(c.evaluate(atDistance(obj, dist, {0.3, 0.4, 1.0}), nullptr, &lambda).message, "");
     EXPECT_EQ(lambda, static_cast<double>(obj.finestLevel())) << dist;
   }
   p.estimator = FillEstimator::ParentQuarter;
   LodController c(obj, p, &r);
   double lambda = -1.0;
-  ASSERT_EQ(c.evaluate(atDistance(obj, 60.0, {0.3, 0.4, 1.0}), nullptr, &lambda), "");
+  ASSERT_EQ(c.evaluate(atDistance(obj, 60.0, {0.3, 0.4, 1.0}), nullptr, &lambda).message, "");
   EXPECT_LT(lambda, obj.finestLevel() - 2.0);
 }
 
@@ -358,7 +358,7 @@ TEST(LodDepthId, ReductionEqualsAtomicOnRenderedPasses) {
     for (std::uint32_t level = 0; level <= obj.finestLevel(); ++level) {
       const Camera cam = atDistance(obj, 4.0, dir);
       DepthIdBuffer b;
-      ASSERT_EQ(probe.depthIdPass(cam, level, &b), "");
+      ASSERT_EQ(probe.depthIdPass(cam, level, &b).message, "");
       const MinDepthPixel brute = bruteMin(b);
       const MinDepthPixel red = minDepthReduction(b, 300);
       const MinDepthPixel atom = minDepthAtomic(b);
@@ -413,7 +413,7 @@ TEST(LodDepthId, PatternNodeIsNearestAndCounted) {
     o.lambda = level;
     o.transition = Transition::Discrete;
     o.rounding = Rounding::Floor;
-    ASSERT_EQ(r.render(obj, cam, o, &f), "");
+    ASSERT_EQ(r.render(obj, cam, o, &f).message, "");
     float minDepth = std::numeric_limits<float>::infinity();
     std::uint32_t nearestId = 0;
     for (std::size_t i = 0; i < f.ids.size(); ++i) {
@@ -423,7 +423,7 @@ TEST(LodDepthId, PatternNodeIsNearestAndCounted) {
       }
     }
     DepthIdBuffer b;
-    ASSERT_EQ(c.depthIdPass(cam, level, &b), "");
+    ASSERT_EQ(c.depthIdPass(cam, level, &b).message, "");
     double fill = 0.0;
     std::uint32_t pattern = 0;
     ASSERT_TRUE(c.accurateFillRate(b, level, &fill, &pattern));
@@ -454,7 +454,7 @@ TEST(LodBoundaries, MinimumPixelsGivesLowestLevel) {
     double lambda = -1.0;
     LodStats st;
     // A couple of thousand units away the bounds cover less than one pixel centre.
-    ASSERT_EQ(c.evaluate(atDistance(obj, 3000.0, {0.2, 0.1, 1.0}), nullptr, &lambda, &st), "");
+    ASSERT_EQ(c.evaluate(atDistance(obj, 3000.0, {0.2, 0.1, 1.0}), nullptr, &lambda, &st).message, "");
     EXPECT_EQ(lambda, 0.0) << lodPolicyName(pol);
     EXPECT_TRUE(st.flags & kLodBelowMinPixels);
     EXPECT_LE(st.object_pixels, 1u);
@@ -463,10 +463,10 @@ TEST(LodBoundaries, MinimumPixelsGivesLowestLevel) {
     Camera away = atDistance(obj, 5.0, {0.0, 0.0, 1.0});
     away.target = away.eye + glm::dvec3(0.0, 0.0, 1.0);
     EXPECT_EQ(c.objectPixels(away), 0u);
-    ASSERT_EQ(c.evaluate(away, nullptr, &lambda, &st), "");
+    ASSERT_EQ(c.evaluate(away, nullptr, &lambda, &st).message, "");
     EXPECT_EQ(lambda, 0.0);
     // Back in view: calibrated again, not crawling up from 0.
-    ASSERT_EQ(c.evaluate(atDistance(obj, 6.0, {0.2, 0.1, 1.0}), nullptr, &lambda, &st), "");
+    ASSERT_EQ(c.evaluate(atDistance(obj, 6.0, {0.2, 0.1, 1.0}), nullptr, &lambda, &st).message, "");
     EXPECT_TRUE(st.flags & kLodCalibrated);
     EXPECT_GT(lambda, 1.0) << lodPolicyName(pol);
   }
@@ -527,14 +527,14 @@ TEST(LodBoundaries, DegenerateInputFallsBack) {
     EXPECT_FALSE(c.approxFillRate(cam, obj.finestLevel(), &fill));
     double lambda = -1.0;
     LodStats st;
-    ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st), "");
+    ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st).message, "");
     EXPECT_TRUE(st.flags & kLodFallback);
     EXPECT_EQ(lambda, c.screenErrorLambda(cam));  // first frame: screen error
     // Held (not jumping) while the input stays degenerate, even as the camera turns.
     for (int k = 0; k < 5; ++k) {
       cam.target = cam.eye + glm::dvec3(0.1 * k, 0.0, 1.0);
       double next = -1.0;
-      ASSERT_EQ(c.evaluate(cam, nullptr, &next, &st), "");
+      ASSERT_EQ(c.evaluate(cam, nullptr, &next, &st).message, "");
       EXPECT_TRUE(st.flags & kLodFallback);
       EXPECT_EQ(next, lambda);
     }
@@ -555,11 +555,11 @@ TEST(LodBoundaries, DegenerateInputFallsBack) {
     cam.eye = cam.target + glm::dvec3(0.0, 0.0, 3.0);
     ASSERT_GT(c.objectPixels(cam), 100u);
     DepthIdBuffer buf;
-    ASSERT_EQ(c.depthIdPass(cam, obj.finestLevel(), &buf), "");
+    ASSERT_EQ(c.depthIdPass(cam, obj.finestLevel(), &buf).message, "");
     EXPECT_FALSE(minDepthAtomic(buf).found);
     double lambda = -1.0;
     LodStats st;
-    ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st), "");
+    ASSERT_EQ(c.evaluate(cam, nullptr, &lambda, &st).message, "");
     EXPECT_TRUE(st.flags & kLodFallback);
     EXPECT_EQ(lambda, c.screenErrorLambda(cam));
   }
@@ -694,44 +694,44 @@ TEST(LodStability, HysteresisIsWhatPreventsFlicker) {
 
 TEST(LodParamsByName, SetsFieldsStrictly) {
   LodParams p;
-  EXPECT_EQ(setLodParam(&p, "policy", "fill-accurate"), "");
+  EXPECT_EQ(setLodParam(&p, "policy", "fill-accurate").message, "");
   EXPECT_EQ(p.policy, LodPolicy::FillAccurate);
-  EXPECT_EQ(setLodParam(&p, "max-rate", "16"), "");
-  EXPECT_EQ(setLodParam(&p, "fill-x", "1"), "");
+  EXPECT_EQ(setLodParam(&p, "max-rate", "16").message, "");
+  EXPECT_EQ(setLodParam(&p, "fill-x", "1").message, "");
   EXPECT_EQ(p.fill.max_rate, 16.0);
   EXPECT_EQ(p.fill.x, 1.0);
-  EXPECT_EQ(setLodParam(&p, "reuse-frame", ""), "");
+  EXPECT_EQ(setLodParam(&p, "reuse-frame", "").message, "");
   EXPECT_TRUE(p.reuse_previous_frame);
   EXPECT_FALSE(lodParamTakesValue("reuse-frame"));
   EXPECT_TRUE(lodParamTakesValue("dwell"));
-  EXPECT_EQ(setLodParam(&p, "min-search", "reduction"), "");
+  EXPECT_EQ(setLodParam(&p, "min-search", "reduction").message, "");
   EXPECT_TRUE(p.use_reduction);
-  EXPECT_EQ(setLodParam(&p, "dwell", "0"), "");
+  EXPECT_EQ(setLodParam(&p, "dwell", "0").message, "");
   EXPECT_EQ(p.min_frames_per_level, 0u);
-  EXPECT_EQ(setLodParam(&p, "distance-form", "log2"), "");
+  EXPECT_EQ(setLodParam(&p, "distance-form", "log2").message, "");
   EXPECT_EQ(p.distance.form, DistanceForm::Log2);
   EXPECT_EQ(p.fill.weight, FillWeight::Log);  // the default
-  EXPECT_EQ(setLodParam(&p, "fill-weight", "linear"), "");
+  EXPECT_EQ(setLodParam(&p, "fill-weight", "linear").message, "");
   EXPECT_EQ(p.fill.weight, FillWeight::Linear);
-  EXPECT_EQ(setLodParam(&p, "max-step", "0.5"), "");
+  EXPECT_EQ(setLodParam(&p, "max-step", "0.5").message, "");
   EXPECT_EQ(p.max_lambda_step, 0.5);
-  EXPECT_EQ(setLodParam(&p, "approx-samples", "1"), "");
+  EXPECT_EQ(setLodParam(&p, "approx-samples", "1").message, "");
   EXPECT_EQ(p.approx_samples, 1u);
   // Strict: trailing garbage, out of range, non-integers for counts, unknown choices and names.
   const LodParams before = p;
-  EXPECT_NE(setLodParam(&p, "max-rate", "16px"), "");
-  EXPECT_NE(setLodParam(&p, "pixel-target", "0"), "");
-  EXPECT_NE(setLodParam(&p, "pixel-target", "nan"), "");
-  EXPECT_NE(setLodParam(&p, "dwell", "2.5"), "");
-  EXPECT_NE(setLodParam(&p, "hysteresis-up", "1.5"), "");
-  EXPECT_NE(setLodParam(&p, "policy", "fill"), "");
-  EXPECT_NE(setLodParam(&p, "estimator", "median"), "");
-  EXPECT_NE(setLodParam(&p, "fill-weight", "sqrt"), "");
-  EXPECT_NE(setLodParam(&p, "max-step", "-0.1"), "");
-  EXPECT_NE(setLodParam(&p, "approx-samples", "0"), "");
-  EXPECT_NE(setLodParam(&p, "approx-samples", "17"), "");
-  EXPECT_NE(setLodParam(&p, "approx-samples", "2.5"), "");
-  EXPECT_NE(setLodParam(&p, "no-such", "1").find("--no-such"), std::string::npos);
+  EXPECT_NE(setLodParam(&p, "max-rate", "16px").message, "");
+  EXPECT_NE(setLodParam(&p, "pixel-target", "0").message, "");
+  EXPECT_NE(setLodParam(&p, "pixel-target", "nan").message, "");
+  EXPECT_NE(setLodParam(&p, "dwell", "2.5").message, "");
+  EXPECT_NE(setLodParam(&p, "hysteresis-up", "1.5").message, "");
+  EXPECT_NE(setLodParam(&p, "policy", "fill").message, "");
+  EXPECT_NE(setLodParam(&p, "estimator", "median").message, "");
+  EXPECT_NE(setLodParam(&p, "fill-weight", "sqrt").message, "");
+  EXPECT_NE(setLodParam(&p, "max-step", "-0.1").message, "");
+  EXPECT_NE(setLodParam(&p, "approx-samples", "0").message, "");
+  EXPECT_NE(setLodParam(&p, "approx-samples", "17").message, "");
+  EXPECT_NE(setLodParam(&p, "approx-samples", "2.5").message, "");
+  EXPECT_NE(setLodParam(&p, "no-such", "1").message.find("--no-such"), std::string::npos);
   EXPECT_EQ(p.fill.max_rate, before.fill.max_rate);
   EXPECT_EQ(p.pixel_target, before.pixel_target);
   EXPECT_EQ(p.policy, before.policy);

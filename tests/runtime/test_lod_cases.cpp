@@ -221,7 +221,7 @@ std::unique_ptr<SvoObject> bakedMesh(const std::string& model, unsigned res) {
     return nullptr;
   }
   auto obj = std::make_unique<SvoObject>();
-  const format::Error e = SvoObject::open(out, obj.get(), true);
+  const svo::runtime::Error e = SvoObject::open(out, obj.get(), true);
   std::remove(out.c_str());
   EXPECT_FALSE(e) << e.message;
   if (e) return nullptr;
@@ -232,7 +232,7 @@ Frame renderLevel(const SvoObject& obj, Renderer& r, const Camera& cam, double l
   RenderOptions o;
   o.lambda = std::min(lambda, static_cast<double>(obj.finestLevel()));
   Frame f;
-  EXPECT_EQ(r.render(obj, cam, o, &f), "");
+  EXPECT_EQ(r.render(obj, cam, o, &f).message, "");
   return f;
 }
 
@@ -242,7 +242,7 @@ Frame renderFiltered(const SvoObject& obj, Renderer& r, const Camera& cam, doubl
   o.lambda = std::min(lambda, static_cast<double>(obj.finestLevel()));
   o.want_depth = o.want_ids = o.count_voxels = false;
   Frame f;
-  EXPECT_EQ(renderSupersampled(r, obj, cam, o, k, &f), "");
+  EXPECT_EQ(renderSupersampled(r, obj, cam, o, k, &f).message, "");
   return f;
 }
 
@@ -303,7 +303,7 @@ DetailSummary dolly(const SvoObject& obj, const std::string& name, Renderer& r, 
     const Camera cam = atDistance(obj, d0 * 24.0 * std::pow(0.955, k), {0.3, 0.4, 1.0});
     double lambda = -1.0;
     LodStats st;
-    EXPECT_EQ(c.evaluate(cam, have ? &prev : nullptr, &lambda, &st), "");
+    EXPECT_EQ(c.evaluate(cam, have ? &prev : nullptr, &lambda, &st).message, "");
     Frame f = renderLevel(obj, r, cam, lambda);
     const Frame fin = renderLevel(obj, r, cam, obj.finestLevel());
     s.bytes += bytesNeeded(obj, lambda);

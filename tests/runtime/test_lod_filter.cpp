@@ -117,7 +117,7 @@ TEST(LodFilter, SameLambdasAsDistanceController) {
     const double d = i < 40 ? S * (0.2 + 0.1 * i) : S * (0.5 + 0.05 * (i - 40));
     const Camera cam = atDistance(obj, d, glm::dvec3(0.3, 0.2, 1.0));
     double lambda = -1.0;
-    ASSERT_EQ(c.evaluate(cam, nullptr, &lambda), "");
+    ASSERT_EQ(c.evaluate(cam, nullptr, &lambda).message, "");
     const double expect = f.step(c.distanceLambda(cam), LodFilterInput{i == 0, true, 1});
     EXPECT_EQ(lambda, expect) << "frame " << i;
     if (lambda != last) ++moved;

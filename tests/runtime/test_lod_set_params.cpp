@@ -27,14 +27,14 @@ std::vector<double> run(const SvoObject& obj, Renderer& r, LodController& c, con
   for (int i = 0; i < frames; ++i) {
     double lambda = -1.0;
     LodStats st;
-    const std::string e = c.evaluate(cam, frame->width ? frame : nullptr, &lambda, &st);
+    const std::string e = c.evaluate(cam, frame->width ? frame : nullptr, &lambda, &st).message;
     EXPECT_EQ(e, "");
     if (!e.empty()) break;
     out.push_back(lambda);
     if (stats) stats->push_back(st);
     RenderOptions o;
     o.lambda = lambda;
-    EXPECT_EQ(r.render(obj, cam, o, frame), "");
+    EXPECT_EQ(r.render(obj, cam, o, frame).message, "");
   }
   return out;
 }
@@ -94,7 +94,7 @@ TEST(LodSetParams, ValidatesAndChangesNothingOnFailure) {
   LodController c(obj, LodParams{});
   const Camera cam = atDistance(obj, 6.0, {0.3, 0.4, 1.0});
   double l0 = -1.0;
-  ASSERT_EQ(c.evaluate(cam, nullptr, &l0), "");
+  ASSERT_EQ(c.evaluate(cam, nullptr, &l0).message, "");
   LodParams bad;
   bad.pixel_target = -1.0;
   const Error e = c.setParams(bad);
@@ -107,14 +107,14 @@ TEST(LodSetParams, ValidatesAndChangesNothingOnFailure) {
   EXPECT_TRUE(c.setParams(fa)) << "no renderer, no reuse";
   EXPECT_EQ(c.params().policy, LodPolicy::ScreenError);
   double l1 = -1.0;
-  ASSERT_EQ(c.evaluate(cam, nullptr, &l1), "");
+  ASSERT_EQ(c.evaluate(cam, nullptr, &l1).message, "");
   EXPECT_EQ(l1, l0);
 
   LodController broken(obj, bad);
   EXPECT_NE(broken.error(), "");
   ASSERT_FALSE(broken.setParams(LodParams{}));
   EXPECT_EQ(broken.error(), "");
-  EXPECT_EQ(broken.evaluate(cam, nullptr, &l1), "");
+  EXPECT_EQ(broken.evaluate(cam, nullptr, &l1).message, "");
 }
 
 // Switching the policy at run time (screen error -> fill-approx -> distance) ramps too.

@@ -83,7 +83,7 @@ inline PathRun runPath(const SvoObject& obj, Renderer& r, LodController& c, cons
     double lambda = -1.0;
     LodStats st;
     const Frame* prev = render && i > 0 ? &run.frames.back() : nullptr;
-    const std::string e = c.evaluate(path[i], prev, &lambda, &st);
+    const std::string e = c.evaluate(path[i], prev, &lambda, &st).message;
     EXPECT_EQ(e, "") << "frame " << i;
     if (!e.empty()) break;
     run.lambda.push_back(lambda);
@@ -92,7 +92,7 @@ inline PathRun runPath(const SvoObject& obj, Renderer& r, LodController& c, cons
       RenderOptions o;
       o.lambda = lambda;
       Frame f;
-      EXPECT_EQ(r.render(obj, path[i], o, &f), "");
+      EXPECT_EQ(r.render(obj, path[i], o, &f).message, "");
       run.frames.push_back(std::move(f));
     }
   }

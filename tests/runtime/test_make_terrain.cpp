@@ -196,7 +196,7 @@ TEST_F(MakeTerrain, SvoBakeBakesIt) {
   const ScriptRun r = runCommand(bake + " " + ply + " -o " + svo + " --resolution 64 --up-axis +z --quiet");
   ASSERT_EQ(r.code, 0) << r.out;
   SvoObject obj;
-  const format::Error e = SvoObject::open(svo, &obj);
+  const svo::runtime::Error e = SvoObject::open(svo, &obj);
   ASSERT_FALSE(e) << e.message;
   // A heightfield over the whole 64 x 64 ground: at least one leaf in every column.
   EXPECT_GE(obj.header().leaf_count, 64u * 64u);

@@ -80,7 +80,7 @@ void expectConstantIsObject(const SvoObject& obj, const std::string& what) {
       o.rounding = l.rounding;
       o.shape = l.shape;
       Frame want;
-      ASSERT_EQ(r.render(obj, c, o, &want), "");
+      ASSERT_EQ(r.render(obj, c, o, &want).message, "");
       for (int variant = 0; variant < 3; ++variant) {
         RenderOptions n = o;
         n.lambda = obj.finestLevel();  // not used under node granularity (nor its clip box)
@@ -90,7 +90,7 @@ void expectConstantIsObject(const SvoObject& obj, const std::string& what) {
         n.packet_lanes = variant == 0 ? 1 : variant == 1 ? 4 : 8;
         n.beam = variant != 1;
         Frame got;
-        ASSERT_EQ(r.render(obj, c, n, &got), "");
+        ASSERT_EQ(r.render(obj, c, n, &got).message, "");
         expectSameFrames(got, want,
                          what + " / lambda " + std::to_string(l.lambda) + " / " + transitionName(l.transition) +
                              " / lanes " + std::to_string(n.packet_lanes));
@@ -106,7 +106,7 @@ NodeLod screenError(const SvoObject& obj, const Camera& cam, double p = 1.0) {
   lp.policy = LodPolicy::ScreenError;
   lp.pixel_target = p;
   NodeLod n;
-  EXPECT_EQ(nodeLodFor(obj, lp, cam, &n), "");
+  EXPECT_EQ(nodeLodFor(obj, lp, cam, &n).message, "");
   return n;
 }
 
@@ -161,13 +161,13 @@ TEST(NodeLod, PacketsAndBeamAgreeWithOneRay) {
           ref.packet_lanes = 1;
           ref.beam = false;
           Frame want;
-          ASSERT_EQ(r.render(*obj, cam, ref, &want), "");
+          ASSERT_EQ(r.render(*obj, cam, ref, &want).message, "");
           for (int variant = 0; variant < 4; ++variant) {
             RenderOptions v = ref;
             v.beam = variant != 1;
             v.packet_lanes = variant == 0 ? 1 : variant == 3 ? 4 : 8;
             Frame got;
-            ASSERT_EQ(r.render(*obj, cam, v, &got), "");
+            ASSERT_EQ(r.render(*obj, cam, v, &got).message, "");
             const std::string at = name + " / " + transitionName(t) + " / p " + std::to_string(p) + " / variant " +
                                    std::to_string(variant);
             expectSameFrames(got, want, at);
@@ -208,14 +208,14 @@ TEST(NodeLod, OneBandReproducesObjectGranularity) {
   oo.node_lod = NodeLod{};
   oo.lambda = 4.0;
   Frame a, b;
-  ASSERT_EQ(r.render(obj, cam, no, &a), "");
-  ASSERT_EQ(r.render(obj, cam, oo, &b), "");
+  ASSERT_EQ(r.render(obj, cam, no, &a).message, "");
+  ASSERT_EQ(r.render(obj, cam, oo, &b).message, "");
   expectSameFrames(a, b, "discrete, one band");
   // The paper transition: object granularity at the lambda of the bounds' centre.
   no.transition = oo.transition = Transition::Paper;
   oo.lambda = n.lambdaAt(glm::length(e));
-  ASSERT_EQ(r.render(obj, cam, no, &a), "");
-  ASSERT_EQ(r.render(obj, cam, oo, &b), "");
+  ASSERT_EQ(r.render(obj, cam, no, &a).message, "");
+  ASSERT_EQ(r.render(obj, cam, oo, &b).message, "");
   const double psnr = psnrSrgb(a, b);
   std::printf("paper, one band: PSNR %.1f dB against object granularity at lambda %.3f, coverage IoU %.4f\n", psnr,
               oo.lambda, coverageIoU(a, b));
@@ -239,8 +239,8 @@ TEST(NodeLod, WalkHasNoNewHolesOrFragments) {
       RenderOptions f;
       f.lambda = ground().finestLevel();
       Frame a, b;
-      ASSERT_EQ(r.render(ground(), cam, o, &a), "");
-      ASSERT_EQ(r.render(ground(), cam, f, &b), "");
+      ASSERT_EQ(r.render(ground(), cam, o, &a).message, "");
+      ASSERT_EQ(r.render(ground(), cam, f, &b).message, "");
       std::uint64_t lost = 0;
       for (std::size_t p = 0; p < a.coverage.size(); ++p) lost += b.coverage[p] && !a.coverage[p];
       EXPECT_EQ(lost, 0u) << transitionName(t) << " frame " << k << ": pixels the finest level covers are background";
@@ -269,8 +269,8 @@ TEST(NodeLod, DrawsCoarserThanTheFinestLevelWhereLessIsNeeded) {
     f.node_lod = NodeLod{};
     f.lambda = finest;
     Frame a, b;
-    ASSERT_EQ(r.render(ground(), cam, o, &a), "");
-    ASSERT_EQ(r.render(ground(), cam, f, &b), "");
+    ASSERT_EQ(r.render(ground(), cam, o, &a).message, "");
+    ASSERT_EQ(r.render(ground(), cam, f, &b).message, "");
     cells[0] += a.stats.nodes_visited;
     cells[1] += b.stats.nodes_visited;
     for (std::size_t p = 0; p < a.ids.size(); ++p) {
@@ -311,7 +311,7 @@ TEST(NodeLod, DollyPaperIsFlatDiscretePops) {
       o.lambda = obj.finestLevel();
       if (node) o.node_lod = screenError(obj, cam, target);
       Frame f;
-      EXPECT_EQ(renderSupersampled(r, obj, cam, o, ssaa, &f), "");
+      EXPECT_EQ(renderSupersampled(r, obj, cam, o, ssaa, &f).message, "");
       seq.push_back(std::move(f));
     }
     return seq;
@@ -337,28 +337,28 @@ TEST(NodeLod, RefusesWhatItCannotDraw) {
   o.node_lod.a = 3.0;
   Frame f;
   o.transition = Transition::CrossFade;
-  EXPECT_NE(r.render(obj, cam, o, &f).find("cross-fade"), std::string::npos);
+  EXPECT_NE(r.render(obj, cam, o, &f).message.find("cross-fade"), std::string::npos);
   o.transition = Transition::Paper;
   o.node_lod.form = NodeLodForm::Linear;
   o.node_lod.b = 0.0;
-  EXPECT_NE(r.render(obj, cam, o, &f), "");
+  EXPECT_NE(r.render(obj, cam, o, &f).message, "");
   o.node_lod.b = 1.0;
   o.node_lod.a = std::nan("");
-  EXPECT_NE(r.render(obj, cam, o, &f), "");
+  EXPECT_NE(r.render(obj, cam, o, &f).message, "");
   LodParams lp;
   lp.policy = LodPolicy::FillApprox;
   NodeLod n;
-  EXPECT_NE(nodeLodFor(obj, lp, cam, &n).find("fill-approx"), std::string::npos);
+  EXPECT_NE(nodeLodFor(obj, lp, cam, &n).message.find("fill-approx"), std::string::npos);
   lp.policy = LodPolicy::ScreenError;
   Camera ortho = cam;
   ortho.projection = Projection::Orthographic;
   ortho.ortho_height = 2.0;
-  EXPECT_NE(nodeLodFor(obj, lp, ortho, &n), "");
+  EXPECT_NE(nodeLodFor(obj, lp, ortho, &n).message, "");
   // The distance policy's linear form is Eq. 2 per node.
   lp.policy = LodPolicy::Distance;
   lp.distance.form = DistanceForm::Linear;
   lp.distance.spacing = 0.5;
-  ASSERT_EQ(nodeLodFor(obj, lp, cam, &n), "");
+  ASSERT_EQ(nodeLodFor(obj, lp, cam, &n).message, "");
   EXPECT_EQ(n.form, NodeLodForm::Linear);
   EXPECT_DOUBLE_EQ(n.lambdaAt(1.0), obj.finestLevel() - 2.0);
 }
@@ -390,10 +390,10 @@ TEST(NodeLod, SceneInstancesDrawTheirOwnNodeLod) {
       ASSERT_FALSE(e) << e.message;
       RenderOptions o1;
       o1.transition = t;
-      ASSERT_EQ(nodeLodFor(*obj, lp, cam, &o1.node_lod), "");
+      ASSERT_EQ(nodeLodFor(*obj, lp, cam, &o1.node_lod).message, "");
       EXPECT_DOUBLE_EQ(o1.node_lod.a, so.node_lods[0].a);
       Frame of;
-      ASSERT_EQ(cpu.render(*obj, cam, o1, &of), "");
+      ASSERT_EQ(cpu.render(*obj, cam, o1, &of).message, "");
       expectSameFrames(sf, of, std::string("identity instance, ") + transitionName(t));
     }
   }
@@ -418,9 +418,9 @@ TEST(NodeLod, SceneInstancesDrawTheirOwnNodeLod) {
     const Error e = renderSceneToFrame(*r, scene, cameraBasis(world), so, &sf, nullptr);
     ASSERT_FALSE(e) << e.message;
     RenderOptions o1;
-    ASSERT_EQ(nodeLodFor(*obj, lp, cam, &o1.node_lod), "");
+    ASSERT_EQ(nodeLodFor(*obj, lp, cam, &o1.node_lod).message, "");
     Frame of;
-    ASSERT_EQ(cpu.render(*obj, cam, o1, &of), "");
+    ASSERT_EQ(cpu.render(*obj, cam, o1, &of).message, "");
     EXPECT_EQ(sf.coverage, of.coverage);
     EXPECT_EQ(sf.ids, of.ids);
     // The walk camera's eye is not an exact float: depths agree to rounding.
@@ -486,7 +486,7 @@ std::vector<Frame> renderPath(const SvoObject& obj, const std::vector<Camera>& c
     o.voxel_shape = VoxelShape::Cube;
     if (node) o.node_lod = screenError(obj, cam, p);
     Frame f;
-    EXPECT_EQ(renderSupersampled(r, obj, cam, o, ssaa, &f), "");
+    EXPECT_EQ(renderSupersampled(r, obj, cam, o, ssaa, &f).message, "");
     seq.push_back(std::move(f));
   }
   return seq;

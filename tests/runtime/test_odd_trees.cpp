@@ -115,7 +115,7 @@ Render render(const SvoObject& obj, const Camera& cam, Transition t, double lamb
   o.background[1] = 7;
   Render r;
   CpuRenderer renderer;
-  r.error = renderer.render(obj, cam, o, &r.frame);
+  r.error = renderer.render(obj, cam, o, &r.frame).message;
   if (r.error.empty()) {
     const std::string bad = test::checkFrame(obj, cam, o, r.frame);
     EXPECT_EQ(bad, "") << transitionName(t) << " lambda " << lambda;
@@ -267,7 +267,7 @@ TEST(OddTrees, ExtremeBounds) {
             const Render r = render(obj, cam, tr, l);
             // A camera built from a grid that is not finite or has no extent may be unusable:
             // then the renderer must refuse it with validateCamera's sentence.
-            EXPECT_EQ(r.error, validateCamera(cam)) << transitionName(tr) << " " << l;
+            EXPECT_EQ(r.error, validateCamera(cam).message) << transitionName(tr) << " " << l;
           }
       // Where the grid is finite and has extent and the bounds are the grid's, the default view
       // of a full grid sees it. (Bounds elsewhere clip everything: renderers draw only inside

@@ -25,7 +25,7 @@ std::string tempPath(const std::string& name) {
 
 std::string renderInto(const SvoObject& obj, const Camera& cam, const RenderOptions& o, Frame* f) {
   CpuRenderer r;
-  return r.render(obj, cam, o, f);
+  return r.render(obj, cam, o, f).message;
 }
 
 }  // namespace
@@ -35,7 +35,7 @@ TEST(Object, OpensMappedFileWithoutCopying) {
   const std::string path = tempPath("sphere.svo");
   ASSERT_FALSE(format::writeFile(tree, path));
   SvoObject obj;
-  const format::Error e = SvoObject::open(path, &obj, true);
+  const svo::runtime::Error e = SvoObject::open(path, &obj, true);
   ASSERT_FALSE(e) << e.message;
   EXPECT_EQ(obj.levelCount(), 7u);
   EXPECT_EQ(obj.level(0).node_count, 1u);
@@ -67,18 +67,18 @@ TEST(Object, OpensMappedFileWithoutCopying) {
 
 TEST(Object, RejectsMissingAndCorruptFiles) {
   SvoObject obj;
-  format::Error e = SvoObject::open(tempPath("does_not_exist.svo"), &obj);
-  EXPECT_EQ(e.status, format::Status::IoError);
+  svo::runtime::Error e = SvoObject::open(tempPath("does_not_exist.svo"), &obj);
+  EXPECT_EQ(e.code, ErrorCode::IoError);
   EXPECT_NE(e.message.find("does_not_exist"), std::string::npos) << e.message;
   EXPECT_TRUE(obj.empty());
 
   std::vector<std::uint8_t> bytes;
   ASSERT_FALSE(format::serialize(test::solidBox(16), &bytes));
-  // Truncated: quick validation fails with a format status, not IoError.
+  // Truncated: quick validation fails with InvalidFile (a format status), not IoError.
   std::vector<std::uint8_t> cut(bytes.begin(), bytes.begin() + static_cast<long>(bytes.size() / 2));
   e = SvoObject::fromBytes(cut, &obj, false, "cut.svo");
   EXPECT_TRUE(e);
-  EXPECT_NE(e.status, format::Status::IoError);
+  EXPECT_EQ(e.code, ErrorCode::InvalidFile);
   EXPECT_NE(e.message.find("cut.svo"), std::string::npos) << e.message;
   // One flipped payload byte passes the quick check and fails the full one. (The size check
   // also tells GCC 12 at -O3 that the index is in range: without it, -Wstringop-overflow
@@ -94,31 +94,31 @@ TEST(Object, RejectsMissingAndCorruptFiles) {
 
 TEST(Camera, ValidationRejectsBadCameras) {
   Camera c;
-  EXPECT_EQ(validateCamera(c), "");
+  EXPECT_EQ(validateCamera(c).message, "");
   Camera b = c;
   b.width = 0;
-  EXPECT_NE(validateCamera(b), "");
+  EXPECT_NE(validateCamera(b).message, "");
   b = c;
   b.height = kMaxImageSide + 1;
-  EXPECT_NE(validateCamera(b), "");
+  EXPECT_NE(validateCamera(b).message, "");
   b = c;
   b.width = kMaxImageSide;
   b.height = kMaxImageSide;
-  EXPECT_NE(validateCamera(b), "");  // over the pixel budget
+  EXPECT_NE(validateCamera(b).message, "");  // over the pixel budget
   for (double fov : {0.0, -5.0, 180.0, std::nan("")}) {
     b = c;
     b.fov_deg = fov;
-    EXPECT_NE(validateCamera(b), "") << fov;
+    EXPECT_NE(validateCamera(b).message, "") << fov;
   }
   b = c;
   b.target = b.eye;
-  EXPECT_NE(validateCamera(b), "");
+  EXPECT_NE(validateCamera(b).message, "");
   b = c;
   b.up = glm::dvec3(0, 0, 2);  // parallel to the view axis
-  EXPECT_NE(validateCamera(b), "");
+  EXPECT_NE(validateCamera(b).message, "");
   b = c;
   b.eye.x = INFINITY;
-  EXPECT_NE(validateCamera(b), "");
+  EXPECT_NE(validateCamera(b).message, "");
 }
 
 TEST(Renderer, RejectsBadArguments) {
@@ -294,7 +294,7 @@ TEST(Renderer, DeterministicAcrossThreads) {
   std::vector<std::thread> threads;
   o.max_threads = 0;
   for (std::size_t i = 0; i < 4; ++i)
-    threads.emplace_back([&, i] { errors[i] = shared.render(obj, cam, o, &frames[i]); });
+    threads.emplace_back([&, i] { errors[i] = shared.render(obj, cam, o, &frames[i]).message; });
   for (auto& t : threads) t.join();
   for (std::size_t i = 0; i < 4; ++i) {
     EXPECT_EQ(errors[i], "");

@@ -65,7 +65,7 @@ SceneFrame renderScene(const Scene& scene, const Camera& cam, const RenderOption
 Frame renderObject(const SvoObject& obj, const Camera& cam, const RenderOptions& o) {
   CpuRenderer r;
   Frame f;
-  const std::string e = r.render(obj, cam, o, &f);
+  const std::string e = r.render(obj, cam, o, &f).message;
   EXPECT_TRUE(e.empty()) << e;
   return f;
 }
@@ -99,7 +99,7 @@ std::size_t countDiff(const std::vector<std::uint8_t>& a, const std::vector<std:
 
 TEST(Transform, ComposesInvertsAndValidates) {
   const Transform t = Transform::translation(1, 2, 3) * Transform::rotation(30, 0, 1, 0) * Transform::scale(2, 1, 0.5f);
-  EXPECT_TRUE(t.validate().empty());
+  EXPECT_TRUE(t.validate().ok());
   const Transform id = t * t.inverse();
   for (int k = 0; k < 16; ++k) EXPECT_NEAR(id.m[k], Transform{}.m[k], 1e-6) << k;
   const glm::vec3 p = t.point({1, 1, 1});
@@ -115,12 +115,12 @@ TEST(Transform, ComposesInvertsAndValidates) {
 
   Transform bad;
   bad.m[5] = std::numeric_limits<float>::quiet_NaN();
-  EXPECT_NE(bad.validate().find("non-finite"), std::string::npos);
+  EXPECT_NE(bad.validate().message.find("non-finite"), std::string::npos);
   bad = Transform{};
   bad.m[3] = 1.0f;
-  EXPECT_NE(bad.validate().find("affine"), std::string::npos);
-  EXPECT_NE(Transform::scale(1, 0, 1).validate().find("singular"), std::string::npos);
-  EXPECT_FALSE(Transform::rotation(10, 0, 0, 0).validate().empty());  // zero axis
+  EXPECT_NE(bad.validate().message.find("affine"), std::string::npos);
+  EXPECT_NE(Transform::scale(1, 0, 1).validate().message.find("singular"), std::string::npos);
+  EXPECT_FALSE(Transform::rotation(10, 0, 0, 0).validate().ok());  // zero axis
 }
 
 TEST(Transform, QuarterTurnsAreExactPermutations) {
@@ -677,7 +677,7 @@ TEST(CameraProjection, MatricesGiveTheSameRaysAsTheCamera) {
   const glm::mat4 V = glm::lookAt(glm::vec3(c.eye), glm::vec3(c.target), glm::vec3(c.up));
   const glm::mat4 P = glm::perspective(glm::radians(40.0f), 120.0f / 80.0f, 0.25f, 40.0f);
   CameraBasis b;
-  ASSERT_EQ(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(P), 120, 80, &b), "");
+  ASSERT_EQ(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(P), 120, 80, &b).message, "");
   EXPECT_NEAR(b.near_depth, 0.25f, 1e-5);
   EXPECT_NEAR(b.far_depth, 40.0f, 1e-3);
   EXPECT_NEAR(b.proj_zz, ref.proj_zz, 1e-5);
@@ -703,7 +703,7 @@ TEST(CameraProjection, OffCentreReversedInfiniteAndOrthographicMatrices) {
   // Off-centre frustum: the principal point moves; pixel rays follow x_ndc = P0 sx - P8.
   const glm::mat4 F = glm::frustum(-0.2f, 0.6f, -0.3f, 0.3f, 1.0f, 100.0f);
   CameraBasis b;
-  ASSERT_EQ(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(F), 80, 60, &b), "");
+  ASSERT_EQ(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(F), 80, 60, &b).message, "");
   for (std::uint32_t x : {0u, 79u}) {
     const glm::vec3 d = b.rayDirection(x, 30);
     const glm::vec4 clip = F * glm::vec4(d.x, d.y, d.z, 1.0f);  // the eye is at the view origin: d is a view point
@@ -718,7 +718,7 @@ TEST(CameraProjection, OffCentreReversedInfiniteAndOrthographicMatrices) {
   R[1][1] = f;
   R[2][3] = -1.0f;
   R[3][2] = 0.1f;  // near
-  ASSERT_EQ(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(R), 90, 60, &b, ClipDepth::ZeroToOne), "");
+  ASSERT_EQ(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(R), 90, 60, &b, ClipDepth::ZeroToOne).message, "");
   EXPECT_NEAR(b.near_depth, 0.1f, 1e-6);
   EXPECT_TRUE(std::isinf(b.far_depth));
   EXPECT_TRUE(reversedDepth(b));
@@ -726,7 +726,7 @@ TEST(CameraProjection, OffCentreReversedInfiniteAndOrthographicMatrices) {
   EXPECT_LT(windowDepth(b, 10.0f, ClipDepth::ZeroToOne), windowDepth(b, 1.0f, ClipDepth::ZeroToOne));
   // Orthographic.
   const glm::mat4 O = glm::ortho(-2.0f, 2.0f, -1.5f, 1.5f, 0.0f, 20.0f);
-  ASSERT_EQ(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(O), 80, 60, &b), "");
+  ASSERT_EQ(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(O), 80, 60, &b).message, "");
   EXPECT_TRUE(b.orthographic());
   EXPECT_NEAR(b.tan_half_fov_y, 1.5f, 1e-6);
   EXPECT_EQ(b.rayDirection(3, 4), b.forward);
@@ -735,11 +735,11 @@ TEST(CameraProjection, OffCentreReversedInfiniteAndOrthographicMatrices) {
   EXPECT_NEAR(o0.y, 1.5f - 1.5f / 60.0f, 1e-5);
   // Bad matrices.
   glm::mat4 S = glm::scale(V, glm::vec3(2.0f));
-  EXPECT_NE(basisFromMatrices(glm::value_ptr(S), glm::value_ptr(F), 80, 60, &b), "");
+  EXPECT_NE(basisFromMatrices(glm::value_ptr(S), glm::value_ptr(F), 80, 60, &b).message, "");
   glm::mat4 bad = F;
   bad[2][3] = 0.5f;
-  EXPECT_NE(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(bad), 80, 60, &b), "");
-  EXPECT_NE(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(F), 0, 60, &b), "");
+  EXPECT_NE(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(bad), 80, 60, &b).message, "");
+  EXPECT_NE(basisFromMatrices(glm::value_ptr(V), glm::value_ptr(F), 0, 60, &b).message, "");
 }
 
 TEST(CameraProjection, JitterShiftsTheSamplesAndNearFarClip) {
@@ -783,21 +783,21 @@ TEST(CameraProjection, ValidationNamesTheBadField) {
   Camera c = testCamera();
   c.projection = Projection::Orthographic;
   c.ortho_height = -1.0;
-  EXPECT_NE(validateCamera(c).find("orthographic"), std::string::npos);
+  EXPECT_NE(validateCamera(c).message.find("orthographic"), std::string::npos);
   c = testCamera();
   c.near_depth = -1.0;
-  EXPECT_NE(validateCamera(c).find("near"), std::string::npos);
+  EXPECT_NE(validateCamera(c).message.find("near"), std::string::npos);
   c = testCamera();
   c.near_depth = 2.0;
   c.far_depth = 1.0;
-  EXPECT_NE(validateCamera(c).find("far"), std::string::npos);
+  EXPECT_NE(validateCamera(c).message.find("far"), std::string::npos);
   c = testCamera();
   c.jitter_x = std::numeric_limits<double>::infinity();
-  EXPECT_NE(validateCamera(c).find("jitter"), std::string::npos);
+  EXPECT_NE(validateCamera(c).message.find("jitter"), std::string::npos);
   c = testCamera();
   c.projection = Projection::Orthographic;
   c.fov_deg = 500.0;  // unused by orthographic
-  EXPECT_EQ(validateCamera(c), "");
+  EXPECT_EQ(validateCamera(c).message, "");
   EXPECT_STREQ(projectionName(Projection::Orthographic), "orthographic");
 }
 
@@ -819,7 +819,7 @@ TEST(ApiQuality, EmptyObjectAccessorsAreSafe) {
   EXPECT_EQ(empty.cellSize(0), 0.0f);
   CpuRenderer r;
   Frame f;
-  EXPECT_NE(r.render(empty, testCamera(), RenderOptions{}, &f), "");
+  EXPECT_NE(r.render(empty, testCamera(), RenderOptions{}, &f).message, "");
   // A scene refuses it with a code.
   Scene s;
   EXPECT_EQ(s.addObject(std::make_shared<const SvoObject>(), nullptr).code, ErrorCode::InvalidArgument);

@@ -30,7 +30,7 @@ Camera lookAt(glm::dvec3 eye, glm::dvec3 target, glm::dvec3 up, std::uint32_t w,
 
 Frame render(const SvoObject& obj, const Camera& cam, const RenderOptions& o) {
   Frame f;
-  EXPECT_EQ(CpuRenderer().render(obj, cam, o, &f), "");
+  EXPECT_EQ(CpuRenderer().render(obj, cam, o, &f).message, "");
   return f;
 }
 
@@ -184,17 +184,17 @@ TEST(Shading, InsideOfAnOpenShellIsLitLikeTheOutside) {
 // Validation of the shading: the active mode's vector finite and non-zero, the terms >= 0.
 TEST(Shading, Validation) {
   Shading s;
-  EXPECT_EQ(validateShading(s), "");
+  EXPECT_EQ(validateShading(s).message, "");
   s.light = glm::vec3(0.0f);  // unused under the headlight
-  EXPECT_EQ(validateShading(s), "");
+  EXPECT_EQ(validateShading(s).message, "");
   s.mode = LightMode::World;
-  EXPECT_EQ(validateShading(s), "light direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+  EXPECT_EQ(validateShading(s).message, "light direction must be finite and non-zero, with a length between 1e-15 and 1e15");
   s.light = glm::vec3(INFINITY, 0.0f, 0.0f);
-  EXPECT_NE(validateShading(s), "");
+  EXPECT_NE(validateShading(s).message, "");
   s = Shading{};
   s.headlight = glm::vec3(0.0f, NAN, 1.0f);
-  EXPECT_EQ(validateShading(s), "headlight direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+  EXPECT_EQ(validateShading(s).message, "headlight direction must be finite and non-zero, with a length between 1e-15 and 1e15");
   s = Shading{};
   s.diffuse = NAN;
-  EXPECT_EQ(validateShading(s), "ambient and diffuse must be finite and >= 0");
+  EXPECT_EQ(validateShading(s).message, "ambient and diffuse must be finite and >= 0");
 }

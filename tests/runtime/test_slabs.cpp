@@ -97,7 +97,7 @@ std::vector<SlabShape>& slabShapes() {
 Frame renderWith(const SvoObject& obj, const Camera& cam, RenderOptions o) {
   CpuRenderer r;
   Frame f;
-  EXPECT_EQ(r.render(obj, cam, o, &f), "");
+  EXPECT_EQ(r.render(obj, cam, o, &f).message, "");
   return f;
 }
 Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transition t) {
@@ -147,7 +147,7 @@ TEST(Slabs, ObjectExposesSlabs) {
   EXPECT_STREQ(voxelShapeName(VoxelShape::Auto), "auto");
   RenderOptions bad;
   bad.voxel_shape = static_cast<VoxelShape>(7);
-  EXPECT_EQ(validateOptions(s.slabs, bad), "voxel shape must be Auto or Cube");
+  EXPECT_EQ(validateOptions(s.slabs, bad).message, "voxel shape must be Auto or Cube");
 }
 
 // One voxel of a 2^3 grid with a thin slab at a known offset and normal: every pixel's coverage

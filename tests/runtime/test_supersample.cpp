@@ -83,7 +83,7 @@ TEST(Supersample, HalfCoveredBlockHandComputed) {
   big.stats.nodes_visited = 40;
   big.stats.pixels_covered = 2;
   Frame out;
-  ASSERT_EQ(boxFilterFrame(big, 2, 0, &out), "");
+  ASSERT_EQ(boxFilterFrame(big, 2, 0, &out).message, "");
   ASSERT_EQ(out.width, 2u);
   ASSERT_EQ(out.height, 1u);
   EXPECT_EQ(out.color[0], 188);
@@ -111,17 +111,17 @@ TEST(Supersample, OneSampleOfSixteenAndDepthTies) {
   Frame big = blank(4, 4, 0);
   hit(&big, 3, 2, 255, 255, 255, 5.0f, 9);
   Frame out;
-  ASSERT_EQ(boxFilterFrame(big, 4, 1, &out), "");
+  ASSERT_EQ(boxFilterFrame(big, 4, 1, &out).message, "");
   EXPECT_EQ(out.color[0], 71);
   EXPECT_EQ(out.coverage[0], 1);
   EXPECT_EQ(out.ids[0], 9u);
   hit(&big, 2, 3, 255, 255, 255, 5.0f, 7);  // same depth, later in row-major order
   hit(&big, 1, 2, 255, 255, 255, 5.0f, 8);  // same depth, earlier
-  ASSERT_EQ(boxFilterFrame(big, 4, 1, &out), "");
+  ASSERT_EQ(boxFilterFrame(big, 4, 1, &out).message, "");
   EXPECT_EQ(out.ids[0], 8u);
   // Without depth the first covered sample gives the id; no depth comes out.
   big.depth.clear();
-  ASSERT_EQ(boxFilterFrame(big, 4, 1, &out), "");
+  ASSERT_EQ(boxFilterFrame(big, 4, 1, &out).message, "");
   EXPECT_EQ(out.ids[0], 8u);
   EXPECT_TRUE(out.depth.empty());
 }
@@ -135,7 +135,7 @@ TEST(Supersample, UniformBlocksKeepTheirValue) {
       for (std::size_t c = 0; c < 3; ++c)
         big.color[3 * (std::size_t{y} * big.width + x) + c] = static_cast<std::uint8_t>(c == 1 ? 255 - x / 3 : x / 3);
   Frame out;
-  ASSERT_EQ(boxFilterFrame(big, 3, 0, &out), "");
+  ASSERT_EQ(boxFilterFrame(big, 3, 0, &out).message, "");
   for (std::uint32_t v = 0; v < 256; ++v) {
     ASSERT_EQ(out.color[3 * v], v);
     ASSERT_EQ(out.color[3 * v + 1], 255 - v);
@@ -144,39 +144,39 @@ TEST(Supersample, UniformBlocksKeepTheirValue) {
 
 TEST(Supersample, RejectsBadFactorsAndSizes) {
   Frame big = blank(4, 4), out;
-  EXPECT_EQ(boxFilterFrame(big, 0, 0, &out), "supersampling factor 0 is outside 1..8");
-  EXPECT_EQ(boxFilterFrame(big, 9, 0, &out), "supersampling factor 9 is outside 1..8");
-  EXPECT_EQ(boxFilterFrame(big, 3, 0, &out), "a 4x4 frame does not divide into 3x3 blocks");
+  EXPECT_EQ(boxFilterFrame(big, 0, 0, &out).message, "supersampling factor 0 is outside 1..8");
+  EXPECT_EQ(boxFilterFrame(big, 9, 0, &out).message, "supersampling factor 9 is outside 1..8");
+  EXPECT_EQ(boxFilterFrame(big, 3, 0, &out).message, "a 4x4 frame does not divide into 3x3 blocks");
   big.ids.resize(3);
-  EXPECT_EQ(boxFilterFrame(big, 2, 0, &out), "the frame's buffers do not match its 4x4 size");
+  EXPECT_EQ(boxFilterFrame(big, 2, 0, &out).message, "the frame's buffers do not match its 4x4 size");
 
   Camera c = view(64, 48);
-  EXPECT_EQ(validateSupersample(c, 1), "");
-  EXPECT_EQ(validateSupersample(c, 8), "");
-  EXPECT_EQ(validateSupersample(c, 0), "supersampling factor 0 is outside 1..8");
-  EXPECT_EQ(validateSupersample(c, 9), "supersampling factor 9 is outside 1..8");
+  EXPECT_EQ(validateSupersample(c, 1).message, "");
+  EXPECT_EQ(validateSupersample(c, 8).message, "");
+  EXPECT_EQ(validateSupersample(c, 0).message, "supersampling factor 0 is outside 1..8");
+  EXPECT_EQ(validateSupersample(c, 9).message, "supersampling factor 9 is outside 1..8");
   c.width = c.height = 1024;  // 8192 x 8192 = 2^26 samples: the largest allowed
-  EXPECT_EQ(validateSupersample(c, 8), "");
+  EXPECT_EQ(validateSupersample(c, 8).message, "");
   c.width = 1025;
-  EXPECT_EQ(validateSupersample(c, 8),
+  EXPECT_EQ(validateSupersample(c, 8).message,
             "supersampling 8x8 of a 1025x1024 image renders 8200x8192 samples, beyond the renderers' limit of "
             "16384 per side and 2^26 in all");
   c.width = 2049;
   c.height = 1;  // one side over 16384
-  EXPECT_NE(validateSupersample(c, 8).find("16392x8 samples"), std::string::npos);
+  EXPECT_NE(validateSupersample(c, 8).message.find("16392x8 samples"), std::string::npos);
   c.width = 16384;  // valid alone, 4x too wide
-  EXPECT_NE(validateSupersample(c, 4).find("65536x4 samples"), std::string::npos);
+  EXPECT_NE(validateSupersample(c, 4).message.find("65536x4 samples"), std::string::npos);
   c.width = 0;  // the camera itself is checked first
-  EXPECT_EQ(validateSupersample(c, 2), validateCamera(c));
+  EXPECT_EQ(validateSupersample(c, 2).message, validateCamera(c).message);
 
   CpuRenderer r;
   Frame f;
   RenderOptions o;
   o.lambda = 6.0;
-  EXPECT_EQ(renderSupersampled(r, sphere(), view(64, 48), o, 0, &f), "supersampling factor 0 is outside 1..8");
-  EXPECT_EQ(renderSupersampled(r, sphere(), view(64, 48), o, 9, &f), "supersampling factor 9 is outside 1..8");
+  EXPECT_EQ(renderSupersampled(r, sphere(), view(64, 48), o, 0, &f).message, "supersampling factor 0 is outside 1..8");
+  EXPECT_EQ(renderSupersampled(r, sphere(), view(64, 48), o, 9, &f).message, "supersampling factor 9 is outside 1..8");
   o.lambda = 7.0;  // the backend's own message passes through
-  EXPECT_EQ(renderSupersampled(r, sphere(), view(64, 48), o, 2, &f), validateOptions(sphere(), o));
+  EXPECT_EQ(renderSupersampled(r, sphere(), view(64, 48), o, 2, &f).message, validateOptions(sphere(), o).message);
 }
 
 // k = 1 is the plain render: same colour, coverage, depth, ids and counts.
@@ -185,8 +185,8 @@ TEST(Supersample, FactorOneIsThePlainRender) {
   RenderOptions o;
   o.lambda = 4.6;
   Frame plain, ss;
-  ASSERT_EQ(r.render(sphere(), view(80, 60), o, &plain), "");
-  ASSERT_EQ(renderSupersampled(r, sphere(), view(80, 60), o, 1, &ss), "");
+  ASSERT_EQ(r.render(sphere(), view(80, 60), o, &plain).message, "");
+  ASSERT_EQ(renderSupersampled(r, sphere(), view(80, 60), o, 1, &ss).message, "");
   expectSameImages(plain, ss);
   EXPECT_EQ(plain.stats.rays, ss.stats.rays);
   EXPECT_EQ(plain.stats.nodes_visited, ss.stats.nodes_visited);
@@ -206,12 +206,12 @@ TEST(Supersample, RendersTheBigImageAndFilters) {
   bigCam.width = 160;
   bigCam.height = 120;
   Frame big, filtered, ss, ss1;
-  ASSERT_EQ(r.render(sphere(), bigCam, o, &big), "");
-  ASSERT_EQ(boxFilterFrame(big, 2, 0, &filtered), "");
-  ASSERT_EQ(renderSupersampled(r, sphere(), cam, o, 2, &ss), "");
+  ASSERT_EQ(r.render(sphere(), bigCam, o, &big).message, "");
+  ASSERT_EQ(boxFilterFrame(big, 2, 0, &filtered).message, "");
+  ASSERT_EQ(renderSupersampled(r, sphere(), cam, o, 2, &ss).message, "");
   expectSameImages(filtered, ss);
   o.max_threads = 1;
-  ASSERT_EQ(renderSupersampled(r, sphere(), cam, o, 2, &ss1), "");
+  ASSERT_EQ(renderSupersampled(r, sphere(), cam, o, 2, &ss1).message, "");
   expectSameImages(ss, ss1);
   EXPECT_EQ(ss.stats.rays, 4u * 80 * 60);
   EXPECT_EQ(ss.stats.voxels_drawn, big.stats.voxels_drawn);
@@ -232,7 +232,7 @@ TEST(Supersample, RendersTheBigImageAndFilters) {
   // Depth requested only for the ids' sake is not returned.
   o.want_depth = false;
   Frame noDepth;
-  ASSERT_EQ(renderSupersampled(r, sphere(), cam, o, 2, &noDepth), "");
+  ASSERT_EQ(renderSupersampled(r, sphere(), cam, o, 2, &noDepth).message, "");
   EXPECT_TRUE(noDepth.depth.empty());
   EXPECT_EQ(noDepth.ids, ss.ids);
   EXPECT_EQ(noDepth.color, ss.color);

@@ -82,7 +82,7 @@ void expectSame(const SvoObject& obj, const std::string& what, const std::vector
       off.beam = false;
       off.packet_lanes = 1;
       Frame b;
-      ASSERT_EQ(r.render(obj, c.camera, off, &b), "");
+      ASSERT_EQ(r.render(obj, c.camera, off, &b).message, "");
       EXPECT_EQ(b.stats.beam_nodes, 0u);
       // The beam alone, packets of 4 and of 8 lanes (the 8-lane tracer where the CPU has AVX)
       // alone and with the beam.
@@ -91,7 +91,7 @@ void expectSame(const SvoObject& obj, const std::string& what, const std::vector
         v.beam = variant == 0 || variant >= 3;
         v.packet_lanes = variant == 0 ? 1 : (variant % 2 == 1 ? 4 : 8);
         Frame a;
-        ASSERT_EQ(r.render(obj, c.camera, v, &a), "");
+        ASSERT_EQ(r.render(obj, c.camera, v, &a).message, "");
         const std::string at = what + " / " + c.name + " / lambda " + std::to_string(l.lambda) + " / " +
                                transitionName(l.transition) + (v.beam ? " / beam" : "") + " / lanes " + std::to_string(v.packet_lanes);
         EXPECT_EQ(a.color, b.color) << at;
@@ -137,16 +137,16 @@ void expectFewer(const SvoObject& obj, double ratio, const std::string& what) {
   RenderOptions off = on;
   off.beam = false;
   Frame a, b;
-  ASSERT_EQ(r.render(obj, cam, on, &a), "");
-  ASSERT_EQ(r.render(obj, cam, off, &b), "");
+  ASSERT_EQ(r.render(obj, cam, on, &a).message, "");
+  ASSERT_EQ(r.render(obj, cam, off, &b).message, "");
   EXPECT_EQ(a.color, b.color);
   EXPECT_LT(static_cast<double>(a.stats.nodes_visited), ratio * static_cast<double>(b.stats.nodes_visited)) << what;
   EXPECT_GT(a.stats.beam_nodes, 0u);
   // Far away and small: most tiles hold nothing and cost no cell test at all.
   Camera far = cam;
   far.eye = far.target + (cam.eye - cam.target) * 12.0;
-  ASSERT_EQ(r.render(obj, far, on, &a), "");
-  ASSERT_EQ(r.render(obj, far, off, &b), "");
+  ASSERT_EQ(r.render(obj, far, on, &a).message, "");
+  ASSERT_EQ(r.render(obj, far, off, &b).message, "");
   EXPECT_EQ(a.color, b.color);
   EXPECT_LE(a.stats.nodes_visited, b.stats.nodes_visited) << what;
 }

@@ -23,7 +23,7 @@ Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda, Transitio
   o.transition = t;
   o.shape = shape;
   Frame f;
-  const std::string e = r.render(obj, cam, o, &f);
+  const std::string e = r.render(obj, cam, o, &f).message;
   EXPECT_EQ(e, "");
   return f;
 }

@@ -26,21 +26,21 @@ int main(int argc, char** argv) {
 #ifdef SVO_CONSUMER_GL
   // No context (no EGL, no OpenGL 4.5) is reported, not fatal: the CPU backend stays usable.
   svo::runtime::SvoObject obj;
-  if (svo::format::Error e = svo::runtime::SvoObject::open(argv[1], &obj)) {
+  if (svo::runtime::Error e = svo::runtime::SvoObject::open(argv[1], &obj)) {
     std::fprintf(stderr, "%s\n", e.message.c_str());
     return 1;
   }
-  std::string err;
+  svo::runtime::Error err;
   auto gl = svo::runtime::gl::GlRenderer::create(svo::runtime::gl::GlOptions{}, &err);
   if (!gl) {
-    std::printf("gl=unavailable (%s)\n", err.c_str());
+    std::printf("gl=unavailable (%s: %s)\n", svo::runtime::errorCodeName(err.code), err.message.c_str());
     return 0;
   }
   svo::runtime::RenderOptions o;
   o.lambda = 2.5;
   svo::runtime::Frame frame;
-  if (std::string e = gl->render(obj, svo::runtime::defaultCamera(obj.bounds(), 64, 48), o, &frame); !e.empty()) {
-    std::fprintf(stderr, "gl render: %s\n", e.c_str());
+  if (svo::runtime::Error e = gl->render(obj, svo::runtime::defaultCamera(obj.bounds(), 64, 48), o, &frame)) {
+    std::fprintf(stderr, "gl render: %s\n", e.message.c_str());
     return 1;
   }
   std::printf("gl=ok covered=%llu\n", static_cast<unsigned long long>(frame.stats.pixels_covered));
