@@ -129,7 +129,8 @@ int main(int argc, char** argv) {
     }
   }
   cli::applyShadingFlags(shadeFlags, &opt.shading);
-  if (std::string e = runtime::validateShading(opt.shading).message; !e.empty()) return cli::usageError("shading: " + e);
+  if (std::string e = runtime::validateShading(opt.shading).message; !e.empty())
+    return cli::usageError("shading: " + e);
   if (file.empty()) return cli::usageError("no input mesh");
   if ((frames > 0) != pathFlag.given()) return cli::usageError("--frames and --path go together");
   if (pathFlag.file() && (cam.have_eye || cam.have_target))

@@ -280,7 +280,8 @@ int runScene(const SceneRun& r) {
                                             r.cam.have_eye ? &eyeV : nullptr, r.cam.have_target ? &targetV : nullptr,
                                             r.cam.have_up ? &upV : nullptr, upAxis);
   if (std::string e = runtime::validateCamera(base).message; !e.empty()) return cli::usageError("camera: " + e);
-  if (std::string e = runtime::validateSupersample(base, r.samples).message; !e.empty()) return cli::usageError("--ssaa: " + e);
+  if (std::string e = runtime::validateSupersample(base, r.samples).message; !e.empty())
+    return cli::usageError("--ssaa: " + e);
   runtime::KeyframePath keyframes;
   if (r.path.file())
     if (const int rc = cli::makeKeyframePath(r.path, base, r.frames, &keyframes); rc != cli::kExitOk) return rc;
@@ -515,7 +516,8 @@ int main(int argc, char** argv) {
     } else if (a.size() > 2 && a.compare(0, 2, "--") == 0 && runtime::isLodParam(a.substr(2))) {
       v.clear();
       if (runtime::lodParamTakesValue(a.substr(2)) && !value(&v)) return cli::usageError(a + " needs a value");
-      if (std::string e = runtime::setLodParam(&lodParams, a.substr(2), v).message; !e.empty()) return cli::usageError(e);
+      if (std::string e = runtime::setLodParam(&lodParams, a.substr(2), v).message; !e.empty())
+        return cli::usageError(e);
       haveLodParam = true;
     } else if (!a.empty() && a[0] == '-') {
       return cli::usageError("unknown option '" + a + "'");
@@ -525,7 +527,8 @@ int main(int argc, char** argv) {
     }
   }
   cli::applyShadingFlags(shadeFlags, &opt.shading);
-  if (std::string e = runtime::validateShading(opt.shading).message; !e.empty()) return cli::usageError("shading: " + e);
+  if (std::string e = runtime::validateShading(opt.shading).message; !e.empty())
+    return cli::usageError("shading: " + e);
   const bool budget = budgetVoxels > 0 || budgetMs > 0.0;
   if (!scenePath.empty()) {
     if (!file.empty()) return cli::usageError("give either a .svo FILE or --scene, not both");
@@ -640,7 +643,8 @@ int main(int argc, char** argv) {
                                       camFlags.have_up ? &upV : nullptr, upAxis);
   if (std::string e = runtime::validateCamera(base).message; !e.empty()) return cli::usageError("camera: " + e);
   const unsigned samples = static_cast<unsigned>(ssaa);
-  if (std::string e = runtime::validateSupersample(base, samples).message; !e.empty()) return cli::usageError("--ssaa: " + e);
+  if (std::string e = runtime::validateSupersample(base, samples).message; !e.empty())
+    return cli::usageError("--ssaa: " + e);
 
   opt.max_threads = static_cast<unsigned>(threads);
   for (int c = 0; c < 3; ++c) opt.background[c] = static_cast<std::uint8_t>(bg[c]);
@@ -697,7 +701,8 @@ int main(int argc, char** argv) {
       if (std::string e = runtime::nodeLodFor(obj, lodParams, cam, &opt.node_lod).message; !e.empty())
         return cli::usageError("--granularity node: " + e);
     } else if (autoLod) {
-      if (std::string e = lodController.evaluate(cam, havePrev ? &prev : nullptr, &opt.lambda, &lodStats).message; !e.empty()) {
+      if (std::string e = lodController.evaluate(cam, havePrev ? &prev : nullptr, &opt.lambda, &lodStats).message;
+          !e.empty()) {
         cli::error(file + ": LOD evaluation failed: " + e);
         return cli::kExitRuntimeError;
       }

@@ -312,7 +312,8 @@ int main(int argc, char** argv) {
         for (int k = 0; k < 2; ++k) {
           const bool slab = (k == 0) == (r % 2 == 1);
           FrameStats& out = slab ? ss : sc;
-          if (std::string e = gl->draw(obj, cam, slab ? frameOpt : cubeOpt, &out).message; !e.empty()) return fail("draw", e);
+          if (std::string e = gl->draw(obj, cam, slab ? frameOpt : cubeOpt, &out).message; !e.empty())
+            return fail("draw", e);
           t[slab ? 1 : 0] = out.render_ms;
         }
         if (r == 0) continue;

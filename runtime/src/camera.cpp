@@ -16,12 +16,15 @@ constexpr double kPi = 3.14159265358979323846;
 
 Error validateCamera(const Camera& c) {
   if (c.width < 1 || c.width > kMaxImageSide)
-    return Error::make(ErrorCode::InvalidArgument, "image width " + std::to_string(c.width) + " is outside 1.." + std::to_string(kMaxImageSide));
+    return Error::make(ErrorCode::InvalidArgument,
+                       "image width " + std::to_string(c.width) + " is outside 1.." + std::to_string(kMaxImageSide));
   if (c.height < 1 || c.height > kMaxImageSide)
-    return Error::make(ErrorCode::InvalidArgument, "image height " + std::to_string(c.height) + " is outside 1.." + std::to_string(kMaxImageSide));
+    return Error::make(ErrorCode::InvalidArgument,
+                       "image height " + std::to_string(c.height) + " is outside 1.." + std::to_string(kMaxImageSide));
   if (static_cast<std::uint64_t>(c.width) * c.height > kMaxImagePixels)
-    return Error::make(ErrorCode::InvalidArgument, "image of " + std::to_string(c.width) + "x" + std::to_string(c.height) + " pixels exceeds " +
-           std::to_string(kMaxImagePixels) + " pixels");
+    return Error::make(ErrorCode::InvalidArgument, "image of " + std::to_string(c.width) + "x" +
+                                                       std::to_string(c.height) + " pixels exceeds " +
+                                                       std::to_string(kMaxImagePixels) + " pixels");
   if (c.projection != Projection::Perspective && c.projection != Projection::Orthographic)
     return Error::make(ErrorCode::InvalidArgument, "projection must be perspective or orthographic");
   if (c.projection == Projection::Perspective) {
@@ -33,13 +36,17 @@ Error validateCamera(const Camera& c) {
   if (!std::isfinite(c.near_depth) || !(c.near_depth >= 0.0) || !(c.near_depth < 1e30))
     return Error::make(ErrorCode::InvalidArgument, "near depth must be finite and >= 0");
   if (std::isnan(c.far_depth) || !(c.far_depth > c.near_depth))
-    return Error::make(ErrorCode::InvalidArgument, "far depth must be greater than the near depth (it may be infinite)");
+    return Error::make(ErrorCode::InvalidArgument,
+                       "far depth must be greater than the near depth (it may be infinite)");
   for (double v : {c.shift_x, c.shift_y, c.jitter_x, c.jitter_y})
-    if (!std::isfinite(v) || !(std::fabs(v) <= 1e6)) return Error::make(ErrorCode::InvalidArgument, "projection shift and jitter must be finite pixel offsets");
-  if (!finite(c.eye) || !finite(c.target) || !finite(c.up)) return Error::make(ErrorCode::InvalidArgument, "eye, target and up must be finite");
+    if (!std::isfinite(v) || !(std::fabs(v) <= 1e6))
+      return Error::make(ErrorCode::InvalidArgument, "projection shift and jitter must be finite pixel offsets");
+  if (!finite(c.eye) || !finite(c.target) || !finite(c.up))
+    return Error::make(ErrorCode::InvalidArgument, "eye, target and up must be finite");
   const glm::dvec3 f = c.target - c.eye;
   const double len = glm::length(f);
-  if (!(len > 1e-9 * std::max(1.0, glm::length(c.eye)))) return Error::make(ErrorCode::InvalidArgument, "eye and target coincide");
+  if (!(len > 1e-9 * std::max(1.0, glm::length(c.eye))))
+    return Error::make(ErrorCode::InvalidArgument, "eye and target coincide");
   const double ul = glm::length(c.up);
   if (!(ul > 0.0)) return Error::make(ErrorCode::InvalidArgument, "up vector is zero");
   const double s = glm::length(glm::cross(f / len, c.up / ul));
@@ -129,14 +136,17 @@ double planeDepth(bool ortho, double zz, double zw, double z) {
 }
 }  // namespace
 
-Error basisFromMatrices(const float view[16], const float proj[16], std::uint32_t width,
-                        std::uint32_t height, CameraBasis* out, ClipDepth clip) {
-  if (!view || !proj || !out) return Error::make(ErrorCode::InvalidArgument, "view and projection matrices are required");
+Error basisFromMatrices(const float view[16], const float proj[16], std::uint32_t width, std::uint32_t height,
+                        CameraBasis* out, ClipDepth clip) {
+  if (!view || !proj || !out)
+    return Error::make(ErrorCode::InvalidArgument, "view and projection matrices are required");
   if (width < 1 || width > kMaxImageSide || height < 1 || height > kMaxImageSide ||
       static_cast<std::uint64_t>(width) * height > kMaxImagePixels)
-    return Error::make(ErrorCode::InvalidArgument, "image of " + std::to_string(width) + "x" + std::to_string(height) + " pixels is outside 1.." +
-           std::to_string(kMaxImageSide) + " per side and " + std::to_string(kMaxImagePixels) + " in all");
-  if (!allFinite(view, 16) || !allFinite(proj, 16)) return Error::make(ErrorCode::InvalidArgument, "view and projection matrices must be finite");
+    return Error::make(ErrorCode::InvalidArgument, "image of " + std::to_string(width) + "x" + std::to_string(height) +
+                                                       " pixels is outside 1.." + std::to_string(kMaxImageSide) +
+                                                       " per side and " + std::to_string(kMaxImagePixels) + " in all");
+  if (!allFinite(view, 16) || !allFinite(proj, 16))
+    return Error::make(ErrorCode::InvalidArgument, "view and projection matrices must be finite");
   if (view[3] != 0.0f || view[7] != 0.0f || view[11] != 0.0f || view[15] != 1.0f)
     return Error::make(ErrorCode::InvalidArgument, "view matrix is not affine (its last row must be 0 0 0 1)");
   // Rows of the rotation part: right, up, and back (the camera looks down -z).
@@ -144,8 +154,11 @@ Error basisFromMatrices(const float view[16], const float proj[16], std::uint32_
   const double err = std::max({std::fabs(glm::dot(r, r) - 1.0), std::fabs(glm::dot(u, u) - 1.0),
                                std::fabs(glm::dot(k, k) - 1.0), std::fabs(glm::dot(r, u)),
                                std::fabs(glm::dot(r, k)), std::fabs(glm::dot(u, k))});
-  if (!(err < 1e-4)) return Error::make(ErrorCode::InvalidArgument, "view matrix must be a rotation and a translation (no scale or shear)");
-  if (!(glm::dot(glm::cross(r, u), k) > 0.0)) return Error::make(ErrorCode::InvalidArgument, "view matrix must not mirror (its rotation has determinant -1)");
+  if (!(err < 1e-4))
+    return Error::make(ErrorCode::InvalidArgument,
+                       "view matrix must be a rotation and a translation (no scale or shear)");
+  if (!(glm::dot(glm::cross(r, u), k) > 0.0))
+    return Error::make(ErrorCode::InvalidArgument, "view matrix must not mirror (its rotation has determinant -1)");
   const glm::dvec3 t(view[12], view[13], view[14]);
   const glm::dvec3 eye = -(t.x * r + t.y * u + t.z * k);
 
@@ -154,12 +167,16 @@ Error basisFromMatrices(const float view[16], const float proj[16], std::uint32_
                      proj[12] == 0.0f && proj[13] == 0.0f;
   const bool ortho = proj[3] == 0.0f && proj[7] == 0.0f && proj[11] == 0.0f && proj[15] == 1.0f;
   if (!persp && !ortho)
-    return Error::make(ErrorCode::InvalidArgument, "projection matrix is neither perspective (P[11] = -1, P[15] = 0) nor orthographic (P[11] = 0, "
-           "P[15] = 1)");
+    return Error::make(ErrorCode::InvalidArgument,
+                       "projection matrix is neither perspective (P[11] = -1, P[15] = 0) nor orthographic (P[11] = 0, "
+                       "P[15] = 1)");
   if (proj[1] != 0.0f || proj[2] != 0.0f || proj[4] != 0.0f || proj[6] != 0.0f)
     return Error::make(ErrorCode::InvalidArgument, "projection matrix has a rotated or skewed image plane");
-  if (!(proj[0] > 0.0f) || !(proj[5] > 0.0f)) return Error::make(ErrorCode::InvalidArgument, "projection matrix flips or collapses the image (P[0] and P[5] must be > 0)");
-  if (persp ? proj[14] == 0.0f : proj[10] == 0.0f) return Error::make(ErrorCode::InvalidArgument, "projection matrix has no depth range (P[10] or P[14] is 0)");
+  if (!(proj[0] > 0.0f) || !(proj[5] > 0.0f))
+    return Error::make(ErrorCode::InvalidArgument,
+                       "projection matrix flips or collapses the image (P[0] and P[5] must be > 0)");
+  if (persp ? proj[14] == 0.0f : proj[10] == 0.0f)
+    return Error::make(ErrorCode::InvalidArgument, "projection matrix has no depth range (P[10] or P[14] is 0)");
   b.projection = persp ? Projection::Perspective : Projection::Orthographic;
   b.eye = glm::vec3(eye);
   b.right = glm::vec3(r);
@@ -181,9 +198,11 @@ Error basisFromMatrices(const float view[16], const float proj[16], std::uint32_
   b.proj_zw = proj[14];
   const double lo = clip == ClipDepth::ZeroToOne ? 0.0 : -1.0;
   double ta = planeDepth(ortho, proj[10], proj[14], lo), tb = planeDepth(ortho, proj[10], proj[14], 1.0);
-  if (std::isnan(ta) || std::isnan(tb)) return Error::make(ErrorCode::InvalidArgument, "projection matrix gives no depth range");
+  if (std::isnan(ta) || std::isnan(tb))
+    return Error::make(ErrorCode::InvalidArgument, "projection matrix gives no depth range");
   if (ta > tb) std::swap(ta, tb);
-  if (persp && !(ta > 0.0)) return Error::make(ErrorCode::InvalidArgument, "projection matrix puts the near plane at or behind the eye");
+  if (persp && !(ta > 0.0))
+    return Error::make(ErrorCode::InvalidArgument, "projection matrix puts the near plane at or behind the eye");
   if (!(tb > ta)) return Error::make(ErrorCode::InvalidArgument, "projection matrix has an empty depth range");
   b.near_depth = static_cast<float>(std::max(0.0, ta));
   b.far_depth = static_cast<float>(tb);

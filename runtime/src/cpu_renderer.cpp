@@ -17,8 +17,7 @@ namespace svo::runtime {
 
 std::unique_ptr<Renderer> makeCpuRenderer() { return std::make_unique<CpuRenderer>(); }
 
-Error CpuRenderer::render(const SvoObject& object, const Camera& camera,
-                          const RenderOptions& options, Frame* frame) {
+Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const RenderOptions& options, Frame* frame) {
   if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = std::chrono::steady_clock::now();
   if (Error e = validateCamera(camera)) return e;

@@ -101,20 +101,29 @@ double hysteresisDown(const LodParams& p) {
 Error validateLodParams(const LodParams& p) {
   auto finite = [](double v) { return std::isfinite(v); };
   if (p.policy == LodPolicy::Distance) {
-    if (!finite(p.distance.levels)) return Error::make(ErrorCode::InvalidArgument, "distance levels (N) must be finite");
-    if (!finite(p.distance.spacing)) return Error::make(ErrorCode::InvalidArgument, "distance spacing (x) must be finite");
+    if (!finite(p.distance.levels))
+      return Error::make(ErrorCode::InvalidArgument, "distance levels (N) must be finite");
+    if (!finite(p.distance.spacing))
+      return Error::make(ErrorCode::InvalidArgument, "distance spacing (x) must be finite");
   }
-  if (!finite(p.pixel_target) || !(p.pixel_target > 0.0)) return Error::make(ErrorCode::InvalidArgument, "pixel target must be a finite number > 0");
+  if (!finite(p.pixel_target) || !(p.pixel_target > 0.0))
+    return Error::make(ErrorCode::InvalidArgument, "pixel target must be a finite number > 0");
   const FillRateParams& f = p.fill;
-  if (!finite(f.min_rate) || !(f.min_rate > 0.0)) return Error::make(ErrorCode::InvalidArgument, "fill min-rate must be a finite number > 0");
+  if (!finite(f.min_rate) || !(f.min_rate > 0.0))
+    return Error::make(ErrorCode::InvalidArgument, "fill min-rate must be a finite number > 0");
   if (!finite(f.max_rate) || !(f.max_rate >= 4.0 * f.min_rate))
-    return Error::make(ErrorCode::InvalidArgument, "fill max-rate must be finite and at least 4 x min-rate (else a level rise is undone at once)");
+    return Error::make(ErrorCode::InvalidArgument,
+                       "fill max-rate must be finite and at least 4 x min-rate (else a level rise is undone at once)");
   if (!finite(f.x) || f.x < 0.0) return Error::make(ErrorCode::InvalidArgument, "fill x must be a finite number >= 0");
   if (!finite(p.hysteresis_up) || p.hysteresis_up > 1.0 || !finite(p.hysteresis_down) || p.hysteresis_down > 1.0)
-    return Error::make(ErrorCode::InvalidArgument, "hysteresis must be finite and at most 1 level (negative: automatic)");
-  if (!finite(p.max_voxels_per_pixel)) return Error::make(ErrorCode::InvalidArgument, "max voxels per pixel must be finite");
-  if (p.reduction_stop_pixels < 1) return Error::make(ErrorCode::InvalidArgument, "reduction stop size must be at least 1 pixel");
-  if (p.approx_samples < 1 || p.approx_samples > 16) return Error::make(ErrorCode::InvalidArgument, "fill-approx samples must be 1 to 16 per pixel axis");
+    return Error::make(ErrorCode::InvalidArgument,
+                       "hysteresis must be finite and at most 1 level (negative: automatic)");
+  if (!finite(p.max_voxels_per_pixel))
+    return Error::make(ErrorCode::InvalidArgument, "max voxels per pixel must be finite");
+  if (p.reduction_stop_pixels < 1)
+    return Error::make(ErrorCode::InvalidArgument, "reduction stop size must be at least 1 pixel");
+  if (p.approx_samples < 1 || p.approx_samples > 16)
+    return Error::make(ErrorCode::InvalidArgument, "fill-approx samples must be 1 to 16 per pixel axis");
   if (!finite(p.max_lambda_step) || p.max_lambda_step < 0.0)
     return Error::make(ErrorCode::InvalidArgument, "max lambda step must be a finite number >= 0 (0: no slew limit)");
   return {};
@@ -124,7 +133,8 @@ Error validateLodParams(const LodParams& p) {
 Error packDepthIds(const Frame& frame, float nearDepth, float farDepth, DepthIdBuffer* out) {
   const std::size_t n = static_cast<std::size_t>(frame.width) * frame.height;
   if (frame.depth.size() != n || frame.ids.size() != n)
-    return Error::make(ErrorCode::InvalidArgument, "frame has no depth or id buffer of its size (render with want_depth and want_ids)");
+    return Error::make(ErrorCode::InvalidArgument,
+                       "frame has no depth or id buffer of its size (render with want_depth and want_ids)");
   if (!std::isfinite(nearDepth) || !std::isfinite(farDepth) || !(farDepth > nearDepth))
     return Error::make(ErrorCode::InvalidArgument, "depth range must be finite with near < far");
   out->width = frame.width;
@@ -273,7 +283,8 @@ Error LodController::evaluate(const Camera& camera, const Frame* previous, doubl
     return Error::make(ErrorCode::InvalidArgument,
                        "LOD evaluation needs a perspective camera (set lambda yourself for orthographic views)");
   if (std::fabs(camera.shift_x) > 1.0 || std::fabs(camera.shift_y) > 1.0)
-    return Error::make(ErrorCode::InvalidArgument, "LOD evaluation needs a centred projection (shift of at most one pixel)");
+    return Error::make(ErrorCode::InvalidArgument,
+                       "LOD evaluation needs a centred projection (shift of at most one pixel)");
   const LodParams& params = measure_.params();
   const LodPolicyUnit& unit = lodPolicyUnit(params.policy);
   LodStats st;

@@ -275,7 +275,8 @@ bool LodMeasure::approxFillRate(const Camera& camera, std::uint32_t level, doubl
 }
 
 Error LodMeasure::depthIdPass(const Camera& camera, std::uint32_t level, DepthIdBuffer* out) {
-  if (!renderer_) return Error::make(ErrorCode::InvalidArgument, "fill-accurate needs a renderer for its depth/id pass");
+  if (!renderer_)
+    return Error::make(ErrorCode::InvalidArgument, "fill-accurate needs a renderer for its depth/id pass");
   RenderOptions o;
   o.lambda = static_cast<double>(std::min(level, finest_));
   o.transition = Transition::Discrete;

@@ -12,17 +12,21 @@ Error nodeLodFor(const SvoObject& object, const LodParams& params, const Camera&
   if (Error e = validateLodParams(params)) return e;
   if (Error e = validateCamera(camera)) return e;
   if (camera.projection != Projection::Perspective)
-    return Error::make(ErrorCode::InvalidArgument, "node-granular LOD needs a perspective camera (an orthographic one has one footprint everywhere: use "
-           "object granularity)");
+    return Error::make(
+        ErrorCode::InvalidArgument,
+        "node-granular LOD needs a perspective camera (an orthographic one has one footprint everywhere: use "
+        "object granularity)");
   const double S = object.cellSize(0);
   NodeLod n;
   n.enabled = true;
   switch (params.policy) {
     case LodPolicy::FillApprox:
     case LodPolicy::FillAccurate:
-      return Error::make(ErrorCode::InvalidArgument, std::string("the ") + lodPolicyName(params.policy) +
-             " policy measures one pattern node for the whole object and has no per-node form; use screen-error "
-             "or distance with node granularity");
+      return Error::make(
+          ErrorCode::InvalidArgument,
+          std::string("the ") + lodPolicyName(params.policy) +
+              " policy measures one pattern node for the whole object and has no per-node form; use screen-error "
+              "or distance with node granularity");
     case LodPolicy::Distance:
       if (params.distance.form == DistanceForm::Linear) {
         const double N = params.distance.levels < 0.0 ? static_cast<double>(object.finestLevel()) : params.distance.levels;
@@ -40,7 +44,8 @@ Error nodeLodFor(const SvoObject& object, const LodParams& params, const Camera&
       break;
     }
   }
-  if (!std::isfinite(n.a) || !std::isfinite(n.b)) return Error::make(ErrorCode::InvalidArgument, "node LOD parameters are not finite for this camera");
+  if (!std::isfinite(n.a) || !std::isfinite(n.b))
+    return Error::make(ErrorCode::InvalidArgument, "node LOD parameters are not finite for this camera");
   *out = n;
   return {};
 }

@@ -118,7 +118,8 @@ Error setLodParam(LodParams* lp, std::string_view name, std::string_view value) 
   } else if (name == "estimator") {
     if (value == "parent-quarter") lp->estimator = FillEstimator::ParentQuarter;
     else if (value == "node") lp->estimator = FillEstimator::Node;
-    else return Error::make(ErrorCode::InvalidArgument, bad);
+    else
+      return Error::make(ErrorCode::InvalidArgument, bad);
   } else if (name == "approx-samples") {
     lp->approx_samples = static_cast<std::uint32_t>(d);
   } else if (name == "reuse-frame") {
@@ -126,7 +127,8 @@ Error setLodParam(LodParams* lp, std::string_view name, std::string_view value) 
   } else if (name == "min-search") {
     if (value == "atomic") lp->use_reduction = false;
     else if (value == "reduction") lp->use_reduction = true;
-    else return Error::make(ErrorCode::InvalidArgument, bad);
+    else
+      return Error::make(ErrorCode::InvalidArgument, bad);
   } else if (name == "reduction-stop") {
     lp->reduction_stop_pixels = static_cast<std::uint64_t>(d);
   } else if (name == "min-pixels") {
@@ -144,7 +146,8 @@ Error setLodParam(LodParams* lp, std::string_view name, std::string_view value) 
   } else if (name == "fallback") {
     if (value == "hold") lp->fallback = LodFallback::Hold;
     else if (value == "screen-error") lp->fallback = LodFallback::ScreenError;
-    else return Error::make(ErrorCode::InvalidArgument, bad);
+    else
+      return Error::make(ErrorCode::InvalidArgument, bad);
   }
   return {};
 }

@@ -69,7 +69,8 @@ Error FillUnit::calibrate(const LodPolicyInput& in, LodMeasure& ms, LodPolicySta
     const LodMeasure::Fill m = ms.measureFill(camera, l, nullptr, st, &err);
     if (err) return err;
     if (m.unavailable)
-      return Error::make(ErrorCode::InvalidArgument, "fill-accurate calibration needs a renderer for its depth/id passes");
+      return Error::make(ErrorCode::InvalidArgument,
+                         "fill-accurate calibration needs a renderer for its depth/id passes");
     if (!m.ok) {
       // No node of this level on screen (or the approximate node crosses the eye plane): the
       // coarser levels seen so far are only boxes reaching into an empty view. Degenerate.

@@ -93,33 +93,40 @@ double NodeLod::distanceFor(double value) const {
 
 Error validateOptions(const SvoObject& object, const RenderOptions& o) {
   if (object.empty()) return Error::make(ErrorCode::InvalidArgument, "no object is open");
-  if (o.voxel_shape != VoxelShape::Auto && o.voxel_shape != VoxelShape::Cube) return Error::make(ErrorCode::InvalidArgument, "voxel shape must be Auto or Cube");
+  if (o.voxel_shape != VoxelShape::Auto && o.voxel_shape != VoxelShape::Cube)
+    return Error::make(ErrorCode::InvalidArgument, "voxel shape must be Auto or Cube");
   if (o.node_lod.enabled) {
     const NodeLod& n = o.node_lod;
-    if (!std::isfinite(n.a) || !std::isfinite(n.b)) return Error::make(ErrorCode::InvalidArgument, "node LOD parameters must be finite");
-    if (n.form == NodeLodForm::Linear && !(n.b > 0.0)) return Error::make(ErrorCode::InvalidArgument, "node LOD (linear form) needs b > 0");
+    if (!std::isfinite(n.a) || !std::isfinite(n.b))
+      return Error::make(ErrorCode::InvalidArgument, "node LOD parameters must be finite");
+    if (n.form == NodeLodForm::Linear && !(n.b > 0.0))
+      return Error::make(ErrorCode::InvalidArgument, "node LOD (linear form) needs b > 0");
     if (o.transition == Transition::CrossFade)
-      return Error::make(ErrorCode::InvalidArgument, "node-granular LOD does not support the cross-fade transition (it blends two whole-object renders)");
+      return Error::make(
+          ErrorCode::InvalidArgument,
+          "node-granular LOD does not support the cross-fade transition (it blends two whole-object renders)");
     return validateShading(o.shading);
   }
   const double finest = static_cast<double>(object.finestLevel());
   if (!std::isfinite(o.lambda) || o.lambda < 0.0 || o.lambda > finest)
-    return Error::make(ErrorCode::InvalidArgument, "lod " + std::to_string(o.lambda) + " is outside 0.." + std::to_string(object.finestLevel()) +
-           " (the object's levels)");
+    return Error::make(ErrorCode::InvalidArgument, "lod " + std::to_string(o.lambda) + " is outside 0.." +
+                                                       std::to_string(object.finestLevel()) + " (the object's levels)");
   return validateShading(o.shading);
 }
 
 Error validateShading(const Shading& s) {
   const bool head = s.mode == LightMode::Headlight;
-  if (!head && s.mode != LightMode::World) return Error::make(ErrorCode::InvalidArgument, "light mode must be Headlight or World");
+  if (!head && s.mode != LightMode::World)
+    return Error::make(ErrorCode::InvalidArgument, "light mode must be Headlight or World");
   const glm::vec3& v = head ? s.headlight : s.light;
   // The squared length in float, as lightDirection normalises (the headlight after turning it
   // into world space): kept far from float underflow and overflow so that the unit vector is
   // always finite.
   const float l2 = v.x * v.x + v.y * v.y + v.z * v.z;
   if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z) || !(l2 >= 1e-30f && l2 <= 1e30f))
-    return Error::make(ErrorCode::InvalidArgument, std::string(head ? "headlight" : "light") +
-           " direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+    return Error::make(ErrorCode::InvalidArgument,
+                       std::string(head ? "headlight" : "light") +
+                           " direction must be finite and non-zero, with a length between 1e-15 and 1e15");
   if (!std::isfinite(s.ambient) || !std::isfinite(s.diffuse) || s.ambient < 0.0f || s.diffuse < 0.0f)
     return Error::make(ErrorCode::InvalidArgument, "ambient and diffuse must be finite and >= 0");
   return {};
@@ -142,8 +149,8 @@ Bounds clipBox(const SvoObject& object, const LodSplit& lod) {
   return clip;
 }
 
-Error renderCrossFade(Renderer& backend, const SvoObject& object, const Camera& camera,
-                      const RenderOptions& options, Frame* frame) {
+Error renderCrossFade(Renderer& backend, const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                      Frame* frame) {
   const auto start = std::chrono::steady_clock::now();
   if (Error e = validateOptions(object, options)) return e;
   const LodSplit lod = splitLod(object.levelCount(), options.lambda, Transition::CrossFade, Rounding::Floor);

@@ -114,7 +114,8 @@ Error Transform::validate() const {
   if (m[3] != 0.0f || m[7] != 0.0f || m[11] != 0.0f || m[15] != 1.0f)
     return Error::make(ErrorCode::InvalidArgument, "transform is not affine (its last row must be 0 0 0 1)");
   double inv[16];
-  if (!inverseOf(m, inv)) return Error::make(ErrorCode::InvalidArgument, "transform is singular (its linear part has no usable inverse)");
+  if (!inverseOf(m, inv))
+    return Error::make(ErrorCode::InvalidArgument, "transform is singular (its linear part has no usable inverse)");
   return {};
 }
 
@@ -197,7 +198,8 @@ std::string handleText(InstanceHandle h) { return "instance handle " + std::to_s
 Error Scene::addInstance(ObjectHandle object, const Transform& toWorld, std::uint32_t userId, InstanceHandle* out) {
   if (object >= impl_->objects.size())
     return Error::make(ErrorCode::InvalidArgument, "object handle " + std::to_string(object) + " is not in the scene");
-  if (std::string e = toWorld.validate().message; !e.empty()) return Error::make(ErrorCode::InvalidArgument, "instance " + e);
+  if (std::string e = toWorld.validate().message; !e.empty())
+    return Error::make(ErrorCode::InvalidArgument, "instance " + e);
   InstanceRecord r;
   r.object = object;
   r.to_world = toWorld;
@@ -233,7 +235,8 @@ Error Scene::removeInstance(InstanceHandle h) {
 
 Error Scene::setTransform(InstanceHandle h, const Transform& toWorld) {
   if (!liveHandle(impl_->instances, h)) return Error::make(ErrorCode::InvalidArgument, handleText(h) + " is not alive");
-  if (std::string e = toWorld.validate().message; !e.empty()) return Error::make(ErrorCode::InvalidArgument, "instance " + e);
+  if (std::string e = toWorld.validate().message; !e.empty())
+    return Error::make(ErrorCode::InvalidArgument, "instance " + e);
   impl_->instances[h].to_world = toWorld;
   impl_->instances[h].to_object = toWorld.inverse();
   ++impl_->revision;
@@ -371,15 +374,19 @@ void Bvh::refit(const std::vector<Bounds>& boxes) {
 Error validateBasis(const CameraBasis& b) {
   if (b.width < 1 || b.width > kMaxImageSide || b.height < 1 || b.height > kMaxImageSide ||
       static_cast<std::uint64_t>(b.width) * b.height > kMaxImagePixels)
-    return Error::make(ErrorCode::InvalidArgument, "camera image " + std::to_string(b.width) + "x" + std::to_string(b.height) + " is outside 1.." +
-           std::to_string(kMaxImageSide) + " per side and " + std::to_string(kMaxImagePixels) + " pixels");
+    return Error::make(ErrorCode::InvalidArgument, "camera image " + std::to_string(b.width) + "x" +
+                                                       std::to_string(b.height) + " is outside 1.." +
+                                                       std::to_string(kMaxImageSide) + " per side and " +
+                                                       std::to_string(kMaxImagePixels) + " pixels");
   const float v[] = {b.eye.x, b.eye.y, b.eye.z, b.forward.x, b.forward.y, b.forward.z, b.right.x, b.right.y,
                      b.right.z, b.up.x, b.up.y, b.up.z, b.tan_half_fov_y, b.aspect, b.shift_x, b.shift_y,
                      b.jitter_x, b.jitter_y, b.near_depth, b.proj_zz, b.proj_zw};
   for (float x : v)
     if (!std::isfinite(x)) return Error::make(ErrorCode::InvalidArgument, "camera basis has a non-finite field");
-  if (!(b.tan_half_fov_y > 0.0f) || !(b.aspect > 0.0f)) return Error::make(ErrorCode::InvalidArgument, "camera basis needs a positive field of view and aspect");
-  if (!(glm::dot(b.forward, b.forward) > 0.0f)) return Error::make(ErrorCode::InvalidArgument, "camera basis has a zero forward vector");
+  if (!(b.tan_half_fov_y > 0.0f) || !(b.aspect > 0.0f))
+    return Error::make(ErrorCode::InvalidArgument, "camera basis needs a positive field of view and aspect");
+  if (!(glm::dot(b.forward, b.forward) > 0.0f))
+    return Error::make(ErrorCode::InvalidArgument, "camera basis has a zero forward vector");
   if (!(b.near_depth >= 0.0f) || std::isnan(b.far_depth) || !(b.far_depth > b.near_depth))
     return Error::make(ErrorCode::InvalidArgument, "camera basis needs 0 <= near < far");
   return {};
@@ -427,26 +434,35 @@ float clearDepthValue(const RenderTargets& t, const CameraBasis& basis) {
 
 Error validateTargets(const RenderTargets& t, const CameraBasis& basis) {
   if (t.width < 1 || t.height < 1 || t.width > kMaxImageSide || t.height > kMaxImageSide)
-    return Error::make(ErrorCode::InvalidArgument, "render target size " + std::to_string(t.width) + "x" + std::to_string(t.height) + " is outside 1.." +
-           std::to_string(kMaxImageSide) + " per side");
+    return Error::make(ErrorCode::InvalidArgument, "render target size " + std::to_string(t.width) + "x" +
+                                                       std::to_string(t.height) + " is outside 1.." +
+                                                       std::to_string(kMaxImageSide) + " per side");
   const std::size_t channels = t.color_format == ColorFormat::RGBA8 ? 4 : 3;
   if (t.color && t.color_stride < channels * t.width)
-    return Error::make(ErrorCode::InvalidArgument, "colour stride " + std::to_string(t.color_stride) + " is less than " + std::to_string(channels * t.width) +
-           " bytes per row");
-  if (t.depth && t.depth_stride < t.width) return Error::make(ErrorCode::InvalidArgument, "depth stride is less than the target width");
-  if (t.instance_ids && t.instance_id_stride < t.width) return Error::make(ErrorCode::InvalidArgument, "instance id stride is less than the target width");
-  if (t.node_ids && t.node_id_stride < t.width) return Error::make(ErrorCode::InvalidArgument, "node id stride is less than the target width");
-  if (t.coverage && t.coverage_stride < t.width) return Error::make(ErrorCode::InvalidArgument, "coverage stride is less than the target width");
+    return Error::make(ErrorCode::InvalidArgument, "colour stride " + std::to_string(t.color_stride) +
+                                                       " is less than " + std::to_string(channels * t.width) +
+                                                       " bytes per row");
+  if (t.depth && t.depth_stride < t.width)
+    return Error::make(ErrorCode::InvalidArgument, "depth stride is less than the target width");
+  if (t.instance_ids && t.instance_id_stride < t.width)
+    return Error::make(ErrorCode::InvalidArgument, "instance id stride is less than the target width");
+  if (t.node_ids && t.node_id_stride < t.width)
+    return Error::make(ErrorCode::InvalidArgument, "node id stride is less than the target width");
+  if (t.coverage && t.coverage_stride < t.width)
+    return Error::make(ErrorCode::InvalidArgument, "coverage stride is less than the target width");
   const Rect vp = viewportOf(t);
   if (vp.w != basis.width || vp.h != basis.height)
-    return Error::make(ErrorCode::InvalidArgument, "viewport " + std::to_string(vp.w) + "x" + std::to_string(vp.h) + " differs from the camera image " +
-           std::to_string(basis.width) + "x" + std::to_string(basis.height));
+    return Error::make(ErrorCode::InvalidArgument, "viewport " + std::to_string(vp.w) + "x" + std::to_string(vp.h) +
+                                                       " differs from the camera image " + std::to_string(basis.width) +
+                                                       "x" + std::to_string(basis.height));
   if (std::abs(static_cast<long long>(vp.x)) > (1ll << 30) || std::abs(static_cast<long long>(vp.y)) > (1ll << 30))
     return Error::make(ErrorCode::InvalidArgument, "viewport origin is out of range");
   if (t.depth_mode == DepthMode::Window && t.depth) {
     if (basis.proj_zz == 0.0f && basis.proj_zw == 0.0f)
-      return Error::make(ErrorCode::InvalidArgument, "window depth needs a projection with a depth range (a near plane > 0 for perspective, a finite far "
-             "plane for orthographic)");
+      return Error::make(
+          ErrorCode::InvalidArgument,
+          "window depth needs a projection with a depth range (a near plane > 0 for perspective, a finite far "
+          "plane for orthographic)");
   }
   return {};
 }

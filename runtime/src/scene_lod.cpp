@@ -63,8 +63,10 @@ struct SceneLod::Entry {
 
 Error validateSceneLodParams(const SceneLodParams& p) {
   if (Error e = validateLodParams(p.lod)) return e;
-  if (!finiteDouble(p.budget_ms) || p.budget_ms < 0.0) return Error::make(ErrorCode::InvalidArgument, "budget ms must be a finite number >= 0 (0: off)");
-  if (!finiteDouble(p.ms_gain) || !(p.ms_gain > 0.0) || p.ms_gain > 1.0) return Error::make(ErrorCode::InvalidArgument, "ms gain must be in (0, 1]");
+  if (!finiteDouble(p.budget_ms) || p.budget_ms < 0.0)
+    return Error::make(ErrorCode::InvalidArgument, "budget ms must be a finite number >= 0 (0: off)");
+  if (!finiteDouble(p.ms_gain) || !(p.ms_gain > 0.0) || p.ms_gain > 1.0)
+    return Error::make(ErrorCode::InvalidArgument, "ms gain must be in (0, 1]");
   return {};
 }
 

@@ -31,28 +31,33 @@ std::string sizeText(std::uint64_t w, std::uint64_t h) { return std::to_string(w
 
 Error validateSupersample(const Camera& camera, unsigned k) {
   if (k < 1 || k > kMaxSupersample)
-    return Error::make(ErrorCode::InvalidArgument, "supersampling factor " + std::to_string(k) + " is outside 1.." + std::to_string(kMaxSupersample));
+    return Error::make(ErrorCode::InvalidArgument, "supersampling factor " + std::to_string(k) + " is outside 1.." +
+                                                       std::to_string(kMaxSupersample));
   if (Error e = validateCamera(camera)) return e;
   const std::uint64_t W = std::uint64_t{camera.width} * k, H = std::uint64_t{camera.height} * k;
   if (W > kMaxImageSide || H > kMaxImageSide || W * H > kMaxImagePixels)
-    return Error::make(ErrorCode::InvalidArgument, "supersampling " + std::to_string(k) + "x" + std::to_string(k) + " of a " +
-           sizeText(camera.width, camera.height) + " image renders " + sizeText(W, H) +
-           " samples, beyond the renderers' limit of " + std::to_string(kMaxImageSide) +
-           " per side and 2^26 in all");
+    return Error::make(ErrorCode::InvalidArgument, "supersampling " + std::to_string(k) + "x" + std::to_string(k) +
+                                                       " of a " + sizeText(camera.width, camera.height) +
+                                                       " image renders " + sizeText(W, H) +
+                                                       " samples, beyond the renderers' limit of " +
+                                                       std::to_string(kMaxImageSide) + " per side and 2^26 in all");
   return {};
 }
 
 Error boxFilterFrame(const Frame& big, unsigned k, unsigned max_threads, Frame* out) {
   if (k < 1 || k > kMaxSupersample)
-    return Error::make(ErrorCode::InvalidArgument, "supersampling factor " + std::to_string(k) + " is outside 1.." + std::to_string(kMaxSupersample));
+    return Error::make(ErrorCode::InvalidArgument, "supersampling factor " + std::to_string(k) + " is outside 1.." +
+                                                       std::to_string(kMaxSupersample));
   if (big.width == 0 || big.height == 0 || big.width % k != 0 || big.height % k != 0)
-    return Error::make(ErrorCode::InvalidArgument, "a " + sizeText(big.width, big.height) + " frame does not divide into " + std::to_string(k) + "x" +
-           std::to_string(k) + " blocks");
+    return Error::make(ErrorCode::InvalidArgument, "a " + sizeText(big.width, big.height) +
+                                                       " frame does not divide into " + std::to_string(k) + "x" +
+                                                       std::to_string(k) + " blocks");
   const std::size_t n = static_cast<std::size_t>(big.width) * big.height;
   const bool depth = !big.depth.empty(), ids = !big.ids.empty();
   if (big.color.size() != 3 * n || big.coverage.size() != n || (depth && big.depth.size() != n) ||
       (ids && big.ids.size() != n))
-    return Error::make(ErrorCode::InvalidArgument, "the frame's buffers do not match its " + sizeText(big.width, big.height) + " size");
+    return Error::make(ErrorCode::InvalidArgument,
+                       "the frame's buffers do not match its " + sizeText(big.width, big.height) + " size");
 
   const std::uint32_t W = big.width / k, H = big.height / k;
   prepareFrame(W, H, depth, ids, out);

@@ -108,9 +108,10 @@ TEST(GlResources, TimerQueries) {
     EXPECT_GT(pm.wall_ms, 0.0);
     std::uint64_t px = 0;
     bool ok = false;
-    ASSERT_EQ(r->approximatePatternPixels(cam, glm::vec3(s.obj.bounds().center()), s.obj.cellSize(2), 1u << 20, &px,
-                                          &ok).message,
-              "");
+    ASSERT_EQ(
+        r->approximatePatternPixels(cam, glm::vec3(s.obj.bounds().center()), s.obj.cellSize(2), 1u << 20, &px, &ok)
+            .message,
+        "");
     EXPECT_TRUE(ok);
     EXPECT_GE(r->lastGpuTimes().eval_ms, 0.0);
     EXPECT_LT(r->lastGpuTimes().pass_ms, 0.0);

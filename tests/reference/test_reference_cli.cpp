@@ -152,8 +152,9 @@ TEST(SvoReferenceCli, LightFlagsGiveTheLibrarysWorldLight) {
   so.lambda = obj.finestLevel();
   so.shading = lit;
   runtime::Frame svoLib, svoCli;
-  ASSERT_EQ(runtime::CpuRenderer().render(obj, runtime::framedCamera(obj.bounds(), 96, 72, 45.0, &eye, &target, &up),
-                                          so, &svoLib).message,
+  ASSERT_EQ(runtime::CpuRenderer()
+                .render(obj, runtime::framedCamera(obj.bounds(), 96, 72, 45.0, &eye, &target, &up), so, &svoLib)
+                .message,
             "");
   ASSERT_TRUE(readPng(svoPng, &svoCli));
   EXPECT_EQ(svoCli.color, svoLib.color) << "svo-render --light = CpuRenderer with LightMode::World";

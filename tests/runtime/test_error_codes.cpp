@@ -23,16 +23,15 @@ namespace {
 // The fallible calls return Error (and so are [[nodiscard]] through the struct).
 static_assert(std::is_same_v<decltype(std::declval<Renderer&>().render(std::declval<const SvoObject&>(),
                                                                        std::declval<const Camera&>(),
-                                                                       std::declval<const RenderOptions&>(),
-                                                                       nullptr)),
+                                                                       std::declval<const RenderOptions&>(), nullptr)),
                              Error>);
 static_assert(std::is_same_v<decltype(SvoObject::open(std::string(), nullptr)), Error>);
-static_assert(std::is_same_v<decltype(std::declval<LodController&>().evaluate(std::declval<const Camera&>(),
-                                                                              nullptr, nullptr)),
-                             Error>);
-static_assert(std::is_same_v<decltype(validateOptions(std::declval<const SvoObject&>(),
-                                                      std::declval<const RenderOptions&>())),
-                             Error>);
+static_assert(
+    std::is_same_v<decltype(std::declval<LodController&>().evaluate(std::declval<const Camera&>(), nullptr, nullptr)),
+                   Error>);
+static_assert(
+    std::is_same_v<decltype(validateOptions(std::declval<const SvoObject&>(), std::declval<const RenderOptions&>())),
+                   Error>);
 
 std::string tempPath(const std::string& name) {
   return ::testing::TempDir() + "svo_err_" + std::to_string(::getpid()) + "_" + name;

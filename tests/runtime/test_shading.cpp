@@ -188,12 +188,14 @@ TEST(Shading, Validation) {
   s.light = glm::vec3(0.0f);  // unused under the headlight
   EXPECT_EQ(validateShading(s).message, "");
   s.mode = LightMode::World;
-  EXPECT_EQ(validateShading(s).message, "light direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+  EXPECT_EQ(validateShading(s).message,
+            "light direction must be finite and non-zero, with a length between 1e-15 and 1e15");
   s.light = glm::vec3(INFINITY, 0.0f, 0.0f);
   EXPECT_NE(validateShading(s).message, "");
   s = Shading{};
   s.headlight = glm::vec3(0.0f, NAN, 1.0f);
-  EXPECT_EQ(validateShading(s).message, "headlight direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+  EXPECT_EQ(validateShading(s).message,
+            "headlight direction must be finite and non-zero, with a length between 1e-15 and 1e15");
   s = Shading{};
   s.diffuse = NAN;
   EXPECT_EQ(validateShading(s).message, "ambient and diffuse must be finite and >= 0");

@@ -145,7 +145,8 @@ std::unique_ptr<GlContext> GlContext::create(const ContextOptions& options, Erro
     return nullptr;
   }
   if (!hasExtension(client, "EGL_EXT_platform_base")) {
-    *error = Error::make(ErrorCode::Unsupported, "EGL lacks EGL_EXT_platform_base: no headless platform can be selected");
+    *error =
+        Error::make(ErrorCode::Unsupported, "EGL lacks EGL_EXT_platform_base: no headless platform can be selected");
     return nullptr;
   }
   std::vector<std::string> tried;

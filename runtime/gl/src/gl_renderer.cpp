@@ -712,7 +712,8 @@ Error GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, FrameStats*
     if (options.count_voxels && (instances >= 0xFFFFFFFFull || align16((instances + 1 + 31) / 32 * 4) >
                                                                    static_cast<std::uint64_t>(m.objects.max_ssbo)))
       return unsupported("counting the distinct boxes of a node-granular frame needs one bit per box of every level (" +
-                         std::to_string(instances) + "), more than this GPU's storage-block limit or 32-bit keys allow; "
+                         std::to_string(instances) +
+                         "), more than this GPU's storage-block limit or 32-bit keys allow; "
                          "render with count_voxels off");
     glNamedBufferSubData(m.node_ubo, 0, sizeof nu, &nu);
   }
@@ -819,8 +820,7 @@ Error GlRenderer::Impl::framePass(Pipeline pipeline, const SvoObject& object, co
   return renderPass(pipeline, p, st);
 }
 
-Error GlRenderer::draw(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                       FrameStats* stats) {
+Error GlRenderer::draw(const SvoObject& object, const Camera& camera, const RenderOptions& options, FrameStats* stats) {
   if (options.transition == Transition::CrossFade)
     return invalidArgument("the cross-fade transition blends two read-back images: use render(), not draw()");
   const auto start = Clock::now();
@@ -840,8 +840,7 @@ Error GlRenderer::draw(const SvoObject& object, const Camera& camera, const Rend
   return {};
 }
 
-Error GlRenderer::render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                         Frame* frame) {
+Error GlRenderer::render(const SvoObject& object, const Camera& camera, const RenderOptions& options, Frame* frame) {
   if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = Clock::now();
   if (Error e = validateFrame(object, camera, options, pipeline_)) return e;
@@ -908,13 +907,13 @@ Error GlRenderer::measurePattern(const SvoObject& object, const Camera& camera, 
       ctx_->takeErrors();
       return e;
     }
-    if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error during the depth-and-id pass: " + e);
+    if (std::string e = ctx_->takeErrors(); !e.empty())
+      return glFailure("OpenGL error during the depth-and-id pass: " + e);
   }
   return measureLastFrame(method, reduction_stop_pixels, out);
 }
 
-Error GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t reduction_stop_pixels,
-                                   PatternMeasure* out) {
+Error GlRenderer::measureLastFrame(MinDepthMethod method, std::uint64_t reduction_stop_pixels, PatternMeasure* out) {
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return glFailure(bind.error());
@@ -1085,7 +1084,8 @@ Error GlRenderer::approximatePatternPixels(const Camera& camera, const glm::vec3
   GLuint64 samples = 0;
   glGetQueryObjectui64v(m.query, GL_QUERY_RESULT, &samples);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
-  if (std::string e = ctx_->takeErrors(); !e.empty()) return glFailure("OpenGL error in the approximate pattern node: " + e);
+  if (std::string e = ctx_->takeErrors(); !e.empty())
+    return glFailure("OpenGL error in the approximate pattern node: " + e);
   *pixels = samples;
   *ok = true;
   return {};

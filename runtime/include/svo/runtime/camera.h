@@ -111,8 +111,8 @@ CameraBasis cameraBasis(const Camera& camera);
 // [0, 1] for glClipControl(..., GL_ZERO_TO_ONE) and most reversed-Z setups): near and far are
 // where z_ndc reaches its two ends.
 enum class ClipDepth { NegativeOneToOne, ZeroToOne };
-Error basisFromMatrices(const float view[16], const float projection[16], std::uint32_t width,
-                        std::uint32_t height, CameraBasis* out, ClipDepth clip = ClipDepth::NegativeOneToOne);
+Error basisFromMatrices(const float view[16], const float projection[16], std::uint32_t width, std::uint32_t height,
+                        CameraBasis* out, ClipDepth clip = ClipDepth::NegativeOneToOne);
 
 // ---- Depth output --------------------------------------------------------------------------
 // Linear: the view-axis depth t (world units; +infinity on background), as Frame::depth has

@@ -17,8 +17,7 @@ namespace svo::runtime {
 class CpuRenderer final : public Renderer {
  public:
   const char* name() const override { return "cpu"; }
-  Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-               Frame* frame) override;
+  Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options, Frame* frame) override;
 };
 
 std::unique_ptr<Renderer> makeCpuRenderer();

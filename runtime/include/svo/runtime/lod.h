@@ -270,8 +270,8 @@ class FillSource {
   // Renders the depth/id pass of `level` (Transition::Discrete, Rounding::Floor) for `camera`,
   // depth over [near_depth, far_depth], and finds its minimum by reduction (2x2 passes until at
   // most reduction_stop_pixels remain) or atomic minimum.
-  virtual Error nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth,
-                        bool reduction, std::uint64_t reduction_stop_pixels, FillSample* out) = 0;
+  virtual Error nearest(const Camera& camera, std::uint32_t level, float near_depth, float far_depth, bool reduction,
+                        std::uint64_t reduction_stop_pixels, FillSample* out) = 0;
   // Pixels of that pass whose id lies in [first_id, last_id].
   virtual Error countIds(std::uint32_t first_id, std::uint32_t last_id, std::uint64_t* pixels) = 0;
 };
@@ -365,8 +365,7 @@ class LodPolicyUnit {
                           double* target) const = 0;
   // Every later frame. Degenerate input sets kLodFallback and gives the fallback's target
   // (LodFallback: the current lambda, or screen error).
-  virtual Error target(const LodPolicyInput& in, LodMeasure& measure, LodPolicyState* state,
-                       double* target) const = 0;
+  virtual Error target(const LodPolicyInput& in, LodMeasure& measure, LodPolicyState* state, double* target) const = 0;
   // True when state->level is the policy's own (Eq. 5); otherwise the caller keeps it at the
   // floor of the lambda drawn.
   virtual bool ownsLevel() const = 0;

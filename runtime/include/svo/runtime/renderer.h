@@ -254,18 +254,17 @@ class Renderer {
   // Renders `object` seen by `camera` into *frame (buffers resized as needed). Returns ok on
   // success, else why nothing was rendered (error.h): InvalidArgument for a bad camera, options
   // or an empty object, Unsupported for input the backend cannot handle (a GPU limit),
-  // BackendFailure for a GL error, OutOfMemory; *frame is then unspecified. Output is deterministic: identical inputs give
-  // identical images for any thread count. Whether concurrent calls on one renderer are
-  // allowed is up to the backend (the CPU renderer allows them).
-  virtual Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                       Frame* frame) = 0;
+  // BackendFailure for a GL error, OutOfMemory; *frame is then unspecified. Output is deterministic: identical inputs
+  // give identical images for any thread count. Whether concurrent calls on one renderer are allowed is up to the
+  // backend (the CPU renderer allows them).
+  virtual Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options, Frame* frame) = 0;
 };
 
 // Transition::CrossFade for any backend: renders discrete levels L and L+1 of options.lambda
 // through `backend` (options.transition set to Discrete, rounding Floor) and blends them as the
 // header comment says. Backends call it from render() when options.transition is CrossFade;
 // same return contract as Renderer::render. frame->stats.render_ms is the wall time of both.
-Error renderCrossFade(Renderer& backend, const SvoObject& object, const Camera& camera,
-                      const RenderOptions& options, Frame* frame);
+Error renderCrossFade(Renderer& backend, const SvoObject& object, const Camera& camera, const RenderOptions& options,
+                      Frame* frame);
 
 }  // namespace svo::runtime

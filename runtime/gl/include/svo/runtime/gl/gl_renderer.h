@@ -159,8 +159,7 @@ class GlRenderer final : public Renderer {
   // RenderOptions::node_lod (node granularity) is drawn by the compute pipeline, with the CPU
   // renderer's rule; the raster pipeline refuses it with the reason (docs/GL.md "Node
   // granularity"), as do draw() and measurePattern().
-  Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-               Frame* frame) override;
+  Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options, Frame* frame) override;
 
   // Renders into the GPU targets like render() but reads no image back: the statistics are
   // filled (voxels_drawn, pixels_covered, ...), render_ms is the wall time up to glFinish.
@@ -196,9 +195,9 @@ class GlRenderer final : public Renderer {
   // bounds' range). With Atomic the minimum is taken during rendering; with Reduction, 2x2
   // passes run until at most `reduction_stop_pixels` remain (3600: 1280x720 -> 80x45, the
   // paper's 4 passes), then the CPU scans the rest.
-  Error measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
-                       float near_depth, float far_depth, MinDepthMethod method,
-                       std::uint64_t reduction_stop_pixels, PatternMeasure* out);
+  Error measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options, float near_depth,
+                       float far_depth, MinDepthMethod method, std::uint64_t reduction_stop_pixels,
+                       PatternMeasure* out);
   // The same measurement on the target the previous render() or measurePattern() left (the
   // paper's reuse of the previous frame). The atomic minimum is only available when that
   // render recorded it (measurePattern with Atomic); otherwise Atomic falls back to an atomic
