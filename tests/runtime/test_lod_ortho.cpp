@@ -18,8 +18,7 @@ using namespace svo::lodtest;
 
 namespace {
 
-// The message of a call's result, whichever error convention the call has.
-std::string msg(const std::string& s) { return s; }
+// A call's message ("" on success), for assertions that print it.
 std::string msg(const Error& e) { return e.message; }
 
 Camera orthoCamera(const SvoObject& obj, double dist, double height, std::uint32_t w = 160, std::uint32_t h = 120) {
