@@ -4,6 +4,7 @@
 #include "format_internal.h"
 #include "svo/format/slab.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -81,6 +82,8 @@ bool allZero(const std::uint8_t* p, std::uint64_t n) {
     if (p[i] != 0) return false;
   return true;
 }
+Error checkDirections(const std::uint8_t* table);
+Error checkStructure(const LevelView& lv, std::uint64_t next_nodes);
 }  // namespace
 
 std::uint64_t LevelView::childrenBefore(std::uint64_t i) const {
@@ -116,9 +119,51 @@ std::string_view View::metadata() const {
   return {reinterpret_cast<const char*>(metadata_.data), static_cast<std::size_t>(metadata_.size)};
 }
 
+namespace {
+// parse()'s source of the global sections: the whole file is in memory.
+struct InPlace final : View::GlobalFetch {
+  const std::uint8_t* data = nullptr;
+  Error read(std::uint64_t offset, std::uint64_t, const std::uint8_t** bytes) override {
+    *bytes = data + offset;
+    return {};
+  }
+};
+}  // namespace
+
 Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
+  InPlace whole;
+  whole.data = data;
+  return parseImpl(data, size, size, whole, true, out);
+}
+
+Error View::parseHead(const std::uint8_t* head, std::size_t head_size, GlobalFetch& fetch, View* out) {
   *out = View();
-  if (data == nullptr || size < sizeof(FileHeader))
+  if (head == nullptr || head_size < sizeof(FileHeader))
+    return fail(Status::Truncated, "file of " + std::to_string(head_size) + " bytes is shorter than the 128-byte header");
+  return parseImpl(head, head_size, load64(head + 16), fetch, false, out);
+}
+
+// A global section through `fetch` (the in-memory parse: in place, unchecked here); streamed,
+// with its checksum and the zero gap after it, which full validation would check.
+Error View::readGlobal(GlobalFetch& fetch, const SectionEntry& e, const std::uint8_t** bytes) const {
+  if (data_ != nullptr) return fetch.read(e.offset, e.size, bytes);
+  std::uint64_t gapEnd = header_.file_size;
+  for (std::size_t s = 0; s + 1 < sections_.size(); ++s)
+    if (&sections_[s] == &e) gapEnd = sections_[s + 1].offset;
+  if (Error err = fetch.read(e.offset, gapEnd - e.offset, bytes)) return err;
+  if (svo64(*bytes, e.size) != e.checksum)
+    return fail(Status::ChecksumMismatch, sectionLabel(e) + " checksum mismatch: content corrupted");
+  if (!allZero(*bytes + e.size, gapEnd - e.offset - e.size))
+    return fail(Status::NonZeroPadding, "padding after the " + sectionLabel(e) + " is not zero");
+  return {};
+}
+
+// `data` holds [0, avail) of a file of `size` bytes; with `resident` it is the whole file
+// (avail == size) and the levels point into it.
+Error View::parseImpl(const std::uint8_t* data, std::size_t avail, std::uint64_t size, GlobalFetch& fetch,
+                      bool resident, View* out) {
+  *out = View();
+  if (data == nullptr || size < sizeof(FileHeader) || avail < sizeof(FileHeader))
     return fail(Status::Truncated, "file of " + std::to_string(size) + " bytes is shorter than the 128-byte header");
   if (std::memcmp(data, kMagic, 8) != 0)
     return fail(Status::BadMagic, "invalid magic number: not a .svo file (or mangled by a text-mode transfer)");
@@ -143,6 +188,7 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
     return fail(Status::BadHeader, "section count " + std::to_string(h.section_count) + " out of range");
   const std::uint64_t tableEnd = sizeof(FileHeader) + std::uint64_t{sizeof(SectionEntry)} * h.section_count;
   if (tableEnd > size) return fail(Status::Truncated, "section table runs past the end of the file");
+  if (tableEnd > avail) return fail(Status::Truncated, "section table runs past the bytes read");
   {
     std::vector<std::uint8_t> head(data, data + tableEnd);
     store64(head.data() + 104, 0);
@@ -161,8 +207,8 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
   if (!allZero(h.reserved, sizeof(h.reserved))) return fail(Status::NonZeroPadding, "reserved header bytes are not zero");
 
   View v;
-  v.data_ = data;
-  v.size_ = size;
+  v.data_ = resident ? data : nullptr;
+  v.size_ = static_cast<std::size_t>(size);
   v.header_ = h;
   v.sections_.resize(h.section_count);
   // Which section of each kind was seen: [type][level], -1 when none.
@@ -209,11 +255,23 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
   if (!metaSec) return fail(Status::BadSectionTable, "metadata section missing");
   if (levelsSec->size != 32ull * h.level_count)
     return fail(Status::BadSectionTable, "levels section size does not match the level count");
+  if (!resident) {
+    // The gap between the section table and the first section (full validation's first check).
+    const std::uint64_t first = v.sections_.front().offset;
+    const std::uint8_t* gap = nullptr;
+    if (first > tableEnd) {
+      if (Error e = fetch.read(tableEnd, first - tableEnd, &gap)) return e;
+      if (!allZero(gap, first - tableEnd))
+        return fail(Status::NonZeroPadding, "padding before the " + sectionLabel(v.sections_.front()) + " is not zero");
+    }
+  }
+  const std::uint8_t* records = nullptr;
+  if (Error e = v.readGlobal(fetch, *levelsSec, &records)) return e;
 
   std::uint64_t total = 0;
   std::uint64_t prevCount = 0;
   for (std::uint32_t l = 0; l < h.level_count; ++l) {
-    const std::uint8_t* r = data + levelsSec->offset + 32ull * l;
+    const std::uint8_t* r = records + 32ull * l;
     LevelView& lv = v.levels_[l];
     lv.level = l;
     lv.node_count = load64(r);
@@ -243,7 +301,7 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
       if (e->size != bytes)
         return fail(Status::BadSectionTable, at + names[kind] + " section holds " + std::to_string(e->size) +
                                                  " bytes, " + std::to_string(bytes) + " expected");
-      *ptr = data + e->offset;
+      *ptr = resident ? data + e->offset : nullptr;
       return {};
     };
     if (!leaf) {
@@ -271,7 +329,7 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
       if (e->size != shapeBytes(v.levels_[l].node_count))
         return fail(Status::BadSectionTable, "level " + std::to_string(l) + ": shape section holds " + std::to_string(e->size) +
                                                  " bytes, " + std::to_string(shapeBytes(v.levels_[l].node_count)) + " expected");
-      v.levels_[l].slabs = data + e->offset;
+      v.levels_[l].slabs = resident ? data + e->offset : nullptr;
     }
   }
   if (total != h.node_count) return fail(Status::BadHeader, "header node count does not match the levels");
@@ -279,18 +337,77 @@ Error View::parse(const std::uint8_t* data, std::size_t size, View* out) {
     return fail(Status::BadHeader, "header leaf count does not match the leaf level");
 
   if (dirSec->size < sizeof(DirectionTableHeader)) return fail(Status::BadSectionTable, "directions section too small");
-  const std::uint8_t* dp = data + dirSec->offset;
+  const std::uint8_t* dp = nullptr;
+  if (Error e = v.readGlobal(fetch, *dirSec, &dp)) return e;
   if (load32(dp) != kDirectionSlots || load32(dp + 4) != kDirectionsPerSlot)
     return fail(Status::BadLevelData, "direction table is not 8 slots x 15 directions");
   if (dirSec->size != directionsBytes()) return fail(Status::BadSectionTable, "directions section size wrong");
   if (reinterpret_cast<std::uintptr_t>(dp) % 4 != 0)
     return fail(Status::BadHeader, "buffer is not 4-byte aligned");
+  if (!resident)
+    if (Error e = checkDirections(dp)) return e;
   v.directions_ = dp;
   v.dir_per_slot_ = kDirectionsPerSlot;
-  v.metadata_ = {data + metaSec->offset, metaSec->size};
+  const std::uint8_t* meta = nullptr;
+  if (Error e = v.readGlobal(fetch, *metaSec, &meta)) {
+    // A streamed file cut short loses its metadata (the last section) first; it is not needed to
+    // draw, and the truncation is reported by the level it cuts (parseHead).
+    if (resident || e.status != Status::Truncated) return e;
+    meta = nullptr;
+  }
+  v.metadata_ = {meta, meta ? metaSec->size : 0};
   *out = std::move(v);
   return {};
 }
+
+namespace {
+// Full validation of the direction table (its dimensions were checked by the quick one).
+Error checkDirections(const std::uint8_t* table) {
+  const std::uint8_t* dp = table + sizeof(DirectionTableHeader);
+  if (!allZero(table + 8, 8)) return fail(Status::NonZeroPadding, "direction table reserved bytes are not zero");
+  for (std::uint32_t k = 0; k < kDirectionSlots * kDirectionsPerSlot; ++k) {
+    for (int c = 0; c < 4; ++c) {
+      const float f = loadF32(dp + 16 * k + 4 * c);
+      if (!(f == -1.0f || f == 0.0f || f == 1.0f) || (c == 3 && f != 0.0f))
+        return fail(Status::BadLevelData, "direction table entry " + std::to_string(k) + " is not an offset of -1, 0 or +1 components");
+    }
+  }
+  return {};
+}
+
+// Full validation's per-level structure checks (FORMAT.md "Validation"), on level `lv` whose
+// next level holds `next_nodes` nodes (unused for the leaf level): masks, ranks, the children
+// they name, fade indices and their padding nibble, canonical shape bytes.
+Error checkStructure(const LevelView& lv, std::uint64_t next_nodes) {
+  const std::string at = "level " + std::to_string(lv.level) + ": ";
+  if (lv.masks != nullptr) {
+    std::uint64_t children = 0;
+    for (std::uint64_t i = 0; i < lv.node_count; ++i) {
+      if (i % kRankBlock == 0 && load32(lv.ranks + 4 * (i / kRankBlock)) != children)
+        return fail(Status::BadLevelData, at + "rank of block " + std::to_string(i / kRankBlock) + " does not match the masks");
+      if (lv.masks[i] == 0) return fail(Status::BadLevelData, at + "node " + std::to_string(i) + " has an empty child mask");
+      children += static_cast<std::uint64_t>(popcount8(lv.masks[i]));
+    }
+    if (children != next_nodes)
+      return fail(Status::BadLevelData, at + "child masks name " + std::to_string(children) + " children, level " +
+                                            std::to_string(lv.level + 1) + " holds " + std::to_string(next_nodes));
+    for (std::uint64_t k = 0; k < lv.redundant_count; ++k) {
+      const unsigned f = (lv.fade[k / 2] >> (4 * (k & 1))) & 0x0Fu;
+      if (f >= kDirectionsPerSlot)
+        return fail(Status::BadLevelData, at + "fade index " + std::to_string(f) + " of redundant slot " + std::to_string(k) + " is outside the direction table");
+    }
+    if (lv.redundant_count % 2 == 1 && (lv.fade[lv.redundant_count / 2] >> 4) != 0)
+      return fail(Status::NonZeroPadding, at + "unused fade nibble is not zero");
+  }
+  if (lv.slabs != nullptr) {
+    for (std::uint64_t i = 0; i < lv.node_count; ++i)
+      if (!isCanonicalSlab(lv.slabs[i]))
+        return fail(Status::BadLevelData, at + "slab byte " + std::to_string(lv.slabs[i]) + " of node " +
+                                              std::to_string(i) + " is not canonical (whole cube, hq = 7, with a non-zero offset)");
+  }
+  return {};
+}
+}  // namespace
 
 Error View::validateFull() const {
   const FileHeader& h = header_;
@@ -306,46 +423,77 @@ Error View::validateFull() const {
   if (!allZero(data_ + cursor, h.file_size - cursor))
     return fail(Status::NonZeroPadding, "padding at the end of the file is not zero");
 
-  const std::uint8_t* dp = directions_ + sizeof(DirectionTableHeader);
-  if (!allZero(directions_ + 8, 8)) return fail(Status::NonZeroPadding, "direction table reserved bytes are not zero");
-  for (std::uint32_t k = 0; k < kDirectionSlots * dir_per_slot_; ++k) {
-    for (int c = 0; c < 4; ++c) {
-      const float f = loadF32(dp + 16 * k + 4 * c);
-      if (!(f == -1.0f || f == 0.0f || f == 1.0f) || (c == 3 && f != 0.0f))
-        return fail(Status::BadLevelData, "direction table entry " + std::to_string(k) + " is not an offset of -1, 0 or +1 components");
-    }
-  }
+  if (Error e = checkDirections(directions_)) return e;
 
-  for (std::uint32_t l = 0; l + 1 < h.level_count; ++l) {
-    const LevelView& lv = levels_[l];
-    const std::string at = "level " + std::to_string(l) + ": ";
-    std::uint64_t children = 0;
-    for (std::uint64_t i = 0; i < lv.node_count; ++i) {
-      if (i % kRankBlock == 0 && load32(lv.ranks + 4 * (i / kRankBlock)) != children)
-        return fail(Status::BadLevelData, at + "rank of block " + std::to_string(i / kRankBlock) + " does not match the masks");
-      if (lv.masks[i] == 0) return fail(Status::BadLevelData, at + "node " + std::to_string(i) + " has an empty child mask");
-      children += static_cast<std::uint64_t>(popcount8(lv.masks[i]));
-    }
-    if (children != levels_[l + 1].node_count)
-      return fail(Status::BadLevelData, at + "child masks name " + std::to_string(children) + " children, level " +
-                                            std::to_string(l + 1) + " holds " + std::to_string(levels_[l + 1].node_count));
-    for (std::uint64_t k = 0; k < lv.redundant_count; ++k) {
-      const unsigned f = (lv.fade[k / 2] >> (4 * (k & 1))) & 0x0Fu;
-      if (f >= dir_per_slot_)
-        return fail(Status::BadLevelData, at + "fade index " + std::to_string(f) + " of redundant slot " + std::to_string(k) + " is outside the direction table");
-    }
-    if (lv.redundant_count % 2 == 1 && (lv.fade[lv.redundant_count / 2] >> 4) != 0)
-      return fail(Status::NonZeroPadding, at + "unused fade nibble is not zero");
-  }
-  for (std::uint32_t l = 0; l < h.level_count; ++l) {
-    const LevelView& lv = levels_[l];
-    if (lv.slabs == nullptr) continue;
-    for (std::uint64_t i = 0; i < lv.node_count; ++i)
-      if (!isCanonicalSlab(lv.slabs[i]))
-        return fail(Status::BadLevelData, "level " + std::to_string(l) + ": slab byte " + std::to_string(lv.slabs[i]) + " of node " +
-                                              std::to_string(i) + " is not canonical (whole cube, hq = 7, with a non-zero offset)");
-  }
+  for (std::uint32_t l = 0; l < h.level_count; ++l)
+    if (Error e = checkStructure(levels_[l], l + 1 < h.level_count ? levels_[l + 1].node_count : 0)) return e;
   return {};
+}
+
+// ---- One level at a time --------------------------------------------------------------------------
+
+void View::levelRange(std::uint32_t l, std::uint64_t* offset, std::uint64_t* size) const {
+  std::uint64_t first = header_.file_size, end = 0;
+  for (std::size_t s = 0; s < sections_.size(); ++s) {
+    if (sections_[s].level != l) continue;
+    first = std::min(first, sections_[s].offset);
+    end = s + 1 < sections_.size() ? sections_[s + 1].offset : header_.file_size;
+  }
+  *offset = first;
+  *size = end > first ? end - first : 0;
+}
+
+Error View::checkLevel(std::uint32_t l, const std::uint8_t* bytes, std::uint64_t size, LevelView* out) const {
+  const std::string at = "level " + std::to_string(l) + ": ";
+  if (l >= header_.level_count) return fail(Status::InvalidArgument, at + "no such level");
+  std::uint64_t base = 0, span = 0;
+  levelRange(l, &base, &span);
+  if (size != span)
+    return fail(Status::Truncated, at + std::to_string(size) + " of the level's " + std::to_string(span) + " bytes read");
+  LevelView lv;  // the counts only: setLevel may be writing the pointers of another level
+  lv.level = l;
+  lv.node_count = levels_[l].node_count;
+  lv.redundant_count = levels_[l].redundant_count;
+  // Sections are ordered and inside the file (parseHead), so each one of level l and the gap
+  // after it lie inside [base, base + span).
+  for (std::size_t s = 0; s < sections_.size(); ++s) {
+    const SectionEntry& e = sections_[s];
+    if (e.level != l) continue;
+    const std::uint8_t* p = bytes + (e.offset - base);
+    if (svo64(p, e.size) != e.checksum)
+      return fail(Status::ChecksumMismatch, sectionLabel(e) + " checksum mismatch: content corrupted");
+    const std::uint64_t gapEnd = s + 1 < sections_.size() ? sections_[s + 1].offset : header_.file_size;
+    if (!allZero(p + e.size, gapEnd - e.offset - e.size))
+      return fail(Status::NonZeroPadding, "padding after the " + sectionLabel(e) + " is not zero");
+    switch (static_cast<SectionType>(e.type)) {
+      case SectionType::Masks: lv.masks = p; break;
+      case SectionType::Ranks: lv.ranks = p; break;
+      case SectionType::Colors: lv.colors = p; break;
+      case SectionType::Normals: lv.normals = p; break;
+      case SectionType::Fade: lv.fade = p; break;
+      case SectionType::Shape: lv.slabs = p; break;
+      default: break;  // parseHead admits only per-level types with a level
+    }
+  }
+  const bool leaf = l + 1 == header_.level_count;
+  if (Error e = checkStructure(lv, leaf ? 0 : levels_[l + 1].node_count)) return e;
+  *out = lv;
+  return {};
+}
+
+void View::setLevel(std::uint32_t l, const LevelView& in) {
+  LevelView& lv = levels_[l];
+  lv.masks = in.masks;
+  lv.ranks = in.ranks;
+  lv.colors = in.colors;
+  lv.normals = in.normals;
+  lv.fade = in.fade;
+  lv.slabs = in.slabs;
+}
+
+void View::clearLevel(std::uint32_t l) {
+  LevelView& lv = levels_[l];
+  lv.masks = lv.ranks = lv.colors = lv.normals = lv.fade = lv.slabs = nullptr;
 }
 
 // ---- MappedFile ---------------------------------------------------------------------------------

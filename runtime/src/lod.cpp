@@ -236,7 +236,8 @@ LodController::LodController(const SvoObject& object, const LodParams& params, R
     error_ = "no object is open";
     return;
   }
-  finest_ = object.finestLevel();
+  // The file's finest level: a streamed object's resident levels cap each frame's target instead.
+  finest_ = object.fileFinestLevel();
   filter_ = LodFilter(finest_, LodFilterParams::of(params));
   error_ = controllerParamsError(params, renderer);
 }
@@ -292,6 +293,18 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   in.current = filter_.lambda();
   in.has_current = calibrated_;
   in.stats = &st;
+  // A streamed object's finest resident level (the file's finest for an object opened whole):
+  // the target is capped there and the filter takes it as its ceiling, so a level that arrives
+  // is entered within the slew limit, and none that is not resident is ever returned.
+  const std::uint32_t resident = std::min(measure_.object()->finestLevel(), finest_);
+  auto capResident = [&](double t) {
+    st.wanted = t;
+    if (t > static_cast<double>(resident)) {
+      st.flags |= kLodResidentCap;
+      return static_cast<double>(resident);
+    }
+    return t;
+  };
 
   // 1. Minimum boundary.
   if (st.object_pixels <= params.min_object_pixels) {
@@ -315,8 +328,9 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     st.flags |= kLodCalibrated;
     double target = 0.0;
     if (std::string e = unit.calibrate(in, measure_, &policy_, &target); !e.empty()) return e;
-    st.target = target = clampLambda(target, finest_);
+    st.target = target = capResident(clampLambda(target, finest_));
     LodFilterInput fin;
+    fin.ceiling = static_cast<double>(resident);
     fin.restart = true;
     fin.slew = !sizeChanged;
     const double out = filter_.step(target, fin, &st.flags);
@@ -341,6 +355,7 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
   const double capLambda =
       capLevel >= finest_ ? static_cast<double>(finest_) : std::max(static_cast<double>(capLevel) - kBelowNext, 0.0);
   in.rise_limit = capLevel >= finest_ ? finest_ : (capLevel > 0 ? capLevel - 1 : 0);
+  in.rise_limit = std::min(in.rise_limit, resident);
   in.previous = previous;
 
   // 3. The policy's target, clamped and capped.
@@ -351,10 +366,11 @@ std::string LodController::evaluate(const Camera& camera, const Frame* previous,
     target = capLambda;
     st.flags |= kLodVoxelCap;
   }
-  st.target = target;
+  st.target = target = capResident(target);
 
   // 5. Backlash, slew, dwell.
   LodFilterInput fin;
+  fin.ceiling = static_cast<double>(resident);
   fin.frames = frames_since_step_;
   const double out = filter_.step(target, fin, &st.flags);
   frames_since_step_ = 0;

@@ -29,7 +29,8 @@ void LodFilter::reset() {
 
 double LodFilter::step(double target, const LodFilterInput& in, std::uint32_t* flags) {
   std::uint32_t fl = 0;
-  target = clampLambda(target, finest_);
+  const double top = in.ceiling >= 0.0 ? std::min(in.ceiling, static_cast<double>(finest_)) : static_cast<double>(finest_);
+  target = std::min(clampLambda(target, finest_), top);
   const double step = params_.max_lambda_step;
   const std::uint64_t dwell = params_.min_frames_per_level;
   double out = target;
@@ -45,7 +46,7 @@ double LodFilter::step(double target, const LodFilterInput& in, std::uint32_t* f
     // The ends of the range cannot be overshot, so a target at 0 or at the finest level is
     // taken as it is (otherwise the backlash would keep lambda h short of the finest level).
     out = std::min(std::max(lambda_, target - params_.hysteresis_up), target + params_.hysteresis_down);
-    if (target <= 0.0 || target >= static_cast<double>(finest_)) out = target;
+    if (target <= 0.0 || target >= top) out = target;
     out = clampLambda(out, finest_);
     if (step > 0.0 && std::fabs(out - lambda_) > step) {
       out = out > lambda_ ? lambda_ + step : lambda_ - step;
@@ -62,6 +63,7 @@ double LodFilter::step(double target, const LodFilterInput& in, std::uint32_t* f
       }
     }
   }
+  if (out > top) out = top;  // only when the current lambda was above a lowered ceiling
   started_ = true;
   lambda_ = out;
   if (flags) *flags |= fl;

@@ -111,13 +111,13 @@ bool rayHitsBox(const glm::dvec3& o, const glm::dvec3& d, const glm::dvec3& lo, 
 LodMeasure::LodMeasure(const SvoObject& object, const LodParams& params, Renderer* renderer)
     : object_(&object), params_(params), renderer_(renderer) {
   if (object.empty()) return;
-  finest_ = object.finestLevel();
-  parents_.resize(object.levelCount());
-  parents_built_.assign(object.levelCount(), false);
+  finest_ = object.fileFinestLevel();  // a streamed object's levels above the resident ones are not read
+  parents_.resize(object.fileLevelCount());
+  parents_built_.assign(object.fileLevelCount(), false);
 }
 
 const std::vector<std::uint32_t>* LodMeasure::parents(std::uint32_t level) {
-  if (level < 1 || level > finest_) return nullptr;
+  if (level < 1 || level > finest_ || level > object_->finestLevel()) return nullptr;  // not resident: not cached
   std::vector<std::uint32_t>& p = parents_[level];
   if (!parents_built_[level]) {
     const format::LevelView& up = object_->level(level - 1);

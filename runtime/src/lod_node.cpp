@@ -25,7 +25,7 @@ std::string nodeLodFor(const SvoObject& object, const LodParams& params, const C
              "or distance with node granularity";
     case LodPolicy::Distance:
       if (params.distance.form == DistanceForm::Linear) {
-        const double N = params.distance.levels < 0.0 ? static_cast<double>(object.finestLevel()) : params.distance.levels;
+        const double N = params.distance.levels < 0.0 ? static_cast<double>(object.fileFinestLevel()) : params.distance.levels;
         const double x = params.distance.spacing > 0.0 ? params.distance.spacing : S;
         n.form = NodeLodForm::Linear;
         n.a = N;

@@ -18,6 +18,7 @@ format::Error SvoObject::open(const std::string& path, SvoObject* out, bool full
   }
   SvoObject o;
   o.view_ = &mapped->view();
+  o.resident_levels_ = mapped->view().levelCount();
   o.mapped_ = std::move(mapped);
   o.name_ = path;
   *out = std::move(o);
@@ -42,6 +43,7 @@ format::Error SvoObject::fromBytes(std::vector<std::uint8_t> bytes, SvoObject* o
   SvoObject o;
   o.bytes_ = std::move(buffer);
   o.view_ = view.get();
+  o.resident_levels_ = view->levelCount();
   o.owned_view_ = std::move(view);
   o.name_ = name;
   *out = std::move(o);
@@ -74,7 +76,7 @@ constexpr float kZeroDirection[4] = {0.0f, 0.0f, 0.0f, 0.0f};
 const format::View& SvoObject::view() const { return view_ ? *view_ : emptyView(); }
 const format::FileHeader& SvoObject::header() const { return view_ ? view_->header() : emptyHeader(); }
 const format::LevelView& SvoObject::level(std::uint32_t l) const {
-  return view_ && l < view_->levelCount() ? view_->level(l) : emptyLevel();
+  return view_ && l < resident_levels_ ? view_->level(l) : emptyLevel();
 }
 const float* SvoObject::direction(unsigned slot, unsigned index) const {
   if (!view_ || slot >= format::kDirectionSlots || index >= format::kDirectionsPerSlot) return kZeroDirection;
@@ -82,10 +84,12 @@ const float* SvoObject::direction(unsigned slot, unsigned index) const {
 }
 
 bool SvoObject::hasSlabs() const {
+  // The quick validation admits shape sections on every level or none, so one says it for all
+  // (also for levels of a streamed file that are not resident).
   if (!view_ || view_->levelCount() == 0) return false;
-  for (std::uint32_t l = 0; l < view_->levelCount(); ++l)
-    if (view_->level(l).slabs == nullptr) return false;
-  return true;
+  for (const format::SectionEntry& e : view_->sections())
+    if (e.type == static_cast<std::uint32_t>(format::SectionType::Shape)) return true;
+  return false;
 }
 
 Bounds SvoObject::bounds() const {
@@ -112,7 +116,7 @@ Bounds SvoObject::gridBounds() const {
 }
 
 float SvoObject::cellSize(std::uint32_t level) const {
-  const std::uint32_t up = finestLevel() - level;
+  const std::uint32_t up = fileFinestLevel() - level;
   return std::ldexp(header().voxel_size, static_cast<int>(up));
 }
 

@@ -131,6 +131,11 @@ ObjectCache::Key ObjectCache::keyOf(const SvoObject& object) {
 
 std::string ObjectCache::get(const SvoObject& object, bool coordinates, GpuObject** out, bool slabs) {
   *out = nullptr;
+  // A streamed object's resident levels change between frames and it has no whole-file buffer
+  // to key and upload from; per-level upload is not built yet (docs/RUNTIME.md, "Streaming").
+  if (object.streamed())
+    return (object.name().empty() ? std::string("object") : object.name()) +
+           ": the OpenGL backend uploads whole objects; a streamed object (StreamedObject) is drawn by the CPU renderers only";
   GpuObject* o = nullptr;
   if (std::string e = upload(object, &o); !e.empty()) return e;
   if (coordinates)

@@ -201,6 +201,44 @@ class View {
   static Error parse(const std::uint8_t* data, std::size_t size, View* out);
   Error validateFull() const;
 
+  // ---- Levels not all resident (coarse-first streaming; runtime/include/svo/runtime/streaming.h) ----
+  // Where parseHead reads the bytes it needs beyond the head (the global sections and the gaps
+  // after them): *bytes must receive `size` bytes of the file from `offset` and stay valid while
+  // the View lives. An error (say a short read) aborts the parse and is returned as it is.
+  struct GlobalFetch {
+    virtual ~GlobalFetch() = default;
+    virtual Error read(std::uint64_t offset, std::uint64_t size, const std::uint8_t** bytes) = 0;
+  };
+  // The quick validation of parse() for a file whose header declares file_size bytes, of which
+  // only the prefix [0, head_size) is at `head` (at least the header and the whole section
+  // table, 128 + 32 * section_count bytes); the three global sections are read through `fetch`.
+  // Every check of parse() is made, except that the bytes present are not compared with
+  // file_size (the caller knows the real size: a truncation then shows as a level whose range
+  // cannot be read). Beyond parse(), the global sections get their full validation here: their
+  // checksums and the zero padding after the section table and after each of them. No level
+  // is resident afterwards: level(l) has its counts but null section pointers until setLevel().
+  // data() is null, size() is file_size. A metadata section whose read fails with Truncated (a
+  // file cut short loses its last section first) leaves metadata() empty instead of failing.
+  static Error parseHead(const std::uint8_t* head, std::size_t head_size, GlobalFetch& fetch, View* out);
+  // The file range that holds level l's sections: from the first one's offset to the offset of
+  // the section that follows its last one in the file (or the end of the file), so that the
+  // padding after each of its sections lies inside it. Levels laid out one after the other (the
+  // writer's canonical order) give disjoint ranges.
+  void levelRange(std::uint32_t l, std::uint64_t* offset, std::uint64_t* size) const;
+  // Full validation of level l alone, on `bytes` = the file's range levelRange(l): the
+  // checksums of its sections, the zero padding after each, and the structure full validation
+  // checks for the level (masks non-zero, ranks, masks' popcount = next level's node count from
+  // the Levels records, fade indices below 15, canonical shape bytes). On success *out is the
+  // level's view pointing into `bytes`: every child index and fade index computed from it is
+  // then in bounds of the next level's node count and of the direction table. Const and reading
+  // only what parseHead fixed, so it may run on another thread than the users of the view.
+  Error checkLevel(std::uint32_t l, const std::uint8_t* bytes, std::uint64_t size, LevelView* out) const;
+  // Installs or removes a level checked by checkLevel (removal: counts kept, pointers null).
+  // Only the section pointers are written, never the counts checkLevel reads, so a checkLevel
+  // of another level may run meanwhile on another thread.
+  void setLevel(std::uint32_t l, const LevelView& level);
+  void clearLevel(std::uint32_t l);
+
   const FileHeader& header() const { return header_; }
   std::uint32_t levelCount() const { return header_.level_count; }
   const LevelView& level(std::uint32_t l) const { return levels_[l]; }
@@ -213,6 +251,9 @@ class View {
   std::size_t size() const { return size_; }
 
  private:
+  static Error parseImpl(const std::uint8_t* data, std::size_t avail, std::uint64_t size, GlobalFetch& fetch,
+                         bool resident, View* out);
+  Error readGlobal(GlobalFetch& fetch, const SectionEntry& e, const std::uint8_t** bytes) const;
   const std::uint8_t* data_ = nullptr;
   std::size_t size_ = 0;
   FileHeader header_{};

@@ -185,6 +185,7 @@ enum LodFlag : std::uint32_t {
   kLodSeparatePass = 1u << 8,    // fill-accurate rendered its own depth/id pass(es)
   kLodSaturated = 1u << 9,       // fill-approx viewport over the cap; fill rate is its area
   kLodSlewLimited = 1u << 10,    // the slew limit kept lambda short of its target
+  kLodResidentCap = 1u << 11,    // the target was above the finest resident level (streaming)
 };
 
 // ---- Node granularity (view-dependent LOD; renderer.h NodeLod, docs/LOD.md "Node granularity") ----
@@ -210,6 +211,9 @@ struct LodStats {
   LodPolicy policy = LodPolicy::ScreenError;
   double lambda = 0.0;            // the returned value
   double target = 0.0;            // the policy's value before hysteresis and dwell
+  // The target before the resident-level cap (equal to target for an object opened whole): what
+  // the LOD asks for; a streamed object brings in levels up to ceil(wanted).
+  double wanted = 0.0;
   std::uint32_t level = 0;        // the controller's current level (fill policies: Eq. 5's L)
   std::uint32_t pattern_node = 0; // format::nodeId of the pattern node; 0 when none
   double fill_rate = -1.0;        // pixels (fill policies), -1 when not measured
@@ -399,6 +403,12 @@ struct LodFilterInput {
   // Frames since the previous step (>= 1), for the dwell: a caller that skipped frames without
   // producing a lambda says how many have passed.
   std::uint64_t frames = 1;
+  // The highest lambda that may be drawn (< 0: the finest level): a streamed object's finest
+  // resident level (streaming.h). The target is clamped to it and, like the finest level, a
+  // target at it is taken without backlash, so lambda reaches it; when it rises (a level
+  // arrived) lambda follows within the slew limit. The output never exceeds it: a current
+  // lambda above it (which StreamedObject's eviction rule prevents) drops to it at once.
+  double ceiling = -1.0;
 };
 
 class LodFilter {

@@ -61,10 +61,21 @@ class SvoObject {
   bool empty() const { return view_ == nullptr; }
   const format::View& view() const;  // an empty object's view has no levels and no sections
   const format::FileHeader& header() const;
-  std::uint32_t levelCount() const { return view_ ? view_->levelCount() : 0; }
+  // The levels that can be drawn: all of the file's for an object opened whole (open,
+  // fromBytes); for a streamed one (StreamedObject, streaming.h) the resident prefix 0 ..
+  // levelCount() - 1, which grows and shrinks as levels arrive and are evicted. Renderers draw
+  // only these; a lambda above finestLevel() is refused by validateOptions.
+  std::uint32_t levelCount() const { return view_ ? resident_levels_ : 0; }
   // levelCount() - 1; 0 for an empty object.
-  std::uint32_t finestLevel() const { return view_ && view_->levelCount() > 0 ? view_->levelCount() - 1 : 0; }
-  // Level `l` (< levelCount()); an empty level view beyond it.
+  std::uint32_t finestLevel() const { return levelCount() > 0 ? levelCount() - 1 : 0; }
+  // The file's levels (header level_count), resident or not; equal to levelCount() for an
+  // object opened whole. Cell sizes and the LOD's scale are the file's.
+  std::uint32_t fileLevelCount() const { return view_ ? view_->levelCount() : 0; }
+  std::uint32_t fileFinestLevel() const { return fileLevelCount() > 0 ? fileLevelCount() - 1 : 0; }
+  // True for an object whose levels stream in (StreamedObject::object()).
+  bool streamed() const { return streamed_; }
+  // Level `l` (< levelCount()); an empty level view beyond it (also for a level of the file
+  // that is not resident).
   const format::LevelView& level(std::uint32_t l) const;
   // {dx,dy,dz,0} of fade index `index` (0..14) for child slot `slot` (0..7): the offset, in
   // child-cell units, toward the neighbour that absorbs a redundant node. Read from the file;
@@ -89,22 +100,27 @@ class SvoObject {
   format::UpAxis upAxis() const;
   // True when the metadata holds a valid "up_axis" (upAxis() is then that value).
   bool upAxisRecorded() const;
-  // World size of one cell of `level`: voxel_size * 2^(finestLevel - level).
+  // World size of one cell of `level`: voxel_size * 2^(fileFinestLevel - level).
   float cellSize(std::uint32_t level) const;
 
-  // Bytes of the mapping or owned buffer (the file size).
+  // Bytes of the mapping or owned buffer (the file size; a streamed object's file size, of
+  // which StreamedObject::residentBytes() are in memory).
   std::uint64_t fileBytes() const { return view_ ? view_->size() : 0; }
   // Heap and object bytes this object holds beyond the file's bytes (section table copy,
   // bookkeeping). Framebuffers are not part of it.
   std::uint64_t extraResidentBytes() const;
 
  private:
-  // Exactly one of the two holds the data; the View points into it.
+  friend class StreamedObject;  // builds a streamed object and moves resident_levels_
+  // Exactly one of the two holds the data (neither for a streamed object, whose
+  // StreamedObject holds the levels' buffers); the View points into it.
   std::unique_ptr<format::MappedFile> mapped_;
   std::unique_ptr<std::vector<std::uint8_t>> bytes_;
   std::unique_ptr<format::View> owned_view_;
   const format::View* view_ = nullptr;
   std::string name_;
+  std::uint32_t resident_levels_ = 0;
+  bool streamed_ = false;
 };
 
 // The scene API's way to open a file (error.h's Error, like Scene, SceneRenderer, SceneLod and
