@@ -181,6 +181,14 @@ format::Error StreamedObject::open(std::unique_ptr<RangeReader> reader, const St
     s->install(std::move(loaded));
   }
   s->stats_.loads = 0;  // counts levels installed after open
+  // A cut that spares every level took only the metadata (parseHead left it empty): say so now,
+  // as no level read will.
+  std::uint64_t lastOffset = 0, lastSize = 0;
+  s->view_->levelRange(s->view_->levelCount() - 1, &lastOffset, &lastSize);
+  if (present < declared && present >= lastOffset + lastSize && !s->error_)
+    s->error_ = fail(format::Status::Truncated, name,
+                     "file is truncated: " + std::to_string(present) + " of " + std::to_string(declared) +
+                         " declared bytes present; the levels are complete, the metadata section is lost");
   if (options.background) s->thread_ = std::thread([p = s.get()] { p->loaderMain(); });
   s->stats_.open_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   *out = std::move(s);
