@@ -15,3 +15,9 @@ if(TARGET benchmark::benchmark)
   target_link_libraries(bench_lod PRIVATE svo_runtime svo_format benchmark::benchmark TBB::tbb)
   svo_target_warnings(bench_lod)
 endif()
+
+# Coarse-first streaming: time to first frame and resident bytes against the whole-file open
+# (bench_streaming FILE.svo; scripts/bench-streaming).
+add_executable(bench_streaming bench_streaming.cpp)
+target_link_libraries(bench_streaming PRIVATE svo_runtime svo_format)
+svo_target_warnings(bench_streaming)
