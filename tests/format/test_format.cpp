@@ -716,3 +716,60 @@ TEST(UpAxis, MetadataLookup) {
   EXPECT_TRUE(format::metadataUpAxis(deep, &a));
   EXPECT_EQ(a, UpAxis::PosZ);
 }
+
+namespace {
+// View::parseHead's reads, served from a buffer (what a streaming reader would read).
+struct BufferFetch final : format::View::GlobalFetch {
+  const std::vector<std::uint8_t>* file = nullptr;
+  format::Error read(std::uint64_t offset, std::uint64_t size, const std::uint8_t** bytes) override {
+    if (offset > file->size() || size > file->size() - offset) return format::Error{Status::Truncated, "short"};
+    *bytes = file->data() + offset;
+    return {};
+  }
+};
+// The streamed form of the full validation: parseHead on the header and table, then
+// checkLevel on every level's range. Empty error when all pass.
+format::Error validateByLevels(const std::vector<std::uint8_t>& b, std::vector<format::LevelView>* levels = nullptr) {
+  BufferFetch fetch;
+  fetch.file = &b;
+  format::View v;
+  const std::size_t head = std::min<std::size_t>(b.size(), 128 + 32 * (b.size() >= 40 ? b[36] + 256u * b[37] : 0u));
+  if (format::Error e = format::View::parseHead(b.data(), head, fetch, &v)) return e;
+  for (std::uint32_t l = 0; l < v.levelCount(); ++l) {
+    std::uint64_t off = 0, size = 0;
+    v.levelRange(l, &off, &size);
+    format::LevelView lv;
+    if (format::Error e = v.checkLevel(l, b.data() + off, size, &lv)) return e;
+    if (levels) levels->push_back(lv);
+  }
+  return {};
+}
+}  // namespace
+
+// Head + per-level checks (the streaming runtime's order, formats/format.h parseHead and
+// checkLevel) accept a valid file, point each level where the whole-file view does, and catch
+// every single-byte change the whole-file full validation catches (all of them).
+TEST(Validation, LevelByLevelEqualsFull) {
+  const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 30, 12)));
+  std::vector<format::LevelView> levels;
+  ASSERT_FALSE(validateByLevels(b, &levels));
+  format::View whole;
+  ASSERT_FALSE(format::View::parse(b.data(), b.size(), &whole));
+  ASSERT_EQ(levels.size(), whole.levelCount());
+  for (std::uint32_t l = 0; l < whole.levelCount(); ++l) {
+    std::uint64_t off = 0, size = 0;
+    whole.levelRange(l, &off, &size);
+    const auto at = [&](const std::uint8_t* p) { return p ? p - b.data() : -1; };
+    EXPECT_EQ(at(levels[l].masks), at(whole.level(l).masks)) << l;
+    EXPECT_EQ(at(levels[l].ranks), at(whole.level(l).ranks)) << l;
+    EXPECT_EQ(at(levels[l].colors), at(whole.level(l).colors)) << l;
+    EXPECT_EQ(at(levels[l].normals), at(whole.level(l).normals)) << l;
+    EXPECT_EQ(at(levels[l].fade), at(whole.level(l).fade)) << l;
+    EXPECT_EQ(levels[l].node_count, whole.level(l).node_count) << l;
+  }
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    auto copy = b;
+    copy[i] ^= 0x5A;
+    ASSERT_TRUE(validateByLevels(copy)) << "byte " << i << " changed undetected";
+  }
+}

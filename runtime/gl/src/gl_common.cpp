@@ -126,16 +126,16 @@ bool drawsSlabs(const SvoObject& object, const RenderOptions& options) {
 }
 
 ObjectCache::Key ObjectCache::keyOf(const SvoObject& object) {
+  // A streamed object (streaming.h) has no whole-file buffer and its resident prefix of levels
+  // changes: it is recognised by its address and resident level count.
+  if (object.streamed())
+    return std::make_tuple(reinterpret_cast<const std::uint8_t*>(&object), static_cast<std::size_t>(object.levelCount()),
+                           object.header().header_checksum);
   return std::make_tuple(object.view().data(), object.view().size(), object.header().header_checksum);
 }
 
 std::string ObjectCache::get(const SvoObject& object, bool coordinates, GpuObject** out, bool slabs) {
   *out = nullptr;
-  // A streamed object's resident levels change between frames and it has no whole-file buffer
-  // to key and upload from; per-level upload is not built yet (docs/RUNTIME.md, "Streaming").
-  if (object.streamed())
-    return (object.name().empty() ? std::string("object") : object.name()) +
-           ": the OpenGL backend uploads whole objects; a streamed object (StreamedObject) is drawn by the CPU renderers only";
   GpuObject* o = nullptr;
   if (std::string e = upload(object, &o); !e.empty()) return e;
   if (coordinates)
@@ -183,6 +183,19 @@ std::string ObjectCache::upload(const SvoObject& object, GpuObject** out) {
   if (it != objects_.end()) {
     *out = &it->second;
     return {};
+  }
+  if (object.streamed()) {
+    // The resident levels changed since the last upload: the prefix is uploaded again (each
+    // level is about 4x the one above, so re-uploading on every arrival costs about 1.3x the
+    // final upload in all) and the upload of the old prefix goes.
+    for (auto s = objects_.begin(); s != objects_.end();) {
+      if (std::get<0>(s->first) == std::get<0>(key) && std::get<2>(s->first) == std::get<2>(key)) {
+        s->second.destroy();
+        s = objects_.erase(s);
+      } else {
+        ++s;
+      }
+    }
   }
   const std::string name = object.name().empty() ? std::string("object") : object.name();
   if (view.directionsPerSlot() < format::kDirectionsPerSlot)
