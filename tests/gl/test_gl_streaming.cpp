@@ -36,6 +36,9 @@ class BytesReader final : public RangeReader {
 
 TEST(GlStreaming, DrawsTheResidentPrefixLikeTheWholeFile) {
   SVO_GL_OR_SKIP(gl);
+  for (gl::Pipeline pipeline : {gl::Pipeline::Compute, gl::Pipeline::Raster}) {
+  SCOPED_TRACE(pipeline == gl::Pipeline::Compute ? "compute" : "raster");
+  gl->setPipeline(pipeline);
   const format::Tree tree = test::sphereShell(32);
   std::vector<std::uint8_t> bytes;
   ASSERT_FALSE(format::serialize(tree, &bytes));
@@ -46,7 +49,6 @@ TEST(GlStreaming, DrawsTheResidentPrefixLikeTheWholeFile) {
   std::unique_ptr<StreamedObject> s;
   ASSERT_FALSE(StreamedObject::open(std::make_unique<BytesReader>(bytes), o, &s));
   const Camera cam = test::viewOf(whole, 96, 72, glm::dvec3(0.3, 0.4, 1.0));
-  CpuRenderer cpu;
   for (;;) {
     const std::uint32_t top = s->object().finestLevel();
     // Mid-transition into the finest resident level: the same levels drawn the same way.
@@ -68,11 +70,14 @@ TEST(GlStreaming, DrawsTheResidentPrefixLikeTheWholeFile) {
     const std::uint64_t before = gl->allocated().objects;
     const std::uint64_t old = gl->memory(s->object()).total();
     ASSERT_TRUE(s->update(top + 1.0, top));
-    const Frame g = test::renderWith(*gl, s->object(), cam, top + 1.0, Transition::Paper);
-    EXPECT_GT(g.stats.pixels_covered, 0u);
+    const Frame next = test::renderWith(*gl, s->object(), cam, top + 1.0, Transition::Paper);
+    EXPECT_GT(next.stats.pixels_covered, 0u);
     EXPECT_EQ(gl->allocated().objects, before - old + gl->memory(s->object()).total()) << "the old upload was not freed";
   }
   EXPECT_EQ(gl->memory(s->object()).total(), gl->memory(whole).total());
   gl->evict(s->object());
   EXPECT_EQ(gl->memory(s->object()).total(), 0u);
+  gl->evict(whole);
+  }
+  gl->setPipeline(gl::Pipeline::Compute);
 }

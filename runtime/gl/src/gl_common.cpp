@@ -377,7 +377,7 @@ void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSpli
   u->size[0] = basis.width;
   u->size[1] = basis.height;
   u->size[2] = lod.drawn_level;
-  u->size[3] = object.finestLevel();
+  u->size[3] = object.fileFinestLevel();  // the cell-size scale: a streamed object's resident finest may be coarser
   u->mode[0] = lod.transition ? 1u : 0u;
   u->mode[1] = options.transition == Transition::Center ? 1u : 0u;
   // fracFor's `across`: 0 about the centre, 1 full extent (AlongFade), 2 toward the parent's centre.

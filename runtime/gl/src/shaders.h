@@ -17,7 +17,7 @@ layout(std140, binding = 0) uniform FrameU {
   vec4 uCam;      // x tan(fov/2), y aspect, z weight w, w redundant scale s
   vec4 uDepth;    // x code near, y code 1/(far-near), z test near, w test 1/(far-near)
   vec4 uShade;    // x ambient, y diffuse, z 2 tan(fov/2) / H (pixel footprint per depth)
-  uvec4 uSize;    // x W, y H, z drawn level, w finest level
+  uvec4 uSize;    // x W, y H, z drawn level, w the file's finest level (cell edges)
   uvec4 uMode;    // x transition, y center, z atomic minimum on, w across-fade shape (fracFor)
   uvec4 uExtra;   // x background sRGB8 packed r | g << 8 | b << 16, y count voxels, z two-sided
   ivec4 uRect;    // approximate node: x0, y0 (image pixels, rows top first), width, height
