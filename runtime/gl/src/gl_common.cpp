@@ -126,6 +126,11 @@ bool drawsSlabs(const SvoObject& object, const RenderOptions& options) {
 }
 
 ObjectCache::Key ObjectCache::keyOf(const SvoObject& object) {
+  // A streamed object (streaming.h) has no whole-file buffer and its resident prefix of levels
+  // changes: it is recognised by its address and resident level count.
+  if (object.streamed())
+    return std::make_tuple(reinterpret_cast<const std::uint8_t*>(&object), static_cast<std::size_t>(object.levelCount()),
+                           object.header().header_checksum);
   return std::make_tuple(object.view().data(), object.view().size(), object.header().header_checksum);
 }
 
@@ -178,6 +183,19 @@ std::string ObjectCache::upload(const SvoObject& object, GpuObject** out) {
   if (it != objects_.end()) {
     *out = &it->second;
     return {};
+  }
+  if (object.streamed()) {
+    // The resident levels changed since the last upload: the prefix is uploaded again (each
+    // level is about 4x the one above, so re-uploading on every arrival costs about 1.3x the
+    // final upload in all) and the upload of the old prefix goes.
+    for (auto s = objects_.begin(); s != objects_.end();) {
+      if (std::get<0>(s->first) == std::get<0>(key) && std::get<2>(s->first) == std::get<2>(key)) {
+        s->second.destroy();
+        s = objects_.erase(s);
+      } else {
+        ++s;
+      }
+    }
   }
   const std::string name = object.name().empty() ? std::string("object") : object.name();
   if (view.directionsPerSlot() < format::kDirectionsPerSlot)
@@ -359,7 +377,7 @@ void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSpli
   u->size[0] = basis.width;
   u->size[1] = basis.height;
   u->size[2] = lod.drawn_level;
-  u->size[3] = object.finestLevel();
+  u->size[3] = object.fileFinestLevel();  // the cell-size scale: a streamed object's resident finest may be coarser
   u->mode[0] = lod.transition ? 1u : 0u;
   u->mode[1] = options.transition == Transition::Center ? 1u : 0u;
   // fracFor's `across`: 0 about the centre, 1 full extent (AlongFade), 2 toward the parent's centre.
