@@ -83,13 +83,13 @@ int main(int argc, char** argv) {
       so.initial_bytes = initial;
       so.budget_bytes = ~0ull;
       so.background = false;  // nothing but the first frame is measured
-      if (svo::format::Error e = StreamedObject::openFile(path, so, &stream)) {
+      if (Error e = StreamedObject::openFile(path, so, &stream)) {
         std::fprintf(stderr, "bench_streaming error: %s\n", e.message.c_str());
         return 2;
       }
       obj = &stream->object();
     } else {
-      if (svo::format::Error e = SvoObject::open(path, &whole, true)) {
+      if (Error e = SvoObject::open(path, &whole, true)) {
         std::fprintf(stderr, "bench_streaming error: %s\n", e.message.c_str());
         return 2;
       }
@@ -100,16 +100,16 @@ int main(int argc, char** argv) {
     LodController lod(*obj, LodParams{});
     double lambda = 0.0;
     LodStats st;
-    if (std::string e = lod.evaluate(cam, nullptr, &lambda, &st); !e.empty()) {
-      std::fprintf(stderr, "bench_streaming error: LOD: %s\n", e.c_str());
+    if (Error e = lod.evaluate(cam, nullptr, &lambda, &st)) {
+      std::fprintf(stderr, "bench_streaming error: LOD: %s\n", e.message.c_str());
       return 3;
     }
     CpuRenderer r;
     RenderOptions o;
     o.lambda = lambda;
     Frame f;
-    if (std::string e = r.render(*obj, cam, o, &f); !e.empty()) {
-      std::fprintf(stderr, "bench_streaming error: render: %s\n", e.c_str());
+    if (Error e = r.render(*obj, cam, o, &f)) {
+      std::fprintf(stderr, "bench_streaming error: render: %s\n", e.message.c_str());
       return 3;
     }
     const double firstMs = msSince(t0);

@@ -85,31 +85,36 @@ struct HeadFetch final : format::View::GlobalFetch {
 
 }  // namespace
 
-format::Error openFileReader(const std::string& path, std::unique_ptr<RangeReader>* out) {
+Error openFileReader(const std::string& path, std::unique_ptr<RangeReader>* out) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
     const int err = errno;
-    return format::Error{format::Status::IoError, path + ": cannot open: " + std::strerror(err)};
+    return Error::make(ErrorCode::IoError, path + ": cannot open: " + std::strerror(err));
   }
   struct stat st {};
   if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
     ::close(fd);
-    return format::Error{format::Status::IoError, path + ": not a regular file"};
+    return Error::make(ErrorCode::IoError, path + ": not a regular file");
   }
   *out = std::make_unique<FileReader>(path, fd, static_cast<std::uint64_t>(st.st_size));
   return {};
 }
 
-format::Error StreamedObject::openFile(const std::string& path, const StreamingOptions& options,
-                                       std::unique_ptr<StreamedObject>* out) {
+Error StreamedObject::openFile(const std::string& path, const StreamingOptions& options,
+                               std::unique_ptr<StreamedObject>* out) {
   out->reset();
   std::unique_ptr<RangeReader> reader;
-  if (format::Error e = openFileReader(path, &reader)) return e;
+  if (Error e = openFileReader(path, &reader)) return e;
   return open(std::move(reader), options, out);
 }
 
-format::Error StreamedObject::open(std::unique_ptr<RangeReader> reader, const StreamingOptions& options,
-                                   std::unique_ptr<StreamedObject>* out) {
+Error StreamedObject::open(std::unique_ptr<RangeReader> reader, const StreamingOptions& options,
+                           std::unique_ptr<StreamedObject>* out) {
+  return fromFormat(openImpl(std::move(reader), options, out));
+}
+
+format::Error StreamedObject::openImpl(std::unique_ptr<RangeReader> reader, const StreamingOptions& options,
+                                       std::unique_ptr<StreamedObject>* out) {
   const auto start = std::chrono::steady_clock::now();
   out->reset();
   if (!reader) return format::Error{format::Status::InvalidArgument, "no reader"};

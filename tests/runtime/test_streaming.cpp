@@ -70,7 +70,7 @@ class MemoryReader final : public RangeReader {
 std::unique_ptr<StreamedObject> openStream(std::vector<std::uint8_t> bytes, const StreamingOptions& o, int delay_ms = 0,
                                            const std::string& name = "sphere128.svo") {
   std::unique_ptr<StreamedObject> s;
-  const format::Error e = StreamedObject::open(std::make_unique<MemoryReader>(std::move(bytes), name, delay_ms), o, &s);
+  const Error e = StreamedObject::open(std::make_unique<MemoryReader>(std::move(bytes), name, delay_ms), o, &s);
   EXPECT_FALSE(e) << e.message;
   return s;
 }
@@ -89,7 +89,7 @@ Frame renderAt(const SvoObject& obj, const Camera& cam, double lambda) {
   o.lambda = lambda;
   o.want_ids = true;
   Frame f;
-  EXPECT_EQ(r.render(obj, cam, o, &f), "");
+  EXPECT_EQ(r.render(obj, cam, o, &f).message, "");
   return f;
 }
 
@@ -131,7 +131,7 @@ TEST(Streaming, ResidentLevelsDrawLikeTheWholeFile) {
   RenderOptions ro;
   ro.lambda = 3.0;
   Frame f;
-  EXPECT_NE(r.render(coarse->object(), cam, ro, &f), "");
+  EXPECT_FALSE(r.render(coarse->object(), cam, ro, &f).ok());
 }
 
 // The dolly: the camera comes from far (the LOD asks for level ~2.2) to near (level 7) while a
@@ -181,14 +181,14 @@ TEST(Streaming, DollyStaysContinuousWhileLevelsStreamIn) {
       const Camera cam = viewAt(obj, distanceAt(k));
       double lambda = 0.0;
       LodStats st;
-      EXPECT_EQ(lod.evaluate(cam, k > 0 ? &prev : nullptr, &lambda, &st), "");
+      EXPECT_EQ(lod.evaluate(cam, k > 0 ? &prev : nullptr, &lambda, &st).message, "");
       EXPECT_LE(lambda, static_cast<double>(obj.finestLevel())) << "frame " << k;
       if (st.flags & kLodResidentCap) ++out.cappedFrames;
       RenderOptions o;
       o.lambda = lambda;
       o.want_ids = true;
       Frame f;
-      EXPECT_EQ(r.render(obj, cam, o, &f), "") << "frame " << k;
+      EXPECT_EQ(r.render(obj, cam, o, &f).message, "") << "frame " << k;
       EXPECT_EQ(test::checkFrame(obj, cam, o, f), "") << "frame " << k;
       std::uint32_t finestId = 0;
       for (std::uint32_t id : f.ids)
@@ -273,7 +273,7 @@ TEST(Streaming, BadFineLevelIsReportedAndTheCoarseLevelsStillDraw) {
     loadAll(s.get());
     EXPECT_EQ(s->object().levelCount(), 6u);
     ASSERT_TRUE(s->error());
-    EXPECT_EQ(s->error().status, format::Status::Truncated);
+    EXPECT_EQ(s->error().code, ErrorCode::InvalidFile);
     EXPECT_NE(s->error().message.find("cut.svo: level 6: file is truncated"), std::string::npos) << s->error().message;
     const std::uint64_t read = s->stats().bytes_read;
     s->update(7.0, 5.0);
@@ -300,7 +300,7 @@ TEST(Streaming, BadFineLevelIsReportedAndTheCoarseLevelsStillDraw) {
   for (std::uint64_t n : lengths) {
     std::vector<std::uint8_t> cut(full.begin(), full.begin() + static_cast<std::ptrdiff_t>(n));
     std::unique_ptr<StreamedObject> s;
-    const format::Error e = StreamedObject::open(std::make_unique<MemoryReader>(cut, "c.svo"), o, &s);
+    const Error e = StreamedObject::open(std::make_unique<MemoryReader>(cut, "c.svo"), o, &s);
     if (e) {
       EXPECT_EQ(e.message.rfind("c.svo: ", 0), 0u) << n << ": " << e.message;
       EXPECT_FALSE(s);
@@ -320,8 +320,8 @@ TEST(Streaming, BadFineLevelIsReportedAndTheCoarseLevelsStillDraw) {
   std::vector<std::uint8_t> longer = full;
   longer.resize(longer.size() + 32, 0);
   std::unique_ptr<StreamedObject> s;
-  const format::Error e = StreamedObject::open(std::make_unique<MemoryReader>(longer, "long.svo"), o, &s);
-  EXPECT_EQ(e.status, format::Status::SizeMismatch) << e.message;
+  const Error e = StreamedObject::open(std::make_unique<MemoryReader>(longer, "long.svo"), o, &s);
+  EXPECT_EQ(e.code, ErrorCode::InvalidFile) << e.message;
 }
 
 // Eviction: finest-first while over the budget, never a level the drawn lambda uses, and a
@@ -351,8 +351,8 @@ TEST(Streaming, EvictsFinestFirstButNeverADrawnLevel) {
   StreamingOptions tiny = o;
   tiny.budget_bytes = 64;
   std::unique_ptr<StreamedObject> t;
-  const format::Error e = StreamedObject::open(std::make_unique<MemoryReader>(sphereBytes(), "t.svo"), tiny, &t);
-  EXPECT_EQ(e.status, format::Status::InvalidArgument);
+  const Error e = StreamedObject::open(std::make_unique<MemoryReader>(sphereBytes(), "t.svo"), tiny, &t);
+  EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
   EXPECT_NE(e.message.find("t.svo: resident budget"), std::string::npos) << e.message;
 }
 
@@ -392,7 +392,7 @@ TEST(Streaming, FileReader) {
   EXPECT_EQ(s->object().name(), path);
   std::remove(path.c_str());
   std::unique_ptr<StreamedObject> m;
-  const format::Error e = StreamedObject::openFile(path, o, &m);
-  EXPECT_EQ(e.status, format::Status::IoError);
+  const Error e = StreamedObject::openFile(path, o, &m);
+  EXPECT_EQ(e.code, ErrorCode::IoError);
   EXPECT_EQ(e.message.rfind(path + ": cannot open", 0), 0u) << e.message;
 }

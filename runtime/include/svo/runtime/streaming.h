@@ -41,6 +41,7 @@
 #pragma once
 
 #include "svo/format/format.h"
+#include "svo/runtime/error.h"
 #include "svo/runtime/object.h"
 
 #include <condition_variable>
@@ -67,7 +68,7 @@ class RangeReader {
 
 // A reader of the file at `path` by pread(2). IoError (naming the file) when it cannot be
 // opened or is not a regular file.
-format::Error openFileReader(const std::string& path, std::unique_ptr<RangeReader>* out);
+Error openFileReader(const std::string& path, std::unique_ptr<RangeReader>* out);
 
 struct StreamingOptions {
   // Resident bytes allowed (head + resident levels). open() fails (InvalidArgument) when the
@@ -96,13 +97,15 @@ class StreamedObject {
   ~StreamedObject();  // stops the loader (an in-flight read finishes first)
 
   // Opens through `reader` (owned from then on): reads and checks what the header comment says.
-  // Errors name the file (reader->name()); *out is left empty on failure. A file shorter than
-  // its header declares opens when the head and the coarse levels are present (its metadata,
-  // the last section, is then empty): the levels it cuts fail when requested.
-  static format::Error open(std::unique_ptr<RangeReader> reader, const StreamingOptions& options,
-                            std::unique_ptr<StreamedObject>* out);
-  static format::Error openFile(const std::string& path, const StreamingOptions& options,
-                                std::unique_ptr<StreamedObject>* out);
+  // Errors name the file (reader->name()): IoError when it cannot be read, InvalidFile when it
+  // is not a valid .svo, InvalidArgument for a bad reader or budget (error.h). *out is left
+  // empty on failure. A file shorter than its header declares opens when the head and the
+  // coarse levels are present (its metadata, the last section, is then empty): the levels it
+  // cuts fail when requested.
+  static Error open(std::unique_ptr<RangeReader> reader, const StreamingOptions& options,
+                    std::unique_ptr<StreamedObject>* out);
+  static Error openFile(const std::string& path, const StreamingOptions& options,
+                        std::unique_ptr<StreamedObject>* out);
 
   // The object to draw and to give LodController; its address is stable for this object's life.
   const SvoObject& object() const { return object_; }
@@ -120,8 +123,9 @@ class StreamedObject {
   std::uint64_t residentBytes() const;
   // Bytes of level l's range in the file (what making it resident costs).
   std::uint64_t levelBytes(std::uint32_t l) const;
-  // The first level that failed ("<file>: level L: <reason>"); no error when none has.
-  const format::Error& error() const { return error_; }
+  // The first level that failed ("<file>: level L: <reason>", InvalidFile or IoError); ok when
+  // none has.
+  Error error() const { return fromFormat(error_); }
   // True while a level read is requested and not yet installed.
   bool loading() const;
   // Blocks until the loader has finished its current request (tests, benchmarks).
@@ -136,6 +140,8 @@ class StreamedObject {
     format::Error error;
   };
   StreamedObject() = default;
+  static format::Error openImpl(std::unique_ptr<RangeReader> reader, const StreamingOptions& options,
+                                std::unique_ptr<StreamedObject>* out);
   Loaded load(std::uint32_t level);  // read + checkLevel; any thread
   void install(Loaded&& loaded);     // render thread
   void loaderMain();
