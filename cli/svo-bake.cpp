@@ -580,7 +580,10 @@ int main(int argc, char** argv) {
                         {"rejected", stats.voxelize.rejected},
                         {"vdb_active_voxels", stats.voxelize.vdb_active_voxels},
                         {"vdb_bytes", stats.voxelize.vdb_bytes},
+                        {"closest_fallbacks", stats.voxelize.closest_fallbacks},
                         {"seconds_mesh_to_volume", stats.voxelize.seconds_mesh_to_volume},
+                        {"seconds_surface", stats.voxelize.seconds_surface},
+                        {"cpu_seconds_surface", stats.voxelize.cpu_seconds_surface},
                         {"seconds_confirm", stats.voxelize.seconds_confirm},
                         {"seconds_attributes", stats.voxelize.seconds_attributes}};
   json levels = json::array();

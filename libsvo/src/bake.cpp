@@ -1,6 +1,7 @@
 // The bake pipeline after import. The contract is in svo/bake/bake.h.
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <string>
 
 #include <tbb/info.h>
@@ -89,6 +90,8 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
       std::vector<Leaf> leaves;
       VoxelizeOptions vo;
       vo.progress = progress;
+      // Hidden switch for benchmarks (docs/BAKE.md): the previous surface method, same output.
+      vo.mesh_to_volume = std::getenv("SVO_BAKE_MESH_TO_VOLUME") != nullptr;
       err = voxelize(scene, grid, vo, &leaves, &stats.voxelize);
       auto t1 = clock::now();
       stats.seconds_voxelize = seconds(t0, t1);

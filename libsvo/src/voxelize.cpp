@@ -4,6 +4,8 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
+#include <ctime>
 #include <exception>
 #include <limits>
 #include <memory>
@@ -13,6 +15,7 @@
 #include <malloc.h>
 #endif
 
+#include <openvdb/math/Proximity.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/MeshToVolume.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -33,6 +36,13 @@ void releaseFreedMemory() {
 #if defined(__GLIBC__)
   malloc_trim(0);
 #endif
+}
+
+// CPU seconds of all the process's threads (the surface stage's cost; it runs alone).
+double processCpuSeconds() {
+  timespec ts{};
+  if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts) != 0) return 0;
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 bool isPowerOfTwo(std::uint64_t v) { return v != 0 && (v & (v - 1)) == 0; }
@@ -318,79 +328,458 @@ constexpr double kSqrt3Half = 0.86602540378443864676;
 // Float slack on OpenVDB's distances (it stores float world distances).
 constexpr double kVdbSlack = 1e-4;
 
-}  // namespace
+// ---- Surface cells, directly per triangle (the default) ----------------------------------------
+// A cell is on when some triangle whose conservative cell range (geom::triangleCellRange) holds
+// it passes the exact overlap test; its attribute triangle is the one OpenVDB's polygon index
+// grid would hold there, recomputed without the grid. That index is, per voxel, the smallest
+// (float squared distance, triangle index) pair over the triangles whose rasterization visited
+// the voxel (VoxelizePolygons::updateDistance keeps the smaller float, equal floats keep the
+// smaller index; combineData reduces the threads' grids the same way), each distance computed by
+// openvdb::math::closestPointOnTriangleToPoint(a, c, b, centre) on the adapter's index-space
+// points. Every triangle with d^2 <= 0.75 there visits the voxel (the voxels within sqrt(3)/2 of
+// a triangle are 26-connected and its flood starts next to them), and an on cell has an
+// overlapping triangle with d^2 <= 0.75, so the minimum over the triangles with float
+// d^2 <= 0.75 is that index. Small meshes (under 1000 polygons) are rasterized by OpenVDB in
+// midpoint-subdivided pieces, each with its own float distance: the pieces are reproduced here.
+//
+// Work is binned into aligned bricks of B^3 cells (B >= 16, at most 1024 bricks per axis):
+// each brick keeps a dense scratch array and is processed alone, first the exact overlap tests
+// of its triangles, then the distances of its on cells only; bricks in Morton order with their
+// cells in Morton order are the whole grid in Morton order, so the result does not depend on
+// which thread did what.
 
-void geom::surfaceAttributes(const Scene& scene, std::size_t partIndex, std::size_t triangle,
-                             const Vec3d& bary, const Vec3d& a, const Vec3d& b, const Vec3d& c,
-                             std::array<float, 3>* color, std::array<float, 3>* normal) {
-  const MeshPart& part = scene.parts[partIndex];
-  const auto& lt = part.triangles[triangle];
-  std::array<double, 3> col{1, 1, 1};
-  if (part.material >= 0) {
-    const Material& m = scene.materials[static_cast<std::size_t>(part.material)];
-    for (int k = 0; k < 3; ++k) col[k] = m.base_color[k];
-    if (m.texture >= 0 && !part.uvs.empty()) {
-      double u = 0, v = 0;
-      for (int k = 0; k < 3; ++k) {
-        u += bary[k] * part.uvs[lt[k]][0];
-        v += bary[k] * part.uvs[lt[k]][1];
-      }
-      const auto s = sampleTexture(scene.textures[static_cast<std::size_t>(m.texture)], u, v);
-      for (int k = 0; k < 3; ++k) col[k] *= s[k];
+using OVec = openvdb::Vec3d;
+
+constexpr std::size_t kVdbPolygonLimit = 1000;  // VoxelizePolygons::SubTask::POLYGON_LIMIT
+constexpr double kVdbSubdivisionSize = 16.0;    // 2 * FloatTree::LeafNodeType::DIM
+constexpr double kNearReach = 0.8661;           // > sqrt(0.75): OpenVDB's band, in voxels
+constexpr std::uint8_t kTouched = 1, kOn = 2;
+
+// One distance primitive: a triangle in OpenVDB's index space (grid space - 0.5), or one of the
+// midpoint pieces OpenVDB rasterizes instead of a large triangle of a small mesh.
+struct DistPrim {
+  OVec a, b, c;
+  std::uint32_t tri;
+};
+
+// VoxelizePolygons::spawnTasks / SubTask: four midpoint pieces, recursively.
+void subdividePrim(const DistPrim& p, int count, std::size_t polygons, std::vector<DistPrim>* out) {
+  count -= 1;
+  polygons *= 4;
+  const OVec ac = (p.a + p.c) * 0.5, bc = (p.b + p.c) * 0.5, ab = (p.a + p.b) * 0.5;
+  const DistPrim pieces[4] = {{p.a, ab, ac, p.tri}, {ab, bc, ac, p.tri}, {ab, p.b, bc, p.tri},
+                              {ac, bc, p.c, p.tri}};
+  for (const DistPrim& q : pieces) {
+    if (count <= 0 || polygons >= kVdbPolygonLimit) {
+      out->push_back(q);
+    } else {
+      subdividePrim(q, count, polygons, out);
     }
   }
-  if (!part.colors.empty()) {
-    for (int ch = 0; ch < 3; ++ch) {
-      double vc = 0;
-      for (int k = 0; k < 3; ++k) vc += bary[k] * part.colors[lt[k]][ch];
-      col[ch] *= vc;
-    }
-  }
-  for (int ch = 0; ch < 3; ++ch) {
-    const double v = std::isfinite(col[ch]) ? std::clamp(col[ch], 0.0, 1.0) : 0.0;
-    (*color)[ch] = static_cast<float>(v);
-  }
-  Vec3d n{0, 0, 0};
-  if (!part.normals.empty()) {
-    for (int k = 0; k < 3; ++k) {
-      for (int ch = 0; ch < 3; ++ch) n[ch] += bary[k] * part.normals[lt[k]][ch];
-    }
-  }
-  double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-  if (!(len > 1e-12) || !std::isfinite(len)) {
-    const Vec3d u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    const Vec3d v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    n = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
-    len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-  }
-  for (int ch = 0; ch < 3; ++ch) (*normal)[ch] = static_cast<float>(n[ch] / len);
 }
 
-Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& options,
-               std::vector<Leaf>* out, VoxelizeStats* statsOut) {
-  out->clear();
-  VoxelizeStats stats;
-  Progress* progress = options.progress;
-  if (!isPowerOfTwo(grid.resolution) || grid.resolution > kMaxResolution ||
-      !(grid.voxel_size > 0) || !std::isfinite(grid.voxel_size)) {
-    return Error::make(ErrorCode::InvalidArgument, "invalid grid");
+// VoxelizePolygons::evalSubdivisionCount.
+int vdbSubdivisionCount(const DistPrim& p) {
+  double ext = 0;
+  for (int k = 0; k < 3; ++k) {
+    ext = std::max(ext, std::max(p.a[k], std::max(p.b[k], p.c[k])) -
+                            std::min(p.a[k], std::min(p.b[k], p.c[k])));
   }
-  if (progress) progress->start("voxelize");
-  struct EndGuard {
-    Progress* p;
-    ~EndGuard() {
-      if (p) p->end();
+  return static_cast<int>(ext / kVdbSubdivisionSize);
+}
+
+// VoxelizePolygons::updateDistance's value at index-space voxel (x, y, z), bit for bit.
+float vdbDistanceSq(const DistPrim& p, std::int64_t x, std::int64_t y, std::int64_t z) {
+  OVec uvw;
+  const OVec centre(static_cast<double>(x), static_cast<double>(y), static_cast<double>(z));
+  return static_cast<float>(
+      (centre - openvdb::math::closestPointOnTriangleToPoint(p.a, p.c, p.b, centre, uvw))
+          .lengthSqr());
+}
+
+// The triangle's plane, to walk only the cells of each grid column that the plane's slab can
+// reach (a necessary condition of both tests, so the walk skips nothing). Only used when the
+// triangle is not a sliver (sin of its angle at a >= 1e-3), where the normal is accurate to far
+// below the 1e-3 voxel margin; slivers walk their whole range.
+struct Plane {
+  bool ok = false;
+  int d = 2, u = 0, v = 1;  // d: the normal's largest axis; columns run along it
+  double n[3] = {0, 0, 0};
+  double off = 0, len = 0, l1 = 0;  // n.a, |n|, |n|_1
+};
+
+Plane makePlane(const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+  Plane p;
+  const double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+  const double e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+  p.n[0] = e0[1] * e1[2] - e0[2] * e1[1];
+  p.n[1] = e0[2] * e1[0] - e0[0] * e1[2];
+  p.n[2] = e0[0] * e1[1] - e0[1] * e1[0];
+  const double nn = p.n[0] * p.n[0] + p.n[1] * p.n[1] + p.n[2] * p.n[2];
+  const double s0 = e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2];
+  const double s1 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2];
+  if (!(nn > 0) || !std::isfinite(nn) || !(nn >= 1e-6 * s0 * s1)) return p;
+  p.ok = true;
+  p.d = 0;
+  for (int k = 1; k < 3; ++k) {
+    if (std::fabs(p.n[k]) > std::fabs(p.n[p.d])) p.d = k;
+  }
+  p.u = (p.d + 1) % 3;
+  p.v = (p.d + 2) % 3;
+  p.off = p.n[0] * a[0] + p.n[1] * a[1] + p.n[2] * a[2];
+  p.len = std::sqrt(nn);
+  p.l1 = std::fabs(p.n[0]) + std::fabs(p.n[1]) + std::fabs(p.n[2]);
+  return p;
+}
+
+// Cells j (centre j*size + c0 along p.d) of the column at (cu, cv) whose centre is within
+// `reach` / |n| of the plane measured along the normal (|n.(x - a)| <= reach), clipped to
+// [lo, hi]; false when none.
+bool columnSpan(const Plane& p, double cu, double cv, double reach, double size, double c0,
+                std::int64_t lo, std::int64_t hi, std::int64_t* jl, std::int64_t* jh) {
+  const double t0 = (p.off - p.n[p.u] * cu - p.n[p.v] * cv) / p.n[p.d];
+  const double r = reach / std::fabs(p.n[p.d]) + 1e-3 + 1e-9 * std::fabs(t0);
+  const double l = std::ceil((t0 - r - c0) / size), h = std::floor((t0 + r - c0) / size);
+  if (!(l <= h)) return false;
+  *jl = std::max(lo, static_cast<std::int64_t>(std::max(l, -1.0)));
+  *jh = std::min(hi, static_cast<std::int64_t>(std::min(h, 1e15)));
+  return *jl <= *jh;
+}
+
+// Calls f(cell) for the cells of [lo, hi] that the plane's slab of `reach` (see columnSpan) can
+// hold, cells of edge `size` centred at j*size + c0 per axis; every cell of the box when the
+// plane is not usable.
+template <typename F>
+void walkCells(const Plane& p, double reach, double size, double c0, const std::int64_t lo[3],
+               const std::int64_t hi[3], F&& f) {
+  std::int64_t cell[3];
+  if (!p.ok) {
+    for (cell[2] = lo[2]; cell[2] <= hi[2]; ++cell[2])
+      for (cell[1] = lo[1]; cell[1] <= hi[1]; ++cell[1])
+        for (cell[0] = lo[0]; cell[0] <= hi[0]; ++cell[0]) f(cell);
+    return;
+  }
+  for (cell[p.v] = lo[p.v]; cell[p.v] <= hi[p.v]; ++cell[p.v]) {
+    for (cell[p.u] = lo[p.u]; cell[p.u] <= hi[p.u]; ++cell[p.u]) {
+      std::int64_t jl = 0, jh = -1;
+      if (!columnSpan(p, static_cast<double>(cell[p.u]) * size + c0,
+                      static_cast<double>(cell[p.v]) * size + c0, reach, size, c0,
+                      lo[p.d], hi[p.d], &jl, &jh)) {
+        continue;
+      }
+      for (cell[p.d] = jl; cell[p.d] <= jh; ++cell[p.d]) f(cell);
     }
-  } endGuard{progress};
+  }
+}
 
-  Soup soup;
-  if (Error e = buildSoup(scene, grid, &soup, &stats.degenerate_triangles)) return e;
-  const auto res = static_cast<std::int32_t>(std::min<std::uint32_t>(grid.resolution, 1u << 30));
-  const double halfCell = 0.5 + kOverlapEpsilon;
+// Cells whose index-space centre can be within sqrt(3)/2 of the primitive.
+bool nearCellRange(const DistPrim& p, std::int64_t res, std::int64_t lo[3], std::int64_t hi[3]) {
+  for (int k = 0; k < 3; ++k) {
+    const double mn = std::min(p.a[k], std::min(p.b[k], p.c[k])) - kNearReach;
+    const double mx = std::max(p.a[k], std::max(p.b[k], p.c[k])) + kNearReach;
+    const double l = std::max(0.0, std::ceil(mn));
+    const double h = std::min(static_cast<double>(res - 1), std::floor(mx));
+    if (!(l <= h)) return false;
+    lo[k] = static_cast<std::int64_t>(l);
+    hi[k] = static_cast<std::int64_t>(h);
+  }
+  return true;
+}
 
+struct BrickScratch {
+  std::vector<std::uint64_t> key;    // (float bits of d^2) << 32 | triangle
+  std::vector<std::uint32_t> minOn;  // smallest overlapping triangle (fallback, see below)
+  std::vector<std::uint8_t> state;
+  std::vector<std::uint32_t> touched;  // linear indices with state != 0
+  std::vector<std::uint32_t> codes;
+};
+
+Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* progress,
+                 std::vector<Hit>& hits, VoxelizeStats* stats) {
+  const std::size_t nTris = soup.tris.size();
+  const auto res64 = static_cast<std::int64_t>(res);
+  auto vdbPrim = [&](std::size_t t) {
+    DistPrim p;
+    const auto& tv = soup.tris[t];
+    // SoupAdapter::getIndexSpacePoint.
+    const Vec3d& a = soup.points[tv[0]];
+    const Vec3d& b = soup.points[tv[1]];
+    const Vec3d& c = soup.points[tv[2]];
+    p.a = OVec(a[0] - 0.5, a[1] - 0.5, a[2] - 0.5);
+    p.b = OVec(b[0] - 0.5, b[1] - 0.5, b[2] - 0.5);
+    p.c = OVec(c[0] - 0.5, c[1] - 0.5, c[2] - 0.5);
+    p.tri = static_cast<std::uint32_t>(t);
+    return p;
+  };
+  // Large triangles of small meshes: OpenVDB's pieces, ids nTris.. in the bins.
+  std::vector<std::uint8_t> subdivided;
+  std::vector<DistPrim> pieces;
+  if (nTris < kVdbPolygonLimit) {
+    subdivided.assign(nTris, 0);
+    for (std::size_t t = 0; t < nTris; ++t) {
+      const DistPrim p = vdbPrim(t);
+      const int count = vdbSubdivisionCount(p);
+      if (count > 0) {
+        subdivided[t] = 1;
+        subdividePrim(p, count, nTris, &pieces);
+      }
+    }
+  }
+  const std::size_t nPrims = nTris + pieces.size();
+  if (nPrims >= std::numeric_limits<std::uint32_t>::max()) {
+    return Error::make(ErrorCode::OverBudget, "too many triangles for the voxelizer's bins");
+  }
+  int brickBits = 4;
+  while ((res64 >> brickBits) > 1024) ++brickBits;
+  if ((std::int64_t{1} << brickBits) > res64) {
+    brickBits = 0;
+    while ((std::int64_t{1} << brickBits) < res64) ++brickBits;
+  }
+  const std::int64_t B = std::int64_t{1} << brickBits;
+  const std::int64_t bricksPerAxis = res64 / B;
+
+  auto primRange = [&](std::size_t id, std::int64_t lo[3], std::int64_t hi[3]) {
+    if (id >= nTris) return nearCellRange(pieces[id - nTris], res64, lo, hi);
+    const auto& tv = soup.tris[id];
+    std::int64_t olo[3], ohi[3];
+    const bool ov = geom::triangleCellRange(soup.points[tv[0]], soup.points[tv[1]],
+                                            soup.points[tv[2]], 1.0, res64, olo, ohi);
+    const bool ne = !subdivided.empty() && subdivided[id] ? false : nearCellRange(vdbPrim(id), res64, lo, hi);
+    if (!ov) return ne;
+    if (!ne) {
+      for (int k = 0; k < 3; ++k) lo[k] = olo[k], hi[k] = ohi[k];
+      return true;
+    }
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], olo[k]), hi[k] = std::max(hi[k], ohi[k]);
+    return true;
+  };
+  auto primPoints = [&](std::size_t id, Vec3d* a, Vec3d* b, Vec3d* c) {  // grid space
+    if (id >= nTris) {
+      const DistPrim& p = pieces[id - nTris];
+      *a = {p.a[0] + 0.5, p.a[1] + 0.5, p.a[2] + 0.5};
+      *b = {p.b[0] + 0.5, p.b[1] + 0.5, p.b[2] + 0.5};
+      *c = {p.c[0] + 0.5, p.c[1] + 0.5, p.c[2] + 0.5};
+      return;
+    }
+    const auto& tv = soup.tris[id];
+    *a = soup.points[tv[0]];
+    *b = soup.points[tv[1]];
+    *c = soup.points[tv[2]];
+  };
+
+  // Bins: (brick Morton code << 32 | primitive), sorted.
+  std::atomic<bool> stop{false};
+  std::vector<std::uint64_t> bins;
+  {
+    tbb::enumerable_thread_specific<std::vector<std::uint64_t>> local;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nPrims, 1024),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+      if (stop.load(std::memory_order_relaxed)) return;
+      if (progress && !progress->poll(0.2f * static_cast<float>(r.begin()) /
+                                      static_cast<float>(nPrims))) {
+        stop = true;
+        return;
+      }
+      std::vector<std::uint64_t>& out = local.local();
+      for (std::size_t id = r.begin(); id < r.end(); ++id) {
+        std::int64_t lo[3], hi[3];
+        if (!primRange(id, lo, hi)) continue;
+        std::int64_t blo[3], bhi[3];
+        bool one = true;
+        for (int k = 0; k < 3; ++k) {
+          blo[k] = lo[k] >> brickBits;
+          bhi[k] = hi[k] >> brickBits;
+          one = one && blo[k] == bhi[k];
+        }
+        if (one) {
+          out.push_back(geom::mortonEncode(static_cast<std::uint32_t>(blo[0]),
+                                           static_cast<std::uint32_t>(blo[1]),
+                                           static_cast<std::uint32_t>(blo[2])) << 32 | id);
+          continue;
+        }
+        // Several bricks: only those the primitive comes within one cell of (that holds every
+        // cell either test can accept); the walk skips brick columns the plane cannot reach.
+        Vec3d a, b, c;
+        primPoints(id, &a, &b, &c);
+        const Plane plane = makePlane(a, b, c);
+        const double half = 0.5 * static_cast<double>(B) + 1.0;
+        walkCells(plane, half * plane.l1, static_cast<double>(B), 0.5 * static_cast<double>(B),
+                  blo, bhi, [&](const std::int64_t* bc) {
+          const double bs = static_cast<double>(B);
+          const Vec3d centre{(static_cast<double>(bc[0]) + 0.5) * bs,
+                             (static_cast<double>(bc[1]) + 0.5) * bs,
+                             (static_cast<double>(bc[2]) + 0.5) * bs};
+          if (!geom::triangleBoxOverlap(centre, half, a, b, c)) return;
+          out.push_back(geom::mortonEncode(static_cast<std::uint32_t>(bc[0]),
+                                           static_cast<std::uint32_t>(bc[1]),
+                                           static_cast<std::uint32_t>(bc[2])) << 32 | id);
+        });
+      }
+    });
+    if (stop || (progress && progress->cancelled())) {
+      return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
+    }
+    std::size_t total = 0;
+    for (const auto& v : local) total += v.size();
+    bins.reserve(total);
+    for (auto& v : local) {
+      bins.insert(bins.end(), v.begin(), v.end());
+      std::vector<std::uint64_t>().swap(v);
+    }
+  }
+  tbb::parallel_sort(bins.begin(), bins.end());
+  std::vector<std::size_t> starts;
+  for (std::size_t i = 0; i < bins.size(); ++i) {
+    if (i == 0 || (bins[i] >> 32) != (bins[i - 1] >> 32)) starts.push_back(i);
+  }
+  starts.push_back(bins.size());
+  const std::size_t nBricks = starts.size() - 1;
+  (void)bricksPerAxis;
+
+  const std::size_t cellsPerBrick = static_cast<std::size_t>(B * B * B);
+  tbb::enumerable_thread_specific<BrickScratch> scratch([&] {
+    BrickScratch s;
+    s.key.resize(cellsPerBrick);
+    s.minOn.resize(cellsPerBrick);
+    s.state.assign(cellsPerBrick, 0);
+    return s;
+  });
+  std::vector<std::vector<Hit>> brickHits(nBricks);
+  std::atomic<std::uint64_t> candidates{0}, fallbacks{0};
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nBricks, 1),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+    if (stop.load(std::memory_order_relaxed)) return;
+    if (progress && !progress->poll(0.2f + 0.7f * static_cast<float>(r.begin()) /
+                                               static_cast<float>(nBricks))) {
+      stop = true;
+      return;
+    }
+    BrickScratch& s = scratch.local();
+    std::uint64_t cand = 0, fb = 0;
+    for (std::size_t bi = r.begin(); bi < r.end(); ++bi) {
+      const std::uint64_t brick = bins[starts[bi]] >> 32;
+      std::uint32_t bx, by, bz;
+      geom::mortonDecode(brick, &bx, &by, &bz);
+      const std::int64_t base[3] = {std::int64_t{bx} * B, std::int64_t{by} * B, std::int64_t{bz} * B};
+      auto local = [&](const std::int64_t* cell) {
+        return static_cast<std::uint32_t>((cell[0] - base[0]) +
+                                          B * ((cell[1] - base[1]) + B * (cell[2] - base[2])));
+      };
+      auto clip = [&](std::int64_t lo[3], std::int64_t hi[3]) {
+        for (int k = 0; k < 3; ++k) {
+          lo[k] = std::max(lo[k], base[k]);
+          hi[k] = std::min(hi[k], base[k] + B - 1);
+          if (lo[k] > hi[k]) return false;
+        }
+        return true;
+      };
+      // 1. Exact overlap tests: which cells are on.
+      for (std::size_t i = starts[bi]; i < starts[bi + 1]; ++i) {
+        const std::size_t id = bins[i] & 0xFFFFFFFFu;
+        if (id >= nTris) continue;
+        const auto& tv = soup.tris[id];
+        const Vec3d& a = soup.points[tv[0]];
+        const Vec3d& b = soup.points[tv[1]];
+        const Vec3d& c = soup.points[tv[2]];
+        std::int64_t lo[3], hi[3];
+        if (!geom::triangleCellRange(a, b, c, 1.0, res64, lo, hi) || !clip(lo, hi)) continue;
+        const Plane plane = makePlane(a, b, c);
+        const auto tri = static_cast<std::uint32_t>(id);
+        walkCells(plane, halfCell * plane.l1, 1.0, 0.5, lo, hi, [&](const std::int64_t* cell) {
+          const std::uint32_t li = local(cell);
+          if (s.state[li] == 0) {
+            s.state[li] = kTouched;
+            s.key[li] = ~std::uint64_t{0};
+            s.minOn[li] = ~std::uint32_t{0};
+            s.touched.push_back(li);
+          }
+          if (geom::triangleBoxOverlap(Vec3d{static_cast<double>(cell[0]) + 0.5,
+                                             static_cast<double>(cell[1]) + 0.5,
+                                             static_cast<double>(cell[2]) + 0.5},
+                                       halfCell, a, b, c)) {
+            s.state[li] |= kOn;
+            s.minOn[li] = std::min(s.minOn[li], tri);
+          }
+        });
+      }
+      cand += s.touched.size();
+      // 2. OpenVDB's closest triangle of the on cells.
+      for (std::size_t i = starts[bi]; i < starts[bi + 1]; ++i) {
+        const std::size_t id = bins[i] & 0xFFFFFFFFu;
+        if (id < nTris && !subdivided.empty() && subdivided[id]) continue;
+        const DistPrim p = id < nTris ? vdbPrim(id) : pieces[id - nTris];
+        std::int64_t lo[3], hi[3];
+        if (!nearCellRange(p, res64, lo, hi) || !clip(lo, hi)) continue;
+        // The plane in index space: cells are centred on their indices (size 1, offset 0).
+        const Plane plane = makePlane(Vec3d{p.a[0], p.a[1], p.a[2]}, Vec3d{p.b[0], p.b[1], p.b[2]},
+                                      Vec3d{p.c[0], p.c[1], p.c[2]});
+        walkCells(plane, kNearReach * plane.len, 1.0, 0.0, lo, hi, [&](const std::int64_t* cell) {
+          const std::uint32_t li = local(cell);
+          if (!(s.state[li] & kOn)) return;
+          const float d2 = vdbDistanceSq(p, cell[0], cell[1], cell[2]);
+          if (!(d2 <= 0.75f)) return;
+          std::uint32_t bits;
+          std::memcpy(&bits, &d2, sizeof bits);
+          const std::uint64_t key = std::uint64_t{bits} << 32 | p.tri;
+          s.key[li] = std::min(s.key[li], key);
+        });
+      }
+      // 3. The on cells in Morton order.
+      s.codes.clear();
+      for (const std::uint32_t li : s.touched) {
+        if (s.state[li] & kOn) {
+          const auto lx = static_cast<std::uint32_t>(li % B);
+          const auto ly = static_cast<std::uint32_t>((li / B) % B);
+          const auto lz = static_cast<std::uint32_t>(li / (B * B));
+          s.codes.push_back(static_cast<std::uint32_t>(geom::mortonEncode(lx, ly, lz)));
+        }
+      }
+      std::sort(s.codes.begin(), s.codes.end());
+      std::vector<Hit>& out = brickHits[bi];
+      out.reserve(s.codes.size());
+      for (const std::uint32_t code : s.codes) {
+        std::uint32_t lx, ly, lz;
+        geom::mortonDecode(code, &lx, &ly, &lz);
+        const std::uint32_t li = static_cast<std::uint32_t>(lx + B * (ly + B * lz));
+        std::uint32_t tri = static_cast<std::uint32_t>(s.key[li] & 0xFFFFFFFFu);
+        // An overlapping triangle has d^2 <= 0.75 up to rounding far below a float ulp, so this
+        // is not expected; the overlapping triangle is then the best guess at OpenVDB's.
+        if (s.key[li] == ~std::uint64_t{0}) {
+          tri = s.minOn[li];
+          ++fb;
+        }
+        out.push_back({brick << (3 * brickBits) | code, tri});
+      }
+      for (const std::uint32_t li : s.touched) s.state[li] = 0;
+      s.touched.clear();
+    }
+    candidates += cand;
+    fallbacks += fb;
+  });
+  if (stop || (progress && progress->cancelled())) {
+    return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
+  }
+  std::vector<std::uint64_t>().swap(bins);
+  std::size_t total = 0;
+  for (const auto& v : brickHits) total += v.size();
+  hits.reserve(total);
+  for (auto& v : brickHits) {
+    hits.insert(hits.end(), v.begin(), v.end());
+    std::vector<Hit>().swap(v);
+  }
+  stats->candidates = candidates;
+  stats->confirmed_search = hits.size();
+  stats->rejected = stats->candidates - hits.size();
+  stats->closest_fallbacks = fallbacks;
+  return Error::ok();
+}
+
+// ---- Surface cells through meshToVolume (the previous method, kept for comparison) ---------------
+Error meshToVolumeHits(const Soup& soup, const GridSpec& grid, std::int32_t res, double halfCell,
+                       Progress* progress, std::vector<Hit>& hits, VoxelizeStats* statsOut) {
   openvdb::initialize();
   using IndexGrid = openvdb::Int32Grid;
-  std::vector<Hit> hits;
+  VoxelizeStats& stats = *statsOut;
   try {
     const double h = grid.voxel_size;
     auto transform = openvdb::math::Transform::createLinearTransform(h);
@@ -581,6 +970,94 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
   } catch (const std::exception& e) {
     return Error::make(ErrorCode::Internal, std::string("OpenVDB voxelization failed: ") + e.what());
   }
+  return Error::ok();
+}
+
+}  // namespace
+
+void geom::surfaceAttributes(const Scene& scene, std::size_t partIndex, std::size_t triangle,
+                             const Vec3d& bary, const Vec3d& a, const Vec3d& b, const Vec3d& c,
+                             std::array<float, 3>* color, std::array<float, 3>* normal) {
+  const MeshPart& part = scene.parts[partIndex];
+  const auto& lt = part.triangles[triangle];
+  std::array<double, 3> col{1, 1, 1};
+  if (part.material >= 0) {
+    const Material& m = scene.materials[static_cast<std::size_t>(part.material)];
+    for (int k = 0; k < 3; ++k) col[k] = m.base_color[k];
+    if (m.texture >= 0 && !part.uvs.empty()) {
+      double u = 0, v = 0;
+      for (int k = 0; k < 3; ++k) {
+        u += bary[k] * part.uvs[lt[k]][0];
+        v += bary[k] * part.uvs[lt[k]][1];
+      }
+      const auto s = sampleTexture(scene.textures[static_cast<std::size_t>(m.texture)], u, v);
+      for (int k = 0; k < 3; ++k) col[k] *= s[k];
+    }
+  }
+  if (!part.colors.empty()) {
+    for (int ch = 0; ch < 3; ++ch) {
+      double vc = 0;
+      for (int k = 0; k < 3; ++k) vc += bary[k] * part.colors[lt[k]][ch];
+      col[ch] *= vc;
+    }
+  }
+  for (int ch = 0; ch < 3; ++ch) {
+    const double v = std::isfinite(col[ch]) ? std::clamp(col[ch], 0.0, 1.0) : 0.0;
+    (*color)[ch] = static_cast<float>(v);
+  }
+  Vec3d n{0, 0, 0};
+  if (!part.normals.empty()) {
+    for (int k = 0; k < 3; ++k) {
+      for (int ch = 0; ch < 3; ++ch) n[ch] += bary[k] * part.normals[lt[k]][ch];
+    }
+  }
+  double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  if (!(len > 1e-12) || !std::isfinite(len)) {
+    const Vec3d u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    const Vec3d v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    n = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  }
+  for (int ch = 0; ch < 3; ++ch) (*normal)[ch] = static_cast<float>(n[ch] / len);
+}
+
+Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& options,
+               std::vector<Leaf>* out, VoxelizeStats* statsOut) {
+  out->clear();
+  VoxelizeStats stats;
+  Progress* progress = options.progress;
+  if (!isPowerOfTwo(grid.resolution) || grid.resolution > kMaxResolution ||
+      !(grid.voxel_size > 0) || !std::isfinite(grid.voxel_size)) {
+    return Error::make(ErrorCode::InvalidArgument, "invalid grid");
+  }
+  if (progress) progress->start("voxelize");
+  struct EndGuard {
+    Progress* p;
+    ~EndGuard() {
+      if (p) p->end();
+    }
+  } endGuard{progress};
+
+  Soup soup;
+  if (Error e = buildSoup(scene, grid, &soup, &stats.degenerate_triangles)) return e;
+  const auto res = static_cast<std::int32_t>(std::min<std::uint32_t>(grid.resolution, 1u << 30));
+  const double halfCell = 0.5 + kOverlapEpsilon;
+
+  const auto tSurface = std::chrono::steady_clock::now();
+  const double cpuSurface = processCpuSeconds();
+  std::vector<Hit> hits;
+  if (options.mesh_to_volume) {
+    if (Error e = meshToVolumeHits(soup, grid, res, halfCell, progress, hits, &stats)) return e;
+  } else {
+    try {
+      if (Error e = directHits(soup, res, halfCell, progress, hits, &stats)) return e;
+    } catch (const std::bad_alloc&) {
+      return Error::make(ErrorCode::OverBudget, "out of memory finding the surface cells");
+    }
+  }
+  stats.seconds_surface =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - tSurface).count();
+  stats.cpu_seconds_surface = processCpuSeconds() - cpuSurface;
   const auto tAttr = std::chrono::steady_clock::now();
   if (progress && !progress->poll(0.9f)) {
     return Error::make(ErrorCode::Cancelled, "voxelization cancelled");

@@ -11,24 +11,25 @@
 // one non-degenerate triangle of the scene (up to a tolerance of kOverlapEpsilon voxels that
 // only ever adds cells touched within rounding). This is conservative: a triangle passing
 // through a cell, touching a face, an edge or only a corner of it, turns that cell on. Cells
-// outside [0, resolution)^3 do not exist. Computed in two steps:
-//   1. OpenVDB tools::meshToVolume with UNSIGNED_DISTANCE_FIELD (safe for open meshes: no
-//      inside/outside classification, nothing floods) and a 1-voxel exterior band, with the
-//      polygon index grid. Every cell a triangle touches has its centre within sqrt(3)/2 voxel
-//      of that triangle, and OpenVDB's triangle rasterization activates exactly those voxels
-//      (its flood keeps d^2 <= 0.75 voxel^2), so the active voxels with d <= sqrt(3)/2 are a
-//      superset of the answer: the candidates.
-//   2. Each candidate is confirmed by an exact triangle/box overlap test (separating axis
-//      theorem, in double precision): first against its closest triangle (from the polygon
-//      index grid; a distance <= 1/2 voxel needs no test, the ball lies inside the cell), then,
-//      when that fails, against every triangle overlapping the candidate's 8^3 block.
+// outside [0, resolution)^3 do not exist. Computed directly per triangle (the default): each
+// triangle's conservative cell range (geom::triangleCellRange), walked along the columns its
+// plane can reach, is tested cell by cell with the exact triangle/box overlap test (separating
+// axis theorem, in double precision), in aligned bricks of cells processed independently and
+// emitted in Morton order. VoxelizeOptions::mesh_to_volume selects the previous method, kept
+// for comparison: OpenVDB tools::meshToVolume (UNSIGNED_DISTANCE_FIELD, 1-voxel band, polygon
+// index grid) gives candidates (every cell a triangle touches has its centre within sqrt(3)/2
+// voxel of it, and OpenVDB's rasterization keeps d^2 <= 0.75), each confirmed by the same
+// exact test, against its closest triangle first, then against every triangle of its 8^3 block.
+// Both give the same cells and the same attribute triangles (tests/bake/test_voxelize.cpp
+// compares them).
 //
 // Attributes of an on voxel: from the closest point, on the scene's closest triangle, to the
 // cell centre. "Closest" is OpenVDB's polygon index grid: smallest (float) squared distance to
 // the cell centre, ties broken by the lowest triangle index (OpenVDB's reduction does this
-// deterministically). So when several triangles cross a voxel, the one nearest the voxel centre
-// gives its colour and normal; equal distances go to the triangle that comes first in the scene
-// (parts in order, triangles in order). At that point, with barycentric weights:
+// deterministically; the direct method recomputes that index, see voxelize.cpp). So when
+// several triangles cross a voxel, the one nearest the voxel centre gives its colour and
+// normal; equal distances go to the triangle that comes first in the scene (parts in order,
+// triangles in order). At that point, with barycentric weights:
 //   colour = texture(uv) * material.base_color.rgb * vertex colour.rgb   (linear RGB, clamped
 //            to [0,1]); the texture is sampled bilinearly at the interpolated uv with the
 //            sampler's wrap modes, each texel decoded from sRGB to linear before filtering;
@@ -89,14 +90,21 @@ struct Leaf {
 };
 
 struct VoxelizeStats {
-  std::uint64_t candidates = 0;        // OpenVDB band voxels with d <= sqrt(3)/2 inside the grid
-  std::uint64_t confirmed_fast = 0;    // on by the closest triangle alone
-  std::uint64_t confirmed_search = 0;  // on through the block search
+  // Direct method: candidates are the cells overlap-tested at least once, all on cells count as
+  // confirmed_search. meshToVolume: OpenVDB band voxels with d <= sqrt(3)/2 inside the grid.
+  std::uint64_t candidates = 0;
+  std::uint64_t confirmed_fast = 0;    // meshToVolume: on by the closest triangle alone
+  std::uint64_t confirmed_search = 0;  // on through the exact tests of other triangles
   std::uint64_t rejected = 0;          // candidates whose cell no triangle touches
+  // Direct method: on cells without a triangle at float d^2 <= 0.75 (not expected; they take the
+  // smallest overlapping triangle index).
+  std::uint64_t closest_fallbacks = 0;
   std::uint64_t degenerate_triangles = 0;  // zero-area triangles skipped
   std::uint64_t vdb_active_voxels = 0;     // active voxels of OpenVDB's distance grid
   std::uint64_t vdb_bytes = 0;             // memory of OpenVDB's distance + index grids
   double seconds_mesh_to_volume = 0;       // wall time of the meshToVolume call alone
+  double seconds_surface = 0;       // wall time of finding the on cells and their triangles
+  double cpu_seconds_surface = 0;   // CPU time of the process (all threads) over that stage
   double seconds_confirm = 0;              // candidates and exact confirmation (both passes)
   double seconds_attributes = 0;           // sort by Morton code and attribute transfer
 };
@@ -104,6 +112,9 @@ struct VoxelizeStats {
 struct VoxelizeOptions {
   // Called as progress->start("voxelize"), poll(), end(). A cancelled run returns Cancelled.
   Progress* progress = nullptr;
+  // Find the surface cells through OpenVDB meshToVolume (the previous method, same output,
+  // several times slower) instead of directly per triangle. For benchmarks and tests.
+  bool mesh_to_volume = false;
 };
 
 // Voxelizes the scene's surface on `grid` (see the top of this file). `out` receives the on
