@@ -354,6 +354,13 @@ constexpr std::size_t kVdbPolygonLimit = 1000;  // VoxelizePolygons::SubTask::PO
 constexpr double kVdbSubdivisionSize = 16.0;    // 2 * FloatTree::LeafNodeType::DIM
 constexpr double kNearReach = 0.8661;           // > sqrt(0.75): OpenVDB's band, in voxels
 constexpr std::uint8_t kTouched = 1, kOn = 2;
+// Keys below this have float d^2 < 0.2499 (float bits of 0.2499f, shifted).
+const std::uint64_t kQuarterKey = [] {
+  const float q = 0.2499f;
+  std::uint32_t bits;
+  std::memcpy(&bits, &q, sizeof bits);
+  return std::uint64_t{bits} << 32;
+}();
 
 // One distance primitive: a triangle in OpenVDB's index space (grid space - 0.5), or one of the
 // midpoint pieces OpenVDB rasterizes instead of a large triangle of a small mesh.
@@ -432,23 +439,19 @@ Plane makePlane(const Vec3d& a, const Vec3d& b, const Vec3d& c) {
   return p;
 }
 
-// Cells j (centre j*size + c0 along p.d) of the column at (cu, cv) whose centre is within
-// `reach` / |n| of the plane measured along the normal (|n.(x - a)| <= reach), clipped to
-// [lo, hi]; false when none.
-bool columnSpan(const Plane& p, double cu, double cv, double reach, double size, double c0,
-                std::int64_t lo, std::int64_t hi, std::int64_t* jl, std::int64_t* jh) {
-  const double t0 = (p.off - p.n[p.u] * cu - p.n[p.v] * cv) / p.n[p.d];
-  const double r = reach / std::fabs(p.n[p.d]) + 1e-3 + 1e-9 * std::fabs(t0);
-  const double l = std::ceil((t0 - r - c0) / size), h = std::floor((t0 + r - c0) / size);
-  if (!(l <= h)) return false;
-  *jl = std::max(lo, static_cast<std::int64_t>(std::max(l, -1.0)));
-  *jh = std::min(hi, static_cast<std::int64_t>(std::min(h, 1e15)));
-  return *jl <= *jh;
+// floor / ceil of |x| < 2^52 without the libm calls (x86-64's baseline has no SSE4.1 round).
+inline std::int64_t floorToInt(double x) {
+  const auto i = static_cast<std::int64_t>(x);
+  return i - (static_cast<double>(i) > x);
+}
+inline std::int64_t ceilToInt(double x) {
+  const auto i = static_cast<std::int64_t>(x);
+  return i + (static_cast<double>(i) < x);
 }
 
-// Calls f(cell) for the cells of [lo, hi] that the plane's slab of `reach` (see columnSpan) can
-// hold, cells of edge `size` centred at j*size + c0 per axis; every cell of the box when the
-// plane is not usable.
+// Calls f(cell) for the cells of [lo, hi] (cells of edge `size` centred at j*size + c0 per axis)
+// whose centre the plane's slab |n.(x - a)| <= reach can hold, with a margin of 1e-3 cells
+// along each column; every cell of the box when the plane is not usable.
 template <typename F>
 void walkCells(const Plane& p, double reach, double size, double c0, const std::int64_t lo[3],
                const std::int64_t hi[3], F&& f) {
@@ -459,14 +462,18 @@ void walkCells(const Plane& p, double reach, double size, double c0, const std::
         for (cell[0] = lo[0]; cell[0] <= hi[0]; ++cell[0]) f(cell);
     return;
   }
+  const double inv = 1.0 / p.n[p.d];
+  const double invSize = 1.0 / size;  // size is a power of two: exact
+  const double r = reach * std::fabs(inv);
   for (cell[p.v] = lo[p.v]; cell[p.v] <= hi[p.v]; ++cell[p.v]) {
+    const double cv = static_cast<double>(cell[p.v]) * size + c0;
     for (cell[p.u] = lo[p.u]; cell[p.u] <= hi[p.u]; ++cell[p.u]) {
-      std::int64_t jl = 0, jh = -1;
-      if (!columnSpan(p, static_cast<double>(cell[p.u]) * size + c0,
-                      static_cast<double>(cell[p.v]) * size + c0, reach, size, c0,
-                      lo[p.d], hi[p.d], &jl, &jh)) {
-        continue;
-      }
+      const double cu = static_cast<double>(cell[p.u]) * size + c0;
+      const double t0 = (p.off - p.n[p.u] * cu - p.n[p.v] * cv) * inv;
+      if (!(std::fabs(t0) < 1e15)) continue;  // not finite: nothing in reach
+      const double m = r + 1e-3 + 1e-9 * std::fabs(t0);
+      const std::int64_t jl = std::max(lo[p.d], ceilToInt((t0 - m - c0) * invSize));
+      const std::int64_t jh = std::min(hi[p.d], floorToInt((t0 + m - c0) * invSize));
       for (cell[p.d] = jl; cell[p.d] <= jh; ++cell[p.d]) f(cell);
     }
   }
@@ -673,7 +680,15 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
         }
         return true;
       };
-      // 1. Exact overlap tests: which cells are on.
+      auto updateKey = [&](const DistPrim& p, const std::int64_t* cell, std::uint32_t li) {
+        const float d2 = vdbDistanceSq(p, cell[0], cell[1], cell[2]);
+        if (!(d2 <= 0.75f)) return;
+        std::uint32_t bits;
+        std::memcpy(&bits, &d2, sizeof bits);
+        s.key[li] = std::min(s.key[li], std::uint64_t{bits} << 32 | p.tri);
+      };
+      // 1. Exact overlap tests: which cells are on (and, without pieces, the overlapping
+      // triangles' distances).
       for (std::size_t i = starts[bi]; i < starts[bi + 1]; ++i) {
         const std::size_t id = bins[i] & 0xFFFFFFFFu;
         if (id >= nTris) continue;
@@ -699,6 +714,7 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
                                        halfCell, a, b, c)) {
             s.state[li] |= kOn;
             s.minOn[li] = std::min(s.minOn[li], tri);
+            if (pieces.empty()) updateKey(vdbPrim(id), cell, li);
           }
         });
       }
@@ -716,12 +732,12 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
         walkCells(plane, kNearReach * plane.len, 1.0, 0.0, lo, hi, [&](const std::int64_t* cell) {
           const std::uint32_t li = local(cell);
           if (!(s.state[li] & kOn)) return;
-          const float d2 = vdbDistanceSq(p, cell[0], cell[1], cell[2]);
-          if (!(d2 <= 0.75f)) return;
-          std::uint32_t bits;
-          std::memcpy(&bits, &d2, sizeof bits);
-          const std::uint64_t key = std::uint64_t{bits} << 32 | p.tri;
-          s.key[li] = std::min(s.key[li], key);
+          // A triangle within 1/2 voxel of the centre overlaps the cell (the ball lies inside),
+          // so one that does not is at d^2 >= 1/4: an overlapping triangle below that (its
+          // distance is in the key already, step 1) cannot be beaten by the others. Pieces
+          // have no distance from step 1.
+          if (pieces.empty() && s.key[li] < kQuarterKey) return;
+          updateKey(p, cell, li);
         });
       }
       // 3. The on cells in Morton order.
