@@ -543,7 +543,6 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
     while ((std::int64_t{1} << brickBits) < res64) ++brickBits;
   }
   const std::int64_t B = std::int64_t{1} << brickBits;
-  const std::int64_t bricksPerAxis = res64 / B;
 
   auto primRange = [&](std::size_t id, std::int64_t lo[3], std::int64_t hi[3]) {
     if (id >= nTris) return nearCellRange(pieces[id - nTris], res64, lo, hi);
@@ -641,7 +640,6 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
   }
   starts.push_back(bins.size());
   const std::size_t nBricks = starts.size() - 1;
-  (void)bricksPerAxis;
 
   const std::size_t cellsPerBrick = static_cast<std::size_t>(B * B * B);
   tbb::enumerable_thread_specific<BrickScratch> scratch([&] {
