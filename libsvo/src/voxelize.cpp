@@ -1,5 +1,5 @@
-// Surface voxelization through OpenVDB meshToVolume plus exact confirmation; attribute
-// transfer. The contract is in svo/bake/voxelize.h.
+// Surface voxelization (directly per triangle, or through OpenVDB meshToVolume for comparison)
+// with exact confirmation; attribute transfer. The contract is in svo/bake/voxelize.h.
 #include <algorithm>
 #include <atomic>
 #include <chrono>
