@@ -9,7 +9,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <limits>
 
@@ -156,16 +155,6 @@ inline bool clipSlab(const glm::vec3& n, float lo, float hi, const glm::vec3& og
     const float r = 0.5f * s * (std::fabs(x->n.x) + std::fabs(x->n.y) + std::fabs(x->n.z));
     x->lo = vmin(vmax(x->lo, m - r), m + r);
     x->hi = vmin(vmax(x->hi, m - r), m + r);
-  }
-  static const int variant = [] {
-    const char* e = std::getenv("SVO_SLAB_BLEND");
-    return e ? std::atoi(e) : 0;
-  }();
-  if (variant == 1 && glm::dot(p.n, q.n) < 0.0f) {
-    q.n = -q.n;
-    const float l = q.lo;
-    q.lo = -q.hi;
-    q.hi = -l;
   }
   const float w = ds.weight;
   return clipSlab(p.n + (q.n - p.n) * w, p.lo + (q.lo - p.lo) * w, p.hi + (q.hi - p.hi) * w, og, d, be, bx);
@@ -317,8 +306,6 @@ template <bool Slab>
   }
   SlabPlanes p{};
   float fitted[6];
-  glm::vec3 redN(0.0f);
-  bool haveRedN = false;
   if constexpr (Slab) {
     // Cut by the parent's planes, unchanged in w; mid-transition the box first fitted to the
     // slab's extent along the axes it lies across (fitToSlab).
@@ -330,60 +317,8 @@ template <bool Slab>
       const glm::vec3 cellMin(static_cast<float>(2 * px + (slot & 1u)) * sc,
                               static_cast<float>(2 * py + ((slot >> 1) & 1u)) * sc,
                               static_cast<float>(2 * pz + ((slot >> 2) & 1u)) * sc);
-      static const int red = [] {
-        const char* e = std::getenv("SVO_SLAB_RED");
-        return e ? std::atoi(e) : 0;
-      }();
-      bool across = false;
-      for (int a = 0; a < 3; ++a) across = across || std::fabs(p.n[a]) > kSlabAcrossAxis;
-      const float p0lo = p.lo, p0hi = p.hi;
-      const bool affine = red == 7 || red == 12 || (red == 13 && !across) || red == 14 || red == 15 || red == 16;
-      if (!affine) {
-        if (!fitToSlab(p, sc, cellMin, fr, fitted)) return false;
-        fr = fitted;
-      } else {
-        // EXPERIMENT: affine shrink about the box's fixed point moved onto the slab's mid-plane
-        glm::vec3 fp;
-        float k[3];
-        for (int a = 0; a < 3; ++a) {
-          k[a] = fr[2 * a + 1] - fr[2 * a];
-          const float us = k[a] < 1.0f ? fr[2 * a] / (1.0f - k[a]) : 0.5f;
-          fp[a] = cellMin[a] + us * sc;
-        }
-        const float mid = 0.5f * (p.lo + p.hi);
-        const glm::vec3 qp = fp + p.n * ((red == 16 ? 0.5f : 1.0f) * (mid - glm::dot(p.n, fp)));
-        for (int a = 0; a < 3; ++a) {
-          const float uq = (qp[a] - cellMin[a]) / sc;
-          fitted[2 * a] = vmax(0.0f, uq * (1.0f - k[a]));
-          fitted[2 * a + 1] = vmin(1.0f, uq + k[a] * (1.0f - uq));
-          if (!(fitted[2 * a] < fitted[2 * a + 1])) return false;
-        }
-        if (red != 12) {
-          glm::vec3 n2;
-          for (int a = 0; a < 3; ++a) n2[a] = p.n[a] / k[a];
-          float e = glm::dot(n2, qp) - glm::dot(p.n, qp);
-          float lo = p.lo + e, hi = p.hi + e;
-          if (red == 15) {
-            // thickness kept along the normal: only the plane's tilt follows the box
-            const float m2 = glm::dot(n2, qp), len = std::sqrt(glm::dot(n2, n2));
-            const float h = 0.5f * (p.hi - p.lo) * len;
-            lo = m2 - h;
-            hi = m2 + h;
-          }
-          redN = p.n;
-          p = SlabPlanes{n2, lo, hi, false};
-          haveRedN = true;
-        }
-        fr = fitted;
-        if (red == 14) {
-          // then fitted on the across axes with the parent's own planes as well
-          bool whole2 = true;
-          for (int a = 0; a < 6; ++a) whole2 = whole2 && fitted[a] == static_cast<float>(a & 1);
-          float f2[6];
-          for (int a = 0; a < 6; ++a) f2[a] = fitted[a];
-          if (!whole2 && !fitToSlab(SlabPlanes{redN, p0lo, p0hi, false}, sc, cellMin, f2, fitted)) return false;
-        }
-      }
+      if (!fitToSlab(p, sc, cellMin, fr, fitted)) return false;
+      fr = fitted;
     }
   }
   float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
@@ -398,7 +333,7 @@ template <bool Slab>
     bx = vmin(bx, lerpT(c0[a], c1[a], hi));
   }
   if (!(be < bx && bx > tStart && be < tEnd)) return false;
-  const glm::vec3 pn = haveRedN ? redN : Slab ? p.n : normalAt(lv, nIndex);
+  const glm::vec3 pn = Slab ? p.n : normalAt(lv, nIndex);
   if constexpr (Slab) {
     if (!p.full && (!clipSlab(p.n, p.lo, p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
       return false;
