@@ -192,6 +192,21 @@ inline bool fitToSlab(const SlabPlanes& p, float cellEdge, const glm::vec3& cell
   return true;
 }
 
+// A redundant box's parent slab (p) that lies across no axis (fitToSlab leaves its box as it
+// is), thinned about its mid-plane by the box's scale k (its smallest extent, fr the fractions):
+// the shrinking sheet stays joined to its neighbours' sheets, which thin about the same
+// surface, instead of being cut only by the box's moving faces, which left a ramp of lost
+// pixels toward w = 1 (baked C 1.36-1.71 -> 1.18-1.25, docs/BENCHMARKS.md "Slab transitions:
+// approaches measured", row (0, 19)). A sheet across an axis is not thinned: fitToSlab already
+// shrinks the box to it, and both together pop (box 32^3 C 2.02).
+inline void thinSlab(SlabPlanes* p, const float fr[6]) {
+  float k = fr[1] - fr[0];
+  for (int a = 1; a < 3; ++a) k = vmin(k, fr[2 * a + 1] - fr[2 * a]);
+  const float mid = 0.5f * (p->lo + p->hi), h = 0.5f * (p->hi - p->lo) * k;
+  p->lo = mid - h;
+  p->hi = mid + h;
+}
+
 // One axis of a redundant box (renderer.h, ShrinkShape): `c` the fade direction's component,
 // `high` whether the slot is the upper half of its parent along this axis. Along the fade
 // direction the box keeps the face toward it; across it (c = 0) it keeps full extent
@@ -307,8 +322,9 @@ template <bool Slab>
   SlabPlanes p{};
   float fitted[6];
   if constexpr (Slab) {
-    // Cut by the parent's planes, unchanged in w; mid-transition the box first fitted to the
-    // slab's extent along the axes it lies across (fitToSlab).
+    // Cut by the parent's planes; mid-transition the box first fitted to the slab's extent
+    // along the axes it lies across (fitToSlab), or the planes thinned with the box where it
+    // lies across none (thinSlab).
     p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
     bool whole = true;
     for (int a = 0; a < 6; ++a) whole = whole && fr[a] == static_cast<float>(a & 1);
@@ -318,6 +334,9 @@ template <bool Slab>
                               static_cast<float>(2 * py + ((slot >> 1) & 1u)) * sc,
                               static_cast<float>(2 * pz + ((slot >> 2) & 1u)) * sc);
       if (!fitToSlab(p, sc, cellMin, fr, fitted)) return false;
+      if (!(std::fabs(p.n.x) > kSlabAcrossAxis || std::fabs(p.n.y) > kSlabAcrossAxis ||
+            std::fabs(p.n.z) > kSlabAcrossAxis))
+        thinSlab(&p, fitted);
       fr = fitted;
     }
   }
