@@ -196,7 +196,7 @@ inline bool fitToSlab(const SlabPlanes& p, float cellEdge, const glm::vec3& cell
 // is), thinned about its mid-plane by the box's scale k (its smallest extent, fr the fractions):
 // the shrinking sheet stays joined to its neighbours' sheets, which thin about the same
 // surface, instead of being cut only by the box's moving faces, which left a ramp of lost
-// pixels toward w = 1 (baked C 1.36-1.71 -> 1.18-1.25, docs/BENCHMARKS.md "Slab transitions:
+// pixels toward w = 1 (baked C 1.36-1.71 -> 1.21-1.25, docs/BENCHMARKS.md "Slab transitions:
 // approaches measured", row (0, 19)). A sheet across an axis is not thinned: fitToSlab already
 // shrinks the box to it, and both together pop (box 32^3 C 2.02).
 inline void thinSlab(SlabPlanes* p, const float fr[6]) {

@@ -120,12 +120,13 @@ TEST(BakedMeshes, SweepContinuityHolesAndFragments) {
 }
 
 // The same sweeps with the files' slabs (docs/RUNTIME.md "Voxel shape: slabs"): the planes blend
-// continuously, so paper still spreads the change and discrete still pops, but less evenly than
-// cubes: measured C paper spider 1.57 / 1.36, Wuson 1.71 / 1.59 (L3 / L4; the change grows
-// toward w = 1 instead of spreading evenly), and a piece detaches mid-transition: new fragments
+// continuously, so paper still spreads the change and discrete still pops: measured C paper
+// spider 1.24 / 1.24, Wuson 1.25 / 1.21 (L3 / L4; 1.57 / 1.36 and 1.71 / 1.59, a ramp toward
+// w = 1, before the redundant boxes' tilted sheets were thinned with the box, cpu_trace.cpp
+// thinSlab), under the cubes' bound 1.5. A piece still detaches mid-transition: new fragments
 // spider 0 / 1, Wuson 0 / 0, where cubes detach none (1 / 3 and 0 / 0 before the redundant boxes
-// were fitted to their parent's slab, cpu_trace.cpp fitToSlab). The bounds (C <= 1.75, <= 1
-// fragment) are these figures, weaker than the cubes' 1.5 and 0, which the issue asks for.
+// were fitted to their parent's slab, fitToSlab). The fragment bound (<= 1) is that figure,
+// weaker than the cubes' 0, which the issue asks for.
 TEST(BakedMeshes, SweepContinuityWithSlabs) {
   for (const char* m : kModels) {
     const SvoObject* obj = baked(m, 64);
@@ -151,7 +152,7 @@ TEST(BakedMeshes, SweepContinuityWithSlabs) {
       }
       std::printf("slabs %s L=%u: C paper %.3f discrete %.3f; new fragments paper %llu\n", m, L, C[0], C[1],
                   static_cast<unsigned long long>(fragments));
-      EXPECT_LE(C[0], 1.75) << m << " L=" << L;
+      EXPECT_LE(C[0], 1.5) << m << " L=" << L;
       EXPECT_GT(C[0], 1.0) << m << " L=" << L;
       EXPECT_GE(C[1], 8.0) << m << " L=" << L;
       EXPECT_LE(fragments, 1u) << m << " L=" << L;

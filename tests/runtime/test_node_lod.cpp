@@ -553,10 +553,11 @@ TEST(NodeLod, WalkAndFlyByDoNotPop) {
 
 // The fly-by of WalkAndFlyByDoNotPop with the spider's slabs (the file's default shape), against
 // the slab finest level: node granularity with the paper transition flags no pop (measured peak
-// score 4.9; the cubes' 3.6), and no pixel the finest level covers is lost in any frame. Weaker
-// than the cube run: a few pieces detach (measured 2 new fragments over the 96 frames, reported,
-// not asserted; the cubes detach none), and discrete per-node levels do not pop either with
-// slabs (peak 3.3), so the path does not show that the measure can fail here; the cube run does.
+// score 3.8; the cubes' 3.6), no pixel the finest level covers is lost and no piece detaches in
+// any frame (2 new fragments over the 96 frames before the redundant boxes' tilted sheets were
+// thinned with the box, cpu_trace.cpp thinSlab). Weaker than the cube run: discrete per-node
+// levels do not pop either with slabs (peak 3.3), so the path does not show that the measure can
+// fail here; the cube run does.
 TEST(NodeLod, FlyByWithSlabsDoesNotPop) {
   const SvoObject* spider = test::baked("OBJ/spider.obj", 128);
   if (spider == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
@@ -573,11 +574,13 @@ TEST(NodeLod, FlyByWithSlabsDoesNotPop) {
     std::uint64_t lost = 0;
     for (std::size_t p = 0; p < flyNode[k].coverage.size(); ++p) lost += flyFinest[k].coverage[p] && !flyNode[k].coverage[p];
     EXPECT_EQ(lost, 0u) << "fly-by frame " << k;
-    fragments += topologyChange(flyNode[k].coverage, flyFinest[k].coverage, flyFinest[k].coverage, fly[k].width,
-                                fly[k].height)
-                     .new_fragments;
+    const std::uint64_t f = topologyChange(flyNode[k].coverage, flyFinest[k].coverage, flyFinest[k].coverage,
+                                           fly[k].width, fly[k].height)
+                                .new_fragments;
+    EXPECT_EQ(f, 0u) << "fly-by frame " << k;
+    fragments += f;
   }
-  std::printf("fly-by with slabs: %llu new fragments over %zu frames (reported)\n",
+  std::printf("fly-by with slabs: %llu new fragments over %zu frames\n",
               static_cast<unsigned long long>(fragments), fly.size());
   popCount("fly-by with slabs, node, discrete (reported)",
            renderPath(*spider, fly, true, Transition::Discrete, 1, 2.0, slabs), flyRef);

@@ -312,7 +312,7 @@ TEST(Slabs, SweepContinuity) {
 // the parent's slab (sheets parallel to a cell face) used to vanish together when the shrinking
 // box's face passed them (C 3.32 at L = 3, 594 pixels lost in one step of 16). With the boxes
 // fitted to the slab (cpu_trace.cpp fitToSlab) the sweep is as even as the cube sweeps' bound
-// and no piece detaches (measured C: sphere 1.16 / 1.11, box 1.27 / 1.15 at L = 3 / 4).
+// and no piece detaches (measured C: sphere 1.16 / 1.11, box 1.24 / 1.15 at L = 3 / 4).
 TEST(Slabs, SweepContinuityAt32) {
   const glm::dvec3 half(0.55, 0.4, 0.3);
   format::Tree sphere = test::sphereShell(32);

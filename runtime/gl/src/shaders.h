@@ -523,6 +523,24 @@ bool fitToSlab(uint level, uint parent, uvec3 pcell, uint slot, inout vec3 lo, i
   }
   return true;
 }
+// cpu_trace.cpp thinSlab, operation for operation: a redundant box's parent planes (n, slo,
+// shi) that lie across no axis thinned about their mid-plane by the box's scale (its smallest
+// extent of the fractions lo, hi, after fitToSlab); left as they are for the whole cell (w = 0).
+void thinSlab(vec3 n, vec3 lo, vec3 hi, inout float slo, inout float shi) {
+  if (lo == vec3(0.0) && hi == vec3(1.0)) return;
+  if (abs(n.x) > 0.98 || abs(n.y) > 0.98 || abs(n.z) > 0.98) return;
+  precise float k = hi.x - lo.x;
+  precise float ky = hi.y - lo.y;
+  precise float kz = hi.z - lo.z;
+  k = min(k, ky);
+  k = min(k, kz);
+  precise float mid = 0.5 * (slo + shi);
+  precise float h = 0.5 * (shi - slo) * k;
+  precise float tl = mid - h;
+  precise float th = mid + h;
+  slo = tl;
+  shi = th;
+}
 // A node's own planes (a redundant box is cut by its parent's, a drawn node by its own);
 // false when its byte is the whole cube.
 bool nodePlanes(uint level, uint i, uvec3 cell, out vec3 n, out float lo, out float hi) {
@@ -695,9 +713,10 @@ bool traceRay(vec3 o, vec3 d, out float tHit, out Surf surf, out uint key) {
       if (kSlab) {  // cut by its parent's slab
         vec3 sn;
         float slo, shi;
-        if (nodePlanes(level, idx, cell, sn, slo, shi) &&
-            (!clipSlab(sn, slo, shi, og, d, be, bx) || !(be < bx && bx > tStart && be < tEnd)))
-          continue;
+        if (nodePlanes(level, idx, cell, sn, slo, shi)) {
+          thinSlab(sn, lo, hi, slo, shi);
+          if (!clipSlab(sn, slo, shi, og, d, be, bx) || !(be < bx && bx > tStart && be < tEnd)) continue;
+        }
       }
       tHit = max(be, 0.0);
       surf = nodeSurf(level, idx);
@@ -911,6 +930,7 @@ void main() {
       if (kSlab) {
         cut = nodePlanes(L, parent, pcell, sn, slo, shi);
         if (!fitToSlab(L, parent, pcell, slot, lo, hi)) hi = lo;  // the slab misses the cell: an empty box
+        if (cut) thinSlab(sn, lo, hi, slo, shi);
       }
     }
   } else {
