@@ -315,14 +315,21 @@ json bakeMetadata(const Args& args, const bake::BakeOptions& options, const bake
   return meta;
 }
 
-// The report's parameters: the flags as given (and the defaults they resolved to).
-json reportParameters(const Args& args, const bake::BakeOptions& options) {
-  return {{"resolution", args.resolution > 0 ? json(args.resolution) : json(nullptr)},
-          {"voxel_size", args.voxelSize > 0 ? json(args.voxelSize) : json(nullptr)},
-          {"threads", args.threads},
-          {"max_voxels", options.max_voxels},
-          {"max_memory", options.max_memory},
-          {"shape", options.shape == bake::BakeOptions::Shape::Slab ? "slab" : "cube"}};
+// The report's first keys: the tool, the paths as given and the parameters (the flags and the
+// defaults they resolved to). `output` is the .svo, or the scene file with --scene-out.
+json reportHead(const Args& args, const bake::BakeOptions& options, const std::string& output) {
+  json report;
+  report["tool"] = "svo-bake";
+  report["version"] = SVO_VERSION_STRING;
+  report["input"] = args.input;
+  report["output"] = output;
+  report["parameters"] = {{"resolution", args.resolution > 0 ? json(args.resolution) : json(nullptr)},
+                          {"voxel_size", args.voxelSize > 0 ? json(args.voxelSize) : json(nullptr)},
+                          {"threads", args.threads},
+                          {"max_voxels", options.max_voxels},
+                          {"max_memory", options.max_memory},
+                          {"shape", options.shape == bake::BakeOptions::Shape::Slab ? "slab" : "cube"}};
+  return report;
 }
 
 // The report's sections of one bake (grid, voxelize, levels, totals, shape): the same for -o
@@ -374,12 +381,7 @@ void addBakeSections(json* r, const bake::BakePlan& plan, const bake::BakeStats&
 int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options,
               std::chrono::steady_clock::time_point t0) {
   // The report (--report): the run's keys as for -o, the per-mesh sections under "scene".
-  json report;
-  report["tool"] = "svo-bake";
-  report["version"] = SVO_VERSION_STRING;
-  report["input"] = args.input;
-  report["output"] = args.sceneOut;
-  report["parameters"] = reportParameters(args, options);
+  json report = reportHead(args, options, args.sceneOut);
   json meshes = json::array();
   std::vector<std::string> bakeWarnings;
   double secondsVoxelize = 0.0, secondsLevels = 0.0, secondsRedundant = 0.0, secondsShape = 0.0;  // all meshes
@@ -587,12 +589,7 @@ int main(int argc, char** argv) {
 
   if (!args.sceneOut.empty()) return bakeScene(args, progress, options, t0);
 
-  json report;
-  report["tool"] = "svo-bake";
-  report["version"] = SVO_VERSION_STRING;
-  report["input"] = args.input;
-  report["output"] = args.output;
-  report["parameters"] = reportParameters(args, options);
+  json report = reportHead(args, options, args.output);
 
   bake::Scene scene;
   bake::BakeStats stats;
