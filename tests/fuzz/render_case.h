@@ -140,7 +140,7 @@ inline std::string renderFuzzCase(const std::uint8_t* data, std::size_t size) {
   std::vector<std::uint8_t> bytes;
   if (format::Error e = format::serialize(tree, &bytes)) return "serialize refused a valid tree: " + e.message;
   runtime::SvoObject object;
-  if (format::Error e = runtime::SvoObject::fromBytes(std::move(bytes), &object))
+  if (runtime::Error e = runtime::SvoObject::fromBytes(std::move(bytes), &object))
     return "full validation refused a valid tree: " + e.message;
 
   runtime::Camera cam;
@@ -210,7 +210,7 @@ inline std::string renderFuzzCase(const std::uint8_t* data, std::size_t size) {
     }
     std::vector<std::uint8_t> shaped;
     if (format::Error e = format::serialize(tree, &shaped)) return "serialize refused a valid shaped tree: " + e.message;
-    if (format::Error e = runtime::SvoObject::fromBytes(std::move(shaped), &object))
+    if (runtime::Error e = runtime::SvoObject::fromBytes(std::move(shaped), &object))
       return "full validation refused a valid shaped tree: " + e.message;
     if (!object.hasSlabs()) return "a shaped tree has no slabs";
     opt.voxel_shape = in.flag() ? runtime::VoxelShape::Cube : runtime::VoxelShape::Auto;
