@@ -698,6 +698,7 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
         if (!geom::triangleCellRange(a, b, c, 1.0, res64, lo, hi) || !clip(lo, hi)) continue;
         const Plane plane = makePlane(a, b, c);
         const auto tri = static_cast<std::uint32_t>(id);
+        const DistPrim prim = vdbPrim(id);  // index space, for the distances below
         walkCells(plane, halfCell * plane.l1, 1.0, 0.5, lo, hi, [&](const std::int64_t* cell) {
           const std::uint32_t li = local(cell);
           if (s.state[li] == 0) {
@@ -712,7 +713,7 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
                                        halfCell, a, b, c)) {
             s.state[li] |= kOn;
             s.minOn[li] = std::min(s.minOn[li], tri);
-            if (pieces.empty()) updateKey(vdbPrim(id), cell, li);
+            if (pieces.empty()) updateKey(prim, cell, li);
           }
         });
       }

@@ -324,9 +324,8 @@ Error LodController::evaluate(const Camera& camera, const Frame* previous, doubl
   }
 
   // 2. Calibration. A recalibration for a new fov or a switch between the two projections in
-  // the same image (a zoom, or a cut) happens
-  // while the object is on screen: lambda ramps from the value being drawn (the filter's
-  // restart with slew). The first frame, the first after a minimum-boundary frame and a new
+  // the same image (a zoom, or a cut) happens while the object is on screen: lambda ramps from
+  // the value being drawn (the filter's restart with slew). The first frame, the first after a minimum-boundary frame and a new
   // image size have nothing on screen at this size to pop from: they take the calibrated value
   // at once. A calibrated level may be left at once, by the filter's and by Eq. 5's dwell.
   const bool sizeChanged = camera.width != last_width_ || camera.height != last_height_;
