@@ -111,7 +111,9 @@ void printHelp() {
             "  -q, --quiet             no summary on stderr\n"
       "  -h, --help              this help\n"
       "Exit codes: 0 ok, 1 bad arguments, 2 file not readable or output not writable, 3 invalid\n"
-      ".svo, scene or keyframe file, 4 render failed, 6 interrupted.\n",
+      ".svo, scene or keyframe file, 4 render failed, 5 unsupported here (--backend gl without an\n"
+      "OpenGL 4.5 context, a GPU limit), 6 interrupted. A runtime call's failure maps by its code\n"
+      "(docs/RUNTIME.md \"Errors\").\n",
       svo::cli::cameraPathFileHelp());
 }
 
@@ -251,8 +253,9 @@ int runScene(const SceneRun& r) {
   runtime::Scene scene;
   runtime::SceneFileInfo info;
   if (runtime::Error e = runtime::loadSceneFile(r.scene, &scene, &info, /*fullValidation=*/true); e) {
-    cli::error(e.message);
-    return e.code == runtime::ErrorCode::IoError ? cli::kExitIoError : cli::kExitInvalidInput;
+    // What stops an open is the file, not a flag: exit 3 (or 2 unreadable, 4 out of memory).
+    if (e.code == runtime::ErrorCode::InvalidArgument) e.code = runtime::ErrorCode::InvalidFile;
+    return cli::fail(e);
   }
   if (scene.instanceCount() == 0) {
     cli::error(r.scene + ": the scene has no instances");
@@ -291,10 +294,7 @@ int runScene(const SceneRun& r) {
   if (r.backend == "gl") {
     runtime::Error why;
     renderer = runtime::gl::makeGlSceneRenderer({}, &why);
-    if (!renderer) {
-      cli::error("--backend gl: " + why.message);
-      return cli::kExitRuntimeError;
-    }
+    if (!renderer) return cli::fail(why, "--backend gl: ");
   }
 #endif
   if (!renderer) renderer = runtime::makeCpuSceneRenderer();
@@ -329,18 +329,14 @@ int runScene(const SceneRun& r) {
     } else if (r.autoLod) {
       if (runtime::Error e = sceneLod.evaluate(scene, cam, havePrev ? &prevStats : nullptr, &so.lambdas, &lodStats,
                                                havePrev && reuse ? &prevFrame : nullptr);
-          e) {
-        cli::error(r.scene + ": LOD evaluation failed: " + e.message);
-        return cli::kExitRuntimeError;
-      }
+          e)
+        return cli::fail(e, r.scene + ": LOD evaluation failed: ");
     }
     Frame f;
     runtime::SceneStats st;
     if (r.samples == 1) {
-      if (runtime::Error e = runtime::renderSceneToFrame(*renderer, scene, runtime::cameraBasis(cam), so, &f, &st); e) {
-        cli::error(r.scene + ": render failed: " + e.message);
-        return cli::kExitRuntimeError;
-      }
+      if (runtime::Error e = runtime::renderSceneToFrame(*renderer, scene, runtime::cameraBasis(cam), so, &f, &st); e)
+        return cli::fail(e, r.scene + ": render failed: ");
     } else {
       Camera big = cam;
       big.width = cam.width * r.samples;
@@ -350,14 +346,10 @@ int runScene(const SceneRun& r) {
       runtime::SceneRenderOptions bo = so;
       bo.base.want_depth = so.base.want_depth || so.base.want_ids;
       Frame bf;
-      if (runtime::Error e = runtime::renderSceneToFrame(*renderer, scene, runtime::cameraBasis(big), bo, &bf, &st); e) {
-        cli::error(r.scene + ": render failed: " + e.message);
-        return cli::kExitRuntimeError;
-      }
-      if (std::string e = runtime::boxFilterFrame(bf, r.samples, so.base.max_threads, &f).message; !e.empty()) {
-        cli::error(r.scene + ": render failed: " + e);
-        return cli::kExitRuntimeError;
-      }
+      if (runtime::Error e = runtime::renderSceneToFrame(*renderer, scene, runtime::cameraBasis(big), bo, &bf, &st); e)
+        return cli::fail(e, r.scene + ": render failed: ");
+      if (runtime::Error e = runtime::boxFilterFrame(bf, r.samples, so.base.max_threads, &f); e)
+        return cli::fail(e, r.scene + ": render failed: ");
       if (!so.base.want_depth) f.depth.clear();
       f.stats.render_ms = st.total.render_ms;
     }
@@ -619,8 +611,9 @@ int main(int argc, char** argv) {
   // Always the full validation: the renderers follow child and fade indices, which only the
   // full pass proves in bounds (one linear pass, small next to a render).
   if (runtime::Error e = runtime::SvoObject::open(file, &obj, /*fullValidation=*/true)) {
-    cli::error(e.message);
-    return e.code == runtime::ErrorCode::IoError ? cli::kExitIoError : cli::kExitInvalidInput;
+    // What stops an open is the file, not a flag: exit 3 (or 2 unreadable, 4 out of memory).
+    if (e.code == runtime::ErrorCode::InvalidArgument) e.code = runtime::ErrorCode::InvalidFile;
+    return cli::fail(e);
   }
   const double finest = static_cast<double>(obj.finestLevel());
   for (double l : {haveLod ? lod : 0.0, lodFrom, lodTo})
@@ -667,10 +660,7 @@ int main(int argc, char** argv) {
     if (!glPipeline.empty()) runtime::gl::parsePipeline(glPipeline, &go.pipeline);
     runtime::Error why;
     glRenderer = runtime::gl::GlRenderer::create(go, &why);
-    if (!glRenderer) {
-      cli::error("--backend gl: " + why.message);
-      return cli::kExitRuntimeError;
-    }
+    if (!glRenderer) return cli::fail(why, "--backend gl: ");
     active = glRenderer.get();
   }
 #endif
@@ -701,17 +691,12 @@ int main(int argc, char** argv) {
       if (std::string e = runtime::nodeLodFor(obj, lodParams, cam, &opt.node_lod).message; !e.empty())
         return cli::usageError("--granularity node: " + e);
     } else if (autoLod) {
-      if (std::string e = lodController.evaluate(cam, havePrev ? &prev : nullptr, &opt.lambda, &lodStats).message;
-          !e.empty()) {
-        cli::error(file + ": LOD evaluation failed: " + e);
-        return cli::kExitRuntimeError;
-      }
+      if (runtime::Error e = lodController.evaluate(cam, havePrev ? &prev : nullptr, &opt.lambda, &lodStats); e)
+        return cli::fail(e, file + ": LOD evaluation failed: ");
     }
     Frame f;
-    if (std::string e = runtime::renderSupersampled(renderer, obj, cam, opt, samples, &f).message; !e.empty()) {
-      cli::error(file + ": render failed: " + e);
-      return cli::kExitRuntimeError;
-    }
+    if (runtime::Error e = runtime::renderSupersampled(renderer, obj, cam, opt, samples, &f); e)
+      return cli::fail(e, file + ": render failed: ");
     std::string err;
     const std::string co = frameName(output, sequence, k), de = frameName(depthOut, sequence, k);
     const std::string id = frameName(idsOut, sequence, k);

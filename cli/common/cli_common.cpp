@@ -86,6 +86,26 @@ int usageError(std::string_view msg) {
   return kExitInvalidArguments;
 }
 
+int exitCodeFor(const runtime::Error& e) {
+  switch (e.code) {
+    case runtime::ErrorCode::Ok: return kExitOk;
+    case runtime::ErrorCode::InvalidArgument: return kExitInvalidArguments;
+    case runtime::ErrorCode::IoError: return kExitIoError;
+    case runtime::ErrorCode::InvalidFile: return kExitInvalidInput;
+    case runtime::ErrorCode::Unsupported: return kExitUnsupported;
+    case runtime::ErrorCode::BackendFailure:
+    case runtime::ErrorCode::OutOfMemory: return kExitRuntimeError;
+  }
+  return kExitRuntimeError;  // a code added later: still a failure
+}
+
+int fail(const runtime::Error& e, std::string_view prefix) {
+  const std::string msg = std::string(prefix) + e.message;
+  if (e.code == runtime::ErrorCode::InvalidArgument) return usageError(msg);
+  error(msg);
+  return exitCodeFor(e);
+}
+
 bool parseInt(std::string_view s, long long minValue, long long maxValue, long long* out) {
   std::string str(s);
   if (str.empty() || str.find_first_not_of("+-0123456789") != std::string::npos) return false;

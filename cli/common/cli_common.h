@@ -7,6 +7,7 @@
 #include "svo/format/up_axis.h"
 
 #include "svo/runtime/camera_path.h"
+#include "svo/runtime/error.h"
 #include "svo/runtime/renderer.h"
 
 #include <atomic>
@@ -40,6 +41,14 @@ void warning(std::string_view msg);
 void info(std::string_view msg);
 // Prints "<tool> error: <msg>\nSee '<tool> --help'." and returns kExitInvalidArguments.
 int usageError(std::string_view msg);
+
+// The exit code of a failed runtime call, by its code (README.md "Exit codes"): InvalidArgument
+// kExitInvalidArguments, IoError kExitIoError, InvalidFile kExitInvalidInput, Unsupported
+// kExitUnsupported, BackendFailure and OutOfMemory kExitRuntimeError; Ok is kExitOk.
+int exitCodeFor(const runtime::Error& e);
+// Reports a failed runtime call as "<tool> error: <prefix><message>" (an InvalidArgument one as
+// usageError does, with the "See --help" line) and returns exitCodeFor(e).
+int fail(const runtime::Error& e, std::string_view prefix = {});
 
 // Strict parsers: the whole string must be a number in range; false otherwise.
 bool parseInt(std::string_view s, long long minValue, long long maxValue, long long* out);

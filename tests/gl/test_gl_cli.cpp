@@ -105,7 +105,8 @@ TEST(GlCli, NodeGranularityOnTheComputePipeline) {
 }
 
 // Without any EGL vendor (an empty glvnd vendor list) no context can be created: svo-render
-// --backend gl says so and exits with code 4 (runtime), writes no image, and the CPU backend
+// --backend gl says so and exits with code 5 (unsupported: the context's ErrorCode::Unsupported
+// through cli::exitCodeFor; it was 4 before the CLIs mapped codes), writes no image, and the CPU backend
 // in the same environment still renders.
 TEST(GlCli, NoContextIsAClearError) {
   if (!std::ifstream(tool()).good()) GTEST_SKIP() << "svo-render not built";
@@ -118,7 +119,7 @@ TEST(GlCli, NoContextIsAClearError) {
       env + tool() + " " + in + " -o " + out + " --width 32 --height 24 --backend gl >/dev/null 2>" + err;
   const int st = std::system(cmd.c_str());
   ASSERT_TRUE(WIFEXITED(st));
-  EXPECT_EQ(WEXITSTATUS(st), 4);
+  EXPECT_EQ(WEXITSTATUS(st), 5);
   const std::vector<char> msg = slurp(err);
   const std::string text(msg.begin(), msg.end());
   EXPECT_EQ(text.rfind("svo-render error: --backend gl: ", 0), 0u) << text;
