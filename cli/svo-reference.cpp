@@ -201,10 +201,7 @@ int main(int argc, char** argv) {
                                      : pathFlag.builtin ? runtime::pathCamera(camera, ref.bounds(), pathFlag.path, k, n, upAxis)
                                                         : camera;
     if (std::string e = runtime::validateCamera(frameCam).message; !e.empty()) return cli::usageError("camera: " + e);
-    if (std::string e = ref.render(frameCam, opt, &f); !e.empty()) {
-      cli::error(file + ": " + e);
-      return cli::kExitRuntimeError;
-    }
+    if (runtime::Error e = ref.render(frameCam, opt, &f)) return cli::fail(e, file + ": ");
     const int W = static_cast<int>(f.width), H = static_cast<int>(f.height);
     const std::string co = sequence ? cli::numberedName(output, k) : output;
     const std::string de = depthOut.empty() ? "" : sequence ? cli::numberedName(depthOut, k) : depthOut;

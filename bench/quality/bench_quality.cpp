@@ -307,7 +307,11 @@ int main(int argc, char** argv) {
     if (obj.hasSlabs()) shapes.push_back({runtime::VoxelShape::Cube, "svo_cube_"});
     for (std::uint32_t k = 0; k < cameras; ++k) {
       const runtime::Camera cam = dollyCamera(camT(k));
-      full.render(cam, ro, &rmesh[k]);
+      if (runtime::Error e = full.render(cam, ro, &rmesh[k])) {
+        std::fprintf(stderr, "bench_quality error: mesh reference: %s\n", e.message.c_str());
+        rc = 4;
+        return;
+      }
       // SVO, discrete levels.
       for (const ShapeRun& sr : shapes) {
         for (std::uint32_t l = 0; l <= finest; ++l) {
@@ -337,7 +341,13 @@ int main(int argc, char** argv) {
       std::vector<std::vector<std::string>> lodRows;
       for (std::size_t s = 0; s < chain.size(); ++s) {
         runtime::Frame f;
-        const double ms = timed(runs, [&] { lods[s].render(cam, ro, &f); });
+        runtime::Error failed;
+        const double ms = timed(runs, [&] { failed = lods[s].render(cam, ro, &f); });
+        if (failed) {
+          std::fprintf(stderr, "bench_quality error: mesh LOD step %zu: %s\n", s, failed.message.c_str());
+          rc = 4;
+          return;
+        }
         std::vector<std::string> row = {name, "mesh_lod", std::to_string(s), fmt(ms), std::to_string(chain[s].triangles)};
         errors(f, rmesh[k], &row);
         row.push_back(std::to_string(k));

@@ -217,12 +217,12 @@ int main(int argc, char** argv) {
     svoRun(op, &paperMs);
     {
       const double t0 = now();
-      mref.render(cam, ro, &mf);
+      if (runtime::Error e = mref.render(cam, ro, &mf); e && renderError.ok()) renderError = std::move(e);
       if (r > 0) meshMs.push_back(now() - t0);
       meshCovered = mf.stats.pixels_covered;
     }
     const double t0 = now();
-    mref.render(cam, roAll, &mf);
+    if (runtime::Error e = mref.render(cam, roAll, &mf); e && renderError.ok()) renderError = std::move(e);
     if (r > 0) meshAllMs.push_back(now() - t0);
   }
   if (renderError) {

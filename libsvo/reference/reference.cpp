@@ -142,12 +142,12 @@ Error MeshReference::load(const std::string& path, MeshReference* out) {
   return Error::ok();
 }
 
-std::string MeshReference::render(const runtime::Camera& camera, const ReferenceOptions& options,
-                                  runtime::Frame* frame) const {
+runtime::Error MeshReference::render(const runtime::Camera& camera, const ReferenceOptions& options,
+                                     runtime::Frame* frame) const {
   const auto start = std::chrono::steady_clock::now();
-  if (!impl_) return "the mesh reference is empty";
-  if (std::string e = runtime::validateCamera(camera).message; !e.empty()) return e;
-  if (std::string e = runtime::validateShading(options.shading).message; !e.empty()) return e;
+  if (!impl_) return runtime::Error::make(runtime::ErrorCode::InvalidArgument, "the mesh reference is empty");
+  if (runtime::Error e = runtime::validateCamera(camera)) return e;
+  if (runtime::Error e = runtime::validateShading(options.shading)) return e;
   const runtime::CameraBasis basis = runtime::cameraBasis(camera);
   const std::uint32_t W = camera.width, H = camera.height;
   const std::size_t n = static_cast<std::size_t>(W) * H;

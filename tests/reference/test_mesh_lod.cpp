@@ -105,13 +105,13 @@ TEST(MeshLodChain, CoarserLodsRenderFartherFromTheFullMesh) {
   ASSERT_FALSE(MeshReference::build(chain[0].scene, &full));
   const runtime::Camera cam = runtime::defaultCamera(full.bounds(), 160, 120);
   runtime::Frame ref;
-  ASSERT_EQ(full.render(cam, ReferenceOptions{}, &ref), "");
+  ASSERT_EQ(full.render(cam, ReferenceOptions{}, &ref).message, "");
   MeshReference l1, last;
   ASSERT_FALSE(MeshReference::build(chain[1].scene, &l1));
   ASSERT_FALSE(MeshReference::build(chain.back().scene, &last));
   runtime::Frame f1, fl;
-  ASSERT_EQ(l1.render(cam, ReferenceOptions{}, &f1), "");
-  ASSERT_EQ(last.render(cam, ReferenceOptions{}, &fl), "");
+  ASSERT_EQ(l1.render(cam, ReferenceOptions{}, &f1).message, "");
+  ASSERT_EQ(last.render(cam, ReferenceOptions{}, &fl).message, "");
   EXPECT_GT(runtime::psnrSrgb(ref, f1), runtime::psnrSrgb(ref, fl));
 }
 

@@ -47,7 +47,7 @@ TEST(MeshReference, PixelCentresDepthAndShadingOnAQuad) {
   cam.fov_deg = 90.0;
   cam.width = cam.height = 8;
   runtime::Frame f;
-  ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &f), "");
+  ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &f).message, "");
   std::uint8_t lit[3];
   runtime::Shader(runtime::Shading{}, runtime::cameraBasis(cam)).shade(glm::vec3(1.0f), glm::vec3(0, 0, 1),
                                                                       glm::vec3(0, 0, -1), lit);
@@ -90,7 +90,7 @@ TEST(MeshReference, SameSilhouetteAsTheSvoOfACube) {
   cam.fov_deg = 90.0;
   cam.width = cam.height = 16;
   runtime::Frame fm, fs;
-  ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &fm), "");
+  ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &fm).message, "");
   runtime::RenderOptions ro;
   ro.lambda = obj.finestLevel();
   ro.transition = runtime::Transition::Discrete;
@@ -128,7 +128,7 @@ void compareWithSvo(const bake::Scene& scene, std::uint32_t res, double* iou, do
   const glm::dvec3 axis = cam.eye - cam.target;
   cam.eye = cam.target + glm::length(axis) * glm::normalize(glm::dvec3(0.5, 0.4, 1.0));
   runtime::Frame fm, fs;
-  ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &fm), "");
+  ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &fm).message, "");
   runtime::RenderOptions ro;
   ro.lambda = obj.finestLevel();
   ro.transition = runtime::Transition::Discrete;
@@ -160,8 +160,8 @@ TEST(MeshReference, DeterministicForAnyThreadCount) {
   ReferenceOptions one, all;
   one.max_threads = 1;
   runtime::Frame a, b;
-  ASSERT_EQ(ref.render(cam, one, &a), "");
-  ASSERT_EQ(ref.render(cam, all, &b), "");
+  ASSERT_EQ(ref.render(cam, one, &a).message, "");
+  ASSERT_EQ(ref.render(cam, all, &b).message, "");
   EXPECT_EQ(a.color, b.color);
   EXPECT_EQ(a.depth, b.depth);
   EXPECT_EQ(a.ids, b.ids);
@@ -192,8 +192,8 @@ TEST(MeshReference, CullingOutsideTheBoundsChangesNoPixel) {
     ReferenceOptions culled, every;
     every.cull_outside_bounds = false;
     runtime::Frame a, b;
-    ASSERT_EQ(ref->render(cam, culled, &a), "");
-    ASSERT_EQ(ref->render(cam, every, &b), "");
+    ASSERT_EQ(ref->render(cam, culled, &a).message, "");
+    ASSERT_EQ(ref->render(cam, every, &b).message, "");
     EXPECT_GT(a.stats.pixels_covered, 300u);
     EXPECT_EQ(a.color, b.color);
     EXPECT_EQ(a.depth, b.depth);
@@ -211,8 +211,8 @@ TEST(MeshReference, FaceNormalsShadeFlat) {
   ReferenceOptions flat;
   flat.normals = NormalSource::Face;
   runtime::Frame s, f;
-  ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &s), "");
-  ASSERT_EQ(ref.render(cam, flat, &f), "");
+  ASSERT_EQ(ref.render(cam, ReferenceOptions{}, &s).message, "");
+  ASSERT_EQ(ref.render(cam, flat, &f).message, "");
   EXPECT_EQ(s.coverage, f.coverage);
   std::map<std::uint32_t, std::set<std::uint32_t>> colours;  // triangle -> colours seen
   for (std::size_t p = 0; p < f.ids.size(); ++p)
@@ -251,9 +251,9 @@ TEST(MeshReference, InsideOfAnOpenSurfaceIsLitLikeTheOutside) {
   ReferenceOptions two, one;
   one.shading.two_sided = false;
   runtime::Frame o2, i2, o1;
-  ASSERT_EQ(out.render(cam, two, &o2), "");
-  ASSERT_EQ(in.render(cam, two, &i2), "");
-  ASSERT_EQ(out.render(cam, one, &o1), "");
+  ASSERT_EQ(out.render(cam, two, &o2).message, "");
+  ASSERT_EQ(in.render(cam, two, &i2).message, "");
+  ASSERT_EQ(out.render(cam, one, &o1).message, "");
   EXPECT_EQ(o2.coverage, i2.coverage);
   EXPECT_EQ(o2.color, i2.color) << "two-sided: the normals' orientation does not matter";
   std::uint8_t ambient[3];
@@ -316,15 +316,17 @@ TEST(MeshReference, Errors) {
   runtime::Camera cam;
   cam.width = 0;
   runtime::Frame f;
-  EXPECT_NE(ref.render(cam, ReferenceOptions{}, &f), "");
+  EXPECT_NE(ref.render(cam, ReferenceOptions{}, &f).message, "");
   cam = runtime::Camera{};
   ReferenceOptions dark;
   dark.shading.mode = runtime::LightMode::World;
   dark.shading.light = glm::vec3(0.0f);
-  EXPECT_EQ(ref.render(cam, dark, &f), "light direction must be finite and non-zero, with a length between 1e-15 and 1e15");
-  EXPECT_EQ(ref.render(cam, ReferenceOptions{}, &f), "");
+  const svo::runtime::Error why = ref.render(cam, dark, &f);
+  EXPECT_EQ(why.code, svo::runtime::ErrorCode::InvalidArgument);
+  EXPECT_EQ(why.message, "light direction must be finite and non-zero, with a length between 1e-15 and 1e15");
+  EXPECT_EQ(ref.render(cam, ReferenceOptions{}, &f).message, "");
   MeshReference none;
-  EXPECT_NE(none.render(runtime::Camera{}, ReferenceOptions{}, &f), "");
+  EXPECT_NE(none.render(runtime::Camera{}, ReferenceOptions{}, &f).message, "");
 }
 
 TEST(MeshReference, LoadsEveryFormatThroughTheImporter) {
@@ -342,8 +344,8 @@ TEST(MeshReference, LoadsEveryFormatThroughTheImporter) {
   ReferenceOptions flat;
   flat.normals = NormalSource::Face;
   runtime::Frame fa, fb;
-  ASSERT_EQ(a.render(cam, flat, &fa), "");
-  ASSERT_EQ(b.render(cam, flat, &fb), "");
+  ASSERT_EQ(a.render(cam, flat, &fa).message, "");
+  ASSERT_EQ(b.render(cam, flat, &fb).message, "");
   EXPECT_GT(fa.stats.pixels_covered, 150u);  // 214 px measured
   EXPECT_GT(coverageIoU(fa, fb), 0.98);
 }

@@ -68,7 +68,7 @@ TEST(SvoReferenceCli, ImageIsTheLibrarysAndAgreesWithSvoRender) {
   MeshReference ref;
   ASSERT_FALSE(MeshReference::load(kWuson, &ref));
   runtime::Frame lib;
-  ASSERT_EQ(ref.render(runtime::defaultCamera(ref.bounds(), 160, 120), ReferenceOptions{}, &lib), "");
+  ASSERT_EQ(ref.render(runtime::defaultCamera(ref.bounds(), 160, 120), ReferenceOptions{}, &lib).message, "");
   EXPECT_EQ(cliFrame.color, lib.color) << "svo-reference = MeshReference::render from the default camera";
   {
     std::ifstream in(stats);
@@ -136,7 +136,7 @@ TEST(SvoReferenceCli, LightFlagsGiveTheLibrarysWorldLight) {
   ReferenceOptions ro;
   ro.shading = lit;
   runtime::Frame lib, cli, cliHead;
-  ASSERT_EQ(ref.render(cam, ro, &lib), "");
+  ASSERT_EQ(ref.render(cam, ro, &lib).message, "");
   ASSERT_TRUE(readPng(png, &cli));
   ASSERT_TRUE(readPng(head, &cliHead));
   EXPECT_GT(lib.stats.pixels_covered, 500u);
@@ -181,11 +181,11 @@ TEST(SvoReferenceCli, SequenceFollowsSvoRendersPath) {
       const std::string name = out.substr(0, out.size() - 4) + "_000" + std::to_string(k) + ".png";
       runtime::Frame cliFrame, lib;
       ASSERT_TRUE(readPng(name, &cliFrame)) << name;
-      ASSERT_EQ(ref.render(runtime::pathCamera(base, ref.bounds(), p, k, 5), ReferenceOptions{}, &lib), "");
+      ASSERT_EQ(ref.render(runtime::pathCamera(base, ref.bounds(), p, k, 5), ReferenceOptions{}, &lib).message, "");
       EXPECT_EQ(cliFrame.color, lib.color) << path << " frame " << k;
       if (std::string(path) == "dolly" && k == 4) {
         runtime::Frame framed;
-        ASSERT_EQ(ref.render(base, ReferenceOptions{}, &framed), "");
+        ASSERT_EQ(ref.render(base, ReferenceOptions{}, &framed).message, "");
         EXPECT_EQ(cliFrame.color, framed.color) << "the dolly ends at the framing distance";
       }
       std::remove(name.c_str());
@@ -300,7 +300,7 @@ TEST(SvoReferenceCli, KeyframePathFileGivesSvoRendersCameras) {
     runtime::Frame cli, lib, svoF;
     ASSERT_TRUE(readPng(refFrame, &cli)) << refFrame;
     ASSERT_TRUE(readPng(svoFrame, &svoF)) << svoFrame;
-    ASSERT_EQ(ref.render(path.camera(k), ReferenceOptions{}, &lib), "");
+    ASSERT_EQ(ref.render(path.camera(k), ReferenceOptions{}, &lib).message, "");
     EXPECT_EQ(cli.color, lib.color) << "frame " << k;
     EXPECT_GT(lib.stats.pixels_covered, 100u) << "frame " << k;
     // Measured: IoU 0.78 .. 0.84 over the six frames (64^3 voxels on a 64x48 image).

@@ -86,7 +86,7 @@ Coverage measure(const std::string& name, const bake::Scene& scene, std::uint32_
   runtime::Camera cam = runtime::frontCamera(ref.bounds(), 320, 240);
   cam.eye = cam.target + glm::length(cam.eye - cam.target) * glm::normalize(dir);
   runtime::Frame fm, fs, fc;
-  EXPECT_EQ(ref.render(cam, ReferenceOptions{}, &fm), "");
+  EXPECT_EQ(ref.render(cam, ReferenceOptions{}, &fm).message, "");
   runtime::RenderOptions ro;
   ro.lambda = obj.finestLevel();
   EXPECT_EQ(runtime::CpuRenderer().render(obj, cam, ro, &fs).message, "");

@@ -31,6 +31,7 @@
 #include "svo/bake/error.h"
 #include "svo/bake/scene.h"
 #include "svo/runtime/camera.h"
+#include "svo/runtime/error.h"
 #include "svo/runtime/renderer.h"
 
 #include <array>
@@ -89,10 +90,11 @@ class MeshReference {
   // runtime::defaultCamera(bounds(), ...) frames the mesh exactly as svo-render frames its .svo.
   runtime::Bounds bounds() const;
 
-  // Renders the mesh seen by `camera`; see the header comment. Returns an empty string, or why
-  // nothing was rendered (invalid camera or shading, runtime::validateShading; empty reference).
-  std::string render(const runtime::Camera& camera, const ReferenceOptions& options,
-                     runtime::Frame* frame) const;
+  // Renders the mesh seen by `camera`; see the header comment. The runtime renderers' error type
+  // (runtime/error.h), so a reference stands beside them: InvalidArgument when nothing was
+  // rendered (an invalid camera or shading, runtime::validateShading; an empty reference).
+  runtime::Error render(const runtime::Camera& camera, const ReferenceOptions& options,
+                        runtime::Frame* frame) const;
 
   // Closest point of the mesh to `p` (world units), exact (double precision on the float
   // vertices). Ties go to the lowest (part, triangle), the voxelizer's tie rule.
