@@ -67,7 +67,7 @@ void printHelp() {
       svo::cli::cameraFlagsHelp(), svo::cli::shadingFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
   std::printf(
-      "Scenes (--scene SCENE.json; every flag above and below applies, except cross-fade):\n"
+      "Scenes (--scene SCENE.json; every flag above and below applies):\n"
       "  --scene FILE.json       render the scene's instances instead of one FILE; the default\n"
       "                          camera frames the whole scene (its up axis: the first object's)\n"
       "  --budget-voxels N       scene budget: voxels drawn per frame, detail distributed across\n"
@@ -235,9 +235,9 @@ std::string sceneStatsJson(const Frame& f, const runtime::SceneStats& st, const 
   for (std::size_t i = 0; i < st.instances.size(); ++i) {
     const runtime::InstanceStats& is = st.instances[i];
     std::snprintf(buf, sizeof buf,
-                  "%s{\"id\":%u,\"handle\":%u,\"lambda\":%.9g,\"drawn_level\":%u,\"culled\":%s,"
+                  "%s{\"id\":%u,\"handle\":%u,\"lambda\":%.9g,\"weight\":%.9g,\"drawn_level\":%u,\"culled\":%s,"
                   "\"pixels_covered\":%llu,\"voxels_drawn\":%llu,\"nodes_visited\":%llu}",
-                  i ? "," : "", is.user_id, is.handle, is.lambda, is.drawn_level, is.culled ? "true" : "false",
+                  i ? "," : "", is.user_id, is.handle, is.lambda, is.weight, is.drawn_level, is.culled ? "true" : "false",
                   static_cast<unsigned long long>(is.pixels_covered), static_cast<unsigned long long>(is.voxels_drawn),
                   static_cast<unsigned long long>(is.nodes_visited));
     extra += buf;
@@ -534,8 +534,6 @@ int main(int argc, char** argv) {
     if (!file.empty()) return cli::usageError("give either a .svo FILE or --scene, not both");
     if (budget && (haveFrom || haveLod)) return cli::usageError("--budget-voxels/--budget-ms choose lambda themselves (they imply --lod auto); drop --lod");
     if (budget) autoLod = true;
-    if (opt.transition == runtime::Transition::CrossFade)
-      return cli::usageError("--transition cross-fade is not available for scenes (paper, center or discrete)");
     if (!glPipeline.empty()) return cli::usageError("--gl-pipeline does not apply to --scene (the GL scene renderer rasterizes)");
     if (!instanceIdsOut.empty() && cli::lowerExt(instanceIdsOut) != ".raw" && cli::lowerExt(instanceIdsOut) != ".png")
       return cli::usageError("--instance-ids must name a .png or .raw file");

@@ -450,6 +450,8 @@ Error validateTargets(const RenderTargets& t, const CameraBasis& basis) {
     return Error::make(ErrorCode::InvalidArgument, "node id stride is less than the target width");
   if (t.coverage && t.coverage_stride < t.width)
     return Error::make(ErrorCode::InvalidArgument, "coverage stride is less than the target width");
+  if (t.instance_handles && t.instance_handle_stride < t.width)
+    return Error::make(ErrorCode::InvalidArgument, "instance handle stride is less than the target width");
   const Rect vp = viewportOf(t);
   if (vp.w != basis.width || vp.h != basis.height)
     return Error::make(ErrorCode::InvalidArgument, "viewport " + std::to_string(vp.w) + "x" + std::to_string(vp.h) +

@@ -191,6 +191,7 @@ class CpuSceneRenderer final : public SceneRenderer {
   std::vector<detail::NodeCx> nodes_;    // node granularity: per such instance, its NodeCx
   Bvh bvh_;
   std::vector<std::uint64_t> distinct_;  // the frame's voxel keys, each tile's own distinct ones
+  SceneCrossFadeScratch xfade_;          // Transition::CrossFade's two passes
 };
 
 Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
@@ -201,8 +202,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   if (Error e = validateTargets(targets, view)) return e;
   if (Error e = validateShading(base.shading)) return e;
   if (base.transition == Transition::CrossFade)
-    return Error::make(ErrorCode::Unsupported,
-                       "the cross-fade transition is not available for scenes (use paper, center or discrete)");
+    return renderSceneCrossFade(*this, scene, view, options, targets, stats, &xfade_);
   if (base.node_lod.enabled)
     return Error::make(ErrorCode::InvalidArgument,
                        "scenes take node-granular LOD per instance (SceneRenderOptions::node_lods), not in base");
@@ -472,6 +472,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         std::uint32_t* iptr = nullptr;
         std::uint32_t* nptr = nullptr;
         std::uint8_t* vptr = nullptr;
+        std::uint32_t* hptr = nullptr;
         float stored = 0.0f;
         float tBound = 0.0f;
       };
@@ -484,6 +485,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         p->iptr = targets.instance_ids ? targets.instance_ids + ty * targets.instance_id_stride + tx : nullptr;
         p->nptr = targets.node_ids ? targets.node_ids + ty * targets.node_id_stride + tx : nullptr;
         p->vptr = targets.coverage ? targets.coverage + ty * targets.coverage_stride + tx : nullptr;
+        p->hptr = targets.instance_handles ? targets.instance_handles + ty * targets.instance_handle_stride + tx : nullptr;
         if (targets.clear) {
           if (p->cptr) {
             for (int ch = 0; ch < 3; ++ch) p->cptr[ch] = base.background[ch];
@@ -493,6 +495,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
           if (p->iptr) *p->iptr = 0;
           if (p->nptr) *p->nptr = 0;
           if (p->vptr) *p->vptr = 0;
+          if (p->hptr) *p->hptr = kInvalidHandle;
         }
         if (cands.empty()) return false;
         p->stored = p->dptr ? *p->dptr : farValue;
@@ -518,6 +521,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         if (p.iptr) *p.iptr = insts_[drawn_[bestDrawn]].rec->user_id;
         if (p.nptr) *p.nptr = best.id;
         if (p.vptr) *p.vptr = 1;
+        if (p.hptr) *p.hptr = insts_[drawn_[bestDrawn]].handle;
         if (wantKeys) {
           if (tileKeys.empty() || tileKeys.back() != best.key) tileKeys.push_back(best.key);
           if (!tilePixels.empty() && tilePixels.back().first == bestDrawn) ++tilePixels.back().second;
@@ -800,6 +804,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
     is.handle = in.handle;
     is.user_id = in.rec->user_id;
     is.lambda = in.lambda;
+    is.weight = in.cx.lod.weight;
     is.drawn_level = in.cx.lod.drawn_level;
     is.culled = in.culled;
     const std::uint32_t di = drawnIndexOf[i];

@@ -655,8 +655,8 @@ TEST(SceneTargets, RejectsBadTargetsAndOptions) {
   so.lambdas = {-1.0};
   EXPECT_EQ(r->renderScene(s, basis, so, t, nullptr).code, ErrorCode::InvalidArgument);
   so.lambdas.clear();
-  so.base.transition = Transition::CrossFade;
-  EXPECT_EQ(r->renderScene(s, basis, so, t, nullptr).code, ErrorCode::Unsupported);
+  so.base.transition = Transition::CrossFade;  // scenes cross-fade (test_scene_cross_fade.cpp)
+  EXPECT_TRUE(r->renderScene(s, basis, so, t, nullptr).ok());
   so.base.transition = Transition::Paper;
   std::vector<float> depth(32 * 32);
   t.depth = depth.data();

@@ -348,6 +348,7 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     is.handle = h;
     is.user_id = rec.user_id;
     is.lambda = lambda;
+    is.weight = lod.weight;
     is.drawn_level = lod.drawn_level;
 
     const CameraBasis ob = objectBasis(view, rec.to_object);

@@ -55,6 +55,10 @@ class GlTargetSceneRenderer final : public SceneRenderer {
   void releaseTargets();
 
   std::mutex mutex_;
+  // Transition::CrossFade: renderSceneCrossFade's scratch, guarded apart from mutex_ (its two
+  // passes come back into renderScene, which takes mutex_).
+  std::mutex xfadeMutex_;
+  SceneCrossFadeScratch xfade_;
   std::unique_ptr<GlContext> ctx_;
   std::unique_ptr<GlSceneRenderer> scene_;
   bool check_errors_ = false;
@@ -158,14 +162,16 @@ Error GlTargetSceneRenderer::resize(std::uint32_t w, std::uint32_t h) {
 
 Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
                                          const RenderTargets& targets, SceneStats* stats) {
+  if (options.base.transition == Transition::CrossFade) {
+    // Two discrete renders through this renderer, blended on the CPU (scene.h).
+    std::lock_guard<std::mutex> lock(xfadeMutex_);
+    return renderSceneCrossFade(*this, scene, view, options, targets, stats, &xfade_);
+  }
   const auto start = std::chrono::steady_clock::now();
   std::lock_guard<std::mutex> lock(mutex_);
   // ---- Checks before anything is drawn or written (the rest are GlSceneRenderer's) ----
   if (Error e = validateBasis(view)) return e;
   if (Error e = validateTargets(targets, view)) return e;
-  if (options.base.transition == Transition::CrossFade)
-    return Error::make(ErrorCode::Unsupported,
-                       "the cross-fade transition is not available for scenes (use paper, center or discrete)");
   if (options.base.node_lod.enabled || !options.node_lods.empty())
     return Error::make(ErrorCode::Unsupported,
                        "node-granular LOD is drawn by the CPU renderers only (not the GL scene renderer)");
@@ -240,6 +246,8 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
       std::uint32_t* iptr = targets.instance_ids ? targets.instance_ids + ty * targets.instance_id_stride + tx : nullptr;
       std::uint32_t* nptr = targets.node_ids ? targets.node_ids + ty * targets.node_id_stride + tx : nullptr;
       std::uint8_t* vptr = targets.coverage ? targets.coverage + ty * targets.coverage_stride + tx : nullptr;
+      std::uint32_t* hptr =
+          targets.instance_handles ? targets.instance_handles + ty * targets.instance_handle_stride + tx : nullptr;
       if (targets.clear) {
         if (cptr) {
           for (int ch = 0; ch < 3; ++ch) cptr[ch] = bg[ch];
@@ -249,6 +257,7 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
         if (iptr) *iptr = 0;
         if (nptr) *nptr = 0;
         if (vptr) *vptr = 0;
+        if (hptr) *hptr = kInvalidHandle;
       }
       const std::size_t g = row + static_cast<std::size_t>(x);
       const std::uint32_t handle1 = handleKey_[2 * g];
@@ -264,6 +273,7 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
       if (iptr) *iptr = user_[g];
       if (nptr) *nptr = node_[g];
       if (vptr) *vptr = 1;
+      if (hptr) *hptr = handle1 - 1;
       keys_[static_cast<std::size_t>(y) * W + static_cast<std::size_t>(x)] =
           (static_cast<std::uint64_t>(handle1) << 32) | handleKey_[2 * g + 1];
     }

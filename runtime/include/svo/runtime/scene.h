@@ -158,6 +158,11 @@ struct RenderTargets {
   std::size_t node_id_stride = 0;
   std::uint8_t* coverage = nullptr;       // set to 1 where a node is drawn (untouched elsewhere)
   std::size_t coverage_stride = 0;
+  // The InstanceHandle of the instance drawn (untouched elsewhere; a clear writes
+  // kInvalidHandle). Unlike user ids, handles are unique: the scene cross-fade reads them to
+  // give each pixel its instance's weight.
+  std::uint32_t* instance_handles = nullptr;
+  std::size_t instance_handle_stride = 0;
   Rect viewport;           // w = h = 0: the whole surface
   Rect scissor;            // w = h = 0: no scissor
   // Clear the viewport∩scissor first (colour to background, depth to the far value of the
@@ -191,6 +196,7 @@ struct InstanceStats {
   InstanceHandle handle = kInvalidHandle;
   std::uint32_t user_id = 0;
   double lambda = 0.0;
+  double weight = 0.0;               // w of lambda's split (renderer.h LodSplit) for the transition drawn
   std::uint32_t drawn_level = 0;
   bool culled = false;               // outside the view: not traced
   std::uint64_t pixels_covered = 0;  // pixels this instance won (after the depth test)
@@ -222,10 +228,60 @@ class SceneRenderer {
   virtual ~SceneRenderer() = default;
   virtual const char* name() const = 0;
   // Draws every visible instance of `scene` seen by `view` into `targets`. Deterministic for
-  // any thread count. Stats optional.
+  // any thread count. Stats optional. options.base.transition CrossFade: renderSceneCrossFade
+  // below (the backends forward to it).
   virtual Error renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
                             const RenderTargets& targets, SceneStats* stats) = 0;
 };
+
+// ---- Transition::CrossFade for scenes ---------------------------------------------------------
+// The single-object cross-fade (renderer.h, renderCrossFade) with one weight per instance.
+// Instance h has lambda_h = L_h + w_h (its SceneRenderOptions::lambdas entry or base.lambda,
+// clamped to its object's finest level; w_h = 0 at the finest level). Two discrete scene
+// renders through `backend` (transition Discrete, rounding Floor), each composited over its
+// own copy of the targets' pixels (viewport ∩ scissor ∩ surface; after the clear when
+// targets.clear), so each sees the application's depth and colour as a plain render would:
+//   A: every instance at level L_h;
+//   B: every instance with w_h > 0 at L_h + 1, the others at L_h (as in A).
+// Per pixel, where A or B drew a voxel (after the depth test):
+//  - the pixel's instance is that of the nearer of the two hits (view depth; A on a tie), or
+//    of the only pass that drew; w = that instance's w_h;
+//  - colour = round((1 - w) * C_A + w * C_B) per sRGB8 channel, C_X being pass X's result,
+//    i.e. its voxel's colour or, where X drew nothing, what the pixel held before (so a
+//    voxel covered by one level only fades into the application's colour, the background
+//    after a clear: renderCrossFade's rule); RGBA8 alpha 255;
+//  - depth (when written: targets.depth_write) the nearer hit's; coverage 1;
+//  - instance id, node id and instance handle those of the dominant pass, B for w >= 0.5 and
+//    A below, where it drew, else the other's.
+// Pixels where neither drew keep their values (cleared ones after a clear). A pixel that shows
+// the same instance in both passes is exactly the single-object cross-fade of that instance;
+// where the two passes show different instances (one instance's level-L silhouette over
+// another), the nearer one's weight is used, and such pixels can step by up to the other's
+// transition when the nearer instance crosses a whole level (docs/RUNTIME.md, "Cross-fade in
+// scenes"). With no instance in transition (every w_h = 0) it is one plain discrete render
+// into the targets. Node-granular LOD (node_lods) is refused (InvalidArgument), as for objects.
+// Stats: per instance its own lambda and w_h, drawn_level B's, culled when culled in both,
+// nodes_visited the sum of both passes, voxels_drawn too for an instance that fades (as
+// renderCrossFade sums; one that does not drew the same boxes twice and counts them once),
+// pixels_covered the pixels whose instance (rule above) it is; total: the passes' sums of
+// rays, nodes, beam nodes and BVH nodes, voxels_drawn the instances' sum, pixels_covered the
+// pixels either drew,
+// lambda/level/weight/drawn_level of the first instance, render_ms of the whole call.
+// `backend` must write RenderTargets::instance_handles (the CPU and GL scene renderers do).
+// Errors (as renderScene's, or a pass's) leave the targets untouched: the passes draw only
+// into `scratch`, which the caller keeps between calls (buffers the size of the region, grown
+// and never shrunk: no allocation per call once warm). One scratch per concurrent call.
+struct SceneCrossFadeScratch {
+  std::vector<std::uint8_t> color[2], coverage[2];
+  std::vector<float> depth[2];
+  std::vector<std::uint32_t> instance_ids[2], node_ids[2], handles[2];
+  std::vector<float> weight;              // per handle
+  std::vector<double> lambdas[2];         // per handle, the passes' levels
+  std::vector<std::uint64_t> pixels;      // per handle
+};
+Error renderSceneCrossFade(SceneRenderer& backend, const Scene& scene, const CameraBasis& view,
+                           const SceneRenderOptions& options, const RenderTargets& targets, SceneStats* stats,
+                           SceneCrossFadeScratch* scratch);
 
 // The CPU ray tracer for scenes (cpu_renderer.h's traversal per object). Keeps scratch between
 // calls (BVH, per-instance contexts, voxel keys), so one CpuSceneRenderer should not be used

@@ -78,8 +78,13 @@ class GlSceneRenderer {
 
   // Draws every visible instance of `scene` seen by `view` into `targets` with the current
   // context. `view` needs a window-depth row (proj_zz / proj_zw: a camera with near > 0, or
-  // basisFromMatrices). options.base.transition Paper, Center or Discrete (CrossFade blends
-  // two images: Unsupported here); options.lambdas per instance handle, else base.lambda,
+  // basisFromMatrices). options.base.transition Paper, Center or Discrete. CrossFade is
+  // Unsupported here: each of its two passes must composite over the framebuffer's ORIGINAL
+  // colour and depth and the blend weight comes from the instance each pixel shows, so it
+  // would need copies of the application's attachments (any format, renderbuffers and MSAA
+  // included), two id passes and a blend pass writing back through the application's depth
+  // state; makeGlSceneRenderer below does it on CPU buffers (scene.h renderSceneCrossFade).
+  // options.lambdas per instance handle, else base.lambda,
   // clamped to each object's finest level. Colour is written as the CPU's sRGB8 bytes (b/255
   // into the attachment, GL_FRAMEBUFFER_SRGB off during the call, so an RGBA8 or SRGB8_ALPHA8
   // attachment holds exactly the CPU's bytes), alpha 1. Each object is uploaded once on first
@@ -121,7 +126,9 @@ class GlSceneRenderer {
 // wherever both find the same nearest box per pixel (docs/GL.md lists where they can differ).
 // Stats: as the CPU's (pixels_covered and voxels_drawn per instance from the read-back keys,
 // same definitions), except nodes_visited (boxes submitted) and bvh_nodes_visited (0).
-// Views without a window-depth row (near 0) are fine; Transition::CrossFade is Unsupported.
+// Views without a window-depth row (near 0) are fine. RenderTargets::instance_handles is
+// written too; Transition::CrossFade is scene.h's renderSceneCrossFade: two discrete passes
+// through this renderer into its own scratch copies of the region, blended on the CPU.
 struct GlSceneRendererOptions {
   ContextOptions context;
   GlSceneOptions scene;
