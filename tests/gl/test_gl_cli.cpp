@@ -158,4 +158,20 @@ TEST(GlCli, SceneBackendGlMatchesCpu) {
   EXPECT_GT(covered, 200u);
   EXPECT_LE(differ, 96u * 64u / 200u);  // <= 0.5% of pixels (0 on llvmpipe)
   EXPECT_EQ(run(common + " --backend gl --gl-pipeline raster -o " + dir + "sx.png"), 1);
+
+  // The cross-fade (two passes through either backend, blended on the CPU): the same ids.
+  const std::string fade = common + " --transition cross-fade";
+  ASSERT_EQ(run(fade + " -o " + dir + "fc.png --instance-ids " + dir + "fc.raw"), 0);
+  ASSERT_EQ(run(fade + " --backend gl -o " + dir + "fg.png --instance-ids " + dir + "fg.raw"), 0);
+  const std::vector<char> c = slurp(dir + "fc.raw"), g = slurp(dir + "fg.raw");
+  ASSERT_EQ(c.size(), a.size());
+  ASSERT_EQ(g.size(), a.size());
+  differ = covered = 0;
+  for (std::size_t i = 0; i < c.size(); i += 4) {
+    differ += std::memcmp(&c[i], &g[i], 4) != 0 ? 1 : 0;
+    covered += c[i] != 0 ? 1 : 0;
+  }
+  EXPECT_GT(covered, 200u);
+  EXPECT_LE(differ, 96u * 64u / 200u);
+  EXPECT_TRUE(std::ifstream(dir + "fg.png").good());
 }

@@ -2,8 +2,8 @@
 // ids and statistics as the CPU scene renderer through renderSceneToFrame on a scene of
 // several instances (rotations, non-uniform scale, a mirror, two objects, one instance off
 // screen), the same composite over pre-filled colour and depth buffers (window and linear
-// depth, viewport, scissor, strides, RGBA8, depth_write off), and clean refusals that write
-// nothing.
+// depth, viewport, scissor, strides, RGBA8, depth_write off), the same scene cross-fade, and
+// clean refusals that write nothing.
 #include "gl_test_util.h"
 #include "svo/runtime/gl/gl_scene_renderer.h"
 #include "svo/runtime/scene.h"
@@ -347,6 +347,100 @@ TEST(GlSceneTargets, CompositesOverPrefilledBuffersLikeTheCpu) {
   }
 }
 
+// Transition::CrossFade (scene.h renderSceneCrossFade, two passes through the GL renderer):
+// the CPU's frames and statistics at per-instance lambdas (some fading, one at w = 0, one at
+// its finest level), through renderSceneToFrame and over pre-filled buffers.
+TEST(GlSceneTargets, CrossFadeMatchesTheCpu) {
+  SVO_GL_SCENE_OR_SKIP(gl);
+  TestScene s;
+  makeScene(&s);
+  std::unique_ptr<SceneRenderer> cpu = makeCpuSceneRenderer();
+  Camera cam = sceneCamera();
+  SceneRenderOptions o;
+  o.base.transition = Transition::CrossFade;
+  o.base.want_depth = true;
+  o.base.want_ids = true;
+  o.lambdas = {3.25, 2.5, 4.0, 3.7, 5.0, 1.6};
+  {
+    Frame gf, cf;
+    SceneStats gs, cs;
+    Error e = renderSceneToFrame(*gl, s.scene, cameraBasis(cam), o, &gf, &gs);
+    ASSERT_TRUE(e.ok()) << e.message;
+    e = renderSceneToFrame(*cpu, s.scene, cameraBasis(cam), o, &cf, &cs);
+    ASSERT_TRUE(e.ok()) << e.message;
+    const FrameDiff d = compareFrames(gf, cf);
+    std::printf("cross-fade: %llu covered; differences: %llu coverage, %llu colour, %llu depth, %llu instance id, "
+                "%llu node id\n",
+                static_cast<unsigned long long>(d.covered), static_cast<unsigned long long>(d.coverage),
+                static_cast<unsigned long long>(d.color), static_cast<unsigned long long>(d.depth),
+                static_cast<unsigned long long>(d.instance), static_cast<unsigned long long>(d.node));
+    const double n = static_cast<double>(kW) * kH;
+    EXPECT_GT(d.covered, 3000u);
+    EXPECT_LE(static_cast<double>(d.coverage), 0.002 * n);
+    EXPECT_LE(static_cast<double>(d.color), 0.005 * n);
+    EXPECT_LE(static_cast<double>(d.depth), 0.002 * n);
+    EXPECT_LE(static_cast<double>(d.instance), 0.002 * n);
+    EXPECT_LE(static_cast<double>(d.node), 0.005 * n);
+    ASSERT_EQ(gs.instances.size(), cs.instances.size());
+    for (std::size_t i = 0; i < cs.instances.size(); ++i) {
+      const InstanceStats& a = gs.instances[i];
+      const InstanceStats& b = cs.instances[i];
+      EXPECT_EQ(a.handle, b.handle);
+      EXPECT_EQ(a.lambda, b.lambda);
+      EXPECT_EQ(a.weight, b.weight);
+      EXPECT_EQ(a.drawn_level, b.drawn_level);
+      EXPECT_LE(std::llabs(static_cast<long long>(a.pixels_covered) - static_cast<long long>(b.pixels_covered)),
+                static_cast<long long>(d.coverage + d.instance));
+      EXPECT_LE(std::llabs(static_cast<long long>(a.voxels_drawn) - static_cast<long long>(b.voxels_drawn)),
+                static_cast<long long>(2 * d.node));
+    }
+    EXPECT_EQ(gs.total.rays, cs.total.rays);
+    EXPECT_EQ(gs.total.weight, cs.total.weight);
+  }
+  {
+    // Over pre-filled buffers: window depth, a depth ramp hiding part of each instance.
+    cam.near_depth = 0.5;
+    cam.far_depth = 30.0;
+    const CameraBasis view = cameraBasis(cam);
+    auto fill = [&](std::uint32_t x, std::uint32_t) {
+      return windowDepth(view, 3.2f + 2.2f * static_cast<float>(x) / Surface::kSW, ClipDepth::NegativeOneToOne);
+    };
+    Surface g(fill), q(fill);
+    const Surface before(fill);
+    RenderTargets tg = g.targets(), tq = q.targets();
+    tg.depth_mode = tq.depth_mode = DepthMode::Window;
+    SceneStats gs, cs;
+    Error e = gl->renderScene(s.scene, view, o, tg, &gs);
+    ASSERT_TRUE(e.ok()) << e.message;
+    e = cpu->renderScene(s.scene, view, o, tq, &cs);
+    ASSERT_TRUE(e.ok()) << e.message;
+    const std::uint64_t dc = differ(g.color, q.color), dd = differ(g.depth, q.depth), di = differ(g.inst, q.inst),
+                        dn = differ(g.node, q.node), dv = differ(g.coverage, q.coverage);
+    const std::uint64_t changed = differ(before.coverage, q.coverage);
+    std::printf("cross-fade over pre-filled buffers: %llu pixels drawn by the CPU; differences: %llu colour bytes, "
+                "%llu depth, %llu instance id, %llu node id, %llu coverage\n",
+                static_cast<unsigned long long>(changed), static_cast<unsigned long long>(dc),
+                static_cast<unsigned long long>(dd), static_cast<unsigned long long>(di),
+                static_cast<unsigned long long>(dn), static_cast<unsigned long long>(dv));
+    const double n = static_cast<double>(kW) * kH;
+    EXPECT_GT(changed, 1000u);
+    EXPECT_LT(changed, static_cast<std::uint64_t>(kW) * kH * 0.6);
+    EXPECT_LE(static_cast<double>(dv), 0.002 * n);
+    EXPECT_LE(static_cast<double>(di), 0.002 * n);
+    EXPECT_LE(static_cast<double>(dn), 0.005 * n);
+    EXPECT_LE(static_cast<double>(dd), 0.002 * n);
+    EXPECT_LE(static_cast<double>(dc), 4 * 0.005 * n);
+    for (std::uint32_t y = 0; y < Surface::kSH; ++y)
+      for (std::uint32_t x = 0; x < Surface::kSW; ++x) {
+        const bool inside = x >= 30 && x < 23 + kW && y >= 9 && y < 9 + kH;
+        if (inside) continue;
+        const std::size_t i = static_cast<std::size_t>(y) * Surface::kStride + x;
+        ASSERT_EQ(g.coverage[i], 7) << x << "," << y;
+        ASSERT_EQ(g.depth[i], before.depth[i]) << x << "," << y;
+      }
+  }
+}
+
 // Refusals: an error naming the reason, and nothing written.
 TEST(GlSceneTargets, BadInputIsRefusedAndWritesNothing) {
   SVO_GL_SCENE_OR_SKIP(gl);
@@ -382,11 +476,14 @@ TEST(GlSceneTargets, BadInputIsRefusedAndWritesNothing) {
     EXPECT_NE(e.message.find("window depth"), std::string::npos) << e.message;
   }
   {
+    // The cross-fade's checks come before its passes draw anything.
     SceneRenderOptions o;
     o.base.transition = Transition::CrossFade;
+    o.lambdas.assign(s.scene.instanceSlots(), 2.5);
+    o.lambdas[2] = std::numeric_limits<double>::infinity();
     const Error e = gl->renderScene(s.scene, view, o, g.targets(), nullptr);
-    EXPECT_EQ(e.code, ErrorCode::Unsupported);
-    EXPECT_NE(e.message.find("cross-fade"), std::string::npos) << e.message;
+    EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+    EXPECT_NE(e.message.find("lambda"), std::string::npos) << e.message;
   }
   {
     SceneRenderOptions o;
