@@ -483,6 +483,34 @@ TEST_F(SvoRender, SceneBudgetCutsVoxelsAndAutoLodRunsPerInstance) {
   EXPECT_TRUE(exists(dir() + "cut_0011.png"));
 }
 
+// --transition cross-fade with --scene (renderSceneCrossFade): an image and per-instance
+// weights; at an integer lambda the discrete floor render's bytes; with --lod auto, a budget
+// and a sequence.
+TEST_F(SvoRender, SceneCrossFade) {
+  const std::string scene = writeTestScene(dir());
+  const std::string out = dir() + "xfade.png", st = dir() + "xfade.json";
+  std::string err;
+  const std::string common = "--scene " + scene + " --width 120 --height 60 ";
+  ASSERT_EQ(run(common + "--transition cross-fade --lod 3.25 -o " + out + " --stats " + st, &err), 0) << err;
+  ASSERT_TRUE(exists(out));
+  const std::string js = readAll(st);
+  EXPECT_NE(js.find("\"transition\":\"cross-fade\""), std::string::npos) << js;
+  EXPECT_NE(js.find("\"id\":8,\"handle\":1,\"lambda\":3.25,\"weight\":0.25,\"drawn_level\":4"), std::string::npos) << js;
+  // Different from both discrete levels, and at w = 0 the discrete render itself.
+  ASSERT_EQ(run(common + "--transition discrete --rounding floor --lod 3 -o " + dir() + "xd3.png", &err), 0) << err;
+  ASSERT_EQ(run(common + "--transition cross-fade --lod 3 -o " + dir() + "xf3.png", &err), 0) << err;
+  EXPECT_EQ(readAll(dir() + "xd3.png"), readAll(dir() + "xf3.png"));
+  EXPECT_NE(readAll(out), readAll(dir() + "xd3.png"));
+  ASSERT_EQ(run(common + "--transition cross-fade --budget-voxels 400 --frames 3 -o " + dir() + "xb.png --stats " +
+                    dir() + "xb.json",
+                &err),
+            0)
+      << err;
+  EXPECT_TRUE(exists(dir() + "xb_0002.png"));
+  EXPECT_NE(readAll(dir() + "xb.json").find("\"budget_voxels\":400"), std::string::npos);
+  EXPECT_TRUE(temporaries(dir()).empty());
+}
+
 TEST_F(SvoRender, SceneRejectsBadInputWithoutOutput) {
   const std::string scene = writeTestScene(dir());
   const std::string out = dir() + "bad_scene.png";
@@ -498,7 +526,6 @@ TEST_F(SvoRender, SceneRejectsBadInputWithoutOutput) {
   EXPECT_EQ(run("--scene " + scene + " " + sphere() + " -o " + out, &err), 1);
   EXPECT_EQ(run(sphere() + " --budget-voxels 100 -o " + out, &err), 1);
   EXPECT_NE(err.find("--scene"), std::string::npos) << err;
-  EXPECT_EQ(run("--scene " + scene + " --transition cross-fade -o " + out, &err), 1);
   EXPECT_EQ(run("--scene " + scene + " --ssaa 2 --instance-ids " + dir() + "i.raw -o " + out, &err), 1);
   EXPECT_EQ(run("--scene " + scene + " --budget-voxels 100 --lod 2 -o " + out, &err), 1);
   EXPECT_EQ(run("--scene " + scene + " --budget-voxels 0 -o " + out, &err), 1);
