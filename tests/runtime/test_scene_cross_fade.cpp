@@ -336,6 +336,104 @@ TEST(SceneCrossFade, CompositesEachPassOverTheOriginalTargets) {
   }
 }
 
+// Two instances overlapping in the image at different weights, into cleared targets: each pixel
+// blends the two discrete passes with the weight of the instance whose hit is nearer, and takes
+// ids from the dominant pass of that weight (scene.h); pixels where the passes show different
+// instances exist, so the rule is exercised.
+TEST(SceneCrossFade, OverlappingInstancesTakeTheNearerHitsWeight) {
+  Scene s;
+  ObjectHandle o;
+  ASSERT_FALSE(s.addObject(sphere(), &o));
+  ASSERT_FALSE(s.addInstance(o, Transform{}, 31, nullptr));
+  ASSERT_FALSE(s.addInstance(o, Transform::translation(-1, 0.5f, -2), 32, nullptr));
+  const Camera cam = nearCamera();
+  const CameraBasis view = cameraBasis(cam);
+  const std::uint32_t W = cam.width, H = cam.height;
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  const float weights[2] = {0.375f, 0.625f};
+  struct Buffers {
+    std::vector<std::uint8_t> color, cover;
+    std::vector<float> depth;
+    std::vector<std::uint32_t> inst, node, hand;
+    RenderTargets targets(std::uint32_t w, std::uint32_t h) {
+      const std::size_t k = static_cast<std::size_t>(w) * h;
+      color.assign(3 * k, 0);
+      cover.assign(k, 0);
+      depth.assign(k, 0.0f);
+      inst.assign(k, 0);
+      node.assign(k, 0);
+      hand.assign(k, 0);
+      RenderTargets t;
+      t.width = w;
+      t.height = h;
+      t.color = color.data();
+      t.color_stride = 3 * w;
+      t.depth = depth.data();
+      t.depth_stride = w;
+      t.instance_ids = inst.data();
+      t.instance_id_stride = w;
+      t.node_ids = node.data();
+      t.node_id_stride = w;
+      t.coverage = cover.data();
+      t.coverage_stride = w;
+      t.instance_handles = hand.data();
+      t.instance_handle_stride = w;
+      t.clear = true;
+      return t;
+    }
+  };
+  Buffers fade, A, B;
+  auto r = makeCpuSceneRenderer();
+  SceneRenderOptions so;
+  so.base = options(0.0, Transition::CrossFade);
+  so.lambdas = {3.375, 4.625};
+  SceneStats st;
+  ASSERT_FALSE(r->renderScene(s, view, so, fade.targets(W, H), &st));
+  so.base = options(0.0, Transition::Discrete);
+  so.base.rounding = Rounding::Floor;
+  so.lambdas = {3.0, 4.0};
+  ASSERT_FALSE(r->renderScene(s, view, so, A.targets(W, H), nullptr));
+  so.lambdas = {4.0, 5.0};
+  ASSERT_FALSE(r->renderScene(s, view, so, B.targets(W, H), nullptr));
+  std::size_t mixed = 0, drawn[2] = {0, 0};
+  std::uint64_t pixels[2] = {0, 0};
+  for (std::size_t p = 0; p < n; ++p) {
+    const bool ca = A.cover[p] != 0, cb = B.cover[p] != 0;
+    if (!ca && !cb) {
+      ASSERT_EQ(fade.cover[p], 0);
+      ASSERT_EQ(fade.hand[p], kInvalidHandle);
+      for (int c = 0; c < 3; ++c) ASSERT_EQ(fade.color[3 * p + c], options(0, Transition::Paper).background[c]);
+      continue;
+    }
+    const bool bNear = !ca || (cb && B.depth[p] < A.depth[p]);
+    const std::uint32_t h = bNear ? B.hand[p] : A.hand[p];
+    ASSERT_LT(h, 2u);
+    const float w = weights[h];
+    const Buffers& dom = w >= 0.5f ? (cb ? B : A) : (ca ? A : B);
+    for (int c = 0; c < 3; ++c)
+      ASSERT_EQ(fade.color[3 * p + c],
+                static_cast<std::uint8_t>(std::lround((1.0f - w) * A.color[3 * p + c] + w * B.color[3 * p + c])))
+          << p;
+    ASSERT_EQ(fade.depth[p], bNear ? B.depth[p] : A.depth[p]);
+    ASSERT_EQ(fade.inst[p], dom.inst[p]);
+    ASSERT_EQ(fade.node[p], dom.node[p]);
+    ASSERT_EQ(fade.hand[p], dom.hand[p]);
+    ASSERT_EQ(fade.cover[p], 1);
+    mixed += ca && cb && A.hand[p] != B.hand[p];
+    ++drawn[h];
+    ++pixels[h];
+  }
+  std::printf("overlap: %zu pixels of instance 0, %zu of instance 1, %zu where the passes show different instances\n",
+              drawn[0], drawn[1], mixed);
+  EXPECT_GT(drawn[0], 500u);
+  EXPECT_GT(drawn[1], 100u);
+  EXPECT_GT(mixed, 0u);
+  ASSERT_EQ(st.instances.size(), 2u);
+  EXPECT_EQ(st.instances[0].pixels_covered, pixels[0]);
+  EXPECT_EQ(st.instances[1].pixels_covered, pixels[1]);
+  EXPECT_EQ(st.total.pixels_covered, pixels[0] + pixels[1]);
+}
+
 // A 16-step lambda sweep across one level of a scene with two instances apart, the second half
 // a level ahead (it crosses a whole level mid-sweep): the cross-fade changes the image evenly
 // (continuity ratio C, MEASURE.md), discrete pops.
@@ -365,6 +463,33 @@ TEST(SceneCrossFade, LambdaSweepHasNoPop) {
   EXPECT_LT(cf, 1.3);
   EXPECT_GE(cf, 1.0);
   EXPECT_GT(sweepC(Transition::Discrete), 5.0);
+  // The same sweep with the instances overlapping in the image (OverlappingInstancesTakeThe-
+  // NearerHitsWeight's pair), the front one half a level ahead: it fades 3 -> 4 over the first
+  // eight steps and 4 -> 5 over the last eight, whose images differ less (steps about 0.0042
+  // against 0.0019), so C over all 16 is the ratio of the two rates, not a pop. Per half, C
+  // bounds the step where the front instance crosses level 4 (the last of the first half),
+  // where silhouette pixels over the other instance switch to its weight (scene.h).
+  Scene o2;
+  ASSERT_FALSE(o2.addObject(sphere(), &o));
+  ASSERT_FALSE(o2.addInstance(o, Transform{}, 1, nullptr));
+  ASSERT_FALSE(o2.addInstance(o, Transform::translation(-1, 0.5f, -2), 2, nullptr));
+  std::vector<double> steps;
+  auto at = [&](int k) {
+    const double l = 3.0 + std::min(k, 15) / 16.0 + (k == 16 ? 0.999 / 16.0 : 0.0);
+    return renderScene(o2, nearCamera(), options(0.0, Transition::CrossFade), {l + 0.5, l}).frame;
+  };
+  Frame prev = at(0);
+  for (int k = 1; k <= 16; ++k) {
+    Frame cur = at(k);
+    steps.push_back(meanAbsDiff(prev, cur));
+    prev = std::move(cur);
+  }
+  const double c1 = continuityRatio(std::vector<double>(steps.begin(), steps.begin() + 8));
+  const double c2 = continuityRatio(std::vector<double>(steps.begin() + 8, steps.end()));
+  std::printf("scene sweep, overlapping instances: C %.3f over all, %.3f and %.3f per half\n", continuityRatio(steps),
+              c1, c2);
+  EXPECT_LT(c1, 1.35);
+  EXPECT_LT(c2, 1.35);
 }
 
 // Refusals write nothing: node-granular LOD, a bad lambda list.
