@@ -41,7 +41,8 @@ std::uint8_t fadeDirection(std::uint32_t level, std::uint64_t parentCode, std::u
   return format::kFadeInPlace;
 }
 
-Error computeFadeDirections(const LevelCodes& codes, format::Tree* tree, Progress* progress) {
+Error computeFadeDirections(const LevelCodes& codes, format::Tree* tree, Progress* progress,
+                            std::size_t endLevel) {
   if (codes.size() != tree->levels.size() || codes.empty()) {
     return Error::make(ErrorCode::InvalidArgument, "level codes do not match the tree");
   }
@@ -53,7 +54,7 @@ Error computeFadeDirections(const LevelCodes& codes, format::Tree* tree, Progres
     }
   } guard{progress};
   const std::size_t levelCount = codes.size();
-  for (std::size_t l = 0; l + 1 < levelCount; ++l) {
+  for (std::size_t l = 0; l + 1 < levelCount && l < endLevel; ++l) {
     format::LevelData& ld = tree->levels[l];
     const std::vector<std::uint64_t>& nodes = codes[l];
     const std::vector<std::uint64_t>& child = codes[l + 1];

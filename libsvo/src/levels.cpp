@@ -87,46 +87,14 @@ NormalRule parentNormal(const Leaf* kids, std::size_t count, std::array<float, 3
   return r;
 }
 
-}  // namespace
-
-Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tree* tree,
-                  LevelCodes* codes, Progress* progress, std::vector<LevelNormalStats>* normalStats) {
-  if (resolution == 0 || (resolution & (resolution - 1)) != 0 || resolution > kMaxResolution) {
-    return Error::make(ErrorCode::InvalidArgument,
-                       "resolution " + std::to_string(resolution) + " is not a power of two");
-  }
-  std::uint32_t n = 0;
-  while ((1u << n) < resolution) ++n;
-  const std::uint64_t cells = static_cast<std::uint64_t>(resolution) * resolution * resolution;
-  for (std::size_t i = 0; i < leaves.size(); ++i) {
-    if (leaves[i].morton >= cells || (i > 0 && leaves[i].morton <= leaves[i - 1].morton)) {
-      return Error::make(ErrorCode::InvalidArgument,
-                         "leaf " + std::to_string(i) + " is out of the grid or out of order");
-    }
-  }
-  if (leaves.empty()) {
-    return Error::make(ErrorCode::InvalidArgument, "no leaf voxels to build levels from");
-  }
-  if (leaves.size() > format::kMaxNodesPerLevel) {
-    return Error::make(ErrorCode::OverBudget,
-                       std::to_string(leaves.size()) + " leaf voxels exceed the format's " +
-                           std::to_string(format::kMaxNodesPerLevel) + " nodes per level");
-  }
-  if (progress) progress->start("levels");
-  struct EndGuard {
-    Progress* p;
-    ~EndGuard() {
-      if (p) p->end();
-    }
-  } guard{progress};
-
-  tree->resolution = resolution;
-  tree->levels.assign(n + 1, format::LevelData{});
-  codes->assign(n + 1, {});
-  if (normalStats) normalStats->assign(n + 1, LevelNormalStats{});
-
-  // The current level in full precision (starts as the leaves themselves, moved in).
-  std::vector<Leaf> cur = std::move(leaves);
+// Levels `from` (the nodes in `cur`, sorted by code) up to `to`: the loop of buildLevels, shared
+// with the bricked bake's two halves (a brick's levels down to its root; the levels above the
+// bricks' roots), so every parent is computed by the same operations on the same values.
+// quantiseFrom: also write level `from`'s colours and normals (false: they are in the tree
+// already, only its codes are set). top (may be null) receives level `to` in full precision.
+Error buildRange(std::vector<Leaf> cur, std::uint32_t from, std::uint32_t to, bool quantiseFrom,
+                 format::Tree* tree, LevelCodes* codes, Progress* progress,
+                 std::vector<LevelNormalStats>* normalStats, std::vector<Leaf>* top) {
   auto quantise = [&](std::uint32_t l) {
     format::LevelData& ld = tree->levels[l];
     std::vector<std::uint64_t>& lc = (*codes)[l];
@@ -140,10 +108,16 @@ Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tr
       ld.normals[i] = format::encodeNormalOct16(cur[i].normal[0], cur[i].normal[1], cur[i].normal[2]);
     }
   };
-  quantise(n);
+  if (quantiseFrom) {
+    quantise(from);
+  } else {
+    std::vector<std::uint64_t>& lc = (*codes)[from];
+    lc.resize(cur.size());
+    for (std::size_t i = 0; i < cur.size(); ++i) lc[i] = cur[i].morton;
+  }
 
-  for (std::uint32_t l = n; l-- > 0;) {
-    if (progress && !progress->poll(static_cast<float>(n - l) / static_cast<float>(n))) {
+  for (std::uint32_t l = from; l-- > to;) {
+    if (progress && !progress->poll(static_cast<float>(from - l) / static_cast<float>(from - to))) {
       return Error::make(ErrorCode::Cancelled, "level building cancelled");
     }
     std::vector<Leaf> next;
@@ -176,7 +150,92 @@ Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tr
     std::vector<Leaf>().swap(next);
     quantise(l);
   }
+  if (top) *top = std::move(cur);
   return Error::ok();
+}
+
+std::uint32_t levelOf(std::uint32_t resolution) {
+  std::uint32_t n = 0;
+  while ((1u << n) < resolution) ++n;
+  return n;
+}
+
+bool validResolution(std::uint32_t resolution) {
+  return resolution != 0 && (resolution & (resolution - 1)) == 0 && resolution <= kMaxResolution;
+}
+
+}  // namespace
+
+Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tree* tree,
+                  LevelCodes* codes, Progress* progress, std::vector<LevelNormalStats>* normalStats,
+                  std::uint32_t topLevel, std::vector<Leaf>* top) {
+  if (!validResolution(resolution)) {
+    return Error::make(ErrorCode::InvalidArgument,
+                       "resolution " + std::to_string(resolution) + " is not a power of two");
+  }
+  const std::uint32_t n = levelOf(resolution);
+  if (topLevel > n) {
+    return Error::make(ErrorCode::InvalidArgument, "top level " + std::to_string(topLevel) +
+                                                       " is below the leaves' level " + std::to_string(n));
+  }
+  const std::uint64_t cells = static_cast<std::uint64_t>(resolution) * resolution * resolution;
+  for (std::size_t i = 0; i < leaves.size(); ++i) {
+    if (leaves[i].morton >= cells || (i > 0 && leaves[i].morton <= leaves[i - 1].morton)) {
+      return Error::make(ErrorCode::InvalidArgument,
+                         "leaf " + std::to_string(i) + " is out of the grid or out of order");
+    }
+  }
+  if (leaves.empty()) {
+    return Error::make(ErrorCode::InvalidArgument, "no leaf voxels to build levels from");
+  }
+  if (leaves.size() > format::kMaxNodesPerLevel) {
+    return Error::make(ErrorCode::OverBudget,
+                       std::to_string(leaves.size()) + " leaf voxels exceed the format's " +
+                           std::to_string(format::kMaxNodesPerLevel) + " nodes per level");
+  }
+  if (progress) progress->start("levels");
+  struct EndGuard {
+    Progress* p;
+    ~EndGuard() {
+      if (p) p->end();
+    }
+  } guard{progress};
+
+  tree->resolution = resolution;
+  tree->levels.assign(n + 1, format::LevelData{});
+  codes->assign(n + 1, {});
+  if (normalStats) normalStats->assign(n + 1, LevelNormalStats{});
+  // The current level in full precision (starts as the leaves themselves, moved in).
+  return buildRange(std::move(leaves), n, topLevel, true, tree, codes, progress, normalStats, top);
+}
+
+Error buildUpperLevels(std::vector<Leaf> nodes, std::uint32_t level, format::Tree* tree, LevelCodes* codes,
+                       Progress* progress, std::vector<LevelNormalStats>* normalStats) {
+  if (!validResolution(tree->resolution) || level > levelOf(tree->resolution) ||
+      tree->levels.size() != levelOf(tree->resolution) + 1 || codes->size() != tree->levels.size() ||
+      (normalStats && normalStats->size() != tree->levels.size())) {
+    return Error::make(ErrorCode::InvalidArgument, "tree, codes and level do not match");
+  }
+  const std::uint64_t limit = std::uint64_t{1} << (3 * level);
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    if (nodes[i].morton >= limit || (i > 0 && nodes[i].morton <= nodes[i - 1].morton)) {
+      return Error::make(ErrorCode::InvalidArgument,
+                         "node " + std::to_string(i) + " of level " + std::to_string(level) +
+                             " is out of the level or out of order");
+    }
+  }
+  if (nodes.empty() || nodes.size() != tree->levels[level].nodeCount()) {
+    return Error::make(ErrorCode::InvalidArgument, "level " + std::to_string(level) +
+                                                       ": the nodes do not match the tree");
+  }
+  if (progress) progress->start("levels");
+  struct EndGuard {
+    Progress* p;
+    ~EndGuard() {
+      if (p) p->end();
+    }
+  } guard{progress};
+  return buildRange(std::move(nodes), level, 0, false, tree, codes, progress, normalStats, nullptr);
 }
 
 }  // namespace svo::bake

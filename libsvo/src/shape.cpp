@@ -144,6 +144,53 @@ Triangles gridTriangles(const Scene& scene, const GridSpec& grid) {
   return t;
 }
 
+// Levels fromLevel-1 .. 0 from the children's shapes: the vertices of each child's cube ∩ slab,
+// projected on the parent's decoded normal. Children of a node are contiguous on the next level
+// (Morton order), so one pass per level. `finest` is the leaf level (for the node sizes).
+Error parentShapes(const LevelCodes& codes, format::Tree* tree, std::uint32_t fromLevel, ShapeStats* statsOut,
+                   Progress* progress) {
+  ShapeStats& stats = *statsOut;
+  const std::uint32_t finest = static_cast<std::uint32_t>(tree->levels.size() - 1);
+  std::vector<Vec3d> verts;
+  for (std::uint32_t l = fromLevel; l-- > 0;) {
+    if (progress && !progress->poll(0.9f + 0.1f * static_cast<float>(fromLevel - l) / static_cast<float>(fromLevel))) {
+      for (auto& d : tree->levels) d.slabs.clear();
+      return Error::make(ErrorCode::Cancelled, "shape computation cancelled");
+    }
+    const std::vector<std::uint64_t>& lc = codes[l];
+    const std::vector<std::uint64_t>& cc = codes[l + 1];
+    format::LevelData& ld = tree->levels[l];
+    const format::LevelData& cd = tree->levels[l + 1];
+    const double size = static_cast<double>(std::uint64_t{1} << (finest - l));
+    ld.slabs.resize(lc.size());
+    std::size_t j = 0;
+    for (std::size_t i = 0; i < lc.size(); ++i) {
+      std::uint32_t x, y, z;
+      geom::mortonDecode(lc[i], &x, &y, &z);
+      const Vec3d centre{(x + 0.5) * size, (y + 0.5) * size, (z + 0.5) * size};
+      const auto n = format::decodeNormalOct16(ld.normals[i]);
+      verts.clear();
+      for (; j < cc.size() && (cc[j] >> 3) == lc[i]; ++j) {
+        std::uint32_t cx, cy, cz;
+        geom::mortonDecode(cc[j], &cx, &cy, &cz);
+        const Vec3d childCentre{(cx + 0.5) * size / 2, (cy + 0.5) * size / 2, (cz + 0.5) * size / 2};
+        geom::slabPolytopeVertices(childCentre, size / 2, format::decodeNormalOct16(cd.normals[j]), cd.slabs[j], &verts);
+      }
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+      for (const Vec3d& v : verts) {
+        const double d = ((v[0] - centre[0]) * n[0] + (v[1] - centre[1]) * n[1] + (v[2] - centre[2]) * n[2]) / size;
+        lo = std::min(lo, d);
+        hi = std::max(hi, d);
+      }
+      const std::uint8_t s = lo <= hi ? format::encodeSlab(roundDown(lo), roundUp(hi)) : format::kSlabFull;
+      ld.slabs[i] = s;
+      if (s == format::kSlabFull) ++stats.full[l];
+      ++stats.half_codes[l][s & 7u];
+    }
+  }
+  return Error::ok();
+}
+
 }  // namespace
 
 Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& codes, format::Tree* tree,
@@ -275,49 +322,34 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
     }
   }
   stats.pairs = pairs;
-
-  // Coarser levels from the children's shapes: the vertices of each child's cube ∩ slab,
-  // projected on the parent's decoded normal. Children of a node are contiguous on the next
-  // level (Morton order), so one pass per level.
-  std::vector<Vec3d> verts;
-  for (std::uint32_t l = finest; l-- > 0;) {
-    if (progress && !progress->poll(0.9f + 0.1f * static_cast<float>(finest - l) / static_cast<float>(finest))) {
-      for (auto& d : tree->levels) d.slabs.clear();
-      return Error::make(ErrorCode::Cancelled, "shape computation cancelled");
-    }
-    const std::vector<std::uint64_t>& lc = codes[l];
-    const std::vector<std::uint64_t>& cc = codes[l + 1];
-    format::LevelData& ld = tree->levels[l];
-    const format::LevelData& cd = tree->levels[l + 1];
-    const double size = static_cast<double>(std::uint64_t{1} << (finest - l));
-    ld.slabs.resize(lc.size());
-    std::size_t j = 0;
-    for (std::size_t i = 0; i < lc.size(); ++i) {
-      std::uint32_t x, y, z;
-      geom::mortonDecode(lc[i], &x, &y, &z);
-      const Vec3d centre{(x + 0.5) * size, (y + 0.5) * size, (z + 0.5) * size};
-      const auto n = format::decodeNormalOct16(ld.normals[i]);
-      verts.clear();
-      for (; j < cc.size() && (cc[j] >> 3) == lc[i]; ++j) {
-        std::uint32_t cx, cy, cz;
-        geom::mortonDecode(cc[j], &cx, &cy, &cz);
-        const Vec3d childCentre{(cx + 0.5) * size / 2, (cy + 0.5) * size / 2, (cz + 0.5) * size / 2};
-        geom::slabPolytopeVertices(childCentre, size / 2, format::decodeNormalOct16(cd.normals[j]), cd.slabs[j], &verts);
-      }
-      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-      for (const Vec3d& v : verts) {
-        const double d = ((v[0] - centre[0]) * n[0] + (v[1] - centre[1]) * n[1] + (v[2] - centre[2]) * n[2]) / size;
-        lo = std::min(lo, d);
-        hi = std::max(hi, d);
-      }
-      const std::uint8_t s = lo <= hi ? format::encodeSlab(roundDown(lo), roundUp(hi)) : format::kSlabFull;
-      ld.slabs[i] = s;
-      if (s == format::kSlabFull) ++stats.full[l];
-      ++stats.half_codes[l][s & 7u];
-    }
-  }
+  if (Error e = parentShapes(codes, tree, finest, &stats, progress)) return e;
   if (statsOut) *statsOut = stats;
   return Error::ok();
+}
+
+Error computeParentShapes(const LevelCodes& codes, format::Tree* tree, std::uint32_t fromLevel, ShapeStats* stats,
+                          Progress* progress) {
+  const std::size_t levelCount = tree->levels.size();
+  if (codes.size() != levelCount || fromLevel >= levelCount || !stats || stats->full.size() != levelCount ||
+      stats->half_codes.size() != levelCount) {
+    return Error::make(ErrorCode::InvalidArgument, "level codes, stats or level do not match the tree");
+  }
+  for (std::size_t l = 0; l <= fromLevel; ++l) {
+    if (codes[l].size() != tree->levels[l].nodeCount()) {
+      return Error::make(ErrorCode::InvalidArgument, "level codes do not match the tree at level " + std::to_string(l));
+    }
+  }
+  if (tree->levels[fromLevel].slabs.size() != codes[fromLevel].size()) {
+    return Error::make(ErrorCode::InvalidArgument, "level " + std::to_string(fromLevel) + " has no slabs");
+  }
+  if (progress) progress->start("shape");
+  struct EndGuard {
+    Progress* p;
+    ~EndGuard() {
+      if (p) p->end();
+    }
+  } guard{progress};
+  return parentShapes(codes, tree, fromLevel, stats, progress);
 }
 
 }  // namespace svo::bake

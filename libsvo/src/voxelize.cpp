@@ -501,8 +501,12 @@ struct BrickScratch {
   std::vector<std::uint32_t> codes;
 };
 
-Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* progress,
-                 std::vector<Hit>& hits, VoxelizeStats* stats) {
+// Only the cells of the region [rlo, rhi] (inclusive, cells) are produced: every range is clipped
+// to it, so a cell of the region sees exactly the primitives it sees in a whole-grid run (the
+// bricked bake, svo/bake/brick.h, relies on this for identical bytes).
+Error directHits(const Soup& soup, std::int32_t res, double halfCell, const std::int64_t rlo[3],
+                 const std::int64_t rhi[3], Progress* progress, std::vector<Hit>& hits,
+                 VoxelizeStats* stats) {
   const std::size_t nTris = soup.tris.size();
   const auto res64 = static_cast<std::int64_t>(res);
   auto vdbPrim = [&](std::size_t t) {
@@ -544,7 +548,15 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
   }
   const std::int64_t B = std::int64_t{1} << brickBits;
 
-  auto primRange = [&](std::size_t id, std::int64_t lo[3], std::int64_t hi[3]) {
+  auto toRegion = [&](std::int64_t lo[3], std::int64_t hi[3]) {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::max(lo[k], rlo[k]);
+      hi[k] = std::min(hi[k], rhi[k]);
+      if (lo[k] > hi[k]) return false;
+    }
+    return true;
+  };
+  auto wholeRange = [&](std::size_t id, std::int64_t lo[3], std::int64_t hi[3]) {
     if (id >= nTris) return nearCellRange(pieces[id - nTris], res64, lo, hi);
     const auto& tv = soup.tris[id];
     std::int64_t olo[3], ohi[3];
@@ -558,6 +570,9 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
     }
     for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], olo[k]), hi[k] = std::max(hi[k], ohi[k]);
     return true;
+  };
+  auto primRange = [&](std::size_t id, std::int64_t lo[3], std::int64_t hi[3]) {
+    return wholeRange(id, lo, hi) && toRegion(lo, hi);
   };
   auto primPoints = [&](std::size_t id, Vec3d* a, Vec3d* b, Vec3d* c) {  // grid space
     if (id >= nTris) {
@@ -672,8 +687,8 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, Progress* 
       };
       auto clip = [&](std::int64_t lo[3], std::int64_t hi[3]) {
         for (int k = 0; k < 3; ++k) {
-          lo[k] = std::max(lo[k], base[k]);
-          hi[k] = std::min(hi[k], base[k] + B - 1);
+          lo[k] = std::max(lo[k], std::max(base[k], rlo[k]));
+          hi[k] = std::min(hi[k], std::min(base[k] + B - 1, rhi[k]));
           if (lo[k] > hi[k]) return false;
         }
         return true;
@@ -1058,14 +1073,34 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
   const auto res = static_cast<std::int32_t>(std::min<std::uint32_t>(grid.resolution, 1u << 30));
   const double halfCell = 0.5 + kOverlapEpsilon;
 
+  // The cells to produce: the whole grid, or VoxelizeOptions::region.
+  std::int64_t rlo[3], rhi[3];
+  for (int k = 0; k < 3; ++k) {
+    rlo[k] = 0;
+    rhi[k] = res - 1;
+    if (options.region) {
+      rlo[k] = std::max<std::int64_t>(rlo[k], options.region_lo[k]);
+      rhi[k] = std::min<std::int64_t>(rhi[k], options.region_hi[k]);
+    }
+  }
   const auto tSurface = std::chrono::steady_clock::now();
   const double cpuSurface = processCpuSeconds();
   std::vector<Hit> hits;
   if (options.mesh_to_volume) {
     if (Error e = meshToVolumeHits(soup, grid, res, halfCell, progress, hits, &stats)) return e;
+    if (options.region) {
+      // meshToVolume works on the whole grid: the region's cells are kept afterwards.
+      hits.erase(std::remove_if(hits.begin(), hits.end(), [&](const Hit& h) {
+                   std::uint32_t c[3];
+                   geom::mortonDecode(h.morton, &c[0], &c[1], &c[2]);
+                   for (int k = 0; k < 3; ++k)
+                     if (c[k] < rlo[k] || c[k] > rhi[k]) return true;
+                   return false;
+                 }), hits.end());
+    }
   } else {
     try {
-      if (Error e = directHits(soup, res, halfCell, progress, hits, &stats)) return e;
+      if (Error e = directHits(soup, res, halfCell, rlo, rhi, progress, hits, &stats)) return e;
     } catch (const std::bad_alloc&) {
       return Error::make(ErrorCode::OverBudget, "out of memory finding the surface cells");
     }

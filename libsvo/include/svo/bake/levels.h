@@ -59,14 +59,29 @@ struct LevelNormalStats {
 // normalStats (may be null) receives one LevelNormalStats per level.
 // Errors: InvalidArgument (unsorted or out-of-range leaves, bad resolution), OverBudget (a level
 // with more than format::kMaxNodesPerLevel nodes), Cancelled.
+// topLevel > 0 stops at that level (levels above it stay empty, as do their codes): the bricked
+// bake (svo/bake/brick.h) builds one brick's subtree so; `top` (may be null) then receives that
+// level's nodes in full precision, what the levels above are computed from.
 Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tree* tree,
                   LevelCodes* codes, Progress* progress,
-                  std::vector<LevelNormalStats>* normalStats = nullptr);
+                  std::vector<LevelNormalStats>* normalStats = nullptr, std::uint32_t topLevel = 0,
+                  std::vector<Leaf>* top = nullptr);
+
+// The levels above `level` of a tree whose levels level..N are set (tree->resolution,
+// tree->levels sized N+1, `codes` and normalStats sized N+1): `nodes` are level `level`'s nodes
+// in full precision (sorted by code, the same count as the tree's level), from which levels
+// level-1..0 (masks, colours, normals) and codes[0..level] are computed exactly as buildLevels
+// computes them. normalStats (may be null) is added to. Errors: InvalidArgument, Cancelled.
+Error buildUpperLevels(std::vector<Leaf> nodes, std::uint32_t level, format::Tree* tree, LevelCodes* codes,
+                       Progress* progress, std::vector<LevelNormalStats>* normalStats = nullptr);
 
 // Fills LevelData::fade of every non-leaf level of `tree` (see the top of this file), using
 // `codes` from buildLevels. Deterministic for any thread count (runs on the caller's TBB arena).
 // progress: start("redundant nodes"), poll, end(). Errors: InvalidArgument, Cancelled.
-Error computeFadeDirections(const LevelCodes& codes, format::Tree* tree, Progress* progress);
+// endLevel (default: all) limits the work to levels < endLevel; codes of deeper levels than
+// endLevel are then not read (the bricked bake's levels above its bricks).
+Error computeFadeDirections(const LevelCodes& codes, format::Tree* tree, Progress* progress,
+                            std::size_t endLevel = ~std::size_t{0});
 
 // The fade index of missing slot `slot` of the node with Morton code `parentCode` on level
 // `level`, whose child mask is `mask`; `childCodes` = sorted codes of level level+1.

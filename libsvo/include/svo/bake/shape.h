@@ -52,6 +52,13 @@ struct ShapeStats {
 Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& codes,
                     format::Tree* tree, ShapeStats* stats, Progress* progress);
 
+// The coarser half of computeShapes alone: the slabs of levels fromLevel-1 .. 0 from level
+// fromLevel's (set, with its normals and codes; codes[0..fromLevel] must match the tree). The
+// bricked bake (svo/bake/brick.h) computes the levels above its bricks' roots so. `stats` (sized
+// like the tree's levels) is added to. Errors: InvalidArgument, Cancelled.
+Error computeParentShapes(const LevelCodes& codes, format::Tree* tree, std::uint32_t fromLevel, ShapeStats* stats,
+                          Progress* progress);
+
 namespace geom {
 // Clips triangle (a, b, c) to the closed box [lo, hi] (per axis). Writes the polygon's vertices
 // (at most 9) to out and returns their count; 0 when the triangle misses the box.

@@ -115,6 +115,13 @@ struct VoxelizeOptions {
   // Find the surface cells through OpenVDB meshToVolume (the previous method, same output,
   // several times slower) instead of directly per triangle. For benchmarks and tests.
   bool mesh_to_volume = false;
+  // Produce only the cells of the box [region_lo, region_hi] (cells, inclusive per axis), each
+  // exactly as a whole-grid run would (same on/off, same attribute triangle): the bricked bake
+  // (svo/bake/brick.h) voxelizes one brick at a time this way. Every triangle of the scene is
+  // still read (those whose reach misses the region cost one range test each).
+  bool region = false;
+  std::array<std::uint32_t, 3> region_lo{0, 0, 0};
+  std::array<std::uint32_t, 3> region_hi{0, 0, 0};
 };
 
 // Voxelizes the scene's surface on `grid` (see the top of this file). `out` receives the on

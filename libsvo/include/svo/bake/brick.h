@@ -1,0 +1,135 @@
+// svo/bake/brick.h
+// Brief: the bricked bake (issue 19): the grid cut into bricks, each voxelized and built into its
+// levels alone, then merged bottom-up into the one tree, byte-identical to bake()'s.
+//
+// Bricks: a brick is the subtree under one node of level B (the brick level, 0 = the whole grid):
+// the cells [b * S, (b + 1) * S) per axis, S = resolution >> B, b the node's coordinates; bricks
+// are numbered in Morton order of those nodes, so that concatenating the bricks' levels B..N in
+// that order gives each level of the whole tree in Morton order. planBricks lists the bricks some
+// triangle reaches (its bounding box grown by one cell, which holds every cell the voxelizer's
+// overlap and distance tests can touch), with the triangle count and a voxel estimate per brick.
+//
+// Why the bytes are bake()'s: a brick's cells are voxelized with VoxelizeOptions::region (every
+// triangle whose reach meets the brick is considered, with its scene-wide index, so the attribute
+// triangle is the same minimum as in a whole-grid run); levels B..N of a brick depend only on its
+// leaves, and buildLevels is the same code for both; fade directions of a baked tree depend only
+// on each node's mask (levels.h, rule step 1 always succeeds); slabs of leaves only on the
+// triangles overlapping the leaf, and of parents only on their children. The levels above B are
+// built from the bricks' roots in full precision (buildUpperLevels, computeParentShapes) exactly
+// as bake() builds them from the same values.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "svo/bake/bake.h"
+
+namespace svo::bake {
+
+// Memory model of the bricked bake (resident bytes, docs/BAKE.md "Bricked bake"): one brick costs
+// what bake() costs for its voxels (kPeakBytesPerVoxel each, plus the scene and kPeakBytesFixed);
+// the merged output costs kMergeBytesPerVoxel per leaf voxel of the whole bake (the tree's bytes,
+// about 9 per node and 1.15 nodes per leaf, and its serialized copy).
+inline constexpr std::uint64_t kMergeBytesPerVoxel = 24;
+// The finest brick level planBricks accepts (8^10 bricks).
+inline constexpr std::uint32_t kMaxBrickLevel = 10;
+
+struct BrickPlan {
+  BakePlan bake;                 // the whole bake's grid and estimates (planBake, memory unchecked)
+  std::uint32_t level = 0;       // the brick level B
+  std::vector<std::uint64_t> codes;             // level-B Morton codes of the bricks, ascending
+  std::vector<std::uint64_t> triangles;         // per brick: triangles whose reach meets it
+  std::vector<std::uint64_t> estimated_voxels;  // per brick: leaf voxel estimate
+  std::uint64_t estimated_brick_peak_bytes = 0;  // the largest brick's bake (one brick job)
+  std::uint64_t estimated_merge_peak_bytes = 0;  // the merge alone (no scene)
+  std::uint64_t estimated_peak_bytes = 0;        // bakeBricked in one process
+};
+
+// Lists the bricks of level `level` (0..min(kMaxBrickLevel, log2 resolution)). Checks the voxel
+// budget like planBake, not the memory budget (that is what choosing the level is for).
+// Errors: those of planBake, InvalidArgument (level), InvalidInput (bad index or position).
+Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t level, BrickPlan* plan);
+
+// The coarsest brick level whose one-process bricked bake (estimated_peak_bytes) fits in
+// `max_memory`; OverBudget (the finest level's estimate in the message) when none does.
+Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint64_t max_memory, BrickPlan* plan);
+
+// One brick's part of the tree.
+struct BrickResult {
+  std::uint32_t resolution = 0;
+  std::uint32_t level = 0;   // B
+  std::uint64_t code = 0;    // the brick's node at level B
+  // Levels B..N of the brick's subtree (levels[0] = level B, one node); empty when no cell of the
+  // brick is on (a triangle came near it but touches none of its cells).
+  std::vector<format::LevelData> levels;
+  Leaf root;                       // levels[0]'s node in full precision (morton = code)
+  std::vector<LevelCount> counts;  // per level B..N, as BakeStats::levels
+  VoxelizeStats voxelize;
+  std::uint64_t leaf_voxels = 0;
+  std::uint64_t shape_pairs = 0;
+  double seconds_voxelize = 0, seconds_levels = 0, seconds_redundant = 0, seconds_shape = 0;
+  bool empty() const { return levels.empty(); }
+};
+
+// Bakes brick `code` of level `level` on `grid` (the plan's): voxelize the brick's cells, build
+// its levels down to its root, fade directions and (Shape::Slab) slabs. Runs on a task_arena of
+// options.threads threads. Same scene, grid and brick give the same result for any thread count.
+// Errors: those of voxelize/buildLevels/computeShapes, InvalidArgument (level or code).
+Error bakeBrick(const BakeOptions& options, const Scene& scene, const GridSpec& grid, std::uint32_t level,
+                std::uint64_t code, BrickResult* out, Progress* progress);
+
+// What the merge needs besides the bricks (the plan's grid, the scene's bounds, the metadata).
+struct MergeSpec {
+  GridSpec grid;
+  std::uint32_t level = 0;
+  std::array<float, 3> bounds_min{0, 0, 0};
+  std::array<float, 3> bounds_max{0, 0, 0};
+  BakeOptions::Shape shape = BakeOptions::Shape::Slab;
+  std::string metadata;
+};
+
+// Assembles the tree from bricks added in ascending code order (each brick's data is moved in and
+// the brick can be freed), then builds the levels above B in finish().
+class BrickMerger {
+ public:
+  explicit BrickMerger(const MergeSpec& spec);
+  // InvalidArgument when the brick does not belong to the spec (resolution, level, shape) or is
+  // not after the previous one. An empty brick is accepted and adds nothing.
+  Error add(BrickResult&& brick);
+  // The levels above B, their fade directions and slabs; checkTree. On success *tree is the tree
+  // bake() gives and *stats its counters (plan left default; voxelize counters summed over the
+  // bricks). InvalidInput when no brick had a voxel.
+  Error finish(format::Tree* tree, BakeStats* stats, Progress* progress);
+
+ private:
+  MergeSpec spec_;
+  std::uint32_t finest_ = 0;
+  bool haveLast_ = false;
+  std::uint64_t last_ = 0;
+  format::Tree tree_;
+  std::vector<Leaf> roots_;
+  BakeStats stats_;
+};
+
+// planBricks/chooseBrickLevel's plan, every brick in order, the merge: bake() in bricks, in this
+// process. The result equals bake()'s (same tree, same bytes). Progress: each brick's stages
+// (voxelize, levels, ...) in turn, then the merge's; cancellation is polled within each brick.
+Error bakeBricked(const BakeOptions& options, const Scene& scene, const BrickPlan& plan, format::Tree* tree,
+                  BakeStats* stats, Progress* progress);
+
+// ---- Brick files (svo-bake --brick / --merge) --------------------------------------------------
+// A brick file holds one BrickResult, the brick's index in its plan and the plan's key (a hash
+// of the input and the flags, so that a brick of another bake is refused). Little-endian; an
+// FNV-1a 64 checksum of everything before it at the end. docs/BAKE.md, "Brick files".
+Error serializeBrick(const BrickResult& brick, std::uint64_t key, std::uint32_t index, std::vector<std::uint8_t>* out);
+// Validates before use: magic, version, checksum, every count against the bytes left, the tree
+// structure (one root, masks non-zero and matching the next level's count, fade count and values,
+// slab count). InvalidInput with the reason.
+Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, std::uint64_t* key,
+                 std::uint32_t* index);
+
+// FNV-1a 64 of bytes, continuing from `h` (for the plan key).
+std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h = 0xcbf29ce484222325ull);
+
+}  // namespace svo::bake

@@ -1,0 +1,629 @@
+// The bricked bake: plan, one brick, merge, brick files. The contract is in svo/bake/brick.h.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include <tbb/info.h>
+#include <tbb/task_arena.h>
+
+#include "svo/bake/brick.h"
+
+namespace svo::bake {
+namespace {
+
+double seconds(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+std::uint32_t levelOf(std::uint32_t resolution) {
+  std::uint32_t n = 0;
+  while ((1u << n) < resolution) ++n;
+  return n;
+}
+
+int arenaThreads(unsigned threads) {
+  return threads > 0 ? std::min(static_cast<int>(threads), tbb::info::default_concurrency())
+                     : tbb::task_arena::automatic;
+}
+
+// The scene's share of planBake's peak model (what every brick job holds whatever its brick).
+std::uint64_t sceneShare(const BakePlan& p) {
+  return p.estimated_peak_bytes - kPeakBytesPerVoxel * p.estimated_voxels - kPeakBytesFixed;
+}
+
+}  // namespace
+
+std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h) {
+  const auto* p = static_cast<const std::uint8_t*>(data);
+  for (std::size_t i = 0; i < size; ++i) {
+    h ^= p[i];
+    h *= 0x100000001b3ull;
+  }
+  return h;
+}
+
+Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t level, BrickPlan* out) {
+  BakeOptions o = options;
+  o.max_memory = 0;
+  BrickPlan plan;
+  if (Error e = planBake(o, scene, &plan.bake)) {
+    *out = plan;
+    return e;
+  }
+  const GridSpec& grid = plan.bake.grid;
+  const std::uint32_t n = levelOf(grid.resolution);
+  if (level > n || level > kMaxBrickLevel) {
+    return Error::make(ErrorCode::InvalidArgument,
+                       "brick level " + std::to_string(level) + " is not in [0, " +
+                           std::to_string(std::min(n, kMaxBrickLevel)) + "] for resolution " +
+                           std::to_string(grid.resolution));
+  }
+  plan.level = level;
+  const std::uint32_t shift = n - level;
+  const std::int64_t res = grid.resolution;
+  const double h = grid.voxel_size;
+  // The first pass: each non-degenerate triangle's reach (bounding box grown by one cell, which
+  // holds every cell the voxelizer's overlap range and OpenVDB distance band can touch) in
+  // bricks; one (brick, area) entry per brick it reaches.
+  struct Entry {
+    std::uint64_t code;
+    double area;
+  };
+  std::vector<Entry> entries;
+  for (const MeshPart& part : scene.parts) {
+    const std::size_t nv = part.positions.size();
+    for (const auto& t : part.triangles) {
+      if (t[0] >= nv || t[1] >= nv || t[2] >= nv) {
+        return Error::make(ErrorCode::InvalidInput,
+                           (part.name.empty() ? std::string("a part") : part.name) + ": a triangle index is out of range");
+      }
+      geom::Vec3d g[3];
+      for (int v = 0; v < 3; ++v)
+        for (int a = 0; a < 3; ++a) g[v][a] = (static_cast<double>(part.positions[t[v]][a]) - grid.origin[a]) / h;
+      const double ux = g[1][0] - g[0][0], uy = g[1][1] - g[0][1], uz = g[1][2] - g[0][2];
+      const double vx = g[2][0] - g[0][0], vy = g[2][1] - g[0][1], vz = g[2][2] - g[0][2];
+      const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+      const double area2 = cx * cx + cy * cy + cz * cz;
+      if (!(area2 > 0)) continue;  // degenerate: turns nothing on
+      if (!std::isfinite(area2)) {
+        return Error::make(ErrorCode::InvalidInput,
+                           (part.name.empty() ? std::string("a part") : part.name) + ": a vertex is not finite");
+      }
+      std::int64_t blo[3], bhi[3];
+      bool inside = true;
+      for (int a = 0; a < 3; ++a) {
+        const double mn = std::min(g[0][a], std::min(g[1][a], g[2][a])) - 1.0 - kOverlapEpsilon;
+        const double mx = std::max(g[0][a], std::max(g[1][a], g[2][a])) + 1.0 + kOverlapEpsilon;
+        const std::int64_t lo = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor(mn)));
+        const std::int64_t hi = std::min<std::int64_t>(res - 1, static_cast<std::int64_t>(std::floor(mx)));
+        if (lo > hi) inside = false;
+        blo[a] = lo >> shift;
+        bhi[a] = hi >> shift;
+      }
+      if (!inside) continue;
+      const double area = 0.5 * std::sqrt(area2);  // grid units (cells^2)
+      for (std::int64_t z = blo[2]; z <= bhi[2]; ++z)
+        for (std::int64_t y = blo[1]; y <= bhi[1]; ++y)
+          for (std::int64_t x = blo[0]; x <= bhi[0]; ++x)
+            entries.push_back({geom::mortonEncode(static_cast<std::uint32_t>(x), static_cast<std::uint32_t>(y),
+                                                  static_cast<std::uint32_t>(z)),
+                               area});
+    }
+  }
+  std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return a.code < b.code; });
+  const double brickCells = std::pow(static_cast<double>(std::uint64_t{1} << shift), 3.0);
+  std::uint64_t largest = 0;
+  for (std::size_t i = 0; i < entries.size();) {
+    std::size_t j = i;
+    double area = 0;
+    for (; j < entries.size() && entries[j].code == entries[i].code; ++j) area += entries[j].area;
+    const double count = static_cast<double>(j - i);
+    // As estimateLeafVoxels, over the triangles reaching the brick (a triangle over several
+    // bricks counts in each: an over-estimate at the brick faces).
+    double est = std::min(std::max(1.5 * area, count), brickCells);
+    est = std::min(est, static_cast<double>(plan.bake.estimated_voxels));
+    plan.codes.push_back(entries[i].code);
+    plan.triangles.push_back(j - i);
+    plan.estimated_voxels.push_back(static_cast<std::uint64_t>(std::ceil(est)));
+    largest = std::max(largest, plan.estimated_voxels.back());
+    i = j;
+  }
+  const std::uint64_t scene_bytes = sceneShare(plan.bake);
+  plan.estimated_brick_peak_bytes = scene_bytes + kPeakBytesPerVoxel * largest + kPeakBytesFixed;
+  plan.estimated_merge_peak_bytes = kMergeBytesPerVoxel * plan.bake.estimated_voxels + kPeakBytesFixed;
+  plan.estimated_peak_bytes = plan.estimated_brick_peak_bytes + kMergeBytesPerVoxel * plan.bake.estimated_voxels;
+  *out = std::move(plan);
+  return Error::ok();
+}
+
+Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint64_t max_memory, BrickPlan* out) {
+  BakeOptions o = options;
+  o.max_memory = 0;
+  BakePlan whole;
+  if (Error e = planBake(o, scene, &whole)) return e;
+  const std::uint32_t top = std::min(levelOf(whole.grid.resolution), kMaxBrickLevel);
+  BrickPlan plan;
+  for (std::uint32_t level = 1; level <= top; ++level) {
+    if (Error e = planBricks(options, scene, level, &plan)) return e;
+    if (plan.estimated_peak_bytes <= max_memory) {
+      *out = std::move(plan);
+      return Error::ok();
+    }
+  }
+  const std::uint64_t est = top >= 1 ? plan.estimated_peak_bytes : whole.estimated_peak_bytes;
+  *out = std::move(plan);
+  return Error::make(ErrorCode::OverBudget,
+                     "estimated peak memory " + std::to_string(est) + " bytes even in bricks of level " +
+                         std::to_string(top) + " at resolution " + std::to_string(whole.grid.resolution) +
+                         " exceeds the limit of " + std::to_string(max_memory) +
+                         " bytes (the scene and the merged output alone need " +
+                         std::to_string(sceneShare(whole) + kPeakBytesFixed +
+                                        kMergeBytesPerVoxel * whole.estimated_voxels) +
+                         ")");
+}
+
+Error bakeBrick(const BakeOptions& options, const Scene& scene, const GridSpec& grid, std::uint32_t level,
+                std::uint64_t code, BrickResult* out, Progress* progress) {
+  *out = BrickResult{};
+  const std::uint32_t n = levelOf(grid.resolution);
+  if (level > n || code >= (std::uint64_t{1} << (3 * level))) {
+    return Error::make(ErrorCode::InvalidArgument,
+                       "brick " + std::to_string(code) + " of level " + std::to_string(level) + " is not in the grid");
+  }
+  BrickResult r;
+  r.resolution = grid.resolution;
+  r.level = level;
+  r.code = code;
+  Error err;
+  tbb::task_arena arena(arenaThreads(options.threads));
+  arena.execute([&] {
+    using clock = std::chrono::steady_clock;
+    const auto t0 = clock::now();
+    std::uint32_t b[3];
+    geom::mortonDecode(code, &b[0], &b[1], &b[2]);
+    const std::uint32_t size = grid.resolution >> level;
+    VoxelizeOptions vo;
+    vo.progress = progress;
+    vo.mesh_to_volume = std::getenv("SVO_BAKE_MESH_TO_VOLUME") != nullptr;
+    vo.region = true;
+    for (int a = 0; a < 3; ++a) {
+      vo.region_lo[a] = b[a] * size;
+      vo.region_hi[a] = b[a] * size + size - 1;
+    }
+    std::vector<Leaf> leaves;
+    err = voxelize(scene, grid, vo, &leaves, &r.voxelize);
+    const auto t1 = clock::now();
+    r.seconds_voxelize = seconds(t0, t1);
+    if (err || leaves.empty()) return;
+    r.leaf_voxels = leaves.size();
+    format::Tree t;
+    LevelCodes codes;
+    std::vector<LevelNormalStats> normalStats;
+    std::vector<Leaf> top;
+    err = buildLevels(std::move(leaves), grid.resolution, &t, &codes, progress, &normalStats, level, &top);
+    const auto t2 = clock::now();
+    r.seconds_levels = seconds(t1, t2);
+    if (err) return;
+    if (top.size() != 1 || top[0].morton != code) {
+      err = Error::make(ErrorCode::Internal, "brick " + std::to_string(code) + ": its leaves do not make one subtree");
+      return;
+    }
+    err = computeFadeDirections(codes, &t, progress);
+    const auto t3 = clock::now();
+    r.seconds_redundant = seconds(t2, t3);
+    if (err) return;
+    ShapeStats shape;
+    if (options.shape == BakeOptions::Shape::Slab) {
+      err = computeShapes(scene, grid, codes, &t, &shape, progress);
+      r.seconds_shape = seconds(t3, clock::now());
+      if (err) return;
+      r.shape_pairs = shape.pairs;
+    }
+    r.root = top[0];
+    for (std::uint32_t l = level; l <= n; ++l) {
+      LevelCount c;
+      c.nodes = t.levels[l].nodeCount();
+      c.redundant = t.levels[l].fade.size();
+      c.normal_disagreements = normalStats[l].disagreeing;
+      c.normal_clustered = normalStats[l].clustered;
+      if (options.shape == BakeOptions::Shape::Slab) {
+        c.shape_full = shape.full[l];
+        c.shape_half_codes = shape.half_codes[l];
+      }
+      r.counts.push_back(c);
+      r.levels.push_back(std::move(t.levels[l]));
+    }
+  });
+  if (err) return err;
+  *out = std::move(r);
+  return Error::ok();
+}
+
+BrickMerger::BrickMerger(const MergeSpec& spec) : spec_(spec) {
+  finest_ = levelOf(spec.grid.resolution);
+  tree_.resolution = spec.grid.resolution;
+  tree_.levels.assign(finest_ + 1, format::LevelData{});
+  stats_.levels.assign(finest_ + 1, LevelCount{});
+}
+
+Error BrickMerger::add(BrickResult&& brick) {
+  if (brick.resolution != spec_.grid.resolution || brick.level != spec_.level) {
+    return Error::make(ErrorCode::InvalidArgument, "brick " + std::to_string(brick.code) +
+                                                       " is of another grid or brick level");
+  }
+  if (haveLast_ && brick.code <= last_) {
+    return Error::make(ErrorCode::InvalidArgument,
+                       "brick " + std::to_string(brick.code) + " comes after brick " + std::to_string(last_));
+  }
+  haveLast_ = true;
+  last_ = brick.code;
+  VoxelizeStats& v = stats_.voxelize;
+  v.candidates += brick.voxelize.candidates;
+  v.confirmed_fast += brick.voxelize.confirmed_fast;
+  v.confirmed_search += brick.voxelize.confirmed_search;
+  v.rejected += brick.voxelize.rejected;
+  v.closest_fallbacks += brick.voxelize.closest_fallbacks;
+  // Every brick reads the whole scene: each counts all of its degenerate triangles.
+  v.degenerate_triangles = brick.voxelize.degenerate_triangles;
+  v.seconds_surface += brick.voxelize.seconds_surface;
+  v.cpu_seconds_surface += brick.voxelize.cpu_seconds_surface;
+  v.seconds_attributes += brick.voxelize.seconds_attributes;
+  stats_.seconds_voxelize += brick.seconds_voxelize;
+  stats_.seconds_levels += brick.seconds_levels;
+  stats_.seconds_redundant += brick.seconds_redundant;
+  stats_.seconds_shape += brick.seconds_shape;
+  if (brick.empty()) return Error::ok();
+  const bool slabs = spec_.shape == BakeOptions::Shape::Slab;
+  if (brick.levels.size() != finest_ - spec_.level + 1 || brick.counts.size() != brick.levels.size() ||
+      brick.levels[0].nodeCount() != 1 || brick.root.morton != brick.code ||
+      (!brick.levels[0].slabs.empty()) != slabs) {
+    return Error::make(ErrorCode::InvalidArgument, "brick " + std::to_string(brick.code) +
+                                                       " does not match the merge (levels, root or shape)");
+  }
+  auto append = [](auto& dst, auto& src) {
+    dst.insert(dst.end(), src.begin(), src.end());
+    std::decay_t<decltype(src)>().swap(src);
+  };
+  for (std::size_t i = 0; i < brick.levels.size(); ++i) {
+    format::LevelData& d = tree_.levels[spec_.level + i];
+    format::LevelData& s = brick.levels[i];
+    append(d.masks, s.masks);
+    append(d.colors, s.colors);
+    append(d.normals, s.normals);
+    append(d.fade, s.fade);
+    append(d.slabs, s.slabs);
+    LevelCount& c = stats_.levels[spec_.level + i];
+    const LevelCount& b = brick.counts[i];
+    c.nodes += b.nodes;
+    c.redundant += b.redundant;
+    c.shape_full += b.shape_full;
+    for (int k = 0; k < 8; ++k) c.shape_half_codes[k] += b.shape_half_codes[k];
+    c.normal_disagreements += b.normal_disagreements;
+    c.normal_clustered += b.normal_clustered;
+  }
+  stats_.leaf_voxels += brick.leaf_voxels;
+  stats_.shape_pairs += brick.shape_pairs;
+  roots_.push_back(brick.root);
+  brick = BrickResult{};
+  return Error::ok();
+}
+
+Error BrickMerger::finish(format::Tree* tree, BakeStats* statsOut, Progress* progress) {
+  *tree = format::Tree{};
+  if (roots_.empty()) return Error::make(ErrorCode::InvalidInput, "no brick has a leaf voxel");
+  for (std::size_t l = spec_.level; l <= finest_; ++l) {
+    if (tree_.levels[l].nodeCount() > format::kMaxNodesPerLevel) {
+      return Error::make(ErrorCode::OverBudget, "level " + std::to_string(l) + " has " +
+                                                    std::to_string(tree_.levels[l].nodeCount()) +
+                                                    " nodes, more than the format's " +
+                                                    std::to_string(format::kMaxNodesPerLevel));
+    }
+  }
+  format::Tree t = std::move(tree_);
+  tree_ = format::Tree{};
+  LevelCodes codes(finest_ + 1);
+  std::vector<LevelNormalStats> normalStats(finest_ + 1);
+  const auto t0 = std::chrono::steady_clock::now();
+  if (Error e = buildUpperLevels(std::move(roots_), spec_.level, &t, &codes, progress, &normalStats)) return e;
+  const auto t1 = std::chrono::steady_clock::now();
+  if (Error e = computeFadeDirections(codes, &t, progress, spec_.level)) return e;
+  const auto t2 = std::chrono::steady_clock::now();
+  if (spec_.shape == BakeOptions::Shape::Slab) {
+    ShapeStats shape;
+    shape.full.assign(finest_ + 1, 0);
+    shape.half_codes.assign(finest_ + 1, {});
+    if (Error e = computeParentShapes(codes, &t, spec_.level, &shape, progress)) return e;
+    for (std::uint32_t l = 0; l < spec_.level; ++l) {
+      stats_.levels[l].shape_full = shape.full[l];
+      stats_.levels[l].shape_half_codes = shape.half_codes[l];
+    }
+  }
+  stats_.seconds_levels += seconds(t0, t1);
+  stats_.seconds_redundant += seconds(t1, t2);
+  stats_.seconds_shape += seconds(t2, std::chrono::steady_clock::now());
+  for (int a = 0; a < 3; ++a) {
+    t.bounds_min[a] = spec_.bounds_min[a];
+    t.bounds_max[a] = spec_.bounds_max[a];
+    t.grid_origin[a] = spec_.grid.origin[a];
+  }
+  t.voxel_size = spec_.grid.voxel_size;
+  t.flags = format::kFlagNone;
+  t.metadata = spec_.metadata;
+  stats_.total_nodes = 0;
+  stats_.total_redundant = 0;
+  for (std::uint32_t l = 0; l <= finest_; ++l) {
+    LevelCount& c = stats_.levels[l];
+    if (l < spec_.level) {
+      c.nodes = t.levels[l].nodeCount();
+      c.redundant = t.levels[l].fade.size();
+      c.normal_disagreements = normalStats[l].disagreeing;
+      c.normal_clustered = normalStats[l].clustered;
+    }
+    stats_.total_nodes += c.nodes;
+    stats_.total_redundant += c.redundant;
+  }
+  if (stats_.voxelize.degenerate_triangles > 0) {
+    stats_.warnings.push_back(std::to_string(stats_.voxelize.degenerate_triangles) +
+                              " degenerate (zero-area) triangles skipped by the voxelizer");
+    if (progress) progress->warn(stats_.warnings.back());
+  }
+  if (format::Error fe = format::checkTree(t)) {
+    return Error::make(ErrorCode::Internal, "merged tree fails the format's check: " + fe.message);
+  }
+  *tree = std::move(t);
+  if (statsOut) *statsOut = std::move(stats_);
+  return Error::ok();
+}
+
+Error bakeBricked(const BakeOptions& options, const Scene& scene, const BrickPlan& plan, format::Tree* tree,
+                  BakeStats* stats, Progress* progress) {
+  *tree = format::Tree{};
+  MergeSpec spec;
+  spec.grid = plan.bake.grid;
+  spec.level = plan.level;
+  spec.bounds_min = scene.bounds_min;
+  spec.bounds_max = scene.bounds_max;
+  spec.shape = options.shape;
+  spec.metadata = options.metadata;
+  BrickMerger merger(spec);
+  for (std::size_t i = 0; i < plan.codes.size(); ++i) {
+    if (progress && !progress->poll(0.0f)) return Error::make(ErrorCode::Cancelled, "bake cancelled");
+    BrickResult r;
+    if (Error e = bakeBrick(options, scene, plan.bake.grid, plan.level, plan.codes[i], &r, progress)) {
+      if (e.code != ErrorCode::Cancelled) {
+        e.message = "brick " + std::to_string(i) + " of " + std::to_string(plan.codes.size()) + ": " + e.message;
+      }
+      return e;
+    }
+    if (Error e = merger.add(std::move(r))) return e;
+  }
+  BakeStats s;
+  if (Error e = merger.finish(tree, &s, progress)) return e;
+  s.plan = plan.bake;
+  if (stats) *stats = std::move(s);
+  return Error::ok();
+}
+
+// ---- Brick files --------------------------------------------------------------------------------
+namespace {
+
+constexpr char kBrickMagic[8] = {'\x89', 'S', 'V', 'O', 'B', 'R', 'K', '\n'};
+constexpr std::uint32_t kBrickVersion = 1;
+
+struct Writer {
+  std::vector<std::uint8_t>* out;
+  void bytes(const void* p, std::size_t n) {
+    const auto* b = static_cast<const std::uint8_t*>(p);
+    out->insert(out->end(), b, b + n);
+  }
+  void u32(std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) out->push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+  }
+  void u64(std::uint64_t v) {
+    for (int i = 0; i < 8; ++i) out->push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+  }
+  void f32(float f) {
+    std::uint32_t v;
+    std::memcpy(&v, &f, 4);
+    u32(v);
+  }
+  void f64(double d) {
+    std::uint64_t v;
+    std::memcpy(&v, &d, 8);
+    u64(v);
+  }
+};
+
+struct Reader {
+  const std::uint8_t* p;
+  std::size_t left;
+  bool ok = true;
+  bool take(void* dst, std::size_t n) {
+    if (!ok || n > left) return ok = false;
+    std::memcpy(dst, p, n);
+    p += n;
+    left -= n;
+    return true;
+  }
+  std::uint32_t u32() {
+    std::uint8_t b[4] = {};
+    take(b, 4);
+    std::uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v |= std::uint32_t{b[i]} << (8 * i);
+    return v;
+  }
+  std::uint64_t u64() {
+    std::uint8_t b[8] = {};
+    take(b, 8);
+    std::uint64_t v = 0;
+    for (int i = 0; i < 8; ++i) v |= std::uint64_t{b[i]} << (8 * i);
+    return v;
+  }
+  float f32() {
+    const std::uint32_t v = u32();
+    float f;
+    std::memcpy(&f, &v, 4);
+    return f;
+  }
+  double f64() {
+    const std::uint64_t v = u64();
+    double d;
+    std::memcpy(&d, &v, 8);
+    return d;
+  }
+  // A count of `unit`-byte items that must fit in what is left.
+  bool vec(std::vector<std::uint8_t>* v, std::uint64_t n) {
+    if (!ok || n > left) return ok = false;
+    v->assign(p, p + n);
+    p += n;
+    left -= static_cast<std::size_t>(n);
+    return true;
+  }
+};
+
+}  // namespace
+
+Error serializeBrick(const BrickResult& b, std::uint64_t key, std::uint32_t index, std::vector<std::uint8_t>* out) {
+  out->clear();
+  Writer w{out};
+  w.bytes(kBrickMagic, 8);
+  w.u32(kBrickVersion);
+  w.u32(index);
+  w.u64(key);
+  w.u32(b.resolution);
+  w.u32(b.level);
+  w.u64(b.code);
+  const bool slabs = !b.empty() && !b.levels[0].slabs.empty();
+  w.u32(b.empty() ? 0u : static_cast<std::uint32_t>(b.levels.size()));
+  w.u32(slabs ? 1u : 0u);
+  for (int k = 0; k < 3; ++k) w.f32(b.root.color[k]);
+  for (int k = 0; k < 3; ++k) w.f32(b.root.normal[k]);
+  w.u64(b.leaf_voxels);
+  w.u64(b.shape_pairs);
+  w.u64(b.voxelize.candidates);
+  w.u64(b.voxelize.confirmed_search);
+  w.u64(b.voxelize.rejected);
+  w.u64(b.voxelize.closest_fallbacks);
+  w.u64(b.voxelize.degenerate_triangles);
+  w.f64(b.seconds_voxelize);
+  w.f64(b.seconds_levels);
+  w.f64(b.seconds_redundant);
+  w.f64(b.seconds_shape);
+  for (std::size_t i = 0; i < (b.empty() ? 0 : b.levels.size()); ++i) {
+    const format::LevelData& d = b.levels[i];
+    const LevelCount& c = b.counts[i];
+    w.u64(d.nodeCount());
+    w.u64(d.fade.size());
+    w.u64(c.shape_full);
+    for (int k = 0; k < 8; ++k) w.u64(c.shape_half_codes[k]);
+    w.u64(c.normal_disagreements);
+    w.u64(c.normal_clustered);
+    w.bytes(d.masks.data(), d.masks.size());
+    w.bytes(d.colors.data(), d.colors.size());
+    for (const std::uint16_t nv : d.normals) {
+      out->push_back(static_cast<std::uint8_t>(nv));
+      out->push_back(static_cast<std::uint8_t>(nv >> 8));
+    }
+    w.bytes(d.slabs.data(), d.slabs.size());
+    w.bytes(d.fade.data(), d.fade.size());
+  }
+  w.u64(fnv1a64(out->data(), out->size()));
+  return Error::ok();
+}
+
+Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, std::uint64_t* key,
+                 std::uint32_t* index) {
+  auto bad = [](const std::string& why) { return Error::make(ErrorCode::InvalidInput, "not a valid brick file: " + why); };
+  if (size < 8 || std::memcmp(data, kBrickMagic, 8) != 0) return bad("wrong magic (not a brick file)");
+  if (size < 20) return bad("truncated header");
+  Reader r{data + 8, size - 8};
+  const std::uint32_t version = r.u32();
+  if (version != kBrickVersion) {
+    return bad("version " + std::to_string(version) + ", this svo-bake reads version " + std::to_string(kBrickVersion));
+  }
+  std::uint64_t stored = 0;
+  for (int i = 0; i < 8; ++i) stored |= std::uint64_t{data[size - 8 + static_cast<std::size_t>(i)]} << (8 * i);
+  if (fnv1a64(data, size - 8) != stored) return bad("checksum mismatch (truncated or corrupted)");
+  r.left -= 8;  // the checksum
+  BrickResult b;
+  *index = r.u32();
+  *key = r.u64();
+  b.resolution = r.u32();
+  b.level = r.u32();
+  b.code = r.u64();
+  const std::uint32_t levelCount = r.u32();
+  const std::uint32_t slabs = r.u32();
+  for (int k = 0; k < 3; ++k) b.root.color[k] = r.f32();
+  for (int k = 0; k < 3; ++k) b.root.normal[k] = r.f32();
+  b.root.morton = b.code;
+  b.leaf_voxels = r.u64();
+  b.shape_pairs = r.u64();
+  b.voxelize.candidates = r.u64();
+  b.voxelize.confirmed_search = r.u64();
+  b.voxelize.rejected = r.u64();
+  b.voxelize.closest_fallbacks = r.u64();
+  b.voxelize.degenerate_triangles = r.u64();
+  b.seconds_voxelize = r.f64();
+  b.seconds_levels = r.f64();
+  b.seconds_redundant = r.f64();
+  b.seconds_shape = r.f64();
+  if (!r.ok) return bad("truncated header");
+  if (b.resolution == 0 || (b.resolution & (b.resolution - 1)) != 0 || b.resolution > kMaxResolution) {
+    return bad("resolution " + std::to_string(b.resolution) + " is not a power of two in [1, 65536]");
+  }
+  const std::uint32_t n = levelOf(b.resolution);
+  if (b.level > n || b.code >= (std::uint64_t{1} << (3 * b.level))) return bad("brick level or code out of the grid");
+  if (levelCount != 0 && levelCount != n - b.level + 1) return bad("level count does not match the brick level");
+  if (slabs > 1) return bad("bad shape flag");
+  std::uint64_t expect = 1;  // nodes of the next level
+  for (std::uint32_t i = 0; i < levelCount; ++i) {
+    const bool leaf = i + 1 == levelCount;
+    format::LevelData d;
+    LevelCount c;
+    const std::uint64_t nodes = r.u64();
+    const std::uint64_t fade = r.u64();
+    c.shape_full = r.u64();
+    for (int k = 0; k < 8; ++k) c.shape_half_codes[k] = r.u64();
+    c.normal_disagreements = r.u64();
+    c.normal_clustered = r.u64();
+    if (!r.ok) return bad("truncated at level " + std::to_string(b.level + i));
+    if (nodes != expect || nodes > format::kMaxNodesPerLevel) {
+      return bad("level " + std::to_string(b.level + i) + " has " + std::to_string(nodes) + " nodes, the level above gives " +
+                 std::to_string(expect));
+    }
+    // Each node takes at least 3 colour + 2 normal bytes: refuse counts the file cannot hold
+    // before allocating for them.
+    if (nodes * 5 > r.left) return bad("truncated at level " + std::to_string(b.level + i));
+    if (!leaf && !r.vec(&d.masks, nodes)) return bad("truncated masks");
+    if (!r.vec(&d.colors, 3 * nodes)) return bad("truncated colours");
+    std::vector<std::uint8_t> nb;
+    if (!r.vec(&nb, 2 * nodes)) return bad("truncated normals");
+    d.normals.resize(nodes);
+    for (std::uint64_t k = 0; k < nodes; ++k) d.normals[k] = static_cast<std::uint16_t>(nb[2 * k] | (nb[2 * k + 1] << 8));
+    if (slabs && !r.vec(&d.slabs, nodes)) return bad("truncated slabs");
+    if (!r.vec(&d.fade, fade)) return bad("truncated fade directions");
+    std::uint64_t children = 0, redundant = 0;
+    for (const std::uint8_t m : d.masks) {
+      if (m == 0) return bad("a node without children at level " + std::to_string(b.level + i));
+      children += static_cast<unsigned>(__builtin_popcount(m));
+      redundant += 8u - static_cast<unsigned>(__builtin_popcount(m));
+    }
+    if (fade != redundant) return bad("fade count does not match the masks at level " + std::to_string(b.level + i));
+    for (const std::uint8_t f : d.fade)
+      if (f > format::kFadeInPlace) return bad("fade value out of range");
+    c.nodes = nodes;
+    c.redundant = fade;
+    expect = children;
+    b.levels.push_back(std::move(d));
+    b.counts.push_back(c);
+  }
+  if (r.left != 0) return bad(std::to_string(r.left) + " trailing bytes");
+  if (levelCount > 0 && b.leaf_voxels != b.levels.back().nodeCount()) return bad("leaf count does not match");
+  *out = std::move(b);
+  return Error::ok();
+}
+
+}  // namespace svo::bake

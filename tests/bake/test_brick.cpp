@@ -1,0 +1,205 @@
+// The bricked bake (svo/bake/brick.h) against the in-core bake: the same bytes for every brick
+// level, thread count and shape mode, on analytic scenes and real meshes; brick files round-trip
+// and refuse corruption.
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "bake_test_util.h"
+#include "svo/bake/brick.h"
+#include "svo/bake/import.h"
+#include "svo/format/format.h"
+
+namespace svo::bake {
+namespace {
+
+using testutil::boxScene;
+using testutil::sphereScene;
+using testutil::updateBounds;
+
+std::vector<std::uint8_t> inCore(const Scene& s, std::uint32_t res, BakeOptions::Shape shape, unsigned threads) {
+  BakeOptions o;
+  o.resolution = res;
+  o.threads = threads;
+  o.shape = shape;
+  o.metadata = "{\"m\":1}";
+  format::Tree tree;
+  Error e = bake(o, s, &tree, nullptr, nullptr);
+  EXPECT_FALSE(e) << e.message;
+  std::vector<std::uint8_t> bytes;
+  EXPECT_FALSE(format::serialize(tree, &bytes));
+  return bytes;
+}
+
+// viaFiles: every brick through serializeBrick/parseBrick before the merge (the CLI's path).
+std::vector<std::uint8_t> bricked(const Scene& s, std::uint32_t res, std::uint32_t level, BakeOptions::Shape shape,
+                                  unsigned threads, bool viaFiles, BakeStats* statsOut = nullptr) {
+  BakeOptions o;
+  o.resolution = res;
+  o.threads = threads;
+  o.shape = shape;
+  o.metadata = "{\"m\":1}";
+  BrickPlan plan;
+  Error e = planBricks(o, s, level, &plan);
+  EXPECT_FALSE(e) << e.message;
+  format::Tree tree;
+  BakeStats stats;
+  if (!viaFiles) {
+    e = bakeBricked(o, s, plan, &tree, &stats, nullptr);
+    EXPECT_FALSE(e) << e.message;
+  } else {
+    MergeSpec spec;
+    spec.grid = plan.bake.grid;
+    spec.level = level;
+    spec.bounds_min = s.bounds_min;
+    spec.bounds_max = s.bounds_max;
+    spec.shape = shape;
+    spec.metadata = o.metadata;
+    BrickMerger merger(spec);
+    for (std::size_t i = 0; i < plan.codes.size(); ++i) {
+      BrickResult r;
+      e = bakeBrick(o, s, plan.bake.grid, level, plan.codes[i], &r, nullptr);
+      EXPECT_FALSE(e) << e.message;
+      std::vector<std::uint8_t> file;
+      EXPECT_FALSE(serializeBrick(r, 42, static_cast<std::uint32_t>(i), &file));
+      BrickResult back;
+      std::uint64_t key = 0;
+      std::uint32_t index = 0;
+      e = parseBrick(file.data(), file.size(), &back, &key, &index);
+      EXPECT_FALSE(e) << e.message;
+      EXPECT_EQ(key, 42u);
+      EXPECT_EQ(index, i);
+      e = merger.add(std::move(back));
+      EXPECT_FALSE(e) << e.message;
+    }
+    e = merger.finish(&tree, &stats, nullptr);
+    EXPECT_FALSE(e) << e.message;
+  }
+  if (statsOut) *statsOut = stats;
+  std::vector<std::uint8_t> bytes;
+  EXPECT_FALSE(format::serialize(tree, &bytes));
+  return bytes;
+}
+
+Scene sphereAndBox() {
+  Scene s = sphereScene(1.0, 24, 48, {0.1, -0.2, 0.3});
+  Scene b = boxScene(-0.5f, 0.7f);
+  s.parts.push_back(b.parts[0]);
+  updateBounds(&s);
+  return s;
+}
+
+TEST(BrickBake, SyntheticEveryLevelSameBytes) {
+  const Scene s = sphereAndBox();
+  const auto ref = inCore(s, 64, BakeOptions::Shape::Slab, 2);
+  for (std::uint32_t level : {0u, 1u, 2u, 3u, 4u}) {
+    BakeStats st;
+    EXPECT_EQ(bricked(s, 64, level, BakeOptions::Shape::Slab, 2, false, &st), ref) << "level " << level;
+    EXPECT_EQ(st.levels.size(), 7u);
+    EXPECT_EQ(st.levels.back().nodes, st.leaf_voxels);
+  }
+  EXPECT_EQ(bricked(s, 64, 2, BakeOptions::Shape::Slab, 1, true), ref);
+  EXPECT_EQ(bricked(s, 64, 3, BakeOptions::Shape::Cube, 1, false), inCore(s, 64, BakeOptions::Shape::Cube, 1));
+}
+
+// A mesh of fewer than 1000 triangles: the voxelizer reproduces OpenVDB's subdivided pieces of
+// its large triangles, which span many bricks.
+TEST(BrickBake, SmallMeshOfLargeTrianglesSameBytes) {
+  Scene s = boxScene(-0.5f, 0.7f);
+  Scene t = boxScene({0.1f, -0.3f, 0.2f}, {0.9f, 0.4f, 0.35f});
+  s.parts.push_back(t.parts[0]);
+  updateBounds(&s);
+  const auto ref = inCore(s, 64, BakeOptions::Shape::Slab, 2);
+  for (std::uint32_t level : {1u, 3u, 4u}) {
+    EXPECT_EQ(bricked(s, 64, level, BakeOptions::Shape::Slab, 2, false), ref) << "level " << level;
+  }
+}
+
+struct RealCase {
+  const char* path;
+  std::uint32_t res;
+  std::vector<std::uint32_t> levels;
+};
+
+TEST(BrickBake, RealMeshesSameBytes) {
+  const std::vector<RealCase> cases = {
+      {"/PLY/Wuson.ply", 128, {1, 2, 3}},
+      {"/OBJ/spider.obj", 64, {2, 3}},
+      {"/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb", 64, {1, 3}},
+      {"/glTF2/BoxTextured-glTF/BoxTextured.gltf", 32, {1, 2, 4}},
+  };
+  for (const RealCase& c : cases) {
+    Scene s;
+    const std::string path = std::string(SVO_ASSIMP_MODELS_DIR) + c.path;
+    Error e = importScene(path, &s, nullptr);
+    ASSERT_FALSE(e) << path << ": " << e.message;
+    const auto ref = inCore(s, c.res, BakeOptions::Shape::Slab, 2);
+    for (std::uint32_t level : c.levels) {
+      EXPECT_EQ(bricked(s, c.res, level, BakeOptions::Shape::Slab, level == c.levels.front() ? 1u : 2u,
+                        level == c.levels.back()),
+                ref)
+          << c.path << " level " << level;
+    }
+  }
+}
+
+TEST(BrickBake, PlanListsBricksInMortonOrderAndChoosesALevel) {
+  const Scene s = sphereAndBox();
+  BakeOptions o;
+  o.resolution = 256;
+  BrickPlan p;
+  ASSERT_FALSE(planBricks(o, s, 3, &p));
+  ASSERT_FALSE(p.codes.empty());
+  EXPECT_LE(p.codes.size(), 512u);
+  for (std::size_t i = 1; i < p.codes.size(); ++i) EXPECT_LT(p.codes[i - 1], p.codes[i]);
+  EXPECT_EQ(p.triangles.size(), p.codes.size());
+  EXPECT_GT(p.estimated_brick_peak_bytes, 0u);
+  EXPECT_LT(p.estimated_brick_peak_bytes, p.bake.estimated_peak_bytes);
+  EXPECT_TRUE(planBricks(o, s, 11, &p));  // beyond kMaxBrickLevel / the leaves
+  // A limit between the finest level's estimate and the in-core one picks a level > 0 that fits.
+  BrickPlan fine;
+  ASSERT_FALSE(planBricks(o, s, 6, &fine));
+  BrickPlan chosen;
+  const std::uint64_t limit = fine.estimated_peak_bytes + 1;
+  ASSERT_FALSE(chooseBrickLevel(o, s, limit, &chosen));
+  EXPECT_GE(chosen.level, 1u);
+  EXPECT_LE(chosen.estimated_peak_bytes, limit);
+  const Error e = chooseBrickLevel(o, s, 1000, &chosen);
+  EXPECT_EQ(e.code, ErrorCode::OverBudget);
+  EXPECT_NE(e.message.find("exceeds the limit of 1000"), std::string::npos) << e.message;
+}
+
+TEST(BrickBake, BrickFilesRefuseCorruption) {
+  const Scene s = sphereAndBox();
+  BakeOptions o;
+  o.resolution = 32;
+  BrickPlan plan;
+  ASSERT_FALSE(planBricks(o, s, 1, &plan));
+  BrickResult r;
+  ASSERT_FALSE(bakeBrick(o, s, plan.bake.grid, 1, plan.codes[0], &r, nullptr));
+  ASSERT_FALSE(r.empty());
+  std::vector<std::uint8_t> file;
+  ASSERT_FALSE(serializeBrick(r, 7, 0, &file));
+  BrickResult back;
+  std::uint64_t key;
+  std::uint32_t index;
+  ASSERT_FALSE(parseBrick(file.data(), file.size(), &back, &key, &index));
+  // Every truncation fails cleanly.
+  for (std::size_t n = 0; n < file.size(); n += (n < 64 ? 1 : 97)) {
+    EXPECT_TRUE(parseBrick(file.data(), n, &back, &key, &index)) << n;
+  }
+  // A flipped byte anywhere fails (the checksum, or the magic).
+  for (std::size_t i = 0; i < file.size(); i += 53) {
+    std::vector<std::uint8_t> bad = file;
+    bad[i] ^= 0x10;
+    const Error e = parseBrick(bad.data(), bad.size(), &back, &key, &index);
+    EXPECT_EQ(e.code, ErrorCode::InvalidInput) << i;
+  }
+  std::vector<std::uint8_t> junk(100, 'x');
+  const Error e = parseBrick(junk.data(), junk.size(), &back, &key, &index);
+  EXPECT_NE(e.message.find("wrong magic"), std::string::npos) << e.message;
+}
+
+}  // namespace
+}  // namespace svo::bake
