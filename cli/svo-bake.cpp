@@ -5,8 +5,10 @@
 
 #include <chrono>
 #include <algorithm>
+#include <cerrno>
 #include <cinttypes>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <mutex>
@@ -17,6 +19,7 @@
 
 #include "cli_common.h"
 #include "svo/bake/bake.h"
+#include "svo/bake/brick.h"
 #include "svo/bake/import.h"
 #include "svo/format/format.h"
 #include "svo/format/up_axis.h"
@@ -47,8 +50,9 @@ const char* kUsage =
     "                         smallest power of two covering the bounds); not with --resolution\n"
     "  -j, --threads N        worker threads, 1..1024 (default: all cores; output is identical)\n"
     "  --max-voxels N         refuse when the estimated leaf voxels exceed N (default 134217728)\n"
-    "  --max-memory BYTES     refuse when the estimated peak memory exceeds BYTES; suffixes K, M,\n"
-    "                         G (powers of 1024); default: the machine's physical memory\n"
+    "  --max-memory BYTES     when the in-core estimate exceeds BYTES, bake in bricks chosen so\n"
+    "                         that the estimate fits (refuse only when no brick level does);\n"
+    "                         suffixes K, M, G (powers of 1024); default: the physical memory\n"
     "  --shape slab|cube      node shape (default slab): slab writes format 1.1, every node's cube\n"
     "                         cut to a slab around its surface along its normal; cube writes a\n"
     "                         1.0 file of whole cubes (the bytes svo-bake wrote before slabs)\n"
@@ -57,6 +61,13 @@ const char* kUsage =
     "  --report FILE.json     write a JSON report (formats/svo-bake-report.schema.json); on success\n"
     "                         it and the output are written together, both or neither (with\n"
     "                         --scene-out: one entry per mesh under 'scene')\n"
+    "  --plan MANIFEST        bricked bake, step 1: write a manifest of bricks (JSON,\n"
+    "                         formats/svo-bake-manifest.schema.json) instead of baking; the brick\n"
+    "                         level from --brick-level L, else the coarsest that fits --max-memory\n"
+    "  --brick K --manifest F step 2 (no INPUT): bake brick K of F into the brick file F names\n"
+    "  --merge F -o OUT.svo   step 3 (no INPUT): check every brick file of F and assemble OUT.svo\n"
+    "  --resume DIR           bake in bricks, keeping each finished brick in DIR and reusing the\n"
+    "                         ones already there (an interrupted bake resumes where it stopped)\n"
     "  -v, --verbose          more detail on stderr\n"
     "  --quiet                nothing on stderr but errors\n"
     "  -h, --help             this text\n"
@@ -64,7 +75,8 @@ const char* kUsage =
     "\n"
     "Exit codes: 0 ok, 1 bad arguments, 2 I/O error, 3 invalid input file, 4 runtime error\n"
     "(over the voxel or memory budget), 5 unsupported input (also: --scene-out with a non-glTF input),\n"
-    "6 interrupted (no output written).\n";
+    "6 interrupted (no output written). --merge: 2 a brick file missing or unreadable, 3 a brick\n"
+    "file corrupt or of another plan (input, flags, brick level), or the manifest malformed.\n";
 
 int exitCodeFor(bake::ErrorCode c) {
   switch (c) {
@@ -180,6 +192,12 @@ struct Args {
   bake::BakeOptions::Shape shape = bake::BakeOptions::Shape::Slab;  // --shape
   bool haveUpAxis = false;  // --up-axis given: upAxis replaces the source format's
   format::UpAxis upAxis = format::UpAxis::PosY;
+  // Bricked bake (docs/BAKE.md, "Bricked bake"): --plan, --brick K --manifest F, --merge F,
+  // --brick-level, --resume.
+  std::string plan, manifest, merge, resume;
+  long long brick = -1;       // --brick K
+  long long brickLevel = -1;  // --brick-level L (with --plan)
+  bool maxMemoryGiven = false;
 };
 
 // Returns -1 to continue, otherwise the exit code.
@@ -232,6 +250,28 @@ int parseArgs(int argc, char** argv, Args* a) {
         return cli::usageError("--max-memory '" + v +
                                "' is not a positive byte count (optionally with K, M, G or T)");
       }
+      a->maxMemoryGiven = true;
+    } else if (arg == "--plan") {
+      if (!next(&v) || v.empty()) return cli::usageError("--plan needs a manifest file name");
+      a->plan = v;
+    } else if (arg == "--manifest") {
+      if (!next(&v) || v.empty()) return cli::usageError("--manifest needs a file name");
+      a->manifest = v;
+    } else if (arg == "--merge") {
+      if (!next(&v) || v.empty()) return cli::usageError("--merge needs a manifest file name");
+      a->merge = v;
+    } else if (arg == "--resume") {
+      if (!next(&v) || v.empty()) return cli::usageError("--resume needs a directory");
+      a->resume = v;
+    } else if (arg == "--brick") {
+      if (!next(&v) || !cli::parseInt(v, 0, (1ll << 31) - 1, &a->brick)) {
+        return cli::usageError("--brick '" + v + "' is not a brick index (0, 1, ...)");
+      }
+    } else if (arg == "--brick-level") {
+      if (!next(&v) || !cli::parseInt(v, 0, bake::kMaxBrickLevel, &a->brickLevel)) {
+        return cli::usageError("--brick-level '" + v + "' is not an integer between 0 and " +
+                               std::to_string(bake::kMaxBrickLevel));
+      }
     } else if (arg == "--format") {
       if (!next(&v)) return cli::usageError("--format needs a value");
       const auto& formats = bake::supportedImportFormats();
@@ -265,11 +305,39 @@ int parseArgs(int argc, char** argv, Args* a) {
       positional.push_back(arg);
     }
   }
+  if (a->verbose && a->quiet) return cli::usageError("-v and --quiet are mutually exclusive");
+  // The brick job and the merge take everything from the manifest: no input, no bake flags.
+  if (a->brick >= 0 || !a->merge.empty()) {
+    if (a->brick >= 0 && !a->merge.empty()) return cli::usageError("--brick and --merge are separate steps; give one");
+    if (!positional.empty()) return cli::usageError("--brick and --merge take no input file (the manifest names it)");
+    if (a->brick >= 0 && a->manifest.empty()) return cli::usageError("--brick needs --manifest FILE");
+    if (!a->merge.empty() && a->output.empty()) return cli::usageError("--merge needs -o OUTPUT.svo");
+    if (a->brick >= 0 && !a->output.empty()) return cli::usageError("--brick writes the brick file the manifest names; no -o");
+    if (a->resolution != 0 || a->voxelSize > 0 || !a->format.empty() || a->haveUpAxis || !a->plan.empty() ||
+        !a->sceneOut.empty() || a->brickLevel >= 0 || !a->resume.empty() || !a->report.empty()) {
+      return cli::usageError("--brick and --merge take the bake flags from the manifest; give only -j, -v, --quiet"
+                             " (and -o with --merge)");
+    }
+    return -1;
+  }
+  if (!a->manifest.empty()) return cli::usageError("--manifest goes with --brick K");
   if (positional.size() != 1) {
     return cli::usageError(positional.empty() ? "no input file given"
                                               : "more than one input file given");
   }
   a->input = positional[0];
+  if (a->brickLevel >= 0 && a->plan.empty()) return cli::usageError("--brick-level goes with --plan");
+  if (!a->plan.empty()) {
+    if (!a->output.empty() || !a->sceneOut.empty() || !a->report.empty() || !a->resume.empty()) {
+      return cli::usageError("--plan writes only the manifest; no -o, --scene-out, --report or --resume");
+    }
+    if (a->plan == a->input) return cli::usageError("the manifest would overwrite the input");
+    if (a->resolution != 0 && a->voxelSize > 0) {
+      return cli::usageError("--resolution and --voxel-size are mutually exclusive; give one");
+    }
+    return -1;
+  }
+  if (!a->resume.empty() && !a->sceneOut.empty()) return cli::usageError("--resume is for -o bakes");
   if (!a->sceneOut.empty()) {
     if (!a->output.empty()) return cli::usageError("-o and --scene-out are mutually exclusive; give one");
     if (a->sceneOut == a->input) return cli::usageError("the scene file would overwrite the input");
@@ -565,6 +633,473 @@ int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options
   return cli::kExitOk;
 }
 
+// ---- Bricked bake: --plan, --brick, --merge, and --max-memory's bricked path -------------------
+// docs/BAKE.md, "Bricked bake". The algorithm is libsvo's (svo/bake/brick.h); these functions
+// read and write the manifest and the brick files.
+
+std::string hex64(std::uint64_t v) {
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016" PRIx64, v);
+  return buf;
+}
+
+// FNV-1a 64 of a file's bytes, streamed.
+bake::Error hashFile(const std::string& path, std::uint64_t* hash, std::uint64_t* size) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return bake::Error::make(bake::ErrorCode::IoError, path + ": cannot open: " + std::strerror(errno));
+  std::vector<unsigned char> buf(1 << 20);
+  std::uint64_t h = 0xcbf29ce484222325ull, n = 0;
+  for (;;) {
+    const std::size_t got = std::fread(buf.data(), 1, buf.size(), f);
+    h = bake::fnv1a64(buf.data(), got, h);
+    n += got;
+    if (got < buf.size()) break;
+  }
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) return bake::Error::make(bake::ErrorCode::IoError, path + ": read error");
+  *hash = h;
+  *size = n;
+  return bake::Error::ok();
+}
+
+bake::Error readWholeFile(const std::string& path, std::vector<std::uint8_t>* out) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return bake::Error::make(bake::ErrorCode::IoError, path + ": cannot open: " + std::strerror(errno));
+  out->clear();
+  std::vector<std::uint8_t> buf(1 << 20);
+  for (;;) {
+    const std::size_t got = std::fread(buf.data(), 1, buf.size(), f);
+    out->insert(out->end(), buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(got));
+    if (got < buf.size()) break;
+  }
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) return bake::Error::make(bake::ErrorCode::IoError, path + ": read error");
+  return bake::Error::ok();
+}
+
+// The flags that decide the output bytes (the manifest's "flags"; -j, -v, budgets do not).
+json outputFlags(const Args& args, const bake::BakeOptions& options) {
+  return {{"resolution", args.voxelSize > 0 ? json(nullptr) : json(options.resolution)},
+          {"voxel_size", args.voxelSize > 0 ? json(args.voxelSize) : json(nullptr)},
+          {"shape", options.shape == bake::BakeOptions::Shape::Slab ? "slab" : "cube"},
+          {"format", args.format},
+          {"up_axis", args.haveUpAxis ? json(format::upAxisName(args.upAxis)) : json(nullptr)},
+          {"max_voxels", options.max_voxels}};
+}
+
+// The plan key: the input's bytes, the output flags and the brick level. A brick file records it,
+// so that a brick of another input, other flags or another plan is refused.
+std::uint64_t planKey(std::uint64_t inputHash, const json& flags, std::uint32_t level) {
+  const std::string s = flags.dump() + "/" + std::to_string(level);
+  return bake::fnv1a64(s.data(), s.size(), inputHash);
+}
+
+void printBrickPlan(const CliProgress& progress, const bake::BrickPlan& plan, bool quiet) {
+  (void)progress;
+  if (quiet) return;
+  cli::info("bricked bake: " + std::to_string(plan.codes.size()) + " bricks of level " + std::to_string(plan.level) +
+            " (" + std::to_string(plan.bake.grid.resolution >> plan.level) + "^3 cells each); estimated peak " +
+            std::to_string(plan.estimated_peak_bytes >> 20) + " MiB (largest brick " +
+            std::to_string(plan.estimated_brick_peak_bytes >> 20) + " MiB, merge " +
+            std::to_string(plan.estimated_merge_peak_bytes >> 20) + " MiB); in-core estimate " +
+            std::to_string(plan.bake.estimated_peak_bytes >> 20) + " MiB");
+}
+
+// A manifest as read back, checked field by field.
+struct Manifest {
+  std::string path;
+  std::filesystem::path dir;
+  json j;
+  std::string input;
+  std::uint64_t inputHash = 0, key = 0;
+  json flags;
+  bake::GridSpec grid;
+  std::array<float, 3> boundsMin{}, boundsMax{};
+  std::uint32_t level = 0;
+  std::string metadata;
+  bake::BakeOptions::Shape shape = bake::BakeOptions::Shape::Slab;
+  std::vector<std::uint64_t> codes;
+  std::vector<std::string> files;  // resolved against dir
+};
+
+// exit code (and the message printed) or -1.
+int readManifest(const std::string& path, Manifest* m) {
+  std::vector<std::uint8_t> bytes;
+  if (bake::Error e = readWholeFile(path, &bytes)) {
+    cli::error(e.message);
+    return cli::kExitIoError;
+  }
+  auto bad = [&](const std::string& why) {
+    cli::error(path + ": not a valid svo-bake manifest: " + why);
+    return cli::kExitInvalidInput;
+  };
+  json j = json::parse(bytes.begin(), bytes.end(), nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return bad("not a JSON object");
+  try {
+    if (j.value("format", "") != "svo-bake-manifest") return bad("'format' is not \"svo-bake-manifest\"");
+    if (j.value("version", 0) != 1) return bad("'version' is not 1");
+    m->path = path;
+    m->dir = std::filesystem::path(path).parent_path();
+    m->input = j.at("input").get<std::string>();
+    m->inputHash = std::stoull(j.at("input_hash").get<std::string>(), nullptr, 16);
+    m->key = std::stoull(j.at("key").get<std::string>(), nullptr, 16);
+    m->flags = j.at("flags");
+    const json& g = j.at("grid");
+    m->grid.resolution = g.at("resolution").get<std::uint32_t>();
+    m->grid.voxel_size = g.at("voxel_size").get<float>();
+    for (int a = 0; a < 3; ++a) {
+      m->grid.origin[a] = g.at("origin").at(a).get<float>();
+      m->boundsMin[a] = j.at("bounds_min").at(a).get<float>();
+      m->boundsMax[a] = j.at("bounds_max").at(a).get<float>();
+    }
+    if (m->grid.resolution == 0 || (m->grid.resolution & (m->grid.resolution - 1)) != 0 ||
+        m->grid.resolution > bake::kMaxResolution || !(m->grid.voxel_size > 0)) {
+      return bad("bad grid");
+    }
+    m->level = j.at("brick_level").get<std::uint32_t>();
+    if (m->level > bake::kMaxBrickLevel || (1u << m->level) > m->grid.resolution) return bad("bad brick_level");
+    m->metadata = j.at("metadata").get<std::string>();
+    const std::string shape = m->flags.at("shape").get<std::string>();
+    if (shape != "slab" && shape != "cube") return bad("flags.shape is not slab or cube");
+    m->shape = shape == "slab" ? bake::BakeOptions::Shape::Slab : bake::BakeOptions::Shape::Cube;
+    const json& bricks = j.at("bricks");
+    if (!bricks.is_array() || bricks.empty()) return bad("'bricks' is not a non-empty array");
+    for (std::size_t i = 0; i < bricks.size(); ++i) {
+      const json& b = bricks[i];
+      if (b.at("index").get<std::size_t>() != i) return bad("brick " + std::to_string(i) + " has another index");
+      const std::uint64_t code = b.at("code").get<std::uint64_t>();
+      if (code >= (std::uint64_t{1} << (3 * m->level)) || (!m->codes.empty() && code <= m->codes.back())) {
+        return bad("brick " + std::to_string(i) + ": code out of the level or out of order");
+      }
+      const std::string file = b.at("file").get<std::string>();
+      // Only a plain name beside the manifest: a manifest cannot direct writes elsewhere.
+      if (file.empty() || file.find('/') != std::string::npos || file == "." || file == "..") {
+        return bad("brick " + std::to_string(i) + ": 'file' must be a plain file name");
+      }
+      m->codes.push_back(code);
+      m->files.push_back((m->dir / file).string());
+    }
+  } catch (const std::exception& e) {
+    return bad(e.what());
+  }
+  m->j = std::move(j);
+  return -1;
+}
+
+// BakeOptions from a manifest's flags (and -j from the command line).
+bake::BakeOptions optionsFromManifest(const Manifest& m, const Args& args) {
+  bake::BakeOptions o;
+  const json& f = m.flags;
+  if (f.contains("voxel_size") && f["voxel_size"].is_number()) o.voxel_size = f["voxel_size"].get<double>();
+  if (f.contains("resolution") && f["resolution"].is_number()) o.resolution = f["resolution"].get<std::uint32_t>();
+  if (f.contains("max_voxels") && f["max_voxels"].is_number()) o.max_voxels = f["max_voxels"].get<std::uint64_t>();
+  o.shape = m.shape;
+  o.threads = static_cast<unsigned>(args.threads);
+  o.metadata = m.metadata;
+  return o;
+}
+
+// INPUT --plan MANIFEST: import, choose the bricks, write the manifest (atomically).
+int planMode(const Args& args, CliProgress& progress, bake::BakeOptions options) {
+  auto fail = [&](const bake::Error& e, const std::string& file) {
+    cli::error(e.message.find(file) == std::string::npos ? file + ": " + e.message : e.message);
+    return exitCodeFor(e.code);
+  };
+  if (format::Error e = format::checkCanCreate(args.plan)) return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), args.plan);
+  std::uint64_t inputHash = 0, inputBytes = 0;
+  if (bake::Error e = hashFile(args.input, &inputHash, &inputBytes)) return fail(e, args.input);
+  bake::Scene scene;
+  bake::ImportOptions importOptions;
+  importOptions.format = args.format;
+  if (bake::Error e = bake::importScene(args.input, importOptions, &scene, &progress)) return fail(e, args.input);
+  bake::BrickPlan plan;
+  if (args.brickLevel >= 0) {
+    if (bake::Error e = bake::planBricks(options, scene, static_cast<std::uint32_t>(args.brickLevel), &plan)) {
+      return fail(e, args.input);
+    }
+  } else if (bake::Error e = bake::chooseBrickLevel(options, scene, options.max_memory, &plan)) {
+    return fail(e, args.input);
+  }
+  printBrickPlan(progress, plan, args.quiet);
+  const json flags = outputFlags(args, options);
+  const std::uint64_t key = planKey(inputHash, flags, plan.level);
+  const std::string stem = std::filesystem::path(args.plan).stem().string();
+  json bricks = json::array();
+  for (std::size_t i = 0; i < plan.codes.size(); ++i) {
+    char name[48];
+    std::snprintf(name, sizeof name, ".brick-%05zu.svob", i);
+    bricks.push_back({{"index", i},
+                      {"code", plan.codes[i]},
+                      {"triangles", plan.triangles[i]},
+                      {"estimated_voxels", plan.estimated_voxels[i]},
+                      {"file", stem + name}});
+  }
+  std::error_code ec;
+  const std::string absInput = std::filesystem::absolute(args.input, ec).lexically_normal().string();
+  json m = {{"format", "svo-bake-manifest"},
+            {"version", 1},
+            {"tool", "svo-bake"},
+            {"tool_version", SVO_VERSION_STRING},
+            {"input", ec ? args.input : absInput},
+            {"input_bytes", inputBytes},
+            {"input_hash", hex64(inputHash)},
+            {"flags", flags},
+            {"key", hex64(key)},
+            {"grid", {{"resolution", plan.bake.grid.resolution},
+                      {"voxel_size", plan.bake.grid.voxel_size},
+                      {"origin", vec3(plan.bake.grid.origin)}}},
+            {"bounds_min", vec3(scene.bounds_min)},
+            {"bounds_max", vec3(scene.bounds_max)},
+            {"brick_level", plan.level},
+            {"metadata", bakeMetadata(args, options, plan.bake, scene).dump()},
+            {"estimates", {{"leaf_voxels", plan.bake.estimated_voxels},
+                           {"in_core_peak_memory_bytes", plan.bake.estimated_peak_bytes},
+                           {"brick_peak_memory_bytes", plan.estimated_brick_peak_bytes},
+                           {"merge_peak_memory_bytes", plan.estimated_merge_peak_bytes}}},
+            {"bricks", bricks}};
+  const std::string text = m.dump(2) + "\n";
+  if (format::Error e = format::writeFileAtomic(args.plan, text.data(), text.size())) {
+    return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), args.plan);
+  }
+  if (!args.quiet) cli::info(args.plan + ": " + std::to_string(plan.codes.size()) + " bricks");
+  return cli::kExitOk;
+}
+
+// --brick K --manifest F: bake brick K into the file the manifest names for it (atomically).
+int brickMode(const Args& args, CliProgress& progress) {
+  Manifest m;
+  if (int rc = readManifest(args.manifest, &m); rc >= 0) return rc;
+  if (args.brick >= static_cast<long long>(m.codes.size())) {
+    return cli::usageError("--brick " + std::to_string(args.brick) + ": " + args.manifest + " has bricks 0.." +
+                           std::to_string(m.codes.size() - 1));
+  }
+  const std::size_t k = static_cast<std::size_t>(args.brick);
+  auto fail = [&](const bake::Error& e, const std::string& file) {
+    std::string msg = e.message.find(file) == std::string::npos ? file + ": " + e.message : e.message;
+    if (e.code == bake::ErrorCode::Cancelled) msg = file + ": interrupted; no brick file written";
+    cli::error(msg);
+    return exitCodeFor(e.code);
+  };
+  if (format::Error e = format::checkCanCreate(m.files[k])) return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), m.files[k]);
+  std::uint64_t inputHash = 0, inputBytes = 0;
+  if (bake::Error e = hashFile(m.input, &inputHash, &inputBytes)) return fail(e, m.input);
+  if (inputHash != m.inputHash) {
+    return fail(bake::Error::make(bake::ErrorCode::InvalidInput,
+                                  "the input changed since the plan (hash " + hex64(inputHash) + ", " + args.manifest +
+                                      " has " + hex64(m.inputHash) + "); plan again"),
+                m.input);
+  }
+  bake::Scene scene;
+  bake::ImportOptions importOptions;
+  importOptions.format = m.flags.value("format", "");
+  if (bake::Error e = bake::importScene(m.input, importOptions, &scene, &progress)) return fail(e, m.input);
+  const bake::BakeOptions options = optionsFromManifest(m, args);
+  bake::BakeOptions po = options;
+  po.max_memory = 0;
+  bake::BakePlan plan;
+  if (bake::Error e = bake::planBake(po, scene, &plan)) return fail(e, m.input);
+  if (plan.grid.resolution != m.grid.resolution || plan.grid.voxel_size != m.grid.voxel_size ||
+      plan.grid.origin != m.grid.origin) {
+    return fail(bake::Error::make(bake::ErrorCode::InvalidInput,
+                                  "the input and flags do not give the grid of " + args.manifest),
+                m.input);
+  }
+  if (!args.quiet) {
+    cli::info("brick " + std::to_string(k) + "/" + std::to_string(m.codes.size()) + " (level " +
+              std::to_string(m.level) + ", code " + std::to_string(m.codes[k]) + ")");
+  }
+  bake::BrickResult r;
+  if (bake::Error e = bake::bakeBrick(options, scene, m.grid, m.level, m.codes[k], &r, &progress)) return fail(e, m.input);
+  std::vector<std::uint8_t> bytes;
+  if (bake::Error e = bake::serializeBrick(r, m.key, static_cast<std::uint32_t>(k), &bytes)) return fail(e, m.files[k]);
+  if (cli::interruptFlag().load()) return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), m.files[k]);
+  if (format::Error e = format::writeFileAtomic(m.files[k], bytes.data(), bytes.size())) {
+    return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), m.files[k]);
+  }
+  if (!args.quiet) cli::info(m.files[k] + ": " + std::to_string(r.leaf_voxels) + " leaf voxels");
+  return cli::kExitOk;
+}
+
+// Reads and checks one brick file of a plan: exit code (message printed) or -1.
+int loadBrick(const std::string& file, std::uint64_t key, std::size_t index, std::uint64_t code,
+              const std::string& manifest, bake::BrickResult* out) {
+  std::vector<std::uint8_t> bytes;
+  if (bake::Error e = readWholeFile(file, &bytes)) {
+    cli::error(file + ": brick " + std::to_string(index) + " is missing or unreadable (" + e.message +
+               "); bake it with svo-bake --brick " + std::to_string(index) + " --manifest " + manifest);
+    return cli::kExitIoError;
+  }
+  std::uint64_t fileKey = 0;
+  std::uint32_t fileIndex = 0;
+  if (bake::Error e = bake::parseBrick(bytes.data(), bytes.size(), out, &fileKey, &fileIndex)) {
+    cli::error(file + ": " + e.message + "; bake it again with svo-bake --brick " + std::to_string(index) +
+               " --manifest " + manifest);
+    return cli::kExitInvalidInput;
+  }
+  if (fileKey != key) {
+    cli::error(file + ": the brick belongs to another plan (key " + hex64(fileKey) + ", " + manifest + " has " +
+               hex64(key) + ": another input, other flags or another brick level)");
+    return cli::kExitInvalidInput;
+  }
+  if (fileIndex != index || out->code != code) {
+    cli::error(file + ": the file holds brick " + std::to_string(fileIndex) + " (code " + std::to_string(out->code) +
+               "), not brick " + std::to_string(index) + " of " + manifest);
+    return cli::kExitInvalidInput;
+  }
+  return -1;
+}
+
+// --merge F -o OUT.svo: every brick file checked and merged; the output written atomically.
+int mergeMode(const Args& args, CliProgress& progress) {
+  Manifest m;
+  if (int rc = readManifest(args.merge, &m); rc >= 0) return rc;
+  if (format::Error e = format::checkCanCreate(args.output)) {
+    cli::error(e.message);
+    return cli::kExitIoError;
+  }
+  bake::MergeSpec spec;
+  spec.grid = m.grid;
+  spec.level = m.level;
+  spec.bounds_min = m.boundsMin;
+  spec.bounds_max = m.boundsMax;
+  spec.shape = m.shape;
+  spec.metadata = m.metadata;
+  bake::BrickMerger merger(spec);
+  progress.start("merge");
+  for (std::size_t i = 0; i < m.codes.size(); ++i) {
+    if (!progress.poll(static_cast<float>(i) / static_cast<float>(m.codes.size()))) {
+      progress.end();
+      cli::error(args.output + ": interrupted; no output written");
+      return cli::kExitInterrupted;
+    }
+    bake::BrickResult r;
+    if (int rc = loadBrick(m.files[i], m.key, i, m.codes[i], args.merge, &r); rc >= 0) {
+      progress.end();
+      return rc;
+    }
+    if (bake::Error e = merger.add(std::move(r))) {
+      progress.end();
+      cli::error(m.files[i] + ": " + e.message);
+      return cli::kExitInvalidInput;
+    }
+  }
+  progress.end();
+  format::Tree tree;
+  bake::BakeStats stats;
+  if (bake::Error e = merger.finish(&tree, &stats, &progress)) {
+    cli::error(args.merge + ": " + e.message);
+    return exitCodeFor(e.code);
+  }
+  progress.start("write");
+  std::vector<std::uint8_t> bytes;
+  format::Error we = format::serialize(tree, &bytes);
+  tree = format::Tree{};
+  format::StagedFiles staged;
+  if (!we) we = staged.add(args.output, bytes.data(), bytes.size());
+  progress.end();
+  if (we) {
+    cli::error(we.message.find(args.output) == std::string::npos ? args.output + ": " + we.message : we.message);
+    return cli::kExitIoError;
+  }
+  if (cli::interruptFlag().load()) {
+    staged.discard();
+    cli::error(args.output + ": interrupted; no output written");
+    return cli::kExitInterrupted;
+  }
+  if (format::Error e = staged.commit()) {
+    cli::error(e.message);
+    return cli::kExitIoError;
+  }
+  if (!args.quiet) {
+    cli::info(args.output + ": " + std::to_string(stats.leaf_voxels) + " leaf voxels, " +
+              std::to_string(stats.total_nodes) + " nodes, " + std::to_string(bytes.size()) + " bytes, from " +
+              std::to_string(m.codes.size()) + " bricks");
+  }
+  return cli::kExitOk;
+}
+
+// The one-process bricked bake (--max-memory below the in-core estimate): every brick in order,
+// each reused from --resume DIR when a valid file of this plan is there, else baked (and written
+// there); then the merge. A failure or interrupt leaves the finished bricks in DIR.
+bake::Error bakeInBricks(const Args& args, CliProgress& progress, const bake::BakeOptions& options,
+                         const bake::Scene& scene, const bake::BrickPlan& plan, format::Tree* tree,
+                         bake::BakeStats* stats) {
+  std::uint64_t key = 0;
+  if (!args.resume.empty()) {
+    std::uint64_t inputHash = 0, inputBytes = 0;
+    if (bake::Error e = hashFile(args.input, &inputHash, &inputBytes)) return e;
+    key = planKey(inputHash, outputFlags(args, options), plan.level);
+    std::error_code ec;
+    std::filesystem::create_directories(args.resume, ec);
+    if (!std::filesystem::is_directory(args.resume)) {
+      return bake::Error::make(bake::ErrorCode::IoError, args.resume + ": cannot create the --resume directory" +
+                                                             (ec ? ": " + ec.message() : std::string()));
+    }
+  }
+  bake::MergeSpec spec;
+  spec.grid = plan.bake.grid;
+  spec.level = plan.level;
+  spec.bounds_min = scene.bounds_min;
+  spec.bounds_max = scene.bounds_max;
+  spec.shape = options.shape;
+  spec.metadata = options.metadata;
+  bake::BrickMerger merger(spec);
+  std::size_t reused = 0;
+  for (std::size_t i = 0; i < plan.codes.size(); ++i) {
+    if (cli::interruptFlag().load()) return bake::Error::make(bake::ErrorCode::Cancelled, "interrupted");
+    bake::BrickResult r;
+    std::string file;
+    if (!args.resume.empty()) {
+      char name[80];
+      std::snprintf(name, sizeof name, "%s.%05zu.svob", hex64(key).c_str(), i);
+      file = (std::filesystem::path(args.resume) / name).string();
+      std::error_code ec;
+      if (std::filesystem::exists(file, ec)) {
+        // A file that fails any check is baked again (and overwritten), with a warning.
+        std::vector<std::uint8_t> bytes;
+        std::uint64_t fileKey = 0;
+        std::uint32_t fileIndex = 0;
+        bake::Error e = readWholeFile(file, &bytes);
+        if (!e) e = bake::parseBrick(bytes.data(), bytes.size(), &r, &fileKey, &fileIndex);
+        if (!e && (fileKey != key || fileIndex != i || r.code != plan.codes[i])) {
+          e = bake::Error::make(bake::ErrorCode::InvalidInput, "another brick");
+        }
+        if (!e) {
+          ++reused;
+          if (bake::Error me = merger.add(std::move(r))) return me;
+          continue;
+        }
+        progress.warn(file + ": " + e.message + "; baking the brick again");
+        r = bake::BrickResult{};
+      }
+    }
+    if (!args.quiet) {
+      cli::info("brick " + std::to_string(i + 1) + "/" + std::to_string(plan.codes.size()) + " (code " +
+                std::to_string(plan.codes[i]) + ", " + std::to_string(plan.triangles[i]) + " triangles)");
+    }
+    if (bake::Error e = bake::bakeBrick(options, scene, plan.bake.grid, plan.level, plan.codes[i], &r, &progress)) {
+      if (e.code != bake::ErrorCode::Cancelled) e.message = "brick " + std::to_string(i) + ": " + e.message;
+      return e;
+    }
+    if (!file.empty()) {
+      std::vector<std::uint8_t> bytes;
+      if (bake::Error e = bake::serializeBrick(r, key, static_cast<std::uint32_t>(i), &bytes)) return e;
+      if (format::Error e = format::writeFileAtomic(file, bytes.data(), bytes.size())) {
+        return bake::Error::make(bake::ErrorCode::IoError, e.message);
+      }
+    }
+    if (bake::Error e = merger.add(std::move(r))) return e;
+  }
+  if (reused > 0 && !args.quiet) {
+    cli::info(std::to_string(reused) + " of " + std::to_string(plan.codes.size()) + " bricks reused from " + args.resume);
+  }
+  if (bake::Error e = merger.finish(tree, stats, &progress)) return e;
+  stats->plan = plan.bake;
+  return bake::Error::ok();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -587,6 +1122,9 @@ int main(int argc, char** argv) {
   options.shape = args.shape;
   const bool slabs = args.shape == bake::BakeOptions::Shape::Slab;
 
+  if (args.brick >= 0) return brickMode(args, progress);
+  if (!args.merge.empty()) return mergeMode(args, progress);
+  if (!args.plan.empty()) return planMode(args, progress, options);
   if (!args.sceneOut.empty()) return bakeScene(args, progress, options, t0);
 
   json report = reportHead(args, options, args.output);
@@ -671,11 +1209,23 @@ int main(int argc, char** argv) {
                   std::to_string(scene.stats.textures) + " textures");
 
   // ---- metadata: reproducible (no paths, no timestamps, no thread count) ----
+  // Over --max-memory (or with --resume): in bricks (docs/BAKE.md, "Bricked bake").
   bake::BakePlan plan;
-  if (bake::Error e = bake::planBake(options, scene, &plan)) {
+  bake::BakeOptions unbounded = options;
+  unbounded.max_memory = 0;
+  if (bake::Error e = bake::planBake(unbounded, scene, &plan)) {
     report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
                            {"peak_memory_bytes", plan.estimated_peak_bytes}};
     return fail(e, args.input);
+  }
+  const bool bricked = plan.estimated_peak_bytes > options.max_memory || !args.resume.empty();
+  bake::BrickPlan brickPlan;
+  if (bricked) {
+    if (bake::Error e = bake::chooseBrickLevel(options, scene, options.max_memory, &brickPlan)) {
+      report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
+                             {"peak_memory_bytes", plan.estimated_peak_bytes}};
+      return fail(e, args.input);
+    }
   }
   report["input_stats"]["surface_area"] = plan.surface_area;
   report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
@@ -690,7 +1240,15 @@ int main(int argc, char** argv) {
 
   // ---- voxelize, levels, redundant nodes ----
   format::Tree tree;
-  if (bake::Error e = bake::bake(options, scene, &tree, &stats, &progress)) return fail(e, args.input);
+  if (bricked) {
+    printBrickPlan(progress, brickPlan, args.quiet);
+    report["bricks"] = {{"level", brickPlan.level},
+                        {"count", brickPlan.codes.size()},
+                        {"estimated_peak_memory_bytes", brickPlan.estimated_peak_bytes}};
+    if (bake::Error e = bakeInBricks(args, progress, options, scene, brickPlan, &tree, &stats)) return fail(e, args.input);
+  } else if (bake::Error e = bake::bake(options, scene, &tree, &stats, &progress)) {
+    return fail(e, args.input);
+  }
   // The scene is no longer needed: free it before writing.
   {
     std::vector<std::string> keep = scene.warnings;
