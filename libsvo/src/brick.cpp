@@ -217,7 +217,7 @@ Error bakeBrick(const BakeOptions& options, const Scene& scene, const GridSpec& 
     if (err) return;
     ShapeStats shape;
     if (options.shape == BakeOptions::Shape::Slab) {
-      err = computeShapes(scene, grid, codes, &t, &shape, progress);
+      err = computeShapes(scene, grid, codes, &t, &shape, progress, vo.region_lo.data(), vo.region_hi.data());
       r.seconds_shape = seconds(t3, clock::now());
       if (err) return;
       r.shape_pairs = shape.pairs;

@@ -194,7 +194,8 @@ Error parentShapes(const LevelCodes& codes, format::Tree* tree, std::uint32_t fr
 }  // namespace
 
 Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& codes, format::Tree* tree,
-                    ShapeStats* statsOut, Progress* progress) {
+                    ShapeStats* statsOut, Progress* progress, const std::uint32_t* regionLo,
+                    const std::uint32_t* regionHi) {
   const std::size_t levelCount = tree->levels.size();
   if (codes.size() != levelCount || levelCount == 0 || grid.resolution != (1u << (levelCount - 1))) {
     return Error::make(ErrorCode::InvalidArgument, "level codes or grid do not match the tree");
@@ -247,6 +248,18 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
         const Vec3d& c = tris.c[ti];
         std::int64_t lo[3], hi[3];
         if (!geom::triangleCellRange(a, b, c, size, cells, lo, hi)) continue;
+        // Which path walks the cells is decided on the whole range (so a region's cells get the
+        // very tests a whole-grid run gives them); then the range is clipped to the region.
+        const std::int64_t volume = (hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1);
+        if (regionLo) {
+          bool empty = false;
+          for (int k = 0; k < 3; ++k) {
+            lo[k] = std::max<std::int64_t>(lo[k], regionLo[k]);
+            hi[k] = std::min<std::int64_t>(hi[k], regionHi[k]);
+            empty = empty || lo[k] > hi[k];
+          }
+          if (empty) continue;
+        }
         // Every cell of the box has a Morton code between those of its two extreme corners:
         // search that slice of the level's codes only (a few entries for a small triangle,
         // instead of a cache-missing search over the whole level).
@@ -283,7 +296,6 @@ Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& 
           atomicMax(dmax[i], roundUp(dhi));
           ++myPairs;
         };
-        const std::int64_t volume = (hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1);
         if (volume <= 64) {
           for (std::int64_t z = lo[2]; z <= hi[2]; ++z)
             for (std::int64_t y = lo[1]; y <= hi[1]; ++y)

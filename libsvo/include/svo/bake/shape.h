@@ -49,8 +49,11 @@ struct ShapeStats {
 // stored normals) from the scene's triangles on `grid` (the grid the tree was baked on; `codes`
 // from buildLevels). Runs on the caller's TBB arena. progress: start("shape"), poll, end().
 // Errors: InvalidArgument (codes or grid do not match the tree), Cancelled.
+// regionLo/regionHi (cells, inclusive, both or neither): the tree's leaves all lie in that box (a
+// brick of the bricked bake); triangles are walked only over it, with the same result.
 Error computeShapes(const Scene& scene, const GridSpec& grid, const LevelCodes& codes,
-                    format::Tree* tree, ShapeStats* stats, Progress* progress);
+                    format::Tree* tree, ShapeStats* stats, Progress* progress,
+                    const std::uint32_t* regionLo = nullptr, const std::uint32_t* regionHi = nullptr);
 
 // The coarser half of computeShapes alone: the slabs of levels fromLevel-1 .. 0 from level
 // fromLevel's (set, with its normals and codes; codes[0..fromLevel] must match the tree). The
