@@ -144,7 +144,21 @@ Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint
   o.max_memory = 0;
   BakePlan whole;
   if (Error e = planBake(o, scene, &whole)) return e;
-  const std::uint32_t top = std::min(levelOf(whole.grid.resolution), kMaxBrickLevel);
+  // Whatever the level, the scene and the merged output stay: when they alone exceed the limit,
+  // refuse at once instead of planning every level.
+  const std::uint64_t base = sceneShare(whole) + kPeakBytesFixed + kMergeBytesPerVoxel * whole.estimated_voxels;
+  const auto refuse = [&](std::uint64_t est, std::uint32_t level) {
+    return Error::make(ErrorCode::OverBudget,
+                       "estimated peak memory " + std::to_string(est) + " bytes even in bricks of level " +
+                           std::to_string(level) + " at resolution " + std::to_string(whole.grid.resolution) +
+                           " exceeds the limit of " + std::to_string(max_memory) +
+                           " bytes (the scene and the merged output alone need " + std::to_string(base) + ")");
+  };
+  // Bricks of at least kMinBrickCells cells per side: finer ones save little (the voxelizer's
+  // own work bricks are 16^3) and each brick reads the whole scene again.
+  const std::uint32_t n = levelOf(whole.grid.resolution);
+  const std::uint32_t top = std::max(std::min(n, 1u), std::min(n > kMinBrickBits ? n - kMinBrickBits : 0u, kMaxBrickLevel));
+  if (base > max_memory) return refuse(base, top);
   BrickPlan plan;
   for (std::uint32_t level = 1; level <= top; ++level) {
     if (Error e = planBricks(options, scene, level, &plan)) return e;
@@ -155,14 +169,7 @@ Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint
   }
   const std::uint64_t est = top >= 1 ? plan.estimated_peak_bytes : whole.estimated_peak_bytes;
   *out = std::move(plan);
-  return Error::make(ErrorCode::OverBudget,
-                     "estimated peak memory " + std::to_string(est) + " bytes even in bricks of level " +
-                         std::to_string(top) + " at resolution " + std::to_string(whole.grid.resolution) +
-                         " exceeds the limit of " + std::to_string(max_memory) +
-                         " bytes (the scene and the merged output alone need " +
-                         std::to_string(sceneShare(whole) + kPeakBytesFixed +
-                                        kMergeBytesPerVoxel * whole.estimated_voxels) +
-                         ")");
+  return refuse(est, top);
 }
 
 Error bakeBrick(const BakeOptions& options, const Scene& scene, const GridSpec& grid, std::uint32_t level,

@@ -157,9 +157,11 @@ TEST(BrickBake, PlanListsBricksInMortonOrderAndChoosesALevel) {
   EXPECT_GT(p.estimated_brick_peak_bytes, 0u);
   EXPECT_LT(p.estimated_brick_peak_bytes, p.bake.estimated_peak_bytes);
   EXPECT_TRUE(planBricks(o, s, 11, &p));  // beyond kMaxBrickLevel / the leaves
-  // A limit between the finest level's estimate and the in-core one picks a level > 0 that fits.
+  // A limit between the finest level's estimate (level 3: bricks of 32 cells) and the in-core
+  // one picks a level > 0 that fits.
   BrickPlan fine;
-  ASSERT_FALSE(planBricks(o, s, 6, &fine));
+  ASSERT_FALSE(planBricks(o, s, 3, &fine));
+  ASSERT_LT(fine.estimated_peak_bytes, fine.bake.estimated_peak_bytes);
   BrickPlan chosen;
   const std::uint64_t limit = fine.estimated_peak_bytes + 1;
   ASSERT_FALSE(chooseBrickLevel(o, s, limit, &chosen));

@@ -34,6 +34,8 @@ namespace svo::bake {
 inline constexpr std::uint64_t kMergeBytesPerVoxel = 24;
 // The finest brick level planBricks accepts (8^10 bricks).
 inline constexpr std::uint32_t kMaxBrickLevel = 10;
+// chooseBrickLevel keeps bricks at least 2^kMinBrickBits cells per side (32).
+inline constexpr std::uint32_t kMinBrickBits = 5;
 
 struct BrickPlan {
   BakePlan bake;                 // the whole bake's grid and estimates (planBake, memory unchecked)
@@ -51,8 +53,10 @@ struct BrickPlan {
 // Errors: those of planBake, InvalidArgument (level), InvalidInput (bad index or position).
 Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t level, BrickPlan* plan);
 
-// The coarsest brick level whose one-process bricked bake (estimated_peak_bytes) fits in
-// `max_memory`; OverBudget (the finest level's estimate in the message) when none does.
+// The coarsest brick level (1 .. log2(resolution) - kMinBrickBits, at most kMaxBrickLevel; 1 on
+// grids under 64^3) whose one-process bricked bake (estimated_peak_bytes) fits in `max_memory`;
+// OverBudget (the finest level's estimate in the message) when none does, at once when the
+// scene and the merged output alone exceed it.
 Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint64_t max_memory, BrickPlan* plan);
 
 // One brick's part of the tree.
