@@ -73,6 +73,9 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
     double area;
   };
   std::vector<Entry> entries;
+  // The plan's own memory: at most a quarter of the memory limit (at least 2^24 pairs).
+  const std::uint64_t maxEntries =
+      std::max<std::uint64_t>(std::uint64_t{1} << 24, (options.max_memory > 0 ? options.max_memory : ~std::uint64_t{0} / 2) / 4 / sizeof(Entry));
   for (const MeshPart& part : scene.parts) {
     const std::size_t nv = part.positions.size();
     for (const auto& t : part.triangles) {
@@ -104,6 +107,15 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
         bhi[a] = hi >> shift;
       }
       if (!inside) continue;
+      // A triangle's bounding box in bricks can hold far more bricks than it touches (a large
+      // diagonal triangle over fine bricks): refuse a plan whose list would not fit.
+      const double pairs = static_cast<double>(bhi[0] - blo[0] + 1) * static_cast<double>(bhi[1] - blo[1] + 1) *
+                           static_cast<double>(bhi[2] - blo[2] + 1);
+      if (static_cast<double>(entries.size()) + pairs > static_cast<double>(maxEntries)) {
+        return Error::make(ErrorCode::OverBudget,
+                           "brick level " + std::to_string(level) + " needs more than " + std::to_string(maxEntries) +
+                               " (triangle, brick) pairs in the plan; choose a coarser brick level");
+      }
       const double area = 0.5 * std::sqrt(area2);  // grid units (cells^2)
       for (std::int64_t z = blo[2]; z <= bhi[2]; ++z)
         for (std::int64_t y = blo[1]; y <= bhi[1]; ++y)
@@ -161,7 +173,12 @@ Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint
   if (base > max_memory) return refuse(base, top);
   BrickPlan plan;
   for (std::uint32_t level = 1; level <= top; ++level) {
-    if (Error e = planBricks(options, scene, level, &plan)) return e;
+    BrickPlan next;
+    if (Error e = planBricks(options, scene, level, &next)) {
+      if (e.code == ErrorCode::OverBudget && level > 1) return refuse(plan.estimated_peak_bytes, level - 1);
+      return e;
+    }
+    plan = std::move(next);
     if (plan.estimated_peak_bytes <= max_memory) {
       *out = std::move(plan);
       return Error::ok();
