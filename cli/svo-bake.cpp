@@ -761,6 +761,12 @@ int readManifest(const std::string& path, Manifest* m) {
     m->level = j.at("brick_level").get<std::uint32_t>();
     if (m->level > bake::kMaxBrickLevel || (1u << m->level) > m->grid.resolution) return bad("bad brick_level");
     m->metadata = j.at("metadata").get<std::string>();
+    if (!m->flags.is_object() || !m->flags.value("format", json("")).is_string() ||
+        !(m->flags.value("resolution", json(nullptr)).is_null() || m->flags["resolution"].is_number_unsigned()) ||
+        !(m->flags.value("voxel_size", json(nullptr)).is_null() || m->flags["voxel_size"].is_number()) ||
+        !(m->flags.value("max_voxels", json(nullptr)).is_null() || m->flags["max_voxels"].is_number_unsigned())) {
+      return bad("'flags' has a value of the wrong type");
+    }
     const std::string shape = m->flags.at("shape").get<std::string>();
     if (shape != "slab" && shape != "cube") return bad("flags.shape is not slab or cube");
     m->shape = shape == "slab" ? bake::BakeOptions::Shape::Slab : bake::BakeOptions::Shape::Cube;
