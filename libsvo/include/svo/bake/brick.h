@@ -19,6 +19,7 @@
 // as bake() builds them from the same values.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
