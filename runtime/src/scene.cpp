@@ -5,6 +5,7 @@
 #include <glm/geometric.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -161,12 +162,22 @@ Bounds transformBounds(const Transform& t, const Bounds& b) {
 
 // ---- Scene ---------------------------------------------------------------------------------
 
+namespace {
+// Process-wide, so that no two scenes ever share a revision: a cache keyed on revision() alone
+// (the GL scene renderer's BVH) cannot take a new scene built at a destroyed one's address
+// after as many changes for the old one.
+std::uint64_t nextRevision() {
+  static std::atomic<std::uint64_t> counter{0};
+  return counter.fetch_add(1, std::memory_order_relaxed) + 1;
+}
+}  // namespace
+
 struct Scene::Impl {
   std::vector<std::shared_ptr<const SvoObject>> objects;
   std::vector<InstanceRecord> instances;
   std::vector<InstanceHandle> free;  // removed slots, reused last-freed first
   std::size_t alive = 0;
-  std::uint64_t revision = 0;
+  std::uint64_t revision = nextRevision();
 };
 
 Scene::Scene() : impl_(std::make_unique<Impl>()) {}
@@ -180,7 +191,7 @@ Error Scene::addObject(std::shared_ptr<const SvoObject> object, ObjectHandle* ou
     return Error::make(ErrorCode::OutOfMemory, "scene holds the most objects a handle can name");
   impl_->objects.push_back(std::move(object));
   if (out) *out = static_cast<ObjectHandle>(impl_->objects.size() - 1);
-  ++impl_->revision;
+  impl_->revision = nextRevision();
   return {};
 }
 
@@ -219,7 +230,7 @@ Error Scene::addInstance(ObjectHandle object, const Transform& toWorld, std::uin
     impl_->instances.push_back(r);
   }
   ++impl_->alive;
-  ++impl_->revision;
+  impl_->revision = nextRevision();
   if (out) *out = h;
   return {};
 }
@@ -229,7 +240,7 @@ Error Scene::removeInstance(InstanceHandle h) {
   impl_->instances[h] = InstanceRecord{};
   impl_->free.push_back(h);
   --impl_->alive;
-  ++impl_->revision;
+  impl_->revision = nextRevision();
   return {};
 }
 
@@ -239,14 +250,14 @@ Error Scene::setTransform(InstanceHandle h, const Transform& toWorld) {
     return Error::make(ErrorCode::InvalidArgument, "instance " + e);
   impl_->instances[h].to_world = toWorld;
   impl_->instances[h].to_object = toWorld.inverse();
-  ++impl_->revision;
+  impl_->revision = nextRevision();
   return {};
 }
 
 Error Scene::setVisible(InstanceHandle h, bool visible) {
   if (!liveHandle(impl_->instances, h)) return Error::make(ErrorCode::InvalidArgument, handleText(h) + " is not alive");
   impl_->instances[h].visible = visible;
-  ++impl_->revision;
+  impl_->revision = nextRevision();
   return {};
 }
 

@@ -158,6 +158,103 @@ struct Draw {
 
 Error gpuError(const std::string& what) { return Error::make(ErrorCode::BackendFailure, what); }
 
+// The pixel-pack state the key read-back (GlTargets::measure) uses, as the application had it.
+struct SavedPack {
+  GLint buffer = 0, alignment = 4, row_length = 0, skip_rows = 0, skip_pixels = 0, image_height = 0, skip_images = 0;
+  GLboolean swap_bytes = GL_FALSE, lsb_first = GL_FALSE;
+  void save() {
+    glGetIntegerv(GL_PIXEL_PACK_BUFFER_BINDING, &buffer);
+    glGetIntegerv(GL_PACK_ALIGNMENT, &alignment);
+    glGetIntegerv(GL_PACK_ROW_LENGTH, &row_length);
+    glGetIntegerv(GL_PACK_SKIP_ROWS, &skip_rows);
+    glGetIntegerv(GL_PACK_SKIP_PIXELS, &skip_pixels);
+    glGetIntegerv(GL_PACK_IMAGE_HEIGHT, &image_height);
+    glGetIntegerv(GL_PACK_SKIP_IMAGES, &skip_images);
+    glGetBooleanv(GL_PACK_SWAP_BYTES, &swap_bytes);
+    glGetBooleanv(GL_PACK_LSB_FIRST, &lsb_first);
+  }
+  static void setDefaults() {
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
+    glPixelStorei(GL_PACK_ALIGNMENT, 4);
+    glPixelStorei(GL_PACK_ROW_LENGTH, 0);
+    glPixelStorei(GL_PACK_SKIP_ROWS, 0);
+    glPixelStorei(GL_PACK_SKIP_PIXELS, 0);
+    glPixelStorei(GL_PACK_IMAGE_HEIGHT, 0);
+    glPixelStorei(GL_PACK_SKIP_IMAGES, 0);
+    glPixelStorei(GL_PACK_SWAP_BYTES, GL_FALSE);
+    glPixelStorei(GL_PACK_LSB_FIRST, GL_FALSE);
+  }
+  void restore() const {
+    glPixelStorei(GL_PACK_ALIGNMENT, alignment);
+    glPixelStorei(GL_PACK_ROW_LENGTH, row_length);
+    glPixelStorei(GL_PACK_SKIP_ROWS, skip_rows);
+    glPixelStorei(GL_PACK_SKIP_PIXELS, skip_pixels);
+    glPixelStorei(GL_PACK_IMAGE_HEIGHT, image_height);
+    glPixelStorei(GL_PACK_SKIP_IMAGES, skip_images);
+    glPixelStorei(GL_PACK_SWAP_BYTES, swap_bytes);
+    glPixelStorei(GL_PACK_LSB_FIRST, lsb_first);
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, static_cast<GLuint>(buffer));
+  }
+};
+
+// Width and height of one framebuffer attachment's image; false when nothing is attached.
+bool attachmentSize(GLuint fbo, GLenum attachment, GLint* w, GLint* h) {
+  GLint type = GL_NONE, name = 0, level = 0;
+  glGetNamedFramebufferAttachmentParameteriv(fbo, attachment, GL_FRAMEBUFFER_ATTACHMENT_OBJECT_TYPE, &type);
+  if (type != GL_TEXTURE && type != GL_RENDERBUFFER) return false;
+  glGetNamedFramebufferAttachmentParameteriv(fbo, attachment, GL_FRAMEBUFFER_ATTACHMENT_OBJECT_NAME, &name);
+  if (type == GL_RENDERBUFFER) {
+    glGetNamedRenderbufferParameteriv(static_cast<GLuint>(name), GL_RENDERBUFFER_WIDTH, w);
+    glGetNamedRenderbufferParameteriv(static_cast<GLuint>(name), GL_RENDERBUFFER_HEIGHT, h);
+    return true;
+  }
+  glGetNamedFramebufferAttachmentParameteriv(fbo, attachment, GL_FRAMEBUFFER_ATTACHMENT_TEXTURE_LEVEL, &level);
+  glGetTextureLevelParameteriv(static_cast<GLuint>(name), level, GL_TEXTURE_WIDTH, w);
+  glGetTextureLevelParameteriv(static_cast<GLuint>(name), level, GL_TEXTURE_HEIGHT, h);
+  return true;
+}
+
+// The sized internal format of a framebuffer's depth buffer (GL_NONE: none), so that the key
+// pass's copy has the same format (glBlitFramebuffer copies depth between equal formats only);
+// false for a depth buffer no sized format describes.
+bool depthFormatOf(GLuint fbo, GLenum* format) {
+  const GLenum att = fbo == 0 ? GL_DEPTH : GL_DEPTH_ATTACHMENT;
+  *format = GL_NONE;
+  GLint type = GL_NONE;
+  glGetNamedFramebufferAttachmentParameteriv(fbo, att, GL_FRAMEBUFFER_ATTACHMENT_OBJECT_TYPE, &type);
+  if (type == GL_NONE) return true;
+  GLint bits = 0, stencil = 0, component = GL_NONE;
+  glGetNamedFramebufferAttachmentParameteriv(fbo, att, GL_FRAMEBUFFER_ATTACHMENT_DEPTH_SIZE, &bits);
+  if (bits == 0) return true;
+  glGetNamedFramebufferAttachmentParameteriv(fbo, att, GL_FRAMEBUFFER_ATTACHMENT_STENCIL_SIZE, &stencil);
+  glGetNamedFramebufferAttachmentParameteriv(fbo, att, GL_FRAMEBUFFER_ATTACHMENT_COMPONENT_TYPE, &component);
+  if (component == GL_FLOAT && bits == 32) *format = stencil > 0 ? GL_DEPTH32F_STENCIL8 : GL_DEPTH_COMPONENT32F;
+  else if (component == GL_UNSIGNED_NORMALIZED && bits == 24) *format = stencil > 0 ? GL_DEPTH24_STENCIL8 : GL_DEPTH_COMPONENT24;
+  else if (component == GL_UNSIGNED_NORMALIZED && bits == 16 && stencil == 0) *format = GL_DEPTH_COMPONENT16;
+  else if (component == GL_UNSIGNED_NORMALIZED && bits == 32 && stencil == 0) *format = GL_DEPTH_COMPONENT32;
+  return *format != GL_NONE;
+}
+
+// A frustum plane in world space: a point p is outside when dot(n, p - eye) + d > 0.
+struct Plane {
+  glm::dvec3 n;
+  double d;
+};
+
+// Whether the box lies wholly outside the plane by more than a relative 1e-6 of the terms
+// (the slack for rounding between this world-space test of float boxes and the exact test of
+// each instance in its object space, so that a box skipped here is always culled there).
+bool outsidePlane(const Plane& pl, const glm::dvec3& eye, const float* mn, const float* mx) {
+  double v = pl.d, scale = std::fabs(pl.d);
+  for (int a = 0; a < 3; ++a) {
+    const double lo = static_cast<double>(mn[a]) - eye[a], hi = static_cast<double>(mx[a]) - eye[a];
+    const double na = pl.n[a];
+    v += na * (na > 0.0 ? lo : hi);
+    scale += std::fabs(na) * std::max(std::fabs(lo), std::fabs(hi));
+  }
+  return v > 1e-6 * scale;
+}
+
 }  // namespace
 
 struct GlSceneRenderer::Impl {
@@ -166,11 +263,30 @@ struct GlSceneRenderer::Impl {
   GLuint prog = 0, prog_ids = 0, vao = 0, cube = 0, lut = 0, dummy = 0, ubo = 0, own_fbo = 0;
   // The slab variants (shaders.h kSlabOn) of prog and prog_ids, compiled on first use.
   GLuint prog_slab = 0, prog_ids_slab = 0;
+  // GlTargets::measure: the program variant with the key output (shaders.h kSceneMeasureDefine)
+  // and its slab variant, compiled on first use; the key pass's framebuffer, its RG32UI key
+  // texture and a depth texture of the application's depth format, grown on demand.
+  GLuint prog_meas = 0, prog_meas_slab = 0;
+  GLuint meas_fbo = 0, meas_key = 0, meas_depth = 0;
+  GLsizei meas_w = 0, meas_h = 0;
+  GLenum meas_depth_format = GL_NONE;
+  GLint max_draw_buffers = 8, max_clip = 8, max_color_attachments = 8;
   GLint max_vertex_blocks = 0, max_bindings = 0;
   std::uint64_t ubo_bytes = 0;
-  GLint ubo_align = 256, max_draw_buffers = 8, max_clip = 8;
+  GLint ubo_align = 256;
   std::vector<std::uint8_t> staging;
   std::vector<Draw> draws;
+  std::vector<std::uint32_t> meas_keys;  // read back: (handle + 1, box key) per pixel
+  std::vector<std::uint64_t> meas_distinct, meas_pixels, meas_voxels;
+  // Culling. bvh_*: the alive, visible instances at scene revision bvh_revision, their world
+  // boxes (coarsest clip box, padded) and the BVH over them; `visible` the same list made per
+  // call by the linear culling; the instances whose exact test runs, and their stats.
+  std::uint64_t bvh_revision = 0;  // Scene revisions start at 1: 0 is "none"
+  std::vector<InstanceHandle> bvh_handles, visible, candidates;
+  std::vector<Bounds> bvh_boxes;
+  Bvh bvh;
+  std::vector<std::uint32_t> walk;
+  std::vector<InstanceStats> tested;
 };
 
 GlSceneRenderer::GlSceneRenderer() : impl_(std::make_unique<Impl>()) {}
@@ -182,11 +298,16 @@ GlSceneRenderer::~GlSceneRenderer() {
   if (m.prog_ids != 0) glDeleteProgram(m.prog_ids);
   if (m.prog_slab != 0) glDeleteProgram(m.prog_slab);
   if (m.prog_ids_slab != 0) glDeleteProgram(m.prog_ids_slab);
+  if (m.prog_meas != 0) glDeleteProgram(m.prog_meas);
+  if (m.prog_meas_slab != 0) glDeleteProgram(m.prog_meas_slab);
   GLuint bufs[] = {m.cube, m.lut, m.dummy, m.ubo};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
   if (m.vao != 0) glDeleteVertexArrays(1, &m.vao);
   if (m.own_fbo != 0) glDeleteFramebuffers(1, &m.own_fbo);
+  if (m.meas_fbo != 0) glDeleteFramebuffers(1, &m.meas_fbo);
+  if (m.meas_key != 0) glDeleteTextures(1, &m.meas_key);
+  if (m.meas_depth != 0) glDeleteTextures(1, &m.meas_depth);
 }
 
 std::unique_ptr<GlSceneRenderer> GlSceneRenderer::create(const GlSceneOptions& options, Error* error) {
@@ -219,6 +340,7 @@ std::unique_ptr<GlSceneRenderer> GlSceneRenderer::create(const GlSceneOptions& o
   glGetIntegerv(GL_UNIFORM_BUFFER_OFFSET_ALIGNMENT, &m.ubo_align);
   glGetIntegerv(GL_MAX_DRAW_BUFFERS, &m.max_draw_buffers);
   glGetIntegerv(GL_MAX_CLIP_DISTANCES, &m.max_clip);
+  glGetIntegerv(GL_MAX_COLOR_ATTACHMENTS, &m.max_color_attachments);
   m.ubo_align = std::max(m.ubo_align, 16);
   using shaders::kCommon;
   const std::vector<std::pair<GLenum, std::vector<const char*>>> stages = {
@@ -255,6 +377,7 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
                             const GlTargets& targets, bool ids, SceneStats* stats) {
   Impl& m = *impl_;
   const RenderOptions& base = options.base;
+  const bool measuring = !ids && targets.measure && stats != nullptr;
   // ---- Checks (nothing drawn, no state touched on failure) ----
   if (view.width < 1 || view.height < 1)
     return Error::make(ErrorCode::InvalidArgument, "the view has an empty image");
@@ -277,8 +400,9 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
                                                        " entries for " + std::to_string(scene.instanceSlots()) +
                                                        " instance slots");
   // Compiled on first use: the ids variant (only the headless SceneRenderer, makeGlSceneRenderer,
-  // needs it) and the slab variants (only scenes with an object that has voxel shapes).
-  auto compileVariant = [&](bool withIds, bool slab, GLuint* out) -> Error {
+  // needs it), the measuring variant (GlTargets::measure) and the slab variants (only scenes
+  // with a drawn object that has voxel shapes).
+  auto compileVariant = [&](bool withIds, bool withKeys, bool slab, GLuint* out) -> Error {
     if (*out != 0) return Error::none();
     if (slab && (m.max_vertex_blocks < kSlabVertexBlocks || m.max_bindings <= static_cast<GLint>(kBindSlabs)))
       return Error::make(ErrorCode::Unsupported,
@@ -289,26 +413,24 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     const char* kCommon = shaders::kCommon;
     std::vector<const char*> vs = {kCommon}, fs = {kCommon, shaders::kSceneDefine};
     if (withIds) fs.push_back(shaders::kSceneIdsDefine);
+    if (withKeys) fs.push_back(shaders::kSceneMeasureDefine);
     if (slab) {
       vs.push_back(shaders::kSlabOn);
       fs.push_back(shaders::kSlabOn);
     }
     vs.insert(vs.end(), {shaders::kSlab, shaders::kRasterVertex});
     fs.insert(fs.end(), {shaders::kSlab, shaders::kRayBox, shaders::kRasterFragment});
-    const char* name = withIds ? (slab ? "scene raster with ids and slabs" : "scene raster with ids")
-                               : "scene raster with slabs";
-    if (std::string e = compileProgram({{GL_VERTEX_SHADER, vs}, {GL_FRAGMENT_SHADER, fs}}, name, out); !e.empty())
+    const std::string name = std::string("scene raster") + (withIds ? " with ids" : "") +
+                             (withKeys ? " with keys" : "") + (slab ? " and slabs" : "");
+    if (std::string e = compileProgram({{GL_VERTEX_SHADER, vs}, {GL_FRAGMENT_SHADER, fs}}, name.c_str(), out);
+        !e.empty())
       return Error::make(ErrorCode::BackendFailure, e);
     return Error::none();
   };
   if (ids)
-    if (Error e = compileVariant(true, false, &m.prog_ids); e) return e;
-  for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
-    const InstanceRecord& rec = scene.instance(h);
-    if (!rec.alive || !rec.visible || !drawsSlabs(scene.object(rec.object), base)) continue;
-    if (Error e = compileVariant(ids, true, ids ? &m.prog_ids_slab : &m.prog_slab); e) return e;
-    break;
-  }
+    if (Error e = compileVariant(true, false, false, &m.prog_ids); e) return e;
+  if (measuring)
+    if (Error e = compileVariant(false, true, false, &m.prog_meas); e) return e;
   if (m.options.check_errors)
     while (glGetError() != GL_NO_ERROR) {
     }
@@ -323,27 +445,129 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   const float winScale = zeroToOne ? depthRange[1] - depthRange[0] : (depthRange[1] - depthRange[0]) * 0.5f;
   const float winOffset = zeroToOne ? depthRange[0] : (depthRange[1] + depthRange[0]) * 0.5f;
 
-  // ---- Per instance: LOD, object-space basis, culling, uniforms ----
-  const glm::vec3 light = lightDirection(base.shading, view);
+  // ---- Candidates: the alive, visible instances, or those the BVH walk cannot rule out ----
   const bool ortho = view.orthographic();
+  // The frustum's clip rows in world terms (camera.h's pixel rule, shift and jitter
+  // included): p - eye = a * right + b * up + t * forward, x = kx a + cx t (orthographic:
+  // + cx), y likewise, w = t (1). The exact per-instance test below is the same in object
+  // space (an affine map keeps a, b and t).
+  const double kx = 1.0 / (static_cast<double>(view.tan_half_fov_y) * view.aspect);
+  const double ky = 1.0 / static_cast<double>(view.tan_half_fov_y);
+  const double cx = -static_cast<double>(view.shift_x) * kx - 2.0 * view.jitter_x / view.width;
+  const double cy = -static_cast<double>(view.shift_y) * ky + 2.0 * view.jitter_y / view.height;
+  std::uint64_t bvhTested = 0;
+  const std::vector<InstanceHandle>* visible = &m.visible;
+  m.candidates.clear();
+  if (m.options.culling == GlCulling::Linear) {
+    m.visible.clear();
+    for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h)
+      if (scene.instance(h).alive && scene.instance(h).visible) m.visible.push_back(h);
+    m.candidates = m.visible;
+  } else {
+    if (scene.revision() != m.bvh_revision) {
+      // Rebuilt when the set of instances changed, refitted when only transforms did. Each box
+      // is the instance's clip box at the coarsest level (which holds the clip box of every
+      // level, clipBox), transformed and padded by a relative 1e-5 against rounding.
+      m.visible.clear();
+      for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h)
+        if (scene.instance(h).alive && scene.instance(h).visible) m.visible.push_back(h);
+      m.bvh_boxes.resize(m.visible.size());
+      for (std::size_t i = 0; i < m.visible.size(); ++i) {
+        const InstanceRecord& rec = scene.instance(m.visible[i]);
+        Bounds b = transformBounds(rec.to_world, clipBox(scene.object(rec.object), LodSplit{}));
+        float size = 0.0f;
+        for (int a = 0; a < 3; ++a)
+          size = std::max({size, b.max[a] - b.min[a], std::fabs(b.min[a]), std::fabs(b.max[a])});
+        b.min -= glm::vec3(1e-5f * size);
+        b.max += glm::vec3(1e-5f * size);
+        m.bvh_boxes[i] = b;
+      }
+      if (m.visible == m.bvh_handles && m.bvh.items.size() == m.bvh_boxes.size()) m.bvh.refit(m.bvh_boxes);
+      else m.bvh.build(m.bvh_boxes);
+      m.bvh_handles.swap(m.visible);
+      m.bvh_revision = scene.revision();
+    }
+    visible = &m.bvh_handles;
+    const glm::dmat3 basisMat(glm::dvec3(view.right), glm::dvec3(view.up), glm::dvec3(view.forward));
+    const glm::dmat3 inv = glm::inverse(basisMat);
+    const glm::dvec3 rowA(inv[0][0], inv[1][0], inv[2][0]);
+    const glm::dvec3 rowB(inv[0][1], inv[1][1], inv[2][1]);
+    const glm::dvec3 rowT(inv[0][2], inv[1][2], inv[2][2]);
+    Plane planes[6];
+    int planeCount = 0;
+    if (ortho) {
+      planes[planeCount++] = {kx * rowA, cx - 1.0};
+      planes[planeCount++] = {-kx * rowA, -cx - 1.0};
+      planes[planeCount++] = {ky * rowB, cy - 1.0};
+      planes[planeCount++] = {-ky * rowB, -cy - 1.0};
+    } else {
+      planes[planeCount++] = {kx * rowA + (cx - 1.0) * rowT, 0.0};
+      planes[planeCount++] = {-kx * rowA - (cx + 1.0) * rowT, 0.0};
+      planes[planeCount++] = {ky * rowB + (cy - 1.0) * rowT, 0.0};
+      planes[planeCount++] = {-ky * rowB - (cy + 1.0) * rowT, 0.0};
+    }
+    planes[planeCount++] = {-rowT, static_cast<double>(view.near_depth)};
+    if (std::isfinite(view.far_depth)) planes[planeCount++] = {rowT, -static_cast<double>(view.far_depth)};
+    const glm::dvec3 eye(view.eye);
+    auto outside = [&](const float* mn, const float* mx) {
+      for (int k = 0; k < planeCount; ++k)
+        if (outsidePlane(planes[k], eye, mn, mx)) return true;
+      return false;
+    };
+    m.walk.clear();
+    if (!m.bvh.empty()) m.walk.push_back(0);
+    while (!m.walk.empty()) {
+      const BvhNode& node = m.bvh.nodes[m.walk.back()];
+      m.walk.pop_back();
+      ++bvhTested;
+      if (outside(node.min, node.max)) continue;
+      if (node.count == 0) {
+        m.walk.push_back(node.first + 1);
+        m.walk.push_back(node.first);
+        continue;
+      }
+      for (std::uint32_t k = 0; k < node.count; ++k) {
+        const std::uint32_t item = m.bvh.items[node.first + k];
+        const Bounds& b = m.bvh_boxes[item];
+        if (node.count > 1) {
+          ++bvhTested;
+          const float mn[3] = {b.min.x, b.min.y, b.min.z}, mx[3] = {b.max.x, b.max.y, b.max.z};
+          if (outside(mn, mx)) continue;
+        }
+        m.candidates.push_back(m.bvh_handles[item]);
+      }
+    }
+    std::sort(m.candidates.begin(), m.candidates.end());  // drawn in handle order, as the linear loop
+  }
+  // Every alive, visible instance's lambda is checked, culled or not (one pass over a list).
+  for (InstanceHandle h : *visible) {
+    const double lambda = options.lambdas.empty() ? base.lambda : options.lambdas[h];
+    if (!std::isfinite(lambda) || lambda < 0.0)
+      return Error::make(ErrorCode::InvalidArgument, "instance " + std::to_string(h) + " has lambda " +
+                                                         std::to_string(lambda) + "; it must be finite and >= 0");
+  }
+  auto lodOf = [&](InstanceHandle h, const SvoObject& object, double* lambda) {
+    *lambda = std::min(options.lambdas.empty() ? base.lambda : options.lambdas[h],
+                       static_cast<double>(object.finestLevel()));
+    return splitLod(object.levelCount(), *lambda, base.transition, base.rounding);
+  };
+
+  // ---- Per candidate: LOD, object-space basis, the exact culling test, uniforms ----
+  const glm::vec3 light = lightDirection(base.shading, view);
   const std::size_t stride =
       (sizeof(FrameUniforms) + static_cast<std::size_t>(m.ubo_align) - 1) / static_cast<std::size_t>(m.ubo_align) *
       static_cast<std::size_t>(m.ubo_align);
   m.draws.clear();
   m.staging.clear();
+  m.tested.clear();
   SceneStats st;
   std::uint64_t boxesTotal = 0;
   double tMaxDrawn = 0.0;  // ids: the largest view depth of a drawn instance's clip box
-  for (InstanceHandle h = 0; h < scene.instanceSlots(); ++h) {
+  for (InstanceHandle h : m.candidates) {
     const InstanceRecord& rec = scene.instance(h);
-    if (!rec.alive || !rec.visible) continue;
     const SvoObject& object = scene.object(rec.object);
-    double lambda = options.lambdas.empty() ? base.lambda : options.lambdas[h];
-    if (!std::isfinite(lambda) || lambda < 0.0)
-      return Error::make(ErrorCode::InvalidArgument, "instance " + std::to_string(h) + " has lambda " +
-                                                         std::to_string(lambda) + "; it must be finite and >= 0");
-    lambda = std::min(lambda, static_cast<double>(object.finestLevel()));
-    const LodSplit lod = splitLod(object.levelCount(), lambda, base.transition, base.rounding);
+    double lambda = 0.0;
+    const LodSplit lod = lodOf(h, object, &lambda);
     InstanceStats is;
     is.handle = h;
     is.user_id = rec.user_id;
@@ -370,10 +594,6 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     }
     // Clip rows (homogeneous, over (p - eye)): camera.h's pixel rule, shift and jitter
     // included, so that the rasterized cube lands on the pixels whose rays the fragment tests.
-    const double kx = 1.0 / (static_cast<double>(ob.tan_half_fov_y) * ob.aspect);
-    const double ky = 1.0 / static_cast<double>(ob.tan_half_fov_y);
-    const double cx = -static_cast<double>(ob.shift_x) * kx - 2.0 * ob.jitter_x / view.width;
-    const double cy = -static_cast<double>(ob.shift_y) * ky + 2.0 * ob.jitter_y / view.height;
     const double nearClip = 0.5 * std::max(static_cast<double>(view.near_depth), tMin);
     glm::dvec3 rx, ry, rz, rw;
     double kx0, ky0, kz0, kw0;  // constant terms (orthographic)
@@ -404,6 +624,10 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     if (!culled) {
       GpuObject* gpu = nullptr;
       const bool slabs = drawsSlabs(object, base);
+      if (slabs)
+        if (Error e = compileVariant(ids, measuring, true, ids ? &m.prog_ids_slab : measuring ? &m.prog_meas_slab : &m.prog_slab);
+            e)
+          return e;
       if (std::string e = m.objects.get(object, true, &gpu, slabs); !e.empty()) return gpuError(e);
       FrameUniforms u{};
       fillObjectUniforms(&u, object, lod, base, ob, light);
@@ -452,12 +676,39 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       boxesTotal += boxes;
       ++st.visible_instances;
     }
-    st.instances.push_back(is);
+    m.tested.push_back(is);
+  }
+  if (stats != nullptr) {
+    // One entry per alive, visible instance in handle order: the tested ones as they came out,
+    // the rest (ruled out by the BVH walk) culled at their lambda.
+    st.instances.reserve(visible->size());
+    std::size_t next = 0;
+    for (InstanceHandle h : *visible) {
+      if (next < m.tested.size() && m.tested[next].handle == h) {
+        st.instances.push_back(m.tested[next++]);
+        continue;
+      }
+      const InstanceRecord& rec = scene.instance(h);
+      InstanceStats is;
+      is.handle = h;
+      is.user_id = rec.user_id;
+      is.drawn_level = lodOf(h, scene.object(rec.object), &is.lambda).drawn_level;
+      is.culled = true;
+      st.instances.push_back(is);
+    }
   }
 
   // ---- Targets ----
   GLuint fbo = targets.framebuffer;
-  if (targets.color_texture != 0 || targets.depth_texture != 0) {
+  const bool ownTargets = targets.color_texture != 0 || targets.depth_texture != 0;
+  auto detach = [&] {
+    // So that the application may delete its textures without the renderer's FBO keeping them
+    // alive.
+    if (!ownTargets) return;
+    glNamedFramebufferTexture(m.own_fbo, GL_COLOR_ATTACHMENT0, 0, 0);
+    glNamedFramebufferTexture(m.own_fbo, GL_DEPTH_ATTACHMENT, 0, 0);
+  };
+  if (ownTargets) {
     fbo = m.own_fbo;
     glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT0, targets.color_texture, 0);
     glNamedFramebufferTexture(fbo, GL_DEPTH_ATTACHMENT, targets.depth_texture, 0);
@@ -465,10 +716,90 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   }
   const GLenum status = glCheckNamedFramebufferStatus(fbo, GL_DRAW_FRAMEBUFFER);
   if (status != GL_FRAMEBUFFER_COMPLETE) {
+    detach();
     char buf[96];
     std::snprintf(buf, sizeof buf, "framebuffer %u is incomplete (status 0x%04x)", fbo, static_cast<unsigned>(status));
     return Error::make(ErrorCode::InvalidArgument, buf);
   }
+  // Measured statistics: the pixels counted are viewport ∩ scissor ∩ framebuffer, [x0, x1) x
+  // [y0, y1) in window coordinates (the default framebuffer's size cannot be queried without
+  // the window system: its region ends at the viewport's).
+  GLenum depthFormat = GL_NONE;
+  std::int64_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  if (measuring) {
+    GLint samples = 0;
+    glGetNamedFramebufferParameteriv(fbo, GL_SAMPLES, &samples);
+    if (samples > 0) {
+      detach();
+      return Error::make(ErrorCode::Unsupported, "measured statistics need a single-sample framebuffer; framebuffer " +
+                                                     std::to_string(fbo) + " has " + std::to_string(samples) +
+                                                     " samples");
+    }
+    if (!depthFormatOf(fbo, &depthFormat)) {
+      detach();
+      return Error::make(ErrorCode::Unsupported,
+                         "measured statistics: the depth buffer of framebuffer " + std::to_string(fbo) +
+                             " has no sized depth format to copy it into");
+    }
+    std::int64_t fw = static_cast<std::int64_t>(targets.viewport.x) + targets.viewport.w;
+    std::int64_t fh = static_cast<std::int64_t>(targets.viewport.y) + targets.viewport.h;
+    if (fbo != 0) {
+      std::vector<GLenum> atts = {GL_DEPTH_ATTACHMENT, GL_STENCIL_ATTACHMENT};
+      for (GLint i = 0; i < m.max_color_attachments; ++i) atts.push_back(static_cast<GLenum>(GL_COLOR_ATTACHMENT0 + i));
+      for (GLenum a : atts) {
+        GLint w = 0, h = 0;
+        if (!attachmentSize(fbo, a, &w, &h)) continue;
+        fw = std::min<std::int64_t>(fw, w);
+        fh = std::min<std::int64_t>(fh, h);
+      }
+    }
+    x0 = std::max<std::int64_t>(0, targets.viewport.x);
+    y0 = std::max<std::int64_t>(0, targets.viewport.y);
+    x1 = fw;
+    y1 = fh;
+    if (targets.scissor.w > 0 && targets.scissor.h > 0) {
+      x0 = std::max<std::int64_t>(x0, targets.scissor.x);
+      y0 = std::max<std::int64_t>(y0, targets.scissor.y);
+      x1 = std::min<std::int64_t>(x1, static_cast<std::int64_t>(targets.scissor.x) + targets.scissor.w);
+      y1 = std::min<std::int64_t>(y1, static_cast<std::int64_t>(targets.scissor.y) + targets.scissor.h);
+    }
+    x1 = std::max(x1, x0);
+    y1 = std::max(y1, y0);
+    // The key pass's framebuffer: at least x1 x y1 (the same window coordinates as the
+    // application's, so that both passes rasterize the same pixels), the key at attachment 1
+    // (the program's location 1) and a depth texture of the application's depth format.
+    if (m.meas_fbo == 0) {
+      glCreateFramebuffers(1, &m.meas_fbo);
+      const GLenum bufs[2] = {GL_NONE, GL_COLOR_ATTACHMENT1};
+      glNamedFramebufferDrawBuffers(m.meas_fbo, 2, bufs);
+    }
+    if (x1 > m.meas_w || y1 > m.meas_h || depthFormat != m.meas_depth_format) {
+      const GLsizei w = static_cast<GLsizei>(std::max<std::int64_t>({x1, m.meas_w, 1}));
+      const GLsizei h = static_cast<GLsizei>(std::max<std::int64_t>({y1, m.meas_h, 1}));
+      if (m.meas_key != 0) glDeleteTextures(1, &m.meas_key);
+      if (m.meas_depth != 0) glDeleteTextures(1, &m.meas_depth);
+      m.meas_key = m.meas_depth = 0;
+      glCreateTextures(GL_TEXTURE_2D, 1, &m.meas_key);
+      glTextureStorage2D(m.meas_key, 1, GL_RG32UI, w, h);
+      glNamedFramebufferTexture(m.meas_fbo, GL_COLOR_ATTACHMENT1, m.meas_key, 0);
+      if (depthFormat != GL_NONE) {
+        glCreateTextures(GL_TEXTURE_2D, 1, &m.meas_depth);
+        glTextureStorage2D(m.meas_depth, 1, depthFormat, w, h);
+      }
+      glNamedFramebufferTexture(m.meas_fbo, GL_DEPTH_ATTACHMENT, m.meas_depth, 0);
+      m.meas_w = w;
+      m.meas_h = h;
+      m.meas_depth_format = depthFormat;
+      const GLenum ms = glCheckNamedFramebufferStatus(m.meas_fbo, GL_DRAW_FRAMEBUFFER);
+      if (ms != GL_FRAMEBUFFER_COMPLETE) {
+        detach();
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "the key framebuffer is incomplete (status 0x%04x)", static_cast<unsigned>(ms));
+        return gpuError(buf);
+      }
+    }
+  }
+  const bool keyPass = measuring && !m.draws.empty() && x1 > x0 && y1 > y0;
 
   // ---- Draw, with the application's state saved and restored ----
   if (!m.draws.empty()) {
@@ -480,6 +811,8 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     glNamedBufferSubData(m.ubo, 0, static_cast<GLsizeiptr>(m.staging.size()), m.staging.data());
     SavedState saved;
     saved.save(m.max_draw_buffers, m.max_clip);
+    SavedPack savedPack;
+    if (keyPass) savedPack.save();
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
     glViewportIndexedf(0, static_cast<float>(targets.viewport.x), static_cast<float>(targets.viewport.y),
                        static_cast<float>(targets.viewport.w), static_cast<float>(targets.viewport.h));
@@ -511,7 +844,8 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       glColorMaski(static_cast<GLuint>(i), on, on, on, on);
     }
     for (GLint i = 0; i < m.max_clip; ++i) glDisable(static_cast<GLenum>(GL_CLIP_DISTANCE0 + i));
-    const GLuint progCube = ids ? m.prog_ids : m.prog, progSlab = ids ? m.prog_ids_slab : m.prog_slab;
+    const GLuint progCube = ids ? m.prog_ids : measuring ? m.prog_meas : m.prog;
+    const GLuint progSlab = ids ? m.prog_ids_slab : measuring ? m.prog_meas_slab : m.prog_slab;
     if (ids) {
       // t * scale < 0.5 for every fragment (t <= the clip boxes' largest depth): a power of two,
       // so the depth test orders the fragments exactly as their t.
@@ -521,31 +855,51 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       glProgramUniform1f(progCube, 1, scale);
       if (progSlab != 0) glProgramUniform1f(progSlab, 1, scale);
     }
+    // The key pass starts from the depth buffer as the application left it: copied before the
+    // first pass changes it (a blit is subject to the scissor test only, not to write masks).
+    if (keyPass && depthFormat != GL_NONE && targets.depth_test)
+      glBlitNamedFramebuffer(fbo, m.meas_fbo, static_cast<GLint>(x0), static_cast<GLint>(y0), static_cast<GLint>(x1),
+                             static_cast<GLint>(y1), static_cast<GLint>(x0), static_cast<GLint>(y0),
+                             static_cast<GLint>(x1), static_cast<GLint>(y1), GL_DEPTH_BUFFER_BIT, GL_NEAREST);
     GLuint bound = progCube;
     glUseProgram(bound);
     glBindVertexArray(m.vao);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindLut, m.lut);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCounters, m.dummy);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindSeen, m.dummy);
-    for (const Draw& d : m.draws) {
-      if (d.boxes == 0) continue;
-      glBindBufferRange(GL_UNIFORM_BUFFER, 0, m.ubo, static_cast<GLintptr>(d.ubo_offset),
-                        static_cast<GLsizeiptr>(sizeof(FrameUniforms)));
-      d.object->bind(m.dummy);
-      const GLuint prog = d.slabs ? progSlab : progCube;
-      if (prog != bound) glUseProgram(bound = prog);
-      if (ids) glProgramUniform2ui(prog, 0, d.user_id, d.handle + 1u);
-      glFrontFace(d.mirrored ? GL_CW : GL_CCW);
-      glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, d.boxes);
+    auto drawAll = [&] {
+      for (const Draw& d : m.draws) {
+        if (d.boxes == 0) continue;
+        glBindBufferRange(GL_UNIFORM_BUFFER, 0, m.ubo, static_cast<GLintptr>(d.ubo_offset),
+                          static_cast<GLsizeiptr>(sizeof(FrameUniforms)));
+        d.object->bind(m.dummy);
+        const GLuint prog = d.slabs ? progSlab : progCube;
+        if (prog != bound) glUseProgram(bound = prog);
+        if (ids || measuring) glProgramUniform2ui(prog, 0, d.user_id, d.handle + 1u);
+        glFrontFace(d.mirrored ? GL_CW : GL_CCW);
+        glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, d.boxes);
+      }
+    };
+    drawAll();
+    if (keyPass) {
+      // The same program, draws, order and fragment state into the key attachment: each pixel
+      // ends with the key of the fragment that ended in the application's framebuffer.
+      glBindFramebuffer(GL_DRAW_FRAMEBUFFER, m.meas_fbo);
+      glColorMaski(1, GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+      const GLuint zero[4] = {0, 0, 0, 0};
+      glClearNamedFramebufferuiv(m.meas_fbo, GL_COLOR, 1, zero);
+      drawAll();
+      SavedPack::setDefaults();
+      const std::size_t rw = static_cast<std::size_t>(x1 - x0), rh = static_cast<std::size_t>(y1 - y0);
+      m.meas_keys.resize(2 * rw * rh);
+      glGetTextureSubImage(m.meas_key, 0, static_cast<GLint>(x0), static_cast<GLint>(y0), 0, static_cast<GLsizei>(rw),
+                           static_cast<GLsizei>(rh), 1, GL_RG_INTEGER, GL_UNSIGNED_INT,
+                           static_cast<GLsizei>(m.meas_keys.size() * sizeof(std::uint32_t)), m.meas_keys.data());
+      savedPack.restore();
     }
     saved.restore();
   }
-  if (targets.color_texture != 0 || targets.depth_texture != 0) {
-    // Detach, so that the application may delete its textures without the renderer's FBO
-    // keeping them alive.
-    glNamedFramebufferTexture(m.own_fbo, GL_COLOR_ATTACHMENT0, 0, 0);
-    glNamedFramebufferTexture(m.own_fbo, GL_DEPTH_ATTACHMENT, 0, 0);
-  }
+  detach();
   if (m.options.check_errors) {
     std::string errs;
     for (GLenum e = glGetError(); e != GL_NO_ERROR; e = glGetError()) {
@@ -559,9 +913,40 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   if (stats != nullptr) {
     st.total.rays = static_cast<std::uint64_t>(view.width) * view.height;
     st.total.nodes_visited = boxesTotal;
+    st.bvh_nodes_visited = bvhTested;
     if (!st.instances.empty()) {
       st.total.lambda = st.instances.front().lambda;
       st.total.drawn_level = st.instances.front().drawn_level;
+    }
+    if (measuring) {
+      // scene.h's definitions, counted as makeGlSceneRenderer counts its read-back keys.
+      st.total.rays = static_cast<std::uint64_t>(x1 - x0) * static_cast<std::uint64_t>(y1 - y0);
+      if (keyPass) {
+        m.meas_pixels.assign(scene.instanceSlots(), 0);
+        m.meas_voxels.assign(scene.instanceSlots(), 0);
+        m.meas_distinct.clear();
+        std::uint64_t prev = 0, covered = 0;
+        for (std::size_t i = 0; i + 1 < m.meas_keys.size(); i += 2) {
+          const std::uint64_t k = (static_cast<std::uint64_t>(m.meas_keys[i]) << 32) | m.meas_keys[i + 1];
+          if (m.meas_keys[i] == 0) {
+            prev = 0;
+            continue;
+          }
+          ++covered;
+          ++m.meas_pixels[m.meas_keys[i] - 1];
+          if (k != prev) m.meas_distinct.push_back(k);
+          prev = k;
+        }
+        std::sort(m.meas_distinct.begin(), m.meas_distinct.end());
+        m.meas_distinct.erase(std::unique(m.meas_distinct.begin(), m.meas_distinct.end()), m.meas_distinct.end());
+        for (std::uint64_t k : m.meas_distinct) ++m.meas_voxels[(k >> 32) - 1];
+        for (InstanceStats& is : st.instances) {
+          is.pixels_covered = m.meas_pixels[is.handle];
+          is.voxels_drawn = m.meas_voxels[is.handle];
+        }
+        st.total.pixels_covered = covered;
+        st.total.voxels_drawn = m.meas_distinct.size();
+      }
     }
     *stats = std::move(st);
   }

@@ -999,9 +999,13 @@ bool rayBox(vec3 o, vec3 d, vec3 bmin, vec3 bmax, out float t) {
 // window depth OpenGL would write for the same projection (camera.h windowDepth). With
 // kSceneIdsDefine after it (the scene.h SceneRenderer on its own framebuffer), also the
 // instance's user id, the node id, (instance handle + 1, box key) and the linear depth t, and
-// gl_FragDepth = t times a power of two (exactly t's order: the nearest fragment wins).
+// gl_FragDepth = t times a power of two (exactly t's order: the nearest fragment wins). With
+// kSceneMeasureDefine instead (GlTargets::measure), the scene program's window depth and colour
+// plus (instance handle + 1, box key) at location 1: the same program draws into the
+// application's framebuffer (location 1 masked) and into the renderer's key attachment.
 inline constexpr const char* kSceneDefine = "#define SVO_SCENE 1\n";
 inline constexpr const char* kSceneIdsDefine = "#define SVO_SCENE_IDS 1\n";
+inline constexpr const char* kSceneMeasureDefine = "#define SVO_SCENE_MEASURE 1\n";
 inline constexpr const char* kRasterFragment = R"GLSL(
 flat in vec3 vMin;
 flat in vec3 vMax;
@@ -1025,6 +1029,9 @@ layout(location = 3) out uvec2 oInstanceKey;  // instance handle + 1, box key (v
 layout(location = 4) out float oT;
 layout(location = 0) uniform uvec2 uInstance;  // user id, handle + 1
 layout(location = 1) uniform float uTScale;    // a power of two: t * uTScale < 1
+#elif defined(SVO_SCENE_MEASURE)
+layout(location = 1) out uvec2 oInstanceKey;  // instance handle + 1, box key (vKey)
+layout(location = 0) uniform uvec2 uInstance;  // user id, handle + 1
 #endif
 #else
 layout(location = 0) out uvec4 oColor;
@@ -1086,6 +1093,9 @@ void main() {
   precise float zWin = uRange.z * zNdc + uRange.w;
   gl_FragDepth = zWin;
   oColor = vec4(vec3(rgb) * (1.0 / 255.0), 1.0);
+#ifdef SVO_SCENE_MEASURE
+  oInstanceKey = uvec2(uInstance.y, vKey);
+#endif
 #else
   gl_FragDepth = min(max((t - uDepth.z) * uDepth.w, 0.0), 1.0);
   uint code = depthCode(t);

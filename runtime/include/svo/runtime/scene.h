@@ -101,7 +101,8 @@ class Scene {
   // World box of everything visible (header bounds of each object, transformed); empty box
   // (min = max = 0) when nothing is visible.
   Bounds worldBounds() const;
-  // Bumped by every modification (renderers and controllers key caches on it).
+  // Changed by every modification to a value no scene of the process has had before (one
+  // counter for all scenes, starting at 1), so renderers and controllers key caches on it.
   std::uint64_t revision() const;
 
  private:

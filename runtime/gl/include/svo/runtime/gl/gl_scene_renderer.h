@@ -17,8 +17,9 @@
 // GL state: every piece of state the call changes is saved first and restored before it
 // returns (listed in docs/GL.md); the application's pending glGetError flags are not
 // consumed. Objects of the context it creates: programs, buffers, one vertex array and one
-// framebuffer (for GlTargets' textures), all released by the destructor, which must run with
-// the same context (or one sharing its objects) current.
+// framebuffer (for GlTargets' textures), with GlTargets::measure a second framebuffer with a
+// key and a depth texture, all released by the destructor, which must run with the same
+// context (or one sharing its objects) current.
 #pragma once
 
 #include "svo/runtime/error.h"
@@ -54,12 +55,33 @@ struct GlTargets {
   DepthFunc depth_func = DepthFunc::Less;
   bool depth_write = true;
   bool write_color = true;
+  // Measured statistics (with a non-null stats): per instance pixels_covered (pixels whose final
+  // value in the framebuffer is this instance's fragment) and voxels_drawn (distinct boxes of
+  // it among those pixels), and the totals, over viewport ∩ scissor ∩ framebuffer: scene.h's
+  // definitions, equal to makeGlSceneRenderer's and the CPU's for the same scene, view and
+  // depth buffer (docs/GL.md, "Measured statistics"). The draws run a second time into the
+  // renderer's own key attachment, depth-tested against a copy of the framebuffer's depth
+  // taken before the first (glBlitFramebuffer), and the keys are read back (a GPU sync), so
+  // it costs about a second frame: off by default. Unsupported on multisampled framebuffers.
+  bool measure = false;
+};
+
+// How the CPU finds the instances to draw. Both give the same culled set (a test holds them to
+// it); Linear is the reference and the benchmark's baseline.
+enum class GlCulling {
+  // The frustum walked through a BVH over the instances' world boxes at their coarsest clip
+  // box (kept between calls, rebuilt or refitted when scene.revision() changes): a static
+  // scene's frame costs what is visible plus a pass over the lambdas, not a test per instance.
+  Bvh,
+  // The exact test of every alive, visible instance, each frame.
+  Linear,
 };
 
 struct GlSceneOptions {
   // Drain glGetError before and after the call and report errors raised inside it. Off by
   // default: draining also clears error flags the application raised before the call.
   bool check_errors = false;
+  GlCulling culling = GlCulling::Bvh;
 };
 
 // Not derived from scene.h's SceneRenderer: that interface writes caller-owned CPU buffers,
@@ -84,7 +106,10 @@ class GlSceneRenderer {
   // into the attachment, GL_FRAMEBUFFER_SRGB off during the call, so an RGBA8 or SRGB8_ALPHA8
   // attachment holds exactly the CPU's bytes), alpha 1. Each object is uploaded once on first
   // use and shared by all its instances. Stats: per instance culled, lambda, drawn level and
-  // nodes_visited (boxes submitted); pixels_covered and voxels_drawn are not measured (0).
+  // nodes_visited (boxes submitted), bvh_nodes_visited (boxes the culling walk tested); with
+  // targets.measure also pixels_covered and voxels_drawn per instance and in total, and
+  // total.rays the pixels of viewport ∩ scissor ∩ framebuffer (without it: the two counts are
+  // 0 and rays is the view's width x height).
   Error renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
                     const GlTargets& targets, SceneStats* stats);
 
