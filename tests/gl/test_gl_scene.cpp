@@ -426,6 +426,17 @@ std::vector<std::pair<std::string, std::int64_t>> snapshot() {
     glGetBooleani_v(GL_COLOR_WRITEMASK, 1, m);
     for (int k = 0; k < 4; ++k) v.emplace_back("color mask 1[" + std::to_string(k) + "]", m[k]);
   }
+  // The key read-back of GlTargets::measure: the pixel-pack state, and the read framebuffer
+  // (the depth copy is a DSA blit).
+  geti("pixel pack buffer", GL_PIXEL_PACK_BUFFER_BINDING);
+  geti("pack alignment", GL_PACK_ALIGNMENT);
+  geti("pack row length", GL_PACK_ROW_LENGTH);
+  geti("pack skip rows", GL_PACK_SKIP_ROWS);
+  geti("pack skip pixels", GL_PACK_SKIP_PIXELS);
+  geti("pack image height", GL_PACK_IMAGE_HEIGHT);
+  geti("pack skip images", GL_PACK_SKIP_IMAGES);
+  geti("pack swap bytes", GL_PACK_SWAP_BYTES);
+  geti("pack lsb first", GL_PACK_LSB_FIRST);
   geti("active texture", GL_ACTIVE_TEXTURE);
   geti("texture 2d", GL_TEXTURE_BINDING_2D);
   geti("array buffer", GL_ARRAY_BUFFER_BINDING);
@@ -460,43 +471,87 @@ std::vector<std::pair<std::string, std::int64_t>> snapshot() {
 // same after it, read back with glGet*; the draw still lands in the target FBO.
 TEST_F(GlScene, RestoresTheApplicationsGlState) {
   Error err;
-  app->drawMesh();
-
   GLuint other = 0, buf = 0, tex = 0;
   glCreateFramebuffers(1, &other);
   glCreateBuffers(1, &buf);
   glNamedBufferStorage(buf, 4096, nullptr, GL_DYNAMIC_STORAGE_BIT);
   glCreateTextures(GL_TEXTURE_2D, 1, &tex);
-  glUseProgram(app->prog);
-  glBindVertexArray(app->vao);
-  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, other);
-  glBindFramebuffer(GL_READ_FRAMEBUFFER, app->fbo);
-  glViewport(3, 4, 50, 60);
-  glScissor(1, 2, 30, 40);
-  glEnable(GL_SCISSOR_TEST);
-  glDisable(GL_DEPTH_TEST);
-  glDepthFunc(GL_GEQUAL);
-  glDepthMask(GL_FALSE);
-  glEnable(GL_BLEND);
-  glEnable(GL_CULL_FACE);
-  glCullFace(GL_FRONT_AND_BACK);
-  glFrontFace(GL_CW);
-  glEnable(GL_STENCIL_TEST);
-  glEnable(GL_FRAMEBUFFER_SRGB);
-  glEnable(GL_DEPTH_CLAMP);
-  glEnable(GL_CLIP_DISTANCE0);
-  glPolygonMode(GL_FRONT_AND_BACK, GL_LINE);
-  glColorMask(GL_TRUE, GL_FALSE, GL_TRUE, GL_FALSE);
-  glActiveTexture(GL_TEXTURE3);
-  glBindTexture(GL_TEXTURE_2D, tex);
-  glBindBuffer(GL_ARRAY_BUFFER, app->vbo);
-  glBindBufferRange(GL_UNIFORM_BUFFER, 0, buf, 256, 512);
-  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, buf);
-  glBindBufferRange(GL_SHADER_STORAGE_BUFFER, 8, buf, 1024, 64);
-  glBindBuffer(GL_UNIFORM_BUFFER, app->vbo);
-  glBindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
-  const auto before = snapshot();
+  auto applyOdd = [&] {
+    glUseProgram(app->prog);
+    glBindVertexArray(app->vao);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, other);
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, app->fbo);
+    glViewport(3, 4, 50, 60);
+    glScissor(1, 2, 30, 40);
+    glEnable(GL_SCISSOR_TEST);
+    glDisable(GL_DEPTH_TEST);
+    glDepthFunc(GL_GEQUAL);
+    glDepthMask(GL_FALSE);
+    glEnable(GL_BLEND);
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_FRONT_AND_BACK);
+    glFrontFace(GL_CW);
+    glEnable(GL_STENCIL_TEST);
+    glEnable(GL_FRAMEBUFFER_SRGB);
+    glEnable(GL_DEPTH_CLAMP);
+    glEnable(GL_CLIP_DISTANCE0);
+    glPolygonMode(GL_FRONT_AND_BACK, GL_LINE);
+    glColorMask(GL_TRUE, GL_FALSE, GL_TRUE, GL_FALSE);
+    glActiveTexture(GL_TEXTURE3);
+    glBindTexture(GL_TEXTURE_2D, tex);
+    glBindBuffer(GL_ARRAY_BUFFER, app->vbo);
+    glBindBufferRange(GL_UNIFORM_BUFFER, 0, buf, 256, 512);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, buf);
+    glBindBufferRange(GL_SHADER_STORAGE_BUFFER, 8, buf, 1024, 64);
+    glBindBuffer(GL_UNIFORM_BUFFER, app->vbo);
+    glBindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
+    // A bound pixel-pack buffer and odd pack parameters would redirect or garble the key
+    // read-back of GlTargets::measure if the renderer left them in place.
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, buf);
+    glPixelStorei(GL_PACK_ALIGNMENT, 8);
+    glPixelStorei(GL_PACK_ROW_LENGTH, 7);
+    glPixelStorei(GL_PACK_SKIP_ROWS, 2);
+    glPixelStorei(GL_PACK_SKIP_PIXELS, 3);
+    glPixelStorei(GL_PACK_IMAGE_HEIGHT, 5);
+    glPixelStorei(GL_PACK_SKIP_IMAGES, 1);
+    glPixelStorei(GL_PACK_SWAP_BYTES, GL_TRUE);
+    glPixelStorei(GL_PACK_LSB_FIRST, GL_TRUE);
+  };
+  auto resetDefaults = [&] {
+    glUseProgram(0);
+    glBindVertexArray(0);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    glBindTexture(GL_TEXTURE_2D, 0);
+    glActiveTexture(GL_TEXTURE0);
+    glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
+    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+    glDepthMask(GL_TRUE);
+    glDepthFunc(GL_LESS);
+    glCullFace(GL_BACK);
+    glFrontFace(GL_CCW);
+    GLenum states[] = {GL_SCISSOR_TEST, GL_BLEND, GL_CULL_FACE, GL_STENCIL_TEST, GL_FRAMEBUFFER_SRGB, GL_DEPTH_CLAMP,
+                       GL_CLIP_DISTANCE0};
+    for (GLenum e : states) glDisable(e);
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
+    glPixelStorei(GL_PACK_ALIGNMENT, 4);
+    glPixelStorei(GL_PACK_ROW_LENGTH, 0);
+    glPixelStorei(GL_PACK_SKIP_ROWS, 0);
+    glPixelStorei(GL_PACK_SKIP_PIXELS, 0);
+    glPixelStorei(GL_PACK_IMAGE_HEIGHT, 0);
+    glPixelStorei(GL_PACK_SKIP_IMAGES, 0);
+    glPixelStorei(GL_PACK_SWAP_BYTES, GL_FALSE);
+    glPixelStorei(GL_PACK_LSB_FIRST, GL_FALSE);
+  };
+  auto compare = [&](const std::vector<std::pair<std::string, std::int64_t>>& before,
+                     const std::vector<std::pair<std::string, std::int64_t>>& after, const char* when) {
+    ASSERT_EQ(before.size(), after.size());
+    for (std::size_t i = 0; i < before.size(); ++i)
+      EXPECT_EQ(before[i].second, after[i].second) << when << ": " << before[i].first;
+  };
 
+  app->drawMesh();
+  applyOdd();
+  const auto before = snapshot();
   GlTargets t;
   t.framebuffer = app->fbo;
   t.viewport = {0, 0, kW, kH};
@@ -504,16 +559,12 @@ TEST_F(GlScene, RestoresTheApplicationsGlState) {
   o.base.lambda = 3.5;
   err = r->renderScene(s.scene, s.view, o, t, nullptr);
   ASSERT_TRUE(err.ok()) << err.message;
-  const auto after = snapshot();
-  ASSERT_EQ(before.size(), after.size());
-  for (std::size_t i = 0; i < before.size(); ++i)
-    EXPECT_EQ(before[i].second, after[i].second) << before[i].first;
+  compare(before, snapshot(), "drawn");
   EXPECT_EQ(ctx->takeErrors(), "");
 
   // The voxels were drawn into app->fbo despite the application's state (polygon mode, masks,
   // culling, a disabled depth test): some pixel is neither the mesh nor the clear colour.
-  glUseProgram(0);
-  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  resetDefaults();
   std::vector<std::uint8_t> rgb;
   std::vector<float> z;
   app->read(&rgb, &z);
@@ -521,17 +572,34 @@ TEST_F(GlScene, RestoresTheApplicationsGlState) {
   for (std::size_t i = 0; i < rgb.size() / 3; ++i)
     if (!isRgb(&rgb[3 * i], kMeshRgb) && !isRgb(&rgb[3 * i], kClearRgb)) ++voxels;
   EXPECT_GT(voxels, 500u);
+
+  // The same with measured statistics (the key pass, the depth copy, the key read-back): the
+  // state is restored, and the statistics equal those of the same frame drawn from default
+  // state, which also equal the pixels the picture shows.
+  app->drawMesh();
+  applyOdd();
+  compare(before, snapshot(), "test setup");
+  t.measure = true;
+  SceneStats odd;
+  err = r->renderScene(s.scene, s.view, o, t, &odd);
+  ASSERT_TRUE(err.ok()) << err.message;
+  compare(before, snapshot(), "measured");
+  EXPECT_EQ(ctx->takeErrors(), "");
+  resetDefaults();
+  app->drawMesh();
+  SceneStats plain;
+  err = r->renderScene(s.scene, s.view, o, t, &plain);
+  ASSERT_TRUE(err.ok()) << err.message;
+  ASSERT_EQ(plain.instances.size(), odd.instances.size());
+  for (std::size_t i = 0; i < plain.instances.size(); ++i) {
+    EXPECT_EQ(plain.instances[i].pixels_covered, odd.instances[i].pixels_covered) << i;
+    EXPECT_EQ(plain.instances[i].voxels_drawn, odd.instances[i].voxels_drawn) << i;
+  }
+  EXPECT_EQ(plain.total.voxels_drawn, odd.total.voxels_drawn);
+  EXPECT_EQ(plain.total.pixels_covered, voxels);
   glDeleteFramebuffers(1, &other);
   glDeleteBuffers(1, &buf);
   glDeleteTextures(1, &tex);
-  glBindTexture(GL_TEXTURE_2D, 0);
-  glActiveTexture(GL_TEXTURE0);
-  glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
-  glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
-  glDepthMask(GL_TRUE);
-  GLenum states[] = {GL_SCISSOR_TEST, GL_BLEND, GL_CULL_FACE, GL_STENCIL_TEST, GL_FRAMEBUFFER_SRGB, GL_DEPTH_CLAMP,
-                     GL_CLIP_DISTANCE0};
-  for (GLenum e : states) glDisable(e);
 }
 
 // Textures the application passes instead of a framebuffer give the same pixels; bad targets

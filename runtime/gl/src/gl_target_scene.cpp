@@ -79,6 +79,9 @@ std::unique_ptr<SceneRenderer> GlTargetSceneRenderer::create(const GlSceneRender
   Error dummy;
   if (error == nullptr) error = &dummy;
   *error = Error::none();
+  // Before GlContext::create, which makes the new context current to probe it and then leaves
+  // none current.
+  const RestoreCurrent restore;
   Error why;
   std::unique_ptr<GlContext> ctx = GlContext::create(options.context, &why);
   if (!ctx) {
@@ -87,7 +90,6 @@ std::unique_ptr<SceneRenderer> GlTargetSceneRenderer::create(const GlSceneRender
   }
   std::unique_ptr<GlTargetSceneRenderer> r(new GlTargetSceneRenderer());
   {
-    const RestoreCurrent restore;
     GlContext::Binding bind(*ctx);
     if (!bind.ok()) {
       *error = Error::make(ErrorCode::BackendFailure, "cannot make the OpenGL context current: " + bind.error());
