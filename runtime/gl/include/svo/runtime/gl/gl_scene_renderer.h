@@ -12,7 +12,9 @@
 // writes gl_FragDepth = the window depth OpenGL would write for the same projection
 // (camera.h's windowDepth, with the context's glDepthRange and glClipControl depth mode).
 // The fixed-function depth test against the application's attachment then decides occlusion,
-// both between instances and against whatever the application drew.
+// both between instances and against whatever the application drew. Instances are culled on
+// the CPU through a BVH over their world boxes kept between calls (GlCulling), so a frame's CPU
+// cost follows what is visible; GlTargets::measure adds a key pass for pixel and voxel counts.
 //
 // GL state: every piece of state the call changes is saved first and restored before it
 // returns (listed in docs/GL.md); the application's pending glGetError flags are not
