@@ -118,17 +118,26 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
         V::store(c0v[a], c0[a]);
         V::store(c1v[a], c1[a]);
       }
-      for (unsigned l = 0; l < N; ++l) {
-        if (!((pass >> l) & 1u)) continue;
-        const glm::vec3 og = Slab ? o[l] - cx.gridMin : glm::vec3(0.0f);
-        if (real) {
-          if (realHit<Hw, Slab>(cx, ds, lv, level, nIndex, slot, tev[l], Slab ? txv[l] : 0.0f, ts[l], tn[l], tMin, og,
-                                d[l], nx, ny, nz, &hits[l]))
+      // The box's own part once for the lanes that reach it, the ray's part per lane
+      // (cpu_trace.cpp, realBox / realHit).
+      if (real) {
+        RealBox b;
+        realBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, nx, ny, nz, &b);
+        for (unsigned l = 0; l < N; ++l) {
+          if (!((pass >> l) & 1u)) continue;
+          const glm::vec3 og = Slab ? o[l] - cx.gridMin : glm::vec3(0.0f);
+          if (realHit<Slab>(cx, ds, lv, level, nIndex, &b, tev[l], Slab ? txv[l] : 0.0f, ts[l], tn[l], tMin, og, d[l],
+                            &hits[l]))
             done |= 1u << l;
-        } else {
+        }
+      } else {
+        RedundantBox b;
+        redundantBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, mirror, nx, ny, nz, &b);
+        for (unsigned l = 0; l < N && !b.empty; ++l) {
+          if (!((pass >> l) & 1u)) continue;
+          const glm::vec3 og = Slab ? o[l] - cx.gridMin : glm::vec3(0.0f);
           const float a0[3] = {c0v[0][l], c0v[1][l], c0v[2][l]}, a1[3] = {c1v[0][l], c1v[1][l], c1v[2][l]};
-          if (redundantHit<Slab>(cx, ds, lv, level, nIndex, slot, mirror, a0, a1, ts[l], tn[l], tMin, og, d[l], nx,
-                                 ny, nz, &hits[l]))
+          if (redundantHit<Slab>(cx, lv, level, nIndex, slot, &b, a0, a1, ts[l], tn[l], tMin, og, d[l], &hits[l]))
             done |= 1u << l;
         }
       }

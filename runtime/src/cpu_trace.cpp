@@ -126,40 +126,6 @@ inline bool clipSlab(const glm::vec3& n, float lo, float hi, const glm::vec3& og
   }
   return true;
 }
-// The ray part [*be, *bx] inside a drawn real child's slab (child of node nIndex, cell
-// (px, py, pz) of `level`, in `slot`): the child's planes, or mid-transition the blend
-// P_parent + (P_child - P_parent) * w of both planes' coefficients (at w = 0 exactly the
-// parent's). Both whole cubes (or the child's, without transition) hold the cell: no cut. False
-// when nothing of the ray is left.
-[[gnu::always_inline]] inline bool clipRealChild(const Context& cx, const DrawState& ds, const format::LevelView& lv,
-                                                 const format::LevelView& cl, std::uint32_t level,
-                                                 std::uint64_t nIndex, std::uint64_t ci, unsigned slot,
-                                                 std::uint32_t px, std::uint32_t py, std::uint32_t pz,
-                                                 const glm::vec3& og, const glm::vec3& d, float* be, float* bx) {
-  const SlabPlanes c = slabPlanes(cx, cl, level + 1, ci, 2 * px + (slot & 1u), 2 * py + ((slot >> 1) & 1u),
-                                  2 * pz + ((slot >> 2) & 1u), normalAt(cl, ci));
-  if (!ds.transition) return c.full || clipSlab(c.n, c.lo, c.hi, og, d, be, bx);
-  SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
-  if (p.full && c.full) return true;  // a convex blend of two planes that hold the cell holds it
-  // Both pairs restricted to the child's cell first: each offset clamped to the cell's own range
-  // along that normal (centre +- s/2 |n|_1), which leaves cube ∩ slab as it is, so that a plane
-  // far outside the cell (a whole or thick parent) does not hold the blended plane out of the
-  // cell until late in w: the planes then move across the cell at an even pace.
-  const float s = cx.cellEdge[level + 1];
-  const glm::vec3 cc((static_cast<float>(2 * px + (slot & 1u)) + 0.5f) * s,
-                     (static_cast<float>(2 * py + ((slot >> 1) & 1u)) + 0.5f) * s,
-                     (static_cast<float>(2 * pz + ((slot >> 2) & 1u)) + 0.5f) * s);
-  SlabPlanes q = c;
-  for (SlabPlanes* x : {&p, &q}) {
-    const float m = glm::dot(x->n, cc);
-    const float r = 0.5f * s * (std::fabs(x->n.x) + std::fabs(x->n.y) + std::fabs(x->n.z));
-    x->lo = vmin(vmax(x->lo, m - r), m + r);
-    x->hi = vmin(vmax(x->hi, m - r), m + r);
-  }
-  const float w = ds.weight;
-  return clipSlab(p.n + (q.n - p.n) * w, p.lo + (q.lo - p.lo) * w, p.hi + (q.hi - p.hi) * w, og, d, be, bx);
-}
-
 // A redundant box's fractions of its cell (fr, per axis lo/hi, unmirrored) moved into the
 // extent that its parent's slab (p) takes in the cell along every axis the slab lies across
 // (|n_a| > kSlabAcrossAxis: a sheet parallel to a cell face). There the shrinking box's moving
@@ -257,57 +223,170 @@ struct StackEntry {
 // (c0, c1); exact at f = 0 and f = 1.
 inline float lerpT(float c0, float c1, float f) { return c0 * (1.0f - f) + c1 * f; }
 
-// The drawn level's two kinds of hit, shared by the one-ray and the four-ray tracers so that
-// both write the same numbers. A real child of node nIndex (level `level`, the last one walked,
-// cell (px, py, pz)) whose cell the ray enters at te and leaves at tx; [tStart, tEnd) the ray's
-// range. Slab: cut by the slabs (clipRealChild; og the ray's origin from gridMin), false when
-// the ray misses the slab in this cell; without, always a hit at te.
+// A stored normal's light factor for any ray (shadeFactor split in two): what does not depend
+// on the ray is computed once per drawn box (`facing`), and `at` gives, per ray direction d,
+// exactly what shadeFactor(cx, n, fallback, d) gives: the same operations on the same values.
+// The ray enters only through the two-sided rule's sign, so a transformed instance's two world
+// normals (for +n and -n; normalMatrix * -m is -(normalMatrix * m) bit for bit, but each is
+// computed as shadeFactor would) are computed on first use.
+struct Facing {
+  glm::vec3 n{0.0f};  // without worldNormals: normalizeOr(n, fallback); with: the stored n
+  float k[2] = {0.0f, 0.0f};  // worldNormals: the factor for n (0) and for -n (1)
+  unsigned have = 0;          // worldNormals: bit s set when k[s] is computed
+};
+inline void facing(const Context& cx, const glm::vec3& n, const glm::vec3& fallback, Facing* f) {
+  f->n = cx.worldNormals ? n : normalizeOr(n, fallback);
+  f->have = 0;
+}
+inline float facingAt(const Context& cx, Facing* f, const glm::vec3& d) {
+  if (!cx.worldNormals) return cx.shader->light(f->n, d);
+  const glm::vec3& n = f->n;
+  // faceViewer's test, written as it is there.
+  const unsigned s = cx.shader->twoSided() && n.x * d.x + n.y * d.y + n.z * d.z > 0.0f ? 1u : 0u;
+  if (!((f->have >> s) & 1u)) {
+    const glm::vec3 m = s ? -n : n;
+    const glm::vec3 w = normalizeOr(cx.normalMatrix * m, glm::vec3(0.0f, 0.0f, 1.0f));
+    f->k[s] = cx.shader->light(w, -w);
+    f->have |= 1u << s;
+  }
+  return f->k[s];
+}
+
+// The drawn level's two kinds of hit, shared by the one-ray and the packet tracers so that both
+// write the same numbers. Each is split in two: what depends only on the drawn box (its planes,
+// fractions, attributes: *Box, computed once per box and packet, so the lanes that reach the
+// same box share it) and what depends on the ray (*Hit). The one-ray tracer calls both in
+// sequence, the packet tracer the first once and the second per lane: the same operations on
+// the same values either way.
+//
+// A real child of node nIndex (level `level`, the last one walked, cell (px, py, pz)) in `slot`.
+// Slab: its cut (clipRealChild's planes; `cut` false where they hold the cell). Its colour and
+// facings are filled on the first hit (`shaded`).
+struct RealBox {
+  std::uint64_t ci = 0;
+  bool cut = false;
+  glm::vec3 n{0.0f};
+  float lo = 0.0f, hi = 0.0f;
+  bool shaded = false;
+  glm::vec3 color{0.0f};
+  Facing parent, child;
+};
 template <bool Hw, bool Slab>
+[[gnu::always_inline]] inline void realBox(const Context& cx, const DrawState& ds, const format::LevelView& lv,
+                                           std::uint32_t level, std::uint64_t nIndex, unsigned slot, std::uint32_t px,
+                                           std::uint32_t py, std::uint32_t pz, RealBox* b) {
+  b->ci = childIndexOf<Hw>(lv, nIndex, slot);
+  b->shaded = false;
+  if constexpr (Slab) {
+    const format::LevelView& cl = cx.object->view().level(level + 1);
+    const SlabPlanes c = slabPlanes(cx, cl, level + 1, b->ci, 2 * px + (slot & 1u), 2 * py + ((slot >> 1) & 1u),
+                                    2 * pz + ((slot >> 2) & 1u), normalAt(cl, b->ci));
+    if (!ds.transition) {
+      b->cut = !c.full;
+      b->n = c.n;
+      b->lo = c.lo;
+      b->hi = c.hi;
+      return;
+    }
+    SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
+    if (p.full && c.full) {  // a convex blend of two planes that hold the cell holds it
+      b->cut = false;
+      return;
+    }
+    // Both pairs restricted to the child's cell first: each offset clamped to the cell's own
+    // range along that normal (centre +- s/2 |n|_1), which leaves cube ∩ slab as it is, so that
+    // a plane far outside the cell (a whole or thick parent) does not hold the blended plane out
+    // of the cell until late in w: the planes then move across the cell at an even pace.
+    const float s = cx.cellEdge[level + 1];
+    const glm::vec3 cc((static_cast<float>(2 * px + (slot & 1u)) + 0.5f) * s,
+                       (static_cast<float>(2 * py + ((slot >> 1) & 1u)) + 0.5f) * s,
+                       (static_cast<float>(2 * pz + ((slot >> 2) & 1u)) + 0.5f) * s);
+    SlabPlanes q = c;
+    for (SlabPlanes* x : {&p, &q}) {
+      const float m = glm::dot(x->n, cc);
+      const float r = 0.5f * s * (std::fabs(x->n.x) + std::fabs(x->n.y) + std::fabs(x->n.z));
+      x->lo = vmin(vmax(x->lo, m - r), m + r);
+      x->hi = vmin(vmax(x->hi, m - r), m + r);
+    }
+    const float w = ds.weight;
+    b->cut = true;
+    b->n = p.n + (q.n - p.n) * w;
+    b->lo = p.lo + (q.lo - p.lo) * w;
+    b->hi = p.hi + (q.hi - p.hi) * w;
+  } else {
+    (void)ds, (void)level, (void)px, (void)py, (void)pz;
+  }
+}
+// The ray's hit on that real child, whose cell it enters at te and leaves at tx; [tStart, tEnd)
+// the ray's range, og its origin from gridMin (Slab). False when the ray misses the slab in
+// this cell; without slabs always a hit at te.
+template <bool Slab>
 [[gnu::always_inline]] inline bool realHit(const Context& cx, const DrawState& ds, const format::LevelView& lv,
-                                           std::uint32_t level, std::uint64_t nIndex, unsigned slot, float te,
-                                           float tx, float tStart, float tEnd, float tMin, const glm::vec3& og,
-                                           const glm::vec3& d, std::uint32_t px, std::uint32_t py, std::uint32_t pz,
-                                           Hit* hit) {
-  const format::View& view = cx.object->view();
-  const std::uint64_t ci = childIndexOf<Hw>(lv, nIndex, slot);
-  const format::LevelView& cl = view.level(level + 1);
+                                           std::uint32_t level, std::uint64_t nIndex, RealBox* b, float te, float tx,
+                                           float tStart, float tEnd, float tMin, const glm::vec3& og,
+                                           const glm::vec3& d, Hit* hit) {
   if constexpr (Slab) {
     float be = te, bx = tx;
-    if (!clipRealChild(cx, ds, lv, cl, level, nIndex, ci, slot, px, py, pz, og, d, &be, &bx) ||
-        !(be < bx && bx > tStart && be < tEnd))
+    if ((b->cut && !clipSlab(b->n, b->lo, b->hi, og, d, &be, &bx)) || !(be < bx && bx > tStart && be < tEnd))
       return false;
     te = be;
   } else {
-    (void)tx, (void)tStart, (void)tEnd, (void)og, (void)px, (void)py, (void)pz;
+    (void)tx, (void)tStart, (void)tEnd, (void)og;
+  }
+  const format::LevelView& cl = cx.object->view().level(level + 1);
+  if (!b->shaded) {
+    b->shaded = true;
+    const glm::vec3 cn = normalAt(cl, b->ci);
+    facing(cx, cn, cn, &b->child);
+    if (ds.transition) {
+      const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, b->ci);
+      b->color = pc + (cc - pc) * ds.weight;
+      const glm::vec3 pn = normalAt(lv, nIndex);
+      facing(cx, pn, pn, &b->parent);
+    } else {
+      b->color = colorAt(cl, b->ci);
+    }
   }
   hit->t = vmax(te, tMin);
+  hit->color = b->color;
   if (ds.transition) {
-    const float w = ds.weight;
-    const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, ci);
-    const glm::vec3 pn = normalAt(lv, nIndex), cn = normalAt(cl, ci);
-    hit->color = pc + (cc - pc) * w;
-    const float k0 = shadeFactor(cx, pn, pn, d), k1 = shadeFactor(cx, cn, cn, d);
-    hit->light = k0 + (k1 - k0) * w;
+    const float k0 = facingAt(cx, &b->parent, d), k1 = facingAt(cx, &b->child, d);
+    hit->light = k0 + (k1 - k0) * ds.weight;
   } else {
-    hit->color = colorAt(cl, ci);
-    const glm::vec3 cn = normalAt(cl, ci);
-    hit->light = shadeFactor(cx, cn, cn, d);
+    hit->light = facingAt(cx, &b->child, d);
   }
-  hit->id = format::nodeId(level + 1, ci);
+  hit->id = format::nodeId(level + 1, b->ci);
   hit->key = cx.keyBase | hit->id;
   return true;
 }
-// A redundant node in child cell `slot` (mirrored entry/exit planes c0, c1): a shrunken box
-// inside the cell with the parent's attributes; false when the ray misses the box.
-// Under node granularity the fractions are the node's own (its scale), computed here. Slab: the
-// box is cut by its parent's (node nIndex, cell (px, py, pz)) slab.
-template <bool Slab>
-[[gnu::always_inline]] inline bool redundantHit(const Context& cx, const DrawState& ds, const format::LevelView& lv,
+
+// The fade index of empty slot `slot` of node i (format::LevelView::fadeIndex, inlined with the
+// tracer's popcount: the same integers).
+template <bool Hw>
+inline unsigned fadeIndexOf(const format::LevelView& lv, std::uint64_t i, unsigned slot) {
+  const std::uint64_t k = 8 * i - childIndexOf<Hw>(lv, i, 0) +
+                          popcountT<Hw>(static_cast<std::uint8_t>(~lv.masks[i] & ((1u << slot) - 1u)));
+  return (lv.fade[k / 2] >> (4 * (k & 1))) & 0x0Fu;
+}
+
+// A redundant node in child cell `slot` of node nIndex (cell (px, py, pz) of `level`): a
+// shrunken box inside the cell with the parent's attributes. Its fractions of the cell per axis
+// (lo[a], hi[a]), already mirrored by the rays' `mirror`; under node granularity the node's own
+// (its scale), computed here. Slab: the box is cut by its parent's slab (`cut`, planes p).
+// `empty`: nothing is drawn (the slab misses the fitted box).
+struct RedundantBox {
+  float lo[3] = {0.0f, 0.0f, 0.0f}, hi[3] = {0.0f, 0.0f, 0.0f};
+  bool empty = false, cut = false;
+  SlabPlanes p{};
+  bool shaded = false;
+  Facing parent;
+};
+template <bool Hw, bool Slab>
+[[gnu::always_inline]] inline void redundantBox(const Context& cx, const DrawState& ds, const format::LevelView& lv,
                                                 std::uint32_t level, std::uint64_t nIndex, unsigned slot,
-                                                unsigned mirror, const float c0[3], const float c1[3], float tStart,
-                                                float tEnd, float tMin, const glm::vec3& og, const glm::vec3& d,
-                                                std::uint32_t px, std::uint32_t py, std::uint32_t pz, Hit* hit) {
-  const unsigned fi0 = cx.transition == Transition::Center ? format::kFadeInPlace : lv.fadeIndex(nIndex, slot);
+                                                unsigned mirror, std::uint32_t px, std::uint32_t py, std::uint32_t pz,
+                                                RedundantBox* b) {
+  const unsigned fi0 = cx.transition == Transition::Center ? format::kFadeInPlace : fadeIndexOf<Hw>(lv, nIndex, slot);
   const unsigned fi = fi0 < format::kDirectionsPerSlot ? fi0 : format::kFadeInPlace;
   float own[6];
   const float* fr = own;
@@ -319,13 +398,16 @@ template <bool Slab>
   } else {
     fr = (*cx.boxFrac)[slot][fi].data();
   }
-  SlabPlanes p{};
+  b->empty = false;
+  b->cut = false;
+  b->shaded = false;
   float fitted[6];
   if constexpr (Slab) {
     // Cut by the parent's planes; mid-transition the box first fitted to the slab's extent
     // along the axes it lies across (fitToSlab), or the planes thinned with the box where it
     // lies across none (thinSlab).
-    p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
+    b->p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
+    const SlabPlanes& p = b->p;
     bool whole = true;
     for (int a = 0; a < 6; ++a) whole = whole && fr[a] == static_cast<float>(a & 1);
     if (!p.full && !whole) {
@@ -333,14 +415,19 @@ template <bool Slab>
       const glm::vec3 cellMin(static_cast<float>(2 * px + (slot & 1u)) * sc,
                               static_cast<float>(2 * py + ((slot >> 1) & 1u)) * sc,
                               static_cast<float>(2 * pz + ((slot >> 2) & 1u)) * sc);
-      if (!fitToSlab(p, sc, cellMin, fr, fitted)) return false;
+      if (!fitToSlab(p, sc, cellMin, fr, fitted)) {
+        b->empty = true;
+        return;
+      }
       if (!(std::fabs(p.n.x) > kSlabAcrossAxis || std::fabs(p.n.y) > kSlabAcrossAxis ||
             std::fabs(p.n.z) > kSlabAcrossAxis))
-        thinSlab(&p, fitted);
+        thinSlab(&b->p, fitted);
       fr = fitted;
     }
+    b->cut = !p.full;
+  } else {
+    (void)px, (void)py, (void)pz;
   }
-  float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
   for (int a = 0; a < 3; ++a) {
     float lo = fr[2 * a], hi = fr[2 * a + 1];
     if ((mirror >> a) & 1u) {
@@ -348,25 +435,41 @@ template <bool Slab>
       hi = 1.0f - lo;
       lo = l2;
     }
-    be = vmax(be, lerpT(c0[a], c1[a], lo));
-    bx = vmin(bx, lerpT(c0[a], c1[a], hi));
+    b->lo[a] = lo;
+    b->hi[a] = hi;
+  }
+}
+// The ray's hit on that box (the cell's mirrored entry/exit planes c0, c1); false when it
+// misses.
+template <bool Slab>
+[[gnu::always_inline]] inline bool redundantHit(const Context& cx, const format::LevelView& lv, std::uint32_t level,
+                                                std::uint64_t nIndex, unsigned slot, RedundantBox* b,
+                                                const float c0[3], const float c1[3], float tStart, float tEnd,
+                                                float tMin, const glm::vec3& og, const glm::vec3& d, Hit* hit) {
+  float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    be = vmax(be, lerpT(c0[a], c1[a], b->lo[a]));
+    bx = vmin(bx, lerpT(c0[a], c1[a], b->hi[a]));
   }
   if (!(be < bx && bx > tStart && be < tEnd)) return false;
-  const glm::vec3 pn = Slab ? p.n : normalAt(lv, nIndex);
   if constexpr (Slab) {
-    if (!p.full && (!clipSlab(p.n, p.lo, p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
+    if (b->cut && (!clipSlab(b->p.n, b->p.lo, b->p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
       return false;
   } else {
-    (void)og, (void)px, (void)py, (void)pz;
+    (void)og;
+  }
+  if (!b->shaded) {
+    b->shaded = true;
+    const glm::vec3 pn = Slab ? b->p.n : normalAt(lv, nIndex);
+    facing(cx, pn, pn, &b->parent);
   }
   hit->t = vmax(be, tMin);
   hit->color = colorAt(lv, nIndex);
-  hit->light = shadeFactor(cx, pn, pn, d);
+  hit->light = facingAt(cx, &b->parent, d);
   hit->id = format::nodeId(level, nIndex);
   hit->key = cx.keyBase | (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
   return true;
 }
-
 // Per ray: the mirrored slab parameters of the grid cube (t0 entry, t1 exit per axis), the
 // range [tStart, tEnd) the clip box and the cull bounds leave, and the mirror bits.
 struct RaySetup {
@@ -525,13 +628,15 @@ template <bool Hw, bool Node, bool Slab>
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
-        if (realHit<Hw, Slab>(cx, ds, lv, level, nIndex, slot, te, tx, tStart, tEnd, tMin, og, d, nx, ny, nz, hit))
-          return true;
+        RealBox b;
+        realBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, nx, ny, nz, &b);
+        if (realHit<Slab>(cx, ds, lv, level, nIndex, &b, te, tx, tStart, tEnd, tMin, og, d, hit)) return true;
         continue;
       }
+      RedundantBox b;
+      redundantBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, mirror, nx, ny, nz, &b);
       const float c0[3] = {c0x, c0y, c0z}, c1[3] = {c1x, c1y, c1z};
-      if (redundantHit<Slab>(cx, ds, lv, level, nIndex, slot, mirror, c0, c1, tStart, tEnd, tMin, og, d, nx, ny, nz,
-                             hit))
+      if (!b.empty && redundantHit<Slab>(cx, lv, level, nIndex, slot, &b, c0, c1, tStart, tEnd, tMin, og, d, hit))
         return true;
       continue;
     }
