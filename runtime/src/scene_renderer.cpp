@@ -463,9 +463,9 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         }
         return c.beam;
       };
-      // Per pixel: its target pointers, the clear and the bound the stored depth puts on its
-      // ray (prologue: false when nothing can pass there); the depth test and the writes of its
-      // nearest hit (epilogue).
+      // Per pixel: its target pointers and the bound the stored depth puts on its ray (the
+      // clear is done per tile below; prologue: false when nothing can pass there); the depth test
+      // and the writes of its nearest hit (epilogue).
       struct Pixel {
         float* dptr = nullptr;
         std::uint8_t* cptr = nullptr;
@@ -484,17 +484,6 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         p->iptr = targets.instance_ids ? targets.instance_ids + ty * targets.instance_id_stride + tx : nullptr;
         p->nptr = targets.node_ids ? targets.node_ids + ty * targets.node_id_stride + tx : nullptr;
         p->vptr = targets.coverage ? targets.coverage + ty * targets.coverage_stride + tx : nullptr;
-        if (targets.clear) {
-          if (p->cptr) {
-            for (int ch = 0; ch < 3; ++ch) p->cptr[ch] = base.background[ch];
-            if (channels == 4) p->cptr[3] = 0;
-          }
-          if (p->dptr) *p->dptr = farValue;
-          if (p->iptr) *p->iptr = 0;
-          if (p->nptr) *p->nptr = 0;
-          if (p->vptr) *p->vptr = 0;
-        }
-        if (cands.empty()) return false;
         p->stored = p->dptr ? *p->dptr : farValue;
         p->tBound = tFar;
         if (p->dptr && nearerPasses) {
@@ -570,7 +559,30 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         else perInstance.emplace_back(di, v);
       };
       const std::size_t count = cands.size();
-      if (listMode && packetObject.fn != nullptr) {
+      // The clear, row by row over the tile before its rays (each pixel belongs to one tile, so
+      // it comes before that pixel's writes as a per-pixel clear would).
+      if (targets.clear) {
+        const std::size_t tx0 = static_cast<std::size_t>(static_cast<long long>(vp.x) + px0);
+        const std::size_t n = px1 - px0;
+        for (std::uint32_t y = py0; y < py1; ++y) {
+          const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
+          if (targets.color) {
+            std::uint8_t* c = targets.color + ty * targets.color_stride + channels * tx0;
+            for (std::size_t i = 0; i < n; ++i, c += channels) {
+              for (int ch = 0; ch < 3; ++ch) c[ch] = base.background[ch];
+              if (channels == 4) c[3] = 0;
+            }
+          }
+          if (targets.depth) std::fill_n(targets.depth + ty * targets.depth_stride + tx0, n, farValue);
+          if (targets.instance_ids)
+            std::fill_n(targets.instance_ids + ty * targets.instance_id_stride + tx0, n, std::uint32_t{0});
+          if (targets.node_ids) std::fill_n(targets.node_ids + ty * targets.node_id_stride + tx0, n, std::uint32_t{0});
+          if (targets.coverage) std::fill_n(targets.coverage + ty * targets.coverage_stride + tx0, n, std::uint8_t{0});
+        }
+      }
+      if (cands.empty()) {
+        rays += static_cast<std::uint64_t>(px1 - px0) * (py1 - py0);  // as if each pixel had been looked at
+      } else if (listMode && packetObject.fn != nullptr) {
         // Packets (docs/RUNTIME.md "Packets" and "Scenes"): the tile in blocks of the packet's
         // size; per candidate, in the list's order, the lanes whose ray enters its box before
         // their own nearest hit are traced together in the instance's space. A lane's hit is
