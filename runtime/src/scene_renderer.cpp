@@ -348,6 +348,16 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   std::vector<std::uint64_t> visitedPer(drawn_.size(), 0);
   std::mutex visitedMutex;
 
+  // One row of cleared colour pixels, copied into each tile row (the clear below).
+  std::vector<std::uint8_t> clearRow;
+  if (targets.clear && targets.color) {
+    clearRow.resize(channels * static_cast<std::size_t>(W));
+    for (std::size_t i = 0; i < W; ++i) {
+      for (std::size_t ch = 0; ch < 3; ++ch) clearRow[channels * i + ch] = base.background[ch];
+      if (channels == 4) clearRow[channels * i + 3] = 0;
+    }
+  }
+
   if (anyPixel) {
     const std::uint32_t X0 = static_cast<std::uint32_t>(rx0), Y0 = static_cast<std::uint32_t>(ry0);
     const std::uint32_t RW = static_cast<std::uint32_t>(rx1 - rx0), RH = static_cast<std::uint32_t>(ry1 - ry0);
@@ -567,11 +577,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         for (std::uint32_t y = py0; y < py1; ++y) {
           const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
           if (targets.color) {
-            std::uint8_t* c = targets.color + ty * targets.color_stride + channels * tx0;
-            for (std::size_t i = 0; i < n; ++i, c += channels) {
-              for (int ch = 0; ch < 3; ++ch) c[ch] = base.background[ch];
-              if (channels == 4) c[3] = 0;
-            }
+            std::memcpy(targets.color + ty * targets.color_stride + channels * tx0, clearRow.data(), channels * n);
           }
           if (targets.depth) std::fill_n(targets.depth + ty * targets.depth_stride + tx0, n, farValue);
           if (targets.instance_ids)
