@@ -65,6 +65,7 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
   }
   PacketEntry stack[format::kMaxLevels];
   int depth = 0;
+  ParentAttr parent;  // the drawn children's parent, decoded on first use (cpu_trace.cpp)
   std::uint64_t nIndex = 0;
   std::uint32_t level = 0;
   unsigned nMask = view.level(0).mask(0), k = 0, nAct = act, done = 0;
@@ -122,22 +123,23 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
       // (cpu_trace.cpp, realBox / realHit).
       if (real) {
         RealBox b;
-        realBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, nx, ny, nz, &b);
+        realBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, nx, ny, nz, &parent, &b);
         for (unsigned l = 0; l < N; ++l) {
           if (!((pass >> l) & 1u)) continue;
           const glm::vec3 og = Slab ? o[l] - cx.gridMin : glm::vec3(0.0f);
-          if (realHit<Slab>(cx, ds, lv, level, nIndex, &b, tev[l], Slab ? txv[l] : 0.0f, ts[l], tn[l], tMin, og, d[l],
-                            &hits[l]))
+          if (realHit<Slab>(cx, ds, lv, level, nIndex, nx, ny, nz, &parent, &b, tev[l], Slab ? txv[l] : 0.0f, ts[l],
+                            tn[l], tMin, og, d[l], &hits[l]))
             done |= 1u << l;
         }
       } else {
         RedundantBox b;
-        redundantBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, mirror, nx, ny, nz, &b);
+        redundantBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, mirror, nx, ny, nz, &parent, &b);
         for (unsigned l = 0; l < N && !b.empty; ++l) {
           if (!((pass >> l) & 1u)) continue;
           const glm::vec3 og = Slab ? o[l] - cx.gridMin : glm::vec3(0.0f);
           const float a0[3] = {c0v[0][l], c0v[1][l], c0v[2][l]}, a1[3] = {c1v[0][l], c1v[1][l], c1v[2][l]};
-          if (redundantHit<Slab>(cx, lv, level, nIndex, slot, &b, a0, a1, ts[l], tn[l], tMin, og, d[l], &hits[l]))
+          if (redundantHit<Slab>(cx, lv, level, nIndex, slot, nx, ny, nz, &parent, &b, a0, a1, ts[l], tn[l], tMin, og,
+                                 d[l], &hits[l]))
             done |= 1u << l;
         }
       }

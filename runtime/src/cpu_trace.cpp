@@ -259,6 +259,30 @@ inline float facingAt(const Context& cx, Facing* f, const glm::vec3& d) {
 // sequence, the packet tracer the first once and the second per lane: the same operations on
 // the same values either way.
 //
+// The drawn children's parent (node nIndex of `level`, cell (px, py, pz)): its decoded normal
+// and, Slab, its planes, which every child box of the node reads (the redundant ones their cut,
+// the real ones mid-transition their blend); decoded once per node and ray or packet, on first
+// use (parentAttr).
+struct ParentAttr {
+  std::uint64_t index = ~std::uint64_t{0};
+  std::uint32_t level = ~0u;
+  glm::vec3 n{0.0f};
+  SlabPlanes p{};
+};
+template <bool Slab>
+[[gnu::always_inline]] inline const ParentAttr& parentAttr(const Context& cx, const format::LevelView& lv,
+                                                           std::uint32_t level, std::uint64_t nIndex, std::uint32_t px,
+                                                           std::uint32_t py, std::uint32_t pz, ParentAttr* a) {
+  if (a->index != nIndex || a->level != level) {
+    a->index = nIndex;
+    a->level = level;
+    a->n = normalAt(lv, nIndex);
+    if constexpr (Slab) a->p = slabPlanes(cx, lv, level, nIndex, px, py, pz, a->n);
+    else (void)cx, (void)px, (void)py, (void)pz;
+  }
+  return *a;
+}
+
 // A real child of node nIndex (level `level`, the last one walked, cell (px, py, pz)) in `slot`.
 // Slab: its cut (clipRealChild's planes; `cut` false where they hold the cell). Its colour and
 // facings are filled on the first hit (`shaded`).
@@ -274,7 +298,7 @@ struct RealBox {
 template <bool Hw, bool Slab>
 [[gnu::always_inline]] inline void realBox(const Context& cx, const DrawState& ds, const format::LevelView& lv,
                                            std::uint32_t level, std::uint64_t nIndex, unsigned slot, std::uint32_t px,
-                                           std::uint32_t py, std::uint32_t pz, RealBox* b) {
+                                           std::uint32_t py, std::uint32_t pz, ParentAttr* pa, RealBox* b) {
   b->ci = childIndexOf<Hw>(lv, nIndex, slot);
   b->shaded = false;
   if constexpr (Slab) {
@@ -288,7 +312,7 @@ template <bool Hw, bool Slab>
       b->hi = c.hi;
       return;
     }
-    SlabPlanes p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
+    SlabPlanes p = parentAttr<Slab>(cx, lv, level, nIndex, px, py, pz, pa).p;
     if (p.full && c.full) {  // a convex blend of two planes that hold the cell holds it
       b->cut = false;
       return;
@@ -314,7 +338,7 @@ template <bool Hw, bool Slab>
     b->lo = p.lo + (q.lo - p.lo) * w;
     b->hi = p.hi + (q.hi - p.hi) * w;
   } else {
-    (void)ds, (void)level, (void)px, (void)py, (void)pz;
+    (void)ds, (void)level, (void)px, (void)py, (void)pz, (void)pa;
   }
 }
 // The ray's hit on that real child, whose cell it enters at te and leaves at tx; [tStart, tEnd)
@@ -322,8 +346,9 @@ template <bool Hw, bool Slab>
 // this cell; without slabs always a hit at te.
 template <bool Slab>
 [[gnu::always_inline]] inline bool realHit(const Context& cx, const DrawState& ds, const format::LevelView& lv,
-                                           std::uint32_t level, std::uint64_t nIndex, RealBox* b, float te, float tx,
-                                           float tStart, float tEnd, float tMin, const glm::vec3& og,
+                                           std::uint32_t level, std::uint64_t nIndex, std::uint32_t px,
+                                           std::uint32_t py, std::uint32_t pz, ParentAttr* pa, RealBox* b, float te,
+                                           float tx, float tStart, float tEnd, float tMin, const glm::vec3& og,
                                            const glm::vec3& d, Hit* hit) {
   if constexpr (Slab) {
     float be = te, bx = tx;
@@ -341,7 +366,7 @@ template <bool Slab>
     if (ds.transition) {
       const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, b->ci);
       b->color = pc + (cc - pc) * ds.weight;
-      const glm::vec3 pn = normalAt(lv, nIndex);
+      const glm::vec3 pn = parentAttr<Slab>(cx, lv, level, nIndex, px, py, pz, pa).n;
       facing(cx, pn, pn, &b->parent);
     } else {
       b->color = colorAt(cl, b->ci);
@@ -385,7 +410,7 @@ template <bool Hw, bool Slab>
 [[gnu::always_inline]] inline void redundantBox(const Context& cx, const DrawState& ds, const format::LevelView& lv,
                                                 std::uint32_t level, std::uint64_t nIndex, unsigned slot,
                                                 unsigned mirror, std::uint32_t px, std::uint32_t py, std::uint32_t pz,
-                                                RedundantBox* b) {
+                                                ParentAttr* pa, RedundantBox* b) {
   const unsigned fi0 = cx.transition == Transition::Center ? format::kFadeInPlace : fadeIndexOf<Hw>(lv, nIndex, slot);
   const unsigned fi = fi0 < format::kDirectionsPerSlot ? fi0 : format::kFadeInPlace;
   float own[6];
@@ -406,7 +431,7 @@ template <bool Hw, bool Slab>
     // Cut by the parent's planes; mid-transition the box first fitted to the slab's extent
     // along the axes it lies across (fitToSlab), or the planes thinned with the box where it
     // lies across none (thinSlab).
-    b->p = slabPlanes(cx, lv, level, nIndex, px, py, pz, normalAt(lv, nIndex));
+    b->p = parentAttr<Slab>(cx, lv, level, nIndex, px, py, pz, pa).p;
     const SlabPlanes& p = b->p;
     bool whole = true;
     for (int a = 0; a < 6; ++a) whole = whole && fr[a] == static_cast<float>(a & 1);
@@ -426,7 +451,7 @@ template <bool Hw, bool Slab>
     }
     b->cut = !p.full;
   } else {
-    (void)px, (void)py, (void)pz;
+    (void)px, (void)py, (void)pz, (void)pa;
   }
   for (int a = 0; a < 3; ++a) {
     float lo = fr[2 * a], hi = fr[2 * a + 1];
@@ -443,7 +468,8 @@ template <bool Hw, bool Slab>
 // misses.
 template <bool Slab>
 [[gnu::always_inline]] inline bool redundantHit(const Context& cx, const format::LevelView& lv, std::uint32_t level,
-                                                std::uint64_t nIndex, unsigned slot, RedundantBox* b,
+                                                std::uint64_t nIndex, unsigned slot, std::uint32_t px,
+                                                std::uint32_t py, std::uint32_t pz, ParentAttr* pa, RedundantBox* b,
                                                 const float c0[3], const float c1[3], float tStart, float tEnd,
                                                 float tMin, const glm::vec3& og, const glm::vec3& d, Hit* hit) {
   float be = -std::numeric_limits<float>::infinity(), bx = std::numeric_limits<float>::infinity();
@@ -460,7 +486,7 @@ template <bool Slab>
   }
   if (!b->shaded) {
     b->shaded = true;
-    const glm::vec3 pn = Slab ? b->p.n : normalAt(lv, nIndex);
+    const glm::vec3 pn = parentAttr<Slab>(cx, lv, level, nIndex, px, py, pz, pa).n;
     facing(cx, pn, pn, &b->parent);
   }
   hit->t = vmax(be, tMin);
@@ -564,6 +590,7 @@ template <bool Hw, bool Node, bool Slab>
   // field by field: no wide load over narrow stores.
   StackEntry stack[format::kMaxLevels];
   int depth = 0;  // entries in `stack`
+  ParentAttr parent;  // the drawn children's parent, decoded on first use
   unsigned nMask = view.level(level).mask(nIndex);
   float n0x = t0[0], n0y = t0[1], n0z = t0[2];
   float n1x = t1[0], n1y = t1[1], n1z = t1[2];
@@ -629,14 +656,16 @@ template <bool Hw, bool Node, bool Slab>
     if (drawnHere) {
       if (real) {
         RealBox b;
-        realBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, nx, ny, nz, &b);
-        if (realHit<Slab>(cx, ds, lv, level, nIndex, &b, te, tx, tStart, tEnd, tMin, og, d, hit)) return true;
+        realBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, nx, ny, nz, &parent, &b);
+        if (realHit<Slab>(cx, ds, lv, level, nIndex, nx, ny, nz, &parent, &b, te, tx, tStart, tEnd, tMin, og, d, hit))
+          return true;
         continue;
       }
       RedundantBox b;
-      redundantBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, mirror, nx, ny, nz, &b);
+      redundantBox<Hw, Slab>(cx, ds, lv, level, nIndex, slot, mirror, nx, ny, nz, &parent, &b);
       const float c0[3] = {c0x, c0y, c0z}, c1[3] = {c1x, c1y, c1z};
-      if (!b.empty && redundantHit<Slab>(cx, lv, level, nIndex, slot, &b, c0, c1, tStart, tEnd, tMin, og, d, hit))
+      if (!b.empty && redundantHit<Slab>(cx, lv, level, nIndex, slot, nx, ny, nz, &parent, &b, c0, c1, tStart, tEnd,
+                                         tMin, og, d, hit))
         return true;
       continue;
     }
