@@ -57,12 +57,11 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
   if constexpr (Node) nDraw = nodeDrawState(*cx.node, 0, 0, 0, 0);
   const R half = V::set1(0.5f);
   const R tStart = V::load(ts), tEnd = V::load(tn);
-  R n0[3], n1[3], nm[3];
-  for (int a = 0; a < 3; ++a) {
-    n0[a] = V::load(t0[a]);
-    n1[a] = V::load(t1[a]);
-    nm[a] = V::mul(half, V::add(n0[a], n1[a]));
-  }
+  // The node's mirrored entry, middle and exit planes per axis, one variable each so that they
+  // stay in registers (indexed arrays were kept on the stack, a store and a load per child).
+  R n0x = V::load(t0[0]), n0y = V::load(t0[1]), n0z = V::load(t0[2]);
+  R n1x = V::load(t1[0]), n1y = V::load(t1[1]), n1z = V::load(t1[2]);
+  R nmx = V::mul(half, V::add(n0x, n1x)), nmy = V::mul(half, V::add(n0y, n1y)), nmz = V::mul(half, V::add(n0z, n1z));
   PacketEntry stack[format::kMaxLevels];
   int depth = 0;
   ParentAttr parent;  // the drawn children's parent, decoded on first use (cpu_trace.cpp)
@@ -75,11 +74,15 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
     if (k == 8 || live == 0) {
       if (depth == 0) break;
       const PacketEntry& e = stack[--depth];
-      for (int a = 0; a < 3; ++a) {
-        n0[a] = e.n0[a];
-        n1[a] = e.n1[a];
-        nm[a] = V::mul(half, V::add(n0[a], n1[a]));
-      }
+      n0x = e.n0[0];
+      n0y = e.n0[1];
+      n0z = e.n0[2];
+      n1x = e.n1[0];
+      n1y = e.n1[1];
+      n1z = e.n1[2];
+      nmx = V::mul(half, V::add(n0x, n1x));
+      nmy = V::mul(half, V::add(n0y, n1y));
+      nmz = V::mul(half, V::add(n0z, n1z));
       nIndex = e.index;
       level = e.level;
       nMask = e.mask;
@@ -99,14 +102,11 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
     const DrawState& ds = Node ? nDraw : objectDraw;
     const bool drawnHere = Node ? nDraw.drawn : level == last;
     if (!real && !(drawnHere && ds.transition)) continue;
-    R c0[3], c1[3];
-    for (int a = 0; a < 3; ++a) {
-      const bool up = (m >> a) & 1u;
-      c0[a] = up ? nm[a] : n0[a];
-      c1[a] = up ? n1[a] : nm[a];
-    }
-    const R te = V::max(c0[2], V::max(c0[1], c0[0]));
-    const R tx = V::min(c1[2], V::min(c1[1], c1[0]));
+    const bool ux = m & 1u, uy = m & 2u, uz = m & 4u;
+    const R c0x = ux ? nmx : n0x, c0y = uy ? nmy : n0y, c0z = uz ? nmz : n0z;
+    const R c1x = ux ? n1x : nmx, c1y = uy ? n1y : nmy, c1z = uz ? n1z : nmz;
+    const R te = V::max(c0z, V::max(c0y, c0x));
+    const R tx = V::min(c1z, V::min(c1y, c1x));
     tested += static_cast<unsigned>(__builtin_popcount(live));
     const unsigned pass = V::mask(V::land(V::land(V::lt(te, tx), V::gt(tx, tStart)), V::lt(te, tEnd))) & live;
     if (pass == 0) continue;
@@ -115,10 +115,12 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
       alignas(32) float tev[N], txv[N], c0v[3][N], c1v[3][N];
       V::store(tev, te);
       if constexpr (Slab) V::store(txv, tx);
-      for (int a = 0; a < 3; ++a) {
-        V::store(c0v[a], c0[a]);
-        V::store(c1v[a], c1[a]);
-      }
+      V::store(c0v[0], c0x);
+      V::store(c0v[1], c0y);
+      V::store(c0v[2], c0z);
+      V::store(c1v[0], c1x);
+      V::store(c1v[1], c1y);
+      V::store(c1v[2], c1z);
       // The box's own part once for the lanes that reach it, the ray's part per lane
       // (cpu_trace.cpp, realBox / realHit).
       if (real) {
@@ -148,10 +150,12 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
     }
     // Descend into the child with the lanes that pierce it; the node resumes after it.
     PacketEntry& e = stack[depth++];
-    for (int a = 0; a < 3; ++a) {
-      e.n0[a] = n0[a];
-      e.n1[a] = n1[a];
-    }
+    e.n0[0] = n0x;
+    e.n0[1] = n0y;
+    e.n0[2] = n0z;
+    e.n1[0] = n1x;
+    e.n1[1] = n1y;
+    e.n1[2] = n1z;
     e.index = nIndex;
     e.level = level;
     e.mask = nMask;
@@ -172,11 +176,15 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
       nz = 2 * nz + ((slot >> 2) & 1u);
     }
     if constexpr (Node) nDraw = nodeDrawState(*cx.node, level, nx, ny, nz);
-    for (int a = 0; a < 3; ++a) {
-      n0[a] = c0[a];
-      n1[a] = c1[a];
-      nm[a] = V::mul(half, V::add(n0[a], n1[a]));
-    }
+    n0x = c0x;
+    n0y = c0y;
+    n0z = c0z;
+    n1x = c1x;
+    n1y = c1y;
+    n1z = c1z;
+    nmx = V::mul(half, V::add(n0x, n1x));
+    nmy = V::mul(half, V::add(n0y, n1y));
+    nmz = V::mul(half, V::add(n0z, n1z));
     k = 0;
     nAct = pass;
   }
