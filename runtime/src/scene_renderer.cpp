@@ -70,7 +70,18 @@ struct Instance {
   // The lowest depth of the box's corners along the view direction, in ray-parameter units: a
   // lower bound of t over the box for every ray when right and up are orthogonal to forward.
   float zmin = 0.0f;
+  // The eye in the object's space (to_object.point(eye)): every ray of a perspective basis starts
+  // at the eye, so its object-space origin is this one point.
+  glm::vec3 eyeObject{0.0f};
 };
+
+// Transform::vector, inlined here (the same expression, so the same bits): the rays of every
+// candidate are mapped into its object's space.
+inline glm::vec3 mapVector(const Transform& t, const glm::vec3& v) {
+  const float* m = t.m;
+  return {m[0] * v.x + m[4] * v.y + m[8] * v.z, m[1] * v.x + m[5] * v.y + m[9] * v.z,
+          m[2] * v.x + m[6] * v.y + m[10] * v.z};
+}
 
 // Is the world box outside the view (behind the eye plane, past far, or off the image)?
 // `rect` gets the box's projected pixel rectangle (projectedPixelRect; left as it is when the box
@@ -297,6 +308,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       detail::initNodeLod(scene.object(r.object), no, eye, &nodes_[static_cast<std::size_t>(p.node)], &in.cx);
       in.lambda = static_cast<double>(in.cx.lod.level) + in.cx.lod.weight;
     }
+    in.eyeObject = in.identity ? view.eye : r.to_object.point(view.eye);
     Bounds clip;
     clip.min = in.cx.clipMin;
     clip.max = in.cx.clipMax;
@@ -338,6 +350,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   const float tNear = view.near_depth, tFar = view.far_depth;
   constexpr float kInfT = std::numeric_limits<float>::infinity();
   const bool useBeam = base.beam;
+  const bool perspective = !view.orthographic();  // every ray starts at the eye (rayOrigin)
   // The candidates' lower bounds of t hold when t is the depth along forward (in units of its
   // length) for every ray: right and up orthogonal to forward (every basis made here is).
   const glm::vec3 fwdUnit = glm::normalize(view.forward);
@@ -642,8 +655,8 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
                 const unsigned first = static_cast<unsigned>(__builtin_ctz(want));
                 for (unsigned l = 0; l < lanesPer; ++l) {
                   const unsigned src = (want >> l & 1u) ? l : first;  // lanes not traced: any finite ray
-                  oo[l] = in.identity ? ro[src] : in.rec->to_object.point(ro[src]);
-                  od[l] = in.identity ? rd[src] : in.rec->to_object.vector(rd[src]);
+                  oo[l] = in.identity ? ro[src] : perspective ? in.eyeObject : in.rec->to_object.point(ro[src]);
+                  od[l] = in.identity ? rd[src] : mapVector(in.rec->to_object, rd[src]);
                 }
                 std::uint64_t v = 0;
                 const detail::PacketTracer& pt = in.cx.node != nullptr ? packetNode : packetObject;
@@ -703,8 +716,8 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
               const Instance& in = insts_[drawn_[c.di]];
               const detail::BeamRange& br = beamOf(c, in);
               if (!br.any) return;  // no ray of this tile can hit the instance
-              const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
-              const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);
+              const glm::vec3 oo = in.identity ? o : perspective ? in.eyeObject : in.rec->to_object.point(o);
+              const glm::vec3 od = in.identity ? d : mapVector(in.rec->to_object, d);
               std::uint64_t v = 0;
               const detail::TraceFn trace = in.cx.node != nullptr ? traceNode : traceObject;
               if (trace(in.cx, oo, od, tNear, tEnd, br.lo, br.hi, &hit, &v) && hit.t < tEnd) {
