@@ -71,17 +71,6 @@ bool tileFrustum(const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, s
   return true;
 }
 
-bool frustumMayTouch(const TileFrustum& f, const glm::vec3& mn, const glm::vec3& mx) {
-  const glm::vec3 c = 0.5f * (mn + mx) - f.eye, h = 0.5f * (mx - mn);
-  for (int i = 0; i < 4; ++i) {
-    const glm::vec3 an = glm::abs(f.n[i]);
-    const float sd = glm::dot(f.n[i], c) + glm::dot(an, h) + f.w[i];
-    const float pad = 1e-5f * (glm::dot(an, glm::abs(c) + h) + std::fabs(f.w[i]));
-    if (sd < -pad) return false;
-  }
-  return true;
-}
-
 BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* nodes) {
   BeamRange r;
   const format::View& view = cx.object->view();

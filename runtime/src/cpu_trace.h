@@ -8,10 +8,13 @@
 #include "svo/runtime/renderer.h"
 #include "svo/runtime/shading.h"
 
+#include <glm/common.hpp>
+#include <glm/geometric.hpp>
 #include <glm/mat3x3.hpp>
 #include <glm/vec3.hpp>
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 
 namespace svo::runtime::detail {
@@ -171,8 +174,18 @@ struct BeamRange {
 };
 BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* nodes);
 // False when the box [mn, mx] lies wholly outside one of the frustum's planes (no ray of the
-// frustum can touch it), with the same rounding pad as beamRange; true otherwise.
-bool frustumMayTouch(const TileFrustum& f, const glm::vec3& mn, const glm::vec3& mx);
+// frustum can touch it), with the same rounding pad as beamRange; true otherwise. Inline: the
+// scene renderer tests every BVH node a tile's frustum reaches.
+inline bool frustumMayTouch(const TileFrustum& f, const glm::vec3& mn, const glm::vec3& mx) {
+  const glm::vec3 c = 0.5f * (mn + mx) - f.eye, h = 0.5f * (mx - mn);
+  for (int i = 0; i < 4; ++i) {
+    const glm::vec3 an = glm::abs(f.n[i]);
+    const float sd = glm::dot(f.n[i], c) + glm::dot(an, h) + f.w[i];
+    const float pad = 1e-5f * (glm::dot(an, glm::abs(c) + h) + std::fabs(f.w[i]));
+    if (sd < -pad) return false;
+  }
+  return true;
+}
 
 
 }  // namespace svo::runtime::detail

@@ -75,6 +75,19 @@ struct Instance {
   glm::vec3 eyeObject{0.0f};
 };
 
+// CameraBasis::rayDirection with its viewPlane, inlined here (the same expressions, so the same
+// bits): one per pixel.
+inline glm::vec3 rayDirectionOf(const CameraBasis& b, std::uint32_t x, std::uint32_t y) {
+  if (b.projection == Projection::Orthographic) return b.forward;
+  const float sx = ((static_cast<float>(x) + 0.5f + b.jitter_x) / static_cast<float>(b.width) * 2.0f - 1.0f) *
+                       b.tan_half_fov_y * b.aspect +
+                   b.shift_x;
+  const float sy =
+      (1.0f - (static_cast<float>(y) + 0.5f + b.jitter_y) / static_cast<float>(b.height) * 2.0f) * b.tan_half_fov_y +
+      b.shift_y;
+  return b.forward + sx * b.right + sy * b.up;
+}
+
 // Transform::vector, inlined here (the same expression, so the same bits): the rays of every
 // candidate are mapped into its object's space.
 inline glm::vec3 mapVector(const Transform& t, const glm::vec3& v) {
@@ -538,7 +551,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       };
       auto rayOf = [&](std::uint32_t x, std::uint32_t y, glm::vec3* o, glm::vec3* d, glm::vec3* inv) {
         *o = view.rayOrigin(x, y);
-        *d = view.rayDirection(x, y);
+        *d = rayDirectionOf(view, x, y);
         for (int a = 0; a < 3; ++a) {
           float da = (*d)[a];
           if (std::fabs(da) < 1e-20f) da = 1e-20f;
