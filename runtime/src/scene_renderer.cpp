@@ -10,7 +10,6 @@
 #include <glm/geometric.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
 #include <tbb/task_arena.h>
 #include <glm/mat3x3.hpp>
 
@@ -170,15 +169,40 @@ constexpr std::size_t kListMax = 128;
 // tile without the tile beam.
 constexpr float kBeamMinPixels = 64.0f;
 
-// Sorts the frame's voxel keys on at most `max_threads` threads (0: all); the order is the same
-// for any thread count.
-void sortKeys(std::vector<std::uint64_t>* keys, unsigned max_threads) {
-  if (keys->size() < 4096 || max_threads == 1) {
-    std::sort(keys->begin(), keys->end());
+// The distinct voxel keys of each drawn instance (its drawn index is in the key's top bits) among
+// `keys` (the tiles' keys, repeats across and within tiles included) into voxelsPer (sized to the
+// drawn count), on at most `max_threads` threads (0: all); `scratch` is reused. The keys are
+// grouped by instance first (a counting sort) and each group is sorted alone: at K = 4096 about
+// 3,000 short groups, cheaper than sorting each tile's keys and then all of them. The counts do
+// not depend on the order or the thread count.
+void countDistinctKeys(const std::vector<std::uint64_t>& keys, unsigned max_threads,
+                       std::vector<std::uint64_t>* scratch, std::vector<std::uint64_t>* voxelsPer) {
+  const std::size_t n = voxelsPer->size();
+  std::vector<std::size_t> first(n + 1, 0);
+  auto group = [](std::uint64_t k) { return static_cast<std::size_t>((k >> kKeyShift) & (kMaxSceneInstances - 1)); };
+  for (std::uint64_t k : keys) ++first[group(k) + 1];
+  for (std::size_t i = 0; i < n; ++i) first[i + 1] += first[i];
+  scratch->resize(keys.size());
+  {
+    std::vector<std::size_t> next(first.begin(), first.end() - 1);
+    for (std::uint64_t k : keys) (*scratch)[next[group(k)]++] = k;
+  }
+  auto sortGroup = [&](std::size_t i) {
+    const auto b = scratch->begin() + static_cast<std::ptrdiff_t>(first[i]);
+    const auto e = scratch->begin() + static_cast<std::ptrdiff_t>(first[i + 1]);
+    std::sort(b, e);
+    (*voxelsPer)[i] = static_cast<std::uint64_t>(std::unique(b, e) - b);
+  };
+  if (max_threads == 1 || keys.size() < 4096) {
+    for (std::size_t i = 0; i < n; ++i) sortGroup(i);
     return;
   }
   tbb::task_arena arena(max_threads == 0 ? tbb::task_arena::automatic : static_cast<int>(max_threads));
-  arena.execute([&] { tbb::parallel_sort(keys->begin(), keys->end()); });
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i < r.end(); ++i) sortGroup(i);
+    });
+  });
 }
 
 // fn(i) for i in [0, n) on at most `max_threads` threads (0: all); serially for small n.
@@ -214,7 +238,8 @@ class CpuSceneRenderer final : public SceneRenderer {
   std::vector<detail::Context> protos_;  // per table: the context initContext made with it
   std::vector<detail::NodeCx> nodes_;    // node granularity: per such instance, its NodeCx
   Bvh bvh_;
-  std::vector<std::uint64_t> distinct_;  // the frame's voxel keys, each tile's own distinct ones
+  std::vector<std::uint64_t> distinct_;  // the frame's voxel keys (consecutive repeats dropped per tile)
+  std::vector<std::uint64_t> keyScratch_;  // countDistinctKeys' grouped copy
 };
 
 Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
@@ -809,10 +834,6 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       beamTotal.fetch_add(beamNodes, std::memory_order_relaxed);
       bvhTotal.fetch_add(bvhVisited, std::memory_order_relaxed);
       rayTotal.fetch_add(rays, std::memory_order_relaxed);
-      if (wantKeys) {
-        std::sort(tileKeys.begin(), tileKeys.end());
-        tileKeys.erase(std::unique(tileKeys.begin(), tileKeys.end()), tileKeys.end());
-      }
       if ((stats && !perInstance.empty()) || !tileKeys.empty()) {
         std::lock_guard<std::mutex> lock(visitedMutex);
         if (stats)
@@ -831,11 +852,11 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   SceneStats& st = *stats;
   st = SceneStats{};
   std::vector<std::uint64_t> voxelsPer(drawn_.size(), 0);
-  // The tiles' keys in one sorted list: a voxel seen by several tiles counts once.
-  sortKeys(&distinct_, base.max_threads);
-  distinct_.erase(std::unique(distinct_.begin(), distinct_.end()), distinct_.end());
+  // The tiles' keys: a voxel seen by several pixels or tiles counts once.
+  countDistinctKeys(distinct_, base.max_threads, &keyScratch_, &voxelsPer);
+  std::uint64_t voxelsTotal = 0;
+  for (std::uint64_t v : voxelsPer) voxelsTotal += v;
   const std::uint64_t covered = coveredTotal;
-  for (std::uint64_t k : distinct_) ++voxelsPer[(k >> kKeyShift) & (kMaxSceneInstances - 1)];
   std::vector<std::uint32_t> drawnIndexOf(insts_.size(), 0xFFFFFFFFu);
   for (std::uint32_t di = 0; di < drawn_.size(); ++di) drawnIndexOf[drawn_[di]] = di;
   for (std::uint32_t i = 0; i < insts_.size(); ++i) {
@@ -866,7 +887,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   t.rays = rayTotal.load();
   t.nodes_visited = visitedTotal.load();
   t.beam_nodes = beamTotal.load();
-  t.voxels_drawn = distinct_.size();
+  t.voxels_drawn = voxelsTotal;
   t.pixels_covered = covered;
   t.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return {};
