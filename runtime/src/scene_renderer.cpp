@@ -10,7 +10,6 @@
 #include <glm/geometric.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
 #include <tbb/task_arena.h>
 #include <glm/mat3x3.hpp>
 
@@ -70,7 +69,31 @@ struct Instance {
   // The lowest depth of the box's corners along the view direction, in ray-parameter units: a
   // lower bound of t over the box for every ray when right and up are orthogonal to forward.
   float zmin = 0.0f;
+  // The eye in the object's space (to_object.point(eye)): every ray of a perspective basis starts
+  // at the eye, so its object-space origin is this one point.
+  glm::vec3 eyeObject{0.0f};
 };
+
+// CameraBasis::rayDirection with its viewPlane, inlined here (the same expressions, so the same
+// bits): one per pixel.
+inline glm::vec3 rayDirectionOf(const CameraBasis& b, std::uint32_t x, std::uint32_t y) {
+  if (b.projection == Projection::Orthographic) return b.forward;
+  const float sx = ((static_cast<float>(x) + 0.5f + b.jitter_x) / static_cast<float>(b.width) * 2.0f - 1.0f) *
+                       b.tan_half_fov_y * b.aspect +
+                   b.shift_x;
+  const float sy =
+      (1.0f - (static_cast<float>(y) + 0.5f + b.jitter_y) / static_cast<float>(b.height) * 2.0f) * b.tan_half_fov_y +
+      b.shift_y;
+  return b.forward + sx * b.right + sy * b.up;
+}
+
+// Transform::vector, inlined here (the same expression, so the same bits): the rays of every
+// candidate are mapped into its object's space.
+inline glm::vec3 mapVector(const Transform& t, const glm::vec3& v) {
+  const float* m = t.m;
+  return {m[0] * v.x + m[4] * v.y + m[8] * v.z, m[1] * v.x + m[5] * v.y + m[9] * v.z,
+          m[2] * v.x + m[6] * v.y + m[10] * v.z};
+}
 
 // Is the world box outside the view (behind the eye plane, past far, or off the image)?
 // `rect` gets the box's projected pixel rectangle (projectedPixelRect; left as it is when the box
@@ -146,15 +169,40 @@ constexpr std::size_t kListMax = 128;
 // tile without the tile beam.
 constexpr float kBeamMinPixels = 64.0f;
 
-// Sorts the frame's voxel keys on at most `max_threads` threads (0: all); the order is the same
-// for any thread count.
-void sortKeys(std::vector<std::uint64_t>* keys, unsigned max_threads) {
-  if (keys->size() < 4096 || max_threads == 1) {
-    std::sort(keys->begin(), keys->end());
+// The distinct voxel keys of each drawn instance (its drawn index is in the key's top bits) among
+// `keys` (the tiles' keys, repeats across and within tiles included) into voxelsPer (sized to the
+// drawn count), on at most `max_threads` threads (0: all); `scratch` is reused. The keys are
+// grouped by instance first (a counting sort) and each group is sorted alone: at K = 4096 about
+// 3,000 short groups, cheaper than sorting each tile's keys and then all of them. The counts do
+// not depend on the order or the thread count.
+void countDistinctKeys(const std::vector<std::uint64_t>& keys, unsigned max_threads,
+                       std::vector<std::uint64_t>* scratch, std::vector<std::uint64_t>* voxelsPer) {
+  const std::size_t n = voxelsPer->size();
+  std::vector<std::size_t> first(n + 1, 0);
+  auto group = [](std::uint64_t k) { return static_cast<std::size_t>((k >> kKeyShift) & (kMaxSceneInstances - 1)); };
+  for (std::uint64_t k : keys) ++first[group(k) + 1];
+  for (std::size_t i = 0; i < n; ++i) first[i + 1] += first[i];
+  scratch->resize(keys.size());
+  {
+    std::vector<std::size_t> next(first.begin(), first.end() - 1);
+    for (std::uint64_t k : keys) (*scratch)[next[group(k)]++] = k;
+  }
+  auto sortGroup = [&](std::size_t i) {
+    const auto b = scratch->begin() + static_cast<std::ptrdiff_t>(first[i]);
+    const auto e = scratch->begin() + static_cast<std::ptrdiff_t>(first[i + 1]);
+    std::sort(b, e);
+    (*voxelsPer)[i] = static_cast<std::uint64_t>(std::unique(b, e) - b);
+  };
+  if (max_threads == 1 || keys.size() < 4096) {
+    for (std::size_t i = 0; i < n; ++i) sortGroup(i);
     return;
   }
   tbb::task_arena arena(max_threads == 0 ? tbb::task_arena::automatic : static_cast<int>(max_threads));
-  arena.execute([&] { tbb::parallel_sort(keys->begin(), keys->end()); });
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i < r.end(); ++i) sortGroup(i);
+    });
+  });
 }
 
 // fn(i) for i in [0, n) on at most `max_threads` threads (0: all); serially for small n.
@@ -190,8 +238,9 @@ class CpuSceneRenderer final : public SceneRenderer {
   std::vector<detail::Context> protos_;  // per table: the context initContext made with it
   std::vector<detail::NodeCx> nodes_;    // node granularity: per such instance, its NodeCx
   Bvh bvh_;
-  std::vector<std::uint64_t> distinct_;  // the frame's voxel keys, each tile's own distinct ones
-  SceneCrossFadeScratch xfade_;          // Transition::CrossFade's two passes
+  std::vector<std::uint64_t> distinct_;  // the frame's voxel keys (consecutive repeats dropped per tile)
+  std::vector<std::uint64_t> keyScratch_;  // countDistinctKeys' grouped copy
+  SceneCrossFadeScratch xfade_;            // Transition::CrossFade's two passes
 };
 
 Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options,
@@ -297,6 +346,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       detail::initNodeLod(scene.object(r.object), no, eye, &nodes_[static_cast<std::size_t>(p.node)], &in.cx);
       in.lambda = static_cast<double>(in.cx.lod.level) + in.cx.lod.weight;
     }
+    in.eyeObject = in.identity ? view.eye : r.to_object.point(view.eye);
     Bounds clip;
     clip.min = in.cx.clipMin;
     clip.max = in.cx.clipMax;
@@ -338,6 +388,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   const float tNear = view.near_depth, tFar = view.far_depth;
   constexpr float kInfT = std::numeric_limits<float>::infinity();
   const bool useBeam = base.beam;
+  const bool perspective = !view.orthographic();  // every ray starts at the eye (rayOrigin)
   // The candidates' lower bounds of t hold when t is the depth along forward (in units of its
   // length) for every ray: right and up orthogonal to forward (every basis made here is).
   const glm::vec3 fwdUnit = glm::normalize(view.forward);
@@ -347,6 +398,16 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   std::atomic<std::uint64_t> visitedTotal{0}, bvhTotal{0}, rayTotal{0};
   std::vector<std::uint64_t> visitedPer(drawn_.size(), 0);
   std::mutex visitedMutex;
+
+  // One row of cleared colour pixels, copied into each tile row (the clear below).
+  std::vector<std::uint8_t> clearRow;
+  if (targets.clear && targets.color) {
+    clearRow.resize(channels * static_cast<std::size_t>(W));
+    for (std::size_t i = 0; i < W; ++i) {
+      for (std::size_t ch = 0; ch < 3; ++ch) clearRow[channels * i + ch] = base.background[ch];
+      if (channels == 4) clearRow[channels * i + 3] = 0;
+    }
+  }
 
   if (anyPixel) {
     const std::uint32_t X0 = static_cast<std::uint32_t>(rx0), Y0 = static_cast<std::uint32_t>(ry0);
@@ -463,9 +524,9 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         }
         return c.beam;
       };
-      // Per pixel: its target pointers, the clear and the bound the stored depth puts on its
-      // ray (prologue: false when nothing can pass there); the depth test and the writes of its
-      // nearest hit (epilogue).
+      // Per pixel: its target pointers and the bound the stored depth puts on its ray (the
+      // clear is done per tile below; prologue: false when nothing can pass there); the depth test
+      // and the writes of its nearest hit (epilogue).
       struct Pixel {
         float* dptr = nullptr;
         std::uint8_t* cptr = nullptr;
@@ -486,18 +547,6 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         p->nptr = targets.node_ids ? targets.node_ids + ty * targets.node_id_stride + tx : nullptr;
         p->vptr = targets.coverage ? targets.coverage + ty * targets.coverage_stride + tx : nullptr;
         p->hptr = targets.instance_handles ? targets.instance_handles + ty * targets.instance_handle_stride + tx : nullptr;
-        if (targets.clear) {
-          if (p->cptr) {
-            for (int ch = 0; ch < 3; ++ch) p->cptr[ch] = base.background[ch];
-            if (channels == 4) p->cptr[3] = 0;
-          }
-          if (p->dptr) *p->dptr = farValue;
-          if (p->iptr) *p->iptr = 0;
-          if (p->nptr) *p->nptr = 0;
-          if (p->vptr) *p->vptr = 0;
-          if (p->hptr) *p->hptr = kInvalidHandle;
-        }
-        if (cands.empty()) return false;
         p->stored = p->dptr ? *p->dptr : farValue;
         p->tBound = tFar;
         if (p->dptr && nearerPasses) {
@@ -530,7 +579,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       };
       auto rayOf = [&](std::uint32_t x, std::uint32_t y, glm::vec3* o, glm::vec3* d, glm::vec3* inv) {
         *o = view.rayOrigin(x, y);
-        *d = view.rayDirection(x, y);
+        *d = rayDirectionOf(view, x, y);
         for (int a = 0; a < 3; ++a) {
           float da = (*d)[a];
           if (std::fabs(da) < 1e-20f) da = 1e-20f;
@@ -574,7 +623,28 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
         else perInstance.emplace_back(di, v);
       };
       const std::size_t count = cands.size();
-      if (listMode && packetObject.fn != nullptr) {
+      // The clear, row by row over the tile before its rays (each pixel belongs to one tile, so
+      // it comes before that pixel's writes as a per-pixel clear would).
+      if (targets.clear) {
+        const std::size_t tx0 = static_cast<std::size_t>(static_cast<long long>(vp.x) + px0);
+        const std::size_t n = px1 - px0;
+        for (std::uint32_t y = py0; y < py1; ++y) {
+          const std::size_t ty = static_cast<std::size_t>(static_cast<long long>(vp.y) + y);
+          if (targets.color) {
+            std::memcpy(targets.color + ty * targets.color_stride + channels * tx0, clearRow.data(), channels * n);
+          }
+          if (targets.depth) std::fill_n(targets.depth + ty * targets.depth_stride + tx0, n, farValue);
+          if (targets.instance_ids)
+            std::fill_n(targets.instance_ids + ty * targets.instance_id_stride + tx0, n, std::uint32_t{0});
+          if (targets.node_ids) std::fill_n(targets.node_ids + ty * targets.node_id_stride + tx0, n, std::uint32_t{0});
+          if (targets.coverage) std::fill_n(targets.coverage + ty * targets.coverage_stride + tx0, n, std::uint8_t{0});
+          if (targets.instance_handles)
+            std::fill_n(targets.instance_handles + ty * targets.instance_handle_stride + tx0, n, kInvalidHandle);
+        }
+      }
+      if (cands.empty()) {
+        rays += static_cast<std::uint64_t>(px1 - px0) * (py1 - py0);  // as if each pixel had been looked at
+      } else if (listMode && packetObject.fn != nullptr) {
         // Packets (docs/RUNTIME.md "Packets" and "Scenes"): the tile in blocks of the packet's
         // size; per candidate, in the list's order, the lanes whose ray enters its box before
         // their own nearest hit are traced together in the instance's space. A lane's hit is
@@ -628,8 +698,8 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
                 const unsigned first = static_cast<unsigned>(__builtin_ctz(want));
                 for (unsigned l = 0; l < lanesPer; ++l) {
                   const unsigned src = (want >> l & 1u) ? l : first;  // lanes not traced: any finite ray
-                  oo[l] = in.identity ? ro[src] : in.rec->to_object.point(ro[src]);
-                  od[l] = in.identity ? rd[src] : in.rec->to_object.vector(rd[src]);
+                  oo[l] = in.identity ? ro[src] : perspective ? in.eyeObject : in.rec->to_object.point(ro[src]);
+                  od[l] = in.identity ? rd[src] : mapVector(in.rec->to_object, rd[src]);
                 }
                 std::uint64_t v = 0;
                 const detail::PacketTracer& pt = in.cx.node != nullptr ? packetNode : packetObject;
@@ -689,8 +759,8 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
               const Instance& in = insts_[drawn_[c.di]];
               const detail::BeamRange& br = beamOf(c, in);
               if (!br.any) return;  // no ray of this tile can hit the instance
-              const glm::vec3 oo = in.identity ? o : in.rec->to_object.point(o);
-              const glm::vec3 od = in.identity ? d : in.rec->to_object.vector(d);
+              const glm::vec3 oo = in.identity ? o : perspective ? in.eyeObject : in.rec->to_object.point(o);
+              const glm::vec3 od = in.identity ? d : mapVector(in.rec->to_object, d);
               std::uint64_t v = 0;
               const detail::TraceFn trace = in.cx.node != nullptr ? traceNode : traceObject;
               if (trace(in.cx, oo, od, tNear, tEnd, br.lo, br.hi, &hit, &v) && hit.t < tEnd) {
@@ -769,10 +839,6 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
       beamTotal.fetch_add(beamNodes, std::memory_order_relaxed);
       bvhTotal.fetch_add(bvhVisited, std::memory_order_relaxed);
       rayTotal.fetch_add(rays, std::memory_order_relaxed);
-      if (wantKeys) {
-        std::sort(tileKeys.begin(), tileKeys.end());
-        tileKeys.erase(std::unique(tileKeys.begin(), tileKeys.end()), tileKeys.end());
-      }
       if ((stats && !perInstance.empty()) || !tileKeys.empty()) {
         std::lock_guard<std::mutex> lock(visitedMutex);
         if (stats)
@@ -791,11 +857,11 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   SceneStats& st = *stats;
   st = SceneStats{};
   std::vector<std::uint64_t> voxelsPer(drawn_.size(), 0);
-  // The tiles' keys in one sorted list: a voxel seen by several tiles counts once.
-  sortKeys(&distinct_, base.max_threads);
-  distinct_.erase(std::unique(distinct_.begin(), distinct_.end()), distinct_.end());
+  // The tiles' keys: a voxel seen by several pixels or tiles counts once.
+  countDistinctKeys(distinct_, base.max_threads, &keyScratch_, &voxelsPer);
+  std::uint64_t voxelsTotal = 0;
+  for (std::uint64_t v : voxelsPer) voxelsTotal += v;
   const std::uint64_t covered = coveredTotal;
-  for (std::uint64_t k : distinct_) ++voxelsPer[(k >> kKeyShift) & (kMaxSceneInstances - 1)];
   std::vector<std::uint32_t> drawnIndexOf(insts_.size(), 0xFFFFFFFFu);
   for (std::uint32_t di = 0; di < drawn_.size(); ++di) drawnIndexOf[drawn_[di]] = di;
   for (std::uint32_t i = 0; i < insts_.size(); ++i) {
@@ -827,7 +893,7 @@ Error CpuSceneRenderer::renderScene(const Scene& scene, const CameraBasis& view,
   t.rays = rayTotal.load();
   t.nodes_visited = visitedTotal.load();
   t.beam_nodes = beamTotal.load();
-  t.voxels_drawn = distinct_.size();
+  t.voxels_drawn = voxelsTotal;
   t.pixels_covered = covered;
   t.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return {};
