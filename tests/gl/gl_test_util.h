@@ -7,7 +7,9 @@
 
 #include "shapes.h"
 #include "svo/runtime/cpu_renderer.h"
+#include "svo/runtime/gl/context.h"
 #include "svo/runtime/gl/gl_renderer.h"
+#include "svo/runtime/gl/gl_scene_renderer.h"
 
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
@@ -48,6 +50,41 @@ inline runtime::gl::GlRenderer* glRenderer(std::string* why = nullptr) {
     return made;
   }();
   if (why) *why = error;
+  return r.get();
+}
+
+// The "application's" own headless context of the scene tests (GlContext is only one way to
+// get a context; GlSceneRenderer just uses whatever is current), one per process, or null with
+// the reason in *why.
+inline runtime::gl::GlContext* sharedAppContext(std::string* why) {
+  static std::string error;
+  static std::unique_ptr<runtime::gl::GlContext> ctx = [] {
+    runtime::gl::ContextOptions o = testContextOptions(&error);
+    if (!error.empty()) return std::unique_ptr<runtime::gl::GlContext>();
+    runtime::Error failure;
+    std::unique_ptr<runtime::gl::GlContext> c = runtime::gl::GlContext::create(o, &failure);
+    error = failure.message;
+    return c;
+  }();
+  *why = error;
+  return ctx.get();
+}
+
+// The process's headless GL SceneRenderer (makeGlSceneRenderer, errors checked after every
+// call), or null with the reason in *why.
+inline runtime::SceneRenderer* sharedGlSceneRenderer(std::string* why) {
+  static std::string error;
+  static std::unique_ptr<runtime::SceneRenderer> r = []() -> std::unique_ptr<runtime::SceneRenderer> {
+    runtime::gl::GlSceneRendererOptions o;
+    o.context = testContextOptions(&error);
+    o.scene.check_errors = true;
+    if (!error.empty()) return nullptr;
+    runtime::Error e;
+    std::unique_ptr<runtime::SceneRenderer> out = runtime::gl::makeGlSceneRenderer(o, &e);
+    if (!out) error = e.message;
+    return out;
+  }();
+  *why = error;
   return r.get();
 }
 

@@ -29,22 +29,6 @@ constexpr std::uint32_t kW = 160, kH = 120;
 constexpr std::uint8_t kMeshRgb[3] = {255, 0, 255};  // no shaded voxel of the test box is magenta
 constexpr std::uint8_t kClearRgb[3] = {10, 20, 30};
 
-// The "application": its own headless context (GlContext is only one way to get a context;
-// the renderer just uses whatever is current), or null with the reason.
-GlContext* appContext(std::string* why) {
-  static std::string error;
-  static std::unique_ptr<GlContext> ctx = [] {
-    runtime::gl::ContextOptions o = test::testContextOptions(&error);
-    if (!error.empty()) return std::unique_ptr<GlContext>();
-    Error failure;
-    std::unique_ptr<GlContext> c = GlContext::create(o, &failure);
-    error = failure.message;
-    return c;
-  }();
-  *why = error;
-  return ctx.get();
-}
-
 GLuint compile(const char* vs, const char* fs) {
   GLuint p = glCreateProgram();
   for (auto [type, src] : {std::pair<GLenum, const char*>{GL_VERTEX_SHADER, vs}, {GL_FRAGMENT_SHADER, fs}}) {
@@ -277,7 +261,7 @@ class GlScene : public ::testing::Test {
  protected:
   void SetUp() override {
     std::string why;
-    ctx = appContext(&why);
+    ctx = test::sharedAppContext(&why);
     if (ctx == nullptr) {
       if (test::requireGl()) FAIL() << "SVO_REQUIRE_GL=1 but: " << why;
       GTEST_SKIP() << "no OpenGL 4.5 context: " << why;

@@ -26,20 +26,6 @@ namespace {
 
 constexpr std::uint32_t kW = 96, kH = 64;
 
-GlContext* cullContext(std::string* why) {
-  static std::string error;
-  static std::unique_ptr<GlContext> ctx = [] {
-    runtime::gl::ContextOptions o = test::testContextOptions(&error);
-    if (!error.empty()) return std::unique_ptr<GlContext>();
-    Error failure;
-    std::unique_ptr<GlContext> c = GlContext::create(o, &failure);
-    error = failure.message;
-    return c;
-  }();
-  *why = error;
-  return ctx.get();
-}
-
 // scripts/make-scene's rule (T(position) * R_y(yaw) * S(scale) * T(-bottom centre), positions
 // uniform over the ground region), with a tilt about x and a non-uniform scale on every third
 // instance so that the world boxes are not the rotated footprints alone. Seeded.
@@ -122,7 +108,7 @@ class GlSceneCull : public ::testing::Test {
  protected:
   void SetUp() override {
     std::string why;
-    ctx = cullContext(&why);
+    ctx = test::sharedAppContext(&why);
     if (ctx == nullptr) {
       if (test::requireGl()) FAIL() << "SVO_REQUIRE_GL=1 but: " << why;
       GTEST_SKIP() << "no OpenGL 4.5 context: " << why;

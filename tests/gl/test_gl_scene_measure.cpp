@@ -27,37 +27,6 @@ namespace {
 constexpr std::uint32_t kW = 160, kH = 120;
 constexpr std::uint8_t kClearRgb[3] = {255, 0, 255};  // no shaded voxel of the test shapes is magenta
 
-GlContext* measureContext(std::string* why) {
-  static std::string error;
-  static std::unique_ptr<GlContext> ctx = [] {
-    runtime::gl::ContextOptions o = test::testContextOptions(&error);
-    if (!error.empty()) return std::unique_ptr<GlContext>();
-    Error failure;
-    std::unique_ptr<GlContext> c = GlContext::create(o, &failure);
-    error = failure.message;
-    return c;
-  }();
-  *why = error;
-  return ctx.get();
-}
-
-// The headless SceneRenderer (its own context), or null with the reason.
-SceneRenderer* headless(std::string* why) {
-  static std::string error;
-  static std::unique_ptr<SceneRenderer> r = []() -> std::unique_ptr<SceneRenderer> {
-    gl::GlSceneRendererOptions o;
-    o.context = test::testContextOptions(&error);
-    o.scene.check_errors = true;
-    if (!error.empty()) return nullptr;
-    Error e;
-    std::unique_ptr<SceneRenderer> out = gl::makeGlSceneRenderer(o, &e);
-    if (!out) error = e.message;
-    return out;
-  }();
-  *why = error;
-  return r.get();
-}
-
 // test_gl_scene_targets.cpp's scene: a box and a sphere shell in six instances (rotations,
 // non-uniform scale, a mirror, one far off to the side, one hidden).
 void makeScene(Scene* scene) {
@@ -161,7 +130,7 @@ class GlSceneMeasure : public ::testing::Test {
  protected:
   void SetUp() override {
     std::string why;
-    ctx = measureContext(&why);
+    ctx = test::sharedAppContext(&why);
     if (ctx == nullptr) {
       if (test::requireGl()) FAIL() << "SVO_REQUIRE_GL=1 but: " << why;
       GTEST_SKIP() << "no OpenGL 4.5 context: " << why;
@@ -187,7 +156,7 @@ class GlSceneMeasure : public ::testing::Test {
 // not change a byte of the picture or the depth buffer.
 TEST_F(GlSceneMeasure, EqualsTheHeadlessAndCpuSceneRenderers) {
   std::string why;
-  SceneRenderer* gl = headless(&why);
+  SceneRenderer* gl = test::sharedGlSceneRenderer(&why);
   ASSERT_NE(gl, nullptr) << why;
   std::unique_ptr<SceneRenderer> cpu = makeCpuSceneRenderer();
   const CameraBasis view = sceneView();
@@ -250,7 +219,7 @@ TEST_F(GlSceneMeasure, EqualsTheHeadlessAndCpuSceneRenderers) {
 // the CPU's and the headless renderer's over targets holding the same depth.
 TEST_F(GlSceneMeasure, OverPrefilledDepthWithViewportAndScissor) {
   std::string why;
-  SceneRenderer* gl = headless(&why);
+  SceneRenderer* gl = test::sharedGlSceneRenderer(&why);
   ASSERT_NE(gl, nullptr) << why;
   std::unique_ptr<SceneRenderer> cpu = makeCpuSceneRenderer();
   const CameraBasis view = sceneView();

@@ -24,26 +24,9 @@ namespace {
 
 constexpr std::uint32_t kW = 160, kH = 120;
 
-// The process's GL SceneRenderer, or null with the reason.
-SceneRenderer* glSceneRenderer(std::string* why) {
-  static std::string error;
-  static std::unique_ptr<SceneRenderer> r = []() -> std::unique_ptr<SceneRenderer> {
-    gl::GlSceneRendererOptions o;
-    o.context = test::testContextOptions(&error);
-    o.scene.check_errors = true;
-    if (!error.empty()) return nullptr;
-    Error e;
-    std::unique_ptr<SceneRenderer> out = gl::makeGlSceneRenderer(o, &e);
-    if (!out) error = e.message;
-    return out;
-  }();
-  *why = error;
-  return r.get();
-}
-
 #define SVO_GL_SCENE_OR_SKIP(var)                                                    \
   std::string var##_why;                                                             \
-  SceneRenderer* var = glSceneRenderer(&var##_why);                                  \
+  SceneRenderer* var = test::sharedGlSceneRenderer(&var##_why);                                  \
   if (var == nullptr) {                                                              \
     if (test::requireGl()) FAIL() << "SVO_REQUIRE_GL=1 but: " << var##_why;          \
     GTEST_SKIP() << "no OpenGL 4.5 context: " << var##_why;                          \
