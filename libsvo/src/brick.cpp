@@ -603,6 +603,9 @@ Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, s
   if (b.level > n || b.code >= (std::uint64_t{1} << (3 * b.level))) return bad("brick level or code out of the grid");
   if (levelCount != 0 && levelCount != n - b.level + 1) return bad("level count does not match the brick level");
   if (slabs > 1) return bad("bad shape flag");
+  // An empty brick has no shape: serializeBrick writes 0 there, and a brick file holds exactly
+  // what a brick job wrote (tests/fuzz/fuzz_brick.cpp checks the round trip).
+  if (levelCount == 0 && slabs != 0) return bad("shape flag set on an empty brick");
   std::uint64_t expect = 1;  // nodes of the next level
   for (std::uint32_t i = 0; i < levelCount; ++i) {
     const bool leaf = i + 1 == levelCount;

@@ -203,5 +203,35 @@ TEST(BrickBake, BrickFilesRefuseCorruption) {
   EXPECT_NE(e.message.find("wrong magic"), std::string::npos) << e.message;
 }
 
+// A brick file parseBrick accepts is exactly what serializeBrick writes (the fuzz_brick target's
+// check): an empty brick whose shape flag is set, with a valid checksum, is refused (found by
+// fuzz_brick; the input is tests/data/fuzz/fuzz_brick/regression-empty-brick-shape-flag.svob).
+TEST(BrickBake, BrickFilesAreCanonical) {
+  BrickResult empty;
+  empty.resolution = 32;
+  empty.level = 1;
+  empty.code = 3;
+  std::vector<std::uint8_t> file;
+  ASSERT_FALSE(serializeBrick(empty, 7, 2, &file));
+  BrickResult back;
+  std::uint64_t key = 0;
+  std::uint32_t index = 0;
+  ASSERT_FALSE(parseBrick(file.data(), file.size(), &back, &key, &index));
+  EXPECT_TRUE(back.empty());
+  EXPECT_EQ(key, 7u);
+  EXPECT_EQ(index, 2u);
+  std::vector<std::uint8_t> again;
+  ASSERT_FALSE(serializeBrick(back, key, index, &again));
+  EXPECT_EQ(again, file);
+  // The shape flag (bytes 44..47, after the level count) set on the empty brick, checksum fixed.
+  std::vector<std::uint8_t> flagged = file;
+  flagged[44] = 1;
+  const std::uint64_t h = fnv1a64(flagged.data(), flagged.size() - 8);
+  for (int i = 0; i < 8; ++i) flagged[flagged.size() - 8 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(h >> (8 * i));
+  const Error refused = parseBrick(flagged.data(), flagged.size(), &back, &key, &index);
+  EXPECT_EQ(refused.code, ErrorCode::InvalidInput);
+  EXPECT_NE(refused.message.find("shape flag set on an empty brick"), std::string::npos) << refused.message;
+}
+
 }  // namespace
 }  // namespace svo::bake

@@ -4,6 +4,7 @@
 // ASan/UBSan run keep covering them; plus the fixed behaviour each finding led to, stated
 // directly. docs/FUZZING.md lists the findings.
 #include "../fuzz/import_case.h"
+#include "svo/bake/brick.h"
 
 #include <gtest/gtest.h>
 
@@ -64,6 +65,27 @@ void expectOneTriangle(fuzz::ScratchDir& dir, const std::string& name, const std
 }  // namespace
 
 TEST(FuzzRegressions, MeshImportInputs) { replay("fuzz_import_mesh", fuzz::importMeshCase); }
+
+// fuzz_brick's seeds and findings (tests/fuzz/fuzz_brick.cpp's check): parseBrick refuses a file or
+// accepts exactly what serializeBrick writes. The seeds must parse; the regression inputs must not.
+TEST(FuzzRegressions, BrickFileInputs) {
+  const auto inputs = committedInputs("fuzz_brick");
+  ASSERT_FALSE(inputs.empty()) << "no committed inputs for fuzz_brick";
+  for (const auto& [name, bytes] : inputs) {
+    bake::BrickResult brick;
+    std::uint64_t key = 0;
+    std::uint32_t index = 0;
+    const bake::Error e = bake::parseBrick(bytes.data(), bytes.size(), &brick, &key, &index);
+    if (name.rfind("regression-", 0) == 0) {
+      EXPECT_EQ(e.code, bake::ErrorCode::InvalidInput) << name;
+      continue;
+    }
+    ASSERT_FALSE(e) << name << ": " << e.message;
+    std::vector<std::uint8_t> again;
+    ASSERT_FALSE(bake::serializeBrick(brick, key, index, &again)) << name;
+    EXPECT_EQ(again, bytes) << name;
+  }
+}
 
 TEST(FuzzRegressions, GltfImportInputs) { replay("fuzz_import_gltf", fuzz::importGltfCase); }
 
