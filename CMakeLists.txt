@@ -42,6 +42,9 @@ find_package(TBB REQUIRED)
 
 add_subdirectory(formats)
 add_subdirectory(runtime)
+if(SVO_BUILD_BAKE OR SVO_BUILD_TOOLS)
+  add_subdirectory(formats/image)  # svo::image: OpenImageIO as a module loaded on first use
+endif()
 if(SVO_BUILD_BAKE)
   add_subdirectory(libsvo)
 endif()

@@ -3,8 +3,6 @@
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 find_package(OpenMesh REQUIRED)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 find_package(nlohmann_json REQUIRED)
 
 file(GLOB SVO_BAKE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
@@ -13,7 +11,7 @@ add_library(svo::bake ALIAS svo_bake)
 target_include_directories(svo_bake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(svo_bake
   PUBLIC svo_format
-  PRIVATE OpenVDB::openvdb OpenMeshCore PkgConfig::OIIO nlohmann_json::nlohmann_json TBB::tbb glm::glm Threads::Threads)
+  PRIVATE OpenVDB::openvdb OpenMeshCore svo_image nlohmann_json::nlohmann_json TBB::tbb glm::glm Threads::Threads)
 svo_target_warnings(svo_bake)
 
 # svo_reference: the mesh references of docs/REFERENCE.md (Embree ray tracer of the source mesh

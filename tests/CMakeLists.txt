@@ -24,6 +24,9 @@ svo_add_test_dir(runtime svo_runtime svo_format)
 find_package(nlohmann_json REQUIRED)
 target_link_libraries(svo_tests_runtime PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(svo_tests_runtime PRIVATE SVO_FORMATS_DIR="${PROJECT_SOURCE_DIR}/formats")
+if(TARGET svo_image_oiio)  # SvoRender.ImageModuleIsFoundOrNamed
+  target_compile_definitions(svo_tests_runtime PRIVATE "SVO_IMAGE_MODULE_PATH=\"$<TARGET_FILE:svo_image_oiio>\"")
+endif()
 if(TARGET svo_runtime_gl)  # the OpenGL backend's cross-checks reuse the runtime tests' shapes
   svo_add_test_dir(gl svo_runtime_gl svo_runtime svo_format)
   target_sources(svo_tests_gl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runtime/shapes.cpp)
@@ -48,9 +51,7 @@ if(SVO_BUILD_BAKE)
 endif()
 if(TARGET svo_reference)  # the Embree mesh reference, mesh LOD chain and fidelity metrics
   svo_add_test_dir(reference svo_reference svo_bake svo_runtime svo_format)
-  find_package(PkgConfig REQUIRED)
-  pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
-  target_link_libraries(svo_tests_reference PRIVATE PkgConfig::OIIO)  # reads the CLI's PNGs
+  target_link_libraries(svo_tests_reference PRIVATE svo_image)  # reads the CLI's PNGs
   foreach(tool svo-reference svo-bake svo-render)  # test_reference_cli.cpp runs them
     if(TARGET ${tool})
       add_dependencies(svo_tests_reference ${tool})

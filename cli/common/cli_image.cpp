@@ -1,7 +1,8 @@
-// Image reading for the comparing CLIs (OpenImageIO), and frame-sequence patterns.
+// Image reading for the comparing CLIs (OpenImageIO through svo::image), and frame-sequence
+// patterns.
 #include "cli_image.h"
 
-#include <OpenImageIO/imageio.h>
+#include "svo/image/image_io.h"
 
 #include <cerrno>
 #include <cstdio>
@@ -18,18 +19,18 @@ std::string readImage(const std::string& path, const ImageRead& how, runtime::Fr
     *isIoError = true;
     return path + ": cannot open (" + std::strerror(errno) + ")";
   }
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) return path + ": not a readable image (" + OIIO::geterror() + ")";
-  const OIIO::ImageSpec& spec = in->spec();
-  const int channels = spec.nchannels;
+  std::string e;
+  auto in = image::Input::openFile(path, &e);
+  if (!in) return path + ": not a readable image (" + e + ")";
+  const image::Spec& spec = in->spec();
+  const int channels = spec.channels;
   if (spec.width <= 0 || spec.height <= 0 || spec.depth > 1) return path + ": not a 2-D image";
   if (channels != 1 && channels != 2 && channels != 3 && channels != 4)
     return path + ": " + std::to_string(channels) + " channels (expected grey, grey+alpha, RGB or RGBA)";
   const std::size_t W = static_cast<std::size_t>(spec.width), H = static_cast<std::size_t>(spec.height);
   std::vector<std::uint8_t> px(W * H * static_cast<std::size_t>(channels));
-  if (!in->read_image(0, 0, 0, channels, OIIO::TypeDesc::UINT8, px.data()))
-    return path + ": cannot decode (" + in->geterror() + ")";
-  in->close();
+  if (!in->readUInt8(channels, px.data(), &e)) return path + ": cannot decode (" + e + ")";
+  in.reset();
   const int alpha = (channels == 2 || channels == 4) ? channels - 1 : -1;
   frame->width = static_cast<std::uint32_t>(W);
   frame->height = static_cast<std::uint32_t>(H);

@@ -1,7 +1,7 @@
-// Atomic image writing through OpenImageIO (cli_write.h).
+// Atomic image writing through OpenImageIO, by svo::image (cli_write.h).
 #include "cli_write.h"
 
-#include <OpenImageIO/imageio.h>
+#include "svo/image/image_io.h"
 
 #include <cctype>
 #include <cerrno>
@@ -48,32 +48,29 @@ bool isDirectory(const std::string& path) {
 // extension); on failure removes `file` and sets "<dest>: <reason>".
 bool writeImageFile(const std::string& dest, const std::string& file, int w, int h, int channels, PixelType pixelType,
                     const void* data, const std::vector<std::string>& names, std::string* err) {
-  const OIIO::TypeDesc type = pixelType == PixelType::UInt8    ? OIIO::TypeDesc::UINT8
-                              : pixelType == PixelType::UInt16 ? OIIO::TypeDesc::UINT16
-                                                               : OIIO::TypeDesc::FLOAT;
+  const image::PixelType type = pixelType == PixelType::UInt8    ? image::PixelType::UInt8
+                                : pixelType == PixelType::UInt16 ? image::PixelType::UInt16
+                                                                 : image::PixelType::Float;
   if (isDirectory(dest)) {
     *err = dest + ": output path is a directory";
     return false;
   }
-  auto out = OIIO::ImageOutput::create(dest);
-  if (!out) {
-    *err = dest + ": no image writer for this file type (" + OIIO::geterror() + ")";
-    return false;
+  std::string e;
+  switch (image::write(dest, file, w, h, channels, type, data, names, &e)) {
+    case image::WriteResult::Ok:
+      return true;
+    case image::WriteResult::NoWriter:
+      *err = dest + ": no image writer for this file type (" + e + ")";
+      return false;
+    case image::WriteResult::Unavailable:
+      *err = dest + ": " + e;
+      return false;
+    case image::WriteResult::Failed:
+      break;
   }
-  OIIO::ImageSpec spec(w, h, channels, type);
-  if (!names.empty()) spec.channelnames = names;
-  if (!out->open(file, spec)) {
-    *err = dest + ": cannot write (" + out->geterror() + ")";
-    std::remove(file.c_str());
-    return false;
-  }
-  const bool ok = out->write_image(type, data) && out->close();
-  if (!ok) {
-    *err = dest + ": cannot write (" + out->geterror() + ")";
-    std::remove(file.c_str());
-    return false;
-  }
-  return true;
+  *err = dest + ": cannot write (" + e + ")";
+  std::remove(file.c_str());
+  return false;
 }
 }  // namespace
 

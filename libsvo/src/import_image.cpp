@@ -1,7 +1,6 @@
-// import_image.cpp: texture decoding for the importers with OpenImageIO (from memory for glTF data
-// URIs and GLB buffer views, from a file for external images), always to RGBA8.
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
+// import_image.cpp: texture decoding for the importers with OpenImageIO, through svo::image (from
+// memory for glTF data URIs and GLB buffer views, from a file for external images), always to
+// RGBA8.
 
 #include <cstring>
 #include <fstream>
@@ -12,6 +11,7 @@
 
 #include "import_internal.h"
 #include "svo/bake/import.h"
+#include "svo/image/image_io.h"
 
 namespace svo::bake::detail {
 namespace {
@@ -50,20 +50,19 @@ std::string truncatedPng(const std::uint8_t* d, std::size_t n) {
   }
 }
 
-ImageResult decode(OIIO::ImageInput* in, Texture* out) {
-  const OIIO::ImageSpec& spec = in->spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) return {"image has no pixels"};
+ImageResult decode(image::Input* in, Texture* out) {
+  const image::Spec& spec = in->spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.channels <= 0) return {"image has no pixels"};
   if (spec.width > kImportMaxTextureSize || spec.height > kImportMaxTextureSize) {
     return {"image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
                 ", larger than the limit of " + std::to_string(kImportMaxTextureSize),
             true};
   }
   if (spec.depth > 1) return {"volume images are not supported"};
-  const int nc = spec.nchannels;
+  const int nc = spec.channels;
   const std::size_t pixels = static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height);
   std::vector<std::uint8_t> raw(pixels * static_cast<std::size_t>(nc));
-  if (!in->read_image(0, 0, 0, nc, OIIO::TypeDesc::UINT8, raw.data())) {
-    std::string e = in->geterror();
+  if (std::string e; !in->readUInt8(nc, raw.data(), &e)) {
     return {"decoding failed" + (e.empty() ? std::string() : ": " + e)};
   }
   out->width = spec.width;
@@ -94,15 +93,10 @@ ImageResult decodeImageMemory(const std::uint8_t* data, std::size_t size, const 
   if (size == 0) return {"image data is empty"};
   if (std::string t = truncatedPng(data, size); !t.empty()) return {t};
   const std::string name = decoderName(data, size, name_hint);
-  OIIO::Filesystem::IOMemReader reader(const_cast<std::uint8_t*>(data), size);
-  auto in = OIIO::ImageInput::open(name, nullptr, &reader);
-  if (!in) {
-    std::string e = OIIO::geterror();
-    return {"cannot decode the image data" + (e.empty() ? std::string() : " (" + e + ")")};
-  }
-  ImageResult r = decode(in.get(), out);
-  in->close();
-  return r;
+  std::string e;
+  auto in = image::Input::openMemory(data, size, name, &e);
+  if (!in) return {"cannot decode the image data" + (e.empty() ? std::string() : " (" + e + ")")};
+  return decode(in.get(), out);
 }
 
 ImageResult decodeImageFile(const std::string& path, Texture* out) {
@@ -112,14 +106,10 @@ ImageResult decodeImageFile(const std::string& path, Texture* out) {
     const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
     if (std::string t = truncatedPng(bytes.data(), bytes.size()); !t.empty()) return {"'" + path + "': " + t};
   }
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) {
-    std::string e = OIIO::geterror();
-    return {"cannot decode '" + path + "'" + (e.empty() ? std::string() : " (" + e + ")")};
-  }
-  ImageResult r = decode(in.get(), out);
-  in->close();
-  return r;
+  std::string e;
+  auto in = image::Input::openFile(path, &e);
+  if (!in) return {"cannot decode '" + path + "'" + (e.empty() ? std::string() : " (" + e + ")")};
+  return decode(in.get(), out);
 }
 
 }  // namespace svo::bake::detail

@@ -86,3 +86,29 @@ if(EXAMPLES_DIR)
     message(FATAL_ERROR "scene_budget printed unexpected output: ${last_out}")
   endif()
 endif()
+
+# The installed tools load OpenImageIO's module (svo/image/image_io.h) from the installed layout,
+# bin/../LIBDIR/svo, not from the build tree: glibc's LD_DEBUG=files names every object a
+# program loads, so the path the module came from is checked, and the PNG must be written.
+if(NOT RUNTIME_ONLY AND EXISTS "${prefix}/bin/svo-render")
+  file(GLOB_RECURSE module "${prefix}/*/libsvo_image_oiio.so")
+  if(NOT module)
+    message(FATAL_ERROR "libsvo_image_oiio.so was not installed under ${prefix}")
+  endif()
+  set(png "${WORK_DIR}/installed-render.png")
+  execute_process(COMMAND ${CMAKE_COMMAND} -E env LD_DEBUG=files "ASAN_OPTIONS=detect_leaks=0"
+    "${prefix}/bin/svo-render" "${GOLDEN}" -o "${png}" --width 32 --height 24
+    RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0 OR NOT EXISTS "${png}")
+    message(FATAL_ERROR "the installed svo-render did not write ${png} (${rc}): ${out}\n${err}")
+  endif()
+  string(REGEX MATCH "file=([^ ]*libsvo_image_oiio[.]so) [[][0-9]+[]];  dynamically loaded" loaded "${err}")
+  set(loaded "${CMAKE_MATCH_1}")
+  if(loaded)
+    get_filename_component(loaded "${loaded}" REALPATH)
+  endif()
+  get_filename_component(module "${module}" REALPATH)
+  if(NOT loaded STREQUAL module)
+    message(FATAL_ERROR "the installed svo-render loaded '${loaded}', not ${module}:\n${err}")
+  endif()
+endif()

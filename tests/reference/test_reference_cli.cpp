@@ -6,7 +6,7 @@
 #include "svo/runtime/camera_path.h"
 #include "svo/runtime/image_metrics.h"
 
-#include <OpenImageIO/imageio.h>
+#include "svo/image/image_io.h"
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
@@ -43,15 +43,15 @@ std::string tmp(const std::string& name) {
 }
 
 bool readPng(const std::string& path, runtime::Frame* f) {
-  auto in = OIIO::ImageInput::open(path);
+  std::string err;
+  auto in = image::Input::openFile(path, &err);
   if (!in) return false;
-  const OIIO::ImageSpec& spec = in->spec();
-  if (spec.nchannels != 3) return false;
+  const image::Spec& spec = in->spec();
+  if (spec.channels != 3) return false;
   f->width = static_cast<std::uint32_t>(spec.width);
   f->height = static_cast<std::uint32_t>(spec.height);
   f->color.resize(3 * static_cast<std::size_t>(spec.width) * spec.height);
-  const bool ok = in->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, f->color.data());
-  in->close();
+  const bool ok = in->readUInt8(3, f->color.data(), &err);
   f->coverage.assign(f->color.size() / 3, 0);
   for (std::size_t p = 0; p < f->coverage.size(); ++p)
     f->coverage[p] = (f->color[3 * p] | f->color[3 * p + 1] | f->color[3 * p + 2]) ? 1 : 0;

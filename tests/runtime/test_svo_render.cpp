@@ -641,3 +641,35 @@ TEST_F(SvoRender, VoxelShapeFlag) {
   EXPECT_NE(err.find("--voxel-shape must be auto or cube"), std::string::npos) << err;
   EXPECT_FALSE(exists(d + "vs_bad.png"));
 }
+
+#ifdef SVO_IMAGE_MODULE_PATH
+// OpenImageIO is a module loaded on first use (svo/image/image_io.h). A copy of svo-render
+// outside the build tree, with no module beside it, must not find the build tree's: writing an
+// image then fails with the paths tried and the way out (exit 2, nothing written), and works
+// when SVO_IMAGE_MODULE names the module.
+TEST_F(SvoRender, ImageModuleIsFoundOrNamed) {
+  const std::string base = "/tmp/svo_image_module_" + std::to_string(::getpid());
+  const std::string bin = base + "/bin";
+  ASSERT_EQ(std::system(("rm -rf " + base + " && mkdir -p " + bin + " && cp " + kRender + " " + bin + "/").c_str()), 0);
+  const std::string copy = bin + "/svo-render", out = base + "/out.png", errFile = base + "/err.txt";
+  auto runCopy = [&](const std::string& env, const std::string& args) {
+    const int st = std::system((env + " " + copy + " " + args + " 2>" + errFile + " >/dev/null").c_str());
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  };
+  const std::string args = sphere() + " --width 32 --height 24 -o " + out;
+  EXPECT_EQ(runCopy("env -u SVO_IMAGE_MODULE", args), 2);
+  const std::string err = readAll(errFile);
+  EXPECT_NE(err.find(out + ": image support (OpenImageIO) is not available: libsvo_image_oiio.so not loaded (set "
+                           "SVO_IMAGE_MODULE to its path); tried " + base + "/bin/../"),
+            std::string::npos)
+      << err;
+  EXPECT_EQ(err.find(SVO_BINARY_DIR), std::string::npos) << "the build tree's module is not a candidate: " << err;
+  EXPECT_FALSE(exists(out)) << "no output";
+  EXPECT_EQ(runCopy(std::string("env SVO_IMAGE_MODULE=") + SVO_IMAGE_MODULE_PATH, args), 0) << readAll(errFile);
+  unsigned w = 0, h = 0;
+  pngSize(out, &w, &h);
+  EXPECT_EQ(w, 32u);
+  EXPECT_EQ(h, 24u);
+  EXPECT_EQ(std::system(("rm -rf " + base).c_str()), 0);
+}
+#endif
