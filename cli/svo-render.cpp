@@ -60,9 +60,9 @@ void printHelp() {
       "                          format 1.1) | cube (whole cubes); both backends\n"
       "  --granularity G         object (default): one lambda for the whole object; node: every\n"
       "                          node its own from its distance (view-dependent LOD, docs/LOD.md\n"
-      "                          \"Node granularity\"; CPU backend or GL compute pipeline, screen-error\n"
-      "                          or distance policy, needs --lod auto; not with cross-fade or a scene\n"
-      "                          budget; scenes on the CPU backend only)\n"
+      "                          \"Node granularity\"; both backends, both GL pipelines and scenes;\n"
+      "                          screen-error or distance policy, needs --lod auto; not with\n"
+      "                          cross-fade or a scene budget)\n"
       "  --lod auto              choose lambda every frame for its camera (docs/LOD.md), with:\n",
       svo::cli::cameraFlagsHelp(), svo::cli::shadingFlagsHelp());
   std::fputs(svo::runtime::lodParamHelp().c_str(), stdout);
@@ -544,12 +544,6 @@ int main(int argc, char** argv) {
     if (!autoLod) return cli::usageError("--granularity node needs --lod auto (every node's lambda follows its distance)");
     if (!scenePath.empty() && (budgetVoxels > 0 || budgetMs > 0.0))
       return cli::usageError("--granularity node does not take a scene budget (--budget-voxels/--budget-ms)");
-    if (backend == "gl" && !scenePath.empty())
-      return cli::usageError("--granularity node with --scene is drawn by the CPU backend only (the GL scene renderer "
-                             "rasterizes one level's boxes per instance)");
-    if (backend == "gl" && glPipeline == "raster")
-      return cli::usageError("--granularity node with --backend gl needs the compute pipeline (the raster pipeline "
-                             "draws one fixed list of boxes of one level per frame)");
     if (opt.transition == runtime::Transition::CrossFade)
       return cli::usageError("--granularity node does not support --transition cross-fade");
     if (lodParams.policy == runtime::LodPolicy::FillApprox || lodParams.policy == runtime::LodPolicy::FillAccurate)

@@ -57,10 +57,11 @@ TEST(GlCli, BackendGlMatchesCpu) {
   EXPECT_EQ(run(in + " -o " + dir + "x.png --backend vulkan"), 1);
 }
 
-// --granularity node --backend gl: the compute pipeline draws the CPU backend's node-granular
-// frames (ids on all but <= 0.5% of pixels, along a dolly that sweeps the levels); the raster
-// pipeline and scenes with --backend gl are usage errors (exit 1) that write nothing.
-TEST(GlCli, NodeGranularityOnTheComputePipeline) {
+// --granularity node --backend gl: both pipelines draw the CPU backend's node-granular frames
+// (ids on all but <= 0.5% of pixels, along a dolly that sweeps the levels), and so does the GL
+// scene renderer for --scene (its stats lines carry the granularity); a node-granular run
+// with a scene budget stays a usage error (exit 1) that writes nothing.
+TEST(GlCli, NodeGranularityOnBothPipelinesAndScenes) {
   SVO_GL_OR_SKIP(gl);
   (void)gl;
   if (!std::ifstream(tool()).good()) GTEST_SKIP() << "svo-render not built";
@@ -69,39 +70,56 @@ TEST(GlCli, NodeGranularityOnTheComputePipeline) {
   const std::string common =
       in + " --width 96 --height 64 --frames 3 --path dolly --lod auto --granularity node --pixel-target 2";
   ASSERT_EQ(run(common + " -o " + dir + "nc.png --ids " + dir + "nc.raw --stats " + dir + "nc.json"), 0);
-  ASSERT_EQ(run(common + " --backend gl -o " + dir + "ng.png --ids " + dir + "ng.raw --stats " + dir + "ng.json"), 0);
-  for (int k = 0; k < 3; ++k) {
-    char suffix[16];
-    std::snprintf(suffix, sizeof suffix, "_%04d.raw", k);
-    const std::vector<char> a = slurp(dir + "nc" + suffix), b = slurp(dir + "ng" + suffix);
-    ASSERT_EQ(a.size(), 96u * 64u * 4u);
-    ASSERT_EQ(b.size(), a.size());
-    std::size_t differ = 0, covered = 0;
-    for (std::size_t i = 0; i < a.size(); i += 4) {
-      differ += std::memcmp(&a[i], &b[i], 4) != 0 ? 1 : 0;
-      covered += (a[i] | a[i + 1] | a[i + 2] | a[i + 3]) != 0 ? 1 : 0;
+  for (const char* pipeline : {"compute", "raster"}) {
+    const std::string name = std::string("n") + pipeline;
+    ASSERT_EQ(run(common + " --backend gl --gl-pipeline " + pipeline + " -o " + dir + name + ".png --ids " + dir +
+                  name + ".raw --stats " + dir + name + ".json"),
+              0)
+        << pipeline;
+    for (int k = 0; k < 3; ++k) {
+      char suffix[16];
+      std::snprintf(suffix, sizeof suffix, "_%04d.raw", k);
+      const std::vector<char> a = slurp(dir + "nc" + suffix), b = slurp(dir + name + suffix);
+      ASSERT_EQ(a.size(), 96u * 64u * 4u);
+      ASSERT_EQ(b.size(), a.size()) << pipeline;
+      std::size_t differ = 0, covered = 0;
+      for (std::size_t i = 0; i < a.size(); i += 4) {
+        differ += std::memcmp(&a[i], &b[i], 4) != 0 ? 1 : 0;
+        covered += (a[i] | a[i + 1] | a[i + 2] | a[i + 3]) != 0 ? 1 : 0;
+      }
+      EXPECT_GT(covered, 0u) << pipeline << " frame " << k;
+      EXPECT_LE(differ, 96u * 64u / 200u) << pipeline << " frame " << k;
     }
-    EXPECT_GT(covered, 0u) << "frame " << k;
-    EXPECT_LE(differ, 96u * 64u / 200u) << "frame " << k;
+    const std::vector<char> js = slurp(dir + name + ".json");
+    EXPECT_NE(std::string(js.begin(), js.end()).find("\"granularity\":\"node\""), std::string::npos) << pipeline;
   }
-  const std::vector<char> js = slurp(dir + "ng.json");
-  EXPECT_NE(std::string(js.begin(), js.end()).find("\"granularity\":\"node\""), std::string::npos);
-  const std::string out = dir + "nr.png";
-  std::remove(out.c_str());
-  EXPECT_EQ(run(common + " --backend gl --gl-pipeline raster -o " + out), 1);
-  EXPECT_FALSE(std::ifstream(dir + "nr_0000.png").good()) << "no output";
-  EXPECT_FALSE(std::ifstream(out).good()) << "no output";
-  // Scenes: the GL scene renderer rasterizes, so node granularity is the CPU backend's there.
+  // Scenes: the GL scene renderer draws each instance's node cut as the CPU scene renderer does.
   const std::string scene = dir + "gl_cli_node_scene.json";
   {
     std::ofstream f(scene);
     f << "{\"format\":\"svo-scene\",\"version\":1,\"objects\":[{\"name\":\"g\",\"file\":\"" << in << "\"}],\n"
       << "\"instances\":[{\"object\":\"g\",\"id\":3}]}\n";
   }
-  const std::string sceneArgs = "--scene " + scene + " --width 48 --height 32 --lod auto --granularity node -o " + out;
-  EXPECT_EQ(run(sceneArgs + " --backend gl"), 1);
+  const std::string sceneArgs = "--scene " + scene + " --width 48 --height 32 --lod auto --granularity node";
+  ASSERT_EQ(run(sceneArgs + " -o " + dir + "sc.png --ids " + dir + "sc.raw --stats " + dir + "sc.json"), 0);
+  ASSERT_EQ(run(sceneArgs + " --backend gl -o " + dir + "sg.png --ids " + dir + "sg.raw --stats " + dir + "sg.json"),
+            0);
+  const std::vector<char> a = slurp(dir + "sc.raw"), b = slurp(dir + "sg.raw");
+  ASSERT_EQ(a.size(), 48u * 32u * 4u);
+  ASSERT_EQ(b.size(), a.size());
+  std::size_t differ = 0, covered = 0;
+  for (std::size_t i = 0; i < a.size(); i += 4) {
+    differ += std::memcmp(&a[i], &b[i], 4) != 0 ? 1 : 0;
+    covered += (a[i] | a[i + 1] | a[i + 2] | a[i + 3]) != 0 ? 1 : 0;
+  }
+  EXPECT_GT(covered, 0u);
+  EXPECT_LE(differ, 48u * 32u / 200u);
+  const std::vector<char> js = slurp(dir + "sg.json");
+  EXPECT_NE(std::string(js.begin(), js.end()).find("\"granularity\":\"node\""), std::string::npos);
+  const std::string out = dir + "sb.png";
+  std::remove(out.c_str());
+  EXPECT_EQ(run(sceneArgs + " --backend gl --budget-voxels 1000 -o " + out), 1);
   EXPECT_FALSE(std::ifstream(out).good()) << "no output";
-  EXPECT_EQ(run(sceneArgs), 0);
 }
 
 // Without any EGL vendor (an empty glvnd vendor list) no context can be created: svo-render

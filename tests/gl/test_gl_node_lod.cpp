@@ -1,12 +1,15 @@
 // Node granularity (RenderOptions::node_lod; docs/GL.md "Node granularity") in the GL compute
-// ray caster against the CPU object renderer's (tests/runtime/test_node_lod.cpp):
-//  - shapes seen near and far, a walk over a heightfield and a close view of a baked mesh, with
-//    the screen-error function, paper, center and discrete: PipelinesMatchCpu's bounds (PSNR
-//    >= 40 dB, coverage differing on <= 0.5% of pixels, ids and depth on >= 99.5% of the pixels
-//    both cover) and the same drawn level, covered pixels, distinct boxes and cells tested;
-//  - a constant lambda function draws what the GL object-granular frame draws at that lambda;
+// ray caster and the raster pipeline (the box list of the node cut, kNodeCutCompute, drawn
+// indirectly) against the CPU object renderer's (tests/runtime/test_node_lod.cpp):
+//  - shapes seen near and far, a walk over a heightfield and a close view of a baked mesh (with
+//    its slabs), with the screen-error function, paper, center and discrete, in both pipelines:
+//    PipelinesMatchCpu's bounds (PSNR >= 40 dB, coverage differing on <= 0.5% of pixels, ids
+//    and depth on >= 99.5% of the pixels both cover) and the same drawn level, covered pixels,
+//    distinct boxes and (compute) cells tested;
+//  - a constant lambda function draws what the GL object-granular frame draws at that lambda,
+//    in both pipelines (the raster pipeline's box list is then the object-granular instances);
 //  - the tile beam changes the cells tested, never the image;
-//  - the raster pipeline refuses node granularity with a reason, and keeps rendering.
+//  - the raster pipeline's list is the same every frame, drawn by render() and draw().
 #include "baked_models.h"
 #include "gl_test_util.h"
 #include "svo/runtime/image_metrics.h"
@@ -76,7 +79,10 @@ struct Tally {
 
 // The GL frame `f` against the CPU's `ref` (and, for the cells tested, the CPU's one-ray walk
 // `oneRay` with the same beam setting): PipelinesMatchCpu's bounds.
-void expectMatchesCpu(const Frame& ref, const Frame& oneRay, const Frame& f, const std::string& what, Tally* t) {
+// The raster pipeline (`raster`) reports the boxes it drew instead of cells tested: at most 8
+// per parent node of `obj`.
+void expectMatchesCpu(const SvoObject& obj, const Frame& ref, const Frame& oneRay, const Frame& f, bool raster,
+                      const std::string& what, Tally* t) {
   ASSERT_EQ(f.width, ref.width) << what;
   ASSERT_EQ(f.color.size(), ref.color.size()) << what;
   const double n = static_cast<double>(ref.width) * ref.height;
@@ -102,9 +108,16 @@ void expectMatchesCpu(const Frame& ref, const Frame& oneRay, const Frame& f, con
   EXPECT_NEAR(static_cast<double>(f.stats.voxels_drawn), static_cast<double>(ref.stats.voxels_drawn),
               0.02 * static_cast<double>(ref.stats.voxels_drawn) + 2.0)
       << what;
-  EXPECT_NEAR(static_cast<double>(f.stats.nodes_visited), static_cast<double>(oneRay.stats.nodes_visited),
-              0.01 * static_cast<double>(oneRay.stats.nodes_visited))
-      << what;
+  if (raster) {
+    std::uint64_t parents = 0;
+    for (std::uint32_t l = 0; l + 1 < obj.levelCount(); ++l) parents += obj.level(l).node_count;
+    EXPECT_GE(f.stats.nodes_visited, f.stats.voxels_drawn) << what;
+    EXPECT_LE(f.stats.nodes_visited, 8 * parents) << what;
+  } else {
+    EXPECT_NEAR(static_cast<double>(f.stats.nodes_visited), static_cast<double>(oneRay.stats.nodes_visited),
+                0.01 * static_cast<double>(oneRay.stats.nodes_visited))
+        << what;
+  }
   ++t->total;
   if (pd.pixels_differ == 0 && pd.coverage_differ == 0 && idDiff == 0 && depthDiff == 0) ++t->identical;
   if (levelsShown(ref).size() >= 2) ++t->mixed;
@@ -113,23 +126,30 @@ void expectMatchesCpu(const Frame& ref, const Frame& oneRay, const Frame& f, con
 }
 
 // One case: `o` (node_lod set) rendered by the CPU (default packets and beam, and one ray at a
-// time for the cell count) and by the GL compute pipeline.
+// time for the cell count) and by both GL pipelines (tallied in t[0] compute, t[1] raster).
 void compareCase(gl::GlRenderer& gl, const SvoObject& obj, const Camera& cam, const RenderOptions& o,
-                 const std::string& what, Tally* t) {
+                 const std::string& what, Tally t[2]) {
   CpuRenderer cpu;
-  Frame ref, oneRay, f;
+  Frame ref, oneRay;
   ASSERT_EQ(cpu.render(obj, cam, o, &ref).message, "") << what;
   RenderOptions one = o;
   one.packet_lanes = 1;
   ASSERT_EQ(cpu.render(obj, cam, one, &oneRay).message, "") << what;
-  ASSERT_EQ(gl.render(obj, cam, o, &f).message, "") << what;
-  expectMatchesCpu(ref, oneRay, f, what, t);
+  for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
+    gl.setPipeline(p);
+    Frame f;
+    ASSERT_EQ(gl.render(obj, cam, o, &f).message, "") << what << " " << gl.name();
+    expectMatchesCpu(obj, ref, oneRay, f, p == Pipeline::Raster, what + " " + gl.name(), &t[p == Pipeline::Raster]);
+  }
+  gl.setPipeline(Pipeline::Compute);
 }
 
-void printTally(const char* name, const Tally& t) {
-  std::printf("%s: %d of %d GL images identical to the CPU's (colour, coverage, ids, depth), %d mixing levels; "
-              "worst PSNR %.2f dB, worst coverage difference %.4f%%\n",
-              name, t.identical, t.total, t.mixed, t.worstPsnr, 100.0 * t.worstCov);
+void printTally(const char* name, const Tally t[2]) {
+  for (int k = 0; k < 2; ++k)
+    std::printf("%s, %s: %d of %d GL images identical to the CPU's (colour, coverage, ids, depth), %d mixing levels; "
+                "worst PSNR %.2f dB, worst coverage difference %.4f%%\n",
+                name, k == 0 ? "compute" : "raster", t[k].identical, t[k].total, t[k].mixed, t[k].worstPsnr,
+                100.0 * t[k].worstCov);
 }
 
 }  // namespace
@@ -143,7 +163,7 @@ TEST(GlNodeLod, ShapesMatchCpu) {
   std::vector<std::pair<std::string, const SvoObject*>> objects;
   for (test::GlShape& s : test::glShapes()) objects.push_back({s.name, &s.obj});
   objects.push_back({"sphere64", &sphere64});
-  Tally t;
+  Tally t[2];
   for (const auto& [name, obj] : objects) {
     for (double scale : {1.0, 0.5}) {
       const Camera cam = closer(*obj, kW, kH, {0.3, 0.4, 1.0}, scale);
@@ -154,13 +174,13 @@ TEST(GlNodeLod, ShapesMatchCpu) {
           o.node_lod = screenError(*obj, cam, p);
           compareCase(*gl, *obj, cam, o,
                       name + " scale " + std::to_string(scale) + " p " + std::to_string(p) + " " + transitionName(tr),
-                      &t);
+                      t);
         }
       }
     }
   }
   printTally("shapes", t);
-  EXPECT_GE(t.mixed, t.total / 2);  // most cases draw several levels in one frame
+  EXPECT_GE(t[0].mixed, t[0].total / 2);  // most cases draw several levels in one frame
 }
 
 // A walk over the ground: the near ground at the finest level, the far at coarse ones, in one
@@ -170,7 +190,7 @@ TEST(GlNodeLod, WalkOverHeightfieldMatchesCpu) {
   SVO_GL_OR_SKIP(gl);
   gl->setPipeline(Pipeline::Compute);
   const SvoObject& obj = ground();
-  Tally t;
+  Tally t[2];
   for (int k = 0; k < 4; ++k) {
     const Camera cam = walkCamera(0.3 * k);
     for (int variant = 0; variant < 4; ++variant) {
@@ -191,11 +211,11 @@ TEST(GlNodeLod, WalkOverHeightfieldMatchesCpu) {
         o.node_lod = screenError(obj, cam, 2.0);
       }
       if (variant == 0 && k % 2 == 1) o.shrink = ShrinkCurve::Linear;
-      compareCase(*gl, obj, cam, o, "walk frame " + std::to_string(k) + " variant " + std::to_string(variant), &t);
+      compareCase(*gl, obj, cam, o, "walk frame " + std::to_string(k) + " variant " + std::to_string(variant), t);
     }
   }
   printTally("walk", t);
-  EXPECT_EQ(t.mixed, t.total);
+  EXPECT_EQ(t[0].mixed, t[0].total);
 }
 
 // A close view of a baked mesh (as test_node_lod.cpp's tracers-agree case).
@@ -206,28 +226,31 @@ TEST(GlNodeLod, BakedMeshCloseViewMatchesCpu) {
   if (obj == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
   Camera cam = defaultCamera(obj->bounds(), 150, 100, 45.0);
   cam.eye = cam.target + (cam.eye - cam.target) * 0.3;
-  Tally t;
+  Tally t[2];
   for (Transition tr : {Transition::Paper, Transition::Center, Transition::Discrete}) {
     for (double p : {1.0, 3.0}) {
       RenderOptions o;
       o.transition = tr;
       o.node_lod = screenError(*obj, cam, p);
       // The baked file has slabs (format 1.1): both backends draw them (the default shape).
-      compareCase(*gl, *obj, cam, o, std::string("spider ") + transitionName(tr) + " p " + std::to_string(p), &t);
+      compareCase(*gl, *obj, cam, o, std::string("spider ") + transitionName(tr) + " p " + std::to_string(p), t);
     }
   }
   printTally("spider", t);
-  EXPECT_GE(t.mixed, 1);
+  EXPECT_GE(t[0].mixed, 1);
 }
 
 // A lambda function that is the same everywhere (NodeLodForm::Constant) is object granularity
-// at that lambda. On llvmpipe (IEEE sqrt) bit for bit, statistics included; elsewhere the
-// redundant boxes' scale sqrt(1 - w) is the shader's own sqrt under node granularity and the
-// CPU's for object granularity, which may move a box edge by an ulp: at most 0.05% of pixels.
+// at that lambda, in both pipelines (the raster pipeline's box list is then the object-granular
+// instances, in their order: the cells tested or boxes drawn are equal too). On llvmpipe (IEEE
+// sqrt) bit for bit, statistics included; elsewhere the redundant boxes' scale sqrt(1 - w) is
+// the shader's own sqrt under node granularity and the CPU's for object granularity, which may
+// move a box edge by an ulp: at most 0.05% of pixels.
 TEST(GlNodeLod, ConstantFunctionIsObjectGranularity) {
   SVO_GL_OR_SKIP(gl);
-  gl->setPipeline(Pipeline::Compute);
   const bool exact = gl->contextInfo().renderer.find("llvmpipe") != std::string::npos;
+  for (Pipeline pipeline : {Pipeline::Compute, Pipeline::Raster}) {
+  gl->setPipeline(pipeline);
   int cases = 0, identical = 0;
   for (test::GlShape& s : test::glShapes()) {
     const double f = s.obj.finestLevel();
@@ -252,7 +275,7 @@ TEST(GlNodeLod, ConstantFunctionIsObjectGranularity) {
             ASSERT_EQ(gl->render(s.obj, cam, n, &got).message, "");
             const std::string what = std::string(s.name) + " scale " + std::to_string(scale) + " lambda " +
                                      std::to_string(lambda) + " " + transitionName(tr) +
-                                     (r == Rounding::Floor ? " floor" : "");
+                                     (r == Rounding::Floor ? " floor" : "") + " " + gl->name();
             ++cases;
             const bool same = got.color == want.color && got.ids == want.ids && got.depth == want.depth &&
                               got.coverage == want.coverage;
@@ -274,8 +297,10 @@ TEST(GlNodeLod, ConstantFunctionIsObjectGranularity) {
       }
     }
   }
-  std::printf("constant function: %d of %d GL images identical to object granularity (%s)\n", identical, cases,
-              gl->contextInfo().renderer.c_str());
+  std::printf("constant function, %s: %d of %d GL images identical to object granularity (%s)\n", gl->name(),
+              identical, cases, gl->contextInfo().renderer.c_str());
+  }
+  gl->setPipeline(Pipeline::Compute);
 }
 
 // The tile beam under node granularity (kBeamCompute stops at the nodes whose DrawState is
@@ -322,32 +347,61 @@ TEST(GlNodeLod, TileBeamSameImagesFewerCells) {
   EXPECT_GT(fewer, 0);
 }
 
-// The raster pipeline draws one fixed list of boxes of one level per frame: render() and draw()
-// refuse node granularity with that reason and name the compute pipeline; the renderer keeps
-// rendering. Cross-fade is refused by both pipelines (validateOptions).
-TEST(GlNodeLod, RasterRefuses) {
+// The raster pipeline's box list (built on the GPU each frame, no atomic append): the same
+// image, ids, depth and statistics on a repeat and between render() and draw(), on the baked
+// spider with its slabs; at most the boxes of the object-granular frame nearest the finest
+// level, and fewer from farther away. Cross-fade is refused by both pipelines (validateOptions).
+TEST(GlNodeLod, RasterListIsRepeatableAndDrawn) {
   SVO_GL_OR_SKIP(gl);
-  test::GlShape& s = test::glShapes()[0];
-  const Camera cam = test::viewOf(s.obj, 64, 48, {0.3, 0.4, 1.0});
-  RenderOptions o;
-  o.node_lod = screenError(s.obj, cam, 2.0);
-  Frame f;
-  FrameStats st;
+  const SvoObject* obj = test::baked("OBJ/spider.obj", 128);
+  if (obj == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
+  ASSERT_TRUE(obj->hasSlabs());
+  Camera cam = defaultCamera(obj->bounds(), 150, 100, 45.0);
+  cam.eye = cam.target + (cam.eye - cam.target) * 0.3;
   gl->setPipeline(Pipeline::Raster);
-  const std::string e = gl->render(s.obj, cam, o, &f).message;
-  EXPECT_NE(e.find("raster"), std::string::npos) << e;
-  EXPECT_NE(e.find("compute"), std::string::npos) << e;
-  EXPECT_NE(e.find("one level"), std::string::npos) << e;
-  EXPECT_EQ(gl->draw(s.obj, cam, o, &st).message, e);
-  const Frame ok = test::renderWith(*gl, s.obj, cam, 3.0, Transition::Paper);
-  EXPECT_GT(ok.stats.pixels_covered, 0u);
+  for (Transition tr : {Transition::Paper, Transition::Discrete}) {
+    RenderOptions o;
+    o.transition = tr;
+    o.node_lod = screenError(*obj, cam, 2.0);
+    Frame a, b, finest;
+    ASSERT_EQ(gl->render(*obj, cam, o, &a).message, "");
+    ASSERT_EQ(gl->render(*obj, cam, o, &b).message, "");
+    const std::string what = transitionName(tr);
+    EXPECT_EQ(a.color, b.color) << what;
+    EXPECT_EQ(a.ids, b.ids) << what;
+    EXPECT_EQ(a.depth, b.depth) << what;
+    EXPECT_EQ(a.stats.nodes_visited, b.stats.nodes_visited) << what;
+    EXPECT_EQ(a.stats.voxels_drawn, b.stats.voxels_drawn) << what;
+    EXPECT_GT(a.stats.pixels_covered, 1000u) << what;
+    FrameStats st;
+    ASSERT_EQ(gl->draw(*obj, cam, o, &st).message, "");
+    EXPECT_EQ(st.nodes_visited, a.stats.nodes_visited) << what;
+    EXPECT_EQ(st.voxels_drawn, a.stats.voxels_drawn) << what;
+    EXPECT_EQ(st.pixels_covered, a.stats.pixels_covered) << what;
+    RenderOptions f = o;
+    f.node_lod = NodeLod{};
+    f.lambda = obj->finestLevel() - 0.5;  // 8 boxes per node of the level above the finest (paper)
+    ASSERT_EQ(gl->render(*obj, cam, f, &finest).message, "");
+    EXPECT_LE(a.stats.nodes_visited, 8 * obj->level(obj->finestLevel() - 1).node_count) << what;
+    Camera far = cam;
+    far.eye = cam.target + (cam.eye - cam.target) * 8.0;
+    RenderOptions fo = o;
+    fo.node_lod = screenError(*obj, far, 2.0);
+    Frame farFrame;
+    ASSERT_EQ(gl->render(*obj, far, fo, &farFrame).message, "");
+    EXPECT_LT(farFrame.stats.nodes_visited, a.stats.nodes_visited) << what;
+    std::printf("spider 128^3, raster, %s: node cut %llu boxes close, %llu 8x farther; object lambda %.1f %llu\n",
+                what.c_str(), static_cast<unsigned long long>(a.stats.nodes_visited),
+                static_cast<unsigned long long>(farFrame.stats.nodes_visited), f.lambda,
+                static_cast<unsigned long long>(finest.stats.nodes_visited));
+  }
   for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
     gl->setPipeline(p);
-    RenderOptions x = o;
+    RenderOptions x;
+    x.node_lod = screenError(*obj, cam, 2.0);
     x.transition = Transition::CrossFade;
-    EXPECT_NE(gl->render(s.obj, cam, x, &f).message.find("cross-fade"), std::string::npos) << gl->name();
+    Frame f;
+    EXPECT_NE(gl->render(*obj, cam, x, &f).message.find("cross-fade"), std::string::npos) << gl->name();
   }
   gl->setPipeline(Pipeline::Compute);
-  EXPECT_EQ(gl->render(s.obj, cam, o, &f).message, "");
-  EXPECT_GT(f.stats.pixels_covered, 0u);
 }

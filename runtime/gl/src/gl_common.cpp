@@ -2,6 +2,9 @@
 // per-object upload and its cache, and the per-object uniforms.
 #include "gl_common.h"
 
+#include "cpu_trace.h"
+#include "shaders.h"
+
 #include "svo/format/slab.h"
 #include "svo/runtime/camera.h"
 
@@ -390,6 +393,119 @@ void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSpli
                 (static_cast<std::uint32_t>(options.background[2]) << 16);
   u->extra[1] = options.count_voxels ? 1u : 0u;
   u->extra[2] = options.shading.two_sided ? 1u : 0u;
+}
+
+
+// The CPU tracers' node-LOD setup (cpu_trace.h initNodeLod, so the thresholds are the same bit
+// for bit) into the shader's uniforms: per level the cell edges and the squared distance within
+// which a node is descended (or, at the level above the finest, draws the finest level without
+// transition), and whether every node of the level is; the eye from the grid's corner; the lambda
+// function with a's integer part apart. Also the root's split and the clip box initNodeLod sets.
+void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, const glm::vec3& eye, NodeUniforms* u,
+                      NodeFrame* f) {
+  *u = NodeUniforms{};
+  const NodeLod& fn = options.node_lod;
+  runtime::detail::Context cx;
+  const Bounds grid = object.gridBounds();
+  cx.gridMin = grid.min;
+  cx.gridMax = grid.max;
+  runtime::detail::NodeCx n;
+  runtime::detail::initNodeLod(object, options, eye, &n, &cx);
+  const std::uint32_t levelCount = n.levelCount;
+  const bool nearest = options.rounding == Rounding::Nearest;
+  std::uint32_t always = 0;
+  for (std::uint32_t l = 0; l < format::kMaxLevels; ++l) {
+    set3(u->cell[l], n.cell[l], n.near2[l]);
+    if (n.always[l]) always |= 1u << l;
+  }
+  u->node[0] = fn.form == NodeLodForm::Log2 ? 0u : fn.form == NodeLodForm::Linear ? 1u : 2u;
+  u->node[1] = always;
+  u->node[2] = levelCount;
+  u->node[3] = options.transition == Transition::Paper ? 0u : options.transition == Transition::Center ? 1u : 2u;
+  u->opt[0] = options.shrink == ShrinkCurve::Linear ? 1u : 0u;
+  u->opt[1] = nearest ? 1u : 0u;
+  set3(u->eye, n.eye);
+  // a = floor(a) + frac (a is finite: validateOptions): the shader adds the distance term to
+  // frac only. |floor(a)| beyond 1e30 (far past the 16 levels) is held there, which draws the
+  // same levels; frac is kept below 1 where rounding to float would reach it.
+  const double aInt = std::clamp(std::floor(fn.a), -1e30, 1e30);
+  const float aFrac = std::min(static_cast<float>(fn.a - std::floor(fn.a)), std::nextafter(1.0f, 0.0f));
+  u->fn[0] = static_cast<float>(aInt);
+  u->fn[1] = aFrac;
+  u->fn[2] = static_cast<float>(std::min(fn.b, static_cast<double>(std::numeric_limits<float>::max())));
+  f->root = cx.lod;
+  f->clip.min = cx.clipMin;
+  f->clip.max = cx.clipMax;
+}
+
+std::string NodeCut::init() {
+  if (prog_ != 0) return {};
+  return compileProgram({{GL_COMPUTE_SHADER, {shaders::kCommon, shaders::kNodeLodOn, shaders::kNodeLod,
+                                              shaders::kNodeCutCompute}}},
+                        "node cut", &prog_);
+}
+
+void NodeCut::destroy() {
+  if (prog_ != 0) glDeleteProgram(prog_);
+  GLuint bufs[] = {state_, groups_};
+  for (GLuint b : bufs)
+    if (b != 0) glDeleteBuffers(1, &b);
+  prog_ = state_ = groups_ = 0;
+  state_bytes_ = groups_bytes_ = 0;
+}
+
+std::uint64_t NodeCut::parentNodes(const GpuObject& o) {
+  std::uint64_t n = 0;
+  for (std::uint32_t l = 0; l + 1 < o.levels; ++l) n += o.nodes[l];
+  return n;
+}
+
+std::string NodeCut::check(const GpuObject& o, GLint max_ssbo) {
+  const std::uint64_t nodes = parentNodes(o);
+  if (8 * nodes >= 0xFFFFFFFFull || listBytes(o) > static_cast<std::uint64_t>(max_ssbo))
+    return "the node-granular box list of an object with " + std::to_string(nodes) +
+           " parent nodes needs 8 bytes for each of up to " + std::to_string(8 * nodes) +
+           " boxes, past 32-bit box indices or this GPU's storage-block limit of " + std::to_string(max_ssbo) +
+           " bytes (render with the compute pipeline)";
+  return {};
+}
+
+void ensureBuffer(GLuint* buffer, std::uint64_t* bytes, std::uint64_t need) {
+  need = std::max<std::uint64_t>(align16(need), 16);
+  if (*buffer != 0 && *bytes >= need) return;
+  if (*buffer != 0) glDeleteBuffers(1, buffer);
+  *buffer = makeBuffer(need, nullptr);
+  *bytes = need;
+}
+
+void NodeCut::build(const GpuObject& o, GLuint list, GLintptr list_offset, GLuint command, GLintptr command_offset) {
+  const std::uint64_t nodes = parentNodes(o);
+  const std::uint64_t groups = (nodes + 255) / 256;
+  ensureBuffer(&state_, &state_bytes_, 8 * nodes);
+  ensureBuffer(&groups_, &groups_bytes_, 4 * groups);
+  // Earlier draws may still read the list and command this overwrites.
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_COMMAND_BARRIER_BIT);
+  glUseProgram(prog_);
+  glBindBufferRange(GL_SHADER_STORAGE_BUFFER, kBindBoxes, list, list_offset,
+                    static_cast<GLsizeiptr>(std::max<std::uint64_t>(listBytes(o), 16)));
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCutState, state_);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindCutGroups, groups_);
+  glBindBufferRange(GL_SHADER_STORAGE_BUFFER, kBindCutCommand, command, command_offset, 20);
+  // Passes 0 and 2 as rows of at most 65535 workgroups (the smallest count GL guarantees).
+  const std::uint64_t g = std::max<std::uint64_t>(groups, 1);
+  const GLuint gx = static_cast<GLuint>(std::min<std::uint64_t>(g, 65535));
+  const GLuint gy = static_cast<GLuint>((g + gx - 1) / gx);
+  glUniform1ui(1, static_cast<GLuint>(nodes));
+  glUniform1ui(2, gx);
+  glUniform1ui(0, 0u);
+  glDispatchCompute(gx, gy, 1);
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  glUniform1ui(0, 1u);
+  glDispatchCompute(1, 1, 1);
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  glUniform1ui(0, 2u);
+  glDispatchCompute(gx, gy, 1);
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_COMMAND_BARRIER_BIT);
 }
 
 }  // namespace svo::runtime::gl::detail

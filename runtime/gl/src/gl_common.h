@@ -25,9 +25,12 @@ namespace detail {
 // Storage-buffer bindings (shaders.h).
 enum BufferBinding : GLuint {
   kBindMasks = 0, kBindRanks, kBindColors, kBindNormals, kBindFade, kBindLevels, kBindLut,
-  kBindDirs, kBindCoords, kBindCounters, kBindSeen, kBindBeam, kBindSlabs
+  kBindDirs, kBindCoords, kBindCounters, kBindSeen, kBindBeam, kBindSlabs,
+  // Node granularity in the raster pipeline (shaders.h kNodeCutCompute): the box list the
+  // vertex stage reads, and the cut passes' scratch and draw command.
+  kBindBoxes, kBindCutState, kBindCutGroups, kBindCutCommand
 };
-inline constexpr GLuint kBindingCount = kBindSlabs + 1;
+inline constexpr GLuint kBindingCount = kBindCutCommand + 1;
 // Storage blocks the slab variants need (shaders.h kSlab: binding 12 besides the others): the
 // compute ray caster with its tile beam, and the raster vertex stage.
 inline constexpr GLint kSlabComputeBlocks = 13, kSlabVertexBlocks = 12;
@@ -134,6 +137,62 @@ bool drawsSlabs(const SvoObject& object, const RenderOptions& options);
 
 void fillObjectUniforms(FrameUniforms* u, const SvoObject& object, const LodSplit& lod, const RenderOptions& options,
                         const CameraBasis& basis, const glm::vec3& light, const Bounds* clip = nullptr);
+
+// std140 mirror of shaders::kNodeLod's NodeU (node granularity).
+struct NodeUniforms {
+  std::uint32_t node[4];  // form, always bits, level count, transition
+  std::uint32_t opt[4];   // shrink linear, rounding nearest
+  float eye[4];           // eye - grid minimum
+  float fn[4];            // floor(a), a - floor(a), b
+  float cell[format::kMaxLevels][4];  // cell edges, near2
+};
+static_assert(sizeof(NodeUniforms) == 64 + 16 * format::kMaxLevels, "std140 layout of NodeU");
+static_assert(format::kMaxLevels <= 32, "always[] is one bit per level");
+
+// What node granularity needs besides the uniforms: the root's split (drawn level, stats) and
+// the clip box.
+struct NodeFrame {
+  LodSplit root;
+  Bounds clip;
+};
+
+// The CPU tracers' node-LOD setup (cpu_trace.h initNodeLod, so the thresholds are the same bit
+// for bit) for `object` drawn with `options` (node_lod enabled) from `eye` in the object's
+// space, into the shader's uniforms; also the root's split and the clip box initNodeLod sets.
+void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, const glm::vec3& eye, NodeUniforms* u,
+                      NodeFrame* f);
+
+// Node granularity in the raster pipeline (shaders.h kNodeCutCompute, docs/GL.md "Node
+// granularity"): the program that builds a frame's box list for a node cut on the GPU, and its
+// scratch buffers. The caller owns the list and the draw command.
+class NodeCut {
+ public:
+  ~NodeCut() = default;
+  // Compiles the program; empty or the compile error.
+  std::string init();
+  void destroy();
+  // The parent levels' nodes of `o` (levels 0 .. count - 2): the list holds at most 8 per node.
+  static std::uint64_t parentNodes(const GpuObject& o);
+  // Empty, or why a box list of `o` cannot be built here (record indices past 32 bits, a list
+  // over the storage-block limit `max_ssbo`).
+  static std::string check(const GpuObject& o, GLint max_ssbo);
+  // Bytes of the list of `o` at most (8 bytes a box).
+  static std::uint64_t listBytes(const GpuObject& o) { return 64 * parentNodes(o); }
+  // Builds the list of `o` into [list_offset, + listBytes) of `list` and its
+  // DrawElementsIndirectCommand (20 bytes) at `command_offset` of `command`, with NodeU at
+  // uniform binding 1 and the object's buffers bound (GpuObject::bind). Changes the program
+  // and storage bindings kBindBoxes .. kBindCutCommand; ends with the barriers the indirect draw
+  // and its vertex stage need.
+  void build(const GpuObject& o, GLuint list, GLintptr list_offset, GLuint command, GLintptr command_offset);
+  std::uint64_t scratchBytes() const { return state_bytes_ + groups_bytes_; }
+
+ private:
+  GLuint prog_ = 0, state_ = 0, groups_ = 0;
+  std::uint64_t state_bytes_ = 0, groups_bytes_ = 0;
+};
+
+// `*buffer` (a makeBuffer buffer of `*bytes`) grown to at least `need` bytes (contents lost).
+void ensureBuffer(GLuint* buffer, std::uint64_t* bytes, std::uint64_t need);
 
 }  // namespace detail
 }  // namespace svo::runtime::gl

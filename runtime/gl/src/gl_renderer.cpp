@@ -61,66 +61,6 @@ struct Pass {
   bool atomic;                // record the atomic minimum while rendering
 };
 
-// std140 mirror of shaders::kNodeLod's NodeU (node granularity).
-struct NodeUniforms {
-  std::uint32_t node[4];  // form, always bits, level count, transition
-  std::uint32_t opt[4];   // shrink linear, rounding nearest
-  float eye[4];           // eye - grid minimum
-  float fn[4];            // floor(a), a - floor(a), b
-  float cell[format::kMaxLevels][4];  // cell edges, near2
-};
-static_assert(sizeof(NodeUniforms) == 64 + 16 * format::kMaxLevels, "std140 layout of NodeU");
-static_assert(format::kMaxLevels <= 32, "always[] is one bit per level");
-
-// What node granularity needs besides the uniforms: the root's split (drawn level, stats) and
-// the clip box.
-struct NodeFrame {
-  LodSplit root;
-  Bounds clip;
-};
-
-// The CPU tracers' node-LOD setup (cpu_trace.h initNodeLod, so the thresholds are the same bit
-// for bit) into the shader's uniforms: per level the cell edges and the squared distance within
-// which a node is descended (or, at the level above the finest, draws the finest level without
-// transition), and whether every node of the level is; the eye from the grid's corner; the lambda
-// function with a's integer part apart. Also the root's split and the clip box initNodeLod sets.
-void fillNodeUniforms(const SvoObject& object, const RenderOptions& options, const glm::vec3& eye, NodeUniforms* u,
-                      NodeFrame* f) {
-  *u = NodeUniforms{};
-  const NodeLod& fn = options.node_lod;
-  runtime::detail::Context cx;
-  const Bounds grid = object.gridBounds();
-  cx.gridMin = grid.min;
-  cx.gridMax = grid.max;
-  runtime::detail::NodeCx n;
-  runtime::detail::initNodeLod(object, options, eye, &n, &cx);
-  const std::uint32_t levelCount = n.levelCount;
-  const bool nearest = options.rounding == Rounding::Nearest;
-  std::uint32_t always = 0;
-  for (std::uint32_t l = 0; l < format::kMaxLevels; ++l) {
-    set3(u->cell[l], n.cell[l], n.near2[l]);
-    if (n.always[l]) always |= 1u << l;
-  }
-  u->node[0] = fn.form == NodeLodForm::Log2 ? 0u : fn.form == NodeLodForm::Linear ? 1u : 2u;
-  u->node[1] = always;
-  u->node[2] = levelCount;
-  u->node[3] = options.transition == Transition::Paper ? 0u : options.transition == Transition::Center ? 1u : 2u;
-  u->opt[0] = options.shrink == ShrinkCurve::Linear ? 1u : 0u;
-  u->opt[1] = nearest ? 1u : 0u;
-  set3(u->eye, n.eye);
-  // a = floor(a) + frac (a is finite: validateOptions): the shader adds the distance term to
-  // frac only. |floor(a)| beyond 1e30 (far past the 16 levels) is held there, which draws the
-  // same levels; frac is kept below 1 where rounding to float would reach it.
-  const double aInt = std::clamp(std::floor(fn.a), -1e30, 1e30);
-  const float aFrac = std::min(static_cast<float>(fn.a - std::floor(fn.a)), std::nextafter(1.0f, 0.0f));
-  u->fn[0] = static_cast<float>(aInt);
-  u->fn[1] = aFrac;
-  u->fn[2] = static_cast<float>(std::min(fn.b, static_cast<double>(std::numeric_limits<float>::max())));
-  f->root = cx.lod;
-  f->clip.min = cx.clipMin;
-  f->clip.max = cx.clipMax;
-}
-
 GLuint makeTexture(GLenum format, std::uint32_t w, std::uint32_t h) {
   GLuint t = 0;
   glCreateTextures(GL_TEXTURE_2D, 1, &t);
@@ -141,6 +81,14 @@ struct GlRenderer::Impl {
   // The slab variants (shaders.h kSlabOn), compiled on the first frame that draws slabs: the
   // ray caster (object and node granularity) and the raster program.
   GLuint prog_trace_slab = 0, prog_trace_node_slab = 0, prog_raster_slab = 0;
+  // Node granularity in the raster pipeline, compiled on its first frame: the raster program
+  // reading the box list (and its slab variant), and the passes that build the list
+  // (gl_common.h NodeCut) into `boxes` with its indirect draw command in `command`.
+  GLuint prog_raster_node = 0, prog_raster_node_slab = 0;
+  NodeCut cut;
+  GLuint boxes = 0, command = 0;
+  std::uint64_t boxes_bytes = 0, command_bytes = 0;
+  Error nodeRasterProgram(bool slab, GLuint* out);
   GLint max_compute_blocks = 0, max_vertex_blocks = 0, max_bindings = 0;
   Error slabPrograms(Pipeline pipeline, bool node, GLuint* out);
   GLuint ubo = 0, lut = 0, counters = 0, seen = 0, dummy = 0, cube = 0, beam = 0;
@@ -306,6 +254,7 @@ Error GlRenderer::Impl::slabPrograms(Pipeline pipeline, bool node, GLuint* out) 
                        (pipeline == Pipeline::Compute ? "compute" : "vertex") + " storage blocks and binding " +
                        std::to_string(kBindSlabs) + "; this GL offers " + std::to_string(offered) + " blocks and " +
                        std::to_string(max_bindings) + " bindings (render with voxel_shape cube)");
+  if (pipeline == Pipeline::Raster && node) return nodeRasterProgram(true, out);
   GLuint* p = pipeline == Pipeline::Raster ? &prog_raster_slab : node ? &prog_trace_node_slab : &prog_trace_slab;
   if (*p == 0) {
     std::vector<std::pair<GLenum, std::vector<const char*>>> stages;
@@ -319,6 +268,33 @@ Error GlRenderer::Impl::slabPrograms(Pipeline pipeline, bool node, GLuint* out) 
       stages = {{GL_COMPUTE_SHADER, {kCommon, kSlabOn, shaders::kNodeLod, kSlab, shaders::kTraceCompute}}};
     const char* name = pipeline == Pipeline::Raster ? "raster-slab" : node ? "trace-node-slab" : "trace-slab";
     if (std::string e = compileProgram(stages, name, p); !e.empty()) return glFailure(e);
+  }
+  *out = *p;
+  return {};
+}
+
+// The raster program of node granularity (slab: its slab variant) and the cut passes, compiled
+// on first use; or why this GL cannot run them.
+Error GlRenderer::Impl::nodeRasterProgram(bool slab, GLuint* out) {
+  if (max_bindings <= static_cast<GLint>(kBindCutCommand))
+    return unsupported("node granularity in the raster pipeline needs storage-buffer binding " +
+                       std::to_string(kBindCutCommand) + "; this GL offers " + std::to_string(max_bindings) +
+                       " bindings (render with the compute pipeline)");
+  if (std::string e = cut.init(); !e.empty()) return glFailure(e);
+  GLuint* p = slab ? &prog_raster_node_slab : &prog_raster_node;
+  if (*p == 0) {
+    using shaders::kCommon;
+    std::vector<const char*> vs = {kCommon, shaders::kNodeLodOn}, fs = {kCommon};
+    if (slab) {
+      vs.push_back(shaders::kSlabOn);
+      fs.push_back(shaders::kSlabOn);
+    }
+    vs.insert(vs.end(), {shaders::kNodeLod, shaders::kSlab, shaders::kRasterVertex});
+    fs.insert(fs.end(), {shaders::kSlab, shaders::kRayBox, shaders::kRasterFragment});
+    if (std::string e = compileProgram({{GL_VERTEX_SHADER, vs}, {GL_FRAGMENT_SHADER, fs}},
+                                       slab ? "raster-node-slab" : "raster-node", p);
+        !e.empty())
+      return glFailure(e);
   }
   *out = *p;
   return {};
@@ -431,10 +407,11 @@ GlRenderer::~GlRenderer() {
   GLuint progs[] = {m.prog_trace,      m.prog_raster,     m.prog_stats,           m.prog_reduce,
                     m.prog_scan,       m.prog_covered,    m.prog_approx,          m.prog_beam,
                     m.prog_trace_node, m.prog_beam_node,  m.prog_trace_slab,      m.prog_trace_node_slab,
-                    m.prog_raster_slab};
+                    m.prog_raster_slab, m.prog_raster_node, m.prog_raster_node_slab};
   for (GLuint p : progs)
     if (p != 0) glDeleteProgram(p);
-  GLuint bufs[] = {m.ubo, m.node_ubo, m.lut, m.counters, m.seen, m.dummy, m.cube, m.beam};
+  m.cut.destroy();
+  GLuint bufs[] = {m.ubo, m.node_ubo, m.lut, m.counters, m.seen, m.dummy, m.cube, m.beam, m.boxes, m.command};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
   if (m.query != 0) glDeleteQueries(1, &m.query);
@@ -596,7 +573,8 @@ GpuAllocation GlRenderer::allocated() const {
   GpuAllocation a;
   a.objects = impl_->objects.totalBytes();
   a.targets = impl_->targetBytes();
-  a.fixed = impl_->fixed_bytes + impl_->seen_bytes + impl_->beam_bytes;
+  a.fixed = impl_->fixed_bytes + impl_->seen_bytes + impl_->beam_bytes + impl_->boxes_bytes + impl_->command_bytes +
+            impl_->cut.scratchBytes();
   return a;
 }
 
@@ -624,8 +602,8 @@ GpuTimes GlRenderer::lastGpuTimes() const {
 
 namespace {
 
-// The camera's and the options' checks, as CpuRenderer makes them, and what `pipeline` cannot draw.
-Error validateFrame(const SvoObject& object, const Camera& camera, const RenderOptions& options, Pipeline pipeline) {
+// The camera's and the options' checks, as CpuRenderer makes them, and the cameras GL cannot draw.
+Error validateFrame(const SvoObject& object, const Camera& camera, const RenderOptions& options) {
   if (Error e = validateCamera(camera)) return e;
   if (camera.projection != Projection::Perspective || camera.shift_x != 0.0 || camera.shift_y != 0.0 ||
       camera.jitter_x != 0.0 || camera.jitter_y != 0.0 || camera.near_depth != 0.0 ||
@@ -633,11 +611,6 @@ Error validateFrame(const SvoObject& object, const Camera& camera, const RenderO
     return unsupported(
         "the GL backend draws the symmetric perspective camera only (no orthographic, off-centre, jittered or "
         "near/far-clipped camera; the CPU backend draws them)");
-  if (options.node_lod.enabled && pipeline == Pipeline::Raster)
-    return unsupported(
-        "the GL raster pipeline draws object-granular LOD only: it submits one fixed list of boxes of one level "
-        "per frame, and a per-node cut would need a pass building that list (node granularity: the compute "
-        "pipeline or the CPU backend)");
   return validateOptions(object, options);
 }
 
@@ -662,25 +635,31 @@ Error GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, FrameStats*
   const SvoObject& object = *p.object;
   const Camera& camera = *p.camera;
   const RenderOptions& options = *p.options;
-  // Node granularity (compute only; validateFrame): the root's split stands for the frame's
-  // (drawn level, statistics); every node's own is the shader's.
+  // Node granularity: the root's split stands for the frame's (drawn level, statistics); every
+  // node's own is the shader's. The compute pipeline walks the cut per ray; the raster pipeline
+  // draws the box list the cut passes build (unless the root alone is drawn: one box, as at
+  // object granularity).
   const bool nodeMode = options.node_lod.enabled;
-  // Voxel shape: the slab variant of the program (and the slab buffer) where the file has slabs.
-  const bool slabs = drawsSlabs(object, options);
-  GLuint slabProg = 0;
-  if (slabs)
-    if (Error e = m.slabPrograms(pipeline, nodeMode, &slabProg)) return e;
-  GpuObject* o = nullptr;
-  if (std::string e = m.objects.get(object, pipeline == Pipeline::Raster, &o, slabs); !e.empty())
-    return unsupported(e);  // a GPU limit (see upload())
-  if (Error e = m.ensureTargets(camera.width, camera.height)) return e;
-
   const CameraBasis basis = cameraBasis(camera);
   NodeUniforms nu{};
   NodeFrame nf{};
   if (nodeMode) fillNodeUniforms(object, options, glm::vec3(basis.eye), &nu, &nf);
   const LodSplit lod =
       nodeMode ? nf.root : splitLod(object.levelCount(), options.lambda, options.transition, options.rounding);
+  const bool cutList = nodeMode && pipeline == Pipeline::Raster && lod.drawn_level > 0;
+  // Voxel shape: the slab variant of the program (and the slab buffer) where the file has slabs.
+  const bool slabs = drawsSlabs(object, options);
+  GLuint slabProg = 0, nodeProg = 0;
+  if (slabs)
+    if (Error e = m.slabPrograms(pipeline, nodeMode && (pipeline == Pipeline::Compute || cutList), &slabProg)) return e;
+  if (cutList && !slabs)
+    if (Error e = m.nodeRasterProgram(false, &nodeProg)) return e;
+  GpuObject* o = nullptr;
+  if (std::string e = m.objects.get(object, pipeline == Pipeline::Raster, &o, slabs); !e.empty())
+    return unsupported(e);  // a GPU limit (see upload())
+  if (cutList)
+    if (std::string e = NodeCut::check(*o, m.objects.max_ssbo); !e.empty()) return unsupported(e);
+  if (Error e = m.ensureTargets(camera.width, camera.height)) return e;
   const Bounds grid = object.gridBounds();
   float zmin = 0.0f, zmax = 0.0f;
   gridDepthRange(grid, basis, &zmin, &zmax);
@@ -705,7 +684,8 @@ Error GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, FrameStats*
 
   // Boxes: 8 per level-L node in a transition, else the drawn level's nodes. Under node
   // granularity the distinct-box keys span every parent of every level (shaders.h nodeBoxKey).
-  std::uint64_t instances = lod.transition ? 8 * o->nodes[lod.level] : o->nodes[lod.drawn_level];
+  const std::uint64_t objectBoxes = lod.transition ? 8 * o->nodes[lod.level] : o->nodes[lod.drawn_level];
+  std::uint64_t instances = objectBoxes;
   if (nodeMode) {
     instances = 0;
     for (std::uint32_t l = 0; l + 1 < o->levels; ++l) instances += 8 * o->nodes[l];
@@ -769,10 +749,20 @@ Error GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, FrameStats*
     glCullFace(GL_FRONT);
     glFrontFace(GL_CCW);
     glDisable(GL_BLEND);
-    if (zmax > 0.0f && instances > 0) {
+    if (zmax > 0.0f && cutList) {
+      // The frame's box list, then one indirect draw of it (no read-back in between).
+      ensureBuffer(&m.boxes, &m.boxes_bytes, NodeCut::listBytes(*o));
+      ensureBuffer(&m.command, &m.command_bytes, 20);
+      m.cut.build(*o, m.boxes, 0, m.command, 0);
+      glUseProgram(slabs ? slabProg : nodeProg);
+      glBindVertexArray(m.vao);
+      glBindBuffer(GL_DRAW_INDIRECT_BUFFER, m.command);
+      glDrawElementsIndirect(GL_TRIANGLES, GL_UNSIGNED_BYTE, nullptr);
+      glBindBuffer(GL_DRAW_INDIRECT_BUFFER, 0);
+    } else if (zmax > 0.0f && objectBoxes > 0) {
       glUseProgram(slabs ? slabProg : m.prog_raster);
       glBindVertexArray(m.vao);
-      glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, static_cast<GLsizei>(instances));
+      glDrawElementsInstanced(GL_TRIANGLES, 36, GL_UNSIGNED_BYTE, nullptr, static_cast<GLsizei>(objectBoxes));
     }
     glDisable(GL_CULL_FACE);
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
@@ -799,9 +789,16 @@ Error GlRenderer::Impl::renderPass(Pipeline pipeline, const Pass& p, FrameStats*
   st->weight = lod.weight;
   st->drawn_level = lod.drawn_level;
   st->rays = static_cast<std::uint64_t>(camera.width) * camera.height;
+  // The raster pipeline: the boxes it drew (node granularity: the box list's length).
+  std::uint64_t drawnBoxes = objectBoxes;
+  if (cutList) {
+    std::uint32_t n = 0;
+    if (zmax > 0.0f) glGetNamedBufferSubData(m.command, 4, sizeof n, &n);
+    drawnBoxes = n;
+  }
   st->nodes_visited = pipeline == Pipeline::Compute
                           ? (static_cast<std::uint64_t>(c.visited_hi) << 32 | c.visited_lo)
-                          : instances;
+                          : drawnBoxes;
   st->voxels_drawn = options.count_voxels ? c.voxels : 0;
   st->pixels_covered = c.covered;
   return {};
@@ -824,7 +821,7 @@ Error GlRenderer::draw(const SvoObject& object, const Camera& camera, const Rend
   if (options.transition == Transition::CrossFade)
     return invalidArgument("the cross-fade transition blends two read-back images: use render(), not draw()");
   const auto start = Clock::now();
-  if (Error e = validateFrame(object, camera, options, pipeline_)) return e;
+  if (Error e = validateFrame(object, camera, options)) return e;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return glFailure(bind.error());
@@ -843,7 +840,7 @@ Error GlRenderer::draw(const SvoObject& object, const Camera& camera, const Rend
 Error GlRenderer::render(const SvoObject& object, const Camera& camera, const RenderOptions& options, Frame* frame) {
   if (options.transition == Transition::CrossFade) return renderCrossFade(*this, object, camera, options, frame);
   const auto start = Clock::now();
-  if (Error e = validateFrame(object, camera, options, pipeline_)) return e;
+  if (Error e = validateFrame(object, camera, options)) return e;
   std::lock_guard<std::mutex> lock(mutex_);
   GlContext::Binding bind(*ctx_);
   if (!bind.ok()) return glFailure(bind.error());
@@ -892,7 +889,7 @@ Error GlRenderer::render(const SvoObject& object, const Camera& camera, const Re
 Error GlRenderer::measurePattern(const SvoObject& object, const Camera& camera, const RenderOptions& options,
                                  float near_depth, float far_depth, MinDepthMethod method,
                                  std::uint64_t reduction_stop_pixels, PatternMeasure* out) {
-  if (Error e = validateFrame(object, camera, options, pipeline_)) return e;
+  if (Error e = validateFrame(object, camera, options)) return e;
   if (!(std::isfinite(near_depth) && std::isfinite(far_depth) && far_depth > near_depth))
     return invalidArgument("depth range must be finite with near < far");
   {

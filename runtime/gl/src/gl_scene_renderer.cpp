@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <string>
@@ -56,13 +57,14 @@ struct SavedState {
   GLint polygon_mode[2] = {GL_FILL, GL_FILL};
   std::vector<std::array<GLboolean, 4>> color_mask;  // per draw buffer
   std::vector<GLboolean> clip_distance;
-  GLint ubo_generic = 0, ssbo_generic = 0;
-  GLint ubo0 = 0;
-  GLint64 ubo0_start = 0, ubo0_size = 0;
+  GLint ubo_generic = 0, ssbo_generic = 0, draw_indirect = 0;
+  GLint ubo[2] = {0, 0};  // uniform points 0 (FrameU) and 1 (NodeU)
+  GLint64 ubo_start[2] = {0, 0}, ubo_size[2] = {0, 0};
+  GLuint points = kSsboPoints;  // those of kSsboPoints this GL has
   GLint ssbo[kSsboPoints] = {};
   GLint64 ssbo_start[kSsboPoints] = {}, ssbo_size[kSsboPoints] = {};
 
-  void save(GLint maxDrawBuffers, GLint maxClip) {
+  void save(GLint maxDrawBuffers, GLint maxClip, GLint maxBindings) {
     glGetIntegerv(GL_CURRENT_PROGRAM, &program);
     glGetIntegerv(GL_VERTEX_ARRAY_BINDING, &vao);
     glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &draw_fbo);
@@ -90,10 +92,14 @@ struct SavedState {
       clip_distance[static_cast<std::size_t>(i)] = glIsEnabled(static_cast<GLenum>(GL_CLIP_DISTANCE0 + i));
     glGetIntegerv(GL_UNIFORM_BUFFER_BINDING, &ubo_generic);
     glGetIntegerv(GL_SHADER_STORAGE_BUFFER_BINDING, &ssbo_generic);
-    glGetIntegeri_v(GL_UNIFORM_BUFFER_BINDING, 0, &ubo0);
-    glGetInteger64i_v(GL_UNIFORM_BUFFER_START, 0, &ubo0_start);
-    glGetInteger64i_v(GL_UNIFORM_BUFFER_SIZE, 0, &ubo0_size);
-    for (GLuint i = 0; i < kSsboPoints; ++i) {
+    glGetIntegerv(GL_DRAW_INDIRECT_BUFFER_BINDING, &draw_indirect);
+    for (GLuint i = 0; i < 2; ++i) {
+      glGetIntegeri_v(GL_UNIFORM_BUFFER_BINDING, i, &ubo[i]);
+      glGetInteger64i_v(GL_UNIFORM_BUFFER_START, i, &ubo_start[i]);
+      glGetInteger64i_v(GL_UNIFORM_BUFFER_SIZE, i, &ubo_size[i]);
+    }
+    points = std::min(kSsboPoints, static_cast<GLuint>(std::max(maxBindings, 0)));
+    for (GLuint i = 0; i < points; ++i) {
       glGetIntegeri_v(GL_SHADER_STORAGE_BUFFER_BINDING, i, &ssbo[i]);
       glGetInteger64i_v(GL_SHADER_STORAGE_BUFFER_START, i, &ssbo_start[i]);
       glGetInteger64i_v(GL_SHADER_STORAGE_BUFFER_SIZE, i, &ssbo_size[i]);
@@ -111,9 +117,10 @@ struct SavedState {
   }
 
   void restore() const {
-    for (GLuint i = 0; i < kSsboPoints; ++i)
+    for (GLuint i = 0; i < points; ++i)
       bindIndexed(GL_SHADER_STORAGE_BUFFER, i, ssbo[i], ssbo_start[i], ssbo_size[i]);
-    bindIndexed(GL_UNIFORM_BUFFER, 0, ubo0, ubo0_start, ubo0_size);
+    for (GLuint i = 0; i < 2; ++i) bindIndexed(GL_UNIFORM_BUFFER, i, ubo[i], ubo_start[i], ubo_size[i]);
+    glBindBuffer(GL_DRAW_INDIRECT_BUFFER, static_cast<GLuint>(draw_indirect));
     // The indexed binds also set the generic points: put those back last.
     glBindBuffer(GL_SHADER_STORAGE_BUFFER, static_cast<GLuint>(ssbo_generic));
     glBindBuffer(GL_UNIFORM_BUFFER, static_cast<GLuint>(ubo_generic));
@@ -154,6 +161,10 @@ struct Draw {
   std::uint32_t user_id;
   InstanceHandle handle;
   bool slabs;  // drawn with the slab variant (the object's voxel shapes)
+  // Node granularity (SceneRenderOptions::node_lods) with a box list: its NodeU at node_offset
+  // of the node uniform buffer, its draw command at command_offset of the command buffer.
+  bool cut = false;
+  std::size_t node_offset = 0, command_offset = 0;
 };
 
 Error gpuError(const std::string& what) { return Error::make(ErrorCode::BackendFailure, what); }
@@ -273,8 +284,18 @@ struct GlSceneRenderer::Impl {
   GLint max_draw_buffers = 8, max_clip = 8, max_color_attachments = 8;
   GLint max_vertex_blocks = 0, max_bindings = 0;
   std::uint64_t ubo_bytes = 0;
-  GLint ubo_align = 256;
+  GLint ubo_align = 256, ssbo_align = 256;
   std::vector<std::uint8_t> staging;
+  // Node granularity (SceneRenderOptions::node_lods): the raster programs that read a box list,
+  // [plain, ids, keys][cube, slabs], compiled on first use; the cut passes (gl_common.h NodeCut)
+  // that build each node-granular instance's list into `boxes` (one instance at a time, before
+  // its draw) and its command into `commands`; the instances' NodeU blocks.
+  GLuint prog_node[3][2] = {};
+  NodeCut cut;
+  GLuint node_ubo = 0, boxes = 0, commands = 0;
+  std::uint64_t node_ubo_bytes = 0, boxes_bytes = 0, commands_bytes = 0;
+  std::vector<std::uint8_t> node_staging;
+  std::vector<std::uint32_t> command_words;
   std::vector<Draw> draws;
   std::vector<std::uint32_t> meas_keys;  // read back: (handle + 1, box key) per pixel
   std::vector<std::uint64_t> meas_distinct, meas_pixels, meas_voxels;
@@ -300,7 +321,11 @@ GlSceneRenderer::~GlSceneRenderer() {
   if (m.prog_ids_slab != 0) glDeleteProgram(m.prog_ids_slab);
   if (m.prog_meas != 0) glDeleteProgram(m.prog_meas);
   if (m.prog_meas_slab != 0) glDeleteProgram(m.prog_meas_slab);
-  GLuint bufs[] = {m.cube, m.lut, m.dummy, m.ubo};
+  for (auto& kind : m.prog_node)
+    for (GLuint p : kind)
+      if (p != 0) glDeleteProgram(p);
+  m.cut.destroy();
+  GLuint bufs[] = {m.cube, m.lut, m.dummy, m.ubo, m.node_ubo, m.boxes, m.commands};
   for (GLuint b : bufs)
     if (b != 0) glDeleteBuffers(1, &b);
   if (m.vao != 0) glDeleteVertexArrays(1, &m.vao);
@@ -338,6 +363,8 @@ std::unique_ptr<GlSceneRenderer> GlSceneRenderer::create(const GlSceneOptions& o
   glGetIntegerv(GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS, &m.max_bindings);
   glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &m.objects.max_ssbo);
   glGetIntegerv(GL_UNIFORM_BUFFER_OFFSET_ALIGNMENT, &m.ubo_align);
+  glGetIntegerv(GL_SHADER_STORAGE_BUFFER_OFFSET_ALIGNMENT, &m.ssbo_align);
+  m.ssbo_align = std::max(m.ssbo_align, 4);
   glGetIntegerv(GL_MAX_DRAW_BUFFERS, &m.max_draw_buffers);
   glGetIntegerv(GL_MAX_CLIP_DISTANCES, &m.max_clip);
   glGetIntegerv(GL_MAX_COLOR_ATTACHMENTS, &m.max_color_attachments);
@@ -391,9 +418,21 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   if (base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition blends two images and cannot be drawn into a framebuffer");
-  if (base.node_lod.enabled || !options.node_lods.empty())
-    return Error::make(ErrorCode::Unsupported,
-                       "node-granular LOD is drawn by the CPU renderers only (not the GL scene renderer)");
+  // Node granularity per instance: the CPU scene renderer's checks (scene_renderer.cpp).
+  if (base.node_lod.enabled)
+    return Error::make(ErrorCode::InvalidArgument,
+                       "scenes take node-granular LOD per instance (SceneRenderOptions::node_lods), not in base");
+  if (!options.node_lods.empty() && options.node_lods.size() != scene.instanceSlots())
+    return Error::make(ErrorCode::InvalidArgument, "per-instance node LODs: " + std::to_string(options.node_lods.size()) +
+                                                       " given for " + std::to_string(scene.instanceSlots()) +
+                                                       " instance slots");
+  for (const NodeLod& n : options.node_lods) {
+    if (!n.enabled) continue;
+    if (view.orthographic() && n.form != NodeLodForm::Constant)
+      return Error::make(ErrorCode::Unsupported, "node-granular LOD by distance needs a perspective view");
+    if (!std::isfinite(n.a) || !std::isfinite(n.b) || (n.form == NodeLodForm::Linear && !(n.b > 0.0)))
+      return Error::make(ErrorCode::InvalidArgument, "a per-instance node LOD has non-finite or non-positive parameters");
+  }
   if (Error e = validateShading(base.shading)) return e;
   if (!options.lambdas.empty() && options.lambdas.size() != scene.instanceSlots())
     return Error::make(ErrorCode::InvalidArgument, "lambdas has " + std::to_string(options.lambdas.size()) +
@@ -402,8 +441,12 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   // Compiled on first use: the ids variant (only the headless SceneRenderer, makeGlSceneRenderer,
   // needs it), the measuring variant (GlTargets::measure) and the slab variants (only scenes
   // with a drawn object that has voxel shapes).
-  auto compileVariant = [&](bool withIds, bool withKeys, bool slab, GLuint* out) -> Error {
+  auto compileVariant = [&](bool withIds, bool withKeys, bool slab, GLuint* out, bool node = false) -> Error {
     if (*out != 0) return Error::none();
+    if (node && m.max_bindings <= static_cast<GLint>(kBindCutCommand))
+      return Error::make(ErrorCode::Unsupported, "node-granular LOD needs storage-buffer binding " +
+                                                     std::to_string(kBindCutCommand) + "; this GL offers " +
+                                                     std::to_string(m.max_bindings) + " bindings");
     if (slab && (m.max_vertex_blocks < kSlabVertexBlocks || m.max_bindings <= static_cast<GLint>(kBindSlabs)))
       return Error::make(ErrorCode::Unsupported,
                          "drawing the voxel shapes (slabs) needs " + std::to_string(kSlabVertexBlocks) +
@@ -412,16 +455,18 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
                              " bindings (draw with voxel_shape cube)");
     const char* kCommon = shaders::kCommon;
     std::vector<const char*> vs = {kCommon}, fs = {kCommon, shaders::kSceneDefine};
+    if (node) vs.push_back(shaders::kNodeLodOn);
     if (withIds) fs.push_back(shaders::kSceneIdsDefine);
     if (withKeys) fs.push_back(shaders::kSceneMeasureDefine);
     if (slab) {
       vs.push_back(shaders::kSlabOn);
       fs.push_back(shaders::kSlabOn);
     }
+    if (node) vs.push_back(shaders::kNodeLod);
     vs.insert(vs.end(), {shaders::kSlab, shaders::kRasterVertex});
     fs.insert(fs.end(), {shaders::kSlab, shaders::kRayBox, shaders::kRasterFragment});
     const std::string name = std::string("scene raster") + (withIds ? " with ids" : "") +
-                             (withKeys ? " with keys" : "") + (slab ? " and slabs" : "");
+                             (withKeys ? " with keys" : "") + (slab ? " and slabs" : "") + (node ? ", node cut" : "");
     if (std::string e = compileProgram({{GL_VERTEX_SHADER, vs}, {GL_FRAGMENT_SHADER, fs}}, name.c_str(), out);
         !e.empty())
       return Error::make(ErrorCode::BackendFailure, e);
@@ -551,6 +596,25 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
                        static_cast<double>(object.finestLevel()));
     return splitLod(object.levelCount(), *lambda, base.transition, base.rounding);
   };
+  // Node granularity: an instance's own lambda function, from the eye in the object's space (the
+  // CPU scene renderer's rule): its NodeU, the root's split (its lambda in the stats) and the
+  // clip box.
+  auto isNode = [&](InstanceHandle h) { return !options.node_lods.empty() && options.node_lods[h].enabled; };
+  auto nodeOf = [&](InstanceHandle h, const InstanceRecord& rec, const SvoObject& object, NodeUniforms* nu,
+                    NodeFrame* nf) {
+    RenderOptions no = base;
+    no.node_lod = options.node_lods[h];
+    const glm::vec3 eye = rec.to_world.isIdentity() ? view.eye : rec.to_object.point(view.eye);
+    fillNodeUniforms(object, no, eye, nu, nf);
+  };
+  const std::size_t nodeStride = (sizeof(NodeUniforms) + static_cast<std::size_t>(m.ubo_align) - 1) /
+                                 static_cast<std::size_t>(m.ubo_align) * static_cast<std::size_t>(m.ubo_align);
+  const std::size_t commandStride =
+      (20 + static_cast<std::size_t>(m.ssbo_align) - 1) / static_cast<std::size_t>(m.ssbo_align) *
+      static_cast<std::size_t>(m.ssbo_align);
+  m.node_staging.clear();
+  std::size_t cuts = 0;
+  std::uint64_t listBytes = 0;  // the largest box list of an instance
 
   // ---- Per candidate: LOD, object-space basis, the exact culling test, uniforms ----
   const glm::vec3 light = lightDirection(base.shading, view);
@@ -567,7 +631,15 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     const InstanceRecord& rec = scene.instance(h);
     const SvoObject& object = scene.object(rec.object);
     double lambda = 0.0;
-    const LodSplit lod = lodOf(h, object, &lambda);
+    LodSplit lod = lodOf(h, object, &lambda);
+    const bool node = isNode(h);
+    NodeUniforms nu{};
+    NodeFrame nf{};
+    if (node) {
+      nodeOf(h, rec, object, &nu, &nf);
+      lod = nf.root;
+      lambda = static_cast<double>(lod.level) + lod.weight;
+    }
     InstanceStats is;
     is.handle = h;
     is.user_id = rec.user_id;
@@ -584,7 +656,7 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     const glm::dvec3 rowB(inv[0][1], inv[1][1], inv[2][1]);
     const glm::dvec3 rowT(inv[0][2], inv[1][2], inv[2][2]);
     const glm::dvec3 eyeO(ob.eye);
-    const Bounds clip = clipBox(object, lod);
+    const Bounds clip = node ? nf.clip : clipBox(object, lod);
     double tMin = std::numeric_limits<double>::infinity(), tMax = -tMin;
     for (int k = 0; k < 8; ++k) {
       const glm::dvec3 c((k & 1) ? clip.max.x : clip.min.x, (k & 2) ? clip.max.y : clip.min.y,
@@ -625,13 +697,24 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     if (!culled) {
       GpuObject* gpu = nullptr;
       const bool slabs = drawsSlabs(object, base);
-      if (slabs)
+      // A box list unless the root alone is drawn (one box, as at object granularity).
+      const bool cutList = node && lod.drawn_level > 0;
+      if (slabs && !cutList)
         if (Error e = compileVariant(ids, measuring, true, ids ? &m.prog_ids_slab : measuring ? &m.prog_meas_slab : &m.prog_slab);
             e)
           return e;
+      if (cutList) {
+        if (Error e = compileVariant(ids, measuring, slabs, &m.prog_node[ids ? 1 : measuring ? 2 : 0][slabs ? 1 : 0], true);
+            e)
+          return e;
+        if (std::string e = m.cut.init(); !e.empty()) return Error::make(ErrorCode::BackendFailure, e);
+      }
       if (std::string e = m.objects.get(object, true, &gpu, slabs); !e.empty()) return gpuError(e);
+      if (cutList)
+        if (std::string e = NodeCut::check(*gpu, m.objects.max_ssbo); !e.empty())
+          return Error::make(ErrorCode::Unsupported, e);
       FrameUniforms u{};
-      fillObjectUniforms(&u, object, lod, base, ob, light);
+      fillObjectUniforms(&u, object, lod, base, ob, light, node ? &nf.clip : nullptr);
       u.size[0] = view.width;
       u.size[1] = view.height;
       const double footprint = std::max(glm::length(glm::dvec3(ob.right)), glm::length(glm::dvec3(ob.up)));
@@ -666,12 +749,23 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       const std::size_t offset = m.staging.size();
       m.staging.resize(offset + stride, 0);
       std::memcpy(m.staging.data() + offset, &u, sizeof u);
-      const std::uint64_t boxes = lod.transition ? 8 * gpu->nodes[lod.level] : gpu->nodes[lod.drawn_level];
+      // A box list's length is known after its draw (read back with the stats).
+      const std::uint64_t boxes =
+          cutList ? 0 : lod.transition ? 8 * gpu->nodes[lod.level] : gpu->nodes[lod.drawn_level];
       const Transform& tw = rec.to_world;
       const double det = static_cast<double>(tw.m[0]) * (static_cast<double>(tw.m[5]) * tw.m[10] - static_cast<double>(tw.m[9]) * tw.m[6]) -
                          static_cast<double>(tw.m[4]) * (static_cast<double>(tw.m[1]) * tw.m[10] - static_cast<double>(tw.m[9]) * tw.m[2]) +
                          static_cast<double>(tw.m[8]) * (static_cast<double>(tw.m[1]) * tw.m[6] - static_cast<double>(tw.m[5]) * tw.m[2]);
       m.draws.push_back(Draw{gpu, offset, static_cast<GLsizei>(boxes), det < 0.0, rec.user_id, h, slabs});
+      if (cutList) {
+        Draw& d = m.draws.back();
+        d.cut = true;
+        d.node_offset = m.node_staging.size();
+        d.command_offset = cuts++ * commandStride;
+        m.node_staging.resize(d.node_offset + nodeStride, 0);
+        std::memcpy(m.node_staging.data() + d.node_offset, &nu, sizeof nu);
+        listBytes = std::max(listBytes, NodeCut::listBytes(*gpu));
+      }
       tMaxDrawn = std::max(tMaxDrawn, tMax);
       is.nodes_visited = boxes;
       boxesTotal += boxes;
@@ -694,6 +788,14 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       is.handle = h;
       is.user_id = rec.user_id;
       is.drawn_level = lodOf(h, scene.object(rec.object), &is.lambda).drawn_level;
+      if (isNode(h)) {
+        NodeUniforms nu{};
+        NodeFrame nf{};
+        nodeOf(h, rec, scene.object(rec.object), &nu, &nf);
+        is.lambda = static_cast<double>(nf.root.level) + nf.root.weight;
+        is.weight = nf.root.weight;
+        is.drawn_level = nf.root.drawn_level;
+      }
       is.culled = true;
       st.instances.push_back(is);
     }
@@ -810,8 +912,14 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       m.ubo = makeBuffer(m.ubo_bytes, nullptr);
     }
     glNamedBufferSubData(m.ubo, 0, static_cast<GLsizeiptr>(m.staging.size()), m.staging.data());
+    if (cuts > 0) {
+      ensureBuffer(&m.node_ubo, &m.node_ubo_bytes, m.node_staging.size());
+      glNamedBufferSubData(m.node_ubo, 0, static_cast<GLsizeiptr>(m.node_staging.size()), m.node_staging.data());
+      ensureBuffer(&m.boxes, &m.boxes_bytes, listBytes);
+      ensureBuffer(&m.commands, &m.commands_bytes, cuts * commandStride);
+    }
     SavedState saved;
-    saved.save(m.max_draw_buffers, m.max_clip);
+    saved.save(m.max_draw_buffers, m.max_clip, m.max_bindings);
     SavedPack savedPack;
     if (keyPass) savedPack.save();
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo);
@@ -855,6 +963,8 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
       const float scale = static_cast<float>(std::ldexp(1.0, -(e + 1)));
       glProgramUniform1f(progCube, 1, scale);
       if (progSlab != 0) glProgramUniform1f(progSlab, 1, scale);
+      for (GLuint p : m.prog_node[1])
+        if (p != 0) glProgramUniform1f(p, 1, scale);
     }
     // The key pass starts from the depth buffer as the application left it: copied before the
     // first pass changes it (a blit is subject to the scissor test only, not to write masks).
@@ -870,10 +980,25 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindSeen, m.dummy);
     auto drawAll = [&] {
       for (const Draw& d : m.draws) {
-        if (d.boxes == 0) continue;
+        if (d.boxes == 0 && !d.cut) continue;
         glBindBufferRange(GL_UNIFORM_BUFFER, 0, m.ubo, static_cast<GLintptr>(d.ubo_offset),
                           static_cast<GLsizeiptr>(sizeof(FrameUniforms)));
         d.object->bind(m.dummy);
+        if (d.cut) {
+          // The instance's box list (into the one list buffer, so one instance at a time), then
+          // its indirect draw.
+          glBindBufferRange(GL_UNIFORM_BUFFER, 1, m.node_ubo, static_cast<GLintptr>(d.node_offset),
+                            static_cast<GLsizeiptr>(sizeof(NodeUniforms)));
+          m.cut.build(*d.object, m.boxes, 0, m.commands, static_cast<GLintptr>(d.command_offset));
+          const GLuint prog = m.prog_node[ids ? 1 : measuring ? 2 : 0][d.slabs ? 1 : 0];
+          glUseProgram(bound = prog);
+          if (ids || measuring) glProgramUniform2ui(prog, 0, d.user_id, d.handle + 1u);
+          glFrontFace(d.mirrored ? GL_CW : GL_CCW);
+          glBindBuffer(GL_DRAW_INDIRECT_BUFFER, m.commands);
+          glDrawElementsIndirect(GL_TRIANGLES, GL_UNSIGNED_BYTE,
+                                 reinterpret_cast<const void*>(static_cast<std::uintptr_t>(d.command_offset)));
+          continue;
+        }
         const GLuint prog = d.slabs ? progSlab : progCube;
         if (prog != bound) glUseProgram(bound = prog);
         if (ids || measuring) glProgramUniform2ui(prog, 0, d.user_id, d.handle + 1u);
@@ -912,6 +1037,19 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   }
 
   if (stats != nullptr) {
+    if (cuts > 0) {
+      // The box lists' lengths: each instance's command, read back once after the draws.
+      m.command_words.resize(cuts * commandStride / 4);
+      glGetNamedBufferSubData(m.commands, 0, static_cast<GLsizeiptr>(cuts * commandStride), m.command_words.data());
+      std::size_t at = 0;
+      for (const Draw& d : m.draws) {
+        if (!d.cut) continue;
+        const std::uint64_t n = m.command_words[d.command_offset / 4 + 1];
+        boxesTotal += n;
+        while (at < st.instances.size() && st.instances[at].handle != d.handle) ++at;
+        if (at < st.instances.size()) st.instances[at].nodes_visited = n;
+      }
+    }
     st.total.rays = static_cast<std::uint64_t>(view.width) * view.height;
     st.total.nodes_visited = boxesTotal;
     st.bvh_nodes_visited = bvhTested;

@@ -174,9 +174,6 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
   // ---- Checks before anything is drawn or written (the rest are GlSceneRenderer's) ----
   if (Error e = validateBasis(view)) return e;
   if (Error e = validateTargets(targets, view)) return e;
-  if (options.base.node_lod.enabled || !options.node_lods.empty())
-    return Error::make(ErrorCode::Unsupported,
-                       "node-granular LOD is drawn by the CPU renderers only (not the GL scene renderer)");
 
   const RestoreCurrent restore;
   GlContext::Binding bind(*ctx_);
@@ -309,7 +306,13 @@ Error GlTargetSceneRenderer::renderScene(const Scene& scene, const CameraBasis& 
   if (!st.instances.empty()) {
     const InstanceStats& first = st.instances.front();
     const SvoObject& object = scene.object(scene.instance(first.handle).object);
-    const LodSplit lod = splitLod(object.levelCount(), first.lambda, options.base.transition, options.base.rounding);
+    LodSplit lod = splitLod(object.levelCount(), first.lambda, options.base.transition, options.base.rounding);
+    if (!options.node_lods.empty() && options.node_lods[first.handle].enabled) {
+      // Node granularity: the root's split, as the instance's stats carry it (lambda = level + w).
+      lod.weight = static_cast<float>(first.weight);
+      lod.level = static_cast<std::uint32_t>(std::lround(first.lambda - first.weight));
+      lod.drawn_level = first.drawn_level;
+    }
     total.lambda = first.lambda;
     total.level = lod.level;
     total.weight = lod.weight;

@@ -123,6 +123,17 @@ vec3 normalizeOr(vec3 v, vec3 fallback) {
   return v / sqrt(l2);
 }
 uint nodeId(uint level, uint index) { return ((level + 1u) << 27) | index; }
+// The integer cell of node i of `level` (the raster pipeline's coordinates, bCoords: uploaded
+// with them only).
+uvec3 coordAt(uint level, uint i) {
+  uint o = bLevel[level].coordOff;
+  if (level <= 10u) {
+    uint v = bCoords[o + i];
+    return uvec3(v & 1023u, (v >> 10) & 1023u, v >> 20);
+  }
+  uint a = bCoords[o + 2u * i], b = bCoords[o + 2u * i + 1u];
+  return uvec3(a & 0xFFFFu, a >> 16, b & 0xFFFFu);
+}
 
 float lutDecode(float x) {
   x = min(max(x, 0.0), 1.0) * 4096.0;
@@ -871,16 +882,147 @@ void main() {
 }
 )GLSL";
 
+// Node granularity in the raster pipeline (docs/GL.md "Node granularity"): the frame's box list
+// for the node cut, built in three passes over the parent levels' nodes (levels 0 .. count - 2,
+// numbered g = nodes above the node's level + its index), 256 per workgroup, then drawn by
+// glDrawElementsIndirect. A node is in the cut when no ancestor's DrawState is drawn and its own
+// is (the same per-node rule, nodeDrawState, as the compute ray caster and the CPU tracers); it
+// draws its 8 slots in a transition, else its real children. The records' order is g's, then
+// the slot's (exclusive sums, no atomic append): the same list every frame for the same view,
+// and at a constant lambda function the object-granular instance order.
+//   pass 0: per node its box count and DrawState (bCutState), per workgroup the sum (bCutGroups);
+//   pass 1 (one workgroup): bCutGroups to exclusive offsets, the total into the draw command;
+//   pass 2: per node its records at its workgroup's offset plus the counts before it.
+// Includes kCommon, kNodeLodOn and kNodeLod.
+inline constexpr const char* kNodeCutCompute = R"GLSL(
+layout(local_size_x = 256) in;
+layout(std430, binding = 13) writeonly buffer BBoxes { uvec2 bBoxes[]; };
+layout(std430, binding = 14) buffer BCutState { uvec2 bCutState[]; };  // count | transition << 4, w bits
+layout(std430, binding = 15) buffer BCutGroups { uint bCutGroups[]; };
+// DrawElementsIndirectCommand: count, instance count, first index, base vertex, base instance.
+layout(std430, binding = 16) writeonly buffer BCutCommand { uint bCutCommand[5]; };
+layout(location = 0) uniform uint uPass;
+layout(location = 1) uniform uint uNodes;    // the parent levels' nodes
+layout(location = 2) uniform uint uGroupsX;  // workgroups per row of passes 0 and 2
+shared uint sCount[256];
+
+// Exclusive prefix sums of sCount in place, by one invocation (deterministic); the total.
+uint scanShared() {
+  uint sum = 0u;
+  for (uint i = 0u; i < 256u; ++i) {
+    uint v = sCount[i];
+    sCount[i] = sum;
+    sum += v;
+  }
+  return sum;
+}
+// Node g's level and index.
+uint levelOf(uint g, out uint idx) {
+  uint level = 0u;
+  idx = g;
+  while (level + 2u < uNode.z && idx >= bLevel[level].nodeCount) { idx -= bLevel[level].nodeCount; ++level; }
+  return level;
+}
+
+void main() {
+  uint lid = gl_LocalInvocationID.x;
+  if (uPass == 1u) {
+    uint groups = (uNodes + 255u) / 256u;
+    uint chunk = (groups + 255u) / 256u;
+    uint b = min(lid * chunk, groups), e = min(b + chunk, groups);
+    uint sum = 0u;
+    for (uint j = b; j < e; ++j) sum += bCutGroups[j];
+    sCount[lid] = sum;
+    barrier();
+    if (lid == 0u) {
+      uint total = scanShared();
+      bCutCommand[0] = 36u;
+      bCutCommand[1] = total;
+      bCutCommand[2] = 0u;
+      bCutCommand[3] = 0u;
+      bCutCommand[4] = 0u;
+    }
+    barrier();
+    uint off = sCount[lid];
+    for (uint j = b; j < e; ++j) {
+      uint v = bCutGroups[j];
+      bCutGroups[j] = off;
+      off += v;
+    }
+    return;
+  }
+  uint grp = gl_WorkGroupID.y * uGroupsX + gl_WorkGroupID.x;
+  uint g = grp * 256u + lid;
+  bool inside = g < uNodes && grp < (uNodes + 255u) / 256u;
+  uint count = 0u;
+  if (uPass == 0u) {
+    uint word = 0u;
+    float w = 0.0;
+    if (inside) {
+      uint idx;
+      uint level = levelOf(g, idx);
+      uvec3 c = coordAt(level, idx);
+      bool reached = true;
+      for (uint k = 0u; k < level && reached; ++k) reached = !nodeDrawState(k, c >> (level - k)).drawn;
+      if (reached) {
+        DrawState ds = nodeDrawState(level, c);
+        if (ds.drawn) {
+          count = ds.transition ? 8u : uint(bitCount(maskAt(level, idx)));
+          word = count | (ds.transition ? 16u : 0u);
+          w = ds.w;
+        }
+      }
+      bCutState[g] = uvec2(word, floatBitsToUint(w));
+    }
+    sCount[lid] = count;
+    barrier();
+    if (lid == 0u) {
+      uint sum = 0u;
+      for (uint i = 0u; i < 256u; ++i) sum += sCount[i];
+      if (grp < (uNodes + 255u) / 256u) bCutGroups[grp] = sum;
+    }
+    return;
+  }
+  // Pass 2.
+  uvec2 st = inside ? bCutState[g] : uvec2(0u);
+  count = st.x & 15u;
+  sCount[lid] = count;
+  barrier();
+  if (lid == 0u) scanShared();
+  barrier();
+  if (count == 0u) return;
+  uint at = bCutGroups[grp] + sCount[lid];
+  bool trans = (st.x & 16u) != 0u;
+  uint idx;
+  uint level = levelOf(g, idx);
+  uint mask = trans ? 0xFFu : maskAt(level, idx);
+  uint wordY = st.y | (trans ? 0x80000000u : 0u);
+  for (uint slot = 0u; slot < 8u; ++slot) {
+    if (((mask >> slot) & 1u) == 0u) continue;
+    bBoxes[at++] = uvec2(g * 8u + slot, wordY);
+  }
+}
+)GLSL";
+
 // Raster pipeline, vertex stage: one instance per drawn box, drawn indexed (8 corners,
 // gl_VertexID = corner, 12 triangles wound counter-clockwise seen from outside); only back
-// faces are rasterized, so a camera inside a box still gets its fragments.
+// faces are rasterized, so a camera inside a box still gets its fragments. Object granularity:
+// instance = parent * 8 + slot of the drawn level's parents (a transition) or a drawn node.
+// Node granularity (kNodeLodOn and kNodeLod before it): instance = a record of the frame's box
+// list (kNodeCutCompute), its (parent, slot, level, weight) the node cut's.
 inline constexpr const char* kRasterVertex = R"GLSL(
+#ifdef SVO_NODE_LOD
+// kNodeCutCompute's records: x = 8 * (nodes above the parent's level + parent) + slot (the box
+// key less one, nodeBoxKey), y = the parent's weight w bits | 1 << 31 in a transition.
+layout(std430, binding = 13) readonly buffer BBoxes { uvec2 bBoxes[]; };
+#endif
 flat out vec3 vMin;
 flat out vec3 vMax;
 flat out vec3 vColor;
 flat out vec3 vN0;
 flat out vec3 vN1;
 flat out uint vLerp;
+flat out float vW;
 flat out uint vId;
 flat out uint vKey;
 #ifdef SVO_SLAB
@@ -890,15 +1032,6 @@ flat out vec2 vSlabLoHi;
 flat out uint vSlabCut;
 #endif
 
-uvec3 coordAt(uint level, uint i) {
-  uint o = bLevel[level].coordOff;
-  if (level <= 10u) {
-    uint v = bCoords[o + i];
-    return uvec3(v & 1023u, (v >> 10) & 1023u, v >> 20);
-  }
-  uint a = bCoords[o + 2u * i], b = bCoords[o + 2u * i + 1u];
-  return uvec3(a & 0xFFFFu, a >> 16, b & 0xFFFFu);
-}
 
 void main() {
   uint inst = uint(gl_InstanceID);
@@ -907,11 +1040,43 @@ void main() {
   vec3 cell;
   vec3 lo = vec3(0.0), hi = vec3(1.0);
   Surf s;
+  uint key = inst + 1u;
   // The slab planes (kSlab; the compute tracer's rule: a real child's own or blended planes, a
   // redundant box its parent's, a drawn node its own).
   bool cut = false;
   vec3 sn = vec3(0.0);
   float slo = 0.0, shi = 0.0;
+#ifdef SVO_NODE_LOD
+  // The record's box: child `slot` of node `parent` of level L, drawn as the compute ray caster
+  // draws it under node granularity (a real child blended from the parent by the parent's own
+  // w, a redundant box shrunk by its own scale nodeShrink(w)).
+  uvec2 r = bBoxes[inst];
+  key = r.x + 1u;
+  uint slot = r.x & 7u;
+  uint parent = r.x >> 3;
+  uint L = 0u;
+  while (L + 2u < uNode.z && parent >= bLevel[L].nodeCount) { parent -= bLevel[L].nodeCount; ++L; }
+  bool trans = (r.y >> 31) != 0u;
+  float w = uintBitsToFloat(r.y & 0x7FFFFFFFu);
+  h = uGridMin.w * exp2(float(uSize.w - (L + 1u)));
+  uvec3 pcell = coordAt(L, parent);
+  cell = vec3(pcell * 2u + uvec3(slot & 1u, (slot >> 1) & 1u, (slot >> 2) & 1u));
+  uint mask = maskAt(L, parent);
+  if (((mask >> slot) & 1u) != 0u) {
+    uint ci = childIndex(L, parent, slot, mask);
+    s = realChildSurfW(L, parent, ci, trans, w);
+    if (kSlab) cut = childPlanes(L, parent, pcell, ci, slot, trans, w, sn, slo, shi);
+  } else {
+    uint fi = uMode.y != 0u ? 14u : fadeIndexAt(L, parent, slot, mask);
+    redundantFractionsS(slot, fi, nodeShrink(w), lo, hi);
+    s = nodeSurf(L, parent);
+    if (kSlab) {
+      cut = nodePlanes(L, parent, pcell, sn, slo, shi);
+      if (!fitToSlab(L, parent, pcell, slot, lo, hi)) hi = lo;  // the slab misses the cell: an empty box
+      if (cut) thinSlab(sn, lo, hi, slo, shi);
+    }
+  }
+#else
   if (uMode.x != 0u) {
     uint L = drawn - 1u;
     uint parent = inst >> 3;
@@ -939,6 +1104,7 @@ void main() {
     s = nodeSurf(drawn, inst);
     if (kSlab) cut = nodePlanes(drawn, inst, c, sn, slo, shi);
   }
+#endif
 #ifdef SVO_SLAB
   vSlabN = sn;
   vSlabLoHi = vec2(slo, shi);
@@ -952,8 +1118,9 @@ void main() {
   vN0 = s.n0;
   vN1 = s.n1;
   vLerp = s.lerp ? 1u : 0u;
+  vW = s.w;
   vId = s.id;
-  vKey = inst + 1u;
+  vKey = key;
   // The rasterized cube is enlarged by a small fraction of a pixel so that every pixel centre
   // whose ray hits the exact box gets a fragment despite rounding; the fragment stage decides
   // coverage by the ray test.
@@ -1013,6 +1180,7 @@ flat in vec3 vColor;
 flat in vec3 vN0;
 flat in vec3 vN1;
 flat in uint vLerp;
+flat in float vW;
 flat in uint vId;
 flat in uint vKey;
 #ifdef SVO_SLAB
@@ -1079,7 +1247,7 @@ void main() {
     }
 #endif
   }
-  uvec3 rgb = shade(vColor, surfLight(vN0, vN1, vLerp != 0u, d));
+  uvec3 rgb = shade(vColor, surfLightW(vN0, vN1, vLerp != 0u, vW, d));
 #if defined(SVO_SCENE_IDS)
   gl_FragDepth = t * uTScale;
   oColor = vec4(vec3(rgb) * (1.0 / 255.0), 1.0);
