@@ -11,7 +11,9 @@
 //    box (redundant boxes shrunk toward their fade direction, read from the stored nibble and
 //    the direction table) and interpolates its attributes; the fragment shader intersects the
 //    pixel's ray with the exact box (a ray-box impostor: coverage and depth are the CPU's
-//    ray rule, not the rasterizer's edge rule) and writes depth through gl_FragDepth.
+//    ray rule, not the rasterizer's edge rule) and writes depth through gl_FragDepth. Under
+//    node granularity the boxes are a list that compute passes build per frame for the node
+//    cut, drawn by one indirect draw.
 //
 // Upload. An object's level sections (masks, ranks, colours, normals, fade nibbles, the
 // direction table) are copied to GPU buffers byte for byte on first use and kept until
@@ -156,9 +158,10 @@ class GlRenderer final : public Renderer {
   // Renders like CpuRenderer: same Frame contents and statistics, except
   // FrameStats::nodes_visited, which for the raster pipeline counts the boxes submitted
   // (instances) instead of cells a ray tested. render_ms includes the read-back.
-  // RenderOptions::node_lod (node granularity) is drawn by the compute pipeline, with the CPU
-  // renderer's rule; the raster pipeline refuses it with the reason (docs/GL.md "Node
-  // granularity"), as do draw() and measurePattern().
+  // RenderOptions::node_lod (node granularity) is drawn by both pipelines with the CPU
+  // renderer's rule: the compute pipeline per ray, the raster pipeline from the node cut's box
+  // list built on the GPU each frame (nodes_visited: the list's boxes; docs/GL.md "Node
+  // granularity"), in draw() and measurePattern() too.
   Error render(const SvoObject& object, const Camera& camera, const RenderOptions& options, Frame* frame) override;
 
   // Renders into the GPU targets like render() but reads no image back: the statistics are

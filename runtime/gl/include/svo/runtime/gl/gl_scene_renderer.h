@@ -109,11 +109,14 @@ class GlSceneRenderer {
   // included), two id passes and a blend pass writing back through the application's depth
   // state; makeGlSceneRenderer below does it on CPU buffers (scene.h renderSceneCrossFade).
   // options.lambdas per instance handle, else base.lambda,
-  // clamped to each object's finest level. Colour is written as the CPU's sRGB8 bytes (b/255
-  // into the attachment, GL_FRAMEBUFFER_SRGB off during the call, so an RGBA8 or SRGB8_ALPHA8
-  // attachment holds exactly the CPU's bytes), alpha 1. Each object is uploaded once on first
+  // clamped to each object's finest level; options.node_lods: an instance's own node-granular
+  // function, from the eye in its object's space, as the CPU scene renderer draws it (its box
+  // list built on the GPU before its draw; docs/GL.md "Node granularity"). Colour is written
+  // as the CPU's sRGB8 bytes (b/255 into the attachment, GL_FRAMEBUFFER_SRGB off during the
+  // call, so an RGBA8 or SRGB8_ALPHA8 attachment holds exactly the CPU's bytes), alpha 1. Each object is uploaded once on first
   // use and shared by all its instances. Stats: per instance culled, lambda, drawn level and
-  // nodes_visited (boxes submitted), bvh_nodes_visited (boxes the culling walk tested); with
+  // nodes_visited (boxes submitted; a node-granular instance's list read back after the draws),
+  // bvh_nodes_visited (boxes the culling walk tested); with
   // targets.measure also pixels_covered and voxels_drawn per instance and in total, and
   // total.rays the pixels of viewport ∩ scissor ∩ framebuffer (without it: the two counts are
   // 0 and rays is the view's width x height).
