@@ -721,7 +721,12 @@ struct Manifest {
   std::string metadata;
   bake::BakeOptions::Shape shape = bake::BakeOptions::Shape::Slab;
   std::vector<std::uint64_t> codes;
+  std::vector<std::uint64_t> triangles;  // per brick, the plan's count
   std::vector<std::string> files;  // resolved against dir
+  // The brick triangle files (docs/BAKE.md, "Brick triangle files"), resolved against dir; empty
+  // in a manifest written before they existed (its brick jobs import the input).
+  std::string sceneFile;
+  std::vector<std::string> triangleFiles;
 };
 
 // exit code (and the message printed) or -1.
@@ -781,11 +786,29 @@ int readManifest(const std::string& path, Manifest* m) {
       }
       const std::string file = b.at("file").get<std::string>();
       // Only a plain name beside the manifest: a manifest cannot direct writes elsewhere.
-      if (file.empty() || file.find('/') != std::string::npos || file == "." || file == "..") {
-        return bad("brick " + std::to_string(i) + ": 'file' must be a plain file name");
-      }
+      auto plain = [](const std::string& f) { return !f.empty() && f.find('/') == std::string::npos && f != "." && f != ".."; };
+      if (!plain(file)) return bad("brick " + std::to_string(i) + ": 'file' must be a plain file name");
       m->codes.push_back(code);
+      m->triangles.push_back(b.value("triangles", std::uint64_t{0}));
       m->files.push_back((m->dir / file).string());
+      // The triangle files come together: a scene file and one per brick, or none.
+      if (j.contains("scene_file") != b.contains("triangles_file")) {
+        return bad("brick " + std::to_string(i) + ": 'triangles_file' and 'scene_file' go together");
+      }
+      if (b.contains("triangles_file")) {
+        const std::string tf = b.at("triangles_file").get<std::string>();
+        if (!plain(tf) || !b.contains("triangles")) {
+          return bad("brick " + std::to_string(i) + ": 'triangles_file' must be a plain file name, with 'triangles'");
+        }
+        m->triangleFiles.push_back((m->dir / tf).string());
+      }
+    }
+    if (j.contains("scene_file")) {
+      const std::string sf = j.at("scene_file").get<std::string>();
+      if (sf.empty() || sf.find('/') != std::string::npos || sf == "." || sf == "..") {
+        return bad("'scene_file' must be a plain file name");
+      }
+      m->sceneFile = (m->dir / sf).string();
     }
   } catch (const std::exception& e) {
     return bad(e.what());
@@ -816,22 +839,58 @@ int planMode(const Args& args, CliProgress& progress, bake::BakeOptions options)
   if (format::Error e = format::checkCanCreate(args.plan)) return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), args.plan);
   std::uint64_t inputHash = 0, inputBytes = 0;
   if (bake::Error e = hashFile(args.input, &inputHash, &inputBytes)) return fail(e, args.input);
+  const json flags = outputFlags(args, options);
+  const std::string stem = std::filesystem::path(args.plan).stem().string();
+  std::string dir = std::filesystem::path(args.plan).parent_path().string();
+  if (dir.empty()) dir = ".";
+  // The triangle files (docs/BAKE.md, "Brick triangle files"): a PLY's faces are streamed from
+  // disk (PlyBrickPlanner), every other format is imported whole here.
+  std::string ext = args.format.empty() ? std::filesystem::path(args.input).extension().string() : "." + args.format;
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   bake::Scene scene;
-  bake::ImportOptions importOptions;
-  importOptions.format = args.format;
-  if (bake::Error e = bake::importScene(args.input, importOptions, &scene, &progress)) return fail(e, args.input);
   bake::BrickPlan plan;
-  if (args.brickLevel >= 0) {
-    if (bake::Error e = bake::planBricks(options, scene, static_cast<std::uint32_t>(args.brickLevel), &plan)) {
+  bake::BrickSceneInfo info;
+  std::string sceneFile;
+  std::vector<std::string> triangleFiles;
+  bool streamed = false;
+  if (ext == ".ply") {
+    bake::PlyBrickPlanner ply;
+    bake::Error e = ply.open(args.input, &progress);
+    if (e.code != bake::ErrorCode::Unsupported) {  // else: a layout the stream does not take, imported whole below
+      if (e) return fail(e, args.input);
+      if (bake::Error pe = ply.plan(options, static_cast<int>(args.brickLevel), &plan, &progress)) return fail(pe, args.input);
+      printBrickPlan(progress, plan, args.quiet);
+      info.key = planKey(inputHash, flags, plan.level);
+      if (bake::Error we = ply.write(plan, info, dir, stem, &sceneFile, &triangleFiles, &progress)) return fail(we, args.plan);
+      scene = ply.summary();
+      streamed = true;
+    }
+  }
+  if (!streamed) {
+    bake::ImportOptions importOptions;
+    importOptions.format = args.format;
+    if (bake::Error e = bake::importScene(args.input, importOptions, &scene, &progress)) return fail(e, args.input);
+    if (args.brickLevel >= 0) {
+      if (bake::Error e = bake::planBricks(options, scene, static_cast<std::uint32_t>(args.brickLevel), &plan)) {
+        return fail(e, args.input);
+      }
+    } else if (bake::Error e = bake::chooseBrickLevel(options, scene, options.max_memory, &plan)) {
       return fail(e, args.input);
     }
-  } else if (bake::Error e = bake::chooseBrickLevel(options, scene, options.max_memory, &plan)) {
-    return fail(e, args.input);
+    printBrickPlan(progress, plan, args.quiet);
+    info.key = planKey(inputHash, flags, plan.level);
+    progress.start("triangle files");
+    bake::Error we = bake::writeBrickTriangleFiles(scene, plan, info, dir, stem, &sceneFile, &triangleFiles);
+    progress.end();
+    if (we) return fail(we, args.plan);
   }
-  printBrickPlan(progress, plan, args.quiet);
-  const json flags = outputFlags(args, options);
-  const std::uint64_t key = planKey(inputHash, flags, plan.level);
-  const std::string stem = std::filesystem::path(args.plan).stem().string();
+  const std::uint64_t key = info.key;
+  // A failure from here on removes the triangle files: no manifest, no files of it.
+  auto removeTriangleFiles = [&] {
+    std::error_code rc;
+    std::filesystem::remove(std::filesystem::path(dir) / sceneFile, rc);
+    for (const std::string& f : triangleFiles) std::filesystem::remove(std::filesystem::path(dir) / f, rc);
+  };
   json bricks = json::array();
   for (std::size_t i = 0; i < plan.codes.size(); ++i) {
     char name[48];
@@ -840,7 +899,8 @@ int planMode(const Args& args, CliProgress& progress, bake::BakeOptions options)
                       {"code", plan.codes[i]},
                       {"triangles", plan.triangles[i]},
                       {"estimated_voxels", plan.estimated_voxels[i]},
-                      {"file", stem + name}});
+                      {"file", stem + name},
+                      {"triangles_file", triangleFiles[i]}});
   }
   std::error_code ec;
   const std::string absInput = std::filesystem::absolute(args.input, ec).lexically_normal().string();
@@ -859,6 +919,7 @@ int planMode(const Args& args, CliProgress& progress, bake::BakeOptions options)
             {"bounds_min", vec3(scene.bounds_min)},
             {"bounds_max", vec3(scene.bounds_max)},
             {"brick_level", plan.level},
+            {"scene_file", sceneFile},
             {"metadata", bakeMetadata(args, options, plan.bake, scene).dump()},
             {"estimates", {{"leaf_voxels", plan.bake.estimated_voxels},
                            {"in_core_peak_memory_bytes", plan.bake.estimated_peak_bytes},
@@ -867,9 +928,14 @@ int planMode(const Args& args, CliProgress& progress, bake::BakeOptions options)
             {"bricks", bricks}};
   const std::string text = m.dump(2) + "\n";
   if (format::Error e = format::writeFileAtomic(args.plan, text.data(), text.size())) {
+    removeTriangleFiles();
     return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), args.plan);
   }
-  if (!args.quiet) cli::info(args.plan + ": " + std::to_string(plan.codes.size()) + " bricks");
+  if (!args.quiet) {
+    cli::info(args.plan + ": " + std::to_string(plan.codes.size()) + " bricks, their triangles in " + sceneFile + " and " +
+              (triangleFiles.empty() ? std::string() : triangleFiles.front()) + " ..." +
+              (streamed ? " (faces streamed from the file)" : ""));
+  }
   return cli::kExitOk;
 }
 
@@ -889,35 +955,69 @@ int brickMode(const Args& args, CliProgress& progress) {
     return exitCodeFor(e.code);
   };
   if (format::Error e = format::checkCanCreate(m.files[k])) return fail(bake::Error::make(bake::ErrorCode::IoError, e.message), m.files[k]);
-  std::uint64_t inputHash = 0, inputBytes = 0;
-  if (bake::Error e = hashFile(m.input, &inputHash, &inputBytes)) return fail(e, m.input);
-  if (inputHash != m.inputHash) {
-    return fail(bake::Error::make(bake::ErrorCode::InvalidInput,
-                                  "the input changed since the plan (hash " + hex64(inputHash) + ", " + args.manifest +
-                                      " has " + hex64(m.inputHash) + "); plan again"),
-                m.input);
-  }
-  bake::Scene scene;
-  bake::ImportOptions importOptions;
-  importOptions.format = m.flags.value("format", "");
-  if (bake::Error e = bake::importScene(m.input, importOptions, &scene, &progress)) return fail(e, m.input);
   const bake::BakeOptions options = optionsFromManifest(m, args);
-  bake::BakeOptions po = options;
-  po.max_memory = 0;
-  bake::BakePlan plan;
-  if (bake::Error e = bake::planBake(po, scene, &plan)) return fail(e, m.input);
-  if (plan.grid.resolution != m.grid.resolution || plan.grid.voxel_size != m.grid.voxel_size ||
-      plan.grid.origin != m.grid.origin) {
-    return fail(bake::Error::make(bake::ErrorCode::InvalidInput,
-                                  "the input and flags do not give the grid of " + args.manifest),
-                m.input);
+  bake::Scene scene;
+  if (!m.sceneFile.empty()) {
+    // The brick's own triangles (docs/BAKE.md, "Brick triangle files"): the input is not opened.
+    const std::string& tf = m.triangleFiles[k];
+    std::vector<std::uint8_t> sceneBytes, triBytes;
+    for (const auto& [file, bytes] : {std::pair<const std::string*, std::vector<std::uint8_t>*>{&m.sceneFile, &sceneBytes},
+                                      {&tf, &triBytes}}) {
+      if (bake::Error e = readWholeFile(*file, bytes)) {
+        cli::error(*file + ": brick " + std::to_string(k) + "'s " + (file == &tf ? "triangle" : "scene") +
+                   " file is missing or unreadable (" + e.message + "); plan again with svo-bake " + m.input +
+                   " --plan " + args.manifest);
+        return cli::kExitIoError;
+      }
+    }
+    bake::BrickTriangleExpect expect;
+    expect.key = m.key;
+    expect.index = static_cast<std::uint32_t>(k);
+    expect.level = m.level;
+    expect.code = m.codes[k];
+    expect.triangles = m.triangles[k];
+    if (bake::Error e = bake::loadBrickScene(sceneBytes.data(), sceneBytes.size(), triBytes.data(), triBytes.size(),
+                                             expect, &scene)) {
+      const bool sceneSide = e.message.rfind("scene file: ", 0) == 0;
+      cli::error((sceneSide ? m.sceneFile : tf) + ": not a valid brick " + (sceneSide ? "scene" : "triangle") +
+                 " file of " + args.manifest + ": " + e.message.substr(e.message.find(": ") + 2) +
+                 "; plan again with svo-bake " + m.input + " --plan " + args.manifest);
+      return cli::kExitInvalidInput;
+    }
+    scene.bounds_min = m.boundsMin;
+    scene.bounds_max = m.boundsMax;
+  } else {
+    // A manifest without triangle files (written before they existed): import the whole input.
+    std::uint64_t inputHash = 0, inputBytes = 0;
+    if (bake::Error e = hashFile(m.input, &inputHash, &inputBytes)) return fail(e, m.input);
+    if (inputHash != m.inputHash) {
+      return fail(bake::Error::make(bake::ErrorCode::InvalidInput,
+                                    "the input changed since the plan (hash " + hex64(inputHash) + ", " + args.manifest +
+                                        " has " + hex64(m.inputHash) + "); plan again"),
+                  m.input);
+    }
+    bake::ImportOptions importOptions;
+    importOptions.format = m.flags.value("format", "");
+    if (bake::Error e = bake::importScene(m.input, importOptions, &scene, &progress)) return fail(e, m.input);
+    bake::BakeOptions po = options;
+    po.max_memory = 0;
+    bake::BakePlan plan;
+    if (bake::Error e = bake::planBake(po, scene, &plan)) return fail(e, m.input);
+    if (plan.grid.resolution != m.grid.resolution || plan.grid.voxel_size != m.grid.voxel_size ||
+        plan.grid.origin != m.grid.origin) {
+      return fail(bake::Error::make(bake::ErrorCode::InvalidInput,
+                                    "the input and flags do not give the grid of " + args.manifest),
+                  m.input);
+    }
   }
   if (!args.quiet) {
     cli::info("brick " + std::to_string(k) + "/" + std::to_string(m.codes.size()) + " (level " +
               std::to_string(m.level) + ", code " + std::to_string(m.codes[k]) + ")");
   }
   bake::BrickResult r;
-  if (bake::Error e = bake::bakeBrick(options, scene, m.grid, m.level, m.codes[k], &r, &progress)) return fail(e, m.input);
+  if (bake::Error e = bake::bakeBrick(options, scene, m.grid, m.level, m.codes[k], &r, &progress)) {
+    return fail(e, m.sceneFile.empty() ? m.input : m.triangleFiles[k]);
+  }
   std::vector<std::uint8_t> bytes;
   if (bake::Error e = bake::serializeBrick(r, m.key, static_cast<std::uint32_t>(k), &bytes)) return fail(e, m.files[k]);
   if (cli::interruptFlag().load()) return fail(bake::Error::make(bake::ErrorCode::Cancelled, "interrupted"), m.files[k]);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <string>
 #include <type_traits>
 
@@ -46,6 +47,13 @@ std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h) {
   return h;
 }
 
+std::uint64_t brickPairLimit(const BakeOptions& options) {
+  // The plan's own memory: at most a quarter of the memory limit (at least 2^24 pairs), at the 16
+  // bytes a pair took when the plan listed them.
+  return std::max<std::uint64_t>(std::uint64_t{1} << 24,
+                                 (options.max_memory > 0 ? options.max_memory : ~std::uint64_t{0} / 2) / 4 / 16);
+}
+
 Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t level, BrickPlan* out) {
   BakeOptions o = options;
   o.max_memory = 0;
@@ -62,21 +70,10 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
                            std::to_string(std::min(n, kMaxBrickLevel)) + "] for resolution " +
                            std::to_string(grid.resolution));
   }
-  plan.level = level;
-  const std::uint32_t shift = n - level;
-  const std::int64_t res = grid.resolution;
-  const double h = grid.voxel_size;
-  // The first pass: each non-degenerate triangle's reach (bounding box grown by one cell, which
-  // holds every cell the voxelizer's overlap range and OpenVDB distance band can touch) in
-  // bricks; one (brick, area) entry per brick it reaches.
-  struct Entry {
-    std::uint64_t code;
-    double area;
-  };
-  std::vector<Entry> entries;
-  // The plan's own memory: at most a quarter of the memory limit (at least 2^24 pairs).
-  const std::uint64_t maxEntries =
-      std::max<std::uint64_t>(std::uint64_t{1} << 24, (options.max_memory > 0 ? options.max_memory : ~std::uint64_t{0} / 2) / 4 / sizeof(Entry));
+  // The first pass (BrickPass): each non-degenerate triangle's reach in bricks.
+  BrickPass pass(plan.bake, level, brickPairLimit(options));
+  std::vector<std::uint64_t> codes;
+  bool degenerate = false;
   for (const MeshPart& part : scene.parts) {
     const std::size_t nv = part.positions.size();
     for (const auto& t : part.triangles) {
@@ -84,72 +81,106 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
         return Error::make(ErrorCode::InvalidInput,
                            (part.name.empty() ? std::string("a part") : part.name) + ": a triangle index is out of range");
       }
-      geom::Vec3d g[3];
-      for (int v = 0; v < 3; ++v)
-        for (int a = 0; a < 3; ++a) g[v][a] = (static_cast<double>(part.positions[t[v]][a]) - grid.origin[a]) / h;
-      const double ux = g[1][0] - g[0][0], uy = g[1][1] - g[0][1], uz = g[1][2] - g[0][2];
-      const double vx = g[2][0] - g[0][0], vy = g[2][1] - g[0][1], vz = g[2][2] - g[0][2];
-      const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
-      const double area2 = cx * cx + cy * cy + cz * cz;
-      if (!(area2 > 0)) continue;  // degenerate: turns nothing on
-      if (!std::isfinite(area2)) {
-        return Error::make(ErrorCode::InvalidInput,
-                           (part.name.empty() ? std::string("a part") : part.name) + ": a vertex is not finite");
+      if (Error e = pass.add(part.positions[t[0]], part.positions[t[1]], part.positions[t[2]], &codes, &degenerate)) {
+        if (e.code == ErrorCode::InvalidInput) e.message = (part.name.empty() ? std::string("a part") : part.name) + ": " + e.message;
+        return e;
       }
-      std::int64_t blo[3], bhi[3];
-      bool inside = true;
-      for (int a = 0; a < 3; ++a) {
-        const double mn = std::min(g[0][a], std::min(g[1][a], g[2][a])) - 1.0 - kOverlapEpsilon;
-        const double mx = std::max(g[0][a], std::max(g[1][a], g[2][a])) + 1.0 + kOverlapEpsilon;
-        const std::int64_t lo = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor(mn)));
-        const std::int64_t hi = std::min<std::int64_t>(res - 1, static_cast<std::int64_t>(std::floor(mx)));
-        if (lo > hi) inside = false;
-        blo[a] = lo >> shift;
-        bhi[a] = hi >> shift;
-      }
-      if (!inside) continue;
-      // A triangle's bounding box in bricks can hold far more bricks than it touches (a large
-      // diagonal triangle over fine bricks): refuse a plan whose list would not fit.
-      const double pairs = static_cast<double>(bhi[0] - blo[0] + 1) * static_cast<double>(bhi[1] - blo[1] + 1) *
-                           static_cast<double>(bhi[2] - blo[2] + 1);
-      if (static_cast<double>(entries.size()) + pairs > static_cast<double>(maxEntries)) {
-        return Error::make(ErrorCode::OverBudget,
-                           "brick level " + std::to_string(level) + " needs more than " + std::to_string(maxEntries) +
-                               " (triangle, brick) pairs in the plan; choose a coarser brick level");
-      }
-      const double area = 0.5 * std::sqrt(area2);  // grid units (cells^2)
-      for (std::int64_t z = blo[2]; z <= bhi[2]; ++z)
-        for (std::int64_t y = blo[1]; y <= bhi[1]; ++y)
-          for (std::int64_t x = blo[0]; x <= bhi[0]; ++x)
-            entries.push_back({geom::mortonEncode(static_cast<std::uint32_t>(x), static_cast<std::uint32_t>(y),
-                                                  static_cast<std::uint32_t>(z)),
-                               area});
     }
   }
-  std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return a.code < b.code; });
-  const double brickCells = std::pow(static_cast<double>(std::uint64_t{1} << shift), 3.0);
-  std::uint64_t largest = 0;
-  for (std::size_t i = 0; i < entries.size();) {
-    std::size_t j = i;
-    double area = 0;
-    for (; j < entries.size() && entries[j].code == entries[i].code; ++j) area += entries[j].area;
-    const double count = static_cast<double>(j - i);
-    // As estimateLeafVoxels, over the triangles reaching the brick (a triangle over several
-    // bricks counts in each: an over-estimate at the brick faces).
-    double est = std::min(std::max(1.5 * area, count), brickCells);
-    est = std::min(est, static_cast<double>(plan.bake.estimated_voxels));
-    plan.codes.push_back(entries[i].code);
-    plan.triangles.push_back(j - i);
-    plan.estimated_voxels.push_back(static_cast<std::uint64_t>(std::ceil(est)));
-    largest = std::max(largest, plan.estimated_voxels.back());
-    i = j;
-  }
-  const std::uint64_t scene_bytes = sceneShare(plan.bake);
-  plan.estimated_brick_peak_bytes = scene_bytes + kPeakBytesPerVoxel * largest + kPeakBytesFixed;
-  plan.estimated_merge_peak_bytes = kMergeBytesPerVoxel * plan.bake.estimated_voxels + kPeakBytesFixed;
-  plan.estimated_peak_bytes = plan.estimated_brick_peak_bytes + kMergeBytesPerVoxel * plan.bake.estimated_voxels;
+  pass.finish(&plan);
   *out = std::move(plan);
   return Error::ok();
+}
+
+BrickPass::BrickPass(const BakePlan& bake, std::uint32_t level, std::uint64_t max_pairs)
+    : bake_(bake), level_(level), shift_(levelOf(bake.grid.resolution) - level), max_pairs_(max_pairs) {}
+
+Error BrickPass::add(const std::array<float, 3>& pa, const std::array<float, 3>& pb, const std::array<float, 3>& pc,
+                     std::vector<std::uint64_t>* codes, bool* degenerate) {
+  codes->clear();
+  *degenerate = false;
+  const GridSpec& grid = bake_.grid;
+  const std::int64_t res = grid.resolution;
+  const double h = grid.voxel_size;
+  const std::array<float, 3>* p[3] = {&pa, &pb, &pc};
+  geom::Vec3d g[3];
+  for (int v = 0; v < 3; ++v)
+    for (int a = 0; a < 3; ++a) g[v][a] = (static_cast<double>((*p[v])[a]) - grid.origin[a]) / h;
+  const double ux = g[1][0] - g[0][0], uy = g[1][1] - g[0][1], uz = g[1][2] - g[0][2];
+  const double vx = g[2][0] - g[0][0], vy = g[2][1] - g[0][1], vz = g[2][2] - g[0][2];
+  const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+  const double area2 = cx * cx + cy * cy + cz * cz;
+  if (!(area2 > 0)) {  // degenerate: turns nothing on (the voxelizer's test, bit for bit)
+    *degenerate = true;
+    ++degenerate_;
+    return Error::ok();
+  }
+  if (!std::isfinite(area2)) return Error::make(ErrorCode::InvalidInput, "a vertex is not finite");
+  ++kept_;
+  // The reach: the bounding box grown by one cell, which holds every cell the voxelizer's overlap
+  // range and OpenVDB distance band can touch.
+  std::int64_t blo[3], bhi[3];
+  for (int a = 0; a < 3; ++a) {
+    const double mn = std::min(g[0][a], std::min(g[1][a], g[2][a])) - 1.0 - kOverlapEpsilon;
+    const double mx = std::max(g[0][a], std::max(g[1][a], g[2][a])) + 1.0 + kOverlapEpsilon;
+    const std::int64_t lo = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor(mn)));
+    const std::int64_t hi = std::min<std::int64_t>(res - 1, static_cast<std::int64_t>(std::floor(mx)));
+    if (lo > hi) return Error::ok();
+    blo[a] = lo >> shift_;
+    bhi[a] = hi >> shift_;
+  }
+  // A triangle's bounding box in bricks can hold far more bricks than it touches (a large
+  // diagonal triangle over fine bricks): refuse a plan whose list would not fit.
+  const double pairs = static_cast<double>(bhi[0] - blo[0] + 1) * static_cast<double>(bhi[1] - blo[1] + 1) *
+                       static_cast<double>(bhi[2] - blo[2] + 1);
+  if (static_cast<double>(pairs_) + pairs > static_cast<double>(max_pairs_)) {
+    return Error::make(ErrorCode::OverBudget,
+                       "brick level " + std::to_string(level_) + " needs more than " + std::to_string(max_pairs_) +
+                           " (triangle, brick) pairs in the plan; choose a coarser brick level");
+  }
+  pairs_ += static_cast<std::uint64_t>(pairs);
+  const double area = 0.5 * std::sqrt(area2);  // grid units (cells^2)
+  for (std::int64_t z = blo[2]; z <= bhi[2]; ++z)
+    for (std::int64_t y = blo[1]; y <= bhi[1]; ++y)
+      for (std::int64_t x = blo[0]; x <= bhi[0]; ++x)
+        codes->push_back(geom::mortonEncode(static_cast<std::uint32_t>(x), static_cast<std::uint32_t>(y),
+                                            static_cast<std::uint32_t>(z)));
+  std::sort(codes->begin(), codes->end());
+  for (const std::uint64_t c : *codes) {
+    Acc& acc = bricks_[c];
+    ++acc.triangles;
+    acc.area += area;
+  }
+  return Error::ok();
+}
+
+void BrickPass::finish(BrickPlan* out) const {
+  BrickPlan plan;
+  plan.bake = bake_;
+  plan.level = level_;
+  std::vector<std::uint64_t> codes;
+  codes.reserve(bricks_.size());
+  for (const auto& b : bricks_) codes.push_back(b.first);
+  std::sort(codes.begin(), codes.end());
+  const double brickCells = std::pow(static_cast<double>(std::uint64_t{1} << shift_), 3.0);
+  std::uint64_t largest = 0;
+  for (const std::uint64_t c : codes) {
+    const Acc& acc = bricks_.at(c);
+    const double count = static_cast<double>(acc.triangles);
+    // As estimateLeafVoxels, over the triangles reaching the brick (a triangle over several
+    // bricks counts in each: an over-estimate at the brick faces).
+    double est = std::min(std::max(1.5 * acc.area, count), brickCells);
+    est = std::min(est, static_cast<double>(bake_.estimated_voxels));
+    plan.codes.push_back(c);
+    plan.triangles.push_back(acc.triangles);
+    plan.estimated_voxels.push_back(static_cast<std::uint64_t>(std::ceil(est)));
+    largest = std::max(largest, plan.estimated_voxels.back());
+  }
+  const std::uint64_t scene_bytes = sceneShare(bake_);
+  plan.estimated_brick_peak_bytes = scene_bytes + kPeakBytesPerVoxel * largest + kPeakBytesFixed;
+  plan.estimated_merge_peak_bytes = kMergeBytesPerVoxel * bake_.estimated_voxels + kPeakBytesFixed;
+  plan.estimated_peak_bytes = plan.estimated_brick_peak_bytes + kMergeBytesPerVoxel * bake_.estimated_voxels;
+  *out = std::move(plan);
 }
 
 Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint64_t max_memory, BrickPlan* out) {
@@ -157,6 +188,13 @@ Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint
   o.max_memory = 0;
   BakePlan whole;
   if (Error e = planBake(o, scene, &whole)) return e;
+  return chooseBrickLevelWith(
+      whole, max_memory, [&](std::uint32_t level, BrickPlan* plan) { return planBricks(options, scene, level, plan); },
+      out);
+}
+
+Error chooseBrickLevelWith(const BakePlan& whole, std::uint64_t max_memory,
+                           const std::function<Error(std::uint32_t, BrickPlan*)>& plan_level, BrickPlan* out) {
   // Whatever the level, the scene and the merged output stay: when they alone exceed the limit,
   // refuse at once instead of planning every level.
   const std::uint64_t base = sceneShare(whole) + kPeakBytesFixed + kMergeBytesPerVoxel * whole.estimated_voxels;
@@ -175,7 +213,7 @@ Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint
   BrickPlan plan;
   for (std::uint32_t level = 1; level <= top; ++level) {
     BrickPlan next;
-    if (Error e = planBricks(options, scene, level, &next)) {
+    if (Error e = plan_level(level, &next)) {
       if (e.code == ErrorCode::OverBudget && level > 1) return refuse(plan.estimated_peak_bytes, level - 1);
       return e;
     }

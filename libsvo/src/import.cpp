@@ -74,11 +74,9 @@ Error checkMeshFileKind(const std::string& path, const std::string& ext, const s
   return Error::ok();
 }
 
-namespace {
 std::array<float, 4> toLinear(const std::array<float, 4>& c) {
   return {srgbToLinear(c[0]), srgbToLinear(c[1]), srgbToLinear(c[2]), c[3]};
 }
-}  // namespace
 
 Error polygonMeshToScene(const std::string& path, const std::string& ext, const PolygonMesh& mesh, Scene* scene,
                          ImportProgress* progress) {
@@ -205,6 +203,11 @@ bool degenerate(const std::array<float, 3>& a, const std::array<float, 3>& b,
 }
 
 }  // namespace
+
+bool degenerateTriangle(const std::array<float, 3>& a, const std::array<float, 3>& b, const std::array<float, 3>& c) {
+  return degenerate(a, b, c);
+}
+bool importCoordinateOk(float v) { return coordinateOk(v); }
 
 Error finalizeScene(const std::string& path, Scene* scene, ImportProgress* progress, bool allow_empty) {
   std::uint64_t total = 0;

@@ -4,6 +4,8 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -62,6 +64,38 @@ struct PolygonMesh {
   std::uint64_t rejected_faces = 0;   // bad vertex index or fewer than 3 vertices
   std::int64_t first_nonfinite = -1;  // index of the first vertex with a NaN or infinite coordinate
 };
+
+// A PLY face handed to PlyFaceStream's sink: its vertex indices (at least 3, each in range), its
+// colour as stored (sRGB in [0,1]) and whether the face element has colour properties.
+using PlyFaceSink =
+    std::function<Error(const std::uint32_t* face, std::size_t n, const std::array<float, 4>& colour, bool has_colour)>;
+
+// A PLY file read the streaming way (PlyBrickPlanner, svo/bake/brick.h): open() maps the file,
+// reads the header and the vertices (points; vnormal when the file has nx, ny and nz; vcolor as
+// stored when the vertex element has colours; no has_* flags, no faces), and faces() streams
+// the face element through a sink, as often as called, releasing the mapped pages it has read.
+class PlyFaceStream {
+ public:
+  PlyFaceStream();
+  ~PlyFaceStream();
+  Error open(const std::string& path, ImportProgress* progress);
+  const PolygonMesh& vertices() const;
+  bool faceColours() const;  // the face element has colour properties
+  // Every face in file order; *rejected counts those with fewer than 3 vertices or an index out
+  // of range (skipped, as importPly does).
+  Error faces(const PlyFaceSink& sink, std::uint64_t* rejected, ImportProgress* progress);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// sRGB colour as stored -> linear (alpha kept), as the importers convert vertex colours.
+std::array<float, 4> toLinear(const std::array<float, 4>& c);
+// finalizeScene's degenerate-triangle rule (|cross| <= 2^-23 longest edge^2).
+bool degenerateTriangle(const std::array<float, 3>& a, const std::array<float, 3>& b, const std::array<float, 3>& c);
+// finalizeScene's coordinate check (finite, within kImportMaxCoordinate).
+bool importCoordinateOk(float v);
 
 // One MeshPart from a PolygonMesh: polygons fan triangulated in face order, colours converted to
 // linear, face colours by giving each triangle its own vertices. InvalidInput for a non-finite

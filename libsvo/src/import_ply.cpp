@@ -10,11 +10,17 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <sstream>
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "import_internal.h"
 #include "svo/bake/import.h"
@@ -210,8 +216,9 @@ Error parseHeader(const std::string& path, const std::vector<std::uint8_t>& head
 // Reads values from the data section; every read is bounds-checked and a failed one returns false.
 class Cursor {
  public:
-  Cursor(const std::vector<std::uint8_t>& bytes, std::size_t pos, bool ascii, bool msb)
-      : data_(bytes.data()), size_(bytes.size()), pos_(pos), ascii_(ascii), msb_(msb) {}
+  Cursor(const std::uint8_t* data, std::size_t size, std::size_t pos, bool ascii, bool msb)
+      : data_(data), size_(size), pos_(pos), ascii_(ascii), msb_(msb) {}
+  std::size_t pos() const { return pos_; }
 
   bool nonfinite() const { return nonfinite_; }
   double fraction() const { return size_ == 0 ? 1.0 : static_cast<double>(pos_) / static_cast<double>(size_); }
@@ -321,9 +328,21 @@ float colourChannel(Type t, double v) {
 
 class PlyReader {
  public:
-  PlyReader(const std::string& path, const Header& h, const std::vector<std::uint8_t>& bytes, PolygonMesh* mesh,
-            ImportProgress* progress)
-      : path_(path), h_(h), in_(bytes, h.data_start, h.ascii, h.msb), mesh_(mesh), progress_(progress) {}
+  PlyReader(const std::string& path, const Header& h, const std::uint8_t* data, std::size_t size, PolygonMesh* mesh,
+            ImportProgress* progress, std::size_t start = 0)
+      : path_(path), h_(h), in_(data, size, start ? start : h.data_start, h.ascii, h.msb), mesh_(mesh),
+        progress_(progress) {}
+
+  // Streaming (PlyFaceStream): vertices without the per-vertex flags and absent attributes,
+  // faces handed to `sink` instead of stored, and the reading stops at the face element, whose
+  // start is kept in face_start_. `release` is called every 64 Ki items with the bytes consumed.
+  bool lean_ = false;
+  const PlyFaceSink* sink_ = nullptr;
+  std::function<void(std::size_t)> release_;
+  std::size_t face_start_ = 0;
+  const Element* face_element_ = nullptr;
+  std::uint64_t vertices_ = 0;
+  bool normals_ = false;
 
   Error read() {
     const Element* vertex = nullptr;
@@ -352,6 +371,15 @@ class PlyReader {
         if (Error err = readVertices(e)) return err;
         have_vertices = true;
       } else if (e.name == "face") {
+        if (lean_) {  // PlyFaceStream: the faces are streamed later, from here
+          if (!have_vertices) {
+            return Error::make(ErrorCode::Unsupported,
+                               path_ + ": PLY face element before the vertex element (not streamed)");
+          }
+          face_start_ = in_.pos();
+          face_element_ = &e;
+          return Error::ok();
+        }
         if (Error err = readFaces(e)) return err;
         have_faces = true;
       } else if (Error err = skipElement(e)) {
@@ -362,7 +390,15 @@ class PlyReader {
     return Error::ok();
   }
 
+  Error readFaces(const Element& e);
+
  private:
+  const std::string& path_;
+  const Header& h_;
+  Cursor in_;
+  PolygonMesh* mesh_;
+  ImportProgress* progress_;
+
   Error bad(const std::string& why) const { return Error::make(ErrorCode::InvalidInput, path_ + ": PLY " + why); }
   Error missing(const Element& e, std::uint64_t i, const Property& p) const {
     if (in_.nonfinite()) {
@@ -376,7 +412,9 @@ class PlyReader {
   }
   // Every 64 Ki items: progress over [0, 0.5] of the import by bytes read, and cancellation.
   bool tick(std::uint64_t i) {
-    return (i & 0xFFFF) != 0xFFFF || progress_->poll(0.5 * in_.fraction());
+    if ((i & 0xFFFF) != 0xFFFF) return true;
+    if (release_) release_(in_.pos());
+    return progress_->poll(0.5 * in_.fraction());
   }
   // A list property that is not used: its count (bounded by the bytes left) and its items.
   bool skipList(const Property& p) {
@@ -442,6 +480,11 @@ class PlyReader {
         m.first_nonfinite = static_cast<std::int64_t>(m.points.size());
       // Coordinates beyond a float are caught by finalizeScene's range check (kImportMaxCoordinate).
       m.points.push_back({static_cast<float>(pos[0]), static_cast<float>(pos[1]), static_cast<float>(pos[2])});
+      if (lean_) {
+        if (normals_) m.vnormal.push_back(n);
+        if (any_colour) m.vcolor.push_back(c);
+        continue;
+      }
       m.vnormal.push_back(n);
       m.has_vnormal.push_back(normals_ ? 1 : 0);
       m.vcolor.push_back(c);
@@ -450,7 +493,9 @@ class PlyReader {
     return Error::ok();
   }
 
-  Error readFaces(const Element& e) {
+};
+
+Error PlyReader::readFaces(const Element& e) {
     PolygonMesh& m = *mesh_;
     const Property* list = nullptr;
     bool any_colour = false;
@@ -494,6 +539,10 @@ class PlyReader {
         ++m.rejected_faces;
         continue;
       }
+      if (sink_) {
+        if (Error err = (*sink_)(face.data(), face.size(), c, any_colour)) return err;
+        continue;
+      }
       if (m.face_vertices.size() + face.size() > 3 * kImportMaxTriangles) {
         return Error::make(ErrorCode::OverBudget, path_ + ": more than " + std::to_string(kImportMaxTriangles) +
                                                       " triangles (import limit)");
@@ -504,16 +553,7 @@ class PlyReader {
       m.has_fcolor.push_back(any_colour ? 1 : 0);
     }
     return Error::ok();
-  }
-
-  const std::string& path_;
-  const Header& h_;
-  Cursor in_;
-  PolygonMesh* mesh_;
-  ImportProgress* progress_;
-  std::uint64_t vertices_ = 0;
-  bool normals_ = false;
-};
+}
 
 }  // namespace
 
@@ -532,8 +572,94 @@ Error importPly(const std::string& path, Scene* scene, ImportProgress* progress)
   if (Error e = readWholeFile(path, &bytes)) return e;
   if (bytes.size() < header.data_start) return Error::make(ErrorCode::IoError, path + ": the file shrank while being read");
   PolygonMesh mesh;
-  if (Error e = PlyReader(path, header, bytes, &mesh, progress).read()) return e;
+  if (Error e = PlyReader(path, header, bytes.data(), bytes.size(), &mesh, progress).read()) return e;
   return polygonMeshToScene(path, ".ply", mesh, scene, progress);
+}
+
+
+// ---- PlyFaceStream --------------------------------------------------------------------------------
+struct PlyFaceStream::Impl {
+  std::string path;
+  Header header;
+  const std::uint8_t* data = nullptr;
+  std::size_t size = 0;
+  std::size_t released = 0;  // pages before this offset were given back
+  PolygonMesh mesh;
+  std::size_t face_start = 0;
+  const Element* face = nullptr;
+  bool face_colours = false;
+  ~Impl() {
+    if (data) munmap(const_cast<std::uint8_t*>(data), size);
+  }
+  // Gives the mapped pages before `pos` back to the kernel (they are file pages: a later pass
+  // reads them again), so the resident size stays that of the vertices, not of the file.
+  void release(std::size_t pos) {
+    const std::size_t page = static_cast<std::size_t>(sysconf(_SC_PAGESIZE));
+    const std::size_t upto = pos / page * page;
+    if (upto > released) {
+      madvise(const_cast<std::uint8_t*>(data) + released, upto - released, MADV_DONTNEED);
+      released = upto;
+    }
+  }
+};
+
+PlyFaceStream::PlyFaceStream() : impl_(std::make_unique<Impl>()) {}
+PlyFaceStream::~PlyFaceStream() = default;
+const PolygonMesh& PlyFaceStream::vertices() const { return impl_->mesh; }
+bool PlyFaceStream::faceColours() const { return impl_->face_colours; }
+
+Error PlyFaceStream::open(const std::string& path, ImportProgress* progress) {
+  Impl& m = *impl_;
+  m.path = path;
+  std::vector<std::uint8_t> head;
+  std::uint64_t file_size = 0;
+  if (Error e = readFileHead(path, 1u << 16, &head, &file_size)) return e;
+  if (Error e = checkMeshFileKind(path, ".ply", head, file_size)) return e;
+  if (head.size() < 3 || std::memcmp(head.data(), "ply", 3) != 0) {
+    return Error::make(ErrorCode::InvalidInput, path + ": not a PLY file (missing 'ply' magic)");
+  }
+  if (Error e = parseHeader(path, head, file_size, &m.header)) return e;
+  const int fd = ::open(path.c_str(), O_RDONLY);
+  if (fd < 0) return Error::make(ErrorCode::IoError, path + ": cannot open for reading: " + std::strerror(errno));
+  struct stat st {};
+  if (fstat(fd, &st) != 0 || static_cast<std::uint64_t>(st.st_size) != file_size) {
+    ::close(fd);
+    return Error::make(ErrorCode::IoError, path + ": the file changed while being read");
+  }
+  void* p = mmap(nullptr, static_cast<std::size_t>(file_size), PROT_READ, MAP_PRIVATE, fd, 0);
+  ::close(fd);
+  if (p == MAP_FAILED) return Error::make(ErrorCode::IoError, path + ": cannot map: " + std::strerror(errno));
+  m.data = static_cast<const std::uint8_t*>(p);
+  m.size = static_cast<std::size_t>(file_size);
+  madvise(p, m.size, MADV_SEQUENTIAL);
+  PlyReader reader(path, m.header, m.data, m.size, &m.mesh, progress);
+  reader.lean_ = true;
+  reader.release_ = [&m](std::size_t pos) { m.release(pos); };
+  if (Error e = reader.read()) return e;
+  m.face_start = reader.face_start_;
+  m.face = reader.face_element_;
+  if (m.face) {
+    for (const Property& q : m.face->props) m.face_colours = m.face_colours || isColour(q.role);
+  }
+  m.release(reader.face_start_);
+  return Error::ok();
+}
+
+Error PlyFaceStream::faces(const PlyFaceSink& sink, std::uint64_t* rejected, ImportProgress* progress) {
+  Impl& m = *impl_;
+  *rejected = 0;
+  if (!m.face) return Error::ok();
+  PolygonMesh counts;  // rejected faces only
+  PlyReader reader(m.path, m.header, m.data, m.size, &counts, progress, m.face_start);
+  reader.lean_ = true;
+  reader.sink_ = &sink;
+  reader.vertices_ = m.mesh.points.size();
+  m.released = m.face_start / static_cast<std::size_t>(sysconf(_SC_PAGESIZE)) * static_cast<std::size_t>(sysconf(_SC_PAGESIZE));
+  reader.release_ = [&m](std::size_t pos) { m.release(pos); };
+  Error e = reader.readFaces(*m.face);
+  m.release(m.size);
+  *rejected = counts.rejected_faces;
+  return e;
 }
 
 }  // namespace svo::bake::detail

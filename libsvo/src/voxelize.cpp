@@ -504,7 +504,9 @@ struct BrickScratch {
 // Only the cells of the region [rlo, rhi] (inclusive, cells) are produced: every range is clipped
 // to it, so a cell of the region sees exactly the primitives it sees in a whole-grid run (the
 // bricked bake, svo/bake/brick.h, relies on this for identical bytes).
-Error directHits(const Soup& soup, std::int32_t res, double halfCell, const std::int64_t rlo[3],
+// `polygons` is the whole scene's triangle count (OpenVDB's small-mesh rule depends on it), more
+// than the soup's when the scene is one brick's share (Scene::whole_scene_triangles).
+Error directHits(const Soup& soup, std::size_t polygons, std::int32_t res, double halfCell, const std::int64_t rlo[3],
                  const std::int64_t rhi[3], Progress* progress, std::vector<Hit>& hits,
                  VoxelizeStats* stats) {
   const std::size_t nTris = soup.tris.size();
@@ -525,14 +527,14 @@ Error directHits(const Soup& soup, std::int32_t res, double halfCell, const std:
   // Large triangles of small meshes: OpenVDB's pieces, ids nTris.. in the bins.
   std::vector<std::uint8_t> subdivided;
   std::vector<DistPrim> pieces;
-  if (nTris < kVdbPolygonLimit) {
+  if (polygons < kVdbPolygonLimit) {
     subdivided.assign(nTris, 0);
     for (std::size_t t = 0; t < nTris; ++t) {
       const DistPrim p = vdbPrim(t);
       const int count = vdbSubdivisionCount(p);
       if (count > 0) {
         subdivided[t] = 1;
-        subdividePrim(p, count, nTris, &pieces);
+        subdividePrim(p, count, polygons, &pieces);
       }
     }
   }
@@ -1070,6 +1072,14 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
 
   Soup soup;
   if (Error e = buildSoup(scene, grid, &soup, &stats.degenerate_triangles)) return e;
+  // One brick's share of a scene (svo/bake/brick.h): count the whole scene's skipped triangles,
+  // as a run over the whole scene does.
+  stats.degenerate_triangles += scene.whole_scene_degenerate;
+  if (options.mesh_to_volume && scene.whole_scene_triangles > 0) {
+    return Error::make(ErrorCode::Unsupported,
+                       "the meshToVolume method (SVO_BAKE_MESH_TO_VOLUME) needs the whole scene, not one brick's "
+                       "triangles (OpenVDB's rasterization depends on the whole mesh)");
+  }
   const auto res = static_cast<std::int32_t>(std::min<std::uint32_t>(grid.resolution, 1u << 30));
   const double halfCell = 0.5 + kOverlapEpsilon;
 
@@ -1100,7 +1110,8 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
     }
   } else {
     try {
-      if (Error e = directHits(soup, res, halfCell, rlo, rhi, progress, hits, &stats)) return e;
+      const std::size_t polygons = std::max<std::size_t>(soup.tris.size(), scene.whole_scene_triangles);
+      if (Error e = directHits(soup, polygons, res, halfCell, rlo, rhi, progress, hits, &stats)) return e;
     } catch (const std::bad_alloc&) {
       return Error::make(ErrorCode::OverBudget, "out of memory finding the surface cells");
     }

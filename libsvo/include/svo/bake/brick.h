@@ -21,7 +21,10 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <string>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "svo/bake/bake.h"
@@ -59,6 +62,10 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
 // OverBudget (the finest level's estimate in the message) when none does, at once when the
 // scene and the merged output alone exceed it.
 Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint64_t max_memory, BrickPlan* plan);
+// chooseBrickLevel's rule on the whole bake's plan `whole`, planning each level with `plan_level`
+// (planBricks on a scene in memory, or a streamed pass).
+Error chooseBrickLevelWith(const BakePlan& whole, std::uint64_t max_memory,
+                           const std::function<Error(std::uint32_t, BrickPlan*)>& plan_level, BrickPlan* plan);
 
 // One brick's part of the tree.
 struct BrickResult {
@@ -136,5 +143,149 @@ Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, s
 
 // FNV-1a 64 of bytes, continuing from `h` (for the plan key).
 std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h = 0xcbf29ce484222325ull);
+
+// ---- The plan's triangle pass and brick triangle files (svo-bake --plan / --brick) -------------
+// planBricks' first pass, one triangle at a time, so that a plan can stream its triangles from disk
+// (planBricksPly below) instead of holding the scene. Per brick it keeps the triangle count and the
+// area sum (in triangle order), not one entry per (triangle, brick) pair, so its memory grows with
+// the bricks reached, not with the triangles.
+class BrickPass {
+ public:
+  // `bake` is the whole bake's plan (planBake or its streamed equivalent); `level` as planBricks;
+  // `max_pairs`: OverBudget once more (triangle, brick) pairs than that are reached.
+  BrickPass(const BakePlan& bake, std::uint32_t level, std::uint64_t max_pairs);
+  // One triangle of the scene, in scene order (world positions). *codes gets the level-`level`
+  // codes of the bricks its reach meets, ascending; empty when the triangle is degenerate on the
+  // grid (zero area in grid space: the voxelizer skips it too, *degenerate = true) or outside.
+  // InvalidInput for a non-finite vertex, OverBudget past max_pairs.
+  Error add(const std::array<float, 3>& a, const std::array<float, 3>& b, const std::array<float, 3>& c,
+            std::vector<std::uint64_t>* codes, bool* degenerate);
+  // The plan: codes, triangles, estimated voxels and the memory estimates, as planBricks.
+  void finish(BrickPlan* plan) const;
+  std::uint64_t kept() const { return kept_; }            // triangles the voxelizer keeps
+  std::uint64_t degenerate() const { return degenerate_; }  // triangles it skips
+
+ private:
+  struct Acc {
+    std::uint64_t triangles = 0;
+    double area = 0;
+  };
+  BakePlan bake_;
+  std::uint32_t level_ = 0, shift_ = 0;
+  std::uint64_t max_pairs_ = 0, pairs_ = 0, kept_ = 0, degenerate_ = 0;
+  std::unordered_map<std::uint64_t, Acc> bricks_;
+};
+
+// The (triangle, brick) pair limit planBricks applies for `options` (a quarter of max_memory).
+std::uint64_t brickPairLimit(const BakeOptions& options);
+
+// Brick triangle files. `--plan` writes, beside the manifest, one shared scene file (the parts'
+// names, materials and attribute layout, the textures, and the whole scene's counts the voxelizer
+// depends on) and per brick one triangle file: every triangle whose reach meets the brick (the
+// set BrickPass counts), in scene order, with its scene-wide index, its part and its three
+// vertices' positions and attributes (normals, linear colours, uvs: those its part has). A brick
+// job then builds its Scene from these two files alone (loadBrickScene) and bakes the same bytes
+// as from the whole scene. Layouts: docs/BAKE.md, "Brick triangle files".
+struct BrickSceneInfo {
+  std::uint64_t key = 0;               // the plan key
+  std::uint64_t whole_triangles = 0;   // BrickPass::kept() of the whole scene
+  std::uint64_t whole_degenerate = 0;  // BrickPass::degenerate() of the whole scene
+};
+// The scene file's bytes: `scene`'s parts (names, materials, which attributes), materials and
+// textures, no triangles.
+void serializeBrickSceneFile(const Scene& scene, const BrickSceneInfo& info, std::vector<std::uint8_t>* out);
+
+// Writes the brick triangle files of one plan incrementally: add() buffers records in memory
+// (at most `buffer_bytes` in all) and appends them to per-brick temporaries when the buffer is
+// full, so memory does not grow with the triangle count; finish() completes each file and renames
+// it to `<dir>/<stem>.tris-KKKKK.svot` (K = the brick's index in the plan). On failure or
+// destruction before finish() the temporaries are removed. The bytes do not depend on the buffer
+// size.
+class BrickTriangleWriter {
+ public:
+  BrickTriangleWriter(std::string dir, std::string stem, const BrickSceneInfo& info, std::uint32_t level,
+                      std::size_t buffer_bytes = std::size_t{64} << 20);
+  ~BrickTriangleWriter();
+  BrickTriangleWriter(const BrickTriangleWriter&) = delete;
+  BrickTriangleWriter& operator=(const BrickTriangleWriter&) = delete;
+  // The scene file's checksum, recorded in every triangle file (set before the first add()).
+  void setSceneChecksum(std::uint64_t checksum) { scene_checksum_ = checksum; }
+  // Triangle `index` (scene-wide, ascending over calls) of part `part` for the bricks `codes`:
+  // positions, and normals/colours/uvs where non-null (3 each). IoError naming the file.
+  Error add(const std::vector<std::uint64_t>& codes, std::uint64_t index, std::uint32_t part,
+            const std::array<float, 3>* positions, const std::array<float, 3>* normals,
+            const std::array<float, 4>* colors, const std::array<float, 2>* uvs);
+  // `plan` must list exactly the bricks add() reached. *names: the file names (no directory).
+  Error finish(const BrickPlan& plan, std::vector<std::string>* names);
+
+ private:
+  struct Open {
+    std::uint64_t hash = 0, count = 0, bytes = 0;
+  };
+  Error flush();
+  std::string tempName(std::uint64_t code) const;
+  std::string dir_, stem_;
+  BrickSceneInfo info_;
+  std::uint32_t level_;
+  std::size_t buffer_bytes_;
+  std::uint64_t scene_checksum_ = 0;
+  std::vector<std::uint8_t> buf_;                               // records
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> spans_;  // (code, record offset in buf_)
+  std::unordered_map<std::uint64_t, Open> files_;
+  bool done_ = false;
+};
+
+// planBricks + the triangle files for a scene in memory (every format): the files of `plan`
+// (which planBricks/chooseBrickLevel made from `scene`) and the scene file
+// `<dir>/<stem>.scene.svot`. *scene_file and *names: the names written.
+Error writeBrickTriangleFiles(const Scene& scene, const BrickPlan& plan, const BrickSceneInfo& info,
+                              const std::string& dir, const std::string& stem, std::string* scene_file,
+                              std::vector<std::string>* names);
+
+// What a brick job checks its triangle file against (the manifest's values).
+struct BrickTriangleExpect {
+  std::uint64_t key = 0;
+  std::uint32_t index = 0;
+  std::uint32_t level = 0;
+  std::uint64_t code = 0;
+  std::uint64_t triangles = 0;  // the manifest's count for the brick
+};
+// The Scene of one brick: the scene file's materials, textures and parts (only those with a
+// triangle in the brick, in order, each holding its triangles' vertices unshared) and the
+// triangles of the brick file, with whole_scene_triangles/whole_scene_degenerate set. Validates
+// before use: magics, versions, checksums, every count against the bytes left, indices ascending,
+// parts, materials and textures in range, finite values, the key, index, level, code and count
+// against `expect`, the scene file's checksum. InvalidInput with the reason (no file name: the
+// caller names the file), prefixed "scene file: " or "triangle file: ".
+Error loadBrickScene(const std::uint8_t* scene_file, std::size_t scene_size, const std::uint8_t* tri_file,
+                     std::size_t tri_size, const BrickTriangleExpect& expect, Scene* out);
+
+// The streaming plan of a PLY file (binary or ASCII, what scripts/make-terrain writes): open()
+// reads the header and the vertices into memory (positions, and normals and colours where the
+// file has them) and streams the faces once from the mapped file (counts, area, bounds); plan()
+// and write() stream them again per call, never holding them (the mapping's pages are released
+// as they are read). The scene it describes is exactly the one importScene gives in everything
+// the plan and the bricks depend on (the same triangles in the same order, bounds, colours,
+// normals, degenerate triangles dropped; svo/bake/import.h's rules and messages).
+class PlyBrickPlanner {
+ public:
+  PlyBrickPlanner();
+  ~PlyBrickPlanner();
+  PlyBrickPlanner(const PlyBrickPlanner&) = delete;
+  PlyBrickPlanner& operator=(const PlyBrickPlanner&) = delete;
+  // The import's errors (IoError, InvalidInput, OverBudget, Cancelled), with the file named.
+  Error open(const std::string& path, Progress* progress);
+  // The scene without triangles: stats, warnings, bounds, up axis, one empty part (metadata).
+  const Scene& summary() const;
+  // planBricks (`level` >= 0) or chooseBrickLevel (level < 0, options.max_memory) on the file.
+  Error plan(const BakeOptions& options, int level, BrickPlan* plan, Progress* progress);
+  // writeBrickTriangleFiles for `plan` (made by plan()).
+  Error write(const BrickPlan& plan, const BrickSceneInfo& info, const std::string& dir, const std::string& stem,
+              std::string* scene_file, std::vector<std::string>* names, Progress* progress);
+
+ private:
+  struct Impl;
+  Impl* impl_;
+};
 
 }  // namespace svo::bake

@@ -61,6 +61,12 @@ struct Scene {
   // The up axis of the source format (importScene: sourceUpAxis(path)); svo-bake records it
   // in the .svo metadata, svo-reference frames the default view with it.
   format::UpAxis up_axis = format::UpAxis::PosY;
+  // Set when the scene is one brick's share of a larger one (loadBrickScene, svo/bake/brick.h):
+  // the larger scene's count of triangles the voxelizer keeps (non-degenerate on the bake's grid)
+  // and of those it skips, which its results depend on (OpenVDB's small-mesh subdivision of large
+  // triangles, the degenerate count in its stats). 0 for a whole scene.
+  std::uint64_t whole_scene_triangles = 0;
+  std::uint64_t whole_scene_degenerate = 0;
 };
 
 // A glTF file kept as instances (importInstancedScene): each distinct mesh once, in its own
