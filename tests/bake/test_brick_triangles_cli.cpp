@@ -1,7 +1,7 @@
 // svo-bake --plan's brick triangle files from the command line (docs/BAKE.md, "Brick triangle
 // files"): plan + bricks + merge from the triangle files equal svo-bake -o (a PLY with vertex
 // colours, streamed, binary and ASCII; an OBJ; a textured glTF; slab and cube); a brick job does
-// not open the input; a missing, corrupt, truncated or foreign triangle or scene file is refused
+// not open the input; a missing, corrupt, truncated or misplaced triangle or scene file is refused
 // naming it (exit 2 / 3) with no brick file; a manifest without triangle files still works.
 #include "bake_cli_util.h"
 #include "brick_triangles_test_util.h"
@@ -53,17 +53,15 @@ std::vector<std::uint8_t> threeSteps(const std::string& mesh, const std::string&
 TEST_F(BakeCli, BrickTriangleFilesGiveTheInCoreBytes) {
   const std::string dir = tmpDir() + "/tri-equal";
   std::filesystem::create_directories(dir);
-  const std::string bin = dir + "/terrain.ply", ascii = dir + "/terrain-ascii.ply";
+  const std::string bin = dir + "/terrain.ply";
   testutil::writeColourPly(bin, 40, false);
-  testutil::writeColourPly(ascii, 20, true);
+  // Kept to two cases (each about 10 processes); ASCII PLY, OBJ, more levels and the analytic
+  // scene are compared brick by brick in-process (test_brick_triangles.cpp).
   struct Case {
     std::string mesh;
     std::vector<std::string> flags;
   } cases[] = {
       {bin, {"--resolution", "64", "--up-axis", "+z"}},
-      {bin, {"--resolution", "32", "--shape", "cube"}},
-      {ascii, {"--resolution", "32"}},
-      {kModels + "/OBJ/spider.obj", {"--resolution", "32"}},
       {kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf", {"--resolution", "16", "--shape", "cube"}},
   };
   int k = 0;
@@ -155,23 +153,15 @@ TEST_F(BakeCli, BadTriangleFilesAreRefusedNamingTheFile) {
   writeBytes(t0, bad);
   expectRefused(3, t0, "checksum");
   writeBytes(t0, std::vector<std::uint8_t>(good0.begin(), good0.begin() + static_cast<std::ptrdiff_t>(good0.size() / 3)));
-  expectRefused(3, t0, "not a valid brick triangle file");
+  expectRefused(3, t0, "truncated or corrupted");
   writeBytes(t0, good1);
   expectRefused(3, t0, "not brick 0");
   writeBytes(t0, good0);
   std::filesystem::remove(sc);
   expectRefused(2, sc, "missing");
-  bad = goodScene;
-  bad[10] ^= 0x01;
-  writeBytes(sc, bad);
+  // Truncated (every truncation, another plan's key and the other checks: test_brick_triangles.cpp).
+  writeBytes(sc, std::vector<std::uint8_t>(goodScene.begin(), goodScene.end() - 5));
   expectRefused(3, sc, "checksum");
-  // Another plan's files (--shape cube: another key) in their place.
-  const std::string other = dir + "/cube/s.json";
-  std::filesystem::create_directories(dir + "/cube");
-  r = runBake({mesh, "--plan", other, "--resolution", "32", "--brick-level", "1", "--shape", "cube", "--quiet"});
-  ASSERT_EQ(r.code, 0) << r.err;
-  writeBytes(sc, readAll(dir + "/cube/" + j["scene_file"].get<std::string>()));
-  expectRefused(3, sc, "another plan");
   writeBytes(sc, goodScene);
   r = runBake({"--brick", "0", "--manifest", manifest, "--quiet"});
   EXPECT_EQ(r.code, 0) << r.err;
