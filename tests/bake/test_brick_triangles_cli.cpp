@@ -88,8 +88,21 @@ TEST_F(BakeCli, BrickJobsReadOnlyTheirTriangleFiles) {
   Result r = runBake({mesh, "-o", dir + "/ref.svo", "--resolution", "32", "--quiet"});
   ASSERT_EQ(r.code, 0) << r.err;
   const std::string manifest = dir + "/m.json";
-  r = runBake({mesh, "--plan", manifest, "--resolution", "32", "--brick-level", "1", "--quiet"});
+  r = runBake({mesh, "--plan", manifest, "--resolution", "32", "--brick-level", "1", "-j", "2", "--quiet"});
   ASSERT_EQ(r.code, 0) << r.err;
+  // The same files for any -j.
+  std::filesystem::create_directories(dir + "/j1");
+  r = runBake({mesh, "--plan", dir + "/j1/m.json", "--resolution", "32", "--brick-level", "1", "-j", "1", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::size_t compared = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/j1")) {
+    const std::string name = e.path().filename().string();
+    if (name.size() > 5 && name.substr(name.size() - 5) == ".svot") {
+      EXPECT_EQ(readAll(e.path().string()), readAll(dir + "/" + name)) << name;
+      ++compared;
+    }
+  }
+  EXPECT_GE(compared, 3u);
   // An old-style manifest (no triangle files) of the same plan: its brick jobs import the input.
   auto j = readJson(manifest);
   auto old = j;
