@@ -6,6 +6,8 @@
 // truncation and flipped byte of the files is refused.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
