@@ -111,7 +111,7 @@ BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* node
     // A box that cannot lower the range's low end, nor can anything inside it (t ranges within
     // this one's, pads no larger; twice the pad covers their own rounding), is not walked.
     if (r.any && lo - 2.0f * pad >= r.lo) continue;
-    const bool leaf = cx.node != nullptr ? nodeDrawState(*cx.node, it.level, it.x, it.y, it.z).drawn : it.level == target;
+    const bool leaf = cx.node != nullptr ? nodeDrawn(*cx.node, it.level, it.x, it.y, it.z) : it.level == target;
     if (leaf) {
       r.lo = r.any ? std::min(r.lo, lo - pad) : lo - pad;
       r.any = true;

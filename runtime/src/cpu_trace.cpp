@@ -909,27 +909,8 @@ void initContext(const SvoObject& object, const RenderOptions& options, double l
 
 }
 
-DrawState nodeDrawState(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+DrawState nodeDrawStateBand(const NodeCx& n, std::uint32_t level, float d2) {
   DrawState ds;
-  const std::uint32_t finest = n.levelCount - 1;
-  const bool last = level + 1 >= finest;  // its children are the finest level
-  float d2 = 0.0f;
-  if (!n.always[level]) {
-    // The nearest point of the node's cell to the eye (coordinates from the grid's corner).
-    const glm::vec3& cell = n.cell[level];
-    const float c[3] = {static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)};
-    for (int a = 0; a < 3; ++a) {
-      const float lo = c[a] * cell[a], hi = lo + cell[a];
-      const float e = n.eye[a];
-      const float g = e < lo ? lo - e : (e > hi ? e - hi : 0.0f);
-      d2 += g * g;
-    }
-  }
-  if (n.always[level] || d2 <= n.near2[level]) {
-    if (!last) return ds;  // descended
-    ds.drawn = true;       // the finest level, no transition
-    return ds;
-  }
   ds.drawn = true;
   const bool blend = n.transition != Transition::Discrete;
   if (!blend) return ds;  // discrete: the children as full cells, no weight

@@ -98,7 +98,42 @@ struct Context {
 // The DrawState of the node of `level` at integer cell coordinates (x, y, z) of that level under
 // node granularity (renderer.h NodeLod): descended when nearer than descend2, else its children
 // drawn with the split of its own lambda, clamped so that it is never coarser than level + 1.
-DrawState nodeDrawState(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z);
+// Inline: the tracers call it for every node a ray enters. The squared distance and the
+// threshold test are done here; only a node in its transition band (drawn, with a weight from
+// the logarithm of its distance) calls out (nodeDrawStateBand).
+inline float nodeDistance2(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+  // The nearest point of the node's cell to the eye (coordinates from the grid's corner).
+  const glm::vec3& cell = n.cell[level];
+  const float c[3] = {static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)};
+  float d2 = 0.0f;
+  for (int a = 0; a < 3; ++a) {
+    const float lo = c[a] * cell[a], hi = lo + cell[a];
+    const float e = n.eye[a];
+    const float g = e < lo ? lo - e : (e > hi ? e - hi : 0.0f);
+    d2 += g * g;
+  }
+  return d2;
+}
+// The DrawState of a node of `level` at squared distance d2 beyond its level's threshold.
+DrawState nodeDrawStateBand(const NodeCx& n, std::uint32_t level, float d2);
+inline DrawState nodeDrawState(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y,
+                               std::uint32_t z) {
+  const bool last = level + 1 >= n.levelCount - 1;  // its children are the finest level
+  float d2 = 0.0f;
+  if (!n.always[level]) d2 = nodeDistance2(n, level, x, y, z);
+  if (n.always[level] || d2 <= n.near2[level]) {
+    DrawState ds;
+    ds.drawn = last;  // descended, or the finest level without transition
+    return ds;
+  }
+  return nodeDrawStateBand(n, level, d2);
+}
+// nodeDrawState(...).drawn without the weight (the tile beam needs no more).
+inline bool nodeDrawn(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+  if (level + 1 >= n.levelCount - 1) return true;
+  if (n.always[level]) return false;
+  return !(nodeDistance2(n, level, x, y, z) <= n.near2[level]);
+}
 
 // Fills `n` for drawing `object` with `options` (node_lod enabled) from a camera whose eye is
 // `eye` in the object's space. Sets cx->node to &n and cx->lod to the root's split (drawn_level
