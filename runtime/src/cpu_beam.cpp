@@ -138,4 +138,69 @@ BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* node
   return r;
 }
 
+bool tileStartNode(const Context& cx, const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, std::uint32_t x1,
+                   std::uint32_t y1, float lo, StartNode* out) {
+  if (cx.lod.drawn_level < 2 || x1 <= x0 || y1 <= y0 || !std::isfinite(lo)) return false;
+  const format::View& view = cx.object->view();
+  // The deepest level a start node may have: object granularity, the one whose children are
+  // drawn; node granularity, the one above the finest (nodes deeper are never descended).
+  const std::uint32_t levels = cx.object->levelCount();
+  const std::uint32_t deepest = cx.node != nullptr ? levels - 2 : cx.lod.drawn_level - 1;
+  // The frustum's corner rays (pixel centres: every ray of the block lies between them).
+  const std::uint32_t px[4] = {x0, x1 - 1, x0, x1 - 1}, py[4] = {y0, y0, y1 - 1, y1 - 1};
+  glm::vec3 ro[4], rd[4];
+  for (int c = 0; c < 4; ++c) {
+    ro[c] = basis.rayOrigin(px[c], py[c]);
+    rd[c] = basis.rayDirection(px[c], py[c]);
+  }
+  const glm::vec3 extent = cx.gridMax - cx.gridMin;
+  // The section of the frustum between lo and lo + e / 2 (e a cell edge of the level tried), as
+  // the box of its eight corners, in the grid's unit cube; from the deepest level up, the first
+  // whose cell holds it. Half an edge: on the terrain walk at 1024^3 it tested the fewest cells
+  // of 0, 1/4, 1/2 and 1 edge counted with the rays that leave the node and walk again (a
+  // longer section fits only coarser nodes, a shorter one sends more rays round again).
+  std::uint32_t level = 0;
+  glm::uvec3 cell(0u);
+  for (std::uint32_t l = deepest; l >= 1; --l) {
+    const float e = glm::max(glm::max(extent.x, extent.y), extent.z) / static_cast<float>(std::uint64_t{1} << l);
+    glm::vec3 mn(std::numeric_limits<float>::infinity()), mx(-std::numeric_limits<float>::infinity());
+    for (int c = 0; c < 4; ++c)
+      for (const float t : {lo, lo + 0.5f * e}) {
+        const glm::vec3 p = (ro[c] + t * rd[c] - cx.gridMin) / extent;
+        mn = glm::min(mn, p);
+        mx = glm::max(mx, p);
+      }
+    if (!(mn.x >= 0.0f && mn.y >= 0.0f && mn.z >= 0.0f && mx.x < 1.0f && mx.y < 1.0f && mx.z < 1.0f)) break;
+    const float k = static_cast<float>(std::uint64_t{1} << l);
+    const glm::uvec3 a(mn * k), b(mx * k);
+    if (a == b) {
+      level = l;
+      cell = a;
+      break;
+    }
+  }
+  if (level == 0) return false;
+  // Down from the root along the cell's path while the nodes exist and are descended.
+  StartNode sn;
+  std::uint64_t index = 0;
+  for (std::uint32_t l = 0; l < level; ++l) {
+    const std::uint32_t sh = level - 1 - l;
+    const unsigned slot = ((cell.x >> sh) & 1u) | (((cell.y >> sh) & 1u) << 1) | (((cell.z >> sh) & 1u) << 2);
+    const std::uint32_t x = cell.x >> sh >> 1, y = cell.y >> sh >> 1, z = cell.z >> sh >> 1;
+    if (cx.node != nullptr && nodeDrawState(*cx.node, l, x, y, z).drawn) break;  // draws its children
+    const format::LevelView& lv = view.level(l);
+    if (!((lv.mask(index) >> slot) & 1u)) break;  // no such child: start at its parent
+    index = lv.childIndex(index, slot);
+    sn.level = l + 1;
+    sn.index = index;
+    sn.x = cell.x >> sh;
+    sn.y = cell.y >> sh;
+    sn.z = cell.z >> sh;
+  }
+  if (sn.level == 0) return false;
+  if (cx.node != nullptr) sn.draw = nodeDrawState(*cx.node, sn.level, sn.x, sn.y, sn.z);
+  *out = sn;
+  return true;
+}
+
 }  // namespace svo::runtime::detail

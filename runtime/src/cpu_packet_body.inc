@@ -69,10 +69,91 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
   std::uint32_t level = 0;
   unsigned nMask = view.level(0).mask(0), k = 0, nAct = act, done = 0;
   std::uint64_t tested = 0;
+  // Start node (cpu_trace.cpp traceImpl): taken when every lane may start there; the lanes that
+  // find no hit in it and leave it inside their range (`again`, at txs) are walked again
+  // together from the root, their cells tested past its exit (tCell below).
+  unsigned again = 0;
+  alignas(32) float txs[N];
+  if (const StartNode* sn = cx.start; sn != nullptr) {
+    R a0x = n0x, a0y = n0y, a0z = n0z, a1x = n1x, a1y = n1y, a1z = n1z, amx = nmx, amy = nmy, amz = nmz;
+    for (std::uint32_t j = 0; j < sn->level; ++j) {
+      const std::uint32_t sh = sn->level - 1 - j;
+      const unsigned m = (((sn->x >> sh) & 1u) | (((sn->y >> sh) & 1u) << 1) | (((sn->z >> sh) & 1u) << 2)) ^ mirror;
+      const bool ux = m & 1u, uy = m & 2u, uz = m & 4u;
+      const R c0x = ux ? amx : a0x, c0y = uy ? amy : a0y, c0z = uz ? amz : a0z;
+      const R c1x = ux ? a1x : amx, c1y = uy ? a1y : amy, c1z = uz ? a1z : amz;
+      a0x = c0x;
+      a0y = c0y;
+      a0z = c0z;
+      a1x = c1x;
+      a1y = c1y;
+      a1z = c1z;
+      amx = V::mul(half, V::add(a0x, a1x));
+      amy = V::mul(half, V::add(a0y, a1y));
+      amz = V::mul(half, V::add(a0z, a1z));
+    }
+    alignas(32) float tes[N];
+    V::store(tes, V::max(a0z, V::max(a0y, a0x)));
+    V::store(txs, V::min(a1z, V::min(a1y, a1x)));
+    unsigned ok = 0, leaves = 0;
+    for (unsigned l = 0; l < N; ++l) {
+      if (!((act >> l) & 1u)) continue;
+      const float te = tes[l], tx = txs[l];
+      if (te <= ts[l] && te < tx && tx > ts[l] && te < tn[l]) ok |= 1u << l;
+      if (tx < tn[l]) leaves |= 1u << l;
+    }
+    if (ok == act) {
+      level = sn->level;
+      nIndex = sn->index;
+      if constexpr (kCoords) {
+        nx = sn->x;
+        ny = sn->y;
+        nz = sn->z;
+      }
+      if constexpr (Node) nDraw = sn->draw;
+      nMask = view.level(level).mask(nIndex);
+      n0x = a0x;
+      n0y = a0y;
+      n0z = a0z;
+      n1x = a1x;
+      n1y = a1y;
+      n1z = a1z;
+      nmx = amx;
+      nmy = amy;
+      nmz = amz;
+      again = leaves;
+    }
+  }
+  R tCell = tStart;  // cells are tested against [tCell, tEnd) (cpu_trace.cpp traceImpl)
   for (;;) {
     const unsigned live = nAct & ~done;
     if (k == 8 || live == 0) {
-      if (depth == 0) break;
+      if (depth == 0) {
+        // The lanes that left the start node without a hit: again from the root, cells past its
+        // exit (cpu_trace.cpp traceImpl).
+        const unsigned rest = again & act & ~done;
+        if (rest == 0) break;
+        again = 0;
+        act = rest;
+        nAct = rest;
+        tCell = V::max(V::load(txs), tStart);
+        level = 0;
+        nIndex = 0;
+        nMask = view.level(0).mask(0);
+        k = 0;
+        if constexpr (kCoords) nx = ny = nz = 0;
+        if constexpr (Node) nDraw = nodeDrawState(*cx.node, 0, 0, 0, 0);
+        n0x = V::load(t0[0]);
+        n0y = V::load(t0[1]);
+        n0z = V::load(t0[2]);
+        n1x = V::load(t1[0]);
+        n1y = V::load(t1[1]);
+        n1z = V::load(t1[2]);
+        nmx = V::mul(half, V::add(n0x, n1x));
+        nmy = V::mul(half, V::add(n0y, n1y));
+        nmz = V::mul(half, V::add(n0z, n1z));
+        continue;
+      }
       const PacketEntry& e = stack[--depth];
       n0x = e.n0[0];
       n0y = e.n0[1];
@@ -108,7 +189,7 @@ SVO_PACKET_ATTR unsigned SVO_PACKET_FN(const Context& cx, const glm::vec3* o, co
     const R te = V::max(c0z, V::max(c0y, c0x));
     const R tx = V::min(c1z, V::min(c1y, c1x));
     tested += static_cast<unsigned>(__builtin_popcount(live));
-    const unsigned pass = V::mask(V::land(V::land(V::lt(te, tx), V::gt(tx, tStart)), V::lt(te, tEnd))) & live;
+    const unsigned pass = V::mask(V::land(V::land(V::lt(te, tx), V::gt(tx, tCell)), V::lt(te, tEnd))) & live;
     if (pass == 0) continue;
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {

@@ -66,6 +66,12 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
     detail::TileFrustum fr;
     if (tileInside && useBeam && detail::tileFrustum(basis, x0, y0, x1, y1, &fr))
       range = detail::beamRange(cx, fr, &beamNodes);
+    // The block's start node (cpu_trace.h tileStartNode) on a copy of the context.
+    detail::Context tileCx = cx;
+    detail::StartNode startNode;
+    if (options.start_node && useBeam && range.any &&
+        detail::tileStartNode(cx, basis, x0, y0, x1, y1, std::max(range.lo, tNear), &startNode))
+      tileCx.start = &startNode;
     auto write = [&](std::uint32_t x, std::uint32_t y, const detail::Hit* hit) {
       const std::size_t p = static_cast<std::size_t>(y) * W + x;
       if (hit != nullptr) {
@@ -85,7 +91,7 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
     };
     auto one = [&](std::uint32_t x, std::uint32_t y) {
       detail::Hit hit;
-      const bool found = inRect(x, y) && trace(cx, basis.rayOrigin(x, y), basis.rayDirection(x, y), tNear, tFar,
+      const bool found = inRect(x, y) && trace(tileCx, basis.rayOrigin(x, y), basis.rayDirection(x, y), tNear, tFar,
                                                range.lo, range.hi, &hit, &visited);
       write(x, y, found ? &hit : nullptr);
     };
@@ -112,7 +118,7 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
           }
           detail::Hit hits[8];
           const unsigned got =
-              lanes == 0 ? 0u : packet.fn(cx, ro, rd, lanes, tNear, tFar, range.lo, range.hi, hits, &visited);
+              lanes == 0 ? 0u : packet.fn(tileCx, ro, rd, lanes, tNear, tFar, range.lo, range.hi, hits, &visited);
           for (unsigned l = 0; l < lanesPer; ++l) {
             if (px[l] >= x1 || py[l] >= y1) continue;
             if (got == detail::kPacketFallback) one(px[l], py[l]);

@@ -535,10 +535,21 @@ struct RaySetup {
 // The tracer body (see pickTrace). Node: node granularity (Context::node); the node's integer
 // cell coordinates are tracked and every node entered gets its DrawState (nodeDrawState).
 // Slab: the drawn nodes are cut by their slabs (Context::slabs); the coordinates are tracked too.
+//
+// Start node (Context::start; docs/RUNTIME.md "Tile start node"): `sn`, when not null, is a real
+// node whose ancestors are all descended. The ray computes that node's planes as the walk from the
+// root would (the same midpoints along the same path: the same floats), and starts there when it
+// enters the node no later than its range starts and pierces it within the range. Then every
+// cell the root walk tests before the node leaves at or before the node's entry (the cells' planes
+// are shared floats), so it fails the range test, and the walk inside the node is the root walk's;
+// if that finds no hit, *leave is set to the node's exit when it is inside the range, and the ray
+// is walked again from the root with cells tested from there on (cellLo): every cell after the
+// node is entered at or after its exit, every other cell leaves at or before it. cellLo narrows
+// the cell tests only; the boxes' own tests keep tStart, so the hits are the root walk's.
 template <bool Hw, bool Node, bool Slab>
 [[gnu::always_inline]] inline bool traceImpl(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
-                                             float cullLo, float cullHi, Hit* hit,
-                                             std::uint64_t* visited) {
+                                             float cullLo, float cullHi, const StartNode* sn, float cellLo,
+                                             float* leave, Hit* hit, std::uint64_t* visited) {
   constexpr bool kCoords = Node || Slab;
   const format::View& view = cx.object->view();
   const glm::vec3 og = Slab ? o - cx.gridMin : glm::vec3(0.0f);
@@ -546,6 +557,7 @@ template <bool Hw, bool Node, bool Slab>
   setupRay(cx, o, d, tMin, tMax, cullLo, cullHi, &rs);
   const unsigned mirror = rs.mirror;
   const float tStart = rs.tStart, tEnd = rs.tEnd;
+  const float tCell = vmax(tStart, cellLo);  // cells are tested against [tCell, tEnd)
   const float* t0 = rs.t0;
   const float* t1 = rs.t1;
   ++*visited;
@@ -553,7 +565,7 @@ template <bool Hw, bool Node, bool Slab>
   {
     const float te = vmax(vmax(t0[0], t0[1]), t0[2]);
     const float tx = vmin(vmin(t1[0], t1[1]), t1[2]);
-    if (!(te < tx && tx > tStart && te < tEnd)) return false;
+    if (!(te < tx && tx > tCell && te < tEnd)) return false;
     if (cx.lod.drawn_level == 0) {
       const format::LevelView& lv = view.level(0);
       float be = te;
@@ -595,6 +607,49 @@ template <bool Hw, bool Node, bool Slab>
   float n0x = t0[0], n0y = t0[1], n0z = t0[2];
   float n1x = t1[0], n1y = t1[1], n1z = t1[2];
   float nmx = 0.5f * (n0x + n1x), nmy = 0.5f * (n0y + n1y), nmz = 0.5f * (n0z + n1z);
+  if (sn != nullptr) {
+    // The start node's planes: the walk's child planes along its path.
+    float a0x = n0x, a0y = n0y, a0z = n0z, a1x = n1x, a1y = n1y, a1z = n1z, amx = nmx, amy = nmy, amz = nmz;
+    for (std::uint32_t k = 0; k < sn->level; ++k) {
+      const std::uint32_t sh = sn->level - 1 - k;
+      const unsigned m = (((sn->x >> sh) & 1u) | (((sn->y >> sh) & 1u) << 1) | (((sn->z >> sh) & 1u) << 2)) ^ mirror;
+      const bool hx = m & 1u, hy = m & 2u, hz = m & 4u;
+      const float c0x = hx ? amx : a0x, c0y = hy ? amy : a0y, c0z = hz ? amz : a0z;
+      const float c1x = hx ? a1x : amx, c1y = hy ? a1y : amy, c1z = hz ? a1z : amz;
+      a0x = c0x;
+      a0y = c0y;
+      a0z = c0z;
+      a1x = c1x;
+      a1y = c1y;
+      a1z = c1z;
+      amx = 0.5f * (c0x + c1x);
+      amy = 0.5f * (c0y + c1y);
+      amz = 0.5f * (c0z + c1z);
+    }
+    const float te = vmax(vmax(a0x, a0y), a0z);
+    const float tx = vmin(vmin(a1x, a1y), a1z);
+    if (te <= tCell && te < tx && tx > tCell && te < tEnd) {
+      level = sn->level;
+      nIndex = sn->index;
+      if constexpr (kCoords) {
+        nx = sn->x;
+        ny = sn->y;
+        nz = sn->z;
+      }
+      if constexpr (Node) nDraw = sn->draw;
+      nMask = view.level(level).mask(nIndex);
+      n0x = a0x;
+      n0y = a0y;
+      n0z = a0z;
+      n1x = a1x;
+      n1y = a1y;
+      n1z = a1z;
+      nmx = amx;
+      nmy = amy;
+      nmz = amz;
+      if (tx < tEnd) *leave = tx;
+    }
+  }
   // Revelles et al.'s first child: the halves the ray is already past on entering the node.
   auto firstChildOf = [&]() {
     const float te = vmax(vmax(n0x, n0y), n0z);
@@ -651,7 +706,7 @@ template <bool Hw, bool Node, bool Slab>
     const float tx = vmin(vmin(c1x, c1y), c1z);
     ++*visited;
     // One branch for the three tests (non-short-circuit: all operands are already computed).
-    if (!((te < tx) & (tx > tStart) & (te < tEnd))) continue;
+    if (!((te < tx) & (tx > tCell) & (te < tEnd))) continue;
     const format::LevelView& lv = view.level(level);
     if (drawnHere) {
       if (real) {
@@ -714,6 +769,19 @@ template <bool Hw, bool Node, bool Slab>
   }
 }
 
+// One ray with the context's start node (traceImpl): from the node, then, without a hit there,
+// from the root past the node's exit.
+template <bool Hw, bool Node, bool Slab>
+[[gnu::always_inline]] inline bool traceFrom(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
+                                             float cullLo, float cullHi, Hit* hit, std::uint64_t* visited) {
+  constexpr float kNone = -std::numeric_limits<float>::infinity();
+  float leave = kNone;
+  if (traceImpl<Hw, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, cx.start, kNone, &leave, hit, visited))
+    return true;
+  if (!(leave > kNone)) return false;
+  float unused = kNone;
+  return traceImpl<Hw, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, nullptr, leave, &unused, hit, visited);
+}
 
 // ---- Four rays at once (cpu_trace.h, trace4) ----
 // A depth-first walk in the octant order of the four rays' common mirror: at each node, every
@@ -788,7 +856,7 @@ struct Avx8 {
 template <bool Node, bool Slab>
 [[gnu::noinline]] bool tracePortableT(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
                                       float cullLo, float cullHi, Hit* hit, std::uint64_t* visited) {
-  return traceImpl<false, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+  return traceFrom<false, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 template <bool Node>
 bool tracePortable(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,
@@ -801,7 +869,7 @@ template <bool Node, bool Slab>
 [[gnu::target("popcnt"), gnu::noinline]] bool tracePopcntT(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin,
                                                            float tMax, float cullLo, float cullHi, Hit* hit,
                                                            std::uint64_t* visited) {
-  return traceImpl<true, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+  return traceFrom<true, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 template <bool Node>
 [[gnu::target("popcnt")]] bool tracePopcnt(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
@@ -864,7 +932,7 @@ namespace {
 template <bool Node, bool Slab>
 [[gnu::noinline]] bool traceBuiltinT(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax,
                                      float cullLo, float cullHi, Hit* hit, std::uint64_t* visited) {
-  return traceImpl<true, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
+  return traceFrom<true, Node, Slab>(cx, o, d, tMin, tMax, cullLo, cullHi, hit, visited);
 }
 template <bool Node>
 bool traceBuiltin(const Context& cx, glm::vec3 o, glm::vec3 d, float tMin, float tMax, float cullLo, float cullHi,

@@ -65,6 +65,16 @@ struct DrawState {
   float scale = 1.0f;
 };
 
+// A tile's start node (docs/RUNTIME.md "Tile start node"; tileStartNode below): a real node that
+// the tracers are walked from instead of the root, for the rays that enter it no later than
+// their range starts. Its ancestors are all descended (none of them draws its children).
+struct StartNode {
+  std::uint64_t index = 0;
+  std::uint32_t level = 0;          // > 0 (the root needs no start node)
+  std::uint32_t x = 0, y = 0, z = 0;  // its cell coordinates at `level`
+  DrawState draw;                   // node granularity: its DrawState
+};
+
 struct Context {
   const SvoObject* object = nullptr;
   const Shader* shader = nullptr;
@@ -93,6 +103,9 @@ struct Context {
   // object's space (the slabs' planes are in coordinates from gridMin).
   bool slabs = false;
   float cellEdge[format::kMaxLevels] = {};
+  // The tile's start node, or null: every ray from the root. Set on a per-tile copy of the
+  // context (the renderer's tile loop); never changes a hit (tileStartNode).
+  const StartNode* start = nullptr;
 };
 
 // The DrawState of the node of `level` at integer cell coordinates (x, y, z) of that level under
@@ -208,6 +221,15 @@ struct BeamRange {
   float lo = 0.0f, hi = 0.0f;
 };
 BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* nodes);
+// The start node of the rays of pixels [x0, x1) x [y0, y1) of `basis` (the context's space)
+// whose range of t starts at `lo` (the beam's low end, or later): the deepest real node whose
+// cell holds the section of the tile's frustum between lo and lo plus half its own cell edge, and
+// whose ancestors are descended (object granularity: no deeper than the level whose children are
+// drawn; node granularity: no deeper than the first node that draws its children). False when
+// that is the root. The choice only decides how many cells are tested: each ray checks it
+// exactly (cpu_trace.cpp, startAt) and the hits are the same for any start node.
+bool tileStartNode(const Context& cx, const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, std::uint32_t x1,
+                   std::uint32_t y1, float lo, StartNode* out);
 // False when the box [mn, mx] lies wholly outside one of the frustum's planes (no ray of the
 // frustum can touch it), with the same rounding pad as beamRange; true otherwise. Inline: the
 // scene renderer tests every BVH node a tile's frustum reaches.

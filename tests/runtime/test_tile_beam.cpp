@@ -13,8 +13,10 @@
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 using namespace svo;
@@ -180,6 +182,44 @@ TEST(TileBeam, TestsFewerCells) {
   const SvoObject* wuson = test::baked("OBJ/WusonOBJ.obj", 256);
   if (wuson == nullptr) GTEST_SKIP() << "svo-bake or assimp-testmodels missing";
   expectFewer(*wuson, 0.7, "Wuson 256");
+}
+
+// The tile start node (RenderOptions::start_node, docs/RUNTIME.md "Tile start node") against
+// the beam alone: the same frames over every view and look, one ray and packets; and it is used:
+// over the views the rays test fewer cells with it (the lambdas deep enough for a start node).
+TEST(TileBeam, StartNodeSameImages) {
+  CpuRenderer r;
+  for (const auto& [name, obj] : {std::pair<std::string, SvoObject>{"sphere shell 128", test::toObject(test::sphereShell(128))},
+                                  {"tilted plate 64", test::toObject(test::tiltedPlate(64))}}) {
+    for (const int lanes : {1, 8}) {
+      std::uint64_t with = 0, without = 0;
+      for (const Case& c : viewsOf(obj)) {
+        for (const Look& l : looksFor(obj)) {
+          RenderOptions off;
+          off.lambda = l.lambda;
+          off.transition = l.transition;
+          off.shape = l.shape;
+          off.packet_lanes = static_cast<unsigned>(lanes);
+          off.start_node = false;
+          RenderOptions on = off;
+          on.start_node = true;
+          Frame a, b;
+          ASSERT_EQ(r.render(obj, c.camera, on, &a).message, "");
+          ASSERT_EQ(r.render(obj, c.camera, off, &b).message, "");
+          const std::string at = name + " / " + c.name + " / lambda " + std::to_string(l.lambda) + " / lanes " +
+                                 std::to_string(lanes);
+          EXPECT_EQ(a.color, b.color) << at;
+          EXPECT_EQ(a.depth, b.depth) << at;
+          EXPECT_EQ(a.ids, b.ids) << at;
+          EXPECT_EQ(a.coverage, b.coverage) << at;
+          EXPECT_EQ(a.stats.voxels_drawn, b.stats.voxels_drawn) << at;
+          with += a.stats.nodes_visited;
+          without += b.stats.nodes_visited;
+        }
+      }
+      EXPECT_LT(with, without) << name << " / lanes " << lanes;
+    }
+  }
 }
 
 // Scenes: the beam per tile and instance, in the instance's space (rotated, sheared,

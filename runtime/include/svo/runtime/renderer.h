@@ -195,6 +195,10 @@ struct RenderOptions {
   // every ray walks from the root with no such bound, as the GL ray caster does (the traversal
   // whose nodes_visited the two backends compare).
   bool beam = true;
+  // CPU object renderer, with the beam: each block's rays start at its start node, the deepest
+  // node that holds the block's frustum just past the beam's low end, instead of the root
+  // (docs/RUNTIME.md "Tile start node"). Same images bit for bit; fewer nodes_visited.
+  bool start_node = true;
   // CPU object renderer: the most rays traced together as one packet (SIMD lanes walking the
   // octree together in octant order; x86-64, docs/RUNTIME.md "Packets"): 8 (4 x 2 pixels with
   // AVX where the CPU has it, else 4), 4 (2 x 2, SSE2), 1 (one ray at a time). Same images bit
