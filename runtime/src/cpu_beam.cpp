@@ -156,9 +156,9 @@ bool tileStartNode(const Context& cx, const CameraBasis& basis, std::uint32_t x0
   const glm::vec3 extent = cx.gridMax - cx.gridMin;
   // The section of the frustum between lo and lo + e / 2 (e a cell edge of the level tried), as
   // the box of its eight corners, in the grid's unit cube; from the deepest level up, the first
-  // whose cell holds it. Half an edge: on the terrain walk at 1024^3 it tested the fewest cells
-  // of 0, 1/4, 1/2 and 1 edge counted with the rays that leave the node and walk again (a
-  // longer section fits only coarser nodes, a shorter one sends more rays round again).
+  // whose cell holds it. A longer section fits only coarser nodes, a shorter one sends more rays
+  // round again; on the terrain walk at 1024^3, 0, 1/4, 1/2 and 1 edge tested 27.9, 27.8, 28.7
+  // and 31.7 cells per ray (the second walks counted) with no measurable difference in time.
   std::uint32_t level = 0;
   glm::uvec3 cell(0u);
   for (std::uint32_t l = deepest; l >= 1; --l) {
