@@ -65,6 +65,16 @@ struct DrawState {
   float scale = 1.0f;
 };
 
+// A tile's start node (docs/RUNTIME.md "Tile start node"; tileStartNode below): a real node that
+// the tracers are walked from instead of the root, for the rays that enter it no later than
+// their range starts. Its ancestors are all descended (none of them draws its children).
+struct StartNode {
+  std::uint64_t index = 0;
+  std::uint32_t level = 0;          // > 0 (the root needs no start node)
+  std::uint32_t x = 0, y = 0, z = 0;  // its cell coordinates at `level`
+  DrawState draw;                   // node granularity: its DrawState
+};
+
 struct Context {
   const SvoObject* object = nullptr;
   const Shader* shader = nullptr;
@@ -93,12 +103,50 @@ struct Context {
   // object's space (the slabs' planes are in coordinates from gridMin).
   bool slabs = false;
   float cellEdge[format::kMaxLevels] = {};
+  // The tile's start node, or null: every ray from the root. Set on a per-tile copy of the
+  // context (the renderer's tile loop); never changes a hit (tileStartNode).
+  const StartNode* start = nullptr;
 };
 
 // The DrawState of the node of `level` at integer cell coordinates (x, y, z) of that level under
 // node granularity (renderer.h NodeLod): descended when nearer than descend2, else its children
 // drawn with the split of its own lambda, clamped so that it is never coarser than level + 1.
-DrawState nodeDrawState(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z);
+// Inline: the tracers call it for every node a ray enters. The squared distance and the
+// threshold test are done here; only a node in its transition band (drawn, with a weight from
+// the logarithm of its distance) calls out (nodeDrawStateBand).
+inline float nodeDistance2(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+  // The nearest point of the node's cell to the eye (coordinates from the grid's corner).
+  const glm::vec3& cell = n.cell[level];
+  const float c[3] = {static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)};
+  float d2 = 0.0f;
+  for (int a = 0; a < 3; ++a) {
+    const float lo = c[a] * cell[a], hi = lo + cell[a];
+    const float e = n.eye[a];
+    const float g = e < lo ? lo - e : (e > hi ? e - hi : 0.0f);
+    d2 += g * g;
+  }
+  return d2;
+}
+// The DrawState of a node of `level` at squared distance d2 beyond its level's threshold.
+DrawState nodeDrawStateBand(const NodeCx& n, std::uint32_t level, float d2);
+inline DrawState nodeDrawState(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y,
+                               std::uint32_t z) {
+  const bool last = level + 1 >= n.levelCount - 1;  // its children are the finest level
+  float d2 = 0.0f;
+  if (!n.always[level]) d2 = nodeDistance2(n, level, x, y, z);
+  if (n.always[level] || d2 <= n.near2[level]) {
+    DrawState ds;
+    ds.drawn = last;  // descended, or the finest level without transition
+    return ds;
+  }
+  return nodeDrawStateBand(n, level, d2);
+}
+// nodeDrawState(...).drawn without the weight (the tile beam needs no more).
+inline bool nodeDrawn(const NodeCx& n, std::uint32_t level, std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+  if (level + 1 >= n.levelCount - 1) return true;
+  if (n.always[level]) return false;
+  return !(nodeDistance2(n, level, x, y, z) <= n.near2[level]);
+}
 
 // Fills `n` for drawing `object` with `options` (node_lod enabled) from a camera whose eye is
 // `eye` in the object's space. Sets cx->node to &n and cx->lod to the root's split (drawn_level
@@ -173,6 +221,15 @@ struct BeamRange {
   float lo = 0.0f, hi = 0.0f;
 };
 BeamRange beamRange(const Context& cx, const TileFrustum& f, std::uint64_t* nodes);
+// The start node of the rays of pixels [x0, x1) x [y0, y1) of `basis` (the context's space)
+// whose range of t starts at `lo` (the beam's low end, or later): the deepest real node whose
+// cell holds the section of the tile's frustum between lo and lo plus half its own cell edge, and
+// whose ancestors are descended (object granularity: no deeper than the level whose children are
+// drawn; node granularity: no deeper than the first node that draws its children). False when
+// that is the root. The choice only decides how many cells are tested: each ray checks it
+// exactly (cpu_trace.cpp, startAt) and the hits are the same for any start node.
+bool tileStartNode(const Context& cx, const CameraBasis& basis, std::uint32_t x0, std::uint32_t y0, std::uint32_t x1,
+                   std::uint32_t y1, float lo, StartNode* out);
 // False when the box [mn, mx] lies wholly outside one of the frustum's planes (no ray of the
 // frustum can touch it), with the same rounding pad as beamRange; true otherwise. Inline: the
 // scene renderer tests every BVH node a tile's frustum reaches.
