@@ -122,12 +122,13 @@ inline runtime::Camera viewOf(const runtime::SvoObject& obj, std::uint32_t w, st
 
 inline runtime::Frame renderWith(runtime::Renderer& r, const runtime::SvoObject& obj, const runtime::Camera& cam,
                                  double lambda, runtime::Transition t, bool beam = true,
-                                 unsigned packetLanes = 8) {
+                                 unsigned packetLanes = 8, bool startNode = true) {
   runtime::RenderOptions o;
   o.lambda = lambda;
   o.transition = t;
   o.beam = beam;
   o.packet_lanes = packetLanes;
+  o.start_node = startNode;
   runtime::Frame f;
   const std::string e = r.render(obj, cam, o, &f).message;
   EXPECT_EQ(e, "") << r.name();

@@ -134,6 +134,7 @@ void compareCase(gl::GlRenderer& gl, const SvoObject& obj, const Camera& cam, co
   ASSERT_EQ(cpu.render(obj, cam, o, &ref).message, "") << what;
   RenderOptions one = o;
   one.packet_lanes = 1;
+  one.start_node = false;  // the GL caster walks every ray from the root
   ASSERT_EQ(cpu.render(obj, cam, one, &oneRay).message, "") << what;
   for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
     gl.setPipeline(p);

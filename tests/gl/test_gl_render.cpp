@@ -35,7 +35,7 @@ TEST(GlRender, PipelinesMatchCpu) {
           // The GL ray caster walks one ray per invocation after the same tile beam: its cell
           // count is compared with the CPU's beam walk one ray at a time (same images;
           // RenderOptions::beam, ::packet_lanes).
-          const Frame refOneRay = test::renderWith(cpu, s.obj, cam, lambda, t, true, 1);
+          const Frame refOneRay = test::renderWith(cpu, s.obj, cam, lambda, t, true, 1, false);  // from the root, as GL
           for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
             gl->setPipeline(p);
             const Frame f = test::renderWith(*gl, s.obj, cam, lambda, t);

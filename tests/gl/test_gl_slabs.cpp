@@ -143,6 +143,7 @@ TEST(GlSlabs, ComputeMatchesCpuOnHandBuiltTrees) {
           const Frame ref = render(cpu, s.obj, cam, o);
           RenderOptions oneRay = o;
           oneRay.packet_lanes = 1;
+          oneRay.start_node = false;  // the GL caster walks every ray from the root
           const Frame refOneRay = render(cpu, s.obj, cam, oneRay);
           const Frame f = render(*gl, s.obj, cam, o);
           const std::string what = std::string(s.name) + " lambda=" + std::to_string(lambda) + " " + transitionName(t);
