@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cerrno>
 #include <cinttypes>
+#include <csignal>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -928,18 +930,18 @@ int brickMode(const Args& args, CliProgress& progress) {
   return cli::kExitOk;
 }
 
-// Reads and checks one brick file of a plan: exit code (message printed) or -1.
+// Reads and checks one brick file of a plan (indexed, not loaded: the streaming merge reads it
+// again level by level): exit code (message printed) or -1.
 int loadBrick(const std::string& file, std::uint64_t key, std::size_t index, std::uint64_t code,
-              const std::string& manifest, bake::BrickResult* out) {
-  std::vector<std::uint8_t> bytes;
-  if (bake::Error e = readWholeFile(file, &bytes)) {
-    cli::error(file + ": brick " + std::to_string(index) + " is missing or unreadable (" + e.message +
-               "); bake it with svo-bake --brick " + std::to_string(index) + " --manifest " + manifest);
-    return cli::kExitIoError;
-  }
+              const std::string& manifest, bake::BrickFileIndex* out) {
   std::uint64_t fileKey = 0;
   std::uint32_t fileIndex = 0;
-  if (bake::Error e = bake::parseBrick(bytes.data(), bytes.size(), out, &fileKey, &fileIndex)) {
+  if (bake::Error e = bake::indexBrickFile(file, out, &fileKey, &fileIndex)) {
+    if (e.code == bake::ErrorCode::IoError) {
+      cli::error(file + ": brick " + std::to_string(index) + " is missing or unreadable (" + e.message +
+                 "); bake it with svo-bake --brick " + std::to_string(index) + " --manifest " + manifest);
+      return cli::kExitIoError;
+    }
     cli::error(file + ": " + e.message + "; bake it again with svo-bake --brick " + std::to_string(index) +
                " --manifest " + manifest);
     return cli::kExitInvalidInput;
@@ -949,12 +951,21 @@ int loadBrick(const std::string& file, std::uint64_t key, std::size_t index, std
                hex64(key) + ": another input, other flags or another brick level)");
     return cli::kExitInvalidInput;
   }
-  if (fileIndex != index || out->code != code) {
-    cli::error(file + ": the file holds brick " + std::to_string(fileIndex) + " (code " + std::to_string(out->code) +
+  if (fileIndex != index || out->info.code != code) {
+    cli::error(file + ": the file holds brick " + std::to_string(fileIndex) + " (code " + std::to_string(out->info.code) +
                "), not brick " + std::to_string(index) + " of " + manifest);
     return cli::kExitInvalidInput;
   }
   return -1;
+}
+
+// A streaming merge's failure: the message (naming the file) and the exit code.
+int mergeFailed(const bake::Error& e, const std::string& output, const std::string& manifest) {
+  std::string msg = e.message;
+  if (e.code == bake::ErrorCode::Cancelled) msg = output + ": interrupted; no output written";
+  else if (msg.find(output) == std::string::npos && msg.find(".svob") == std::string::npos) msg = manifest + ": " + msg;
+  cli::error(msg);
+  return exitCodeFor(e.code);
 }
 
 // --merge F -o OUT.svo: every brick file checked and merged; the output written atomically.
@@ -972,7 +983,8 @@ int mergeMode(const Args& args, CliProgress& progress) {
   spec.bounds_max = m.boundsMax;
   spec.shape = m.shape;
   spec.metadata = m.metadata;
-  bake::BrickMerger merger(spec);
+  // Pass 1: every brick file checked and indexed; pass 2 (write) streams the output from them.
+  bake::StreamingMerge merger(spec);
   progress.start("merge");
   for (std::size_t i = 0; i < m.codes.size(); ++i) {
     if (!progress.poll(static_cast<float>(i) / static_cast<float>(m.codes.size()))) {
@@ -980,34 +992,23 @@ int mergeMode(const Args& args, CliProgress& progress) {
       cli::error(args.output + ": interrupted; no output written");
       return cli::kExitInterrupted;
     }
-    bake::BrickResult r;
-    if (int rc = loadBrick(m.files[i], m.key, i, m.codes[i], args.merge, &r); rc >= 0) {
+    bake::BrickFileIndex x;
+    if (int rc = loadBrick(m.files[i], m.key, i, m.codes[i], args.merge, &x); rc >= 0) {
       progress.end();
       return rc;
     }
-    if (bake::Error e = merger.add(std::move(r))) {
+    if (bake::Error e = merger.add(m.files[i], std::move(x))) {
       progress.end();
       cli::error(m.files[i] + ": " + e.message);
-      return cli::kExitInvalidInput;
+      return e.code == bake::ErrorCode::OverBudget ? cli::kExitRuntimeError : cli::kExitInvalidInput;
     }
   }
   progress.end();
-  format::Tree tree;
   bake::BakeStats stats;
-  if (bake::Error e = merger.finish(&tree, &stats, &progress)) {
-    cli::error(args.merge + ": " + e.message);
-    return exitCodeFor(e.code);
-  }
-  progress.start("write");
-  std::vector<std::uint8_t> bytes;
-  format::Error we = format::serialize(tree, &bytes);
-  tree = format::Tree{};
   format::StagedFiles staged;
-  if (!we) we = staged.add(args.output, bytes.data(), bytes.size());
-  progress.end();
-  if (we) {
-    cli::error(we.message.find(args.output) == std::string::npos ? args.output + ": " + we.message : we.message);
-    return cli::kExitIoError;
+  std::uint64_t fileBytes = 0;
+  if (bake::Error e = merger.write(args.output, &staged, &stats, &progress, &fileBytes)) {
+    return mergeFailed(e, args.output, args.merge);
   }
   if (cli::interruptFlag().load()) {
     staged.discard();
@@ -1020,19 +1021,85 @@ int mergeMode(const Args& args, CliProgress& progress) {
   }
   if (!args.quiet) {
     cli::info(args.output + ": " + std::to_string(stats.leaf_voxels) + " leaf voxels, " +
-              std::to_string(stats.total_nodes) + " nodes, " + std::to_string(bytes.size()) + " bytes, from " +
+              std::to_string(stats.total_nodes) + " nodes, " + std::to_string(fileBytes) + " bytes, from " +
               std::to_string(m.codes.size()) + " bricks");
   }
   return cli::kExitOk;
 }
 
+// The brick files of a one-process bricked bake without --resume: a directory beside the output
+// (".<name>.bricks.<pid>.XXXXXX", on the output's file system, not in a tmpfs that would count as
+// memory), removed with its files when the bake ends, on success and on failure. A process killed
+// outright leaves it behind; the next bake of the same output removes those whose <pid> is no
+// longer running, as format::StagedFiles does for its temporaries.
+class BrickDirectory {
+ public:
+  BrickDirectory() = default;
+  BrickDirectory(const BrickDirectory&) = delete;
+  BrickDirectory& operator=(const BrickDirectory&) = delete;
+  ~BrickDirectory() {
+    if (path_.empty()) return;
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  bake::Error create(const std::string& output) {
+    const std::filesystem::path out(output);
+    const std::filesystem::path dir = out.has_parent_path() ? out.parent_path() : std::filesystem::path(".");
+    const std::string prefix = "." + out.filename().string() + ".bricks.";
+    std::error_code ec;
+    for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+      const std::string name = entry.path().filename().string();
+      if (name.compare(0, prefix.size(), prefix) != 0) continue;
+      const std::size_t dot = name.find('.', prefix.size());
+      const std::string digits = name.substr(prefix.size(), dot == std::string::npos ? 0 : dot - prefix.size());
+      if (digits.empty() || digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+      const pid_t pid = static_cast<pid_t>(std::stol(digits));
+      if (pid > 0 && pid != getpid() && kill(pid, 0) != 0 && errno == ESRCH) {
+        std::error_code rec;
+        std::filesystem::remove_all(entry.path(), rec);
+      }
+    }
+    std::string tmpl = (dir / (prefix + std::to_string(getpid()) + ".XXXXXX")).string();
+    std::vector<char> buf(tmpl.begin(), tmpl.end());
+    buf.push_back('\0');
+    if (!mkdtemp(buf.data())) {
+      return bake::Error::make(bake::ErrorCode::IoError, output + ": cannot create a brick directory in '" +
+                                                             dir.string() + "': " + std::strerror(errno));
+    }
+    path_ = buf.data();
+    return bake::Error::ok();
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+// A brick file in the bake's own temporary directory: no fsync (it lives only as long as the
+// bake, and a crash removes the whole directory anyway).
+bake::Error writeBrickFile(const std::string& path, const std::vector<std::uint8_t>& bytes) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) return bake::Error::make(bake::ErrorCode::IoError, path + ": cannot create: " + std::strerror(errno));
+  const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+  const int err = errno;
+  if (std::fclose(f) != 0 || !ok) {
+    std::remove(path.c_str());
+    return bake::Error::make(bake::ErrorCode::IoError, path + ": write failed: " + std::strerror(ok ? errno : err));
+  }
+  return bake::Error::ok();
+}
+
 // The one-process bricked bake (--max-memory below the in-core estimate): every brick in order,
-// each reused from --resume DIR when a valid file of this plan is there, else baked (and written
-// there); then the merge. A failure or interrupt leaves the finished bricks in DIR.
+// baked, written to its brick file and freed (reused from --resume DIR when a valid file of this
+// plan is there), then the streaming merge from those files into the output's temporary, staged
+// in `staged`. Without --resume the brick files live in a BrickDirectory removed at the end; with
+// it they stay in DIR, so a failure or interrupt there keeps the finished bricks.
 bake::Error bakeInBricks(const Args& args, CliProgress& progress, const bake::BakeOptions& options,
-                         const bake::Scene& scene, const bake::BrickPlan& plan, format::Tree* tree,
-                         bake::BakeStats* stats) {
+                         const bake::Scene& scene, const bake::BrickPlan& plan, format::StagedFiles* staged,
+                         bake::BakeStats* stats, std::uint64_t* fileBytes, std::vector<format::SectionEntry>* sections) {
   std::uint64_t key = 0;
+  BrickDirectory scratch;
+  std::string dir = args.resume;
   if (!args.resume.empty()) {
     std::uint64_t inputHash = 0, inputBytes = 0;
     if (bake::Error e = hashFile(args.input, &inputHash, &inputBytes)) return e;
@@ -1043,6 +1110,9 @@ bake::Error bakeInBricks(const Args& args, CliProgress& progress, const bake::Ba
       return bake::Error::make(bake::ErrorCode::IoError, args.resume + ": cannot create the --resume directory" +
                                                              (ec ? ": " + ec.message() : std::string()));
     }
+  } else {
+    if (bake::Error e = scratch.create(args.output)) return e;
+    dir = scratch.path();
   }
   bake::MergeSpec spec;
   spec.grid = plan.bake.grid;
@@ -1051,57 +1121,64 @@ bake::Error bakeInBricks(const Args& args, CliProgress& progress, const bake::Ba
   spec.bounds_max = scene.bounds_max;
   spec.shape = options.shape;
   spec.metadata = options.metadata;
-  bake::BrickMerger merger(spec);
+  bake::StreamingMerge merger(spec);
   std::size_t reused = 0;
   for (std::size_t i = 0; i < plan.codes.size(); ++i) {
     if (cli::interruptFlag().load()) return bake::Error::make(bake::ErrorCode::Cancelled, "interrupted");
-    bake::BrickResult r;
-    std::string file;
+    char name[80];
+    std::snprintf(name, sizeof name, "%s.%05zu.svob", hex64(key).c_str(), i);
+    const std::string file = (std::filesystem::path(dir) / name).string();
+    bake::BrickFileIndex x;
     if (!args.resume.empty()) {
-      char name[80];
-      std::snprintf(name, sizeof name, "%s.%05zu.svob", hex64(key).c_str(), i);
-      file = (std::filesystem::path(args.resume) / name).string();
       std::error_code ec;
       if (std::filesystem::exists(file, ec)) {
         // A file that fails any check is baked again (and overwritten), with a warning.
-        std::vector<std::uint8_t> bytes;
         std::uint64_t fileKey = 0;
         std::uint32_t fileIndex = 0;
-        bake::Error e = readWholeFile(file, &bytes);
-        if (!e) e = bake::parseBrick(bytes.data(), bytes.size(), &r, &fileKey, &fileIndex);
-        if (!e && (fileKey != key || fileIndex != i || r.code != plan.codes[i])) {
+        bake::Error e = bake::indexBrickFile(file, &x, &fileKey, &fileIndex);
+        if (!e && (fileKey != key || fileIndex != i || x.info.code != plan.codes[i])) {
           e = bake::Error::make(bake::ErrorCode::InvalidInput, "another brick");
         }
         if (!e) {
           ++reused;
-          if (bake::Error me = merger.add(std::move(r))) return me;
+          if (bake::Error me = merger.add(file, std::move(x))) return me;
           continue;
         }
         progress.warn(file + ": " + e.message + "; baking the brick again");
-        r = bake::BrickResult{};
+        x = bake::BrickFileIndex{};
       }
     }
     if (!args.quiet) {
       cli::info("brick " + std::to_string(i + 1) + "/" + std::to_string(plan.codes.size()) + " (code " +
                 std::to_string(plan.codes[i]) + ", " + std::to_string(plan.triangles[i]) + " triangles)");
     }
-    if (bake::Error e = bake::bakeBrick(options, scene, plan.bake.grid, plan.level, plan.codes[i], &r, &progress)) {
-      if (e.code != bake::ErrorCode::Cancelled) e.message = "brick " + std::to_string(i) + ": " + e.message;
-      return e;
-    }
-    if (!file.empty()) {
-      std::vector<std::uint8_t> bytes;
+    std::vector<std::uint8_t> bytes;
+    {
+      bake::BrickResult r;
+      if (bake::Error e = bake::bakeBrick(options, scene, plan.bake.grid, plan.level, plan.codes[i], &r, &progress)) {
+        if (e.code != bake::ErrorCode::Cancelled) e.message = "brick " + std::to_string(i) + ": " + e.message;
+        return e;
+      }
       if (bake::Error e = bake::serializeBrick(r, key, static_cast<std::uint32_t>(i), &bytes)) return e;
+    }  // the brick's levels are freed here: only its file's bytes remain until written
+    if (!args.resume.empty()) {
       if (format::Error e = format::writeFileAtomic(file, bytes.data(), bytes.size())) {
         return bake::Error::make(bake::ErrorCode::IoError, e.message);
       }
+    } else if (bake::Error e = writeBrickFile(file, bytes)) {
+      return e;
     }
-    if (bake::Error e = merger.add(std::move(r))) return e;
+    std::uint64_t fileKey = 0;
+    std::uint32_t fileIndex = 0;
+    if (bake::Error e = bake::indexBrick(bytes.data(), bytes.size(), &x, &fileKey, &fileIndex)) {
+      return bake::Error::make(bake::ErrorCode::Internal, file + ": " + e.message);
+    }
+    if (bake::Error e = merger.add(file, std::move(x))) return e;
   }
   if (reused > 0 && !args.quiet) {
     cli::info(std::to_string(reused) + " of " + std::to_string(plan.codes.size()) + " bricks reused from " + args.resume);
   }
-  if (bake::Error e = merger.finish(tree, stats, &progress)) return e;
+  if (bake::Error e = merger.write(args.output, staged, stats, &progress, fileBytes, sections)) return e;
   stats->plan = plan.bake;
   return bake::Error::ok();
 }
@@ -1245,13 +1322,22 @@ int main(int argc, char** argv) {
   options.metadata = bakeMetadata(args, options, plan, scene).dump();
 
   // ---- voxelize, levels, redundant nodes ----
+  // The bricked bake writes the output itself (streaming merge) into `staged`.
   format::Tree tree;
+  format::StagedFiles staged;
+  std::uint64_t fileBytes = 0;
+  std::vector<format::SectionEntry> streamedSections;
   if (bricked) {
     printBrickPlan(progress, brickPlan, args.quiet);
     report["bricks"] = {{"level", brickPlan.level},
                         {"count", brickPlan.codes.size()},
                         {"estimated_peak_memory_bytes", brickPlan.estimated_peak_bytes}};
-    if (bake::Error e = bakeInBricks(args, progress, options, scene, brickPlan, &tree, &stats)) return fail(e, args.input);
+    if (bake::Error e = bakeInBricks(args, progress, options, scene, brickPlan, &staged, &stats, &fileBytes,
+                                     &streamedSections)) {
+      return fail(e, e.code == bake::ErrorCode::IoError && e.message.find(args.output) != std::string::npos
+                         ? args.output
+                         : args.input);
+    }
   } else if (bake::Error e = bake::bake(options, scene, &tree, &stats, &progress)) {
     return fail(e, args.input);
   }
@@ -1292,22 +1378,30 @@ int main(int argc, char** argv) {
     if (!args.report.empty() && msg.rfind(args.report + ": ", 0) != 0) writeReport();
     return cli::kExitIoError;
   };
-  progress.start("write");
   std::vector<std::uint8_t> bytes;
-  format::Error we = format::serialize(tree, &bytes);
-  tree = format::Tree{};
-  format::StagedFiles staged;
-  if (!we) we = staged.add(args.output, bytes.data(), bytes.size());
-  progress.end();
-  if (we) return writeFailed(we);
-  const std::uint64_t fileBytes = bytes.size();
+  if (!bricked) {  // the bricked bake's output is staged already
+    progress.start("write");
+    format::Error we = format::serialize(tree, &bytes);
+    tree = format::Tree{};
+    if (!we) we = staged.add(args.output, bytes.data(), bytes.size());
+    progress.end();
+    if (we) return writeFailed(we);
+    fileBytes = bytes.size();
+  }
   json file = {{"bytes", fileBytes},
                {"bytes_per_leaf_voxel",
                 stats.leaf_voxels ? static_cast<double>(fileBytes) / static_cast<double>(stats.leaf_voxels) : 0.0}};
   if (!args.report.empty()) {
     format::View view;
-    if (!format::View::parse(bytes.data(), bytes.size(), &view)) {
-      const format::ByteBreakdown b = format::byteBreakdown(view);
+    bool have = bricked;
+    format::ByteBreakdown b;
+    if (bricked) {
+      b = format::byteBreakdown(streamedSections, fileBytes);
+    } else if (!format::View::parse(bytes.data(), bytes.size(), &view)) {
+      b = format::byteBreakdown(view);
+      have = true;
+    }
+    if (have) {
       file["breakdown"] = {{"header", b.header},         {"structure", b.structure},
                            {"attributes", b.attributes}, {"directions", b.directions},
                            {"shape", b.shape},           {"metadata", b.metadata},

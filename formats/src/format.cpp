@@ -50,6 +50,38 @@ std::uint64_t svo64(const void* data, std::size_t size) {
   return h;
 }
 
+namespace detail {
+
+Svo64Stream::Svo64Stream(std::uint64_t size) : h_(0x27D4EB2F165667C5ull ^ (size * kP2)) {}
+
+void Svo64Stream::update(const std::uint8_t* p, std::size_t n) {
+  std::size_t i = 0;
+  while (tailBytes_ > 0 && i < n) {  // complete the word a previous piece began
+    tail_[tailBytes_++] = p[i++];
+    if (tailBytes_ == 8) {
+      h_ = rotl(h_ ^ load64(tail_), 29) * kP1;
+      tailBytes_ = 0;
+    }
+  }
+  for (; i + 8 <= n; i += 8) h_ = rotl(h_ ^ load64(p + i), 29) * kP1;
+  for (; i < n; ++i) tail_[tailBytes_++] = p[i];
+}
+
+std::uint64_t Svo64Stream::value() const {
+  std::uint64_t h = h_;
+  if (tailBytes_ > 0) {
+    std::uint8_t last[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    std::memcpy(last, tail_, tailBytes_);
+    h = rotl(h ^ load64(last), 29) * kP1;
+  }
+  h ^= h >> 33;
+  h *= kP2;
+  h ^= h >> 29;
+  return h;
+}
+
+}  // namespace detail
+
 std::uint16_t encodeNormalOct16(float x, float y, float z) {
   float len = std::fabs(x) + std::fabs(y) + std::fabs(z);
   if (!(len > 0.0f) || !std::isfinite(len)) {

@@ -3,6 +3,7 @@
 
 #include "svo/format/layout.h"
 
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 
@@ -54,6 +55,20 @@ inline std::uint64_t fadeBytes(std::uint64_t r) { return (r + 1) / 2; }
 inline std::uint64_t directionsBytes() {
   return sizeof(DirectionTableHeader) + 16ull * kDirectionSlots * kDirectionsPerSlot;
 }
+
+// svo64 of `size` bytes given in pieces (the streaming writer): update() with consecutive
+// pieces totalling `size` bytes, then value() equals svo64 of their concatenation.
+class Svo64Stream {
+ public:
+  explicit Svo64Stream(std::uint64_t size);
+  void update(const std::uint8_t* p, std::size_t n);
+  std::uint64_t value() const;
+
+ private:
+  std::uint64_t h_;
+  std::uint8_t tail_[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  unsigned tailBytes_ = 0;
+};
 
 // Header field decoding from raw bytes (layout.h offsets).
 void decodeHeader(const std::uint8_t* p, FileHeader* h);

@@ -558,11 +558,13 @@ Error MappedFile::open(const std::string& path, MappedFile* out) {
 
 // ---- Byte accounting ----------------------------------------------------------------------------
 
-ByteBreakdown byteBreakdown(const View& view) {
+ByteBreakdown byteBreakdown(const View& view) { return byteBreakdown(view.sections(), view.header().file_size); }
+
+ByteBreakdown byteBreakdown(const std::vector<SectionEntry>& sections, std::uint64_t file_size) {
   ByteBreakdown b;
-  b.header = sizeof(FileHeader) + std::uint64_t{sizeof(SectionEntry)} * view.sections().size();
+  b.header = sizeof(FileHeader) + std::uint64_t{sizeof(SectionEntry)} * sections.size();
   std::uint64_t cursor = b.header;
-  for (const SectionEntry& e : view.sections()) {
+  for (const SectionEntry& e : sections) {
     b.padding += e.offset - cursor;
     cursor = e.offset + e.size;
     switch (static_cast<SectionType>(e.type)) {
@@ -577,7 +579,7 @@ ByteBreakdown byteBreakdown(const View& view) {
       case SectionType::Shape: b.shape += e.size; break;
     }
   }
-  b.padding += view.header().file_size - cursor;
+  b.padding += file_size - cursor;
   return b;
 }
 

@@ -53,70 +53,97 @@ void encodeSection(const SectionEntry& e, std::uint8_t* p) {
 namespace {
 using namespace detail;
 
-struct Planned {
-  SectionType type;
-  std::uint32_t level;
-  std::uint64_t size;
-};
+// The canonical section table (formats/FORMAT.md "SectionEntry"): offsets and sizes from the
+// per-level node counts; checksums left 0. Returns the file size.
+std::uint64_t layoutSections(const std::vector<std::uint64_t>& nodes, bool shaped, std::uint64_t metadataSize,
+                             std::vector<SectionEntry>* entries) {
+  const std::uint32_t levels = static_cast<std::uint32_t>(nodes.size());
+  entries->clear();
+  auto add = [&](SectionType type, std::uint32_t level, std::uint64_t size) {
+    SectionEntry e{};
+    e.type = static_cast<std::uint32_t>(type);
+    e.level = level;
+    e.size = size;
+    entries->push_back(e);
+  };
+  add(SectionType::Levels, kGlobalLevel, 32ull * levels);
+  add(SectionType::Directions, kGlobalLevel, directionsBytes());
+  for (std::uint32_t l = 0; l < levels; ++l) {
+    const std::uint64_t n = nodes[l];
+    const bool leaf = l + 1 == levels;
+    if (!leaf) add(SectionType::Masks, l, masksBytes(n));
+    if (!leaf) add(SectionType::Ranks, l, ranksBytes(n));
+    add(SectionType::Colors, l, colorsBytes(n));
+    add(SectionType::Normals, l, normalsBytes(n));
+    if (shaped) add(SectionType::Shape, l, shapeBytes(n));
+    if (!leaf) add(SectionType::Fade, l, fadeBytes(8 * n - nodes[l + 1]));
+  }
+  add(SectionType::Metadata, kGlobalLevel, metadataSize);
+  std::uint64_t cursor = pad32(sizeof(FileHeader) + sizeof(SectionEntry) * entries->size());
+  for (SectionEntry& e : *entries) {
+    e.offset = cursor;
+    cursor += pad32(e.size);
+  }
+  return cursor;
+}
+
+// The Levels section's content (32 bytes per level, zeroed by the caller).
+void encodeLevels(const std::vector<std::uint64_t>& nodes, std::uint8_t* p) {
+  const std::size_t levels = nodes.size();
+  for (std::size_t k = 0; k < levels; ++k) {
+    store64(p + 32 * k, nodes[k]);
+    store64(p + 32 * k + 8, k + 1 < levels ? 8 * nodes[k] - nodes[k + 1] : 0);
+    store32(p + 32 * k + 16, static_cast<std::uint32_t>(k));
+  }
+}
+
+// The Directions section's content (directionsBytes(), zeroed by the caller).
+void encodeDirections(std::uint8_t* p) {
+  store32(p, kDirectionSlots);
+  store32(p + 4, kDirectionsPerSlot);
+  const auto& table = canonicalDirections();
+  for (std::size_t k = 0; k < table.size(); ++k)
+    for (int c = 0; c < 4; ++c) storeF32(p + 16 + 16 * k + 4 * c, table[k][c]);
+}
+
+// The header of a file with `entries` (checksums set), written with its table at `base`
+// (128 + 32 * entries bytes); the header checksum last.
+void encodeHead(const FileHeader& proto, const std::vector<SectionEntry>& entries, std::uint8_t* base) {
+  FileHeader h = proto;
+  h.section_count = static_cast<std::uint32_t>(entries.size());
+  h.section_table_offset = sizeof(FileHeader);
+  h.header_checksum = 0;
+  encodeHeader(h, base);
+  for (std::size_t s = 0; s < entries.size(); ++s)
+    encodeSection(entries[s], base + sizeof(FileHeader) + sizeof(SectionEntry) * s);
+  store64(base + 104, svo64(base, sizeof(FileHeader) + sizeof(SectionEntry) * entries.size()));
+}
+
 }  // namespace
 
 Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
   if (Error e = checkTree(tree)) return e;
   const std::uint32_t levels = static_cast<std::uint32_t>(tree.levels.size());
-
-  std::vector<Planned> plan;
-  plan.push_back({SectionType::Levels, kGlobalLevel, 32ull * levels});
-  plan.push_back({SectionType::Directions, kGlobalLevel, directionsBytes()});
-  std::vector<std::uint64_t> redundant(levels, 0);
   const bool shaped = !tree.levels.front().slabs.empty();  // checkTree: all levels or none
-  for (std::uint32_t l = 0; l < levels; ++l) {
-    const std::uint64_t n = tree.levels[l].nodeCount();
-    const bool leaf = l + 1 == levels;
-    if (!leaf) redundant[l] = 8 * n - tree.levels[l + 1].nodeCount();
-    if (!leaf) plan.push_back({SectionType::Masks, l, masksBytes(n)});
-    if (!leaf) plan.push_back({SectionType::Ranks, l, ranksBytes(n)});
-    plan.push_back({SectionType::Colors, l, colorsBytes(n)});
-    plan.push_back({SectionType::Normals, l, normalsBytes(n)});
-    if (shaped) plan.push_back({SectionType::Shape, l, shapeBytes(n)});
-    if (!leaf) plan.push_back({SectionType::Fade, l, fadeBytes(redundant[l])});
-  }
-  plan.push_back({SectionType::Metadata, kGlobalLevel, tree.metadata.size()});
-
-  const std::uint64_t tableEnd = sizeof(FileHeader) + sizeof(SectionEntry) * plan.size();
-  std::vector<SectionEntry> entries(plan.size());
-  std::uint64_t cursor = pad32(tableEnd);
-  for (std::size_t s = 0; s < plan.size(); ++s) {
-    entries[s].type = static_cast<std::uint32_t>(plan[s].type);
-    entries[s].level = plan[s].level;
-    entries[s].offset = cursor;
-    entries[s].size = plan[s].size;
-    cursor += pad32(plan[s].size);
-  }
-  const std::uint64_t fileSize = cursor;
+  std::vector<std::uint64_t> nodes(levels);
+  for (std::uint32_t l = 0; l < levels; ++l) nodes[l] = tree.levels[l].nodeCount();
+  std::vector<SectionEntry> entries;
+  const std::uint64_t fileSize = layoutSections(nodes, shaped, tree.metadata.size(), &entries);
   out->assign(fileSize, 0);
   std::uint8_t* base = out->data();
 
   std::uint64_t nodeTotal = 0;
-  for (std::size_t s = 0; s < plan.size(); ++s) {
+  for (std::size_t s = 0; s < entries.size(); ++s) {
     std::uint8_t* p = base + entries[s].offset;
-    const std::uint32_t l = plan[s].level;
-    switch (plan[s].type) {
+    const std::uint32_t l = entries[s].level;
+    switch (static_cast<SectionType>(entries[s].type)) {
       case SectionType::Levels:
-        for (std::uint32_t k = 0; k < levels; ++k) {
-          store64(p + 32 * k, tree.levels[k].nodeCount());
-          store64(p + 32 * k + 8, redundant[k]);
-          store32(p + 32 * k + 16, k);
-          nodeTotal += tree.levels[k].nodeCount();
-        }
+        encodeLevels(nodes, p);
+        for (std::uint32_t k = 0; k < levels; ++k) nodeTotal += nodes[k];
         break;
-      case SectionType::Directions: {
-        store32(p, kDirectionSlots);
-        store32(p + 4, kDirectionsPerSlot);
-        const auto& table = canonicalDirections();
-        for (std::size_t k = 0; k < table.size(); ++k)
-          for (int c = 0; c < 4; ++c) storeF32(p + 16 + 16 * k + 4 * c, table[k][c]);
+      case SectionType::Directions:
+        encodeDirections(p);
         break;
-      }
       case SectionType::Masks:
         std::memcpy(p, tree.levels[l].masks.data(), tree.levels[l].masks.size());
         break;
@@ -162,8 +189,6 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
   h.flags = tree.flags;
   h.resolution = tree.resolution;
   h.level_count = levels;
-  h.section_count = static_cast<std::uint32_t>(entries.size());
-  h.section_table_offset = sizeof(FileHeader);
   for (int a = 0; a < 3; ++a) {
     h.bounds_min[a] = tree.bounds_min[a];
     h.bounds_max[a] = tree.bounds_max[a];
@@ -172,11 +197,7 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
   h.voxel_size = tree.voxel_size;
   h.leaf_count = tree.levels.back().nodeCount();
   h.node_count = nodeTotal;
-  h.header_checksum = 0;
-  encodeHeader(h, base);
-  for (std::size_t s = 0; s < entries.size(); ++s)
-    encodeSection(entries[s], base + sizeof(FileHeader) + sizeof(SectionEntry) * s);
-  store64(base + 104, svo64(base, tableEnd));
+  encodeHead(h, entries, base);
   return {};
 }
 
@@ -338,6 +359,187 @@ Error writeFileAtomic(const std::string& path, const void* data, std::size_t siz
   StagedFiles staged;
   if (Error e = staged.add(path, data, size)) return e;
   return staged.commit();
+}
+
+// ---- StreamWriter ----------------------------------------------------------------------------
+
+struct StreamWriter::Stream {
+  explicit Stream(std::uint64_t size) : hash(size) {}
+  std::uint64_t written = 0;  // content bytes appended (buffered or on disk)
+  std::uint64_t flushed = 0;  // of which on disk
+  Svo64Stream hash;
+  std::vector<std::uint8_t> buf;
+};
+
+namespace {
+// Small appends are gathered per section up to this size (a level of a small brick is a few
+// bytes); larger ones go straight to the file.
+constexpr std::size_t kStreamBuffer = 64 * 1024;
+
+bool pwriteAll(int fd, const std::uint8_t* p, std::size_t n, std::uint64_t offset) {
+  while (n > 0) {
+    const ssize_t w = pwrite(fd, p, n, static_cast<off_t>(offset));
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      return false;
+    }
+    p += w;
+    n -= static_cast<std::size_t>(w);
+    offset += static_cast<std::uint64_t>(w);
+  }
+  return true;
+}
+}  // namespace
+
+StreamWriter::StreamWriter() = default;
+StreamWriter::~StreamWriter() { abandon(); }
+
+void StreamWriter::abandon() {
+  if (fd_ >= 0) close(fd_);
+  fd_ = -1;
+  if (!tmp_.empty()) unlink(tmp_.c_str());
+  tmp_.clear();
+}
+
+Error StreamWriter::open(const std::string& path, const StreamLayout& layout) {
+  abandon();
+  path_ = path;
+  layout_ = layout;
+  const std::vector<std::uint64_t>& nodes = layout.nodes;
+  if (nodes.empty() || nodes.size() > kMaxLevels || nodes[0] != 1) {
+    return Error{Status::InvalidArgument, path + ": a stream layout needs 1.." + std::to_string(kMaxLevels) +
+                                              " levels and one root"};
+  }
+  for (std::size_t l = 0; l < nodes.size(); ++l) {
+    if (nodes[l] == 0 || nodes[l] > kMaxNodesPerLevel || (l > 0 && nodes[l] > 8 * nodes[l - 1])) {
+      return Error{Status::InvalidArgument, path + ": level " + std::to_string(l) + " has " + std::to_string(nodes[l]) +
+                                                " nodes, not in [1, min(2^27, 8 x the level above)]"};
+    }
+  }
+  file_size_ = layoutSections(nodes, layout.shaped, layout.metadata.size(), &entries_);
+  streams_.clear();
+  streams_.reserve(entries_.size());
+  for (const SectionEntry& e : entries_) streams_.emplace_back(e.size);
+  Target t;
+  if (Error e = splitTarget(path, &t)) return e;
+  removeStaleTemporaries(t.dir, t.name);
+  if (Error e = createTemporary(path, t, &tmp_, &fd_)) return e;
+  const mode_t mask = umask(0);
+  umask(mask);
+  auto failWith = [&](const char* what) {
+    const int err = errno;
+    abandon();
+    return Error{Status::IoError, path + ": " + what + ": " + std::strerror(err)};
+  };
+  if (fchmod(fd_, static_cast<mode_t>(0666 & ~mask)) != 0) return failWith("cannot set permissions");
+  // The whole size at once: every byte not written later (padding, the table until finish) is 0.
+  if (ftruncate(fd_, static_cast<off_t>(file_size_)) != 0) return failWith("cannot size the file");
+  std::vector<std::uint8_t> levels(32 * nodes.size(), 0), directions(directionsBytes(), 0);
+  encodeLevels(nodes, levels.data());
+  encodeDirections(directions.data());
+  if (Error e = append(SectionType::Levels, kGlobalLevel, levels.data(), levels.size())) return e;
+  if (Error e = append(SectionType::Directions, kGlobalLevel, directions.data(), directions.size())) return e;
+  return append(SectionType::Metadata, kGlobalLevel, layout.metadata.data(), layout.metadata.size());
+}
+
+Error StreamWriter::flush(Stream& s) {
+  const std::size_t k = static_cast<std::size_t>(&s - streams_.data());
+  if (!s.buf.empty() && !pwriteAll(fd_, s.buf.data(), s.buf.size(), entries_[k].offset + s.flushed)) {
+    const int err = errno;
+    abandon();
+    return Error{Status::IoError, path_ + ": write failed: " + std::strerror(err)};
+  }
+  s.flushed += s.buf.size();
+  s.buf.clear();
+  return {};
+}
+
+Error StreamWriter::append(SectionType type, std::uint32_t level, const void* data, std::size_t size) {
+  if (fd_ < 0) return Error{Status::InvalidArgument, path_ + ": the stream writer is not open"};
+  std::size_t k = 0;
+  while (k < entries_.size() && !(entries_[k].type == static_cast<std::uint32_t>(type) && entries_[k].level == level)) ++k;
+  if (k == entries_.size()) {
+    return Error{Status::InvalidArgument, path_ + ": no section of type " + std::to_string(static_cast<unsigned>(type)) +
+                                              " at level " + std::to_string(level) + " in this layout"};
+  }
+  Stream& s = streams_[k];
+  if (size > entries_[k].size - s.written) {
+    return Error{Status::InvalidArgument, path_ + ": more content than section " + std::to_string(k) + " holds"};
+  }
+  if (size == 0) return {};
+  const auto* p = static_cast<const std::uint8_t*>(data);
+  s.hash.update(p, size);
+  s.written += size;
+  if (s.buf.size() + size <= kStreamBuffer) {
+    s.buf.insert(s.buf.end(), p, p + size);
+    return {};
+  }
+  if (Error e = flush(s)) return e;
+  if (!pwriteAll(fd_, p, size, entries_[k].offset + s.flushed)) {
+    const int err = errno;
+    abandon();
+    return Error{Status::IoError, path_ + ": write failed: " + std::strerror(err)};
+  }
+  s.flushed += size;
+  return {};
+}
+
+Error StreamWriter::finish(StagedFiles* staged, bool rename_first) {
+  auto failed = [&](Error e) {
+    abandon();
+    staged->discard();
+    return e;
+  };
+  if (fd_ < 0) return failed(Error{Status::InvalidArgument, path_ + ": the stream writer is not open"});
+  std::uint64_t nodeTotal = 0;
+  for (const std::uint64_t n : layout_.nodes) nodeTotal += n;
+  for (std::size_t k = 0; k < entries_.size(); ++k) {
+    if (streams_[k].written != entries_[k].size) {
+      return failed(Error{Status::InvalidArgument, path_ + ": section " + std::to_string(k) + " (type " +
+                                                       std::to_string(entries_[k].type) + ", level " +
+                                                       std::to_string(static_cast<std::int32_t>(entries_[k].level)) +
+                                                       ") got " + std::to_string(streams_[k].written) + " of its " +
+                                                       std::to_string(entries_[k].size) + " bytes"});
+    }
+    if (Error e = flush(streams_[k])) return failed(e);
+    entries_[k].checksum = streams_[k].hash.value();
+  }
+  FileHeader h{};
+  std::memcpy(h.magic, kMagic, 8);
+  h.version_major = kVersionMajor;
+  h.version_minor = layout_.shaped ? kVersionMinor : kVersionMinorNoShape;
+  h.header_size = sizeof(FileHeader);
+  h.file_size = file_size_;
+  h.flags = layout_.flags;
+  h.level_count = static_cast<std::uint32_t>(layout_.nodes.size());
+  h.resolution = 1u << (h.level_count - 1);
+  for (int a = 0; a < 3; ++a) {
+    h.bounds_min[a] = layout_.bounds_min[a];
+    h.bounds_max[a] = layout_.bounds_max[a];
+    h.grid_origin[a] = layout_.grid_origin[a];
+  }
+  h.voxel_size = layout_.voxel_size;
+  h.leaf_count = layout_.nodes.back();
+  h.node_count = nodeTotal;
+  std::vector<std::uint8_t> head(sizeof(FileHeader) + sizeof(SectionEntry) * entries_.size(), 0);
+  encodeHead(h, entries_, head.data());
+  if (!pwriteAll(fd_, head.data(), head.size(), 0)) {
+    const int err = errno;
+    return failed(Error{Status::IoError, path_ + ": write failed: " + std::strerror(err)});
+  }
+  if (fsync(fd_) != 0) {
+    const int err = errno;
+    return failed(Error{Status::IoError, path_ + ": fsync failed: " + std::strerror(err)});
+  }
+  const int fd = fd_;
+  fd_ = -1;
+  if (close(fd) != 0) {
+    const int err = errno;
+    return failed(Error{Status::IoError, path_ + ": close failed: " + std::strerror(err)});
+  }
+  staged->files_.emplace(rename_first ? staged->files_.begin() : staged->files_.end(), tmp_, path_);
+  tmp_.clear();
+  return {};
 }
 
 Error writeFile(const Tree& tree, const std::string& path) {

@@ -3,9 +3,15 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <cerrno>
 #include <cstring>
 #include <string>
 #include <type_traits>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <tbb/info.h>
 #include <tbb/task_arena.h>
@@ -145,9 +151,13 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
     i = j;
   }
   const std::uint64_t scene_bytes = sceneShare(plan.bake);
+  const std::uint64_t perBricks = kMergeBytesPerBrick * plan.codes.size();
   plan.estimated_brick_peak_bytes = scene_bytes + kPeakBytesPerVoxel * largest + kPeakBytesFixed;
-  plan.estimated_merge_peak_bytes = kMergeBytesPerVoxel * plan.bake.estimated_voxels + kPeakBytesFixed;
-  plan.estimated_peak_bytes = plan.estimated_brick_peak_bytes + kMergeBytesPerVoxel * plan.bake.estimated_voxels;
+  plan.estimated_merge_peak_bytes = kPeakBytesFixed + kMergeBytesFixed + perBricks + kMergeBytesPerVoxel * largest;
+  // In one process the scene stays through the merge, and the merge's per-brick index grows
+  // while the bricks are baked; the two phases do not overlap otherwise.
+  plan.estimated_peak_bytes =
+      std::max(plan.estimated_brick_peak_bytes + perBricks, scene_bytes + plan.estimated_merge_peak_bytes);
   *out = std::move(plan);
   return Error::ok();
 }
@@ -157,15 +167,15 @@ Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint
   o.max_memory = 0;
   BakePlan whole;
   if (Error e = planBake(o, scene, &whole)) return e;
-  // Whatever the level, the scene and the merged output stay: when they alone exceed the limit,
+  // Whatever the level, the scene and the fixed costs stay: when they alone exceed the limit,
   // refuse at once instead of planning every level.
-  const std::uint64_t base = sceneShare(whole) + kPeakBytesFixed + kMergeBytesPerVoxel * whole.estimated_voxels;
+  const std::uint64_t base = sceneShare(whole) + kPeakBytesFixed + kMergeBytesFixed;
   const auto refuse = [&](std::uint64_t est, std::uint32_t level) {
     return Error::make(ErrorCode::OverBudget,
                        "estimated peak memory " + std::to_string(est) + " bytes even in bricks of level " +
                            std::to_string(level) + " at resolution " + std::to_string(whole.grid.resolution) +
                            " exceeds the limit of " + std::to_string(max_memory) +
-                           " bytes (the scene and the merged output alone need " + std::to_string(base) + ")");
+                           " bytes (the scene and the fixed costs alone need " + std::to_string(base) + ")");
   };
   // Bricks of at least kMinBrickCells cells per side: finer ones save little (the voxelizer's
   // own work bricks are 16^3) and each brick reads the whole scene again.
@@ -267,6 +277,96 @@ Error bakeBrick(const BakeOptions& options, const Scene& scene, const GridSpec& 
   return Error::ok();
 }
 
+namespace {
+
+// A brick's counters into the merge's (BrickMerger::add, StreamingMerge::add).
+void addBrickStats(const BrickResult& brick, BakeStats* stats) {
+  VoxelizeStats& v = stats->voxelize;
+  v.candidates += brick.voxelize.candidates;
+  v.confirmed_fast += brick.voxelize.confirmed_fast;
+  v.confirmed_search += brick.voxelize.confirmed_search;
+  v.rejected += brick.voxelize.rejected;
+  v.closest_fallbacks += brick.voxelize.closest_fallbacks;
+  // Every brick reads the whole scene: each counts all of its degenerate triangles.
+  v.degenerate_triangles = brick.voxelize.degenerate_triangles;
+  v.seconds_surface += brick.voxelize.seconds_surface;
+  v.cpu_seconds_surface += brick.voxelize.cpu_seconds_surface;
+  v.seconds_attributes += brick.voxelize.seconds_attributes;
+  stats->seconds_voxelize += brick.seconds_voxelize;
+  stats->seconds_levels += brick.seconds_levels;
+  stats->seconds_redundant += brick.seconds_redundant;
+  stats->seconds_shape += brick.seconds_shape;
+  for (std::size_t i = 0; i < brick.counts.size(); ++i) {
+    LevelCount& c = stats->levels[brick.level + i];
+    const LevelCount& b = brick.counts[i];
+    c.nodes += b.nodes;
+    c.redundant += b.redundant;
+    c.shape_full += b.shape_full;
+    for (int k = 0; k < 8; ++k) c.shape_half_codes[k] += b.shape_half_codes[k];
+    c.normal_disagreements += b.normal_disagreements;
+    c.normal_clustered += b.normal_clustered;
+  }
+  stats->leaf_voxels += brick.leaf_voxels;
+  stats->shape_pairs += brick.shape_pairs;
+}
+
+// The levels above B of *t, whose level B holds the bricks' roots (their normals and, for
+// slabs, slabs) and whose deeper levels may be empty: built from `roots` in full precision, their
+// fade directions and slabs, the tree's header fields; stats gets those levels' counts, the
+// totals and the warnings (BrickMerger::finish, StreamingMerge::write).
+Error finishUpperLevels(const MergeSpec& spec, std::uint32_t finest, std::vector<Leaf> roots, format::Tree* t,
+                        BakeStats* stats, Progress* progress) {
+  LevelCodes codes(finest + 1);
+  std::vector<LevelNormalStats> normalStats(finest + 1);
+  const auto t0 = std::chrono::steady_clock::now();
+  if (Error e = buildUpperLevels(std::move(roots), spec.level, t, &codes, progress, &normalStats)) return e;
+  const auto t1 = std::chrono::steady_clock::now();
+  if (Error e = computeFadeDirections(codes, t, progress, spec.level)) return e;
+  const auto t2 = std::chrono::steady_clock::now();
+  if (spec.shape == BakeOptions::Shape::Slab) {
+    ShapeStats shape;
+    shape.full.assign(finest + 1, 0);
+    shape.half_codes.assign(finest + 1, {});
+    if (Error e = computeParentShapes(codes, t, spec.level, &shape, progress)) return e;
+    for (std::uint32_t l = 0; l < spec.level; ++l) {
+      stats->levels[l].shape_full = shape.full[l];
+      stats->levels[l].shape_half_codes = shape.half_codes[l];
+    }
+  }
+  stats->seconds_levels += seconds(t0, t1);
+  stats->seconds_redundant += seconds(t1, t2);
+  stats->seconds_shape += seconds(t2, std::chrono::steady_clock::now());
+  for (int a = 0; a < 3; ++a) {
+    t->bounds_min[a] = spec.bounds_min[a];
+    t->bounds_max[a] = spec.bounds_max[a];
+    t->grid_origin[a] = spec.grid.origin[a];
+  }
+  t->voxel_size = spec.grid.voxel_size;
+  t->flags = format::kFlagNone;
+  t->metadata = spec.metadata;
+  stats->total_nodes = 0;
+  stats->total_redundant = 0;
+  for (std::uint32_t l = 0; l <= finest; ++l) {
+    LevelCount& c = stats->levels[l];
+    if (l < spec.level) {
+      c.nodes = t->levels[l].nodeCount();
+      c.redundant = t->levels[l].fade.size();
+      c.normal_disagreements = normalStats[l].disagreeing;
+      c.normal_clustered = normalStats[l].clustered;
+    }
+    stats->total_nodes += c.nodes;
+    stats->total_redundant += c.redundant;
+  }
+  if (stats->voxelize.degenerate_triangles > 0) {
+    stats->warnings.push_back(std::to_string(stats->voxelize.degenerate_triangles) +
+                              " degenerate (zero-area) triangles skipped by the voxelizer");
+    if (progress) progress->warn(stats->warnings.back());
+  }
+  return Error::ok();
+}
+
+}  // namespace
+
 BrickMerger::BrickMerger(const MergeSpec& spec) : spec_(spec) {
   finest_ = levelOf(spec.grid.resolution);
   tree_.resolution = spec.grid.resolution;
@@ -285,29 +385,16 @@ Error BrickMerger::add(BrickResult&& brick) {
   }
   haveLast_ = true;
   last_ = brick.code;
-  VoxelizeStats& v = stats_.voxelize;
-  v.candidates += brick.voxelize.candidates;
-  v.confirmed_fast += brick.voxelize.confirmed_fast;
-  v.confirmed_search += brick.voxelize.confirmed_search;
-  v.rejected += brick.voxelize.rejected;
-  v.closest_fallbacks += brick.voxelize.closest_fallbacks;
-  // Every brick reads the whole scene: each counts all of its degenerate triangles.
-  v.degenerate_triangles = brick.voxelize.degenerate_triangles;
-  v.seconds_surface += brick.voxelize.seconds_surface;
-  v.cpu_seconds_surface += brick.voxelize.cpu_seconds_surface;
-  v.seconds_attributes += brick.voxelize.seconds_attributes;
-  stats_.seconds_voxelize += brick.seconds_voxelize;
-  stats_.seconds_levels += brick.seconds_levels;
-  stats_.seconds_redundant += brick.seconds_redundant;
-  stats_.seconds_shape += brick.seconds_shape;
-  if (brick.empty()) return Error::ok();
   const bool slabs = spec_.shape == BakeOptions::Shape::Slab;
-  if (brick.levels.size() != finest_ - spec_.level + 1 || brick.counts.size() != brick.levels.size() ||
-      brick.levels[0].nodeCount() != 1 || brick.root.morton != brick.code ||
-      (!brick.levels[0].slabs.empty()) != slabs) {
+  if (!brick.empty() &&
+      (brick.levels.size() != finest_ - spec_.level + 1 || brick.counts.size() != brick.levels.size() ||
+       brick.levels[0].nodeCount() != 1 || brick.root.morton != brick.code ||
+       (!brick.levels[0].slabs.empty()) != slabs)) {
     return Error::make(ErrorCode::InvalidArgument, "brick " + std::to_string(brick.code) +
                                                        " does not match the merge (levels, root or shape)");
   }
+  addBrickStats(brick, &stats_);
+  if (brick.empty()) return Error::ok();
   auto append = [](auto& dst, auto& src) {
     dst.insert(dst.end(), src.begin(), src.end());
     std::decay_t<decltype(src)>().swap(src);
@@ -320,17 +407,7 @@ Error BrickMerger::add(BrickResult&& brick) {
     append(d.normals, s.normals);
     append(d.fade, s.fade);
     append(d.slabs, s.slabs);
-    LevelCount& c = stats_.levels[spec_.level + i];
-    const LevelCount& b = brick.counts[i];
-    c.nodes += b.nodes;
-    c.redundant += b.redundant;
-    c.shape_full += b.shape_full;
-    for (int k = 0; k < 8; ++k) c.shape_half_codes[k] += b.shape_half_codes[k];
-    c.normal_disagreements += b.normal_disagreements;
-    c.normal_clustered += b.normal_clustered;
   }
-  stats_.leaf_voxels += brick.leaf_voxels;
-  stats_.shape_pairs += brick.shape_pairs;
   roots_.push_back(brick.root);
   brick = BrickResult{};
   return Error::ok();
@@ -349,52 +426,7 @@ Error BrickMerger::finish(format::Tree* tree, BakeStats* statsOut, Progress* pro
   }
   format::Tree t = std::move(tree_);
   tree_ = format::Tree{};
-  LevelCodes codes(finest_ + 1);
-  std::vector<LevelNormalStats> normalStats(finest_ + 1);
-  const auto t0 = std::chrono::steady_clock::now();
-  if (Error e = buildUpperLevels(std::move(roots_), spec_.level, &t, &codes, progress, &normalStats)) return e;
-  const auto t1 = std::chrono::steady_clock::now();
-  if (Error e = computeFadeDirections(codes, &t, progress, spec_.level)) return e;
-  const auto t2 = std::chrono::steady_clock::now();
-  if (spec_.shape == BakeOptions::Shape::Slab) {
-    ShapeStats shape;
-    shape.full.assign(finest_ + 1, 0);
-    shape.half_codes.assign(finest_ + 1, {});
-    if (Error e = computeParentShapes(codes, &t, spec_.level, &shape, progress)) return e;
-    for (std::uint32_t l = 0; l < spec_.level; ++l) {
-      stats_.levels[l].shape_full = shape.full[l];
-      stats_.levels[l].shape_half_codes = shape.half_codes[l];
-    }
-  }
-  stats_.seconds_levels += seconds(t0, t1);
-  stats_.seconds_redundant += seconds(t1, t2);
-  stats_.seconds_shape += seconds(t2, std::chrono::steady_clock::now());
-  for (int a = 0; a < 3; ++a) {
-    t.bounds_min[a] = spec_.bounds_min[a];
-    t.bounds_max[a] = spec_.bounds_max[a];
-    t.grid_origin[a] = spec_.grid.origin[a];
-  }
-  t.voxel_size = spec_.grid.voxel_size;
-  t.flags = format::kFlagNone;
-  t.metadata = spec_.metadata;
-  stats_.total_nodes = 0;
-  stats_.total_redundant = 0;
-  for (std::uint32_t l = 0; l <= finest_; ++l) {
-    LevelCount& c = stats_.levels[l];
-    if (l < spec_.level) {
-      c.nodes = t.levels[l].nodeCount();
-      c.redundant = t.levels[l].fade.size();
-      c.normal_disagreements = normalStats[l].disagreeing;
-      c.normal_clustered = normalStats[l].clustered;
-    }
-    stats_.total_nodes += c.nodes;
-    stats_.total_redundant += c.redundant;
-  }
-  if (stats_.voxelize.degenerate_triangles > 0) {
-    stats_.warnings.push_back(std::to_string(stats_.voxelize.degenerate_triangles) +
-                              " degenerate (zero-area) triangles skipped by the voxelizer");
-    if (progress) progress->warn(stats_.warnings.back());
-  }
+  if (Error e = finishUpperLevels(spec_, finest_, std::move(roots_), &t, &stats_, progress)) return e;
   if (format::Error fe = format::checkTree(t)) {
     return Error::make(ErrorCode::Internal, "merged tree fails the format's check: " + fe.message);
   }
@@ -499,14 +531,6 @@ struct Reader {
     std::memcpy(&d, &v, 8);
     return d;
   }
-  // A count of `unit`-byte items that must fit in what is left.
-  bool vec(std::vector<std::uint8_t>* v, std::uint64_t n) {
-    if (!ok || n > left) return ok = false;
-    v->assign(p, p + n);
-    p += n;
-    left -= static_cast<std::size_t>(n);
-    return true;
-  }
 };
 
 }  // namespace
@@ -559,7 +583,7 @@ Error serializeBrick(const BrickResult& b, std::uint64_t key, std::uint32_t inde
   return Error::ok();
 }
 
-Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, std::uint64_t* key,
+Error indexBrick(const std::uint8_t* data, std::size_t size, BrickFileIndex* out, std::uint64_t* key,
                  std::uint32_t* index) {
   auto bad = [](const std::string& why) { return Error::make(ErrorCode::InvalidInput, "not a valid brick file: " + why); };
   if (size < 8 || std::memcmp(data, kBrickMagic, 8) != 0) return bad("wrong magic (not a brick file)");
@@ -573,7 +597,8 @@ Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, s
   for (int i = 0; i < 8; ++i) stored |= std::uint64_t{data[size - 8 + static_cast<std::size_t>(i)]} << (8 * i);
   if (fnv1a64(data, size - 8) != stored) return bad("checksum mismatch (truncated or corrupted)");
   r.left -= 8;  // the checksum
-  BrickResult b;
+  BrickFileIndex x;
+  BrickResult& b = x.info;
   *index = r.u32();
   *key = r.u64();
   b.resolution = r.u32();
@@ -606,11 +631,20 @@ Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, s
   // An empty brick has no shape: serializeBrick writes 0 there, and a brick file holds exactly
   // what a brick job wrote (tests/fuzz/fuzz_brick.cpp checks the round trip).
   if (levelCount == 0 && slabs != 0) return bad("shape flag set on an empty brick");
+  x.slabs = slabs != 0;
+  // Skips n bytes that must be there; *at receives where they are.
+  auto skip = [&r](std::uint64_t nbytes, const std::uint8_t** at) {
+    if (!r.ok || nbytes > r.left) return r.ok = false;
+    *at = r.p;
+    r.p += nbytes;
+    r.left -= static_cast<std::size_t>(nbytes);
+    return true;
+  };
   std::uint64_t expect = 1;  // nodes of the next level
   for (std::uint32_t i = 0; i < levelCount; ++i) {
     const bool leaf = i + 1 == levelCount;
-    format::LevelData d;
     LevelCount c;
+    const std::uint64_t offset = static_cast<std::uint64_t>(r.p - data);
     const std::uint64_t nodes = r.u64();
     const std::uint64_t fade = r.u64();
     c.shape_full = r.u64();
@@ -625,32 +659,355 @@ Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, s
     // Each node takes at least 3 colour + 2 normal bytes: refuse counts the file cannot hold
     // before allocating for them.
     if (nodes * 5 > r.left) return bad("truncated at level " + std::to_string(b.level + i));
-    if (!leaf && !r.vec(&d.masks, nodes)) return bad("truncated masks");
-    if (!r.vec(&d.colors, 3 * nodes)) return bad("truncated colours");
-    std::vector<std::uint8_t> nb;
-    if (!r.vec(&nb, 2 * nodes)) return bad("truncated normals");
-    d.normals.resize(nodes);
-    for (std::uint64_t k = 0; k < nodes; ++k) d.normals[k] = static_cast<std::uint16_t>(nb[2 * k] | (nb[2 * k + 1] << 8));
-    if (slabs && !r.vec(&d.slabs, nodes)) return bad("truncated slabs");
-    if (!r.vec(&d.fade, fade)) return bad("truncated fade directions");
+    const std::uint8_t *masks = nullptr, *colors = nullptr, *normals = nullptr, *slabBytes = nullptr, *fadeBytes = nullptr;
+    if (!leaf && !skip(nodes, &masks)) return bad("truncated masks");
+    if (!skip(3 * nodes, &colors)) return bad("truncated colours");
+    if (!skip(2 * nodes, &normals)) return bad("truncated normals");
+    if (slabs && !skip(nodes, &slabBytes)) return bad("truncated slabs");
+    if (!skip(fade, &fadeBytes)) return bad("truncated fade directions");
     std::uint64_t children = 0, redundant = 0;
-    for (const std::uint8_t m : d.masks) {
-      if (m == 0) return bad("a node without children at level " + std::to_string(b.level + i));
-      children += static_cast<unsigned>(__builtin_popcount(m));
-      redundant += 8u - static_cast<unsigned>(__builtin_popcount(m));
+    for (std::uint64_t k = 0; k < (leaf ? 0 : nodes); ++k) {
+      if (masks[k] == 0) return bad("a node without children at level " + std::to_string(b.level + i));
+      children += static_cast<unsigned>(__builtin_popcount(masks[k]));
+      redundant += 8u - static_cast<unsigned>(__builtin_popcount(masks[k]));
     }
     if (fade != redundant) return bad("fade count does not match the masks at level " + std::to_string(b.level + i));
-    for (const std::uint8_t f : d.fade)
-      if (f > format::kFadeInPlace) return bad("fade value out of range");
+    for (std::uint64_t k = 0; k < fade; ++k)
+      if (fadeBytes[k] > format::kFadeInPlace) return bad("fade value out of range");
+    if (i == 0) {
+      x.root_mask = leaf ? 0 : masks[0];
+      for (int k = 0; k < 3; ++k) x.root_color[k] = colors[k];
+      x.root_normal = static_cast<std::uint16_t>(normals[0] | (normals[1] << 8));
+      x.root_slab = slabs ? slabBytes[0] : 0;
+    }
     c.nodes = nodes;
     c.redundant = fade;
     expect = children;
-    b.levels.push_back(std::move(d));
     b.counts.push_back(c);
+    x.offsets.push_back(offset);
   }
   if (r.left != 0) return bad(std::to_string(r.left) + " trailing bytes");
-  if (levelCount > 0 && b.leaf_voxels != b.levels.back().nodeCount()) return bad("leaf count does not match");
+  if (levelCount > 0 && b.leaf_voxels != b.counts.back().nodes) return bad("leaf count does not match");
+  x.file_size = size;
+  *out = std::move(x);
+  return Error::ok();
+}
+
+namespace {
+// Bytes of a brick file's level record: the 13 counters, then the arrays.
+constexpr std::uint64_t kLevelRecordHead = 13 * 8;
+std::uint64_t levelRecordBytes(std::uint64_t nodes, std::uint64_t fade, bool leaf, bool slabs) {
+  return kLevelRecordHead + (leaf ? 0 : nodes) + 5 * nodes + (slabs ? nodes : 0) + fade;
+}
+}  // namespace
+
+Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, std::uint64_t* key,
+                 std::uint32_t* index) {
+  BrickFileIndex x;
+  if (Error e = indexBrick(data, size, &x, key, index)) return e;
+  BrickResult b = std::move(x.info);
+  for (std::size_t i = 0; i < b.counts.size(); ++i) {
+    const bool leaf = i + 1 == b.counts.size();
+    const std::uint64_t nodes = b.counts[i].nodes, fade = b.counts[i].redundant;
+    const std::uint8_t* p = data + x.offsets[i] + kLevelRecordHead;
+    format::LevelData d;
+    if (!leaf) {
+      d.masks.assign(p, p + nodes);
+      p += nodes;
+    }
+    d.colors.assign(p, p + 3 * nodes);
+    p += 3 * nodes;
+    d.normals.resize(nodes);
+    for (std::uint64_t k = 0; k < nodes; ++k) d.normals[k] = static_cast<std::uint16_t>(p[2 * k] | (p[2 * k + 1] << 8));
+    p += 2 * nodes;
+    if (x.slabs) {
+      d.slabs.assign(p, p + nodes);
+      p += nodes;
+    }
+    d.fade.assign(p, p + fade);
+    b.levels.push_back(std::move(d));
+  }
   *out = std::move(b);
+  return Error::ok();
+}
+
+Error indexBrickFile(const std::string& path, BrickFileIndex* out, std::uint64_t* key, std::uint32_t* index) {
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) {
+    const int err = errno;
+    return Error::make(ErrorCode::IoError, path + ": cannot open: " + std::strerror(err));
+  }
+  struct stat st {};
+  if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    const int err = errno;
+    close(fd);
+    return Error::make(ErrorCode::IoError, path + ": read error" + (S_ISREG(st.st_mode) ? std::string(": ") + std::strerror(err) : std::string(" (not a regular file)")));
+  }
+  const std::size_t size = static_cast<std::size_t>(st.st_size);
+  if (size == 0) {
+    close(fd);
+    return indexBrick(nullptr, 0, out, key, index);
+  }
+  void* map = mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+  const int err = errno;
+  close(fd);
+  if (map == MAP_FAILED) return Error::make(ErrorCode::IoError, path + ": read error: " + std::strerror(err));
+  madvise(map, size, MADV_SEQUENTIAL);
+  Error e = indexBrick(static_cast<const std::uint8_t*>(map), size, out, key, index);
+  munmap(map, size);
+  return e;
+}
+
+StreamingMerge::StreamingMerge(const MergeSpec& spec) : spec_(spec) {
+  finest_ = levelOf(spec.grid.resolution);
+  stats_.levels.assign(finest_ + 1, LevelCount{});
+}
+
+Error StreamingMerge::add(const std::string& path, BrickFileIndex&& x) {
+  const BrickResult& brick = x.info;
+  if (brick.resolution != spec_.grid.resolution || brick.level != spec_.level) {
+    return Error::make(ErrorCode::InvalidArgument, "brick " + std::to_string(brick.code) +
+                                                       " is of another grid or brick level");
+  }
+  if (haveLast_ && brick.code <= last_) {
+    return Error::make(ErrorCode::InvalidArgument,
+                       "brick " + std::to_string(brick.code) + " comes after brick " + std::to_string(last_));
+  }
+  haveLast_ = true;
+  last_ = brick.code;
+  const bool slabs = spec_.shape == BakeOptions::Shape::Slab;
+  if (!x.empty() && (brick.counts.size() != finest_ - spec_.level + 1 || x.offsets.size() != brick.counts.size() ||
+                     brick.counts[0].nodes != 1 || brick.root.morton != brick.code || x.slabs != slabs)) {
+    return Error::make(ErrorCode::InvalidArgument, "brick " + std::to_string(brick.code) +
+                                                       " does not match the merge (levels, root or shape)");
+  }
+  addBrickStats(brick, &stats_);
+  if (x.empty()) return Error::ok();
+  for (std::size_t l = spec_.level; l <= finest_; ++l) {
+    if (stats_.levels[l].nodes > format::kMaxNodesPerLevel) {
+      return Error::make(ErrorCode::OverBudget, "level " + std::to_string(l) + " has " +
+                                                    std::to_string(stats_.levels[l].nodes) +
+                                                    " nodes, more than the format's " +
+                                                    std::to_string(format::kMaxNodesPerLevel));
+    }
+  }
+  Brick b;
+  b.path = path;
+  b.file_size = x.file_size;
+  b.offsets = std::move(x.offsets);
+  for (const LevelCount& c : brick.counts) b.nodes.push_back(c.nodes);
+  bricks_.push_back(std::move(b));
+  roots_.push_back(brick.root);
+  rootLevel_.colors.insert(rootLevel_.colors.end(), x.root_color.begin(), x.root_color.end());
+  rootLevel_.normals.push_back(x.root_normal);
+  if (finest_ > spec_.level) rootLevel_.masks.push_back(x.root_mask);
+  if (x.slabs) rootLevel_.slabs.push_back(x.root_slab);
+  return Error::ok();
+}
+
+namespace {
+
+// One level's content streamed in pieces (node order), with the values that run across pieces:
+// the rank blocks (children before each 8-node block) and the fade nibbles (two slots a byte).
+class LevelStream {
+ public:
+  LevelStream(format::StreamWriter* w, std::uint32_t level, bool leaf, bool slabs)
+      : w_(w), level_(level), leaf_(leaf), slabs_(slabs) {}
+  // n nodes: masks (n, null on the leaf level), colours (3n), normals (2n, little-endian), slabs
+  // (n, or null without shapes), fade values (f).
+  format::Error piece(const std::uint8_t* masks, const std::uint8_t* colors, const std::uint8_t* normals,
+                      const std::uint8_t* slabs, const std::uint8_t* fade, std::uint64_t n, std::uint64_t f) {
+    using format::SectionType;
+    const std::size_t nn = static_cast<std::size_t>(n);
+    if (!leaf_) {
+      if (format::Error e = w_->append(SectionType::Masks, level_, masks, nn)) return e;
+      scratch_.clear();
+      for (std::size_t i = 0; i < nn; ++i) {
+        if (nodes_ % format::kRankBlock == 0) {
+          for (int k = 0; k < 4; ++k) scratch_.push_back(static_cast<std::uint8_t>(children_ >> (8 * k)));
+        }
+        children_ += static_cast<unsigned>(__builtin_popcount(masks[i]));
+        ++nodes_;
+      }
+      if (format::Error e = w_->append(SectionType::Ranks, level_, scratch_.data(), scratch_.size())) return e;
+    }
+    if (format::Error e = w_->append(SectionType::Colors, level_, colors, 3 * nn)) return e;
+    if (format::Error e = w_->append(SectionType::Normals, level_, normals, 2 * nn)) return e;
+    if (slabs_) {
+      if (format::Error e = w_->append(SectionType::Shape, level_, slabs, nn)) return e;
+    }
+    if (!leaf_ && f > 0) {
+      scratch_.clear();
+      for (std::uint64_t k = 0; k < f; ++k) {
+        if (!half_) {
+          low_ = fade[k];
+          half_ = true;
+        } else {
+          scratch_.push_back(static_cast<std::uint8_t>(low_ | (fade[k] << 4)));
+          half_ = false;
+        }
+      }
+      if (format::Error e = w_->append(SectionType::Fade, level_, scratch_.data(), scratch_.size())) return e;
+    }
+    return {};
+  }
+  // The last fade byte when the level's slot count is odd (its high nibble zero).
+  format::Error end() {
+    if (leaf_ || !half_) return {};
+    half_ = false;
+    return w_->append(format::SectionType::Fade, level_, &low_, 1);
+  }
+
+ private:
+  format::StreamWriter* w_;
+  std::uint32_t level_;
+  bool leaf_, slabs_;
+  std::uint64_t nodes_ = 0, children_ = 0;
+  bool half_ = false;
+  std::uint8_t low_ = 0;
+  std::vector<std::uint8_t> scratch_;
+};
+
+Error formatError(const format::Error& e) {
+  return Error::make(e.status == format::Status::IoError ? ErrorCode::IoError : ErrorCode::Internal, e.message);
+}
+
+bool preadAll(int fd, std::uint8_t* p, std::size_t n, std::uint64_t offset) {
+  while (n > 0) {
+    const ssize_t r = pread(fd, p, n, static_cast<off_t>(offset));
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) return false;
+    p += r;
+    n -= static_cast<std::size_t>(r);
+    offset += static_cast<std::uint64_t>(r);
+  }
+  return true;
+}
+
+}  // namespace
+
+Error StreamingMerge::write(const std::string& output, format::StagedFiles* staged, BakeStats* statsOut,
+                            Progress* progress, std::uint64_t* fileBytes, std::vector<format::SectionEntry>* sections) {
+  auto failed = [&](Error e) {
+    staged->discard();
+    return e;
+  };
+  if (roots_.empty()) return failed(Error::make(ErrorCode::InvalidInput, "no brick has a leaf voxel"));
+  const std::uint32_t B = spec_.level;
+  const bool slabs = spec_.shape == BakeOptions::Shape::Slab;
+  // The levels above B in memory (at most one node per brick on each), from the roots.
+  format::Tree t;
+  t.resolution = spec_.grid.resolution;
+  t.levels.assign(finest_ + 1, format::LevelData{});
+  t.levels[B] = std::move(rootLevel_);
+  rootLevel_ = format::LevelData{};
+  if (Error e = finishUpperLevels(spec_, finest_, std::move(roots_), &t, &stats_, progress)) return failed(e);
+  roots_.clear();
+  format::StreamLayout layout;
+  for (std::uint32_t l = 0; l <= finest_; ++l) layout.nodes.push_back(l < B ? t.levels[l].nodeCount() : stats_.levels[l].nodes);
+  layout.shaped = slabs;
+  layout.flags = t.flags;
+  for (int a = 0; a < 3; ++a) {
+    layout.bounds_min[a] = t.bounds_min[a];
+    layout.bounds_max[a] = t.bounds_max[a];
+    layout.grid_origin[a] = t.grid_origin[a];
+  }
+  layout.voxel_size = t.voxel_size;
+  layout.metadata = t.metadata;
+  format::StreamWriter w;
+  if (format::Error e = w.open(output, layout)) return failed(formatError(e));
+  if (progress) progress->start("write");
+  struct EndGuard {
+    Progress* p;
+    ~EndGuard() {
+      if (p) p->end();
+    }
+  } guard{progress};
+  std::vector<std::uint8_t> normals;
+  for (std::uint32_t l = 0; l < B; ++l) {
+    const format::LevelData& d = t.levels[l];
+    LevelStream ls(&w, l, false, slabs);
+    normals.resize(2 * d.normals.size());
+    for (std::size_t i = 0; i < d.normals.size(); ++i) {
+      normals[2 * i] = static_cast<std::uint8_t>(d.normals[i]);
+      normals[2 * i + 1] = static_cast<std::uint8_t>(d.normals[i] >> 8);
+    }
+    if (format::Error e = ls.piece(d.masks.data(), d.colors.data(), normals.data(), d.slabs.data(), d.fade.data(),
+                                   d.nodeCount(), d.fade.size())) {
+      return failed(formatError(e));
+    }
+    if (format::Error e = ls.end()) return failed(formatError(e));
+  }
+  t = format::Tree{};
+  // Levels B..N: each brick's piece of the level in brick order, one level record read at a time.
+  std::vector<std::uint8_t> rec;
+  std::vector<std::uint64_t> expect(bricks_.size(), 1);  // nodes of this level per brick, from the masks above
+  const std::uint64_t steps = static_cast<std::uint64_t>(finest_ - B + 1) * bricks_.size();
+  std::uint64_t step = 0;
+  for (std::uint32_t l = B; l <= finest_; ++l) {
+    const bool leaf = l == finest_;
+    const std::size_t i = l - B;
+    LevelStream ls(&w, l, leaf, slabs);
+    for (std::size_t k = 0; k < bricks_.size(); ++k, ++step) {
+      if (progress && !progress->poll(static_cast<float>(step) / static_cast<float>(steps))) {
+        return failed(Error::make(ErrorCode::Cancelled, "merge cancelled"));
+      }
+      const Brick& b = bricks_[k];
+      const std::uint64_t n = b.nodes[i];
+      const std::uint64_t f = leaf ? 0 : 8 * n - b.nodes[i + 1];
+      const std::uint64_t bytes = levelRecordBytes(n, f, leaf, slabs);
+      auto changed = [&](const std::string& why) {
+        return failed(Error::make(ErrorCode::InvalidInput,
+                                  b.path + ": changed since it was checked (" + why + " at level " + std::to_string(l) + ")"));
+      };
+      if (n != expect[k]) return changed("node count");
+      if (b.offsets[i] + bytes > b.file_size) return changed("size");
+      rec.resize(static_cast<std::size_t>(bytes));
+      const int fd = open(b.path.c_str(), O_RDONLY | O_CLOEXEC);
+      if (fd < 0) {
+        const int err = errno;
+        return failed(Error::make(ErrorCode::IoError, b.path + ": cannot read: " + std::strerror(err)));
+      }
+      struct stat st {};
+      const bool sameSize = fstat(fd, &st) == 0 && static_cast<std::uint64_t>(st.st_size) == b.file_size;
+      const bool ok = sameSize && preadAll(fd, rec.data(), rec.size(), b.offsets[i]);
+      const int err = errno;
+      close(fd);
+      if (!sameSize) return changed("size");
+      if (!ok) return failed(Error::make(ErrorCode::IoError, b.path + ": cannot read: " + std::strerror(err)));
+      std::uint64_t rn = 0, rf = 0;
+      for (int q = 0; q < 8; ++q) {
+        rn |= std::uint64_t{rec[static_cast<std::size_t>(q)]} << (8 * q);
+        rf |= std::uint64_t{rec[static_cast<std::size_t>(8 + q)]} << (8 * q);
+      }
+      if (rn != n || rf != f) return changed("counts");
+      const std::uint8_t* p = rec.data() + kLevelRecordHead;
+      const std::uint8_t* masks = leaf ? nullptr : p;
+      p += leaf ? 0 : n;
+      const std::uint8_t* colors = p;
+      const std::uint8_t* nrm = colors + 3 * n;
+      const std::uint8_t* slabBytes = slabs ? nrm + 2 * n : nullptr;
+      const std::uint8_t* fade = nrm + 2 * n + (slabs ? n : 0);
+      // What indexBrick checked and the output's structure relies on, again on these bytes.
+      if (!leaf) {
+        std::uint64_t children = 0;
+        for (std::uint64_t q = 0; q < n; ++q) {
+          if (masks[q] == 0) return changed("a node without children");
+          children += static_cast<unsigned>(__builtin_popcount(masks[q]));
+        }
+        if (children != b.nodes[i + 1]) return changed("masks");
+        expect[k] = children;
+        for (std::uint64_t q = 0; q < f; ++q)
+          if (fade[q] > format::kFadeInPlace) return changed("fade value");
+      }
+      if (format::Error e = ls.piece(masks, colors, nrm, slabBytes, fade, n, f)) return failed(formatError(e));
+    }
+    if (format::Error e = ls.end()) return failed(formatError(e));
+  }
+  if (format::Error e = w.finish(staged)) return failed(formatError(e));
+  if (fileBytes) *fileBytes = w.fileSize();
+  if (sections) *sections = w.sections();
+  if (statsOut) *statsOut = std::move(stats_);
   return Error::ok();
 }
 

@@ -3,8 +3,13 @@
 // and refuse corruption.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
+
+#include <unistd.h>
 
 #include "bake_test_util.h"
 #include "svo/bake/brick.h"
@@ -80,6 +85,85 @@ std::vector<std::uint8_t> bricked(const Scene& s, std::uint32_t res, std::uint32
   std::vector<std::uint8_t> bytes;
   EXPECT_FALSE(format::serialize(tree, &bytes));
   return bytes;
+}
+
+// A fresh directory under the system's temporary one, removed with its files at the end.
+struct TempDir {
+  std::string path;
+  explicit TempDir(const std::string& tag) {
+    path = (std::filesystem::temp_directory_path() / ("svo_brick_" + tag + "_" + std::to_string(getpid()))).string();
+    std::filesystem::remove_all(path);
+    std::filesystem::create_directories(path);
+  }
+  ~TempDir() { std::filesystem::remove_all(path); }
+};
+
+std::vector<std::uint8_t> readFile(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::vector<std::uint8_t>(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+void writeFile(const std::string& p, const std::vector<std::uint8_t>& b) {
+  std::ofstream f(p, std::ios::binary | std::ios::trunc);
+  f.write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
+}
+
+// The streaming merge (svo-bake --merge, --max-memory): every brick written to its file in `dir`,
+// indexed from the file, then StreamingMerge writes `dir`/out.svo; its bytes (empty on failure).
+std::vector<std::uint8_t> streamed(const Scene& s, std::uint32_t res, std::uint32_t level, BakeOptions::Shape shape,
+                                   unsigned threads, const std::string& dir, BakeStats* statsOut = nullptr) {
+  BakeOptions o;
+  o.resolution = res;
+  o.threads = threads;
+  o.shape = shape;
+  o.metadata = "{\"m\":1}";
+  BrickPlan plan;
+  Error e = planBricks(o, s, level, &plan);
+  EXPECT_FALSE(e) << e.message;
+  MergeSpec spec;
+  spec.grid = plan.bake.grid;
+  spec.level = level;
+  spec.bounds_min = s.bounds_min;
+  spec.bounds_max = s.bounds_max;
+  spec.shape = shape;
+  spec.metadata = o.metadata;
+  StreamingMerge merger(spec);
+  for (std::size_t i = 0; i < plan.codes.size(); ++i) {
+    BrickResult r;
+    e = bakeBrick(o, s, plan.bake.grid, level, plan.codes[i], &r, nullptr);
+    EXPECT_FALSE(e) << e.message;
+    std::vector<std::uint8_t> bytes;
+    EXPECT_FALSE(serializeBrick(r, 42, static_cast<std::uint32_t>(i), &bytes));
+    const std::string file = dir + "/" + std::to_string(i) + ".svob";
+    writeFile(file, bytes);
+    BrickFileIndex x;
+    std::uint64_t key = 0;
+    std::uint32_t index = 0;
+    e = indexBrickFile(file, &x, &key, &index);
+    EXPECT_FALSE(e) << e.message;
+    EXPECT_EQ(key, 42u);
+    EXPECT_EQ(index, i);
+    EXPECT_EQ(x.empty(), r.empty());
+    e = merger.add(file, std::move(x));
+    EXPECT_FALSE(e) << e.message;
+  }
+  const std::string out = dir + "/out.svo";
+  std::filesystem::remove(out);
+  format::StagedFiles staged;
+  BakeStats stats;
+  std::uint64_t bytes = 0;
+  std::vector<format::SectionEntry> sections;
+  e = merger.write(out, &staged, &stats, nullptr, &bytes, &sections);
+  EXPECT_FALSE(e) << e.message;
+  if (e) return {};
+  EXPECT_FALSE(staged.commit());
+  if (statsOut) *statsOut = stats;
+  const std::vector<std::uint8_t> file = readFile(out);
+  EXPECT_EQ(file.size(), bytes);
+  format::View view;
+  EXPECT_FALSE(format::View::parse(file.data(), file.size(), &view));
+  EXPECT_EQ(view.sections().size(), sections.size());
+  return file;
 }
 
 Scene sphereAndBox() {
@@ -231,6 +315,121 @@ TEST(BrickBake, BrickFilesAreCanonical) {
   const Error refused = parseBrick(flagged.data(), flagged.size(), &back, &key, &index);
   EXPECT_EQ(refused.code, ErrorCode::InvalidInput);
   EXPECT_NE(refused.message.find("shape flag set on an empty brick"), std::string::npos) << refused.message;
+}
+
+// The streaming merge (brick files on disk, the output written section by section) gives the
+// in-core bytes, and the same stats as the in-memory merge, at every brick level, both shapes
+// and thread counts, on the synthetic scene and on real meshes.
+TEST(BrickBake, StreamingMergeSameBytes) {
+  TempDir dir("stream");
+  const Scene s = sphereAndBox();
+  const auto ref = inCore(s, 64, BakeOptions::Shape::Slab, 2);
+  for (std::uint32_t level : {0u, 1u, 2u, 3u, 4u}) {
+    BakeStats st, mem;
+    EXPECT_EQ(streamed(s, 64, level, BakeOptions::Shape::Slab, level % 2 ? 1u : 2u, dir.path, &st), ref)
+        << "level " << level;
+    bricked(s, 64, level, BakeOptions::Shape::Slab, 2, false, &mem);
+    ASSERT_EQ(st.levels.size(), mem.levels.size());
+    for (std::size_t l = 0; l < st.levels.size(); ++l) {
+      EXPECT_EQ(st.levels[l].nodes, mem.levels[l].nodes) << level << " " << l;
+      EXPECT_EQ(st.levels[l].redundant, mem.levels[l].redundant) << level << " " << l;
+      EXPECT_EQ(st.levels[l].shape_full, mem.levels[l].shape_full) << level << " " << l;
+      EXPECT_EQ(st.levels[l].normal_disagreements, mem.levels[l].normal_disagreements) << level << " " << l;
+    }
+    EXPECT_EQ(st.total_nodes, mem.total_nodes);
+    EXPECT_EQ(st.leaf_voxels, mem.leaf_voxels);
+    EXPECT_EQ(st.shape_pairs, mem.shape_pairs);
+  }
+  EXPECT_EQ(streamed(s, 64, 3, BakeOptions::Shape::Cube, 2, dir.path), inCore(s, 64, BakeOptions::Shape::Cube, 1));
+  const std::vector<RealCase> cases = {
+      {"/PLY/Wuson.ply", 128, {1, 3}},
+      {"/OBJ/spider.obj", 64, {2, 3}},
+      {"/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb", 64, {1, 3}},
+      {"/glTF2/BoxTextured-glTF/BoxTextured.gltf", 32, {1, 4}},
+  };
+  for (const RealCase& c : cases) {
+    Scene m;
+    const std::string path = std::string(SVO_ASSIMP_MODELS_DIR) + c.path;
+    Error e = importScene(path, &m, nullptr);
+    ASSERT_FALSE(e) << path << ": " << e.message;
+    const auto slab = inCore(m, c.res, BakeOptions::Shape::Slab, 2);
+    for (std::uint32_t level : c.levels) {
+      EXPECT_EQ(streamed(m, c.res, level, BakeOptions::Shape::Slab, level == c.levels.front() ? 1u : 2u, dir.path), slab)
+          << c.path << " level " << level;
+    }
+    EXPECT_EQ(streamed(m, c.res, c.levels.back(), BakeOptions::Shape::Cube, 2, dir.path),
+              inCore(m, c.res, BakeOptions::Shape::Cube, 2))
+        << c.path << " cube";
+  }
+}
+
+// indexBrick refuses exactly what parseBrick refuses, with the same message; a brick file that
+// changes between the check and the streaming merge's read is refused, and no output is left.
+TEST(BrickBake, StreamingMergeChecksItsBrickFiles) {
+  const Scene s = sphereAndBox();
+  BakeOptions o;
+  o.resolution = 32;
+  BrickPlan plan;
+  ASSERT_FALSE(planBricks(o, s, 1, &plan));
+  BrickResult r;
+  ASSERT_FALSE(bakeBrick(o, s, plan.bake.grid, 1, plan.codes[0], &r, nullptr));
+  std::vector<std::uint8_t> file;
+  ASSERT_FALSE(serializeBrick(r, 7, 0, &file));
+  BrickResult back;
+  BrickFileIndex x;
+  std::uint64_t key = 0;
+  std::uint32_t index = 0;
+  for (std::size_t n = 0; n < file.size(); n += (n < 64 ? 1 : 97)) {
+    const Error a = parseBrick(file.data(), n, &back, &key, &index);
+    const Error b = indexBrick(file.data(), n, &x, &key, &index);
+    EXPECT_TRUE(a) << n;
+    EXPECT_EQ(a.message, b.message) << n;
+  }
+  for (std::size_t i = 0; i < file.size(); i += 53) {
+    std::vector<std::uint8_t> bad = file;
+    bad[i] ^= 0x10;
+    const Error b = indexBrick(bad.data(), bad.size(), &x, &key, &index);
+    EXPECT_EQ(b.code, ErrorCode::InvalidInput) << i;
+    EXPECT_EQ(b.message, parseBrick(bad.data(), bad.size(), &back, &key, &index).message) << i;
+  }
+  TempDir dir("changed");
+  const std::string missing = dir.path + "/none.svob";
+  EXPECT_EQ(indexBrickFile(missing, &x, &key, &index).code, ErrorCode::IoError);
+
+  // Two bricks merged; the second rewritten (same size, one mask byte changed) after add().
+  MergeSpec spec;
+  spec.grid = plan.bake.grid;
+  spec.level = 1;
+  spec.bounds_min = s.bounds_min;
+  spec.bounds_max = s.bounds_max;
+  StreamingMerge merger(spec);
+  std::vector<std::uint8_t> second;
+  for (std::size_t i = 0; i < 2; ++i) {
+    BrickResult b;
+    ASSERT_FALSE(bakeBrick(o, s, plan.bake.grid, 1, plan.codes[i], &b, nullptr));
+    std::vector<std::uint8_t> bytes;
+    ASSERT_FALSE(serializeBrick(b, 7, static_cast<std::uint32_t>(i), &bytes));
+    const std::string f = dir.path + "/" + std::to_string(i) + ".svob";
+    writeFile(f, bytes);
+    ASSERT_FALSE(indexBrickFile(f, &x, &key, &index));
+    const std::size_t maskAt = static_cast<std::size_t>(x.offsets[1]) + 13 * 8;  // level B+1's first mask
+    ASSERT_FALSE(merger.add(f, std::move(x)));
+    if (i == 1) {
+      bytes[maskAt] = 0;  // a node without children
+      writeFile(f, bytes);
+    }
+  }
+  const std::string out = dir.path + "/out.svo";
+  format::StagedFiles staged;
+  std::uint64_t fileBytes = 0;
+  const Error e = merger.write(out, &staged, nullptr, nullptr, &fileBytes);
+  EXPECT_EQ(e.code, ErrorCode::InvalidInput);
+  EXPECT_NE(e.message.find("changed since it was checked"), std::string::npos) << e.message;
+  EXPECT_FALSE(staged.commit());  // nothing staged
+  EXPECT_FALSE(std::filesystem::exists(out));
+  std::size_t left = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir.path)) left += entry.path().extension() != ".svob";
+  EXPECT_EQ(left, 0u);  // no temporary either
 }
 
 }  // namespace

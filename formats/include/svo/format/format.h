@@ -142,7 +142,58 @@ class StagedFiles {
   void discard();  // removes the temporaries; nothing is renamed
 
  private:
+  friend class StreamWriter;
   std::vector<std::pair<std::string, std::string>> files_;  // {temporary, destination}
+};
+
+// ---- Streaming writer --------------------------------------------------------------------------
+// serialize()'s bytes written straight to a file, section by section, for a tree that is not in
+// memory as a whole (the bricked bake's streaming merge, svo/bake/brick.h). The layout (every
+// section's offset and size) follows from the per-level node counts alone; the caller supplies
+// each section's content in pieces, in order within a section (sections in any order), and the
+// writer hashes each piece as it goes, so nothing but a small buffer per section is held.
+struct StreamLayout {
+  std::vector<std::uint64_t> nodes;  // per level, root first (level_count = nodes.size())
+  bool shaped = false;               // Shape sections (format 1.1) or none (1.0)
+  std::uint32_t flags = kFlagNone;
+  float bounds_min[3] = {0, 0, 0};
+  float bounds_max[3] = {0, 0, 0};
+  float grid_origin[3] = {0, 0, 0};
+  float voxel_size = 1;
+  std::string metadata;
+};
+
+class StreamWriter {
+ public:
+  StreamWriter();
+  StreamWriter(const StreamWriter&) = delete;
+  StreamWriter& operator=(const StreamWriter&) = delete;
+  ~StreamWriter();  // removes the temporary unless finish() handed it to a StagedFiles
+  // Checks the counts (1..kMaxLevels levels, one root, 1..kMaxNodesPerLevel nodes per level, at
+  // most 8 times the level above), creates the temporary beside `path` as StagedFiles::add does
+  // (same name, same removal of a killed writer's leftovers), sizes it (the padding reads as
+  // zeros) and writes the Levels, Directions and Metadata sections. InvalidArgument / IoError.
+  Error open(const std::string& path, const StreamLayout& layout);
+  // Appends to the content of section (type, level). IoError; InvalidArgument for a section the
+  // layout lacks or content beyond its size (the file is then unusable: discard the writer).
+  Error append(SectionType type, std::uint32_t level, const void* data, std::size_t size);
+  // Checks that every section got exactly its size, writes the header and the section table,
+  // fsyncs and closes; the temporary then belongs to `staged` (renamed by its commit(), removed
+  // by its discard()). On failure the temporary is removed and `staged` discarded.
+  Error finish(StagedFiles* staged, bool rename_first = false);
+  std::uint64_t fileSize() const { return file_size_; }
+  const std::vector<SectionEntry>& sections() const { return entries_; }
+
+ private:
+  struct Stream;
+  Error flush(Stream& s);
+  void abandon();
+  std::string path_, tmp_;
+  int fd_ = -1;
+  std::uint64_t file_size_ = 0;
+  StreamLayout layout_;
+  std::vector<SectionEntry> entries_;
+  std::vector<Stream> streams_;  // per entry
 };
 
 // Checks, before any long work, that writeFileAtomic(path, ...) could create its temporary: the
@@ -298,6 +349,8 @@ struct ByteBreakdown {
   std::uint64_t padding = 0;
 };
 ByteBreakdown byteBreakdown(const View& view);
+// The same from a section table and the file size (a StreamWriter's, before the file is read).
+ByteBreakdown byteBreakdown(const std::vector<SectionEntry>& sections, std::uint64_t file_size);
 // Bytes of one level's sections including their padding.
 std::uint64_t levelBytes(const View& view, std::uint32_t level);
 

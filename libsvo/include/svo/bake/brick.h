@@ -30,9 +30,14 @@ namespace svo::bake {
 
 // Memory model of the bricked bake (resident bytes, docs/BAKE.md "Bricked bake"): one brick costs
 // what bake() costs for its voxels (kPeakBytesPerVoxel each, plus the scene and kPeakBytesFixed);
-// the merged output costs kMergeBytesPerVoxel per leaf voxel of the whole bake (the tree's bytes,
-// about 9 per node and 1.15 nodes per leaf, and its serialized copy).
-inline constexpr std::uint64_t kMergeBytesPerVoxel = 24;
+// the streaming merge (StreamingMerge) costs kMergeBytesPerVoxel per leaf voxel of the largest
+// brick (one level record of a brick file read at a time: mask, colour, normal, slab and fade
+// bytes, about 8 per leaf, times two for the read buffer and the pieces built from it), plus
+// kMergeBytesPerBrick per brick (its offsets, counts, root and the levels above it) and
+// kMergeBytesFixed (the writer's per-section buffers): no term grows with the whole bake.
+inline constexpr std::uint64_t kMergeBytesPerVoxel = 16;
+inline constexpr std::uint64_t kMergeBytesPerBrick = 512;
+inline constexpr std::uint64_t kMergeBytesFixed = std::uint64_t{8} << 20;
 // The finest brick level planBricks accepts (8^10 bricks).
 inline constexpr std::uint32_t kMaxBrickLevel = 10;
 // chooseBrickLevel keeps bricks at least 2^kMinBrickBits cells per side (32).
@@ -45,8 +50,8 @@ struct BrickPlan {
   std::vector<std::uint64_t> triangles;         // per brick: triangles whose reach meets it
   std::vector<std::uint64_t> estimated_voxels;  // per brick: leaf voxel estimate
   std::uint64_t estimated_brick_peak_bytes = 0;  // the largest brick's bake (one brick job)
-  std::uint64_t estimated_merge_peak_bytes = 0;  // the merge alone (no scene)
-  std::uint64_t estimated_peak_bytes = 0;        // bakeBricked in one process
+  std::uint64_t estimated_merge_peak_bytes = 0;  // the streaming merge alone (no scene)
+  std::uint64_t estimated_peak_bytes = 0;        // in one process: bricks to files, then the streaming merge
 };
 
 // Lists the bricks of level `level` (0..min(kMaxBrickLevel, log2 resolution)). Checks the voxel
@@ -57,7 +62,7 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
 // The coarsest brick level (1 .. log2(resolution) - kMinBrickBits, at most kMaxBrickLevel; 1 on
 // grids under 64^3) whose one-process bricked bake (estimated_peak_bytes) fits in `max_memory`;
 // OverBudget (the finest level's estimate in the message) when none does, at once when the
-// scene and the merged output alone exceed it.
+// scene and the fixed costs alone exceed it.
 Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint64_t max_memory, BrickPlan* plan);
 
 // One brick's part of the tree.
@@ -118,7 +123,9 @@ class BrickMerger {
 };
 
 // planBricks/chooseBrickLevel's plan, every brick in order, the merge: bake() in bricks, in this
-// process. The result equals bake()'s (same tree, same bytes). Progress: each brick's stages
+// process, the tree in memory (BrickMerger: every brick's levels stay resident, so its memory
+// grows with the whole bake; svo-bake --max-memory instead writes the bricks to files and runs
+// StreamingMerge). The result equals bake()'s (same tree, same bytes). Progress: each brick's stages
 // (voxelize, levels, ...) in turn, then the merge's; cancellation is polled within each brick.
 Error bakeBricked(const BakeOptions& options, const Scene& scene, const BrickPlan& plan, format::Tree* tree,
                   BakeStats* stats, Progress* progress);
@@ -133,6 +140,68 @@ Error serializeBrick(const BrickResult& brick, std::uint64_t key, std::uint32_t 
 // slab count). InvalidInput with the reason.
 Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, std::uint64_t* key,
                  std::uint32_t* index);
+
+// ---- The streaming merge (svo-bake --merge, --max-memory) --------------------------------------
+// A brick file checked exactly as parseBrick checks it (same errors), its arrays not copied:
+// `info` is parseBrick's result with `levels` left empty (counts, root, counters set), and
+// `offsets` says where each level's record starts in the file.
+struct BrickFileIndex {
+  BrickResult info;                    // levels empty; counts per level B..N (empty: an empty brick)
+  std::vector<std::uint64_t> offsets;  // per level B..N: byte offset of the level's record
+  std::uint64_t file_size = 0;
+  bool slabs = false;
+  // Level B's one node as stored (the levels above are built from `info.root` and these).
+  std::uint8_t root_mask = 0, root_slab = 0;
+  std::uint16_t root_normal = 0;
+  std::array<std::uint8_t, 3> root_color{0, 0, 0};
+  bool empty() const { return info.counts.empty(); }
+};
+Error indexBrick(const std::uint8_t* data, std::size_t size, BrickFileIndex* out, std::uint64_t* key,
+                 std::uint32_t* index);
+// indexBrick on a file (mapped, then unmapped: one brick's bytes resident at a time). IoError
+// "<path>: cannot open: <reason>" / "<path>: read error..." for a missing or unreadable file;
+// indexBrick's InvalidInput otherwise.
+Error indexBrickFile(const std::string& path, BrickFileIndex* out, std::uint64_t* key, std::uint32_t* index);
+
+// The merge of BrickMerger, written straight to the output file instead of built in memory: what
+// stays resident is the bricks' roots and per-brick offsets and counts (about 300 bytes a brick),
+// the levels above B (one node per brick at most on each) and one brick level at a time, so the
+// merge's memory no longer grows with the whole bake (docs/BAKE.md, "Bricked bake"). The bytes
+// are BrickMerger's + serialize()'s: format::StreamWriter lays out the sections from the summed
+// counts, every running value across bricks (ranks, fade nibbles, checksums) is carried from one
+// brick's piece to the next, and the upper levels come from the same code as finish().
+class StreamingMerge {
+ public:
+  explicit StreamingMerge(const MergeSpec& spec);
+  // The next brick, as indexBrickFile gave it (`path` is read again by write()). InvalidArgument
+  // as BrickMerger::add (another grid, level or shape, out of order); OverBudget for a level over
+  // the format's node limit. An empty brick adds nothing.
+  Error add(const std::string& path, BrickFileIndex&& brick);
+  // Builds the levels above B, then writes the file: a temporary beside `output`, handed to
+  // `staged` on success (renamed by its commit()); on failure nothing is left and `staged` is
+  // discarded. Every brick is read again, level by level (one pread of one level's record at a
+  // time), and must still hold what add() indexed: InvalidInput "<file>: changed since it was
+  // checked (...)" otherwise, IoError when it cannot be read. *stats as BrickMerger::finish;
+  // sections (may be null) receives the written file's section table and *fileBytes its size.
+  Error write(const std::string& output, format::StagedFiles* staged, BakeStats* stats, Progress* progress,
+              std::uint64_t* fileBytes, std::vector<format::SectionEntry>* sections = nullptr);
+
+ private:
+  struct Brick {
+    std::string path;
+    std::uint64_t file_size = 0;
+    std::vector<std::uint64_t> offsets;  // per level B..N
+    std::vector<std::uint64_t> nodes;    // per level B..N
+  };
+  MergeSpec spec_;
+  std::uint32_t finest_ = 0;
+  bool haveLast_ = false;
+  std::uint64_t last_ = 0;
+  std::vector<Brick> bricks_;
+  std::vector<Leaf> roots_;
+  format::LevelData rootLevel_;  // level B as stored: one node per brick
+  BakeStats stats_;
+};
 
 // FNV-1a 64 of bytes, continuing from `h` (for the plan key).
 std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h = 0xcbf29ce484222325ull);
