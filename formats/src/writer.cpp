@@ -374,7 +374,7 @@ struct StreamWriter::Stream {
 namespace {
 // Small appends are gathered per section up to this size (a level of a small brick is a few
 // bytes); larger ones go straight to the file.
-constexpr std::size_t kStreamBuffer = 64 * 1024;
+constexpr std::size_t kStreamBuffer = 16 * 1024;
 
 bool pwriteAll(int fd, const std::uint8_t* p, std::size_t n, std::uint64_t offset) {
   while (n > 0) {

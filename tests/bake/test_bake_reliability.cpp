@@ -474,6 +474,51 @@ TEST_F(BakeCli, StaleTemporariesOfDeadWritersAreRemoved) {
   std::remove(other.c_str());
 }
 
+// The one-process bricked bake (--max-memory below the in-core estimate) keeps its brick files in
+// ".<output>.bricks.<pid>.XXXXXX" beside the output: removed on success, on SIGTERM (exit 6, no
+// output); a SIGKILL leaves it, and the next bake of the same output removes it.
+TEST_F(BakeCli, BrickedBakeLeavesNoBrickFiles) {
+  const std::string in = kModels + "/PLY/Wuson.ply", dir = tmpDir() + "/bricktmp", out = dir + "/b.svo";
+  if (!exists(in)) GTEST_SKIP() << in << " is absent";
+  mkdir(dir.c_str(), 0755);
+  auto brickDirs = [&] {
+    std::size_t n = 0;
+    DIR* d = opendir(dir.c_str());
+    while (const dirent* e = d ? readdir(d) : nullptr) n += std::string(e->d_name).rfind(".b.svo.bricks.", 0) == 0;
+    if (d) closedir(d);
+    return n;
+  };
+  const std::vector<std::string> args = {in, "-o", out, "--resolution", "256", "--max-memory", "164M"};
+  for (const int sig : {SIGTERM, SIGKILL}) {
+    int fd = -1;
+    const pid_t pid = spawnBake(args, &fd);
+    ASSERT_GT(pid, 0);
+    std::string err = readUntil(fd, "brick 3/");
+    ASSERT_NE(err.find("brick 3/"), std::string::npos) << err;
+    EXPECT_EQ(brickDirs(), 1u);
+    kill(pid, sig);
+    err += readUntil(fd, "\x01");  // to EOF
+    close(fd);
+    int st = 0;
+    waitpid(pid, &st, 0);
+    if (sig == SIGTERM) {
+      ASSERT_TRUE(WIFEXITED(st)) << err;
+      EXPECT_EQ(WEXITSTATUS(st), 6) << err;
+      expectNoOutput(out);
+      EXPECT_EQ(brickDirs(), 0u) << err;
+    } else {
+      EXPECT_FALSE(exists(out));
+      EXPECT_EQ(brickDirs(), 1u) << "SIGKILL leaves the brick directory behind";
+    }
+  }
+  Result r = runBake({in, "-o", out, "--resolution", "256", "--max-memory", "164M", "--quiet"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(brickDirs(), 0u) << "the dead bake's brick directory or this one's remains";
+  const std::string ref = dir + "/ref.svo";
+  ASSERT_EQ(runBake({in, "-o", ref, "--resolution", "256", "--quiet"}).code, 0);
+  EXPECT_EQ(readAll(out), readAll(ref));
+}
+
 // SIGTERM during voxelization: like SIGINT (test_bake_cli.cpp), exit 6 within a second, no file.
 TEST_F(BakeCli, SigtermStopsWithinASecondWithoutOutput) {
   const std::string in = kModels + "/PLY/Wuson.ply", out = tmpDir() + "/sigterm.svo";

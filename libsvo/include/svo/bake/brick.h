@@ -37,7 +37,7 @@ namespace svo::bake {
 // kMergeBytesFixed (the writer's per-section buffers): no term grows with the whole bake.
 inline constexpr std::uint64_t kMergeBytesPerVoxel = 16;
 inline constexpr std::uint64_t kMergeBytesPerBrick = 512;
-inline constexpr std::uint64_t kMergeBytesFixed = std::uint64_t{8} << 20;
+inline constexpr std::uint64_t kMergeBytesFixed = std::uint64_t{2} << 20;
 // The finest brick level planBricks accepts (8^10 bricks).
 inline constexpr std::uint32_t kMaxBrickLevel = 10;
 // chooseBrickLevel keeps bricks at least 2^kMinBrickBits cells per side (32).
