@@ -17,6 +17,7 @@
 #include <tbb/task_arena.h>
 
 #include "svo/bake/brick.h"
+#include "svo/format/slab.h"
 
 namespace svo::bake {
 namespace {
@@ -674,6 +675,9 @@ Error indexBrick(const std::uint8_t* data, std::size_t size, BrickFileIndex* out
     if (fade != redundant) return bad("fade count does not match the masks at level " + std::to_string(b.level + i));
     for (std::uint64_t k = 0; k < fade; ++k)
       if (fadeBytes[k] > format::kFadeInPlace) return bad("fade value out of range");
+    // What checkTree refuses in a merged tree; the streaming merge has no tree to check.
+    for (std::uint64_t k = 0; k < (slabs ? nodes : 0); ++k)
+      if (!format::isCanonicalSlab(slabBytes[k])) return bad("a slab byte is not canonical at level " + std::to_string(b.level + i));
     if (i == 0) {
       x.root_mask = leaf ? 0 : masks[0];
       for (int k = 0; k < 3; ++k) x.root_color[k] = colors[k];
@@ -1000,6 +1004,8 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
         for (std::uint64_t q = 0; q < f; ++q)
           if (fade[q] > format::kFadeInPlace) return changed("fade value");
       }
+      for (std::uint64_t q = 0; q < (slabs ? n : 0); ++q)
+        if (!format::isCanonicalSlab(slabBytes[q])) return changed("slab byte");
       if (format::Error e = ls.piece(masks, colors, nrm, slabBytes, fade, n, f)) return failed(formatError(e));
     }
     if (format::Error e = ls.end()) return failed(formatError(e));

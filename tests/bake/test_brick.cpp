@@ -392,6 +392,16 @@ TEST(BrickBake, StreamingMergeChecksItsBrickFiles) {
     EXPECT_EQ(b.code, ErrorCode::InvalidInput) << i;
     EXPECT_EQ(b.message, parseBrick(bad.data(), bad.size(), &back, &key, &index).message) << i;
   }
+  // A whole-cube slab byte with a non-zero offset (what checkTree refuses), checksum fixed.
+  ASSERT_FALSE(indexBrick(file.data(), file.size(), &x, &key, &index));
+  ASSERT_TRUE(x.slabs);
+  std::vector<std::uint8_t> slab = file;
+  slab[static_cast<std::size_t>(x.offsets[0]) + 13 * 8 + 1 + 3 + 2] = 0x0F;  // level B's one slab
+  const std::uint64_t h = fnv1a64(slab.data(), slab.size() - 8);
+  for (int i = 0; i < 8; ++i) slab[slab.size() - 8 + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(h >> (8 * i));
+  const Error canon = indexBrick(slab.data(), slab.size(), &x, &key, &index);
+  EXPECT_EQ(canon.code, ErrorCode::InvalidInput);
+  EXPECT_NE(canon.message.find("not canonical"), std::string::npos) << canon.message;
   TempDir dir("changed");
   const std::string missing = dir.path + "/none.svob";
   EXPECT_EQ(indexBrickFile(missing, &x, &key, &index).code, ErrorCode::IoError);

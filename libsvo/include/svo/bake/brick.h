@@ -137,7 +137,7 @@ Error bakeBricked(const BakeOptions& options, const Scene& scene, const BrickPla
 Error serializeBrick(const BrickResult& brick, std::uint64_t key, std::uint32_t index, std::vector<std::uint8_t>* out);
 // Validates before use: magic, version, checksum, every count against the bytes left, the tree
 // structure (one root, masks non-zero and matching the next level's count, fade count and values,
-// slab count). InvalidInput with the reason.
+// slab count, slab bytes canonical). InvalidInput with the reason.
 Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, std::uint64_t* key,
                  std::uint32_t* index);
 
