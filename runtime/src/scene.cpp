@@ -380,6 +380,24 @@ void Bvh::refit(const std::vector<Bounds>& boxes) {
   }
 }
 
+Error validateSceneNodeLods(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options) {
+  if (options.base.node_lod.enabled)
+    return Error::make(ErrorCode::InvalidArgument,
+                       "scenes take node-granular LOD per instance (SceneRenderOptions::node_lods), not in base");
+  if (!options.node_lods.empty() && options.node_lods.size() != scene.instanceSlots())
+    return Error::make(ErrorCode::InvalidArgument, "per-instance node LODs: " + std::to_string(options.node_lods.size()) +
+                                                       " given for " + std::to_string(scene.instanceSlots()) +
+                                                       " instance slots");
+  for (const NodeLod& n : options.node_lods) {
+    if (!n.enabled) continue;
+    if (view.orthographic() && n.form != NodeLodForm::Constant)
+      return Error::make(ErrorCode::Unsupported, "node-granular LOD by distance needs a perspective view");
+    if (!std::isfinite(n.a) || !std::isfinite(n.b) || (n.form == NodeLodForm::Linear && !(n.b > 0.0)))
+      return Error::make(ErrorCode::InvalidArgument, "a per-instance node LOD has non-finite or non-positive parameters");
+  }
+  return {};
+}
+
 // ---- Targets -----------------------------------------------------------------------------------
 
 Error validateBasis(const CameraBasis& b) {

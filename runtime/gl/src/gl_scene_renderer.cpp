@@ -418,21 +418,8 @@ Error GlSceneRenderer::draw(const Scene& scene, const CameraBasis& view, const S
   if (base.transition == Transition::CrossFade)
     return Error::make(ErrorCode::Unsupported,
                        "the cross-fade transition blends two images and cannot be drawn into a framebuffer");
-  // Node granularity per instance: the CPU scene renderer's checks (scene_renderer.cpp).
-  if (base.node_lod.enabled)
-    return Error::make(ErrorCode::InvalidArgument,
-                       "scenes take node-granular LOD per instance (SceneRenderOptions::node_lods), not in base");
-  if (!options.node_lods.empty() && options.node_lods.size() != scene.instanceSlots())
-    return Error::make(ErrorCode::InvalidArgument, "per-instance node LODs: " + std::to_string(options.node_lods.size()) +
-                                                       " given for " + std::to_string(scene.instanceSlots()) +
-                                                       " instance slots");
-  for (const NodeLod& n : options.node_lods) {
-    if (!n.enabled) continue;
-    if (view.orthographic() && n.form != NodeLodForm::Constant)
-      return Error::make(ErrorCode::Unsupported, "node-granular LOD by distance needs a perspective view");
-    if (!std::isfinite(n.a) || !std::isfinite(n.b) || (n.form == NodeLodForm::Linear && !(n.b > 0.0)))
-      return Error::make(ErrorCode::InvalidArgument, "a per-instance node LOD has non-finite or non-positive parameters");
-  }
+  // Node granularity per instance: the checks every scene renderer makes.
+  if (Error e = validateSceneNodeLods(scene, view, options)) return e;
   if (Error e = validateShading(base.shading)) return e;
   if (!options.lambdas.empty() && options.lambdas.size() != scene.instanceSlots())
     return Error::make(ErrorCode::InvalidArgument, "lambdas has " + std::to_string(options.lambdas.size()) +

@@ -223,6 +223,10 @@ struct SceneRenderOptions {
   // enabled draws that instance at its lambda. CPU scene renderer, perspective views.
   std::vector<NodeLod> node_lods;
 };
+// Ok when options.node_lods (and base) ask for node granularity as every scene renderer takes
+// it: per instance, never in base (InvalidArgument), one entry per instance slot or none, finite
+// parameters (a linear form's b > 0), distance forms only in a perspective view (Unsupported).
+Error validateSceneNodeLods(const Scene& scene, const CameraBasis& view, const SceneRenderOptions& options);
 
 class SceneRenderer {
  public:
