@@ -31,17 +31,13 @@ void fillSpec(const OIIO::ImageSpec& s, svo_image_spec* spec) {
   spec->channels = s.nchannels;
 }
 
-}  // namespace
-
-extern "C" {
-
-__attribute__((visibility("default"))) int svo_image_abi(void) { return SVO_IMAGE_MODULE_ABI; }
-
-__attribute__((visibility("default"))) void* svo_image_open_file(const char* path, svo_image_spec* spec, char* err,
-                                                                 size_t err_size) {
+// Runs `open` on a new handle; the handle with *spec filled, or null with OpenImageIO's error
+// (or the exception's) in err.
+template <typename Open>
+void* openWith(Open open, svo_image_spec* spec, char* err, size_t err_size) {
   try {
     auto h = std::make_unique<Handle>();
-    h->in = OIIO::ImageInput::open(path);
+    open(*h);
     if (!h->in) {
       setError(OIIO::geterror(), err, err_size);
       return nullptr;
@@ -56,25 +52,26 @@ __attribute__((visibility("default"))) void* svo_image_open_file(const char* pat
   return nullptr;
 }
 
+}  // namespace
+
+extern "C" {
+
+__attribute__((visibility("default"))) int svo_image_abi(void) { return SVO_IMAGE_MODULE_ABI; }
+
+__attribute__((visibility("default"))) void* svo_image_open_file(const char* path, svo_image_spec* spec, char* err,
+                                                                 size_t err_size) {
+  return openWith([&](Handle& h) { h.in = OIIO::ImageInput::open(path); }, spec, err, err_size);
+}
+
 __attribute__((visibility("default"))) void* svo_image_open_memory(const unsigned char* data, size_t size,
                                                                    const char* name, svo_image_spec* spec, char* err,
                                                                    size_t err_size) {
-  try {
-    auto h = std::make_unique<Handle>();
-    h->reader = std::make_unique<OIIO::Filesystem::IOMemReader>(const_cast<unsigned char*>(data), size);
-    h->in = OIIO::ImageInput::open(name, nullptr, h->reader.get());
-    if (!h->in) {
-      setError(OIIO::geterror(), err, err_size);
-      return nullptr;
-    }
-    fillSpec(h->in->spec(), spec);
-    return h.release();
-  } catch (const std::exception& e) {
-    setError(e.what(), err, err_size);
-  } catch (...) {
-    setError("unknown OpenImageIO failure", err, err_size);
-  }
-  return nullptr;
+  return openWith(
+      [&](Handle& h) {
+        h.reader = std::make_unique<OIIO::Filesystem::IOMemReader>(const_cast<unsigned char*>(data), size);
+        h.in = OIIO::ImageInput::open(name, nullptr, h.reader.get());
+      },
+      spec, err, err_size);
 }
 
 __attribute__((visibility("default"))) int svo_image_read_u8(void* handle, int channels, unsigned char* out,
