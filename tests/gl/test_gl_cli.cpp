@@ -101,10 +101,10 @@ TEST(GlCli, NodeGranularityOnBothPipelinesAndScenes) {
       << "\"instances\":[{\"object\":\"g\",\"id\":3}]}\n";
   }
   const std::string sceneArgs = "--scene " + scene + " --width 48 --height 32 --lod auto --granularity node";
-  ASSERT_EQ(run(sceneArgs + " -o " + dir + "sc.png --ids " + dir + "sc.raw --stats " + dir + "sc.json"), 0);
-  ASSERT_EQ(run(sceneArgs + " --backend gl -o " + dir + "sg.png --ids " + dir + "sg.raw --stats " + dir + "sg.json"),
+  ASSERT_EQ(run(sceneArgs + " -o " + dir + "nsc.png --ids " + dir + "nsc.raw --stats " + dir + "nsc.json"), 0);
+  ASSERT_EQ(run(sceneArgs + " --backend gl -o " + dir + "nsg.png --ids " + dir + "nsg.raw --stats " + dir + "nsg.json"),
             0);
-  const std::vector<char> a = slurp(dir + "sc.raw"), b = slurp(dir + "sg.raw");
+  const std::vector<char> a = slurp(dir + "nsc.raw"), b = slurp(dir + "nsg.raw");
   ASSERT_EQ(a.size(), 48u * 32u * 4u);
   ASSERT_EQ(b.size(), a.size());
   std::size_t differ = 0, covered = 0;
@@ -114,9 +114,9 @@ TEST(GlCli, NodeGranularityOnBothPipelinesAndScenes) {
   }
   EXPECT_GT(covered, 0u);
   EXPECT_LE(differ, 48u * 32u / 200u);
-  const std::vector<char> js = slurp(dir + "sg.json");
+  const std::vector<char> js = slurp(dir + "nsg.json");
   EXPECT_NE(std::string(js.begin(), js.end()).find("\"granularity\":\"node\""), std::string::npos);
-  const std::string out = dir + "sb.png";
+  const std::string out = dir + "nsb.png";
   std::remove(out.c_str());
   EXPECT_EQ(run(sceneArgs + " --backend gl --budget-voxels 1000 -o " + out), 1);
   EXPECT_FALSE(std::ifstream(out).good()) << "no output";
