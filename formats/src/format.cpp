@@ -56,15 +56,23 @@ Svo64Stream::Svo64Stream(std::uint64_t size) : h_(0x27D4EB2F165667C5ull ^ (size 
 
 void Svo64Stream::update(const std::uint8_t* p, std::size_t n) {
   std::size_t i = 0;
-  while (tailBytes_ > 0 && i < n) {  // complete the word a previous piece began
-    tail_[tailBytes_++] = p[i++];
-    if (tailBytes_ == 8) {
-      h_ = rotl(h_ ^ load64(tail_), 29) * kP1;
-      tailBytes_ = 0;
+  // tailBytes_ is always 0..7 (a full word is hashed at once); the mask says so to the
+  // compiler too (GCC 12 at -O3 otherwise warns of a write past tail_).
+  const unsigned t = tailBytes_ & 7u;
+  if (t > 0) {  // complete the word a previous piece began
+    const std::size_t take = std::min<std::size_t>(8u - t, n);
+    std::memcpy(tail_ + t, p, take);
+    i = take;
+    if (t + take < 8) {
+      tailBytes_ = t + static_cast<unsigned>(take);
+      return;
     }
+    h_ = rotl(h_ ^ load64(tail_), 29) * kP1;
   }
   for (; i + 8 <= n; i += 8) h_ = rotl(h_ ^ load64(p + i), 29) * kP1;
-  for (; i < n; ++i) tail_[tailBytes_++] = p[i];
+  const std::size_t rest = (n - i) & 7u;  // < 8 after the loop
+  std::memcpy(tail_, p + i, rest);
+  tailBytes_ = static_cast<unsigned>(rest);
 }
 
 std::uint64_t Svo64Stream::value() const {
