@@ -98,8 +98,8 @@ std::string hex(std::uint64_t v) {
 }  // namespace
 
 void serializeBrickSceneFile(const Scene& scene, const BrickSceneInfo& info, std::vector<std::uint8_t>* out) {
-  out->clear();
-  out->insert(out->end(), kSceneMagic, kSceneMagic + 8);
+  // assign, not clear + insert: GCC 12 at -O3 warns (falsely) of an overflow on the latter.
+  out->assign(kSceneMagic, kSceneMagic + 8);
   putU32(out, kTriVersion);
   putU64(out, info.key);
   putU64(out, info.whole_triangles);
