@@ -300,22 +300,7 @@ Error PlyBrickPlanner::write(const BrickPlan& plan, const BrickSceneInfo& info_i
   layout.parts[0].name = m.summary.parts[0].name;
   if (m.vnormal) layout.parts[0].normals.resize(1);
   if (m.vcolor || m.fcolor) layout.parts[0].colors.resize(1);
-  std::vector<std::uint8_t> bytes;
-  serializeBrickSceneFile(layout, info, &bytes);
-  std::uint64_t checksum = 0;
-  for (int k = 0; k < 8; ++k) checksum |= std::uint64_t{bytes[bytes.size() - 8 + static_cast<std::size_t>(k)]} << (8 * k);
-  writer.setSceneChecksum(checksum);
-  *scene_file = stem + ".scene.svot";
-  const std::string scenePath = (std::filesystem::path(dir) / *scene_file).string();
-  if (format::Error e = format::writeFileAtomic(scenePath, bytes.data(), bytes.size())) {
-    return Error::make(ErrorCode::IoError, e.message);
-  }
-  if (Error e = writer.finish(plan, names)) {
-    std::error_code ec;
-    std::filesystem::remove(scenePath, ec);
-    return e;
-  }
-  return Error::ok();
+  return finishBrickTriangleFiles(&writer, layout, info, dir, stem, plan, names, scene_file);
 }
 
 }  // namespace svo::bake

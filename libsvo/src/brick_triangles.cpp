@@ -304,15 +304,21 @@ Error writeBrickTriangleFiles(const Scene& scene, const BrickPlan& plan, const B
   }
   info.whole_triangles = pass.kept();
   info.whole_degenerate = pass.degenerate();
+  return finishBrickTriangleFiles(&writer, scene, info, dir, stem, plan, names, scene_file);
+}
+
+Error finishBrickTriangleFiles(BrickTriangleWriter* writer, const Scene& scene, const BrickSceneInfo& info,
+                               const std::string& dir, const std::string& stem, const BrickPlan& plan,
+                               std::vector<std::string>* names, std::string* scene_file) {
   std::vector<std::uint8_t> bytes;
   serializeBrickSceneFile(scene, info, &bytes);
-  writer.setSceneChecksum(readU64(bytes.data() + bytes.size() - 8));
+  writer->setSceneChecksum(readU64(bytes.data() + bytes.size() - 8));
   *scene_file = stem + ".scene.svot";
   const std::string scenePath = (std::filesystem::path(dir) / *scene_file).string();
   if (format::Error e = format::writeFileAtomic(scenePath, bytes.data(), bytes.size())) {
     return Error::make(ErrorCode::IoError, e.message);
   }
-  if (Error e = writer.finish(plan, names)) {
+  if (Error e = writer->finish(plan, names)) {
     std::error_code ec;
     std::filesystem::remove(scenePath, ec);
     return e;

@@ -277,7 +277,7 @@ class BrickTriangleWriter {
   ~BrickTriangleWriter();
   BrickTriangleWriter(const BrickTriangleWriter&) = delete;
   BrickTriangleWriter& operator=(const BrickTriangleWriter&) = delete;
-  // The scene file's checksum, recorded in every triangle file (set before the first add()).
+  // The scene file's checksum, recorded in every triangle file's trailer (set before finish()).
   void setSceneChecksum(std::uint64_t checksum) { scene_checksum_ = checksum; }
   // Triangle `index` (scene-wide, ascending over calls) of part `part` for the bricks `codes`:
   // positions, and normals/colours/uvs where non-null (3 each). IoError naming the file.
@@ -303,6 +303,14 @@ class BrickTriangleWriter {
   std::unordered_map<std::uint64_t, Open> files_;
   bool done_ = false;
 };
+
+// The end of a plan's triangle files, for every planner: writes `<dir>/<stem>.scene.svot` from
+// `scene` (its parts, materials, textures) and `info` atomically, records its checksum in
+// `writer` and finishes it. *scene_file: the scene file's name. On failure neither the scene file
+// nor a triangle file is left.
+Error finishBrickTriangleFiles(BrickTriangleWriter* writer, const Scene& scene, const BrickSceneInfo& info,
+                               const std::string& dir, const std::string& stem, const BrickPlan& plan,
+                               std::vector<std::string>* names, std::string* scene_file);
 
 // planBricks + the triangle files for a scene in memory (every format): the files of `plan`
 // (which planBricks/chooseBrickLevel made from `scene`) and the scene file
