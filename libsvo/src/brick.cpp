@@ -731,6 +731,7 @@ Error indexBrick(const std::uint8_t* data, std::size_t size, BrickFileIndex* out
   if (r.left != 0) return bad(std::to_string(r.left) + " trailing bytes");
   if (levelCount > 0 && b.leaf_voxels != b.counts.back().nodes) return bad("leaf count does not match");
   x.file_size = size;
+  x.checksum = stored;
   *out = std::move(x);
   return Error::ok();
 }
@@ -836,6 +837,7 @@ Error StreamingMerge::add(const std::string& path, BrickFileIndex&& x) {
   Brick b;
   b.path = path;
   b.file_size = x.file_size;
+  b.checksum = x.checksum;
   b.offsets = std::move(x.offsets);
   for (const LevelCount& c : brick.counts) b.nodes.push_back(c.nodes);
   bricks_.push_back(std::move(b));
@@ -984,6 +986,11 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
   // Levels B..N: each brick's piece of the level in brick order, one level record read at a time.
   std::vector<std::uint8_t> rec;
   std::vector<std::uint64_t> expect(bricks_.size(), 1);  // nodes of this level per brick, from the masks above
+  // Each brick's checksum again, over the bytes this pass reads: the records of one brick come
+  // in file order (level B's preceded by the header), so one running FNV-1a per brick covers the
+  // whole file but its checksum, and a brick rewritten after add() with the same structure but
+  // other colours, normals or slabs is refused before the output is committed.
+  std::vector<std::uint64_t> hash(bricks_.size(), kFnv1aOffset);
   const std::uint64_t steps = static_cast<std::uint64_t>(finest_ - B + 1) * bricks_.size();
   std::uint64_t step = 0;
   for (std::uint32_t l = B; l <= finest_; ++l) {
@@ -1004,7 +1011,9 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
       };
       if (n != expect[k]) return changed("node count");
       if (b.offsets[i] + bytes > b.file_size) return changed("size");
-      rec.resize(static_cast<std::size_t>(bytes));
+      const std::uint64_t from = i == 0 ? 0 : b.offsets[i];  // level B's record: the header too
+      const std::uint64_t head = b.offsets[i] - from;
+      rec.resize(static_cast<std::size_t>(head + bytes));
       const int fd = open(b.path.c_str(), O_RDONLY | O_CLOEXEC);
       if (fd < 0) {
         const int err = errno;
@@ -1012,18 +1021,21 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
       }
       struct stat st {};
       const bool sameSize = fstat(fd, &st) == 0 && static_cast<std::uint64_t>(st.st_size) == b.file_size;
-      const bool ok = sameSize && preadAll(fd, rec.data(), rec.size(), b.offsets[i]);
+      const bool ok = sameSize && preadAll(fd, rec.data(), rec.size(), from);
       const int err = errno;
       close(fd);
       if (!sameSize) return changed("size");
       if (!ok) return failed(Error::make(ErrorCode::IoError, b.path + ": cannot read: " + std::strerror(err)));
+      hash[k] = fnv1a64(rec.data(), rec.size(), hash[k]);
+      if (leaf && (b.offsets[i] + bytes + 8 != b.file_size || hash[k] != b.checksum)) return changed("checksum");
+      const std::uint8_t* r0 = rec.data() + head;
       std::uint64_t rn = 0, rf = 0;
       for (int q = 0; q < 8; ++q) {
-        rn |= std::uint64_t{rec[static_cast<std::size_t>(q)]} << (8 * q);
-        rf |= std::uint64_t{rec[static_cast<std::size_t>(8 + q)]} << (8 * q);
+        rn |= std::uint64_t{r0[q]} << (8 * q);
+        rf |= std::uint64_t{r0[8 + q]} << (8 * q);
       }
       if (rn != n || rf != f) return changed("counts");
-      const std::uint8_t* p = rec.data() + kLevelRecordHead;
+      const std::uint8_t* p = r0 + kLevelRecordHead;
       const std::uint8_t* masks = leaf ? nullptr : p;
       p += leaf ? 0 : n;
       const std::uint8_t* colors = p;

@@ -186,7 +186,7 @@ Error BrickTriangleWriter::flush() {
     if (fresh) {
       out.insert(out.end(), kTriMagic, kTriMagic + 8);
       putU32(&out, kTriVersion);
-      it = files_.emplace(code, Open{0xcbf29ce484222325ull, 0, 0}).first;
+      it = files_.emplace(code, Open{kFnv1aOffset, 0, 0}).first;
     }
     std::size_t j = i;
     for (; j < order.size() && spans_[order[j]].first == code; ++j) {

@@ -442,5 +442,93 @@ TEST(BrickBake, StreamingMergeChecksItsBrickFiles) {
   EXPECT_EQ(left, 0u);  // no temporary either
 }
 
+
+// The streaming merge's second pass checks each brick's checksum again over the bytes it
+// reads: a brick rewritten after add() with the same structure but another colour, normal or
+// header byte (checksum recomputed or not) is refused, with no output, where the structural
+// checks alone would pass it (before this check the merge wrote the new attributes).
+TEST(BrickBake, StreamingMergeRechecksAttributeBytes) {
+  const Scene s = sphereAndBox();
+  BakeOptions o;
+  o.resolution = 32;
+  BrickPlan plan;
+  ASSERT_FALSE(planBricks(o, s, 1, &plan));
+  MergeSpec spec;
+  spec.grid = plan.bake.grid;
+  spec.level = 1;
+  spec.bounds_min = s.bounds_min;
+  spec.bounds_max = s.bounds_max;
+  TempDir dir("recheck");
+  std::vector<std::vector<std::uint8_t>> files;
+  std::vector<BrickFileIndex> index;
+  std::vector<std::string> paths;
+  for (std::size_t i = 0; i < plan.codes.size(); ++i) {
+    BrickResult b;
+    ASSERT_FALSE(bakeBrick(o, s, plan.bake.grid, 1, plan.codes[i], &b, nullptr));
+    if (b.empty()) continue;
+    std::vector<std::uint8_t> bytes;
+    ASSERT_FALSE(serializeBrick(b, 7, static_cast<std::uint32_t>(i), &bytes));
+    paths.push_back(dir.path + "/" + std::to_string(i) + ".svob");
+    files.push_back(std::move(bytes));
+  }
+  ASSERT_GE(files.size(), 2u);
+  // Where the edits go: the first colour byte of the second brick's finest level, its first
+  // normal byte, and a header byte (a timing field), each with and without the checksum fixed.
+  BrickFileIndex x;
+  std::uint64_t key = 0;
+  std::uint32_t idx = 0;
+  writeFile(paths[1], files[1]);
+  ASSERT_FALSE(indexBrickFile(paths[1], &x, &key, &idx));
+  const std::size_t leafAt = static_cast<std::size_t>(x.offsets.back()) + 13 * 8;  // leaf level: no masks
+  const std::uint64_t leaves = x.info.counts.back().nodes;
+  struct Edit {
+    const char* what;
+    std::size_t at;
+    bool fixChecksum;
+  };
+  const Edit edits[] = {
+      {"colour", leafAt, true},
+      {"colour", leafAt, false},
+      {"normal", leafAt + 3 * static_cast<std::size_t>(leaves), true},
+      {"header", 8 + 4 + 4 + 8 + 4 + 4 + 8 + 4 + 4 + 24 + 7 * 8 + 3, true},  // a byte of seconds_voxelize
+  };
+  for (const Edit& ed : edits) {
+    StreamingMerge merger(spec);
+    for (std::size_t i = 0; i < files.size(); ++i) {
+      writeFile(paths[i], files[i]);
+      ASSERT_FALSE(indexBrickFile(paths[i], &x, &key, &idx));
+      ASSERT_FALSE(merger.add(paths[i], std::move(x)));
+    }
+    std::vector<std::uint8_t> bad = files[1];
+    bad[ed.at] ^= 0x01;
+    if (ed.fixChecksum) {
+      const std::uint64_t h = fnv1a64(bad.data(), bad.size() - 8);
+      for (int q = 0; q < 8; ++q) bad[bad.size() - 8 + static_cast<std::size_t>(q)] = static_cast<std::uint8_t>(h >> (8 * q));
+      // The rewritten file is a valid brick on its own: only the second check can tell.
+      ASSERT_FALSE(indexBrick(bad.data(), bad.size(), &x, &key, &idx)) << ed.what;
+    }
+    writeFile(paths[1], bad);
+    const std::string out = dir.path + "/out.svo";
+    format::StagedFiles staged;
+    const Error e = merger.write(out, &staged, nullptr, nullptr, nullptr);
+    EXPECT_EQ(e.code, ErrorCode::InvalidInput) << ed.what;
+    EXPECT_NE(e.message.find("changed since it was checked (checksum"), std::string::npos) << ed.what << ": " << e.message;
+    EXPECT_NE(e.message.find(paths[1]), std::string::npos) << e.message;
+    EXPECT_FALSE(std::filesystem::exists(out)) << ed.what;
+  }
+  // Unchanged files merge.
+  StreamingMerge merger(spec);
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    writeFile(paths[i], files[i]);
+    ASSERT_FALSE(indexBrickFile(paths[i], &x, &key, &idx));
+    ASSERT_FALSE(merger.add(paths[i], std::move(x)));
+  }
+  format::StagedFiles staged;
+  const std::string out = dir.path + "/out.svo";
+  ASSERT_FALSE(merger.write(out, &staged, nullptr, nullptr, nullptr));
+  ASSERT_FALSE(staged.commit());
+  EXPECT_TRUE(std::filesystem::exists(out));
+}
+
 }  // namespace
 }  // namespace svo::bake

@@ -156,6 +156,7 @@ struct BrickFileIndex {
   BrickResult info;                    // levels empty; counts per level B..N (empty: an empty brick)
   std::vector<std::uint64_t> offsets;  // per level B..N: byte offset of the level's record
   std::uint64_t file_size = 0;
+  std::uint64_t checksum = 0;  // the file's stored FNV-1a 64 of its bytes before the checksum
   bool slabs = false;
   // Level B's one node as stored (the levels above are built from `info.root` and these).
   std::uint8_t root_mask = 0, root_slab = 0;
@@ -197,6 +198,7 @@ class StreamingMerge {
   struct Brick {
     std::string path;
     std::uint64_t file_size = 0;
+    std::uint64_t checksum = 0;          // BrickFileIndex::checksum, verified again by write()
     std::vector<std::uint64_t> offsets;  // per level B..N
     std::vector<std::uint64_t> nodes;    // per level B..N
   };
@@ -210,8 +212,9 @@ class StreamingMerge {
   BakeStats stats_;
 };
 
-// FNV-1a 64 of bytes, continuing from `h` (for the plan key).
-std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h = 0xcbf29ce484222325ull);
+// FNV-1a 64 of bytes, continuing from `h` (the plan key, brick and triangle file checksums).
+inline constexpr std::uint64_t kFnv1aOffset = 0xcbf29ce484222325ull;
+std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h = kFnv1aOffset);
 
 // ---- The plan's triangle pass and brick triangle files (svo-bake --plan / --brick) -------------
 // planBricks' first pass, one triangle at a time, so that a plan can stream its triangles from disk
