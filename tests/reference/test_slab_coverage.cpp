@@ -160,6 +160,44 @@ TEST(SlabCoverage, AssimpMeshesWithinOnePercentOfTheMesh) {
   if (ran == 0) GTEST_SKIP() << "assimp-testmodels not installed";
 }
 
+// The excess of a conservative slab is the surface's spread inside one voxel along the slab's
+// normal (curvature, creases, both sides of a thin part), so it scales with the voxel: halving
+// the voxel halves it (measured, scripts-free: this test's output and docs/BENCHMARKS.md "Voxel
+// shape: slabs", spider +3.4% / +1.7% / +0.8% at 256^3 / 512^3 / 1024^3, Wuson +1.5% / +0.7% /
+// +0.3%, cubes 4.5-7x as much at each). The gate this asserts in place of "1% at 256^3": the
+// excess falls by at least 1.6x per halving of the voxel, and is within 1% once the bake is fine
+// enough: the turned box (two faces at an angle in its edge voxels) at 256^3 (+0.75%; +2.2% at
+// 128^3, cubes +1.8%), Wuson at 512^3 and the spider (thin legs) at 1024^3, where cubes are still
+// at +3.6-4.1%.
+TEST(SlabCoverage, AssimpMeshesWithinOnePercentAtFinerBakes) {
+  {
+    const bake::Scene box = tilted(boxScene({-1, -0.6f, -0.8f}, {1, 0.7f, 0.9f}), 23, 31);
+    const Coverage coarse = measure("tilted box", box, 128, glm::dvec3(0.5, 0.4, 1.0));
+    const Coverage fine = measure("tilted box", box, 256, glm::dvec3(0.5, 0.4, 1.0));
+    EXPECT_LE(fine.slab, 0.01);
+    EXPECT_GE(fine.slab, -0.01);
+    EXPECT_GE(coarse.slab, 1.6 * fine.slab);
+    EXPECT_GT(fine.cube, 2.0 * fine.slab);
+  }
+  int ran = 0;
+  const std::pair<const char*, std::uint32_t> meshes[] = {{"PLY/Wuson.ply", 512}, {"OBJ/spider.obj", 1024}};
+  for (const auto& [m, res] : meshes) {
+    const std::string path = std::string(SVO_ASSIMP_MODELS_DIR) + "/" + m;
+    bake::Scene scene;
+    if (bake::importScene(path, &scene)) continue;
+    ++ran;
+    const glm::dvec3 dir(0.5, 0.4, 1.0);
+    const Coverage coarse = measure(m, scene, res / 2, dir);
+    const Coverage fine = measure(m, scene, res, dir);
+    EXPECT_LE(fine.slab, 0.01) << m << " at " << res;
+    EXPECT_GE(fine.slab, -0.01) << m;
+    EXPECT_LE(fine.slabMissing, 0.01) << m;
+    EXPECT_GE(coarse.slab, 1.6 * fine.slab) << m;
+    EXPECT_GT(fine.cube, 2.0 * fine.slab) << m;
+  }
+  if (ran == 0) GTEST_SKIP() << "assimp-testmodels not installed";
+}
+
 // A box turned off the grid's planes, seen straight down one face through an orthographic
 // camera at the finest level: depth along each row of the face is linear in x with slabs (within
 // 0.15 voxel of the row's least-squares line), where the cubes' stair steps reach about a voxel.
