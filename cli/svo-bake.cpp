@@ -122,6 +122,7 @@ class CliProgress : public bake::Progress {
     std::lock_guard<std::mutex> lock(mu_);
     stage_ = stage;
     startTime_ = clock::now();
+    startCpu_ = cli::processCpuSeconds();
     lastPercent_ = -1;
     lastDraw_ = startTime_;
     if (!quiet_ && tty_) std::fprintf(stderr, "\rsvo-bake: %s   0%%", stage_.c_str());
@@ -145,6 +146,7 @@ class CliProgress : public bake::Progress {
     std::lock_guard<std::mutex> lock(mu_);
     const double s = std::chrono::duration<double>(clock::now() - startTime_).count();
     seconds_[stage_] += s;
+    cpuSeconds_[stage_] += cli::processCpuSeconds() - startCpu_;
     if (quiet_) return;
     if (tty_) std::fprintf(stderr, "\r\033[K");
     if (verbose_) {
@@ -169,6 +171,11 @@ class CliProgress : public bake::Progress {
     auto it = seconds_.find(stage);
     return it == seconds_.end() ? 0.0 : it->second;
   }
+  // CPU seconds of the process (all threads) while the stage ran, summed over its runs.
+  double cpuSeconds(const std::string& stage) const {
+    auto it = cpuSeconds_.find(stage);
+    return it == cpuSeconds_.end() ? 0.0 : it->second;
+  }
   const std::vector<std::string>& warnings() const { return warnings_; }
 
  private:
@@ -177,10 +184,23 @@ class CliProgress : public bake::Progress {
   std::mutex mu_;
   std::string stage_;
   clock::time_point startTime_{}, lastDraw_{};
+  double startCpu_ = 0;
   int lastPercent_ = -1;
-  std::map<std::string, double> seconds_;
+  std::map<std::string, double> seconds_, cpuSeconds_;
   std::vector<std::string> warnings_;
 };
+
+// Per-stage CPU seconds of the process (all threads; the stages run one at a time), and the
+// whole process's so far (what /usr/bin/time's user + sys reports at the exit, less the report).
+json cpuSecondsJson(const CliProgress& progress) {
+  return {{"import", progress.cpuSeconds("import")},
+          {"voxelize", progress.cpuSeconds("voxelize")},
+          {"levels", progress.cpuSeconds("levels")},
+          {"redundant_nodes", progress.cpuSeconds("redundant nodes")},
+          {"shape", progress.cpuSeconds("shape")},
+          {"write", progress.cpuSeconds("write")},
+          {"total", cli::processCpuSeconds()}};
+}
 
 struct Args {
   std::string input, output, report, format;
@@ -464,6 +484,7 @@ int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options
         {"shape", secondsShape},
         {"write", progress.seconds("write")},
         {"total", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}};
+    report["cpu_seconds"] = cpuSecondsJson(progress);
     report["peak_memory_bytes"] = cli::peakRssBytes();
     json warnings = json::array();
     for (const auto& w : progress.warnings()) warnings.push_back(w);
@@ -1324,6 +1345,7 @@ int main(int argc, char** argv) {
         {"shape", stats.seconds_shape},
         {"write", progress.seconds("write")},
         {"total", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}};
+    report["cpu_seconds"] = cpuSecondsJson(progress);
     report["peak_memory_bytes"] = cli::peakRssBytes();
     json warnings = json::array();
     for (const auto& w : progress.warnings()) warnings.push_back(w);

@@ -82,6 +82,8 @@ class ArgCursor {
 std::uint64_t physicalMemory();
 // This process's peak resident set size so far, in bytes (getrusage).
 std::uint64_t peakRssBytes();
+// CPU seconds (user + system) of all this process's threads so far (CLOCK_PROCESS_CPUTIME_ID).
+double processCpuSeconds();
 
 // The camera flags svo-render and svo-reference share: --width --height --eye --target --up --fov
 // --up-axis.

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -196,6 +197,64 @@ TEST(ShapeGeometry, ClipTriangleToBox) {
   const int k = geom::clipTriangleToBox({3, -1, -0.5}, {-1, 3, -0.5}, {-1, -1, 3.5}, lo, hi, out);
   EXPECT_EQ(k, 6);
   for (int i = 0; i < k; ++i) EXPECT_NEAR(out[i][0] + out[i][1] + out[i][2], 1.5, 1e-12);
+}
+
+// clipTriangleToBox skips the half-spaces that keep or drop every vertex (a speed-up of the
+// shape stage); the polygon must be the plain Sutherland-Hodgman one bit for bit (the slabs and
+// so the file bytes depend on it), also where vertices lie exactly on the box's planes.
+namespace {
+int clipPlain(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& lo, const Vec3d& hi, Vec3d out[9]) {
+  Vec3d buf[2][9];
+  int n = 3;
+  buf[0][0] = a;
+  buf[0][1] = b;
+  buf[0][2] = c;
+  int cur = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int side = 0; side < 2; ++side) {
+      const Vec3d* in = buf[cur];
+      Vec3d* o = buf[cur ^ 1];
+      int m = 0;
+      auto inside = [&](const Vec3d& p) { return side == 0 ? p[axis] - lo[axis] : hi[axis] - p[axis]; };
+      for (int i = 0; i < n; ++i) {
+        const Vec3d& p = in[i];
+        const Vec3d& q = in[(i + 1) % n];
+        const double dp = inside(p), dq = inside(q);
+        if (dp >= 0) o[m++] = p;
+        if ((dp >= 0) != (dq >= 0)) {
+          const double t = dp / (dp - dq);
+          Vec3d x;
+          for (int k = 0; k < 3; ++k) x[k] = p[k] + t * (q[k] - p[k]);
+          x[axis] = side == 0 ? lo[axis] : hi[axis];
+          o[m++] = x;
+        }
+      }
+      n = m;
+      cur ^= 1;
+      if (n == 0) return 0;
+    }
+  }
+  for (int i = 0; i < n; ++i) out[i] = buf[cur][i];
+  return n;
+}
+}  // namespace
+
+TEST(ShapeGeometry, ClipTriangleToBoxEqualsThePlainClip) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.5, 2.5);
+  std::uniform_int_distribution<int> grid(-2, 10);  // quarter-cell points: on the planes often
+  const double e = 1e-9;
+  for (int k = 0; k < 300000; ++k) {
+    Vec3d v[3];
+    for (auto& p : v)
+      for (auto& x : p) x = k % 2 ? u(rng) : 0.25 * grid(rng);
+    const double cx = k % 3, s = k % 7 == 0 ? 4.0 : 1.0;
+    const Vec3d lo{cx * s - e, -e, -e}, hi{(cx + 1) * s + e, s + e, s + e};
+    Vec3d a[9], b[9];
+    const int m = geom::clipTriangleToBox(v[0], v[1], v[2], lo, hi, a);
+    ASSERT_EQ(m, clipPlain(v[0], v[1], v[2], lo, hi, b)) << k;
+    for (int i = 0; i < m; ++i) ASSERT_TRUE(std::memcmp(&a[i], &b[i], sizeof(Vec3d)) == 0) << k << " " << i;
+  }
 }
 
 TEST(ShapeGeometry, SlabPolytopeVertices) {

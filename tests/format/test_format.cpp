@@ -642,6 +642,60 @@ TEST(Shape, EncodeSlabIsConservativeAndTight) {
   }
 }
 
+// encodeSlab skips the offsets that cannot beat the best code so far (a speed-up of the bake's
+// shape stage); it must pick the byte the plain search over every offset picks, for any input.
+namespace {
+std::uint8_t encodeSlabPlainSearch(double dmin, double dmax) {
+  if (!(dmin <= dmax) || !(dmax - dmin < 2.0 * format::kSlabSqrt3Half + 1.0)) return format::kSlabFull;
+  const double mid = 0.5 * (dmin + dmax);
+  int bestH = 7, bestO = 0;
+  double bestDist = 0.0;
+  for (int oq = 0; oq < 32; ++oq) {
+    const double o = (oq - 15.5) * format::kSlabOffsetStep;
+    const double need = (o - dmin > dmax - o) ? o - dmin : dmax - o;
+    int hq = 0;
+    while (hq < 7 && format::kSlabHalf[hq] < need) ++hq;
+    if (hq == 7) continue;
+    const double dist = o > mid ? o - mid : mid - o;
+    if (hq < bestH || (hq == bestH && dist < bestDist)) {
+      bestH = hq;
+      bestO = oq;
+      bestDist = dist;
+    }
+  }
+  if (bestH == 7) return format::kSlabFull;
+  return static_cast<std::uint8_t>((bestO << 3) | bestH);
+}
+}  // namespace
+
+TEST(Shape, EncodeSlabEqualsThePlainSearch) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> pos(-1.0, 1.0);
+  std::uniform_real_distribution<double> width(0.0, 1.2);
+  for (int k = 0; k < 400000; ++k) {
+    const double w = k % 5 == 0 ? 0.0 : width(rng) * (k % 3 == 0 ? 0.05 : 1.0);
+    double lo = pos(rng) - 0.5 * w, hi = lo + w;
+    if (k % 2) {  // the bake passes floats rounded outward
+      lo = static_cast<float>(lo);
+      hi = static_cast<float>(hi);
+    }
+    ASSERT_EQ(format::encodeSlab(lo, hi), encodeSlabPlainSearch(lo, hi)) << lo << " " << hi;
+  }
+  // Intervals whose ends lie on the offsets and on the offsets plus or minus each half thickness
+  // (the ties and boundaries of the search).
+  for (int oq = 0; oq < 32; ++oq) {
+    for (int hq = 0; hq < 7; ++hq) {
+      const double o = (oq - 15.5) * format::kSlabOffsetStep, h = format::kSlabHalf[hq];
+      for (const double a : {o - h, o, o + h, std::nextafter(o - h, -1.0), std::nextafter(o + h, 1.0)}) {
+        for (const double b : {o - h, o, o + h, a, a + format::kSlabOffsetStep / 2}) {
+          const double lo = std::min(a, b), hi = std::max(a, b);
+          ASSERT_EQ(format::encodeSlab(lo, hi), encodeSlabPlainSearch(lo, hi)) << lo << " " << hi;
+        }
+      }
+    }
+  }
+}
+
 // tests/data/golden_v1_1.svo: the 1.0 golden tree with withSlabs(seed 2026), written by this
 // writer (regenerated like the 1.0 file, --gtest_filter=*WriteGolden1_1*). Every later 1.x
 // reader must read it with its slabs.
