@@ -506,8 +506,10 @@ struct BrickScratch {
 // bricked bake, svo/bake/brick.h, relies on this for identical bytes).
 // `polygons` is the whole scene's triangle count (OpenVDB's small-mesh rule depends on it), more
 // than the soup's when the scene is one brick's share (Scene::whole_scene_triangles).
+// The hits come out per brick, each brick's in Morton order and the bricks in Morton order (their
+// concatenation is the whole result in Morton order, without a copy or a sort).
 Error directHits(const Soup& soup, std::size_t polygons, std::int32_t res, double halfCell, const std::int64_t rlo[3],
-                 const std::int64_t rhi[3], Progress* progress, std::vector<Hit>& hits,
+                 const std::int64_t rhi[3], Progress* progress, std::vector<std::vector<Hit>>& brickHits,
                  VoxelizeStats* stats) {
   const std::size_t nTris = soup.tris.size();
   const auto res64 = static_cast<std::int64_t>(res);
@@ -666,7 +668,7 @@ Error directHits(const Soup& soup, std::size_t polygons, std::int32_t res, doubl
     s.state.assign(cellsPerBrick, 0);
     return s;
   });
-  std::vector<std::vector<Hit>> brickHits(nBricks);
+  brickHits.assign(nBricks, {});
   std::atomic<std::uint64_t> candidates{0}, fallbacks{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nBricks, 1),
                     [&](const tbb::blocked_range<std::size_t>& r) {
@@ -794,14 +796,9 @@ Error directHits(const Soup& soup, std::size_t polygons, std::int32_t res, doubl
   std::vector<std::uint64_t>().swap(bins);
   std::size_t total = 0;
   for (const auto& v : brickHits) total += v.size();
-  hits.reserve(total);
-  for (auto& v : brickHits) {
-    hits.insert(hits.end(), v.begin(), v.end());
-    std::vector<Hit>().swap(v);
-  }
   stats->candidates = candidates;
-  stats->confirmed_search = hits.size();
-  stats->rejected = stats->candidates - hits.size();
+  stats->confirmed_search = total;
+  stats->rejected = stats->candidates - total;
   stats->closest_fallbacks = fallbacks;
   return Error::ok();
 }
@@ -1095,6 +1092,9 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
   }
   const auto tSurface = std::chrono::steady_clock::now();
   const double cpuSurface = processCpuSeconds();
+  // The on cells in runs, each sorted by Morton code, the runs in order (the direct method's
+  // bricks; meshToVolume's one sorted run).
+  std::vector<std::vector<Hit>> runs;
   std::vector<Hit> hits;
   if (options.mesh_to_volume) {
     if (Error e = meshToVolumeHits(soup, grid, res, halfCell, progress, hits, &stats)) return e;
@@ -1111,7 +1111,7 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
   } else {
     try {
       const std::size_t polygons = std::max<std::size_t>(soup.tris.size(), scene.whole_scene_triangles);
-      if (Error e = directHits(soup, polygons, res, halfCell, rlo, rhi, progress, hits, &stats)) return e;
+      if (Error e = directHits(soup, polygons, res, halfCell, rlo, rhi, progress, runs, &stats)) return e;
     } catch (const std::bad_alloc&) {
       return Error::make(ErrorCode::OverBudget, "out of memory finding the surface cells");
     }
@@ -1124,24 +1124,35 @@ Error voxelize(const Scene& scene, const GridSpec& grid, const VoxelizeOptions& 
     return Error::make(ErrorCode::Cancelled, "voxelization cancelled");
   }
 
-  tbb::parallel_sort(hits.begin(), hits.end(),
-                     [](const Hit& a, const Hit& b) { return a.morton < b.morton; });
-  out->resize(hits.size());
+  if (options.mesh_to_volume) {
+    tbb::parallel_sort(hits.begin(), hits.end(),
+                       [](const Hit& a, const Hit& b) { return a.morton < b.morton; });
+    runs.push_back(std::move(hits));
+  }
+  // runStart[k]: the index of run k's first leaf.
+  std::vector<std::size_t> runStart(runs.size() + 1, 0);
+  for (std::size_t k = 0; k < runs.size(); ++k) runStart[k + 1] = runStart[k] + runs[k].size();
+  const std::size_t total = runStart.back();
+  out->resize(total);
   std::atomic<bool> stop{false};
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, hits.size(), 4096),
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, total, 4096),
                     [&](const tbb::blocked_range<std::size_t>& r) {
     if (stop.load(std::memory_order_relaxed)) return;
     if (progress && !progress->poll(0.9f + 0.1f * static_cast<float>(r.begin()) /
-                                               static_cast<float>(hits.size()))) {
+                                               static_cast<float>(total))) {
       stop = true;
       return;
     }
+    std::size_t k = static_cast<std::size_t>(std::upper_bound(runStart.begin(), runStart.end(), r.begin()) -
+                                             runStart.begin()) - 1;
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      while (i >= runStart[k + 1]) ++k;
+      const Hit& hit = runs[k][i - runStart[k]];
       std::uint32_t x, y, z;
-      geom::mortonDecode(hits[i].morton, &x, &y, &z);
+      geom::mortonDecode(hit.morton, &x, &y, &z);
       Leaf& leaf = (*out)[i];
-      leaf.morton = hits[i].morton;
-      transferAttributes(scene, soup, hits[i].tri, Vec3d{x + 0.5, y + 0.5, z + 0.5}, &leaf);
+      leaf.morton = hit.morton;
+      transferAttributes(scene, soup, hit.tri, Vec3d{x + 0.5, y + 0.5, z + 0.5}, &leaf);
     }
   });
   if (stop || (progress && progress->cancelled())) {

@@ -51,11 +51,14 @@ inline std::uint8_t encodeSlab(double dmin, double dmax) {
   double bestDist = 0.0;
   for (int oq = 0; oq < 32; ++oq) {
     const double o = (oq - 15.5) * kSlabOffsetStep;
-    const double need = (o - dmin > dmax - o) ? o - dmin : dmax - o;
     // An offset that needs more than the best half thickness so far (more than 1/2 while there
-    // is none) cannot win: skipped before the search for its hq (same result, a few times
-    // faster; the bake encodes every node).
-    if (need > kSlabHalf[bestH == 7 ? 6 : bestH]) continue;
+    // is none) cannot win: skipped before the search for its hq, and once o - dmin alone is
+    // too much, so is every later offset's (o grows with oq): the same result as trying all
+    // 32, a few times faster (the bake encodes every node).
+    const double limit = kSlabHalf[bestH == 7 ? 6 : bestH];
+    if (o - dmin > limit) break;
+    const double need = (o - dmin > dmax - o) ? o - dmin : dmax - o;
+    if (need > limit) continue;
     int hq = 0;
     while (hq < 7 && kSlabHalf[hq] < need) ++hq;
     if (hq == 7) continue;
