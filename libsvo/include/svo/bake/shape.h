@@ -21,7 +21,7 @@
 // A leaf no triangle reaches after clipping (none in a surface bake) is the whole cube: kSlabFull,
 // counted as a fallback; so is a parent whose children's shapes are too wide along its normal.
 // Deterministic: each (triangle, leaf) pair contributes the same doubles whatever thread runs
-// it, min/max do not depend on the order, and the parents are computed serially.
+// it, min/max do not depend on the order, and each parent is computed from its children alone.
 #pragma once
 
 #include <array>
