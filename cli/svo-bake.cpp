@@ -639,6 +639,13 @@ int bakeScene(const Args& args, CliProgress& progress, bake::BakeOptions options
 // docs/BAKE.md, "Bricked bake". The algorithm is libsvo's (svo/bake/brick.h); these functions
 // read and write the manifest and the brick files.
 
+// Whether the input is read as PLY (--format, else the extension).
+bool isPly(const Args& args) {
+  std::string ext = args.format.empty() ? std::filesystem::path(args.input).extension().string() : "." + args.format;
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return ext == ".ply";
+}
+
 std::string hex64(std::uint64_t v) {
   char buf[17];
   std::snprintf(buf, sizeof buf, "%016" PRIx64, v);
@@ -847,15 +854,13 @@ int planMode(const Args& args, CliProgress& progress, bake::BakeOptions options)
   if (dir.empty()) dir = ".";
   // The triangle files (docs/BAKE.md, "Brick triangle files"): a PLY's faces are streamed from
   // disk (PlyBrickPlanner), every other format is imported whole here.
-  std::string ext = args.format.empty() ? std::filesystem::path(args.input).extension().string() : "." + args.format;
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   bake::Scene scene;
   bake::BrickPlan plan;
   bake::BrickSceneInfo info;
   std::string sceneFile;
   std::vector<std::string> triangleFiles;
   bool streamed = false;
-  if (ext == ".ply") {
+  if (isPly(args)) {
     bake::PlyBrickPlanner ply;
     bake::Error e = ply.open(args.input, &progress);
     if (e.code != bake::ErrorCode::Unsupported) {  // else: a layout the stream does not take, imported whole below
@@ -863,7 +868,10 @@ int planMode(const Args& args, CliProgress& progress, bake::BakeOptions options)
       if (bake::Error pe = ply.plan(options, static_cast<int>(args.brickLevel), &plan, &progress)) return fail(pe, args.input);
       printBrickPlan(progress, plan, args.quiet);
       info.key = planKey(inputHash, flags, plan.level);
-      if (bake::Error we = ply.write(plan, info, dir, stem, &sceneFile, &triangleFiles, &progress)) return fail(we, args.plan);
+      if (bake::Error we = ply.write(plan, info, dir, stem, &sceneFile, &triangleFiles, &progress,
+                                     bake::brickTriangleBufferBytes(options.max_memory))) {
+        return fail(we, args.plan);
+      }
       scene = ply.summary();
       streamed = true;
     }
@@ -882,7 +890,8 @@ int planMode(const Args& args, CliProgress& progress, bake::BakeOptions options)
     printBrickPlan(progress, plan, args.quiet);
     info.key = planKey(inputHash, flags, plan.level);
     progress.start("triangle files");
-    bake::Error we = bake::writeBrickTriangleFiles(scene, plan, info, dir, stem, &sceneFile, &triangleFiles);
+    bake::Error we = bake::writeBrickTriangleFiles(scene, plan, info, dir, stem, &sceneFile, &triangleFiles,
+                                                   bake::brickTriangleBufferBytes(options.max_memory));
     progress.end();
     if (we) return fail(we, args.plan);
   }
@@ -1127,162 +1136,6 @@ int mergeMode(const Args& args, CliProgress& progress) {
   return cli::kExitOk;
 }
 
-// The brick files of a one-process bricked bake without --resume: a directory beside the output
-// (".<name>.bricks.<pid>.XXXXXX", on the output's file system, not in a tmpfs that would count as
-// memory), removed with its files when the bake ends, on success and on failure. A process killed
-// outright leaves it behind; the next bake of the same output removes those whose <pid> is no
-// longer running, as format::StagedFiles does for its temporaries.
-class BrickDirectory {
- public:
-  BrickDirectory() = default;
-  BrickDirectory(const BrickDirectory&) = delete;
-  BrickDirectory& operator=(const BrickDirectory&) = delete;
-  ~BrickDirectory() {
-    if (path_.empty()) return;
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  bake::Error create(const std::string& output) {
-    const std::filesystem::path out(output);
-    const std::filesystem::path dir = out.has_parent_path() ? out.parent_path() : std::filesystem::path(".");
-    const std::string prefix = "." + out.filename().string() + ".bricks.";
-    std::error_code ec;
-    for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
-      const std::string name = entry.path().filename().string();
-      if (name.compare(0, prefix.size(), prefix) != 0) continue;
-      const std::size_t dot = name.find('.', prefix.size());
-      const std::string digits = name.substr(prefix.size(), dot == std::string::npos ? 0 : dot - prefix.size());
-      if (digits.empty() || digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
-      const pid_t pid = static_cast<pid_t>(std::stol(digits));
-      if (pid > 0 && pid != getpid() && kill(pid, 0) != 0 && errno == ESRCH) {
-        std::error_code rec;
-        std::filesystem::remove_all(entry.path(), rec);
-      }
-    }
-    std::string tmpl = (dir / (prefix + std::to_string(getpid()) + ".XXXXXX")).string();
-    std::vector<char> buf(tmpl.begin(), tmpl.end());
-    buf.push_back('\0');
-    if (!mkdtemp(buf.data())) {
-      return bake::Error::make(bake::ErrorCode::IoError, output + ": cannot create a brick directory in '" +
-                                                             dir.string() + "': " + std::strerror(errno));
-    }
-    path_ = buf.data();
-    return bake::Error::ok();
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
-
-// A brick file in the bake's own temporary directory: no fsync (it lives only as long as the
-// bake, and a crash removes the whole directory anyway).
-bake::Error writeBrickFile(const std::string& path, const std::vector<std::uint8_t>& bytes) {
-  std::FILE* f = std::fopen(path.c_str(), "wb");
-  if (!f) return bake::Error::make(bake::ErrorCode::IoError, path + ": cannot create: " + std::strerror(errno));
-  const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-  const int err = errno;
-  if (std::fclose(f) != 0 || !ok) {
-    std::remove(path.c_str());
-    return bake::Error::make(bake::ErrorCode::IoError, path + ": write failed: " + std::strerror(ok ? errno : err));
-  }
-  return bake::Error::ok();
-}
-
-// The one-process bricked bake (--max-memory below the in-core estimate): every brick in order,
-// baked, written to its brick file and freed (reused from --resume DIR when a valid file of this
-// plan is there), then the streaming merge from those files into the output's temporary, staged
-// in `staged`. Without --resume the brick files live in a BrickDirectory removed at the end; with
-// it they stay in DIR, so a failure or interrupt there keeps the finished bricks.
-bake::Error bakeInBricks(const Args& args, CliProgress& progress, const bake::BakeOptions& options,
-                         const bake::Scene& scene, const bake::BrickPlan& plan, format::StagedFiles* staged,
-                         bake::BakeStats* stats, std::uint64_t* fileBytes, std::vector<format::SectionEntry>* sections) {
-  std::uint64_t key = 0;
-  BrickDirectory scratch;
-  std::string dir = args.resume;
-  if (!args.resume.empty()) {
-    std::uint64_t inputHash = 0, inputBytes = 0;
-    if (bake::Error e = hashFile(args.input, &inputHash, &inputBytes)) return e;
-    key = planKey(inputHash, outputFlags(args, options), plan.level);
-    std::error_code ec;
-    std::filesystem::create_directories(args.resume, ec);
-    if (!std::filesystem::is_directory(args.resume)) {
-      return bake::Error::make(bake::ErrorCode::IoError, args.resume + ": cannot create the --resume directory" +
-                                                             (ec ? ": " + ec.message() : std::string()));
-    }
-  } else {
-    if (bake::Error e = scratch.create(args.output)) return e;
-    dir = scratch.path();
-  }
-  bake::MergeSpec spec;
-  spec.grid = plan.bake.grid;
-  spec.level = plan.level;
-  spec.bounds_min = scene.bounds_min;
-  spec.bounds_max = scene.bounds_max;
-  spec.shape = options.shape;
-  spec.metadata = options.metadata;
-  bake::StreamingMerge merger(spec);
-  std::size_t reused = 0;
-  for (std::size_t i = 0; i < plan.codes.size(); ++i) {
-    if (cli::interruptFlag().load()) return bake::Error::make(bake::ErrorCode::Cancelled, "interrupted");
-    char name[80];
-    std::snprintf(name, sizeof name, "%s.%05zu.svob", hex64(key).c_str(), i);
-    const std::string file = (std::filesystem::path(dir) / name).string();
-    bake::BrickFileIndex x;
-    if (!args.resume.empty()) {
-      std::error_code ec;
-      if (std::filesystem::exists(file, ec)) {
-        // A file that fails any check is baked again (and overwritten), with a warning.
-        std::uint64_t fileKey = 0;
-        std::uint32_t fileIndex = 0;
-        bake::Error e = bake::indexBrickFile(file, &x, &fileKey, &fileIndex);
-        if (!e && (fileKey != key || fileIndex != i || x.info.code != plan.codes[i])) {
-          e = bake::Error::make(bake::ErrorCode::InvalidInput, "another brick");
-        }
-        if (!e) {
-          ++reused;
-          if (bake::Error me = merger.add(file, std::move(x))) return me;
-          continue;
-        }
-        progress.warn(file + ": " + e.message + "; baking the brick again");
-        x = bake::BrickFileIndex{};
-      }
-    }
-    if (!args.quiet) {
-      cli::info("brick " + std::to_string(i + 1) + "/" + std::to_string(plan.codes.size()) + " (code " +
-                std::to_string(plan.codes[i]) + ", " + std::to_string(plan.triangles[i]) + " triangles)");
-    }
-    std::vector<std::uint8_t> bytes;
-    {
-      bake::BrickResult r;
-      if (bake::Error e = bake::bakeBrick(options, scene, plan.bake.grid, plan.level, plan.codes[i], &r, &progress)) {
-        if (e.code != bake::ErrorCode::Cancelled) e.message = "brick " + std::to_string(i) + ": " + e.message;
-        return e;
-      }
-      if (bake::Error e = bake::serializeBrick(r, key, static_cast<std::uint32_t>(i), &bytes)) return e;
-    }  // the brick's levels are freed here: only its file's bytes remain until written
-    if (!args.resume.empty()) {
-      if (format::Error e = format::writeFileAtomic(file, bytes.data(), bytes.size())) {
-        return bake::Error::make(bake::ErrorCode::IoError, e.message);
-      }
-    } else if (bake::Error e = writeBrickFile(file, bytes)) {
-      return e;
-    }
-    std::uint64_t fileKey = 0;
-    std::uint32_t fileIndex = 0;
-    if (bake::Error e = bake::indexBrick(bytes.data(), bytes.size(), &x, &fileKey, &fileIndex)) {
-      return bake::Error::make(bake::ErrorCode::Internal, file + ": " + e.message);
-    }
-    if (bake::Error e = merger.add(file, std::move(x))) return e;
-  }
-  if (reused > 0 && !args.quiet) {
-    cli::info(std::to_string(reused) + " of " + std::to_string(plan.codes.size()) + " bricks reused from " + args.resume);
-  }
-  if (bake::Error e = merger.write(args.output, staged, stats, &progress, fileBytes, sections)) return e;
-  stats->plan = plan.bake;
-  return bake::Error::ok();
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -1374,9 +1227,35 @@ int main(int argc, char** argv) {
   }
 
   // ---- import ----
+  // A bake with a memory bound (--max-memory, --resume) of a PLY streams the faces from disk
+  // (docs/BAKE.md, "Bricked bake"): the whole plan first, and the mesh is imported only when the
+  // in-core bake fits; otherwise its bricks are planned and their triangle files written from
+  // the stream. Every other input is imported whole (a bricked bake frees it once its triangle
+  // files are written).
+  bake::PlyBrickPlanner ply;
+  bool streamed = false;
+  bake::BakePlan plan;
+  bake::BakeOptions unbounded = options;
+  unbounded.max_memory = 0;
+  if ((args.maxMemoryGiven || !args.resume.empty()) && isPly(args)) {
+    bake::Error e = ply.open(args.input, &progress);
+    if (e.code != bake::ErrorCode::Unsupported) {  // else: a layout the stream does not take, imported whole
+      if (e) return fail(e, args.input);
+      if (bake::Error pe = ply.wholePlan(unbounded, &plan)) {
+        report["estimates"] = {{"leaf_voxels", plan.estimated_voxels}, {"peak_memory_bytes", plan.estimated_peak_bytes}};
+        return fail(pe, args.input);
+      }
+      streamed = plan.estimated_peak_bytes > options.max_memory || !args.resume.empty();
+      if (!streamed) ply.close();
+    }
+  }
   bake::ImportOptions importOptions;
   importOptions.format = args.format;
-  if (bake::Error e = bake::importScene(args.input, importOptions, &scene, &progress)) return fail(e, args.input);
+  if (streamed) {
+    scene = ply.summary();
+  } else if (bake::Error e = bake::importScene(args.input, importOptions, &scene, &progress)) {
+    return fail(e, args.input);
+  }
   report["input_stats"] = {
       {"triangles", scene.stats.triangles},
       {"degenerate_triangles", scene.stats.degenerate_triangles},
@@ -1393,18 +1272,18 @@ int main(int argc, char** argv) {
 
   // ---- metadata: reproducible (no paths, no timestamps, no thread count) ----
   // Over --max-memory (or with --resume): in bricks (docs/BAKE.md, "Bricked bake").
-  bake::BakePlan plan;
-  bake::BakeOptions unbounded = options;
-  unbounded.max_memory = 0;
-  if (bake::Error e = bake::planBake(unbounded, scene, &plan)) {
-    report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
-                           {"peak_memory_bytes", plan.estimated_peak_bytes}};
-    return fail(e, args.input);
+  if (!streamed) {
+    if (bake::Error e = bake::planBake(unbounded, scene, &plan)) {
+      report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
+                             {"peak_memory_bytes", plan.estimated_peak_bytes}};
+      return fail(e, args.input);
+    }
   }
   const bool bricked = plan.estimated_peak_bytes > options.max_memory || !args.resume.empty();
   bake::BrickPlan brickPlan;
   if (bricked) {
-    if (bake::Error e = bake::chooseBrickLevel(options, scene, options.max_memory, &brickPlan)) {
+    if (bake::Error e = streamed ? ply.plan(options, -1, &brickPlan, &progress)
+                                 : bake::chooseBrickLevel(options, scene, options.max_memory, &brickPlan)) {
       report["estimates"] = {{"leaf_voxels", plan.estimated_voxels},
                              {"peak_memory_bytes", plan.estimated_peak_bytes}};
       return fail(e, args.input);
@@ -1432,8 +1311,25 @@ int main(int argc, char** argv) {
     report["bricks"] = {{"level", brickPlan.level},
                         {"count", brickPlan.codes.size()},
                         {"estimated_peak_memory_bytes", brickPlan.estimated_peak_bytes}};
-    if (bake::Error e = bakeInBricks(args, progress, options, scene, brickPlan, &staged, &stats, &fileBytes,
-                                     &streamedSections)) {
+    // Logic in libsvo (bakeBrickedInProcess): the triangle files, each brick from its own, the
+    // streaming merge; here only the key (--resume names and checks its files by it).
+    bake::BrickedBakeSettings settings;
+    settings.output = args.output;
+    settings.resume_dir = args.resume;
+    if (!args.resume.empty()) {
+      std::uint64_t inputHash = 0, inputBytes = 0;
+      if (bake::Error e = hashFile(args.input, &inputHash, &inputBytes)) return fail(e, args.input);
+      settings.key = planKey(inputHash, outputFlags(args, options), brickPlan.level);
+    }
+    if (!args.quiet) settings.info = [](const std::string& line) { cli::info(line); };
+    bake::BrickedBakeSource source;
+    if (streamed) {
+      source.ply = &ply;
+    } else {
+      source.scene = &scene;
+    }
+    if (bake::Error e = bake::bakeBrickedInProcess(options, brickPlan, source, settings, &staged, &stats, &fileBytes,
+                                                   &streamedSections, &progress)) {
       return fail(e, e.code == bake::ErrorCode::IoError && e.message.find(args.output) != std::string::npos
                          ? args.output
                          : args.input);

@@ -78,7 +78,7 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
                            std::to_string(grid.resolution));
   }
   // The first pass (BrickPass): each non-degenerate triangle's reach in bricks.
-  BrickPass pass(plan.bake, level, brickPairLimit(options));
+  BrickPass pass(plan.bake, level, brickPairLimit(options), brickMemory(scene, plan.bake, options.max_memory));
   std::vector<std::uint64_t> codes;
   bool degenerate = false;
   for (const MeshPart& part : scene.parts) {
@@ -99,8 +99,31 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
   return Error::ok();
 }
 
-BrickPass::BrickPass(const BakePlan& bake, std::uint32_t level, std::uint64_t max_pairs)
-    : bake_(bake), level_(level), shift_(levelOf(bake.grid.resolution) - level), max_pairs_(max_pairs) {}
+BrickPass::BrickPass(const BakePlan& bake, std::uint32_t level, std::uint64_t max_pairs, const BrickMemory& memory)
+    : bake_(bake), memory_(memory), level_(level), shift_(levelOf(bake.grid.resolution) - level), max_pairs_(max_pairs) {}
+
+std::size_t brickTriangleBufferBytes(std::uint64_t max_memory) {
+  const std::uint64_t b = max_memory > 0 ? max_memory / 64 : std::uint64_t{64} << 20;
+  return static_cast<std::size_t>(std::clamp<std::uint64_t>(b, std::uint64_t{1} << 20, std::uint64_t{64} << 20));
+}
+
+BrickMemory brickMemory(const Scene& scene, const BakePlan& whole, std::uint64_t max_memory) {
+  BrickMemory m;
+  m.plan_bytes = sceneShare(whole);
+  for (const Texture& t : scene.textures) m.shared_bytes += t.rgba.size();
+  for (const MeshPart& p : scene.parts) {
+    if (p.triangles.empty()) continue;
+    // loadBrickScene's arrays: three unshared vertices and a triangle; the triangle file's record
+    // (index, part, the same values) is freed before the voxelizer makes its grid-space copy
+    // (3 double xyz, 20 bytes of triangle), so only the larger of the two counts.
+    const std::uint64_t attrs = 36 + (p.normals.empty() ? 0 : 36) + (p.colors.empty() ? 0 : 48) + (p.uvs.empty() ? 0 : 24);
+    const std::uint64_t record = 12 + attrs;
+    m.record_bytes = std::max(m.record_bytes, record);
+    m.bytes_per_triangle = std::max(m.bytes_per_triangle, attrs + 12 + std::max<std::uint64_t>(record, 72 + 20));
+  }
+  m.buffer_bytes = brickTriangleBufferBytes(max_memory);
+  return m;
+}
 
 Error BrickPass::add(const std::array<float, 3>& pa, const std::array<float, 3>& pb, const std::array<float, 3>& pc,
                      std::vector<std::uint64_t>* codes, bool* degenerate) {
@@ -170,7 +193,7 @@ void BrickPass::finish(BrickPlan* out) const {
   for (const auto& b : bricks_) codes.push_back(b.first);
   std::sort(codes.begin(), codes.end());
   const double brickCells = std::pow(static_cast<double>(std::uint64_t{1} << shift_), 3.0);
-  std::uint64_t largest = 0;
+  std::uint64_t largest = 0, largestBrick = 0, pairs = 0;
   for (const std::uint64_t c : codes) {
     const Acc& acc = bricks_.at(c);
     const double count = static_cast<double>(acc.triangles);
@@ -182,15 +205,23 @@ void BrickPass::finish(BrickPlan* out) const {
     plan.triangles.push_back(acc.triangles);
     plan.estimated_voxels.push_back(static_cast<std::uint64_t>(std::ceil(est)));
     largest = std::max(largest, plan.estimated_voxels.back());
+    // A brick holds its own triangles (its Scene from its triangle file) and its voxels.
+    largestBrick = std::max(largestBrick, memory_.bytes_per_triangle * acc.triangles +
+                                              kPeakBytesPerVoxel * plan.estimated_voxels.back());
+    pairs += acc.triangles;
   }
-  const std::uint64_t scene_bytes = sceneShare(bake_);
   const std::uint64_t perBricks = kMergeBytesPerBrick * plan.codes.size();
-  plan.estimated_brick_peak_bytes = scene_bytes + kPeakBytesPerVoxel * largest + kPeakBytesFixed;
+  plan.estimated_brick_peak_bytes = kPeakBytesFixed + memory_.shared_bytes + largestBrick;
   plan.estimated_merge_peak_bytes = kPeakBytesFixed + kMergeBytesFixed + perBricks + kMergeBytesPerVoxel * largest;
-  // In one process the scene stays through the merge, and the merge's per-brick index grows
-  // while the bricks are baked; the two phases do not overlap otherwise.
-  plan.estimated_peak_bytes =
-      std::max(plan.estimated_brick_peak_bytes + perBricks, scene_bytes + plan.estimated_merge_peak_bytes);
+  // The plan: its input, the writer's buffer (records and one (brick, offset) pair per brick a
+  // triangle reaches, never more than all of them) and this pass's per-brick sums.
+  const std::uint64_t records = memory_.record_bytes * bake_.triangles + 16 * pairs;
+  plan.estimated_plan_peak_bytes = kPeakBytesFixed + memory_.plan_bytes +
+                                   std::min<std::uint64_t>(memory_.buffer_bytes, records) + 64 * plan.codes.size();
+  // In one process the three phases follow one another (the input is freed once the triangle
+  // files are written); the merge's per-brick index grows while the bricks are baked.
+  plan.estimated_peak_bytes = std::max({plan.estimated_plan_peak_bytes, plan.estimated_brick_peak_bytes + perBricks,
+                                        plan.estimated_merge_peak_bytes});
   *out = std::move(plan);
 }
 
@@ -200,21 +231,22 @@ Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint
   BakePlan whole;
   if (Error e = planBake(o, scene, &whole)) return e;
   return chooseBrickLevelWith(
-      whole, max_memory, [&](std::uint32_t level, BrickPlan* plan) { return planBricks(options, scene, level, plan); },
-      out);
+      whole, max_memory, brickMemory(scene, whole, options.max_memory),
+      [&](std::uint32_t level, BrickPlan* plan) { return planBricks(options, scene, level, plan); }, out);
 }
 
-Error chooseBrickLevelWith(const BakePlan& whole, std::uint64_t max_memory,
+Error chooseBrickLevelWith(const BakePlan& whole, std::uint64_t max_memory, const BrickMemory& memory,
                            const std::function<Error(std::uint32_t, BrickPlan*)>& plan_level, BrickPlan* out) {
-  // Whatever the level, the scene and the fixed costs stay: when they alone exceed the limit,
-  // refuse at once instead of planning every level.
-  const std::uint64_t base = sceneShare(whole) + kPeakBytesFixed + kMergeBytesFixed;
+  // Whatever the level, the plan's input (or the bricks' shared part) and the fixed costs stay:
+  // when they alone exceed the limit, refuse at once instead of planning every level.
+  const std::uint64_t base = std::max(memory.plan_bytes, memory.shared_bytes) + kPeakBytesFixed + kMergeBytesFixed;
   const auto refuse = [&](std::uint64_t est, std::uint32_t level) {
     return Error::make(ErrorCode::OverBudget,
                        "estimated peak memory " + std::to_string(est) + " bytes even in bricks of level " +
                            std::to_string(level) + " at resolution " + std::to_string(whole.grid.resolution) +
                            " exceeds the limit of " + std::to_string(max_memory) +
-                           " bytes (the scene and the fixed costs alone need " + std::to_string(base) + ")");
+                           " bytes (the input or the bricks' shared part and the fixed costs alone need " +
+                           std::to_string(base) + ")");
   };
   // Bricks of at least kMinBrickCells cells per side: finer ones save little (the voxelizer's
   // own work bricks are 16^3) and each brick reads the whole scene again.

@@ -230,15 +230,33 @@ Error checkLevel(const BakePlan& whole, std::uint32_t level) {
 }
 }  // namespace
 
+Error PlyBrickPlanner::wholePlan(const BakeOptions& options, BakePlan* out) const { return impl_->whole(options, out); }
+
+void PlyBrickPlanner::close() {
+  Scene summary = std::move(impl_->summary);
+  delete impl_;
+  impl_ = new Impl;
+  impl_->summary = std::move(summary);
+}
+
 Error PlyBrickPlanner::plan(const BakeOptions& options, int level, BrickPlan* out, Progress* progress) {
   Impl& m = *impl_;
   m.progress = progress;
   BakePlan whole;
   if (Error e = m.whole(options, &whole)) return e;
   const auto& pts = m.stream.vertices().points;
+  // What the bricks and the plan hold (brickMemory's rules): the vertex array while planning (the
+  // faces are streamed), one part of positions and the file's attributes per brick.
+  BrickMemory memory;
+  const std::uint64_t nv = pts.size();
+  memory.plan_bytes = nv * (12 + (m.vnormal ? 12 : 0) + (m.vcolor ? 16 : 0)) + nv / 8;  // + the used-vertex bits
+  const std::uint64_t attrs = 36 + (m.vnormal ? 36 : 0) + ((m.vcolor || m.fcolor) ? 48 : 0);
+  memory.record_bytes = 12 + attrs;
+  memory.bytes_per_triangle = attrs + 12 + std::max<std::uint64_t>(memory.record_bytes, 72 + 20);
+  memory.buffer_bytes = brickTriangleBufferBytes(options.max_memory);
   auto planLevel = [&](std::uint32_t l, BrickPlan* plan) -> Error {
     if (Error e = checkLevel(whole, l)) return e;
-    BrickPass pass(whole, l, brickPairLimit(options));
+    BrickPass pass(whole, l, brickPairLimit(options), memory);
     std::vector<std::uint64_t> codes;
     bool degenerate = false;
     if (Error e = m.triangles(
@@ -254,16 +272,16 @@ Error PlyBrickPlanner::plan(const BakeOptions& options, int level, BrickPlan* ou
     return Error::ok();
   };
   if (level >= 0) return planLevel(static_cast<std::uint32_t>(level), out);
-  return chooseBrickLevelWith(whole, options.max_memory, planLevel, out);
+  return chooseBrickLevelWith(whole, options.max_memory, memory, planLevel, out);
 }
 
 Error PlyBrickPlanner::write(const BrickPlan& plan, const BrickSceneInfo& info_in, const std::string& dir,
                              const std::string& stem, std::string* scene_file, std::vector<std::string>* names,
-                             Progress* progress) {
+                             Progress* progress, std::size_t buffer_bytes) {
   Impl& m = *impl_;
   m.progress = progress;
   BrickSceneInfo info = info_in;
-  BrickTriangleWriter writer(dir, stem, info, plan.level);
+  BrickTriangleWriter writer(dir, stem, info, plan.level, buffer_bytes);
   BrickPass pass(plan.bake, plan.level, ~std::uint64_t{0});
   const detail::PolygonMesh& v = m.stream.vertices();
   std::vector<std::uint64_t> codes;

@@ -272,9 +272,9 @@ Error BrickTriangleWriter::finish(const BrickPlan& plan, std::vector<std::string
 
 Error writeBrickTriangleFiles(const Scene& scene, const BrickPlan& plan, const BrickSceneInfo& info_in,
                               const std::string& dir, const std::string& stem, std::string* scene_file,
-                              std::vector<std::string>* names) {
+                              std::vector<std::string>* names, std::size_t buffer_bytes) {
   BrickSceneInfo info = info_in;
-  BrickTriangleWriter writer(dir, stem, info, plan.level);
+  BrickTriangleWriter writer(dir, stem, info, plan.level, buffer_bytes);
   BrickPass pass(plan.bake, plan.level, ~std::uint64_t{0});
   std::vector<std::uint64_t> codes;
   bool degenerate = false;
@@ -413,6 +413,21 @@ Error loadBrickScene(const std::uint8_t* sd, std::size_t ss, const std::uint8_t*
     return badTri(std::to_string(count) + " triangles, the manifest lists " + std::to_string(expect.triangles));
   }
   if (count == 0 || count > (ts - kTriHeader - kTriTrailer) / recordBytes(0)) return badTri("triangle count does not fit the file");
+  // Each part's triangle count first, so that its arrays are allocated once at their size: a
+  // brick's Scene is most of what a brick holds, and growing by doubling could take twice that.
+  std::vector<std::uint64_t> perPart(np, 0);
+  {
+    In q{td + kTriHeader, ts - kTriHeader - kTriTrailer};
+    for (std::uint64_t k = 0; k < count && q.need(12); ++k) {
+      q.p += 8;
+      q.left -= 8;
+      const std::uint32_t part = q.u32();
+      if (part >= np || !q.need(recordBytes(flags[part]) - 12)) break;  // refused below
+      q.p += recordBytes(flags[part]) - 12;
+      q.left -= recordBytes(flags[part]) - 12;
+      ++perPart[part];
+    }
+  }
   In r{td + kTriHeader, ts - kTriHeader - kTriTrailer};
   std::vector<std::uint32_t> partOf;  // brick part -> source part
   std::vector<int> brickPart(np, -1);
@@ -436,6 +451,12 @@ Error loadBrickScene(const std::uint8_t* sd, std::size_t ss, const std::uint8_t*
       MeshPart& p = scene.parts.back();
       p.name = parts[part].name;
       p.material = parts[part].material;
+      const std::size_t n = static_cast<std::size_t>(perPart[part]);
+      p.positions.reserve(3 * n);
+      if (flags[part] & kHasNormals) p.normals.reserve(3 * n);
+      if (flags[part] & kHasColors) p.colors.reserve(3 * n);
+      if (flags[part] & kHasUvs) p.uvs.reserve(3 * n);
+      p.triangles.reserve(n);
       partOf.push_back(part);
     }
     MeshPart& p = scene.parts[static_cast<std::size_t>(brickPart[part])];

@@ -180,5 +180,50 @@ TEST_F(BakeCli, BadTriangleFilesAreRefusedNamingTheFile) {
   EXPECT_EQ(r.code, 0) << r.err;
 }
 
+
+// The one-process bricked bake (--max-memory below the in-core estimate) goes through the same
+// triangle files (the PLY streamed, the glTF imported and freed): the in-core bytes for -j 1 and
+// -j 2, and nothing left beside the output.
+TEST_F(BakeCli, MaxMemoryBakesFromTriangleFilesWithTheInCoreBytes) {
+  const std::string dir = tmpDir() + "/tri-maxmem";
+  std::filesystem::create_directories(dir);
+  const std::string ply = dir + "/terrain.ply";
+  testutil::writeColourPly(ply, 40, false);
+  struct Case {
+    std::string mesh;
+    std::vector<std::string> flags;
+    std::string maxMemory;  // below the in-core estimate, above the bricked one
+    std::vector<const char*> threads;
+  } cases[] = {
+      {ply, {"--resolution", "256", "--up-axis", "+z"}, "166M", {"1", "2"}},
+      {kModels + "/glTF2/BoxTextured-glTF/BoxTextured.gltf", {"--resolution", "128", "--shape", "cube"}, "170M", {"2"}},
+  };
+  int k = 0;
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.mesh);
+    const std::string ref = dir + "/ref" + std::to_string(k) + ".svo";
+    std::vector<std::string> in = {c.mesh, "-o", ref, "--quiet"};
+    in.insert(in.end(), c.flags.begin(), c.flags.end());
+    Result r = runBake(in);
+    ASSERT_EQ(r.code, 0) << r.err;
+    for (const char* j : c.threads) {
+      const std::string out = dir + "/mm" + std::to_string(k) + "-" + j + ".svo";
+      std::vector<std::string> b = {c.mesh, "-o", out, "--max-memory", c.maxMemory, "-j", j};
+      b.insert(b.end(), c.flags.begin(), c.flags.end());
+      r = runBake(b);
+      ASSERT_EQ(r.code, 0) << r.err;
+      EXPECT_NE(r.err.find("bricked bake:"), std::string::npos) << r.err;
+      EXPECT_NE(r.err.find("triangle files:"), std::string::npos) << r.err;
+      EXPECT_EQ(readAll(out), readAll(ref)) << j;
+    }
+    ++k;
+  }
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    EXPECT_EQ(name.find(".bricks."), std::string::npos) << name;
+    EXPECT_EQ(name.find(".svot"), std::string::npos) << name;
+  }
+}
+
 }  // namespace
 }  // namespace svo::bake::clitest

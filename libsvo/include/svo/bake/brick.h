@@ -41,6 +41,23 @@ namespace svo::bake {
 inline constexpr std::uint64_t kMergeBytesPerVoxel = 16;
 inline constexpr std::uint64_t kMergeBytesPerBrick = 512;
 inline constexpr std::uint64_t kMergeBytesFixed = std::uint64_t{2} << 20;
+// What the bricked bake holds besides the voxels, for the estimates of planBricks / BrickPass
+// (docs/BAKE.md, "Bricked bake", memory model). A brick is baked from its triangle file alone, so
+// a brick holds its own triangles, not the scene's; the whole input is held (imported, or a
+// streamed PLY's vertex array) only while the plan writes the triangle files.
+struct BrickMemory {
+  std::uint64_t plan_bytes = 0;          // the plan step's input in memory (the Scene, or a PLY's vertices)
+  std::uint64_t shared_bytes = 0;        // what every brick's Scene holds whatever its triangles (textures)
+  std::uint64_t bytes_per_triangle = 0;  // per triangle of a brick: its Scene arrays (vertices unshared)
+                                         // and the larger of its triangle-file record and the voxelizer's copy
+  std::uint64_t record_bytes = 0;        // a triangle's record in a triangle file (the largest part's)
+  std::uint64_t buffer_bytes = 0;        // the triangle writer's buffer (brickTriangleBufferBytes)
+};
+// The triangle writer's buffer for a memory limit: max_memory / 64, between 1 and 64 MiB (the
+// files' bytes do not depend on it).
+std::size_t brickTriangleBufferBytes(std::uint64_t max_memory);
+// BrickMemory of a scene in memory (`whole` is planBake's plan of it; max_memory sizes the buffer).
+BrickMemory brickMemory(const Scene& scene, const BakePlan& whole, std::uint64_t max_memory);
 // The finest brick level planBricks accepts (8^10 bricks).
 inline constexpr std::uint32_t kMaxBrickLevel = 10;
 // chooseBrickLevel keeps bricks at least 2^kMinBrickBits cells per side (32).
@@ -52,9 +69,14 @@ struct BrickPlan {
   std::vector<std::uint64_t> codes;             // level-B Morton codes of the bricks, ascending
   std::vector<std::uint64_t> triangles;         // per brick: triangles whose reach meets it
   std::vector<std::uint64_t> estimated_voxels;  // per brick: leaf voxel estimate
-  std::uint64_t estimated_brick_peak_bytes = 0;  // the largest brick's bake (one brick job)
-  std::uint64_t estimated_merge_peak_bytes = 0;  // the streaming merge alone (no scene)
-  std::uint64_t estimated_peak_bytes = 0;        // in one process: bricks to files, then the streaming merge
+  // The estimates (BrickMemory): one brick job baking from its triangle file (the brick whose
+  // triangles and voxels cost most); the streaming merge alone; the plan writing the triangle
+  // files (the input in memory, the writer's buffer); in one process the largest of the three,
+  // with the merge's per-brick index.
+  std::uint64_t estimated_brick_peak_bytes = 0;
+  std::uint64_t estimated_merge_peak_bytes = 0;
+  std::uint64_t estimated_plan_peak_bytes = 0;
+  std::uint64_t estimated_peak_bytes = 0;
 };
 
 // Lists the bricks of level `level` (0..min(kMaxBrickLevel, log2 resolution)). Checks the voxel
@@ -65,11 +87,11 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
 // The coarsest brick level (1 .. log2(resolution) - kMinBrickBits, at most kMaxBrickLevel; 1 on
 // grids under 64^3) whose one-process bricked bake (estimated_peak_bytes) fits in `max_memory`;
 // OverBudget (the finest level's estimate in the message) when none does, at once when the
-// scene and the fixed costs alone exceed it.
+// plan's input (the scene) or the bricks' shared part and the fixed costs alone exceed it.
 Error chooseBrickLevel(const BakeOptions& options, const Scene& scene, std::uint64_t max_memory, BrickPlan* plan);
 // chooseBrickLevel's rule on the whole bake's plan `whole`, planning each level with `plan_level`
-// (planBricks on a scene in memory, or a streamed pass).
-Error chooseBrickLevelWith(const BakePlan& whole, std::uint64_t max_memory,
+// (planBricks on a scene in memory, or a streamed pass); `memory` is what those plans assume.
+Error chooseBrickLevelWith(const BakePlan& whole, std::uint64_t max_memory, const BrickMemory& memory,
                            const std::function<Error(std::uint32_t, BrickPlan*)>& plan_level, BrickPlan* plan);
 
 // One brick's part of the tree.
@@ -221,8 +243,9 @@ std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h = 0xcb
 class BrickPass {
  public:
   // `bake` is the whole bake's plan (planBake or its streamed equivalent); `level` as planBricks;
-  // `max_pairs`: OverBudget once more (triangle, brick) pairs than that are reached.
-  BrickPass(const BakePlan& bake, std::uint32_t level, std::uint64_t max_pairs);
+  // `max_pairs`: OverBudget once more (triangle, brick) pairs than that are reached; `memory`:
+  // what finish()'s memory estimates assume (a pass that only lists bricks may leave it empty).
+  BrickPass(const BakePlan& bake, std::uint32_t level, std::uint64_t max_pairs, const BrickMemory& memory = {});
   // One triangle of the scene, in scene order (world positions). *codes gets the level-`level`
   // codes of the bricks its reach meets, ascending; empty when the triangle is degenerate on the
   // grid (zero area in grid space: the voxelizer skips it too, *degenerate = true) or outside.
@@ -240,6 +263,7 @@ class BrickPass {
     double area = 0;
   };
   BakePlan bake_;
+  BrickMemory memory_;
   std::uint32_t level_ = 0, shift_ = 0;
   std::uint64_t max_pairs_ = 0, pairs_ = 0, kept_ = 0, degenerate_ = 0;
   std::unordered_map<std::uint64_t, Acc> bricks_;
@@ -317,7 +341,7 @@ Error finishBrickTriangleFiles(BrickTriangleWriter* writer, const Scene& scene, 
 // `<dir>/<stem>.scene.svot`. *scene_file and *names: the names written.
 Error writeBrickTriangleFiles(const Scene& scene, const BrickPlan& plan, const BrickSceneInfo& info,
                               const std::string& dir, const std::string& stem, std::string* scene_file,
-                              std::vector<std::string>* names);
+                              std::vector<std::string>* names, std::size_t buffer_bytes = std::size_t{64} << 20);
 
 // What a brick job checks its triangle file against (the manifest's values).
 struct BrickTriangleExpect {
@@ -354,15 +378,57 @@ class PlyBrickPlanner {
   Error open(const std::string& path, Progress* progress);
   // The scene without triangles: stats, warnings, bounds, up axis, one empty part (metadata).
   const Scene& summary() const;
-  // planBricks (`level` >= 0) or chooseBrickLevel (level < 0, options.max_memory) on the file.
+  // planBake's plan of the scene importScene would give (the voxel budget checked, not memory).
+  Error wholePlan(const BakeOptions& options, BakePlan* plan) const;
+  // planBricks (`level` >= 0) or chooseBrickLevel (level < 0, options.max_memory) on the file;
+  // the estimates assume the vertex array (not the Scene) in the plan step.
   Error plan(const BakeOptions& options, int level, BrickPlan* plan, Progress* progress);
   // writeBrickTriangleFiles for `plan` (made by plan()).
   Error write(const BrickPlan& plan, const BrickSceneInfo& info, const std::string& dir, const std::string& stem,
-              std::string* scene_file, std::vector<std::string>* names, Progress* progress);
+              std::string* scene_file, std::vector<std::string>* names, Progress* progress,
+              std::size_t buffer_bytes = std::size_t{64} << 20);
+  // Frees the vertices and the mapping (summary() stays); plan() and write() need open() again.
+  void close();
 
  private:
   struct Impl;
   Impl* impl_;
 };
+
+// ---- The one-process bricked bake (svo-bake --max-memory, --resume) ----------------------------
+// Where its triangles come from: a Scene in memory (every format; emptied once the triangle files
+// are written) or a PLY streamed from disk (PlyBrickPlanner, opened and planned; closed once the
+// triangle files are written). Exactly one of the two.
+struct BrickedBakeSource {
+  Scene* scene = nullptr;
+  PlyBrickPlanner* ply = nullptr;
+};
+
+struct BrickedBakeSettings {
+  // The .svo: its temporary is staged beside it, and without resume_dir so is the brick directory
+  // (".<output name>.bricks.<pid>.XXXXXX", on the output's file system: a tmpfs would count as
+  // memory), removed with everything in it when the bake ends, on success and on any failure or
+  // cancellation; directories of such bakes whose pid no longer runs are removed first.
+  std::string output;
+  // Non-empty: the bricks and the triangle files go to this directory, named after `key`, and stay
+  // after a failure or a cancellation; a valid brick file of this key there is reused, and so are
+  // the triangle files when every one is complete and of this plan. On success the triangle files
+  // are removed (the brick files stay).
+  std::string resume_dir;
+  std::uint64_t key = 0;  // the plan key (names and checks the files); any value without resume_dir
+  // One line per brick ("brick i/n (code c, t triangles)") and the reuse summary; may be empty.
+  std::function<void(const std::string&)> info;
+};
+
+// The bricked bake of `plan` in this process, its memory bounded by one brick's (plan.estimated_
+// peak_bytes): the plan's triangle files written from `source` into the brick directory (the
+// source then freed), every brick in order baked from its own triangle file alone (read, baked,
+// serialized to its brick file and freed, then indexed), then the streaming merge from the brick
+// files into a temporary beside settings.output, handed to `staged` (the caller commits it). The
+// bytes are bake()'s for any options.threads. Cancellation (progress) is polled between bricks and
+// within each. No output is left by a failure. *stats: the merge's counters, stats->plan = plan.bake.
+Error bakeBrickedInProcess(const BakeOptions& options, const BrickPlan& plan, BrickedBakeSource source,
+                           const BrickedBakeSettings& settings, format::StagedFiles* staged, BakeStats* stats,
+                           std::uint64_t* file_bytes, std::vector<format::SectionEntry>* sections, Progress* progress);
 
 }  // namespace svo::bake
