@@ -488,11 +488,11 @@ Error BrickMerger::finish(format::Tree* tree, BakeStats* statsOut, Progress* pro
   *tree = format::Tree{};
   if (roots_.empty()) return Error::make(ErrorCode::InvalidInput, "no brick has a leaf voxel");
   for (std::size_t l = spec_.level; l <= finest_; ++l) {
-    if (tree_.levels[l].nodeCount() > format::kMaxNodesPerLevel) {
+    if (tree_.levels[l].nodeCount() > spec_.max_nodes_per_level) {
       return Error::make(ErrorCode::OverBudget, "level " + std::to_string(l) + " has " +
                                                     std::to_string(tree_.levels[l].nodeCount()) +
                                                     " nodes, more than the format's " +
-                                                    std::to_string(format::kMaxNodesPerLevel));
+                                                    std::to_string(spec_.max_nodes_per_level));
     }
   }
   format::Tree t = std::move(tree_);
@@ -858,11 +858,13 @@ Error StreamingMerge::add(const std::string& path, BrickFileIndex&& x) {
   addBrickStats(brick, &stats_);
   if (x.empty()) return Error::ok();
   for (std::size_t l = spec_.level; l <= finest_; ++l) {
-    if (stats_.levels[l].nodes > format::kMaxNodesPerLevel) {
+    if (stats_.levels[l].nodes > spec_.max_nodes_per_level) {
+      // The running total of the bricks so far: the bake stops here, not after the last brick.
       return Error::make(ErrorCode::OverBudget, "level " + std::to_string(l) + " has " +
                                                     std::to_string(stats_.levels[l].nodes) +
                                                     " nodes, more than the format's " +
-                                                    std::to_string(format::kMaxNodesPerLevel));
+                                                    std::to_string(spec_.max_nodes_per_level) +
+                                                    " per level; lower the resolution");
     }
   }
   Brick b;

@@ -226,6 +226,7 @@ Error bakeBrickedInProcess(const BakeOptions& options, const BrickPlan& plan, Br
   spec.bounds_max = summary.bounds_max;
   spec.shape = options.shape;
   spec.metadata = options.metadata;
+  spec.max_nodes_per_level = settings.max_nodes_per_level;
   StreamingMerge merger(spec);
   const std::size_t n = plan.codes.size();
   auto say = [&](const std::string& line) {
@@ -277,6 +278,7 @@ Error bakeBrickedInProcess(const BakeOptions& options, const BrickPlan& plan, Br
     char name[48];
     std::snprintf(name, sizeof name, "%s.%05zu.svob", stem.c_str(), i);
     const std::string file = (std::filesystem::path(dir) / name).string();
+    const std::string after = "after brick " + std::to_string(i + 1) + " of " + std::to_string(n) + ": ";
     BrickFileIndex x;
     if (resume) {
       std::error_code ec;
@@ -290,7 +292,10 @@ Error bakeBrickedInProcess(const BakeOptions& options, const BrickPlan& plan, Br
         }
         if (!e) {
           ++reused;
-          if (Error me = merger.add(file, std::move(x))) return me;
+          if (Error me = merger.add(file, std::move(x))) {
+            if (me.code == ErrorCode::OverBudget) me.message = after + me.message;
+            return me;
+          }
           continue;
         }
         if (progress) progress->warn(file + ": " + e.message + "; baking the brick again");
@@ -347,7 +352,10 @@ Error bakeBrickedInProcess(const BakeOptions& options, const BrickPlan& plan, Br
       return Error::make(ErrorCode::Internal, file + ": " + e.message);
     }
     bytes = std::vector<std::uint8_t>();
-    if (Error e = merger.add(file, std::move(x))) return e;
+    if (Error e = merger.add(file, std::move(x))) {
+      if (e.code == ErrorCode::OverBudget) e.message = after + e.message;
+      return e;
+    }
   }
   if (!haveTriangles) freeSource();  // every brick reused
   if (reused > 0) say(std::to_string(reused) + " of " + std::to_string(n) + " bricks reused from " + dir);

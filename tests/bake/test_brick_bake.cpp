@@ -1,5 +1,6 @@
 // The one-process bricked bake (svo/bake/brick.h, bakeBrickedInProcess): the in-core bytes from the
-// triangle files; a cancelled --resume bake keeps its bricks and triangle files and the next run
+// triangle files; a level over the node limit stops the bake at the brick that passes it, with
+// nothing left; a cancelled --resume bake keeps its bricks and triangle files and the next run
 // reuses both, then removes the triangle files.
 #include <gtest/gtest.h>
 
@@ -105,6 +106,39 @@ TEST(BrickBakeInProcess, SameBytesAsInCoreForAnyThreads) {
       std::filesystem::remove_all(d);
     }
   }
+}
+
+TEST(BrickBakeInProcess, NodeLimitStopsAtTheBrickThatPassesIt) {
+  const Scene s = sphere();
+  BrickPlan plan;
+  ASSERT_FALSE(planBricks(options(1), s, 2, &plan));
+  ASSERT_GE(plan.codes.size(), 8u);
+  // The finest level's total, from the in-core bake: a limit of a third of it is passed well
+  // before the last brick.
+  format::Tree tree;
+  BakeStats full;
+  ASSERT_FALSE(bake(options(1), s, &tree, &full, nullptr));
+  const std::uint64_t leaves = full.levels.back().nodes;
+  const std::string d = freshDir("limit");
+  BrickedBakeSettings settings;
+  settings.output = d + "/out.svo";
+  settings.max_nodes_per_level = leaves / 3;
+  CountingProgress progress;
+  Error e = run(options(1), plan, s, settings, &progress);
+  ASSERT_TRUE(e);
+  EXPECT_EQ(e.code, ErrorCode::OverBudget) << e.message;
+  EXPECT_NE(e.message.find("level 6 has "), std::string::npos) << e.message;
+  EXPECT_NE(e.message.find("more than the format's " + std::to_string(leaves / 3) + " per level"), std::string::npos)
+      << e.message;
+  EXPECT_NE(e.message.find("after brick " + std::to_string(progress.bricks()) + " of " +
+                           std::to_string(plan.codes.size())),
+            std::string::npos)
+      << e.message;
+  EXPECT_LT(progress.bricks(), static_cast<int>(plan.codes.size()));
+  EXPECT_GT(progress.bricks(), 1);
+  // No output, no temporary, no brick directory.
+  EXPECT_TRUE(listDir(d).empty());
+  std::filesystem::remove_all(d);
 }
 
 TEST(BrickBakeInProcess, ResumeReusesBricksAndTriangleFiles) {

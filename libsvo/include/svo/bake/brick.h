@@ -126,6 +126,8 @@ struct MergeSpec {
   std::array<float, 3> bounds_max{0, 0, 0};
   BakeOptions::Shape shape = BakeOptions::Shape::Slab;
   std::string metadata;
+  // The most nodes a level may hold: the format's limit (tests lower it to reach the refusal).
+  std::uint64_t max_nodes_per_level = format::kMaxNodesPerLevel;
 };
 
 // Assembles the tree from bricks added in ascending code order (each brick's data is moved in and
@@ -203,8 +205,10 @@ class StreamingMerge {
  public:
   explicit StreamingMerge(const MergeSpec& spec);
   // The next brick, as indexBrickFile gave it (`path` is read again by write()). InvalidArgument
-  // as BrickMerger::add (another grid, level or shape, out of order); OverBudget for a level over
-  // the format's node limit. An empty brick adds nothing.
+  // as BrickMerger::add (another grid, level or shape, out of order); OverBudget as soon as the
+  // bricks added so far hold more nodes on a level than spec.max_nodes_per_level (the message
+  // names the level, the count and the limit), so a bake over the format's limit stops at the
+  // brick that passes it, not at the end. An empty brick adds nothing.
   Error add(const std::string& path, BrickFileIndex&& brick);
   // Builds the levels above B, then writes the file: a temporary beside `output`, handed to
   // `staged` on success (renamed by its commit()); on failure nothing is left and `staged` is
@@ -418,6 +422,8 @@ struct BrickedBakeSettings {
   std::uint64_t key = 0;  // the plan key (names and checks the files); any value without resume_dir
   // One line per brick ("brick i/n (code c, t triangles)") and the reuse summary; may be empty.
   std::function<void(const std::string&)> info;
+  // The early refusal's limit (MergeSpec::max_nodes_per_level): the format's; tests lower it.
+  std::uint64_t max_nodes_per_level = format::kMaxNodesPerLevel;
 };
 
 // The bricked bake of `plan` in this process, its memory bounded by one brick's (plan.estimated_
@@ -426,7 +432,9 @@ struct BrickedBakeSettings {
 // serialized to its brick file and freed, then indexed), then the streaming merge from the brick
 // files into a temporary beside settings.output, handed to `staged` (the caller commits it). The
 // bytes are bake()'s for any options.threads. Cancellation (progress) is polled between bricks and
-// within each. No output is left by a failure. *stats: the merge's counters, stats->plan = plan.bake.
+// within each; a level over max_nodes_per_level stops the bake at the brick that passes it
+// (OverBudget, "after brick i of n: level L has N nodes, more than the format's M per level").
+// No output is left by a failure. *stats: the merge's counters, stats->plan = plan.bake.
 Error bakeBrickedInProcess(const BakeOptions& options, const BrickPlan& plan, BrickedBakeSource source,
                            const BrickedBakeSettings& settings, format::StagedFiles* staged, BakeStats* stats,
                            std::uint64_t* file_bytes, std::vector<format::SectionEntry>* sections, Progress* progress);
