@@ -54,11 +54,12 @@ std::uint64_t fnv1a64(const void* data, std::size_t size, std::uint64_t h) {
   return h;
 }
 
-std::uint64_t brickPairLimit(const BakeOptions& options) {
-  // The plan's own memory: at most a quarter of the memory limit (at least 2^24 pairs), at the 16
-  // bytes a pair took when the plan listed them.
-  return std::max<std::uint64_t>(std::uint64_t{1} << 24,
-                                 (options.max_memory > 0 ? options.max_memory : ~std::uint64_t{0} / 2) / 4 / 16);
+std::uint64_t brickPairLimit(const BakePlan& whole) {
+  // The pass keeps sums per brick, not a list of pairs, so the limit is no longer the plan's
+  // memory (it was a quarter of --max-memory at 16 bytes a pair, which refused a 50M-triangle
+  // mesh under 1G at any level): it bounds the triangle files (about 100 bytes a pair) and the
+  // bricks' repeated work at 16 bricks per triangle on average, at least 2^24 pairs.
+  return std::max<std::uint64_t>(std::uint64_t{1} << 24, 16 * whole.triangles);
 }
 
 Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t level, BrickPlan* out) {
@@ -78,7 +79,7 @@ Error planBricks(const BakeOptions& options, const Scene& scene, std::uint32_t l
                            std::to_string(grid.resolution));
   }
   // The first pass (BrickPass): each non-degenerate triangle's reach in bricks.
-  BrickPass pass(plan.bake, level, brickPairLimit(options), brickMemory(scene, plan.bake, options.max_memory));
+  BrickPass pass(plan.bake, level, brickPairLimit(plan.bake), brickMemory(scene, plan.bake, options.max_memory));
   std::vector<std::uint64_t> codes;
   bool degenerate = false;
   for (const MeshPart& part : scene.parts) {

@@ -256,7 +256,7 @@ Error PlyBrickPlanner::plan(const BakeOptions& options, int level, BrickPlan* ou
   memory.buffer_bytes = brickTriangleBufferBytes(options.max_memory);
   auto planLevel = [&](std::uint32_t l, BrickPlan* plan) -> Error {
     if (Error e = checkLevel(whole, l)) return e;
-    BrickPass pass(whole, l, brickPairLimit(options), memory);
+    BrickPass pass(whole, l, brickPairLimit(whole), memory);
     std::vector<std::uint64_t> codes;
     bool degenerate = false;
     if (Error e = m.triangles(

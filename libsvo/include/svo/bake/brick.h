@@ -273,8 +273,9 @@ class BrickPass {
   std::unordered_map<std::uint64_t, Acc> bricks_;
 };
 
-// The (triangle, brick) pair limit planBricks applies for `options` (a quarter of max_memory).
-std::uint64_t brickPairLimit(const BakeOptions& options);
+// The (triangle, brick) pair limit of planBricks' pass: 16 per triangle of `whole` (at least 2^24),
+// whatever the memory limit (the pass holds per-brick sums, not pairs).
+std::uint64_t brickPairLimit(const BakePlan& whole);
 
 // Brick triangle files. `--plan` writes, beside the manifest, one shared scene file (the parts'
 // names, materials and attribute layout, the textures, and the whole scene's counts the voxelizer
