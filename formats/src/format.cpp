@@ -185,13 +185,24 @@ Error checkTree(const Tree& t) {
       return fail(Status::InvalidArgument, at + "masks name " + std::to_string(children) +
                                                " children, next level has " +
                                                std::to_string(t.levels[l + 1].nodeCount()));
-    if (d.fade.size() != 8 * n - children)
-      return fail(Status::InvalidArgument, at + "fade must hold one entry per redundant slot (" +
+    if (!d.fade.empty() && d.fade.size() != 8 * n - children)
+      return fail(Status::InvalidArgument, at + "fade must be empty (the mask rule) or hold one entry per redundant slot (" +
                                                std::to_string(8 * n - children) + ")");
     for (std::uint8_t f : d.fade)
       if (f >= kDirectionsPerSlot) return fail(Status::InvalidArgument, at + "fade index out of the table");
   }
   return {};
+}
+
+bool hasOwnFadeValues(const Tree& t) {
+  for (const LevelData& d : t.levels) {
+    if (d.fade.empty()) continue;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < d.masks.size(); ++i)
+      for (unsigned slot = 0; slot < 8; ++slot)
+        if (!(d.masks[i] & (1u << slot)) && d.fade[k++] != maskFadeIndex(d.masks[i], slot)) return true;
+  }
+  return false;
 }
 
 }  // namespace svo::format

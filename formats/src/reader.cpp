@@ -102,6 +102,7 @@ std::uint64_t LevelView::childIndex(std::uint64_t i, unsigned slot) const {
 }
 
 std::uint8_t LevelView::fadeIndex(std::uint64_t i, unsigned slot) const {
+  if (fade == nullptr) return maskFadeIndex(masks[i], slot);
   const std::uint64_t k = 8 * i - childrenBefore(i) +
                           static_cast<std::uint64_t>(popcount8(static_cast<std::uint8_t>(~masks[i] & ((1u << slot) - 1u))));
   return static_cast<std::uint8_t>((fade[k / 2] >> (4 * (k & 1))) & 0x0F);
@@ -270,6 +271,8 @@ Error View::parseImpl(const std::uint8_t* data, std::size_t avail, std::uint64_t
 
   std::uint64_t total = 0;
   std::uint64_t prevCount = 0;
+  // From 1.2 on no level stores fade indices; before, every level above the leaves does.
+  const bool fadeFromMasks = h.version_minor >= kVersionMinorFadeFromMasks;
   for (std::uint32_t l = 0; l < h.level_count; ++l) {
     const std::uint8_t* r = records + 32ull * l;
     LevelView& lv = v.levels_[l];
@@ -307,7 +310,12 @@ Error View::parseImpl(const std::uint8_t* data, std::size_t avail, std::uint64_t
     if (!leaf) {
       if (Error e = need(0, masksBytes(lv.node_count), &lv.masks)) return e;
       if (Error e = need(1, ranksBytes(lv.node_count), &lv.ranks)) return e;
-      if (Error e = need(4, fadeBytes(lv.redundant_count), &lv.fade)) return e;
+      if (!fadeFromMasks) {
+        if (Error e = need(4, fadeBytes(lv.redundant_count), &lv.fade)) return e;
+      } else if (perLevel[4][l] != nullptr) {
+        return fail(Status::BadSectionTable, at + "has a fade section, which a version 1." + std::to_string(h.version_minor) +
+                                                 " file must not have (its fade indices follow from the masks)");
+      }
     } else {
       for (int kind : {0, 1, 4})
         if (perLevel[kind][l] != nullptr) return fail(Status::BadSectionTable, at + "leaf level has a masks, ranks or fade section");
@@ -377,7 +385,7 @@ Error checkDirections(const std::uint8_t* table) {
 
 // Full validation's per-level structure checks (FORMAT.md "Validation"), on level `lv` whose
 // next level holds `next_nodes` nodes (unused for the leaf level): masks, ranks, the children
-// they name, fade indices and their padding nibble, canonical shape bytes.
+// they name, stored fade indices (1.0/1.1) and their padding nibble, canonical shape bytes.
 Error checkStructure(const LevelView& lv, std::uint64_t next_nodes) {
   const std::string at = "level " + std::to_string(lv.level) + ": ";
   if (lv.masks != nullptr) {
@@ -391,12 +399,12 @@ Error checkStructure(const LevelView& lv, std::uint64_t next_nodes) {
     if (children != next_nodes)
       return fail(Status::BadLevelData, at + "child masks name " + std::to_string(children) + " children, level " +
                                             std::to_string(lv.level + 1) + " holds " + std::to_string(next_nodes));
-    for (std::uint64_t k = 0; k < lv.redundant_count; ++k) {
+    for (std::uint64_t k = 0; lv.fade != nullptr && k < lv.redundant_count; ++k) {
       const unsigned f = (lv.fade[k / 2] >> (4 * (k & 1))) & 0x0Fu;
       if (f >= kDirectionsPerSlot)
         return fail(Status::BadLevelData, at + "fade index " + std::to_string(f) + " of redundant slot " + std::to_string(k) + " is outside the direction table");
     }
-    if (lv.redundant_count % 2 == 1 && (lv.fade[lv.redundant_count / 2] >> 4) != 0)
+    if (lv.fade != nullptr && lv.redundant_count % 2 == 1 && (lv.fade[lv.redundant_count / 2] >> 4) != 0)
       return fail(Status::NonZeroPadding, at + "unused fade nibble is not zero");
   }
   if (lv.slabs != nullptr) {

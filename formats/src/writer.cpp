@@ -54,9 +54,10 @@ namespace {
 using namespace detail;
 
 // The canonical section table (formats/FORMAT.md "SectionEntry"): offsets and sizes from the
-// per-level node counts; checksums left 0. Returns the file size.
-std::uint64_t layoutSections(const std::vector<std::uint64_t>& nodes, bool shaped, std::uint64_t metadataSize,
-                             std::vector<SectionEntry>* entries) {
+// per-level node counts, Fade sections only with storedFade (the 1.0/1.1 layout); checksums
+// left 0. Returns the file size.
+std::uint64_t layoutSections(const std::vector<std::uint64_t>& nodes, bool shaped, bool storedFade,
+                             std::uint64_t metadataSize, std::vector<SectionEntry>* entries) {
   const std::uint32_t levels = static_cast<std::uint32_t>(nodes.size());
   entries->clear();
   auto add = [&](SectionType type, std::uint32_t level, std::uint64_t size) {
@@ -76,7 +77,7 @@ std::uint64_t layoutSections(const std::vector<std::uint64_t>& nodes, bool shape
     add(SectionType::Colors, l, colorsBytes(n));
     add(SectionType::Normals, l, normalsBytes(n));
     if (shaped) add(SectionType::Shape, l, shapeBytes(n));
-    if (!leaf) add(SectionType::Fade, l, fadeBytes(8 * n - nodes[l + 1]));
+    if (!leaf && storedFade) add(SectionType::Fade, l, fadeBytes(8 * n - nodes[l + 1]));
   }
   add(SectionType::Metadata, kGlobalLevel, metadataSize);
   std::uint64_t cursor = pad32(sizeof(FileHeader) + sizeof(SectionEntry) * entries->size());
@@ -121,14 +122,15 @@ void encodeHead(const FileHeader& proto, const std::vector<SectionEntry>& entrie
 
 }  // namespace
 
-Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
+Error serialize(const Tree& tree, std::vector<std::uint8_t>* out, FadeLayout layout) {
   if (Error e = checkTree(tree)) return e;
   const std::uint32_t levels = static_cast<std::uint32_t>(tree.levels.size());
   const bool shaped = !tree.levels.front().slabs.empty();  // checkTree: all levels or none
+  const bool storedFade = layout == FadeLayout::Stored || hasOwnFadeValues(tree);
   std::vector<std::uint64_t> nodes(levels);
   for (std::uint32_t l = 0; l < levels; ++l) nodes[l] = tree.levels[l].nodeCount();
   std::vector<SectionEntry> entries;
-  const std::uint64_t fileSize = layoutSections(nodes, shaped, tree.metadata.size(), &entries);
+  const std::uint64_t fileSize = layoutSections(nodes, shaped, storedFade, tree.metadata.size(), &entries);
   out->assign(fileSize, 0);
   std::uint8_t* base = out->data();
 
@@ -168,9 +170,18 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
         std::memcpy(p, tree.levels[l].slabs.data(), tree.levels[l].slabs.size());
         break;
       case SectionType::Fade: {
-        const auto& f = tree.levels[l].fade;
-        for (std::size_t k = 0; k < f.size(); ++k)
-          p[k / 2] = static_cast<std::uint8_t>(p[k / 2] | (f[k] << (4 * (k & 1))));
+        // The tree's values, or the mask rule's where the level has none (what the bake of the
+        // 1.0/1.1 writers computed).
+        const LevelData& d = tree.levels[l];
+        std::size_t k = 0;
+        for (std::size_t i = 0; i < d.masks.size(); ++i) {
+          for (unsigned slot = 0; slot < 8; ++slot) {
+            if (d.masks[i] & (1u << slot)) continue;
+            const unsigned f = d.fade.empty() ? maskFadeIndex(d.masks[i], slot) : d.fade[k];
+            p[k / 2] = static_cast<std::uint8_t>(p[k / 2] | (f << (4 * (k & 1))));
+            ++k;
+          }
+        }
         break;
       }
       case SectionType::Metadata:
@@ -183,7 +194,7 @@ Error serialize(const Tree& tree, std::vector<std::uint8_t>* out) {
   FileHeader h{};
   std::memcpy(h.magic, kMagic, 8);
   h.version_major = kVersionMajor;
-  h.version_minor = shaped ? kVersionMinor : kVersionMinorNoShape;
+  h.version_minor = !storedFade ? kVersionMinor : shaped ? kVersionMinorShape : kVersionMinorNoShape;
   h.header_size = sizeof(FileHeader);
   h.file_size = fileSize;
   h.flags = tree.flags;
@@ -416,7 +427,7 @@ Error StreamWriter::open(const std::string& path, const StreamLayout& layout) {
                                                 " nodes, not in [1, min(2^27, 8 x the level above)]"};
     }
   }
-  file_size_ = layoutSections(nodes, layout.shaped, layout.metadata.size(), &entries_);
+  file_size_ = layoutSections(nodes, layout.shaped, false, layout.metadata.size(), &entries_);
   streams_.clear();
   streams_.reserve(entries_.size());
   for (const SectionEntry& e : entries_) streams_.emplace_back(e.size);
@@ -507,7 +518,7 @@ Error StreamWriter::finish(StagedFiles* staged, bool rename_first) {
   FileHeader h{};
   std::memcpy(h.magic, kMagic, 8);
   h.version_major = kVersionMajor;
-  h.version_minor = layout_.shaped ? kVersionMinor : kVersionMinorNoShape;
+  h.version_minor = kVersionMinor;
   h.header_size = sizeof(FileHeader);
   h.file_size = file_size_;
   h.flags = layout_.flags;
@@ -542,9 +553,9 @@ Error StreamWriter::finish(StagedFiles* staged, bool rename_first) {
   return {};
 }
 
-Error writeFile(const Tree& tree, const std::string& path) {
+Error writeFile(const Tree& tree, const std::string& path, FadeLayout layout) {
   std::vector<std::uint8_t> bytes;
-  if (Error e = serialize(tree, &bytes)) {
+  if (Error e = serialize(tree, &bytes, layout)) {
     e.message = path + ": " + e.message;
     return e;
   }

@@ -23,11 +23,18 @@ using svo::format::Status;
 
 namespace {
 
-std::vector<std::uint8_t> bytesOf(const format::Tree& t) {
+std::vector<std::uint8_t> bytesOf(const format::Tree& t, format::FadeLayout layout = format::FadeLayout::Auto) {
   std::vector<std::uint8_t> b;
-  const format::Error e = format::serialize(t, &b);
+  const format::Error e = format::serialize(t, &b, layout);
   EXPECT_FALSE(e) << e.message;
   return b;
+}
+
+// Sections of `type` in the view's table.
+std::size_t sectionsOf(const format::View& v, format::SectionType type) {
+  std::size_t n = 0;
+  for (const format::SectionEntry& e : v.sections()) n += e.type == static_cast<std::uint32_t>(type);
+  return n;
 }
 
 // Walks the tree from the root through childIndex and checks every node against the source.
@@ -48,7 +55,9 @@ void expectSameTree(const format::Tree& t, const format::View& v) {
         if (lv.mask(i) & (1u << s)) {
           ASSERT_EQ(lv.childIndex(i, s), childCursor++);
         } else {
-          ASSERT_EQ(lv.fadeIndex(i, s), d.fade[fadeCursor++]);
+          // A tree without fade values means the mask rule's.
+          const unsigned expect = d.fade.empty() ? format::maskFadeIndex(d.masks[i], s) : d.fade[fadeCursor++];
+          ASSERT_EQ(lv.fadeIndex(i, s), expect);
         }
       }
     }
@@ -244,7 +253,8 @@ TEST(Writer, RejectsInconsistentTrees) {
 }
 
 TEST(Validation, EveryTruncationIsRejected) {
-  const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 40, 11)));
+  for (const auto layout : {format::FadeLayout::Auto, format::FadeLayout::Stored}) {
+  const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 40, 11)), layout);
   for (std::size_t len = 0; len < b.size(); ++len) {
     std::vector<std::uint8_t> cut(b.begin(), b.begin() + static_cast<std::ptrdiff_t>(len));
     format::View v;
@@ -256,17 +266,20 @@ TEST(Validation, EveryTruncationIsRejected) {
   longer.push_back(0);
   format::View v;
   EXPECT_EQ(format::View::parse(longer.data(), longer.size(), &v).status, Status::SizeMismatch);
+  }
 }
 
 TEST(Validation, EverySingleByteChangeIsDetected) {
-  const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 30, 12)));
-  for (std::size_t i = 0; i < b.size(); ++i) {
-    auto copy = b;
-    copy[i] ^= 0x5A;
-    format::View v;
-    format::Error e = format::View::parse(copy.data(), copy.size(), &v);
-    if (!e) e = v.validateFull();
-    ASSERT_TRUE(e) << "byte " << i << " changed undetected";
+  for (const auto layout : {format::FadeLayout::Auto, format::FadeLayout::Stored}) {
+    const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 30, 12)), layout);
+    for (std::size_t i = 0; i < b.size(); ++i) {
+      auto copy = b;
+      copy[i] ^= 0x5A;
+      format::View v;
+      format::Error e = format::View::parse(copy.data(), copy.size(), &v);
+      if (!e) e = v.validateFull();
+      ASSERT_TRUE(e) << "byte " << i << " changed undetected (layout " << static_cast<int>(layout) << ")";
+    }
   }
 }
 
@@ -454,12 +467,12 @@ TEST(Golden, Version1_0FileStillReads) {
 
 TEST(Golden, DISABLED_WriteGolden) {
   const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_0.svo";
-  ASSERT_FALSE(format::writeFile(test::buildTree(8, test::randomLeaves(8, 25, 2026)), path));
+  ASSERT_FALSE(format::writeFile(test::buildTree(8, test::randomLeaves(8, 25, 2026)), path, format::FadeLayout::Stored));
 }
 
 // ---- Format 1.1: the Shape section (slab.h) ------------------------------------------------------
 
-TEST(Shape, RoundTripWritesVersion1_1) {
+TEST(Shape, RoundTripWritesVersion1_2WithShapes) {
   for (std::uint32_t seed = 1; seed <= 12; ++seed) {
     const std::uint32_t res = 1u << (seed % 6);
     const format::Tree t = withSlabs(test::buildTree(res, test::randomLeaves(res, 1 + seed * 11, seed)), seed);
@@ -469,7 +482,7 @@ TEST(Shape, RoundTripWritesVersion1_1) {
     ASSERT_FALSE(e) << e.message;
     const format::Error f = v.validateFull();
     ASSERT_FALSE(f) << f.message;
-    EXPECT_EQ(v.header().version_minor, 1);
+    EXPECT_EQ(v.header().version_minor, 2);
     expectSameTree(t, v);
     std::uint64_t nodes = 0;
     for (std::uint32_t l = 0; l < v.levelCount(); ++l) {
@@ -482,9 +495,11 @@ TEST(Shape, RoundTripWritesVersion1_1) {
   }
 }
 
-TEST(Shape, WithoutSlabsTheFileIsVersion1_0) {
+// The stored-fade layout is what the writer wrote before 1.2, byte for byte: without slabs the
+// 1.0 golden file (with slabs, the 1.1 one: Golden.Version1_1FileStillReads).
+TEST(Shape, StoredFadeWithoutSlabsIsTheVersion1_0File) {
   const format::Tree t = test::buildTree(8, test::randomLeaves(8, 25, 2026));
-  const auto b = bytesOf(t);
+  const auto b = bytesOf(t, format::FadeLayout::Stored);
   format::View v;
   ASSERT_FALSE(format::View::parse(b.data(), b.size(), &v));
   EXPECT_EQ(v.header().version_minor, 0);
@@ -576,8 +591,8 @@ TEST(Shape, BadShapeSectionsNameTheFailedCheck) {
     EXPECT_EQ(e.status, Status::BadSectionTable);
     EXPECT_NE(e.message.find("level 2: shape section holds"), std::string::npos) << e.message;
   }
-  {  // Shape sections in a file that says 1.0.
-    auto c = b;
+  {  // Shape sections in a file that says 1.0 (the 1.1 layout: stored fade indices).
+    auto c = bytesOf(t, format::FadeLayout::Stored);
     c[10] = 0;
     resealHeader(c);
     const auto e = format::View::parse(c.data(), c.size(), &v);
@@ -660,7 +675,51 @@ TEST(Golden, Version1_1FileStillReads) {
 
 TEST(Golden, DISABLED_WriteGolden1_1) {
   const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_1.svo";
-  ASSERT_FALSE(format::writeFile(withSlabs(test::buildTree(8, test::randomLeaves(8, 25, 2026)), 2026), path));
+  ASSERT_FALSE(format::writeFile(withSlabs(test::buildTree(8, test::randomLeaves(8, 25, 2026)), 2026), path,
+                                 format::FadeLayout::Stored));
+}
+
+// The same tree as the 1.1 golden file with the fade values dropped, written as 1.2.
+TEST(Golden, Version1_1StoredFadeEqualsTheRuleAndItsBytesAre1_1) {
+  const format::Tree t = withSlabs(test::buildTree(8, test::randomLeaves(8, 25, 2026)), 2026);
+  std::ifstream in(std::string(SVO_TEST_DATA_DIR) + "/golden_v1_1.svo", std::ios::binary);
+  const std::vector<std::uint8_t> golden((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(bytesOf(t, format::FadeLayout::Stored), golden);
+  format::View v;
+  ASSERT_FALSE(format::View::parse(golden.data(), golden.size(), &v));
+  for (std::uint32_t l = 0; l + 1 < v.levelCount(); ++l) {
+    const format::LevelView& lv = v.level(l);
+    ASSERT_NE(lv.fade, nullptr);
+    for (std::uint64_t i = 0; i < lv.node_count; ++i)
+      for (unsigned s = 0; s < 8; ++s)
+        if (!(lv.mask(i) & (1u << s))) {
+          EXPECT_EQ(lv.fadeIndex(i, s), format::maskFadeIndex(lv.mask(i), s));
+        }
+  }
+}
+
+// tests/data/golden_v1_2.svo: the 1.1 golden tree (slabs, fade values equal to the mask rule)
+// written as 1.2, no Fade section (regenerated with --gtest_filter=*WriteGolden1_2*). Every
+// later 1.x reader must read it.
+TEST(Golden, Version1_2FileStillReads) {
+  const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_2.svo";
+  format::MappedFile f;
+  const format::Error e = format::MappedFile::open(path, &f);
+  ASSERT_FALSE(e) << e.message;
+  ASSERT_FALSE(f.view().validateFull());
+  EXPECT_EQ(f.view().header().version_minor, 2);
+  EXPECT_EQ(sectionsOf(f.view(), format::SectionType::Fade), 0u);
+  format::Tree t = withSlabs(test::buildTree(8, test::randomLeaves(8, 25, 2026)), 2026);
+  for (auto& d : t.levels) d.fade.clear();
+  expectSameTree(t, f.view());
+  EXPECT_EQ(bytesOf(t), std::vector<std::uint8_t>(f.view().data(), f.view().data() + f.view().size()));
+}
+
+TEST(Golden, DISABLED_WriteGolden1_2) {
+  const std::string path = std::string(SVO_TEST_DATA_DIR) + "/golden_v1_2.svo";
+  format::Tree t = withSlabs(test::buildTree(8, test::randomLeaves(8, 25, 2026)), 2026);
+  for (auto& d : t.levels) d.fade.clear();
+  ASSERT_FALSE(format::writeFile(t, path));
 }
 
 // The up-axis names and the top-level "up_axis" lookup of the metadata (svo/format/up_axis.h).
@@ -750,7 +809,9 @@ format::Error validateByLevels(const std::vector<std::uint8_t>& b, std::vector<f
 // checkLevel) accept a valid file, point each level where the whole-file view does, and catch
 // every single-byte change the whole-file full validation catches (all of them).
 TEST(Validation, LevelByLevelEqualsFull) {
-  const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 30, 12)));
+  for (const auto layout : {format::FadeLayout::Auto, format::FadeLayout::Stored}) {
+  SCOPED_TRACE(layout == format::FadeLayout::Auto ? "1.2" : "1.0");
+  const auto b = bytesOf(test::buildTree(8, test::randomLeaves(8, 30, 12)), layout);
   std::vector<format::LevelView> levels;
   ASSERT_FALSE(validateByLevels(b, &levels));
   format::View whole;
@@ -765,11 +826,126 @@ TEST(Validation, LevelByLevelEqualsFull) {
     EXPECT_EQ(at(levels[l].colors), at(whole.level(l).colors)) << l;
     EXPECT_EQ(at(levels[l].normals), at(whole.level(l).normals)) << l;
     EXPECT_EQ(at(levels[l].fade), at(whole.level(l).fade)) << l;
+    EXPECT_EQ(levels[l].fade == nullptr, layout == format::FadeLayout::Auto || l + 1 == whole.levelCount()) << l;
     EXPECT_EQ(levels[l].node_count, whole.level(l).node_count) << l;
   }
   for (std::size_t i = 0; i < b.size(); ++i) {
     auto copy = b;
     copy[i] ^= 0x5A;
     ASSERT_TRUE(validateByLevels(copy)) << "byte " << i << " changed undetected";
+  }
+  }
+}
+
+// ---- Format 1.2: fade indices from the masks ------------------------------------------------------
+
+// maskFadeIndex against the direction table it indexes: the entry names a sibling that is set,
+// and no earlier entry does; kFadeInPlace only when no other slot is set.
+TEST(FadeRule, FirstSetSiblingInTableOrder) {
+  const auto& t = format::canonicalDirections();
+  auto sibling = [&](unsigned slot, unsigned k) {
+    const auto& d = t[slot * format::kDirectionsPerSlot + k];
+    return slot ^ ((d[0] != 0.0f ? 1u : 0u) | (d[1] != 0.0f ? 2u : 0u) | (d[2] != 0.0f ? 4u : 0u));
+  };
+  for (unsigned mask = 0; mask < 256; ++mask) {
+    for (unsigned slot = 0; slot < 8; ++slot) {
+      const unsigned f = format::maskFadeIndex(static_cast<std::uint8_t>(mask), slot);
+      if ((mask & ~(1u << slot)) == 0) {
+        EXPECT_EQ(f, format::kFadeInPlace) << mask << " " << slot;
+        continue;
+      }
+      ASSERT_LT(f, 7u) << mask << " " << slot;
+      EXPECT_NE(mask & (1u << sibling(slot, f)), 0u) << mask << " " << slot;
+      for (unsigned k = 0; k < f; ++k) EXPECT_EQ(mask & (1u << sibling(slot, k)), 0u) << mask << " " << slot << " " << k;
+    }
+  }
+}
+
+// The writer's default is 1.2: no Fade section, 0 fade bytes; the rule gives every value the
+// stored layout (what the writer wrote before) holds; the stored layout is 1.0/1.1.
+TEST(Format1_2, NoFadeSectionAndTheRuleGivesTheStoredValues) {
+  for (std::uint32_t seed = 1; seed <= 16; ++seed) {
+    const std::uint32_t res = 1u << (seed % 6 + 1);
+    format::Tree t = test::buildTree(res, test::randomLeaves(res, 1 + seed * 17, seed));
+    if (seed % 2 == 0) t = withSlabs(t, seed);
+    const auto b12 = bytesOf(t), b11 = bytesOf(t, format::FadeLayout::Stored);
+    format::View v12, v11;
+    ASSERT_FALSE(format::View::parse(b12.data(), b12.size(), &v12));
+    ASSERT_FALSE(format::View::parse(b11.data(), b11.size(), &v11));
+    ASSERT_FALSE(v12.validateFull());
+    ASSERT_FALSE(v11.validateFull());
+    EXPECT_EQ(v12.header().version_minor, 2);
+    EXPECT_EQ(v11.header().version_minor, seed % 2 == 0 ? 1 : 0);
+    EXPECT_EQ(sectionsOf(v12, format::SectionType::Fade), 0u);
+    EXPECT_EQ(sectionsOf(v11, format::SectionType::Fade), v11.levelCount() - 1);
+    EXPECT_EQ(format::byteBreakdown(v12).directions, 0u);
+    EXPECT_EQ(b11.size() - b12.size(), format::byteBreakdown(v11).directions + format::byteBreakdown(v11).padding -
+                                           format::byteBreakdown(v12).padding + 32 * (v11.levelCount() - 1));
+    EXPECT_FALSE(format::hasOwnFadeValues(t));
+    for (std::uint32_t l = 0; l + 1 < v12.levelCount(); ++l) {
+      EXPECT_EQ(v12.level(l).fade, nullptr);
+      for (std::uint64_t i = 0; i < v12.level(l).node_count; ++i)
+        for (unsigned s = 0; s < 8; ++s)
+          if (!(v12.level(l).mask(i) & (1u << s))) {
+            ASSERT_EQ(v12.level(l).fadeIndex(i, s), v11.level(l).fadeIndex(i, s));
+          }
+    }
+    // Without fade values in the tree the stored layout holds the rule's: the same bytes.
+    format::Tree bare = t;
+    for (auto& d : bare.levels) d.fade.clear();
+    EXPECT_EQ(bytesOf(bare), b12);
+    EXPECT_EQ(bytesOf(bare, format::FadeLayout::Stored), b11);
+  }
+}
+
+// A tree with a fade value the rule does not give can only be written with stored fade: the
+// default writes it so (1.0/1.1), and reads back its values.
+TEST(Format1_2, OwnFadeValuesKeepTheStoredLayout) {
+  format::Tree t = test::buildTree(8, test::randomLeaves(8, 40, 7));
+  ASSERT_FALSE(t.levels[1].fade.empty());
+  t.levels[1].fade[0] = format::kFadeInPlace;
+  t.levels[2].fade.back() = 9;
+  EXPECT_TRUE(format::hasOwnFadeValues(t));
+  const auto b = bytesOf(t);
+  format::View v;
+  ASSERT_FALSE(format::View::parse(b.data(), b.size(), &v));
+  ASSERT_FALSE(v.validateFull());
+  EXPECT_EQ(v.header().version_minor, 0);
+  expectSameTree(t, v);
+  EXPECT_EQ(b, bytesOf(t, format::FadeLayout::Stored));
+  t = withSlabs(t, 3);
+  const auto c = bytesOf(t);
+  ASSERT_FALSE(format::View::parse(c.data(), c.size(), &v));
+  EXPECT_EQ(v.header().version_minor, 1);
+  expectSameTree(t, v);
+}
+
+// Fade sections where the version says there are none, or none where it says there are: refused
+// by the quick validation, naming the level and the reason.
+TEST(Format1_2, FadeSectionsMustMatchTheVersion) {
+  const format::Tree t = test::buildTree(8, test::randomLeaves(8, 30, 9));
+  format::View v;
+  {
+    auto c = bytesOf(t, format::FadeLayout::Stored);  // 1.0 bytes, declared 1.2
+    c[10] = 2;
+    resealHeader(c);
+    const auto e = format::View::parse(c.data(), c.size(), &v);
+    EXPECT_EQ(e.status, Status::BadSectionTable);
+    EXPECT_NE(e.message.find("level 0: has a fade section, which a version 1.2 file must not have"), std::string::npos)
+        << e.message;
+  }
+  {
+    auto c = bytesOf(withSlabs(t, 5), format::FadeLayout::Stored);  // 1.1 bytes, declared 1.3
+    c[10] = 3;
+    resealHeader(c);
+    EXPECT_EQ(format::View::parse(c.data(), c.size(), &v).status, Status::BadSectionTable);
+  }
+  for (std::uint8_t minor : {std::uint8_t{0}, std::uint8_t{1}}) {
+    auto c = bytesOf(withSlabs(t, 5));  // 1.2 bytes, declared 1.0 / 1.1
+    c[10] = minor;
+    resealHeader(c);
+    const auto e = format::View::parse(c.data(), c.size(), &v);
+    EXPECT_EQ(e.status, Status::BadSectionTable);
+    EXPECT_NE(e.message.find("level 0: fade section missing"), std::string::npos) << e.message;
   }
 }

@@ -82,13 +82,43 @@ inline std::array<float, 3> decodeNormalOct16(std::uint16_t packed) {
 const std::array<std::array<float, 4>, kDirectionSlots * kDirectionsPerSlot>& canonicalDirections();
 inline constexpr std::uint8_t kFadeInPlace = 14;
 
+// The mask rule (FORMAT.md "Direction table and fade indices"): the fade index of child slot
+// `slot` of a node with child mask `mask` is the first k in 0..6 whose sibling slot
+// slot ^ {1, 2, 4, 3, 5, 6, 7}[k] is set in the mask (face before edge before corner, ties by
+// x, y, z), kFadeInPlace when none is (mask 0 or only `slot` itself: no valid tree has such a
+// node above the leaves). From format 1.2 on this is the fade index of every redundant slot;
+// files of 1.0 and 1.1 store one (equal to this for every bake by this project). kMaskFade[m]
+// holds the 8 slots' indices of mask m as nibbles, slot s in bits 4s..4s+3.
+namespace detail {
+constexpr std::array<std::uint32_t, 256> maskFadeTable() {
+  constexpr unsigned kSiblings[7] = {1, 2, 4, 3, 5, 6, 7};
+  std::array<std::uint32_t, 256> t{};
+  for (unsigned m = 0; m < 256; ++m) {
+    for (unsigned slot = 0; slot < 8; ++slot) {
+      unsigned f = kFadeInPlace;
+      for (unsigned k = 0; k < 7 && f == kFadeInPlace; ++k)
+        if (m & (1u << (slot ^ kSiblings[k]))) f = k;
+      t[m] |= f << (4 * slot);
+    }
+  }
+  return t;
+}
+}  // namespace detail
+inline constexpr std::array<std::uint32_t, 256> kMaskFade = detail::maskFadeTable();
+inline std::uint8_t maskFadeIndex(std::uint8_t mask, unsigned slot) {
+  return static_cast<std::uint8_t>((kMaskFade[mask] >> (4 * (slot & 7u))) & 0x0Fu);
+}
+
 // ---- In-memory tree (what the writer takes) ----------------------------------------------------
 struct LevelData {
   std::vector<std::uint8_t> masks;     // per node; empty for the leaf level
   std::vector<std::uint8_t> colors;    // 3 bytes per node, sRGB8 RGB
   std::vector<std::uint16_t> normals;  // per node, encodeNormalOct16
-  std::vector<std::uint8_t> fade;      // per redundant slot (values 0..14), one byte each here;
-                                       // packed to 4 bits in the file. Empty for the leaf level.
+  std::vector<std::uint8_t> fade;      // empty: the mask rule (maskFadeIndex), what every bake
+                                       // gives. Else one value (0..14) per redundant slot, for a
+                                       // writer that chooses otherwise: a tree where one differs
+                                       // from the rule is written in the 1.0/1.1 layout, which
+                                       // stores them (FadeLayout). Empty for the leaf level.
   std::vector<std::uint8_t> slabs;     // per node, encodeSlab (slab.h); empty on every level = no
                                        // shape section (format 1.0 files: whole cubes)
   std::size_t nodeCount() const { return normals.size(); }
@@ -105,21 +135,36 @@ struct Tree {
   std::string metadata;           // UTF-8 JSON (no timestamps: output must be reproducible)
 };
 
-// Checks a tree's internal consistency (counts, masks against next level, fade values, slabs:
-// one canonical byte per node on every level, or empty on every level).
+// Checks a tree's internal consistency (counts, masks against next level, fade values: none or
+// one below 15 per redundant slot; slabs: one canonical byte per node on every level, or empty
+// on every level).
 Error checkTree(const Tree& tree);
 
-// Serializes a tree to bytes. Identical trees give identical bytes; padding is zero. A tree
-// with slabs gives a version 1.1 file (a Shape section per level); one without gives exactly
-// the bytes of a version 1.0 file.
-Error serialize(const Tree& tree, std::vector<std::uint8_t>* out);
+// Whether a file stores fade indices (FORMAT.md "Version policy").
+enum class FadeLayout {
+  // Version 1.2, no Fade section: the fade index of every redundant slot is the mask rule's.
+  // Unless a level's LevelData::fade holds a value that differs from the rule: such a tree is
+  // written as Stored (the only layout that can hold it).
+  Auto,
+  // The layout of 1.0 and 1.1, what this library wrote before 1.2 (byte for byte): a Fade
+  // section per level above the leaves, from LevelData::fade or, where that is empty, the mask
+  // rule; version 1.1 with Shape sections, 1.0 without. For readers older than 1.2, and tests.
+  Stored,
+};
+// Whether `tree` holds a fade value that differs from the mask rule (so Auto writes Stored).
+// The tree must pass checkTree.
+bool hasOwnFadeValues(const Tree& tree);
+
+// Serializes a tree to bytes. Identical trees give identical bytes; padding is zero. A Shape
+// section per level when the tree has slabs; Fade sections as `layout` says.
+Error serialize(const Tree& tree, std::vector<std::uint8_t>* out, FadeLayout layout = FadeLayout::Auto);
 
 // Writes a tree to `path` atomically: a temporary file ".<name>.tmp.<pid>.XXXXXX" in the same
 // directory, fsync, rename. On any failure no file is left at `path` (an existing file there is
 // untouched) and no temporary file remains. A process killed outright (SIGKILL) leaves its
 // temporary behind; the next write of the same path removes temporaries whose <pid> is no
 // longer running.
-Error writeFile(const Tree& tree, const std::string& path);
+Error writeFile(const Tree& tree, const std::string& path, FadeLayout layout = FadeLayout::Auto);
 
 // Writes bytes atomically (the mechanism writeFile uses).
 Error writeFileAtomic(const std::string& path, const void* data, std::size_t size);
@@ -147,14 +192,14 @@ class StagedFiles {
 };
 
 // ---- Streaming writer --------------------------------------------------------------------------
-// serialize()'s bytes written straight to a file, section by section, for a tree that is not in
-// memory as a whole (the bricked bake's streaming merge, svo/bake/brick.h). The layout (every
+// serialize()'s bytes (FadeLayout::Auto of a tree without own fade values: version 1.2) written
+// straight to a file, section by section, for a tree that is not in memory as a whole (the bricked bake's streaming merge, svo/bake/brick.h). The layout (every
 // section's offset and size) follows from the per-level node counts alone; the caller supplies
 // each section's content in pieces, in order within a section (sections in any order), and the
 // writer hashes each piece as it goes, so nothing but a small buffer per section is held.
 struct StreamLayout {
   std::vector<std::uint64_t> nodes;  // per level, root first (level_count = nodes.size())
-  bool shaped = false;               // Shape sections (format 1.1) or none (1.0)
+  bool shaped = false;               // Shape sections or none
   std::uint32_t flags = kFlagNone;
   float bounds_min[3] = {0, 0, 0};
   float bounds_max[3] = {0, 0, 0};
@@ -219,7 +264,8 @@ struct LevelView {
   const std::uint8_t* ranks = nullptr;    // little-endian uint32 per 8-node block
   const std::uint8_t* colors = nullptr;   // 3 * node_count bytes
   const std::uint8_t* normals = nullptr;  // little-endian uint16 per node
-  const std::uint8_t* fade = nullptr;     // nibbles, low nibble first
+  const std::uint8_t* fade = nullptr;     // nibbles, low nibble first; nullptr in a 1.2 file
+                                          // (the mask rule gives every fade index)
   const std::uint8_t* slabs = nullptr;    // node_count bytes, encodeSlab (slab.h); nullptr when
                                           // the file has no shape section (whole cubes)
 
@@ -232,7 +278,7 @@ struct LevelView {
   // Index on the next level of the child in `slot` of node i; the slot must be set in mask(i).
   std::uint64_t childIndex(std::uint64_t i, unsigned slot) const;
   // Fade-direction index (0..14) of the redundant slot `slot` of node i; the slot must be clear
-  // in mask(i).
+  // in mask(i). The stored nibble of a 1.0/1.1 file, else maskFadeIndex(mask(i), slot).
   std::uint8_t fadeIndex(std::uint64_t i, unsigned slot) const;
 };
 
@@ -245,8 +291,9 @@ inline std::uint64_t nodeIdIndex(std::uint32_t id) { return id & (kMaxNodesPerLe
 
 // A zero-copy view of a .svo buffer. parse() runs the quick validation (header, section table,
 // offsets, sizes, alignment and counts: time independent of the payload size); validateFull()
-// adds checksums, zero padding, masks against the next level's counts, ranks, fade indices,
-// canonical slab bytes (hq == 7 only as kSlabFull).
+// adds checksums, zero padding, masks against the next level's counts, ranks, stored fade
+// indices (1.0/1.1), canonical slab bytes (hq == 7 only as kSlabFull). A 1.2 file with a Fade
+// section, or a 1.0/1.1 file without one, fails parse() (BadSectionTable).
 class View {
  public:
   static Error parse(const std::uint8_t* data, std::size_t size, View* out);
@@ -343,7 +390,7 @@ struct ByteBreakdown {
   std::uint64_t header = 0;      // header + section table + levels + direction table
   std::uint64_t structure = 0;   // masks + ranks
   std::uint64_t attributes = 0;  // colours + normals
-  std::uint64_t directions = 0;  // fade nibbles
+  std::uint64_t directions = 0;  // fade nibbles (1.0/1.1; 0 for a 1.2 file)
   std::uint64_t shape = 0;       // slab bytes (format 1.1; 0 for a file without shapes)
   std::uint64_t metadata = 0;
   std::uint64_t padding = 0;

@@ -1,7 +1,8 @@
 // svo/format/layout.h
-// Brief: the on-disk layout of a .svo file, version 1.1 (1.0 plus the optional per-level Shape
-// section; a file without it is written as 1.0, byte for byte as before). Every field's byte offset and size is
-// fixed here by static_assert; formats/FORMAT.md is the prose specification of the same bytes.
+// Brief: the on-disk layout of a .svo file, version 1.2 (1.1 without the Fade sections: fade
+// indices follow from the child masks; 1.1 added the optional per-level Shape section to 1.0).
+// Every field's byte offset and size is fixed here by static_assert; formats/FORMAT.md is the
+// prose specification of the same bytes.
 // All multi-byte values are little-endian. The structs are only ever read through memcpy from a
 // bounds-checked span (never by casting an unchecked pointer), so their alignment never matters
 // on untrusted input.
@@ -17,8 +18,14 @@ namespace svo::format {
 inline constexpr std::uint8_t kMagic[8] = {0x89, 'S', 'V', 'O', 0x0D, 0x0A, 0x1A, 0x0A};
 
 inline constexpr std::uint16_t kVersionMajor = 1;  // same major = readable
-inline constexpr std::uint16_t kVersionMinor = 1;  // the newest minor written and read: 1.1
-inline constexpr std::uint16_t kVersionMinorNoShape = 0;  // written when the tree has no slabs
+inline constexpr std::uint16_t kVersionMinor = 2;  // the newest minor written and read: 1.2
+// The first minor without Fade sections (fade indices follow from the masks, FORMAT.md
+// "Direction table and fade indices"); files of minor 0 and 1 store them.
+inline constexpr std::uint16_t kVersionMinorFadeFromMasks = 2;
+// The minors of the stored-fade layout (format::FadeLayout::Stored): 1.1 with Shape sections,
+// 1.0 without.
+inline constexpr std::uint16_t kVersionMinorShape = 1;
+inline constexpr std::uint16_t kVersionMinorNoShape = 0;
 
 inline constexpr std::uint32_t kAlignment = 32;        // every section starts on a 32-byte boundary
 inline constexpr std::uint32_t kMaxLevels = 17;        // root + 16 levels: resolution <= 65536
@@ -46,8 +53,9 @@ enum class SectionType : std::uint32_t {
   Ranks = 17,      // uint32 per 8-node block: children before the block (levels 0..N-1)
   Colors = 18,     // sRGB8 RGB, 3 bytes per node (all levels)
   Normals = 19,    // octahedral 8+8 bits, uint16 per node (all levels)
-  Fade = 20,       // 4-bit fade-direction index per redundant slot (levels 0..N-1)
-  Shape = 21,      // uint8 slab per node, slab.h (all levels; 1.1, on every level or none)
+  Fade = 20,       // 4-bit fade-direction index per redundant slot (levels 0..N-1; 1.0 and
+                   // 1.1 only: from 1.2 on the index follows from the mask, maskFadeIndex)
+  Shape = 21,      // uint8 slab per node, slab.h (all levels; 1.1 on, on every level or none)
 };
 inline constexpr std::uint32_t kGlobalLevel = 0xFFFFFFFFu;
 
