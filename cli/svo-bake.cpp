@@ -55,9 +55,9 @@ const char* kUsage =
     "  --max-memory BYTES     when the in-core estimate exceeds BYTES, bake in bricks chosen so\n"
     "                         that the estimate fits (refuse only when no brick level does);\n"
     "                         suffixes K, M, G (powers of 1024); default: the physical memory\n"
-    "  --shape slab|cube      node shape (default slab): slab writes format 1.1, every node's cube\n"
-    "                         cut to a slab around its surface along its normal; cube writes a\n"
-    "                         1.0 file of whole cubes (the bytes svo-bake wrote before slabs)\n"
+    "  --shape slab|cube      node shape (default slab): slab gives every node's cube cut to a\n"
+    "                         slab around its surface along its normal (shape sections); cube\n"
+    "                         whole cubes (no shape sections). Both write format 1.2\n"
     "  --up-axis AXIS         up axis recorded for the renderers' default view: +x -x +y -y +z -z\n"
     "                         (default: from the format: glTF +y, STL +z, OBJ/PLY/OFF +y)\n"
     "  --report FILE.json     write a JSON report (formats/svo-bake-report.schema.json); on success\n"
@@ -440,7 +440,7 @@ void addBakeSections(json* r, const bake::BakePlan& plan, const bake::BakeStats&
                    {"nodes", stats.total_nodes},
                    {"redundant_nodes", stats.total_redundant}};
   out["shape"] = {{"mode", slabs ? "slab" : "cube"},
-                  {"format_version", slabs ? "1.1" : "1.0"},
+                  {"format_version", "1.2"},
                   {"full_nodes", slabs ? full : 0},
                   {"triangle_node_pairs", stats.shape_pairs}};
 }

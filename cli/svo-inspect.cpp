@@ -28,7 +28,7 @@ const char* kUsage =
     "\n"
     "  (no option)            human summary: version, shape, resolution, bounds, levels table, sizes\n"
     "  --json                 the summary as one JSON object (schema: formats/svo-inspect.schema.json)\n"
-    "  --validate             full validation (checksums, masks, ranks, fade indices); exit 0 if valid\n"
+    "  --validate             full validation (checksums, masks, ranks, stored fade indices); exit 0 if valid\n"
     "  --level L              the level for --dump and the exports (0 = root)\n"
     "  --dump                 write the level's nodes to stdout (or --output FILE)\n"
     "  --dump-format F        csv (default) or jsonl\n"
@@ -50,6 +50,8 @@ std::string versionString(const format::FileHeader& h) {
 }
 
 bool hasShapes(const format::View& v) { return v.level(0).slabs != nullptr; }
+// Fade sections (1.0/1.1 files) on the levels above the leaves; a 1.2 file has none (the mask rule).
+bool storesFade(const format::View& v) { return v.levelCount() > 1 && v.level(0).fade != nullptr; }
 
 // Nodes of a level per slab half-thickness code hq (0..7, 7 = whole cube; svo/format/slab.h).
 std::array<std::uint64_t, 8> halfCodes(const format::LevelView& lv) {
@@ -64,6 +66,7 @@ json summaryJson(const format::View& v) {
   j["format_version"] = versionString(h);
   const format::ByteBreakdown b = format::byteBreakdown(v);
   j["shape"] = {{"present", hasShapes(v)}, {"kind", hasShapes(v) ? "slab" : "cube"}, {"bytes", b.shape}};
+  j["fade"] = {{"stored", storesFade(v)}, {"bytes", b.directions}};
   j["resolution"] = h.resolution;
   j["flags"] = json::array();
   if (h.flags & format::kFlagSolid) j["flags"].push_back("solid");
@@ -98,6 +101,8 @@ void printSummary(const std::string& path, const format::View& v) {
   std::printf("file: %s\n", path.c_str());
   std::printf("format version: %s\n", versionString(h).c_str());
   std::printf("shape: %s\n", hasShapes(v) ? "slab per node (format 1.1 shape sections)" : "whole cubes (no shape sections)");
+  std::printf("fade directions: %s\n", storesFade(v) ? "stored, 4 bits per redundant slot (format 1.0/1.1 fade sections)"
+                                                      : "from the child masks (format 1.2, no fade sections)");
   std::printf("resolution: %u (%u levels)\n", h.resolution, h.level_count);
   std::printf("mode: %s\n", (h.flags & format::kFlagSolid) ? "solid" : "surface");
   std::printf("bounds: min (%s, %s, %s) max (%s, %s, %s)\n", fmtFloat(h.bounds_min[0]).c_str(),

@@ -57,7 +57,7 @@ void printHelp() {
       "  --shrink CURVE          redundant-node scale: area (default, s = sqrt(1-w)) | linear (s = 1-w)\n"
       "  --shape SHAPE           redundant box under paper: clustered (default) | uniform | along-fade\n"
       "  --voxel-shape S         drawn node: auto (default: the file's slabs where it has them,\n"
-      "                          format 1.1) | cube (whole cubes); both backends\n"
+      "                          format 1.1 on) | cube (whole cubes); both backends\n"
       "  --granularity G         object (default): one lambda for the whole object; node: every\n"
       "                          node its own from its distance (view-dependent LOD, docs/LOD.md\n"
       "                          \"Node granularity\"; both backends, both GL pipelines and scenes;\n"

@@ -107,13 +107,12 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
       auto t2 = clock::now();
       stats.seconds_levels = seconds(t1, t2);
       if (err) return;
-      err = computeFadeDirections(codes, &t, progress);
-      auto t3 = clock::now();
-      stats.seconds_redundant = seconds(t2, t3);
-      if (err || options.shape != BakeOptions::Shape::Slab) return;
+      // No fade directions: from format 1.2 on they follow from the masks (levels.h), so the
+      // tree's LevelData::fade stays empty and seconds_redundant 0.
+      if (options.shape != BakeOptions::Shape::Slab) return;
       ShapeStats shape;
       err = computeShapes(scene, grid, codes, &t, &shape, progress);
-      stats.seconds_shape = seconds(t3, clock::now());
+      stats.seconds_shape = seconds(t2, clock::now());
       if (err) return;
       stats.shape_pairs = shape.pairs;
       stats.levels.resize(t.levels.size());
@@ -139,7 +138,7 @@ Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, B
   for (std::size_t l = 0; l < t.levels.size(); ++l) {
     LevelCount& c = stats.levels[l];
     c.nodes = t.levels[l].nodeCount();
-    c.redundant = t.levels[l].fade.size();
+    c.redundant = l + 1 < t.levels.size() ? 8 * c.nodes - t.levels[l + 1].nodeCount() : 0;
     c.normal_disagreements = normalStats[l].disagreeing;
     c.normal_clustered = normalStats[l].clustered;
     stats.total_nodes += c.nodes;

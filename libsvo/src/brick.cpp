@@ -285,14 +285,11 @@ Error bakeBrick(const BakeOptions& options, const Scene& scene, const GridSpec& 
       err = Error::make(ErrorCode::Internal, "brick " + std::to_string(code) + ": its leaves do not make one subtree");
       return;
     }
-    err = computeFadeDirections(codes, &t, progress);
-    const auto t3 = clock::now();
-    r.seconds_redundant = seconds(t2, t3);
-    if (err) return;
+    // No fade directions: the format derives them from the masks (bake.cpp).
     ShapeStats shape;
     if (options.shape == BakeOptions::Shape::Slab) {
       err = computeShapes(scene, grid, codes, &t, &shape, progress, vo.region_lo.data(), vo.region_hi.data());
-      r.seconds_shape = seconds(t3, clock::now());
+      r.seconds_shape = seconds(t2, clock::now());
       if (err) return;
       r.shape_pairs = shape.pairs;
     }
@@ -300,7 +297,7 @@ Error bakeBrick(const BakeOptions& options, const Scene& scene, const GridSpec& 
     for (std::uint32_t l = level; l <= n; ++l) {
       LevelCount c;
       c.nodes = t.levels[l].nodeCount();
-      c.redundant = t.levels[l].fade.size();
+      c.redundant = l < n ? 8 * c.nodes - t.levels[l + 1].nodeCount() : 0;
       c.normal_disagreements = normalStats[l].disagreeing;
       c.normal_clustered = normalStats[l].clustered;
       if (options.shape == BakeOptions::Shape::Slab) {
@@ -351,7 +348,7 @@ void addBrickStats(const BrickResult& brick, BakeStats* stats) {
 
 // The levels above B of *t, whose level B holds the bricks' roots (their normals and, for
 // slabs, slabs) and whose deeper levels may be empty: built from `roots` in full precision, their
-// fade directions and slabs, the tree's header fields; stats gets those levels' counts, the
+// slabs, the tree's header fields; stats gets those levels' counts, the
 // totals and the warnings (BrickMerger::finish, StreamingMerge::write).
 Error finishUpperLevels(const MergeSpec& spec, std::uint32_t finest, std::vector<Leaf> roots, format::Tree* t,
                         BakeStats* stats, Progress* progress) {
@@ -359,9 +356,7 @@ Error finishUpperLevels(const MergeSpec& spec, std::uint32_t finest, std::vector
   std::vector<LevelNormalStats> normalStats(finest + 1);
   const auto t0 = std::chrono::steady_clock::now();
   if (Error e = buildUpperLevels(std::move(roots), spec.level, t, &codes, progress, &normalStats)) return e;
-  const auto t1 = std::chrono::steady_clock::now();
-  if (Error e = computeFadeDirections(codes, t, progress, spec.level)) return e;
-  const auto t2 = std::chrono::steady_clock::now();
+  const auto t1 = std::chrono::steady_clock::now();  // no fade directions to compute (bake.cpp)
   if (spec.shape == BakeOptions::Shape::Slab) {
     ShapeStats shape;
     shape.full.assign(finest + 1, 0);
@@ -373,8 +368,7 @@ Error finishUpperLevels(const MergeSpec& spec, std::uint32_t finest, std::vector
     }
   }
   stats->seconds_levels += seconds(t0, t1);
-  stats->seconds_redundant += seconds(t1, t2);
-  stats->seconds_shape += seconds(t2, std::chrono::steady_clock::now());
+  stats->seconds_shape += seconds(t1, std::chrono::steady_clock::now());
   for (int a = 0; a < 3; ++a) {
     t->bounds_min[a] = spec.bounds_min[a];
     t->bounds_max[a] = spec.bounds_max[a];
@@ -389,7 +383,7 @@ Error finishUpperLevels(const MergeSpec& spec, std::uint32_t finest, std::vector
     LevelCount& c = stats->levels[l];
     if (l < spec.level) {
       c.nodes = t->levels[l].nodeCount();
-      c.redundant = t->levels[l].fade.size();
+      c.redundant = 8 * c.nodes - t->levels[l + 1].nodeCount();  // level B holds the bricks' roots
       c.normal_disagreements = normalStats[l].disagreeing;
       c.normal_clustered = normalStats[l].clustered;
     }
@@ -444,7 +438,6 @@ Error BrickMerger::add(BrickResult&& brick) {
     append(d.masks, s.masks);
     append(d.colors, s.colors);
     append(d.normals, s.normals);
-    append(d.fade, s.fade);
     append(d.slabs, s.slabs);
   }
   roots_.push_back(brick.root);
@@ -507,7 +500,9 @@ Error bakeBricked(const BakeOptions& options, const Scene& scene, const BrickPla
 namespace {
 
 constexpr char kBrickMagic[8] = {'\x89', 'S', 'V', 'O', 'B', 'R', 'K', '\n'};
-constexpr std::uint32_t kBrickVersion = 1;
+// Version 2: no fade values (format 1.2 derives them from the masks); version 1 had one byte per
+// redundant slot after the slabs.
+constexpr std::uint32_t kBrickVersion = 2;
 
 struct Writer {
   std::vector<std::uint8_t>* out;
@@ -604,7 +599,7 @@ Error serializeBrick(const BrickResult& b, std::uint64_t key, std::uint32_t inde
     const format::LevelData& d = b.levels[i];
     const LevelCount& c = b.counts[i];
     w.u64(d.nodeCount());
-    w.u64(d.fade.size());
+    w.u64(c.redundant);
     w.u64(c.shape_full);
     for (int k = 0; k < 8; ++k) w.u64(c.shape_half_codes[k]);
     w.u64(c.normal_disagreements);
@@ -616,7 +611,6 @@ Error serializeBrick(const BrickResult& b, std::uint64_t key, std::uint32_t inde
       out->push_back(static_cast<std::uint8_t>(nv >> 8));
     }
     w.bytes(d.slabs.data(), d.slabs.size());
-    w.bytes(d.fade.data(), d.fade.size());
   }
   w.u64(fnv1a64(out->data(), out->size()));
   return Error::ok();
@@ -685,7 +679,7 @@ Error indexBrick(const std::uint8_t* data, std::size_t size, BrickFileIndex* out
     LevelCount c;
     const std::uint64_t offset = static_cast<std::uint64_t>(r.p - data);
     const std::uint64_t nodes = r.u64();
-    const std::uint64_t fade = r.u64();
+    const std::uint64_t redundantCount = r.u64();
     c.shape_full = r.u64();
     for (int k = 0; k < 8; ++k) c.shape_half_codes[k] = r.u64();
     c.normal_disagreements = r.u64();
@@ -698,21 +692,18 @@ Error indexBrick(const std::uint8_t* data, std::size_t size, BrickFileIndex* out
     // Each node takes at least 3 colour + 2 normal bytes: refuse counts the file cannot hold
     // before allocating for them.
     if (nodes * 5 > r.left) return bad("truncated at level " + std::to_string(b.level + i));
-    const std::uint8_t *masks = nullptr, *colors = nullptr, *normals = nullptr, *slabBytes = nullptr, *fadeBytes = nullptr;
+    const std::uint8_t *masks = nullptr, *colors = nullptr, *normals = nullptr, *slabBytes = nullptr;
     if (!leaf && !skip(nodes, &masks)) return bad("truncated masks");
     if (!skip(3 * nodes, &colors)) return bad("truncated colours");
     if (!skip(2 * nodes, &normals)) return bad("truncated normals");
     if (slabs && !skip(nodes, &slabBytes)) return bad("truncated slabs");
-    if (!skip(fade, &fadeBytes)) return bad("truncated fade directions");
     std::uint64_t children = 0, redundant = 0;
     for (std::uint64_t k = 0; k < (leaf ? 0 : nodes); ++k) {
       if (masks[k] == 0) return bad("a node without children at level " + std::to_string(b.level + i));
       children += static_cast<unsigned>(__builtin_popcount(masks[k]));
       redundant += 8u - static_cast<unsigned>(__builtin_popcount(masks[k]));
     }
-    if (fade != redundant) return bad("fade count does not match the masks at level " + std::to_string(b.level + i));
-    for (std::uint64_t k = 0; k < fade; ++k)
-      if (fadeBytes[k] > format::kFadeInPlace) return bad("fade value out of range");
+    if (redundantCount != redundant) return bad("redundant count does not match the masks at level " + std::to_string(b.level + i));
     // What checkTree refuses in a merged tree; the streaming merge has no tree to check.
     for (std::uint64_t k = 0; k < (slabs ? nodes : 0); ++k)
       if (!format::isCanonicalSlab(slabBytes[k])) return bad("a slab byte is not canonical at level " + std::to_string(b.level + i));
@@ -723,7 +714,7 @@ Error indexBrick(const std::uint8_t* data, std::size_t size, BrickFileIndex* out
       x.root_slab = slabs ? slabBytes[0] : 0;
     }
     c.nodes = nodes;
-    c.redundant = fade;
+    c.redundant = redundant;
     expect = children;
     b.counts.push_back(c);
     x.offsets.push_back(offset);
@@ -738,8 +729,8 @@ Error indexBrick(const std::uint8_t* data, std::size_t size, BrickFileIndex* out
 namespace {
 // Bytes of a brick file's level record: the 13 counters, then the arrays.
 constexpr std::uint64_t kLevelRecordHead = 13 * 8;
-std::uint64_t levelRecordBytes(std::uint64_t nodes, std::uint64_t fade, bool leaf, bool slabs) {
-  return kLevelRecordHead + (leaf ? 0 : nodes) + 5 * nodes + (slabs ? nodes : 0) + fade;
+std::uint64_t levelRecordBytes(std::uint64_t nodes, bool leaf, bool slabs) {
+  return kLevelRecordHead + (leaf ? 0 : nodes) + 5 * nodes + (slabs ? nodes : 0);
 }
 }  // namespace
 
@@ -750,7 +741,7 @@ Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, s
   BrickResult b = std::move(x.info);
   for (std::size_t i = 0; i < b.counts.size(); ++i) {
     const bool leaf = i + 1 == b.counts.size();
-    const std::uint64_t nodes = b.counts[i].nodes, fade = b.counts[i].redundant;
+    const std::uint64_t nodes = b.counts[i].nodes;
     const std::uint8_t* p = data + x.offsets[i] + kLevelRecordHead;
     format::LevelData d;
     if (!leaf) {
@@ -762,11 +753,7 @@ Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, s
     d.normals.resize(nodes);
     for (std::uint64_t k = 0; k < nodes; ++k) d.normals[k] = static_cast<std::uint16_t>(p[2 * k] | (p[2 * k + 1] << 8));
     p += 2 * nodes;
-    if (x.slabs) {
-      d.slabs.assign(p, p + nodes);
-      p += nodes;
-    }
-    d.fade.assign(p, p + fade);
+    if (x.slabs) d.slabs.assign(p, p + nodes);
     b.levels.push_back(std::move(d));
   }
   *out = std::move(b);
@@ -849,16 +836,16 @@ Error StreamingMerge::add(const std::string& path, BrickFileIndex&& x) {
 
 namespace {
 
-// One level's content streamed in pieces (node order), with the values that run across pieces:
-// the rank blocks (children before each 8-node block) and the fade nibbles (two slots a byte).
+// One level's content streamed in pieces (node order), with the value that runs across pieces:
+// the rank blocks (children before each 8-node block).
 class LevelStream {
  public:
   LevelStream(format::StreamWriter* w, std::uint32_t level, bool leaf, bool slabs)
       : w_(w), level_(level), leaf_(leaf), slabs_(slabs) {}
   // n nodes: masks (n, null on the leaf level), colours (3n), normals (2n, little-endian), slabs
-  // (n, or null without shapes), fade values (f).
+  // (n, or null without shapes).
   format::Error piece(const std::uint8_t* masks, const std::uint8_t* colors, const std::uint8_t* normals,
-                      const std::uint8_t* slabs, const std::uint8_t* fade, std::uint64_t n, std::uint64_t f) {
+                      const std::uint8_t* slabs, std::uint64_t n) {
     using format::SectionType;
     const std::size_t nn = static_cast<std::size_t>(n);
     if (!leaf_) {
@@ -878,26 +865,7 @@ class LevelStream {
     if (slabs_) {
       if (format::Error e = w_->append(SectionType::Shape, level_, slabs, nn)) return e;
     }
-    if (!leaf_ && f > 0) {
-      scratch_.clear();
-      for (std::uint64_t k = 0; k < f; ++k) {
-        if (!half_) {
-          low_ = fade[k];
-          half_ = true;
-        } else {
-          scratch_.push_back(static_cast<std::uint8_t>(low_ | (fade[k] << 4)));
-          half_ = false;
-        }
-      }
-      if (format::Error e = w_->append(SectionType::Fade, level_, scratch_.data(), scratch_.size())) return e;
-    }
     return {};
-  }
-  // The last fade byte when the level's slot count is odd (its high nibble zero).
-  format::Error end() {
-    if (leaf_ || !half_) return {};
-    half_ = false;
-    return w_->append(format::SectionType::Fade, level_, &low_, 1);
   }
 
  private:
@@ -905,8 +873,6 @@ class LevelStream {
   std::uint32_t level_;
   bool leaf_, slabs_;
   std::uint64_t nodes_ = 0, children_ = 0;
-  bool half_ = false;
-  std::uint8_t low_ = 0;
   std::vector<std::uint8_t> scratch_;
 };
 
@@ -974,11 +940,9 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
       normals[2 * i] = static_cast<std::uint8_t>(d.normals[i]);
       normals[2 * i + 1] = static_cast<std::uint8_t>(d.normals[i] >> 8);
     }
-    if (format::Error e = ls.piece(d.masks.data(), d.colors.data(), normals.data(), d.slabs.data(), d.fade.data(),
-                                   d.nodeCount(), d.fade.size())) {
+    if (format::Error e = ls.piece(d.masks.data(), d.colors.data(), normals.data(), d.slabs.data(), d.nodeCount())) {
       return failed(formatError(e));
     }
-    if (format::Error e = ls.end()) return failed(formatError(e));
   }
   t = format::Tree{};
   // Levels B..N: each brick's piece of the level in brick order, one level record read at a time.
@@ -997,7 +961,7 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
       const Brick& b = bricks_[k];
       const std::uint64_t n = b.nodes[i];
       const std::uint64_t f = leaf ? 0 : 8 * n - b.nodes[i + 1];
-      const std::uint64_t bytes = levelRecordBytes(n, f, leaf, slabs);
+      const std::uint64_t bytes = levelRecordBytes(n, leaf, slabs);
       auto changed = [&](const std::string& why) {
         return failed(Error::make(ErrorCode::InvalidInput,
                                   b.path + ": changed since it was checked (" + why + " at level " + std::to_string(l) + ")"));
@@ -1029,7 +993,6 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
       const std::uint8_t* colors = p;
       const std::uint8_t* nrm = colors + 3 * n;
       const std::uint8_t* slabBytes = slabs ? nrm + 2 * n : nullptr;
-      const std::uint8_t* fade = nrm + 2 * n + (slabs ? n : 0);
       // What indexBrick checked and the output's structure relies on, again on these bytes.
       if (!leaf) {
         std::uint64_t children = 0;
@@ -1039,14 +1002,11 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
         }
         if (children != b.nodes[i + 1]) return changed("masks");
         expect[k] = children;
-        for (std::uint64_t q = 0; q < f; ++q)
-          if (fade[q] > format::kFadeInPlace) return changed("fade value");
       }
       for (std::uint64_t q = 0; q < (slabs ? n : 0); ++q)
         if (!format::isCanonicalSlab(slabBytes[q])) return changed("slab byte");
-      if (format::Error e = ls.piece(masks, colors, nrm, slabBytes, fade, n, f)) return failed(formatError(e));
+      if (format::Error e = ls.piece(masks, colors, nrm, slabBytes, n)) return failed(formatError(e));
     }
-    if (format::Error e = ls.end()) return failed(formatError(e));
   }
   if (format::Error e = w.finish(staged)) return failed(formatError(e));
   if (fileBytes) *fileBytes = w.fileSize();

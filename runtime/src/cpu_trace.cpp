@@ -386,9 +386,11 @@ template <bool Slab>
 }
 
 // The fade index of empty slot `slot` of node i (format::LevelView::fadeIndex, inlined with the
-// tracer's popcount: the same integers).
+// tracer's popcount: the same integers). A 1.2 file stores none: the mask rule's, one table
+// load; a 1.0/1.1 file's stored nibble (the branch is the same for a whole file).
 template <bool Hw>
 inline unsigned fadeIndexOf(const format::LevelView& lv, std::uint64_t i, unsigned slot) {
+  if (lv.fade == nullptr) return format::maskFadeIndex(lv.masks[i], slot);
   const std::uint64_t k = 8 * i - childIndexOf<Hw>(lv, i, 0) +
                           popcountT<Hw>(static_cast<std::uint8_t>(~lv.masks[i] & ((1u << slot) - 1u)));
   return (lv.fade[k / 2] >> (4 * (k & 1))) & 0x0Fu;

@@ -226,8 +226,8 @@ TEST_F(BakeCli, ShapeFlag) {
   ASSERT_FALSE(svo::format::View::parse(bc.data(), bc.size(), &vc));
   ASSERT_FALSE(vs.validateFull());
   ASSERT_FALSE(vc.validateFull());
-  EXPECT_EQ(vs.header().version_minor, 1);
-  EXPECT_EQ(vc.header().version_minor, 0);
+  EXPECT_EQ(vs.header().version_minor, 2);
+  EXPECT_EQ(vc.header().version_minor, 2);
   std::size_t shapeSections = 0;
   for (const auto& e : vs.sections()) {
     if (e.type == static_cast<std::uint32_t>(svo::format::SectionType::Shape)) {
@@ -248,8 +248,8 @@ TEST_F(BakeCli, ShapeFlag) {
   const auto js = nlohmann::json::parse(readAll(rs)), jc = nlohmann::json::parse(readAll(rc));
   EXPECT_EQ(js.at("parameters").at("shape"), "slab");
   EXPECT_EQ(jc.at("parameters").at("shape"), "cube");
-  EXPECT_EQ(js.at("shape").at("format_version"), "1.1");
-  EXPECT_EQ(jc.at("shape").at("format_version"), "1.0");
+  EXPECT_EQ(js.at("shape").at("format_version"), "1.2");
+  EXPECT_EQ(jc.at("shape").at("format_version"), "1.2");
   EXPECT_EQ(js.at("file").at("breakdown").at("shape"), vs.header().node_count);
   EXPECT_EQ(jc.at("file").at("breakdown").at("shape"), 0);
   std::uint64_t full = 0;

@@ -405,7 +405,7 @@ TEST_F(BakeCli, SigkillNeverLeavesAPartialOutput) {
   };
   const std::vector<KillPoint> points = {
       {"", 0},          {"", 30},        {"", 150},   {"import:", 0},          {"voxelize:", 0},
-      {"levels:", 0},   {"redundant nodes:", 0},      {"tmp", 0},             {"write:", 0}};
+      {"levels:", 0},   {"shape:", 0},      {"tmp", 0},             {"write:", 0}};
   int keptPrevious = 0, gotNew = 0;
   for (const KillPoint& k : points) {
     SCOPED_TRACE("kill after '" + k.afterLine + "' + " + std::to_string(k.delayMs) + " ms");

@@ -9,6 +9,9 @@
 #include <tuple>
 #include <unordered_set>
 
+#include "bake_test_util.h"
+#include "svo/bake/bake.h"
+#include "svo/bake/import.h"
 #include "svo/bake/levels.h"
 #include "svo/format/format.h"
 
@@ -294,6 +297,8 @@ TEST(Fade, MatchesBruteForceOnRandomTrees) {
           ASSERT_LT(o, ld.fade.size());
           EXPECT_EQ(int(ld.fade[o]), int(bruteFade(real, l + 1, x, y, z, slot, ld.masks[i])))
               << "level " << l << " node " << i << " slot " << slot;
+          // Format 1.2 stores nothing: the format's mask rule must give the same index.
+          EXPECT_EQ(int(ld.fade[o]), int(fmt::maskFadeIndex(ld.masks[i], slot)));
           ++o;
         }
         // Sub-masks (as if some children were absent) reach the neighbouring-parent candidates
@@ -364,4 +369,58 @@ TEST(Fade, CancelledProgressStops) {
   p.setCancelFlag(&flag);
   EXPECT_EQ(computeFadeDirections(codes, &tree, &p).code, ErrorCode::Cancelled);
   EXPECT_EQ(buildLevels(leaves, 16, &tree, &codes, &p).code, ErrorCode::Cancelled);
+}
+
+// What the bake stored before format 1.2 (computeFadeDirections on the baked tree, codes from
+// its masks: a child's Morton code is its parent's times 8 plus the slot) equals the format's
+// mask rule on every redundant slot of real bakes, and the written file has no Fade section.
+TEST(Fade, BakedTreesGetTheMaskRule) {
+  using svo::bake::testutil::boxScene;
+  using svo::bake::testutil::sphereScene;
+  std::vector<std::pair<std::string, Scene>> scenes;
+  scenes.emplace_back("sphere", sphereScene(1.0, 16, 32, {0.1, -0.2, 0.3}));
+  scenes.emplace_back("box", boxScene({-0.6f, -0.43f, -0.31f}, {0.6f, 0.47f, 0.29f}));
+  for (const char* mesh : {"/PLY/Wuson.ply", "/OBJ/spider.obj"}) {
+    Scene m;
+    if (!importScene(std::string(SVO_ASSIMP_MODELS_DIR) + mesh, &m, nullptr)) scenes.emplace_back(mesh, std::move(m));
+  }
+  std::uint64_t slots = 0;
+  for (const auto& [name, scene] : scenes) {
+    SCOPED_TRACE(name);
+    BakeOptions o;
+    o.resolution = 64;
+    fmt::Tree tree;
+    ASSERT_FALSE(bake(o, scene, &tree, nullptr, nullptr));
+    for (const auto& d : tree.levels) EXPECT_TRUE(d.fade.empty());
+    LevelCodes codes(tree.levels.size());
+    codes[0] = {0};
+    for (std::size_t l = 0; l + 1 < tree.levels.size(); ++l)
+      for (std::size_t i = 0; i < codes[l].size(); ++i)
+        for (unsigned slot = 0; slot < 8; ++slot)
+          if (tree.levels[l].masks[i] & (1u << slot)) codes[l + 1].push_back(codes[l][i] * 8 + slot);
+    fmt::Tree old = tree;
+    ASSERT_FALSE(computeFadeDirections(codes, &old, nullptr));
+    for (std::size_t l = 0; l + 1 < old.levels.size(); ++l) {
+      const fmt::LevelData& d = old.levels[l];
+      std::size_t k = 0;
+      for (std::size_t i = 0; i < d.masks.size(); ++i)
+        for (unsigned slot = 0; slot < 8; ++slot)
+          if (!(d.masks[i] & (1u << slot))) {
+            ASSERT_EQ(int(d.fade[k++]), int(fmt::maskFadeIndex(d.masks[i], slot)));
+          }
+      slots += k;
+    }
+    EXPECT_FALSE(fmt::hasOwnFadeValues(old));
+    std::vector<std::uint8_t> bytes;
+    ASSERT_FALSE(fmt::serialize(tree, &bytes));
+    fmt::View v;
+    ASSERT_FALSE(fmt::View::parse(bytes.data(), bytes.size(), &v));
+    EXPECT_EQ(v.header().version_minor, fmt::kVersionMinor);
+    for (const fmt::SectionEntry& e : v.sections()) EXPECT_NE(e.type, static_cast<std::uint32_t>(fmt::SectionType::Fade));
+    // The old tree, with its stored values, gives the same 1.2 bytes.
+    std::vector<std::uint8_t> again;
+    ASSERT_FALSE(fmt::serialize(old, &again));
+    EXPECT_EQ(again, bytes);
+  }
+  EXPECT_GT(slots, 10000u);
 }

@@ -223,7 +223,8 @@ TEST(Shape, AnalyticMeshesSlabsHoldTheSurfaceAndNest) {
   updateBounds(&s);
   Baked b;
   bakeScene(s, 32, &b);
-  ASSERT_EQ(b.view.header().version_minor, 1);
+  ASSERT_EQ(b.view.header().version_minor, 2);
+  ASSERT_NE(b.view.level(0).slabs, nullptr);
   expectSlabsHoldTheSurface(s, b, 99);
   expectNested(b);
   // Counts in the stats match the bytes.
@@ -277,14 +278,15 @@ TEST(Shape, DeterministicAcrossThreadCounts) {
   EXPECT_NE(a.view.level(a.view.levelCount() - 1).slabs, nullptr);
 }
 
-// Shape::Cube gives a 1.0 file: the slab bake's tree without its slabs, byte for byte.
+// Shape::Cube gives a file without Shape sections: the slab bake's tree without its slabs, byte
+// for byte (both version 1.2).
 TEST(Shape, CubeIsTheSlabBakeWithoutShapes) {
   const Scene s = sphereScene(1.0, 12, 24);
   Baked slab, cube;
   bakeScene(s, 32, &slab);
   bakeScene(s, 32, &cube, BakeOptions::Shape::Cube);
-  EXPECT_EQ(cube.view.header().version_minor, 0);
-  EXPECT_EQ(slab.view.header().version_minor, 1);
+  EXPECT_EQ(cube.view.header().version_minor, 2);
+  EXPECT_EQ(slab.view.header().version_minor, 2);
   for (std::uint32_t l = 0; l < cube.view.levelCount(); ++l) EXPECT_EQ(cube.view.level(l).slabs, nullptr);
   for (const auto& lc : cube.stats.levels) EXPECT_EQ(lc.shape_full, 0u);
   format::Tree stripped = slab.tree;

@@ -229,7 +229,8 @@ std::string ObjectCache::upload(const SvoObject& object, GpuObject** out) {
     if (l < finest) {
       li.mask_off = static_cast<std::uint32_t>(append(&masks, lv.masks, n));
       li.rank_off = static_cast<std::uint32_t>(append(&ranks, lv.ranks, 4 * ((n + 7) / 8)) / 4);
-      li.fade_off = static_cast<std::uint32_t>(append(&fade, lv.fade, (lv.redundant_count + 1) / 2));
+      li.fade_off = lv.fade == nullptr ? kFadeOffFromMasks
+                                       : static_cast<std::uint32_t>(append(&fade, lv.fade, (lv.redundant_count + 1) / 2));
     }
     li.color_off = static_cast<std::uint32_t>(append(&colors, lv.colors, 3 * n));
     li.normal_off = static_cast<std::uint32_t>(append(&normals, lv.normals, 2 * n));

@@ -66,6 +66,9 @@ void setClassicCamera(FrameUniforms* u, const glm::vec3& forward);
 struct LevelInfoGpu {
   std::uint32_t mask_off, rank_off, color_off, normal_off, fade_off, coord_off, node_count, redundant_count;
 };
+// fade_off of a level without stored fade indices (format 1.2): the shaders' fadeIndexAt uses
+// the mask rule (shaders.h kFadeFromMasks), and no fade byte of the level is uploaded.
+inline constexpr std::uint32_t kFadeOffFromMasks = 0xFFFFFFFFu;
 static_assert(sizeof(LevelInfoGpu) == 32, "std430 layout of LevelInfo");
 
 void set3(float* dst, const glm::vec3& v, float w = 0.0f);

@@ -40,7 +40,7 @@ struct LevelInfo {
   uint rankOff;    // words into bRanks
   uint colorOff;   // bytes into bColors
   uint normalOff;  // bytes into bNormals
-  uint fadeOff;    // bytes into bFade
+  uint fadeOff;    // bytes into bFade; kFadeFromMasks: none stored (format 1.2), the mask rule
   uint coordOff;   // words into bCoords
   uint nodeCount;
   uint redundantCount;
@@ -88,9 +88,21 @@ uint childIndex(uint level, uint i, uint slot, uint mask) {
   uint c = childrenBefore(level, i) + uint(bitCount(mask & ((1u << slot) - 1u)));
   return min(c, max(bLevel[level + 1u].nodeCount, 1u) - 1u);
 }
+// format.h maskFadeIndex without its table: the first sibling slot ^ 1, 2, 4, 3, 5, 6, 7 set in
+// the mask. The swaps move bit (j ^ slot) of the mask to bit j; v's bit k is then candidate k's.
+uint maskFadeIndex(uint mask, uint slot) {
+  uint m = mask;
+  if ((slot & 1u) != 0u) m = ((m & 0x55u) << 1) | ((m >> 1) & 0x55u);
+  if ((slot & 2u) != 0u) m = ((m & 0x33u) << 2) | ((m >> 2) & 0x33u);
+  if ((slot & 4u) != 0u) m = ((m & 0x0Fu) << 4) | ((m >> 4) & 0x0Fu);
+  uint v = ((m >> 1) & 3u) | ((m >> 2) & 4u) | (m & 8u) | ((m >> 1) & 0x70u);
+  return v != 0u ? uint(findLSB(v)) : 14u;
+}
+const uint kFadeFromMasks = 0xFFFFFFFFu;  // gl_common.h kFadeOffFromMasks
 uint fadeIndexAt(uint level, uint i, uint slot, uint mask) {
   uint rc = bLevel[level].redundantCount;
   if (rc == 0u) return 14u;
+  if (bLevel[level].fadeOff == kFadeFromMasks) return maskFadeIndex(mask, slot);
   uint k = 8u * i - childrenBefore(level, i) + uint(bitCount(~mask & ((1u << slot) - 1u)));
   k = min(k, rc - 1u);
   uint o = bLevel[level].fadeOff + (k >> 1);

@@ -78,7 +78,7 @@ struct BakeStats {
   std::uint64_t total_redundant = 0;
   double seconds_voxelize = 0;  // wall clock
   double seconds_levels = 0;
-  double seconds_redundant = 0;
+  double seconds_redundant = 0;  // 0: nothing to compute since format 1.2 (the report keeps the key)
   double seconds_shape = 0;      // 0 with Shape::Cube
   std::uint64_t shape_pairs = 0;  // (triangle, node) pairs clipped
   std::vector<std::string> warnings;  // bake warnings (import warnings stay in Scene::warnings)
@@ -89,9 +89,11 @@ struct BakeStats {
 // zero-extent scene), OverBudget (message gives the estimate and the limit).
 Error planBake(const BakeOptions& options, const Scene& scene, BakePlan* plan);
 
-// planBake, then voxelize, buildLevels, computeFadeDirections and (Shape::Slab) computeShapes on a task_arena of
+// planBake, then voxelize, buildLevels and (Shape::Slab) computeShapes on a task_arena of
 // options.threads threads. On success *tree is complete (bounds = scene bounds, grid origin and
-// voxel size from the plan, metadata from options) and passes format::checkTree. On failure
+// voxel size from the plan, metadata from options) and passes format::checkTree. Its
+// LevelData::fade is empty: the fade indices are the format's mask rule, which is what
+// computeFadeDirections gives on every baked tree (levels.h). On failure
 // *tree is left empty. `stats` and `progress` may be null. Same scene and options (any thread
 // count) give an identical tree.
 Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, BakeStats* stats,

@@ -12,8 +12,8 @@
 // Why the bytes are bake()'s: a brick's cells are voxelized with VoxelizeOptions::region (every
 // triangle whose reach meets the brick is considered, with its scene-wide index, so the attribute
 // triangle is the same minimum as in a whole-grid run); levels B..N of a brick depend only on its
-// leaves, and buildLevels is the same code for both; fade directions of a baked tree depend only
-// on each node's mask (levels.h, rule step 1 always succeeds); slabs of leaves only on the
+// leaves, and buildLevels is the same code for both; fade directions are not stored (format 1.2:
+// they follow from each node's mask); slabs of leaves only on the
 // triangles overlapping the leaf, and of parents only on their children. The levels above B are
 // built from the bricks' roots in full precision (buildUpperLevels, computeParentShapes) exactly
 // as bake() builds them from the same values.
@@ -34,8 +34,8 @@ namespace svo::bake {
 // Memory model of the bricked bake (resident bytes, docs/BAKE.md "Bricked bake"): one brick costs
 // what bake() costs for its voxels (kPeakBytesPerVoxel each, plus the scene and kPeakBytesFixed);
 // the streaming merge (StreamingMerge) costs kMergeBytesPerVoxel per leaf voxel of the largest
-// brick (one level record of a brick file read at a time: mask, colour, normal, slab and fade
-// bytes, about 8 per leaf, times two for the read buffer and the pieces built from it), plus
+// brick (one level record of a brick file read at a time: mask, colour, normal and slab bytes,
+// about 7 per leaf, times two for the read buffer and the pieces built from it), plus
 // kMergeBytesPerBrick per brick (its offsets, counts, root and the levels above it) and
 // kMergeBytesFixed (the writer's per-section buffers): no term grows with the whole bake.
 inline constexpr std::uint64_t kMergeBytesPerVoxel = 16;
@@ -90,7 +90,7 @@ struct BrickResult {
 };
 
 // Bakes brick `code` of level `level` on `grid` (the plan's): voxelize the brick's cells, build
-// its levels down to its root, fade directions and (Shape::Slab) slabs. Runs on a task_arena of
+// its levels down to its root and (Shape::Slab) slabs. Runs on a task_arena of
 // options.threads threads. Same scene, grid and brick give the same result for any thread count.
 // Errors: those of voxelize/buildLevels/computeShapes, InvalidArgument (level or code).
 Error bakeBrick(const BakeOptions& options, const Scene& scene, const GridSpec& grid, std::uint32_t level,
@@ -114,7 +114,7 @@ class BrickMerger {
   // InvalidArgument when the brick does not belong to the spec (resolution, level, shape) or is
   // not after the previous one. An empty brick is accepted and adds nothing.
   Error add(BrickResult&& brick);
-  // The levels above B, their fade directions and slabs; checkTree. On success *tree is the tree
+  // The levels above B and their slabs; checkTree. On success *tree is the tree
   // bake() gives and *stats its counters (plan left default; voxelize counters summed over the
   // bricks). InvalidInput when no brick had a voxel.
   Error finish(format::Tree* tree, BakeStats* stats, Progress* progress);
@@ -143,7 +143,7 @@ Error bakeBricked(const BakeOptions& options, const Scene& scene, const BrickPla
 // FNV-1a 64 checksum of everything before it at the end. docs/BAKE.md, "Brick files".
 Error serializeBrick(const BrickResult& brick, std::uint64_t key, std::uint32_t index, std::vector<std::uint8_t>* out);
 // Validates before use: magic, version, checksum, every count against the bytes left, the tree
-// structure (one root, masks non-zero and matching the next level's count, fade count and values,
+// structure (one root, masks non-zero and matching the next level's count, redundant count,
 // slab count, slab bytes canonical). InvalidInput with the reason.
 Error parseBrick(const std::uint8_t* data, std::size_t size, BrickResult* out, std::uint64_t* key,
                  std::uint32_t* index);
@@ -175,7 +175,7 @@ Error indexBrickFile(const std::string& path, BrickFileIndex* out, std::uint64_t
 // the levels above B (one node per brick at most on each) and one brick level at a time, so the
 // merge's memory no longer grows with the whole bake (docs/BAKE.md, "Bricked bake"). The bytes
 // are BrickMerger's + serialize()'s: format::StreamWriter lays out the sections from the summed
-// counts, every running value across bricks (ranks, fade nibbles, checksums) is carried from one
+// counts, every running value across bricks (ranks, checksums) is carried from one
 // brick's piece to the next, and the upper levels come from the same code as finish().
 class StreamingMerge {
  public:

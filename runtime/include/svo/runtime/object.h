@@ -1,8 +1,8 @@
 // svo/runtime/object.h
 // Brief (API): an opened .svo object as the runtime sees it: the zero-copy format view plus the world
 // placement of its cells. Nothing is copied out of the file: levels, colours, normals, masks,
-// fade indices and the direction table are read in place from the mapping (or from a caller's
-// buffer), and the object adds only a few hundred bytes of bookkeeping (extraResidentBytes()).
+// the fade indices of a 1.0/1.1 file (a 1.2 file's follow from the masks) and the direction
+// table are read in place from the mapping (or from a caller's buffer), and the object adds only a few hundred bytes of bookkeeping (extraResidentBytes()).
 #pragma once
 
 #include "svo/format/format.h"
@@ -41,7 +41,7 @@ class SvoObject {
 
   // Maps `path` read-only and runs the format's quick validation (header, section table, sizes:
   // time independent of the payload); with `fullValidation` (the default) also checksums,
-  // padding, masks against counts, ranks and fade indices (one linear pass over the file).
+  // padding, masks against counts, ranks and stored fade indices (one linear pass over the file).
   // Renderers follow child and fade indices, which only the full validation proves in bounds:
   // pass false only for files this process wrote or has already validated. Code IoError means the
   // file could not be read, InvalidFile that it is not a valid .svo (fromFormat of the format's

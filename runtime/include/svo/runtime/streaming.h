@@ -10,7 +10,8 @@
 //    coarse levels 0 .. k that fit StreamingOptions::initial_bytes (level 0 always), each with
 //    its full validation. The object is drawable when open() returns.
 //  - every finer level when it arrives, before it is installed: the checksums of its sections,
-//    the zero padding after each, its masks, ranks, fade indices and shape bytes, and that its
+//    the zero padding after each, its masks, ranks, stored fade indices (1.0/1.1 files; a 1.2
+//    file has no fade section, so a level's range is that much shorter) and shape bytes, and that its
 //    masks name exactly the next level's node count (from the checksummed Levels records). So
 //    level l's child and fade indices are proven in bounds of level l+1 and of the direction
 //    table before any renderer sees level l; a renderer draws level l as its finest (it never

@@ -8,15 +8,16 @@
 //    front-to-back octree traversal over the uploaded level buffers, down to the drawn level.
 //  - Raster: the drawn level's boxes as instanced cubes (for a transition, 8 instances per
 //    level-L node: its real children and its redundant slots); the vertex shader places each
-//    box (redundant boxes shrunk toward their fade direction, read from the stored nibble and
-//    the direction table) and interpolates its attributes; the fragment shader intersects the
+//    box (redundant boxes shrunk toward their fade direction: the mask rule's index, or the
+//    stored nibble of a 1.0/1.1 file, into the direction table) and interpolates its attributes; the fragment shader intersects the
 //    pixel's ray with the exact box (a ray-box impostor: coverage and depth are the CPU's
 //    ray rule, not the rasterizer's edge rule) and writes depth through gl_FragDepth. Under
 //    node granularity the boxes are a list that compute passes build per frame for the node
 //    cut, drawn by one indirect draw.
 //
-// Upload. An object's level sections (masks, ranks, colours, normals, fade nibbles, the
-// direction table) are copied to GPU buffers byte for byte on first use and kept until
+// Upload. An object's level sections (masks, ranks, colours, normals, the fade nibbles of a
+// 1.0/1.1 file (a 1.2 file has none: the shaders derive them from the masks), the direction
+// table) are copied to GPU buffers byte for byte on first use and kept until
 // evict() or destruction; the raster pipeline adds a per-node coordinate buffer (4 bytes per
 // node for levels up to 1024^3, 8 beyond) built on first raster use. memory() reports the bytes.
 // Objects are recognised by their data pointer, size and header checksum, so a destroyed
@@ -63,7 +64,7 @@ inline std::uint32_t depthCode(float t, float near_depth, float inv_range) {
 struct GpuMemory {
   std::uint64_t structure = 0;   // masks + ranks + level table
   std::uint64_t attributes = 0;  // colours + normals
-  std::uint64_t directions = 0;  // fade nibbles + direction table
+  std::uint64_t directions = 0;  // fade nibbles (1.0/1.1 files; 16 bytes for 1.2) + direction table
   std::uint64_t coordinates = 0; // raster pipeline's per-node coordinates (0 until used)
   std::uint64_t shape = 0;       // the slab bytes and their decode head (0 until drawn with slabs)
   std::uint64_t total() const { return structure + attributes + directions + coordinates + shape; }
