@@ -4,7 +4,8 @@
 # node counts, colours and child masks in them are the ones tests/format checks by rebuilding
 # that tree. tests/data/corrupt_colors.svo is the golden file with one colour byte of level 3
 # flipped; truncated.svo its first 1000 bytes. golden_v1_1.svo is the same tree with random slab
-# bytes (format 1.1; tests/format Golden.Version1_1FileStillReads).
+# bytes (format 1.1; tests/format Golden.Version1_1FileStillReads), golden_v1_2.svo that tree
+# written as 1.2 (no fade sections: its dumps, fade indices from the masks, are the 1.0 file's).
 set(data ${CMAKE_CURRENT_SOURCE_DIR}/../data)
 set(exp ${CMAKE_CURRENT_SOURCE_DIR}/expected)
 set(work ${CMAKE_CURRENT_BINARY_DIR}/work)
@@ -28,6 +29,11 @@ if(TARGET svo-inspect)
   svo_cli_case(inspect.json 0 ARGS ${I} golden_v1_0.svo --json STDOUT ${exp}/inspect_summary.json)
   svo_cli_case(inspect.summary_v1_1 0 ARGS ${I} golden_v1_1.svo STDOUT ${exp}/inspect_summary_v1_1.txt)
   svo_cli_case(inspect.json_v1_1 0 ARGS ${I} golden_v1_1.svo --json STDOUT ${exp}/inspect_summary_v1_1.json)
+  svo_cli_case(inspect.summary_v1_2 0 ARGS ${I} golden_v1_2.svo STDOUT ${exp}/inspect_summary_v1_2.txt)
+  svo_cli_case(inspect.json_v1_2 0 ARGS ${I} golden_v1_2.svo --json STDOUT ${exp}/inspect_summary_v1_2.json)
+  svo_cli_case(inspect.dump_csv_v1_2 0 ARGS ${I} golden_v1_2.svo --level 2 --dump STDOUT ${exp}/inspect_dump_l2.csv)
+  svo_cli_case(inspect.dump_jsonl_v1_2 0 ARGS ${I} golden_v1_2.svo --level 1 --dump --dump-format jsonl
+    STDOUT ${exp}/inspect_dump_l1.jsonl)
   svo_cli_case(inspect.validate 0 ARGS ${I} golden_v1_0.svo --validate STDOUT ${exp}/inspect_validate.txt)
   svo_cli_case(inspect.dump_csv 0 ARGS ${I} golden_v1_0.svo --level 2 --dump STDOUT ${exp}/inspect_dump_l2.csv)
   svo_cli_case(inspect.dump_jsonl 0 ARGS ${I} golden_v1_0.svo --level 1 --dump --dump-format jsonl

@@ -239,6 +239,40 @@ TEST(GlRender, GoldenFileMatchesCpu) {
   }
 }
 
+// Format 1.2 (fade indices from the masks in the shaders, no fade bytes uploaded) against the
+// same trees in the stored layout of 1.0/1.1 (the nibbles uploaded and read by rank): the same
+// frames bit for bit on both pipelines, and less GPU memory for 1.2.
+TEST(GlRender, FadeFromMasksMatchesStoredFade) {
+  SVO_GL_OR_SKIP(gl);
+  int frames = 0;
+  for (test::GlShape& s : test::glShapes()) {
+    SvoObject stored = test::toObject(test::treeOf(s.obj.view()), s.name, format::FadeLayout::Stored);
+    ASSERT_NE(stored.level(0).fade, nullptr) << s.name;
+    ASSERT_EQ(s.obj.level(0).fade, nullptr) << s.name;
+    for (const glm::dvec3& dir : kViews) {
+      const Camera cam = test::viewOf(s.obj, kW, kH, dir);
+      for (double lambda : {2.3, 3.5, 4.75}) {
+        for (Transition t : {Transition::Paper, Transition::Discrete}) {
+          for (Pipeline p : {Pipeline::Compute, Pipeline::Raster}) {
+            gl->setPipeline(p);
+            const Frame a = test::renderWith(*gl, s.obj, cam, lambda, t);
+            const Frame b = test::renderWith(*gl, stored, cam, lambda, t);
+            const std::string what = std::string(s.name) + " lambda=" + std::to_string(lambda) + " " +
+                                     transitionName(t) + " " + gl->name();
+            EXPECT_EQ(a.color, b.color) << what;
+            EXPECT_EQ(a.coverage, b.coverage) << what;
+            EXPECT_EQ(a.ids, b.ids) << what;
+            EXPECT_EQ(a.depth, b.depth) << what;
+            ++frames;
+          }
+        }
+      }
+    }
+    EXPECT_LT(gl->memory(s.obj).directions, gl->memory(stored).directions) << s.name;
+  }
+  EXPECT_GT(frames, 20);
+}
+
 // Untrusted data: a file that passes only the quick validation but whose masks claim more
 // children than the next level holds. The raster pipeline's coordinate walk refuses it with a
 // message naming the level; the compute tracer clamps every derived index and renders

@@ -287,15 +287,44 @@ format::Tree tiltedPlate(std::uint32_t resolution) {
   });
 }
 
-runtime::SvoObject toObject(const format::Tree& tree, const std::string& name) {
+runtime::SvoObject toObject(const format::Tree& tree, const std::string& name, format::FadeLayout layout) {
   std::vector<std::uint8_t> bytes;
   runtime::SvoObject obj;
-  const format::Error e = format::serialize(tree, &bytes);
+  const format::Error e = format::serialize(tree, &bytes, layout);
   EXPECT_FALSE(e) << e.message;
   if (e) return obj;
   const svo::runtime::Error p = runtime::SvoObject::fromBytes(std::move(bytes), &obj, true, name);
   EXPECT_FALSE(p) << p.message;
   return obj;
+}
+
+format::Tree treeOf(const format::View& view) {
+  const format::FileHeader& h = view.header();
+  format::Tree t;
+  t.resolution = h.resolution;
+  t.flags = h.flags;
+  for (int a = 0; a < 3; ++a) {
+    t.bounds_min[a] = h.bounds_min[a];
+    t.bounds_max[a] = h.bounds_max[a];
+    t.grid_origin[a] = h.grid_origin[a];
+  }
+  t.voxel_size = h.voxel_size;
+  t.metadata = std::string(view.metadata());
+  t.levels.resize(view.levelCount());
+  for (std::uint32_t l = 0; l < view.levelCount(); ++l) {
+    const format::LevelView& lv = view.level(l);
+    format::LevelData& d = t.levels[l];
+    const std::uint64_t n = lv.node_count;
+    d.colors.assign(lv.colors, lv.colors + 3 * n);
+    for (std::uint64_t i = 0; i < n; ++i) d.normals.push_back(lv.normal(i));
+    if (lv.slabs) d.slabs.assign(lv.slabs, lv.slabs + n);
+    if (l + 1 == view.levelCount()) continue;
+    d.masks.assign(lv.masks, lv.masks + n);
+    for (std::uint64_t i = 0; lv.fade && i < n; ++i)
+      for (unsigned s = 0; s < 8; ++s)
+        if (!(lv.mask(i) & (1u << s))) d.fade.push_back(lv.fadeIndex(i, s));
+  }
+  return t;
 }
 
 namespace {

@@ -61,7 +61,14 @@ struct Surface {
 // the tracers' tests (the bake computes conservative ranges from the triangles).
 void addSlabs(format::Tree* tree, const Surface& surface);
 
-// Serializes, parses and fully validates; fails the current test on error.
-runtime::SvoObject toObject(const format::Tree& tree, const std::string& name = "shape");
+// Serializes (format 1.2, or with `layout` Stored the 1.0/1.1 layout of stored fade indices),
+// parses and fully validates; fails the current test on error.
+runtime::SvoObject toObject(const format::Tree& tree, const std::string& name = "shape",
+                            format::FadeLayout layout = format::FadeLayout::Auto);
+
+// The tree a (fully validated) view holds: counts, masks, colours, normals, slabs, the stored
+// fade values of a 1.0/1.1 file (none for 1.2), header fields and metadata: serialize gives a
+// 1.2 view's bytes again, and with FadeLayout::Stored a 1.0/1.1 view's.
+format::Tree treeOf(const format::View& view);
 
 }  // namespace svo::test
