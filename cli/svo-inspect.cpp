@@ -51,7 +51,7 @@ std::string versionString(const format::FileHeader& h) {
 
 bool hasShapes(const format::View& v) { return v.level(0).slabs != nullptr; }
 // Fade sections (1.0/1.1 files) on the levels above the leaves; a 1.2 file has none (the mask rule).
-bool storesFade(const format::View& v) { return v.levelCount() > 1 && v.level(0).fade != nullptr; }
+bool storesFade(const format::View& v) { return v.header().version_minor < format::kVersionMinorFadeFromMasks; }
 
 // Nodes of a level per slab half-thickness code hq (0..7, 7 = whole cube; svo/format/slab.h).
 std::array<std::uint64_t, 8> halfCodes(const format::LevelView& lv) {
