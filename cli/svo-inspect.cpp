@@ -139,7 +139,7 @@ std::string dumpLevel(const format::View& v, std::uint32_t level, bool jsonl) {
   for (std::uint64_t i = 0; i < lv.node_count; ++i) {
     const auto n = format::decodeNormalOct16(lv.normal(i));
     const unsigned mask = lv.mask(i);
-    const std::uint32_t id = format::nodeId(level, i);
+    const std::uint32_t id = v.nodeIds().id(level, i);
     if (jsonl) {
       json j;
       j["index"] = i;

@@ -132,6 +132,34 @@ const std::array<std::array<float, 4>, kDirectionSlots * kDirectionsPerSlot>& ca
   return table;
 }
 
+NodeIds::NodeIds(const std::uint64_t* counts, std::uint32_t levels) {
+  for (std::uint32_t l = 0; l < levels && l < kMaxLevels; ++l) {
+    if (counts[l] > kMaxNodesPerLevel || start_[l] - 1 + counts[l] > kMaxTotalNodes) break;
+    start_[l + 1] = start_[l] + counts[l];
+    levels_ = l + 1;
+  }
+}
+
+std::string nodeLimitError(std::uint32_t level, std::uint64_t nodes, std::uint64_t above) {
+  if (nodes > kMaxNodesPerLevel)
+    return "level " + std::to_string(level) + " has " + std::to_string(nodes) + " nodes, more than the format's " +
+           std::to_string(kMaxNodesPerLevel) + " per level";
+  if (above > kMaxTotalNodes || nodes > kMaxTotalNodes - above)
+    return "levels 0.." + std::to_string(level) + " hold " + std::to_string(above + nodes) +
+           " nodes, more than the format's " + std::to_string(kMaxTotalNodes) + " in one file (node ids are 32 bits)";
+  return {};
+}
+
+std::string nodeLimitError(const std::vector<std::uint64_t>& counts) {
+  std::uint64_t above = 0;
+  for (std::size_t l = 0; l < counts.size(); ++l) {
+    std::string e = nodeLimitError(static_cast<std::uint32_t>(l), counts[l], above);
+    if (!e.empty()) return e;
+    above += counts[l];
+  }
+  return {};
+}
+
 namespace {
 Error fail(Status s, std::string m) { return Error{s, std::move(m)}; }
 bool finite3(const float v[3]) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
@@ -151,14 +179,16 @@ Error checkTree(const Tree& t) {
       !std::isfinite(t.voxel_size) || !(t.voxel_size > 0.0f))
     return fail(Status::InvalidArgument, "bounds, grid origin and voxel size must be finite, voxel size > 0");
   const bool shaped = !t.levels.front().slabs.empty();
+  std::uint64_t above = 0;  // nodes of the levels before l
   for (std::uint32_t l = 0; l < levels; ++l) {
     const LevelData& d = t.levels[l];
     const std::size_t n = d.nodeCount();
     const std::string at = "level " + std::to_string(l) + ": ";
     if (n == 0) return fail(Status::InvalidArgument, at + "no nodes (an empty tree cannot be written)");
     if (l == 0 && n != 1) return fail(Status::InvalidArgument, at + "the root level must have exactly one node");
-    if (n > kMaxNodesPerLevel)
-      return fail(Status::InvalidArgument, at + std::to_string(n) + " nodes exceed the 2^27 per-level limit");
+    const std::string limit = nodeLimitError(l, n, above);
+    if (!limit.empty()) return fail(Status::InvalidArgument, limit);
+    above += n;
     if (d.colors.size() != 3 * n) return fail(Status::InvalidArgument, at + "colors must hold 3 bytes per node");
     if (shaped && d.slabs.size() != n)
       return fail(Status::InvalidArgument, at + "slabs hold " + std::to_string(d.slabs.size()) + " bytes, " +

@@ -279,8 +279,9 @@ Error View::parseImpl(const std::uint8_t* data, std::size_t avail, std::uint64_t
     const std::string at = "level " + std::to_string(l) + ": ";
     if (load32(r + 16) != l) return fail(Status::BadLevelData, at + "record names another level");
     if (!allZero(r + 20, 12)) return fail(Status::NonZeroPadding, at + "reserved bytes of the level record are not zero");
-    if (lv.node_count == 0 || lv.node_count > kMaxNodesPerLevel)
-      return fail(Status::BadLevelData, at + "node count " + std::to_string(lv.node_count) + " out of range");
+    if (lv.node_count == 0) return fail(Status::BadLevelData, at + "node count 0 out of range");
+    const std::string limit = nodeLimitError(l, lv.node_count, total);
+    if (!limit.empty()) return fail(Status::BadLevelData, limit);
     if (l == 0 && lv.node_count != 1) return fail(Status::BadLevelData, at + "the root level must hold one node");
     if (l > 0 && (lv.node_count < prevCount || lv.node_count > 8 * prevCount))
       return fail(Status::BadLevelData, at + "node count inconsistent with the level above");
@@ -333,6 +334,11 @@ Error View::parseImpl(const std::uint8_t* data, std::size_t avail, std::uint64_t
     }
   }
   if (total != h.node_count) return fail(Status::BadHeader, "header node count does not match the levels");
+  {
+    std::uint64_t counts[kMaxLevels];
+    for (std::uint32_t l = 0; l < h.level_count; ++l) counts[l] = v.levels_[l].node_count;
+    v.node_ids_ = NodeIds(counts, h.level_count);
+  }
   if (v.levels_[h.level_count - 1].node_count != h.leaf_count)
     return fail(Status::BadHeader, "header leaf count does not match the leaf level");
 

@@ -411,11 +411,13 @@ Error StreamWriter::open(const std::string& path, const StreamLayout& layout) {
                                               " levels and one root"};
   }
   for (std::size_t l = 0; l < nodes.size(); ++l) {
-    if (nodes[l] == 0 || nodes[l] > kMaxNodesPerLevel || (l > 0 && nodes[l] > 8 * nodes[l - 1])) {
+    if (nodes[l] == 0 || (l > 0 && nodes[l] > 8 * nodes[l - 1])) {
       return Error{Status::InvalidArgument, path + ": level " + std::to_string(l) + " has " + std::to_string(nodes[l]) +
-                                                " nodes, not in [1, min(2^27, 8 x the level above)]"};
+                                                " nodes, not in [1, 8 x the level above]"};
     }
   }
+  const std::string limit = nodeLimitError(nodes);
+  if (!limit.empty()) return Error{Status::InvalidArgument, path + ": " + limit};
   file_size_ = layoutSections(nodes, layout.shaped, layout.metadata.size(), &entries_);
   streams_.clear();
   streams_.reserve(entries_.size());

@@ -380,7 +380,7 @@ template <bool Slab>
   } else {
     hit->light = facingAt(cx, &b->child, d);
   }
-  hit->id = format::nodeId(level + 1, b->ci);
+  hit->id = cx.idBase[level + 1] + static_cast<std::uint32_t>(b->ci);
   hit->key = cx.keyBase | hit->id;
   return true;
 }
@@ -492,7 +492,7 @@ template <bool Slab>
   hit->t = vmax(be, tMin);
   hit->color = colorAt(lv, nIndex);
   hit->light = facingAt(cx, &b->parent, d);
-  hit->id = format::nodeId(level, nIndex);
+  hit->id = cx.idBase[level] + static_cast<std::uint32_t>(nIndex);
   hit->key = cx.keyBase | (std::uint64_t{1} << 63) | (static_cast<std::uint64_t>(hit->id) << 3) | slot;
   return true;
 }
@@ -578,7 +578,7 @@ template <bool Hw, bool Node, bool Slab>
       hit->t = vmax(be, tMin);
       hit->color = colorAt(lv, 0);
       hit->light = shadeFactor(cx, normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f), d);
-      hit->id = format::nodeId(0, 0);
+      hit->id = cx.idBase[0];
       hit->key = cx.keyBase | hit->id;
       return true;
     }
@@ -964,7 +964,10 @@ void initContext(const SvoObject& object, const RenderOptions& options, double l
   cx.clipMax = clip.max;
   cx.boxFrac = table;
   cx.slabs = options.voxel_shape == VoxelShape::Auto && object.hasSlabs();
-  for (std::uint32_t l = 0; l < object.levelCount() && l < format::kMaxLevels; ++l) cx.cellEdge[l] = object.cellSize(l);
+  for (std::uint32_t l = 0; l < object.levelCount() && l < format::kMaxLevels; ++l) {
+    cx.cellEdge[l] = object.cellSize(l);
+    cx.idBase[l] = object.nodeIds().base(l);
+  }
   for (unsigned slot = 0; slot < format::kDirectionSlots; ++slot) {
     for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k) {
       const float* dir = object.direction(slot, k);

@@ -103,6 +103,8 @@ struct Context {
   // object's space (the slabs' planes are in coordinates from gridMin).
   bool slabs = false;
   float cellEdge[format::kMaxLevels] = {};
+  // idBase[l]: the id of level l's node 0 (SvoObject::nodeIds), so a hit's id is one addition.
+  std::uint32_t idBase[format::kMaxLevels] = {};
   // The tile's start node, or null: every ray from the root. Set on a per-tile copy of the
   // context (the renderer's tile loop); never changes a hit (tileStartNode).
   const StartNode* start = nullptr;

@@ -145,8 +145,9 @@ const std::vector<std::uint32_t>* LodMeasure::parents(std::uint32_t level) {
 
 bool LodMeasure::ancestor(std::uint32_t id, std::uint32_t level, std::uint64_t* index) {
   if (id == 0) return false;
-  std::uint32_t l = format::nodeIdLevel(id);
-  std::uint64_t i = format::nodeIdIndex(id);
+  const format::NodeIds& ids = object_->nodeIds();
+  std::uint32_t l = ids.level(id);
+  std::uint64_t i = ids.index(id);
   if (l > finest_ || l < level || i >= object_->level(l).node_count) return false;
   while (l > level) {
     const std::vector<std::uint32_t>* p = parents(l);
@@ -315,7 +316,8 @@ bool LodMeasure::accurateFillRate(const DepthIdBuffer& b, std::uint32_t level, d
                               ? minDepthReduction(b, params_.reduction_stop_pixels, params_.max_threads, reductionPasses)
                               : minDepthAtomic(b, params_.max_threads);
   if (!m.found) return false;
-  if (format::nodeIdLevel(m.id) > maxIdLevel) return false;
+  const format::NodeIds& ids = object_->nodeIds();
+  if (ids.level(m.id) > maxIdLevel) return false;
   std::uint64_t pattern = 0;
   if (!ancestor(m.id, level, &pattern)) return false;
   const bool quarter = params_.estimator == FillEstimator::ParentQuarter && level >= 1;
@@ -330,7 +332,7 @@ bool LodMeasure::accurateFillRate(const DepthIdBuffer& b, std::uint32_t level, d
   // lazily and is not thread-safe).
   for (std::uint32_t l = countLevel + 1; l <= maxIdLevel; ++l)
     if (!parents(l)) return false;
-  const std::uint32_t targetId = format::nodeId(countLevel, target);
+  const std::uint32_t targetId = ids.id(countLevel, target);
   const std::size_t n = static_cast<std::size_t>(b.width) * b.height;
   const std::uint32_t* rg = b.rg.data();
   std::uint64_t count = 0;
@@ -348,8 +350,8 @@ bool LodMeasure::accurateFillRate(const DepthIdBuffer& b, std::uint32_t level, d
               if (id == targetId) {
                 lastMatch = true;
               } else {
-                std::uint32_t l = format::nodeIdLevel(id);
-                std::uint64_t i = format::nodeIdIndex(id);
+                std::uint32_t l = ids.level(id);
+                std::uint64_t i = ids.index(id);
                 lastMatch = false;
                 if (l <= maxIdLevel && l > countLevel && i < object_->level(l).node_count) {
                   while (l > countLevel) {
@@ -367,7 +369,7 @@ bool LodMeasure::accurateFillRate(const DepthIdBuffer& b, std::uint32_t level, d
         [](std::uint64_t a, std::uint64_t c) { return a + c; });
   });
   *fill = quarter ? static_cast<double>(count) / 4.0 : static_cast<double>(count);
-  *patternId = format::nodeId(level, pattern);
+  *patternId = ids.id(level, pattern);
   return true;
 }
 
@@ -429,8 +431,9 @@ LodMeasure::Fill LodMeasure::fillFromSource(const Camera& camera, std::uint32_t 
   st->flags |= kLodSeparatePass;
   ++st->passes;
   st->reduction_passes += s.reduction_passes;
-  if (!s.found || format::nodeIdLevel(s.id) != level) return m;
-  const std::uint64_t pattern = format::nodeIdIndex(s.id);
+  const format::NodeIds& ids = object_->nodeIds();
+  if (!s.found || ids.level(s.id) != level) return m;
+  const std::uint64_t pattern = ids.index(s.id);
   if (pattern >= object_->level(level).node_count) return m;
   std::uint64_t lo = pattern, hi = pattern;
   const bool quarter = params_.estimator == FillEstimator::ParentQuarter && level >= 1;
@@ -442,13 +445,13 @@ LodMeasure::Fill LodMeasure::fillFromSource(const Camera& camera, std::uint32_t 
     while (hi + 1 < p->size() && (*p)[static_cast<std::size_t>(hi + 1)] == parent) ++hi;
   }
   std::uint64_t count = 0;
-  if (Error e = fill_source_->countIds(format::nodeId(level, lo), format::nodeId(level, hi), &count)) {
+  if (Error e = fill_source_->countIds(ids.id(level, lo), ids.id(level, hi), &count)) {
     *err = std::move(e);
     return m;
   }
   m.ok = true;
   m.fill = quarter ? static_cast<double>(count) / 4.0 : static_cast<double>(count);
-  m.pattern = format::nodeId(level, pattern);
+  m.pattern = ids.id(level, pattern);
   return m;
 }
 

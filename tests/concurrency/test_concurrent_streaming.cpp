@@ -89,7 +89,7 @@ TEST(ConcurrentStreaming, LoaderThreadAgainstRenderInstallAndEvict) {
       const Frame f = render(s->object(), cam, drawn);
       std::uint32_t drawnFinest = 0;
       for (std::uint32_t id : f.ids) {
-        if (id != 0) drawnFinest = std::max(drawnFinest, format::nodeIdLevel(id));
+        if (id != 0) drawnFinest = std::max(drawnFinest, s->object().nodeIds().level(id));
       }
       ASSERT_LE(drawnFinest, s->object().finestLevel()) << "frame " << frames << " drew a level not resident";
       s->update(want, drawn);

@@ -202,15 +202,92 @@ TEST(RoundTrip, RandomSparseTrees) {
   }
 }
 
-TEST(RoundTrip, NodeIdsMapBackInConstantTime) {
-  for (std::uint32_t l : {0u, 3u, 16u}) {
-    for (std::uint64_t i : {std::uint64_t{0}, std::uint64_t{5}, std::uint64_t{format::kMaxNodesPerLevel - 1}}) {
-      const std::uint32_t id = format::nodeId(l, i);
-      EXPECT_NE(id, 0u);
-      EXPECT_EQ(format::nodeIdLevel(id), l);
-      EXPECT_EQ(format::nodeIdIndex(id), i);
+namespace {
+// Level counts of a surface-like tree far past 2^27 nodes on a level (none allocated): levels
+// 0..9 full (8^l), then `last10` and `last11`.
+std::vector<std::uint64_t> bigCounts(std::uint64_t last10, std::uint64_t last11) {
+  std::vector<std::uint64_t> c;
+  for (std::uint32_t l = 0; l < 10; ++l) c.push_back(std::uint64_t{1} << (3 * l));
+  c.push_back(last10);
+  c.push_back(last11);
+  return c;
+}
+std::uint64_t sum(const std::vector<std::uint64_t>& c) {
+  std::uint64_t s = 0;
+  for (std::uint64_t n : c) s += n;
+  return s;
+}
+// Levels 0..9 hold 153391689 nodes; with 2^30 on level 10 the file's last id 2^32 - 1 is
+// reached by a leaf level of 3067833782 (> 2^31).
+constexpr std::uint64_t kAbove10 = 153391689;
+constexpr std::uint64_t kLevel10 = std::uint64_t{1} << 30;
+constexpr std::uint64_t kFullLeaves = std::uint64_t{format::kMaxTotalNodes} - kAbove10 - kLevel10;
+}  // namespace
+
+// Ids are 1 + the nodes above + index: every level's ids contiguous, the first after the last
+// of the level above, mapped back by level() and index(); levels over 2^27 and a file total at
+// the 2^32 - 1 limit included (the last node's id is 0xFFFFFFFF).
+TEST(NodeIds, CumulativeIdsRoundTrip) {
+  const std::vector<std::vector<std::uint64_t>> cases = {
+      {1},
+      {1, 8, 37, 150},
+      bigCounts(1000000000, 3000000000),  // levels of 10^9 and 3 x 10^9 nodes
+      bigCounts(kLevel10, kFullLeaves),   // 2^32 - 1 nodes in all
+  };
+  ASSERT_EQ(sum(cases.back()), format::kMaxTotalNodes);
+  for (const auto& counts : cases) {
+    const std::string what = std::to_string(counts.size()) + " levels, " + std::to_string(sum(counts)) + " nodes";
+    EXPECT_EQ(format::nodeLimitError(counts), "") << what;
+    const format::NodeIds ids(counts.data(), static_cast<std::uint32_t>(counts.size()));
+    ASSERT_EQ(ids.levelCount(), counts.size()) << what;
+    EXPECT_EQ(ids.total(), sum(counts)) << what;
+    std::uint64_t next = 1;  // the id the next level's node 0 must have
+    for (std::uint32_t l = 0; l < counts.size(); ++l) {
+      const std::uint64_t n = counts[l];
+      EXPECT_EQ(ids.base(l), next) << what << " level " << l;
+      for (std::uint64_t i : {std::uint64_t{0}, std::uint64_t{1}, n / 2, n - 2, n - 1}) {
+        if (i >= n) continue;
+        const std::uint32_t id = ids.id(l, i);
+        EXPECT_EQ(id, next + i) << what << " level " << l << " node " << i;
+        EXPECT_NE(id, 0u);
+        EXPECT_EQ(ids.level(id), l) << what << " id " << id;
+        EXPECT_EQ(ids.index(id), i) << what << " id " << id;
+      }
+      next += n;
+    }
+    // 0 and the ids past the last node name no node.
+    EXPECT_EQ(ids.level(0), format::kNoLevel);
+    EXPECT_EQ(ids.index(0), format::kNoIndex);
+    if (ids.total() < format::kMaxTotalNodes) {
+      EXPECT_EQ(ids.level(static_cast<std::uint32_t>(ids.total() + 1)), format::kNoLevel) << what;
+      EXPECT_EQ(ids.level(0xFFFFFFFFu), format::kNoLevel) << what;
     }
   }
+  EXPECT_EQ(format::NodeIds(cases.back().data(), 12).level(0xFFFFFFFFu), 11u);
+  EXPECT_EQ(format::NodeIds(cases.back().data(), 12).index(0xFFFFFFFFu), kFullLeaves - 1);
+  // An empty map (an empty object's) names nothing.
+  EXPECT_EQ(format::NodeIds().level(1), format::kNoLevel);
+  EXPECT_EQ(format::NodeIds().total(), 0u);
+}
+
+// The limits: a level over 2^32 - 1 nodes, or a file over 2^32 - 1 in all, is named with the
+// limit; exactly at the limits passes.
+TEST(NodeIds, LimitsAreNamed) {
+  EXPECT_EQ(format::nodeLimitError(11, format::kMaxNodesPerLevel, 0), "");
+  EXPECT_EQ(format::nodeLimitError(11, std::uint64_t{1} << 32, 0),
+            "level 11 has 4294967296 nodes, more than the format's 4294967295 per level");
+  EXPECT_EQ(format::nodeLimitError(11, kFullLeaves, kAbove10 + kLevel10), "");
+  EXPECT_EQ(format::nodeLimitError(11, kFullLeaves + 1, kAbove10 + kLevel10),
+            "levels 0..11 hold 4294967296 nodes, more than the format's 4294967295 in one file (node ids are 32 bits)");
+  EXPECT_EQ(format::nodeLimitError(bigCounts(kLevel10, kFullLeaves + 1)),
+            "levels 0..11 hold 4294967296 nodes, more than the format's 4294967295 in one file (node ids are 32 bits)");
+  EXPECT_EQ(format::nodeLimitError(bigCounts(kLevel10, std::uint64_t{1} << 32)),
+            "level 11 has 4294967296 nodes, more than the format's 4294967295 per level");
+  // The old 2^27 limit is gone.
+  EXPECT_EQ(format::nodeLimitError(bigCounts(std::uint64_t{1} << 27, (std::uint64_t{1} << 27) + 1)), "");
+  // Counts past the limit map to no ids from the first level that passes it.
+  const auto over = bigCounts(kLevel10, kFullLeaves + 1);
+  EXPECT_EQ(format::NodeIds(over.data(), 12).levelCount(), 11u);
 }
 
 TEST(Writer, RejectsInconsistentTrees) {
@@ -771,5 +848,138 @@ TEST(Validation, LevelByLevelEqualsFull) {
     auto copy = b;
     copy[i] ^= 0x5A;
     ASSERT_TRUE(validateByLevels(copy)) << "byte " << i << " changed undetected";
+  }
+}
+
+namespace {
+// A file of the canonical layout (FORMAT.md) for level counts far beyond what a test may
+// allocate, of which only the bytes parseHead reads exist: the header, the section table, the
+// Levels records, the direction table and the metadata, each with the zero padding after it.
+// Level sections are declared (sizes, offsets) but never read by the quick validation.
+struct HugeHead final : format::View::GlobalFetch {
+  std::vector<std::uint8_t> head;                                   // [0, the Directions section)
+  std::vector<std::pair<std::uint64_t, std::vector<std::uint8_t>>> parts;  // other ranges served
+  format::Error read(std::uint64_t offset, std::uint64_t size, const std::uint8_t** bytes) override {
+    if (offset + size <= head.size()) {
+      *bytes = head.data() + offset;
+      return {};
+    }
+    for (const auto& p : parts)
+      if (offset >= p.first && offset + size <= p.first + p.second.size()) {
+        *bytes = p.second.data() + (offset - p.first);
+        return {};
+      }
+    return format::Error{Status::Truncated, "range not in the test's head"};
+  }
+};
+
+void put32(std::vector<std::uint8_t>& b, std::size_t at, std::uint64_t v) {
+  for (int i = 0; i < 4; ++i) b[at + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+}
+std::uint64_t pad32(std::uint64_t v) { return (v + 31) / 32 * 32; }
+
+void makeHugeHead(const std::vector<std::uint64_t>& counts, HugeHead* out) {
+  // The direction table's bytes from a real file.
+  const auto small = bytesOf(test::buildTree(2, test::randomLeaves(2, 3, 1)));
+  const auto dirAt = static_cast<std::size_t>(get64(small, entryOffset(small, format::SectionType::Directions, format::kGlobalLevel) + 8));
+  const std::vector<std::uint8_t> dirs(small.begin() + static_cast<std::ptrdiff_t>(dirAt),
+                                       small.begin() + static_cast<std::ptrdiff_t>(dirAt + 1936));
+  const std::string meta = "{}";
+  struct E {
+    std::uint32_t type, level;
+    std::uint64_t size, offset = 0, checksum = 0;
+  };
+  const auto levels = static_cast<std::uint32_t>(counts.size());
+  std::vector<E> es = {{1, format::kGlobalLevel, 32ull * levels}, {2, format::kGlobalLevel, 1936}};
+  for (std::uint32_t l = 0; l < levels; ++l) {
+    const std::uint64_t n = counts[l];
+    const bool leaf = l + 1 == levels;
+    if (!leaf) es.push_back({16, l, n});
+    if (!leaf) es.push_back({17, l, 4 * ((n + 7) / 8)});
+    es.push_back({18, l, 3 * n});
+    es.push_back({19, l, 2 * n});
+    if (!leaf) es.push_back({20, l, (8 * n - counts[l + 1] + 1) / 2});
+  }
+  es.push_back({3, format::kGlobalLevel, meta.size()});
+  std::uint64_t cursor = pad32(128 + 32 * es.size());
+  for (E& e : es) {
+    e.offset = cursor;
+    cursor += pad32(e.size);
+  }
+  const std::uint64_t fileSize = cursor;
+  std::vector<std::uint8_t>& h = out->head;
+  h.assign(es[1].offset, 0);
+  std::uint64_t total = 0;
+  for (std::uint32_t l = 0; l < levels; ++l) {
+    const std::size_t r = es[0].offset + 32 * l;
+    put64(h, r, counts[l]);
+    put64(h, r + 8, l + 1 < levels ? 8 * counts[l] - counts[l + 1] : 0);
+    put32(h, r + 16, l);
+    total += counts[l];
+  }
+  es[0].checksum = format::svo64(h.data() + es[0].offset, es[0].size);
+  es[1].checksum = format::svo64(dirs.data(), dirs.size());
+  es.back().checksum = format::svo64(meta.data(), meta.size());
+  std::vector<std::uint8_t> d = dirs;
+  d.resize(es[2].offset - es[1].offset, 0);
+  out->parts = {{es[1].offset, d}, {es.back().offset, std::vector<std::uint8_t>(fileSize - es.back().offset, 0)}};
+  std::memcpy(out->parts[1].second.data(), meta.data(), meta.size());
+  std::memcpy(h.data(), format::kMagic, 8);
+  h[8] = 1;  // version 1.0
+  put32(h, 12, 128);
+  put64(h, 16, fileSize);
+  put32(h, 28, 1u << (levels - 1));
+  put32(h, 32, levels);
+  put32(h, 36, es.size());
+  put64(h, 40, 128);
+  const float one = 1.0f;
+  std::memcpy(h.data() + 84, &one, 4);  // voxel size
+  put64(h, 88, counts.back());
+  put64(h, 96, total);
+  for (std::size_t k = 0; k < es.size(); ++k) {
+    const std::size_t at = 128 + 32 * k;
+    put32(h, at, es[k].type);
+    put32(h, at + 4, es[k].level);
+    put64(h, at + 8, es[k].offset);
+    put64(h, at + 16, es[k].size);
+    put64(h, at + 24, es[k].checksum);
+  }
+  put64(h, 104, format::svo64(h.data(), 128 + 32 * es.size()));
+}
+}  // namespace
+
+// The reader's count checks at the new limits, on a head that declares a file of tens of GB
+// (nothing of it allocated): a leaf level of 3 x 10^9 nodes and a total of exactly 2^32 - 1
+// pass the quick validation, with ids up to 0xFFFFFFFF; one node more on a level or in the file
+// is refused naming the limit.
+TEST(Validation, NodeCountLimitsOnAHugeHead) {
+  {
+    HugeHead f;
+    makeHugeHead(bigCounts(kLevel10, kFullLeaves), &f);
+    format::View v;
+    const format::Error e = format::View::parseHead(f.head.data(), f.head.size(), f, &v);
+    ASSERT_FALSE(e) << e.message;
+    EXPECT_EQ(v.level(11).node_count, kFullLeaves);
+    EXPECT_GT(v.header().file_size, std::uint64_t{24} << 30);  // 26 GB declared
+    EXPECT_EQ(v.nodeIds().total(), format::kMaxTotalNodes);
+    EXPECT_EQ(v.nodeIds().level(0xFFFFFFFFu), 11u);
+    EXPECT_EQ(v.nodeIds().base(11), kAbove10 + kLevel10 + 1);
+  }
+  {
+    HugeHead f;
+    makeHugeHead(bigCounts(kLevel10, kFullLeaves + 1), &f);
+    format::View v;
+    const format::Error e = format::View::parseHead(f.head.data(), f.head.size(), f, &v);
+    EXPECT_EQ(e.status, Status::BadLevelData);
+    EXPECT_EQ(e.message,
+              "levels 0..11 hold 4294967296 nodes, more than the format's 4294967295 in one file (node ids are 32 bits)");
+  }
+  {
+    HugeHead f;
+    makeHugeHead(bigCounts(std::uint64_t{1} << 30, std::uint64_t{1} << 32), &f);
+    format::View v;
+    const format::Error e = format::View::parseHead(f.head.data(), f.head.size(), f, &v);
+    EXPECT_EQ(e.status, Status::BadLevelData);
+    EXPECT_EQ(e.message, "level 11 has 4294967296 nodes, more than the format's 4294967295 per level");
   }
 }

@@ -120,5 +120,26 @@ TEST(StreamWriter, RefusesWrongContentAndLeavesNothing) {
   EXPECT_EQ(filesIn(path), 0u);
 }
 
+// The format's node limits, checked before anything is created: a level over 2^32 - 1 nodes,
+// or levels over 2^32 - 1 in all (node ids are 32 bits), named with the limit.
+TEST(StreamWriter, RefusesCountsOverTheFormatLimits) {
+  const std::string path = tempPath("huge.svo");
+  StreamLayout l;
+  for (std::uint32_t k = 0; k < 11; ++k) l.nodes.push_back(std::uint64_t{1} << (3 * k));  // 1 .. 2^30
+  l.nodes.push_back(std::uint64_t{1} << 32);
+  StreamWriter w;
+  Error e = w.open(path, l);
+  EXPECT_EQ(e.status, Status::InvalidArgument);
+  EXPECT_EQ(e.message, path + ": level 11 has 4294967296 nodes, more than the format's 4294967295 per level");
+  // 153391689 + 2^30 + this = 2^32: one id too many.
+  l.nodes.back() = std::uint64_t{kMaxTotalNodes} - 153391689 - (std::uint64_t{1} << 30) + 1;
+  e = w.open(path, l);
+  EXPECT_EQ(e.status, Status::InvalidArgument);
+  EXPECT_EQ(e.message, path + ": levels 0..11 hold 4294967296 nodes, more than the format's 4294967295 in one file "
+                              "(node ids are 32 bits)");
+  EXPECT_FALSE(std::filesystem::exists(path));
+  EXPECT_EQ(filesIn(path), 0u);
+}
+
 }  // namespace
 }  // namespace svo::format

@@ -89,7 +89,7 @@ TEST(GlMeasure, PatternNodeAgreesWithCpu) {
                                      (m == MinDepthMethod::Atomic ? " atomic" : " reduction");
             ASSERT_TRUE(pm.min.found) << what;
             EXPECT_EQ(pm.min.id, c.min.id) << what;
-            EXPECT_EQ(format::nodeIdLevel(pm.min.id), level) << what;
+            EXPECT_EQ(s.obj.nodeIds().level(pm.min.id), level) << what;
             EXPECT_NEAR(static_cast<double>(pm.fill_pixels), static_cast<double>(c.fill), 0.01 * static_cast<double>(c.fill))
                 << what;
             EXPECT_EQ(pm.object_pixels, c.covered) << what;

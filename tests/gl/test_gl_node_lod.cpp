@@ -65,10 +65,10 @@ Camera closer(const SvoObject& obj, std::uint32_t w, std::uint32_t h, glm::dvec3
 }
 
 // Levels of the nodes the pixels show (ids), to check that a case mixes levels.
-std::set<std::uint32_t> levelsShown(const Frame& f) {
+std::set<std::uint32_t> levelsShown(const SvoObject& obj, const Frame& f) {
   std::set<std::uint32_t> s;
   for (std::size_t i = 0; i < f.ids.size(); ++i)
-    if (f.coverage[i]) s.insert(format::nodeIdLevel(f.ids[i]));
+    if (f.coverage[i]) s.insert(obj.nodeIds().level(f.ids[i]));
   return s;
 }
 
@@ -120,7 +120,7 @@ void expectMatchesCpu(const SvoObject& obj, const Frame& ref, const Frame& oneRa
   }
   ++t->total;
   if (pd.pixels_differ == 0 && pd.coverage_differ == 0 && idDiff == 0 && depthDiff == 0) ++t->identical;
-  if (levelsShown(ref).size() >= 2) ++t->mixed;
+  if (levelsShown(obj, ref).size() >= 2) ++t->mixed;
   t->worstPsnr = std::min(t->worstPsnr, psnr);
   t->worstCov = std::max(t->worstCov, static_cast<double>(pd.coverage_differ) / n);
 }

@@ -199,8 +199,12 @@ TEST_F(GlSceneNode, MatchesCpuSceneRendererWithStats) {
         ++cases;
         identical += expectSceneMatches(fc, sc, fg, sg, what + ", headless / CPU");
         std::set<std::uint32_t> shown;
-        for (std::size_t i = 0; i < fg.ids.size(); ++i)
-          if (fg.coverage[i]) shown.insert(format::nodeIdLevel(fg.ids[i]));
+        for (std::size_t i = 0; i < fg.ids.size(); ++i) {
+          if (!fg.coverage[i]) continue;
+          // Ids are per object: the pixel's instance (user ids 11.. in handle order) names it.
+          const InstanceRecord& in = scene.instance(fg.instance_ids[i] - 11);
+          shown.insert(scene.object(in.object).nodeIds().level(fg.ids[i]));
+        }
         mixed += shown.size() >= 2;
         // The application's framebuffer: measured stats as the headless renderer's, the
         // picture as unmeasured.

@@ -46,13 +46,14 @@ inline std::string checkFrame(const runtime::SvoObject& object, const runtime::C
     if (options.want_ids) {
       const std::uint32_t id = frame.ids[p];
       if (id == 0) return at + "covered but has no node id";
-      const std::uint32_t level = format::nodeIdLevel(id);
+      const std::uint32_t level = object.nodeIds().level(id);
+      if (level == format::kNoLevel) return at + "id " + to_string(id) + " names no node of the file";
       // Real nodes of the drawn level; under a transition also redundant slots, which carry the
       // id of their parent one level up.
       const bool levelOk = level == lod.drawn_level || (lod.transition && level + 1 == lod.drawn_level);
       if (!levelOk) return at + "id names level " + to_string(level) + ", drawn level is " + to_string(lod.drawn_level);
-      if (format::nodeIdIndex(id) >= object.level(level).node_count)
-        return at + "id names node " + to_string(format::nodeIdIndex(id)) + " past the level's end";
+      if (object.nodeIds().index(id) >= object.level(level).node_count)
+        return at + "id names node " + to_string(object.nodeIds().index(id)) + " past the level's end";
     }
   }
   if (st.rays != n) return "stats.rays differs from the pixel count";

@@ -367,7 +367,7 @@ TEST(LodDepthId, ReductionEqualsAtomicOnRenderedPasses) {
       EXPECT_EQ(red.id, brute.id);
       EXPECT_EQ(atom.depth, brute.depth);
       EXPECT_EQ(atom.id, brute.id);
-      EXPECT_EQ(format::nodeIdLevel(atom.id), level);
+      EXPECT_EQ(obj.nodeIds().level(atom.id), level);
     }
   }
   for (bool reuse : {false, true}) {

@@ -276,7 +276,7 @@ TEST(NodeLod, DrawsCoarserThanTheFinestLevelWhereLessIsNeeded) {
     for (std::size_t p = 0; p < a.ids.size(); ++p) {
       if (a.coverage[p] == 0) continue;
       ++covered;
-      finestPixels += format::nodeIdLevel(a.ids[p]) == finest;
+      finestPixels += ground().nodeIds().level(a.ids[p]) == finest;
     }
   }
   const double fr = static_cast<double>(finestPixels) / static_cast<double>(covered);

@@ -162,7 +162,7 @@ TEST(OddTrees, SingleVoxel) {
         // the real child L+1:0 or a redundant slot carrying its parent's id L:0.
         const std::uint32_t id = r.frame.ids[p];
         const bool drawsNext = t != Transition::Discrete && L < obj.finestLevel();
-        ASSERT_TRUE(id == format::nodeId(L, 0) || (drawsNext && id == format::nodeId(L + 1, 0)))
+        ASSERT_TRUE(id == obj.nodeIds().id(L, 0) || (drawsNext && id == obj.nodeIds().id(L + 1, 0)))
             << transitionName(t) << " level " << L << " id " << id;
       }
       if (L == obj.finestLevel()) {

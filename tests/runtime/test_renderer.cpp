@@ -205,8 +205,8 @@ TEST(Renderer, DepthIdsCoverageAndStats) {
       if (f.coverage[p]) {
         ++covered;
         ASSERT_NE(f.ids[p], 0u);
-        ASSERT_EQ(format::nodeIdLevel(f.ids[p]), level);
-        ASSERT_LT(format::nodeIdIndex(f.ids[p]), obj.level(level).node_count);
+        ASSERT_EQ(obj.nodeIds().level(f.ids[p]), level);
+        ASSERT_LT(obj.nodeIds().index(f.ids[p]), obj.level(level).node_count);
         ASSERT_TRUE(std::isfinite(f.depth[p]));
         ids.insert(f.ids[p]);
       } else {
@@ -239,7 +239,7 @@ TEST(Renderer, DepthIdsCoverageAndStats) {
   ASSERT_EQ(renderInto(obj, cam, o, &f), "");
   for (std::size_t p = 0; p < f.coverage.size(); ++p) {
     if (!f.coverage[p]) continue;
-    const std::uint32_t lv = format::nodeIdLevel(f.ids[p]);
+    const std::uint32_t lv = obj.nodeIds().level(f.ids[p]);
     ASSERT_TRUE(lv == 2u || lv == 3u) << lv;
   }
 }

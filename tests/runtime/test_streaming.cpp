@@ -192,7 +192,7 @@ TEST(Streaming, DollyStaysContinuousWhileLevelsStreamIn) {
       EXPECT_EQ(test::checkFrame(obj, cam, o, f), "") << "frame " << k;
       std::uint32_t finestId = 0;
       for (std::uint32_t id : f.ids)
-        if (id != 0) finestId = std::max(finestId, format::nodeIdLevel(id));
+        if (id != 0) finestId = std::max(finestId, obj.nodeIds().level(id));
       EXPECT_LE(finestId, obj.finestLevel()) << "frame " << k << " drew a non-resident level";
       out.lambdas.push_back(lambda);
       prev = f;

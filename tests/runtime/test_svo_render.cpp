@@ -132,13 +132,15 @@ TEST_F(SvoRender, SingleImageWithAllOutputs) {
   EXPECT_DOUBLE_EQ(jsonNumber(js[0], "weight"), 0.5);
   EXPECT_DOUBLE_EQ(jsonNumber(js[0], "rays"), 4800.0);
   // Ids in the raw file: covered pixels = non-zero ids, levels 3 (redundant) or 4 (real).
+  svo::runtime::SvoObject obj;
+  ASSERT_TRUE(svo::runtime::SvoObject::open(sphere(), &obj).ok());
   std::size_t covered = 0;
   for (std::size_t i = 0; i < 4800; ++i) {
     std::uint32_t id = 0;
     for (unsigned b = 0; b < 4; ++b) id |= std::uint32_t(static_cast<unsigned char>(raw[4 * i + b])) << (8 * b);
     if (id == 0) continue;
     ++covered;
-    const std::uint32_t lv = svo::format::nodeIdLevel(id);
+    const std::uint32_t lv = obj.nodeIds().level(id);
     ASSERT_TRUE(lv == 3u || lv == 4u) << lv;
   }
   EXPECT_DOUBLE_EQ(jsonNumber(js[0], "pixels_covered"), static_cast<double>(covered));

@@ -218,13 +218,42 @@ std::string ObjectCache::upload(const SvoObject& object, GpuObject** out) {
     dst->resize(align16(dst->size()), 0);
     return off;
   };
+  // The shaders address each kind of section by 32-bit byte offsets into one buffer: refuse an
+  // object whose concatenation would pass them (or the GPU's storage-block limit) before copying.
+  {
+    std::uint64_t bytes[5] = {16, 16, 16, 16, 16};  // masks, ranks, colours, normals, fade (+ the 16 guard bytes)
+    std::uint64_t above = 0;
+    for (std::uint32_t l = 0; l < o.levels; ++l) {
+      const format::LevelView& lv = object.level(l);
+      const std::uint64_t n = lv.node_count;
+      const std::string limit = format::nodeLimitError(l, n, above);
+      if (!limit.empty()) return name + ": " + limit;
+      above += n;
+      if (l < finest) {
+        bytes[0] += align16(n);
+        bytes[1] += align16(4 * ((n + 7) / 8));
+        bytes[4] += align16((lv.redundant_count + 1) / 2);
+      }
+      bytes[2] += align16(3 * n);
+      bytes[3] += align16(2 * n);
+    }
+    const char* what[5] = {"masks", "ranks", "colours", "normals", "fade indices"};
+    for (int k = 0; k < 5; ++k) {
+      if (bytes[k] >= (1ull << 32))
+        return name + ": its " + what[k] + " take " + std::to_string(bytes[k]) +
+               " bytes, more than the GL backend's 32-bit buffer offsets address (4294967295)";
+      if (bytes[k] > static_cast<std::uint64_t>(max_ssbo))
+        return name + ": its " + what[k] + " take " + std::to_string(bytes[k]) +
+               " bytes, more than this GPU's storage-block limit of " + std::to_string(max_ssbo) + " bytes";
+    }
+  }
+  const format::NodeIds& ids = object.view().nodeIds();
   for (std::uint32_t l = 0; l < o.levels; ++l) {
     const format::LevelView& lv = object.level(l);
     const std::uint64_t n = lv.node_count;
-    if (n > format::kMaxNodesPerLevel)
-      return name + ": level " + std::to_string(l) + " has more nodes than node ids can address";
     LevelInfoGpu li{};
     li.node_count = static_cast<std::uint32_t>(n);
+    li.id_base = ids.base(l);
     li.redundant_count = static_cast<std::uint32_t>(l < finest ? lv.redundant_count : 0);
     if (l < finest) {
       li.mask_off = static_cast<std::uint32_t>(append(&masks, lv.masks, n));
@@ -238,13 +267,6 @@ std::string ObjectCache::upload(const SvoObject& object, GpuObject** out) {
   }
   // 16 zero bytes after the last level: an index clamped into an empty level stays in bounds.
   for (std::vector<std::uint8_t>* v : {&masks, &ranks, &colors, &normals, &fade}) v->resize(v->size() + 16, 0);
-  const std::pair<const char*, const std::vector<std::uint8_t>*> parts[] = {
-      {"masks", &masks}, {"ranks", &ranks}, {"colours", &colors}, {"normals", &normals}, {"fade indices", &fade}};
-  for (const auto& p : parts) {
-    if (p.second->size() > static_cast<std::uint64_t>(max_ssbo) || p.second->size() >= (1ull << 32))
-      return name + ": its " + p.first + " take " + std::to_string(p.second->size()) +
-             " bytes, more than this GPU's storage-block limit of " + std::to_string(max_ssbo) + " bytes";
-  }
   std::array<float, 4 * format::kDirectionSlots * format::kDirectionsPerSlot> dirs{};
   for (unsigned s = 0; s < format::kDirectionSlots; ++s)
     for (unsigned k = 0; k < format::kDirectionsPerSlot; ++k)

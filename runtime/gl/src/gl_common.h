@@ -65,8 +65,9 @@ void setClassicCamera(FrameUniforms* u, const glm::vec3& forward);
 
 struct LevelInfoGpu {
   std::uint32_t mask_off, rank_off, color_off, normal_off, fade_off, coord_off, node_count, redundant_count;
+  std::uint32_t id_base;  // format::NodeIds::base: the id of the level's node 0
 };
-static_assert(sizeof(LevelInfoGpu) == 32, "std430 layout of LevelInfo");
+static_assert(sizeof(LevelInfoGpu) == 36, "std430 layout of LevelInfo");
 
 void set3(float* dst, const glm::vec3& v, float w = 0.0f);
 std::uint64_t align16(std::uint64_t v);

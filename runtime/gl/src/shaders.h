@@ -44,6 +44,7 @@ struct LevelInfo {
   uint coordOff;   // words into bCoords
   uint nodeCount;
   uint redundantCount;
+  uint idBase;     // node id of the level's node 0 (format::NodeIds::base)
 };
 layout(std430, binding = 0) readonly buffer BMasks { uint bMasks[]; };
 layout(std430, binding = 1) readonly buffer BRanks { uint bRanks[]; };
@@ -122,7 +123,8 @@ vec3 normalizeOr(vec3 v, vec3 fallback) {
   if (!(l2 > 1e-20)) return fallback;
   return v / sqrt(l2);
 }
-uint nodeId(uint level, uint index) { return ((level + 1u) << 27) | index; }
+// format::NodeIds::id: 1 + the nodes of the levels above + index.
+uint nodeId(uint level, uint index) { return bLevel[level].idBase + index; }
 // The integer cell of node i of `level` (the raster pipeline's coordinates, bCoords: uploaded
 // with them only).
 uvec3 coordAt(uint level, uint i) {

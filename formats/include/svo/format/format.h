@@ -170,7 +170,7 @@ class StreamWriter {
   StreamWriter& operator=(const StreamWriter&) = delete;
   ~StreamWriter();  // removes the temporary unless finish() handed it to a StagedFiles
   // Checks the counts (1..kMaxLevels levels, one root, 1..kMaxNodesPerLevel nodes per level, at
-  // most 8 times the level above), creates the temporary beside `path` as StagedFiles::add does
+  // most 8 times the level above, at most kMaxTotalNodes in all: nodeLimitError), creates the temporary beside `path` as StagedFiles::add does
   // (same name, same removal of a killed writer's leftovers), sizes it (the padding reads as
   // zeros) and writes the Levels, Directions and Metadata sections. InvalidArgument / IoError.
   Error open(const std::string& path, const StreamLayout& layout);
@@ -236,12 +236,57 @@ struct LevelView {
   std::uint8_t fadeIndex(std::uint64_t i, unsigned slot) const;
 };
 
-// Node ids: unique across levels, 0 means "no node". O(1) both ways.
-inline std::uint32_t nodeId(std::uint32_t level, std::uint64_t index) {
-  return ((level + 1u) << kIdIndexBits) | static_cast<std::uint32_t>(index);
-}
-inline std::uint32_t nodeIdLevel(std::uint32_t id) { return (id >> kIdIndexBits) - 1u; }
-inline std::uint64_t nodeIdIndex(std::uint32_t id) { return id & (kMaxNodesPerLevel - 1u); }
+// ---- Node ids (FORMAT.md, "Node ids") -------------------------------------------------------
+// Node i of level l has id 1 + (nodes of levels 0 .. l-1) + i: unique in the file, never 0 (0
+// means "no node" in an id buffer), and each level's ids one contiguous range, so nodes lo..hi
+// of a level have the ids id(l, lo)..id(l, hi). 32 bits, because a file holds at most
+// kMaxTotalNodes nodes. Built from the per-level node counts (View::nodeIds() holds a file's);
+// id() is one addition (the tracers keep base(l) at hand), level() a scan of at most 17 starts.
+inline constexpr std::uint32_t kNoLevel = 0xFFFFFFFFu;  // level() of an id of no node
+inline constexpr std::uint64_t kNoIndex = ~std::uint64_t{0};  // index() of an id of no node
+class NodeIds {
+ public:
+  NodeIds() = default;  // no levels: every id names no node
+  // `counts` per level, root first. Levels past kMaxLevels, and the levels from the first one
+  // that would pass kMaxNodesPerLevel or kMaxTotalNodes on, are left out (never so for counts
+  // that a View or nodeLimitError accepted).
+  NodeIds(const std::uint64_t* counts, std::uint32_t levels);
+  std::uint32_t levelCount() const { return levels_; }
+  // The id of node 0 of level l (l < levelCount()): id(l, i) = base(l) + i.
+  std::uint32_t base(std::uint32_t l) const { return static_cast<std::uint32_t>(start_[l]); }
+  // The id of node `index` of `level` (level < levelCount(), index < its node count).
+  std::uint32_t id(std::uint32_t level, std::uint64_t index) const {
+    return static_cast<std::uint32_t>(start_[level] + index);
+  }
+  // The level of `id`, or kNoLevel for 0 and ids past the last level (so `level(id) > l` is
+  // also true of them).
+  std::uint32_t level(std::uint32_t id) const {
+    if (id == 0) return kNoLevel;
+    for (std::uint32_t l = 0; l < levels_; ++l)
+      if (id < start_[l + 1]) return l;
+    return kNoLevel;
+  }
+  // The index of `id` in its level, or kNoIndex where level(id) is kNoLevel.
+  std::uint64_t index(std::uint32_t id) const {
+    const std::uint32_t l = level(id);
+    return l == kNoLevel ? kNoIndex : id - start_[l];
+  }
+  // Nodes of all levels (the largest id).
+  std::uint64_t total() const { return start_[levels_] - 1; }
+
+ private:
+  std::array<std::uint64_t, kMaxLevels + 1> start_{{1}};  // [l]: id of level l's node 0; [levels_]: last id + 1
+  std::uint32_t levels_ = 0;
+};
+
+// The format's node-count limits: empty when level `level`, holding `nodes` nodes below levels
+// that hold `above` in all, keeps them (nodes <= kMaxNodesPerLevel, above + nodes <=
+// kMaxTotalNodes); else the sentence naming the limit it passes: "level 14 has N nodes, more than
+// the format's 4294967295 per level" or "levels 0..14 hold N nodes, more than the format's
+// 4294967295 in one file (node ids are 32 bits)". Zero and growth checks are the callers'.
+std::string nodeLimitError(std::uint32_t level, std::uint64_t nodes, std::uint64_t above);
+// The same over every level of `counts` (root first): the first level that passes a limit.
+std::string nodeLimitError(const std::vector<std::uint64_t>& counts);
 
 // A zero-copy view of a .svo buffer. parse() runs the quick validation (header, section table,
 // offsets, sizes, alignment and counts: time independent of the payload size); validateFull()
@@ -298,6 +343,8 @@ class View {
   std::uint32_t directionsPerSlot() const { return dir_per_slot_; }
   std::string_view metadata() const;
   const std::vector<SectionEntry>& sections() const { return sections_; }
+  // The ids of the file's nodes, from the Levels records (every level, resident or not).
+  const NodeIds& nodeIds() const { return node_ids_; }
   const std::uint8_t* data() const { return data_; }
   std::size_t size() const { return size_; }
 
@@ -313,6 +360,7 @@ class View {
   const std::uint8_t* directions_ = nullptr;
   std::uint32_t dir_per_slot_ = 0;
   Section metadata_{};
+  NodeIds node_ids_;
 };
 
 // A memory-mapped .svo file (read-only, MAP_PRIVATE) plus its View. Movable, not copyable.

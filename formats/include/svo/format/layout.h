@@ -23,8 +23,12 @@ inline constexpr std::uint16_t kVersionMinorNoShape = 0;  // written when the tr
 inline constexpr std::uint32_t kAlignment = 32;        // every section starts on a 32-byte boundary
 inline constexpr std::uint32_t kMaxLevels = 17;        // root + 16 levels: resolution <= 65536
 inline constexpr std::uint32_t kMaxSections = 4096;    // quick validation bound on the table size
-inline constexpr std::uint32_t kIdIndexBits = 27;      // node id = ((level + 1) << 27) | index
-inline constexpr std::uint32_t kMaxNodesPerLevel = 1u << kIdIndexBits;
+// Node counts (FORMAT.md, "Node ids"): a level's Ranks entries are uint32, and a node id (1 + the
+// nodes before it, level by level) is 32 bits with 0 meaning "no node". Readers built before
+// ids were cumulative refuse a level of more than 2^27 nodes (their id was ((level + 1) << 27) |
+// index); the bytes of a file within that limit are the same either way.
+inline constexpr std::uint32_t kMaxNodesPerLevel = 0xFFFFFFFFu;  // 2^32 - 1 nodes on one level
+inline constexpr std::uint32_t kMaxTotalNodes = 0xFFFFFFFFu;     // 2^32 - 1 nodes in one file
 inline constexpr std::uint32_t kDirectionSlots = 8;    // child slots of a node
 inline constexpr std::uint32_t kDirectionsPerSlot = 15;  // fade-direction indices 0..14 (15 invalid)
 inline constexpr std::uint32_t kRankBlock = 8;         // one rank entry per 8 nodes

@@ -215,7 +215,7 @@ struct LodStats {
   // the LOD asks for; a streamed object brings in levels up to ceil(wanted).
   double wanted = 0.0;
   std::uint32_t level = 0;        // the controller's current level (fill policies: Eq. 5's L)
-  std::uint32_t pattern_node = 0; // format::nodeId of the pattern node; 0 when none
+  std::uint32_t pattern_node = 0; // SvoObject::nodeIds().id of the pattern node; 0 when none
   double fill_rate = -1.0;        // pixels (fill policies), -1 when not measured
   double weight = 0.0;            // y of Eq. 4 (fill policies)
   std::uint64_t object_pixels = 0;  // pixel centres inside the bounds' projection
@@ -227,7 +227,7 @@ struct LodStats {
 
 // ---- Depth-and-node-id buffer (5.2) -------------------------------------------------------------
 // Two uint32 channels per pixel, interleaved: rg[2p] = R = linear depth mapped from [near, far]
-// onto 0 .. kDepthMax (clamped), rg[2p+1] = G = node id (format::nodeId; 0 = none). Background
+// onto 0 .. kDepthMax (clamped), rg[2p+1] = G = node id (SvoObject::nodeIds; 0 = none). Background
 // pixels: R = kDepthBackground, G = 0.
 inline constexpr std::uint32_t kDepthMax = 0xFFFFFFFEu;
 inline constexpr std::uint32_t kDepthBackground = 0xFFFFFFFFu;
@@ -261,7 +261,7 @@ MinDepthPixel minDepthAtomic(const DepthIdBuffer& buffer, unsigned max_threads =
 // What a FillSource found in its depth-and-id pass.
 struct FillSample {
   bool found = false;       // false when no pixel shows a node
-  std::uint32_t id = 0;     // node id (format::nodeId) of the pixel of minimum (depth, id)
+  std::uint32_t id = 0;     // node id (SvoObject::nodeIds) of the pixel of minimum (depth, id)
   std::uint32_t reduction_passes = 0;
 };
 // A fill-accurate measurement that keeps the depth-and-id buffer where it was rendered, e.g.
@@ -316,7 +316,7 @@ class LodMeasure {
     bool ok = false;           // false: degenerate input (no node of the level seen)
     bool unavailable = false;  // no renderer and no usable previous frame
     double fill = 0.0;         // pixels
-    std::uint32_t pattern = 0; // format::nodeId of the pattern node (fill-accurate)
+    std::uint32_t pattern = 0; // node id (SvoObject::nodeIds) of the pattern node (fill-accurate)
   };
   // *err: ok, or why the measurement failed (the renderer's or the FillSource's error).
   Fill measureFill(const Camera& camera, std::uint32_t level, const Frame* reuse, LodStats* stats, Error* err);

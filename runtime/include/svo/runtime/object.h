@@ -82,6 +82,10 @@ class SvoObject {
   // child-cell units, toward the neighbour that absorbs a redundant node. Read from the file;
   // four zeros for an empty object or an index out of range.
   const float* direction(unsigned slot, unsigned index) const;
+  // The ids renderers write for the object's nodes (format::NodeIds: 1 + the nodes of the levels
+  // above + index), from the file's level counts: the same for every level of the file whether
+  // resident or not, so a streamed object's ids stay as levels arrive. No levels when empty.
+  const format::NodeIds& nodeIds() const { return view().nodeIds(); }
   const std::string& name() const { return name_; }
   // The file's voxel shapes (format 1.1 shape section, svo/format/slab.h): true when every level
   // has its slab bytes (false for format 1.0 files and an empty object).

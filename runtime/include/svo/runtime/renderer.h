@@ -47,8 +47,9 @@
 // interpolated by w, each with its own normal turned by the two-sided rule), encoded back to
 // sRGB and rounded to 8 bits. Background pixels get options.background.
 //
-// Node ids. A pixel showing a real node writes format::nodeId(level, index) of that node; a
-// redundant node writes its PARENT's id (the level-L node whose slot it fills); background 0.
+// Node ids. A pixel showing a real node writes object.nodeIds().id(level, index) of that node
+// (format::NodeIds: 1 + the nodes of the levels above + index); a redundant node writes its
+// PARENT's id (the level-L node whose slot it fills); background 0.
 //
 // Depth. Linear depth along the view axis (CameraBasis: the ray parameter t with a unit forward
 // component), in world units, of the first box surface hit; +infinity on background. A camera
