@@ -55,6 +55,7 @@ Error planBake(const BakeOptions& options, const Scene& scene, BakePlan* plan) {
                            " (surface area " + std::to_string(p.surface_area) +
                            "); lower the resolution or raise --max-voxels");
   }
+  if (Error e = checkFormatLimit(p)) return e;
   if (options.max_memory > 0 && p.estimated_peak_bytes > options.max_memory) {
     return Error::make(ErrorCode::OverBudget,
                        "estimated peak memory " + std::to_string(p.estimated_peak_bytes) +
@@ -63,6 +64,15 @@ Error planBake(const BakeOptions& options, const Scene& scene, BakePlan* plan) {
                            std::to_string(options.max_memory) + " bytes");
   }
   return Error::ok();
+}
+
+Error checkFormatLimit(const BakePlan& p) {
+  if (p.estimated_voxels <= format::kMaxNodesPerLevel) return Error::ok();
+  return Error::make(ErrorCode::OverBudget,
+                     "estimated " + std::to_string(p.estimated_voxels) + " leaf voxels at resolution " +
+                         std::to_string(p.grid.resolution) + " exceed the format's " +
+                         std::to_string(format::kMaxNodesPerLevel) +
+                         " nodes per level (formats/FORMAT.md, \"Node ids\"); lower the resolution");
 }
 
 Error bake(const BakeOptions& options, const Scene& scene, format::Tree* tree, BakeStats* statsOut,

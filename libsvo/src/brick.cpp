@@ -404,7 +404,18 @@ Error finishUpperLevels(const MergeSpec& spec, std::uint32_t finest, std::vector
   return Error::ok();
 }
 
+std::vector<std::uint64_t> levelCounts(const format::Tree& t) {
+  std::vector<std::uint64_t> counts;
+  for (const format::LevelData& d : t.levels) counts.push_back(d.nodeCount());
+  return counts;
+}
+
 }  // namespace
+
+Error checkMergeCounts(const std::vector<std::uint64_t>& nodes) {
+  const std::string limit = format::nodeLimitError(nodes);
+  return limit.empty() ? Error::ok() : Error::make(ErrorCode::OverBudget, limit);
+}
 
 BrickMerger::BrickMerger(const MergeSpec& spec) : spec_(spec) {
   finest_ = levelOf(spec.grid.resolution);
@@ -455,17 +466,11 @@ Error BrickMerger::add(BrickResult&& brick) {
 Error BrickMerger::finish(format::Tree* tree, BakeStats* statsOut, Progress* progress) {
   *tree = format::Tree{};
   if (roots_.empty()) return Error::make(ErrorCode::InvalidInput, "no brick has a leaf voxel");
-  for (std::size_t l = spec_.level; l <= finest_; ++l) {
-    if (tree_.levels[l].nodeCount() > format::kMaxNodesPerLevel) {
-      return Error::make(ErrorCode::OverBudget, "level " + std::to_string(l) + " has " +
-                                                    std::to_string(tree_.levels[l].nodeCount()) +
-                                                    " nodes, more than the format's " +
-                                                    std::to_string(format::kMaxNodesPerLevel));
-    }
-  }
+  if (Error e = checkMergeCounts(levelCounts(tree_))) return e;  // levels B..N (those above are empty)
   format::Tree t = std::move(tree_);
   tree_ = format::Tree{};
   if (Error e = finishUpperLevels(spec_, finest_, std::move(roots_), &t, &stats_, progress)) return e;
+  if (Error e = checkMergeCounts(levelCounts(t))) return e;
   if (format::Error fe = format::checkTree(t)) {
     return Error::make(ErrorCode::Internal, "merged tree fails the format's check: " + fe.message);
   }
@@ -825,13 +830,10 @@ Error StreamingMerge::add(const std::string& path, BrickFileIndex&& x) {
   }
   addBrickStats(brick, &stats_);
   if (x.empty()) return Error::ok();
-  for (std::size_t l = spec_.level; l <= finest_; ++l) {
-    if (stats_.levels[l].nodes > format::kMaxNodesPerLevel) {
-      return Error::make(ErrorCode::OverBudget, "level " + std::to_string(l) + " has " +
-                                                    std::to_string(stats_.levels[l].nodes) +
-                                                    " nodes, more than the format's " +
-                                                    std::to_string(format::kMaxNodesPerLevel));
-    }
+  {
+    std::vector<std::uint64_t> counts;
+    for (const LevelCount& c : stats_.levels) counts.push_back(c.nodes);
+    if (Error e = checkMergeCounts(counts)) return e;
   }
   Brick b;
   b.path = path;
@@ -947,6 +949,7 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
   roots_.clear();
   format::StreamLayout layout;
   for (std::uint32_t l = 0; l <= finest_; ++l) layout.nodes.push_back(l < B ? t.levels[l].nodeCount() : stats_.levels[l].nodes);
+  if (Error e = checkMergeCounts(layout.nodes)) return failed(e);
   layout.shaped = slabs;
   layout.flags = t.flags;
   for (int a = 0; a < 3; ++a) {

@@ -82,7 +82,7 @@ struct PlyBrickPlanner::Impl {
                              ") exceed the limit of " + std::to_string(options.max_voxels) + " (surface area " +
                              std::to_string(area) + "); lower the resolution or raise --max-voxels");
     }
-    return Error::ok();
+    return checkFormatLimit(p);
   }
 };
 

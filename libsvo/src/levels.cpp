@@ -206,7 +206,14 @@ Error buildLevels(std::vector<Leaf> leaves, std::uint32_t resolution, format::Tr
   codes->assign(n + 1, {});
   if (normalStats) normalStats->assign(n + 1, LevelNormalStats{});
   // The current level in full precision (starts as the leaves themselves, moved in).
-  return buildRange(std::move(leaves), n, topLevel, true, tree, codes, progress, normalStats, top);
+  if (Error e = buildRange(std::move(leaves), n, topLevel, true, tree, codes, progress, normalStats, top)) return e;
+  // The leaves alone fit, but the levels above add about a third (a surface) to the file's
+  // total, which node ids bound too.
+  std::vector<std::uint64_t> counts;
+  for (const format::LevelData& d : tree->levels) counts.push_back(d.nodeCount());
+  const std::string limit = format::nodeLimitError(counts);
+  if (!limit.empty()) return Error::make(ErrorCode::OverBudget, limit);
+  return Error::ok();
 }
 
 Error buildUpperLevels(std::vector<Leaf> nodes, std::uint32_t level, format::Tree* tree, LevelCodes* codes,

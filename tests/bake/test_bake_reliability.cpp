@@ -293,8 +293,12 @@ TEST_F(BakeCli, GeneratedMalformedInputsFailCleanly) {
   const std::string good = octahedron();
   cases.push_back({"resolution 100", good, 1, "'100' is not a power of two", {"--resolution", "100"}});
   cases.push_back({"resolution 3", good, 1, "'3' is not a power of two", {"--resolution", "3"}});
-  // An estimate over the memory budget: refused before any work, estimate in the message.
+  // An estimate over the memory budget: refused before any work, estimate in the message (the
+  // scene and the fixed costs alone pass 100M, so no brick level can fit).
   cases.push_back({"estimate over --max-memory", good, 4, "estimated peak memory",
+                   {"--resolution", "4096", "--max-voxels", "1000000000000", "--max-memory", "100M"}});
+  // An estimate over the format's nodes per level (2^32 - 1): refused whatever --max-voxels.
+  cases.push_back({"estimate over the format's limit", good, 4, "exceed the format's 4294967295 nodes per level",
                    {"--resolution", "65536", "--max-voxels", "1000000000000", "--max-memory", "1G"}});
   runCases(cases);
 

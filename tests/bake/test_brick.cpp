@@ -365,6 +365,30 @@ TEST(BrickBake, StreamingMergeSameBytes) {
 
 // indexBrick refuses exactly what parseBrick refuses, with the same message; a brick file that
 // changes between the check and the streaming merge's read is refused, and no output is left.
+// The merges' check of the format's node limits (checkMergeCounts, what BrickMerger::finish and
+// StreamingMerge::add/write call on their counts): per level and over the file, 2^32 - 1 each,
+// named in the message; the old 2^27 per level is no longer a limit. Counts only: nothing of
+// such a bake is allocated.
+TEST(BrickBake, MergeRefusesCountsOverTheFormatLimits) {
+  std::vector<std::uint64_t> counts;
+  for (std::uint32_t l = 0; l < 11; ++l) counts.push_back(std::uint64_t{1} << (3 * l));  // 153391689 + 2^30
+  counts.push_back((std::uint64_t{1} << 27) + 1);
+  EXPECT_FALSE(checkMergeCounts(counts));
+  counts.back() = std::uint64_t{format::kMaxTotalNodes} - 153391689 - (std::uint64_t{1} << 30);
+  EXPECT_FALSE(checkMergeCounts(counts));  // exactly 2^32 - 1 nodes
+  ++counts.back();
+  Error e = checkMergeCounts(counts);
+  EXPECT_EQ(e.code, ErrorCode::OverBudget);
+  EXPECT_EQ(e.message,
+            "levels 0..11 hold 4294967296 nodes, more than the format's 4294967295 in one file (node ids are 32 bits)");
+  counts.back() = std::uint64_t{1} << 32;
+  e = checkMergeCounts(counts);
+  EXPECT_EQ(e.code, ErrorCode::OverBudget);
+  EXPECT_EQ(e.message, "level 11 has 4294967296 nodes, more than the format's 4294967295 per level");
+  // Levels not counted yet (0) are no error.
+  EXPECT_FALSE(checkMergeCounts({0, 0, 0, 5000000000u / 2}));
+}
+
 TEST(BrickBake, StreamingMergeChecksItsBrickFiles) {
   const Scene s = sphereAndBox();
   BakeOptions o;

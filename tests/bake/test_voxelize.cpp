@@ -366,6 +366,26 @@ TEST(Bake, BudgetRefusesBeforeVoxelizing) {
   EXPECT_FALSE(planBake(o, s, &plan));
 }
 
+// --max-voxels is a budget: raised, it lets a plan past the old 2^27 nodes per level through (a
+// 16384^3 sphere, about 1.3 x 10^9 leaves), up to the format's 2^32 - 1 leaves on a level,
+// beyond which the plan is refused naming that limit (32768^3: about 5 x 10^9).
+TEST(Bake, RaisedVoxelBudgetStopsAtTheFormatLimit) {
+  const Scene s = sphereScene(1.0, 16, 32);
+  BakeOptions o;
+  o.max_voxels = ~std::uint64_t{0};
+  o.resolution = 16384;
+  BakePlan plan;
+  Error e = planBake(o, s, &plan);
+  EXPECT_FALSE(e) << e.message;
+  EXPECT_GT(plan.estimated_voxels, std::uint64_t{1} << 30);
+  o.resolution = 32768;
+  e = planBake(o, s, &plan);
+  EXPECT_EQ(e.code, ErrorCode::OverBudget);
+  EXPECT_GT(plan.estimated_voxels, std::uint64_t{svo::format::kMaxNodesPerLevel});
+  EXPECT_NE(e.message.find("exceed the format's 4294967295 nodes per level"), std::string::npos) << e.message;
+  EXPECT_EQ(checkFormatLimit(plan).message, e.message);
+}
+
 // ---- Real files through the importer ------------------------------------------------------------
 #include "svo/bake/import.h"
 

@@ -20,7 +20,9 @@
 namespace svo::bake {
 
 inline constexpr std::uint32_t kDefaultResolution = 128;
-// Default cap on the estimated leaf voxels: the format's per-level node limit (2^27).
+// Default cap on the estimated leaf voxels (2^27, about a 4096^3 surface bake; svo-bake
+// --max-voxels raises it). A budget, not the format's limit: a file holds up to
+// format::kMaxNodesPerLevel nodes on a level and format::kMaxTotalNodes in all (2^32 - 1 each).
 inline constexpr std::uint64_t kDefaultMaxVoxels = std::uint64_t{1} << 27;
 // Peak-memory model (bytes of resident memory of the whole process): scene bytes +
 // kPeakBytesPerVoxel * estimated leaf voxels + kPeakBytesFixed (the loaded libraries, about
@@ -88,6 +90,12 @@ struct BakeStats {
 // voxelizing. Errors: InvalidArgument (bad resolution / voxel size), InvalidInput (empty or
 // zero-extent scene), OverBudget (message gives the estimate and the limit).
 Error planBake(const BakeOptions& options, const Scene& scene, BakePlan* plan);
+// The estimate against the format (planBake's last check, and the PLY brick planner's): OverBudget
+// when the estimated leaf voxels pass format::kMaxNodesPerLevel, a leaf level no file can hold,
+// so that such a bake is refused before its voxels are computed rather than at the write. The
+// estimate is not a bound (within about 1.5x of the real count either way): bakes near the limit
+// are checked again on their real counts (buildLevels, the merge, the writer).
+Error checkFormatLimit(const BakePlan& plan);
 
 // planBake, then voxelize, buildLevels, computeFadeDirections and (Shape::Slab) computeShapes on a task_arena of
 // options.threads threads. On success *tree is complete (bounds = scene bounds, grid origin and

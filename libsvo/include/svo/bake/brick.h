@@ -106,6 +106,14 @@ struct MergeSpec {
   std::string metadata;
 };
 
+// The format's node-count limits (format::nodeLimitError: per level and over the file) on a
+// merge's counts, per level, root first (levels not counted yet 0): OverBudget naming the level
+// or the total and the limit, e.g. "level 14 has N nodes, more than the format's 4294967295 per
+// level". BrickMerger and StreamingMerge check the levels B..N as bricks come (StreamingMerge
+// after each brick, BrickMerger in finish()) and every level once the levels above B are built,
+// so a bake over the limits stops before its output is written.
+Error checkMergeCounts(const std::vector<std::uint64_t>& nodes);
+
 // Assembles the tree from bricks added in ascending code order (each brick's data is moved in and
 // the brick can be freed), then builds the levels above B in finish().
 class BrickMerger {
@@ -116,7 +124,8 @@ class BrickMerger {
   Error add(BrickResult&& brick);
   // The levels above B, their fade directions and slabs; checkTree. On success *tree is the tree
   // bake() gives and *stats its counters (plan left default; voxelize counters summed over the
-  // bricks). InvalidInput when no brick had a voxel.
+  // bricks). InvalidInput when no brick had a voxel; OverBudget past the format's node limits
+  // (checkMergeCounts).
   Error finish(format::Tree* tree, BakeStats* stats, Progress* progress);
 
  private:
@@ -181,8 +190,8 @@ class StreamingMerge {
  public:
   explicit StreamingMerge(const MergeSpec& spec);
   // The next brick, as indexBrickFile gave it (`path` is read again by write()). InvalidArgument
-  // as BrickMerger::add (another grid, level or shape, out of order); OverBudget for a level over
-  // the format's node limit. An empty brick adds nothing.
+  // as BrickMerger::add (another grid, level or shape, out of order); OverBudget when the levels
+  // pass the format's node limits (checkMergeCounts). An empty brick adds nothing.
   Error add(const std::string& path, BrickFileIndex&& brick);
   // Builds the levels above B, then writes the file: a temporary beside `output`, handed to
   // `staged` on success (renamed by its commit()); on failure nothing is left and `staged` is

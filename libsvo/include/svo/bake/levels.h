@@ -58,7 +58,8 @@ struct LevelNormalStats {
 // Morton codes (needed by computeFadeDirections). progress: start("levels"), poll, end().
 // normalStats (may be null) receives one LevelNormalStats per level.
 // Errors: InvalidArgument (unsorted or out-of-range leaves, bad resolution), OverBudget (a level
-// with more than format::kMaxNodesPerLevel nodes), Cancelled.
+// with more than format::kMaxNodesPerLevel nodes, or more than format::kMaxTotalNodes in all:
+// format::nodeLimitError's message), Cancelled.
 // topLevel > 0 stops at that level (levels above it stay empty, as do their codes): the bricked
 // bake (svo/bake/brick.h) builds one brick's subtree so; `top` (may be null) then receives that
 // level's nodes in full precision, what the levels above are computed from.
