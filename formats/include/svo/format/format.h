@@ -170,9 +170,10 @@ class StreamWriter {
   StreamWriter& operator=(const StreamWriter&) = delete;
   ~StreamWriter();  // removes the temporary unless finish() handed it to a StagedFiles
   // Checks the counts (1..kMaxLevels levels, one root, 1..kMaxNodesPerLevel nodes per level, at
-  // most 8 times the level above, at most kMaxTotalNodes in all: nodeLimitError), creates the temporary beside `path` as StagedFiles::add does
-  // (same name, same removal of a killed writer's leftovers), sizes it (the padding reads as
-  // zeros) and writes the Levels, Directions and Metadata sections. InvalidArgument / IoError.
+  // most 8 times the level above, at most kMaxTotalNodes in all: nodeLimitError), creates the
+  // temporary beside `path` as StagedFiles::add does (same name, same removal of a killed
+  // writer's leftovers), sizes it (the padding reads as zeros) and writes the Levels, Directions
+  // and Metadata sections. InvalidArgument / IoError.
   Error open(const std::string& path, const StreamLayout& layout);
   // Appends to the content of section (type, level). IoError; InvalidArgument for a section the
   // layout lacks or content beyond its size (the file is then unusable: discard the writer).
