@@ -431,7 +431,18 @@ Error finishUpperLevels(const MergeSpec& spec, std::uint32_t finest, std::vector
   return Error::ok();
 }
 
+std::vector<std::uint64_t> levelCounts(const format::Tree& t) {
+  std::vector<std::uint64_t> counts;
+  for (const format::LevelData& d : t.levels) counts.push_back(d.nodeCount());
+  return counts;
+}
+
 }  // namespace
+
+Error checkMergeCounts(const std::vector<std::uint64_t>& nodes) {
+  const std::string limit = format::nodeLimitError(nodes);
+  return limit.empty() ? Error::ok() : Error::make(ErrorCode::OverBudget, limit);
+}
 
 BrickMerger::BrickMerger(const MergeSpec& spec) : spec_(spec) {
   finest_ = levelOf(spec.grid.resolution);
@@ -489,9 +500,11 @@ Error BrickMerger::finish(format::Tree* tree, BakeStats* statsOut, Progress* pro
                                                     std::to_string(spec_.max_nodes_per_level));
     }
   }
+  if (Error e = checkMergeCounts(levelCounts(tree_))) return e;  // levels B..N (those above are empty)
   format::Tree t = std::move(tree_);
   tree_ = format::Tree{};
   if (Error e = finishUpperLevels(spec_, finest_, std::move(roots_), &t, &stats_, progress)) return e;
+  if (Error e = checkMergeCounts(levelCounts(t))) return e;
   if (format::Error fe = format::checkTree(t)) {
     return Error::make(ErrorCode::Internal, "merged tree fails the format's check: " + fe.message);
   }
@@ -856,6 +869,11 @@ Error StreamingMerge::add(const std::string& path, BrickFileIndex&& x) {
                                                     " per level; lower the resolution");
     }
   }
+  {
+    std::vector<std::uint64_t> counts;
+    for (const LevelCount& c : stats_.levels) counts.push_back(c.nodes);
+    if (Error e = checkMergeCounts(counts)) return e;
+  }
   Brick b;
   b.path = path;
   b.file_size = x.file_size;
@@ -950,6 +968,7 @@ Error StreamingMerge::write(const std::string& output, format::StagedFiles* stag
   roots_.clear();
   format::StreamLayout layout;
   for (std::uint32_t l = 0; l <= finest_; ++l) layout.nodes.push_back(l < B ? t.levels[l].nodeCount() : stats_.levels[l].nodes);
+  if (Error e = checkMergeCounts(layout.nodes)) return failed(e);
   layout.shaped = slabs;
   layout.flags = t.flags;
   for (int a = 0; a < 3; ++a) {

@@ -130,6 +130,14 @@ struct MergeSpec {
   std::uint64_t max_nodes_per_level = format::kMaxNodesPerLevel;
 };
 
+// The format's node-count limits (format::nodeLimitError: per level and over the file) on a
+// merge's counts, per level, root first (levels not counted yet 0): OverBudget naming the level
+// or the total and the limit, e.g. "level 14 has N nodes, more than the format's 4294967295 per
+// level". BrickMerger and StreamingMerge check the levels B..N as bricks come (StreamingMerge
+// after each brick, BrickMerger in finish()) and every level once the levels above B are built,
+// so a bake over the limits stops before its output is written.
+Error checkMergeCounts(const std::vector<std::uint64_t>& nodes);
+
 // Assembles the tree from bricks added in ascending code order (each brick's data is moved in and
 // the brick can be freed), then builds the levels above B in finish().
 class BrickMerger {
@@ -140,7 +148,8 @@ class BrickMerger {
   Error add(BrickResult&& brick);
   // The levels above B and their slabs; checkTree. On success *tree is the tree
   // bake() gives and *stats its counters (plan left default; voxelize counters summed over the
-  // bricks). InvalidInput when no brick had a voxel.
+  // bricks). InvalidInput when no brick had a voxel; OverBudget past the format's node limits
+  // (checkMergeCounts).
   Error finish(format::Tree* tree, BakeStats* stats, Progress* progress);
 
  private:
@@ -209,7 +218,8 @@ class StreamingMerge {
   // as BrickMerger::add (another grid, level or shape, out of order); OverBudget as soon as the
   // bricks added so far hold more nodes on a level than spec.max_nodes_per_level (the message
   // names the level, the count and the limit), so a bake over the format's limit stops at the
-  // brick that passes it, not at the end. An empty brick adds nothing.
+  // brick that passes it, not at the end; OverBudget too when the levels pass the format's node
+  // limits, per level or in all (checkMergeCounts). An empty brick adds nothing.
   Error add(const std::string& path, BrickFileIndex&& brick);
   // Builds the levels above B, then writes the file: a temporary beside `output`, handed to
   // `staged` on success (renamed by its commit()); on failure nothing is left and `staged` is
