@@ -513,17 +513,22 @@ Error BrickMerger::finish(format::Tree* tree, BakeStats* statsOut, Progress* pro
   return Error::ok();
 }
 
-Error bakeBricked(const BakeOptions& options, const Scene& scene, const BrickPlan& plan, format::Tree* tree,
-                  BakeStats* stats, Progress* progress) {
-  *tree = format::Tree{};
+MergeSpec mergeSpecFor(const BakeOptions& options, const BrickPlan& plan, const std::array<float, 3>& bounds_min,
+                       const std::array<float, 3>& bounds_max) {
   MergeSpec spec;
   spec.grid = plan.bake.grid;
   spec.level = plan.level;
-  spec.bounds_min = scene.bounds_min;
-  spec.bounds_max = scene.bounds_max;
+  spec.bounds_min = bounds_min;
+  spec.bounds_max = bounds_max;
   spec.shape = options.shape;
   spec.metadata = options.metadata;
-  BrickMerger merger(spec);
+  return spec;
+}
+
+Error bakeBricked(const BakeOptions& options, const Scene& scene, const BrickPlan& plan, format::Tree* tree,
+                  BakeStats* stats, Progress* progress) {
+  *tree = format::Tree{};
+  BrickMerger merger(mergeSpecFor(options, plan, scene.bounds_min, scene.bounds_max));
   for (std::size_t i = 0; i < plan.codes.size(); ++i) {
     if (progress && !progress->poll(0.0f)) return Error::make(ErrorCode::Cancelled, "bake cancelled");
     BrickResult r;

@@ -219,13 +219,7 @@ Error bakeBrickedInProcess(const BakeOptions& options, const BrickPlan& plan, Br
   }
   const std::string stem = hex64(key);
   const Scene& summary = source.scene ? *source.scene : source.ply->summary();
-  MergeSpec spec;
-  spec.grid = plan.bake.grid;
-  spec.level = plan.level;
-  spec.bounds_min = summary.bounds_min;
-  spec.bounds_max = summary.bounds_max;
-  spec.shape = options.shape;
-  spec.metadata = options.metadata;
+  MergeSpec spec = mergeSpecFor(options, plan, summary.bounds_min, summary.bounds_max);
   spec.max_nodes_per_level = settings.max_nodes_per_level;
   StreamingMerge merger(spec);
   const std::size_t n = plan.codes.size();

@@ -129,6 +129,10 @@ struct MergeSpec {
   // The most nodes a level may hold: the format's limit (tests lower it to reach the refusal).
   std::uint64_t max_nodes_per_level = format::kMaxNodesPerLevel;
 };
+struct BrickPlan;
+// The merge of `plan`'s bricks for a bake of `options` whose scene has these bounds.
+MergeSpec mergeSpecFor(const BakeOptions& options, const BrickPlan& plan, const std::array<float, 3>& bounds_min,
+                       const std::array<float, 3>& bounds_max);
 
 // The format's node-count limits (format::nodeLimitError: per level and over the file) on a
 // merge's counts, per level, root first (levels not counted yet 0): OverBudget naming the level
