@@ -151,7 +151,8 @@ runtime::Error MeshReference::render(const runtime::Camera& camera, const Refere
   const runtime::CameraBasis basis = runtime::cameraBasis(camera);
   const std::uint32_t W = camera.width, H = camera.height;
   const std::size_t n = static_cast<std::size_t>(W) * H;
-  runtime::prepareFrame(W, H, options.want_depth, options.want_ids, frame);
+  // Background everywhere first: the tiles write only the pixels they trace.
+  runtime::prepareFrame(W, H, options.want_depth, options.want_ids, options.background, frame);
   const runtime::Shader shader(options.shading, basis);  // the SVO renderers' light for this camera
   const Impl& im = *impl_;
   // Pixels outside the projected rectangle of the vertices' bounds miss every triangle: the
@@ -164,15 +165,16 @@ runtime::Error MeshReference::render(const runtime::Camera& camera, const Refere
     std::uint64_t covered = 0;
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
+    // The tile's columns and rows inside the rectangle (the others are background).
+    std::uint32_t xa, xb, ya, yb;
+    runtime::insideRun(x0, x1, [&](std::uint32_t x) { const float f = static_cast<float>(x); return !(f < rect[0] || f > rect[1]); },
+                       &xa, &xb);
+    runtime::insideRun(y0, y1, [&](std::uint32_t y) { const float f = static_cast<float>(y); return !(f < rect[2] || f > rect[3]); },
+                       &ya, &yb);
     {
-      for (std::uint32_t y = y0; y < y1; ++y) {
-        for (std::uint32_t x = x0; x < x1; ++x) {
+      for (std::uint32_t y = ya; y < yb; ++y) {
+        for (std::uint32_t x = xa; x < xb; ++x) {
           const std::size_t p = static_cast<std::size_t>(y) * W + x;
-          const float fx = static_cast<float>(x), fy = static_cast<float>(y);
-          if (fx < rect[0] || fx > rect[1] || fy < rect[2] || fy > rect[3]) {
-            for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
-            continue;
-          }
           const glm::vec3 d = basis.rayDirection(x, y);
           RTCRayHit rh;
           rh.ray.org_x = basis.eye.x;
@@ -190,10 +192,7 @@ runtime::Error MeshReference::render(const runtime::Camera& camera, const Refere
           rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
           rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
           rtcIntersect1(im.rtc, &ctx, &rh);
-          if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
-            for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
-            continue;
-          }
+          if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;  // background, set by prepareFrame
           ++covered;
           const std::size_t part = rh.hit.geomID;
           const std::uint32_t tri = rh.hit.primID;

@@ -37,7 +37,8 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
   projectedPixelRect(basis, cx.clipMin, cx.clipMax, rect);
   const float rectX0 = rect[0], rectX1 = rect[1], rectY0 = rect[2], rectY1 = rect[3];
   const std::size_t n = static_cast<std::size_t>(W) * H;
-  prepareFrame(W, H, options.want_depth, options.want_ids, frame);
+  // Background everywhere first: the tiles below write only the pixels they trace.
+  prepareFrame(W, H, options.want_depth, options.want_ids, options.background, frame);
   std::vector<std::uint64_t> keys;
   if (options.count_voxels) keys.assign(n, 0);
 
@@ -59,13 +60,27 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
     // get the beam's range of t (cpu_trace.h), or, with none, no ray is traced.
     const bool tileInside = static_cast<float>(x1 - 1) >= rectX0 && static_cast<float>(x0) <= rectX1 &&
                             static_cast<float>(y1 - 1) >= rectY0 && static_cast<float>(y0) <= rectY1;
+    if (!tileInside) return;  // background, set by prepareFrame
     detail::BeamRange range;
-    range.any = tileInside;
+    range.any = true;
     range.lo = -kInf;
     range.hi = kInf;
     detail::TileFrustum fr;
-    if (tileInside && useBeam && detail::tileFrustum(basis, x0, y0, x1, y1, &fr))
-      range = detail::beamRange(cx, fr, &beamNodes);
+    if (useBeam && detail::tileFrustum(basis, x0, y0, x1, y1, &fr)) range = detail::beamRange(cx, fr, &beamNodes);
+    if (!range.any) {  // the beam found the tile empty: background
+      beamTotal.fetch_add(beamNodes, std::memory_order_relaxed);
+      return;
+    }
+    // The tile's columns and rows inside the rectangle: the pixels outside it are background.
+    std::uint32_t xa, xb, ya, yb;
+    insideRun(x0, x1, [&](std::uint32_t x) { const float f = static_cast<float>(x); return f >= rectX0 && f <= rectX1; },
+              &xa, &xb);
+    insideRun(y0, y1, [&](std::uint32_t y) { const float f = static_cast<float>(y); return f >= rectY0 && f <= rectY1; },
+              &ya, &yb);
+    if (xa == xb || ya == yb) {
+      beamTotal.fetch_add(beamNodes, std::memory_order_relaxed);
+      return;
+    }
     // The block's start node (cpu_trace.h tileStartNode) on a copy of the context.
     detail::Context tileCx = cx;
     detail::StartNode startNode;
@@ -81,9 +96,7 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
         if (options.want_depth) frame->depth[p] = hit->t;
         if (options.want_ids) frame->ids[p] = hit->id;
         if (options.count_voxels) keys[p] = hit->key;
-      } else {
-        for (std::size_t ch = 0; ch < 3; ++ch) frame->color[3 * p + ch] = options.background[ch];
-      }
+      }  // else background, set by prepareFrame
     };
     auto inRect = [&](std::uint32_t x, std::uint32_t y) {
       const float fx = static_cast<float>(x), fy = static_cast<float>(y);
@@ -96,13 +109,15 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
       write(x, y, found ? &hit : nullptr);
     };
     if (packet.fn == nullptr) {
-      for (std::uint32_t y = y0; y < y1; ++y)
-        for (std::uint32_t x = x0; x < x1; ++x) one(x, y);
+      for (std::uint32_t y = ya; y < yb; ++y)
+        for (std::uint32_t x = xa; x < xb; ++x) one(x, y);
     } else {
       // Blocks of the packet's size; lanes outside the image or the rectangle are not traced.
+      // The blocks are those of the whole tile (the same lanes together), less the ones wholly
+      // outside the rectangle.
       const std::uint32_t pw = packet.width, ph = packet.height, lanesPer = pw * ph;
-      for (std::uint32_t y = y0; y < y1; y += ph) {
-        for (std::uint32_t x = x0; x < x1; x += pw) {
+      for (std::uint32_t y = y0 + (ya - y0) / ph * ph; y < yb; y += ph) {
+        for (std::uint32_t x = x0 + (xa - x0) / pw * pw; x < xb; x += pw) {
           std::uint32_t px[8], py[8];
           glm::vec3 ro[8], rd[8];
           unsigned lanes = 0;

@@ -22,6 +22,19 @@ void prepareFrame(std::uint32_t W, std::uint32_t H, bool want_depth, bool want_i
   else frame->ids.clear();
 }
 
+void prepareFrame(std::uint32_t W, std::uint32_t H, bool want_depth, bool want_ids, const std::uint8_t background[3],
+                  Frame* frame) {
+  prepareFrame(W, H, want_depth, want_ids, frame);
+  if (background[0] == 0 && background[1] == 0 && background[2] == 0) return;
+  std::uint8_t* c = frame->color.data();
+  const std::size_t n = static_cast<std::size_t>(W) * H;
+  for (std::size_t p = 0; p < n; ++p, c += 3) {
+    c[0] = background[0];
+    c[1] = background[1];
+    c[2] = background[2];
+  }
+}
+
 void forEachTile(std::uint32_t W, std::uint32_t H, unsigned max_threads,
                  const std::function<void(std::uint32_t, std::uint32_t, std::uint32_t, std::uint32_t)>& tile) {
   const std::uint32_t tilesX = (W + kTileSize - 1) / kTileSize, tilesY = (H + kTileSize - 1) / kTileSize;

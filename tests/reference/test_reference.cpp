@@ -191,10 +191,26 @@ TEST(MeshReference, CullingOutsideTheBoundsChangesNoPixel) {
   for (const auto& [ref, cam] : cases) {
     ReferenceOptions culled, every;
     every.cull_outside_bounds = false;
+    for (ReferenceOptions* o : {&culled, &every}) {  // culled pixels are filled, not traced: not 0
+      o->background[0] = 10;
+      o->background[1] = 20;
+      o->background[2] = 30;
+    }
     runtime::Frame a, b;
     ASSERT_EQ(ref->render(cam, culled, &a).message, "");
     ASSERT_EQ(ref->render(cam, every, &b).message, "");
     EXPECT_GT(a.stats.pixels_covered, 300u);
+    std::size_t background = 0;
+    for (std::size_t p = 0; p < a.coverage.size(); ++p) {
+      if (a.coverage[p]) continue;
+      ++background;
+      ASSERT_EQ(a.color[3 * p], 10);
+      ASSERT_EQ(a.color[3 * p + 1], 20);
+      ASSERT_EQ(a.color[3 * p + 2], 30);
+    }
+    if (ref == &sphere && cam.eye == framed.eye) {
+      EXPECT_GT(background, 1000u);
+    }
     EXPECT_EQ(a.color, b.color);
     EXPECT_EQ(a.depth, b.depth);
     EXPECT_EQ(a.ids, b.ids);
