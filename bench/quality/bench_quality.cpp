@@ -320,9 +320,14 @@ int main(int argc, char** argv) {
           o.transition = runtime::Transition::Discrete;
           o.voxel_shape = sr.shape;
           o.want_depth = o.want_ids = false;
+          // Timed as the mesh frames are: colour and coverage only, no voxel count (the count
+          // of the CSV's column comes from one more render, not timed).
+          o.count_voxels = false;
           runtime::Frame f;
           runtime::Error failed;
           const double ms = timed(runs, [&] { failed = cpu.render(obj, cam, o, &f); });
+          o.count_voxels = true;
+          if (!failed) failed = cpu.render(obj, cam, o, &f);
           if (failed) {
             std::fprintf(stderr, "bench_quality error: render: %s\n", failed.message.c_str());
             rc = 4;
@@ -390,6 +395,10 @@ int main(int argc, char** argv) {
         o.lambda = lambda;
         o.transition = runtime::Transition::Paper;
         o.voxel_shape = sr.shape;
+        // No depth or ids: the mesh frames write neither, and the controller reads only the
+        // previous frame's statistics (its voxel count: count_voxels stays on, a cost of the
+        // policy's voxel cap).
+        o.want_depth = o.want_ids = false;
         runtime::Frame f;
         const bool atCamera = s % sub == 0 || steps == 0;
         runtime::Error failed;

@@ -39,8 +39,16 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
   const std::size_t n = static_cast<std::size_t>(W) * H;
   // Background everywhere first: the tiles below write only the pixels they trace.
   prepareFrame(W, H, options.want_depth, options.want_ids, options.background, frame);
+  // The voxel count's box keys, over the pixels inside the rectangle only (no other pixel is
+  // traced): [kx0, kx1) x [ky0, ky1), row-major.
+  std::uint32_t kx0, kx1, ky0, ky1;
+  insideRun(0, W, [&](std::uint32_t x) { const float f = static_cast<float>(x); return f >= rectX0 && f <= rectX1; },
+            &kx0, &kx1);
+  insideRun(0, H, [&](std::uint32_t y) { const float f = static_cast<float>(y); return f >= rectY0 && f <= rectY1; },
+            &ky0, &ky1);
+  const std::size_t kw = kx1 - kx0;
   std::vector<std::uint64_t> keys;
-  if (options.count_voxels) keys.assign(n, 0);
+  if (options.count_voxels) keys.assign(kw * (ky1 - ky0), 0);
 
   const Shader shader(options.shading, basis);  // the light of this camera (lightDirection)
   cx.shader = &shader;
@@ -95,7 +103,7 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
         frame->coverage[p] = 1;
         if (options.want_depth) frame->depth[p] = hit->t;
         if (options.want_ids) frame->ids[p] = hit->id;
-        if (options.count_voxels) keys[p] = hit->key;
+        if (options.count_voxels) keys[static_cast<std::size_t>(y - ky0) * kw + (x - kx0)] = hit->key;
       }  // else background, set by prepareFrame
     };
     auto inRect = [&](std::uint32_t x, std::uint32_t y) {
@@ -160,16 +168,29 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
   st.pixels_covered = coveredTotal.load();
   if (options.count_voxels) {
     // Distinct boxes: drop runs of equal keys along rows first (boxes larger than a pixel),
-    // then sort what remains.
+    // then count what remains in an open-addressing set (keys are never 0), which costs less
+    // than sorting them (Wuson at its finest level, 320x240: 3.22 -> 2.98 ms a frame; 2.90 uncounted).
     std::vector<std::uint64_t> distinct;
     std::uint64_t prev = 0;
-    for (std::size_t p = 0; p < n; ++p) {
+    for (std::size_t p = 0; p < keys.size(); ++p) {
       const std::uint64_t k = keys[p];
       if (k != 0 && k != prev) distinct.push_back(k);
       prev = k;
     }
-    std::sort(distinct.begin(), distinct.end());
-    st.voxels_drawn = static_cast<std::uint64_t>(std::unique(distinct.begin(), distinct.end()) - distinct.begin());
+    std::size_t cap = 16;
+    while (cap < 2 * distinct.size()) cap <<= 1;
+    std::vector<std::uint64_t> set(cap, 0);
+    std::uint64_t count = 0;
+    for (const std::uint64_t k : distinct) {
+      std::uint64_t h = k * 0x9E3779B97F4A7C15ull;  // Fibonacci hashing: the high bits mix
+      std::size_t i = static_cast<std::size_t>(h >> 32) & (cap - 1);
+      while (set[i] != 0 && set[i] != k) i = (i + 1) & (cap - 1);
+      if (set[i] == 0) {
+        set[i] = k;
+        ++count;
+      }
+    }
+    st.voxels_drawn = count;
   }
   st.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return {};
