@@ -26,6 +26,33 @@
 namespace svo::runtime::detail {
 
 namespace {
+// decodeNormalOct16's first step for one byte: min(b, 254) / 254 * 2 - 1 (constant-folded with
+// the same IEEE single operations, so the same floats; the test compares every code).
+constexpr std::array<float, 256> octAxisTable() {
+  std::array<float, 256> t{};
+  for (unsigned b = 0; b < 256; ++b) t[b] = static_cast<float>(b < 254u ? b : 254u) / 254.0f * 2.0f - 1.0f;
+  return t;
+}
+constexpr std::array<float, 256> kOctAxis = octAxisTable();
+// format::decodeNormalOct16 with its two divisions by 254 read from kOctAxis; the rest operation
+// for operation (decodeNormal, cpu_trace.h).
+inline glm::vec3 octDecode(std::uint16_t packed) {
+  float u = kOctAxis[packed & 0xFFu];
+  float v = kOctAxis[packed >> 8];
+  const float z = 1.0f - std::fabs(u) - std::fabs(v);
+  if (z < 0.0f) {
+    const float ou = u, ov = v;
+    u = (1.0f - std::fabs(ov)) * (ou >= 0.0f ? 1.0f : -1.0f);
+    v = (1.0f - std::fabs(ou)) * (ov >= 0.0f ? 1.0f : -1.0f);
+  }
+  const float len = std::sqrt(u * u + v * v + z * z);
+  return glm::vec3(u / len, v / len, z / len);
+}
+}  // namespace
+
+glm::vec3 decodeNormal(std::uint16_t packed) { return octDecode(packed); }
+
+namespace {
 
 // std::max / std::min by value (same comparisons, so the same results): taking the address of
 // the operands kept them in memory in the hot loop.
@@ -38,8 +65,7 @@ inline glm::vec3 colorAt(const format::LevelView& lv, std::uint64_t i) {
          (1.0f / 255.0f);
 }
 inline glm::vec3 normalAt(const format::LevelView& lv, std::uint64_t i) {
-  const auto n = format::decodeNormalOct16(lv.normal(i));
-  return glm::vec3(n[0], n[1], n[2]);
+  return octDecode(lv.normal(i));
 }
 // Renormalises; a zero vector (opposite normals half-way) falls back to `fallback`.
 inline glm::vec3 normalizeOr(const glm::vec3& v, const glm::vec3& fallback) {
@@ -165,10 +191,11 @@ inline bool fitToSlab(const SlabPlanes& p, float cellEdge, const glm::vec3& cell
 // pixels toward w = 1 (baked C 1.36-1.71 -> 1.21-1.25, docs/BENCHMARKS.md "Slab transitions:
 // approaches measured", row (0, 19)). A sheet across an axis is not thinned: fitToSlab already
 // shrinks the box to it, and both together pop (box 32^3 C 2.02).
-inline void thinSlab(SlabPlanes* p, const float fr[6]) {
+// `mid` and `half`: 0.5 (lo + hi) and 0.5 (hi - lo) of the unthinned planes (ParentAttr).
+inline void thinSlab(SlabPlanes* p, float mid, float half, const float fr[6]) {
   float k = fr[1] - fr[0];
   for (int a = 1; a < 3; ++a) k = vmin(k, fr[2 * a + 1] - fr[2 * a]);
-  const float mid = 0.5f * (p->lo + p->hi), h = 0.5f * (p->hi - p->lo) * k;
+  const float h = half * k;
   p->lo = mid - h;
   p->hi = mid + h;
 }
@@ -268,6 +295,10 @@ struct ParentAttr {
   std::uint32_t level = ~0u;
   glm::vec3 n{0.0f};
   SlabPlanes p{};
+  // Slab, what the redundant boxes read of the planes besides p: whether they lie across an
+  // axis (fitToSlab's test), and their mid-plane and half distance (thinSlab's mid and h / k).
+  bool across = false;
+  float mid = 0.0f, half = 0.0f;
 };
 template <bool Slab>
 [[gnu::always_inline]] inline const ParentAttr& parentAttr(const Context& cx, const format::LevelView& lv,
@@ -277,8 +308,16 @@ template <bool Slab>
     a->index = nIndex;
     a->level = level;
     a->n = normalAt(lv, nIndex);
-    if constexpr (Slab) a->p = slabPlanes(cx, lv, level, nIndex, px, py, pz, a->n);
-    else (void)cx, (void)px, (void)py, (void)pz;
+    if constexpr (Slab) {
+      a->p = slabPlanes(cx, lv, level, nIndex, px, py, pz, a->n);
+      const SlabPlanes& p = a->p;
+      a->across = std::fabs(p.n.x) > kSlabAcrossAxis || std::fabs(p.n.y) > kSlabAcrossAxis ||
+                  std::fabs(p.n.z) > kSlabAcrossAxis;
+      a->mid = 0.5f * (p.lo + p.hi);
+      a->half = 0.5f * (p.hi - p.lo);
+    } else {
+      (void)cx, (void)px, (void)py, (void)pz;
+    }
   }
   return *a;
 }
@@ -291,6 +330,7 @@ struct RealBox {
   bool cut = false;
   glm::vec3 n{0.0f};
   float lo = 0.0f, hi = 0.0f;
+  glm::vec3 cn{0.0f};  // Slab: the child's decoded normal (its planes' own), for its shading
   bool shaded = false;
   glm::vec3 color{0.0f};
   Facing parent, child;
@@ -303,8 +343,9 @@ template <bool Hw, bool Slab>
   b->shaded = false;
   if constexpr (Slab) {
     const format::LevelView& cl = cx.object->view().level(level + 1);
+    b->cn = normalAt(cl, b->ci);
     const SlabPlanes c = slabPlanes(cx, cl, level + 1, b->ci, 2 * px + (slot & 1u), 2 * py + ((slot >> 1) & 1u),
-                                    2 * pz + ((slot >> 2) & 1u), normalAt(cl, b->ci));
+                                    2 * pz + ((slot >> 2) & 1u), b->cn);
     if (!ds.transition) {
       b->cut = !c.full;
       b->n = c.n;
@@ -361,7 +402,7 @@ template <bool Slab>
   const format::LevelView& cl = cx.object->view().level(level + 1);
   if (!b->shaded) {
     b->shaded = true;
-    const glm::vec3 cn = normalAt(cl, b->ci);
+    const glm::vec3 cn = Slab ? b->cn : normalAt(cl, b->ci);
     facing(cx, cn, cn, &b->child);
     if (ds.transition) {
       const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, b->ci);
@@ -433,23 +474,27 @@ template <bool Hw, bool Slab>
     // Cut by the parent's planes; mid-transition the box first fitted to the slab's extent
     // along the axes it lies across (fitToSlab), or the planes thinned with the box where it
     // lies across none (thinSlab).
-    b->p = parentAttr<Slab>(cx, lv, level, nIndex, px, py, pz, pa).p;
+    const ParentAttr& par = parentAttr<Slab>(cx, lv, level, nIndex, px, py, pz, pa);
+    b->p = par.p;
     const SlabPlanes& p = b->p;
     bool whole = true;
     for (int a = 0; a < 6; ++a) whole = whole && fr[a] == static_cast<float>(a & 1);
     if (!p.full && !whole) {
-      const float sc = cx.cellEdge[level + 1];
-      const glm::vec3 cellMin(static_cast<float>(2 * px + (slot & 1u)) * sc,
-                              static_cast<float>(2 * py + ((slot >> 1) & 1u)) * sc,
-                              static_cast<float>(2 * pz + ((slot >> 2) & 1u)) * sc);
-      if (!fitToSlab(p, sc, cellMin, fr, fitted)) {
-        b->empty = true;
-        return;
+      if (!par.across) {
+        // fitToSlab would leave the fractions as they are (g0 = 0, g1 = 1 on every axis:
+        // 0 + 1 * f is f), so it is skipped: the same floats, without its per-box divisions.
+        thinSlab(&b->p, par.mid, par.half, fr);
+      } else {
+        const float sc = cx.cellEdge[level + 1];
+        const glm::vec3 cellMin(static_cast<float>(2 * px + (slot & 1u)) * sc,
+                                static_cast<float>(2 * py + ((slot >> 1) & 1u)) * sc,
+                                static_cast<float>(2 * pz + ((slot >> 2) & 1u)) * sc);
+        if (!fitToSlab(p, sc, cellMin, fr, fitted)) {
+          b->empty = true;
+          return;
+        }
+        fr = fitted;
       }
-      if (!(std::fabs(p.n.x) > kSlabAcrossAxis || std::fabs(p.n.y) > kSlabAcrossAxis ||
-            std::fabs(p.n.z) > kSlabAcrossAxis))
-        thinSlab(&b->p, fitted);
-      fr = fitted;
     }
     b->cut = !p.full;
   } else {

@@ -1,7 +1,9 @@
 // Voxel shape: slabs (renderer.h VoxelShape, docs/RUNTIME.md "Voxel shape: slabs") in the CPU
 // tracers, on trees whose slabs the test sets itself: one hand-built voxel against the analytic
 // cube ∩ slab (coverage and depth), the transition's end points and continuity with slabs,
-// packets and the beam against one ray, node granularity, and flat planar faces.
+// packets and the beam against one ray, node granularity, and flat planar faces; the tracers'
+// normal decode against the format's.
+#include "../../runtime/src/cpu_trace.h"
 #include "../format/test_trees.h"
 #include "shapes.h"
 #include "svo/format/slab.h"
@@ -128,6 +130,23 @@ std::uint64_t covered(const Frame& f) {
 }
 
 }  // namespace
+
+// The tracers decode a normal per drawn box (a slab's planes are oriented by it) with a table for
+// the per-byte step (cpu_trace.cpp decodeNormal): every one of the 65536 codes gives the
+// format's decodeNormalOct16 bit for bit.
+TEST(Slabs, TracerNormalDecodeIsTheFormats) {
+  std::uint32_t differ = 0;
+  for (std::uint32_t code = 0; code < 65536u; ++code) {
+    const std::uint16_t c = static_cast<std::uint16_t>(code);
+    const std::array<float, 3> f = format::decodeNormalOct16(c);
+    const glm::vec3 t = detail::decodeNormal(c);
+    if (std::memcmp(f.data(), &t.x, sizeof(float)) != 0 || std::memcmp(f.data() + 1, &t.y, sizeof(float)) != 0 ||
+        std::memcmp(f.data() + 2, &t.z, sizeof(float)) != 0) {
+      if (differ++ < 5) ADD_FAILURE() << "code " << code << ": " << t.x << " " << t.y << " " << t.z;
+    }
+  }
+  EXPECT_EQ(differ, 0u);
+}
 
 // The file's slabs are exposed per level; format 1.0 trees have none.
 TEST(Slabs, ObjectExposesSlabs) {
