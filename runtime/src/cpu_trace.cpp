@@ -138,18 +138,16 @@ inline SlabPlanes slabPlanes(const Context& cx, const format::LevelView& lv, std
 // Narrows [*be, *bx] to the ray parameters where og + t d (og: the ray's origin from gridMin)
 // lies between the planes lo <= dot(n, x) <= hi; false when the ray runs parallel to them
 // outside (n = 0, two opposite normals blended half-way: the whole cell or nothing).
+// Both plane parameters are computed and the pair picked by the sign of a (selects, not a branch
+// per sign, which the drawn boxes' mixed orientations mispredict): the same floats.
 inline bool clipSlab(const glm::vec3& n, float lo, float hi, const glm::vec3& og, const glm::vec3& d, float* be,
                      float* bx) {
   const float a = glm::dot(n, d), q = glm::dot(n, og);
-  if (a > 0.0f) {
-    *be = vmax(*be, (lo - q) / a);
-    *bx = vmin(*bx, (hi - q) / a);
-  } else if (a < 0.0f) {
-    *be = vmax(*be, (hi - q) / a);
-    *bx = vmin(*bx, (lo - q) / a);
-  } else {
-    return q >= lo && q <= hi;
-  }
+  const bool pos = a > 0.0f;
+  if (!pos && !(a < 0.0f)) return q >= lo && q <= hi;
+  const float tl = (lo - q) / a, th = (hi - q) / a;
+  *be = vmax(*be, pos ? tl : th);
+  *bx = vmin(*bx, pos ? th : tl);
   return true;
 }
 // A redundant box's fractions of its cell (fr, per axis lo/hi, unmirrored) moved into the
@@ -524,13 +522,14 @@ template <bool Slab>
     be = vmax(be, lerpT(c0[a], c1[a], b->lo[a]));
     bx = vmin(bx, lerpT(c0[a], c1[a], b->hi[a]));
   }
-  if (!(be < bx && bx > tStart && be < tEnd)) return false;
   if constexpr (Slab) {
-    if (b->cut && (!clipSlab(b->p.n, b->p.lo, b->p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
-      return false;
+    // Cut: the box's range narrowed by the slab first and tested once (the narrowed range passes
+    // the test only where the box's own does: it lies inside it).
+    if (b->cut && !clipSlab(b->p.n, b->p.lo, b->p.hi, og, d, &be, &bx)) return false;
   } else {
     (void)og;
   }
+  if (!(be < bx && bx > tStart && be < tEnd)) return false;
   if (!b->shaded) {
     b->shaded = true;
     const glm::vec3 pn = parentAttr<Slab>(cx, lv, level, nIndex, px, py, pz, pa).n;
