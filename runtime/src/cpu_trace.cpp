@@ -64,8 +64,18 @@ inline glm::vec3 colorAt(const format::LevelView& lv, std::uint64_t i) {
   return glm::vec3(static_cast<float>(c[0]), static_cast<float>(c[1]), static_cast<float>(c[2])) *
          (1.0f / 255.0f);
 }
+// Table: octDecode (the slab tracers, which decode a normal for every drawn box they test: its
+// planes are oriented by it); else the format's own decode, which the cube tracers, decoding
+// only the normals of boxes hit, ran faster with (Wuson 256^3, discrete 7 as cubes, 1 thread:
+// 0.54 ms against 0.57 with the table). The same floats either way.
+template <bool Table>
 inline glm::vec3 normalAt(const format::LevelView& lv, std::uint64_t i) {
-  return octDecode(lv.normal(i));
+  if constexpr (Table) {
+    return octDecode(lv.normal(i));
+  } else {
+    const auto n = format::decodeNormalOct16(lv.normal(i));
+    return glm::vec3(n[0], n[1], n[2]);
+  }
 }
 // Renormalises; a zero vector (opposite normals half-way) falls back to `fallback`.
 inline glm::vec3 normalizeOr(const glm::vec3& v, const glm::vec3& fallback) {
@@ -305,7 +315,7 @@ template <bool Slab>
   if (a->index != nIndex || a->level != level) {
     a->index = nIndex;
     a->level = level;
-    a->n = normalAt(lv, nIndex);
+    a->n = normalAt<Slab>(lv, nIndex);
     if constexpr (Slab) {
       a->p = slabPlanes(cx, lv, level, nIndex, px, py, pz, a->n);
       const SlabPlanes& p = a->p;
@@ -341,7 +351,7 @@ template <bool Hw, bool Slab>
   b->shaded = false;
   if constexpr (Slab) {
     const format::LevelView& cl = cx.object->view().level(level + 1);
-    b->cn = normalAt(cl, b->ci);
+    b->cn = normalAt<true>(cl, b->ci);
     const SlabPlanes c = slabPlanes(cx, cl, level + 1, b->ci, 2 * px + (slot & 1u), 2 * py + ((slot >> 1) & 1u),
                                     2 * pz + ((slot >> 2) & 1u), b->cn);
     if (!ds.transition) {
@@ -400,7 +410,7 @@ template <bool Slab>
   const format::LevelView& cl = cx.object->view().level(level + 1);
   if (!b->shaded) {
     b->shaded = true;
-    const glm::vec3 cn = Slab ? b->cn : normalAt(cl, b->ci);
+    const glm::vec3 cn = Slab ? b->cn : normalAt<false>(cl, b->ci);
     facing(cx, cn, cn, &b->child);
     if (ds.transition) {
       const glm::vec3 pc = colorAt(lv, nIndex), cc = colorAt(cl, b->ci);
@@ -616,14 +626,14 @@ template <bool Hw, bool Node, bool Slab>
       const format::LevelView& lv = view.level(0);
       float be = te;
       if constexpr (Slab) {
-        const SlabPlanes p = slabPlanes(cx, lv, 0, 0, 0, 0, 0, normalAt(lv, 0));
+        const SlabPlanes p = slabPlanes(cx, lv, 0, 0, 0, 0, 0, normalAt<true>(lv, 0));
         float bx = tx;
         if (!p.full && (!clipSlab(p.n, p.lo, p.hi, og, d, &be, &bx) || !(be < bx && bx > tStart && be < tEnd)))
           return false;
       }
       hit->t = vmax(be, tMin);
       hit->color = colorAt(lv, 0);
-      hit->light = shadeFactor(cx, normalAt(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f), d);
+      hit->light = shadeFactor(cx, normalAt<Slab>(lv, 0), glm::vec3(0.0f, 0.0f, 1.0f), d);
       hit->id = cx.idBase[0];
       hit->key = cx.keyBase | hit->id;
       return true;

@@ -29,8 +29,8 @@ struct Hit {
   std::uint64_t key = 0;   // distinct per drawn box
 };
 
-// format::decodeNormalOct16(packed) as a vector, bit for bit (the tracers decode a normal per drawn
-// box; the per-byte first step comes from a table).
+// format::decodeNormalOct16(packed) as a vector, bit for bit (the slab tracers decode a normal
+// per drawn box; the per-byte first step comes from a table).
 glm::vec3 decodeNormal(std::uint16_t packed);
 
 // Per slot and fade index: a redundant box's per-axis world fractions [lo, hi] in its cell.
