@@ -34,19 +34,11 @@ constexpr std::array<float, 256> octAxisTable() {
   return t;
 }
 constexpr std::array<float, 256> kOctAxis = octAxisTable();
-// format::decodeNormalOct16 with its two divisions by 254 read from kOctAxis; the rest operation
-// for operation (decodeNormal, cpu_trace.h).
+// format::decodeNormalOct16 with its two divisions by 254 read from kOctAxis, then the format's
+// own fold (decodeNormal, cpu_trace.h).
 inline glm::vec3 octDecode(std::uint16_t packed) {
-  float u = kOctAxis[packed & 0xFFu];
-  float v = kOctAxis[packed >> 8];
-  const float z = 1.0f - std::fabs(u) - std::fabs(v);
-  if (z < 0.0f) {
-    const float ou = u, ov = v;
-    u = (1.0f - std::fabs(ov)) * (ou >= 0.0f ? 1.0f : -1.0f);
-    v = (1.0f - std::fabs(ou)) * (ov >= 0.0f ? 1.0f : -1.0f);
-  }
-  const float len = std::sqrt(u * u + v * v + z * z);
-  return glm::vec3(u / len, v / len, z / len);
+  const std::array<float, 3> n = format::unfoldNormalOct(kOctAxis[packed & 0xFFu], kOctAxis[packed >> 8]);
+  return glm::vec3(n[0], n[1], n[2]);
 }
 }  // namespace
 

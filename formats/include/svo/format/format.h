@@ -60,10 +60,9 @@ std::uint64_t svo64(const void* data, std::size_t size);
 // Each coordinate t in [-1,1] is stored as round((t*0.5+0.5)*254) (so 0 and +-1 are exact);
 // 255 decodes as 254. A zero or non-finite vector encodes +z.
 std::uint16_t encodeNormalOct16(float x, float y, float z);
-// Unit length; inline because the ray tracers decode one per hit (same code as ever).
-inline std::array<float, 3> decodeNormalOct16(std::uint16_t packed) {
-  float u = static_cast<float>(std::min(packed & 0xFF, 254)) / 254.0f * 2.0f - 1.0f;
-  float v = static_cast<float>(std::min(packed >> 8, 254)) / 254.0f * 2.0f - 1.0f;
+// The octahedral fold from the two decoded coordinates u, v in [-1,1] to a unit vector: the
+// second half of decodeNormalOct16, shared with decoders that read u and v from a table.
+inline std::array<float, 3> unfoldNormalOct(float u, float v) {
   const float z = 1.0f - std::fabs(u) - std::fabs(v);
   if (z < 0.0f) {
     const float ou = u, ov = v;
@@ -72,6 +71,11 @@ inline std::array<float, 3> decodeNormalOct16(std::uint16_t packed) {
   }
   const float len = std::sqrt(u * u + v * v + z * z);
   return {u / len, v / len, z / len};
+}
+// Unit length; inline because the ray tracers decode one per hit (same code as ever).
+inline std::array<float, 3> decodeNormalOct16(std::uint16_t packed) {
+  return unfoldNormalOct(static_cast<float>(std::min(packed & 0xFF, 254)) / 254.0f * 2.0f - 1.0f,
+                         static_cast<float>(std::min(packed >> 8, 254)) / 254.0f * 2.0f - 1.0f);
 }
 
 // Fade-direction table: the canonical table this version writes (slots x per_slot entries of
