@@ -160,17 +160,21 @@ runtime::Error MeshReference::render(const runtime::Camera& camera, const Refere
   float rect[4] = {-1e30f, 1e30f, -1e30f, 1e30f};
   if (options.cull_outside_bounds) runtime::projectedPixelRect(basis, im.boundsMin, im.boundsMax, rect);
 
+  // The pixels inside the rectangle, [kx0, kx1) x [ky0, ky1): the only ones traced.
+  std::uint32_t kx0, kx1, ky0, ky1;
+  runtime::insideRun(0, W, [&](std::uint32_t x) { const float f = static_cast<float>(x); return !(f < rect[0] || f > rect[1]); },
+                     &kx0, &kx1);
+  runtime::insideRun(0, H, [&](std::uint32_t y) { const float f = static_cast<float>(y); return !(f < rect[2] || f > rect[3]); },
+                     &ky0, &ky1);
+
   std::atomic<std::uint64_t> coveredTotal{0};
   runtime::forEachTile(W, H, options.max_threads, [&](std::uint32_t x0, std::uint32_t y0, std::uint32_t x1, std::uint32_t y1) {
     std::uint64_t covered = 0;
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     // The tile's columns and rows inside the rectangle (the others are background).
-    std::uint32_t xa, xb, ya, yb;
-    runtime::insideRun(x0, x1, [&](std::uint32_t x) { const float f = static_cast<float>(x); return !(f < rect[0] || f > rect[1]); },
-                       &xa, &xb);
-    runtime::insideRun(y0, y1, [&](std::uint32_t y) { const float f = static_cast<float>(y); return !(f < rect[2] || f > rect[3]); },
-                       &ya, &yb);
+    const std::uint32_t xa = std::clamp(kx0, x0, x1), xb = std::clamp(kx1, xa, x1);
+    const std::uint32_t ya = std::clamp(ky0, y0, y1), yb = std::clamp(ky1, ya, y1);
     {
       for (std::uint32_t y = ya; y < yb; ++y) {
         for (std::uint32_t x = xa; x < xb; ++x) {

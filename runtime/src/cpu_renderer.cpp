@@ -39,8 +39,8 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
   const std::size_t n = static_cast<std::size_t>(W) * H;
   // Background everywhere first: the tiles below write only the pixels they trace.
   prepareFrame(W, H, options.want_depth, options.want_ids, options.background, frame);
-  // The voxel count's box keys, over the pixels inside the rectangle only (no other pixel is
-  // traced): [kx0, kx1) x [ky0, ky1), row-major.
+  // The pixels inside the rectangle, [kx0, kx1) x [ky0, ky1): the only ones traced. The voxel
+  // count's box keys cover them, row-major.
   std::uint32_t kx0, kx1, ky0, ky1;
   insideRun(0, W, [&](std::uint32_t x) { const float f = static_cast<float>(x); return f >= rectX0 && f <= rectX1; },
             &kx0, &kx1);
@@ -80,11 +80,8 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
       return;
     }
     // The tile's columns and rows inside the rectangle: the pixels outside it are background.
-    std::uint32_t xa, xb, ya, yb;
-    insideRun(x0, x1, [&](std::uint32_t x) { const float f = static_cast<float>(x); return f >= rectX0 && f <= rectX1; },
-              &xa, &xb);
-    insideRun(y0, y1, [&](std::uint32_t y) { const float f = static_cast<float>(y); return f >= rectY0 && f <= rectY1; },
-              &ya, &yb);
+    const std::uint32_t xa = std::clamp(kx0, x0, x1), xb = std::clamp(kx1, xa, x1);
+    const std::uint32_t ya = std::clamp(ky0, y0, y1), yb = std::clamp(ky1, ya, y1);
     if (xa == xb || ya == yb) {
       beamTotal.fetch_add(beamNodes, std::memory_order_relaxed);
       return;
@@ -106,10 +103,7 @@ Error CpuRenderer::render(const SvoObject& object, const Camera& camera, const R
         if (options.count_voxels) keys[static_cast<std::size_t>(y - ky0) * kw + (x - kx0)] = hit->key;
       }  // else background, set by prepareFrame
     };
-    auto inRect = [&](std::uint32_t x, std::uint32_t y) {
-      const float fx = static_cast<float>(x), fy = static_cast<float>(y);
-      return range.any && fx >= rectX0 && fx <= rectX1 && fy >= rectY0 && fy <= rectY1;
-    };
+    auto inRect = [&](std::uint32_t x, std::uint32_t y) { return x >= xa && x < xb && y >= ya && y < yb; };
     auto one = [&](std::uint32_t x, std::uint32_t y) {
       detail::Hit hit;
       const bool found = inRect(x, y) && trace(tileCx, basis.rayOrigin(x, y), basis.rayDirection(x, y), tNear, tFar,

@@ -11,28 +11,31 @@
 namespace svo::runtime {
 
 void prepareFrame(std::uint32_t W, std::uint32_t H, bool want_depth, bool want_ids, Frame* frame) {
+  static constexpr std::uint8_t kBlack[3] = {0, 0, 0};
+  prepareFrame(W, H, want_depth, want_ids, kBlack, frame);
+}
+
+void prepareFrame(std::uint32_t W, std::uint32_t H, bool want_depth, bool want_ids, const std::uint8_t background[3],
+                  Frame* frame) {
   const std::size_t n = static_cast<std::size_t>(W) * H;
   frame->width = W;
   frame->height = H;
-  frame->color.assign(3 * n, 0);
+  if (background[0] == background[1] && background[1] == background[2]) {
+    frame->color.assign(3 * n, background[0]);
+  } else {
+    frame->color.resize(3 * n);
+    std::uint8_t* c = frame->color.data();
+    for (std::size_t p = 0; p < n; ++p, c += 3) {
+      c[0] = background[0];
+      c[1] = background[1];
+      c[2] = background[2];
+    }
+  }
   frame->coverage.assign(n, 0);
   if (want_depth) frame->depth.assign(n, std::numeric_limits<float>::infinity());
   else frame->depth.clear();
   if (want_ids) frame->ids.assign(n, 0);
   else frame->ids.clear();
-}
-
-void prepareFrame(std::uint32_t W, std::uint32_t H, bool want_depth, bool want_ids, const std::uint8_t background[3],
-                  Frame* frame) {
-  prepareFrame(W, H, want_depth, want_ids, frame);
-  if (background[0] == 0 && background[1] == 0 && background[2] == 0) return;
-  std::uint8_t* c = frame->color.data();
-  const std::size_t n = static_cast<std::size_t>(W) * H;
-  for (std::size_t p = 0; p < n; ++p, c += 3) {
-    c[0] = background[0];
-    c[1] = background[1];
-    c[2] = background[2];
-  }
 }
 
 void forEachTile(std::uint32_t W, std::uint32_t H, unsigned max_threads,
